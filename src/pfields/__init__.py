@@ -1,0 +1,59 @@
+"""pfields: exact, fast Perspective Fields for single-image camera calibration.
+
+The per-pixel Up vector and Latitude of an image (Jin et al., CVPR 2023) for pinhole,
+unified-spherical (fisheye) and equirectangular cameras, in NumPy.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+from . import conventions
+from .cameras import (
+    Camera,
+    Equirectangular,
+    Pinhole,
+    UnifiedSpherical,
+    Warped,
+    camera_from_dict,
+    camera_from_world,
+    camera_to_dict,
+    roll_pitch_from_up,
+    up_direction,
+)
+from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
+from .fields import PerspectiveField, perspective_at, perspective_field
+from .io import load_camera, load_field, load_metadata, read_image, save_field, write_image
+
+try:
+    __version__ = version("pfields")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0+unknown"
+
+__all__ = [
+    "Camera",
+    "Equirectangular",
+    "FileFormatError",
+    "InvalidInputError",
+    "InvalidTypeError",
+    "PFieldsError",
+    "PerspectiveField",
+    "Pinhole",
+    "UnifiedSpherical",
+    "Warped",
+    "__version__",
+    "camera_from_dict",
+    "camera_from_world",
+    "camera_to_dict",
+    "conventions",
+    "load_camera",
+    "load_field",
+    "load_metadata",
+    "perspective_at",
+    "perspective_field",
+    "read_image",
+    "roll_pitch_from_up",
+    "save_field",
+    "up_direction",
+    "write_image",
+]

@@ -1,0 +1,169 @@
+"""The camera interface shared by every model."""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._checks import check_angle, check_finite, check_positive, check_size, points
+from .rotation import up_direction
+
+__all__ = ["Camera"]
+
+FloatArray = NDArray[np.floating[Any]]
+BoolArray = NDArray[np.bool_]
+
+#: Largest accepted ``|roll|`` in radians (rolls beyond ±π are allowed, e.g. after a flip).
+ROLL_LIMIT = 2 * math.pi
+
+
+class Camera(abc.ABC):
+    """Intrinsics plus orientation to gravity (roll, pitch) of one image.
+
+    Every model is an immutable dataclass in pixel units with the conventions of
+    :mod:`pfields.conventions`. Subclasses implement the private kernels ``_project``,
+    ``_unproject`` and (for the closed-form field path) ``_differential``.
+    """
+
+    #: Model name used in files and by :func:`pfields.cameras.camera_from_dict`.
+    model: ClassVar[str]
+
+    width: int
+    height: int
+
+    @property
+    @abc.abstractmethod
+    def roll(self) -> float:
+        """Roll in radians; ``> 0`` tilts the up vectors to the image left."""
+
+    @property
+    @abc.abstractmethod
+    def pitch(self) -> float:
+        """Pitch in radians; ``> 0`` looks up."""
+
+    @property
+    def up_direction(self) -> NDArray[np.float64]:
+        """World up in the camera frame, shape (3,): ``(-sin r cos p, -cos r cos p, sin p)``."""
+        return up_direction(self.roll, self.pitch)
+
+    def project(self, points_3d: ArrayLike) -> tuple[FloatArray, BoolArray]:
+        """Project 3-D points or directions in camera axes to pixels.
+
+        Parameters
+        ----------
+        points_3d : array_like, shape (..., 3)
+            Points in the camera frame (x right, y down, z forward); only their
+            direction matters.
+
+        Returns
+        -------
+        xy : ndarray, shape (..., 2)
+            Pixel coordinates, pixel centres at ``+0.5``; NaN where not valid. The dtype
+            follows the input (float32 stays float32, integers become float64).
+        valid : ndarray of bool, shape (...)
+            Where the model can project the point.
+        """
+        s = points("points_3d", points_3d, 3)
+        with np.errstate(all="ignore"):
+            xy, valid = self._project(s.astype(np.float64, copy=False))
+        return _finish(xy, valid, s.dtype)
+
+    def unproject(self, xy: ArrayLike) -> tuple[FloatArray, BoolArray]:
+        """Unit viewing rays through pixel positions.
+
+        Parameters
+        ----------
+        xy : array_like, shape (..., 2)
+            Pixel coordinates, pixel centres at ``+0.5``.
+
+        Returns
+        -------
+        rays : ndarray, shape (..., 3)
+            Unit rays in the camera frame; NaN where not valid. dtype follows ``xy``.
+        valid : ndarray of bool, shape (...)
+            Where the model can unproject the pixel (inside a fisheye's image circle,
+            before the unified model's fold, ...).
+        """
+        p = points("xy", xy, 2)
+        with np.errstate(all="ignore"):
+            rays, valid = self._unproject(p.astype(np.float64, copy=False))
+        return _finish(rays, valid, p.dtype)
+
+    def replace(self, **changes: Any) -> Camera:
+        """Return a copy with some parameters changed (validated again)."""
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+
+    # -- private kernels: float64 arrays in, no validation ------------------------------
+
+    @abc.abstractmethod
+    def _project(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
+        """Project points ``s (..., 3)``; return xy (NaN where invalid) and valid."""
+
+    @abc.abstractmethod
+    def _unproject(self, xy: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
+        """Unit rays through ``xy (..., 2)``; NaN where invalid."""
+
+    def _differential(self, s: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Derivative of the projection at unit rays ``s`` along tangents ``t ⊥ s``.
+
+        Models without an analytic derivative leave this unimplemented; their fields
+        then come from the finite-difference path.
+        """
+        raise NotImplementedError
+
+    def _wrap_difference(self, d: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Bring a difference of two projections to its shortest representative."""
+        return d
+
+    @property
+    def _has_differential(self) -> bool:
+        return type(self)._differential is not Camera._differential
+
+    def _parameters(self) -> dict[str, Any]:
+        """Parameters as plain Python values, for files and reports."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}  # type: ignore[arg-type]
+
+
+def _finish(
+    values: NDArray[np.float64], valid: BoolArray, dtype: np.dtype[Any]
+) -> tuple[FloatArray, BoolArray]:
+    valid = valid & np.isfinite(values).all(axis=-1)
+    values = np.where(valid[..., None], values, np.nan)
+    return values.astype(dtype, copy=False), valid
+
+
+def check_orientation(roll: Any, pitch: Any) -> tuple[float, float]:
+    """Validate roll and pitch (radians)."""
+    r = check_angle("roll", roll, -ROLL_LIMIT, ROLL_LIMIT)
+    p = check_angle("pitch", pitch, -math.pi / 2, math.pi / 2)
+    return r, p
+
+
+def check_intrinsics(
+    width: Any, height: Any, fx: Any, fy: Any, cx: Any, cy: Any
+) -> tuple[int, int, float, float, float, float]:
+    """Validate the size, focal lengths (pixels, > 0) and principal point (pixels)."""
+    return (
+        check_size("width", width),
+        check_size("height", height),
+        check_positive("fx", fx),
+        check_positive("fy", fy),
+        check_finite("cx", cx),
+        check_finite("cy", cy),
+    )
+
+
+def set_fields(obj: object, **values: Any) -> None:
+    """Store cleaned values on a frozen dataclass."""
+    for name, value in values.items():
+        object.__setattr__(obj, name, value)
+
+
+def split(a: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """Components along the last axis."""
+    return tuple(a[..., k] for k in range(a.shape[-1]))

@@ -1,0 +1,77 @@
+"""Orientation to gravity: roll, pitch (and yaw for panoramas) as rotations.
+
+World frame (used by panoramas): x right (east at yaw 0), y down (along gravity),
+z forward. A camera with zero roll, pitch and yaw has its frame equal to the world frame.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["camera_from_world", "roll_pitch_from_up", "up_direction"]
+
+
+def up_direction(roll: float, pitch: float) -> NDArray[np.float64]:
+    """World up in the camera frame.
+
+    Parameters
+    ----------
+    roll, pitch : float
+        Radians; see :mod:`pfields.conventions`.
+
+    Returns
+    -------
+    a : ndarray, shape (3,)
+        ``(-sin r · cos p, -cos r · cos p, sin p)``, a unit vector in camera axes
+        (x right, y down, z forward).
+    """
+    cp = math.cos(pitch)
+    return np.array([-math.sin(roll) * cp, -math.cos(roll) * cp, math.sin(pitch)])
+
+
+def camera_from_world(roll: float, pitch: float, yaw: float = 0.0) -> NDArray[np.float64]:
+    """Rotation matrix taking world directions to camera directions.
+
+    Parameters
+    ----------
+    roll, pitch, yaw : float
+        Radians. Yaw is the longitude of the optical axis, ``> 0`` turns toward world +x.
+
+    Returns
+    -------
+    R : ndarray, shape (3, 3)
+        ``R @ d_world = d_camera``; ``R @ (0, -1, 0) == up_direction(roll, pitch)``.
+    """
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    r_roll = np.array([[cr, sr, 0.0], [-sr, cr, 0.0], [0.0, 0.0, 1.0]])
+    r_pitch = np.array([[1.0, 0.0, 0.0], [0.0, cp, sp], [0.0, -sp, cp]])
+    r_yaw = np.array([[cy, 0.0, -sy], [0.0, 1.0, 0.0], [sy, 0.0, cy]])
+    out: NDArray[np.float64] = r_roll @ r_pitch @ r_yaw
+    return out
+
+
+def roll_pitch_from_up(up: ArrayLike) -> tuple[float, float]:
+    """Roll and pitch (radians) of a camera whose world-up direction is ``up``.
+
+    Parameters
+    ----------
+    up : array_like, shape (3,)
+        World up in camera axes; need not be unit length.
+
+    Returns
+    -------
+    roll, pitch : float
+        Radians; roll in ``(-π, π]``, pitch in ``[-π/2, π/2]``. At pitch ±π/2 roll is
+        undefined and returned as 0.
+    """
+    a: NDArray[Any] = np.asarray(up, dtype=np.float64)
+    horizontal = math.hypot(a[0], a[1])
+    pitch = math.atan2(a[2], horizontal)
+    roll = math.atan2(-a[0], -a[1]) if horizontal > 0 else 0.0
+    return roll, pitch

@@ -1,0 +1,441 @@
+"""Perspective Fields: the per-pixel Up vector and Latitude of a camera.
+
+For a pixel with unit viewing ray ``r`` and world up ``a`` (camera frame):
+
+- Latitude ``φ = atan2(r·a, ‖r × a‖)``, the angle between the ray and the horizon.
+- Up vector: the unit image direction in which a point moves when it moves up in the
+  world, ``u ∝ d/dc P(r + c·t)`` with ``t = a − (a·r) r`` (paper Eq. 1).
+
+Two routes compute it: the closed form (the analytic derivative of each model's
+projection; for the pinhole, a separable formula) and finite differences of the
+projection, which works for any model and checks the closed forms in the tests.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, DTypeLike, NDArray
+
+from ._checks import as_float_array, float_dtype, points
+from .cameras import Camera, Pinhole
+from .errors import InvalidInputError, InvalidTypeError
+
+__all__ = [
+    "FINITE_DIFFERENCE_STEP",
+    "ZENITH_TOLERANCE",
+    "PerspectiveField",
+    "perspective_at",
+    "perspective_field",
+]
+
+Method = Literal["auto", "closed_form", "finite_difference"]
+FloatArray = NDArray[np.floating[Any]]
+BoolArray = NDArray[np.bool_]
+
+#: A pixel is invalid when ``sin`` of its ray's angle to the zenith or nadir is below this.
+ZENITH_TOLERANCE = 1e-9
+#: Angular step (radians) of the central difference on the tangent plane.
+FINITE_DIFFERENCE_STEP = 1e-5
+#: Pixels processed per block (bounds temporary memory and keeps work in cache).
+_BLOCK = 1 << 14
+_METHODS = ("auto", "closed_form", "finite_difference")
+
+
+class PerspectiveField:
+    """Up vectors, latitudes and validity of a set of pixels (an image or any points).
+
+    Parameters
+    ----------
+    up : array_like, shape (..., 2)
+        Up vectors in pixel axes (x right, y down). Non-unit vectors are normalised; a
+        zero-length vector at a valid pixel is an error.
+    latitude : array_like, shape (...)
+        Radians in ``[-π/2, π/2]``, positive above the horizon.
+    valid : array_like of bool, shape (...), optional
+        Defined pixels. Default: where both ``up`` and ``latitude`` are finite.
+        Invalid pixels are stored as NaN.
+
+    Notes
+    -----
+    The arrays are read-only; up and latitude share one float dtype (float32 or
+    float64; integers become float64). The same type holds a full ``(H, W)`` field
+    (``up (H, W, 2)``) and a set of points (``up (N, 2)``).
+
+    Examples
+    --------
+    >>> import numpy as np, pfields as pf
+    >>> f = pf.PerspectiveField(np.array([[0.0, -2.0]]), np.array([0.1]))
+    >>> f.up.tolist(), f.valid.tolist()
+    ([[0.0, -1.0]], [True])
+    """
+
+    __slots__ = ("_latitude", "_up", "_valid")
+
+    _up: FloatArray
+    _latitude: FloatArray
+    _valid: BoolArray
+
+    def __init__(self, up: ArrayLike, latitude: ArrayLike, valid: ArrayLike | None = None):
+        u = as_float_array("up", up)
+        lat = as_float_array("latitude", latitude)
+        if u.ndim == 0 or u.shape[-1] != 2:
+            hint = " — is this an RGB image?" if u.ndim >= 1 and u.shape[-1] in (3, 4) else ""
+            raise InvalidInputError(f"up must have shape (..., H, W, 2); got {u.shape}{hint}")
+        if u.shape[:-1] != lat.shape:
+            raise InvalidInputError(
+                f"latitude must have shape {u.shape[:-1]} to match up {u.shape}; got {lat.shape}"
+            )
+        dtype = np.result_type(u.dtype, lat.dtype)
+        u = u.astype(dtype)
+        lat = lat.astype(dtype)
+        finite = np.isfinite(lat) & np.isfinite(u).all(axis=-1)
+        if valid is None:
+            mask = finite
+        else:
+            mask = np.asarray(valid)
+            if mask.dtype != np.bool_:
+                raise InvalidTypeError(f"valid must be a bool array; got dtype {mask.dtype}")
+            if mask.shape != lat.shape:
+                raise InvalidInputError(f"valid must have shape {lat.shape}; got {mask.shape}")
+            bad = mask & ~finite
+            if bad.any():
+                where = tuple(int(i) for i in np.argwhere(bad)[0])
+                raise InvalidInputError(
+                    f"up and latitude must be finite where valid is True; "
+                    f"{int(bad.sum())} pixel(s) are not, the first at index {where}"
+                )
+            mask = mask.copy()
+        norm = np.hypot(u[..., 0], u[..., 1])
+        zero = mask & (norm == 0)
+        if zero.any():
+            where = tuple(int(i) for i in np.argwhere(zero)[0])
+            raise InvalidInputError(
+                f"up vectors must be non-zero where valid; {int(zero.sum())} are zero, "
+                f"the first at index {where}"
+            )
+        with np.errstate(invalid="ignore"):
+            out_of_range = mask & (np.abs(lat) > math.pi / 2 * (1 + 1e-7))
+        if out_of_range.any():
+            worst = float(np.max(np.abs(lat[out_of_range])))
+            raise InvalidInputError(
+                f"latitude must lie in [-π/2, π/2] radians; got |latitude| up to {worst:g}"
+                " — is it in degrees? Use np.radians"
+            )
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = u / norm[..., None]
+        u[~mask] = np.nan
+        lat = np.clip(lat, -math.pi / 2, math.pi / 2)
+        lat[~mask] = np.nan
+        self._set(u, lat, mask)
+
+    def _set(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> None:
+        for arr in (up, latitude, valid):
+            arr.setflags(write=False)
+        object.__setattr__(self, "_up", up)
+        object.__setattr__(self, "_latitude", latitude)
+        object.__setattr__(self, "_valid", valid)
+
+    @classmethod
+    def _trusted(cls, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> PerspectiveField:
+        """Wrap arrays that already satisfy the invariants (no copy, no checks)."""
+        field = cls.__new__(cls)
+        field._set(up, latitude, valid)
+        return field
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError("PerspectiveField is immutable")
+
+    @property
+    def up(self) -> FloatArray:
+        """Unit up vectors, shape (..., 2), pixel axes; NaN where invalid."""
+        return self._up
+
+    @property
+    def latitude(self) -> FloatArray:
+        """Latitudes in radians, shape (...); NaN where invalid."""
+        return self._latitude
+
+    @property
+    def valid(self) -> BoolArray:
+        """Where the field is defined, bool, shape (...)."""
+        return self._valid
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Shape of the pixel grid or point set (the latitude's shape)."""
+        return tuple(self._latitude.shape)
+
+    @property
+    def dtype(self) -> np.dtype[Any]:
+        """The float dtype of ``up`` and ``latitude``."""
+        return self._latitude.dtype
+
+    @property
+    def height(self) -> int:
+        """Number of rows of a field over an image (``shape[-2]``)."""
+        if self._latitude.ndim < 2:
+            raise InvalidInputError(f"a field of shape {self.shape} has no height")
+        return int(self._latitude.shape[-2])
+
+    @property
+    def width(self) -> int:
+        """Number of columns of a field over an image (``shape[-1]``)."""
+        if self._latitude.ndim < 2:
+            raise InvalidInputError(f"a field of shape {self.shape} has no width")
+        return int(self._latitude.shape[-1])
+
+    def astype(self, dtype: DTypeLike) -> PerspectiveField:
+        """The same field with up and latitude in another float dtype."""
+        dt = float_dtype(dtype)
+        return PerspectiveField._trusted(
+            self._up.astype(dt), self._latitude.astype(dt), self._valid
+        )
+
+    def __getitem__(self, index: Any) -> PerspectiveField:
+        """Index the pixel dimensions, e.g. ``field[10:50, 20:80]`` (a view, no copy)."""
+        lat = self._latitude[index]
+        if not isinstance(lat, np.ndarray):
+            lat = np.asarray(lat)
+        return PerspectiveField._trusted(self._up[index], lat, np.asarray(self._valid[index]))
+
+    def __repr__(self) -> str:
+        return (
+            f"PerspectiveField(shape={self.shape}, dtype={self.dtype}, "
+            f"valid={int(self._valid.sum())}/{self._valid.size})"
+        )
+
+
+def _check_camera(camera: object) -> Camera:
+    if not isinstance(camera, Camera):
+        raise InvalidTypeError(f"camera must be a pfields camera; got {type(camera).__name__}")
+    return camera
+
+
+def _resolve_method(camera: Camera, method: str) -> str:
+    if method not in _METHODS:
+        raise InvalidInputError(f"method must be one of {_METHODS}; got {method!r}")
+    if method == "auto":
+        return "closed_form" if camera._has_differential else "finite_difference"
+    if method == "closed_form" and not camera._has_differential:
+        raise InvalidInputError(
+            f"method='closed_form' is not available for {type(camera).__name__}; "
+            "use 'finite_difference' or 'auto'"
+        )
+    return method
+
+
+def perspective_field(
+    camera: Camera, *, method: Method = "auto", dtype: DTypeLike = np.float64
+) -> PerspectiveField:
+    """The Perspective Field of every pixel of a camera's image.
+
+    Parameters
+    ----------
+    camera : Camera
+        Any pfields camera.
+    method : {"auto", "closed_form", "finite_difference"}, optional
+        ``"closed_form"`` uses the analytic derivative of the projection (every built-in
+        model; a separable formula for :class:`Pinhole`), ``"finite_difference"`` a
+        central difference of the projection on the tangent plane (any model).
+        ``"auto"`` takes the closed form where there is one.
+    dtype : {float64, float32}, optional
+        Output float type. Computations are done in float64 except for the per-pixel
+        stage of the pinhole closed form, which runs in the requested dtype.
+
+    Returns
+    -------
+    PerspectiveField
+        ``up (H, W, 2)``, ``latitude (H, W)`` in radians, ``valid (H, W)``; pixel
+        ``(i, j)`` is sampled at its centre ``(j + 0.5, i + 0.5)``. Pixels the model
+        cannot unproject, and pixels looking within ``ZENITH_TOLERANCE`` of the zenith
+        or nadir (up undefined), are NaN and invalid.
+
+    Notes
+    -----
+    Pinhole closed form: with ``xn = (x − cx)/fx``, ``yn = (y − cy)/fy``,
+    ``u ∝ (fx (ax − xn az), fy (ay − yn az))`` — toward the vertical vanishing point
+    ``K a`` — and ``φ = atan2(q·a, ‖q × a‖)`` with ``q = (xn, yn, 1)``. The ``x`` and
+    ``y`` parts are per column and per row; only their combination is per pixel.
+
+    References
+    ----------
+    L. Jin et al., "Perspective Fields for Single Image Camera Calibration", CVPR 2023.
+
+    Examples
+    --------
+    >>> import pfields as pf
+    >>> cam = pf.Pinhole.from_degrees(64, 48, vfov_deg=60, pitch_deg=10)
+    >>> f = pf.perspective_field(cam)
+    >>> f.up.shape, f.latitude.shape, bool(f.valid.all())
+    ((48, 64, 2), (48, 64), True)
+    """
+    cam = _check_camera(camera)
+    resolved = _resolve_method(cam, method)
+    dt = float_dtype(dtype)
+    h, w = cam.height, cam.width
+    up = np.empty((h, w, 2), dtype=dt)
+    latitude = np.empty((h, w), dtype=dt)
+    valid = np.empty((h, w), dtype=bool)
+    if resolved == "closed_form" and isinstance(cam, Pinhole):
+        _pinhole_grid(cam, up, latitude, valid)
+    else:
+        xs = np.arange(w, dtype=np.float64) + 0.5
+        rows = max(1, _BLOCK // w)
+        for i0 in range(0, h, rows):
+            i1 = min(h, i0 + rows)
+            xy = np.empty((i1 - i0, w, 2))
+            xy[..., 0] = xs
+            xy[..., 1] = (np.arange(i0, i1, dtype=np.float64) + 0.5)[:, None]
+            _fill(cam, xy, resolved, up[i0:i1], latitude[i0:i1], valid[i0:i1])
+    return PerspectiveField._trusted(up, latitude, valid)
+
+
+def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") -> PerspectiveField:
+    """The Perspective Field at arbitrary pixel positions.
+
+    Parameters
+    ----------
+    camera : Camera
+        Any pfields camera.
+    xy : array_like, shape (..., 2)
+        Pixel coordinates (pixel centres at ``+0.5``). The output dtype follows
+        ``xy`` (float32 stays float32; integers become float64).
+    method : {"auto", "closed_form", "finite_difference"}, optional
+        As in :func:`perspective_field`.
+
+    Returns
+    -------
+    PerspectiveField
+        ``up (..., 2)``, ``latitude (...)``, ``valid (...)``.
+    """
+    cam = _check_camera(camera)
+    resolved = _resolve_method(cam, method)
+    p = points("xy", xy, 2)
+    shape = p.shape[:-1]
+    flat = p.reshape(-1, 2).astype(np.float64, copy=False)
+    n = flat.shape[0]
+    up = np.empty((n, 2), dtype=p.dtype)
+    latitude = np.empty(n, dtype=p.dtype)
+    valid = np.empty(n, dtype=bool)
+    for i0 in range(0, n, _BLOCK):
+        i1 = min(n, i0 + _BLOCK)
+        _fill(cam, flat[i0:i1], resolved, up[i0:i1], latitude[i0:i1], valid[i0:i1])
+    return PerspectiveField._trusted(
+        up.reshape(*shape, 2), latitude.reshape(shape), valid.reshape(shape)
+    )
+
+
+def _fill(
+    cam: Camera,
+    xy: NDArray[np.float64],
+    method: str,
+    up_out: FloatArray,
+    latitude_out: FloatArray,
+    valid_out: BoolArray,
+) -> None:
+    """Generic kernel: fields at pixel positions ``xy (..., 2)`` into the outputs."""
+    ax, ay, az = cam.up_direction
+    with np.errstate(all="ignore"):
+        r, valid = cam._unproject(xy)
+        rx, ry, rz = r[..., 0], r[..., 1], r[..., 2]
+        # c = r × a and its length: ‖r × a‖ = sin(angle to the zenith).
+        cx = ry * az - rz * ay
+        cy = rz * ax - rx * az
+        cz = rx * ay - ry * ax
+        sine = np.sqrt(cx * cx + cy * cy + cz * cz)
+        latitude = np.arctan2(rx * ax + ry * ay + rz * az, sine)
+        valid &= sine > ZENITH_TOLERANCE
+        # t̂ = (r × a) × r / ‖r × a‖: the unit tangent toward the zenith.
+        inv = 1.0 / sine
+        t = np.stack(
+            [(cy * rz - cz * ry) * inv, (cz * rx - cx * rz) * inv, (cx * ry - cy * rx) * inv],
+            axis=-1,
+        )
+        if method == "closed_form":
+            d = cam._differential(r, t)
+        else:
+            h = FINITE_DIFFERENCE_STEP
+            forward, valid_f = cam._project(r + h * t)
+            backward, valid_b = cam._project(r - h * t)
+            d = cam._wrap_difference(forward - backward)
+            valid &= valid_f & valid_b
+        norm = np.hypot(d[..., 0], d[..., 1])
+        valid &= np.isfinite(latitude) & (norm > 0) & np.isfinite(norm)
+        up_out[...] = d / norm[..., None]
+        latitude_out[...] = latitude
+    valid_out[...] = valid
+    up_out[~valid] = np.nan
+    latitude_out[~valid] = np.nan
+
+
+def _pinhole_grid(cam: Pinhole, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> None:
+    """Separable closed form of the pinhole field, written into preallocated outputs."""
+    h, w = cam.height, cam.width
+    dt = up.dtype
+    ax, ay, az = cam.up_direction
+    xn = (np.arange(w, dtype=np.float64) + 0.5 - cam.cx) / cam.fx
+    yn = (np.arange(h, dtype=np.float64) + 0.5 - cam.cy) / cam.fy
+    # q = (xn, yn, 1); q × a = (yn az − ay, ax − xn az, xn ay − yn ax).
+    c_row = yn * az - ay  # first component, per row
+    c_col = ax - xn * az  # second component, per column
+    p_col = (xn * ay).astype(dt)
+    p_row = (yn * ax).astype(dt)
+    cross2 = (c_row * c_row).astype(dt)[:, None], (c_col * c_col).astype(dt)[None, :]
+    dot_col = (xn * ax + az).astype(dt)
+    dot_row = (yn * ay).astype(dt)
+    ux_col = cam.fx * c_col
+    uy_row = -cam.fy * c_row
+    ux2 = (ux_col * ux_col).astype(dt)
+    uy2 = (uy_row * uy_row).astype(dt)[:, None]
+    ux_col_t = ux_col.astype(dt)
+    uy_row_t = uy_row.astype(dt)[:, None]
+    rows = max(1, _BLOCK // w)
+    tmp_full = np.empty((rows, w), dtype=dt)
+    with np.errstate(all="ignore"):
+        for i0 in range(0, h, rows):
+            i1 = min(h, i0 + rows)
+            tmp = tmp_full[: i1 - i0]
+            lat = latitude[i0:i1]
+            # ‖q × a‖ = sqrt(c_row² + c_col² + (p_col − p_row)²)
+            np.subtract(p_col[None, :], p_row[i0:i1, None], out=tmp)
+            np.multiply(tmp, tmp, out=tmp)
+            tmp += cross2[0][i0:i1]
+            tmp += cross2[1]
+            np.sqrt(tmp, out=tmp)
+            np.add(dot_col[None, :], dot_row[i0:i1, None], out=lat)
+            np.arctan2(lat, tmp, out=lat)
+            # up = (ux, uy) / ‖(ux, uy)‖
+            np.add(ux2[None, :], uy2[i0:i1], out=tmp)
+            np.sqrt(tmp, out=tmp)
+            np.divide(ux_col_t[None, :], tmp, out=up[i0:i1, :, 0])
+            np.divide(uy_row_t[i0:i1], tmp, out=up[i0:i1, :, 1])
+    valid[...] = True
+    _mark_pinhole_zenith(cam, up, latitude, valid)
+
+
+def _mark_pinhole_zenith(
+    cam: Pinhole, up: FloatArray, latitude: FloatArray, valid: BoolArray
+) -> None:
+    """Invalidate the (at most four) pixels next to the vertical vanishing point."""
+    ax, ay, az = cam.up_direction
+    if az == 0:
+        return
+    vx = cam.fx * ax / az + cam.cx
+    vy = cam.fy * ay / az + cam.cy
+    if not (-1 <= vx <= cam.width + 1 and -1 <= vy <= cam.height + 1):
+        return
+    j0, i0 = math.floor(vx - 0.5), math.floor(vy - 0.5)
+    for i in (i0, i0 + 1):
+        for j in (j0, j0 + 1):
+            if 0 <= i < cam.height and 0 <= j < cam.width:
+                xn = (j + 0.5 - cam.cx) / cam.fx
+                yn = (i + 0.5 - cam.cy) / cam.fy
+                q = np.array([xn, yn, 1.0])
+                sine = np.linalg.norm(np.cross(q, [ax, ay, az])) / np.linalg.norm(q)
+                if sine <= ZENITH_TOLERANCE:
+                    valid[i, j] = False
+                    up[i, j] = np.nan
+                    latitude[i, j] = np.nan

@@ -1,0 +1,180 @@
+"""Files: Perspective Fields as ``.npz`` with JSON metadata, and images.
+
+A field file holds the arrays ``up (H, W, 2)``, ``latitude (H, W)``, ``valid (H, W)``
+and ``metadata``, a JSON string with the conventions id, the units, the pfields version
+and, when known, the camera (:func:`pfields.cameras.camera_to_dict`). Loading checks
+all of it; nothing is silently reinterpreted.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .cameras import Camera, camera_from_dict, camera_to_dict
+from .conventions import CONVENTIONS_ID
+from .errors import FileFormatError, InvalidInputError, InvalidTypeError
+from .fields import PerspectiveField
+
+__all__ = ["load_camera", "load_field", "load_metadata", "read_image", "save_field", "write_image"]
+
+_KEYS = ("up", "latitude", "valid", "metadata")
+_UNITS = {"up": "unit vector, pixel axes (x right, y down)", "latitude": "radians"}
+
+PathLike = str | os.PathLike[str]
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def save_field(
+    path: PathLike,
+    field: PerspectiveField,
+    *,
+    camera: Camera | None = None,
+    metadata: dict[str, Any] | None = None,
+    compress: bool = False,
+) -> Path:
+    """Write a field (and optionally its camera) to an ``.npz`` file.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Destination; ``.npz`` is appended when missing.
+    field : PerspectiveField
+        Any shape.
+    camera : Camera, optional
+        The camera the field belongs to, stored in the metadata.
+    metadata : dict, optional
+        Extra JSON-serialisable entries, stored under ``"user"``.
+    compress : bool, optional
+        Use ``numpy.savez_compressed`` (smaller, slower).
+
+    Returns
+    -------
+    Path
+        The path written.
+    """
+    if not isinstance(field, PerspectiveField):
+        raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
+    meta: dict[str, Any] = {
+        "conventions": CONVENTIONS_ID,
+        "units": _UNITS,
+        "pfields_version": _version(),
+        "camera": None if camera is None else camera_to_dict(camera),
+    }
+    if metadata is not None:
+        meta["user"] = metadata
+    try:
+        text = json.dumps(meta)
+    except TypeError as error:
+        raise InvalidInputError(f"metadata must be JSON-serialisable: {error}") from error
+    out = Path(path)
+    if out.suffix != ".npz":
+        out = out.with_name(out.name + ".npz")
+    save = np.savez_compressed if compress else np.savez
+    save(out, up=field.up, latitude=field.latitude, valid=field.valid, metadata=np.array(text))
+    return out
+
+
+def _read(path: PathLike) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
+    p = Path(path)
+    try:
+        with np.load(p, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise
+    except Exception as error:
+        raise FileFormatError(f"{p}: not a readable .npz field file ({error})") from error
+    missing = [k for k in _KEYS if k not in arrays]
+    if missing:
+        raise FileFormatError(
+            f"{p}: missing keys {missing}; a field file has {list(_KEYS)}, found {sorted(arrays)}"
+        )
+    try:
+        meta = json.loads(str(arrays["metadata"]))
+    except ValueError as error:
+        raise FileFormatError(f"{p}: metadata is not valid JSON ({error})") from error
+    if not isinstance(meta, dict) or meta.get("conventions") != CONVENTIONS_ID:
+        found = meta.get("conventions") if isinstance(meta, dict) else meta
+        raise FileFormatError(
+            f"{p}: conventions id {found!r} is not pfields' {CONVENTIONS_ID!r}; "
+            "convert the file with the tool that wrote it"
+        )
+    return arrays, meta
+
+
+def load_field(path: PathLike) -> PerspectiveField:
+    """Read a field written by :func:`save_field`.
+
+    Raises
+    ------
+    FileFormatError
+        Wrong keys, shapes, dtypes or conventions id.
+    """
+    arrays, _ = _read(path)
+    try:
+        return PerspectiveField(arrays["up"], arrays["latitude"], arrays["valid"])
+    except (InvalidInputError, InvalidTypeError) as error:
+        raise FileFormatError(f"{path}: {error}") from error
+
+
+def load_metadata(path: PathLike) -> dict[str, Any]:
+    """The JSON metadata of a field file, as a dict."""
+    return _read(path)[1]
+
+
+def load_camera(path: PathLike) -> Camera | None:
+    """The camera stored in a field file, or ``None`` when none was saved."""
+    description = load_metadata(path).get("camera")
+    return None if description is None else camera_from_dict(description)
+
+
+def read_image(path: PathLike) -> NDArray[Any]:
+    """Read an image file as RGB (or grey, or RGBA) with its bit depth kept.
+
+    Returns
+    -------
+    image : ndarray, shape (H, W) or (H, W, C)
+        ``uint8`` or ``uint16``; colour channels in RGB order.
+    """
+    import cv2
+
+    p = Path(path)
+    image = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise FileFormatError(f"{p}: not a readable image")
+    if image.ndim == 3 and image.shape[2] == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    elif image.ndim == 3 and image.shape[2] == 4:
+        image = cv2.cvtColor(image, cv2.COLOR_BGRA2RGBA)
+    return np.asarray(image)
+
+
+def write_image(path: PathLike, image: NDArray[Any]) -> Path:
+    """Write an RGB, RGBA or grey ``uint8``/``uint16`` image (format from the suffix)."""
+    import cv2
+
+    arr = np.asarray(image)
+    if arr.dtype not in (np.uint8, np.uint16):
+        raise InvalidTypeError(f"image must be uint8 or uint16; got {arr.dtype}")
+    if arr.ndim == 3 and arr.shape[2] == 3:
+        arr = cv2.cvtColor(arr, cv2.COLOR_RGB2BGR)
+    elif arr.ndim == 3 and arr.shape[2] == 4:
+        arr = cv2.cvtColor(arr, cv2.COLOR_RGBA2BGRA)
+    elif arr.ndim != 2 and not (arr.ndim == 3 and arr.shape[2] == 1):
+        raise InvalidInputError(
+            f"image must have shape (H, W), (H, W, 3) or (H, W, 4); got {arr.shape}"
+        )
+    p = Path(path)
+    if not cv2.imwrite(str(p), arr):
+        raise FileFormatError(f"{p}: could not write an image with this suffix")
+    return p
