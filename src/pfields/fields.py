@@ -124,8 +124,10 @@ class PerspectiveField:
                 f"latitude must lie in [-π/2, π/2] radians; got |latitude| up to {worst:g}"
                 " — is it in degrees? Use np.radians"
             )
+        # Renormalise vectors that are not unit to within rounding (unit ones stay exact).
         with np.errstate(invalid="ignore", divide="ignore"):
-            u = u / norm[..., None]
+            off = mask & (np.abs(norm - 1) > 8 * np.finfo(dtype).eps)
+            u = np.where(off[..., None], u / norm[..., None], u)
         u[~mask] = np.nan
         lat = np.clip(lat, -math.pi / 2, math.pi / 2)
         lat[~mask] = np.nan
@@ -337,38 +339,41 @@ def _fill(
     valid_out: BoolArray,
 ) -> None:
     """Generic kernel: fields at pixel positions ``xy (..., 2)`` into the outputs."""
-    ax, ay, az = cam.up_direction
+    ax, ay, az = (float(v) for v in cam.up_direction)
     with np.errstate(all="ignore"):
-        r, valid = cam._unproject(xy)
-        rx, ry, rz = r[..., 0], r[..., 1], r[..., 2]
-        # c = r × a and its length: ‖r × a‖ = sin(angle to the zenith).
-        cx = ry * az - rz * ay
-        cy = rz * ax - rx * az
-        cz = rx * ay - ry * ax
-        sine = np.sqrt(cx * cx + cy * cy + cz * cz)
-        latitude = np.arctan2(rx * ax + ry * ay + rz * az, sine)
+        rx, ry, rz, valid = cam._unproject_c(xy[..., 0], xy[..., 1])
+        # ‖r × a‖ = sin(angle to the zenith): computed from the cross product (precise
+        # near the zenith), used for the latitude and the validity.
+        dot = rx * ax + ry * ay + rz * az
+        c1 = ry * az - rz * ay
+        c2 = rz * ax - rx * az
+        c3 = rx * ay - ry * ax
+        sine = np.sqrt(c1 * c1 + c2 * c2 + c3 * c3)
+        latitude_out[...] = np.arctan2(dot, sine)
         valid &= sine > ZENITH_TOLERANCE
-        # t̂ = (r × a) × r / ‖r × a‖: the unit tangent toward the zenith.
+        # Unit tangent toward the zenith, t̂ = (a − (a·r) r) / ‖r × a‖.
         inv = 1.0 / sine
-        t = np.stack(
-            [(cy * rz - cz * ry) * inv, (cz * rx - cx * rz) * inv, (cx * ry - cy * rx) * inv],
-            axis=-1,
-        )
+        tx = (ax - dot * rx) * inv
+        ty = (ay - dot * ry) * inv
+        tz = (az - dot * rz) * inv
         if method == "closed_form":
-            d = cam._differential(r, t)
+            dx, dy = cam._differential_c(rx, ry, rz, tx, ty, tz)
         else:
             h = FINITE_DIFFERENCE_STEP
-            forward, valid_f = cam._project(r + h * t)
-            backward, valid_b = cam._project(r - h * t)
-            d = cam._wrap_difference(forward - backward)
+            xf, yf, valid_f = cam._project_c(rx + h * tx, ry + h * ty, rz + h * tz)
+            xb, yb, valid_b = cam._project_c(rx - h * tx, ry - h * ty, rz - h * tz)
+            dx, dy = cam._wrap_c(xf - xb, yf - yb)
             valid &= valid_f & valid_b
-        norm = np.hypot(d[..., 0], d[..., 1])
-        valid &= np.isfinite(latitude) & (norm > 0) & np.isfinite(norm)
-        up_out[...] = d / norm[..., None]
-        latitude_out[...] = latitude
+        norm = np.sqrt(dx * dx + dy * dy)
+        valid &= np.isfinite(latitude_out) & (norm > 0) & np.isfinite(norm)
+        inv = 1.0 / norm
+        up_out[..., 0] = dx * inv
+        up_out[..., 1] = dy * inv
     valid_out[...] = valid
-    up_out[~valid] = np.nan
-    latitude_out[~valid] = np.nan
+    invalid = ~valid
+    if invalid.any():
+        up_out[invalid] = np.nan
+        latitude_out[invalid] = np.nan
 
 
 def _pinhole_grid(cam: Pinhole, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> None:
@@ -421,7 +426,9 @@ def _mark_pinhole_zenith(
 ) -> None:
     """Invalidate the (at most four) pixels next to the vertical vanishing point."""
     ax, ay, az = cam.up_direction
-    if az == 0:
+    # The vanishing point K a / az lies in the image only if |az| is not tiny.
+    limit = 2.0 * (cam.width + cam.height + abs(cam.cx) + abs(cam.cy)) / min(cam.fx, cam.fy)
+    if abs(az) * limit < max(abs(ax), abs(ay)):
         return
     vx = cam.fx * ax / az + cam.cx
     vy = cam.fy * ay / az + cam.cy

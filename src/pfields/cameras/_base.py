@@ -17,6 +17,7 @@ __all__ = ["Camera"]
 
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
+Array = NDArray[np.float64]
 
 #: Largest accepted ``|roll|`` in radians (rolls beyond ±π are allowed, e.g. after a flip).
 ROLL_LIMIT = 2 * math.pi
@@ -98,31 +99,52 @@ class Camera(abc.ABC):
         """Return a copy with some parameters changed (validated again)."""
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
-    # -- private kernels: float64 arrays in, no validation ------------------------------
+    # -- private kernels: float64 components in, no validation --------------------------
+    # The component kernels (``*_c``) are what subclasses implement; the array forms
+    # below wrap them for callers holding ``(..., 2)`` / ``(..., 3)`` arrays.
 
     @abc.abstractmethod
-    def _project(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
-        """Project points ``s (..., 3)``; return xy (NaN where invalid) and valid."""
+    def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        """Project points ``(sx, sy, sz)`` (any length); return x, y and valid."""
 
     @abc.abstractmethod
-    def _unproject(self, xy: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
-        """Unit rays through ``xy (..., 2)``; NaN where invalid."""
+    def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        """Unit rays ``(rx, ry, rz)`` through pixels ``(x, y)``, and valid."""
 
-    def _differential(self, s: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Derivative of the projection at unit rays ``s`` along tangents ``t ⊥ s``.
+    def _differential_c(
+        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+    ) -> tuple[Array, Array]:
+        """Derivative ``(dx, dy)`` of the projection at unit rays ``s`` along ``t ⊥ s``.
 
         Models without an analytic derivative leave this unimplemented; their fields
         then come from the finite-difference path.
         """
         raise NotImplementedError
 
-    def _wrap_difference(self, d: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _wrap_c(self, dx: Array, dy: Array) -> tuple[Array, Array]:
         """Bring a difference of two projections to its shortest representative."""
-        return d
+        return dx, dy
 
     @property
     def _has_differential(self) -> bool:
-        return type(self)._differential is not Camera._differential
+        return type(self)._differential_c is not Camera._differential_c
+
+    def _project(self, s: Array) -> tuple[Array, BoolArray]:
+        """Array form of :meth:`_project_c`: ``s (..., 3)`` to ``xy (..., 2)``."""
+        x, y, valid = self._project_c(s[..., 0], s[..., 1], s[..., 2])
+        return np.stack([x, y], axis=-1), valid
+
+    def _unproject(self, xy: Array) -> tuple[Array, BoolArray]:
+        """Array form of :meth:`_unproject_c`: ``xy (..., 2)`` to rays ``(..., 3)``."""
+        rx, ry, rz, valid = self._unproject_c(xy[..., 0], xy[..., 1])
+        return np.stack([rx, ry, rz], axis=-1), valid
+
+    def _differential(self, s: Array, t: Array) -> Array:
+        """Array form of :meth:`_differential_c`: ``s, t (..., 3)`` to ``(..., 2)``."""
+        dx, dy = self._differential_c(
+            s[..., 0], s[..., 1], s[..., 2], t[..., 0], t[..., 1], t[..., 2]
+        )
+        return np.stack([dx, dy], axis=-1)
 
     def _parameters(self) -> dict[str, Any]:
         """Parameters as plain Python values, for files and reports."""
@@ -162,8 +184,3 @@ def set_fields(obj: object, **values: Any) -> None:
     """Store cleaned values on a frozen dataclass."""
     for name, value in values.items():
         object.__setattr__(obj, name, value)
-
-
-def split(a: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-    """Components along the last axis."""
-    return tuple(a[..., k] for k in range(a.shape[-1]))

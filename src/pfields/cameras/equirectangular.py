@@ -6,10 +6,9 @@ import dataclasses
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .._checks import check_size
-from ._base import BoolArray, Camera, check_intrinsics, check_orientation, set_fields, split
+from ._base import Array, BoolArray, Camera, check_intrinsics, check_orientation, set_fields
 
 __all__ = ["Equirectangular"]
 
@@ -74,34 +73,29 @@ class Equirectangular(Camera):
         h = check_size("height", height)
         return cls(w, h, w / (2 * math.pi), h / math.pi, w / 2.0, h / 2.0, roll=roll, pitch=pitch)
 
-    def _project(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
-        sx, sy, sz = split(s)
-        horizontal = np.hypot(sx, sz)
+    def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        horizontal = np.sqrt(sx * sx + sz * sz)
         longitude = np.arctan2(sx, sz)
         latitude = np.arctan2(-sy, horizontal)
         valid = (horizontal > 0) | (sy != 0)
-        xy = np.stack([self.cx + self.fx * longitude, self.cy - self.fy * latitude], axis=-1)
-        return xy, valid
+        return self.cx + self.fx * longitude, self.cy - self.fy * latitude, valid
 
-    def _unproject(self, xy: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
-        longitude = (xy[..., 0] - self.cx) / self.fx
-        latitude = (self.cy - xy[..., 1]) / self.fy
+    def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        longitude = (x - self.cx) * (1.0 / self.fx)
+        latitude = (self.cy - y) * (1.0 / self.fy)
         valid = np.abs(latitude) <= math.pi / 2
         c = np.cos(latitude)
-        rays = np.stack([c * np.sin(longitude), -np.sin(latitude), c * np.cos(longitude)], axis=-1)
-        return rays, valid
+        return c * np.sin(longitude), -np.sin(latitude), c * np.cos(longitude), valid
 
-    def _differential(self, s: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
-        sx, sy, sz = split(s)
-        tx, ty, tz = split(t)
+    def _differential_c(
+        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+    ) -> tuple[Array, Array]:
         h2 = sx * sx + sz * sz
         horizontal = np.sqrt(h2)
         d_longitude = (sz * tx - sx * tz) / h2
-        d_latitude = -ty * horizontal + sy * (sx * tx + sz * tz) / horizontal
-        return np.stack([self.fx * d_longitude, -self.fy * d_latitude], axis=-1)
+        d_latitude = sy * (sx * tx + sz * tz) / horizontal - ty * horizontal
+        return self.fx * d_longitude, -self.fy * d_latitude
 
-    def _wrap_difference(self, d: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _wrap_c(self, dx: Array, dy: Array) -> tuple[Array, Array]:
         period = 2 * math.pi * self.fx
-        out: NDArray[np.float64] = d.copy()
-        out[..., 0] = (d[..., 0] + period / 2) % period - period / 2
-        return out
+        return (dx + period / 2) % period - period / 2, dy

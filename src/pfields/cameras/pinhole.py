@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from .._checks import check_angle, check_finite, check_size
 from ..errors import InvalidInputError
-from ._base import BoolArray, Camera, check_intrinsics, check_orientation, set_fields, split
+from ._base import Array, BoolArray, Camera, check_intrinsics, check_orientation, set_fields
 
 __all__ = ["Pinhole"]
 
@@ -152,23 +152,18 @@ class Pinhole(Camera):
         """``K``, shape (3, 3), in pfields pixel coordinates (centres at ``+0.5``)."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
-    def _project(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
-        sx, sy, sz = split(s)
-        valid = sz > 0
-        xy = np.stack([self.fx * sx / sz + self.cx, self.fy * sy / sz + self.cy], axis=-1)
-        return xy, valid
+    def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        inv = 1.0 / sz
+        return self.fx * sx * inv + self.cx, self.fy * sy * inv + self.cy, sz > 0
 
-    def _unproject(self, xy: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
-        xn = (xy[..., 0] - self.cx) / self.fx
-        yn = (xy[..., 1] - self.cy) / self.fy
+    def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xn = (x - self.cx) * (1.0 / self.fx)
+        yn = (y - self.cy) * (1.0 / self.fy)
         inv = 1.0 / np.sqrt(xn * xn + yn * yn + 1.0)
-        rays = np.stack([xn * inv, yn * inv, inv], axis=-1)
-        return rays, np.ones(xy.shape[:-1], dtype=bool)
+        return xn * inv, yn * inv, inv, np.ones(x.shape, dtype=bool)
 
-    def _differential(self, s: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
-        sx, sy, sz = split(s)
-        tx, ty, tz = split(t)
+    def _differential_c(
+        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+    ) -> tuple[Array, Array]:
         inv = 1.0 / (sz * sz)
-        return np.stack(
-            [self.fx * (tx * sz - sx * tz) * inv, self.fy * (ty * sz - sy * tz) * inv], axis=-1
-        )
+        return self.fx * (tx * sz - sx * tz) * inv, self.fy * (ty * sz - sy * tz) * inv

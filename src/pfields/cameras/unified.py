@@ -6,11 +6,10 @@ import dataclasses
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .._checks import check_finite, check_size
 from ..errors import InvalidInputError
-from ._base import BoolArray, Camera, check_intrinsics, check_orientation, set_fields, split
+from ._base import Array, BoolArray, Camera, check_intrinsics, check_orientation, set_fields
 
 __all__ = ["UnifiedSpherical"]
 
@@ -128,31 +127,25 @@ class UnifiedSpherical(Camera):
             pitch=pitch,
         )
 
-    def _project(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
-        norm = np.sqrt(np.sum(s * s, axis=-1))
-        sx, sy, sz = (c / norm for c in split(s))
-        denominator = sz + self.xi
-        valid = sz > -1.0 / self.xi if self.xi > 1 else denominator > 0
-        xy = np.stack(
-            [self.fx * sx / denominator + self.cx, self.fy * sy / denominator + self.cy], axis=-1
-        )
-        return xy, valid
+    def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        norm = np.sqrt(sx * sx + sy * sy + sz * sz)
+        z = sz / norm
+        valid = z > -1.0 / self.xi if self.xi > 1 else z + self.xi > 0
+        inv = 1.0 / (sz + self.xi * norm)
+        return self.fx * sx * inv + self.cx, self.fy * sy * inv + self.cy, valid
 
-    def _unproject(self, xy: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
-        mx = (xy[..., 0] - self.cx) / self.fx
-        my = (xy[..., 1] - self.cy) / self.fy
+    def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        mx = (x - self.cx) * (1.0 / self.fx)
+        my = (y - self.cy) * (1.0 / self.fy)
         r2 = mx * mx + my * my
         disc = 1.0 + (1.0 - self.xi * self.xi) * r2
         valid = disc > 0
         lam = (self.xi + np.sqrt(np.where(valid, disc, np.nan))) / (1.0 + r2)
-        rays = np.stack([lam * mx, lam * my, lam - self.xi], axis=-1)
-        return rays, valid
+        return lam * mx, lam * my, lam - self.xi, valid
 
-    def _differential(self, s: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
-        sx, sy, sz = split(s)
-        tx, ty, tz = split(t)
+    def _differential_c(
+        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+    ) -> tuple[Array, Array]:
         d = sz + self.xi
         inv = 1.0 / (d * d)
-        return np.stack(
-            [self.fx * (tx * d - sx * tz) * inv, self.fy * (ty * d - sy * tz) * inv], axis=-1
-        )
+        return self.fx * (tx * d - sx * tz) * inv, self.fy * (ty * d - sy * tz) * inv

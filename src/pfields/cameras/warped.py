@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from .._checks import check_homography, check_size
 from ..errors import InvalidTypeError
-from ._base import BoolArray, Camera, set_fields
+from ._base import Array, BoolArray, Camera, set_fields
 
 __all__ = ["Warped"]
 
@@ -99,38 +99,41 @@ class Warped(Camera):
         }
 
     @staticmethod
-    def _apply(
-        h: NDArray[np.float64], xy: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        x, y = xy[..., 0], xy[..., 1]
+    def _apply(h: Array, x: Array, y: Array) -> tuple[Array, Array, Array]:
+        """Homogeneous image ``(u, v, w)`` of pixels ``(x, y)`` under ``h``."""
         u = h[0, 0] * x + h[0, 1] * y + h[0, 2]
         v = h[1, 0] * x + h[1, 1] * y + h[1, 2]
         w = h[2, 0] * x + h[2, 1] * y + h[2, 2]
-        return u, v, w, np.stack([u / w, v / w], axis=-1)
+        return u, v, w
 
-    def _project(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
-        xy_base, valid = self.base._project(s)
-        _, _, w, xy = self._apply(self.homography, xy_base)
-        return xy, valid & (w > 0)
+    def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        xb, yb, valid = self.base._project_c(sx, sy, sz)
+        u, v, w = self._apply(self.homography, xb, yb)
+        inv = 1.0 / w
+        return u * inv, v * inv, valid & (w > 0)
 
-    def _unproject(self, xy: NDArray[np.float64]) -> tuple[NDArray[np.float64], BoolArray]:
-        inverse: NDArray[np.float64] = self._inverse  # type: ignore[attr-defined]
-        _, _, w, xy_base = self._apply(inverse, xy)
-        rays, valid = self.base._unproject(xy_base)
-        return rays, valid & (w > 0)
+    def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        inverse: Array = self._inverse  # type: ignore[attr-defined]
+        u, v, w = self._apply(inverse, x, y)
+        inv = 1.0 / w
+        rx, ry, rz, valid = self.base._unproject_c(u * inv, v * inv)
+        return rx, ry, rz, valid & (w > 0)
 
-    def _differential(self, s: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _differential_c(
+        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+    ) -> tuple[Array, Array]:
         h = self.homography
-        xy_base, _ = self.base._project(s)
-        d = self.base._differential(s, t)
-        u, v, w, _ = self._apply(h, xy_base)
-        # Jacobian of (u/w, v/w) with respect to the base pixel (x, y).
-        j00 = (h[0, 0] * w - u * h[2, 0]) / (w * w)
-        j01 = (h[0, 1] * w - u * h[2, 1]) / (w * w)
-        j10 = (h[1, 0] * w - v * h[2, 0]) / (w * w)
-        j11 = (h[1, 1] * w - v * h[2, 1]) / (w * w)
-        dx, dy = d[..., 0], d[..., 1]
-        return np.stack([j00 * dx + j01 * dy, j10 * dx + j11 * dy], axis=-1)
+        xb, yb, _ = self.base._project_c(sx, sy, sz)
+        dx, dy = self.base._differential_c(sx, sy, sz, tx, ty, tz)
+        u, v, w = self._apply(h, xb, yb)
+        # Jacobian of (u/w, v/w) with respect to the base pixel, applied to (dx, dy):
+        # J d = (H[:2, :2] d − (u, v)/w · (H[2, :2] · d)) / w.
+        dw = (h[2, 0] * dx + h[2, 1] * dy) / w
+        inv = 1.0 / w
+        return (
+            (h[0, 0] * dx + h[0, 1] * dy - u * dw) * inv,
+            (h[1, 0] * dx + h[1, 1] * dy - v * dw) * inv,
+        )
 
     @property
     def _has_differential(self) -> bool:
