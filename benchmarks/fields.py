@@ -1,0 +1,87 @@
+"""Benchmark perspective_field: ``python benchmarks/fields.py``.
+
+Prints a Markdown table of median milliseconds and peak extra memory for every model and
+path at 640×480 and 1920×1080, beside the memory-bandwidth floor (allocating and filling
+the output arrays once).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import machine, median_ms, peak_mib, table
+
+import pfields as pf
+
+
+def cameras(w: int, h: int) -> dict[str, pf.Camera]:
+    pin = pf.Pinhole.from_degrees(w, h, vfov_deg=60, roll_deg=10, pitch_deg=20, cx=0.45 * w)
+    return {
+        "pinhole": pin,
+        "unified": pf.UnifiedSpherical.from_fov(w, h, 2.6, 0.9, roll=0.2, pitch=0.4),
+        "equirectangular": pf.Equirectangular(
+            w, h, w / (2 * np.pi), h / np.pi, w / 2, h / 2, roll=0.2, pitch=0.4
+        ),
+        "warped pinhole": pf.Warped(
+            pin, np.array([[1.0, 0.05, 3.0], [0.02, 0.95, 2.0], [2e-5, 1e-5, 1.0]]), w, h
+        ),
+    }
+
+
+def floor(w: int, h: int, dtype: type) -> None:
+    up = np.empty((h, w, 2), dtype=dtype)
+    lat = np.empty((h, w), dtype=dtype)
+    valid = np.empty((h, w), dtype=bool)
+    up.fill(1.0)
+    lat.fill(1.0)
+    valid.fill(True)
+
+
+def main() -> None:
+    rows = []
+    for w, h in [(640, 480), (1920, 1080)]:
+        for dtype in (np.float32, np.float64):
+            out_mib = (h * w * (3 * np.dtype(dtype).itemsize + 1)) / 2**20
+            rows.append(
+                [
+                    f"{w}×{h}",
+                    "output alloc + fill (floor)",
+                    np.dtype(dtype).name,
+                    f"{median_ms(lambda w=w, h=h, dtype=dtype: floor(w, h, dtype)):.1f}",
+                    f"{out_mib:.1f}",
+                    "",
+                ]
+            )
+            for name, cam in cameras(w, h).items():
+                methods = ["closed_form", "finite_difference"]
+                for method in methods:
+                    if dtype is np.float32 and name != "pinhole" and method != "closed_form":
+                        continue
+
+                    def run(cam=cam, method=method, dtype=dtype):
+                        return pf.perspective_field(cam, method=method, dtype=dtype)
+
+                    ms = median_ms(run, repeat=5)
+                    extra = peak_mib(run) - out_mib
+                    rows.append(
+                        [
+                            f"{w}×{h}",
+                            f"{name} {method}",
+                            np.dtype(dtype).name,
+                            f"{ms:.1f}",
+                            f"{out_mib:.1f}",
+                            f"{extra:.1f}",
+                        ]
+                    )
+    print(f"Machine: {machine()}\n")
+    print(
+        table(["size", "camera / path", "dtype", "median ms", "output MiB", "extra peak MiB"], rows)
+    )
+
+
+if __name__ == "__main__":
+    main()
