@@ -221,3 +221,12 @@ class TestPerspectiveField:
     def test_bad_input(self, up, latitude, valid, match):
         with pytest.raises(pf.PFieldsError, match=match):
             pf.PerspectiveField(up, latitude, valid)
+
+
+@given(cam=pft.cameras(models=("pinhole", "equirectangular"), max_size=40))
+def test_separable_grids_equal_the_generic_closed_form(cam):
+    # perspective_field uses a separable per-row/per-column formula for these models;
+    # perspective_at always takes the generic per-point route.
+    grid = pf.perspective_field(cam)
+    generic = pf.perspective_at(cam, pf.conventions.pixel_centers(cam.width, cam.height))
+    pft.assert_fields_close(grid, generic, up_atol=1e-12, latitude_atol=1e-13)

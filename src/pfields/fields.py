@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from ._checks import as_float_array, float_dtype, points
-from .cameras import Camera, Pinhole
+from .cameras import Camera, Equirectangular, Pinhole
 from .errors import InvalidInputError, InvalidTypeError
 
 __all__ = [
@@ -257,6 +257,11 @@ def perspective_field(
 
     Notes
     -----
+    Equirectangular closed form: with the longitude ``λ`` per column and the latitude
+    ``θ`` per row, ``A = ax sin λ + az cos λ`` and ``B = ax cos λ − az sin λ`` per column
+    and ``E = A sin θ + ay cos θ``, the field is ``sin φ = A cos θ − ay sin θ``,
+    ``‖r × a‖ = √(B² + E²)`` and ``u ∝ (fx B, fy E cos θ)``.
+
     Pinhole closed form: with ``xn = (x − cx)/fx``, ``yn = (y − cy)/fy``,
     ``u ∝ (fx (ax − xn az), fy (ay − yn az))`` — toward the vertical vanishing point
     ``K a`` — and ``φ = atan2(q·a, ‖q × a‖)`` with ``q = (xn, yn, 1)``. The ``x`` and
@@ -283,6 +288,8 @@ def perspective_field(
     valid = np.empty((h, w), dtype=bool)
     if resolved == "closed_form" and isinstance(cam, Pinhole):
         _pinhole_grid(cam, up, latitude, valid)
+    elif resolved == "closed_form" and isinstance(cam, Equirectangular):
+        _equirectangular_grid(cam, up, latitude, valid)
     else:
         xs = np.arange(w, dtype=np.float64) + 0.5
         rows = max(1, _BLOCK // w)
@@ -446,3 +453,46 @@ def _mark_pinhole_zenith(
                     valid[i, j] = False
                     up[i, j] = np.nan
                     latitude[i, j] = np.nan
+
+
+def _equirectangular_grid(
+    cam: Equirectangular, up: FloatArray, latitude: FloatArray, valid: BoolArray
+) -> None:
+    """Separable closed form of the equirectangular field, into preallocated outputs.
+
+    In the orthonormal frame ``(r, e_λ, e_θ)`` of each pixel, ``a·e_λ = B`` (per column)
+    and ``a·e_θ = −E``; the up vector is ``(fx (a·e_λ) / cos θ, −fy (a·e_θ))``, scaled by
+    ``cos θ > 0``. Computed in float64 (``E`` cancels near the zenith), stored in the
+    outputs' dtype.
+    """
+    h, w = cam.height, cam.width
+    ax, ay, az = (float(v) for v in cam.up_direction)
+    lon = (np.arange(w, dtype=np.float64) + 0.5 - cam.cx) / cam.fx
+    lat_row = (cam.cy - (np.arange(h, dtype=np.float64) + 0.5)) / cam.fy
+    rows_ok = np.abs(lat_row) <= math.pi / 2
+    sin_l, cos_l = np.sin(lon), np.cos(lon)
+    a_col = (ax * sin_l + az * cos_l)[None, :]
+    b_col = (ax * cos_l - az * sin_l)[None, :]
+    b2_col = b_col * b_col
+    ux_col = cam.fx * b_col
+    ux2_col = ux_col * ux_col
+    sin_t, cos_t = np.sin(lat_row)[:, None], np.cos(lat_row)[:, None]
+    rows = max(1, _BLOCK // w)
+    with np.errstate(all="ignore"):
+        for i0 in range(0, h, rows):
+            i1 = min(h, i0 + rows)
+            s_t, c_t = sin_t[i0:i1], cos_t[i0:i1]
+            dot = c_t * a_col - ay * s_t  # sin φ
+            e = s_t * a_col + ay * c_t
+            sine = np.sqrt(e * e + b2_col)  # ‖r × a‖
+            valid[i0:i1] = sine > ZENITH_TOLERANCE
+            latitude[i0:i1] = np.arctan2(dot, sine)
+            e *= cam.fy * c_t  # fy E cos θ
+            inv = 1.0 / np.sqrt(e * e + ux2_col)
+            up[i0:i1, :, 0] = ux_col * inv
+            up[i0:i1, :, 1] = e * inv
+    valid &= rows_ok[:, None]
+    invalid = ~valid
+    if invalid.any():
+        up[invalid] = np.nan
+        latitude[invalid] = np.nan
