@@ -71,7 +71,8 @@ def check_angle(name: str, value: Any, low: float, high: float, *, unit_hint: bo
     out = check_finite(name, value)
     if not low <= out <= high:
         hint = ""
-        if unit_hint and low <= math.radians(out) <= high:
+        far = abs(out) > 2 * max(abs(low), abs(high))
+        if unit_hint and far and low <= math.radians(out) <= high:
             hint = f" — is this in degrees? Pass math.radians({out:g})"
         raise InvalidInputError(
             f"{name} must lie in [{low:.6g}, {high:.6g}] radians; got {out:g}{hint}"

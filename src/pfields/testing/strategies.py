@@ -159,4 +159,8 @@ def fields(
         raise InvalidInputError(f"noise_deg must be ≥ 0; got {noise_deg}")
     if not 0 <= invalid_fraction < 1:
         raise InvalidInputError(f"invalid_fraction must lie in [0, 1); got {invalid_fraction}")
-    return _field(camera_strategy or cameras(), float(noise_deg), float(invalid_fraction))
+    return _field(
+        cameras() if camera_strategy is None else camera_strategy,
+        float(noise_deg),
+        float(invalid_fraction),
+    )
