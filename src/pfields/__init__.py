@@ -24,6 +24,19 @@ from .cameras import (
 from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .fields import PerspectiveField, perspective_at, perspective_field
 from .io import load_camera, load_field, load_metadata, read_image, save_field, write_image
+from .metrics import (
+    CameraErrors,
+    ErrorSummary,
+    FieldErrors,
+    aggregate,
+    apfd,
+    camera_errors,
+    field_errors,
+    general_vfov,
+    latitude_error,
+    pfd,
+    up_error,
+)
 
 try:
     __version__ = version("pfields")
@@ -32,7 +45,10 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "Camera",
+    "CameraErrors",
     "Equirectangular",
+    "ErrorSummary",
+    "FieldErrors",
     "FileFormatError",
     "InvalidInputError",
     "InvalidTypeError",
@@ -42,18 +58,26 @@ __all__ = [
     "UnifiedSpherical",
     "Warped",
     "__version__",
+    "aggregate",
+    "apfd",
+    "camera_errors",
     "camera_from_dict",
     "camera_from_world",
     "camera_to_dict",
     "conventions",
+    "field_errors",
+    "general_vfov",
+    "latitude_error",
     "load_camera",
     "load_field",
     "load_metadata",
     "perspective_at",
     "perspective_field",
+    "pfd",
     "read_image",
     "roll_pitch_from_up",
     "save_field",
     "up_direction",
+    "up_error",
     "write_image",
 ]
