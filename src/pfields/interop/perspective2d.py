@@ -198,8 +198,7 @@ def camera_from_params(
         f = v * h
     else:
         if not 0.0 < v < 180.0:
-            hint = " — is this in radians?" if 0.0 < v < math.pi else ""
-            raise InvalidInputError(f"{name} must lie in (0, 180) degrees; got {v:g}{hint}")
+            raise InvalidInputError(f"{name} must lie in (0, 180) degrees; got {v:g}")
         if name == "vfov_deg":
             f = h / (2.0 * math.tan(math.radians(v) / 2.0))
         else:
