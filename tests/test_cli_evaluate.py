@@ -1,0 +1,180 @@
+"""``pfields evaluate``: the same numbers as the API; bad files reported by name, not fatal."""
+
+import csv
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+
+import pfields as pf
+from pfields.cli import main
+
+CAMERAS = {
+    "a.npz": (
+        pf.Pinhole.from_degrees(24, 16, vfov_deg=60, roll_deg=5, pitch_deg=10),
+        pf.Pinhole.from_degrees(24, 16, vfov_deg=55, roll_deg=2, pitch_deg=14),
+    ),
+    "b.npz": (
+        pf.Pinhole.from_degrees(20, 20, vfov_deg=70, pitch_deg=-20),
+        pf.Pinhole.from_degrees(20, 20, vfov_deg=72, roll_deg=-6, pitch_deg=-28),
+    ),
+    "c.npz": (
+        pf.UnifiedSpherical.from_fov(18, 12, math.radians(100), 0.8, pitch=0.3),
+        pf.UnifiedSpherical.from_fov(18, 12, math.radians(90), 0.8, roll=0.1, pitch=0.25),
+    ),
+}
+
+
+@pytest.fixture
+def folders(tmp_path):
+    """GT and PRED folders with the three pairs above."""
+    gt, pred = tmp_path / "gt", tmp_path / "pred"
+    gt.mkdir()
+    pred.mkdir()
+    for name, (g, p) in CAMERAS.items():
+        pf.save_field(gt / name, pf.perspective_field(g), camera=g)
+        pf.save_field(pred / name, pf.perspective_field(p))
+    return pred, gt
+
+
+def api_errors(pred, gt, names, **kwargs):
+    return {
+        n: pf.field_errors(pf.load_field(pred / n), pf.load_field(gt / n), **kwargs) for n in names
+    }
+
+
+def run(capsys, *argv):
+    status = main(["evaluate", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+@pytest.mark.parametrize("protocol", ["paper", "pooled", "evaluator"])
+def test_json_equals_the_api(folders, capsys, protocol):
+    pred, gt = folders
+    status, out, err = run(capsys, pred, gt, "--json", "--protocol", protocol)
+    assert (status, err) == (0, "")
+    report = json.loads(out)
+    errors = api_errors(pred, gt, sorted(CAMERAS))
+    # JSON floats round-trip exactly: the numbers are identical, not just close.
+    assert report["summary"] == pf.aggregate(list(errors.values()), protocol).as_dict()
+    assert report["images"] == {n: e.as_dict() for n, e in errors.items()}
+    assert report["failed"] == {}
+
+
+def test_table_shows_the_paper_numbers(folders, capsys):
+    pred, gt = folders
+    status, out, _ = run(capsys, pred, gt)
+    assert status == 0
+    s = pf.aggregate(list(api_errors(pred, gt, sorted(CAMERAS)).values()))
+    lines = out.splitlines()
+    assert "3 image(s)" in lines[0]
+    assert "protocol paper" in lines[0]
+    assert "< 5° (%)" in lines[1]
+    up = lines[2].split()
+    assert up[0] == "Up"
+    assert [float(v) for v in up[1:]] == [
+        round(s.up_mean_deg, 3),
+        round(s.up_median_deg, 3),
+        round(100 * s.up_within, 2),
+    ]
+    lat = lines[3].split()
+    assert lat[0] == "Latitude"
+    assert float(lat[1]) == round(s.latitude_mean_deg, 3)
+
+
+def test_csv_rows_equal_the_api(folders, capsys):
+    pred, gt = folders
+    status, out, _ = run(capsys, pred, gt, "--csv", "--threshold-deg", "3")
+    assert status == 0
+    rows = list(csv.DictReader(io.StringIO(out)))
+    errors = api_errors(pred, gt, sorted(CAMERAS), threshold_deg=3)
+    assert [r["name"] for r in rows] == [*sorted(CAMERAS), "<paper>"]
+    for row in rows[:-1]:
+        e = errors[row["name"]]
+        assert float(row["up_mean_deg"]) == e.up_mean_deg
+        assert float(row["latitude_within"]) == e.latitude_within
+        assert int(row["pixel_count"]) == e.pixel_count
+    s = pf.aggregate(list(errors.values()))
+    assert float(rows[-1]["up_median_deg"]) == s.up_median_deg
+    assert s.threshold_deg == 3.0
+
+
+def test_two_files(folders, capsys):
+    pred, gt = folders
+    status, out, _ = run(capsys, pred / "b.npz", gt / "b.npz", "--json")
+    assert status == 0
+    e = api_errors(pred, gt, ["b.npz"])["b.npz"]
+    assert json.loads(out)["images"] == {"b.npz": e.as_dict()}
+
+
+def test_bad_files_are_reported_by_name_and_skipped(folders, capsys):
+    pred, gt = folders
+    (pred / "garbage.npz").write_bytes(b"not a zip file")
+    (gt / "garbage.npz").write_bytes(b"not a zip file")
+    small = pf.perspective_field(pf.Pinhole.from_degrees(8, 8, vfov_deg=60))
+    pf.save_field(pred / "shape.npz", small)
+    pf.save_field(gt / "shape.npz", small[:4])
+    pf.save_field(pred / "lonely.npz", small)
+    pf.save_field(gt / "orphan.npz", small)
+    np.savez(pred / "keys.npz", up=small.up)
+    np.savez(gt / "keys.npz", up=small.up)
+    status, out, err = run(capsys, pred, gt, "--json")
+    assert status == 1
+    report = json.loads(out)
+    assert sorted(report["images"]) == sorted(CAMERAS)  # the good ones were evaluated
+    failed = report["failed"]
+    assert sorted(failed) == ["garbage.npz", "keys.npz", "lonely.npz", "orphan.npz", "shape.npz"]
+    assert "not a readable .npz" in failed["garbage.npz"]
+    assert "missing keys" in failed["keys.npz"]
+    assert "no ground truth" in failed["lonely.npz"]
+    assert "no prediction" in failed["orphan.npz"]
+    assert "same shape" in failed["shape.npz"]
+    for name in failed:
+        assert f"pfields evaluate: {name}: " in err
+    errors = api_errors(pred, gt, sorted(CAMERAS))
+    assert report["summary"] == pf.aggregate(list(errors.values())).as_dict()
+
+
+def test_masks(folders, capsys, tmp_path):
+    pred, gt = folders
+    masks = tmp_path / "masks"
+    masks.mkdir()
+    rng = np.random.default_rng(1)
+    expected = {}
+    for name, (g, _) in CAMERAS.items():
+        mask = rng.random((g.height, g.width)) < 0.5
+        if name == "b.npz":
+            pf.write_image(masks / "b.png", (255 * mask).astype(np.uint8))
+        else:
+            np.save(masks / name.replace(".npz", ".npy"), mask.astype(np.uint8))
+        expected[name] = pf.field_errors(
+            pf.load_field(pred / name), pf.load_field(gt / name), mask=mask
+        ).as_dict()
+    status, out, _ = run(capsys, pred, gt, "--json", "--mask-dir", masks)
+    assert status == 0
+    assert json.loads(out)["images"] == expected
+    (masks / "c.npy").unlink()
+    status, out, err = run(capsys, pred, gt, "--json", "--mask-dir", masks)
+    assert status == 1
+    assert "c.npz: no mask c.npy or c.png" in err
+    assert sorted(json.loads(out)["images"]) == ["a.npz", "b.npz"]
+
+
+def test_usage_errors(folders, capsys, tmp_path):
+    pred, gt = folders
+    status, _, err = run(capsys, pred, gt / "a.npz")
+    assert status == 2
+    assert "both be folders or both be files" in err
+    status, _, err = run(capsys, pred, gt, "--threshold-deg", "0")
+    assert status == 2
+    assert "--threshold-deg" in err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    status, _, err = run(capsys, empty, empty)
+    assert status == 1
+    assert "no image could be evaluated" in err
+    with pytest.raises(SystemExit):
+        main(["evaluate", str(pred), str(gt), "--json", "--csv"])
