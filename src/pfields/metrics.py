@@ -195,12 +195,19 @@ def _selected_errors(
     a: PerspectiveField, b: PerspectiveField, selection: NDArray[np.bool_]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Up and latitude errors (float64, radians) of the selected pixels, flattened."""
-    up = np.asarray(
-        _up_angle(a.up[selection].astype(np.float64), b.up[selection].astype(np.float64)),
+    # Errors over the whole grid, then one 1-D selection: indexing (H, W, 2) with an
+    # (H, W) mask first would copy three times as much, slowly.
+    up: NDArray[np.float64] = np.asarray(
+        _up_angle(a.up.astype(np.float64, copy=False), b.up.astype(np.float64, copy=False)),
         dtype=np.float64,
     )
-    latitude = np.abs(a.latitude[selection].astype(np.float64) - b.latitude[selection])
-    return up, np.asarray(latitude, dtype=np.float64)
+    latitude: NDArray[np.float64] = np.abs(
+        a.latitude.astype(np.float64, copy=False) - b.latitude.astype(np.float64, copy=False)
+    )
+    if selection.all():
+        return up.reshape(-1), latitude.reshape(-1)
+    flat = selection.reshape(-1)
+    return up.reshape(-1)[flat], latitude.reshape(-1)[flat]
 
 
 def apfd(
