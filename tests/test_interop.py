@@ -375,3 +375,33 @@ def test_e2p_wrong_signs_would_be_caught(direction_panorama):
     ):
         world = rays @ camera_from_world(roll, pitch, y)
         assert _angle(world, seen).max() > math.radians(5)
+
+
+@pytest.mark.parametrize("rel_cy", [-0.9, 0.7, 1.5])
+def test_general_vfov_with_the_principal_point_outside_the_image(rel_cy):
+    # FoV* then has two focal lengths; camera_from_params takes the longer one, and the
+    # result has the requested FoV* whichever camera it came from.
+    cam = perspective2d.camera_from_params(
+        width=40, height=30, roll_deg=0, pitch_deg=0, rel_focal=1.2, rel_cy=rel_cy
+    )
+    fov_deg = math.degrees(pf.general_vfov(cam))
+    again = perspective2d.camera_from_params(
+        width=40, height=30, roll_deg=0, pitch_deg=0, general_vfov_deg=fov_deg, rel_cy=rel_cy
+    )
+    assert math.degrees(pf.general_vfov(again)) == pytest.approx(fov_deg, abs=1e-9)
+    assert again.fy >= cam.fy * (1 - 1e-9)
+
+
+def test_interop_does_not_import_the_tools():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "for name in ('py360convert', 'geocalib', 'perspective2d', 'torch'):\n"
+        "    sys.modules[name] = None\n"
+        "import pfields.interop as i\n"
+        "print(sorted(i.__all__))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "['geocalib', 'opencv', 'perspective2d', 'py360convert']"

@@ -423,3 +423,45 @@ def test_camera_errors_principal_point_of_any_model():
     assert pf.camera_errors(half, base).cx_rel == 0.0
     with pytest.raises(pf.InvalidTypeError, match="gt must be a pfields camera"):
         pf.camera_errors(base, None)
+
+
+@given(cameras(max_size=16), st.floats(-3.0, 3.0), st.floats(-1.5, 1.5))
+def test_general_vfov_ignores_orientation(cam, roll, pitch):
+    # FoV* is intrinsic: turning the camera changes no angle between its own rays.
+    try:
+        fov = pf.general_vfov(cam)
+    except pf.InvalidInputError:
+        with pytest.raises(pf.InvalidInputError):
+            pf.general_vfov(cam.replace(roll=roll, pitch=pitch))
+        return
+    assert 0.0 <= fov <= math.pi
+    assert pf.general_vfov(cam.replace(roll=roll, pitch=pitch)) == pytest.approx(fov, abs=1e-12)
+
+
+def test_camera_errors_wrap_roll():
+    cam = pf.Pinhole.from_degrees(10, 10, vfov_deg=60, roll_deg=-5)
+    turned = cam.replace(roll=cam.roll + 2 * math.pi)
+    assert pf.camera_errors(turned, cam).roll_deg == pytest.approx(0.0, abs=1e-12)
+    flipped = cam.replace(roll=cam.roll + math.pi)
+    assert pf.camera_errors(flipped, cam).roll_deg == pytest.approx(180.0, abs=1e-12)
+
+
+@given(field_pairs(invalid_fraction=0.1), st.floats(0.5, 30.0))
+def test_field_errors_summaries(pair, threshold_deg):
+    a, b = pair
+    if not (a.valid & b.valid).any():
+        return
+    e = pf.field_errors(a, b, threshold_deg=threshold_deg)
+    both = a.valid & b.valid
+    up = pf.up_error(a, b)[both]
+    lat = pf.latitude_error(a, b)[both]
+    assert e.pixel_count == both.sum()
+    assert e.up_mean_deg == pytest.approx(math.degrees(np.mean(up)), rel=1e-12, abs=1e-12)
+    assert e.latitude_median_deg == pytest.approx(
+        math.degrees(np.median(lat)), rel=1e-12, abs=1e-12
+    )
+    # The fraction below the threshold, counted the other way round.
+    below = np.sort(np.degrees(up)) < threshold_deg
+    assert e.up_within == below.sum() / below.size
+    assert 0.0 <= e.latitude_within <= 1.0
+    np.testing.assert_array_equal(np.sort(e.up_errors), np.sort(up))
