@@ -8,8 +8,8 @@ Per pixel (radians, NaN where either field is invalid):
 
 Per image: :func:`apfd` (the mean PFD, paper Eq. 3) and :func:`field_errors` (mean, median
 and fraction below a threshold of both errors, in degrees). Over a data set:
-:func:`aggregate`, with the paper's protocol or all pixels pooled. For cameras:
-:func:`camera_errors` and :func:`general_vfov`.
+:func:`aggregate`, with the paper's protocol, the official evaluators' or all pixels
+pooled. For cameras: :func:`camera_errors` and :func:`general_vfov`.
 """
 
 from __future__ import annotations
@@ -620,7 +620,8 @@ def camera_errors(pred: Camera, gt: Camera) -> CameraErrors:
     The principal point of any model is the image of the optical axis, the projection
     of the ray ``(0, 0, 1)`` (for :class:`~pfields.Warped`, the homography applied to the
     base camera's principal point). Roll is meaningless at pitch ±90°; its error is
-    reported as computed.
+    reported as computed. The official ``ParamEvaluator`` takes ``|Δroll|`` without
+    wrapping; the two agree whenever the raw difference is below 180°.
     """
     p = _check_camera("pred", pred)
     g = _check_camera("gt", gt)
