@@ -161,6 +161,8 @@ def test_perspective2d_bad_input():
         perspective2d.camera_from_params(**base, rel_focal=1.0, vfov_deg=60)
     with pytest.raises(pf.InvalidInputError, match=r"vfov_deg must lie in \(0, 180\)"):
         perspective2d.camera_from_params(**base, vfov_deg=200)
+    with pytest.raises(pf.InvalidInputError, match=r"roll_deg must lie in \[-360, 360\]"):
+        perspective2d.camera_from_params(**{**base, "roll_deg": 400}, rel_focal=1)
     with pytest.raises(pf.InvalidInputError, match="pitch_deg must lie in"):
         perspective2d.camera_from_params(**{**base, "pitch_deg": 100}, rel_focal=1)
     with pytest.raises(pf.InvalidInputError, match="larger than any pinhole"):
@@ -311,6 +313,8 @@ def test_e2p_bad_input():
         py360convert.camera_from_e2p(fov_deg=(60, 50, 40), u_deg=0, v_deg=0, out_hw=(10, 20))
     with pytest.raises(pf.InvalidInputError, match=r"fov_deg\[1\] must lie in"):
         py360convert.camera_from_e2p(fov_deg=(60, 190), u_deg=0, v_deg=0, out_hw=(10, 20))
+    with pytest.raises(pf.InvalidInputError, match="in_rot_deg must lie in"):
+        py360convert.camera_from_e2p(fov_deg=60, u_deg=0, v_deg=0, out_hw=(10, 20), in_rot_deg=720)
     shifted = pf.Pinhole.from_degrees(20, 10, vfov_deg=60, cx=12.0)
     with pytest.raises(pf.InvalidInputError, match="centred principal point"):
         py360convert.e2p_from_camera(shifted)

@@ -170,7 +170,10 @@ def camera_from_params(
     """
     w = check_size("width", width)
     h = check_size("height", height)
-    roll = math.radians(check_finite("roll_deg", roll_deg))
+    roll_d = check_finite("roll_deg", roll_deg)
+    if not -360.0 <= roll_d <= 360.0:
+        raise InvalidInputError(f"roll_deg must lie in [-360, 360] degrees; got {roll_d:g}")
+    roll = math.radians(roll_d)
     pitch_d = check_finite("pitch_deg", pitch_deg)
     if not -90.0 <= pitch_d <= 90.0:
         raise InvalidInputError(f"pitch_deg must lie in [-90, 90] degrees; got {pitch_d:g}")

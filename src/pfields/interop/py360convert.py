@@ -97,7 +97,10 @@ def camera_from_e2p(
     if not -90.0 <= pitch_d <= 90.0:
         raise InvalidInputError(f"v_deg must lie in [-90, 90] degrees; got {pitch_d:g}")
     yaw = math.radians(check_finite("u_deg", u_deg))
-    roll = math.radians(check_finite("in_rot_deg", in_rot_deg))
+    roll_d = check_finite("in_rot_deg", in_rot_deg)
+    if not -360.0 <= roll_d <= 360.0:
+        raise InvalidInputError(f"in_rot_deg must lie in [-360, 360] degrees; got {roll_d:g}")
+    roll = math.radians(roll_d)
     fx = (w - 1) / (2.0 * math.tan(h_fov / 2.0))
     fy = (h - 1) / (2.0 * math.tan(v_fov / 2.0))
     cam = Pinhole(w, h, fx, fy, w / 2.0, h / 2.0, roll=roll, pitch=math.radians(pitch_d))
