@@ -465,3 +465,17 @@ def test_field_errors_summaries(pair, threshold_deg):
     assert e.up_within == below.sum() / below.size
     assert 0.0 <= e.latitude_within <= 1.0
     np.testing.assert_array_equal(np.sort(e.up_errors), np.sort(up))
+
+
+def test_point_sets_and_batches():
+    # Any shape works: an (N,) point set and an (B, H, W) stack of fields.
+    pred, gt = field_with_errors([1, 2, 4], [0, 0, 3])
+    flat_pred, flat_gt = pred[0], gt[0]
+    assert flat_pred.shape == (3,)
+    np.testing.assert_allclose(np.degrees(pf.up_error(flat_pred, flat_gt)), [1, 2, 4])
+    assert pf.apfd(flat_pred, flat_gt) == pytest.approx(pf.apfd(pred, gt), rel=1e-15)
+    cam = pf.Pinhole.from_degrees(6, 4, vfov_deg=60, pitch_deg=10)
+    f = pf.perspective_field(cam)
+    stack = pf.PerspectiveField(np.stack([f.up, f.up]), np.stack([f.latitude, f.latitude + 0.01]))
+    level = pf.PerspectiveField(np.stack([f.up, f.up]), np.stack([f.latitude, f.latitude]))
+    assert pf.apfd(stack, level) == pytest.approx(0.5 * 0.5 * 0.01, abs=1e-15)
