@@ -178,3 +178,18 @@ def test_usage_errors(folders, capsys, tmp_path):
     assert "no image could be evaluated" in err
     with pytest.raises(SystemExit):
         main(["evaluate", str(pred), str(gt), "--json", "--csv"])
+
+
+def test_wrong_mask_is_reported(folders, capsys, tmp_path):
+    pred, gt = folders
+    masks = tmp_path / "masks"
+    masks.mkdir()
+    for name, (g, _) in CAMERAS.items():
+        np.save(masks / name.replace(".npz", ".npy"), np.ones((g.height, g.width), bool))
+    np.save(masks / "a.npy", np.ones((3, 3), bool))
+    np.save(masks / "b.npy", np.zeros((20, 20), bool))
+    status, out, err = run(capsys, pred, gt, "--json", "--mask-dir", masks)
+    assert status == 1
+    assert "a.npz: mask must have the fields' shape (16, 24); got (3, 3)" in err
+    assert "b.npz: no pixel is valid in both fields and inside mask" in err
+    assert list(json.loads(out)["images"]) == ["c.npz"]
