@@ -8,7 +8,18 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import conventions
+from . import conventions, viz
+from .applications import (
+    Cutout,
+    Ranking,
+    VanishingPoint,
+    horizon_from_field,
+    horizon_line,
+    object_cutout,
+    rank_by_apfd,
+    sliding_window,
+    vertical_vanishing_point,
+)
 from .cameras import (
     Camera,
     Equirectangular,
@@ -46,6 +57,7 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 __all__ = [
     "Camera",
     "CameraErrors",
+    "Cutout",
     "Equirectangular",
     "ErrorSummary",
     "FieldErrors",
@@ -55,7 +67,9 @@ __all__ = [
     "PFieldsError",
     "PerspectiveField",
     "Pinhole",
+    "Ranking",
     "UnifiedSpherical",
+    "VanishingPoint",
     "Warped",
     "__version__",
     "aggregate",
@@ -67,17 +81,24 @@ __all__ = [
     "conventions",
     "field_errors",
     "general_vfov",
+    "horizon_from_field",
+    "horizon_line",
     "latitude_error",
     "load_camera",
     "load_field",
     "load_metadata",
+    "object_cutout",
     "perspective_at",
     "perspective_field",
     "pfd",
+    "rank_by_apfd",
     "read_image",
     "roll_pitch_from_up",
     "save_field",
+    "sliding_window",
     "up_direction",
     "up_error",
+    "vertical_vanishing_point",
+    "viz",
     "write_image",
 ]

@@ -1,0 +1,510 @@
+"""Pictures of Perspective Fields, drawn with OpenCV (no matplotlib needed).
+
+:func:`draw_field` makes the picture of the paper's figures: green Up arrows on a grid of
+valid pixels, the Latitude as a seismic colour overlay (blue below the horizon, white on
+it, red above) with contour lines every 10°, and the horizon (0°) emphasised.
+Every function takes ``uint8``, ``uint16`` or float images (float in ``[0, 1]``), grey or
+colour, of any size, and returns an RGB ``uint8`` array.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._checks import as_float_array, check_finite, check_size
+from ._contours import cell_range, contour_segments
+from .cameras import Camera
+from .errors import InvalidInputError, InvalidTypeError
+from .fields import PerspectiveField
+
+__all__ = [
+    "DEFAULT_CONTOUR_LEVELS_DEG",
+    "contact_sheet",
+    "draw_field",
+    "draw_horizon",
+    "draw_segments",
+    "latitude_colormap",
+    "save_png",
+    "to_rgb8",
+]
+
+RGB8 = NDArray[np.uint8]
+Color = tuple[int, int, int]
+
+#: Latitude contour levels drawn by default: every 10° from −80° to 80° (0° included).
+DEFAULT_CONTOUR_LEVELS_DEG: tuple[float, ...] = tuple(float(v) for v in range(-80, 90, 10))
+
+# The "seismic" map: dark blue, blue, white, red, dark red at t = 0, 1/4, 1/2, 3/4, 1
+# (the same control points as matplotlib's ``seismic``).
+_SEISMIC_T = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
+_SEISMIC_RGB = np.array(
+    [[0.0, 0.0, 0.3], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.0, 0.0], [0.5, 0.0, 0.0]]
+)
+_SHIFT = 4  # sub-pixel bits for OpenCV drawing
+_SCALE = 1 << _SHIFT
+
+
+def latitude_colormap(latitude: ArrayLike) -> RGB8:
+    """Colours of latitudes on the seismic map (blue below, white at 0, red above).
+
+    Parameters
+    ----------
+    latitude : array_like, shape (...)
+        Radians; values outside ``[-π/2, π/2]`` are clipped.
+
+    Returns
+    -------
+    rgb : ndarray of uint8, shape (..., 3)
+        Piecewise linear through dark blue ``(0, 0, 77)`` at ``-π/2``, blue
+        ``(0, 0, 255)`` at ``-π/4``, white ``(255, 255, 255)`` at ``0``, red
+        ``(255, 0, 0)`` at ``π/4`` and dark red ``(128, 0, 0)`` at ``π/2`` (matplotlib's
+        ``seismic`` control points, rounded half up). NaN maps to black ``(0, 0, 0)``.
+
+    Examples
+    --------
+    >>> import numpy as np, pfields as pf
+    >>> pf.viz.latitude_colormap([-np.pi / 2, 0.0, np.pi / 2]).tolist()
+    [[0, 0, 77], [255, 255, 255], [128, 0, 0]]
+    """
+    lat = as_float_array("latitude", latitude).astype(np.float64)
+    finite = np.isfinite(lat)
+    t = (np.clip(np.where(finite, lat, 0.0), -math.pi / 2, math.pi / 2) + math.pi / 2) / math.pi
+    rgb = np.stack([np.interp(t, _SEISMIC_T, _SEISMIC_RGB[:, k]) for k in range(3)], axis=-1)
+    out = np.floor(rgb * 255.0 + 0.5).astype(np.uint8)
+    out[~finite] = 0
+    return out
+
+
+def to_rgb8(image: ArrayLike) -> RGB8:
+    """Convert an image to RGB ``uint8`` (a new array).
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W), (H, W, 1), (H, W, 3) or (H, W, 4)
+        ``uint8``, ``uint16`` (scaled by 255/65535) or float in ``[0, 1]`` (clipped;
+        NaN becomes 0). Grey is repeated into three channels; an alpha channel is
+        dropped. Colour channels are taken in RGB order.
+
+    Returns
+    -------
+    rgb : ndarray of uint8, shape (H, W, 3)
+    """
+    arr = np.asarray(image)
+    if arr.ndim == 3 and arr.shape[2] in (1, 3, 4):
+        arr = arr[..., :3] if arr.shape[2] != 1 else arr[..., 0]
+    elif arr.ndim != 2:
+        hint = " — pass a field to draw_field, not its up array" if arr.shape[-1:] == (2,) else ""
+        raise InvalidInputError(
+            "image must have shape (H, W), (H, W, 1), (H, W, 3) or (H, W, 4); "
+            f"got {arr.shape}{hint}"
+        )
+    if arr.dtype == np.uint8:
+        out = arr
+    elif arr.dtype == np.uint16:
+        out = ((arr.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+    elif arr.dtype.kind == "f":
+        f = np.nan_to_num(arr.astype(np.float64), nan=0.0, posinf=1.0, neginf=0.0)
+        out = np.floor(np.clip(f, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    else:
+        raise InvalidTypeError(f"image must be uint8, uint16 or float in [0, 1]; got {arr.dtype}")
+    if out.ndim == 2:
+        out = np.repeat(out[..., None], 3, axis=2)
+    result: RGB8 = np.array(out, dtype=np.uint8, order="C", copy=True)
+    return result
+
+
+def _check_color(name: str, color: Any) -> Color:
+    try:
+        values = tuple(int(v) for v in color)
+    except TypeError as error:
+        raise InvalidTypeError(f"{name} must be an (r, g, b) tuple; got {color!r}") from error
+    if len(values) != 3 or not all(0 <= v <= 255 for v in values):
+        raise InvalidInputError(f"{name} must be three integers in [0, 255]; got {color!r}")
+    return values[0], values[1], values[2]
+
+
+def _check_field(field: object, shape: tuple[int, int] | None = None) -> PerspectiveField:
+    if not isinstance(field, PerspectiveField):
+        raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
+    if len(field.shape) != 2:
+        raise InvalidInputError(f"field must cover an image, shape (H, W); got {field.shape}")
+    if shape is not None and field.shape != shape:
+        raise InvalidInputError(
+            f"field has shape {field.shape} but the image is {shape}; "
+            "resize one of them (pfields.transforms.Resize)"
+        )
+    return field
+
+
+def _thickness(name: str, value: Any) -> int:
+    return check_size(name, value)
+
+
+def _cv_points(xy: NDArray[np.floating[Any]]) -> NDArray[np.int32]:
+    """Pfields pixel coordinates → OpenCV fixed-point coordinates (integer centres)."""
+    return np.round((np.asarray(xy, dtype=np.float64) - 0.5) * _SCALE).astype(np.int32)
+
+
+def draw_segments(
+    image: ArrayLike,
+    segments: ArrayLike,
+    *,
+    color: Sequence[int] = (0, 0, 0),
+    thickness: int = 1,
+) -> RGB8:
+    """Draw line segments (e.g. a horizon or contours) anti-aliased on an image.
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W) or (H, W, C)
+        Any image :func:`to_rgb8` accepts.
+    segments : array_like, shape (K, 2, 2)
+        ``((x0, y0), (x1, y1))`` in pfields pixel coordinates (centres at ``+0.5``).
+    color : (int, int, int), optional
+        RGB.
+    thickness : int, optional
+        Line width in pixels.
+
+    Returns
+    -------
+    rgb : ndarray of uint8, shape (H, W, 3)
+    """
+    out = to_rgb8(image)
+    seg = as_float_array("segments", segments)
+    if seg.ndim != 3 or seg.shape[1:] != (2, 2):
+        raise InvalidInputError(f"segments must have shape (K, 2, 2); got {seg.shape}")
+    _polylines(out, seg, _check_color("color", color), _thickness("thickness", thickness))
+    return out
+
+
+def _polylines(out: RGB8, lines: NDArray[np.floating[Any]], color: Color, thickness: int) -> None:
+    """Draw polylines ``(K, P, 2)`` (pfields coordinates) into ``out`` in place."""
+    lines = lines[np.isfinite(lines).all(axis=(1, 2))]
+    if lines.shape[0] == 0:
+        return
+    pts = list(_cv_points(lines))
+    cv2.polylines(out, pts, False, color, thickness, cv2.LINE_AA, _SHIFT)
+
+
+def _grid_positions(height: int, width: int, spacing: float) -> tuple[NDArray[Any], NDArray[Any]]:
+    """Rows and columns of a regular grid of pixels, centred in the image."""
+
+    def axis(n: int) -> NDArray[np.intp]:
+        count = max(1, int(n // spacing))
+        start = (n - (count - 1) * spacing) / 2.0
+        idx = np.floor(start + spacing * np.arange(count)).astype(np.intp)
+        clipped: NDArray[np.intp] = np.clip(idx, 0, n - 1)
+        return clipped
+
+    return axis(height), axis(width)
+
+
+def _arrow_polylines(field: PerspectiveField, spacing: float, length: float) -> NDArray[np.float64]:
+    """Shafts and heads of the up arrows on a grid of valid pixels (pfields coordinates).
+
+    Returns
+    -------
+    lines : ndarray, shape (2 K, 3, 2)
+        For each arrow a shaft (tail, tip, tip) and a head (left barb, tip, right barb).
+        Arrows are centred on their grid pixel's centre.
+    """
+    rows, cols = _grid_positions(field.height, field.width, spacing)
+    ii, jj = np.meshgrid(rows, cols, indexing="ij")
+    ii, jj = ii.ravel(), jj.ravel()
+    keep = field.valid[ii, jj]
+    ii, jj = ii[keep], jj[keep]
+    u = field.up[ii, jj].astype(np.float64)
+    centre = np.stack([jj + 0.5, ii + 0.5], axis=-1)
+    tail = centre - 0.5 * length * u
+    tip = centre + 0.5 * length * u
+    head = 0.3 * length
+    c, s = math.cos(math.radians(25)), math.sin(math.radians(25))
+    back = -u
+    left = tip + head * np.stack(
+        [c * back[:, 0] - s * back[:, 1], s * back[:, 0] + c * back[:, 1]], -1
+    )
+    right = tip + head * np.stack(
+        [c * back[:, 0] + s * back[:, 1], -s * back[:, 0] + c * back[:, 1]], -1
+    )
+    shafts = np.stack([tail, tip, tip], axis=1)
+    heads = np.stack([left, tip, right], axis=1)
+    return np.concatenate([shafts, heads], axis=0)
+
+
+def _ascii(text: str) -> str:
+    text = text.replace("°", " deg").replace("×", "x").replace("−", "-")
+    return "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in text)
+
+
+def draw_field(
+    image: ArrayLike | None,
+    field: PerspectiveField,
+    *,
+    spacing: float | None = None,
+    length: float | None = None,
+    color: Sequence[int] = (0, 255, 0),
+    overlay_alpha: float = 0.5,
+    contour_levels_deg: Sequence[float] = DEFAULT_CONTOUR_LEVELS_DEG,
+    horizon: bool = True,
+    thickness: int | None = None,
+    contour_color: Sequence[int] = (20, 20, 20),
+) -> RGB8:
+    """Draw a Perspective Field on an image, as in the paper's figures.
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W), (H, W, 1), (H, W, 3) or (H, W, 4), or None
+        ``uint8``, ``uint16`` or float in ``[0, 1]``; RGB order. ``None`` draws on a mid
+        grey canvas of the field's size.
+    field : PerspectiveField
+        Shape ``(H, W)``, matching the image.
+    spacing : float, optional
+        Distance in pixels between arrows; default ``max(8, min(H, W) / 12)``.
+    length : float, optional
+        Arrow length in pixels; default ``0.8 · spacing``.
+    color : (int, int, int), optional
+        RGB of the arrows (default green).
+    overlay_alpha : float, optional
+        Opacity in ``[0, 1]`` of the latitude colour overlay (:func:`latitude_colormap`)
+        over valid pixels; ``0`` draws no overlay. Invalid pixels keep the image.
+    contour_levels_deg : sequence of float, optional
+        Latitudes in degrees of the contour lines (default every 10° from −80° to 80°);
+        empty for none.
+    horizon : bool, optional
+        Draw the 0° contour (the horizon) thicker, whether or not 0 is in the levels.
+    thickness : int, optional
+        Line width of arrows and contours in pixels; default ``max(1, round(min(H, W) / 240))``.
+        The horizon is drawn twice as thick (at least 2 px).
+    contour_color : (int, int, int), optional
+        RGB of the contour lines and the horizon.
+
+    Returns
+    -------
+    rgb : ndarray of uint8, shape (H, W, 3)
+        A new image; the inputs are not modified.
+
+    Notes
+    -----
+    Arrows are centred on a regular grid of pixels and drawn only where
+    ``field.valid``; they point along the up vector (image ``y`` is down, so an upright
+    camera's arrows point to the top of the picture). Contours come from marching
+    squares on the latitude at pixel centres, so they are placed to sub-pixel precision.
+
+    Examples
+    --------
+    >>> import pfields as pf
+    >>> cam = pf.Pinhole.from_degrees(64, 48, vfov_deg=60, pitch_deg=10)
+    >>> pf.viz.draw_field(None, pf.perspective_field(cam)).shape
+    (48, 64, 3)
+    """
+    if image is None:
+        f = _check_field(field)
+        out = np.full((f.height, f.width, 3), 128, dtype=np.uint8)
+    else:
+        out = to_rgb8(image)
+        f = _check_field(field, out.shape[:2])
+    h, w = f.shape
+    rgb = _check_color("color", color)
+    line_rgb = _check_color("contour_color", contour_color)
+    alpha = check_finite("overlay_alpha", overlay_alpha)
+    if not 0.0 <= alpha <= 1.0:
+        raise InvalidInputError(f"overlay_alpha must lie in [0, 1]; got {alpha:g}")
+    step = max(8.0, min(h, w) / 12.0) if spacing is None else check_finite("spacing", spacing)
+    if step <= 0:
+        raise InvalidInputError(f"spacing must be > 0 pixels; got {step:g}")
+    size = 0.8 * step if length is None else check_finite("length", length)
+    if size < 0:
+        raise InvalidInputError(f"length must be ≥ 0 pixels; got {size:g}")
+    width = (
+        max(1, round(min(h, w) / 240)) if thickness is None else _thickness("thickness", thickness)
+    )
+    levels = np.array([check_finite("contour_levels_deg", v) for v in contour_levels_deg])
+    if levels.size and np.any(np.abs(levels) > 90):
+        raise InvalidInputError(
+            f"contour_levels_deg must lie in [-90, 90] degrees; got {levels.tolist()}"
+        )
+
+    lat = f.latitude.astype(np.float64)
+    if alpha > 0:
+        valid = f.valid
+        colours = latitude_colormap(np.where(valid, lat, 0.0)).astype(np.float32)
+        blend = (1.0 - alpha) * out.astype(np.float32) + alpha * colours
+        out[valid] = np.floor(blend[valid] + 0.5).astype(np.uint8)
+    xs = np.arange(w, dtype=np.float64) + 0.5
+    ys = np.arange(h, dtype=np.float64) + 0.5
+    cells = cell_range(lat) if (levels.size or horizon) and h > 1 and w > 1 else None
+    for level in levels:
+        if horizon and level == 0:
+            continue
+        seg = contour_segments(lat, math.radians(float(level)), xs, ys, cells=cells)
+        _polylines(out, seg, line_rgb, width)
+    if horizon:
+        seg = contour_segments(lat, 0.0, xs, ys, cells=cells)
+        _polylines(out, seg, line_rgb, max(2, 2 * width))
+    if size > 0 and f.valid.any():
+        _polylines(out, _arrow_polylines(f, step, size), rgb, width)
+    return out
+
+
+def draw_horizon(
+    image: ArrayLike,
+    camera_or_field: Camera | PerspectiveField,
+    *,
+    color: Sequence[int] = (255, 215, 0),
+    thickness: int | None = None,
+) -> RGB8:
+    """Draw the horizon (the 0° latitude line) of a camera or a field on an image.
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W) or (H, W, C)
+        Any image :func:`to_rgb8` accepts, of the camera's or field's size.
+    camera_or_field : Camera or PerspectiveField
+        A camera gives the exact line (:func:`pfields.horizon_line`), a field its
+        zero-latitude contour (:func:`pfields.horizon_from_field`).
+    color : (int, int, int), optional
+        RGB (default gold).
+    thickness : int, optional
+        Line width in pixels; default ``max(2, min(H, W) // 150)``.
+
+    Returns
+    -------
+    rgb : ndarray of uint8, shape (H, W, 3)
+    """
+    from .applications import horizon_from_field, horizon_line
+
+    out = to_rgb8(image)
+    h, w = out.shape[:2]
+    if isinstance(camera_or_field, Camera):
+        if (camera_or_field.height, camera_or_field.width) != (h, w):
+            raise InvalidInputError(
+                f"camera is {camera_or_field.width}×{camera_or_field.height} but the image "
+                f"is {w}×{h}"
+            )
+        seg = horizon_line(camera_or_field)
+    elif isinstance(camera_or_field, PerspectiveField):
+        seg = horizon_from_field(_check_field(camera_or_field, (h, w)))
+    else:
+        raise InvalidTypeError(
+            "camera_or_field must be a pfields camera or a PerspectiveField; "
+            f"got {type(camera_or_field).__name__}"
+        )
+    width = max(2, min(h, w) // 150) if thickness is None else _thickness("thickness", thickness)
+    _polylines(out, seg, _check_color("color", color), width)
+    return out
+
+
+def save_png(path: str | os.PathLike[str], rgb: ArrayLike) -> Path:
+    """Write an RGB (or grey) image as PNG, creating the parent directory.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Destination; must end in ``.png``.
+    rgb : array_like, shape (H, W), (H, W, 3) or (H, W, 4)
+        ``uint8`` or ``uint16``, RGB(A) order (as :func:`draw_field` returns).
+
+    Returns
+    -------
+    Path
+        The path written.
+    """
+    from .io import write_image
+
+    p = Path(path)
+    if p.suffix.lower() != ".png":
+        raise InvalidInputError(f"path must end in .png; got {str(p)!r}")
+    arr = np.asarray(rgb)
+    if arr.dtype not in (np.uint8, np.uint16):
+        raise InvalidTypeError(
+            f"rgb must be uint8 or uint16; got {arr.dtype} — convert with pfields.viz.to_rgb8"
+        )
+    p.parent.mkdir(parents=True, exist_ok=True)
+    return write_image(p, arr)
+
+
+def contact_sheet(
+    images: Sequence[ArrayLike],
+    columns: int | None = None,
+    labels: Sequence[str] | None = None,
+    *,
+    gap: int = 8,
+    background: Sequence[int] = (255, 255, 255),
+    font_scale: float | None = None,
+) -> RGB8:
+    """Tile images into one picture, optionally with a label under each.
+
+    Parameters
+    ----------
+    images : sequence of array_like
+        Any images :func:`to_rgb8` accepts, of any sizes; each is centred in a cell of
+        the largest width and height.
+    columns : int, optional
+        Images per row; default ``ceil(sqrt(n))``.
+    labels : sequence of str, optional
+        One per image, drawn under it with ``cv2.putText`` in black (white on a dark
+        background). OpenCV fonts are ASCII: ``°`` is written ``deg``, other characters
+        become ``?``.
+    gap : int, optional
+        Pixels between cells and around the sheet.
+    background : (int, int, int), optional
+        RGB of the sheet.
+    font_scale : float, optional
+        OpenCV font scale; default from the cell width.
+
+    Returns
+    -------
+    rgb : ndarray of uint8, shape (H, W, 3)
+    """
+    tiles = [to_rgb8(im) for im in images]
+    if not tiles:
+        raise InvalidInputError("images must hold at least one image; got none")
+    n = len(tiles)
+    cols = math.ceil(math.sqrt(n)) if columns is None else check_size("columns", columns)
+    cols = min(cols, n)
+    rows = math.ceil(n / cols)
+    if labels is not None and len(labels) != n:
+        raise InvalidInputError(f"labels must have one entry per image ({n}); got {len(labels)}")
+    if isinstance(gap, bool) or not isinstance(gap, int) or gap < 0:
+        raise InvalidInputError(f"gap must be a whole number of pixels ≥ 0; got {gap!r}")
+    bg = _check_color("background", background)
+    cell_w = max(t.shape[1] for t in tiles)
+    cell_h = max(t.shape[0] for t in tiles)
+    scale = (
+        max(0.35, min(1.0, cell_w / 500.0))
+        if font_scale is None
+        else check_finite("font_scale", font_scale)
+    )
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    ink = (0, 0, 0) if sum(bg) > 3 * 127 else (255, 255, 255)
+    text_thickness = max(1, round(scale * 1.5))
+    label_h = 0
+    if labels is not None:
+        (_, th), base = cv2.getTextSize("Ag", font, scale, text_thickness)
+        label_h = th + base + 6
+    sheet_h = gap + rows * (cell_h + label_h + gap)
+    sheet_w = gap + cols * (cell_w + gap)
+    sheet = np.empty((sheet_h, sheet_w, 3), dtype=np.uint8)
+    sheet[...] = bg
+    for k, tile in enumerate(tiles):
+        r, c = divmod(k, cols)
+        y0 = gap + r * (cell_h + label_h + gap)
+        x0 = gap + c * (cell_w + gap)
+        th_, tw_ = tile.shape[:2]
+        oy, ox = y0 + (cell_h - th_) // 2, x0 + (cell_w - tw_) // 2
+        sheet[oy : oy + th_, ox : ox + tw_] = tile
+        if labels is not None:
+            text = _ascii(str(labels[k]))
+            (tw, _), base = cv2.getTextSize(text, font, scale, text_thickness)
+            tx = x0 + max(0, (cell_w - tw) // 2)
+            ty = y0 + cell_h + label_h - base - 2
+            cv2.putText(sheet, text, (tx, ty), font, scale, ink, text_thickness, cv2.LINE_AA)
+    return sheet

@@ -1,0 +1,317 @@
+import math
+
+import numpy as np
+import pytest
+
+import pfields as pf
+from pfields import viz
+
+
+def pinhole(w=64, h=48, **kw):
+    kw.setdefault("vfov_deg", 60)
+    return pf.Pinhole.from_degrees(w, h, **kw)
+
+
+def field_of(cam):
+    return pf.perspective_field(cam)
+
+
+# -- latitude_colormap -----------------------------------------------------------------
+
+
+def test_colormap_endpoints_and_midpoint():
+    rgb = viz.latitude_colormap([-math.pi / 2, -math.pi / 4, 0.0, math.pi / 4, math.pi / 2])
+    # matplotlib "seismic" control points (0,0,.3) (0,0,1) (1,1,1) (1,0,0) (.5,0,0), ×255
+    # rounded half up.
+    assert rgb.tolist() == [[0, 0, 77], [0, 0, 255], [255, 255, 255], [255, 0, 0], [128, 0, 0]]
+    assert rgb.dtype == np.uint8
+
+
+def test_colormap_blue_below_red_above_and_symmetric_in_the_middle():
+    phi = np.linspace(0, math.pi / 4, 50)
+    above, below = viz.latitude_colormap(phi), viz.latitude_colormap(-phi)
+    # Between ±45° the map is symmetric under swapping red and blue.
+    assert np.array_equal(above, below[:, ::-1])
+    assert (above[1:, 0] == 255).all()
+    assert (below[1:, 2] == 255).all()
+    assert (np.diff(above[:, 1].astype(int)) <= 0).all()  # whiter toward the horizon
+
+
+def test_colormap_shape_clipping_and_nan():
+    lat = np.array([[np.nan, 10.0], [-10.0, 0.0]])
+    rgb = viz.latitude_colormap(lat)
+    assert rgb.shape == (2, 2, 3)
+    assert rgb[0, 0].tolist() == [0, 0, 0]
+    assert rgb[0, 1].tolist() == viz.latitude_colormap(math.pi / 2).tolist()
+    assert rgb[1, 0].tolist() == viz.latitude_colormap(-math.pi / 2).tolist()
+    assert viz.latitude_colormap(np.float32(0.0)).shape == (3,)
+
+
+# -- draw_field ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "image",
+    [
+        np.zeros((48, 64), np.uint8),
+        np.zeros((48, 64, 1), np.uint8),
+        np.full((48, 64, 3), 200, np.uint8),
+        np.full((48, 64, 4), 9, np.uint8),
+        np.full((48, 64, 3), 60000, np.uint16),
+        np.full((48, 64), 0.5, np.float32),
+        np.full((48, 64, 3), 0.25, np.float64),
+        None,
+    ],
+    ids=["grey", "grey1", "rgb", "rgba", "u16", "f32", "f64", "none"],
+)
+def test_draw_field_shape_dtype_and_inputs_untouched(image):
+    field = field_of(pinhole(roll_deg=10, pitch_deg=20))
+    before = None if image is None else image.copy()
+    out = viz.draw_field(image, field)
+    assert out.shape == (48, 64, 3)
+    assert out.dtype == np.uint8
+    if image is not None:
+        assert np.array_equal(image, before)
+        assert out is not image
+
+
+@pytest.mark.parametrize(("w", "h"), [(1, 1), (2, 3), (5, 1), (333, 17)])
+def test_draw_field_any_size(w, h):
+    field = field_of(pf.Pinhole(w, h, 10.0, 10.0, w / 2, h / 2, pitch=0.2))
+    out = viz.draw_field(np.zeros((h, w)), field)
+    assert out.shape == (h, w, 3)
+
+
+def test_draw_field_grey_image_is_repeated_into_rgb():
+    grey = np.arange(48 * 64, dtype=np.uint8).reshape(48, 64)
+    field = field_of(pinhole())
+    out = viz.draw_field(
+        grey, field, overlay_alpha=0, length=0, contour_levels_deg=(), horizon=False
+    )
+    assert np.array_equal(out, np.repeat(grey[..., None], 3, axis=2))
+
+
+def test_overlay_is_the_colormap_blend_on_valid_pixels_only():
+    cam = pf.UnifiedSpherical(64, 48, fx=14, fy=14, cx=32, cy=24, xi=1.4, pitch=0.3)
+    field = field_of(cam)
+    assert not field.valid.all()
+    assert field.valid.any()
+    image = np.full((48, 64, 3), 100, np.uint8)
+    out = viz.draw_field(
+        image, field, overlay_alpha=0.5, length=0, contour_levels_deg=(), horizon=False
+    )
+    colours = viz.latitude_colormap(np.where(field.valid, field.latitude, 0)).astype(float)
+    expected = np.floor(0.5 * 100 + 0.5 * colours + 0.5)
+    v = field.valid
+    assert np.array_equal(out[v], expected[v])
+    assert (out[~v] == 100).all()
+
+
+def test_arrows_are_drawn_only_near_valid_grid_pixels():
+    cam = pinhole(96, 64, roll_deg=15, pitch_deg=-10)
+    full = field_of(cam)
+    valid = full.valid.copy()
+    valid[:, 48:] = False
+    up = np.where(valid[..., None], full.up, np.nan)
+    lat = np.where(valid, full.latitude, np.nan)
+    field = pf.PerspectiveField(up, lat, valid)
+    black = np.zeros((64, 96, 3), np.uint8)
+    length, thickness = 10.0, 1
+    out = viz.draw_field(
+        black,
+        field,
+        spacing=12,
+        length=length,
+        overlay_alpha=0,
+        contour_levels_deg=(),
+        horizon=False,
+        thickness=thickness,
+        color=(0, 255, 0),
+    )
+    drawn = out.any(axis=-1)
+    assert drawn[:, :48].sum() > 100
+    assert (out[..., 0] == 0).all()
+    assert (out[..., 2] == 0).all()
+    # The last valid column is 47 (centre 47.5); an arrow reaches length/2 from its centre,
+    # plus half the line width and one pixel of anti-aliasing.
+    cols = np.nonzero(drawn.any(axis=0))[0]
+    assert cols.max() + 0.5 <= 47.5 + length / 2 + thickness / 2 + 1.0
+
+
+def test_no_valid_pixel_draws_no_arrow_nor_overlay():
+    field = pf.PerspectiveField(
+        np.full((20, 30, 2), np.nan), np.full((20, 30), np.nan), np.zeros((20, 30), bool)
+    )
+    image = np.full((20, 30, 3), 77, np.uint8)
+    assert np.array_equal(viz.draw_field(image, field), image)
+
+
+def test_arrow_points_along_the_up_vector():
+    # One valid pixel whose up vector points right: the head sits right of the centre.
+    for u, axis, sign in [((1.0, 0.0), 1, 1), ((0.0, -1.0), 0, -1), ((-1.0, 0.0), 1, -1)]:
+        up = np.full((41, 41, 2), np.nan)
+        lat = np.full((41, 41), np.nan)
+        valid = np.zeros((41, 41), bool)
+        up[20, 20], lat[20, 20], valid[20, 20] = u, 0.0, True
+        field = pf.PerspectiveField(up, lat, valid)
+        out = viz.draw_field(
+            np.zeros((41, 41)),
+            field,
+            spacing=41,
+            length=30,
+            overlay_alpha=0,
+            contour_levels_deg=(),
+            horizon=False,
+            thickness=1,
+        )
+        weight = out[..., 1].astype(float)
+        ii, jj = np.indices(weight.shape)
+        centroid = np.array([(weight * ii).sum(), (weight * jj).sum()]) / weight.sum()
+        offset = centroid - 20.0
+        assert sign * offset[axis] > 1.0, (u, offset)
+        assert abs(offset[1 - axis]) < 0.5
+
+
+def _distance_to_level(field, level):
+    lat = field.latitude
+    gy, gx = np.gradient(lat)
+    return np.abs(lat - level) / np.hypot(gx, gy)
+
+
+@pytest.mark.parametrize(
+    ("roll_deg", "pitch_deg", "levels"),
+    [(0, 0, (10.0,)), (20, 15, (0.0, 20.0)), (-35, -30, (-40.0, -10.0, 5.0))],
+)
+def test_contours_are_drawn_at_the_requested_levels(roll_deg, pitch_deg, levels):
+    cam = pinhole(120, 90, vfov_deg=80, roll_deg=roll_deg, pitch_deg=pitch_deg)
+    field = field_of(cam)
+    grey = np.full((90, 120, 3), 128, np.uint8)
+    out = viz.draw_field(
+        grey,
+        field,
+        overlay_alpha=0,
+        length=0,
+        contour_levels_deg=levels,
+        horizon=False,
+        thickness=1,
+        contour_color=(0, 0, 0),
+    )
+    drawn = (out != 128).any(axis=-1)
+    distance = np.min([_distance_to_level(field, math.radians(v)) for v in levels], axis=0)
+    # An anti-aliased 1-px line touches pixels whose centre is within ~1.2 px of it (the
+    # gradient-based distance is first order: allow 2 px), and darkens every pixel whose
+    # centre is within 0.3 px.
+    assert drawn.any()
+    assert (distance[drawn] <= 2.0).all()
+    assert drawn[distance <= 0.3].all()
+
+
+def test_horizon_is_emphasised():
+    cam = pinhole(120, 90, vfov_deg=70, roll_deg=10, pitch_deg=5)
+    field = field_of(cam)
+    grey = np.full((90, 120, 3), 128, np.uint8)
+    kw = {"overlay_alpha": 0, "length": 0, "thickness": 1, "contour_color": (0, 0, 0)}
+    thin = viz.draw_field(grey, field, contour_levels_deg=(0.0,), horizon=False, **kw)
+    thick = viz.draw_field(grey, field, contour_levels_deg=(0.0,), horizon=True, **kw)
+    none = viz.draw_field(grey, field, contour_levels_deg=(), horizon=False, **kw)
+    darkness = lambda im: (128 - im.astype(int)).sum()  # noqa: E731
+    assert darkness(none) == 0
+    assert darkness(thick) > 1.5 * darkness(thin) > 0
+    only = viz.draw_field(grey, field, contour_levels_deg=(), horizon=True, **kw)
+    assert np.array_equal(only, thick)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"overlay_alpha": 1.5}, "overlay_alpha"),
+        ({"spacing": 0}, "spacing"),
+        ({"length": -1}, "length"),
+        ({"color": (0, 300, 0)}, "color"),
+        ({"contour_levels_deg": (100,)}, "contour_levels_deg"),
+        ({"thickness": 0}, "thickness"),
+    ],
+)
+def test_draw_field_bad_options(kwargs, message):
+    field = field_of(pinhole())
+    with pytest.raises(pf.InvalidInputError, match=message):
+        viz.draw_field(None, field, **kwargs)
+
+
+def test_draw_field_bad_inputs():
+    field = field_of(pinhole())
+    with pytest.raises(pf.InvalidInputError, match="field has shape"):
+        viz.draw_field(np.zeros((10, 10)), field)
+    with pytest.raises(pf.InvalidInputError, match="image must have shape"):
+        viz.draw_field(np.zeros((48, 64, 2)), field)
+    with pytest.raises(pf.InvalidTypeError, match="PerspectiveField"):
+        viz.draw_field(np.zeros((48, 64)), np.zeros((48, 64, 2)))
+    with pytest.raises(pf.InvalidTypeError, match="uint8, uint16 or float"):
+        viz.draw_field(np.zeros((48, 64), np.int32), field)
+
+
+def test_to_rgb8_conversions():
+    assert viz.to_rgb8(np.array([[0.0, 1.0, 2.0, -1.0, np.nan]]))[0, :, 0].tolist() == [
+        0,
+        255,
+        255,
+        0,
+        0,
+    ]
+    assert viz.to_rgb8(np.array([[0, 65535, 257]], np.uint16))[0, :, 1].tolist() == [0, 255, 1]
+    rgba = np.zeros((2, 2, 4), np.uint8)
+    rgba[..., 0] = 5
+    assert viz.to_rgb8(rgba).shape == (2, 2, 3)
+
+
+# -- draw_horizon, save_png, contact_sheet ------------------------------------------------
+
+
+def test_draw_horizon_draws_along_the_exact_horizon():
+    cam = pinhole(160, 120, vfov_deg=70, roll_deg=-12, pitch_deg=8)
+    field = field_of(cam)
+    black = np.zeros((120, 160, 3), np.uint8)
+    for source in (cam, field):
+        out = viz.draw_horizon(black, source, color=(255, 0, 0), thickness=1)
+        drawn = out.any(axis=-1)
+        assert drawn.sum() > 100
+        distance = _distance_to_level(field, 0.0)
+        assert (distance[drawn] <= 2.0).all()
+    with pytest.raises(pf.InvalidInputError, match="camera is"):
+        viz.draw_horizon(np.zeros((10, 10)), cam)
+    with pytest.raises(pf.InvalidTypeError, match="camera_or_field"):
+        viz.draw_horizon(black, "horizon")
+
+
+def test_save_png_round_trip(tmp_path):
+    rgb = np.random.default_rng(0).integers(0, 256, (7, 9, 3), dtype=np.uint8)
+    path = viz.save_png(tmp_path / "sub" / "x.png", rgb)
+    assert path.exists()
+    assert np.array_equal(pf.read_image(path), rgb)
+    with pytest.raises(pf.InvalidInputError, match=r"\.png"):
+        viz.save_png(tmp_path / "x.jpg", rgb)
+    with pytest.raises(pf.InvalidTypeError, match="to_rgb8"):
+        viz.save_png(tmp_path / "y.png", rgb.astype(float))
+
+
+def test_contact_sheet_layout_and_labels():
+    images = [np.full((20, 30, 3), 10 * k, np.uint8) for k in range(5)]
+    images[4] = np.zeros((10, 12), np.float32)
+    sheet = viz.contact_sheet(images, columns=2, gap=4)
+    assert sheet.shape == (4 + 3 * (20 + 4), 4 + 2 * (30 + 4), 3)
+    assert sheet.dtype == np.uint8
+    assert (sheet[4:24, 4:34] == 0).all()  # the first image, top-left
+    assert (sheet[4:24, 38:68] == 10).all()
+    labelled = viz.contact_sheet(images, columns=2, gap=4, labels=[*list("abcd"), "e 10°"])
+    assert labelled.shape[0] > sheet.shape[0]
+    assert labelled.shape[1] == sheet.shape[1]
+    label_band = labelled[24 + 4 : 24 + 4 + 5]
+    assert (label_band != 255).any()  # some text was drawn under the first row
+    with pytest.raises(pf.InvalidInputError, match="labels"):
+        viz.contact_sheet(images, labels=["a"])
+    with pytest.raises(pf.InvalidInputError, match="at least one"):
+        viz.contact_sheet([])
+
+
+def test_viz_is_a_submodule():
+    assert pf.viz.draw_field is viz.draw_field
