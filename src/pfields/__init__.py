@@ -24,6 +24,7 @@ from .cameras import (
 from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .fields import PerspectiveField, perspective_at, perspective_field
 from .io import load_camera, load_field, load_metadata, read_image, save_field, write_image
+from .panorama import render, render_maps, sample_cameras, synthetic_panorama
 
 try:
     __version__ = version("pfields")
@@ -52,8 +53,12 @@ __all__ = [
     "perspective_at",
     "perspective_field",
     "read_image",
+    "render",
+    "render_maps",
     "roll_pitch_from_up",
+    "sample_cameras",
     "save_field",
+    "synthetic_panorama",
     "up_direction",
     "write_image",
 ]
