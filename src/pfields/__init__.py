@@ -48,6 +48,7 @@ from .metrics import (
     pfd,
     up_error,
 )
+from .panorama import render, render_maps, sample_cameras, synthetic_panorama
 
 try:
     __version__ = version("pfields")
@@ -93,9 +94,13 @@ __all__ = [
     "pfd",
     "rank_by_apfd",
     "read_image",
+    "render",
+    "render_maps",
     "roll_pitch_from_up",
+    "sample_cameras",
     "save_field",
     "sliding_window",
+    "synthetic_panorama",
     "up_direction",
     "up_error",
     "vertical_vanishing_point",
