@@ -458,7 +458,8 @@ def contact_sheet(
     background : (int, int, int), optional
         RGB of the sheet.
     font_scale : float, optional
-        OpenCV font scale; default from the cell width.
+        OpenCV font scale; default from the cell width. A label wider than its cell is
+        drawn smaller (down to 0.3).
 
     Returns
     -------
@@ -503,8 +504,14 @@ def contact_sheet(
         sheet[oy : oy + th_, ox : ox + tw_] = tile
         if labels is not None:
             text = _ascii(str(labels[k]))
-            (tw, _), base = cv2.getTextSize(text, font, scale, text_thickness)
+            fit = scale
+            (tw, _), base = cv2.getTextSize(text, font, fit, text_thickness)
+            for _ in range(3):  # shrink a long label to its cell
+                if tw <= cell_w - 4 or fit <= 0.3:
+                    break
+                fit = max(0.3, 0.97 * fit * (cell_w - 4) / tw)
+                (tw, _), base = cv2.getTextSize(text, font, fit, text_thickness)
             tx = x0 + max(0, (cell_w - tw) // 2)
             ty = y0 + cell_h + label_h - base - 2
-            cv2.putText(sheet, text, (tx, ty), font, scale, ink, text_thickness, cv2.LINE_AA)
+            cv2.putText(sheet, text, (tx, ty), font, fit, ink, text_thickness, cv2.LINE_AA)
     return sheet

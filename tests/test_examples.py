@@ -1,0 +1,38 @@
+"""Every example script runs (quickly, no downloads) and writes its output files."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+#: Scripts owned elsewhere that need optional extras (the torch layer's training demo).
+SKIP = {"train_tiny.py"}
+SCRIPTS = sorted(
+    p for p in EXAMPLES.glob("*.py") if not p.name.startswith("_") and p.name not in SKIP
+)
+
+
+def test_examples_exist():
+    names = {p.name for p in SCRIPTS}
+    expected = {"conventions.py", "fisheye.py", "retrieval.py", "rain.py", "sliding_window.py"}
+    assert expected <= names
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=[p.stem for p in SCRIPTS])
+def test_example_runs_and_writes_into_the_given_directory(script, tmp_path):
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [sys.executable, str(script), str(out)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    written = [p for p in out.rglob("*") if p.is_file()]
+    assert written, f"{script.name} wrote nothing into {out}"
+    # Nothing leaks into the working directory (all output goes where it was asked).
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
