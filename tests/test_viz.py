@@ -1,3 +1,4 @@
+import itertools
 import math
 
 import numpy as np
@@ -35,6 +36,25 @@ def test_colormap_blue_below_red_above_and_symmetric_in_the_middle():
     assert (above[1:, 0] == 255).all()
     assert (below[1:, 2] == 255).all()
     assert (np.diff(above[:, 1].astype(int)) <= 0).all()  # whiter toward the horizon
+
+
+def test_colormap_is_within_one_level_of_the_piecewise_linear_map():
+    # Independent route: the control points, interpolated by hand per segment.
+    points = [
+        (-90, (0, 0, 0.3)),
+        (-45, (0, 0, 1)),
+        (0, (1, 1, 1)),
+        (45, (1, 0, 0)),
+        (90, (0.5, 0, 0)),
+    ]
+    lat_deg = np.linspace(-90, 90, 20001)
+    expected = np.empty((lat_deg.size, 3))
+    for (d0, c0), (d1, c1) in itertools.pairwise(points):
+        sel = (lat_deg >= d0) & (lat_deg <= d1)
+        t = (lat_deg[sel] - d0) / (d1 - d0)
+        expected[sel] = (1 - t)[:, None] * np.array(c0) + t[:, None] * np.array(c1)
+    got = viz.latitude_colormap(np.radians(lat_deg)).astype(float)
+    assert np.abs(got - 255 * expected).max() <= 1.0 + 1e-9
 
 
 def test_colormap_shape_clipping_and_nan():
@@ -101,9 +121,10 @@ def test_overlay_is_the_colormap_blend_on_valid_pixels_only():
         image, field, overlay_alpha=0.5, length=0, contour_levels_deg=(), horizon=False
     )
     colours = viz.latitude_colormap(np.where(field.valid, field.latitude, 0)).astype(float)
-    expected = np.floor(0.5 * 100 + 0.5 * colours + 0.5)
+    expected = 0.5 * 100 + 0.5 * colours
     v = field.valid
-    assert np.array_equal(out[v], expected[v])
+    # Rounded to the nearest level (OpenCV rounds halves to even: within 0.5 + 1e-9).
+    assert np.abs(out[v] - expected[v]).max() <= 0.5 + 1e-9
     assert (out[~v] == 100).all()
 
 

@@ -6,12 +6,13 @@ Used by :mod:`pfields.viz` (latitude contours) and :mod:`pfields.applications`
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["cell_range", "contour_segments", "edge_crossings"]
+__all__ = ["candidate_cells", "contour_segments", "edge_crossings"]
 
 FloatArray = NDArray[np.floating[Any]]
 
@@ -51,17 +52,45 @@ def edge_crossings(
     return th, tv
 
 
-def cell_range(values: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Minimum and maximum of the four corners of every cell, NaN if a corner is NaN.
+Cells = tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]
+
+
+def candidate_cells(values: NDArray[np.float64], levels: Sequence[float]) -> Cells:
+    """The cells that any of ``levels`` crosses, with their corner minimum and maximum.
+
+    Parameters
+    ----------
+    values : ndarray, shape (M, N)
+        Samples; cells with a NaN corner are left out.
+    levels : sequence of float
+        The levels to be traced.
 
     Returns
     -------
-    low, high : ndarray, shape (M - 1, N - 1)
+    i, j : ndarray of int, shape (K,)
+        Row and column of each cell's top-left sample.
+    low, high : ndarray, shape (K,)
+        Minimum and maximum of its four corners.
+
+    Notes
+    -----
+    Computed once for many levels: each sample gets its band (``searchsorted`` of the
+    sorted levels), and a cell can hold a level only where its corners' bands differ.
     """
-    a, b, c, d = values[:-1, :-1], values[:-1, 1:], values[1:, :-1], values[1:, 1:]
-    low = np.minimum(np.minimum(a, b), np.minimum(c, d))
-    high = np.maximum(np.maximum(a, b), np.maximum(c, d))
-    return low, high
+    m, n = values.shape
+    if m < 2 or n < 2 or len(levels) == 0:
+        empty = np.empty(0, dtype=np.intp)
+        return empty, empty, np.empty(0), np.empty(0)
+    finite = np.isfinite(values)
+    band = np.searchsorted(np.sort(np.asarray(levels, dtype=np.float64)), values, side="right")
+    band = np.where(finite, band, -1)
+    a, b, c, d = band[:-1, :-1], band[:-1, 1:], band[1:, :-1], band[1:, 1:]
+    ok = finite[:-1, :-1] & finite[:-1, 1:] & finite[1:, :-1] & finite[1:, 1:]
+    i, j = np.nonzero(ok & ((a != b) | (a != c) | (a != d)))
+    corners = np.stack(
+        [values[i, j], values[i, j + 1], values[i + 1, j], values[i + 1, j + 1]], axis=0
+    )
+    return i, j, corners.min(axis=0), corners.max(axis=0)
 
 
 def contour_segments(
@@ -72,7 +101,7 @@ def contour_segments(
     *,
     horizontal: NDArray[np.float64] | None = None,
     vertical: NDArray[np.float64] | None = None,
-    cells: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+    cells: Cells | None = None,
 ) -> NDArray[np.float64]:
     """Line segments of the level set of a grid of samples (marching squares).
 
@@ -91,8 +120,9 @@ def contour_segments(
         Crossing points already found, shaped like :func:`edge_crossings`' outputs but
         holding ``x`` (horizontal edges) and ``y`` (vertical edges) coordinates; used to
         place refined points exactly on the level set.
-    cells : (ndarray, ndarray), optional
-        :func:`cell_range` of ``values``, to share between several levels.
+    cells : (i, j, low, high), optional
+        The cells to consider, from :func:`candidate_cells` (shared between several
+        levels); default every cell.
 
     Returns
     -------
@@ -105,8 +135,9 @@ def contour_segments(
     m, n = values.shape
     if m < 2 or n < 2:
         return np.empty((0, 2, 2))
-    low, high = cell_range(values) if cells is None else cells
-    i, j = np.nonzero((low < level) & (high >= level))
+    ci, cj, low, high = candidate_cells(values, [level]) if cells is None else cells
+    hit = (low < level) & (high >= level)
+    i, j = ci[hit], cj[hit]
     if i.size == 0:
         return np.empty((0, 2, 2))
     v00, v01 = values[i, j] - level, values[i, j + 1] - level

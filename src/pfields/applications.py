@@ -317,7 +317,8 @@ def vertical_vanishing_point(
     u = f.up[ii, jj].astype(np.float64)
     ux, uy = u[:, 0], u[:, 1]
     lines = np.stack([-uy, ux, px * uy - py * ux], axis=-1)
-    _, _, vt = np.linalg.svd(lines, full_matrices=False)
+    # The right singular vectors of the N × 3 stack are those of its R factor.
+    _, _, vt = np.linalg.svd(np.linalg.qr(lines, mode="r"))
     v = vt[-1]
     # Back to pixel coordinates: x = scale·x' + c·w.
     hom = np.array([scale * v[0] + centre[0] * v[2], scale * v[1] + centre[1] * v[2], v[2]])
@@ -603,8 +604,14 @@ def sliding_window(
                 )
             dtype = pred.dtype if dtype is None else np.result_type(dtype, pred.dtype)
             v = pred.valid
-            up_sum[y0 : y0 + wh, x0 : x0 + ww] += np.where(v[..., None], pred.up, 0.0)
-            lat_sum[y0 : y0 + wh, x0 : x0 + ww] += np.where(v, pred.latitude, 0.0)
+            window_up = up_sum[y0 : y0 + wh, x0 : x0 + ww]
+            window_lat = lat_sum[y0 : y0 + wh, x0 : x0 + ww]
+            if v.all():
+                window_up += pred.up
+                window_lat += pred.latitude
+            else:
+                window_up += np.where(v[..., None], pred.up, 0.0)
+                window_lat += np.where(v, pred.latitude, 0.0)
             count[y0 : y0 + wh, x0 : x0 + ww] += v
     norm = np.hypot(up_sum[..., 0], up_sum[..., 1])
     valid = (count > 0) & (norm > 0)

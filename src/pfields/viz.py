@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._checks import as_float_array, check_finite, check_size
-from ._contours import cell_range, contour_segments
+from ._contours import candidate_cells, contour_segments
 from .cameras import Camera
 from .errors import InvalidInputError, InvalidTypeError
 from .fields import PerspectiveField
@@ -52,6 +52,17 @@ _SHIFT = 4  # sub-pixel bits for OpenCV drawing
 _SCALE = 1 << _SHIFT
 
 
+def _seismic(t: NDArray[np.float64]) -> RGB8:
+    rgb = np.stack([np.interp(t, _SEISMIC_T, _SEISMIC_RGB[:, k]) for k in range(3)], axis=-1)
+    out: RGB8 = np.floor(rgb * 255.0 + 0.5).astype(np.uint8)
+    return out
+
+
+#: The map tabulated at 4097 latitudes (every π/4096 rad); ±π/2, ±π/4 and 0 are entries.
+_LUT_SIZE = 4097
+_LUT = _seismic(np.linspace(0.0, 1.0, _LUT_SIZE))
+
+
 def latitude_colormap(latitude: ArrayLike) -> RGB8:
     """Colours of latitudes on the seismic map (blue below, white at 0, red above).
 
@@ -68,17 +79,24 @@ def latitude_colormap(latitude: ArrayLike) -> RGB8:
         ``(255, 0, 0)`` at ``π/4`` and dark red ``(128, 0, 0)`` at ``π/2`` (matplotlib's
         ``seismic`` control points, rounded half up). NaN maps to black ``(0, 0, 0)``.
 
+    Notes
+    -----
+    The map is read from a table of 4097 entries (nearest entry, every π/4096 rad ≈
+    0.044°), so a colour is within one level of the exact interpolation and the five
+    control points are exact.
+
     Examples
     --------
     >>> import numpy as np, pfields as pf
     >>> pf.viz.latitude_colormap([-np.pi / 2, 0.0, np.pi / 2]).tolist()
     [[0, 0, 77], [255, 255, 255], [128, 0, 0]]
     """
-    lat = as_float_array("latitude", latitude).astype(np.float64)
+    lat = as_float_array("latitude", latitude)
     finite = np.isfinite(lat)
-    t = (np.clip(np.where(finite, lat, 0.0), -math.pi / 2, math.pi / 2) + math.pi / 2) / math.pi
-    rgb = np.stack([np.interp(t, _SEISMIC_T, _SEISMIC_RGB[:, k]) for k in range(3)], axis=-1)
-    out = np.floor(rgb * 255.0 + 0.5).astype(np.uint8)
+    with np.errstate(invalid="ignore"):
+        t = (lat.astype(np.float64) * (1.0 / math.pi) + 0.5) * (_LUT_SIZE - 1)
+        index = np.rint(np.clip(np.where(finite, t, 0.0), 0, _LUT_SIZE - 1)).astype(np.intp)
+    out: RGB8 = _LUT[index]
     out[~finite] = 0
     return out
 
@@ -334,17 +352,15 @@ def draw_field(
 
     lat = f.latitude.astype(np.float64)
     if alpha > 0:
-        valid = f.valid
-        colours = latitude_colormap(np.where(valid, lat, 0.0)).astype(np.float32)
-        blend = (1.0 - alpha) * out.astype(np.float32) + alpha * colours
-        out[valid] = np.floor(blend[valid] + 0.5).astype(np.uint8)
+        colours = latitude_colormap(lat)
+        blend = cv2.addWeighted(out, 1.0 - alpha, colours, alpha, 0.0)
+        np.copyto(out, blend, where=f.valid[..., None])
     xs = np.arange(w, dtype=np.float64) + 0.5
     ys = np.arange(h, dtype=np.float64) + 0.5
-    cells = cell_range(lat) if (levels.size or horizon) and h > 1 and w > 1 else None
-    for level in levels:
-        if horizon and level == 0:
-            continue
-        seg = contour_segments(lat, math.radians(float(level)), xs, ys, cells=cells)
+    radians = [math.radians(float(v)) for v in levels if not (horizon and v == 0)]
+    cells = candidate_cells(lat, [*radians, 0.0] if horizon else radians)
+    for level in radians:
+        seg = contour_segments(lat, level, xs, ys, cells=cells)
         _polylines(out, seg, line_rgb, width)
     if horizon:
         seg = contour_segments(lat, 0.0, xs, ys, cells=cells)
