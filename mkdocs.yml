@@ -1,0 +1,67 @@
+site_name: pfields
+site_description: Exact, fast Perspective Fields (per-pixel Up vector and Latitude) in NumPy
+repo_url: https://github.com/pfields/pfields
+edit_uri: ""
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+  palette:
+    - scheme: default
+      primary: indigo
+
+nav:
+  - Home: index.md
+  - Conventions: conventions.md
+  - Cameras and fields: fields.md
+  - Pictures: viz.md
+  - Applications: applications.md
+  - Performance: performance.md
+  - Gallery: gallery.md
+  - API reference:
+      - Cameras: api/cameras.md
+      - Fields and files: api/fields.md
+      - Conventions: api/conventions.md
+      - Metrics: api/metrics.md
+      - Panoramas: api/panorama.md
+      - Pictures: api/viz.md
+      - Applications: api/applications.md
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: false
+            members_order: source
+            heading_level: 2
+            show_signature_annotations: true
+            separate_signature: true
+            filters: ["!^_"]
+
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.arithmatex:
+      generic: true
+
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
