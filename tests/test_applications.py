@@ -76,6 +76,28 @@ def test_horizon_of_other_models_has_latitude_zero(cam):
     assert np.abs(lat).max() < 1e-9
 
 
+def test_horizon_of_a_warped_pinhole_is_a_straight_line():
+    # A homography maps the pinhole's horizon line to a line: the traced contour's points
+    # (each refined onto the horizon) must be collinear.
+    base = pf.Pinhole.from_degrees(80, 60, vfov_deg=70, roll_deg=12, pitch_deg=-8)
+    hom = np.array([[1.0, 0.08, 2.0], [0.03, 0.92, 4.0], [4e-4, 2e-4, 1.0]])
+    cam = pf.Warped(base, hom, 80, 60)
+    seg = pf.horizon_line(cam)
+    assert seg.shape[0] > 20
+    p = seg.reshape(-1, 2)
+    assert np.abs(exact_latitude(cam, p)).max() < 1e-9
+    centred = p - p.mean(axis=0)
+    singular = np.linalg.svd(centred, compute_uv=False)
+    assert singular[1] / singular[0] < 1e-9
+    # And it is the image of the base camera's exact line under the homography.
+    ends = pf.horizon_line(base)[0]
+    mapped = np.c_[ends, np.ones(2)] @ hom.T
+    mapped = mapped[:, :2] / mapped[:, 2:]
+    d = mapped[1] - mapped[0]
+    normal = np.array([-d[1], d[0]]) / np.hypot(*d)
+    assert np.abs((p - mapped[0]) @ normal).max() < 1e-7
+
+
 def test_fisheye_horizon_agrees_with_the_field_contour():
     cam = pf.UnifiedSpherical(160, 120, fx=70, fy=70, cx=80, cy=60, xi=0.9, roll=0.2, pitch=0.3)
     exact = pf.horizon_line(cam)
@@ -251,6 +273,41 @@ def test_retrieval_ranks_the_true_sprite_first_with_its_rotation():
     # Without rotations the true sprite is penalised by its 15° of roll.
     fixed = pf.rank_by_apfd(bg, box, sprites, rotations_deg=[0.0])
     assert fixed.apfd[fixed.indices.tolist().index(2)] > math.radians(3)
+
+
+@pytest.mark.parametrize("turn_deg", [-25.0, 10.0])
+def test_retrieval_off_centre_box_turns_the_principal_point(turn_deg):
+    # A box away from the principal point: turning the sprite about the box centre by θ
+    # adds θ to the roll and turns the principal point about the centre (fx = fy). Build
+    # the sprite as the box camera turned by −θ; the best rotation must be +θ.
+    bg_cam = pf.Pinhole.from_degrees(160, 120, vfov_deg=75, roll_deg=-6, pitch_deg=18)
+    x0, y0, w, h = 10, 60, 48, 48
+    crop = bg_cam.replace(width=w, height=h, cx=bg_cam.cx - x0, cy=bg_cam.cy - y0)
+    size, t = 32, math.radians(-turn_deg)
+    s = size / w
+    c, si = math.cos(t), math.sin(t)
+    px, py = crop.cx * s - size / 2, crop.cy * s - size / 2
+    turned = pf.Pinhole(
+        size,
+        size,
+        crop.fx * s,
+        crop.fy * s,
+        size / 2 + c * px + si * py,
+        size / 2 - si * px + c * py,
+        roll=crop.roll + t,
+        pitch=crop.pitch,
+    )
+    decoy = turned.replace(roll=turned.roll + math.radians(12))
+    fields = [pf.perspective_field(decoy), pf.perspective_field(turned)]
+    ranking = pf.rank_by_apfd(
+        pf.perspective_field(bg_cam),
+        (x0, y0, w, h),
+        fields,
+        rotations_deg=np.arange(-30.0, 31.0, 5.0),
+    )
+    assert ranking.indices.tolist() == [1, 0]
+    assert ranking.rotations_deg[0] == turn_deg
+    assert ranking.apfd[0] < math.radians(0.1)
 
 
 def test_retrieval_exact_when_no_resampling_is_needed():
