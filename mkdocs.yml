@@ -27,6 +27,8 @@ nav:
       - Conventions: api/conventions.md
       - Metrics: api/metrics.md
       - Panoramas: api/panorama.md
+      - Interop: api/interop.md
+      - Testing helpers: api/testing.md
       - Pictures: api/viz.md
       - Applications: api/applications.md
 
