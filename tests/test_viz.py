@@ -3,9 +3,12 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import pfields as pf
 from pfields import viz
+from pfields._contours import candidate_cells, contour_segments
 
 
 def pinhole(w=64, h=48, **kw):
@@ -336,3 +339,62 @@ def test_contact_sheet_layout_and_labels():
 
 def test_viz_is_a_submodule():
     assert pf.viz.draw_field is viz.draw_field
+
+
+# -- marching squares (private, used by draw_field and the horizon) ---------------------
+
+finite = st.floats(-3, 3, allow_nan=False, allow_infinity=False)
+
+
+@given(finite, finite, finite, finite, st.integers(2, 12), st.integers(2, 12))
+def test_marching_squares_is_exact_for_linear_functions(a, b, c, level, m, n):
+    # Linear interpolation along an edge is exact for a linear function: every endpoint
+    # lies on the level set (independent check: evaluate the function there).
+    xs = np.sort(np.random.default_rng(m * 13 + n).uniform(0, 10, n)) + np.arange(n)
+    ys = np.arange(m, dtype=float) * 0.7
+    values = a * xs[None, :] + b * ys[:, None] + c
+    seg = contour_segments(values, level, xs, ys)
+    p = seg.reshape(-1, 2)
+    scale = 1 + abs(a) * 30 + abs(b) * 10 + abs(c)
+    assert np.all(np.abs(a * p[:, 0] + b * p[:, 1] + c - level) <= 1e-12 * scale)
+    # The level set of a linear function is one line: it crosses the grid's cells iff
+    # some sample is above and some below.
+    crosses = (values >= level).any() and (values < level).any()
+    assert (seg.shape[0] > 0) == crosses
+    if crosses:
+        # The segments form a chain: interior endpoints are shared by exactly two segments.
+        _, counts = np.unique(np.round(p, 9), axis=0, return_counts=True)
+        assert (counts <= 2).all()
+        assert (counts == 1).sum() == 2 or abs(a) + abs(b) == 0
+
+
+def test_marching_squares_saddle_and_nan_cells():
+    xs = ys = np.array([0.0, 1.0])
+    # Top-left and bottom-right above, the others below; the centre mean decides.
+    high_centre = np.array([[1.0, -0.5], [-0.5, 1.0]])
+    low_centre = np.array([[0.5, -1.0], [-1.0, 0.5]])
+    for values, cut_off in [(high_centre, "tr_bl"), (low_centre, "tl_br")]:
+        seg = contour_segments(values, 0.0, xs, ys)
+        assert seg.shape == (2, 2, 2)
+        mids = seg.mean(axis=1)
+        # Each segment separates one corner from the rest; its midpoint is near that corner.
+        corners = {"tr_bl": [(1, 0), (0, 1)], "tl_br": [(0, 0), (1, 1)]}[cut_off]
+        nearest = sorted(tuple(np.round(mids[k]).astype(int)) for k in range(2))
+        assert nearest == sorted(corners)
+    with_nan = np.array([[1.0, -1.0], [np.nan, -1.0]])
+    assert contour_segments(with_nan, 0.0, xs, ys).shape == (0, 2, 2)
+
+
+def test_candidate_cells_cover_every_crossed_cell():
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(30, 40))
+    levels = [-1.0, 0.0, 0.7]
+    i, j, low, high = candidate_cells(values, levels)
+    for level in levels:
+        full = contour_segments(values, level, np.arange(40.0), np.arange(30.0))
+        shared = contour_segments(
+            values, level, np.arange(40.0), np.arange(30.0), cells=(i, j, low, high)
+        )
+        assert np.array_equal(
+            np.sort(full.reshape(-1), axis=0), np.sort(shared.reshape(-1), axis=0)
+        )
