@@ -250,8 +250,8 @@ class VanishingPoint:
         The meeting point ``(x, y)`` of the up lines in pixels, or ``None`` when the
         lines are parallel (the point is at infinity, e.g. pitch 0).
     homogeneous : ndarray, shape (3,)
-        The point as a unit homogeneous vector ``(x, y, w)`` in pixel coordinates
-        (``w = 0``: a direction); always defined.
+        The point as a unit homogeneous vector ``(x, y, w)`` in pixel coordinates with
+        ``w ≥ 0`` (``w = 0``: a direction); NaN only with fewer than two pixels.
     residual : float
         When ``point`` is finite: root-mean-square distance in pixels from the point to
         the up lines. Otherwise: root-mean-square angle in radians between the up lines
