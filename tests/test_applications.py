@@ -377,6 +377,29 @@ def test_sliding_window_reproduces_the_field_with_an_exact_predictor(cam, grid, 
     assert np.abs(out.up[v] - field.up[v]).max() < 1e-12
 
 
+@given(
+    cameras(min_size=4, max_size=32),
+    st.integers(1, 6),
+    st.integers(1, 6),
+    st.floats(0.3, 1.0),
+    st.floats(0.3, 1.0),
+)
+def test_sliding_window_exact_predictor_property(cam, rows, cols, fh, fw):
+    field = pf.perspective_field(cam)
+    image = coordinate_image(cam.height, cam.width)
+    out = pf.sliding_window(exact_predictor(field), image, (rows, cols), (fh, fw))
+    # Where windows cover the pixel the field is reproduced; elsewhere it is invalid.
+    covered = np.zeros(field.shape, bool)
+    wh, ww = math.ceil(fh * cam.height - 1e-9), math.ceil(fw * cam.width - 1e-9)
+    for y0 in np.round(np.linspace(0, cam.height - wh, rows)).astype(int):
+        for x0 in np.round(np.linspace(0, cam.width - ww, cols)).astype(int):
+            covered[y0 : y0 + wh, x0 : x0 + ww] = True
+    expected = field.valid & covered
+    assert np.array_equal(out.valid, expected)
+    assert np.abs(out.latitude[expected] - field.latitude[expected]).max(initial=0) < 1e-12
+    assert np.abs(out.up[expected] - field.up[expected]).max(initial=0) < 1e-12
+
+
 def test_sliding_window_means_and_renormalises():
     # A predictor returning up = (1, 0) in odd windows and (0, -1) in even ones.
     h, w = 10, 10

@@ -98,6 +98,15 @@ def test_draw_field_shape_dtype_and_inputs_untouched(image):
         assert out is not image
 
 
+def test_draw_field_float32_field_matches_float64():
+    cam = pinhole(80, 60, roll_deg=-8, pitch_deg=12)
+    image = np.full((60, 80, 3), 90, np.uint8)
+    a = viz.draw_field(image, pf.perspective_field(cam))
+    b = viz.draw_field(image, pf.perspective_field(cam, dtype=np.float32))
+    # Same picture up to anti-aliasing of sub-pixel differences (float32 ~1e-7 rad).
+    assert np.mean(np.abs(a.astype(int) - b.astype(int))) < 0.05
+
+
 @pytest.mark.parametrize(("w", "h"), [(1, 1), (2, 3), (5, 1), (333, 17)])
 def test_draw_field_any_size(w, h):
     field = field_of(pf.Pinhole(w, h, 10.0, 10.0, w / 2, h / 2, pitch=0.2))
