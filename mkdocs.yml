@@ -17,6 +17,8 @@ nav:
   - Home: index.md
   - Conventions: conventions.md
   - Cameras and fields: fields.md
+  - Metrics: metrics.md
+  - Interop: interop.md
   - Pictures: viz.md
   - Applications: applications.md
   - Performance: performance.md

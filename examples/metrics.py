@@ -6,6 +6,7 @@ predicted camera against the truth.
 """
 
 import math
+import sys
 from pathlib import Path
 
 import cv2
@@ -34,7 +35,7 @@ def colour(error_deg: np.ndarray, top_deg: float) -> np.ndarray:
     return bgr[..., ::-1]
 
 
-def main() -> None:
+def main(out_dir: Path = GALLERY) -> None:
     rng = np.random.default_rng(0)
 
     # 1. One image: a prediction off by a few degrees.
@@ -63,9 +64,9 @@ def main() -> None:
     picture = np.concatenate(
         [colour(up_deg, top), gap, colour(lat_deg, top), gap, colour(pfd_deg, top)], axis=1
     )
-    GALLERY.mkdir(parents=True, exist_ok=True)
-    pf.write_image(GALLERY / "metrics_errors.png", np.ascontiguousarray(picture))
-    print(f"wrote {GALLERY / 'metrics_errors.png'} (up | latitude | PFD, 0–{top:.1f}°)")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    pf.write_image(out_dir / "metrics_errors.png", np.ascontiguousarray(picture))
+    print(f"wrote {out_dir / 'metrics_errors.png'} (up | latitude | PFD, 0–{top:.1f}°)")
 
     # 2. A data set: the paper's protocol vs pooling every pixel.
     errors = []
@@ -104,4 +105,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else GALLERY)
