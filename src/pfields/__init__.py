@@ -9,6 +9,7 @@ from __future__ import annotations
 from importlib.metadata import PackageNotFoundError, version
 
 from . import conventions
+from .calibrate import CalibrationResult, calibrate, perturb_field
 from .cameras import (
     Camera,
     Equirectangular,
@@ -31,6 +32,7 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0+unknown"
 
 __all__ = [
+    "CalibrationResult",
     "Camera",
     "Equirectangular",
     "FileFormatError",
@@ -42,6 +44,7 @@ __all__ = [
     "UnifiedSpherical",
     "Warped",
     "__version__",
+    "calibrate",
     "camera_from_dict",
     "camera_from_world",
     "camera_to_dict",
@@ -51,6 +54,7 @@ __all__ = [
     "load_metadata",
     "perspective_at",
     "perspective_field",
+    "perturb_field",
     "read_image",
     "roll_pitch_from_up",
     "save_field",

@@ -1,0 +1,498 @@
+"""Tests of pfields.calibrate: round trips, equivariance, noise, degenerate and bad inputs.
+
+Tolerances: clean float64 fields are fitted to zero residual, so parameters come back to
+~1e-9 rad / 1e-7 px (the solver stops at relative steps of 1e-10); the stated bounds of
+the noisy tests are derived in their docstrings.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import pfields as pf
+from pfields import testing as pft
+from pfields.calibrate import CalibrationResult, calibrate, perturb_field
+from pfields.calibrate._problem import Problem, Samples, normalise_angles, pinhole_residuals
+from pfields.testing.assertions import angle_difference
+
+ANGLE_TOL = 1e-8  # rad, clean fields
+PIXEL_TOL = 1e-6  # px, clean fields (relative to the size below)
+
+
+def field_of(cam: pf.Camera, **kwargs: object) -> pf.PerspectiveField:
+    """``perspective_field``, silencing a foundation overflow warning at subnormal pitch.
+
+    (``fields._mark_pinhole_zenith`` divides by ``az = sin(pitch)`` when it is tiny but
+    non-zero; the result is right, only the warning is spurious.)
+    """
+    with np.errstate(over="ignore"):
+        return pf.perspective_field(cam, **kwargs)  # type: ignore[arg-type]
+
+
+def angle_error(a: float, b: float) -> float:
+    return abs(float(angle_difference(a, b)))
+
+
+def assert_pinhole_close(est: pf.Camera, cam: pf.Camera, angle: float, pixel: float) -> None:
+    assert type(est) is type(cam)
+    assert angle_error(est.roll, cam.roll) < angle, (est, cam)
+    assert angle_error(est.pitch, cam.pitch) < angle, (est, cam)
+    size = max(cam.width, cam.height)
+    for name in ("fx", "fy", "cx", "cy"):
+        assert abs(getattr(est, name) - getattr(cam, name)) < pixel * size, (name, est, cam)
+
+
+# -- clean round trips, every model -----------------------------------------------------
+
+
+@given(cam=pft.cameras(["pinhole"], min_size=6, max_size=40))
+def test_round_trip_pinhole(cam: pf.Pinhole) -> None:
+    res = calibrate(field_of(cam))
+    assert res.success, res.message
+    assert res.camera is not None
+    assert_pinhole_close(res.camera, cam, ANGLE_TOL, PIXEL_TOL)
+    # scaled covariance: ~0 on an exact field
+    assert res.stderr["roll"] < 1e-8
+    assert res.stderr["cx"] < 1e-6
+
+
+@given(cam=pft.cameras(["pinhole"], min_size=8, max_size=32), separate=st.booleans())
+def test_round_trip_pinhole_separate_focals(cam: pf.Pinhole, separate: bool) -> None:
+    aspect = 1.3
+    cam = pf.Pinhole(
+        cam.width, cam.height, cam.fx * aspect, cam.fy, cam.cx, cam.cy, cam.roll, cam.pitch
+    )
+    res = calibrate(field_of(cam), separate_focals=True)
+    assert res.success, res.message
+    assert res.parameter_names == ("roll", "pitch", "log_fx", "log_fy", "cx", "cy")
+    assert_pinhole_close(res.camera, cam, ANGLE_TOL, PIXEL_TOL)
+
+
+@given(cam=pft.cameras(["pinhole"], min_size=8, max_size=32))
+def test_round_trip_fixed_principal_point(cam: pf.Pinhole) -> None:
+    # holding the principal point at the true one (from ``initial``) is exact too
+    centred = cam.replace(cx=cam.width / 2, cy=cam.height / 2)
+    res = calibrate(field_of(centred), estimate_principal_point=False)
+    assert res.success, res.message
+    assert res.parameter_names == ("roll", "pitch", "log_focal")
+    assert_pinhole_close(res.camera, centred, ANGLE_TOL, PIXEL_TOL)
+
+
+@settings(max_examples=25)
+@given(
+    cam=pft.cameras(
+        ["unified"], min_size=12, max_size=32, vfov=(math.radians(40), math.radians(120))
+    )
+)
+def test_round_trip_unified(cam: pf.UnifiedSpherical) -> None:
+    res = calibrate(field_of(cam), model="unified")
+    assert res.success, res.message
+    est = res.camera
+    assert isinstance(est, pf.UnifiedSpherical)
+    assert_pinhole_close(est, cam, 1e-7, 1e-6)
+    assert abs(est.xi - cam.xi) < 1e-6
+
+
+def equirectangular_expected(cam: pf.Equirectangular) -> pf.Equirectangular:
+    """The same field with ``cx = W/2``: the camera turned about its own y axis.
+
+    Longitudes shift by ``Δ = (cx − W/2)/f``, so rays and world up rotate by ``R_y(Δ)``:
+    ``a' = (ax cos Δ + az sin Δ, ay, −ax sin Δ + az cos Δ)``.
+    """
+    d = (cam.cx - cam.width / 2) / cam.fx
+    ax, ay, az = cam.up_direction
+    a = (ax * math.cos(d) + az * math.sin(d), ay, -ax * math.sin(d) + az * math.cos(d))
+    roll, pitch = pf.roll_pitch_from_up(a)
+    return cam.replace(cx=cam.width / 2, roll=roll, pitch=pitch)  # type: ignore[return-value]
+
+
+@settings(max_examples=30)
+@given(cam=pft.cameras(["equirectangular"], min_size=10, max_size=32))
+def test_round_trip_equirectangular(cam: pf.Equirectangular) -> None:
+    field = field_of(cam)
+    res = calibrate(field, model="equirectangular")
+    assert res.success, res.message
+    assert "cx" not in res.parameter_names
+    expected = equirectangular_expected(cam)
+    pft.assert_fields_close(
+        field_of(expected), field, up_atol=1e-9, latitude_atol=1e-9
+    )  # the gauge transform is exact
+    assert_pinhole_close(res.camera, expected, 1e-7, 1e-6)
+
+
+def test_float32_field() -> None:
+    cam = pf.Pinhole.from_degrees(96, 72, vfov_deg=65, roll_deg=12, pitch_deg=-25, cx=40.0)
+    res = calibrate(field_of(cam, dtype=np.float32))
+    # float32 field values carry ~3e-8 rad of rounding; the fit averages it
+    assert res.success
+    assert_pinhole_close(res.camera, cam, 1e-5, 1e-5)
+
+
+# -- sign conventions and hard geometry ---------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("roll_deg", "pitch_deg"),
+    [
+        (0.0, 0.0),  # vanishing point at infinity
+        (30.0, 0.0),
+        (170.0, 10.0),  # upside down
+        (-135.0, -40.0),
+        (180.0, 0.0),
+        (5.0, 88.0),  # vanishing point inside the image
+        (-60.0, -89.0),
+    ],
+)
+def test_hard_orientations(roll_deg: float, pitch_deg: float) -> None:
+    cam = pf.Pinhole.from_degrees(
+        80, 60, vfov_deg=70, roll_deg=roll_deg, pitch_deg=pitch_deg, cx=44.0, cy=27.0
+    )
+    res = calibrate(field_of(cam))
+    assert res.success, res.message
+    # near ±90° pitch the roll is nearly a rotation about the optical axis; still exact here
+    assert_pinhole_close(res.camera, cam, 1e-7, 1e-6)
+
+
+@pytest.mark.parametrize(("cx", "cy"), [(-150.0, 30.0), (260.0, -90.0), (40.0, 400.0)])
+def test_principal_point_outside_image(cx: float, cy: float) -> None:
+    cam = pf.Pinhole.from_degrees(100, 80, vfov_deg=50, roll_deg=-8, pitch_deg=15, cx=cx, cy=cy)
+    res = calibrate(field_of(cam))
+    assert res.success, res.message
+    assert_pinhole_close(res.camera, cam, 1e-7, 1e-6)
+
+
+def test_normalise_angles() -> None:
+    for roll, pitch in [(0.3, 2.0), (-1.0, -2.5), (7.0, 4.0), (0.0, -math.pi)]:
+        r, p = normalise_angles(roll, pitch)
+        assert -math.pi / 2 <= p <= math.pi / 2
+        assert -math.pi < r <= math.pi
+        np.testing.assert_allclose(pf.up_direction(r, p), pf.up_direction(roll, pitch), atol=1e-15)
+
+
+# -- equivariance: crop and flips ------------------------------------------------------------
+
+
+def crop_field(field: pf.PerspectiveField, x0: int, y0: int, w: int, h: int) -> pf.PerspectiveField:
+    return field[y0 : y0 + h, x0 : x0 + w]
+
+
+def hflip_field(field: pf.PerspectiveField) -> pf.PerspectiveField:
+    up = field.up[:, ::-1].copy()
+    up[..., 0] *= -1
+    return pf.PerspectiveField(up, field.latitude[:, ::-1], field.valid[:, ::-1])
+
+
+def vflip_field(field: pf.PerspectiveField) -> pf.PerspectiveField:
+    up = field.up[::-1].copy()
+    up[..., 1] *= -1
+    return pf.PerspectiveField(up, field.latitude[::-1], field.valid[::-1])
+
+
+def hflip_camera(cam: pf.Pinhole) -> pf.Pinhole:
+    return cam.replace(cx=cam.width - cam.cx, roll=-cam.roll)  # type: ignore[return-value]
+
+
+def vflip_camera(cam: pf.Pinhole) -> pf.Pinhole:
+    roll, pitch = normalise_angles(math.pi - cam.roll, cam.pitch)
+    return cam.replace(cy=cam.height - cam.cy, roll=roll, pitch=pitch)  # type: ignore[return-value]
+
+
+def test_flip_helpers_follow_the_law() -> None:
+    cam = pf.Pinhole.from_degrees(30, 20, vfov_deg=60, roll_deg=20, pitch_deg=30, cx=12.0)
+    field = field_of(cam)
+    for flip_f, flip_c in ((hflip_field, hflip_camera), (vflip_field, vflip_camera)):
+        pft.assert_fields_close(
+            flip_f(field), field_of(flip_c(cam)), up_atol=1e-12, latitude_atol=1e-12
+        )
+
+
+@given(
+    cam=pft.cameras(["pinhole"], min_size=16, max_size=40),
+    box=st.tuples(st.floats(0, 0.5), st.floats(0, 0.5), st.floats(0.4, 1), st.floats(0.4, 1)),
+)
+def test_crop_equivariance(cam: pf.Pinhole, box: tuple[float, float, float, float]) -> None:
+    x0, y0 = int(box[0] * cam.width), int(box[1] * cam.height)
+    w = max(4, min(cam.width - x0, int(box[2] * cam.width)))
+    h = max(4, min(cam.height - y0, int(box[3] * cam.height)))
+    if x0 + w > cam.width or y0 + h > cam.height:
+        x0, y0 = cam.width - w, cam.height - h
+    field = field_of(cam)
+    full = calibrate(field).camera
+    cropped = calibrate(crop_field(field, x0, y0, w, h)).camera
+    expected = pf.Pinhole(w, h, full.fx, full.fy, full.cx - x0, full.cy - y0, full.roll, full.pitch)
+    assert_pinhole_close(cropped, expected, 1e-7, 1e-6)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_flip_equivariance_on_noisy_fields(seed: int) -> None:
+    """With every pixel used, the robust cost of a flipped field is the flipped cost.
+
+    Same minimum up to the solver's stopping tolerance (relative steps 1e-10).
+    """
+    rng = np.random.default_rng(seed)
+    cam = pf.Pinhole.from_degrees(
+        48,
+        40,
+        vfov_deg=rng.uniform(40, 90),
+        roll_deg=rng.uniform(-30, 30),
+        pitch_deg=rng.uniform(-50, 50),
+        cx=float(rng.uniform(15, 33)),
+        cy=float(rng.uniform(12, 28)),
+    )
+    field = perturb_field(field_of(cam), rng, sigma_px=2.0)
+    est = calibrate(field, max_pixels=None).camera
+    for flip_f, flip_c in ((hflip_field, hflip_camera), (vflip_field, vflip_camera)):
+        flipped = calibrate(flip_f(field), max_pixels=None).camera
+        assert_pinhole_close(flipped, flip_c(est), 1e-6, 1e-6)
+
+
+# -- noisy fields -------------------------------------------------------------------------
+
+
+def test_noisy_field_within_bounds() -> None:
+    """The benchmark protocol (smooth 2° noise, 5% outliers) on one camera, fixed seed.
+
+    Bounds: over seeds 0–5 of this camera the errors reached 1.0° (roll), 0.46° (pitch),
+    0.83° (vfov) and 0.027 of the width (cx); the bounds are 1.5× those. (Smooth noise
+    does not average out over pixels: σ = 8 px leaves only a few hundred independent
+    patches, and the principal point trades off against roll; see docs/calibration.md.)
+    """
+    cam = pf.Pinhole.from_degrees(320, 240, vfov_deg=70, roll_deg=15, pitch_deg=-20, cx=180.0)
+    noisy = perturb_field(field_of(cam), np.random.default_rng(7))
+    res = calibrate(noisy)
+    assert res.success, res.message
+    est = res.camera
+    assert math.degrees(angle_error(est.roll, cam.roll)) < 1.5
+    assert math.degrees(angle_error(est.pitch, cam.pitch)) < 0.7
+    assert abs(math.degrees(est.vfov - cam.vfov)) < 1.25
+    assert abs(est.cx - cam.cx) < 0.04 * 320
+    assert abs(est.cy - cam.cy) < 0.04 * 320
+    # the standard errors (white-residual model) are positive and finite; they do not
+    # see the noise's spatial correlation, so they are smaller than the errors above
+    for name in ("roll", "pitch", "vfov"):
+        assert 0 < res.stderr[name] < math.radians(1)
+
+
+def test_robust_loss_resists_outliers() -> None:
+    """20% outliers and no other noise: Huber stays within 0.3°, plain least squares does not.
+
+    Outliers have latitude U[−90°, 90°] and random up directions (mean-zero but with a
+    huge spread): the linear loss averages them in (errors of degrees), the robust
+    loss bounds each one's pull at ``loss_scale`` (3°) times its weight.
+    """
+    cam = pf.Pinhole.from_degrees(120, 90, vfov_deg=60, roll_deg=-10, pitch_deg=25, cy=40.0)
+    field = perturb_field(
+        field_of(cam), np.random.default_rng(3), noise_deg=0.0, outlier_fraction=0.2
+    )
+    robust = calibrate(field).camera
+    linear = calibrate(field, loss="linear").camera
+    robust_error = max(angle_error(robust.roll, cam.roll), angle_error(robust.pitch, cam.pitch))
+    linear_error = max(angle_error(linear.roll, cam.roll), angle_error(linear.pitch, cam.pitch))
+    assert math.degrees(robust_error) < 0.3
+    assert linear_error > 3 * robust_error
+
+
+def test_weights_and_mask() -> None:
+    """Zero weight or a False mask on the outliers makes the fit exact again."""
+    cam = pf.Pinhole.from_degrees(64, 48, vfov_deg=60, roll_deg=5, pitch_deg=10, cx=30.0)
+    clean = field_of(cam)
+    noisy = perturb_field(clean, 0, noise_deg=0.0, outlier_fraction=0.3)
+    good = np.isclose(noisy.latitude, clean.latitude, atol=1e-12)
+    for kwargs in ({"mask": good}, {"weights": good.astype(float) * 3.0}):
+        res = calibrate(noisy, loss="linear", **kwargs)
+        assert res.success, res.message
+        assert res.num_pixels == int(good.sum())
+        assert_pinhole_close(res.camera, cam, 1e-7, 1e-6)
+
+
+def test_perturb_field_protocol() -> None:
+    cam = pf.Pinhole.from_degrees(200, 150, vfov_deg=60, roll_deg=5, pitch_deg=10)
+    clean = field_of(cam)
+    noisy = perturb_field(clean, 11, noise_deg=2.0, sigma_px=8.0, outlier_fraction=0.0)
+    d_lat = noisy.latitude - clean.latitude
+    cross = clean.up[..., 0] * noisy.up[..., 1] - clean.up[..., 1] * noisy.up[..., 0]
+    dot = (clean.up * noisy.up).sum(-1)
+    d_up = np.arctan2(cross, dot)
+    for d in (d_lat, d_up):
+        assert abs(math.degrees(d.std()) - 2.0) < 1e-9  # rescaled exactly to 2°
+        # smooth: neighbouring pixels nearly equal (σ = 8 px ⇒ correlation ≈ e^{−1/(4σ²)})
+        assert np.corrcoef(d[:, :-1].ravel(), d[:, 1:].ravel())[0, 1] > 0.99
+    again = perturb_field(clean, 11, noise_deg=2.0, sigma_px=8.0, outlier_fraction=0.0)
+    np.testing.assert_array_equal(again.up, noisy.up)
+    outliers = perturb_field(clean, 5, noise_deg=0.0, outlier_fraction=0.05)
+    moved = ~np.isclose(outliers.latitude, clean.latitude, atol=1e-12)
+    assert 0.03 < moved.mean() < 0.07
+    f32 = perturb_field(clean.astype(np.float32), 1)
+    assert f32.dtype == np.float32
+
+
+# -- cropped cameras: the centred variant is biased, the default is not ----------------------
+
+
+def test_centred_variant_is_biased_on_crops() -> None:
+    cam = pf.Pinhole.from_degrees(400, 300, vfov_deg=60, roll_deg=10, pitch_deg=20)
+    field = field_of(cam)
+    crop = crop_field(field, 220, 40, 160, 200)  # principal point far left of the crop
+    truth = pf.Pinhole(160, 200, cam.fx, cam.fy, cam.cx - 220, cam.cy - 40, cam.roll, cam.pitch)
+    default = calibrate(crop).camera
+    centred = calibrate(crop, estimate_principal_point=False).camera
+    assert_pinhole_close(default, truth, 1e-7, 1e-6)
+    assert math.degrees(angle_error(centred.roll, truth.roll)) > 5
+
+
+# -- analytic Jacobian ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("separate", [False, True])
+@pytest.mark.parametrize("estimate_pp", [False, True])
+@given(cam=pft.cameras(["pinhole"], min_size=8, max_size=24), seed=st.integers(0, 2**16))
+@settings(max_examples=20)
+def test_pinhole_jacobian_matches_finite_differences(
+    cam: pf.Pinhole, seed: int, separate: bool, estimate_pp: bool
+) -> None:
+    """Analytic Jacobian vs central differences (step 1e-6: error ~1e-12/1e-6 + h²)."""
+    rng = np.random.default_rng(seed)
+    problem = Problem(
+        "pinhole", cam.width, cam.height, separate, estimate_pp, estimate_pp, cam.cx, cam.cy
+    )
+    xy = rng.uniform(0, 1, (50, 2)) * [cam.width, cam.height]
+    field = pf.perspective_at(cam, xy)
+    keep = field.valid & (np.abs(field.latitude) < math.radians(85))
+    # observations from a slightly different camera so residuals are non-zero but small
+    other = cam.replace(roll=cam.roll + 0.05, fx=cam.fx * 1.1, fy=cam.fy * 1.1)
+    obs = pf.perspective_at(other, xy[keep])
+    ok = obs.valid
+    n = int(ok.sum())
+    w = rng.uniform(0.5, 2.0, n)
+    samples = Samples(xy[keep][ok], obs.up[ok], obs.latitude[ok], np.sqrt(w), np.sqrt(w * 0.5), w)
+    theta = problem.pack_camera(cam)
+    _, jac = pinhole_residuals(problem, samples, theta, jacobian=True)
+    assert jac is not None
+    h = 1e-6
+    numeric = np.empty_like(jac)
+    for k in range(problem.size):
+        step = np.zeros(problem.size)
+        step[k] = h * max(1.0, abs(theta[k]))
+        plus = pinhole_residuals(problem, samples, theta + step)[0]
+        minus = pinhole_residuals(problem, samples, theta - step)[0]
+        numeric[:, k] = (plus - minus) / (2 * step[k])
+    scale = np.abs(numeric).max(axis=0) + 1e-3
+    np.testing.assert_array_less(np.abs(jac - numeric).max(axis=0) / scale, 1e-5)
+
+
+# -- degenerate and bad inputs --------------------------------------------------------------
+
+
+def invalid_field(h: int = 20, w: int = 30) -> pf.PerspectiveField:
+    return pf.PerspectiveField(np.full((h, w, 2), np.nan), np.full((h, w), np.nan))
+
+
+def test_all_invalid_field_fails_softly() -> None:
+    res = calibrate(invalid_field())
+    assert isinstance(res, CalibrationResult)
+    assert not res.success
+    assert "no usable pixels" in res.message
+    assert res.camera is None
+    assert math.isnan(res.cost)
+    assert np.isinf(res.covariance).all()
+
+
+@pytest.mark.parametrize("model", ["pinhole", "unified", "equirectangular"])
+def test_degenerate_inputs_fail_softly(model: str) -> None:
+    cam = pf.Pinhole.from_degrees(30, 20, vfov_deg=60, pitch_deg=10)
+    field = field_of(cam)
+    # everything masked / zero weight
+    assert not calibrate(field, model=model, mask=np.zeros(field.shape, bool)).success
+    assert not calibrate(field, model=model, weights=np.zeros(field.shape)).success
+    # a single usable pixel
+    one = np.zeros(field.shape, bool)
+    one[3, 4] = True
+    res = calibrate(field, model=model, mask=one)
+    assert not res.success
+    assert "too few" in res.message
+    # a constant field is no camera's field: the parameters are not determined
+    flat = pf.PerspectiveField(np.tile([0.0, -1.0], (20, 30, 1)), np.full((20, 30), 0.2))
+    res = calibrate(flat, model=model)
+    assert not res.success, res.message
+
+
+def test_non_convergence_is_reported() -> None:
+    cam = pf.Pinhole.from_degrees(60, 40, vfov_deg=60, roll_deg=20, pitch_deg=30)
+    field = perturb_field(field_of(cam), 0)
+    start = pf.Pinhole.from_degrees(60, 40, vfov_deg=100, roll_deg=-20)
+    res = calibrate(field, initial=start, max_iterations=1)
+    assert not res.success
+    assert "did not converge" in res.message
+    assert res.camera is not None
+
+
+def test_result_fields_and_initial() -> None:
+    cam = pf.UnifiedSpherical.from_fov(40, 30, math.radians(100), 0.8, roll=0.2, pitch=-0.3)
+    field = field_of(cam)
+    start = pf.Pinhole(40, 30, 20.0, 20.0, 20.0, 15.0, roll=0.1, pitch=-0.2)
+    res = calibrate(field, model="unified", initial=start)
+    assert res.success, res.message
+    pft.assert_cameras_close(
+        res.initial_camera, pf.UnifiedSpherical(40, 30, 20.0, 20.0, 20.0, 15.0, 0.0, 0.1, -0.2)
+    )
+    assert res.parameter_names == ("roll", "pitch", "log_focal", "cx", "cy", "xi")
+    assert set(res.stderr) == {"roll", "pitch", "vfov", "focal", "cx", "cy", "xi"}
+    assert res.covariance.shape == (6, 6)
+    assert res.iterations >= 1
+    assert res.nfev >= res.iterations
+    assert res.elapsed > 0
+    assert_pinhole_close(res.camera, cam, 1e-7, 1e-6)
+
+
+def test_bad_inputs_raise() -> None:
+    cam = pf.Pinhole.from_degrees(30, 20, vfov_deg=60)
+    field = field_of(cam)
+    with pytest.raises(pf.InvalidTypeError, match="PerspectiveField"):
+        calibrate(np.zeros((20, 30, 2)))  # type: ignore[arg-type]
+    with pytest.raises(pf.InvalidInputError, match="image field"):
+        calibrate(pf.perspective_at(cam, np.ones((5, 2))))
+    with pytest.raises(pf.InvalidInputError, match="model must be one of"):
+        calibrate(field, model="fisheye")  # type: ignore[arg-type]
+    with pytest.raises(pf.InvalidInputError, match="loss must be one of"):
+        calibrate(field, loss="l2")  # type: ignore[arg-type]
+    with pytest.raises(pf.InvalidInputError, match=r"weights must have the field's shape"):
+        calibrate(field, weights=np.ones((20, 31)))
+    with pytest.raises(pf.InvalidInputError, match="weights must be ≥ 0"):
+        calibrate(field, weights=-np.ones((20, 30)))
+    with pytest.raises(pf.InvalidInputError, match="weights must be finite"):
+        calibrate(field, weights=np.full((20, 30), np.nan))
+    with pytest.raises(pf.InvalidTypeError, match="mask must be a bool"):
+        calibrate(field, mask=np.ones((20, 30)))
+    with pytest.raises(pf.InvalidInputError, match="mask must have"):
+        calibrate(field, mask=np.ones((2, 3), bool))
+    with pytest.raises(pf.InvalidInputError, match=r"weight must lie in \[0, 1\]"):
+        calibrate(field, weight=1.5)
+    with pytest.raises(pf.InvalidInputError, match="max_pixels"):
+        calibrate(field, max_pixels=0)
+    with pytest.raises(pf.InvalidInputError, match="loss_scale"):
+        calibrate(field, loss_scale=0.0)
+    with pytest.raises(pf.InvalidInputError, match="initial camera is"):
+        calibrate(field, initial=pf.Pinhole.from_degrees(31, 20, vfov_deg=60))
+    with pytest.raises(pf.InvalidTypeError, match="initial must be"):
+        calibrate(field, initial="pinhole")  # type: ignore[arg-type]
+    with pytest.raises(pf.InvalidInputError, match="Equirectangular"):
+        calibrate(field, model="equirectangular", initial=cam)
+    with pytest.raises(pf.InvalidInputError, match="outlier_fraction"):
+        perturb_field(field, 0, outlier_fraction=2.0)
+    with pytest.raises(pf.InvalidInputError, match="noise_deg"):
+        perturb_field(field, 0, noise_deg=-1.0)
+
+
+def test_subsample_grid() -> None:
+    cam = pf.Pinhole.from_degrees(100, 80, vfov_deg=60)
+    field = field_of(cam)
+    assert calibrate(field, max_pixels=None).num_pixels == 8000
+    for limit in (1, 7, 500, 2000, 7999):
+        n = calibrate(field, max_pixels=limit).num_pixels
+        assert 0 < n <= limit
+    assert calibrate(field, max_pixels=2000).num_pixels == 50 * 40  # stride 2
