@@ -496,3 +496,43 @@ def test_subsample_grid() -> None:
         n = calibrate(field, max_pixels=limit).num_pixels
         assert 0 < n <= limit
     assert calibrate(field, max_pixels=2000).num_pixels == 50 * 40  # stride 2
+
+
+# -- command line ---------------------------------------------------------------------------
+
+
+def test_cli_text_and_json(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from pfields.cli import main
+
+    cam = pf.Pinhole.from_degrees(64, 48, vfov_deg=55, roll_deg=-12, pitch_deg=8, cx=30.0)
+    path = pf.save_field(tmp_path / "field.npz", field_of(cam))
+    assert main(["calibrate", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "roll_deg" in text
+    assert "-12.000000" in text
+    assert main(["calibrate", str(path), "--json", "--max-pixels", "0"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["success"] is True
+    assert report["num_pixels"] == 64 * 48
+    assert abs(report["values"]["pitch_deg"] - 8.0) < 1e-7
+    assert abs(report["values"]["vfov_deg"] - 55.0) < 1e-7
+    assert abs(report["values"]["cx"] - 30.0) < 1e-6
+    assert report["stderr"]["roll_deg"] < 1e-6
+    pf.Pinhole(**{k: v for k, v in report["camera"].items() if k != "model"})
+    assert main(["calibrate", str(path), "--model", "unified", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert abs(report["values"]["xi"]) < 1e-6
+    assert main(["calibrate", str(path), "--fixed-principal-point"]) == 0
+    assert "(fixed)" in capsys.readouterr().out
+
+
+def test_cli_failure_status(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from pfields.cli import main
+
+    path = pf.save_field(tmp_path / "bad.npz", invalid_field())
+    assert main(["calibrate", str(path)]) == 1
+    assert "FAILED" in capsys.readouterr().out
+    assert main(["calibrate", str(tmp_path / "missing.npz")]) == 2
+    assert "error" in capsys.readouterr().err

@@ -38,6 +38,7 @@ __all__ = [
     "DEFAULT_MAX_PIXELS",
     "CalibrationResult",
     "calibrate",
+    "centred_vfov",
     "perturb_field",
 ]
 
@@ -86,8 +87,10 @@ class CalibrationResult:
         ``log_fx``, ``log_fy``; natural log of pixels), ``cx``, ``cy`` (pixels, when
         estimated), ``xi`` (unified).
     stderr : dict of str to float
-        Standard errors: ``roll``, ``pitch``, ``vfov`` (radians), ``focal`` or ``fx``,
-        ``fy`` (pixels), ``cx``, ``cy`` (pixels, when estimated) and ``xi``.
+        Standard errors: ``roll``, ``pitch``, ``vfov`` (radians; the vfov of
+        :func:`centred_vfov`), ``focal`` or ``fx``, ``fy`` (pixels), ``cx``, ``cy``
+        (pixels, when estimated) and ``xi``. They assume independent residuals; see
+        ``docs/calibration.md`` for spatially correlated errors.
     num_pixels : int
         Number of pixels the residuals were computed on.
     initial_camera : Camera or None
@@ -248,25 +251,43 @@ def _samples(
     )
 
 
-def _vfov(problem: Problem, theta: F64) -> float:
-    """Vertical field of view of ``θ``: the angle between the rays through ``(cx, cy ± H/2)``.
+def centred_vfov(camera: Camera) -> float:
+    """Vertical field of view about the principal point, radians.
 
-    The pinhole's ``2·atan(H / (2 fy))`` and the centred ``vfov`` of
-    :meth:`UnifiedSpherical.from_fov`; ``H / fy`` for the equirectangular model.
+    The angle between the rays through ``(cx, cy − H/2)`` and ``(cx, cy + H/2)``: the
+    pinhole's ``2·atan(H / (2 fy))``, the ``vfov`` of :meth:`UnifiedSpherical.from_fov`
+    and ``H / fy`` for an equirectangular camera. This is the ``vfov`` whose standard
+    error :func:`calibrate` reports. NaN if a ray does not exist (outside a fisheye's
+    image circle).
+
+    Parameters
+    ----------
+    camera : Pinhole, UnifiedSpherical or Equirectangular
+
+    Returns
+    -------
+    float
+        Radians.
     """
-    camera = problem.camera(theta)
-    values = problem.unpack(theta)
+    if not isinstance(camera, (Pinhole, UnifiedSpherical, Equirectangular)):
+        raise InvalidTypeError(
+            f"camera must be a Pinhole, UnifiedSpherical or Equirectangular; "
+            f"got {type(camera).__name__}"
+        )
     xy = np.array(
-        [
-            [values["cx"], values["cy"] - problem.height / 2],
-            [values["cx"], values["cy"] + problem.height / 2],
-        ]
+        [[camera.cx, camera.cy - camera.height / 2], [camera.cx, camera.cy + camera.height / 2]]
     )
     with np.errstate(all="ignore"):
-        rays, _ = camera._unproject(xy)
+        rays, valid = camera._unproject(xy)
+    if not valid.all():
+        return math.nan
     cos = float(np.clip(rays[0] @ rays[1], -1.0, 1.0))
     sin = float(np.linalg.norm(np.cross(rays[0], rays[1])))
     return math.atan2(sin, cos)
+
+
+def _vfov(problem: Problem, theta: F64) -> float:
+    return centred_vfov(problem.camera(theta))
 
 
 def _stderr(problem: Problem, theta: F64, covariance: F64) -> dict[str, float]:

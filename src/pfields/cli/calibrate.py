@@ -1,0 +1,140 @@
+"""``pfields calibrate FIELD.npz``: camera parameters from a saved Perspective Field."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``calibrate`` sub-command to the ``pfields`` parser."""
+    parser = subparsers.add_parser(
+        "calibrate",
+        help="estimate camera parameters from a field file",
+        description=(
+            "Fit a camera (roll, pitch, field of view, principal point; xi for the unified "
+            "model) to a Perspective Field saved with pfields.save_field. Prints degrees "
+            "and pixels with standard errors; exit status 1 if the fit did not succeed."
+        ),
+    )
+    parser.add_argument("field", metavar="FIELD.npz", help="field file (pfields.save_field)")
+    parser.add_argument(
+        "--model",
+        choices=("pinhole", "unified", "equirectangular"),
+        default="pinhole",
+        help="camera model to fit (default: pinhole)",
+    )
+    parser.add_argument(
+        "--fixed-principal-point",
+        action="store_true",
+        help="hold the principal point at the image centre (the centred variant)",
+    )
+    parser.add_argument(
+        "--separate-focals", action="store_true", help="estimate fx and fy separately"
+    )
+    parser.add_argument(
+        "--loss",
+        choices=("huber", "linear", "soft_l1", "cauchy", "arctan"),
+        default="huber",
+        help="robust loss (default: huber)",
+    )
+    parser.add_argument(
+        "--max-pixels",
+        type=int,
+        default=None,
+        help="number of pixels on the residual grid (default 4096; 0 = every pixel)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def _report(result: Any) -> dict[str, Any]:
+    """Camera values in degrees and pixels, with standard errors, as plain data."""
+    from ..calibrate import centred_vfov
+    from ..cameras import camera_to_dict
+
+    cam = result.camera
+    out: dict[str, Any] = {
+        "success": result.success,
+        "message": result.message,
+        "model": None if cam is None else cam.model,
+        "num_pixels": result.num_pixels,
+        "cost": result.cost,
+        "iterations": result.iterations,
+        "elapsed_ms": 1000.0 * result.elapsed,
+    }
+    stderr = result.stderr
+    values: dict[str, float | None] = {}
+    errors: dict[str, float | None] = {}
+
+    def put(name: str, value: float | None, error: float | None) -> None:
+        values[name] = value
+        errors[name] = error
+
+    deg = math.degrees
+    if cam is not None:
+        put("roll_deg", deg(cam.roll), deg(stderr["roll"]))
+        put("pitch_deg", deg(cam.pitch), deg(stderr["pitch"]))
+        put("vfov_deg", deg(centred_vfov(cam)), deg(stderr["vfov"]))
+        if "focal" in stderr:
+            put("focal", cam.fy, stderr["focal"])
+        else:
+            put("fx", cam.fx, stderr["fx"])
+            put("fy", cam.fy, stderr["fy"])
+        put("cx", cam.cx, stderr.get("cx", 0.0))
+        put("cy", cam.cy, stderr.get("cy", 0.0))
+        if "xi" in stderr:
+            put("xi", cam.xi, stderr["xi"])
+        out["camera"] = camera_to_dict(cam)
+    else:
+        out["camera"] = None
+    out["values"] = values
+    out["stderr"] = errors
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``pfields calibrate``; returns the exit status."""
+    from ..calibrate import DEFAULT_MAX_PIXELS, calibrate
+    from ..errors import PFieldsError
+    from ..io import load_field
+
+    try:
+        field = load_field(args.field)
+        max_pixels = args.max_pixels
+        if max_pixels is None:
+            max_pixels = DEFAULT_MAX_PIXELS
+        elif max_pixels == 0:
+            max_pixels = None
+        result = calibrate(
+            field,
+            args.model,
+            estimate_principal_point=not args.fixed_principal_point,
+            separate_focals=args.separate_focals,
+            loss=args.loss,
+            max_pixels=max_pixels,
+        )
+    except (PFieldsError, OSError) as error:
+        print(f"pfields calibrate: error: {error}", file=sys.stderr)
+        return 2
+    report = _report(result)
+    if args.json:
+        print(json.dumps(report, indent=2, allow_nan=True))
+    else:
+        status = "ok" if result.success else "FAILED"
+        print(f"{args.field}: {report['model'] or args.model} fit {status} — {result.message}")
+        fixed = {"cx", "cy"} - set(result.stderr)
+        for name, value in report["values"].items():
+            spread = report["stderr"][name]
+            note = "  (fixed)" if name in fixed else f" ± {spread:.3g}"
+            print(f"  {name:9} {value:12.6f}{note}")
+        print(
+            f"  {result.num_pixels} pixels, {result.iterations} iterations, "
+            f"{1000 * result.elapsed:.1f} ms"
+        )
+    return 0 if result.success else 1
