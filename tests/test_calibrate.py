@@ -251,6 +251,36 @@ def test_flip_equivariance_on_noisy_fields(seed: int) -> None:
         assert_pinhole_close(flipped, flip_c(est), 1e-6, 1e-6)
 
 
+@pytest.mark.parametrize("which", ["crop", "hflip", "vflip", "rot90-1", "rot90-2", "rot90-3"])
+def test_equivariance_with_transforms_module(which: str) -> None:
+    """``calibrate(t.field(F)) == t.camera(calibrate(F))`` with pfields.transforms.
+
+    Runs once the transforms module exists (it is written in parallel; the hand-made
+    crop and flips above cover the same law until then). Flips and quarter turns permute
+    the pixels, so on a noisy field with every pixel used the minimum moves with them
+    (solver tolerance); a crop drops pixels, so it is checked on a clean field (exact).
+    """
+    transforms = pytest.importorskip("pfields.transforms")
+    rng = np.random.default_rng(4)
+    cam = pf.Pinhole.from_degrees(48, 36, vfov_deg=70, roll_deg=25, pitch_deg=-35, cx=20.0, cy=21.0)
+    clean = field_of(cam)
+    if which == "crop":
+        t, field = transforms.Crop(7, 5, 30, 24), clean
+    else:
+        field = perturb_field(clean, rng, sigma_px=2.0)
+        if which == "hflip":
+            t = transforms.HFlip()
+        elif which == "vflip":
+            t = transforms.VFlip()
+        else:
+            t = transforms.Rot90(int(which[-1]))
+    est = calibrate(field, max_pixels=None)
+    moved = calibrate(t.field(field), max_pixels=None)
+    assert est.success, est.message
+    assert moved.success, moved.message
+    assert_pinhole_close(moved.camera, t.camera(est.camera), 1e-6, 1e-6)
+
+
 # -- noisy fields -------------------------------------------------------------------------
 
 
