@@ -8,6 +8,7 @@ the noisy tests are derived in their docstrings.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -531,7 +532,7 @@ def test_subsample_grid() -> None:
 # -- command line ---------------------------------------------------------------------------
 
 
-def test_cli_text_and_json(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_cli_text_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     import json
 
     from pfields.cli import main
@@ -558,7 +559,7 @@ def test_cli_text_and_json(tmp_path, capsys) -> None:  # type: ignore[no-untyped
     assert "(fixed)" in capsys.readouterr().out
 
 
-def test_cli_failure_status(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_cli_failure_status(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from pfields.cli import main
 
     path = pf.save_field(tmp_path / "bad.npz", invalid_field())
