@@ -341,6 +341,27 @@ def test_weights_and_mask() -> None:
         assert_pinhole_close(res.camera, cam, 1e-7, 1e-6)
 
 
+def test_what_each_half_of_the_field_determines() -> None:
+    """Latitudes alone determine a pinhole (the closed form says so); up vectors alone
+    give only the vertical vanishing point (2 numbers), so ``weight=1`` is singular."""
+    cam = pf.Pinhole.from_degrees(80, 60, vfov_deg=60, roll_deg=20, pitch_deg=30, cx=45.0)
+    field = field_of(cam)
+    latitude_only = calibrate(field, weight=0.0)
+    assert latitude_only.success, latitude_only.message
+    assert_pinhole_close(latitude_only.camera, cam, 1e-9, 1e-9)
+    up_only = calibrate(field, weight=1.0)
+    assert not up_only.success
+    assert "does not determine" in up_only.message
+
+
+def test_weights_scale_does_not_matter() -> None:
+    cam = pf.Pinhole.from_degrees(80, 60, vfov_deg=60, roll_deg=20, pitch_deg=30, cx=45.0)
+    noisy = perturb_field(field_of(cam), 3)
+    w = np.random.default_rng(0).uniform(0.1, 2.0, noisy.shape)
+    a, b = calibrate(noisy, weights=w).camera, calibrate(noisy, weights=7.0 * w).camera
+    pft.assert_cameras_close(a, b, angle_atol=1e-12, pixel_atol=1e-9)
+
+
 def test_perturb_field_protocol() -> None:
     cam = pf.Pinhole.from_degrees(200, 150, vfov_deg=60, roll_deg=5, pitch_deg=10)
     clean = field_of(cam)
