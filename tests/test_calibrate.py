@@ -437,6 +437,101 @@ def test_pinhole_jacobian_matches_finite_differences(
     np.testing.assert_array_less(np.abs(jac - numeric).max(axis=0) / scale, 1e-5)
 
 
+# -- the closed-form start on its own -------------------------------------------------------
+
+
+def samples_of(field: pf.PerspectiveField) -> Samples:
+    w = field.shape[1]
+    idx = np.flatnonzero(field.valid)
+    xy = np.stack([idx % w + 0.5, idx // w + 0.5], axis=1)
+    one = np.ones(idx.size)
+    return Samples(xy, field.up.reshape(-1, 2)[idx], field.latitude.reshape(-1)[idx], one, one, one)
+
+
+@given(cam=pft.cameras(["pinhole"], min_size=8, max_size=32))
+def test_closed_forms_are_exact(cam: pf.Pinhole) -> None:
+    """The latitude closed form recovers K and a; the vanishing point is K·a with its sign.
+
+    Independent of the solver: exact fields in, exact values out (the null vector comes
+    from a Gram matrix, so ~1e-7 relative rather than 1e-15).
+    """
+    from pfields.calibrate import _initial
+
+    field = field_of(cam)
+    samples = samples_of(field)
+    problem = Problem(
+        "pinhole", cam.width, cam.height, False, True, True, cam.width / 2, cam.height / 2
+    )
+    frame = _initial._frame(problem, samples)
+    solution = _initial.conic(problem, samples, frame)
+    assert solution is not None
+    fx, fy, cx, cy, a = solution
+    s = frame.scale
+    assert abs(fx * s - cam.fx) < 1e-6 * cam.fx
+    assert fy == fx
+    assert abs(cx * s + frame.ox - cam.cx) < 1e-6 * s
+    assert abs(cy * s + frame.oy - cam.cy) < 1e-6 * s
+    np.testing.assert_allclose(a, cam.up_direction, atol=1e-6)
+    # the vanishing point: K a in normalised coordinates, same sign (roll never flipped)
+    v = _initial.vanishing_point(samples, frame)
+    assert v is not None
+    k = np.array(
+        [
+            [cam.fx / s, 0, (cam.cx - frame.ox) / s],
+            [0, cam.fy / s, (cam.cy - frame.oy) / s],
+            [0, 0, 1],
+        ]
+    )
+    expected = k @ cam.up_direction
+    expected /= np.linalg.norm(expected)
+    np.testing.assert_allclose(v / np.linalg.norm(v), expected, atol=1e-6)
+
+
+def test_centred_vfov_matches_each_model() -> None:
+    from pfields.calibrate import centred_vfov
+
+    pin = pf.Pinhole.from_degrees(90, 60, vfov_deg=73, cx=10.0, cy=50.0)
+    assert abs(centred_vfov(pin) - pin.vfov) < 1e-14
+    uni = pf.UnifiedSpherical.from_fov(90, 60, math.radians(150), 1.2, cx=40.0)
+    assert abs(centred_vfov(uni) - math.radians(150)) < 1e-12
+    equ = pf.Equirectangular(90, 60, 20.0, 25.0, 45.0, 30.0)
+    assert abs(centred_vfov(equ) - 60 / 25.0) < 1e-14
+    with pytest.raises(pf.InvalidTypeError):
+        centred_vfov("pinhole")  # type: ignore[arg-type]
+
+
+def test_standard_errors_match_the_spread_on_white_noise() -> None:
+    """With white noise and the linear loss the scaled covariance is the right one.
+
+    40 fields of 1° white noise (no outliers, every pixel used): the empirical standard
+    deviation of each estimate over the seeds divided by the median reported stderr lies
+    in [0.7, 1.4] (the sample standard deviation of 40 draws is within ±11% at 1σ).
+    """
+    cam = pf.Pinhole.from_degrees(64, 48, vfov_deg=70, roll_deg=10, pitch_deg=20, cx=30.0, cy=26.0)
+    clean = field_of(cam)
+    names = ("roll", "pitch", "focal", "cx", "cy")
+    estimates, stderrs = [], []
+    for seed in range(40):
+        noisy = perturb_field(clean, seed, noise_deg=1.0, sigma_px=0.0, outlier_fraction=0.0)
+        res = calibrate(noisy, loss="linear", max_pixels=None)
+        est = res.camera
+        estimates.append([est.roll, est.pitch, est.fx, est.cx, est.cy])
+        stderrs.append([res.stderr[n] for n in names])
+    ratio = np.std(estimates, axis=0, ddof=1) / np.median(stderrs, axis=0)
+    assert np.all((ratio > 0.7) & (ratio < 1.4)), dict(zip(names, ratio, strict=True))
+
+
+def test_inputs_are_not_modified() -> None:
+    cam = pf.Pinhole.from_degrees(40, 30, vfov_deg=60, roll_deg=5)
+    field = perturb_field(field_of(cam), 0)
+    weights = np.random.default_rng(0).uniform(0, 1, field.shape)
+    mask = np.ones(field.shape, bool)
+    copies = (field.up.copy(), field.latitude.copy(), weights.copy(), mask.copy())
+    calibrate(field, weights=weights, mask=mask)
+    for before, after in zip(copies, (field.up, field.latitude, weights, mask), strict=True):
+        np.testing.assert_array_equal(before, after)
+
+
 # -- degenerate and bad inputs --------------------------------------------------------------
 
 
