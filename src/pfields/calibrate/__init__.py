@@ -386,8 +386,9 @@ def calibrate(
         a Pinhole may start a unified fit (ξ = 0). Same size as the field.
     max_pixels : int or None, optional
         Residuals are computed on a regular grid of at most this many usable pixels
-        (every ``s``-th row and column, starting at ``s // 2``, with the smallest
-        stride ``s`` that keeps at most ``max_pixels``); None uses every usable pixel.
+        (every ``s``-th row and column, starting at ``s // 2``; ``s`` is the first
+        stride, counting up from ``⌊√(n / max_pixels)⌋`` for ``n`` usable pixels, whose
+        grid holds at most ``max_pixels`` usable pixels); None uses every usable pixel.
     weight : float, optional
         ``λ`` in ``[0, 1]``: the weight of the up-vector residuals against the
         latitude residuals (``1 − λ``), as in the paper's loss (0.5).
