@@ -506,7 +506,8 @@ def calibrate(
     if guess is not None:
         theta0 = problem.pack_camera(guess)
     else:
-        starts = candidates(problem, samples, loss, scale)
+        with np.errstate(all="ignore"):  # degenerate candidates are dropped, not reported
+            starts = candidates(problem, samples, loss, scale)
         if not starts:
             return _failure(
                 problem,
