@@ -18,7 +18,14 @@ from hypothesis import strategies as st
 import pfields as pf
 from pfields import testing as pft
 from pfields.calibrate import CalibrationResult, calibrate, perturb_field
-from pfields.calibrate._problem import Problem, Samples, normalise_angles, pinhole_residuals
+from pfields.calibrate._problem import (
+    Problem,
+    Samples,
+    generic_residuals,
+    normalise_angles,
+    pinhole_residuals,
+    unified_residuals,
+)
 from pfields.testing.assertions import angle_difference
 
 ANGLE_TOL = 1e-8  # rad, clean fields
@@ -530,6 +537,45 @@ def test_inputs_are_not_modified() -> None:
     calibrate(field, weights=weights, mask=mask)
     for before, after in zip(copies, (field.up, field.latitude, weights, mask), strict=True):
         np.testing.assert_array_equal(before, after)
+
+
+@pytest.mark.parametrize("separate", [False, True])
+@pytest.mark.parametrize("estimate_pp", [False, True])
+@given(
+    cam=pft.cameras(["unified"], min_size=8, max_size=24, xi=(0.05, 2.0)),
+    seed=st.integers(0, 2**16),
+)
+@settings(max_examples=20)
+def test_unified_jacobian_matches_finite_differences(
+    cam: pf.UnifiedSpherical, seed: int, separate: bool, estimate_pp: bool
+) -> None:
+    """The unified closed form equals the generic kernel path (1e-12) and its analytic
+    Jacobian matches central differences (step 1e-6, relative 1e-5)."""
+    rng = np.random.default_rng(seed)
+    problem = Problem(
+        "unified", cam.width, cam.height, separate, estimate_pp, estimate_pp, cam.cx, cam.cy
+    )
+    xy = rng.uniform(0, 1, (50, 2)) * [cam.width, cam.height]
+    other = cam.replace(roll=cam.roll + 0.05, fx=cam.fx * 1.05, fy=cam.fy * 1.05, xi=cam.xi * 0.9)
+    obs = pf.perspective_at(other, xy)
+    truth = pf.perspective_at(cam, xy)
+    ok = obs.valid & truth.valid & (np.abs(truth.latitude) < math.radians(85))
+    n = int(ok.sum())
+    w = rng.uniform(0.5, 2.0, n)
+    samples = Samples(xy[ok], obs.up[ok], obs.latitude[ok], np.sqrt(w), np.sqrt(w * 0.5), w)
+    theta = problem.pack_camera(cam)
+    values, jac = unified_residuals(problem, samples, theta, jacobian=True)
+    assert jac is not None
+    np.testing.assert_allclose(values, generic_residuals(problem, samples, theta), atol=1e-12)
+    numeric = np.empty_like(jac)
+    for k in range(problem.size):
+        step = np.zeros(problem.size)
+        step[k] = 1e-6 * max(1.0, abs(theta[k]))
+        plus = unified_residuals(problem, samples, theta + step)[0]
+        minus = unified_residuals(problem, samples, theta - step)[0]
+        numeric[:, k] = (plus - minus) / (2 * step[k])
+    scale = np.abs(numeric).max(axis=0) + 1e-3
+    np.testing.assert_array_less(np.abs(jac - numeric).max(axis=0) / scale, 1e-5)
 
 
 # -- degenerate and bad inputs --------------------------------------------------------------

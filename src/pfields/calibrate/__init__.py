@@ -31,6 +31,7 @@ from ._problem import (
     generic_residuals,
     pinhole_residuals,
     robust_cost,
+    unified_residuals,
 )
 
 __all__ = [
@@ -418,8 +419,8 @@ def calibrate(
     vectors) and ``√(2(1−λ) w_i) · (φ̂_i − φ_i)``; at ``λ = 0.5`` each is an angle
     error in radians. Unknowns: roll, pitch (unbounded, mapped back to
     ``pitch ∈ [−π/2, π/2]``), log focal, ``cx, cy`` and ξ (bounded ``≥ 0``).
-    The pinhole uses analytic Jacobians; the other models scipy's finite differences
-    of the field kernels.
+    The pinhole and unified models use analytic Jacobians; the equirectangular model
+    scipy's finite differences of the field kernel.
 
     The start is the best (lowest robust cost) of: the latitude closed form (the
     image of the absolute conic and the horizon line from one linear system, exact on
@@ -528,6 +529,15 @@ def calibrate(
             return cast(F64, pinhole_residuals(problem, samples, theta, jacobian=True)[1])
 
         jacobian: Any = jac
+    elif model == "unified":
+
+        def fun(theta: F64) -> F64:
+            return unified_residuals(problem, samples, theta)[0]
+
+        def jac(theta: F64) -> F64:
+            return cast(F64, unified_residuals(problem, samples, theta, jacobian=True)[1])
+
+        jacobian = jac
     else:
 
         def fun(theta: F64) -> F64:
