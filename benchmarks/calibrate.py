@@ -120,7 +120,7 @@ def study_clean(cams: list[pf.Pinhole]) -> None:
         f"\ntime per calibration: median {np.median(t):.1f} ms, p90 "
         f"{np.percentile(t, 90):.1f} ms, max {t.max():.1f} ms; failures {fail}"
     )
-    # other models, fewer cameras (finite-difference Jacobians)
+    # the other models, on 20 of the cameras
     rng = np.random.default_rng(1)
     rows = []
     for model in ("unified", "equirectangular"):

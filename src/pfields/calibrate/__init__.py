@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import Any, Literal, cast
+from typing import Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -28,7 +28,7 @@ from ._problem import (
     MODELS,
     Problem,
     Samples,
-    generic_residuals,
+    equirectangular_residuals,
     pinhole_residuals,
     robust_cost,
     unified_residuals,
@@ -52,6 +52,12 @@ DEFAULT_MAX_PIXELS = 4096
 DEFAULT_LOSS_SCALE = math.radians(3.0)
 
 _LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
+#: Residuals and analytic Jacobian of each model.
+_KERNELS = {
+    "pinhole": pinhole_residuals,
+    "unified": unified_residuals,
+    "equirectangular": equirectangular_residuals,
+}
 #: Termination tolerances of the solver (scipy's ftol, xtol, gtol).
 _TOLERANCE = 1e-10
 
@@ -419,8 +425,8 @@ def calibrate(
     vectors) and ``√(2(1−λ) w_i) · (φ̂_i − φ_i)``; at ``λ = 0.5`` each is an angle
     error in radians. Unknowns: roll, pitch (unbounded, mapped back to
     ``pitch ∈ [−π/2, π/2]``), log focal, ``cx, cy`` and ξ (bounded ``≥ 0``).
-    The pinhole and unified models use analytic Jacobians; the equirectangular model
-    scipy's finite differences of the field kernel.
+    Every model has closed-form residuals and an analytic Jacobian (tested against the
+    generic field kernel and finite differences).
 
     The start is the best (lowest robust cost) of: the latitude closed form (the
     image of the absolute conic and the horizon line from one linear system, exact on
@@ -520,30 +526,13 @@ def calibrate(
         theta0 = starts[0]
     initial_camera = problem.camera(theta0)
 
-    if model == "pinhole":
+    kernel = _KERNELS[model]
 
-        def fun(theta: F64) -> F64:
-            return pinhole_residuals(problem, samples, theta)[0]
+    def fun(theta: F64) -> F64:
+        return kernel(problem, samples, theta)[0]
 
-        def jac(theta: F64) -> F64:
-            return cast(F64, pinhole_residuals(problem, samples, theta, jacobian=True)[1])
-
-        jacobian: Any = jac
-    elif model == "unified":
-
-        def fun(theta: F64) -> F64:
-            return unified_residuals(problem, samples, theta)[0]
-
-        def jac(theta: F64) -> F64:
-            return cast(F64, unified_residuals(problem, samples, theta, jacobian=True)[1])
-
-        jacobian = jac
-    else:
-
-        def fun(theta: F64) -> F64:
-            return generic_residuals(problem, samples, theta)
-
-        jacobian = "2-point"
+    def jac(theta: F64) -> F64:
+        return cast(F64, kernel(problem, samples, theta, jacobian=True)[1])
 
     low, high = problem.bounds()
     theta0 = np.clip(theta0, low, high)
@@ -551,7 +540,7 @@ def calibrate(
         solution = least_squares(
             fun,
             theta0,
-            jac=jacobian,
+            jac=jac,
             bounds=(low, high),
             method="trf",
             loss=loss,

@@ -388,6 +388,101 @@ def unified_residuals(
     return out, jac
 
 
+# -- equirectangular: residuals with the analytic Jacobian -------------------------------------
+
+
+def equirectangular_residuals(
+    problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
+) -> tuple[F64, F64 | None]:
+    """Residuals ``(2N,)`` of an equirectangular camera and, on request, the Jacobian.
+
+    Notes
+    -----
+    With longitude ``λ = (x − cx)/fx`` and latitude ``θ = (cy − y)/fy`` of the camera
+    frame, the ray is ``r = (cos θ sin λ, −sin θ, cos θ cos λ)``; the unit tangents
+    ``e_λ = (cos λ, 0, −sin λ)`` and ``e_θ = ∂r/∂θ`` give the projection's derivative
+    along ``t = a − n r`` as ``(fx (a·e_λ)/cos θ, −fy (a·e_θ))``, i.e. the up vector
+    ``u ∝ (fx A, −fy cos θ B)`` with ``A = a·e_λ``, ``B = a·e_θ``; ``φ = atan2(n, ‖r × a‖)``
+    with ``n = r·a`` and ``∂φ = ∂n / ‖r × a‖``. ``cx`` is never a parameter here.
+    """
+    roll, pitch = float(theta[0]), float(theta[1])
+    fx = math.exp(float(theta[2]))
+    k = 3
+    if problem.separate_focals:
+        fy = math.exp(float(theta[3]))
+        k = 4
+    else:
+        fy = fx
+    cy = float(theta[k]) if problem.estimate_cy else problem.cy
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    ax, ay, az = -sr * cp, -cr * cp, sp
+    lon = (samples.xy[:, 0] - problem.cx) / fx
+    lat_c = (cy - samples.xy[:, 1]) / fy
+    sl, cl = np.sin(lon), np.cos(lon)
+    st, ct = np.sin(lat_c), np.cos(lat_c)
+    rx, ry, rz = ct * sl, -st, ct * cl
+    n = rx * ax + ry * ay + rz * az
+    cross_x = ry * az - rz * ay
+    cross_y = rz * ax - rx * az
+    cross_z = rx * ay - ry * ax
+    c = np.sqrt(cross_x * cross_x + cross_y * cross_y + cross_z * cross_z)
+    big_a = ax * cl - az * sl
+    big_b = -ax * st * sl - ay * ct - az * st * cl
+    ux = fx * big_a
+    uy = -fy * ct * big_b
+    u2 = ux * ux + uy * uy
+    valid = (np.abs(lat_c) <= math.pi / 2) & (ct > 0) & (c > ZENITH_TOLERANCE) & (u2 > 0)
+    obs = samples.up
+    e_up = np.where(
+        valid,
+        np.arctan2(obs[:, 0] * uy - obs[:, 1] * ux, obs[:, 0] * ux + obs[:, 1] * uy),
+        INVISIBLE_RESIDUAL,
+    )
+    e_lat = np.where(valid, np.arctan2(n, c) - samples.latitude, INVISIBLE_RESIDUAL)
+    out = np.concatenate([samples.sqrt_up * e_up, samples.sqrt_latitude * e_lat])
+    if not jacobian:
+        return out, None
+
+    m = samples.count
+    jac = np.zeros((2 * m, problem.size))
+    safe_u2 = np.where(valid, u2, 1.0)
+    safe_c = np.where(valid, c, 1.0)
+    zeros = np.zeros(m)
+    # partials of A, B, n with respect to λ and θ
+    a_lon = -ax * sl - az * cl
+    b_lon = -ax * st * cl + az * st * sl
+    b_lat = -ax * ct * sl + ay * st - az * ct * cl
+    n_lon = ct * (ax * cl - az * sl)
+    n_lat = -st * (ax * sl + az * cl) - ay * ct
+
+    def put(
+        col: int, dlon: Any, dlat: Any, da: tuple[float, float, float], dfx: float, dfy: float
+    ) -> None:
+        d_a = da[0] * cl - da[2] * sl + a_lon * dlon
+        d_b = -da[0] * st * sl - da[1] * ct - da[2] * st * cl + b_lat * dlat + b_lon * dlon
+        dn = n_lon * dlon + n_lat * dlat + rx * da[0] + ry * da[1] + rz * da[2]
+        dux = dfx * big_a + fx * d_a
+        duy = -(dfy * ct * big_b - fy * st * dlat * big_b + fy * ct * d_b)
+        jac[:m, col] = np.where(valid, samples.sqrt_up * (ux * duy - uy * dux) / safe_u2, 0.0)
+        jac[m:, col] = np.where(valid, samples.sqrt_latitude * dn / safe_c, 0.0)
+
+    no_a = (0.0, 0.0, 0.0)
+    put(0, zeros, zeros, (-cr * cp, sr * cp, 0.0), 0.0, 0.0)
+    put(1, zeros, zeros, (sr * sp, cr * sp, cp), 0.0, 0.0)
+    # ∂λ/∂log fx = −λ, ∂θ/∂log fy = −θ, ∂θ/∂cy = 1/fy
+    if problem.separate_focals:
+        put(2, -lon, zeros, no_a, fx, 0.0)
+        put(3, zeros, -lat_c, no_a, 0.0, fy)
+        col = 4
+    else:
+        put(2, -lon, -lat_c, no_a, fx, fy)
+        col = 3
+    if problem.estimate_cy:
+        put(col, zeros, np.full(m, 1.0 / fy), no_a, 0.0, 0.0)
+    return out, jac
+
+
 # -- any model: residuals from the camera kernels ---------------------------------------------
 
 
@@ -417,7 +512,7 @@ def residuals(problem: Problem, samples: Samples, theta: F64) -> F64:
         return pinhole_residuals(problem, samples, theta)[0]
     if problem.model == "unified":
         return unified_residuals(problem, samples, theta)[0]
-    return generic_residuals(problem, samples, theta)
+    return equirectangular_residuals(problem, samples, theta)[0]
 
 
 def robust_cost(values: F64, loss: str, scale: float) -> float:
