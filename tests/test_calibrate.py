@@ -134,6 +134,16 @@ def test_round_trip_equirectangular(cam: pf.Equirectangular) -> None:
     assert_pinhole_close(res.camera, expected, 1e-7, 1e-6)
 
 
+def test_float32_and_float64_agree_on_noisy_fields() -> None:
+    """The fit runs in float64: a float32 copy of a noisy field moves the estimate only by
+    the field's rounding (~3e-8 rad per value), far below the noise-driven error."""
+    cam = pf.Pinhole.from_degrees(96, 72, vfov_deg=65, roll_deg=12, pitch_deg=-25, cx=40.0)
+    noisy = perturb_field(field_of(cam), 2)
+    a = calibrate(noisy).camera
+    b = calibrate(noisy.astype(np.float32)).camera
+    assert_pinhole_close(b, a, 1e-5, 1e-5)
+
+
 def test_float32_field() -> None:
     cam = pf.Pinhole.from_degrees(96, 72, vfov_deg=65, roll_deg=12, pitch_deg=-25, cx=40.0)
     res = calibrate(field_of(cam, dtype=np.float32))
@@ -721,6 +731,10 @@ def test_bad_inputs_raise() -> None:
         perturb_field(field, 0, outlier_fraction=2.0)
     with pytest.raises(pf.InvalidInputError, match="noise_deg"):
         perturb_field(field, 0, noise_deg=-1.0)
+    with pytest.raises(pf.InvalidTypeError, match="PerspectiveField"):
+        perturb_field(np.zeros((4, 4)), 0)  # type: ignore[arg-type]
+    with pytest.raises(pf.InvalidInputError, match="image field"):
+        perturb_field(pf.perspective_at(cam, np.ones((5, 2))), 0)
 
 
 def test_subsample_grid() -> None:
@@ -761,6 +775,10 @@ def test_cli_text_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert abs(report["values"]["xi"]) < 1e-6
     assert main(["calibrate", str(path), "--fixed-principal-point"]) == 0
     assert "(fixed)" in capsys.readouterr().out
+    assert main(["calibrate", str(path), "--separate-focals", "--loss", "cauchy", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report["values"]) >= {"fx", "fy"}
+    assert abs(report["values"]["fx"] - cam.fx) < 1e-6
 
 
 def test_cli_failure_status(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
