@@ -20,6 +20,7 @@ from .applications import (
     sliding_window,
     vertical_vanishing_point,
 )
+from .calibrate import CalibrationResult, calibrate, perturb_field
 from .cameras import (
     Camera,
     Equirectangular,
@@ -56,6 +57,7 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0+unknown"
 
 __all__ = [
+    "CalibrationResult",
     "Camera",
     "CameraErrors",
     "Cutout",
@@ -75,6 +77,7 @@ __all__ = [
     "__version__",
     "aggregate",
     "apfd",
+    "calibrate",
     "camera_errors",
     "camera_from_dict",
     "camera_from_world",
@@ -91,6 +94,7 @@ __all__ = [
     "object_cutout",
     "perspective_at",
     "perspective_field",
+    "perturb_field",
     "pfd",
     "rank_by_apfd",
     "read_image",

@@ -14,7 +14,10 @@ from collections.abc import Sequence
 __all__ = ["main"]
 
 #: Sub-command modules, in the order ``pfields --help`` lists them.
-COMMANDS: tuple[str, ...] = ("evaluate",)
+COMMANDS: tuple[str, ...] = (
+    "evaluate",
+    "calibrate",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
