@@ -2,9 +2,10 @@
 
 Makes the field of a cropped camera, spoils it with the benchmark's noise protocol
 (smooth 2° noise and 5% outliers), calibrates it three ways and prints the errors, then
-draws the noisy up vectors (white) and the fitted camera's (red) over its latitude map.
+draws the noisy field beside the fitted camera's, with the true and fitted horizons.
 
-Run: ``python examples/calibration.py`` (writes ``docs/gallery/calibration.png``).
+Run: ``python examples/calibration.py [OUT_DIR]`` (writes ``calibration.png``;
+default ``docs/gallery``).
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ import math
 import sys
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 import pfields as pf
@@ -28,31 +28,20 @@ def describe(cam: pf.Camera) -> str:
     )
 
 
-def draw(
-    field: pf.PerspectiveField, fitted: pf.Camera, step: int = 20, zoom: int = 2
-) -> np.ndarray:
-    """Latitude as colour, the fitted camera's up vectors in red, the noisy ones in white."""
-    lat = np.nan_to_num(field.latitude, nan=0.0)
-    gray = np.clip((lat / math.pi + 0.5) * 255, 0, 255).astype(np.uint8)
-    gray = cv2.resize(gray, None, fx=zoom, fy=zoom, interpolation=cv2.INTER_NEAREST)
-    image = cv2.applyColorMap(gray, cv2.COLORMAP_TWILIGHT_SHIFTED)
-    model = pf.perspective_field(fitted)
-    h, w = field.shape
-    length = 0.45 * step * zoom
-    for up_field, colour, width in ((model.up, (0, 0, 255), 3), (field.up, (255, 255, 255), 1)):
-        for i in range(step // 2, h, step):
-            for j in range(step // 2, w, step):
-                up = up_field[i, j]
-                if np.isfinite(up).all():
-                    x, y = (j + 0.5) * zoom, (i + 0.5) * zoom
-                    tip = (round(x + length * up[0]), round(y + length * up[1]))
-                    cv2.arrowedLine(
-                        image, (round(x), round(y)), tip, colour, width, cv2.LINE_AA, 0, 0.3
-                    )
-    return image
+def draw(field: pf.PerspectiveField, truth: pf.Camera, fitted: pf.Camera) -> np.ndarray:
+    """The noisy field and the fitted camera's field, with the true (gold) and fitted
+    (red) horizons on both."""
+    tiles = []
+    for shown in (field, pf.perspective_field(fitted)):
+        picture = pf.viz.draw_field(None, shown)
+        picture = pf.viz.draw_horizon(picture, truth)
+        tiles.append(pf.viz.draw_horizon(picture, fitted, color=(220, 30, 30), thickness=1))
+    return pf.viz.contact_sheet(
+        tiles, columns=2, labels=["noisy field (2° smooth noise, 5% outliers)", "fitted camera"]
+    )
 
 
-def main(out: Path) -> None:
+def main(out_dir: Path) -> None:
     # a 640×480 camera, cropped to its upper-right 320×240: the principal point is far
     # from the crop's centre
     full = pf.Pinhole.from_degrees(640, 480, vfov_deg=70, roll_deg=12, pitch_deg=25)
@@ -81,11 +70,10 @@ def main(out: Path) -> None:
                 f"{math.degrees(se['pitch']):.2f}°, vfov {math.degrees(se['vfov']):.2f}°, "
                 f"cx {se['cx']:.1f}, cy {se['cy']:.1f} px (white-residual standard errors)"
             )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(out), draw(noisy, fitted))
+    out = pf.viz.save_png(out_dir / "calibration.png", draw(noisy, truth, fitted))
     print(f"wrote {out}")
 
 
 if __name__ == "__main__":
     root = Path(__file__).resolve().parent.parent
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else root / "docs" / "gallery" / "calibration.png")
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else root / "docs" / "gallery")
