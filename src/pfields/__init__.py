@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import conventions
+from . import conventions, transforms
 from .cameras import (
     Camera,
     Equirectangular,
@@ -54,6 +54,7 @@ __all__ = [
     "read_image",
     "roll_pitch_from_up",
     "save_field",
+    "transforms",
     "up_direction",
     "write_image",
 ]

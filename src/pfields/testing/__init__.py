@@ -24,7 +24,32 @@ except ImportError as error:  # pragma: no cover - exercised without hypothesis 
         "pfields.testing needs hypothesis; install it with `pip install pfields[testing]`"
     ) from error
 
-from .assertions import assert_cameras_close, assert_fields_close
-from .strategies import cameras, fields
+from .assertions import (
+    assert_cameras_close,
+    assert_equivariant,
+    assert_fields_close,
+    equivariance_tolerance,
+)
+from .strategies import (
+    TRANSFORM_KINDS,
+    TransformFactory,
+    cameras,
+    crops,
+    fields,
+    homographies,
+    transforms,
+)
 
-__all__ = ["assert_cameras_close", "assert_fields_close", "cameras", "fields"]
+__all__ = [
+    "TRANSFORM_KINDS",
+    "TransformFactory",
+    "assert_cameras_close",
+    "assert_equivariant",
+    "assert_fields_close",
+    "cameras",
+    "crops",
+    "equivariance_tolerance",
+    "fields",
+    "homographies",
+    "transforms",
+]

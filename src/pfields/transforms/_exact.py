@@ -1,0 +1,314 @@
+"""Transforms that only move pixels: crops, flips and rotations by 90°."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..cameras import Camera, Pinhole, UnifiedSpherical
+from ..errors import InvalidInputError
+from ..fields import PerspectiveField
+from ._base import INTRINSIC_MODELS, Size, Transform, require, translation, warp_camera, wrap_angle
+
+__all__ = ["Crop", "HFlip", "Rot90", "VFlip"]
+
+
+def _integer(name: str, value: Any, *, positive: bool) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InvalidInputError(f"{name} must be a whole number of pixels; got {value!r}")
+    if not float(value).is_integer():
+        raise InvalidInputError(
+            f"{name} must be a whole number of pixels (crops do not interpolate); got {value!r}"
+            " — use Homography or Resize for sub-pixel boxes"
+        )
+    out = int(float(value))
+    if positive and out <= 0:
+        raise InvalidInputError(f"{name} must be > 0 pixels; got {out}")
+    if not positive and out < 0:
+        raise InvalidInputError(f"{name} must be ≥ 0 pixels; got {out}")
+    return out
+
+
+def _field(
+    field: PerspectiveField, up: NDArray[Any], latitude: NDArray[Any], valid: NDArray[np.bool_]
+) -> PerspectiveField:
+    """Wrap moved arrays (contiguous copies, read-only)."""
+    del field
+    return PerspectiveField._trusted(
+        np.ascontiguousarray(up), np.ascontiguousarray(latitude), np.ascontiguousarray(valid)
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Crop(Transform):
+    """Cut the box ``[x0, x0 + width) × [y0, y0 + height)`` (whole pixels) out of the image.
+
+    Parameters
+    ----------
+    x0, y0 : int
+        Top-left corner of the box in pixels (column and row of its first pixel).
+    width, height : int
+        Size of the box in pixels, ``> 0``.
+    input_size : (int, int), optional
+        ``(W, H)`` of the input; the box must lie inside ``[0, W] × [0, H]``.
+
+    Notes
+    -----
+    Matrix ``(x, y) → (x − x0, y − y0)``. Cameras keep their model with
+    ``cx − x0, cy − y0``; a :class:`~pfields.cameras.Warped` camera composes the
+    translation into its homography. Exact: fields are sliced.
+
+    Examples
+    --------
+    >>> import pfields as pf
+    >>> cam = pf.Pinhole.from_degrees(64, 48, vfov_deg=60)
+    >>> Crop(8, 4, 32, 24).camera(cam).cx
+    24.0
+    """
+
+    exact = True
+
+    x0: int
+    y0: int
+    width: int
+    height: int
+
+    def _validate(self) -> None:
+        values = {
+            "x0": _integer("x0", self.x0, positive=False),
+            "y0": _integer("y0", self.y0, positive=False),
+            "width": _integer("width", self.width, positive=True),
+            "height": _integer("height", self.height, positive=True),
+        }
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
+        if self.input_size is not None:
+            w, h = self.input_size
+            if self.x0 + self.width > w or self.y0 + self.height > h:
+                raise InvalidInputError(
+                    f"crop box x ∈ [{self.x0}, {self.x0 + self.width}), "
+                    f"y ∈ [{self.y0}, {self.y0 + self.height}) must lie inside the "
+                    f"{w}×{h} image"
+                )
+
+    @property
+    def box(self) -> tuple[int, int, int, int]:
+        """``(x0, y0, width, height)``."""
+        return (self.x0, self.y0, self.width, self.height)
+
+    def _output_size(self, size: Size | None) -> Size:
+        return (self.width, self.height)
+
+    def _matrix(self, size: Size | None) -> NDArray[np.float64]:
+        return translation(-self.x0, -self.y0)
+
+    def _image(self, image: NDArray[Any], *args: Any) -> NDArray[Any]:
+        out: NDArray[Any] = image[
+            self.y0 : self.y0 + self.height, self.x0 : self.x0 + self.width
+        ].copy()
+        return out
+
+    def _field(self, field: PerspectiveField) -> PerspectiveField:
+        rows = slice(self.y0, self.y0 + self.height)
+        cols = slice(self.x0, self.x0 + self.width)
+        return _field(
+            field,
+            field.up[..., rows, cols, :],
+            field.latitude[..., rows, cols],
+            field.valid[..., rows, cols],
+        )
+
+    def _camera(self, camera: Camera) -> Camera:
+        if isinstance(camera, INTRINSIC_MODELS):
+            return camera.replace(
+                width=self.width,
+                height=self.height,
+                cx=camera.cx - self.x0,
+                cy=camera.cy - self.y0,
+            )
+        return warp_camera(camera, self._matrix(None), self.width, self.height)
+
+    def _inverse(self) -> Transform:
+        from ._warps import Homography
+
+        w, h = require(self.input_size, self, "inverse()")
+        return Homography(translation(self.x0, self.y0), w, h, input_size=self.output_size)
+
+
+@dataclasses.dataclass(frozen=True)
+class HFlip(Transform):
+    """Mirror the image left–right: ``(x, y) → (W − x, y)``.
+
+    Notes
+    -----
+    Fields are mirrored and ``ux → −ux``. Pinhole, unified and equirectangular cameras
+    keep their model with ``cx → W − cx`` and ``roll → −roll`` (the mirror image of a
+    camera rolled left is rolled right); a Warped camera composes the flip.
+    """
+
+    exact = True
+
+    def _output_size(self, size: Size | None) -> Size | None:
+        return size
+
+    def _matrix(self, size: Size | None) -> NDArray[np.float64] | None:
+        if size is None:
+            return None
+        return np.array([[-1.0, 0.0, size[0]], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+
+    def _image(self, image: NDArray[Any], *args: Any) -> NDArray[Any]:
+        out: NDArray[Any] = image[:, ::-1].copy()
+        return out
+
+    def _field(self, field: PerspectiveField) -> PerspectiveField:
+        up = field.up[..., :, ::-1, :] * np.array([-1, 1], dtype=field.dtype)
+        return _field(field, up, field.latitude[..., :, ::-1], field.valid[..., :, ::-1])
+
+    def _camera(self, camera: Camera) -> Camera:
+        if isinstance(camera, INTRINSIC_MODELS):
+            return camera.replace(cx=camera.width - camera.cx, roll=wrap_angle(-camera.roll))
+        m = self._matrix((camera.width, camera.height))
+        assert m is not None
+        return warp_camera(camera, m, camera.width, camera.height)
+
+    def _inverse(self) -> Transform:
+        return self
+
+
+@dataclasses.dataclass(frozen=True)
+class VFlip(Transform):
+    """Mirror the image top–bottom: ``(x, y) → (x, H − y)``.
+
+    Notes
+    -----
+    Fields are mirrored and ``uy → −uy``. Pinhole, unified and equirectangular cameras
+    keep their model with ``cy → H − cy`` and ``roll → π − roll`` (wrapped into
+    ``[-π, π]``; the upside-down image has ``|roll| > π/2``); a Warped camera composes
+    the flip.
+    """
+
+    exact = True
+
+    def _output_size(self, size: Size | None) -> Size | None:
+        return size
+
+    def _matrix(self, size: Size | None) -> NDArray[np.float64] | None:
+        if size is None:
+            return None
+        return np.array([[1.0, 0.0, 0.0], [0.0, -1.0, size[1]], [0.0, 0.0, 1.0]])
+
+    def _image(self, image: NDArray[Any], *args: Any) -> NDArray[Any]:
+        out: NDArray[Any] = image[::-1].copy()
+        return out
+
+    def _field(self, field: PerspectiveField) -> PerspectiveField:
+        up = field.up[..., ::-1, :, :] * np.array([1, -1], dtype=field.dtype)
+        return _field(field, up, field.latitude[..., ::-1, :], field.valid[..., ::-1, :])
+
+    def _camera(self, camera: Camera) -> Camera:
+        if isinstance(camera, INTRINSIC_MODELS):
+            return camera.replace(
+                cy=camera.height - camera.cy, roll=wrap_angle(math.pi - camera.roll)
+            )
+        m = self._matrix((camera.width, camera.height))
+        assert m is not None
+        return warp_camera(camera, m, camera.width, camera.height)
+
+    def _inverse(self) -> Transform:
+        return self
+
+
+@dataclasses.dataclass(frozen=True)
+class Rot90(Transform):
+    """Rotate the image by ``k`` quarter turns counter-clockwise, like ``numpy.rot90``.
+
+    Parameters
+    ----------
+    k : int
+        Number of quarter turns; ``k = 1`` maps ``(x, y) → (y, W − x)`` and the output
+        is ``H × W``. Any integer (taken modulo 4).
+
+    Notes
+    -----
+    Up vectors turn with the image: ``k = 1`` maps ``(ux, uy) → (uy, −ux)``. Pinhole and
+    unified cameras keep their model (``k = 1``: ``fx ↔ fy``, ``(cx, cy) → (cy, W − cx)``,
+    ``roll → roll + π/2``, wrapped into ``[-π, π]``). An equirectangular camera turned by
+    90° is no longer equirectangular: it becomes a :class:`~pfields.cameras.Warped`.
+    """
+
+    exact = True
+
+    k: int = 1
+
+    def _validate(self) -> None:
+        k: Any = self.k
+        if isinstance(k, bool) or not isinstance(k, numbers.Integral):
+            raise InvalidInputError(f"k must be an integer number of quarter turns; got {self.k!r}")
+        object.__setattr__(self, "k", int(self.k))
+
+    @property
+    def turns(self) -> int:
+        """``k`` modulo 4."""
+        return self.k % 4
+
+    def _output_size(self, size: Size | None) -> Size | None:
+        if size is None:
+            return None
+        return size if self.turns % 2 == 0 else (size[1], size[0])
+
+    def _matrix(self, size: Size | None) -> NDArray[np.float64] | None:
+        if size is None:
+            return None
+        m = np.eye(3)
+        w, h = size
+        for _ in range(self.turns):
+            m = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, w], [0.0, 0.0, 1.0]]) @ m
+            w, h = h, w
+        return m
+
+    def _image(self, image: NDArray[Any], *args: Any) -> NDArray[Any]:
+        return np.ascontiguousarray(np.rot90(image, self.turns, axes=(0, 1)))
+
+    def _field(self, field: PerspectiveField) -> PerspectiveField:
+        k = self.turns
+        up = np.rot90(field.up, k, axes=(-3, -2))
+        ux, uy = up[..., 0], up[..., 1]
+        turned = [(ux, uy), (uy, -ux), (-ux, -uy), (-uy, ux)][k]
+        return _field(
+            field,
+            np.stack(turned, axis=-1),
+            np.rot90(field.latitude, k, axes=(-2, -1)),
+            np.rot90(field.valid, k, axes=(-2, -1)),
+        )
+
+    def _camera(self, camera: Camera) -> Camera:
+        if isinstance(camera, Pinhole | UnifiedSpherical):
+            cam: Camera = camera
+            for _ in range(self.turns):
+                c: Any = cam
+                cam = c.replace(
+                    width=c.height,
+                    height=c.width,
+                    fx=c.fy,
+                    fy=c.fx,
+                    cx=c.cy,
+                    cy=c.width - c.cx,
+                    roll=wrap_angle(c.roll + math.pi / 2),
+                )
+            return cam
+        if self.turns == 0:
+            return camera
+        size = (camera.width, camera.height)
+        m = self._matrix(size)
+        assert m is not None
+        w, h = self._output_size(size) or size
+        return warp_camera(camera, m, w, h)
+
+    def _inverse(self) -> Transform:
+        out = self._output_size(self.input_size)
+        return Rot90(-self.k % 4, input_size=out)

@@ -1,0 +1,474 @@
+"""Transforms that resample: resizes, rotations by any angle and homographies."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._checks import check_finite, check_homography, check_size
+from ..cameras import Camera, Pinhole
+from ..errors import InvalidInputError
+from ..fields import PerspectiveField
+from ._base import (
+    INTRINSIC_MODELS,
+    Size,
+    Transform,
+    border_value_tuple,
+    cv2_border,
+    cv2_interpolation,
+    cv2_module,
+    per_channel_chunks,
+    require,
+    to_opencv,
+    translation,
+    warp_camera,
+    wrap_angle,
+)
+
+__all__ = ["RESAMPLING_WEIGHT_STEP", "Homography", "Resize", "Rotate", "resample_field"]
+
+#: OpenCV's warps quantise bilinear weights to multiples of 1/32 pixel (``INTER_BITS = 5``):
+#: a source position is off by at most half of this step along each axis.
+RESAMPLING_WEIGHT_STEP = 1.0 / 32.0
+#: An output pixel is valid when the bilinear weights of its valid, inside source
+#: neighbours sum to more than ``1 − VALIDITY_SLACK`` (a neighbour with weight below
+#: ``VALIDITY_SLACK`` does not count; OpenCV's smallest non-zero warp weight is 1/1024).
+VALIDITY_SLACK = 2.0**-11
+#: Interpolated up vectors shorter than this (before renormalising) mean the neighbours
+#: disagree by more than ~120°: the direction is undefined and the pixel invalid.
+MIN_UP_NORM = 0.5
+_EDGE = 1e-9
+
+
+@dataclasses.dataclass(frozen=True)
+class Resize(Transform):
+    """Scale the image to ``width × height`` pixels: ``(x, y) → (sx·x, sy·y)``.
+
+    Parameters
+    ----------
+    width, height : int
+        Output size in pixels; ``sx = width / W``, ``sy = height / H`` (image edges map
+        to image edges, so pixel centres map by ``(j + 0.5)·sx``).
+
+    Notes
+    -----
+    Cameras keep their model: ``fx, cx`` scale by ``sx`` and ``fy, cy`` by ``sy`` (a
+    Warped camera composes the scaling). Fields are resampled as in
+    :func:`resample_field`; with ``J = diag(sx, sy)`` up vectors become
+    ``normalize(diag(sx, sy)·u)``. Images go through ``cv2.resize``, whose
+    source positions ``(j + 0.5)/sx − 0.5`` (OpenCV pixels) are exactly this map;
+    pixels near the edge are replicated (``border`` does not apply).
+    """
+
+    width: int
+    height: int
+
+    def _validate(self) -> None:
+        object.__setattr__(self, "width", check_size("width", self.width))
+        object.__setattr__(self, "height", check_size("height", self.height))
+
+    def _output_size(self, size: Size | None) -> Size:
+        return (self.width, self.height)
+
+    def _matrix(self, size: Size | None) -> NDArray[np.float64] | None:
+        if size is None:
+            return None
+        return np.diag([self.width / size[0], self.height / size[1], 1.0])
+
+    def _image(
+        self, image: NDArray[Any], interpolation: str, border: str, border_value: Any
+    ) -> NDArray[Any]:
+        cv2 = cv2_module()
+        flag = cv2_interpolation(interpolation, resize=True)
+        size = (self.width, self.height)
+        return per_channel_chunks(
+            image, lambda im: cv2.resize(im, size, interpolation=flag), max_channels=512
+        )
+
+    def _field(self, field: PerspectiveField) -> PerspectiveField:
+        m = self._matrix(self.input_size)
+        assert m is not None
+        return resample_field(field, m, (self.width, self.height))
+
+    def _camera(self, camera: Camera) -> Camera:
+        sx, sy = self.width / camera.width, self.height / camera.height
+        if isinstance(camera, INTRINSIC_MODELS):
+            return camera.replace(
+                width=self.width,
+                height=self.height,
+                fx=camera.fx * sx,
+                fy=camera.fy * sy,
+                cx=camera.cx * sx,
+                cy=camera.cy * sy,
+            )
+        return warp_camera(camera, np.diag([sx, sy, 1.0]), self.width, self.height)
+
+    def _inverse(self) -> Transform:
+        w, h = require(self.input_size, self, "inverse()")
+        return Resize(w, h, input_size=(self.width, self.height))
+
+
+@dataclasses.dataclass(frozen=True)
+class Rotate(Transform):
+    """Rotate the image content by ``angle`` radians counter-clockwise about ``center``.
+
+    Parameters
+    ----------
+    angle : float
+        Radians; ``> 0`` turns the content counter-clockwise on screen, like
+        :class:`Rot90` (``Rotate(π/2)`` about the centre of a square image is ``Rot90(1)``).
+    center : (float, float), optional
+        Pixel coordinates of the fixed point; default the image centre ``(W/2, H/2)``.
+
+    Notes
+    -----
+    Matrix ``p → c + R(p − c)`` with ``R = [[cos θ, sin θ], [−sin θ, cos θ]]``; the output
+    has the input's size. A pinhole camera with ``fx == fy`` stays a pinhole with
+    ``roll + θ`` and principal point ``c + R(pp − c)``; any other camera becomes a
+    :class:`~pfields.cameras.Warped`. Fields are resampled (:func:`resample_field`)
+    and up vectors rotated by ``R``.
+    """
+
+    angle: float
+    center: tuple[float, float] | None = None
+
+    def _validate(self) -> None:
+        object.__setattr__(self, "angle", check_finite("angle", self.angle))
+        if self.center is not None:
+            c = self.center
+            if not isinstance(c, tuple | list | np.ndarray) or len(c) != 2:
+                raise InvalidInputError(f"center must be (x, y) in pixels; got {c!r}")
+            object.__setattr__(
+                self, "center", (check_finite("center x", c[0]), check_finite("center y", c[1]))
+            )
+
+    def _center(self, size: Size | None) -> tuple[float, float] | None:
+        if self.center is not None:
+            return self.center
+        if size is None:
+            return None
+        return (size[0] / 2.0, size[1] / 2.0)
+
+    def _output_size(self, size: Size | None) -> Size | None:
+        return size
+
+    def _rotation(self) -> NDArray[np.float64]:
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        return np.array([[c, s], [-s, c]])
+
+    def _matrix(self, size: Size | None) -> NDArray[np.float64] | None:
+        centre = self._center(size)
+        if centre is None:
+            return None
+        m = np.eye(3)
+        m[:2, :2] = self._rotation()
+        out: NDArray[np.float64] = translation(*centre) @ m @ translation(-centre[0], -centre[1])
+        return out
+
+    def _image(
+        self, image: NDArray[Any], interpolation: str, border: str, border_value: Any
+    ) -> NDArray[Any]:
+        m = self._matrix(self.input_size)
+        assert m is not None
+        return warp_image(
+            image, m, (image.shape[1], image.shape[0]), interpolation, border, border_value
+        )
+
+    def _field(self, field: PerspectiveField) -> PerspectiveField:
+        m = self._matrix(self.input_size)
+        assert m is not None
+        return resample_field(field, m, (field.width, field.height))
+
+    def _camera(self, camera: Camera) -> Camera:
+        m = self._matrix((camera.width, camera.height))
+        assert m is not None
+        if isinstance(camera, Pinhole) and camera.fx == camera.fy:
+            cx, cy = m[:2, :2] @ np.array([camera.cx, camera.cy]) + m[:2, 2]
+            return camera.replace(
+                cx=float(cx), cy=float(cy), roll=wrap_angle(camera.roll + self.angle)
+            )
+        return warp_camera(camera, m, camera.width, camera.height)
+
+    def _inverse(self) -> Transform:
+        return Rotate(-self.angle, self.center, input_size=self.input_size)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Homography(Transform):
+    """Warp the image by a planar homography into a ``width × height`` output.
+
+    Parameters
+    ----------
+    matrix : array_like, shape (3, 3)
+        Maps input pixel coordinates to output pixel coordinates (pfields convention,
+        centres at ``+0.5``) in homogeneous form. Must be finite and invertible.
+    width, height : int
+        Output size in pixels.
+
+    Notes
+    -----
+    Cameras become ``Warped(camera, matrix, width, height)`` (a Warped camera's
+    homography is composed). Fields are resampled by :func:`resample_field`: each
+    output pixel ``p`` looks up its source ``q = H⁻¹ p``; latitude is interpolated, up
+    vectors are interpolated as vectors, pushed through the Jacobian of the map at
+    ``q`` and renormalised. Images go through ``cv2.warpPerspective`` with the
+    half-pixel shift to OpenCV's integer pixel centres.
+    """
+
+    matrix_: NDArray[np.float64]
+    width: int
+    height: int
+
+    def __init__(
+        self,
+        matrix: ArrayLike,
+        width: int,
+        height: int,
+        *,
+        input_size: Size | None = None,
+    ) -> None:
+        object.__setattr__(self, "matrix_", check_homography("matrix", matrix))
+        object.__setattr__(self, "width", check_size("width", width))
+        object.__setattr__(self, "height", check_size("height", height))
+        object.__setattr__(self, "input_size", input_size)
+        self.__post_init__()
+
+    def _validate(self) -> None:
+        self.matrix_.setflags(write=False)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Homography):
+            return NotImplemented
+        return (self.width, self.height, self.input_size) == (
+            other.width,
+            other.height,
+            other.input_size,
+        ) and bool(np.array_equal(self.matrix_, other.matrix_))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return (
+            f"Homography({self.matrix_.tolist()}, {self.width}, {self.height}, "
+            f"input_size={self.input_size})"
+        )
+
+    def bind(self, width: int, height: int) -> Transform:
+        """Bind to an input image of ``width × height`` pixels."""
+        size = (check_size("width", width), check_size("height", height))
+        if self.input_size is not None and self.input_size != size:
+            return super().bind(width, height)
+        return Homography(self.matrix_, self.width, self.height, input_size=size)
+
+    def _output_size(self, size: Size | None) -> Size:
+        return (self.width, self.height)
+
+    def _matrix(self, size: Size | None) -> NDArray[np.float64]:
+        return self.matrix_
+
+    def _image(
+        self, image: NDArray[Any], interpolation: str, border: str, border_value: Any
+    ) -> NDArray[Any]:
+        return warp_image(
+            image, self.matrix_, (self.width, self.height), interpolation, border, border_value
+        )
+
+    def _field(self, field: PerspectiveField) -> PerspectiveField:
+        return resample_field(field, self.matrix_, (self.width, self.height))
+
+    def _camera(self, camera: Camera) -> Camera:
+        return warp_camera(camera, self.matrix_, self.width, self.height)
+
+    def _inverse(self) -> Transform:
+        w, h = require(self.input_size, self, "inverse()")
+        return Homography(np.linalg.inv(self.matrix_), w, h, input_size=(self.width, self.height))
+
+
+# -- kernels -----------------------------------------------------------------------------
+
+
+def _is_affine(m: NDArray[np.float64]) -> bool:
+    return bool(m[2, 0] == 0 and m[2, 1] == 0)
+
+
+def warp_image(
+    image: NDArray[Any],
+    m: NDArray[np.float64],
+    size: Size,
+    interpolation: str,
+    border: str,
+    border_value: float | tuple[float, ...],
+) -> NDArray[Any]:
+    """Warp an image by the pfields-pixel map ``m`` into ``size`` with OpenCV."""
+    cv2 = cv2_module()
+    inverse = to_opencv(np.linalg.inv(m / m[2, 2] if m[2, 2] != 0 else m))
+    flags = cv2_interpolation(interpolation, resize=False) | cv2.WARP_INVERSE_MAP
+    mode = cv2_border(border)
+    channels = 1 if image.ndim == 2 else image.shape[2]
+    value = border_value_tuple(border_value, channels)
+    if _is_affine(inverse):
+        affine = inverse[:2] / inverse[2, 2]
+
+        def run(im: NDArray[Any]) -> Any:
+            return cv2.warpAffine(im, affine, size, flags=flags, borderMode=mode, borderValue=value)
+    else:
+
+        def run(im: NDArray[Any]) -> Any:
+            return cv2.warpPerspective(
+                im, inverse, size, flags=flags, borderMode=mode, borderValue=value
+            )
+
+    return per_channel_chunks(image, run)
+
+
+def resample_field(
+    field: PerspectiveField, matrix: NDArray[np.float64], size: Size
+) -> PerspectiveField:
+    """Resample a field through a homography by inverse mapping.
+
+    Parameters
+    ----------
+    field : PerspectiveField
+        Source field, shape ``(..., H, W)``.
+    matrix : ndarray, shape (3, 3)
+        Forward map from source to output pixel coordinates (centres at ``+0.5``).
+    size : (int, int)
+        Output ``(width, height)``.
+
+    Returns
+    -------
+    PerspectiveField
+        Shape ``(..., height, width)``, the source dtype.
+
+    Notes
+    -----
+    Each output pixel ``p`` has its source ``q = H⁻¹ p``. Latitude and the up vectors
+    (as 2-vectors) are interpolated bilinearly at ``q`` from the valid source pixels;
+    the up vector is then pushed through the Jacobian ``J = ∂p/∂q`` — for a
+    homography ``J ∝ H[:2, :2] − p ⊗ H[2, :2]`` with a positive factor — and
+    renormalised. A pixel is invalid where a bilinear neighbour of ``q`` (with weight
+    ``≥ VALIDITY_SLACK``) is invalid or outside the source image (``q`` outside
+    ``[0.5, W − 0.5] × [0.5, H − 0.5]``), where ``q`` lies beyond the line at infinity,
+    or where the interpolated up vector is shorter than ``MIN_UP_NORM``.
+
+    The interpolation runs in OpenCV (``cv2.warpPerspective``/``warpAffine``, whose
+    bilinear positions are quantised to ``RESAMPLING_WEIGHT_STEP`` = 1/32 pixel, or
+    ``cv2.resize`` for pure scalings, which is not quantised). Its error on a smooth
+    field ``f`` is at most ``(|f_xx| + |f_yy|)/8 + (|f_x| + |f_y|)/64`` (source pixels;
+    bilinear remainder plus quantisation), multiplied for up vectors by the condition
+    number of ``J``; :func:`pfields.testing.assert_equivariant` uses this bound.
+    """
+    m = np.asarray(matrix, dtype=np.float64)
+    h, w = field.shape[-2:]
+    centre = m @ np.array([w / 2.0, h / 2.0, 1.0])
+    if centre[2] < 0:
+        m = -m
+    lead = field.shape[:-2]
+    out_w, out_h = size
+    dt = field.dtype
+    up = np.empty((*lead, out_h, out_w, 2), dtype=dt)
+    latitude = np.empty((*lead, out_h, out_w), dtype=dt)
+    valid = np.empty((*lead, out_h, out_w), dtype=bool)
+    for index in np.ndindex(*lead):
+        _resample_one(
+            field.up[index],
+            field.latitude[index],
+            field.valid[index],
+            m,
+            size,
+            up[index],
+            latitude[index],
+            valid[index],
+        )
+    return PerspectiveField._trusted(up, latitude, valid)
+
+
+def _inside(q: NDArray[np.float64], n: int) -> NDArray[np.bool_]:
+    """Source positions whose bilinear neighbours lie inside ``[0, n)`` pixel centres."""
+    out: NDArray[np.bool_] = (q >= 0.5 - _EDGE) & (q <= n - 0.5 + _EDGE)
+    return out
+
+
+def _resample_one(
+    up: NDArray[Any],
+    latitude: NDArray[Any],
+    valid: NDArray[np.bool_],
+    m: NDArray[np.float64],
+    size: Size,
+    up_out: NDArray[Any],
+    latitude_out: NDArray[Any],
+    valid_out: NDArray[np.bool_],
+) -> None:
+    cv2 = cv2_module()
+    h, w = latitude.shape
+    out_w, out_h = size
+    dt = latitude.dtype
+    packed = np.empty((h, w, 4), dtype=dt)
+    packed[..., 0] = latitude
+    packed[..., 1:3] = up
+    packed[..., 3] = 1
+    np.copyto(packed, 0, where=~valid[..., None])
+    inverse: NDArray[np.float64] = np.asarray(np.linalg.inv(m), dtype=np.float64)
+    xs = np.arange(out_w, dtype=np.float64) + 0.5
+    ys = np.arange(out_h, dtype=np.float64) + 0.5
+    scaling = _is_affine(m) and m[0, 1] == 0 and m[1, 0] == 0 and m[0, 2] == 0 and m[1, 2] == 0
+    inside: NDArray[np.bool_] | None = None
+    if scaling and math.isclose(m[0, 0] * w, out_w) and math.isclose(m[1, 1] * h, out_h):
+        # A pure resize: cv2.resize samples exactly at (j + 0.5)/sx (not quantised), with
+        # replicated edges; the inside test is per row and per column.
+        interpolated = cv2.resize(packed, (out_w, out_h), interpolation=cv2.INTER_LINEAR)
+        inside = _inside(ys * inverse[1, 1], h)[:, None] & _inside(xs * inverse[0, 0], w)[None, :]
+    else:
+        flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+        border = {"borderMode": cv2.BORDER_CONSTANT, "borderValue": (0.0, 0.0, 0.0, 0.0)}
+        inverse_cv = to_opencv(inverse)
+        if _is_affine(m):
+            interpolated = cv2.warpAffine(
+                packed, inverse_cv[:2] / inverse_cv[2, 2], (out_w, out_h), flags=flags, **border
+            )
+        else:
+            interpolated = cv2.warpPerspective(
+                packed, inverse_cv, (out_w, out_h), flags=flags, **border
+            )
+    weight = interpolated[..., 3]
+    ok = weight > 1 - VALIDITY_SLACK
+    if inside is not None:
+        ok &= inside
+    if not _is_affine(m):
+        # Output pixels whose source lies beyond the line at infinity.
+        corners = inverse[2, 0] * np.array([0, out_w, 0, out_w]) + inverse[2, 1] * np.array(
+            [0, 0, out_h, out_h]
+        )
+        if np.any(corners + inverse[2, 2] <= 0):
+            ok &= (inverse[2, 0] * xs[None, :] + (inverse[2, 1] * ys + inverse[2, 2])[:, None]) > 0
+    with np.errstate(all="ignore"):
+        np.divide(interpolated[..., 0], weight, out=latitude_out)
+        ux = interpolated[..., 1]
+        uy = interpolated[..., 2]
+        ok &= ux * ux + uy * uy > (MIN_UP_NORM * MIN_UP_NORM) * (weight * weight)
+        if _is_affine(m):
+            j = m[:2, :2].astype(dt)
+            if j[0, 1] == 0 and j[1, 0] == 0 and j[0, 0] == j[1, 1]:
+                vx, vy = ux, uy
+            else:
+                vx = j[0, 0] * ux + j[0, 1] * uy
+                vy = j[1, 0] * ux + j[1, 1] * uy
+        else:
+            a00 = (m[0, 0] - xs * m[2, 0]).astype(dt)
+            a01 = (m[0, 1] - xs * m[2, 1]).astype(dt)
+            a10 = (m[1, 0] - ys * m[2, 0]).astype(dt)[:, None]
+            a11 = (m[1, 1] - ys * m[2, 1]).astype(dt)[:, None]
+            vx = a00 * ux + a01 * uy
+            vy = a10 * ux + a11 * uy
+        norm = np.hypot(vx, vy)
+        ok &= norm > 0
+        np.divide(vx, norm, out=up_out[..., 0])
+        np.divide(vy, norm, out=up_out[..., 1])
+    np.clip(latitude_out, -math.pi / 2, math.pi / 2, out=latitude_out)
+    valid_out[...] = ok
+    latitude_out[~ok] = np.nan
+    up_out[~ok] = np.nan
