@@ -148,6 +148,8 @@ def assert_cameras_close(
 
 #: Slack of the exact transforms' comparison (float64 rounding of the camera formulas).
 EXACT_ATOL = 1e-9
+#: Added per resampling step: the interpolation runs on float32 channels (~1e-7 rad).
+FLOAT32_ATOL = 1e-6
 #: Safety factor on the interpolation bound (discrete differences estimate the
 #: derivatives the bound needs; the maximum over a cell can exceed them).
 SAFETY = 2.0
@@ -240,7 +242,8 @@ def equivariance_tolerance(
     differences of the step's exact input field and maximised over each pixel's 3×3
     neighbourhood; the map then follows the step's inverse mapping, and the up
     tolerance is multiplied by the condition number of the step's Jacobian (a linear
-    map turns an angle error by at most that factor). ``EXACT_ATOL`` is added at the end.
+    map turns an angle error by at most that factor). Each resampling step also adds
+    ``FLOAT32_ATOL`` (its float32 channels); ``EXACT_ATOL`` is added at the end.
     """
     from scipy.ndimage import maximum_filter
 
@@ -255,8 +258,8 @@ def equivariance_tolerance(
             lat_tol = step.image(lat_tol)
         else:
             up_bound, lat_bound = _derivative_bounds(cam)
-            up_tol = maximum_filter(up_tol + SAFETY * up_bound, size=3)
-            lat_tol = maximum_filter(lat_tol + SAFETY * lat_bound, size=3)
+            up_tol = maximum_filter(up_tol + SAFETY * up_bound + FLOAT32_ATOL, size=3)
+            lat_tol = maximum_filter(lat_tol + SAFETY * lat_bound + FLOAT32_ATOL, size=3)
             up_tol = step.image(up_tol, interpolation="nearest", border="replicate")
             lat_tol = step.image(lat_tol, interpolation="nearest", border="replicate")
             w, h = step.output_size

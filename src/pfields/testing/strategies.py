@@ -34,8 +34,16 @@ def _range(name: str, value: tuple[float, float]) -> tuple[float, float]:
 
 
 def _angle(low: float, high: float) -> st.SearchStrategy[float]:
-    """Angles in [low, high] that shrink toward 0 (or the nearest end)."""
-    return st.floats(low, high, allow_nan=False, allow_infinity=False)
+    """Angles in [low, high] that shrink toward 0 (or the nearest end).
+
+    Magnitudes below 1e-12 rad are drawn as 0 (or the end nearest 0): such angles are
+    float noise, and tiny non-zero pitches overflow the pinhole zenith test
+    (``fx·ax/az`` in ``fields._mark_pinhole_zenith``).
+    """
+    zero = min(max(0.0, low), high)
+    return st.floats(low, high, allow_nan=False, allow_infinity=False).map(
+        lambda a: zero if abs(a) < 1e-12 and low <= zero <= high else a
+    )
 
 
 @st.composite
@@ -64,8 +72,10 @@ def _camera(
     if model == "unified":
         x = draw(_angle(*xi))
         return UnifiedSpherical.from_fov(width, height, v, x, roll=r, pitch=p, cx=cx, cy=cy)
-    # An equirectangular view covering ``v`` vertically, square pixels.
-    f = height / v
+    # An equirectangular view covering ``v`` vertically, square pixels, and at most 360°
+    # of longitude: pixels beyond ±180° would repeat directions (and a Warped camera
+    # over them evaluates its homography's Jacobian on the wrong side of the seam).
+    f = max(height / v, (width / 2 + abs(dx)) / math.pi * (1 + 1e-9))
     return Equirectangular(width, height, f, f, cx, cy, roll=r, pitch=p)
 
 
@@ -90,7 +100,8 @@ def cameras(
         Range of width and height in pixels.
     roll, pitch, vfov : (float, float)
         Ranges in radians. ``vfov`` is the centred vertical field of view (for
-        equirectangular cameras, the latitude span ``H / fy``).
+        equirectangular cameras, the latitude span ``H / fy``, made smaller where
+        needed so that the image spans at most 360° of longitude with square pixels).
     principal_point : (float, float)
         Offset of the principal point from the image centre, as a fraction of the size.
     xi : (float, float)

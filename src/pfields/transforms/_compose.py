@@ -64,6 +64,9 @@ class Compose(Transform):
 
     def _validate(self) -> None:
         steps = []
+        if self.input_size is None and self.transforms:
+            # A first step that knows its input size binds the whole composition.
+            object.__setattr__(self, "input_size", self.transforms[0].input_size)
         size = self.input_size
         for t in self.transforms:
             if size is not None:

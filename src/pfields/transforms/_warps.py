@@ -355,12 +355,15 @@ def resample_field(
     ``[0.5, W − 0.5] × [0.5, H − 0.5]``), where ``q`` lies beyond the line at infinity,
     or where the interpolated up vector is shorter than ``MIN_UP_NORM``.
 
-    The interpolation runs in OpenCV (``cv2.warpPerspective``/``warpAffine``, whose
-    bilinear positions are quantised to ``RESAMPLING_WEIGHT_STEP`` = 1/32 pixel, or
-    ``cv2.resize`` for pure scalings, which is not quantised). Its error on a smooth
-    field ``f`` is at most ``(|f_xx| + |f_yy|)/8 + (|f_x| + |f_y|)/64`` (source pixels;
-    bilinear remainder plus quantisation), multiplied for up vectors by the condition
-    number of ``J``; :func:`pfields.testing.assert_equivariant` uses this bound.
+    The interpolation runs in OpenCV on float32 channels, for both float32 and float64
+    fields (``cv2.warpPerspective``/``warpAffine``, or ``cv2.resize`` for pure
+    scalings); float32 rounding (~1e-7 rad) is far below the interpolation error.
+    OpenCV 5 interpolates float32 at exact positions; OpenCV 4 quantises bilinear
+    positions to ``RESAMPLING_WEIGHT_STEP`` = 1/32 pixel in its warps. The error on a
+    smooth field ``f`` is at most ``(|f_xx| + |f_yy|)/8 + (|f_x| + |f_y|)/64`` (source
+    pixels; bilinear remainder plus the quantisation, kept so the bound holds for both
+    versions), multiplied for up vectors by the condition number of ``J``;
+    :func:`pfields.testing.assert_equivariant` uses this bound.
     """
     m = np.asarray(matrix, dtype=np.float64)
     h, w = field.shape[-2:]
@@ -368,22 +371,17 @@ def resample_field(
     if centre[2] < 0:
         m = -m
     lead = field.shape[:-2]
+    if not lead:
+        up, latitude, valid = _resample_one(field.up, field.latitude, field.valid, m, size)
+        return PerspectiveField._trusted(up, latitude, valid)
+    parts = [
+        _resample_one(field.up[i], field.latitude[i], field.valid[i], m, size)
+        for i in np.ndindex(*lead)
+    ]
     out_w, out_h = size
-    dt = field.dtype
-    up = np.empty((*lead, out_h, out_w, 2), dtype=dt)
-    latitude = np.empty((*lead, out_h, out_w), dtype=dt)
-    valid = np.empty((*lead, out_h, out_w), dtype=bool)
-    for index in np.ndindex(*lead):
-        _resample_one(
-            field.up[index],
-            field.latitude[index],
-            field.valid[index],
-            m,
-            size,
-            up[index],
-            latitude[index],
-            valid[index],
-        )
+    up = np.stack([p[0] for p in parts]).reshape(*lead, out_h, out_w, 2)
+    latitude = np.stack([p[1] for p in parts]).reshape(*lead, out_h, out_w)
+    valid = np.stack([p[2] for p in parts]).reshape(*lead, out_h, out_w)
     return PerspectiveField._trusted(up, latitude, valid)
 
 
@@ -393,82 +391,129 @@ def _inside(q: NDArray[np.float64], n: int) -> NDArray[np.bool_]:
     return out
 
 
+def _pack(up: NDArray[Any], latitude: NDArray[Any], valid: NDArray[np.bool_]) -> NDArray[Any]:
+    """``(H, W, 4)`` array of latitude, up x, up y and validity (0 at invalid pixels)."""
+    cv2 = cv2_module()
+    h, w = latitude.shape
+    dt = np.dtype(np.float32)
+    packed = np.empty((h, w, 4), dtype=dt)
+    all_valid = bool(valid.all())
+    rows = max(1, _BAND_PIXELS // w)
+    # Channel work goes through cv2.split / cv2.merge in bands that stay in cache: NumPy
+    # is slow on strided channels of large arrays.
+    for r0 in range(0, h, rows):
+        r1 = min(h, r0 + rows)
+        ux, uy = cv2.split(np.ascontiguousarray(up[r0:r1], dtype=dt))
+        lat = np.ascontiguousarray(latitude[r0:r1], dtype=dt)
+        if all_valid:
+            one = np.ones((r1 - r0, w), dtype=dt)
+        else:
+            ok = valid[r0:r1]
+            lat = np.where(ok, lat, 0).astype(dt, copy=False)
+            ux = np.where(ok, ux, 0).astype(dt, copy=False)
+            uy = np.where(ok, uy, 0).astype(dt, copy=False)
+            one = ok.astype(dt)
+        packed[r0:r1] = cv2.merge([lat, ux, uy, one])
+    return packed
+
+
+#: Pixels per band of rows in the resampling kernels (keeps temporaries in cache).
+_BAND_PIXELS = 1 << 15
+
+
 def _resample_one(
     up: NDArray[Any],
     latitude: NDArray[Any],
     valid: NDArray[np.bool_],
     m: NDArray[np.float64],
     size: Size,
-    up_out: NDArray[Any],
-    latitude_out: NDArray[Any],
-    valid_out: NDArray[np.bool_],
-) -> None:
+) -> tuple[NDArray[Any], NDArray[Any], NDArray[np.bool_]]:
+    """Resample one ``(H, W)`` field; returns up, latitude, valid (contiguous, new)."""
     cv2 = cv2_module()
     h, w = latitude.shape
     out_w, out_h = size
-    dt = latitude.dtype
-    packed = np.empty((h, w, 4), dtype=dt)
-    packed[..., 0] = latitude
-    packed[..., 1:3] = up
-    packed[..., 3] = 1
-    np.copyto(packed, 0, where=~valid[..., None])
+    dt = np.dtype(np.float32)
+    packed = _pack(up, latitude, valid)
     inverse: NDArray[np.float64] = np.asarray(np.linalg.inv(m), dtype=np.float64)
     xs = np.arange(out_w, dtype=np.float64) + 0.5
     ys = np.arange(out_h, dtype=np.float64) + 0.5
-    scaling = _is_affine(m) and m[0, 1] == 0 and m[1, 0] == 0 and m[0, 2] == 0 and m[1, 2] == 0
-    inside: NDArray[np.bool_] | None = None
-    if scaling and math.isclose(m[0, 0] * w, out_w) and math.isclose(m[1, 1] * h, out_h):
-        # A pure resize: cv2.resize samples exactly at (j + 0.5)/sx (not quantised), with
-        # replicated edges; the inside test is per row and per column.
-        interpolated = cv2.resize(packed, (out_w, out_h), interpolation=cv2.INTER_LINEAR)
-        inside = _inside(ys * inverse[1, 1], h)[:, None] & _inside(xs * inverse[0, 0], w)[None, :]
-    else:
-        flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-        border = {"borderMode": cv2.BORDER_CONSTANT, "borderValue": (0.0, 0.0, 0.0, 0.0)}
-        inverse_cv = to_opencv(inverse)
-        if _is_affine(m):
-            interpolated = cv2.warpAffine(
-                packed, inverse_cv[:2] / inverse_cv[2, 2], (out_w, out_h), flags=flags, **border
-            )
-        else:
-            interpolated = cv2.warpPerspective(
-                packed, inverse_cv, (out_w, out_h), flags=flags, **border
-            )
-    weight = interpolated[..., 3]
-    ok = weight > 1 - VALIDITY_SLACK
-    if inside is not None:
-        ok &= inside
-    if not _is_affine(m):
-        # Output pixels whose source lies beyond the line at infinity.
+    affine = _is_affine(m)
+    scaling = affine and m[0, 1] == 0 and m[1, 0] == 0 and m[0, 2] == 0 and m[1, 2] == 0
+    resize = scaling and math.isclose(m[0, 0] * w, out_w) and math.isclose(m[1, 1] * h, out_h)
+    inside_x = _inside(xs * inverse[0, 0], w)[None, :] if resize else None
+    inside_y = _inside(ys * inverse[1, 1], h)[:, None] if resize else None
+    if resize:
+        # cv2.resize samples exactly at (j + 0.5)/sx (not quantised), with replicated
+        # edges, hence the explicit inside test per row and column.
+        whole = cv2.resize(packed, (out_w, out_h), interpolation=cv2.INTER_LINEAR)
+    inverse_cv = to_opencv(inverse)
+    flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+    border = {"borderMode": cv2.BORDER_CONSTANT, "borderValue": (0.0, 0.0, 0.0, 0.0)}
+    beyond_horizon = False
+    if not affine:
         corners = inverse[2, 0] * np.array([0, out_w, 0, out_w]) + inverse[2, 1] * np.array(
             [0, 0, out_h, out_h]
         )
-        if np.any(corners + inverse[2, 2] <= 0):
-            ok &= (inverse[2, 0] * xs[None, :] + (inverse[2, 1] * ys + inverse[2, 2])[:, None]) > 0
-    with np.errstate(all="ignore"):
-        np.divide(interpolated[..., 0], weight, out=latitude_out)
-        ux = interpolated[..., 1]
-        uy = interpolated[..., 2]
-        ok &= ux * ux + uy * uy > (MIN_UP_NORM * MIN_UP_NORM) * (weight * weight)
-        if _is_affine(m):
-            j = m[:2, :2].astype(dt)
-            if j[0, 1] == 0 and j[1, 0] == 0 and j[0, 0] == j[1, 1]:
-                vx, vy = ux, uy
-            else:
-                vx = j[0, 0] * ux + j[0, 1] * uy
-                vy = j[1, 0] * ux + j[1, 1] * uy
+        beyond_horizon = bool(np.any(corners + inverse[2, 2] <= 0))
+    j = m[:2, :2]
+    isotropic = affine and j[0, 1] == 0 and j[1, 0] == 0 and j[0, 0] == j[1, 1]
+    a00 = (m[0, 0] - xs * m[2, 0]).astype(dt)
+    a01 = (m[0, 1] - xs * m[2, 1]).astype(dt)
+    a10 = (m[1, 0] - ys * m[2, 0]).astype(dt)[:, None]
+    a11 = (m[1, 1] - ys * m[2, 1]).astype(dt)[:, None]
+    out_dt = latitude.dtype
+    up_out = np.empty((out_h, out_w, 2), dtype=out_dt)
+    lat_all = np.empty((out_h, out_w), dtype=out_dt)
+    ok_all = np.empty((out_h, out_w), dtype=bool)
+    rows = max(1, _BAND_PIXELS // out_w)
+    for r0 in range(0, out_h, rows):
+        r1 = min(out_h, r0 + rows)
+        band = (out_w, r1 - r0)
+        if resize:
+            interpolated = whole[r0:r1]
         else:
-            a00 = (m[0, 0] - xs * m[2, 0]).astype(dt)
-            a01 = (m[0, 1] - xs * m[2, 1]).astype(dt)
-            a10 = (m[1, 0] - ys * m[2, 0]).astype(dt)[:, None]
-            a11 = (m[1, 1] - ys * m[2, 1]).astype(dt)[:, None]
-            vx = a00 * ux + a01 * uy
-            vy = a10 * ux + a11 * uy
-        norm = np.hypot(vx, vy)
-        ok &= norm > 0
-        np.divide(vx, norm, out=up_out[..., 0])
-        np.divide(vy, norm, out=up_out[..., 1])
-    np.clip(latitude_out, -math.pi / 2, math.pi / 2, out=latitude_out)
-    valid_out[...] = ok
-    latitude_out[~ok] = np.nan
-    up_out[~ok] = np.nan
+            # The band's output rows start at r0: shift the output coordinates.
+            shifted = inverse_cv @ translation(0.0, r0)
+            if affine:
+                interpolated = cv2.warpAffine(
+                    packed, shifted[:2] / shifted[2, 2], band, flags=flags, **border
+                )
+            else:
+                interpolated = cv2.warpPerspective(packed, shifted, band, flags=flags, **border)
+        lat_out, vx, vy, weight = cv2.split(np.ascontiguousarray(interpolated))
+        ok = weight > 1 - VALIDITY_SLACK
+        if inside_x is not None and inside_y is not None:
+            ok &= inside_x & inside_y[r0:r1]
+        if beyond_horizon:
+            # Output pixels whose source lies beyond the line at infinity.
+            ok &= (
+                inverse[2, 0] * xs[None, :] + (inverse[2, 1] * ys[r0:r1] + inverse[2, 2])[:, None]
+            ) > 0
+        with np.errstate(all="ignore"):
+            lat_out /= weight
+            np.clip(lat_out, -math.pi / 2, math.pi / 2, out=lat_out)
+            norm2 = vx * vx
+            norm2 += vy * vy
+            weight *= weight
+            weight *= MIN_UP_NORM * MIN_UP_NORM
+            ok &= norm2 > weight
+            if not isotropic:
+                b10, b11 = (a10, a11) if affine else (a10[r0:r1], a11[r0:r1])
+                vx, vy = a00 * vx + a01 * vy, b10 * vx + b11 * vy
+            # Normalise in the output dtype (unit vectors to its precision).
+            vx = vx.astype(out_dt, copy=False)
+            vy = vy.astype(out_dt, copy=False)
+            norm = cv2.magnitude(vx, vy)
+            ok &= norm > 0
+            vx /= norm
+            vy /= norm
+        if not ok.all():
+            bad = ~ok
+            np.copyto(lat_out, np.nan, where=bad)
+            np.copyto(vx, np.nan, where=bad)
+            np.copyto(vy, np.nan, where=bad)
+        up_out[r0:r1] = cv2.merge([vx, vy])
+        lat_all[r0:r1] = lat_out
+        ok_all[r0:r1] = ok
+    np.clip(lat_all, -math.pi / 2, math.pi / 2, out=lat_all)
+    return up_out, lat_all, ok_all
