@@ -401,19 +401,22 @@ def _pack(up: NDArray[Any], latitude: NDArray[Any], valid: NDArray[np.bool_]) ->
     rows = max(1, _BAND_PIXELS // w)
     # Channel work goes through cv2.split / cv2.merge in bands that stay in cache: NumPy
     # is slow on strided channels of large arrays.
+    planar = np.empty((4, rows * w), dtype=dt)
     for r0 in range(0, h, rows):
         r1 = min(h, r0 + rows)
-        ux, uy = cv2.split(np.ascontiguousarray(up[r0:r1], dtype=dt))
-        lat = np.ascontiguousarray(latitude[r0:r1], dtype=dt)
+        n = (r1 - r0) * w
+        # (n, 2) → (2, n) and (4, n) → (n, 4) with cv2.transpose: interleaving channels
+        # this way is several times faster than cv2.split/merge or NumPy on strided data.
+        part = planar[:, :n]
+        part[0] = latitude[r0:r1].ravel()
+        part[1:3] = cv2.transpose(np.ascontiguousarray(up[r0:r1], dtype=dt).reshape(n, 2))
         if all_valid:
-            one = np.ones((r1 - r0, w), dtype=dt)
+            part[3] = 1
         else:
-            ok = valid[r0:r1]
-            lat = np.where(ok, lat, 0).astype(dt, copy=False)
-            ux = np.where(ok, ux, 0).astype(dt, copy=False)
-            uy = np.where(ok, uy, 0).astype(dt, copy=False)
-            one = ok.astype(dt)
-        packed[r0:r1] = cv2.merge([lat, ux, uy, one])
+            ok = valid[r0:r1].ravel()
+            part[3] = ok
+            part[:3, ~ok] = 0
+        packed[r0:r1] = cv2.transpose(np.ascontiguousarray(part)).reshape(r1 - r0, w, 4)
     return packed
 
 
@@ -442,13 +445,19 @@ def _resample_one(
     resize = scaling and math.isclose(m[0, 0] * w, out_w) and math.isclose(m[1, 1] * h, out_h)
     inside_x = _inside(xs * inverse[0, 0], w)[None, :] if resize else None
     inside_y = _inside(ys * inverse[1, 1], h)[:, None] if resize else None
+    inverse_cv = to_opencv(inverse)
+    flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+    border = {"borderMode": cv2.BORDER_CONSTANT, "borderValue": (0.0, 0.0, 0.0, 0.0)}
     if resize:
         # cv2.resize samples exactly at (j + 0.5)/sx (not quantised), with replicated
         # edges, hence the explicit inside test per row and column.
         whole = cv2.resize(packed, (out_w, out_h), interpolation=cv2.INTER_LINEAR)
-    inverse_cv = to_opencv(inverse)
-    flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-    border = {"borderMode": cv2.BORDER_CONSTANT, "borderValue": (0.0, 0.0, 0.0, 0.0)}
+    elif affine:
+        whole = cv2.warpAffine(
+            packed, inverse_cv[:2] / inverse_cv[2, 2], (out_w, out_h), flags=flags, **border
+        )
+    else:
+        whole = cv2.warpPerspective(packed, inverse_cv, (out_w, out_h), flags=flags, **border)
     beyond_horizon = False
     if not affine:
         corners = inverse[2, 0] * np.array([0, out_w, 0, out_w]) + inverse[2, 1] * np.array(
@@ -468,19 +477,9 @@ def _resample_one(
     rows = max(1, _BAND_PIXELS // out_w)
     for r0 in range(0, out_h, rows):
         r1 = min(out_h, r0 + rows)
-        band = (out_w, r1 - r0)
-        if resize:
-            interpolated = whole[r0:r1]
-        else:
-            # The band's output rows start at r0: shift the output coordinates.
-            shifted = inverse_cv @ translation(0.0, r0)
-            if affine:
-                interpolated = cv2.warpAffine(
-                    packed, shifted[:2] / shifted[2, 2], band, flags=flags, **border
-                )
-            else:
-                interpolated = cv2.warpPerspective(packed, shifted, band, flags=flags, **border)
-        lat_out, vx, vy, weight = cv2.split(np.ascontiguousarray(interpolated))
+        shape = (r1 - r0, out_w)
+        planes = cv2.transpose(whole[r0:r1].reshape(-1, 4))
+        lat_out, vx, vy, weight = (planes[k].reshape(shape) for k in range(4))
         ok = weight > 1 - VALIDITY_SLACK
         if inside_x is not None and inside_y is not None:
             ok &= inside_x & inside_y[r0:r1]
@@ -492,11 +491,8 @@ def _resample_one(
         with np.errstate(all="ignore"):
             lat_out /= weight
             np.clip(lat_out, -math.pi / 2, math.pi / 2, out=lat_out)
-            norm2 = vx * vx
-            norm2 += vy * vy
-            weight *= weight
-            weight *= MIN_UP_NORM * MIN_UP_NORM
-            ok &= norm2 > weight
+            weight *= MIN_UP_NORM
+            ok &= cv2.magnitude(vx, vy) > weight
             if not isotropic:
                 b10, b11 = (a10, a11) if affine else (a10[r0:r1], a11[r0:r1])
                 vx, vy = a00 * vx + a01 * vy, b10 * vx + b11 * vy
@@ -512,7 +508,7 @@ def _resample_one(
             np.copyto(lat_out, np.nan, where=bad)
             np.copyto(vx, np.nan, where=bad)
             np.copyto(vy, np.nan, where=bad)
-        up_out[r0:r1] = cv2.merge([vx, vy])
+        up_out[r0:r1] = cv2.transpose(np.stack([vx.ravel(), vy.ravel()])).reshape(*shape, 2)
         lat_all[r0:r1] = lat_out
         ok_all[r0:r1] = ok
     np.clip(lat_all, -math.pi / 2, math.pi / 2, out=lat_all)
