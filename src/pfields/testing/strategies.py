@@ -110,7 +110,9 @@ def cameras(
     Returns
     -------
     SearchStrategy[Camera]
-        Shrinks toward small, level, centred cameras of the first model.
+        Shrinks toward small, level, centred cameras of the first model: with the
+        defaults, ``Pinhole.from_fov(2, 2, 1.0)`` (hypothesis' simplest float in the
+        vfov range is 1 radian; ξ shrinks to 0).
     """
     unknown = [m for m in models if m not in MODELS]
     if unknown or not models:
@@ -179,7 +181,8 @@ def fields(
         raise InvalidInputError(f"noise_deg must be ≥ 0; got {noise_deg}")
     if not 0 <= invalid_fraction < 1:
         raise InvalidInputError(f"invalid_fraction must lie in [0, 1); got {invalid_fraction}")
-    return _field(camera_strategy or cameras(), float(noise_deg), float(invalid_fraction))
+    strategy = cameras() if camera_strategy is None else camera_strategy
+    return _field(strategy, float(noise_deg), float(invalid_fraction))
 
 
 # -- boxes, homographies and transforms --------------------------------------------------
@@ -410,7 +413,8 @@ def transforms(
     SearchStrategy
         Simplest example: the identity of the first kind (a full-image crop, a flip,
         ``Rot90(0)``, a resize to the same size, a rotation by 0, the identity
-        homography).
+        homography); compositions shrink toward two steps, the first of the first
+        listed kind.
     """
     chosen = tuple(kinds)
     unknown = [k for k in chosen if k not in TRANSFORM_KINDS]
@@ -423,7 +427,7 @@ def transforms(
     if (width is None) != (height is None):
         raise InvalidInputError("give both width and height, or neither")
     simple = [k for k in chosen if k != "compose"] or [k for k in TRANSFORM_KINDS if k != "compose"]
-    step_strategy = st.sampled_from(simple).flatmap(_step)
+    step_strategy = st.one_of(*[_step(k) for k in simple])
     options = []
     for kind in chosen:
         if kind == "compose":
