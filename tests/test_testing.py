@@ -21,7 +21,7 @@ from pfields.transforms import Compose, Crop, HFlip, Homography, Resize, Rot90, 
 # -- the two examples of issue 9, as users would write them --------------------------------
 
 
-class my_pipeline:  # noqa: N801 - the name of the user example
+class my_pipeline:
     """A user's augmentation code: crops an image and its field with NumPy slicing."""
 
     @staticmethod
@@ -45,6 +45,7 @@ def test_my_augmentation_keeps_fields_consistent(cam, data):
         up_atol=1e-9,
         latitude_atol=1e-9,
     )
+    assert image.shape[:2] == field.shape
 
 
 @given(t=pft.transforms(kinds=("crop", "hflip", "homography")), cam=pft.cameras())
@@ -75,8 +76,8 @@ def test_cameras_are_valid_and_render(cam):
 def test_crops_lie_inside_the_image(data, width, height):
     min_size = data.draw(st.integers(1, min(width, height)))
     x0, y0, w, h = data.draw(pft.crops(width, height, min_size=min_size))
-    assert 0 <= x0
-    assert 0 <= y0
+    assert x0 >= 0
+    assert y0 >= 0
     assert min_size <= w
     assert min_size <= h
     assert x0 + w <= width
