@@ -461,6 +461,23 @@ def test_border_options_fill_outside_pixels():
 # -- fields: dtype, batches, validity, an independent resampling route ---------------------
 
 
+@pytest.mark.parametrize(
+    "t",
+    [
+        Rotate(0.4),
+        Resize(333, 150),
+        Homography([[1.1, 0.1, -20.0], [0.05, 0.9, 10.0], [4e-4, -6e-4, 1.0]], 310, 190),
+    ],
+    ids=lambda t: type(t).__name__,
+)
+def test_large_fields_go_through_every_band(t):
+    # 300 × 200 pixels: more than one band of the kernel (2**15 pixels).
+    cam = UnifiedSpherical.from_fov(300, 200, 1.6, 0.6, roll=0.2, pitch=0.3)
+    pft.assert_equivariant(t, cam)
+    out = t.field(pf.perspective_field(cam))
+    assert out.valid.mean() > 0.5
+
+
 @pytest.mark.parametrize("t", ALIGNMENT_TRANSFORMS, ids=lambda t: type(t).__name__)
 def test_float32_fields_stay_float32_and_agree_with_float64(t):
     cam = Pinhole.from_degrees(18, 14, vfov_deg=60, roll_deg=10, pitch_deg=5)

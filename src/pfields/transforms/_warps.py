@@ -494,7 +494,7 @@ def _resample_one(
             weight *= MIN_UP_NORM
             ok &= cv2.magnitude(vx, vy) > weight
             if not isotropic:
-                b10, b11 = (a10, a11) if affine else (a10[r0:r1], a11[r0:r1])
+                b10, b11 = a10[r0:r1], a11[r0:r1]
                 vx, vy = a00 * vx + a01 * vy, b10 * vx + b11 * vy
             # Normalise in the output dtype (unit vectors to its precision).
             vx = vx.astype(out_dt, copy=False)
