@@ -29,7 +29,6 @@ from ._random import homography_from_points, random_crop, random_perspective
 from ._warps import (
     MIN_UP_NORM,
     RESAMPLING_WEIGHT_STEP,
-    VALIDITY_SLACK,
     Homography,
     Resize,
     Rotate,
@@ -39,7 +38,6 @@ from ._warps import (
 __all__ = [
     "MIN_UP_NORM",
     "RESAMPLING_WEIGHT_STEP",
-    "VALIDITY_SLACK",
     "Compose",
     "Crop",
     "HFlip",

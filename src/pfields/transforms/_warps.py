@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import math
+import os
 from typing import Any
 
 import numpy as np
@@ -29,15 +31,18 @@ from ._base import (
     wrap_angle,
 )
 
-__all__ = ["RESAMPLING_WEIGHT_STEP", "Homography", "Resize", "Rotate", "resample_field"]
+__all__ = [
+    "MIN_UP_NORM",
+    "RESAMPLING_WEIGHT_STEP",
+    "Homography",
+    "Resize",
+    "Rotate",
+    "resample_field",
+]
 
 #: OpenCV's warps quantise bilinear weights to multiples of 1/32 pixel (``INTER_BITS = 5``):
 #: a source position is off by at most half of this step along each axis.
 RESAMPLING_WEIGHT_STEP = 1.0 / 32.0
-#: An output pixel is valid when the bilinear weights of its valid, inside source
-#: neighbours sum to more than ``1 − VALIDITY_SLACK`` (a neighbour with weight below
-#: ``VALIDITY_SLACK`` does not count; OpenCV's smallest non-zero warp weight is 1/1024).
-VALIDITY_SLACK = 2.0**-11
 #: Interpolated up vectors shorter than this (before renormalising) mean the neighbours
 #: disagree by more than ~120°: the direction is undefined and the pixel invalid.
 MIN_UP_NORM = 0.5
@@ -350,8 +355,8 @@ def resample_field(
     (as 2-vectors) are interpolated bilinearly at ``q`` from the valid source pixels;
     the up vector is then pushed through the Jacobian ``J = ∂p/∂q`` — for a
     homography ``J ∝ H[:2, :2] − p ⊗ H[2, :2]`` with a positive factor — and
-    renormalised. A pixel is invalid where a bilinear neighbour of ``q`` (with weight
-    ``≥ VALIDITY_SLACK``) is invalid or outside the source image (``q`` outside
+    renormalised. A pixel is invalid where a bilinear neighbour of ``q`` is invalid or
+    outside the source image (``q`` outside
     ``[0.5, W − 0.5] × [0.5, H − 0.5]``), where ``q`` lies beyond the line at infinity,
     or where the interpolated up vector is shorter than ``MIN_UP_NORM``.
 
@@ -391,37 +396,17 @@ def _inside(q: NDArray[np.float64], n: int) -> NDArray[np.bool_]:
     return out
 
 
-def _pack(up: NDArray[Any], latitude: NDArray[Any], valid: NDArray[np.bool_]) -> NDArray[Any]:
-    """``(H, W, 4)`` array of latitude, up x, up y and validity (0 at invalid pixels)."""
-    cv2 = cv2_module()
-    h, w = latitude.shape
-    dt = np.dtype(np.float32)
-    packed = np.empty((h, w, 4), dtype=dt)
-    all_valid = bool(valid.all())
-    rows = max(1, _BAND_PIXELS // w)
-    # Channel work goes through cv2.split / cv2.merge in bands that stay in cache: NumPy
-    # is slow on strided channels of large arrays.
-    planar = np.empty((4, rows * w), dtype=dt)
-    for r0 in range(0, h, rows):
-        r1 = min(h, r0 + rows)
-        n = (r1 - r0) * w
-        # (n, 2) → (2, n) and (4, n) → (n, 4) with cv2.transpose: interleaving channels
-        # this way is several times faster than cv2.split/merge or NumPy on strided data.
-        part = planar[:, :n]
-        part[0] = latitude[r0:r1].ravel()
-        part[1:3] = cv2.transpose(np.ascontiguousarray(up[r0:r1], dtype=dt).reshape(n, 2))
-        if all_valid:
-            part[3] = 1
-        else:
-            ok = valid[r0:r1].ravel()
-            part[3] = ok
-            part[:3, ~ok] = 0
-        packed[r0:r1] = cv2.transpose(np.ascontiguousarray(part)).reshape(r1 - r0, w, 4)
-    return packed
+#: Pixels per band of rows in the post-processing (keeps temporaries in cache).
+_BAND_PIXELS = 1 << 16
+_EXECUTOR: list[concurrent.futures.ThreadPoolExecutor] = []
 
 
-#: Pixels per band of rows in the resampling kernels (keeps temporaries in cache).
-_BAND_PIXELS = 1 << 15
+def _executor() -> concurrent.futures.ThreadPoolExecutor:
+    """A shared thread pool, one worker per core (created on first use)."""
+    if not _EXECUTOR:
+        workers = max(1, min(8, os.cpu_count() or 1))
+        _EXECUTOR.append(concurrent.futures.ThreadPoolExecutor(workers, "pfields-resample"))
+    return _EXECUTOR[0]
 
 
 def _resample_one(
@@ -431,27 +416,35 @@ def _resample_one(
     m: NDArray[np.float64],
     size: Size,
 ) -> tuple[NDArray[Any], NDArray[Any], NDArray[np.bool_]]:
-    """Resample one ``(H, W)`` field; returns up, latitude, valid (contiguous, new)."""
+    """Resample one ``(H, W)`` field; returns up, latitude, valid (contiguous, new).
+
+    Invalid source pixels hold NaN (a PerspectiveField invariant) and the warps fill
+    outside the source with NaN, so an output value is NaN exactly where a bilinear
+    neighbour is invalid or outside: validity needs no channel of its own.
+    """
     cv2 = cv2_module()
     h, w = latitude.shape
     out_w, out_h = size
     dt = np.dtype(np.float32)
-    packed = _pack(up, latitude, valid)
+    del valid  # encoded as NaN in up and latitude
+    packed = cv2.merge(
+        [np.ascontiguousarray(latitude, dtype=dt), np.ascontiguousarray(up, dtype=dt)]
+    )
     inverse: NDArray[np.float64] = np.asarray(np.linalg.inv(m), dtype=np.float64)
     xs = np.arange(out_w, dtype=np.float64) + 0.5
     ys = np.arange(out_h, dtype=np.float64) + 0.5
     affine = _is_affine(m)
     scaling = affine and m[0, 1] == 0 and m[1, 0] == 0 and m[0, 2] == 0 and m[1, 2] == 0
     resize = scaling and math.isclose(m[0, 0] * w, out_w) and math.isclose(m[1, 1] * h, out_h)
-    inside_x = _inside(xs * inverse[0, 0], w)[None, :] if resize else None
-    inside_y = _inside(ys * inverse[1, 1], h)[:, None] if resize else None
     inverse_cv = to_opencv(inverse)
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-    border = {"borderMode": cv2.BORDER_CONSTANT, "borderValue": (0.0, 0.0, 0.0, 0.0)}
+    border = {"borderMode": cv2.BORDER_CONSTANT, "borderValue": (math.nan,) * 4}
+    inside: NDArray[np.bool_] | None = None
     if resize:
-        # cv2.resize samples exactly at (j + 0.5)/sx (not quantised), with replicated
+        # cv2.resize samples exactly at (j + 0.5)/sx (not quantised) but replicates its
         # edges, hence the explicit inside test per row and column.
         whole = cv2.resize(packed, (out_w, out_h), interpolation=cv2.INTER_LINEAR)
+        inside = _inside(ys * inverse[1, 1], h)[:, None] & _inside(xs * inverse[0, 0], w)[None, :]
     elif affine:
         whole = cv2.warpAffine(
             packed, inverse_cv[:2] / inverse_cv[2, 2], (out_w, out_h), flags=flags, **border
@@ -474,33 +467,27 @@ def _resample_one(
     up_out = np.empty((out_h, out_w, 2), dtype=out_dt)
     lat_all = np.empty((out_h, out_w), dtype=out_dt)
     ok_all = np.empty((out_h, out_w), dtype=bool)
-    rows = max(1, _BAND_PIXELS // out_w)
-    for r0 in range(0, out_h, rows):
-        r1 = min(out_h, r0 + rows)
+
+    def band(r0: int, r1: int) -> None:
         shape = (r1 - r0, out_w)
-        planes = cv2.transpose(whole[r0:r1].reshape(-1, 4))
-        lat_out, vx, vy, weight = (planes[k].reshape(shape) for k in range(4))
-        ok = weight > 1 - VALIDITY_SLACK
-        if inside_x is not None and inside_y is not None:
-            ok &= inside_x & inside_y[r0:r1]
-        if beyond_horizon:
-            # Output pixels whose source lies beyond the line at infinity.
-            ok &= (
-                inverse[2, 0] * xs[None, :] + (inverse[2, 1] * ys[r0:r1] + inverse[2, 2])[:, None]
-            ) > 0
+        # (n, 3) → (3, n) with cv2.transpose: the fastest way to planar channels.
+        planes = cv2.transpose(whole[r0:r1].reshape(-1, 3))
+        lat_out, vx, vy = (planes[k].reshape(shape) for k in range(3))
         with np.errstate(all="ignore"):
-            lat_out /= weight
-            np.clip(lat_out, -math.pi / 2, math.pi / 2, out=lat_out)
-            weight *= MIN_UP_NORM
-            ok &= cv2.magnitude(vx, vy) > weight
+            # NaN (invalid or outside neighbours) compares False.
+            ok = cv2.magnitude(vx, vy) > MIN_UP_NORM
+            if inside is not None:
+                ok &= inside[r0:r1]
+            if beyond_horizon:
+                # Output pixels whose source lies beyond the line at infinity.
+                w_row = inverse[2, 1] * ys[r0:r1] + inverse[2, 2]
+                ok &= (inverse[2, 0] * xs[None, :] + w_row[:, None]) > 0
             if not isotropic:
-                b10, b11 = a10[r0:r1], a11[r0:r1]
-                vx, vy = a00 * vx + a01 * vy, b10 * vx + b11 * vy
+                vx, vy = a00 * vx + a01 * vy, a10[r0:r1] * vx + a11[r0:r1] * vy
             # Normalise in the output dtype (unit vectors to its precision).
             vx = vx.astype(out_dt, copy=False)
             vy = vy.astype(out_dt, copy=False)
             norm = cv2.magnitude(vx, vy)
-            ok &= norm > 0
             vx /= norm
             vy /= norm
         if not ok.all():
@@ -508,8 +495,16 @@ def _resample_one(
             np.copyto(lat_out, np.nan, where=bad)
             np.copyto(vx, np.nan, where=bad)
             np.copyto(vy, np.nan, where=bad)
-        up_out[r0:r1] = cv2.transpose(np.stack([vx.ravel(), vy.ravel()])).reshape(*shape, 2)
+        up_out[r0:r1] = cv2.merge([vx, vy])
         lat_all[r0:r1] = lat_out
         ok_all[r0:r1] = ok
+
+    rows = max(1, _BAND_PIXELS // out_w)
+    bands = [(r0, min(out_h, r0 + rows)) for r0 in range(0, out_h, rows)]
+    if len(bands) > 1:
+        # Bands are independent and NumPy and OpenCV release the GIL: use the cores.
+        list(_executor().map(lambda b: band(*b), bands))
+    else:
+        band(*bands[0])
     np.clip(lat_all, -math.pi / 2, math.pi / 2, out=lat_all)
     return up_out, lat_all, ok_all
