@@ -426,7 +426,10 @@ def _resample_one(
     h, w = latitude.shape
     out_w, out_h = size
     dt = np.dtype(np.float32)
-    del valid  # encoded as NaN in up and latitude
+    if not valid.all():
+        # Fields built with PerspectiveField already hold NaN there; make sure.
+        latitude = np.where(valid, latitude, np.nan)
+        up = np.where(valid[..., None], up, np.nan)
     packed = cv2.merge(
         [np.ascontiguousarray(latitude, dtype=dt), np.ascontiguousarray(up, dtype=dt)]
     )
