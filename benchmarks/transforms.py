@@ -18,19 +18,22 @@ import cv2
 import numpy as np
 
 import pfields as pf
-from pfields.transforms import Homography, Resize
+from pfields.transforms import HFlip, Homography, Resize
 
 WIDTH, HEIGHT = 1920, 1080
 
 
-def median_ms(function: Callable[[], object], repeat: int) -> float:
-    function()
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
+def timings(functions: list[Callable[[], object]], repeat: int) -> list[list[float]]:
+    """Milliseconds per call; the functions take turns so that load hits all alike."""
+    for function in functions:
         function()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
+    times: list[list[float]] = [[] for _ in functions]
+    for _ in range(repeat):
+        for k, function in enumerate(functions):
+            start = time.perf_counter()
+            function()
+            times[k].append(1e3 * (time.perf_counter() - start))
+    return times
 
 
 def main(repeat: int) -> None:
@@ -43,14 +46,19 @@ def main(repeat: int) -> None:
     warp = pf.transforms.random_perspective(rng, WIDTH, HEIGHT)
     homography = Homography(warp.matrix, WIDTH, HEIGHT)
     resize = Resize(640, 360)
-    cv_matrix = warp.matrix
+    # OpenCV pixel centres are integers: shift by half a pixel, pass the inverse map.
+    shift = np.array([[1.0, 0, 0.5], [0, 1.0, 0.5], [0, 0, 1.0]])
+    cv_inverse = np.linalg.inv(shift) @ np.linalg.inv(warp.matrix) @ shift
     rows = [
         (
             "cv2.warpPerspective float32 ×3 (floor)",
-            lambda: cv2.warpPerspective(image32, cv_matrix, (WIDTH, HEIGHT)),
+            lambda: cv2.warpPerspective(
+                image32, cv_inverse, (WIDTH, HEIGHT), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+            ),
         ),
         ("Homography.field float32", lambda: homography.field(field32)),
         ("Homography.field float64", lambda: homography.field(field64)),
+        ("HFlip.field float32 (exact, reference)", lambda: HFlip().field(field32)),
         ("Homography.image uint8 ×3", lambda: homography.image(image8)),
         ("Homography.image float32 ×3", lambda: homography.image(image32)),
         ("Resize(640, 360).field float32", lambda: resize.field(field32)),
@@ -65,14 +73,14 @@ def main(repeat: int) -> None:
         f"pfields {pf.__version__}, Python {platform.python_version()}, numpy {np.__version__}, "
         f"OpenCV {cv2.__version__}, {platform.machine()}, {cv2.getNumThreads()} OpenCV threads"
     )
-    print(f"{WIDTH}×{HEIGHT}, median of {repeat} runs\n")
-    floor = None
-    print(f"| {'operation':40} | {'median ms':>9} | {'× floor':>7} |")
-    print(f"|{'-' * 42}|{'-' * 11}|{'-' * 9}|")
-    for name, function in rows:
-        ms = median_ms(function, repeat)
-        floor = floor or ms
-        print(f"| {name:40} | {ms:9.2f} | {ms / floor:7.2f} |")
+    print(f"{WIDTH}×{HEIGHT}, {repeat} runs each, taking turns\n")
+    times = timings([function for _, function in rows], repeat)
+    floor = statistics.median(times[0])
+    print(f"| {'operation':40} | {'median ms':>9} | {'min ms':>7} | {'× floor':>7} |")
+    print(f"|{'-' * 42}|{'-' * 11}|{'-' * 9}|{'-' * 9}|")
+    for (name, _), ts in zip(rows, times, strict=True):
+        ms = statistics.median(ts)
+        print(f"| {name:40} | {ms:9.2f} | {min(ts):7.2f} | {ms / floor:7.2f} |")
 
 
 if __name__ == "__main__":

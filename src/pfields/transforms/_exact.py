@@ -13,7 +13,16 @@ from numpy.typing import NDArray
 from ..cameras import Camera, Pinhole, UnifiedSpherical
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField
-from ._base import INTRINSIC_MODELS, Size, Transform, require, translation, warp_camera, wrap_angle
+from ._base import (
+    INTRINSIC_MODELS,
+    Size,
+    Transform,
+    cv2_module,
+    require,
+    translation,
+    warp_camera,
+    wrap_angle,
+)
 
 __all__ = ["Crop", "HFlip", "Rot90", "VFlip"]
 
@@ -32,6 +41,37 @@ def _integer(name: str, value: Any, *, positive: bool) -> int:
     if not positive and out < 0:
         raise InvalidInputError(f"{name} must be ≥ 0 pixels; got {out}")
     return out
+
+
+def _cv2_move(array: NDArray[Any], operation: Any) -> NDArray[Any]:
+    """Flip or rotate an (H, W) or (H, W, C) array with OpenCV (bool via uint8)."""
+    if array.dtype == np.bool_:
+        out: NDArray[Any] = operation(np.ascontiguousarray(array).view(np.uint8)).view(np.bool_)
+    else:
+        out = operation(np.ascontiguousarray(array))
+    if array.ndim == 3 and out.ndim == 2:
+        out = out[..., None]
+    return out
+
+
+def _moved_field(
+    field: PerspectiveField, operation: Any, *, conjugate: bool, factor: complex
+) -> PerspectiveField:
+    """A 2-D field moved by an OpenCV flip or rotation, its up vectors turned with it.
+
+    The up vector ``(ux, uy)`` is the complex number ``z = ux + i·uy``: a left–right
+    mirror is ``z → −z̄``, a top–bottom mirror ``z → z̄`` and ``k`` quarter turns
+    counter-clockwise ``z → (−i)^k · z``; computed in place on a complex view.
+    """
+    up = _cv2_move(field.up, operation)
+    z = up.view(np.complex64 if up.dtype == np.float32 else np.complex128)
+    if conjugate:
+        np.conjugate(z, out=z)
+    if factor != 1:
+        z *= factor
+    return PerspectiveField._trusted(
+        up, _cv2_move(field.latitude, operation), _cv2_move(field.valid, operation)
+    )
 
 
 def _field(
@@ -166,6 +206,8 @@ class HFlip(Transform):
         return out
 
     def _field(self, field: PerspectiveField) -> PerspectiveField:
+        if len(field.shape) == 2:
+            return _moved_field(field, lambda a: cv2_module().flip(a, 1), conjugate=True, factor=-1)
         up = field.up[..., :, ::-1, :] * np.array([-1, 1], dtype=field.dtype)
         return _field(field, up, field.latitude[..., :, ::-1], field.valid[..., :, ::-1])
 
@@ -207,6 +249,8 @@ class VFlip(Transform):
         return out
 
     def _field(self, field: PerspectiveField) -> PerspectiveField:
+        if len(field.shape) == 2:
+            return _moved_field(field, lambda a: cv2_module().flip(a, 0), conjugate=True, factor=1)
         up = field.up[..., ::-1, :, :] * np.array([1, -1], dtype=field.dtype)
         return _field(field, up, field.latitude[..., ::-1, :], field.valid[..., ::-1, :])
 
@@ -276,6 +320,16 @@ class Rot90(Transform):
 
     def _field(self, field: PerspectiveField) -> PerspectiveField:
         k = self.turns
+        if len(field.shape) == 2 and k:
+            cv2 = cv2_module()
+            code = [
+                cv2.ROTATE_90_COUNTERCLOCKWISE,
+                cv2.ROTATE_180,
+                cv2.ROTATE_90_CLOCKWISE,
+            ][k - 1]
+            return _moved_field(
+                field, lambda a: cv2.rotate(a, code), conjugate=False, factor=(1, -1j, -1, 1j)[k]
+            )
         up = np.rot90(field.up, k, axes=(-3, -2))
         ux, uy = up[..., 0], up[..., 1]
         turned = [(ux, uy), (uy, -ux), (-ux, -uy), (-uy, ux)][k]
