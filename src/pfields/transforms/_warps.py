@@ -478,7 +478,8 @@ def _resample_one(
         lat_out, vx, vy = (planes[k].reshape(shape) for k in range(3))
         with np.errstate(all="ignore"):
             # NaN (invalid or outside neighbours) compares False.
-            ok = cv2.magnitude(vx, vy) > MIN_UP_NORM
+            ok = ok_all[r0:r1]
+            np.greater(cv2.magnitude(vx, vy), MIN_UP_NORM, out=ok)
             if inside is not None:
                 ok &= inside[r0:r1]
             if beyond_horizon:
@@ -498,9 +499,11 @@ def _resample_one(
             np.copyto(lat_out, np.nan, where=bad)
             np.copyto(vx, np.nan, where=bad)
             np.copyto(vy, np.nan, where=bad)
-        up_out[r0:r1] = cv2.merge([vx, vy])
+        if up_out.dtype == vx.dtype:
+            cv2.merge([vx, vy], dst=up_out[r0:r1])
+        else:
+            up_out[r0:r1] = cv2.merge([vx, vy])
         lat_all[r0:r1] = lat_out
-        ok_all[r0:r1] = ok
 
     rows = max(1, _BAND_PIXELS // out_w)
     bands = [(r0, min(out_h, r0 + rows)) for r0 in range(0, out_h, rows)]
