@@ -304,6 +304,20 @@ def test_hflip_then_vflip_is_rot90_twice():
 # -- cameras: the table of DESIGN.md §4 ----------------------------------------------------
 
 
+@given(t=pft.transforms(), cam=any_camera())
+def test_camera_rules_agree_with_the_generic_warped_camera(t, cam):
+    # Independent route: any transform's camera is, by definition, the input camera seen
+    # through its matrix. The closed-form parameter updates must give the same field.
+    t = t(cam.width, cam.height)
+    generic = Warped(cam, t.matrix, *t.output_size)
+    pft.assert_fields_close(
+        pf.perspective_field(t.camera(cam)),
+        pf.perspective_field(generic),
+        up_atol=ANGLE,
+        latitude_atol=ANGLE,
+    )
+
+
 def test_flip_cameras_follow_the_table():
     cam = Pinhole(40, 30, 35.0, 33.0, 18.0, 14.0, roll=0.4, pitch=0.1)
     h = HFlip().camera(cam)
