@@ -470,6 +470,11 @@ def test_border_options_fill_outside_pixels():
     assert (t.image(image, border="replicate")[:, :4] == 7).all()
     rgb = np.zeros((8, 8, 3), dtype=np.uint8)
     assert (t.image(rgb, border_value=(1, 2, 3))[:, 0] == [1, 2, 3]).all()
+    many = np.zeros((8, 8, 6), dtype=np.float32)
+    out = Rotate(0.5).image(many, border_value=(1, 2, 3, 4, 5, 6))
+    assert (out[0, 0] == [1, 2, 3, 4, 5, 6]).all()
+    with pytest.raises(InvalidInputError, match="one per channel"):
+        t.image(rgb, border_value=(1, 2))
 
 
 # -- fields: dtype, batches, validity, an independent resampling route ---------------------

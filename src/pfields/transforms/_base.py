@@ -201,6 +201,7 @@ class Transform(abc.ABC):
         img = check_image(image)
         check_interpolation(interpolation)
         check_border(border)
+        border_values(border_value, 1 if img.ndim == 2 else img.shape[2])
         bound = self._bound(img.shape[1], img.shape[0])
         return bound._image(img, interpolation, border, border_value)
 
@@ -404,28 +405,41 @@ def to_opencv(m: NDArray[np.float64]) -> NDArray[np.float64]:
 def per_channel_chunks(
     image: NDArray[Any], function: Any, *, max_channels: int = 4
 ) -> NDArray[Any]:
-    """Apply an OpenCV function to an image, four channels at a time."""
+    """Apply an OpenCV function to an image, four channels at a time.
+
+    ``function(chunk, first_channel)`` gets contiguous chunks of at most
+    ``max_channels`` channels and the index of their first channel.
+    """
     if image.ndim == 2 or image.shape[2] <= max_channels:
-        out = function(np.ascontiguousarray(image))
+        out = function(np.ascontiguousarray(image), 0)
         if image.ndim == 3 and out.ndim == 2:
             out = out[..., None]
         return np.asarray(out)
     parts = []
     for c0 in range(0, image.shape[2], max_channels):
-        part = function(np.ascontiguousarray(image[..., c0 : c0 + max_channels]))
+        part = function(np.ascontiguousarray(image[..., c0 : c0 + max_channels]), c0)
         parts.append(part[..., None] if part.ndim == 2 else part)
     return np.concatenate(parts, axis=-1)
 
 
-def border_value_tuple(value: float | tuple[float, ...], channels: int) -> tuple[float, ...]:
-    """OpenCV's border value: a 4-tuple."""
-    if isinstance(value, tuple | list):
+def border_values(value: float | tuple[float, ...], channels: int) -> tuple[float, ...]:
+    """One fill value per channel, from a number or a sequence of ``channels`` numbers."""
+    if isinstance(value, tuple | list | np.ndarray):
         values = tuple(float(v) for v in value)
-        if len(values) not in (1, channels) and channels <= 4:
+        if len(values) == 1:
+            return values * channels
+        if len(values) != channels:
             raise InvalidInputError(
-                f"border_value must be a number or {channels} numbers; got {value!r}"
+                f"border_value must be a number or {channels} numbers (one per channel); "
+                f"got {value!r}"
             )
-        values = (values * 4)[:4] if len(values) == 1 else (*values, 0.0, 0.0, 0.0)[:4]
         return values
-    v = float(value)
-    return (v, v, v, v)
+    if isinstance(value, bool) or not isinstance(value, int | float | np.number):
+        raise InvalidTypeError(f"border_value must be a number; got {type(value).__name__}")
+    return (float(value),) * channels
+
+
+def opencv_scalar(values: tuple[float, ...], first: int) -> tuple[float, float, float, float]:
+    """OpenCV's 4-tuple border value for the chunk of channels starting at ``first``."""
+    chunk = (*values[first : first + 4], 0.0, 0.0, 0.0, 0.0)
+    return (chunk[0], chunk[1], chunk[2], chunk[3])

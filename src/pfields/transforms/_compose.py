@@ -105,7 +105,7 @@ class Compose(Transform):
     def _image(
         self, image: NDArray[Any], interpolation: str, border: str, border_value: Any
     ) -> NDArray[Any]:
-        out = image
+        out = image.copy() if not self.transforms else image
         for t in self.transforms:
             out = t._bound(out.shape[1], out.shape[0])._image(
                 out, interpolation, border, border_value

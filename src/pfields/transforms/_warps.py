@@ -19,10 +19,11 @@ from ._base import (
     INTRINSIC_MODELS,
     Size,
     Transform,
-    border_value_tuple,
+    border_values,
     cv2_border,
     cv2_interpolation,
     cv2_module,
+    opencv_scalar,
     per_channel_chunks,
     require,
     to_opencv,
@@ -91,7 +92,7 @@ class Resize(Transform):
         flag = cv2_interpolation(interpolation, resize=True)
         size = (self.width, self.height)
         return per_channel_chunks(
-            image, lambda im: cv2.resize(im, size, interpolation=flag), max_channels=512
+            image, lambda im, _: cv2.resize(im, size, interpolation=flag), max_channels=512
         )
 
     def _field(self, field: PerspectiveField) -> PerspectiveField:
@@ -314,15 +315,17 @@ def warp_image(
     flags = cv2_interpolation(interpolation, resize=False) | cv2.WARP_INVERSE_MAP
     mode = cv2_border(border)
     channels = 1 if image.ndim == 2 else image.shape[2]
-    value = border_value_tuple(border_value, channels)
+    values = border_values(border_value, channels)
     if _is_affine(inverse):
         affine = inverse[:2] / inverse[2, 2]
 
-        def run(im: NDArray[Any]) -> Any:
+        def run(im: NDArray[Any], first: int) -> Any:
+            value = opencv_scalar(values, first)
             return cv2.warpAffine(im, affine, size, flags=flags, borderMode=mode, borderValue=value)
     else:
 
-        def run(im: NDArray[Any]) -> Any:
+        def run(im: NDArray[Any], first: int) -> Any:
+            value = opencv_scalar(values, first)
             return cv2.warpPerspective(
                 im, inverse, size, flags=flags, borderMode=mode, borderValue=value
             )
