@@ -696,5 +696,9 @@ def test_bad_input_raises_clear_errors():
         random_perspective(np.random.default_rng(), 0, 10)
     with pytest.raises(InvalidTypeError, match="sequence of transforms"):
         Compose(HFlip())
+    with pytest.raises(InvalidInputError, match="invertible"):
+        pf.transforms.resample_field(pf.perspective_field(cam), np.zeros((3, 3)), (4, 4))
+    with pytest.raises(InvalidInputError, match="size must be"):
+        pf.transforms.resample_field(pf.perspective_field(cam), np.eye(3), 4)
     with pytest.raises(InvalidInputError, match=r"xy must have shape \(\.\.\., 2\)"):
         Crop(0, 0, 2, 2).points([1.0, 2.0, 3.0])

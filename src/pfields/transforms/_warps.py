@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._checks import check_finite, check_homography, check_size
 from ..cameras import Camera, Pinhole
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
 from ._base import (
     INTRINSIC_MODELS,
@@ -352,6 +352,11 @@ def resample_field(
     PerspectiveField
         Shape ``(..., height, width)``, the source dtype.
 
+    Raises
+    ------
+    InvalidInputError
+        For a singular or non-3×3 matrix, or sizes ≤ 0.
+
     Notes
     -----
     Each output pixel ``p`` has its source ``q = H⁻¹ p``. Latitude and the up vectors
@@ -373,7 +378,14 @@ def resample_field(
     versions), multiplied for up vectors by the condition number of ``J``;
     :func:`pfields.testing.assert_equivariant` uses this bound.
     """
-    m = np.asarray(matrix, dtype=np.float64)
+    if not isinstance(field, PerspectiveField):
+        raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
+    if len(field.shape) < 2:
+        raise InvalidInputError(f"field must have shape (..., H, W); got {field.shape}")
+    m = check_homography("matrix", matrix)
+    if not isinstance(size, tuple | list) or len(size) != 2:
+        raise InvalidInputError(f"size must be (width, height); got {size!r}")
+    size = (check_size("width", size[0]), check_size("height", size[1]))
     h, w = field.shape[-2:]
     centre = m @ np.array([w / 2.0, h / 2.0, 1.0])
     if centre[2] < 0:
