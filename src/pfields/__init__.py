@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import conventions, viz
+from . import conventions, transforms, viz
 from .applications import (
     Cutout,
     Ranking,
@@ -105,6 +105,7 @@ __all__ = [
     "save_field",
     "sliding_window",
     "synthetic_panorama",
+    "transforms",
     "up_direction",
     "up_error",
     "vertical_vanishing_point",
