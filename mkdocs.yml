@@ -17,9 +17,12 @@ nav:
   - Home: index.md
   - Conventions: conventions.md
   - Cameras and fields: fields.md
+  - Transforms: transforms.md
   - Metrics: metrics.md
   - Interop: interop.md
+  - Calibration: calibration.md
   - Pictures: viz.md
+  - Testing helpers: testing.md
   - Applications: applications.md
   - Performance: performance.md
   - Gallery: gallery.md
@@ -27,7 +30,9 @@ nav:
       - Cameras: api/cameras.md
       - Fields and files: api/fields.md
       - Conventions: api/conventions.md
+      - Transforms: api/transforms.md
       - Metrics: api/metrics.md
+      - Calibration: api/calibrate.md
       - Panoramas: api/panorama.md
       - Interop: api/interop.md
       - Testing helpers: api/testing.md
