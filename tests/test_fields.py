@@ -230,3 +230,35 @@ def test_separable_grids_equal_the_generic_closed_form(cam):
     grid = pf.perspective_field(cam)
     generic = pf.perspective_at(cam, pf.conventions.pixel_centers(cam.width, cam.height))
     pft.assert_fields_close(grid, generic, up_atol=1e-12, latitude_atol=1e-13)
+
+
+@pytest.mark.parametrize("method", ["closed_form", "finite_difference"])
+def test_warped_equirectangular_beyond_the_seam(method):
+    # A panorama shifted right by a quarter turn: its right quarter lies beyond +180° of
+    # longitude, where the base's projection of a ray returns the other representative.
+    base = pf.Equirectangular(
+        128, 64, 128 / (2 * math.pi), 64 / math.pi, 32.0, 32.0, roll=0.3, pitch=0.2
+    )
+    shift = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [2e-4, 0.0, 1.0]])
+    warped = pf.Warped(base, shift, 128, 64)
+    field = pf.perspective_field(warped, method=method)
+    # Independent route: finite differences of the composed projection, evaluated here by
+    # hand with the base pixel under each warped pixel kept on its own branch.
+    xy = pf.conventions.pixel_centers(128, 64)
+    hinv = np.linalg.inv(warped.homography)
+    homogeneous = np.concatenate([xy, np.ones((64, 128, 1))], axis=-1) @ hinv.T
+    base_xy = homogeneous[..., :2] / homogeneous[..., 2:]
+    assert (base_xy[..., 0] > 128 * 0.75 + 32).any()  # some pixels are beyond +180°
+    base_field = pf.perspective_at(base, base_xy)
+    # Push the base up vectors through the homography's Jacobian at each base pixel.
+    h = warped.homography
+    w = (base_xy @ h[2, :2] + h[2, 2])[..., None]
+    p = np.concatenate([base_xy, np.ones((64, 128, 1))], axis=-1) @ h.T
+    jac = (
+        h[None, None, :2, :2] - (p[..., :2] / w)[..., :, None] * h[2, :2][None, None, None, :]
+    ) / w[..., None]
+    up = np.einsum("...ij,...j->...i", jac, base_field.up)
+    expected = pf.PerspectiveField(up, base_field.latitude)
+    # Finite differences err by up to ~2e-7 rad in the rows next to the base's poles.
+    up_atol = 1e-9 if method == "closed_form" else 1e-6
+    pft.assert_fields_close(field, expected, up_atol=up_atol, latitude_atol=1e-12)

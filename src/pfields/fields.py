@@ -348,7 +348,8 @@ def _fill(
     """Generic kernel: fields at pixel positions ``xy (..., 2)`` into the outputs."""
     ax, ay, az = (float(v) for v in cam.up_direction)
     with np.errstate(all="ignore"):
-        rx, ry, rz, valid = cam._unproject_c(xy[..., 0], xy[..., 1])
+        x, y = xy[..., 0], xy[..., 1]
+        rx, ry, rz, valid = cam._unproject_c(x, y)
         # ‖r × a‖ = sin(angle to the zenith): computed from the cross product (precise
         # near the zenith), used for the latitude and the validity.
         dot = rx * ax + ry * ay + rz * az
@@ -364,12 +365,13 @@ def _fill(
         ty = (ay - dot * ry) * inv
         tz = (az - dot * rz) * inv
         if method == "closed_form":
-            dx, dy = cam._differential_c(rx, ry, rz, tx, ty, tz)
+            dx, dy = cam._differential_c(x, y, rx, ry, rz, tx, ty, tz)
         else:
             h = FINITE_DIFFERENCE_STEP
-            xf, yf, valid_f = cam._project_c(rx + h * tx, ry + h * ty, rz + h * tz)
-            xb, yb, valid_b = cam._project_c(rx - h * tx, ry - h * ty, rz - h * tz)
-            dx, dy = cam._wrap_c(xf - xb, yf - yb)
+            # Project to the representatives nearest the pixel (periodic coordinates).
+            xf, yf, valid_f = cam._project_near_c(x, y, rx + h * tx, ry + h * ty, rz + h * tz)
+            xb, yb, valid_b = cam._project_near_c(x, y, rx - h * tx, ry - h * ty, rz - h * tz)
+            dx, dy = xf - xb, yf - yb
             valid &= valid_f & valid_b
         norm = np.sqrt(dx * dx + dy * dy)
         valid &= np.isfinite(latitude_out) & (norm > 0) & np.isfinite(norm)

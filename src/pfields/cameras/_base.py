@@ -112,18 +112,24 @@ class Camera(abc.ABC):
         """Unit rays ``(rx, ry, rz)`` through pixels ``(x, y)``, and valid."""
 
     def _differential_c(
-        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
-        """Derivative ``(dx, dy)`` of the projection at unit rays ``s`` along ``t ⊥ s``.
+        """Derivative ``(dx, dy)`` of the projection along a tangent ``t ⊥ s``.
 
-        Models without an analytic derivative leave this unimplemented; their fields
-        then come from the finite-difference path.
+        ``s`` is the unit ray of pixel ``(x, y)``. Models without an analytic derivative
+        leave this unimplemented; their fields then come from the finite-difference path.
         """
         raise NotImplementedError
 
-    def _wrap_c(self, dx: Array, dy: Array) -> tuple[Array, Array]:
-        """Bring a difference of two projections to its shortest representative."""
-        return dx, dy
+    def _project_near_c(
+        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array
+    ) -> tuple[Array, Array, BoolArray]:
+        """Project ``s`` to the representative pixel nearest to ``(x, y)``.
+
+        Equal to :meth:`_project_c` except for models with a periodic coordinate
+        (equirectangular longitude), whose projection is defined up to a period.
+        """
+        return self._project_c(sx, sy, sz)
 
     @property
     def _has_differential(self) -> bool:
@@ -138,13 +144,6 @@ class Camera(abc.ABC):
         """Array form of :meth:`_unproject_c`: ``xy (..., 2)`` to rays ``(..., 3)``."""
         rx, ry, rz, valid = self._unproject_c(xy[..., 0], xy[..., 1])
         return np.stack([rx, ry, rz], axis=-1), valid
-
-    def _differential(self, s: Array, t: Array) -> Array:
-        """Array form of :meth:`_differential_c`: ``s, t (..., 3)`` to ``(..., 2)``."""
-        dx, dy = self._differential_c(
-            s[..., 0], s[..., 1], s[..., 2], t[..., 0], t[..., 1], t[..., 2]
-        )
-        return np.stack([dx, dy], axis=-1)
 
     def _parameters(self) -> dict[str, Any]:
         """Parameters as plain Python values, for files and reports."""

@@ -88,7 +88,7 @@ class Equirectangular(Camera):
         return c * np.sin(longitude), -np.sin(latitude), c * np.cos(longitude), valid
 
     def _differential_c(
-        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
         h2 = sx * sx + sz * sz
         horizontal = np.sqrt(h2)
@@ -96,6 +96,9 @@ class Equirectangular(Camera):
         d_latitude = sy * (sx * tx + sz * tz) / horizontal - ty * horizontal
         return self.fx * d_longitude, -self.fy * d_latitude
 
-    def _wrap_c(self, dx: Array, dy: Array) -> tuple[Array, Array]:
+    def _project_near_c(
+        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array
+    ) -> tuple[Array, Array, BoolArray]:
+        px, py, valid = self._project_c(sx, sy, sz)
         period = 2 * math.pi * self.fx
-        return (dx + period / 2) % period - period / 2, dy
+        return px + period * np.round((x - px) / period), py, valid

@@ -163,7 +163,7 @@ class Pinhole(Camera):
         return xn * inv, yn * inv, inv, np.ones(x.shape, dtype=bool)
 
     def _differential_c(
-        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
         inv = 1.0 / (sz * sz)
         return self.fx * (tx * sz - sx * tz) * inv, self.fy * (ty * sz - sy * tz) * inv

@@ -144,7 +144,7 @@ class UnifiedSpherical(Camera):
         return lam * mx, lam * my, lam - self.xi, valid
 
     def _differential_c(
-        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
         d = sz + self.xi
         inv = 1.0 / (d * d)

@@ -119,20 +119,37 @@ class Warped(Camera):
         rx, ry, rz, valid = self.base._unproject_c(u * inv, v * inv)
         return rx, ry, rz, valid & (w > 0)
 
+    def _base_pixel(self, x: Array, y: Array) -> tuple[Array, Array, Array]:
+        """The base pixel under ``(x, y)`` and the homogeneous scale ``w`` of its image."""
+        inverse: Array = self._inverse  # type: ignore[attr-defined]
+        u, v, w_inv = self._apply(inverse, x, y)
+        inv = 1.0 / w_inv
+        return u * inv, v * inv, inv
+
+    def _project_near_c(
+        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array
+    ) -> tuple[Array, Array, BoolArray]:
+        xr, yr, _ = self._base_pixel(x, y)
+        xb, yb, valid = self.base._project_near_c(xr, yr, sx, sy, sz)
+        u, v, w = self._apply(self.homography, xb, yb)
+        inv = 1.0 / w
+        return u * inv, v * inv, valid & (w > 0)
+
     def _differential_c(
-        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
+        # The Jacobian of the homography at the base pixel b = H⁻¹(x, y), applied to the
+        # base derivative: J d = (H[:2, :2] d − (x, y) · (H[2, :2] · d)) / w with
+        # w = H[2] · (b, 1). Evaluated at the pixel itself, not at a re-projection of s,
+        # which for a periodic base (equirectangular) may be another representative.
         h = self.homography
-        xb, yb, _ = self.base._project_c(sx, sy, sz)
-        dx, dy = self.base._differential_c(sx, sy, sz, tx, ty, tz)
-        u, v, w = self._apply(h, xb, yb)
-        # Jacobian of (u/w, v/w) with respect to the base pixel, applied to (dx, dy):
-        # J d = (H[:2, :2] d − (u, v)/w · (H[2, :2] · d)) / w.
-        dw = (h[2, 0] * dx + h[2, 1] * dy) / w
+        xb, yb, w = self._base_pixel(x, y)
+        dx, dy = self.base._differential_c(xb, yb, sx, sy, sz, tx, ty, tz)
+        dw = h[2, 0] * dx + h[2, 1] * dy
         inv = 1.0 / w
         return (
-            (h[0, 0] * dx + h[0, 1] * dy - u * dw) * inv,
-            (h[1, 0] * dx + h[1, 1] * dy - v * dw) * inv,
+            (h[0, 0] * dx + h[0, 1] * dy - x * dw) * inv,
+            (h[1, 0] * dx + h[1, 1] * dy - y * dw) * inv,
         )
 
     @property
