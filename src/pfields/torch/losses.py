@@ -1,0 +1,242 @@
+"""Training losses of the PerspectiveFields networks.
+
+- :func:`perspective_loss`: the paper's cross-entropy over the up bins (72 + the invalid
+  class, which is ignored) and the latitude bins (180; pixels without a latitude ignored).
+- :func:`perspective_regression_loss`: the regression variant of the ParamNet versions, the
+  squared error of unit up vectors plus that of ``sin(latitude)`` over valid pixels (the
+  official heads add a multi-scale gradient term, which is not reproduced here).
+- :func:`param_loss`: ParamNet's L1 on ``(roll, pitch, vfov)/90°`` and ``(rel_cx, rel_cy)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from ..cameras import Camera
+from ..errors import InvalidInputError, InvalidTypeError
+from ..fields import PerspectiveField
+from .bins import LATITUDE_IGNORE, UP_INVALID, encode_latitude_bins, encode_up_bins
+
+__all__ = [
+    "field_targets",
+    "general_vfov",
+    "param_loss",
+    "param_targets",
+    "perspective_loss",
+    "perspective_regression_loss",
+]
+
+Target = PerspectiveField | Sequence[PerspectiveField] | tuple[Tensor, Tensor]
+
+
+def field_targets(
+    target: Target, *, device: torch.device | None = None, dtype: torch.dtype = torch.float32
+) -> tuple[Tensor, Tensor]:
+    """Ground-truth fields as tensors ``up (B, H, W, 2)``, ``latitude (B, H, W)``.
+
+    Parameters
+    ----------
+    target : PerspectiveField, sequence of PerspectiveField, or (Tensor, Tensor)
+        One field (a batch of one), a list of same-size fields, or tensors
+        ``up (B, H, W, 2)`` and ``latitude (B, H, W)``. Invalid pixels hold NaN.
+    device, dtype : optional
+        Where and in which float type to put the tensors.
+
+    Returns
+    -------
+    up : Tensor, shape (B, H, W, 2)
+    latitude : Tensor, shape (B, H, W)
+        Radians; NaN where the field is not valid.
+    """
+    if isinstance(target, PerspectiveField):
+        target = [target]
+    if isinstance(target, tuple) and len(target) == 2 and isinstance(target[0], Tensor):
+        up, lat = target
+        if not isinstance(lat, Tensor):
+            raise InvalidTypeError("target latitude must be a Tensor like the up vectors")
+        if up.ndim != 4 or up.shape[-1] != 2 or lat.shape != up.shape[:-1]:
+            raise InvalidInputError(
+                "target tensors must be up (B, H, W, 2) and latitude (B, H, W); "
+                f"got {tuple(up.shape)} and {tuple(lat.shape)}"
+            )
+        return up.to(device=device, dtype=dtype), lat.to(device=device, dtype=dtype)
+    fields = list(target)  # type: ignore[arg-type]
+    if not fields or not all(isinstance(f, PerspectiveField) for f in fields):
+        raise InvalidTypeError(
+            "target must be a PerspectiveField, a list of them or (up, latitude) tensors"
+        )
+    shapes = {f.shape for f in fields}
+    if len(shapes) != 1 or len(fields[0].shape) != 2:
+        raise InvalidInputError(f"target fields must share one (H, W) shape; got {shapes}")
+    up = torch.as_tensor(np.stack([f.up for f in fields]), dtype=dtype, device=device)
+    lat = torch.as_tensor(np.stack([f.latitude for f in fields]), dtype=dtype, device=device)
+    return up, lat
+
+
+def _match(name: str, pred: Tensor, channels: int, lat: Tensor) -> None:
+    if pred.ndim != 4 or pred.shape[1] != channels or pred.shape[2:] != lat.shape[1:]:
+        raise InvalidInputError(
+            f"{name} must have shape (B, {channels}, {lat.shape[1]}, {lat.shape[2]}) to match "
+            f"the target; got {tuple(pred.shape)}"
+        )
+
+
+def perspective_loss(
+    up_logits: Tensor,
+    latitude_logits: Tensor,
+    target: Target,
+    *,
+    up_weight: float = 1.0,
+    latitude_weight: float = 1.0,
+) -> Tensor:
+    """The paper's cross-entropy loss on the up and latitude bins.
+
+    Parameters
+    ----------
+    up_logits : Tensor, shape (B, 73, H, W)
+        Scores of the up head.
+    latitude_logits : Tensor, shape (B, 180, H, W)
+        Scores of the latitude head.
+    target : PerspectiveField, sequence of PerspectiveField, or (Tensor, Tensor)
+        Ground truth at the logits' resolution (see :func:`field_targets`).
+    up_weight, latitude_weight : float, optional
+        Weights of the two terms (1 and 1 in the official configs).
+
+    Returns
+    -------
+    Tensor, shape ()
+        ``w_up · CE(up) + w_lat · CE(latitude)``, each the mean over the pixels whose label
+        is not ignored (up class 72, latitude NaN).
+    """
+    up, lat = field_targets(target, device=up_logits.device, dtype=torch.float64)
+    _match("up_logits", up_logits, UP_INVALID + 1, lat)
+    _match("latitude_logits", latitude_logits, 180, lat)
+    up_labels = encode_up_bins(torch.nan_to_num(up, nan=0.0))
+    lat_labels = encode_latitude_bins(lat)
+    loss_up = F.cross_entropy(up_logits, up_labels, ignore_index=UP_INVALID)
+    loss_lat = F.cross_entropy(latitude_logits, lat_labels, ignore_index=LATITUDE_IGNORE)
+    return up_weight * loss_up + latitude_weight * loss_lat
+
+
+def perspective_regression_loss(
+    up: Tensor,
+    sin_latitude: Tensor,
+    target: Target,
+    *,
+    up_weight: float = 1.0,
+    latitude_weight: float = 1.0,
+) -> Tensor:
+    """Regression loss of the ParamNet versions' heads.
+
+    Parameters
+    ----------
+    up : Tensor, shape (B, 2, H, W)
+        Predicted unit up vectors (the head normalises them).
+    sin_latitude : Tensor, shape (B, 1, H, W)
+        Predicted ``sin(latitude)`` in ``[-1, 1]``.
+    target : PerspectiveField, sequence of PerspectiveField, or (Tensor, Tensor)
+        Ground truth at the prediction's resolution.
+    up_weight, latitude_weight : float, optional
+        Weights of the two terms.
+
+    Returns
+    -------
+    Tensor, shape ()
+        ``w_up · mean ‖u − u*‖² + w_lat · mean (s − sin φ*)²`` over the valid pixels.
+    """
+    gt_up, gt_lat = field_targets(target, device=up.device, dtype=up.dtype)
+    _match("up", up, 2, gt_lat)
+    _match("sin_latitude", sin_latitude, 1, gt_lat)
+    valid = torch.isfinite(gt_lat) & torch.isfinite(gt_up).all(dim=-1)
+    if not bool(valid.any()):
+        raise InvalidInputError("target has no valid pixel")
+    du = (up.movedim(1, -1) - torch.nan_to_num(gt_up)).pow(2).sum(-1)
+    dl = (sin_latitude[:, 0] - torch.sin(torch.nan_to_num(gt_lat))).pow(2)
+    return up_weight * du[valid].mean() + latitude_weight * dl[valid].mean()
+
+
+def general_vfov(camera: Camera) -> float:
+    """General vertical field of view (FoV*) of any camera, radians.
+
+    The angle between the viewing rays through the top-edge and bottom-edge midpoints
+    ``(W/2, 0)`` and ``(W/2, H)`` (DESIGN.md §1; equal to the vfov for a centred pinhole).
+    """
+    rays, valid = camera.unproject(
+        np.array([[camera.width / 2, 0.0], [camera.width / 2, float(camera.height)]])
+    )
+    if not bool(valid.all()):
+        raise InvalidInputError("the camera cannot unproject the top or bottom edge midpoint")
+    top, bottom = rays[0], rays[1]
+    return math.atan2(float(np.linalg.norm(np.cross(top, bottom))), float(top @ bottom))
+
+
+def param_targets(
+    cameras: Camera | Sequence[Camera], *, dtype: torch.dtype = torch.float32
+) -> Tensor:
+    """ParamNet's regression targets of cameras.
+
+    Parameters
+    ----------
+    cameras : Camera or sequence of Camera
+        Ground-truth cameras.
+    dtype : torch.dtype, optional
+        Output float type.
+
+    Returns
+    -------
+    Tensor, shape (B, 5)
+        ``(roll, pitch, general vfov) / (π/2)`` and ``(cx/W − 0.5, cy/H − 0.5)``.
+    """
+    cams = [cameras] if isinstance(cameras, Camera) else list(cameras)
+    rows = []
+    for cam in cams:
+        if not isinstance(cam, Camera):
+            raise InvalidTypeError(f"cameras must be pfields cameras; got {type(cam).__name__}")
+        cx = getattr(cam, "cx", cam.width / 2)
+        cy = getattr(cam, "cy", cam.height / 2)
+        quarter = math.pi / 2
+        rows.append(
+            [
+                cam.roll / quarter,
+                cam.pitch / quarter,
+                general_vfov(cam) / quarter,
+                cx / cam.width - 0.5,
+                cy / cam.height - 0.5,
+            ]
+        )
+    return torch.tensor(rows, dtype=dtype)
+
+
+def param_loss(pred: Tensor, target: Tensor, *, centered: bool = False) -> Tensor:
+    """ParamNet's L1 loss.
+
+    Parameters
+    ----------
+    pred : Tensor, shape (B, 5)
+        Raw network outputs: ``(roll, pitch, vfov)/90°`` and ``(rel_cx, rel_cy)``.
+    target : Tensor, shape (B, 5)
+        From :func:`param_targets`.
+    centered : bool, optional
+        Centred versions do not learn the principal point: its two terms are masked out
+        (they still count in the mean, as in the official code).
+
+    Returns
+    -------
+    Tensor, shape ()
+        ``mean |pred − target| · mask``.
+    """
+    if pred.ndim != 2 or pred.shape[1] != 5 or target.shape != pred.shape:
+        raise InvalidInputError(
+            f"pred and target must both have shape (B, 5); got {tuple(pred.shape)} and "
+            f"{tuple(target.shape)}"
+        )
+    mask = torch.ones_like(pred)
+    if centered:
+        mask[:, 3:] = 0.0
+    return (F.l1_loss(pred, target.to(pred), reduction="none") * mask).mean()

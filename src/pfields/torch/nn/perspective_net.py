@@ -1,0 +1,550 @@
+"""PerspectiveNet and ParamNet: the paper's networks, loadable from the official checkpoints.
+
+``PerspectiveNet`` = MiT-B3 backbone + low-level encoder + two DPT-style heads (up and
+latitude), plus, for the ParamNet versions, a ConvNeXt-T (``param_net``) that regresses the
+camera from the predicted fields. The module tree reproduces the official state_dict keys,
+shapes and dtypes exactly, so ``load_state_dict(torch.load(path)["model"], strict=True)``
+works on the released files (:meth:`PerspectiveNet.from_checkpoint`).
+
+Versions (names as in the official model zoo):
+
+=====================================  ==============  ====================================
+version                                heads           camera
+=====================================  ==============  ====================================
+``PersNet-360Cities``                  bins (73, 180)  —
+``Paramnet-360Cities-edina-centered``  regression      roll, pitch, vfov (centred)
+``Paramnet-360Cities-edina-uncentered``  regression    roll, pitch, FoV*, rel_cx, rel_cy
+``PersNet_Paramnet-GSV-centered``      regression      roll, pitch, vfov (centred)
+``PersNet_Paramnet-GSV-uncentered``    regression      roll, pitch, FoV*, rel_cx, rel_cy
+=====================================  ==============  ====================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Sequence
+from typing import Any, Literal
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from numpy.typing import NDArray
+from torch import Tensor, nn
+
+from ...cameras import Pinhole
+from ...errors import FileFormatError, InvalidInputError, InvalidTypeError
+from ...fields import PerspectiveField
+from ..bins import LATITUDE_BINS, UP_BINS, decode_latitude_logits, decode_up_logits
+from .convnext import ConvNeXt
+from .heads import LowLevelEncoder, PersformerHeads
+from .mit import MixTransformer
+
+__all__ = [
+    "VERSIONS",
+    "ParamNet",
+    "PerspectiveNet",
+    "Prediction",
+    "Version",
+    "focal_from_general_vfov",
+]
+
+#: Per-channel means (B, G, R) on the 0–255 scale subtracted from the input; std is 1.
+PIXEL_MEAN = (103.53, 116.28, 123.675)
+PIXEL_STD = (1.0, 1.0, 1.0)
+#: Side of the square network input (the official ``DATALOADER.RESIZE``).
+INPUT_SIZE = 320
+#: Side of the field map fed to the uncentered ParamNet (nearest resize).
+PARAMNET_INPUT_SIZE = 64
+
+
+@dataclasses.dataclass(frozen=True)
+class Version:
+    """How one official version is built and post-processed.
+
+    Attributes
+    ----------
+    name : str
+        Official model-zoo name.
+    classification : bool
+        Binned heads (73 up classes, 180 latitude classes) rather than regression heads.
+    param : {None, "centered", "uncentered"}
+        The ParamNet variant, if any.
+    """
+
+    name: str
+    classification: bool
+    param: Literal["centered", "uncentered"] | None
+
+
+VERSIONS: dict[str, Version] = {
+    v.name: v
+    for v in (
+        Version("PersNet-360Cities", True, None),
+        Version("Paramnet-360Cities-edina-centered", False, "centered"),
+        Version("Paramnet-360Cities-edina-uncentered", False, "uncentered"),
+        Version("PersNet_Paramnet-GSV-centered", False, "centered"),
+        Version("PersNet_Paramnet-GSV-uncentered", False, "uncentered"),
+    )
+}
+
+
+def _version(version: str) -> Version:
+    if version not in VERSIONS:
+        raise InvalidInputError(f"version must be one of {sorted(VERSIONS)}; got {version!r}")
+    return VERSIONS[version]
+
+
+class ParamNet(nn.Module):
+    """ConvNeXt regressor of the camera from a predicted field (checkpoint name ``param_net``).
+
+    Parameters
+    ----------
+    centered : bool
+        Centred versions see the 3-channel field at the head resolution; uncentered ones
+        resize it to ``input_size × input_size`` (nearest) first.
+    input_size : int, optional
+        Side of the uncentered input (64 in the official configs).
+    depths, dims : sequence of 4 int, optional
+        ConvNeXt stage depths and widths (ConvNeXt-T by default).
+    """
+
+    def __init__(
+        self,
+        centered: bool,
+        input_size: int = PARAMNET_INPUT_SIZE,
+        depths: Sequence[int] = (3, 3, 9, 3),
+        dims: Sequence[int] = (96, 192, 384, 768),
+    ) -> None:
+        super().__init__()
+        self.centered = centered
+        self.input_size = input_size
+        self.backbone = ConvNeXt(in_channels=3, outputs=5, depths=depths, dims=dims)
+
+    def forward(self, up: Tensor, sin_latitude: Tensor) -> Tensor:
+        """Fields to raw outputs.
+
+        Parameters
+        ----------
+        up : Tensor, shape (B, 2, H, W)
+            Unit up vectors from the regression head.
+        sin_latitude : Tensor, shape (B, 1, H, W)
+            ``sin(latitude)`` in ``[-1, 1]``.
+
+        Returns
+        -------
+        Tensor, shape (B, 5)
+            ``(roll, pitch, vfov) / 90°`` and ``(rel_cx, rel_cy)`` (the last two are not
+            trained in the centred versions).
+        """
+        x = torch.cat([up, sin_latitude], dim=1)
+        if not self.centered:
+            x = F.interpolate(x, size=(self.input_size, self.input_size), mode="nearest")
+        return self.backbone(x)  # type: ignore[no-any-return]
+
+
+def focal_from_general_vfov(
+    general_vfov: float, width: int, height: int, cx: float, cy: float
+) -> float:
+    """Square-pixel focal length (pixels) with a given general vertical FoV (FoV*).
+
+    Parameters
+    ----------
+    general_vfov : float
+        Angle in radians, in ``(0, π)``, between the rays through ``(W/2, 0)`` and
+        ``(W/2, H)``.
+    width, height : int
+        Image size in pixels.
+    cx, cy : float
+        Principal point in pixels.
+
+    Returns
+    -------
+    float
+        ``f`` such that the pinhole ``(f, f, cx, cy)`` has that FoV*: the root of the
+        (monotone) angle as a function of ``log f``, found by bisection on
+        ``[1e-4 H, 1e4 H]`` to machine precision. The answer is clamped to that interval.
+
+    Notes
+    -----
+    The horizontal offset ``W/2 − cx`` enters in pixels. The official
+    ``general_vfov_to_focal`` uses ``cx/W − 0.5`` as if it were in units of the height,
+    which differs when ``W ≠ H`` and the principal point is off-centre.
+    """
+    if not 0.0 < general_vfov < math.pi:
+        raise InvalidInputError(f"general_vfov must lie in (0, π) radians; got {general_vfov}")
+    a = width / 2.0 - cx
+    top, bottom = -cy, height - cy
+
+    def angle(f: float) -> float:
+        p = (a, top, f)
+        q = (a, bottom, f)
+        dot = p[0] * q[0] + p[1] * q[1] + p[2] * q[2]
+        cross = (p[1] * q[2] - p[2] * q[1], p[2] * q[0] - p[0] * q[2], p[0] * q[1] - p[1] * q[0])
+        return math.atan2(math.sqrt(sum(c * c for c in cross)), dot)
+
+    lo, hi = math.log(1e-4 * height), math.log(1e4 * height)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if angle(math.exp(mid)) > general_vfov:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-15:
+            break
+    return math.exp(0.5 * (lo + hi))
+
+
+@dataclasses.dataclass(frozen=True)
+class Prediction:
+    """What :meth:`PerspectiveNet.predict` returns for one image.
+
+    Attributes
+    ----------
+    field : PerspectiveField
+        ``up (H, W, 2)`` unit vectors in pixel axes and ``latitude (H, W)`` in radians, at
+        the original image size (pixel centres at ``+0.5``); float32.
+    confidence : ndarray of float32, shape (H, W), or None
+        For binned heads, the geometric mean of the up and latitude arg-max probabilities,
+        in ``[0, 1]``; ``None`` for regression heads (they give no probabilities).
+    camera : Pinhole or None
+        The ParamNet camera for the original image size (ParamNet versions), else None.
+    params_deg : dict of str to float
+        The raw ParamNet predictions, ``roll_deg``, ``pitch_deg`` and ``vfov_deg``
+        (centred versions) or ``general_vfov_deg``, ``rel_cx``, ``rel_cy`` (uncentered);
+        empty without ParamNet. The camera clips them to valid ranges (vfov to
+        [0.5°, 179.5°], pitch to ±90°, roll wrapped), which matters only for untrained
+        weights.
+    """
+
+    field: PerspectiveField
+    confidence: NDArray[np.float32] | None
+    camera: Pinhole | None
+    params_deg: dict[str, float]
+
+
+class PerspectiveNet(nn.Module):
+    """The PerspectiveFields network of one official version.
+
+    Parameters
+    ----------
+    version : str, optional
+        One of :data:`VERSIONS` (default ``"PersNet-360Cities"``).
+    dims, heads, depths, sr_ratios : sequence of 4 int, optional
+        MiT backbone (MiT-B3 by default).
+    embed_dim, fusion_dim, low_level_dim : int, optional
+        Head widths (768, 256, 64 in the official networks).
+    paramnet_depths, paramnet_dims : sequence of 4 int, optional
+        ConvNeXt of the ParamNet versions (ConvNeXt-T by default).
+    input_size : int, optional
+        Side of the square input :meth:`predict` resizes to (320; a multiple of 32).
+    drop_path_rate : float, optional
+        Stochastic depth in the backbone while training (0.1 as the official MiT-B3).
+
+    Notes
+    -----
+    Input convention (:meth:`forward`): BGR on the 0–255 scale; the buffers
+    ``pixel_mean = (103.53, 116.28, 123.675)`` and ``pixel_std = 1`` are not persistent
+    (not in the state_dict), as in the official model.
+    """
+
+    pixel_mean: Tensor
+    pixel_std: Tensor
+
+    def __init__(
+        self,
+        version: str = "PersNet-360Cities",
+        *,
+        dims: Sequence[int] = (64, 128, 320, 512),
+        heads: Sequence[int] = (1, 2, 5, 8),
+        depths: Sequence[int] = (3, 4, 18, 3),
+        sr_ratios: Sequence[int] = (8, 4, 2, 1),
+        embed_dim: int = 768,
+        fusion_dim: int = 256,
+        low_level_dim: int = 64,
+        paramnet_depths: Sequence[int] = (3, 3, 9, 3),
+        paramnet_dims: Sequence[int] = (96, 192, 384, 768),
+        input_size: int = INPUT_SIZE,
+        drop_path_rate: float = 0.1,
+    ) -> None:
+        super().__init__()
+        self.version = _version(version)
+        if input_size < 32 or input_size % 32:
+            raise InvalidInputError(f"input_size must be a multiple of 32; got {input_size}")
+        self.input_size = input_size
+        self.backbone = MixTransformer(dims, heads, depths, sr_ratios, 4, drop_path_rate)
+        self.ll_enc = LowLevelEncoder(low_level_dim)
+        classes = self.version.classification
+        self.persformer_heads = PersformerHeads(
+            UP_BINS + 1 if classes else 2,
+            LATITUDE_BINS if classes else 1,
+            in_dims=tuple(dims),  # type: ignore[arg-type]
+            embed_dim=embed_dim,
+            fusion_dim=fusion_dim,
+            low_level_dim=low_level_dim,
+        )
+        self.param_net: ParamNet | None = None
+        if self.version.param is not None:
+            self.param_net = ParamNet(
+                self.version.param == "centered", depths=paramnet_depths, dims=paramnet_dims
+            )
+        self.register_buffer("pixel_mean", torch.tensor(PIXEL_MEAN).view(3, 1, 1), False)
+        self.register_buffer("pixel_std", torch.tensor(PIXEL_STD).view(3, 1, 1), False)
+
+    @classmethod
+    def tiny(cls, version: str = "PersNet-360Cities", input_size: int = 64) -> PerspectiveNet:
+        """A width-reduced network (same structure, ~0.3 M parameters) for CPU training demos."""
+        return cls(
+            version,
+            dims=(16, 32, 64, 128),
+            heads=(1, 1, 2, 4),
+            depths=(1, 1, 1, 1),
+            embed_dim=64,
+            fusion_dim=32,
+            low_level_dim=16,
+            paramnet_depths=(1, 1, 1, 1),
+            paramnet_dims=(16, 32, 64, 128),
+            input_size=input_size,
+            drop_path_rate=0.0,
+        )
+
+    @classmethod
+    def from_checkpoint(
+        cls, path: str | os.PathLike[str], *, version: str, **kwargs: Any
+    ) -> PerspectiveNet:
+        """Load an official checkpoint (``torch.load(path)["model"]``, strict).
+
+        Parameters
+        ----------
+        path : path-like
+            A local ``.pth`` file (nothing is downloaded). Loaded with
+            ``map_location="cpu", weights_only=True``.
+        version : str
+            Which official version the file is (see :data:`VERSIONS`).
+        **kwargs
+            Passed to the constructor (e.g. ``input_size``).
+
+        Returns
+        -------
+        PerspectiveNet
+            In eval mode, on the CPU.
+
+        Raises
+        ------
+        FileFormatError
+            If the file is not a checkpoint with a ``"model"`` state_dict, or its keys or
+            shapes do not match ``version``.
+        """
+        net = cls(version, **kwargs)
+        try:
+            checkpoint = torch.load(os.fspath(path), map_location="cpu", weights_only=True)
+        except FileNotFoundError:
+            raise
+        except Exception as error:
+            raise FileFormatError(f"{path} is not a loadable torch checkpoint: {error}") from error
+        if not isinstance(checkpoint, dict) or "model" not in checkpoint:
+            raise FileFormatError(
+                f'{path} must hold a dict with the weights under "model" (detectron2 '
+                "checkpoint format)"
+            )
+        try:
+            net.load_state_dict(checkpoint["model"], strict=True)
+        except RuntimeError as error:
+            raise FileFormatError(f"{path} does not match version {version!r}: {error}") from error
+        return net.eval()
+
+    def forward(self, images: Tensor) -> dict[str, Tensor]:
+        """Network outputs at the input resolution.
+
+        Parameters
+        ----------
+        images : Tensor, shape (B, 3, H, W)
+            BGR on the 0–255 scale (``H, W`` multiples of 32).
+
+        Returns
+        -------
+        dict
+            ``"up"``: ``(B, 73, H, W)`` logits (binned heads) or ``(B, 2, H, W)`` unit
+            vectors (regression heads); ``"latitude"``: ``(B, 180, H, W)`` logits or
+            ``(B, 1, H, W)`` ``sin(latitude)`` clamped to ``[-1, 1]``; for ParamNet versions
+            ``"params"``: ``(B, 5)`` raw outputs (see :class:`ParamNet`).
+        """
+        if images.ndim != 4 or images.shape[1] != 3:
+            raise InvalidInputError(
+                f"images must have shape (B, 3, H, W); got {tuple(images.shape)}"
+            )
+        if images.shape[-2] % 32 or images.shape[-1] % 32:
+            raise InvalidInputError(
+                f"image height and width must be multiples of 32; got {tuple(images.shape[-2:])}"
+            )
+        x = (images - self.pixel_mean) / self.pixel_std
+        features = self.backbone(x)
+        low_level = self.ll_enc(x)
+        up = self.persformer_heads.gravity_head(features, low_level)
+        latitude = self.persformer_heads.latitude_head(features, low_level)
+        if not self.version.classification:
+            up = F.normalize(up, dim=1)
+            latitude = torch.clamp(latitude, -1.0, 1.0)
+        out = {"up": up, "latitude": latitude}
+        if self.param_net is not None:
+            out["params"] = self.param_net(up, latitude)
+        return out
+
+    def preprocess(self, images: Sequence[NDArray[Any]], *, color: str = "bgr") -> Tensor:
+        """Images to the network input: BGR float, antialiased bilinear resize to the square.
+
+        Parameters
+        ----------
+        images : sequence of ndarray, each shape (H, W, 3)
+            ``uint8`` (or float on the 0–255 scale), in the ``color`` channel order.
+        color : {"bgr", "rgb"}, optional
+            Channel order of the inputs (OpenCV's ``imread`` gives BGR,
+            :func:`pfields.read_image` RGB).
+
+        Returns
+        -------
+        Tensor, shape (B, 3, S, S)
+            Rounded to integers as PIL's uint8 resize of the official code does.
+        """
+        if color not in ("bgr", "rgb"):
+            raise InvalidInputError(f'color must be "bgr" or "rgb"; got {color!r}')
+        size = self.input_size
+        batch = []
+        for index, image in enumerate(images):
+            arr = np.asarray(image)
+            if arr.ndim != 3 or arr.shape[-1] != 3:
+                raise InvalidInputError(f"image {index} must have shape (H, W, 3); got {arr.shape}")
+            if not (arr.dtype == np.uint8 or np.issubdtype(arr.dtype, np.floating)):
+                raise InvalidTypeError(
+                    f"image {index} must be uint8 or float on the 0–255 scale; got {arr.dtype}"
+                )
+            if color == "rgb":
+                arr = arr[..., ::-1]
+            t = torch.from_numpy(np.ascontiguousarray(arr, dtype=np.float32)).permute(2, 0, 1)
+            t = F.interpolate(
+                t[None], size=(size, size), mode="bilinear", align_corners=False, antialias=True
+            )
+            batch.append(t[0].round().clamp(0.0, 255.0))
+        return torch.stack(batch).to(self.pixel_mean.device)
+
+    @torch.no_grad()
+    def predict(
+        self,
+        image: NDArray[Any] | Sequence[NDArray[Any]],
+        *,
+        color: str = "bgr",
+        soft: bool = False,
+    ) -> Prediction | list[Prediction]:
+        """Perspective Field (and camera) of one image or a list of images of any sizes.
+
+        Parameters
+        ----------
+        image : ndarray, shape (H, W, 3), or sequence of them
+            ``uint8`` images (sizes may differ); see :meth:`preprocess`.
+        color : {"bgr", "rgb"}, optional
+            Channel order (default BGR, as the official ``inference(img_bgr)``).
+        soft : bool, optional
+            Binned heads only: decode by expectation instead of arg-max
+            (:func:`pfields.torch.decode_up_logits`).
+
+        Returns
+        -------
+        Prediction or list of Prediction
+            A list when given a list.
+
+        Notes
+        -----
+        Post-processing follows the official code: up vectors (decoded at the network
+        resolution ``S``) are scaled by ``(W/S, H/S)``, resized bilinearly to ``(H, W)`` and
+        renormalised; latitudes (bin centres in degrees, or ``sin φ`` for regression heads)
+        are resized bilinearly and converted to radians. ParamNet outputs are
+        ``roll, pitch, vfov = 90° × outputs[:3]``; the camera has square pixels and its
+        focal length comes from the predicted vfov (centred) or FoV* and principal point
+        (uncentered) — not from the official ``pred_rel_focal``, which for the centred
+        versions is ``1 / (2 tan(outputs[2]))`` with ``outputs[2]`` in units of 90°, not
+        radians.
+        """
+        single = isinstance(image, np.ndarray)
+        images: list[NDArray[Any]] = [image] if isinstance(image, np.ndarray) else list(image)
+        if not images:
+            raise InvalidInputError("image must be an array or a non-empty list of arrays")
+        was_training = self.training
+        self.eval()
+        try:
+            x = self.preprocess(images, color=color)
+            out = self.forward(x)
+        finally:
+            self.train(was_training)
+        results = [
+            self._postprocess(out, i, images[i].shape[0], images[i].shape[1], soft)
+            for i in range(len(images))
+        ]
+        return results[0] if single else results
+
+    def _postprocess(
+        self, out: dict[str, Tensor], i: int, height: int, width: int, soft: bool
+    ) -> Prediction:
+        size = self.input_size
+        confidence: NDArray[np.float32] | None = None
+        if self.version.classification:
+            up, conf_up = decode_up_logits(out["up"][i : i + 1], soft=soft)
+            lat, conf_lat = decode_latitude_logits(out["latitude"][i : i + 1], soft=soft)
+            up = up.movedim(-1, 1)  # (1, 2, S, S)
+            lat = lat[:, None]
+            conf = torch.sqrt(conf_up * conf_lat)[:, None]
+            confidence = _resize(conf, height, width)[0, 0].clamp(0, 1).numpy()
+        else:
+            up = out["up"][i : i + 1]
+            lat = out["latitude"][i : i + 1]
+        scale = torch.tensor([width / size, height / size], dtype=up.dtype).view(1, 2, 1, 1)
+        up = _resize(up * scale, height, width)[0].permute(1, 2, 0)
+        norm = torch.linalg.vector_norm(up, dim=-1)
+        valid = norm > 1e-6
+        up = up / norm.clamp_min(1e-6)[..., None]
+        lat = _resize(lat, height, width)[0, 0]
+        if not self.version.classification:
+            lat = torch.asin(lat.clamp(-1.0, 1.0))
+        valid &= torch.isfinite(lat)
+        up_np = up.numpy().astype(np.float32)
+        lat_np = lat.numpy().astype(np.float32)
+        valid_np = valid.numpy()
+        up_np[~valid_np] = np.nan
+        lat_np[~valid_np] = np.nan
+        field = PerspectiveField(up_np, lat_np, valid_np)
+        camera: Pinhole | None = None
+        params: dict[str, float] = {}
+        if self.param_net is not None:
+            camera, params = _camera(out["params"][i], height, width, self.version)
+        return Prediction(field, confidence, camera, params)
+
+
+def _resize(x: Tensor, height: int, width: int) -> Tensor:
+    if x.shape[-2:] == (height, width):
+        return x
+    return F.interpolate(x, size=(height, width), mode="bilinear", align_corners=False)
+
+
+#: Limits (degrees) applied to a predicted (general) vfov so that a camera always exists.
+_VFOV_LIMITS_DEG = (0.5, 179.5)
+
+
+def _camera(
+    raw: Tensor, height: int, width: int, version: Version
+) -> tuple[Pinhole, dict[str, float]]:
+    values = [float(v) for v in raw.double()]
+    roll_deg, pitch_deg, vfov_deg = (90.0 * v for v in values[:3])
+    vfov = math.radians(min(max(vfov_deg, _VFOV_LIMITS_DEG[0]), _VFOV_LIMITS_DEG[1]))
+    # keep a camera for any output: roll wrapped to (-180, 180], pitch clipped to ±90
+    roll = math.radians(roll_deg - 360.0 * math.floor((roll_deg + 180.0) / 360.0))
+    pitch = math.radians(min(max(pitch_deg, -90.0), 90.0))
+    params = {"roll_deg": roll_deg, "pitch_deg": pitch_deg}
+    if version.param == "centered":
+        params["vfov_deg"] = vfov_deg
+        return Pinhole.from_fov(width, height, vfov, roll=roll, pitch=pitch), params
+    rel_cx, rel_cy = values[3], values[4]
+    params.update(general_vfov_deg=vfov_deg, rel_cx=rel_cx, rel_cy=rel_cy)
+    cx = (rel_cx + 0.5) * width
+    cy = (rel_cy + 0.5) * height
+    f = focal_from_general_vfov(vfov, width, height, cx, cy)
+    return Pinhole(width, height, f, f, cx, cy, roll=roll, pitch=pitch), params
