@@ -163,8 +163,14 @@ def focal_from_general_vfov(
     -------
     float
         ``f`` such that the pinhole ``(f, f, cx, cy)`` has that FoV*: the root of the
-        (monotone) angle as a function of ``log f``, found by bisection on
-        ``[1e-4 H, 1e4 H]`` to machine precision. The answer is clamped to that interval.
+        angle as a function of ``log f`` (monotone for ``0 < cy < H``), found by bisection
+        on ``[1e-4 H, 1e4 H]`` to machine precision (clamped to that interval).
+
+    Raises
+    ------
+    InvalidInputError
+        If ``cy`` is outside the image or the FoV* is wider than any focal length allows
+        (the limit ``f → 0``).
 
     Notes
     -----
@@ -174,16 +180,25 @@ def focal_from_general_vfov(
     """
     if not 0.0 < general_vfov < math.pi:
         raise InvalidInputError(f"general_vfov must lie in (0, π) radians; got {general_vfov}")
+    if not 0.0 < cy < height:
+        raise InvalidInputError(f"cy must lie inside the image (0, {height}); got {cy}")
     a = width / 2.0 - cx
     top, bottom = -cy, height - cy
 
     def angle(f: float) -> float:
-        p = (a, top, f)
-        q = (a, bottom, f)
-        dot = p[0] * q[0] + p[1] * q[1] + p[2] * q[2]
-        cross = (p[1] * q[2] - p[2] * q[1], p[2] * q[0] - p[0] * q[2], p[0] * q[1] - p[1] * q[0])
-        return math.atan2(math.sqrt(sum(c * c for c in cross)), dot)
+        dot = a * a + top * bottom + f * f
+        # |p × q| for p = (a, top, f), q = (a, bottom, f)
+        cross = math.sqrt(
+            (f * (top - bottom)) ** 2 + (f * a - a * f) ** 2 + (a * (bottom - top)) ** 2
+        )
+        return math.atan2(cross, dot)
 
+    widest = angle(0.0)
+    if general_vfov >= widest:
+        raise InvalidInputError(
+            f"no focal length gives a general vfov of {math.degrees(general_vfov):.3f}° with "
+            f"this principal point; the widest possible is {math.degrees(widest):.3f}°"
+        )
     lo, hi = math.log(1e-4 * height), math.log(1e4 * height)
     for _ in range(200):
         mid = 0.5 * (lo + hi)
@@ -209,7 +224,9 @@ class Prediction:
         For binned heads, the geometric mean of the up and latitude arg-max probabilities,
         in ``[0, 1]``; ``None`` for regression heads (they give no probabilities).
     camera : Pinhole or None
-        The ParamNet camera for the original image size (ParamNet versions), else None.
+        The ParamNet camera for the original image size (ParamNet versions), else None;
+        also None when the outputs are not finite or describe no pinhole (a principal
+        point outside the image, or a FoV* no focal length reaches).
     params_deg : dict of str to float
         The raw ParamNet predictions, ``roll_deg``, ``pitch_deg`` and ``vfov_deg``
         (centred versions) or ``general_vfov_deg``, ``rel_cx``, ``rel_cy`` (uncentered);
@@ -531,8 +548,10 @@ _VFOV_LIMITS_DEG = (0.5, 179.5)
 
 def _camera(
     raw: Tensor, height: int, width: int, version: Version
-) -> tuple[Pinhole, dict[str, float]]:
+) -> tuple[Pinhole | None, dict[str, float]]:
     values = [float(v) for v in raw.double()]
+    if not all(math.isfinite(v) for v in values):
+        return None, dict(zip(("raw0", "raw1", "raw2", "raw3", "raw4"), values, strict=True))
     roll_deg, pitch_deg, vfov_deg = (90.0 * v for v in values[:3])
     vfov = math.radians(min(max(vfov_deg, _VFOV_LIMITS_DEG[0]), _VFOV_LIMITS_DEG[1]))
     # keep a camera for any output: roll wrapped to (-180, 180], pitch clipped to ±90
@@ -546,5 +565,8 @@ def _camera(
     params.update(general_vfov_deg=vfov_deg, rel_cx=rel_cx, rel_cy=rel_cy)
     cx = (rel_cx + 0.5) * width
     cy = (rel_cy + 0.5) * height
-    f = focal_from_general_vfov(vfov, width, height, cx, cy)
+    try:
+        f = focal_from_general_vfov(vfov, width, height, cx, cy)
+    except InvalidInputError:
+        return None, params
     return Pinhole(width, height, f, f, cx, cy, roll=roll, pitch=pitch), params
