@@ -217,12 +217,24 @@ def test_gradient_descent_recovers_camera(case: tuple[float, ...]) -> None:
     assert abs(fit.cy - truth.cy) < 1e-4
 
 
-@pytest.mark.skipif(not hasattr(pf, "calibrate"), reason="pf.calibrate not on this branch")
+def _calibrate():
+    """``pf.calibrate`` when the calibrate helper is present (it lands on another branch)."""
+    fn = getattr(pf, "calibrate", None)
+    if fn is None or not callable(fn):
+        try:
+            from pfields.calibrate import calibrate as fn
+        except ImportError:
+            return None
+    return fn
+
+
+@pytest.mark.skipif(_calibrate() is None, reason="pf.calibrate not on this branch")
 @pytest.mark.parametrize("case", FIT_CASES)
 def test_gradient_descent_agrees_with_calibrate(case: tuple[float, ...]) -> None:
     field = pf.perspective_field(_truth(*case))
     fit = _fit(field, pf.Pinhole.from_degrees(40, 30, vfov_deg=70))
-    res = pf.calibrate(field)
+    res = _calibrate()(field)
+    assert res.success
     cam = res.camera
     assert abs(cam.roll - fit.roll) < 1e-5
     assert abs(cam.pitch - fit.pitch) < 1e-5
