@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import conventions
+from . import conventions, transforms
 from .cameras import (
     Camera,
     Equirectangular,
@@ -82,6 +82,7 @@ __all__ = [
     "sample_cameras",
     "save_field",
     "synthetic_panorama",
+    "transforms",
     "up_direction",
     "up_error",
     "write_image",
