@@ -13,7 +13,7 @@ except ImportError as error:  # pragma: no cover - exercised without torch insta
         "pfields.torch needs PyTorch; install it with `pip install pfields[torch]`"
     ) from error
 
-from . import nn
+from . import data, nn
 from .bins import (
     LATITUDE_BINS,
     LATITUDE_IGNORE,
@@ -26,6 +26,7 @@ from .bins import (
     encode_latitude_bins,
     encode_up_bins,
 )
+from .data import PanoramaViews
 from .fields import (
     camera_from_params,
     params_from_camera,
@@ -37,7 +38,6 @@ from .fields import (
 )
 from .losses import (
     field_targets,
-    general_vfov,
     param_loss,
     param_targets,
     perspective_loss,
@@ -51,10 +51,12 @@ __all__ = [
     "UP_BINS",
     "UP_INVALID",
     "VERSIONS",
+    "PanoramaViews",
     "ParamNet",
     "PerspectiveNet",
     "Prediction",
     "camera_from_params",
+    "data",
     "decode_latitude_bins",
     "decode_latitude_logits",
     "decode_up_bins",
@@ -62,7 +64,6 @@ __all__ = [
     "encode_latitude_bins",
     "encode_up_bins",
     "field_targets",
-    "general_vfov",
     "nn",
     "param_loss",
     "param_targets",

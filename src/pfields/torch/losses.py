@@ -21,11 +21,11 @@ from torch import Tensor
 from ..cameras import Camera
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
+from ..metrics import general_vfov
 from .bins import LATITUDE_IGNORE, UP_INVALID, encode_latitude_bins, encode_up_bins
 
 __all__ = [
     "field_targets",
-    "general_vfov",
     "param_loss",
     "param_targets",
     "perspective_loss",
@@ -159,21 +159,6 @@ def perspective_regression_loss(
     du = (up.movedim(1, -1) - torch.nan_to_num(gt_up)).pow(2).sum(-1)
     dl = (sin_latitude[:, 0] - torch.sin(torch.nan_to_num(gt_lat))).pow(2)
     return up_weight * du[valid].mean() + latitude_weight * dl[valid].mean()
-
-
-def general_vfov(camera: Camera) -> float:
-    """General vertical field of view (FoV*) of any camera, radians.
-
-    The angle between the viewing rays through the top-edge and bottom-edge midpoints
-    ``(W/2, 0)`` and ``(W/2, H)`` (DESIGN.md §1; equal to the vfov for a centred pinhole).
-    """
-    rays, valid = camera.unproject(
-        np.array([[camera.width / 2, 0.0], [camera.width / 2, float(camera.height)]])
-    )
-    if not bool(valid.all()):
-        raise InvalidInputError("the camera cannot unproject the top or bottom edge midpoint")
-    top, bottom = rays[0], rays[1]
-    return math.atan2(float(np.linalg.norm(np.cross(top, bottom))), float(top @ bottom))
 
 
 def param_targets(

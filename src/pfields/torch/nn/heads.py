@@ -14,6 +14,8 @@ are reproduced (without mutating tensors autograd still needs).
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -103,6 +105,8 @@ class DPTHead(nn.Module):
         Widths of the token projections (768) and of the fusion path (256).
     low_level_dim : int, optional
         Channels of the low-level features concatenated at stride 2 (64).
+    head_dims : (int, int), optional
+        Outputs of ``conv_fuse_conv0`` and ``conv_fuse_conv1`` (64, 32).
     """
 
     def __init__(
@@ -113,6 +117,7 @@ class DPTHead(nn.Module):
         embed_dim: int = 768,
         fusion_dim: int = 256,
         low_level_dim: int = 64,
+        head_dims: tuple[int, int] = (64, 32),
     ) -> None:
         super().__init__()
         self.prediction_name = prediction_name
@@ -124,9 +129,9 @@ class DPTHead(nn.Module):
         self.fusion2 = FeatureFusionBlock(fusion_dim)
         self.fusion3 = FeatureFusionBlock(fusion_dim)
         self.fusion4 = FeatureFusionBlock(fusion_dim, unit2_only=True)
-        self.conv_fuse_conv0 = ConvReLU(fusion_dim + low_level_dim, 64)
-        self.conv_fuse_conv1 = ConvReLU(64, 32)
-        self.add_module(prediction_name, nn.Conv2d(32, outputs, 1))
+        self.conv_fuse_conv0 = ConvReLU(fusion_dim + low_level_dim, head_dims[0])
+        self.conv_fuse_conv1 = ConvReLU(head_dims[0], head_dims[1])
+        self.add_module(prediction_name, nn.Conv2d(head_dims[1], outputs, 1))
 
     def _stage(self, i: int, x: Tensor) -> Tensor:
         proc: nn.Module = getattr(self, f"linear_c{i}_proc")
@@ -160,7 +165,7 @@ class DPTHead(nn.Module):
 class PersformerHeads(nn.Module):
     """The two heads under their checkpoint names ``gravity_head`` and ``latitude_head``."""
 
-    def __init__(self, up_outputs: int, latitude_outputs: int, **widths: int) -> None:
+    def __init__(self, up_outputs: int, latitude_outputs: int, **widths: Any) -> None:
         super().__init__()
         self.gravity_head = DPTHead(up_outputs, "linear_pred_gravity", **widths)  # type: ignore[arg-type]
         self.latitude_head = DPTHead(latitude_outputs, "linear_pred_latitude", **widths)  # type: ignore[arg-type]

@@ -252,6 +252,8 @@ class PerspectiveNet(nn.Module):
         MiT backbone (MiT-B3 by default).
     embed_dim, fusion_dim, low_level_dim : int, optional
         Head widths (768, 256, 64 in the official networks).
+    head_dims : (int, int), optional
+        Widths of the two last 3×3 convs of each head (64, 32).
     paramnet_depths, paramnet_dims : sequence of 4 int, optional
         ConvNeXt of the ParamNet versions (ConvNeXt-T by default).
     input_size : int, optional
@@ -280,6 +282,7 @@ class PerspectiveNet(nn.Module):
         embed_dim: int = 768,
         fusion_dim: int = 256,
         low_level_dim: int = 64,
+        head_dims: tuple[int, int] = (64, 32),
         paramnet_depths: Sequence[int] = (3, 3, 9, 3),
         paramnet_dims: Sequence[int] = (96, 192, 384, 768),
         input_size: int = INPUT_SIZE,
@@ -300,6 +303,7 @@ class PerspectiveNet(nn.Module):
             embed_dim=embed_dim,
             fusion_dim=fusion_dim,
             low_level_dim=low_level_dim,
+            head_dims=tuple(head_dims),
         )
         self.param_net: ParamNet | None = None
         if self.version.param is not None:
@@ -311,15 +315,20 @@ class PerspectiveNet(nn.Module):
 
     @classmethod
     def tiny(cls, version: str = "PersNet-360Cities", input_size: int = 64) -> PerspectiveNet:
-        """A width-reduced network (same structure, ~0.3 M parameters) for CPU training demos."""
+        """A width-reduced network (same structure, ~0.8 M parameters) for CPU training demos.
+
+        Every stage has one block and a quarter (or less) of the official widths; the
+        ParamNet versions get a ConvNeXt of the same reduced size.
+        """
         return cls(
             version,
             dims=(16, 32, 64, 128),
             heads=(1, 1, 2, 4),
             depths=(1, 1, 1, 1),
-            embed_dim=64,
+            embed_dim=32,
             fusion_dim=32,
             low_level_dim=16,
+            head_dims=(16, 16),
             paramnet_depths=(1, 1, 1, 1),
             paramnet_dims=(16, 32, 64, 128),
             input_size=input_size,
