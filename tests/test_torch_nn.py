@@ -320,7 +320,7 @@ def test_param_camera_from_outputs() -> None:
     assert cam is not None
     assert cam.cx == pytest.approx(0.6 * 64)
     assert cam.cy == pytest.approx(0.45 * 48)
-    assert pft.general_vfov(cam) == pytest.approx(math.radians(60), abs=1e-7)  # float32 input
+    assert pf.general_vfov(cam) == pytest.approx(math.radians(60), abs=1e-7)  # float32 input
 
 
 @pytest.mark.parametrize(
@@ -333,7 +333,7 @@ def test_focal_from_general_vfov_round_trip(
     g = math.radians(gvfov_deg)
     f = pft.nn.focal_from_general_vfov(g, w, h, cx, cy)
     cam = pf.Pinhole(w, h, f, f, cx, cy)
-    assert pft.general_vfov(cam) == pytest.approx(g, abs=1e-10)
+    assert pf.general_vfov(cam) == pytest.approx(g, abs=1e-10)
     if (cx, cy) == (w / 2, h / 2):
         assert f == pytest.approx(h / (2 * math.tan(g / 2)), rel=1e-10)
 
