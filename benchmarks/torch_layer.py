@@ -1,6 +1,7 @@
 """Benchmarks of pfields.torch: differentiable fields, and the full networks on the CPU.
 
-Run: ``python benchmarks/torch_layer.py [threads]`` (needs torch). Prints a Markdown table of medians.
+Run: ``python benchmarks/torch_layer.py [threads]`` (needs torch). Prints a Markdown table
+of medians.
 (Not named ``torch.py``: that would shadow the torch package.)
 """
 

@@ -57,7 +57,8 @@ def field_targets(
     if isinstance(target, PerspectiveField):
         target = [target]
     if isinstance(target, tuple) and len(target) == 2 and isinstance(target[0], Tensor):
-        up, lat = target
+        up: Tensor = target[0]
+        lat: Tensor = target[1]
         if not isinstance(lat, Tensor):
             raise InvalidTypeError("target latitude must be a Tensor like the up vectors")
         if up.ndim != 4 or up.shape[-1] != 2 or lat.shape != up.shape[:-1]:
