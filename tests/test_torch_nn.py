@@ -373,3 +373,46 @@ def test_focal_from_general_vfov_limits() -> None:
     assert params["rel_cy"] == pytest.approx(0.7)
     cam, _ = pn._camera(torch.tensor([math.nan, 0.0, 0.5, 0.0, 0.0]), 48, 64, uncentred)
     assert cam is None
+
+
+def _calibrate():
+    """``pf.calibrate`` when the calibrate helper is present (it lands on another branch)."""
+    fn = getattr(pf, "calibrate", None)
+    if fn is None or not callable(fn):
+        try:
+            from pfields.calibrate import calibrate as fn
+        except ImportError:
+            return None
+    return fn
+
+
+@pytest.mark.skipif(_calibrate() is None, reason="pf.calibrate not on this branch")
+def test_paramnet_plus_optimisation_pipeline() -> None:
+    # "ParamNet + Opt": a prediction (here the exact field of a camera, fed through the
+    # post-processing, with a ParamNet guess a few degrees off) refined by pf.calibrate
+    net = pft.PerspectiveNet.tiny("Paramnet-360Cities-edina-centered", input_size=64)
+    h, w, s = 48, 96, 64
+    cam = pf.Pinhole.from_degrees(w, h, vfov_deg=50, roll_deg=20, pitch_deg=15)
+    small = pf.Pinhole(
+        s,
+        s,
+        cam.fx * s / w,
+        cam.fy * s / h,
+        cam.cx * s / w,
+        cam.cy * s / h,
+        roll=cam.roll,
+        pitch=cam.pitch,
+    )
+    f = pf.perspective_field(small)
+    up = torch.from_numpy(np.array(f.up, dtype=np.float32)).permute(2, 0, 1)[None]
+    sin_lat = torch.sin(torch.from_numpy(np.array(f.latitude, dtype=np.float32)))[None, None]
+    params = torch.tensor([[22 / 90, 13 / 90, 55 / 90, 0.0, 0.0]])
+    out = net._postprocess({"up": up, "latitude": sin_lat, "params": params}, 0, h, w, False)
+    assert out.camera is not None
+    assert abs(out.camera.roll - cam.roll) > math.radians(1.9)
+    res = _calibrate()(out.field, weights=out.confidence, initial=out.camera)
+    assert res.success
+    # the field is only accurate to the interpolation error (~1e-3 rad), so is the fit
+    assert abs(res.camera.roll - cam.roll) < 2e-3
+    assert abs(res.camera.pitch - cam.pitch) < 2e-3
+    assert abs(res.camera.fy / cam.fy - 1) < 5e-3
