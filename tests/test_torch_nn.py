@@ -416,3 +416,25 @@ def test_paramnet_plus_optimisation_pipeline() -> None:
     assert abs(res.camera.roll - cam.roll) < 2e-3
     assert abs(res.camera.pitch - cam.pitch) < 2e-3
     assert abs(res.camera.fy / cam.fy - 1) < 5e-3
+
+
+def test_input_normalisation_and_float_images() -> None:
+    torch.manual_seed(6)
+    net = pft.PerspectiveNet.tiny(input_size=32).eval()
+    mean = net.pixel_mean.expand(1, 3, 32, 32)
+    with torch.no_grad():
+        a = net(mean.clone())
+        # the same network without normalisation buffers sees zeros
+        net.pixel_mean.zero_()
+        b = net(torch.zeros(1, 3, 32, 32))
+    torch.testing.assert_close(a["up"], b["up"])
+    torch.testing.assert_close(a["latitude"], b["latitude"])
+    net.pixel_mean.copy_(torch.tensor([103.53, 116.28, 123.675]).view(3, 1, 1))
+    img = np.random.default_rng(3).integers(0, 256, (40, 30, 3), dtype=np.uint8)
+    as_uint8 = net.preprocess([img])
+    as_float = net.preprocess([img.astype(np.float64)])
+    torch.testing.assert_close(as_uint8, as_float)
+    assert as_uint8.shape == (1, 3, 32, 32)
+    # a constant image stays constant through the antialiased resize
+    flat = np.full((50, 70, 3), 77, dtype=np.uint8)
+    assert torch.all(net.preprocess([flat]) == 77)
