@@ -203,13 +203,13 @@ def _check_prediction(out: pft.Prediction, h: int, w: int, version: str) -> None
     if param is None:
         assert out.camera is None
         return
-    assert "roll_deg" in out.params_deg
+    assert "roll_deg" in out.raw_params
     if param == "centered":
         assert isinstance(out.camera, pf.Pinhole)
     elif out.camera is None:
         # random weights may put the principal point outside the image or ask for a FoV*
         # no focal length reaches: then, and only then, there is no camera
-        p = out.params_deg
+        p = out.raw_params
         gv = math.radians(min(max(p["general_vfov_deg"], 0.5), 179.5))
         with pytest.raises(pf.InvalidInputError):
             pft.nn.focal_from_general_vfov(

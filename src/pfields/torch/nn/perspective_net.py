@@ -227,7 +227,7 @@ class Prediction:
         The ParamNet camera for the original image size (ParamNet versions), else None;
         also None when the outputs are not finite or describe no pinhole (a principal
         point outside the image, or a FoV* no focal length reaches).
-    params_deg : dict of str to float
+    raw_params : dict of str to float
         The raw ParamNet predictions, ``roll_deg``, ``pitch_deg`` and ``vfov_deg``
         (centred versions) or ``general_vfov_deg``, ``rel_cx``, ``rel_cy`` (uncentered);
         empty without ParamNet. The camera clips them to valid ranges (vfov to
@@ -238,7 +238,7 @@ class Prediction:
     field: PerspectiveField
     confidence: NDArray[np.float32] | None
     camera: Pinhole | None
-    params_deg: dict[str, float]
+    raw_params: dict[str, float]
 
 
 class PerspectiveNet(nn.Module):
