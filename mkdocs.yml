@@ -21,6 +21,7 @@ nav:
   - Metrics: metrics.md
   - Interop: interop.md
   - Calibration: calibration.md
+  - Torch layer: torch.md
   - Pictures: viz.md
   - Testing helpers: testing.md
   - Applications: applications.md
@@ -36,6 +37,7 @@ nav:
       - Panoramas: api/panorama.md
       - Interop: api/interop.md
       - Testing helpers: api/testing.md
+      - Torch layer: api/torch.md
       - Pictures: api/viz.md
       - Applications: api/applications.md
 
