@@ -14,10 +14,7 @@ from collections.abc import Sequence
 __all__ = ["main"]
 
 #: Sub-command modules, in the order ``pfields --help`` lists them.
-COMMANDS: tuple[str, ...] = (
-    "evaluate",
-    "calibrate",
-)
+COMMANDS: tuple[str, ...] = ("demo", "calibrate", "evaluate")
 
 
 def build_parser() -> argparse.ArgumentParser:

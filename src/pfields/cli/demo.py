@@ -1,0 +1,47 @@
+"""``pfields demo``: the main job on built-in data (see :mod:`pfields.demo`)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+__all__ = ["register"]
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"size must look like 320x240; got {text!r}") from error
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError(f"size must be positive; got {text!r}")
+    return w, h
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``demo`` sub-command."""
+    parser = subparsers.add_parser(
+        "demo",
+        help="render views of the built-in panorama, draw their fields, recover the cameras",
+        description=(
+            "Render views with several camera models from the built-in synthetic panorama, "
+            "draw their Perspective Fields, recover the cameras from noisy fields with "
+            "calibrate, write a PNG contact sheet and print true vs recovered parameters."
+        ),
+    )
+    parser.add_argument(
+        "--out", default="pfields-demo", help="output folder (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--size", type=_size, default=(320, 240), help="view size WxH (default: 320x240)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the scene and noise")
+    parser.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from ..demo import run_demo
+
+    width, height = args.size
+    rows = run_demo(args.out, width=width, height=height, seed=args.seed)
+    return 0 if all(row.success for row in rows) else 1
