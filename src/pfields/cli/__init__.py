@@ -14,7 +14,7 @@ from collections.abc import Sequence
 __all__ = ["main"]
 
 #: Sub-command modules, in the order ``pfields --help`` lists them.
-COMMANDS: tuple[str, ...] = ()
+COMMANDS: tuple[str, ...] = ("dataset",)
 
 
 def build_parser() -> argparse.ArgumentParser:
