@@ -1,0 +1,130 @@
+"""Benchmark: panorama rendering and dataset throughput.
+
+    python benchmarks/render.py [--repeats 30] [--panoramas 6]
+
+A 640×480 view (pinhole, vfov 60°, roll 12°, pitch 20°, yaw 0.8) from a 2048×1024 RGB
+uint8 panorama: map building and remapping separately, and beside py360convert.e2p
+(when installed) for the same view, once with new view parameters every call (e2p then
+builds its maps) and once with repeated parameters (e2p's lru_cache holds the maps).
+Then the dataset command's throughput at 320×320 views, including reading the
+panoramas, fields and all file writes, in one process with OpenCV on one thread
+(views per second per core) and with two worker processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+import pfields as pf
+from pfields.cli import dataset as ds
+
+
+def median_ms(fn: Callable[[], object], repeats: int) -> float:
+    fn()  # warm up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return 1e3 * statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--repeats", type=int, default=30)
+    parser.add_argument("--panoramas", type=int, default=6)
+    args = parser.parse_args()
+    repeats = args.repeats
+
+    pano = pf.synthetic_panorama(2048, 1024, seed=0)
+    cam = pf.Pinhole.from_degrees(640, 480, vfov_deg=60, roll_deg=12, pitch_deg=20)
+    fisheye = pf.UnifiedSpherical.from_fov(640, 480, math.radians(150), 0.9, roll=0.2, pitch=0.3)
+    yaw = 0.8
+    maps = pf.render_maps(cam, pano.shape[:2], yaw=yaw)
+    counter = iter(range(10**9))
+
+    def new_yaw() -> float:
+        return yaw + 1e-4 * next(counter)
+
+    rows: list[tuple[str, float]] = [
+        ("synthetic_panorama 2048×1024", median_ms(lambda: pf.synthetic_panorama(2048, 1024), 5)),
+        ("render_maps (pinhole, new view)", median_ms(
+            lambda: pf.render_maps(cam, pano.shape[:2], yaw=new_yaw()), repeats)),
+        ("render_maps (unified fisheye, new view)", median_ms(
+            lambda: pf.render_maps(fisheye, pano.shape[:2], yaw=new_yaw()), repeats)),
+        ("maps.apply (remap only, linear)", median_ms(lambda: maps.apply(pano), repeats)),
+        ("maps.apply (remap only, cubic)", median_ms(
+            lambda: maps.apply(pano, interpolation="cubic"), repeats)),
+        ("render (new view = maps + remap)", median_ms(
+            lambda: pf.render(pano, cam, yaw=new_yaw()), repeats)),
+    ]  # fmt: skip
+    try:
+        import py360convert
+    except ImportError:
+        py360convert = None
+    if py360convert is not None:
+        hfov = math.degrees(2 * math.atan(640 / 2 / cam.fx))
+
+        def e2p(u_deg: float) -> object:
+            return py360convert.e2p(pano, (hfov, 60.0), u_deg, 20.0, (480, 640), 12.0)
+
+        rows.append(("py360convert.e2p, new view", median_ms(
+            lambda: e2p(math.degrees(new_yaw())), repeats)))  # fmt: skip
+        rows.append(("py360convert.e2p, cached view", median_ms(lambda: e2p(45.0), repeats)))
+
+    # Dataset throughput.
+    with tempfile.TemporaryDirectory() as tmp:
+        source = Path(tmp) / "panoramas"
+        source.mkdir()
+        for seed in range(args.panoramas):
+            pf.write_image(source / f"p{seed}.png", pf.synthetic_panorama(2048, 1024, seed=seed))
+        config = ds.DatasetConfig(views_per_panorama=4, width=320, height=320)
+        views = 4 * args.panoramas
+        threads = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        start = time.perf_counter()
+        ds.run(source, Path(tmp) / "one", config, workers=1, progress=False, stream=_Null())
+        one = time.perf_counter() - start
+        cv2.setNumThreads(threads)
+        start = time.perf_counter()
+        ds.run(source, Path(tmp) / "two", config, workers=2, progress=False, stream=_Null())
+        two = time.perf_counter() - start
+
+    print(f"Python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__}"
+          f"{', py360convert ' + py360convert.__version__ if py360convert else ''}, "
+          f"{platform.machine()}, OpenCV threads {threads}")  # fmt: skip
+    print()
+    print("| 640×480 view from 2048×1024 RGB uint8 | median ms |")
+    print("|---|---:|")
+    for name, ms in rows:
+        print(f"| {name} | {ms:.2f} |")
+    print()
+    print("| dataset, 320×320 views, 4 per 2048×1024 PNG panorama | views/s |")
+    print("|---|---:|")
+    print(f"| 1 process, OpenCV 1 thread (per core) | {views / one:.1f} |")
+    print(f"| 2 worker processes (spawned; includes start-up) | {views / two:.1f} |")
+
+
+class _Null:
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return False
+
+
+if __name__ == "__main__":
+    main()
