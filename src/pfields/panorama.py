@@ -665,7 +665,7 @@ def synthetic_panorama(width: int = 2048, height: int = 1024, seed: int = 0) -> 
     Notes
     -----
     The eye is :data:`EYE_HEIGHT` metres above a checkered ground plane (1 m squares, a
-    grid line every 5 m, contrast fading with distance against aliasing). 28 fluted
+    grid line 8 cm wide every 5 m, contrast fading with distance against aliasing). 28 fluted
     cylindrical pillars (4–30 m away) and 14 upright boxes with windows (28–70 m away)
     stand on it, each a vertical prism, so its silhouette edges are world verticals. A
     world direction hits a vertical prism at a horizontal distance ``D`` that depends
@@ -704,8 +704,8 @@ def synthetic_panorama(width: int = 2048, height: int = 1024, seed: int = 0) -> 
         gx = distance[:, None] * sin_lon[None, :] + 0.37
         gz = distance[:, None] * cos_lon[None, :] + 0.61
         checker = ((np.floor(gx) + np.floor(gz)) % 2).astype(np.float32)
-        line = (np.abs(gx / 5 - np.round(gx / 5)) < 0.02) | (
-            np.abs(gz / 5 - np.round(gz / 5)) < 0.02
+        line = (np.abs(gx - 5 * np.round(gx / 5)) < 0.04) | (
+            np.abs(gz - 5 * np.round(gz / 5)) < 0.04
         )
         fade = np.exp(-distance / 30.0).astype(np.float32)[:, None]
         value = 0.5 + fade * (0.18 * (2 * checker - 1)) - 0.3 * fade * line
