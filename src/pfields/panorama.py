@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from ._checks import check_finite, check_size
 from .cameras import Camera, Equirectangular, Pinhole, UnifiedSpherical, camera_from_world
-from .conventions import OPENCV_OFFSET, pixel_centers
+from .conventions import OPENCV_OFFSET
 from .errors import InvalidInputError, InvalidTypeError
 
 __all__ = [
@@ -45,6 +45,8 @@ BoolArray = NDArray[np.bool_]
 #: Rows added above and below the panorama (reflected across the pole) before remapping;
 #: two rows cover the four taps of cubic interpolation.
 POLE_PAD = 2
+#: View pixels per block while building maps (bounds float64 temporaries).
+_BLOCK = 1 << 15
 #: OpenCV's remap addresses the source with 16-bit integers.
 _MAX_SIDE = 32767 - 2 * POLE_PAD
 _DTYPES = (np.dtype(np.uint8), np.dtype(np.uint16), np.dtype(np.float32), np.dtype(np.float64))
@@ -191,21 +193,29 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
     yaw_value = check_finite("yaw", yaw)
     height, width = shape
     rotation = camera_from_world(cam.roll, cam.pitch, yaw_value)
-    dx, dy, dz, valid = _world_directions(cam, rotation)
-    # float64 throughout; the casts to float32 are the only roundings.
-    x = np.arctan2(dx, dz)
-    x *= width / (2.0 * math.pi)
-    x += width / 2.0
-    y = np.arctan2(-dy, np.sqrt(dx * dx + dz * dz))
-    y *= -height / math.pi
-    y += height / 2.0
-    map_x, map_y = x.astype(np.float32), y.astype(np.float32)
+    h, w = cam.height, cam.width
+    map_x = np.empty((h, w), dtype=np.float32)
+    map_y = np.empty((h, w), dtype=np.float32)
+    valid = np.ones((h, w), dtype=bool)
+    rows = max(1, _BLOCK // w)
+    for i0 in range(0, h, rows):  # blocks of rows bound the float64 temporaries
+        i1 = min(h, i0 + rows)
+        dx, dy, dz, ok = _world_directions(cam, rotation, i0, i1)
+        # float64 throughout; the stores into float32 are the only roundings.
+        x = np.arctan2(dx, dz)
+        x *= width / (2.0 * math.pi)
+        x += width / 2.0
+        y = np.arctan2(-dy, np.sqrt(dx * dx + dz * dz))
+        y *= -height / math.pi
+        y += height / 2.0
+        map_x[i0:i1] = x
+        map_y[i0:i1] = y
+        if ok is not None:
+            valid[i0:i1] = ok
     # OpenCV addresses pixel centres at integers; the padded panorama has POLE_PAD more rows.
     cv_x = map_x - np.float32(OPENCV_OFFSET)
     cv_y = map_y + np.float32(POLE_PAD - OPENCV_OFFSET)
-    if valid is None:
-        valid = np.ones((cam.height, cam.width), dtype=bool)
-    elif not valid.all():
+    if not valid.all():
         invalid = ~valid
         map_x[invalid] = np.nan
         map_y[invalid] = np.nan
@@ -224,25 +234,27 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
 
 
 def _world_directions(
-    cam: Camera, rotation: NDArray[np.float64]
+    cam: Camera, rotation: NDArray[np.float64], i0: int, i1: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], BoolArray | None]:
-    """World directions (not normalised) of the view's pixel centres, and their validity.
+    """World directions (not normalised) of the pixel centres of rows ``i0:i1``, and validity.
 
     ``d = Rᵀ r``. A pinhole ray is ``(xn, yn, 1)`` up to scale, so ``d`` is a sum of a
-    per-column and a per-row term (two broadcasts per component, no unit rays needed:
+    per-column and a per-row term (one broadcast add per component, no unit rays needed:
     longitude and latitude do not depend on the length). Other models unproject.
     ``valid`` is None when every pixel is valid.
     """
     if type(cam) is Pinhole:
         xn = ((np.arange(cam.width) + 0.5) - cam.cx) / cam.fx
-        yn = ((np.arange(cam.height) + 0.5) - cam.cy) / cam.fy
+        yn = ((np.arange(i0, i1) + 0.5) - cam.cy) / cam.fy
         # d_k = R[0, k]·xn + R[1, k]·yn + R[2, k]
         comps = tuple(
             np.add.outer(rotation[1, k] * yn + rotation[2, k], rotation[0, k] * xn)
             for k in range(3)
         )
         return comps[0], comps[1], comps[2], None
-    xy = pixel_centers(cam.width, cam.height).astype(np.float64, copy=False)
+    xy = np.empty((i1 - i0, cam.width, 2))
+    xy[..., 0] = np.arange(cam.width) + 0.5
+    xy[..., 1] = (np.arange(i0, i1) + 0.5)[:, None]
     with np.errstate(all="ignore"):
         rays, valid = cam._unproject(xy)
     valid = valid & np.isfinite(rays).all(axis=-1)
