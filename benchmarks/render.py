@@ -1,14 +1,14 @@
 """Benchmark: panorama rendering and dataset throughput.
 
-    python benchmarks/render.py [--repeats 30] [--panoramas 6]
+    python benchmarks/render.py [--repeats 30] [--panoramas 16]
 
 A 640×480 view (pinhole, vfov 60°, roll 12°, pitch 20°, yaw 0.8) from a 2048×1024 RGB
 uint8 panorama: map building and remapping separately, and beside py360convert.e2p
 (when installed) for the same view, once with new view parameters every call (e2p then
 builds its maps) and once with repeated parameters (e2p's lru_cache holds the maps).
-Then the dataset command's throughput at 320×320 views, including reading the
-panoramas, fields and all file writes, in one process with OpenCV on one thread
-(views per second per core) and with two worker processes.
+Then the dataset command's throughput at 320×320 views (4 per panorama, the command's
+default), including reading the panoramas, fields and all file writes, in one process
+with OpenCV on one thread (views per second per core) and with two worker processes.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def median_ms(fn: Callable[[], object], repeats: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=30)
-    parser.add_argument("--panoramas", type=int, default=6)
+    parser.add_argument("--panoramas", type=int, default=16)
     args = parser.parse_args()
     repeats = args.repeats
 

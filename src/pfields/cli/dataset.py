@@ -472,16 +472,29 @@ def register(subparsers: Any) -> None:
             "manifest (manifest.jsonl) to OUT_DIR. Deterministic for a seed, resumable."
         ),
     )
-    parser.add_argument("panorama_dir", metavar="PANORAMA_DIR")
-    parser.add_argument("out_dir", metavar="OUT_DIR")
-    parser.add_argument("--views-per-panorama", type=int, default=4, metavar="N")
-    parser.add_argument("--size", type=_size, default=(320, 320), metavar="WxH")
-    parser.add_argument("--model", choices=("pinhole", "unified", "equirectangular"))
-    parser.add_argument("--preset", choices=tuple(PRESETS), default="training")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("panorama_dir", metavar="PANORAMA_DIR", help="folder of panoramas")
+    parser.add_argument("out_dir", metavar="OUT_DIR", help="output folder (resumed if present)")
+    parser.add_argument("--views-per-panorama", type=int, default=4, metavar="N", help="default 4")
+    parser.add_argument(
+        "--size", type=_size, default=(320, 320), metavar="WxH", help="view size, default 320x320"
+    )
+    parser.add_argument(
+        "--model", choices=("pinhole", "unified", "equirectangular"), help="default pinhole"
+    )
+    parser.add_argument(
+        "--preset",
+        choices=tuple(PRESETS),
+        default="training",
+        help="camera distribution, default training (roll ±45°, pitch ±90°, vfov 30–120°)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="default 0")
     parser.add_argument("--workers", type=int, default=1, help="processes (0: every core)")
-    parser.add_argument("--interpolation", choices=("nearest", "linear", "cubic"))
-    parser.add_argument("--field-dtype", choices=("float32", "float64"), default="float32")
+    parser.add_argument(
+        "--interpolation", choices=("nearest", "linear", "cubic"), help="default linear"
+    )
+    parser.add_argument(
+        "--field-dtype", choices=("float32", "float64"), default="float32", help="default float32"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=_main, model="pinhole", interpolation="linear")
 
