@@ -243,3 +243,24 @@ def test_progress_bar_goes_to_stderr(tmp_path, panoramas, capsys):
     captured = capsys.readouterr()
     assert captured.out == ""
     assert "4/4 views" in captured.err
+
+
+def test_fisheye_views_and_16_bit_panoramas(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    deep = (pf.synthetic_panorama(256, 128, seed=3).astype(np.uint16) * 257)[..., 0]
+    pf.write_image(src / "grey16.png", deep)
+    out = tmp_path / "out"
+    assert run_cli(src, out, "--model", "unified", "--interpolation", "nearest") == 0
+    for r in manifest(out):
+        camera = pf.camera_from_dict(r["camera"])
+        assert camera.model == "unified"
+        image = pf.read_image(out / r["image"])
+        assert image.dtype == np.uint16
+        assert image.shape == (40, 48)
+        field = pf.load_field(out / r["field"])
+        expected = pf.render(deep, camera, yaw=r["yaw"], interpolation="nearest")
+        np.testing.assert_array_equal(image, expected.image)
+        # Pixels the camera cannot see: 0 in the image, invalid in the field.
+        assert (image[~expected.valid] == 0).all()
+        assert not (field.valid & ~expected.valid).any()

@@ -145,6 +145,50 @@ def test_maps_are_precise_against_float64():
     assert maps.map_x.dtype == np.float32
 
 
+# -- laws: identity, yaw as a column shift, mirror symmetry ---------------------------------
+
+
+def test_the_panorama_camera_sees_the_panorama_itself():
+    pano = pf.synthetic_panorama(128, 64, seed=1)
+    for interpolation in ("nearest", "linear", "cubic"):
+        view = pf.render(pano, pf.Equirectangular.panorama(128, 64), interpolation=interpolation)
+        assert view.valid.all()
+        # Every map lands on a pixel centre (to ~1e-13 px): the identity.
+        np.testing.assert_array_equal(view.image, pano)
+
+
+@given(cam=cameras(min_size=4, max_size=24), k=st.integers(-300, 300), yaw=st.floats(-4, 4))
+def test_yaw_is_a_shift_of_panorama_columns(cam, k, yaw):
+    # Rolling the panorama right by k columns moves every longitude by k·2π/W, which a
+    # camera compensates by turning right by the same angle.
+    rng = np.random.default_rng(abs(k))
+    pano = rng.random((32, 64, 2)).astype(np.float64)
+    shifted = np.roll(pano, k, axis=1)
+    a = pf.render(shifted, cam, yaw=yaw + k * 2 * math.pi / 64, interpolation="linear")
+    b = pf.render(pano, cam, yaw=yaw, interpolation="linear")
+    np.testing.assert_array_equal(a.valid, b.valid)
+    # Identical but for the float32 rounding of the maps and 1/32 px quantisation: two
+    # positions within 1/32 px of each other sample values in [0, 1) differing by < 1/16.
+    assert np.nanmax(np.abs(a.image - b.image), initial=0.0) < 1 / 16
+
+
+@given(
+    cam=cameras(["pinhole", "unified"], min_size=4, max_size=24),
+    yaw=st.floats(-math.pi, math.pi),
+)
+def test_a_mirrored_world_is_a_mirrored_view(cam, yaw):
+    # Mirroring the world (x → −x) mirrors the panorama's columns, turns yaw into −yaw
+    # and flips the camera horizontally (cx → W − cx, roll → −roll, DESIGN.md §4 HFlip).
+    flipped = cam.replace(cx=cam.width - cam.cx, roll=-cam.roll)
+    a = pf.render(DIRECTIONS, cam, yaw=yaw)
+    b = pf.render(np.ascontiguousarray(DIRECTIONS[:, ::-1]), flipped, yaw=-yaw)
+    np.testing.assert_array_equal(a.valid, b.valid[:, ::-1])
+    # The mirrored panorama holds D(mirror(d)) at direction d: b sees a's values, mirrored.
+    mirrored = b.image[:, ::-1]
+    ok = a.valid
+    assert angle_between(a.image[ok], mirrored[ok]).max(initial=0.0) <= 2 * TOLERANCE["linear"]
+
+
 # -- named sign tests with the labelled-axes panorama --------------------------------------
 
 FACES = {
