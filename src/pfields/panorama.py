@@ -42,13 +42,19 @@ Interpolation = Literal["nearest", "linear", "cubic"]
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 
-#: Rows added above and below the panorama (reflected across the pole) before remapping;
-#: two rows cover the four taps of cubic interpolation.
+#: Rows reflected across each pole for samples near it; two rows cover the four taps of
+#: cubic interpolation.
 POLE_PAD = 2
+#: Rows of the panorama itself in each pole strip (the taps of samples within them).
+_STRIP_ROWS = 4
+#: Samples per row of the pole-strip remap (OpenCV limits image sides to 2¹⁵ − 1).
+_STRIP_WIDTH = 4096
 #: View pixels per block while building maps (bounds float64 temporaries).
 _BLOCK = 1 << 15
 #: OpenCV's remap addresses the source with 16-bit integers.
 _MAX_SIDE = 32767 - 2 * POLE_PAD
+#: The pole strips need four rows of panorama.
+_MIN_HEIGHT = _STRIP_ROWS
 _DTYPES = (np.dtype(np.uint8), np.dtype(np.uint16), np.dtype(np.float32), np.dtype(np.float64))
 _INTERPOLATIONS = ("nearest", "linear", "cubic")
 
@@ -101,6 +107,9 @@ class RenderMaps:
     yaw: float
     _cv_x: NDArray[np.float32] = dataclasses.field(repr=False)
     _cv_y: NDArray[np.float32] = dataclasses.field(repr=False)
+    _polar_index: NDArray[np.intp] = dataclasses.field(repr=False)
+    _polar_x: NDArray[np.float32] = dataclasses.field(repr=False)
+    _polar_y: NDArray[np.float32] = dataclasses.field(repr=False)
 
     def apply(
         self,
@@ -135,27 +144,17 @@ class RenderMaps:
             )
         flag = _interpolation_flag(interpolation)
         fill_value = _fill_value(fill, pano.dtype)
-        return View(self._remap(_pad_poles(pano), flag, fill_value), self.valid)
+        return View(self._remap(pano, flag, fill_value), self.valid)
 
-    def _remap(self, padded: NDArray[Any], flag: int, fill_value: float) -> NDArray[Any]:
-        import cv2
-
-        def one(src: NDArray[Any]) -> NDArray[Any]:
-            out: NDArray[Any] = cv2.remap(
-                src, self._cv_x, self._cv_y, flag, borderMode=cv2.BORDER_WRAP
-            )
-            return out
-
-        channels = padded.shape[2] if padded.ndim == 3 else 0
-        if channels <= 4:
-            image = one(padded)
-            if channels == 1 and image.ndim == 2:
-                image = image[..., None]
-        else:
-            parts = [
-                one(np.ascontiguousarray(padded[..., k : k + 4])) for k in range(0, channels, 4)
-            ]
-            image = np.concatenate([p if p.ndim == 3 else p[..., None] for p in parts], axis=2)
+    def _remap(self, pano: NDArray[Any], flag: int, fill_value: float) -> NDArray[Any]:
+        image = np.ascontiguousarray(_remap_channels(pano, self._cv_x, self._cv_y, flag))
+        count = self._polar_index.size
+        if count:
+            # Samples within 1.5 rows of a pole come from two small strips: the rows
+            # next to the pole plus the rows reflected across it (see _pole_strips).
+            polar = _remap_channels(_pole_strips(pano), self._polar_x, self._polar_y, flag)
+            flat = image.reshape(image.shape[0] * image.shape[1], -1)
+            flat[self._polar_index] = polar.reshape(-1, flat.shape[1])[:count]
         if not self.valid.all():
             image[~self.valid] = fill_value
         return image
@@ -212,15 +211,26 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
         map_y[i0:i1] = y
         if ok is not None:
             valid[i0:i1] = ok
-    # OpenCV addresses pixel centres at integers; the padded panorama has POLE_PAD more rows.
+    # OpenCV addresses pixel centres at integers.
     cv_x = map_x - np.float32(OPENCV_OFFSET)
-    cv_y = map_y + np.float32(POLE_PAD - OPENCV_OFFSET)
+    cv_y = map_y - np.float32(OPENCV_OFFSET)
     if not valid.all():
         invalid = ~valid
         map_x[invalid] = np.nan
         map_y[invalid] = np.nan
         cv_x[invalid] = 0.0
-        cv_y[invalid] = POLE_PAD
+        cv_y[invalid] = 1.0
+    # Interior samples (every tap, even cubic's rows y−1 … y+2, inside the panorama) are
+    # remapped from the panorama itself; the rest from the pole strips.
+    top = cv_y < 1.0
+    bottom = cv_y >= height - 2.0
+    polar_index = np.flatnonzero(top | bottom)
+    strip_y = np.where(
+        top.ravel()[polar_index],
+        cv_y.ravel()[polar_index] + np.float32(POLE_PAD),
+        cv_y.ravel()[polar_index] + np.float32(2 * (_STRIP_ROWS + POLE_PAD) - POLE_PAD - height),
+    )
+    polar_x, polar_y = _strip_layout(cv_x.ravel()[polar_index], strip_y)
     return RenderMaps(
         map_x=_readonly(map_x),
         map_y=_readonly(map_y),
@@ -230,6 +240,9 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
         yaw=yaw_value,
         _cv_x=_readonly(cv_x),
         _cv_y=_readonly(cv_y),
+        _polar_index=_readonly(polar_index),
+        _polar_x=_readonly(polar_x),
+        _polar_y=_readonly(polar_y),
     )
 
 
@@ -279,7 +292,7 @@ def render(
     panorama : ndarray, shape (H, W) or (H, W, C)
         360° × 180° equirectangular image (:meth:`pfields.Equirectangular.panorama`:
         column 0 at longitude −π, row 0 at the zenith); uint8, uint16, float32 or
-        float64, any number of channels. Usually ``W = 2H``.
+        float64, any number of channels. Usually ``W = 2H``; ``H ≥ 4``.
     camera : Camera
         Any pfields camera model, including :class:`pfields.Warped`; the view has its
         size, roll and pitch.
@@ -304,8 +317,10 @@ def render(
     top (below the bottom) are the panorama's first (last) rows reflected across the
     pole, i.e. shifted by half a turn of longitude, so interpolation is continuous
     through the zenith and nadir (exact for even ``W``; odd ``W`` is off by half a column
-    in those padded rows). See :func:`render_maps` for the maps and their precision; to
-    render many panoramas of one size from one camera, build the maps once.
+    in those rows). Only samples within 1.5 rows of a pole use them: they are remapped
+    from two small strips, the rest straight from the panorama (no copy of it).
+    See :func:`render_maps` for the maps and their precision; to render many panoramas
+    of one size from one camera, build the maps once.
 
     Examples
     --------
@@ -348,9 +363,10 @@ def _check_shape(shape: Sequence[int]) -> tuple[int, int]:
         )
     h = check_size("panorama height", values[0])
     w = check_size("panorama width", values[1])
-    if w < 2 or max(h, w) > _MAX_SIDE:
+    if w < 2 or h < _MIN_HEIGHT or max(h, w) > _MAX_SIDE:
         raise InvalidInputError(
-            f"panorama sides must lie in [2, {_MAX_SIDE}] pixels (OpenCV remap); got {(h, w)}"
+            f"panorama height must lie in [{_MIN_HEIGHT}, {_MAX_SIDE}] and width in "
+            f"[2, {_MAX_SIDE}] pixels (OpenCV remap); got (H, W) = {(h, w)}"
         )
     return h, w
 
@@ -398,12 +414,51 @@ def _fill_value(fill: object, dtype: np.dtype[Any]) -> float:
     return value
 
 
-def _pad_poles(pano: NDArray[Any]) -> NDArray[Any]:
-    """The panorama with ``POLE_PAD`` rows reflected across each pole added."""
+def _pole_strips(pano: NDArray[Any]) -> NDArray[Any]:
+    """The rows around both poles, ``(2·(POLE_PAD + _STRIP_ROWS), W[, C])``.
+
+    Top strip: rows −2, −1 (rows 1, 0 reflected across the zenith, i.e. shifted by half a
+    turn of longitude), then rows 0 … 3. Bottom strip: rows H−4 … H−1, then H, H+1 (rows
+    H−1, H−2 reflected across the nadir). A sample at OpenCV row ``y`` near the zenith is at
+    strip row ``y + 2``; near the nadir at ``y − (H − 4) + 6``.
+    """
     shift = pano.shape[1] // 2
     top = np.roll(pano[POLE_PAD - 1 :: -1], shift, axis=1)
     bottom = np.roll(pano[: -POLE_PAD - 1 : -1], shift, axis=1)
-    return np.ascontiguousarray(np.concatenate([top, pano, bottom], axis=0))
+    return np.ascontiguousarray(
+        np.concatenate([top, pano[:_STRIP_ROWS], pano[-_STRIP_ROWS:], bottom], axis=0)
+    )
+
+
+def _strip_layout(
+    x: NDArray[np.float32], y: NDArray[np.float32]
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Lay out a list of sample positions as remap tables of ``_STRIP_WIDTH`` columns."""
+    rows = -(-x.size // _STRIP_WIDTH)
+    out_x = np.zeros(rows * _STRIP_WIDTH, dtype=np.float32)
+    out_y = np.full(rows * _STRIP_WIDTH, float(POLE_PAD), dtype=np.float32)
+    out_x[: x.size] = x
+    out_y[: y.size] = y
+    return out_x.reshape(rows, _STRIP_WIDTH), out_y.reshape(rows, _STRIP_WIDTH)
+
+
+def _remap_channels(
+    src: NDArray[Any], map_x: NDArray[np.float32], map_y: NDArray[np.float32], flag: int
+) -> NDArray[Any]:
+    """``cv2.remap`` with longitude wrap, any channel count (groups of at most four)."""
+    import cv2
+
+    if map_x.size == 0:
+        return np.empty(map_x.shape + src.shape[2:], dtype=src.dtype)
+
+    def one(channels: NDArray[Any]) -> NDArray[Any]:
+        out: NDArray[Any] = cv2.remap(channels, map_x, map_y, flag, borderMode=cv2.BORDER_WRAP)
+        return out if out.ndim == channels.ndim else out[..., None]
+
+    if src.ndim == 2 or src.shape[2] <= 4:
+        return one(src)
+    parts = [one(np.ascontiguousarray(src[..., k : k + 4])) for k in range(0, src.shape[2], 4)]
+    return np.concatenate(parts, axis=2)
 
 
 # -- camera samplers --------------------------------------------------------------------
