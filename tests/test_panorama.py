@@ -114,6 +114,20 @@ def test_views_through_the_poles_are_continuous(pitch, roll):
     assert angle_between(view.image, expected).max() <= TOLERANCE["linear"]
 
 
+def test_many_samples_near_a_pole():
+    # A coarse panorama (H = 8) seen straight up by a 120×100 view: most samples lie
+    # within 1.5 rows of the zenith, more than one row of the pole-strip tables (4096).
+    height = 8
+    pixel = math.pi / height
+    cam = pf.Pinhole.from_degrees(120, 100, vfov_deg=60, pitch_deg=90)
+    maps = pf.render_maps(cam, (height, 2 * height), yaw=0.2)
+    assert maps._polar_index.size > 4096
+    view = maps.apply(direction_panorama(height, np.float64))
+    expected, _ = expected_directions(cam, 0.2)
+    # Interpolated unit vectors a coarse pixel apart: the chord term dominates.
+    assert angle_between(view.image, expected).max() <= math.sqrt(2) * pixel / 64 + pixel**2 / 4
+
+
 def test_longitude_wraps_across_the_seam():
     cam = pf.Pinhole.from_degrees(32, 16, vfov_deg=30)
     view = pf.render(DIRECTIONS, cam, yaw=math.pi)  # looking at the seam (−Z)
