@@ -264,3 +264,21 @@ def test_fisheye_views_and_16_bit_panoramas(tmp_path):
         # Pixels the camera cannot see: 0 in the image, invalid in the field.
         assert (image[~expected.valid] == 0).all()
         assert not (field.valid & ~expected.valid).any()
+
+
+def test_a_panorama_that_cannot_be_rendered_is_reported(tmp_path, panoramas, monkeypatch, capsys):
+    real = ds.make_view
+
+    def picky(panorama, camera, yaw, **kwargs):
+        if panorama[0, 0, 0] == first_pixel:
+            raise pf.InvalidInputError("panorama width must lie in [2, 32763] pixels")
+        return real(panorama, camera, yaw, **kwargs)
+
+    first_pixel = pf.read_image(panoramas / "scene1.png")[0, 0, 0]
+    assert pf.read_image(panoramas / "scene0.png")[0, 0, 0] != first_pixel
+    monkeypatch.setattr(ds, "make_view", picky)
+    out = tmp_path / "out"
+    assert run_cli(panoramas, out) == 1
+    err = capsys.readouterr().err
+    assert "skipped scene1.png: cannot render view 0 (panorama width must lie in" in err
+    assert [r["panorama"] for r in manifest(out)] == ["scene0.png"] * 3

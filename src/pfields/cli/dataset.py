@@ -260,13 +260,16 @@ def _render_panorama(
     done = 0
     for index in indices:
         camera, yaw = view_camera(config, Path(path).stem, index)
-        image, field = make_view(
-            panorama,
-            camera,
-            yaw,
-            interpolation=config.interpolation,
-            field_dtype=config.field_dtype,
-        )
+        try:
+            image, field = make_view(
+                panorama,
+                camera,
+                yaw,
+                interpolation=config.interpolation,
+                field_dtype=config.field_dtype,
+            )
+        except PFieldsError as error:  # e.g. a panorama too large for OpenCV's remap
+            return name, done, f"cannot render view {index} ({error})"
         record = view_record(config, name, index, camera, yaw)
         _write_view(Path(out_dir), record, image, field, camera)
         done += 1
