@@ -270,12 +270,11 @@ def test_a_panorama_that_cannot_be_rendered_is_reported(tmp_path, panoramas, mon
     real = ds.make_view
 
     def picky(panorama, camera, yaw, **kwargs):
-        if panorama[0, 0, 0] == first_pixel:
+        if np.array_equal(panorama, refused):
             raise pf.InvalidInputError("panorama width must lie in [2, 32763] pixels")
         return real(panorama, camera, yaw, **kwargs)
 
-    first_pixel = pf.read_image(panoramas / "scene1.png")[0, 0, 0]
-    assert pf.read_image(panoramas / "scene0.png")[0, 0, 0] != first_pixel
+    refused = pf.read_image(panoramas / "scene1.png")
     monkeypatch.setattr(ds, "make_view", picky)
     out = tmp_path / "out"
     assert run_cli(panoramas, out) == 1
