@@ -185,7 +185,8 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
     ``lat = atan2(−dy, √(dx² + dz²))`` and the panorama position
     ``(W/2 + W·lon/2π, H/2 − H·lat/π)``. Everything is computed in float64 and rounded
     once to float32: at ``x ≈ 2¹⁴`` the rounding is ``< 10⁻³`` px. OpenCV then quantises
-    the sub-pixel position of integer images to 1/32 px (at most 1/64 px off).
+    the interpolation weights to 1/32 px (at most 1/64 px off; OpenCV 5 keeps exact
+    weights for float32 images).
     """
     cam = _check_camera(camera)
     shape = _check_shape(panorama_shape)
