@@ -302,6 +302,22 @@ def test_agrees_with_py360convert_e2p(hfov_deg, vfov_deg, yaw_deg, pitch_deg, ro
     assert angle_between(ours, theirs).max() <= math.sqrt(2) * pixel / 32 + pixel**2 / 4
 
 
+def test_agrees_with_py360convert_through_the_interop_module():
+    # pfields.interop.py360convert (another branch) converts e2p's arguments; when both it
+    # and py360convert are present, its camera renders e2p's view.
+    py360convert = pytest.importorskip("py360convert")
+    interop = pytest.importorskip("pfields.interop.py360convert")
+    args = {"fov_deg": (80, 60), "u_deg": -150, "v_deg": 25, "out_hw": (48, 64), "in_rot_deg": -30}
+    cam, yaw = interop.camera_from_e2p(**args)
+    pano = direction_panorama(128)
+    theirs = py360convert.e2p(
+        pano, args["fov_deg"], args["u_deg"], args["v_deg"], args["out_hw"], args["in_rot_deg"]
+    )
+    ours = pf.render(pano, cam, yaw=yaw).image
+    pixel = math.pi / 128
+    assert angle_between(ours, theirs).max() <= math.sqrt(2) * pixel / 32 + pixel**2 / 4
+
+
 def test_agrees_with_py360convert_on_a_real_image(axes):
     py360convert = pytest.importorskip("py360convert")
     h = w = 64
