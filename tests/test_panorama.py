@@ -460,6 +460,14 @@ def test_maps_are_reusable_and_match_render():
         maps.apply(np.zeros((32, 64, 3), np.float32))
 
 
+def test_strided_panoramas_render_like_contiguous_ones():
+    pano = pf.synthetic_panorama(128, 64, seed=2)
+    cam = pf.Pinhole.from_degrees(16, 12, vfov_deg=60, pitch_deg=85, roll_deg=10)
+    for strided in (pano[..., ::-1], pano[:, ::-1], np.asfortranarray(pano), pano[..., :2]):
+        expected = pf.render(np.ascontiguousarray(strided), cam, yaw=0.3).image
+        np.testing.assert_array_equal(pf.render(strided, cam, yaw=0.3).image, expected)
+
+
 def test_render_does_not_write_into_the_panorama():
     pano = DIRECTIONS.copy()
     pf.render(pano, pf.Pinhole.from_degrees(8, 8, vfov_deg=170, pitch_deg=89), yaw=3.0)
@@ -589,6 +597,23 @@ def test_sampling_is_deterministic_and_ranges_override():
     assert all(c.roll == 0.1 for c in a)
     assert all(abs(c.cx - 160) <= 32 and abs(c.cy - 160) <= 32 for c in a)
     assert len({c.cx for c in a}) == 5
+
+
+@given(
+    roll=st.tuples(st.floats(-3, 3), st.floats(-3, 3)).map(sorted),
+    pitch=st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5)).map(sorted),
+    vfov=st.tuples(st.floats(0.1, 3.0), st.floats(0.1, 3.0)).map(sorted),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_samples_lie_in_their_ranges(roll, pitch, vfov, seed):
+    cams = pf.sample_cameras(
+        20, seed, width=16, height=12, roll_range=roll, pitch_range=pitch, vfov_range=vfov
+    )
+    r, p, v = _angles(cams)
+    assert ((r >= roll[0]) & (r <= roll[1])).all()
+    assert ((p >= pitch[0]) & (p <= pitch[1])).all()
+    # vfov goes through fy = H / (2 tan(v/2)) and back: equal to rounding.
+    assert ((v >= vfov[0] - 1e-12) & (v <= vfov[1] + 1e-12)).all()
 
 
 @pytest.mark.parametrize("model", ["unified", "equirectangular"])
