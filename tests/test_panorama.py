@@ -438,6 +438,11 @@ def test_unseen_pixels_are_filled_and_reported():
     assert (ints.image[~valid] == 255).all()
     assert (ints.image[valid] < 255).all()
     assert (pf.render(grey, cam).image[~valid] == 0).all()
+    for fill in (np.float32("nan"), float("nan"), -1.0):
+        filled = pf.render(DIRECTIONS, cam, fill=fill).image[~valid]
+        assert np.isnan(filled).all() if np.isnan(fill) else (filled == fill).all()
+    with pytest.raises(InvalidInputError, match="fill"):
+        pf.render(grey, cam, fill=float("nan"))
 
 
 def test_maps_are_reusable_and_match_render():

@@ -403,8 +403,8 @@ def _interpolation_flag(interpolation: object) -> int:
 def _fill_value(fill: object, dtype: np.dtype[Any]) -> float:
     if fill is None:
         return math.nan if dtype.kind == "f" else 0.0
-    if dtype.kind == "f" and isinstance(fill, float) and math.isnan(fill):
-        return fill
+    if dtype.kind == "f" and isinstance(fill, float | np.floating) and math.isnan(fill):
+        return math.nan
     value = check_finite("fill", fill)
     if dtype.kind == "u":
         top = np.iinfo(dtype).max
