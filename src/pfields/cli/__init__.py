@@ -14,7 +14,11 @@ from collections.abc import Sequence
 __all__ = ["main"]
 
 #: Sub-command modules, in the order ``pfields --help`` lists them.
-COMMANDS: tuple[str, ...] = ("dataset",)
+COMMANDS: tuple[str, ...] = (
+    "evaluate",
+    "calibrate",
+    "dataset",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

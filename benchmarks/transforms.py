@@ -1,0 +1,89 @@
+"""Benchmark: Homography and Resize of a 1920×1080 field and image, median ms.
+
+Run: ``python benchmarks/transforms.py [--repeat N]``. The floor is ``cv2.warpPerspective``
+of a 3-channel float32 image of the same size (bilinear), the cost of moving three
+numbers per pixel; a field warp moves three (latitude and the up vector) plus validity
+and the Jacobian, so the target is within 3× of it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import time
+from collections.abc import Callable
+
+import cv2
+import numpy as np
+
+import pfields as pf
+from pfields.transforms import HFlip, Homography, Resize
+
+WIDTH, HEIGHT = 1920, 1080
+
+
+def timings(functions: list[Callable[[], object]], repeat: int) -> list[list[float]]:
+    """Milliseconds per call; the functions take turns so that load hits all alike."""
+    for function in functions:
+        function()
+    times: list[list[float]] = [[] for _ in functions]
+    for _ in range(repeat):
+        for k, function in enumerate(functions):
+            start = time.perf_counter()
+            function()
+            times[k].append(1e3 * (time.perf_counter() - start))
+    return times
+
+
+def main(repeat: int) -> None:
+    cam = pf.Pinhole.from_degrees(WIDTH, HEIGHT, vfov_deg=60, roll_deg=5, pitch_deg=10)
+    field64 = pf.perspective_field(cam)
+    field32 = field64.astype(np.float32)
+    rng = np.random.default_rng(0)
+    image8 = rng.integers(0, 256, (HEIGHT, WIDTH, 3), dtype=np.uint8)
+    image32 = rng.random((HEIGHT, WIDTH, 3), dtype=np.float32)
+    warp = pf.transforms.random_perspective(rng, WIDTH, HEIGHT)
+    homography = Homography(warp.matrix, WIDTH, HEIGHT)
+    resize = Resize(640, 360)
+    # OpenCV pixel centres are integers: shift by half a pixel, pass the inverse map.
+    shift = np.array([[1.0, 0, 0.5], [0, 1.0, 0.5], [0, 0, 1.0]])
+    cv_inverse = np.linalg.inv(shift) @ np.linalg.inv(warp.matrix) @ shift
+    rows = [
+        (
+            "cv2.warpPerspective float32 ×3 (floor)",
+            lambda: cv2.warpPerspective(
+                image32, cv_inverse, (WIDTH, HEIGHT), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+            ),
+        ),
+        ("Homography.field float32", lambda: homography.field(field32)),
+        ("Homography.field float64", lambda: homography.field(field64)),
+        ("HFlip.field float32 (exact, reference)", lambda: HFlip().field(field32)),
+        ("Homography.image uint8 ×3", lambda: homography.image(image8)),
+        ("Homography.image float32 ×3", lambda: homography.image(image32)),
+        ("Resize(640, 360).field float32", lambda: resize.field(field32)),
+        ("Resize(640, 360).field float64", lambda: resize.field(field64)),
+        ("Resize(640, 360).image uint8 ×3", lambda: resize.image(image8)),
+        (
+            "perspective_field float32 (reference)",
+            lambda: pf.perspective_field(cam, dtype=np.float32),
+        ),
+    ]
+    print(
+        f"pfields {pf.__version__}, Python {platform.python_version()}, numpy {np.__version__}, "
+        f"OpenCV {cv2.__version__}, {platform.machine()}, {cv2.getNumThreads()} OpenCV threads"
+    )
+    print(f"{WIDTH}×{HEIGHT}, {repeat} runs each, taking turns\n")
+    times = timings([function for _, function in rows], repeat)
+    floor = statistics.median(times[0])
+    print(f"| {'operation':40} | {'median ms':>9} | {'min ms':>7} | {'× floor':>7} |")
+    print(f"|{'-' * 42}|{'-' * 11}|{'-' * 9}|{'-' * 9}|")
+    for (name, _), ts in zip(rows, times, strict=True):
+        ms = statistics.median(ts)
+        print(f"| {name:40} | {ms:9.2f} | {min(ts):7.2f} | {ms / floor:7.2f} |")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=15)
+    main(parser.parse_args().repeat)
