@@ -266,16 +266,18 @@ def _world_directions(
             for k in range(3)
         )
         return comps[0], comps[1], comps[2], None
-    xy = np.empty((i1 - i0, cam.width, 2))
-    xy[..., 0] = np.arange(cam.width) + 0.5
-    xy[..., 1] = (np.arange(i0, i1) + 0.5)[:, None]
+    shape = (i1 - i0, cam.width)
+    x = np.broadcast_to(np.arange(cam.width) + 0.5, shape)
+    y = np.broadcast_to((np.arange(i0, i1) + 0.5)[:, None], shape)
     with np.errstate(all="ignore"):
-        rays, valid = cam._unproject(xy)
-    valid = valid & np.isfinite(rays).all(axis=-1)
+        rx, ry, rz, valid = cam._unproject_c(x, y)
+    valid = valid & np.isfinite(rx) & np.isfinite(ry) & np.isfinite(rz)
     if not valid.all():
-        rays[~valid] = 0.0
-    d = rays @ rotation  # row vectors: d = Rᵀ r
-    return d[..., 0], d[..., 1], d[..., 2], valid
+        invalid = ~valid
+        rx, ry, rz = (np.where(invalid, 0.0, c) for c in (rx, ry, rz))
+    # d_k = Σ_j R[j, k] r_j (d = Rᵀ r)
+    d = tuple(rotation[0, k] * rx + rotation[1, k] * ry + rotation[2, k] * rz for k in range(3))
+    return d[0], d[1], d[2], valid
 
 
 def render(
