@@ -214,10 +214,16 @@ def test_bad_panoramas_are_reported_by_name_and_skipped(tmp_path, messy, panoram
 
 def test_make_view_is_render_plus_field():
     pano = pf.synthetic_panorama(128, 64)
-    cam = pf.UnifiedSpherical.from_fov(30, 20, 2.5, 1.2, roll=0.1)
+    cam = pf.UnifiedSpherical(40, 30, 10.0, 10.0, 20.0, 15.0, 1.5, roll=0.1)
     image, field = ds.make_view(pano, cam, 0.4, field_dtype="float64")
     np.testing.assert_array_equal(image, pf.render(pano, cam, yaw=0.4).image)
     assert_fields_close(field, pf.perspective_field(cam), up_atol=0.0, latitude_atol=0.0)
+    # ξ = 1.5: a disc of radius 10/√1.25 ≈ 8.9 px; outside it the image is 0 and the
+    # field invalid, at the same pixels.
+    assert 0 < field.valid.sum() < field.valid.size
+    view = pf.render(pano, cam, yaw=0.4)
+    np.testing.assert_array_equal(field.valid, view.valid)
+    assert (image[~view.valid] == 0).all()
     assert math.isnan(ds.general_vfov(pf.UnifiedSpherical(8, 8, 1.0, 1.0, 4.0, 4.0, 2.0)))
 
 
@@ -258,12 +264,9 @@ def test_fisheye_views_and_16_bit_panoramas(tmp_path):
         image = pf.read_image(out / r["image"])
         assert image.dtype == np.uint16
         assert image.shape == (40, 48)
-        field = pf.load_field(out / r["field"])
         expected = pf.render(deep, camera, yaw=r["yaw"], interpolation="nearest")
         np.testing.assert_array_equal(image, expected.image)
-        # Pixels the camera cannot see: 0 in the image, invalid in the field.
-        assert (image[~expected.valid] == 0).all()
-        assert not (field.valid & ~expected.valid).any()
+        assert pf.load_field(out / r["field"]).shape == (40, 48)
 
 
 def test_a_panorama_that_cannot_be_rendered_is_reported(tmp_path, panoramas, monkeypatch, capsys):
