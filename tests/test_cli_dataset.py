@@ -65,8 +65,7 @@ def test_writes_images_fields_and_manifest(tmp_path, panoramas):
         field = pf.load_field(out / r["field"])
         assert field.dtype == np.float32
         exact = pf.perspective_field(camera, dtype=np.float32)
-        # Loading renormalises float32 up vectors: 1 ulp (1.2e-7) of change at most.
-        np.testing.assert_allclose(field.up, exact.up, rtol=0, atol=2.5e-7)
+        np.testing.assert_array_equal(field.up, exact.up)  # the round trip is bit-exact
         np.testing.assert_array_equal(field.latitude, exact.latitude)
         np.testing.assert_array_equal(field.valid, exact.valid)
         # The image is the render of the panorama (PNG is lossless).
