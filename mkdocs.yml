@@ -22,6 +22,7 @@ nav:
   - Interop: interop.md
   - Calibration: calibration.md
   - Torch layer: torch.md
+  - Panoramas and training data: panoramas.md
   - Pictures: viz.md
   - Testing helpers: testing.md
   - Applications: applications.md

@@ -114,6 +114,20 @@ def test_views_through_the_poles_are_continuous(pitch, roll):
     assert angle_between(view.image, expected).max() <= TOLERANCE["linear"]
 
 
+def test_many_samples_near_a_pole():
+    # A coarse panorama (H = 8) seen straight up by a 120×100 view: most samples lie
+    # within 1.5 rows of the zenith, more than one row of the pole-strip tables (4096).
+    height = 8
+    pixel = math.pi / height
+    cam = pf.Pinhole.from_degrees(120, 100, vfov_deg=60, pitch_deg=90)
+    maps = pf.render_maps(cam, (height, 2 * height), yaw=0.2)
+    assert maps._polar_index.size > 4096
+    view = maps.apply(direction_panorama(height, np.float64))
+    expected, _ = expected_directions(cam, 0.2)
+    # Interpolated unit vectors a coarse pixel apart: the chord term dominates.
+    assert angle_between(view.image, expected).max() <= math.sqrt(2) * pixel / 64 + pixel**2 / 4
+
+
 def test_longitude_wraps_across_the_seam():
     cam = pf.Pinhole.from_degrees(32, 16, vfov_deg=30)
     view = pf.render(DIRECTIONS, cam, yaw=math.pi)  # looking at the seam (−Z)
@@ -143,6 +157,50 @@ def test_maps_are_precise_against_float64():
     assert np.abs(maps.map_x - x).max() < 2.5e-4
     assert np.abs(maps.map_y - y).max() < 2.5e-4
     assert maps.map_x.dtype == np.float32
+
+
+# -- laws: identity, yaw as a column shift, mirror symmetry ---------------------------------
+
+
+def test_the_panorama_camera_sees_the_panorama_itself():
+    pano = pf.synthetic_panorama(128, 64, seed=1)
+    for interpolation in ("nearest", "linear", "cubic"):
+        view = pf.render(pano, pf.Equirectangular.panorama(128, 64), interpolation=interpolation)
+        assert view.valid.all()
+        # Every map lands on a pixel centre (to ~1e-13 px): the identity.
+        np.testing.assert_array_equal(view.image, pano)
+
+
+@given(cam=cameras(min_size=4, max_size=24), k=st.integers(-300, 300), yaw=st.floats(-4, 4))
+def test_yaw_is_a_shift_of_panorama_columns(cam, k, yaw):
+    # Rolling the panorama right by k columns moves every longitude by k·2π/W, which a
+    # camera compensates by turning right by the same angle.
+    rng = np.random.default_rng(abs(k))
+    pano = rng.random((32, 64, 2)).astype(np.float64)
+    shifted = np.roll(pano, k, axis=1)
+    a = pf.render(shifted, cam, yaw=yaw + k * 2 * math.pi / 64, interpolation="linear")
+    b = pf.render(pano, cam, yaw=yaw, interpolation="linear")
+    np.testing.assert_array_equal(a.valid, b.valid)
+    # Identical but for the float32 rounding of the maps and 1/32 px quantisation: two
+    # positions within 1/32 px of each other sample values in [0, 1) differing by < 1/16.
+    assert np.nanmax(np.abs(a.image - b.image), initial=0.0) < 1 / 16
+
+
+@given(
+    cam=cameras(["pinhole", "unified"], min_size=4, max_size=24),
+    yaw=st.floats(-math.pi, math.pi),
+)
+def test_a_mirrored_world_is_a_mirrored_view(cam, yaw):
+    # Mirroring the world (x → −x) mirrors the panorama's columns, turns yaw into −yaw
+    # and flips the camera horizontally (cx → W − cx, roll → −roll, DESIGN.md §4 HFlip).
+    flipped = cam.replace(cx=cam.width - cam.cx, roll=-cam.roll)
+    a = pf.render(DIRECTIONS, cam, yaw=yaw)
+    b = pf.render(np.ascontiguousarray(DIRECTIONS[:, ::-1]), flipped, yaw=-yaw)
+    np.testing.assert_array_equal(a.valid, b.valid[:, ::-1])
+    # The mirrored panorama holds D(mirror(d)) at direction d: b sees a's values, mirrored.
+    mirrored = b.image[:, ::-1]
+    ok = a.valid
+    assert angle_between(a.image[ok], mirrored[ok]).max(initial=0.0) <= 2 * TOLERANCE["linear"]
 
 
 # -- named sign tests with the labelled-axes panorama --------------------------------------
@@ -240,6 +298,22 @@ def test_agrees_with_py360convert_e2p(hfov_deg, vfov_deg, yaw_deg, pitch_deg, ro
     ours = pf.render(pano, cam, yaw=math.radians(yaw_deg)).image
     # Both quantise positions to 1/32 px and interpolate linearly; e2p builds its
     # maps in float32 (~1e-4 px at this size): the directions agree to 1/32 px.
+    pixel = math.pi / 128
+    assert angle_between(ours, theirs).max() <= math.sqrt(2) * pixel / 32 + pixel**2 / 4
+
+
+def test_agrees_with_py360convert_through_the_interop_module():
+    # pfields.interop.py360convert (another branch) converts e2p's arguments; when both it
+    # and py360convert are present, its camera renders e2p's view.
+    py360convert = pytest.importorskip("py360convert")
+    interop = pytest.importorskip("pfields.interop.py360convert")
+    args = {"fov_deg": (80, 60), "u_deg": -150, "v_deg": 25, "out_hw": (48, 64), "in_rot_deg": -30}
+    cam, yaw = interop.camera_from_e2p(**args)
+    pano = direction_panorama(128)
+    theirs = py360convert.e2p(
+        pano, args["fov_deg"], args["u_deg"], args["v_deg"], args["out_hw"], args["in_rot_deg"]
+    )
+    ours = pf.render(pano, cam, yaw=yaw).image
     pixel = math.pi / 128
     assert angle_between(ours, theirs).max() <= math.sqrt(2) * pixel / 32 + pixel**2 / 4
 
@@ -364,6 +438,11 @@ def test_unseen_pixels_are_filled_and_reported():
     assert (ints.image[~valid] == 255).all()
     assert (ints.image[valid] < 255).all()
     assert (pf.render(grey, cam).image[~valid] == 0).all()
+    for fill in (np.float32("nan"), float("nan"), -1.0):
+        filled = pf.render(DIRECTIONS, cam, fill=fill).image[~valid]
+        assert np.isnan(filled).all() if np.isnan(fill) else (filled == fill).all()
+    with pytest.raises(InvalidInputError, match="fill"):
+        pf.render(grey, cam, fill=float("nan"))
 
 
 def test_maps_are_reusable_and_match_render():
@@ -386,6 +465,14 @@ def test_maps_are_reusable_and_match_render():
         maps.apply(np.zeros((32, 64, 3), np.float32))
 
 
+def test_strided_panoramas_render_like_contiguous_ones():
+    pano = pf.synthetic_panorama(128, 64, seed=2)
+    cam = pf.Pinhole.from_degrees(16, 12, vfov_deg=60, pitch_deg=85, roll_deg=10)
+    for strided in (pano[..., ::-1], pano[:, ::-1], np.asfortranarray(pano), pano[..., :2]):
+        expected = pf.render(np.ascontiguousarray(strided), cam, yaw=0.3).image
+        np.testing.assert_array_equal(pf.render(strided, cam, yaw=0.3).image, expected)
+
+
 def test_render_does_not_write_into_the_panorama():
     pano = DIRECTIONS.copy()
     pf.render(pano, pf.Pinhole.from_degrees(8, 8, vfov_deg=170, pitch_deg=89), yaw=3.0)
@@ -398,7 +485,8 @@ def test_render_does_not_write_into_the_panorama():
         ({"panorama": [[1, 2]]}, InvalidTypeError, "numpy array"),
         ({"panorama": np.zeros((8, 16), np.int32)}, InvalidTypeError, "uint8, uint16"),
         ({"panorama": np.zeros((8, 16, 3, 1), np.uint8)}, InvalidInputError, r"\(H, W\)"),
-        ({"panorama": np.zeros((8, 1), np.uint8)}, InvalidInputError, "sides"),
+        ({"panorama": np.zeros((8, 1), np.uint8)}, InvalidInputError, "width"),
+        ({"panorama": np.zeros((3, 6), np.uint8)}, InvalidInputError, "height"),
         ({"camera": "pinhole"}, InvalidTypeError, "camera"),
         ({"yaw": float("nan")}, InvalidInputError, "yaw"),
         ({"interpolation": "bicubic"}, InvalidInputError, "interpolation"),
@@ -514,6 +602,23 @@ def test_sampling_is_deterministic_and_ranges_override():
     assert all(c.roll == 0.1 for c in a)
     assert all(abs(c.cx - 160) <= 32 and abs(c.cy - 160) <= 32 for c in a)
     assert len({c.cx for c in a}) == 5
+
+
+@given(
+    roll=st.tuples(st.floats(-3, 3), st.floats(-3, 3)).map(sorted),
+    pitch=st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5)).map(sorted),
+    vfov=st.tuples(st.floats(0.1, 3.0), st.floats(0.1, 3.0)).map(sorted),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_samples_lie_in_their_ranges(roll, pitch, vfov, seed):
+    cams = pf.sample_cameras(
+        20, seed, width=16, height=12, roll_range=roll, pitch_range=pitch, vfov_range=vfov
+    )
+    r, p, v = _angles(cams)
+    assert ((r >= roll[0]) & (r <= roll[1])).all()
+    assert ((p >= pitch[0]) & (p <= pitch[1])).all()
+    # vfov goes through fy = H / (2 tan(v/2)) and back: equal to rounding.
+    assert ((v >= vfov[0] - 1e-12) & (v <= vfov[1] + 1e-12)).all()
 
 
 @pytest.mark.parametrize("model", ["unified", "equirectangular"])

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from ._checks import check_finite, check_size
 from .cameras import Camera, Equirectangular, Pinhole, UnifiedSpherical, camera_from_world
-from .conventions import OPENCV_OFFSET, pixel_centers
+from .conventions import OPENCV_OFFSET
 from .errors import InvalidInputError, InvalidTypeError
 
 __all__ = [
@@ -42,11 +42,19 @@ Interpolation = Literal["nearest", "linear", "cubic"]
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 
-#: Rows added above and below the panorama (reflected across the pole) before remapping;
-#: two rows cover the four taps of cubic interpolation.
+#: Rows reflected across each pole for samples near it; two rows cover the four taps of
+#: cubic interpolation.
 POLE_PAD = 2
+#: Rows of the panorama itself in each pole strip (the taps of samples within them).
+_STRIP_ROWS = 4
+#: Samples per row of the pole-strip remap (OpenCV limits image sides to 2¹⁵ − 1).
+_STRIP_WIDTH = 4096
+#: View pixels per block while building maps (bounds float64 temporaries).
+_BLOCK = 1 << 15
 #: OpenCV's remap addresses the source with 16-bit integers.
 _MAX_SIDE = 32767 - 2 * POLE_PAD
+#: The pole strips need four rows of panorama.
+_MIN_HEIGHT = _STRIP_ROWS
 _DTYPES = (np.dtype(np.uint8), np.dtype(np.uint16), np.dtype(np.float32), np.dtype(np.float64))
 _INTERPOLATIONS = ("nearest", "linear", "cubic")
 
@@ -99,6 +107,9 @@ class RenderMaps:
     yaw: float
     _cv_x: NDArray[np.float32] = dataclasses.field(repr=False)
     _cv_y: NDArray[np.float32] = dataclasses.field(repr=False)
+    _polar_index: NDArray[np.intp] = dataclasses.field(repr=False)
+    _polar_x: NDArray[np.float32] = dataclasses.field(repr=False)
+    _polar_y: NDArray[np.float32] = dataclasses.field(repr=False)
 
     def apply(
         self,
@@ -133,27 +144,17 @@ class RenderMaps:
             )
         flag = _interpolation_flag(interpolation)
         fill_value = _fill_value(fill, pano.dtype)
-        return View(self._remap(_pad_poles(pano), flag, fill_value), self.valid)
+        return View(self._remap(pano, flag, fill_value), self.valid)
 
-    def _remap(self, padded: NDArray[Any], flag: int, fill_value: float) -> NDArray[Any]:
-        import cv2
-
-        def one(src: NDArray[Any]) -> NDArray[Any]:
-            out: NDArray[Any] = cv2.remap(
-                src, self._cv_x, self._cv_y, flag, borderMode=cv2.BORDER_WRAP
-            )
-            return out
-
-        channels = padded.shape[2] if padded.ndim == 3 else 0
-        if channels <= 4:
-            image = one(padded)
-            if channels == 1 and image.ndim == 2:
-                image = image[..., None]
-        else:
-            parts = [
-                one(np.ascontiguousarray(padded[..., k : k + 4])) for k in range(0, channels, 4)
-            ]
-            image = np.concatenate([p if p.ndim == 3 else p[..., None] for p in parts], axis=2)
+    def _remap(self, pano: NDArray[Any], flag: int, fill_value: float) -> NDArray[Any]:
+        image = np.ascontiguousarray(_remap_channels(pano, self._cv_x, self._cv_y, flag))
+        count = self._polar_index.size
+        if count:
+            # Samples within 1.5 rows of a pole come from two small strips: the rows
+            # next to the pole plus the rows reflected across it (see _pole_strips).
+            polar = _remap_channels(_pole_strips(pano), self._polar_x, self._polar_y, flag)
+            flat = image.reshape(image.shape[0] * image.shape[1], -1)
+            flat[self._polar_index] = polar.reshape(-1, flat.shape[1])[:count]
         if not self.valid.all():
             image[~self.valid] = fill_value
         return image
@@ -184,33 +185,53 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
     ``lat = atan2(−dy, √(dx² + dz²))`` and the panorama position
     ``(W/2 + W·lon/2π, H/2 − H·lat/π)``. Everything is computed in float64 and rounded
     once to float32: at ``x ≈ 2¹⁴`` the rounding is ``< 10⁻³`` px. OpenCV then quantises
-    the sub-pixel position of integer images to 1/32 px (at most 1/64 px off).
+    the interpolation weights to 1/32 px (at most 1/64 px off; OpenCV 5 keeps exact
+    weights for float32 images).
     """
     cam = _check_camera(camera)
     shape = _check_shape(panorama_shape)
     yaw_value = check_finite("yaw", yaw)
     height, width = shape
     rotation = camera_from_world(cam.roll, cam.pitch, yaw_value)
-    dx, dy, dz, valid = _world_directions(cam, rotation)
-    # float64 throughout; the casts to float32 are the only roundings.
-    x = np.arctan2(dx, dz)
-    x *= width / (2.0 * math.pi)
-    x += width / 2.0
-    y = np.arctan2(-dy, np.sqrt(dx * dx + dz * dz))
-    y *= -height / math.pi
-    y += height / 2.0
-    map_x, map_y = x.astype(np.float32), y.astype(np.float32)
-    # OpenCV addresses pixel centres at integers; the padded panorama has POLE_PAD more rows.
+    h, w = cam.height, cam.width
+    map_x = np.empty((h, w), dtype=np.float32)
+    map_y = np.empty((h, w), dtype=np.float32)
+    valid = np.ones((h, w), dtype=bool)
+    rows = max(1, _BLOCK // w)
+    for i0 in range(0, h, rows):  # blocks of rows bound the float64 temporaries
+        i1 = min(h, i0 + rows)
+        dx, dy, dz, ok = _world_directions(cam, rotation, i0, i1)
+        # float64 throughout; the stores into float32 are the only roundings.
+        x = np.arctan2(dx, dz)
+        x *= width / (2.0 * math.pi)
+        x += width / 2.0
+        y = np.arctan2(-dy, np.sqrt(dx * dx + dz * dz))
+        y *= -height / math.pi
+        y += height / 2.0
+        map_x[i0:i1] = x
+        map_y[i0:i1] = y
+        if ok is not None:
+            valid[i0:i1] = ok
+    # OpenCV addresses pixel centres at integers.
     cv_x = map_x - np.float32(OPENCV_OFFSET)
-    cv_y = map_y + np.float32(POLE_PAD - OPENCV_OFFSET)
-    if valid is None:
-        valid = np.ones((cam.height, cam.width), dtype=bool)
-    elif not valid.all():
+    cv_y = map_y - np.float32(OPENCV_OFFSET)
+    if not valid.all():
         invalid = ~valid
         map_x[invalid] = np.nan
         map_y[invalid] = np.nan
         cv_x[invalid] = 0.0
-        cv_y[invalid] = POLE_PAD
+        cv_y[invalid] = 1.0
+    # Interior samples (every tap, even cubic's rows y−1 … y+2, inside the panorama) are
+    # remapped from the panorama itself; the rest from the pole strips.
+    top = cv_y < 1.0
+    bottom = cv_y >= height - 2.0
+    polar_index = np.flatnonzero(top | bottom)
+    strip_y = np.where(
+        top.ravel()[polar_index],
+        cv_y.ravel()[polar_index] + np.float32(POLE_PAD),
+        cv_y.ravel()[polar_index] + np.float32(2 * (_STRIP_ROWS + POLE_PAD) - POLE_PAD - height),
+    )
+    polar_x, polar_y = _strip_layout(cv_x.ravel()[polar_index], strip_y)
     return RenderMaps(
         map_x=_readonly(map_x),
         map_y=_readonly(map_y),
@@ -220,36 +241,43 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
         yaw=yaw_value,
         _cv_x=_readonly(cv_x),
         _cv_y=_readonly(cv_y),
+        _polar_index=_readonly(polar_index),
+        _polar_x=_readonly(polar_x),
+        _polar_y=_readonly(polar_y),
     )
 
 
 def _world_directions(
-    cam: Camera, rotation: NDArray[np.float64]
+    cam: Camera, rotation: NDArray[np.float64], i0: int, i1: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], BoolArray | None]:
-    """World directions (not normalised) of the view's pixel centres, and their validity.
+    """World directions (not normalised) of the pixel centres of rows ``i0:i1``, and validity.
 
     ``d = Rᵀ r``. A pinhole ray is ``(xn, yn, 1)`` up to scale, so ``d`` is a sum of a
-    per-column and a per-row term (two broadcasts per component, no unit rays needed:
+    per-column and a per-row term (one broadcast add per component, no unit rays needed:
     longitude and latitude do not depend on the length). Other models unproject.
     ``valid`` is None when every pixel is valid.
     """
     if type(cam) is Pinhole:
         xn = ((np.arange(cam.width) + 0.5) - cam.cx) / cam.fx
-        yn = ((np.arange(cam.height) + 0.5) - cam.cy) / cam.fy
+        yn = ((np.arange(i0, i1) + 0.5) - cam.cy) / cam.fy
         # d_k = R[0, k]·xn + R[1, k]·yn + R[2, k]
         comps = tuple(
             np.add.outer(rotation[1, k] * yn + rotation[2, k], rotation[0, k] * xn)
             for k in range(3)
         )
         return comps[0], comps[1], comps[2], None
-    xy = pixel_centers(cam.width, cam.height).astype(np.float64, copy=False)
+    shape = (i1 - i0, cam.width)
+    x = np.broadcast_to(np.arange(cam.width) + 0.5, shape)
+    y = np.broadcast_to((np.arange(i0, i1) + 0.5)[:, None], shape)
     with np.errstate(all="ignore"):
-        rays, valid = cam._unproject(xy)
-    valid = valid & np.isfinite(rays).all(axis=-1)
+        rx, ry, rz, valid = cam._unproject_c(x, y)
+    valid = valid & np.isfinite(rx) & np.isfinite(ry) & np.isfinite(rz)
     if not valid.all():
-        rays[~valid] = 0.0
-    d = rays @ rotation  # row vectors: d = Rᵀ r
-    return d[..., 0], d[..., 1], d[..., 2], valid
+        invalid = ~valid
+        rx, ry, rz = (np.where(invalid, 0.0, c) for c in (rx, ry, rz))
+    # d_k = Σ_j R[j, k] r_j (d = Rᵀ r)
+    d = tuple(rotation[0, k] * rx + rotation[1, k] * ry + rotation[2, k] * rz for k in range(3))
+    return d[0], d[1], d[2], valid
 
 
 def render(
@@ -267,7 +295,7 @@ def render(
     panorama : ndarray, shape (H, W) or (H, W, C)
         360° × 180° equirectangular image (:meth:`pfields.Equirectangular.panorama`:
         column 0 at longitude −π, row 0 at the zenith); uint8, uint16, float32 or
-        float64, any number of channels. Usually ``W = 2H``.
+        float64, any number of channels. Usually ``W = 2H``; ``H ≥ 4``.
     camera : Camera
         Any pfields camera model, including :class:`pfields.Warped`; the view has its
         size, roll and pitch.
@@ -292,8 +320,10 @@ def render(
     top (below the bottom) are the panorama's first (last) rows reflected across the
     pole, i.e. shifted by half a turn of longitude, so interpolation is continuous
     through the zenith and nadir (exact for even ``W``; odd ``W`` is off by half a column
-    in those padded rows). See :func:`render_maps` for the maps and their precision; to
-    render many panoramas of one size from one camera, build the maps once.
+    in those rows). Only samples within 1.5 rows of a pole use them: they are remapped
+    from two small strips, the rest straight from the panorama (no copy of it).
+    See :func:`render_maps` for the maps and their precision; to render many panoramas
+    of one size from one camera, build the maps once.
 
     Examples
     --------
@@ -336,9 +366,10 @@ def _check_shape(shape: Sequence[int]) -> tuple[int, int]:
         )
     h = check_size("panorama height", values[0])
     w = check_size("panorama width", values[1])
-    if w < 2 or max(h, w) > _MAX_SIDE:
+    if w < 2 or h < _MIN_HEIGHT or max(h, w) > _MAX_SIDE:
         raise InvalidInputError(
-            f"panorama sides must lie in [2, {_MAX_SIDE}] pixels (OpenCV remap); got {(h, w)}"
+            f"panorama height must lie in [{_MIN_HEIGHT}, {_MAX_SIDE}] and width in "
+            f"[2, {_MAX_SIDE}] pixels (OpenCV remap); got (H, W) = {(h, w)}"
         )
     return h, w
 
@@ -374,8 +405,8 @@ def _interpolation_flag(interpolation: object) -> int:
 def _fill_value(fill: object, dtype: np.dtype[Any]) -> float:
     if fill is None:
         return math.nan if dtype.kind == "f" else 0.0
-    if dtype.kind == "f" and isinstance(fill, float) and math.isnan(fill):
-        return fill
+    if dtype.kind == "f" and isinstance(fill, float | np.floating) and math.isnan(fill):
+        return math.nan
     value = check_finite("fill", fill)
     if dtype.kind == "u":
         top = np.iinfo(dtype).max
@@ -386,12 +417,51 @@ def _fill_value(fill: object, dtype: np.dtype[Any]) -> float:
     return value
 
 
-def _pad_poles(pano: NDArray[Any]) -> NDArray[Any]:
-    """The panorama with ``POLE_PAD`` rows reflected across each pole added."""
+def _pole_strips(pano: NDArray[Any]) -> NDArray[Any]:
+    """The rows around both poles, ``(2·(POLE_PAD + _STRIP_ROWS), W[, C])``.
+
+    Top strip: rows −2, −1 (rows 1, 0 reflected across the zenith, i.e. shifted by half a
+    turn of longitude), then rows 0 … 3. Bottom strip: rows H−4 … H−1, then H, H+1 (rows
+    H−1, H−2 reflected across the nadir). A sample at OpenCV row ``y`` near the zenith is at
+    strip row ``y + 2``; near the nadir at ``y − (H − 4) + 6``.
+    """
     shift = pano.shape[1] // 2
     top = np.roll(pano[POLE_PAD - 1 :: -1], shift, axis=1)
     bottom = np.roll(pano[: -POLE_PAD - 1 : -1], shift, axis=1)
-    return np.ascontiguousarray(np.concatenate([top, pano, bottom], axis=0))
+    return np.ascontiguousarray(
+        np.concatenate([top, pano[:_STRIP_ROWS], pano[-_STRIP_ROWS:], bottom], axis=0)
+    )
+
+
+def _strip_layout(
+    x: NDArray[np.float32], y: NDArray[np.float32]
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Lay out a list of sample positions as remap tables of ``_STRIP_WIDTH`` columns."""
+    rows = -(-x.size // _STRIP_WIDTH)
+    out_x = np.zeros(rows * _STRIP_WIDTH, dtype=np.float32)
+    out_y = np.full(rows * _STRIP_WIDTH, float(POLE_PAD), dtype=np.float32)
+    out_x[: x.size] = x
+    out_y[: y.size] = y
+    return out_x.reshape(rows, _STRIP_WIDTH), out_y.reshape(rows, _STRIP_WIDTH)
+
+
+def _remap_channels(
+    src: NDArray[Any], map_x: NDArray[np.float32], map_y: NDArray[np.float32], flag: int
+) -> NDArray[Any]:
+    """``cv2.remap`` with longitude wrap, any channel count (groups of at most four)."""
+    import cv2
+
+    if map_x.size == 0:
+        return np.empty(map_x.shape + src.shape[2:], dtype=src.dtype)
+
+    def one(channels: NDArray[Any]) -> NDArray[Any]:
+        out: NDArray[Any] = cv2.remap(channels, map_x, map_y, flag, borderMode=cv2.BORDER_WRAP)
+        return out if out.ndim == channels.ndim else out[..., None]
+
+    if src.ndim == 2 or src.shape[2] <= 4:
+        return one(src)
+    parts = [one(np.ascontiguousarray(src[..., k : k + 4])) for k in range(0, src.shape[2], 4)]
+    return np.concatenate(parts, axis=2)
 
 
 # -- camera samplers --------------------------------------------------------------------
@@ -665,7 +735,7 @@ def synthetic_panorama(width: int = 2048, height: int = 1024, seed: int = 0) -> 
     Notes
     -----
     The eye is :data:`EYE_HEIGHT` metres above a checkered ground plane (1 m squares, a
-    grid line every 5 m, contrast fading with distance against aliasing). 28 fluted
+    grid line 8 cm wide every 5 m, contrast fading with distance against aliasing). 28 fluted
     cylindrical pillars (4–30 m away) and 14 upright boxes with windows (28–70 m away)
     stand on it, each a vertical prism, so its silhouette edges are world verticals. A
     world direction hits a vertical prism at a horizontal distance ``D`` that depends
@@ -704,8 +774,8 @@ def synthetic_panorama(width: int = 2048, height: int = 1024, seed: int = 0) -> 
         gx = distance[:, None] * sin_lon[None, :] + 0.37
         gz = distance[:, None] * cos_lon[None, :] + 0.61
         checker = ((np.floor(gx) + np.floor(gz)) % 2).astype(np.float32)
-        line = (np.abs(gx / 5 - np.round(gx / 5)) < 0.02) | (
-            np.abs(gz / 5 - np.round(gz / 5)) < 0.02
+        line = (np.abs(gx - 5 * np.round(gx / 5)) < 0.04) | (
+            np.abs(gz - 5 * np.round(gz / 5)) < 0.04
         )
         fade = np.exp(-distance / 30.0).astype(np.float32)[:, None]
         value = 0.5 + fade * (0.18 * (2 * checker - 1)) - 0.3 * fade * line
