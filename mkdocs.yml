@@ -21,8 +21,8 @@ nav:
   - Metrics: metrics.md
   - Interop: interop.md
   - Calibration: calibration.md
-  - Torch layer: torch.md
   - Panoramas and training data: panoramas.md
+  - Torch layer: torch.md
   - Pictures: viz.md
   - Testing helpers: testing.md
   - Applications: applications.md

@@ -153,9 +153,16 @@ class Camera(abc.ABC):
 def _finish(
     values: NDArray[np.float64], valid: BoolArray, dtype: np.dtype[Any]
 ) -> tuple[FloatArray, BoolArray]:
-    valid = valid & np.isfinite(values).all(axis=-1)
-    values = np.where(valid[..., None], values, np.nan)
-    return values.astype(dtype, copy=False), valid
+    """Invalidate non-finite results, store NaN where invalid, cast to ``dtype``."""
+    valid = valid.copy()
+    for k in range(values.shape[-1]):  # faster than isfinite(values).all(axis=-1)
+        valid &= np.isfinite(values[..., k])
+    out = values.astype(dtype, copy=False)
+    if not valid.all():
+        if out is values:
+            out = out.copy()  # the kernels may return views of their inputs
+        out[~valid] = np.nan
+    return out, valid
 
 
 def check_orientation(roll: Any, pitch: Any) -> tuple[float, float]:
