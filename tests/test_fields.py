@@ -262,3 +262,12 @@ def test_warped_equirectangular_beyond_the_seam(method):
     # Finite differences err by up to ~2e-7 rad in the rows next to the base's poles.
     up_atol = 1e-9 if method == "closed_form" else 1e-6
     pft.assert_fields_close(field, expected, up_atol=up_atol, latitude_atol=1e-12)
+
+
+@given(cam=pft.cameras(models=("warped",), max_size=24))
+def test_strategy_warped_cameras_have_consistent_fields(cam):
+    assert isinstance(cam, pf.Warped)
+    closed = pf.perspective_field(cam)
+    fd = pf.perspective_field(cam, method="finite_difference")
+    both = closed.valid & fd.valid
+    pft.assert_fields_close(closed, fd, up_atol=1e-6, latitude_atol=1e-12, valid=both)

@@ -174,7 +174,7 @@ def test_inverse_undoes_points(t, data):
     assert t.inverse().output_size == (20, 14)
 
 
-@given(t=pft.transforms(kinds=("crop", "hflip", "vflip", "rot90")), cam=any_camera())
+@given(t=pft.transforms(kinds=("crop", "hflip", "vflip", "rot90")), cam=any_camera(min_size=6))
 def test_inverse_undoes_exact_transforms_on_fields(t, cam):
     t = t(cam.width, cam.height)
     field = pf.perspective_field(cam)

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from hypothesis import strategies as st
 
-from ..cameras import Camera, Equirectangular, Pinhole, UnifiedSpherical
+from ..cameras import Camera, Equirectangular, Pinhole, UnifiedSpherical, Warped
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, perspective_field
 
@@ -24,6 +24,8 @@ __all__ = [
 ]
 
 MODELS = ("pinhole", "unified", "equirectangular")
+#: Every model ``cameras`` can draw; ``"warped"`` is one of ``MODELS`` through a mild homography.
+ALL_MODELS = (*MODELS, "warped")
 
 
 def _range(name: str, value: tuple[float, float]) -> tuple[float, float]:
@@ -59,6 +61,9 @@ def _camera(
     xi: tuple[float, float],
 ) -> Camera:
     model = draw(st.sampled_from(list(models)))
+    warped = model == "warped"
+    if warped:
+        model = draw(st.sampled_from(list(MODELS)))
     width = draw(st.integers(min_size, max_size))
     height = draw(st.integers(min_size, max_size))
     r = draw(_angle(*roll))
@@ -67,16 +72,26 @@ def _camera(
     dx = draw(_angle(*principal_point)) * width
     dy = draw(_angle(*principal_point)) * height
     cx, cy = width / 2 + dx, height / 2 + dy
+    camera: Camera
     if model == "pinhole":
-        return Pinhole.from_fov(width, height, v, roll=r, pitch=p, cx=cx, cy=cy)
-    if model == "unified":
+        camera = Pinhole.from_fov(width, height, v, roll=r, pitch=p, cx=cx, cy=cy)
+    elif model == "unified":
         x = draw(_angle(*xi))
-        return UnifiedSpherical.from_fov(width, height, v, x, roll=r, pitch=p, cx=cx, cy=cy)
-    # An equirectangular view covering ``v`` vertically, square pixels, and at most 360°
-    # of longitude: pixels beyond ±180° would repeat directions (and a Warped camera
-    # over them evaluates its homography's Jacobian on the wrong side of the seam).
-    f = max(height / v, (width / 2 + abs(dx)) / math.pi * (1 + 1e-9))
-    return Equirectangular(width, height, f, f, cx, cy, roll=r, pitch=p)
+        camera = UnifiedSpherical.from_fov(width, height, v, x, roll=r, pitch=p, cx=cx, cy=cy)
+    else:
+        # An equirectangular view covering ``v`` vertically, square pixels, and at most
+        # 360° of longitude: pixels beyond ±180° would repeat directions.
+        f = max(height / v, (width / 2 + abs(dx)) / math.pi * (1 + 1e-9))
+        camera = Equirectangular(width, height, f, f, cx, cy, roll=r, pitch=p)
+    if warped:
+        # A mild homography of the same size (shrinks to the identity).
+        small = st.floats(-0.1, 0.1, allow_nan=False)
+        a, b, c, d = (draw(small) for _ in range(4))
+        tx, ty = draw(small) * width, draw(small) * height
+        gx, gy = draw(small) / width, draw(small) / height
+        matrix = np.array([[1 + a, b, tx], [c, 1 + d, ty], [gx, gy, 1.0]])
+        camera = Warped(camera, matrix, width, height)
+    return camera
 
 
 def cameras(
@@ -94,8 +109,9 @@ def cameras(
 
     Parameters
     ----------
-    models : sequence of {"pinhole", "unified", "equirectangular"}
-        Models to draw from (shrinks toward the first).
+    models : sequence of {"pinhole", "unified", "equirectangular", "warped"}
+        Models to draw from (shrinks toward the first). ``"warped"`` draws one of the
+        other three through a mild homography of the same size (``pfields.Warped``).
     min_size, max_size : int
         Range of width and height in pixels.
     roll, pitch, vfov : (float, float)
@@ -114,9 +130,11 @@ def cameras(
         defaults, ``Pinhole.from_fov(2, 2, 1.0)`` (hypothesis' simplest float in the
         vfov range is 1 radian; ξ shrinks to 0).
     """
-    unknown = [m for m in models if m not in MODELS]
+    unknown = [m for m in models if m not in ALL_MODELS]
     if unknown or not models:
-        raise InvalidInputError(f"models must be a non-empty subset of {MODELS}; got {models!r}")
+        raise InvalidInputError(
+            f"models must be a non-empty subset of {ALL_MODELS}; got {models!r}"
+        )
     if not 1 <= min_size <= max_size:
         raise InvalidInputError(f"need 1 ≤ min_size ≤ max_size; got {min_size}, {max_size}")
     return _camera(
