@@ -54,4 +54,4 @@ def test_demo_rejects_a_bad_size(tmp_path):
         timeout=60,
     )
     assert result.returncode == 2
-    assert "size must look like 320x240" in result.stderr
+    assert "size must be WIDTHxHEIGHT" in result.stderr

@@ -281,6 +281,25 @@ def pinhole_residuals(
 # -- unified: residuals with the analytic Jacobian -------------------------------------------
 
 
+def _masked_residuals(
+    samples: Samples, ux: F64, uy: F64, n: F64, c: F64, valid: NDArray[np.bool_]
+) -> F64:
+    """Weighted residuals from a predicted up ``(ux, uy)`` and latitude ``atan2(n, c)``.
+
+    Pixels the camera cannot see get ``INVISIBLE_RESIDUAL``.
+    """
+    obs = samples.up
+    with np.errstate(invalid="ignore"):
+        e_up = np.where(
+            valid,
+            np.arctan2(obs[:, 0] * uy - obs[:, 1] * ux, obs[:, 0] * ux + obs[:, 1] * uy),
+            INVISIBLE_RESIDUAL,
+        )
+        e_lat = np.where(valid, np.arctan2(n, c) - samples.latitude, INVISIBLE_RESIDUAL)
+    out: F64 = np.concatenate([samples.sqrt_up * e_up, samples.sqrt_latitude * e_lat])
+    return out
+
+
 def unified_residuals(
     problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
 ) -> tuple[F64, F64 | None]:
@@ -333,15 +352,7 @@ def unified_residuals(
     uy = fy * (ay - my * w)
     u2 = ux * ux + uy * uy
     valid = inside & (c > ZENITH_TOLERANCE) & (u2 > 0)
-    obs = samples.up
-    with np.errstate(invalid="ignore"):
-        e_up = np.where(
-            valid,
-            np.arctan2(obs[:, 0] * uy - obs[:, 1] * ux, obs[:, 0] * ux + obs[:, 1] * uy),
-            INVISIBLE_RESIDUAL,
-        )
-        e_lat = np.where(valid, np.arctan2(n, c) - samples.latitude, INVISIBLE_RESIDUAL)
-    out = np.concatenate([samples.sqrt_up * e_up, samples.sqrt_latitude * e_lat])
+    out = _masked_residuals(samples, ux, uy, n, c, valid)
     if not jacobian:
         return out, None
 
@@ -433,14 +444,7 @@ def equirectangular_residuals(
     uy = -fy * ct * big_b
     u2 = ux * ux + uy * uy
     valid = (np.abs(lat_c) <= math.pi / 2) & (ct > 0) & (c > ZENITH_TOLERANCE) & (u2 > 0)
-    obs = samples.up
-    e_up = np.where(
-        valid,
-        np.arctan2(obs[:, 0] * uy - obs[:, 1] * ux, obs[:, 0] * ux + obs[:, 1] * uy),
-        INVISIBLE_RESIDUAL,
-    )
-    e_lat = np.where(valid, np.arctan2(n, c) - samples.latitude, INVISIBLE_RESIDUAL)
-    out = np.concatenate([samples.sqrt_up * e_up, samples.sqrt_latitude * e_lat])
+    out = _masked_residuals(samples, ux, uy, n, c, valid)
     if not jacobian:
         return out, None
 

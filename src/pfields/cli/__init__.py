@@ -11,10 +11,23 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-__all__ = ["main"]
+__all__ = ["main", "parse_size"]
 
 #: Sub-command modules, in the order ``pfields --help`` lists them.
 COMMANDS: tuple[str, ...] = ("demo", "calibrate", "evaluate", "dataset")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """Parse ``WIDTHxHEIGHT`` (e.g. ``320x240``) for ``--size`` options."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(
+            f"size must be WIDTHxHEIGHT, e.g. 320x240; got {text!r}"
+        ) from error
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError(f"size must be positive; got {text!r}")
+    return w, h
 
 
 def build_parser() -> argparse.ArgumentParser:

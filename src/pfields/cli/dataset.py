@@ -42,6 +42,7 @@ from ..errors import PFieldsError
 from ..fields import PerspectiveField, perspective_field
 from ..io import read_image, save_field, write_image
 from ..panorama import PRESETS, Interpolation, render, sample_cameras
+from . import parse_size
 
 __all__ = [
     "DatasetConfig",
@@ -454,16 +455,6 @@ def _check_settings(target: Path, config: DatasetConfig) -> None:
 # -- command line --------------------------------------------------------------------------------
 
 
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT; got {text!r}") from error
-    if w <= 0 or h <= 0:
-        raise argparse.ArgumentTypeError(f"size must be positive; got {text!r}")
-    return w, h
-
-
 def register(subparsers: Any) -> None:
     """Add the ``dataset`` sub-command."""
     parser = subparsers.add_parser(
@@ -479,7 +470,11 @@ def register(subparsers: Any) -> None:
     parser.add_argument("out_dir", metavar="OUT_DIR", help="output folder (resumed if present)")
     parser.add_argument("--views-per-panorama", type=int, default=4, metavar="N", help="default 4")
     parser.add_argument(
-        "--size", type=_size, default=(320, 320), metavar="WxH", help="view size, default 320x320"
+        "--size",
+        type=parse_size,
+        default=(320, 320),
+        metavar="WxH",
+        help="view size, default 320x320",
     )
     parser.add_argument(
         "--model", choices=("pinhole", "unified", "equirectangular"), help="default pinhole"

@@ -5,17 +5,9 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from . import parse_size
+
 __all__ = ["register"]
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"size must look like 320x240; got {text!r}") from error
-    if w <= 0 or h <= 0:
-        raise argparse.ArgumentTypeError(f"size must be positive; got {text!r}")
-    return w, h
 
 
 def register(subparsers: Any) -> None:
@@ -33,7 +25,7 @@ def register(subparsers: Any) -> None:
         "--out", default="pfields-demo", help="output folder (default: %(default)s)"
     )
     parser.add_argument(
-        "--size", type=_size, default=(320, 240), help="view size WxH (default: 320x240)"
+        "--size", type=parse_size, default=(320, 240), help="view size WxH (default: 320x240)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the scene and noise")
     parser.set_defaults(func=_run)
