@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -87,6 +88,8 @@ def save_field(
 
 def _read(path: PathLike) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
     p = Path(path)
+    if p.is_file() and not zipfile.is_zipfile(p):
+        raise FileFormatError(f"{p}: not a readable .npz field file (not a zip archive)")
     try:
         with np.load(p, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
