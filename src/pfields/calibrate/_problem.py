@@ -95,26 +95,34 @@ class Problem:
             low[-1] = 0.0
         return low, high
 
-    def unpack(self, theta: F64) -> dict[str, float]:
-        """``θ`` as named camera values (focals in pixels, angles normalised)."""
-        roll, pitch = normalise_angles(float(theta[0]), float(theta[1]))
-        fx = math.exp(float(theta[2]))
+    def raw(self, theta: F64) -> dict[str, float]:
+        """``θ`` as named camera values, roll and pitch not normalised.
+
+        Focals in pixels; angles as they stand, so that derivatives stay continuous;
+        ``xi`` for the unified model.
+        """
+        out = {"roll": float(theta[0]), "pitch": float(theta[1]), "fx": math.exp(float(theta[2]))}
         k = 3
         if self.separate_focals:
-            fy = math.exp(float(theta[3]))
+            out["fy"] = math.exp(float(theta[3]))
             k = 4
         else:
-            fy = fx
-        cx, cy = self.cx, self.cy
+            out["fy"] = out["fx"]
+        out["cx"], out["cy"] = self.cx, self.cy
         if self.estimate_cx:
-            cx = float(theta[k])
+            out["cx"] = float(theta[k])
             k += 1
         if self.estimate_cy:
-            cy = float(theta[k])
+            out["cy"] = float(theta[k])
             k += 1
-        out = {"roll": roll, "pitch": pitch, "fx": fx, "fy": fy, "cx": cx, "cy": cy}
         if self.model == "unified":
             out["xi"] = max(0.0, float(theta[k]))
+        return out
+
+    def unpack(self, theta: F64) -> dict[str, float]:
+        """``θ`` as named camera values (focals in pixels, angles normalised)."""
+        out = self.raw(theta)
+        out["roll"], out["pitch"] = normalise_angles(out["roll"], out["pitch"])
         return out
 
     def camera(self, theta: F64) -> Camera:
@@ -209,20 +217,8 @@ def pinhole_residuals(
     ``∂ψ = (ux ∂uy − uy ∂ux) / ‖u‖²`` (ψ the angle of ``u``; the scale of ``u`` drops out)
     and ``∂φ = (∂n − n (q·∂q)/‖q‖²) / c``.
     """
-    roll, pitch = float(theta[0]), float(theta[1])
-    fx = math.exp(float(theta[2]))
-    k = 3
-    if problem.separate_focals:
-        fy = math.exp(float(theta[3]))
-        k = 4
-    else:
-        fy = fx
-    cx, cy = problem.cx, problem.cy
-    if problem.estimate_cx:
-        cx = float(theta[k])
-        k += 1
-    if problem.estimate_cy:
-        cy = float(theta[k])
+    v = problem.raw(theta)
+    roll, pitch, fx, fy, cx, cy = (v[k] for k in ("roll", "pitch", "fx", "fy", "cx", "cy"))
     sr, cr = math.sin(roll), math.cos(roll)
     sp, cp = math.sin(pitch), math.cos(pitch)
     ax, ay, az = -sr * cp, -cr * cp, sp
@@ -315,22 +311,10 @@ def unified_residuals(
     ``∂ψ = (ux ∂uy − uy ∂ux)/‖u‖²``. Pixels outside the image circle (``D ≤ 0``) or at
     the zenith get the constant residual of :func:`generic_residuals` and zero gradient.
     """
-    roll, pitch = float(theta[0]), float(theta[1])
-    fx = math.exp(float(theta[2]))
-    k = 3
-    if problem.separate_focals:
-        fy = math.exp(float(theta[3]))
-        k = 4
-    else:
-        fy = fx
-    cx, cy = problem.cx, problem.cy
-    if problem.estimate_cx:
-        cx = float(theta[k])
-        k += 1
-    if problem.estimate_cy:
-        cy = float(theta[k])
-        k += 1
-    xi = max(0.0, float(theta[k]))
+    v = problem.raw(theta)
+    roll, pitch, fx, fy, cx, cy, xi = (
+        v[k] for k in ("roll", "pitch", "fx", "fy", "cx", "cy", "xi")
+    )
     sr, cr = math.sin(roll), math.cos(roll)
     sp, cp = math.sin(pitch), math.cos(pitch)
     ax, ay, az = -sr * cp, -cr * cp, sp
@@ -416,15 +400,8 @@ def equirectangular_residuals(
     ``u ∝ (fx A, −fy cos θ B)`` with ``A = a·e_λ``, ``B = a·e_θ``; ``φ = atan2(n, ‖r × a‖)``
     with ``n = r·a`` and ``∂φ = ∂n / ‖r × a‖``. ``cx`` is never a parameter here.
     """
-    roll, pitch = float(theta[0]), float(theta[1])
-    fx = math.exp(float(theta[2]))
-    k = 3
-    if problem.separate_focals:
-        fy = math.exp(float(theta[3]))
-        k = 4
-    else:
-        fy = fx
-    cy = float(theta[k]) if problem.estimate_cy else problem.cy
+    v = problem.raw(theta)
+    roll, pitch, fx, fy, cy = (v[k] for k in ("roll", "pitch", "fx", "fy", "cy"))
     sr, cr = math.sin(roll), math.cos(roll)
     sp, cp = math.sin(pitch), math.cos(pitch)
     ax, ay, az = -sr * cp, -cr * cp, sp
