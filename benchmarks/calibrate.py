@@ -1,9 +1,9 @@
-"""Calibration benchmark: accuracy and speed of ``pfields.calibrate`` (three studies).
+"""Calibration benchmark: accuracy and speed of ``pfields.calibration`` (three studies).
 
 1. Clean fields: random pinhole cameras at 320×320 (roll U[−45°, 45°], pitch U[−80°, 80°],
    vfov U[30°, 120°], principal point offset U[−0.3, 0.3] of the size), float64 fields:
    worst errors and time per calibration. Also the unified and equirectangular models.
-2. Noisy fields (``pfields.calibrate.perturb_field``: smooth Gaussian noise of 2°,
+2. Noisy fields (``pfields.calibration.perturb_field``: smooth Gaussian noise of 2°,
    σ = 8 px, and 5% outliers): median / 90th percentile / worst errors, for the default
    (Huber, principal point estimated), ``loss="linear"``, the centred variant, and two
    references (the principal point held at the true one; white instead of smooth noise).
@@ -31,7 +31,7 @@ import numpy as np
 import scipy
 
 import pfields as pf
-from pfields.calibrate import calibrate, centred_vfov, perturb_field
+from pfields.calibration import calibrate, centered_vfov, perturb_field
 
 SIZE = 320
 COLUMNS = ("roll", "pitch", "vfov", "cx", "cy")
@@ -62,7 +62,7 @@ def errors(est: pf.Camera | None, cam: pf.Camera) -> list[float]:
     return [
         d(abs(math.remainder(est.roll - cam.roll, 2 * math.pi))),
         d(abs(est.pitch - cam.pitch)),
-        d(abs(centred_vfov(est) - centred_vfov(cam))),
+        d(abs(centered_vfov(est) - centered_vfov(cam))),
         abs(est.cx - cam.cx) / cam.width,  # type: ignore[attr-defined]
         abs(est.cy - cam.cy) / cam.height,  # type: ignore[attr-defined]
     ]
@@ -130,15 +130,15 @@ def study_clean(cams: list[pf.Pinhole]) -> None:
                 cam: pf.Camera = pf.UnifiedSpherical.from_fov(
                     SIZE,
                     SIZE,
-                    centred_vfov(cam0),
-                    float(rng.uniform(0, 1.2)),
+                    centered_vfov(cam0),
+                    xi=float(rng.uniform(0, 1.2)),
                     roll=cam0.roll,
                     pitch=cam0.pitch,
                     cx=cam0.cx,
                     cy=cam0.cy,
                 )
             else:
-                f = SIZE / centred_vfov(cam0)
+                f = SIZE / centered_vfov(cam0)
                 cam = pf.Equirectangular(
                     SIZE, SIZE, f, f, SIZE / 2, cam0.cy, roll=cam0.roll, pitch=cam0.pitch
                 )
@@ -251,7 +251,7 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=200, help="cameras per study")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    print("# pfields.calibrate benchmark\n")
+    print("# pfields.calibration benchmark\n")
     print(
         f"Python {platform.python_version()}, numpy {np.__version__}, scipy "
         f"{scipy.__version__}, {platform.machine()}, {os.cpu_count()} cores, "

@@ -22,7 +22,7 @@ def cameras(w: int, h: int) -> dict[str, pf.Camera]:
     pin = pf.Pinhole.from_degrees(w, h, vfov_deg=60, roll_deg=10, pitch_deg=20, cx=0.45 * w)
     return {
         "pinhole": pin,
-        "unified": pf.UnifiedSpherical.from_fov(w, h, 2.6, 0.9, roll=0.2, pitch=0.4),
+        "unified": pf.UnifiedSpherical.from_fov(w, h, 2.6, xi=0.9, roll=0.2, pitch=0.4),
         "equirectangular": pf.Equirectangular(
             w, h, w / (2 * np.pi), h / np.pi, w / 2, h / 2, roll=0.2, pitch=0.4
         ),

@@ -48,7 +48,7 @@ def main() -> None:
 
     pano = pf.synthetic_panorama(2048, 1024, seed=0)
     cam = pf.Pinhole.from_degrees(640, 480, vfov_deg=60, roll_deg=12, pitch_deg=20)
-    fisheye = pf.UnifiedSpherical.from_fov(640, 480, math.radians(150), 0.9, roll=0.2, pitch=0.3)
+    fisheye = pf.UnifiedSpherical.from_fov(640, 480, math.radians(150), xi=0.9, roll=0.2, pitch=0.3)
     yaw = 0.8
     maps = pf.render_maps(cam, pano.shape[:2], yaw=yaw)
     counter = iter(range(10**9))

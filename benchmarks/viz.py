@@ -21,7 +21,7 @@ import pfields as pf
 
 def rows_for(w: int, h: int) -> list[list[str]]:
     cam = pf.Pinhole.from_degrees(w, h, vfov_deg=60, roll_deg=10, pitch_deg=20)
-    fisheye = pf.UnifiedSpherical.from_fov(w, h, 2.6, 0.9, roll=0.2, pitch=0.4)
+    fisheye = pf.UnifiedSpherical.from_fov(w, h, 2.6, xi=0.9, roll=0.2, pitch=0.4)
     field = pf.perspective_field(cam)
     image = np.random.default_rng(0).integers(0, 256, (h, w, 3), dtype=np.uint8)
     cache: dict[tuple[int, int], pf.PerspectiveField] = {}

@@ -17,13 +17,14 @@ from pathlib import Path
 import numpy as np
 
 import pfields as pf
-from pfields.calibrate import centred_vfov, perturb_field
+from pfields.calibration import perturb_field
+from pfields.cameras import centered_vfov
 
 
 def describe(cam: pf.Camera) -> str:
     return (
         f"roll {math.degrees(cam.roll):7.2f}°  pitch {math.degrees(cam.pitch):7.2f}°  "
-        f"vfov {math.degrees(centred_vfov(cam)):6.2f}°  "
+        f"vfov {math.degrees(centered_vfov(cam)):6.2f}°  "
         f"cx {cam.cx:7.2f}  cy {cam.cy:7.2f}"  # type: ignore[attr-defined]
     )
 

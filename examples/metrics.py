@@ -52,7 +52,7 @@ def main(out_dir: Path = GALLERY) -> None:
     c = pf.camera_errors(guess, truth)
     print(
         f"camera: |Δroll| {c.roll_deg:.2f}°, |Δpitch| {c.pitch_deg:.2f}°, "
-        f"|ΔFoV*| {c.general_vfov_deg:.2f}°, |Δcx|/W {c.cx_rel:.4f}, |Δcy|/H {c.cy_rel:.4f}"
+        f"|ΔFoV*| {c.general_vfov_deg:.2f}°, |Δcx|/W {c.rel_cx:.4f}, |Δcy|/H {c.rel_cy:.4f}"
     )
     print(f"FoV* of the guess: {math.degrees(pf.general_vfov(guess)):.3f}° (vfov 66°, shifted cx)")
 

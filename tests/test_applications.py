@@ -315,7 +315,8 @@ def test_retrieval_exact_when_no_resampling_is_needed():
     field = pf.perspective_field(cam)
     crop = pf.perspective_field(cam.replace(width=20, height=16, cx=cam.cx - 10, cy=cam.cy - 12))
     ranking = pf.rank_by_apfd(field, (10, 12, 20, 16), [crop], rotations_deg=[0.0])
-    assert ranking.apfd[0] < 1e-12
+    # resample_field interpolates on float32 channels: exact up to their rounding (~1e-7 rad)
+    assert ranking.apfd[0] < 1e-7
 
 
 def test_retrieval_bad_input():
@@ -328,8 +329,8 @@ def test_retrieval_bad_input():
         pf.rank_by_apfd(field, (0, 0, 5, 5), [])
     with pytest.raises(pf.InvalidTypeError, match=r"sprite_fields\[1\]"):
         pf.rank_by_apfd(field, (0, 0, 5, 5), [field, "x"])
-    with pytest.raises(pf.InvalidInputError, match="weight"):
-        pf.rank_by_apfd(field, (0, 0, 5, 5), [field], weight=2)
+    with pytest.raises(pf.InvalidInputError, match="up_weight"):
+        pf.rank_by_apfd(field, (0, 0, 5, 5), [field], up_weight=2)
 
 
 # -- sliding window -------------------------------------------------------------------------
@@ -505,6 +506,6 @@ def test_object_cutout_bad_input():
     with pytest.raises(pf.InvalidInputError, match="background_probability"):
         pf.object_cutout(image, field, (0, 0, 2, 2), background_probability=1.5)
     with pytest.raises(pf.InvalidTypeError, match="rng"):
-        pf.object_cutout(image, field, (0, 0, 2, 2), rng=3)
+        pf.object_cutout(image, field, (0, 0, 2, 2), rng="3")
     with pytest.raises(pf.InvalidInputError, match="mask"):
         pf.object_cutout(image, field, (0, 0, 2, 2), mask=np.zeros((3, 3), bool))

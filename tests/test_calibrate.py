@@ -1,4 +1,4 @@
-"""Tests of pfields.calibrate: round trips, equivariance, noise, degenerate and bad inputs.
+"""Tests of pfields.calibration: round trips, equivariance, noise, degenerate and bad inputs.
 
 Tolerances: clean float64 fields are fitted to zero residual, so parameters come back to
 ~1e-9 rad / 1e-7 px (the solver stops at relative steps of 1e-10); the stated bounds of
@@ -17,16 +17,11 @@ from hypothesis import strategies as st
 
 import pfields as pf
 from pfields import testing as pft
-from pfields.calibrate import CalibrationResult, calibrate, perturb_field
-from pfields.calibrate._problem import (
-    Problem,
-    Samples,
-    equirectangular_residuals,
-    generic_residuals,
-    normalise_angles,
-    pinhole_residuals,
-    unified_residuals,
-)
+from pfields.calibration import CalibrationResult, calibrate, perturb_field
+from pfields.calibration.equirectangular import equirectangular_residuals
+from pfields.calibration.pinhole import pinhole_residuals
+from pfields.calibration.problem import Problem, Samples, generic_residuals, normalise_angles
+from pfields.calibration.unified import unified_residuals
 from pfields.testing.assertions import angle_difference
 
 ANGLE_TOL = 1e-8  # rad, clean fields
@@ -355,7 +350,7 @@ def test_weights_and_mask() -> None:
     for kwargs in ({"mask": good}, {"weights": good.astype(float) * 3.0}):
         res = calibrate(noisy, loss="linear", **kwargs)
         assert res.success, res.message
-        assert res.num_pixels == int(good.sum())
+        assert res.pixel_count == int(good.sum())
         assert_pinhole_close(res.camera, cam, 1e-7, 1e-6)
 
 
@@ -364,10 +359,10 @@ def test_what_each_half_of_the_field_determines() -> None:
     give only the vertical vanishing point (2 numbers), so ``weight=1`` is singular."""
     cam = pf.Pinhole.from_degrees(80, 60, vfov_deg=60, roll_deg=20, pitch_deg=30, cx=45.0)
     field = field_of(cam)
-    latitude_only = calibrate(field, weight=0.0)
+    latitude_only = calibrate(field, up_weight=0.0)
     assert latitude_only.success, latitude_only.message
     assert_pinhole_close(latitude_only.camera, cam, 1e-9, 1e-9)
-    up_only = calibrate(field, weight=1.0)
+    up_only = calibrate(field, up_weight=1.0)
     assert not up_only.success
     assert "does not determine" in up_only.message
 
@@ -428,7 +423,7 @@ def test_pinhole_jacobian_matches_finite_differences(
     """Analytic Jacobian vs central differences (step 1e-6: error ~1e-12/1e-6 + h²)."""
     rng = np.random.default_rng(seed)
     problem = Problem(
-        "pinhole", cam.width, cam.height, separate, estimate_pp, estimate_pp, cam.cx, cam.cy
+        pf.Pinhole, cam.width, cam.height, separate, estimate_pp, estimate_pp, cam.cx, cam.cy
     )
     xy = rng.uniform(0, 1, (50, 2)) * [cam.width, cam.height]
     field = pf.perspective_at(cam, xy)
@@ -473,12 +468,12 @@ def test_closed_forms_are_exact(cam: pf.Pinhole) -> None:
     Independent of the solver: exact fields in, exact values out (the null vector comes
     from a Gram matrix, so ~1e-7 relative rather than 1e-15).
     """
-    from pfields.calibrate import _initial
+    from pfields.calibration import initial as _initial
 
     field = field_of(cam)
     samples = samples_of(field)
     problem = Problem(
-        "pinhole", cam.width, cam.height, False, True, True, cam.width / 2, cam.height / 2
+        pf.Pinhole, cam.width, cam.height, False, True, True, cam.width / 2, cam.height / 2
     )
     frame = _initial._frame(problem, samples)
     solution = _initial.conic(problem, samples, frame)
@@ -506,16 +501,16 @@ def test_closed_forms_are_exact(cam: pf.Pinhole) -> None:
 
 
 def test_centred_vfov_matches_each_model() -> None:
-    from pfields.calibrate import centred_vfov
+    from pfields.cameras import centered_vfov
 
     pin = pf.Pinhole.from_degrees(90, 60, vfov_deg=73, cx=10.0, cy=50.0)
-    assert abs(centred_vfov(pin) - pin.vfov) < 1e-14
-    uni = pf.UnifiedSpherical.from_fov(90, 60, math.radians(150), 1.2, cx=40.0)
-    assert abs(centred_vfov(uni) - math.radians(150)) < 1e-12
+    assert abs(centered_vfov(pin) - pin.vfov) < 1e-14
+    uni = pf.UnifiedSpherical.from_fov(90, 60, math.radians(150), xi=1.2, cx=40.0)
+    assert abs(centered_vfov(uni) - math.radians(150)) < 1e-12
     equ = pf.Equirectangular(90, 60, 20.0, 25.0, 45.0, 30.0)
-    assert abs(centred_vfov(equ) - 60 / 25.0) < 1e-14
+    assert abs(centered_vfov(equ) - 60 / 25.0) < 1e-14
     with pytest.raises(pf.InvalidTypeError):
-        centred_vfov("pinhole")  # type: ignore[arg-type]
+        centered_vfov("pinhole")  # type: ignore[arg-type]
 
 
 def test_standard_errors_match_the_spread_on_white_noise() -> None:
@@ -553,7 +548,7 @@ def test_inputs_are_not_modified() -> None:
 @pytest.mark.parametrize("separate", [False, True])
 @pytest.mark.parametrize("estimate_pp", [False, True])
 @given(
-    cam=pft.cameras(["unified"], min_size=8, max_size=24, xi=(0.05, 2.0)),
+    cam=pft.cameras(["unified"], min_size=8, max_size=24, parameters={"xi": (0.05, 2.0)}),
     seed=st.integers(0, 2**16),
 )
 @settings(max_examples=20)
@@ -564,7 +559,15 @@ def test_unified_jacobian_matches_finite_differences(
     Jacobian matches central differences (step 1e-6, relative 1e-5)."""
     rng = np.random.default_rng(seed)
     problem = Problem(
-        "unified", cam.width, cam.height, separate, estimate_pp, estimate_pp, cam.cx, cam.cy
+        pf.UnifiedSpherical,
+        cam.width,
+        cam.height,
+        separate,
+        estimate_pp,
+        estimate_pp,
+        cam.cx,
+        cam.cy,
+        own=("xi",),
     )
     xy = rng.uniform(0, 1, (50, 2)) * [cam.width, cam.height]
     other = cam.replace(roll=cam.roll + 0.05, fx=cam.fx * 1.05, fy=cam.fy * 1.05, xi=cam.xi * 0.9)
@@ -600,7 +603,7 @@ def test_equirectangular_jacobian_matches_finite_differences(
     rng = np.random.default_rng(seed)
     cam = cam.replace(fx=cam.fx * 1.2)  # type: ignore[assignment]
     problem = Problem(
-        "equirectangular", cam.width, cam.height, separate, False, estimate_cy, cam.cx, cam.cy
+        pf.Equirectangular, cam.width, cam.height, separate, False, estimate_cy, cam.cx, cam.cy
     )
     xy = rng.uniform(0, 1, (50, 2)) * [cam.width, cam.height]
     other = cam.replace(roll=cam.roll + 0.05, fx=cam.fx * 1.05, fy=cam.fy * 1.05)
@@ -677,7 +680,7 @@ def test_non_convergence_is_reported() -> None:
 
 
 def test_result_fields_and_initial() -> None:
-    cam = pf.UnifiedSpherical.from_fov(40, 30, math.radians(100), 0.8, roll=0.2, pitch=-0.3)
+    cam = pf.UnifiedSpherical.from_fov(40, 30, math.radians(100), xi=0.8, roll=0.2, pitch=-0.3)
     field = field_of(cam)
     start = pf.Pinhole(40, 30, 20.0, 20.0, 20.0, 15.0, roll=0.1, pitch=-0.2)
     res = calibrate(field, model="unified", initial=start)
@@ -716,7 +719,7 @@ def test_bad_inputs_raise() -> None:
     with pytest.raises(pf.InvalidInputError, match="mask must have"):
         calibrate(field, mask=np.ones((2, 3), bool))
     with pytest.raises(pf.InvalidInputError, match=r"weight must lie in \[0, 1\]"):
-        calibrate(field, weight=1.5)
+        calibrate(field, up_weight=1.5)
     with pytest.raises(pf.InvalidInputError, match="max_pixels"):
         calibrate(field, max_pixels=0)
     with pytest.raises(pf.InvalidInputError, match="loss_scale"):
@@ -740,11 +743,11 @@ def test_bad_inputs_raise() -> None:
 def test_subsample_grid() -> None:
     cam = pf.Pinhole.from_degrees(100, 80, vfov_deg=60)
     field = field_of(cam)
-    assert calibrate(field, max_pixels=None).num_pixels == 8000
+    assert calibrate(field, max_pixels=None).pixel_count == 8000
     for limit in (1, 7, 500, 2000, 7999):
-        n = calibrate(field, max_pixels=limit).num_pixels
+        n = calibrate(field, max_pixels=limit).pixel_count
         assert 0 < n <= limit
-    assert calibrate(field, max_pixels=2000).num_pixels == 50 * 40  # stride 2
+    assert calibrate(field, max_pixels=2000).pixel_count == 50 * 40  # stride 2
 
 
 # -- command line ---------------------------------------------------------------------------
@@ -764,7 +767,7 @@ def test_cli_text_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert main(["calibrate", str(path), "--json", "--max-pixels", "0"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["success"] is True
-    assert report["num_pixels"] == 64 * 48
+    assert report["pixel_count"] == 64 * 48
     assert abs(report["values"]["pitch_deg"] - 8.0) < 1e-7
     assert abs(report["values"]["vfov_deg"] - 55.0) < 1e-7
     assert abs(report["values"]["cx"] - 30.0) < 1e-6

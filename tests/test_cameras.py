@@ -116,7 +116,7 @@ def test_from_fov_and_from_degrees():
 @pytest.mark.parametrize("xi", [0.0, 0.5, 1.0, 1.7])
 def test_unified_from_fov_spans_the_vertical_fov(xi):
     vfov = math.radians(100)
-    cam = pf.UnifiedSpherical.from_fov(64, 48, vfov, xi)
+    cam = pf.UnifiedSpherical.from_fov(64, 48, vfov, xi=xi)
     rays, valid = cam.unproject(np.array([[32.0, 0.0], [32.0, 48.0]]))
     assert valid.all()
     assert math.acos(float(rays[0] @ rays[1])) == pytest.approx(vfov, abs=1e-12)
@@ -143,7 +143,7 @@ def test_replace_validates_and_warped_forwards_orientation():
 def test_camera_dict_round_trip(cam, data):
     if data.draw(st.booleans()):
         cam = random_warped(data, cam)
-    assert pf.camera_from_dict(pf.camera_to_dict(cam)) == cam
+    assert pf.camera_from_dict(pf.dict_from_camera(cam)) == cam
 
 
 def test_warped_normalises_sign_and_composes():
@@ -178,7 +178,7 @@ def test_warped_normalises_sign_and_composes():
         (lambda: pf.Pinhole.from_fov(64, 48, 0.0), r"vfov must lie in \(0, π\)"),
         (lambda: pf.Pinhole.from_degrees(64, 48, vfov_deg=200), "vfov_deg must lie in"),
         (lambda: pf.UnifiedSpherical(10, 10, 1.0, 1.0, 0.0, 0.0, -0.1), "xi must be ≥ 0"),
-        (lambda: pf.UnifiedSpherical.from_fov(10, 10, 3.2, 0.0), "vfov must lie in"),
+        (lambda: pf.UnifiedSpherical.from_fov(10, 10, 3.2, xi=0.0), "vfov must lie in"),
         (lambda: pf.Equirectangular.panorama(-2, 1), "width"),
         (lambda: pf.Warped("cam", np.eye(3), 10, 10), "base must be a pfields camera"),
         (

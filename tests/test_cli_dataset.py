@@ -11,7 +11,10 @@ import numpy as np
 import pytest
 
 import pfields as pf
-from pfields.cli import dataset as ds
+from pfields import dataset as ds
+from pfields.dataset import files as ds_files
+from pfields.dataset import job as ds_run
+from pfields.dataset import views as ds_views
 from pfields.cli import main
 from pfields.testing import assert_fields_close
 
@@ -134,7 +137,7 @@ def test_resume_skips_finished_views_and_completes_the_rest(tmp_path, panoramas,
     (resumed / "fields" / "scene1_0002.npz").unlink()  # unfinished: image but no field
     (resumed / "images" / "scene0_0001.png").unlink()
     (resumed / "fields" / "scene0_0001.npz").unlink()
-    stale = resumed / "images" / f"{ds._TMP_PREFIX}half.png"
+    stale = resumed / "images" / f"{ds_files.TMP_PREFIX}half.png"
     stale.write_bytes(b"half a file from a killed run")
     mtime = (resumed / "images" / "scene0_0000.png").stat().st_mtime_ns
     capsys.readouterr()
@@ -165,9 +168,9 @@ def test_writes_are_atomic(tmp_path, panoramas, monkeypatch):
         replaced.append(Path(dst))
         real_replace(src, dst)
 
-    monkeypatch.setattr(ds.os, "replace", recording_replace)
+    monkeypatch.setattr(ds_files.os, "replace", recording_replace)
     calls = {"n": 0}
-    real_save = ds.save_field
+    real_save = ds_run.save_field
 
     def crashing_save(path, *args, **kwargs):
         calls["n"] += 1
@@ -176,19 +179,19 @@ def test_writes_are_atomic(tmp_path, panoramas, monkeypatch):
             raise KeyboardInterrupt
         return real_save(path, *args, **kwargs)
 
-    monkeypatch.setattr(ds, "save_field", crashing_save)
+    monkeypatch.setattr(ds_run, "save_field", crashing_save)
     with pytest.raises(KeyboardInterrupt):
         ds.run(panoramas, out, ds.DatasetConfig(views_per_panorama=3, width=48, height=40),
                progress=False)  # fmt: skip
     # Every file under a final name arrived by os.replace from a temporary beside it.
     finals = [p for p in out.rglob("*") if p.is_file()]
     assert {p.resolve() for p in finals} <= {p.resolve() for p in replaced}
-    assert not any(p.name.startswith(ds._TMP_PREFIX) for p in finals)
+    assert not any(p.name.startswith(ds_files.TMP_PREFIX) for p in finals)
     assert not (out / "fields" / "scene1_0000.npz").exists()
     assert len(list((out / "fields").iterdir())) == 3
     for p in (out / "fields").iterdir():
         pf.load_field(p)  # complete files only
-    monkeypatch.setattr(ds, "save_field", real_save)
+    monkeypatch.setattr(ds_run, "save_field", real_save)
     fresh = tmp_path / "fresh"
     assert run_cli(panoramas, fresh) == 0
     assert run_cli(panoramas, out) == 0
@@ -223,7 +226,9 @@ def test_make_view_is_render_plus_field():
     view = pf.render(pano, cam, yaw=0.4)
     np.testing.assert_array_equal(field.valid, view.valid)
     assert (image[~view.valid] == 0).all()
-    assert math.isnan(ds.general_vfov(pf.UnifiedSpherical(8, 8, 1.0, 1.0, 4.0, 4.0, 2.0)))
+    disc = pf.UnifiedSpherical(8, 8, 1.0, 1.0, 4.0, 4.0, 2.0)  # the disc misses the edges
+    record = ds.view_record(ds.DatasetConfig(), "p.png", 0, disc, 0.0)
+    assert math.isnan(record["vfov_deg"])
 
 
 @pytest.mark.parametrize(
@@ -269,7 +274,7 @@ def test_fisheye_views_and_16_bit_panoramas(tmp_path):
 
 
 def test_a_panorama_that_cannot_be_rendered_is_reported(tmp_path, panoramas, monkeypatch, capsys):
-    real = ds.make_view
+    real = ds_views.make_view
 
     def picky(panorama, camera, yaw, **kwargs):
         if np.array_equal(panorama, refused):
@@ -277,7 +282,7 @@ def test_a_panorama_that_cannot_be_rendered_is_reported(tmp_path, panoramas, mon
         return real(panorama, camera, yaw, **kwargs)
 
     refused = pf.read_image(panoramas / "scene1.png")
-    monkeypatch.setattr(ds, "make_view", picky)
+    monkeypatch.setattr(ds_run, "make_view", picky)
     out = tmp_path / "out"
     assert run_cli(panoramas, out) == 1
     err = capsys.readouterr().err

@@ -21,8 +21,8 @@ CAMERAS = {
         pf.Pinhole.from_degrees(20, 20, vfov_deg=72, roll_deg=-6, pitch_deg=-28),
     ),
     "c.npz": (
-        pf.UnifiedSpherical.from_fov(18, 12, math.radians(100), 0.8, pitch=0.3),
-        pf.UnifiedSpherical.from_fov(18, 12, math.radians(90), 0.8, roll=0.1, pitch=0.25),
+        pf.UnifiedSpherical.from_fov(18, 12, math.radians(100), xi=0.8, pitch=0.3),
+        pf.UnifiedSpherical.from_fov(18, 12, math.radians(90), xi=0.8, roll=0.1, pitch=0.25),
     ),
 }
 
@@ -190,6 +190,6 @@ def test_wrong_mask_is_reported(folders, capsys, tmp_path):
     np.save(masks / "b.npy", np.zeros((20, 20), bool))
     status, out, err = run(capsys, pred, gt, "--json", "--mask-dir", masks)
     assert status == 1
-    assert "a.npz: mask must have the fields' shape (16, 24); got (3, 3)" in err
+    assert "a.npz: mask must have shape (16, 24); got (3, 3)" in err
     assert "b.npz: no pixel is valid in both fields and inside mask" in err
     assert list(json.loads(out)["images"]) == ["c.npz"]

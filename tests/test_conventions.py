@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import pfields as pf
-from pfields.conventions import pixel_centers, pixels_from_opencv, pixels_to_opencv
+from pfields.conventions import pixel_centers, pixels_from_opencv, opencv_from_pixels
 
 
 def centre_field(cam):
@@ -29,7 +29,7 @@ def test_centred_principal_point_is_half_the_size():
 
 
 def test_opencv_pixel_centres_differ_by_half():
-    np.testing.assert_array_equal(pixels_to_opencv([[0.5, 0.5]]), [[0.0, 0.0]])
+    np.testing.assert_array_equal(opencv_from_pixels([[0.5, 0.5]]), [[0.0, 0.0]])
     np.testing.assert_array_equal(pixels_from_opencv([[0.0, 0.0]]), [[0.5, 0.5]])
 
 

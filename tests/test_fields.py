@@ -21,7 +21,10 @@ def test_pinhole_closed_form_equals_finite_difference(cam):
 
 @given(
     cam=pft.cameras(
-        models=("unified", "equirectangular"), max_size=32, xi=(0.0, 1.0), vfov=(0.3, 2.0)
+        models=("unified", "equirectangular"),
+        max_size=32,
+        parameters={"xi": (0.0, 1.0)},
+        vfov=(0.3, 2.0),
     )
 )
 def test_other_closed_forms_equal_finite_difference(cam):
@@ -95,7 +98,7 @@ def test_level_centred_camera_symmetries(w, h, vfov, model):
     if model == "pinhole":
         cam = pf.Pinhole.from_fov(w, h, vfov)
     else:
-        cam = pf.UnifiedSpherical.from_fov(w, h, vfov, 0.7)
+        cam = pf.UnifiedSpherical.from_fov(w, h, vfov, xi=0.7)
     field = pf.perspective_field(cam)
     # Latitudes antisymmetric about the middle row: row i and row H-1-i are opposite.
     np.testing.assert_allclose(field.latitude, -field.latitude[::-1], atol=1e-14)

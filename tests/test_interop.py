@@ -165,7 +165,7 @@ def test_perspective2d_bad_input():
         perspective2d.camera_from_params(**{**base, "roll_deg": 400}, rel_focal=1)
     with pytest.raises(pf.InvalidInputError, match="pitch_deg must lie in"):
         perspective2d.camera_from_params(**{**base, "pitch_deg": 100}, rel_focal=1)
-    with pytest.raises(pf.InvalidInputError, match="larger than any pinhole"):
+    with pytest.raises(pf.InvalidInputError, match="wider than any pinhole"):
         # A principal point far above the image: FoV* has a maximum below 180°.
         perspective2d.camera_from_params(**base, general_vfov_deg=170, rel_cy=-3.0)
     with pytest.raises(pf.InvalidInputError, match="square pixels"):

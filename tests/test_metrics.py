@@ -150,7 +150,7 @@ def test_pfd_is_the_weighted_sum(pair, weight):
     np.testing.assert_array_equal(pf.pfd(a, b, 1.0)[both], pf.up_error(a, b)[both])
     np.testing.assert_array_equal(pf.pfd(a, b, 0.0)[both], pf.latitude_error(a, b)[both])
     if both.any():
-        assert pf.apfd(a, b, weight=weight) == pytest.approx(
+        assert pf.apfd(a, b, up_weight=weight) == pytest.approx(
             float(np.mean(expected[both])), rel=1e-12
         )
 
@@ -173,7 +173,7 @@ def test_constant_rotation_and_latitude_offset_give_the_exact_apfd(weight):
     pred = pf.PerspectiveField(rotate(gt.up, theta), gt.latitude + delta)
     # Every pixel has up error 3° and latitude error 2°: APFD = λ·3° + (1 − λ)·2°.
     expected = weight * theta + (1 - weight) * delta
-    assert pf.apfd(pred, gt, weight=weight) == pytest.approx(expected, rel=0, abs=1e-14)
+    assert pf.apfd(pred, gt, up_weight=weight) == pytest.approx(expected, rel=0, abs=1e-14)
     assert weight != 0.5 or expected == pytest.approx(math.radians(2.5), abs=1e-16)
     e = pf.field_errors(pred, gt)
     assert e.up_mean_deg == pytest.approx(3.0, abs=1e-11)
@@ -298,10 +298,10 @@ def test_bad_input_is_reported():
     with pytest.raises(pf.InvalidInputError, match="same shape"):
         pf.apfd(f, g)
     with pytest.raises(pf.InvalidInputError, match=r"weight must lie in \[0, 1\]; got 2"):
-        pf.apfd(f, f, weight=2)
+        pf.apfd(f, f, up_weight=2)
     with pytest.raises(pf.InvalidTypeError, match="mask must be a bool array"):
         pf.apfd(f, f, mask=np.ones(f.shape))
-    with pytest.raises(pf.InvalidInputError, match=r"mask must have the fields' shape \(6, 8\)"):
+    with pytest.raises(pf.InvalidInputError, match=r"mask must have shape \(6, 8\)"):
         pf.apfd(f, f, mask=np.ones((6, 9), bool))
     with pytest.raises(pf.InvalidInputError, match=r"threshold_deg must lie in \(0, 180\]"):
         pf.field_errors(f, f, threshold_deg=0)
@@ -404,8 +404,8 @@ def test_camera_errors_hand_computed():
     assert e.pitch_deg == pytest.approx(15.0, abs=1e-12)
     expected_fov = math.degrees(_fov_star_law_of_cosines(pred)) - 60.0
     assert e.general_vfov_deg == pytest.approx(abs(expected_fov), abs=1e-10)
-    assert e.cx_rel == pytest.approx(3 / 100, abs=1e-15)
-    assert e.cy_rel == 0.0
+    assert e.rel_cx == pytest.approx(3 / 100, abs=1e-15)
+    assert e.rel_cy == 0.0
     assert pf.camera_errors(gt, pred) == e
     assert pf.camera_errors(gt, gt) == pf.CameraErrors(0.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -414,13 +414,13 @@ def test_camera_errors_principal_point_of_any_model():
     base = pf.Pinhole.from_degrees(40, 30, vfov_deg=60)
     moved = pf.Warped(base, [[1, 0, 5.0], [0, 1, -3.0], [0, 0, 1]], 40, 30)
     e = pf.camera_errors(moved, base)
-    assert e.cx_rel == pytest.approx(5 / 40, abs=1e-15)
-    assert e.cy_rel == pytest.approx(3 / 30, abs=1e-15)
+    assert e.rel_cx == pytest.approx(5 / 40, abs=1e-15)
+    assert e.rel_cy == pytest.approx(3 / 30, abs=1e-15)
     eq = pf.Equirectangular(40, 30, 10.0, 10.0, 22.0, 15.0)
-    assert pf.camera_errors(eq, base).cx_rel == pytest.approx(2 / 40, abs=1e-15)
+    assert pf.camera_errors(eq, base).rel_cx == pytest.approx(2 / 40, abs=1e-15)
     # Different sizes: each principal point relative to its own image.
     half = pf.Pinhole.from_degrees(20, 15, vfov_deg=60)
-    assert pf.camera_errors(half, base).cx_rel == 0.0
+    assert pf.camera_errors(half, base).rel_cx == 0.0
     with pytest.raises(pf.InvalidTypeError, match="gt must be a pfields camera"):
         pf.camera_errors(base, None)
 

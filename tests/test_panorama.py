@@ -22,7 +22,8 @@ import pfields as pf
 from pfields.cameras import camera_from_world
 from pfields.conventions import pixel_centers
 from pfields.errors import InvalidInputError, InvalidTypeError
-from pfields.panorama import PRESETS, RenderMaps, View, _scene
+from pfields.panorama import PRESETS, RenderMaps, View
+from pfields.panorama.synthetic import _scene
 from pfields.testing import cameras
 
 DATA = Path(__file__).parent / "data"
@@ -446,7 +447,7 @@ def test_unseen_pixels_are_filled_and_reported():
 
 
 def test_maps_are_reusable_and_match_render():
-    cam = pf.UnifiedSpherical.from_fov(30, 20, 2.0, 0.8, roll=0.2, pitch=0.4)
+    cam = pf.UnifiedSpherical.from_fov(30, 20, 2.0, xi=0.8, roll=0.2, pitch=0.4)
     maps = pf.render_maps(cam, DIRECTIONS.shape[:2], yaw=-1.0)
     assert isinstance(maps, RenderMaps)
     for interpolation in ("nearest", "linear", "cubic"):
@@ -457,9 +458,10 @@ def test_maps_are_reusable_and_match_render():
         np.testing.assert_array_equal(direct.valid, reused.valid)
     other = (DIRECTIONS * 255 + 0.5).clip(0, 255).astype(np.uint8)
     assert maps.apply(other).image.dtype == np.uint8
-    image, valid = maps.apply(DIRECTIONS)  # a View unpacks
-    assert image.shape == (20, 30, 3)
-    assert valid.shape == (20, 30)
+    view = maps.apply(DIRECTIONS)  # a frozen dataclass
+    assert view.image.shape == (20, 30, 3)
+    assert view.valid.shape == (20, 30)
+    assert set(view.as_dict()) == {"image", "valid"}
     assert not maps.map_x.flags.writeable
     with pytest.raises(InvalidInputError, match=r"shape \(64, 128\)"):
         maps.apply(np.zeros((32, 64, 3), np.float32))
@@ -623,7 +625,8 @@ def test_samples_lie_in_their_ranges(roll, pitch, vfov, seed):
 
 @pytest.mark.parametrize("model", ["unified", "equirectangular"])
 def test_other_models(model):
-    cams = pf.sample_cameras(50, 0, model=model, width=64, height=48, xi_range=(0.5, 1.5))
+    ranges = {"xi": (0.5, 1.5)} if model == "unified" else None
+    cams = pf.sample_cameras(50, 0, model=model, width=64, height=48, parameter_ranges=ranges)
     assert all(c.model == model for c in cams)
     assert all((c.width, c.height) == (64, 48) for c in cams)
     if model == "unified":

@@ -269,7 +269,7 @@ def test_assert_equivariant_checks_validity():
             latitude = np.where(out.valid, out.latitude, 0.0)
             return pf.PerspectiveField(up, latitude)
 
-    cam = pf.UnifiedSpherical.from_fov(16, 16, 4.0, 1.5)  # invalid outside a disc
+    cam = pf.UnifiedSpherical.from_fov(16, 16, 4.0, xi=1.5)  # invalid outside a disc
     pft.assert_equivariant(Resize(16, 16), cam)
     with pytest.raises(AssertionError, match="valid after the transform but not for"):
         pft.assert_equivariant(Invents(16, 16), cam)

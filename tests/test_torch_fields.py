@@ -222,7 +222,7 @@ def _calibrate():
     fn = getattr(pf, "calibrate", None)
     if fn is None or not callable(fn):
         try:
-            from pfields.calibrate import calibrate as fn
+            from pfields.calibration import calibrate as fn
         except ImportError:
             return None
     return fn

@@ -212,7 +212,7 @@ def _check_prediction(out: pft.Prediction, h: int, w: int, version: str) -> None
         p = out.raw_params
         gv = math.radians(min(max(p["general_vfov_deg"], 0.5), 179.5))
         with pytest.raises(pf.InvalidInputError):
-            pft.nn.focal_from_general_vfov(
+            pf.cameras.focal_from_general_vfov(
                 gv, w, h, (p["rel_cx"] + 0.5) * w, (p["rel_cy"] + 0.5) * h
             )
         return
@@ -331,7 +331,7 @@ def test_focal_from_general_vfov_round_trip(
     w: int, h: int, cx: float, cy: float, gvfov_deg: float
 ) -> None:
     g = math.radians(gvfov_deg)
-    f = pft.nn.focal_from_general_vfov(g, w, h, cx, cy)
+    f = pf.cameras.focal_from_general_vfov(g, w, h, cx, cy)
     cam = pf.Pinhole(w, h, f, f, cx, cy)
     assert pf.general_vfov(cam) == pytest.approx(g, abs=1e-10)
     if (cx, cy) == (w / 2, h / 2):
@@ -364,9 +364,10 @@ def test_preprocess_matches_pil_when_available(nets: dict) -> None:
 def test_focal_from_general_vfov_limits() -> None:
     # cy = 10 of 48, cx = 50 of 64: even f → 0 spans only ≈ 93.7°
     with pytest.raises(pf.InvalidInputError, match="widest possible is 93"):
-        pft.nn.focal_from_general_vfov(math.radians(110), 64, 48, 50, 10)
-    with pytest.raises(pf.InvalidInputError, match="cy must lie inside"):
-        pft.nn.focal_from_general_vfov(1.0, 64, 48, 32, 60)
+        pf.cameras.focal_from_general_vfov(math.radians(110), 64, 48, 50, 10)
+    # cy = 60 below a 48-pixel image: the FoV* peaks at ≈ 41.8° (t = √(b1 b2))
+    with pytest.raises(pf.InvalidInputError, match="widest possible is 41.8"):
+        pf.cameras.focal_from_general_vfov(1.0, 64, 48, 32, 60)
     uncentred = pft.VERSIONS["PersNet_Paramnet-GSV-uncentered"]
     cam, params = pn._camera(torch.tensor([0.0, 0.0, 1.5, 0.0, 0.7]), 48, 64, uncentred)
     assert cam is None
@@ -380,7 +381,7 @@ def _calibrate():
     fn = getattr(pf, "calibrate", None)
     if fn is None or not callable(fn):
         try:
-            from pfields.calibrate import calibrate as fn
+            from pfields.calibration import calibrate as fn
         except ImportError:
             return None
     return fn

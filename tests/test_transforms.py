@@ -124,7 +124,7 @@ def test_compose_is_equivariant(t, cam):
         roll=(-math.pi / 4, math.pi / 4),
         pitch=(-math.pi / 6, math.pi / 6),
         vfov=(math.radians(30), math.radians(80)),
-        xi=(0.0, 1.0),
+        parameters={"xi": (0.0, 1.0)},
     ),
 )
 def test_resampling_of_smooth_fields_is_within_a_tenth_of_a_degree(t, cam):
@@ -294,7 +294,7 @@ def test_rot90_equals_rotate_by_a_quarter_turn_on_square_images():
 
 
 def test_hflip_then_vflip_is_rot90_twice():
-    cam = UnifiedSpherical.from_fov(24, 18, 2.0, 0.8, roll=0.3, pitch=0.2, cx=11.0)
+    cam = UnifiedSpherical.from_fov(24, 18, 2.0, xi=0.8, roll=0.3, pitch=0.2, cx=11.0)
     a, b = Compose([HFlip(), VFlip()]), Rot90(2)
     field = pf.perspective_field(cam)
     pft.assert_fields_close(a.field(field), b.field(field), up_atol=0, latitude_atol=0)
@@ -370,7 +370,7 @@ def test_rotate_camera_is_a_pinhole_only_for_square_pixels():
         [r.cx, r.cy], Rotate(0.3, (10.0, 12.0)).points([[21.0, 13.0]])[0], atol=1e-12
     )
     assert isinstance(Rotate(0.3).camera(cam.replace(fx=cam.fx * 1.1)), Warped)
-    assert isinstance(Rotate(0.3).camera(UnifiedSpherical.from_fov(40, 30, 1.0, 0.5)), Warped)
+    assert isinstance(Rotate(0.3).camera(UnifiedSpherical.from_fov(40, 30, 1.0, xi=0.5)), Warped)
 
 
 def test_warped_cameras_compose_their_homography():
@@ -491,7 +491,7 @@ def test_border_options_fill_outside_pixels():
 )
 def test_large_fields_go_through_every_band(t):
     # 300 × 200 pixels: more than one band of the kernel (2**15 pixels).
-    cam = UnifiedSpherical.from_fov(300, 200, 1.6, 0.6, roll=0.2, pitch=0.3)
+    cam = UnifiedSpherical.from_fov(300, 200, 1.6, xi=0.6, roll=0.2, pitch=0.3)
     pft.assert_equivariant(t, cam)
     out = t.field(pf.perspective_field(cam))
     assert out.valid.mean() > 0.5
@@ -689,7 +689,7 @@ def test_bad_input_raises_clear_errors():
     with pytest.raises(InvalidInputError, match="only available for Resize"):
         Rotate(0.1).image(np.zeros((4, 4)), interpolation="area")
     with pytest.raises(InvalidTypeError, match=r"numpy\.random\.Generator"):
-        random_crop(0, 10, 10)
+        random_crop("0", 10, 10)
     with pytest.raises(InvalidInputError, match="scale must satisfy"):
         random_perspective(np.random.default_rng(), 10, 10, scale=(0.2, 0.1))
     with pytest.raises(InvalidInputError, match="width must be a positive"):

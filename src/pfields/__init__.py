@@ -1,62 +1,124 @@
 """pfields: exact, fast Perspective Fields for single-image camera calibration.
 
-The per-pixel Up vector and Latitude of an image (Jin et al., CVPR 2023) for pinhole,
-unified-spherical (fisheye) and equirectangular cameras, in NumPy.
+The per-pixel Up vector and Latitude of an image (Jin et al., CVPR 2023) for every camera
+model in :data:`pfields.cameras.MODELS`, in NumPy.
+
+``import pfields`` loads only the cameras and fields; everything else (and OpenCV, SciPy)
+is imported on first use of a name.
 """
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
+import importlib
+from typing import TYPE_CHECKING, Any
 
-from . import conventions, transforms, viz
-from .applications import (
-    Cutout,
-    Ranking,
-    VanishingPoint,
-    horizon_from_field,
-    horizon_line,
-    object_cutout,
-    rank_by_apfd,
-    sliding_window,
-    vertical_vanishing_point,
-)
-from .calibrate import CalibrationResult, calibrate, perturb_field
+from ._version import __version__
 from .cameras import (
+    MODELS,
     Camera,
     Equirectangular,
+    IntrinsicCamera,
     Pinhole,
     UnifiedSpherical,
     Warped,
     camera_from_dict,
     camera_from_world,
-    camera_to_dict,
+    centered_vfov,
+    dict_from_camera,
+    general_vfov,
+    principal_point,
     roll_pitch_from_up,
     up_direction,
 )
 from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .fields import PerspectiveField, perspective_at, perspective_field
-from .io import load_camera, load_field, load_metadata, read_image, save_field, write_image
-from .metrics import (
-    CameraErrors,
-    ErrorSummary,
-    FieldErrors,
-    aggregate,
-    apfd,
-    camera_errors,
-    field_errors,
-    general_vfov,
-    latitude_error,
-    pfd,
-    up_error,
-)
-from .panorama import render, render_maps, sample_cameras, synthetic_panorama
 
-try:
-    __version__ = version("pfields")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0+unknown"
+if TYPE_CHECKING:  # the lazy names below, for type checkers and IDEs
+    from . import conventions, interop, transforms, viz
+    from .applications import (
+        Cutout,
+        Ranking,
+        object_cutout,
+        rank_by_apfd,
+        sliding_window,
+    )
+    from .calibration import CalibrationResult, calibrate, perturb_field
+    from .horizon import (
+        VanishingPoint,
+        horizon_from_field,
+        horizon_line,
+        vertical_vanishing_point,
+    )
+    from .io import load_camera, load_field, load_metadata, read_image, save_field, write_image
+    from .metrics import (
+        CameraErrors,
+        ErrorSummary,
+        FieldErrors,
+        aggregate,
+        apfd,
+        camera_errors,
+        field_errors,
+        latitude_error,
+        pfd,
+        up_error,
+    )
+    from .panorama import View, render, render_maps, sample_cameras, synthetic_panorama
+
+#: Names imported on first use: name → module.
+_LAZY: dict[str, str] = {
+    **dict.fromkeys(
+        ["Cutout", "Ranking", "object_cutout", "rank_by_apfd", "sliding_window"],
+        "applications",
+    ),
+    **dict.fromkeys(["CalibrationResult", "calibrate", "perturb_field"], "calibration"),
+    **dict.fromkeys(
+        ["VanishingPoint", "horizon_from_field", "horizon_line", "vertical_vanishing_point"],
+        "horizon",
+    ),
+    **dict.fromkeys(
+        ["load_camera", "load_field", "load_metadata", "read_image", "save_field", "write_image"],
+        "io",
+    ),
+    **dict.fromkeys(
+        [
+            "CameraErrors",
+            "ErrorSummary",
+            "FieldErrors",
+            "aggregate",
+            "apfd",
+            "camera_errors",
+            "field_errors",
+            "latitude_error",
+            "pfd",
+            "up_error",
+        ],
+        "metrics",
+    ),
+    **dict.fromkeys(
+        ["View", "render", "render_maps", "sample_cameras", "synthetic_panorama"], "panorama"
+    ),
+}
+#: Subpackages available as attributes, imported on first use.
+_SUBMODULES = frozenset({"conventions", "interop", "transforms", "viz"})
+
+
+def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        return importlib.import_module(f"{__name__}.{name}")
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
 
 __all__ = [
+    "MODELS",
     "CalibrationResult",
     "Camera",
     "CameraErrors",
@@ -65,6 +127,7 @@ __all__ = [
     "ErrorSummary",
     "FieldErrors",
     "FileFormatError",
+    "IntrinsicCamera",
     "InvalidInputError",
     "InvalidTypeError",
     "PFieldsError",
@@ -73,6 +136,7 @@ __all__ = [
     "Ranking",
     "UnifiedSpherical",
     "VanishingPoint",
+    "View",
     "Warped",
     "__version__",
     "aggregate",
@@ -81,12 +145,14 @@ __all__ = [
     "camera_errors",
     "camera_from_dict",
     "camera_from_world",
-    "camera_to_dict",
+    "centered_vfov",
     "conventions",
+    "dict_from_camera",
     "field_errors",
     "general_vfov",
     "horizon_from_field",
     "horizon_line",
+    "interop",
     "latitude_error",
     "load_camera",
     "load_field",
@@ -96,6 +162,7 @@ __all__ = [
     "perspective_field",
     "perturb_field",
     "pfd",
+    "principal_point",
     "rank_by_apfd",
     "read_image",
     "render",

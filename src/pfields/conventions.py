@@ -22,8 +22,8 @@ latitude                    angle between the viewing ray and the horizontal pla
 vfov                        pinhole: ``2·atan(H / (2 fy))`` (centred principal point).
 general vfov (FoV*)         any camera: the angle between the rays through ``(W/2, 0)`` and
                             ``(W/2, H)``.
-relative units (interop)    ``focal_rel = f / H``; ``cx_rel = cx / W − 0.5``,
-                            ``cy_rel = cy / H − 0.5``.
+relative units (interop)    ``rel_focal = f / H``; ``rel_cx = cx / W − 0.5``,
+                            ``rel_cy = cy / H − 0.5``.
 ==========================  ==============================================================
 """
 
@@ -39,9 +39,10 @@ from ._checks import check_size, points
 __all__ = [
     "CONVENTIONS_ID",
     "OPENCV_OFFSET",
+    "ZENITH_TOLERANCE",
     "pixel_centers",
     "pixels_from_opencv",
-    "pixels_to_opencv",
+    "opencv_from_pixels",
 ]
 
 #: Identifier written into field files; a file with another id is refused on load.
@@ -51,6 +52,10 @@ CONVENTIONS_ID = (
 
 #: pfields coordinate minus OpenCV coordinate of the same point (pixel centres).
 OPENCV_OFFSET = 0.5
+
+#: A pixel's up vector is undefined (the pixel is invalid) when the sine of its ray's angle
+#: to the zenith or nadir is at most this.
+ZENITH_TOLERANCE = 1e-9
 
 
 def pixel_centers(width: int, height: int, dtype: type = np.float64) -> NDArray[np.floating[Any]]:
@@ -68,7 +73,7 @@ def pixel_centers(width: int, height: int, dtype: type = np.float64) -> NDArray[
     return xy
 
 
-def pixels_to_opencv(xy: ArrayLike) -> NDArray[np.floating[Any]]:
+def opencv_from_pixels(xy: ArrayLike) -> NDArray[np.floating[Any]]:
     """Convert pfields pixel coordinates ``(..., 2)`` to OpenCV's (integer centres)."""
     return points("xy", xy, 2) - OPENCV_OFFSET
 

@@ -4,7 +4,7 @@
 it renders views with several camera models from :func:`pfields.synthetic_panorama`,
 computes their exact Perspective Fields, perturbs them the way a network's prediction
 would be wrong (smooth noise and outliers), recovers each camera with
-:func:`pfields.calibrate`, writes a contact sheet and prints true vs recovered parameters.
+:func:`pfields.calibration`, writes a contact sheet and prints true vs recovered parameters.
 """
 
 from __future__ import annotations
@@ -17,10 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .calibrate import Model, calibrate, perturb_field
-from .cameras import Camera, Equirectangular, Pinhole, UnifiedSpherical
+from .calibration import calibrate, perturb_field
+from .cameras import (
+    Camera,
+    Equirectangular,
+    Pinhole,
+    UnifiedSpherical,
+    general_vfov,
+    principal_point,
+)
 from .fields import perspective_field
-from .metrics import general_vfov
 from .panorama import render, synthetic_panorama
 from .viz import contact_sheet, draw_field, save_png
 
@@ -41,13 +47,12 @@ class DemoRow:
     calibrate_ms: float
 
 
-def demo_cameras(width: int, height: int) -> list[tuple[str, Model, Camera, float]]:
-    """The demo's cameras: ``(name, calibration model, camera, yaw in radians)``."""
+def demo_cameras(width: int, height: int) -> list[tuple[str, Camera, float]]:
+    """The demo's cameras: ``(name, camera, yaw in radians)``; each is fitted with its own model."""
     deg = math.radians
     return [
         (
             "pinhole, shifted centre",
-            "pinhole",
             Pinhole.from_fov(
                 width,
                 height,
@@ -61,19 +66,16 @@ def demo_cameras(width: int, height: int) -> list[tuple[str, Model, Camera, floa
         ),
         (
             "wide pinhole, looking down",
-            "pinhole",
             Pinhole.from_fov(width, height, deg(100), roll=deg(-25), pitch=deg(-40)),
             2.2,
         ),
         (
             "fisheye (unified, xi 0.9)",
-            "unified",
-            UnifiedSpherical.from_fov(width, height, deg(150), 0.9, roll=deg(8), pitch=deg(30)),
+            UnifiedSpherical.from_fov(width, height, deg(150), xi=0.9, roll=deg(8), pitch=deg(30)),
             -1.3,
         ),
         (
             "equirectangular crop",
-            "equirectangular",
             Equirectangular(
                 width,
                 height,
@@ -127,7 +129,7 @@ def run_demo(
     save_png(out / "panorama.png", pano[::4, ::4])
     rows: list[DemoRow] = []
     tiles, labels = [], []
-    for name, model, cam, yaw in demo_cameras(width, height):
+    for name, cam, yaw in demo_cameras(width, height):
         start = time.perf_counter()
         view = render(pano, cam, yaw=yaw)
         render_ms = _ms_since(start)
@@ -136,11 +138,18 @@ def run_demo(
         field_ms = _ms_since(start)
         noisy = perturb_field(field, rng)
         start = time.perf_counter()
-        result = calibrate(noisy, model)
+        result = calibrate(noisy, cam.model)
         calibrate_ms = _ms_since(start)
         rows.append(
             DemoRow(
-                name, model, cam, result.camera, result.success, render_ms, field_ms, calibrate_ms
+                name,
+                cam.model,
+                cam,
+                result.camera,
+                result.success,
+                render_ms,
+                field_ms,
+                calibrate_ms,
             )
         )
         image = view.image
@@ -155,12 +164,13 @@ def run_demo(
 
 
 def _describe(cam: Camera) -> tuple[float, float, float, float, float]:
+    cx, cy = principal_point(cam)
     return (
         math.degrees(cam.roll),
         math.degrees(cam.pitch),
         math.degrees(general_vfov(cam)),
-        float(getattr(cam, "cx", math.nan)),
-        float(getattr(cam, "cy", math.nan)),
+        cx,
+        cy,
     )
 
 

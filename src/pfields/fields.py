@@ -20,13 +20,15 @@ import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from ._checks import as_float_array, float_dtype, points
-from .cameras import Camera, Equirectangular, Pinhole
+from .cameras import Camera, check_camera
+from .conventions import ZENITH_TOLERANCE
 from .errors import InvalidInputError, InvalidTypeError
 
 __all__ = [
     "FINITE_DIFFERENCE_STEP",
     "ZENITH_TOLERANCE",
     "PerspectiveField",
+    "check_field",
     "perspective_at",
     "perspective_field",
 ]
@@ -35,8 +37,6 @@ Method = Literal["auto", "closed_form", "finite_difference"]
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 
-#: A pixel is invalid when ``sin`` of its ray's angle to the zenith or nadir is below this.
-ZENITH_TOLERANCE = 1e-9
 #: Angular step (radians) of the central difference on the tangent plane.
 FINITE_DIFFERENCE_STEP = 1e-5
 #: Pixels processed per block (bounds temporary memory and keeps work in cache).
@@ -133,19 +133,25 @@ class PerspectiveField:
         lat[~mask] = np.nan
         self._set(u, lat, mask)
 
+    @classmethod
+    def unchecked(cls, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> PerspectiveField:
+        """Wrap arrays that already satisfy the invariants, without copying or checking.
+
+        For pfields' kernels and trusted readers: ``up (..., 2)`` unit vectors and
+        ``latitude (...)`` in ``[−π/2, π/2]`` of one float dtype, NaN exactly where the
+        bool ``valid (...)`` is False. The arrays are made read-only. Anything else breaks
+        the field's guarantees; use the constructor for data you did not make.
+        """
+        field = cls.__new__(cls)
+        field._set(up, latitude, valid)
+        return field
+
     def _set(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> None:
         for arr in (up, latitude, valid):
             arr.setflags(write=False)
         object.__setattr__(self, "_up", up)
         object.__setattr__(self, "_latitude", latitude)
         object.__setattr__(self, "_valid", valid)
-
-    @classmethod
-    def _trusted(cls, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> PerspectiveField:
-        """Wrap arrays that already satisfy the invariants (no copy, no checks)."""
-        field = cls.__new__(cls)
-        field._set(up, latitude, valid)
-        return field
 
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError("PerspectiveField is immutable")
@@ -192,7 +198,7 @@ class PerspectiveField:
     def astype(self, dtype: DTypeLike) -> PerspectiveField:
         """The same field with up and latitude in another float dtype."""
         dt = float_dtype(dtype)
-        return PerspectiveField._trusted(
+        return PerspectiveField.unchecked(
             self._up.astype(dt), self._latitude.astype(dt), self._valid
         )
 
@@ -201,7 +207,7 @@ class PerspectiveField:
         lat = self._latitude[index]
         if not isinstance(lat, np.ndarray):
             lat = np.asarray(lat)
-        return PerspectiveField._trusted(self._up[index], lat, np.asarray(self._valid[index]))
+        return PerspectiveField.unchecked(self._up[index], lat, np.asarray(self._valid[index]))
 
     def __repr__(self) -> str:
         return (
@@ -210,10 +216,18 @@ class PerspectiveField:
         )
 
 
-def _check_camera(camera: object) -> Camera:
-    if not isinstance(camera, Camera):
-        raise InvalidTypeError(f"camera must be a pfields camera; got {type(camera).__name__}")
-    return camera
+def check_field(value: object, name: str = "field", *, image: bool = False) -> PerspectiveField:
+    """``value`` if it is a PerspectiveField (over an image ``(H, W)`` if ``image``)."""
+    if not isinstance(value, PerspectiveField):
+        raise InvalidTypeError(
+            f"{name} must be a PerspectiveField; got {type(value).__name__}"
+            " — build one with pfields.PerspectiveField(up, latitude)"
+        )
+    if image and len(value.shape) != 2:
+        raise InvalidInputError(
+            f"{name} must be an image field with up (H, W, 2); got up of shape {value.up.shape}"
+        )
+    return value
 
 
 def _resolve_method(camera: Camera, method: str) -> str:
@@ -239,13 +253,14 @@ def perspective_field(
     camera : Camera
         Any pfields camera.
     method : {"auto", "closed_form", "finite_difference"}, optional
-        ``"closed_form"`` uses the analytic derivative of the projection (every built-in
-        model; a separable formula for :class:`Pinhole`), ``"finite_difference"`` a
+        ``"closed_form"`` uses the analytic derivative of the projection (models that
+        have one; the model's own fast path over the whole grid where it has one, e.g.
+        the separable pinhole and equirectangular formulas), ``"finite_difference"`` a
         central difference of the projection on the tangent plane (any model).
         ``"auto"`` takes the closed form where there is one.
     dtype : {float64, float32}, optional
-        Output float type. Computations are done in float64 except for the per-pixel
-        stage of the pinhole closed form, which runs in the requested dtype.
+        Output float type. Computations are done in float64 except where a model's fast
+        path says otherwise (the per-pixel stage of the pinhole's runs in ``dtype``).
 
     Returns
     -------
@@ -257,15 +272,12 @@ def perspective_field(
 
     Notes
     -----
-    Equirectangular closed form: with the longitude ``λ`` per column and the latitude
-    ``θ`` per row, ``A = ax sin λ + az cos λ`` and ``B = ax cos λ − az sin λ`` per column
-    and ``E = A sin θ + ay cos θ``, the field is ``sin φ = A cos θ − ay sin θ``,
-    ``‖r × a‖ = √(B² + E²)`` and ``u ∝ (fx B, fy E cos θ)``.
-
-    Pinhole closed form: with ``xn = (x − cx)/fx``, ``yn = (y − cy)/fy``,
-    ``u ∝ (fx (ax − xn az), fy (ay − yn az))`` — toward the vertical vanishing point
-    ``K a`` — and ``φ = atan2(q·a, ‖q × a‖)`` with ``q = (xn, yn, 1)``. The ``x`` and
-    ``y`` parts are per column and per row; only their combination is per pixel.
+    The generic route (any model) unprojects each pixel to its ray ``r``, takes the unit
+    tangent toward the zenith ``t̂ = (a − (a·r) r) / ‖r × a‖`` and the projection's
+    derivative along it: analytic (``closed_form``) or a central difference of step
+    :data:`FINITE_DIFFERENCE_STEP` (``finite_difference``). The grid fast paths are
+    documented on their models (:class:`~pfields.Pinhole`,
+    :class:`~pfields.Equirectangular`).
 
     References
     ----------
@@ -279,18 +291,14 @@ def perspective_field(
     >>> f.up.shape, f.latitude.shape, bool(f.valid.all())
     ((48, 64, 2), (48, 64), True)
     """
-    cam = _check_camera(camera)
+    cam = check_camera(camera)
     resolved = _resolve_method(cam, method)
     dt = float_dtype(dtype)
     h, w = cam.height, cam.width
     up = np.empty((h, w, 2), dtype=dt)
     latitude = np.empty((h, w), dtype=dt)
     valid = np.empty((h, w), dtype=bool)
-    if resolved == "closed_form" and isinstance(cam, Pinhole):
-        _pinhole_grid(cam, up, latitude, valid)
-    elif resolved == "closed_form" and isinstance(cam, Equirectangular):
-        _equirectangular_grid(cam, up, latitude, valid)
-    else:
+    if not (resolved == "closed_form" and cam._fill_grid(up, latitude, valid)):
         xs = np.arange(w, dtype=np.float64) + 0.5
         rows = max(1, _BLOCK // w)
         for i0 in range(0, h, rows):
@@ -299,7 +307,7 @@ def perspective_field(
             xy[..., 0] = xs
             xy[..., 1] = (np.arange(i0, i1, dtype=np.float64) + 0.5)[:, None]
             _fill(cam, xy, resolved, up[i0:i1], latitude[i0:i1], valid[i0:i1])
-    return PerspectiveField._trusted(up, latitude, valid)
+    return PerspectiveField.unchecked(up, latitude, valid)
 
 
 def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") -> PerspectiveField:
@@ -320,7 +328,7 @@ def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") ->
     PerspectiveField
         ``up (..., 2)``, ``latitude (...)``, ``valid (...)``.
     """
-    cam = _check_camera(camera)
+    cam = check_camera(camera)
     resolved = _resolve_method(cam, method)
     p = points("xy", xy, 2)
     shape = p.shape[:-1]
@@ -332,7 +340,7 @@ def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") ->
     for i0 in range(0, n, _BLOCK):
         i1 = min(n, i0 + _BLOCK)
         _fill(cam, flat[i0:i1], resolved, up[i0:i1], latitude[i0:i1], valid[i0:i1])
-    return PerspectiveField._trusted(
+    return PerspectiveField.unchecked(
         up.reshape(*shape, 2), latitude.reshape(shape), valid.reshape(shape)
     )
 
@@ -383,118 +391,3 @@ def _fill(
     if invalid.any():
         up_out[invalid] = np.nan
         latitude_out[invalid] = np.nan
-
-
-def _pinhole_grid(cam: Pinhole, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> None:
-    """Separable closed form of the pinhole field, written into preallocated outputs."""
-    h, w = cam.height, cam.width
-    dt = up.dtype
-    ax, ay, az = cam.up_direction
-    xn = (np.arange(w, dtype=np.float64) + 0.5 - cam.cx) / cam.fx
-    yn = (np.arange(h, dtype=np.float64) + 0.5 - cam.cy) / cam.fy
-    # q = (xn, yn, 1); q × a = (yn az − ay, ax − xn az, xn ay − yn ax).
-    c_row = yn * az - ay  # first component, per row
-    c_col = ax - xn * az  # second component, per column
-    p_col = (xn * ay).astype(dt)
-    p_row = (yn * ax).astype(dt)
-    cross2 = (c_row * c_row).astype(dt)[:, None], (c_col * c_col).astype(dt)[None, :]
-    dot_col = (xn * ax + az).astype(dt)
-    dot_row = (yn * ay).astype(dt)
-    ux_col = cam.fx * c_col
-    uy_row = -cam.fy * c_row
-    ux2 = (ux_col * ux_col).astype(dt)
-    uy2 = (uy_row * uy_row).astype(dt)[:, None]
-    ux_col_t = ux_col.astype(dt)
-    uy_row_t = uy_row.astype(dt)[:, None]
-    rows = max(1, _BLOCK // w)
-    tmp_full = np.empty((rows, w), dtype=dt)
-    with np.errstate(all="ignore"):
-        for i0 in range(0, h, rows):
-            i1 = min(h, i0 + rows)
-            tmp = tmp_full[: i1 - i0]
-            lat = latitude[i0:i1]
-            # ‖q × a‖ = sqrt(c_row² + c_col² + (p_col − p_row)²)
-            np.subtract(p_col[None, :], p_row[i0:i1, None], out=tmp)
-            np.multiply(tmp, tmp, out=tmp)
-            tmp += cross2[0][i0:i1]
-            tmp += cross2[1]
-            np.sqrt(tmp, out=tmp)
-            np.add(dot_col[None, :], dot_row[i0:i1, None], out=lat)
-            np.arctan2(lat, tmp, out=lat)
-            # up = (ux, uy) / ‖(ux, uy)‖
-            np.add(ux2[None, :], uy2[i0:i1], out=tmp)
-            np.sqrt(tmp, out=tmp)
-            np.divide(ux_col_t[None, :], tmp, out=up[i0:i1, :, 0])
-            np.divide(uy_row_t[i0:i1], tmp, out=up[i0:i1, :, 1])
-    valid[...] = True
-    _mark_pinhole_zenith(cam, up, latitude, valid)
-
-
-def _mark_pinhole_zenith(
-    cam: Pinhole, up: FloatArray, latitude: FloatArray, valid: BoolArray
-) -> None:
-    """Invalidate the (at most four) pixels next to the vertical vanishing point."""
-    ax, ay, az = cam.up_direction
-    # The vanishing point K a / az lies in the image only if |az| is not tiny.
-    limit = 2.0 * (cam.width + cam.height + abs(cam.cx) + abs(cam.cy)) / min(cam.fx, cam.fy)
-    if abs(az) * limit < max(abs(ax), abs(ay)):
-        return
-    vx = cam.fx * ax / az + cam.cx
-    vy = cam.fy * ay / az + cam.cy
-    if not (-1 <= vx <= cam.width + 1 and -1 <= vy <= cam.height + 1):
-        return
-    j0, i0 = math.floor(vx - 0.5), math.floor(vy - 0.5)
-    for i in (i0, i0 + 1):
-        for j in (j0, j0 + 1):
-            if 0 <= i < cam.height and 0 <= j < cam.width:
-                xn = (j + 0.5 - cam.cx) / cam.fx
-                yn = (i + 0.5 - cam.cy) / cam.fy
-                q = np.array([xn, yn, 1.0])
-                sine = np.linalg.norm(np.cross(q, [ax, ay, az])) / np.linalg.norm(q)
-                if sine <= ZENITH_TOLERANCE:
-                    valid[i, j] = False
-                    up[i, j] = np.nan
-                    latitude[i, j] = np.nan
-
-
-def _equirectangular_grid(
-    cam: Equirectangular, up: FloatArray, latitude: FloatArray, valid: BoolArray
-) -> None:
-    """Separable closed form of the equirectangular field, into preallocated outputs.
-
-    In the orthonormal frame ``(r, e_λ, e_θ)`` of each pixel, ``a·e_λ = B`` (per column)
-    and ``a·e_θ = −E``; the up vector is ``(fx (a·e_λ) / cos θ, −fy (a·e_θ))``, scaled by
-    ``cos θ > 0``. Computed in float64 (``E`` cancels near the zenith), stored in the
-    outputs' dtype.
-    """
-    h, w = cam.height, cam.width
-    ax, ay, az = (float(v) for v in cam.up_direction)
-    lon = (np.arange(w, dtype=np.float64) + 0.5 - cam.cx) / cam.fx
-    lat_row = (cam.cy - (np.arange(h, dtype=np.float64) + 0.5)) / cam.fy
-    rows_ok = np.abs(lat_row) <= math.pi / 2
-    sin_l, cos_l = np.sin(lon), np.cos(lon)
-    a_col = (ax * sin_l + az * cos_l)[None, :]
-    b_col = (ax * cos_l - az * sin_l)[None, :]
-    b2_col = b_col * b_col
-    ux_col = cam.fx * b_col
-    ux2_col = ux_col * ux_col
-    sin_t, cos_t = np.sin(lat_row)[:, None], np.cos(lat_row)[:, None]
-    rows = max(1, _BLOCK // w)
-    with np.errstate(all="ignore"):
-        for i0 in range(0, h, rows):
-            i1 = min(h, i0 + rows)
-            s_t, c_t = sin_t[i0:i1], cos_t[i0:i1]
-            dot = c_t * a_col - ay * s_t  # sin φ
-            e = s_t * a_col + ay * c_t
-            sine = np.sqrt(e * e + b2_col)  # ‖r × a‖
-            valid[i0:i1] = sine > ZENITH_TOLERANCE
-            latitude[i0:i1] = np.arctan2(dot, sine)
-            e *= cam.fy * c_t  # fy E cos θ
-            inv = 1.0 / np.sqrt(e * e + ux2_col)
-            up[i0:i1, :, 0] = ux_col * inv
-            up[i0:i1, :, 1] = e * inv
-    valid &= rows_ok[:, None]
-    invalid = ~valid
-    if invalid.any():
-        up[invalid] = np.nan
-        latitude[invalid] = np.nan

@@ -2,7 +2,7 @@
 
 A field file holds the arrays ``up (H, W, 2)``, ``latitude (H, W)``, ``valid (H, W)``
 and ``metadata``, a JSON string with the conventions id, the units, the pfields version
-and, when known, the camera (:func:`pfields.cameras.camera_to_dict`). Loading checks
+and, when known, the camera (:func:`pfields.cameras.dict_from_camera`). Loading checks
 all of it; nothing is silently reinterpreted.
 """
 
@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .cameras import Camera, camera_from_dict, camera_to_dict
+from ._version import __version__
+from .cameras import Camera, camera_from_dict, dict_from_camera
 from .conventions import CONVENTIONS_ID
 from .errors import FileFormatError, InvalidInputError, InvalidTypeError
-from .fields import PerspectiveField
+from .fields import PerspectiveField, check_field
 
 __all__ = ["load_camera", "load_field", "load_metadata", "read_image", "save_field", "write_image"]
 
@@ -28,12 +29,6 @@ _KEYS = ("up", "latitude", "valid", "metadata")
 _UNITS = {"up": "unit vector, pixel axes (x right, y down)", "latitude": "radians"}
 
 PathLike = str | os.PathLike[str]
-
-
-def _version() -> str:
-    from . import __version__
-
-    return __version__
 
 
 def save_field(
@@ -64,13 +59,12 @@ def save_field(
     Path
         The path written.
     """
-    if not isinstance(field, PerspectiveField):
-        raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
+    check_field(field)
     meta: dict[str, Any] = {
         "conventions": CONVENTIONS_ID,
         "units": _UNITS,
-        "pfields_version": _version(),
-        "camera": None if camera is None else camera_to_dict(camera),
+        "pfields_version": __version__,
+        "camera": None if camera is None else dict_from_camera(camera),
     }
     if metadata is not None:
         meta["user"] = metadata

@@ -395,7 +395,7 @@ def draw_horizon(
     -------
     rgb : ndarray of uint8, shape (H, W, 3)
     """
-    from .applications import horizon_from_field, horizon_line
+    from .horizon import horizon_from_field, horizon_line
 
     out = to_rgb8(image)
     h, w = out.shape[:2]

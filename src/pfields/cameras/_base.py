@@ -1,4 +1,26 @@
-"""The camera interface shared by every model."""
+"""The camera interface shared by every model, and the model protocol.
+
+A camera model is one class derived from :class:`Camera` (most from
+:class:`~pfields.cameras.IntrinsicCamera`) plus one registry line
+(:func:`~pfields.cameras.register_model`). Its rules live on the class:
+
+- **kernels** (float64 components in, no validation): ``_project_c`` and ``_unproject_c``
+  (required), ``_differential_c`` (optional: the analytic derivative of the projection;
+  without it fields come from finite differences) and ``_project_near_c`` (models with a
+  periodic coordinate);
+- **transform hooks**: what a crop (``_crop``), a resize (``_resize``), a flip
+  (``_hflip``, ``_vflip``), a quarter turn (``_rot90``) and an in-plane rotation
+  (``_rotate``) make of the camera — a camera of the same model, or ``None`` when the result
+  is only a :class:`~pfields.cameras.Warped` camera, which ``_warp`` then builds;
+- **fast paths** a model may override: ``_fill_grid`` (a whole field at once, e.g. a
+  separable closed form), ``_world_directions`` (the rays of rows of pixels, for rendering)
+  and ``_horizon_line`` (the horizon when the model images it as a straight line);
+- **files**: ``_parameters`` and ``_from_parameters`` (what
+  :func:`~pfields.cameras.dict_from_camera` writes and reads).
+
+These underscore methods are the *model protocol*: pfields' own layers call them (the
+architecture test lists them), users call the public methods.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +32,11 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_angle, check_finite, check_positive, check_size, points
+from .._checks import check_angle, points
+from ..errors import InvalidTypeError
 from .rotation import up_direction
 
-__all__ = ["Camera"]
+__all__ = ["MODEL_PROTOCOL", "Camera", "check_camera"]
 
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
@@ -22,16 +45,41 @@ Array = NDArray[np.float64]
 #: Largest accepted ``|roll|`` in radians (rolls beyond ±π are allowed, e.g. after a flip).
 ROLL_LIMIT = 2 * math.pi
 
+#: The underscore methods of :class:`Camera` that other layers of pfields may call.
+MODEL_PROTOCOL = frozenset(
+    {
+        "_project_c",
+        "_unproject_c",
+        "_differential_c",
+        "_project_near_c",
+        "_has_differential",
+        "_project",
+        "_unproject",
+        "_crop",
+        "_resize",
+        "_hflip",
+        "_vflip",
+        "_rot90",
+        "_rotate",
+        "_warp",
+        "_fill_grid",
+        "_world_directions",
+        "_horizon_line",
+        "_parameters",
+        "_from_parameters",
+    }
+)
+
 
 class Camera(abc.ABC):
     """Intrinsics plus orientation to gravity (roll, pitch) of one image.
 
     Every model is an immutable dataclass in pixel units with the conventions of
-    :mod:`pfields.conventions`. Subclasses implement the private kernels ``_project``,
-    ``_unproject`` and (for the closed-form field path) ``_differential``.
+    :mod:`pfields.conventions`. See the module docstring for the protocol a model
+    implements.
     """
 
-    #: Model name used in files and by :func:`pfields.cameras.camera_from_dict`.
+    #: Model name used in files, in :data:`pfields.cameras.MODELS` and on the command line.
     model: ClassVar[str]
 
     width: int
@@ -99,9 +147,7 @@ class Camera(abc.ABC):
         """Return a copy with some parameters changed (validated again)."""
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
-    # -- private kernels: float64 components in, no validation --------------------------
-    # The component kernels (``*_c``) are what subclasses implement; the array forms
-    # below wrap them for callers holding ``(..., 2)`` / ``(..., 3)`` arrays.
+    # -- kernels: float64 components in, no validation ----------------------------------
 
     @abc.abstractmethod
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
@@ -145,9 +191,92 @@ class Camera(abc.ABC):
         rx, ry, rz, valid = self._unproject_c(xy[..., 0], xy[..., 1])
         return np.stack([rx, ry, rz], axis=-1), valid
 
+    # -- transform hooks: the same model, or None (the transform then warps) ------------
+
+    def _crop(self, x0: int, y0: int, width: int, height: int) -> Camera | None:
+        """The camera of the box ``[x0, x0 + width) × [y0, y0 + height)``, or None."""
+        return None
+
+    def _resize(self, width: int, height: int) -> Camera | None:
+        """The camera of the image scaled to ``width × height``, or None."""
+        return None
+
+    def _hflip(self) -> Camera | None:
+        """The camera of the image mirrored left–right, or None."""
+        return None
+
+    def _vflip(self) -> Camera | None:
+        """The camera of the image mirrored top–bottom, or None."""
+        return None
+
+    def _rot90(self) -> Camera | None:
+        """The camera of the image turned a quarter turn counter-clockwise, or None."""
+        return None
+
+    def _rotate(self, angle: float, matrix: Array) -> Camera | None:
+        """The camera of the image content rotated by ``angle`` (pixel map ``matrix``), or None."""
+        return None
+
+    def _warp(self, matrix: Array, width: int, height: int) -> Camera:
+        """The camera seen through the homography ``matrix`` (a ``Warped`` camera)."""
+        from .warped import Warped
+
+        return Warped(self, matrix, width, height)
+
+    # -- fast paths a model may override -----------------------------------------------------
+
+    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+        """Write the closed-form field of every pixel into the outputs; False if no fast path.
+
+        ``up (H, W, 2)``, ``latitude (H, W)`` and ``valid (H, W)`` are preallocated in the
+        requested dtype; invalid pixels get NaN.
+        """
+        return False
+
+    def _world_directions(
+        self, rotation: Array, i0: int, i1: int
+    ) -> tuple[Array, Array, Array, BoolArray | None]:
+        """World directions ``Rᵀ r`` (any length) of the pixel centres of rows ``i0:i1``.
+
+        Returns the three components, shape ``(i1 − i0, W)``, and the validity (None when
+        every pixel is valid). Models whose rays are separable override this.
+        """
+        shape = (i1 - i0, self.width)
+        x = np.broadcast_to(np.arange(self.width) + 0.5, shape)
+        y = np.broadcast_to((np.arange(i0, i1) + 0.5)[:, None], shape)
+        with np.errstate(all="ignore"):
+            rx, ry, rz, valid = self._unproject_c(x, y)
+        valid = valid & np.isfinite(rx) & np.isfinite(ry) & np.isfinite(rz)
+        if not valid.all():
+            invalid = ~valid
+            rx, ry, rz = (np.where(invalid, 0.0, c) for c in (rx, ry, rz))
+        d = tuple(rotation[0, k] * rx + rotation[1, k] * ry + rotation[2, k] * rz for k in range(3))
+        return d[0], d[1], d[2], valid
+
+    def _horizon_line(self) -> NDArray[np.float64] | None:
+        """The horizon as a homogeneous image line ``l`` (``l·(x, y, 1) = 0``), or None.
+
+        Only for models that image the horizon plane as a straight line.
+        """
+        return None
+
+    # -- files -------------------------------------------------------------------------------
+
     def _parameters(self) -> dict[str, Any]:
         """Parameters as plain Python values, for files and reports."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}  # type: ignore[arg-type]
+
+    @classmethod
+    def _from_parameters(cls, parameters: dict[str, Any]) -> Camera:
+        """The camera of :meth:`_parameters`' output (nested cameras already decoded)."""
+        return cls(**parameters)
+
+
+def check_camera(value: object, name: str = "camera") -> Camera:
+    """``value`` if it is a pfields camera, else an error naming ``name``."""
+    if not isinstance(value, Camera):
+        raise InvalidTypeError(f"{name} must be a pfields camera; got {type(value).__name__}")
+    return value
 
 
 def _finish(
@@ -170,20 +299,6 @@ def check_orientation(roll: Any, pitch: Any) -> tuple[float, float]:
     r = check_angle("roll", roll, -ROLL_LIMIT, ROLL_LIMIT)
     p = check_angle("pitch", pitch, -math.pi / 2, math.pi / 2)
     return r, p
-
-
-def check_intrinsics(
-    width: Any, height: Any, fx: Any, fy: Any, cx: Any, cy: Any
-) -> tuple[int, int, float, float, float, float]:
-    """Validate the size, focal lengths (pixels, > 0) and principal point (pixels)."""
-    return (
-        check_size("width", width),
-        check_size("height", height),
-        check_positive("fx", fx),
-        check_positive("fy", fy),
-        check_finite("cx", cx),
-        check_finite("cy", cy),
-    )
 
 
 def set_fields(obj: object, **values: Any) -> None:

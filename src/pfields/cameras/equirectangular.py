@@ -4,17 +4,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
 from .._checks import check_size
-from ._base import Array, BoolArray, Camera, check_intrinsics, check_orientation, set_fields
+from ..conventions import ZENITH_TOLERANCE
+from ._base import Array, BoolArray, FloatArray
+from ._intrinsic import IntrinsicCamera
 
 __all__ = ["Equirectangular"]
 
+#: Pixels per block of the grid field.
+_BLOCK = 1 << 14
+
 
 @dataclasses.dataclass(frozen=True)
-class Equirectangular(Camera):
+class Equirectangular(IntrinsicCamera):
     """Equirectangular camera: pixel position linear in longitude and latitude.
 
     A unit ray ``s`` (camera frame) has longitude ``λ = atan2(sx, sz)`` and latitude
@@ -35,10 +41,15 @@ class Equirectangular(Camera):
     Notes
     -----
     Longitude is periodic: pixels with ``|λ| > π`` look in the same direction as
-    ``λ ∓ 2π``. A pixel is valid where ``|θ| ≤ π/2``.
+    ``λ ∓ 2π``. A pixel is valid where ``|θ| ≤ π/2``. Flips, crops and resizes keep the
+    model; a quarter turn does not (it becomes a :class:`~pfields.cameras.Warped`). A
+    field does not determine ``cx`` (a shift of it is a turn about the vertical axis), so
+    calibration holds it fixed.
     """
 
     model = "equirectangular"
+    mirror_symmetric = True
+    gauge_parameters = frozenset({"cx"})
 
     width: int
     height: int
@@ -49,12 +60,40 @@ class Equirectangular(Camera):
     roll: float = 0.0
     pitch: float = 0.0
 
-    def __post_init__(self) -> None:
-        w, h, fx, fy, cx, cy = check_intrinsics(
-            self.width, self.height, self.fx, self.fy, self.cx, self.cy
+    @classmethod
+    def max_vfov(cls, parameters: Any = None) -> float:
+        """π: the latitude span of a whole panorama."""
+        return math.pi
+
+    @classmethod
+    def _focal_for_vfov(cls, height: int, vfov: float, parameters: dict[str, float]) -> float:
+        return height / vfov
+
+    @classmethod
+    def sample(
+        cls,
+        width: int,
+        height: int,
+        *,
+        vfov: float,
+        roll: float,
+        pitch: float,
+        cx: float,
+        cy: float,
+        **parameters: float,
+    ) -> Equirectangular:
+        """A view spanning ``vfov`` vertically with square pixels and at most 360° across.
+
+        The focal is ``max(H / vfov, (W/2 + |cx − W/2|)/π)``: pixels beyond ±180° of
+        longitude would repeat directions.
+        """
+        camera = cls.from_fov(
+            width, height, vfov, roll=roll, pitch=pitch, cx=cx, cy=cy, **parameters
         )
-        roll, pitch = check_orientation(self.roll, self.pitch)
-        set_fields(self, width=w, height=h, fx=fx, fy=fy, cx=cx, cy=cy, roll=roll, pitch=pitch)
+        across = (camera.width / 2 + abs(camera.cx - camera.width / 2)) / math.pi * (1 + 1e-9)
+        if camera.fx >= across:
+            return camera
+        return camera.replace(fx=across, fy=across)
 
     @classmethod
     def panorama(
@@ -102,3 +141,46 @@ class Equirectangular(Camera):
         px, py, valid = self._project_c(sx, sy, sz)
         period = 2 * math.pi * self.fx
         return px + period * np.round((x - px) / period), py, valid
+
+    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+        """Separable closed form of the equirectangular field, into preallocated outputs.
+
+        With the longitude ``λ`` per column and the latitude ``θ`` per row,
+        ``A = ax sin λ + az cos λ`` and ``B = ax cos λ − az sin λ`` per column and
+        ``E = A sin θ + ay cos θ``, the field is ``sin φ = A cos θ − ay sin θ``,
+        ``‖r × a‖ = √(B² + E²)`` and ``u ∝ (fx B, fy E cos θ)``: in the orthonormal frame
+        ``(r, e_λ, e_θ)`` of each pixel, ``a·e_λ = B`` (per column) and ``a·e_θ = −E``.
+        Computed in float64 (``E`` cancels near the zenith), stored in the outputs' dtype.
+        """
+        h, w = self.height, self.width
+        ax, ay, az = (float(v) for v in self.up_direction)
+        lon = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
+        lat_row = (self.cy - (np.arange(h, dtype=np.float64) + 0.5)) / self.fy
+        rows_ok = np.abs(lat_row) <= math.pi / 2
+        sin_l, cos_l = np.sin(lon), np.cos(lon)
+        a_col = (ax * sin_l + az * cos_l)[None, :]
+        b_col = (ax * cos_l - az * sin_l)[None, :]
+        b2_col = b_col * b_col
+        ux_col = self.fx * b_col
+        ux2_col = ux_col * ux_col
+        sin_t, cos_t = np.sin(lat_row)[:, None], np.cos(lat_row)[:, None]
+        rows = max(1, _BLOCK // w)
+        with np.errstate(all="ignore"):
+            for i0 in range(0, h, rows):
+                i1 = min(h, i0 + rows)
+                s_t, c_t = sin_t[i0:i1], cos_t[i0:i1]
+                dot = c_t * a_col - ay * s_t  # sin φ
+                e = s_t * a_col + ay * c_t
+                sine = np.sqrt(e * e + b2_col)  # ‖r × a‖
+                valid[i0:i1] = sine > ZENITH_TOLERANCE
+                latitude[i0:i1] = np.arctan2(dot, sine)
+                e *= self.fy * c_t  # fy E cos θ
+                inv = 1.0 / np.sqrt(e * e + ux2_col)
+                up[i0:i1, :, 0] = ux_col * inv
+                up[i0:i1, :, 1] = e * inv
+        valid &= rows_ok[:, None]
+        invalid = ~valid
+        if invalid.any():
+            up[invalid] = np.nan
+            latitude[invalid] = np.nan
+        return True

@@ -4,19 +4,24 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._checks import check_angle, check_finite, check_size
-from ..errors import InvalidInputError
-from ._base import Array, BoolArray, Camera, check_intrinsics, check_orientation, set_fields
+from ..conventions import ZENITH_TOLERANCE
+from ._base import Array, BoolArray, FloatArray
+from ._intrinsic import IntrinsicCamera
+from .rotation import wrap_angle
 
 __all__ = ["Pinhole"]
 
+#: Pixels per block of the grid field (bounds temporary memory, keeps the work in cache).
+_BLOCK = 1 << 14
+
 
 @dataclasses.dataclass(frozen=True)
-class Pinhole(Camera):
+class Pinhole(IntrinsicCamera):
     """Pinhole camera: ``x = fx·sx/sz + cx``, ``y = fy·sy/sz + cy``.
 
     Parameters
@@ -31,6 +36,12 @@ class Pinhole(Camera):
     roll, pitch : float, optional
         Orientation to gravity in radians (see :mod:`pfields.conventions`).
 
+    Notes
+    -----
+    Valid rays are those in front of the camera (``sz > 0``); every pixel is valid.
+    Flips, quarter turns, crops and resizes keep the model; an in-plane rotation keeps it
+    when ``fx == fy``.
+
     Examples
     --------
     >>> import pfields as pf
@@ -40,6 +51,8 @@ class Pinhole(Camera):
     """
 
     model = "pinhole"
+    mirror_symmetric = True
+    quarter_turn_symmetric = True
 
     width: int
     height: int
@@ -50,97 +63,14 @@ class Pinhole(Camera):
     roll: float = 0.0
     pitch: float = 0.0
 
-    def __post_init__(self) -> None:
-        w, h, fx, fy, cx, cy = check_intrinsics(
-            self.width, self.height, self.fx, self.fy, self.cx, self.cy
-        )
-        roll, pitch = check_orientation(self.roll, self.pitch)
-        set_fields(self, width=w, height=h, fx=fx, fy=fy, cx=cx, cy=cy, roll=roll, pitch=pitch)
+    @classmethod
+    def max_vfov(cls, parameters: Any = None) -> float:
+        """π: a pinhole sees less than a half-space."""
+        return math.pi
 
     @classmethod
-    def from_fov(
-        cls,
-        width: int,
-        height: int,
-        vfov: float,
-        *,
-        roll: float = 0.0,
-        pitch: float = 0.0,
-        cx: float | None = None,
-        cy: float | None = None,
-    ) -> Pinhole:
-        """Square-pixel pinhole from its vertical field of view.
-
-        Parameters
-        ----------
-        width, height : int
-            Image size in pixels.
-        vfov : float
-            Vertical field of view in radians, in ``(0, π)``: ``fy = H / (2 tan(vfov/2))``.
-        roll, pitch : float, optional
-            Radians.
-        cx, cy : float, optional
-            Principal point in pixels; default the image centre ``(W/2, H/2)``.
-        """
-        h = check_size("height", height)
-        w = check_size("width", width)
-        v = check_finite("vfov", vfov)
-        if not 0.0 < v < math.pi:
-            hint = ""
-            if 0.0 < v < 180.0:
-                hint = f" — did you mean Pinhole.from_degrees(vfov_deg={v:g})?"
-            raise InvalidInputError(f"vfov must lie in (0, π) radians; got {v:g}{hint}")
-        f = h / (2.0 * math.tan(v / 2.0))
-        return cls(
-            w,
-            h,
-            f,
-            f,
-            w / 2.0 if cx is None else cx,
-            h / 2.0 if cy is None else cy,
-            roll=roll,
-            pitch=pitch,
-        )
-
-    @classmethod
-    def from_degrees(
-        cls,
-        width: int,
-        height: int,
-        *,
-        vfov_deg: float,
-        roll_deg: float = 0.0,
-        pitch_deg: float = 0.0,
-        cx: float | None = None,
-        cy: float | None = None,
-    ) -> Pinhole:
-        """Square-pixel pinhole from angles in degrees (for people; the API is in radians).
-
-        Parameters
-        ----------
-        width, height : int
-            Image size in pixels.
-        vfov_deg : float
-            Vertical field of view in degrees, in ``(0, 180)``.
-        roll_deg, pitch_deg : float, optional
-            Degrees.
-        cx, cy : float, optional
-            Principal point in pixels; default the image centre.
-        """
-        v = check_angle("vfov_deg", vfov_deg, 0.0, 180.0, unit_hint=False)
-        if not 0.0 < v < 180.0:
-            raise InvalidInputError(f"vfov_deg must lie in (0, 180) degrees; got {v:g}")
-        r = check_finite("roll_deg", roll_deg)
-        p = check_finite("pitch_deg", pitch_deg)
-        return cls.from_fov(
-            width,
-            height,
-            math.radians(v),
-            roll=math.radians(r),
-            pitch=math.radians(p),
-            cx=cx,
-            cy=cy,
-        )
+    def _focal_for_vfov(cls, height: int, vfov: float, parameters: dict[str, float]) -> float:
+        return height / (2.0 * math.tan(vfov / 2.0))
 
     @property
     def vfov(self) -> float:
@@ -151,6 +81,8 @@ class Pinhole(Camera):
     def intrinsic_matrix(self) -> NDArray[np.float64]:
         """``K``, shape (3, 3), in pfields pixel coordinates (centres at ``+0.5``)."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    # -- kernels -------------------------------------------------------------------------------
 
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
         inv = 1.0 / sz
@@ -167,3 +99,108 @@ class Pinhole(Camera):
     ) -> tuple[Array, Array]:
         inv = 1.0 / (sz * sz)
         return self.fx * (tx * sz - sx * tz) * inv, self.fy * (ty * sz - sy * tz) * inv
+
+    # -- hooks and fast paths ------------------------------------------------------------------
+
+    def _rotate(self, angle: float, matrix: Array) -> Pinhole | None:
+        if self.fx != self.fy:
+            return None
+        cx, cy = matrix[:2, :2] @ np.array([self.cx, self.cy]) + matrix[:2, 2]
+        return self.replace(cx=float(cx), cy=float(cy), roll=wrap_angle(self.roll + angle))
+
+    def _horizon_line(self) -> NDArray[np.float64]:
+        # The horizon is the image of the plane a·r = 0: l = K⁻ᵀ a.
+        ax, ay, az = self.up_direction
+        return np.array(
+            [ax / self.fx, ay / self.fy, az - self.cx * ax / self.fx - self.cy * ay / self.fy]
+        )
+
+    def _world_directions(
+        self, rotation: Array, i0: int, i1: int
+    ) -> tuple[Array, Array, Array, BoolArray | None]:
+        # A pinhole ray is (xn, yn, 1) up to scale, so d = Rᵀ r is a per-column plus a
+        # per-row term: one broadcast add per component.
+        xn = ((np.arange(self.width) + 0.5) - self.cx) / self.fx
+        yn = ((np.arange(i0, i1) + 0.5) - self.cy) / self.fy
+        comps = tuple(
+            np.add.outer(rotation[1, k] * yn + rotation[2, k], rotation[0, k] * xn)
+            for k in range(3)
+        )
+        return comps[0], comps[1], comps[2], None
+
+    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+        """Separable closed form of the pinhole field, written into preallocated outputs.
+
+        With ``xn = (x − cx)/fx``, ``yn = (y − cy)/fy``, ``u ∝ (fx (ax − xn az),
+        fy (ay − yn az))`` — toward the vertical vanishing point ``K a`` — and
+        ``φ = atan2(q·a, ‖q × a‖)`` with ``q = (xn, yn, 1)``. The ``x`` and ``y`` parts are
+        per column and per row; only their combination is per pixel, in the output dtype.
+        """
+        h, w = self.height, self.width
+        dt = up.dtype
+        ax, ay, az = self.up_direction
+        xn = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
+        yn = (np.arange(h, dtype=np.float64) + 0.5 - self.cy) / self.fy
+        # q = (xn, yn, 1); q × a = (yn az − ay, ax − xn az, xn ay − yn ax).
+        c_row = yn * az - ay  # first component, per row
+        c_col = ax - xn * az  # second component, per column
+        p_col = (xn * ay).astype(dt)
+        p_row = (yn * ax).astype(dt)
+        cross2 = (c_row * c_row).astype(dt)[:, None], (c_col * c_col).astype(dt)[None, :]
+        dot_col = (xn * ax + az).astype(dt)
+        dot_row = (yn * ay).astype(dt)
+        ux_col = self.fx * c_col
+        uy_row = -self.fy * c_row
+        ux2 = (ux_col * ux_col).astype(dt)
+        uy2 = (uy_row * uy_row).astype(dt)[:, None]
+        ux_col_t = ux_col.astype(dt)
+        uy_row_t = uy_row.astype(dt)[:, None]
+        rows = max(1, _BLOCK // w)
+        tmp_full = np.empty((rows, w), dtype=dt)
+        with np.errstate(all="ignore"):
+            for i0 in range(0, h, rows):
+                i1 = min(h, i0 + rows)
+                tmp = tmp_full[: i1 - i0]
+                lat = latitude[i0:i1]
+                # ‖q × a‖ = sqrt(c_row² + c_col² + (p_col − p_row)²)
+                np.subtract(p_col[None, :], p_row[i0:i1, None], out=tmp)
+                np.multiply(tmp, tmp, out=tmp)
+                tmp += cross2[0][i0:i1]
+                tmp += cross2[1]
+                np.sqrt(tmp, out=tmp)
+                np.add(dot_col[None, :], dot_row[i0:i1, None], out=lat)
+                np.arctan2(lat, tmp, out=lat)
+                # up = (ux, uy) / ‖(ux, uy)‖
+                np.add(ux2[None, :], uy2[i0:i1], out=tmp)
+                np.sqrt(tmp, out=tmp)
+                np.divide(ux_col_t[None, :], tmp, out=up[i0:i1, :, 0])
+                np.divide(uy_row_t[i0:i1], tmp, out=up[i0:i1, :, 1])
+        valid[...] = True
+        self._mark_zenith(up, latitude, valid)
+        return True
+
+    def _mark_zenith(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> None:
+        """Invalidate the (at most four) pixels next to the vertical vanishing point."""
+        ax, ay, az = self.up_direction
+        # The vanishing point K a / az lies in the image only if |az| is not tiny.
+        limit = (
+            2.0 * (self.width + self.height + abs(self.cx) + abs(self.cy)) / min(self.fx, self.fy)
+        )
+        if abs(az) * limit < max(abs(ax), abs(ay)):
+            return
+        vx = self.fx * ax / az + self.cx
+        vy = self.fy * ay / az + self.cy
+        if not (-1 <= vx <= self.width + 1 and -1 <= vy <= self.height + 1):
+            return
+        j0, i0 = math.floor(vx - 0.5), math.floor(vy - 0.5)
+        for i in (i0, i0 + 1):
+            for j in (j0, j0 + 1):
+                if 0 <= i < self.height and 0 <= j < self.width:
+                    xn = (j + 0.5 - self.cx) / self.fx
+                    yn = (i + 0.5 - self.cy) / self.fy
+                    q = np.array([xn, yn, 1.0])
+                    sine = np.linalg.norm(np.cross(q, [ax, ay, az])) / np.linalg.norm(q)
+                    if sine <= ZENITH_TOLERANCE:
+                        valid[i, j] = False
+                        up[i, j] = np.nan
+                        latitude[i, j] = np.nan

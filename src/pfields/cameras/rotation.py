@@ -12,7 +12,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["camera_from_world", "roll_pitch_from_up", "up_direction"]
+__all__ = ["camera_from_world", "roll_pitch_from_up", "up_direction", "wrap_angle"]
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` brought into ``[-π, π]`` radians (``math.remainder`` by ``2π``)."""
+    return math.remainder(angle, 2 * math.pi)
 
 
 def up_direction(roll: float, pitch: float) -> NDArray[np.float64]:

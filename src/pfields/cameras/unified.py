@@ -4,18 +4,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
-from .._checks import check_finite, check_size
-from ..errors import InvalidInputError
-from ._base import Array, BoolArray, Camera, check_intrinsics, check_orientation, set_fields
+from ._base import Array, BoolArray
+from ._intrinsic import IntrinsicCamera, Parameter
 
 __all__ = ["UnifiedSpherical"]
 
 
+#: Mirror parameters calibration starts from.
+_XI_STARTS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
+
+
 @dataclasses.dataclass(frozen=True)
-class UnifiedSpherical(Camera):
+class UnifiedSpherical(IntrinsicCamera):
     """Unified spherical camera: a unit sphere, then a pinhole shifted back by ``ξ``.
 
     A unit ray ``s`` projects to ``(fx·sx/(sz + ξ) + cx, fy·sy/(sz + ξ) + cy)``.
@@ -29,8 +33,8 @@ class UnifiedSpherical(Camera):
         Generalised focal lengths in pixels, ``> 0``.
     cx, cy : float
         Principal point in pixels (pixel centres at ``+0.5``).
-    xi : float
-        Mirror parameter ``ξ ≥ 0``.
+    xi : float, optional
+        Mirror parameter ``ξ ≥ 0`` (default 0: the pinhole).
     roll, pitch : float, optional
         Orientation to gravity in radians.
 
@@ -49,6 +53,10 @@ class UnifiedSpherical(Camera):
     """
 
     model = "unified"
+    parameters = (Parameter("xi", low=0.0, typical=(0.0, 1.0), starts=_XI_STARTS),)
+    mirror_symmetric = True
+    quarter_turn_symmetric = True
+    special_cases = ("pinhole",)
 
     width: int
     height: int
@@ -56,76 +64,20 @@ class UnifiedSpherical(Camera):
     fy: float
     cx: float
     cy: float
-    xi: float
+    xi: float = 0.0
     roll: float = 0.0
     pitch: float = 0.0
 
-    def __post_init__(self) -> None:
-        w, h, fx, fy, cx, cy = check_intrinsics(
-            self.width, self.height, self.fx, self.fy, self.cx, self.cy
-        )
-        xi = check_finite("xi", self.xi)
-        if xi < 0:
-            raise InvalidInputError(f"xi must be ≥ 0; got {xi:g}")
-        roll, pitch = check_orientation(self.roll, self.pitch)
-        set_fields(
-            self, width=w, height=h, fx=fx, fy=fy, cx=cx, cy=cy, xi=xi, roll=roll, pitch=pitch
-        )
+    @classmethod
+    def max_vfov(cls, parameters: Any = None) -> float:
+        """``2·θmax``: ``θmax = acos(−ξ)`` for ``ξ ≤ 1``, ``acos(−1/ξ)`` for ``ξ > 1``."""
+        xi = cls.parameter_values(parameters or {})["xi"]
+        return 2 * (math.acos(-xi) if xi <= 1 else math.acos(-1.0 / xi))
 
     @classmethod
-    def from_fov(
-        cls,
-        width: int,
-        height: int,
-        vfov: float,
-        xi: float,
-        *,
-        roll: float = 0.0,
-        pitch: float = 0.0,
-        cx: float | None = None,
-        cy: float | None = None,
-    ) -> UnifiedSpherical:
-        """Square-pixel unified camera whose centred vertical field of view is ``vfov``.
-
-        Parameters
-        ----------
-        width, height : int
-            Image size in pixels.
-        vfov : float
-            Angle in radians between the rays through ``(cx, 0)`` and ``(cx, H)`` of a
-            centred camera, in ``(0, 2·θmax)`` where ``θmax`` is the largest angle off the
-            axis the model reaches (``acos(−ξ)`` for ``ξ ≤ 1``, ``acos(−1/ξ)`` for ``ξ > 1``).
-        xi : float
-            ``ξ ≥ 0``.
-        roll, pitch : float, optional
-            Radians.
-        cx, cy : float, optional
-            Principal point in pixels; default the image centre.
-        """
-        h = check_size("height", height)
-        w = check_size("width", width)
-        v = check_finite("vfov", vfov)
-        x = check_finite("xi", xi)
-        if x < 0:
-            raise InvalidInputError(f"xi must be ≥ 0; got {x:g}")
-        theta_max = math.acos(-x) if x <= 1 else math.acos(-1.0 / x)
-        if not 0.0 < v < 2 * theta_max:
-            raise InvalidInputError(
-                f"vfov must lie in (0, {2 * theta_max:.6g}) radians for xi={x:g}; got {v:g}"
-            )
-        half = v / 2.0
-        f = (h / 2.0) * (math.cos(half) + x) / math.sin(half)
-        return cls(
-            w,
-            h,
-            f,
-            f,
-            w / 2.0 if cx is None else cx,
-            h / 2.0 if cy is None else cy,
-            x,
-            roll=roll,
-            pitch=pitch,
-        )
+    def _focal_for_vfov(cls, height: int, vfov: float, parameters: dict[str, float]) -> float:
+        half = vfov / 2.0
+        return (height / 2.0) * (math.cos(half) + parameters["xi"]) / math.sin(half)
 
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
         norm = np.sqrt(sx * sx + sy * sy + sz * sz)

@@ -90,6 +90,10 @@ class Warped(Camera):
 
     __hash__ = None  # type: ignore[assignment]
 
+    def _warp(self, matrix: Array, width: int, height: int) -> Warped:
+        # A homography of a Warped camera composes with its own.
+        return Warped(self.base, matrix @ self.homography, width, height)
+
     def _parameters(self) -> dict[str, Any]:
         return {
             "base": self.base,

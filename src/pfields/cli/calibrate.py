@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from typing import Any
+
+from ..calibration import calibratable_models
+from ..cameras import Pinhole
 
 __all__ = ["register", "run"]
 
@@ -25,9 +27,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("field", metavar="FIELD.npz", help="field file (pfields.save_field)")
     parser.add_argument(
         "--model",
-        choices=("pinhole", "unified", "equirectangular"),
-        default="pinhole",
-        help="camera model to fit (default: pinhole)",
+        choices=calibratable_models(),
+        default=Pinhole.model,
+        help=f"camera model to fit (default: {Pinhole.model})",
     )
     parser.add_argument(
         "--fixed-principal-point",
@@ -53,54 +55,10 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(func=run)
 
 
-def _report(result: Any) -> dict[str, Any]:
-    """Camera values in degrees and pixels, with standard errors, as plain data."""
-    from ..calibrate import centred_vfov
-    from ..cameras import camera_to_dict
-
-    cam = result.camera
-    out: dict[str, Any] = {
-        "success": result.success,
-        "message": result.message,
-        "model": None if cam is None else cam.model,
-        "num_pixels": result.num_pixels,
-        "cost": result.cost,
-        "iterations": result.iterations,
-        "elapsed_ms": 1000.0 * result.elapsed,
-    }
-    stderr = result.stderr
-    values: dict[str, float | None] = {}
-    errors: dict[str, float | None] = {}
-
-    def put(name: str, value: float | None, error: float | None) -> None:
-        values[name] = value
-        errors[name] = error
-
-    deg = math.degrees
-    if cam is not None:
-        put("roll_deg", deg(cam.roll), deg(stderr["roll"]))
-        put("pitch_deg", deg(cam.pitch), deg(stderr["pitch"]))
-        put("vfov_deg", deg(centred_vfov(cam)), deg(stderr["vfov"]))
-        if "focal" in stderr:
-            put("focal", cam.fy, stderr["focal"])
-        else:
-            put("fx", cam.fx, stderr["fx"])
-            put("fy", cam.fy, stderr["fy"])
-        put("cx", cam.cx, stderr.get("cx", 0.0))
-        put("cy", cam.cy, stderr.get("cy", 0.0))
-        if "xi" in stderr:
-            put("xi", cam.xi, stderr["xi"])
-        out["camera"] = camera_to_dict(cam)
-    else:
-        out["camera"] = None
-    out["values"] = values
-    out["stderr"] = errors
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
     """Run ``pfields calibrate``; returns the exit status."""
-    from ..calibrate import DEFAULT_MAX_PIXELS, calibrate
+    from ..calibration import DEFAULT_MAX_PIXELS, calibrate
+    from ..calibration.report import report as make_report
     from ..errors import PFieldsError
     from ..io import load_field
 
@@ -122,19 +80,19 @@ def run(args: argparse.Namespace) -> int:
     except (PFieldsError, OSError) as error:
         print(f"pfields calibrate: error: {error}", file=sys.stderr)
         return 2
-    report = _report(result)
+    report = make_report(result)
     if args.json:
         print(json.dumps(report, indent=2, allow_nan=True))
     else:
         status = "ok" if result.success else "FAILED"
         print(f"{args.field}: {report['model'] or args.model} fit {status} — {result.message}")
-        fixed = {"cx", "cy"} - set(result.stderr)
+        fixed = set(report["fixed"])
         for name, value in report["values"].items():
             spread = report["stderr"][name]
             note = "  (fixed)" if name in fixed else f" ± {spread:.3g}"
             print(f"  {name:9} {value:12.6f}{note}")
         print(
-            f"  {result.num_pixels} pixels, {result.iterations} iterations, "
+            f"  {result.pixel_count} pixels, {result.iterations} iterations, "
             f"{1000 * result.elapsed:.1f} ms"
         )
     return 0 if result.success else 1

@@ -1,52 +1,21 @@
-"""``pfields evaluate PRED GT``: the paper's error table for predicted field files.
+"""``pfields evaluate PRED GT``: the paper's error table (the engine is :mod:`pfields.evaluation`).
 
-PRED and GT are two folders of ``.npz`` field files (:func:`pfields.save_field`), matched by
-file name, or two files. Each pair gives :func:`pfields.field_errors`; the set is combined
-by :func:`pfields.aggregate` and printed as the paper's table (Up and Latitude: mean,
-median, % below the threshold), or as JSON or CSV. A file that cannot be read, has no
-partner, does not match its partner's shape or has no valid pixel is reported by name on
-stderr and skipped; the exit status is then 1.
+Exit status 0, 1 when some files failed (each reported by name on stderr), 2 for bad
+arguments.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import io
-import json
 import math
 import sys
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
-
-import numpy as np
-from numpy.typing import NDArray
+from typing import Any
 
 from ..errors import PFieldsError
-from ..io import load_field, read_image
-from ..metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
+from ..evaluation import evaluate_paths
 
-__all__ = ["evaluate_paths", "register", "run"]
-
-_COLUMNS = (
-    "up_mean_deg",
-    "up_median_deg",
-    "up_within",
-    "latitude_mean_deg",
-    "latitude_median_deg",
-    "latitude_within",
-    "pixel_count",
-)
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """Per-image errors by name, failures by name, and the aggregate (``None`` if empty)."""
-
-    errors: dict[str, FieldErrors]
-    failures: dict[str, str]
-    summary: ErrorSummary | None
+__all__ = ["register", "run"]
 
 
 def register(subparsers: Any) -> None:
@@ -89,136 +58,6 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(func=run)
 
 
-def _pairs(pred: Path, gt: Path) -> tuple[list[tuple[str, Path, Path]], dict[str, str]]:
-    """Matched (name, pred, gt) files and the names that have no partner."""
-    if pred.is_file() and gt.is_file():
-        return [(pred.name, pred, gt)], {}
-    if not (pred.is_dir() and gt.is_dir()):
-        raise ValueError(
-            f"PRED and GT must both be folders or both be files; got {pred} "
-            f"({_kind(pred)}) and {gt} ({_kind(gt)})"
-        )
-    pred_names = {p.name for p in pred.glob("*.npz") if p.is_file()}
-    gt_names = {p.name for p in gt.glob("*.npz") if p.is_file()}
-    pairs = [(n, pred / n, gt / n) for n in sorted(pred_names & gt_names)]
-    failures = {n: f"no ground truth {gt / n}" for n in sorted(pred_names - gt_names)}
-    failures.update({n: f"no prediction {pred / n}" for n in sorted(gt_names - pred_names)})
-    return pairs, failures
-
-
-def _kind(path: Path) -> str:
-    if path.is_dir():
-        return "a folder"
-    if path.is_file():
-        return "a file"
-    return "missing"
-
-
-def _load_mask(mask_dir: Path, name: str) -> NDArray[np.bool_]:
-    stem = Path(name).stem
-    for candidate in (mask_dir / f"{stem}.npy", mask_dir / f"{stem}.png"):
-        if candidate.is_file():
-            if candidate.suffix == ".npy":
-                try:
-                    data = np.load(candidate, allow_pickle=False)
-                except Exception as error:
-                    raise ValueError(
-                        f"mask {candidate} is not a readable .npy ({error})"
-                    ) from error
-            else:
-                data = read_image(candidate)
-                if data.ndim == 3:
-                    data = data.any(axis=-1)
-            if data.dtype.kind not in "biuf":
-                raise ValueError(f"mask {candidate} must hold numbers; got dtype {data.dtype}")
-            return np.asarray(data != 0)
-    raise ValueError(f"no mask {stem}.npy or {stem}.png in {mask_dir}")
-
-
-def evaluate_paths(
-    pred: Path,
-    gt: Path,
-    *,
-    mask_dir: Path | None = None,
-    threshold_deg: float = 5.0,
-    protocol: str = "paper",
-) -> Evaluation:
-    """Evaluate field files; the engine of ``pfields evaluate`` (no printing).
-
-    Parameters
-    ----------
-    pred, gt : Path
-        Two folders of ``.npz`` field files matched by name, or two files.
-    mask_dir : Path, optional
-        Folder of masks ``NAME.npy`` or ``NAME.png`` (``NAME`` the field file's stem).
-    threshold_deg : float, optional
-        Threshold of the ``*_within`` fractions, degrees.
-    protocol : {"paper", "pooled", "evaluator"}, optional
-        Passed to :func:`pfields.aggregate`.
-
-    Returns
-    -------
-    Evaluation
-        ``errors`` and ``failures`` keyed by file name, and the aggregate.
-
-    Raises
-    ------
-    ValueError
-        When PRED and GT are not two folders or two files.
-    """
-    pairs, failures = _pairs(Path(pred), Path(gt))
-    errors: dict[str, FieldErrors] = {}
-    for name, p, g in pairs:
-        try:
-            mask = None if mask_dir is None else _load_mask(Path(mask_dir), name)
-            errors[name] = field_errors(
-                load_field(p), load_field(g), mask=mask, threshold_deg=threshold_deg
-            )
-        except (PFieldsError, ValueError, TypeError, OSError) as error:
-            failures[name] = str(error)
-    chosen = cast(Protocol, protocol)
-    summary = aggregate(list(errors.values()), chosen) if errors else None
-    return Evaluation(errors, dict(sorted(failures.items())), summary)
-
-
-def _table(result: Evaluation, threshold_deg: float) -> str:
-    s = result.summary
-    assert s is not None
-    t = f"{threshold_deg:g}"
-    lines = [
-        f"{s.images} image(s), {s.pixel_count} pixels; protocol {s.protocol}"
-        + (f"; {len(result.failures)} failed" if result.failures else ""),
-        f"{'':10}{'mean (°)':>10}{'median (°)':>12}{f'< {t}° (%)':>12}",
-        f"{'Up':10}{s.up_mean_deg:10.3f}{s.up_median_deg:12.3f}{100 * s.up_within:12.2f}",
-        f"{'Latitude':10}{s.latitude_mean_deg:10.3f}{s.latitude_median_deg:12.3f}"
-        f"{100 * s.latitude_within:12.2f}",
-    ]
-    return "\n".join(lines)
-
-
-def _json(result: Evaluation, threshold_deg: float, protocol: str) -> str:
-    payload = {
-        "protocol": protocol,
-        "threshold_deg": threshold_deg,
-        "summary": None if result.summary is None else result.summary.as_dict(),
-        "images": {name: e.as_dict() for name, e in result.errors.items()},
-        "failed": result.failures,
-    }
-    return json.dumps(payload, indent=2, allow_nan=False)
-
-
-def _csv(result: Evaluation) -> str:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(("name", *_COLUMNS))
-    for name, e in result.errors.items():
-        writer.writerow((name, *(repr(getattr(e, c)) for c in _COLUMNS)))
-    if result.summary is not None:
-        s = result.summary
-        writer.writerow((f"<{s.protocol}>", *(repr(getattr(s, c)) for c in _COLUMNS)))
-    return buffer.getvalue().rstrip("\n")
-
-
 def run(args: argparse.Namespace) -> int:
     """Run ``pfields evaluate``; returns 0, 1 (some files failed) or 2 (bad arguments)."""
     threshold = args.threshold_deg
@@ -236,17 +75,17 @@ def run(args: argparse.Namespace) -> int:
             threshold_deg=threshold,
             protocol=args.protocol,
         )
-    except ValueError as error:
+    except PFieldsError as error:
         print(f"pfields evaluate: {error}", file=sys.stderr)
         return 2
     for name, message in result.failures.items():
         print(f"pfields evaluate: {name}: {message}", file=sys.stderr)
     if args.json:
-        print(_json(result, threshold, args.protocol))
+        print(result.to_json(threshold, args.protocol))
     elif args.csv:
-        print(_csv(result))
+        print(result.to_csv())
     elif result.summary is not None:
-        print(_table(result, threshold))
+        print(result.table(threshold))
     else:
         print("pfields evaluate: no image could be evaluated", file=sys.stderr)
     return 1 if result.failures or result.summary is None else 0

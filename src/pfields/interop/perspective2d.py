@@ -36,10 +36,9 @@ import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from .._checks import as_float_array, check_finite, check_size, float_dtype
-from ..cameras import Camera, Pinhole
+from ..cameras import Camera, Pinhole, focal_from_general_vfov, general_vfov
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField, perspective_at, perspective_field
-from ..metrics import general_vfov
 
 __all__ = [
     "CameraParams",
@@ -87,32 +86,6 @@ class CameraParams:
     def as_dict(self) -> dict[str, float | int]:
         """Every attribute as a plain Python value."""
         return dataclasses.asdict(self)
-
-
-def _focal_from_general_vfov(fov: float, width: int, height: int, cx: float, cy: float) -> float:
-    """Focal length (pixels) whose FoV* is ``fov`` radians for this principal point.
-
-    With ``a = W/2 − cx``, ``b1 = −cy``, ``b2 = H − cy`` and ``t = sqrt(f² + a²)``, the rays
-    ``(a, b1, f)`` and ``(a, b2, f)`` make the angle ``atan2(H t, t² + b1 b2)``. Solving
-    ``t² − H cot(fov) t + b1 b2 = 0`` for its larger root gives the branch on which FoV*
-    decreases as the focal length grows (the only branch when ``0 ≤ cy ≤ H``).
-    """
-    a = width / 2.0 - cx
-    b1, b2 = -cy, height - cy
-    cot = math.cos(fov) / math.sin(fov)
-    disc = (height * cot) ** 2 - 4.0 * b1 * b2
-    if disc < 0:
-        raise InvalidInputError(
-            f"general_vfov_deg = {math.degrees(fov):g} is larger than any pinhole with this "
-            "principal point can see"
-        )
-    t = (height * cot + math.sqrt(disc)) / 2.0
-    f2 = t * t - a * a
-    if not (t > 0 and f2 > 0):
-        raise InvalidInputError(
-            f"general_vfov_deg = {math.degrees(fov):g} cannot be reached with this principal point"
-        )
-    return math.sqrt(f2)
 
 
 def camera_from_params(
@@ -205,7 +178,7 @@ def camera_from_params(
         if name == "vfov_deg":
             f = h / (2.0 * math.tan(math.radians(v) / 2.0))
         else:
-            f = _focal_from_general_vfov(math.radians(v), w, h, cx, cy)
+            f = focal_from_general_vfov(math.radians(v), w, h, cx, cy)
     return Pinhole(w, h, f, f, cx, cy, roll=roll, pitch=math.radians(pitch_d))
 
 
@@ -304,7 +277,7 @@ def ground_truth_field(camera: Camera, *, dtype: DTypeLike = np.float64) -> Pers
     valid = field.valid & latitude.valid
     up = np.where(valid[..., None], field.up, np.nan).astype(field.dtype, copy=False)
     lat = np.where(valid, latitude.latitude, np.nan).astype(field.dtype, copy=False)
-    return PerspectiveField._trusted(up, lat, valid)
+    return PerspectiveField.unchecked(up, lat, valid)
 
 
 def field_from_prediction(gravity: ArrayLike, latitude_deg: ArrayLike) -> PerspectiveField:

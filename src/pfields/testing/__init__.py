@@ -32,9 +32,11 @@ from .assertions import (
 )
 from .strategies import (
     TRANSFORM_KINDS,
+    WARPED,
     TransformFactory,
     cameras,
     crops,
+    drawable_models,
     fields,
     homographies,
     transforms,
@@ -42,12 +44,14 @@ from .strategies import (
 
 __all__ = [
     "TRANSFORM_KINDS",
+    "WARPED",
     "TransformFactory",
     "assert_cameras_close",
     "assert_equivariant",
     "assert_fields_close",
     "cameras",
     "crops",
+    "drawable_models",
     "equivariance_tolerance",
     "fields",
     "homographies",

@@ -252,7 +252,7 @@ def equivariance_tolerance(
     up_tol = np.zeros(shape)
     lat_tol = np.zeros(shape)
     cam = camera
-    for step in t._steps():
+    for step in t.steps:
         if step.exact:
             up_tol = step.image(up_tol)
             lat_tol = step.image(lat_tol)

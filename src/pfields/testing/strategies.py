@@ -3,29 +3,36 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from hypothesis import reject
 from hypothesis import strategies as st
 
-from ..cameras import Camera, Equirectangular, Pinhole, UnifiedSpherical, Warped
+from ..cameras import MODELS, Camera, IntrinsicCamera, Warped
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, perspective_field
 
 __all__ = [
     "TRANSFORM_KINDS",
+    "WARPED",
     "TransformFactory",
     "cameras",
     "crops",
+    "drawable_models",
     "fields",
     "homographies",
     "transforms",
 ]
 
-MODELS = ("pinhole", "unified", "equirectangular")
-#: Every model ``cameras`` can draw; ``"warped"`` is one of ``MODELS`` through a mild homography.
-ALL_MODELS = (*MODELS, "warped")
+#: The name :func:`cameras` takes for "a registered model seen through a mild homography".
+WARPED = Warped.model
+
+
+def drawable_models() -> tuple[str, ...]:
+    """Registered models :func:`cameras` draws by default (those built from a field of view)."""
+    return tuple(n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera))
 
 
 def _range(name: str, value: tuple[float, float]) -> tuple[float, float]:
@@ -40,7 +47,7 @@ def _angle(low: float, high: float) -> st.SearchStrategy[float]:
 
     Magnitudes below 1e-12 rad are drawn as 0 (or the end nearest 0): such angles are
     float noise, and tiny non-zero pitches overflow the pinhole zenith test
-    (``fx·ax/az`` in ``fields._mark_pinhole_zenith``).
+    (``fx·ax/az`` in ``Pinhole._mark_zenith``).
     """
     zero = min(max(0.0, low), high)
     return st.floats(low, high, allow_nan=False, allow_infinity=False).map(
@@ -58,12 +65,18 @@ def _camera(
     pitch: tuple[float, float],
     vfov: tuple[float, float],
     principal_point: tuple[float, float],
-    xi: tuple[float, float],
+    parameters: Mapping[str, tuple[float, float]],
 ) -> Camera:
     model = draw(st.sampled_from(list(models)))
-    warped = model == "warped"
+    warped = model == WARPED
     if warped:
-        model = draw(st.sampled_from(list(MODELS)))
+        model = draw(
+            st.sampled_from(
+                [m for m in drawable_models() if m in models] or list(drawable_models())
+            )
+        )
+    cls = MODELS[model]
+    assert issubclass(cls, IntrinsicCamera)
     width = draw(st.integers(min_size, max_size))
     height = draw(st.integers(min_size, max_size))
     r = draw(_angle(*roll))
@@ -72,17 +85,11 @@ def _camera(
     dx = draw(_angle(*principal_point)) * width
     dy = draw(_angle(*principal_point)) * height
     cx, cy = width / 2 + dx, height / 2 + dy
-    camera: Camera
-    if model == "pinhole":
-        camera = Pinhole.from_fov(width, height, v, roll=r, pitch=p, cx=cx, cy=cy)
-    elif model == "unified":
-        x = draw(_angle(*xi))
-        camera = UnifiedSpherical.from_fov(width, height, v, x, roll=r, pitch=p, cx=cx, cy=cy)
-    else:
-        # An equirectangular view covering ``v`` vertically, square pixels, and at most
-        # 360° of longitude: pixels beyond ±180° would repeat directions.
-        f = max(height / v, (width / 2 + abs(dx)) / math.pi * (1 + 1e-9))
-        camera = Equirectangular(width, height, f, f, cx, cy, roll=r, pitch=p)
+    own = {q.name: draw(_angle(*parameters.get(q.name, q.typical))) for q in cls.parameters}
+    try:
+        camera: Camera = cls.sample(width, height, vfov=v, roll=r, pitch=p, cx=cx, cy=cy, **own)
+    except InvalidInputError:
+        reject()  # a field of view the model cannot reach with these parameters
     if warped:
         # A mild homography of the same size (shrinks to the identity).
         small = st.floats(-0.1, 0.1, allow_nan=False)
@@ -95,7 +102,7 @@ def _camera(
 
 
 def cameras(
-    models: Sequence[str] = MODELS,
+    models: Sequence[str] | None = None,
     *,
     min_size: int = 2,
     max_size: int = 48,
@@ -103,49 +110,54 @@ def cameras(
     pitch: tuple[float, float] = (-math.pi / 2 * 0.95, math.pi / 2 * 0.95),
     vfov: tuple[float, float] = (math.radians(20), math.radians(120)),
     principal_point: tuple[float, float] = (-0.3, 0.3),
-    xi: tuple[float, float] = (0.0, 1.5),
+    parameters: Mapping[str, tuple[float, float]] | None = None,
 ) -> st.SearchStrategy[Camera]:
-    """Random cameras of the given models.
+    """Random cameras of the given registered models.
 
     Parameters
     ----------
-    models : sequence of {"pinhole", "unified", "equirectangular", "warped"}
-        Models to draw from (shrinks toward the first). ``"warped"`` draws one of the
-        other three through a mild homography of the same size (``pfields.Warped``).
+    models : sequence of str, optional
+        Model names (:data:`pfields.cameras.MODELS`) to draw from (shrinks toward the
+        first); default every registered model built from a field of view
+        (:func:`drawable_models`). ``"warped"`` draws one of the listed (or, alone, of
+        every) such model through a mild homography of the same size (``pfields.Warped``).
     min_size, max_size : int
         Range of width and height in pixels.
     roll, pitch, vfov : (float, float)
-        Ranges in radians. ``vfov`` is the centred vertical field of view (for
-        equirectangular cameras, the latitude span ``H / fy``, made smaller where
-        needed so that the image spans at most 360° of longitude with square pixels).
+        Ranges in radians. ``vfov`` is the centred vertical field of view
+        (:meth:`pfields.IntrinsicCamera.sample`; an equirectangular view may be made
+        narrower so that it spans at most 360° of longitude with square pixels).
     principal_point : (float, float)
         Offset of the principal point from the image centre, as a fraction of the size.
-    xi : (float, float)
-        Range of the unified model's ``ξ``.
+    parameters : mapping of str to (float, float), optional
+        Ranges of the models' own parameters by name (e.g. ``{"xi": (0.0, 1.5)}``);
+        default each parameter's ``typical`` range.
 
     Returns
     -------
     SearchStrategy[Camera]
         Shrinks toward small, level, centred cameras of the first model: with the
         defaults, ``Pinhole.from_fov(2, 2, 1.0)`` (hypothesis' simplest float in the
-        vfov range is 1 radian; ξ shrinks to 0).
+        vfov range is 1 radian; own parameters shrink toward 0 or the end of their
+        range nearest it).
     """
-    unknown = [m for m in models if m not in ALL_MODELS]
-    if unknown or not models:
-        raise InvalidInputError(
-            f"models must be a non-empty subset of {ALL_MODELS}; got {models!r}"
-        )
+    names = tuple(drawable_models() if models is None else models)
+    allowed = (*drawable_models(), WARPED)
+    unknown = [m for m in names if m not in allowed]
+    if unknown or not names:
+        raise InvalidInputError(f"models must be a non-empty subset of {allowed}; got {models!r}")
     if not 1 <= min_size <= max_size:
         raise InvalidInputError(f"need 1 ≤ min_size ≤ max_size; got {min_size}, {max_size}")
+    ranges = {k: _range(f"parameters[{k!r}]", v) for k, v in (parameters or {}).items()}
     return _camera(
-        tuple(models),
+        names,
         min_size,
         max_size,
         _range("roll", roll),
         _range("pitch", pitch),
         _range("vfov", vfov),
         _range("principal_point", principal_point),
-        _range("xi", xi),
+        ranges,
     )
 
 

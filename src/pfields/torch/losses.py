@@ -18,10 +18,9 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from ..cameras import Camera
+from ..cameras import Camera, general_vfov, principal_point
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
-from ..metrics import general_vfov
 from .bins import LATITUDE_IGNORE, UP_INVALID, encode_latitude_bins, encode_up_bins
 
 __all__ = [
@@ -184,8 +183,7 @@ def param_targets(
     for cam in cams:
         if not isinstance(cam, Camera):
             raise InvalidTypeError(f"cameras must be pfields cameras; got {type(cam).__name__}")
-        cx = getattr(cam, "cx", cam.width / 2)
-        cy = getattr(cam, "cy", cam.height / 2)
+        cx, cy = principal_point(cam)
         quarter = math.pi / 2
         rows.append(
             [

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-import math
 from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_size, points
-from ..cameras import Camera, Equirectangular, Pinhole, UnifiedSpherical, Warped
+from .._checks import check_image, check_size, points
+from ..cameras import Camera, check_camera
 from ..errors import InvalidInputError, InvalidTypeError
-from ..fields import PerspectiveField
+from ..fields import PerspectiveField, check_field
 
 __all__ = ["Border", "Interpolation", "Size", "Transform"]
 
@@ -22,9 +21,6 @@ Interpolation = Literal["nearest", "linear", "cubic", "area", "lanczos"]
 Border = Literal["constant", "replicate", "reflect", "reflect101", "wrap"]
 FloatArray = NDArray[np.floating[Any]]
 
-#: Models whose intrinsics are ``fx, fy, cx, cy`` and that crops, flips and resizes keep.
-INTRINSIC_MODELS = (Pinhole, UnifiedSpherical, Equirectangular)
-_IMAGE_DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
 _INTERPOLATIONS = ("nearest", "linear", "cubic", "area", "lanczos")
 _BORDERS = ("constant", "replicate", "reflect", "reflect101", "wrap")
 
@@ -198,7 +194,7 @@ class Transform(abc.ABC):
         ndarray, shape (H', W') or (H', W', C)
             Same dtype and channels; a new array.
         """
-        img = check_image(image)
+        img = check_image("image", image)
         check_interpolation(interpolation)
         check_border(border)
         border_values(border_value, 1 if img.ndim == 2 else img.shape[2])
@@ -219,8 +215,7 @@ class Transform(abc.ABC):
             ``(..., H', W')``. Exact transforms move pixels and rotate up vectors;
             resampling transforms interpolate (see :class:`Homography`).
         """
-        if not isinstance(field, PerspectiveField):
-            raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
+        check_field(field)
         if len(field.shape) < 2:
             raise InvalidInputError(
                 f"field must have shape (..., H, W) over an image; got shape {field.shape}"
@@ -242,8 +237,7 @@ class Transform(abc.ABC):
             Its ``perspective_field`` equals ``self.field(perspective_field(camera))``
             (exactly for exact transforms, to interpolation accuracy otherwise).
         """
-        if not isinstance(camera, Camera):
-            raise InvalidTypeError(f"camera must be a pfields camera; got {type(camera).__name__}")
+        check_camera(camera)
         bound = self._bound(camera.width, camera.height)
         return bound._camera(camera)
 
@@ -277,9 +271,10 @@ class Transform(abc.ABC):
     @abc.abstractmethod
     def _inverse(self) -> Transform: ...
 
-    def _steps(self) -> list[Transform]:
+    @property
+    def steps(self) -> tuple[Transform, ...]:
         """The primitive transforms this one applies, in order (bound when possible)."""
-        return [self]
+        return (self,)
 
 
 # -- helpers -----------------------------------------------------------------------------
@@ -302,11 +297,6 @@ def require(size: Size | None, transform: Transform, what: str) -> Size:
     return size
 
 
-def wrap_angle(angle: float) -> float:
-    """``angle`` brought into ``[-π, π]`` radians."""
-    return math.remainder(angle, 2 * math.pi)
-
-
 def translation(dx: float, dy: float) -> NDArray[np.float64]:
     """The 3×3 matrix of ``(x, y) → (x + dx, y + dy)``."""
     return np.array([[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]])
@@ -326,32 +316,6 @@ def apply_matrix(m: NDArray[np.float64], p: FloatArray) -> FloatArray:
             out = np.stack([u / w, v / w], axis=-1)
         out[w <= 0] = np.nan
     return out.astype(p.dtype, copy=False)
-
-
-def warp_camera(camera: Camera, m: NDArray[np.float64], width: int, height: int) -> Warped:
-    """``camera`` seen through the homography ``m``; a ``Warped`` camera's map is composed."""
-    if isinstance(camera, Warped):
-        return Warped(camera.base, m @ camera.homography, width, height)
-    return Warped(camera, m, width, height)
-
-
-def check_image(image: ArrayLike) -> NDArray[Any]:
-    """Validate an image: ndarray (H, W) or (H, W, C) of uint8, uint16, float32 or float64."""
-    if not isinstance(image, np.ndarray):
-        raise InvalidTypeError(f"image must be a numpy array; got {type(image).__name__}")
-    if image.ndim not in (2, 3) or image.shape[0] == 0 or image.shape[1] == 0:
-        hint = " — is this a batch? Transform each image" if image.ndim == 4 else ""
-        raise InvalidInputError(
-            f"image must have shape (H, W) or (H, W, C) with H, W > 0; got {image.shape}{hint}"
-        )
-    if image.ndim == 3 and image.shape[2] == 0:
-        raise InvalidInputError(f"image must have at least one channel; got {image.shape}")
-    if image.dtype not in _IMAGE_DTYPES:
-        hint = " — use .astype(np.uint8) for masks" if image.dtype == np.bool_ else ""
-        raise InvalidTypeError(
-            f"image dtype must be uint8, uint16, float32 or float64; got {image.dtype}{hint}"
-        )
-    return image
 
 
 def check_interpolation(value: object) -> str:

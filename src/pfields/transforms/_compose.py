@@ -132,5 +132,7 @@ class Compose(Transform):
                 raise self._needs_size("inverse()") from error
         return Compose([t.inverse() for t in reversed(self.transforms)])
 
-    def _steps(self) -> list[Transform]:
-        return list(self.transforms)
+    @property
+    def steps(self) -> tuple[Transform, ...]:
+        """The transforms applied, in order (bound when the input size is known)."""
+        return self.transforms

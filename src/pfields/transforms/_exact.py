@@ -3,26 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 import numbers
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..cameras import Camera, Pinhole, UnifiedSpherical
+from ..cameras import Camera
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField
-from ._base import (
-    INTRINSIC_MODELS,
-    Size,
-    Transform,
-    cv2_module,
-    require,
-    translation,
-    warp_camera,
-    wrap_angle,
-)
+from ._base import Size, Transform, cv2_module, require, translation
 
 __all__ = ["Crop", "HFlip", "Rot90", "VFlip"]
 
@@ -69,7 +59,7 @@ def _moved_field(
         np.conjugate(z, out=z)
     if factor != 1:
         z *= factor
-    return PerspectiveField._trusted(
+    return PerspectiveField.unchecked(
         up, _cv2_move(field.latitude, operation), _cv2_move(field.valid, operation)
     )
 
@@ -79,7 +69,7 @@ def _field(
 ) -> PerspectiveField:
     """Wrap moved arrays (contiguous copies, read-only)."""
     del field
-    return PerspectiveField._trusted(
+    return PerspectiveField.unchecked(
         np.ascontiguousarray(up), np.ascontiguousarray(latitude), np.ascontiguousarray(valid)
     )
 
@@ -99,9 +89,10 @@ class Crop(Transform):
 
     Notes
     -----
-    Matrix ``(x, y) → (x − x0, y − y0)``. Cameras keep their model with
-    ``cx − x0, cy − y0``; a :class:`~pfields.cameras.Warped` camera composes the
-    translation into its homography. Exact: fields are sliced.
+    Matrix ``(x, y) → (x − x0, y − y0)``. Cameras follow their model's crop rule
+    (models with a principal point keep their model with ``cx − x0, cy − y0``); others
+    become :class:`~pfields.cameras.Warped` (a Warped camera composes the translation
+    into its homography). Exact: fields are sliced.
 
     Examples
     --------
@@ -164,14 +155,10 @@ class Crop(Transform):
         )
 
     def _camera(self, camera: Camera) -> Camera:
-        if isinstance(camera, INTRINSIC_MODELS):
-            return camera.replace(
-                width=self.width,
-                height=self.height,
-                cx=camera.cx - self.x0,
-                cy=camera.cy - self.y0,
-            )
-        return warp_camera(camera, self._matrix(None), self.width, self.height)
+        out = camera._crop(self.x0, self.y0, self.width, self.height)
+        if out is None:
+            out = camera._warp(self._matrix(None), self.width, self.height)
+        return out
 
     def _inverse(self) -> Transform:
         from ._warps import Homography
@@ -186,9 +173,10 @@ class HFlip(Transform):
 
     Notes
     -----
-    Fields are mirrored and ``ux → −ux``. Pinhole, unified and equirectangular cameras
-    keep their model with ``cx → W − cx`` and ``roll → −roll`` (the mirror image of a
-    camera rolled left is rolled right); a Warped camera composes the flip.
+    Fields are mirrored and ``ux → −ux``. Cameras of mirror-symmetric models (pinhole,
+    unified, equirectangular) keep their model with ``cx → W − cx`` and ``roll → −roll``
+    (the mirror image of a camera rolled left is rolled right); other cameras compose the
+    flip as a :class:`~pfields.cameras.Warped` camera.
     """
 
     exact = True
@@ -212,11 +200,12 @@ class HFlip(Transform):
         return _field(field, up, field.latitude[..., :, ::-1], field.valid[..., :, ::-1])
 
     def _camera(self, camera: Camera) -> Camera:
-        if isinstance(camera, INTRINSIC_MODELS):
-            return camera.replace(cx=camera.width - camera.cx, roll=wrap_angle(-camera.roll))
-        m = self._matrix((camera.width, camera.height))
-        assert m is not None
-        return warp_camera(camera, m, camera.width, camera.height)
+        out = camera._hflip()
+        if out is None:
+            m = self._matrix((camera.width, camera.height))
+            assert m is not None
+            out = camera._warp(m, camera.width, camera.height)
+        return out
 
     def _inverse(self) -> Transform:
         return self
@@ -228,10 +217,10 @@ class VFlip(Transform):
 
     Notes
     -----
-    Fields are mirrored and ``uy → −uy``. Pinhole, unified and equirectangular cameras
-    keep their model with ``cy → H − cy`` and ``roll → π − roll`` (wrapped into
-    ``[-π, π]``; the upside-down image has ``|roll| > π/2``); a Warped camera composes
-    the flip.
+    Fields are mirrored and ``uy → −uy``. Cameras of mirror-symmetric models keep their
+    model with ``cy → H − cy`` and ``roll → π − roll`` (wrapped into ``[-π, π]``; the
+    upside-down image has ``|roll| > π/2``); other cameras compose the flip as a
+    :class:`~pfields.cameras.Warped` camera.
     """
 
     exact = True
@@ -255,13 +244,12 @@ class VFlip(Transform):
         return _field(field, up, field.latitude[..., ::-1, :], field.valid[..., ::-1, :])
 
     def _camera(self, camera: Camera) -> Camera:
-        if isinstance(camera, INTRINSIC_MODELS):
-            return camera.replace(
-                cy=camera.height - camera.cy, roll=wrap_angle(math.pi - camera.roll)
-            )
-        m = self._matrix((camera.width, camera.height))
-        assert m is not None
-        return warp_camera(camera, m, camera.width, camera.height)
+        out = camera._vflip()
+        if out is None:
+            m = self._matrix((camera.width, camera.height))
+            assert m is not None
+            out = camera._warp(m, camera.width, camera.height)
+        return out
 
     def _inverse(self) -> Transform:
         return self
@@ -279,10 +267,11 @@ class Rot90(Transform):
 
     Notes
     -----
-    Up vectors turn with the image: ``k = 1`` maps ``(ux, uy) → (uy, −ux)``. Pinhole and
-    unified cameras keep their model (``k = 1``: ``fx ↔ fy``, ``(cx, cy) → (cy, W − cx)``,
-    ``roll → roll + π/2``, wrapped into ``[-π, π]``). An equirectangular camera turned by
-    90° is no longer equirectangular: it becomes a :class:`~pfields.cameras.Warped`.
+    Up vectors turn with the image: ``k = 1`` maps ``(ux, uy) → (uy, −ux)``. Cameras of
+    models that commute with a quarter turn (pinhole, unified) keep their model
+    (``k = 1``: ``fx ↔ fy``, ``(cx, cy) → (cy, W − cx)``, ``roll → roll + π/2``, wrapped
+    into ``[-π, π]``). An equirectangular camera turned by 90° is no longer
+    equirectangular: it becomes a :class:`~pfields.cameras.Warped`.
     """
 
     exact = True
@@ -341,27 +330,17 @@ class Rot90(Transform):
         )
 
     def _camera(self, camera: Camera) -> Camera:
-        if isinstance(camera, Pinhole | UnifiedSpherical):
-            cam: Camera = camera
-            for _ in range(self.turns):
-                c: Any = cam
-                cam = c.replace(
-                    width=c.height,
-                    height=c.width,
-                    fx=c.fy,
-                    fy=c.fx,
-                    cx=c.cy,
-                    cy=c.width - c.cx,
-                    roll=wrap_angle(c.roll + math.pi / 2),
-                )
-            return cam
-        if self.turns == 0:
-            return camera
-        size = (camera.width, camera.height)
-        m = self._matrix(size)
-        assert m is not None
-        w, h = self._output_size(size) or size
-        return warp_camera(camera, m, w, h)
+        out = camera
+        for _ in range(self.turns):
+            turned = out._rot90()
+            if turned is None:  # the model does not keep quarter turns: warp once
+                size = (camera.width, camera.height)
+                m = self._matrix(size)
+                assert m is not None
+                w, h = self._output_size(size) or size
+                return camera._warp(m, w, h)
+            out = turned
+        return out
 
     def _inverse(self) -> Transform:
         out = self._output_size(self.input_size)

@@ -7,22 +7,13 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .._checks import check_size
-from ..errors import InvalidInputError, InvalidTypeError
+from .._checks import check_rng, check_size
+from ..errors import InvalidInputError
 from ._compose import Compose
 from ._exact import Crop
 from ._warps import Homography, Resize
 
 __all__ = ["homography_from_points", "random_crop", "random_perspective"]
-
-
-def _check_rng(rng: object) -> np.random.Generator:
-    if not isinstance(rng, np.random.Generator):
-        raise InvalidTypeError(
-            f"rng must be a numpy.random.Generator (np.random.default_rng(seed)); "
-            f"got {type(rng).__name__}"
-        )
-    return rng
 
 
 def homography_from_points(
@@ -64,13 +55,13 @@ def homography_from_points(
     return np.append(h, 1.0).reshape(3, 3)
 
 
-def random_crop(rng: np.random.Generator, width: int, height: int) -> Compose:
+def random_crop(rng: np.random.Generator | int | None, width: int, height: int) -> Compose:
     """The paper's "Crop" perturbation: a random square of a quarter of the area, resized back.
 
     Parameters
     ----------
-    rng : numpy.random.Generator
-        Source of randomness.
+    rng : numpy.random.Generator or int or None
+        Source of randomness (an int seeds ``numpy.random.default_rng``).
     width, height : int
         Input image size in pixels.
 
@@ -88,7 +79,7 @@ def random_crop(rng: np.random.Generator, width: int, height: int) -> Compose:
     original size, as in the PerspectiveFields evaluation. The resize changes the aspect
     ratio back, so the result has ``fx ≠ fy`` unless the image is square.
     """
-    g = _check_rng(rng)
+    g = check_rng("rng", rng)
     w, h = check_size("width", width), check_size("height", height)
     side = int(min(max(1, round(math.sqrt(w * h / 4.0))), w, h))
     x0 = int(g.integers(0, w - side + 1))
@@ -97,7 +88,7 @@ def random_crop(rng: np.random.Generator, width: int, height: int) -> Compose:
 
 
 def random_perspective(
-    rng: np.random.Generator,
+    rng: np.random.Generator | int | None,
     width: int,
     height: int,
     scale: tuple[float, float] = (0.1, 0.2),
@@ -106,8 +97,8 @@ def random_perspective(
 
     Parameters
     ----------
-    rng : numpy.random.Generator
-        Source of randomness.
+    rng : numpy.random.Generator or int or None
+        Source of randomness (an int seeds ``numpy.random.default_rng``).
     width, height : int
         Image size in pixels (the output has the same size).
     scale : (float, float), optional
@@ -126,7 +117,7 @@ def random_perspective(
     ``σ ~ U(scale)``, each corner moves inward by ``|N(0, σ)| mod 0.32`` of the width
     and height, and the quadrilateral is mapped to the output rectangle.
     """
-    g = _check_rng(rng)
+    g = check_rng("rng", rng)
     w, h = check_size("width", width), check_size("height", height)
     try:
         low, high = (float(s) for s in scale)

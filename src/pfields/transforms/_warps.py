@@ -12,11 +12,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import check_finite, check_homography, check_size
-from ..cameras import Camera, Pinhole
-from ..errors import InvalidInputError, InvalidTypeError
-from ..fields import PerspectiveField
+from ..cameras import Camera
+from ..errors import InvalidInputError
+from ..fields import PerspectiveField, check_field
 from ._base import (
-    INTRINSIC_MODELS,
     Size,
     Transform,
     border_values,
@@ -28,8 +27,6 @@ from ._base import (
     require,
     to_opencv,
     translation,
-    warp_camera,
-    wrap_angle,
 )
 
 __all__ = [
@@ -62,8 +59,9 @@ class Resize(Transform):
 
     Notes
     -----
-    Cameras keep their model: ``fx, cx`` scale by ``sx`` and ``fy, cy`` by ``sy`` (a
-    Warped camera composes the scaling). Fields are resampled as in
+    Cameras follow their model's resize rule (models with focal lengths and a principal
+    point keep their model: ``fx, cx`` scale by ``sx`` and ``fy, cy`` by ``sy``); others
+    compose the scaling as a :class:`~pfields.cameras.Warped` camera. Fields are resampled as in
     :func:`resample_field`; with ``J = diag(sx, sy)`` up vectors become
     ``normalize(diag(sx, sy)·u)``. Images go through ``cv2.resize``, whose
     source positions ``(j + 0.5)/sx − 0.5`` (OpenCV pixels) are exactly this map;
@@ -101,17 +99,11 @@ class Resize(Transform):
         return resample_field(field, m, (self.width, self.height))
 
     def _camera(self, camera: Camera) -> Camera:
-        sx, sy = self.width / camera.width, self.height / camera.height
-        if isinstance(camera, INTRINSIC_MODELS):
-            return camera.replace(
-                width=self.width,
-                height=self.height,
-                fx=camera.fx * sx,
-                fy=camera.fy * sy,
-                cx=camera.cx * sx,
-                cy=camera.cy * sy,
-            )
-        return warp_camera(camera, np.diag([sx, sy, 1.0]), self.width, self.height)
+        out = camera._resize(self.width, self.height)
+        if out is None:
+            sx, sy = self.width / camera.width, self.height / camera.height
+            out = camera._warp(np.diag([sx, sy, 1.0]), self.width, self.height)
+        return out
 
     def _inverse(self) -> Transform:
         w, h = require(self.input_size, self, "inverse()")
@@ -133,10 +125,10 @@ class Rotate(Transform):
     Notes
     -----
     Matrix ``p → c + R(p − c)`` with ``R = [[cos θ, sin θ], [−sin θ, cos θ]]``; the output
-    has the input's size. A pinhole camera with ``fx == fy`` stays a pinhole with
-    ``roll + θ`` and principal point ``c + R(pp − c)``; any other camera becomes a
-    :class:`~pfields.cameras.Warped`. Fields are resampled (:func:`resample_field`)
-    and up vectors rotated by ``R``.
+    has the input's size. Cameras follow their model's rotation rule: a pinhole camera
+    with ``fx == fy`` stays a pinhole with ``roll + θ`` and principal point
+    ``c + R(pp − c)``; other cameras become :class:`~pfields.cameras.Warped`. Fields are
+    resampled (:func:`resample_field`) and up vectors rotated by ``R``.
     """
 
     angle: float
@@ -192,12 +184,10 @@ class Rotate(Transform):
     def _camera(self, camera: Camera) -> Camera:
         m = self._matrix((camera.width, camera.height))
         assert m is not None
-        if isinstance(camera, Pinhole) and camera.fx == camera.fy:
-            cx, cy = m[:2, :2] @ np.array([camera.cx, camera.cy]) + m[:2, 2]
-            return camera.replace(
-                cx=float(cx), cy=float(cy), roll=wrap_angle(camera.roll + self.angle)
-            )
-        return warp_camera(camera, m, camera.width, camera.height)
+        out = camera._rotate(self.angle, m)
+        if out is None:
+            out = camera._warp(m, camera.width, camera.height)
+        return out
 
     def _inverse(self) -> Transform:
         return Rotate(-self.angle, self.center, input_size=self.input_size)
@@ -287,7 +277,7 @@ class Homography(Transform):
         return resample_field(field, self.matrix_, (self.width, self.height))
 
     def _camera(self, camera: Camera) -> Camera:
-        return warp_camera(camera, self.matrix_, self.width, self.height)
+        return camera._warp(self.matrix_, self.width, self.height)
 
     def _inverse(self) -> Transform:
         w, h = require(self.input_size, self, "inverse()")
@@ -378,8 +368,7 @@ def resample_field(
     versions), multiplied for up vectors by the condition number of ``J``;
     :func:`pfields.testing.assert_equivariant` uses this bound.
     """
-    if not isinstance(field, PerspectiveField):
-        raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
+    check_field(field)
     if len(field.shape) < 2:
         raise InvalidInputError(f"field must have shape (..., H, W); got {field.shape}")
     m = check_homography("matrix", matrix)
@@ -393,7 +382,7 @@ def resample_field(
     lead = field.shape[:-2]
     if not lead:
         up, latitude, valid = _resample_one(field.up, field.latitude, field.valid, m, size)
-        return PerspectiveField._trusted(up, latitude, valid)
+        return PerspectiveField.unchecked(up, latitude, valid)
     parts = [
         _resample_one(field.up[i], field.latitude[i], field.valid[i], m, size)
         for i in np.ndindex(*lead)
@@ -402,7 +391,7 @@ def resample_field(
     up = np.stack([p[0] for p in parts]).reshape(*lead, out_h, out_w, 2)
     latitude = np.stack([p[1] for p in parts]).reshape(*lead, out_h, out_w)
     valid = np.stack([p[2] for p in parts]).reshape(*lead, out_h, out_w)
-    return PerspectiveField._trusted(up, latitude, valid)
+    return PerspectiveField.unchecked(up, latitude, valid)
 
 
 def _inside(q: NDArray[np.float64], n: int) -> NDArray[np.bool_]:

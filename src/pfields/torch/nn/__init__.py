@@ -15,7 +15,6 @@ from .perspective_net import (
     PerspectiveNet,
     Prediction,
     Version,
-    focal_from_general_vfov,
 )
 
 __all__ = [
@@ -31,6 +30,5 @@ __all__ = [
     "ResidualConvUnit",
     "Version",
     "convnext_tiny",
-    "focal_from_general_vfov",
     "mit_b3",
 ]

@@ -33,7 +33,7 @@ import torch.nn.functional as F
 from numpy.typing import NDArray
 from torch import Tensor, nn
 
-from ...cameras import Pinhole
+from ...cameras import Pinhole, focal_from_general_vfov
 from ...errors import FileFormatError, InvalidInputError, InvalidTypeError
 from ...fields import PerspectiveField
 from ..bins import LATITUDE_BINS, UP_BINS, decode_latitude_logits, decode_up_logits
@@ -47,7 +47,6 @@ __all__ = [
     "PerspectiveNet",
     "Prediction",
     "Version",
-    "focal_from_general_vfov",
 ]
 
 #: Per-channel means (B, G, R) on the 0–255 scale subtracted from the input; std is 1.
@@ -142,73 +141,6 @@ class ParamNet(nn.Module):
         if not self.centered:
             x = F.interpolate(x, size=(self.input_size, self.input_size), mode="nearest")
         return self.backbone(x)  # type: ignore[no-any-return]
-
-
-def focal_from_general_vfov(
-    general_vfov: float, width: int, height: int, cx: float, cy: float
-) -> float:
-    """Square-pixel focal length (pixels) with a given general vertical FoV (FoV*).
-
-    Parameters
-    ----------
-    general_vfov : float
-        Angle in radians, in ``(0, π)``, between the rays through ``(W/2, 0)`` and
-        ``(W/2, H)``.
-    width, height : int
-        Image size in pixels.
-    cx, cy : float
-        Principal point in pixels.
-
-    Returns
-    -------
-    float
-        ``f`` such that the pinhole ``(f, f, cx, cy)`` has that FoV*: the root of the
-        angle as a function of ``log f`` (monotone for ``0 < cy < H``), found by bisection
-        on ``[1e-4 H, 1e4 H]`` to machine precision (clamped to that interval).
-
-    Raises
-    ------
-    InvalidInputError
-        If ``cy`` is outside the image or the FoV* is wider than any focal length allows
-        (the limit ``f → 0``).
-
-    Notes
-    -----
-    The horizontal offset ``W/2 − cx`` enters in pixels. The official
-    ``general_vfov_to_focal`` uses ``cx/W − 0.5`` as if it were in units of the height,
-    which differs when ``W ≠ H`` and the principal point is off-centre.
-    """
-    if not 0.0 < general_vfov < math.pi:
-        raise InvalidInputError(f"general_vfov must lie in (0, π) radians; got {general_vfov}")
-    if not 0.0 < cy < height:
-        raise InvalidInputError(f"cy must lie inside the image (0, {height}); got {cy}")
-    a = width / 2.0 - cx
-    top, bottom = -cy, height - cy
-
-    def angle(f: float) -> float:
-        dot = a * a + top * bottom + f * f
-        # |p × q| for p = (a, top, f), q = (a, bottom, f)
-        cross = math.sqrt(
-            (f * (top - bottom)) ** 2 + (f * a - a * f) ** 2 + (a * (bottom - top)) ** 2
-        )
-        return math.atan2(cross, dot)
-
-    widest = angle(0.0)
-    if general_vfov >= widest:
-        raise InvalidInputError(
-            f"no focal length gives a general vfov of {math.degrees(general_vfov):.3f}° with "
-            f"this principal point; the widest possible is {math.degrees(widest):.3f}°"
-        )
-    lo, hi = math.log(1e-4 * height), math.log(1e4 * height)
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if angle(math.exp(mid)) > general_vfov:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-15:
-            break
-    return math.exp(0.5 * (lo + hi))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -14,16 +14,14 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ._problem import F64, Problem, Samples, residuals, robust_cost
+from .problem import F64, Problem, Samples
 
 #: Vertical fields of view (radians) tried when a focal is searched on a grid.
-_VFOV_GRID = np.radians(np.linspace(4.0, 176.0, 44))
-#: Mirror parameters tried for the unified model.
-_XI_GRID = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
+VFOV_GRID = np.radians(np.linspace(4.0, 176.0, 44))
 #: At most this many samples enter the grid searches.
-_GRID_SAMPLES = 512
+GRID_SAMPLES = 512
 #: Latitude errors (radians) are truncated here in the grid searches' costs.
-_TRUNCATE = 0.1
+TRUNCATE = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,7 +41,7 @@ def _frame(problem: Problem, samples: Samples) -> _Frame:
     return _Frame((samples.xy[:, 0] - ox) / scale, (samples.xy[:, 1] - oy) / scale, scale, ox, oy)
 
 
-def _angles(a: F64) -> tuple[float, float]:
+def angles(a: F64) -> tuple[float, float]:
     """Roll and pitch of a world-up vector (any length)."""
     horizontal = math.hypot(float(a[0]), float(a[1]))
     pitch = math.atan2(float(a[2]), horizontal)
@@ -51,7 +49,7 @@ def _angles(a: F64) -> tuple[float, float]:
     return roll, pitch
 
 
-def _thin(samples: Samples, count: int) -> NDArray[np.intp]:
+def thin(samples: Samples, count: int) -> NDArray[np.intp]:
     """Indices of at most ``count`` samples, evenly spread over the sample order."""
     n = samples.count
     if n <= count:
@@ -188,16 +186,16 @@ def _focal_from_vanishing_point(
     value whose latitudes ``asin(a·r)`` best match the observed ones (mean error,
     truncated at 0.1 rad).
     """
-    idx = _thin(samples, _GRID_SAMPLES)
+    idx = thin(samples, GRID_SAMPLES)
     x, y, lat = frame.x[idx] - px, frame.y[idx] - py, samples.latitude[idx]
-    f = (height / frame.scale / 2.0) / np.tan(_VFOV_GRID / 2.0)  # (G,)
+    f = (height / frame.scale / 2.0) / np.tan(VFOV_GRID / 2.0)  # (G,)
     dx, dy = v[0] - px * v[2], v[1] - py * v[2]
     a = np.stack([np.full_like(f, dx) / f, np.full_like(f, dy) / f, np.full_like(f, v[2])], 1)
     a /= np.linalg.norm(a, axis=1)[:, None]
     num = a[:, 0:1] * x + a[:, 1:2] * y + a[:, 2:3] * f[:, None]
     den = np.sqrt(x * x + y * y + f[:, None] ** 2)
     predicted = np.arcsin(np.clip(num / den, -1.0, 1.0))
-    cost = np.minimum(np.abs(predicted - lat), _TRUNCATE).mean(axis=1)
+    cost = np.minimum(np.abs(predicted - lat), TRUNCATE).mean(axis=1)
     best = int(np.argmin(cost))
     return float(f[best]), a[best]
 
@@ -246,77 +244,15 @@ def pinhole_candidates(problem: Problem, samples: Samples) -> list[F64]:
     solution = conic(problem, samples, frame)
     if solution is not None:
         fx, fy, cx, cy, a = solution
-        add(*_angles(a), fx, fy, cx, cy)
+        add(*angles(a), fx, fy, cx, cy)
         principal_points.insert(0, (cx, cy))
     v = vanishing_point(samples, frame)
     if v is not None:
         for px, py in principal_points:
             f, a = _focal_from_vanishing_point(samples, frame, v, px, py, problem.height)
-            add(*_angles(a), f, f, px, py)
+            add(*angles(a), f, f, px, py)
     heuristic = _heuristic(problem, samples, frame)
     if heuristic is not None:
         roll, pitch, f = heuristic
         add(roll, pitch, f, f, *fixed)
     return out
-
-
-def equirectangular_candidates(problem: Problem, samples: Samples) -> list[F64]:
-    """Candidate ``θ`` for an equirectangular camera.
-
-    For a given focal (pixels per radian) and principal point the rays are known and
-    ``sin φ = r·a`` is linear in the world up ``a``: solve it by weighted least squares
-    for every focal on a grid and keep the best few.
-    """
-    idx = _thin(samples, _GRID_SAMPLES)
-    xy, lat, w = samples.xy[idx], samples.latitude[idx], samples.weight[idx]
-    s = np.sin(lat)
-    out: list[tuple[float, F64]] = []
-    for vfov in _VFOV_GRID:
-        f = problem.height / float(vfov)
-        longitude = (xy[:, 0] - problem.cx) / f
-        theta = (problem.cy - xy[:, 1]) / f
-        c = np.cos(theta)
-        r = np.stack([c * np.sin(longitude), -np.sin(theta), c * np.cos(longitude)], axis=1)
-        rw = r * w[:, None]
-        try:
-            a = np.linalg.solve(rw.T @ r, rw.T @ s)
-        except np.linalg.LinAlgError:
-            continue
-        norm = float(np.linalg.norm(a))
-        if not (norm > 0 and math.isfinite(norm)):
-            continue
-        a /= norm
-        error = np.abs(np.arcsin(np.clip(r @ a, -1, 1)) - lat)
-        cost = float(np.minimum(error, _TRUNCATE).mean())
-        roll, pitch = _angles(a)
-        out.append((cost, problem.pack(roll, pitch, f, f, problem.cx, problem.cy)))
-    out.sort(key=lambda item: item[0])
-    return [theta for _, theta in out[:3]]
-
-
-def candidates(problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
-    """Candidate starting points for the problem's model, best (lowest cost) first."""
-    if problem.model == "pinhole":
-        found = pinhole_candidates(problem, samples)
-    elif problem.model == "equirectangular":
-        found = equirectangular_candidates(problem, samples)
-    else:
-        pinhole = dataclasses.replace(problem, model="pinhole")
-        starts = pinhole_candidates(pinhole, samples)
-        if starts:
-            costs = [robust_cost(residuals(pinhole, samples, t), loss, scale) for t in starts]
-            start = starts[int(np.argmin(costs))]
-            found = []
-            for xi in _XI_GRID:
-                theta = np.append(start, xi)
-                theta[2 : 4 if problem.separate_focals else 3] += math.log1p(xi)
-                found.append(theta)
-        else:
-            found = []
-    scored = []
-    for theta in found:
-        cost = robust_cost(residuals(problem, samples, theta), loss, scale)
-        if math.isfinite(cost):
-            scored.append((cost, theta))
-    scored.sort(key=lambda item: item[0])
-    return [theta for _, theta in scored]

@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._checks import check_finite
-from ..errors import InvalidInputError, InvalidTypeError
-from ..fields import PerspectiveField
+from .._checks import check_finite, check_rng, check_unit_interval
+from ..errors import InvalidInputError
+from ..fields import PerspectiveField, check_field
 
 __all__ = ["perturb_field"]
 
@@ -66,26 +66,21 @@ def perturb_field(
     Examples
     --------
     >>> import pfields as pf
-    >>> from pfields.calibrate import perturb_field
+    >>> from pfields.calibration import perturb_field
     >>> field = pf.perspective_field(pf.Pinhole.from_degrees(64, 48, vfov_deg=60))
     >>> noisy = perturb_field(field, 0)
     >>> noisy.shape == field.shape
     True
     """
-    if not isinstance(field, PerspectiveField):
-        raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
-    if len(field.shape) != 2:
-        raise InvalidInputError(f"field must be an image field of shape (H, W); got {field.shape}")
+    check_field(field, image=True)
     noise = math.radians(check_finite("noise_deg", noise_deg))
     sigma = check_finite("sigma_px", sigma_px)
-    fraction = check_finite("outlier_fraction", outlier_fraction)
+    fraction = check_unit_interval("outlier_fraction", outlier_fraction)
     if noise < 0 or sigma < 0:
         raise InvalidInputError(
             f"noise_deg and sigma_px must be ≥ 0; got {noise_deg:g} and {sigma_px:g}"
         )
-    if not 0 <= fraction <= 1:
-        raise InvalidInputError(f"outlier_fraction must lie in [0, 1]; got {fraction:g}")
-    generator = np.random.default_rng(rng)
+    generator = check_rng("rng", rng)
     shape = (field.shape[0], field.shape[1])
     angle = _smooth_noise(generator, shape, sigma, noise)
     shift = _smooth_noise(generator, shape, sigma, noise)
@@ -105,4 +100,4 @@ def perturb_field(
     valid = field.valid.copy()
     up_out[~valid] = np.nan
     latitude_out[~valid] = np.nan
-    return PerspectiveField._trusted(up_out, latitude_out, valid)
+    return PerspectiveField.unchecked(up_out, latitude_out, valid)

@@ -1,0 +1,125 @@
+"""How :func:`~pfields.calibration` fits one camera model: the plugin interface.
+
+A :class:`ModelCalibration` proposes starting points (:meth:`~ModelCalibration.candidates`)
+and computes residuals with their Jacobian (:meth:`~ModelCalibration.residuals`). The
+base class works for every model with focal lengths and a principal point, from the
+camera's own fields and a finite-difference Jacobian; a model's plugin module (here:
+:mod:`~pfields.calibration.pinhole`, :mod:`~pfields.calibration.unified`,
+:mod:`~pfields.calibration.equirectangular`) overrides what it can do in closed form.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import ClassVar
+
+import numpy as np
+
+from ..cameras import IntrinsicCamera, centered_vfov
+from .problem import F64, Problem, Samples, generic_residuals
+
+__all__ = ["FINITE_DIFFERENCE_STEP", "ModelCalibration", "finite_difference_jacobian"]
+
+#: Relative step of the central differences of the generic Jacobian.
+FINITE_DIFFERENCE_STEP = 1e-6
+
+
+def finite_difference_jacobian(
+    fun: Callable[[F64], F64], theta: F64, low: F64, high: F64, value: F64 | None = None
+) -> F64:
+    """Central-difference Jacobian ``(M, P)`` of ``fun`` at ``theta``, inside the bounds.
+
+    The step of parameter ``i`` is ``FINITE_DIFFERENCE_STEP · max(1, |θ_i|)``; at a bound
+    the difference is one-sided. Error ``O(h²)`` in the interior (about 1e-10 relative
+    for smooth residuals), ``O(h)`` at a bound.
+    """
+    f0 = fun(theta) if value is None else value
+    jac = np.empty((f0.shape[0], theta.shape[0]))
+    for i in range(theta.shape[0]):
+        h = FINITE_DIFFERENCE_STEP * max(1.0, abs(float(theta[i])))
+        plus, minus = theta.copy(), theta.copy()
+        up, down = float(theta[i]) + h, float(theta[i]) - h
+        if up > high[i]:
+            plus[i], minus[i] = theta[i], down
+            jac[:, i] = (f0 - fun(minus)) / h
+        elif down < low[i]:
+            plus[i] = up
+            jac[:, i] = (fun(plus) - f0) / h
+        else:
+            plus[i], minus[i] = up, down
+            jac[:, i] = (fun(plus) - fun(minus)) / (2 * h)
+    return jac
+
+
+class ModelCalibration:
+    """The calibration of one camera model; this base class is the generic route.
+
+    Attributes
+    ----------
+    model : type of IntrinsicCamera or None
+        The model the plugin is for (None: any model).
+    analytic : bool
+        True when :meth:`residuals` returns an analytic Jacobian.
+    """
+
+    model: ClassVar[type[IntrinsicCamera] | None] = None
+    analytic: ClassVar[bool] = False
+
+    def residuals(
+        self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
+    ) -> tuple[F64, F64 | None]:
+        """Residuals ``(2N,)`` at ``θ`` and, on request, their Jacobian ``(2N, P)``.
+
+        Generic: the camera's own field at the samples (:func:`generic_residuals`) and a
+        central-difference Jacobian (:func:`finite_difference_jacobian`).
+        """
+        value = generic_residuals(problem, samples, theta)
+        if not jacobian:
+            return value, None
+        low, high = problem.bounds()
+        jac = finite_difference_jacobian(
+            lambda t: generic_residuals(problem, samples, t), theta, low, high, value
+        )
+        return value, jac
+
+    def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
+        """Starting points ``θ`` (any order; the caller keeps the one of lowest cost)."""
+        from .generic import generic_candidates
+
+        return generic_candidates(problem, samples, loss, scale)
+
+    def vfov_gradient(self, problem: Problem, theta: F64) -> F64:
+        """``∂ vfov / ∂θ`` of the centred vfov (:func:`pfields.centered_vfov`), for its stderr.
+
+        Generic: central differences of the camera's centred vfov.
+        """
+        grad = np.zeros(problem.size)
+        for i in range(problem.size):
+            step = 1e-6 * max(1.0, abs(float(theta[i])))
+            plus, minus = theta.copy(), theta.copy()
+            plus[i] += step
+            minus[i] -= step
+            grad[i] = (
+                centered_vfov(problem.camera(plus)) - centered_vfov(problem.camera(minus))
+            ) / (2 * step)
+        return grad
+
+    def __repr__(self) -> str:
+        name = "any model" if self.model is None else self.model.model
+        return f"{type(self).__name__}({name})"
+
+
+def focal_index(problem: Problem) -> int:
+    """Index in ``θ`` of ``log fy`` (or of the one ``log focal``)."""
+    return 3 if problem.separate_focals else 2
+
+
+def log_focal_shift(theta: F64, problem: Problem, shift: float) -> None:
+    """Add ``shift`` to the log focal(s) of ``θ`` in place."""
+    theta[2 : 4 if problem.separate_focals else 3] += shift
+
+
+def is_finite(values: F64) -> bool:
+    """Every entry finite."""
+    return bool(np.isfinite(values).all()) and not math.isnan(float(values.sum()))

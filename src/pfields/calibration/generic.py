@@ -1,0 +1,113 @@
+"""Starting points for any model with focal lengths and a principal point.
+
+Two families, both scored by the caller with the model's own residuals:
+
+- the best closed-form pinhole start (:func:`~pfields.calibration.initial.pinhole_candidates`),
+  for every combination of the model's own start values, its focal scaled so that the
+  model and the pinhole agree near the optical axis;
+- a grid of vertical fields of view: for each, the rays of the samples are known and
+  ``sin φ = r·a`` is linear in the world up ``a`` (weighted least squares), as for the
+  equirectangular model; the best few are kept.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+
+from ..cameras import IntrinsicCamera, Pinhole
+from ..errors import InvalidInputError
+from .base import log_focal_shift
+from .initial import GRID_SAMPLES, TRUNCATE, VFOV_GRID, angles, pinhole_candidates, thin
+from .pinhole import pinhole_residuals
+from .problem import F64, Problem, Samples, robust_cost
+
+__all__ = ["MAX_START_COMBINATIONS", "central_scale", "generic_candidates"]
+
+#: At most this many combinations of the own parameters' start values are tried.
+MAX_START_COMBINATIONS = 64
+#: Angle (radians) off the axis at which the model's central scale is measured.
+_CENTRAL_ANGLE = 1e-4
+
+
+def central_scale(model: type[IntrinsicCamera], parameters: dict[str, float]) -> float:
+    """``ρ(θ)/θ`` near the axis for a unit focal: 1 for the pinhole, ``1/(1 + ξ)`` unified."""
+    unit = model(2, 2, 1.0, 1.0, 0.0, 0.0, **parameters)
+    t = _CENTRAL_ANGLE
+    with np.errstate(all="ignore"):
+        _, y, valid = unit._project_c(
+            np.array([0.0]), np.array([math.sin(t)]), np.array([math.cos(t)])
+        )
+    rho = float(y[0]) / t
+    return rho if bool(valid[0]) and math.isfinite(rho) and rho > 0 else 1.0
+
+
+def _own_combinations(problem: Problem) -> list[dict[str, float]]:
+    values = [problem.parameter(n).start_values for n in problem.own]
+    combos = itertools.islice(itertools.product(*values), MAX_START_COMBINATIONS)
+    return [dict(zip(problem.own, c, strict=True)) for c in combos]
+
+
+def _pinhole_mapped(problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
+    pinhole = dataclasses.replace(problem, model=Pinhole, own=(), fixed={})
+    starts = pinhole_candidates(pinhole, samples)
+    if not starts:
+        return []
+    costs = [robust_cost(pinhole_residuals(pinhole, samples, t)[0], loss, scale) for t in starts]
+    start = starts[int(np.argmin(costs))]
+    out = []
+    for own in _own_combinations(problem):
+        theta = np.concatenate([start, [own[n] for n in problem.own]])
+        ratio = central_scale(problem.model, {**problem.fixed, **own})
+        log_focal_shift(theta, problem, -math.log(ratio))
+        out.append(theta)
+    return out
+
+
+def _vfov_grid(problem: Problem, samples: Samples) -> list[F64]:
+    idx = thin(samples, GRID_SAMPLES)
+    xy, lat, w = samples.xy[idx], samples.latitude[idx], samples.weight[idx]
+    s = np.sin(lat)
+    own = {n: problem.parameter(n).start_values[0] for n in problem.own}
+    parameters = {**problem.fixed, **own}
+    limit = problem.model.max_vfov(parameters)
+    scored: list[tuple[float, F64]] = []
+    for vfov in VFOV_GRID:
+        if not vfov < limit:
+            continue
+        try:
+            f = problem.model._focal_for_vfov(problem.height, float(vfov), parameters)
+            camera = problem.model(
+                problem.width, problem.height, f, f, problem.cx, problem.cy, **parameters
+            )
+        except InvalidInputError:
+            continue
+        with np.errstate(all="ignore"):
+            r, valid = camera._unproject(xy)
+        valid &= np.isfinite(r).all(axis=1)
+        if np.count_nonzero(valid) < 3:
+            continue
+        rv, sv, wv = r[valid], s[valid], w[valid]
+        rw = rv * wv[:, None]
+        try:
+            a = np.linalg.solve(rw.T @ rv, rw.T @ sv)
+        except np.linalg.LinAlgError:
+            continue
+        norm = float(np.linalg.norm(a))
+        if not (norm > 0 and math.isfinite(norm)):
+            continue
+        a /= norm
+        error = np.abs(np.arcsin(np.clip(rv @ a, -1, 1)) - lat[valid])
+        cost = float(np.minimum(error, TRUNCATE).mean())
+        roll, pitch = angles(a)
+        scored.append((cost, problem.pack(roll, pitch, f, f, problem.cx, problem.cy, **own)))
+    scored.sort(key=lambda item: item[0])
+    return [theta for _, theta in scored[:3]]
+
+
+def generic_candidates(problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
+    """Starting points for any model (see the module docstring)."""
+    return _pinhole_mapped(problem, samples, loss, scale) + _vfov_grid(problem, samples)

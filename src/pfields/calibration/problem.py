@@ -1,0 +1,295 @@
+"""The least-squares problem: parameter vectors, pixel samples and generic residuals.
+
+Parameter vector ``θ`` (the order of :attr:`Problem.names`)::
+
+    roll, pitch            radians (unbounded; mapped back to pitch ∈ [−π/2, π/2])
+    log_focal              natural log of the focal in pixels (or log_fx, log_fy)
+    cx, cy                 pixels (only those estimated)
+    own parameters         the model's own (e.g. xi), those estimated, in declared order
+
+Residuals, two per sampled pixel ``i`` with weight ``w_i``::
+
+    √(2λ w_i) · ∠(u_obs, u_pred)       signed angle from the observed to the predicted up
+    √(2(1−λ) w_i) · (φ_pred − φ_obs)   latitude difference
+
+so that at ``λ = 0.5`` and unit weights a residual is the plain angle error in radians.
+Any model with focal lengths and a principal point (:class:`~pfields.IntrinsicCamera`)
+gets residuals through :func:`generic_residuals` (the fields of the camera itself); a
+model's calibration plugin may replace them with closed forms and an analytic Jacobian.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..cameras import IntrinsicCamera, Parameter
+from ..fields import perspective_at
+
+__all__ = [
+    "F64",
+    "INVISIBLE_RESIDUAL",
+    "Problem",
+    "Samples",
+    "generic_residuals",
+    "masked_residuals",
+    "normalise_angles",
+    "robust_cost",
+    "signed_angle",
+]
+
+F64 = NDArray[np.float64]
+
+#: Residual given to a pixel the trial camera cannot see (a constant: no gradient).
+INVISIBLE_RESIDUAL = math.pi
+
+
+@dataclasses.dataclass(frozen=True)
+class Samples:
+    """The sampled pixels: positions, observations and residual weights."""
+
+    xy: F64  # (N, 2) pixel positions
+    up: F64  # (N, 2) observed unit up vectors
+    latitude: F64  # (N,) observed latitudes, radians
+    sqrt_up: F64  # (N,) √(2 λ w_i)
+    sqrt_latitude: F64  # (N,) √(2 (1 − λ) w_i)
+    weight: F64  # (N,) normalised pixel weights (mean 1)
+
+    @property
+    def count(self) -> int:
+        """Number of sampled pixels."""
+        return int(self.latitude.shape[0])
+
+
+@dataclasses.dataclass(frozen=True)
+class Problem:
+    """What is estimated and what is held fixed, for one camera model.
+
+    Attributes
+    ----------
+    model : type of IntrinsicCamera
+        The camera model fitted.
+    width, height : int
+        Image size in pixels.
+    separate_focals : bool
+        ``fx`` and ``fy`` estimated separately (else one focal, square pixels).
+    estimate_cx, estimate_cy : bool
+        Which principal-point coordinates are estimated.
+    cx, cy : float
+        Their fixed values when not estimated, pixels.
+    own : tuple of str
+        The model's own parameters that are estimated, in declared order.
+    fixed : mapping of str to float
+        Values of the model's own parameters that are not estimated.
+    """
+
+    model: type[IntrinsicCamera]
+    width: int
+    height: int
+    separate_focals: bool
+    estimate_cx: bool
+    estimate_cy: bool
+    cx: float
+    cy: float
+    own: tuple[str, ...] = ()
+    fixed: Mapping[str, float] = dataclasses.field(default_factory=dict)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Parameter names in the order of ``θ``."""
+        names = ["roll", "pitch"]
+        names += ["log_fx", "log_fy"] if self.separate_focals else ["log_focal"]
+        if self.estimate_cx:
+            names.append("cx")
+        if self.estimate_cy:
+            names.append("cy")
+        names += self.own
+        return tuple(names)
+
+    @property
+    def size(self) -> int:
+        """Number of parameters."""
+        return len(self.names)
+
+    @property
+    def own_start(self) -> int:
+        """Index in ``θ`` of the first own parameter."""
+        return self.size - len(self.own)
+
+    def parameter(self, name: str) -> Parameter:
+        """The declaration of one of the model's own parameters."""
+        for p in self.model.parameters:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+    def bounds(self) -> tuple[F64, F64]:
+        """Lower and upper bounds of ``θ`` (the own parameters' domains)."""
+        low = np.full(self.size, -np.inf)
+        high = np.full(self.size, np.inf)
+        for k, name in enumerate(self.own, start=self.own_start):
+            p = self.parameter(name)
+            low[k], high[k] = p.low, p.high
+        return low, high
+
+    def raw(self, theta: F64) -> dict[str, float]:
+        """``θ`` as named camera values, roll and pitch not normalised.
+
+        Focals in pixels; angles as they stand, so that derivatives stay continuous; the
+        model's own parameters clipped to their domains, fixed ones at their values.
+        """
+        out = {"roll": float(theta[0]), "pitch": float(theta[1]), "fx": math.exp(float(theta[2]))}
+        k = 3
+        if self.separate_focals:
+            out["fy"] = math.exp(float(theta[3]))
+            k = 4
+        else:
+            out["fy"] = out["fx"]
+        out["cx"], out["cy"] = self.cx, self.cy
+        if self.estimate_cx:
+            out["cx"] = float(theta[k])
+            k += 1
+        if self.estimate_cy:
+            out["cy"] = float(theta[k])
+            k += 1
+        for name in self.own:
+            p = self.parameter(name)
+            out[name] = min(max(p.low, float(theta[k])), p.high)
+            k += 1
+        out.update(self.fixed)
+        return out
+
+    def unpack(self, theta: F64) -> dict[str, float]:
+        """``θ`` as named camera values (focals in pixels, angles normalised)."""
+        out = self.raw(theta)
+        out["roll"], out["pitch"] = normalise_angles(out["roll"], out["pitch"])
+        return out
+
+    def camera(self, theta: F64) -> IntrinsicCamera:
+        """The camera of a parameter vector."""
+        v = self.unpack(theta)
+        own = {p.name: v[p.name] for p in self.model.parameters}
+        model: Any = self.model  # subclasses declare roll and pitch
+        camera: IntrinsicCamera = model(
+            self.width,
+            self.height,
+            v["fx"],
+            v["fy"],
+            v["cx"],
+            v["cy"],
+            **own,
+            roll=v["roll"],
+            pitch=v["pitch"],
+        )
+        return camera
+
+    def pack(
+        self,
+        roll: float,
+        pitch: float,
+        fx: float,
+        fy: float,
+        cx: float,
+        cy: float,
+        **own: float,
+    ) -> F64:
+        """The parameter vector of camera values (fixed values are ignored).
+
+        Own parameters not given start at their declared default.
+        """
+        theta = [roll, pitch, math.log(fx)]
+        if self.separate_focals:
+            theta.append(math.log(fy))
+        else:
+            theta[2] = 0.5 * (math.log(fx) + math.log(fy))
+        if self.estimate_cx:
+            theta.append(cx)
+        if self.estimate_cy:
+            theta.append(cy)
+        theta += [float(own.get(n, self.parameter(n).default)) for n in self.own]
+        return np.array(theta, dtype=np.float64)
+
+    def pack_camera(self, camera: IntrinsicCamera) -> F64:
+        """The parameter vector of a camera (own parameters it lacks at their defaults)."""
+        own = {n: float(getattr(camera, n)) for n in self.own if hasattr(camera, n)}
+        return self.pack(
+            camera.roll, camera.pitch, camera.fx, camera.fy, camera.cx, camera.cy, **own
+        )
+
+
+def normalise_angles(roll: float, pitch: float) -> tuple[float, float]:
+    """Map any ``(roll, pitch)`` to the same world-up with pitch in ``[−π/2, π/2]``.
+
+    ``a(r, p)`` is ``2π``-periodic in both and ``a(r + π, π − p) = a(r, p)``; roll is
+    returned in ``(−π, π]``.
+    """
+    p = math.remainder(pitch, 2 * math.pi)  # (−π, π]
+    r = roll
+    if p > math.pi / 2:
+        p, r = math.pi - p, r + math.pi
+    elif p < -math.pi / 2:
+        p, r = -math.pi - p, r + math.pi
+    r = math.remainder(r, 2 * math.pi)
+    if r == -math.pi:
+        r = math.pi
+    return r, p
+
+
+def signed_angle(observed: F64, predicted: F64) -> F64:
+    """Signed angle from observed to predicted 2-vectors ``(N, 2)``, in ``(−π, π]``."""
+    cross = observed[:, 0] * predicted[:, 1] - observed[:, 1] * predicted[:, 0]
+    dot = observed[:, 0] * predicted[:, 0] + observed[:, 1] * predicted[:, 1]
+    out: F64 = np.arctan2(cross, dot)
+    return out
+
+
+def masked_residuals(
+    samples: Samples, ux: F64, uy: F64, n: F64, c: F64, valid: NDArray[np.bool_]
+) -> F64:
+    """Weighted residuals from a predicted up ``(ux, uy)`` and latitude ``atan2(n, c)``.
+
+    Pixels the camera cannot see get :data:`INVISIBLE_RESIDUAL`.
+    """
+    obs = samples.up
+    with np.errstate(invalid="ignore"):
+        e_up = np.where(
+            valid,
+            np.arctan2(obs[:, 0] * uy - obs[:, 1] * ux, obs[:, 0] * ux + obs[:, 1] * uy),
+            INVISIBLE_RESIDUAL,
+        )
+        e_lat = np.where(valid, np.arctan2(n, c) - samples.latitude, INVISIBLE_RESIDUAL)
+    out: F64 = np.concatenate([samples.sqrt_up * e_up, samples.sqrt_latitude * e_lat])
+    return out
+
+
+def generic_residuals(problem: Problem, samples: Samples, theta: F64) -> F64:
+    """Residuals ``(2N,)`` of any model from its own fields; unseen pixels get a constant."""
+    field = perspective_at(problem.camera(theta), samples.xy)
+    valid = field.valid
+    up: F64 = field.up.astype(np.float64, copy=False)
+    with np.errstate(invalid="ignore"):
+        e_up = np.where(valid, signed_angle(samples.up, up), INVISIBLE_RESIDUAL)
+        e_lat = np.where(valid, field.latitude - samples.latitude, INVISIBLE_RESIDUAL)
+    out: F64 = np.concatenate([samples.sqrt_up * e_up, samples.sqrt_latitude * e_lat])
+    return out
+
+
+def robust_cost(values: F64, loss: str, scale: float) -> float:
+    """``0.5 · C² · Σ ρ((r/C)²)``, scipy's cost for its named losses."""
+    z = (values / scale) ** 2
+    if loss == "linear":
+        rho = z
+    elif loss == "huber":
+        rho = np.where(z <= 1, z, 2 * np.sqrt(z) - 1)
+    elif loss == "soft_l1":
+        rho = 2 * (np.sqrt(1 + z) - 1)
+    elif loss == "cauchy":
+        rho = np.log1p(z)
+    else:  # arctan
+        rho = np.arctan(z)
+    return float(0.5 * scale * scale * np.sum(rho))

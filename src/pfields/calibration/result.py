@@ -1,0 +1,165 @@
+"""What :func:`~pfields.calibration` returns: the camera, the report, the uncertainty."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..cameras import Camera, dict_from_camera
+from .base import ModelCalibration
+from .problem import F64, Problem
+
+__all__ = ["CalibrationResult", "covariance_of", "failure", "standard_errors", "stderr_names"]
+
+
+@dataclasses.dataclass(frozen=True)
+class CalibrationResult:
+    """What :func:`~pfields.calibration` found, and how sure it is.
+
+    Attributes
+    ----------
+    camera : Camera or None
+        The estimated camera (angles in radians, lengths in pixels), roll in
+        ``(−π, π]``, pitch in ``[−π/2, π/2]``. ``None`` only when no estimate could be
+        formed (no usable pixels, no initial guess).
+    success : bool
+        The solver converged (scipy's ``status > 0``) to finite parameters that the
+        field determines (non-singular Jacobian).
+    message : str
+        What happened, in words.
+    cost : float
+        Final robust cost ``0.5 · Σ ρ(r²)`` over the residuals (scipy's convention);
+        NaN when nothing was solved.
+    iterations : int
+        Solver iterations (Jacobian evaluations).
+    nfev : int
+        Residual evaluations.
+    covariance : ndarray, shape (P, P)
+        Covariance of the parameters, in the order of ``parameter_names`` and their
+        units: ``σ² (JᵀJ)⁻¹`` with ``J`` the (robust-loss) Jacobian at the solution and
+        ``σ² = 2 · cost / (m − P)`` the residual variance (``m`` residuals). It tends to
+        0 on exact fields. ``inf`` where the field does not determine the parameters.
+    parameter_names : tuple of str
+        The estimated parameters: ``roll``, ``pitch`` (radians), ``log_focal`` (or
+        ``log_fx``, ``log_fy``; natural log of pixels), ``cx``, ``cy`` (pixels, when
+        estimated), then the model's own estimated parameters (``xi`` of the unified
+        model, ...).
+    stderr : dict of str to float
+        Standard errors: ``roll``, ``pitch``, ``vfov`` (radians; the vfov of
+        :func:`pfields.centered_vfov`), ``focal`` or ``fx``, ``fy`` (pixels), ``cx``,
+        ``cy`` (pixels, when estimated) and the model's own estimated parameters. They
+        assume independent residuals; see ``docs/calibration.md`` for spatially
+        correlated errors.
+    pixel_count : int
+        Number of pixels the residuals were computed on.
+    initial_camera : Camera or None
+        Where the solver started.
+    elapsed : float
+        Wall time of the call in seconds.
+    """
+
+    camera: Camera | None
+    success: bool
+    message: str
+    cost: float
+    iterations: int
+    nfev: int
+    covariance: NDArray[np.float64]
+    parameter_names: tuple[str, ...]
+    stderr: dict[str, float]
+    pixel_count: int
+    initial_camera: Camera | None
+    elapsed: float
+
+    def as_dict(self) -> dict[str, Any]:
+        """Every attribute as plain Python values (cameras as :func:`dict_from_camera`)."""
+        return {
+            "camera": None if self.camera is None else dict_from_camera(self.camera),
+            "success": self.success,
+            "message": self.message,
+            "cost": self.cost,
+            "iterations": self.iterations,
+            "nfev": self.nfev,
+            "covariance": self.covariance.tolist(),
+            "parameter_names": list(self.parameter_names),
+            "stderr": dict(self.stderr),
+            "pixel_count": self.pixel_count,
+            "initial_camera": None
+            if self.initial_camera is None
+            else dict_from_camera(self.initial_camera),
+            "elapsed": self.elapsed,
+        }
+
+
+def stderr_names(problem: Problem) -> list[str]:
+    """Keys of :attr:`CalibrationResult.stderr` for a problem."""
+    names = ["roll", "pitch", "vfov"]
+    names += ["fx", "fy"] if problem.separate_focals else ["focal"]
+    names += [n for n in ("cx", "cy") if n in problem.names]
+    names += list(problem.own)
+    return names
+
+
+def failure(
+    problem: Problem, message: str, start: float, *, pixel_count: int, initial: Camera | None
+) -> CalibrationResult:
+    """The result of a calibration that could not run."""
+    p = problem.size
+    covariance = np.full((p, p), np.inf)
+    covariance.setflags(write=False)
+    return CalibrationResult(
+        camera=initial,
+        success=False,
+        message=message,
+        cost=math.nan,
+        iterations=0,
+        nfev=0,
+        covariance=covariance,
+        parameter_names=problem.names,
+        stderr=dict.fromkeys(stderr_names(problem), math.inf),
+        pixel_count=pixel_count,
+        initial_camera=initial,
+        elapsed=time.perf_counter() - start,
+    )
+
+
+def covariance_of(jac: F64, cost: float, size: int) -> tuple[F64, bool]:
+    """``σ² (JᵀJ)⁻¹`` and whether ``J`` determines every parameter."""
+    m = jac.shape[0]
+    # eigen-decomposition of the small JᵀJ (a tall SVD is slow with threaded BLAS)
+    eigenvalues, vectors = np.linalg.eigh(jac.T @ jac)
+    if m < size or not eigenvalues[0] > 1e-20 * eigenvalues[-1]:
+        return np.full((size, size), np.inf), False
+    variance = 2.0 * cost / max(m - size, 1)
+    covariance: F64 = (vectors / eigenvalues) @ vectors.T * variance
+    return covariance, True
+
+
+def standard_errors(
+    plugin: ModelCalibration, problem: Problem, theta: F64, covariance: F64
+) -> dict[str, float]:
+    """Standard errors in the units of :attr:`CalibrationResult.stderr`."""
+    names = problem.names
+    var = {name: float(covariance[i, i]) for i, name in enumerate(names)}
+    values = problem.unpack(theta)
+    out = {"roll": math.sqrt(var["roll"]), "pitch": math.sqrt(var["pitch"])}
+    if problem.separate_focals:
+        out["fx"] = values["fx"] * math.sqrt(var["log_fx"])
+        out["fy"] = values["fy"] * math.sqrt(var["log_fy"])
+    else:
+        out["focal"] = values["fx"] * math.sqrt(var["log_focal"])
+    for name in ("cx", "cy", *problem.own):
+        if name in var:
+            out[name] = math.sqrt(var[name])
+    # vfov by the delta method
+    if np.isinf(covariance).any():
+        out["vfov"] = math.inf
+    else:
+        grad = plugin.vfov_gradient(problem, theta)
+        out["vfov"] = math.sqrt(max(0.0, float(grad @ covariance @ grad)))
+    return {name: out[name] for name in stderr_names(problem)}

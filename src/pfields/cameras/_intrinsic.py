@@ -1,0 +1,357 @@
+"""The shared base of the models with focal lengths and a principal point.
+
+:class:`IntrinsicCamera` validates ``width, height, fx, fy, cx, cy, roll, pitch`` and the
+model's own :class:`Parameter` values once, and implements what every such model shares:
+crops and resizes (a principal-point shift and a scaling), flips and quarter turns for the
+models that declare the symmetry, the constructors from a field of view, and the
+declarations calibration and the samplers read.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+
+from .._checks import check_angle, check_finite, check_positive, check_size
+from ..errors import InvalidInputError
+from ._base import Camera, check_orientation, set_fields
+from .rotation import wrap_angle
+
+__all__ = ["IntrinsicCamera", "Parameter"]
+
+C = TypeVar("C", bound="IntrinsicCamera")
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameter:
+    """A model's own parameter beyond ``fx, fy, cx, cy``, roll and pitch.
+
+    Attributes
+    ----------
+    name : str
+        The dataclass field of the model (e.g. ``"xi"``).
+    low, high : float
+        Closed domain of valid values (``±inf`` for none); checked on construction.
+    default : float
+        Value when not given (e.g. by :meth:`IntrinsicCamera.from_fov`) and when calibration
+        does not estimate the parameter.
+    typical : (float, float)
+        Range that the camera samplers (:func:`pfields.sample_cameras`) and the test
+        strategies (:func:`pfields.testing.cameras`) draw from.
+    starts : tuple of float
+        Values calibration starts from when it estimates the parameter (default:
+        ``(default,)``).
+    estimated : bool
+        Whether :func:`pfields.calibration` estimates it unless told otherwise.
+    """
+
+    name: str
+    low: float = -math.inf
+    high: float = math.inf
+    default: float = 0.0
+    typical: tuple[float, float] = (0.0, 0.0)
+    starts: tuple[float, ...] = ()
+    estimated: bool = True
+
+    def check(self, value: Any) -> float:
+        """``value`` as a float inside the domain, or an error naming the parameter."""
+        v = check_finite(self.name, value)
+        if not self.low <= v <= self.high:
+            if self.high == math.inf:
+                raise InvalidInputError(f"{self.name} must be ≥ {self.low:g}; got {v:g}")
+            if self.low == -math.inf:
+                raise InvalidInputError(f"{self.name} must be ≤ {self.high:g}; got {v:g}")
+            raise InvalidInputError(
+                f"{self.name} must lie in [{self.low:g}, {self.high:g}]; got {v:g}"
+            )
+        return v
+
+    @property
+    def start_values(self) -> tuple[float, ...]:
+        """Calibration's starting values (``starts`` or the default)."""
+        return self.starts or (self.default,)
+
+
+@dataclasses.dataclass(frozen=True)
+class IntrinsicCamera(Camera):
+    """Base of the models ``pixel = (fx·mx(s) + cx, fy·my(s) + cy)``.
+
+    ``m(s)`` is the model's normalised image of the ray ``s`` (a function of the model's
+    own :attr:`parameters`). Subclasses declare their dataclass fields in the order
+    ``width, height, fx, fy, cx, cy``, their own parameters, then ``roll`` and ``pitch``
+    (default 0), and implement the kernels of :class:`Camera`.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+    fx, fy : float
+        Focal lengths in pixels, ``> 0``.
+    cx, cy : float
+        Principal point in pixels (pixel centres at ``+0.5``; centred is ``(W/2, H/2)``).
+    """
+
+    #: The model's own parameters (validated on construction; read by calibration and the
+    #: samplers).
+    parameters: ClassVar[tuple[Parameter, ...]] = ()
+    #: ``m(−mx, my)`` mirrors ``m``: left–right and top–bottom flips keep the model.
+    mirror_symmetric: ClassVar[bool] = False
+    #: ``m`` commutes with a quarter turn of ``(mx, my)``: ``Rot90`` keeps the model.
+    quarter_turn_symmetric: ClassVar[bool] = False
+    #: Parameters a field does not determine (calibration holds them fixed).
+    gauge_parameters: ClassVar[frozenset[str]] = frozenset()
+    #: Models that are this one with its own parameters at their defaults (a calibration of
+    #: this model may start from a camera of theirs).
+    special_cases: ClassVar[tuple[str, ...]] = ()
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def __post_init__(self) -> None:
+        values: dict[str, Any] = {
+            "width": check_size("width", self.width),
+            "height": check_size("height", self.height),
+            "fx": check_positive("fx", self.fx),
+            "fy": check_positive("fy", self.fy),
+            "cx": check_finite("cx", self.cx),
+            "cy": check_finite("cy", self.cy),
+        }
+        for p in self.parameters:
+            values[p.name] = p.check(getattr(self, p.name))
+        values["roll"], values["pitch"] = check_orientation(self.roll, self.pitch)
+        set_fields(self, **values)
+        self._validate()
+
+    def _validate(self) -> None:
+        """Further checks of a model's parameters (after the domains of :attr:`parameters`)."""
+
+    # -- constructors ------------------------------------------------------------------------
+
+    @classmethod
+    def parameter_values(cls, parameters: Mapping[str, Any]) -> dict[str, float]:
+        """The model's own parameters from ``parameters``, defaults filled in, validated.
+
+        Raises
+        ------
+        InvalidInputError
+            For a name the model does not have or a value outside its domain.
+        """
+        known = {p.name: p for p in cls.parameters}
+        unknown = sorted(set(parameters) - set(known))
+        if unknown:
+            raise InvalidInputError(
+                f"a {cls.model} camera has no parameter {', '.join(unknown)}; its own "
+                f"parameters are {sorted(known) or 'none'}"
+            )
+        return {n: p.check(parameters.get(n, p.default)) for n, p in known.items()}
+
+    @classmethod
+    def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
+        """Largest centred vertical field of view (radians) the model reaches.
+
+        With these own parameters (defaults for those not given): twice the largest angle
+        off the optical axis that the model projects.
+        """
+        return 2 * math.pi
+
+    @classmethod
+    def _focal_for_vfov(cls, height: int, vfov: float, parameters: dict[str, float]) -> float:
+        """Square-pixel focal whose centred vertical field of view is ``vfov``.
+
+        Generic route: the ray ``vfov / 2`` off the axis, projected with a unit focal,
+        lands ``ρ`` from the principal point; the focal is ``(H/2) / ρ``.
+        """
+        unit = cls(2, 2, 1.0, 1.0, 0.0, 0.0, **parameters)
+        half = vfov / 2.0
+        with np.errstate(all="ignore"):
+            _, y, valid = unit._project_c(
+                np.array([0.0]), np.array([math.sin(half)]), np.array([math.cos(half)])
+            )
+        rho = float(y[0])
+        if not (bool(valid[0]) and math.isfinite(rho) and rho > 0):
+            raise InvalidInputError(
+                f"vfov = {vfov:g} radians is wider than a {cls.model} camera with "
+                f"{parameters or 'these parameters'} can see"
+            )
+        return (height / 2.0) / rho
+
+    @classmethod
+    def from_fov(
+        cls: type[C],
+        width: int,
+        height: int,
+        vfov: float,
+        *,
+        roll: float = 0.0,
+        pitch: float = 0.0,
+        cx: float | None = None,
+        cy: float | None = None,
+        **parameters: float,
+    ) -> C:
+        """Square-pixel camera whose centred vertical field of view is ``vfov``.
+
+        Parameters
+        ----------
+        width, height : int
+            Image size in pixels.
+        vfov : float
+            Twice the angle in radians between the optical axis and the rays through
+            ``(cx, cy ± H/2)``, in ``(0, max_vfov)`` (:meth:`max_vfov`; π for the
+            pinhole). The pinhole's ``fy = H / (2 tan(vfov/2))``.
+        roll, pitch : float, optional
+            Radians.
+        cx, cy : float, optional
+            Principal point in pixels; default the image centre ``(W/2, H/2)``.
+        **parameters : float
+            The model's own parameters (e.g. ``xi`` of the unified model); defaults for
+            those not given.
+
+        Returns
+        -------
+        IntrinsicCamera
+            A camera of this model.
+        """
+        h = check_size("height", height)
+        w = check_size("width", width)
+        v = check_finite("vfov", vfov)
+        values = cls.parameter_values(parameters)
+        limit = cls.max_vfov(values)
+        if not 0.0 < v < limit:
+            hint = ""
+            if 0.0 < v < math.degrees(limit):
+                hint = f" — did you mean {cls.__name__}.from_degrees(vfov_deg={v:g})?"
+            pi = "π" if limit == math.pi else f"{limit:.6g}"
+            given = "".join(f" for {k}={x:g}" for k, x in values.items())
+            raise InvalidInputError(f"vfov must lie in (0, {pi}) radians{given}; got {v:g}{hint}")
+        f = cls._focal_for_vfov(h, v, values)
+        model: Any = cls  # subclasses declare roll and pitch
+        out: C = model(
+            w,
+            h,
+            f,
+            f,
+            w / 2.0 if cx is None else cx,
+            h / 2.0 if cy is None else cy,
+            **values,
+            roll=roll,
+            pitch=pitch,
+        )
+        return out
+
+    @classmethod
+    def from_degrees(
+        cls: type[C],
+        width: int,
+        height: int,
+        *,
+        vfov_deg: float,
+        roll_deg: float = 0.0,
+        pitch_deg: float = 0.0,
+        cx: float | None = None,
+        cy: float | None = None,
+        **parameters: float,
+    ) -> C:
+        """Square-pixel camera from angles in degrees (for people; the API is in radians).
+
+        Parameters
+        ----------
+        width, height : int
+            Image size in pixels.
+        vfov_deg : float
+            Centred vertical field of view in degrees, in ``(0, degrees(max_vfov))``
+            (``(0, 180)`` for the pinhole).
+        roll_deg, pitch_deg : float, optional
+            Degrees.
+        cx, cy : float, optional
+            Principal point in pixels; default the image centre.
+        **parameters : float
+            The model's own parameters.
+        """
+        values = cls.parameter_values(parameters)
+        top = math.degrees(cls.max_vfov(values))
+        v = check_angle("vfov_deg", vfov_deg, 0.0, top, unit_hint=False)
+        if not 0.0 < v < top:
+            raise InvalidInputError(f"vfov_deg must lie in (0, {top:g}) degrees; got {v:g}")
+        r = check_finite("roll_deg", roll_deg)
+        p = check_finite("pitch_deg", pitch_deg)
+        return cls.from_fov(
+            width,
+            height,
+            math.radians(v),
+            roll=math.radians(r),
+            pitch=math.radians(p),
+            cx=cx,
+            cy=cy,
+            **values,
+        )
+
+    @classmethod
+    def sample(
+        cls: type[C],
+        width: int,
+        height: int,
+        *,
+        vfov: float,
+        roll: float,
+        pitch: float,
+        cx: float,
+        cy: float,
+        **parameters: float,
+    ) -> C:
+        """A camera for the samplers and test strategies: :meth:`from_fov` by default.
+
+        Models narrow it where a field of view alone leaves them outside their useful
+        domain (an equirectangular view keeps at most 360° of longitude).
+        """
+        return cls.from_fov(width, height, vfov, roll=roll, pitch=pitch, cx=cx, cy=cy, **parameters)
+
+    # -- transform hooks -----------------------------------------------------------------------
+
+    def replace(self: C, **changes: Any) -> C:
+        """Return a copy with some parameters changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def _crop(self, x0: int, y0: int, width: int, height: int) -> IntrinsicCamera:
+        return self.replace(width=width, height=height, cx=self.cx - x0, cy=self.cy - y0)
+
+    def _resize(self, width: int, height: int) -> IntrinsicCamera:
+        sx, sy = width / self.width, height / self.height
+        return self.replace(
+            width=width,
+            height=height,
+            fx=self.fx * sx,
+            fy=self.fy * sy,
+            cx=self.cx * sx,
+            cy=self.cy * sy,
+        )
+
+    def _hflip(self) -> IntrinsicCamera | None:
+        if not self.mirror_symmetric:
+            return None
+        return self.replace(cx=self.width - self.cx, roll=wrap_angle(-self.roll))
+
+    def _vflip(self) -> IntrinsicCamera | None:
+        if not self.mirror_symmetric:
+            return None
+        return self.replace(cy=self.height - self.cy, roll=wrap_angle(math.pi - self.roll))
+
+    def _rot90(self) -> IntrinsicCamera | None:
+        if not self.quarter_turn_symmetric:
+            return None
+        return self.replace(
+            width=self.height,
+            height=self.width,
+            fx=self.fy,
+            fy=self.fx,
+            cx=self.cy,
+            cy=self.width - self.cx,
+            roll=wrap_angle(self.roll + math.pi / 2),
+        )

@@ -1,0 +1,124 @@
+"""The one registry of camera models, and camera descriptions for files.
+
+Every list of models in pfields — file I/O, calibration, samplers, test strategies, the
+command line — is :data:`MODELS`.
+"""
+
+from __future__ import annotations
+
+import types
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+from ..errors import InvalidInputError, InvalidTypeError
+from ._base import Camera, check_camera
+
+__all__ = [
+    "MODELS",
+    "camera_from_dict",
+    "dict_from_camera",
+    "model_class",
+    "register_model",
+    "unregister_model",
+]
+
+T = TypeVar("T", bound=type[Camera])
+
+_MODELS: dict[str, type[Camera]] = {}
+
+#: Every registered camera model: name → class (read-only; see :func:`register_model`).
+MODELS: Mapping[str, type[Camera]] = types.MappingProxyType(_MODELS)
+
+
+def register_model(cls: T) -> T:
+    """Register a camera model under ``cls.model`` (usable as a class decorator).
+
+    Parameters
+    ----------
+    cls : type
+        A concrete subclass of :class:`~pfields.cameras.Camera` with a ``model`` name.
+
+    Returns
+    -------
+    type
+        ``cls``, registered: it is now in :data:`MODELS`, files can hold it, calibration,
+        samplers, test strategies and the command line offer it.
+
+    Raises
+    ------
+    InvalidTypeError
+        If ``cls`` is not a camera class.
+    InvalidInputError
+        If another class is registered under the same name.
+    """
+    if not (isinstance(cls, type) and issubclass(cls, Camera)):
+        raise InvalidTypeError(f"cls must be a subclass of pfields.Camera; got {cls!r}")
+    name = getattr(cls, "model", None)
+    if not isinstance(name, str) or not name:
+        raise InvalidInputError(f"{cls.__name__} must have a 'model' name (a non-empty str)")
+    other = _MODELS.get(name)
+    if other is not None and other is not cls:
+        raise InvalidInputError(
+            f"camera model {name!r} is already registered as {other.__module__}.{other.__name__}"
+        )
+    _MODELS[name] = cls
+    return cls
+
+
+def unregister_model(name: str) -> None:
+    """Remove a model from :data:`MODELS` (for tests and plugins that register their own)."""
+    if name not in _MODELS:
+        raise InvalidInputError(f"no camera model {name!r} is registered")
+    del _MODELS[name]
+
+
+def model_class(name: object) -> type[Camera]:
+    """The registered class of a model name, or an error listing the registered ones."""
+    cls = _MODELS.get(name) if isinstance(name, str) else None
+    if cls is None:
+        raise InvalidInputError(f"unknown camera model {name!r}; expected one of {sorted(_MODELS)}")
+    return cls
+
+
+def dict_from_camera(camera: Camera) -> dict[str, Any]:
+    """JSON-ready description of a camera: ``{"model": ..., parameters...}``.
+
+    Parameters
+    ----------
+    camera : Camera
+        Any pfields camera. Angles stay in radians, lengths in pixels.
+
+    Returns
+    -------
+    dict
+        Plain Python values; :func:`camera_from_dict` inverts it exactly.
+    """
+    check_camera(camera)
+    out: dict[str, Any] = {"model": camera.model}
+    for key, value in camera._parameters().items():
+        out[key] = dict_from_camera(value) if isinstance(value, Camera) else value
+    return out
+
+
+def camera_from_dict(data: Mapping[str, Any]) -> Camera:
+    """Rebuild a camera from :func:`dict_from_camera`'s output.
+
+    Raises
+    ------
+    InvalidInputError
+        For an unknown model or missing or unexpected parameters.
+    """
+    if not isinstance(data, Mapping) or "model" not in data:
+        raise InvalidInputError(
+            f"camera description must be a dict with a 'model' key; got {data!r}"
+        )
+    params = dict(data)
+    name = params.pop("model")
+    cls = model_class(name)
+    for key, value in params.items():
+        if isinstance(value, Mapping) and "model" in value:
+            params[key] = camera_from_dict(value)
+    try:
+        return cls._from_parameters(params)
+    except TypeError as error:
+        raise InvalidInputError(f"bad parameters for a {name} camera: {error}") from error

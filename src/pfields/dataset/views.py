@@ -1,0 +1,125 @@
+"""The work of one view: its camera (a pure function of its name), its image and field."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..cameras import Camera, dict_from_camera, general_vfov
+from ..errors import InvalidInputError
+from ..fields import PerspectiveField, perspective_field
+from ..panorama import Interpolation, render, sample_cameras
+from .config import DatasetConfig
+
+__all__ = ["make_view", "view_camera", "view_record", "view_stem"]
+
+
+def view_camera(config: DatasetConfig, panorama_name: str, index: int) -> tuple[Camera, float]:
+    """The camera and yaw of one view: a pure function of its arguments.
+
+    Parameters
+    ----------
+    config : DatasetConfig
+        Seed, model, preset and view size.
+    panorama_name : str
+        The panorama's file name without its suffix.
+    index : int
+        View index, ``0 ≤ index < views_per_panorama``.
+
+    Returns
+    -------
+    camera : Camera
+        Drawn with :func:`pfields.sample_cameras` from ``config.preset``.
+    yaw : float
+        Radians, uniform in ``[−π, π)``.
+
+    Notes
+    -----
+    The random stream is ``numpy.random.default_rng(SeedSequence([seed, index, *h]))``
+    with ``h`` the first 16 bytes of the SHA-256 of the name as four 32-bit words: the
+    same view gets the same camera whichever worker renders it, and whichever other
+    panoramas are in the folder.
+    """
+    digest = hashlib.sha256(panorama_name.encode("utf-8")).digest()
+    words = [int.from_bytes(digest[k : k + 4], "little") for k in range(0, 16, 4)]
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, index, *words]))
+    (camera,) = sample_cameras(
+        1, rng, model=config.model, preset=config.preset, width=config.width, height=config.height
+    )
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    return camera, yaw
+
+
+def make_view(
+    panorama: NDArray[Any],
+    camera: Camera,
+    yaw: float,
+    *,
+    interpolation: Interpolation = "linear",
+    field_dtype: str = "float32",
+) -> tuple[NDArray[Any], PerspectiveField]:
+    """One training pair: the view of ``panorama`` and its exact Perspective Field.
+
+    Parameters
+    ----------
+    panorama : ndarray, shape (H, W) or (H, W, C)
+        Equirectangular panorama (see :func:`pfields.render`).
+    camera : Camera
+        The view's camera.
+    yaw : float
+        Longitude of the optical axis, radians.
+    interpolation : {"nearest", "linear", "cubic"}, optional
+        Resampling kernel.
+    field_dtype : {"float32", "float64"}, optional
+        Float type of the field.
+
+    Returns
+    -------
+    image : ndarray, shape (h, w) or (h, w, C)
+        The view; pixels the camera cannot see hold 0 (NaN for float panoramas) and are
+        invalid in the field too.
+    field : PerspectiveField
+        ``perspective_field(camera)``.
+    """
+    view = render(panorama, camera, yaw=yaw, interpolation=interpolation)
+    return view.image, perspective_field(camera, dtype=np.dtype(field_dtype))
+
+
+def _vfov_deg(camera: Camera) -> float:
+    """FoV* in degrees, NaN where it is undefined (a fisheye's disc misses an edge)."""
+    try:
+        return math.degrees(general_vfov(camera))
+    except InvalidInputError:
+        return math.nan
+
+
+def view_record(
+    config: DatasetConfig, panorama_file: str, index: int, camera: Camera, yaw: float
+) -> dict[str, Any]:
+    """The manifest entry of a view (radians in ``yaw`` and the camera; degrees in ``_deg``)."""
+    stem = view_stem(Path(panorama_file).stem, index)
+    return {
+        "name": stem,
+        "image": f"images/{stem}.png",
+        "field": f"fields/{stem}.npz",
+        "panorama": panorama_file,
+        "view": index,
+        "yaw": yaw,
+        "yaw_deg": math.degrees(yaw),
+        "roll_deg": math.degrees(camera.roll),
+        "pitch_deg": math.degrees(camera.pitch),
+        "vfov_deg": _vfov_deg(camera),
+        "width": camera.width,
+        "height": camera.height,
+        "camera": dict_from_camera(camera),
+    }
+
+
+def view_stem(panorama_name: str, index: int) -> str:
+    """The file stem of a view: ``<panorama>_<index:04d>``."""
+    return f"{panorama_name}_{index:04d}"

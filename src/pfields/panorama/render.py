@@ -1,0 +1,421 @@
+"""Views of equirectangular panoramas: what any camera sees of a 360° × 180° image.
+
+Rendering is how the paper's training data is made: a camera with known roll, pitch and
+intrinsics looks into a 360° × 180° panorama; the view and ``perspective_field(camera)``
+form an exact (image, field) pair.
+
+Geometry (``docs/conventions.md``, :mod:`pfields.cameras.rotation`): world x right, y down
+(along gravity), z forward. ``R = camera_from_world(roll, pitch, yaw)`` takes world directions
+to camera directions, so a view pixel with unit camera ray ``r`` looks along the world
+direction ``d = Rᵀ r``, whose panorama longitude is ``atan2(dx, dz)`` and latitude
+``asin(−dy)``. The panorama is :meth:`pfields.Equirectangular.panorama` ``(W, H)``:
+column 0 starts at longitude −π, row 0 at the zenith, so ``d`` lands at
+``x = W/2 + W·lon/2π``, ``y = H/2 − H·lat/π`` (pixel centres at ``+0.5``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._checks import IMAGE_DTYPES, check_finite, check_size
+from ..cameras import Camera, camera_from_world, check_camera
+from ..conventions import OPENCV_OFFSET
+from ..errors import InvalidInputError, InvalidTypeError
+
+__all__ = ["POLE_PAD", "RenderMaps", "View", "render", "render_maps"]
+
+Interpolation = Literal["nearest", "linear", "cubic"]
+FloatArray = NDArray[np.floating[Any]]
+BoolArray = NDArray[np.bool_]
+
+#: Rows reflected across each pole for samples near it; two rows cover the four taps of
+#: cubic interpolation.
+POLE_PAD = 2
+#: Rows of the panorama itself in each pole strip (the taps of samples within them).
+_STRIP_ROWS = 4
+#: Samples per row of the pole-strip remap (OpenCV limits image sides to 2¹⁵ − 1).
+_STRIP_WIDTH = 4096
+#: View pixels per block while building maps (bounds float64 temporaries).
+_BLOCK = 1 << 15
+#: OpenCV's remap addresses the source with 16-bit integers.
+_MAX_SIDE = 32767 - 2 * POLE_PAD
+#: The pole strips need four rows of panorama.
+_MIN_HEIGHT = _STRIP_ROWS
+_INTERPOLATIONS = ("nearest", "linear", "cubic")
+
+
+@dataclasses.dataclass(frozen=True)
+class View:
+    """What a camera sees of a panorama.
+
+    Attributes
+    ----------
+    image : ndarray, shape (h, w) or (h, w, C)
+        The view, same dtype and channel layout as the panorama.
+    valid : ndarray of bool, shape (h, w)
+        Pixels the camera can see (its model unprojects them). Other pixels hold the
+        fill value (NaN for float images, 0 for integers, by default).
+    """
+
+    image: NDArray[Any]
+    valid: BoolArray
+
+    def as_dict(self) -> dict[str, NDArray[Any]]:
+        """``{"image": ..., "valid": ...}`` (the arrays themselves, not copies)."""
+        return {"image": self.image, "valid": self.valid}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RenderMaps:
+    """Reusable lookup tables from view pixels to panorama pixels.
+
+    Build with :func:`render_maps`; apply to any panorama of ``panorama_shape`` with
+    :meth:`apply`. Building the tables is most of the cost of a new view; applying them is
+    one ``cv2.remap``.
+
+    Attributes
+    ----------
+    map_x, map_y : ndarray of float32, shape (h, w)
+        Panorama pixel coordinates (pfields convention, centres at ``+0.5``) that each
+        view pixel samples: ``map_x`` in ``[0, W]`` (longitude −π to π), ``map_y`` in
+        ``[0, H]`` (zenith to nadir). NaN where ``valid`` is False.
+    valid : ndarray of bool, shape (h, w)
+        View pixels the camera can unproject.
+    panorama_shape : (int, int)
+        ``(H, W)`` of the panoramas the tables are for.
+    camera : Camera
+        The view's camera.
+    yaw : float
+        Longitude of the optical axis, radians.
+    """
+
+    map_x: NDArray[np.float32]
+    map_y: NDArray[np.float32]
+    valid: BoolArray
+    panorama_shape: tuple[int, int]
+    camera: Camera
+    yaw: float
+    _cv_x: NDArray[np.float32] = dataclasses.field(repr=False)
+    _cv_y: NDArray[np.float32] = dataclasses.field(repr=False)
+    _polar_index: NDArray[np.intp] = dataclasses.field(repr=False)
+    _polar_x: NDArray[np.float32] = dataclasses.field(repr=False)
+    _polar_y: NDArray[np.float32] = dataclasses.field(repr=False)
+
+    def apply(
+        self,
+        panorama: NDArray[Any],
+        *,
+        interpolation: Interpolation = "linear",
+        fill: float | None = None,
+    ) -> View:
+        """Render the view of ``panorama`` these tables describe.
+
+        Parameters
+        ----------
+        panorama : ndarray, shape (H, W) or (H, W, C)
+            Equirectangular panorama of ``panorama_shape``; uint8, uint16, float32 or
+            float64, any number of channels.
+        interpolation : {"nearest", "linear", "cubic"}, optional
+            Resampling kernel (OpenCV's; cubic is Keys' with ``a = −0.75``).
+        fill : float, optional
+            Value of pixels the camera cannot see; default NaN for float panoramas and 0
+            for integer ones.
+
+        Returns
+        -------
+        View
+            ``(image (h, w[, C]), valid (h, w))``.
+        """
+        pano = _check_panorama(panorama)
+        if pano.shape[:2] != self.panorama_shape:
+            raise InvalidInputError(
+                f"panorama must have shape {self.panorama_shape} (+ channels) for these maps; "
+                f"got {pano.shape}"
+            )
+        flag = _interpolation_flag(interpolation)
+        fill_value = _fill_value(fill, pano.dtype)
+        return View(self._remap(pano, flag, fill_value), self.valid)
+
+    def _remap(self, pano: NDArray[Any], flag: int, fill_value: float) -> NDArray[Any]:
+        image = np.ascontiguousarray(_remap_channels(pano, self._cv_x, self._cv_y, flag))
+        count = self._polar_index.size
+        if count:
+            # Samples within 1.5 rows of a pole come from two small strips: the rows
+            # next to the pole plus the rows reflected across it (see _pole_strips).
+            polar = _remap_channels(_pole_strips(pano), self._polar_x, self._polar_y, flag)
+            flat = image.reshape(image.shape[0] * image.shape[1], -1)
+            flat[self._polar_index] = polar.reshape(-1, flat.shape[1])[:count]
+        if not self.valid.all():
+            image[~self.valid] = fill_value
+        return image
+
+
+def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0.0) -> RenderMaps:
+    """Lookup tables for rendering ``camera``'s view of panoramas of one size.
+
+    Parameters
+    ----------
+    camera : Camera
+        Any pfields camera (pinhole, unified, equirectangular, warped); its roll and pitch
+        orient the view.
+    panorama_shape : (int, int)
+        ``(H, W)`` of the panoramas (``pano.shape[:2]``).
+    yaw : float, optional
+        Longitude of the optical axis in radians; ``> 0`` turns right (toward world +x).
+
+    Returns
+    -------
+    RenderMaps
+        Reusable with :meth:`RenderMaps.apply`.
+
+    Notes
+    -----
+    For each view pixel centre ``p``: ``r = camera.unproject(p)``, ``d = Rᵀ r`` with
+    ``R = camera_from_world(roll, pitch, yaw)``, then ``lon = atan2(dx, dz)``,
+    ``lat = atan2(−dy, √(dx² + dz²))`` and the panorama position
+    ``(W/2 + W·lon/2π, H/2 − H·lat/π)``. Everything is computed in float64 and rounded
+    once to float32: at ``x ≈ 2¹⁴`` the rounding is ``< 10⁻³`` px. OpenCV then quantises
+    the interpolation weights to 1/32 px (at most 1/64 px off; OpenCV 5 keeps exact
+    weights for float32 images).
+    """
+    cam = check_camera(camera)
+    shape = _check_shape(panorama_shape)
+    yaw_value = check_finite("yaw", yaw)
+    height, width = shape
+    rotation = camera_from_world(cam.roll, cam.pitch, yaw_value)
+    h, w = cam.height, cam.width
+    map_x = np.empty((h, w), dtype=np.float32)
+    map_y = np.empty((h, w), dtype=np.float32)
+    valid = np.ones((h, w), dtype=bool)
+    rows = max(1, _BLOCK // w)
+    for i0 in range(0, h, rows):  # blocks of rows bound the float64 temporaries
+        i1 = min(h, i0 + rows)
+        dx, dy, dz, ok = cam._world_directions(rotation, i0, i1)
+        # float64 throughout; the stores into float32 are the only roundings.
+        x = np.arctan2(dx, dz)
+        x *= width / (2.0 * math.pi)
+        x += width / 2.0
+        y = np.arctan2(-dy, np.sqrt(dx * dx + dz * dz))
+        y *= -height / math.pi
+        y += height / 2.0
+        map_x[i0:i1] = x
+        map_y[i0:i1] = y
+        if ok is not None:
+            valid[i0:i1] = ok
+    # OpenCV addresses pixel centres at integers.
+    cv_x = map_x - np.float32(OPENCV_OFFSET)
+    cv_y = map_y - np.float32(OPENCV_OFFSET)
+    if not valid.all():
+        invalid = ~valid
+        map_x[invalid] = np.nan
+        map_y[invalid] = np.nan
+        cv_x[invalid] = 0.0
+        cv_y[invalid] = 1.0
+    # Interior samples (every tap, even cubic's rows y−1 … y+2, inside the panorama) are
+    # remapped from the panorama itself; the rest from the pole strips.
+    top = cv_y < 1.0
+    bottom = cv_y >= height - 2.0
+    polar_index = np.flatnonzero(top | bottom)
+    strip_y = np.where(
+        top.ravel()[polar_index],
+        cv_y.ravel()[polar_index] + np.float32(POLE_PAD),
+        cv_y.ravel()[polar_index] + np.float32(2 * (_STRIP_ROWS + POLE_PAD) - POLE_PAD - height),
+    )
+    polar_x, polar_y = _strip_layout(cv_x.ravel()[polar_index], strip_y)
+    return RenderMaps(
+        map_x=_readonly(map_x),
+        map_y=_readonly(map_y),
+        valid=_readonly(valid),
+        panorama_shape=shape,
+        camera=cam,
+        yaw=yaw_value,
+        _cv_x=_readonly(cv_x),
+        _cv_y=_readonly(cv_y),
+        _polar_index=_readonly(polar_index),
+        _polar_x=_readonly(polar_x),
+        _polar_y=_readonly(polar_y),
+    )
+
+
+def render(
+    panorama: NDArray[Any],
+    camera: Camera,
+    *,
+    yaw: float = 0.0,
+    interpolation: Interpolation = "linear",
+    fill: float | None = None,
+) -> View:
+    """The view a camera sees of an equirectangular panorama.
+
+    Parameters
+    ----------
+    panorama : ndarray, shape (H, W) or (H, W, C)
+        360° × 180° equirectangular image (:meth:`pfields.Equirectangular.panorama`:
+        column 0 at longitude −π, row 0 at the zenith); uint8, uint16, float32 or
+        float64, any number of channels. Usually ``W = 2H``; ``H ≥ 4``.
+    camera : Camera
+        Any pfields camera (every registered model, including :class:`pfields.Warped`);
+        the view has its size, roll and pitch.
+    yaw : float, optional
+        Longitude of the optical axis in radians; ``> 0`` turns right (toward world +x).
+    interpolation : {"nearest", "linear", "cubic"}, optional
+        Resampling kernel.
+    fill : float, optional
+        Value of pixels the camera cannot see (outside a fisheye's image circle, beyond
+        the unified model's fold); default NaN for float panoramas, 0 for integer ones.
+
+    Returns
+    -------
+    View
+        ``image`` has shape ``(h, w)`` or ``(h, w, C)``
+        and the panorama's dtype; ``valid (h, w)`` marks the pixels the camera sees.
+        ``perspective_field(camera)`` is the exact field of ``image``.
+
+    Notes
+    -----
+    Longitude wraps (``cv2.BORDER_WRAP`` across the seam). At the poles, rows above the
+    top (below the bottom) are the panorama's first (last) rows reflected across the
+    pole, i.e. shifted by half a turn of longitude, so interpolation is continuous
+    through the zenith and nadir (exact for even ``W``; odd ``W`` is off by half a column
+    in those rows). Only samples within 1.5 rows of a pole use them: they are remapped
+    from two small strips, the rest straight from the panorama (no copy of it).
+    See :func:`render_maps` for the maps and their precision; to render many panoramas
+    of one size from one camera, build the maps once.
+
+    Examples
+    --------
+    >>> import pfields as pf
+    >>> pano = pf.synthetic_panorama(256, 128)
+    >>> cam = pf.Pinhole.from_degrees(64, 48, vfov_deg=70, roll_deg=12, pitch_deg=20)
+    >>> view = pf.render(pano, cam, yaw=0.8)
+    >>> view.image.shape, view.image.dtype, bool(view.valid.all())
+    ((48, 64, 3), dtype('uint8'), True)
+    """
+    pano = _check_panorama(panorama)
+    maps = render_maps(camera, pano.shape[:2], yaw=yaw)
+    return maps.apply(pano, interpolation=interpolation, fill=fill)
+
+
+# -- validation and helpers -------------------------------------------------------------
+
+
+def _readonly(a: NDArray[Any]) -> NDArray[Any]:
+    a.setflags(write=False)
+    return a
+
+
+def _check_shape(shape: Sequence[int]) -> tuple[int, int]:
+    try:
+        values = tuple(shape)
+    except TypeError as error:
+        raise InvalidTypeError(
+            f"panorama_shape must be (H, W); got {type(shape).__name__}"
+        ) from error
+    if len(values) != 2:
+        raise InvalidInputError(
+            f"panorama_shape must be (H, W) — pass pano.shape[:2]; got {values!r}"
+        )
+    h = check_size("panorama height", values[0])
+    w = check_size("panorama width", values[1])
+    if w < 2 or h < _MIN_HEIGHT or max(h, w) > _MAX_SIDE:
+        raise InvalidInputError(
+            f"panorama height must lie in [{_MIN_HEIGHT}, {_MAX_SIDE}] and width in "
+            f"[2, {_MAX_SIDE}] pixels (OpenCV remap); got (H, W) = {(h, w)}"
+        )
+    return h, w
+
+
+def _check_panorama(panorama: object) -> NDArray[Any]:
+    if not isinstance(panorama, np.ndarray):
+        raise InvalidTypeError(
+            f"panorama must be a numpy array (H, W[, C]); got {type(panorama).__name__}"
+        )
+    if panorama.dtype not in IMAGE_DTYPES:
+        raise InvalidTypeError(
+            f"panorama must be uint8, uint16, float32 or float64; got {panorama.dtype}"
+        )
+    if panorama.ndim not in (2, 3) or (panorama.ndim == 3 and panorama.shape[2] == 0):
+        raise InvalidInputError(
+            f"panorama must have shape (H, W) or (H, W, C); got {panorama.shape}"
+        )
+    _check_shape(panorama.shape[:2])
+    return panorama
+
+
+def _interpolation_flag(interpolation: object) -> int:
+    import cv2
+
+    flags = {"nearest": cv2.INTER_NEAREST, "linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC}
+    if interpolation not in flags:
+        raise InvalidInputError(
+            f"interpolation must be one of {_INTERPOLATIONS}; got {interpolation!r}"
+        )
+    return int(flags[str(interpolation)])
+
+
+def _fill_value(fill: object, dtype: np.dtype[Any]) -> float:
+    if fill is None:
+        return math.nan if dtype.kind == "f" else 0.0
+    if dtype.kind == "f" and isinstance(fill, float | np.floating) and math.isnan(fill):
+        return math.nan
+    value = check_finite("fill", fill)
+    if dtype.kind == "u":
+        top = np.iinfo(dtype).max
+        if not (0 <= value <= top and value.is_integer()):
+            raise InvalidInputError(
+                f"fill must be a whole number in [0, {top}] for a {dtype} panorama; got {value:g}"
+            )
+    return value
+
+
+def _pole_strips(pano: NDArray[Any]) -> NDArray[Any]:
+    """The rows around both poles, ``(2·(POLE_PAD + _STRIP_ROWS), W[, C])``.
+
+    Top strip: rows −2, −1 (rows 1, 0 reflected across the zenith, i.e. shifted by half a
+    turn of longitude), then rows 0 … 3. Bottom strip: rows H−4 … H−1, then H, H+1 (rows
+    H−1, H−2 reflected across the nadir). A sample at OpenCV row ``y`` near the zenith is at
+    strip row ``y + 2``; near the nadir at ``y − (H − 4) + 6``.
+    """
+    shift = pano.shape[1] // 2
+    top = np.roll(pano[POLE_PAD - 1 :: -1], shift, axis=1)
+    bottom = np.roll(pano[: -POLE_PAD - 1 : -1], shift, axis=1)
+    return np.ascontiguousarray(
+        np.concatenate([top, pano[:_STRIP_ROWS], pano[-_STRIP_ROWS:], bottom], axis=0)
+    )
+
+
+def _strip_layout(
+    x: NDArray[np.float32], y: NDArray[np.float32]
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Lay out a list of sample positions as remap tables of ``_STRIP_WIDTH`` columns."""
+    rows = -(-x.size // _STRIP_WIDTH)
+    out_x = np.zeros(rows * _STRIP_WIDTH, dtype=np.float32)
+    out_y = np.full(rows * _STRIP_WIDTH, float(POLE_PAD), dtype=np.float32)
+    out_x[: x.size] = x
+    out_y[: y.size] = y
+    return out_x.reshape(rows, _STRIP_WIDTH), out_y.reshape(rows, _STRIP_WIDTH)
+
+
+def _remap_channels(
+    src: NDArray[Any], map_x: NDArray[np.float32], map_y: NDArray[np.float32], flag: int
+) -> NDArray[Any]:
+    """``cv2.remap`` with longitude wrap, any channel count (groups of at most four)."""
+    import cv2
+
+    if map_x.size == 0:
+        return np.empty(map_x.shape + src.shape[2:], dtype=src.dtype)
+
+    def one(channels: NDArray[Any]) -> NDArray[Any]:
+        out: NDArray[Any] = cv2.remap(channels, map_x, map_y, flag, borderMode=cv2.BORDER_WRAP)
+        return out if out.ndim == channels.ndim else out[..., None]
+
+    if src.ndim == 2 or src.shape[2] <= 4:
+        return one(src)
+    parts = [one(np.ascontiguousarray(src[..., k : k + 4])) for k in range(0, src.shape[2], 4)]
+    return np.concatenate(parts, axis=2)

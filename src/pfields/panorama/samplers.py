@@ -1,0 +1,178 @@
+"""Cameras drawn from the paper's distributions (or your own), for training data."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from .._checks import check_finite, check_rng, check_size
+from ..cameras import MODELS, Camera, IntrinsicCamera, model_class
+from ..errors import InvalidInputError, InvalidTypeError
+
+__all__ = ["PRESETS", "samplable_models", "sample_cameras"]
+
+_DEG = math.pi / 180.0
+
+#: Camera distributions of the paper (radians): the training set and two test sets.
+PRESETS: dict[str, dict[str, tuple[float, float]]] = {
+    "training": {
+        "roll_range": (-45 * _DEG, 45 * _DEG),
+        "pitch_range": (-90 * _DEG, 90 * _DEG),
+        "vfov_range": (30 * _DEG, 120 * _DEG),
+    },
+    "stanford2d3d": {
+        "roll_range": (-45 * _DEG, 45 * _DEG),
+        "pitch_range": (-50 * _DEG, 50 * _DEG),
+        "vfov_range": (30 * _DEG, 120 * _DEG),
+    },
+    "tartanair": {
+        "roll_range": (-20 * _DEG, 20 * _DEG),
+        "pitch_range": (-45 * _DEG, 30 * _DEG),
+        "vfov_range": (74 * _DEG, 74 * _DEG),
+    },
+}
+
+
+def samplable_models() -> tuple[str, ...]:
+    """Registered models :func:`sample_cameras` can draw (those built from a field of view)."""
+    return tuple(n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera))
+
+
+def _check_range(
+    name: str, value: Sequence[float], low: float, high: float, *, open_low: bool = False
+) -> tuple[float, float]:
+    try:
+        a, b = (check_finite(name, v) for v in value)
+    except (TypeError, ValueError) as error:
+        if isinstance(error, InvalidInputError | InvalidTypeError):
+            raise
+        raise InvalidInputError(f"{name} must be a (low, high) pair; got {value!r}") from error
+    bad_low = a <= low if open_low else a < low
+    if not (a <= b) or bad_low or b > high:
+        bracket = "(" if open_low else "["
+        raise InvalidInputError(
+            f"{name} must be (low, high) with low ≤ high inside {bracket}{low:.6g}, {high:.6g}] "
+            f"radians; got ({a:g}, {b:g})"
+        )
+    return a, b
+
+
+def sample_cameras(
+    n: int,
+    rng: np.random.Generator | int | None = None,
+    *,
+    model: str = "pinhole",
+    preset: str | None = None,
+    width: int = 320,
+    height: int = 320,
+    roll_range: Sequence[float] | None = None,
+    pitch_range: Sequence[float] | None = None,
+    vfov_range: Sequence[float] | None = None,
+    principal_point_range: Sequence[float] = (0.0, 0.0),
+    parameter_ranges: Mapping[str, Sequence[float]] | None = None,
+) -> list[Camera]:
+    """Draw cameras from the paper's distributions (or your own), uniform in each parameter.
+
+    Parameters
+    ----------
+    n : int
+        Number of cameras, ``≥ 0``.
+    rng : numpy.random.Generator or int or None, optional
+        Random source (an int seeds ``numpy.random.default_rng``).
+    model : str, optional
+        A registered model built from a field of view (:func:`samplable_models`:
+        ``"pinhole"``, ``"unified"``, ``"equirectangular"``, ...). Cameras have square
+        pixels and the drawn centred vfov (:meth:`pfields.IntrinsicCamera.sample`; an
+        equirectangular view spans ``vfov`` vertically, ``f = H / vfov``).
+    preset : {"training", "stanford2d3d", "tartanair"}, optional
+        The paper's distributions (:data:`PRESETS`); default ``"training"``: roll
+        U[−45°, 45°], pitch U[−90°, 90°], vfov U[30°, 120°]. ``"stanford2d3d"``: roll
+        U[−45°, 45°], pitch U[−50°, 50°], vfov U[30°, 120°]. ``"tartanair"``: roll
+        U[−20°, 20°], pitch U[−45°, 30°], vfov 74°. Explicit ranges override the preset.
+    width, height : int, optional
+        Image size in pixels.
+    roll_range, pitch_range, vfov_range : (float, float), optional
+        Uniform ranges in radians (``low == high`` fixes the value). Pitch must lie in
+        ``[−π/2, π/2]`` and vfov in ``(0, π)``.
+    principal_point_range : (float, float), optional
+        Offset of the principal point from the image centre as a fraction of the size,
+        drawn independently for x and y; default centred.
+    parameter_ranges : mapping of str to (float, float), optional
+        Ranges of the model's own parameters (e.g. ``{"xi": (0.0, 1.0)}`` for the unified
+        model); default each parameter's ``typical`` range
+        (:attr:`pfields.IntrinsicCamera.parameters`).
+
+    Returns
+    -------
+    list of Camera
+        ``n`` cameras; draws are made in blocks per parameter (roll, pitch, vfov, the
+        principal point, then the model's own parameters in their declared order), so
+        for a given generator state the result depends only on the arguments.
+
+    Examples
+    --------
+    >>> import numpy as np, pfields as pf
+    >>> cams = pf.sample_cameras(3, np.random.default_rng(0), preset="tartanair")
+    >>> [round(c.vfov, 6) for c in cams] == [round(np.radians(74), 6)] * 3
+    True
+    """
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+        raise InvalidInputError(f"n must be a whole number ≥ 0; got {n!r}")
+    generator = check_rng("rng", rng)
+    cls = model_class(model)
+    if not issubclass(cls, IntrinsicCamera):
+        raise InvalidInputError(
+            f"model must be one of {samplable_models()} (models built from a field of view); "
+            f"got {model!r}"
+        )
+    name = "training" if preset is None else preset
+    if name not in PRESETS:
+        raise InvalidInputError(f"preset must be one of {tuple(PRESETS)}; got {preset!r}")
+    base = PRESETS[name]
+    w = check_size("width", width)
+    h = check_size("height", height)
+    half = math.pi / 2
+    roll = _check_range("roll_range", roll_range or base["roll_range"], -2 * math.pi, 2 * math.pi)
+    pitch = _check_range("pitch_range", pitch_range or base["pitch_range"], -half, half)
+    vfov = _check_range("vfov_range", vfov_range or base["vfov_range"], 0.0, math.pi, open_low=True)
+    if vfov[1] >= math.pi:
+        raise InvalidInputError(f"vfov_range must lie inside (0, π) radians; got {vfov}")
+    pp = _check_range("principal_point_range", principal_point_range, -10.0, 10.0)
+    ranges = dict(parameter_ranges or {})
+    unknown = sorted(set(ranges) - {p.name for p in cls.parameters})
+    if unknown:
+        raise InvalidInputError(
+            f"parameter_ranges names {unknown}, which a {model} camera does not have; its "
+            f"parameters are {[p.name for p in cls.parameters]}"
+        )
+    own = {
+        p.name: _check_range(
+            f"parameter_ranges[{p.name!r}]", ranges.get(p.name, p.typical), p.low, p.high
+        )
+        for p in cls.parameters
+    }
+    count = int(n)
+    rolls = generator.uniform(roll[0], roll[1], count)
+    pitches = generator.uniform(pitch[0], pitch[1], count)
+    vfovs = generator.uniform(vfov[0], vfov[1], count)
+    dxs = generator.uniform(pp[0], pp[1], count)
+    dys = generator.uniform(pp[0], pp[1], count)
+    draws = {k: generator.uniform(lo, hi, count) for k, (lo, hi) in own.items()}
+    out: list[Camera] = []
+    for k in range(count):
+        cx, cy = w / 2 + float(dxs[k]) * w, h / 2 + float(dys[k]) * h
+        out.append(
+            cls.sample(
+                w,
+                h,
+                vfov=float(vfovs[k]),
+                roll=float(rolls[k]),
+                pitch=float(pitches[k]),
+                cx=cx,
+                cy=cy,
+                **{name: float(v[k]) for name, v in draws.items()},
+            )
+        )
+    return out
