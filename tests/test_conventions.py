@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import pfields as pf
-from pfields.conventions import pixel_centers, pixels_from_opencv, opencv_from_pixels
+from pfields.conventions import opencv_from_pixels, pixel_centers, pixels_from_opencv
 
 
 def centre_field(cam):

@@ -40,9 +40,9 @@ __all__ = [
     "CONVENTIONS_ID",
     "OPENCV_OFFSET",
     "ZENITH_TOLERANCE",
+    "opencv_from_pixels",
     "pixel_centers",
     "pixels_from_opencv",
-    "opencv_from_pixels",
 ]
 
 #: Identifier written into field files; a file with another id is refused on load.

@@ -63,6 +63,7 @@ MODEL_PROTOCOL = frozenset(
         "_rotate",
         "_warp",
         "_fill_grid",
+        "_focal_for_vfov",
         "_world_directions",
         "_horizon_line",
         "_parameters",

@@ -8,7 +8,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from .._checks import check_finite, check_rng, check_size
-from ..cameras import MODELS, Camera, IntrinsicCamera, model_class
+from ..cameras import MODELS, Camera, IntrinsicCamera, Pinhole, model_class
 from ..errors import InvalidInputError, InvalidTypeError
 
 __all__ = ["PRESETS", "samplable_models", "sample_cameras"]
@@ -63,7 +63,7 @@ def sample_cameras(
     n: int,
     rng: np.random.Generator | int | None = None,
     *,
-    model: str = "pinhole",
+    model: str = Pinhole.model,
     preset: str | None = None,
     width: int = 320,
     height: int = 320,

@@ -14,7 +14,7 @@ torch = pytest.importorskip("torch")
 import pfields as pf  # noqa: E402
 from pfields import torch as pft  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -12,10 +12,10 @@ import pytest
 
 import pfields as pf
 from pfields import dataset as ds
+from pfields.cli import main
 from pfields.dataset import files as ds_files
 from pfields.dataset import job as ds_run
 from pfields.dataset import views as ds_views
-from pfields.cli import main
 from pfields.testing import assert_fields_close
 
 SIZE = "48x40"

@@ -26,7 +26,7 @@ from pfields.panorama import PRESETS, RenderMaps, View
 from pfields.panorama.synthetic import _scene
 from pfields.testing import cameras
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 DEG = math.pi / 180
 
 # -- helpers -----------------------------------------------------------------------------

@@ -15,7 +15,7 @@ from pfields import torch as pft  # noqa: E402
 from pfields.torch.nn import heads as heads_module  # noqa: E402
 from pfields.torch.nn import perspective_net as pn  # noqa: E402
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 LAYOUTS = {
     "PersNet-360Cities": DATA / "state_dict_persnet_360cities.txt",
     "Paramnet-360Cities-edina-centered": DATA / "state_dict_paramnet_versions.txt",

@@ -1,0 +1,273 @@
+"""The laws every registered camera model obeys, as hypothesis checks.
+
+Each ``check_*`` function draws cameras of one registered model with
+:func:`~pfields.testing.cameras` and raises ``AssertionError`` (with hypothesis' shrunk
+counter-example) when a law fails. pfields runs them for every model in
+:data:`pfields.cameras.MODELS` (``tests/cameras/test_laws.py``), so a new model is tested
+by being registered; a model defined elsewhere runs them with :func:`check_model`.
+
+Tolerances (float64): round trips 1e-8 of the image size in pixels and 1e-9 rad on rays;
+fields: unit up vectors to 1e-12, the analytic and finite-difference routes to 1e-8 rad
+(1e-6 through a homography), float32 to 2e-5 rad; exact transforms to 1e-9 rad and
+resampling ones to :func:`~pfields.testing.equivariance_tolerance`; clean calibration
+to 1e-7 rad on the recovered field.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ..cameras import MODELS, Camera, IntrinsicCamera, Warped
+from ..errors import InvalidInputError
+from ..fields import perspective_at, perspective_field
+from .assertions import assert_cameras_close, assert_equivariant, assert_fields_close
+from .strategies import WARPED, cameras, crops, homographies
+
+__all__ = [
+    "LAWS",
+    "check_calibration",
+    "check_fields",
+    "check_io",
+    "check_model",
+    "check_render",
+    "check_round_trips",
+    "check_transforms",
+]
+
+#: Field-of-view range (radians) the laws draw: wide, and away from a model's rim.
+_VFOV = (math.radians(20), 2.0)
+
+
+def _strategy(model: str, **kwargs: Any) -> st.SearchStrategy[Camera]:
+    if model not in MODELS:
+        raise InvalidInputError(f"{model!r} is not a registered model; got {sorted(MODELS)}")
+    name = WARPED if MODELS[model] is Warped else model
+    kwargs.setdefault("vfov", _VFOV)
+    return cameras(models=(name,), **kwargs)
+
+
+def _run(test: Callable[[], None], max_examples: int | None) -> None:
+    options: dict[str, Any] = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow]}
+    if max_examples is not None:
+        options["max_examples"] = max_examples
+    settings(**options)(test)()
+
+
+def _require(condition: object, message: str) -> None:
+    """Raise ``AssertionError(message)`` unless ``condition`` (also under ``python -O``)."""
+    if not condition:
+        raise AssertionError(message)
+
+
+def _grid(camera: Camera, n: int = 9) -> np.ndarray:
+    xs = np.linspace(0, camera.width, n)
+    ys = np.linspace(0, camera.height, n)
+    return np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+
+
+def check_round_trips(model: str, *, max_examples: int | None = None) -> None:
+    """Pixels → rays → pixels and rays → pixels → rays agree where the model is valid.
+
+    Rays are unit; a valid pixel projects back to itself (to the representative nearest it,
+    for periodic models) within 1e-8 of the image size; a ray inside the valid cone whose
+    image lies in the image unprojects back to itself within 1e-9 rad.
+    """
+
+    @given(cam=_strategy(model), ray=st.tuples(*[st.floats(-1, 1)] * 3))
+    def law(cam: Camera, ray: tuple[float, float, float]) -> None:
+        xy = _grid(cam)
+        found, valid = cam.unproject(xy)
+        rays = np.asarray(found, dtype=np.float64)
+        norms = np.linalg.norm(rays[valid], axis=-1)
+        np.testing.assert_allclose(norms, 1.0, atol=1e-14)
+        with np.errstate(all="ignore"):
+            x, y, back_valid = cam._project_near_c(
+                xy[:, 0], xy[:, 1], rays[:, 0], rays[:, 1], rays[:, 2]
+            )
+        ok = valid & back_valid
+        _require(ok.sum() >= 0.5 * valid.sum(), "valid rays do not project back")
+        size = max(cam.width, cam.height)
+        np.testing.assert_allclose(x[ok], xy[ok, 0], atol=1e-8 * size)
+        np.testing.assert_allclose(y[ok], xy[ok, 1], atol=1e-8 * size)
+
+        s = np.asarray(ray, dtype=np.float64)
+        if np.linalg.norm(s) < 1e-3:
+            return
+        s /= np.linalg.norm(s)
+        # interior of the valid cone: the ray and small turns of it all project
+        turned = np.array([s, s + 1e-6 * np.roll(s, 1), s - 1e-6 * np.roll(s, 1)])
+        p, pv = cam.project(turned)
+        inside = (0 <= p[0, 0] <= cam.width) and (0 <= p[0, 1] <= cam.height)
+        if not (pv.all() and inside):
+            return
+        back, bv = cam.unproject(p[0])
+        _require(bool(bv), f"pixel {p[0]} of a valid ray does not unproject")
+        np.testing.assert_allclose(back, s, atol=1e-9)
+
+    _run(law, max_examples)
+
+
+def check_fields(model: str, *, max_examples: int | None = None) -> None:
+    """The field's invariants, and its routes agreeing.
+
+    Unit up vectors and ``|latitude| ≤ π/2`` where valid, NaN exactly where not;
+    ``perspective_at`` at the pixel centres equals ``perspective_field``; the analytic
+    route (if the model has one) equals finite differences; float32 equals float64.
+    """
+
+    @given(cam=_strategy(model, max_size=24))
+    def law(cam: Camera) -> None:
+        field = perspective_field(cam)
+        _require(field.shape == (cam.height, cam.width), f"field of shape {field.shape} for {cam}")
+        v = field.valid
+        np.testing.assert_allclose(np.linalg.norm(field.up[v], axis=-1), 1.0, atol=1e-12)
+        _require((np.abs(field.latitude[v]) <= math.pi / 2).all(), "|latitude| > π/2 where valid")
+        _require(
+            np.isnan(field.up[~v]).all() and np.isnan(field.latitude[~v]).all(),
+            "invalid pixels must hold NaN",
+        )
+        _require(
+            np.isfinite(field.up[v]).all() and np.isfinite(field.latitude[v]).all(),
+            "valid pixels must be finite",
+        )
+        xs, ys = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
+        at = perspective_at(cam, np.stack([xs, ys], axis=-1))
+        assert_fields_close(at, field, up_atol=1e-12, latitude_atol=1e-12)
+        fd = perspective_field(cam, method="finite_difference")
+        both = field.valid & fd.valid
+        _require(
+            (field.valid == fd.valid).mean() > 0.9,
+            "the two routes disagree on validity at more than 10 % of the pixels",
+        )
+        atol = 1e-6 if isinstance(cam, Warped) else 1e-8
+        assert_fields_close(field, fd, up_atol=atol, latitude_atol=1e-12, valid=both)
+        single = perspective_field(cam, dtype=np.float32)
+        both = field.valid & single.valid
+        assert_fields_close(single, field, up_atol=2e-5, latitude_atol=2e-5, valid=both)
+
+    _run(law, max_examples)
+
+
+def check_transforms(model: str, *, max_examples: int | None = None) -> None:
+    """Every transform moves the camera with the field; crops and resizes keep the model.
+
+    Crops, flips and quarter turns reproduce the transformed camera's field exactly;
+    resizes, rotations and homographies to the interpolation bound
+    (:func:`~pfields.testing.assert_equivariant`). A camera with focal lengths and a
+    principal point stays in its model under crops and resizes, and under flips and
+    quarter turns when it declares those symmetries.
+    """
+    from ..transforms import Crop, HFlip, Homography, Resize, Rot90, Rotate, Transform, VFlip
+
+    @given(cam=_strategy(model, min_size=4, max_size=24), data=st.data())
+    def law(cam: Camera, data: st.DataObject) -> None:
+        box = data.draw(crops(cam.width, cam.height))
+        size = data.draw(st.tuples(st.integers(2, 32), st.integers(2, 32)))
+        k = data.draw(st.integers(1, 3))
+        angle = data.draw(st.floats(-math.pi, math.pi))
+        h = data.draw(homographies(cam.width, cam.height, strength=0.15))
+        for t in (Crop(*box), HFlip(), VFlip(), Rot90(k), Resize(*size), Rotate(angle)):  # noqa
+            assert_equivariant(t, cam)
+        assert_equivariant(Homography(h, cam.width, cam.height), cam)
+        if isinstance(cam, IntrinsicCamera):
+            kept: list[Transform] = [Crop(*box), Resize(*size)]
+            if cam.mirror_symmetric:
+                kept += [HFlip(), VFlip()]
+            if cam.quarter_turn_symmetric:
+                kept.append(Rot90(k))
+            for t in kept:
+                out = t.camera(cam)
+                _require(type(out) is type(cam), f"{t} made a {type(out).__name__}")
+
+    _run(law, max_examples)
+
+
+def check_io(model: str, *, max_examples: int | None = None) -> None:
+    """A field saved with its camera loads back equal, camera included."""
+    from ..cameras import camera_from_dict, dict_from_camera
+    from ..io import load_camera, load_field, save_field
+
+    @given(cam=_strategy(model, max_size=12))
+    def law(cam: Camera) -> None:
+        _require(camera_from_dict(dict_from_camera(cam)) == cam, f"{cam} does not survive a dict")
+        field = perspective_field(cam)
+        with tempfile.TemporaryDirectory() as folder:
+            path = save_field(Path(folder) / "f.npz", field, camera=cam)
+            _require(load_camera(path) == cam, f"{cam} does not survive a field file")
+            assert_fields_close(load_field(path), field, up_atol=0, latitude_atol=0)
+
+    _run(law, max_examples)
+
+
+def check_calibration(model: str, *, max_examples: int | None = None) -> None:
+    """:func:`pfields.calibrate` recovers the camera from its clean field.
+
+    The recovered camera's field equals the field to 1e-7 rad; its parameters equal the
+    camera's (to 1e-7 rad and 1e-6 of the size) for models without gauge freedoms.
+    """
+    from ..calibration import calibrate
+
+    @given(cam=_strategy(model, min_size=16, max_size=32, vfov=(math.radians(40), 2.0)))
+    def law(cam: Camera) -> None:
+        if not isinstance(cam, IntrinsicCamera):
+            raise AssertionError(f"{model} cannot be calibrated")
+        field = perspective_field(cam)
+        res = calibrate(field, model=model)
+        _require(res.success, res.message)
+        if res.camera is None:
+            raise AssertionError(f"no camera: {res.message}")
+        assert_fields_close(perspective_field(res.camera), field, up_atol=1e-7, latitude_atol=1e-7)
+        if not cam.gauge_parameters:
+            size = max(cam.width, cam.height)
+            assert_cameras_close(
+                res.camera, cam, angle_atol=1e-7, pixel_atol=1e-6 * size, rtol=1e-6
+            )
+
+    _run(law, max_examples)
+
+
+def check_render(model: str, *, max_examples: int | None = None) -> None:
+    """A rendered view is valid exactly where the camera's field is (its model unprojects)."""
+    from ..panorama import render, synthetic_panorama
+
+    pano = synthetic_panorama(64, 32)
+
+    @given(cam=_strategy(model, max_size=16), yaw=st.floats(-math.pi, math.pi))
+    def law(cam: Camera, yaw: float) -> None:
+        view = render(pano, cam, yaw=yaw)
+        _require(
+            view.image.shape == (cam.height, cam.width, 3), f"view of shape {view.image.shape}"
+        )
+        xs, ys = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
+        _, valid = cam.unproject(np.stack([xs, ys], axis=-1))
+        np.testing.assert_array_equal(view.valid, valid)
+        _require((view.image[~view.valid] == 0).all(), "unseen pixels must hold 0")
+
+    _run(law, max_examples)
+
+
+#: Every law, by name.
+LAWS: dict[str, Callable[..., None]] = {
+    "round_trips": check_round_trips,
+    "fields": check_fields,
+    "transforms": check_transforms,
+    "io": check_io,
+    "calibration": check_calibration,
+    "render": check_render,
+}
+
+
+def check_model(model: str, *, max_examples: int | None = None) -> None:
+    """Run every law for a registered model (calibration only if the model is calibratable)."""
+    for name, law in LAWS.items():
+        if name == "calibration" and not issubclass(MODELS[model], IntrinsicCamera):
+            continue
+        law(model, max_examples=max_examples)
