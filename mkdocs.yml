@@ -27,6 +27,7 @@ nav:
   - Testing helpers: testing.md
   - Applications: applications.md
   - Performance: performance.md
+  - Architecture: architecture.md
   - Gallery: gallery.md
   - API reference:
       - Cameras: api/cameras.md
@@ -34,13 +35,14 @@ nav:
       - Conventions: api/conventions.md
       - Transforms: api/transforms.md
       - Metrics: api/metrics.md
-      - Calibration: api/calibrate.md
+      - Calibration: api/calibration.md
       - Panoramas: api/panorama.md
       - Interop: api/interop.md
       - Testing helpers: api/testing.md
       - Torch layer: api/torch.md
       - Pictures: api/viz.md
       - Applications: api/applications.md
+      - Jobs: api/jobs.md
 
 plugins:
   - search

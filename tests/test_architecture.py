@@ -116,10 +116,8 @@ def import_problems(root: Path = SRC) -> list[str]:
         if home == ROOT:
             continue
         for target, names, line in imports(module, path):
-            if not target:  # "from . import x" at the root: a sibling top-level module
-                targets = [(n, []) for n in names]
-            else:
-                targets = [(target, names)]
+            # "from . import x" at the root imports a sibling top-level module
+            targets = [(n, []) for n in names] if not target else [(target, names)]
             for dotted, imported in targets:
                 other = top(dotted)
                 if other in (home, ROOT):

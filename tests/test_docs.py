@@ -25,6 +25,7 @@ def test_gallery_page_shows_every_png_and_only_existing_ones():
     assert sorted(shown - on_disk) == [], "docs/gallery.md shows PNGs that do not exist"
 
 
+@pytest.mark.slow
 def test_mkdocs_build_is_strict_clean(tmp_path):
     pytest.importorskip("mkdocs")
     pytest.importorskip("material")

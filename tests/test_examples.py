@@ -1,6 +1,6 @@
-"""Every example script runs (quickly, no downloads) and writes its output files."""
+"""Every example script runs (in this process, quickly, no downloads) and writes its files."""
 
-import subprocess
+import runpy
 import sys
 from pathlib import Path
 
@@ -21,17 +21,14 @@ def test_examples_exist():
 
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=[p.stem for p in SCRIPTS])
-def test_example_runs_and_writes_into_the_given_directory(script, tmp_path):
+def test_example_runs_and_writes_into_the_given_directory(script, tmp_path, monkeypatch, capsys):
     out = tmp_path / "out"
-    result = subprocess.run(
-        [sys.executable, str(script), str(out)],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    assert result.returncode == 0, result.stderr[-3000:]
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", [str(script), str(out)])
+    try:
+        runpy.run_path(str(script), run_name="__main__")
+    except SystemExit as stop:
+        assert stop.code in (None, 0), capsys.readouterr().err[-3000:]
     written = [p for p in out.rglob("*") if p.is_file()]
     assert written, f"{script.name} wrote nothing into {out}"
     # Nothing leaks into the working directory (all output goes where it was asked).

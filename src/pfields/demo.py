@@ -4,7 +4,7 @@
 it renders views with several camera models from :func:`pfields.synthetic_panorama`,
 computes their exact Perspective Fields, perturbs them the way a network's prediction
 would be wrong (smooth noise and outliers), recovers each camera with
-:func:`pfields.calibration`, writes a contact sheet and prints true vs recovered parameters.
+:func:`pfields.calibrate`, writes a contact sheet and prints true vs recovered parameters.
 """
 
 from __future__ import annotations

@@ -19,11 +19,11 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import as_float_array, check_finite, check_size
+from ._checks import as_float_array, check_finite, check_size, check_unit_interval
 from ._contours import candidate_cells, contour_segments
 from .cameras import Camera
 from .errors import InvalidInputError, InvalidTypeError
-from .fields import PerspectiveField
+from .fields import PerspectiveField, check_field
 
 __all__ = [
     "DEFAULT_CONTOUR_LEVELS_DEG",
@@ -150,16 +150,13 @@ def _check_color(name: str, color: Any) -> Color:
 
 
 def _check_field(field: object, shape: tuple[int, int] | None = None) -> PerspectiveField:
-    if not isinstance(field, PerspectiveField):
-        raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
-    if len(field.shape) != 2:
-        raise InvalidInputError(f"field must cover an image, shape (H, W); got {field.shape}")
-    if shape is not None and field.shape != shape:
+    f = check_field(field, image=True)
+    if shape is not None and f.shape != shape:
         raise InvalidInputError(
-            f"field has shape {field.shape} but the image is {shape}; "
+            f"field has shape {f.shape} but the image is {shape}; "
             "resize one of them (pfields.transforms.Resize)"
         )
-    return field
+    return f
 
 
 def _thickness(name: str, value: Any) -> int:
@@ -332,9 +329,7 @@ def draw_field(
     h, w = f.shape
     rgb = _check_color("color", color)
     line_rgb = _check_color("contour_color", contour_color)
-    alpha = check_finite("overlay_alpha", overlay_alpha)
-    if not 0.0 <= alpha <= 1.0:
-        raise InvalidInputError(f"overlay_alpha must lie in [0, 1]; got {alpha:g}")
+    alpha = check_unit_interval("overlay_alpha", overlay_alpha)
     step = max(8.0, min(h, w) / 12.0) if spacing is None else check_finite("spacing", spacing)
     if step <= 0:
         raise InvalidInputError(f"spacing must be > 0 pixels; got {step:g}")

@@ -72,7 +72,8 @@ def test_the_new_model_is_everywhere_by_registration(equidistant, tmp_path):
     field = pf.perspective_field(cam)  # finite differences: the model has no derivative
     assert field.valid.all()
     crop = pf.transforms.Crop(4, 3, 30, 20).camera(cam)
-    assert isinstance(crop, Equidistant) and crop.cx == 18.0
+    assert isinstance(crop, Equidistant)
+    assert crop.cx == 18.0
     assert isinstance(pf.transforms.HFlip().camera(cam), Equidistant)
     assert isinstance(pf.transforms.Rotate(0.3).camera(cam), pf.Warped)  # no rotation rule
     path = pf.save_field(tmp_path / "f.npz", field, camera=cam)
@@ -87,7 +88,7 @@ def test_the_new_model_is_everywhere_by_registration(equidistant, tmp_path):
 
 
 def test_registry_refuses_what_it_cannot_hold():
-    with pytest.raises(pf.InvalidTypeError, match="subclass of pfields.Camera"):
+    with pytest.raises(pf.InvalidTypeError, match=r"subclass of pfields\.Camera"):
         register_model(int)
     twin = type("Twin", (Equidistant,), {"model": "pinhole"})
     with pytest.raises(pf.InvalidInputError, match="already registered"):

@@ -62,6 +62,7 @@ def nets() -> dict[str, pft.PerspectiveNet]:
     return {v: pft.PerspectiveNet(v).eval() for v in LAYOUTS}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", sorted(LAYOUTS))
 def test_state_dict_layout_matches_official(nets: dict, version: str) -> None:
     rows, header = _read_layout(LAYOUTS[version])
@@ -92,6 +93,7 @@ def _random_state(net: torch.nn.Module, seed: int) -> dict[str, torch.Tensor]:
     return state
 
 
+@pytest.mark.slow
 def test_random_checkpoint_loads_strict(nets: dict, tmp_path: Path) -> None:
     a = nets["PersNet-360Cities"]
     b = nets["Paramnet-360Cities-edina-uncentered"]
@@ -168,6 +170,7 @@ def test_fusion_block() -> None:
     torch.testing.assert_close(out, expected)
 
 
+@pytest.mark.slow
 def test_end_to_end_official_resolution(nets: dict) -> None:
     net = nets["PersNet-360Cities"]
     image = np.random.default_rng(0).integers(0, 256, (240, 320, 3), dtype=np.uint8)
@@ -366,7 +369,7 @@ def test_focal_from_general_vfov_limits() -> None:
     with pytest.raises(pf.InvalidInputError, match="widest possible is 93"):
         pf.cameras.focal_from_general_vfov(math.radians(110), 64, 48, 50, 10)
     # cy = 60 below a 48-pixel image: the FoV* peaks at ≈ 41.8° (t = √(b1 b2))
-    with pytest.raises(pf.InvalidInputError, match="widest possible is 41.8"):
+    with pytest.raises(pf.InvalidInputError, match=r"widest possible is 41\.8"):
         pf.cameras.focal_from_general_vfov(1.0, 64, 48, 32, 60)
     uncentred = pft.VERSIONS["PersNet_Paramnet-GSV-uncentered"]
     cam, params = pn._camera(torch.tensor([0.0, 0.0, 1.5, 0.0, 0.7]), 48, 64, uncentred)

@@ -1,4 +1,4 @@
-"""How :func:`~pfields.calibration` fits one camera model: the plugin interface.
+"""How :func:`~pfields.calibrate` fits one camera model: the plugin interface.
 
 A :class:`ModelCalibration` proposes starting points (:meth:`~ModelCalibration.candidates`)
 and computes residuals with their Jacobian (:meth:`~ModelCalibration.residuals`). The

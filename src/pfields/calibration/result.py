@@ -1,4 +1,4 @@
-"""What :func:`~pfields.calibration` returns: the camera, the report, the uncertainty."""
+"""What :func:`~pfields.calibrate` returns: the camera, the report, the uncertainty."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ __all__ = ["CalibrationResult", "covariance_of", "failure", "standard_errors", "
 
 @dataclasses.dataclass(frozen=True)
 class CalibrationResult:
-    """What :func:`~pfields.calibration` found, and how sure it is.
+    """What :func:`~pfields.calibrate` found, and how sure it is.
 
     Attributes
     ----------

@@ -27,7 +27,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +35,9 @@ from numpy.typing import ArrayLike, NDArray
 from .._checks import check_angle, points
 from ..errors import InvalidTypeError
 from .rotation import up_direction
+
+if TYPE_CHECKING:
+    from ._intrinsic import Parameter
 
 __all__ = ["MODEL_PROTOCOL", "Camera", "check_camera"]
 
@@ -82,6 +85,18 @@ class Camera(abc.ABC):
 
     #: Model name used in files, in :data:`pfields.cameras.MODELS` and on the command line.
     model: ClassVar[str]
+    #: The model's own parameters (validated on construction; read by calibration and the
+    #: samplers); see :class:`~pfields.cameras.IntrinsicCamera`.
+    parameters: ClassVar[tuple[Parameter, ...]] = ()
+    #: ``m(−mx, my)`` mirrors ``m``: left–right and top–bottom flips keep the model.
+    mirror_symmetric: ClassVar[bool] = False
+    #: ``m`` commutes with a quarter turn of ``(mx, my)``: ``Rot90`` keeps the model.
+    quarter_turn_symmetric: ClassVar[bool] = False
+    #: Parameters a field does not determine (calibration holds them fixed).
+    gauge_parameters: ClassVar[frozenset[str]] = frozenset()
+    #: Models that are this one with its own parameters at their defaults (a calibration of
+    #: this model may start from a camera of theirs).
+    special_cases: ClassVar[tuple[str, ...]] = ()
 
     width: int
     height: int

@@ -81,7 +81,7 @@ def centered_vfov(camera: Camera) -> float:
     The angle between the rays through ``(cx, cy − H/2)`` and ``(cx, cy + H/2)``, with
     ``(cx, cy)`` the :func:`principal_point`: the pinhole's ``2·atan(H / (2 fy))``, the
     ``vfov`` of ``from_fov`` below 180° and ``H / fy`` for an equirectangular camera. This
-    is the ``vfov`` whose standard error :func:`pfields.calibration` reports.
+    is the ``vfov`` whose standard error :func:`pfields.calibrate` reports.
 
     Parameters
     ----------

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any, ClassVar, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -46,7 +46,7 @@ class Parameter:
         Values calibration starts from when it estimates the parameter (default:
         ``(default,)``).
     estimated : bool
-        Whether :func:`pfields.calibration` estimates it unless told otherwise.
+        Whether :func:`pfields.calibrate` estimates it unless told otherwise.
     """
 
     name: str
@@ -94,19 +94,6 @@ class IntrinsicCamera(Camera):
     cx, cy : float
         Principal point in pixels (pixel centres at ``+0.5``; centred is ``(W/2, H/2)``).
     """
-
-    #: The model's own parameters (validated on construction; read by calibration and the
-    #: samplers).
-    parameters: ClassVar[tuple[Parameter, ...]] = ()
-    #: ``m(−mx, my)`` mirrors ``m``: left–right and top–bottom flips keep the model.
-    mirror_symmetric: ClassVar[bool] = False
-    #: ``m`` commutes with a quarter turn of ``(mx, my)``: ``Rot90`` keeps the model.
-    quarter_turn_symmetric: ClassVar[bool] = False
-    #: Parameters a field does not determine (calibration holds them fixed).
-    gauge_parameters: ClassVar[frozenset[str]] = frozenset()
-    #: Models that are this one with its own parameters at their defaults (a calibration of
-    #: this model may start from a camera of theirs).
-    special_cases: ClassVar[tuple[str, ...]] = ()
 
     width: int
     height: int

@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, DTypeLike, NDArray
 from .._checks import as_float_array, check_finite, check_size, float_dtype
 from ..cameras import Camera, Pinhole, focal_from_general_vfov, general_vfov
 from ..errors import InvalidInputError, InvalidTypeError
-from ..fields import PerspectiveField, perspective_at, perspective_field
+from ..fields import PerspectiveField, check_field, perspective_at, perspective_field
 
 __all__ = [
     "CameraParams",
@@ -326,9 +326,6 @@ def prediction_from_field(field: PerspectiveField) -> tuple[FloatArray, FloatArr
     latitude_deg : ndarray, shape (H, W)
         Degrees; NaN where invalid.
     """
-    if not isinstance(field, PerspectiveField):
-        raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
-    if field.latitude.ndim != 2:
-        raise InvalidInputError(f"field must have shape (H, W); got {field.shape}")
+    check_field(field, image=True)
     gravity = np.ascontiguousarray(np.moveaxis(field.up, -1, 0))
     return gravity, np.degrees(field.latitude)

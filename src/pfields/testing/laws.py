@@ -174,18 +174,19 @@ def check_transforms(model: str, *, max_examples: int | None = None) -> None:
         k = data.draw(st.integers(1, 3))
         angle = data.draw(st.floats(-math.pi, math.pi))
         h = data.draw(homographies(cam.width, cam.height, strength=0.15))
-        for t in (Crop(*box), HFlip(), VFlip(), Rot90(k), Resize(*size), Rotate(angle)):  # noqa
+        every: list[Transform] = [Crop(*box), HFlip(), VFlip(), Rot90(k), Resize(*size)]
+        every += [Rotate(angle), Homography(h, cam.width, cam.height)]
+        for t in every:
             assert_equivariant(t, cam)
-        assert_equivariant(Homography(h, cam.width, cam.height), cam)
         if isinstance(cam, IntrinsicCamera):
             kept: list[Transform] = [Crop(*box), Resize(*size)]
             if cam.mirror_symmetric:
                 kept += [HFlip(), VFlip()]
             if cam.quarter_turn_symmetric:
                 kept.append(Rot90(k))
-            for t in kept:
-                out = t.camera(cam)
-                _require(type(out) is type(cam), f"{t} made a {type(out).__name__}")
+            for step in kept:
+                out = step.camera(cam)
+                _require(type(out) is type(cam), f"{step} made a {type(out).__name__}")
 
     _run(law, max_examples)
 
