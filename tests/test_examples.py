@@ -25,10 +25,12 @@ def test_example_runs_and_writes_into_the_given_directory(script, tmp_path, monk
     out = tmp_path / "out"
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(sys, "argv", [str(script), str(out)])
+    code = 0
     try:
         runpy.run_path(str(script), run_name="__main__")
     except SystemExit as stop:
-        assert stop.code in (None, 0), capsys.readouterr().err[-3000:]
+        code = stop.code
+    assert code in (None, 0), capsys.readouterr().err[-3000:]
     written = [p for p in out.rglob("*") if p.is_file()]
     assert written, f"{script.name} wrote nothing into {out}"
     # Nothing leaks into the working directory (all output goes where it was asked).
