@@ -31,7 +31,8 @@ import numpy as np
 import scipy
 
 import pfields as pf
-from pfields.calibration import calibrate, centered_vfov, perturb_field
+from pfields.calibration import calibrate, perturb_field
+from pfields.cameras import centered_vfov
 
 SIZE = 320
 COLUMNS = ("roll", "pitch", "vfov", "cx", "cy")

@@ -15,10 +15,11 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
-from torch import Tensor
 from torch.utils.data import Dataset
+
+import torch
+from torch import Tensor
 
 from ..cameras import Camera
 from ..errors import InvalidInputError

@@ -14,8 +14,9 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import torch
 import torch.nn.functional as F
+
+import torch
 from torch import Tensor
 
 from ..cameras import Camera, general_vfov, principal_point

@@ -28,9 +28,10 @@ from collections.abc import Sequence
 from typing import Any, Literal
 
 import numpy as np
-import torch
 import torch.nn.functional as F
 from numpy.typing import NDArray
+
+import torch
 from torch import Tensor, nn
 
 from ...cameras import Pinhole, focal_from_general_vfov
