@@ -2,7 +2,7 @@
 
 - :func:`rank_by_apfd` (:mod:`~pfields.applications.retrieval`): perspective-aware retrieval
   of object images for a box in a background, with the best in-plane rotation (paper §4.4).
-- :func:`sliding_window` (:mod:`~pfields.applications.sliding_window`): any field predictor
+- :func:`sliding_window` (:mod:`~pfields.applications.windows`): any field predictor
   aggregated over windows, for images that are not perspective (the paper's supplement:
   windows of 0.5 H × 0.5 W on a 12 × 18 grid).
 - :func:`object_cutout` (:mod:`~pfields.applications.cutout`): training pairs of the paper's
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from .cutout import Box, Cutout, object_cutout
 from .retrieval import DEFAULT_ROTATIONS_DEG, Ranking, rank_by_apfd
-from .sliding_window import sliding_window
+from .windows import sliding_window
 
 __all__ = [
     "DEFAULT_ROTATIONS_DEG",
