@@ -1,7 +1,7 @@
 """pfields: exact, fast Perspective Fields for single-image camera calibration.
 
 The per-pixel Up vector and Latitude of an image (Jin et al., CVPR 2023) for every camera
-model in :data:`pfields.cameras.MODELS`, in NumPy.
+model in ``pfields.cameras.MODELS``, in NumPy.
 
 ``import pfields`` loads only the cameras and fields; everything else (and OpenCV, SciPy)
 is imported on first use of a name.

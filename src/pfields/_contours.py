@@ -1,6 +1,6 @@
 """Vectorised marching squares: level-set segments of a scalar grid (private).
 
-Used by :mod:`pfields.viz` (latitude contours) and :mod:`pfields.applications`
+Used by [`pfields.viz`][pfields.viz] (latitude contours) and [`pfields.applications`][pfields.applications]
 (the horizon as the zero-latitude contour).
 """
 
@@ -117,11 +117,11 @@ def contour_segments(
     ys : ndarray, shape (M,)
         Increasing y coordinates of the grid rows (pixels).
     horizontal, vertical : ndarray, optional
-        Crossing points already found, shaped like :func:`edge_crossings`' outputs but
+        Crossing points already found, shaped like ``edge_crossings``' outputs but
         holding ``x`` (horizontal edges) and ``y`` (vertical edges) coordinates; used to
         place refined points exactly on the level set.
     cells : (i, j, low, high), optional
-        The cells to consider, from :func:`candidate_cells` (shared between several
+        The cells to consider, from ``candidate_cells`` (shared between several
         levels); default every cell.
 
     Returns

@@ -7,7 +7,7 @@ that pins it, see ``tests/test_conventions.py``):
 pixel coordinates           ``(x, y)``, x right, y down. Pixel (row ``i``, column ``j``) has
                             its centre at ``(j + 0.5, i + 0.5)``; the image is
                             ``[0, W] × [0, H]``; a centred principal point is ``(W/2, H/2)``.
-                            OpenCV's integer centres differ by 0.5 (:data:`OPENCV_OFFSET`).
+                            OpenCV's integer centres differ by 0.5 (``OPENCV_OFFSET``).
 camera frame                x right, y down, z forward (the optical axis).
 angles                      radians everywhere; degrees only in names ending in ``_deg``.
 world up (camera frame)     ``a(roll, pitch) = (−sin r·cos p, −cos r·cos p, sin p)``.

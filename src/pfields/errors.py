@@ -1,7 +1,7 @@
 """Exceptions raised by pfields.
 
-Every error pfields raises for bad input is a subclass of both :class:`PFieldsError`
-and the built-in :class:`ValueError` or :class:`TypeError`, so ordinary
+Every error pfields raises for bad input is a subclass of both ``PFieldsError``
+and the built-in ``ValueError`` or ``TypeError``, so ordinary
 ``except ValueError`` handlers keep working.
 """
 

@@ -275,9 +275,9 @@ def perspective_field(
     The generic route (any model) unprojects each pixel to its ray ``r``, takes the unit
     tangent toward the zenith ``t̂ = (a − (a·r) r) / ‖r × a‖`` and the projection's
     derivative along it: analytic (``closed_form``) or a central difference of step
-    :data:`FINITE_DIFFERENCE_STEP` (``finite_difference``). The grid fast paths are
-    documented on their models (:class:`~pfields.Pinhole`,
-    :class:`~pfields.Equirectangular`).
+    ``FINITE_DIFFERENCE_STEP`` (``finite_difference``). The grid fast paths are
+    documented on their models ([`Pinhole`][pfields.Pinhole],
+    [`Equirectangular`][pfields.Equirectangular]).
 
     References
     ----------
@@ -321,7 +321,7 @@ def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") ->
         Pixel coordinates (pixel centres at ``+0.5``). The output dtype follows
         ``xy`` (float32 stays float32; integers become float64).
     method : {"auto", "closed_form", "finite_difference"}, optional
-        As in :func:`perspective_field`.
+        As in [`perspective_field`][pfields.fields.perspective_field].
 
     Returns
     -------

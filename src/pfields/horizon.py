@@ -1,10 +1,10 @@
 """The horizon and the vertical vanishing point, from a camera or from a field.
 
-- :func:`horizon_line` and :func:`horizon_from_field`: the horizon, the 0° latitude line,
+- [`horizon_line`][pfields.horizon.horizon_line] and [`horizon_from_field`][pfields.horizon.horizon_from_field]: the horizon, the 0° latitude line,
   exactly from a camera or as the zero contour of a (predicted) field.
-- :func:`vertical_vanishing_point`: where the up lines meet (``K a / a_z`` for a pinhole).
+- [`vertical_vanishing_point`][pfields.horizon.vertical_vanishing_point]: where the up lines meet (``K a / a_z`` for a pinhole).
 
-These are geometry of the operations layer: :mod:`pfields.viz` draws them.
+These are geometry of the operations layer: [`pfields.viz`][pfields.viz] draws them.
 """
 
 from __future__ import annotations
@@ -192,7 +192,7 @@ def horizon_from_field(field: PerspectiveField) -> NDArray[np.float64]:
 
 @dataclasses.dataclass(frozen=True)
 class VanishingPoint:
-    """Result of :func:`vertical_vanishing_point`.
+    """Result of [`vertical_vanishing_point`][pfields.horizon.vertical_vanishing_point].
 
     Attributes
     ----------

@@ -1,6 +1,6 @@
 """Pictures of Perspective Fields, drawn with OpenCV (no matplotlib needed).
 
-:func:`draw_field` makes the picture of the paper's figures: green Up arrows on a grid of
+[`draw_field`][pfields.viz.draw_field] makes the picture of the paper's figures: green Up arrows on a grid of
 valid pixels, the Latitude as a seismic colour overlay (blue below the horizon, white on
 it, red above) with contour lines every 10°, and the horizon (0°) emphasised.
 Every function takes ``uint8``, ``uint16`` or float images (float in ``[0, 1]``), grey or
@@ -180,7 +180,7 @@ def draw_segments(
     Parameters
     ----------
     image : array_like, shape (H, W) or (H, W, C)
-        Any image :func:`to_rgb8` accepts.
+        Any image [`to_rgb8`][pfields.viz.to_rgb8] accepts.
     segments : array_like, shape (K, 2, 2)
         ``((x0, y0), (x1, y1))`` in pfields pixel coordinates (centres at ``+0.5``).
     color : (int, int, int), optional
@@ -288,7 +288,7 @@ def draw_field(
     color : (int, int, int), optional
         RGB of the arrows (default green).
     overlay_alpha : float, optional
-        Opacity in ``[0, 1]`` of the latitude colour overlay (:func:`latitude_colormap`)
+        Opacity in ``[0, 1]`` of the latitude colour overlay ([`latitude_colormap`][pfields.viz.latitude_colormap])
         over valid pixels; ``0`` draws no overlay. Invalid pixels keep the image.
     contour_levels_deg : sequence of float, optional
         Latitudes in degrees of the contour lines (default every 10° from −80° to 80°);
@@ -377,10 +377,10 @@ def draw_horizon(
     Parameters
     ----------
     image : array_like, shape (H, W) or (H, W, C)
-        Any image :func:`to_rgb8` accepts, of the camera's or field's size.
+        Any image [`to_rgb8`][pfields.viz.to_rgb8] accepts, of the camera's or field's size.
     camera_or_field : Camera or PerspectiveField
-        A camera gives the exact line (:func:`pfields.horizon_line`), a field its
-        zero-latitude contour (:func:`pfields.horizon_from_field`).
+        A camera gives the exact line ([`pfields.horizon_line`][pfields.horizon_line]), a field its
+        zero-latitude contour ([`pfields.horizon_from_field`][pfields.horizon_from_field]).
     color : (int, int, int), optional
         RGB (default gold).
     thickness : int, optional
@@ -421,7 +421,7 @@ def save_png(path: str | os.PathLike[str], rgb: ArrayLike) -> Path:
     path : str or PathLike
         Destination; must end in ``.png``.
     rgb : array_like, shape (H, W), (H, W, 3) or (H, W, 4)
-        ``uint8`` or ``uint16``, RGB(A) order (as :func:`draw_field` returns).
+        ``uint8`` or ``uint16``, RGB(A) order (as [`draw_field`][pfields.viz.draw_field] returns).
 
     Returns
     -------
@@ -456,7 +456,7 @@ def contact_sheet(
     Parameters
     ----------
     images : sequence of array_like
-        Any images :func:`to_rgb8` accepts, of any sizes; each is centred in a cell of
+        Any images [`to_rgb8`][pfields.viz.to_rgb8] accepts, of any sizes; each is centred in a cell of
         the largest width and height.
     columns : int, optional
         Images per row; default ``ceil(sqrt(n))``.

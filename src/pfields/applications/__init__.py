@@ -1,14 +1,14 @@
 """The paper's applications of Perspective Fields, as library functions.
 
-- :func:`rank_by_apfd` (:mod:`~pfields.applications.retrieval`): perspective-aware retrieval
+- [`rank_by_apfd`][pfields.applications.rank_by_apfd] (``retrieval``): perspective-aware retrieval
   of object images for a box in a background, with the best in-plane rotation (paper §4.4).
-- :func:`sliding_window` (:mod:`~pfields.applications.windows`): any field predictor
+- [`sliding_window`][pfields.applications.sliding_window] (``windows``): any field predictor
   aggregated over windows, for images that are not perspective (the paper's supplement:
   windows of 0.5 H × 0.5 W on a 12 × 18 grid).
-- :func:`object_cutout` (:mod:`~pfields.applications.cutout`): training pairs of the paper's
+- [`object_cutout`][pfields.applications.object_cutout] (``cutout``): training pairs of the paper's
   distillation (object crops with a margin, background removed with probability 0.7).
 
-The horizon and the vertical vanishing point are in :mod:`pfields.horizon`. Boxes are
+The horizon and the vertical vanishing point are in [`pfields.horizon`][pfields.horizon]. Boxes are
 ``(x0, y0, width, height)`` in whole pixels: columns ``x0 … x0 + width − 1``, rows
 ``y0 … y0 + height − 1``.
 """

@@ -20,7 +20,7 @@ Box = tuple[int, int, int, int]
 
 @dataclasses.dataclass(frozen=True)
 class Cutout:
-    """A training pair made by :func:`object_cutout`.
+    """A training pair made by [`object_cutout`][pfields.applications.cutout.object_cutout].
 
     Attributes
     ----------

@@ -17,7 +17,7 @@ from ..transforms import resample_field
 
 __all__ = ["DEFAULT_ROTATIONS_DEG", "Ranking", "rank_by_apfd"]
 
-#: Default in-plane rotations tried by :func:`rank_by_apfd`: −30° … 30° every 5°.
+#: Default in-plane rotations tried by [`rank_by_apfd`][pfields.applications.retrieval.rank_by_apfd]: −30° … 30° every 5°.
 DEFAULT_ROTATIONS_DEG: tuple[float, ...] = tuple(float(v) for v in range(-30, 35, 5))
 
 
@@ -29,7 +29,7 @@ def _rotation(angle: float) -> NDArray[np.float64]:
 
 @dataclasses.dataclass(frozen=True)
 class Ranking:
-    """Result of :func:`rank_by_apfd`.
+    """Result of [`rank_by_apfd`][pfields.applications.retrieval.rank_by_apfd].
 
     Attributes
     ----------
@@ -91,10 +91,10 @@ def rank_by_apfd(
     Notes
     -----
     Paper §4.4: crop the background field to the box, compare with every sprite's field
-    moved into the box, score by APFD (:func:`pfields.apfd`) over the pixels valid in
+    moved into the box, score by APFD ([`pfields.apfd`][pfields.apfd]) over the pixels valid in
     both, keep each sprite's best rotation and sort. A sprite turned by ``θ`` adds ``θ``
     to its camera's roll. The sprite's field is moved into the box by
-    :func:`pfields.transforms.resample_field` (bilinear, up vectors mapped by the
+    [`pfields.transforms.resample_field`][pfields.transforms.resample_field] (bilinear, up vectors mapped by the
     Jacobian and renormalised; exact at pixel centres that map to pixel centres,
     otherwise the error of linear interpolation over one source pixel).
 

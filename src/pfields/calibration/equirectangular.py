@@ -131,7 +131,7 @@ def equirectangular_candidates(problem: Problem, samples: Samples) -> list[F64]:
 class EquirectangularCalibration(ModelCalibration):
     """Equirectangular cameras: closed-form residuals and grid starts.
 
-    :func:`equirectangular_residuals` and :func:`equirectangular_candidates`; ``cx`` is a
+    ``equirectangular_residuals`` and ``equirectangular_candidates``; ``cx`` is a
     gauge freedom and stays fixed.
     """
 
@@ -141,11 +141,11 @@ class EquirectangularCalibration(ModelCalibration):
     def residuals(
         self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
     ) -> tuple[F64, F64 | None]:
-        """Closed-form residuals and analytic Jacobian (:func:`equirectangular_residuals`)."""
+        """Closed-form residuals and analytic Jacobian (``equirectangular_residuals``)."""
         return equirectangular_residuals(problem, samples, theta, jacobian=jacobian)
 
     def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
-        """The best few focals of a grid (:func:`equirectangular_candidates`)."""
+        """The best few focals of a grid (``equirectangular_candidates``)."""
         return equirectangular_candidates(problem, samples)
 
     def vfov_gradient(self, problem: Problem, theta: F64) -> F64:

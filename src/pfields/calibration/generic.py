@@ -2,7 +2,7 @@
 
 Two families, both scored by the caller with the model's own residuals:
 
-- the best closed-form pinhole start (:func:`~pfields.calibration.initial.pinhole_candidates`),
+- the best closed-form pinhole start (``pinhole_candidates``),
   for every combination of the model's own start values, its focal scaled so that the
   model and the pinhole agree near the optical axis;
 - a grid of vertical fields of view: for each, the rays of the samples are known and

@@ -91,8 +91,8 @@ def pinhole_residuals(
 class PinholeCalibration(ModelCalibration):
     """The pinhole: closed-form residuals and starts.
 
-    :func:`pinhole_residuals` and the starts of
-    :func:`~pfields.calibration.initial.pinhole_candidates` (latitude conic, vanishing
+    ``pinhole_residuals`` and the starts of
+    ``pinhole_candidates`` (latitude conic, vanishing
     point, the paper's heuristic).
     """
 
@@ -102,11 +102,11 @@ class PinholeCalibration(ModelCalibration):
     def residuals(
         self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
     ) -> tuple[F64, F64 | None]:
-        """Closed-form residuals and analytic Jacobian (:func:`pinhole_residuals`)."""
+        """Closed-form residuals and analytic Jacobian (``pinhole_residuals``)."""
         return pinhole_residuals(problem, samples, theta, jacobian=jacobian)
 
     def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
-        """The closed-form starts of :func:`~pfields.calibration.initial.pinhole_candidates`."""
+        """The closed-form starts of ``pinhole_candidates``."""
         return pinhole_candidates(problem, samples)
 
     def vfov_gradient(self, problem: Problem, theta: F64) -> F64:

@@ -1,6 +1,6 @@
 """The least-squares problem: parameter vectors, pixel samples and generic residuals.
 
-Parameter vector ``θ`` (the order of :attr:`Problem.names`)::
+Parameter vector ``θ`` (the order of ``Problem.names``)::
 
     roll, pitch            radians (unbounded; mapped back to pitch ∈ [−π/2, π/2])
     log_focal              natural log of the focal in pixels (or log_fx, log_fy)
@@ -13,8 +13,8 @@ Residuals, two per sampled pixel ``i`` with weight ``w_i``::
     √(2(1−λ) w_i) · (φ_pred − φ_obs)   latitude difference
 
 so that at ``λ = 0.5`` and unit weights a residual is the plain angle error in radians.
-Any model with focal lengths and a principal point (:class:`~pfields.IntrinsicCamera`)
-gets residuals through :func:`generic_residuals` (the fields of the camera itself); a
+Any model with focal lengths and a principal point ([`IntrinsicCamera`][pfields.IntrinsicCamera])
+gets residuals through ``generic_residuals`` (the fields of the camera itself); a
 model's calibration plugin may replace them with closed forms and an analytic Jacobian.
 """
 
@@ -253,7 +253,7 @@ def masked_residuals(
 ) -> F64:
     """Weighted residuals from a predicted up ``(ux, uy)`` and latitude ``atan2(n, c)``.
 
-    Pixels the camera cannot see get :data:`INVISIBLE_RESIDUAL`.
+    Pixels the camera cannot see get ``INVISIBLE_RESIDUAL``.
     """
     obs = samples.up
     with np.errstate(invalid="ignore"):

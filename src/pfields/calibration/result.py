@@ -1,4 +1,4 @@
-"""What :func:`~pfields.calibrate` returns: the camera, the report, the uncertainty."""
+"""What [`calibrate`][pfields.calibrate] returns: the camera, the report, the uncertainty."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ __all__ = ["CalibrationResult", "covariance_of", "failure", "standard_errors", "
 
 @dataclasses.dataclass(frozen=True)
 class CalibrationResult:
-    """What :func:`~pfields.calibrate` found, and how sure it is.
+    """What [`calibrate`][pfields.calibrate] found, and how sure it is.
 
     Attributes
     ----------
@@ -51,7 +51,7 @@ class CalibrationResult:
         model, ...).
     stderr : dict of str to float
         Standard errors: ``roll``, ``pitch``, ``vfov`` (radians; the vfov of
-        :func:`pfields.centered_vfov`), ``focal`` or ``fx``, ``fy`` (pixels), ``cx``,
+        [`pfields.centered_vfov`][pfields.centered_vfov]), ``focal`` or ``fx``, ``fy`` (pixels), ``cx``,
         ``cy`` (pixels, when estimated) and the model's own estimated parameters. They
         assume independent residuals; see ``docs/calibration.md`` for spatially
         correlated errors.
@@ -77,7 +77,7 @@ class CalibrationResult:
     elapsed: float
 
     def as_dict(self) -> dict[str, Any]:
-        """Every attribute as plain Python values (cameras as :func:`dict_from_camera`)."""
+        """Every attribute as plain Python values (cameras as [`dict_from_camera`][pfields.calibration.result.dict_from_camera])."""
         return {
             "camera": None if self.camera is None else dict_from_camera(self.camera),
             "success": self.success,
@@ -97,7 +97,7 @@ class CalibrationResult:
 
 
 def stderr_names(problem: Problem) -> list[str]:
-    """Keys of :attr:`CalibrationResult.stderr` for a problem."""
+    """Keys of ``CalibrationResult.stderr`` for a problem."""
     names = ["roll", "pitch", "vfov"]
     names += ["fx", "fy"] if problem.separate_focals else ["focal"]
     names += [n for n in ("cx", "cy") if n in problem.names]
@@ -143,7 +143,7 @@ def covariance_of(jac: F64, cost: float, size: int) -> tuple[F64, bool]:
 def standard_errors(
     plugin: ModelCalibration, problem: Problem, theta: F64, covariance: F64
 ) -> dict[str, float]:
-    """Standard errors in the units of :attr:`CalibrationResult.stderr`."""
+    """Standard errors in the units of ``CalibrationResult.stderr``."""
     names = problem.names
     var = {name: float(covariance[i, i]) for i, name in enumerate(names)}
     values = problem.unpack(theta)

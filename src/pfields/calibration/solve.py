@@ -62,7 +62,7 @@ def calibration_for(model: type[Camera]) -> ModelCalibration:
 
 
 def calibratable_models() -> tuple[str, ...]:
-    """Registered models :func:`calibrate` fits (those with focal lengths and a principal point)."""
+    """Registered models [`calibrate`][pfields.calibration.solve.calibrate] fits (those with focal lengths and a principal point)."""
     return tuple(n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera))
 
 
@@ -171,12 +171,12 @@ def calibrate(
         float32 or float64 (the fit runs in float64).
     model : str, optional
         The camera model to fit: any registered model with focal lengths and a principal
-        point (:func:`calibratable_models`: ``"pinhole"``, ``"unified"``,
+        point ([`calibratable_models`][pfields.calibration.solve.calibratable_models]: ``"pinhole"``, ``"unified"``,
         ``"equirectangular"``, ...). Default ``"pinhole"``.
     estimate : sequence of str, optional
         The model's own parameters to estimate (e.g. ``("xi",)`` for ``"unified"``);
         the others are held at ``initial``'s values or their defaults. Default: those the
-        model marks as estimated (:attr:`pfields.cameras.Parameter.estimated`).
+        model marks as estimated (``pfields.cameras.Parameter.estimated``).
     estimate_principal_point : bool, optional
         Estimate ``cx, cy`` (default). When False they are held at ``initial``'s
         principal point, or at the image centre ``(W/2, H/2)`` (the "no centre shift"
@@ -191,7 +191,7 @@ def calibrate(
     mask : array_like of bool, shape (H, W), optional
         Use only pixels where True (and valid).
     loss : {"huber", "linear", "soft_l1", "cauchy", "arctan"}, optional
-        Robust loss of :func:`scipy.optimize.least_squares` (default Huber).
+        Robust loss of ``scipy.optimize.least_squares`` (default Huber).
     loss_scale : float, optional
         Angle error in radians where the robust loss starts to down-weight (scipy's
         ``f_scale``; default 3°). Ignored for ``loss="linear"``.
@@ -236,7 +236,7 @@ def calibrate(
     ``pitch ∈ [−π/2, π/2]``), log focal, ``cx, cy`` and the model's own parameters
     (bounded by their domains).
 
-    Each model is fitted by its calibration plugin (:func:`calibration_for`): the
+    Each model is fitted by its calibration plugin ([`calibration_for`][pfields.calibration.solve.calibration_for]): the
     pinhole, unified and equirectangular models have closed-form residuals and an
     analytic Jacobian (tested against the generic route and finite differences); any
     other model gets the generic plugin, whose residuals are the camera's own fields

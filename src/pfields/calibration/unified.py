@@ -31,7 +31,7 @@ def unified_residuals(
     ``u = (fx (ax − mx w), fy (ay − my w))`` with ``w = az + ξ n`` (``ξ = 0``: the
     pinhole). ``φ = atan2(n, ‖s × a‖)``, so ``∂φ = ∂n / ‖s × a‖`` (``s`` stays unit), and
     ``∂ψ = (ux ∂uy − uy ∂ux)/‖u‖²``. Pixels outside the image circle (``D ≤ 0``) or at
-    the zenith get the constant residual of :func:`generic_residuals` and zero gradient.
+    the zenith get the constant residual of ``generic_residuals`` and zero gradient.
     """
     v = problem.raw(theta)
     roll, pitch, fx, fy, cx, cy, xi = (
@@ -109,7 +109,7 @@ def unified_residuals(
 class UnifiedCalibration(ModelCalibration):
     """The unified model: closed-form residuals, starts from the pinhole's.
 
-    :func:`unified_residuals`; the best pinhole start for each ξ of the model's start
+    ``unified_residuals``; the best pinhole start for each ξ of the model's start
     values (the focal scaled by ``1 + ξ``).
     """
 
@@ -119,7 +119,7 @@ class UnifiedCalibration(ModelCalibration):
     def residuals(
         self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
     ) -> tuple[F64, F64 | None]:
-        """Closed-form residuals and analytic Jacobian (:func:`unified_residuals`)."""
+        """Closed-form residuals and analytic Jacobian (``unified_residuals``)."""
         return unified_residuals(problem, samples, theta, jacobian=jacobian)
 
     def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:

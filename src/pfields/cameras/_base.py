@@ -1,8 +1,8 @@
 """The camera interface shared by every model, and the model protocol.
 
-A camera model is one class derived from :class:`Camera` (most from
-:class:`~pfields.cameras.IntrinsicCamera`) plus one registry line
-(:func:`~pfields.cameras.register_model`). Its rules live on the class:
+A camera model is one class derived from [`Camera`][pfields.cameras._base.Camera] (most from
+[`IntrinsicCamera`][pfields.cameras.IntrinsicCamera]) plus one registry line
+([`register_model`][pfields.cameras.register_model]). Its rules live on the class:
 
 - **kernels** (float64 components in, no validation): ``_project_c`` and ``_unproject_c``
   (required), ``_differential_c`` (optional: the analytic derivative of the projection;
@@ -11,12 +11,12 @@ A camera model is one class derived from :class:`Camera` (most from
 - **transform hooks**: what a crop (``_crop``), a resize (``_resize``), a flip
   (``_hflip``, ``_vflip``), a quarter turn (``_rot90``) and an in-plane rotation
   (``_rotate``) make of the camera — a camera of the same model, or ``None`` when the result
-  is only a :class:`~pfields.cameras.Warped` camera, which ``_warp`` then builds;
+  is only a [`Warped`][pfields.cameras.Warped] camera, which ``_warp`` then builds;
 - **fast paths** a model may override: ``_fill_grid`` (a whole field at once, e.g. a
   separable closed form), ``_world_directions`` (the rays of rows of pixels, for rendering)
   and ``_horizon_line`` (the horizon when the model images it as a straight line);
 - **files**: ``_parameters`` and ``_from_parameters`` (what
-  :func:`~pfields.cameras.dict_from_camera` writes and reads).
+  [`dict_from_camera`][pfields.cameras.dict_from_camera] writes and reads).
 
 These underscore methods are the *model protocol*: pfields' own layers call them (the
 architecture test lists them), users call the public methods.
@@ -48,7 +48,7 @@ Array = NDArray[np.float64]
 #: Largest accepted ``|roll|`` in radians (rolls beyond ±π are allowed, e.g. after a flip).
 ROLL_LIMIT = 2 * math.pi
 
-#: The underscore methods of :class:`Camera` that other layers of pfields may call.
+#: The underscore methods of [`Camera`][pfields.cameras._base.Camera] that other layers of pfields may call.
 MODEL_PROTOCOL = frozenset(
     {
         "_project_c",
@@ -79,14 +79,14 @@ class Camera(abc.ABC):
     """Intrinsics plus orientation to gravity (roll, pitch) of one image.
 
     Every model is an immutable dataclass in pixel units with the conventions of
-    :mod:`pfields.conventions`. See the module docstring for the protocol a model
+    [`pfields.conventions`][pfields.conventions]. See the module docstring for the protocol a model
     implements.
     """
 
-    #: Model name used in files, in :data:`pfields.cameras.MODELS` and on the command line.
+    #: Model name used in files, in ``pfields.cameras.MODELS`` and on the command line.
     model: ClassVar[str]
     #: The model's own parameters (validated on construction; read by calibration and the
-    #: samplers); see :class:`~pfields.cameras.IntrinsicCamera`.
+    #: samplers); see [`IntrinsicCamera`][pfields.cameras.IntrinsicCamera].
     parameters: ClassVar[tuple[Parameter, ...]] = ()
     #: ``m(−mx, my)`` mirrors ``m``: left–right and top–bottom flips keep the model.
     mirror_symmetric: ClassVar[bool] = False
@@ -188,7 +188,7 @@ class Camera(abc.ABC):
     ) -> tuple[Array, Array, BoolArray]:
         """Project ``s`` to the representative pixel nearest to ``(x, y)``.
 
-        Equal to :meth:`_project_c` except for models with a periodic coordinate
+        Equal to ``_project_c`` except for models with a periodic coordinate
         (equirectangular longitude), whose projection is defined up to a period.
         """
         return self._project_c(sx, sy, sz)
@@ -198,12 +198,12 @@ class Camera(abc.ABC):
         return type(self)._differential_c is not Camera._differential_c
 
     def _project(self, s: Array) -> tuple[Array, BoolArray]:
-        """Array form of :meth:`_project_c`: ``s (..., 3)`` to ``xy (..., 2)``."""
+        """Array form of ``_project_c``: ``s (..., 3)`` to ``xy (..., 2)``."""
         x, y, valid = self._project_c(s[..., 0], s[..., 1], s[..., 2])
         return np.stack([x, y], axis=-1), valid
 
     def _unproject(self, xy: Array) -> tuple[Array, BoolArray]:
-        """Array form of :meth:`_unproject_c`: ``xy (..., 2)`` to rays ``(..., 3)``."""
+        """Array form of ``_unproject_c``: ``xy (..., 2)`` to rays ``(..., 3)``."""
         rx, ry, rz, valid = self._unproject_c(xy[..., 0], xy[..., 1])
         return np.stack([rx, ry, rz], axis=-1), valid
 
@@ -284,7 +284,7 @@ class Camera(abc.ABC):
 
     @classmethod
     def _from_parameters(cls, parameters: dict[str, Any]) -> Camera:
-        """The camera of :meth:`_parameters`' output (nested cameras already decoded)."""
+        """The camera of ``_parameters``' output (nested cameras already decoded)."""
         return cls(**parameters)
 
 

@@ -32,7 +32,7 @@ def general_vfov(camera: Camera) -> float:
     Parameters
     ----------
     camera : Camera
-        Any pfields camera model, including :class:`~pfields.Warped`.
+        Any pfields camera model, including [`Warped`][pfields.Warped].
 
     Returns
     -------
@@ -79,9 +79,9 @@ def centered_vfov(camera: Camera) -> float:
     """Vertical field of view about the principal point, radians.
 
     The angle between the rays through ``(cx, cy − H/2)`` and ``(cx, cy + H/2)``, with
-    ``(cx, cy)`` the :func:`principal_point`: the pinhole's ``2·atan(H / (2 fy))``, the
+    ``(cx, cy)`` the [`principal_point`][pfields.cameras._geometry.principal_point]: the pinhole's ``2·atan(H / (2 fy))``, the
     ``vfov`` of ``from_fov`` below 180° and ``H / fy`` for an equirectangular camera. This
-    is the ``vfov`` whose standard error :func:`pfields.calibrate` reports.
+    is the ``vfov`` whose standard error [`pfields.calibrate`][pfields.calibrate] reports.
 
     Parameters
     ----------
@@ -109,7 +109,7 @@ def principal_point(camera: Camera) -> tuple[float, float]:
     Parameters
     ----------
     camera : Camera
-        Any pfields camera; for :class:`~pfields.Warped`, the homography applied to the
+        Any pfields camera; for [`Warped`][pfields.Warped], the homography applied to the
         base camera's principal point.
 
     Returns

@@ -1,7 +1,7 @@
 """The one registry of camera models, and camera descriptions for files.
 
 Every list of models in pfields — file I/O, calibration, samplers, test strategies, the
-command line — is :data:`MODELS`.
+command line — is ``MODELS``.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ T = TypeVar("T", bound=type[Camera])
 
 _MODELS: dict[str, type[Camera]] = {}
 
-#: Every registered camera model: name → class (read-only; see :func:`register_model`).
+#: Every registered camera model: name → class (read-only; see [`register_model`][pfields.cameras._registry.register_model]).
 MODELS: Mapping[str, type[Camera]] = types.MappingProxyType(_MODELS)
 
 
@@ -36,12 +36,12 @@ def register_model(cls: T) -> T:
     Parameters
     ----------
     cls : type
-        A concrete subclass of :class:`~pfields.cameras.Camera` with a ``model`` name.
+        A concrete subclass of [`Camera`][pfields.cameras.Camera] with a ``model`` name.
 
     Returns
     -------
     type
-        ``cls``, registered: it is now in :data:`MODELS`, files can hold it, calibration,
+        ``cls``, registered: it is now in ``MODELS``, files can hold it, calibration,
         samplers, test strategies and the command line offer it.
 
     Raises
@@ -66,7 +66,7 @@ def register_model(cls: T) -> T:
 
 
 def unregister_model(name: str) -> None:
-    """Remove a model from :data:`MODELS` (for tests and plugins that register their own)."""
+    """Remove a model from ``MODELS`` (for tests and plugins that register their own)."""
     if name not in _MODELS:
         raise InvalidInputError(f"no camera model {name!r} is registered")
     del _MODELS[name]
@@ -91,7 +91,7 @@ def dict_from_camera(camera: Camera) -> dict[str, Any]:
     Returns
     -------
     dict
-        Plain Python values; :func:`camera_from_dict` inverts it exactly.
+        Plain Python values; [`camera_from_dict`][pfields.cameras._registry.camera_from_dict] inverts it exactly.
     """
     check_camera(camera)
     out: dict[str, Any] = {"model": camera.model}
@@ -101,7 +101,7 @@ def dict_from_camera(camera: Camera) -> dict[str, Any]:
 
 
 def camera_from_dict(data: Mapping[str, Any]) -> Camera:
-    """Rebuild a camera from :func:`dict_from_camera`'s output.
+    """Rebuild a camera from [`dict_from_camera`][pfields.cameras._registry.dict_from_camera]'s output.
 
     Raises
     ------

@@ -42,7 +42,7 @@ class Equirectangular(IntrinsicCamera):
     -----
     Longitude is periodic: pixels with ``|λ| > π`` look in the same direction as
     ``λ ∓ 2π``. A pixel is valid where ``|θ| ≤ π/2``. Flips, crops and resizes keep the
-    model; a quarter turn does not (it becomes a :class:`~pfields.cameras.Warped`). A
+    model; a quarter turn does not (it becomes a [`Warped`][pfields.cameras.Warped]). A
     field does not determine ``cx`` (a shift of it is a turn about the vertical axis), so
     calibration holds it fixed.
     """

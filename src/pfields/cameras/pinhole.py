@@ -34,7 +34,7 @@ class Pinhole(IntrinsicCamera):
         Principal point in pixels (pixel centres at ``+0.5``; centred is ``(W/2, H/2)``).
         It may lie outside the image (crops).
     roll, pitch : float, optional
-        Orientation to gravity in radians (see :mod:`pfields.conventions`).
+        Orientation to gravity in radians (see [`pfields.conventions`][pfields.conventions]).
 
     Notes
     -----

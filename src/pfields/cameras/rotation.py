@@ -26,7 +26,7 @@ def up_direction(roll: float, pitch: float) -> NDArray[np.float64]:
     Parameters
     ----------
     roll, pitch : float
-        Radians; see :mod:`pfields.conventions`.
+        Radians; see [`pfields.conventions`][pfields.conventions].
 
     Returns
     -------

@@ -33,7 +33,7 @@ class Warped(Camera):
 
     Notes
     -----
-    Roll and pitch are the base camera's; :meth:`replace` with ``roll`` or ``pitch``
+    Roll and pitch are the base camera's; [`replace`][pfields.cameras.warped.Warped.replace] with ``roll`` or ``pitch``
     changes them on the base.
     """
 

@@ -1,4 +1,4 @@
-"""``pfields demo``: the main job on built-in data (see :mod:`pfields.demo`)."""
+"""``pfields demo``: the main job on built-in data (see ``pfields.demo``)."""
 
 from __future__ import annotations
 

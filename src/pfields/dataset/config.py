@@ -29,10 +29,10 @@ class DatasetConfig:
     width, height : int
         View size in pixels.
     model : str
-        Camera model of the views: a registered model :func:`pfields.sample_cameras` can
+        Camera model of the views: a registered model [`pfields.sample_cameras`][pfields.sample_cameras] can
         draw (default ``"pinhole"``).
     preset : {"training", "stanford2d3d", "tartanair"}
-        Camera distribution (:data:`pfields.panorama.PRESETS`).
+        Camera distribution (``pfields.panorama.PRESETS``).
     seed : int
         Base seed; each view's camera depends on ``(seed, panorama name, view index)`` only.
     interpolation : {"nearest", "linear", "cubic"}

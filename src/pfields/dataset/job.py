@@ -154,7 +154,7 @@ def run(
     Parameters
     ----------
     panorama_dir : path
-        Folder of panoramas (files with a suffix in :data:`SUFFIXES`, not recursive).
+        Folder of panoramas (files with a suffix in ``SUFFIXES``, not recursive).
     out_dir : path
         Output folder, created if needed. Views already finished there are skipped; a
         folder made with other settings is refused.

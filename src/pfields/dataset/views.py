@@ -34,7 +34,7 @@ def view_camera(config: DatasetConfig, panorama_name: str, index: int) -> tuple[
     Returns
     -------
     camera : Camera
-        Drawn with :func:`pfields.sample_cameras` from ``config.preset``.
+        Drawn with [`pfields.sample_cameras`][pfields.sample_cameras] from ``config.preset``.
     yaw : float
         Radians, uniform in ``[−π, π)``.
 
@@ -68,7 +68,7 @@ def make_view(
     Parameters
     ----------
     panorama : ndarray, shape (H, W) or (H, W, C)
-        Equirectangular panorama (see :func:`pfields.render`).
+        Equirectangular panorama (see [`pfields.render`][pfields.render]).
     camera : Camera
         The view's camera.
     yaw : float

@@ -103,7 +103,7 @@ def vector_from_camera(camera: Pinhole) -> NDArray[np.float64]:
     -------
     vector : ndarray, shape (8,)
         ``[w, h, fx, fy, cx − 0.5, cy − 0.5, 0, 0]`` (float64). Roll and pitch are not
-        part of it: use :func:`gravity_from_roll_pitch` or ``camera.roll``/``camera.pitch``.
+        part of it: use [`gravity_from_roll_pitch`][pfields.interop.geocalib.gravity_from_roll_pitch] or ``camera.roll``/``camera.pitch``.
     """
     if not isinstance(camera, Pinhole):
         raise InvalidTypeError(
@@ -137,7 +137,7 @@ def gravity_from_roll_pitch(roll: float, pitch: float) -> NDArray[np.float64]:
     -------
     vec3d : ndarray, shape (3,)
         ``(−sin r·cos p, −cos r·cos p, sin p)``: the world-up direction in the camera frame,
-        identical to :func:`pfields.up_direction`.
+        identical to [`pfields.up_direction`][pfields.up_direction].
     """
     r = check_finite("roll", roll)
     p = check_finite("pitch", pitch)

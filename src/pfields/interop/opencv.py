@@ -1,7 +1,7 @@
-"""OpenCV intrinsic matrices ``K`` ↔ :class:`~pfields.Pinhole`.
+"""OpenCV intrinsic matrices ``K`` ↔ [`Pinhole`][pfields.Pinhole].
 
 OpenCV puts pixel centres at integer coordinates (the first pixel's centre is ``(0, 0)``);
-pfields puts them at ``+0.5`` (:data:`pfields.conventions.OPENCV_OFFSET`). So
+pfields puts them at ``+0.5`` (``pfields.conventions.OPENCV_OFFSET``). So
 ``cx_pfields = K[0, 2] + 0.5`` and ``cy_pfields = K[1, 2] + 0.5``; focal lengths are the same.
 A skewed ``K`` (``K[0, 1] ≠ 0``) has no pfields pinhole and is refused.
 """

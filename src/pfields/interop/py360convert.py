@@ -12,7 +12,7 @@ Conventions of ``py360convert.e2p(e_img, fov_deg, u_deg, v_deg, out_hw, in_rot_d
 - ``fov_deg`` is one number (``h_fov = v_fov``) or ``(h_fov_deg, v_fov_deg)``;
 - ``u_deg`` is pfields' yaw (``> 0`` looks right), ``v_deg`` the pitch (``> 0`` looks up),
   ``in_rot_deg`` the roll (same sign as pfields'), all in degrees;
-- the panorama is pfields' :meth:`~pfields.Equirectangular.panorama` at yaw 0.
+- the panorama is pfields' [`panorama`][pfields.cameras.Equirectangular.panorama] at yaw 0.
 
 This module does not import py360convert.
 """
@@ -64,7 +64,7 @@ def camera_from_e2p(
         ``cx = W/2``, ``cy = H/2``, ``roll = in_rot``, ``pitch = v`` (radians).
     yaw : float
         ``u`` in radians: render with ``pfields.render(pano, camera, yaw=yaw)`` (or use
-        :func:`pfields.cameras.camera_from_world`) to look the same way.
+        [`pfields.cameras.camera_from_world`][pfields.cameras.camera_from_world]) to look the same way.
 
     Examples
     --------

@@ -1,10 +1,10 @@
 """Files: Perspective Fields as ``.npz`` with JSON metadata, and images.
 
-A field file (:mod:`~pfields.io.fields`) holds the arrays ``up (H, W, 2)``,
+A field file ([`fields`][pfields.fields]) holds the arrays ``up (H, W, 2)``,
 ``latitude (H, W)``, ``valid (H, W)`` and ``metadata``, a JSON string with the conventions
 id, the units, the pfields version and, when known, the camera
-(:func:`pfields.cameras.dict_from_camera`). Loading checks all of it; nothing is silently
-reinterpreted. Images (:mod:`~pfields.io.images`) are read and written in RGB(A) order.
+([`pfields.cameras.dict_from_camera`][pfields.cameras.dict_from_camera]). Loading checks all of it; nothing is silently
+reinterpreted. Images (``images``) are read and written in RGB(A) order.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 A field file holds the arrays ``up (H, W, 2)``, ``latitude (H, W)``, ``valid (H, W)``
 and ``metadata``, a JSON string with the conventions id, the units, the pfields version
-and, when known, the camera (:func:`pfields.cameras.dict_from_camera`). Loading checks
+and, when known, the camera ([`pfields.cameras.dict_from_camera`][pfields.cameras.dict_from_camera]). Loading checks
 all of it; nothing is silently reinterpreted.
 """
 
@@ -110,7 +110,7 @@ def _read(path: PathLike) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
 
 
 def load_field(path: PathLike) -> PerspectiveField:
-    """Read a field written by :func:`save_field`.
+    """Read a field written by [`save_field`][pfields.io.fields.save_field].
 
     Raises
     ------

@@ -1,16 +1,16 @@
 """Metrics on Perspective Fields and cameras, and the paper's evaluation protocol.
 
-Per pixel (:mod:`~pfields.metrics.per_pixel`; radians, NaN where either field is invalid):
+Per pixel (``per_pixel``; radians, NaN where either field is invalid):
 
-- :func:`up_error`: the angle between two up vectors, ``atan2(|a × b|, a · b)``;
-- :func:`latitude_error`: ``|φa − φb|``;
-- :func:`pfd`: the Perspective Field Discrepancy ``λ·up_error + (1 − λ)·latitude_error``;
-- :func:`apfd`: its mean (paper Eq. 3).
+- [`up_error`][pfields.metrics.up_error]: the angle between two up vectors, ``atan2(|a × b|, a · b)``;
+- [`latitude_error`][pfields.metrics.latitude_error]: ``|φa − φb|``;
+- [`pfd`][pfields.metrics.pfd]: the Perspective Field Discrepancy ``λ·up_error + (1 − λ)·latitude_error``;
+- [`apfd`][pfields.metrics.apfd]: its mean (paper Eq. 3).
 
-Per image and over a data set (:mod:`~pfields.metrics.summaries`): :func:`field_errors`
+Per image and over a data set (``summaries``): [`field_errors`][pfields.metrics.field_errors]
 (mean, median and fraction below a threshold of both errors, in degrees) and
-:func:`aggregate`, with the paper's protocol, the official evaluators' or all pixels
-pooled. For cameras (:mod:`~pfields.metrics.cameras`): :func:`camera_errors`.
+[`aggregate`][pfields.metrics.aggregate], with the paper's protocol, the official evaluators' or all pixels
+pooled. For cameras ([`cameras`][pfields.cameras]): [`camera_errors`][pfields.metrics.camera_errors].
 """
 
 from __future__ import annotations

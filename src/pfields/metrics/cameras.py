@@ -13,14 +13,14 @@ __all__ = ["CameraErrors", "camera_errors"]
 
 @dataclasses.dataclass(frozen=True)
 class CameraErrors:
-    """Absolute errors of a predicted camera (see :func:`camera_errors`).
+    """Absolute errors of a predicted camera (see [`camera_errors`][pfields.metrics.cameras.camera_errors]).
 
     Attributes
     ----------
     roll_deg, pitch_deg : float
         ``|Δroll|`` and ``|Δpitch|`` on the circle, degrees in ``[0, 180]``.
     general_vfov_deg : float
-        ``|ΔFoV*|`` (:func:`general_vfov`), degrees.
+        ``|ΔFoV*|`` ([`general_vfov`][pfields.metrics.cameras.general_vfov]), degrees.
     rel_cx, rel_cy : float
         ``|Δ(cx / W)|`` and ``|Δ(cy / H)|``: principal point error relative to the image
         width and height.
@@ -65,12 +65,12 @@ def camera_errors(pred: Camera, gt: Camera) -> CameraErrors:
     Raises
     ------
     InvalidInputError
-        When :func:`general_vfov` or the principal point is undefined for a camera.
+        When [`general_vfov`][pfields.metrics.cameras.general_vfov] or the principal point is undefined for a camera.
 
     Notes
     -----
     The principal point of any model is the image of the optical axis, the projection
-    of the ray ``(0, 0, 1)`` (for :class:`~pfields.Warped`, the homography applied to the
+    of the ray ``(0, 0, 1)`` (for [`Warped`][pfields.Warped], the homography applied to the
     base camera's principal point). Roll is meaningless at pitch ±90°; its error is
     reported as computed. The official ``ParamEvaluator`` takes ``|Δroll|`` without
     wrapping; the two agree whenever the raw difference is below 180°.

@@ -1,8 +1,8 @@
 """Panoramas: views any camera sees of them, camera samplers, and a procedural scene.
 
-- :mod:`~pfields.panorama.views`: :func:`render`, :func:`render_maps`, :class:`View`;
-- :mod:`~pfields.panorama.samplers`: :func:`sample_cameras` and the paper's :data:`PRESETS`;
-- :mod:`~pfields.panorama.synthetic`: :func:`synthetic_panorama`.
+- ``views``: [`render`][pfields.panorama.render], [`render_maps`][pfields.panorama.render_maps], [`View`][pfields.panorama.View];
+- ``samplers``: [`sample_cameras`][pfields.panorama.sample_cameras] and the paper's ``PRESETS``;
+- ``synthetic``: [`synthetic_panorama`][pfields.panorama.synthetic_panorama].
 """
 
 from __future__ import annotations

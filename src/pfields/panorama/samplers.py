@@ -36,7 +36,7 @@ PRESETS: dict[str, dict[str, tuple[float, float]]] = {
 
 
 def samplable_models() -> tuple[str, ...]:
-    """Registered models :func:`sample_cameras` can draw (those built from a field of view)."""
+    """Registered models [`sample_cameras`][pfields.panorama.samplers.sample_cameras] can draw (those built from a field of view)."""
     return tuple(n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera))
 
 
@@ -82,12 +82,12 @@ def sample_cameras(
     rng : numpy.random.Generator or int or None, optional
         Random source (an int seeds ``numpy.random.default_rng``).
     model : str, optional
-        A registered model built from a field of view (:func:`samplable_models`:
+        A registered model built from a field of view ([`samplable_models`][pfields.panorama.samplers.samplable_models]:
         ``"pinhole"``, ``"unified"``, ``"equirectangular"``, ...). Cameras have square
-        pixels and the drawn centred vfov (:meth:`pfields.IntrinsicCamera.sample`; an
+        pixels and the drawn centred vfov ([`pfields.IntrinsicCamera.sample`][pfields.cameras.IntrinsicCamera.sample]; an
         equirectangular view spans ``vfov`` vertically, ``f = H / vfov``).
     preset : {"training", "stanford2d3d", "tartanair"}, optional
-        The paper's distributions (:data:`PRESETS`); default ``"training"``: roll
+        The paper's distributions (``PRESETS``); default ``"training"``: roll
         U[−45°, 45°], pitch U[−90°, 90°], vfov U[30°, 120°]. ``"stanford2d3d"``: roll
         U[−45°, 45°], pitch U[−50°, 50°], vfov U[30°, 120°]. ``"tartanair"``: roll
         U[−20°, 20°], pitch U[−45°, 30°], vfov 74°. Explicit ranges override the preset.
@@ -102,7 +102,7 @@ def sample_cameras(
     parameter_ranges : mapping of str to (float, float), optional
         Ranges of the model's own parameters (e.g. ``{"xi": (0.0, 1.0)}`` for the unified
         model); default each parameter's ``typical`` range
-        (:attr:`pfields.IntrinsicCamera.parameters`).
+        (``pfields.IntrinsicCamera.parameters``).
 
     Returns
     -------

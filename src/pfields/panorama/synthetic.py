@@ -128,11 +128,11 @@ def synthetic_panorama(width: int = 2048, height: int = 1024, seed: int = 0) -> 
     Returns
     -------
     panorama : ndarray of uint8, shape (height, width, 3)
-        RGB, :meth:`pfields.Equirectangular.panorama` layout.
+        RGB, [`pfields.Equirectangular.panorama`][pfields.cameras.Equirectangular.panorama] layout.
 
     Notes
     -----
-    The eye is :data:`EYE_HEIGHT` metres above a checkered ground plane (1 m squares, a
+    The eye is ``EYE_HEIGHT`` metres above a checkered ground plane (1 m squares, a
     grid line 8 cm wide every 5 m, contrast fading with distance against aliasing). 28 fluted
     cylindrical pillars (4–30 m away) and 14 upright boxes with windows (28–70 m away)
     stand on it, each a vertical prism, so its silhouette edges are world verticals. A

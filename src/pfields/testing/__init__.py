@@ -1,6 +1,6 @@
 """Hypothesis strategies and assertions for property-based tests of Perspective Fields.
 
-Like :mod:`numpy.testing` and :mod:`hypothesis.extra.numpy`, for users' own test suites
+Like [`numpy.testing`][pfields.testing] and ``hypothesis.extra.numpy``, for users' own test suites
 (and pfields' own). Needs hypothesis: ``pip install pfields[testing]``.
 
 Examples

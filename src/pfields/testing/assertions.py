@@ -297,14 +297,14 @@ def assert_equivariant(
     ----------
     transform : Transform or TransformFactory
         A transform (bound to the camera's size, or unbound), or a factory drawn by
-        :func:`pfields.testing.transforms`, which is built for the camera's size.
+        [`pfields.testing.transforms`][pfields.testing.transforms], which is built for the camera's size.
     camera : Camera
         Camera of the input image.
     atol : float, optional
         A uniform tolerance in radians on up-vector angles and latitudes. By default:
         ``EXACT_ATOL`` (1e-9 rad) for exact transforms and compositions of them; for
         resampling ones the per-pixel interpolation bound of
-        :func:`equivariance_tolerance`.
+        [`equivariance_tolerance`][pfields.testing.assertions.equivariance_tolerance].
 
     Notes
     -----

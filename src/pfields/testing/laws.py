@@ -1,15 +1,15 @@
 """The laws every registered camera model obeys, as hypothesis checks.
 
 Each ``check_*`` function draws cameras of one registered model with
-:func:`~pfields.testing.cameras` and raises ``AssertionError`` (with hypothesis' shrunk
+[`cameras`][pfields.testing.cameras] and raises ``AssertionError`` (with hypothesis' shrunk
 counter-example) when a law fails. pfields runs them for every model in
-:data:`pfields.cameras.MODELS` (``tests/cameras/test_laws.py``), so a new model is tested
-by being registered; a model defined elsewhere runs them with :func:`check_model`.
+``pfields.cameras.MODELS`` (``tests/cameras/test_laws.py``), so a new model is tested
+by being registered; a model defined elsewhere runs them with [`check_model`][pfields.testing.laws.check_model].
 
 Tolerances (float64): round trips 1e-8 of the image size in pixels and 1e-9 rad on rays;
 fields: unit up vectors to 1e-12, the analytic and finite-difference routes to 1e-8 rad
 (1e-6 through a homography), float32 to 2e-5 rad; exact transforms to 1e-9 rad and
-resampling ones to :func:`~pfields.testing.equivariance_tolerance`; clean calibration
+resampling ones to [`equivariance_tolerance`][pfields.testing.equivariance_tolerance]; clean calibration
 to 1e-7 rad on the recovered field.
 """
 
@@ -161,7 +161,7 @@ def check_transforms(model: str, *, max_examples: int | None = None) -> None:
 
     Crops, flips and quarter turns reproduce the transformed camera's field exactly;
     resizes, rotations and homographies to the interpolation bound
-    (:func:`~pfields.testing.assert_equivariant`). A camera with focal lengths and a
+    ([`assert_equivariant`][pfields.testing.assert_equivariant]). A camera with focal lengths and a
     principal point stays in its model under crops and resizes, and under flips and
     quarter turns when it declares those symmetries.
     """
@@ -209,7 +209,7 @@ def check_io(model: str, *, max_examples: int | None = None) -> None:
 
 
 def check_calibration(model: str, *, max_examples: int | None = None) -> None:
-    """:func:`pfields.calibrate` recovers the camera from its clean field.
+    """[`pfields.calibrate`][pfields.calibrate] recovers the camera from its clean field.
 
     The recovered camera's field equals the field to 1e-7 rad; its parameters equal the
     camera's (to 1e-7 rad and 1e-6 of the size) for models without gauge freedoms.

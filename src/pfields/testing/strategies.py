@@ -26,12 +26,12 @@ __all__ = [
     "transforms",
 ]
 
-#: The name :func:`cameras` takes for "a registered model seen through a mild homography".
+#: The name [`cameras`][pfields.testing.strategies.cameras] takes for "a registered model seen through a mild homography".
 WARPED = Warped.model
 
 
 def drawable_models() -> tuple[str, ...]:
-    """Registered models :func:`cameras` draws by default (those built from a field of view)."""
+    """Registered models [`cameras`][pfields.testing.strategies.cameras] draws by default (those built from a field of view)."""
     return tuple(n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera))
 
 
@@ -117,15 +117,15 @@ def cameras(
     Parameters
     ----------
     models : sequence of str, optional
-        Model names (:data:`pfields.cameras.MODELS`) to draw from (shrinks toward the
+        Model names (``pfields.cameras.MODELS``) to draw from (shrinks toward the
         first); default every registered model built from a field of view
-        (:func:`drawable_models`). ``"warped"`` draws one of the listed (or, alone, of
+        ([`drawable_models`][pfields.testing.strategies.drawable_models]). ``"warped"`` draws one of the listed (or, alone, of
         every) such model through a mild homography of the same size (``pfields.Warped``).
     min_size, max_size : int
         Range of width and height in pixels.
     roll, pitch, vfov : (float, float)
         Ranges in radians. ``vfov`` is the centred vertical field of view
-        (:meth:`pfields.IntrinsicCamera.sample`; an equirectangular view may be made
+        ([`pfields.IntrinsicCamera.sample`][pfields.cameras.IntrinsicCamera.sample]; an equirectangular view may be made
         narrower so that it spans at most 360° of longitude with square pixels).
     principal_point : (float, float)
         Offset of the principal point from the image centre, as a fraction of the size.
@@ -200,7 +200,7 @@ def fields(
     Parameters
     ----------
     camera_strategy : SearchStrategy[Camera], optional
-        Default :func:`cameras`.
+        Default [`cameras`][pfields.testing.strategies.cameras].
     noise_deg : float
         Standard deviation in degrees of the Gaussian noise added to each up vector's
         angle and to each latitude (clipped to ``[-90°, 90°]``).
@@ -300,7 +300,7 @@ def homographies(
     return st.lists(offset, min_size=8, max_size=8).map(lambda o: _corner_homography(w, h, o))
 
 
-#: Transform kinds :func:`transforms` draws from ("compose": a sequence of the others).
+#: Transform kinds [`transforms`][pfields.testing.strategies.transforms] draws from ("compose": a sequence of the others).
 TRANSFORM_KINDS = (
     "crop",
     "hflip",
@@ -317,10 +317,10 @@ _EXACT_KINDS = ("crop", "hflip", "vflip", "rot90")
 class TransformFactory:
     """A transform described relative to the image size, built by calling it.
 
-    ``factory(width, height)`` returns the :class:`pfields.transforms.Transform` bound
-    to that input size. :func:`transforms` draws these when no size is given, so a
+    ``factory(width, height)`` returns the [`pfields.transforms.Transform`][pfields.transforms.Transform] bound
+    to that input size. [`transforms`][pfields.testing.strategies.transforms] draws these when no size is given, so a
     transform and a camera can be drawn independently;
-    :func:`~pfields.testing.assert_equivariant` accepts them.
+    [`assert_equivariant`][pfields.testing.assert_equivariant] accepts them.
 
     Parameters
     ----------
@@ -424,14 +424,14 @@ def transforms(
     Parameters
     ----------
     kinds : sequence of str
-        A non-empty subset of :data:`TRANSFORM_KINDS`: "crop", "hflip", "vflip",
+        A non-empty subset of ``TRANSFORM_KINDS``: "crop", "hflip", "vflip",
         "rot90", "resize" (scale factors in ``[1/2, 2]``), "rotate" (any angle, centre
         within a quarter of the size of the image centre), "homography" (corners moved
         by up to 15 % of the size) and "compose" (2 to ``max_steps`` steps of the other
         listed kinds, or of all when "compose" is alone). Shrinks toward the first kind.
     width, height : int, optional
-        Input size. Given: draws :class:`pfields.transforms.Transform` objects bound to
-        it. Omitted: draws :class:`TransformFactory` objects — transforms described
+        Input size. Given: draws [`pfields.transforms.Transform`][pfields.transforms.Transform] objects bound to
+        it. Omitted: draws [`TransformFactory`][pfields.testing.strategies.TransformFactory] objects — transforms described
         relative to the image size, built by ``factory(width, height)`` — so that a
         transform can be drawn independently of the camera it is applied to
         (``assert_equivariant(factory, camera)`` builds it for the camera's size).

@@ -1,6 +1,6 @@
 """Optional torch layer: differentiable fields, bins, losses and the paper's networks.
 
-Importing :mod:`pfields` never imports torch; ``from pfields import torch as pft`` does
+Importing ``pfields`` never imports torch; ``from pfields import torch as pft`` does
 (install with ``pip install pfields[torch]``).
 """
 

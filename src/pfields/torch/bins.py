@@ -7,7 +7,7 @@ Up vectors (pixel axes, x right, y down) are binned by their angle
 
 Latitudes are binned on the boundaries ``−89°, −88°, …, 89°``: bin ``k`` holds
 ``(k − 90, k − 89]`` degrees (a value on a boundary goes to the lower bin, as
-``torch.bucketize``), its centre is ``k − 89.5``. A NaN latitude is :data:`LATITUDE_IGNORE`.
+``torch.bucketize``), its centre is ``k − 89.5``. A NaN latitude is ``LATITUDE_IGNORE``.
 
 Soft decoding takes the expectation over the bins instead of the arg-max: for up, the mean
 of the unit vectors of the 72 angle bins weighted by their probabilities (renormalised
@@ -69,7 +69,7 @@ def encode_up_bins(up: Tensor) -> Tensor:
     -------
     Tensor of int64, shape (...)
         ``round(((atan2(uy, ux) in degrees + 180) mod 360) / 5) mod 72``, or
-        :data:`UP_INVALID` (72).
+        ``UP_INVALID`` (72).
     """
     up = _tensor("up", up)
     if up.ndim == 0 or up.shape[-1] != 2:
@@ -181,7 +181,7 @@ def encode_latitude_bins(latitude: Tensor) -> Tensor:
     -------
     Tensor of int64, shape (...)
         ``k`` such that ``k − 90 < φ_deg ≤ k − 89`` (``torch.bucketize`` on the boundaries
-        ``−89 … 89``), clamped to ``[0, 179]``; :data:`LATITUDE_IGNORE` (−1) for NaN.
+        ``−89 … 89``), clamped to ``[0, 179]``; ``LATITUDE_IGNORE`` (−1) for NaN.
     """
     latitude = _tensor("latitude", latitude)
     if not latitude.is_floating_point():
@@ -197,7 +197,7 @@ def decode_latitude_bins(bins: Tensor, *, dtype: torch.dtype = torch.float32) ->
     Parameters
     ----------
     bins : Tensor of int, shape (...)
-        Classes in ``[0, 179]``; :data:`LATITUDE_IGNORE` decodes to NaN.
+        Classes in ``[0, 179]``; ``LATITUDE_IGNORE`` decodes to NaN.
     dtype : torch.dtype, optional
         Output float type.
 

@@ -38,9 +38,9 @@ class Transform(abc.ABC):
 
     Every transform maps pixel coordinates of its input image (pfields convention:
     pixel centres at ``+0.5``, the image is ``[0, W] × [0, H]``) to those of its output
-    image by the 3×3 :attr:`matrix`. Transforms whose matrix or output size depend on
+    image by the 3×3 [`matrix`][pfields.transforms._base.Transform.matrix]. Transforms whose matrix or output size depend on
     the input size (flips, rotations by 90°, resizes, rotations about the centre) learn
-    it from the image, field or camera they are applied to, or from :meth:`bind`.
+    it from the image, field or camera they are applied to, or from [`bind`][pfields.transforms._base.Transform.bind].
 
     Attributes
     ----------
@@ -77,7 +77,7 @@ class Transform(abc.ABC):
         Returns
         -------
         Transform
-            A copy with :attr:`input_size` set; parameters are checked against it.
+            A copy with ``input_size`` set; parameters are checked against it.
 
         Raises
         ------
@@ -183,7 +183,7 @@ class Transform(abc.ABC):
             ``uint8``, ``uint16``, ``float32`` or ``float64``.
         interpolation : {"nearest", "linear", "cubic", "area", "lanczos"}, optional
             OpenCV interpolation of the resampling transforms ("area" only for
-            :class:`Resize`); exact transforms move pixels and ignore it.
+            [`Resize`][pfields.transforms.Resize]); exact transforms move pixels and ignore it.
         border : {"constant", "replicate", "reflect", "reflect101", "wrap"}, optional
             How pixels that map outside the input are filled (warps only).
         border_value : float or tuple of float, optional
@@ -213,7 +213,7 @@ class Transform(abc.ABC):
         -------
         PerspectiveField
             ``(..., H', W')``. Exact transforms move pixels and rotate up vectors;
-            resampling transforms interpolate (see :class:`Homography`).
+            resampling transforms interpolate (see [`Homography`][pfields.transforms.Homography]).
         """
         check_field(field)
         if len(field.shape) < 2:

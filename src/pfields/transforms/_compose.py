@@ -33,7 +33,7 @@ class Compose(Transform):
     -----
     ``Compose([a, b]).matrix == b.matrix @ a.matrix``. Images, fields and cameras go
     through every step in turn (each resampling step interpolates once; compose the
-    matrices into one :class:`Homography` yourself to resample only once).
+    matrices into one [`Homography`][pfields.transforms.Homography] yourself to resample only once).
 
     Examples
     --------

@@ -91,7 +91,7 @@ class Crop(Transform):
     -----
     Matrix ``(x, y) → (x − x0, y − y0)``. Cameras follow their model's crop rule
     (models with a principal point keep their model with ``cx − x0, cy − y0``); others
-    become :class:`~pfields.cameras.Warped` (a Warped camera composes the translation
+    become [`Warped`][pfields.cameras.Warped] (a Warped camera composes the translation
     into its homography). Exact: fields are sliced.
 
     Examples
@@ -176,7 +176,7 @@ class HFlip(Transform):
     Fields are mirrored and ``ux → −ux``. Cameras of mirror-symmetric models (pinhole,
     unified, equirectangular) keep their model with ``cx → W − cx`` and ``roll → −roll``
     (the mirror image of a camera rolled left is rolled right); other cameras compose the
-    flip as a :class:`~pfields.cameras.Warped` camera.
+    flip as a [`Warped`][pfields.cameras.Warped] camera.
     """
 
     exact = True
@@ -220,7 +220,7 @@ class VFlip(Transform):
     Fields are mirrored and ``uy → −uy``. Cameras of mirror-symmetric models keep their
     model with ``cy → H − cy`` and ``roll → π − roll`` (wrapped into ``[-π, π]``; the
     upside-down image has ``|roll| > π/2``); other cameras compose the flip as a
-    :class:`~pfields.cameras.Warped` camera.
+    [`Warped`][pfields.cameras.Warped] camera.
     """
 
     exact = True
@@ -271,7 +271,7 @@ class Rot90(Transform):
     models that commute with a quarter turn (pinhole, unified) keep their model
     (``k = 1``: ``fx ↔ fy``, ``(cx, cy) → (cy, W − cx)``, ``roll → roll + π/2``, wrapped
     into ``[-π, π]``). An equirectangular camera turned by 90° is no longer
-    equirectangular: it becomes a :class:`~pfields.cameras.Warped`.
+    equirectangular: it becomes a [`Warped`][pfields.cameras.Warped].
     """
 
     exact = True

@@ -61,8 +61,8 @@ class Resize(Transform):
     -----
     Cameras follow their model's resize rule (models with focal lengths and a principal
     point keep their model: ``fx, cx`` scale by ``sx`` and ``fy, cy`` by ``sy``); others
-    compose the scaling as a :class:`~pfields.cameras.Warped` camera. Fields are resampled as in
-    :func:`resample_field`; with ``J = diag(sx, sy)`` up vectors become
+    compose the scaling as a [`Warped`][pfields.cameras.Warped] camera. Fields are resampled as in
+    [`resample_field`][pfields.transforms._warps.resample_field]; with ``J = diag(sx, sy)`` up vectors become
     ``normalize(diag(sx, sy)·u)``. Images go through ``cv2.resize``, whose
     source positions ``(j + 0.5)/sx − 0.5`` (OpenCV pixels) are exactly this map;
     pixels near the edge are replicated (``border`` does not apply).
@@ -118,7 +118,7 @@ class Rotate(Transform):
     ----------
     angle : float
         Radians; ``> 0`` turns the content counter-clockwise on screen, like
-        :class:`Rot90` (``Rotate(π/2)`` about the centre of a square image is ``Rot90(1)``).
+        [`Rot90`][pfields.transforms.Rot90] (``Rotate(π/2)`` about the centre of a square image is ``Rot90(1)``).
     center : (float, float), optional
         Pixel coordinates of the fixed point; default the image centre ``(W/2, H/2)``.
 
@@ -127,8 +127,8 @@ class Rotate(Transform):
     Matrix ``p → c + R(p − c)`` with ``R = [[cos θ, sin θ], [−sin θ, cos θ]]``; the output
     has the input's size. Cameras follow their model's rotation rule: a pinhole camera
     with ``fx == fy`` stays a pinhole with ``roll + θ`` and principal point
-    ``c + R(pp − c)``; other cameras become :class:`~pfields.cameras.Warped`. Fields are
-    resampled (:func:`resample_field`) and up vectors rotated by ``R``.
+    ``c + R(pp − c)``; other cameras become [`Warped`][pfields.cameras.Warped]. Fields are
+    resampled ([`resample_field`][pfields.transforms._warps.resample_field]) and up vectors rotated by ``R``.
     """
 
     angle: float
@@ -208,7 +208,7 @@ class Homography(Transform):
     Notes
     -----
     Cameras become ``Warped(camera, matrix, width, height)`` (a Warped camera's
-    homography is composed). Fields are resampled by :func:`resample_field`: each
+    homography is composed). Fields are resampled by [`resample_field`][pfields.transforms._warps.resample_field]: each
     output pixel ``p`` looks up its source ``q = H⁻¹ p``; latitude is interpolated, up
     vectors are interpolated as vectors, pushed through the Jacobian of the map at
     ``q`` and renormalised. Images go through ``cv2.warpPerspective`` with the
@@ -366,7 +366,7 @@ def resample_field(
     smooth field ``f`` is at most ``(|f_xx| + |f_yy|)/8 + (|f_x| + |f_y|)/64`` (source
     pixels; bilinear remainder plus the quantisation, kept so the bound holds for both
     versions), multiplied for up vectors by the condition number of ``J``;
-    :func:`pfields.testing.assert_equivariant` uses this bound.
+    [`pfields.testing.assert_equivariant`][pfields.testing.assert_equivariant] uses this bound.
     """
     check_field(field)
     if len(field.shape) < 2:
