@@ -7,9 +7,9 @@
 
 from __future__ import annotations
 
-from .views import Interpolation, RenderMaps, View, render, render_maps
 from .samplers import PRESETS, samplable_models, sample_cameras
 from .synthetic import EYE_HEIGHT, synthetic_panorama
+from .views import Interpolation, RenderMaps, View, render, render_maps
 
 __all__ = [
     "EYE_HEIGHT",
