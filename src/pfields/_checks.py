@@ -3,7 +3,8 @@
 Private kernels trust their inputs; every public function calls these once. This module
 is the validation vocabulary of the core layer (numbers, sizes, arrays, masks, boxes,
 images, random generators); the checks of pfields' own types live beside the types
-([`pfields.cameras.check_camera`][pfields.cameras.check_camera], [`pfields.fields.check_field`][pfields.fields.check_field]).
+([`pfields.cameras.check_camera`][pfields.cameras.check_camera],
+[`pfields.fields.check_field`][pfields.fields.check_field]).
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """Vectorised marching squares: level-set segments of a scalar grid (private).
 
-Used by [`pfields.viz`][pfields.viz] (latitude contours) and [`pfields.applications`][pfields.applications]
+Used by [`pfields.viz`][pfields.viz] (latitude contours) and
+[`pfields.applications`][pfields.applications]
 (the horizon as the zero-latitude contour).
 """
 

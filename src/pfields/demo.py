@@ -1,10 +1,12 @@
 """The demo: views of the built-in panorama, their fields, and the cameras recovered.
 
 ``pfields demo [--out DIR]`` (or ``python -m pfields demo``) runs ``run_demo``:
-it renders views with several camera models from [`pfields.synthetic_panorama`][pfields.synthetic_panorama],
+it renders views with several camera models from
+[`pfields.synthetic_panorama`][pfields.synthetic_panorama],
 computes their exact Perspective Fields, perturbs them the way a network's prediction
 would be wrong (smooth noise and outliers), recovers each camera with
-[`pfields.calibrate`][pfields.calibrate], writes a contact sheet and prints true vs recovered parameters.
+[`pfields.calibrate`][pfields.calibrate], writes a contact sheet and prints true vs recovered
+parameters.
 """
 
 from __future__ import annotations

@@ -1,8 +1,11 @@
 """Evaluation of predicted field files against ground truth: the engine of ``pfields evaluate``.
 
-PRED and GT are two folders of ``.npz`` field files ([`pfields.save_field`][pfields.save_field]), matched by
-file name, or two files. Each pair gives [`pfields.field_errors`][pfields.field_errors]; the set is combined
-by [`pfields.aggregate`][pfields.aggregate] and rendered as the paper's table (Up and Latitude: mean,
+PRED and GT are two folders of ``.npz`` field files ([`pfields.save_field`][pfields.save_field]),
+matched by
+file name, or two files. Each pair gives [`pfields.field_errors`][pfields.field_errors]; the set is
+combined
+by [`pfields.aggregate`][pfields.aggregate] and rendered as the paper's table (Up and Latitude:
+mean,
 median, % below the threshold), as JSON or as CSV. A file that cannot be read, has no
 partner, does not match its partner's shape or has no valid pixel is recorded by name in
 the failures and skipped.
@@ -59,7 +62,7 @@ class Evaluation:
         return _table(self, threshold_deg)
 
     def to_json(self, threshold_deg: float, protocol: str) -> str:
-        """JSON: the protocol, the threshold and [`as_dict`][pfields.evaluation.Evaluation.as_dict]."""
+        """JSON: the protocol, the threshold and ``as_dict``."""
         return _json(self, threshold_deg, protocol)
 
     def to_csv(self) -> str:

@@ -1,8 +1,10 @@
 """The horizon and the vertical vanishing point, from a camera or from a field.
 
-- [`horizon_line`][pfields.horizon.horizon_line] and [`horizon_from_field`][pfields.horizon.horizon_from_field]: the horizon, the 0° latitude line,
+- [`horizon_line`][pfields.horizon.horizon_line] and
+  [`horizon_from_field`][pfields.horizon.horizon_from_field]: the horizon, the 0° latitude line,
   exactly from a camera or as the zero contour of a (predicted) field.
-- [`vertical_vanishing_point`][pfields.horizon.vertical_vanishing_point]: where the up lines meet (``K a / a_z`` for a pinhole).
+- [`vertical_vanishing_point`][pfields.horizon.vertical_vanishing_point]: where the up lines meet
+  (``K a / a_z`` for a pinhole).
 
 These are geometry of the operations layer: [`pfields.viz`][pfields.viz] draws them.
 """

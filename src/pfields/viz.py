@@ -1,6 +1,7 @@
 """Pictures of Perspective Fields, drawn with OpenCV (no matplotlib needed).
 
-[`draw_field`][pfields.viz.draw_field] makes the picture of the paper's figures: green Up arrows on a grid of
+[`draw_field`][pfields.viz.draw_field] makes the picture of the paper's figures: green Up arrows on
+a grid of
 valid pixels, the Latitude as a seismic colour overlay (blue below the horizon, white on
 it, red above) with contour lines every 10°, and the horizon (0°) emphasised.
 Every function takes ``uint8``, ``uint16`` or float images (float in ``[0, 1]``), grey or
@@ -288,7 +289,8 @@ def draw_field(
     color : (int, int, int), optional
         RGB of the arrows (default green).
     overlay_alpha : float, optional
-        Opacity in ``[0, 1]`` of the latitude colour overlay ([`latitude_colormap`][pfields.viz.latitude_colormap])
+        Opacity in ``[0, 1]`` of the latitude colour overlay
+        ([`latitude_colormap`][pfields.viz.latitude_colormap])
         over valid pixels; ``0`` draws no overlay. Invalid pixels keep the image.
     contour_levels_deg : sequence of float, optional
         Latitudes in degrees of the contour lines (default every 10° from −80° to 80°);
@@ -456,7 +458,8 @@ def contact_sheet(
     Parameters
     ----------
     images : sequence of array_like
-        Any images [`to_rgb8`][pfields.viz.to_rgb8] accepts, of any sizes; each is centred in a cell of
+        Any images [`to_rgb8`][pfields.viz.to_rgb8] accepts, of any sizes; each is centred in a cell
+        of
         the largest width and height.
     columns : int, optional
         Images per row; default ``ceil(sqrt(n))``.

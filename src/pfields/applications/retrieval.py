@@ -17,7 +17,8 @@ from ..transforms import resample_field
 
 __all__ = ["DEFAULT_ROTATIONS_DEG", "Ranking", "rank_by_apfd"]
 
-#: Default in-plane rotations tried by [`rank_by_apfd`][pfields.applications.retrieval.rank_by_apfd]: −30° … 30° every 5°.
+#: Default in-plane rotations tried by
+#: [`rank_by_apfd`][pfields.applications.retrieval.rank_by_apfd]: −30° … 30° every 5°.
 DEFAULT_ROTATIONS_DEG: tuple[float, ...] = tuple(float(v) for v in range(-30, 35, 5))
 
 
@@ -94,7 +95,8 @@ def rank_by_apfd(
     moved into the box, score by APFD ([`pfields.apfd`][pfields.apfd]) over the pixels valid in
     both, keep each sprite's best rotation and sort. A sprite turned by ``θ`` adds ``θ``
     to its camera's roll. The sprite's field is moved into the box by
-    [`pfields.transforms.resample_field`][pfields.transforms.resample_field] (bilinear, up vectors mapped by the
+    [`pfields.transforms.resample_field`][pfields.transforms.resample_field] (bilinear, up vectors
+    mapped by the
     Jacobian and renormalised; exact at pixel centres that map to pixel centres,
     otherwise the error of linear interpolation over one source pixel).
 

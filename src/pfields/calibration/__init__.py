@@ -1,10 +1,12 @@
 """Camera parameters from Perspective Fields.
 
-[`calibrate`][pfields.calibration.calibrate] fits a camera model (roll, pitch, focal, principal point and the model's
+[`calibrate`][pfields.calibration.calibrate] fits a camera model (roll, pitch, focal, principal
+point and the model's
 own parameters, e.g. ξ of the unified model) to a field by robust nonlinear least squares
 over a regular subsample of its pixels, from a closed-form start that needs no guess. The
 result carries the camera, the solver's report and a covariance scaled by the residual
-variance. [`perturb_field`][pfields.calibration.perturb_field] is the noise protocol of the benchmark.
+variance. [`perturb_field`][pfields.calibration.perturb_field] is the noise protocol of the
+benchmark.
 
 The modules:
 

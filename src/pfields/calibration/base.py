@@ -1,7 +1,9 @@
 """How [`calibrate`][pfields.calibrate] fits one camera model: the plugin interface.
 
-A [`ModelCalibration`][pfields.calibration.base.ModelCalibration] proposes starting points ([`candidates`][pfields.calibration.base.ModelCalibration.candidates])
-and computes residuals with their Jacobian ([`residuals`][pfields.calibration.base.ModelCalibration.residuals]). The
+A [`ModelCalibration`][pfields.calibration.base.ModelCalibration] proposes starting points
+([`candidates`][pfields.calibration.base.ModelCalibration.candidates])
+and computes residuals with their Jacobian
+([`residuals`][pfields.calibration.base.ModelCalibration.residuals]). The
 base class works for every model with focal lengths and a principal point, from the
 camera's own fields and a finite-difference Jacobian; a model's plugin module (here:
 ``pinhole``, ``unified``,
@@ -60,7 +62,8 @@ class ModelCalibration:
     model : type of IntrinsicCamera or None
         The model the plugin is for (None: any model).
     analytic : bool
-        True when [`residuals`][pfields.calibration.base.ModelCalibration.residuals] returns an analytic Jacobian.
+        True when [`residuals`][pfields.calibration.base.ModelCalibration.residuals] returns an
+        analytic Jacobian.
     """
 
     model: ClassVar[type[IntrinsicCamera] | None] = None
@@ -72,7 +75,8 @@ class ModelCalibration:
         """Residuals ``(2N,)`` at ``θ`` and, on request, their Jacobian ``(2N, P)``.
 
         Generic: the camera's own field at the samples (``generic_residuals``) and a
-        central-difference Jacobian ([`finite_difference_jacobian`][pfields.calibration.base.finite_difference_jacobian]).
+        central-difference Jacobian
+        ([`finite_difference_jacobian`][pfields.calibration.base.finite_difference_jacobian]).
         """
         value = generic_residuals(problem, samples, theta)
         if not jacobian:
@@ -90,7 +94,7 @@ class ModelCalibration:
         return generic_candidates(problem, samples, loss, scale)
 
     def vfov_gradient(self, problem: Problem, theta: F64) -> F64:
-        """``∂ vfov / ∂θ`` of the centred vfov ([`pfields.centered_vfov`][pfields.centered_vfov]), for its stderr.
+        """``∂ vfov / ∂θ`` of the centred vfov (``pfields.centered_vfov``), for its stderr.
 
         Generic: central differences of the camera's centred vfov.
         """

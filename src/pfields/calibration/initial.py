@@ -1,6 +1,7 @@
 """Initial guesses that need no prior: closed forms and the paper's heuristic.
 
-Every routine returns candidate parameter vectors; [`candidates`][pfields.calibration.ModelCalibration.candidates] collects them and
+Every routine returns candidate parameter vectors;
+[`candidates`][pfields.calibration.ModelCalibration.candidates] collects them and
 the caller keeps the one of lowest robust cost. All closed forms work in normalised
 pixel coordinates ``(x − W/2)/S, (y − H/2)/S`` with ``S = max(W, H)/2``, which keeps the
 linear systems well conditioned.

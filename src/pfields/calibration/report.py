@@ -18,9 +18,11 @@ def report(result: CalibrationResult) -> dict[str, Any]:
     -------
     dict
         ``success``, ``message``, ``model``, ``pixel_count``, ``cost``, ``iterations``,
-        ``elapsed_ms``, ``camera`` ([`pfields.dict_from_camera`][pfields.dict_from_camera]) and two dicts keyed
+        ``elapsed_ms``, ``camera`` ([`pfields.dict_from_camera`][pfields.dict_from_camera]) and two
+        dicts keyed
         alike, ``values`` and ``stderr``: ``roll_deg``, ``pitch_deg``, ``vfov_deg``
-        ([`pfields.centered_vfov`][pfields.centered_vfov]), ``focal`` (or ``fx``, ``fy``), ``cx``, ``cy``
+        ([`pfields.centered_vfov`][pfields.centered_vfov]), ``focal`` (or ``fx``, ``fy``), ``cx``,
+        ``cy``
         (pixels; stderr 0 when held fixed) and the model's own parameters; ``fixed``
         lists the names that were held fixed.
     """

@@ -51,7 +51,8 @@ class CalibrationResult:
         model, ...).
     stderr : dict of str to float
         Standard errors: ``roll``, ``pitch``, ``vfov`` (radians; the vfov of
-        [`pfields.centered_vfov`][pfields.centered_vfov]), ``focal`` or ``fx``, ``fy`` (pixels), ``cx``,
+        [`pfields.centered_vfov`][pfields.centered_vfov]), ``focal`` or ``fx``, ``fy`` (pixels),
+        ``cx``,
         ``cy`` (pixels, when estimated) and the model's own estimated parameters. They
         assume independent residuals; see ``docs/calibration.md`` for spatially
         correlated errors.
@@ -77,7 +78,7 @@ class CalibrationResult:
     elapsed: float
 
     def as_dict(self) -> dict[str, Any]:
-        """Every attribute as plain Python values (cameras as [`dict_from_camera`][pfields.calibration.result.dict_from_camera])."""
+        """Every attribute as plain Python values (cameras as ``dict_from_camera``)."""
         return {
             "camera": None if self.camera is None else dict_from_camera(self.camera),
             "success": self.success,

@@ -62,7 +62,7 @@ def calibration_for(model: type[Camera]) -> ModelCalibration:
 
 
 def calibratable_models() -> tuple[str, ...]:
-    """Registered models [`calibrate`][pfields.calibration.solve.calibrate] fits (those with focal lengths and a principal point)."""
+    """Registered models ``calibrate`` fits (those with focal lengths and a principal point)."""
     return tuple(n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera))
 
 
@@ -171,7 +171,8 @@ def calibrate(
         float32 or float64 (the fit runs in float64).
     model : str, optional
         The camera model to fit: any registered model with focal lengths and a principal
-        point ([`calibratable_models`][pfields.calibration.solve.calibratable_models]: ``"pinhole"``, ``"unified"``,
+        point ([`calibratable_models`][pfields.calibration.solve.calibratable_models]:
+        ``"pinhole"``, ``"unified"``,
         ``"equirectangular"``, ...). Default ``"pinhole"``.
     estimate : sequence of str, optional
         The model's own parameters to estimate (e.g. ``("xi",)`` for ``"unified"``);
@@ -236,7 +237,8 @@ def calibrate(
     ``pitch ∈ [−π/2, π/2]``), log focal, ``cx, cy`` and the model's own parameters
     (bounded by their domains).
 
-    Each model is fitted by its calibration plugin ([`calibration_for`][pfields.calibration.solve.calibration_for]): the
+    Each model is fitted by its calibration plugin
+    ([`calibration_for`][pfields.calibration.solve.calibration_for]): the
     pinhole, unified and equirectangular models have closed-form residuals and an
     analytic Jacobian (tested against the generic route and finite differences); any
     other model gets the generic plugin, whose residuals are the camera's own fields

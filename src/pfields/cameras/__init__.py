@@ -1,8 +1,10 @@
 """Camera models: intrinsics plus orientation to gravity, in pixel units.
 
 Every model has ``width``, ``height``, ``roll``, ``pitch``, ``project``, ``unproject``,
-``up_direction`` and ``replace``; see [`Camera`][pfields.cameras.Camera]. ``MODELS`` is the one registry
-of models (name → class); a new model is one module and one [`register_model`][pfields.cameras.register_model] line
+``up_direction`` and ``replace``; see [`Camera`][pfields.cameras.Camera]. ``MODELS`` is the one
+registry
+of models (name → class); a new model is one module and one
+[`register_model`][pfields.cameras.register_model] line
 below (``docs/architecture.md`` shows the steps).
 """
 

@@ -48,7 +48,8 @@ Array = NDArray[np.float64]
 #: Largest accepted ``|roll|`` in radians (rolls beyond ±π are allowed, e.g. after a flip).
 ROLL_LIMIT = 2 * math.pi
 
-#: The underscore methods of [`Camera`][pfields.cameras._base.Camera] that other layers of pfields may call.
+#: The underscore methods of [`Camera`][pfields.cameras._base.Camera] that other layers of pfields
+#: may call.
 MODEL_PROTOCOL = frozenset(
     {
         "_project_c",

@@ -79,7 +79,8 @@ def centered_vfov(camera: Camera) -> float:
     """Vertical field of view about the principal point, radians.
 
     The angle between the rays through ``(cx, cy − H/2)`` and ``(cx, cy + H/2)``, with
-    ``(cx, cy)`` the [`principal_point`][pfields.cameras._geometry.principal_point]: the pinhole's ``2·atan(H / (2 fy))``, the
+    ``(cx, cy)`` the [`principal_point`][pfields.cameras._geometry.principal_point]: the pinhole's
+    ``2·atan(H / (2 fy))``, the
     ``vfov`` of ``from_fov`` below 180° and ``H / fy`` for an equirectangular camera. This
     is the ``vfov`` whose standard error [`pfields.calibrate`][pfields.calibrate] reports.
 

@@ -1,7 +1,9 @@
 """The shared base of the models with focal lengths and a principal point.
 
-[`IntrinsicCamera`][pfields.cameras._intrinsic.IntrinsicCamera] validates ``width, height, fx, fy, cx, cy, roll, pitch`` and the
-model's own [`Parameter`][pfields.cameras._intrinsic.Parameter] values once, and implements what every such model shares:
+[`IntrinsicCamera`][pfields.cameras._intrinsic.IntrinsicCamera] validates
+``width, height, fx, fy, cx, cy, roll, pitch`` and the
+model's own [`Parameter`][pfields.cameras._intrinsic.Parameter] values once, and implements what
+every such model shares:
 crops and resizes (a principal-point shift and a scaling), flips and quarter turns for the
 models that declare the symmetry, the constructors from a field of view, and the
 declarations calibration and the samplers read.
@@ -37,10 +39,13 @@ class Parameter:
     low, high : float
         Closed domain of valid values (``±inf`` for none); checked on construction.
     default : float
-        Value when not given (e.g. by [`IntrinsicCamera.from_fov`][pfields.cameras._intrinsic.IntrinsicCamera.from_fov]) and when calibration
+        Value when not given (e.g. by
+        [`IntrinsicCamera.from_fov`][pfields.cameras._intrinsic.IntrinsicCamera.from_fov]) and when
+        calibration
         does not estimate the parameter.
     typical : (float, float)
-        Range that the camera samplers ([`pfields.sample_cameras`][pfields.sample_cameras]) and the test
+        Range that the camera samplers ([`pfields.sample_cameras`][pfields.sample_cameras]) and the
+        test
         strategies ([`pfields.testing.cameras`][pfields.testing.cameras]) draw from.
     starts : tuple of float
         Values calibration starts from when it estimates the parameter (default:
@@ -191,7 +196,8 @@ class IntrinsicCamera(Camera):
             Image size in pixels.
         vfov : float
             Twice the angle in radians between the optical axis and the rays through
-            ``(cx, cy ± H/2)``, in ``(0, max_vfov)`` ([`max_vfov`][pfields.cameras._intrinsic.IntrinsicCamera.max_vfov]; π for the
+            ``(cx, cy ± H/2)``, in ``(0, max_vfov)``
+            ([`max_vfov`][pfields.cameras._intrinsic.IntrinsicCamera.max_vfov]; π for the
             pinhole). The pinhole's ``fy = H / (2 tan(vfov/2))``.
         roll, pitch : float, optional
             Radians.
@@ -293,7 +299,7 @@ class IntrinsicCamera(Camera):
         cy: float,
         **parameters: float,
     ) -> C:
-        """A camera for the samplers and test strategies: [`from_fov`][pfields.cameras._intrinsic.IntrinsicCamera.from_fov] by default.
+        """A camera for the samplers and test strategies: ``from_fov`` by default.
 
         Models narrow it where a field of view alone leaves them outside their useful
         domain (an equirectangular view keeps at most 360° of longitude).

@@ -26,7 +26,8 @@ T = TypeVar("T", bound=type[Camera])
 
 _MODELS: dict[str, type[Camera]] = {}
 
-#: Every registered camera model: name → class (read-only; see [`register_model`][pfields.cameras._registry.register_model]).
+#: Every registered camera model: name → class (read-only; see
+#: [`register_model`][pfields.cameras._registry.register_model]).
 MODELS: Mapping[str, type[Camera]] = types.MappingProxyType(_MODELS)
 
 
@@ -91,7 +92,8 @@ def dict_from_camera(camera: Camera) -> dict[str, Any]:
     Returns
     -------
     dict
-        Plain Python values; [`camera_from_dict`][pfields.cameras._registry.camera_from_dict] inverts it exactly.
+        Plain Python values; [`camera_from_dict`][pfields.cameras._registry.camera_from_dict]
+        inverts it exactly.
     """
     check_camera(camera)
     out: dict[str, Any] = {"model": camera.model}
@@ -101,7 +103,7 @@ def dict_from_camera(camera: Camera) -> dict[str, Any]:
 
 
 def camera_from_dict(data: Mapping[str, Any]) -> Camera:
-    """Rebuild a camera from [`dict_from_camera`][pfields.cameras._registry.dict_from_camera]'s output.
+    """Rebuild a camera from ``dict_from_camera``'s output.
 
     Raises
     ------

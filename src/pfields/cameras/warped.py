@@ -33,7 +33,8 @@ class Warped(Camera):
 
     Notes
     -----
-    Roll and pitch are the base camera's; [`replace`][pfields.cameras.warped.Warped.replace] with ``roll`` or ``pitch``
+    Roll and pitch are the base camera's; [`replace`][pfields.cameras.warped.Warped.replace] with
+    ``roll`` or ``pitch``
     changes them on the base.
     """
 

@@ -1,4 +1,4 @@
-"""``pfields dataset``: training pairs from panoramas (the job is [`pfields.dataset`][pfields.dataset])."""
+"""``pfields dataset``: training pairs from panoramas (the job is ``pfields.dataset``)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``pfields evaluate PRED GT``: the paper's error table (the engine is [`pfields.evaluation`][pfields.evaluation]).
+"""``pfields evaluate PRED GT``: the paper's error table (the engine is ``pfields.evaluation``).
 
 Exit status 0, 1 when some files failed (each reported by name on stderr), 2 for bad
 arguments.

@@ -29,7 +29,8 @@ class DatasetConfig:
     width, height : int
         View size in pixels.
     model : str
-        Camera model of the views: a registered model [`pfields.sample_cameras`][pfields.sample_cameras] can
+        Camera model of the views: a registered model
+        [`pfields.sample_cameras`][pfields.sample_cameras] can
         draw (default ``"pinhole"``).
     preset : {"training", "stanford2d3d", "tartanair"}
         Camera distribution (``pfields.panorama.PRESETS``).

@@ -103,7 +103,9 @@ def vector_from_camera(camera: Pinhole) -> NDArray[np.float64]:
     -------
     vector : ndarray, shape (8,)
         ``[w, h, fx, fy, cx − 0.5, cy − 0.5, 0, 0]`` (float64). Roll and pitch are not
-        part of it: use [`gravity_from_roll_pitch`][pfields.interop.geocalib.gravity_from_roll_pitch] or ``camera.roll``/``camera.pitch``.
+        part of it: use
+        [`gravity_from_roll_pitch`][pfields.interop.geocalib.gravity_from_roll_pitch] or
+        ``camera.roll``/``camera.pitch``.
     """
     if not isinstance(camera, Pinhole):
         raise InvalidTypeError(

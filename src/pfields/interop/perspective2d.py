@@ -20,9 +20,11 @@ Conventions of ``jinlinyi/PerspectiveFields`` (read from ``perspective2d/utils/p
 **Their latitude ground truth is not sampled at pixel centres.** ``get_lat_general`` samples
 ``x − cx ∈ linspace(−cx, W − cx, W)`` and ``y − cy ∈ linspace(−cy, H − cy, H)``, i.e. the
 points ``(j·W/(W−1), i·H/(H−1))``, from edge to edge, while their up vectors (and every
-pfields field) use the centres ``(j + 0.5, i + 0.5)``. [`latitude_grid`][pfields.interop.perspective2d.latitude_grid] gives their
+pfields field) use the centres ``(j + 0.5, i + 0.5)``.
+[`latitude_grid`][pfields.interop.perspective2d.latitude_grid] gives their
 points, so ``perspective_at(camera, latitude_grid(W, H))`` reproduces their latitude maps and
-[`ground_truth_field`][pfields.interop.perspective2d.ground_truth_field] their whole ground truth. On small images the two samplings differ
+[`ground_truth_field`][pfields.interop.perspective2d.ground_truth_field] their whole ground truth.
+On small images the two samplings differ
 by up to about one degree (half a pixel of latitude at the image edges).
 """
 
@@ -55,7 +57,7 @@ FloatArray = NDArray[np.floating[Any]]
 
 @dataclasses.dataclass(frozen=True)
 class CameraParams:
-    """A pinhole camera in PerspectiveFields' parameters (see [`params_from_camera`][pfields.interop.perspective2d.params_from_camera]).
+    """A pinhole camera in PerspectiveFields' parameters (see ``params_from_camera``).
 
     Attributes
     ----------
@@ -110,7 +112,8 @@ def camera_from_params(
         Degrees (their ``roll`` and ``pitch``/``elevation``; same signs as pfields').
     rel_focal, vfov_deg, general_vfov_deg : float
         Exactly one of: the focal length over the image height; the vfov
-        ``2·atan(H / (2 f))`` in degrees; FoV* in degrees (see [`pfields.general_vfov`][pfields.general_vfov]).
+        ``2·atan(H / (2 f))`` in degrees; FoV* in degrees (see
+        [`pfields.general_vfov`][pfields.general_vfov]).
     rel_cx, rel_cy : float, optional
         ``cx / W − 0.5`` and ``cy / H − 0.5``; default a centred principal point.
 
@@ -270,7 +273,8 @@ def ground_truth_field(camera: Camera, *, dtype: DTypeLike = np.float64) -> Pers
     -------
     PerspectiveField, shape (H, W)
         Up vectors at pixel centres (as their ``get_up_general``) and latitudes at
-        [`latitude_grid`][pfields.interop.perspective2d.latitude_grid] (as their ``get_lat_general``); valid where both are.
+        [`latitude_grid`][pfields.interop.perspective2d.latitude_grid] (as their
+        ``get_lat_general``); valid where both are.
     """
     field = perspective_field(camera, dtype=dtype)
     latitude = perspective_at(camera, latitude_grid(camera.width, camera.height, dtype))
@@ -313,7 +317,7 @@ def field_from_prediction(gravity: ArrayLike, latitude_deg: ArrayLike) -> Perspe
 
 
 def prediction_from_field(field: PerspectiveField) -> tuple[FloatArray, FloatArray]:
-    """PerspectiveFields' output arrays from a field: the inverse of [`field_from_prediction`][pfields.interop.perspective2d.field_from_prediction].
+    """PerspectiveFields' output arrays from a field: the inverse of ``field_from_prediction``.
 
     Parameters
     ----------

@@ -64,7 +64,8 @@ def camera_from_e2p(
         ``cx = W/2``, ``cy = H/2``, ``roll = in_rot``, ``pitch = v`` (radians).
     yaw : float
         ``u`` in radians: render with ``pfields.render(pano, camera, yaw=yaw)`` (or use
-        [`pfields.cameras.camera_from_world`][pfields.cameras.camera_from_world]) to look the same way.
+        [`pfields.cameras.camera_from_world`][pfields.cameras.camera_from_world]) to look the same
+        way.
 
     Examples
     --------

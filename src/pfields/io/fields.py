@@ -2,7 +2,8 @@
 
 A field file holds the arrays ``up (H, W, 2)``, ``latitude (H, W)``, ``valid (H, W)``
 and ``metadata``, a JSON string with the conventions id, the units, the pfields version
-and, when known, the camera ([`pfields.cameras.dict_from_camera`][pfields.cameras.dict_from_camera]). Loading checks
+and, when known, the camera
+([`pfields.cameras.dict_from_camera`][pfields.cameras.dict_from_camera]). Loading checks
 all of it; nothing is silently reinterpreted.
 """
 

@@ -13,7 +13,7 @@ __all__ = ["CameraErrors", "camera_errors"]
 
 @dataclasses.dataclass(frozen=True)
 class CameraErrors:
-    """Absolute errors of a predicted camera (see [`camera_errors`][pfields.metrics.cameras.camera_errors]).
+    """Absolute errors of a predicted camera (see ``camera_errors``).
 
     Attributes
     ----------
@@ -65,7 +65,8 @@ def camera_errors(pred: Camera, gt: Camera) -> CameraErrors:
     Raises
     ------
     InvalidInputError
-        When [`general_vfov`][pfields.metrics.cameras.general_vfov] or the principal point is undefined for a camera.
+        When [`general_vfov`][pfields.metrics.cameras.general_vfov] or the principal point is
+        undefined for a camera.
 
     Notes
     -----

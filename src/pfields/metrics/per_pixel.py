@@ -175,7 +175,8 @@ def apfd(
     Returns
     -------
     float
-        The mean of [`pfd`][pfields.metrics.per_pixel.pfd] over the pixels valid in both fields and inside
+        The mean of [`pfd`][pfields.metrics.per_pixel.pfd] over the pixels valid in both fields and
+        inside
         ``mask``, in radians (computed in float64).
 
     Raises

@@ -44,7 +44,7 @@ def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
 
 @dataclasses.dataclass(frozen=True)
 class FieldErrors:
-    """Errors of one predicted field against its ground truth (see [`field_errors`][pfields.metrics.summaries.field_errors]).
+    """Errors of one predicted field against its ground truth (see ``field_errors``).
 
     Attributes
     ----------
@@ -61,7 +61,8 @@ class FieldErrors:
         The threshold of ``up_within`` and ``latitude_within``, degrees.
     up_errors, latitude_errors : ndarray, shape (pixel_count,)
         The per-pixel errors in radians (float64, read-only), kept so that
-        [`aggregate`][pfields.metrics.summaries.aggregate] can pool pixels. They take no part in ``==``.
+        [`aggregate`][pfields.metrics.summaries.aggregate] can pool pixels. They take no part in
+        ``==``.
     """
 
     up_mean_deg: float
@@ -151,7 +152,8 @@ class ErrorSummary:
     up_mean_deg, up_median_deg, up_within, latitude_mean_deg, latitude_median_deg, \
 latitude_within : float
         The six numbers of the paper's table; what each one aggregates depends on
-        ``protocol`` (see [`aggregate`][pfields.metrics.summaries.aggregate]). Fractions are in ``[0, 1]``.
+        ``protocol`` (see [`aggregate`][pfields.metrics.summaries.aggregate]). Fractions are in
+        ``[0, 1]``.
     images : int
         Number of images aggregated.
     pixel_count : int

@@ -1,6 +1,7 @@
 """Panoramas: views any camera sees of them, camera samplers, and a procedural scene.
 
-- ``views``: [`render`][pfields.panorama.render], [`render_maps`][pfields.panorama.render_maps], [`View`][pfields.panorama.View];
+- ``views``: [`render`][pfields.panorama.render], [`render_maps`][pfields.panorama.render_maps],
+  [`View`][pfields.panorama.View];
 - ``samplers``: [`sample_cameras`][pfields.panorama.sample_cameras] and the paper's ``PRESETS``;
 - ``synthetic``: [`synthetic_panorama`][pfields.panorama.synthetic_panorama].
 """

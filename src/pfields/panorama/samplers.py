@@ -36,7 +36,7 @@ PRESETS: dict[str, dict[str, tuple[float, float]]] = {
 
 
 def samplable_models() -> tuple[str, ...]:
-    """Registered models [`sample_cameras`][pfields.panorama.samplers.sample_cameras] can draw (those built from a field of view)."""
+    """Registered models ``sample_cameras`` can draw (those built from a field of view)."""
     return tuple(n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera))
 
 
@@ -82,9 +82,11 @@ def sample_cameras(
     rng : numpy.random.Generator or int or None, optional
         Random source (an int seeds ``numpy.random.default_rng``).
     model : str, optional
-        A registered model built from a field of view ([`samplable_models`][pfields.panorama.samplers.samplable_models]:
+        A registered model built from a field of view
+        ([`samplable_models`][pfields.panorama.samplers.samplable_models]:
         ``"pinhole"``, ``"unified"``, ``"equirectangular"``, ...). Cameras have square
-        pixels and the drawn centred vfov ([`pfields.IntrinsicCamera.sample`][pfields.cameras.IntrinsicCamera.sample]; an
+        pixels and the drawn centred vfov
+        ([`pfields.IntrinsicCamera.sample`][pfields.cameras.IntrinsicCamera.sample]; an
         equirectangular view spans ``vfov`` vertically, ``f = H / vfov``).
     preset : {"training", "stanford2d3d", "tartanair"}, optional
         The paper's distributions (``PRESETS``); default ``"training"``: roll

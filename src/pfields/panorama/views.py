@@ -8,7 +8,8 @@ Geometry (``docs/conventions.md``, ``pfields.cameras.rotation``): world x right,
 (along gravity), z forward. ``R = camera_from_world(roll, pitch, yaw)`` takes world directions
 to camera directions, so a view pixel with unit camera ray ``r`` looks along the world
 direction ``d = Rᵀ r``, whose panorama longitude is ``atan2(dx, dz)`` and latitude
-``asin(−dy)``. The panorama is [`pfields.Equirectangular.panorama`][pfields.cameras.Equirectangular.panorama] ``(W, H)``:
+``asin(−dy)``. The panorama is
+[`pfields.Equirectangular.panorama`][pfields.cameras.Equirectangular.panorama] ``(W, H)``:
 column 0 starts at longitude −π, row 0 at the zenith, so ``d`` lands at
 ``x = W/2 + W·lon/2π``, ``y = H/2 − H·lat/π`` (pixel centres at ``+0.5``).
 """
@@ -75,8 +76,10 @@ class View:
 class RenderMaps:
     """Reusable lookup tables from view pixels to panorama pixels.
 
-    Build with [`render_maps`][pfields.panorama.views.render_maps]; apply to any panorama of ``panorama_shape`` with
-    [`apply`][pfields.panorama.views.RenderMaps.apply]. Building the tables is most of the cost of a new view; applying them is
+    Build with [`render_maps`][pfields.panorama.views.render_maps]; apply to any panorama of
+    ``panorama_shape`` with
+    [`apply`][pfields.panorama.views.RenderMaps.apply]. Building the tables is most of the cost of a
+    new view; applying them is
     one ``cv2.remap``.
 
     Attributes
@@ -256,7 +259,8 @@ def render(
     Parameters
     ----------
     panorama : ndarray, shape (H, W) or (H, W, C)
-        360° × 180° equirectangular image ([`pfields.Equirectangular.panorama`][pfields.cameras.Equirectangular.panorama]:
+        360° × 180° equirectangular image
+        ([`pfields.Equirectangular.panorama`][pfields.cameras.Equirectangular.panorama]:
         column 0 at longitude −π, row 0 at the zenith); uint8, uint16, float32 or
         float64, any number of channels. Usually ``W = 2H``; ``H ≥ 4``.
     camera : Camera
@@ -285,7 +289,8 @@ def render(
     through the zenith and nadir (exact for even ``W``; odd ``W`` is off by half a column
     in those rows). Only samples within 1.5 rows of a pole use them: they are remapped
     from two small strips, the rest straight from the panorama (no copy of it).
-    See [`render_maps`][pfields.panorama.views.render_maps] for the maps and their precision; to render many panoramas
+    See [`render_maps`][pfields.panorama.views.render_maps] for the maps and their precision; to
+    render many panoramas
     of one size from one camera, build the maps once.
 
     Examples

@@ -297,7 +297,8 @@ def assert_equivariant(
     ----------
     transform : Transform or TransformFactory
         A transform (bound to the camera's size, or unbound), or a factory drawn by
-        [`pfields.testing.transforms`][pfields.testing.transforms], which is built for the camera's size.
+        [`pfields.testing.transforms`][pfields.testing.transforms], which is built for the camera's
+        size.
     camera : Camera
         Camera of the input image.
     atol : float, optional

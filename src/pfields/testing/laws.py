@@ -4,12 +4,14 @@ Each ``check_*`` function draws cameras of one registered model with
 [`cameras`][pfields.testing.cameras] and raises ``AssertionError`` (with hypothesis' shrunk
 counter-example) when a law fails. pfields runs them for every model in
 ``pfields.cameras.MODELS`` (``tests/cameras/test_laws.py``), so a new model is tested
-by being registered; a model defined elsewhere runs them with [`check_model`][pfields.testing.laws.check_model].
+by being registered; a model defined elsewhere runs them with
+[`check_model`][pfields.testing.laws.check_model].
 
 Tolerances (float64): round trips 1e-8 of the image size in pixels and 1e-9 rad on rays;
 fields: unit up vectors to 1e-12, the analytic and finite-difference routes to 1e-8 rad
 (1e-6 through a homography), float32 to 2e-5 rad; exact transforms to 1e-9 rad and
-resampling ones to [`equivariance_tolerance`][pfields.testing.equivariance_tolerance]; clean calibration
+resampling ones to [`equivariance_tolerance`][pfields.testing.equivariance_tolerance]; clean
+calibration
 to 1e-7 rad on the recovered field.
 """
 

@@ -26,12 +26,13 @@ __all__ = [
     "transforms",
 ]
 
-#: The name [`cameras`][pfields.testing.strategies.cameras] takes for "a registered model seen through a mild homography".
+#: The name [`cameras`][pfields.testing.strategies.cameras] takes for "a registered model seen
+#: through a mild homography".
 WARPED = Warped.model
 
 
 def drawable_models() -> tuple[str, ...]:
-    """Registered models [`cameras`][pfields.testing.strategies.cameras] draws by default (those built from a field of view)."""
+    """Registered models ``cameras`` draws by default (those built from a field of view)."""
     return tuple(n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera))
 
 
@@ -119,13 +120,15 @@ def cameras(
     models : sequence of str, optional
         Model names (``pfields.cameras.MODELS``) to draw from (shrinks toward the
         first); default every registered model built from a field of view
-        ([`drawable_models`][pfields.testing.strategies.drawable_models]). ``"warped"`` draws one of the listed (or, alone, of
+        ([`drawable_models`][pfields.testing.strategies.drawable_models]). ``"warped"`` draws one of
+        the listed (or, alone, of
         every) such model through a mild homography of the same size (``pfields.Warped``).
     min_size, max_size : int
         Range of width and height in pixels.
     roll, pitch, vfov : (float, float)
         Ranges in radians. ``vfov`` is the centred vertical field of view
-        ([`pfields.IntrinsicCamera.sample`][pfields.cameras.IntrinsicCamera.sample]; an equirectangular view may be made
+        ([`pfields.IntrinsicCamera.sample`][pfields.cameras.IntrinsicCamera.sample]; an
+        equirectangular view may be made
         narrower so that it spans at most 360° of longitude with square pixels).
     principal_point : (float, float)
         Offset of the principal point from the image centre, as a fraction of the size.
@@ -300,7 +303,8 @@ def homographies(
     return st.lists(offset, min_size=8, max_size=8).map(lambda o: _corner_homography(w, h, o))
 
 
-#: Transform kinds [`transforms`][pfields.testing.strategies.transforms] draws from ("compose": a sequence of the others).
+#: Transform kinds [`transforms`][pfields.testing.strategies.transforms] draws from ("compose": a
+#: sequence of the others).
 TRANSFORM_KINDS = (
     "crop",
     "hflip",
@@ -317,8 +321,10 @@ _EXACT_KINDS = ("crop", "hflip", "vflip", "rot90")
 class TransformFactory:
     """A transform described relative to the image size, built by calling it.
 
-    ``factory(width, height)`` returns the [`pfields.transforms.Transform`][pfields.transforms.Transform] bound
-    to that input size. [`transforms`][pfields.testing.strategies.transforms] draws these when no size is given, so a
+    ``factory(width, height)`` returns the
+    [`pfields.transforms.Transform`][pfields.transforms.Transform] bound
+    to that input size. [`transforms`][pfields.testing.strategies.transforms] draws these when no
+    size is given, so a
     transform and a camera can be drawn independently;
     [`assert_equivariant`][pfields.testing.assert_equivariant] accepts them.
 
@@ -430,8 +436,10 @@ def transforms(
         by up to 15 % of the size) and "compose" (2 to ``max_steps`` steps of the other
         listed kinds, or of all when "compose" is alone). Shrinks toward the first kind.
     width, height : int, optional
-        Input size. Given: draws [`pfields.transforms.Transform`][pfields.transforms.Transform] objects bound to
-        it. Omitted: draws [`TransformFactory`][pfields.testing.strategies.TransformFactory] objects — transforms described
+        Input size. Given: draws [`pfields.transforms.Transform`][pfields.transforms.Transform]
+        objects bound to
+        it. Omitted: draws [`TransformFactory`][pfields.testing.strategies.TransformFactory] objects
+        — transforms described
         relative to the image size, built by ``factory(width, height)`` — so that a
         transform can be drawn independently of the camera it is applied to
         (``assert_equivariant(factory, camera)`` builds it for the camera's size).

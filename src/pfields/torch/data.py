@@ -1,9 +1,13 @@
 """Training data: random views of panoramas with their exact Perspective Fields.
 
-[`PanoramaViews`][pfields.torch.data.PanoramaViews] is a map-style ``torch.utils.data.Dataset``: item ``i`` draws a camera
-from the paper's training distribution ([`pfields.sample_cameras`][pfields.sample_cameras]), a yaw, renders the
-view ([`pfields.render`][pfields.render]), computes the exact field ([`pfields.perspective_field`][pfields.perspective_field])
-and optionally applies one of the paper's augmentations from [`pfields.transforms`][pfields.transforms], which
+[`PanoramaViews`][pfields.torch.data.PanoramaViews] is a map-style ``torch.utils.data.Dataset``:
+item ``i`` draws a camera
+from the paper's training distribution ([`pfields.sample_cameras`][pfields.sample_cameras]), a yaw,
+renders the
+view ([`pfields.render`][pfields.render]), computes the exact field
+([`pfields.perspective_field`][pfields.perspective_field])
+and optionally applies one of the paper's augmentations from
+[`pfields.transforms`][pfields.transforms], which
 move the image, the field and the camera together. Items are deterministic in
 ``(seed, i)``, so a DataLoader with workers gives the same data as one without.
 """
@@ -40,13 +44,15 @@ class PanoramaViews(Dataset[dict[str, Tensor]]):
     Parameters
     ----------
     panoramas : sequence of ndarray, each shape (H, 2H, 3)
-        ``uint8`` equirectangular panoramas (e.g. [`pfields.synthetic_panorama`][pfields.synthetic_panorama]).
+        ``uint8`` equirectangular panoramas (e.g.
+        [`pfields.synthetic_panorama`][pfields.synthetic_panorama]).
     length : int
         Number of items.
     width, height : int, optional
         View size in pixels (the network input; multiples of 32 for PerspectiveNet).
     preset : str, optional
-        Camera distribution of [`pfields.sample_cameras`][pfields.sample_cameras] (``"training"``: roll
+        Camera distribution of [`pfields.sample_cameras`][pfields.sample_cameras] (``"training"``:
+        roll
         U[−45°, 45°], pitch U[−90°, 90°], vfov U[30°, 120°]).
     augment : callable, optional
         ``augment(rng, width, height)`` returns a transform of the same output size (e.g.
@@ -62,8 +68,10 @@ class PanoramaViews(Dataset[dict[str, Tensor]]):
     Each item is a dict of tensors: ``"image"`` ``(3, H, W)`` float32 BGR on 0–255,
     ``"up"`` ``(H, W, 2)`` and ``"latitude"`` ``(H, W)`` float32 (radians; NaN where the
     field is not valid or the panorama is not seen), ``"params"`` ``(5,)`` ParamNet targets
-    ([`pfields.torch.param_targets`][pfields.torch.param_targets]) and ``"index"``. The default collate function
-    stacks them; [`pfields.torch.perspective_loss`][pfields.torch.perspective_loss] takes ``(batch["up"],
+    ([`pfields.torch.param_targets`][pfields.torch.param_targets]) and ``"index"``. The default
+    collate function
+    stacks them; [`pfields.torch.perspective_loss`][pfields.torch.perspective_loss] takes
+    ``(batch["up"],
     batch["latitude"])`` as its target.
     """
 

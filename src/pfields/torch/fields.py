@@ -1,9 +1,11 @@
 """Differentiable Perspective Fields in torch: the pinhole closed form and finite differences.
 
-Both functions follow [`pfields.conventions`][pfields.conventions] exactly: pixel ``(i, j)`` is sampled at its
+Both functions follow [`pfields.conventions`][pfields.conventions] exactly: pixel ``(i, j)`` is
+sampled at its
 centre ``(j + 0.5, i + 0.5)``, world up in the camera frame is
 ``a = (-sin r cos p, -cos r cos p, sin p)``, up vectors are unit 2-vectors in pixel axes (x
-right, y down) and latitudes are radians. They agree with [`pfields.perspective_field`][pfields.perspective_field]
+right, y down) and latitudes are radians. They agree with
+[`pfields.perspective_field`][pfields.perspective_field]
 to ~1e-10 rad in float64 (tests pin it) and are differentiable in every camera parameter.
 """
 
@@ -29,7 +31,8 @@ __all__ = [
 
 Projection = Callable[[Tensor], Tensor]
 
-#: Angular step (radians) of the central difference of [`perspective_field_generic`][pfields.torch.fields.perspective_field_generic].
+#: Angular step (radians) of the central difference of
+#: [`perspective_field_generic`][pfields.torch.fields.perspective_field_generic].
 FINITE_DIFFERENCE_STEP = 1e-5
 
 
@@ -110,7 +113,8 @@ def perspective_field(params: Tensor, *, height: int, width: int) -> tuple[Tenso
     With ``xn = (x − cx)/fx``, ``yn = (y − cy)/fy`` and ``a`` the world up,
     ``u ∝ (fx (ax − xn az), fy (ay − yn az))`` (toward the vertical vanishing point ``K a``)
     and ``φ = atan2(q·a, ‖q × a‖)`` with ``q = (xn, yn, 1)`` — the formulas of
-    [`pfields.perspective_field`][pfields.perspective_field], written with broadcasting so that autograd sees them.
+    [`pfields.perspective_field`][pfields.perspective_field], written with broadcasting so that
+    autograd sees them.
 
     Examples
     --------
@@ -159,7 +163,8 @@ def params_from_camera(camera: Pinhole, *, dtype: torch.dtype = torch.float64) -
     Returns
     -------
     Tensor, shape (6,)
-        For [`perspective_field`][pfields.torch.fields.perspective_field] (with ``height=camera.height, width=camera.width``).
+        For [`perspective_field`][pfields.torch.fields.perspective_field] (with
+        ``height=camera.height, width=camera.width``).
     """
     if not isinstance(camera, Pinhole):
         raise InvalidTypeError(f"camera must be a pfields Pinhole; got {type(camera).__name__}")
@@ -245,7 +250,8 @@ def unified_projection(
     Returns
     -------
     project, unproject : callable
-        As in [`pinhole_projection`][pfields.torch.fields.pinhole_projection]; ``x = fx·sx/(sz + ξ) + cx`` for unit rays ``s`` and
+        As in [`pinhole_projection`][pfields.torch.fields.pinhole_projection];
+        ``x = fx·sx/(sz + ξ) + cx`` for unit rays ``s`` and
         the closed-form lift ``λ = (ξ + √(1 + (1−ξ²) r²)) / (1 + r²)`` back. Pixels the model
         cannot unproject give NaN rays.
     """
@@ -293,7 +299,8 @@ def perspective_field_generic(
     ----------
     project : callable
         ``rays (..., H, W, 3) -> xy (..., H, W, 2)``, differentiable torch code (e.g. from
-        [`pinhole_projection`][pfields.torch.fields.pinhole_projection] or [`unified_projection`][pfields.torch.fields.unified_projection]).
+        [`pinhole_projection`][pfields.torch.fields.pinhole_projection] or
+        [`unified_projection`][pfields.torch.fields.unified_projection]).
     unproject : callable
         ``xy (H, W, 2) -> unit rays (..., H, W, 3)``.
     roll, pitch : Tensor or float, shape (...)

@@ -1,11 +1,14 @@
 """Training losses of the PerspectiveFields networks.
 
-- [`perspective_loss`][pfields.torch.losses.perspective_loss]: the paper's cross-entropy over the up bins (72 + the invalid
+- [`perspective_loss`][pfields.torch.losses.perspective_loss]: the paper's cross-entropy over the up
+  bins (72 + the invalid
   class, which is ignored) and the latitude bins (180; pixels without a latitude ignored).
-- [`perspective_regression_loss`][pfields.torch.losses.perspective_regression_loss]: the regression variant of the ParamNet versions, the
+- [`perspective_regression_loss`][pfields.torch.losses.perspective_regression_loss]: the regression
+  variant of the ParamNet versions, the
   squared error of unit up vectors plus that of ``sin(latitude)`` over valid pixels (the
   official heads add a multi-scale gradient term, which is not reproduced here).
-- [`param_loss`][pfields.torch.losses.param_loss]: ParamNet's L1 on ``(roll, pitch, vfov)/90°`` and ``(rel_cx, rel_cy)``.
+- [`param_loss`][pfields.torch.losses.param_loss]: ParamNet's L1 on ``(roll, pitch, vfov)/90°`` and
+  ``(rel_cx, rel_cy)``.
 """
 
 from __future__ import annotations
@@ -105,7 +108,8 @@ def perspective_loss(
     latitude_logits : Tensor, shape (B, 180, H, W)
         Scores of the latitude head.
     target : PerspectiveField, sequence of PerspectiveField, or (Tensor, Tensor)
-        Ground truth at the logits' resolution (see [`field_targets`][pfields.torch.losses.field_targets]).
+        Ground truth at the logits' resolution (see
+        [`field_targets`][pfields.torch.losses.field_targets]).
     up_weight, latitude_weight : float, optional
         Weights of the two terms (1 and 1 in the official configs).
 

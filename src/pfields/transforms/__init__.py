@@ -4,9 +4,12 @@ Every transform has ``.image(img)``, ``.field(field)``, ``.camera(cam)``, ``.poi
 its 3×3 ``.matrix`` (input to output pixel coordinates, pixel centres at ``+0.5``), its
 ``.output_size`` and ``.inverse()``. The law they obey (tested with hypothesis):
 ``t.field(perspective_field(cam)) ≈ perspective_field(t.camera(cam))`` — to float
-precision for the exact transforms ([`Crop`][pfields.transforms.Crop], [`HFlip`][pfields.transforms.HFlip], [`VFlip`][pfields.transforms.VFlip],
-[`Rot90`][pfields.transforms.Rot90]), to the interpolation accuracy of [`resample_field`][pfields.transforms.resample_field] for the
-resampling ones ([`Resize`][pfields.transforms.Resize], [`Rotate`][pfields.transforms.Rotate], [`Homography`][pfields.transforms.Homography]).
+precision for the exact transforms ([`Crop`][pfields.transforms.Crop],
+[`HFlip`][pfields.transforms.HFlip], [`VFlip`][pfields.transforms.VFlip],
+[`Rot90`][pfields.transforms.Rot90]), to the interpolation accuracy of
+[`resample_field`][pfields.transforms.resample_field] for the
+resampling ones ([`Resize`][pfields.transforms.Resize], [`Rotate`][pfields.transforms.Rotate],
+[`Homography`][pfields.transforms.Homography]).
 
 Examples
 --------

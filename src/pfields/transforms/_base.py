@@ -38,9 +38,11 @@ class Transform(abc.ABC):
 
     Every transform maps pixel coordinates of its input image (pfields convention:
     pixel centres at ``+0.5``, the image is ``[0, W] × [0, H]``) to those of its output
-    image by the 3×3 [`matrix`][pfields.transforms._base.Transform.matrix]. Transforms whose matrix or output size depend on
+    image by the 3×3 [`matrix`][pfields.transforms._base.Transform.matrix]. Transforms whose matrix
+    or output size depend on
     the input size (flips, rotations by 90°, resizes, rotations about the centre) learn
-    it from the image, field or camera they are applied to, or from [`bind`][pfields.transforms._base.Transform.bind].
+    it from the image, field or camera they are applied to, or from
+    [`bind`][pfields.transforms._base.Transform.bind].
 
     Attributes
     ----------

@@ -62,7 +62,8 @@ class Resize(Transform):
     Cameras follow their model's resize rule (models with focal lengths and a principal
     point keep their model: ``fx, cx`` scale by ``sx`` and ``fy, cy`` by ``sy``); others
     compose the scaling as a [`Warped`][pfields.cameras.Warped] camera. Fields are resampled as in
-    [`resample_field`][pfields.transforms._warps.resample_field]; with ``J = diag(sx, sy)`` up vectors become
+    [`resample_field`][pfields.transforms._warps.resample_field]; with ``J = diag(sx, sy)`` up
+    vectors become
     ``normalize(diag(sx, sy)·u)``. Images go through ``cv2.resize``, whose
     source positions ``(j + 0.5)/sx − 0.5`` (OpenCV pixels) are exactly this map;
     pixels near the edge are replicated (``border`` does not apply).
@@ -118,7 +119,8 @@ class Rotate(Transform):
     ----------
     angle : float
         Radians; ``> 0`` turns the content counter-clockwise on screen, like
-        [`Rot90`][pfields.transforms.Rot90] (``Rotate(π/2)`` about the centre of a square image is ``Rot90(1)``).
+        [`Rot90`][pfields.transforms.Rot90] (``Rotate(π/2)`` about the centre of a square image is
+        ``Rot90(1)``).
     center : (float, float), optional
         Pixel coordinates of the fixed point; default the image centre ``(W/2, H/2)``.
 
@@ -128,7 +130,8 @@ class Rotate(Transform):
     has the input's size. Cameras follow their model's rotation rule: a pinhole camera
     with ``fx == fy`` stays a pinhole with ``roll + θ`` and principal point
     ``c + R(pp − c)``; other cameras become [`Warped`][pfields.cameras.Warped]. Fields are
-    resampled ([`resample_field`][pfields.transforms._warps.resample_field]) and up vectors rotated by ``R``.
+    resampled ([`resample_field`][pfields.transforms._warps.resample_field]) and up vectors rotated
+    by ``R``.
     """
 
     angle: float
@@ -208,7 +211,8 @@ class Homography(Transform):
     Notes
     -----
     Cameras become ``Warped(camera, matrix, width, height)`` (a Warped camera's
-    homography is composed). Fields are resampled by [`resample_field`][pfields.transforms._warps.resample_field]: each
+    homography is composed). Fields are resampled by
+    [`resample_field`][pfields.transforms._warps.resample_field]: each
     output pixel ``p`` looks up its source ``q = H⁻¹ p``; latitude is interpolated, up
     vectors are interpolated as vectors, pushed through the Jacobian of the map at
     ``q`` and renormalised. Images go through ``cv2.warpPerspective`` with the

@@ -4,7 +4,8 @@
 latitude), plus, for the ParamNet versions, a ConvNeXt-T (``param_net``) that regresses the
 camera from the predicted fields. The module tree reproduces the official state_dict keys,
 shapes and dtypes exactly, so ``load_state_dict(torch.load(path)["model"], strict=True)``
-works on the released files ([`PerspectiveNet.from_checkpoint`][pfields.torch.nn.perspective_net.PerspectiveNet.from_checkpoint]).
+works on the released files
+([`PerspectiveNet.from_checkpoint`][pfields.torch.nn.perspective_net.PerspectiveNet.from_checkpoint]).
 
 Versions (names as in the official model zoo):
 
@@ -146,7 +147,7 @@ class ParamNet(nn.Module):
 
 @dataclasses.dataclass(frozen=True)
 class Prediction:
-    """What [`PerspectiveNet.predict`][pfields.torch.nn.perspective_net.PerspectiveNet.predict] returns for one image.
+    """What ``PerspectiveNet.predict`` returns for one image.
 
     Attributes
     ----------
@@ -190,13 +191,16 @@ class PerspectiveNet(nn.Module):
     paramnet_depths, paramnet_dims : sequence of 4 int, optional
         ConvNeXt of the ParamNet versions (ConvNeXt-T by default).
     input_size : int, optional
-        Side of the square input [`predict`][pfields.torch.nn.perspective_net.PerspectiveNet.predict] resizes to (320; a multiple of 32).
+        Side of the square input
+        [`predict`][pfields.torch.nn.perspective_net.PerspectiveNet.predict] resizes to (320; a
+        multiple of 32).
     drop_path_rate : float, optional
         Stochastic depth in the backbone while training (0.1 as the official MiT-B3).
 
     Notes
     -----
-    Input convention ([`forward`][pfields.torch.nn.perspective_net.PerspectiveNet.forward]): BGR on the 0–255 scale; the buffers
+    Input convention ([`forward`][pfields.torch.nn.perspective_net.PerspectiveNet.forward]): BGR on
+    the 0–255 scale; the buffers
     ``pixel_mean = (103.53, 116.28, 123.675)`` and ``pixel_std = 1`` are not persistent
     (not in the state_dict), as in the official model.
     """
@@ -327,7 +331,8 @@ class PerspectiveNet(nn.Module):
             ``"up"``: ``(B, 73, H, W)`` logits (binned heads) or ``(B, 2, H, W)`` unit
             vectors (regression heads); ``"latitude"``: ``(B, 180, H, W)`` logits or
             ``(B, 1, H, W)`` ``sin(latitude)`` clamped to ``[-1, 1]``; for ParamNet versions
-            ``"params"``: ``(B, 5)`` raw outputs (see [`ParamNet`][pfields.torch.nn.perspective_net.ParamNet]).
+            ``"params"``: ``(B, 5)`` raw outputs (see
+            [`ParamNet`][pfields.torch.nn.perspective_net.ParamNet]).
         """
         if images.ndim != 4 or images.shape[1] != 3:
             raise InvalidInputError(
@@ -400,7 +405,8 @@ class PerspectiveNet(nn.Module):
         Parameters
         ----------
         image : ndarray, shape (H, W, 3), or sequence of them
-            ``uint8`` images (sizes may differ); see [`preprocess`][pfields.torch.nn.perspective_net.PerspectiveNet.preprocess].
+            ``uint8`` images (sizes may differ); see
+            [`preprocess`][pfields.torch.nn.perspective_net.PerspectiveNet.preprocess].
         color : {"bgr", "rgb"}, optional
             Channel order (default BGR, as the official ``inference(img_bgr)``).
         soft : bool, optional
