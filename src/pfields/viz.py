@@ -1,6 +1,7 @@
 """Pictures of Perspective Fields, drawn with OpenCV (no matplotlib needed).
 
-:func:`draw_field` makes the picture of the paper's figures: green Up arrows on a grid of
+[`draw_field`][pfields.viz.draw_field] makes the picture of the paper's figures: green Up arrows on
+a grid of
 valid pixels, the Latitude as a seismic colour overlay (blue below the horizon, white on
 it, red above) with contour lines every 10°, and the horizon (0°) emphasised.
 Every function takes ``uint8``, ``uint16`` or float images (float in ``[0, 1]``), grey or
@@ -19,11 +20,11 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import as_float_array, check_finite, check_size
+from ._checks import as_float_array, check_finite, check_size, check_unit_interval
 from ._contours import candidate_cells, contour_segments
 from .cameras import Camera
 from .errors import InvalidInputError, InvalidTypeError
-from .fields import PerspectiveField
+from .fields import PerspectiveField, check_field
 
 __all__ = [
     "DEFAULT_CONTOUR_LEVELS_DEG",
@@ -150,16 +151,13 @@ def _check_color(name: str, color: Any) -> Color:
 
 
 def _check_field(field: object, shape: tuple[int, int] | None = None) -> PerspectiveField:
-    if not isinstance(field, PerspectiveField):
-        raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
-    if len(field.shape) != 2:
-        raise InvalidInputError(f"field must cover an image, shape (H, W); got {field.shape}")
-    if shape is not None and field.shape != shape:
+    f = check_field(field, image=True)
+    if shape is not None and f.shape != shape:
         raise InvalidInputError(
-            f"field has shape {field.shape} but the image is {shape}; "
+            f"field has shape {f.shape} but the image is {shape}; "
             "resize one of them (pfields.transforms.Resize)"
         )
-    return field
+    return f
 
 
 def _thickness(name: str, value: Any) -> int:
@@ -183,7 +181,7 @@ def draw_segments(
     Parameters
     ----------
     image : array_like, shape (H, W) or (H, W, C)
-        Any image :func:`to_rgb8` accepts.
+        Any image [`to_rgb8`][pfields.viz.to_rgb8] accepts.
     segments : array_like, shape (K, 2, 2)
         ``((x0, y0), (x1, y1))`` in pfields pixel coordinates (centres at ``+0.5``).
     color : (int, int, int), optional
@@ -291,7 +289,8 @@ def draw_field(
     color : (int, int, int), optional
         RGB of the arrows (default green).
     overlay_alpha : float, optional
-        Opacity in ``[0, 1]`` of the latitude colour overlay (:func:`latitude_colormap`)
+        Opacity in ``[0, 1]`` of the latitude colour overlay
+        ([`latitude_colormap`][pfields.viz.latitude_colormap])
         over valid pixels; ``0`` draws no overlay. Invalid pixels keep the image.
     contour_levels_deg : sequence of float, optional
         Latitudes in degrees of the contour lines (default every 10° from −80° to 80°);
@@ -332,9 +331,7 @@ def draw_field(
     h, w = f.shape
     rgb = _check_color("color", color)
     line_rgb = _check_color("contour_color", contour_color)
-    alpha = check_finite("overlay_alpha", overlay_alpha)
-    if not 0.0 <= alpha <= 1.0:
-        raise InvalidInputError(f"overlay_alpha must lie in [0, 1]; got {alpha:g}")
+    alpha = check_unit_interval("overlay_alpha", overlay_alpha)
     step = max(8.0, min(h, w) / 12.0) if spacing is None else check_finite("spacing", spacing)
     if step <= 0:
         raise InvalidInputError(f"spacing must be > 0 pixels; got {step:g}")
@@ -382,10 +379,10 @@ def draw_horizon(
     Parameters
     ----------
     image : array_like, shape (H, W) or (H, W, C)
-        Any image :func:`to_rgb8` accepts, of the camera's or field's size.
+        Any image [`to_rgb8`][pfields.viz.to_rgb8] accepts, of the camera's or field's size.
     camera_or_field : Camera or PerspectiveField
-        A camera gives the exact line (:func:`pfields.horizon_line`), a field its
-        zero-latitude contour (:func:`pfields.horizon_from_field`).
+        A camera gives the exact line ([`pfields.horizon_line`][pfields.horizon_line]), a field its
+        zero-latitude contour ([`pfields.horizon_from_field`][pfields.horizon_from_field]).
     color : (int, int, int), optional
         RGB (default gold).
     thickness : int, optional
@@ -395,7 +392,7 @@ def draw_horizon(
     -------
     rgb : ndarray of uint8, shape (H, W, 3)
     """
-    from .applications import horizon_from_field, horizon_line
+    from .horizon import horizon_from_field, horizon_line
 
     out = to_rgb8(image)
     h, w = out.shape[:2]
@@ -426,7 +423,7 @@ def save_png(path: str | os.PathLike[str], rgb: ArrayLike) -> Path:
     path : str or PathLike
         Destination; must end in ``.png``.
     rgb : array_like, shape (H, W), (H, W, 3) or (H, W, 4)
-        ``uint8`` or ``uint16``, RGB(A) order (as :func:`draw_field` returns).
+        ``uint8`` or ``uint16``, RGB(A) order (as [`draw_field`][pfields.viz.draw_field] returns).
 
     Returns
     -------
@@ -461,7 +458,8 @@ def contact_sheet(
     Parameters
     ----------
     images : sequence of array_like
-        Any images :func:`to_rgb8` accepts, of any sizes; each is centred in a cell of
+        Any images [`to_rgb8`][pfields.viz.to_rgb8] accepts, of any sizes; each is centred in a cell
+        of
         the largest width and height.
     columns : int, optional
         Images per row; default ``ceil(sqrt(n))``.

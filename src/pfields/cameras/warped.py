@@ -33,7 +33,8 @@ class Warped(Camera):
 
     Notes
     -----
-    Roll and pitch are the base camera's; :meth:`replace` with ``roll`` or ``pitch``
+    Roll and pitch are the base camera's; [`replace`][pfields.cameras.warped.Warped.replace] with
+    ``roll`` or ``pitch``
     changes them on the base.
     """
 
@@ -89,6 +90,10 @@ class Warped(Camera):
         )
 
     __hash__ = None  # type: ignore[assignment]
+
+    def _warp(self, matrix: Array, width: int, height: int) -> Warped:
+        # A homography of a Warped camera composes with its own.
+        return Warped(self.base, matrix @ self.homography, width, height)
 
     def _parameters(self) -> dict[str, Any]:
         return {

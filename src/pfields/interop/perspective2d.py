@@ -20,9 +20,11 @@ Conventions of ``jinlinyi/PerspectiveFields`` (read from ``perspective2d/utils/p
 **Their latitude ground truth is not sampled at pixel centres.** ``get_lat_general`` samples
 ``x − cx ∈ linspace(−cx, W − cx, W)`` and ``y − cy ∈ linspace(−cy, H − cy, H)``, i.e. the
 points ``(j·W/(W−1), i·H/(H−1))``, from edge to edge, while their up vectors (and every
-pfields field) use the centres ``(j + 0.5, i + 0.5)``. :func:`latitude_grid` gives their
+pfields field) use the centres ``(j + 0.5, i + 0.5)``.
+[`latitude_grid`][pfields.interop.perspective2d.latitude_grid] gives their
 points, so ``perspective_at(camera, latitude_grid(W, H))`` reproduces their latitude maps and
-:func:`ground_truth_field` their whole ground truth. On small images the two samplings differ
+[`ground_truth_field`][pfields.interop.perspective2d.ground_truth_field] their whole ground truth.
+On small images the two samplings differ
 by up to about one degree (half a pixel of latitude at the image edges).
 """
 
@@ -36,10 +38,9 @@ import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from .._checks import as_float_array, check_finite, check_size, float_dtype
-from ..cameras import Camera, Pinhole
+from ..cameras import Camera, Pinhole, focal_from_general_vfov, general_vfov
 from ..errors import InvalidInputError, InvalidTypeError
-from ..fields import PerspectiveField, perspective_at, perspective_field
-from ..metrics import general_vfov
+from ..fields import PerspectiveField, check_field, perspective_at, perspective_field
 
 __all__ = [
     "CameraParams",
@@ -56,7 +57,7 @@ FloatArray = NDArray[np.floating[Any]]
 
 @dataclasses.dataclass(frozen=True)
 class CameraParams:
-    """A pinhole camera in PerspectiveFields' parameters (see :func:`params_from_camera`).
+    """A pinhole camera in PerspectiveFields' parameters (see ``params_from_camera``).
 
     Attributes
     ----------
@@ -89,32 +90,6 @@ class CameraParams:
         return dataclasses.asdict(self)
 
 
-def _focal_from_general_vfov(fov: float, width: int, height: int, cx: float, cy: float) -> float:
-    """Focal length (pixels) whose FoV* is ``fov`` radians for this principal point.
-
-    With ``a = W/2 − cx``, ``b1 = −cy``, ``b2 = H − cy`` and ``t = sqrt(f² + a²)``, the rays
-    ``(a, b1, f)`` and ``(a, b2, f)`` make the angle ``atan2(H t, t² + b1 b2)``. Solving
-    ``t² − H cot(fov) t + b1 b2 = 0`` for its larger root gives the branch on which FoV*
-    decreases as the focal length grows (the only branch when ``0 ≤ cy ≤ H``).
-    """
-    a = width / 2.0 - cx
-    b1, b2 = -cy, height - cy
-    cot = math.cos(fov) / math.sin(fov)
-    disc = (height * cot) ** 2 - 4.0 * b1 * b2
-    if disc < 0:
-        raise InvalidInputError(
-            f"general_vfov_deg = {math.degrees(fov):g} is larger than any pinhole with this "
-            "principal point can see"
-        )
-    t = (height * cot + math.sqrt(disc)) / 2.0
-    f2 = t * t - a * a
-    if not (t > 0 and f2 > 0):
-        raise InvalidInputError(
-            f"general_vfov_deg = {math.degrees(fov):g} cannot be reached with this principal point"
-        )
-    return math.sqrt(f2)
-
-
 def camera_from_params(
     *,
     width: int,
@@ -137,7 +112,8 @@ def camera_from_params(
         Degrees (their ``roll`` and ``pitch``/``elevation``; same signs as pfields').
     rel_focal, vfov_deg, general_vfov_deg : float
         Exactly one of: the focal length over the image height; the vfov
-        ``2·atan(H / (2 f))`` in degrees; FoV* in degrees (see :func:`pfields.general_vfov`).
+        ``2·atan(H / (2 f))`` in degrees; FoV* in degrees (see
+        [`pfields.general_vfov`][pfields.general_vfov]).
     rel_cx, rel_cy : float, optional
         ``cx / W − 0.5`` and ``cy / H − 0.5``; default a centred principal point.
 
@@ -205,7 +181,7 @@ def camera_from_params(
         if name == "vfov_deg":
             f = h / (2.0 * math.tan(math.radians(v) / 2.0))
         else:
-            f = _focal_from_general_vfov(math.radians(v), w, h, cx, cy)
+            f = focal_from_general_vfov(math.radians(v), w, h, cx, cy)
     return Pinhole(w, h, f, f, cx, cy, roll=roll, pitch=math.radians(pitch_d))
 
 
@@ -225,7 +201,7 @@ def params_from_camera(camera: Pinhole) -> CameraParams:
     Raises
     ------
     InvalidTypeError
-        For a camera that is not a :class:`~pfields.Pinhole`.
+        For a camera that is not a [`Pinhole`][pfields.Pinhole].
     InvalidInputError
         For non-square pixels.
     """
@@ -266,7 +242,7 @@ def latitude_grid(width: int, height: int, dtype: DTypeLike = np.float64) -> Flo
     xy : ndarray, shape (height, width, 2)
         pfields pixel coordinates ``xy[i, j] = (j·W/(W−1), i·H/(H−1))``: the edge-to-edge
         grid ``x − cx = linspace(−cx, W − cx, W)`` of their ``get_lat_general`` (for a size
-        of 1, the single point 0). Pass it to :func:`pfields.perspective_at`.
+        of 1, the single point 0). Pass it to [`pfields.perspective_at`][pfields.perspective_at].
 
     Examples
     --------
@@ -289,7 +265,7 @@ def ground_truth_field(camera: Camera, *, dtype: DTypeLike = np.float64) -> Pers
     Parameters
     ----------
     camera : Camera
-        Usually a :class:`~pfields.Pinhole` (their generators are pinhole formulas); any
+        Usually a [`Pinhole`][pfields.Pinhole] (their generators are pinhole formulas); any
         model works.
     dtype : {float64, float32}, optional
 
@@ -297,18 +273,19 @@ def ground_truth_field(camera: Camera, *, dtype: DTypeLike = np.float64) -> Pers
     -------
     PerspectiveField, shape (H, W)
         Up vectors at pixel centres (as their ``get_up_general``) and latitudes at
-        :func:`latitude_grid` (as their ``get_lat_general``); valid where both are.
+        [`latitude_grid`][pfields.interop.perspective2d.latitude_grid] (as their
+        ``get_lat_general``); valid where both are.
     """
     field = perspective_field(camera, dtype=dtype)
     latitude = perspective_at(camera, latitude_grid(camera.width, camera.height, dtype))
     valid = field.valid & latitude.valid
     up = np.where(valid[..., None], field.up, np.nan).astype(field.dtype, copy=False)
     lat = np.where(valid, latitude.latitude, np.nan).astype(field.dtype, copy=False)
-    return PerspectiveField._trusted(up, lat, valid)
+    return PerspectiveField.unchecked(up, lat, valid)
 
 
 def field_from_prediction(gravity: ArrayLike, latitude_deg: ArrayLike) -> PerspectiveField:
-    """A :class:`~pfields.PerspectiveField` from PerspectiveFields' network outputs.
+    """A [`PerspectiveField`][pfields.PerspectiveField] from PerspectiveFields' network outputs.
 
     Parameters
     ----------
@@ -340,7 +317,7 @@ def field_from_prediction(gravity: ArrayLike, latitude_deg: ArrayLike) -> Perspe
 
 
 def prediction_from_field(field: PerspectiveField) -> tuple[FloatArray, FloatArray]:
-    """PerspectiveFields' output arrays from a field: the inverse of :func:`field_from_prediction`.
+    """PerspectiveFields' output arrays from a field: the inverse of ``field_from_prediction``.
 
     Parameters
     ----------
@@ -353,9 +330,6 @@ def prediction_from_field(field: PerspectiveField) -> tuple[FloatArray, FloatArr
     latitude_deg : ndarray, shape (H, W)
         Degrees; NaN where invalid.
     """
-    if not isinstance(field, PerspectiveField):
-        raise InvalidTypeError(f"field must be a PerspectiveField; got {type(field).__name__}")
-    if field.latitude.ndim != 2:
-        raise InvalidInputError(f"field must have shape (H, W); got {field.shape}")
+    check_field(field, image=True)
     gravity = np.ascontiguousarray(np.moveaxis(field.up, -1, 0))
     return gravity, np.degrees(field.latitude)

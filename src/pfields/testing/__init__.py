@@ -1,6 +1,6 @@
 """Hypothesis strategies and assertions for property-based tests of Perspective Fields.
 
-Like :mod:`numpy.testing` and :mod:`hypothesis.extra.numpy`, for users' own test suites
+Like [`numpy.testing`][pfields.testing] and ``hypothesis.extra.numpy``, for users' own test suites
 (and pfields' own). Needs hypothesis: ``pip install pfields[testing]``.
 
 Examples
@@ -32,9 +32,11 @@ from .assertions import (
 )
 from .strategies import (
     TRANSFORM_KINDS,
+    WARPED,
     TransformFactory,
     cameras,
     crops,
+    drawable_models,
     fields,
     homographies,
     transforms,
@@ -42,12 +44,14 @@ from .strategies import (
 
 __all__ = [
     "TRANSFORM_KINDS",
+    "WARPED",
     "TransformFactory",
     "assert_cameras_close",
     "assert_equivariant",
     "assert_fields_close",
     "cameras",
     "crops",
+    "drawable_models",
     "equivariance_tolerance",
     "fields",
     "homographies",

@@ -1,11 +1,14 @@
 """Training losses of the PerspectiveFields networks.
 
-- :func:`perspective_loss`: the paper's cross-entropy over the up bins (72 + the invalid
+- [`perspective_loss`][pfields.torch.losses.perspective_loss]: the paper's cross-entropy over the up
+  bins (72 + the invalid
   class, which is ignored) and the latitude bins (180; pixels without a latitude ignored).
-- :func:`perspective_regression_loss`: the regression variant of the ParamNet versions, the
+- [`perspective_regression_loss`][pfields.torch.losses.perspective_regression_loss]: the regression
+  variant of the ParamNet versions, the
   squared error of unit up vectors plus that of ``sin(latitude)`` over valid pixels (the
   official heads add a multi-scale gradient term, which is not reproduced here).
-- :func:`param_loss`: ParamNet's L1 on ``(roll, pitch, vfov)/90°`` and ``(rel_cx, rel_cy)``.
+- [`param_loss`][pfields.torch.losses.param_loss]: ParamNet's L1 on ``(roll, pitch, vfov)/90°`` and
+  ``(rel_cx, rel_cy)``.
 """
 
 from __future__ import annotations
@@ -14,14 +17,14 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import torch
 import torch.nn.functional as F
+
+import torch
 from torch import Tensor
 
-from ..cameras import Camera
+from ..cameras import Camera, general_vfov, principal_point
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
-from ..metrics import general_vfov
 from .bins import LATITUDE_IGNORE, UP_INVALID, encode_latitude_bins, encode_up_bins
 
 __all__ = [
@@ -105,7 +108,8 @@ def perspective_loss(
     latitude_logits : Tensor, shape (B, 180, H, W)
         Scores of the latitude head.
     target : PerspectiveField, sequence of PerspectiveField, or (Tensor, Tensor)
-        Ground truth at the logits' resolution (see :func:`field_targets`).
+        Ground truth at the logits' resolution (see
+        [`field_targets`][pfields.torch.losses.field_targets]).
     up_weight, latitude_weight : float, optional
         Weights of the two terms (1 and 1 in the official configs).
 
@@ -184,8 +188,7 @@ def param_targets(
     for cam in cams:
         if not isinstance(cam, Camera):
             raise InvalidTypeError(f"cameras must be pfields cameras; got {type(cam).__name__}")
-        cx = getattr(cam, "cx", cam.width / 2)
-        cy = getattr(cam, "cy", cam.height / 2)
+        cx, cy = principal_point(cam)
         quarter = math.pi / 2
         rows.append(
             [
@@ -207,7 +210,7 @@ def param_loss(pred: Tensor, target: Tensor, *, centered: bool = False) -> Tenso
     pred : Tensor, shape (B, 5)
         Raw network outputs: ``(roll, pitch, vfov)/90°`` and ``(rel_cx, rel_cy)``.
     target : Tensor, shape (B, 5)
-        From :func:`param_targets`.
+        From [`param_targets`][pfields.torch.losses.param_targets].
     centered : bool, optional
         Centred versions do not learn the principal point: its two terms are masked out
         (they still count in the mean, as in the official code).

@@ -33,7 +33,7 @@ class Compose(Transform):
     -----
     ``Compose([a, b]).matrix == b.matrix @ a.matrix``. Images, fields and cameras go
     through every step in turn (each resampling step interpolates once; compose the
-    matrices into one :class:`Homography` yourself to resample only once).
+    matrices into one [`Homography`][pfields.transforms.Homography] yourself to resample only once).
 
     Examples
     --------
@@ -132,5 +132,7 @@ class Compose(Transform):
                 raise self._needs_size("inverse()") from error
         return Compose([t.inverse() for t in reversed(self.transforms)])
 
-    def _steps(self) -> list[Transform]:
-        return list(self.transforms)
+    @property
+    def steps(self) -> tuple[Transform, ...]:
+        """The transforms applied, in order (bound when the input size is known)."""
+        return self.transforms

@@ -4,7 +4,8 @@
 latitude), plus, for the ParamNet versions, a ConvNeXt-T (``param_net``) that regresses the
 camera from the predicted fields. The module tree reproduces the official state_dict keys,
 shapes and dtypes exactly, so ``load_state_dict(torch.load(path)["model"], strict=True)``
-works on the released files (:meth:`PerspectiveNet.from_checkpoint`).
+works on the released files
+([`PerspectiveNet.from_checkpoint`][pfields.torch.nn.perspective_net.PerspectiveNet.from_checkpoint]).
 
 Versions (names as in the official model zoo):
 
@@ -28,12 +29,13 @@ from collections.abc import Sequence
 from typing import Any, Literal
 
 import numpy as np
-import torch
 import torch.nn.functional as F
 from numpy.typing import NDArray
+
+import torch
 from torch import Tensor, nn
 
-from ...cameras import Pinhole
+from ...cameras import Pinhole, focal_from_general_vfov
 from ...errors import FileFormatError, InvalidInputError, InvalidTypeError
 from ...fields import PerspectiveField
 from ..bins import LATITUDE_BINS, UP_BINS, decode_latitude_logits, decode_up_logits
@@ -47,7 +49,6 @@ __all__ = [
     "PerspectiveNet",
     "Prediction",
     "Version",
-    "focal_from_general_vfov",
 ]
 
 #: Per-channel means (B, G, R) on the 0–255 scale subtracted from the input; std is 1.
@@ -144,76 +145,9 @@ class ParamNet(nn.Module):
         return self.backbone(x)  # type: ignore[no-any-return]
 
 
-def focal_from_general_vfov(
-    general_vfov: float, width: int, height: int, cx: float, cy: float
-) -> float:
-    """Square-pixel focal length (pixels) with a given general vertical FoV (FoV*).
-
-    Parameters
-    ----------
-    general_vfov : float
-        Angle in radians, in ``(0, π)``, between the rays through ``(W/2, 0)`` and
-        ``(W/2, H)``.
-    width, height : int
-        Image size in pixels.
-    cx, cy : float
-        Principal point in pixels.
-
-    Returns
-    -------
-    float
-        ``f`` such that the pinhole ``(f, f, cx, cy)`` has that FoV*: the root of the
-        angle as a function of ``log f`` (monotone for ``0 < cy < H``), found by bisection
-        on ``[1e-4 H, 1e4 H]`` to machine precision (clamped to that interval).
-
-    Raises
-    ------
-    InvalidInputError
-        If ``cy`` is outside the image or the FoV* is wider than any focal length allows
-        (the limit ``f → 0``).
-
-    Notes
-    -----
-    The horizontal offset ``W/2 − cx`` enters in pixels. The official
-    ``general_vfov_to_focal`` uses ``cx/W − 0.5`` as if it were in units of the height,
-    which differs when ``W ≠ H`` and the principal point is off-centre.
-    """
-    if not 0.0 < general_vfov < math.pi:
-        raise InvalidInputError(f"general_vfov must lie in (0, π) radians; got {general_vfov}")
-    if not 0.0 < cy < height:
-        raise InvalidInputError(f"cy must lie inside the image (0, {height}); got {cy}")
-    a = width / 2.0 - cx
-    top, bottom = -cy, height - cy
-
-    def angle(f: float) -> float:
-        dot = a * a + top * bottom + f * f
-        # |p × q| for p = (a, top, f), q = (a, bottom, f)
-        cross = math.sqrt(
-            (f * (top - bottom)) ** 2 + (f * a - a * f) ** 2 + (a * (bottom - top)) ** 2
-        )
-        return math.atan2(cross, dot)
-
-    widest = angle(0.0)
-    if general_vfov >= widest:
-        raise InvalidInputError(
-            f"no focal length gives a general vfov of {math.degrees(general_vfov):.3f}° with "
-            f"this principal point; the widest possible is {math.degrees(widest):.3f}°"
-        )
-    lo, hi = math.log(1e-4 * height), math.log(1e4 * height)
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if angle(math.exp(mid)) > general_vfov:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-15:
-            break
-    return math.exp(0.5 * (lo + hi))
-
-
 @dataclasses.dataclass(frozen=True)
 class Prediction:
-    """What :meth:`PerspectiveNet.predict` returns for one image.
+    """What ``PerspectiveNet.predict`` returns for one image.
 
     Attributes
     ----------
@@ -247,7 +181,7 @@ class PerspectiveNet(nn.Module):
     Parameters
     ----------
     version : str, optional
-        One of :data:`VERSIONS` (default ``"PersNet-360Cities"``).
+        One of ``VERSIONS`` (default ``"PersNet-360Cities"``).
     dims, heads, depths, sr_ratios : sequence of 4 int, optional
         MiT backbone (MiT-B3 by default).
     embed_dim, fusion_dim, low_level_dim : int, optional
@@ -257,13 +191,16 @@ class PerspectiveNet(nn.Module):
     paramnet_depths, paramnet_dims : sequence of 4 int, optional
         ConvNeXt of the ParamNet versions (ConvNeXt-T by default).
     input_size : int, optional
-        Side of the square input :meth:`predict` resizes to (320; a multiple of 32).
+        Side of the square input
+        [`predict`][pfields.torch.nn.perspective_net.PerspectiveNet.predict] resizes to (320; a
+        multiple of 32).
     drop_path_rate : float, optional
         Stochastic depth in the backbone while training (0.1 as the official MiT-B3).
 
     Notes
     -----
-    Input convention (:meth:`forward`): BGR on the 0–255 scale; the buffers
+    Input convention ([`forward`][pfields.torch.nn.perspective_net.PerspectiveNet.forward]): BGR on
+    the 0–255 scale; the buffers
     ``pixel_mean = (103.53, 116.28, 123.675)`` and ``pixel_std = 1`` are not persistent
     (not in the state_dict), as in the official model.
     """
@@ -347,7 +284,7 @@ class PerspectiveNet(nn.Module):
             A local ``.pth`` file (nothing is downloaded). Loaded with
             ``map_location="cpu", weights_only=True``.
         version : str
-            Which official version the file is (see :data:`VERSIONS`).
+            Which official version the file is (see ``VERSIONS``).
         **kwargs
             Passed to the constructor (e.g. ``input_size``).
 
@@ -394,7 +331,8 @@ class PerspectiveNet(nn.Module):
             ``"up"``: ``(B, 73, H, W)`` logits (binned heads) or ``(B, 2, H, W)`` unit
             vectors (regression heads); ``"latitude"``: ``(B, 180, H, W)`` logits or
             ``(B, 1, H, W)`` ``sin(latitude)`` clamped to ``[-1, 1]``; for ParamNet versions
-            ``"params"``: ``(B, 5)`` raw outputs (see :class:`ParamNet`).
+            ``"params"``: ``(B, 5)`` raw outputs (see
+            [`ParamNet`][pfields.torch.nn.perspective_net.ParamNet]).
         """
         if images.ndim != 4 or images.shape[1] != 3:
             raise InvalidInputError(
@@ -426,7 +364,7 @@ class PerspectiveNet(nn.Module):
             ``uint8`` (or float on the 0–255 scale), in the ``color`` channel order.
         color : {"bgr", "rgb"}, optional
             Channel order of the inputs (OpenCV's ``imread`` gives BGR,
-            :func:`pfields.read_image` RGB).
+            [`pfields.read_image`][pfields.read_image] RGB).
 
         Returns
         -------
@@ -467,12 +405,13 @@ class PerspectiveNet(nn.Module):
         Parameters
         ----------
         image : ndarray, shape (H, W, 3), or sequence of them
-            ``uint8`` images (sizes may differ); see :meth:`preprocess`.
+            ``uint8`` images (sizes may differ); see
+            [`preprocess`][pfields.torch.nn.perspective_net.PerspectiveNet.preprocess].
         color : {"bgr", "rgb"}, optional
             Channel order (default BGR, as the official ``inference(img_bgr)``).
         soft : bool, optional
             Binned heads only: decode by expectation instead of arg-max
-            (:func:`pfields.torch.decode_up_logits`).
+            ([`pfields.torch.decode_up_logits`][pfields.torch.decode_up_logits]).
 
         Returns
         -------

@@ -1,0 +1,136 @@
+"""Field files: Perspective Fields as ``.npz`` with JSON metadata.
+
+A field file holds the arrays ``up (H, W, 2)``, ``latitude (H, W)``, ``valid (H, W)``
+and ``metadata``, a JSON string with the conventions id, the units, the pfields version
+and, when known, the camera
+([`pfields.cameras.dict_from_camera`][pfields.cameras.dict_from_camera]). Loading checks
+all of it; nothing is silently reinterpreted.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._version import __version__
+from ..cameras import Camera, camera_from_dict, dict_from_camera
+from ..conventions import CONVENTIONS_ID
+from ..errors import FileFormatError, InvalidInputError, InvalidTypeError
+from ..fields import PerspectiveField, check_field
+
+__all__ = ["load_camera", "load_field", "load_metadata", "save_field"]
+
+_KEYS = ("up", "latitude", "valid", "metadata")
+_UNITS = {"up": "unit vector, pixel axes (x right, y down)", "latitude": "radians"}
+
+PathLike = str | os.PathLike[str]
+
+
+def save_field(
+    path: PathLike,
+    field: PerspectiveField,
+    *,
+    camera: Camera | None = None,
+    metadata: dict[str, Any] | None = None,
+    compress: bool = False,
+) -> Path:
+    """Write a field (and optionally its camera) to an ``.npz`` file.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Destination; ``.npz`` is appended when missing.
+    field : PerspectiveField
+        Any shape.
+    camera : Camera, optional
+        The camera the field belongs to, stored in the metadata.
+    metadata : dict, optional
+        Extra JSON-serialisable entries, stored under ``"user"``.
+    compress : bool, optional
+        Use ``numpy.savez_compressed`` (smaller, slower).
+
+    Returns
+    -------
+    Path
+        The path written.
+    """
+    check_field(field)
+    meta: dict[str, Any] = {
+        "conventions": CONVENTIONS_ID,
+        "units": _UNITS,
+        "pfields_version": __version__,
+        "camera": None if camera is None else dict_from_camera(camera),
+    }
+    if metadata is not None:
+        meta["user"] = metadata
+    try:
+        text = json.dumps(meta)
+    except TypeError as error:
+        raise InvalidInputError(f"metadata must be JSON-serialisable: {error}") from error
+    out = Path(path)
+    if out.suffix != ".npz":
+        out = out.with_name(out.name + ".npz")
+    save = np.savez_compressed if compress else np.savez
+    save(out, up=field.up, latitude=field.latitude, valid=field.valid, metadata=np.array(text))
+    return out
+
+
+def _read(path: PathLike) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
+    p = Path(path)
+    if p.is_file() and not zipfile.is_zipfile(p):
+        raise FileFormatError(f"{p}: not a readable .npz field file (not a zip archive)")
+    try:
+        with np.load(p, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise
+    except Exception as error:
+        raise FileFormatError(f"{p}: not a readable .npz field file ({error})") from error
+    missing = [k for k in _KEYS if k not in arrays]
+    if missing:
+        raise FileFormatError(
+            f"{p}: missing keys {missing}; a field file has {list(_KEYS)}, found {sorted(arrays)}"
+        )
+    try:
+        meta = json.loads(str(arrays["metadata"]))
+    except ValueError as error:
+        raise FileFormatError(f"{p}: metadata is not valid JSON ({error})") from error
+    if not isinstance(meta, dict) or meta.get("conventions") != CONVENTIONS_ID:
+        found = meta.get("conventions") if isinstance(meta, dict) else meta
+        raise FileFormatError(
+            f"{p}: conventions id {found!r} is not pfields' {CONVENTIONS_ID!r}; "
+            "convert the file with the tool that wrote it"
+        )
+    return arrays, meta
+
+
+def load_field(path: PathLike) -> PerspectiveField:
+    """Read a field written by [`save_field`][pfields.io.fields.save_field].
+
+    Raises
+    ------
+    FileFormatError
+        Wrong keys, shapes, dtypes or conventions id.
+    """
+    arrays, _ = _read(path)
+    try:
+        return PerspectiveField(arrays["up"], arrays["latitude"], arrays["valid"])
+    except (InvalidInputError, InvalidTypeError) as error:
+        raise FileFormatError(f"{path}: {error}") from error
+
+
+def load_metadata(path: PathLike) -> dict[str, Any]:
+    """The JSON metadata of a field file, as a dict."""
+    return _read(path)[1]
+
+
+def load_camera(path: PathLike) -> Camera | None:
+    """The camera stored in a field file, or ``None`` when none was saved."""
+    description = load_metadata(path).get("camera")
+    return None if description is None else camera_from_dict(description)
