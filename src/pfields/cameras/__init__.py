@@ -21,9 +21,17 @@ from ._registry import (
     register_model,
     unregister_model,
 )
+from .brown_conrady import BrownConrady
+from .division import Division
+from .double_sphere import DoubleSphere
 from .equirectangular import Equirectangular
+from .eucm import EnhancedUnified
+from .fov import FieldOfView
+from .kannala_brandt import KannalaBrandt
 from .pinhole import Pinhole
+from .rad_tan_thin_prism_fisheye import RadTanThinPrismFisheye
 from .rotation import camera_from_world, roll_pitch_from_up, up_direction, wrap_angle
+from .thin_prism_fisheye import ThinPrismFisheye
 from .unified import UnifiedSpherical
 from .warped import Warped
 
@@ -32,15 +40,31 @@ register_model(Pinhole)
 register_model(UnifiedSpherical)
 register_model(Equirectangular)
 register_model(Warped)
+register_model(BrownConrady)
+register_model(KannalaBrandt)
+register_model(ThinPrismFisheye)
+register_model(RadTanThinPrismFisheye)
+register_model(FieldOfView)
+register_model(Division)
+register_model(EnhancedUnified)
+register_model(DoubleSphere)
 
 __all__ = [
     "MODELS",
     "MODEL_PROTOCOL",
+    "BrownConrady",
     "Camera",
+    "Division",
+    "DoubleSphere",
+    "EnhancedUnified",
     "Equirectangular",
+    "FieldOfView",
     "IntrinsicCamera",
+    "KannalaBrandt",
     "Parameter",
     "Pinhole",
+    "RadTanThinPrismFisheye",
+    "ThinPrismFisheye",
     "UnifiedSpherical",
     "Warped",
     "camera_from_dict",

@@ -1,0 +1,576 @@
+"""The distortion models: a ray's point on an undistorted plane, moved by a distortion map.
+
+A [`DistortionLens`][pfields.cameras._distortion.DistortionLens] maps a unit ray to the
+*undistorted point* ``m`` — on the perspective plane ``(sx, sy)/sz`` (Brown–Conrady) or on
+the equidistant plane ``θ · e`` (the fisheye models) — and then to the distorted point
+
+    D(m) = m P(|m|²) + T(m) + S(m)           (tangential and prism terms on m), or
+    D(m) = y + T(y) + S(y),  y = m P(|m|²)   (``after_radial``: on the radial image y)
+
+with the radial factor ``P(t) = (1 + a1 t + a2 t² + …)/(1 + b1 t + b2 t² + …)``, OpenCV's
+tangential term ``T(m) = (2p1 xy + p2 (t + 2x²), p1 (t + 2y²) + 2p2 xy)`` and its thin-prism
+term ``S(m) = (s1 t + s2 t², s3 t + s4 t²)`` (``t = |m|²``). Pixel ``= (fx, fy)·D + (cx, cy)``.
+
+**Validity domain.** ``D`` is inverted on the disc ``|m| < fold_radius``, the largest disc on
+which the Jacobian determinant of ``D`` stays positive (the distortion keeps its orientation
+and is one-to-one there), capped at the plane's own limit (``θ < 89.99994°`` on the
+perspective plane, ``θ < π`` on the equidistant one). For a purely radial ``D`` it is the
+first positive root of ``d(u P(u²))/du`` or of the denominator, from the polynomial's roots
+(exact); otherwise the first zero of the determinant along 256 directions, refined around
+the worst one, with the boundary checked to map to a star-shaped curve (a local
+diffeomorphism of a disc that is one-to-one on its boundary is one-to-one). A pixel is
+valid when Newton's iteration (analytic Jacobian) finds its undistorted point inside the
+disc, with a positive determinant there, and that point projects back to within 1e-9 px.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.polynomial import polynomial as npoly
+
+from ._base import Array, BoolArray, FloatArray
+from ._lens import RadialLens, ratio, sin_cos, sin_minus_x_cos, vectors, x_over_sin
+
+__all__ = ["Distortion", "DistortionLens", "fold_radius"]
+
+#: Largest undistorted radius on the perspective plane (``θ = atan(1e6)``).
+PERSPECTIVE_LIMIT = 1e6
+#: A valid pixel's undistorted point projects back to within this many pixels.
+ROUND_TRIP_PIXELS = 1e-9
+#: Directions and radii of the polar grid on which a 2-D fold is searched.
+_FOLD_DIRECTIONS = 256
+_FOLD_RADII = 256
+#: Newton iterations over the whole array before the stragglers get the safeguarded solver.
+_NEWTON = 12
+#: Iterations of the safeguarded solvers.
+_SAFEGUARDED = 200
+_EPS = float(np.finfo(np.float64).eps)
+
+
+def _trimmed(coefficients: tuple[float, ...]) -> tuple[float, ...]:
+    """Coefficients without trailing zeros (a cheaper Horner scheme, the same polynomial)."""
+    out = [float(c) for c in coefficients]
+    while out and out[-1] == 0.0:
+        out.pop()
+    return tuple(out)
+
+
+def _horner(t: Array, coefficients: tuple[float, ...]) -> tuple[Array, Array]:
+    """``1 + c1 t + c2 t² + …`` and its derivative in ``t``."""
+    if not coefficients:
+        return np.ones_like(t), np.zeros_like(t)
+    value = np.full_like(t, coefficients[-1])
+    slope = np.zeros_like(t)
+    for c in coefficients[-2::-1]:
+        slope = slope * t + value
+        value = value * t + c
+    slope = slope * t + value
+    value = value * t + 1.0
+    return value, slope
+
+
+@dataclasses.dataclass(frozen=True)
+class Distortion:
+    """The distortion map ``D`` of one camera (module docstring), a hashable value.
+
+    Attributes
+    ----------
+    numerator, denominator : tuple of float
+        ``a1, a2, …`` and ``b1, b2, …`` of the radial factor ``P``.
+    p1, p2 : float
+        Tangential coefficients.
+    s : tuple of 4 float
+        Thin-prism coefficients ``s1, s2, s3, s4``.
+    after_radial : bool
+        The tangential and prism terms act on the radially distorted point.
+    """
+
+    numerator: tuple[float, ...]
+    denominator: tuple[float, ...] = ()
+    p1: float = 0.0
+    p2: float = 0.0
+    s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    after_radial: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "numerator", _trimmed(self.numerator))
+        object.__setattr__(self, "denominator", _trimmed(self.denominator))
+
+    @property
+    def radial_only(self) -> bool:
+        """No tangential or prism term: the distortion is radially symmetric."""
+        return self.p1 == 0.0 and self.p2 == 0.0 and not any(self.s)
+
+    def radial(self, t: Array) -> tuple[Array, Array]:
+        """``P(t)`` and ``dP/dt``."""
+        num, dnum = _horner(t, self.numerator)
+        if not self.denominator:
+            return num, dnum
+        den, dden = _horner(t, self.denominator)
+        inv = 1.0 / den
+        p = num * inv
+        return p, (dnum - p * dden) * inv
+
+    def distort(
+        self, x: Array, y: Array, *, jacobian: bool
+    ) -> tuple[Array, Array, Array, Array, Array, Array]:
+        """``D(x, y)`` and (if asked, else placeholders) its Jacobian ``j11, j12, j21, j22``."""
+        t = x * x + y * y
+        p, dp = self.radial(t)
+        xr, yr = x * p, y * p
+        if self.radial_only:
+            if not jacobian:
+                return xr, yr, xr, xr, xr, xr
+            k = 2.0 * dp
+            return xr, yr, p + k * x * x, k * x * y, k * x * y, p + k * y * y
+        if self.after_radial:
+            bx, by = xr, yr
+            tb = xr * xr + yr * yr
+        else:
+            bx, by, tb = x, y, t
+        p1, p2 = self.p1, self.p2
+        s1, s2, s3, s4 = self.s
+        xy = bx * by
+        kx = s1 + s2 * tb
+        ky = s3 + s4 * tb
+        dx = 2.0 * p1 * xy + p2 * (tb + 2.0 * bx * bx) + kx * tb
+        dy = p1 * (tb + 2.0 * by * by) + 2.0 * p2 * xy + ky * tb
+        xd, yd = xr + dx, yr + dy
+        if not jacobian:
+            return xd, yd, xd, xd, xd, xd
+        # ∂(T + S)/∂b
+        ex = 2.0 * (s1 + 2.0 * s2 * tb)
+        ey = 2.0 * (s3 + 2.0 * s4 * tb)
+        cross = 2.0 * (p1 * bx + p2 * by)
+        t11 = 2.0 * p1 * by + 6.0 * p2 * bx + ex * bx
+        t12 = cross + ex * by
+        t21 = cross + ey * bx
+        t22 = 6.0 * p1 * by + 2.0 * p2 * bx + ey * by
+        k = 2.0 * dp
+        r11, r12, r22 = p + k * x * x, k * x * y, p + k * y * y
+        if self.after_radial:  # (I + ∂(T+S)/∂y) · ∂y/∂m
+            a11, a22 = 1.0 + t11, 1.0 + t22
+            return (
+                xd,
+                yd,
+                a11 * r11 + t12 * r12,
+                a11 * r12 + t12 * r22,
+                t21 * r11 + a22 * r12,
+                t21 * r12 + a22 * r22,
+            )
+        return xd, yd, r11 + t11, r12 + t12, r12 + t21, r22 + t22
+
+    def determinant(self, x: Array, y: Array) -> Array:
+        """``det ∂D/∂m`` at ``(x, y)``."""
+        _, _, j11, j12, j21, j22 = self.distort(x, y, jacobian=True)
+        out: Array = j11 * j22 - j12 * j21
+        return out
+
+
+@functools.lru_cache(maxsize=256)
+def fold_radius(distortion: Distortion, equidistant: bool) -> float:
+    """Radius of the disc of the undistorted plane on which ``distortion`` is inverted.
+
+    The first fold of the distortion (module docstring), at most ``π`` on the
+    equidistant plane and ``PERSPECTIVE_LIMIT`` on the perspective one. Cached: it
+    depends on the distortion only.
+    """
+    limit = math.pi if equidistant else PERSPECTIVE_LIMIT
+    with np.errstate(all="ignore"):
+        radial = min(limit, _radial_fold(distortion))
+        if distortion.radial_only:
+            return radial
+        return _planar_fold(distortion, radial, equidistant)
+
+
+def _radial_fold(distortion: Distortion) -> float:
+    """First ``u > 0`` where ``d(u P(u²))/du`` or ``P``'s denominator vanishes."""
+    n = np.array([1.0, *distortion.numerator])
+    d = np.array([1.0, *distortion.denominator])
+    t_coef = np.array([0.0, 2.0])
+    # d/du [u N(u²)/D(u²)] ∝ (N + 2t N') D − 2t N D'   (t = u²)
+    q = npoly.polysub(
+        npoly.polymul(npoly.polyadd(n, npoly.polymul(t_coef, npoly.polyder(n))), d),
+        npoly.polymul(npoly.polymul(t_coef, n), npoly.polyder(d)),
+    )
+    t = min(_first_positive_root(q), _first_positive_root(d))
+    return math.sqrt(t) if math.isfinite(t) else math.inf
+
+
+def _planar_fold(distortion: Distortion, radial: float, equidistant: bool) -> float:
+    """The largest disc (radius ≤ ``radial``) on which ``det ∂D/∂m > 0``."""
+    if equidistant:
+        radii = radial * np.arange(1, _FOLD_RADII + 1) / _FOLD_RADII
+    else:
+        radii = np.tan(math.atan(radial) * np.arange(1, _FOLD_RADII + 1) / _FOLD_RADII)
+        radii[-1] = radial
+    phi = np.linspace(0.0, 2 * math.pi, _FOLD_DIRECTIONS, endpoint=False)
+    first = _first_fold(distortion, phi, radii)
+    k = int(np.argmin(first))
+    step = 2 * math.pi / _FOLD_DIRECTIONS
+    best, centre = float(first[k]), float(phi[k])
+    for _ in range(3):  # zoom in on the worst direction
+        around = centre + np.linspace(-step, step, 33)
+        found = _first_fold(distortion, around, radii)
+        j = int(np.argmin(found))
+        best, centre = min(best, float(found[j])), float(around[j])
+        step /= 16
+    rc = best * (1.0 - 1e-9)
+    for _ in range(60):  # one-to-one on the boundary: a star-shaped image
+        if _star_shaped(distortion, rc):
+            break
+        rc *= 0.5
+    return rc
+
+
+def _first_fold(distortion: Distortion, phi: Array, radii: Array) -> Array:
+    """Per direction ``phi``, the first radius where the determinant reaches 0 (else the last)."""
+    c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    det = distortion.determinant(c * radii, s * radii)
+    bad = ~(det > 0)
+    out = np.full(phi.shape, radii[-1])
+    rows = np.flatnonzero(bad.any(axis=1))
+    if not rows.size:
+        return out
+    j = np.argmax(bad[rows], axis=1)
+    hi = radii[j]
+    lo = np.where(j > 0, radii[np.maximum(j - 1, 0)], 0.0)
+    cr, sr = c[rows, 0], s[rows, 0]
+    f_lo = distortion.determinant(cr * lo, sr * lo)
+    f_hi = det[rows, j]
+    f_hi = np.where(np.isfinite(f_hi), f_hi, -1.0)
+    for _ in range(100):  # Illinois (false position), keeping f(lo) > 0 ≥ f(hi)
+        if not (hi - lo > 1e-15 * hi).any():
+            break
+        mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        mid = np.where((mid > lo) & (mid < hi), mid, 0.5 * (lo + hi))
+        f_mid = distortion.determinant(cr * mid, sr * mid)
+        positive = f_mid > 0
+        f_hi = np.where(positive, 0.5 * f_hi, f_mid)
+        f_lo = np.where(positive, f_mid, 0.5 * f_lo)
+        lo = np.where(positive, mid, lo)
+        hi = np.where(positive, hi, mid)
+    out[rows] = lo
+    return out
+
+
+def _star_shaped(distortion: Distortion, radius: float) -> bool:
+    """The circle of ``radius`` maps to a curve whose angle increases monotonically."""
+    phi = np.linspace(0.0, 2 * math.pi, 4 * _FOLD_DIRECTIONS, endpoint=False)
+    x, y, *_ = distortion.distort(radius * np.cos(phi), radius * np.sin(phi), jacobian=False)
+    angle = np.unwrap(np.arctan2(y, x))
+    turn = np.diff(angle, append=angle[0] + 2 * math.pi)
+    return bool((turn > 0).all())
+
+
+class DistortionLens(RadialLens):
+    """Base of the models defined by a distortion of an undistorted plane (module docstring).
+
+    Subclasses set ``equidistant`` and implement ``_distortion``.
+    """
+
+    #: The undistorted plane: equidistant ``θ · e`` (True) or perspective ``(sx, sy)/sz``.
+    equidistant: ClassVar[bool] = False
+    #: The own parameters that turn with the image (tangential and prism).
+    _directional: ClassVar[tuple[str, ...]] = ()
+
+    def _distortion(self) -> Distortion:
+        """The camera's distortion map."""
+        raise NotImplementedError
+
+    @functools.cached_property
+    def _terms(self) -> Distortion:
+        return self._distortion()
+
+    @classmethod
+    def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
+        """Twice the largest angle the model images: the fold radius as an angle."""
+        values = cls.parameter_values(parameters or {})
+        unit = cls(2, 2, 1.0, 1.0, 0.0, 0.0, **values)
+        rc = unit.fold_radius
+        return 2.0 * (rc if cls.equidistant else math.atan(rc))
+
+    def _turned(self, q: Array) -> dict[str, float]:
+        """``(p2, p1)``, ``(s1, s3)`` and ``(s2, s4)`` are vectors of the normalised plane."""
+        if not self._directional:
+            return {}
+        t = self._terms
+        s1, s2, s3, s4 = t.s
+        p2, p1 = q @ np.array([t.p2, t.p1])
+        s1, s3 = q @ np.array([s1, s3])
+        s2, s4 = q @ np.array([s2, s4])
+        values = {"p1": p1, "p2": p2, "s1": s1, "s2": s2, "s3": s3, "s4": s4}
+        return {n: float(values[n]) + 0.0 for n in self._directional}
+
+    # -- the distortion and its fold --------------------------------------------------------
+
+    def _radial(self, t: Array) -> tuple[Array, Array]:
+        """``P(t)`` and ``dP/dt``."""
+        return self._terms.radial(t)
+
+    def _distort(
+        self, x: Array, y: Array, *, jacobian: bool
+    ) -> tuple[Array, Array, Array, Array, Array, Array]:
+        return self._terms.distort(x, y, jacobian=jacobian)
+
+    @property
+    def fold_radius(self) -> float:
+        """Radius of the disc of the undistorted plane on which the model is inverted.
+
+        Normalised units of the undistorted plane (``tan θ`` on the perspective plane,
+        ``θ`` on the equidistant one): the first fold of the distortion, or the plane's
+        limit (module docstring).
+        """
+        return fold_radius(self._terms, self.equidistant)
+
+    @functools.cached_property
+    def _fold_image(self) -> float:
+        """``u P(u²)`` at the fold radius: the largest distorted radius (radial models)."""
+        u = np.array([self.fold_radius])
+        with np.errstate(all="ignore"):
+            p, _ = self._radial(u * u)
+        return float(u[0] * p[0])
+
+    def _radial_inverse(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        """``u ∈ [0, fold)`` with ``u P(u²) = r``; returns ``u, P(u²), P'(u²)`` and valid."""
+        rc = self.fold_radius
+        ok = r < self._fold_image
+        target = np.where(ok, r, 0.0)
+        p, _ = self._radial(target * target)
+        u = np.clip(target / p, 0.0, rc)
+        u[~np.isfinite(u)] = 0.0
+        tol = 64 * _EPS
+        for _ in range(_NEWTON):
+            p, dp = self._radial(u * u)
+            u2 = u * u
+            e = u * p - target
+            if not (np.abs(e) > tol * target).any():
+                break
+            u -= e / (p + 2.0 * u2 * dp)
+            np.clip(u, 0.0, rc, out=u)
+        else:
+            p, dp = self._radial(u * u)
+            e = u * p - target
+        stuck = np.flatnonzero((np.abs(e) > tol * target) | ~np.isfinite(e))
+        if stuck.size:
+            us, ps, dps, es = self._radial_safeguarded(target[stuck])
+            u[stuck], p[stuck], dp[stuck], e[stuck] = us, ps, dps, es
+        scale = max(self.fx, self.fy)
+        ok &= (np.abs(e) * scale <= ROUND_TRIP_PIXELS) & (u < rc)
+        return u, p, dp, ok
+
+    def _radial_safeguarded(self, target: Array) -> tuple[Array, Array, Array, Array]:
+        """Newton inside a shrinking bracket ``[lo, hi] ⊂ [0, fold]`` (bisection as needed)."""
+        lo = np.zeros_like(target)
+        hi = np.full_like(target, self.fold_radius)
+        u = 0.5 * hi
+        for _ in range(_SAFEGUARDED):
+            p, dp = self._radial(u * u)
+            e = u * p - target
+            lo = np.where(e < 0, u, lo)
+            hi = np.where(e > 0, u, hi)
+            if not (np.abs(e) > 64 * _EPS * target).any():
+                break
+            with np.errstate(all="ignore"):
+                step = u - e / (p + 2.0 * u * u * dp)
+            inside = (step > lo) & (step < hi)
+            u = np.where(inside, step, 0.5 * (lo + hi))
+        p, dp = self._radial(u * u)
+        return u, p, dp, u * p - target
+
+    def _undistort(self, xd: Array, yd: Array) -> tuple[Array, Array, BoolArray]:
+        """Undistorted points of the distorted ``(xd, yd)`` and where they are valid."""
+        rc = self.fold_radius
+        shape = xd.shape
+        bx, by = xd.ravel(), yd.ravel()
+        x = np.full(bx.shape, np.nan)
+        y = np.full(bx.shape, np.nan)
+        ok = np.zeros(bx.shape, dtype=bool)
+        idx = np.flatnonzero(np.isfinite(bx) & np.isfinite(by))
+        # start from the first-order inverse 2·m_d − D(m_d), kept inside the disc
+        tx, ty = bx[idx], by[idx]
+        fx, fy, *_ = self._distort(tx, ty, jacobian=False)
+        cx, cy = 2.0 * tx - fx, 2.0 * ty - fy
+        cx, cy = _into_disc(cx, cy, tx, ty, rc)
+        tol = 64 * _EPS
+        scale = max(self.fx, self.fy)
+        for it in range(_SAFEGUARDED):
+            dx, dy, j11, j12, j21, j22 = self._distort(cx, cy, jacobian=True)
+            ex, ey = dx - tx, dy - ty
+            err = np.maximum(np.abs(ex), np.abs(ey))
+            size = np.maximum(np.abs(tx), np.abs(ty))
+            det = j11 * j22 - j12 * j21
+            done = (err <= tol * size) | (it == _SAFEGUARDED - 1)
+            if done.any():
+                good = done & (err * scale <= ROUND_TRIP_PIXELS) & (det > 0)
+                good &= cx * cx + cy * cy < rc * rc
+                where = idx[done]
+                x[where], y[where], ok[where] = cx[done], cy[done], good[done]
+                keep = ~done
+                idx, tx, ty, cx, cy = idx[keep], tx[keep], ty[keep], cx[keep], cy[keep]
+                ex, ey, det = ex[keep], ey[keep], det[keep]
+                j11, j12, j21, j22 = j11[keep], j12[keep], j21[keep], j22[keep]
+            if not idx.size:
+                break
+            with np.errstate(all="ignore"):
+                inv = 1.0 / det
+                sx = (j22 * ex - j12 * ey) * inv
+                sy = (j11 * ey - j21 * ex) * inv
+            # a trust region: steps of at most a tenth of the radius (or 0.1)
+            limit = np.maximum(0.1 * np.hypot(cx, cy), 0.1)
+            length = np.hypot(sx, sy)
+            shrink = np.where(length > limit, limit / length, 1.0)
+            shrink[~np.isfinite(shrink)] = 0.0
+            nx, ny = cx - shrink * sx, cy - shrink * sy
+            cx, cy = _into_disc(nx, ny, cx, cy, rc)
+        return x.reshape(shape), y.reshape(shape), ok.reshape(shape)
+
+    # -- the planes ---------------------------------------------------------------------------
+
+    def _to_plane(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        """Undistorted point of (any length) rays and where it exists."""
+        if not self.equidistant:
+            inv = 1.0 / sz
+            return sx * inv, sy * inv, sz > 0
+        planar = np.hypot(sx, sy)
+        theta = np.arctan2(planar, sz)
+        norm = np.sqrt(planar * planar + sz * sz)
+        k = ratio(theta, planar, 1.0 / norm)
+        return k * sx, k * sy, (theta < math.pi) & (norm > 0)
+
+    def _from_plane(self, x: Array, y: Array) -> tuple[Array, Array, Array]:
+        """Unit rays of undistorted points."""
+        if not self.equidistant:
+            inv = 1.0 / np.sqrt(1.0 + x * x + y * y)
+            return x * inv, y * inv, inv
+        theta = np.hypot(x, y)
+        s, c = sin_cos(theta)
+        k = ratio(s, theta, 1.0)
+        return k * x, k * y, c
+
+    def _plane_differential(
+        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+    ) -> tuple[Array, Array]:
+        """Derivative of the undistorted point of the unit ray ``s`` along ``t ⊥ s``."""
+        if not self.equidistant:
+            inv = 1.0 / (sz * sz)
+            return (tx * sz - sx * tz) * inv, (ty * sz - sy * tz) * inv
+        s = np.hypot(sx, sy)
+        theta = np.arctan2(s, sz)
+        g = x_over_sin(theta, s)
+        k = sin_minus_x_cos(theta, s, sz) * tz
+        return g * tx - k * sx, g * ty - k * sy
+
+    # -- radial kernels (no tangential or prism term) -------------------------------------------
+
+    def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
+        if not self.equidistant:
+            u = s / c
+            p, _ = self._radial(u * u)
+            return p / c, (c > 0) & (u < self.fold_radius)
+        theta = np.arctan2(s, c)
+        p, _ = self._radial(theta * theta)
+        return p * x_over_sin(theta, s), theta < self.fold_radius
+
+    def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
+        if not self.equidistant:
+            u = s / c
+            p, dp = self._radial(u * u)
+            ic2 = 1.0 / (c * c)
+            return p / c, (2.0 * dp * ic2 + p) * ic2
+        theta = np.arctan2(s, c)
+        p, dp = self._radial(theta * theta)
+        q = x_over_sin(theta, s)
+        return p * q, 2.0 * dp * q * q + p * sin_minus_x_cos(theta, s, c)
+
+    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        u, p, dp, ok = self._radial_inverse(r)
+        if not self.equidistant:
+            ic2 = 1.0 + u * u
+            c = 1.0 / np.sqrt(ic2)
+            return c, p * np.sqrt(ic2), (2.0 * dp * ic2 + p) * ic2, ok
+        s, c = sin_cos(u)
+        q = x_over_sin(u, s)
+        return c, p * q, 2.0 * dp * q * q + p * sin_minus_x_cos(u, s, c), ok
+
+    # -- kernels --------------------------------------------------------------------------------
+
+    def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        if self._terms.radial_only:
+            return super()._project_c(sx, sy, sz)
+        shape, (sx, sy, sz) = vectors(sx, sy, sz)
+        x, y, valid = self._to_plane(sx, sy, sz)
+        rc = self.fold_radius
+        valid &= x * x + y * y < rc * rc
+        xd, yd, *_ = self._distort(x, y, jacobian=False)
+        px, py = self.fx * xd + self.cx, self.fy * yd + self.cy
+        return px.reshape(shape), py.reshape(shape), valid.reshape(shape)
+
+    def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        if self._terms.radial_only:
+            return super()._unproject_c(x, y)
+        shape, (x, y) = vectors(x, y)
+        mx = (x - self.cx) * (1.0 / self.fx)
+        my = (y - self.cy) * (1.0 / self.fy)
+        ux, uy, valid = self._undistort(mx, my)
+        rx, ry, rz = self._from_plane(ux, uy)
+        return rx.reshape(shape), ry.reshape(shape), rz.reshape(shape), valid.reshape(shape)
+
+    def _differential_c(
+        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+    ) -> tuple[Array, Array]:
+        if self._terms.radial_only:
+            return super()._differential_c(x, y, sx, sy, sz, tx, ty, tz)
+        shape, (sx, sy, sz, tx, ty, tz) = vectors(sx, sy, sz, tx, ty, tz)
+        ux, uy, _ = self._to_plane(sx, sy, sz)
+        dx, dy = self._plane_differential(sx, sy, sz, tx, ty, tz)
+        _, _, j11, j12, j21, j22 = self._distort(ux, uy, jacobian=True)
+        px, py = self.fx * (j11 * dx + j12 * dy), self.fy * (j21 * dx + j22 * dy)
+        return px.reshape(shape), py.reshape(shape)
+
+    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+        if not self._terms.radial_only:
+            return False
+        return super()._fill_grid(up, latitude, valid)
+
+
+def _first_positive_root(coefficients: Array) -> float:
+    """Smallest positive real root of a polynomial (coefficients low to high), or inf."""
+    c = npoly.polytrim(np.asarray(coefficients, dtype=np.float64), tol=0.0)
+    if c.size < 2:
+        return math.inf
+    roots = npoly.polyroots(c)
+    real = roots.real[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots))]
+    real = real[real > 0]
+    if not real.size:
+        return math.inf
+    t = float(real.min())
+    for _ in range(3):  # polish on the polynomial (the eigenvalues are good to ~1e-15)
+        value, slope = npoly.polyval(t, c), npoly.polyval(t, npoly.polyder(c))
+        if slope == 0 or not math.isfinite(value / slope):
+            break
+        t_new = t - value / slope
+        if not (t_new > 0 and abs(t_new - t) < 1e-6 * t):
+            break
+        t = t_new
+    return t
+
+
+def _into_disc(x: Array, y: Array, x0: Array, y0: Array, rc: float) -> tuple[Array, Array]:
+    """Points outside the disc of radius ``rc`` pulled back halfway from ``(x0, y0)``."""
+    r = np.hypot(x, y)
+    out = ~(r < rc)
+    if out.any():
+        r0 = np.minimum(np.hypot(x0[out], y0[out]), rc)
+        k = 0.5 * (r0 + rc) / r[out]
+        k[~np.isfinite(k)] = 0.0
+        x, y = x.copy(), y.copy()
+        x[out] *= k
+        y[out] *= k
+    return x, y

@@ -1,0 +1,266 @@
+"""What the lens models share: the flips and turns, radial symmetry, stable small-angle forms.
+
+A **lens model** ([`LensCamera`][pfields.cameras._lens.LensCamera]) keeps its model under every
+flip, quarter turn and (with square pixels) in-plane rotation of the image: a flip or turn
+of the image is an orthogonal map ``Q`` of the normalised image plane, and a model whose
+distortion has a preferred direction (tangential and thin-prism terms) turns those
+parameters with ``Q`` (``_turned``).
+
+A **radial model** ([`RadialLens`][pfields.cameras._lens.RadialLens]) images a unit ray
+``s = (sin θ · e, cos θ)`` (``e`` the unit azimuth) at ``m = ρ(θ) · e`` in normalised
+coordinates. It describes itself by three kernels in ``g = ρ(θ) / sin θ`` (so that
+``m = g · (sx, sy)``, smooth through the optical axis):
+
+- ``_scale(s, c)`` → ``g`` and the validity of the ray with ``sin θ = s``, ``cos θ = c``;
+- ``_slope(s, c)`` → ``g`` and ``h = g'(θ) / sin θ`` (smooth too), the derivative;
+- ``_lift(r)`` → ``cos θ``, ``g``, ``h`` and validity of the ray imaged at radius ``r``.
+
+From them the base class builds the projection, the unprojection, the analytic
+differential ``dm = g (tx, ty) − h tz (sx, sy)`` along a tangent ``t ⊥ s``, and a whole-grid
+field (``_fill_grid``): with ``d = a·s`` and ``λ = d + h (az − d cos θ) / g`` the up vector is
+``u ∝ (fx (g ax − λ mx), fy (g ay − λ my))`` — the pinhole's closed form is the case
+``g = 1/cos θ``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..conventions import ZENITH_TOLERANCE
+from ._base import Array, BoolArray, FloatArray
+from ._intrinsic import IntrinsicCamera
+from .rotation import wrap_angle
+
+__all__ = [
+    "LensCamera",
+    "RadialLens",
+    "ratio",
+    "series",
+    "sin_cos",
+    "sin_minus_x_cos",
+    "vectors",
+    "x_over_sin",
+    "xcot",
+]
+
+#: Pixels per block of the grid field (bounds temporary memory, keeps the work in cache).
+_BLOCK = 1 << 14
+#: Below this angle the small-angle series replace the direct formulas (radians).
+_SERIES_BELOW = 0.1
+#: Taylor coefficients of ``(sin x − x cos x) / sin³ x`` in ``x²`` (through ``x¹²``).
+_SIN_MINUS_X_COS = (1 / 3, 2 / 15, 2 / 63, 4 / 675, 2 / 2079, 2764 / 19348875, 4 / 200475)
+#: Taylor coefficients of ``x / tan x`` in ``x²`` (through ``x¹²``).
+_XCOT = (1.0, -1 / 3, -1 / 45, -2 / 945, -1 / 4725, -2 / 93555, -1382 / 638512875)
+#: Flips and the counter-clockwise quarter turn as maps of the normalised image plane.
+HFLIP = np.array([[-1.0, 0.0], [0.0, 1.0]])
+VFLIP = np.array([[1.0, 0.0], [0.0, -1.0]])
+QUARTER_TURN = np.array([[0.0, 1.0], [-1.0, 0.0]])
+
+
+def series(x2: Array, coefficients: tuple[float, ...]) -> Array:
+    """``Σ c_k x2^k`` (Horner)."""
+    out = np.full_like(x2, coefficients[-1])
+    for c in coefficients[-2::-1]:
+        out *= x2
+        out += c
+    return out
+
+
+def vectors(*arrays: Array) -> tuple[tuple[int, ...], tuple[Array, ...]]:
+    """The common shape of the kernels' inputs, and the inputs as arrays of at least 1-d.
+
+    NumPy returns scalars from 0-d arrays; the kernels index their arrays with masks.
+    """
+    shape = np.broadcast_shapes(*(np.shape(a) for a in arrays))
+    return shape, tuple(np.atleast_1d(np.broadcast_to(a, shape)) for a in arrays)
+
+
+def ratio(num: Array, den: Array, limit: Array | float) -> Array:
+    """``num / den``, and ``limit`` where ``den == 0`` (a removable 0/0)."""
+    out = np.empty(np.broadcast(num, den).shape)
+    out[...] = limit
+    np.divide(num, den, out=out, where=den != 0)
+    return out
+
+
+def x_over_sin(x: Array, s: Array) -> Array:
+    """``x / sin x`` for ``x ∈ [0, π)`` given ``s = sin x`` (1 at 0)."""
+    return ratio(x, s, 1.0)
+
+
+def xcot(x: Array) -> Array:
+    """``x / tan x`` for ``|x| < π`` (1 at 0), accurate near 0."""
+    with np.errstate(all="ignore"):
+        out = x / np.tan(x)
+    small = np.abs(x) < _SERIES_BELOW
+    if small.any():
+        out[small] = series(x[small] ** 2, _XCOT)
+    return out
+
+
+def sin_minus_x_cos(x: Array, s: Array, c: Array) -> Array:
+    """``(sin x − x cos x) / sin³ x`` given ``s = sin x``, ``c = cos x`` (1/3 at 0).
+
+    The direct formula cancels for small ``x``; there the Taylor series (error < 1e-17).
+    """
+    with np.errstate(all="ignore"):
+        out = (s - x * c) / (s * s * s)
+    small = x < _SERIES_BELOW
+    if small.any():
+        out[small] = series(x[small] ** 2, _SIN_MINUS_X_COS)
+    return out
+
+
+def sin_cos(x: Array) -> tuple[Array, Array]:
+    """``sin x`` and ``cos x`` from one tangent of the half angle (``|x| < π``)."""
+    t = np.tan(0.5 * x)
+    t2 = t * t
+    inv = 1.0 / (1.0 + t2)
+    return 2.0 * t * inv, (1.0 - t2) * inv
+
+
+class LensCamera(IntrinsicCamera):
+    """Base of the lens models: flips, quarter turns and rotations keep the model.
+
+    A flip or turn of the image is an orthogonal map ``Q`` of the normalised plane
+    (``m' = Q m``); ``_turned(Q)`` gives the model's own parameters of the transformed
+    camera (none change for a radially symmetric model). In-plane rotations keep the model
+    when ``fx == fy``.
+    """
+
+    mirror_symmetric = True
+    quarter_turn_symmetric = True
+
+    def _turned(self, q: Array) -> dict[str, float]:
+        """The own parameters after the orthogonal map ``q`` (2×2) of the normalised plane."""
+        return {}
+
+    @property
+    def max_angle(self) -> float:
+        """Largest angle (radians) between the optical axis and a ray the model images.
+
+        Rays at this angle or beyond are invalid (the fold, where the image radius stops
+        growing with the angle, or the model's own limit).
+        """
+        return 0.5 * type(self).max_vfov(self._own())
+
+    def _own(self) -> dict[str, float]:
+        return {p.name: float(getattr(self, p.name)) for p in self.parameters}
+
+    def _hflip(self) -> IntrinsicCamera | None:
+        out = super()._hflip()
+        return None if out is None else out.replace(**self._turned(HFLIP))
+
+    def _vflip(self) -> IntrinsicCamera | None:
+        out = super()._vflip()
+        return None if out is None else out.replace(**self._turned(VFLIP))
+
+    def _rot90(self) -> IntrinsicCamera | None:
+        out = super()._rot90()
+        return None if out is None else out.replace(**self._turned(QUARTER_TURN))
+
+    def _rotate(self, angle: float, matrix: Array) -> IntrinsicCamera | None:
+        if self.fx != self.fy:
+            return None
+        cx, cy = matrix[:2, :2] @ np.array([self.cx, self.cy]) + matrix[:2, 2]
+        return self.replace(
+            cx=float(cx),
+            cy=float(cy),
+            roll=wrap_angle(self.roll + angle),
+            **self._turned(matrix[:2, :2]),
+        )
+
+
+class RadialLens(LensCamera):
+    """Base of the radially symmetric models: ``m = g(θ) · (sx, sy)`` for a unit ray.
+
+    Subclasses implement ``_scale``, ``_slope`` and ``_lift`` (module docstring) and
+    ``max_vfov``.
+    """
+
+    def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
+        """``g`` of the unit rays with ``sin θ = s ≥ 0``, ``cos θ = c``, and their validity."""
+        raise NotImplementedError
+
+    def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
+        """``g`` and ``h = g'(θ)/sin θ`` of valid unit rays."""
+        raise NotImplementedError
+
+    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        """``cos θ``, ``g``, ``h`` and validity of the rays imaged at normalised radius ``r``."""
+        raise NotImplementedError
+
+    # -- kernels ---------------------------------------------------------------------------
+
+    def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        shape, (sx, sy, sz) = vectors(sx, sy, sz)
+        norm = np.sqrt(sx * sx + sy * sy + sz * sz)
+        inv = 1.0 / norm
+        g, valid = self._scale(np.hypot(sx, sy) * inv, sz * inv)
+        k = g * inv
+        x, y = self.fx * k * sx + self.cx, self.fy * k * sy + self.cy
+        return x.reshape(shape), y.reshape(shape), (valid & (norm > 0)).reshape(shape)
+
+    def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        shape, (x, y) = vectors(x, y)
+        mx = (x - self.cx) * (1.0 / self.fx)
+        my = (y - self.cy) * (1.0 / self.fy)
+        c, g, _, valid = self._lift(np.hypot(mx, my))
+        inv = 1.0 / g
+        rx, ry = (mx * inv).reshape(shape), (my * inv).reshape(shape)
+        return rx, ry, c.reshape(shape), valid.reshape(shape)
+
+    def _differential_c(
+        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+    ) -> tuple[Array, Array]:
+        shape, (sx, sy, sz, tx, ty, tz) = vectors(sx, sy, sz, tx, ty, tz)
+        g, h = self._slope(np.hypot(sx, sy), sz)
+        k = h * tz
+        dx, dy = self.fx * (g * tx - k * sx), self.fy * (g * ty - k * sy)
+        return dx.reshape(shape), dy.reshape(shape)
+
+    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+        """The field of every pixel from ``_lift`` and the radial closed form.
+
+        Per pixel: the lift ``(cos θ, g, h)`` of ``r = |m|``, the ray ``(m/g, cos θ)``,
+        ``d = a·s``, the latitude ``atan2(d, ‖s × a‖)`` and the up vector
+        ``(fx (g ax − λ mx), fy (g ay − λ my))`` with ``λ = d + h (az − d cos θ)/g``, in
+        float64, stored in the outputs' dtype.
+        """
+        h_, w = self.height, self.width
+        ax, ay, az = (float(v) for v in self.up_direction)
+        mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
+        my_all = (np.arange(h_, dtype=np.float64) + 0.5 - self.cy) / self.fy
+        mx2 = mx * mx
+        axmx = ax * mx
+        fmx = self.fx * mx
+        rows = max(1, _BLOCK // w)
+        with np.errstate(all="ignore"):
+            for i0 in range(0, h_, rows):
+                i1 = min(h_, i0 + rows)
+                my = my_all[i0:i1, None]
+                r = np.sqrt(mx2 + my * my)
+                c, g, hh, ok = self._lift(r)
+                inv = 1.0 / g
+                rx = mx * inv
+                ry = my * inv
+                d = (axmx + ay * my) * inv + az * c
+                c1 = ry * az - c * ay
+                c2 = c * ax - rx * az
+                c3 = rx * ay - ry * ax
+                sine = np.sqrt(c1 * c1 + c2 * c2 + c3 * c3)
+                latitude[i0:i1] = np.arctan2(d, sine)
+                lam = d + hh * (az - d * c) * inv
+                ux = (self.fx * ax) * g - lam * fmx
+                uy = (self.fy * ay) * g - lam * (self.fy * my)
+                norm = np.sqrt(ux * ux + uy * uy)
+                ok &= (sine > ZENITH_TOLERANCE) & (norm > 0) & np.isfinite(norm) & np.isfinite(d)
+                inv = 1.0 / norm
+                up[i0:i1, :, 0] = ux * inv
+                up[i0:i1, :, 1] = uy * inv
+                valid[i0:i1] = ok
+        invalid = ~valid
+        if invalid.any():
+            up[invalid] = np.nan
+            latitude[invalid] = np.nan
+        return True

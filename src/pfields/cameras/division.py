@@ -1,0 +1,107 @@
+"""The division camera (Fitzgibbon 2001): the ray of a pixel divides by ``1 + k1 r²``."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ._base import Array, BoolArray
+from ._intrinsic import Parameter
+from ._lens import RadialLens
+
+__all__ = ["Division"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Division(RadialLens):
+    """Division model: pixel ``m`` (normalised, ``r = |m|``) sees the ray ``(m, 1 + k1 r²)``.
+
+    The undistorted point is ``m / (1 + k1 r²)`` (``r_u = r_d / (1 + k1 r_d²)``), so the
+    unprojection is closed-form; a ray ``(sin θ · e, cos θ)`` lands at
+    ``m = 2 sin θ · e / (cos θ + √(cos² θ − 4 k1 sin² θ))``, the root before the fold.
+    COLMAP's ``DIVISION`` (``fx, fy, cx, cy, k``) and ``SIMPLE_DIVISION`` (``f, cx, cy, k``)
+    are this model with ``k1 = k``; ``k1 = 0`` is the pinhole.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+    fx, fy : float
+        Focal lengths in pixels, ``> 0``.
+    cx, cy : float
+        Principal point in pixels (pixel centres at ``+0.5``).
+    k1 : float, optional
+        Distortion coefficient in normalised units (default 0; ``< 0`` barrel).
+    roll, pitch : float, optional
+        Orientation to gravity in radians.
+
+    Notes
+    -----
+    The ray's angle ``atan2(r, 1 + k1 r²)`` grows with ``r`` while ``1 − k1 r² > 0``: for
+    ``k1 ≤ 0`` every pixel is valid and rays up to ``θ < π`` are imaged (``1 + k1 r² < 0``:
+    behind the camera, where COLMAP's ``cam_from_img`` flips the ray); for ``k1 > 0`` the
+    image is the disc ``r < 1/√k1`` and rays are valid up to
+    ``θ = atan(1 / (2√k1))``.
+
+    References
+    ----------
+    A. W. Fitzgibbon, "Simultaneous linear estimation of multiple view geometry and lens
+    distortion", CVPR 2001.
+    """
+
+    model = "division"
+    parameters = (Parameter("k1", typical=(-0.3, 0.1), starts=(0.0, -0.2, 0.1)),)
+    special_cases = ("pinhole",)
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    k1: float = 0.0
+    roll: float = 0.0
+    pitch: float = 0.0
+
+    @classmethod
+    def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
+        """``2π`` for ``k1 < 0``, π for ``k1 = 0``, ``2·atan(1/(2√k1))`` for ``k1 > 0``."""
+        k = cls.parameter_values(parameters or {})["k1"]
+        if k < 0:
+            return 2 * math.pi
+        return math.pi if k == 0 else 2 * math.atan(0.5 / math.sqrt(k))
+
+    def _root(self, s: Array, c: Array) -> tuple[Array, Array, BoolArray]:
+        """``g`` and ``w = √(c² − 4 k1 s²)`` of unit rays, and where the ray is imaged."""
+        k = self.k1
+        w2 = c * c - 4.0 * k * s * s
+        valid = w2 > 0
+        w = np.sqrt(np.where(valid, w2, np.nan))
+        with np.errstate(all="ignore"):
+            g = 2.0 / (c + w)
+            if k < 0:  # behind the camera c + w cancels: 2/(c + w) = (w − c)/(−2 k1 s²)
+                back = c < 0
+                if back.any():
+                    g = np.where(back, (w - c) / (-2.0 * k * s * s), g)
+        return g, w, valid & (c + w > 0)
+
+    def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
+        g, _, valid = self._root(s, c)
+        return g, valid
+
+    def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
+        g, w, _ = self._root(s, c)
+        return g, 0.5 * g * g * (1.0 + c * (1.0 + 4.0 * self.k1) / w)
+
+    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        k = self.k1
+        kr2 = k * r * r
+        q = 1.0 + kr2
+        n = np.sqrt(r * r + q * q)
+        fold = 1.0 - kr2
+        h = 0.5 * n * n * (1.0 + q * (1.0 + 4.0 * k) / fold)
+        return q / n, n, h, fold > 0

@@ -1,0 +1,107 @@
+"""The double sphere camera (Usenko, Demmel and Cremers 2018)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ._base import Array, BoolArray
+from ._intrinsic import Parameter
+from ._lens import RadialLens
+
+__all__ = ["DoubleSphere"]
+
+
+@dataclasses.dataclass(frozen=True)
+class DoubleSphere(RadialLens):
+    """Double sphere: a unit sphere, a second one shifted by ``ξ``, then a pinhole.
+
+    A unit ray ``s`` lands at ``m = (sx, sy) / (α d₂ + (1 − α)(ξ + sz))`` with
+    ``d₂ = √(sx² + sy² + (ξ + sz)²)``. ``α = 0`` is the unified spherical camera with the
+    same ``ξ`` and focal lengths; ``ξ = α = 0`` the pinhole. Not in COLMAP (Basalt and
+    Kalibr's ``ds``).
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+    fx, fy : float
+        Focal lengths in pixels, ``> 0``.
+    cx, cy : float
+        Principal point in pixels (pixel centres at ``+0.5``).
+    xi : float, optional
+        Shift of the second sphere ``ξ ∈ [−1, 1]`` (default 0).
+    alpha : float, optional
+        ``α ∈ [0, 1]`` (default 0).
+    roll, pitch : float, optional
+        Orientation to gravity in radians.
+
+    Notes
+    -----
+    The point ``p = s + ξ e_z`` is imaged by the EUCM with ``β = 1``, so a ray is valid
+    where ``α |p| + (1 − α) p_z > 0`` and ``(1 − α)|p| + α p_z > 0`` — the paper's
+    ``sz > −w₂``. For ``α > 1/2`` the image is the disc ``r² < 1/(2α − 1)``. Projection and
+    unprojection are closed-form.
+
+    References
+    ----------
+    V. Usenko, N. Demmel and D. Cremers, "The Double Sphere Camera Model", 3DV 2018.
+    """
+
+    model = "double_sphere"
+    parameters = (
+        Parameter("xi", low=-1.0, high=1.0, typical=(-0.4, 0.4), starts=(0.0, -0.2, 0.3)),
+        Parameter("alpha", low=0.0, high=1.0, typical=(0.0, 0.7), starts=(0.0, 0.5)),
+    )
+    special_cases = ("pinhole", "unified")
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    xi: float = 0.0
+    alpha: float = 0.0
+    roll: float = 0.0
+    pitch: float = 0.0
+
+    @classmethod
+    def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
+        """``2 acos(−w₂)``, ``w₂ = (w₁ + ξ)/√(2 w₁ ξ + ξ² + 1)``, ``w₁ = min(α,1−α)/max(α,1−α)``."""
+        values = cls.parameter_values(parameters or {})
+        xi, a = values["xi"], values["alpha"]
+        w1 = min(a, 1 - a) / max(a, 1 - a)
+        w2 = (w1 + xi) / math.sqrt(max(2 * w1 * xi + xi * xi + 1, 0.0))
+        return 2 * math.acos(max(-1.0, min(1.0, -w2)))
+
+    def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
+        a = self.alpha
+        z = self.xi + c
+        d = np.sqrt(s * s + z * z)
+        den = a * d + (1.0 - a) * z
+        return 1.0 / den, (den > 0) & ((1.0 - a) * d + a * z > 0)
+
+    def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
+        a = self.alpha
+        z = self.xi + c
+        d = np.sqrt(s * s + z * z)
+        g = 1.0 / (a * d + (1.0 - a) * z)
+        return g, g * g * (1.0 - a + a * self.xi / d)
+
+    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        a, xi = self.alpha, self.xi
+        r2 = r * r
+        radicand = 1.0 - (2.0 * a - 1.0) * r2
+        valid = radicand > 0
+        mz = (1.0 - a * a * r2) / (a * np.sqrt(np.where(valid, radicand, np.nan)) + 1.0 - a)
+        q = mz * mz + r2
+        k = (mz * xi + np.sqrt(mz * mz + (1.0 - xi * xi) * r2)) / q
+        c = k * mz - xi
+        d = k * np.sqrt(q)
+        g = 1.0 / k
+        return c, g, g * g * (1.0 - a + a * xi / d), valid

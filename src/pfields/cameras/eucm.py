@@ -1,0 +1,107 @@
+"""The enhanced unified camera model (EUCM, Khomutenko et al. 2016)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ._base import Array, BoolArray
+from ._intrinsic import Parameter
+from ._lens import RadialLens
+
+__all__ = ["EnhancedUnified"]
+
+
+@dataclasses.dataclass(frozen=True)
+class EnhancedUnified(RadialLens):
+    """EUCM: ``m = (sx, sy) / (α d + (1 − α) sz)`` with ``d = √(β (sx² + sy²) + sz²)``.
+
+    The unified model generalised to an ellipsoid: ``β = 1`` is the unified spherical
+    camera with ``ξ = α / (1 − α)`` and focal lengths ``(1 − α)`` times the unified ones;
+    ``α = 0`` is the pinhole. COLMAP's ``EUCM`` (``fx, fy, cx, cy, alpha, beta``) is this
+    model.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+    fx, fy : float
+        Focal lengths in pixels, ``> 0``.
+    cx, cy : float
+        Principal point in pixels (pixel centres at ``+0.5``).
+    alpha : float, optional
+        ``α ∈ [0, 1]`` (default 0: the pinhole).
+    beta : float, optional
+        ``β ≥ 0`` (default 1: the unified model).
+    roll, pitch : float, optional
+        Orientation to gravity in radians.
+
+    Notes
+    -----
+    ``dρ/dθ ∝ (1 − α) + α cos θ / d``, so a unit ray is valid where both
+    ``α d + (1 − α) sz > 0`` (in front of the projection centre) and
+    ``(1 − α) d + α sz > 0`` (before the fold). For ``α > 1/2`` the image is the disc
+    ``r² < 1 / ((2α − 1) β)``. Unprojection is closed-form (Khomutenko et al.); unlike
+    COLMAP's, it returns the rays behind the camera of an ``α > 1/2`` lens too.
+
+    References
+    ----------
+    B. Khomutenko, G. Garcia and P. Martinet, "An Enhanced Unified Camera Model", IEEE
+    Robotics and Automation Letters, 2016.
+    """
+
+    model = "eucm"
+    parameters = (
+        Parameter("alpha", low=0.0, high=1.0, typical=(0.0, 0.75), starts=(0.0, 0.3, 0.6)),
+        Parameter("beta", low=0.0, default=1.0, typical=(0.7, 1.5), starts=(1.0,)),
+    )
+    special_cases = ("pinhole",)
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    alpha: float = 0.0
+    beta: float = 1.0
+    roll: float = 0.0
+    pitch: float = 0.0
+
+    @classmethod
+    def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
+        """``2θmax``, ``θmax = π − atan2(√(1 − w²), w√β)``, ``w = min(α, 1−α)/max(α, 1−α)``."""
+        values = cls.parameter_values(parameters or {})
+        a, b = values["alpha"], values["beta"]
+        w = min(a, 1 - a) / max(a, 1 - a)
+        return 2 * (math.pi - math.atan2(math.sqrt(1 - w * w), w * math.sqrt(b)))
+
+    def _ellipsoid(self, s: Array, c: Array) -> tuple[Array, Array]:
+        d = np.sqrt(self.beta * s * s + c * c)
+        return d, 1.0 / (self.alpha * d + (1.0 - self.alpha) * c)
+
+    def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
+        a = self.alpha
+        d, g = self._ellipsoid(s, c)
+        return g, (a * d + (1.0 - a) * c > 0) & ((1.0 - a) * d + a * c > 0)
+
+    def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
+        a = self.alpha
+        d, g = self._ellipsoid(s, c)
+        return g, g * g * ((1.0 - a) - a * (self.beta - 1.0) * c / d)
+
+    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        a, b = self.alpha, self.beta
+        r2 = r * r
+        radicand = 1.0 - (2.0 * a - 1.0) * b * r2
+        valid = radicand > 0
+        mz = (1.0 - a * a * b * r2) / (a * np.sqrt(np.where(valid, radicand, np.nan)) + 1.0 - a)
+        n = np.sqrt(r2 + mz * mz)
+        c = mz / n
+        d = np.sqrt(b * r2 + mz * mz) / n
+        h = n * n * ((1.0 - a) - a * (b - 1.0) * c / d)
+        return c, n, h, valid

@@ -1,0 +1,104 @@
+"""The thin-prism fisheye camera: OpenCV's distortion terms on the equidistant image."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ._distortion import Distortion, DistortionLens
+from ._intrinsic import Parameter
+
+__all__ = ["ThinPrismFisheye"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ThinPrismFisheye(DistortionLens):
+    """Fisheye with radial, tangential and thin-prism distortion (Weng et al. 1992).
+
+    A unit ray at ``θ`` off the optical axis has the equidistant point ``(x, y) = θ·e``
+    (``e`` its azimuth), ``r² = x² + y² = θ²``; it lands at ``(fx·x'' + cx, fy·y'' + cy)``
+    with
+
+    ``x'' = x·R + 2p1·xy + p2·(r² + 2x²) + s1·r² + s2·r⁴``,
+    ``y'' = y·R + p1·(r² + 2y²) + 2p2·xy + s3·r² + s4·r⁴``,
+    ``R = 1 + k1 r² + k2 r⁴ + k3 r⁶ + k4 r⁸``:
+
+    OpenCV's distortion polynomial applied to the equidistant image. COLMAP's
+    ``THIN_PRISM_FISHEYE`` (``fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, sx1, sy1``) is the case
+    ``s1 = sx1, s3 = sy1, s2 = s4 = 0``; with ``p = s = 0`` it is
+    [`KannalaBrandt`][pfields.cameras.KannalaBrandt].
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+    fx, fy : float
+        Focal lengths in pixels, ``> 0``.
+    cx, cy : float
+        Principal point in pixels (pixel centres at ``+0.5``).
+    k1, k2, k3, k4 : float, optional
+        Radial coefficients (default 0).
+    p1, p2 : float, optional
+        Tangential coefficients (default 0).
+    s1, s2, s3, s4 : float, optional
+        Thin-prism coefficients (default 0).
+    roll, pitch : float, optional
+        Orientation to gravity in radians.
+
+    Notes
+    -----
+    Rays up to ``θ < π`` are imaged (COLMAP stops at 90°). Valid rays are those whose
+    equidistant point lies inside ``fold_radius``, the largest disc on which the
+    distortion keeps its orientation (see ``pfields.cameras._distortion``); unprojection
+    is Newton's method with the analytic 2×2 Jacobian. Flips, quarter turns and (with
+    ``fx == fy``) rotations keep the model, turning ``(p2, p1)``, ``(s1, s3)``, ``(s2, s4)``.
+
+    References
+    ----------
+    J. Weng, P. Cohen and M. Herniou, "Camera Calibration with Distortion Models and
+    Accuracy Evaluation", TPAMI 1992.
+    """
+
+    model = "thin_prism_fisheye"
+    parameters = (
+        Parameter("k1", typical=(-0.05, 0.1), starts=(0.0, -0.03, 0.08)),
+        Parameter("k2", typical=(-0.02, 0.02), starts=(0.0,)),
+        Parameter("k3", typical=(-5e-3, 5e-3), estimated=False),
+        Parameter("k4", typical=(-1e-3, 1e-3), estimated=False),
+        Parameter("p1", typical=(-1e-3, 1e-3), estimated=False),
+        Parameter("p2", typical=(-1e-3, 1e-3), estimated=False),
+        Parameter("s1", typical=(-1e-3, 1e-3), estimated=False),
+        Parameter("s2", typical=(-1e-3, 1e-3), estimated=False),
+        Parameter("s3", typical=(-1e-3, 1e-3), estimated=False),
+        Parameter("s4", typical=(-1e-3, 1e-3), estimated=False),
+    )
+    special_cases = ("kannala_brandt",)
+    equidistant = True
+    _directional = ("p1", "p2", "s1", "s2", "s3", "s4")
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    k1: float = 0.0
+    k2: float = 0.0
+    k3: float = 0.0
+    k4: float = 0.0
+    p1: float = 0.0
+    p2: float = 0.0
+    s1: float = 0.0
+    s2: float = 0.0
+    s3: float = 0.0
+    s4: float = 0.0
+    roll: float = 0.0
+    pitch: float = 0.0
+
+    def _distortion(self) -> Distortion:
+        return Distortion(
+            (self.k1, self.k2, self.k3, self.k4),
+            (),
+            self.p1,
+            self.p2,
+            (self.s1, self.s2, self.s3, self.s4),
+        )
