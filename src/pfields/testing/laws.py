@@ -214,11 +214,23 @@ def check_calibration(model: str, *, max_examples: int | None = None) -> None:
     """[`pfields.calibrate`][pfields.calibrate] recovers the camera from its clean field.
 
     The recovered camera's field equals the field to 1e-7 rad; its parameters equal the
-    camera's (to 1e-7 rad and 1e-6 of the size) for models without gauge freedoms.
+    camera's (to 1e-7 rad and 1e-6 of the size) for models without gauge freedoms. The
+    cameras have the own parameters that calibration does not estimate by default
+    (``Parameter.estimated``) at their defaults, where calibration holds them.
     """
     from ..calibration import calibrate
 
-    @given(cam=_strategy(model, min_size=16, max_size=32, vfov=(math.radians(40), 2.0)))
+    held = {
+        p.name: (p.default, p.default)
+        for p in getattr(MODELS.get(model), "parameters", ())
+        if not p.estimated
+    }
+
+    @given(
+        cam=_strategy(
+            model, min_size=16, max_size=32, vfov=(math.radians(40), 2.0), parameters=held
+        )
+    )
     def law(cam: Camera) -> None:
         if not isinstance(cam, IntrinsicCamera):
             raise AssertionError(f"{model} cannot be calibrated")
