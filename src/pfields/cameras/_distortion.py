@@ -331,11 +331,55 @@ class DistortionLens(RadialLens):
 
     @functools.cached_property
     def _fold_image(self) -> float:
-        """``u P(u²)`` at the fold radius: the largest distorted radius (radial models)."""
-        u = np.array([self.fold_radius])
+        """Smallest distorted radius of the fold circle: every pixel beyond is invalid.
+
+        For a radial distortion ``u P(u²)`` at the fold radius, the largest distorted
+        radius; otherwise the minimum over the circle's image.
+        """
+        rc = self.fold_radius
         with np.errstate(all="ignore"):
-            p, _ = self._radial(u * u)
-        return float(u[0] * p[0])
+            if self._terms.radial_only:
+                p, _ = self._radial(np.array([rc * rc]))
+                return float(rc * p[0])
+            phi = np.linspace(0.0, 2 * math.pi, 1024, endpoint=False)
+            x, y, *_ = self._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
+        return float(np.hypot(x, y).min())
+
+    @classmethod
+    def sample(
+        cls,
+        width: int,
+        height: int,
+        *,
+        vfov: float,
+        roll: float,
+        pitch: float,
+        cx: float,
+        cy: float,
+        **parameters: float,
+    ) -> DistortionLens:
+        """``from_fov``, narrowed so that the image stays inside the distortion's fold.
+
+        A lens is not used beyond the fold of its distortion model: when a corner of the
+        image lies beyond 0.9 of the fold's image radius, both focal lengths grow until
+        it does not (the drawn ``vfov`` then shrinks).
+        """
+        camera = cls.from_fov(
+            width, height, vfov, roll=roll, pitch=pitch, cx=cx, cy=cy, **parameters
+        )
+        limit = math.pi if cls.equidistant else PERSPECTIVE_LIMIT
+        if not camera.fold_radius < limit:
+            return camera
+        corner = max(
+            math.hypot((x - camera.cx) / camera.fx, (y - camera.cy) / camera.fy)
+            for x in (0.0, float(width))
+            for y in (0.0, float(height))
+        )
+        top = 0.9 * camera._fold_image
+        if corner <= top:
+            return camera
+        k = corner / top
+        return camera.replace(fx=camera.fx * k, fy=camera.fy * k)
 
     def _radial_inverse(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         """``u ∈ [0, fold)`` with ``u P(u²) = r``; returns ``u, P(u²), P'(u²)`` and valid."""
