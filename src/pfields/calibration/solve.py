@@ -49,6 +49,16 @@ _PLUGINS: dict[type[IntrinsicCamera], ModelCalibration] = {
     if p.model is not None
 }
 _GENERIC = ModelCalibration()
+#: Local solves of the generic plugin, from its best-scoring starts (the lowest cost wins):
+#: its starts are not closed-form, and the cost of a start does not tell its basin.
+_GENERIC_SOLVES = 3
+#: A fit whose residuals are this small (radians, RMS) ends the search over starts.
+_EXACT_FIT = 1e-10
+
+
+def _solves(plugin: ModelCalibration) -> int:
+    """How many starts the local solver runs from."""
+    return _GENERIC_SOLVES if plugin is _GENERIC else 1
 
 
 def calibration_for(model: type[Camera]) -> ModelCalibration:
@@ -346,8 +356,7 @@ def calibrate(
                 pixel_count=n,
                 initial=None,
             )
-        theta0 = scored[0][1]
-    initial_camera = problem.camera(theta0)
+    tries = [theta0] if guess is not None else [t for _, t in scored[: _solves(plugin)]]
 
     def fun(theta: F64) -> F64:
         return plugin.residuals(problem, samples, theta)[0]
@@ -356,22 +365,29 @@ def calibrate(
         return cast(F64, plugin.residuals(problem, samples, theta, jacobian=True)[1])
 
     low, high = problem.bounds()
-    theta0 = np.clip(theta0, low, high)
-    with np.errstate(all="ignore"):
-        solution = least_squares(
-            fun,
-            theta0,
-            jac=jac,
-            bounds=(low, high),
-            method="trf",
-            loss=loss,
-            f_scale=scale,
-            x_scale="jac",
-            ftol=_TOLERANCE,
-            xtol=_TOLERANCE,
-            gtol=_TOLERANCE,
-            max_nfev=max_iterations * problem.size,
-        )
+    solution, theta0 = None, tries[0]
+    for start_theta in tries:  # the generic plugin: its best starts, the lowest cost wins
+        with np.errstate(all="ignore"):
+            trial = least_squares(
+                fun,
+                np.clip(start_theta, low, high),
+                jac=jac,
+                bounds=(low, high),
+                method="trf",
+                loss=loss,
+                f_scale=scale,
+                x_scale="jac",
+                ftol=_TOLERANCE,
+                xtol=_TOLERANCE,
+                gtol=_TOLERANCE,
+                max_nfev=max_iterations * problem.size,
+            )
+        if solution is None or (math.isfinite(trial.cost) and trial.cost < solution.cost):
+            solution, theta0 = trial, start_theta
+        if solution.cost <= _EXACT_FIT**2 * n:
+            break
+    assert solution is not None
+    initial_camera = problem.camera(theta0)
     theta = np.asarray(solution.x, dtype=np.float64)
     finite = bool(np.isfinite(theta).all()) and math.isfinite(float(solution.cost))
     if not finite:
