@@ -16,7 +16,7 @@ which the Jacobian determinant of ``D`` stays positive (the distortion keeps its
 and is one-to-one there), capped at the plane's own limit (``θ < 89.99994°`` on the
 perspective plane, ``θ < π`` on the equidistant one). For a purely radial ``D`` it is the
 first positive root of ``d(u P(u²))/du`` or of the denominator, from the polynomial's roots
-(exact); otherwise the first zero of the determinant along 256 directions, refined around
+(exact); otherwise the first zero of the determinant along 64 directions, refined around
 the worst one, with the boundary checked to map to a star-shaped curve (a local
 diffeomorphism of a disc that is one-to-one on its boundary is one-to-one). A pixel is
 valid when Newton's iteration (analytic Jacobian) finds its undistorted point inside the
@@ -44,8 +44,8 @@ PERSPECTIVE_LIMIT = 1e6
 #: A valid pixel's undistorted point projects back to within this many pixels.
 ROUND_TRIP_PIXELS = 1e-9
 #: Directions and radii of the polar grid on which a 2-D fold is searched.
-_FOLD_DIRECTIONS = 256
-_FOLD_RADII = 256
+_FOLD_DIRECTIONS = 64
+_FOLD_RADII = 128
 #: Newton iterations over the whole array before the stragglers get the safeguarded solver.
 _NEWTON = 12
 #: Iterations of the safeguarded solvers.
@@ -215,13 +215,13 @@ def _planar_fold(distortion: Distortion, radial: float, equidistant: bool) -> fl
     k = int(np.argmin(first))
     step = 2 * math.pi / _FOLD_DIRECTIONS
     best, centre = float(first[k]), float(phi[k])
-    for _ in range(3):  # zoom in on the worst direction
-        around = centre + np.linspace(-step, step, 33)
+    for _ in range(5):  # zoom in on the worst direction
+        around = centre + np.linspace(-step, step, 17)
         found = _first_fold(distortion, around, radii)
         j = int(np.argmin(found))
         best, centre = min(best, float(found[j])), float(around[j])
-        step /= 16
-    rc = best * (1.0 - 1e-9)
+        step /= 8
+    rc = best * (1.0 - 1e-7)
     for _ in range(60):  # one-to-one on the boundary: a star-shaped image
         if _star_shaped(distortion, rc):
             break
@@ -245,17 +245,26 @@ def _first_fold(distortion: Distortion, phi: Array, radii: Array) -> Array:
     f_lo = distortion.determinant(cr * lo, sr * lo)
     f_hi = det[rows, j]
     f_hi = np.where(np.isfinite(f_hi), f_hi, -1.0)
+    side = np.zeros(lo.shape, dtype=np.int8)  # the end moved last: +1 lo, −1 hi
     for _ in range(100):  # Illinois (false position), keeping f(lo) > 0 ≥ f(hi)
-        if not (hi - lo > 1e-15 * hi).any():
+        if not (hi - lo > 1e-12 * hi).any():
             break
         mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
         mid = np.where((mid > lo) & (mid < hi), mid, 0.5 * (lo + hi))
         f_mid = distortion.determinant(cr * mid, sr * mid)
         positive = f_mid > 0
-        f_hi = np.where(positive, 0.5 * f_hi, f_mid)
-        f_lo = np.where(positive, f_mid, 0.5 * f_lo)
+        # the end that stays a second time in a row has its value halved
+        f_hi = np.where(positive & (side == 1), 0.5 * f_hi, f_hi)
+        f_lo = np.where(~positive & (side == -1), 0.5 * f_lo, f_lo)
+        side = np.where(positive, 1, -1).astype(np.int8)
+        f_lo = np.where(positive, f_mid, f_lo)
+        f_hi = np.where(positive, f_hi, f_mid)
         lo = np.where(positive, mid, lo)
         hi = np.where(positive, hi, mid)
+        # a zero at rounding level (|det| ~ 1 at the centre): the root is found
+        found = np.abs(f_mid) < 1e-14
+        lo = np.where(found, mid, lo)
+        hi = np.where(found, mid, hi)
     out[rows] = lo
     return out
 

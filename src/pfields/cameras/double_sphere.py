@@ -54,8 +54,8 @@ class DoubleSphere(RadialLens):
 
     model = "double_sphere"
     parameters = (
-        Parameter("xi", low=-1.0, high=1.0, typical=(-0.4, 0.4), starts=(0.0, -0.2, 0.3)),
-        Parameter("alpha", low=0.0, high=1.0, typical=(0.0, 0.7), starts=(0.0, 0.5)),
+        Parameter("xi", low=-1.0, high=1.0, typical=(-0.35, -0.15), starts=(-0.25,)),
+        Parameter("alpha", low=0.0, high=1.0, typical=(0.4, 0.7), starts=(0.5,)),
     )
     special_cases = ("pinhole", "unified")
 

@@ -54,7 +54,7 @@ class KannalaBrandt(DistortionLens):
     model = "kannala_brandt"
     parameters = (
         Parameter("k1", typical=(-0.05, 0.1), starts=(0.0, -0.03, 0.08)),
-        Parameter("k2", typical=(-0.02, 0.02), starts=(0.0,)),
+        Parameter("k2", typical=(-0.02, 0.02), estimated=False),
         Parameter("k3", typical=(-5e-3, 5e-3), estimated=False),
         Parameter("k4", typical=(-1e-3, 1e-3), estimated=False),
     )

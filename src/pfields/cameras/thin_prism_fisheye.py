@@ -61,7 +61,7 @@ class ThinPrismFisheye(DistortionLens):
     model = "thin_prism_fisheye"
     parameters = (
         Parameter("k1", typical=(-0.05, 0.1), starts=(0.0, -0.03, 0.08)),
-        Parameter("k2", typical=(-0.02, 0.02), starts=(0.0,)),
+        Parameter("k2", typical=(-0.02, 0.02), estimated=False),
         Parameter("k3", typical=(-5e-3, 5e-3), estimated=False),
         Parameter("k4", typical=(-1e-3, 1e-3), estimated=False),
         Parameter("p1", typical=(-1e-3, 1e-3), estimated=False),
