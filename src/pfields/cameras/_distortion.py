@@ -47,10 +47,12 @@ ROUND_TRIP_PIXELS = 1e-9
 _FOLD_DIRECTIONS = 64
 _FOLD_RADII = 128
 #: Newton iterations over the whole array before the stragglers get the safeguarded solver.
-_NEWTON = 12
+_NEWTON = 8
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
+#: Relative residual of a converged inversion (rounding level of ``u P(u²)``).
+_TOLERANCE = 64 * _EPS
 
 
 def _trimmed(coefficients: tuple[float, ...]) -> tuple[float, ...]:
@@ -391,51 +393,74 @@ class DistortionLens(RadialLens):
         return camera.replace(fx=camera.fx * k, fy=camera.fy * k)
 
     def _radial_inverse(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
-        """``u ∈ [0, fold)`` with ``u P(u²) = r``; returns ``u, P(u²), P'(u²)`` and valid."""
+        """``u ∈ [0, fold)`` with ``u P(u²) = r``; returns ``u, P(u²), P'(u²)`` and valid.
+
+        Newton's method over the whole array from ``r / P(r²)``; the points it leaves
+        unconverged (near the fold) get the bracketed solver. A point is valid when its
+        residual is within ``ROUND_TRIP_PIXELS`` and ``u`` inside the fold.
+        """
         rc = self.fold_radius
+        shape = r.shape
+        r = r.ravel()
         ok = r < self._fold_image
         target = np.where(ok, r, 0.0)
         p, _ = self._radial(target * target)
-        u = np.clip(target / p, 0.0, rc)
+        with np.errstate(all="ignore"):
+            u = np.clip(target / p, 0.0, rc)
         u[~np.isfinite(u)] = 0.0
-        tol = 64 * _EPS
-        for _ in range(_NEWTON):
+        tol = _TOLERANCE * target
+        for it in range(_NEWTON + 1):
             p, dp = self._radial(u * u)
-            u2 = u * u
             e = u * p - target
-            if not (np.abs(e) > tol * target).any():
+            if it == _NEWTON or not (np.abs(e) > tol).any():
                 break
-            u -= e / (p + 2.0 * u2 * dp)
+            u -= e / (p + 2.0 * u * u * dp)
             np.clip(u, 0.0, rc, out=u)
-        else:
-            p, dp = self._radial(u * u)
-            e = u * p - target
-        stuck = np.flatnonzero((np.abs(e) > tol * target) | ~np.isfinite(e))
+        stuck = np.flatnonzero(~(np.abs(e) <= tol))
         if stuck.size:
-            us, ps, dps, es = self._radial_safeguarded(target[stuck])
+            us, ps, dps, es = self._radial_safeguarded(target[stuck], u[stuck])
             u[stuck], p[stuck], dp[stuck], e[stuck] = us, ps, dps, es
         scale = max(self.fx, self.fy)
         ok &= (np.abs(e) * scale <= ROUND_TRIP_PIXELS) & (u < rc)
-        return u, p, dp, ok
+        return u.reshape(shape), p.reshape(shape), dp.reshape(shape), ok.reshape(shape)
 
-    def _radial_safeguarded(self, target: Array) -> tuple[Array, Array, Array, Array]:
-        """Newton inside a shrinking bracket ``[lo, hi] ⊂ [0, fold]`` (bisection as needed)."""
-        lo = np.zeros_like(target)
-        hi = np.full_like(target, self.fold_radius)
-        u = 0.5 * hi
-        for _ in range(_SAFEGUARDED):
+    def _radial_safeguarded(self, target: Array, start: Array) -> tuple[Array, Array, Array, Array]:
+        """Newton inside a shrinking bracket ``[lo, hi] ⊂ [0, fold]`` (bisection as needed).
+
+        Returns ``u``, ``P(u²)``, ``P'(u²)`` and the residual; converged points leave the
+        iteration (their bracket or their residual is at rounding level).
+        """
+        n = target.shape[0]
+        out_u, out_e = np.empty(n), np.empty(n)
+        idx = np.arange(n)
+        lo, hi = np.zeros(n), np.full(n, self.fold_radius)
+        u = np.where(np.isfinite(start), np.clip(start, 0.0, self.fold_radius), 0.5 * hi)
+        for it in range(_SAFEGUARDED):
             p, dp = self._radial(u * u)
             e = u * p - target
             lo = np.where(e < 0, u, lo)
             hi = np.where(e > 0, u, hi)
-            if not (np.abs(e) > 64 * _EPS * target).any():
-                break
+            done = (np.abs(e) <= _TOLERANCE * target) | (hi - lo <= 4 * _EPS * hi)
+            done |= it == _SAFEGUARDED - 1
+            if done.any():
+                out_u[idx[done]], out_e[idx[done]] = u[done], e[done]
+                keep = ~done
+                idx, target, u, e, p, dp = (
+                    idx[keep],
+                    target[keep],
+                    u[keep],
+                    e[keep],
+                    p[keep],
+                    dp[keep],
+                )
+                lo, hi = lo[keep], hi[keep]
+                if not idx.size:
+                    break
             with np.errstate(all="ignore"):
                 step = u - e / (p + 2.0 * u * u * dp)
-            inside = (step > lo) & (step < hi)
-            u = np.where(inside, step, 0.5 * (lo + hi))
-        p, dp = self._radial(u * u)
-        return u, p, dp, u * p - target
+            u = np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi))
+        p, dp = self._radial(out_u * out_u)
+        return out_u, p, dp, out_e
 
     def _undistort(self, xd: Array, yd: Array) -> tuple[Array, Array, BoolArray]:
         """Undistorted points of the distorted ``(xd, yd)`` and where they are valid."""

@@ -61,7 +61,7 @@ class BrownConrady(DistortionLens):
 
     model = "brown_conrady"
     parameters = (
-        Parameter("k1", typical=(-0.3, 0.1), starts=(0.0, -0.2, 0.1)),
+        Parameter("k1", typical=(-0.3, 0.1), starts=(-0.1, 0.0, 0.1)),
         Parameter("k2", typical=(-0.03, 0.06), starts=(0.0,)),
         Parameter("p1", typical=(-2e-3, 2e-3), estimated=False),
         Parameter("p2", typical=(-2e-3, 2e-3), estimated=False),

@@ -43,9 +43,12 @@ class DoubleSphere(RadialLens):
     Notes
     -----
     The point ``p = s + ξ e_z`` is imaged by the EUCM with ``β = 1``, so a ray is valid
-    where ``α |p| + (1 − α) p_z > 0`` and ``(1 − α)|p| + α p_z > 0`` — the paper's
-    ``sz > −w₂``. For ``α > 1/2`` the image is the disc ``r² < 1/(2α − 1)``. Projection and
-    unprojection are closed-form.
+    where ``α |p| + (1 − α) p_z > 0`` and ``(1 − α)|p| + α p_z > 0``: exactly where the
+    image radius still grows with the angle (``max_vfov`` gives the bound in closed form).
+    The paper's bound ``sz > −w₂`` with ``w₂ = (w₁ + ξ)/√(2w₁ξ + ξ² + 1)`` agrees with it
+    only at ``ξ = 0``; it admits rays beyond the fold for some ``(ξ, α)`` (e.g.
+    ``ξ = −0.5, α = 0.9``: 68.6° against the fold's 66.6°). For ``α > 1/2`` the image is
+    the disc ``r² < 1/(2α − 1)``. Projection and unprojection are closed-form.
 
     References
     ----------
@@ -72,12 +75,16 @@ class DoubleSphere(RadialLens):
 
     @classmethod
     def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
-        """``2 acos(−w₂)``, ``w₂ = (w₁ + ξ)/√(2 w₁ ξ + ξ² + 1)``, ``w₁ = min(α,1−α)/max(α,1−α)``."""
+        """``2θmax``: ``cos θmax = −ξ(1 − w²) − w√(1 − ξ²(1 − w²))``, ``w = min(α,1−α)/max(α,1−α)``.
+
+        The ray where ``p = s + ξ e_z`` reaches ``p_z = −w |p|``, the fold of the EUCM part.
+        """
         values = cls.parameter_values(parameters or {})
         xi, a = values["xi"], values["alpha"]
-        w1 = min(a, 1 - a) / max(a, 1 - a)
-        w2 = (w1 + xi) / math.sqrt(max(2 * w1 * xi + xi * xi + 1, 0.0))
-        return 2 * math.acos(max(-1.0, min(1.0, -w2)))
+        w = min(a, 1 - a) / max(a, 1 - a)
+        k = 1 - w * w
+        c = -xi * k - w * math.sqrt(max(1 - xi * xi * k, 0.0))
+        return 2 * math.acos(max(-1.0, min(1.0, c)))
 
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         a = self.alpha

@@ -56,7 +56,7 @@ class EnhancedUnified(RadialLens):
 
     model = "eucm"
     parameters = (
-        Parameter("alpha", low=0.0, high=1.0, typical=(0.3, 0.75), starts=(0.3, 0.6)),
+        Parameter("alpha", low=0.0, high=1.0, typical=(0.3, 0.75), starts=(0.6, 0.3)),
         Parameter("beta", low=0.0, default=1.0, typical=(0.7, 1.5), starts=(1.0,)),
     )
     special_cases = ("pinhole",)
