@@ -48,6 +48,9 @@ _FOLD_DIRECTIONS = 64
 _FOLD_RADII = 128
 #: Newton iterations over the whole array before the stragglers get the safeguarded solver.
 _NEWTON = 8
+#: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
+_TABLE_MIN = 4096
+_TABLE_NODES = 512
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
@@ -65,15 +68,24 @@ def _trimmed(coefficients: tuple[float, ...]) -> tuple[float, ...]:
 
 def _horner(t: Array, coefficients: tuple[float, ...]) -> tuple[Array, Array]:
     """``1 + c1 t + c2 t² + …`` and its derivative in ``t``."""
-    if not coefficients:
+    n = len(coefficients)
+    if n == 0:
         return np.ones_like(t), np.zeros_like(t)
-    value = np.full_like(t, coefficients[-1])
-    slope = np.zeros_like(t)
-    for c in coefficients[-2::-1]:
-        slope = slope * t + value
-        value = value * t + c
-    slope = slope * t + value
-    value = value * t + 1.0
+    if n == 1:
+        value = coefficients[0] * t
+        value += 1.0
+        return value, np.full_like(t, coefficients[0])
+    value = coefficients[-1] * t
+    value += coefficients[-2]
+    slope = (n * coefficients[-1]) * t
+    slope += (n - 1) * coefficients[-2]
+    for k in range(n - 3, -1, -1):
+        value *= t
+        value += coefficients[k]
+        slope *= t
+        slope += (k + 1) * coefficients[k]
+    value *= t
+    value += 1.0
     return value, slope
 
 
@@ -356,6 +368,36 @@ class DistortionLens(RadialLens):
             x, y, *_ = self._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
         return float(np.hypot(x, y).min())
 
+    @functools.cached_property
+    def _inverse_table(self) -> tuple[float, Array, Array, Array, Array] | None:
+        """Cubic Hermite pieces of ``u(r)`` over the image's radii: Newton's first guess.
+
+        ``u`` and ``du/dr = 1/(P + 2u²P')`` at ``_TABLE_NODES + 1`` radii, exact (the
+        bracketed solver), up to the farthest image corner or just inside the fold.
+        Returns ``(nodes per unit radius, c0, c1, c2, c3)`` of each interval's cubic in the
+        local coordinate, or None without a usable range.
+        """
+        corner = max(
+            math.hypot((x - self.cx) / self.fx, (y - self.cy) / self.fy)
+            for x in (0.0, float(self.width))
+            for y in (0.0, float(self.height))
+        )
+        top = min(1.01 * corner, (1.0 - 1e-6) * self._fold_image)
+        if not (math.isfinite(top) and top > 0):
+            return None
+        nodes = np.linspace(0.0, top, _TABLE_NODES + 1)
+        with np.errstate(all="ignore"):
+            u, p, dp, _ = self._radial_safeguarded(nodes, nodes)
+            slope = 1.0 / (p + 2.0 * u * u * dp)
+        if not (np.isfinite(u).all() and np.isfinite(slope).all()):
+            return None
+        step = top / _TABLE_NODES
+        y0, y1 = u[:-1], u[1:]
+        m0, m1 = slope[:-1] * step, slope[1:] * step
+        c2 = 3.0 * (y1 - y0) - 2.0 * m0 - m1
+        c3 = 2.0 * (y0 - y1) + m0 + m1
+        return 1.0 / step, y0, m0, c2, c3
+
     @classmethod
     def sample(
         cls,
@@ -403,25 +445,34 @@ class DistortionLens(RadialLens):
         shape = r.shape
         r = r.ravel()
         ok = r < self._fold_image
-        target = np.where(ok, r, 0.0)
-        p, _ = self._radial(target * target)
-        with np.errstate(all="ignore"):
-            u = np.clip(target / p, 0.0, rc)
-        u[~np.isfinite(u)] = 0.0
-        tol = _TOLERANCE * target
-        for it in range(_NEWTON + 1):
+        target = r if ok.all() else np.where(ok, r, 0.0)
+        table = self._inverse_table if r.size >= _TABLE_MIN else None
+        if table is not None:  # one Newton step from the table's guess
+            u = _hermite(table, target)
+            p, dp = self._radial(u * u)
+            u -= (u * p - target) / (p + 2.0 * u * u * dp)
+            np.clip(u, 0.0, rc, out=u)
             p, dp = self._radial(u * u)
             e = u * p - target
-            if it == _NEWTON or not (np.abs(e) > tol).any():
-                break
-            u -= e / (p + 2.0 * u * u * dp)
-            np.clip(u, 0.0, rc, out=u)
-        stuck = np.flatnonzero(~(np.abs(e) <= tol))
+        else:
+            p, _ = self._radial(target * target)
+            with np.errstate(all="ignore"):
+                u = np.clip(target / p, 0.0, rc)
+            u[~np.isfinite(u)] = 0.0
+            for it in range(_NEWTON + 1):
+                p, dp = self._radial(u * u)
+                e = u * p - target
+                if it == _NEWTON or not (np.abs(e) > _TOLERANCE * target).any():
+                    break
+                u -= e / (p + 2.0 * u * u * dp)
+                np.clip(u, 0.0, rc, out=u)
+        error = np.abs(e)
+        stuck = np.flatnonzero(~(error <= _TOLERANCE * target))
         if stuck.size:
             us, ps, dps, es = self._radial_safeguarded(target[stuck], u[stuck])
-            u[stuck], p[stuck], dp[stuck], e[stuck] = us, ps, dps, es
-        scale = max(self.fx, self.fy)
-        ok &= (np.abs(e) * scale <= ROUND_TRIP_PIXELS) & (u < rc)
+            u[stuck], p[stuck], dp[stuck], error[stuck] = us, ps, dps, np.abs(es)
+        ok &= error <= ROUND_TRIP_PIXELS / max(self.fx, self.fy)
+        ok &= u < rc
         return u.reshape(shape), p.reshape(shape), dp.reshape(shape), ok.reshape(shape)
 
     def _radial_safeguarded(self, target: Array, start: Array) -> tuple[Array, Array, Array, Array]:
@@ -570,9 +621,15 @@ class DistortionLens(RadialLens):
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         u, p, dp, ok = self._radial_inverse(r)
         if not self.equidistant:
-            ic2 = 1.0 + u * u
-            c = 1.0 / np.sqrt(ic2)
-            return c, p * np.sqrt(ic2), (2.0 * dp * ic2 + p) * ic2, ok
+            ic2 = u * u
+            ic2 += 1.0
+            root = np.sqrt(ic2)
+            h = 2.0 * dp
+            h *= ic2
+            h += p
+            h *= ic2
+            p *= root
+            return 1.0 / root, p, h, ok
         s, c = sin_cos(u)
         q = x_over_sin(u, s)
         return c, p * q, 2.0 * dp * q * q + p * sin_minus_x_cos(u, s, c), ok
@@ -638,6 +695,22 @@ def _first_positive_root(coefficients: Array) -> float:
             break
         t = t_new
     return t
+
+
+def _hermite(table: tuple[float, Array, Array, Array, Array], r: Array) -> Array:
+    """The table's cubic at radii ``r`` (clamped to its range)."""
+    scale, c0, c1, c2, c3 = table
+    t = r * scale
+    j = np.minimum(t.astype(np.intp), c0.shape[0] - 1)
+    t -= j
+    out: Array = c3.take(j)
+    out *= t
+    out += c2.take(j)
+    out *= t
+    out += c1.take(j)
+    out *= t
+    out += c0.take(j)
+    return out
 
 
 def _into_disc(x: Array, y: Array, x0: Array, y0: Array, rc: float) -> tuple[Array, Array]:

@@ -40,17 +40,16 @@ __all__ = [
     "sin_minus_x_cos",
     "vectors",
     "x_over_sin",
-    "xcot",
 ]
 
 #: Pixels per block of the grid field (bounds temporary memory, keeps the work in cache).
 _BLOCK = 1 << 14
+#: Within this angle (radians) of the zenith the grid field takes the cross-product latitude.
+_NEAR_ZENITH = 1e-3
 #: Below this angle the small-angle series replace the direct formulas (radians).
 _SERIES_BELOW = 0.1
 #: Taylor coefficients of ``(sin x − x cos x) / sin³ x`` in ``x²`` (through ``x¹²``).
 _SIN_MINUS_X_COS = (1 / 3, 2 / 15, 2 / 63, 4 / 675, 2 / 2079, 2764 / 19348875, 4 / 200475)
-#: Taylor coefficients of ``x / tan x`` in ``x²`` (through ``x¹²``).
-_XCOT = (1.0, -1 / 3, -1 / 45, -2 / 945, -1 / 4725, -2 / 93555, -1382 / 638512875)
 #: Flips and the counter-clockwise quarter turn as maps of the normalised image plane.
 HFLIP = np.array([[-1.0, 0.0], [0.0, 1.0]])
 VFLIP = np.array([[1.0, 0.0], [0.0, -1.0]])
@@ -86,16 +85,6 @@ def ratio(num: Array, den: Array, limit: Array | float) -> Array:
 def x_over_sin(x: Array, s: Array) -> Array:
     """``x / sin x`` for ``x ∈ [0, π)`` given ``s = sin x`` (1 at 0)."""
     return ratio(x, s, 1.0)
-
-
-def xcot(x: Array) -> Array:
-    """``x / tan x`` for ``|x| < π`` (1 at 0), accurate near 0."""
-    with np.errstate(all="ignore"):
-        out = x / np.tan(x)
-    small = np.abs(x) < _SERIES_BELOW
-    if small.any():
-        out[small] = series(x[small] ** 2, _XCOT)
-    return out
 
 
 def sin_minus_x_cos(x: Array, s: Array, c: Array) -> Array:
@@ -223,41 +212,58 @@ class RadialLens(LensCamera):
         """The field of every pixel from ``_lift`` and the radial closed form.
 
         Per pixel: the lift ``(cos θ, g, h)`` of ``r = |m|``, the ray ``(m/g, cos θ)``,
-        ``d = a·s``, the latitude ``atan2(d, ‖s × a‖)`` and the up vector
+        ``d = a·s``, the latitude ``asin d`` and the up vector
         ``(fx (g ax − λ mx), fy (g ay − λ my))`` with ``λ = d + h (az − d cos θ)/g``, in
-        float64, stored in the outputs' dtype.
+        float64, stored in the outputs' dtype. Within 1e-3 rad of the zenith or nadir the
+        latitude is ``atan2(d, ‖s × a‖)`` instead (the precise form there), as on the
+        pointwise route.
         """
         h_, w = self.height, self.width
         ax, ay, az = (float(v) for v in self.up_direction)
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
-        my_all = (np.arange(h_, dtype=np.float64) + 0.5 - self.cy) / self.fy
-        mx2 = mx * mx
-        axmx = ax * mx
-        fmx = self.fx * mx
+        my = (np.arange(h_, dtype=np.float64) + 0.5 - self.cy) / self.fy
+        mx2, my2 = mx * mx, (my * my)[:, None]
+        axmx, aymy = ax * mx, (ay * my)[:, None]
+        fmx, fmy = self.fx * mx, (self.fy * my)[:, None]
+        fxax, fyay = self.fx * ax, self.fy * ay
         rows = max(1, _BLOCK // w)
         with np.errstate(all="ignore"):
             for i0 in range(0, h_, rows):
                 i1 = min(h_, i0 + rows)
-                my = my_all[i0:i1, None]
-                r = np.sqrt(mx2 + my * my)
+                r = np.sqrt(mx2 + my2[i0:i1])
                 c, g, hh, ok = self._lift(r)
                 inv = 1.0 / g
-                rx = mx * inv
-                ry = my * inv
-                d = (axmx + ay * my) * inv + az * c
-                c1 = ry * az - c * ay
-                c2 = c * ax - rx * az
-                c3 = rx * ay - ry * ax
-                sine = np.sqrt(c1 * c1 + c2 * c2 + c3 * c3)
-                latitude[i0:i1] = np.arctan2(d, sine)
-                lam = d + hh * (az - d * c) * inv
-                ux = (self.fx * ax) * g - lam * fmx
-                uy = (self.fy * ay) * g - lam * (self.fy * my)
-                norm = np.sqrt(ux * ux + uy * uy)
-                ok &= (sine > ZENITH_TOLERANCE) & (norm > 0) & np.isfinite(norm) & np.isfinite(d)
-                inv = 1.0 / norm
-                up[i0:i1, :, 0] = ux * inv
-                up[i0:i1, :, 1] = uy * inv
+                d = (axmx + aymy[i0:i1]) * inv
+                d += az * c
+                lat = latitude[i0:i1]
+                np.arcsin(d, out=lat)
+                lam = az - d * c
+                lam *= hh
+                lam *= inv
+                lam += d
+                ux = fxax * g
+                ux -= lam * fmx
+                uy = fyay * g
+                uy -= lam * fmy[i0:i1]
+                norm = ux * ux
+                norm += uy * uy
+                np.sqrt(norm, out=norm)
+                ok &= (norm > 0) & (norm < np.inf)
+                np.divide(ux, norm, out=up[i0:i1, :, 0])
+                np.divide(uy, norm, out=up[i0:i1, :, 1])
+                near = ~(d * d < 1.0 - _NEAR_ZENITH**2)
+                if near.any():  # the precise latitude and the zenith test
+                    gi = inv[near]
+                    rx, ry, rz = np.broadcast_to(mx, r.shape)[near] * gi, None, c[near]
+                    ry = np.broadcast_to(my[i0:i1, None], r.shape)[near] * gi
+                    dn = d[near]
+                    sine = np.sqrt(
+                        (ry * az - rz * ay) ** 2
+                        + (rz * ax - rx * az) ** 2
+                        + (rx * ay - ry * ax) ** 2
+                    )
+                    lat[near] = np.arctan2(dn, sine)
+                    ok[near] &= sine > ZENITH_TOLERANCE
                 valid[i0:i1] = ok
         invalid = ~valid
         if invalid.any():

@@ -105,10 +105,12 @@ class DoubleSphere(RadialLens):
         r2 = r * r
         radicand = 1.0 - (2.0 * a - 1.0) * r2
         valid = radicand > 0
-        mz = (1.0 - a * a * r2) / (a * np.sqrt(np.where(valid, radicand, np.nan)) + 1.0 - a)
+        with np.errstate(invalid="ignore"):
+            root = np.sqrt(radicand)  # NaN outside the image circle
+        mz = (1.0 - (a * a) * r2) / (a * root + (1.0 - a))
         q = mz * mz + r2
-        k = (mz * xi + np.sqrt(mz * mz + (1.0 - xi * xi) * r2)) / q
-        c = k * mz - xi
-        d = k * np.sqrt(q)
+        k = (mz * xi + np.sqrt(q - (xi * xi) * r2)) / q
         g = 1.0 / k
-        return c, g, g * g * (1.0 - a + a * xi / d), valid
+        h = (1.0 - a) + (a * xi) * g / np.sqrt(q)  # αξ/d₂ with d₂ = k √q
+        h *= g * g
+        return k * mz - xi, g, h, valid

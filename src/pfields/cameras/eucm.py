@@ -97,11 +97,15 @@ class EnhancedUnified(RadialLens):
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         a, b = self.alpha, self.beta
         r2 = r * r
-        radicand = 1.0 - (2.0 * a - 1.0) * b * r2
+        radicand = 1.0 - ((2.0 * a - 1.0) * b) * r2
         valid = radicand > 0
-        mz = (1.0 - a * a * b * r2) / (a * np.sqrt(np.where(valid, radicand, np.nan)) + 1.0 - a)
-        n = np.sqrt(r2 + mz * mz)
-        c = mz / n
-        d = np.sqrt(b * r2 + mz * mz) / n
-        h = n * n * ((1.0 - a) - a * (b - 1.0) * c / d)
-        return c, n, h, valid
+        with np.errstate(invalid="ignore"):
+            root = np.sqrt(radicand)  # NaN outside the image circle
+        mz = (1.0 - (a * a * b) * r2) / (a * root + (1.0 - a))
+        mz2 = mz * mz
+        n2 = r2 + mz2
+        n = np.sqrt(n2)
+        # h = n² ((1 − α) − α (β − 1) cos θ / d) with cos θ / d = mz / √(β r² + mz²)
+        h = (1.0 - a) - (a * (b - 1.0)) * mz / np.sqrt(b * r2 + mz2)
+        h *= n2
+        return mz / n, n, h, valid

@@ -11,7 +11,7 @@ import numpy as np
 
 from ._base import Array, BoolArray
 from ._intrinsic import Parameter
-from ._lens import RadialLens, ratio, series, xcot
+from ._lens import RadialLens, ratio, series
 
 __all__ = ["FieldOfView"]
 
@@ -122,11 +122,26 @@ class FieldOfView(RadialLens):
             c = 1.0 / np.sqrt(1.0 + r * r)
             return c, 1.0 / c, 1.0 / (c * c), np.ones(r.shape, dtype=bool)
         t, w = self._tan2, self.omega
-        half = 0.5 * w * r
+        half = (0.5 * w) * r
         valid = half < 0.5 * math.pi
+        # θ = atan2(sin ωr, t cos ωr) from q = tan(ωr/2): (sin θ, cos θ) ∝ (2q, t (1 − q²))
         q = np.tan(half)
-        a, b = 2.0 * q, t * (1.0 - q * q)
-        n = np.hypot(a, b)
-        s, c = a / n, b / n
-        g = n * xcot(half) / w
-        return c, g, self._h(s, c, g), valid
+        a = 2.0 * q
+        b = t * (1.0 - q * q)
+        n = np.sqrt(a * a + b * b)
+        inv = 1.0 / n
+        s, c = a * inv, b * inv
+        g = n * ratio(half, q, 1.0) * (1.0 / w)  # r / sin θ
+        if not (c > 0).all():
+            return c, g, self._h(s, c, g), valid
+        # in front: x = t tan θ = tan ωr and atan x = ωr, so E(x) needs no arctangent
+        x = t * a / b
+        x2 = x * x
+        inv1 = 1.0 / (1.0 + x2)
+        with np.errstate(all="ignore"):
+            e = ((2.0 * half) / x - inv1) / x2
+        small = np.abs(x) < _SERIES_BELOW
+        if small.any():
+            e[small] = series(x2[small], _E_SERIES)
+        h = (inv1 - t * t * e) * ((t / w) / (c * c))
+        return c, g, h, valid
