@@ -28,14 +28,22 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
 from ._base import Array, BoolArray, FloatArray
-from ._lens import RadialLens, ratio, sin_cos, sin_minus_x_cos, vectors, x_over_sin
+from ._lens import (
+    RadialLens,
+    near_zenith,
+    ratio,
+    sin_cos,
+    sin_minus_x_cos,
+    vectors,
+    x_over_sin,
+)
 
 __all__ = ["Distortion", "DistortionLens", "fold_radius"]
 
@@ -51,6 +59,10 @@ _NEWTON = 8
 #: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
 _TABLE_MIN = 4096
 _TABLE_NODES = 512
+#: Pixels per block of the grid field of the 2-D inversion.
+_GRID_BLOCK = 1 << 14
+#: Iterations of the 2-D inversion at most (Newton, then steps in a trust region).
+_PLANAR_ITERATIONS = 60
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
@@ -143,42 +155,54 @@ class Distortion:
                 return xr, yr, xr, xr, xr, xr
             k = 2.0 * dp
             return xr, yr, p + k * x * x, k * x * y, k * x * y, p + k * y * y
-        if self.after_radial:
-            bx, by = xr, yr
-            tb = xr * xr + yr * yr
-        else:
-            bx, by, tb = x, y, t
+        # D = m (P + 2q) + t (Pv + S1 + t S2) with q = Pv·m, Pv = (p2, p1), S1 = (s1, s3),
+        # S2 = (s2, s4): OpenCV's tangential and prism terms in vector form.
         p1, p2 = self.p1, self.p2
         s1, s2, s3, s4 = self.s
-        xy = bx * by
-        kx = s1 + s2 * tb
-        ky = s3 + s4 * tb
-        dx = 2.0 * p1 * xy + p2 * (tb + 2.0 * bx * bx) + kx * tb
-        dy = p1 * (tb + 2.0 * by * by) + 2.0 * p2 * xy + ky * tb
-        xd, yd = xr + dx, yr + dy
+        base: Array | float = p
+        if self.after_radial:  # the terms act on the radial image y = m P
+            bx, by, tb, base = xr, yr, xr * xr + yr * yr, 1.0
+        else:
+            bx, by, tb = x, y, t
+        q2 = 2.0 * (p2 * bx + p1 * by)
+        a = base + q2
+        ex = (p2 + s1) + s2 * tb
+        ey = (p1 + s3) + s4 * tb
+        xd = bx * a + tb * ex
+        yd = by * a + tb * ey
         if not jacobian:
             return xd, yd, xd, xd, xd, xd
-        # ∂(T + S)/∂b
-        ex = 2.0 * (s1 + 2.0 * s2 * tb)
-        ey = 2.0 * (s3 + 2.0 * s4 * tb)
-        cross = 2.0 * (p1 * bx + p2 * by)
-        t11 = 2.0 * p1 * by + 6.0 * p2 * bx + ex * bx
-        t12 = cross + ex * by
-        t21 = cross + ey * bx
-        t22 = 6.0 * p1 * by + 2.0 * p2 * bx + ey * by
+        fx2 = 2.0 * (ex + s2 * tb)
+        fy2 = 2.0 * (ey + s4 * tb)
+        if not self.after_radial:
+            u = 2.0 * (x * dp + p2)
+            v = 2.0 * (y * dp + p1)
+            return (xd, yd, a + x * (u + fx2), x * v + y * fx2, y * u + x * fy2, a + y * (v + fy2))
+        # (∂D/∂y) · (∂y/∂m)
+        f11 = a + bx * (2.0 * p2 + fx2)
+        f12 = bx * (2.0 * p1) + by * fx2
+        f21 = by * (2.0 * p2) + bx * fy2
+        f22 = a + by * (2.0 * p1 + fy2)
         k = 2.0 * dp
         r11, r12, r22 = p + k * x * x, k * x * y, p + k * y * y
-        if self.after_radial:  # (I + ∂(T+S)/∂y) · ∂y/∂m
-            a11, a22 = 1.0 + t11, 1.0 + t22
-            return (
-                xd,
-                yd,
-                a11 * r11 + t12 * r12,
-                a11 * r12 + t12 * r22,
-                t21 * r11 + a22 * r12,
-                t21 * r12 + a22 * r22,
-            )
-        return xd, yd, r11 + t11, r12 + t12, r12 + t21, r22 + t22
+        return (
+            xd,
+            yd,
+            f11 * r11 + f12 * r12,
+            f11 * r12 + f12 * r22,
+            f21 * r11 + f22 * r12,
+            f21 * r12 + f22 * r22,
+        )
+
+    def distort_directional(self, x: Array, y: Array) -> tuple[Array, Array]:
+        """The tangential and prism terms ``(T + S)(x, y)`` alone."""
+        p1, p2 = self.p1, self.p2
+        s1, s2, s3, s4 = self.s
+        t = x * x + y * y
+        xy = x * y
+        dx = 2.0 * p1 * xy + p2 * (t + 2.0 * x * x) + (s1 + s2 * t) * t
+        dy = p1 * (t + 2.0 * y * y) + 2.0 * p2 * xy + (s3 + s4 * t) * t
+        return dx, dy
 
     def determinant(self, x: Array, y: Array) -> Array:
         """``det ∂D/∂m`` at ``(x, y)``."""
@@ -359,14 +383,29 @@ class DistortionLens(RadialLens):
         For a radial distortion ``u P(u²)`` at the fold radius, the largest distorted
         radius; otherwise the minimum over the circle's image.
         """
+        if self._terms.radial_only:
+            return self._radial_image
         rc = self.fold_radius
         with np.errstate(all="ignore"):
-            if self._terms.radial_only:
-                p, _ = self._radial(np.array([rc * rc]))
-                return float(rc * p[0])
             phi = np.linspace(0.0, 2 * math.pi, 1024, endpoint=False)
             x, y, *_ = self._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
         return float(np.hypot(x, y).min())
+
+    @functools.cached_property
+    def _radial_limit(self) -> float:
+        """Where the radial part ``u P(u²)`` alone folds (the fold radius of a radial model)."""
+        if self._terms.radial_only:
+            return self.fold_radius
+        radial = Distortion(self._terms.numerator, self._terms.denominator)
+        return fold_radius(radial, self.equidistant)
+
+    @functools.cached_property
+    def _radial_image(self) -> float:
+        """``u P(u²)`` at ``_radial_limit``: the largest radius of the radial part."""
+        u = self._radial_limit
+        with np.errstate(all="ignore"):
+            p, _ = self._radial(np.array([u * u]))
+        return float(u * p[0])
 
     @functools.cached_property
     def _inverse_table(self) -> tuple[float, Array, Array, Array, Array] | None:
@@ -382,7 +421,7 @@ class DistortionLens(RadialLens):
             for x in (0.0, float(self.width))
             for y in (0.0, float(self.height))
         )
-        top = min(1.01 * corner, (1.0 - 1e-6) * self._fold_image)
+        top = min(1.01 * corner, (1.0 - 1e-6) * self._radial_image)
         if not (math.isfinite(top) and top > 0):
             return None
         nodes = np.linspace(0.0, top, _TABLE_NODES + 1)
@@ -398,53 +437,26 @@ class DistortionLens(RadialLens):
         c3 = 2.0 * (y0 - y1) + m0 + m1
         return 1.0 / step, y0, m0, c2, c3
 
-    @classmethod
-    def sample(
-        cls,
-        width: int,
-        height: int,
-        *,
-        vfov: float,
-        roll: float,
-        pitch: float,
-        cx: float,
-        cy: float,
-        **parameters: float,
-    ) -> DistortionLens:
-        """``from_fov``, narrowed so that the image stays inside the distortion's fold.
-
-        A lens is not used beyond the fold of its distortion model: when a corner of the
-        image lies beyond 0.9 of the fold's image radius, both focal lengths grow until
-        it does not (the drawn ``vfov`` then shrinks).
-        """
-        camera = cls.from_fov(
-            width, height, vfov, roll=roll, pitch=pitch, cx=cx, cy=cy, **parameters
-        )
-        limit = math.pi if cls.equidistant else PERSPECTIVE_LIMIT
-        if not camera.fold_radius < limit:
-            return camera
-        corner = max(
-            math.hypot((x - camera.cx) / camera.fx, (y - camera.cy) / camera.fy)
-            for x in (0.0, float(width))
-            for y in (0.0, float(height))
-        )
-        top = 0.9 * camera._fold_image
-        if corner <= top:
-            return camera
-        k = corner / top
-        return camera.replace(fx=camera.fx * k, fy=camera.fy * k)
+    @property
+    def _edge_radius(self) -> float:
+        """The fold's nearest image radius, when the distortion folds (else inf)."""
+        limit = math.pi if self.equidistant else PERSPECTIVE_LIMIT
+        return self._fold_image if self.fold_radius < limit else math.inf
 
     def _radial_inverse(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
-        """``u ∈ [0, fold)`` with ``u P(u²) = r``; returns ``u, P(u²), P'(u²)`` and valid.
+        """``u`` with ``u P(u²) = r`` before the radial part's fold; ``u, P(u²), P'(u²)``, valid.
+
+        For a radial model the inverse itself (``_radial_limit`` is its fold radius); for the
+        others the first guess of the 2-D inversion.
 
         Newton's method over the whole array from ``r / P(r²)``; the points it leaves
         unconverged (near the fold) get the bracketed solver. A point is valid when its
         residual is within ``ROUND_TRIP_PIXELS`` and ``u`` inside the fold.
         """
-        rc = self.fold_radius
+        rc = self._radial_limit
         shape = r.shape
         r = r.ravel()
-        ok = r < self._fold_image
+        ok = r < self._radial_image
         target = r if ok.all() else np.where(ok, r, 0.0)
         table = self._inverse_table if r.size >= _TABLE_MIN else None
         if table is not None:  # one Newton step from the table's guess
@@ -484,8 +496,8 @@ class DistortionLens(RadialLens):
         n = target.shape[0]
         out_u, out_e = np.empty(n), np.empty(n)
         idx = np.arange(n)
-        lo, hi = np.zeros(n), np.full(n, self.fold_radius)
-        u = np.where(np.isfinite(start), np.clip(start, 0.0, self.fold_radius), 0.5 * hi)
+        lo, hi = np.zeros(n), np.full(n, self._radial_limit)
+        u = np.where(np.isfinite(start), np.clip(start, 0.0, self._radial_limit), 0.5 * hi)
         for it in range(_SAFEGUARDED):
             p, dp = self._radial(u * u)
             e = u * p - target
@@ -513,52 +525,121 @@ class DistortionLens(RadialLens):
         p, dp = self._radial(out_u * out_u)
         return out_u, p, dp, out_e
 
-    def _undistort(self, xd: Array, yd: Array) -> tuple[Array, Array, BoolArray]:
-        """Undistorted points of the distorted ``(xd, yd)`` and where they are valid."""
+    def _undistort(
+        self, xd: Array, yd: Array
+    ) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array, Array]]:
+        """Undistorted points of the distorted ``(xd, yd)``, where valid, and ``∂D/∂m`` there.
+
+        Newton's method with the analytic Jacobian from the radial inverse along the
+        pixel's direction (the first-order inverse ``2m_d − D(m_d)`` where that fails);
+        points still unconverged after ``_NEWTON`` steps continue with steps capped at a
+        tenth of their radius. Points beyond the image of the fold circle are not tried.
+        """
         rc = self.fold_radius
         shape = xd.shape
         bx, by = xd.ravel(), yd.ravel()
-        x = np.full(bx.shape, np.nan)
-        y = np.full(bx.shape, np.nan)
-        ok = np.zeros(bx.shape, dtype=bool)
-        idx = np.flatnonzero(np.isfinite(bx) & np.isfinite(by))
-        # start from the first-order inverse 2·m_d − D(m_d), kept inside the disc
-        tx, ty = bx[idx], by[idx]
-        fx, fy, *_ = self._distort(tx, ty, jacobian=False)
-        cx, cy = 2.0 * tx - fx, 2.0 * ty - fy
-        cx, cy = _into_disc(cx, cy, tx, ty, rc)
-        tol = 64 * _EPS
-        scale = max(self.fx, self.fy)
-        for it in range(_SAFEGUARDED):
+        n = bx.shape[0]
+        r = np.hypot(bx, by)
+        candidate = np.isfinite(r)
+        beyond = np.flatnonzero(candidate & (r >= self._fold_image))
+        if beyond.size:
+            candidate[beyond] = self._inside_fold_image(bx[beyond], by[beyond], r[beyond])
+        idx = np.flatnonzero(candidate)
+        tx, ty, tr = bx[idx], by[idx], r[idx]
+        cx, cy = self._first_guess(tx, ty, tr)
+        x, y = np.full(n, np.nan), np.full(n, np.nan)
+        jac = tuple(np.full(n, np.nan) for _ in range(4))
+        ok = np.zeros(n, dtype=bool)
+        limit_pixels = ROUND_TRIP_PIXELS / max(self.fx, self.fy)
+        best = np.full(idx.shape, np.inf)  # the smallest residual so far
+        stalled = np.zeros(idx.shape, dtype=np.int8)
+        for it in range(_PLANAR_ITERATIONS):
             dx, dy, j11, j12, j21, j22 = self._distort(cx, cy, jacobian=True)
             ex, ey = dx - tx, dy - ty
             err = np.maximum(np.abs(ex), np.abs(ey))
-            size = np.maximum(np.abs(tx), np.abs(ty))
             det = j11 * j22 - j12 * j21
-            done = (err <= tol * size) | (it == _SAFEGUARDED - 1)
-            if done.any():
-                good = done & (err * scale <= ROUND_TRIP_PIXELS) & (det > 0)
-                good &= cx * cx + cy * cy < rc * rc
+            done = (err <= _TOLERANCE * tr) | (it == _PLANAR_ITERATIONS - 1)
+            if it >= _NEWTON:  # no progress for three steps: converged, or beyond the fold
+                stalled = np.where(err < best, 0, stalled + 1).astype(np.int8)
+                done |= stalled >= 3
+            best = np.minimum(best, err)
+            if it >= _NEWTON or done.all():  # keep the finished, go on with the others
+                good = done & (err <= limit_pixels) & (det > 0) & (cx * cx + cy * cy < rc * rc)
                 where = idx[done]
                 x[where], y[where], ok[where] = cx[done], cy[done], good[done]
+                for out, j in zip(jac, (j11, j12, j21, j22), strict=True):
+                    out[where] = j[done]
                 keep = ~done
-                idx, tx, ty, cx, cy = idx[keep], tx[keep], ty[keep], cx[keep], cy[keep]
-                ex, ey, det = ex[keep], ey[keep], det[keep]
+                idx, tx, ty, tr = idx[keep], tx[keep], ty[keep], tr[keep]
+                cx, cy, ex, ey, det, err = (
+                    cx[keep],
+                    cy[keep],
+                    ex[keep],
+                    ey[keep],
+                    det[keep],
+                    err[keep],
+                )
                 j11, j12, j21, j22 = j11[keep], j12[keep], j21[keep], j22[keep]
-            if not idx.size:
-                break
+                stalled, best = stalled[keep], best[keep]
+                if not idx.size:
+                    break
             with np.errstate(all="ignore"):
                 inv = 1.0 / det
                 sx = (j22 * ex - j12 * ey) * inv
                 sy = (j11 * ey - j21 * ex) * inv
-            # a trust region: steps of at most a tenth of the radius (or 0.1)
-            limit = np.maximum(0.1 * np.hypot(cx, cy), 0.1)
-            length = np.hypot(sx, sy)
-            shrink = np.where(length > limit, limit / length, 1.0)
-            shrink[~np.isfinite(shrink)] = 0.0
-            nx, ny = cx - shrink * sx, cy - shrink * sy
-            cx, cy = _into_disc(nx, ny, cx, cy, rc)
-        return x.reshape(shape), y.reshape(shape), ok.reshape(shape)
+            if it >= _NEWTON:  # a trust region: steps of at most a tenth of the radius (or 0.1)
+                limit = np.maximum(0.1 * np.hypot(cx, cy), 0.1)
+                length = np.hypot(sx, sy)
+                shrink = np.where(length > limit, limit / length, 1.0)
+                shrink[~np.isfinite(shrink)] = 0.0
+                sx, sy = shrink * sx, shrink * sy
+            cx, cy = _into_disc(cx - sx, cy - sy, cx, cy, rc)
+        m = [a.reshape(shape) for a in jac]
+        return x.reshape(shape), y.reshape(shape), ok.reshape(shape), (m[0], m[1], m[2], m[3])
+
+    def _first_guess(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
+        """Undistorted points from the radial inverse of the distorted radius.
+
+        When the tangential and prism terms act on the radial image, fixed-point steps
+        undo them first.
+        """
+        if self._terms.after_radial:  # y = m_d − (T + S)(y): a contraction, |∂(T+S)| ≪ 1
+            bx, by = x, y
+            for _ in range(4):
+                fx, fy, *_ = self._terms.distort_directional(bx, by)
+                bx, by = x - fx, y - fy
+            good = np.isfinite(bx) & np.isfinite(by)
+            bx, by = np.where(good, bx, x), np.where(good, by, y)
+            r = np.hypot(bx, by)
+            x, y = bx, by
+        u, _, _, _ = self._radial_inverse(np.minimum(r, (1.0 - 1e-9) * self._radial_image))
+        k = ratio(u, r, 1.0)
+        return k * x, k * y
+
+    @functools.cached_property
+    def _fold_curve(self) -> tuple[Array, Array]:
+        """The image of the fold circle: azimuths (increasing over 2π) and radii."""
+        rc = self.fold_radius
+        phi = np.linspace(0.0, 2 * math.pi, 4 * _FOLD_DIRECTIONS, endpoint=False)
+        with np.errstate(all="ignore"):
+            x, y, *_ = self._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
+        azimuth = np.unwrap(np.arctan2(y, x))
+        return azimuth, np.hypot(x, y)
+
+    def _inside_fold_image(self, x: Array, y: Array, r: Array) -> BoolArray:
+        """Points that may lie inside the image of the fold circle (it is star-shaped).
+
+        Points farther than the curve (linearly interpolated in azimuth, with a 1e-4
+        margin for the chords) have no undistorted point inside the disc.
+        """
+        azimuth, radius = self._fold_curve
+        if self._terms.radial_only:
+            out: BoolArray = r < radius[0]
+            return out
+        a = np.arctan2(y, x)
+        boundary = np.interp(a, azimuth, radius, period=2 * math.pi)
+        inside: BoolArray = r < boundary * (1.0 + 1e-4)
+        return inside
 
     # -- the planes ---------------------------------------------------------------------------
 
@@ -653,7 +734,7 @@ class DistortionLens(RadialLens):
         shape, (x, y) = vectors(x, y)
         mx = (x - self.cx) * (1.0 / self.fx)
         my = (y - self.cy) * (1.0 / self.fy)
-        ux, uy, valid = self._undistort(mx, my)
+        ux, uy, valid, _ = self._undistort(mx, my)
         rx, ry, rz = self._from_plane(ux, uy)
         return rx.reshape(shape), ry.reshape(shape), rz.reshape(shape), valid.reshape(shape)
 
@@ -670,9 +751,54 @@ class DistortionLens(RadialLens):
         return px.reshape(shape), py.reshape(shape)
 
     def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
-        if not self._terms.radial_only:
-            return False
-        return super()._fill_grid(up, latitude, valid)
+        """The radial closed form, or the 2-D inversion with its Jacobian reused.
+
+        With tangential or prism terms: per pixel the undistorted point and ``∂D/∂m``
+        (Newton's last step), the ray, the latitude ``asin(a·s)`` and the up vector
+        ``(fx, fy)·∂D/∂m · dm`` with ``dm`` the plane's derivative toward the zenith.
+        """
+        if self._terms.radial_only:
+            return super()._fill_grid(up, latitude, valid)
+        h, w = self.height, self.width
+        ax, ay, az = (float(v) for v in self.up_direction)
+        mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
+        my = (np.arange(h, dtype=np.float64) + 0.5 - self.cy) / self.fy
+        rows = max(1, _GRID_BLOCK // w)
+        with np.errstate(all="ignore"):
+            for i0 in range(0, h, rows):
+                i1 = min(h, i0 + rows)
+                shape = (i1 - i0, w)
+                bx = np.broadcast_to(mx, shape)
+                by = np.broadcast_to(my[i0:i1, None], shape)
+                ux, uy, ok, (j11, j12, j21, j22) = self._undistort(bx, by)
+                rx, ry, rz = self._from_plane(ux, uy)
+                d = ax * rx + ay * ry + az * rz
+                lat = latitude[i0:i1]
+                np.arcsin(d, out=lat)
+                tx, ty, tz = ax - d * rx, ay - d * ry, az - d * rz
+                dx, dy = self._plane_differential(rx, ry, rz, tx, ty, tz)
+                vx = self.fx * (j11 * dx + j12 * dy)
+                vy = self.fy * (j21 * dx + j22 * dy)
+                norm = np.sqrt(vx * vx + vy * vy)
+                ok &= (norm > 0) & (norm < np.inf)
+                np.divide(vx, norm, out=up[i0:i1, :, 0])
+                np.divide(vy, norm, out=up[i0:i1, :, 1])
+                near_zenith(d, lat, ok, (ax, ay, az), _masked(rx, ry, rz))
+                valid[i0:i1] = ok
+        invalid = ~valid
+        if invalid.any():
+            up[invalid] = np.nan
+            latitude[invalid] = np.nan
+        return True
+
+
+def _masked(rx: Array, ry: Array, rz: Array) -> Callable[[BoolArray], tuple[Array, Array, Array]]:
+    """The rays of the masked pixels, for ``near_zenith``."""
+
+    def rays(mask: BoolArray) -> tuple[Array, Array, Array]:
+        return rx[mask], ry[mask], rz[mask]
+
+    return rays
 
 
 def _first_positive_root(coefficients: Array) -> float:

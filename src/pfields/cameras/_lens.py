@@ -24,6 +24,9 @@ field (``_fill_grid``): with ``d = a·s`` and ``λ = d + h (az − d cos θ) / g
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+
 import numpy as np
 
 from ..conventions import ZENITH_TOLERANCE
@@ -34,6 +37,7 @@ from .rotation import wrap_angle
 __all__ = [
     "LensCamera",
     "RadialLens",
+    "near_zenith",
     "ratio",
     "series",
     "sin_cos",
@@ -108,6 +112,43 @@ def sin_cos(x: Array) -> tuple[Array, Array]:
     return 2.0 * t * inv, (1.0 - t2) * inv
 
 
+def _grid_rays(
+    mx: Array, my: Array, inv: Array, c: Array
+) -> Callable[[BoolArray], tuple[Array, Array, Array]]:
+    """The rays ``(m/g, cos θ)`` of the masked pixels of a block of rows."""
+
+    def rays(mask: BoolArray) -> tuple[Array, Array, Array]:
+        k = inv[mask]
+        xs = np.broadcast_to(mx, c.shape)[mask] * k
+        ys = np.broadcast_to(my[:, None], c.shape)[mask] * k
+        return xs, ys, c[mask]
+
+    return rays
+
+
+def near_zenith(
+    d: Array,
+    latitude: FloatArray,
+    valid: BoolArray,
+    a: tuple[float, float, float],
+    rays: Callable[[BoolArray], tuple[Array, Array, Array]],
+) -> None:
+    """Within ``_NEAR_ZENITH`` of the zenith or nadir: the precise latitude and the zenith test.
+
+    ``latitude`` holds ``asin d`` (``d = a·s``); there it becomes ``atan2(d, ‖s × a‖)``,
+    the pointwise route's form, and pixels with ``‖s × a‖ ≤ ZENITH_TOLERANCE`` become
+    invalid. ``rays(mask)`` gives the rays of the masked pixels.
+    """
+    near = ~(d * d < 1.0 - _NEAR_ZENITH**2)
+    if not near.any():
+        return
+    ax, ay, az = a
+    rx, ry, rz = rays(near)
+    sine = np.sqrt((ry * az - rz * ay) ** 2 + (rz * ax - rx * az) ** 2 + (rx * ay - ry * ax) ** 2)
+    latitude[near] = np.arctan2(d[near], sine)
+    valid[near] &= sine > ZENITH_TOLERANCE
+
+
 class LensCamera(IntrinsicCamera):
     """Base of the lens models: flips, quarter turns and rotations keep the model.
 
@@ -132,6 +173,45 @@ class LensCamera(IntrinsicCamera):
         growing with the angle, or the model's own limit).
         """
         return 0.5 * type(self).max_vfov(self._own())
+
+    @property
+    def _edge_radius(self) -> float:
+        """Normalised image radius of the model's limit (inf when rays reach infinity)."""
+        return math.inf
+
+    @classmethod
+    def sample(
+        cls,
+        width: int,
+        height: int,
+        *,
+        vfov: float,
+        roll: float,
+        pitch: float,
+        cx: float,
+        cy: float,
+        **parameters: float,
+    ) -> LensCamera:
+        """``from_fov``, narrowed so that the image stays inside the model's limit.
+
+        A lens is not used beyond the fold of its model (or, for the FOV model, near the
+        image of the backward axis): when a corner of the image lies beyond 0.9 of that
+        radius, both focal lengths grow until it does not (the drawn ``vfov`` then
+        shrinks). The field is singular at the fold, where no resampling bound holds.
+        """
+        camera = cls.from_fov(
+            width, height, vfov, roll=roll, pitch=pitch, cx=cx, cy=cy, **parameters
+        )
+        top = 0.9 * camera._edge_radius
+        corner = max(
+            math.hypot((x - camera.cx) / camera.fx, (y - camera.cy) / camera.fy)
+            for x in (0.0, float(width))
+            for y in (0.0, float(height))
+        )
+        if not corner > top:
+            return camera
+        k = corner / top
+        return camera.replace(fx=camera.fx * k, fy=camera.fy * k)
 
     def _own(self) -> dict[str, float]:
         return {p.name: float(getattr(self, p.name)) for p in self.parameters}
@@ -178,6 +258,16 @@ class RadialLens(LensCamera):
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         """``cos θ``, ``g``, ``h`` and validity of the rays imaged at normalised radius ``r``."""
         raise NotImplementedError
+
+    @property
+    def _edge_radius(self) -> float:
+        """``ρ`` just before ``max_angle`` (inf when the image radius grows without bound)."""
+        top = self.max_angle * (1.0 - 1e-9)
+        s, c = np.array([math.sin(top)]), np.array([math.cos(top)])
+        with np.errstate(all="ignore"):
+            g, valid = self._scale(s, c)
+        rho = float(g[0] * s[0])
+        return rho if bool(valid[0]) and math.isfinite(rho) and rho < 1e6 else math.inf
 
     # -- kernels ---------------------------------------------------------------------------
 
@@ -251,19 +341,7 @@ class RadialLens(LensCamera):
                 ok &= (norm > 0) & (norm < np.inf)
                 np.divide(ux, norm, out=up[i0:i1, :, 0])
                 np.divide(uy, norm, out=up[i0:i1, :, 1])
-                near = ~(d * d < 1.0 - _NEAR_ZENITH**2)
-                if near.any():  # the precise latitude and the zenith test
-                    gi = inv[near]
-                    rx, ry, rz = np.broadcast_to(mx, r.shape)[near] * gi, None, c[near]
-                    ry = np.broadcast_to(my[i0:i1, None], r.shape)[near] * gi
-                    dn = d[near]
-                    sine = np.sqrt(
-                        (ry * az - rz * ay) ** 2
-                        + (rz * ax - rx * az) ** 2
-                        + (rx * ay - ry * ax) ** 2
-                    )
-                    lat[near] = np.arctan2(dn, sine)
-                    ok[near] &= sine > ZENITH_TOLERANCE
+                near_zenith(d, lat, ok, (ax, ay, az), _grid_rays(mx, my[i0:i1], inv, c))
                 valid[i0:i1] = ok
         invalid = ~valid
         if invalid.any():
