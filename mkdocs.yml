@@ -17,6 +17,7 @@ nav:
   - Home: index.md
   - Conventions: conventions.md
   - Cameras and fields: fields.md
+  - Camera models: cameras.md
   - Transforms: transforms.md
   - Metrics: metrics.md
   - Interop: interop.md

@@ -1,26 +1,24 @@
-"""The distortion models: a ray's point on an undistorted plane, moved by a distortion map.
+"""The distortion map of the distortion models, and its fold.
 
-A [`DistortionLens`][pfields.cameras._distortion.DistortionLens] maps a unit ray to the
-*undistorted point* ``m`` — on the perspective plane ``(sx, sy)/sz`` (Brown–Conrady) or on
-the equidistant plane ``θ · e`` (the fisheye models) — and then to the distorted point
+A [`Distortion`][pfields.cameras._distortion.Distortion] is the map from an undistorted
+point ``m`` — on the perspective plane ``(sx, sy)/sz`` (Brown–Conrady) or on the
+equidistant plane ``θ · e`` (the fisheye models) — to the distorted point
 
     D(m) = m P(|m|²) + T(m) + S(m)           (tangential and prism terms on m), or
     D(m) = y + T(y) + S(y),  y = m P(|m|²)   (``after_radial``: on the radial image y)
 
 with the radial factor ``P(t) = (1 + a1 t + a2 t² + …)/(1 + b1 t + b2 t² + …)``, OpenCV's
 tangential term ``T(m) = (2p1 xy + p2 (t + 2x²), p1 (t + 2y²) + 2p2 xy)`` and its thin-prism
-term ``S(m) = (s1 t + s2 t², s3 t + s4 t²)`` (``t = |m|²``). Pixel ``= (fx, fy)·D + (cx, cy)``.
+term ``S(m) = (s1 t + s2 t², s3 t + s4 t²)`` (``t = |m|²``).
 
-**Validity domain.** ``D`` is inverted on the disc ``|m| < fold_radius``, the largest disc on
-which the Jacobian determinant of ``D`` stays positive (the distortion keeps its orientation
-and is one-to-one there), capped at the plane's own limit (``θ < 89.99994°`` on the
+**The fold.** ``D`` is inverted on the disc ``|m| < fold_radius``, the largest disc on which
+the Jacobian determinant of ``D`` stays positive (the distortion keeps its orientation and
+is one-to-one there), capped at the plane's own limit (``θ < 89.99994°`` on the
 perspective plane, ``θ < π`` on the equidistant one). For a purely radial ``D`` it is the
 first positive root of ``d(u P(u²))/du`` or of the denominator, from the polynomial's roots
 (exact); otherwise the first zero of the determinant along 64 directions, refined around
 the worst one, with the boundary checked to map to a star-shaped curve (a local
-diffeomorphism of a disc that is one-to-one on its boundary is one-to-one). A pixel is
-valid when Newton's iteration (analytic Jacobian) finds its undistorted point inside the
-disc, with a positive determinant there, and that point projects back to within 1e-9 px.
+diffeomorphism of a disc that is one-to-one on its boundary is one-to-one).
 """
 
 from __future__ import annotations
@@ -28,46 +26,19 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from collections.abc import Callable, Mapping
-from typing import Any, ClassVar
 
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
-from ._base import Array, BoolArray, FloatArray
-from ._lens import (
-    RadialLens,
-    near_zenith,
-    ratio,
-    sin_cos,
-    sin_minus_x_cos,
-    vectors,
-    x_over_sin,
-)
+from ._base import Array
 
-__all__ = ["Distortion", "DistortionLens", "fold_radius"]
+__all__ = ["FOLD_DIRECTIONS", "PERSPECTIVE_LIMIT", "Distortion", "fold_radius"]
 
 #: Largest undistorted radius on the perspective plane (``θ = atan(1e6)``).
 PERSPECTIVE_LIMIT = 1e6
-#: A valid pixel's undistorted point projects back to within this many pixels.
-ROUND_TRIP_PIXELS = 1e-9
 #: Directions and radii of the polar grid on which a 2-D fold is searched.
-_FOLD_DIRECTIONS = 64
+FOLD_DIRECTIONS = 64
 _FOLD_RADII = 128
-#: Newton iterations over the whole array before the stragglers get the safeguarded solver.
-_NEWTON = 8
-#: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
-_TABLE_MIN = 4096
-_TABLE_NODES = 512
-#: Pixels per block of the grid field of the 2-D inversion.
-_GRID_BLOCK = 1 << 14
-#: Iterations of the 2-D inversion at most (Newton, then steps in a trust region).
-_PLANAR_ITERATIONS = 60
-#: Iterations of the safeguarded solvers.
-_SAFEGUARDED = 200
-_EPS = float(np.finfo(np.float64).eps)
-#: Relative residual of a converged inversion (rounding level of ``u P(u²)``).
-_TOLERANCE = 64 * _EPS
 
 
 def _trimmed(coefficients: tuple[float, ...]) -> tuple[float, ...]:
@@ -248,10 +219,10 @@ def _planar_fold(distortion: Distortion, radial: float, equidistant: bool) -> fl
     else:
         radii = np.tan(math.atan(radial) * np.arange(1, _FOLD_RADII + 1) / _FOLD_RADII)
         radii[-1] = radial
-    phi = np.linspace(0.0, 2 * math.pi, _FOLD_DIRECTIONS, endpoint=False)
+    phi = np.linspace(0.0, 2 * math.pi, FOLD_DIRECTIONS, endpoint=False)
     first = _first_fold(distortion, phi, radii)
     k = int(np.argmin(first))
-    step = 2 * math.pi / _FOLD_DIRECTIONS
+    step = 2 * math.pi / FOLD_DIRECTIONS
     best, centre = float(first[k]), float(phi[k])
     for _ in range(5):  # zoom in on the worst direction
         around = centre + np.linspace(-step, step, 17)
@@ -309,496 +280,11 @@ def _first_fold(distortion: Distortion, phi: Array, radii: Array) -> Array:
 
 def _star_shaped(distortion: Distortion, radius: float) -> bool:
     """The circle of ``radius`` maps to a curve whose angle increases monotonically."""
-    phi = np.linspace(0.0, 2 * math.pi, 4 * _FOLD_DIRECTIONS, endpoint=False)
+    phi = np.linspace(0.0, 2 * math.pi, 4 * FOLD_DIRECTIONS, endpoint=False)
     x, y, *_ = distortion.distort(radius * np.cos(phi), radius * np.sin(phi), jacobian=False)
     angle = np.unwrap(np.arctan2(y, x))
     turn = np.diff(angle, append=angle[0] + 2 * math.pi)
     return bool((turn > 0).all())
-
-
-class DistortionLens(RadialLens):
-    """Base of the models defined by a distortion of an undistorted plane (module docstring).
-
-    Subclasses set ``equidistant`` and implement ``_distortion``.
-    """
-
-    #: The undistorted plane: equidistant ``θ · e`` (True) or perspective ``(sx, sy)/sz``.
-    equidistant: ClassVar[bool] = False
-    #: The own parameters that turn with the image (tangential and prism).
-    _directional: ClassVar[tuple[str, ...]] = ()
-
-    def _distortion(self) -> Distortion:
-        """The camera's distortion map."""
-        raise NotImplementedError
-
-    @functools.cached_property
-    def _terms(self) -> Distortion:
-        return self._distortion()
-
-    @classmethod
-    def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
-        """Twice the largest angle the model images: the fold radius as an angle."""
-        values = cls.parameter_values(parameters or {})
-        unit = cls(2, 2, 1.0, 1.0, 0.0, 0.0, **values)
-        rc = unit.fold_radius
-        return 2.0 * (rc if cls.equidistant else math.atan(rc))
-
-    def _turned(self, q: Array) -> dict[str, float]:
-        """``(p2, p1)``, ``(s1, s3)`` and ``(s2, s4)`` are vectors of the normalised plane."""
-        if not self._directional:
-            return {}
-        t = self._terms
-        s1, s2, s3, s4 = t.s
-        p2, p1 = q @ np.array([t.p2, t.p1])
-        s1, s3 = q @ np.array([s1, s3])
-        s2, s4 = q @ np.array([s2, s4])
-        values = {"p1": p1, "p2": p2, "s1": s1, "s2": s2, "s3": s3, "s4": s4}
-        return {n: float(values[n]) + 0.0 for n in self._directional}
-
-    # -- the distortion and its fold --------------------------------------------------------
-
-    def _radial(self, t: Array) -> tuple[Array, Array]:
-        """``P(t)`` and ``dP/dt``."""
-        return self._terms.radial(t)
-
-    def _distort(
-        self, x: Array, y: Array, *, jacobian: bool
-    ) -> tuple[Array, Array, Array, Array, Array, Array]:
-        return self._terms.distort(x, y, jacobian=jacobian)
-
-    @property
-    def fold_radius(self) -> float:
-        """Radius of the disc of the undistorted plane on which the model is inverted.
-
-        Normalised units of the undistorted plane (``tan θ`` on the perspective plane,
-        ``θ`` on the equidistant one): the first fold of the distortion, or the plane's
-        limit (module docstring).
-        """
-        return fold_radius(self._terms, self.equidistant)
-
-    @functools.cached_property
-    def _fold_image(self) -> float:
-        """Smallest distorted radius of the fold circle: every pixel beyond is invalid.
-
-        For a radial distortion ``u P(u²)`` at the fold radius, the largest distorted
-        radius; otherwise the minimum over the circle's image.
-        """
-        if self._terms.radial_only:
-            return self._radial_image
-        rc = self.fold_radius
-        with np.errstate(all="ignore"):
-            phi = np.linspace(0.0, 2 * math.pi, 1024, endpoint=False)
-            x, y, *_ = self._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
-        return float(np.hypot(x, y).min())
-
-    @functools.cached_property
-    def _radial_limit(self) -> float:
-        """Where the radial part ``u P(u²)`` alone folds (the fold radius of a radial model)."""
-        if self._terms.radial_only:
-            return self.fold_radius
-        radial = Distortion(self._terms.numerator, self._terms.denominator)
-        return fold_radius(radial, self.equidistant)
-
-    @functools.cached_property
-    def _radial_image(self) -> float:
-        """``u P(u²)`` at ``_radial_limit``: the largest radius of the radial part."""
-        u = self._radial_limit
-        with np.errstate(all="ignore"):
-            p, _ = self._radial(np.array([u * u]))
-        return float(u * p[0])
-
-    @functools.cached_property
-    def _inverse_table(self) -> tuple[float, Array, Array, Array, Array] | None:
-        """Cubic Hermite pieces of ``u(r)`` over the image's radii: Newton's first guess.
-
-        ``u`` and ``du/dr = 1/(P + 2u²P')`` at ``_TABLE_NODES + 1`` radii, exact (the
-        bracketed solver), up to the farthest image corner or just inside the fold.
-        Returns ``(nodes per unit radius, c0, c1, c2, c3)`` of each interval's cubic in the
-        local coordinate, or None without a usable range.
-        """
-        corner = max(
-            math.hypot((x - self.cx) / self.fx, (y - self.cy) / self.fy)
-            for x in (0.0, float(self.width))
-            for y in (0.0, float(self.height))
-        )
-        top = min(1.01 * corner, (1.0 - 1e-6) * self._radial_image)
-        if not (math.isfinite(top) and top > 0):
-            return None
-        nodes = np.linspace(0.0, top, _TABLE_NODES + 1)
-        with np.errstate(all="ignore"):
-            u, p, dp, _ = self._radial_safeguarded(nodes, nodes)
-            slope = 1.0 / (p + 2.0 * u * u * dp)
-        if not (np.isfinite(u).all() and np.isfinite(slope).all()):
-            return None
-        step = top / _TABLE_NODES
-        y0, y1 = u[:-1], u[1:]
-        m0, m1 = slope[:-1] * step, slope[1:] * step
-        c2 = 3.0 * (y1 - y0) - 2.0 * m0 - m1
-        c3 = 2.0 * (y0 - y1) + m0 + m1
-        return 1.0 / step, y0, m0, c2, c3
-
-    @property
-    def _edge_radius(self) -> float:
-        """The fold's nearest image radius, when the distortion folds (else inf)."""
-        limit = math.pi if self.equidistant else PERSPECTIVE_LIMIT
-        return self._fold_image if self.fold_radius < limit else math.inf
-
-    def _radial_inverse(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
-        """``u`` with ``u P(u²) = r`` before the radial part's fold; ``u, P(u²), P'(u²)``, valid.
-
-        For a radial model the inverse itself (``_radial_limit`` is its fold radius); for the
-        others the first guess of the 2-D inversion.
-
-        Newton's method over the whole array from ``r / P(r²)``; the points it leaves
-        unconverged (near the fold) get the bracketed solver. A point is valid when its
-        residual is within ``ROUND_TRIP_PIXELS`` and ``u`` inside the fold.
-        """
-        rc = self._radial_limit
-        shape = r.shape
-        r = r.ravel()
-        ok = r < self._radial_image
-        target = r if ok.all() else np.where(ok, r, 0.0)
-        table = self._inverse_table if r.size >= _TABLE_MIN else None
-        if table is not None:  # one Newton step from the table's guess
-            u = _hermite(table, target)
-            p, dp = self._radial(u * u)
-            u -= (u * p - target) / (p + 2.0 * u * u * dp)
-            np.clip(u, 0.0, rc, out=u)
-            p, dp = self._radial(u * u)
-            e = u * p - target
-        else:
-            p, _ = self._radial(target * target)
-            with np.errstate(all="ignore"):
-                u = np.clip(target / p, 0.0, rc)
-            u[~np.isfinite(u)] = 0.0
-            for it in range(_NEWTON + 1):
-                p, dp = self._radial(u * u)
-                e = u * p - target
-                if it == _NEWTON or not (np.abs(e) > _TOLERANCE * target).any():
-                    break
-                u -= e / (p + 2.0 * u * u * dp)
-                np.clip(u, 0.0, rc, out=u)
-        error = np.abs(e)
-        stuck = np.flatnonzero(~(error <= _TOLERANCE * target))
-        if stuck.size:
-            us, ps, dps, es = self._radial_safeguarded(target[stuck], u[stuck])
-            u[stuck], p[stuck], dp[stuck], error[stuck] = us, ps, dps, np.abs(es)
-        ok &= error <= ROUND_TRIP_PIXELS / max(self.fx, self.fy)
-        ok &= u < rc
-        return u.reshape(shape), p.reshape(shape), dp.reshape(shape), ok.reshape(shape)
-
-    def _radial_safeguarded(self, target: Array, start: Array) -> tuple[Array, Array, Array, Array]:
-        """Newton inside a shrinking bracket ``[lo, hi] ⊂ [0, fold]`` (bisection as needed).
-
-        Returns ``u``, ``P(u²)``, ``P'(u²)`` and the residual; converged points leave the
-        iteration (their bracket or their residual is at rounding level).
-        """
-        n = target.shape[0]
-        out_u, out_e = np.empty(n), np.empty(n)
-        idx = np.arange(n)
-        lo, hi = np.zeros(n), np.full(n, self._radial_limit)
-        u = np.where(np.isfinite(start), np.clip(start, 0.0, self._radial_limit), 0.5 * hi)
-        for it in range(_SAFEGUARDED):
-            p, dp = self._radial(u * u)
-            e = u * p - target
-            lo = np.where(e < 0, u, lo)
-            hi = np.where(e > 0, u, hi)
-            done = (np.abs(e) <= _TOLERANCE * target) | (hi - lo <= 4 * _EPS * hi)
-            done |= it == _SAFEGUARDED - 1
-            if done.any():
-                out_u[idx[done]], out_e[idx[done]] = u[done], e[done]
-                keep = ~done
-                idx, target, u, e, p, dp = (
-                    idx[keep],
-                    target[keep],
-                    u[keep],
-                    e[keep],
-                    p[keep],
-                    dp[keep],
-                )
-                lo, hi = lo[keep], hi[keep]
-                if not idx.size:
-                    break
-            with np.errstate(all="ignore"):
-                step = u - e / (p + 2.0 * u * u * dp)
-            u = np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi))
-        p, dp = self._radial(out_u * out_u)
-        return out_u, p, dp, out_e
-
-    def _undistort(
-        self, xd: Array, yd: Array
-    ) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array, Array]]:
-        """Undistorted points of the distorted ``(xd, yd)``, where valid, and ``∂D/∂m`` there.
-
-        Newton's method with the analytic Jacobian from the radial inverse along the
-        pixel's direction (the first-order inverse ``2m_d − D(m_d)`` where that fails);
-        points still unconverged after ``_NEWTON`` steps continue with steps capped at a
-        tenth of their radius. Points beyond the image of the fold circle are not tried.
-        """
-        rc = self.fold_radius
-        shape = xd.shape
-        bx, by = xd.ravel(), yd.ravel()
-        n = bx.shape[0]
-        r = np.hypot(bx, by)
-        candidate = np.isfinite(r)
-        beyond = np.flatnonzero(candidate & (r >= self._fold_image))
-        if beyond.size:
-            candidate[beyond] = self._inside_fold_image(bx[beyond], by[beyond], r[beyond])
-        idx = np.flatnonzero(candidate)
-        tx, ty, tr = bx[idx], by[idx], r[idx]
-        cx, cy = self._first_guess(tx, ty, tr)
-        x, y = np.full(n, np.nan), np.full(n, np.nan)
-        jac = tuple(np.full(n, np.nan) for _ in range(4))
-        ok = np.zeros(n, dtype=bool)
-        limit_pixels = ROUND_TRIP_PIXELS / max(self.fx, self.fy)
-        best = np.full(idx.shape, np.inf)  # the smallest residual so far
-        stalled = np.zeros(idx.shape, dtype=np.int8)
-        for it in range(_PLANAR_ITERATIONS):
-            dx, dy, j11, j12, j21, j22 = self._distort(cx, cy, jacobian=True)
-            ex, ey = dx - tx, dy - ty
-            err = np.maximum(np.abs(ex), np.abs(ey))
-            det = j11 * j22 - j12 * j21
-            done = (err <= _TOLERANCE * tr) | (it == _PLANAR_ITERATIONS - 1)
-            if it >= _NEWTON:  # no progress for three steps: converged, or beyond the fold
-                stalled = np.where(err < best, 0, stalled + 1).astype(np.int8)
-                done |= stalled >= 3
-            best = np.minimum(best, err)
-            if it >= _NEWTON or done.all():  # keep the finished, go on with the others
-                good = done & (err <= limit_pixels) & (det > 0) & (cx * cx + cy * cy < rc * rc)
-                where = idx[done]
-                x[where], y[where], ok[where] = cx[done], cy[done], good[done]
-                for out, j in zip(jac, (j11, j12, j21, j22), strict=True):
-                    out[where] = j[done]
-                keep = ~done
-                idx, tx, ty, tr = idx[keep], tx[keep], ty[keep], tr[keep]
-                cx, cy, ex, ey, det, err = (
-                    cx[keep],
-                    cy[keep],
-                    ex[keep],
-                    ey[keep],
-                    det[keep],
-                    err[keep],
-                )
-                j11, j12, j21, j22 = j11[keep], j12[keep], j21[keep], j22[keep]
-                stalled, best = stalled[keep], best[keep]
-                if not idx.size:
-                    break
-            with np.errstate(all="ignore"):
-                inv = 1.0 / det
-                sx = (j22 * ex - j12 * ey) * inv
-                sy = (j11 * ey - j21 * ex) * inv
-            if it >= _NEWTON:  # a trust region: steps of at most a tenth of the radius (or 0.1)
-                limit = np.maximum(0.1 * np.hypot(cx, cy), 0.1)
-                length = np.hypot(sx, sy)
-                shrink = np.where(length > limit, limit / length, 1.0)
-                shrink[~np.isfinite(shrink)] = 0.0
-                sx, sy = shrink * sx, shrink * sy
-            cx, cy = _into_disc(cx - sx, cy - sy, cx, cy, rc)
-        m = [a.reshape(shape) for a in jac]
-        return x.reshape(shape), y.reshape(shape), ok.reshape(shape), (m[0], m[1], m[2], m[3])
-
-    def _first_guess(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
-        """Undistorted points from the radial inverse of the distorted radius.
-
-        When the tangential and prism terms act on the radial image, fixed-point steps
-        undo them first.
-        """
-        if self._terms.after_radial:  # y = m_d − (T + S)(y): a contraction, |∂(T+S)| ≪ 1
-            bx, by = x, y
-            for _ in range(4):
-                fx, fy, *_ = self._terms.distort_directional(bx, by)
-                bx, by = x - fx, y - fy
-            good = np.isfinite(bx) & np.isfinite(by)
-            bx, by = np.where(good, bx, x), np.where(good, by, y)
-            r = np.hypot(bx, by)
-            x, y = bx, by
-        u, _, _, _ = self._radial_inverse(np.minimum(r, (1.0 - 1e-9) * self._radial_image))
-        k = ratio(u, r, 1.0)
-        return k * x, k * y
-
-    @functools.cached_property
-    def _fold_curve(self) -> tuple[Array, Array]:
-        """The image of the fold circle: azimuths (increasing over 2π) and radii."""
-        rc = self.fold_radius
-        phi = np.linspace(0.0, 2 * math.pi, 4 * _FOLD_DIRECTIONS, endpoint=False)
-        with np.errstate(all="ignore"):
-            x, y, *_ = self._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
-        azimuth = np.unwrap(np.arctan2(y, x))
-        return azimuth, np.hypot(x, y)
-
-    def _inside_fold_image(self, x: Array, y: Array, r: Array) -> BoolArray:
-        """Points that may lie inside the image of the fold circle (it is star-shaped).
-
-        Points farther than the curve (linearly interpolated in azimuth, with a 1e-4
-        margin for the chords) have no undistorted point inside the disc.
-        """
-        azimuth, radius = self._fold_curve
-        if self._terms.radial_only:
-            out: BoolArray = r < radius[0]
-            return out
-        a = np.arctan2(y, x)
-        boundary = np.interp(a, azimuth, radius, period=2 * math.pi)
-        inside: BoolArray = r < boundary * (1.0 + 1e-4)
-        return inside
-
-    # -- the planes ---------------------------------------------------------------------------
-
-    def _to_plane(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
-        """Undistorted point of (any length) rays and where it exists."""
-        if not self.equidistant:
-            inv = 1.0 / sz
-            return sx * inv, sy * inv, sz > 0
-        planar = np.hypot(sx, sy)
-        theta = np.arctan2(planar, sz)
-        norm = np.sqrt(planar * planar + sz * sz)
-        k = ratio(theta, planar, 1.0 / norm)
-        return k * sx, k * sy, (theta < math.pi) & (norm > 0)
-
-    def _from_plane(self, x: Array, y: Array) -> tuple[Array, Array, Array]:
-        """Unit rays of undistorted points."""
-        if not self.equidistant:
-            inv = 1.0 / np.sqrt(1.0 + x * x + y * y)
-            return x * inv, y * inv, inv
-        theta = np.hypot(x, y)
-        s, c = sin_cos(theta)
-        k = ratio(s, theta, 1.0)
-        return k * x, k * y, c
-
-    def _plane_differential(
-        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
-    ) -> tuple[Array, Array]:
-        """Derivative of the undistorted point of the unit ray ``s`` along ``t ⊥ s``."""
-        if not self.equidistant:
-            inv = 1.0 / (sz * sz)
-            return (tx * sz - sx * tz) * inv, (ty * sz - sy * tz) * inv
-        s = np.hypot(sx, sy)
-        theta = np.arctan2(s, sz)
-        g = x_over_sin(theta, s)
-        k = sin_minus_x_cos(theta, s, sz) * tz
-        return g * tx - k * sx, g * ty - k * sy
-
-    # -- radial kernels (no tangential or prism term) -------------------------------------------
-
-    def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
-        if not self.equidistant:
-            u = s / c
-            p, _ = self._radial(u * u)
-            return p / c, (c > 0) & (u < self.fold_radius)
-        theta = np.arctan2(s, c)
-        p, _ = self._radial(theta * theta)
-        return p * x_over_sin(theta, s), theta < self.fold_radius
-
-    def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
-        if not self.equidistant:
-            u = s / c
-            p, dp = self._radial(u * u)
-            ic2 = 1.0 / (c * c)
-            return p / c, (2.0 * dp * ic2 + p) * ic2
-        theta = np.arctan2(s, c)
-        p, dp = self._radial(theta * theta)
-        q = x_over_sin(theta, s)
-        return p * q, 2.0 * dp * q * q + p * sin_minus_x_cos(theta, s, c)
-
-    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
-        u, p, dp, ok = self._radial_inverse(r)
-        if not self.equidistant:
-            ic2 = u * u
-            ic2 += 1.0
-            root = np.sqrt(ic2)
-            h = 2.0 * dp
-            h *= ic2
-            h += p
-            h *= ic2
-            p *= root
-            return 1.0 / root, p, h, ok
-        s, c = sin_cos(u)
-        q = x_over_sin(u, s)
-        return c, p * q, 2.0 * dp * q * q + p * sin_minus_x_cos(u, s, c), ok
-
-    # -- kernels --------------------------------------------------------------------------------
-
-    def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
-        if self._terms.radial_only:
-            return super()._project_c(sx, sy, sz)
-        shape, (sx, sy, sz) = vectors(sx, sy, sz)
-        x, y, valid = self._to_plane(sx, sy, sz)
-        rc = self.fold_radius
-        valid &= x * x + y * y < rc * rc
-        xd, yd, *_ = self._distort(x, y, jacobian=False)
-        px, py = self.fx * xd + self.cx, self.fy * yd + self.cy
-        return px.reshape(shape), py.reshape(shape), valid.reshape(shape)
-
-    def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
-        if self._terms.radial_only:
-            return super()._unproject_c(x, y)
-        shape, (x, y) = vectors(x, y)
-        mx = (x - self.cx) * (1.0 / self.fx)
-        my = (y - self.cy) * (1.0 / self.fy)
-        ux, uy, valid, _ = self._undistort(mx, my)
-        rx, ry, rz = self._from_plane(ux, uy)
-        return rx.reshape(shape), ry.reshape(shape), rz.reshape(shape), valid.reshape(shape)
-
-    def _differential_c(
-        self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
-    ) -> tuple[Array, Array]:
-        if self._terms.radial_only:
-            return super()._differential_c(x, y, sx, sy, sz, tx, ty, tz)
-        shape, (sx, sy, sz, tx, ty, tz) = vectors(sx, sy, sz, tx, ty, tz)
-        ux, uy, _ = self._to_plane(sx, sy, sz)
-        dx, dy = self._plane_differential(sx, sy, sz, tx, ty, tz)
-        _, _, j11, j12, j21, j22 = self._distort(ux, uy, jacobian=True)
-        px, py = self.fx * (j11 * dx + j12 * dy), self.fy * (j21 * dx + j22 * dy)
-        return px.reshape(shape), py.reshape(shape)
-
-    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
-        """The radial closed form, or the 2-D inversion with its Jacobian reused.
-
-        With tangential or prism terms: per pixel the undistorted point and ``∂D/∂m``
-        (Newton's last step), the ray, the latitude ``asin(a·s)`` and the up vector
-        ``(fx, fy)·∂D/∂m · dm`` with ``dm`` the plane's derivative toward the zenith.
-        """
-        if self._terms.radial_only:
-            return super()._fill_grid(up, latitude, valid)
-        h, w = self.height, self.width
-        ax, ay, az = (float(v) for v in self.up_direction)
-        mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
-        my = (np.arange(h, dtype=np.float64) + 0.5 - self.cy) / self.fy
-        rows = max(1, _GRID_BLOCK // w)
-        with np.errstate(all="ignore"):
-            for i0 in range(0, h, rows):
-                i1 = min(h, i0 + rows)
-                shape = (i1 - i0, w)
-                bx = np.broadcast_to(mx, shape)
-                by = np.broadcast_to(my[i0:i1, None], shape)
-                ux, uy, ok, (j11, j12, j21, j22) = self._undistort(bx, by)
-                rx, ry, rz = self._from_plane(ux, uy)
-                d = ax * rx + ay * ry + az * rz
-                lat = latitude[i0:i1]
-                np.arcsin(d, out=lat)
-                tx, ty, tz = ax - d * rx, ay - d * ry, az - d * rz
-                dx, dy = self._plane_differential(rx, ry, rz, tx, ty, tz)
-                vx = self.fx * (j11 * dx + j12 * dy)
-                vy = self.fy * (j21 * dx + j22 * dy)
-                norm = np.sqrt(vx * vx + vy * vy)
-                ok &= (norm > 0) & (norm < np.inf)
-                np.divide(vx, norm, out=up[i0:i1, :, 0])
-                np.divide(vy, norm, out=up[i0:i1, :, 1])
-                near_zenith(d, lat, ok, (ax, ay, az), _masked(rx, ry, rz))
-                valid[i0:i1] = ok
-        invalid = ~valid
-        if invalid.any():
-            up[invalid] = np.nan
-            latitude[invalid] = np.nan
-        return True
-
-
-def _masked(rx: Array, ry: Array, rz: Array) -> Callable[[BoolArray], tuple[Array, Array, Array]]:
-    """The rays of the masked pixels, for ``near_zenith``."""
-
-    def rays(mask: BoolArray) -> tuple[Array, Array, Array]:
-        return rx[mask], ry[mask], rz[mask]
-
-    return rays
 
 
 def _first_positive_root(coefficients: Array) -> float:
@@ -821,33 +307,3 @@ def _first_positive_root(coefficients: Array) -> float:
             break
         t = t_new
     return t
-
-
-def _hermite(table: tuple[float, Array, Array, Array, Array], r: Array) -> Array:
-    """The table's cubic at radii ``r`` (clamped to its range)."""
-    scale, c0, c1, c2, c3 = table
-    t = r * scale
-    j = np.minimum(t.astype(np.intp), c0.shape[0] - 1)
-    t -= j
-    out: Array = c3.take(j)
-    out *= t
-    out += c2.take(j)
-    out *= t
-    out += c1.take(j)
-    out *= t
-    out += c0.take(j)
-    return out
-
-
-def _into_disc(x: Array, y: Array, x0: Array, y0: Array, rc: float) -> tuple[Array, Array]:
-    """Points outside the disc of radius ``rc`` pulled back halfway from ``(x0, y0)``."""
-    r = np.hypot(x, y)
-    out = ~(r < rc)
-    if out.any():
-        r0 = np.minimum(np.hypot(x0[out], y0[out]), rc)
-        k = 0.5 * (r0 + rc) / r[out]
-        k[~np.isfinite(k)] = 0.0
-        x, y = x.copy(), y.copy()
-        x[out] *= k
-        y[out] *= k
-    return x, y

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from ._distortion import Distortion, DistortionLens
+from ._distortion import Distortion
+from ._distortion_lens import DistortionLens
 from ._intrinsic import Parameter
 
 __all__ = ["BrownConrady"]
