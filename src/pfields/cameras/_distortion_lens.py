@@ -175,9 +175,10 @@ class DistortionLens(RadialLens):
 
     @property
     def _edge_radius(self) -> float:
-        """The fold's nearest image radius, when the distortion folds (else inf)."""
-        limit = math.pi if self.equidistant else PERSPECTIVE_LIMIT
-        return self._fold_image if self.fold_radius < limit else math.inf
+        """The fold's nearest image radius; without a fold, that of the backward axis."""
+        if self.fold_radius < (math.pi if self.equidistant else PERSPECTIVE_LIMIT):
+            return self._fold_image
+        return self._radial_image if self.equidistant else math.inf
 
     def _radial_inverse(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         """``u`` with ``u P(u²) = r`` before the radial part's fold; ``u, P(u²), P'(u²)``, valid.
