@@ -259,8 +259,10 @@ def perspective_field(
         central difference of the projection on the tangent plane (any model).
         ``"auto"`` takes the closed form where there is one.
     dtype : {float64, float32}, optional
-        Output float type. Computations are done in float64 except where a model's fast
-        path says otherwise (the per-pixel stage of the pinhole's runs in ``dtype``).
+        Output float type. The generic route computes in float64; the grid fast paths
+        compute their per-pixel stage in ``dtype`` and leave the pixels where that is not
+        accurate enough (next to the zenith or nadir, at a fisheye's rim) to the generic
+        route, so float32 fields agree with float64 to the bound each model states.
 
     Returns
     -------
@@ -275,9 +277,10 @@ def perspective_field(
     The generic route (any model) unprojects each pixel to its ray ``r``, takes the unit
     tangent toward the zenith ``t̂ = (a − (a·r) r) / ‖r × a‖`` and the projection's
     derivative along it: analytic (``closed_form``) or a central difference of step
-    ``FINITE_DIFFERENCE_STEP`` (``finite_difference``). The grid fast paths are
-    documented on their models ([`Pinhole`][pfields.Pinhole],
-    [`Equirectangular`][pfields.Equirectangular]).
+    ``FINITE_DIFFERENCE_STEP`` (``finite_difference``). The grid fast paths
+    (``closed_form`` only) are documented on their models ([`Pinhole`][pfields.Pinhole],
+    [`UnifiedSpherical`][pfields.UnifiedSpherical],
+    [`Equirectangular`][pfields.Equirectangular], [`Warped`][pfields.Warped] of a pinhole).
 
     References
     ----------
@@ -298,7 +301,8 @@ def perspective_field(
     up = np.empty((h, w, 2), dtype=dt)
     latitude = np.empty((h, w), dtype=dt)
     valid = np.empty((h, w), dtype=bool)
-    if not (resolved == "closed_form" and cam._fill_grid(up, latitude, valid)):
+    grid = cam._fill_grid(up, latitude, valid) if resolved == "closed_form" else False
+    if grid is False:
         xs = np.arange(w, dtype=np.float64) + 0.5
         rows = max(1, _BLOCK // w)
         for i0 in range(0, h, rows):
@@ -307,7 +311,35 @@ def perspective_field(
             xy[..., 0] = xs
             xy[..., 1] = (np.arange(i0, i1, dtype=np.float64) + 0.5)[:, None]
             _fill(cam, xy, resolved, up[i0:i1], latitude[i0:i1], valid[i0:i1])
+    elif grid is not True:
+        _refine(cam, np.asarray(grid, dtype=np.intp), up, latitude, valid)
     return PerspectiveField.unchecked(up, latitude, valid)
+
+
+def _refine(
+    cam: Camera, pixels: NDArray[np.intp], up: FloatArray, latitude: FloatArray, valid: BoolArray
+) -> None:
+    """Recompute the pixels a grid fast path left to the generic kernel (flat indices)."""
+    pixels = np.unique(pixels)
+    if pixels.size == 0:
+        return
+    w = latitude.shape[-1]
+    flat_up = up.reshape(-1, 2)
+    flat_latitude = latitude.reshape(-1)
+    flat_valid = valid.reshape(-1)
+    for k0 in range(0, pixels.size, _BLOCK):
+        index = pixels[k0 : k0 + _BLOCK]
+        xy = np.empty((index.size, 2))
+        xy[:, 0] = index % w
+        xy[:, 1] = index // w
+        xy += 0.5
+        block_up = np.empty((index.size, 2), dtype=up.dtype)
+        block_latitude = np.empty(index.size, dtype=latitude.dtype)
+        block_valid = np.empty(index.size, dtype=bool)
+        _fill(cam, xy, "closed_form", block_up, block_latitude, block_valid)
+        flat_up[index] = block_up
+        flat_latitude[index] = block_latitude
+        flat_valid[index] = block_valid
 
 
 def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") -> PerspectiveField:

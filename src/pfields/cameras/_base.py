@@ -13,8 +13,10 @@ A camera model is one class derived from [`Camera`][pfields.cameras._base.Camera
   (``_rotate``) make of the camera — a camera of the same model, or ``None`` when the result
   is only a [`Warped`][pfields.cameras.Warped] camera, which ``_warp`` then builds;
 - **fast paths** a model may override: ``_fill_grid`` (a whole field at once, e.g. a
-  separable closed form), ``_world_directions`` (the rays of rows of pixels, for rendering)
-  and ``_horizon_line`` (the horizon when the model images it as a straight line);
+  separable closed form; it may leave ill-conditioned pixels to the generic kernel),
+  ``_world_directions`` (the rays of rows of pixels, for rendering), ``_horizon_line``
+  (the horizon when the model images it as a straight line) and ``_ray_matrix`` (the
+  matrix of a projective model, which ``Warped`` composes);
 - **files**: ``_parameters`` and ``_from_parameters`` (what
   [`dict_from_camera`][pfields.cameras.dict_from_camera] writes and reads).
 
@@ -70,6 +72,7 @@ MODEL_PROTOCOL = frozenset(
         "_focal_for_vfov",
         "_world_directions",
         "_horizon_line",
+        "_ray_matrix",
         "_parameters",
         "_from_parameters",
     }
@@ -242,13 +245,28 @@ class Camera(abc.ABC):
 
     # -- fast paths a model may override -----------------------------------------------------
 
-    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+    def _fill_grid(
+        self, up: FloatArray, latitude: FloatArray, valid: BoolArray
+    ) -> bool | NDArray[np.intp]:
         """Write the closed-form field of every pixel into the outputs; False if no fast path.
 
         ``up (H, W, 2)``, ``latitude (H, W)`` and ``valid (H, W)`` are preallocated in the
-        requested dtype; invalid pixels get NaN.
+        requested dtype; invalid pixels get NaN. Return True when every pixel is written,
+        or the flat indices (into ``H·W``) of the pixels the fast path cannot compute to
+        its stated accuracy in this dtype (next to the zenith, at a rim): the caller
+        recomputes those with the generic float64 kernel.
         """
         return False
+
+    def _ray_matrix(self) -> NDArray[np.float64] | None:
+        """``N`` (3, 3) if the model is projective: the ray of pixel ``(x, y)`` is ``N p̃``.
+
+        ``p̃ = (x, y, 1)``. The pixel is valid exactly where ``(N p̃)_z > 0`` (evaluated as
+        ``N[2, 0]·x + N[2, 1]·y + N[2, 2]``), and its unit ray is then ``N p̃ / |N p̃|``.
+        None for other models (the default). A pinhole's is ``K⁻¹``; a homography of it
+        composes (``Warped``'s grid fast path reads its base's).
+        """
+        return None
 
     def _world_directions(
         self, rotation: Array, i0: int, i1: int

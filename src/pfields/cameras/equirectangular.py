@@ -7,16 +7,19 @@ import math
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._checks import check_size
-from ..conventions import ZENITH_TOLERANCE
 from ._base import Array, BoolArray, FloatArray
+from ._grid import BLOCK, pixels_around, row_blocks
 from ._intrinsic import IntrinsicCamera
 
 __all__ = ["Equirectangular"]
 
-#: Pixels per block of the grid field.
-_BLOCK = 1 << 14
+#: Rows this close (rad) to latitude ±π/2 are left to the generic kernel by the grid path.
+_POLE_ROWS = 1e-6
+#: The grid path handles views spanning at most this many turns of longitude.
+_MAX_TURNS = 64
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,45 +145,102 @@ class Equirectangular(IntrinsicCamera):
         period = 2 * math.pi * self.fx
         return px + period * np.round((x - px) / period), py, valid
 
-    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
-        """Separable closed form of the equirectangular field, into preallocated outputs.
+    def _fill_grid(
+        self, up: FloatArray, latitude: FloatArray, valid: BoolArray
+    ) -> bool | NDArray[np.intp]:
+        """Separable closed form of the equirectangular field, in the outputs' dtype.
 
-        With the longitude ``λ`` per column and the latitude ``θ`` per row,
-        ``A = ax sin λ + az cos λ`` and ``B = ax cos λ − az sin λ`` per column and
-        ``E = A sin θ + ay cos θ``, the field is ``sin φ = A cos θ − ay sin θ``,
-        ``‖r × a‖ = √(B² + E²)`` and ``u ∝ (fx B, fy E cos θ)``: in the orthonormal frame
-        ``(r, e_λ, e_θ)`` of each pixel, ``a·e_λ = B`` (per column) and ``a·e_θ = −E``.
-        Computed in float64 (``E`` cancels near the zenith), stored in the outputs' dtype.
+        With the longitude ``λ`` per column, the latitude ``θ`` per row and the zenith at
+        ``(λa, θa)`` (``cos θa = |a_xz|``), let ``Δ = λ − λa``, ``A = cos θa cos Δ`` and
+        ``B = −cos θa sin Δ`` (per column). Then ``sin φ = A cos θ + sin θa sin θ``,
+        ``‖r × a‖ = √(B² + E²)`` and ``u ∝ (fx B, fy E cos θ)`` with
+        ``E = A sin θ − sin θa cos θ``: in the frame ``(r, e_λ, e_θ)`` of each pixel,
+        ``a·e_λ = B`` and ``a·e_θ = −E``. ``E`` is written so that nothing cancels next
+        to the poles: ``sin(θ − θa) − 2 cos θa sin²(Δ/2) sin θ`` in the columns facing the
+        zenith (``cos Δ ≥ 0``) and ``−sin(θ + θa) + 2 cos θa cos²(Δ/2) sin θ`` in those
+        facing the nadir — a per-row plus a per-column × per-row term, accurate to a few
+        ε of the dtype relative to its size. The pixels around the images of the zenith
+        and the nadir, and rows within ``_POLE_ROWS`` rad of the model's own poles (where
+        a level camera's whole row looks at the zenith), are left to the generic kernel.
         """
         h, w = self.height, self.width
+        dt = up.dtype
         ax, ay, az = (float(v) for v in self.up_direction)
-        lon = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
-        lat_row = (self.cy - (np.arange(h, dtype=np.float64) + 0.5)) / self.fy
+        lon = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) * (1.0 / self.fx)
+        lat_row = (self.cy - (np.arange(h, dtype=np.float64) + 0.5)) * (1.0 / self.fy)
         rows_ok = np.abs(lat_row) <= math.pi / 2
-        sin_l, cos_l = np.sin(lon), np.cos(lon)
-        a_col = (ax * sin_l + az * cos_l)[None, :]
-        b_col = (ax * cos_l - az * sin_l)[None, :]
-        b2_col = b_col * b_col
-        ux_col = self.fx * b_col
-        ux2_col = ux_col * ux_col
-        sin_t, cos_t = np.sin(lat_row)[:, None], np.cos(lat_row)[:, None]
-        rows = max(1, _BLOCK // w)
+        ca = math.hypot(ax, az)
+        zenith_lat, zenith_lon = math.atan2(-ay, ca), math.atan2(ax, az)
+        delta = lon - zenith_lon
+        facing = np.cos(delta) >= 0  # columns facing the zenith
+        left = self._pole_pixels(zenith_lon, zenith_lat)
+        if left is None:
+            return False
+        sin_t, cos_t = np.sin(lat_row), np.cos(lat_row)
+
+        def col(v: NDArray[np.float64]) -> FloatArray:
+            return v.astype(dt)[None, :]
+
+        def row(v: NDArray[np.float64]) -> FloatArray:
+            return v.astype(dt)[:, None]
+
+        a_c = col(ca * np.cos(delta))
+        b = -ca * np.sin(delta)
+        ux = self.fx * b
+        ux_c, ux2_c, b2_c = col(ux), col(ux * ux), col(b * b)
+        k_c = col(
+            np.where(facing, -2.0 * ca * np.sin(delta / 2) ** 2, 2.0 * ca * np.cos(delta / 2) ** 2)
+        )
+        e_zenith, e_nadir = row(np.sin(lat_row - zenith_lat)), row(-np.sin(lat_row + zenith_lat))
+        s_r, c_r, t_r = row(sin_t), row(cos_t), row(-ay * sin_t)
+        uy = self.fy * cos_t
+        uy_r, uy2_r = row(uy), row(uy * uy)
+        edges = np.flatnonzero(np.diff(facing)) + 1
+        runs = [
+            (int(j0), int(j1), e_zenith if facing[j0] else e_nadir)
+            for j0, j1 in zip(np.r_[0, edges], np.r_[edges, w], strict=True)
+        ]
+        rows = min(h, max(1, BLOCK // w))
+        ef, t2f, t3f = (np.empty((rows, w), dtype=dt) for _ in range(3))
         with np.errstate(all="ignore"):
-            for i0 in range(0, h, rows):
-                i1 = min(h, i0 + rows)
-                s_t, c_t = sin_t[i0:i1], cos_t[i0:i1]
-                dot = c_t * a_col - ay * s_t  # sin φ
-                e = s_t * a_col + ay * c_t
-                sine = np.sqrt(e * e + b2_col)  # ‖r × a‖
-                valid[i0:i1] = sine > ZENITH_TOLERANCE
-                latitude[i0:i1] = np.arctan2(dot, sine)
-                e *= self.fy * c_t  # fy E cos θ
-                inv = 1.0 / np.sqrt(e * e + ux2_col)
-                up[i0:i1, :, 0] = ux_col * inv
-                up[i0:i1, :, 1] = e * inv
-        valid &= rows_ok[:, None]
-        invalid = ~valid
-        if invalid.any():
-            up[invalid] = np.nan
-            latitude[invalid] = np.nan
-        return True
+            for i0, i1 in row_blocks(h, w):
+                n = i1 - i0
+                e, t2, t3 = ef[:n], t2f[:n], t3f[:n]
+                lat = latitude[i0:i1]
+                for j0, j1, e_row in runs:
+                    np.multiply(k_c[:, j0:j1], s_r[i0:i1], out=e[:, j0:j1])
+                    e[:, j0:j1] += e_row[i0:i1]
+                np.multiply(e, e, out=t2)
+                np.add(t2, b2_c, out=t3)
+                np.sqrt(t3, out=t3)  # ‖r × a‖
+                np.multiply(c_r[i0:i1], a_c, out=lat)
+                lat += t_r[i0:i1]  # sin φ
+                np.arctan2(lat, t3, out=lat)
+                t2 *= uy2_r[i0:i1]
+                t2 += ux2_c
+                np.sqrt(t2, out=t2)
+                np.divide(ux_c, t2, out=up[i0:i1, :, 0])
+                e *= uy_r[i0:i1]
+                np.divide(e, t2, out=up[i0:i1, :, 1])
+        valid[...] = rows_ok[:, None]
+        if not rows_ok.all():
+            up[~rows_ok] = np.nan
+            latitude[~rows_ok] = np.nan
+        near = np.flatnonzero(rows_ok & (np.abs(lat_row) > math.pi / 2 - _POLE_ROWS))
+        if near.size:
+            left = np.concatenate([left, (near[:, None] * w + np.arange(w)).ravel()])
+        return left
+
+    def _pole_pixels(self, zenith_lon: float, zenith_lat: float) -> NDArray[np.intp] | None:
+        """The pixels around every image of the zenith and the nadir (None: too many)."""
+        w, h = self.width, self.height
+        points = []
+        for lon, lat in ((zenith_lon, zenith_lat), (zenith_lon + math.pi, -zenith_lat)):
+            # Longitudes repeat every 2π: every representative whose pixel may be in view.
+            k0 = math.floor(((-1.0 - self.cx) / self.fx - lon) / (2 * math.pi))
+            k1 = math.ceil(((w + 1.0 - self.cx) / self.fx - lon) / (2 * math.pi))
+            if k1 - k0 > _MAX_TURNS:
+                return None
+            y = self.cy - self.fy * lat
+            points += [(self.cx + self.fx * (lon + 2 * math.pi * k), y) for k in range(k0, k1 + 1)]
+        return pixels_around(points, w, h)

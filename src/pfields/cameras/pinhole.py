@@ -9,15 +9,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..conventions import ZENITH_TOLERANCE
 from ._base import Array, BoolArray, FloatArray
 from ._intrinsic import IntrinsicCamera
+from ._projective import fill_projective
 from .rotation import wrap_angle
 
 __all__ = ["Pinhole"]
-
-#: Pixels per block of the grid field (bounds temporary memory, keeps the work in cache).
-_BLOCK = 1 << 14
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,79 +125,27 @@ class Pinhole(IntrinsicCamera):
         )
         return comps[0], comps[1], comps[2], None
 
-    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+    def _ray_matrix(self) -> NDArray[np.float64]:
+        # K⁻¹: the ray of pixel (x, y) is ((x − cx)/fx, (y − cy)/fy, 1).
+        return np.array(
+            [
+                [1.0 / self.fx, 0.0, -self.cx / self.fx],
+                [0.0, 1.0 / self.fy, -self.cy / self.fy],
+                [0.0, 0.0, 1.0],
+            ]
+        )
+
+    def _fill_grid(
+        self, up: FloatArray, latitude: FloatArray, valid: BoolArray
+    ) -> bool | NDArray[np.intp]:
         """Separable closed form of the pinhole field, written into preallocated outputs.
 
         With ``xn = (x − cx)/fx``, ``yn = (y − cy)/fy``, ``u ∝ (fx (ax − xn az),
         fy (ay − yn az))`` — toward the vertical vanishing point ``K a`` — and
         ``φ = atan2(q·a, ‖q × a‖)`` with ``q = (xn, yn, 1)``. The ``x`` and ``y`` parts are
-        per column and per row; only their combination is per pixel, in the output dtype.
+        per column and per row; only their combination is per pixel, in the output dtype
+        (``pfields.cameras._projective``: the up vector is exact to the dtype's rounding,
+        the latitude within a few ε). The (at most four) pixels around the vertical
+        vanishing point are left to the generic kernel, which decides their validity.
         """
-        h, w = self.height, self.width
-        dt = up.dtype
-        ax, ay, az = self.up_direction
-        xn = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
-        yn = (np.arange(h, dtype=np.float64) + 0.5 - self.cy) / self.fy
-        # q = (xn, yn, 1); q × a = (yn az − ay, ax − xn az, xn ay − yn ax).
-        c_row = yn * az - ay  # first component, per row
-        c_col = ax - xn * az  # second component, per column
-        p_col = (xn * ay).astype(dt)
-        p_row = (yn * ax).astype(dt)
-        cross2 = (c_row * c_row).astype(dt)[:, None], (c_col * c_col).astype(dt)[None, :]
-        dot_col = (xn * ax + az).astype(dt)
-        dot_row = (yn * ay).astype(dt)
-        ux_col = self.fx * c_col
-        uy_row = -self.fy * c_row
-        ux2 = (ux_col * ux_col).astype(dt)
-        uy2 = (uy_row * uy_row).astype(dt)[:, None]
-        ux_col_t = ux_col.astype(dt)
-        uy_row_t = uy_row.astype(dt)[:, None]
-        rows = max(1, _BLOCK // w)
-        tmp_full = np.empty((rows, w), dtype=dt)
-        with np.errstate(all="ignore"):
-            for i0 in range(0, h, rows):
-                i1 = min(h, i0 + rows)
-                tmp = tmp_full[: i1 - i0]
-                lat = latitude[i0:i1]
-                # ‖q × a‖ = sqrt(c_row² + c_col² + (p_col − p_row)²)
-                np.subtract(p_col[None, :], p_row[i0:i1, None], out=tmp)
-                np.multiply(tmp, tmp, out=tmp)
-                tmp += cross2[0][i0:i1]
-                tmp += cross2[1]
-                np.sqrt(tmp, out=tmp)
-                np.add(dot_col[None, :], dot_row[i0:i1, None], out=lat)
-                np.arctan2(lat, tmp, out=lat)
-                # up = (ux, uy) / ‖(ux, uy)‖
-                np.add(ux2[None, :], uy2[i0:i1], out=tmp)
-                np.sqrt(tmp, out=tmp)
-                np.divide(ux_col_t[None, :], tmp, out=up[i0:i1, :, 0])
-                np.divide(uy_row_t[i0:i1], tmp, out=up[i0:i1, :, 1])
-        valid[...] = True
-        self._mark_zenith(up, latitude, valid)
-        return True
-
-    def _mark_zenith(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> None:
-        """Invalidate the (at most four) pixels next to the vertical vanishing point."""
-        ax, ay, az = self.up_direction
-        # The vanishing point K a / az lies in the image only if |az| is not tiny.
-        limit = (
-            2.0 * (self.width + self.height + abs(self.cx) + abs(self.cy)) / min(self.fx, self.fy)
-        )
-        if abs(az) * limit < max(abs(ax), abs(ay)):
-            return
-        vx = self.fx * ax / az + self.cx
-        vy = self.fy * ay / az + self.cy
-        if not (-1 <= vx <= self.width + 1 and -1 <= vy <= self.height + 1):
-            return
-        j0, i0 = math.floor(vx - 0.5), math.floor(vy - 0.5)
-        for i in (i0, i0 + 1):
-            for j in (j0, j0 + 1):
-                if 0 <= i < self.height and 0 <= j < self.width:
-                    xn = (j + 0.5 - self.cx) / self.fx
-                    yn = (i + 0.5 - self.cy) / self.fy
-                    q = np.array([xn, yn, 1.0])
-                    sine = np.linalg.norm(np.cross(q, [ax, ay, az])) / np.linalg.norm(q)
-                    if sine <= ZENITH_TOLERANCE:
-                        valid[i, j] = False
-                        up[i, j] = np.nan
-                        latitude[i, j] = np.nan
+        return fill_projective(self._ray_matrix(), self.up_direction, up, latitude, valid)

@@ -10,7 +10,8 @@ from numpy.typing import NDArray
 
 from .._checks import check_homography, check_size
 from ..errors import InvalidTypeError
-from ._base import Array, BoolArray, Camera, set_fields
+from ._base import Array, BoolArray, Camera, FloatArray, set_fields
+from ._projective import fill_projective
 
 __all__ = ["Warped"]
 
@@ -160,3 +161,29 @@ class Warped(Camera):
     @property
     def _has_differential(self) -> bool:
         return self.base._has_differential
+
+    def _ray_matrix(self) -> NDArray[np.float64] | None:
+        # The base pixel of (x, y) is H⁻¹ p̃ (valid where its w > 0): a base whose every
+        # pixel is valid with ray N_b (x, y, 1) — last row (0, 0, 1) — makes this camera
+        # projective with N = N_b H⁻¹, whose last row is that of H⁻¹ exactly.
+        base = self.base._ray_matrix()
+        if base is None or not np.array_equal(base[2], [0.0, 0.0, 1.0]):
+            return None
+        inverse: Array = self._inverse  # type: ignore[attr-defined]
+        rays: NDArray[np.float64] = base @ inverse
+        return rays
+
+    def _fill_grid(
+        self, up: FloatArray, latitude: FloatArray, valid: BoolArray
+    ) -> bool | NDArray[np.intp]:
+        """A homography of a projective base (a pinhole) is projective: its separable field.
+
+        See ``pfields.cameras._projective``: the up vector points to the vertical vanishing
+        point ``H K a`` (per-column and per-row terms), the latitude comes from the ray
+        ``K⁻¹ H⁻¹ p̃``. Other bases, and homographies whose line at infinity comes near
+        the image, take the generic route.
+        """
+        rays = self._ray_matrix()
+        if rays is None:
+            return False
+        return fill_projective(rays, self.up_direction, up, latitude, valid)

@@ -1,0 +1,53 @@
+"""Helpers the models' grid fast paths (``_fill_grid``) share: row blocks and pole pixels.
+
+A grid fast path writes a whole field into preallocated outputs, one block of rows at a
+time (the per-pixel temporaries stay in cache), in the outputs' dtype. It returns the
+flat indices of the pixels it cannot compute to its stated accuracy, which
+``perspective_field`` recomputes with the generic float64 kernel: at least the pixels
+next to the image of the zenith and the nadir, where the up vector is undefined within
+``ZENITH_TOLERANCE`` (only the generic kernel decides validity there, in float64).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["BLOCK", "NO_PIXELS", "pixels_around", "row_blocks"]
+
+#: Pixels per block of rows (bounds the temporaries and keeps them in cache).
+BLOCK = 1 << 14
+#: An empty index array (no pixel left to the generic kernel).
+NO_PIXELS: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
+NO_PIXELS.setflags(write=False)
+
+
+def row_blocks(height: int, width: int) -> Iterator[tuple[int, int]]:
+    """``(i0, i1)`` row ranges of about ``BLOCK`` pixels covering ``height`` rows."""
+    rows = max(1, BLOCK // width)
+    for i0 in range(0, height, rows):
+        yield i0, min(height, i0 + rows)
+
+
+def pixels_around(points: list[tuple[float, float]], width: int, height: int) -> NDArray[np.intp]:
+    """Flat indices of the pixels whose centres surround each image point ``(x, y)``.
+
+    The 2 × 2 pixel centres around a point include every centre closer than one pixel
+    in both axes. Points that are not finite or lie more than a pixel outside the image
+    contribute nothing.
+    """
+    found: list[int] = []
+    for x, y in points:
+        if not (math.isfinite(x) and math.isfinite(y)):
+            continue
+        if not (-1.0 <= x <= width + 1.0 and -1.0 <= y <= height + 1.0):
+            continue
+        j0, i0 = math.floor(x - 0.5), math.floor(y - 0.5)
+        for i in (i0, i0 + 1):
+            for j in (j0, j0 + 1):
+                if 0 <= i < height and 0 <= j < width:
+                    found.append(i * width + j)
+    return np.unique(np.array(found, dtype=np.intp)) if found else NO_PIXELS
