@@ -1,13 +1,24 @@
-"""Benchmark perspective_field: ``python benchmarks/fields.py``.
+"""Benchmark perspective_field: ``python benchmarks/fields.py [--repeat N] [--sizes]``.
 
-Prints a Markdown table of median milliseconds and peak extra memory for every model and
-path at 640×480 and 1920×1080, beside the memory-bandwidth floor (allocating and filling
-the output arrays once).
+Default: the issue-15 rows at 1920×1080, measured as paired runs that take turns (the
+floor, the pinhole closed form and every other model in both dtypes, one call each per
+round), so that load from other processes hits all of them alike; the table gives
+medians and the ratios to the floor and to the pinhole float32 closed form, per round.
+The "floor" allocates and fills the three output arrays once: the memory-bandwidth bound.
+
+``--sizes``: the full table (640×480 and 1920×1080, both routes, peak extra memory).
+``--case NAME --repeat 1``: run one case only (e.g. under
+``valgrind --tool=callgrind``, whose instruction counts do not depend on the load).
 """
 
 from __future__ import annotations
 
+import argparse
+import statistics
+import subprocess
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +27,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _common import machine, median_ms, peak_mib, table
 
 import pfields as pf
+
+WIDTH, HEIGHT = 1920, 1080
 
 
 def cameras(w: int, h: int) -> dict[str, pf.Camera]:
@@ -41,7 +54,55 @@ def floor(w: int, h: int, dtype: type) -> None:
     valid.fill(True)
 
 
-def main() -> None:
+def cases(w: int, h: int) -> dict[str, Callable[[], object]]:
+    out: dict[str, Callable[[], object]] = {
+        "floor float32": lambda: floor(w, h, np.float32),
+        "floor float64": lambda: floor(w, h, np.float64),
+    }
+    for name, cam in cameras(w, h).items():
+        for dtype in (np.float32, np.float64):
+            out[f"{name} {np.dtype(dtype).name}"] = lambda cam=cam, dtype=dtype: (
+                pf.perspective_field(cam, dtype=dtype)
+            )
+    return out
+
+
+def paired(repeat: int) -> None:
+    functions = cases(WIDTH, HEIGHT)
+    for function in functions.values():
+        function()
+    times: dict[str, list[float]] = {name: [] for name in functions}
+    for _ in range(repeat):
+        for name, function in functions.items():
+            start = time.perf_counter()
+            function()
+            times[name].append(1e3 * (time.perf_counter() - start))
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    print(f"Machine: {machine()}; pfields {pf.__version__}")
+    print(f"{WIDTH}×{HEIGHT}, {repeat} rounds taking turns; uptime: {load}\n")
+
+    def ratio(name: str, reference: str) -> str:
+        per_round = [a / b for a, b in zip(times[name], times[reference], strict=True)]
+        return f"{statistics.median(per_round):.2f}"
+
+    rows = []
+    for name, ts in times.items():
+        dtype = name.rsplit(" ", 1)[1]
+        rows.append(
+            [
+                name,
+                f"{statistics.median(ts):.1f}",
+                f"{min(ts):.1f}",
+                ratio(name, f"floor {dtype}"),
+                ratio(name, "pinhole float32"),
+                ratio(name, name.replace("float32", "float64")) if "float32" in name else "",
+            ]
+        )
+    header = ["case", "median ms", "min ms", "× floor", "× pinhole f32", "f32 / f64"]
+    print(table(header, rows))
+
+
+def sizes() -> None:
     rows = []
     for w, h in [(640, 480), (1920, 1080)]:
         for dtype in (np.float32, np.float64):
@@ -57,9 +118,8 @@ def main() -> None:
                 ]
             )
             for name, cam in cameras(w, h).items():
-                methods = ["closed_form", "finite_difference"]
-                for method in methods:
-                    if dtype is np.float32 and name != "pinhole" and method != "closed_form":
+                for method in ("closed_form", "finite_difference"):
+                    if dtype is np.float32 and method != "closed_form":
                         continue
 
                     def run(cam=cam, method=method, dtype=dtype):
@@ -84,4 +144,16 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=15)
+    parser.add_argument("--sizes", action="store_true", help="the full table with memory")
+    parser.add_argument("--case", help="run only this case (for callgrind)")
+    args = parser.parse_args()
+    if args.case:
+        function = cases(WIDTH, HEIGHT)[args.case]
+        for _ in range(args.repeat):
+            function()
+    elif args.sizes:
+        sizes()
+    else:
+        paired(args.repeat)

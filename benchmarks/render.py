@@ -3,7 +3,8 @@
     python benchmarks/render.py [--repeats 30] [--panoramas 16]
 
 A 640×480 view (pinhole, vfov 60°, roll 12°, pitch 20°, yaw 0.8) from a 2048×1024 RGB
-uint8 panorama: map building and remapping separately, and beside py360convert.e2p
+uint8 panorama: map building and remapping separately (cached maps with float and with
+fixed-point tables, taking turns), and beside py360convert.e2p
 (when installed) for the same view, once with new view parameters every call (e2p then
 builds its maps) and once with repeated parameters (e2p's lru_cache holds the maps).
 Then the dataset command's throughput at 320×320 views (4 per panorama, the command's
@@ -39,6 +40,19 @@ def median_ms(fn: Callable[[], object], repeats: int) -> float:
     return 1e3 * statistics.median(times)
 
 
+def paired_ms(functions: dict[str, Callable[[], object]], repeats: int) -> list[tuple[str, float]]:
+    """Median ms of each function, the functions taking turns (load hits all alike)."""
+    for function in functions.values():
+        function()
+    times: dict[str, list[float]] = {name: [] for name in functions}
+    for _ in range(repeats):
+        for name, function in functions.items():
+            start = time.perf_counter()
+            function()
+            times[name].append(time.perf_counter() - start)
+    return [(name, 1e3 * statistics.median(ts)) for name, ts in times.items()]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=30)
@@ -51,6 +65,7 @@ def main() -> None:
     fisheye = pf.UnifiedSpherical.from_fov(640, 480, math.radians(150), xi=0.9, roll=0.2, pitch=0.3)
     yaw = 0.8
     maps = pf.render_maps(cam, pano.shape[:2], yaw=yaw)
+    fixed = pf.render_maps(cam, pano.shape[:2], yaw=yaw, fixed_point=True)
     counter = iter(range(10**9))
 
     def new_yaw() -> float:
@@ -62,9 +77,16 @@ def main() -> None:
             lambda: pf.render_maps(cam, pano.shape[:2], yaw=new_yaw()), repeats)),
         ("render_maps (unified fisheye, new view)", median_ms(
             lambda: pf.render_maps(fisheye, pano.shape[:2], yaw=new_yaw()), repeats)),
-        ("maps.apply (remap only, linear)", median_ms(lambda: maps.apply(pano), repeats)),
-        ("maps.apply (remap only, cubic)", median_ms(
-            lambda: maps.apply(pano, interpolation="cubic"), repeats)),
+        ("render_maps (pinhole, new view, fixed_point=True)", median_ms(
+            lambda: pf.render_maps(cam, pano.shape[:2], yaw=new_yaw(), fixed_point=True),
+            repeats)),
+        *paired_ms({
+            "maps.apply (remap only, linear)": lambda: maps.apply(pano),
+            "maps.apply (remap only, linear, fixed point)": lambda: fixed.apply(pano),
+            "maps.apply (remap only, cubic)": lambda: maps.apply(pano, interpolation="cubic"),
+            "maps.apply (remap only, cubic, fixed point)": lambda: fixed.apply(
+                pano, interpolation="cubic"),
+        }, repeats),
         ("render (new view = maps + remap)", median_ms(
             lambda: pf.render(pano, cam, yaw=new_yaw()), repeats)),
     ]  # fmt: skip

@@ -467,6 +467,47 @@ def test_maps_are_reusable_and_match_render():
         maps.apply(np.zeros((32, 64, 3), np.float32))
 
 
+@given(
+    cam=cameras(min_size=2, max_size=24),
+    yaw=st.floats(-2 * math.pi, 2 * math.pi),
+    interpolation=st.sampled_from(["linear", "nearest", "cubic"]),
+)
+def test_fixed_point_maps_see_the_rays_within_the_same_tolerance(cam, yaw, interpolation):
+    # Fixed-point tables round positions to 1/32 px: within the 1/64 px per axis that
+    # TOLERANCE already allows (OpenCV 4 quantises float maps the same way).
+    maps = pf.render_maps(cam, DIRECTIONS.shape[:2], yaw=yaw, fixed_point=True)
+    assert maps.fixed_point
+    view = maps.apply(DIRECTIONS, interpolation=interpolation)
+    expected, valid = expected_directions(cam, yaw)
+    np.testing.assert_array_equal(view.valid, valid)
+    if valid.any():
+        error = angle_between(view.image[valid], expected[valid])
+        assert error.max() <= TOLERANCE[interpolation], (error.max(), TOLERANCE[interpolation])
+    assert np.isnan(view.image[~valid]).all()
+
+
+def test_fixed_point_maps_differ_from_float_maps_by_the_rounding_only():
+    pano = pf.synthetic_panorama(512, 256, seed=1)
+    cam = pf.Pinhole.from_degrees(96, 64, vfov_deg=70, roll_deg=12, pitch_deg=80)
+    float_maps = pf.render_maps(cam, pano.shape[:2], yaw=0.8)
+    fixed_maps = pf.render_maps(cam, pano.shape[:2], yaw=0.8, fixed_point=True)
+    assert not float_maps.fixed_point
+    assert fixed_maps._polar_index.size > 0  # the pole strips go through it too
+    np.testing.assert_array_equal(fixed_maps.map_x, float_maps.map_x)
+    # Nearest keeps the float tables: identical.
+    np.testing.assert_array_equal(
+        fixed_maps.apply(pano, interpolation="nearest").image,
+        float_maps.apply(pano, interpolation="nearest").image,
+    )
+    # Linear: a 1/64 px shift moves a uint8 value by at most the local gradient / 64.
+    a = float_maps.apply(pano).image.astype(int)
+    b = fixed_maps.apply(pano).image.astype(int)
+    gradient = max(np.abs(np.diff(pano.astype(int), axis=k)).max() for k in (0, 1))
+    assert np.abs(a - b).max() <= math.ceil(2 * gradient / 64) + 1
+    with pytest.raises(pf.InvalidTypeError, match="fixed_point"):
+        pf.render_maps(cam, pano.shape[:2], fixed_point="yes")
+
+
 def test_strided_panoramas_render_like_contiguous_ones():
     pano = pf.synthetic_panorama(128, 64, seed=2)
     cam = pf.Pinhole.from_degrees(16, 12, vfov_deg=60, pitch_deg=85, roll_deg=10)

@@ -20,9 +20,12 @@ __all__ = ["UnifiedSpherical"]
 _XI_STARTS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
 #: Grid fast path, by dtype (float64, float32): pixels within this angle (rad) of the pole
 #: behind the camera are left to the generic kernel ...
-_POLE_ANGLE = {False: 1e-3, True: 0.3}
-#: ... and, for ξ > 1, those with ``1 + (1 − ξ²) r² <`` this (the image circle's rim).
-_RIM = {False: 1e-9, True: 1e-2}
+_POLE_ANGLE = {False: 1e-3, True: 0.5}
+#: ... for ξ > 1, those with ``1 + (1 − ξ²) r² <`` this (the image circle's rim) ...
+_RIM = {False: 1e-9, True: 3e-2}
+#: ... and those with ``λ_p r`` beyond this (far off-axis, where ``Λ m`` and ``A`` grow
+#: like ``λ_p r`` and cancel: rays beyond ~125° for ξ ≈ 1 in float32).
+_MAX_RADIUS = {False: 16.0, True: 4.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,9 +136,12 @@ class UnifiedSpherical(IntrinsicCamera):
         Every term is accurate to a few ε of the dtype relative to its size, also next to
         the pole. Left to the generic kernel: the pixels around the pole's image, those
         within ``_POLE_ANGLE`` (dtype) of the other pole (there ``e`` is nearly ``2p``
-        and the up vector's two terms cancel) and, for ``ξ > 1``, the pixels where
-        ``1 + (1 − ξ²) r² < _RIM`` (dtype; the square root of the lift is ill-conditioned
-        at the rim, and only float64 decides which pixels are inside).
+        and the up vector's two terms cancel), those with ``λ_p r > _MAX_RADIUS``
+        (dtype; far off-axis ``Λ m`` and ``A`` grow like ``λ_p r`` and cancel) and, for ``ξ > 1``,
+        the pixels where ``1 + (1 − ξ²) r² < _RIM`` (dtype; the lift's square root is
+        ill-conditioned at the rim, and only float64 decides which pixels are inside).
+        The float32 field is then within 5e-6 rad of the float64 one (up and latitude;
+        measured over random cameras with ξ ≤ 3, every orientation and field of view).
         """
         h, w = self.height, self.width
         dt = up.dtype
@@ -170,6 +176,12 @@ class UnifiedSpherical(IntrinsicCamera):
         # Pixels nearer than _POLE_ANGLE to the other pole −p: |e/2|² > cos²(angle/2).
         far_pole = math.cos(_POLE_ANGLE[single] / 2.0) ** 2
         check_far = self._may_see(-pz, _POLE_ANGLE[single])
+        # Rows (blocks) that reach r > _MAX_RADIUS need a per-pixel test.
+        max_r = _MAX_RADIUS[single] / lam if lam > 1e-100 else math.inf
+        max_r2 = max_r * max_r
+        mx2, my2 = mx * mx, my * my
+        mx2_c, my2_r = col(mx2), row(my2)
+        check_r2 = my2 + mx2.max() > max_r2
         left: list[NDArray[np.intp]] = []
         rows = min(h, max(1, BLOCK // w))
         t1f, t2f, t3f, t4f = (np.empty((rows, w), dtype=dt) for _ in range(4))
@@ -180,6 +192,11 @@ class UnifiedSpherical(IntrinsicCamera):
                 n = i1 - i0
                 t1, t2, t3, t4, mask = t1f[:n], t2f[:n], t3f[:n], t4f[:n], mask_f[:n]
                 lat = latitude[i0:i1]
+                if check_r2[i0:i1].any():
+                    np.add(mx2_c, my2_r[i0:i1], out=t1)
+                    np.greater(t1, max_r2, out=mask)
+                    if mask.any():
+                        left.append(np.flatnonzero(mask) + i0 * w)
                 np.add(disc_c, disc_r[i0:i1], out=t1)
                 if rim:
                     ok = valid[i0:i1]

@@ -96,6 +96,10 @@ class RenderMaps:
         The view's camera.
     yaw : float
         Longitude of the optical axis, radians.
+    fixed_point : bool
+        Whether ``apply`` remaps linear and cubic interpolation through OpenCV's
+        fixed-point tables (``CV_16SC2`` positions plus 1/32-pixel fractions; see
+        [`render_maps`][pfields.panorama.views.render_maps]).
     """
 
     map_x: NDArray[np.float32]
@@ -104,11 +108,15 @@ class RenderMaps:
     panorama_shape: tuple[int, int]
     camera: Camera
     yaw: float
+    fixed_point: bool
     _cv_x: NDArray[np.float32] = dataclasses.field(repr=False)
     _cv_y: NDArray[np.float32] = dataclasses.field(repr=False)
     _polar_index: NDArray[np.intp] = dataclasses.field(repr=False)
     _polar_x: NDArray[np.float32] = dataclasses.field(repr=False)
     _polar_y: NDArray[np.float32] = dataclasses.field(repr=False)
+    #: Fixed-point tables (positions CV_16SC2, fractions uint16) of the main and polar
+    #: remaps, when ``fixed_point``.
+    _fixed: tuple[NDArray[Any], ...] | None = dataclasses.field(repr=False, default=None)
 
     def apply(
         self,
@@ -146,12 +154,16 @@ class RenderMaps:
         return View(self._remap(pano, flag, fill_value), self.valid)
 
     def _remap(self, pano: NDArray[Any], flag: int, fill_value: float) -> NDArray[Any]:
-        image = np.ascontiguousarray(_remap_channels(pano, self._cv_x, self._cv_y, flag))
+        main: tuple[NDArray[Any], NDArray[Any]] = (self._cv_x, self._cv_y)
+        strips: tuple[NDArray[Any], NDArray[Any]] = (self._polar_x, self._polar_y)
+        if self._fixed is not None and flag != _interpolation_flag("nearest"):
+            main, strips = (self._fixed[0], self._fixed[1]), (self._fixed[2], self._fixed[3])
+        image = np.ascontiguousarray(_remap_channels(pano, *main, flag))
         count = self._polar_index.size
         if count:
             # Samples within 1.5 rows of a pole come from two small strips: the rows
             # next to the pole plus the rows reflected across it (see _pole_strips).
-            polar = _remap_channels(_pole_strips(pano), self._polar_x, self._polar_y, flag)
+            polar = _remap_channels(_pole_strips(pano), *strips, flag)
             flat = image.reshape(image.shape[0] * image.shape[1], -1)
             flat[self._polar_index] = polar.reshape(-1, flat.shape[1])[:count]
         if not self.valid.all():
@@ -159,7 +171,9 @@ class RenderMaps:
         return image
 
 
-def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0.0) -> RenderMaps:
+def render_maps(
+    camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0.0, fixed_point: bool = False
+) -> RenderMaps:
     """Lookup tables for rendering ``camera``'s view of panoramas of one size.
 
     Parameters
@@ -171,6 +185,14 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
         ``(H, W)`` of the panoramas (``pano.shape[:2]``).
     yaw : float, optional
         Longitude of the optical axis in radians; ``> 0`` turns right (toward world +x).
+    fixed_point : bool, optional
+        Also convert the tables to OpenCV's fixed-point form (``cv2.convertMaps`` to
+        ``CV_16SC2``), which ``apply`` then uses for linear and cubic interpolation:
+        ~1.5× faster remaps of the same maps for an extra conversion when the maps are
+        built (worth it for maps applied to several panoramas). Sample positions are
+        rounded to 1/32 pixel, at most 1/64 pixel off in each axis (float maps in
+        OpenCV 5 interpolate float panoramas at the exact position); nearest-neighbour
+        interpolation keeps the float tables.
 
     Returns
     -------
@@ -190,6 +212,8 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
     cam = check_camera(camera)
     shape = _check_shape(panorama_shape)
     yaw_value = check_finite("yaw", yaw)
+    if not isinstance(fixed_point, bool | np.bool_):
+        raise InvalidTypeError(f"fixed_point must be True or False; got {fixed_point!r}")
     height, width = shape
     rotation = camera_from_world(cam.roll, cam.pitch, yaw_value)
     h, w = cam.height, cam.width
@@ -231,6 +255,9 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
         cv_y.ravel()[polar_index] + np.float32(2 * (_STRIP_ROWS + POLE_PAD) - POLE_PAD - height),
     )
     polar_x, polar_y = _strip_layout(cv_x.ravel()[polar_index], strip_y)
+    fixed = None
+    if fixed_point:
+        fixed = tuple(_readonly(a) for a in (*_fixed(cv_x, cv_y), *_fixed(polar_x, polar_y)))
     return RenderMaps(
         map_x=_readonly(map_x),
         map_y=_readonly(map_y),
@@ -238,12 +265,26 @@ def render_maps(camera: Camera, panorama_shape: Sequence[int], *, yaw: float = 0
         panorama_shape=shape,
         camera=cam,
         yaw=yaw_value,
+        fixed_point=bool(fixed_point),
         _cv_x=_readonly(cv_x),
         _cv_y=_readonly(cv_y),
         _polar_index=_readonly(polar_index),
         _polar_x=_readonly(polar_x),
         _polar_y=_readonly(polar_y),
+        _fixed=fixed,
     )
+
+
+def _fixed(
+    map_x: NDArray[np.float32], map_y: NDArray[np.float32]
+) -> tuple[NDArray[Any], NDArray[Any]]:
+    """OpenCV's fixed-point remap tables: integer positions and 1/32-pixel fractions."""
+    import cv2
+
+    if map_x.size == 0:
+        return np.zeros((*map_x.shape, 2), np.int16), np.zeros(map_x.shape, np.uint16)
+    xy, fraction = cv2.convertMaps(map_x, map_y, cv2.CV_16SC2, nninterpolation=False)
+    return np.asarray(xy), np.asarray(fraction)
 
 
 def render(
@@ -408,13 +449,17 @@ def _strip_layout(
 
 
 def _remap_channels(
-    src: NDArray[Any], map_x: NDArray[np.float32], map_y: NDArray[np.float32], flag: int
+    src: NDArray[Any], map_x: NDArray[Any], map_y: NDArray[Any], flag: int
 ) -> NDArray[Any]:
-    """``cv2.remap`` with longitude wrap, any channel count (groups of at most four)."""
+    """``cv2.remap`` with longitude wrap, any channel count (groups of at most four).
+
+    ``map_x, map_y`` are float32 positions or the fixed-point pair (``CV_16SC2``
+    positions, uint16 fractions).
+    """
     import cv2
 
-    if map_x.size == 0:
-        return np.empty(map_x.shape + src.shape[2:], dtype=src.dtype)
+    if map_y.size == 0:
+        return np.empty(map_y.shape + src.shape[2:], dtype=src.dtype)
 
     def one(channels: NDArray[Any]) -> NDArray[Any]:
         out: NDArray[Any] = cv2.remap(channels, map_x, map_y, flag, borderMode=cv2.BORDER_WRAP)

@@ -404,8 +404,8 @@ def _inside(q: NDArray[np.float64], n: int) -> NDArray[np.bool_]:
     return out
 
 
-#: Pixels per band of rows in the post-processing (keeps temporaries in cache).
-_BAND_PIXELS = 1 << 16
+#: Output pixels per band of rows: each band is warped and finished while it is in cache.
+_BAND_PIXELS = 1 << 15
 _EXECUTOR: list[concurrent.futures.ThreadPoolExecutor] = []
 
 
@@ -415,6 +415,22 @@ def _executor() -> concurrent.futures.ThreadPoolExecutor:
         workers = max(1, min(8, os.cpu_count() or 1))
         _EXECUTOR.append(concurrent.futures.ThreadPoolExecutor(workers, "pfields-resample"))
     return _EXECUTOR[0]
+
+
+def _bands(height: int, width: int) -> list[tuple[int, int]]:
+    rows = max(1, _BAND_PIXELS // width)
+    return [(r0, min(height, r0 + rows)) for r0 in range(0, height, rows)]
+
+
+def _run_bands(function: Any, bands: list[tuple[int, int]]) -> None:
+    """``function(r0, r1)`` for every band; in the thread pool when there are several.
+
+    Bands are independent and NumPy and OpenCV release the GIL: use the cores.
+    """
+    if len(bands) > 1:
+        list(_executor().map(lambda b: function(*b), bands))
+    else:
+        function(*bands[0])
 
 
 def _resample_one(
@@ -429,6 +445,11 @@ def _resample_one(
     Invalid source pixels hold NaN (a PerspectiveField invariant) and the warps fill
     outside the source with NaN, so an output value is NaN exactly where a bilinear
     neighbour is invalid or outside: validity needs no channel of its own.
+
+    Latitude and up are packed into one 3-channel float32 image (OpenCV's 2-channel float
+    warp is 2.4× slower than its 3-channel one). Each band of output rows is warped on
+    its own (the map restricted to those rows), then turned into the outputs while it is
+    in cache: no full-size intermediate.
     """
     cv2 = cv2_module()
     h, w = latitude.shape
@@ -438,9 +459,15 @@ def _resample_one(
         # Fields built with PerspectiveField already hold NaN there; make sure.
         latitude = np.where(valid, latitude, np.nan)
         up = np.where(valid[..., None], up, np.nan)
-    packed = cv2.merge(
-        [np.ascontiguousarray(latitude, dtype=dt), np.ascontiguousarray(up, dtype=dt)]
-    )
+    packed = np.empty((h, w, 3), dtype=dt)
+    lat_in = np.ascontiguousarray(latitude)
+    up_in = np.ascontiguousarray(up)
+
+    def pack(r0: int, r1: int) -> None:
+        cv2.merge([lat_in[r0:r1].astype(dt, copy=False), up_in[r0:r1].astype(dt, copy=False)],
+                  dst=packed[r0:r1])  # fmt: skip
+
+    _run_bands(pack, _bands(h, w))
     inverse: NDArray[np.float64] = np.asarray(np.linalg.inv(m), dtype=np.float64)
     xs = np.arange(out_w, dtype=np.float64) + 0.5
     ys = np.arange(out_h, dtype=np.float64) + 0.5
@@ -451,17 +478,12 @@ def _resample_one(
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
     border = {"borderMode": cv2.BORDER_CONSTANT, "borderValue": (math.nan,) * 4}
     inside: NDArray[np.bool_] | None = None
+    whole: NDArray[Any] | None = None
     if resize:
         # cv2.resize samples exactly at (j + 0.5)/sx (not quantised) but replicates its
         # edges, hence the explicit inside test per row and column.
         whole = cv2.resize(packed, (out_w, out_h), interpolation=cv2.INTER_LINEAR)
         inside = _inside(ys * inverse[1, 1], h)[:, None] & _inside(xs * inverse[0, 0], w)[None, :]
-    elif affine:
-        whole = cv2.warpAffine(
-            packed, inverse_cv[:2] / inverse_cv[2, 2], (out_w, out_h), flags=flags, **border
-        )
-    else:
-        whole = cv2.warpPerspective(packed, inverse_cv, (out_w, out_h), flags=flags, **border)
     beyond_horizon = False
     if not affine:
         corners = inverse[2, 0] * np.array([0, out_w, 0, out_w]) + inverse[2, 1] * np.array(
@@ -481,9 +503,19 @@ def _resample_one(
 
     def band(r0: int, r1: int) -> None:
         shape = (r1 - r0, out_w)
+        if whole is not None:
+            warped = whole[r0:r1]
+        else:
+            # Output row r0 + b is band row b: the inverse map of the band is inverse ∘ T.
+            shifted = inverse_cv @ np.array([[1.0, 0.0, 0.0], [0.0, 1.0, r0], [0.0, 0.0, 1.0]])
+            if affine:
+                warped = cv2.warpAffine(packed, shifted[:2] / shifted[2, 2], shape[::-1],
+                                        flags=flags, **border)  # fmt: skip
+            else:
+                warped = cv2.warpPerspective(packed, shifted, shape[::-1], flags=flags, **border)
         # (n, 3) → (3, n) with cv2.transpose: the fastest way to planar channels.
-        planes = cv2.transpose(whole[r0:r1].reshape(-1, 3))
-        lat_out, vx, vy = (planes[k].reshape(shape) for k in range(3))
+        planes = cv2.transpose(warped.reshape(-1, 3))
+        lat_b, vx, vy = (planes[k].reshape(shape) for k in range(3))
         with np.errstate(all="ignore"):
             # NaN (invalid or outside neighbours) compares False.
             ok = ok_all[r0:r1]
@@ -494,31 +526,29 @@ def _resample_one(
                 # Output pixels whose source lies beyond the line at infinity.
                 w_row = inverse[2, 1] * ys[r0:r1] + inverse[2, 2]
                 ok &= (inverse[2, 0] * xs[None, :] + w_row[:, None]) > 0
+            if not ok.all():
+                # A NaN in vx makes the norm, hence both components, NaN below.
+                bad = ~ok
+                np.copyto(lat_b, np.nan, where=bad)
+                np.copyto(vx, np.nan, where=bad)
             if not isotropic:
-                vx, vy = a00 * vx + a01 * vy, a10[r0:r1] * vx + a11[r0:r1] * vy
+                ux = vx * a00
+                ux += vy * a01
+                vx *= a10[r0:r1]
+                vy *= a11[r0:r1]
+                vy += vx
+                vx = ux
             # Normalise in the output dtype (unit vectors to its precision).
             vx = vx.astype(out_dt, copy=False)
             vy = vy.astype(out_dt, copy=False)
             norm = cv2.magnitude(vx, vy)
             vx /= norm
             vy /= norm
-        if not ok.all():
-            bad = ~ok
-            np.copyto(lat_out, np.nan, where=bad)
-            np.copyto(vx, np.nan, where=bad)
-            np.copyto(vy, np.nan, where=bad)
         if up_out.dtype == vx.dtype:
             cv2.merge([vx, vy], dst=up_out[r0:r1])
         else:
             up_out[r0:r1] = cv2.merge([vx, vy])
-        lat_all[r0:r1] = lat_out
+        np.clip(lat_b, -math.pi / 2, math.pi / 2, out=lat_all[r0:r1])
 
-    rows = max(1, _BAND_PIXELS // out_w)
-    bands = [(r0, min(out_h, r0 + rows)) for r0 in range(0, out_h, rows)]
-    if len(bands) > 1:
-        # Bands are independent and NumPy and OpenCV release the GIL: use the cores.
-        list(_executor().map(lambda b: band(*b), bands))
-    else:
-        band(*bands[0])
-    np.clip(lat_all, -math.pi / 2, math.pi / 2, out=lat_all)
+    _run_bands(band, _bands(out_h, out_w))
     return up_out, lat_all, ok_all
