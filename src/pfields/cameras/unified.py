@@ -22,7 +22,7 @@ _XI_STARTS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
 #: behind the camera are left to the generic kernel ...
 _POLE_ANGLE = {False: 1e-3, True: 0.5}
 #: ... for ξ > 1, those with ``1 + (1 − ξ²) r² <`` this (the image circle's rim) ...
-_RIM = {False: 1e-9, True: 3e-2}
+_RIM = {False: 1e-4, True: 3e-2}
 #: ... and those with ``λ_p r`` beyond this (far off-axis, where ``Λ m`` and ``A`` grow
 #: like ``λ_p r`` and cancel: rays beyond ~125° for ξ ≈ 1 in float32).
 _MAX_RADIUS = {False: 16.0, True: 4.0}

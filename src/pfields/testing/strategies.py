@@ -47,8 +47,8 @@ def _angle(low: float, high: float) -> st.SearchStrategy[float]:
     """Angles in [low, high] that shrink toward 0 (or the nearest end).
 
     Magnitudes below 1e-12 rad are drawn as 0 (or the end nearest 0): such angles are
-    float noise, and tiny non-zero pitches overflow the pinhole zenith test
-    (``fx·ax/az`` in ``Pinhole._mark_zenith``).
+    float noise (a tiny non-zero pitch puts the vertical vanishing point ~1e12 focal
+    lengths away).
     """
     zero = min(max(0.0, low), high)
     return st.floats(low, high, allow_nan=False, allow_infinity=False).map(
