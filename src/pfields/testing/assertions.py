@@ -91,7 +91,8 @@ def assert_fields_close(
         ("up", _up_angle(actual.up, desired.up), up_atol),
         ("latitude", np.abs(angle_difference(actual.latitude, desired.latitude)), latitude_atol),
     ):
-        err = np.where(mask, error, 0.0)
+        # A NaN where both fields are valid is the worst error, not no error.
+        err = np.where(mask, np.nan_to_num(error, nan=np.inf), 0.0)
         if not err.size:
             continue
         worst = np.unravel_index(int(np.argmax(err)), err.shape)
