@@ -18,6 +18,7 @@ import argparse
 import math
 import platform
 import statistics
+import subprocess
 import tempfile
 import time
 from collections.abc import Callable
@@ -40,17 +41,38 @@ def median_ms(fn: Callable[[], object], repeats: int) -> float:
     return 1e3 * statistics.median(times)
 
 
-def paired_ms(functions: dict[str, Callable[[], object]], repeats: int) -> list[tuple[str, float]]:
-    """Median ms of each function, the functions taking turns (load hits all alike)."""
+def cached_render(pano: np.ndarray, maps: pf.panorama.RenderMaps,
+                  fixed: pf.panorama.RenderMaps, repeats: int) -> None:  # fmt: skip
+    """Float against fixed-point tables, taking turns; ratios per round (load-robust).
+
+    OpenCV on one thread: the question is the work per core (on a shared machine the
+    wake-ups of OpenCV's worker threads dominate the medians otherwise).
+    """
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    functions = {
+        ("linear", "float"): lambda: maps.apply(pano),
+        ("linear", "fixed point"): lambda: fixed.apply(pano),
+        ("cubic", "float"): lambda: maps.apply(pano, interpolation="cubic"),
+        ("cubic", "fixed point"): lambda: fixed.apply(pano, interpolation="cubic"),
+    }
     for function in functions.values():
         function()
-    times: dict[str, list[float]] = {name: [] for name in functions}
+    times: dict[tuple[str, str], list[float]] = {key: [] for key in functions}
     for _ in range(repeats):
-        for name, function in functions.items():
+        for key, function in functions.items():
             start = time.perf_counter()
             function()
-            times[name].append(time.perf_counter() - start)
-    return [(name, 1e3 * statistics.median(ts)) for name, ts in times.items()]
+            times[key].append(1e3 * (time.perf_counter() - start))
+    cv2.setNumThreads(threads)
+    print("| cached view (maps.apply, 1 thread), tables | median ms | min ms | float / this |")
+    print("|---|---:|---:|---:|")
+    for (interpolation, kind), ts in times.items():
+        base = times[(interpolation, "float")]
+        speedup = statistics.median(b / t for b, t in zip(base, ts, strict=True))
+        print(f"| {interpolation}, {kind} | {statistics.median(ts):.2f} | {min(ts):.2f} "
+              f"| {speedup:.2f} |")  # fmt: skip
+    print()
 
 
 def main() -> None:
@@ -80,13 +102,9 @@ def main() -> None:
         ("render_maps (pinhole, new view, fixed_point=True)", median_ms(
             lambda: pf.render_maps(cam, pano.shape[:2], yaw=new_yaw(), fixed_point=True),
             repeats)),
-        *paired_ms({
-            "maps.apply (remap only, linear)": lambda: maps.apply(pano),
-            "maps.apply (remap only, linear, fixed point)": lambda: fixed.apply(pano),
-            "maps.apply (remap only, cubic)": lambda: maps.apply(pano, interpolation="cubic"),
-            "maps.apply (remap only, cubic, fixed point)": lambda: fixed.apply(
-                pano, interpolation="cubic"),
-        }, repeats),
+        ("maps.apply (remap only, linear)", median_ms(lambda: maps.apply(pano), repeats)),
+        ("maps.apply (remap only, cubic)", median_ms(
+            lambda: maps.apply(pano, interpolation="cubic"), repeats)),
         ("render (new view = maps + remap)", median_ms(
             lambda: pf.render(pano, cam, yaw=new_yaw()), repeats)),
     ]  # fmt: skip
@@ -125,7 +143,9 @@ def main() -> None:
     print(f"Python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__}"
           f"{', py360convert ' + py360convert.__version__ if py360convert else ''}, "
           f"{platform.machine()}, OpenCV threads {threads}")  # fmt: skip
+    print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
     print()
+    cached_render(pano, maps, fixed, 3 * repeats)
     print("| 640×480 view from 2048×1024 RGB uint8 | median ms |")
     print("|---|---:|")
     for name, ms in rows:

@@ -3,7 +3,7 @@
 Run: ``python benchmarks/transforms.py [--repeat N]``. The floor is ``cv2.warpPerspective``
 of a 3-channel float32 image of the same size (bilinear), the cost of moving three
 numbers per pixel; a field warp moves three (latitude and the up vector) plus validity
-and the Jacobian, so the target is within 3× of it.
+and the Jacobian, so the target is within 2× of it (issue 15).
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
+import subprocess
 import time
 from collections.abc import Callable
 
@@ -73,14 +74,15 @@ def main(repeat: int) -> None:
         f"pfields {pf.__version__}, Python {platform.python_version()}, numpy {np.__version__}, "
         f"OpenCV {cv2.__version__}, {platform.machine()}, {cv2.getNumThreads()} OpenCV threads"
     )
-    print(f"{WIDTH}×{HEIGHT}, {repeat} runs each, taking turns\n")
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    print(f"{WIDTH}×{HEIGHT}, {repeat} runs each, taking turns; uptime: {load}\n")
     times = timings([function for _, function in rows], repeat)
-    floor = statistics.median(times[0])
+    # × floor: the median over rounds of each round's ratio (load hits a round alike).
     print(f"| {'operation':40} | {'median ms':>9} | {'min ms':>7} | {'× floor':>7} |")
     print(f"|{'-' * 42}|{'-' * 11}|{'-' * 9}|{'-' * 9}|")
     for (name, _), ts in zip(rows, times, strict=True):
-        ms = statistics.median(ts)
-        print(f"| {name:40} | {ms:9.2f} | {min(ts):7.2f} | {ms / floor:7.2f} |")
+        ratio = statistics.median(t / f for t, f in zip(ts, times[0], strict=True))
+        print(f"| {name:40} | {statistics.median(ts):9.2f} | {min(ts):7.2f} | {ratio:7.2f} |")
 
 
 if __name__ == "__main__":
