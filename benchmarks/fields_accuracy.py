@@ -2,7 +2,8 @@
 
 Random cameras of every model with a grid fast path (wider than the tests draw them:
 fields of view up to 0.99 of the model's limit, the unified model's ξ up to 3, the zenith
-and the nadir in view, principal points off the image, strong homographies), each
+and the nadir in view, principal points off the image, pixel aspect ratios up to 16,
+equirectangular focal lengths chosen independently, strong homographies), each
 computed by ``perspective_field`` in float64 and float32 and by ``perspective_at`` (the
 generic float64 kernel). Prints the worst up-vector angle and latitude difference per
 model and dtype, and whether any validity mask differed.
@@ -22,6 +23,22 @@ from pfields.testing.assertions import _up_angle
 
 
 def random_camera(model: str, rng: np.random.Generator) -> pf.Camera | None:
+    camera = _random_camera(model, rng)
+    if camera is not None and model != "equirectangular" and rng.random() < 0.3:
+        # Unequal focal lengths (resized images), pixel aspect up to 16.
+        aspect = math.exp(rng.uniform(-math.log(16), math.log(16)))
+        if isinstance(camera, pf.Warped):
+            base = camera.base
+            assert isinstance(base, pf.Pinhole)
+            return pf.Warped(
+                base.replace(fy=base.fy * aspect), camera.homography, camera.width, camera.height
+            )
+        assert isinstance(camera, pf.IntrinsicCamera)
+        camera = camera.replace(fy=camera.fy * aspect)
+    return camera
+
+
+def _random_camera(model: str, rng: np.random.Generator) -> pf.Camera | None:
     w, h = (int(v) for v in rng.integers(2, 80, 2))
     roll = rng.uniform(-math.pi, math.pi)
     pitch = rng.uniform(-math.pi / 2, math.pi / 2)

@@ -18,9 +18,10 @@ from pfields import testing as pft
 
 #: float64 fast paths equal the generic kernel to this (rad, up and latitude).
 FLOAT64_ATOL = 1e-12
-#: float32 fast paths equal the float64 generic kernel to this (rad): the bound each grid
-#: path states (measured ≤ 4.7e-6 over 10⁴ random cameras; the issue asks 1e-5).
-FLOAT32_ATOL = 5e-6
+#: float32 fast paths equal the float64 generic kernel to this (rad): the bound the grid
+#: paths state (the unified one's; measured ≤ 7.3e-6 over 10⁴ random cameras by
+#: benchmarks/fields_accuracy.py, the others ≤ 2.3e-6).
+FLOAT32_ATOL = 1e-5
 
 WIDE = pft.cameras(
     models=("pinhole", "unified", "equirectangular"),
@@ -56,11 +57,25 @@ def check_grid(cam: pf.Camera) -> None:
     single = pf.perspective_field(cam, dtype=np.float32)
     assert single.up.dtype == single.latitude.dtype == np.float32
     pft.assert_fields_close(single, reference, up_atol=FLOAT32_ATOL, latitude_atol=FLOAT32_ATOL)
+    for field, unit in ((double, 1e-12), (single, 1e-6)):
+        v = field.valid
+        assert np.isfinite(field.up[v]).all()
+        assert np.isfinite(field.latitude[v]).all()
+        assert np.isnan(field.up[~v]).all()
+        assert np.isnan(field.latitude[~v]).all()
+        norms = np.linalg.norm(field.up[v].astype(np.float64), axis=-1)
+        np.testing.assert_allclose(norms, 1.0, atol=unit)
 
 
 @given(cam=WIDE)
 def test_grid_paths_equal_the_generic_kernel(cam):
     check_grid(cam)
+
+
+@given(cam=WIDE, aspect=st.floats(1 / 16, 16))
+def test_grid_paths_with_unequal_focal_lengths(cam, aspect):
+    # Resized images: beyond a pixel aspect of MAX_ASPECT the paths compute in float64.
+    check_grid(cam.replace(fy=cam.fy * aspect))
 
 
 @given(cam=warped_pinholes())

@@ -12,17 +12,30 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["BLOCK", "NO_PIXELS", "pixels_around", "row_blocks"]
+__all__ = ["BLOCK", "MAX_ASPECT", "NO_PIXELS", "pixels_around", "row_blocks", "working_dtype"]
 
 #: Pixels per block of rows (bounds the temporaries and keeps them in cache).
 BLOCK = 1 << 14
 #: An empty index array (no pixel left to the generic kernel).
 NO_PIXELS: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
 NO_PIXELS.setflags(write=False)
+
+
+#: float32 grid paths whose up vector mixes terms with absolute errors compute in float64
+#: when the pixel aspect ratio ``max(fx/fy, fy/fx)`` exceeds this (the error grows with it).
+MAX_ASPECT = 4.0
+
+
+def working_dtype(dtype: np.dtype[Any], fx: float, fy: float) -> np.dtype[Any]:
+    """The dtype a grid path computes in: the output's, or float64 for very unequal focals."""
+    if dtype == np.float32 and max(fx / fy, fy / fx) > MAX_ASPECT:
+        return np.dtype(np.float64)
+    return dtype
 
 
 def row_blocks(height: int, width: int) -> Iterator[tuple[int, int]]:

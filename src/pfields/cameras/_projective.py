@@ -16,9 +16,9 @@ Per pixel there are only additions, squares, one square root, one ``atan2`` and 
 normalisation, all in the output dtype. The per-column and per-row terms are computed in
 float64 about the image centre and rounded once; the up vector's two terms are exact to
 rounding (relative error ~ε of the dtype everywhere, even next to the vanishing point),
-the latitude's error is ~ε·cond, the condition number of ``N`` on the image (float32:
-~1e-7 rad for a pinhole). The pixels around the vanishing point go to the generic
-kernel (validity within ``ZENITH_TOLERANCE``).
+the latitude's error is ~ε·cond, the condition number of ``N`` on the image (float32: a
+few 1e-7 rad for usual fields of view, 2.3e-6 rad at 170°). The pixels around the
+vanishing point go to the generic kernel (validity within ``ZENITH_TOLERANCE``).
 """
 
 from __future__ import annotations

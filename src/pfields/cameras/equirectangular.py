@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from .._checks import check_size
 from ._base import Array, BoolArray, FloatArray
-from ._grid import BLOCK, pixels_around, row_blocks
+from ._grid import BLOCK, pixels_around, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
 
 __all__ = ["Equirectangular"]
@@ -162,9 +162,12 @@ class Equirectangular(IntrinsicCamera):
         ε of the dtype relative to its size. The pixels around the images of the zenith
         and the nadir, and rows within ``_POLE_ROWS`` rad of the model's own poles (where
         a level camera's whole row looks at the zenith), are left to the generic kernel.
+        Float32 fields are within 1e-6 rad of float64; cameras with
+        ``max(fx/fy, fy/fx) > MAX_ASPECT`` are computed in float64 (``E``'s absolute error
+        is scaled by ``fy/fx`` in the up vector).
         """
         h, w = self.height, self.width
-        dt = up.dtype
+        dt = working_dtype(up.dtype, self.fx, self.fy)
         ax, ay, az = (float(v) for v in self.up_direction)
         lon = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) * (1.0 / self.fx)
         lat_row = (self.cy - (np.arange(h, dtype=np.float64) + 0.5)) * (1.0 / self.fy)

@@ -145,7 +145,8 @@ class Pinhole(IntrinsicCamera):
         ``φ = atan2(q·a, ‖q × a‖)`` with ``q = (xn, yn, 1)``. The ``x`` and ``y`` parts are
         per column and per row; only their combination is per pixel, in the output dtype
         (``pfields.cameras._projective``: the up vector is exact to the dtype's rounding,
-        the latitude within a few ε). The (at most four) pixels around the vertical
+        the latitude within ε times the condition of ``K⁻¹`` on the image). The (at most
+        four) pixels around the vertical
         vanishing point are left to the generic kernel, which decides their validity.
         """
         return fill_projective(self._ray_matrix(), self.up_direction, up, latitude, valid)

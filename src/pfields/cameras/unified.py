@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._base import Array, BoolArray, FloatArray
-from ._grid import BLOCK, NO_PIXELS, pixels_around, row_blocks
+from ._grid import BLOCK, NO_PIXELS, pixels_around, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera, Parameter
 
 __all__ = ["UnifiedSpherical"]
@@ -20,12 +20,12 @@ __all__ = ["UnifiedSpherical"]
 _XI_STARTS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
 #: Grid fast path, by dtype (float64, float32): pixels within this angle (rad) of the pole
 #: behind the camera are left to the generic kernel ...
-_POLE_ANGLE = {False: 1e-3, True: 0.5}
+_POLE_ANGLE = {False: 1e-2, True: 0.5}
 #: ... for ξ > 1, those with ``1 + (1 − ξ²) r² <`` this (the image circle's rim) ...
 _RIM = {False: 1e-4, True: 3e-2}
 #: ... and those with ``λ_p r`` beyond this (far off-axis, where ``Λ m`` and ``A`` grow
 #: like ``λ_p r`` and cancel: rays beyond ~125° for ξ ≈ 1 in float32).
-_MAX_RADIUS = {False: 16.0, True: 4.0}
+_MAX_RADIUS = {False: 8.0, True: 4.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,11 +140,14 @@ class UnifiedSpherical(IntrinsicCamera):
         (dtype; far off-axis ``Λ m`` and ``A`` grow like ``λ_p r`` and cancel) and, for ``ξ > 1``,
         the pixels where ``1 + (1 − ξ²) r² < _RIM`` (dtype; the lift's square root is
         ill-conditioned at the rim, and only float64 decides which pixels are inside).
-        The float32 field is then within 5e-6 rad of the float64 one (up and latitude;
-        measured over random cameras with ξ ≤ 3, every orientation and field of view).
+        The float32 field is then within 1e-5 rad of the float64 one (up and latitude;
+        at most 7.3e-6 over 10⁴ random cameras with ξ ≤ 3, every orientation and field of
+        view, ``benchmarks/fields_accuracy.py``);
+        cameras with ``max(fx/fy, fy/fx) > MAX_ASPECT`` are computed in float64 (the up
+        vector's absolute errors grow with the pixel aspect ratio).
         """
         h, w = self.height, self.width
-        dt = up.dtype
+        dt = working_dtype(up.dtype, self.fx, self.fy)
         single = dt == np.float32
         xi = self.xi
         a = self.up_direction
