@@ -32,25 +32,27 @@ def finite_difference_jacobian(
 ) -> F64:
     """Central-difference Jacobian ``(M, P)`` of ``fun`` at ``theta``, inside the bounds.
 
-    The step of parameter ``i`` is ``FINITE_DIFFERENCE_STEP · max(1, |θ_i|)``; at a bound
-    the difference is one-sided. Error ``O(h²)`` in the interior (about 1e-10 relative
-    for smooth residuals), ``O(h)`` at a bound.
+    The step of parameter ``i`` is ``FINITE_DIFFERENCE_STEP · max(1, |θ_i|)``. In the
+    interior the difference is central; at a bound it is the one-sided second-order
+    difference ``(−3 f(θ) + 4 f(θ ± h) − f(θ ± 2h)) / (±2h)``. Both err by ``O(h²)``
+    (about 1e-10 relative for smooth residuals).
     """
     f0 = fun(theta) if value is None else value
     jac = np.empty((f0.shape[0], theta.shape[0]))
+
+    def at(i: int, step: float) -> F64:
+        moved = theta.copy()
+        moved[i] += step
+        return fun(moved)
+
     for i in range(theta.shape[0]):
         h = FINITE_DIFFERENCE_STEP * max(1.0, abs(float(theta[i])))
-        plus, minus = theta.copy(), theta.copy()
-        up, down = float(theta[i]) + h, float(theta[i]) - h
-        if up > high[i]:
-            plus[i], minus[i] = theta[i], down
-            jac[:, i] = (f0 - fun(minus)) / h
-        elif down < low[i]:
-            plus[i] = up
-            jac[:, i] = (fun(plus) - f0) / h
+        if float(theta[i]) + 2 * h > high[i]:
+            jac[:, i] = (3 * f0 - 4 * at(i, -h) + at(i, -2 * h)) / (2 * h)
+        elif float(theta[i]) - h < low[i]:
+            jac[:, i] = (-3 * f0 + 4 * at(i, h) - at(i, 2 * h)) / (2 * h)
         else:
-            plus[i], minus[i] = up, down
-            jac[:, i] = (fun(plus) - fun(minus)) / (2 * h)
+            jac[:, i] = (at(i, h) - at(i, -h)) / (2 * h)
     return jac
 
 
