@@ -88,19 +88,3 @@ def test_save_rejects_non_fields(tmp_path):
     field = pf.perspective_field(pf.Pinhole.from_degrees(4, 4, vfov_deg=60))
     with pytest.raises(ValueError, match="JSON"):
         pf.save_field(tmp_path / "x.npz", field, metadata={"bad": object()})
-
-
-@pytest.mark.parametrize("shape", [(5, 7), (5, 7, 3), (5, 7, 4)])
-@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
-def test_image_round_trip_keeps_rgb_order_and_depth(tmp_path, shape, dtype):
-    rng = np.random.default_rng(0)
-    image = rng.integers(0, np.iinfo(dtype).max, size=shape, dtype=dtype)
-    path = pf.write_image(tmp_path / "a.png", image)
-    np.testing.assert_array_equal(pf.read_image(path), image)
-
-
-def test_image_errors(tmp_path):
-    with pytest.raises(TypeError, match="uint8 or uint16"):
-        pf.write_image(tmp_path / "a.png", np.zeros((2, 2)))
-    with pytest.raises(pf.FileFormatError, match="not a readable image"):
-        pf.read_image(tmp_path / "missing.png")

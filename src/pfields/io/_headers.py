@@ -1,0 +1,328 @@
+"""What an image file declares before it is decoded: format, size, EXIF orientation, completeness.
+
+[`pfields.read_image`][pfields.read_image] reads these from the file's bytes so that it can
+refuse an absurd size before any pixel is decoded, apply the EXIF orientation to images of
+any depth (OpenCV applies it only when it also converts the image to 8-bit colour) and
+refuse a truncated file that a decoder would only warn about (libjpeg fills the missing
+rows with grey). Every reader here is bounded by the length of the bytes and raises
+``HeaderError`` (a message without the path; the caller adds it) on what it cannot trust.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["FORMATS", "Header", "HeaderError", "inspect"]
+
+#: The formats read by content (not by suffix): name → the suffixes they usually have.
+FORMATS: dict[str, tuple[str, ...]] = {
+    "JPEG": (".jpg", ".jpeg"),
+    "PNG": (".png",),
+    "TIFF": (".tif", ".tiff"),
+    "WebP": (".webp",),
+    "BMP": (".bmp",),
+    "PNM": (".pbm", ".pgm", ".ppm", ".pnm", ".pfm"),
+    "Radiance HDR": (".hdr", ".pic"),
+    "OpenEXR": (".exr",),
+}
+
+
+class HeaderError(Exception):
+    """A file whose structure cannot be trusted (message without the path)."""
+
+
+@dataclass(frozen=True)
+class Header:
+    """Format name, declared size in pixels and EXIF orientation (1–8; 1 = as stored)."""
+
+    format: str
+    width: int
+    height: int
+    orientation: int = 1
+
+
+def inspect(data: bytes, *, orientation: bool = True) -> Header:
+    """The header of an image file's bytes; raises ``HeaderError`` for what cannot be read.
+
+    ``orientation=False`` skips the EXIF block (``Header.orientation`` is then 1).
+    """
+    for magic, reader in _READERS:
+        if data.startswith(magic):
+            return reader(data, orientation)
+    names = ", ".join(FORMATS)
+    raise HeaderError(f"not an image file pfields reads (by content: {names})")
+
+
+# -- TIFF structures (TIFF files and EXIF blocks) ----------------------------------------------
+
+_TIFF_SIZES = {1: 1, 3: 2, 4: 4, 16: 8}  # BYTE, SHORT, LONG, LONG8
+
+
+def _tiff_tags(data: bytes, wanted: tuple[int, ...]) -> dict[int, int]:
+    """Integer values of some tags of the first image directory (IFD0) of a TIFF structure."""
+    if len(data) < 8 or data[:2] not in (b"II", b"MM"):
+        raise HeaderError("TIFF structure without a byte-order mark")
+    e = "<" if data[:2] == b"II" else ">"
+    (version,) = struct.unpack(e + "H", data[2:4])
+    if version == 42:
+        (offset,) = struct.unpack(e + "I", data[4:8])
+        count_format, entry_size, value_at = "H", 12, 8
+    elif version == 43 and len(data) >= 16:
+        offset = struct.unpack(e + "Q", data[8:16])[0]
+        count_format, entry_size, value_at = "Q", 20, 12
+    else:
+        raise HeaderError(f"TIFF structure of unknown version {version}")
+    count_size = struct.calcsize(count_format)
+    if offset + count_size > len(data):
+        raise HeaderError("TIFF directory beyond the end of the data")
+    (count,) = struct.unpack(e + count_format, data[offset : offset + count_size])
+    start = offset + count_size
+    if start + count * entry_size > len(data):
+        raise HeaderError("TIFF directory beyond the end of the data")
+    found: dict[int, int] = {}
+    for k in range(count):
+        at = start + k * entry_size
+        tag, kind = struct.unpack(e + "HH", data[at : at + 4])
+        size = _TIFF_SIZES.get(kind)
+        if tag in wanted and size is not None:
+            value = data[at + value_at : at + value_at + size]
+            found[tag] = int.from_bytes(value, "little" if e == "<" else "big")
+    return found
+
+
+def _exif_orientation(block: bytes) -> int:
+    """The Orientation tag (274) of an EXIF block; 1 when absent or out of 1–8."""
+    value = _tiff_tags(block, (274,)).get(274, 1)
+    return value if 1 <= value <= 8 else 1
+
+
+def _tiff(data: bytes, orientation: bool) -> Header:
+    tags = _tiff_tags(data, (256, 257, 274))
+    if 256 not in tags or 257 not in tags:
+        raise HeaderError("TIFF without ImageWidth/ImageLength tags")
+    turn = tags.get(274, 1)
+    if 2 <= turn <= 8:  # whatever ``orientation`` says: OpenCV may or may not rotate these
+        raise HeaderError(
+            f"TIFF with Orientation = {turn} (OpenCV decodes these inconsistently: as stored, "
+            "rotated or not at all, by version and pixel type); save it upright"
+        )
+    return Header("TIFF", tags[256], tags[257])
+
+
+# -- JPEG --------------------------------------------------------------------------------------
+
+_SOF = frozenset({0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF})
+
+
+def _jpeg_marker_positions(data: bytes) -> NDArray[np.intp]:
+    """Offsets of every ``0xFF`` that starts a marker (not stuffing, fill or restart)."""
+    a = np.frombuffer(data, dtype=np.uint8)
+    ff = np.flatnonzero(a[:-1] == 0xFF)
+    following = a[ff + 1]
+    keep = (following != 0x00) & (following != 0xFF) & ((following < 0xD0) | (following > 0xD7))
+    positions: NDArray[np.intp] = ff[keep]
+    return positions
+
+
+def _jpeg(data: bytes, orientation: bool) -> Header:
+    """Walk the segments to the end-of-image marker: a truncated file has none."""
+    n = len(data)
+    pos = 2
+    size: tuple[int, int] | None = None
+    turn = 1
+    exif_seen = False
+    markers: NDArray[np.intp] | None = None
+    while True:
+        if pos >= n:
+            raise HeaderError("truncated JPEG (no end-of-image marker)")
+        if data[pos] != 0xFF:
+            raise HeaderError(f"corrupt JPEG (no marker at byte {pos})")
+        while pos < n and data[pos] == 0xFF:
+            pos += 1
+        if pos >= n:
+            raise HeaderError("truncated JPEG (no end-of-image marker)")
+        code = data[pos]
+        pos += 1
+        if code == 0xD9:
+            break
+        if code == 0x01 or 0xD0 <= code <= 0xD7:
+            continue
+        if pos + 2 > n:
+            raise HeaderError("truncated JPEG (inside a segment header)")
+        length = int.from_bytes(data[pos : pos + 2], "big")
+        end = pos + length
+        if length < 2 or end > n:
+            raise HeaderError("truncated JPEG (a segment runs past the end of the file)")
+        segment = data[pos + 2 : end]
+        if code in _SOF and size is None:
+            if len(segment) < 6:
+                raise HeaderError("corrupt JPEG (short frame header)")
+            height, width = struct.unpack(">HH", segment[1:5])
+            if height == 0 or width == 0:
+                raise HeaderError("JPEG whose size is defined after the first scan (DNL)")
+            size = (width, height)
+        elif code == 0xE1 and orientation and not exif_seen and segment[:6] == b"Exif\0\0":
+            exif_seen = True
+            turn = _exif_orientation(segment[6:])
+        elif code == 0xDA:
+            if size is None:
+                raise HeaderError("corrupt JPEG (a scan before the frame header)")
+            if markers is None:
+                markers = _jpeg_marker_positions(data)
+            k = int(np.searchsorted(markers, end))
+            if k == len(markers):
+                raise HeaderError("truncated JPEG (compressed data without an end-of-image marker)")
+            pos = int(markers[k])
+            continue
+        pos = end
+    if size is None:
+        raise HeaderError("corrupt JPEG (no frame header)")
+    return Header("JPEG", size[0], size[1], turn)
+
+
+# -- PNG ---------------------------------------------------------------------------------------
+
+
+def _png(data: bytes, orientation: bool) -> Header:
+    """Walk the chunks to IEND: a truncated file has none."""
+    n = len(data)
+    if n < 33 or data[12:16] != b"IHDR":
+        raise HeaderError("truncated or corrupt PNG (no IHDR chunk)")
+    width, height = struct.unpack(">II", data[16:24])
+    turn = 1
+    pos = 8
+    while True:
+        if pos + 8 > n:
+            raise HeaderError("truncated PNG (no IEND chunk)")
+        (length,) = struct.unpack(">I", data[pos : pos + 4])
+        kind = data[pos + 4 : pos + 8]
+        end = pos + 12 + length
+        if end > n:
+            raise HeaderError("truncated PNG (a chunk runs past the end of the file)")
+        if kind == b"IEND":
+            break
+        if kind == b"eXIf" and orientation:
+            turn = _exif_orientation(data[pos + 8 : pos + 8 + length])
+        pos = end
+    return Header("PNG", width, height, turn)
+
+
+# -- WebP --------------------------------------------------------------------------------------
+
+
+def _webp(data: bytes, orientation: bool) -> Header:
+    if len(data) < 30 or data[8:12] != b"WEBP":
+        raise HeaderError("truncated or corrupt WebP")
+    (riff,) = struct.unpack("<I", data[4:8])
+    if 8 + riff > len(data):
+        raise HeaderError("truncated WebP (shorter than its RIFF size)")
+    size: tuple[int, int] | None = None
+    turn = 1
+    pos = 12
+    while pos + 8 <= 8 + riff:
+        kind = data[pos : pos + 4]
+        (length,) = struct.unpack("<I", data[pos + 4 : pos + 8])
+        body = data[pos + 8 : pos + 8 + length]
+        if len(body) < length:
+            raise HeaderError("truncated WebP (a chunk runs past the end of the file)")
+        if kind == b"VP8X" and len(body) >= 10:
+            size = (
+                int.from_bytes(body[4:7], "little") + 1,
+                int.from_bytes(body[7:10], "little") + 1,
+            )
+        elif kind == b"VP8 " and size is None and len(body) >= 10 and body[3:6] == b"\x9d\x01\x2a":
+            w, h = struct.unpack("<HH", body[6:10])
+            size = (w & 0x3FFF, h & 0x3FFF)
+        elif kind == b"VP8L" and size is None and len(body) >= 5 and body[0] == 0x2F:
+            (bits,) = struct.unpack("<I", body[1:5])
+            size = ((bits & 0x3FFF) + 1, ((bits >> 14) & 0x3FFF) + 1)
+        elif kind == b"EXIF" and orientation:
+            turn = _exif_orientation(body[6:] if body.startswith(b"Exif\0\0") else body)
+        pos += 8 + length + (length & 1)
+    if size is None:
+        raise HeaderError("corrupt WebP (no image chunk)")
+    return Header("WebP", size[0], size[1], turn)
+
+
+# -- the simple formats ------------------------------------------------------------------------
+
+
+def _bmp(data: bytes, orientation: bool) -> Header:
+    if len(data) < 26:
+        raise HeaderError("truncated BMP")
+    width, height = struct.unpack("<ii", data[18:26])
+    (header_size,) = struct.unpack("<I", data[14:18])
+    if header_size == 12:  # OS/2 BITMAPCOREHEADER: 16-bit sizes
+        width, height = struct.unpack("<HH", data[18:22])
+    return Header("BMP", abs(width), abs(height))
+
+
+_PNM_TOKENS = re.compile(rb"(?:\s|#[^\n]*\n)*(\S+)")
+
+
+def _pnm(data: bytes, orientation: bool) -> Header:
+    tokens: list[bytes] = []
+    pos = 2
+    while len(tokens) < 2:
+        match = _PNM_TOKENS.match(data, pos, min(len(data), pos + 4096))
+        if match is None:
+            raise HeaderError("truncated or corrupt PNM header")
+        tokens.append(match.group(1))
+        pos = match.end()
+    try:
+        width, height = (int(t) for t in tokens)
+    except ValueError:
+        raise HeaderError(f"corrupt PNM header (size {tokens!r})") from None
+    return Header("PNM", width, height)
+
+
+_RADIANCE_SIZE = re.compile(rb"\n\n([-+][XY]) (\d+) ([-+][XY]) (\d+)\n")
+
+
+def _hdr(data: bytes, orientation: bool) -> Header:
+    match = _RADIANCE_SIZE.search(data, 0, min(len(data), 65536))
+    if match is None:
+        raise HeaderError("truncated or corrupt Radiance HDR header (no resolution line)")
+    if (match.group(1), match.group(3)) != (b"-Y", b"+X"):
+        layout = b" ".join(match.group(1, 3)).decode()
+        raise HeaderError(f"Radiance HDR with pixel order {layout!r} (only '-Y +X' is read)")
+    return Header("Radiance HDR", int(match.group(4)), int(match.group(2)))
+
+
+def _exr(data: bytes, orientation: bool) -> Header:
+    """The ``dataWindow`` attribute of an OpenEXR header (read without the openexr package)."""
+    pos = 8
+    n = min(len(data), 1 << 20)
+    while pos < n and data[pos] != 0:
+        name_end = data.find(b"\0", pos, n)
+        kind_end = data.find(b"\0", name_end + 1, n)
+        if name_end < 0 or kind_end < 0 or kind_end + 5 > n:
+            break
+        (length,) = struct.unpack("<i", data[kind_end + 1 : kind_end + 5])
+        value = data[kind_end + 5 : kind_end + 5 + length]
+        if data[pos:name_end] == b"dataWindow" and length == 16 and len(value) == 16:
+            x0, y0, x1, y1 = struct.unpack("<iiii", value)
+            return Header("OpenEXR", x1 - x0 + 1, y1 - y0 + 1)
+        pos = kind_end + 5 + max(length, 0)
+    raise HeaderError("truncated or corrupt OpenEXR header (no dataWindow)")
+
+
+_READERS = (
+    (b"\xff\xd8\xff", _jpeg),
+    (b"\x89PNG\r\n\x1a\n", _png),
+    (b"II*\0", _tiff),
+    (b"MM\0*", _tiff),
+    (b"II+\0", _tiff),
+    (b"MM\0+", _tiff),
+    (b"RIFF", _webp),
+    (b"BM", _bmp),
+    *((magic, _pnm) for magic in (b"P1", b"P2", b"P3", b"P4", b"P5", b"P6", b"PF", b"Pf")),
+    (b"#?RADIANCE", _hdr),
+    (b"#?RGBE", _hdr),
+    (b"v/1\x01", _exr),
+)
