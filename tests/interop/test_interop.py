@@ -408,4 +408,7 @@ def test_interop_does_not_import_the_tools():
         "print(sorted(i.__all__))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "['geocalib', 'opencv', 'perspective2d', 'py360convert']"
+    assert out.stdout.strip() == (
+        "['files', 'geocalib', 'load_any_camera', 'load_any_field', 'opencv', 'perspective2d', "
+        "'py360convert']"
+    )

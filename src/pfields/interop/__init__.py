@@ -10,13 +10,27 @@ tool's units, pixel-centre convention and sign conventions checked against its s
 - [`pfields.interop.geocalib`][pfields.interop.geocalib]: GeoCalib (Veicht et al., ECCV 2024),
   pinhole only;
 - [`pfields.interop.py360convert`][pfields.interop.py360convert]: ``py360convert.e2p`` arguments;
-- [`pfields.interop.opencv`][pfields.interop.opencv]: a 3×3 OpenCV intrinsic matrix ``K``.
+- [`pfields.interop.opencv`][pfields.interop.opencv]: a 3×3 OpenCV intrinsic matrix ``K``;
+- [`pfields.interop.files`][pfields.interop.files]: field files as the ecosystem writes them
+  (plain ``np.savez``, the official network's output keys, ``torch.save`` dicts) and camera
+  JSON files: [`load_any_field`][pfields.interop.files.load_any_field],
+  [`load_any_camera`][pfields.interop.files.load_any_camera].
 
-None of them imports the tool it converts for.
+None of them imports the tool it converts for (``files`` imports PyTorch only to read a
+``torch.save`` file).
 """
 
 from __future__ import annotations
 
-from . import geocalib, opencv, perspective2d, py360convert
+from . import files, geocalib, opencv, perspective2d, py360convert
+from .files import load_any_camera, load_any_field
 
-__all__ = ["geocalib", "opencv", "perspective2d", "py360convert"]
+__all__ = [
+    "files",
+    "geocalib",
+    "load_any_camera",
+    "load_any_field",
+    "opencv",
+    "perspective2d",
+    "py360convert",
+]
