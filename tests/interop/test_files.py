@@ -149,7 +149,7 @@ def test_members_are_checked_before_they_are_decompressed(tmp_path, field):
 def test_files_that_are_no_fields(tmp_path):
     text = tmp_path / "a.npz"
     text.write_text("hello")
-    with pytest.raises(pf.FileFormatError, match="not a field file"):
+    with pytest.raises(pf.FileFormatError, match="not a readable .npz field file"):
         load_any_field(text)
     with pytest.raises(pf.FileFormatError, match="not a regular file"):
         load_any_field(tmp_path)

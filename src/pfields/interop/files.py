@@ -108,7 +108,7 @@ def load_any_field(path: PathLike) -> PerspectiveField:
         return _from_npz(p)
     if magic[:2] == b"\x80\x02" or magic == b"PK\x03\x04":  # legacy pickle or torch's zip
         return _from_torch(p)
-    raise FileFormatError(f"{p}: not a field file (neither .npz nor torch.save)")
+    raise FileFormatError(f"{p}: not a readable .npz field file (nor a torch.save file)")
 
 
 def load_any_camera(path: PathLike) -> Camera:
