@@ -75,7 +75,10 @@ def test_plain_npz_refusals_name_the_file(tmp_path, field):
             {"up": field.up, "latitude": field.latitude, "valid": field.valid.astype(np.uint8)},
             "valid must be a bool array",
         ),
-        "nothing": ({"gravity": field.up, "lat": field.latitude}, r"keys \(gravity, lat\)"),
+        "nothing": (
+            {"gravity": field.up, "lat": field.latitude},
+            r"missing keys; found \(gravity, lat\)",
+        ),
     }
     for name, (arrays, message) in cases.items():
         path = tmp_path / f"{name}.npz"
@@ -149,7 +152,7 @@ def test_members_are_checked_before_they_are_decompressed(tmp_path, field):
 def test_files_that_are_no_fields(tmp_path):
     text = tmp_path / "a.npz"
     text.write_text("hello")
-    with pytest.raises(pf.FileFormatError, match="not a readable .npz field file"):
+    with pytest.raises(pf.FileFormatError, match=r"not a readable \.npz field file"):
         load_any_field(text)
     with pytest.raises(pf.FileFormatError, match="not a regular file"):
         load_any_field(tmp_path)
@@ -174,7 +177,7 @@ def test_torch_files(tmp_path, field):
     with pytest.raises(pf.FileFormatError, match="of a Tensor; a field is a dict"):
         load_any_field(path)
     torch.save({"weights": torch.zeros(3)}, path)
-    with pytest.raises(pf.FileFormatError, match=r"keys \(weights\)"):
+    with pytest.raises(pf.FileFormatError, match=r"found \(weights\)"):
         load_any_field(path)
 
 

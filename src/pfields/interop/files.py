@@ -164,7 +164,7 @@ def _from_layout(path: Path, keys: set[str], get: Getter) -> PerspectiveField:
     except (InvalidInputError, InvalidTypeError) as error:
         raise FileFormatError(f"{path}: {error}") from None
     found = ", ".join(sorted(keys)) or "none"
-    raise FileFormatError(f"{path}: no field layout in its keys ({found}); read: {_LAYOUTS}")
+    raise FileFormatError(f"{path}: missing keys; found ({found}), pfields reads {_LAYOUTS}")
 
 
 def _mode(path: Path, keys: set[str], get: Getter, name: str) -> str:
