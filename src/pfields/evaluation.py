@@ -1,12 +1,13 @@
 """Evaluation of predicted field files against ground truth: the engine of ``pfields evaluate``.
 
-PRED and GT are two folders of ``.npz`` field files ([`pfields.save_field`][pfields.save_field]),
-matched by
-file name, or two files. Each pair gives [`pfields.field_errors`][pfields.field_errors]; the set is
-combined
-by [`pfields.aggregate`][pfields.aggregate] and rendered as the paper's table (Up and Latitude:
-mean,
-median, % below the threshold), as JSON or as CSV. A file that cannot be read, has no
+PRED and GT are two folders of ``.npz`` field files matched by file name, or two files:
+pfields field files ([`pfields.save_field`][pfields.save_field]), plain ``up``/``latitude``
+archives or the official network's output, as
+[`pfields.interop.files.load_any_field`][pfields.interop.files.load_any_field] reads them
+(two files may also be ``torch.save`` files). Each pair gives
+[`pfields.field_errors`][pfields.field_errors]; the set is combined by
+[`pfields.aggregate`][pfields.aggregate] and rendered as the paper's table (Up and Latitude:
+mean, median, % below the threshold), as JSON or as CSV. A file that cannot be read, has no
 partner, does not match its partner's shape or has no valid pixel is recorded by name in
 the failures and skipped.
 """
@@ -24,7 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import FileFormatError, InvalidInputError, PFieldsError
-from .io import load_field, read_image
+from .interop.files import load_any_field
+from .io import read_image
 from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
 
 __all__ = ["COLUMNS", "Evaluation", "evaluate_paths"]
@@ -153,7 +155,7 @@ def evaluate_paths(
         try:
             mask = None if mask_dir is None else _load_mask(Path(mask_dir), name)
             errors[name] = field_errors(
-                load_field(p), load_field(g), mask=mask, threshold_deg=threshold_deg
+                load_any_field(p), load_any_field(g), mask=mask, threshold_deg=threshold_deg
             )
         except (PFieldsError, ValueError, TypeError, OSError) as error:
             failures[name] = str(error)
