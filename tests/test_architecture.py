@@ -48,6 +48,7 @@ LAYERS: dict[str, int] = {
     "dataset": 5,
     "evaluation": 5,
     "demo": 5,
+    "batch": 5,
     "cli": 6,
     "__main__": 6,
 }

@@ -160,6 +160,7 @@ def test_files_that_are_no_fields(tmp_path):
         load_any_field(tmp_path / "missing.npz")
 
 
+@pytest.mark.slow  # importing torch
 def test_torch_files(tmp_path, field):
     torch = pytest.importorskip("torch")
     gravity, latitude_deg = official(field)

@@ -1,41 +1,40 @@
 """The ``pfields`` command: one sub-command per module in this package.
 
-Each sub-command module defines ``register(subparsers)``, which adds its parser and sets
-``func`` (called with the parsed arguments, returning an exit status).
+Each sub-command module defines ``register(subparsers)``, which adds its parser (with
+[`add_command`][pfields.cli._common.add_command]) and sets ``func`` (called with the
+parsed arguments, returning an exit status). [`main`][pfields.cli.main] maps every expected
+failure to one line on stderr and an exit status (``EXIT_STATUS``); no command ends in a
+traceback (``PFIELDS_DEBUG=1`` shows the traceback of an internal error).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
-__all__ = ["main", "parse_size"]
+from ..errors import PFieldsError
+from ._common import EXIT_STATUS, parse_size
+
+__all__ = ["EXIT_STATUS", "main", "parse_size"]
 
 #: Sub-command modules, in the order ``pfields --help`` lists them.
-COMMANDS: tuple[str, ...] = ("demo", "calibrate", "evaluate", "dataset")
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """Parse ``WIDTHxHEIGHT`` (e.g. ``320x240``) for ``--size`` options."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(
-            f"size must be WIDTHxHEIGHT, e.g. 320x240; got {text!r}"
-        ) from error
-    if w <= 0 or h <= 0:
-        raise argparse.ArgumentTypeError(f"size must be positive; got {text!r}")
-    return w, h
+COMMANDS: tuple[str, ...] = ("demo", "field", "render", "draw", "calibrate", "evaluate", "dataset")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command registered."""
     from .. import __version__
+    from ._common import EXIT_HELP
 
     parser = argparse.ArgumentParser(
-        prog="pfields", description="Perspective Fields: exact geometry for camera calibration."
+        prog="pfields",
+        description="Perspective Fields: exact geometry for camera calibration.",
+        epilog=f"Run 'pfields COMMAND --help' for a command's options and examples.\n\n{EXIT_HELP}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"pfields {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -45,11 +44,62 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if getattr(args, "func", None) is None:
-        parser.print_help(sys.stderr)
-        return 2
-    status: int = args.func(args)
-    return status
+    """Run the command line; returns the exit status (see ``EXIT_STATUS``).
+
+    ``--help`` and argument errors leave through ``SystemExit`` as argparse does (status 0
+    and 2); everything else returns.
+    """
+    command = "pfields"
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if getattr(args, "func", None) is None:
+            parser.print_help(sys.stderr)
+            return EXIT_STATUS["usage"]
+        command = f"pfields {args.command}"
+        status: int = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handlers below
+        return status
+    except BrokenPipeError:
+        _discard_stdout()
+        return EXIT_STATUS["broken pipe"]
+    except KeyboardInterrupt:
+        _say(f"{command}: interrupted")
+        return EXIT_STATUS["interrupted"]
+    except MemoryError:
+        _say(f"{command}: error: not enough memory (try a smaller size or fewer workers)")
+        return EXIT_STATUS["usage"]
+    except (PFieldsError, OSError) as error:  # bad input, missing files, permissions
+        _say(f"{command}: error: {_describe(error)}")
+        return EXIT_STATUS["usage"]
+    except Exception as error:
+        if os.environ.get("PFIELDS_DEBUG"):
+            raise
+        _say(
+            f"{command}: internal error: {type(error).__name__}: {_describe(error)} — a bug in "
+            "pfields; please report it (PFIELDS_DEBUG=1 shows the traceback)"
+        )
+        return EXIT_STATUS["internal"]
+
+
+def _describe(error: BaseException) -> str:
+    """One line: an OSError as ``path: reason``, a pfields error as its message."""
+    if isinstance(error, OSError) and error.strerror:
+        where = f"{error.filename}: " if error.filename else ""
+        return f"{where}{error.strerror}"
+    return " ".join(str(error).split()) or type(error).__name__
+
+
+def _say(line: str) -> None:
+    with contextlib.suppress(OSError, ValueError):  # stderr closed too
+        print(line, file=sys.stderr, flush=True)
+
+
+def _discard_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush cannot fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # stdout without a descriptor (tests)
+        pass

@@ -1,30 +1,45 @@
-"""``pfields calibrate FIELD.npz``: camera parameters from a saved Perspective Field."""
+"""``pfields calibrate FILE...``: camera parameters from field files (engine: ``pfields.batch``)."""
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import sys
 from typing import Any
 
 from ..calibration import calibratable_models
 from ..cameras import Pinhole
+from ._common import EXIT_STATUS, Progress, add_command
 
 __all__ = ["register", "run"]
+
+EXAMPLES = """\
+  pfields calibrate field.npz                      # one file: values with standard errors
+  pfields calibrate out/fields/                    # every field file of a folder: a table
+  pfields calibrate 'out/fields/*.npz' --workers 0 --csv > cameras.csv
+  pfields calibrate pred.pt --model unified --json | head -n 3   # JSON Lines
+"""
 
 
 def register(subparsers: Any) -> None:
     """Add the ``calibrate`` sub-command to the ``pfields`` parser."""
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "calibrate",
-        help="estimate camera parameters from a field file",
+        help="estimate camera parameters from field files",
         description=(
-            "Fit a camera (roll, pitch, field of view, principal point; xi for the unified "
-            "model) to a Perspective Field saved with pfields.save_field. Prints degrees "
-            "and pixels with standard errors; exit status 1 if the fit did not succeed."
+            "Fit a camera (roll, pitch, field of view, principal point and the model's own "
+            "parameters) to Perspective Fields: pfields field files, plain .npz files with "
+            "up/latitude (radians), the official network's output (pred_gravity_original, "
+            "pred_latitude_original in degrees) as .npz or torch .pt. FILE may be a folder "
+            "(its .npz/.pt/.pth files) or a quoted glob pattern. One file prints its values "
+            "with standard errors; several print a table, one row per file as each is done. "
+            "Files that cannot be read are skipped and named on stderr."
         ),
+        examples=EXAMPLES,
     )
-    parser.add_argument("field", metavar="FIELD.npz", help="field file (pfields.save_field)")
+    parser.add_argument("files", nargs="+", metavar="FILE", help="field files, folders, globs")
     parser.add_argument(
         "--model",
         choices=calibratable_models(),
@@ -51,48 +66,136 @@ def register(subparsers: Any) -> None:
         default=None,
         help="number of pixels on the residual grid (default 4096; 0 = every pixel)",
     )
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    out = parser.add_mutually_exclusive_group()
+    out.add_argument(
+        "--json", action="store_true", help="JSON Lines: one object per file, one per line"
+    )
+    out.add_argument("--csv", action="store_true", help="CSV: a header, then one row per file")
+    parser.add_argument(
+        "--workers", type=int, default=1, metavar="N", help="processes (default 1; 0: every core)"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``pfields calibrate``; returns the exit status."""
-    from ..calibration import DEFAULT_MAX_PIXELS, calibrate
-    from ..calibration.report import report as make_report
-    from ..errors import PFieldsError
-    from ..io import load_field
+    """Run ``pfields calibrate``; 0 all fitted, 1 some failed, 2 nothing could be read."""
+    from ..batch import calibrate_files, expand_paths
+    from ..calibration import DEFAULT_MAX_PIXELS
+    from ..errors import InvalidInputError
 
-    try:
-        field = load_field(args.field)
-        max_pixels = args.max_pixels
-        if max_pixels is None:
-            max_pixels = DEFAULT_MAX_PIXELS
-        elif max_pixels == 0:
-            max_pixels = None
-        result = calibrate(
-            field,
-            args.model,
-            estimate_principal_point=not args.fixed_principal_point,
-            separate_focals=args.separate_focals,
-            loss=args.loss,
-            max_pixels=max_pixels,
-        )
-    except (PFieldsError, OSError) as error:
-        print(f"pfields calibrate: error: {error}", file=sys.stderr)
-        return 2
-    report = make_report(result)
+    if args.workers < 0:
+        raise InvalidInputError(f"--workers must be ≥ 0; got {args.workers}")
+    if args.max_pixels is not None and args.max_pixels < 0:
+        raise InvalidInputError(f"--max-pixels must be ≥ 0; got {args.max_pixels}")
+    max_pixels = args.max_pixels
+    if max_pixels is None:
+        max_pixels = DEFAULT_MAX_PIXELS
+    elif max_pixels == 0:
+        max_pixels = None
+    paths, problems = expand_paths(args.files)
+    for item, reason in problems.items():
+        print(f"pfields calibrate: error: {item}: {reason}", file=sys.stderr)
+    columns = _columns(args)
+    single = len(paths) == 1 and not problems
+    writer = _writer(args, columns, single)
+    progress = Progress(len(paths), "files", enabled=not args.quiet)
+    results = calibrate_files(
+        paths,
+        workers=args.workers,
+        model=args.model,
+        estimate_principal_point=not args.fixed_principal_point,
+        separate_focals=args.separate_focals,
+        loss=args.loss,
+        max_pixels=max_pixels,
+    )
+    read = failed = 0
+    for result in results:
+        progress.clear()
+        if result.report is None:
+            print(f"pfields calibrate: error: {result.path}: {result.error}", file=sys.stderr)
+        else:
+            read += 1
+        failed += not result.ok
+        writer(result)
+        sys.stdout.flush()
+        progress.advance()
+    progress.clear()
+    if read == 0:
+        return EXIT_STATUS["usage"]
+    return EXIT_STATUS["some failed"] if failed or problems else EXIT_STATUS["ok"]
+
+
+def _columns(args: argparse.Namespace) -> list[str]:
+    """The value columns of the table and CSV: the names the report gives this model."""
+    from ..cameras import model_class
+
+    cls: Any = model_class(args.model)
+    focal = ["fx", "fy"] if args.separate_focals else ["focal"]
+    own = [p.name for p in cls.parameters]
+    return ["roll_deg", "pitch_deg", "vfov_deg", *focal, "cx", "cy", *own]
+
+
+def _writer(args: argparse.Namespace, columns: list[str], single: bool) -> Any:
+    """A function printing one ``FileCalibration`` in the chosen format."""
     if args.json:
-        print(json.dumps(report, indent=2, allow_nan=True))
-    else:
-        status = "ok" if result.success else "FAILED"
-        print(f"{args.field}: {report['model'] or args.model} fit {status} — {result.message}")
-        fixed = set(report["fixed"])
-        for name, value in report["values"].items():
-            spread = report["stderr"][name]
-            note = "  (fixed)" if name in fixed else f" ± {spread:.3g}"
-            print(f"  {name:9} {value:12.6f}{note}")
-        print(
-            f"  {result.pixel_count} pixels, {result.iterations} iterations, "
-            f"{1000 * result.elapsed:.1f} ms"
+        return lambda r: print(json.dumps(r.as_dict(), allow_nan=True))
+    if args.csv:
+        out = csv.writer(sys.stdout, lineterminator="\n")
+        out.writerow(["file", "success", *columns, "pixel_count", "message"])
+
+        def row(r: Any) -> None:
+            if r.report is None:
+                out.writerow([r.path, "", *([""] * len(columns)), "", r.error])
+                return
+            values = r.report["values"]
+            cells = ["" if values.get(c) is None else repr(values[c]) for c in columns]
+            out.writerow(
+                [r.path, r.report["success"], *cells, r.report["pixel_count"], r.report["message"]]
+            )
+
+        return row
+    if single:
+        return lambda r: _print_report(r, args.model)
+    return _Table(columns)
+
+
+class _Table:
+    """Rows printed as they come; the header before the first one."""
+
+    def __init__(self, columns: list[str]):
+        self.columns = columns
+        self.started = False
+        self.headings = [
+            c.removesuffix("_deg") + ("°" if c.endswith("_deg") else "") for c in columns
+        ]
+
+    def __call__(self, r: Any) -> None:
+        if not self.started:
+            print(f"{'status':7}" + "".join(f"{h:>11}" for h in self.headings) + "  file")
+            self.started = True
+        if r.report is None:
+            print(f"{'error':7}" + "".join(f"{'—':>11}" for _ in self.columns) + f"  {r.path}")
+            return
+        values = r.report["values"]
+        cells = "".join(
+            f"{'—':>11}" if values.get(c) is None else f"{values[c]:11.4f}" for c in self.columns
         )
-    return 0 if result.success else 1
+        print(f"{'ok' if r.report['success'] else 'FAILED':7}{cells}  {r.path}")
+
+
+def _print_report(r: Any, model: str) -> None:
+    if r.report is None:
+        return  # named on stderr
+    report = r.report
+    status = "ok" if report["success"] else "FAILED"
+    print(f"{r.path}: {report['model'] or model} fit {status} — {report['message']}")
+    fixed = set(report["fixed"])
+    for name, value in report["values"].items():
+        spread = report["stderr"][name]
+        note = "  (fixed)" if name in fixed else f" ± {spread:.3g}"
+        print(f"  {name:9} {value:12.6f}{note}")
+    print(
+        f"  {report['pixel_count']} pixels, {report['iterations']} iterations, "
+        f"{report['elapsed_ms']:.1f} ms"
+    )

@@ -10,15 +10,20 @@ from ..cameras import Pinhole
 from ..dataset import DatasetConfig, run
 from ..errors import PFieldsError
 from ..panorama import PRESETS, samplable_models
-from . import parse_size
+from ._common import add_command, parse_size
 
 __all__ = ["register"]
 
 
 def register(subparsers: Any) -> None:
     """Add the ``dataset`` sub-command."""
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "dataset",
+        examples=(
+            "  pfields dataset panoramas/ out/ --views-per-panorama 8 --size 320x320 --workers 0\n"
+            "  pfields dataset panoramas/ out/ --model unified --preset training --seed 1\n"
+        ),
         help="training pairs (views and exact Perspective Fields) from panoramas",
         description=(
             "Render views of every 2:1 equirectangular panorama in PANORAMA_DIR with cameras "

@@ -5,15 +5,17 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from . import parse_size
+from ._common import add_command, parse_size
 
 __all__ = ["register"]
 
 
 def register(subparsers: Any) -> None:
     """Add the ``demo`` sub-command."""
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "demo",
+        examples="  pfields demo --out pfields-demo --size 320x240\n",
         help="render views of the built-in panorama, draw their fields, recover the cameras",
         description=(
             "Render views with several camera models from the built-in synthetic panorama, "

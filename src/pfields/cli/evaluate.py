@@ -14,14 +14,21 @@ from typing import Any
 
 from ..errors import PFieldsError
 from ..evaluation import evaluate_paths
+from ._common import add_command
 
 __all__ = ["register", "run"]
 
 
 def register(subparsers: Any) -> None:
     """Add the ``evaluate`` sub-command."""
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "evaluate",
+        examples=(
+            "  pfields evaluate predictions/ ground_truth/\n"
+            "  pfields evaluate pred.npz gt.npz --json\n"
+            "  pfields evaluate predictions/ ground_truth/ --mask-dir masks/ --csv > errors.csv\n"
+        ),
         help="error table of predicted vs ground-truth field files",
         description=(
             "Compare predicted Perspective Field files with ground-truth ones and print the "

@@ -1,0 +1,202 @@
+"""Work over many files: the cameras of field files, on several processes.
+
+The engine of ``pfields calibrate FILE...``:
+[`expand_paths`][pfields.batch.expand_paths] turns files, folders and glob patterns into
+field files, and [`calibrate_files`][pfields.batch.calibrate_files] yields one
+[`FileCalibration`][pfields.batch.FileCalibration] per file, **in input order, as soon as
+it is done**, so that a consumer can stream them (memory stays that of one field per
+worker). A file that cannot be read or fitted is reported by name, never fatal.
+
+Worker processes are fresh interpreters (``spawn``) that ignore Ctrl-C (the parent stops
+them), exit when their parent dies (they watch its process id) and are terminated when
+the consumer stops early.
+"""
+
+from __future__ import annotations
+
+import glob
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import InvalidInputError, PFieldsError
+from .interop.files import FIELD_SUFFIXES, load_any_field
+
+__all__ = ["FileCalibration", "calibrate_files", "expand_paths"]
+
+
+@dataclass(frozen=True)
+class FileCalibration:
+    """The calibration of one file: the report, or why there is none.
+
+    Attributes
+    ----------
+    path : str
+        The file, as given.
+    report : dict or None
+        [`pfields.calibration.report.report`][pfields.calibration.report.report] of the fit
+        (``success`` may be ``False``), ``None`` when the file could not be read or fitted.
+    error : str or None
+        Why there is no report.
+    """
+
+    path: str
+    report: dict[str, Any] | None
+    error: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        """Whether the file was read and the fit succeeded."""
+        return self.report is not None and bool(self.report["success"])
+
+    def as_dict(self) -> dict[str, Any]:
+        """``{"file": path, **report}``, or ``{"file": path, "error": reason}``."""
+        if self.report is None:
+            return {"file": self.path, "error": self.error}
+        return {"file": self.path, **self.report}
+
+
+def expand_paths(items: Sequence[str | os.PathLike[str]]) -> tuple[list[Path], dict[str, str]]:
+    """Field files from files, folders and glob patterns, in the order given.
+
+    A folder gives its files with a suffix in
+    [`FIELD_SUFFIXES`][pfields.interop.files.FIELD_SUFFIXES] (sorted, not recursive); a
+    pattern (``*``, ``?``, ``[``) that names no existing file gives its matches (sorted; for
+    shells that do not expand them). A file is listed once.
+
+    Returns
+    -------
+    paths : list of Path
+        The files.
+    problems : dict
+        Items that gave nothing, with the reason.
+    """
+    paths: list[Path] = []
+    problems: dict[str, str] = {}
+    seen: set[Path] = set()
+
+    def add(path: Path) -> None:
+        if path not in seen:
+            seen.add(path)
+            paths.append(path)
+
+    for item in items:
+        text = os.fspath(item)
+        path = Path(text)
+        if path.is_dir():
+            found = sorted(p for p in path.iterdir() if p.suffix in FIELD_SUFFIXES and p.is_file())
+            if not found:
+                problems[text] = f"no field files ({', '.join(FIELD_SUFFIXES)}) in this folder"
+            for p in found:
+                add(p)
+        elif not path.exists() and glob.has_magic(text):
+            matches = sorted(Path(m) for m in glob.glob(text) if Path(m).is_file())
+            if not matches:
+                problems[text] = "no file matches this pattern"
+            for p in matches:
+                add(p)
+        else:
+            add(path)  # a missing file is reported by calibrate_files, in its place
+    return paths, problems
+
+
+def calibrate_files(
+    paths: Sequence[str | os.PathLike[str]],
+    *,
+    workers: int = 1,
+    **options: Any,
+) -> Iterator[FileCalibration]:
+    """Calibrate every field file; yields one result per file, in order, as each is done.
+
+    Parameters
+    ----------
+    paths : sequence of path
+        Field files ([`pfields.interop.files.load_any_field`][pfields.interop.files.load_any_field]
+        reads them).
+    workers : int, optional
+        Processes: ``1`` works in this process, ``0`` uses every core.
+    **options
+        Passed to [`pfields.calibrate`][pfields.calibrate] (``model``, ``loss``,
+        ``max_pixels``, ...). Checked on the first file: a bad option fails every file
+        alike, so it raises instead.
+
+    Yields
+    ------
+    FileCalibration
+        One per path, in the order given.
+
+    Raises
+    ------
+    InvalidInputError
+        A negative ``workers``, or options ``calibrate`` refuses.
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise InvalidInputError(f"workers must be an integer ≥ 0; got {workers!r}")
+    names = [os.fspath(p) for p in paths]
+    _check_options(options)
+    count = min(workers or (os.cpu_count() or 1), len(names))
+    if count <= 1:
+        for name in names:
+            yield _calibrate_one((name, options))
+        return
+    context = multiprocessing.get_context("spawn")  # forking after OpenCV threads can hang
+    pool = context.Pool(count, initializer=_worker_init, initargs=(os.getpid(),))
+    try:
+        yield from pool.imap(_calibrate_one, [(name, options) for name in names], chunksize=1)
+        pool.close()
+    finally:
+        pool.terminate()  # a no-op when done; stops the workers when the consumer stopped
+        pool.join()
+
+
+def _check_options(options: Mapping[str, Any]) -> None:
+    """Fail early on options that would fail every file (by fitting a tiny field)."""
+    from .calibration import calibrate
+    from .cameras import Pinhole
+    from .fields import perspective_field
+
+    probe = perspective_field(Pinhole.from_degrees(8, 6, vfov_deg=60))
+    try:
+        calibrate(probe, **options)
+    except TypeError as error:  # an unknown keyword
+        raise InvalidInputError(f"calibrate options: {error}") from None
+
+
+def _calibrate_one(job: tuple[str, Mapping[str, Any]]) -> FileCalibration:
+    from .calibration import calibrate
+    from .calibration.report import report
+
+    name, options = job
+    try:
+        field = load_any_field(name)
+        return FileCalibration(name, report(calibrate(field, **options)))
+    except (PFieldsError, OSError) as error:
+        return FileCalibration(name, None, _reason(name, error))
+    except Exception as error:  # one bad file never stops the run
+        return FileCalibration(name, None, f"{type(error).__name__}: {error}")
+
+
+def _reason(name: str, error: BaseException) -> str:
+    """One line, without the file name the caller prints anyway."""
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror
+    return " ".join(str(error).split()).removeprefix(f"{Path(name)}: ")
+
+
+def _worker_init(parent: int) -> None:
+    """Ignore Ctrl-C (the parent handles it) and exit when the parent is gone."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="pfields-parent-watch", daemon=True).start()

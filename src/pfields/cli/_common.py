@@ -1,0 +1,207 @@
+"""What the commands share: exit statuses, help layout, sizes, camera options, progress."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from typing import Any, TextIO
+
+__all__ = [
+    "EXIT_HELP",
+    "EXIT_STATUS",
+    "Progress",
+    "add_camera_options",
+    "add_command",
+    "camera_from_options",
+    "parse_size",
+]
+
+#: The exit statuses of every command.
+EXIT_STATUS: dict[str, int] = {
+    "ok": 0,
+    "some failed": 1,
+    "usage": 2,
+    "internal": 3,
+    "interrupted": 130,
+    "broken pipe": 141,
+}
+
+EXIT_HELP = """\
+exit status:
+  0    success
+  1    the work ran, but some of it failed (each failure named on stderr)
+  2    bad arguments or input: unreadable or malformed files, values out of range,
+       files that cannot be written, not enough memory
+  3    internal error (a bug: please report it; PFIELDS_DEBUG=1 shows the traceback)
+  130  interrupted (Ctrl-C)
+  141  output closed early (e.g. '| head'), like a command killed by SIGPIPE"""
+
+
+def add_command(
+    subparsers: Any, name: str, *, help: str, description: str, examples: str
+) -> argparse.ArgumentParser:
+    """A sub-command parser whose ``--help`` ends with examples and the exit statuses."""
+    parser: argparse.ArgumentParser = subparsers.add_parser(
+        name,
+        help=help,
+        description=description,
+        epilog=f"examples:\n{examples.rstrip()}\n\n{EXIT_HELP}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    return parser
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """Parse ``WIDTHxHEIGHT`` (e.g. ``320x240``) for ``--size`` options."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(
+            f"size must be WIDTHxHEIGHT, e.g. 320x240; got {text!r}"
+        ) from error
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError(f"size must be positive; got {text!r}")
+    return w, h
+
+
+# -- a camera from options ---------------------------------------------------------------------
+
+
+def _own_parameters() -> dict[str, list[str]]:
+    """Each own parameter of the registered models → the models that declare it."""
+    from ..cameras import MODELS, IntrinsicCamera
+
+    names: dict[str, list[str]] = {}
+    for model, cls in MODELS.items():
+        if isinstance(cls, type) and issubclass(cls, IntrinsicCamera):
+            for p in cls.parameters:
+                names.setdefault(p.name, []).append(model)
+    return names
+
+
+def add_camera_options(parser: argparse.ArgumentParser, *, size_default: str | None) -> None:
+    """``--camera FILE`` or the model, size, angles and parameters of a camera."""
+    from ..cameras import MODELS, IntrinsicCamera, Pinhole
+
+    models = [
+        m for m, c in MODELS.items() if isinstance(c, type) and issubclass(c, IntrinsicCamera)
+    ]
+    group = parser.add_argument_group(
+        "camera", "a camera file, or a model with its size, field of view and angles (degrees)"
+    )
+    group.add_argument(
+        "--camera",
+        metavar="FILE",
+        help="camera JSON (pfields.dict_from_camera) or a field file that stores its camera; "
+        "replaces the options below",
+    )
+    group.add_argument(
+        "--model", choices=models, default=Pinhole.model, help="camera model (default: pinhole)"
+    )
+    size_help = "image size WIDTHxHEIGHT"
+    group.add_argument(
+        "--size",
+        type=parse_size,
+        default=None if size_default is None else parse_size(size_default),
+        metavar="WxH",
+        help=size_help + (f" (default: {size_default})" if size_default else ""),
+    )
+    group.add_argument(
+        "--vfov-deg",
+        type=float,
+        default=60.0,
+        metavar="DEG",
+        help="vertical field of view through the principal point (default: 60)",
+    )
+    group.add_argument("--roll-deg", type=float, default=0.0, metavar="DEG", help="default 0")
+    group.add_argument(
+        "--pitch-deg", type=float, default=0.0, metavar="DEG", help="> 0 looks up (default 0)"
+    )
+    group.add_argument("--cx", type=float, metavar="PX", help="principal point x (default W/2)")
+    group.add_argument("--cy", type=float, metavar="PX", help="principal point y (default H/2)")
+    for name, owners in sorted(_own_parameters().items()):
+        group.add_argument(
+            f"--{name}", type=float, metavar="VALUE", help=f"{', '.join(owners)} parameter"
+        )
+
+
+def camera_from_options(args: argparse.Namespace, size: tuple[int, int] | None = None) -> Any:
+    """The camera the options describe; ``size`` fills in when ``--size`` was not given."""
+    from ..cameras import model_class
+    from ..errors import InvalidInputError
+    from ..interop.files import load_any_camera
+
+    if args.camera is not None:
+        return load_any_camera(args.camera)
+    cls: Any = model_class(args.model)
+    width, height = args.size or size or (None, None)
+    if width is None or height is None:
+        raise InvalidInputError("give --size WxH (or --camera FILE)")
+    own = {p.name for p in cls.parameters}
+    values = {}
+    for name in _own_parameters():
+        value = getattr(args, name)
+        if value is not None and name not in own:
+            raise InvalidInputError(f"--{name} is not a parameter of the {args.model} model")
+        if value is not None:
+            values[name] = value
+    for name in ("vfov_deg", "roll_deg", "pitch_deg"):
+        if not math.isfinite(getattr(args, name)):
+            raise InvalidInputError(f"--{name.replace('_', '-')} must be finite")
+    return cls.from_degrees(
+        width,
+        height,
+        vfov_deg=args.vfov_deg,
+        roll_deg=args.roll_deg,
+        pitch_deg=args.pitch_deg,
+        cx=args.cx,
+        cy=args.cy,
+        **values,
+    )
+
+
+def describe_camera(camera: Any) -> str:
+    """One line for people: model, size, angles in degrees, focal and principal point."""
+    from ..cameras import IntrinsicCamera, centered_vfov
+
+    if not isinstance(camera, IntrinsicCamera):
+        return f"{camera.model} {camera.width}×{camera.height}"
+    own = "".join(f", {p.name} {getattr(camera, p.name):.6g}" for p in camera.parameters)
+    return (
+        f"{camera.model} {camera.width}×{camera.height}: roll {math.degrees(camera.roll):.6g}°, "
+        f"pitch {math.degrees(camera.pitch):.6g}°, vfov {math.degrees(centered_vfov(camera)):.6g}°"
+        f"{own}; fx {camera.fx:.6g}, fy {camera.fy:.6g}, cx {camera.cx:.6g}, cy {camera.cy:.6g} px"
+    )
+
+
+# -- progress -----------------------------------------------------------------------------------
+
+
+class Progress:
+    """``[12/300] 4.1 files/s`` redrawn on a terminal's stderr; silent elsewhere or when off."""
+
+    def __init__(self, total: int, unit: str, *, enabled: bool, stream: TextIO | None = None):
+        self.stream = stream or sys.stderr
+        self.total, self.unit, self.done = total, unit, 0
+        self.enabled = enabled and total > 1 and self.stream.isatty()
+        self.start = time.perf_counter()
+        self.shown = False
+
+    def clear(self) -> None:
+        """Erase the line (before printing a result to the same terminal)."""
+        if self.shown:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+            self.shown = False
+
+    def advance(self) -> None:
+        """Count one item and redraw."""
+        self.done += 1
+        if not self.enabled:
+            return
+        rate = self.done / max(time.perf_counter() - self.start, 1e-9)
+        self.stream.write(f"\r\033[K[{self.done}/{self.total}] {rate:.1f} {self.unit}/s")
+        self.stream.flush()
+        self.shown = True

@@ -1,0 +1,66 @@
+"""``pfields field``: the exact Perspective Field of a camera, as a field file and/or a picture."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from ._common import EXIT_STATUS, add_camera_options, add_command, describe_camera
+
+__all__ = ["register", "run"]
+
+EXAMPLES = """\
+  pfields field --size 640x480 --vfov-deg 60 --pitch-deg 10 --out field.npz --picture field.png
+  pfields field --model unified --xi 0.9 --size 512x512 --vfov-deg 150 --picture fisheye.png
+  pfields field --camera camera.json --out field.npz      # a pfields.dict_from_camera JSON
+"""
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``field`` sub-command."""
+    parser = add_command(
+        subparsers,
+        "field",
+        help="the exact field of a camera: a field file and/or a picture",
+        description=(
+            "Compute the exact Perspective Field (up vectors and latitude at every pixel) of "
+            "a camera given by its parameters or a camera file; write it as a pfields field "
+            "file (with the camera) and/or draw it. Prints the camera and the field's range."
+        ),
+        examples=EXAMPLES,
+    )
+    add_camera_options(parser, size_default="640x480")
+    parser.add_argument("--out", metavar="FIELD.npz", help="write the field file here")
+    parser.add_argument("--picture", metavar="IMAGE", help="draw the field into this image")
+    parser.add_argument(
+        "--dtype", choices=("float32", "float64"), default="float32", help="default float32"
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``pfields field``."""
+    from ..fields import perspective_field
+    from ..io import save_field, write_image
+    from ..viz import draw_field
+    from ._common import camera_from_options
+
+    camera = camera_from_options(args)
+    field = perspective_field(camera, dtype=np.dtype(args.dtype))
+    print(describe_camera(camera))
+    valid = field.valid
+    if valid.any():
+        lat = np.degrees(field.latitude[valid])
+        print(
+            f"field {field.width}×{field.height} {field.dtype}: {100 * valid.mean():.1f}% valid, "
+            f"latitude {lat.min():.2f}° to {lat.max():.2f}°"
+        )
+    else:
+        print(f"field {field.width}×{field.height}: no valid pixel")
+    if args.out is not None:
+        print(f"wrote {save_field(args.out, field, camera=camera)}")
+    if args.picture is not None:
+        print(f"wrote {write_image(args.picture, draw_field(None, field))}")
+    return EXIT_STATUS["ok"]

@@ -1,0 +1,82 @@
+"""The shared handling of main(): help, exit statuses, one line per failure, never a traceback."""
+
+import argparse
+
+import pytest
+
+import pfields as pf
+from pfields import cli
+from pfields.cli import COMMANDS, EXIT_STATUS, main
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_has_examples_and_exit_statuses_in_its_help(command, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main([command, "--help"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    assert "examples:\n  pfields " + command in text
+    assert "exit status:" in text
+    assert "141  output closed early" in text
+
+
+def test_no_command_prints_the_help_and_returns_2(capsys):
+    assert main([]) == 2
+    assert "COMMAND" in capsys.readouterr().err
+
+
+def raising(error):
+    def func(args: argparse.Namespace) -> int:
+        raise error
+
+    return func
+
+
+@pytest.fixture
+def patched(monkeypatch):
+    """Run ``pfields field`` with its function replaced."""
+
+    def run(error):
+        monkeypatch.setattr("pfields.cli.field.run", raising(error))
+        return main(["field"])
+
+    return run
+
+
+@pytest.mark.parametrize(
+    ("error", "status", "line"),
+    [
+        (pf.InvalidInputError("vfov_deg must lie in (0, 180)"), 2, "error: vfov_deg must lie"),
+        (FileNotFoundError(2, "No such file or directory", "x.png"), 2, "x.png: No such file"),
+        (PermissionError(13, "Permission denied", "/out"), 2, "/out: Permission denied"),
+        (MemoryError(), 2, "not enough memory"),
+        (KeyboardInterrupt(), 130, "pfields field: interrupted"),
+        (RuntimeError("boom"), 3, "internal error: RuntimeError: boom — a bug in pfields"),
+        (ZeroDivisionError("x"), 3, "PFIELDS_DEBUG=1 shows the traceback"),
+    ],
+)
+def test_failures_are_one_line_and_a_status(patched, capsys, error, status, line):
+    assert patched(error) == status
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.count("\n") == 1
+    assert captured.err.startswith("pfields field: ")
+    assert line in captured.err
+    assert "Traceback" not in captured.err
+
+
+def test_pfields_debug_shows_the_traceback_of_internal_errors(patched, monkeypatch):
+    monkeypatch.setenv("PFIELDS_DEBUG", "1")
+    with pytest.raises(RuntimeError, match="boom"):
+        patched(RuntimeError("boom"))
+
+
+def test_a_broken_pipe_is_quiet(patched, capsys):
+    assert patched(BrokenPipeError()) == EXIT_STATUS["broken pipe"] == 141
+    assert capsys.readouterr().err == ""
+
+
+def test_the_exit_statuses_are_documented():
+    text = cli._common.EXIT_HELP
+    for status in EXIT_STATUS.values():
+        assert f"\n  {status} " in text
