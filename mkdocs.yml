@@ -26,6 +26,7 @@ nav:
   - Pictures: viz.md
   - Testing helpers: testing.md
   - Applications: applications.md
+  - Command line: cli.md
   - Performance: performance.md
   - Architecture: architecture.md
   - Gallery: gallery.md

@@ -66,7 +66,7 @@ def expand_paths(items: Sequence[str | os.PathLike[str]]) -> tuple[list[Path], d
     """Field files from files, folders and glob patterns, in the order given.
 
     A folder gives its files with a suffix in
-    [`FIELD_SUFFIXES`][pfields.interop.files.FIELD_SUFFIXES] (sorted, not recursive); a
+    ``pfields.interop.files.FIELD_SUFFIXES`` (sorted, not recursive); a
     pattern (``*``, ``?``, ``[``) that names no existing file gives its matches (sorted; for
     shells that do not expand them). A file is listed once.
 

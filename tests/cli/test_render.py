@@ -31,3 +31,8 @@ def test_render_other_models_and_errors(tmp_path, panorama_file, capsys):
     assert "none.png: No such file" in capsys.readouterr().err
     assert main(["render", str(panorama_file), "--out", str(out), "--yaw-deg", "inf"]) == 2
     assert "--yaw-deg must be finite" in capsys.readouterr().err
+
+
+def test_the_output_suffix_is_checked_before_the_work(tmp_path, capsys):
+    assert main(["render", str(tmp_path / "missing.png"), "--out", str(tmp_path / "v.gif")]) == 2
+    assert "cannot write images with suffix '.gif'" in capsys.readouterr().err

@@ -50,8 +50,10 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InvalidInputError
     from ..interop.files import load_any_field
     from ..io import read_image, write_image
+    from ..io.images import check_image_suffix
     from ..viz import draw_field
 
+    check_image_suffix(args.out)  # before the work
     image = read_image(args.image)
     field = load_any_field(args.field)
     if len(field.shape) != 2 or field.shape != image.shape[:2]:

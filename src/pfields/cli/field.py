@@ -44,9 +44,12 @@ def run(args: argparse.Namespace) -> int:
     """Run ``pfields field``."""
     from ..fields import perspective_field
     from ..io import save_field, write_image
+    from ..io.images import check_image_suffix
     from ..viz import draw_field
     from ._common import camera_from_options
 
+    if args.picture is not None:
+        check_image_suffix(args.picture)  # before the work
     camera = camera_from_options(args)
     field = perspective_field(camera, dtype=np.dtype(args.dtype))
     print(describe_camera(camera))

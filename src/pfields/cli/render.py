@@ -52,11 +52,13 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InvalidInputError
     from ..fields import perspective_field
     from ..io import read_image, save_field, write_image
+    from ..io.images import check_image_suffix
     from ..panorama import render
     from ._common import camera_from_options
 
     if not math.isfinite(args.yaw_deg):
         raise InvalidInputError(f"--yaw-deg must be finite; got {args.yaw_deg}")
+    check_image_suffix(args.out)  # before the work
     camera = camera_from_options(args)
     panorama = read_image(args.panorama)
     h, w = panorama.shape[:2]

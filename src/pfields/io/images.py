@@ -35,7 +35,14 @@ from numpy.typing import NDArray
 from ..errors import FileFormatError, InvalidInputError, InvalidTypeError
 from ._headers import FORMATS, Header, HeaderError, inspect
 
-__all__ = ["DEFAULT_MAX_PIXELS", "READ_FORMATS", "WRITE_FORMATS", "read_image", "write_image"]
+__all__ = [
+    "DEFAULT_MAX_PIXELS",
+    "READ_FORMATS",
+    "WRITE_FORMATS",
+    "check_image_suffix",
+    "read_image",
+    "write_image",
+]
 
 PathLike = str | os.PathLike[str]
 
@@ -160,12 +167,7 @@ def write_image(path: PathLike, image: NDArray[Any]) -> Path:
         The file cannot be written.
     """
     p = _check_path(path)
-    suffix = p.suffix.lower()
-    if suffix not in WRITE_FORMATS:
-        known = ", ".join(WRITE_FORMATS)
-        raise FileFormatError(
-            f"{p}: cannot write images with suffix {p.suffix!r}; use one of {known}"
-        )
+    suffix = check_image_suffix(p)
     if not isinstance(image, np.ndarray):
         raise InvalidTypeError(f"image must be a numpy array; got {type(image).__name__}")
     dtypes, channel_counts = WRITE_FORMATS[suffix]
@@ -190,6 +192,24 @@ def write_image(path: PathLike, image: NDArray[Any]) -> Path:
     data = _encode_exr(arr) if suffix == ".exr" else _encode(arr, suffix)
     p.write_bytes(data)
     return p
+
+
+def check_image_suffix(path: PathLike) -> str:
+    """The (lower-case) suffix of a path ``write_image`` can write, checked before any work.
+
+    Raises
+    ------
+    FileFormatError
+        A suffix that names no format in ``WRITE_FORMATS``.
+    """
+    p = _check_path(path)
+    suffix = p.suffix.lower()
+    if suffix not in WRITE_FORMATS:
+        known = ", ".join(WRITE_FORMATS)
+        raise FileFormatError(
+            f"{p}: cannot write images with suffix {p.suffix!r}; use one of {known}"
+        )
+    return suffix
 
 
 # -- decoding and encoding ---------------------------------------------------------------------
