@@ -80,3 +80,35 @@ def test_the_exit_statuses_are_documented():
     text = cli._common.EXIT_HELP
     for status in EXIT_STATUS.values():
         assert f"\n  {status} " in text
+
+
+class Terminal:
+    def __init__(self, tty):
+        self.tty, self.text = tty, ""
+
+    def isatty(self):
+        return self.tty
+
+    def write(self, text):
+        self.text += text
+
+    def flush(self):
+        pass
+
+
+def test_progress_is_drawn_on_terminals_only():
+    from pfields.cli._common import Progress
+
+    terminal = Terminal(True)
+    progress = Progress(3, "files", enabled=True, stream=terminal)
+    progress.advance()
+    assert terminal.text.startswith("\r\033[K[1/3] ")
+    assert terminal.text.endswith(" files/s")
+    progress.clear()
+    assert terminal.text.endswith("\r\033[K")
+    for tty, enabled, total in ((False, True, 3), (True, False, 3), (True, True, 1)):
+        quiet = Terminal(tty)
+        progress = Progress(total, "files", enabled=enabled, stream=quiet)
+        progress.advance()
+        progress.clear()
+        assert quiet.text == ""

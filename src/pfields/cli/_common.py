@@ -15,6 +15,7 @@ __all__ = [
     "add_camera_options",
     "add_command",
     "camera_from_options",
+    "describe_camera",
     "parse_size",
 ]
 
