@@ -17,9 +17,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import torch.nn.functional as F
-
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 from ..cameras import Camera, general_vfov, principal_point
