@@ -235,10 +235,11 @@ def test_predict_sizes_and_colour_orders(nets: dict, version: str) -> None:
         assert isinstance(outs, list)
         for out, (h, w) in zip(outs, sizes, strict=True):
             _check_prediction(out, h, w, version)
-        # one image alone gives the same as in the batch; RGB input reversed = BGR input
+        # one image alone gives the same as in the batch; the default order is RGB, so
+        # the channels reversed with color="bgr" give the same
         single = net.predict(images[0])
-        rgb = net.predict(np.ascontiguousarray(images[0][..., ::-1]), color="rgb")
-        for other in (single, rgb):
+        bgr = net.predict(np.ascontiguousarray(images[0][..., ::-1]), color="bgr")
+        for other in (single, bgr):
             np.testing.assert_allclose(
                 other.field.latitude, outs[0].field.latitude, atol=1e-5, equal_nan=True
             )
@@ -355,13 +356,57 @@ def test_uncentered_paramnet_sees_a_64x64_nearest_resize() -> None:
         assert centred(big[:, :2], big[:, 2:]).shape == (1, 5)
 
 
-def test_preprocess_matches_pil_when_available(nets: dict) -> None:
+def test_preprocess_is_pillows_resize_of_the_bgr_image(nets: dict) -> None:
     image_module = pytest.importorskip("PIL.Image")
     rng = np.random.default_rng(2)
     img = rng.integers(0, 256, (200, 150, 3), dtype=np.uint8)
-    ref = np.asarray(image_module.fromarray(img).resize((320, 320), image_module.BILINEAR))
-    mine = nets["PersNet-360Cities"].preprocess([img])[0].permute(1, 2, 0).numpy()
-    assert np.abs(mine - ref.astype(np.float32)).max() <= 1.0
+    # the official inference(img_bgr): the BGR array resized by Pillow, as float32
+    bgr = np.ascontiguousarray(img[..., ::-1])
+    ref = np.asarray(image_module.fromarray(bgr).resize((320, 320), image_module.BILINEAR))
+    net = nets["PersNet-360Cities"]
+    mine = net.preprocess([img])[0].permute(1, 2, 0).numpy()
+    assert mine.dtype == np.float32
+    np.testing.assert_array_equal(mine, ref.astype(np.float32))
+    np.testing.assert_array_equal(net.preprocess([bgr], color="bgr")[0], net.preprocess([img])[0])
+
+
+def _up_angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.abs(np.arctan2(_cross(a, b), (a * b).sum(-1))))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("version", ["PersNet-360Cities", "PersNet_Paramnet-GSV-uncentered"])
+def test_predict_agrees_with_the_official_pipeline_on_a_fixed_image(
+    nets: dict, version: str
+) -> None:
+    # A fixed 640×480 photo-like image (a view of the built-in panorama). The official
+    # pipeline: Pillow's bilinear resize of the BGR uint8 image to 320×320, as float32,
+    # through the network and its post-processing. predict (RGB input, defaults) must
+    # give the same fields to 0.05°; the float resize rounded once must not.
+    image_module = pytest.importorskip("PIL.Image")
+    cam = pf.Pinhole.from_degrees(640, 480, vfov_deg=60, roll_deg=5, pitch_deg=10)
+    image = pf.render(pf.synthetic_panorama(1024, 512, seed=3), cam, yaw=0.7).image
+    net = nets[version]
+    bgr = np.ascontiguousarray(image[..., ::-1])
+    small = np.asarray(image_module.fromarray(bgr).resize((320, 320), image_module.BILINEAR))
+    x = torch.as_tensor(small.astype("float32").transpose(2, 0, 1))[None]
+    with torch.no_grad():
+        official = net._postprocess(net(x), 0, 480, 640, False)
+    ours = net.predict(image)
+    older = net.predict(image, resize="antialias")
+
+    def disagreement(pred: pft.Prediction) -> float:
+        both = pred.field.valid & official.field.valid
+        up = _up_angle_deg(pred.field.up[both], official.field.up[both])
+        lat = np.degrees(np.abs(pred.field.latitude[both] - official.field.latitude[both]))
+        return float(max(up.max(), lat.max()))
+
+    np.testing.assert_array_equal(ours.field.valid, official.field.valid)
+    assert disagreement(ours) <= 0.05
+    assert disagreement(older) > 0.05  # the test can tell the two pipelines apart
+    if official.camera is not None:
+        assert ours.camera == official.camera
+    assert ours.raw_params == official.raw_params
 
 
 def test_focal_from_general_vfov_limits() -> None:
@@ -435,10 +480,25 @@ def test_input_normalisation_and_float_images() -> None:
     torch.testing.assert_close(a["latitude"], b["latitude"])
     net.pixel_mean.copy_(torch.tensor([103.53, 116.28, 123.675]).view(3, 1, 1))
     img = np.random.default_rng(3).integers(0, 256, (40, 30, 3), dtype=np.uint8)
-    as_uint8 = net.preprocess([img])
-    as_float = net.preprocess([img.astype(np.float64)])
+    # "antialias": one float resize whatever the input type
+    as_uint8 = net.preprocess([img], resize="antialias")
+    as_float = net.preprocess([img.astype(np.float64)], resize="antialias")
     torch.testing.assert_close(as_uint8, as_float)
     assert as_uint8.shape == (1, 3, 32, 32)
-    # a constant image stays constant through the antialiased resize
+    # "official": a float image takes the official code's float route, a plain bilinear
+    # interpolation in the image's precision (no antialiasing, no rounding)
+    as_float = net.preprocess([img.astype(np.float64)])
+    bgr = torch.from_numpy(img[..., ::-1].astype(np.float64).copy()).permute(2, 0, 1)[None]
+    expected = torch.nn.functional.interpolate(
+        bgr, size=(32, 32), mode="bilinear", align_corners=False
+    ).float()
+    torch.testing.assert_close(as_float, expected, rtol=0, atol=0)
+    assert as_float.dtype == torch.float32
+    # a constant image stays constant through every resize
     flat = np.full((50, 70, 3), 77, dtype=np.uint8)
     assert torch.all(net.preprocess([flat]) == 77)
+    assert torch.all(net.preprocess([flat.astype(np.float32)]) == 77)
+    antialiased = net.preprocess([flat], resize="antialias")
+    torch.testing.assert_close(antialiased, torch.full_like(antialiased, 77.0), rtol=0, atol=1e-4)
+    with pytest.raises(pf.InvalidInputError, match='resize must be "official" or "antialias"'):
+        net.preprocess([flat], resize="pil")

@@ -1,5 +1,7 @@
 """Optional torch layer: differentiable fields, bins, losses and the paper's networks.
 
+``calibrate_image(path, checkpoint=...)`` goes from a photo to its camera in one call.
+
 Importing ``pfields`` never imports torch; ``from pfields import torch as pft`` does
 (install with ``pip install pfields[torch]``).
 """
@@ -36,6 +38,7 @@ from .fields import (
     unified_projection,
     up_direction,
 )
+from .image import ImageCalibration, calibrate_image
 from .losses import (
     field_targets,
     param_loss,
@@ -51,10 +54,12 @@ __all__ = [
     "UP_BINS",
     "UP_INVALID",
     "VERSIONS",
+    "ImageCalibration",
     "PanoramaViews",
     "ParamNet",
     "PerspectiveNet",
     "Prediction",
+    "calibrate_image",
     "camera_from_params",
     "data",
     "decode_latitude_bins",

@@ -16,6 +16,7 @@ from .perspective_net import (
     Prediction,
     Version,
 )
+from .resize import pil_bilinear_resize
 
 __all__ = [
     "VERSIONS",
@@ -31,4 +32,5 @@ __all__ = [
     "Version",
     "convnext_tiny",
     "mit_b3",
+    "pil_bilinear_resize",
 ]

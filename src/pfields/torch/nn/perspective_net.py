@@ -29,10 +29,9 @@ from collections.abc import Sequence
 from typing import Any, Literal
 
 import numpy as np
+import torch
 import torch.nn.functional as F
 from numpy.typing import NDArray
-
-import torch
 from torch import Tensor, nn
 
 from ...cameras import Pinhole, focal_from_general_vfov
@@ -42,6 +41,7 @@ from ..bins import LATITUDE_BINS, UP_BINS, decode_latitude_logits, decode_up_log
 from .convnext import ConvNeXt
 from .heads import LowLevelEncoder, PersformerHeads
 from .mit import MixTransformer
+from .resize import pil_bilinear_resize
 
 __all__ = [
     "VERSIONS",
@@ -72,23 +72,53 @@ class Version:
         Binned heads (73 up classes, 180 latitude classes) rather than regression heads.
     param : {None, "centered", "uncentered"}
         The ParamNet variant, if any.
+    checkpoint : str
+        File name of the released weights (``cvpr2023.pth``, ...).
     """
 
     name: str
     classification: bool
     param: Literal["centered", "uncentered"] | None
+    checkpoint: str
 
 
 VERSIONS: dict[str, Version] = {
     v.name: v
     for v in (
-        Version("PersNet-360Cities", True, None),
-        Version("Paramnet-360Cities-edina-centered", False, "centered"),
-        Version("Paramnet-360Cities-edina-uncentered", False, "uncentered"),
-        Version("PersNet_Paramnet-GSV-centered", False, "centered"),
-        Version("PersNet_Paramnet-GSV-uncentered", False, "uncentered"),
+        Version("PersNet-360Cities", True, None, "cvpr2023.pth"),
+        Version(
+            "Paramnet-360Cities-edina-centered",
+            False,
+            "centered",
+            "paramnet_360cities_edina_rpf.pth",
+        ),
+        Version(
+            "Paramnet-360Cities-edina-uncentered",
+            False,
+            "uncentered",
+            "paramnet_360cities_edina_rpfpp.pth",
+        ),
+        Version("PersNet_Paramnet-GSV-centered", False, "centered", "paramnet_gsv_rpf.pth"),
+        Version("PersNet_Paramnet-GSV-uncentered", False, "uncentered", "paramnet_gsv_rpfpp.pth"),
     )
 }
+
+#: The widths and depths of ``PerspectiveNet.tiny``.
+_TINY: dict[str, Any] = {
+    "dims": (16, 32, 64, 128),
+    "heads": (1, 1, 2, 4),
+    "depths": (1, 1, 1, 1),
+    "embed_dim": 32,
+    "fusion_dim": 32,
+    "low_level_dim": 16,
+    "head_dims": (16, 16),
+    "paramnet_depths": (1, 1, 1, 1),
+    "paramnet_dims": (16, 32, 64, 128),
+    "drop_path_rate": 0.0,
+}
+
+#: The key whose shape tells the binned heads (73 up classes) from the regression heads (2).
+_UP_HEAD_KEY = "persformer_heads.gravity_head.linear_pred_gravity.weight"
 
 
 def _version(version: str) -> Version:
@@ -200,7 +230,8 @@ class PerspectiveNet(nn.Module):
     Notes
     -----
     Input convention ([`forward`][pfields.torch.nn.perspective_net.PerspectiveNet.forward]): BGR on
-    the 0–255 scale; the buffers
+    the 0–255 scale ([`predict`][pfields.torch.nn.perspective_net.PerspectiveNet.predict] takes
+    RGB images and converts); the buffers
     ``pixel_mean = (103.53, 116.28, 123.675)`` and ``pixel_std = 1`` are not persistent
     (not in the state_dict), as in the official model.
     """
@@ -257,24 +288,11 @@ class PerspectiveNet(nn.Module):
         Every stage has one block and a quarter (or less) of the official widths; the
         ParamNet versions get a ConvNeXt of the same reduced size.
         """
-        return cls(
-            version,
-            dims=(16, 32, 64, 128),
-            heads=(1, 1, 2, 4),
-            depths=(1, 1, 1, 1),
-            embed_dim=32,
-            fusion_dim=32,
-            low_level_dim=16,
-            head_dims=(16, 16),
-            paramnet_depths=(1, 1, 1, 1),
-            paramnet_dims=(16, 32, 64, 128),
-            input_size=input_size,
-            drop_path_rate=0.0,
-        )
+        return cls(version, input_size=input_size, **_TINY)
 
     @classmethod
     def from_checkpoint(
-        cls, path: str | os.PathLike[str], *, version: str, **kwargs: Any
+        cls, path: str | os.PathLike[str], *, version: str | None = None, **kwargs: Any
     ) -> PerspectiveNet:
         """Load an official checkpoint (``torch.load(path)["model"]``, strict).
 
@@ -283,8 +301,12 @@ class PerspectiveNet(nn.Module):
         path : path-like
             A local ``.pth`` file (nothing is downloaded). Loaded with
             ``map_location="cpu", weights_only=True``.
-        version : str
-            Which official version the file is (see ``VERSIONS``).
+        version : str, optional
+            Which official version the file is (see ``VERSIONS``). Default: from the file
+            name when it is a released one (``cvpr2023.pth``, ``paramnet_gsv_rpf.pth``, ...,
+            ``Version.checkpoint``), else from the weights when only one version fits them:
+            binned heads are ``PersNet-360Cities``; the four ParamNet versions share one
+            layout, so a renamed ParamNet file needs ``version``.
         **kwargs
             Passed to the constructor (e.g. ``input_size``).
 
@@ -298,21 +320,26 @@ class PerspectiveNet(nn.Module):
         FileFormatError
             If the file is not a checkpoint with a ``"model"`` state_dict, or its keys or
             shapes do not match ``version``.
+        InvalidInputError
+            If ``version`` is not given and cannot be told from the file.
         """
-        net = cls(version, **kwargs)
         try:
             checkpoint = torch.load(os.fspath(path), map_location="cpu", weights_only=True)
         except FileNotFoundError:
             raise
         except Exception as error:
             raise FileFormatError(f"{path} is not a loadable torch checkpoint: {error}") from error
-        if not isinstance(checkpoint, dict) or "model" not in checkpoint:
+        if not isinstance(checkpoint, dict) or not isinstance(checkpoint.get("model"), dict):
             raise FileFormatError(
                 f'{path} must hold a dict with the weights under "model" (detectron2 '
                 "checkpoint format)"
             )
+        state = checkpoint["model"]
+        if version is None:
+            version = _version_of_checkpoint(path, state)
+        net = cls(version, **kwargs)
         try:
-            net.load_state_dict(checkpoint["model"], strict=True)
+            net.load_state_dict(state, strict=True)
         except RuntimeError as error:
             raise FileFormatError(f"{path} does not match version {version!r}: {error}") from error
         return net.eval()
@@ -355,24 +382,44 @@ class PerspectiveNet(nn.Module):
             out["params"] = self.param_net(up, latitude)
         return out
 
-    def preprocess(self, images: Sequence[NDArray[Any]], *, color: str = "bgr") -> Tensor:
-        """Images to the network input: BGR float, antialiased bilinear resize to the square.
+    def preprocess(
+        self,
+        images: Sequence[NDArray[Any]],
+        *,
+        color: str = "rgb",
+        resize: str = "official",
+    ) -> Tensor:
+        """Images to the network input: BGR on the 0–255 scale, resized to the square.
 
         Parameters
         ----------
         images : sequence of ndarray, each shape (H, W, 3)
-            ``uint8`` (or float on the 0–255 scale), in the ``color`` channel order.
-        color : {"bgr", "rgb"}, optional
-            Channel order of the inputs (OpenCV's ``imread`` gives BGR,
-            [`pfields.read_image`][pfields.read_image] RGB).
+            ``uint8``, or float on the 0–255 scale, in the ``color`` channel order.
+        color : {"rgb", "bgr"}, optional
+            Channel order of the inputs: RGB by default, as
+            [`pfields.read_image`][pfields.read_image] returns; ``"bgr"`` for OpenCV's
+            ``imread`` (the official ``inference(img_bgr)``).
+        resize : {"official", "antialias"}, optional
+            ``"official"`` (default) resizes as the official pipeline does (its
+            ``ResizeTransform``): a ``uint8`` image with Pillow's bilinear filter, bit for
+            bit ([`pil_bilinear_resize`][pfields.torch.nn.resize.pil_bilinear_resize]:
+            antialiased, two passes, rounded to ``uint8`` after each); a float image with
+            ``torch.nn.functional.interpolate(mode="bilinear", align_corners=False)`` in
+            its own precision, not antialiased, not rounded. ``"antialias"`` is one
+            antialiased bilinear resize in float32 with no rounding: the better choice
+            for float images shrunk several times (the official float route aliases), but
+            not what the networks were trained on for ``uint8`` images (one value in six
+            differs from Pillow's by one level).
 
         Returns
         -------
         Tensor, shape (B, 3, S, S)
-            Rounded to integers as PIL's uint8 resize of the official code does.
+            float32, BGR, on the network's device (``S`` is ``input_size``).
         """
         if color not in ("bgr", "rgb"):
-            raise InvalidInputError(f'color must be "bgr" or "rgb"; got {color!r}')
+            raise InvalidInputError(f'color must be "rgb" or "bgr"; got {color!r}')
+        if resize not in ("official", "antialias"):
+            raise InvalidInputError(f'resize must be "official" or "antialias"; got {resize!r}')
         size = self.input_size
         batch = []
         for index, image in enumerate(images):
@@ -385,11 +432,24 @@ class PerspectiveNet(nn.Module):
                 )
             if color == "rgb":
                 arr = arr[..., ::-1]
-            t = torch.from_numpy(np.ascontiguousarray(arr, dtype=np.float32)).permute(2, 0, 1)
-            t = F.interpolate(
-                t[None], size=(size, size), mode="bilinear", align_corners=False, antialias=True
-            )
-            batch.append(t[0].round().clamp(0.0, 255.0))
+            if resize == "official" and arr.dtype == np.uint8:
+                small = pil_bilinear_resize(arr, size, size)
+                t = torch.from_numpy(small.astype(np.float32)).permute(2, 0, 1)
+            else:
+                dtype = (
+                    np.float32 if resize == "antialias" else np.promote_types(arr.dtype, np.float32)
+                )
+                t = torch.from_numpy(np.ascontiguousarray(arr, dtype=dtype)).permute(2, 0, 1)
+                if t.shape[-2:] != (size, size):
+                    t = F.interpolate(
+                        t[None],
+                        size=(size, size),
+                        mode="bilinear",
+                        align_corners=False,
+                        antialias=resize == "antialias",
+                    )[0]
+                t = t.float()
+            batch.append(t)
         return torch.stack(batch).to(self.pixel_mean.device)
 
     @torch.no_grad()
@@ -397,7 +457,8 @@ class PerspectiveNet(nn.Module):
         self,
         image: NDArray[Any] | Sequence[NDArray[Any]],
         *,
-        color: str = "bgr",
+        color: str = "rgb",
+        resize: str = "official",
         soft: bool = False,
     ) -> Prediction | list[Prediction]:
         """Perspective Field (and camera) of one image or a list of images of any sizes.
@@ -405,10 +466,15 @@ class PerspectiveNet(nn.Module):
         Parameters
         ----------
         image : ndarray, shape (H, W, 3), or sequence of them
-            ``uint8`` images (sizes may differ); see
+            ``uint8`` images (or float on the 0–255 scale; sizes may differ); see
             [`preprocess`][pfields.torch.nn.perspective_net.PerspectiveNet.preprocess].
-        color : {"bgr", "rgb"}, optional
-            Channel order (default BGR, as the official ``inference(img_bgr)``).
+        color : {"rgb", "bgr"}, optional
+            Channel order: **RGB by default**, as
+            [`pfields.read_image`][pfields.read_image] returns; pass ``"bgr"`` for
+            ``cv2.imread`` images (the official ``inference(img_bgr)`` takes BGR).
+        resize : {"official", "antialias"}, optional
+            The input resize (default: the official pipeline's, bit for bit; see
+            [`preprocess`][pfields.torch.nn.perspective_net.PerspectiveNet.preprocess]).
         soft : bool, optional
             Binned heads only: decode by expectation instead of arg-max
             ([`pfields.torch.decode_up_logits`][pfields.torch.decode_up_logits]).
@@ -437,7 +503,7 @@ class PerspectiveNet(nn.Module):
         was_training = self.training
         self.eval()
         try:
-            x = self.preprocess(images, color=color)
+            x = self.preprocess(images, color=color, resize=resize)
             out = self.forward(x)
         finally:
             self.train(was_training)
@@ -482,6 +548,22 @@ class PerspectiveNet(nn.Module):
         if self.param_net is not None:
             camera, params = _camera(out["params"][i], height, width, self.version)
         return Prediction(field, confidence, camera, params)
+
+
+def _version_of_checkpoint(path: str | os.PathLike[str], state: dict[str, Any]) -> str:
+    """The version a checkpoint is: by its released file name, else by its weights."""
+    name = os.path.basename(os.fspath(path))
+    for version in VERSIONS.values():
+        if version.checkpoint == name:
+            return version.name
+    up_head = state.get(_UP_HEAD_KEY)
+    if isinstance(up_head, Tensor) and up_head.shape[0] == UP_BINS + 1:
+        return "PersNet-360Cities"
+    released = ", ".join(f"{v.checkpoint} ({v.name})" for v in VERSIONS.values())
+    raise InvalidInputError(
+        f"cannot tell the version of {name}: pass version= (one of {sorted(VERSIONS)}); "
+        f"the released files are {released}"
+    )
 
 
 def _resize(x: Tensor, height: int, width: int) -> Tensor:
