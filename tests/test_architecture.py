@@ -31,6 +31,7 @@ LAYERS: dict[str, int] = {
     "_checks": 0,
     "_contours": 0,
     "_version": 0,
+    "_opencv": 0,
     "conventions": 0,
     "cameras": 1,
     "fields": 2,
@@ -53,7 +54,7 @@ LAYERS: dict[str, int] = {
 }
 #: Same-layer imports the architecture allows, (importer, imported): the core modules use
 #: each other, files are fields on disk, ``python -m pfields`` is the command line.
-CORE = ("errors", "_checks", "_contours", "_version", "conventions")
+CORE = ("errors", "_checks", "_contours", "_version", "_opencv", "conventions")
 ALLOWED_SIDEWAYS: set[tuple[str, str]] = {
     *((a, b) for a in CORE for b in CORE),
     ("io", "fields"),
@@ -132,7 +133,7 @@ def import_problems(root: Path = SRC) -> list[str]:
                 if any(part.startswith("_") for part in inner):
                     problems.append(f"{where}: {home} imports the private module {dotted}")
                 private = [n for n in imported if n.startswith("_") and not n.startswith("__")]
-                if private and other not in ("_checks", "_contours", "_version"):
+                if private and other not in ("_checks", "_contours", "_version", "_opencv"):
                     problems.append(f"{where}: {home} imports private {private} from {dotted}")
     return problems
 
@@ -262,3 +263,35 @@ def test_import_pfields_is_light() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_opencv_comes_from_one_place() -> None:
+    # pfields depends on no particular OpenCV wheel (docs/index.md); every module gets cv2
+    # from pfields._opencv.opencv, which says what to install when none is there
+    pattern = re.compile(r"^\s*(import cv2|from cv2 import)", re.M)
+    offenders = [
+        str(path.relative_to(SRC))
+        for _, path in modules()
+        if path.name != "_opencv.py" and pattern.search(path.read_text(encoding="utf-8"))
+    ]
+    assert offenders == []
+
+
+def test_a_missing_opencv_says_what_to_install() -> None:
+    # hide every cv2 from the import system, as in an environment with no OpenCV wheel
+    code = (
+        "import importlib.machinery as m\n"
+        "find = m.PathFinder.find_spec\n"
+        "m.PathFinder.find_spec = classmethod(\n"
+        "    lambda cls, name, *a: None if name == 'cv2' else find(name, *a))\n"
+        "import pfields as pf\n"
+        "cam = pf.Pinhole.from_degrees(8, 6, vfov_deg=60)\n"
+        "pf.perspective_field(cam)  # fields need no OpenCV\n"
+        "try:\n"
+        "    pf.viz.draw_field(None, pf.perspective_field(cam))\n"
+        "except ImportError as e:\n"
+        "    print(e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert 'pip install "pfields[opencv]"' in out.stdout, out.stdout + out.stderr
+    assert "opencv-contrib-python-headless" in out.stdout

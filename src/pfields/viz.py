@@ -16,12 +16,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._checks import as_float_array, check_finite, check_size, check_unit_interval
 from ._contours import candidate_cells, contour_segments
+from ._opencv import opencv
 from .cameras import Camera
 from .errors import InvalidInputError, InvalidTypeError
 from .fields import PerspectiveField, check_field
@@ -37,6 +37,7 @@ __all__ = [
     "to_rgb8",
 ]
 
+cv2 = opencv()
 RGB8 = NDArray[np.uint8]
 Color = tuple[int, int, int]
 

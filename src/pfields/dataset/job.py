@@ -16,6 +16,7 @@ from typing import Any, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
+from .._opencv import opencv
 from ..cameras import Camera
 from ..errors import PFieldsError
 from ..fields import PerspectiveField
@@ -86,8 +87,7 @@ def _render_panorama(
 
 
 def _worker_init() -> None:
-    import cv2
-
+    cv2 = opencv()
     cv2.setNumThreads(1)  # one process per core; no nested threads
 
 

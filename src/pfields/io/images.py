@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._opencv import opencv
 from ..errors import FileFormatError, InvalidInputError, InvalidTypeError
 
 __all__ = ["read_image", "write_image"]
@@ -24,8 +25,7 @@ def read_image(path: PathLike) -> NDArray[Any]:
     image : ndarray, shape (H, W) or (H, W, C)
         ``uint8`` or ``uint16``; colour channels in RGB order.
     """
-    import cv2
-
+    cv2 = opencv()
     p = Path(path)
     image = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
     if image is None:
@@ -39,8 +39,7 @@ def read_image(path: PathLike) -> NDArray[Any]:
 
 def write_image(path: PathLike, image: NDArray[Any]) -> Path:
     """Write an RGB, RGBA or grey ``uint8``/``uint16`` image (format from the suffix)."""
-    import cv2
-
+    cv2 = opencv()
     arr = np.asarray(image)
     if arr.dtype not in (np.uint8, np.uint16):
         raise InvalidTypeError(f"image must be uint8 or uint16; got {arr.dtype}")

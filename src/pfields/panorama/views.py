@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._checks import IMAGE_DTYPES, check_finite, check_size
+from .._opencv import opencv
 from ..cameras import Camera, camera_from_world, check_camera
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError, InvalidTypeError
@@ -354,8 +355,7 @@ def _check_panorama(panorama: object) -> NDArray[Any]:
 
 
 def _interpolation_flag(interpolation: object) -> int:
-    import cv2
-
+    cv2 = opencv()
     flags = {"nearest": cv2.INTER_NEAREST, "linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC}
     if interpolation not in flags:
         raise InvalidInputError(
@@ -411,8 +411,7 @@ def _remap_channels(
     src: NDArray[Any], map_x: NDArray[np.float32], map_y: NDArray[np.float32], flag: int
 ) -> NDArray[Any]:
     """``cv2.remap`` with longitude wrap, any channel count (groups of at most four)."""
-    import cv2
-
+    cv2 = opencv()
     if map_x.size == 0:
         return np.empty(map_x.shape + src.shape[2:], dtype=src.dtype)
 

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import check_image, check_size, points
+from .._opencv import opencv
 from ..cameras import Camera, check_camera
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField, check_field
@@ -24,12 +25,8 @@ FloatArray = NDArray[np.floating[Any]]
 _INTERPOLATIONS = ("nearest", "linear", "cubic", "area", "lanczos")
 _BORDERS = ("constant", "replicate", "reflect", "reflect101", "wrap")
 
-
-def cv2_module() -> Any:
-    """OpenCV, imported on first use (``import pfields`` stays light)."""
-    import cv2
-
-    return cv2
+#: OpenCV, imported on first use (``import pfields`` stays light), with one message if missing.
+cv2_module = opencv
 
 
 @dataclasses.dataclass(frozen=True)
