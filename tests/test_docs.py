@@ -1,5 +1,16 @@
-"""The documentation builds without warnings, and the gallery page shows every picture."""
+"""The documentation builds without warnings or literal Sphinx roles, every Python snippet in
+``docs/*.md`` runs (or is marked a fragment), and the gallery page shows every picture.
 
+A fenced ``python`` block runs in the test suite, in order with the page's other blocks in
+one namespace (a page may build on itself), in an empty working directory. A block that
+cannot run on its own — a tour with placeholder names, a signature, code that needs a
+photo, a checkpoint or a package pfields does not install — is marked by an HTML comment
+on the line before its opening fence (invisible on the rendered page)::
+
+    <!-- fragment: why it cannot run -->
+"""
+
+import dataclasses
 import os
 import re
 import subprocess
@@ -10,6 +21,88 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
+#: A Python block: its fence, an optional fragment comment on the line before.
+FENCE = re.compile(
+    r"^(?:<!--\s*(?P<fragment>fragment\b[^\n]*?)\s*-->\n)?"
+    r"```python[ \t]*\n(?P<code>.*?)^```[ \t]*$",
+    re.S | re.M,
+)
+#: A Sphinx cross-reference role, as written or as Markdown renders it (backticks → <code>).
+ROLE = re.compile(r":(?:py:)?(?:class|func|meth|mod|attr|exc|data|obj|const):(?:`|<code>)")
+
+
+@dataclasses.dataclass(frozen=True)
+class Snippet:
+    page: str
+    line: int
+    code: str
+    fragment: bool
+
+
+def snippets(path: Path) -> list[Snippet]:
+    text = path.read_text(encoding="utf-8")
+    return [
+        Snippet(
+            path.name,
+            text.count("\n", 0, m.start("code")) + 1,
+            m.group("code"),
+            m.group("fragment") is not None,
+        )
+        for m in FENCE.finditer(text)
+    ]
+
+
+PAGES = sorted(p for p in DOCS.glob("*.md") if snippets(p))
+
+
+def test_the_snippet_parser_sees_every_python_block_and_every_marker() -> None:
+    for path in DOCS.glob("*.md"):
+        text = path.read_text(encoding="utf-8")
+        found = snippets(path)
+        assert len(found) == len(re.findall(r"^```python", text, re.M)), path.name
+        markers, fenced = 0, False
+        for line in text.splitlines():
+            if line.startswith("```"):
+                fenced = not fenced
+            elif not fenced and re.match(r"<!--\s*fragment\b", line):
+                markers += 1
+        assert markers == sum(s.fragment for s in found), f"{path.name}: a stray fragment marker"
+
+
+@pytest.mark.parametrize("path", PAGES, ids=[p.name for p in PAGES])
+def test_every_python_snippet_runs_or_is_a_fragment(path, tmp_path, monkeypatch):
+    runnable = [s for s in snippets(path) if not s.fragment]
+    if not runnable:
+        pytest.skip(f"{path.name} has only fragments")
+    if any(
+        re.search(r"^\s*(import torch|from pfields import torch)", s.code, re.M) for s in runnable
+    ):
+        pytest.importorskip("torch")
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {"__name__": f"docs_{path.stem}"}
+    for s in runnable:
+        exec(compile(s.code, f"docs/{s.page}:{s.line}", "exec"), namespace)
+
+
+def test_no_sphinx_roles_in_the_docstrings() -> None:
+    # mkdocstrings does not interpret :class:`X`; cross-references are [`X`][pfields.X]
+    found = [
+        f"{path.relative_to(ROOT)}:{text.count(chr(10), 0, m.start()) + 1}"
+        for path in sorted((ROOT / "src").rglob("*.py"))
+        for text in [path.read_text(encoding="utf-8")]
+        for m in ROLE.finditer(text)
+    ]
+    assert found == []
+
+
+def test_the_role_pattern_catches_what_markdown_makes_of_a_role() -> None:
+    markdown = pytest.importorskip("markdown")
+    html = markdown.markdown("See :class:`Camera` and :py:meth:`Camera.project`.")
+    assert len(ROLE.findall(html)) == 2
+    assert ROLE.findall(":func:`pfields.calibrate`") != []
+    assert ROLE.findall("[`Camera`][pfields.Camera] and the class: `Camera`") == []
+
+
 #: Pages that other branches are writing and existing pages already link to. Until a page
 #: exists, the only warning allowed about it is a link to it that is not found; once it
 #: exists the build must be fully strict.
@@ -48,5 +141,30 @@ def test_mkdocs_build_is_strict_clean(tmp_path):
     assert unexpected == [], log[-4000:]
     if not missing:
         assert result.returncode == 0, log[-4000:]
-    assert (tmp_path / "site" / "index.html").exists()
-    assert (tmp_path / "site" / "api" / "viz" / "index.html").exists()
+    site = tmp_path / "site"
+    assert (site / "index.html").exists()
+    assert (site / "api" / "viz" / "index.html").exists()
+    # no literal Sphinx role reaches a rendered page
+    roles = [
+        f"{page.relative_to(site)}: {m.group(0)}"
+        for page in sorted(site.rglob("*.html"))
+        for m in ROLE.finditer(page.read_text(encoding="utf-8"))
+    ]
+    assert roles == []
+
+
+#: Characters a line of a shell command may have and still fit its code box (the rendered
+#: pages' boxes hold about 80 monospace characters beside the navigation).
+BOX = 72
+
+
+@pytest.mark.parametrize("path", [ROOT / "README.md", DOCS / "index.md"], ids=lambda p: p.name)
+def test_install_commands_fit_their_boxes(path):
+    text = path.read_text(encoding="utf-8")
+    lines = [
+        line
+        for block in re.findall(r"^```(?:bash|console|text)\n(.*?)^```", text, re.S | re.M)
+        for line in block.splitlines()
+    ]
+    assert lines
+    assert [line for line in lines if len(line) > BOX] == []

@@ -21,3 +21,8 @@ def test_readme_has_exactly_two_setup_commands():
     assert len(commands) == 2
     assert "pfields demo" in commands[0]
     assert commands[1].strip() == "python -m pytest"
+    # the first is one command over two lines (a line ending in && continues): create a
+    # venv, activate it, install with the dev extras, run the demo
+    assert " ".join(commands[0].split()) == (
+        'python -m venv .venv && . .venv/bin/activate && pip install -e ".[dev]" && pfields demo'
+    )
