@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..calibration import CalibrationResult, calibrate
-from ..cameras import Camera, dict_from_camera
+from ..cameras import Camera, Pinhole, dict_from_camera
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
 from ..io import read_image
@@ -107,7 +107,7 @@ def calibrate_image(
     *,
     checkpoint: str | os.PathLike[str] | PerspectiveNet,
     version: str | None = None,
-    model: str = "pinhole",
+    model: str = Pinhole.model,
     color: str = "rgb",
     resize: str = "official",
     **calibrate_options: Any,
@@ -141,8 +141,8 @@ def calibrate_image(
     **calibrate_options
         Passed to [`pfields.calibrate`][pfields.calibrate] (``loss``, ``estimate``,
         ``separate_focals``, ...). By default ``weights`` are the binned heads'
-        confidences (none for regression heads) and, when fitting a pinhole, ``initial``
-        is ParamNet's camera when the version has one.
+        confidences (none for regression heads) and ``initial`` is ParamNet's camera when
+        the version has one and it is of ``model`` (a pinhole).
 
     Returns
     -------
@@ -183,7 +183,7 @@ def calibrate_image(
     assert isinstance(prediction, Prediction)
     options = dict(calibrate_options)
     options.setdefault("weights", prediction.confidence)
-    if model == "pinhole" and prediction.camera is not None:
+    if prediction.camera is not None and prediction.camera.model == model:
         options.setdefault("initial", prediction.camera)
     calibration = calibrate(prediction.field, model, **options)
     return ImageCalibration(prediction, calibration, net.version.name)
