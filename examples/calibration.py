@@ -37,9 +37,15 @@ def draw(field: pf.PerspectiveField, truth: pf.Camera, fitted: pf.Camera) -> np.
         picture = pf.viz.draw_field(None, shown)
         picture = pf.viz.draw_horizon(picture, truth)
         tiles.append(pf.viz.draw_horizon(picture, fitted, color=(220, 30, 30), thickness=1))
-    return pf.viz.contact_sheet(
-        tiles, columns=2, labels=["noisy field (2° smooth noise, 5% outliers)", "fitted camera"]
+    sheet = pf.viz.contact_sheet(
+        tiles,
+        columns=2,
+        labels=[
+            "noisy field (2° smooth noise, 5% outliers)",
+            "the fitted camera's exact field",
+        ],
     )
+    return pf.viz.with_legend(sheet, pf.viz.latitude_legend(sheet.shape[0] - 8))
 
 
 def main(out_dir: Path) -> None:

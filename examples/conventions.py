@@ -1,7 +1,8 @@
 """One picture per row of the conventions table: pitch, roll, principal point, field of view.
 
 Each picture is a view of the built-in synthetic panorama with its Perspective Field drawn
-on it (green up arrows, latitude colours and 10° contours, the horizon in bold).
+on it (green up arrows, latitude colours and 10° contours, the horizon in bold), labelled,
+with the latitude colour bar.
 
 Run: ``python examples/conventions.py [OUT_DIR]`` (default ``docs/gallery``).
 """
@@ -21,7 +22,8 @@ def view(pano, cam, yaw=0.3):
 
 def row(pano, cams, labels, out):
     sheet = pf.viz.contact_sheet([view(pano, c) for c in cams], columns=len(cams), labels=labels)
-    return pf.viz.save_png(out, sheet)
+    legend = pf.viz.latitude_legend(sheet.shape[0] - 8)
+    return pf.viz.save_png(out, pf.viz.with_legend(sheet, legend))
 
 
 def main(out_dir: Path) -> None:

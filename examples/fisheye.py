@@ -41,7 +41,8 @@ def main(out_dir: Path) -> None:
     images = [picture(pano, cam, yaw=0.4) for cam in cams.values()]
     labels = list(cams)
     sheet = pf.viz.contact_sheet(images, columns=2, labels=labels)
-    print(pf.viz.save_png(out_dir / "fisheye.png", sheet))
+    legend = pf.viz.latitude_legend(min(sheet.shape[0] - 8, 360))
+    print(pf.viz.save_png(out_dir / "fisheye.png", pf.viz.with_legend(sheet, legend)))
 
     equirect = pf.Equirectangular.panorama(640, 320)
     pano_small = pf.render(pano, equirect).image
@@ -66,9 +67,12 @@ def main(out_dir: Path) -> None:
         picture(pano, tilted),
     ]
     sheet = pf.viz.contact_sheet(
-        images, columns=1, labels=["panorama, level", "panorama, roll 15, pitch 20"]
+        images,
+        columns=1,
+        labels=["panorama, level (gold: the horizon)", "panorama, roll 15, pitch 20"],
     )
-    print(pf.viz.save_png(out_dir / "panorama_fields.png", sheet))
+    legend = pf.viz.latitude_legend(320)
+    print(pf.viz.save_png(out_dir / "panorama_fields.png", pf.viz.with_legend(sheet, legend)))
 
 
 if __name__ == "__main__":

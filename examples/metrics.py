@@ -1,15 +1,14 @@
 """Metrics and interop: score predicted fields the paper's way, convert other tools' cameras.
 
-Run: ``python examples/metrics.py`` (a second or two; no downloads). Writes
-``docs/gallery/metrics_errors.png``: the per-pixel up error, latitude error and PFD of a
-predicted camera against the truth.
+Run: ``python examples/metrics.py [OUT_DIR]`` (a second or two; no downloads). Writes
+``metrics_errors.png`` (default into ``docs/gallery``): the per-pixel up error, latitude
+error and PFD of a predicted camera against the truth, labelled, on one error scale.
 """
 
 import math
 import sys
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 import pfields as pf
@@ -26,13 +25,6 @@ def noisy(field: pf.PerspectiveField, rng: np.random.Generator, deg: float) -> p
     up = np.stack([c * ux - s * uy, s * ux + c * uy], axis=-1)
     lat = np.clip(field.latitude + rng.normal(0.0, math.radians(deg), field.shape), -1.5, 1.5)
     return pf.PerspectiveField(up, lat)
-
-
-def colour(error_deg: np.ndarray, top_deg: float) -> np.ndarray:
-    """Error map in degrees → RGB (viridis, 0 … top_deg)."""
-    scaled = np.clip(np.nan_to_num(error_deg, nan=0.0) / top_deg, 0, 1)
-    bgr = cv2.applyColorMap((255 * scaled).astype(np.uint8), cv2.COLORMAP_VIRIDIS)
-    return bgr[..., ::-1]
 
 
 def main(out_dir: Path = GALLERY) -> None:
@@ -60,13 +52,14 @@ def main(out_dir: Path = GALLERY) -> None:
     lat_deg = np.degrees(pf.latitude_error(pred, gt))
     pfd_deg = np.degrees(pf.pfd(pred, gt))
     top = float(max(np.nanmax(up_deg), np.nanmax(lat_deg)))
-    gap = np.full((gt.height, 8, 3), 255, np.uint8)
-    picture = np.concatenate(
-        [colour(up_deg, top), gap, colour(lat_deg, top), gap, colour(pfd_deg, top)], axis=1
+    sheet = pf.viz.contact_sheet(
+        [pf.viz.error_colormap(e, top) for e in (up_deg, lat_deg, pfd_deg)],
+        columns=3,
+        labels=["up error", "latitude error", "PFD (lambda = 0.5)"],
     )
-    out_dir.mkdir(parents=True, exist_ok=True)
-    pf.write_image(out_dir / "metrics_errors.png", np.ascontiguousarray(picture))
-    print(f"wrote {out_dir / 'metrics_errors.png'} (up | latitude | PFD, 0–{top:.1f}°)")
+    legend = pf.viz.error_legend(sheet.shape[0] - 8, top, title="error (deg)")
+    out = pf.viz.save_png(out_dir / "metrics_errors.png", pf.viz.with_legend(sheet, legend))
+    print(f"wrote {out} (up | latitude | PFD, 0–{top:.1f}°)")
 
     # 2. A data set: the paper's protocol vs pooling every pixel.
     errors = []

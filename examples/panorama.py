@@ -6,7 +6,8 @@ Run: ``python examples/panorama.py [OUT_DIR]`` (default ``docs/gallery``). Write
   axes of the views below marked;
 - ``panorama_views.png``: what four cameras see of it (pinhole upright, pinhole rolled and
   pitched, unified fisheye, a warped pinhole), each with its exact Perspective Field drawn
-  over it: up vectors as arrows, latitude as contour lines every 15°.
+  over it by ``pf.viz.draw_field``: up vectors as arrows, the latitude colours with
+  contour lines every 15°, and the latitude colour bar.
 """
 
 import math
@@ -42,32 +43,8 @@ VIEWS = {
 }
 
 
-def draw_field(image: np.ndarray, field: pf.PerspectiveField, step: int = 24) -> np.ndarray:
-    """Up vectors as arrows on a grid and latitude contours every 15° (OpenCV drawing)."""
-    out = image.copy()
-    lat = np.degrees(np.where(field.valid, field.latitude, np.nan))
-    band = np.floor(lat / 15.0)
-    edge = np.zeros(lat.shape, bool)
-    edge[:, 1:] |= band[:, 1:] != band[:, :-1]
-    edge[1:, :] |= band[1:, :] != band[:-1, :]
-    edge &= np.isfinite(lat)
-    out[edge] = (255, 255, 255)
-    h, w = field.shape
-    for y in range(step // 2, h, step):
-        for x in range(step // 2, w, step):
-            if not field.valid[y, x]:
-                continue
-            ux, uy = field.up[y, x]
-            tip = (round(x + 0.4 * step * float(ux)), round(y + 0.4 * step * float(uy)))
-            cv2.arrowedLine(out, (x, y), tip, (255, 230, 0), 1, cv2.LINE_AA, tipLength=0.35)
-    return out
-
-
-def label(image: np.ndarray, text: str) -> np.ndarray:
-    out = image.copy()
-    cv2.rectangle(out, (0, 0), (out.shape[1], 18), (0, 0, 0), -1)
-    cv2.putText(out, text, (4, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (255, 255, 255), 1, cv2.LINE_AA)
-    return out
+#: Latitude contours every 15° (the default of pf.viz.draw_field is every 10°).
+LEVELS_DEG = tuple(range(-75, 90, 15))
 
 
 def main(out_dir: Path) -> None:
@@ -76,7 +53,7 @@ def main(out_dir: Path) -> None:
     pano = pf.synthetic_panorama(2048, 1024, seed=0)
     print(f"synthetic_panorama(2048, 1024): {1e3 * (time.perf_counter() - start):.0f} ms")
 
-    tiles = []
+    tiles, labels = [], []
     small = cv2.resize(pano, (1024, 512), interpolation=cv2.INTER_AREA)
     for name, (cam, yaw) in VIEWS.items():
         start = time.perf_counter()
@@ -86,7 +63,8 @@ def main(out_dir: Path) -> None:
         print(f"{name:40} valid {view.valid.mean():6.1%}  render + field {ms:5.1f} ms")
         image = np.where(view.valid[..., None], view.image, 40).astype(np.uint8)
         number = len(tiles) + 1
-        tiles.append(label(draw_field(image, field), f"{number}: {name}"))
+        tiles.append(pf.viz.draw_field(image, field, spacing=24, contour_levels_deg=LEVELS_DEG))
+        labels.append(f"{number}: {name}")
         # Mark the optical axis on the (half-size) panorama: where the centre pixel looks.
         maps = pf.render_maps(cam, small.shape[:2], yaw=yaw)
         x, y = (
@@ -99,9 +77,13 @@ def main(out_dir: Path) -> None:
                 small, str(number), (int(x) + 9, int(y) + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
                 (255, 255, 255), 2, cv2.LINE_AA,
             )  # fmt: skip
-    grid = np.vstack([np.hstack(tiles[:2]), np.hstack(tiles[2:])])
-    pf.write_image(out_dir / "panorama_scene.png", small)
-    pf.write_image(out_dir / "panorama_views.png", grid)
+    grid = pf.viz.contact_sheet(tiles, columns=2, labels=labels)
+    grid = pf.viz.with_legend(grid, pf.viz.latitude_legend(min(grid.shape[0] - 8, 360)))
+    scene = pf.viz.contact_sheet(
+        [small], labels=["pf.synthetic_panorama(seed=0): where views 1-4 look"]
+    )
+    pf.viz.save_png(out_dir / "panorama_scene.png", scene)
+    pf.viz.save_png(out_dir / "panorama_views.png", grid)
     print(f"wrote {out_dir / 'panorama_scene.png'} and {out_dir / 'panorama_views.png'}")
 
 

@@ -76,7 +76,9 @@ def main(out_dir: Path) -> None:
     pad = lambda im: np.pad(  # noqa: E731
         im, ((0, 0), (0, width - im.shape[1]), (0, 0)), constant_values=255
     )
-    print(pf.viz.save_png(out_dir / "retrieval.png", np.concatenate([pad(top), pad(sheet)])))
+    picture = np.concatenate([pad(top), pad(sheet)])
+    picture = pf.viz.with_legend(picture, pf.viz.latitude_legend(min(picture.shape[0] - 8, 360)))
+    print(pf.viz.save_png(out_dir / "retrieval.png", picture))
 
 
 if __name__ == "__main__":

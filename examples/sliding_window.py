@@ -62,6 +62,7 @@ def main(out_dir: Path) -> None:
     ]
     labels = ["exact fisheye field"] + [f"{n}: APFD {e:.2f} deg" for n, e in errors.items()]
     sheet = pf.viz.contact_sheet(images, columns=3, labels=labels)
+    sheet = pf.viz.with_legend(sheet, pf.viz.latitude_legend(sheet.shape[0] - 8))
     print(pf.viz.save_png(out_dir / "sliding_window.png", sheet))
 
 

@@ -4,7 +4,7 @@ A view of the built-in synthetic panorama is rendered through a rolled, pitched 
 camera. The same transform — a rotation, then the paper's random
 four-point "Warp" — is applied to the image (``t.image``), to the exact field
 (``t.field``) and to the camera (``t.camera``). The picture overlays the field on the
-image, before and after, with :func:`pfields.viz.draw_field`. The script also prints how
+image, before and after, with ``pfields.viz.draw_field``. The script also prints how
 far the resampled field is from the transformed camera's exact field.
 
 Run: ``python examples/transforms.py [OUT_DIR]`` (writes ``transforms.png``; default
@@ -71,6 +71,7 @@ def main(out_dir: Path) -> None:
             "check: perspective_field(t.camera(cam))",
         ],
     )
+    picture = pf.viz.with_legend(picture, pf.viz.latitude_legend(picture.shape[0] - 8))
     print(f"wrote {pf.viz.save_png(out_dir / 'transforms.png', picture)}")
 
 

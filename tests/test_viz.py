@@ -350,6 +350,112 @@ def test_viz_is_a_submodule():
     assert pf.viz.draw_field is viz.draw_field
 
 
+# -- legends -----------------------------------------------------------------------------
+
+GREEN = (0, 255, 0)  # in neither the seismic nor the viridis map
+
+
+def _bar_column(legend: np.ndarray) -> tuple[np.ndarray, int]:
+    """The colours down the middle of the bar, between the top and bottom lines of its
+    frame (a horizon mark included), and the row the bar starts at."""
+    x = 4 + 3  # the bar starts 4 px in and is at least 10 px wide
+    frame = np.flatnonzero((legend[:, x] == 60).all(axis=1))
+    first, last = frame[0] + 1, frame[-1] - 1
+    inside = legend[first : last + 1, x]
+    assert not (inside == GREEN).all(axis=1).any()  # no background inside the frame
+    return inside, first
+
+
+def _nearest(colours: np.ndarray, table: np.ndarray, values: np.ndarray) -> np.ndarray:
+    d = ((colours[:, None, :].astype(int) - table[None, :, :].astype(int)) ** 2).sum(-1)
+    return values[d.argmin(axis=1)]
+
+
+@pytest.mark.parametrize("height", [80, 240, 513])
+def test_latitude_legend_shows_the_colormap_top_to_bottom(height):
+    legend = viz.latitude_legend(height, background=GREEN)
+    assert legend.dtype == np.uint8
+    assert legend.shape[0] == height
+    assert legend.shape[2] == 3
+    bar, first = _bar_column(legend)
+    n = bar.shape[0]
+    dark = (bar == 60).all(axis=1)  # the horizon mark
+    assert 1 <= dark.sum() <= 2
+    # decode every bar row back to a latitude through the colour table (an independent
+    # reading of the picture) and compare with the row's centre, +90° at the top
+    lats = np.linspace(-90.0, 90.0, 3601)
+    table = viz.latitude_colormap(np.radians(lats))
+    decoded = _nearest(bar[~dark], table, lats)
+    expected = (90.0 - (np.arange(n) + 0.5) / n * 180.0)[~dark]
+    assert np.abs(decoded - expected).max() <= 0.5 + 180.0 / n
+    horizon = (np.flatnonzero(dark).mean() + 0.5) / n * 180.0
+    assert abs(90.0 - horizon) <= 180.0 / n + 0.5  # the mark sits at 0°
+    assert first > 8  # the title is above the bar
+
+
+def test_latitude_legend_labels_and_options():
+    a = viz.latitude_legend(200)
+    b = viz.latitude_legend(200, ticks_deg=(0,))
+    assert a.shape[0] == b.shape[0] == 200
+    assert not np.array_equal(a, b)
+    right = a[:, 4 + 20 :]  # right of the bar: tick labels (black text on white)
+    assert (right.min(axis=-1) < 100).sum() > 50
+    dark = viz.latitude_legend(200, background=(0, 0, 0))
+    assert (dark[:, 4 + 20 :].min(axis=-1) > 150).sum() > 50  # white text on black
+    with pytest.raises(pf.InvalidInputError, match="height must be ≥"):
+        viz.latitude_legend(30)
+    with pytest.raises(pf.InvalidInputError, match=r"ticks_deg must lie in \[-90, 90\]"):
+        viz.latitude_legend(200, ticks_deg=(100,))
+    with pytest.raises(pf.InvalidInputError, match="background"):
+        viz.latitude_legend(200, background=(0, 0, 300))
+
+
+def test_error_colormap_is_viridis_with_black_nan():
+    out = viz.error_colormap([0.0, 2.5, 5.0, 9.0, -1.0, np.nan], vmax=5.0)
+    assert out.dtype == np.uint8
+    assert out.shape == (6, 3)
+    # matplotlib's viridis at 0 and 1 (OpenCV tabulates the same map)
+    assert out[0].tolist() == [68, 1, 84]
+    assert out[2].tolist() == [253, 231, 37]
+    assert out[3].tolist() == out[2].tolist()  # clipped above vmax
+    assert out[4].tolist() == out[0].tolist()  # and below 0
+    assert out[5].tolist() == [0, 0, 0]
+    grid = viz.error_colormap(np.linspace(0, 1, 12).reshape(3, 4), vmax=1.0)
+    assert grid.shape == (3, 4, 3)
+    with pytest.raises(pf.InvalidInputError, match="vmax must be > 0"):
+        viz.error_colormap([1.0], vmax=0.0)
+
+
+def test_error_legend_shows_zero_at_the_bottom_and_vmax_on_top():
+    legend = viz.error_legend(160, 7.5, background=GREEN)
+    bar, _ = _bar_column(legend)
+    n = bar.shape[0]
+    values = np.linspace(0.0, 7.5, 2001)
+    decoded = _nearest(bar, viz.error_colormap(values, 7.5), values)
+    expected = 7.5 - (np.arange(n) + 0.5) / n * 7.5
+    assert np.abs(decoded - expected).max() <= 7.5 / 255 + 7.5 / n
+    with pytest.raises(pf.InvalidInputError, match=r"ticks must lie in \[0, 7.5\]"):
+        viz.error_legend(160, 7.5, ticks=(8.0,))
+    with pytest.raises(pf.InvalidInputError, match="vmax must be > 0"):
+        viz.error_legend(160, -1.0)
+
+
+def test_with_legend_places_both_centred():
+    image = np.full((50, 70, 3), 9, np.uint8)
+    legend = np.full((30, 20, 3), 200, np.uint8)
+    out = viz.with_legend(image, legend, gap=5)
+    assert out.shape == (50, 70 + 5 + 20, 3)
+    assert (out[:, :70] == 9).all()
+    assert (out[10:40, 75:] == 200).all()
+    assert (out[:10, 75:] == 255).all()
+    assert (out[40:, 75:] == 255).all()
+    tall = viz.with_legend(legend, image, gap=0)
+    assert tall.shape == (50, 90, 3)
+    assert (tall[10:40, :20] == 200).all()
+    with pytest.raises(pf.InvalidInputError, match="gap"):
+        viz.with_legend(image, legend, gap=-1)
+
+
 # -- marching squares (private, used by draw_field and the horizon) ---------------------
 
 finite = st.floats(-3, 3, allow_nan=False, allow_infinity=False)

@@ -1,45 +1,31 @@
-"""Pictures of Perspective Fields, drawn with OpenCV (no matplotlib needed).
-
-[`draw_field`][pfields.viz.draw_field] makes the picture of the paper's figures: green Up arrows on
-a grid of
-valid pixels, the Latitude as a seismic colour overlay (blue below the horizon, white on
-it, red above) with contour lines every 10°, and the horizon (0°) emphasised.
-Every function takes ``uint8``, ``uint16`` or float images (float in ``[0, 1]``), grey or
-colour, of any size, and returns an RGB ``uint8`` array.
-"""
+"""Perspective Fields drawn over images: arrows, the latitude overlay, contours, the horizon."""
 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import as_float_array, check_finite, check_size, check_unit_interval
-from ._contours import candidate_cells, contour_segments
-from ._opencv import opencv
-from .cameras import Camera
-from .errors import InvalidInputError, InvalidTypeError
-from .fields import PerspectiveField, check_field
+from .._checks import as_float_array, check_finite, check_size, check_unit_interval
+from .._contours import candidate_cells, contour_segments
+from .._opencv import opencv
+from ..cameras import Camera
+from ..errors import InvalidInputError, InvalidTypeError
+from ..fields import PerspectiveField, check_field
+from .rgb import RGB8, Color, _check_color, to_rgb8
 
 __all__ = [
     "DEFAULT_CONTOUR_LEVELS_DEG",
-    "contact_sheet",
     "draw_field",
     "draw_horizon",
     "draw_segments",
     "latitude_colormap",
-    "save_png",
-    "to_rgb8",
 ]
 
 cv2 = opencv()
-RGB8 = NDArray[np.uint8]
-Color = tuple[int, int, int]
 
 #: Latitude contour levels drawn by default: every 10° from −80° to 80° (0° included).
 DEFAULT_CONTOUR_LEVELS_DEG: tuple[float, ...] = tuple(float(v) for v in range(-80, 90, 10))
@@ -101,54 +87,6 @@ def latitude_colormap(latitude: ArrayLike) -> RGB8:
     out: RGB8 = _LUT[index]
     out[~finite] = 0
     return out
-
-
-def to_rgb8(image: ArrayLike) -> RGB8:
-    """Convert an image to RGB ``uint8`` (a new array).
-
-    Parameters
-    ----------
-    image : array_like, shape (H, W), (H, W, 1), (H, W, 3) or (H, W, 4)
-        ``uint8``, ``uint16`` (scaled by 255/65535) or float in ``[0, 1]`` (clipped;
-        NaN becomes 0). Grey is repeated into three channels; an alpha channel is
-        dropped. Colour channels are taken in RGB order.
-
-    Returns
-    -------
-    rgb : ndarray of uint8, shape (H, W, 3)
-    """
-    arr = np.asarray(image)
-    if arr.ndim == 3 and arr.shape[2] in (1, 3, 4):
-        arr = arr[..., :3] if arr.shape[2] != 1 else arr[..., 0]
-    elif arr.ndim != 2:
-        hint = " — pass a field to draw_field, not its up array" if arr.shape[-1:] == (2,) else ""
-        raise InvalidInputError(
-            "image must have shape (H, W), (H, W, 1), (H, W, 3) or (H, W, 4); "
-            f"got {arr.shape}{hint}"
-        )
-    if arr.dtype == np.uint8:
-        out = arr
-    elif arr.dtype == np.uint16:
-        out = ((arr.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
-    elif arr.dtype.kind == "f":
-        f = np.nan_to_num(arr.astype(np.float64), nan=0.0, posinf=1.0, neginf=0.0)
-        out = np.floor(np.clip(f, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
-    else:
-        raise InvalidTypeError(f"image must be uint8, uint16 or float in [0, 1]; got {arr.dtype}")
-    if out.ndim == 2:
-        out = np.repeat(out[..., None], 3, axis=2)
-    result: RGB8 = np.array(out, dtype=np.uint8, order="C", copy=True)
-    return result
-
-
-def _check_color(name: str, color: Any) -> Color:
-    try:
-        values = tuple(int(v) for v in color)
-    except TypeError as error:
-        raise InvalidTypeError(f"{name} must be an (r, g, b) tuple; got {color!r}") from error
-    if len(values) != 3 or not all(0 <= v <= 255 for v in values):
-        raise InvalidInputError(f"{name} must be three integers in [0, 255]; got {color!r}")
-    return values[0], values[1], values[2]
 
 
 def _check_field(field: object, shape: tuple[int, int] | None = None) -> PerspectiveField:
@@ -254,11 +192,6 @@ def _arrow_polylines(field: PerspectiveField, spacing: float, length: float) -> 
     shafts = np.stack([tail, tip, tip], axis=1)
     heads = np.stack([left, tip, right], axis=1)
     return np.concatenate([shafts, heads], axis=0)
-
-
-def _ascii(text: str) -> str:
-    text = text.replace("°", " deg").replace("×", "x").replace("−", "-")
-    return "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in text)
 
 
 def draw_field(
@@ -393,7 +326,7 @@ def draw_horizon(
     -------
     rgb : ndarray of uint8, shape (H, W, 3)
     """
-    from .horizon import horizon_from_field, horizon_line
+    from ..horizon import horizon_from_field, horizon_line
 
     out = to_rgb8(image)
     h, w = out.shape[:2]
@@ -414,119 +347,3 @@ def draw_horizon(
     width = max(2, min(h, w) // 150) if thickness is None else _thickness("thickness", thickness)
     _polylines(out, seg, _check_color("color", color), width)
     return out
-
-
-def save_png(path: str | os.PathLike[str], rgb: ArrayLike) -> Path:
-    """Write an RGB (or grey) image as PNG, creating the parent directory.
-
-    Parameters
-    ----------
-    path : str or PathLike
-        Destination; must end in ``.png``.
-    rgb : array_like, shape (H, W), (H, W, 3) or (H, W, 4)
-        ``uint8`` or ``uint16``, RGB(A) order (as [`draw_field`][pfields.viz.draw_field] returns).
-
-    Returns
-    -------
-    Path
-        The path written.
-    """
-    from .io import write_image
-
-    p = Path(path)
-    if p.suffix.lower() != ".png":
-        raise InvalidInputError(f"path must end in .png; got {str(p)!r}")
-    arr = np.asarray(rgb)
-    if arr.dtype not in (np.uint8, np.uint16):
-        raise InvalidTypeError(
-            f"rgb must be uint8 or uint16; got {arr.dtype} — convert with pfields.viz.to_rgb8"
-        )
-    p.parent.mkdir(parents=True, exist_ok=True)
-    return write_image(p, arr)
-
-
-def contact_sheet(
-    images: Sequence[ArrayLike],
-    columns: int | None = None,
-    labels: Sequence[str] | None = None,
-    *,
-    gap: int = 8,
-    background: Sequence[int] = (255, 255, 255),
-    font_scale: float | None = None,
-) -> RGB8:
-    """Tile images into one picture, optionally with a label under each.
-
-    Parameters
-    ----------
-    images : sequence of array_like
-        Any images [`to_rgb8`][pfields.viz.to_rgb8] accepts, of any sizes; each is centred in a cell
-        of
-        the largest width and height.
-    columns : int, optional
-        Images per row; default ``ceil(sqrt(n))``.
-    labels : sequence of str, optional
-        One per image, drawn under it with ``cv2.putText`` in black (white on a dark
-        background). OpenCV fonts are ASCII: ``°`` is written ``deg``, other characters
-        become ``?``.
-    gap : int, optional
-        Pixels between cells and around the sheet.
-    background : (int, int, int), optional
-        RGB of the sheet.
-    font_scale : float, optional
-        OpenCV font scale; default from the cell width. A label wider than its cell is
-        drawn smaller (down to 0.3).
-
-    Returns
-    -------
-    rgb : ndarray of uint8, shape (H, W, 3)
-    """
-    tiles = [to_rgb8(im) for im in images]
-    if not tiles:
-        raise InvalidInputError("images must hold at least one image; got none")
-    n = len(tiles)
-    cols = math.ceil(math.sqrt(n)) if columns is None else check_size("columns", columns)
-    cols = min(cols, n)
-    rows = math.ceil(n / cols)
-    if labels is not None and len(labels) != n:
-        raise InvalidInputError(f"labels must have one entry per image ({n}); got {len(labels)}")
-    if isinstance(gap, bool) or not isinstance(gap, int) or gap < 0:
-        raise InvalidInputError(f"gap must be a whole number of pixels ≥ 0; got {gap!r}")
-    bg = _check_color("background", background)
-    cell_w = max(t.shape[1] for t in tiles)
-    cell_h = max(t.shape[0] for t in tiles)
-    scale = (
-        max(0.35, min(1.0, cell_w / 500.0))
-        if font_scale is None
-        else check_finite("font_scale", font_scale)
-    )
-    font = cv2.FONT_HERSHEY_SIMPLEX
-    ink = (0, 0, 0) if sum(bg) > 3 * 127 else (255, 255, 255)
-    text_thickness = max(1, round(scale * 1.5))
-    label_h = 0
-    if labels is not None:
-        (_, th), base = cv2.getTextSize("Ag", font, scale, text_thickness)
-        label_h = th + base + 6
-    sheet_h = gap + rows * (cell_h + label_h + gap)
-    sheet_w = gap + cols * (cell_w + gap)
-    sheet = np.empty((sheet_h, sheet_w, 3), dtype=np.uint8)
-    sheet[...] = bg
-    for k, tile in enumerate(tiles):
-        r, c = divmod(k, cols)
-        y0 = gap + r * (cell_h + label_h + gap)
-        x0 = gap + c * (cell_w + gap)
-        th_, tw_ = tile.shape[:2]
-        oy, ox = y0 + (cell_h - th_) // 2, x0 + (cell_w - tw_) // 2
-        sheet[oy : oy + th_, ox : ox + tw_] = tile
-        if labels is not None:
-            text = _ascii(str(labels[k]))
-            fit = scale
-            (tw, _), base = cv2.getTextSize(text, font, fit, text_thickness)
-            for _ in range(3):  # shrink a long label to its cell
-                if tw <= cell_w - 4 or fit <= 0.3:
-                    break
-                fit = max(0.3, 0.97 * fit * (cell_w - 4) / tw)
-                (tw, _), base = cv2.getTextSize(text, font, fit, text_thickness)
-            tx = x0 + max(0, (cell_w - tw) // 2)
-            ty = y0 + cell_h + label_h - base - 2
-            cv2.putText(sheet, text, (tx, ty), font, fit, ink, text_thickness, cv2.LINE_AA)
-    return sheet
