@@ -53,6 +53,8 @@ def snippets(path: Path) -> list[Snippet]:
 
 
 PAGES = sorted(p for p in DOCS.glob("*.md") if snippets(p))
+#: Pages whose snippets take seconds (the torch page builds networks).
+SLOW_PAGES = {"torch.md"}
 
 
 def test_the_snippet_parser_sees_every_python_block_and_every_marker() -> None:
@@ -69,7 +71,11 @@ def test_the_snippet_parser_sees_every_python_block_and_every_marker() -> None:
         assert markers == sum(s.fragment for s in found), f"{path.name}: a stray fragment marker"
 
 
-@pytest.mark.parametrize("path", PAGES, ids=[p.name for p in PAGES])
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, marks=[pytest.mark.slow] if p.name in SLOW_PAGES else []) for p in PAGES],
+    ids=[p.name for p in PAGES],
+)
 def test_every_python_snippet_runs_or_is_a_fragment(path, tmp_path, monkeypatch):
     runnable = [s for s in snippets(path) if not s.fragment]
     if not runnable:
