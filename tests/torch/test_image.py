@@ -15,13 +15,7 @@ import pfields as pf  # noqa: E402
 from pfields import torch as pft  # noqa: E402
 from pfields.torch.nn import perspective_net as pn  # noqa: E402
 
-
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _image(h: int = 48, w: int = 96, seed: int = 0) -> np.ndarray:
