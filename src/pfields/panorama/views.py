@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._checks import IMAGE_DTYPES, check_finite, check_size
+from .._opencv import opencv
 from ..cameras import Camera, camera_from_world, check_camera
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError, InvalidTypeError
@@ -279,8 +280,7 @@ def _fixed(
     map_x: NDArray[np.float32], map_y: NDArray[np.float32]
 ) -> tuple[NDArray[Any], NDArray[Any]]:
     """OpenCV's fixed-point remap tables: integer positions and 1/32-pixel fractions."""
-    import cv2
-
+    cv2 = opencv()
     if map_x.size == 0:
         return np.zeros((*map_x.shape, 2), np.int16), np.zeros(map_x.shape, np.uint16)
     xy, fraction = cv2.convertMaps(map_x, map_y, cv2.CV_16SC2, nninterpolation=False)
@@ -395,8 +395,7 @@ def _check_panorama(panorama: object) -> NDArray[Any]:
 
 
 def _interpolation_flag(interpolation: object) -> int:
-    import cv2
-
+    cv2 = opencv()
     flags = {"nearest": cv2.INTER_NEAREST, "linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC}
     if interpolation not in flags:
         raise InvalidInputError(
@@ -456,8 +455,7 @@ def _remap_channels(
     ``map_x, map_y`` are float32 positions or the fixed-point pair (``CV_16SC2``
     positions, uint16 fractions).
     """
-    import cv2
-
+    cv2 = opencv()
     if map_y.size == 0:
         return np.empty(map_y.shape + src.shape[2:], dtype=src.dtype)
 
