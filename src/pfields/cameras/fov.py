@@ -47,8 +47,9 @@ class FieldOfView(RadialLens):
     Notes
     -----
     ``ρ`` is even in ``ω``: at ``ω = 0`` a field does not determine ``ω`` to first order
-    (its ``typical`` range starts at 0.3). ``ρ`` increases on the whole of ``[0, π)`` (``ρ' = 2 tan(ω/2) / (ω (cos² θ +
-    4 tan²(ω/2) sin² θ))``), so for ``ω > 0`` every ray but the backward axis is imaged,
+    (its ``typical`` range starts at 0.3). ``ρ`` increases on the whole of ``[0, π)``
+    (``ρ' = 2 tan(ω/2) / (ω (cos² θ + 4 tan²(ω/2) sin² θ))``), so for ``ω > 0`` every ray
+    but the backward axis is imaged,
     and the pixels with ``r < π/ω`` are valid: ``θ = atan2(sin ωr, 2 tan(ω/2) cos ωr)``.
     COLMAP's formulas stop at 90° (its ``cam_from_img`` flips the rays of
     ``ωr > π/2``) and use second-order series for ``ω < 0.01`` and within ``r < 0.01``
@@ -61,9 +62,7 @@ class FieldOfView(RadialLens):
     """
 
     model = "fov"
-    parameters = (
-        Parameter("omega", low=0.0, high=3.0, typical=(0.3, 1.2), starts=(0.5, 0.9)),
-    )
+    parameters = (Parameter("omega", low=0.0, high=3.0, typical=(0.3, 1.2), starts=(0.5, 0.9)),)
     special_cases = ("pinhole",)
 
     width: int
