@@ -10,8 +10,10 @@ The lens models (every distortion model of ``docs/cameras.md``) run in float32.
 
 ``--sizes``: the full table (640×480 and 1920×1080, both routes, peak extra memory; the lens
 models' closed form in float32).
-``--case NAME --repeat 1``: run one case only (e.g. under
+``--case NAME --repeat 1 [--size 320x240]``: run one case only (e.g. under
 ``valgrind --tool=callgrind``, whose instruction counts do not depend on the load).
+``--instructions``: every 1080p float32 case at 320×240 under callgrind, the instructions per
+field and their ratio to the pinhole's (slow: a few minutes).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import math
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -188,16 +191,59 @@ def sizes() -> None:
     )
 
 
+def _callgrind(case: str, repeat: int) -> int:
+    """Instructions of ``repeat`` calls of ``case`` at 320×240 (with start-up and warm-up)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "callgrind.out"
+        subprocess.run(
+            [
+                "valgrind",
+                "--tool=callgrind",
+                f"--callgrind-out-file={out}",
+                sys.executable,
+                __file__,
+                "--case",
+                case,
+                "--repeat",
+                str(repeat),
+                "--size",
+                "320x240",
+            ],
+            check=True,
+            capture_output=True,
+        )
+        for line in out.read_text().splitlines():
+            if line.startswith("summary:") or line.startswith("totals:"):
+                return int(line.split()[1])
+    raise RuntimeError("no callgrind summary")
+
+
+def instructions() -> None:
+    """Instructions per field (the difference of 3 and 1 calls, halved) at 320×240."""
+    names = ["pinhole float32", *(f"{n} float32" for n in lenses(2, 2)), "unified float32"]
+    counts = {n: (_callgrind(n, 3) - _callgrind(n, 1)) / 2 for n in names}
+    rows = [
+        [n, f"{c / 1e6:.1f}", f"{c / counts['pinhole float32']:.2f}"] for n, c in counts.items()
+    ]
+    print(f"Machine: {machine()}; pfields {pf.__version__}; 320×240, valgrind --tool=callgrind\n")
+    print(table(["case", "M instructions per field", "× pinhole"], rows))
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=15)
     parser.add_argument("--sizes", action="store_true", help="the full table with memory")
     parser.add_argument("--case", help="run only this case (for callgrind)")
+    parser.add_argument("--size", default=f"{WIDTH}x{HEIGHT}", help="WxH of --case")
+    parser.add_argument("--instructions", action="store_true", help="callgrind counts")
     args = parser.parse_args()
     if args.case:
-        function = cases(WIDTH, HEIGHT)[args.case]
+        w, h = (int(v) for v in args.size.split("x"))
+        function = cases(w, h)[args.case]
         for _ in range(args.repeat):
             function()
+    elif args.instructions:
+        instructions()
     elif args.sizes:
         sizes()
     else:

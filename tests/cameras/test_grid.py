@@ -78,6 +78,51 @@ def test_grid_paths_with_unequal_focal_lengths(cam, aspect):
     check_grid(cam.replace(fy=cam.fy * aspect))
 
 
+#: The lens models (their samplers keep the image inside 0.9 of the model's limit).
+LENSES = pft.cameras(
+    models=(
+        "brown_conrady",
+        "kannala_brandt",
+        "fov",
+        "division",
+        "eucm",
+        "double_sphere",
+        "thin_prism_fisheye",
+        "rad_tan_thin_prism_fisheye",
+    ),
+    max_size=40,
+    vfov=(0.05, 3.1),
+    pitch=(-math.pi / 2, math.pi / 2),
+    principal_point=(-0.6, 0.6),
+)
+
+
+@given(cam=LENSES, aspect=st.sampled_from([1.0, 1.0, 0.7, 3.0, 6.0]))
+def test_lens_grid_paths_equal_the_generic_kernel(cam, aspect):
+    # float32 computes in float32 (radial models) within FLOAT32_ATOL, the validity mask
+    # is the float64 one; the zenith and the nadir may be in view.
+    check_grid(cam.replace(fy=cam.fy * aspect))
+
+
+@pytest.mark.parametrize("pitch", [math.pi / 2, 1.3, 0.0, -math.pi / 2])
+@pytest.mark.parametrize(
+    "cam",
+    [
+        pf.KannalaBrandt.from_fov(60, 44, 3.0, k1=0.05, k2=-0.01, roll=0.3, cx=27.2),
+        pf.FieldOfView.from_fov(60, 44, 3.5, omega=0.9, roll=0.3, cx=27.2),
+        pf.Division.from_fov(60, 44, 1.4, k1=0.2, roll=0.3, cx=27.2),
+        pf.EnhancedUnified.from_fov(60, 44, 3.4, alpha=0.65, beta=1.2, roll=0.3, cx=27.2),
+        pf.DoubleSphere.from_fov(60, 44, 3.4, xi=-0.2, alpha=0.6, roll=0.3, cx=27.2),
+        pf.BrownConrady.from_fov(60, 44, 1.8, k1=-0.25, k2=0.02, roll=0.3, cx=27.2),
+    ],
+    ids=lambda c: c.model,
+)
+def test_radial_grid_paths_up_to_their_limit(cam, pitch):
+    # The image reaches (or crosses) the model's limit and the pole: the float32 path
+    # leaves the pixels near both to the float64 kernel.
+    check_grid(cam.replace(pitch=pitch))
+
+
 @given(cam=warped_pinholes())
 def test_warped_pinhole_grid_equals_the_generic_kernel(cam):
     check_grid(cam)

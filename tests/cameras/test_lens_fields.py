@@ -4,7 +4,8 @@ The laws (``pfields.testing.laws``) check the analytic route against pfields' ow
 differences to 1e-8 rad on small random cameras; here, on wide cameras with every
 distortion term, the analytic up vectors match Richardson-extrapolated differences of
 ``_project_c`` to 1e-9 rad, the latitude ``asin(r·a)`` to 1e-12, the grid fast path the
-pointwise route to 1e-12, float32 the float64 field to 1e-6, and the rays are the inverse
+pointwise route to 1e-12, float32 (computed in float32) the float64 field to 1e-5 (the
+bound the radial grid path states), and the rays are the inverse
 of the projection (1e-9 px).
 """
 
@@ -149,8 +150,8 @@ def test_grid_field_equals_pointwise_field_and_float32(name, lens_checks):
     single = pf.perspective_field(cam, dtype=np.float32)
     assert single.up.dtype == np.float32
     np.testing.assert_array_equal(single.valid, grid.valid)
-    assert up_angle(single.up[v].astype(np.float64), grid.up[v]).max() < 1e-6
-    np.testing.assert_allclose(single.latitude[v], grid.latitude[v], atol=1e-6)
+    assert up_angle(single.up[v].astype(np.float64), grid.up[v]).max() < 1e-5
+    np.testing.assert_allclose(single.latitude[v], grid.latitude[v], atol=1e-5)
     assert np.isnan(grid.up[~v]).all()
     assert np.isnan(grid.latitude[~v]).all()
 

@@ -120,8 +120,8 @@ class Distortion:
         """``D(x, y)`` and (if asked, else placeholders) its Jacobian ``j11, j12, j21, j22``."""
         t = x * x + y * y
         p, dp = self.radial(t)
-        xr, yr = x * p, y * p
         if self.radial_only:
+            xr, yr = x * p, y * p
             if not jacobian:
                 return xr, yr, xr, xr, xr, xr
             k = 2.0 * dp
@@ -132,7 +132,8 @@ class Distortion:
         s1, s2, s3, s4 = self.s
         base: Array | float = p
         if self.after_radial:  # the terms act on the radial image y = m P
-            bx, by, tb, base = xr, yr, xr * xr + yr * yr, 1.0
+            bx, by = x * p, y * p
+            tb, base = bx * bx + by * by, 1.0
         else:
             bx, by, tb = x, y, t
         q2 = 2.0 * (p2 * bx + p1 * by)

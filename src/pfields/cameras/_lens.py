@@ -28,9 +28,11 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..conventions import ZENITH_TOLERANCE
 from ._base import Array, BoolArray, FloatArray
+from ._grid import NO_PIXELS, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
 from .rotation import wrap_angle
 
@@ -46,12 +48,16 @@ __all__ = [
     "x_over_sin",
 ]
 
-#: Pixels per block of the grid field (bounds temporary memory, keeps the work in cache).
-_BLOCK = 1 << 14
 #: Within this angle (radians) of the zenith the grid field takes the cross-product latitude.
 _NEAR_ZENITH = 1e-3
-#: Below this angle the small-angle series replace the direct formulas (radians).
+#: float32 grid path: pixels within this angle (rad) of the zenith or nadir, and those
+#: within this relative distance of the model's limit radius, go to the generic kernel.
+_F32_POLE = 0.15
+F32_EDGE = 0.03
+#: Below this angle the small-angle series replace the direct formulas (radians); in
+#: float32 (whose direct formula cancels to ε₃₂/x²) below ``_SERIES_BELOW_F32``.
 _SERIES_BELOW = 0.1
+_SERIES_BELOW_F32 = 0.5
 #: Taylor coefficients of ``(sin x − x cos x) / sin³ x`` in ``x²`` (through ``x¹²``).
 _SIN_MINUS_X_COS = (1 / 3, 2 / 15, 2 / 63, 4 / 675, 2 / 2079, 2764 / 19348875, 4 / 200475)
 #: Flips and the counter-clockwise quarter turn as maps of the normalised image plane.
@@ -80,7 +86,7 @@ def vectors(*arrays: Array) -> tuple[tuple[int, ...], tuple[Array, ...]]:
 
 def ratio(num: Array, den: Array, limit: Array | float) -> Array:
     """``num / den``, and ``limit`` where ``den == 0`` (a removable 0/0)."""
-    out = np.empty(np.broadcast(num, den).shape)
+    out = np.empty(np.broadcast(num, den).shape, dtype=np.result_type(num, den))
     out[...] = limit
     np.divide(num, den, out=out, where=den != 0)
     return out
@@ -98,7 +104,7 @@ def sin_minus_x_cos(x: Array, s: Array, c: Array) -> Array:
     """
     with np.errstate(all="ignore"):
         out = (s - x * c) / (s * s * s)
-    small = x < _SERIES_BELOW
+    small = x < (_SERIES_BELOW if x.dtype == np.float64 else _SERIES_BELOW_F32)
     if small.any():
         out[small] = series(x[small] ** 2, _SIN_MINUS_X_COS)
     return out
@@ -298,32 +304,72 @@ class RadialLens(LensCamera):
         dx, dy = self.fx * (g * tx - k * sx), self.fy * (g * ty - k * sy)
         return dx.reshape(shape), dy.reshape(shape)
 
-    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
-        """The field of every pixel from ``_lift`` and the radial closed form.
+    def _grid_lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        """``_lift`` for the grid path, in the dtype of ``r`` (float32 or float64).
 
-        Per pixel: the lift ``(cos θ, g, h)`` of ``r = |m|``, the ray ``(m/g, cos θ)``,
-        ``d = a·s``, the latitude ``asin d`` and the up vector
-        ``(fx (g ax − λ mx), fy (g ay − λ my))`` with ``λ = d + h (az − d cos θ)/g``, in
-        float64, stored in the outputs' dtype. Within 1e-3 rad of the zenith or nadir the
-        latitude is ``atan2(d, ‖s × a‖)`` instead (the precise form there), as on the
-        pointwise route.
+        The float32 path trusts its validity only away from the model's limit (the pixels
+        near ``_edge_radius`` go to the generic kernel); a model whose ``_lift`` decides
+        validity by a float64 criterion overrides this.
+        """
+        return self._lift(r)
+
+    def _fill_grid(
+        self, up: FloatArray, latitude: FloatArray, valid: BoolArray
+    ) -> bool | NDArray[np.intp]:
+        """The field of every pixel from ``_grid_lift`` and the radial closed form.
+
+        Per pixel: ``r² = |m|²`` from a per-column and a per-row term, the lift
+        ``(cos θ, g, h)`` of ``r``, ``d = a·s = (a_xy·m)/g + az cos θ``, the latitude
+        ``asin d`` and the up vector ``(fx (g ax − λ mx), fy (g ay − λ my))`` with
+        ``λ = d + h (az − d cos θ)/g``.
+
+        float64: computed in float64; within 1e-3 rad of the zenith or nadir the latitude
+        is ``atan2(d, ‖s × a‖)`` instead (the precise form there), as on the pointwise
+        route. float32 (pixel aspect ≤ ``MAX_ASPECT``): computed in float32, every term a
+        few ε of float32 relative to its size; left to the generic float64 kernel are the
+        pixels within ``_F32_POLE`` rad of the zenith or nadir (``asin`` amplifies the
+        error of ``d`` by ``1/cos φ``, and the up vector's terms cancel there) and those
+        with ``r`` within ``F32_EDGE`` (relative) of the model's limit ``_edge_radius``
+        (the lift is ill-conditioned at a fold, and only float64 decides validity there).
+        The float32 field is then within 1e-5 rad of the float64 one (up and latitude;
+        ``tests/cameras/test_grid.py`` checks it over random lenses, the zenith in view).
         """
         h_, w = self.height, self.width
+        dt = working_dtype(up.dtype, self.fx, self.fy)
+        single = dt == np.float32
         ax, ay, az = (float(v) for v in self.up_direction)
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
         my = (np.arange(h_, dtype=np.float64) + 0.5 - self.cy) / self.fy
-        mx2, my2 = mx * mx, (my * my)[:, None]
-        axmx, aymy = ax * mx, (ay * my)[:, None]
-        fmx, fmy = self.fx * mx, (self.fy * my)[:, None]
+
+        def col(v: Array) -> FloatArray:
+            return v.astype(dt)[None, :]
+
+        def row(v: Array) -> FloatArray:
+            return v.astype(dt)[:, None]
+
+        mx2, my2 = col(mx * mx), row(my * my)
+        axmx, aymy = col(ax * mx), row(ay * my)
+        fmx, fmy = col(self.fx * mx), row(self.fy * my)
         fxax, fyay = self.fx * ax, self.fy * ay
-        rows = max(1, _BLOCK // w)
+        left: list[NDArray[np.intp]] = []
+        if single:
+            edge = self._edge_radius
+            band_lo = ((1.0 - F32_EDGE) * edge) ** 2
+            band_hi = ((1.0 + F32_EDGE) * edge) ** 2
+            pole = math.cos(_F32_POLE) ** 2
+            check_band = math.isfinite(edge) and float((mx * mx).max() + (my * my).max()) > band_lo
         with np.errstate(all="ignore"):
-            for i0 in range(0, h_, rows):
-                i1 = min(h_, i0 + rows)
-                r = np.sqrt(mx2 + my2[i0:i1])
-                c, g, hh, ok = self._lift(r)
+            for i0, i1 in row_blocks(h_, w):
+                r2 = mx2 + my2[i0:i1]
+                if single and check_band:
+                    band = (r2 > band_lo) & (r2 < band_hi)
+                    if band.any():
+                        left.append(np.flatnonzero(band) + i0 * w)
+                r = np.sqrt(r2)
+                c, g, hh, ok = self._grid_lift(r)
                 inv = 1.0 / g
-                d = (axmx + aymy[i0:i1]) * inv
+                d = axmx + aymy[i0:i1]
+                d *= inv
                 d += az * c
                 lat = latitude[i0:i1]
                 np.arcsin(d, out=lat)
@@ -341,10 +387,18 @@ class RadialLens(LensCamera):
                 ok &= (norm > 0) & (norm < np.inf)
                 np.divide(ux, norm, out=up[i0:i1, :, 0])
                 np.divide(uy, norm, out=up[i0:i1, :, 1])
-                near_zenith(d, lat, ok, (ax, ay, az), _grid_rays(mx, my[i0:i1], inv, c))
+                if single:
+                    d *= d
+                    near = ~(d < pole)
+                    near &= ok
+                    if near.any():
+                        left.append(np.flatnonzero(near) + i0 * w)
+                else:
+                    rays = _grid_rays(mx, my[i0:i1], inv, c)
+                    near_zenith(d, lat, ok, (ax, ay, az), rays)
                 valid[i0:i1] = ok
         invalid = ~valid
         if invalid.any():
             up[invalid] = np.nan
             latitude[invalid] = np.nan
-        return True
+        return np.concatenate(left) if left else NO_PIXELS
