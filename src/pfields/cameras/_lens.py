@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,8 +53,11 @@ __all__ = [
 _NEAR_ZENITH = 1e-3
 #: float32 grid path: pixels within this angle (rad) of the zenith or nadir, and those
 #: within this relative distance of the model's limit radius, go to the generic kernel.
-_F32_POLE = 0.15
-F32_EDGE = 0.03
+_F32_POLE = 0.2
+F32_EDGE = 0.01
+#: ... and beyond the limit radius within this relative distance (where float32's ``r²``
+#: might decide validity otherwise than float64's).
+_F32_OUTSIDE = 1e-4
 #: Below this angle the small-angle series replace the direct formulas (radians); in
 #: float32 (whose direct formula cancels to ε₃₂/x²) below ``_SERIES_BELOW_F32``.
 _SERIES_BELOW = 0.1
@@ -253,6 +257,10 @@ class RadialLens(LensCamera):
     ``max_vfov``.
     """
 
+    #: The float32 grid path leaves the pixels of rays beyond this angle (radians) to the
+    #: float64 kernel (a model whose float32 field degrades toward its limit sets it).
+    _f32_max_angle: ClassVar[float] = math.inf
+
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         """``g`` of the unit rays with ``sin θ = s ≥ 0``, ``cos θ = c``, and their validity."""
         raise NotImplementedError
@@ -304,6 +312,21 @@ class RadialLens(LensCamera):
         dx, dy = self.fx * (g * tx - k * sx), self.fy * (g * ty - k * sy)
         return dx.reshape(shape), dy.reshape(shape)
 
+    @property
+    def _f32_radius(self) -> float:
+        """Largest radius the float32 grid path computes itself (inf: every pixel).
+
+        ``1 − F32_EDGE`` of the limit radius, and at most the image radius of rays at
+        ``_f32_max_angle``.
+        """
+        out = (1.0 - F32_EDGE) * self._edge_radius
+        angle = self._f32_max_angle
+        if angle < self.max_angle:
+            s, c = np.array([math.sin(angle)]), np.array([math.cos(angle)])
+            g, _ = self._scale(s, c)
+            out = min(out, float(g[0] * s[0]))
+        return out
+
     def _grid_lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         """``_lift`` for the grid path, in the dtype of ``r`` (float32 or float64).
 
@@ -329,8 +352,10 @@ class RadialLens(LensCamera):
         few ε of float32 relative to its size; left to the generic float64 kernel are the
         pixels within ``_F32_POLE`` rad of the zenith or nadir (``asin`` amplifies the
         error of ``d`` by ``1/cos φ``, and the up vector's terms cancel there) and those
-        with ``r`` within ``F32_EDGE`` (relative) of the model's limit ``_edge_radius``
-        (the lift is ill-conditioned at a fold, and only float64 decides validity there).
+        with ``r`` from ``_f32_radius`` (``1 − F32_EDGE`` of the model's limit
+        ``_edge_radius``, where the lift is ill-conditioned at a fold; for the FOV model
+        rays beyond ``_f32_max_angle``) to ``1 + _F32_OUTSIDE`` of the limit (only float64
+        decides validity there).
         The float32 field is then within 1e-5 rad of the float64 one (up and latitude;
         ``tests/cameras/test_grid.py`` checks it over random lenses, the zenith in view).
         """
@@ -354,10 +379,10 @@ class RadialLens(LensCamera):
         left: list[NDArray[np.intp]] = []
         if single:
             edge = self._edge_radius
-            band_lo = ((1.0 - F32_EDGE) * edge) ** 2
-            band_hi = ((1.0 + F32_EDGE) * edge) ** 2
+            band_lo = self._f32_radius**2
+            band_hi = ((1.0 + _F32_OUTSIDE) * edge) ** 2
             pole = math.cos(_F32_POLE) ** 2
-            check_band = math.isfinite(edge) and float((mx * mx).max() + (my * my).max()) > band_lo
+            check_band = float((mx * mx).max() + (my * my).max()) > band_lo
         with np.errstate(all="ignore"):
             for i0, i1 in row_blocks(h_, w):
                 r2 = mx2 + my2[i0:i1]

@@ -66,6 +66,9 @@ class FieldOfView(RadialLens):
     model = "fov"
     parameters = (Parameter("omega", low=0.0, high=3.0, typical=(0.3, 1.2), starts=(0.5, 0.9)),)
     special_cases = ("pinhole",)
+    #: Toward the backward axis ``g`` grows like ``1/sin θ`` and the up vector's two terms
+    #: cancel: the float32 grid path leaves rays beyond 150° to the float64 kernel.
+    _f32_max_angle = math.radians(150)
 
     width: int
     height: int
