@@ -19,12 +19,10 @@ from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ._base import Array, BoolArray, FloatArray
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
 from ._lens import (
-    F32_EDGE,
     RadialLens,
     near_zenith,
     ratio,
@@ -43,10 +41,6 @@ _NEWTON = 8
 #: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
 _TABLE_MIN = 4096
 _TABLE_NODES = 512
-#: The float32 grid path uses the table alone where its relative error is below this ...
-_TABLE_F32_ERROR = 1e-8
-#: ... up to this fraction of the limit radius (the grid path leaves the rest).
-_GRID_TRUSTED = 1.0 - F32_EDGE
 #: Pixels per block of the grid field of the 2-D inversion.
 _GRID_BLOCK = 1 << 14
 #: Iterations of the 2-D inversion at most (Newton, then steps in a trust region).
@@ -54,8 +48,6 @@ _PLANAR_ITERATIONS = 60
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
-#: A table of cubic pieces: nodes per unit radius and the coefficients of each interval.
-_Table = tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]
 #: Relative residual of a converged inversion (rounding level of ``u P(u²)``).
 _TOLERANCE = 64 * _EPS
 
@@ -152,7 +144,7 @@ class DistortionLens(RadialLens):
         return float(u * p[0])
 
     @functools.cached_property
-    def _inverse_table(self) -> _Table | None:
+    def _inverse_table(self) -> tuple[float, Array, Array, Array, Array] | None:
         """Cubic Hermite pieces of ``u(r)`` over the image's radii: Newton's first guess.
 
         ``u`` and ``du/dr = 1/(P + 2u²P')`` at ``_TABLE_NODES + 1`` radii, exact (the
@@ -346,9 +338,9 @@ class DistortionLens(RadialLens):
     def _first_guess(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
         """Undistorted points from the radial inverse of the distorted radius.
 
-        (From the table of the inverse alone for large arrays.) When the tangential and
-        prism terms act on the radial image, fixed-point steps
-        undo them first.
+        (For large arrays from the table of the inverse alone: Newton refines the point.)
+        When the tangential and prism terms act on the radial image, fixed-point steps undo
+        them first.
         """
         if self._terms.after_radial:  # y = m_d − (T + S)(y): a contraction, |∂(T+S)| ≪ 1
             bx, by = x, y
@@ -451,55 +443,8 @@ class DistortionLens(RadialLens):
         q = x_over_sin(theta, s)
         return p * q, 2.0 * dp * q * q + p * sin_minus_x_cos(theta, s, c)
 
-    @functools.cached_property
-    def _inverse_table_f32(
-        self,
-    ) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray] | None:
-        """``_inverse_table`` in float32, where its interpolation error is below float32's.
-
-        None unless the cubic's largest relative error at the intervals' midpoints (against
-        the bracketed solver) is below ``_TABLE_F32_ERROR`` up to the largest pixel radius
-        that is not left to the generic kernel.
-        """
-        table = self._inverse_table
-        if table is None:
-            return None
-        scale, *pieces = table
-        top = min(pieces[0].shape[0] / scale, _GRID_TRUSTED * self._edge_radius)
-        mid = (np.arange(_TABLE_NODES) + 0.5) / scale
-        mid = mid[mid <= top]
-        with np.errstate(all="ignore"):
-            exact, *_ = self._radial_safeguarded(mid, mid)
-            error = np.abs(_hermite(table, mid) - exact) / np.maximum(exact, 1e-300)
-        if not (error.max(initial=0.0) < _TABLE_F32_ERROR):
-            return None
-        c0, c1, c2, c3 = (c.astype(np.float32) for c in pieces)
-        return scale, c0, c1, c2, c3
-
-    def _grid_lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
-        """float32: ``u`` from the table (accurate to far below ε₃₂), the lift from it.
-
-        A pixel is valid when ``r`` is below the radial part's largest radius (the grid
-        path leaves the pixels near it to the generic kernel, which decides in float64).
-        """
-        table = self._inverse_table_f32 if r.dtype == np.float32 else None
-        if table is None:
-            if r.dtype == np.float64:
-                return self._lift(r)
-            c, g, h, ok = self._lift(r.astype(np.float64))
-            return c.astype(r.dtype), g.astype(r.dtype), h.astype(r.dtype), ok
-        u = _hermite(table, r)
-        p, dp = self._radial(u * u)
-        return self._lift_from(u, p, dp, r < self._radial_image)
-
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         u, p, dp, ok = self._radial_inverse(r)
-        return self._lift_from(u, p, dp, ok)
-
-    def _lift_from(
-        self, u: Array, p: Array, dp: Array, ok: BoolArray
-    ) -> tuple[Array, Array, Array, BoolArray]:
-        """``cos θ``, ``g``, ``h`` and validity from the undistorted radius and ``P, P'``."""
         if not self.equidistant:
             ic2 = u * u
             ic2 += 1.0
@@ -549,9 +494,7 @@ class DistortionLens(RadialLens):
         px, py = self.fx * (j11 * dx + j12 * dy), self.fy * (j21 * dx + j22 * dy)
         return px.reshape(shape), py.reshape(shape)
 
-    def _fill_grid(
-        self, up: FloatArray, latitude: FloatArray, valid: BoolArray
-    ) -> bool | NDArray[np.intp]:
+    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
         """The radial closed form, or the 2-D inversion with its Jacobian reused.
 
         With tangential or prism terms: per pixel the undistorted point and ``∂D/∂m``
@@ -602,7 +545,7 @@ def _masked(rx: Array, ry: Array, rz: Array) -> Callable[[BoolArray], tuple[Arra
     return rays
 
 
-def _hermite(table: _Table, r: Array) -> Array:
+def _hermite(table: tuple[float, Array, Array, Array, Array], r: Array) -> Array:
     """The table's cubic at radii ``r`` (clamped to its range)."""
     scale, c0, c1, c2, c3 = table
     t = r * scale

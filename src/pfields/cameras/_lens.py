@@ -24,16 +24,16 @@ field (``_fill_grid``): with ``d = a·s`` and ``λ = d + h (az − d cos θ) / g
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..conventions import ZENITH_TOLERANCE
 from ._base import Array, BoolArray, FloatArray
-from ._grid import NO_PIXELS, row_blocks, working_dtype
+from ._grid import row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
 from .rotation import wrap_angle
 
@@ -52,16 +52,14 @@ __all__ = [
 #: Within this angle (radians) of the zenith the grid field takes the cross-product latitude.
 _NEAR_ZENITH = 1e-3
 #: float32 grid path: pixels within this angle (rad) of the zenith or nadir, and those
-#: within this relative distance of the model's limit radius, go to the generic kernel.
+#: within this relative distance of the model's limit radius, are computed in float64.
 _F32_POLE = 0.2
-F32_EDGE = 0.01
+_F32_EDGE = 0.01
 #: ... and beyond the limit radius within this relative distance (where float32's ``r²``
 #: might decide validity otherwise than float64's).
 _F32_OUTSIDE = 1e-4
-#: Below this angle the small-angle series replace the direct formulas (radians); in
-#: float32 (whose direct formula cancels to ε₃₂/x²) below ``_SERIES_BELOW_F32``.
+#: Below this angle the small-angle series replace the direct formulas (radians).
 _SERIES_BELOW = 0.1
-_SERIES_BELOW_F32 = 0.5
 #: Taylor coefficients of ``(sin x − x cos x) / sin³ x`` in ``x²`` (through ``x¹²``).
 _SIN_MINUS_X_COS = (1 / 3, 2 / 15, 2 / 63, 4 / 675, 2 / 2079, 2764 / 19348875, 4 / 200475)
 #: Flips and the counter-clockwise quarter turn as maps of the normalised image plane.
@@ -90,7 +88,7 @@ def vectors(*arrays: Array) -> tuple[tuple[int, ...], tuple[Array, ...]]:
 
 def ratio(num: Array, den: Array, limit: Array | float) -> Array:
     """``num / den``, and ``limit`` where ``den == 0`` (a removable 0/0)."""
-    out = np.empty(np.broadcast(num, den).shape, dtype=np.result_type(num, den))
+    out = np.empty(np.broadcast(num, den).shape)
     out[...] = limit
     np.divide(num, den, out=out, where=den != 0)
     return out
@@ -108,7 +106,7 @@ def sin_minus_x_cos(x: Array, s: Array, c: Array) -> Array:
     """
     with np.errstate(all="ignore"):
         out = (s - x * c) / (s * s * s)
-    small = x < (_SERIES_BELOW if x.dtype == np.float64 else _SERIES_BELOW_F32)
+    small = x < _SERIES_BELOW
     if small.any():
         out[small] = series(x[small] ** 2, _SIN_MINUS_X_COS)
     return out
@@ -120,20 +118,6 @@ def sin_cos(x: Array) -> tuple[Array, Array]:
     t2 = t * t
     inv = 1.0 / (1.0 + t2)
     return 2.0 * t * inv, (1.0 - t2) * inv
-
-
-def _grid_rays(
-    mx: Array, my: Array, inv: Array, c: Array
-) -> Callable[[BoolArray], tuple[Array, Array, Array]]:
-    """The rays ``(m/g, cos θ)`` of the masked pixels of a block of rows."""
-
-    def rays(mask: BoolArray) -> tuple[Array, Array, Array]:
-        k = inv[mask]
-        xs = np.broadcast_to(mx, c.shape)[mask] * k
-        ys = np.broadcast_to(my[:, None], c.shape)[mask] * k
-        return xs, ys, c[mask]
-
-    return rays
 
 
 def near_zenith(
@@ -257,9 +241,12 @@ class RadialLens(LensCamera):
     ``max_vfov``.
     """
 
-    #: The float32 grid path leaves the pixels of rays beyond this angle (radians) to the
-    #: float64 kernel (a model whose float32 field degrades toward its limit sets it).
+    #: The float32 grid path computes the pixels of rays beyond this angle (radians) in
+    #: float64 (a model whose float32 field degrades toward its limit sets it).
     _f32_max_angle: ClassVar[float] = math.inf
+    #: ``_lift`` is a closed form that keeps float32 accurate (to a few ε₃₂) up to
+    #: ``_f32_radius``: the float32 grid path runs it in float32 instead of a table.
+    _f32_closed_form: ClassVar[bool] = False
 
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         """``g`` of the unit rays with ``sin θ = s ≥ 0``, ``cos θ = c``, and their validity."""
@@ -316,10 +303,10 @@ class RadialLens(LensCamera):
     def _f32_radius(self) -> float:
         """Largest radius the float32 grid path computes itself (inf: every pixel).
 
-        ``1 − F32_EDGE`` of the limit radius, and at most the image radius of rays at
+        ``1 − _F32_EDGE`` of the limit radius, and at most the image radius of rays at
         ``_f32_max_angle``.
         """
-        out = (1.0 - F32_EDGE) * self._edge_radius
+        out = (1.0 - _F32_EDGE) * self._edge_radius
         angle = self._f32_max_angle
         if angle < self.max_angle:
             s, c = np.array([math.sin(angle)]), np.array([math.cos(angle)])
@@ -327,44 +314,86 @@ class RadialLens(LensCamera):
             out = min(out, float(g[0] * s[0]))
         return out
 
-    def _grid_lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
-        """``_lift`` for the grid path, in the dtype of ``r`` (float32 or float64).
-
-        The float32 path trusts its validity only away from the model's limit (the pixels
-        near ``_edge_radius`` go to the generic kernel); a model whose ``_lift`` decides
-        validity by a float64 criterion overrides this.
-        """
-        return self._lift(r)
-
-    def _fill_grid(
-        self, up: FloatArray, latitude: FloatArray, valid: BoolArray
-    ) -> bool | NDArray[np.intp]:
-        """The field of every pixel from ``_grid_lift`` and the radial closed form.
+    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+        """The field of every pixel from the lift and the radial closed form.
 
         Per pixel: ``r² = |m|²`` from a per-column and a per-row term, the lift
         ``(cos θ, g, h)`` of ``r``, ``d = a·s = (a_xy·m)/g + az cos θ``, the latitude
         ``asin d`` and the up vector ``(fx (g ax − λ mx), fy (g ay − λ my))`` with
-        ``λ = d + h (az − d cos θ)/g``.
+        ``λ = d + h (az − d cos θ)/g`` (``_radial_field``).
 
-        float64: computed in float64; within 1e-3 rad of the zenith or nadir the latitude
-        is ``atan2(d, ‖s × a‖)`` instead (the precise form there), as on the pointwise
-        route. float32 (pixel aspect ≤ ``MAX_ASPECT``): computed in float32, every term a
-        few ε of float32 relative to its size; left to the generic float64 kernel are the
-        pixels within ``_F32_POLE`` rad of the zenith or nadir (``asin`` amplifies the
+        float64: computed in float64 by ``_radial_field``. float32 (pixel aspect ≤
+        ``MAX_ASPECT``): computed in float32 from the lift's table (``_lift_table``:
+        linear in ``r²``, within ``_LIFT_ERROR`` of the float64 lift), every term a few ε
+        of float32 relative to its size; recomputed in float64 by ``_radial_field`` are
+        the pixels within ``_F32_POLE`` rad of the zenith or nadir (``asin`` amplifies the
         error of ``d`` by ``1/cos φ``, and the up vector's terms cancel there) and those
-        with ``r`` from ``_f32_radius`` (``1 − F32_EDGE`` of the model's limit
+        with ``r`` from ``_f32_radius`` (``1 − _F32_EDGE`` of the model's limit
         ``_edge_radius``, where the lift is ill-conditioned at a fold; for the FOV model
-        rays beyond ``_f32_max_angle``) to ``1 + _F32_OUTSIDE`` of the limit (only float64
-        decides validity there).
-        The float32 field is then within 1e-5 rad of the float64 one (up and latitude;
-        ``tests/cameras/test_grid.py`` checks it over random lenses, the zenith in view).
+        rays beyond ``_f32_max_angle``; or where the table is not trusted) to
+        ``1 + _F32_OUTSIDE`` of the limit (only float64 decides validity there; beyond it
+        every pixel is invalid). The float32 field is then within 1e-5 rad of the float64
+        one and has the same validity (``tests/cameras/test_grid.py`` checks it over
+        random lenses, the zenith and the limit in view).
         """
         h_, w = self.height, self.width
-        dt = working_dtype(up.dtype, self.fx, self.fy)
-        single = dt == np.float32
-        ax, ay, az = (float(v) for v in self.up_direction)
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
         my = (np.arange(h_, dtype=np.float64) + 0.5 - self.cy) / self.fy
+        with np.errstate(all="ignore"):
+            if working_dtype(up.dtype, self.fx, self.fy) == np.float32:
+                self._fill_float32(mx, my, up, latitude, valid)
+            else:
+                for i0, i1 in row_blocks(h_, w):
+                    ux, uy, lat, ok = self._radial_field(mx[None, :], my[i0:i1, None])
+                    up[i0:i1, :, 0] = ux
+                    up[i0:i1, :, 1] = uy
+                    latitude[i0:i1] = lat
+                    valid[i0:i1] = ok
+        invalid = ~valid
+        np.copyto(up, np.nan, where=invalid[..., None])
+        np.copyto(latitude, np.nan, where=invalid)
+        return True
+
+    def _radial_field(self, mx: Array, my: Array) -> tuple[Array, Array, Array, BoolArray]:
+        """Unit up vector, latitude and validity at normalised points (float64).
+
+        ``mx`` and ``my`` broadcast (a row and a column of a block, or flat points).
+        Within 1e-3 rad of the zenith or nadir the latitude is ``atan2(d, ‖s × a‖)``
+        instead (the precise form there), as on the pointwise route.
+        """
+        ax, ay, az = (float(v) for v in self.up_direction)
+        c, g, hh, ok = self._lift(np.sqrt(mx * mx + my * my))
+        inv = 1.0 / g
+        d = (ax * mx + ay * my) * inv
+        d += az * c
+        lat = np.arcsin(d)
+        lam = az - d * c
+        lam *= hh
+        lam *= inv
+        lam += d
+        ux = (self.fx * ax) * g - lam * (self.fx * mx)
+        uy = (self.fy * ay) * g - lam * (self.fy * my)
+        norm = np.sqrt(ux * ux + uy * uy)
+        ok &= (norm > 0) & (norm < np.inf)
+        ux /= norm
+        uy /= norm
+
+        def rays(mask: BoolArray) -> tuple[Array, Array, Array]:
+            k = inv[mask]
+            xs = np.broadcast_to(mx, c.shape)[mask] * k
+            ys = np.broadcast_to(my, c.shape)[mask] * k
+            return xs, ys, c[mask]
+
+        near_zenith(d, lat, ok, (ax, ay, az), rays)
+        return ux, uy, lat, ok
+
+    def _fill_float32(
+        self, mx: Array, my: Array, up: FloatArray, latitude: FloatArray, valid: BoolArray
+    ) -> None:
+        """The float32 grid path (``_fill_grid``)."""
+        h_, w = self.height, self.width
+        dt = np.float32
+        ax, ay, az = (float(v) for v in self.up_direction)
 
         def col(v: Array) -> FloatArray:
             return v.astype(dt)[None, :]
@@ -376,54 +405,118 @@ class RadialLens(LensCamera):
         axmx, aymy = col(ax * mx), row(ay * my)
         fmx, fmy = col(self.fx * mx), row(self.fy * my)
         fxax, fyay = self.fx * ax, self.fy * ay
-        left: list[NDArray[np.intp]] = []
-        if single:
-            edge = self._edge_radius
-            band_lo = self._f32_radius**2
-            band_hi = ((1.0 + _F32_OUTSIDE) * edge) ** 2
-            pole = math.cos(_F32_POLE) ** 2
-            check_band = float((mx * mx).max() + (my * my).max()) > band_lo
-        with np.errstate(all="ignore"):
-            for i0, i1 in row_blocks(h_, w):
-                r2 = mx2 + my2[i0:i1]
-                if single and check_band:
-                    band = (r2 > band_lo) & (r2 < band_hi)
-                    if band.any():
-                        left.append(np.flatnonzero(band) + i0 * w)
-                r = np.sqrt(r2)
-                c, g, hh, ok = self._grid_lift(r)
-                inv = 1.0 / g
-                d = axmx + aymy[i0:i1]
-                d *= inv
-                d += az * c
-                lat = latitude[i0:i1]
-                np.arcsin(d, out=lat)
-                lam = az - d * c
-                lam *= hh
-                lam *= inv
-                lam += d
-                ux = fxax * g
-                ux -= lam * fmx
-                uy = fyay * g
-                uy -= lam * fmy[i0:i1]
-                norm = ux * ux
-                norm += uy * uy
-                np.sqrt(norm, out=norm)
-                ok &= (norm > 0) & (norm < np.inf)
-                np.divide(ux, norm, out=up[i0:i1, :, 0])
-                np.divide(uy, norm, out=up[i0:i1, :, 1])
-                if single:
-                    d *= d
-                    near = ~(d < pole)
-                    near &= ok
-                    if near.any():
-                        left.append(np.flatnonzero(near) + i0 * w)
-                else:
-                    rays = _grid_rays(mx, my[i0:i1], inv, c)
-                    near_zenith(d, lat, ok, (ax, ay, az), rays)
-                valid[i0:i1] = ok
-        invalid = ~valid
-        if invalid.any():
-            up[invalid] = np.nan
-            latitude[invalid] = np.nan
-        return np.concatenate(left) if left else NO_PIXELS
+        r2_image = float((mx * mx).max() + (my * my).max())
+        top = min(r2_image, self._f32_radius**2)
+        table = None if self._f32_closed_form else _lift_table(self, top)
+        trusted = top if table is None else table[1]
+        clamp = float(_LIFT_NODES) if r2_image > top else None
+        beyond = ((1.0 + _F32_OUTSIDE) * self._edge_radius) ** 2
+        row_r2 = my * my + (mx * mx).max()
+        cos_pole = math.cos(_F32_POLE)
+        flat_up = up.reshape(-1, 2)
+        flat_latitude, flat_valid = latitude.reshape(-1), valid.reshape(-1)
+        for i0, i1 in row_blocks(h_, w):
+            r2 = mx2 + my2[i0:i1]
+            c: FloatArray
+            g: FloatArray
+            hh: FloatArray
+            if table is None:
+                c, g, hh, _ = self._lift(np.sqrt(r2))
+            else:
+                c, g, hh = _from_table(table, r2, clamp)
+            inv = 1.0 / g
+            d = axmx + aymy[i0:i1]
+            d *= inv
+            d += az * c
+            lat = latitude[i0:i1]
+            np.arcsin(d, out=lat)
+            lam = az - d * c
+            lam *= hh
+            lam *= inv
+            lam += d
+            ux = fxax * g
+            ux -= lam * fmx
+            uy = fyay * g
+            uy -= lam * fmy[i0:i1]
+            norm = ux * ux
+            norm += uy * uy
+            np.sqrt(norm, out=norm)
+            np.divide(ux, norm, out=up[i0:i1, :, 0])
+            np.divide(uy, norm, out=up[i0:i1, :, 1])
+            ok = valid[i0:i1]
+            np.greater(norm, 0, out=ok)
+            ok &= norm < np.inf
+            redo = np.abs(d) >= cos_pole
+            if row_r2[i0:i1].max() >= trusted:  # beyond the trusted range: float64, or invalid
+                inside = r2 < trusted
+                redo &= inside
+                redo |= ~inside & (r2 < beyond)
+                ok &= inside
+            if redo.any():
+                k = np.flatnonzero(redo)
+                ii, jj = np.divmod(k, w)
+                ux64, uy64, lat64, ok64 = self._radial_field(mx[jj], my[ii + i0])
+                k += i0 * w
+                flat_up[k, 0] = ux64
+                flat_up[k, 1] = uy64
+                flat_latitude[k] = lat64
+                flat_valid[k] = ok64
+
+
+def _from_table(
+    table: _LiftTable, r2: FloatArray, clamp: float | None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``cos θ``, ``g`` and ``h`` at ``r²`` from the table (float32)."""
+    scale, _, (c0, c1, g0, g1, h0, h1) = table
+    t = r2 * scale
+    jf = np.trunc(t)
+    if clamp is not None:  # pixels beyond the table (recomputed or invalid)
+        np.minimum(jf, clamp, out=jf)
+    t -= jf
+    j = jf.astype(np.intp)
+    out = []
+    for f0, f1 in ((c0, c1), (g0, g1), (h0, h1)):
+        f = f1.take(j)
+        f *= t
+        f += f0.take(j)
+        out.append(f)
+    return out[0], out[1], out[2]
+
+
+#: Intervals of the float32 grid path's table of the lift ...
+_LIFT_NODES = 1 << 16
+#: ... trusted where its error at the intervals' midpoints stays below this (absolute for
+#: ``cos θ``, relative for ``g``, relative to ``g²`` for ``h``: each well below ε₃₂).
+_LIFT_ERROR = 2e-8
+
+
+#: ``(intervals per unit r², trusted r², (c0, c1, g0, g1, h0, h1))``.
+_LiftTable = tuple[
+    float, float, tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+]
+
+
+@functools.lru_cache(maxsize=4)
+def _lift_table(camera: RadialLens, top: float) -> _LiftTable:
+    """Linear pieces of the lift ``(cos θ, g, h)`` in ``r²`` over ``[0, top]``, in float32.
+
+    Returns ``(intervals per unit r², trusted, (c0, c1, g0, g1, h0, h1))``: on interval
+    ``j`` the value is ``f0[j] + t f1[j]`` with ``t = r² · scale − j``; ``trusted`` is the
+    ``r²`` up to which every interval is valid, finite and within ``_LIFT_ERROR`` of the
+    float64 ``_lift`` at its midpoint. One spare interval past ``top`` absorbs rounding.
+    """
+    top = max(top, 1e-12)
+    step = top / _LIFT_NODES
+    nodes = np.arange(_LIFT_NODES + 2) * step
+    mid = (np.arange(_LIFT_NODES + 1) + 0.5) * step
+    with np.errstate(all="ignore"):
+        c, g, h, ok = camera._lift(np.sqrt(nodes))
+        cm, gm, hm, okm = camera._lift(np.sqrt(mid))
+        error = np.abs(0.5 * (c[:-1] + c[1:]) - cm)
+        error = np.maximum(error, np.abs(0.5 * (g[:-1] + g[1:]) - gm) / gm)
+        error = np.maximum(error, np.abs(0.5 * (h[:-1] + h[1:]) - hm) / (gm * gm))
+    good = ok[:-1] & ok[1:] & okm & (error < _LIFT_ERROR)
+    first_bad = int(np.argmin(good)) if not good.all() else _LIFT_NODES + 1
+    pieces = tuple(a.astype(np.float32) for f in (c, g, h) for a in (f[:-1], f[1:] - f[:-1]))
+    c0, c1, g0, g1, h0, h1 = pieces
+    return 1.0 / step, first_bad * step, (c0, c1, g0, g1, h0, h1)

@@ -56,6 +56,7 @@ class Division(RadialLens):
     model = "division"
     parameters = (Parameter("k1", typical=(-0.3, 0.1), starts=(0.0, -0.2, 0.1)),)
     special_cases = ("pinhole",)
+    _f32_closed_form = True
 
     width: int
     height: int

@@ -61,6 +61,7 @@ class DoubleSphere(RadialLens):
         Parameter("alpha", low=0.0, high=1.0, typical=(0.4, 0.7), starts=(0.5,)),
     )
     special_cases = ("pinhole", "unified")
+    _f32_closed_form = True
 
     width: int
     height: int

@@ -60,6 +60,7 @@ class EnhancedUnified(RadialLens):
         Parameter("beta", low=0.0, default=1.0, typical=(0.7, 1.5), starts=(1.0,)),
     )
     special_cases = ("pinhole",)
+    _f32_closed_form = True
 
     width: int
     height: int

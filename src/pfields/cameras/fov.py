@@ -17,8 +17,6 @@ __all__ = ["FieldOfView"]
 
 #: Below this ``|x|`` the series of ``(atan x / x − 1/(1 + x²))/x²`` replaces the formula.
 _SERIES_BELOW = 0.05
-#: The same in float32 (the formula cancels to ε₃₂/x²; the series' error is ~x¹⁴ there).
-_SERIES_BELOW_F32 = 0.3
 #: Its Taylor coefficients in ``x²`` (through ``x¹²``).
 _E_SERIES = (2 / 3, -4 / 5, 6 / 7, -8 / 9, 10 / 11, -12 / 13, 14 / 15)
 
@@ -67,7 +65,7 @@ class FieldOfView(RadialLens):
     parameters = (Parameter("omega", low=0.0, high=3.0, typical=(0.3, 1.2), starts=(0.5, 0.9)),)
     special_cases = ("pinhole",)
     #: Toward the backward axis ``g`` grows like ``1/sin θ`` and the up vector's two terms
-    #: cancel: the float32 grid path leaves rays beyond 150° to the float64 kernel.
+    #: cancel: the float32 grid path computes rays beyond 150° in float64.
     _f32_max_angle = math.radians(150)
 
     width: int
@@ -113,7 +111,7 @@ class FieldOfView(RadialLens):
             x = t * s / c
             x2 = x * x
             e = (np.arctan(x) / x - 1.0 / (1.0 + x2)) / x2
-            small = np.abs(x) < _series_below(x)
+            small = np.abs(x) < _SERIES_BELOW
             if small.any():
                 e[small] = series(x2[small], _E_SERIES)
             h = (t / w) / (c * c) * (1.0 / (1.0 + x2) - t * t * e)
@@ -145,13 +143,8 @@ class FieldOfView(RadialLens):
         inv1 = 1.0 / (1.0 + x2)
         with np.errstate(all="ignore"):
             e = ((2.0 * half) / x - inv1) / x2
-        small = np.abs(x) < _series_below(x)
+        small = np.abs(x) < _SERIES_BELOW
         if small.any():
             e[small] = series(x2[small], _E_SERIES)
         h = (inv1 - t * t * e) * ((t / w) / (c * c))
         return c, g, h, valid
-
-
-def _series_below(x: Array) -> float:
-    """Where the series replaces the formula, for the dtype of ``x``."""
-    return _SERIES_BELOW if x.dtype == np.float64 else _SERIES_BELOW_F32
