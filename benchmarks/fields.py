@@ -12,6 +12,8 @@ The lens models (every distortion model of ``docs/cameras.md``) run in float32.
 models' closed form in float32).
 ``--case NAME --repeat 1 [--size 320x240]``: run one case only (e.g. under
 ``valgrind --tool=callgrind``, whose instruction counts do not depend on the load).
+``--lenses``: the lens models' table of ``docs/cameras.md``: CPU milliseconds (best of
+``--repeat`` rounds taking turns) at 640×480 and 1920×1080 in float32 beside the pinhole.
 ``--instructions``: every 1080p float32 case at 320×240 under callgrind, the instructions per
 field and their ratio to the pinhole's (slow: a few minutes).
 """
@@ -191,6 +193,43 @@ def sizes() -> None:
     )
 
 
+def lens_table(repeat: int) -> None:
+    """CPU ms (best of ``repeat`` rounds taking turns) of every lens model in float32."""
+    sizes = [(640, 480), (1920, 1080)]
+    every = {
+        size: {
+            "pinhole": cameras(*size)["pinhole"],
+            **lenses(*size),
+            "unified": cameras(*size)["unified"],
+        }
+        for size in sizes
+    }
+    best: dict[tuple[tuple[int, int], str], float] = {}
+    for size, cams in every.items():
+        for name, cam in cams.items():
+            pf.perspective_field(cam, dtype=np.float32)
+            best[size, name] = math.inf
+    for _ in range(repeat):
+        for size, cams in every.items():
+            for name, cam in cams.items():
+                start = time.process_time()
+                pf.perspective_field(cam, dtype=np.float32)
+                best[size, name] = min(best[size, name], time.process_time() - start)
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    print(f"Machine: {machine()}; pfields {pf.__version__}")
+    print(f"CPU ms, best of {repeat} rounds taking turns, float32; uptime: {load}\n")
+    big = sizes[-1]
+    rows = [
+        [
+            name,
+            *(f"{1e3 * best[size, name]:.1f}" for size in sizes),
+            f"{best[big, name] / best[big, 'pinhole']:.2f}",
+        ]
+        for name in every[big]
+    ]
+    print(table(["model", "640×480 ms", "1920×1080 ms", "× pinhole at 1080p"], rows))
+
+
 def _callgrind(case: str, repeat: int) -> int:
     """Instructions of ``repeat`` calls of ``case`` at 320×240 (with start-up and warm-up)."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -236,6 +275,7 @@ if __name__ == "__main__":
     parser.add_argument("--case", help="run only this case (for callgrind)")
     parser.add_argument("--size", default=f"{WIDTH}x{HEIGHT}", help="WxH of --case")
     parser.add_argument("--instructions", action="store_true", help="callgrind counts")
+    parser.add_argument("--lenses", action="store_true", help="the lens models' CPU table")
     args = parser.parse_args()
     if args.case:
         w, h = (int(v) for v in args.size.split("x"))
@@ -244,6 +284,8 @@ if __name__ == "__main__":
             function()
     elif args.instructions:
         instructions()
+    elif args.lenses:
+        lens_table(args.repeat)
     elif args.sizes:
         sizes()
     else:

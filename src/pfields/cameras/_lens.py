@@ -496,7 +496,7 @@ _LiftTable = tuple[
 ]
 
 
-@functools.lru_cache(maxsize=4)
+@functools.lru_cache(maxsize=8)  # 1.5 MiB each
 def _lift_table(camera: RadialLens, top: float) -> _LiftTable:
     """Linear pieces of the lift ``(cos θ, g, h)`` in ``r²`` over ``[0, top]``, in float32.
 
