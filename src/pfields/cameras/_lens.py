@@ -323,9 +323,10 @@ class RadialLens(LensCamera):
         ``λ = d + h (az − d cos θ)/g`` (``_radial_field``).
 
         float64: computed in float64 by ``_radial_field``. float32 (pixel aspect ≤
-        ``MAX_ASPECT``): computed in float32 from the lift's table (``_lift_table``:
-        linear in ``r²``, within ``_LIFT_ERROR`` of the float64 lift), every term a few ε
-        of float32 relative to its size; recomputed in float64 by ``_radial_field`` are
+        ``MAX_ASPECT``): computed in float32 with the model's closed-form lift run in
+        float32 (``_f32_closed_form``) or the lift's table (``_lift_table``: linear in
+        ``r²``, within ``_LIFT_ERROR`` of the float64 lift), every term a few ε of float32
+        relative to its size; recomputed in float64 by ``_radial_field`` are
         the pixels within ``_F32_POLE`` rad of the zenith or nadir (``asin`` amplifies the
         error of ``d`` by ``1/cos φ``, and the up vector's terms cancel there) and those
         with ``r`` from ``_f32_radius`` (``1 − _F32_EDGE`` of the model's limit
@@ -407,7 +408,9 @@ class RadialLens(LensCamera):
         fxax, fyay = self.fx * ax, self.fy * ay
         r2_image = float((mx * mx).max() + (my * my).max())
         top = min(r2_image, self._f32_radius**2)
-        table = None if self._f32_closed_form else _lift_table(self, top)
+        # (the lift does not depend on the orientation: one table for every roll and pitch)
+        level = self.replace(roll=0.0, pitch=0.0)
+        table = None if self._f32_closed_form else _lift_table(level, top)
         trusted = top if table is None else table[1]
         clamp = float(_LIFT_NODES) if r2_image > top else None
         beyond = ((1.0 + _F32_OUTSIDE) * self._edge_radius) ** 2
