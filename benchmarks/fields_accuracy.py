@@ -3,7 +3,9 @@
 Random cameras of every model with a grid fast path (wider than the tests draw them:
 fields of view up to 0.99 of the model's limit, the unified model's ξ up to 3, the zenith
 and the nadir in view, principal points off the image, pixel aspect ratios up to 16,
-equirectangular focal lengths chosen independently, strong homographies), each
+equirectangular focal lengths chosen independently, strong homographies; the radial lens
+models with their typical parameters and images from 0.3 to 1.3 times their limit
+radius), each
 computed by ``perspective_field`` in float64 and float32 and by ``perspective_at`` (the
 generic float64 kernel). Prints the worst up-vector angle and latitude difference per
 model and dtype, and whether any validity mask differed.
@@ -20,6 +22,9 @@ import numpy as np
 
 import pfields as pf
 from pfields.testing.assertions import _up_angle
+
+#: The radial lens models (their float32 grid path computes in float32).
+RADIAL_LENSES = ("brown_conrady", "kannala_brandt", "fov", "division", "eucm", "double_sphere")
 
 
 def random_camera(model: str, rng: np.random.Generator) -> pf.Camera | None:
@@ -65,6 +70,27 @@ def _random_camera(model: str, rng: np.random.Generator) -> pf.Camera | None:
             roll=roll,
             pitch=pitch,
         )
+    if model in RADIAL_LENSES:
+        cls = pf.cameras.MODELS[model]
+        values = {
+            p.name: rng.uniform(*p.typical)
+            for p in cls.parameters
+            if model != "brown_conrady" or p.name in ("k1", "k2")
+        }
+        cam = cls(
+            w,
+            h,
+            1.0,
+            1.0,
+            w * rng.uniform(0.2, 0.8),
+            h * rng.uniform(0.2, 0.8),
+            roll=roll,
+            pitch=pitch,
+            **values,
+        )
+        edge = cam._edge_radius if math.isfinite(cam._edge_radius) else 2.0
+        f = 0.5 * math.hypot(w, h) / (edge * rng.uniform(0.3, 1.3))
+        return cam.replace(fx=f, fy=f)
     if model == "pinhole":
         cx, cy = w * rng.uniform(-0.5, 1.5), h * rng.uniform(-0.5, 1.5)
         return pf.Pinhole.from_fov(
@@ -81,7 +107,7 @@ def main(count: int, seed: int) -> None:
     print(f"{count} random cameras per model, seed {seed}\n")
     print("| model | float64 up / latitude (rad) | float32 up / latitude (rad) | masks differ |")
     print("|---|---|---|---:|")
-    for model in ("pinhole", "warped pinhole", "unified", "equirectangular"):
+    for model in ("pinhole", "warped pinhole", "unified", "equirectangular", *RADIAL_LENSES):
         worst = {np.float64: [0.0, 0.0], np.float32: [0.0, 0.0]}
         differ = 0
         for _ in range(count):

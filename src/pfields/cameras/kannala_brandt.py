@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from ._distortion import Distortion
 from ._distortion_lens import DistortionLens
@@ -60,6 +61,9 @@ class KannalaBrandt(DistortionLens):
         Parameter("k4", typical=(-1e-3, 1e-3), estimated=False),
     )
     equidistant = True
+    #: Toward the backward axis ``g = θ_d/sin θ`` grows like ``1/sin θ`` and the up
+    #: vector's two terms cancel: the float32 grid path computes rays beyond 150° in float64.
+    _f32_max_angle = math.radians(150)
 
     width: int
     height: int
