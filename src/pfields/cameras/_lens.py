@@ -408,9 +408,9 @@ class RadialLens(LensCamera):
         fxax, fyay = self.fx * ax, self.fy * ay
         r2_image = float((mx * mx).max() + (my * my).max())
         top = min(r2_image, self._f32_radius**2)
-        # (the lift does not depend on the orientation: one table for every roll and pitch)
-        level = self.replace(roll=0.0, pitch=0.0)
-        table = None if self._f32_closed_form else _lift_table(level, top)
+        table = None
+        if not self._f32_closed_form:  # one table for every orientation (the lift has none)
+            table = _lift_table(self.replace(roll=0.0, pitch=0.0), top)
         trusted = top if table is None else table[1]
         clamp = float(_LIFT_NODES) if r2_image > top else None
         beyond = ((1.0 + _F32_OUTSIDE) * self._edge_radius) ** 2
