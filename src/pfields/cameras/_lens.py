@@ -328,7 +328,8 @@ class RadialLens(LensCamera):
         ``r²``, within ``_LIFT_ERROR`` of the float64 lift), every term a few ε of float32
         relative to its size; recomputed in float64 by ``_radial_field`` are
         the pixels within ``_F32_POLE`` rad of the zenith or nadir (``asin`` amplifies the
-        error of ``d`` by ``1/cos φ``, and the up vector's terms cancel there) and those
+        error of ``d`` by ``1/cos φ``, and the up vector's terms cancel there; looked for
+        only in the rows ``_rows_near_poles`` gives) and those
         with ``r`` from ``_f32_radius`` (``1 − _F32_EDGE`` of the model's limit
         ``_edge_radius``, where the lift is ill-conditioned at a fold; for the FOV model
         rays beyond ``_f32_max_angle``; or where the table is not trusted) to
@@ -388,6 +389,29 @@ class RadialLens(LensCamera):
         near_zenith(d, lat, ok, (ax, ay, az), rays)
         return ux, uy, lat, ok
 
+    def _rows_near_poles(self, angle: float) -> BoolArray:
+        """Rows that may hold pixels within ``angle`` (rad) of the zenith or the nadir.
+
+        The rows spanned (with a two-pixel margin) by the image of the circle at ``angle``
+        around each pole; every row when a point of a circle or a pole is not imaged.
+        """
+        rows = np.zeros(self.height, dtype=bool)
+        a = np.asarray(self.up_direction, dtype=np.float64)
+        e1 = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(a, e1)
+        phi = np.linspace(0.0, 2 * math.pi, 64, endpoint=False)[:, None]
+        for p in (a, -a):
+            ring = math.cos(angle) * p + math.sin(angle) * (np.cos(phi) * e1 + np.sin(phi) * e2)
+            xy, ok = self.project(np.vstack([p, ring]))
+            if not ok.all():
+                rows[:] = True
+                return rows
+            y0 = max(0, math.floor(float(xy[:, 1].min()) - 2.0))
+            y1 = min(self.height, math.ceil(float(xy[:, 1].max()) + 2.0))
+            rows[y0:y1] = True
+        return rows
+
     def _fill_float32(
         self, mx: Array, my: Array, up: FloatArray, latitude: FloatArray, valid: BoolArray
     ) -> None:
@@ -416,6 +440,7 @@ class RadialLens(LensCamera):
         beyond = ((1.0 + _F32_OUTSIDE) * self._edge_radius) ** 2
         row_r2 = my * my + (mx * mx).max()
         cos_pole = math.cos(_F32_POLE)
+        pole_rows = self._rows_near_poles(1.5 * _F32_POLE)
         flat_up = up.reshape(-1, 2)
         flat_latitude, flat_valid = latitude.reshape(-1), valid.reshape(-1)
         for i0, i1 in row_blocks(h_, w):
@@ -449,7 +474,10 @@ class RadialLens(LensCamera):
             ok = valid[i0:i1]
             np.greater(norm, 0, out=ok)
             ok &= norm < np.inf
-            redo = np.abs(d) >= cos_pole
+            if pole_rows[i0:i1].any():
+                redo = np.abs(d) >= cos_pole
+            else:
+                redo = np.zeros(r2.shape, dtype=bool)
             if row_r2[i0:i1].max() >= trusted:  # beyond the trusted range: float64, or invalid
                 inside = r2 < trusted
                 redo &= inside
