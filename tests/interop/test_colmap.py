@@ -290,10 +290,10 @@ def test_bad_input_names_the_argument():
         camera_from_colmap(3, W, H, [F, CX, CY])
     with pytest.raises(pf.InvalidTypeError, match="camera must be a pfields camera"):
         camera_to_colmap("PINHOLE")
-    with pytest.raises(pf.InvalidInputError, match="no model of a DoubleSphere"):
+    with pytest.raises(pf.InvalidTypeError, match="no model of a DoubleSphere"):
         camera_to_colmap(pf.DoubleSphere(W, H, F, F, CX, CY, xi=-0.2, alpha=0.5))
     warped = pf.Warped(pf.Pinhole(W, H, F, F, CX, CY), np.eye(3), W, H)
-    with pytest.raises(pf.InvalidInputError, match="no model of a Warped"):
+    with pytest.raises(pf.InvalidTypeError, match="no model of a Warped"):
         camera_to_colmap(warped)
     with pytest.raises(pf.InvalidInputError, match="EQUIRECTANGULAR is a panorama"):
         camera_to_colmap(pf.Equirectangular(W, H, 100.0, 100.0, 10.0, CY))

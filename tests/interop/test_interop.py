@@ -236,13 +236,13 @@ def test_geocalib_fields_agree_with_theirs():
 
 
 def test_geocalib_bad_input():
-    with pytest.raises(pf.InvalidInputError, match="only GeoCalib's pinhole"):
+    with pytest.raises(pf.InvalidInputError, match="GeoCalib's pinhole does not use k1"):
         geocalib.camera_from_vector([64, 48, 50, 50, 32, 24, 0.1, 0])
-    with pytest.raises(pf.InvalidInputError, match=r"shape \(6,\) or \(8,\)"):
+    with pytest.raises(pf.InvalidInputError, match=r"shape \(6,\), \(7,\) or \(8,\)"):
         geocalib.camera_from_vector([64, 48, 50, 50, 32])
     with pytest.raises(pf.InvalidInputError, match="whole pixels"):
         geocalib.camera_from_vector([64.5, 48, 50, 50, 32, 24])
-    with pytest.raises(pf.InvalidTypeError, match="must be a Pinhole"):
+    with pytest.raises(pf.InvalidTypeError, match="GeoCalib has no model of a Equirectangular"):
         geocalib.vector_from_camera(pf.Equirectangular.panorama(8, 4))
     with pytest.raises(pf.InvalidInputError, match="non-zero 3-vector"):
         geocalib.roll_pitch_from_gravity([0, 0, 0])
@@ -402,13 +402,13 @@ def test_interop_does_not_import_the_tools():
 
     code = (
         "import sys\n"
-        "for name in ('py360convert', 'geocalib', 'perspective2d', 'torch'):\n"
+        "for name in ('py360convert', 'geocalib', 'perspective2d', 'torch', 'pycolmap'):\n"
         "    sys.modules[name] = None\n"
         "import pfields.interop as i\n"
         "print(sorted(i.__all__))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == (
-        "['files', 'geocalib', 'load_any_camera', 'load_any_field', 'opencv', 'perspective2d', "
-        "'py360convert']"
+        "['colmap', 'files', 'geocalib', 'load_any_camera', 'load_any_field', 'opencv', "
+        "'perspective2d', 'py360convert']"
     )

@@ -177,7 +177,7 @@ def test_bad_input_names_the_argument():
         camera_from_opencv(np.eye(4), None, W, H)
     with pytest.raises(pf.InvalidInputError, match="width"):
         camera_from_opencv(K, None, 0, H)
-    with pytest.raises(pf.InvalidInputError, match="no model of a FieldOfView"):
+    with pytest.raises(pf.InvalidTypeError, match="no model of a FieldOfView"):
         opencv_from_camera(pf.FieldOfView(W, H, 300.0, 300.0, 320.0, 240.0, omega=0.5))
     with pytest.raises(pf.InvalidTypeError, match="camera must be a pfields camera"):
         opencv_from_camera(K)

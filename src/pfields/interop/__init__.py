@@ -7,10 +7,13 @@ tool's units, pixel-centre convention and sign conventions checked against its s
 
 - [`pfields.interop.perspective2d`][pfields.interop.perspective2d]: the official PerspectiveFields
   code (Jin et al.);
-- [`pfields.interop.geocalib`][pfields.interop.geocalib]: GeoCalib (Veicht et al., ECCV 2024),
-  pinhole only;
+- [`pfields.interop.colmap`][pfields.interop.colmap]: every COLMAP camera model
+  (``cameras.txt``, ``pycolmap.Camera``);
+- [`pfields.interop.geocalib`][pfields.interop.geocalib]: GeoCalib (Veicht et al., ECCV 2024):
+  its pinhole, simple radial, radial and simple divisional cameras;
 - [`pfields.interop.py360convert`][pfields.interop.py360convert]: ``py360convert.e2p`` arguments;
-- [`pfields.interop.opencv`][pfields.interop.opencv]: a 3×3 OpenCV intrinsic matrix ``K``;
+- [`pfields.interop.opencv`][pfields.interop.opencv]: OpenCV's ``K`` with ``distCoeffs`` or
+  ``cv2.fisheye``'s ``D``;
 - [`pfields.interop.files`][pfields.interop.files]: field files as the ecosystem writes them
   (plain ``np.savez``, the official network's output keys, ``torch.save`` dicts) and camera
   JSON files: [`load_any_field`][pfields.interop.files.load_any_field],
@@ -22,10 +25,11 @@ None of them imports the tool it converts for (``files`` imports PyTorch only to
 
 from __future__ import annotations
 
-from . import files, geocalib, opencv, perspective2d, py360convert
+from . import colmap, files, geocalib, opencv, perspective2d, py360convert
 from .files import load_any_camera, load_any_field
 
 __all__ = [
+    "colmap",
     "files",
     "geocalib",
     "load_any_camera",

@@ -255,11 +255,12 @@ def camera_to_colmap(camera: Camera) -> ColmapCamera:
     Raises
     ------
     InvalidInputError
-        For a camera that no COLMAP model represents (a double sphere, a
-        [`Warped`][pfields.Warped] camera, a Brown–Conrady camera with thin-prism terms,
-        ...): the message names the parameters COLMAP has no place for.
+        For a camera of a COLMAP-representable class with parameters COLMAP has no place
+        for (a Brown–Conrady camera with thin-prism terms, an equirectangular crop, ...):
+        the message names them.
     InvalidTypeError
-        For anything that is not a pfields camera.
+        For a camera of a model COLMAP does not have (a double sphere, a
+        [`Warped`][pfields.Warped] camera), or anything that is not a pfields camera.
     """
     cam = check_camera(camera)
     if isinstance(cam, UnifiedSpherical):
@@ -276,7 +277,7 @@ def camera_to_colmap(camera: Camera) -> ColmapCamera:
         )
     specs = [m for m in _TABLE if m.camera is type(cam)]
     if not specs:
-        raise InvalidInputError(
+        raise InvalidTypeError(
             f"camera: COLMAP has no model of a {type(cam).__name__} camera; it represents "
             + ", ".join(sorted({m.camera.__name__ for m in _TABLE} | {"UnifiedSpherical"}))
         )

@@ -1,12 +1,24 @@
-"""GeoCalib (``cvg/GeoCalib``) camera vectors and gravity ↔ pfields, pinhole only.
+"""GeoCalib (``cvg/GeoCalib``) camera vectors and gravity ↔ pfields.
 
 Conventions of GeoCalib (read from ``geocalib/camera.py`` and ``geocalib/gravity.py``):
 
-- a camera is the vector ``[w, h, fx, fy, cx, cy, k1, k2]`` in pixels; its pixel grid is
-  ``arange(0, w)``, i.e. **integer pixel centres**, so ``cx_pfields = cx + 0.5``;
-- ``k1, k2`` are the distortion of its ``simple_radial``/``simple_divisional`` models. This
-  module converts the pinhole only (``k1 = k2 = 0``) and refuses anything else: pfields has
-  no radial-distortion model yet;
+- a camera is the vector ``[w, h, fx, fy, cx, cy, k1, k2]`` in pixels (GeoCalib pads a
+  6- or 7-vector with zeros); its pixel grid is ``arange(0, w)``, i.e. **integer pixel
+  centres**, so ``cx_pfields = cx + 0.5``;
+- the vector does not say which model it is; GeoCalib's ``camera_models`` name them:
+
+  - ``pinhole``: no distortion (``k1, k2`` unused) → [`Pinhole`][pfields.Pinhole];
+  - ``simple_radial``: a normalised point ``p`` (``r = |p|``) is distorted to
+    ``p (1 + k1 r²)`` (``k2`` unused) → [`BrownConrady`][pfields.BrownConrady] with ``k1``;
+  - ``radial``: ``p (1 + k1 r² + k2 r⁴)`` → [`BrownConrady`][pfields.BrownConrady] with
+    ``k1, k2``;
+  - ``simple_divisional``: a distorted point ``p`` is undistorted to ``p / (1 + k1 r²)``
+    (``k2`` unused) → [`Division`][pfields.Division] with ``k1``.
+
+  GeoCalib's projections are pfields' exactly. Its undistortion of the radial models is a
+  series (``1 − k1 r²``, ``+ (3k1² − k2) r⁴``), pfields' the exact inverse; the divisional
+  model's undistortion is exact in both. A coefficient GeoCalib leaves unused must be 0
+  here (it is refused, not dropped);
 - its ``Gravity`` is a unit vector in the camera frame (x right, y down, z forward) that,
   despite the name, points **up**: ``Gravity.from_rp(roll, pitch) =
   (−sin r·cos p, −cos r·cos p, sin p)`` and latitudes are ``asin(ray · vec3d)``. This is
@@ -21,13 +33,24 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import as_float_array, check_finite
-from ..cameras import Pinhole, roll_pitch_from_up, up_direction
+from ..cameras import (
+    BrownConrady,
+    Camera,
+    Division,
+    IntrinsicCamera,
+    Pinhole,
+    check_camera,
+    roll_pitch_from_up,
+    up_direction,
+)
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError, InvalidTypeError
 
 __all__ = [
+    "GEOCALIB_MODELS",
     "camera_from_vector",
     "gravity_from_roll_pitch",
+    "model_from_camera",
     "roll_pitch_from_gravity",
     "vector_from_camera",
 ]
@@ -35,28 +58,46 @@ __all__ = [
 #: GeoCalib's pixel centres are integers: pfields coordinate minus GeoCalib coordinate.
 GEOCALIB_OFFSET = OPENCV_OFFSET
 
+_PINHOLE = Pinhole.model  # GeoCalib's name of its pinhole is pfields' one
+#: GeoCalib's camera model names (``geocalib.camera.camera_models``) and the distortion
+#: coefficients each uses (``k1``, ``k2`` of the vector).
+GEOCALIB_MODELS: dict[str, tuple[str, ...]] = {
+    _PINHOLE: (),
+    "simple_radial": ("k1",),
+    "radial": ("k1", "k2"),
+    "simple_divisional": ("k1",),
+}
 
-def camera_from_vector(vector: ArrayLike, *, roll: float = 0.0, pitch: float = 0.0) -> Pinhole:
-    """A pfields pinhole from a GeoCalib camera vector.
+
+def camera_from_vector(
+    vector: ArrayLike, *, model: str = _PINHOLE, roll: float = 0.0, pitch: float = 0.0
+) -> IntrinsicCamera:
+    """A pfields camera from a GeoCalib camera vector.
 
     Parameters
     ----------
-    vector : array_like, shape (6,) or (8,)
-        ``[w, h, fx, fy, cx, cy]`` or ``[w, h, fx, fy, cx, cy, k1, k2]`` as in GeoCalib's
-        ``Camera._data`` (e.g. ``result["camera"]._data[0].cpu().numpy()``); integer pixel
-        centres. ``k1`` and ``k2`` must be zero (pinhole only).
+    vector : array_like, shape (6,), (7,) or (8,)
+        ``[w, h, fx, fy, cx, cy(, k1(, k2))]`` as in GeoCalib's ``Camera._data`` (e.g.
+        ``result["camera"]._data[0].cpu().numpy()``); integer pixel centres.
+    model : str, optional
+        GeoCalib's model (``"pinhole"``, ``"simple_radial"``, ``"radial"``,
+        ``"simple_divisional"``; e.g. ``type(result["camera"]).name()`` or the ``camera_model``
+        you passed to GeoCalib). The coefficients the model does not use must be 0.
     roll, pitch : float, optional
         Radians, as GeoCalib's ``Gravity.rp`` (same signs as pfields').
 
     Returns
     -------
-    Pinhole
-        ``cx + 0.5``, ``cy + 0.5``; the same focal lengths, roll and pitch.
+    IntrinsicCamera
+        [`Pinhole`][pfields.Pinhole], [`BrownConrady`][pfields.BrownConrady] (``k1`` or
+        ``k1, k2``) or [`Division`][pfields.Division] (``k1``): ``cx + 0.5``, ``cy + 0.5``;
+        the same focal lengths, distortion, roll and pitch.
 
     Raises
     ------
     InvalidInputError
-        For a wrong length, a non-integer size or non-zero distortion.
+        For an unknown model, a wrong length, a non-integer size, or a coefficient the model
+        does not use that is not 0.
 
     Examples
     --------
@@ -64,55 +105,128 @@ def camera_from_vector(vector: ArrayLike, *, roll: float = 0.0, pitch: float = 0
     >>> cam = geocalib.camera_from_vector([640, 480, 500, 500, 319.5, 239.5, 0, 0], pitch=0.1)
     >>> cam.cx, cam.cy, cam.pitch
     (320.0, 240.0, 0.1)
+    >>> cam = geocalib.camera_from_vector([640, 480, 500, 500, 319.5, 239.5, -0.1],
+    ...                                   model="simple_radial")
+    >>> type(cam).__name__, cam.k1, geocalib.model_from_camera(cam)
+    ('BrownConrady', -0.1, 'simple_radial')
     """
-    v = np.asarray(as_float_array("vector", vector), dtype=np.float64)
-    if v.shape not in ((6,), (8,)):
+    uses = GEOCALIB_MODELS.get(model) if isinstance(model, str) else None
+    if uses is None:
         raise InvalidInputError(
-            f"vector must have shape (6,) or (8,): [w, h, fx, fy, cx, cy(, k1, k2)]; got {v.shape}"
+            f"model must be one of GeoCalib's {', '.join(GEOCALIB_MODELS)}; got {model!r}"
+        )
+    v = np.asarray(as_float_array("vector", vector), dtype=np.float64)
+    if v.shape not in ((6,), (7,), (8,)):
+        raise InvalidInputError(
+            "vector must have shape (6,), (7,) or (8,): [w, h, fx, fy, cx, cy(, k1(, k2))]; "
+            f"got {v.shape}"
         )
     if not np.isfinite(v).all():
         raise InvalidInputError(f"vector must be finite; got {v.tolist()}")
-    if v.shape == (8,) and (v[6] != 0 or v[7] != 0):
+    v = np.concatenate([v, np.zeros(8 - v.size)])
+    coefficients = {"k1": float(v[6]), "k2": float(v[7])}
+    unused = {n: c for n, c in coefficients.items() if n not in uses and c != 0}
+    if unused:
+        listed = ", ".join(f"{n} = {c:g}" for n, c in unused.items())
         raise InvalidInputError(
-            f"only GeoCalib's pinhole converts (k1 = k2 = 0); got k1 = {v[6]:g}, k2 = {v[7]:g}"
-            " — pfields has no radial distortion model yet"
+            f"vector: GeoCalib's {model} does not use {', '.join(unused)}; got {listed} "
+            f"(pass the model it came from: model='simple_radial', 'radial' or "
+            f"'simple_divisional')"
         )
     w, h = float(v[0]), float(v[1])
     if not (w.is_integer() and h.is_integer()):
         raise InvalidInputError(f"vector's width and height must be whole pixels; got {w}, {h}")
-    return Pinhole(
+    args = (
         int(w),
         int(h),
         float(v[2]),
         float(v[3]),
         float(v[4]) + GEOCALIB_OFFSET,
         float(v[5]) + GEOCALIB_OFFSET,
-        roll=check_finite("roll", roll),
-        pitch=check_finite("pitch", pitch),
     )
+    r = check_finite("roll", roll)
+    p = check_finite("pitch", pitch)
+    k1, k2 = coefficients["k1"], coefficients["k2"]  # unused ones are 0 here
+    if model == _PINHOLE:
+        return Pinhole(*args, roll=r, pitch=p)
+    if model == "simple_divisional":
+        return Division(*args, k1=k1, roll=r, pitch=p)
+    return BrownConrady(*args, k1=k1, k2=k2, roll=r, pitch=p)
 
 
-def vector_from_camera(camera: Pinhole) -> NDArray[np.float64]:
-    """The GeoCalib camera vector of a pfields pinhole.
+def model_from_camera(camera: Camera) -> str:
+    """GeoCalib's name of the model of a pfields camera.
 
     Parameters
     ----------
-    camera : Pinhole
+    camera : Pinhole, BrownConrady or Division
+        A Brown–Conrady camera may have ``k1, k2`` only.
+
+    Returns
+    -------
+    str
+        ``"pinhole"``, ``"simple_radial"`` (Brown–Conrady with ``k2 = 0``), ``"radial"`` or
+        ``"simple_divisional"``: pass it with
+        [`vector_from_camera`][pfields.interop.geocalib.vector_from_camera]'s vector to
+        GeoCalib's ``camera_models``.
+
+    Raises
+    ------
+    InvalidInputError
+        For a Brown–Conrady camera with other terms than ``k1, k2``.
+    InvalidTypeError
+        For a camera of another model, or anything that is not a pfields camera.
+    """
+    cam = check_camera(camera)
+    if isinstance(cam, Pinhole):
+        return _PINHOLE
+    if isinstance(cam, Division):
+        return "simple_divisional"
+    if isinstance(cam, BrownConrady):
+        others = {
+            p.name: getattr(cam, p.name)
+            for p in cam.parameters
+            if p.name not in ("k1", "k2") and getattr(cam, p.name) != 0
+        }
+        if others:
+            listed = ", ".join(f"{n} = {c:g}" for n, c in others.items())
+            raise InvalidInputError(
+                f"camera: GeoCalib's radial models have k1, k2 only; this BrownConrady camera "
+                f"has {listed}"
+            )
+        return "simple_radial" if cam.k2 == 0 else "radial"
+    raise InvalidTypeError(
+        f"camera: GeoCalib has no model of a {type(cam).__name__} camera; it converts "
+        "Pinhole, BrownConrady (k1, k2) and Division cameras"
+    )
+
+
+def vector_from_camera(camera: Camera) -> NDArray[np.float64]:
+    """The GeoCalib camera vector of a pfields camera.
+
+    Parameters
+    ----------
+    camera : Pinhole, BrownConrady or Division
+        A Brown–Conrady camera may have ``k1, k2`` only
+        ([`model_from_camera`][pfields.interop.geocalib.model_from_camera] names the model).
 
     Returns
     -------
     vector : ndarray, shape (8,)
-        ``[w, h, fx, fy, cx − 0.5, cy − 0.5, 0, 0]`` (float64). Roll and pitch are not
-        part of it: use
+        ``[w, h, fx, fy, cx − 0.5, cy − 0.5, k1, k2]`` (float64; ``k1 = k2 = 0`` for a
+        pinhole, ``k2 = 0`` for a division camera). Roll and pitch are not part of it: use
         [`gravity_from_roll_pitch`][pfields.interop.geocalib.gravity_from_roll_pitch] or
         ``camera.roll``/``camera.pitch``.
+
+    Raises
+    ------
+    InvalidInputError, InvalidTypeError
+        As [`model_from_camera`][pfields.interop.geocalib.model_from_camera].
     """
-    if not isinstance(camera, Pinhole):
-        raise InvalidTypeError(
-            f"camera must be a Pinhole (only GeoCalib's pinhole converts); got "
-            f"{type(camera).__name__}"
-        )
+    model = model_from_camera(camera)
+    assert isinstance(camera, IntrinsicCamera)
     c = camera
+    k = [float(getattr(c, n)) for n in GEOCALIB_MODELS[model]]
     return np.array(
         [
             float(c.width),
@@ -121,8 +235,7 @@ def vector_from_camera(camera: Pinhole) -> NDArray[np.float64]:
             c.fy,
             c.cx - GEOCALIB_OFFSET,
             c.cy - GEOCALIB_OFFSET,
-            0.0,
-            0.0,
+            *(k + [0.0] * (2 - len(k))),
         ]
     )
 

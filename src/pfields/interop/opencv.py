@@ -220,17 +220,16 @@ def opencv_from_camera(
 
     Raises
     ------
-    InvalidInputError
-        For a camera of another model (OpenCV's calib3d has none of it; see
-        [`pfields.interop.colmap`][pfields.interop.colmap] for the others).
     InvalidTypeError
-        For anything that is not a pfields camera.
+        For a camera of another model (OpenCV's calib3d has none of it; see
+        [`pfields.interop.colmap`][pfields.interop.colmap] for the others), or anything that
+        is not a pfields camera.
     """
     cam = check_camera(camera)
     if isinstance(cam, Pinhole):
         return matrix_from_camera(cam), np.zeros(0), False
     if not isinstance(cam, BrownConrady | KannalaBrandt):
-        raise InvalidInputError(
+        raise InvalidTypeError(
             f"camera: OpenCV's calib3d has no model of a {type(cam).__name__} camera; it "
             "converts Pinhole, BrownConrady and KannalaBrandt cameras"
         )
