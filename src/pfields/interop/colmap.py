@@ -169,7 +169,7 @@ def camera_from_colmap(
     Parameters
     ----------
     model : str or pycolmap.Camera
-        A COLMAP model name (one of [`COLMAP_MODELS`][pfields.interop.colmap.COLMAP_MODELS],
+        A COLMAP model name (a key of ``COLMAP_MODELS``,
         as in ``cameras.txt``), or a ``pycolmap.Camera`` (then ``width``, ``height`` and
         ``params`` come from it and must not be given).
     width, height : int
