@@ -134,10 +134,20 @@ def _rays_in_front(cam, n=3000, seed=0):
     return np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], -1)
 
 
-def _away_from_colmap_series(name, cam, xy):
+def _away_from_colmap_series(name, radius):
+    """COLMAP's FOV switches to second-order series (errors ~1e-8) below a normalised radius
+    of 0.01: the ray's ``|(x, y)|/z`` when projecting, the pixel's when unprojecting."""
     if name != "FOV":
-        return np.ones(len(xy), dtype=bool)
-    return np.hypot((xy[:, 0] - cam.cx) / cam.fx, (xy[:, 1] - cam.cy) / cam.fy) > 0.011
+        return np.ones(len(radius), dtype=bool)
+    return radius > 0.011
+
+
+def _pixel_radius(cam, xy):
+    return np.hypot((xy[:, 0] - cam.cx) / cam.fx, (xy[:, 1] - cam.cy) / cam.fy)
+
+
+def _ray_radius(rays):
+    return np.hypot(rays[:, 0], rays[:, 1]) / rays[:, 2]
 
 
 def _angle(a, b):
@@ -153,7 +163,7 @@ def test_projection_equals_pycolmap(name):
     rays = _rays_in_front(cam)
     xy, valid = cam.project(rays)
     near = valid & (np.abs(xy - [W / 2, H / 2]).max(axis=1) < 2 * W)
-    near &= _away_from_colmap_series(name, cam, np.nan_to_num(xy))
+    near &= _away_from_colmap_series(name, _ray_radius(rays))
     assert near.mean() > 0.3
     np.testing.assert_allclose(xy[near], reference.img_from_cam(rays[near]), rtol=0, atol=1e-9)
 
@@ -164,11 +174,12 @@ def test_unprojection_equals_pycolmap(name):
     reference = pycolmap.Camera(model=name, width=W, height=H, params=CASES[name][1])
     cam = camera_from_colmap(reference)
     xy = np.random.default_rng(1).uniform([0, 0], [W, H], (3000, 2))
-    xy = xy[_away_from_colmap_series(name, cam, xy)]
+    xy = xy[_away_from_colmap_series(name, _pixel_radius(cam, xy))]
     rays, valid = cam.unproject(xy)
     front = valid & (rays[:, 2] > 1e-3)
     if name == "EQUIRECTANGULAR":
         front = valid  # a panorama's rays go every way; COLMAP's too
+    front &= _away_from_colmap_series(name, _ray_radius(np.nan_to_num(rays, nan=1.0)))
     assert front.mean() > 0.3
     np.testing.assert_allclose(reference.img_from_cam(rays[front]), xy[front], rtol=0, atol=1e-9)
     ref = reference.cam_ray_from_img(xy[front])
@@ -304,3 +315,43 @@ def test_a_pycolmap_camera_with_extra_arguments_is_refused():
     c = pycolmap.Camera(model="PINHOLE", width=W, height=H, params=[F, FY, CX, CY])
     with pytest.raises(pf.InvalidInputError, match=r"come from the pycolmap\.Camera"):
         camera_from_colmap(c, W, H)
+
+
+@given(_colmap_cameras(), st.integers(0, 2**32 - 1))
+def test_random_cameras_project_as_pycolmap(c, seed):
+    pycolmap = pytest.importorskip("pycolmap")
+    if c.model == "FOV" and c.params[-1] < 0.01:
+        return  # COLMAP's second-order series for small ω (errors ~1e-8 of the focal)
+    cam = camera_from_colmap(*c)
+    reference = pycolmap.Camera(model=c.model, width=c.width, height=c.height, params=c.params)
+    rays = _rays_in_front(cam, n=200, seed=seed)
+    xy, valid = cam.project(rays)
+    size = max(c.width, c.height)
+    near = valid & (np.abs(xy - [c.width / 2, c.height / 2]).max(axis=1) < 2 * size)
+    near &= _away_from_colmap_series(c.model, _ray_radius(rays))
+    if c.model == "EQUIRECTANGULAR":
+        near &= np.abs(rays[:, 0]) + np.abs(rays[:, 2]) > 1e-9  # COLMAP's own pole test
+    np.testing.assert_allclose(xy[near], reference.img_from_cam(rays[near]), rtol=0, atol=1e-9)
+
+
+@given(_colmap_cameras(), st.integers(0, 2**32 - 1))
+def test_random_cameras_unproject_as_pycolmap(c, seed):
+    pycolmap = pytest.importorskip("pycolmap")
+    if c.model == "FOV" and c.params[-1] < 0.01:
+        return  # COLMAP's second-order series for small ω (errors ~1e-8 of the focal)
+    cam = camera_from_colmap(*c)
+    reference = pycolmap.Camera(model=c.model, width=c.width, height=c.height, params=c.params)
+    xy = np.random.default_rng(seed).uniform([0, 0], [c.width, c.height], (200, 2))
+    xy = xy[_away_from_colmap_series(c.model, _pixel_radius(cam, xy))]
+    rays, valid = cam.unproject(xy)
+    front = valid & ((rays[:, 2] > 1e-3) | (c.model == "EQUIRECTANGULAR"))
+    front &= _away_from_colmap_series(c.model, _ray_radius(np.nan_to_num(rays, nan=1.0)))
+    np.testing.assert_allclose(reference.img_from_cam(rays[front]), xy[front], rtol=0, atol=1e-9)
+    ref = reference.cam_ray_from_img(xy[front])
+    # COLMAP's Newton stops at a step of 1e-5: near a fold its ray can reproject 1e-9 px
+    # off and still be 1e-10 rad away; compare where it has converged to 1e-10 px. Past a
+    # fold a pixel has a second ray, which COLMAP's Newton may find: compare where
+    # COLMAP's ray lies inside the model's valid domain (pfields' is always inside).
+    converged = np.abs(reference.img_from_cam(ref) - xy[front]).max(axis=1) < 1e-10
+    converged &= cam.project(ref)[1]
+    assert (_angle(rays[front], ref)[converged] < 1e-10).all()
