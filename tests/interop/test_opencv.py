@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 
 import pfields as pf
 from pfields.conventions import OPENCV_OFFSET
+from pfields.interop import opencv
 from pfields.interop.opencv import camera_from_opencv, opencv_from_camera
 from pfields.testing import assert_cameras_close, cameras
 
@@ -181,3 +182,10 @@ def test_bad_input_names_the_argument():
         opencv_from_camera(pf.FieldOfView(W, H, 300.0, 300.0, 320.0, 240.0, omega=0.5))
     with pytest.raises(pf.InvalidTypeError, match="camera must be a pfields camera"):
         opencv_from_camera(K)
+
+
+def test_no_dist_is_no_distortion():
+    assert camera_from_opencv(K, None, W, H, fisheye=True) == pf.KannalaBrandt(
+        W, H, 400.0, 410.0, 322.0, 236.0
+    )
+    assert camera_from_opencv(K, np.zeros((1, 0)), W, H) == opencv.camera_from_matrix(K, W, H)
