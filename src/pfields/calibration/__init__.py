@@ -28,6 +28,7 @@ from .base import ModelCalibration
 from .noise import perturb_field
 from .result import CalibrationResult
 from .solve import (
+    DEFAULT_LOSS,
     DEFAULT_LOSS_SCALE,
     DEFAULT_MAX_PIXELS,
     Loss,
@@ -37,6 +38,7 @@ from .solve import (
 )
 
 __all__ = [
+    "DEFAULT_LOSS",
     "DEFAULT_LOSS_SCALE",
     "DEFAULT_MAX_PIXELS",
     "CalibrationResult",

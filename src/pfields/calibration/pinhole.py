@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
@@ -36,56 +35,66 @@ def pinhole_residuals(
     sr, cr = math.sin(roll), math.cos(roll)
     sp, cp = math.sin(pitch), math.cos(pitch)
     ax, ay, az = -sr * cp, -cr * cp, sp
-    xn = (samples.xy[:, 0] - cx) / fx
-    yn = (samples.xy[:, 1] - cy) / fy
+    xn = (samples.x - cx) / fx
+    yn = (samples.y - cy) / fy
     ux = fx * (ax - xn * az)
     uy = fy * (ay - yn * az)
     # q × a = (yn az − ay, ax − xn az, xn ay − yn ax) = (−uy/fy, ux/fx, xn ay − yn ax)
     c3 = xn * ay - yn * ax
     c = np.sqrt((uy / fy) ** 2 + (ux / fx) ** 2 + c3 * c3)
     n = xn * ax + yn * ay + az
-    obs = samples.up
-    cross = obs[:, 0] * uy - obs[:, 1] * ux
-    dot = obs[:, 0] * ux + obs[:, 1] * uy
-    e_up = np.arctan2(cross, dot)
-    e_lat = np.arctan2(n, c) - samples.latitude
-    residuals = np.concatenate([samples.sqrt_up * e_up, samples.sqrt_latitude * e_lat])
+    ox, oy = samples.up_x, samples.up_y
+    m = samples.count
+    residuals = np.empty(2 * m)
+    np.arctan2(ox * uy - oy * ux, ox * ux + oy * uy, out=residuals[:m])
+    residuals[:m] *= samples.sqrt_up
+    np.arctan2(n, c, out=residuals[m:])
+    residuals[m:] -= samples.latitude
+    residuals[m:] *= samples.sqrt_latitude
     if not jacobian:
         return residuals, None
 
-    m = samples.count
-    jac = np.empty((2 * m, problem.size))
+    # Every column is a combination of a few per-sample arrays (docstring's ∂ψ and ∂φ):
+    # up: col = A ∂uy − B ∂ux with A = w ux/‖u‖², B = w uy/‖u‖²;
+    # latitude: col = L ∂n − Nq (q·∂q) with L = w/c, Nq = L n/‖q‖².
     u2 = ux * ux + uy * uy
     u2 = np.where(u2 > 0, u2, _TINY)
+    w_up = samples.sqrt_up / u2
+    a_up, b_up = w_up * ux, w_up * uy
     q2 = xn * xn + yn * yn + 1.0
-    cc = np.maximum(c, _TINY)
-    zeros = np.zeros(m)
-
-    def put(col: int, dux: Any, duy: Any, dn: Any, qdq: Any) -> None:
-        jac[:m, col] = samples.sqrt_up * (ux * duy - uy * dux) / u2
-        jac[m:, col] = samples.sqrt_latitude * (dn - n * qdq / q2) / cc
-
+    el = samples.sqrt_latitude / np.maximum(c, _TINY)
+    lx, ly = el * xn, el * yn
+    nq = el * n / q2
+    jac_t = np.empty((problem.size, 2 * m))  # rows: one parameter each (contiguous)
+    up, lat = jac_t[:, :m], jac_t[:, m:]
     # roll: ∂a = (−cr cp, sr cp, 0)
     dax, day = -cr * cp, sr * cp
-    put(0, fx * dax, fy * day, xn * dax + yn * day, zeros)
+    up[0] = (fy * day) * a_up - (fx * dax) * b_up
+    lat[0] = dax * lx + day * ly
     # pitch: ∂a = (sr sp, cr sp, cp)
     dax, day, daz = sr * sp, cr * sp, cp
-    put(1, fx * (dax - xn * daz), fy * (day - yn * daz), xn * dax + yn * day + daz, zeros)
+    up[1] = (fy * day) * a_up - (fx * dax) * b_up - daz * (fy * yn * a_up - fx * xn * b_up)
+    lat[1] = dax * lx + day * ly + daz * el
     # log focal(s): ∂xn/∂log fx = −xn, so ∂ux = fx ax, ∂n = −xn ax, q·∂q = −xn²
     if problem.separate_focals:
-        put(2, fx * ax, zeros, -xn * ax, -xn * xn)
-        put(3, zeros, fy * ay, -yn * ay, -yn * yn)
+        up[2] = -(fx * ax) * b_up
+        lat[2] = -ax * lx + nq * (xn * xn)
+        up[3] = (fy * ay) * a_up
+        lat[3] = -ay * ly + nq * (yn * yn)
         col = 4
     else:
-        put(2, fx * ax, fy * ay, -xn * ax - yn * ay, -xn * xn - yn * yn)
+        up[2] = (fy * ay) * a_up - (fx * ax) * b_up
+        lat[2] = -ax * lx - ay * ly + nq * (q2 - 1.0)
         col = 3
     # principal point: ∂xn/∂cx = −1/fx, so ∂ux = az, ∂n = −ax/fx, q·∂q = −xn/fx
     if problem.estimate_cx:
-        put(col, np.full(m, az), zeros, np.full(m, -ax / fx), -xn / fx)
+        up[col] = -az * b_up
+        lat[col] = (-ax / fx) * el + nq * (xn / fx)
         col += 1
     if problem.estimate_cy:
-        put(col, zeros, np.full(m, az), np.full(m, -ay / fy), -yn / fy)
-    return residuals, jac
+        up[col] = az * a_up
+        lat[col] = (-ay / fy) * el + nq * (yn / fy)
+    return residuals, jac_t.T
 
 
 class PinholeCalibration(ModelCalibration):

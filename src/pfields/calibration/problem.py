@@ -21,6 +21,7 @@ model's calibration plugin may replace them with closed forms and an analytic Ja
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -51,19 +52,64 @@ INVISIBLE_RESIDUAL = math.pi
 
 @dataclasses.dataclass(frozen=True)
 class Samples:
-    """The sampled pixels: positions, observations and residual weights."""
+    """The sampled pixels: positions, observations, residual weights and their grid.
 
-    xy: F64  # (N, 2) pixel positions
-    up: F64  # (N, 2) observed unit up vectors
-    latitude: F64  # (N,) observed latitudes, radians
-    sqrt_up: F64  # (N,) √(2 λ w_i)
-    sqrt_latitude: F64  # (N,) √(2 (1 − λ) w_i)
-    weight: F64  # (N,) normalised pixel weights (mean 1)
+    Attributes
+    ----------
+    xy : ndarray, shape (N, 2)
+        Pixel positions.
+    up : ndarray, shape (N, 2)
+        Observed unit up vectors.
+    latitude : ndarray, shape (N,)
+        Observed latitudes, radians.
+    sqrt_up, sqrt_latitude : ndarray, shape (N,)
+        ``√(2 λ w_i)`` and ``√(2 (1 − λ) w_i)``, the residuals' weights.
+    weight : ndarray, shape (N,)
+        Normalised pixel weights (mean 1).
+    grid : ndarray of int, shape (N, 2), optional
+        ``(row, column)`` of each sample on the regular sampling grid (every ``stride``-th
+        pixel), which the estimate of the residuals' spatial correlation needs; None when
+        the samples are not on a grid (then residuals count as independent).
+    grid_shape : (int, int), optional
+        Rows and columns of that grid.
+    stride : int, optional
+        Pixels between neighbouring grid points.
+    """
+
+    xy: F64
+    up: F64
+    latitude: F64
+    sqrt_up: F64
+    sqrt_latitude: F64
+    weight: F64
+    grid: NDArray[np.intp] | None = None
+    grid_shape: tuple[int, int] | None = None
+    stride: int = 1
 
     @property
     def count(self) -> int:
         """Number of sampled pixels."""
         return int(self.latitude.shape[0])
+
+    @functools.cached_property
+    def x(self) -> F64:
+        """Pixel x positions, contiguous ``(N,)``."""
+        return np.ascontiguousarray(self.xy[:, 0])
+
+    @functools.cached_property
+    def y(self) -> F64:
+        """Pixel y positions, contiguous ``(N,)``."""
+        return np.ascontiguousarray(self.xy[:, 1])
+
+    @functools.cached_property
+    def up_x(self) -> F64:
+        """Observed up vectors' x components, contiguous ``(N,)``."""
+        return np.ascontiguousarray(self.up[:, 0])
+
+    @functools.cached_property
+    def up_y(self) -> F64:
+        """Observed up vectors' y components, contiguous ``(N,)``."""
+        return np.ascontiguousarray(self.up[:, 1])
 
 
 @dataclasses.dataclass(frozen=True)

@@ -14,7 +14,7 @@ from ..cameras import Camera, dict_from_camera
 from .base import ModelCalibration
 from .problem import F64, Problem
 
-__all__ = ["CalibrationResult", "covariance_of", "failure", "standard_errors", "stderr_names"]
+__all__ = ["CalibrationResult", "failure", "standard_errors", "stderr_names"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -28,40 +28,60 @@ class CalibrationResult:
         ``(−π, π]``, pitch in ``[−π/2, π/2]``. ``None`` only when no estimate could be
         formed (no usable pixels, no initial guess).
     success : bool
-        The solver converged (scipy's ``status > 0``) to finite parameters that the
-        field determines (non-singular Jacobian).
+        The solver converged to finite parameters that the field determines (a
+        non-singular Hessian).
     message : str
-        What happened, in words.
+        What happened, in words, followed by the ``warnings``.
     cost : float
-        Final robust cost ``0.5 · Σ ρ(r²)`` over the residuals (scipy's convention);
-        NaN when nothing was solved.
+        Final robust cost ``0.5 · Σ ρ(r²)`` over the residuals (scipy's convention; the
+        priors' terms not included); NaN when nothing was solved.
     iterations : int
         Solver iterations (Jacobian evaluations).
     nfev : int
         Residual evaluations.
     covariance : ndarray, shape (P, P)
         Covariance of the parameters, in the order of ``parameter_names`` and their
-        units: ``σ² (JᵀJ)⁻¹`` with ``J`` the (robust-loss) Jacobian at the solution and
-        ``σ² = 2 · cost / (m − P)`` the residual variance (``m`` residuals). It tends to
-        0 on exact fields. ``inf`` where the field does not determine the parameters.
+        units: the sandwich ``H⁻¹ B H⁻¹`` of the robust fit, with ``B`` from the residuals'
+        estimated *spatial* covariance, so that it stays honest when neighbouring pixels
+        err alike (see [`pfields.calibration.uncertainty`][pfields.calibration.uncertainty]);
+        with priors, the posterior's. It tends to 0 on exact fields. ``inf`` where the
+        field does not determine the parameters.
     parameter_names : tuple of str
         The estimated parameters: ``roll``, ``pitch`` (radians), ``log_focal`` (or
         ``log_fx``, ``log_fy``; natural log of pixels), ``cx``, ``cy`` (pixels, when
         estimated), then the model's own estimated parameters (``xi`` of the unified
         model, ...).
     stderr : dict of str to float
-        Standard errors: ``roll``, ``pitch``, ``vfov`` (radians; the vfov of
-        [`pfields.centered_vfov`][pfields.centered_vfov]), ``focal`` or ``fx``, ``fy`` (pixels),
-        ``cx``,
-        ``cy`` (pixels, when estimated) and the model's own estimated parameters. They
-        assume independent residuals; see ``docs/calibration.md`` for spatially
-        correlated errors.
+        Standard errors from ``covariance``: ``roll``, ``pitch``, ``vfov`` (radians; the
+        vfov of [`pfields.centered_vfov`][pfields.centered_vfov]), ``focal`` or ``fx``,
+        ``fy`` (pixels), ``cx``, ``cy`` (pixels, when estimated) and the model's own
+        estimated parameters.
     pixel_count : int
         Number of pixels the residuals were computed on.
     initial_camera : Camera or None
         Where the solver started.
     elapsed : float
         Wall time of the call in seconds.
+    warnings : tuple of str
+        What the field does not determine well, in words: the horizon outside the image,
+        the vertical vanishing point inside it, a narrow field of view, weakly determined
+        or strongly correlated parameters, own parameters that are not significant, a
+        field that is not the fitted model's (a pinhole fitted to a fisheye), residuals
+        correlated over most of the image. Also appended to ``message``.
+    condition_number : float
+        Of the Hessian ``H`` scaled to a unit diagonal: 1 when the parameters are
+        determined independently of each other, large when some combination is not
+        (``inf`` when singular).
+    correlation : ndarray, shape (P, P)
+        Correlations of the parameters (``covariance`` scaled to a unit diagonal; NaN
+        where a variance is 0 or infinite), in the order of ``parameter_names``.
+    correlation_length : float
+        Pixels over which the residuals are correlated (the lag at which their
+        correlation falls below 0.05; 0 for independent residuals).
+    effective_pixels : float
+        How many independent pixels the ``pixel_count`` correlated ones are worth.
+    priors : dict of str to (float, float)
+        The priors used, ``name → (mean, sigma)``.
     """
 
     camera: Camera | None
@@ -76,6 +96,12 @@ class CalibrationResult:
     pixel_count: int
     initial_camera: Camera | None
     elapsed: float
+    warnings: tuple[str, ...] = ()
+    condition_number: float = math.nan
+    correlation: NDArray[np.float64] = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
+    correlation_length: float = 0.0
+    effective_pixels: float = 0.0
+    priors: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         """Every attribute as plain Python values (cameras as ``dict_from_camera``)."""
@@ -94,6 +120,12 @@ class CalibrationResult:
             if self.initial_camera is None
             else dict_from_camera(self.initial_camera),
             "elapsed": self.elapsed,
+            "warnings": list(self.warnings),
+            "condition_number": self.condition_number,
+            "correlation": self.correlation.tolist(),
+            "correlation_length": self.correlation_length,
+            "effective_pixels": self.effective_pixels,
+            "priors": {k: list(v) for k, v in self.priors.items()},
         }
 
 
@@ -107,12 +139,20 @@ def stderr_names(problem: Problem) -> list[str]:
 
 
 def failure(
-    problem: Problem, message: str, start: float, *, pixel_count: int, initial: Camera | None
+    problem: Problem,
+    message: str,
+    start: float,
+    *,
+    pixel_count: int,
+    initial: Camera | None,
+    priors: dict[str, tuple[float, float]] | None = None,
 ) -> CalibrationResult:
     """The result of a calibration that could not run."""
     p = problem.size
     covariance = np.full((p, p), np.inf)
     covariance.setflags(write=False)
+    correlation = np.full((p, p), np.nan)
+    correlation.setflags(write=False)
     return CalibrationResult(
         camera=initial,
         success=False,
@@ -126,19 +166,10 @@ def failure(
         pixel_count=pixel_count,
         initial_camera=initial,
         elapsed=time.perf_counter() - start,
+        condition_number=math.inf,
+        correlation=correlation,
+        priors=dict(priors or {}),
     )
-
-
-def covariance_of(jac: F64, cost: float, size: int) -> tuple[F64, bool]:
-    """``σ² (JᵀJ)⁻¹`` and whether ``J`` determines every parameter."""
-    m = jac.shape[0]
-    # eigen-decomposition of the small JᵀJ (a tall SVD is slow with threaded BLAS)
-    eigenvalues, vectors = np.linalg.eigh(jac.T @ jac)
-    if m < size or not eigenvalues[0] > 1e-20 * eigenvalues[-1]:
-        return np.full((size, size), np.inf), False
-    variance = 2.0 * cost / max(m - size, 1)
-    covariance: F64 = (vectors / eigenvalues) @ vectors.T * variance
-    return covariance, True
 
 
 def standard_errors(
@@ -146,7 +177,7 @@ def standard_errors(
 ) -> dict[str, float]:
     """Standard errors in the units of ``CalibrationResult.stderr``."""
     names = problem.names
-    var = {name: float(covariance[i, i]) for i, name in enumerate(names)}
+    var = {name: max(0.0, float(covariance[i, i])) for i, name in enumerate(names)}
     values = problem.unpack(theta)
     out = {"roll": math.sqrt(var["roll"]), "pitch": math.sqrt(var["pitch"])}
     if problem.separate_focals:

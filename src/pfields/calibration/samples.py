@@ -10,13 +10,25 @@ from numpy.typing import NDArray
 from ..fields import PerspectiveField
 from .problem import F64, Samples
 
-__all__ = ["grid_indices", "make_samples"]
+__all__ = ["grid_indices", "make_samples", "sampling_grid", "thin_grid"]
 
 
 def grid_indices(usable: NDArray[np.bool_], max_pixels: int | None) -> NDArray[np.intp]:
     """Flat indices of the usable pixels on the sampling grid (every pixel if None)."""
+    return sampling_grid(usable, max_pixels)[0]
+
+
+def sampling_grid(
+    usable: NDArray[np.bool_], max_pixels: int | None
+) -> tuple[NDArray[np.intp], int, int]:
+    """Flat indices of the usable pixels on the grid, the grid's stride and offset.
+
+    The grid is every ``s``-th row and column starting at ``o = s // 2``; ``s`` is the
+    first stride, counting up from ``⌊√(n / max_pixels)⌋`` for ``n`` usable pixels, whose
+    grid holds at most ``max_pixels`` usable pixels (``s = 1`` for None).
+    """
     if max_pixels is None:
-        return np.flatnonzero(usable)
+        return np.flatnonzero(usable), 1, 0
     count = int(usable.sum())
     stride = max(1, math.isqrt(count // max_pixels)) if count > max_pixels else 1
     while True:
@@ -26,7 +38,8 @@ def grid_indices(usable: NDArray[np.bool_], max_pixels: int | None) -> NDArray[n
             break
         stride += 1
     rows, cols = np.nonzero(sub)
-    return (rows * stride + o) * usable.shape[1] + cols * stride + o  # type: ignore[no-any-return]
+    flat: NDArray[np.intp] = (rows * stride + o) * usable.shape[1] + cols * stride + o
+    return flat, stride, o
 
 
 def make_samples(
@@ -45,9 +58,10 @@ def make_samples(
         usable &= mask
     if weights is not None:
         usable &= weights > 0
-    idx = grid_indices(usable, max_pixels)
-    w = field.shape[1]
-    xy = np.stack([idx % w + 0.5, idx // w + 0.5], axis=1).astype(np.float64)
+    idx, stride, offset = sampling_grid(usable, max_pixels)
+    h, w = field.shape
+    rows, cols = idx // w, idx % w
+    xy = np.stack([cols + 0.5, rows + 0.5], axis=1).astype(np.float64)
     up = field.up.reshape(-1, 2)[idx].astype(np.float64)
     up /= np.linalg.norm(up, axis=1)[:, None]
     latitude = field.latitude.reshape(-1)[idx].astype(np.float64)
@@ -56,6 +70,8 @@ def make_samples(
     else:
         pixel = weights.reshape(-1)[idx]
         pixel = pixel / pixel.mean() if pixel.size else pixel
+    grid = np.stack([(rows - offset) // stride, (cols - offset) // stride], axis=1)
+    shape = (len(range(offset, h, stride)), len(range(offset, w, stride)))
     return Samples(
         xy=xy,
         up=up,
@@ -63,4 +79,43 @@ def make_samples(
         sqrt_up=np.sqrt(2 * up_weight * pixel),
         sqrt_latitude=np.sqrt(2 * (1 - up_weight) * pixel),
         weight=pixel,
+        grid=grid.astype(np.intp),
+        grid_shape=shape,
+        stride=stride,
     )
+
+
+def thin_grid(samples: Samples, max_pixels: int) -> tuple[Samples, NDArray[np.intp]]:
+    """Every ``s``-th point of the samples' grid (offset ``s // 2``), at most ``max_pixels``.
+
+    ``s`` counts up from ``⌊√(N / max_pixels)⌋``, as in ``sampling_grid``. Returns the
+    thinned samples (on their own, coarser grid) and their indices in ``samples``.
+    """
+    assert samples.grid is not None
+    assert samples.grid_shape is not None
+    rows, cols = samples.grid[:, 0], samples.grid[:, 1]
+    step = max(1, math.isqrt(samples.count // max_pixels))
+    while True:
+        o = step // 2
+        keep = ((rows - o) % step == 0) & ((cols - o) % step == 0) & (rows >= o) & (cols >= o)
+        if int(keep.sum()) <= max_pixels:
+            break
+        step += 1
+    index = np.flatnonzero(keep)
+    grid = np.stack([(rows[index] - o) // step, (cols[index] - o) // step], axis=1)
+    shape = (
+        len(range(o, samples.grid_shape[0], step)),
+        len(range(o, samples.grid_shape[1], step)),
+    )
+    thinned = Samples(
+        xy=samples.xy[index],
+        up=samples.up[index],
+        latitude=samples.latitude[index],
+        sqrt_up=samples.sqrt_up[index],
+        sqrt_latitude=samples.sqrt_latitude[index],
+        weight=samples.weight[index],
+        grid=grid.astype(np.intp),
+        grid_shape=shape,
+        stride=samples.stride * step,
+    )
+    return thinned, index

@@ -2,27 +2,31 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from collections.abc import Sequence
-from typing import Literal, cast
+from collections.abc import Mapping, Sequence
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import as_float_array, check_finite, check_unit_interval
 from ..cameras import MODELS, Camera, IntrinsicCamera, Pinhole, model_class
-from ..errors import InvalidInputError, InvalidTypeError
+from ..errors import InvalidInputError, InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField, check_field
 from .base import ModelCalibration
-from .equirectangular import EquirectangularCalibration
-from .pinhole import PinholeCalibration
-from .problem import F64, Problem, robust_cost
-from .result import CalibrationResult, covariance_of, failure, standard_errors
-from .samples import make_samples
-from .unified import UnifiedCalibration
+from .diagnostics import diagnose
+from .fit import ImageFit, ImagePoint, Uncertainty
+from .plugins import calibratable_models, calibration_for
+from .priors import Prior, check_priors
+from .problem import F64, Problem, Samples, robust_cost
+from .result import CalibrationResult, failure, standard_errors
+from .samples import make_samples, thin_grid
+from .uncertainty import condition_number, correlation_matrix
 
 __all__ = [
+    "DEFAULT_LOSS",
     "DEFAULT_LOSS_SCALE",
     "DEFAULT_MAX_PIXELS",
     "Loss",
@@ -37,33 +41,16 @@ Loss = Literal["linear", "huber", "soft_l1", "cauchy", "arctan"]
 DEFAULT_MAX_PIXELS = 4096
 #: Default angle error (radians) at which the robust loss starts to down-weight.
 DEFAULT_LOSS_SCALE = math.radians(3.0)
+#: Default robust loss: redescending, so that gross errors bounded on one side (an
+#: outlier's latitude lies in [−90°, 90°], skewed unless the true latitude is 0) do not
+#: pull the estimate (Huber's bounded pull does, by ~0.1σ on the benchmark).
+DEFAULT_LOSS: Loss = "cauchy"
 
 _LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
-#: Termination tolerances of the solver (scipy's ftol, xtol, gtol).
-_TOLERANCE = 1e-10
-
-#: The models with an analytic plugin; every other calibratable model uses the generic one.
-_PLUGINS: dict[type[IntrinsicCamera], ModelCalibration] = {
-    p.model: p
-    for p in (PinholeCalibration(), UnifiedCalibration(), EquirectangularCalibration())
-    if p.model is not None
-}
-_GENERIC = ModelCalibration()
-
-
-def calibration_for(model: type[Camera]) -> ModelCalibration:
-    """The plugin that fits ``model``: its own, or the generic one."""
-    if not (isinstance(model, type) and issubclass(model, IntrinsicCamera)):
-        raise InvalidInputError(
-            f"{getattr(model, '__name__', model)} cannot be calibrated: only models with "
-            f"focal lengths and a principal point can ({', '.join(calibratable_models())})"
-        )
-    return _PLUGINS.get(model, _GENERIC)
-
-
-def calibratable_models() -> tuple[str, ...]:
-    """Registered models ``calibrate`` fits (those with focal lengths and a principal point)."""
-    return tuple(n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera))
+#: Termination tolerances of the solver (ftol, xtol, gtol).
+TOLERANCE = 1e-10
+#: Grids of more than this many pixels are first fitted on the default grid (a start).
+_COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
 
 
 def _check_weights(name: str, value: ArrayLike | None, shape: tuple[int, ...]) -> F64 | None:
@@ -146,6 +133,185 @@ def _own_parameters(
     return own, fixed
 
 
+def _check_positive_int(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InvalidInputError(f"{name} must be a positive int; got {value!r}")
+    return value
+
+
+@dataclasses.dataclass(frozen=True)
+class Setup:
+    """A validated calibration of one field: what is fitted, on which pixels, how.
+
+    Attributes
+    ----------
+    field : PerspectiveField
+    problem : Problem
+    plugin : ModelCalibration
+    samples : Samples
+        The residual grid.
+    coarse : Samples or None
+        A thinning of ``samples`` to the default grid's size, to find a start (and run the
+        model check) cheaply when ``samples`` is much larger.
+    coarse_index : ndarray of int or None
+        The indices of ``coarse`` in ``samples``.
+    guess : IntrinsicCamera or None
+        ``initial``.
+    fit : ImageFit
+        The least-squares problem (its priors not yet weighted).
+    max_nfev : int
+        Residual evaluations allowed per solve.
+    """
+
+    field: PerspectiveField
+    problem: Problem
+    plugin: ModelCalibration
+    samples: Samples
+    coarse: Samples | None
+    coarse_index: NDArray[np.intp] | None
+    guess: IntrinsicCamera | None
+    fit: ImageFit
+    max_nfev: int
+
+    @property
+    def priors(self) -> dict[str, tuple[float, float]]:
+        """The priors as given, ``name → (mean, sigma)``."""
+        return {t.name: (t.mean, t.sigma) for t in self.fit.priors}
+
+
+def prepare(
+    field: PerspectiveField,
+    model: str,
+    *,
+    estimate: Sequence[str] | None,
+    estimate_principal_point: bool,
+    separate_focals: bool,
+    weights: ArrayLike | None,
+    mask: ArrayLike | None,
+    loss: str,
+    loss_scale: float,
+    initial: Camera | None,
+    max_pixels: int | None,
+    up_weight: float,
+    max_iterations: int,
+    priors: Mapping[str, Prior] | None,
+) -> Setup:
+    """Validate the arguments of ``calibrate`` and set up the problem (raises on bad input)."""
+    f = check_field(field, image=True)
+    cls = _check_model(model)
+    if loss not in _LOSSES:
+        raise InvalidInputError(f"loss must be one of {_LOSSES}; got {loss!r}")
+    scale = check_finite("loss_scale", loss_scale)
+    if scale <= 0:
+        raise InvalidInputError(f"loss_scale must be > 0 radians; got {scale:g}")
+    lam = check_unit_interval("up_weight", up_weight)
+    if max_pixels is not None:
+        _check_positive_int("max_pixels", max_pixels)
+    _check_positive_int("max_iterations", max_iterations)
+    w = _check_weights("weights", weights, f.shape)
+    m = _check_mask(mask, f.shape)
+    guess = _check_initial(initial, cls, f)
+    own, fixed = _own_parameters(cls, estimate, guess)
+    h, wd = f.shape
+    if guess is not None:
+        cx0, cy0 = float(guess.cx), float(guess.cy)
+    else:
+        cx0, cy0 = wd / 2.0, h / 2.0
+    problem = Problem(
+        model=cls,
+        width=wd,
+        height=h,
+        separate_focals=bool(separate_focals),
+        estimate_cx=bool(estimate_principal_point) and "cx" not in cls.gauge_parameters,
+        estimate_cy=bool(estimate_principal_point) and "cy" not in cls.gauge_parameters,
+        cx=cx0,
+        cy=cy0,
+        own=own,
+        fixed=fixed,
+    )
+    terms = check_priors(priors, problem)
+    plugin = calibration_for(cls)
+    samples = make_samples(f, w, m, max_pixels, lam)
+    coarse, index = None, None
+    if samples.count > _COARSE_ABOVE:
+        coarse, index = thin_grid(samples, DEFAULT_MAX_PIXELS)
+    fit = ImageFit(problem, plugin, samples, loss, scale, terms)
+    return Setup(
+        f, problem, plugin, samples, coarse, index, guess, fit, max_iterations * problem.size
+    )
+
+
+def best_start(setup: Setup) -> F64 | None:
+    """The start of the solve: ``initial``, or the plugin's candidate of lowest cost.
+
+    With a ``coarse`` grid the candidates are scored, and the best refined, on it.
+    """
+    problem, plugin = setup.problem, setup.plugin
+    samples = setup.coarse if setup.coarse is not None else setup.samples
+    fit = setup.fit
+    if setup.guess is not None:
+        theta0 = problem.pack_camera(setup.guess)
+    else:
+        with np.errstate(all="ignore"):  # degenerate candidates are dropped, not reported
+            scored = []
+            for theta in plugin.candidates(problem, samples, fit.loss, fit.scale):
+                cost = robust_cost(
+                    plugin.residuals(problem, samples, theta)[0], fit.loss, fit.scale
+                )
+                if math.isfinite(cost):
+                    scored.append((cost, theta))
+        if not scored:
+            return None
+        scored.sort(key=lambda item: item[0])
+        theta0 = scored[0][1]
+    low, high = problem.bounds()
+    theta0 = np.clip(theta0, low, high)
+    if setup.coarse is not None:
+        coarse = dataclasses.replace(fit, samples=setup.coarse, priors=())
+        solution = coarse.solve(theta0, setup.max_nfev, TOLERANCE)
+        if np.isfinite(solution.theta).all() and solution.status >= 0:
+            theta0 = solution.theta
+    return theta0
+
+
+@dataclasses.dataclass(frozen=True)
+class Fitted:
+    """A solved image: the fit (priors weighted), where it stopped, its uncertainty."""
+
+    fit: ImageFit
+    theta: F64
+    point: ImagePoint
+    uncertainty: Uncertainty
+    status: int
+    message: str
+    nfev: int
+    njev: int
+
+
+def solve_image(setup: Setup, theta0: F64) -> Fitted | None:
+    """Solve from ``θ0`` (then again with the priors weighted); None if it diverged."""
+    fit = setup.fit
+    solution = fit.solve(theta0, setup.max_nfev, TOLERANCE)
+    nfev, njev = solution.nfev, solution.njev
+    point = solution.point
+    if solution.status < 0 or not (np.isfinite(solution.theta).all() and math.isfinite(point.cost)):
+        return None
+    assert isinstance(point, ImagePoint)
+    uncertainty = fit.uncertainty(point)
+    if fit.priors:
+        fit = fit.with_priors(point, uncertainty)
+        solution = fit.solve(solution.theta, setup.max_nfev, TOLERANCE)
+        nfev, njev = nfev + solution.nfev, njev + solution.njev
+        point = solution.point
+        if solution.status < 0 or not np.isfinite(solution.theta).all():
+            return None
+        assert isinstance(point, ImagePoint)
+        uncertainty = fit.uncertainty(point)
+    return Fitted(
+        fit, solution.theta, point, uncertainty, solution.status, solution.message, nfev, njev
+    )
+
+
 def calibrate(
     field: PerspectiveField,
     model: str = Pinhole.model,
@@ -155,12 +321,14 @@ def calibrate(
     separate_focals: bool = False,
     weights: ArrayLike | None = None,
     mask: ArrayLike | None = None,
-    loss: Loss = "huber",
+    loss: Loss = DEFAULT_LOSS,
     loss_scale: float = DEFAULT_LOSS_SCALE,
     initial: Camera | None = None,
     max_pixels: int | None = DEFAULT_MAX_PIXELS,
     up_weight: float = 0.5,
     max_iterations: int = 200,
+    priors: Mapping[str, Prior] | None = None,
+    check_model: bool = True,
 ) -> CalibrationResult:
     """Estimate a camera from its Perspective Field.
 
@@ -191,8 +359,10 @@ def calibrate(
         over the used pixels; pixels of weight 0 are not used.
     mask : array_like of bool, shape (H, W), optional
         Use only pixels where True (and valid).
-    loss : {"huber", "linear", "soft_l1", "cauchy", "arctan"}, optional
-        Robust loss of ``scipy.optimize.least_squares`` (default Huber).
+    loss : {"cauchy", "huber", "linear", "soft_l1", "arctan"}, optional
+        Robust loss (scipy's names and definitions; default Cauchy, ``ρ(z) = log(1 + z)``:
+        its influence falls off for gross errors, which Huber's does not, so outliers
+        whose errors are skewed do not bias the estimate; see docs/calibration.md).
     loss_scale : float, optional
         Angle error in radians where the robust loss starts to down-weight (scipy's
         ``f_scale``; default 3°). Ignored for ``loss="linear"``.
@@ -205,28 +375,42 @@ def calibrate(
         (every ``s``-th row and column, starting at ``s // 2``; ``s`` is the first
         stride, counting up from ``⌊√(n / max_pixels)⌋`` for ``n`` usable pixels, whose
         grid holds at most ``max_pixels`` usable pixels); None uses every usable pixel.
+        Grids larger than twice the default are first fitted on the default grid, which
+        gives the start.
     up_weight : float, optional
         ``λ`` in ``[0, 1]``: the weight of the up-vector residuals against the
         latitude residuals (``1 − λ``), as in the paper's loss (0.5).
     max_iterations : int, optional
-        Cap on residual evaluations, per parameter (scipy's ``max_nfev / P``).
+        Cap on residual evaluations, per parameter and solve.
+    priors : mapping of str to (float, float), optional
+        Gaussian priors ``name → (mean, sigma)`` in the parameter's unit: ``roll``,
+        ``pitch``, ``vfov`` (radians), ``focal`` (or ``fx``, ``fy``), ``cx``, ``cy``
+        (pixels) and the model's own estimated parameters. Weighted consistently with
+        the residuals' spatial correlation
+        ([`pfields.calibration.priors`][pfields.calibration.priors]). Default: none.
+        A principal-point prior at the image centre with ``sigma = 0.1`` of the size
+        helps fields whose principal point is weakly determined (docs/calibration.md).
+    check_model : bool, optional
+        Test whether the field is better explained by a registered model of which the
+        fitted one is a special case (a unified camera for a pinhole fit) and warn when it
+        clearly is (default True; a score test, refitted only when it fires).
 
     Returns
     -------
     CalibrationResult
-        The camera, convergence report, cost, covariance and standard errors.
-        Non-convergence and fields with too few usable pixels give
-        ``success = False`` with a message, never an exception.
+        The camera, convergence report, cost, covariance, standard errors, correlations,
+        condition number and warnings. Non-convergence and fields with too few usable
+        pixels give ``success = False`` with a message, never an exception.
 
     Raises
     ------
     InvalidTypeError
         ``field`` is not a PerspectiveField, ``mask`` not boolean, ``initial`` not a
-        camera of the fitted model.
+        camera of the fitted model, ``priors`` not a mapping of pairs.
     InvalidInputError
-        Unknown ``model``, ``loss`` or ``estimate`` names, shapes that do not match the
-        field, negative or non-finite weights, ``up_weight`` outside ``[0, 1]``, bad
-        ``max_pixels``.
+        Unknown ``model``, ``loss``, ``estimate`` or ``priors`` names, shapes that do not
+        match the field, negative or non-finite weights, ``up_weight`` outside
+        ``[0, 1]``, bad ``max_pixels``, a prior's sigma ``≤ 0``.
 
     Notes
     -----
@@ -235,7 +419,8 @@ def calibrate(
     vectors) and ``√(2(1−λ) w_i) · (φ̂_i − φ_i)``; at ``λ = 0.5`` each is an angle
     error in radians. Unknowns: roll, pitch (unbounded, mapped back to
     ``pitch ∈ [−π/2, π/2]``), log focal, ``cx, cy`` and the model's own parameters
-    (bounded by their domains).
+    (bounded by their domains). The robust cost is minimised by Levenberg–Marquardt on
+    the ``P × P`` normal equations ([`pfields.calibration.solver`][pfields.calibration.solver]).
 
     Each model is fitted by its calibration plugin
     ([`calibration_for`][pfields.calibration.solve.calibration_for]): the
@@ -252,6 +437,10 @@ def calibrate(
     for several ξ; equirectangular fits solve ``sin φ = r·a`` for ``a`` on a grid of
     focals; the generic plugin tries both kinds. See ``docs/calibration.md``.
 
+    The covariance is the sandwich of the robust fit with the residuals' spatial
+    covariance estimated from the residuals
+    ([`pfields.calibration.uncertainty`][pfields.calibration.uncertainty]).
+
     References
     ----------
     L. Jin et al., "Perspective Fields for Single Image Camera Calibration", CVPR 2023.
@@ -265,50 +454,24 @@ def calibrate(
     >>> res.success, round(math.degrees(res.camera.pitch), 6), round(res.camera.cx, 6)
     (True, -20.0, 150.0)
     """
-    from scipy.optimize import least_squares
-
     start = time.perf_counter()
-    f = check_field(field, image=True)
-    cls = _check_model(model)
-    if loss not in _LOSSES:
-        raise InvalidInputError(f"loss must be one of {_LOSSES}; got {loss!r}")
-    scale = check_finite("loss_scale", loss_scale)
-    if scale <= 0:
-        raise InvalidInputError(f"loss_scale must be > 0 radians; got {scale:g}")
-    lam = check_unit_interval("up_weight", up_weight)
-    if max_pixels is not None and (
-        isinstance(max_pixels, bool) or not isinstance(max_pixels, int) or max_pixels < 1
-    ):
-        raise InvalidInputError(f"max_pixels must be a positive int or None; got {max_pixels!r}")
-    if (
-        isinstance(max_iterations, bool)
-        or not isinstance(max_iterations, int)
-        or max_iterations < 1
-    ):
-        raise InvalidInputError(f"max_iterations must be a positive int; got {max_iterations!r}")
-    w = _check_weights("weights", weights, f.shape)
-    m = _check_mask(mask, f.shape)
-    guess = _check_initial(initial, cls, f)
-    own, fixed = _own_parameters(cls, estimate, guess)
-    h, wd = f.shape
-    if guess is not None:
-        cx0, cy0 = float(guess.cx), float(guess.cy)
-    else:
-        cx0, cy0 = wd / 2.0, h / 2.0
-    problem = Problem(
-        model=cls,
-        width=wd,
-        height=h,
-        separate_focals=bool(separate_focals),
-        estimate_cx=bool(estimate_principal_point) and "cx" not in cls.gauge_parameters,
-        estimate_cy=bool(estimate_principal_point) and "cy" not in cls.gauge_parameters,
-        cx=cx0,
-        cy=cy0,
-        own=own,
-        fixed=fixed,
+    setup = prepare(
+        field,
+        model,
+        estimate=estimate,
+        estimate_principal_point=estimate_principal_point,
+        separate_focals=separate_focals,
+        weights=weights,
+        mask=mask,
+        loss=loss,
+        loss_scale=loss_scale,
+        initial=initial,
+        max_pixels=max_pixels,
+        up_weight=up_weight,
+        max_iterations=max_iterations,
+        priors=priors,
     )
-    plugin = calibration_for(cls)
-    samples = make_samples(f, w, m, max_pixels, lam)
+    problem, samples = setup.problem, setup.samples
     n = samples.count
     if n == 0:
         return failure(
@@ -316,7 +479,8 @@ def calibrate(
             "no usable pixels: the field is invalid everywhere (or masked / zero weight)",
             start,
             pixel_count=0,
-            initial=guess,
+            initial=setup.guess,
+            priors=setup.priors,
         )
     if 2 * n < problem.size + 1:
         return failure(
@@ -324,87 +488,88 @@ def calibrate(
             f"too few usable pixels ({n}) to estimate {problem.size} parameters",
             start,
             pixel_count=n,
-            initial=guess,
+            initial=setup.guess,
+            priors=setup.priors,
         )
-
-    if guess is not None:
-        theta0 = problem.pack_camera(guess)
-    else:
-        with np.errstate(all="ignore"):  # degenerate candidates are dropped, not reported
-            starts = plugin.candidates(problem, samples, loss, scale)
-            scored = []
-            for theta in starts:
-                cost = robust_cost(plugin.residuals(problem, samples, theta)[0], loss, scale)
-                if math.isfinite(cost):
-                    scored.append((cost, theta))
-        scored.sort(key=lambda item: item[0])
-        if not scored:
-            return failure(
-                problem,
-                "no initial guess: the field is degenerate (e.g. constant latitude)",
-                start,
-                pixel_count=n,
-                initial=None,
-            )
-        theta0 = scored[0][1]
+    theta0 = best_start(setup)
+    if theta0 is None:
+        return failure(
+            problem,
+            "no initial guess: the field is degenerate (e.g. constant latitude)",
+            start,
+            pixel_count=n,
+            initial=None,
+            priors=setup.priors,
+        )
     initial_camera = problem.camera(theta0)
-
-    def fun(theta: F64) -> F64:
-        return plugin.residuals(problem, samples, theta)[0]
-
-    def jac(theta: F64) -> F64:
-        return cast(F64, plugin.residuals(problem, samples, theta, jacobian=True)[1])
-
-    low, high = problem.bounds()
-    theta0 = np.clip(theta0, low, high)
-    with np.errstate(all="ignore"):
-        solution = least_squares(
-            fun,
-            theta0,
-            jac=jac,
-            bounds=(low, high),
-            method="trf",
-            loss=loss,
-            f_scale=scale,
-            x_scale="jac",
-            ftol=_TOLERANCE,
-            xtol=_TOLERANCE,
-            gtol=_TOLERANCE,
-            max_nfev=max_iterations * problem.size,
-        )
-    theta = np.asarray(solution.x, dtype=np.float64)
-    finite = bool(np.isfinite(theta).all()) and math.isfinite(float(solution.cost))
-    if not finite:
+    fitted = solve_image(setup, theta0)
+    if fitted is None:
         return failure(
             problem,
             "the solver diverged to non-finite parameters",
             start,
             pixel_count=n,
             initial=initial_camera,
+            priors=setup.priors,
         )
-    camera = problem.camera(theta)
-    covariance, determined = covariance_of(
-        np.asarray(solution.jac), float(solution.cost), problem.size
-    )
+    try:
+        problem.camera(fitted.theta)
+    except (ArithmeticError, PFieldsError):
+        return failure(
+            problem,
+            "the solver diverged: the parameters left the model's domain",
+            start,
+            pixel_count=n,
+            initial=initial_camera,
+            priors=setup.priors,
+        )
+    return result_of(setup, fitted, initial_camera, start, check_model=check_model)
+
+
+def result_of(
+    setup: Setup,
+    fitted: Fitted,
+    initial_camera: Camera | None,
+    start: float,
+    *,
+    check_model: bool,
+) -> CalibrationResult:
+    """The ``CalibrationResult`` of a solved image, with its diagnostics."""
+    problem, plugin = setup.problem, setup.plugin
+    theta = fitted.theta
+    unc = fitted.uncertainty
+    covariance = unc.covariance
     covariance.setflags(write=False)
-    message = str(solution.message)
-    success = bool(solution.status > 0) and determined
-    if solution.status <= 0:
+    stderr = standard_errors(plugin, problem, theta, covariance)
+    message = fitted.message
+    success = fitted.status > 0 and unc.determined
+    if fitted.status <= 0:
         message = f"did not converge: {message}"
-    if not determined:
+    if not unc.determined:
         message += "; the field does not determine every parameter (singular Jacobian)"
-    cost = robust_cost(np.asarray(solution.fun), loss, scale)
+    correlation = correlation_matrix(covariance)
+    correlation.setflags(write=False)
+    camera = problem.camera(theta)
+    warnings = diagnose(setup, fitted, camera, stderr, correlation, check_model=check_model)
+    if warnings:
+        message += "; " + "; ".join(warnings)
     return CalibrationResult(
         camera=camera,
         success=success,
         message=message,
-        cost=cost,
-        iterations=int(solution.njev if solution.njev is not None else solution.nfev),
-        nfev=int(solution.nfev),
+        cost=fitted.point.data_cost,
+        iterations=fitted.njev,
+        nfev=fitted.nfev,
         covariance=covariance,
         parameter_names=problem.names,
-        stderr=standard_errors(plugin, problem, theta, covariance),
-        pixel_count=n,
+        stderr=stderr,
+        pixel_count=setup.samples.count,
         initial_camera=initial_camera,
         elapsed=time.perf_counter() - start,
+        warnings=warnings,
+        condition_number=condition_number(unc.hessian),
+        correlation=correlation,
+        correlation_length=unc.correlation.length_px,
+        effective_pixels=unc.correlation.effective_samples,
+        priors=setup.priors,
     )

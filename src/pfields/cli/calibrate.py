@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-from ..calibration import calibratable_models
+from ..calibration import DEFAULT_LOSS, calibratable_models
 from ..cameras import Pinhole
 
 __all__ = ["register", "run"]
@@ -42,8 +42,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--loss",
         choices=("huber", "linear", "soft_l1", "cauchy", "arctan"),
-        default="huber",
-        help="robust loss (default: huber)",
+        default=DEFAULT_LOSS,
+        help=f"robust loss (default: {DEFAULT_LOSS})",
     )
     parser.add_argument(
         "--max-pixels",

@@ -1,0 +1,361 @@
+"""What a calibration result says in words: degenerate views, weak parameters, wrong models.
+
+[`diagnose`][pfields.calibration.diagnostics.diagnose] returns the warnings of
+``CalibrationResult.warnings``. The thresholds are stated with each check:
+
+- **horizon not in view**: the fitted camera's latitudes over the used pixels do not change
+  sign. Such views determine roll, pitch and the principal point several times less well
+  than views of the horizon (docs/calibration.md, the bound by view).
+- **vertical vanishing point in the image**: the zenith or nadir projects inside the image;
+  around it the up vectors fan out and the roll is determined only by their directions.
+- **narrow field of view**: the centred vfov is below ``NARROW_VFOV`` (40°) with the
+  principal point estimated: the principal point trades off against roll and pitch.
+- **weakly determined**: a standard error above ``WEAK`` (roll, pitch 1°; vfov 2°; the
+  principal point 5 % of the size; a focal 10 %).
+- **strongly correlated**: two parameters correlated beyond ``STRONG_CORRELATION`` (0.99).
+- **not significant**: a model's own estimated parameter within 2 standard errors of its
+  default (the value where the model is its special case: ``ξ = 0``, a distortion 0).
+- **not the model asked for** ([`model_check`][pfields.calibration.diagnostics.model_check]):
+  a registered model of which the fitted one is a special case (the unified model for the
+  pinhole) explains the field clearly better.
+- **correlated over the image**: the residuals' correlation did not fall below 0.05 within
+  half the grid, so the standard errors are lower bounds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..cameras import MODELS, IntrinsicCamera, centered_vfov
+from ..fields import perspective_at
+from .fit import ImageFit
+from .plugins import calibration_for
+from .problem import F64, Problem, Samples
+from .solver import loss_weights
+from .uncertainty import EXACT, ResidualCorrelation, estimate_correlation, score_covariance
+
+if TYPE_CHECKING:
+    from .solve import Fitted, Setup
+
+__all__ = [
+    "MODEL_CHECK_REDUCTION",
+    "MODEL_CHECK_SCORE",
+    "NARROW_VFOV",
+    "SIGNIFICANCE",
+    "STRONG_CORRELATION",
+    "WEAK",
+    "diagnose",
+    "model_check",
+]
+
+#: Centred vfov (radians) below which the principal point is weakly determined.
+NARROW_VFOV = math.radians(40.0)
+#: Standard errors above which a parameter counts as weakly determined: angles in
+#: radians, ``cx``/``cy`` relative to the image size, focals relative to themselves.
+WEAK = {"roll": math.radians(1.0), "pitch": math.radians(1.0), "vfov": math.radians(2.0)}
+WEAK_PRINCIPAL_POINT = 0.05
+WEAK_FOCAL = 0.10
+#: Correlation beyond which two parameters are reported as strongly correlated.
+STRONG_CORRELATION = 0.99
+#: An own parameter is not significant within this many standard errors of its default.
+SIGNIFICANCE = 2.0
+#: The model check fires when the score statistic exceeds this (per parameter, a z of 5)...
+MODEL_CHECK_SCORE = 25.0
+#: ... and the extended model lowers the cost by at least this fraction.
+MODEL_CHECK_REDUCTION = 0.1
+#: At most this many samples are used to find the horizon.
+_HORIZON_SAMPLES = 2048
+
+
+def diagnose(
+    setup: Setup,
+    fitted: Fitted,
+    camera: IntrinsicCamera,
+    stderr: dict[str, float],
+    correlation: F64,
+    *,
+    check_model: bool,
+) -> tuple[str, ...]:
+    """The warnings of a solved image, in words (see the module docstring)."""
+    problem = setup.problem
+    out: list[str] = []
+    out += _view(setup, camera, stderr)
+    out += _weak(problem, camera, stderr)
+    out += _correlated(problem, correlation)
+    out += _significance(problem, camera, stderr)
+    if fitted.uncertainty.correlation.limited and _inexact(fitted):
+        out.append(
+            "the residuals are correlated over most of the image (beyond "
+            f"{fitted.uncertainty.correlation.length_px:.0f} px): the standard errors are "
+            "lower bounds"
+        )
+    if check_model and _inexact(fitted):
+        out += model_check(setup, fitted)
+    return tuple(out)
+
+
+def _inexact(fitted: Fitted) -> bool:
+    """Some residual is above rounding (an exact fit has nothing to diagnose)."""
+    return bool(np.abs(fitted.point.influence).max(initial=0.0) > EXACT)
+
+
+def _deg(value: float) -> str:
+    return f"{math.degrees(value):.2g}°"
+
+
+def _view(setup: Setup, camera: IntrinsicCamera, stderr: dict[str, float]) -> list[str]:
+    out = []
+    samples = setup.samples
+    step = max(1, samples.count // _HORIZON_SAMPLES)
+    with np.errstate(all="ignore"):
+        field = perspective_at(camera, samples.xy[::step])
+    lat = field.latitude[field.valid]
+    if lat.size and (lat.min() > 0 or lat.max() < 0):
+        out.append(
+            f"the horizon is not in the image (latitudes {_deg(float(lat.min()))} to "
+            f"{_deg(float(lat.max()))}): roll, pitch and the principal point are weakly "
+            f"determined (roll ± {_deg(stderr['roll'])}, pitch ± {_deg(stderr['pitch'])})"
+        )
+    a = camera.up_direction
+    xy, valid = camera.project(np.stack([a, -a]))
+    for k, which in enumerate(("zenith", "nadir")):
+        x, y = xy[k]
+        if valid[k] and 0 <= x <= camera.width and 0 <= y <= camera.height:
+            out.append(
+                f"the vertical vanishing point ({which}) is in the image at "
+                f"({x:.0f}, {y:.0f}): the roll is weakly determined "
+                f"(± {_deg(stderr['roll'])})"
+            )
+    problem = setup.problem
+    vfov = centered_vfov(camera)
+    if vfov < NARROW_VFOV and (problem.estimate_cx or problem.estimate_cy):
+        out.append(
+            f"narrow field of view ({_deg(vfov)}): the principal point trades off against "
+            "roll and pitch"
+        )
+    return out
+
+
+def _weak(problem: Problem, camera: IntrinsicCamera, stderr: dict[str, float]) -> list[str]:
+    weak = []
+    for name, limit in WEAK.items():
+        if stderr[name] > limit:
+            weak.append(f"{name} ± {_deg(stderr[name])}")
+    for name, size in (("cx", camera.width), ("cy", camera.height)):
+        if name in stderr and stderr[name] > WEAK_PRINCIPAL_POINT * size:
+            weak.append(f"{name} ± {stderr[name]:.3g} px ({stderr[name] / size:.2g} of the size)")
+    for name, value in (("focal", camera.fy), ("fx", camera.fx), ("fy", camera.fy)):
+        if name in stderr and stderr[name] > WEAK_FOCAL * value:
+            weak.append(f"{name} ± {stderr[name]:.3g} px ({stderr[name] / value:.2g} of it)")
+    return [f"weakly determined: {', '.join(weak)}"] if weak else []
+
+
+def _correlated(problem: Problem, correlation: F64) -> list[str]:
+    names = problem.names
+    pairs = []
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            rho = float(correlation[i, j])
+            if math.isfinite(rho) and abs(rho) > STRONG_CORRELATION:
+                pairs.append((abs(rho), f"{names[i]} and {names[j]} ({rho:+.3f})"))
+    if not pairs:
+        return []
+    pairs.sort(reverse=True)
+    text = ", ".join(p for _, p in pairs[:3])
+    return [f"strongly correlated: {text}; the field determines their combination better"]
+
+
+def _significance(problem: Problem, camera: IntrinsicCamera, stderr: dict[str, float]) -> list[str]:
+    out = []
+    for name in problem.own:
+        p = problem.parameter(name)
+        value = float(getattr(camera, name))
+        error = stderr[name]
+        if abs(value - p.default) <= SIGNIFICANCE * error or not math.isfinite(error):
+            out.append(
+                f"{name} = {value:.3g} ± {error:.2g} is not significant (within "
+                f"{SIGNIFICANCE:g} standard errors of {p.default:g}): the field does not "
+                f"tell it from its special case; consider estimate=() "
+            )
+    return [o.rstrip() for o in out]
+
+
+# -- the model check ------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class _Restricted:
+    """The fitted model at its solution, on the samples the score test runs on."""
+
+    samples: Samples
+    residuals: F64
+    jacobian: F64
+    curvature_weight: F64
+    influence: F64
+    data_cost: float
+    correlation: ResidualCorrelation
+
+
+def _restricted(setup: Setup, fitted: Fitted) -> _Restricted | None:
+    """The fit's residuals and Jacobian, on the coarse grid when there is one (cheap)."""
+    point = fitted.point
+    if point.jacobian is None:
+        return None
+    if setup.coarse is None or setup.coarse_index is None:
+        return _Restricted(
+            setup.samples,
+            point.residuals,
+            point.jacobian,
+            point.curvature_weight,
+            point.influence,
+            point.data_cost,
+            fitted.uncertainty.correlation,
+        )
+    n = setup.samples.count
+    index = np.concatenate([setup.coarse_index, setup.coarse_index + n])
+    residuals = point.residuals[index]
+    cost, d1, curvature = loss_weights(residuals, setup.fit.loss, setup.fit.scale)
+    influence = d1 * residuals
+    jacobian = point.jacobian[index]
+    return _Restricted(
+        setup.coarse,
+        residuals,
+        jacobian,
+        curvature,
+        influence,
+        cost,
+        estimate_correlation(setup.coarse, influence, jacobian, curvature),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class _Score:
+    """The score test of extra parameters at the restricted fit."""
+
+    statistic: float
+    reduction: float  # predicted relative cost reduction
+    step: F64  # one-step estimate of the extra parameters (from their defaults)
+
+
+def _extended(problem: Problem, cls: type[IntrinsicCamera]) -> Problem:
+    own = tuple(p.name for p in cls.parameters if p.estimated)
+    fixed = {p.name: p.default for p in cls.parameters if p.name not in own}
+    return dataclasses.replace(problem, model=cls, own=own, fixed=fixed)
+
+
+def _extra_columns(fit: ImageFit, theta: F64, base: F64) -> F64:
+    """Jacobian columns ``(2N, E)`` of the extended model's own parameters at ``θ``.
+
+    Forward differences (step 1e-6, into the domain at a bound): one evaluation each,
+    accurate to ~1e-6 relative, plenty for a test statistic.
+    """
+    problem = fit.problem
+    k0 = problem.own_start
+    _low, high = problem.bounds()
+    out = np.empty((base.shape[0], problem.size - k0))
+    for e, k in enumerate(range(k0, problem.size)):
+        h = 1e-6 * max(1.0, abs(float(theta[k])))
+        if theta[k] + h > high[k]:
+            h = -h
+        shifted = theta.copy()
+        shifted[k] += h
+        out[:, e] = (fit.plugin.residuals(problem, fit.samples, shifted)[0] - base) / h
+    return out
+
+
+def _score_test(fit: _Restricted, extended: ImageFit, theta: F64) -> _Score | None:
+    """Score test of ``extended``'s own parameters at ``θ`` (theirs at the defaults)."""
+    problem = extended.problem
+    with np.errstate(all="ignore"):
+        base = extended.plugin.residuals(problem, extended.samples, theta)[0]
+        if not np.allclose(base, fit.residuals, rtol=1e-6, atol=1e-9):
+            return None  # not this model's special case at these values
+        extra = _extra_columns(extended, theta, base)
+    if not np.isfinite(extra).all():
+        return None
+    j, cw, psi = fit.jacobian, fit.curvature_weight, fit.influence
+    a_tt = j.T @ (j * cw[:, None])
+    a_et = extra.T @ (j * cw[:, None])
+    a_ee = extra.T @ (extra * cw[:, None])
+    try:
+        k = np.linalg.solve(a_tt, a_et.T).T  # A_eθ A_θθ⁻¹
+    except np.linalg.LinAlgError:
+        return None
+    # the score of the extra parameters with the fitted ones partialled out: V* = J_e − J Kᵀ
+    s_star = extra.T @ psi - k @ (j.T @ psi)
+    info = a_ee - k @ a_et.T
+    variance = score_covariance(fit.correlation, fit.samples, extra - j @ k.T)
+    try:
+        statistic = float(s_star @ np.linalg.solve(variance, s_star))
+        step = -np.linalg.solve(info, s_star)
+    except np.linalg.LinAlgError:
+        return None
+    reduction = 0.5 * float(s_star @ -step) / fit.data_cost if fit.data_cost > 0 else 0.0
+    return _Score(statistic, reduction, step)
+
+
+def model_check(setup: Setup, fitted: Fitted) -> list[str]:
+    """Warnings for registered models that explain the field clearly better.
+
+    For every registered model ``M`` that lists the fitted model among its
+    ``special_cases`` (the unified model for the pinhole), a score test of ``M``'s own
+    estimated parameters at the fit: the gradient of the cost with respect to them, with
+    the fitted parameters partialled out, against its covariance under the residuals'
+    estimated correlation. It is cheap (one evaluation per parameter, on the default
+    grid's pixels). Where it exceeds ``MODEL_CHECK_SCORE`` per parameter and predicts a
+    cost reduction of at least ``MODEL_CHECK_REDUCTION``, ``M`` is fitted from the test's
+    one-step estimate, and a warning reports the reduction and ``M``'s parameters when
+    the fit confirms it.
+    """
+    from .solve import TOLERANCE
+
+    restricted = _restricted(setup, fitted)
+    if restricted is None or not restricted.data_cost > 0:
+        return []
+    problem = setup.problem
+    out = []
+    for name, cls in MODELS.items():
+        if (
+            cls is problem.model
+            or not issubclass(cls, IntrinsicCamera)
+            or problem.model.model not in cls.special_cases
+        ):
+            continue
+        extended_problem = _extended(problem, cls)
+        if not extended_problem.own:
+            continue
+        test = ImageFit(
+            extended_problem,
+            calibration_for(cls),
+            restricted.samples,
+            setup.fit.loss,
+            setup.fit.scale,
+        )
+        defaults = [extended_problem.parameter(n).default for n in extended_problem.own]
+        theta = np.concatenate([fitted.theta, defaults])
+        score = _score_test(restricted, test, theta)
+        if score is None:
+            continue
+        size = len(extended_problem.own)
+        if score.statistic < MODEL_CHECK_SCORE * size or score.reduction < MODEL_CHECK_REDUCTION:
+            continue
+        start = theta.copy()
+        start[extended_problem.own_start :] += score.step
+        low, high = extended_problem.bounds()
+        full = dataclasses.replace(test, samples=setup.samples)
+        solution = full.solve(np.clip(start, low, high), setup.max_nfev, TOLERANCE)
+        cost = solution.point.cost
+        base = fitted.point.data_cost
+        if not (math.isfinite(cost) and cost <= (1 - MODEL_CHECK_REDUCTION) * base):
+            continue
+        camera = extended_problem.camera(solution.theta)
+        values = ", ".join(f"{n} = {float(getattr(camera, n)):.3g}" for n in extended_problem.own)
+        out.append(
+            f"the field is not a {problem.model.model} camera's: a {name} fit lowers the cost "
+            f"by {100 * (1 - cost / base):.0f}% ({values}); try model={name!r}"
+        )
+    return out

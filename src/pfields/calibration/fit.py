@@ -1,0 +1,227 @@
+"""Fitting one image: the problem evaluated at ``θ``, the solve, the honest covariance.
+
+[`ImageFit`][pfields.calibration.fit.ImageFit] binds a problem (what is estimated), its
+plugin (how residuals are computed), the samples, the loss and the priors;
+[`ImageFit.evaluate`][pfields.calibration.fit.ImageFit.evaluate] gives the solver's point
+(cost, normal system) and [`ImageFit.uncertainty`][pfields.calibration.fit.ImageFit.uncertainty]
+the sandwich covariance at the solution. ``calibrate`` drives one image through it;
+``calibrate_many`` evaluates many and couples them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+
+from .base import ModelCalibration
+from .priors import PriorTerm, prior_values, prior_weights
+from .problem import F64, Problem, Samples
+from .solver import DenseSystem, Solution, levenberg_marquardt, loss_weights
+from .uncertainty import (
+    ResidualCorrelation,
+    estimate_correlation,
+    sandwich,
+    score_covariance,
+)
+
+__all__ = ["ImageFit", "ImagePoint", "Uncertainty"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ImagePoint:
+    """One image's problem at ``θ`` (a [`Point`][pfields.calibration.solver.Point]).
+
+    Attributes
+    ----------
+    theta : ndarray, shape (P,)
+    cost : float
+        Robust cost of the residuals plus ``½ Σ p_k²`` of the priors.
+    data_cost : float
+        The robust cost of the residuals alone.
+    residuals : ndarray, shape (2N,)
+    jacobian : ndarray, shape (2N, P), or None
+    gradient_weight, curvature_weight : ndarray, shape (2N,)
+        ``ρ'`` and ``max(ρ' + 2zρ'', 0)`` of the loss.
+    prior_residuals : ndarray, shape (K,)
+    prior_jacobian : ndarray, shape (K, P), or None
+    """
+
+    theta: F64
+    cost: float
+    data_cost: float
+    residuals: F64
+    jacobian: F64 | None
+    gradient_weight: F64
+    curvature_weight: F64
+    prior_residuals: F64
+    prior_jacobian: F64 | None
+
+    @functools.cached_property
+    def data_hessian(self) -> F64:
+        """``Jᵀ diag(ψ') J``, shape (P, P)."""
+        assert self.jacobian is not None
+        jw = self.jacobian * np.sqrt(self.curvature_weight)[:, None]
+        out: F64 = jw.T @ jw  # numpy's matmul takes the symmetric (syrk) route
+        return out
+
+    @property
+    def influence(self) -> F64:
+        """``ψ = ρ' r``: each residual's pull on the estimate, shape (2N,)."""
+        out: F64 = self.gradient_weight * self.residuals
+        return out
+
+    @functools.cached_property
+    def normal(self) -> DenseSystem | None:
+        """The dense normal system (None without the Jacobian)."""
+        if self.jacobian is None:
+            return None
+        hessian = self.data_hessian.copy()
+        grad = self.jacobian.T @ self.influence
+        if self.prior_jacobian is not None and self.prior_jacobian.size:
+            hessian += self.prior_jacobian.T @ self.prior_jacobian
+            grad = grad + self.prior_jacobian.T @ self.prior_residuals
+        return DenseSystem(hessian, grad)
+
+    def system(self) -> DenseSystem | None:
+        """The solver's normal system."""
+        return self.normal
+
+
+@dataclasses.dataclass(frozen=True)
+class Uncertainty:
+    """The sandwich covariance at a solution and what it is made of.
+
+    Attributes
+    ----------
+    covariance : ndarray, shape (P, P)
+        ``H⁻¹ B H⁻¹`` (``inf`` when ``H`` is singular).
+    determined : bool
+        ``H`` is not singular.
+    hessian : ndarray, shape (P, P)
+        ``H``: the data's robust Gauss–Newton Hessian plus the priors'.
+    score : ndarray, shape (P, P)
+        ``B``: the covariance of the gradient (data with correlated residuals, priors).
+    correlation : ResidualCorrelation
+        The residuals' estimated spatial covariance.
+    """
+
+    covariance: F64
+    determined: bool
+    hessian: F64
+    score: F64
+    correlation: ResidualCorrelation
+
+
+@dataclasses.dataclass(frozen=True)
+class ImageFit:
+    """The least-squares problem of one image.
+
+    Attributes
+    ----------
+    problem : Problem
+    plugin : ModelCalibration
+    samples : Samples
+    loss : str
+    scale : float
+        The loss scale ``C`` (radians).
+    priors : tuple of PriorTerm
+    prior_weight : ndarray, shape (K,), or None
+        ``√τ_k / sigma_k`` (``prior_weights``); None until known (priors then inactive).
+    """
+
+    problem: Problem
+    plugin: ModelCalibration
+    samples: Samples
+    loss: str
+    scale: float
+    priors: tuple[PriorTerm, ...] = ()
+    prior_weight: F64 | None = None
+
+    @property
+    def active_priors(self) -> bool:
+        """Priors are given and weighted."""
+        return bool(self.priors) and self.prior_weight is not None
+
+    def evaluate(self, theta: F64, jacobian: bool) -> ImagePoint:
+        """The problem at ``θ`` (with the Jacobian on request)."""
+        try:
+            with np.errstate(all="ignore"):
+                r, jac = self.plugin.residuals(self.problem, self.samples, theta, jacobian=jacobian)
+                cost, d1, curvature = loss_weights(r, self.loss, self.scale)
+        except (ArithmeticError, ValueError):  # a trial so far out that the camera overflows
+            size = 2 * self.samples.count
+            nothing = np.full(size, np.nan)
+            return ImagePoint(
+                theta, math.inf, math.inf, nothing, None, nothing, nothing, np.zeros(0), None
+            )
+        data_cost = cost
+        if self.active_priors:
+            assert self.prior_weight is not None
+            values, grads = prior_values(self.priors, self.problem, self.plugin, theta)
+            p = self.prior_weight * values
+            pj = self.prior_weight[:, None] * grads
+            cost += 0.5 * float(p @ p)
+        else:
+            p, pj = np.zeros(0), np.zeros((0, self.problem.size))
+        if not np.isfinite(r).all():
+            cost = np.inf
+        return ImagePoint(
+            theta=theta,
+            cost=cost,
+            data_cost=data_cost,
+            residuals=r,
+            jacobian=jac,
+            gradient_weight=d1,
+            curvature_weight=curvature,
+            prior_residuals=p,
+            prior_jacobian=pj if jacobian else None,
+        )
+
+    def solve(self, theta0: F64, max_nfev: int, tolerance: float) -> Solution:
+        """Levenberg–Marquardt from ``θ0`` inside the problem's bounds."""
+        low, high = self.problem.bounds()
+        return levenberg_marquardt(
+            self.evaluate,
+            theta0,
+            low,
+            high,
+            max_nfev=max_nfev,
+            tolerance=tolerance,
+            jacobian_with_residuals=self.plugin.analytic,
+        )
+
+    def with_priors(self, point: ImagePoint, uncertainty: Uncertainty) -> ImageFit:
+        """The fit with its priors weighted from a first fit's uncertainty (``τ_k``)."""
+        if not self.priors:
+            return self
+        _, grads = prior_values(self.priors, self.problem, self.plugin, point.theta)
+        h, b = uncertainty.hessian, uncertainty.score
+        trace = float(np.trace(h))
+        fallback = float(np.trace(b)) / trace if trace > 0 else 0.0
+        if uncertainty.determined:
+            values, vectors = np.linalg.eigh(h)
+            inverse = (vectors / values) @ vectors.T
+        else:
+            inverse = np.full_like(h, np.inf)
+        weights = prior_weights(self.priors, grads, inverse, uncertainty.covariance, fallback)
+        return dataclasses.replace(self, prior_weight=weights)
+
+    def uncertainty(self, point: ImagePoint) -> Uncertainty:
+        """The sandwich covariance at ``point`` (evaluated with its Jacobian)."""
+        assert point.jacobian is not None
+        correlation = estimate_correlation(
+            self.samples, point.influence, point.jacobian, point.curvature_weight
+        )
+        score = score_covariance(correlation, self.samples, point.jacobian)
+        hessian = point.data_hessian.copy()
+        if self.active_priors and point.prior_jacobian is not None:
+            assert self.prior_weight is not None
+            pj = point.prior_jacobian
+            tau = (self.prior_weight * np.array([t.sigma for t in self.priors])) ** 2
+            hessian += pj.T @ pj
+            score = score + pj.T @ (pj * tau[:, None])
+        covariance, determined = sandwich(hessian, score)
+        return Uncertainty(covariance, determined, hessian, score, correlation)

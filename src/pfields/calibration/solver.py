@@ -1,0 +1,312 @@
+"""Levenberg–Marquardt on the normal equations, with robust losses, priors and bounds.
+
+[`calibrate`][pfields.calibrate] and [`calibrate_many`][pfields.calibrate_many] minimise
+
+    cost(θ) = ½ C² Σ_i ρ((r_i(θ)/C)²) + ½ Σ_k p_k(θ)²
+
+(``r`` the residuals of the field, ``ρ`` a robust loss of scale ``C``, ``p`` the residuals of
+Gaussian priors). Each iteration solves the small ``P × P`` system
+
+    (H + μ diag H) δ = −g,    g = Jᵀ (ρ' r) + J_pᵀ p,    H = Jᵀ diag(ρ' + 2 z ρ'') J + J_pᵀ J_p
+
+(``z = (r/C)²``; the curvature weights are clipped at 0, as scipy's robust scaling does), so
+the cost of an iteration is one pass over the residuals and their Jacobian — no SVD of the
+``2N × P`` Jacobian (what made scipy's ``least_squares`` slow with every pixel). The damping
+``μ`` follows Nielsen's rule; bounds (the models' own parameters, e.g. ``ξ ≥ 0``) are kept by
+clipping the step and freezing the parameters at a bound that the gradient pushes outward.
+Termination mirrors scipy's: relative cost change below ``ftol`` (measured, or predicted
+by the Newton decrement ``½ gᵀ H⁻¹ g`` before a step is tried), step below
+``xtol · (xtol + ‖θ‖)``, or scaled gradient below ``gtol``.
+
+[`NormalSystem`][pfields.calibration.solver.NormalSystem] is the dense system of one image;
+``calibrate_many`` supplies a block-arrow system solved through its Schur complement.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .problem import F64
+
+__all__ = [
+    "DenseSystem",
+    "NormalSystem",
+    "Point",
+    "Solution",
+    "levenberg_marquardt",
+    "loss_weights",
+    "robust_rho",
+]
+
+#: Smallest relative diagonal of ``H`` used for the damping (keeps singular systems solvable).
+_TINY = 1e-30
+
+
+def robust_rho(z: F64, loss: str) -> tuple[F64, F64, F64]:
+    """``ρ(z)``, ``ρ'(z)``, ``ρ''(z)`` of scipy's named losses, ``z = (r/C)²``."""
+    if loss == "linear":
+        one = np.ones_like(z)
+        return z, one, np.zeros_like(z)
+    if loss == "huber":
+        s = np.sqrt(np.maximum(z, 1.0))
+        rho = np.where(z > 1, 2 * s - 1, z)
+        d1 = 1.0 / s
+        d2 = np.where(z > 1, -0.5 / (s * s * s), 0.0)
+        return rho, d1, d2
+    if loss == "soft_l1":
+        t = 1.0 + z
+        s = np.sqrt(t)
+        return 2 * (s - 1), 1.0 / s, -0.5 / (t * s)
+    if loss == "cauchy":
+        t = 1.0 + z
+        return np.log1p(z), 1.0 / t, -1.0 / (t * t)
+    # arctan
+    t = 1.0 + z * z
+    return np.arctan(z), 1.0 / t, -2.0 * z / (t * t)
+
+
+def loss_weights(residuals: F64, loss: str, scale: float) -> tuple[float, F64, F64]:
+    """Robust cost and the weights of the gradient and of the curvature.
+
+    Returns
+    -------
+    cost : float
+        ``½ C² Σ ρ((r/C)²)``.
+    gradient_weight : ndarray, shape (M,)
+        ``ρ'``: the gradient is ``Jᵀ (ρ' r)`` and ``ρ' r`` is the residual's influence.
+    curvature_weight : ndarray, shape (M,)
+        ``max(ρ' + 2 z ρ'', 0)``: the Gauss–Newton Hessian is ``Jᵀ diag(·) J``.
+    """
+    z = (residuals / scale) ** 2
+    if loss == "linear":
+        one = np.ones_like(z)
+        return 0.5 * float(residuals @ residuals), one, one
+    if loss == "huber":  # ρ' + 2zρ'' is 1 inside, 0 outside
+        inside = z <= 1
+        s = np.sqrt(np.maximum(z, 1.0))
+        cost = 0.5 * scale * scale * float(np.sum(np.where(inside, z, 2 * s - 1)))
+        return cost, 1.0 / s, inside.astype(np.float64)
+    rho, d1, d2 = robust_rho(z, loss)
+    cost = 0.5 * scale * scale * float(np.sum(rho))
+    curvature = np.maximum(d1 + 2.0 * z * d2, 0.0)
+    return cost, d1, curvature
+
+
+class NormalSystem(Protocol):
+    """The linearised problem at one point: gradient, Hessian, and its damped solve."""
+
+    def gradient(self) -> F64:
+        """``g``, shape ``(P,)``."""
+        ...
+
+    def diagonal(self) -> F64:
+        """The diagonal of ``H``, shape ``(P,)``."""
+        ...
+
+    def solve(self, mu: float, free: NDArray[np.bool_]) -> F64 | None:
+        """``δ`` with ``(H + μ diag H) δ = −g`` over the free parameters (0 elsewhere)."""
+        ...
+
+    def curvature(self, step: F64) -> float:
+        """``δᵀ H δ``."""
+        ...
+
+
+@dataclasses.dataclass(frozen=True)
+class DenseSystem:
+    """A dense normal system ``H δ = −g`` (one image)."""
+
+    hessian: F64
+    grad: F64
+
+    def gradient(self) -> F64:
+        """``g``."""
+        return self.grad
+
+    def diagonal(self) -> F64:
+        """``diag H``."""
+        out: F64 = np.diagonal(self.hessian).copy()
+        return out
+
+    def solve(self, mu: float, free: NDArray[np.bool_]) -> F64 | None:
+        """The damped Gauss–Newton step over the free parameters."""
+        step = np.zeros(self.grad.shape[0])
+        if not free.any():
+            return step
+        h = self.hessian[np.ix_(free, free)]
+        d = np.maximum(np.diagonal(h), _TINY * max(1.0, float(np.max(np.abs(h)))))
+        try:
+            step[free] = -np.linalg.solve(h + mu * np.diag(d), self.grad[free])
+        except np.linalg.LinAlgError:
+            return None
+        return step if bool(np.isfinite(step).all()) else None
+
+    def curvature(self, step: F64) -> float:
+        """``δᵀ H δ``."""
+        return float(step @ self.hessian @ step)
+
+
+class Point(Protocol):
+    """The problem evaluated at one ``θ``: its cost and, when asked for, its normal system."""
+
+    @property
+    def cost(self) -> float:
+        """The cost at ``θ`` (``inf`` where it cannot be evaluated)."""
+        ...
+
+    def system(self) -> NormalSystem | None:
+        """The linearised problem (None if the point was evaluated without the Jacobian)."""
+        ...
+
+
+@dataclasses.dataclass(frozen=True)
+class Solution:
+    """Where the solver stopped.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (P,)
+        The parameters.
+    point : Point
+        The problem evaluated there, with its normal system.
+    status : int
+        1 gradient, 2 cost change, 3 step size below tolerance (converged); 0 evaluation
+        budget exhausted; −1 no finite evaluation.
+    message : str
+        The status in words.
+    nfev, njev : int
+        Evaluations of the residuals and of the Jacobian.
+    """
+
+    theta: F64
+    point: Point
+    status: int
+    message: str
+    nfev: int
+    njev: int
+
+
+_MESSAGES = {
+    1: "converged: the gradient is below its tolerance",
+    2: "converged: the relative cost change is below its tolerance",
+    3: "converged: the step is below its tolerance",
+    0: "the evaluation budget is exhausted",
+    -1: "no finite evaluation",
+}
+
+
+def levenberg_marquardt(
+    evaluate: Callable[[F64, bool], Point],
+    theta0: F64,
+    low: F64,
+    high: F64,
+    *,
+    max_nfev: int,
+    tolerance: float,
+    jacobian_with_residuals: bool,
+    start: Point | None = None,
+) -> Solution:
+    """Minimise ``evaluate(θ).cost`` by Levenberg–Marquardt inside ``[low, high]``.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(θ, jacobian)`` → a [`Point`][pfields.calibration.solver.Point]; its
+        ``system()`` must be available when ``jacobian`` is True.
+    theta0 : ndarray, shape (P,)
+        Start (clipped into the bounds).
+    low, high : ndarray, shape (P,)
+        Bounds (``±inf`` for none).
+    max_nfev : int
+        Budget of residual evaluations.
+    tolerance : float
+        ``ftol = xtol = gtol``.
+    jacobian_with_residuals : bool
+        Evaluate the Jacobian at every trial point (cheap when it is analytic) instead of
+        only at accepted ones.
+    start : Point, optional
+        ``evaluate(theta0, True)`` if already known.
+
+    Returns
+    -------
+    Solution
+    """
+    theta = np.clip(np.asarray(theta0, dtype=np.float64), low, high)
+    point = start if start is not None else evaluate(theta, True)
+    nfev = njev = 1 if start is None else 0
+    if not math.isfinite(point.cost):
+        return Solution(theta, point, -1, _MESSAGES[-1], nfev, njev)
+    mu, nu = 1e-3, 2.0
+    status = 0
+    while True:
+        system = point.system()
+        if system is None:  # pragma: no cover - evaluate honours jacobian=True
+            raise RuntimeError("evaluate(θ, True) returned a point without its system")
+        g = system.gradient()
+        diag = system.diagonal()
+        if point.cost == 0.0 or _gradient_small(g, diag, point.cost, tolerance):
+            status = 1
+            break
+        if nfev >= max_nfev:
+            status = 0
+            break
+        free = ~(((theta <= low) & (g > 0)) | ((theta >= high) & (g < 0)))
+        newton = system.solve(0.0, free)
+        if newton is not None:
+            # the Newton decrement: the most a full step could still gain
+            decrement = -(float(g @ newton) + 0.5 * system.curvature(newton))
+            if 0 <= decrement < tolerance * point.cost:
+                status = 2
+                break
+        step = system.solve(mu, free)
+        if step is None:
+            mu, nu = mu * nu, nu * 2
+            if mu > 1e30:
+                status = 3
+                break
+            continue
+        trial = np.clip(theta + step, low, high)
+        step = trial - theta
+        predicted = -(float(g @ step) + 0.5 * system.curvature(step))
+        candidate = evaluate(trial, jacobian_with_residuals)
+        nfev += 1
+        njev += int(jacobian_with_residuals)
+        step_norm = float(np.linalg.norm(step))
+        small_step = step_norm < tolerance * (tolerance + float(np.linalg.norm(theta)))
+        reduction = point.cost - candidate.cost
+        if math.isfinite(candidate.cost) and reduction > 0:
+            ratio = reduction / predicted if predicted > 0 else 1.0
+            mu *= max(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3)
+            nu = 2.0
+            converged_cost = reduction < tolerance * point.cost and ratio > 0.25
+            theta = trial
+            if candidate.system() is None:
+                candidate = evaluate(trial, True)
+                njev += 1
+            point = candidate
+            if converged_cost:
+                status = 2
+                break
+            if small_step:
+                status = 3
+                break
+        else:
+            if small_step:
+                status = 3
+                break
+            mu, nu = mu * nu, nu * 2
+    return Solution(theta, point, status, _MESSAGES[status], nfev, njev)
+
+
+def _gradient_small(g: F64, diag: F64, cost: float, tolerance: float) -> bool:
+    """``max |g_i| / √(H_ii · 2 cost) < tol``: each column nearly orthogonal to the residuals."""
+    scale = np.sqrt(np.maximum(diag, 0.0) * 2.0 * cost)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(scale > 0, np.abs(g) / scale, np.where(g == 0, 0.0, np.inf))
+    return bool(np.max(ratio, initial=0.0) < tolerance)

@@ -1,0 +1,425 @@
+"""How sure calibration is: a covariance that accounts for spatially correlated residuals.
+
+The errors of a predicted field are smooth: neighbouring pixels err alike, so ``N`` pixels
+carry far less information than ``N`` independent measurements, and the textbook covariance
+``σ² (JᵀJ)⁻¹`` (independent residuals) is too small — by ~5× in variance for errors
+correlated over tens of grid points. pfields uses the *sandwich* of an M-estimator with a
+stationary model of the residuals' spatial covariance:
+
+    Cov(θ̂) = H⁻¹ B H⁻¹,    H = Jᵀ diag(ψ') J,    B = Σ_ij J_i K(g_i − g_j) J_jᵀ
+
+where ``ψ_i = ρ'(z_i) r_i`` is each residual's influence (the residual itself for the linear
+loss and Huber's inliers, bounded for outliers), ``ψ'`` the curvature weights of the solver
+and ``K(d)`` the covariance of the influences of two samples ``d`` grid steps apart (a 2 × 2
+matrix over the up and latitude residuals). ``K`` is estimated from the residuals
+themselves, on the sampling grid:
+
+1. ``K̂(d) = Σ_i ψ(g_i) ψ(g_i + d)ᵀ / #pairs(d)`` for every lag ``d`` (FFTs of the residual
+   images; missing pixels are zeros and not counted);
+2. the correlation length ``T`` (grid steps) is the first lag at which the correlation along
+   the grid's axes falls below 0.05; the lags enter with the weight ``w(d) = 1`` up to
+   ``|d| = T``, falling linearly to 0 at ``2T`` (a flat-top window: no bias from the
+   correlation it keeps, little noise from the lags where there is none);
+3. the fit takes ``P`` directions out of the residuals, so each lag's estimate is low by
+   about ``P · LRV / M`` (``M`` residuals, ``LRV = Σ_d K(d)``): ``w K̂`` is divided by
+   ``1 − P Σ_d w(d) / M`` — the analogue of ``m − P`` for independent residuals, larger
+   because the window sums many lags (20 % for noise correlated over ~4 grid steps);
+4. ``B`` is formed by correlating the Jacobian's images with ``w K̂`` (FFTs again), clipped
+   to at least a tenth of the independent-residual ``B`` in every direction (a guard
+   against the estimate's noise).
+
+On exact fields every influence is ~0, so the covariance is ~0 too (residuals below
+``EXACT`` = 1e-10 rad are rounding and count as independent). With independent
+residuals the estimate is the usual robust sandwich. Samples that are not on a grid (a
+hand-made [`Samples`][pfields.calibration.problem.Samples]) count as independent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .problem import F64, Samples
+
+__all__ = [
+    "CORRELATION_THRESHOLD",
+    "EXACT",
+    "MAX_CELLS",
+    "ResidualCorrelation",
+    "condition_number",
+    "correlation_matrix",
+    "estimate_correlation",
+    "sandwich",
+    "score_covariance",
+]
+
+#: The correlation is estimated on at most about this many grid cells.
+MAX_CELLS = 4096
+#: The correlation at which the residuals count as uncorrelated (sets the window).
+CORRELATION_THRESHOLD = 0.05
+#: Residuals below this (radians) are an exact fit's rounding: they count as independent.
+EXACT = 1e-10
+#: ``B`` is at least this fraction of the independent-residual ``B`` in every direction.
+_FLOOR = 0.1
+#: Largest correction for the directions the fit takes out of the residuals.
+_MAX_CORRECTION = 2.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ResidualCorrelation:
+    """The estimated stationary covariance of the residuals' influence on the grid.
+
+    Attributes
+    ----------
+    kernel : ndarray, shape (2, 2, 2 D + 1, 2 D + 1)
+        ``w(d) K̂_cc'(d)`` for lags ``d = (dy, dx)`` in ``[−D, D]²`` (centre ``[D, D]``) of
+        channels ``c, c'`` (0 up, 1 latitude), in the residuals' units squared (radians²
+        at unit weights).
+    length : int
+        ``T``: cells to the first lag whose correlation is below
+        ``CORRELATION_THRESHOLD`` (0 for independent residuals).
+    stride : int
+        Pixels per grid step.
+    block : int
+        Grid steps per cell: grids of more than ``2 · MAX_CELLS`` points are binned into
+        cells of ``block × block`` points (the influences summed, the Jacobian averaged),
+        which keeps the estimate cheap with every pixel and changes ``B`` only by the
+        Jacobian's variation within a cell.
+    effective_samples : float
+        ``n_eff = N · K(0) / Σ_d K(d)``: how many independent samples the ``N`` correlated
+        ones are worth (``N`` for independent residuals).
+    limited : bool
+        The correlation did not fall below the threshold within half the grid: the
+        residuals are correlated over most of the image and the covariance is a lower
+        bound.
+    """
+
+    kernel: F64
+    length: int
+    stride: int
+    block: int
+    effective_samples: float
+    limited: bool
+
+    @property
+    def lags(self) -> int:
+        """``D``, the largest lag kept (grid steps)."""
+        return int(self.kernel.shape[-1] - 1) // 2
+
+    @property
+    def length_px(self) -> float:
+        """The correlation length ``T`` in pixels."""
+        return float(self.length * self.stride * self.block)
+
+
+def _block(samples: Samples) -> int:
+    """Grid steps per cell: 1 up to ``2 · MAX_CELLS`` grid points, else ``⌈√(RC/MAX_CELLS)⌉``."""
+    assert samples.grid_shape is not None
+    points = samples.grid_shape[0] * samples.grid_shape[1]
+    return 1 if points <= 2 * MAX_CELLS else math.ceil(math.sqrt(points / MAX_CELLS))
+
+
+def _cells(samples: Samples, values: F64, block: int) -> tuple[F64, F64]:
+    """``(..., 2N)`` sample values → sums per cell ``(..., 2, R', C')`` and counts ``(R', C')``.
+
+    A cell is ``block × block`` grid points; cells without samples hold 0.
+    """
+    assert samples.grid is not None
+    assert samples.grid_shape is not None
+    n = samples.count
+    rows, cols = samples.grid[:, 0] // block, samples.grid[:, 1] // block
+    shape = (-(-samples.grid_shape[0] // block), -(-samples.grid_shape[1] // block))
+    lead = values.shape[:-1]
+    flat = rows * shape[1] + cols
+    size = shape[0] * shape[1]
+    counts = np.bincount(flat, minlength=size).astype(np.float64).reshape(shape)
+    if block == 1:
+        out = np.zeros((*lead, 2, *shape))
+        out[..., 0, rows, cols] = values[..., :n]
+        out[..., 1, rows, cols] = values[..., n:]
+        return out, counts
+    v = values.reshape(-1, 2, n)
+    sums = np.empty((v.shape[0], 2, size))
+    for k in range(v.shape[0]):
+        for c in range(2):
+            sums[k, c] = np.bincount(flat, weights=v[k, c], minlength=size)
+    return sums.reshape(*lead, 2, *shape), counts
+
+
+def _axis_profile(images: F64, mask: F64, axis: int, count: int) -> F64:
+    """Correlation (both channels pooled) at lags ``0 … count − 1`` along one grid axis.
+
+    ``images`` is ``(2, R, C)``, ``mask`` ``(R, C)``; ``axis`` is −1 (along rows) or −2.
+    """
+    from scipy import fft
+
+    e_img = np.moveaxis(images, axis, -1)
+    m_img = np.moveaxis(mask, axis, -1)
+    n = fft.next_fast_len(2 * e_img.shape[-1], real=True)
+    e = fft.rfft(e_img, n=n)
+    m = fft.rfft(m_img, n=n)
+    auto = fft.irfft(e * np.conj(e), n=n).reshape(-1, n).sum(axis=0)[:count]
+    pairs = fft.irfft(m * np.conj(m), n=n).reshape(-1, n).sum(axis=0)[:count]
+    enough = pairs > 0.5
+    cov = np.where(enough, auto / np.where(enough, pairs, 1.0), 0.0)
+    out: F64 = cov / cov[0] if cov[0] > 0 else np.zeros(count)
+    return out
+
+
+def estimate_correlation(
+    samples: Samples,
+    influence: F64,
+    jacobian: F64 | None = None,
+    curvature_weight: F64 | None = None,
+) -> ResidualCorrelation:
+    """Estimate the residuals' spatial covariance from their influences ``ψ`` at the fit.
+
+    Parameters
+    ----------
+    samples : Samples
+        The sampled pixels (with their grid; without one, residuals count as independent).
+    influence : ndarray, shape (2N,)
+        ``ψ_i = ρ'(z_i) r_i``: up residuals, then latitude residuals.
+    jacobian : ndarray, shape (2N, P), optional
+        The fit's Jacobian, for the correction of what the fit took out of the residuals
+        (none without it).
+    curvature_weight : ndarray, shape (2N,), optional
+        The loss's curvature weights ``ψ'`` (ones if not given).
+
+    Returns
+    -------
+    ResidualCorrelation
+    """
+    n = samples.count
+    exact = not bool(np.abs(influence).max(initial=0.0) > EXACT)
+    if samples.grid is None or samples.grid_shape is None or n < 4 or exact:
+        return _independent(influence, n, samples.stride)
+    block = _block(samples)
+    images, counts = _cells(samples, influence, block)
+    mask = (counts > 0).astype(np.float64)
+    shape = mask.shape
+    half = min(shape) // 2
+    if half < 2:
+        return _independent(influence, n, samples.stride)
+    # the window: the first lag at which the pooled axis correlation drops below 0.05
+    profile = 0.5 * (
+        _axis_profile(images, mask, -1, half + 1) + _axis_profile(images, mask, -2, half + 1)
+    )
+    below = np.flatnonzero(profile[1:] < CORRELATION_THRESHOLD)
+    limited = below.size == 0
+    length = half if limited else int(below[0]) + 1
+    lags = min(2 * length, max(shape) - 1)
+    kernel = _lag_covariance(images, mask, lags)
+    d = np.arange(-lags, lags + 1, dtype=np.float64)
+    radius = np.hypot(d[:, None], d[None, :])
+    window = np.clip(2.0 - radius / max(length, 1), 0.0, 1.0)
+    kernel *= window
+    if jacobian is not None:
+        kernel /= _projection_correction(
+            samples, jacobian, curvature_weight, block, mask, window, images
+        )
+    # n_eff = N · (variance per sample) / (long-run variance per sample)
+    per_sample = float(influence @ influence) / n
+    per_cell = n / float(mask.sum())
+    total = float(kernel[0, 0].sum() + kernel[1, 1].sum()) / per_cell
+    effective = n * per_sample / total if total > 0 and per_sample > 0 else float(n)
+    return ResidualCorrelation(
+        kernel, length, samples.stride, block, min(effective, float(n)), limited
+    )
+
+
+def _projection_correction(
+    samples: Samples,
+    jacobian: F64,
+    curvature_weight: F64 | None,
+    block: int,
+    mask: F64,
+    window: F64,
+    images: F64,
+) -> float:
+    """``1 − Σ_d w(d) t(d) / (c N ρ(d))``: how much of the windowed covariance the fit removed.
+
+    The residuals are ``(I − Π) e`` with ``Π = J H⁻¹ Jᵀ Ψ'`` the fit's projection, so each
+    lag's covariance estimate is low by about ``LRV · t(d) / (N ρ(d))`` with
+    ``t(d) = Σ_i J_iᵀ H⁻¹ J_{i+d}`` (``t(0) = P``; computed on the cells' sums of the
+    Jacobian), ``ρ(d)`` the fraction of cells with a partner at lag ``d`` and ``c`` the
+    number of channels used.
+    """
+    from scipy import fft
+
+    weights = np.ones(jacobian.shape[0]) if curvature_weight is None else curvature_weight
+    jw = jacobian * np.sqrt(weights)[:, None]
+    hessian = jw.T @ jw
+    try:
+        lower = np.linalg.cholesky(hessian)
+    except np.linalg.LinAlgError:
+        return 1.0
+    whitened = np.linalg.solve(lower, jw.T)  # (P, 2N): Σ_i whitened_i whitened_iᵀ = I
+    sums, _ = _cells(samples, whitened, block)  # (P, 2, R', C')
+    lags = (window.shape[0] - 1) // 2
+    rows, cols = mask.shape
+    size = (fft.next_fast_len(rows + lags, real=True), fft.next_fast_len(cols + lags, real=True))
+    power = np.abs(fft.rfft2(sums, s=size)) ** 2
+    t = fft.irfft2(power.sum(axis=(0, 1)), s=size)
+    m = fft.rfft2(mask, s=size)
+    pairs = fft.irfft2(m * np.conj(m), s=size)
+    index_r = np.arange(-lags, lags + 1) % size[0]
+    index_c = np.arange(-lags, lags + 1) % size[1]
+    t = t[index_r[:, None], index_c[None, :]]
+    fraction = pairs[index_r[:, None], index_c[None, :]] / max(float(mask.sum()), 1.0)
+    channels = sum(bool(np.any(images[c])) for c in range(2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(fraction > 1e-3, window * t / np.maximum(fraction, 1e-3), 0.0)
+    shrink = float(terms.sum()) / (max(channels, 1) * samples.count)
+    return max(1.0 - shrink, 1.0 / _MAX_CORRECTION)
+
+
+def _independent(influence: F64, n: int, stride: int) -> ResidualCorrelation:
+    """The kernel of independent residuals: the lag-0 (cross-)covariance only."""
+    if n == 0:
+        return ResidualCorrelation(np.zeros((2, 2, 1, 1)), 0, stride, 1, 0.0, False)
+    pair = np.stack([influence[:n], influence[n:]])
+    kernel = (pair @ pair.T / n).reshape(2, 2, 1, 1)
+    return ResidualCorrelation(kernel, 0, stride, 1, float(n), False)
+
+
+def _lag_covariance(images: F64, mask: F64, lags: int) -> F64:
+    """``K̂_cc'(d) = Σ_i e_c(i) e_c'(i + d) / #pairs(d)`` for ``d ∈ [−D, D]²``."""
+    from scipy import fft
+
+    rows, cols = mask.shape
+    size = (fft.next_fast_len(rows + lags, real=True), fft.next_fast_len(cols + lags, real=True))
+    e = fft.rfft2(images, s=size)
+    m = fft.rfft2(mask, s=size)
+    pairs = fft.irfft2(m * np.conj(m), s=size)
+    # Σ_i e_c(i) e_c'(i + d) = irfft2(conj(ê_c) ê_c')[d]
+    cross = fft.irfft2(np.conj(e)[:, None] * e[None, :], s=size)
+    index_r = np.arange(-lags, lags + 1) % size[0]
+    index_c = np.arange(-lags, lags + 1) % size[1]
+    cross = cross[..., index_r[:, None], index_c[None, :]]
+    pairs = pairs[index_r[:, None], index_c[None, :]]
+    enough = pairs > 0.5
+    out: F64 = np.where(enough, cross / np.where(enough, pairs, 1.0), 0.0)
+    return out
+
+
+def score_covariance(correlation: ResidualCorrelation, samples: Samples, columns: F64) -> F64:
+    """``B = Σ_ij V_i K(g_i − g_j) V_jᵀ``: the covariance of the score ``Vᵀ ψ``.
+
+    Parameters
+    ----------
+    correlation : ResidualCorrelation
+        The residuals' covariance.
+    samples : Samples
+        The sampled pixels (their grid).
+    columns : ndarray, shape (2N, Q)
+        ``V``: one column per parameter (the Jacobian of the residuals).
+
+    Returns
+    -------
+    ndarray, shape (Q, Q)
+        Symmetric, at least ``0.1`` times the independent-residual value in every
+        direction, scaled by ``n_eff / (n_eff − Q)``.
+    """
+    n = samples.count
+    q = columns.shape[1]
+    kernel = correlation.kernel
+    lags = correlation.lags
+    zero = kernel[:, :, lags, lags]
+    if lags == 0 or samples.grid is None or samples.grid_shape is None:
+        v_up, v_lat = columns[:n], columns[n:]
+        b = (
+            zero[0, 0] * (v_up.T @ v_up)
+            + zero[1, 1] * (v_lat.T @ v_lat)
+            + zero[0, 1] * (v_up.T @ v_lat + v_lat.T @ v_up)
+        )
+        independent = b
+    else:
+        sums, counts = _cells(samples, columns.T, correlation.block)
+        means = sums / np.maximum(counts, 1.0)  # (Q, 2, R', C'): the Jacobian per cell
+        b = _correlated(kernel, means)
+        flat = means.reshape(q, 2, -1)
+        independent = (
+            zero[0, 0] * (flat[:, 0] @ flat[:, 0].T)
+            + zero[1, 1] * (flat[:, 1] @ flat[:, 1].T)
+            + zero[0, 1] * (flat[:, 0] @ flat[:, 1].T + flat[:, 1] @ flat[:, 0].T)
+        )
+    b = 0.5 * (b + b.T)
+    b = _floor(b, independent)
+    return b
+
+
+def _correlated(kernel: F64, images: F64) -> F64:
+    """``Σ_c Σ_i V_c(i) Σ_c' Σ_d K_cc'(d) V_c'(i + d)`` for cell images ``(Q, 2, R, C)``."""
+    from scipy import fft
+
+    lags = (kernel.shape[-1] - 1) // 2
+    rows, cols = images.shape[-2:]
+    size = (fft.next_fast_len(rows + lags, real=True), fft.next_fast_len(cols + lags, real=True))
+    v = fft.rfft2(images, s=size)
+    placed = np.zeros((2, 2, *size))
+    index_r = np.arange(-lags, lags + 1) % size[0]
+    index_c = np.arange(-lags, lags + 1) % size[1]
+    placed[:, :, index_r[:, None], index_c[None, :]] = kernel
+    k = np.conj(fft.rfft2(placed, s=size))
+    # Y_c(i) = Σ_c' Σ_d K_cc'(d) V_c'(i + d)  ⇔  Ŷ_c = Σ_c' conj(K̂_cc') V̂_c'
+    y_hat = np.stack([k[c, 0] * v[:, 0] + k[c, 1] * v[:, 1] for c in range(2)], axis=1)
+    y = fft.irfft2(y_hat, s=size)[..., :rows, :cols]
+    q = images.shape[0]
+    b: F64 = images.reshape(q, -1) @ y.reshape(q, -1).T
+    return b
+
+
+def _floor(b: F64, independent: F64) -> F64:
+    """``B`` with every generalised eigenvalue against ``independent`` at least ``_FLOOR``."""
+    try:
+        lower = np.linalg.cholesky(independent)
+    except np.linalg.LinAlgError:
+        values, vectors = np.linalg.eigh(b)
+        out: F64 = (vectors * np.maximum(values, 0.0)) @ vectors.T
+        return out
+    inverse = np.linalg.inv(lower)
+    values, vectors = np.linalg.eigh(inverse @ b @ inverse.T)
+    values = np.maximum(values, _FLOOR)
+    root = lower @ vectors
+    floored: F64 = (root * values) @ root.T
+    return floored
+
+
+def sandwich(hessian: F64, score: F64) -> tuple[F64, bool]:
+    """``H⁻¹ B H⁻¹`` and whether ``H`` determines every parameter.
+
+    ``H`` counts as singular when its smallest eigenvalue is below 1e-20 of its largest;
+    the covariance is then ``inf``.
+    """
+    size = hessian.shape[0]
+    eigenvalues, vectors = np.linalg.eigh(hessian)
+    if size == 0 or not eigenvalues[0] > 1e-20 * eigenvalues[-1]:
+        return np.full((size, size), np.inf), False
+    inverse = (vectors / eigenvalues) @ vectors.T
+    covariance: F64 = inverse @ score @ inverse
+    return 0.5 * (covariance + covariance.T), True
+
+
+def correlation_matrix(covariance: F64) -> F64:
+    """The correlations ``C_ij / √(C_ii C_jj)`` (NaN where a variance is 0 or infinite)."""
+    sd = np.sqrt(np.diagonal(covariance))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out: F64 = covariance / np.outer(sd, sd)
+    ok = np.isfinite(sd) & (sd > 0)
+    out[~(ok[:, None] & ok[None, :])] = np.nan
+    np.fill_diagonal(out, np.where(ok, 1.0, np.nan))
+    return out
+
+
+def condition_number(hessian: F64) -> float:
+    """Condition number of ``H`` scaled to a unit diagonal (``inf`` if singular)."""
+    d = np.sqrt(np.maximum(np.diagonal(hessian), 0.0))
+    if hessian.size == 0:
+        return 1.0
+    if not (d > 0).all():
+        return math.inf
+    values = np.linalg.eigvalsh(hessian / np.outer(d, d))
+    return float(values[-1] / values[0]) if values[0] > 0 else math.inf
