@@ -25,6 +25,7 @@ The modules:
 from __future__ import annotations
 
 from .base import ModelCalibration
+from .many import ManyCalibrationResult, calibrate_many
 from .noise import perturb_field
 from .result import CalibrationResult
 from .solve import (
@@ -43,9 +44,11 @@ __all__ = [
     "DEFAULT_MAX_PIXELS",
     "CalibrationResult",
     "Loss",
+    "ManyCalibrationResult",
     "ModelCalibration",
     "calibratable_models",
     "calibrate",
+    "calibrate_many",
     "calibration_for",
     "perturb_field",
 ]

@@ -36,14 +36,13 @@ from .fit import ImageFit
 from .plugins import calibration_for
 from .problem import F64, Problem, Samples
 from .solver import loss_weights
-from .uncertainty import EXACT, ResidualCorrelation, estimate_correlation, score_covariance
+from .uncertainty import EXACT
 
 if TYPE_CHECKING:
-    from .solve import Fitted, Setup
+    from .prepare import Fitted, Setup
 
 __all__ = [
     "MODEL_CHECK_REDUCTION",
-    "MODEL_CHECK_SCORE",
     "NARROW_VFOV",
     "SIGNIFICANCE",
     "STRONG_CORRELATION",
@@ -63,10 +62,10 @@ WEAK_FOCAL = 0.10
 STRONG_CORRELATION = 0.99
 #: An own parameter is not significant within this many standard errors of its default.
 SIGNIFICANCE = 2.0
-#: The model check fires when the score statistic exceeds this (per parameter, a z of 5)...
-MODEL_CHECK_SCORE = 25.0
-#: ... and the extended model lowers the cost by at least this fraction.
+#: The model check warns when another model lowers the cost by at least this fraction.
 MODEL_CHECK_REDUCTION = 0.1
+#: The confirming fit of the model check gets this many evaluations per parameter.
+_CONFIRM_EVALUATIONS = 20
 #: At most this many samples are used to find the horizon.
 _HORIZON_SAMPLES = 2048
 
@@ -197,7 +196,6 @@ class _Restricted:
     curvature_weight: F64
     influence: F64
     data_cost: float
-    correlation: ResidualCorrelation
 
 
 def _restricted(setup: Setup, fitted: Fitted) -> _Restricted | None:
@@ -213,7 +211,6 @@ def _restricted(setup: Setup, fitted: Fitted) -> _Restricted | None:
             point.curvature_weight,
             point.influence,
             point.data_cost,
-            fitted.uncertainty.correlation,
         )
     n = setup.samples.count
     index = np.concatenate([setup.coarse_index, setup.coarse_index + n])
@@ -228,17 +225,15 @@ def _restricted(setup: Setup, fitted: Fitted) -> _Restricted | None:
         curvature,
         influence,
         cost,
-        estimate_correlation(setup.coarse, influence, jacobian, curvature),
     )
 
 
 @dataclasses.dataclass(frozen=True)
 class _Score:
-    """The score test of extra parameters at the restricted fit."""
+    """The score of the extra parameters at the restricted fit, and what it predicts."""
 
-    statistic: float
-    reduction: float  # predicted relative cost reduction
-    step: F64  # one-step estimate of the extra parameters (from their defaults)
+    reduction: float  # predicted relative cost reduction of one Gauss–Newton step
+    step: F64  # that step for the extra parameters (from their defaults)
 
 
 def _extended(problem: Problem, cls: type[IntrinsicCamera]) -> Problem:
@@ -285,33 +280,35 @@ def _score_test(fit: _Restricted, extended: ImageFit, theta: F64) -> _Score | No
         k = np.linalg.solve(a_tt, a_et.T).T  # A_eθ A_θθ⁻¹
     except np.linalg.LinAlgError:
         return None
-    # the score of the extra parameters with the fitted ones partialled out: V* = J_e − J Kᵀ
+    # the score of the extra parameters with the fitted ones partialled out
     s_star = extra.T @ psi - k @ (j.T @ psi)
     info = a_ee - k @ a_et.T
-    variance = score_covariance(fit.correlation, fit.samples, extra - j @ k.T)
     try:
-        statistic = float(s_star @ np.linalg.solve(variance, s_star))
         step = -np.linalg.solve(info, s_star)
     except np.linalg.LinAlgError:
         return None
     reduction = 0.5 * float(s_star @ -step) / fit.data_cost if fit.data_cost > 0 else 0.0
-    return _Score(statistic, reduction, step)
+    return _Score(reduction, step)
 
 
 def model_check(setup: Setup, fitted: Fitted) -> list[str]:
     """Warnings for registered models that explain the field clearly better.
 
     For every registered model ``M`` that lists the fitted model among its
-    ``special_cases`` (the unified model for the pinhole), a score test of ``M``'s own
-    estimated parameters at the fit: the gradient of the cost with respect to them, with
-    the fitted parameters partialled out, against its covariance under the residuals'
-    estimated correlation. It is cheap (one evaluation per parameter, on the default
-    grid's pixels). Where it exceeds ``MODEL_CHECK_SCORE`` per parameter and predicts a
-    cost reduction of at least ``MODEL_CHECK_REDUCTION``, ``M`` is fitted from the test's
-    one-step estimate, and a warning reports the reduction and ``M``'s parameters when
-    the fit confirms it.
+    ``special_cases`` (the unified model for the pinhole): the score of ``M``'s own
+    estimated parameters at the fit (the gradient of the cost with respect to them, the
+    fitted parameters partialled out) and the cost reduction one Gauss–Newton step from
+    there predicts. That is cheap (one evaluation per parameter, on at most the default
+    grid's pixels). Where the predicted reduction reaches ``MODEL_CHECK_REDUCTION`` (10 %;
+    a correct model's noise gives ~χ²/2 n_eff, about 1 %), ``M`` is fitted (from the
+    better of that step and ``M``'s own starting points), and a warning reports the
+    reduction and ``M``'s parameters when the fit confirms it.
+
+    (A test statistic against the score's covariance would not do: that covariance comes
+    from the residuals, and a wrong model's residuals are the misfit itself — smooth over
+    the whole image — so it would call any misfit noise.)
     """
-    from .solve import TOLERANCE
+    from .prepare import TOLERANCE
 
     restricted = _restricted(setup, fitted)
     if restricted is None or not restricted.data_cost > 0:
@@ -340,14 +337,22 @@ def model_check(setup: Setup, fitted: Fitted) -> list[str]:
         score = _score_test(restricted, test, theta)
         if score is None:
             continue
-        size = len(extended_problem.own)
-        if score.statistic < MODEL_CHECK_SCORE * size or score.reduction < MODEL_CHECK_REDUCTION:
+        if score.reduction < MODEL_CHECK_REDUCTION:
             continue
-        start = theta.copy()
-        start[extended_problem.own_start :] += score.step
         low, high = extended_problem.bounds()
+        one_step = theta.copy()
+        one_step[extended_problem.own_start :] += score.step
+        # the start: the better of the one-step estimate and the model's own candidates
+        starts = [np.clip(one_step, low, high), theta]
+        with np.errstate(all="ignore"):
+            starts += test.plugin.candidates(
+                extended_problem, test.samples, setup.fit.loss, setup.fit.scale
+            )
+        costs = [test.evaluate(np.clip(t, low, high), False).cost for t in starts]
+        best = np.clip(starts[int(np.argmin(costs))], low, high)
         full = dataclasses.replace(test, samples=setup.samples)
-        solution = full.solve(np.clip(start, low, high), setup.max_nfev, TOLERANCE)
+        budget = min(setup.max_nfev, _CONFIRM_EVALUATIONS * extended_problem.size)
+        solution = full.solve(best, budget, TOLERANCE)
         cost = solution.point.cost
         base = fitted.point.data_cost
         if not (math.isfinite(cost) and cost <= (1 - MODEL_CHECK_REDUCTION) * base):

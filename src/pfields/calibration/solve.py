@@ -2,27 +2,29 @@
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import time
 from collections.abc import Mapping, Sequence
-from typing import Literal
 
-import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from .._checks import as_float_array, check_finite, check_unit_interval
-from ..cameras import MODELS, Camera, IntrinsicCamera, Pinhole, model_class
-from ..errors import InvalidInputError, InvalidTypeError, PFieldsError
-from ..fields import PerspectiveField, check_field
-from .base import ModelCalibration
+from ..cameras import Camera, Pinhole
+from ..errors import PFieldsError
+from ..fields import PerspectiveField
 from .diagnostics import diagnose
-from .fit import ImageFit, ImagePoint, Uncertainty
 from .plugins import calibratable_models, calibration_for
-from .priors import Prior, check_priors
-from .problem import F64, Problem, Samples, robust_cost
+from .prepare import (
+    DEFAULT_LOSS,
+    DEFAULT_LOSS_SCALE,
+    DEFAULT_MAX_PIXELS,
+    Fitted,
+    Loss,
+    Setup,
+    best_start,
+    prepare,
+    solve_image,
+)
+from .priors import Prior
 from .result import CalibrationResult, failure, standard_errors
-from .samples import make_samples, thin_grid
 from .uncertainty import condition_number, correlation_matrix
 
 __all__ = [
@@ -34,282 +36,6 @@ __all__ = [
     "calibrate",
     "calibration_for",
 ]
-
-Loss = Literal["linear", "huber", "soft_l1", "cauchy", "arctan"]
-
-#: Default number of pixels the residuals are computed on (a regular grid).
-DEFAULT_MAX_PIXELS = 4096
-#: Default angle error (radians) at which the robust loss starts to down-weight.
-DEFAULT_LOSS_SCALE = math.radians(3.0)
-#: Default robust loss: redescending, so that gross errors bounded on one side (an
-#: outlier's latitude lies in [−90°, 90°], skewed unless the true latitude is 0) do not
-#: pull the estimate (Huber's bounded pull does, by ~0.1σ on the benchmark).
-DEFAULT_LOSS: Loss = "cauchy"
-
-_LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
-#: Termination tolerances of the solver (ftol, xtol, gtol).
-TOLERANCE = 1e-10
-#: Grids of more than this many pixels are first fitted on the default grid (a start).
-_COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
-
-
-def _check_weights(name: str, value: ArrayLike | None, shape: tuple[int, ...]) -> F64 | None:
-    if value is None:
-        return None
-    w = as_float_array(name, value)
-    if w.shape != shape:
-        raise InvalidInputError(f"{name} must have the field's shape {shape}; got {w.shape}")
-    if not np.isfinite(w).all():
-        raise InvalidInputError(
-            f"{name} must be finite; got {int((~np.isfinite(w)).sum())} non-finite"
-        )
-    if (w < 0).any():
-        raise InvalidInputError(f"{name} must be ≥ 0; got values down to {float(w.min()):g}")
-    out: F64 = w.astype(np.float64, copy=False)
-    return out
-
-
-def _check_mask(value: ArrayLike | None, shape: tuple[int, ...]) -> NDArray[np.bool_] | None:
-    from .._checks import check_mask
-
-    return None if value is None else check_mask("mask", value, shape)
-
-
-def _check_model(model: object) -> type[IntrinsicCamera]:
-    cls = MODELS.get(model) if isinstance(model, str) else None
-    if cls is None or not issubclass(cls, IntrinsicCamera):
-        raise InvalidInputError(
-            f"model must be one of {calibratable_models()} (models with focal lengths and a "
-            f"principal point); got {model!r}"
-        )
-    return cls
-
-
-def _check_initial(
-    initial: object, cls: type[IntrinsicCamera], field: PerspectiveField
-) -> IntrinsicCamera | None:
-    if initial is None:
-        return None
-    if not isinstance(initial, Camera):
-        raise InvalidTypeError(f"initial must be a pfields camera; got {type(initial).__name__}")
-    allowed = [model_class(m) for m in (cls.model, *cls.special_cases)]
-    if not isinstance(initial, IntrinsicCamera) or type(initial) not in allowed:
-        names = " or ".join(c.__name__ for c in allowed)
-        raise InvalidInputError(
-            f"initial must be a {names} camera to start a {cls.model} fit; "
-            f"got {type(initial).__name__}"
-        )
-    if (initial.height, initial.width) != field.shape:
-        raise InvalidInputError(
-            f"initial camera is {initial.width}×{initial.height} but the field is "
-            f"{field.shape[1]}×{field.shape[0]} (W×H)"
-        )
-    return initial
-
-
-def _own_parameters(
-    cls: type[IntrinsicCamera], estimate: Sequence[str] | None, initial: Camera | None
-) -> tuple[tuple[str, ...], dict[str, float]]:
-    """The model's own parameters to estimate, and the values of the others."""
-    names = [p.name for p in cls.parameters]
-    if estimate is None:
-        chosen = [p.name for p in cls.parameters if p.estimated]
-    else:
-        if isinstance(estimate, str):
-            raise InvalidTypeError(f"estimate must be a sequence of names; got {estimate!r}")
-        chosen = list(estimate)
-        unknown = sorted(set(chosen) - set(names))
-        if unknown:
-            raise InvalidInputError(
-                f"estimate names {unknown}, which a {cls.model} camera does not have; its own "
-                f"parameters are {names or 'none'}"
-            )
-    own = tuple(n for n in names if n in chosen)
-    fixed = {
-        p.name: float(getattr(initial, p.name, p.default)) if initial is not None else p.default
-        for p in cls.parameters
-        if p.name not in own
-    }
-    return own, fixed
-
-
-def _check_positive_int(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise InvalidInputError(f"{name} must be a positive int; got {value!r}")
-    return value
-
-
-@dataclasses.dataclass(frozen=True)
-class Setup:
-    """A validated calibration of one field: what is fitted, on which pixels, how.
-
-    Attributes
-    ----------
-    field : PerspectiveField
-    problem : Problem
-    plugin : ModelCalibration
-    samples : Samples
-        The residual grid.
-    coarse : Samples or None
-        A thinning of ``samples`` to the default grid's size, to find a start (and run the
-        model check) cheaply when ``samples`` is much larger.
-    coarse_index : ndarray of int or None
-        The indices of ``coarse`` in ``samples``.
-    guess : IntrinsicCamera or None
-        ``initial``.
-    fit : ImageFit
-        The least-squares problem (its priors not yet weighted).
-    max_nfev : int
-        Residual evaluations allowed per solve.
-    """
-
-    field: PerspectiveField
-    problem: Problem
-    plugin: ModelCalibration
-    samples: Samples
-    coarse: Samples | None
-    coarse_index: NDArray[np.intp] | None
-    guess: IntrinsicCamera | None
-    fit: ImageFit
-    max_nfev: int
-
-    @property
-    def priors(self) -> dict[str, tuple[float, float]]:
-        """The priors as given, ``name → (mean, sigma)``."""
-        return {t.name: (t.mean, t.sigma) for t in self.fit.priors}
-
-
-def prepare(
-    field: PerspectiveField,
-    model: str,
-    *,
-    estimate: Sequence[str] | None,
-    estimate_principal_point: bool,
-    separate_focals: bool,
-    weights: ArrayLike | None,
-    mask: ArrayLike | None,
-    loss: str,
-    loss_scale: float,
-    initial: Camera | None,
-    max_pixels: int | None,
-    up_weight: float,
-    max_iterations: int,
-    priors: Mapping[str, Prior] | None,
-) -> Setup:
-    """Validate the arguments of ``calibrate`` and set up the problem (raises on bad input)."""
-    f = check_field(field, image=True)
-    cls = _check_model(model)
-    if loss not in _LOSSES:
-        raise InvalidInputError(f"loss must be one of {_LOSSES}; got {loss!r}")
-    scale = check_finite("loss_scale", loss_scale)
-    if scale <= 0:
-        raise InvalidInputError(f"loss_scale must be > 0 radians; got {scale:g}")
-    lam = check_unit_interval("up_weight", up_weight)
-    if max_pixels is not None:
-        _check_positive_int("max_pixels", max_pixels)
-    _check_positive_int("max_iterations", max_iterations)
-    w = _check_weights("weights", weights, f.shape)
-    m = _check_mask(mask, f.shape)
-    guess = _check_initial(initial, cls, f)
-    own, fixed = _own_parameters(cls, estimate, guess)
-    h, wd = f.shape
-    if guess is not None:
-        cx0, cy0 = float(guess.cx), float(guess.cy)
-    else:
-        cx0, cy0 = wd / 2.0, h / 2.0
-    problem = Problem(
-        model=cls,
-        width=wd,
-        height=h,
-        separate_focals=bool(separate_focals),
-        estimate_cx=bool(estimate_principal_point) and "cx" not in cls.gauge_parameters,
-        estimate_cy=bool(estimate_principal_point) and "cy" not in cls.gauge_parameters,
-        cx=cx0,
-        cy=cy0,
-        own=own,
-        fixed=fixed,
-    )
-    terms = check_priors(priors, problem)
-    plugin = calibration_for(cls)
-    samples = make_samples(f, w, m, max_pixels, lam)
-    coarse, index = None, None
-    if samples.count > _COARSE_ABOVE:
-        coarse, index = thin_grid(samples, DEFAULT_MAX_PIXELS)
-    fit = ImageFit(problem, plugin, samples, loss, scale, terms)
-    return Setup(
-        f, problem, plugin, samples, coarse, index, guess, fit, max_iterations * problem.size
-    )
-
-
-def best_start(setup: Setup) -> F64 | None:
-    """The start of the solve: ``initial``, or the plugin's candidate of lowest cost.
-
-    With a ``coarse`` grid the candidates are scored, and the best refined, on it.
-    """
-    problem, plugin = setup.problem, setup.plugin
-    samples = setup.coarse if setup.coarse is not None else setup.samples
-    fit = setup.fit
-    if setup.guess is not None:
-        theta0 = problem.pack_camera(setup.guess)
-    else:
-        with np.errstate(all="ignore"):  # degenerate candidates are dropped, not reported
-            scored = []
-            for theta in plugin.candidates(problem, samples, fit.loss, fit.scale):
-                cost = robust_cost(
-                    plugin.residuals(problem, samples, theta)[0], fit.loss, fit.scale
-                )
-                if math.isfinite(cost):
-                    scored.append((cost, theta))
-        if not scored:
-            return None
-        scored.sort(key=lambda item: item[0])
-        theta0 = scored[0][1]
-    low, high = problem.bounds()
-    theta0 = np.clip(theta0, low, high)
-    if setup.coarse is not None:
-        coarse = dataclasses.replace(fit, samples=setup.coarse, priors=())
-        solution = coarse.solve(theta0, setup.max_nfev, TOLERANCE)
-        if np.isfinite(solution.theta).all() and solution.status >= 0:
-            theta0 = solution.theta
-    return theta0
-
-
-@dataclasses.dataclass(frozen=True)
-class Fitted:
-    """A solved image: the fit (priors weighted), where it stopped, its uncertainty."""
-
-    fit: ImageFit
-    theta: F64
-    point: ImagePoint
-    uncertainty: Uncertainty
-    status: int
-    message: str
-    nfev: int
-    njev: int
-
-
-def solve_image(setup: Setup, theta0: F64) -> Fitted | None:
-    """Solve from ``θ0`` (then again with the priors weighted); None if it diverged."""
-    fit = setup.fit
-    solution = fit.solve(theta0, setup.max_nfev, TOLERANCE)
-    nfev, njev = solution.nfev, solution.njev
-    point = solution.point
-    if solution.status < 0 or not (np.isfinite(solution.theta).all() and math.isfinite(point.cost)):
-        return None
-    assert isinstance(point, ImagePoint)
-    uncertainty = fit.uncertainty(point)
-    if fit.priors:
-        fit = fit.with_priors(point, uncertainty)
-        solution = fit.solve(solution.theta, setup.max_nfev, TOLERANCE)
-        nfev, njev = nfev + solution.nfev, njev + solution.njev
-        point = solution.point
-        if solution.status < 0 or not np.isfinite(solution.theta).all():
-            return None
-        assert isinstance(point, ImagePoint)
-        uncertainty = fit.uncertainty(point)
-    return Fitted(
-        fit, solution.theta, point, uncertainty, solution.status, solution.message, nfev, njev
-    )
 
 
 def calibrate(
