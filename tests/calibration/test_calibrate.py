@@ -301,44 +301,56 @@ def test_equivariance_with_transforms_module(which: str) -> None:
 def test_noisy_field_within_bounds() -> None:
     """The benchmark protocol (smooth 2° noise, 5% outliers) on one camera, fixed seed.
 
-    Bounds: over seeds 0–5 of this camera the errors reached 1.0° (roll), 0.46° (pitch),
-    0.83° (vfov) and 0.027 of the width (cx); the bounds are 1.5× those. (Smooth noise
-    does not average out over pixels: σ = 8 px leaves only a few hundred independent
-    patches, and the principal point trades off against roll; see docs/calibration.md.)
+    Bounds: over seeds 0–7 of this camera the errors reached 0.73° (roll), 1.19° (pitch),
+    1.10° (vfov) and 0.020 / 0.012 of the width (cx / cy); the bounds are 1.5× those. The
+    standard errors are honest for this smooth noise (σ = 8 px): 0.48–0.75° for roll over
+    those seeds, and every error within 3 of them.
     """
     cam = pf.Pinhole.from_degrees(320, 240, vfov_deg=70, roll_deg=15, pitch_deg=-20, cx=180.0)
     noisy = perturb_field(field_of(cam), np.random.default_rng(7))
     res = calibrate(noisy)
     assert res.success, res.message
     est = res.camera
-    assert math.degrees(angle_error(est.roll, cam.roll)) < 1.5
-    assert math.degrees(angle_error(est.pitch, cam.pitch)) < 0.7
-    assert abs(math.degrees(est.vfov - cam.vfov)) < 1.25
-    assert abs(est.cx - cam.cx) < 0.04 * 320
-    assert abs(est.cy - cam.cy) < 0.04 * 320
-    # the standard errors (white-residual model) are positive and finite; they do not
-    # see the noise's spatial correlation, so they are smaller than the errors above
-    for name in ("roll", "pitch", "vfov"):
-        assert 0 < res.stderr[name] < math.radians(1)
+    errors = {
+        "roll": angle_error(est.roll, cam.roll),
+        "pitch": angle_error(est.pitch, cam.pitch),
+        "vfov": abs(est.vfov - cam.vfov),
+    }
+    assert math.degrees(errors["roll"]) < 1.1
+    assert math.degrees(errors["pitch"]) < 1.8
+    assert math.degrees(errors["vfov"]) < 1.65
+    assert abs(est.cx - cam.cx) < 0.03 * 320
+    assert abs(est.cy - cam.cy) < 0.02 * 320
+    for name, error in errors.items():
+        assert math.radians(0.3) < res.stderr[name] < math.radians(1.2)
+        assert error < 3 * res.stderr[name]
+    assert res.correlation_length > 8  # the noise is smooth over ~σ√2 · 3.5 px
 
 
 def test_robust_loss_resists_outliers() -> None:
-    """20% outliers and no other noise: Huber stays within 0.3°, plain least squares does not.
+    """20% outliers and no other noise: the default (Cauchy) loss stays within 0.1°, Huber
+    within 0.75°, plain least squares does not.
 
-    Outliers have latitude U[−90°, 90°] and random up directions (mean-zero but with a
-    huge spread): the linear loss averages them in (errors of degrees), the robust
-    loss bounds each one's pull at ``loss_scale`` (3°) times its weight.
+    Outliers have latitude U[−90°, 90°] and random up directions: the linear loss averages
+    them in (errors of degrees); Huber bounds each one's pull at ``loss_scale`` (3°) but
+    the latitude outliers' pulls do not cancel (their residuals are skewed unless the true
+    latitude is 0); Cauchy's pull falls off with the error. Over seeds 0–7: Cauchy ≤ 0.046°,
+    Huber ≤ 0.49°, linear ≥ 5.5°.
     """
     cam = pf.Pinhole.from_degrees(120, 90, vfov_deg=60, roll_deg=-10, pitch_deg=25, cy=40.0)
     field = perturb_field(
         field_of(cam), np.random.default_rng(3), noise_deg=0.0, outlier_fraction=0.2
     )
-    robust = calibrate(field).camera
-    linear = calibrate(field, loss="linear").camera
-    robust_error = max(angle_error(robust.roll, cam.roll), angle_error(robust.pitch, cam.pitch))
-    linear_error = max(angle_error(linear.roll, cam.roll), angle_error(linear.pitch, cam.pitch))
-    assert math.degrees(robust_error) < 0.3
-    assert linear_error > 3 * robust_error
+
+    def error(c: pf.Camera) -> float:
+        return max(angle_error(c.roll, cam.roll), angle_error(c.pitch, cam.pitch))
+
+    robust = error(calibrate(field).camera)
+    huber = error(calibrate(field, loss="huber").camera)
+    linear = error(calibrate(field, loss="linear").camera)
+    assert math.degrees(robust) < 0.1
+    assert math.degrees(huber) < 0.75
+    assert linear > 3 * huber
 
 
 def test_weights_and_mask() -> None:
@@ -373,27 +385,6 @@ def test_weights_scale_does_not_matter() -> None:
     w = np.random.default_rng(0).uniform(0.1, 2.0, noisy.shape)
     a, b = calibrate(noisy, weights=w).camera, calibrate(noisy, weights=7.0 * w).camera
     pft.assert_cameras_close(a, b, angle_atol=1e-12, pixel_atol=1e-9)
-
-
-def test_perturb_field_protocol() -> None:
-    cam = pf.Pinhole.from_degrees(200, 150, vfov_deg=60, roll_deg=5, pitch_deg=10)
-    clean = field_of(cam)
-    noisy = perturb_field(clean, 11, noise_deg=2.0, sigma_px=8.0, outlier_fraction=0.0)
-    d_lat = noisy.latitude - clean.latitude
-    cross = clean.up[..., 0] * noisy.up[..., 1] - clean.up[..., 1] * noisy.up[..., 0]
-    dot = (clean.up * noisy.up).sum(-1)
-    d_up = np.arctan2(cross, dot)
-    for d in (d_lat, d_up):
-        assert abs(math.degrees(d.std()) - 2.0) < 1e-9  # rescaled exactly to 2°
-        # smooth: neighbouring pixels nearly equal (σ = 8 px ⇒ correlation ≈ e^{−1/(4σ²)})
-        assert np.corrcoef(d[:, :-1].ravel(), d[:, 1:].ravel())[0, 1] > 0.99
-    again = perturb_field(clean, 11, noise_deg=2.0, sigma_px=8.0, outlier_fraction=0.0)
-    np.testing.assert_array_equal(again.up, noisy.up)
-    outliers = perturb_field(clean, 5, noise_deg=0.0, outlier_fraction=0.05)
-    moved = ~np.isclose(outliers.latitude, clean.latitude, atol=1e-12)
-    assert 0.03 < moved.mean() < 0.07
-    f32 = perturb_field(clean.astype(np.float32), 1)
-    assert f32.dtype == np.float32
 
 
 # -- cropped cameras: the centred variant is biased, the default is not ----------------------

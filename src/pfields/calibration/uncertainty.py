@@ -21,9 +21,10 @@ themselves, on the sampling grid:
    ``|d| = T``, falling linearly to 0 at ``2T`` (a flat-top window: no bias from the
    correlation it keeps, little noise from the lags where there is none);
 3. the fit takes ``P`` directions out of the residuals, so each lag's estimate is low by
-   about ``P · LRV / M`` (``M`` residuals, ``LRV = Σ_d K(d)``): ``w K̂`` is divided by
-   ``1 − P Σ_d w(d) / M`` — the analogue of ``m − P`` for independent residuals, larger
-   because the window sums many lags (20 % for noise correlated over ~4 grid steps);
+   about ``LRV · t(d) / N(d)`` (``LRV = Σ_d K(d)``, ``t(d) = Σ_i J_iᵀ H⁻¹ J_{i+d}``,
+   ``t(0) = P``, ``N(d)`` pairs): that is added back, lag by lag — the analogue of
+   ``m − P`` for independent residuals, larger because the window sums many lags (20 % of
+   ``B`` for noise correlated over ~4 grid steps, more for the smooth directions);
 4. ``B`` is formed by correlating the Jacobian's images with ``w K̂`` (FFTs again), clipped
    to at least a tenth of the independent-residual ``B`` in every direction (a guard
    against the estimate's noise).
@@ -51,6 +52,7 @@ __all__ = [
     "condition_number",
     "correlation_matrix",
     "estimate_correlation",
+    "independent_covariance",
     "sandwich",
     "score_covariance",
 ]
@@ -217,8 +219,8 @@ def estimate_correlation(
     window = np.clip(2.0 - radius / max(length, 1), 0.0, 1.0)
     kernel *= window
     if jacobian is not None:
-        kernel /= _projection_correction(
-            samples, jacobian, curvature_weight, block, mask, window, images
+        kernel += _projection_correction(
+            samples, jacobian, curvature_weight, block, mask, window, kernel
         )
     # n_eff = N · (variance per sample) / (long-run variance per sample)
     per_sample = float(influence @ influence) / n
@@ -237,43 +239,47 @@ def _projection_correction(
     block: int,
     mask: F64,
     window: F64,
-    images: F64,
-) -> float:
-    """``1 − Σ_d w(d) t(d) / (c N ρ(d))``: how much of the windowed covariance the fit removed.
+    kernel: F64,
+) -> F64:
+    """What the fit took out of the windowed kernel, to add back: ``w LRV_c t_c(d) / N(d)``.
 
-    The residuals are ``(I − Π) e`` with ``Π = J H⁻¹ Jᵀ Ψ'`` the fit's projection, so each
-    lag's covariance estimate is low by about ``LRV · t(d) / (N ρ(d))`` with
-    ``t(d) = Σ_i J_iᵀ H⁻¹ J_{i+d}`` (``t(0) = P``; computed on the cells' sums of the
-    Jacobian), ``ρ(d)`` the fraction of cells with a partner at lag ``d`` and ``c`` the
-    number of channels used.
+    The residuals are ``(I − Π) e`` with ``Π = J H⁻¹ Jᵀ Ψ'`` the fit's projection, so for
+    noise correlated over less than the Jacobian varies,
+    ``E[r_i r_j] ≈ C_ij − LRV · Π_ij`` and each lag's estimate of channel ``c`` is low by
+    ``LRV_c · t_c(d) / N(d)``: ``t_c(d) = Σ_i J_ciᵀ H⁻¹ J_c,i+d`` (``Σ_c t_c(0) = P``),
+    ``N(d)`` the pairs at lag ``d`` (on cells: the cells' sums of the Jacobian, and ``N``
+    counted in samples). ``LRV_c`` is the windowed sum corrected by the same bias,
+    ``Σ_d w K̂_cc(d) / (1 − Σ_d w t_c(d) / N(d))``. The correction is per lag, so ``B``
+    inherits it direction by direction (the focal, smooth over the image, loses most).
     """
     from scipy import fft
 
     weights = np.ones(jacobian.shape[0]) if curvature_weight is None else curvature_weight
     jw = jacobian * np.sqrt(weights)[:, None]
-    hessian = jw.T @ jw
+    out = np.zeros_like(kernel)
     try:
-        lower = np.linalg.cholesky(hessian)
+        lower = np.linalg.cholesky(jw.T @ jw)
     except np.linalg.LinAlgError:
-        return 1.0
+        return out
     whitened = np.linalg.solve(lower, jw.T)  # (P, 2N): Σ_i whitened_i whitened_iᵀ = I
     sums, _ = _cells(samples, whitened, block)  # (P, 2, R', C')
     lags = (window.shape[0] - 1) // 2
     rows, cols = mask.shape
     size = (fft.next_fast_len(rows + lags, real=True), fft.next_fast_len(cols + lags, real=True))
-    power = np.abs(fft.rfft2(sums, s=size)) ** 2
-    t = fft.irfft2(power.sum(axis=(0, 1)), s=size)
-    m = fft.rfft2(mask, s=size)
-    pairs = fft.irfft2(m * np.conj(m), s=size)
     index_r = np.arange(-lags, lags + 1) % size[0]
     index_c = np.arange(-lags, lags + 1) % size[1]
-    t = t[index_r[:, None], index_c[None, :]]
-    fraction = pairs[index_r[:, None], index_c[None, :]] / max(float(mask.sum()), 1.0)
-    channels = sum(bool(np.any(images[c])) for c in range(2))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        terms = np.where(fraction > 1e-3, window * t / np.maximum(fraction, 1e-3), 0.0)
-    shrink = float(terms.sum()) / (max(channels, 1) * samples.count)
-    return max(1.0 - shrink, 1.0 / _MAX_CORRECTION)
+    t = fft.irfft2((np.abs(fft.rfft2(sums, s=size)) ** 2).sum(axis=0), s=size)  # (2, ...)
+    t = t[:, index_r[:, None], index_c[None, :]]
+    m = fft.rfft2(mask, s=size)
+    cell_pairs = fft.irfft2(m * np.conj(m), s=size)[index_r[:, None], index_c[None, :]]
+    per_cell = samples.count / max(float(mask.sum()), 1.0)
+    pairs = np.maximum(cell_pairs, 0.5) * per_cell  # pairs counted in samples
+    for c in range(2):
+        bias = np.where(cell_pairs > 0.5, window * t[c] / pairs, 0.0)
+        shrink = min(float(bias.sum()), 1.0 - 1.0 / _MAX_CORRECTION)
+        lrv = float(kernel[c, c].sum()) / (1.0 - shrink)
+        out[c, c] = lrv * bias
+    return out
 
 
 def _independent(influence: F64, n: int, stride: int) -> ResidualCorrelation:
@@ -401,6 +407,21 @@ def sandwich(hessian: F64, score: F64) -> tuple[F64, bool]:
     inverse = (vectors / eigenvalues) @ vectors.T
     covariance: F64 = inverse @ score @ inverse
     return 0.5 * (covariance + covariance.T), True
+
+
+def independent_covariance(hessian: F64, cost: float, residuals: int) -> F64:
+    """The textbook covariance ``σ² H⁻¹``, ``σ² = 2 cost / (m − P)``: independent residuals.
+
+    What pfields 0.1 reported (and scipy-based fits usually do); kept as the reference
+    that the benchmark's coverage table and the tests compare the sandwich against.
+    """
+    size = hessian.shape[0]
+    values, vectors = np.linalg.eigh(hessian)
+    if size == 0 or not values[0] > 1e-20 * values[-1]:
+        return np.full((size, size), np.inf)
+    variance = 2.0 * cost / max(residuals - size, 1)
+    out: F64 = (vectors / values) @ vectors.T * variance
+    return out
 
 
 def correlation_matrix(covariance: F64) -> F64:
