@@ -42,7 +42,7 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers and IDEs
         rank_by_apfd,
         sliding_window,
     )
-    from .calibration import CalibrationResult, calibrate, perturb_field
+    from .calibration import CalibrationResult, calibrate, calibrate_many, perturb_field
     from .horizon import (
         VanishingPoint,
         horizon_from_field,
@@ -70,7 +70,9 @@ _LAZY: dict[str, str] = {
         ["Cutout", "Ranking", "object_cutout", "rank_by_apfd", "sliding_window"],
         "applications",
     ),
-    **dict.fromkeys(["CalibrationResult", "calibrate", "perturb_field"], "calibration"),
+    **dict.fromkeys(
+        ["CalibrationResult", "calibrate", "calibrate_many", "perturb_field"], "calibration"
+    ),
     **dict.fromkeys(
         ["VanishingPoint", "horizon_from_field", "horizon_line", "vertical_vanishing_point"],
         "horizon",
@@ -142,6 +144,7 @@ __all__ = [
     "aggregate",
     "apfd",
     "calibrate",
+    "calibrate_many",
     "camera_errors",
     "camera_from_dict",
     "camera_from_world",

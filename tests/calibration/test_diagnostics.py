@@ -94,7 +94,9 @@ def test_weak_and_correlated_parameters_are_named() -> None:
     cam = pf.Pinhole.from_degrees(120, 90, vfov_deg=32, roll_deg=10, pitch_deg=35, cx=75.0)
     res = calibrate(perturb_field(pf.perspective_field(cam), 5, sigma_px=3.0))
     weak = [w for w in res.warnings if w.startswith("weakly determined")]
-    assert weak and "roll ±" in weak[0] and "cx ±" in weak[0]
+    assert weak
+    assert "roll ±" in weak[0]
+    assert "cx ±" in weak[0]
     assert res.condition_number > 1e3
     np.testing.assert_allclose(np.diagonal(res.correlation), 1.0)
     k = res.parameter_names.index("cx")
@@ -124,7 +126,8 @@ def test_a_fisheye_fitted_as_a_pinhole_is_flagged(xi: float) -> None:
     fish = pf.UnifiedSpherical.from_fov(96, 72, math.radians(110), xi=xi, roll=0.1, pitch=0.2)
     res = calibrate(perturb_field(pf.perspective_field(fish), 2, sigma_px=2.0))
     flagged = [w for w in res.warnings if "is not a pinhole camera's" in w]
-    assert flagged and "try model='unified'" in flagged[0]
+    assert flagged
+    assert "try model='unified'" in flagged[0]
     assert "try model='unified'" in res.message
     quiet = calibrate(perturb_field(pf.perspective_field(fish), 2, sigma_px=2.0), check_model=False)
     assert not any("not a pinhole" in w for w in quiet.warnings)

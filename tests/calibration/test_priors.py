@@ -102,7 +102,7 @@ def weak_camera() -> tuple[pf.Pinhole, pf.PerspectiveField]:
 def test_a_principal_point_prior_helps_where_the_field_is_weak() -> None:
     """A correct prior on the principal point (σ = 0.1 of the size) shrinks its standard
     errors and those of roll, below both the prior's and the field's alone."""
-    cam, field = weak_camera()
+    _cam, field = weak_camera()
     free = calibrate(field)
     prior = {"cx": (60.0, 12.0), "cy": (45.0, 9.0)}  # centred mean, ~1σ from the truth
     res = calibrate(field, priors=prior)
@@ -119,7 +119,7 @@ def test_the_posterior_is_the_gaussian_combination() -> None:
     estimate and covariance with the prior: ``θ = (Σ⁻¹ + Λ)⁻¹ (Σ⁻¹ θ̂ + Λ μ)``, with the
     prior's precision ``Λ`` in the field's units — the check that ``τ`` weights it right.
     Here on cx alone (a linear function of θ), within 0.25 of the posterior's stderr."""
-    cam, field = weak_camera()
+    _cam, field = weak_camera()
     free = calibrate(field)
     mean, sigma = 56.0, 8.0
     res = calibrate(field, priors={"cx": (mean, sigma)})

@@ -1,9 +1,9 @@
 """Fitting one image: the problem evaluated at ``θ``, the solve, the honest covariance.
 
-[`ImageFit`][pfields.calibration.fit.ImageFit] binds a problem (what is estimated), its
+``ImageFit`` binds a problem (what is estimated), its
 plugin (how residuals are computed), the samples, the loss and the priors;
-[`ImageFit.evaluate`][pfields.calibration.fit.ImageFit.evaluate] gives the solver's point
-(cost, normal system) and [`ImageFit.uncertainty`][pfields.calibration.fit.ImageFit.uncertainty]
+``ImageFit.evaluate`` gives the solver's point
+(cost, normal system) and ``ImageFit.uncertainty``
 the sandwich covariance at the solution. ``calibrate`` drives one image through it;
 ``calibrate_many`` evaluates many and couples them.
 """

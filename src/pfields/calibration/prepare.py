@@ -1,10 +1,10 @@
 """Setting up the calibration of one field: validation, the problem, the start, the solve.
 
 ``calibrate`` and ``calibrate_many`` share these steps:
-[`prepare`][pfields.calibration.prepare.prepare] validates the arguments and builds the
-[`Setup`][pfields.calibration.prepare.Setup] (problem, plugin, samples, least-squares fit),
-[`best_start`][pfields.calibration.prepare.best_start] finds the start and
-[`solve_image`][pfields.calibration.prepare.solve_image] solves (twice with priors: first to
+``prepare`` validates the arguments and builds the
+``Setup`` (problem, plugin, samples, least-squares fit),
+``best_start`` finds the start and
+``solve_image`` solves (twice with priors: first to
 weight them).
 """
 

@@ -32,7 +32,7 @@ themselves, on the sampling grid:
 On exact fields every influence is ~0, so the covariance is ~0 too (residuals below
 ``EXACT`` = 1e-10 rad are rounding and count as independent). With independent
 residuals the estimate is the usual robust sandwich. Samples that are not on a grid (a
-hand-made [`Samples`][pfields.calibration.problem.Samples]) count as independent.
+hand-made ``Samples``) count as independent.
 """
 
 from __future__ import annotations
