@@ -16,9 +16,9 @@ import math
 import time
 
 import numpy as np
+import torch
 
 import pfields as pf
-import torch
 from pfields import torch as pft
 
 

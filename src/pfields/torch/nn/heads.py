@@ -16,9 +16,8 @@ from __future__ import annotations
 
 from typing import Any
 
-import torch.nn.functional as F
-
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 __all__ = ["DPTHead", "FeatureFusionBlock", "LowLevelEncoder", "ResidualConvUnit"]
