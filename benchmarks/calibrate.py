@@ -1,20 +1,30 @@
-"""Calibration benchmark: accuracy and speed of ``pfields.calibration`` (three studies).
+"""Calibration benchmark: accuracy against the Cramér–Rao bound, honest uncertainty, speed.
 
 1. Clean fields: random pinhole cameras at 320×320 (roll U[−45°, 45°], pitch U[−80°, 80°],
-   vfov U[30°, 120°], principal point offset U[−0.3, 0.3] of the size), float64 fields:
-   worst errors and time per calibration. Also the unified and equirectangular models.
-2. Noisy fields (``pfields.calibration.perturb_field``: smooth Gaussian noise of 2°,
-   σ = 8 px, and 5% outliers): median / 90th percentile / worst errors, for the default
-   (Huber, principal point estimated), ``loss="linear"``, the centred variant, and two
-   references (the principal point held at the true one; white instead of smooth noise).
-3. Cropped cameras: crops of large images with the principal point far from the crop's
-   centre; the centred variant's bias against the default.
+   vfov U[30°, 120°], principal point offset U[−0.3, 0.3] of the size), float64: worst
+   errors and time per calibration; also the unified and equirectangular models.
+2. Speed with every pixel (issue 15): noisy 320² and 1280² fields, the default grid and
+   ``max_pixels=None``, beside scipy's ``least_squares`` (trf, the 0.1 solver) on the same
+   residuals from the same start, and the floor (one residual + Jacobian evaluation).
+3. The protocol (issue 18): 160×120 cameras (roll, pitch U[−45°, 45°], vfov U[30°, 120°],
+   principal point offset U[−0.3, 0.3]), ``perturb_field`` noise of 2° smooth over σ = 4 px
+   with its 1 % white floor and 5 % outliers. The Cramér–Rao bound of each camera for that
+   noise (its exact stationary covariance; the outliers left out, which makes the bound a
+   little optimistic); efficiency ``√mean((error/√CRLB)²)`` per parameter; medians; the
+   worst error in units of its camera's bound; cameras with and without the horizon.
+4. Coverage of the reported standard errors (1σ, 2σ) on white noise, smooth noise of two
+   correlation lengths, the outlier mix and every pixel — beside the independent-residual
+   formula of pfields 0.1.
+5. Priors: a principal-point prior at the image centre (σ = 0.1 of the size; and an
+   over-weighted σ = 0.02) on the protocol.
+6. Many images: 10 frames of one camera (same intrinsics, own roll and pitch, the
+   protocol's noise), ``calibrate_many`` against each frame alone; time against frames.
+7. Cropped cameras: the centred variant's bias against the default.
 
-Run: ``python benchmarks/calibrate.py [--count 200] [--seed 0]``.
+Run: ``python benchmarks/calibrate.py [--count 200] [--seed 0] [--picture PATH]``. The
+picture is the error against the predicted standard error (docs/gallery).
 
-OpenBLAS threads are set to 1 unless ``OPENBLAS_NUM_THREADS`` is already set: scipy's
-solver takes a thin SVD of the Jacobian each iteration, which is several times slower
-with two threads on a 2-core VM than with one.
+OpenBLAS threads are set to 1 unless ``OPENBLAS_NUM_THREADS`` is already set.
 """
 
 from __future__ import annotations
@@ -24,106 +34,112 @@ import math
 import os
 import platform
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 import scipy
+from scipy.linalg import toeplitz
+from scipy.optimize import least_squares
 
 import pfields as pf
-from pfields.calibration import calibrate, perturb_field
+from pfields.calibration import calibrate, calibrate_many, perturb_field
+from pfields.calibration.noise import noise_correlation
+from pfields.calibration.pinhole import PinholeCalibration, pinhole_residuals
+from pfields.calibration.prepare import best_start, prepare, solve_image
+from pfields.calibration.problem import Problem, Samples
+from pfields.calibration.result import standard_errors
+from pfields.calibration.uncertainty import independent_covariance
 from pfields.cameras import centered_vfov
 
 SIZE = 320
-COLUMNS = ("roll", "pitch", "vfov", "cx", "cy")
+PROTOCOL = (160, 120)  # W, H
+SIGMA, NOISE_DEG, WHITE, OUTLIERS = 4.0, 2.0, 0.01, 0.05
+NAMES = ("roll", "pitch", "vfov", "cx", "cy")
 
 
-def random_pinholes(count: int, rng: np.random.Generator, size: int = SIZE) -> list[pf.Pinhole]:
-    out = []
-    for _ in range(count):
-        out.append(
-            pf.Pinhole.from_degrees(
-                size,
-                size,
-                vfov_deg=rng.uniform(30, 120),
-                roll_deg=rng.uniform(-45, 45),
-                pitch_deg=rng.uniform(-80, 80),
-                cx=size / 2 + rng.uniform(-0.3, 0.3) * size,
-                cy=size / 2 + rng.uniform(-0.3, 0.3) * size,
-            )
-        )
-    return out
-
-
-def errors(est: pf.Camera | None, cam: pf.Camera) -> list[float]:
-    """|Δroll|, |Δpitch|, |Δvfov| in degrees, |Δcx|/W, |Δcy|/H."""
-    if est is None:
-        return [math.inf] * 5
-    d = math.degrees
+def random_pinholes(
+    count: int, rng: np.random.Generator, size: tuple[int, int] = (SIZE, SIZE), pitch: float = 80
+) -> list[pf.Pinhole]:
+    w, h = size
     return [
-        d(abs(math.remainder(est.roll - cam.roll, 2 * math.pi))),
-        d(abs(est.pitch - cam.pitch)),
-        d(abs(centered_vfov(est) - centered_vfov(cam))),
-        abs(est.cx - cam.cx) / cam.width,  # type: ignore[attr-defined]
-        abs(est.cy - cam.cy) / cam.height,  # type: ignore[attr-defined]
+        pf.Pinhole.from_degrees(
+            w,
+            h,
+            vfov_deg=rng.uniform(30, 120),
+            roll_deg=rng.uniform(-45, 45),
+            pitch_deg=rng.uniform(-pitch, pitch),
+            cx=w / 2 + rng.uniform(-0.3, 0.3) * w,
+            cy=h / 2 + rng.uniform(-0.3, 0.3) * h,
+        )
+        for _ in range(count)
     ]
 
 
-def paper_start(field: pf.PerspectiveField) -> pf.Pinhole:
-    """The paper's initialisation: roll from the centre up vector, pitch from the centre
-    latitude, vfov from the top-minus-bottom latitude of the centre column; centred."""
-    h, w = field.shape
-    i, j = h // 2, w // 2
-    ux, uy = field.up[i, j]
-    roll = math.atan2(-ux, -uy)
-    pitch = float(field.latitude[i, j])
-    span = float(field.latitude[0, j] - field.latitude[h - 1, j]) * h / (h - 1)
-    vfov = span if 0.05 < span < math.radians(170) else math.radians(60)
-    return pf.Pinhole.from_fov(w, h, vfov, roll=roll, pitch=pitch)
+def signed_errors(est: pf.Camera | None, cam: pf.Camera) -> np.ndarray:
+    """Δroll, Δpitch, Δvfov (radians), Δcx, Δcy (pixels)."""
+    if est is None:
+        return np.full(5, np.inf)
+    return np.array(
+        [
+            math.remainder(est.roll - cam.roll, 2 * math.pi),
+            est.pitch - cam.pitch,
+            centered_vfov(est) - centered_vfov(cam),
+            est.cx - cam.cx,  # type: ignore[attr-defined]
+            est.cy - cam.cy,  # type: ignore[attr-defined]
+        ]
+    )
+
+
+def relative(errors: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """|errors| in degrees (angles) and relative to the size (cx / W, cy / H)."""
+    out = np.abs(errors).astype(float)
+    out[..., :3] = np.degrees(out[..., :3])
+    out[..., 3] /= size[0]
+    out[..., 4] /= size[1]
+    return out
 
 
 def header(title: str) -> None:
     print(f"\n## {title}\n")
 
 
-def table(rows: list[tuple[str, np.ndarray, list[float]]], *, stats: tuple[str, ...]) -> None:
-    names = "| variant | stat | roll ° | pitch ° | vfov ° | cx /W | cy /H | ms (median) |"
-    print(names)
-    print("|" + "---|" * 8)
-    for name, e, times in rows:
-        for stat in stats:
-            if stat == "median":
-                v = np.median(e, axis=0)
-            elif stat == "p90":
-                v = np.percentile(e, 90, axis=0)
-            else:
-                v = e.max(axis=0)
-            ms = f"{1000 * float(np.median(times)):.1f}" if stat == stats[0] else ""
-            cells = " | ".join(f"{x:.3g}" for x in v)
-            print(f"| {name} | {stat} | {cells} | {ms} |")
+def row(cells: list[str]) -> None:
+    print("| " + " | ".join(cells) + " |")
+
+
+def fmt(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def ms(times: list[float]) -> str:
+    return f"{1000 * float(np.median(times)):.1f}"
+
+
+# -- 1. clean fields ------------------------------------------------------------------------
 
 
 def study_clean(cams: list[pf.Pinhole]) -> None:
     header(f"1. Clean fields: {len(cams)} pinhole cameras, {SIZE}×{SIZE}, float64")
-    e, times = [], []
-    fail = 0
+    row(["model", "cameras", "worst roll °", "pitch °", "vfov °", "cx /W", "cy /H", "median ms"])
+    row(["---"] * 8)
+    e, times, fail = [], [], 0
     for cam in cams:
         field = pf.perspective_field(cam)
         t = time.perf_counter()
         res = calibrate(field)
         times.append(time.perf_counter() - t)
         fail += not res.success
-        e.append(errors(res.camera, cam))
-    arr = np.array(e)
-    table([("pinhole (default)", arr, times)], stats=("max",))
-    t = np.array(times) * 1000
-    print(
-        f"\ntime per calibration: median {np.median(t):.1f} ms, p90 "
-        f"{np.percentile(t, 90):.1f} ms, max {t.max():.1f} ms; failures {fail}"
+        e.append(relative(signed_errors(res.camera, cam), (SIZE, SIZE)))
+    worst = np.max(e, axis=0)
+    t_ms = np.array(times) * 1000
+    row(
+        ["pinhole", str(len(cams)), *map(fmt, worst)]
+        + [f"{np.median(t_ms):.1f} (p90 {np.percentile(t_ms, 90):.1f}, max {t_ms.max():.1f})"]
     )
-    # the other models, on 20 of the cameras
     rng = np.random.default_rng(1)
-    rows = []
     for model in ("unified", "equirectangular"):
         e, times = [], []
         for cam0 in cams[:20]:
@@ -144,77 +160,439 @@ def study_clean(cams: list[pf.Pinhole]) -> None:
                     SIZE, SIZE, f, f, SIZE / 2, cam0.cy, roll=cam0.roll, pitch=cam0.pitch
                 )
             field = pf.perspective_field(cam)
-            t0 = time.perf_counter()
-            res = calibrate(field, model=model)  # type: ignore[arg-type]
-            times.append(time.perf_counter() - t0)
-            e.append(errors(res.camera, cam) if res.success else [math.inf] * 5)
-        rows.append((model, np.array(e), times))
-    print()
-    table(rows, stats=("max",))
-
-
-def study_noisy(cams: list[pf.Pinhole], seed: int) -> None:
-    header(f"2. Noisy fields: {len(cams)} cameras, smooth noise 2° (σ = 8 px), 5% outliers")
-    fields = [
-        perturb_field(pf.perspective_field(c), np.random.default_rng(seed + 1000 + i))
-        for i, c in enumerate(cams)
-    ]
-    white = [
-        perturb_field(pf.perspective_field(c), np.random.default_rng(seed + 1000 + i), sigma_px=0)
-        for i, c in enumerate(cams)
-    ]
-    variants = [
-        ("default (huber, pp estimated)", fields, {}, False),
-        ("loss='linear'", fields, {"loss": "linear"}, False),
-        ("loss='cauchy'", fields, {"loss": "cauchy"}, False),
-        ("centred (pp fixed at centre)", fields, {"estimate_principal_point": False}, False),
-        ("reference: pp fixed at truth", fields, {"estimate_principal_point": False}, True),
-        ("start: paper's heuristic", fields, {"initial": "paper"}, False),
-        ("reference: white noise, default", white, {}, False),
-    ]
-    rows = []
-    for name, data, kwargs, oracle in variants:
-        e, times = [], []
-        for cam, field in zip(cams, data, strict=True):
-            extra = dict(kwargs)
-            if oracle:
-                extra["initial"] = cam
-            elif extra.get("initial") == "paper":
-                extra["initial"] = paper_start(field)
             t = time.perf_counter()
-            res = calibrate(field, **extra)  # type: ignore[arg-type]
+            res = calibrate(field, model=model)
             times.append(time.perf_counter() - t)
-            e.append(errors(res.camera, cam))
-        arr = np.array(e)
-        rows.append((name, arr, times))
-    table(rows, stats=("median", "p90", "max"))
-    print()
-    for name, arr, _ in rows:
-        bad = int(np.sum((arr[:, 0] > 2) | (arr[:, 1] > 2)))
-        flips = int(np.sum(arr[:, 0] > 90))
-        print(
-            f"- {name}: {bad} of {len(arr)} cameras with a roll or pitch error > 2°, "
-            f"{flips} with roll off by more than 90°"
+            fail += not res.success
+            e.append(relative(signed_errors(res.camera, cam), (SIZE, SIZE)))
+        row([model, "20", *map(fmt, np.max(e, axis=0)), ms(times)])
+    print(f"\nfailures: {fail}")
+
+
+# -- 2. speed with every pixel ----------------------------------------------------------------
+
+
+def _best_of(fn: Callable[[], object], repeat: int) -> float:
+    best = math.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def study_speed(repeat: int) -> None:
+    header("2. Speed: the default grid and every pixel (best of the repeats, ms)")
+    row(
+        [
+            "field",
+            "pixels",
+            "pfields",
+            "scipy trf, same start",
+            "floor: 1 evaluation",
+            "evaluations",
+            "max |Δ| vs scipy / stderr",
+        ]
+    )
+    row(["---"] * 7)
+    for size in (320, 1280):
+        cam = pf.Pinhole.from_degrees(
+            size, size, vfov_deg=70, roll_deg=10, pitch_deg=-20, cx=0.45 * size, cy=0.55 * size
         )
-    # where the large errors are: by |pitch|
-    arr = rows[0][1]
-    pitch = np.degrees(np.abs([c.pitch for c in cams]))
-    print("\ndefault, median errors by |pitch|:\n")
-    print("| abs(pitch) | cameras | roll ° | pitch ° | vfov ° | cx /W | cy /H |")
-    print("|---|---|---|---|---|---|---|")
-    for lo, hi in ((0, 30), (30, 60), (60, 80)):
-        sel = (pitch >= lo) & (pitch < hi)
-        v = np.median(arr[sel], axis=0)
-        print(f"| {lo}–{hi}° | {int(sel.sum())} | " + " | ".join(f"{x:.3g}" for x in v) + " |")
+        clean = pf.perspective_field(cam)
+        for name, field in (
+            ("clean", clean),
+            ("noisy", perturb_field(clean, 0, sigma_px=size / 40)),
+        ):
+            for max_pixels in (4096, None):
+                res = calibrate(field, max_pixels=max_pixels)
+                ours = _best_of(lambda f=field, m=max_pixels: calibrate(f, max_pixels=m), repeat)
+                setup = prepare(
+                    field,
+                    "pinhole",
+                    estimate=None,
+                    estimate_principal_point=True,
+                    separate_focals=False,
+                    weights=None,
+                    mask=None,
+                    loss="cauchy",
+                    loss_scale=math.radians(3),
+                    initial=None,
+                    max_pixels=max_pixels,
+                    up_weight=0.5,
+                    max_iterations=200,
+                    priors=None,
+                )
+                problem, samples = setup.problem, setup.samples
+                start = best_start(setup)
+                assert start is not None
+
+                def run_scipy(s: np.ndarray = start) -> object:
+                    return least_squares(
+                        lambda t: pinhole_residuals(problem, samples, t)[0],
+                        s,
+                        jac=lambda t: pinhole_residuals(problem, samples, t, jacobian=True)[1],
+                        method="trf",
+                        loss="cauchy",
+                        f_scale=math.radians(3),
+                        x_scale="jac",
+                        ftol=1e-10,
+                        xtol=1e-10,
+                        gtol=1e-10,
+                    )
+
+                theirs = _best_of(run_scipy, max(1, repeat // 2))
+                reference = run_scipy()
+                floor = _best_of(
+                    lambda: pinhole_residuals(problem, samples, start, jacobian=True), repeat
+                )
+                ref = problem.camera(reference.x)  # type: ignore[attr-defined]
+                worst = 0.0
+                for k, d in zip(NAMES, signed_errors(res.camera, ref), strict=True):
+                    se = res.stderr[k]
+                    worst = max(worst, abs(d) / se if se > 0 else (0.0 if d == 0 else math.inf))
+                row(
+                    [
+                        f"{size}² {name}",
+                        str(samples.count),
+                        f"{1000 * ours:.1f}",
+                        f"{1000 * theirs:.1f}",
+                        f"{1000 * floor:.2f}",
+                        str(res.nfev),
+                        "exact" if name == "clean" else f"{worst:.1e}",
+                    ]
+                )
+
+
+# -- 3. the protocol and its bound ------------------------------------------------------------
+
+
+class Bound:
+    """The Cramér–Rao bound of the protocol's noise for pinhole cameras of one size.
+
+    The noise of each channel (up angle, latitude) has the stationary covariance
+    ``s² [(1 − f) K_y ⊗ K_x + f I]`` with ``K`` the Toeplitz matrices of
+    ``noise_correlation``; their eigenvectors diagonalise it, so the Fisher information
+    ``Σ_c J_cᵀ C⁻¹ J_c`` over every pixel costs two small matrix products per parameter.
+    """
+
+    def __init__(self, size: tuple[int, int], sigma: float, noise: float, white: float) -> None:
+        w, h = size
+        self.size = size
+        self.noise, self.white = noise, white
+        lx, self.ux = np.linalg.eigh(toeplitz(noise_correlation(sigma, w)))
+        ly, self.uy = np.linalg.eigh(toeplitz(noise_correlation(sigma, h)))
+        self.spectrum = noise**2 * (
+            (1 - white) * np.outer(np.clip(ly, 0, None), np.clip(lx, 0, None)) + white
+        )
+        xs, ys = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+        self.xy = np.stack([xs.ravel(), ys.ravel()], axis=1)
+
+    def variances(self, cam: pf.Pinhole) -> np.ndarray:
+        """CRLB of roll, pitch, vfov (radians²), cx, cy (pixels²)."""
+        w, h = self.size
+        problem = Problem(pf.Pinhole, w, h, False, True, True, w / 2, h / 2)
+        field = pf.perspective_at(cam, self.xy)
+        one = np.ones(len(self.xy))
+        samples = Samples(
+            self.xy, field.up.astype(float), field.latitude.astype(float), one, one, one
+        )
+        theta = problem.pack_camera(cam)
+        _, jac = pinhole_residuals(problem, samples, theta, jacobian=True)
+        assert jac is not None
+        n = w * h
+        fisher = np.zeros((5, 5))
+        for c in range(2):
+            images = jac[c * n : (c + 1) * n].T.reshape(5, h, w)
+            rotated = self.uy.T @ images @ self.ux
+            fisher += np.einsum("pij,qij->pq", rotated / self.spectrum, rotated)
+        cov = np.linalg.inv(fisher)
+        grad = PinholeCalibration().vfov_gradient(problem, theta)
+        return np.array([cov[0, 0], cov[1, 1], grad @ cov @ grad, cov[3, 3], cov[4, 4]])
+
+
+def protocol_fields(cams: list[pf.Pinhole], seed: int, **noise: float) -> list[pf.PerspectiveField]:
+    options = {"sigma_px": SIGMA, "noise_deg": NOISE_DEG, "outlier_fraction": OUTLIERS}
+    options.update(noise)
+    return [
+        perturb_field(pf.perspective_field(c), np.random.default_rng(seed + 1000 + i), **options)
+        for i, c in enumerate(cams)
+    ]
+
+
+def run(
+    fields: list[pf.PerspectiveField], **kwargs: object
+) -> tuple[list[pf.CalibrationResult], list[float]]:
+    out, times = [], []
+    for field in fields:
+        t = time.perf_counter()
+        out.append(calibrate(field, **kwargs))  # type: ignore[arg-type]
+        times.append(time.perf_counter() - t)
+    return out, times
+
+
+def sees_horizon(cam: pf.Pinhole) -> bool:
+    lat = pf.perspective_field(cam).latitude
+    return bool(lat.min() < 0 < lat.max())
+
+
+def study_protocol(cams: list[pf.Pinhole], bound: np.ndarray, seed: int) -> dict[str, object]:
+    w, h = PROTOCOL
+    header(
+        f"3. The protocol: {len(cams)} cameras {w}×{h}, {NOISE_DEG:g}° noise smooth over "
+        f"σ = {SIGMA:g} px (+{100 * WHITE:g} % white), {100 * OUTLIERS:g} % outliers"
+    )
+    fields = protocol_fields(cams, seed)
+    rms_bound = np.sqrt(bound)
+    variants = {
+        "default": {},
+        "every pixel": {"max_pixels": None},
+        "loss='huber'": {"loss": "huber"},
+        "pp prior (σ = 0.1 size)": {"priors": {"cx": (w / 2, 0.1 * w), "cy": (h / 2, 0.1 * h)}},
+    }
+    results = {}
+    print(
+        "Efficiency √mean((error / √CRLB)²) (1 = the bound); in brackets RMS error / RMS √CRLB.\n"
+    )
+    row(["variant", *NAMES, "worst roll / √CRLB", "worst pitch / √CRLB", "median ms"])
+    row(["---"] * 9)
+    for name, kwargs in variants.items():
+        res, times = run(fields, **kwargs)
+        err = np.array([signed_errors(r.camera, c) for r, c in zip(res, cams, strict=True)])
+        z = np.abs(err) / rms_bound
+        eff = np.sqrt((z**2).mean(axis=0))
+        ratio = np.sqrt((err**2).mean(axis=0) / bound.mean(axis=0))
+        cells = [f"{e:.3f} ({r:.2f})" for e, r in zip(eff, ratio, strict=True)]
+        row([name, *cells, f"{z[:, 0].max():.2f}", f"{z[:, 1].max():.2f}", ms(times)])
+        results[name] = (res, err)
+    print("\nMedian errors (°, and of the size):\n")
+    row(["variant", *NAMES])
+    row(["---"] * 6)
+    for name, (_, err) in results.items():
+        row([name, *map(fmt, np.median(relative(err, PROTOCOL), axis=0))])
+    row(
+        [
+            "efficient: 0.674 √CRLB",
+            *map(fmt, 0.674 * np.median(relative(np.sqrt(bound), PROTOCOL), axis=0)),
+        ]
+    )
+    horizon = np.array([sees_horizon(c) for c in cams])
+    print("\nThe bound by view (median √CRLB):\n")
+    row(["view", "cameras", *NAMES])
+    row(["---"] * 7)
+    for label, sel in (("horizon in the image", horizon), ("horizon outside", ~horizon)):
+        row(
+            [
+                label,
+                str(int(sel.sum())),
+                *map(fmt, np.median(relative(np.sqrt(bound[sel]), PROTOCOL), axis=0)),
+            ]
+        )
+    ratio = np.median(np.sqrt(bound[~horizon]), axis=0) / np.median(np.sqrt(bound[horizon]), axis=0)
+    row(["ratio", "", *map(fmt, ratio)])
+    return {"default": results["default"], "horizon": horizon}
+
+
+# -- 4. coverage ------------------------------------------------------------------------------
+
+
+def coverage(
+    fields: list[pf.PerspectiveField], cams: list[pf.Pinhole], max_pixels: int | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """|error| / stderr per camera and parameter: the sandwich's and the independent formula's."""
+    zs, zi = [], []
+    for field, cam in zip(fields, cams, strict=True):
+        setup = prepare(
+            field,
+            "pinhole",
+            estimate=None,
+            estimate_principal_point=True,
+            separate_focals=False,
+            weights=None,
+            mask=None,
+            loss="cauchy",
+            loss_scale=math.radians(3),
+            initial=None,
+            max_pixels=max_pixels,
+            up_weight=0.5,
+            max_iterations=200,
+            priors=None,
+        )
+        start = best_start(setup)
+        fitted = None if start is None else solve_image(setup, start)
+        if fitted is None:
+            continue
+        err = np.abs(signed_errors(setup.problem.camera(fitted.theta), cam))
+        se = standard_errors(
+            setup.plugin, setup.problem, fitted.theta, fitted.uncertainty.covariance
+        )
+        iid = independent_covariance(
+            fitted.uncertainty.hessian, fitted.point.data_cost, 2 * setup.samples.count
+        )
+        si = standard_errors(setup.plugin, setup.problem, fitted.theta, iid)
+        zs.append(err / np.array([se[n] for n in NAMES]))
+        zi.append(err / np.array([si[n] for n in NAMES]))
+    return np.array(zs), np.array(zi)
+
+
+def study_coverage(cams: list[pf.Pinhole], seed: int) -> None:
+    header(f"4. Coverage of the standard errors: {len(cams)} cameras of the protocol")
+    print(
+        "Fraction of errors within 1σ / 2σ of the reported standard error (68 % / 95 % expected).\n"
+    )
+    row(["noise", "pixels", *[f"{n} 1σ / 2σ" for n in NAMES], "0.1 formula, pooled"])
+    row(["---"] * 8)
+    cases = [
+        ("white 2°", {"sigma_px": 0.0, "outlier_fraction": 0.0}, 4096),
+        ("smooth σ = 2 px", {"sigma_px": 2.0, "outlier_fraction": 0.0}, 4096),
+        ("smooth σ = 4 px", {"outlier_fraction": 0.0}, 4096),
+        ("smooth σ = 8 px", {"sigma_px": 8.0, "outlier_fraction": 0.0}, 4096),
+        ("σ = 4 px + 5 % outliers", {}, 4096),
+        ("σ = 4 px + 5 % outliers", {}, None),
+    ]
+    for label, noise, max_pixels in cases:
+        fields = protocol_fields(cams, seed + 17, **noise)
+        z, zi = coverage(fields, cams, max_pixels)
+        cells = [f"{(z[:, k] < 1).mean():.2f} / {(z[:, k] < 2).mean():.2f}" for k in range(5)]
+        pooled = f"{(zi < 1).mean():.2f} / {(zi < 2).mean():.2f}"
+        row([label, "every" if max_pixels is None else "≤ 4096", *cells, pooled])
+
+
+# -- 5. priors --------------------------------------------------------------------------------
+
+
+def study_priors(cams: list[pf.Pinhole], bound: np.ndarray, seed: int) -> None:
+    w, h = PROTOCOL
+    header("5. A principal-point prior on the protocol (mean: the image centre)")
+    fields = protocol_fields(cams, seed)
+    row(
+        [
+            "prior",
+            "median roll °",
+            "pitch °",
+            "cy /H",
+            "worst roll °",
+            "worst pitch °",
+            "worst cy /H",
+            "worst roll / √CRLB",
+            "worst pitch / √CRLB",
+        ]
+    )
+    row(["---"] * 9)
+    for label, fraction in (
+        ("none", None),
+        ("σ = 0.1 of the size", 0.1),
+        ("σ = 0.02 (over-weighted)", 0.02),
+    ):
+        priors = (
+            None if fraction is None else {"cx": (w / 2, fraction * w), "cy": (h / 2, fraction * h)}
+        )
+        res, _ = run(fields, priors=priors)
+        err = np.array([signed_errors(r.camera, c) for r, c in zip(res, cams, strict=True)])
+        rel = relative(err, PROTOCOL)
+        z = np.abs(err) / np.sqrt(bound)
+        row(
+            [
+                label,
+                fmt(np.median(rel[:, 0])),
+                fmt(np.median(rel[:, 1])),
+                fmt(np.median(rel[:, 4])),
+                fmt(rel[:, 0].max()),
+                fmt(rel[:, 1].max()),
+                fmt(rel[:, 4].max()),
+                f"{z[:, 0].max():.2f}",
+                f"{z[:, 1].max():.2f}",
+            ]
+        )
+
+
+# -- 6. many images ---------------------------------------------------------------------------
+
+
+def frames(trial: int, count: int) -> tuple[list[pf.Pinhole], list[pf.PerspectiveField]]:
+    w, h = PROTOCOL
+    rng = np.random.default_rng(500 + trial)
+    vfov = rng.uniform(30, 120)
+    cx, cy = w / 2 + rng.uniform(-0.3, 0.3) * w, h / 2 + rng.uniform(-0.3, 0.3) * h
+    cams = [
+        pf.Pinhole.from_degrees(
+            w,
+            h,
+            vfov_deg=vfov,
+            roll_deg=rng.uniform(-45, 45),
+            pitch_deg=rng.uniform(-45, 45),
+            cx=cx,
+            cy=cy,
+        )
+        for _ in range(count)
+    ]
+    fields = [perturb_field(pf.perspective_field(c), rng, sigma_px=SIGMA) for c in cams]
+    return cams, fields
+
+
+def study_many(trials: int) -> None:
+    header(f"6. Many images: {trials} cameras × 10 frames of the protocol")
+    single, joint, z, times = [], [], [], []
+    for t in range(trials):
+        cams, fields = frames(t, 10)
+        for r, c in zip(run(fields)[0], cams, strict=True):
+            single.append(signed_errors(r.camera, c)[2:])
+        res = calibrate_many(fields)
+        joint.append(signed_errors(res.cameras[0], cams[0])[2:])
+        se = res.results[0].stderr
+        z.append(np.abs(joint[-1]) / np.array([se["vfov"], se["cx"], se["cy"]]))
+        times.append(res.elapsed)
+    single_rms = np.sqrt((np.array(single) ** 2).mean(axis=0))
+    joint_rms = np.sqrt((np.array(joint) ** 2).mean(axis=0))
+    row(["", "vfov °", "cx px", "cy px"])
+    row(["---"] * 4)
+    row(
+        [
+            "RMS error, each frame alone",
+            fmt(math.degrees(single_rms[0])),
+            fmt(single_rms[1]),
+            fmt(single_rms[2]),
+        ]
+    )
+    row(
+        [
+            "RMS error, calibrate_many",
+            fmt(math.degrees(joint_rms[0])),
+            fmt(joint_rms[1]),
+            fmt(joint_rms[2]),
+        ]
+    )
+    row(["ratio", *map(fmt, single_rms / joint_rms)])
+    zz = np.array(z)
+    row(
+        [
+            "coverage 1σ / 2σ (joint)",
+            *[f"{(zz[:, k] < 1).mean():.2f} / {(zz[:, k] < 2).mean():.2f}" for k in range(3)],
+        ]
+    )
+    print(f"\nmedian time for 10 frames: {1000 * np.median(times):.0f} ms\n")
+    row(["frames", "time ms", "ms per frame", "joint iterations"])
+    row(["---"] * 4)
+    for count in (5, 10, 20, 40):
+        _, fields = frames(0, count)
+        res = calibrate_many(fields)
+        row(
+            [
+                str(count),
+                f"{1000 * res.elapsed:.0f}",
+                f"{1000 * res.elapsed / count:.1f}",
+                str(res.iterations),
+            ]
+        )
+
+
+# -- 7. crops ---------------------------------------------------------------------------------
 
 
 def study_crops(count: int, seed: int) -> None:
-    header("3. Cropped cameras: 240×240 crops of 640×480 images, principal point off-centre")
+    header("7. Cropped cameras: 240×240 crops of 640×480 images, principal point off-centre")
     rng = np.random.default_rng(seed + 7)
-    rows = []
-    results: dict[str, list[list[float]]] = {}
-    times: dict[str, list[float]] = {}
-    offsets = []
+    results: dict[str, list[np.ndarray]] = {}
     for i in range(count):
         big = pf.Pinhole.from_degrees(
             640,
@@ -225,7 +603,6 @@ def study_crops(count: int, seed: int) -> None:
         )
         x0, y0 = int(rng.integers(0, 400)), int(rng.integers(0, 240))
         cam = pf.Pinhole(240, 240, big.fx, big.fy, big.cx - x0, big.cy - y0, big.roll, big.pitch)
-        offsets.append(math.hypot(cam.cx - 120, cam.cy - 120) / 240)
         clean = pf.perspective_field(big)[y0 : y0 + 240, x0 : x0 + 240]
         noisy = perturb_field(clean, np.random.default_rng(seed + 5000 + i))
         for name, field, kwargs in (
@@ -234,36 +611,129 @@ def study_crops(count: int, seed: int) -> None:
             ("noisy, centred", noisy, {"estimate_principal_point": False}),
             ("noisy, default", noisy, {}),
         ):
-            t = time.perf_counter()
             res = calibrate(field, **kwargs)  # type: ignore[arg-type]
-            times.setdefault(name, []).append(time.perf_counter() - t)
-            results.setdefault(name, []).append(errors(res.camera, cam))
+            results.setdefault(name, []).append(
+                relative(signed_errors(res.camera, cam), (240, 240))
+            )
+    row(["variant", "stat", *NAMES])
+    row(["---"] * 7)
     for name, e in results.items():
-        rows.append((name, np.array(e), times[name]))
-    print(
-        f"principal point offset from the crop centre: median {np.median(offsets):.2f}, "
-        f"max {np.max(offsets):.2f} of the size\n"
-    )
-    table(rows, stats=("median", "max"))
+        row([name, "median", *map(fmt, np.median(e, axis=0))])
+        row(["", "max", *map(fmt, np.max(e, axis=0))])
+
+
+# -- the picture ------------------------------------------------------------------------------
+
+
+def picture(
+    path: Path, results: list[pf.CalibrationResult], errors: np.ndarray, horizon: np.ndarray
+) -> None:
+    """|error| against the reported stderr (roll and pitch, log-log), lines at 1σ and 2σ."""
+    import cv2
+
+    size, margin = 560, 70
+    img = np.full((size + 2 * margin, size + 2 * margin, 3), 255, np.uint8)
+    lo, hi = -3.0, 1.0  # decades of degrees
+
+    def to_px(v: float) -> int:
+        return int(margin + (math.log10(max(v, 10**lo)) - lo) / (hi - lo) * size)
+
+    def pt(x: float, y: float) -> tuple[int, int]:
+        return to_px(x), img.shape[0] - to_px(y)
+
+    for d in range(int(lo), int(hi) + 1):
+        v = 10.0**d
+        cv2.line(img, pt(v, 10**lo), pt(v, 10**hi), (225, 225, 225), 1)
+        cv2.line(img, pt(10**lo, v), pt(10**hi, v), (225, 225, 225), 1)
+        label = f"{v:g}"
+        cv2.putText(
+            img,
+            label,
+            (to_px(v) - 12, img.shape[0] - margin + 22),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.45,
+            (0, 0, 0),
+            1,
+            cv2.LINE_AA,
+        )
+        cv2.putText(
+            img,
+            label,
+            (margin - 52, img.shape[0] - to_px(v) + 5),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.45,
+            (0, 0, 0),
+            1,
+            cv2.LINE_AA,
+        )
+    for factor, colour in ((1.0, (120, 120, 120)), (2.0, (60, 60, 200))):
+        cv2.line(
+            img, pt(10**lo, factor * 10**lo), pt(10**hi / factor, 10**hi), colour, 1, cv2.LINE_AA
+        )
+    for k, marker in ((0, cv2.MARKER_CROSS), (1, cv2.MARKER_TILTED_CROSS)):
+        for r, e, hz in zip(results, errors, horizon, strict=True):
+            se = math.degrees(r.stderr[NAMES[k]])
+            colour = (180, 110, 30) if hz else (30, 140, 230)
+            cv2.drawMarker(img, pt(se, math.degrees(abs(e[k]))), colour, marker, 8, 1, cv2.LINE_AA)
+    cv2.rectangle(img, (margin, margin), (margin + size, margin + size), (0, 0, 0), 1)
+    text = [
+        ("reported standard error (deg)", (margin + 150, img.shape[0] - 20)),
+        ("actual error (deg)", (8, margin - 20)),
+        ("+ roll   x pitch   blue: horizon in view   orange: not", (margin + 10, margin + 22)),
+        ("grey: error = stderr   red: error = 2 stderr", (margin + 10, margin + 44)),
+    ]
+    for s, at in text:
+        cv2.putText(img, s, at, cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), img)
+    print(f"\nwrote {path}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=200, help="cameras per study")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeat", type=int, default=7, help="repeats of the timings")
+    parser.add_argument("--trials", type=int, default=30, help="cameras of the many-image study")
+    parser.add_argument("--picture", type=Path, default=None, help="write the error-vs-stderr PNG")
+    parser.add_argument(
+        "--studies", default="1234567", help="which studies to run (digits, default all)"
+    )
     args = parser.parse_args()
     print("# pfields.calibration benchmark\n")
     print(
         f"Python {platform.python_version()}, numpy {np.__version__}, scipy "
         f"{scipy.__version__}, {platform.machine()}, {os.cpu_count()} cores, "
-        f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}"
+        f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}, load average "
+        f"{os.getloadavg()[0]:.2f} at the start"
     )
     rng = np.random.default_rng(args.seed)
-    cams = random_pinholes(args.count, rng)
-    calibrate(pf.perspective_field(cams[0]))  # warm up (imports)
-    study_clean(cams)
-    study_noisy(cams, args.seed)
-    study_crops(max(20, args.count // 4), args.seed)
+    calibrate(pf.perspective_field(pf.Pinhole.from_degrees(64, 48, vfov_deg=60)))  # imports
+    if "1" in args.studies:
+        study_clean(random_pinholes(args.count, rng))
+    if "2" in args.studies:
+        study_speed(args.repeat)
+    protocol = random_pinholes(args.count, np.random.default_rng(args.seed), PROTOCOL, pitch=45)
+    bound = None
+    if set("35") & set(args.studies):
+        b = Bound(PROTOCOL, SIGMA, math.radians(NOISE_DEG), WHITE)
+        bound = np.array([b.variances(c) for c in protocol])
+    if "3" in args.studies:
+        assert bound is not None
+        found = study_protocol(protocol, bound, args.seed)
+        if args.picture is not None:
+            res, err = found["default"]  # type: ignore[misc]
+            picture(args.picture, res, err, found["horizon"])  # type: ignore[arg-type]
+    if "4" in args.studies:
+        study_coverage(protocol, args.seed)
+    if "5" in args.studies:
+        assert bound is not None
+        study_priors(protocol, bound, args.seed)
+    if "6" in args.studies:
+        study_many(args.trials)
+    if "7" in args.studies:
+        study_crops(max(20, args.count // 4), args.seed)
+    print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
 """Calibration: camera parameters back from a (noisy) Perspective Field.
 
 Makes the field of a cropped camera, spoils it with the benchmark's noise protocol
-(smooth 2° noise and 5% outliers), calibrates it three ways and prints the errors, then
-draws the noisy field beside the fitted camera's, with the true and fitted horizons.
+(smooth 2° noise and 5% outliers), calibrates it several ways (the default, with a
+principal-point prior, centred, the linear loss) and prints the errors, the standard
+errors and the warnings, then draws the noisy field beside the fitted camera's, with the
+true and fitted horizons.
 
 Run: ``python examples/calibration.py [OUT_DIR]`` (writes ``calibration.png``;
 default ``docs/gallery``).
@@ -54,9 +56,11 @@ def main(out_dir: Path) -> None:
     noisy = perturb_field(clean, np.random.default_rng(0))
 
     print(f"truth               {describe(truth)}")
+    centre = {"cx": (160.0, 32.0), "cy": (120.0, 24.0)}  # the image centre, σ = 0.1 of the size
     for name, field, kwargs in (
         ("clean, default", clean, {}),
         ("noisy, default", noisy, {}),
+        ("noisy, pp prior", noisy, {"priors": centre}),
         ("noisy, centred", noisy, {"estimate_principal_point": False}),
         ("noisy, linear", noisy, {"loss": "linear"}),
     ):
@@ -69,8 +73,11 @@ def main(out_dir: Path) -> None:
             print(
                 f"{'':19} ± roll {math.degrees(se['roll']):.2f}°, pitch "
                 f"{math.degrees(se['pitch']):.2f}°, vfov {math.degrees(se['vfov']):.2f}°, "
-                f"cx {se['cx']:.1f}, cy {se['cy']:.1f} px (white-residual standard errors)"
+                f"cx {se['cx']:.1f}, cy {se['cy']:.1f} px (residuals correlated over "
+                f"{res.correlation_length:.0f} px)"
             )
+            for warning in res.warnings:
+                print(f"{'':19} warning: {warning}")
     out = pf.viz.save_png(out_dir / "calibration.png", draw(noisy, truth, fitted))
     print(f"wrote {out}")
 

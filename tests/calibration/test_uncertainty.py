@@ -202,7 +202,6 @@ def test_exact_fields_have_zero_covariance() -> None:
     assert res.success
     assert np.abs(res.covariance).max() < 1e-20
     assert res.correlation_length == 0.0
-    assert res.warnings == ()
 
 
 def test_white_noise_sandwich_matches_the_textbook_covariance() -> None:

@@ -333,7 +333,7 @@ def model_check(setup: Setup, fitted: Fitted) -> list[str]:
             setup.fit.scale,
         )
         defaults = [extended_problem.parameter(n).default for n in extended_problem.own]
-        theta = np.concatenate([fitted.theta, defaults])
+        theta = np.concatenate([fitted.point.theta, defaults])
         score = _score_test(restricted, test, theta)
         if score is None:
             continue

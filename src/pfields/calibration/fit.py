@@ -20,12 +20,7 @@ from .base import ModelCalibration
 from .priors import PriorTerm, prior_values, prior_weights
 from .problem import F64, Problem, Samples
 from .solver import DenseSystem, Solution, levenberg_marquardt, loss_weights
-from .uncertainty import (
-    ResidualCorrelation,
-    estimate_correlation,
-    sandwich,
-    score_covariance,
-)
+from .uncertainty import ResidualCorrelation, correlated_score, sandwich
 
 __all__ = ["ImageFit", "ImagePoint", "Uncertainty"]
 
@@ -212,10 +207,9 @@ class ImageFit:
     def uncertainty(self, point: ImagePoint) -> Uncertainty:
         """The sandwich covariance at ``point`` (evaluated with its Jacobian)."""
         assert point.jacobian is not None
-        correlation = estimate_correlation(
+        correlation, score = correlated_score(
             self.samples, point.influence, point.jacobian, point.curvature_weight
         )
-        score = score_covariance(correlation, self.samples, point.jacobian)
         hessian = point.data_hessian.copy()
         if self.active_priors and point.prior_jacobian is not None:
             assert self.prior_weight is not None

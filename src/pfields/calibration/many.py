@@ -44,9 +44,8 @@ from .result import CalibrationResult, failure, standard_errors
 from .solver import levenberg_marquardt
 from .uncertainty import (
     condition_number,
+    correlated_score,
     correlation_matrix,
-    estimate_correlation,
-    score_covariance,
 )
 
 __all__ = ["ManyCalibrationResult", "calibrate_many", "shared_names"]
@@ -635,9 +634,8 @@ def _joint_covariance(joint: _Joint, point: _JointPoint) -> tuple[list[F64], boo
     # per-image B over (shared, local), from each image's own residual correlation
     blocks = []
     for fit, p in zip(joint.fits, point.points, strict=True):
-        correlation = estimate_correlation(fit.samples, p.influence, p.jacobian, p.curvature_weight)
         assert p.jacobian is not None
-        b = score_covariance(correlation, fit.samples, p.jacobian)
+        _, b = correlated_score(fit.samples, p.influence, p.jacobian, p.curvature_weight)
         if fit.active_priors and p.prior_jacobian is not None:
             assert fit.prior_weight is not None
             tau = (fit.prior_weight * np.array([t.sigma for t in fit.priors])) ** 2

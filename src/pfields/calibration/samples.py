@@ -60,18 +60,27 @@ def make_samples(
         usable &= weights > 0
     idx, stride, offset = sampling_grid(usable, max_pixels)
     h, w = field.shape
-    rows, cols = idx // w, idx % w
-    xy = np.stack([cols + 0.5, rows + 0.5], axis=1).astype(np.float64)
-    up = field.up.reshape(-1, 2)[idx].astype(np.float64)
-    up /= np.linalg.norm(up, axis=1)[:, None]
-    latitude = field.latitude.reshape(-1)[idx].astype(np.float64)
+    shape = (len(range(offset, h, stride)), len(range(offset, w, stride)))
+    if idx.shape[0] == h * w:  # every pixel: no gathering, the grid is the image
+        rows_grid, cols_grid = np.divmod(np.arange(h * w, dtype=np.intp), w)
+        rows, cols = rows_grid, cols_grid
+        up = field.up.reshape(-1, 2).astype(np.float64)
+        latitude = field.latitude.reshape(-1).astype(np.float64)
+    else:
+        rows, cols = np.divmod(idx, w)
+        rows_grid, cols_grid = (rows - offset) // stride, (cols - offset) // stride
+        up = field.up.reshape(-1, 2)[idx].astype(np.float64)
+        latitude = field.latitude.reshape(-1)[idx].astype(np.float64)
+    xy = np.empty((idx.shape[0], 2))
+    np.add(cols, 0.5, out=xy[:, 0])
+    np.add(rows, 0.5, out=xy[:, 1])
+    up /= np.hypot(up[:, 0], up[:, 1])[:, None]
     if weights is None:
         pixel = np.ones(idx.shape[0])
     else:
         pixel = weights.reshape(-1)[idx]
         pixel = pixel / pixel.mean() if pixel.size else pixel
-    grid = np.stack([(rows - offset) // stride, (cols - offset) // stride], axis=1)
-    shape = (len(range(offset, h, stride)), len(range(offset, w, stride)))
+    grid = np.stack([rows_grid, cols_grid], axis=1)
     return Samples(
         xy=xy,
         up=up,
@@ -79,7 +88,7 @@ def make_samples(
         sqrt_up=np.sqrt(2 * up_weight * pixel),
         sqrt_latitude=np.sqrt(2 * (1 - up_weight) * pixel),
         weight=pixel,
-        grid=grid.astype(np.intp),
+        grid=grid,
         grid_shape=shape,
         stride=stride,
     )

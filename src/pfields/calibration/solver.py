@@ -16,7 +16,8 @@ the cost of an iteration is one pass over the residuals and their Jacobian — n
 clipping the step and freezing the parameters at a bound that the gradient pushes outward.
 Termination mirrors scipy's: relative cost change below ``ftol`` (measured, or predicted
 by the Newton decrement ``½ gᵀ H⁻¹ g`` before a step is tried), step below
-``xtol · (xtol + ‖θ‖)``, or scaled gradient below ``gtol``.
+``xtol · (xtol + ‖θ‖)``, or scaled gradient below ``gtol``; the converged ``θ`` then takes
+the last Newton step of its quadratic model (no evaluation: it is below the tolerance).
 
 [`NormalSystem`][pfields.calibration.solver.NormalSystem] is the dense system of one image;
 ``calibrate_many`` supplies a block-arrow system solved through its Schur complement.
@@ -301,7 +302,28 @@ def levenberg_marquardt(
                 status = 3
                 break
             mu, nu = mu * nu, nu * 2
+    if status > 0:
+        theta = _polish(theta, point, low, high)
     return Solution(theta, point, status, _MESSAGES[status], nfev, njev)
+
+
+def _polish(theta: F64, point: Point, low: F64, high: F64) -> F64:
+    """``θ`` plus the Newton step of the converged point's quadratic model.
+
+    At convergence that step is below the tolerance, and the model is accurate there: it
+    costs no evaluation and takes clean fields from ~1e-10 to rounding (and noisy ones a
+    convergence factor closer to the minimum). ``point`` stays the one evaluated.
+    """
+    system = point.system()
+    if system is None:
+        return theta
+    g = system.gradient()
+    free = ~(((theta <= low) & (g > 0)) | ((theta >= high) & (g < 0)))
+    newton = system.solve(0.0, free)
+    if newton is None or not -(float(g @ newton) + 0.5 * system.curvature(newton)) >= 0:
+        return theta
+    out: F64 = np.clip(theta + newton, low, high)
+    return out
 
 
 def _gradient_small(g: F64, diag: F64, cost: float, tolerance: float) -> bool:

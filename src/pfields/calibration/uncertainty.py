@@ -41,6 +41,7 @@ import dataclasses
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .problem import F64, Samples
 
@@ -50,6 +51,7 @@ __all__ = [
     "MAX_CELLS",
     "ResidualCorrelation",
     "condition_number",
+    "correlated_score",
     "correlation_matrix",
     "estimate_correlation",
     "independent_covariance",
@@ -123,31 +125,51 @@ def _block(samples: Samples) -> int:
     return 1 if points <= 2 * MAX_CELLS else math.ceil(math.sqrt(points / MAX_CELLS))
 
 
-def _cells(samples: Samples, values: F64, block: int) -> tuple[F64, F64]:
-    """``(..., 2N)`` sample values → sums per cell ``(..., 2, R', C')`` and counts ``(R', C')``.
-
-    A cell is ``block × block`` grid points; cells without samples hold 0.
-    """
+def _cell_index(samples: Samples, block: int) -> tuple[NDArray[np.intp], tuple[int, int]]:
+    """Each sample's flat cell index and the cells' shape ``(R', C')``."""
     assert samples.grid is not None
     assert samples.grid_shape is not None
-    n = samples.count
-    rows, cols = samples.grid[:, 0] // block, samples.grid[:, 1] // block
-    shape = (-(-samples.grid_shape[0] // block), -(-samples.grid_shape[1] // block))
-    lead = values.shape[:-1]
-    flat = rows * shape[1] + cols
-    size = shape[0] * shape[1]
-    counts = np.bincount(flat, minlength=size).astype(np.float64).reshape(shape)
+    height, width = samples.grid_shape
+    shape = (-(-height // block), -(-width // block))
+    rows, cols = samples.grid[:, 0], samples.grid[:, 1]
     if block == 1:
-        out = np.zeros((*lead, 2, *shape))
-        out[..., 0, rows, cols] = values[..., :n]
-        out[..., 1, rows, cols] = values[..., n:]
-        return out, counts
-    v = values.reshape(-1, 2, n)
-    sums = np.empty((v.shape[0], 2, size))
-    for k in range(v.shape[0]):
-        for c in range(2):
-            sums[k, c] = np.bincount(flat, weights=v[k, c], minlength=size)
-    return sums.reshape(*lead, 2, *shape), counts
+        flat: NDArray[np.intp] = rows * width + cols
+    else:
+        flat = (rows // block) * shape[1] + cols // block
+    return flat, shape
+
+
+def _cells(
+    samples: Samples,
+    values: F64,
+    block: int,
+    index: tuple[NDArray[np.intp], tuple[int, int]] | None = None,
+) -> tuple[F64, F64]:
+    """``(..., 2N)`` sample values → sums per cell ``(..., 2, R', C')`` and counts ``(R', C')``.
+
+    A cell is ``block × block`` grid points; cells without samples hold 0. ``index`` is
+    ``_cell_index(samples, block)`` when already known.
+    """
+    n = samples.count
+    lead = values.shape[:-1]
+    flat, shape = _cell_index(samples, block) if index is None else index
+    size = shape[0] * shape[1]
+    pair = values.reshape(-1, n)  # (K, N): every lead index and channel, in order
+    if block == 1:
+        out = np.zeros((pair.shape[0], size))
+        present: F64 = np.zeros(size)
+        if n == size:  # every grid point, in row-major order: no scatter
+            out[:] = pair
+            present[:] = 1.0
+        else:
+            out[:, flat] = pair
+            present[flat] = 1.0
+        return out.reshape(*lead, 2, *shape), present.reshape(shape)
+    sums = np.empty((pair.shape[0], size))
+    for k in range(pair.shape[0]):
+        sums[k] = np.bincount(flat, weights=pair[k], minlength=size)
+    counts = np.bincount(flat, minlength=size).astype(np.float64)
+    return sums.reshape(*lead, 2, *shape), counts.reshape(shape)
 
 
 def _axis_profile(images: F64, mask: F64, axis: int, count: int) -> F64:
@@ -194,17 +216,41 @@ def estimate_correlation(
     -------
     ResidualCorrelation
     """
+    if jacobian is None:
+        return _estimate(samples, influence, None)[0]
+    weights = np.ones(jacobian.shape[0]) if curvature_weight is None else curvature_weight
+    return _estimate(samples, influence, (jacobian, weights))[0]
+
+
+def correlated_score(
+    samples: Samples, influence: F64, jacobian: F64, curvature_weight: F64
+) -> tuple[ResidualCorrelation, F64]:
+    """The residuals' correlation and the ``B`` of the Jacobian, in one pass.
+
+    ``estimate_correlation`` and then ``score_covariance``, the cells' index shared.
+    """
+    correlation, index = _estimate(samples, influence, (jacobian, curvature_weight))
+    cells = None
+    if index is not None and correlation.lags > 0:
+        cells = _cells(samples, jacobian.T, correlation.block, index)
+    return correlation, score_covariance(correlation, samples, jacobian, cells)
+
+
+def _estimate(
+    samples: Samples, influence: F64, fit: tuple[F64, F64] | None
+) -> tuple[ResidualCorrelation, tuple[NDArray[np.intp], tuple[int, int]] | None]:
     n = samples.count
     exact = not bool(np.abs(influence).max(initial=0.0) > EXACT)
     if samples.grid is None or samples.grid_shape is None or n < 4 or exact:
-        return _independent(influence, n, samples.stride)
+        return _independent(influence, n, samples.stride), None
     block = _block(samples)
-    images, counts = _cells(samples, influence, block)
+    index = _cell_index(samples, block)
+    images, counts = _cells(samples, influence, block, index)
     mask = (counts > 0).astype(np.float64)
     shape = mask.shape
     half = min(shape) // 2
     if half < 2:
-        return _independent(influence, n, samples.stride)
+        return _independent(influence, n, samples.stride), None
     # the window: the first lag at which the pooled axis correlation drops below 0.05
     profile = 0.5 * (
         _axis_profile(images, mask, -1, half + 1) + _axis_profile(images, mask, -2, half + 1)
@@ -218,25 +264,26 @@ def estimate_correlation(
     radius = np.hypot(d[:, None], d[None, :])
     window = np.clip(2.0 - radius / max(length, 1), 0.0, 1.0)
     kernel *= window
-    if jacobian is not None:
-        kernel += _projection_correction(
-            samples, jacobian, curvature_weight, block, mask, window, kernel
-        )
+    if fit is not None:
+        jacobian, weights = fit
+        jw = jacobian * np.sqrt(weights)[:, None]
+        sums = _cells(samples, jw.T, block, index)[0]
+        kernel += _projection_correction(samples, sums, jw.T @ jw, mask, window, kernel)
     # n_eff = N · (variance per sample) / (long-run variance per sample)
     per_sample = float(influence @ influence) / n
     per_cell = n / float(mask.sum())
     total = float(kernel[0, 0].sum() + kernel[1, 1].sum()) / per_cell
     effective = n * per_sample / total if total > 0 and per_sample > 0 else float(n)
-    return ResidualCorrelation(
+    correlation = ResidualCorrelation(
         kernel, length, samples.stride, block, min(effective, float(n)), limited
     )
+    return correlation, index
 
 
 def _projection_correction(
     samples: Samples,
-    jacobian: F64,
-    curvature_weight: F64 | None,
-    block: int,
+    jacobian_sums: F64,
+    hessian: F64,
     mask: F64,
     window: F64,
     kernel: F64,
@@ -254,15 +301,14 @@ def _projection_correction(
     """
     from scipy import fft
 
-    weights = np.ones(jacobian.shape[0]) if curvature_weight is None else curvature_weight
-    jw = jacobian * np.sqrt(weights)[:, None]
     out = np.zeros_like(kernel)
     try:
-        lower = np.linalg.cholesky(jw.T @ jw)
+        lower = np.linalg.cholesky(hessian)
     except np.linalg.LinAlgError:
         return out
-    whitened = np.linalg.solve(lower, jw.T)  # (P, 2N): Σ_i whitened_i whitened_iᵀ = I
-    sums, _ = _cells(samples, whitened, block)  # (P, 2, R', C')
+    # cells' sums of the whitened Jacobian L⁻¹ √ψ' J (Σ_i of its outer products is I)
+    p = jacobian_sums.shape[0]
+    sums = (np.linalg.inv(lower) @ jacobian_sums.reshape(p, -1)).reshape(jacobian_sums.shape)
     lags = (window.shape[0] - 1) // 2
     rows, cols = mask.shape
     size = (fft.next_fast_len(rows + lags, real=True), fft.next_fast_len(cols + lags, real=True))
@@ -311,7 +357,12 @@ def _lag_covariance(images: F64, mask: F64, lags: int) -> F64:
     return out
 
 
-def score_covariance(correlation: ResidualCorrelation, samples: Samples, columns: F64) -> F64:
+def score_covariance(
+    correlation: ResidualCorrelation,
+    samples: Samples,
+    columns: F64,
+    cells: tuple[F64, F64] | None = None,
+) -> F64:
     """``B = Σ_ij V_i K(g_i − g_j) V_jᵀ``: the covariance of the score ``Vᵀ ψ``.
 
     Parameters
@@ -322,6 +373,8 @@ def score_covariance(correlation: ResidualCorrelation, samples: Samples, columns
         The sampled pixels (their grid).
     columns : ndarray, shape (2N, Q)
         ``V``: one column per parameter (the Jacobian of the residuals).
+    cells : (ndarray, ndarray), optional
+        The cells' sums of ``columns`` and their counts, when already known.
 
     Returns
     -------
@@ -343,7 +396,7 @@ def score_covariance(correlation: ResidualCorrelation, samples: Samples, columns
         )
         independent = b
     else:
-        sums, counts = _cells(samples, columns.T, correlation.block)
+        sums, counts = cells if cells is not None else _cells(samples, columns.T, correlation.block)
         means = sums / np.maximum(counts, 1.0)  # (Q, 2, R', C'): the Jacobian per cell
         b = _correlated(kernel, means)
         flat = means.reshape(q, 2, -1)
