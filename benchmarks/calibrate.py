@@ -135,10 +135,8 @@ def study_clean(cams: list[pf.Pinhole]) -> None:
         e.append(relative(signed_errors(res.camera, cam), (SIZE, SIZE)))
     worst = np.max(e, axis=0)
     t_ms = np.array(times) * 1000
-    row(
-        ["pinhole", str(len(cams)), *map(fmt, worst)]
-        + [f"{np.median(t_ms):.1f} (p90 {np.percentile(t_ms, 90):.1f}, max {t_ms.max():.1f})"]
-    )
+    spread = f"{np.median(t_ms):.1f} (p90 {np.percentile(t_ms, 90):.1f}, max {t_ms.max():.1f})"
+    row(["pinhole", str(len(cams)), *map(fmt, worst), spread])
     rng = np.random.default_rng(1)
     for model in ("unified", "equirectangular"):
         e, times = [], []
@@ -181,17 +179,86 @@ def _best_of(fn: Callable[[], object], repeat: int) -> float:
     return best
 
 
+def speed_case(field: pf.PerspectiveField, max_pixels: int | None, repeat: int) -> list[str]:
+    """pfields' whole call; the same start with scipy's solver instead; one evaluation."""
+    res = calibrate(field, max_pixels=max_pixels)
+    ours = _best_of(lambda: calibrate(field, max_pixels=max_pixels), repeat)
+    setup = prepare(
+        field,
+        "pinhole",
+        estimate=None,
+        estimate_principal_point=True,
+        separate_focals=False,
+        weights=None,
+        mask=None,
+        loss="cauchy",
+        loss_scale=math.radians(3),
+        initial=None,
+        max_pixels=max_pixels,
+        up_weight=0.5,
+        max_iterations=200,
+        priors=None,
+    )
+    problem, samples = setup.problem, setup.samples
+
+    def residuals(t: np.ndarray) -> np.ndarray:
+        return pinhole_residuals(problem, samples, t)[0]
+
+    def jacobian(t: np.ndarray) -> np.ndarray:
+        jac = pinhole_residuals(problem, samples, t, jacobian=True)[1]
+        assert jac is not None
+        return jac
+
+    def peer() -> object:
+        start = best_start(setup)
+        return least_squares(
+            residuals,
+            start,
+            jac=jacobian,
+            method="trf",
+            loss="cauchy",
+            f_scale=math.radians(3),
+            x_scale="jac",
+            ftol=1e-10,
+            xtol=1e-10,
+            gtol=1e-10,
+        )
+
+    theirs = _best_of(peer, max(1, repeat // 2))
+    reference = problem.camera(peer().x)  # type: ignore[attr-defined]
+    start = best_start(setup)
+    assert start is not None
+    floor = _best_of(lambda: jacobian(start), repeat)
+    delta = np.abs(signed_errors(res.camera, reference))
+    se = np.array([res.stderr[k] for k in NAMES])
+    exact = bool(se.max() < 1e-9)
+    agreement = f"|Δ| ≤ {delta.max():.0e}" if exact else f"{(delta / se).max():.1e} σ"
+    return [
+        str(samples.count),
+        f"{1000 * ours:.1f}",
+        f"{1000 * theirs:.1f}",
+        f"{1000 * floor:.2f}",
+        str(res.nfev),
+        agreement,
+    ]
+
+
 def study_speed(repeat: int) -> None:
     header("2. Speed: the default grid and every pixel (best of the repeats, ms)")
+    print(
+        "pfields: the whole call (start, solve, covariance, diagnostics); scipy: the same "
+        "start, then scipy's trf (the 0.1 solver) on the same residuals, no covariance; "
+        "floor: one residual + Jacobian evaluation.\n"
+    )
     row(
         [
             "field",
             "pixels",
             "pfields",
-            "scipy trf, same start",
-            "floor: 1 evaluation",
+            "start + scipy trf",
+            "floor",
             "evaluations",
-            "max |Δ| vs scipy / stderr",
+            "max |Δ| / stderr",
         ]
     )
     row(["---"] * 7)
@@ -200,68 +267,10 @@ def study_speed(repeat: int) -> None:
             size, size, vfov_deg=70, roll_deg=10, pitch_deg=-20, cx=0.45 * size, cy=0.55 * size
         )
         clean = pf.perspective_field(cam)
-        for name, field in (
-            ("clean", clean),
-            ("noisy", perturb_field(clean, 0, sigma_px=size / 40)),
-        ):
+        noisy = perturb_field(clean, 0, sigma_px=size / 40)
+        for name, field in (("clean", clean), ("noisy", noisy)):
             for max_pixels in (4096, None):
-                res = calibrate(field, max_pixels=max_pixels)
-                ours = _best_of(lambda f=field, m=max_pixels: calibrate(f, max_pixels=m), repeat)
-                setup = prepare(
-                    field,
-                    "pinhole",
-                    estimate=None,
-                    estimate_principal_point=True,
-                    separate_focals=False,
-                    weights=None,
-                    mask=None,
-                    loss="cauchy",
-                    loss_scale=math.radians(3),
-                    initial=None,
-                    max_pixels=max_pixels,
-                    up_weight=0.5,
-                    max_iterations=200,
-                    priors=None,
-                )
-                problem, samples = setup.problem, setup.samples
-                start = best_start(setup)
-                assert start is not None
-
-                def run_scipy(s: np.ndarray = start) -> object:
-                    return least_squares(
-                        lambda t: pinhole_residuals(problem, samples, t)[0],
-                        s,
-                        jac=lambda t: pinhole_residuals(problem, samples, t, jacobian=True)[1],
-                        method="trf",
-                        loss="cauchy",
-                        f_scale=math.radians(3),
-                        x_scale="jac",
-                        ftol=1e-10,
-                        xtol=1e-10,
-                        gtol=1e-10,
-                    )
-
-                theirs = _best_of(run_scipy, max(1, repeat // 2))
-                reference = run_scipy()
-                floor = _best_of(
-                    lambda: pinhole_residuals(problem, samples, start, jacobian=True), repeat
-                )
-                ref = problem.camera(reference.x)  # type: ignore[attr-defined]
-                worst = 0.0
-                for k, d in zip(NAMES, signed_errors(res.camera, ref), strict=True):
-                    se = res.stderr[k]
-                    worst = max(worst, abs(d) / se if se > 0 else (0.0 if d == 0 else math.inf))
-                row(
-                    [
-                        f"{size}² {name}",
-                        str(samples.count),
-                        f"{1000 * ours:.1f}",
-                        f"{1000 * theirs:.1f}",
-                        f"{1000 * floor:.2f}",
-                        str(res.nfev),
-                        "exact" if name == "clean" else f"{worst:.1e}",
-                    ]
-                )
+                row([f"{size}² {name}", *speed_case(field, max_pixels, repeat)])
 
 
 # -- 3. the protocol and its bound ------------------------------------------------------------
