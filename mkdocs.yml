@@ -17,6 +17,7 @@ nav:
   - Home: index.md
   - Conventions: conventions.md
   - Cameras and fields: fields.md
+  - Camera models: cameras.md
   - Transforms: transforms.md
   - Metrics: metrics.md
   - Interop: interop.md
@@ -26,6 +27,7 @@ nav:
   - Pictures: viz.md
   - Testing helpers: testing.md
   - Applications: applications.md
+  - Command line: cli.md
   - Performance: performance.md
   - Architecture: architecture.md
   - Gallery: gallery.md

@@ -20,6 +20,9 @@
 6. Many images: 10 frames of one camera (same intrinsics, own roll and pitch, the
    protocol's noise), ``calibrate_many`` against each frame alone; time against frames.
 7. Cropped cameras: the centred variant's bias against the default.
+8. Lens models (issue 13): the cameras of the clean lens tests at the protocol's size and
+   noise; how well each distortion parameter is identified, its standard error and how
+   often the fit calls it significant.
 
 Run: ``python benchmarks/calibrate.py [--count 200] [--seed 0] [--picture PATH]``. The
 picture is the error against the predicted standard error (docs/gallery).
@@ -48,7 +51,7 @@ import pfields as pf
 from pfields.calibration import calibrate, calibrate_many, perturb_field
 from pfields.calibration.noise import noise_correlation
 from pfields.calibration.pinhole import PinholeCalibration, pinhole_residuals
-from pfields.calibration.prepare import best_start, prepare, solve_image
+from pfields.calibration.prepare import best_starts, prepare, solve_image
 from pfields.calibration.problem import Problem, Samples
 from pfields.calibration.result import standard_errors
 from pfields.calibration.uncertainty import independent_covariance
@@ -210,7 +213,7 @@ def speed_case(field: pf.PerspectiveField, max_pixels: int | None, repeat: int) 
         return jac
 
     def peer() -> object:
-        start = best_start(setup)
+        start = best_starts(setup)[0]
         return least_squares(
             residuals,
             start,
@@ -226,8 +229,7 @@ def speed_case(field: pf.PerspectiveField, max_pixels: int | None, repeat: int) 
 
     theirs = _best_of(peer, max(1, repeat // 2))
     reference = problem.camera(peer().x)  # type: ignore[attr-defined]
-    start = best_start(setup)
-    assert start is not None
+    start = best_starts(setup)[0]
     floor = _best_of(lambda: jacobian(start), repeat)
     delta = np.abs(signed_errors(res.camera, reference))
     se = np.array([res.stderr[k] for k in NAMES])
@@ -427,8 +429,8 @@ def coverage(
             max_iterations=200,
             priors=None,
         )
-        start = best_start(setup)
-        fitted = None if start is None else solve_image(setup, start)
+        starts = best_starts(setup)
+        fitted = solve_image(setup, starts)[1] if starts else None
         if fitted is None:
             continue
         err = np.abs(signed_errors(setup.problem.camera(fitted.theta), cam))
@@ -698,6 +700,93 @@ def picture(
     print(f"\nwrote {path}")
 
 
+# -- 8. lens models on noisy fields ---------------------------------------------------------
+
+#: The lens cameras of tests/cameras/test_lens_calibration.py at the protocol's size, plus
+#: two with weak distortion: (label, camera, estimate).
+LENS_POSE = {"roll": math.radians(8), "pitch": math.radians(-15), "cx": 84.0, "cy": 56.0}
+
+
+def lens_cases() -> list[tuple[str, pf.Camera, tuple[str, ...] | None]]:
+    w, h = PROTOCOL
+    pose = LENS_POSE
+    return [
+        ("simple radial", pf.BrownConrady.from_fov(w, h, 1.2, k1=-0.18, **pose), ("k1",)),
+        ("simple radial, weak", pf.BrownConrady.from_fov(w, h, 1.2, k1=-0.01, **pose), ("k1",)),
+        ("radial", pf.BrownConrady.from_fov(w, h, 1.2, k1=-0.2, k2=0.04, **pose), ("k1", "k2")),
+        ("division", pf.Division.from_fov(w, h, 1.6, k1=-0.25, **pose), ("k1",)),
+        ("kannala_brandt k1", pf.KannalaBrandt.from_fov(w, h, 2.4, k1=0.04, **pose), ("k1",)),
+        (
+            "kannala_brandt k1, weak",
+            pf.KannalaBrandt.from_fov(w, h, 2.4, k1=0.005, **pose),
+            ("k1",),
+        ),
+        ("eucm", pf.EnhancedUnified.from_fov(w, h, 2.4, alpha=0.6, beta=1.15, **pose), None),
+        ("fov", pf.FieldOfView.from_fov(w, h, 2.2, omega=0.85, **pose), None),
+        ("double_sphere", pf.DoubleSphere.from_fov(w, h, 2.4, xi=-0.2, alpha=0.58, **pose), None),
+    ]
+
+
+def study_lenses(seeds: int, seed: int) -> None:
+    header(
+        f"8. Lens models on noisy fields: {PROTOCOL[0]}×{PROTOCOL[1]}, the protocol's noise, "
+        f"{seeds} noise draws per camera"
+    )
+    print(
+        "Per fitted distortion parameter: its true value, the median |error|, the median "
+        "reported standard error, √mean((error/stderr)²) (1 = honest), how many fits call "
+        "it significant (beyond 2 stderr of its default; otherwise `message` warns), and the "
+        "median time per fit.\n"
+    )
+    row(
+        [
+            "camera",
+            "parameter",
+            "true",
+            "median |error|",
+            "median stderr",
+            "RMS z",
+            "significant",
+            "median s",
+        ]
+    )
+    row(["---"] * 8)
+    for label, cam, estimate in lens_cases():
+        field = pf.perspective_field(cam)
+        found: dict[str, list[tuple[float, float, bool]]] = {}
+        times = []
+        for k in range(seeds):
+            noisy = perturb_field(field, seed + 1000 + k, sigma_px=SIGMA)
+            t0 = time.perf_counter()
+            res = calibrate(noisy, model=cam.model, estimate=estimate)
+            times.append(time.perf_counter() - t0)
+            if not res.success:
+                continue
+            problem_own = [n for n in res.parameter_names if n not in (*NAMES, "log_focal")]
+            for name in problem_own:
+                warned = any(
+                    w.startswith(f"{name} = ") and "not significant" in w for w in res.warnings
+                )
+                error = float(getattr(res.camera, name)) - float(getattr(cam, name))
+                found.setdefault(name, []).append((error, res.stderr[name], not warned))
+        for name, values in found.items():
+            err = np.array([v[0] for v in values])
+            se = np.array([v[1] for v in values])
+            sig = sum(v[2] for v in values)
+            row(
+                [
+                    label,
+                    name,
+                    fmt(float(getattr(cam, name))),
+                    fmt(float(np.median(np.abs(err)))),
+                    fmt(float(np.median(se))),
+                    f"{float(np.sqrt(np.mean((err / se) ** 2))):.2f}",
+                    f"{sig} / {len(values)}",
+                    f"{float(np.median(times)):.2f}",
+                ]
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=200, help="cameras per study")
@@ -705,8 +794,9 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=7, help="repeats of the timings")
     parser.add_argument("--trials", type=int, default=30, help="cameras of the many-image study")
     parser.add_argument("--picture", type=Path, default=None, help="write the error-vs-stderr PNG")
+    parser.add_argument("--lens-seeds", type=int, default=10, help="noise draws per lens camera")
     parser.add_argument(
-        "--studies", default="1234567", help="which studies to run (digits, default all)"
+        "--studies", default="12345678", help="which studies to run (digits, default all)"
     )
     args = parser.parse_args()
     print("# pfields.calibration benchmark\n")
@@ -742,6 +832,8 @@ def main() -> None:
         study_many(args.trials)
     if "7" in args.studies:
         study_crops(max(20, args.count // 4), args.seed)
+    if "8" in args.studies:
+        study_lenses(args.lens_seeds, args.seed)
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
 
 

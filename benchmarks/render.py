@@ -3,7 +3,8 @@
     python benchmarks/render.py [--repeats 30] [--panoramas 16]
 
 A 640×480 view (pinhole, vfov 60°, roll 12°, pitch 20°, yaw 0.8) from a 2048×1024 RGB
-uint8 panorama: map building and remapping separately, and beside py360convert.e2p
+uint8 panorama: map building and remapping separately (cached maps with float and with
+fixed-point tables, taking turns), and beside py360convert.e2p
 (when installed) for the same view, once with new view parameters every call (e2p then
 builds its maps) and once with repeated parameters (e2p's lru_cache holds the maps).
 Then the dataset command's throughput at 320×320 views (4 per panorama, the command's
@@ -17,6 +18,7 @@ import argparse
 import math
 import platform
 import statistics
+import subprocess
 import tempfile
 import time
 from collections.abc import Callable
@@ -39,6 +41,40 @@ def median_ms(fn: Callable[[], object], repeats: int) -> float:
     return 1e3 * statistics.median(times)
 
 
+def cached_render(pano: np.ndarray, maps: pf.panorama.RenderMaps,
+                  fixed: pf.panorama.RenderMaps, repeats: int) -> None:  # fmt: skip
+    """Float against fixed-point tables, taking turns; ratios per round (load-robust).
+
+    OpenCV on one thread: the question is the work per core (on a shared machine the
+    wake-ups of OpenCV's worker threads dominate the medians otherwise).
+    """
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    functions = {
+        ("linear", "float"): lambda: maps.apply(pano),
+        ("linear", "fixed point"): lambda: fixed.apply(pano),
+        ("cubic", "float"): lambda: maps.apply(pano, interpolation="cubic"),
+        ("cubic", "fixed point"): lambda: fixed.apply(pano, interpolation="cubic"),
+    }
+    for function in functions.values():
+        function()
+    times: dict[tuple[str, str], list[float]] = {key: [] for key in functions}
+    for _ in range(repeats):
+        for key, function in functions.items():
+            start = time.perf_counter()
+            function()
+            times[key].append(1e3 * (time.perf_counter() - start))
+    cv2.setNumThreads(threads)
+    print("| cached view (maps.apply, 1 thread), tables | median ms | min ms | float / this |")
+    print("|---|---:|---:|---:|")
+    for (interpolation, kind), ts in times.items():
+        base = times[(interpolation, "float")]
+        speedup = statistics.median(b / t for b, t in zip(base, ts, strict=True))
+        print(f"| {interpolation}, {kind} | {statistics.median(ts):.2f} | {min(ts):.2f} "
+              f"| {speedup:.2f} |")  # fmt: skip
+    print()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=30)
@@ -51,6 +87,7 @@ def main() -> None:
     fisheye = pf.UnifiedSpherical.from_fov(640, 480, math.radians(150), xi=0.9, roll=0.2, pitch=0.3)
     yaw = 0.8
     maps = pf.render_maps(cam, pano.shape[:2], yaw=yaw)
+    fixed = pf.render_maps(cam, pano.shape[:2], yaw=yaw, fixed_point=True)
     counter = iter(range(10**9))
 
     def new_yaw() -> float:
@@ -62,6 +99,9 @@ def main() -> None:
             lambda: pf.render_maps(cam, pano.shape[:2], yaw=new_yaw()), repeats)),
         ("render_maps (unified fisheye, new view)", median_ms(
             lambda: pf.render_maps(fisheye, pano.shape[:2], yaw=new_yaw()), repeats)),
+        ("render_maps (pinhole, new view, fixed_point=True)", median_ms(
+            lambda: pf.render_maps(cam, pano.shape[:2], yaw=new_yaw(), fixed_point=True),
+            repeats)),
         ("maps.apply (remap only, linear)", median_ms(lambda: maps.apply(pano), repeats)),
         ("maps.apply (remap only, cubic)", median_ms(
             lambda: maps.apply(pano, interpolation="cubic"), repeats)),
@@ -103,7 +143,9 @@ def main() -> None:
     print(f"Python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__}"
           f"{', py360convert ' + py360convert.__version__ if py360convert else ''}, "
           f"{platform.machine()}, OpenCV threads {threads}")  # fmt: skip
+    print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
     print()
+    cached_render(pano, maps, fixed, 3 * repeats)
     print("| 640×480 view from 2048×1024 RGB uint8 | median ms |")
     print("|---|---:|")
     for name, ms in rows:

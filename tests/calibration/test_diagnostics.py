@@ -120,6 +120,24 @@ def test_insignificant_own_parameter() -> None:
     assert not any("not significant" in w for w in res.warnings), res.warnings
 
 
+@pytest.mark.slow
+def test_insignificant_distortion_is_reported() -> None:
+    """Issue 13: a lens model's distortion fitted to a noisy field without distortion is
+    within 2 standard errors of 0, and ``message`` says so; a real distortion is not.
+    (The check is the same for every model's own parameters; the division model is the
+    cheapest lens model to fit.)"""
+    pose = {"roll": 0.1, "pitch": -0.2, "cx": 42.0}
+    for k1, quiet in ((0.0, False), (-0.2, True)):
+        cam = pf.Division.from_fov(80, 60, 1.4, k1=k1, **pose)
+        noisy = perturb_field(pf.perspective_field(cam), 1, sigma_px=4.0)
+        res = calibrate(noisy, model="division", estimate=("k1",))
+        assert res.success, res.message
+        assert abs(res.camera.k1 - k1) < 3 * res.stderr["k1"]
+        flagged = [w for w in res.warnings if w.startswith("k1 = ") and "not significant" in w]
+        assert not flagged if quiet else flagged, res.warnings
+        assert quiet or flagged[0] in res.message
+
+
 @pytest.mark.parametrize("xi", [0.3, 0.9])
 def test_a_fisheye_fitted_as_a_pinhole_is_flagged(xi: float) -> None:
     """Issue 17's model check: the pinhole fit of a unified field says so, names the model."""
@@ -149,4 +167,7 @@ def test_the_model_check_reads_the_registry(division: str) -> None:
     assert fitted.success, fitted.message
     assert abs(fitted.camera.k - cam.k) < 1e-6
     res = calibrate(perturb_field(field, 1, sigma_px=2.0))
-    assert any(f"try model={division!r}" in w for w in res.warnings), res.warnings
+    flagged = [w for w in res.warnings if "is not a pinhole camera's" in w]
+    assert len(flagged) == 1, res.warnings
+    assert "try model=" in flagged[0]
+    assert division in flagged[0]  # suggested, or flagged by the score test

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..cameras import MODELS, IntrinsicCamera, centered_vfov
+from ..errors import PFieldsError
 from ..fields import perspective_at
 from .fit import ImageFit
 from .plugins import calibration_for
@@ -66,6 +67,10 @@ SIGNIFICANCE = 2.0
 MODEL_CHECK_REDUCTION = 0.1
 #: The confirming fit of the model check gets this many evaluations per parameter.
 _CONFIRM_EVALUATIONS = 20
+#: The model check fits at most this many of the models its score test flags.
+_CONFIRM_MODELS = 2
+#: Confirmed models within this fraction of the lowest cost count as fitting as well.
+_SAME_COST = 0.01
 #: At most this many samples are used to find the horizon.
 _HORIZON_SAMPLES = 2048
 
@@ -236,23 +241,40 @@ class _Score:
     step: F64  # that step for the extra parameters (from their defaults)
 
 
-def _extended(problem: Problem, cls: type[IntrinsicCamera]) -> Problem:
-    own = tuple(p.name for p in cls.parameters if p.estimated)
-    fixed = {p.name: p.default for p in cls.parameters if p.name not in own}
-    return dataclasses.replace(problem, model=cls, own=own, fixed=fixed)
+def _extended(problem: Problem, cls: type[IntrinsicCamera]) -> tuple[Problem, tuple[int, ...]]:
+    """The problem of ``cls`` that holds the fitted one, and the indices of its extra parameters.
+
+    ``cls``'s own parameters are its estimated ones plus those the fitted model estimates
+    (by name); the others are held at the fitted problem's values where it has them, else
+    at their defaults (where ``cls`` is its special case). The extra parameters are the own
+    ones the fitted model does not estimate (their indices in the extended ``θ``).
+    """
+    own = tuple(p.name for p in cls.parameters if p.estimated or p.name in problem.own)
+    fixed = {
+        p.name: problem.fixed.get(p.name, p.default) for p in cls.parameters if p.name not in own
+    }
+    extended = dataclasses.replace(problem, model=cls, own=own, fixed=fixed)
+    extra = tuple(extended.own_start + k for k, name in enumerate(own) if name not in problem.own)
+    return extended, extra
 
 
-def _extra_columns(fit: ImageFit, theta: F64, base: F64) -> F64:
-    """Jacobian columns ``(2N, E)`` of the extended model's own parameters at ``θ``.
+def _embed(problem: Problem, extended: Problem, theta: F64) -> F64:
+    """The fitted ``θ`` in the extended problem (extra parameters at their defaults)."""
+    values = dict(zip(problem.own, theta[problem.own_start :], strict=True))
+    own = [values.get(n, extended.parameter(n).default) for n in extended.own]
+    return np.concatenate([theta[: problem.own_start], own])
+
+
+def _extra_columns(fit: ImageFit, theta: F64, base: F64, extra: tuple[int, ...]) -> F64:
+    """Jacobian columns ``(2N, E)`` of the extended model's extra parameters at ``θ``.
 
     Forward differences (step 1e-6, into the domain at a bound): one evaluation each,
     accurate to ~1e-6 relative, plenty for a test statistic.
     """
     problem = fit.problem
-    k0 = problem.own_start
     _low, high = problem.bounds()
-    out = np.empty((base.shape[0], problem.size - k0))
-    for e, k in enumerate(range(k0, problem.size)):
+    out = np.empty((base.shape[0], len(extra)))
+    for e, k in enumerate(extra):
         h = 1e-6 * max(1.0, abs(float(theta[k])))
         if theta[k] + h > high[k]:
             h = -h
@@ -262,59 +284,108 @@ def _extra_columns(fit: ImageFit, theta: F64, base: F64) -> F64:
     return out
 
 
-def _score_test(fit: _Restricted, extended: ImageFit, theta: F64) -> _Score | None:
-    """Score test of ``extended``'s own parameters at ``θ`` (theirs at the defaults)."""
+def _score_test(
+    fit: _Restricted, extended: ImageFit, theta: F64, extra: tuple[int, ...]
+) -> _Score | None:
+    """Score test of ``extended``'s ``extra`` parameters at ``θ`` (at their defaults).
+
+    The information of the extra parameters may be singular (a parameter whose effect
+    vanishes at the special case, as FOV's even ``ω`` or EUCM's ``β`` at ``α = 0``): the
+    step is the minimum-norm one (pseudo-inverse), and a parameter without effect predicts
+    no reduction.
+    """
     problem = extended.problem
     with np.errstate(all="ignore"):
         base = extended.plugin.residuals(problem, extended.samples, theta)[0]
         if not np.allclose(base, fit.residuals, rtol=1e-6, atol=1e-9):
             return None  # not this model's special case at these values
-        extra = _extra_columns(extended, theta, base)
-    if not np.isfinite(extra).all():
+        columns = _extra_columns(extended, theta, base, extra)
+    if not np.isfinite(columns).all():
         return None
     j, cw, psi = fit.jacobian, fit.curvature_weight, fit.influence
     a_tt = j.T @ (j * cw[:, None])
-    a_et = extra.T @ (j * cw[:, None])
-    a_ee = extra.T @ (extra * cw[:, None])
+    a_et = columns.T @ (j * cw[:, None])
+    a_ee = columns.T @ (columns * cw[:, None])
     try:
         k = np.linalg.solve(a_tt, a_et.T).T  # A_eθ A_θθ⁻¹
     except np.linalg.LinAlgError:
         return None
     # the score of the extra parameters with the fitted ones partialled out
-    s_star = extra.T @ psi - k @ (j.T @ psi)
+    s_star = columns.T @ psi - k @ (j.T @ psi)
     info = a_ee - k @ a_et.T
-    try:
-        step = -np.linalg.solve(info, s_star)
-    except np.linalg.LinAlgError:
-        return None
+    step = -np.linalg.pinv(info, rcond=1e-10, hermitian=True) @ s_star
     reduction = 0.5 * float(s_star @ -step) / fit.data_cost if fit.data_cost > 0 else 0.0
     return _Score(reduction, step)
 
 
+@dataclasses.dataclass(frozen=True)
+class _Candidate:
+    """A model the score test flagged, and its confirming fit (once run)."""
+
+    name: str
+    test: ImageFit
+    theta: F64  # the fitted θ embedded in the extended problem
+    extra: tuple[int, ...]
+    score: _Score
+
+
+def _confirm(setup: Setup, fitted: Fitted, candidate: _Candidate) -> tuple[float, F64] | None:
+    """Fit the candidate model on the full grid: its cost and ``θ`` (None if it failed)."""
+    from .prepare import TOLERANCE
+
+    test, theta = candidate.test, candidate.theta
+    problem = test.problem
+    low, high = problem.bounds()
+    one_step = theta.copy()
+    one_step[list(candidate.extra)] += candidate.score.step
+    # the start: the best of the one-step estimate, the fit, and the model's own candidates
+    starts = [np.clip(one_step, low, high), theta]
+    with np.errstate(all="ignore"):
+        starts += test.plugin.candidates(problem, test.samples, setup.fit.loss, setup.fit.scale)
+    costs = [test.evaluate(np.clip(t, low, high), False).cost for t in starts]
+    best = np.clip(starts[int(np.argmin(costs))], low, high)
+    full = dataclasses.replace(test, samples=setup.samples)
+    budget = min(setup.max_nfev, _CONFIRM_EVALUATIONS * problem.size)
+    solution = full.solve(best, budget, TOLERANCE)
+    cost = solution.point.cost
+    if not (math.isfinite(cost) and np.isfinite(solution.theta).all()):
+        return None
+    try:
+        problem.camera(solution.theta)
+    except (ArithmeticError, PFieldsError):
+        return None
+    return cost, solution.theta
+
+
 def model_check(setup: Setup, fitted: Fitted) -> list[str]:
-    """Warnings for registered models that explain the field clearly better.
+    """A warning when a registered model explains the field clearly better.
 
     For every registered model ``M`` that lists the fitted model among its
-    ``special_cases`` (the unified model for the pinhole): the score of ``M``'s own
-    estimated parameters at the fit (the gradient of the cost with respect to them, the
-    fitted parameters partialled out) and the cost reduction one Gauss–Newton step from
-    there predicts. That is cheap (one evaluation per parameter, on at most the default
-    grid's pixels). Where the predicted reduction reaches ``MODEL_CHECK_REDUCTION`` (10 %;
-    a correct model's noise gives ~χ²/2 n_eff, about 1 %), ``M`` is fitted (from the
-    better of that step and ``M``'s own starting points), and a warning reports the
-    reduction and ``M``'s parameters when the fit confirms it.
+    ``special_cases`` (the unified, Brown–Conrady, FOV, division, EUCM and double sphere
+    models for the pinhole): the score of ``M``'s extra estimated parameters at the fit
+    (the gradient of the cost with respect to them, the fitted parameters partialled out)
+    and the cost reduction one Gauss–Newton step from there predicts. That is cheap (one
+    evaluation per parameter, on at most the default grid's pixels). The models whose
+    predicted reduction reaches ``MODEL_CHECK_REDUCTION`` (10 %; a correct model's noise
+    gives ~χ²/2 n_eff, about 1 %) are fitted (each from the best of that step and ``M``'s
+    own starting points) in Occam's order — fewer extra parameters first, then
+    the models with analytic plugins (cheap), then by the predicted reduction — at most
+    ``_CONFIRM_MODELS`` (2) of them, as the generic plugin's fits take up to a second. Of
+    those whose fit confirms a reduction of at least 10 %, the warning names the first in
+    that order among those within ``_SAME_COST`` (1 %) of the lowest cost, with its
+    reduction and parameters, and the other models the score test flagged.
 
     (A test statistic against the score's covariance would not do: that covariance comes
     from the residuals, and a wrong model's residuals are the misfit itself — smooth over
-    the whole image — so it would call any misfit noise.)
+    the whole image — so it would call any misfit noise. A parameter whose effect is
+    of second order at the special case — FOV's even ``ω`` — is seen through the forward
+    difference, a secant.)
     """
-    from .prepare import TOLERANCE
-
     restricted = _restricted(setup, fitted)
     if restricted is None or not restricted.data_cost > 0:
         return []
     problem = setup.problem
-    out = []
+    flagged = []
     for name, cls in MODELS.items():
         if (
             cls is problem.model
@@ -322,8 +393,8 @@ def model_check(setup: Setup, fitted: Fitted) -> list[str]:
             or problem.model.model not in cls.special_cases
         ):
             continue
-        extended_problem = _extended(problem, cls)
-        if not extended_problem.own:
+        extended_problem, extra = _extended(problem, cls)
+        if not extra:
             continue
         test = ImageFit(
             extended_problem,
@@ -332,35 +403,33 @@ def model_check(setup: Setup, fitted: Fitted) -> list[str]:
             setup.fit.loss,
             setup.fit.scale,
         )
-        defaults = [extended_problem.parameter(n).default for n in extended_problem.own]
-        theta = np.concatenate([fitted.point.theta, defaults])
-        score = _score_test(restricted, test, theta)
-        if score is None:
-            continue
-        if score.reduction < MODEL_CHECK_REDUCTION:
-            continue
-        low, high = extended_problem.bounds()
-        one_step = theta.copy()
-        one_step[extended_problem.own_start :] += score.step
-        # the start: the better of the one-step estimate and the model's own candidates
-        starts = [np.clip(one_step, low, high), theta]
-        with np.errstate(all="ignore"):
-            starts += test.plugin.candidates(
-                extended_problem, test.samples, setup.fit.loss, setup.fit.scale
-            )
-        costs = [test.evaluate(np.clip(t, low, high), False).cost for t in starts]
-        best = np.clip(starts[int(np.argmin(costs))], low, high)
-        full = dataclasses.replace(test, samples=setup.samples)
-        budget = min(setup.max_nfev, _CONFIRM_EVALUATIONS * extended_problem.size)
-        solution = full.solve(best, budget, TOLERANCE)
-        cost = solution.point.cost
-        base = fitted.point.data_cost
-        if not (math.isfinite(cost) and cost <= (1 - MODEL_CHECK_REDUCTION) * base):
-            continue
-        camera = extended_problem.camera(solution.theta)
-        values = ", ".join(f"{n} = {float(getattr(camera, n)):.3g}" for n in extended_problem.own)
-        out.append(
-            f"the field is not a {problem.model.model} camera's: a {name} fit lowers the cost "
-            f"by {100 * (1 - cost / base):.0f}% ({values}); try model={name!r}"
-        )
-    return out
+        theta = _embed(problem, extended_problem, fitted.point.theta)
+        score = _score_test(restricted, test, theta, extra)
+        if score is not None and score.reduction >= MODEL_CHECK_REDUCTION:
+            flagged.append(_Candidate(name, test, theta, extra, score))
+    if not flagged:
+        return []
+    # Occam's order: fewer extra parameters first, then analytic plugins, then the
+    # predicted reduction (which ranks the models poorly: the quadratic model overshoots)
+    flagged.sort(key=lambda c: (len(c.extra), not c.test.plugin.analytic, -c.score.reduction))
+    base = fitted.point.data_cost
+    confirmed = []
+    for candidate in flagged[:_CONFIRM_MODELS]:
+        fit = _confirm(setup, fitted, candidate)
+        if fit is not None and fit[0] <= (1 - MODEL_CHECK_REDUCTION) * base:
+            confirmed.append((candidate, *fit))
+    if not confirmed:
+        return []
+    lowest = min(cost for _, cost, _ in confirmed)
+    near = [c for c in confirmed if c[1] <= (1 + _SAME_COST) * lowest]
+    candidate, cost, theta = near[0]  # the first in Occam's order
+    extended_problem = candidate.test.problem
+    camera = extended_problem.camera(theta)
+    values = ", ".join(f"{n} = {float(getattr(camera, n)):.3g}" for n in extended_problem.own)
+    others = [c.name for c in flagged if c is not candidate]
+    also = f" (the score test also flags {', '.join(others)})" if others else ""
+    return [
+        f"the field is not a {problem.model.model} camera's: a {candidate.name} fit lowers "
+        f"the cost by {100 * (1 - cost / base):.0f}% ({values}); try "
+        f"model={candidate.name!r}{also}"
+    ]

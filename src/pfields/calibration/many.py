@@ -34,7 +34,7 @@ from .prepare import (
     Fitted,
     Loss,
     Setup,
-    best_start,
+    best_starts,
     prepare,
     solve_image,
 )
@@ -454,8 +454,8 @@ def calibrate_many(
     # 1. every image on its own: the starts, the priors' weights
     singles: list[Fitted | None] = []
     for setup in setups:
-        theta0 = best_start(setup) if setup.samples.count * 2 > setup.problem.size else None
-        singles.append(None if theta0 is None else solve_image(setup, theta0))
+        starts = best_starts(setup) if setup.samples.count * 2 > setup.problem.size else []
+        singles.append(solve_image(setup, starts)[1] if starts else None)
     used = [i for i, f in enumerate(singles) if f is not None]
     left_out = [i for i in range(count) if i not in used]
     if not used:

@@ -107,6 +107,7 @@ class PinholeCalibration(ModelCalibration):
 
     model = Pinhole
     analytic = True
+    solves = 1
 
     def residuals(
         self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False

@@ -3,9 +3,9 @@
 ``calibrate`` and ``calibrate_many`` share these steps:
 ``prepare`` validates the arguments and builds the
 ``Setup`` (problem, plugin, samples, least-squares fit),
-``best_start`` finds the start and
-``solve_image`` solves (twice with priors: first to
-weight them).
+``best_starts`` finds the starts and
+``solve_image`` solves from them (the lowest cost wins; then again with the priors
+weighted).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._checks import as_float_array, check_finite, check_unit_interval
 from ..cameras import MODELS, Camera, IntrinsicCamera, model_class
-from ..errors import InvalidInputError, InvalidTypeError
+from ..errors import InvalidInputError, InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField, check_field
 from .base import ModelCalibration
 from .fit import ImageFit, ImagePoint, Uncertainty
@@ -28,17 +28,19 @@ from .plugins import calibratable_models, calibration_for
 from .priors import Prior, check_priors
 from .problem import F64, Problem, Samples, robust_cost
 from .samples import make_samples, thin_grid
+from .solver import Solution
 
 __all__ = [
     "DEFAULT_LOSS",
     "DEFAULT_LOSS_SCALE",
     "DEFAULT_MAX_PIXELS",
+    "EXACT_FIT",
     "LOSSES",
     "TOLERANCE",
     "Fitted",
     "Loss",
     "Setup",
-    "best_start",
+    "best_starts",
     "prepare",
     "solve_image",
 ]
@@ -59,6 +61,8 @@ LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
 TOLERANCE = 1e-10
 #: Grids of more than this many pixels are first fitted on the default grid (a start).
 _COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
+#: A fit whose residuals are this small (radians, RMS) ends the search over starts.
+EXACT_FIT = 1e-10
 
 
 def _check_weights(name: str, value: ArrayLike | None, shape: tuple[int, ...]) -> F64 | None:
@@ -249,16 +253,19 @@ def prepare(
     )
 
 
-def best_start(setup: Setup) -> F64 | None:
-    """The start of the solve: ``initial``, or the plugin's candidate of lowest cost.
+def best_starts(setup: Setup) -> list[F64]:
+    """The starts of the solve: ``initial``, or the plugin's candidates of lowest cost.
 
-    With a ``coarse`` grid the candidates are scored, and the best refined, on it.
+    A plugin runs from its ``solves`` best-scoring candidates
+    ([`ModelCalibration.solves`][pfields.calibration.base.ModelCalibration.solves]).
+    With a ``coarse`` grid the candidates are scored, and the chosen ones refined, on it.
+    Empty when no candidate has a finite cost.
     """
     problem, plugin = setup.problem, setup.plugin
     samples = setup.coarse if setup.coarse is not None else setup.samples
     fit = setup.fit
     if setup.guess is not None:
-        theta0 = problem.pack_camera(setup.guess)
+        chosen = [problem.pack_camera(setup.guess)]
     else:
         with np.errstate(all="ignore"):  # degenerate candidates are dropped, not reported
             scored = []
@@ -268,18 +275,17 @@ def best_start(setup: Setup) -> F64 | None:
                 )
                 if math.isfinite(cost):
                     scored.append((cost, theta))
-        if not scored:
-            return None
         scored.sort(key=lambda item: item[0])
-        theta0 = scored[0][1]
+        chosen = [theta for _, theta in scored[: plugin.solves]]
     low, high = problem.bounds()
-    theta0 = np.clip(theta0, low, high)
+    starts = [np.clip(theta0, low, high) for theta0 in chosen]
     if setup.coarse is not None:
         coarse = dataclasses.replace(fit, samples=setup.coarse, priors=())
-        solution = coarse.solve(theta0, setup.max_nfev, TOLERANCE)
-        if np.isfinite(solution.theta).all() and solution.status >= 0:
-            theta0 = solution.theta
-    return theta0
+        for k, theta0 in enumerate(starts):
+            solution = coarse.solve(theta0, setup.max_nfev, TOLERANCE)
+            if np.isfinite(solution.theta).all() and solution.status >= 0:
+                starts[k] = solution.theta
+    return starts
 
 
 @dataclasses.dataclass(frozen=True)
@@ -296,25 +302,55 @@ class Fitted:
     njev: int
 
 
-def solve_image(setup: Setup, theta0: F64) -> Fitted | None:
-    """Solve from ``θ0`` (then again with the priors weighted); None if it diverged."""
-    fit = setup.fit
-    solution = fit.solve(theta0, setup.max_nfev, TOLERANCE)
-    nfev, njev = solution.nfev, solution.njev
+def _usable(problem: Problem, solution: Solution) -> bool:
+    """The solve ended at finite parameters inside the model's domain."""
+    if solution.status < 0 or not np.isfinite(solution.theta).all():
+        return False
+    if not math.isfinite(solution.point.cost):
+        return False
+    try:
+        problem.camera(solution.theta)
+    except (ArithmeticError, PFieldsError):
+        return False
+    return True
+
+
+def solve_image(setup: Setup, starts: Sequence[F64]) -> tuple[F64, Fitted | None]:
+    """Solve from each start, keep the lowest cost, then solve again with the priors weighted.
+
+    The search over starts ends at the first fit whose residuals are below ``EXACT_FIT``
+    (RMS, radians). Returns the winning start and its fit; the first start and None when
+    every solve diverged (non-finite, or outside the model's domain).
+    """
+    fit, problem = setup.fit, setup.problem
+    n = setup.samples.count
+    best: tuple[F64, Solution] | None = None
+    nfev = njev = 0
+    for theta0 in starts:
+        trial = fit.solve(theta0, setup.max_nfev, TOLERANCE)
+        nfev, njev = nfev + trial.nfev, njev + trial.njev
+        if not _usable(problem, trial):
+            continue
+        if best is None or trial.point.cost < best[1].point.cost:
+            best = (theta0, trial)
+        if best[1].point.cost <= EXACT_FIT**2 * n:
+            break
+    if best is None:
+        return starts[0], None
+    theta0, solution = best
     point = solution.point
-    if solution.status < 0 or not (np.isfinite(solution.theta).all() and math.isfinite(point.cost)):
-        return None
     assert isinstance(point, ImagePoint)
     uncertainty = fit.uncertainty(point)
     if fit.priors:
         fit = fit.with_priors(point, uncertainty)
         solution = fit.solve(solution.theta, setup.max_nfev, TOLERANCE)
         nfev, njev = nfev + solution.nfev, njev + solution.njev
+        if not _usable(problem, solution):
+            return theta0, None
         point = solution.point
-        if solution.status < 0 or not np.isfinite(solution.theta).all():
-            return None
         assert isinstance(point, ImagePoint)
         uncertainty = fit.uncertainty(point)
-    return Fitted(
+    fitted = Fitted(
         fit, solution.theta, point, uncertainty, solution.status, solution.message, nfev, njev
     )
+    return theta0, fitted

@@ -8,7 +8,6 @@ from collections.abc import Mapping, Sequence
 from numpy.typing import ArrayLike
 
 from ..cameras import Camera, Pinhole
-from ..errors import PFieldsError
 from ..fields import PerspectiveField
 from .diagnostics import diagnose
 from .plugins import calibratable_models, calibration_for
@@ -19,7 +18,7 @@ from .prepare import (
     Fitted,
     Loss,
     Setup,
-    best_start,
+    best_starts,
     prepare,
     solve_image,
 )
@@ -217,8 +216,8 @@ def calibrate(
             initial=setup.guess,
             priors=setup.priors,
         )
-    theta0 = best_start(setup)
-    if theta0 is None:
+    starts = best_starts(setup)
+    if not starts:
         return failure(
             problem,
             "no initial guess: the field is degenerate (e.g. constant latitude)",
@@ -227,23 +226,12 @@ def calibrate(
             initial=None,
             priors=setup.priors,
         )
+    theta0, fitted = solve_image(setup, starts)
     initial_camera = problem.camera(theta0)
-    fitted = solve_image(setup, theta0)
     if fitted is None:
         return failure(
             problem,
-            "the solver diverged to non-finite parameters",
-            start,
-            pixel_count=n,
-            initial=initial_camera,
-            priors=setup.priors,
-        )
-    try:
-        problem.camera(fitted.theta)
-    except (ArithmeticError, PFieldsError):
-        return failure(
-            problem,
-            "the solver diverged: the parameters left the model's domain",
+            "the solver diverged (to non-finite parameters or out of the model's domain)",
             start,
             pixel_count=n,
             initial=initial_camera,

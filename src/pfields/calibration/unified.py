@@ -115,6 +115,7 @@ class UnifiedCalibration(ModelCalibration):
 
     model = UnifiedSpherical
     analytic = True
+    solves = 1
 
     def residuals(
         self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
