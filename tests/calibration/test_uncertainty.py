@@ -17,7 +17,7 @@ import pytest
 import pfields as pf
 from pfields.calibration import calibrate, perturb_field
 from pfields.calibration.noise import noise_correlation
-from pfields.calibration.prepare import best_start, prepare, solve_image
+from pfields.calibration.prepare import best_starts, prepare, solve_image
 from pfields.calibration.problem import Samples
 from pfields.calibration.result import standard_errors
 from pfields.calibration.uncertainty import (
@@ -139,6 +139,26 @@ def test_binned_score_covariance_matches_the_pixel_sum() -> None:
     del n
 
 
+@pytest.mark.parametrize("max_pixels", [None, 1500])
+def test_cell_sums_equal_the_scatter(max_pixels: int | None) -> None:
+    """The cells of every grid point (block sums by ``reduceat``) and of a sparse grid
+    (``bincount``) equal a scatter-add of each sample into its cell; the counts too."""
+    from pfields.calibration.samples import make_samples
+    from pfields.calibration.uncertainty import _cell_index, _cells
+
+    cam = pf.Pinhole.from_degrees(131, 97, vfov_deg=70, roll_deg=5)
+    samples = make_samples(pf.perspective_field(cam), None, None, max_pixels, 0.5)
+    values = np.random.default_rng(3).normal(size=(3, 2 * samples.count))
+    for block in (1, 4, 7):
+        sums, counts = _cells(samples, values, block)
+        flat, shape = _cell_index(samples, block)
+        want = np.zeros((3, 2, shape[0] * shape[1]))
+        np.add.at(want, (slice(None), slice(None), flat), values.reshape(3, 2, -1))
+        np.testing.assert_allclose(sums, want.reshape(3, 2, *shape), rtol=0, atol=1e-12)
+        expected = np.bincount(flat, minlength=shape[0] * shape[1]).reshape(shape)
+        np.testing.assert_array_equal(counts, expected)
+
+
 def test_kernel_estimate_equals_the_lag_products() -> None:
     """``K̂(d) = Σ_i ψ(i) ψ(i + d) / #pairs``, checked at a few lags by direct sums."""
     rng = np.random.default_rng(1)
@@ -224,9 +244,8 @@ def test_white_noise_sandwich_matches_the_textbook_covariance() -> None:
         max_iterations=200,
         priors=None,
     )
-    start = best_start(setup)
-    assert start is not None
-    fitted = solve_image(setup, start)
+    start = best_starts(setup)[0]
+    fitted = solve_image(setup, [start])[1]
     assert fitted is not None
     textbook = independent_covariance(
         fitted.uncertainty.hessian, fitted.point.data_cost, 2 * setup.samples.count
@@ -268,9 +287,8 @@ def coverage(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
             max_iterations=200,
             priors=None,
         )
-        start = best_start(setup)
-        assert start is not None
-        fitted = solve_image(setup, start)
+        start = best_starts(setup)[0]
+        fitted = solve_image(setup, [start])[1]
         assert fitted is not None
         est = setup.problem.camera(fitted.theta)
         error = np.array(

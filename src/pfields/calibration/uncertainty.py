@@ -165,6 +165,15 @@ def _cells(
             out[:, flat] = pair
             present[flat] = 1.0
         return out.reshape(*lead, 2, *shape), present.reshape(shape)
+    assert samples.grid_shape is not None
+    height, width = samples.grid_shape
+    if n == height * width:  # every grid point, in row-major order: sums of blocks
+        rows = np.arange(0, height, block)
+        cols = np.arange(0, width, block)
+        full = pair.reshape(-1, height, width)
+        sums = np.add.reduceat(np.add.reduceat(full, rows, axis=1), cols, axis=2)
+        counts = np.outer(np.diff(rows, append=height), np.diff(cols, append=width))
+        return sums.reshape(*lead, 2, *shape), counts.astype(np.float64)
     sums = np.empty((pair.shape[0], size))
     for k in range(pair.shape[0]):
         sums[k] = np.bincount(flat, weights=pair[k], minlength=size)
