@@ -257,7 +257,7 @@ def best_starts(setup: Setup) -> list[F64]:
     """The starts of the solve: ``initial``, or the plugin's candidates of lowest cost.
 
     A plugin runs from its ``solves`` best-scoring candidates
-    ([`ModelCalibration.solves`][pfields.calibration.base.ModelCalibration.solves]).
+    ([`ModelCalibration.solves`][pfields.calibration.base.ModelCalibration]).
     With a ``coarse`` grid the candidates are scored, and the chosen ones refined, on it.
     Empty when no candidate has a finite cost.
     """
