@@ -151,6 +151,19 @@ def test_a_fisheye_fitted_as_a_pinhole_is_flagged(xi: float) -> None:
     assert not any("not a pinhole" in w for w in quiet.warnings)
 
 
+@pytest.mark.slow
+def test_a_pincushion_lens_fitted_as_a_pinhole_is_flagged() -> None:
+    """The model check reaches beyond the unified model (whose ξ ≥ 0 bends only one way):
+    a Brown–Conrady pincushion field (k1 > 0) fitted as a pinhole gets one warning naming a
+    model that fits it (the division model's k1 may be positive)."""
+    cam = pf.BrownConrady.from_fov(96, 72, 1.2, k1=0.15, roll=0.1, pitch=-0.2)
+    res = calibrate(perturb_field(pf.perspective_field(cam), 3, sigma_px=2.0))
+    flagged = [w for w in res.warnings if "is not a pinhole camera's" in w]
+    assert len(flagged) == 1, res.warnings
+    assert "try model='division'" in flagged[0]
+    assert "k1 = 0." in flagged[0]  # a positive k1
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_a_pinhole_field_is_not_flagged(seed: int) -> None:
     cam = pf.Pinhole.from_degrees(96, 72, vfov_deg=80, roll_deg=-10, pitch_deg=15, cx=40.0)
