@@ -66,10 +66,15 @@ class ModelCalibration:
     analytic : bool
         True when [`residuals`][pfields.calibration.base.ModelCalibration.residuals] returns an
         analytic Jacobian.
+    solves : int
+        From how many of its best-scoring candidates the local solver runs (the lowest
+        cost wins). The generic route's starts are not closed-form and the cost of a start
+        does not tell its basin: 3. The analytic plugins' starts are: 1.
     """
 
     model: ClassVar[type[IntrinsicCamera] | None] = None
     analytic: ClassVar[bool] = False
+    solves: ClassVar[int] = 3
 
     def residuals(
         self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
