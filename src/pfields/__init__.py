@@ -70,7 +70,18 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers and IDEs
         pfd,
         up_error,
     )
-    from .panorama import View, render, render_maps, sample_cameras, synthetic_panorama
+    from .panorama import (
+        View,
+        render,
+        render_maps,
+        reproject,
+        reproject_maps,
+        reproject_points,
+        sample_cameras,
+        synthetic_panorama,
+        undistorted,
+        upright,
+    )
 
 #: Names imported on first use: name → module.
 _LAZY: dict[str, str] = {
@@ -103,7 +114,19 @@ _LAZY: dict[str, str] = {
         "metrics",
     ),
     **dict.fromkeys(
-        ["View", "render", "render_maps", "sample_cameras", "synthetic_panorama"], "panorama"
+        [
+            "View",
+            "render",
+            "render_maps",
+            "reproject",
+            "reproject_maps",
+            "reproject_points",
+            "sample_cameras",
+            "synthetic_panorama",
+            "undistorted",
+            "upright",
+        ],
+        "panorama",
     ),
 }
 #: Subpackages available as attributes, imported on first use.
@@ -183,14 +206,19 @@ __all__ = [
     "read_image",
     "render",
     "render_maps",
+    "reproject",
+    "reproject_maps",
+    "reproject_points",
     "roll_pitch_from_up",
     "sample_cameras",
     "save_field",
     "sliding_window",
     "synthetic_panorama",
     "transforms",
+    "undistorted",
     "up_direction",
     "up_error",
+    "upright",
     "vertical_vanishing_point",
     "viz",
     "write_image",

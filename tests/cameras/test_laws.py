@@ -13,7 +13,7 @@ CALIBRATABLE = [m for m in MODELS if issubclass(pf.MODELS[m], pf.IntrinsicCamera
 
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize(
-    "law", ["round_trips", "fields", "transforms", "io", "render"], ids=lambda n: n
+    "law", ["round_trips", "fields", "transforms", "io", "render", "reproject"], ids=lambda n: n
 )
 def test_law(law: str, model: str) -> None:
     laws.LAWS[law](model, max_examples=25)
@@ -26,4 +26,12 @@ def test_calibration_law(model: str) -> None:
 
 def test_every_registered_model_is_tested() -> None:
     assert {"pinhole", "unified", "equirectangular", "warped"} <= set(MODELS)
-    assert set(laws.LAWS) == {"round_trips", "fields", "transforms", "io", "render", "calibration"}
+    assert set(laws.LAWS) == {
+        "round_trips",
+        "fields",
+        "transforms",
+        "io",
+        "render",
+        "reproject",
+        "calibration",
+    }

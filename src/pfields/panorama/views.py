@@ -75,9 +75,11 @@ class View:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class RenderMaps:
-    """Reusable lookup tables from view pixels to panorama pixels.
+    """Reusable lookup tables from view pixels to panorama (or source image) pixels.
 
-    Build with [`render_maps`][pfields.panorama.views.render_maps]; apply to any panorama of
+    Build with [`render_maps`][pfields.panorama.views.render_maps] (a camera's view of
+    panoramas) or [`reproject_maps`][pfields.panorama.reproject.reproject_maps] (one
+    camera's image seen by another camera with the same centre); apply to any image of
     ``panorama_shape`` with
     [`apply`][pfields.panorama.views.RenderMaps.apply]. Building the tables is most of the cost of a
     new view; applying them is
@@ -92,15 +94,20 @@ class RenderMaps:
     valid : ndarray of bool, shape (h, w)
         View pixels the camera can unproject.
     panorama_shape : (int, int)
-        ``(H, W)`` of the panoramas the tables are for.
+        ``(H, W)`` of the panoramas (or source images) the tables are for.
     camera : Camera
         The view's camera.
     yaw : float
-        Longitude of the optical axis, radians.
+        Longitude of the optical axis, radians (0 for reprojection maps).
     fixed_point : bool
         Whether ``apply`` remaps linear and cubic interpolation through OpenCV's
         fixed-point tables (``CV_16SC2`` positions plus 1/32-pixel fractions; see
         [`render_maps`][pfields.panorama.views.render_maps]).
+    source_camera : Camera or None
+        The camera of the source images of reprojection maps
+        ([`reproject_maps`][pfields.panorama.reproject.reproject_maps]; their ``map_x,
+        map_y`` are pixels of its images, and the border is replicated instead of
+        wrapped); None for panorama maps.
     """
 
     map_x: NDArray[np.float32]
@@ -118,6 +125,7 @@ class RenderMaps:
     #: Fixed-point tables (positions CV_16SC2, fractions uint16) of the main and polar
     #: remaps, when ``fixed_point``.
     _fixed: tuple[NDArray[Any], ...] | None = dataclasses.field(repr=False, default=None)
+    source_camera: Camera | None = None
 
     def apply(
         self,
@@ -144,10 +152,11 @@ class RenderMaps:
         View
             ``(image (h, w[, C]), valid (h, w))``.
         """
-        pano = _check_panorama(panorama)
+        name = "panorama" if self.source_camera is None else "image"
+        pano = _check_panorama(panorama, name, _MIN_HEIGHT if self.source_camera is None else 1)
         if pano.shape[:2] != self.panorama_shape:
             raise InvalidInputError(
-                f"panorama must have shape {self.panorama_shape} (+ channels) for these maps; "
+                f"{name} must have shape {self.panorama_shape} (+ channels) for these maps; "
                 f"got {pano.shape}"
             )
         flag = _interpolation_flag(interpolation)
@@ -159,12 +168,14 @@ class RenderMaps:
         strips: tuple[NDArray[Any], NDArray[Any]] = (self._polar_x, self._polar_y)
         if self._fixed is not None and flag != _interpolation_flag("nearest"):
             main, strips = (self._fixed[0], self._fixed[1]), (self._fixed[2], self._fixed[3])
-        image = np.ascontiguousarray(_remap_channels(pano, *main, flag))
+        cv2 = opencv()
+        border = cv2.BORDER_WRAP if self.source_camera is None else cv2.BORDER_REPLICATE
+        image = np.ascontiguousarray(_remap_channels(pano, *main, flag, border))
         count = self._polar_index.size
         if count:
             # Samples within 1.5 rows of a pole come from two small strips: the rows
             # next to the pole plus the rows reflected across it (see _pole_strips).
-            polar = _remap_channels(_pole_strips(pano), *strips, flag)
+            polar = _remap_channels(_pole_strips(pano), *strips, flag, border)
             flat = image.reshape(image.shape[0] * image.shape[1], -1)
             flat[self._polar_index] = polar.reshape(-1, flat.shape[1])[:count]
         if not self.valid.all():
@@ -356,41 +367,44 @@ def _readonly(a: NDArray[Any]) -> NDArray[Any]:
     return a
 
 
-def _check_shape(shape: Sequence[int]) -> tuple[int, int]:
+def _check_shape(
+    shape: Sequence[int], name: str = "panorama", min_height: int = _MIN_HEIGHT
+) -> tuple[int, int]:
     try:
         values = tuple(shape)
     except TypeError as error:
         raise InvalidTypeError(
-            f"panorama_shape must be (H, W); got {type(shape).__name__}"
+            f"{name}_shape must be (H, W); got {type(shape).__name__}"
         ) from error
     if len(values) != 2:
         raise InvalidInputError(
-            f"panorama_shape must be (H, W) — pass pano.shape[:2]; got {values!r}"
+            f"{name}_shape must be (H, W) — pass {name}.shape[:2]; got {values!r}"
         )
-    h = check_size("panorama height", values[0])
-    w = check_size("panorama width", values[1])
-    if w < 2 or h < _MIN_HEIGHT or max(h, w) > _MAX_SIDE:
+    h = check_size(f"{name} height", values[0])
+    w = check_size(f"{name} width", values[1])
+    min_width = min(2, min_height)
+    if w < min_width or h < min_height or max(h, w) > _MAX_SIDE:
         raise InvalidInputError(
-            f"panorama height must lie in [{_MIN_HEIGHT}, {_MAX_SIDE}] and width in "
-            f"[2, {_MAX_SIDE}] pixels (OpenCV remap); got (H, W) = {(h, w)}"
+            f"{name} height must lie in [{min_height}, {_MAX_SIDE}] and width in "
+            f"[{min_width}, {_MAX_SIDE}] pixels (OpenCV remap); got (H, W) = {(h, w)}"
         )
     return h, w
 
 
-def _check_panorama(panorama: object) -> NDArray[Any]:
+def _check_panorama(
+    panorama: object, name: str = "panorama", min_height: int = _MIN_HEIGHT
+) -> NDArray[Any]:
     if not isinstance(panorama, np.ndarray):
         raise InvalidTypeError(
-            f"panorama must be a numpy array (H, W[, C]); got {type(panorama).__name__}"
+            f"{name} must be a numpy array (H, W[, C]); got {type(panorama).__name__}"
         )
     if panorama.dtype not in IMAGE_DTYPES:
         raise InvalidTypeError(
-            f"panorama must be uint8, uint16, float32 or float64; got {panorama.dtype}"
+            f"{name} must be uint8, uint16, float32 or float64; got {panorama.dtype}"
         )
     if panorama.ndim not in (2, 3) or (panorama.ndim == 3 and panorama.shape[2] == 0):
-        raise InvalidInputError(
-            f"panorama must have shape (H, W) or (H, W, C); got {panorama.shape}"
-        )
-    _check_shape(panorama.shape[:2])
+        raise InvalidInputError(f"{name} must have shape (H, W) or (H, W, C); got {panorama.shape}")
+    _check_shape(panorama.shape[:2], name, min_height)
     return panorama
 
 
@@ -448,19 +462,19 @@ def _strip_layout(
 
 
 def _remap_channels(
-    src: NDArray[Any], map_x: NDArray[Any], map_y: NDArray[Any], flag: int
+    src: NDArray[Any], map_x: NDArray[Any], map_y: NDArray[Any], flag: int, border: int
 ) -> NDArray[Any]:
-    """``cv2.remap`` with longitude wrap, any channel count (groups of at most four).
+    """``cv2.remap`` with ``border`` (longitude wrap for panoramas), any channel count.
 
-    ``map_x, map_y`` are float32 positions or the fixed-point pair (``CV_16SC2``
-    positions, uint16 fractions).
+    Channels go in groups of at most four. ``map_x, map_y`` are float32 positions or the
+    fixed-point pair (``CV_16SC2`` positions, uint16 fractions).
     """
     cv2 = opencv()
     if map_y.size == 0:
         return np.empty(map_y.shape + src.shape[2:], dtype=src.dtype)
 
     def one(channels: NDArray[Any]) -> NDArray[Any]:
-        out: NDArray[Any] = cv2.remap(channels, map_x, map_y, flag, borderMode=cv2.BORDER_WRAP)
+        out: NDArray[Any] = cv2.remap(channels, map_x, map_y, flag, borderMode=border)
         return out if out.ndim == channels.ndim else out[..., None]
 
     if src.ndim == 2 or src.shape[2] <= 4:

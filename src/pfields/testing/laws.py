@@ -40,6 +40,7 @@ __all__ = [
     "check_io",
     "check_model",
     "check_render",
+    "check_reproject",
     "check_round_trips",
     "check_transforms",
 ]
@@ -269,6 +270,71 @@ def check_render(model: str, *, max_examples: int | None = None) -> None:
     _run(law, max_examples)
 
 
+def check_reproject(model: str, *, max_examples: int | None = None) -> None:
+    """Reprojection: to the same camera is the identity, there and back is too, upright is level.
+
+        ``reproject_maps(cam, cam)`` samples every pixel's own centre (float32 maps: 1e-4 px)
+        and is valid exactly where the camera unprojects; ``reproject_points`` from ``cam`` to
+        ``upright(cam)`` and back returns every point it maps (those landing in the image
+    always map back) within 1e-6 px; the uprighted image's
+        field is the field of the camera with roll and pitch 0: the latitude at the target
+        pixel is the source's (1e-9 rad) and the up vector is the source's pushed through the
+        map's Jacobian (central differences, 1e-6 rad).
+    """
+    from ..panorama import reproject_maps, reproject_points, upright
+
+    @given(cam=_strategy(model, max_size=16))
+    def law(cam: Camera) -> None:
+        maps = reproject_maps(cam, cam)
+        xs, ys = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
+        centres = np.stack([xs, ys], axis=-1)
+        _, valid = cam.unproject(centres)
+        np.testing.assert_array_equal(maps.valid, valid)
+        np.testing.assert_allclose(maps.map_x[valid], xs[valid], atol=1e-4)
+        np.testing.assert_allclose(maps.map_y[valid], ys[valid], atol=1e-4)
+
+        level = upright(cam)
+        _require(level.roll == 0.0 and level.pitch == 0.0, "upright keeps roll or pitch")
+        q = _grid(cam, 7)
+        p, ok = reproject_points(q, cam, level)
+        back, ok_back = reproject_points(p, level, cam)
+        # Inside the target image a projected ray unprojects (as in check_round_trips).
+        with np.errstate(invalid="ignore"):
+            seen = ok & (p[:, 0] >= 0) & (p[:, 0] <= cam.width)
+            seen &= (p[:, 1] >= 0) & (p[:, 1] <= cam.height)
+        _require(ok_back[seen].all(), "a reprojected point in the image does not reproject back")
+        there_and_back = ok & ok_back
+        np.testing.assert_allclose(back[there_and_back], q[there_and_back], atol=1e-6)
+
+        # The map's Jacobian by central differences at steps h and 2h (error ~h², rounding
+        # ~1e-16·size/h); only where the two agree (no seam, no singular line in between).
+        h = 1e-5 * max(cam.width, cam.height)
+        steps = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+        jacobians, moved_ok = [], ok
+        for step in (h, 2 * h):
+            moved, inside = reproject_points(q[:, None, :] + step * steps, cam, level)
+            moved_ok = moved_ok & inside.all(axis=1)
+            jx = (moved[:, 0] - moved[:, 1]) / (2 * step)  # dF/dx, (N, 2)
+            jy = (moved[:, 2] - moved[:, 3]) / (2 * step)
+            jacobians.append(np.concatenate([jx, jy], axis=1))
+        scale = np.linalg.norm(jacobians[0], axis=1)
+        with np.errstate(invalid="ignore"):
+            smooth = np.linalg.norm(jacobians[1] - jacobians[0], axis=1) <= 1e-7 * scale
+        source = perspective_at(cam, q)
+        target = perspective_at(level, np.where(ok[:, None], p, 0.0))
+        both = ok & source.valid & target.valid
+        np.testing.assert_allclose(target.latitude[both], source.latitude[both], atol=1e-9)
+        use = both & moved_ok & smooth
+        j = jacobians[0]
+        pushed = j[:, 0:2] * source.up[:, :1] + j[:, 2:4] * source.up[:, 1:]
+        pushed /= np.linalg.norm(pushed, axis=-1, keepdims=True)
+        cross = pushed[use, 0] * target.up[use, 1] - pushed[use, 1] * target.up[use, 0]
+        dot = np.sum(pushed[use] * target.up[use], axis=-1)
+        np.testing.assert_allclose(np.arctan2(cross, dot), 0.0, atol=1e-6)
+
+    _run(law, max_examples)
+
+
 #: Every law, by name.
 LAWS: dict[str, Callable[..., None]] = {
     "round_trips": check_round_trips,
@@ -277,6 +343,7 @@ LAWS: dict[str, Callable[..., None]] = {
     "io": check_io,
     "calibration": check_calibration,
     "render": check_render,
+    "reproject": check_reproject,
 }
 
 

@@ -1,0 +1,294 @@
+"""Reprojection: one camera's image as another camera with the same centre sees it.
+
+Undistortion (a fisheye or Brown–Conrady photo → a pinhole), re-distortion (a pinhole →
+any lens) and uprighting (the same lens with roll and pitch 0: the photo straightened) are
+one operation: for every target pixel ``p``, the ray ``r_T = T.unproject(p)`` turned into
+the source camera's frame, ``r_S = R_S R_Tᵀ r_T`` (``R = camera_from_world(roll, pitch)``
+of each camera, the same yaw), lands at the source pixel ``S.project(r_S)``, which is
+sampled. Both cameras are used through the model protocol only, so every registered model
+(and [`pfields.Warped`][pfields.Warped]) works as source and target.
+
+A target pixel is **valid** where the target unprojects it, the source projects its ray
+(before a fold, inside a fisheye's image circle) and the source pixel lies in the source
+image, ``[0, W] × [0, H]`` (pixel centres at ``+0.5``; the outermost half pixel is sampled
+with the border replicated). Other pixels get the fill value (NaN for float images, 0 for
+integer ones, by default) and ``valid = False``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._checks import check_size, points
+from ..cameras import Camera, IntrinsicCamera, Pinhole, camera_from_world, check_camera
+from ..conventions import OPENCV_OFFSET
+from ..errors import InvalidInputError, InvalidTypeError
+from .views import _BLOCK, Interpolation, RenderMaps, View, _check_shape, _fixed, _readonly
+
+__all__ = ["reproject", "reproject_maps", "reproject_points", "undistorted", "upright"]
+
+FloatArray = NDArray[np.floating[Any]]
+BoolArray = NDArray[np.bool_]
+
+
+def upright(camera: Camera) -> Camera:
+    """The same lens with roll and pitch 0: the camera of the straightened photo.
+
+    Parameters
+    ----------
+    camera : Camera
+        Any pfields camera.
+
+    Returns
+    -------
+    Camera
+        ``camera.replace(roll=0.0, pitch=0.0)``: same model, size and intrinsics, optical
+        axis on the horizon, image rows horizontal.
+
+    Examples
+    --------
+    >>> import pfields as pf
+    >>> cam = pf.Pinhole.from_degrees(64, 48, vfov_deg=60, roll_deg=8, pitch_deg=-15)
+    >>> pf.upright(cam).roll, pf.upright(cam).pitch
+    (0.0, 0.0)
+    """
+    return check_camera(camera).replace(roll=0.0, pitch=0.0)
+
+
+def undistorted(
+    camera: Camera,
+    *,
+    vfov: float | None = None,
+    width: int | None = None,
+    height: int | None = None,
+) -> Pinhole:
+    """The pinhole camera of ``camera``'s undistorted image (same orientation).
+
+    Parameters
+    ----------
+    camera : Camera
+        Any pfields camera.
+    vfov : float, optional
+        Vertical field of view of the pinhole through its centre, radians in ``(0, π)``.
+        Default: ``camera``'s focal lengths and principal point (scaled to ``width ×
+        height``), as ``cv2.undistort`` keeps ``K``; a camera without focal lengths
+        (a [`pfields.Warped`][pfields.Warped]) needs ``vfov``.
+    width, height : int, optional
+        Size of the undistorted image; default ``camera``'s.
+
+    Returns
+    -------
+    Pinhole
+        Square pixels when ``vfov`` is given (principal point at the image centre).
+
+    Examples
+    --------
+    >>> import pfields as pf
+    >>> fish = pf.KannalaBrandt(640, 480, 300.0, 300.0, 320.0, 240.0, k1=0.02)
+    >>> pf.undistorted(fish)
+    Pinhole(width=640, height=480, fx=300.0, fy=300.0, cx=320.0, cy=240.0, roll=0.0, pitch=0.0)
+    """
+    cam = check_camera(camera)
+    w = cam.width if width is None else check_size("width", width)
+    h = cam.height if height is None else check_size("height", height)
+    if vfov is not None:
+        return Pinhole.from_fov(w, h, vfov, roll=cam.roll, pitch=cam.pitch)
+    if not isinstance(cam, IntrinsicCamera):
+        raise InvalidInputError(
+            f"camera has no focal lengths ({cam.model} model); give undistorted(camera, vfov=...)"
+        )
+    sx, sy = w / cam.width, h / cam.height
+    return Pinhole(
+        w, h, cam.fx * sx, cam.fy * sy, cam.cx * sx, cam.cy * sy, roll=cam.roll, pitch=cam.pitch
+    )
+
+
+def reproject_points(
+    xy: ArrayLike, source_camera: Camera, target_camera: Camera
+) -> tuple[FloatArray, BoolArray]:
+    """Where pixels of ``source_camera``'s image land in ``target_camera``'s image.
+
+    Parameters
+    ----------
+    xy : array_like, shape (..., 2)
+        Pixel positions in the source image (pixel centres at ``+0.5``).
+    source_camera, target_camera : Camera
+        Cameras with the same centre (any models; their roll and pitch orient them).
+
+    Returns
+    -------
+    xy : ndarray, shape (..., 2)
+        Target pixel positions (float64, or float32 for float32 input); NaN where not
+        valid.
+    valid : ndarray of bool, shape (...)
+        Where the source unprojects the pixel and the target projects its ray. Positions
+        outside the target image are returned (and valid): the target camera has no
+        bounds here.
+    """
+    source = check_camera(source_camera, "source_camera")
+    target = check_camera(target_camera, "target_camera")
+    p = points("xy", xy, 2)
+    rotation = _relative_rotation(source, target)
+    p64 = p.astype(np.float64, copy=False)
+    with np.errstate(all="ignore"):
+        rx, ry, rz, ok = source._unproject_c(p64[..., 0], p64[..., 1])
+        m = rotation
+        tx, ty, tz = (m[k, 0] * rx + m[k, 1] * ry + m[k, 2] * rz for k in range(3))
+        x, y, ok_t = target._project_c(tx, ty, tz)
+    valid = np.asarray(ok & ok_t & np.isfinite(x) & np.isfinite(y))
+    out = np.stack([x, y], axis=-1)
+    out[~valid] = np.nan
+    dtype = p.dtype if p.dtype == np.float32 else np.float64
+    return out.astype(dtype, copy=False), valid
+
+
+def reproject_maps(
+    source_camera: Camera, target_camera: Camera, *, fixed_point: bool = False
+) -> RenderMaps:
+    """Reusable tables that reproject ``source_camera``'s images to ``target_camera``.
+
+    Parameters
+    ----------
+    source_camera : Camera
+        The camera of the input images (their size is its size).
+    target_camera : Camera
+        The camera of the output: same centre, any model, size, roll and pitch (e.g.
+        [`undistorted`][pfields.panorama.reproject.undistorted]`(source_camera)` or
+        [`upright`][pfields.panorama.reproject.upright]`(source_camera)`).
+    fixed_point : bool, optional
+        Also build OpenCV's fixed-point tables, as in
+        [`render_maps`][pfields.panorama.views.render_maps] (faster remaps, positions
+        rounded to 1/32 px).
+
+    Returns
+    -------
+    RenderMaps
+        ``map_x, map_y (h, w)``: the source pixel (pfields convention, centres at
+        ``+0.5``) each target pixel samples, NaN where ``valid`` is False;
+        ``panorama_shape`` is the source image's ``(H, W)``, ``camera`` the target,
+        ``source_camera`` the source. ``maps.apply(image)`` reprojects an image.
+
+    Notes
+    -----
+    Per target pixel centre ``p``: ``r_T = T.unproject(p)``, ``r_S = R_S R_Tᵀ r_T``,
+    ``q = S.project(r_S)``; valid where both models accept the pixel and the ray and ``q``
+    lies in ``[0, W] × [0, H]``. Computed in float64 in blocks of rows and rounded once to
+    float32 (``< 10⁻³`` px below 2¹⁴ px). OpenCV's ``initUndistortRectifyMap`` computes
+    the same tables for a Brown–Conrady source and a pinhole target (its ``R`` is
+    ``R_T R_Sᵀ``; its pixel centres are at integers, ``map − 0.5``); pfields' also mark the
+    pixels beyond the lens' fold invalid, where OpenCV's are meaningless.
+    """
+    source = check_camera(source_camera, "source_camera")
+    target = check_camera(target_camera, "target_camera")
+    if not isinstance(fixed_point, bool | np.bool_):
+        raise InvalidTypeError(f"fixed_point must be True or False; got {fixed_point!r}")
+    shape = _check_shape((source.height, source.width), "image", 1)
+    _check_shape((target.height, target.width), "target image", 1)
+    src_h, src_w = shape
+    # _world_directions(M) returns Mᵀ r_T; with M = R_T R_Sᵀ that is R_S R_Tᵀ r_T = r_S.
+    rotation = _relative_rotation(source, target)
+    h, w = target.height, target.width
+    map_x = np.empty((h, w), dtype=np.float32)
+    map_y = np.empty((h, w), dtype=np.float32)
+    valid = np.empty((h, w), dtype=bool)
+    rows = max(1, _BLOCK // w)
+    for i0 in range(0, h, rows):  # blocks of rows bound the float64 temporaries
+        i1 = min(h, i0 + rows)
+        sx, sy, sz, ok_t = target._world_directions(rotation, i0, i1)
+        with np.errstate(all="ignore"):
+            x, y, ok = source._project_c(sx, sy, sz)
+            ok = ok & (x >= 0.0) & (x <= src_w) & (y >= 0.0) & (y <= src_h)
+        if ok_t is not None:
+            ok &= ok_t
+        map_x[i0:i1] = x
+        map_y[i0:i1] = y
+        valid[i0:i1] = ok
+    cv_x = map_x - np.float32(OPENCV_OFFSET)  # OpenCV addresses pixel centres at integers
+    cv_y = map_y - np.float32(OPENCV_OFFSET)
+    if not valid.all():
+        invalid = ~valid
+        map_x[invalid] = np.nan
+        map_y[invalid] = np.nan
+        cv_x[invalid] = 0.0
+        cv_y[invalid] = 0.0
+    fixed = None
+    if fixed_point:
+        fixed = tuple(_readonly(a) for a in _fixed(cv_x, cv_y))
+    empty = np.zeros((0, 0), dtype=np.float32)
+    return RenderMaps(
+        map_x=_readonly(map_x),
+        map_y=_readonly(map_y),
+        valid=_readonly(valid),
+        panorama_shape=shape,
+        camera=target,
+        yaw=0.0,
+        fixed_point=bool(fixed_point),
+        _cv_x=_readonly(cv_x),
+        _cv_y=_readonly(cv_y),
+        _polar_index=_readonly(np.zeros(0, dtype=np.intp)),
+        _polar_x=_readonly(empty),
+        _polar_y=_readonly(empty.copy()),
+        _fixed=fixed if fixed is None else (*fixed, empty, empty),
+        source_camera=source,
+    )
+
+
+def reproject(
+    image: NDArray[Any],
+    source_camera: Camera,
+    target_camera: Camera,
+    *,
+    interpolation: Interpolation = "linear",
+    fill: float | None = None,
+) -> View:
+    """``image`` (taken by ``source_camera``) as ``target_camera`` sees it.
+
+    Parameters
+    ----------
+    image : ndarray, shape (H, W) or (H, W, C)
+        The source image, ``(H, W) = (source_camera.height, source_camera.width)``; uint8,
+        uint16, float32 or float64, any number of channels.
+    source_camera, target_camera : Camera
+        Cameras with the same centre: any models, sizes, rolls and pitches. Undistort with
+        ``target_camera = pf.undistorted(source_camera)``, straighten with
+        ``pf.upright(source_camera)``.
+    interpolation : {"nearest", "linear", "cubic"}, optional
+        Resampling kernel (OpenCV's).
+    fill : float, optional
+        Value of target pixels the source does not see (beyond a fold, outside its image);
+        default NaN for float images, 0 for integer ones.
+
+    Returns
+    -------
+    View
+        ``image (h, w[, C])`` of the target's size and ``image``'s dtype, ``valid (h, w)``.
+        ``perspective_field(target_camera)`` is the exact field of the result.
+
+    Notes
+    -----
+    To reproject many images of one camera, build
+    [`reproject_maps`][pfields.panorama.reproject.reproject_maps] once and ``apply`` it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pfields as pf
+    >>> fish = pf.KannalaBrandt.from_degrees(64, 48, vfov_deg=150, roll_deg=10, k1=0.01)
+    >>> photo = np.full((48, 64, 3), 200, np.uint8)
+    >>> straight = pf.reproject(photo, fish, pf.upright(fish))
+    >>> straight.image.shape, straight.image.dtype
+    ((48, 64, 3), dtype('uint8'))
+    """
+    maps = reproject_maps(source_camera, target_camera)
+    return maps.apply(image, interpolation=interpolation, fill=fill)
+
+
+def _relative_rotation(source: Camera, target: Camera) -> NDArray[np.float64]:
+    """``R_T R_Sᵀ``: source-frame rays to target-frame rays (both cameras at yaw 0)."""
+    r_source = camera_from_world(source.roll, source.pitch, 0.0)
+    r_target = camera_from_world(target.roll, target.pitch, 0.0)
+    out: NDArray[np.float64] = r_target @ r_source.T
+    return out
