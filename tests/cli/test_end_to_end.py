@@ -59,6 +59,29 @@ def test_field_render_draw_calibrate_evaluate(tmp_path, panorama_file):
     assert json.loads(out)["summary"]["up_mean_deg"] == 0
 
 
+def test_reproject(tmp_path, panorama_file):
+    camera = pf.KannalaBrandt.from_degrees(40, 30, vfov_deg=150, roll_deg=10, k1=0.02)
+    photo = pf.write_image(
+        tmp_path / "photo.png", pf.render(pf.read_image(panorama_file), camera).image
+    )
+    (tmp_path / "camera.json").write_text(json.dumps(pf.dict_from_camera(camera)))
+    out = tmp_path / "straight.png"
+    text = ok(
+        pfields_cmd(
+            "reproject",
+            photo,
+            "--camera",
+            tmp_path / "camera.json",
+            "--to",
+            "upright",
+            "--out",
+            out,
+        )
+    )
+    assert "→ kannala_brandt 40×30: roll 0°" in text
+    assert pf.read_image(out).shape == (30, 40, 3)
+
+
 @pytest.mark.slow
 def test_dataset_and_demo(tmp_path, panorama_file):
     ok(

@@ -22,7 +22,16 @@ from ._common import EXIT_STATUS, parse_size
 __all__ = ["EXIT_STATUS", "main", "parse_size"]
 
 #: Sub-command modules, in the order ``pfields --help`` lists them.
-COMMANDS: tuple[str, ...] = ("demo", "field", "render", "draw", "calibrate", "evaluate", "dataset")
+COMMANDS: tuple[str, ...] = (
+    "demo",
+    "field",
+    "render",
+    "reproject",
+    "draw",
+    "calibrate",
+    "evaluate",
+    "dataset",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,155 @@
+"""``pfields reproject IMAGE``: undistort or straighten a photo of a known camera."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+from ._common import EXIT_STATUS, add_command, describe_camera, parse_size
+
+__all__ = ["register", "run"]
+
+EXAMPLES = """\
+  pfields reproject fisheye.jpg --camera fisheye.json --to pinhole --vfov-deg 100 --out flat.png
+  pfields reproject photo.jpg --camera photo_field.npz --to upright --out straight.png
+  pfields reproject photo.jpg --camera lens.json --to pinhole --upright --out level.png --mask m.png
+  pfields reproject flat.png --camera pinhole.json --to fisheye.json --out redistorted.png
+"""
+
+TARGETS = ("pinhole", "upright")
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``reproject`` sub-command."""
+    parser = add_command(
+        subparsers,
+        "reproject",
+        help="undistort or straighten an image of a known camera",
+        description=(
+            "Show an image as another camera with the same centre sees it: --to pinhole "
+            "undistorts (by default with the source's focal lengths and principal point, "
+            "as cv2.undistort), --to upright straightens (the same lens with roll and pitch "
+            "0), --to FILE re-projects to any camera (a camera JSON or a field file's "
+            "camera). Pixels the source does not see (outside its image, beyond its lens' "
+            "fold) get --fill; --mask writes them as 0 (seen: 255)."
+        ),
+        examples=EXAMPLES,
+    )
+    parser.add_argument("image", metavar="IMAGE", help="the photo (any format pf.read_image reads)")
+    parser.add_argument(
+        "--camera",
+        required=True,
+        metavar="FILE",
+        help="the photo's camera: JSON (pfields.dict_from_camera) or a field file storing it",
+    )
+    parser.add_argument(
+        "--to",
+        required=True,
+        metavar="pinhole|upright|FILE",
+        help="the output's camera: 'pinhole' (undistorted), 'upright' (roll and pitch 0) or "
+        "a camera file",
+    )
+    parser.add_argument("--out", required=True, metavar="IMAGE", help="the output image")
+    parser.add_argument(
+        "--upright",
+        action="store_true",
+        help="also set the output camera's roll and pitch to 0 (with --to pinhole or a file)",
+    )
+    parser.add_argument(
+        "--vfov-deg",
+        type=float,
+        metavar="DEG",
+        help="--to pinhole: vertical field of view (default: the source's focal lengths)",
+    )
+    parser.add_argument(
+        "--size",
+        type=parse_size,
+        metavar="WxH",
+        help="--to pinhole: output size (default: the image's)",
+    )
+    parser.add_argument(
+        "--interpolation",
+        choices=("nearest", "linear", "cubic"),
+        default="linear",
+        help="resampling kernel (default: linear)",
+    )
+    parser.add_argument(
+        "--fill",
+        type=float,
+        metavar="VALUE",
+        help="value of pixels the source does not see (default 0; NaN in float images)",
+    )
+    parser.add_argument(
+        "--mask", metavar="IMAGE", help="also write the seen pixels (255) as an image"
+    )
+    parser.add_argument("--field", metavar="FIELD.npz", help="also write the output's exact field")
+    parser.set_defaults(func=run)
+
+
+def target_camera(args: argparse.Namespace, source: Any) -> Any:
+    """The output camera the options describe, for the photo's camera ``source``."""
+    from ..errors import InvalidInputError
+    from ..interop.files import load_any_camera
+    from ..panorama import undistorted, upright
+
+    pinhole_only = {"--vfov-deg": args.vfov_deg, "--size": args.size}
+    if args.to != "pinhole":
+        given = [name for name, value in pinhole_only.items() if value is not None]
+        if given:
+            raise InvalidInputError(f"{', '.join(given)} only go with --to pinhole")
+    if args.to == "upright":
+        if args.upright:
+            raise InvalidInputError("--upright repeats --to upright; give one of them")
+        return upright(source)
+    if args.to == "pinhole":
+        vfov = None
+        if args.vfov_deg is not None:
+            if not (math.isfinite(args.vfov_deg) and 0 < args.vfov_deg < 180):
+                raise InvalidInputError(f"--vfov-deg must lie in (0, 180); got {args.vfov_deg}")
+            vfov = math.radians(args.vfov_deg)
+        width, height = args.size or (None, None)
+        target: Any = undistorted(source, vfov=vfov, width=width, height=height)
+    else:
+        target = load_any_camera(args.to)
+    return upright(target) if args.upright else target
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``pfields reproject``."""
+    import numpy as np
+
+    from ..errors import InvalidInputError
+    from ..fields import perspective_field
+    from ..interop.files import load_any_camera
+    from ..io import read_image, save_field, write_image
+    from ..io.images import check_image_suffix
+    from ..panorama import reproject_maps
+
+    for path in (args.out, args.mask):
+        if path is not None:
+            check_image_suffix(path)  # before the work
+    source = load_any_camera(args.camera)
+    target = target_camera(args, source)
+    image = read_image(args.image)
+    h, w = image.shape[:2]
+    if (w, h) != (source.width, source.height):
+        raise InvalidInputError(
+            f"{args.image} is {w}×{h} but the camera of {args.camera} is "
+            f"{source.width}×{source.height}; give the camera of this image (pf.transforms "
+            "resizes cameras)"
+        )
+    maps = reproject_maps(source, target)
+    view = maps.apply(image, interpolation=args.interpolation, fill=args.fill)
+    print(f"{args.image} ({w}×{h}): {describe_camera(source)}")
+    print(f"→ {describe_camera(target)}")
+    print(f"{100 * view.valid.mean():.1f}% of the output seen by the source")
+    print(f"wrote {write_image(args.out, view.image)}")
+    if args.mask is not None:
+        mask = np.where(view.valid, np.uint8(255), np.uint8(0))
+        print(f"wrote {write_image(args.mask, mask)}")
+    if args.field is not None:
+        meta = {"reprojected_from": str(args.image)}
+        path = save_field(args.field, perspective_field(target), camera=target, metadata=meta)
+        print(f"wrote {path}")
+    return EXIT_STATUS["ok"]
