@@ -23,6 +23,7 @@ nav:
   - Interop: interop.md
   - Calibration: calibration.md
   - Panoramas and training data: panoramas.md
+  - Undistort and straighten: reproject.md
   - Torch layer: torch.md
   - Pictures: viz.md
   - Testing helpers: testing.md

@@ -17,8 +17,6 @@ EXAMPLES = """\
   pfields reproject flat.png --camera pinhole.json --to fisheye.json --out redistorted.png
 """
 
-TARGETS = ("pinhole", "upright")
-
 
 def register(subparsers: Any) -> None:
     """Add the ``reproject`` sub-command."""
@@ -88,13 +86,17 @@ def register(subparsers: Any) -> None:
 
 
 def target_camera(args: argparse.Namespace, source: Any) -> Any:
-    """The output camera the options describe, for the photo's camera ``source``."""
+    """The output camera the options describe, for the photo's camera ``source``.
+
+    ``--to`` is a keyword (the pinhole model's name, or ``upright``) before a file name.
+    """
+    from ..cameras import Pinhole
     from ..errors import InvalidInputError
     from ..interop.files import load_any_camera
     from ..panorama import undistorted, upright
 
     pinhole_only = {"--vfov-deg": args.vfov_deg, "--size": args.size}
-    if args.to != "pinhole":
+    if args.to != Pinhole.model:
         given = [name for name, value in pinhole_only.items() if value is not None]
         if given:
             raise InvalidInputError(f"{', '.join(given)} only go with --to pinhole")
@@ -102,7 +104,7 @@ def target_camera(args: argparse.Namespace, source: Any) -> Any:
         if args.upright:
             raise InvalidInputError("--upright repeats --to upright; give one of them")
         return upright(source)
-    if args.to == "pinhole":
+    if args.to == Pinhole.model:
         vfov = None
         if args.vfov_deg is not None:
             if not (math.isfinite(args.vfov_deg) and 0 < args.vfov_deg < 180):

@@ -2,7 +2,7 @@
 
 - ``views``: [`render`][pfields.panorama.render], [`render_maps`][pfields.panorama.render_maps],
   [`View`][pfields.panorama.View];
-- ``reproject``: [`reproject`][pfields.panorama.reproject],
+- ``reprojection``: [`reproject`][pfields.panorama.reproject],
   [`reproject_maps`][pfields.panorama.reproject_maps] (one camera's image seen by another
   with the same centre: undistortion, uprighting), [`upright`][pfields.panorama.upright],
   [`undistorted`][pfields.panorama.undistorted];
@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from .reproject import reproject, reproject_maps, reproject_points, undistorted, upright
+from .reprojection import reproject, reproject_maps, reproject_points, undistorted, upright
 from .samplers import PRESETS, samplable_models, sample_cameras
 from .synthetic import EYE_HEIGHT, synthetic_panorama
 from .views import Interpolation, RenderMaps, View, render, render_maps

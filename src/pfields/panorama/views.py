@@ -50,6 +50,8 @@ _MAX_SIDE = 32767 - 2 * POLE_PAD
 #: The pole strips need four rows of panorama.
 _MIN_HEIGHT = _STRIP_ROWS
 _INTERPOLATIONS = ("nearest", "linear", "cubic")
+#: How error messages name the array whose shape to pass.
+_SHORT = {"panorama": "pano"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,7 +80,7 @@ class RenderMaps:
     """Reusable lookup tables from view pixels to panorama (or source image) pixels.
 
     Build with [`render_maps`][pfields.panorama.views.render_maps] (a camera's view of
-    panoramas) or [`reproject_maps`][pfields.panorama.reproject.reproject_maps] (one
+    panoramas) or [`reproject_maps`][pfields.panorama.reprojection.reproject_maps] (one
     camera's image seen by another camera with the same centre); apply to any image of
     ``panorama_shape`` with
     [`apply`][pfields.panorama.views.RenderMaps.apply]. Building the tables is most of the cost of a
@@ -105,7 +107,7 @@ class RenderMaps:
         [`render_maps`][pfields.panorama.views.render_maps]).
     source_camera : Camera or None
         The camera of the source images of reprojection maps
-        ([`reproject_maps`][pfields.panorama.reproject.reproject_maps]; their ``map_x,
+        ([`reproject_maps`][pfields.panorama.reprojection.reproject_maps]; their ``map_x,
         map_y`` are pixels of its images, and the border is replicated instead of
         wrapped); None for panorama maps.
     """
@@ -378,7 +380,7 @@ def _check_shape(
         ) from error
     if len(values) != 2:
         raise InvalidInputError(
-            f"{name}_shape must be (H, W) — pass {name}.shape[:2]; got {values!r}"
+            f"{name}_shape must be (H, W) — pass {_SHORT.get(name, name)}.shape[:2]; got {values!r}"
         )
     h = check_size(f"{name} height", values[0])
     w = check_size(f"{name} width", values[1])

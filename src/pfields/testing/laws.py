@@ -279,7 +279,8 @@ def check_reproject(model: str, *, max_examples: int | None = None) -> None:
     always map back) within 1e-6 px; the uprighted image's
         field is the field of the camera with roll and pitch 0: the latitude at the target
         pixel is the source's (1e-9 rad) and the up vector is the source's pushed through the
-        map's Jacobian (central differences, 1e-6 rad).
+        map's Jacobian (central differences, 1e-6 rad; where the differences of two steps
+    agree and within 170° of the optical axis).
     """
     from ..panorama import reproject_maps, reproject_points, upright
 
@@ -324,7 +325,12 @@ def check_reproject(model: str, *, max_examples: int | None = None) -> None:
         target = perspective_at(level, np.where(ok[:, None], p, 0.0))
         both = ok & source.valid & target.valid
         np.testing.assert_allclose(target.latitude[both], source.latitude[both], atol=1e-9)
-        use = both & moved_ok & smooth
+        # Off the backward axis (within 170° of +z), where fields by finite differences of
+        # a fisheye's projection lose digits (its image is a circle there).
+        rays, _ = cam.unproject(q)
+        with np.errstate(invalid="ignore"):
+            front = rays[:, 2] > math.cos(math.radians(170))
+        use = both & moved_ok & smooth & front
         j = jacobians[0]
         pushed = j[:, 0:2] * source.up[:, :1] + j[:, 2:4] * source.up[:, 1:]
         pushed /= np.linalg.norm(pushed, axis=-1, keepdims=True)

@@ -156,8 +156,8 @@ def reproject_maps(
         The camera of the input images (their size is its size).
     target_camera : Camera
         The camera of the output: same centre, any model, size, roll and pitch (e.g.
-        [`undistorted`][pfields.panorama.reproject.undistorted]`(source_camera)` or
-        [`upright`][pfields.panorama.reproject.upright]`(source_camera)`).
+        [`undistorted`][pfields.panorama.reprojection.undistorted]`(source_camera)` or
+        [`upright`][pfields.panorama.reprojection.upright]`(source_camera)`).
     fixed_point : bool, optional
         Also build OpenCV's fixed-point tables, as in
         [`render_maps`][pfields.panorama.views.render_maps] (faster remaps, positions
@@ -270,7 +270,7 @@ def reproject(
     Notes
     -----
     To reproject many images of one camera, build
-    [`reproject_maps`][pfields.panorama.reproject.reproject_maps] once and ``apply`` it.
+    [`reproject_maps`][pfields.panorama.reprojection.reproject_maps] once and ``apply`` it.
 
     Examples
     --------
