@@ -12,8 +12,9 @@ import pytest
 
 import pfields as pf
 from pfields import dataset as ds
+from pfields.batch import TMP_PREFIX, process_pool
+from pfields.batch import storage as batch_storage
 from pfields.cli import main
-from pfields.dataset import files as ds_files
 from pfields.dataset import job as ds_run
 from pfields.dataset import views as ds_views
 from pfields.testing import assert_fields_close
@@ -49,7 +50,12 @@ def run_cli(src: Path, out: Path, *extra: str) -> int:
 
 
 def files_of(folder: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    """Every file of a dataset by relative path (the lock file aside)."""
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in folder.rglob("*")
+        if p.is_file() and p.name != ".pfields.lock"
+    }
 
 
 def manifest(out: Path) -> list[dict]:
@@ -88,10 +94,16 @@ def test_writes_images_fields_and_manifest(tmp_path, panoramas):
     assert settings["width"] == 48
 
 
+CONFIG = ds.DatasetConfig(views_per_panorama=3, width=48, height=40)
+
+
 def test_deterministic_byte_for_byte_whatever_the_workers(tmp_path, panoramas):
     one, two = tmp_path / "one", tmp_path / "two"
     assert run_cli(panoramas, one, "--workers", "1") == 0
-    assert run_cli(panoramas, two, "--workers", "2") == 0
+    with process_pool(2, preload=("pfields.dataset.job",)) as pool:
+        summary = ds.generate(CONFIG, panoramas, two, executor=pool, progress=False)
+    assert summary.workers == 2
+    assert summary.written == 6
     a, b = files_of(one), files_of(two)
     assert sorted(a) == sorted(b)
     assert len(a) == 2 * 3 * 2 + 2  # images, fields, manifest, settings
@@ -137,7 +149,7 @@ def test_resume_skips_finished_views_and_completes_the_rest(tmp_path, panoramas,
     (resumed / "fields" / "scene1_0002.npz").unlink()  # unfinished: image but no field
     (resumed / "images" / "scene0_0001.png").unlink()
     (resumed / "fields" / "scene0_0001.npz").unlink()
-    stale = resumed / "images" / f"{ds_files.TMP_PREFIX}half.png"
+    stale = resumed / "images" / f"{TMP_PREFIX}half.png"
     stale.write_bytes(b"half a file from a killed run")
     mtime = (resumed / "images" / "scene0_0000.png").stat().st_mtime_ns
     capsys.readouterr()
@@ -168,7 +180,7 @@ def test_writes_are_atomic(tmp_path, panoramas, monkeypatch):
         replaced.append(Path(dst))
         real_replace(src, dst)
 
-    monkeypatch.setattr(ds_files.os, "replace", recording_replace)
+    monkeypatch.setattr(batch_storage.os, "replace", recording_replace)
     calls = {"n": 0}
     real_save = ds_run.save_field
 
@@ -181,12 +193,11 @@ def test_writes_are_atomic(tmp_path, panoramas, monkeypatch):
 
     monkeypatch.setattr(ds_run, "save_field", crashing_save)
     with pytest.raises(KeyboardInterrupt):
-        ds.run(panoramas, out, ds.DatasetConfig(views_per_panorama=3, width=48, height=40),
-               progress=False)  # fmt: skip
+        ds.generate(CONFIG, panoramas, out, progress=False)
     # Every file under a final name arrived by os.replace from a temporary beside it.
-    finals = [p for p in out.rglob("*") if p.is_file()]
+    finals = [p for p in out.rglob("*") if p.is_file() and p.name != ".pfields.lock"]
     assert {p.resolve() for p in finals} <= {p.resolve() for p in replaced}
-    assert not any(p.name.startswith(ds_files.TMP_PREFIX) for p in finals)
+    assert not any(p.name.startswith(TMP_PREFIX) for p in finals)
     assert not (out / "fields" / "scene1_0000.npz").exists()
     assert len(list((out / "fields").iterdir())) == 3
     for p in (out / "fields").iterdir():
@@ -205,8 +216,10 @@ def test_bad_panoramas_are_reported_by_name_and_skipped(tmp_path, messy, panoram
     assert "skipped broken.png: not a readable image" in err
     assert "skipped square.png: not a 2:1 equirectangular panorama (got 64×64 pixels)" in err
     assert "skipped scene1.png: same name as scene1.jpg" in err
-    assert "notes.txt" not in err
+    assert "ignored 1 file(s) that are not panoramas: notes.txt" in err
     assert "2 of 5 panoramas, 6 views written, 0 already done, 3 failed" in err
+    failed = [json.loads(line) for line in (out / "failed.jsonl").read_text().splitlines()]
+    assert [f["panorama"] for f in failed] == ["broken.png", "square.png"]  # not duplicates
     names = {r["panorama"] for r in manifest(out)}
     assert names == {"scene0.png", "scene1.jpg"}
     assert sorted(p.name for p in (out / "images").iterdir()) == [
@@ -243,8 +256,9 @@ def test_bad_arguments_exit_with_usage(tmp_path, panoramas, extra):
 def test_bad_numbers_and_folders(tmp_path, panoramas, capsys):
     assert run_cli(panoramas, tmp_path / "a", "--views-per-panorama", "0") == 2
     assert run_cli(panoramas, tmp_path / "b", "--seed", "-1") == 2
+    assert run_cli(panoramas, tmp_path / "b", "--workers", "-1") == 2
     assert run_cli(tmp_path / "missing", tmp_path / "c") == 2
-    assert "is not a folder" in capsys.readouterr().err
+    assert "is not a folder (missing)" in capsys.readouterr().err
 
 
 def test_progress_bar_goes_to_stderr(tmp_path, panoramas, capsys):

@@ -1,4 +1,11 @@
-"""``pfields dataset``: training pairs from panoramas (the job is ``pfields.dataset``)."""
+"""``pfields dataset``: training pairs from panoramas (the job is ``pfields.dataset``).
+
+Exit status: 0 every panorama was used; 1 some were skipped (each named on stderr and in
+``failed.jsonl``); 2 bad arguments or settings, or the output folder is in use by another
+run; 3 a folder cannot be read or written (permissions, not a folder, disk full) or the
+machine ran out of memory; 130 Ctrl-C, 143 SIGTERM (finished views are kept: run the same
+command again to resume).
+"""
 
 from __future__ import annotations
 
@@ -7,10 +14,11 @@ import sys
 from typing import Any
 
 from ..cameras import Pinhole
-from ..dataset import DatasetConfig, run
-from ..errors import PFieldsError
+from ..dataset import FIELD_FORMATS, IMAGE_FORMATS, DatasetConfig, generate
+from ..errors import InvalidInputError
 from ..panorama import PRESETS, samplable_models
 from . import parse_size
+from ._jobs import USAGE, add_executor_arguments, executor_from, run_job
 
 __all__ = ["register"]
 
@@ -21,13 +29,17 @@ def register(subparsers: Any) -> None:
         "dataset",
         help="training pairs (views and exact Perspective Fields) from panoramas",
         description=(
-            "Render views of every 2:1 equirectangular panorama in PANORAMA_DIR with cameras "
-            "drawn from the paper's distribution; write the images, field files and a "
-            "manifest (manifest.jsonl) to OUT_DIR. Deterministic for a seed, resumable."
+            "Render views of every 2:1 equirectangular panorama in PANORAMAS with cameras "
+            "drawn from the paper's distribution; write the images, the fields and a "
+            "manifest (manifest.jsonl) to OUT. Deterministic for a seed, resumable, "
+            "extendable with more views. PANORAMAS and OUT may be fsspec URLs "
+            "(s3://bucket/set, memory://set). Exit status 0, 1 when panoramas were "
+            "skipped, 2 bad arguments or settings, 3 unreadable/unwritable folders or out "
+            "of memory, 130/143 when interrupted."
         ),
     )
-    parser.add_argument("panorama_dir", metavar="PANORAMA_DIR", help="folder of panoramas")
-    parser.add_argument("out_dir", metavar="OUT_DIR", help="output folder (resumed if present)")
+    parser.add_argument("panorama_dir", metavar="PANORAMAS", help="folder (or URL) of panoramas")
+    parser.add_argument("out_dir", metavar="OUT", help="output folder or URL (resumed if present)")
     parser.add_argument("--views-per-panorama", type=int, default=4, metavar="N", help="default 4")
     parser.add_argument(
         "--size",
@@ -46,7 +58,27 @@ def register(subparsers: Any) -> None:
         help="camera distribution, default training (roll ±45°, pitch ±90°, vfov 30–120°)",
     )
     parser.add_argument("--seed", type=int, default=0, help="default 0")
-    parser.add_argument("--workers", type=int, default=1, help="processes (0: every core)")
+    add_executor_arguments(parser)
+    parser.add_argument("--recursive", action="store_true", help="find panoramas in subfolders too")
+    parser.add_argument(
+        "--fields",
+        choices=FIELD_FORMATS,
+        default="npz",
+        help="field storage: npz (exact, default), compact (16-bit PNG, ≤ 0.003°), none "
+        "(recomputed from the manifest's camera on load)",
+    )
+    parser.add_argument(
+        "--image-format",
+        choices=IMAGE_FORMATS,
+        default="png",
+        help="png (8/16 bits; float panoramas clipped to [0, 1]) or exr (float32, needs "
+        "openexr); default png",
+    )
+    parser.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="try again the panoramas failed.jsonl lists (skipped otherwise)",
+    )
     parser.add_argument(
         "--interpolation", choices=("nearest", "linear", "cubic"), help="default linear"
     )
@@ -58,27 +90,40 @@ def register(subparsers: Any) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
-    if args.views_per_panorama < 1:
-        sys.stderr.write("pfields dataset: --views-per-panorama must be ≥ 1\n")
-        return 2
-    if args.seed < 0 or args.workers < 0:
-        sys.stderr.write("pfields dataset: --seed and --workers must be ≥ 0\n")
-        return 2
-    config = DatasetConfig(
-        views_per_panorama=args.views_per_panorama,
-        width=args.size[0],
-        height=args.size[1],
-        model=args.model,
-        preset=args.preset,
-        seed=args.seed,
-        interpolation=args.interpolation,
-        field_dtype=args.field_dtype,
-    )
+    if args.workers < 0:
+        sys.stderr.write(f"pfields dataset: --workers must be ≥ 0; got {args.workers}\n")
+        return USAGE
     try:
-        summary = run(
-            args.panorama_dir, args.out_dir, config, workers=args.workers, progress=not args.quiet
+        config = DatasetConfig(
+            views_per_panorama=args.views_per_panorama,
+            width=args.size[0],
+            height=args.size[1],
+            model=args.model,
+            preset=args.preset,
+            seed=args.seed,
+            interpolation=args.interpolation,
+            field_dtype=args.field_dtype,
+            fields=args.fields,
+            image_format=args.image_format,
         )
-    except PFieldsError as error:
+    except InvalidInputError as error:
         sys.stderr.write(f"pfields dataset: {error}\n")
-        return 2
-    return 1 if summary.failed else 0
+        return USAGE
+
+    def job() -> int:
+        with executor_from(args) as executor:
+            summary = generate(
+                config,
+                args.panorama_dir,
+                args.out_dir,
+                executor=executor,
+                workers=args.workers,
+                recursive=args.recursive,
+                retry_failed=args.retry_failed,
+                progress=not args.quiet,
+            )
+        for line in summary.report():
+            sys.stderr.write(f"pfields dataset: {line}\n")
+        return 1 if summary.failed else 0
+
+    return run_job("dataset", job)

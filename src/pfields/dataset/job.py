@@ -1,245 +1,414 @@
-"""Running a dataset job: every view of every panorama, resumable, on several processes."""
+"""Running a dataset job: every view of every panorama, resumable, on any executor."""
 
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import dataclasses
 import json
+import math
 import multiprocessing
 import os
 import sys
 import time
-from collections.abc import Sequence
-from pathlib import Path
+from collections.abc import Iterator
 from typing import Any, TextIO
 
-import numpy as np
-from numpy.typing import NDArray
-
-from ..cameras import Camera
+from ..batch import (
+    Progress,
+    Store,
+    imap,
+    open_store,
+    pool_size,
+    process_pool,
+    read_local,
+    stop_pool,
+    stopping,
+)
 from ..errors import PFieldsError
-from ..fields import PerspectiveField
-from ..io import read_image, save_field, write_image
+from ..io import save_field, write_image
 from .config import DatasetConfig, check_settings
-from .files import atomic_path, remove_stale, write_text
-from .views import make_view, view_camera, view_record
+from .media import UnusablePanorama, encode_compact, read_panorama, write_view
+from .sources import Panorama, Source, discover
+from .views import make_view, view_camera, view_files, view_record
 
-__all__ = ["MANIFEST", "SUFFIXES", "Summary", "run"]
+__all__ = [
+    "FAILED",
+    "MANIFEST",
+    "MIN_VIEWS_PER_PROCESS",
+    "VIEWS_PER_TASK",
+    "Summary",
+    "generate",
+]
 
-#: Panorama file suffixes the job reads (case-insensitive).
-SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp")
 #: The manifest file in the output folder.
 MANIFEST = "manifest.jsonl"
+#: Panoramas that could not be used, one JSON object a line (``panorama``, ``reason``).
+FAILED = "failed.jsonl"
+#: Views of one panorama per task: the panorama is read once for them.
+VIEWS_PER_TASK = 4
+#: Local processes are started only for at least this many views each (~0.3 s of work,
+#: the cost of starting one).
+MIN_VIEWS_PER_PROCESS = 16
+#: Manifest records computed per task.
+_RECORDS_PER_TASK = 64
 
 
-def _write_view(
-    out_dir: Path, record: dict[str, Any], image: NDArray[Any], field: PerspectiveField,
-    camera: Camera,
-) -> None:  # fmt: skip
-    """Write the image, then the field (whose presence marks the view finished)."""
-    with atomic_path(out_dir / record["image"]) as tmp:
-        write_image(tmp, image)
-    meta = {"panorama": record["panorama"], "view": record["view"], "yaw": record["yaw"]}
-    with atomic_path(out_dir / record["field"]) as tmp:
-        save_field(tmp, field, camera=camera, metadata=meta)
+# -- the work of one task (runs in a worker) ----------------------------------------------------
 
 
-def _finished(out_dir: Path, record: dict[str, Any]) -> bool:
-    image, field = str(record["image"]), str(record["field"])
-    return (out_dir / image).is_file() and (out_dir / field).is_file()
+@dataclasses.dataclass(frozen=True)
+class _Task:
+    panorama: Panorama
+    indices: tuple[int, ...]
+    config: DatasetConfig
+    out: str
 
 
-# -- the work of one panorama (runs in a worker) ---------------------------------------------
+_LAST: tuple[str, Any] | None = None  # the panorama a worker read last: (url, pixels)
+_STORES: dict[str, Store] = {}
 
 
-def _render_panorama(
-    path: str, indices: Sequence[int], config: DatasetConfig, out_dir: str
-) -> tuple[str, int, str | None]:
-    """Render and write the given views of one panorama; returns (file, views, error)."""
-    name = Path(path).name
+def _store(location: str) -> Store:
+    if location not in _STORES:
+        _STORES[location] = open_store(location)
+    return _STORES[location]
+
+
+def _panorama_pixels(url: str) -> Any:
+    global _LAST
+    if _LAST is None or _LAST[0] != url:
+        _LAST = None  # free the previous one before reading the next
+        with read_local(url) as path:
+            _LAST = (url, read_panorama(path))
+    return _LAST[1]
+
+
+def _forget_panorama() -> None:
+    global _LAST
+    _LAST = None
+
+
+def _render(task: _Task) -> tuple[str, int, str | None]:
+    """Render and write the task's views; returns (panorama file, views written, error)."""
+    config, pano = task.config, task.panorama
     try:
-        panorama = read_image(path)
-    except (PFieldsError, OSError):
-        return name, 0, "not a readable image"
-    h, w = panorama.shape[:2]
-    if w != 2 * h:
-        return name, 0, f"not a 2:1 equirectangular panorama (got {w}×{h} pixels)"
-    if panorama.dtype not in (np.uint8, np.uint16):
-        return name, 0, f"unsupported pixel type {panorama.dtype} (need 8 or 16 bits)"
+        pixels = _panorama_pixels(pano.url)
+    except UnusablePanorama as error:
+        return pano.file, 0, str(error)
+    except (PFieldsError, OSError) as error:
+        detail = str(error).split(": ", 1)[-1] if str(error).startswith(pano.url) else str(error)
+        unreadable = "not a readable image"
+        return pano.file, 0, unreadable if detail == unreadable else f"{unreadable} ({detail})"
+    store = _store(task.out)
     done = 0
-    for index in indices:
-        camera, yaw = view_camera(config, Path(path).stem, index)
+    for index in task.indices:
+        camera, yaw = view_camera(config, pano.name, index)
         try:
             image, field = make_view(
-                panorama,
+                pixels,
                 camera,
                 yaw,
                 interpolation=config.interpolation,
                 field_dtype=config.field_dtype,
             )
         except PFieldsError as error:  # e.g. a panorama too large for OpenCV's remap
-            return name, done, f"cannot render view {index} ({error})"
-        record = view_record(config, name, index, camera, yaw)
-        _write_view(Path(out_dir), record, image, field, camera)
+            return pano.file, done, f"cannot render view {index} ({error})"
+        image_key, field_key = view_files(config, pano.name, index)
+        # The image first, then the field: the last file written marks the view finished.
+        with store.writing(image_key) as tmp:
+            write_view(tmp, image, config.image_format)
+        if field_key is not None:
+            with store.writing(field_key) as tmp:
+                if config.fields == "compact":
+                    write_image(tmp, encode_compact(field))
+                else:
+                    meta = {"panorama": pano.file, "view": index, "yaw": yaw}
+                    save_field(tmp, field, camera=camera, metadata=meta)
         done += 1
-    return name, done, None
+    return pano.file, done, None
 
 
-def _worker_init() -> None:
-    import cv2
-
-    cv2.setNumThreads(1)  # one process per core; no nested threads
-
-
-# -- progress ----------------------------------------------------------------------------------
-
-
-class _Progress:
-    def __init__(self, total: int, stream: TextIO, enabled: bool):
-        self.total, self.done, self.stream, self.enabled = total, 0, stream, enabled
-        self.start = time.perf_counter()
-
-    def advance(self, views: int) -> None:
-        before, self.done = self.done, self.done + views
-        if not self.enabled:
-            return
-        tty = self.stream.isatty()
-        if not tty and 10 * before // max(self.total, 1) == 10 * self.done // max(self.total, 1):
-            return  # a log file gets a line per tenth, a terminal a redrawn bar
-        width = 30
-        filled = width * self.done // max(self.total, 1)
-        rate = self.done / max(time.perf_counter() - self.start, 1e-9)
-        start, end = ("\r", "") if tty else ("", "\n")
-        self.stream.write(
-            f"{start}[{'#' * filled}{'.' * (width - filled)}] "
-            f"{self.done}/{self.total} views  {rate:.1f} views/s{end}"
-        )
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled and self.stream.isatty():
-            self.stream.write("\n")
-            self.stream.flush()
+def _records(chunk: tuple[DatasetConfig, Panorama, int, int]) -> str:
+    """The manifest lines of views ``start … stop − 1`` of one panorama."""
+    config, pano, start, stop = chunk
+    lines = []
+    for index in range(start, stop):
+        camera, yaw = view_camera(config, pano.name, index)
+        record = view_record(config, pano.file, index, camera, yaw)
+        lines.append(json.dumps(record, sort_keys=True) + "\n")
+    return "".join(lines)
 
 
-# -- the run ------------------------------------------------------------------------------------
+# -- the summary --------------------------------------------------------------------------------
 
 
 @dataclasses.dataclass
 class Summary:
-    """What a run did: panoramas seen, views written and already done, failures, seconds."""
+    """What a run did.
+
+    Attributes
+    ----------
+    panoramas : int
+        Panorama files found (duplicates included).
+    written : int
+        Views written by this run.
+    skipped : int
+        Views already finished before it.
+    failed : dict
+        Panorama file → reason, for every panorama left out (this run's failures, files
+        with the name of another, and those that failed in an earlier run and were not
+        retried); also in ``failed.jsonl``.
+    ignored : list of str
+        Files in the folder that are not panoramas (their suffix).
+    seconds : float
+        Wall-clock time of the run.
+    workers : int
+        Tasks run at once (1 in this process).
+    """
 
     panoramas: int = 0
     written: int = 0
     skipped: int = 0
     failed: dict[str, str] = dataclasses.field(default_factory=dict)
+    ignored: list[str] = dataclasses.field(default_factory=list)
     seconds: float = 0.0
+    workers: int = 1
 
     def as_dict(self) -> dict[str, Any]:
         """Every attribute as plain Python values."""
         return dataclasses.asdict(self)
 
+    def report(self) -> list[str]:
+        """The lines ``pfields dataset`` prints: each failure by name, then the counts."""
+        lines = [f"skipped {name}: {reason}" for name, reason in sorted(self.failed.items())]
+        if self.ignored:
+            shown = ", ".join(self.ignored[:5]) + (", …" if len(self.ignored) > 5 else "")
+            lines.append(f"ignored {len(self.ignored)} file(s) that are not panoramas: {shown}")
+        rate = self.written / self.seconds if self.seconds > 0 else 0.0
+        lines.append(
+            f"{self.panoramas - len(self.failed)} of {self.panoramas} panoramas, "
+            f"{self.written} views written, {self.skipped} already done, "
+            f"{len(self.failed)} failed, {self.seconds:.1f} s ({rate:.1f} views/s, "
+            f"{self.workers} worker{'s' if self.workers != 1 else ''})"
+        )
+        return lines
 
-def run(
-    panorama_dir: str | os.PathLike[str],
-    out_dir: str | os.PathLike[str],
+
+# -- the run ------------------------------------------------------------------------------------
+
+
+def _finished(store: Store, config: DatasetConfig) -> dict[str, set[int]]:
+    """Finished views by panorama name: the image and (when stored) the field exist."""
+
+    def listed(prefix: str) -> set[str]:
+        return {k[len(prefix) + 1 :].rpartition(".")[0] for k in store.files(prefix)}
+
+    stems = listed("images")
+    if config.fields != "none":
+        stems &= listed("fields")
+    done: dict[str, set[int]] = {}
+    for stem in stems:
+        name, _, index = stem.rpartition("_")
+        if name and index.isdigit():
+            done.setdefault(name, set()).add(int(index))
+    return done
+
+
+def _read_failed(store: Store) -> dict[str, str]:
+    if not store.exists(FAILED):
+        return {}
+    failed = {}
+    for number, line in enumerate(store.read_text(FAILED).splitlines(), 1):
+        try:
+            entry = json.loads(line)
+            failed[str(entry["panorama"])] = str(entry["reason"])
+        except (ValueError, KeyError, TypeError) as error:
+            raise PFieldsError(
+                f"{store.url(FAILED)} line {number} is malformed ({error})"
+            ) from error
+    return failed
+
+
+def _write_failed(store: Store, failed: dict[str, str]) -> None:
+    if not failed:
+        store.remove(FAILED)
+        return
+    lines = (
+        json.dumps({"panorama": k, "reason": v}, sort_keys=True) for k, v in sorted(failed.items())
+    )
+    store.write_text(FAILED, "".join(line + "\n" for line in lines))
+
+
+def _tasks(
+    panoramas: list[Panorama],
+    done: dict[str, set[int]],
     config: DatasetConfig,
+    out: str,
+    failed: dict[str, str],
+) -> Iterator[_Task]:
+    """The tasks of the unfinished views, drawn lazily (none for a panorama that failed)."""
+    for pano in panoramas:
+        finished = done.get(pano.name, set())
+        chunk: list[int] = []
+        for index in range(config.views_per_panorama):
+            if pano.file in failed:
+                break
+            if index in finished:
+                continue
+            chunk.append(index)
+            if len(chunk) == VIEWS_PER_TASK:
+                yield _Task(pano, tuple(chunk), config, out)
+                chunk = []
+        if chunk and pano.file not in failed:
+            yield _Task(pano, tuple(chunk), config, out)
+
+
+def _write_manifest(
+    store: Store,
+    config: DatasetConfig,
+    panoramas: list[Panorama],
+    executor: concurrent.futures.Executor | None,
+    window: int,
+) -> None:
+    chunks = (
+        (config, pano, start, min(start + _RECORDS_PER_TASK, config.views_per_panorama))
+        for pano in panoramas
+        for start in range(0, config.views_per_panorama, _RECORDS_PER_TASK)
+    )
+    with store.writing(MANIFEST) as tmp, open(tmp, "w", encoding="utf-8") as handle:
+        for text in imap(executor, _records, chunks, window=window):
+            handle.write(text)
+
+
+def generate(
+    config: DatasetConfig,
+    panoramas: Source,
+    out: str | os.PathLike[str],
     *,
+    executor: concurrent.futures.Executor | None = None,
     workers: int = 1,
+    recursive: bool = False,
+    retry_failed: bool = False,
     progress: bool = True,
     stream: TextIO | None = None,
 ) -> Summary:
-    """Make (or complete) a dataset; see the module docstring for the layout.
+    """Make, complete or extend a dataset of views and exact fields from panoramas.
 
     Parameters
     ----------
-    panorama_dir : path
-        Folder of panoramas (files with a suffix in ``SUFFIXES``, not recursive).
-    out_dir : path
-        Output folder, created if needed. Views already finished there are skipped; a
-        folder made with other settings is refused.
     config : DatasetConfig
         The settings.
+    panoramas : path, URL or iterable of them
+        A folder of panoramas (or an fsspec URL of one), or the panorama files.
+    out : path or URL
+        Output folder (created if needed; an fsspec URL such as ``s3://bucket/set`` or
+        ``memory://set``). Views already finished there are skipped, a dataset with fewer
+        views per panorama is extended, one made with other settings is refused.
+    executor : concurrent.futures.Executor, optional
+        Where the tasks run: a Dask client's ``client.get_executor()``, a
+        ``ProcessPoolExecutor``, a Ray pool wrapped in
+        [`PoolExecutor`][pfields.batch.workers.PoolExecutor]… Its workers must reach the
+        panoramas and ``out`` at the same paths or URLs. Default: ``workers`` local
+        processes.
     workers : int, optional
-        Processes; ``1`` works in this process, ``0`` uses every core.
+        Without ``executor``: local processes (``0``: one per core; ``1``: this
+        process). Processes are started only for at least
+        [`MIN_VIEWS_PER_PROCESS`][pfields.dataset.job.MIN_VIEWS_PER_PROCESS] views each.
+    recursive : bool, optional
+        Find panoramas in subfolders too (names keep the relative path).
+    retry_failed : bool, optional
+        Try again the panoramas ``failed.jsonl`` lists (by default they are left out).
     progress : bool, optional
-        Draw a progress bar on ``stream``.
+        Draw a progress bar (views, rate, ETA) on ``stream``.
     stream : text file, optional
-        Where reports go; default ``sys.stderr``.
+        Where the bar goes; default ``sys.stderr``.
 
     Returns
     -------
     Summary
-        Counts, and the panoramas that failed with the reason.
+        Counts, failures and time.
+
+    Raises
+    ------
+    PFieldsError
+        A folder that is missing or a file, other settings, a folder in use by another
+        run.
+    KeyboardInterrupt, pfields.batch.Terminated
+        On Ctrl-C or ``SIGTERM``: queued work is cancelled, local workers ended, no file
+        is left half-written; a new run with the same arguments resumes.
+    OSError
+        When the output cannot be written (permissions, disk full).
+
+    Notes
+    -----
+    The unit of work is one view, grouped in tasks of
+    [`VIEWS_PER_TASK`][pfields.dataset.job.VIEWS_PER_TASK] views of one panorama (read
+    once per task, and once per worker process for consecutive tasks). The output does
+    not depend on the executor: each view's camera is a function of the seed, the
+    panorama's name and the view's index. Tasks are drawn lazily, so memory stays bounded
+    whatever ``views_per_panorama``.
     """
-    out = stream or sys.stderr
+    report = stream or sys.stderr
     start = time.perf_counter()
-    source, target = Path(panorama_dir), Path(out_dir)
-    if not source.is_dir():
-        raise PFieldsError(f"PANORAMA_DIR {source} is not a folder")
-    (target / "images").mkdir(parents=True, exist_ok=True)
-    (target / "fields").mkdir(parents=True, exist_ok=True)
-    check_settings(target, config)
-    remove_stale(target)  # left by an interrupted run; never under a final name
-
+    if not isinstance(config, DatasetConfig):
+        raise PFieldsError(f"config must be a DatasetConfig; got {type(config).__name__}")
+    store = open_store(out)
+    kind = store.kind()
+    if kind == "file":
+        raise PFieldsError(f"output {store.location} is a file, not a folder")
+    store.makedirs()
     summary = Summary()
-    files = sorted(p for p in source.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES)
-    records: list[dict[str, Any]] = []
-    jobs: list[tuple[str, list[int]]] = []
-    stems: dict[str, str] = {}
-    for path in files:
-        if path.stem in stems:
-            summary.failed[path.name] = f"same name as {stems[path.stem]}"
-            continue
-        stems[path.stem] = path.name
-        todo = []
-        for index in range(config.views_per_panorama):
-            camera, yaw = view_camera(config, path.stem, index)
-            record = view_record(config, path.name, index, camera, yaw)
-            records.append(record)
-            if _finished(target, record):
-                summary.skipped += 1
-            else:
-                todo.append(index)
-        if todo:
-            jobs.append((str(path), todo))
-    summary.panoramas = len(files)
+    with store.lock():
+        found, summary.ignored, duplicates = discover(panoramas, recursive=recursive)
+        check_settings(store, config)
+        store.remove_stale()  # left by an interrupted run; never under a final name
+        summary.panoramas = len(found) + len(duplicates)
+        earlier = _read_failed(store)
+        failed: dict[str, str] = dict(duplicates)
+        if not retry_failed:
+            failed.update({k: v for k, v in earlier.items() if k not in failed})
+        active = [p for p in found if p.file not in failed]
+        done = _finished(store, config)
+        views = config.views_per_panorama
+        finished = sum(len({i for i in done.get(p.name, ()) if i < views}) for p in active)
+        todo = len(active) * views - finished
+        summary.skipped = finished
 
-    bar = _Progress(sum(len(t) for _, t in jobs), out, progress)
-    results = []
-    if workers == 1 or len(jobs) <= 1:
-        for path_str, todo in jobs:
-            results.append(_render_panorama(path_str, todo, config, str(target)))
-            bar.advance(len(todo))
-    else:
-        count = workers if workers > 0 else (os.cpu_count() or 1)
-        # "spawn": fresh interpreters; forking a process whose OpenCV thread pool has run
-        # can deadlock the children.
-        context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(
-            count, mp_context=context, initializer=_worker_init
-        ) as pool:
-            futures = {
-                pool.submit(_render_panorama, p, t, config, str(target)): len(t) for p, t in jobs
-            }
-            for future in concurrent.futures.as_completed(futures):
-                results.append(future.result())
-                bar.advance(futures[future])
-    bar.close()
-    for name, views, error in results:
-        summary.written += views
-        if error is not None:
-            summary.failed[name] = error
-    failed_files = set(summary.failed)
-    manifest = [r for r in records if r["panorama"] not in failed_files]
-    manifest.sort(key=lambda r: r["name"])
-    write_text(target / MANIFEST, "".join(json.dumps(r, sort_keys=True) + "\n" for r in manifest))
+        pool: concurrent.futures.Executor | None = executor
+        own_pool = False
+        before = set(multiprocessing.active_children())
+        if executor is None and workers != 1:
+            count = workers if workers > 0 else (os.cpu_count() or 1)
+            count = min(count, math.ceil(todo / MIN_VIEWS_PER_PROCESS))
+            if count > 1:
+                pool, own_pool = process_pool(count, preload=(__name__,)), True
+        summary.workers = pool_size(pool)
+        window = 2 * summary.workers + 2
+        bar = Progress(todo, report, progress, unit="views")
+        try:
+            with stopping():
+                tasks = _tasks(active, done, config, store.location, failed)
+                for name, count_done, error in imap(pool, _render, tasks, window=window):
+                    summary.written += count_done
+                    bar.advance(count_done)
+                    if error is not None:
+                        failed.setdefault(name, error)
+                bar.close()
+                kept = [p for p in active if p.file not in failed]
+                _write_manifest(store, config, kept, pool, window)
+                _write_failed(store, {k: v for k, v in failed.items() if k not in duplicates})
+        except BaseException:  # Ctrl-C, SIGTERM, a failed write: stop everything now
+            if own_pool and pool is not None:
+                stop_pool(pool, set(multiprocessing.active_children()) - before)
+            bar.close()
+            with contextlib.suppress(OSError):
+                store.remove_stale()  # this run's temporaries
+            raise
+        finally:
+            _forget_panorama()
+            if own_pool and pool is not None:
+                pool.shutdown(wait=True)
+    summary.failed = dict(sorted(failed.items()))
     summary.seconds = time.perf_counter() - start
-    for name, reason in sorted(summary.failed.items()):
-        out.write(f"pfields dataset: skipped {name}: {reason}\n")
-    out.write(
-        f"pfields dataset: {summary.panoramas - len(summary.failed)} of {summary.panoramas} "
-        f"panoramas, {summary.written} views written, {summary.skipped} already done, "
-        f"{len(summary.failed)} failed, {summary.seconds:.1f} s\n"
-    )
     return summary

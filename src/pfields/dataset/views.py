@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import math
-from pathlib import Path
+from pathlib import PurePosixPath
 from typing import Any
 
 import numpy as np
@@ -16,7 +16,7 @@ from ..fields import PerspectiveField, perspective_field
 from ..panorama import Interpolation, render, sample_cameras
 from .config import DatasetConfig
 
-__all__ = ["make_view", "view_camera", "view_record", "view_stem"]
+__all__ = ["make_view", "view_camera", "view_files", "view_record", "view_stem"]
 
 
 def view_camera(config: DatasetConfig, panorama_name: str, index: int) -> tuple[Camera, float]:
@@ -27,7 +27,8 @@ def view_camera(config: DatasetConfig, panorama_name: str, index: int) -> tuple[
     config : DatasetConfig
         Seed, model, preset and view size.
     panorama_name : str
-        The panorama's file name without its suffix.
+        The panorama's name: its file name without the suffix (with its folder relative
+        to the source for a recursive run, ``area_1/pano_03``).
     index : int
         View index, ``0 ≤ index < views_per_panorama``.
 
@@ -98,15 +99,29 @@ def _vfov_deg(camera: Camera) -> float:
         return math.nan
 
 
+def view_files(config: DatasetConfig, panorama_name: str, index: int) -> tuple[str, str | None]:
+    """The keys of a view's image and field file (``None`` when fields are not stored)."""
+    stem = view_stem(panorama_name, index)
+    image = f"images/{stem}.{config.image_format}"
+    if config.fields == "none":
+        return image, None
+    return image, f"fields/{stem}.{'png' if config.fields == 'compact' else 'npz'}"
+
+
 def view_record(
     config: DatasetConfig, panorama_file: str, index: int, camera: Camera, yaw: float
 ) -> dict[str, Any]:
-    """The manifest entry of a view (radians in ``yaw`` and the camera; degrees in ``_deg``)."""
-    stem = view_stem(Path(panorama_file).stem, index)
+    """The manifest entry of a view (radians in ``yaw`` and the camera; degrees in ``_deg``).
+
+    ``panorama_file`` is the panorama's path relative to the source folder (its name is
+    that without the suffix).
+    """
+    name = str(PurePosixPath(panorama_file).with_suffix(""))
+    image, field = view_files(config, name, index)
     return {
-        "name": stem,
-        "image": f"images/{stem}.png",
-        "field": f"fields/{stem}.npz",
+        "name": view_stem(name, index),
+        "image": image,
+        "field": field,
         "panorama": panorama_file,
         "view": index,
         "yaw": yaw,

@@ -1,0 +1,48 @@
+"""The machinery of long jobs: storage, worker processes, signals and progress.
+
+Used by [`pfields.dataset`][pfields.dataset] and [`pfields.evaluation`][pfields.evaluation]:
+
+- ``storage``: [`Store`][pfields.batch.storage.Store], a local folder or an fsspec URL
+  with atomic writes, umask modes and a lock against concurrent runs;
+- ``workers``: [`process_pool`][pfields.batch.workers.process_pool] (processes that die with
+  their parent), [`imap`][pfields.batch.workers.imap] over any
+  ``concurrent.futures.Executor`` with bounded memory,
+  [`PoolExecutor`][pfields.batch.workers.PoolExecutor] (a Ray or multiprocessing pool as an
+  executor), [`stopping`][pfields.batch.workers.stopping] and
+  [`Terminated`][pfields.batch.workers.Terminated] (``SIGTERM``);
+- ``progress``: [`Progress`][pfields.batch.progress.Progress], the bar with rate and ETA.
+"""
+
+from __future__ import annotations
+
+from .progress import Progress
+from .storage import TMP_PREFIX, Store, is_url, open_store, read_local
+from .workers import (
+    PARENT_POLL,
+    PoolExecutor,
+    Terminated,
+    exit_status,
+    imap,
+    pool_size,
+    process_pool,
+    stop_pool,
+    stopping,
+)
+
+__all__ = [
+    "PARENT_POLL",
+    "TMP_PREFIX",
+    "PoolExecutor",
+    "Progress",
+    "Store",
+    "Terminated",
+    "exit_status",
+    "imap",
+    "is_url",
+    "open_store",
+    "pool_size",
+    "process_pool",
+    "read_local",
+    "stop_pool",
+    "stopping",
+]

@@ -1,0 +1,321 @@
+"""Where a job's files live: a local folder, or any fsspec URL (``memory://``, ``s3://``, …).
+
+A [`Store`][pfields.batch.storage.Store] names files by *keys*, ``/``-separated paths
+relative to its root, and writes every file atomically:
+
+- **local folders** (a plain path or ``file://``): the file is written to a temporary name
+  beside its final one and moved onto it with ``os.replace``; files get the mode the
+  user's umask gives (``0o666 & ~umask``), folders ``0o777 & ~umask``;
+- **object stores** (``s3``, ``gs``, ``gcs``, ``az``, ``abfs``, ``abfss``, ``adl``): one
+  ``PUT`` of the whole object, which those stores make visible all at once;
+- **other fsspec file systems** (``memory``, ``sftp``, …): written to a temporary key
+  beside the final one, then renamed with the file system's ``mv``.
+
+URLs need the optional ``fsspec`` package (``pip install pfields[cluster]``) and, for a
+cloud store, its fsspec backend (``s3fs``, ``gcsfs``, ``adlfs``). Temporaries carry the
+prefix [`TMP_PREFIX`][pfields.batch.storage.TMP_PREFIX] and are never under a final name;
+[`Store.remove_stale`][pfields.batch.storage.Store.remove_stale] deletes those an
+interrupted run left.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import secrets
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from ..errors import InvalidInputError, PFieldsError
+
+__all__ = ["TMP_PREFIX", "Store", "is_url", "open_store", "read_local"]
+
+#: Prefix of temporary files (never under a final name).
+TMP_PREFIX = ".pfields-tmp-"
+#: The lock file of a folder in use by a run.
+LOCK = ".pfields.lock"
+#: Protocols whose single PUT is atomic (the object appears whole or not at all).
+_ATOMIC_PUT = frozenset({"s3", "s3a", "gs", "gcs", "az", "abfs", "abfss", "adl"})
+
+
+def is_url(location: str | os.PathLike[str]) -> bool:
+    """Whether ``location`` is a URL with a scheme other than ``file://``."""
+    text = os.fspath(location)
+    return "://" in text and not text.startswith("file://")
+
+
+def _local_path(location: str | os.PathLike[str]) -> Path:
+    text = os.fspath(location)
+    return Path(text[len("file://") :] if text.startswith("file://") else text)
+
+
+def _filesystem(url: str) -> tuple[Any, str]:
+    try:
+        import fsspec
+    except ImportError as error:
+        raise PFieldsError(
+            f"{url} is a URL; reading and writing URLs needs fsspec "
+            "(pip install 'pfields[cluster]', plus the store's backend such as s3fs)"
+        ) from error
+    try:
+        fs, root = fsspec.core.url_to_fs(url)
+    except (ImportError, ValueError) as error:
+        raise PFieldsError(f"cannot open {url}: {error}") from error
+    return fs, str(root).rstrip("/")
+
+
+def _create_file(path: Path) -> None:
+    """Create an empty file with the umask's mode (``0o666 & ~umask``), failing if it exists."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    os.close(fd)
+
+
+class Store:
+    """A folder of files named by ``/``-separated keys: local, or an fsspec URL.
+
+    Parameters
+    ----------
+    location : str or PathLike
+        A local folder (path or ``file://`` URL) or any fsspec URL.
+
+    Notes
+    -----
+    A store pickles as its location, so it can be sent to worker processes and cluster
+    nodes, which reopen it (a ``memory://`` store is per process: use it with threads or
+    in-process work only).
+    """
+
+    def __init__(self, location: str | os.PathLike[str]):
+        self.location = os.fspath(location)
+        self.local = not is_url(self.location)
+        self._fs: Any = None
+        self._root = ""
+        if self.local:
+            self.path = _local_path(self.location)
+        else:
+            self._fs, self._root = _filesystem(self.location)
+            self.path = Path(self._root)
+            self.protocol = str(getattr(self._fs, "protocol", ("",))[0])
+
+    def __reduce__(self) -> tuple[Callable[..., Store], tuple[str]]:
+        return Store, (self.location,)
+
+    def __repr__(self) -> str:
+        return f"Store({self.location!r})"
+
+    # -- names ----------------------------------------------------------------------------------
+
+    def url(self, key: str) -> str:
+        """The full path or URL of ``key`` (for messages and for other readers)."""
+        if self.local:
+            return str(self.path / key)
+        return f"{self.location.rstrip('/')}/{key}"
+
+    def _remote(self, key: str) -> str:
+        return f"{self._root}/{key}"
+
+    # -- queries --------------------------------------------------------------------------------
+
+    def kind(self) -> str:
+        """``"folder"``, ``"file"`` or ``"missing"``: what the root is."""
+        if self.local:
+            if self.path.is_dir():
+                return "folder"
+            return "file" if self.path.exists() else "missing"
+        if self._fs.isdir(self._root):
+            return "folder"
+        return "file" if self._fs.exists(self._root) else "missing"
+
+    def exists(self, key: str) -> bool:
+        """Whether the file ``key`` exists."""
+        if self.local:
+            return (self.path / key).is_file()
+        return bool(self._fs.isfile(self._remote(key)))
+
+    def files(self, prefix: str = "") -> Iterator[str]:
+        """Every file key under the folder ``prefix`` (all subfolders), in no set order."""
+        if self.local:
+            base = self.path / prefix if prefix else self.path
+            if not base.is_dir():
+                return
+            for folder, _, names in os.walk(base):
+                rel = Path(folder).relative_to(self.path).as_posix()
+                for name in names:
+                    yield name if rel == "." else f"{rel}/{name}"
+            return
+        base = self._remote(prefix) if prefix else self._root
+        if not self._fs.isdir(base):
+            return
+        for full in self._fs.find(base, withdirs=False, detail=False):
+            yield str(full)[len(self._root) + 1 :].lstrip("/")
+
+    # -- reading --------------------------------------------------------------------------------
+
+    def read_bytes(self, key: str) -> bytes:
+        """The content of ``key``."""
+        if self.local:
+            return (self.path / key).read_bytes()
+        data: bytes = self._fs.cat_file(self._remote(key))
+        return data
+
+    def read_text(self, key: str) -> str:
+        """The content of ``key`` decoded as UTF-8."""
+        return self.read_bytes(key).decode("utf-8")
+
+    @contextlib.contextmanager
+    def local_file(self, key: str) -> Iterator[Path]:
+        """A local path holding ``key``: the file itself, or a temporary copy of a URL's."""
+        if self.local:
+            yield self.path / key
+            return
+        with read_local(self.url(key)) as path:
+            yield path
+
+    # -- writing --------------------------------------------------------------------------------
+
+    def makedirs(self, prefix: str = "") -> None:
+        """Create the folder ``prefix`` (and the root) if needed."""
+        if self.local:
+            (self.path / prefix).mkdir(parents=True, exist_ok=True)
+        else:
+            self._fs.makedirs(self._remote(prefix) if prefix else self._root, exist_ok=True)
+
+    @contextlib.contextmanager
+    def writing(self, key: str) -> Iterator[Path]:
+        """A local path to write ``key`` to; it appears under ``key`` only when complete.
+
+        The file at the yielded path already exists (empty, with the umask's mode); the
+        writer overwrites it. If the block raises, nothing is written under ``key``.
+        """
+        suffix = Path(key).suffix
+        if self.local:
+            final = self.path / key
+            final.parent.mkdir(parents=True, exist_ok=True)
+            tmp = final.with_name(f"{TMP_PREFIX}{secrets.token_hex(8)}{suffix}")
+            _create_file(tmp)
+            try:
+                yield tmp
+                os.replace(tmp, final)
+            finally:
+                with contextlib.suppress(FileNotFoundError):
+                    tmp.unlink()
+            return
+        with tempfile.TemporaryDirectory(prefix=TMP_PREFIX) as folder:
+            tmp = Path(folder) / f"file{suffix}"
+            _create_file(tmp)
+            yield tmp
+            self.write_bytes(key, tmp.read_bytes())
+
+    def write_bytes(self, key: str, data: bytes) -> None:
+        """Write ``data`` to ``key`` atomically (see the module docstring for how)."""
+        if self.local:
+            with self.writing(key) as tmp:
+                tmp.write_bytes(data)
+            return
+        final = self._remote(key)
+        if self.protocol in _ATOMIC_PUT:
+            self._fs.pipe_file(final, data)
+            return
+        parent, _, name = final.rpartition("/")
+        tmp = f"{parent}/{TMP_PREFIX}{secrets.token_hex(8)}-{name}"
+        self._fs.pipe_file(tmp, data)
+        try:
+            self._fs.mv(tmp, final)
+        finally:
+            if self._fs.exists(tmp):
+                self._fs.rm_file(tmp)
+
+    def write_text(self, key: str, text: str) -> None:
+        """Write ``text`` (UTF-8) to ``key`` atomically."""
+        self.write_bytes(key, text.encode("utf-8"))
+
+    def remove(self, key: str) -> None:
+        """Delete the file ``key`` if it exists."""
+        if self.local:
+            with contextlib.suppress(FileNotFoundError):
+                (self.path / key).unlink()
+        elif self._fs.exists(self._remote(key)):
+            self._fs.rm_file(self._remote(key))
+
+    def remove_stale(self) -> int:
+        """Delete the temporaries an interrupted run left; returns how many.
+
+        Call it only while holding the store's [`lock`][pfields.batch.storage.Store.lock]:
+        the temporaries of a run in progress look the same.
+        """
+        stale = [k for k in self.files() if k.rpartition("/")[2].startswith(TMP_PREFIX)]
+        for key in stale:
+            self.remove(key)
+        return len(stale)
+
+    @contextlib.contextmanager
+    def lock(self) -> Iterator[None]:
+        """Hold the folder for one run; a second run into it is refused while this one lives.
+
+        Local folders only (``fcntl.flock`` on ``.pfields.lock``, released by the kernel
+        when the process ends, however it ends); URLs and systems without ``fcntl`` are not
+        locked.
+
+        Raises
+        ------
+        PFieldsError
+            When another process holds the folder (its pid is in the message).
+        """
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            yield
+            return
+        if not self.local:
+            yield
+            return
+        path = self.path / LOCK
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
+                raise PFieldsError(
+                    f"{self.path} is in use by another pfields run (pid {holder}; lock file "
+                    f"{path}); wait for it to finish or stop it, or use another folder"
+                ) from None
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+            try:
+                yield
+            finally:
+                os.ftruncate(fd, 0)
+                fcntl.flock(fd, fcntl.LOCK_UN)
+        finally:
+            os.close(fd)
+
+
+def open_store(location: str | os.PathLike[str] | Store) -> Store:
+    """A [`Store`][pfields.batch.storage.Store] for a folder or URL (a store is returned as is)."""
+    if isinstance(location, Store):
+        return location
+    if not isinstance(location, (str, os.PathLike)):
+        raise InvalidInputError(
+            f"a location must be a path or URL string; got {type(location).__name__}"
+        )
+    return Store(location)
+
+
+@contextlib.contextmanager
+def read_local(location: str | os.PathLike[str]) -> Iterator[Path]:
+    """A local path holding the file at ``location``: itself, or a temporary copy of a URL."""
+    if not is_url(location):
+        yield _local_path(location)
+        return
+    url = os.fspath(location)
+    fs, path = _filesystem(url)
+    suffix = Path(path).suffix
+    with tempfile.TemporaryDirectory(prefix=TMP_PREFIX) as folder:
+        tmp = Path(folder) / f"file{suffix}"
+        with fs.open(path, "rb") as source, open(tmp, "wb") as target:
+            shutil.copyfileobj(source, target)
+        yield tmp

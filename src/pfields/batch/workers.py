@@ -1,0 +1,249 @@
+"""Running tasks: local worker processes that die with their parent, any executor, signals.
+
+- [`process_pool`][pfields.batch.workers.process_pool]: a ``ProcessPoolExecutor`` of
+  spawned processes, each on one OpenCV thread, ignoring Ctrl-C (the parent handles it)
+  and watching its parent: a worker whose parent is gone — killed with ``SIGKILL``
+  included — exits within [`PARENT_POLL`][pfields.batch.workers.PARENT_POLL] seconds.
+- [`imap`][pfields.batch.workers.imap]: results of ``fn(item)`` in the items' order, with
+  at most ``window`` tasks submitted at a time (items are drawn lazily: memory stays
+  bounded however many there are) on any ``concurrent.futures.Executor`` — a local pool,
+  a Dask client's ``get_executor()``, a Ray pool — or in this process.
+- [`stopping`][pfields.batch.workers.stopping]: ``SIGTERM`` raises
+  [`Terminated`][pfields.batch.workers.Terminated] in the main thread (as Ctrl-C raises
+  ``KeyboardInterrupt``), and on either the pool's processes are ended at once.
+"""
+
+from __future__ import annotations
+
+import collections
+import concurrent.futures
+import contextlib
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator
+from types import FrameType
+from typing import Any, TypeVar
+
+__all__ = [
+    "PARENT_POLL",
+    "Terminated",
+    "exit_status",
+    "imap",
+    "pool_size",
+    "process_pool",
+    "stop_pool",
+    "stopping",
+]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+#: Seconds between a worker's checks that its parent is alive.
+PARENT_POLL = 0.2
+
+
+class Terminated(BaseException):
+    """Raised in the main thread by ``SIGTERM`` while a job runs (like ``KeyboardInterrupt``).
+
+    A ``BaseException``, so ``except Exception`` does not swallow it.
+    """
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(f"terminated by signal {signum}")
+        self.signum = int(signum)
+
+
+def exit_status(interruption: BaseException) -> int:
+    """The shell's exit status for an interruption: ``128 + signal`` (130 Ctrl-C, 143 SIGTERM)."""
+    if isinstance(interruption, Terminated):
+        return 128 + interruption.signum
+    return 128 + int(signal.SIGINT)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - a pid reused by another user
+        return False
+    return True
+
+
+def _watch_parent(owner: int) -> None:
+    parent = os.getppid()  # the owner, or the fork server between it and this process
+    while os.getppid() == parent and _alive(owner):
+        time.sleep(PARENT_POLL)
+    os._exit(128 + int(signal.SIGHUP))  # the owner is gone: stop now, write nothing more
+
+
+def _start_worker(owner: int, threads: int) -> None:
+    """Initializer of every pool process."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the group; the owner acts
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_watch_parent, args=(owner,), daemon=True).start()
+    import cv2
+
+    cv2.setNumThreads(threads)
+
+
+def process_pool(
+    workers: int, *, threads: int = 1, preload: tuple[str, ...] = ()
+) -> concurrent.futures.ProcessPoolExecutor:
+    """A pool of ``workers`` local processes that die with this one.
+
+    Parameters
+    ----------
+    workers : int
+        Number of processes (≥ 1).
+    threads : int, optional
+        OpenCV threads per process (default 1: one process per core).
+    preload : tuple of str, optional
+        Modules the fork server imports once, before it forks the workers (the modules
+        of the tasks), so that a worker starts in milliseconds.
+
+    Notes
+    -----
+    On Linux (and wherever ``forkserver`` exists) the workers are forked from a fresh
+    server process that imported ``preload`` and never ran OpenCV's thread pool
+    (forking a process whose OpenCV threads have run can deadlock the child); elsewhere
+    they are spawned. They start when the first tasks are submitted, all at once, and
+    live until [`stop_pool`][pfields.batch.workers.stop_pool] or ``shutdown``. A worker
+    whose owner is gone (or whose fork server is) exits within
+    [`PARENT_POLL`][pfields.batch.workers.PARENT_POLL] s.
+    """
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context: Any = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(["cv2", *preload])
+    else:  # pragma: no cover - Windows
+        context = multiprocessing.get_context("spawn")
+    return concurrent.futures.ProcessPoolExecutor(
+        workers, mp_context=context, initializer=_start_worker, initargs=(os.getpid(), threads)
+    )
+
+
+def pool_size(executor: concurrent.futures.Executor | None) -> int:
+    """How many tasks ``executor`` runs at once, as far as it tells (1 for ``None``)."""
+    if executor is None:
+        return 1
+    for attribute in ("_max_workers", "_processes"):  # ThreadPool / ProcessPool, ray Pool
+        value = getattr(executor, attribute, None)
+        if isinstance(value, int) and value > 0:
+            return value
+    client = getattr(executor, "_client", None)  # a Dask client's executor
+    if client is not None:
+        with contextlib.suppress(Exception):
+            return max(1, sum(client.nthreads().values()))
+    return os.cpu_count() or 1
+
+
+def stop_pool(executor: concurrent.futures.Executor, children: Iterable[Any] = ()) -> None:
+    """Cancel what is queued and end ``children`` (the pool's processes) now.
+
+    Parameters
+    ----------
+    executor : Executor
+        Shut down without waiting, queued tasks cancelled.
+    children : iterable of multiprocessing.Process
+        Processes to terminate (``SIGTERM``; ``SIGKILL`` after 1 s).
+    """
+    executor.shutdown(wait=False, cancel_futures=True)
+    procs = list(children)
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.terminate()
+    deadline = time.monotonic() + 1.0
+    for proc in procs:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
+
+
+def _raise_terminated(signum: int, frame: FrameType | None) -> None:
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def stopping() -> Iterator[None]:
+    """While the block runs, ``SIGTERM`` raises [`Terminated`][pfields.batch.workers.Terminated].
+
+    Only in the main thread (elsewhere signals cannot be handled and nothing changes); the
+    previous handler is restored afterwards.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def imap(
+    executor: concurrent.futures.Executor | None,
+    fn: Callable[[T], R],
+    items: Iterable[T],
+    *,
+    window: int,
+) -> Iterator[R]:
+    """``fn(item)`` for every item, in order, at most ``window`` submitted at a time.
+
+    With ``executor=None`` each item is computed here when its result is asked for. When
+    the consumer stops early (an exception, ``close()``), the tasks still queued are
+    cancelled.
+    """
+    if executor is None:
+        for item in items:
+            yield fn(item)
+        return
+    pending: collections.deque[concurrent.futures.Future[R]] = collections.deque()
+    try:
+        for item in items:
+            pending.append(executor.submit(fn, item))
+            if len(pending) >= window:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+    finally:
+        for future in pending:
+            future.cancel()
+
+
+class PoolExecutor(concurrent.futures.Executor):
+    """An ``Executor`` over a ``multiprocessing.Pool``-like object (``apply_async``).
+
+    For pools that are not executors, e.g. ``ray.util.multiprocessing.Pool`` (Ray) or
+    ``multiprocessing.pool.ThreadPool``::
+
+        from ray.util.multiprocessing import Pool
+        executor = PoolExecutor(Pool(8))
+
+    Parameters
+    ----------
+    pool : object
+        Has ``apply_async(fn, args, callback=..., error_callback=...)``; its ``_processes``
+        (when an int) is taken as its size.
+    """
+
+    def __init__(self, pool: Any):
+        self.pool = pool
+        size = getattr(pool, "_processes", None)
+        self._max_workers = size if isinstance(size, int) and size > 0 else os.cpu_count() or 1
+
+    def submit(  # type: ignore[override]
+        self, fn: Callable[..., R], /, *args: Any, **kwargs: Any
+    ) -> concurrent.futures.Future[R]:
+        """Schedule ``fn(*args, **kwargs)`` on the pool."""
+        future: concurrent.futures.Future[R] = concurrent.futures.Future()
+        future.set_running_or_notify_cancel()
+
+        def failed(error: BaseException) -> None:
+            future.set_exception(error)
+
+        self.pool.apply_async(fn, args, kwargs, callback=future.set_result, error_callback=failed)
+        return future
