@@ -110,8 +110,57 @@ def _read(path: PathLike) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
     return arrays, meta
 
 
+def _conforming_field(arrays: dict[str, NDArray[Any]]) -> PerspectiveField | None:
+    """The field of arrays that already satisfy every invariant, checked in a few passes.
+
+    What [`save_field`][pfields.io.fields.save_field] writes conforms: ``up (..., 2)`` and
+    ``latitude (...)`` of one dtype, float32 or float64; ``valid`` bool of the same
+    shape; NaN exactly where ``valid`` is False (in the latitude and both up components);
+    ``|latitude| ≤ π/2`` (rounded to the dtype) and ``|‖up‖² − 1| ≤ 8 eps`` where valid.
+    Then the constructor would change nothing (it renormalises only vectors with
+    ``|‖up‖ − 1| > 8 eps``, and ``|‖up‖² − 1| ≤ 8 eps`` with its rounding gives
+    ``|‖up‖ − 1| ≤ 6 eps``), so the arrays are wrapped as they are. Returns ``None``
+    when any check fails: the caller then runs the constructor, which repairs or refuses.
+    """
+    up, lat, valid = arrays["up"], arrays["latitude"], arrays["valid"]
+    dtype = lat.dtype
+    if (
+        dtype not in (np.float32, np.float64)
+        or up.dtype != dtype
+        or valid.dtype != np.bool_
+        or up.ndim == 0
+        or up.shape != (*lat.shape, 2)
+        or valid.shape != lat.shape
+    ):
+        return None
+    invalid = ~valid
+    if not (
+        np.array_equal(np.isnan(lat), invalid)
+        and np.array_equal(np.isnan(up[..., 0]), invalid)
+        and np.array_equal(np.isnan(up[..., 1]), invalid)
+    ):
+        return None
+    # NaN (at invalid pixels) fails every comparison; inf fails the bounds.
+    tolerance = 8 * float(np.finfo(dtype).eps)
+    half_pi = dtype.type(np.pi / 2)  # the constructor's clip bound in this dtype
+    norm2 = np.einsum("...i,...i->...", up, up)
+    if (
+        (norm2 > 1 + tolerance).any()
+        or (norm2 < 1 - tolerance).any()
+        or (lat > half_pi).any()
+        or (lat < -half_pi).any()
+    ):
+        return None
+    return PerspectiveField.unchecked(up, lat, valid)
+
+
 def load_field(path: PathLike) -> PerspectiveField:
     """Read a field written by [`save_field`][pfields.io.fields.save_field].
+
+    A file that satisfies every invariant (every file ``save_field`` writes) is checked
+    with a few vectorised passes and used as it is; any other goes through the
+    [`PerspectiveField`][pfields.PerspectiveField] constructor, which renormalises up
+    vectors, or refuses — the result is the same either way, only faster.
 
     Raises
     ------
@@ -119,6 +168,9 @@ def load_field(path: PathLike) -> PerspectiveField:
         Wrong keys, shapes, dtypes or conventions id.
     """
     arrays, _ = _read(path)
+    fast = _conforming_field(arrays)
+    if fast is not None:
+        return fast
     try:
         return PerspectiveField(arrays["up"], arrays["latitude"], arrays["valid"])
     except (InvalidInputError, InvalidTypeError) as error:
