@@ -100,7 +100,7 @@ def test_any_file_loads_as_the_constructor_builds_it(tmp_path_factory, kind, dty
     elif kind == "inf":
         up[i] = (np.inf, 0.0)
     elif kind == "big_lat":
-        lat[i] = np.pi / 2 * (1 + 1e-8)  # clipped by the constructor
+        lat[i] = np.nextafter(dtype(np.pi / 2), dtype(4))  # one ulp over: clipped
     elif kind == "deg":
         lat[i] = 45.0
     elif kind == "zero":
