@@ -9,25 +9,55 @@ mean,
 median, % below the threshold), as JSON or as CSV. A file that cannot be read, has no
 partner, does not match its partner's shape or has no valid pixel is recorded by name in
 the failures and skipped.
+
+At scale: [`iter_rows`][pfields.evaluation.iter_rows] yields one row per pair in name
+order while at most a few tasks of
+[`PAIRS_PER_TASK`][pfields.evaluation.PAIRS_PER_TASK] pairs are in flight, on local
+processes or any ``concurrent.futures.Executor`` (a Dask client's, a Ray pool), so rows
+can be written as they come (``pfields evaluate --csv`` / ``--jsonl``) and memory stays
+bounded: per image only the summary numbers are kept, and the per-pixel errors only for
+the ``"pooled"`` protocol (16 bytes per pixel: 10k pairs of 1024×768 need 126 GB — use
+``"paper"`` or ``"evaluator"`` for large sets).
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import csv
+import dataclasses
 import io
 import json
+import sys
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, TextIO, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .batch import Progress, executor_for, imap, pool_size, stopping
 from .errors import FileFormatError, InvalidInputError, PFieldsError
 from .io import load_field, read_image
 from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
 
-__all__ = ["COLUMNS", "Evaluation", "evaluate_paths"]
+__all__ = [
+    "COLUMNS",
+    "MIN_PAIRS_PER_PROCESS",
+    "PAIRS_PER_TASK",
+    "Evaluation",
+    "Row",
+    "csv_header",
+    "csv_row",
+    "evaluate_paths",
+    "iter_rows",
+    "json_row",
+]
+
+#: Pairs per task sent to a worker.
+PAIRS_PER_TASK = 4
+#: Local processes are started only for at least this many pairs each.
+MIN_PAIRS_PER_PROCESS = 8
 
 #: The per-image columns of the CSV output.
 COLUMNS = (
@@ -116,6 +146,119 @@ def _load_mask(mask_dir: Path, name: str) -> NDArray[np.bool_]:
     raise FileFormatError(f"no mask {stem}.npy or {stem}.png in {mask_dir}")
 
 
+@dataclass(frozen=True)
+class Row:
+    """The result of one pair: its errors, or why it failed (exactly one is set)."""
+
+    name: str
+    errors: FieldErrors | None = None
+    failure: str | None = None
+
+
+_EMPTY = np.empty(0, dtype=np.float64)
+_EMPTY.setflags(write=False)
+
+
+def _evaluate_one(
+    name: str, pred: Path, gt: Path, mask_dir: Path | None, threshold_deg: float, pixels: bool
+) -> Row:
+    try:
+        mask = None if mask_dir is None else _load_mask(mask_dir, name)
+        errors = field_errors(
+            load_field(pred), load_field(gt), mask=mask, threshold_deg=threshold_deg
+        )
+    except PFieldsError as error:
+        return Row(name, failure=str(error))
+    except MemoryError:
+        return Row(name, failure="out of memory while evaluating this pair")
+    except Exception as error:  # one malformed file never ends the run
+        return Row(name, failure=f"{type(error).__name__}: {error}")
+    if not pixels:  # the per-pixel arrays only matter to the pooled protocol
+        errors = dataclasses.replace(errors, up_errors=_EMPTY, latitude_errors=_EMPTY)
+    return Row(name, errors=errors)
+
+
+def _evaluate_task(
+    task: tuple[list[tuple[str, Path, Path]], Path | None, float, bool],
+) -> list[Row]:
+    pairs, mask_dir, threshold_deg, pixels = task
+    return [_evaluate_one(n, p, g, mask_dir, threshold_deg, pixels) for n, p, g in pairs]
+
+
+def iter_rows(
+    pred: Path,
+    gt: Path,
+    *,
+    mask_dir: Path | None = None,
+    threshold_deg: float = 5.0,
+    keep_pixels: bool = False,
+    executor: concurrent.futures.Executor | None = None,
+    workers: int = 1,
+    progress: bool = False,
+    stream: TextIO | None = None,
+) -> Iterator[Row]:
+    """One [`Row`][pfields.evaluation.Row] per file name, in name order, as pairs finish.
+
+    Parameters
+    ----------
+    pred, gt : Path
+        Two folders of ``.npz`` field files matched by name, or two files.
+    mask_dir : Path, optional
+        Folder of masks ``NAME.npy`` or ``NAME.png`` (``NAME`` the field file's stem).
+    threshold_deg : float, optional
+        Threshold of the ``*_within`` fractions, degrees.
+    keep_pixels : bool, optional
+        Keep the per-pixel errors in each row's ``FieldErrors`` (needed by the
+        ``"pooled"`` protocol; 16 bytes per pixel).
+    executor : concurrent.futures.Executor, optional
+        Where the pairs are evaluated (its workers must reach the same paths); default
+        ``workers`` local processes.
+    workers : int, optional
+        Without ``executor``: local processes (``0``: one per core; ``1``: this process);
+        started only for at least
+        [`MIN_PAIRS_PER_PROCESS`][pfields.evaluation.MIN_PAIRS_PER_PROCESS] pairs each.
+    progress : bool, optional
+        Draw a progress bar (pairs, rate, ETA) on ``stream`` (default ``sys.stderr``).
+
+    Raises
+    ------
+    InvalidInputError
+        When PRED and GT are not two folders or two files.
+    KeyboardInterrupt, pfields.batch.Terminated
+        On Ctrl-C or ``SIGTERM`` (local workers are ended at once).
+    """
+    t = float(threshold_deg)
+    pairs, failures = _pairs(Path(pred), Path(gt))
+    missing = dict(failures)
+    masks = None if mask_dir is None else Path(mask_dir)
+    bar = Progress(len(pairs), stream or sys.stderr, progress, unit="pairs")
+    with (
+        stopping(),
+        executor_for(
+            executor,
+            workers,
+            len(pairs),
+            min_items_per_process=MIN_PAIRS_PER_PROCESS,
+            preload=(__name__,),
+        ) as pool,
+    ):
+        tasks = (
+            (pairs[i : i + PAIRS_PER_TASK], masks, t, keep_pixels)
+            for i in range(0, len(pairs), PAIRS_PER_TASK)
+        )
+        names = sorted(missing)
+        for rows in imap(pool, _evaluate_task, tasks, window=2 * pool_size(pool) + 2):
+            for row in rows:
+                while names and names[0] < row.name:  # unmatched names, in their place
+                    name = names.pop(0)
+                    yield Row(name, failure=missing[name])
+                bar.advance(1)
+                yield row
+        bar.close()
+        for name in names:
+            yield Row(name, failure=missing[name])
+
+
 def evaluate_paths(
     pred: Path,
     gt: Path,
@@ -123,6 +266,10 @@ def evaluate_paths(
     mask_dir: Path | None = None,
     threshold_deg: float = 5.0,
     protocol: str = "paper",
+    executor: concurrent.futures.Executor | None = None,
+    workers: int = 1,
+    progress: bool = False,
+    on_row: Callable[[Row], None] | None = None,
 ) -> Evaluation:
     """Evaluate field files; the engine of ``pfields evaluate`` (no printing).
 
@@ -136,30 +283,69 @@ def evaluate_paths(
         Threshold of the ``*_within`` fractions, degrees.
     protocol : {"paper", "pooled", "evaluator"}, optional
         Passed to [`pfields.aggregate`][pfields.aggregate].
+    executor, workers, progress
+        As in [`iter_rows`][pfields.evaluation.iter_rows].
+    on_row : callable, optional
+        Called with every [`Row`][pfields.evaluation.Row] as it comes (e.g. to write it).
 
     Returns
     -------
     Evaluation
-        ``errors`` and ``failures`` keyed by file name, and the aggregate.
+        ``errors`` and ``failures`` keyed by file name, and the aggregate. The
+        ``FieldErrors`` keep their per-pixel arrays only for ``protocol="pooled"``.
 
     Raises
     ------
     InvalidInputError
-        When PRED and GT are not two folders or two files.
+        When PRED and GT are not two folders or two files, or for an unknown protocol.
     """
-    pairs, failures = _pairs(Path(pred), Path(gt))
+    if protocol not in ("paper", "pooled", "evaluator"):
+        raise InvalidInputError(
+            f'protocol must be one of ("paper", "pooled", "evaluator"); got {protocol!r}'
+        )
     errors: dict[str, FieldErrors] = {}
-    for name, p, g in pairs:
-        try:
-            mask = None if mask_dir is None else _load_mask(Path(mask_dir), name)
-            errors[name] = field_errors(
-                load_field(p), load_field(g), mask=mask, threshold_deg=threshold_deg
-            )
-        except (PFieldsError, ValueError, TypeError, OSError) as error:
-            failures[name] = str(error)
+    failures: dict[str, str] = {}
+    rows = iter_rows(
+        pred,
+        gt,
+        mask_dir=mask_dir,
+        threshold_deg=threshold_deg,
+        keep_pixels=protocol == "pooled",
+        executor=executor,
+        workers=workers,
+        progress=progress,
+    )
+    for row in rows:
+        if row.errors is not None:
+            errors[row.name] = row.errors
+        else:
+            failures[row.name] = str(row.failure)
+        if on_row is not None:
+            on_row(row)
     chosen = cast(Protocol, protocol)
     summary = aggregate(list(errors.values()), chosen) if errors else None
     return Evaluation(errors, dict(sorted(failures.items())), summary)
+
+
+def csv_header() -> str:
+    """The CSV header line (no newline)."""
+    return ",".join(("name", *COLUMNS))
+
+
+def csv_row(name: str, values: FieldErrors | ErrorSummary) -> str:
+    """One CSV line (no newline): the name, then [`COLUMNS`][pfields.evaluation.COLUMNS]."""
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="").writerow(
+        (name, *(repr(getattr(values, c)) for c in COLUMNS))
+    )
+    return buffer.getvalue()
+
+
+def json_row(row: Row) -> str:
+    """One JSON line (no newline): the name and the errors, or the name and ``"failed"``."""
+    if row.errors is not None:
+        return json.dumps({"name": row.name, **row.errors.as_dict()}, allow_nan=False)
+    return json.dumps({"name": row.name, "failed": row.failure})
 
 
 def _table(result: Evaluation, threshold_deg: float) -> str:
@@ -188,12 +374,8 @@ def _json(result: Evaluation, threshold_deg: float, protocol: str) -> str:
 
 
 def _csv(result: Evaluation) -> str:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(("name", *COLUMNS))
-    for name, e in result.errors.items():
-        writer.writerow((name, *(repr(getattr(e, c)) for c in COLUMNS)))
+    lines = [csv_header()]
+    lines += [csv_row(name, e) for name, e in result.errors.items()]
     if result.summary is not None:
-        s = result.summary
-        writer.writerow((f"<{s.protocol}>", *(repr(getattr(s, c)) for c in COLUMNS)))
-    return buffer.getvalue().rstrip("\n")
+        lines.append(csv_row(f"<{result.summary.protocol}>", result.summary))
+    return "\n".join(lines)

@@ -29,7 +29,9 @@ from typing import Any, TypeVar
 
 __all__ = [
     "PARENT_POLL",
+    "PoolExecutor",
     "Terminated",
+    "executor_for",
     "exit_status",
     "imap",
     "pool_size",
@@ -247,3 +249,53 @@ class PoolExecutor(concurrent.futures.Executor):
 
         self.pool.apply_async(fn, args, kwargs, callback=future.set_result, error_callback=failed)
         return future
+
+
+@contextlib.contextmanager
+def executor_for(
+    executor: concurrent.futures.Executor | None,
+    workers: int,
+    items: int,
+    *,
+    min_items_per_process: int,
+    preload: tuple[str, ...] = (),
+) -> Iterator[concurrent.futures.Executor | None]:
+    """The executor a job runs on: the caller's, a local pool of its own, or none.
+
+    Parameters
+    ----------
+    executor : Executor or None
+        The caller's (used as is, never shut down here).
+    workers : int
+        Without ``executor``: local processes wanted (``0``: one per core, ``1``: none).
+    items : int
+        The work to do, in items.
+    min_items_per_process : int
+        Start a process only for at least this many items (starting one costs time).
+    preload : tuple of str
+        The task modules (see [`process_pool`][pfields.batch.workers.process_pool]).
+
+    Notes
+    -----
+    Yields ``None`` (work in this process) when one process is enough. An own pool is
+    shut down at the end; when the block raises (Ctrl-C,
+    [`Terminated`][pfields.batch.workers.Terminated], an error) its processes are ended at
+    once and its queued tasks cancelled.
+    """
+    if executor is not None:
+        yield executor
+        return
+    count = workers if workers > 0 else (os.cpu_count() or 1)
+    count = min(count, -(-items // max(1, min_items_per_process)))
+    if count <= 1:
+        yield None
+        return
+    before = set(multiprocessing.active_children())
+    pool = process_pool(count, preload=preload)
+    try:
+        yield pool
+    except BaseException:
+        stop_pool(pool, set(multiprocessing.active_children()) - before)
+        raise
+    finally:
+        pool.shutdown(wait=True)

@@ -1,19 +1,21 @@
 """``pfields evaluate PRED GT``: the paper's error table (the engine is ``pfields.evaluation``).
 
-Exit status 0, 1 when some files failed (each reported by name on stderr), 2 for bad
-arguments.
+Exit status 0, 1 when some files failed (each reported by name on stderr, the others
+evaluated), 2 for bad arguments, 3 when a folder cannot be read or memory runs out,
+130/143 when interrupted (Ctrl-C / SIGTERM).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
 from typing import Any
 
-from ..errors import PFieldsError
-from ..evaluation import evaluate_paths
+from ..evaluation import Row, csv_header, csv_row, evaluate_paths, json_row
+from ._jobs import USAGE, add_executor_arguments, executor_from, run_job
 
 __all__ = ["register", "run"]
 
@@ -28,7 +30,8 @@ def register(subparsers: Any) -> None:
             "paper's table: Up and Latitude mean, median and percentage of pixels below "
             "--threshold-deg. PRED and GT are two folders of .npz field files (matched by "
             "name) or two files. Bad or unmatched files are reported by name and skipped; "
-            "the exit status is then 1."
+            "the exit status is then 1. --csv and --jsonl write each row as soon as its "
+            "pair is done."
         ),
     )
     parser.add_argument("pred", type=Path, help="folder of predicted .npz fields, or one file")
@@ -55,6 +58,17 @@ def register(subparsers: Any) -> None:
     out = parser.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print JSON instead of the table")
     out.add_argument("--csv", action="store_true", help="print CSV (one row per image + total)")
+    out.add_argument(
+        "--jsonl",
+        action="store_true",
+        help="print JSON lines: one object per image (or failure), then {'summary': ...}",
+    )
+    add_executor_arguments(parser)
+    shown = parser.add_mutually_exclusive_group()
+    shown.add_argument(
+        "--progress", action="store_true", help="progress bar on stderr (default: on a terminal)"
+    )
+    shown.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
 
@@ -67,25 +81,46 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    try:
-        result = evaluate_paths(
-            args.pred,
-            args.gt,
-            mask_dir=args.mask_dir,
-            threshold_deg=threshold,
-            protocol=args.protocol,
-        )
-    except PFieldsError as error:
-        print(f"pfields evaluate: {error}", file=sys.stderr)
-        return 2
-    for name, message in result.failures.items():
-        print(f"pfields evaluate: {name}: {message}", file=sys.stderr)
-    if args.json:
-        print(result.to_json(threshold, args.protocol))
-    elif args.csv:
-        print(result.to_csv())
-    elif result.summary is not None:
-        print(result.table(threshold))
-    else:
-        print("pfields evaluate: no image could be evaluated", file=sys.stderr)
-    return 1 if result.failures or result.summary is None else 0
+    if args.workers < 0:
+        print(f"pfields evaluate: --workers must be ≥ 0; got {args.workers}", file=sys.stderr)
+        return USAGE
+    progress = args.progress or (not args.quiet and sys.stderr.isatty())
+
+    def on_row(row: Row) -> None:
+        if row.failure is not None:
+            print(f"pfields evaluate: {row.name}: {row.failure}", file=sys.stderr)
+        if args.jsonl:
+            print(json_row(row), flush=True)
+        elif args.csv and row.errors is not None:
+            print(csv_row(row.name, row.errors), flush=True)
+
+    def job() -> int:
+        if args.csv:
+            print(csv_header(), flush=True)
+        with executor_from(args) as executor:
+            result = evaluate_paths(
+                args.pred,
+                args.gt,
+                mask_dir=args.mask_dir,
+                threshold_deg=threshold,
+                protocol=args.protocol,
+                executor=executor,
+                workers=args.workers,
+                progress=progress,
+                on_row=on_row,
+            )
+        s = result.summary
+        if args.json:
+            print(result.to_json(threshold, args.protocol))
+        elif args.jsonl:
+            print(json.dumps({"summary": None if s is None else s.as_dict()}))
+        elif args.csv:
+            if s is not None:
+                print(csv_row(f"<{s.protocol}>", s))
+        elif s is not None:
+            print(result.table(threshold))
+        if s is None:
+            print("pfields evaluate: no image could be evaluated", file=sys.stderr)
+        return 1 if result.failures or s is None else 0
+
+    return run_job("evaluate", job)

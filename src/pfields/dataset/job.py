@@ -6,8 +6,6 @@ import concurrent.futures
 import contextlib
 import dataclasses
 import json
-import math
-import multiprocessing
 import os
 import sys
 import time
@@ -17,12 +15,11 @@ from typing import Any, TextIO
 from ..batch import (
     Progress,
     Store,
+    executor_for,
     imap,
     open_store,
     pool_size,
-    process_pool,
     read_local,
-    stop_pool,
     stopping,
 )
 from ..errors import PFieldsError
@@ -375,19 +372,20 @@ def generate(
         todo = len(active) * views - finished
         summary.skipped = finished
 
-        pool: concurrent.futures.Executor | None = executor
-        own_pool = False
-        before = set(multiprocessing.active_children())
-        if executor is None and workers != 1:
-            count = workers if workers > 0 else (os.cpu_count() or 1)
-            count = min(count, math.ceil(todo / MIN_VIEWS_PER_PROCESS))
-            if count > 1:
-                pool, own_pool = process_pool(count, preload=(__name__,)), True
-        summary.workers = pool_size(pool)
-        window = 2 * summary.workers + 2
         bar = Progress(todo, report, progress, unit="views")
         try:
-            with stopping():
+            with (
+                stopping(),
+                executor_for(
+                    executor,
+                    workers,
+                    todo,
+                    min_items_per_process=MIN_VIEWS_PER_PROCESS,
+                    preload=(__name__,),
+                ) as pool,
+            ):
+                summary.workers = pool_size(pool)
+                window = 2 * summary.workers + 2
                 tasks = _tasks(active, done, config, store.location, failed)
                 for name, count_done, error in imap(pool, _render, tasks, window=window):
                     summary.written += count_done
@@ -398,17 +396,13 @@ def generate(
                 kept = [p for p in active if p.file not in failed]
                 _write_manifest(store, config, kept, pool, window)
                 _write_failed(store, {k: v for k, v in failed.items() if k not in duplicates})
-        except BaseException:  # Ctrl-C, SIGTERM, a failed write: stop everything now
-            if own_pool and pool is not None:
-                stop_pool(pool, set(multiprocessing.active_children()) - before)
+        except BaseException:  # Ctrl-C, SIGTERM, a failed write: the pool is ended by now
             bar.close()
             with contextlib.suppress(OSError):
                 store.remove_stale()  # this run's temporaries
             raise
         finally:
             _forget_panorama()
-            if own_pool and pool is not None:
-                pool.shutdown(wait=True)
     summary.failed = dict(sorted(failed.items()))
     summary.seconds = time.perf_counter() - start
     return summary
