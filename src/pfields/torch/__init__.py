@@ -26,7 +26,7 @@ from .bins import (
     encode_latitude_bins,
     encode_up_bins,
 )
-from .data import PanoramaViews
+from .data import DatasetViews, PanoramaViews
 from .fields import (
     camera_from_params,
     params_from_camera,
@@ -51,6 +51,7 @@ __all__ = [
     "UP_BINS",
     "UP_INVALID",
     "VERSIONS",
+    "DatasetViews",
     "PanoramaViews",
     "ParamNet",
     "PerspectiveNet",

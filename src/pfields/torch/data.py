@@ -1,5 +1,11 @@
 """Training data: random views of panoramas with their exact Perspective Fields.
 
+[`DatasetViews`][pfields.torch.data.DatasetViews] serves a dataset written by
+``pfields dataset`` (read with ``pfields.dataset.open``)::
+
+    views = pfields.dataset.open("out")
+    loader = DataLoader(pfields.torch.DatasetViews(views), batch_size=16, shuffle=True)
+
 [`PanoramaViews`][pfields.torch.data.PanoramaViews] is a map-style ``torch.utils.data.Dataset``:
 item ``i`` draws a camera
 from the paper's training distribution ([`pfields.sample_cameras`][pfields.sample_cameras]), a yaw,
@@ -16,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,10 +38,115 @@ from ..panorama import render, sample_cameras
 from ..transforms import Transform
 from .losses import param_targets
 
-__all__ = ["Augment", "PanoramaViews"]
+__all__ = ["Augment", "DatasetViews", "PanoramaViews", "ViewSource"]
 
 #: ``augment(rng, width, height) -> Transform`` bound to the view size, or None (no change).
 Augment = Callable[[np.random.Generator, int, int], Transform | None]
+
+
+class ViewSource(Protocol):
+    """What [`DatasetViews`][pfields.torch.data.DatasetViews] reads: one view of a dataset.
+
+    ``pfields.dataset.ViewRecord`` is one (``pfields.dataset.open(out)[i]``).
+    """
+
+    @property
+    def image(self) -> NDArray[Any]:
+        """The view, ``(H, W, 3)`` RGB (uint8, uint16 or float)."""
+
+    @property
+    def field(self) -> PerspectiveField:
+        """The view's exact field, ``(H, W)``."""
+
+    @property
+    def camera(self) -> Camera:
+        """The view's camera."""
+
+
+def _item(
+    image: NDArray[Any], field: PerspectiveField, camera: Camera, index: int, color: str
+) -> dict[str, Tensor]:
+    """A training item: BGR float image (C, H, W), up, latitude, ParamNet targets, index."""
+    arr = np.asarray(image, dtype=np.float32)
+    if arr.ndim != 3 or arr.shape[-1] != 3:
+        raise InvalidInputError(f"a view must have shape (H, W, 3); got {arr.shape}")
+    if color == "rgb":
+        arr = arr[..., ::-1]
+    return {
+        "image": torch.from_numpy(np.ascontiguousarray(arr.transpose(2, 0, 1))),
+        "up": torch.from_numpy(np.array(field.up, dtype=np.float32)),
+        "latitude": torch.from_numpy(np.array(field.latitude, dtype=np.float32)),
+        "params": param_targets(camera)[0],
+        "index": torch.tensor(index),
+    }
+
+
+_SCALES = {np.dtype(np.uint8): 1.0, np.dtype(np.uint16): 255.0 / 65535.0}
+
+
+class DatasetViews(Dataset[dict[str, Tensor]]):
+    """The views of a dataset on disk, with their fields and camera targets.
+
+    Parameters
+    ----------
+    views : sequence of ViewSource
+        Usually ``pfields.dataset.open(out)``: each element has ``image``, ``field``
+        (loaded, decoded or recomputed from the camera) and ``camera``.
+    augment : callable, optional
+        ``augment(rng, width, height)`` returns a transform (e.g.
+        ``pfields.transforms.random_crop``) or None; applied to the image, the field and
+        the camera together. Its output size must be the same for every item (to stack).
+    color : {"rgb", "bgr"}, optional
+        Channel order of the stored views (``pfields dataset`` writes RGB).
+    seed : int, optional
+        Item ``i`` augments with ``numpy.random.default_rng([seed, i])``: the same data
+        with or without DataLoader workers.
+
+    Notes
+    -----
+    Items are dicts as in [`PanoramaViews`][pfields.torch.data.PanoramaViews]; the image is
+    on 0–255 whatever the stored bit depth (16-bit views are scaled by 255/65535, float
+    views by 255).
+    """
+
+    def __init__(
+        self,
+        views: Sequence[ViewSource],
+        *,
+        augment: Augment | None = None,
+        color: str = "rgb",
+        seed: int = 0,
+    ) -> None:
+        if color not in ("rgb", "bgr"):
+            raise InvalidInputError(f'color must be "rgb" or "bgr"; got {color!r}')
+        self.views = views
+        self.augment = augment
+        self.color = color
+        self.seed = int(seed)
+
+    def __len__(self) -> int:
+        return len(self.views)
+
+    def sample(self, index: int) -> tuple[NDArray[Any], PerspectiveField, Camera]:
+        """Item ``index`` as NumPy / pfields objects (after the augmentation)."""
+        if not 0 <= index < len(self.views):
+            raise IndexError(f"index {index} out of range for {len(self.views)} items")
+        view = self.views[index]
+        image, field, camera = view.image, view.field, view.camera
+        if self.augment is not None:
+            rng = np.random.default_rng([self.seed, index])
+            t = self.augment(rng, camera.width, camera.height)
+            if t is not None:
+                image, field, camera = t.image(image), t.field(field), t.camera(camera)
+        return image, field, camera
+
+    def __getitem__(self, index: int) -> dict[str, Tensor]:
+        image, field, camera = self.sample(index)
+        scale = _SCALES.get(image.dtype, 255.0)
+        arr = np.asarray(image, dtype=np.float32)
+        if scale != 1.0:
+            arr = np.nan_to_num(arr * np.float32(scale), nan=0.0)
+        return _item(arr, field, camera, index, self.color)
 
 
 class PanoramaViews(Dataset[dict[str, Tensor]]):
@@ -134,16 +245,7 @@ class PanoramaViews(Dataset[dict[str, Tensor]]):
             raise InvalidInputError(
                 f"augment must keep the size {(self.height, self.width)}; got {field.shape}"
             )
-        arr = np.asarray(image, dtype=np.float32)
-        if self.color == "rgb":
-            arr = arr[..., ::-1]
-        return {
-            "image": torch.from_numpy(np.ascontiguousarray(arr.transpose(2, 0, 1))),
-            "up": torch.from_numpy(np.array(field.up, dtype=np.float32)),
-            "latitude": torch.from_numpy(np.array(field.latitude, dtype=np.float32)),
-            "params": param_targets(camera)[0],
-            "index": torch.tensor(index),
-        }
+        return _item(image, field, camera, index, self.color)
 
 
 def _mask(field: PerspectiveField, seen: NDArray[np.bool_]) -> PerspectiveField:
