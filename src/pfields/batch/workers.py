@@ -66,13 +66,16 @@ def exit_status(interruption: BaseException) -> int:
 
 
 def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie — dead, not yet reaped — does not)."""
     try:
         os.kill(pid, 0)
-    except ProcessLookupError:
+    except (ProcessLookupError, PermissionError):  # gone, or the pid reused by another user
         return False
-    except PermissionError:  # pragma: no cover - a pid reused by another user
-        return False
-    return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as stat:
+            return stat.read().rpartition(b")")[2].split()[0] != b"Z"
+    except (OSError, IndexError):  # no /proc: trust kill()
+        return True
 
 
 def _watch_parent(owner: int) -> None:
@@ -80,6 +83,45 @@ def _watch_parent(owner: int) -> None:
     while os.getppid() == parent and _alive(owner):
         time.sleep(PARENT_POLL)
     os._exit(128 + int(signal.SIGHUP))  # the owner is gone: stop now, write nothing more
+
+
+_deferring = False
+_pending: list[int] = []
+
+
+def _raise_for(signum: int) -> None:
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
+    raise Terminated(signum)
+
+
+def _on_stop(signum: int, frame: FrameType | None) -> None:
+    if _deferring:
+        _pending.append(signum)
+        return
+    _raise_for(signum)
+
+
+@contextlib.contextmanager
+def _stops_deferred() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM until the block is done, then raise the first that came.
+
+    Only under [`stopping`][pfields.batch.workers.stopping], whose handlers do the holding.
+    """
+    global _deferring
+    _deferring = True
+    try:
+        yield
+    finally:
+        _deferring = False
+    if _pending:
+        signum = _pending[0]
+        _pending.clear()
+        _raise_for(signum)
+
+
+def _ready() -> int:
+    return os.getpid()
 
 
 def _start_worker(owner: int, threads: int) -> None:
@@ -165,25 +207,24 @@ def stop_pool(executor: concurrent.futures.Executor, children: Iterable[Any] = (
             proc.join(1.0)
 
 
-def _raise_terminated(signum: int, frame: FrameType | None) -> None:
-    raise Terminated(signum)
-
-
 @contextlib.contextmanager
 def stopping() -> Iterator[None]:
     """While the block runs, ``SIGTERM`` raises [`Terminated`][pfields.batch.workers.Terminated].
 
-    Only in the main thread (elsewhere signals cannot be handled and nothing changes); the
-    previous handler is restored afterwards.
+    Ctrl-C raises ``KeyboardInterrupt`` as usual. Both are held while a local pool starts
+    its processes (so that none is left half-started) and raised right after. Only in the
+    main thread (elsewhere signals cannot be handled and nothing changes); the previous
+    handlers are restored afterwards.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    previous = {s: signal.signal(s, _on_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def imap(
@@ -293,6 +334,12 @@ def executor_for(
     before = set(multiprocessing.active_children())
     pool = process_pool(count, preload=preload)
     try:
+        # Start every process now (each submit to a pool without an idle process starts
+        # one), with Ctrl-C and SIGTERM held so that none is left half-started; then wait.
+        with _stops_deferred():
+            ready = [pool.submit(_ready) for _ in range(count)]
+        for future in ready:
+            future.result()
         yield pool
     except BaseException:
         stop_pool(pool, set(multiprocessing.active_children()) - before)
