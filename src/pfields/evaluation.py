@@ -27,6 +27,7 @@ import csv
 import dataclasses
 import io
 import json
+import secrets
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -179,9 +180,9 @@ def _evaluate_one(
 
 
 def _evaluate_task(
-    task: tuple[list[tuple[str, Path, Path]], Path | None, float, bool],
+    task: tuple[list[tuple[str, Path, Path]], Path | None, float, bool, str],
 ) -> list[Row]:
-    pairs, mask_dir, threshold_deg, pixels = task
+    pairs, mask_dir, threshold_deg, pixels, _ = task  # the last: unique per run (Dask keys)
     return [_evaluate_one(n, p, g, mask_dir, threshold_deg, pixels) for n, p, g in pairs]
 
 
@@ -242,8 +243,9 @@ def iter_rows(
             preload=(__name__,),
         ) as pool,
     ):
+        run = secrets.token_hex(8)
         tasks = (
-            (pairs[i : i + PAIRS_PER_TASK], masks, t, keep_pixels)
+            (pairs[i : i + PAIRS_PER_TASK], masks, t, keep_pixels, run)
             for i in range(0, len(pairs), PAIRS_PER_TASK)
         )
         names = sorted(missing)

@@ -7,6 +7,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import secrets
 import sys
 import time
 from collections.abc import Iterator
@@ -60,6 +61,7 @@ class _Task:
     indices: tuple[int, ...]
     config: DatasetConfig
     out: str
+    run: str  # unique per run: executors that cache by arguments (Dask) never reuse a task
 
 
 _LAST: tuple[str, Any] | None = None  # the panorama a worker read last: (url, pixels)
@@ -126,9 +128,9 @@ def _render(task: _Task) -> tuple[str, int, str | None]:
     return pano.file, done, None
 
 
-def _records(chunk: tuple[DatasetConfig, Panorama, int, int]) -> str:
+def _records(chunk: tuple[DatasetConfig, Panorama, int, int, str]) -> str:
     """The manifest lines of views ``start … stop − 1`` of one panorama."""
-    config, pano, start, stop = chunk
+    config, pano, start, stop, _ = chunk
     lines = []
     for index in range(start, stop):
         camera, yaw = view_camera(config, pano.name, index)
@@ -245,6 +247,7 @@ def _tasks(
     failed: dict[str, str],
 ) -> Iterator[_Task]:
     """The tasks of the unfinished views, drawn lazily (none for a panorama that failed)."""
+    run = secrets.token_hex(8)
     for pano in panoramas:
         finished = done.get(pano.name, set())
         chunk: list[int] = []
@@ -255,10 +258,10 @@ def _tasks(
                 continue
             chunk.append(index)
             if len(chunk) == VIEWS_PER_TASK:
-                yield _Task(pano, tuple(chunk), config, out)
+                yield _Task(pano, tuple(chunk), config, out, run)
                 chunk = []
         if chunk and pano.file not in failed:
-            yield _Task(pano, tuple(chunk), config, out)
+            yield _Task(pano, tuple(chunk), config, out, run)
 
 
 def _write_manifest(
@@ -268,8 +271,9 @@ def _write_manifest(
     executor: concurrent.futures.Executor | None,
     window: int,
 ) -> None:
+    run = secrets.token_hex(8)
     chunks = (
-        (config, pano, start, min(start + _RECORDS_PER_TASK, config.views_per_panorama))
+        (config, pano, start, min(start + _RECORDS_PER_TASK, config.views_per_panorama), run)
         for pano in panoramas
         for start in range(0, config.views_per_panorama, _RECORDS_PER_TASK)
     )

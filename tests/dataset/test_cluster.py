@@ -1,0 +1,84 @@
+"""The dataset job on a Dask ``LocalCluster`` of two worker processes (the ``cluster`` extra).
+
+The same files byte for byte as in this process and on two local processes, and the same
+after being stopped at random points and resumed.
+"""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import pytest
+
+import pfields as pf
+from pfields import dataset as ds
+from pfields.batch import TMP_PREFIX, process_pool
+
+distributed = pytest.importorskip("distributed")
+
+CONFIG = ds.DatasetConfig(views_per_panorama=6, width=48, height=40)
+
+
+def files_of(folder: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in folder.rglob("*")
+        if p.is_file() and p.name != ".pfields.lock"
+    }
+
+
+@pytest.fixture(scope="module")
+def source(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("panoramas")
+    for seed in range(4):
+        pf.write_image(folder / f"p{seed}.png", pf.synthetic_panorama(256, 128, seed=seed))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    with distributed.Client(cluster) as c:
+        yield c
+    cluster.close()
+
+
+class StopAfter:
+    """An executor that raises KeyboardInterrupt at its n-th submit (a Ctrl-C mid-run)."""
+
+    def __init__(self, executor, n):
+        self.executor, self.n = executor, n
+
+    def submit(self, fn, *args):
+        self.n -= 1
+        if self.n < 0:
+            raise KeyboardInterrupt
+        return self.executor.submit(fn, *args)
+
+
+@pytest.mark.slow
+def test_local_cluster_writes_the_same_files(tmp_path, source, client):
+    here, local, dask = tmp_path / "here", tmp_path / "local", tmp_path / "dask"
+    ds.generate(CONFIG, source, here, progress=False)
+    with process_pool(2, preload=("pfields.dataset.job",)) as pool:
+        ds.generate(CONFIG, source, local, executor=pool, progress=False)
+    summary = ds.generate(CONFIG, source, dask, executor=client.get_executor(), progress=False)
+    assert summary.workers == 2
+    assert summary.written == 24
+    assert files_of(here) == files_of(local) == files_of(dask)
+
+    # stopped at random points (queued tasks cancelled), then resumed: the same files
+    resumed = tmp_path / "resumed"
+    rng = random.Random(3)
+    for _ in range(3):
+        stopper = StopAfter(client.get_executor(), rng.randrange(1, 6))
+        with pytest.raises(KeyboardInterrupt):
+            ds.generate(CONFIG, source, resumed, executor=stopper, progress=False)
+    client.run(lambda: None)  # the cluster is still usable
+    final = ds.generate(CONFIG, source, resumed, executor=client.get_executor(), progress=False)
+    assert final.skipped > 0
+    assert not list(resumed.rglob(f"{TMP_PREFIX}*"))
+    assert files_of(resumed) == files_of(here)
