@@ -193,3 +193,97 @@ def test_wrong_mask_is_reported(folders, capsys, tmp_path):
     assert "a.npz: mask must have shape (16, 24); got (3, 3)" in err
     assert "b.npz: no pixel is valid in both fields and inside mask" in err
     assert list(json.loads(out)["images"]) == ["c.npz"]
+
+
+# -- at scale: workers, streamed rows, malformed files -------------------------------------
+
+
+@pytest.fixture
+def many(tmp_path):
+    """24 pairs (enough for two processes) and one malformed prediction."""
+    gt, pred = tmp_path / "gt", tmp_path / "pred"
+    gt.mkdir()
+    pred.mkdir()
+    rng = np.random.default_rng(0)
+    for k in range(24):
+        g = pf.Pinhole.from_degrees(20, 16, vfov_deg=60, roll_deg=rng.uniform(-9, 9))
+        p = pf.Pinhole.from_degrees(20, 16, vfov_deg=62, pitch_deg=rng.uniform(-9, 9))
+        pf.save_field(gt / f"v{k:02d}.npz", pf.perspective_field(g, dtype=np.float32))
+        pf.save_field(pred / f"v{k:02d}.npz", pf.perspective_field(p, dtype=np.float32))
+    (pred / "v05.npz").write_bytes(b"PK\x03\x04 truncated zip")
+    return pred, gt
+
+
+def test_workers_give_the_same_result(many):
+    from pfields.batch import process_pool
+    from pfields.evaluation import evaluate_paths
+
+    pred, gt = many
+    one = evaluate_paths(pred, gt, protocol="pooled")
+    with process_pool(2, preload=("pfields.evaluation",)) as pool:
+        two = evaluate_paths(pred, gt, protocol="pooled", executor=pool)
+    assert one.as_dict() == two.as_dict()
+    assert list(two.errors) == sorted(two.errors)
+    assert "v05.npz" in two.failures
+    assert len(two.errors) == 23
+    # the per-pixel arrays are kept for the pooled protocol only
+    assert two.errors["v00.npz"].up_errors.size == 320
+    paper = evaluate_paths(pred, gt, workers=2)
+    assert paper.errors["v00.npz"].up_errors.size == 0
+    assert paper.summary == pf.aggregate(list(one.errors.values()))
+
+
+def test_rows_stream_as_jsonl_and_csv(many, capsys):
+    pred, gt = many
+    status, out, err = run(capsys, pred, gt, "--jsonl", "--workers", "2")
+    assert status == 1
+    lines = [json.loads(line) for line in out.splitlines()]
+    assert [r["name"] for r in lines[:-1]] == [f"v{k:02d}.npz" for k in range(24)]
+    assert "failed" in lines[5]
+    assert "not a readable .npz" in lines[5]["failed"]
+    errors = api_errors(pred, gt, [f"v{k:02d}.npz" for k in range(24) if k != 5])
+    assert lines[0] == {"name": "v00.npz", **errors["v00.npz"].as_dict()}
+    assert lines[-1] == {"summary": pf.aggregate(list(errors.values())).as_dict()}
+    assert err.count("\n") == 1  # the failure, named
+    status, out, _ = run(capsys, pred, gt, "--csv")
+    rows = list(csv.DictReader(io.StringIO(out)))
+    assert [r["name"] for r in rows][-2:] == ["v23.npz", "<paper>"]
+    assert len(rows) == 24
+
+
+def test_progress_on_request(many, capsys):
+    pred, gt = many
+    status, _, err = run(capsys, pred, gt, "--progress", "--json")
+    assert status == 1
+    assert "24/24 pairs" in err
+
+
+@pytest.mark.parametrize("kind", ["empty", "folder", "pickle", "huge_shape", "bad_meta"])
+def test_any_malformed_file_is_skipped_by_name(folders, capsys, kind):
+    pred, gt = folders
+    target = pred / "m.npz"
+    pf.save_field(gt / "m.npz", pf.perspective_field(pf.Pinhole.from_degrees(8, 8, vfov_deg=60)))
+    if kind == "empty":
+        target.write_bytes(b"")
+    elif kind == "folder":
+        target.mkdir()
+    elif kind == "pickle":
+        np.savez(target, up=np.array([object()]), latitude=np.zeros(1), valid=np.ones(1, bool),
+                 metadata=np.array("{}"))  # fmt: skip
+    elif kind == "huge_shape":
+        meta = np.array(json.dumps({"conventions": pf.conventions.CONVENTIONS_ID}))
+        np.savez(target, up=np.zeros((8, 9, 2)), latitude=np.zeros((8, 9)),
+                 valid=np.ones((8, 9), bool), metadata=meta)  # fmt: skip
+    else:
+        np.savez(target, up=np.zeros((1, 2)), latitude=np.zeros(1), valid=np.ones(1, bool),
+                 metadata=np.array("[not json"))  # fmt: skip
+    status, out, err = run(capsys, pred, gt, "--json")
+    report = json.loads(out)
+    assert sorted(report["images"]) == sorted(CAMERAS)  # the others were evaluated
+    if kind == "folder":  # not a file: no prediction for the name
+        assert "m.npz" in report["failed"]
+    else:
+        assert status == 1
+        assert list(report["failed"]) == ["m.npz"]
+        assert "pfields evaluate: m.npz: " in err
+    assert "Traceback" not in err
