@@ -97,3 +97,76 @@ def test_train_tiny_example_smoke(monkeypatch: pytest.MonkeyPatch, capsys) -> No
     out = capsys.readouterr().out
     assert "step    3" in out
     assert "held-out APFD" in out
+
+
+@pytest.fixture(scope="module")
+def dataset_dir(tmp_path_factory, panorama: np.ndarray) -> Path:
+    from pfields import dataset as pds
+
+    src = tmp_path_factory.mktemp("src")
+    pf.write_image(src / "p.png", panorama)
+    out = tmp_path_factory.mktemp("out")
+    config = pds.DatasetConfig(views_per_panorama=4, width=32, height=24, fields="none")
+    pds.generate(config, src, out, progress=False)
+    return out
+
+
+def test_dataset_views_serve_a_generated_dataset(dataset_dir: Path) -> None:
+    from pfields import dataset as pds
+
+    views = pds.open(dataset_dir)
+    data = pft.DatasetViews(views)
+    assert len(data) == 4
+    item = data[1]
+    view = views[1]
+    np.testing.assert_array_equal(
+        item["image"].numpy(), view.image[..., ::-1].transpose(2, 0, 1).astype(np.float32)
+    )
+    exact = pf.perspective_field(view.camera, dtype=np.float32)  # recomputed: fields="none"
+    np.testing.assert_array_equal(item["up"].numpy(), exact.up)
+    np.testing.assert_array_equal(item["latitude"].numpy(), exact.latitude)
+    torch.testing.assert_close(item["params"], pft.param_targets(view.camera)[0])
+    # two lines from the folder to batches, with DataLoader workers giving the same data
+    loader = torch.utils.data.DataLoader(pft.DatasetViews(pds.open(dataset_dir)), batch_size=2)
+    batch = next(iter(loader))
+    assert batch["image"].shape == (2, 3, 24, 32)
+    parallel = torch.utils.data.DataLoader(data, batch_size=2, num_workers=2)
+    assert torch.equal(next(iter(parallel))["image"], batch["image"])
+
+
+def test_dataset_views_augment_image_field_and_camera(dataset_dir: Path) -> None:
+    from pfields import dataset as pds
+
+    def augment(rng: np.random.Generator, w: int, h: int) -> pf.transforms.Transform:
+        return pf.transforms.random_crop(rng, w, h)
+
+    views = pds.open(dataset_dir)
+    data = pft.DatasetViews(views, augment=augment, seed=4)
+    image, field, camera = data.sample(0)
+    crop = augment(np.random.default_rng([4, 0]), 32, 24)
+    np.testing.assert_array_equal(image, crop.image(views[0].image))
+    assert camera == crop.camera(views[0].camera)
+    assert field.shape == (24, 32)
+    item = data[0]
+    torch.testing.assert_close(item["params"], pft.param_targets(camera)[0])
+    with pytest.raises(IndexError):
+        data.sample(4)
+    with pytest.raises(pf.InvalidInputError, match="color must be"):
+        pft.DatasetViews(views, color="hsv")
+
+
+def test_dataset_views_put_16_bit_and_float_views_on_0_255() -> None:
+    camera = pf.Pinhole.from_degrees(8, 6, vfov_deg=60)
+    field = pf.perspective_field(camera, dtype=np.float32)
+
+    class View:
+        def __init__(self, image: np.ndarray) -> None:
+            self.image, self.field, self.camera = image, field, camera
+
+    base = np.random.default_rng(0).integers(0, 256, (6, 8, 3)).astype(np.uint8)
+    items = pft.DatasetViews(
+        [View(base), View(base.astype(np.uint16) * 257), View(base.astype(np.float32) / 255)]
+    )
+    expected = items[0]["image"]
+    torch.testing.assert_close(items[1]["image"], expected, rtol=0, atol=1e-4)
+    torch.testing.assert_close(items[2]["image"], expected, rtol=0, atol=1e-4)
