@@ -82,3 +82,37 @@ def test_local_cluster_writes_the_same_files(tmp_path, source, client):
     assert final.skipped > 0
     assert not list(resumed.rglob(f"{TMP_PREFIX}*"))
     assert files_of(resumed) == files_of(here)
+
+
+@pytest.mark.slow
+def test_the_commands_run_on_a_scheduler(tmp_path, source, client, capsys):
+    from pfields.cli import main
+
+    address = client.scheduler.address
+    out = tmp_path / "out"
+    args = ["dataset", str(source), str(out), "--size", "48x40", "--views-per-panorama", "6"]
+    assert main([*args, "--scheduler", address, "--quiet"]) == 0
+    assert "24 views written" in capsys.readouterr().err
+    here = tmp_path / "here"
+    ds.generate(CONFIG, source, here, progress=False)
+    assert files_of(out) == files_of(here)
+    # evaluate the dataset's fields against themselves on the cluster: all zero
+    fields = str(out / "fields")
+    assert main(["evaluate", fields, fields, "--scheduler", address, "--jsonl"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 25
+    assert '"up_mean_deg": 0.0' in lines[-1]
+
+
+def test_an_unreachable_scheduler_is_one_line(tmp_path, source, capsys, monkeypatch):
+    from pfields.cli import main
+
+    def refused(address, timeout):
+        raise OSError(f"Timed out trying to connect to {address} after {timeout} s")
+
+    monkeypatch.setattr(distributed, "Client", refused)
+    args = ["dataset", str(source), str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pfields dataset: cannot reach the Dask scheduler tcp://127.0.0.1:9")
+    assert err.count("\n") == 1

@@ -109,6 +109,7 @@ def test_field_storage_reads_back_as_the_exact_field(tmp_path, source, fields):
 
 
 def test_hdr_and_exr_panoramas_give_png_or_exr_views(tmp_path):
+    pytest.importorskip("OpenEXR")
     src = tmp_path / "src"
     src.mkdir()
     radiance = pf.synthetic_panorama(128, 64, seed=2).astype(np.float32) / 255 * 3  # > 1 too

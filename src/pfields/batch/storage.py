@@ -146,10 +146,10 @@ class Store:
                 for name in names:
                     yield name if rel == "." else f"{rel}/{name}"
             return
-        base = self._remote(prefix) if prefix else self._root
-        if not self._fs.isdir(base):
+        top = self._remote(prefix) if prefix else self._root
+        if not self._fs.isdir(top):
             return
-        for full in self._fs.find(base, withdirs=False, detail=False):
+        for full in self._fs.find(top, withdirs=False, detail=False):
             yield str(full)[len(self._root) + 1 :].lstrip("/")
 
     # -- reading --------------------------------------------------------------------------------
@@ -220,13 +220,13 @@ class Store:
             self._fs.pipe_file(final, data)
             return
         parent, _, name = final.rpartition("/")
-        tmp = f"{parent}/{TMP_PREFIX}{secrets.token_hex(8)}-{name}"
-        self._fs.pipe_file(tmp, data)
+        temp_key = f"{parent}/{TMP_PREFIX}{secrets.token_hex(8)}-{name}"
+        self._fs.pipe_file(temp_key, data)
         try:
-            self._fs.mv(tmp, final)
+            self._fs.mv(temp_key, final)
         finally:
-            if self._fs.exists(tmp):
-                self._fs.rm_file(tmp)
+            if self._fs.exists(temp_key):
+                self._fs.rm_file(temp_key)
 
     def write_text(self, key: str, text: str) -> None:
         """Write ``text`` (UTF-8) to ``key`` atomically."""

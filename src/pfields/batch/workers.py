@@ -180,7 +180,7 @@ def pool_size(executor: concurrent.futures.Executor | None) -> int:
     client = getattr(executor, "_client", None)  # a Dask client's executor
     if client is not None:
         with contextlib.suppress(Exception):
-            return max(1, sum(client.nthreads().values()))
+            return max(1, int(sum(client.nthreads().values())))
     return os.cpu_count() or 1
 
 
@@ -278,7 +278,7 @@ class PoolExecutor(concurrent.futures.Executor):
         size = getattr(pool, "_processes", None)
         self._max_workers = size if isinstance(size, int) and size > 0 else os.cpu_count() or 1
 
-    def submit(  # type: ignore[override]
+    def submit(
         self, fn: Callable[..., R], /, *args: Any, **kwargs: Any
     ) -> concurrent.futures.Future[R]:
         """Schedule ``fn(*args, **kwargs)`` on the pool."""

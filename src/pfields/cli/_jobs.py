@@ -58,13 +58,13 @@ def executor_from(args: argparse.Namespace) -> Iterator[concurrent.futures.Execu
             "--scheduler needs Dask's distributed package (pip install 'pfields[cluster]')"
         ) from error
     try:
-        client = Client(args.scheduler, timeout=10)
+        client = Client(args.scheduler, timeout=10)  # type: ignore[no-untyped-call]
     except (OSError, TimeoutError) as error:
         raise PFieldsError(f"cannot reach the Dask scheduler {args.scheduler} ({error})") from error
     try:
-        yield client.get_executor()
+        yield client.get_executor()  # type: ignore[no-untyped-call]
     finally:
-        client.close()
+        client.close()  # type: ignore[no-untyped-call]
 
 
 def run_job(command: str, job: Callable[[], int]) -> int:

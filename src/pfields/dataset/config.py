@@ -159,9 +159,10 @@ def check_settings(store: Store, config: DatasetConfig) -> int:
                 f"{store.location} holds a dataset made with other settings {changed} "
                 "(old, new); use another output folder or the same settings to resume"
             )
-        previous_views = previous.get(key)
-        if not isinstance(previous_views, int) or previous_views < 1:
+        stored = previous.get(key)
+        if not isinstance(stored, int) or stored < 1:
             raise PFieldsError(f"{store.url(SETTINGS)}: {key} must be a positive int")
+        previous_views = stored
         if config.views_per_panorama < previous_views:
             raise PFieldsError(
                 f"{store.location} holds {previous_views} views per panorama; ask for "

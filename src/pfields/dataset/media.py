@@ -129,14 +129,16 @@ def png_view(image: NDArray[Any]) -> NDArray[Any]:
         return image
     with np.errstate(invalid="ignore"):
         scaled = np.clip(np.nan_to_num(image, nan=0.0), 0.0, 1.0) * _FULL
-    return np.rint(scaled).astype(np.uint16)
+    out: NDArray[np.uint16] = np.rint(scaled).astype(np.uint16)
+    return out
 
 
 def exr_view(image: NDArray[Any]) -> NDArray[np.float32]:
     """The pixels an EXR view stores: floats as float32, integers scaled to [0, 1]."""
+    out: NDArray[np.float32] = image.astype(np.float32, copy=False)
     if image.dtype.kind in "ui":
-        return (image.astype(np.float32) / np.float32(np.iinfo(image.dtype).max)).astype(np.float32)
-    return image.astype(np.float32, copy=False)
+        out = out / np.float32(np.iinfo(image.dtype).max)
+    return out
 
 
 def write_view(path: Path, image: NDArray[Any], image_format: str) -> None:
