@@ -12,7 +12,7 @@ the failures and skipped.
 
 At scale: [`iter_rows`][pfields.evaluation.iter_rows] yields one row per pair in name
 order while at most a few tasks of
-[`PAIRS_PER_TASK`][pfields.evaluation.PAIRS_PER_TASK] pairs are in flight, on local
+``PAIRS_PER_TASK`` pairs are in flight, on local
 processes or any ``concurrent.futures.Executor`` (a Dask client's, a Ray pool), so rows
 can be written as they come (``pfields evaluate --csv`` / ``--jsonl``) and memory stays
 bounded: per image only the summary numbers are kept, and the per-pixel errors only for
@@ -217,7 +217,7 @@ def iter_rows(
     workers : int, optional
         Without ``executor``: local processes (``0``: one per core; ``1``: this process);
         started only for at least
-        [`MIN_PAIRS_PER_PROCESS`][pfields.evaluation.MIN_PAIRS_PER_PROCESS] pairs each.
+        ``MIN_PAIRS_PER_PROCESS`` pairs each.
     progress : bool, optional
         Draw a progress bar (pairs, rate, ETA) on ``stream`` (default ``sys.stderr``).
 
@@ -335,7 +335,7 @@ def csv_header() -> str:
 
 
 def csv_row(name: str, values: FieldErrors | ErrorSummary) -> str:
-    """One CSV line (no newline): the name, then [`COLUMNS`][pfields.evaluation.COLUMNS]."""
+    """One CSV line (no newline): the name, then ``COLUMNS``."""
     buffer = io.StringIO()
     csv.writer(buffer, lineterminator="").writerow(
         (name, *(repr(getattr(values, c)) for c in COLUMNS))

@@ -13,7 +13,7 @@ relative to its root, and writes every file atomically:
 
 URLs need the optional ``fsspec`` package (``pip install pfields[cluster]``) and, for a
 cloud store, its fsspec backend (``s3fs``, ``gcsfs``, ``adlfs``). Temporaries carry the
-prefix [`TMP_PREFIX`][pfields.batch.storage.TMP_PREFIX] and are never under a final name;
+prefix ``TMP_PREFIX`` and are never under a final name;
 [`Store.remove_stale`][pfields.batch.storage.Store.remove_stale] deletes those an
 interrupted run left.
 """

@@ -3,7 +3,7 @@
 - [`process_pool`][pfields.batch.workers.process_pool]: a ``ProcessPoolExecutor`` of
   spawned processes, each on one OpenCV thread, ignoring Ctrl-C (the parent handles it)
   and watching its parent: a worker whose parent is gone — killed with ``SIGKILL``
-  included — exits within [`PARENT_POLL`][pfields.batch.workers.PARENT_POLL] seconds.
+  included — exits within ``PARENT_POLL`` seconds.
 - [`imap`][pfields.batch.workers.imap]: results of ``fn(item)`` in the items' order, with
   at most ``window`` tasks submitted at a time (items are drawn lazily: memory stays
   bounded however many there are) on any ``concurrent.futures.Executor`` — a local pool,
@@ -157,7 +157,7 @@ def process_pool(
     they are spawned. They start when the first tasks are submitted, all at once, and
     live until [`stop_pool`][pfields.batch.workers.stop_pool] or ``shutdown``. A worker
     whose owner is gone (or whose fork server is) exits within
-    [`PARENT_POLL`][pfields.batch.workers.PARENT_POLL] s.
+    ``PARENT_POLL`` s.
     """
     if "forkserver" in multiprocessing.get_all_start_methods():
         context: Any = multiprocessing.get_context("forkserver")

@@ -15,7 +15,7 @@ camera. The output folder (local, or any fsspec URL) holds::
 
 [`generate`][pfields.dataset.generate] runs a job on any ``concurrent.futures.Executor``
 (local processes, a Dask client's executor, a Ray pool); ``pfields dataset`` is its
-command line. [`open`][pfields.dataset.open] reads a dataset back, lazily.
+command line. [`open`][pfields.dataset.open_dataset] reads a dataset back, lazily.
 
 - ``config``: [`DatasetConfig`][pfields.dataset.DatasetConfig];
 - ``views``: [`view_camera`][pfields.dataset.view_camera], [`make_view`][pfields.dataset.make_view],
@@ -23,8 +23,8 @@ command line. [`open`][pfields.dataset.open] reads a dataset back, lazily.
 - ``sources``: finding the panoramas (recursive, URLs);
 - ``media``: panoramas in (``.hdr``, ``.exr``), views and compact fields out;
 - ``job``: [`generate`][pfields.dataset.generate], [`Summary`][pfields.dataset.Summary];
-- ``reader``: [`open`][pfields.dataset.open], [`DatasetViews`][pfields.dataset.DatasetViews],
-  [`ViewRecord`][pfields.dataset.ViewRecord].
+- ``reader``: [`open`][pfields.dataset.open_dataset] (``open_dataset``),
+  [`DatasetViews`][pfields.dataset.DatasetViews], [`ViewRecord`][pfields.dataset.ViewRecord].
 """
 
 from __future__ import annotations

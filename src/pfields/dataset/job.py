@@ -315,7 +315,7 @@ def generate(
     workers : int, optional
         Without ``executor``: local processes (``0``: one per core; ``1``: this
         process). Processes are started only for at least
-        [`MIN_VIEWS_PER_PROCESS`][pfields.dataset.job.MIN_VIEWS_PER_PROCESS] views each.
+        ``MIN_VIEWS_PER_PROCESS`` views each.
     recursive : bool, optional
         Find panoramas in subfolders too (names keep the relative path).
     retry_failed : bool, optional
@@ -344,7 +344,7 @@ def generate(
     Notes
     -----
     The unit of work is one view, grouped in tasks of
-    [`VIEWS_PER_TASK`][pfields.dataset.job.VIEWS_PER_TASK] views of one panorama (read
+    ``VIEWS_PER_TASK`` views of one panorama (read
     once per task, and once per worker process for consecutive tasks). The output does
     not depend on the executor: each view's camera is a function of the seed, the
     panorama's name and the view's index. Tasks are drawn lazily, so memory stays bounded

@@ -175,9 +175,9 @@ def encode_compact(field: PerspectiveField) -> NDArray[np.uint16]:
     Notes
     -----
     Decoding ([`decode_compact`][pfields.dataset.media.decode_compact]) is off by at
-    most half a step: [`COMPACT_UP_ERROR_DEG`][pfields.dataset.media.COMPACT_UP_ERROR_DEG]
+    most half a step: ``COMPACT_UP_ERROR_DEG``
     = 0.00275° in the up direction and
-    [`COMPACT_LATITUDE_ERROR_DEG`][pfields.dataset.media.COMPACT_LATITUDE_ERROR_DEG] =
+    ``COMPACT_LATITUDE_ERROR_DEG`` =
     0.00137° in latitude (computed in float64; a float32 field adds its own rounding,
     ~1e-5°). A PNG reader in any tool gives the three numbers back.
     """

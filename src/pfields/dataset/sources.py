@@ -51,7 +51,7 @@ def discover(
     Parameters
     ----------
     panoramas : path, URL or iterable of them
-        A folder (its files with a suffix in [`SUFFIXES`][pfields.dataset.sources.SUFFIXES]),
+        A folder (its files with a suffix in ``SUFFIXES``),
         or the panorama files themselves.
     recursive : bool, optional
         Also look in subfolders (a folder only); names keep the relative path

@@ -1,0 +1,129 @@
+"""Dataset throughput: views/s with 1 and 2 local workers (and a Dask LocalCluster), and
+each field storage format with its size per view.
+
+    python benchmarks/dataset.py [--panoramas 16] [--views 4] [--repeat 3]
+
+Every run makes the whole dataset into a fresh folder with ``pfields.dataset.generate``:
+reading the PNG panoramas, rendering, the fields, every write and the manifest; the
+rows with workers include starting them (measured separately as well).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import statistics
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+from _common import machine, table
+
+import pfields as pf
+from pfields import dataset as ds
+from pfields.batch import executor_for
+
+
+def make_panoramas(folder: Path, count: int) -> None:
+    for seed in range(count):
+        pf.write_image(folder / f"pano{seed:03d}.png", pf.synthetic_panorama(2048, 1024, seed=seed))
+
+
+def run(config, source, out, repeat, **kwargs) -> tuple[float, ds.Summary]:
+    """Median seconds of ``repeat`` fresh runs."""
+    times, summary = [], None
+    for _ in range(repeat):
+        shutil.rmtree(out, ignore_errors=True)
+        start = time.perf_counter()
+        summary = ds.generate(config, source, out, progress=False, **kwargs)
+        times.append(time.perf_counter() - start)
+    assert summary is not None
+    return statistics.median(times), summary
+
+
+def startup(workers: int, repeat: int) -> float:
+    """Seconds from nothing to ``workers`` ready processes (fork server + imports)."""
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        with executor_for(
+            None, workers, 10**6, min_items_per_process=1, preload=("pfields.dataset.job",)
+        ):
+            times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def size_per_view(out: Path, sub: str, count: int) -> float:
+    files = list((out / sub).rglob("*.*")) if (out / sub).is_dir() else []
+    return sum(p.stat().st_size for p in files) / max(count, 1) / 1024
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--panoramas", type=int, default=16)
+    parser.add_argument("--views", type=int, default=4)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--no-dask", action="store_true")
+    args = parser.parse_args()
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    print(machine(), "|", load)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        source = root / "panoramas"
+        source.mkdir()
+        make_panoramas(source, args.panoramas)
+        views = args.panoramas * args.views
+        config = ds.DatasetConfig(views_per_panorama=args.views, width=320, height=320)
+        rows = []
+        one, _ = run(config, source, root / "o1", args.repeat, workers=1)
+        rows.append(["1 process (in-process)", f"{one:.2f}", f"{views / one:.1f}", "1.00×"])
+        two, summary = run(config, source, root / "o2", args.repeat, workers=2)
+        assert summary.workers == 2
+        rows.append(
+            ["2 local processes (incl. start-up)", f"{two:.2f}", f"{views / two:.1f}",
+             f"{one / two:.2f}×"]  # fmt: skip
+        )
+        if not args.no_dask:
+            try:
+                import distributed
+            except ImportError:
+                distributed = None
+            if distributed is not None:
+                cluster = distributed.LocalCluster(
+                    n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+                )
+                with distributed.Client(cluster) as client:
+                    executor = client.get_executor()
+                    ds.generate(config, source, root / "warm", executor=executor, progress=False)
+                    dask, _ = run(config, source, root / "o3", args.repeat, executor=executor)
+                cluster.close()
+                rows.append(
+                    ["Dask LocalCluster, 2 worker processes (started)", f"{dask:.2f}",
+                     f"{views / dask:.1f}", f"{one / dask:.2f}×"]  # fmt: skip
+                )
+        print(f"\n{args.panoramas} panoramas 2048×1024 PNG × {args.views} views of 320×320 "
+              f"= {views} views, median of {args.repeat}\n")  # fmt: skip
+        print(table(["run", "s", "views/s", "vs 1 process"], rows))
+        print(f"\nworker start-up (fork server + imports, 2 processes ready): "
+              f"{startup(2, args.repeat):.2f} s; 1 process: {startup(1, args.repeat):.2f} s")  # fmt: skip
+
+        formats = []
+        for fields in ("npz", "compact", "none"):
+            cfg = ds.DatasetConfig(views_per_panorama=args.views, width=320, height=320,
+                                   fields=fields)  # fmt: skip
+            out = root / f"f-{fields}"
+            seconds, _ = run(cfg, source, out, args.repeat, workers=1)
+            seconds2, _ = run(cfg, source, out, args.repeat, workers=2)
+            formats.append(
+                [fields, f"{views / seconds:.1f}", f"{views / seconds2:.1f}",
+                 f"{size_per_view(out, 'images', views):.0f}",
+                 f"{size_per_view(out, 'fields', views):.0f}"]  # fmt: skip
+            )
+        print("\nfield storage, 320×320 views (float32 fields)\n")
+        print(table(["--fields", "views/s, 1 process", "views/s, 2 processes",
+                     "image KiB/view", "field KiB/view"], formats))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
