@@ -22,6 +22,7 @@ nav:
   - Interop: interop.md
   - Calibration: calibration.md
   - Panoramas and training data: panoramas.md
+  - Datasets on a cluster: cluster.md
   - Torch layer: torch.md
   - Pictures: viz.md
   - Testing helpers: testing.md

@@ -116,3 +116,24 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, source, capsys, monkeypa
     err = capsys.readouterr().err
     assert err.startswith("pfields dataset: cannot reach the Dask scheduler tcp://127.0.0.1:9")
     assert err.count("\n") == 1
+
+
+@pytest.mark.slow
+def test_the_cluster_page_example_runs(tmp_path):
+    import re
+    import subprocess
+    import sys
+
+    page = (Path(__file__).resolve().parents[2] / "docs" / "cluster.md").read_text()
+    code = re.findall(r"```python\n(.*?)```", page, flags=re.S)[0]
+    script = tmp_path / "example.py"
+    script.write_text(code)
+    work = tmp_path / "work"
+    work.mkdir()
+    done = subprocess.run(
+        [sys.executable, str(script), str(work)], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "32 views written" in done.stdout
+    assert "32 views; scene0_0000 (96, 128, 3) pinhole" in done.stdout
+    assert "up error of the fields against themselves: 0.0" in done.stdout
