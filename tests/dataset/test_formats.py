@@ -60,12 +60,12 @@ def test_compact_fields_are_within_the_stated_precision(camera):
 def test_compact_precision_is_reached_and_float32_adds_its_rounding():
     camera = pf.UnifiedSpherical.from_fov(96, 64, 2.6, xi=1.1, roll=0.3, pitch=-0.4)
     exact = pf.perspective_field(camera)
-    decoded = ds.decode_compact(ds.encode_compact(exact), "float32")
+    decoded = ds.decode_compact(ds.encode_compact(exact.astype(np.float32)), "float32")
     up = np.degrees(pf.up_error(decoded.astype(np.float64), exact))[exact.valid]
     lat = np.degrees(pf.latitude_error(decoded.astype(np.float64), exact))[exact.valid]
     # the bound is tight: half a step is nearly reached somewhere on 6k pixels
-    assert 0.9 * ds.COMPACT_UP_ERROR_DEG < up.max() <= ds.COMPACT_UP_ERROR_DEG + 1e-5
-    assert 0.9 * ds.COMPACT_LATITUDE_ERROR_DEG < lat.max() <= ds.COMPACT_LATITUDE_ERROR_DEG + 1e-5
+    assert 0.9 * ds.COMPACT_UP_ERROR_DEG < up.max() <= ds.COMPACT_UP_ERROR_DEG + 2e-5
+    assert 0.9 * ds.COMPACT_LATITUDE_ERROR_DEG < lat.max() <= ds.COMPACT_LATITUDE_ERROR_DEG + 2e-5
     assert math.isclose(ds.COMPACT_UP_ERROR_DEG, 0.00275, rel_tol=2e-3)
     assert math.isclose(ds.COMPACT_LATITUDE_ERROR_DEG, 0.00137, rel_tol=3e-3)
 

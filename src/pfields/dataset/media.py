@@ -178,21 +178,28 @@ def encode_compact(field: PerspectiveField) -> NDArray[np.uint16]:
     most half a step: ``COMPACT_UP_ERROR_DEG``
     = 0.00275° in the up direction and
     ``COMPACT_LATITUDE_ERROR_DEG`` =
-    0.00137° in latitude (computed in float64; a float32 field adds its own rounding,
-    ~1e-5°). A PNG reader in any tool gives the three numbers back.
+    0.00137° in latitude (computed in the field's dtype: exact for float64; float32 adds
+    its rounding, ≤ 2e-5°). A PNG reader in any tool gives the three numbers back.
     """
     if field.up.ndim != 3:
         raise InvalidInputError(f"a compact field needs shape (H, W); got {field.shape}")
-    valid = field.valid
-    up = field.up.astype(np.float64)
-    with np.errstate(invalid="ignore"):
-        angle = np.arctan2(up[..., 1], up[..., 0])
-        a = np.rint((angle + math.pi) * (65536 / (2 * math.pi)))
-        lat = np.rint((field.latitude.astype(np.float64) + math.pi / 2) * (65534 / math.pi))
-    out = np.zeros((*field.shape, 3), dtype=np.uint16)
-    out[..., 0] = np.where(valid, np.mod(np.nan_to_num(a), 65536), 0).astype(np.uint16)
-    out[..., 1] = np.where(valid, 1 + np.clip(np.nan_to_num(lat), 0, 65534), 0).astype(np.uint16)
-    out[..., 2] = np.where(valid, _FULL, 0).astype(np.uint16)
+    valid, invalid = field.valid, ~field.valid
+    with np.errstate(invalid="ignore"):  # NaN at invalid pixels, replaced below
+        angle = np.arctan2(field.up[..., 1], field.up[..., 0])  # in the field's dtype
+        angle += math.pi
+        angle *= 65536 / (2 * math.pi)
+        np.rint(angle, out=angle)
+        angle[invalid | (angle >= 65536)] = 0  # ψ = π is ψ = −π
+        lat = field.latitude + math.pi / 2
+        lat *= 65534 / math.pi
+        np.rint(lat, out=lat)
+        lat += 1
+        lat[invalid] = 0
+    out = np.empty((*field.shape, 3), dtype=np.uint16)
+    out[..., 0] = angle
+    out[..., 1] = np.clip(lat, 0, _FULL)
+    out[..., 2] = valid
+    out[..., 2] *= _FULL
     return out
 
 
