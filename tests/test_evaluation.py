@@ -287,3 +287,34 @@ def test_any_malformed_file_is_skipped_by_name(folders, capsys, kind):
         assert list(report["failed"]) == ["m.npz"]
         assert "pfields evaluate: m.npz: " in err
     assert "Traceback" not in err
+
+
+def test_job_failures_become_one_line_and_a_status(capsys, monkeypatch):
+    import os
+
+    from pfields.batch import Terminated
+    from pfields.cli._jobs import run_job
+
+    def raising(error):
+        def job():
+            raise error
+
+        return job
+
+    monkeypatch.setattr(os, "dup2", lambda *args: None)  # keep pytest's stdout
+    cases = [
+        (KeyboardInterrupt(), 130, "interrupted (Ctrl-C)"),
+        (Terminated(), 143, "stopped by signal 15"),
+        (pf.InvalidInputError("bad"), 2, "bad"),
+        (MemoryError(), 3, "out of memory"),
+        (PermissionError(13, "Permission denied", "/x"), 3, "cannot read or write /x"),
+        (BrokenPipeError(), 0, None),
+    ]
+    for error, status, message in cases:
+        assert run_job("evaluate", raising(error)) == status
+        err = capsys.readouterr().err
+        if message is None:
+            assert err == ""  # a closed stdout (| head) ends quietly
+        else:
+            assert err.startswith(f"pfields evaluate: {message}")
+            assert err.count("\n") == 1
