@@ -86,9 +86,12 @@ def run_job(command: str, job: Callable[[], int]) -> int:
         _say(command, "out of memory (try smaller views or fewer --workers)")
         return IO_FAILURE
     except BrokenPipeError:
-        with contextlib.suppress(OSError):  # stdout closed early (| head): stop quietly
-            devnull = os.open(os.devnull, os.O_WRONLY)
+        # stdout was closed early (| head): stop quietly, and let Python's final flush of
+        # stdout go to /dev/null instead of failing once more
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        with contextlib.suppress(OSError, ValueError):
             os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
         return 0
     except concurrent.futures.process.BrokenProcessPool:
         _say(command, "a worker process died (out of memory?); finished work is kept")
