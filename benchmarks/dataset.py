@@ -1,11 +1,13 @@
 """Dataset throughput: views/s with 1 and 2 local workers (and a Dask LocalCluster), and
 each field storage format with its size per view.
 
-    python benchmarks/dataset.py [--panoramas 16] [--views 4] [--repeat 3]
+    python benchmarks/dataset.py [--panoramas 16] [--views 8] [--repeat 3]
 
-Every run makes the whole dataset into a fresh folder with ``pfields.dataset.generate``:
-reading the PNG panoramas, rendering, the fields, every write and the manifest; the
-rows with workers include starting them (measured separately as well).
+Every run makes the whole dataset into a fresh folder: reading the PNG panoramas,
+rendering, the fields, every write and the manifest. The local rows time the command
+(``python -m pfields dataset ... --workers N``) from start to exit, as a user sees it —
+the interpreter's start and imports and the workers' start included; the Dask row times
+``generate`` on a running cluster. Worker start-up is also measured on its own.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import argparse
 import shutil
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,7 +25,6 @@ from _common import machine, table
 
 import pfields as pf
 from pfields import dataset as ds
-from pfields.batch import executor_for
 
 
 def make_panoramas(folder: Path, count: int) -> None:
@@ -42,15 +44,40 @@ def run(config, source, out, repeat, **kwargs) -> tuple[float, ds.Summary]:
     return statistics.median(times), summary
 
 
+STARTUP = """
+import time
+import pfields.dataset.job
+from pfields.runner import executor_for
+start = time.perf_counter()
+with executor_for(None, {workers}, 10**6, min_items_per_process=1,
+                  preload=("pfields.dataset.job",)):
+    print(time.perf_counter() - start)
+"""
+
+
 def startup(workers: int, repeat: int) -> float:
-    """Seconds from nothing to ``workers`` ready processes (fork server + imports)."""
+    """Seconds from a fresh process's call to ``workers`` ready processes (a new fork server
+    that imports pfields and OpenCV once, then the forks)."""
     times = []
     for _ in range(repeat):
+        code = STARTUP.format(workers=workers)
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        times.append(float(done.stdout.split()[-1]))
+    return statistics.median(times)
+
+
+def command(source: Path, out: Path, config: ds.DatasetConfig, workers: int, repeat: int) -> float:
+    """Median wall-clock seconds of ``pfields dataset`` into a fresh folder."""
+    args = [sys.executable, "-m", "pfields", "dataset", str(source), str(out), "--quiet",
+            "--views-per-panorama", str(config.views_per_panorama),
+            "--size", f"{config.width}x{config.height}", "--fields", config.fields,
+            "--workers", str(workers)]  # fmt: skip
+    times = []
+    for _ in range(repeat):
+        shutil.rmtree(out, ignore_errors=True)
         start = time.perf_counter()
-        with executor_for(
-            None, workers, 10**6, min_items_per_process=1, preload=("pfields.dataset.job",)
-        ):
-            times.append(time.perf_counter() - start)
+        subprocess.run(args, check=True, capture_output=True)
+        times.append(time.perf_counter() - start)
     return statistics.median(times)
 
 
@@ -76,13 +103,16 @@ def main() -> None:
         views = args.panoramas * args.views
         config = ds.DatasetConfig(views_per_panorama=args.views, width=320, height=320)
         rows = []
-        one, _ = run(config, source, root / "o1", args.repeat, workers=1)
-        rows.append(["1 process (in-process)", f"{one:.2f}", f"{views / one:.1f}", "1.00×"])
-        two, summary = run(config, source, root / "o2", args.repeat, workers=2)
-        assert summary.workers == 2
+        one = command(source, root / "o1", config, 1, args.repeat)
+        rows.append(["pfields dataset --workers 1", f"{one:.2f}", f"{views / one:.1f}", "1.00×"])
+        two = command(source, root / "o2", config, 2, args.repeat)
         rows.append(
-            ["2 local processes (incl. start-up)", f"{two:.2f}", f"{views / two:.1f}",
-             f"{one / two:.2f}×"]  # fmt: skip
+            [
+                "pfields dataset --workers 2",
+                f"{two:.2f}",
+                f"{views / two:.1f}",
+                f"{one / two:.2f}×",
+            ]
         )
         if not args.no_dask:
             try:
@@ -99,30 +129,53 @@ def main() -> None:
                     dask, _ = run(config, source, root / "o3", args.repeat, executor=executor)
                 cluster.close()
                 rows.append(
-                    ["Dask LocalCluster, 2 worker processes (started)", f"{dask:.2f}",
-                     f"{views / dask:.1f}", f"{one / dask:.2f}×"]  # fmt: skip
+                    [
+                        "Dask LocalCluster, 2 worker processes (started)",
+                        f"{dask:.2f}",
+                        f"{views / dask:.1f}",
+                        f"{one / dask:.2f}×",
+                    ]
                 )
-        print(f"\n{args.panoramas} panoramas 2048×1024 PNG × {args.views} views of 320×320 "
-              f"= {views} views, median of {args.repeat}\n")  # fmt: skip
+        print(
+            f"\n{args.panoramas} panoramas 2048×1024 PNG × {args.views} views of 320×320 "
+            f"= {views} views, median of {args.repeat}\n"
+        )
         print(table(["run", "s", "views/s", "vs 1 process"], rows))
-        print(f"\nworker start-up (fork server + imports, 2 processes ready): "
-              f"{startup(2, args.repeat):.2f} s; 1 process: {startup(1, args.repeat):.2f} s")  # fmt: skip
+        print(
+            f"\nworker start-up in a fresh process (fork server importing pfields and OpenCV "
+            f"once, then the forks), 2 processes ready: {startup(2, args.repeat):.2f} s"
+        )
 
         formats = []
         for fields in ("npz", "compact", "none"):
-            cfg = ds.DatasetConfig(views_per_panorama=args.views, width=320, height=320,
-                                   fields=fields)  # fmt: skip
+            cfg = ds.DatasetConfig(
+                views_per_panorama=args.views, width=320, height=320, fields=fields
+            )
             out = root / f"f-{fields}"
-            seconds, _ = run(cfg, source, out, args.repeat, workers=1)
-            seconds2, _ = run(cfg, source, out, args.repeat, workers=2)
+            seconds = command(source, out, cfg, 1, args.repeat)
+            seconds2 = command(source, out, cfg, 2, args.repeat)
             formats.append(
-                [fields, f"{views / seconds:.1f}", f"{views / seconds2:.1f}",
-                 f"{size_per_view(out, 'images', views):.0f}",
-                 f"{size_per_view(out, 'fields', views):.0f}"]  # fmt: skip
+                [
+                    fields,
+                    f"{views / seconds:.1f}",
+                    f"{views / seconds2:.1f}",
+                    f"{size_per_view(out, 'images', views):.0f}",
+                    f"{size_per_view(out, 'fields', views):.0f}",
+                ]
             )
         print("\nfield storage, 320×320 views (float32 fields)\n")
-        print(table(["--fields", "views/s, 1 process", "views/s, 2 processes",
-                     "image KiB/view", "field KiB/view"], formats))  # fmt: skip
+        print(
+            table(
+                [
+                    "--fields",
+                    "views/s, 1 process",
+                    "views/s, 2 processes",
+                    "image KiB/view",
+                    "field KiB/view",
+                ],
+                formats,
+            )
+        )
 
 
 if __name__ == "__main__":

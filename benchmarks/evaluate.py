@@ -48,6 +48,46 @@ def seconds(fn, repeat: int) -> float:
     return statistics.median(times)
 
 
+def measure(root: Path, count: int, repeat: int, dtype: type) -> None:
+    pred, gt = make_pairs(root, count, dtype)
+    real = io_fields._conforming_field
+
+    def old() -> None:
+        io_fields._conforming_field = lambda arrays: None  # the constructor, always
+        try:
+            evaluate_paths(pred, gt)
+        finally:
+            io_fields._conforming_field = real
+
+    base = seconds(old, repeat)
+    one = seconds(lambda: evaluate_paths(pred, gt), repeat)
+    two = seconds(lambda: evaluate_paths(pred, gt, workers=2), repeat)
+    rows = [
+        ["0.1: full constructor on load, 1 process", base, "1.00×"],
+        ["conforming load, 1 process", one, f"{base / one:.2f}×"],
+        ["conforming load, 2 processes (incl. start-up)", two, f"{base / two:.2f}×"],
+    ]
+    print(f"\n{count} pairs of 1024×768 {np.dtype(dtype).name} fields, median of {repeat}\n")
+    print(
+        table(
+            ["evaluate", "ms/pair", "pairs/s", "vs 0.1"],
+            [[r[0], f"{r[1] / count * 1e3:.1f}", f"{count / r[1]:.1f}", r[2]] for r in rows],
+        )
+    )
+    f = pred / "0000.npz"
+    a, b = pf.load_field(f), pf.load_field(gt / "0000.npz")
+    arrays, _ = io_fields._read(f)
+    up, lat, valid = arrays["up"], arrays["latitude"], arrays["valid"]
+    parts = [
+        ["np.load of the three arrays", median_ms(lambda: io_fields._read(f))],
+        ["PerspectiveField constructor", median_ms(lambda: pf.PerspectiveField(up, lat, valid))],
+        ["conforming check", median_ms(lambda: real(arrays))],
+        ["field_errors", median_ms(lambda: pf.field_errors(a, b))],
+    ]
+    print()
+    print(table(["one field's / pair's parts", "ms"], [[n, f"{v:.1f}"] for n, v in parts]))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--pairs", type=int, default=32)
@@ -55,44 +95,9 @@ def main() -> None:
     args = parser.parse_args()
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(machine(), "|", load)
-    real = io_fields._conforming_field
     for dtype in (np.float32, np.float64):
         with tempfile.TemporaryDirectory() as tmp:
-            pred, gt = make_pairs(Path(tmp), args.pairs, dtype)
-            n = args.pairs
-
-            def old() -> None:
-                io_fields._conforming_field = lambda arrays: None  # the constructor, always
-                try:
-                    evaluate_paths(pred, gt)
-                finally:
-                    io_fields._conforming_field = real
-
-            base = seconds(old, args.repeat)
-            one = seconds(lambda: evaluate_paths(pred, gt), args.repeat)
-            two = seconds(lambda: evaluate_paths(pred, gt, workers=2), args.repeat)
-            rows = [
-                ["0.1: full constructor on load, 1 process", f"{base / n * 1e3:.1f}",
-                 f"{n / base:.1f}", "1.00×"],
-                ["conforming load, 1 process", f"{one / n * 1e3:.1f}", f"{n / one:.1f}",
-                 f"{base / one:.2f}×"],
-                ["conforming load, 2 processes (incl. start-up)", f"{two / n * 1e3:.1f}",
-                 f"{n / two:.1f}", f"{base / two:.2f}×"],
-            ]  # fmt: skip
-            name = np.dtype(dtype).name
-            print(f"\n{n} pairs of 1024×768 {name} fields, median of {args.repeat}\n")
-            print(table(["evaluate", "ms/pair", "pairs/s", "vs 0.1"], rows))
-            f = pred / "0000.npz"
-            a, b = pf.load_field(pred / "0000.npz"), pf.load_field(gt / "0000.npz")
-            arrays, _ = io_fields._read(f)
-            parts = [
-                ["np.load of the three arrays", f"{median_ms(lambda: io_fields._read(f)):.1f}"],
-                ["PerspectiveField constructor", f"{median_ms(lambda: pf.PerspectiveField(arrays['up'], arrays['latitude'], arrays['valid'])):.1f}"],  # noqa: E501
-                ["conforming check", f"{median_ms(lambda: real(arrays)):.1f}"],
-                ["field_errors", f"{median_ms(lambda: pf.field_errors(a, b)):.1f}"],
-            ]
-            print()
-            print(table(["one pair's parts", "ms"], parts))
+            measure(Path(tmp), args.pairs, args.repeat, dtype)
 
 
 if __name__ == "__main__":

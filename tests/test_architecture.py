@@ -45,7 +45,7 @@ LAYERS: dict[str, int] = {
     "interop": 4,
     "testing": 4,
     "torch": 4,
-    "batch": 4,
+    "runner": 4,
     "dataset": 5,
     "evaluation": 5,
     "demo": 5,

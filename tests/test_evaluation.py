@@ -215,8 +215,8 @@ def many(tmp_path):
 
 
 def test_workers_give_the_same_result(many):
-    from pfields.batch import process_pool
     from pfields.evaluation import evaluate_paths
+    from pfields.runner import process_pool
 
     pred, gt = many
     one = evaluate_paths(pred, gt, protocol="pooled")
@@ -292,8 +292,8 @@ def test_any_malformed_file_is_skipped_by_name(folders, capsys, kind):
 def test_job_failures_become_one_line_and_a_status(capsys, monkeypatch):
     import os
 
-    from pfields.batch import Terminated
     from pfields.cli._jobs import run_job
+    from pfields.runner import Terminated
 
     def raising(error):
         def job():

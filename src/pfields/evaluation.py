@@ -37,10 +37,10 @@ from typing import Any, TextIO, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from .batch import Progress, executor_for, imap, pool_size, stopping
 from .errors import FileFormatError, InvalidInputError, PFieldsError
 from .io import load_field, read_image
 from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
+from .runner import Progress, executor_for, imap, pool_size, stopping
 
 __all__ = [
     "COLUMNS",
@@ -225,7 +225,7 @@ def iter_rows(
     ------
     InvalidInputError
         When PRED and GT are not two folders or two files.
-    KeyboardInterrupt, pfields.batch.Terminated
+    KeyboardInterrupt, pfields.runner.Terminated
         On Ctrl-C or ``SIGTERM`` (local workers are ended at once).
     """
     t = float(threshold_deg)

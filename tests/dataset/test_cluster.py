@@ -13,7 +13,7 @@ import pytest
 
 import pfields as pf
 from pfields import dataset as ds
-from pfields.batch import TMP_PREFIX, process_pool
+from pfields.runner import TMP_PREFIX, process_pool
 
 distributed = pytest.importorskip("distributed")
 
@@ -74,7 +74,7 @@ def test_local_cluster_writes_the_same_files(tmp_path, source, client):
     resumed = tmp_path / "resumed"
     rng = random.Random(3)
     for _ in range(3):
-        stopper = StopAfter(client.get_executor(), rng.randrange(1, 6))
+        stopper = StopAfter(client.get_executor(), rng.randrange(1, 4))
         with pytest.raises(KeyboardInterrupt):
             ds.generate(CONFIG, source, resumed, executor=stopper, progress=False)
     client.run(lambda: None)  # the cluster is still usable

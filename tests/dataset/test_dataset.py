@@ -12,11 +12,11 @@ import pytest
 
 import pfields as pf
 from pfields import dataset as ds
-from pfields.batch import TMP_PREFIX, process_pool
-from pfields.batch import storage as batch_storage
 from pfields.cli import main
 from pfields.dataset import job as ds_run
 from pfields.dataset import views as ds_views
+from pfields.runner import TMP_PREFIX, process_pool
+from pfields.runner import storage as runner_storage
 from pfields.testing import assert_fields_close
 
 SIZE = "48x40"
@@ -180,7 +180,7 @@ def test_writes_are_atomic(tmp_path, panoramas, monkeypatch):
         replaced.append(Path(dst))
         real_replace(src, dst)
 
-    monkeypatch.setattr(batch_storage.os, "replace", recording_replace)
+    monkeypatch.setattr(runner_storage.os, "replace", recording_replace)
     calls = {"n": 0}
     real_save = ds_run.save_field
 

@@ -16,10 +16,10 @@ from hypothesis import given, settings
 
 import pfields as pf
 from pfields import dataset as ds
-from pfields.batch import Store
 from pfields.cli import main
 from pfields.dataset import job as ds_job
 from pfields.dataset import media
+from pfields.runner import Store
 from pfields.testing import cameras
 
 CONFIG = ds.DatasetConfig(views_per_panorama=2, width=40, height=32)
@@ -235,7 +235,7 @@ def test_a_huge_view_count_starts_work_at_once(tmp_path, source, monkeypatch):
     monkeypatch.setattr(ds_job, "view_camera", counting)
     monkeypatch.setattr(ds_job, "_render", first_task)
     config = ds.DatasetConfig(views_per_panorama=10**9, width=40, height=32)
-    with pytest.raises(KeyboardInterrupt, match="0 cameras drawn, 4 views"):
+    with pytest.raises(KeyboardInterrupt, match="0 cameras drawn, 8 views"):
         ds.generate(config, source, tmp_path / "out", progress=False)
 
 

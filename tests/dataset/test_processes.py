@@ -18,7 +18,7 @@ import pytest
 
 import pfields as pf
 from pfields import dataset as ds
-from pfields.batch import TMP_PREFIX
+from pfields.runner import TMP_PREFIX
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 

@@ -21,8 +21,8 @@ import os
 import sys
 from collections.abc import Callable, Iterator
 
-from ..batch import Terminated, exit_status
 from ..errors import PFieldsError
+from ..runner import Terminated, exit_status
 
 __all__ = ["USAGE", "add_executor_arguments", "executor_from", "run_job"]
 

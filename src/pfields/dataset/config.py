@@ -8,10 +8,10 @@ from typing import Any
 
 from .._checks import check_size
 from .._version import __version__
-from ..batch import Store
 from ..cameras import Pinhole
 from ..errors import InvalidInputError, PFieldsError
 from ..panorama import PRESETS, Interpolation, samplable_models
+from ..runner import Store
 
 __all__ = [
     "FIELD_FORMATS",

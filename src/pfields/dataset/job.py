@@ -13,7 +13,9 @@ import time
 from collections.abc import Iterator
 from typing import Any, TextIO
 
-from ..batch import (
+from ..errors import PFieldsError
+from ..io import save_field, write_image
+from ..runner import (
     Progress,
     Store,
     executor_for,
@@ -23,8 +25,6 @@ from ..batch import (
     read_local,
     stopping,
 )
-from ..errors import PFieldsError
-from ..io import save_field, write_image
 from .config import DatasetConfig, check_settings
 from .media import UnusablePanorama, encode_compact, read_panorama, write_view
 from .sources import Panorama, Source, discover
@@ -43,8 +43,9 @@ __all__ = [
 MANIFEST = "manifest.jsonl"
 #: Panoramas that could not be used, one JSON object a line (``panorama``, ``reason``).
 FAILED = "failed.jsonl"
-#: Views of one panorama per task: the panorama is read once for them.
-VIEWS_PER_TASK = 4
+#: Most views of one panorama per task (the panorama is read once for them); a panorama's
+#: unfinished views are split evenly into tasks of at most this many.
+VIEWS_PER_TASK = 8
 #: Local processes are started only for at least this many views each (~0.3 s of work,
 #: the cost of starting one).
 MIN_VIEWS_PER_PROCESS = 16
@@ -248,16 +249,21 @@ def _tasks(
 ) -> Iterator[_Task]:
     """The tasks of the unfinished views, drawn lazily (none for a panorama that failed)."""
     run = secrets.token_hex(8)
+    views = config.views_per_panorama
     for pano in panoramas:
         finished = done.get(pano.name, set())
+        todo = views - sum(1 for i in finished if i < views)
+        if todo <= 0:
+            continue
+        size = -(-todo // -(-todo // VIEWS_PER_TASK))  # even tasks of ≤ VIEWS_PER_TASK views
         chunk: list[int] = []
-        for index in range(config.views_per_panorama):
+        for index in range(views):
             if pano.file in failed:
                 break
             if index in finished:
                 continue
             chunk.append(index)
-            if len(chunk) == VIEWS_PER_TASK:
+            if len(chunk) == size:
                 yield _Task(pano, tuple(chunk), config, out, run)
                 chunk = []
         if chunk and pano.file not in failed:
@@ -309,7 +315,7 @@ def generate(
     executor : concurrent.futures.Executor, optional
         Where the tasks run: a Dask client's ``client.get_executor()``, a
         ``ProcessPoolExecutor``, a Ray pool wrapped in
-        [`PoolExecutor`][pfields.batch.workers.PoolExecutor]… Its workers must reach the
+        [`PoolExecutor`][pfields.runner.workers.PoolExecutor]… Its workers must reach the
         panoramas and ``out`` at the same paths or URLs. Default: ``workers`` local
         processes.
     workers : int, optional
@@ -335,7 +341,7 @@ def generate(
     PFieldsError
         A folder that is missing or a file, other settings, a folder in use by another
         run.
-    KeyboardInterrupt, pfields.batch.Terminated
+    KeyboardInterrupt, pfields.runner.Terminated
         On Ctrl-C or ``SIGTERM``: queued work is cancelled, local workers ended, no file
         is left half-written; a new run with the same arguments resumes.
     OSError
@@ -343,8 +349,8 @@ def generate(
 
     Notes
     -----
-    The unit of work is one view, grouped in tasks of
-    ``VIEWS_PER_TASK`` views of one panorama (read
+    The unit of work is one view, grouped in tasks of at most
+    ``VIEWS_PER_TASK`` (8) views of one panorama (read
     once per task, and once per worker process for consecutive tasks). The output does
     not depend on the executor: each view's camera is a function of the seed, the
     panorama's name and the view's index. Tasks are drawn lazily, so memory stays bounded

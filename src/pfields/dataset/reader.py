@@ -11,11 +11,11 @@ from typing import Any, overload
 import numpy as np
 from numpy.typing import NDArray
 
-from ..batch import Store, open_store
 from ..cameras import Camera, camera_from_dict
 from ..errors import FileFormatError, InvalidInputError, PFieldsError
 from ..fields import PerspectiveField, perspective_field
 from ..io import load_field, read_image
+from ..runner import Store, open_store
 from .config import SETTINGS
 from .job import MANIFEST
 from .media import decode_compact, read_view
@@ -148,10 +148,10 @@ def open_dataset(location: str | os.PathLike[str]) -> DatasetViews:
         A lazy sequence of [`ViewRecord`][pfields.dataset.reader.ViewRecord]: ``.image``,
         ``.field``, ``.camera``, ``.record``.
 
-    Examples
-    --------
-    >>> import pfields.dataset as ds  # doctest: +SKIP
-    >>> views = ds.open("out")  # doctest: +SKIP
-    >>> views[0].camera, views[0].image.shape, views[0].field.shape  # doctest: +SKIP
+    Notes
+    -----
+    ``views = pfields.dataset.open("out")``, then ``views[0].camera``,
+    ``views[0].image`` and ``views[0].field``; ``pfields.torch.DatasetViews(views)`` serves
+    them to a DataLoader.
     """
     return DatasetViews(location)

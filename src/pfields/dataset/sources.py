@@ -7,8 +7,8 @@ import os
 from collections.abc import Iterable
 from pathlib import PurePosixPath
 
-from ..batch import Store, is_url
 from ..errors import InvalidInputError, PFieldsError
+from ..runner import Store, is_url
 
 __all__ = ["SUFFIXES", "Panorama", "discover"]
 

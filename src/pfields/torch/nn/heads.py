@@ -16,8 +16,9 @@ from __future__ import annotations
 
 from typing import Any
 
-import torch
 import torch.nn.functional as F
+
+import torch
 from torch import Tensor, nn
 
 __all__ = ["DPTHead", "FeatureFusionBlock", "LowLevelEncoder", "ResidualConvUnit"]

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import torch
 import torch.nn.functional as F
+
+import torch
 from torch import Tensor, nn
 
 __all__ = ["MixTransformer", "mit_b3"]

@@ -1,6 +1,6 @@
 """Where a job's files live: a local folder, or any fsspec URL (``memory://``, ``s3://``, …).
 
-A [`Store`][pfields.batch.storage.Store] names files by *keys*, ``/``-separated paths
+A [`Store`][pfields.runner.storage.Store] names files by *keys*, ``/``-separated paths
 relative to its root, and writes every file atomically:
 
 - **local folders** (a plain path or ``file://``): the file is written to a temporary name
@@ -14,7 +14,7 @@ relative to its root, and writes every file atomically:
 URLs need the optional ``fsspec`` package (``pip install pfields[cluster]``) and, for a
 cloud store, its fsspec backend (``s3fs``, ``gcsfs``, ``adlfs``). Temporaries carry the
 prefix ``TMP_PREFIX`` and are never under a final name;
-[`Store.remove_stale`][pfields.batch.storage.Store.remove_stale] deletes those an
+[`Store.remove_stale`][pfields.runner.storage.Store.remove_stale] deletes those an
 interrupted run left.
 """
 
@@ -243,7 +243,7 @@ class Store:
     def remove_stale(self) -> int:
         """Delete the temporaries an interrupted run left; returns how many.
 
-        Call it only while holding the store's [`lock`][pfields.batch.storage.Store.lock]:
+        Call it only while holding the store's [`lock`][pfields.runner.storage.Store.lock]:
         the temporaries of a run in progress look the same.
         """
         stale = [k for k in self.files() if k.rpartition("/")[2].startswith(TMP_PREFIX)]
@@ -295,7 +295,7 @@ class Store:
 
 
 def open_store(location: str | os.PathLike[str] | Store) -> Store:
-    """A [`Store`][pfields.batch.storage.Store] for a folder or URL (a store is returned as is)."""
+    """A [`Store`][pfields.runner.storage.Store] for a folder or URL (a store is returned as is)."""
     if isinstance(location, Store):
         return location
     if not isinstance(location, (str, os.PathLike)):

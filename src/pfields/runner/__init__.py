@@ -2,15 +2,15 @@
 
 Used by [`pfields.dataset`][pfields.dataset] and [`pfields.evaluation`][pfields.evaluation]:
 
-- ``storage``: [`Store`][pfields.batch.storage.Store], a local folder or an fsspec URL
+- ``storage``: [`Store`][pfields.runner.storage.Store], a local folder or an fsspec URL
   with atomic writes, umask modes and a lock against concurrent runs;
-- ``workers``: [`process_pool`][pfields.batch.workers.process_pool] (processes that die with
-  their parent), [`imap`][pfields.batch.workers.imap] over any
+- ``workers``: [`process_pool`][pfields.runner.workers.process_pool] (processes that die with
+  their parent), [`imap`][pfields.runner.workers.imap] over any
   ``concurrent.futures.Executor`` with bounded memory,
-  [`PoolExecutor`][pfields.batch.workers.PoolExecutor] (a Ray or multiprocessing pool as an
-  executor), [`stopping`][pfields.batch.workers.stopping] and
-  [`Terminated`][pfields.batch.workers.Terminated] (``SIGTERM``);
-- ``progress``: [`Progress`][pfields.batch.progress.Progress], the bar with rate and ETA.
+  [`PoolExecutor`][pfields.runner.workers.PoolExecutor] (a Ray or multiprocessing pool as an
+  executor), [`stopping`][pfields.runner.workers.stopping] and
+  [`Terminated`][pfields.runner.workers.Terminated] (``SIGTERM``);
+- ``progress``: [`Progress`][pfields.runner.progress.Progress], the bar with rate and ETA.
 """
 
 from __future__ import annotations

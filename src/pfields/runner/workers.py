@@ -1,15 +1,15 @@
 """Running tasks: local worker processes that die with their parent, any executor, signals.
 
-- [`process_pool`][pfields.batch.workers.process_pool]: a ``ProcessPoolExecutor`` of
+- [`process_pool`][pfields.runner.workers.process_pool]: a ``ProcessPoolExecutor`` of
   spawned processes, each on one OpenCV thread, ignoring Ctrl-C (the parent handles it)
   and watching its parent: a worker whose parent is gone — killed with ``SIGKILL``
   included — exits within ``PARENT_POLL`` seconds.
-- [`imap`][pfields.batch.workers.imap]: results of ``fn(item)`` in the items' order, with
+- [`imap`][pfields.runner.workers.imap]: results of ``fn(item)`` in the items' order, with
   at most ``window`` tasks submitted at a time (items are drawn lazily: memory stays
   bounded however many there are) on any ``concurrent.futures.Executor`` — a local pool,
   a Dask client's ``get_executor()``, a Ray pool — or in this process.
-- [`stopping`][pfields.batch.workers.stopping]: ``SIGTERM`` raises
-  [`Terminated`][pfields.batch.workers.Terminated] in the main thread (as Ctrl-C raises
+- [`stopping`][pfields.runner.workers.stopping]: ``SIGTERM`` raises
+  [`Terminated`][pfields.runner.workers.Terminated] in the main thread (as Ctrl-C raises
   ``KeyboardInterrupt``), and on either the pool's processes are ended at once.
 """
 
@@ -106,7 +106,7 @@ def _on_stop(signum: int, frame: FrameType | None) -> None:
 def _stops_deferred() -> Iterator[None]:
     """Hold Ctrl-C and SIGTERM until the block is done, then raise the first that came.
 
-    Only under [`stopping`][pfields.batch.workers.stopping], whose handlers do the holding.
+    Only under [`stopping`][pfields.runner.workers.stopping], whose handlers do the holding.
     """
     global _deferring
     _deferring = True
@@ -155,7 +155,7 @@ def process_pool(
     server process that imported ``preload`` and never ran OpenCV's thread pool
     (forking a process whose OpenCV threads have run can deadlock the child); elsewhere
     they are spawned. They start when the first tasks are submitted, all at once, and
-    live until [`stop_pool`][pfields.batch.workers.stop_pool] or ``shutdown``. A worker
+    live until [`stop_pool`][pfields.runner.workers.stop_pool] or ``shutdown``. A worker
     whose owner is gone (or whose fork server is) exits within
     ``PARENT_POLL`` s.
     """
@@ -209,7 +209,7 @@ def stop_pool(executor: concurrent.futures.Executor, children: Iterable[Any] = (
 
 @contextlib.contextmanager
 def stopping() -> Iterator[None]:
-    """While the block runs, ``SIGTERM`` raises [`Terminated`][pfields.batch.workers.Terminated].
+    """While the block runs, ``SIGTERM`` raises [`Terminated`][pfields.runner.workers.Terminated].
 
     Ctrl-C raises ``KeyboardInterrupt`` as usual. Both are held while a local pool starts
     its processes (so that none is left half-started) and raised right after. Only in the
@@ -314,13 +314,13 @@ def executor_for(
     min_items_per_process : int
         Start a process only for at least this many items (starting one costs time).
     preload : tuple of str
-        The task modules (see [`process_pool`][pfields.batch.workers.process_pool]).
+        The task modules (see [`process_pool`][pfields.runner.workers.process_pool]).
 
     Notes
     -----
     Yields ``None`` (work in this process) when one process is enough. An own pool is
     shut down at the end; when the block raises (Ctrl-C,
-    [`Terminated`][pfields.batch.workers.Terminated], an error) its processes are ended at
+    [`Terminated`][pfields.runner.workers.Terminated], an error) its processes are ended at
     once and its queued tasks cancelled.
     """
     if executor is not None:

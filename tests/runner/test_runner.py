@@ -1,4 +1,4 @@
-"""pfields.batch: stores, ordered bounded maps on any executor, pools, signals, progress."""
+"""pfields.runner: stores, ordered bounded maps on any executor, pools, signals, progress."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import threading
 import pytest
 
 import pfields as pf
-from pfields import batch
-from pfields.batch import workers
+from pfields import runner
+from pfields.runner import workers
 
 
 def square(x: int) -> int:
@@ -24,7 +24,7 @@ def square(x: int) -> int:
 
 
 def test_local_store_writes_atomically_with_the_umask_mode(tmp_path):
-    store = batch.Store(tmp_path / "s")
+    store = runner.Store(tmp_path / "s")
     store.makedirs()
     previous = os.umask(0o027)
     try:
@@ -36,8 +36,8 @@ def test_local_store_writes_atomically_with_the_umask_mode(tmp_path):
     assert (tmp_path / "s" / "a").stat().st_mode & 0o777 == 0o750
     assert sorted(store.files()) == ["a/b/c.txt"]
     assert store.kind() == "folder"
-    assert batch.Store(tmp_path / "s" / "a" / "b" / "c.txt").kind() == "file"
-    assert batch.Store(tmp_path / "nothing").kind() == "missing"
+    assert runner.Store(tmp_path / "s" / "a" / "b" / "c.txt").kind() == "file"
+    assert runner.Store(tmp_path / "nothing").kind() == "missing"
 
     def crash():
         with store.writing("x.bin") as tmp:
@@ -50,10 +50,10 @@ def test_local_store_writes_atomically_with_the_umask_mode(tmp_path):
 
 
 def test_remove_stale_and_file_urls(tmp_path):
-    store = batch.Store(f"file://{tmp_path}")
+    store = runner.Store(f"file://{tmp_path}")
     assert store.local
     (tmp_path / "d").mkdir()
-    (tmp_path / "d" / f"{batch.TMP_PREFIX}x.png").write_bytes(b"")
+    (tmp_path / "d" / f"{runner.TMP_PREFIX}x.png").write_bytes(b"")
     (tmp_path / "keep.png").write_bytes(b"")
     assert store.remove_stale() == 1
     assert sorted(store.files()) == ["keep.png"]
@@ -63,7 +63,7 @@ def test_memory_store_and_pickling(tmp_path):
     pytest.importorskip("fsspec")
     import pickle
 
-    store = batch.Store("memory://pfields-batch-test")
+    store = runner.Store("memory://pfields-runner-test")
     try:
         store.write_bytes("x/y.bin", b"123")
         assert store.exists("x/y.bin")
@@ -79,12 +79,12 @@ def test_memory_store_and_pickling(tmp_path):
         assert again.read_bytes("x/y.bin") == b"123"
         store.remove("x/y.bin")
         assert sorted(store.files()) == ["x/w.txt"]
-        with batch.read_local("memory://pfields-batch-test/x/w.txt") as path:
+        with runner.read_local("memory://pfields-runner-test/x/w.txt") as path:
             assert path.read_text() == "w"
     finally:
         import fsspec
 
-        fsspec.filesystem("memory").rm("/pfields-batch-test", recursive=True)
+        fsspec.filesystem("memory").rm("/pfields-runner-test", recursive=True)
 
 
 def test_a_url_without_fsspec_says_what_to_install(monkeypatch):
@@ -99,16 +99,16 @@ def test_a_url_without_fsspec_says_what_to_install(monkeypatch):
 
     monkeypatch.setattr(builtins, "__import__", no_fsspec)
     with pytest.raises(pf.PFieldsError, match=r"needs fsspec \(pip install 'pfields\[cluster\]'"):
-        batch.Store("s3://bucket/x")
+        runner.Store("s3://bucket/x")
     with pytest.raises(pf.InvalidInputError, match="path or URL"):
-        batch.open_store(3)
+        runner.open_store(3)
 
 
 def test_the_lock_is_exclusive_and_released(tmp_path):
-    store = batch.Store(tmp_path)
+    store = runner.Store(tmp_path)
 
     def second():
-        with batch.Store(tmp_path).lock():
+        with runner.Store(tmp_path).lock():
             pass
 
     with store.lock(), pytest.raises(pf.PFieldsError, match=f"in use .* \\(pid {os.getpid()}"):
@@ -129,61 +129,61 @@ def test_imap_keeps_order_and_bounds_the_work_in_flight():
             yield i
 
     with concurrent.futures.ThreadPoolExecutor(3) as pool:
-        results = batch.imap(pool, square, items(), window=4)
+        results = runner.imap(pool, square, items(), window=4)
         assert next(results) == 0
         assert len(drawn) <= 5  # never more than the window ahead of the consumer
         assert list(results) == [i * i for i in range(1, 50)]
-    assert list(batch.imap(None, square, range(4), window=1)) == [0, 1, 4, 9]
+    assert list(runner.imap(None, square, range(4), window=1)) == [0, 1, 4, 9]
 
 
 def test_pool_executor_wraps_a_multiprocessing_style_pool():
     with multiprocessing.pool.ThreadPool(2) as pool:
-        executor = batch.PoolExecutor(pool)
-        assert batch.pool_size(executor) == 2
-        assert list(batch.imap(executor, square, range(6), window=3)) == [0, 1, 4, 9, 16, 25]
+        executor = runner.PoolExecutor(pool)
+        assert runner.pool_size(executor) == 2
+        assert list(runner.imap(executor, square, range(6), window=3)) == [0, 1, 4, 9, 16, 25]
         failing = executor.submit(int, "not a number")
         with pytest.raises(ValueError, match="invalid literal"):
             failing.result()
 
 
 def test_pool_sizes():
-    assert batch.pool_size(None) == 1
+    assert runner.pool_size(None) == 1
     with concurrent.futures.ThreadPoolExecutor(3) as pool:
-        assert batch.pool_size(pool) == 3
+        assert runner.pool_size(pool) == 3
 
 
 def test_executor_for_starts_processes_only_for_enough_work():
-    with batch.executor_for(None, 2, 10, min_items_per_process=16) as chosen:
+    with runner.executor_for(None, 2, 10, min_items_per_process=16) as chosen:
         assert chosen is None
-    with batch.executor_for(None, 1, 10**6, min_items_per_process=16) as chosen:
+    with runner.executor_for(None, 1, 10**6, min_items_per_process=16) as chosen:
         assert chosen is None
     mine = concurrent.futures.ThreadPoolExecutor(1)
-    with batch.executor_for(mine, 2, 10**6, min_items_per_process=16) as chosen:
+    with runner.executor_for(mine, 2, 10**6, min_items_per_process=16) as chosen:
         assert chosen is mine
     mine.shutdown()
-    with batch.executor_for(None, 2, 100, min_items_per_process=16) as pool:
+    with runner.executor_for(None, 2, 100, min_items_per_process=16) as pool:
         assert isinstance(pool, concurrent.futures.ProcessPoolExecutor)
-        assert batch.pool_size(pool) == 2
+        assert runner.pool_size(pool) == 2
         pids = {pool.submit(workers._ready).result() for _ in range(8)}
         assert os.getpid() not in pids
 
 
 def test_signals_and_exit_statuses():
-    assert batch.exit_status(KeyboardInterrupt()) == 130
-    assert batch.exit_status(batch.Terminated(signal.SIGTERM)) == 143
-    assert not isinstance(batch.Terminated(), Exception)  # except Exception won't swallow it
+    assert runner.exit_status(KeyboardInterrupt()) == 130
+    assert runner.exit_status(runner.Terminated(signal.SIGTERM)) == 143
+    assert not isinstance(runner.Terminated(), Exception)  # except Exception won't swallow it
     before = signal.getsignal(signal.SIGTERM)
     reached = []
 
     def terminated():
-        with batch.stopping():
+        with runner.stopping():
             os.kill(os.getpid(), signal.SIGTERM)
             for _ in range(10**5):  # the handler runs between bytecodes
                 pass
             reached.append("after the signal")
 
     def interrupted_while_held():
-        with batch.stopping():
+        with runner.stopping():
             with workers._stops_deferred():
                 os.kill(os.getpid(), signal.SIGINT)
                 for _ in range(10**5):
@@ -191,7 +191,7 @@ def test_signals_and_exit_statuses():
                 reached.append("held")
             reached.append("after the block")
 
-    with pytest.raises(batch.Terminated):
+    with pytest.raises(runner.Terminated):
         terminated()
     assert signal.getsignal(signal.SIGTERM) is before
     with pytest.raises(KeyboardInterrupt):
@@ -204,7 +204,7 @@ def test_stopping_elsewhere_than_the_main_thread_changes_nothing():
     seen = []
 
     def body():
-        with batch.stopping():
+        with runner.stopping():
             seen.append(signal.getsignal(signal.SIGTERM))
 
     thread = threading.Thread(target=body)
@@ -215,7 +215,7 @@ def test_stopping_elsewhere_than_the_main_thread_changes_nothing():
 
 def test_progress_lines():
     out = io.StringIO()
-    bar = batch.Progress(20, out, True, unit="views")
+    bar = runner.Progress(20, out, True, unit="views")
     for _ in range(20):
         bar.advance(1)
     bar.close()
@@ -224,5 +224,5 @@ def test_progress_lines():
     assert lines[-1].startswith("[##############################] 20/20 views")
     assert "views/s  ETA 0:00" in lines[-1]
     quiet = io.StringIO()
-    batch.Progress(5, quiet, False).advance(5)
+    runner.Progress(5, quiet, False).advance(5)
     assert quiet.getvalue() == ""
