@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import pfields as pf
+import pfields.cli.evaluate
 from pfields.cli import main
 
 CAMERAS = {
@@ -289,8 +290,8 @@ def test_any_malformed_file_is_skipped_by_name(folders, capsys, kind):
     assert "Traceback" not in err
 
 
-def test_job_failures_become_one_line_and_a_status(capsys, monkeypatch):
-    import os
+def test_a_stopped_job_is_one_line_and_130_or_143(capsys):
+    import concurrent.futures.process
 
     from pfields.cli._jobs import run_job
     from pfields.runner import Terminated
@@ -301,20 +302,30 @@ def test_job_failures_become_one_line_and_a_status(capsys, monkeypatch):
 
         return job
 
-    monkeypatch.setattr(os, "dup2", lambda *args: None)  # keep pytest's stdout
     cases = [
-        (KeyboardInterrupt(), 130, "interrupted (Ctrl-C)"),
-        (Terminated(), 143, "stopped by signal 15"),
-        (pf.InvalidInputError("bad"), 2, "bad"),
-        (MemoryError(), 3, "out of memory"),
-        (PermissionError(13, "Permission denied", "/x"), 3, "cannot read or write /x"),
-        (BrokenPipeError(), 0, None),
+        (KeyboardInterrupt(), 130, "interrupted (Ctrl-C); finished work is kept"),
+        (Terminated(), 143, "stopped by signal 15; finished work is kept"),
+        (concurrent.futures.process.BrokenProcessPool(), 2, "error: a worker process died"),
     ]
     for error, status, message in cases:
         assert run_job("evaluate", raising(error)) == status
         err = capsys.readouterr().err
-        if message is None:
-            assert err == ""  # a closed stdout (| head) ends quietly
-        else:
-            assert err.startswith(f"pfields evaluate: {message}")
-            assert err.count("\n") == 1
+        assert err.startswith(f"pfields evaluate: {message}")
+        assert err.count("\n") == 1
+    with pytest.raises(pf.InvalidInputError):  # the rest is main()'s to map
+        run_job("evaluate", raising(pf.InvalidInputError("bad")))
+
+
+def test_the_command_maps_failures_through_main(folders, capsys, monkeypatch):
+    import pfields.evaluation
+
+    pred, gt = folders
+
+    def out_of_memory(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(pfields.cli.evaluate, "evaluate_paths", out_of_memory)
+    status, _, err = run(capsys, pred, gt)
+    assert status == 2
+    assert err.startswith("pfields evaluate: error: not enough memory")
+    assert pfields.evaluation.evaluate_paths is not out_of_memory

@@ -1,12 +1,13 @@
 """Evaluation of predicted field files against ground truth: the engine of ``pfields evaluate``.
 
-PRED and GT are two folders of ``.npz`` field files ([`pfields.save_field`][pfields.save_field]),
-matched by
-file name, or two files. Each pair gives [`pfields.field_errors`][pfields.field_errors]; the set is
-combined
-by [`pfields.aggregate`][pfields.aggregate] and rendered as the paper's table (Up and Latitude:
-mean,
-median, % below the threshold), as JSON or as CSV. A file that cannot be read, has no
+PRED and GT are two folders of ``.npz`` field files matched by file name, or two files:
+pfields field files ([`pfields.save_field`][pfields.save_field]), plain ``up``/``latitude``
+archives or the official network's output, as
+[`pfields.interop.files.load_any_field`][pfields.interop.files.load_any_field] reads them
+(two files may also be ``torch.save`` files). Each pair gives
+[`pfields.field_errors`][pfields.field_errors]; the set is combined by
+[`pfields.aggregate`][pfields.aggregate] and rendered as the paper's table (Up and Latitude:
+mean, median, % below the threshold), as JSON or as CSV. A file that cannot be read, has no
 partner, does not match its partner's shape or has no valid pixel is recorded by name in
 the failures and skipped.
 
@@ -38,7 +39,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import FileFormatError, InvalidInputError, PFieldsError
-from .io import load_field, read_image
+from .interop.files import load_any_field
+from .io import read_image
 from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
 from .runner import Progress, executor_for, imap, pool_size, stopping
 
@@ -166,7 +168,7 @@ def _evaluate_one(
     try:
         mask = None if mask_dir is None else _load_mask(mask_dir, name)
         errors = field_errors(
-            load_field(pred), load_field(gt), mask=mask, threshold_deg=threshold_deg
+            load_any_field(pred), load_any_field(gt), mask=mask, threshold_deg=threshold_deg
         )
     except PFieldsError as error:
         return Row(name, failure=str(error))

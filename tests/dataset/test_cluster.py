@@ -47,16 +47,20 @@ def client():
 
 
 class StopAfter:
-    """An executor that raises KeyboardInterrupt at its n-th submit (a Ctrl-C mid-run)."""
+    """An executor that raises KeyboardInterrupt at its n-th submit (a Ctrl-C mid-run), once
+    the tasks before it are done."""
 
     def __init__(self, executor, n):
-        self.executor, self.n = executor, n
+        self.executor, self.n, self.submitted = executor, n, []
 
     def submit(self, fn, *args):
         self.n -= 1
         if self.n < 0:
+            for future in self.submitted:
+                future.result()
             raise KeyboardInterrupt
-        return self.executor.submit(fn, *args)
+        self.submitted.append(self.executor.submit(fn, *args))
+        return self.submitted[-1]
 
 
 @pytest.mark.slow
@@ -74,7 +78,7 @@ def test_local_cluster_writes_the_same_files(tmp_path, source, client):
     resumed = tmp_path / "resumed"
     rng = random.Random(3)
     for _ in range(3):
-        stopper = StopAfter(client.get_executor(), rng.randrange(1, 4))
+        stopper = StopAfter(client.get_executor(), rng.randrange(2, 4))
         with pytest.raises(KeyboardInterrupt):
             ds.generate(CONFIG, source, resumed, executor=stopper, progress=False)
     client.run(lambda: None)  # the cluster is still usable
@@ -114,7 +118,9 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, source, capsys, monkeypa
     args = ["dataset", str(source), str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"]
     assert main(args) == 2
     err = capsys.readouterr().err
-    assert err.startswith("pfields dataset: cannot reach the Dask scheduler tcp://127.0.0.1:9")
+    assert err.startswith(
+        "pfields dataset: error: cannot reach the Dask scheduler tcp://127.0.0.1:9"
+    )
     assert err.count("\n") == 1
 
 

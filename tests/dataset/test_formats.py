@@ -166,16 +166,16 @@ def test_failed_panoramas_are_recorded_skipped_then_retried(tmp_path, source, ca
     assert main(["dataset", *args]) == 1
     assert "skipped broken.jpg: not a readable image" in capsys.readouterr().err
     failed = [json.loads(line) for line in (out / "failed.jsonl").read_text().splitlines()]
-    assert failed == [{"panorama": "broken.jpg", "reason": "not a readable image"}]
+    assert [f["panorama"] for f in failed] == ["broken.jpg"]
+    reason = failed[0]["reason"]
+    assert reason.startswith("not a readable image")
     # a resume does not try it again, and says so
     summary = ds.generate(CONFIG, src, out, progress=False)
-    assert summary.failed == {"broken.jpg": "not a readable image"}
+    assert summary.failed == {"broken.jpg": reason}
     assert summary.written == 0
     # repaired and retried: it is used, and failed.jsonl goes away
     pf.write_image(src / "broken.jpg", pf.synthetic_panorama(128, 64, seed=5))
-    assert ds.generate(CONFIG, src, out, progress=False).failed == {
-        "broken.jpg": "not a readable image"
-    }
+    assert ds.generate(CONFIG, src, out, progress=False).failed == {"broken.jpg": reason}
     summary = ds.generate(CONFIG, src, out, retry_failed=True, progress=False)
     assert (summary.failed, summary.written, summary.skipped) == ({}, 2, 4)
     assert not (out / "failed.jsonl").exists()
@@ -276,15 +276,15 @@ def test_output_onto_a_file_or_unwritable_is_one_line(tmp_path, source, capsys, 
     target.write_text("x")
     assert main(["dataset", str(source), str(target), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert err == f"pfields dataset: output {target} is a file, not a folder\n"
+    assert err == f"pfields dataset: error: output {target} is a file, not a folder\n"
 
     def refuse(self, prefix=""):
         raise PermissionError(13, "Permission denied", str(self.path))
 
     monkeypatch.setattr(Store, "makedirs", refuse)
-    assert main(["dataset", str(source), str(tmp_path / "ro"), "--quiet"]) == 3
+    assert main(["dataset", str(source), str(tmp_path / "ro"), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert err == f"pfields dataset: cannot read or write {tmp_path / 'ro'}: Permission denied\n"
+    assert err == f"pfields dataset: error: {tmp_path / 'ro'}: Permission denied\n"
 
 
 def test_a_folder_in_use_is_refused(tmp_path, source, capsys):

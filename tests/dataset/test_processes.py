@@ -97,10 +97,15 @@ def run(source: Path, out: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(command(source, out), capture_output=True, text=True, timeout=120)
 
 
-def wait_for_work(proc: subprocess.Popen[str], out: Path, views: int = 1) -> set[int]:
-    """Wait until the run has its workers and has written ``views`` views; its processes."""
+def wait_for_work(
+    proc: subprocess.Popen[str], out: Path, views: int = 1, may_end: bool = False
+) -> set[int]:
+    """Wait until the run has its workers and has written ``views`` views; its processes
+    (with ``may_end``, an empty set if it ended first: little work left runs in-process)."""
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
+        if may_end and proc.poll() is not None:
+            return set()
         assert proc.poll() is None, proc.communicate()
         procs = descendants(proc.pid)
         if len(procs) >= 2 and len(finished(out)) >= views:
@@ -190,7 +195,7 @@ def test_killed_at_random_points_then_resumed_is_byte_identical(tmp_path, source
     kills = [signal.SIGKILL, signal.SIGTERM, signal.SIGKILL, signal.SIGINT, signal.SIGKILL]
     for signum in kills:
         proc = start(source, out)
-        procs = wait_for_work(proc, out, views=0)
+        procs = wait_for_work(proc, out, views=0, may_end=True)
         time.sleep(rng.uniform(0.0, 0.6))
         proc.send_signal(signum)
         proc.communicate(timeout=10)

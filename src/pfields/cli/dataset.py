@@ -1,10 +1,9 @@
 """``pfields dataset``: training pairs from panoramas (the job is ``pfields.dataset``).
 
 Exit status: 0 every panorama was used; 1 some were skipped (each named on stderr and in
-``failed.jsonl``); 2 bad arguments or settings, or the output folder is in use by another
-run; 3 a folder cannot be read or written (permissions, not a folder, disk full) or the
-machine ran out of memory; 130 Ctrl-C, 143 SIGTERM (finished views are kept: run the same
-command again to resume).
+``failed.jsonl``); 2 bad arguments or settings, a folder in use by another run, a folder
+that cannot be read or written (permissions, not a folder, disk full), not enough memory;
+130 Ctrl-C, 143 SIGTERM (finished views are kept: run the same command again to resume).
 """
 
 from __future__ import annotations
@@ -15,27 +14,32 @@ from typing import Any
 
 from ..cameras import Pinhole
 from ..dataset import FIELD_FORMATS, IMAGE_FORMATS, DatasetConfig, generate
-from ..errors import InvalidInputError
 from ..panorama import PRESETS, samplable_models
-from . import parse_size
-from ._jobs import USAGE, add_executor_arguments, executor_from, run_job
+from ._common import EXIT_STATUS, add_command, parse_size
+from ._jobs import add_executor_arguments, executor_from, run_job
 
 __all__ = ["register"]
 
 
 def register(subparsers: Any) -> None:
     """Add the ``dataset`` sub-command."""
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "dataset",
+        examples=(
+            "  pfields dataset panoramas/ out/ --views-per-panorama 8 --size 320x320 --workers 0\n"
+            "  pfields dataset panoramas/ out/ --model unified --preset training --seed 1\n"
+            "  pfields dataset scenes/ out/ --recursive --fields compact --views-per-panorama 16\n"
+            "  pfields dataset s3://bucket/panos s3://bucket/set --scheduler tcp://head:8786\n"
+        ),
         help="training pairs (views and exact Perspective Fields) from panoramas",
         description=(
             "Render views of every 2:1 equirectangular panorama in PANORAMAS with cameras "
             "drawn from the paper's distribution; write the images, the fields and a "
             "manifest (manifest.jsonl) to OUT. Deterministic for a seed, resumable, "
             "extendable with more views. PANORAMAS and OUT may be fsspec URLs "
-            "(s3://bucket/set, memory://set). Exit status 0, 1 when panoramas were "
-            "skipped, 2 bad arguments or settings, 3 unreadable/unwritable folders or out "
-            "of memory, 130/143 when interrupted."
+            "(s3://bucket/set, memory://set). Ctrl-C (130) or SIGTERM (143) stop it at once, "
+            "keeping finished views; the same command resumes."
         ),
     )
     parser.add_argument("panorama_dir", metavar="PANORAMAS", help="folder (or URL) of panoramas")
@@ -90,25 +94,18 @@ def register(subparsers: Any) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
-    if args.workers < 0:
-        sys.stderr.write(f"pfields dataset: --workers must be ≥ 0; got {args.workers}\n")
-        return USAGE
-    try:
-        config = DatasetConfig(
-            views_per_panorama=args.views_per_panorama,
-            width=args.size[0],
-            height=args.size[1],
-            model=args.model,
-            preset=args.preset,
-            seed=args.seed,
-            interpolation=args.interpolation,
-            field_dtype=args.field_dtype,
-            fields=args.fields,
-            image_format=args.image_format,
-        )
-    except InvalidInputError as error:
-        sys.stderr.write(f"pfields dataset: {error}\n")
-        return USAGE
+    config = DatasetConfig(
+        views_per_panorama=args.views_per_panorama,
+        width=args.size[0],
+        height=args.size[1],
+        model=args.model,
+        preset=args.preset,
+        seed=args.seed,
+        interpolation=args.interpolation,
+        field_dtype=args.field_dtype,
+        fields=args.fields,
+        image_format=args.image_format,
+    )
 
     def job() -> int:
         with executor_from(args) as executor:
@@ -124,6 +121,6 @@ def _main(args: argparse.Namespace) -> int:
             )
         for line in summary.report():
             sys.stderr.write(f"pfields dataset: {line}\n")
-        return 1 if summary.failed else 0
+        return EXIT_STATUS["some failed"] if summary.failed else EXIT_STATUS["ok"]
 
     return run_job("dataset", job)

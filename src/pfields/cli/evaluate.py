@@ -1,8 +1,8 @@
 """``pfields evaluate PRED GT``: the paper's error table (the engine is ``pfields.evaluation``).
 
 Exit status 0, 1 when some files failed (each reported by name on stderr, the others
-evaluated), 2 for bad arguments, 3 when a folder cannot be read or memory runs out,
-130/143 when interrupted (Ctrl-C / SIGTERM).
+evaluated), 2 for bad arguments or unreadable folders, 130/143 when interrupted (Ctrl-C /
+SIGTERM).
 """
 
 from __future__ import annotations
@@ -15,15 +15,23 @@ from pathlib import Path
 from typing import Any
 
 from ..evaluation import Row, csv_header, csv_row, evaluate_paths, json_row
-from ._jobs import USAGE, add_executor_arguments, executor_from, run_job
+from ._common import EXIT_STATUS, add_command
+from ._jobs import add_executor_arguments, executor_from, run_job
 
 __all__ = ["register", "run"]
 
 
 def register(subparsers: Any) -> None:
     """Add the ``evaluate`` sub-command."""
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "evaluate",
+        examples=(
+            "  pfields evaluate predictions/ ground_truth/\n"
+            "  pfields evaluate pred.npz gt.npz --json\n"
+            "  pfields evaluate predictions/ ground_truth/ --mask-dir masks/ --csv > errors.csv\n"
+            "  pfields evaluate predictions/ ground_truth/ --workers 0 --jsonl > rows.jsonl\n"
+        ),
         help="error table of predicted vs ground-truth field files",
         description=(
             "Compare predicted Perspective Field files with ground-truth ones and print the "
@@ -81,9 +89,6 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    if args.workers < 0:
-        print(f"pfields evaluate: --workers must be ≥ 0; got {args.workers}", file=sys.stderr)
-        return USAGE
     progress = args.progress or (not args.quiet and sys.stderr.isatty())
 
     def on_row(row: Row) -> None:
@@ -121,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
             print(result.table(threshold))
         if s is None:
             print("pfields evaluate: no image could be evaluated", file=sys.stderr)
-        return 1 if result.failures or s is None else 0
+        failed = result.failures or s is None
+        return EXIT_STATUS["some failed"] if failed else EXIT_STATUS["ok"]
 
     return run_job("evaluate", job)

@@ -27,7 +27,7 @@ __all__ = [
 SETTINGS = "dataset.json"
 #: How fields are stored: ``npz`` (pfields field files), ``compact`` (16-bit PNG), ``none``.
 FIELD_FORMATS = ("npz", "compact", "none")
-#: How views are stored: ``png`` (8/16 bits) or ``exr`` (float32, needs ``openexr``).
+#: How views are stored: ``png`` (8/16 bits) or ``exr`` (float32, needs the ``exr`` extra).
 IMAGE_FORMATS = ("png", "exr")
 #: Largest view side: OpenCV's remap takes at most 32767 pixels a side.
 MAX_VIEW_SIDE = 32767

@@ -54,7 +54,7 @@ def _openexr() -> Any:
         import OpenEXR
     except ImportError as error:
         raise PFieldsError(
-            "OpenEXR files need the openexr package (pip install 'pfields[openexr]')"
+            "OpenEXR files need the openexr package (pip install 'pfields[exr]')"
         ) from error
     return OpenEXR
 

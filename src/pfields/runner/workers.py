@@ -327,7 +327,7 @@ def executor_for(
         yield executor
         return
     count = workers if workers > 0 else (os.cpu_count() or 1)
-    count = min(count, -(-items // max(1, min_items_per_process)))
+    count = min(count, items // max(1, min_items_per_process))  # each gets enough work
     if count <= 1:
         yield None
         return
