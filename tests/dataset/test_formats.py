@@ -114,7 +114,7 @@ def test_hdr_and_exr_panoramas_give_png_or_exr_views(tmp_path):
     src.mkdir()
     radiance = pf.synthetic_panorama(128, 64, seed=2).astype(np.float32) / 255 * 3  # > 1 too
     assert cv2.imwrite(str(src / "sky.hdr"), radiance[..., ::-1])
-    media.write_exr(src / "room.exr", radiance)
+    pf.write_image(src / "room.exr", radiance)
     for image_format in ("png", "exr"):
         config = ds.DatasetConfig(views_per_panorama=2, width=40, height=32,
                                   image_format=image_format)  # fmt: skip
@@ -131,8 +131,7 @@ def test_hdr_and_exr_panoramas_give_png_or_exr_views(tmp_path):
             else:
                 assert view.image.dtype == np.float32
                 np.testing.assert_array_equal(view.image, rendered)
-    exr = media.read_exr(src / "room.exr")
-    np.testing.assert_array_equal(exr, radiance)  # float32 round trip is exact
+    np.testing.assert_array_equal(pf.read_image(src / "room.exr"), radiance)  # exact
 
 
 def test_recursive_discovery_keeps_relative_names(tmp_path):

@@ -1,8 +1,10 @@
 """The files of a dataset: panoramas in, views and fields out, and back.
 
-- panoramas: every format [`pfields.read_image`][pfields.read_image] reads (8/16-bit
-  PNG, JPEG, TIFF, …; Radiance ``.hdr`` as float32) and OpenEXR ``.exr`` through the
-  optional ``openexr`` package (float32; half floats widened);
+Images go through [`pfields.read_image`][pfields.read_image] and
+[`pfields.write_image`][pfields.write_image]:
+
+- panoramas: every format ``read_image`` reads (8/16-bit PNG, JPEG, TIFF, …; Radiance
+  ``.hdr`` and OpenEXR ``.exr`` as float32, the latter with the ``exr`` extra);
 - views: ``png`` (8/16 bits as the panorama; float views clipped to [0, 1] and stored as
   16 bits, unseen pixels 0) or ``exr`` (float32, unseen pixels NaN);
 - fields: ``npz`` ([`pfields.save_field`][pfields.save_field] with the camera), ``compact``
@@ -20,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import FileFormatError, InvalidInputError, PFieldsError
+from ..errors import FileFormatError, InvalidInputError
 from ..fields import PerspectiveField
 from ..io import read_image, write_image
 
@@ -30,10 +32,10 @@ __all__ = [
     "UnusablePanorama",
     "decode_compact",
     "encode_compact",
+    "exr_view",
     "png_view",
-    "read_exr",
     "read_panorama",
-    "write_exr",
+    "write_view",
 ]
 
 PathLike = str | os.PathLike[str]
@@ -49,56 +51,6 @@ class UnusablePanorama(FileFormatError):
     """A readable image that is not a panorama the job can use (not 2:1, other pixels)."""
 
 
-def _openexr() -> Any:
-    try:
-        import OpenEXR
-    except ImportError as error:
-        raise PFieldsError(
-            "OpenEXR files need the openexr package (pip install 'pfields[exr]')"
-        ) from error
-    return OpenEXR
-
-
-def read_exr(path: PathLike) -> NDArray[np.float32]:
-    """Read an OpenEXR image as float32 ``(H, W)`` (channel ``Y``) or ``(H, W, 3|4)`` RGB(A)."""
-    exr = _openexr()
-    try:
-        with exr.File(str(path)) as handle:
-            channels = handle.channels()
-            for name in ("RGBA", "RGB", "Y"):
-                if name in channels:
-                    pixels = np.asarray(channels[name].pixels)
-                    break
-            else:
-                raise FileFormatError(
-                    f"{path}: an EXR file needs RGB, RGBA or Y channels; has {sorted(channels)}"
-                )
-    except PFieldsError:
-        raise
-    except Exception as error:  # the binding raises RuntimeError and others
-        raise FileFormatError(f"{path}: not a readable OpenEXR file ({error})") from error
-    if pixels.dtype.kind != "f":
-        raise FileFormatError(f"{path}: EXR pixels must be floats; got {pixels.dtype}")
-    return np.ascontiguousarray(pixels, dtype=np.float32)
-
-
-def write_exr(path: PathLike, image: NDArray[Any]) -> None:
-    """Write a float32 ``(H, W)`` or ``(H, W, 3|4)`` image as ZIP-compressed OpenEXR."""
-    exr = _openexr()
-    arr = np.ascontiguousarray(image, dtype=np.float32)
-    if arr.ndim == 2:
-        name = "Y"
-    elif arr.ndim == 3 and arr.shape[2] in (3, 4):
-        name = "RGB" if arr.shape[2] == 3 else "RGBA"
-    else:
-        raise InvalidInputError(
-            f"an EXR view must be (H, W), (H, W, 3) or (H, W, 4); got {arr.shape}"
-        )
-    header = {"compression": exr.ZIP_COMPRESSION, "type": exr.scanlineimage}
-    with exr.File(header, {name: arr}) as handle:
-        handle.write(str(path))
-
-
 def read_panorama(path: PathLike) -> NDArray[Any]:
     """Read a 2:1 equirectangular panorama (uint8, uint16 or float32).
 
@@ -110,7 +62,7 @@ def read_panorama(path: PathLike) -> NDArray[Any]:
         When the file is not a readable image.
     """
     p = Path(path)
-    image = read_exr(p) if p.suffix.lower() == ".exr" else read_image(p)
+    image = read_image(p)
     if image.ndim not in (2, 3) or image.size == 0:
         raise UnusablePanorama(f"not an image (shape {image.shape})")
     h, w = image.shape[:2]
@@ -143,15 +95,7 @@ def exr_view(image: NDArray[Any]) -> NDArray[np.float32]:
 
 def write_view(path: Path, image: NDArray[Any], image_format: str) -> None:
     """Write a view as ``png`` or ``exr`` (see the module docstring)."""
-    if image_format == "exr":
-        write_exr(path, exr_view(image))
-    else:
-        write_image(path, png_view(image))
-
-
-def read_view(path: PathLike) -> NDArray[Any]:
-    """Read a view written by [`write_view`][pfields.dataset.media.write_view]."""
-    return read_exr(path) if Path(path).suffix.lower() == ".exr" else read_image(path)
+    write_image(path, exr_view(image) if image_format == "exr" else png_view(image))
 
 
 # -- compact fields ---------------------------------------------------------------------------

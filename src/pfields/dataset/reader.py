@@ -18,7 +18,7 @@ from ..io import load_field, read_image
 from ..runner import Store, open_store
 from .config import SETTINGS
 from .job import MANIFEST
-from .media import decode_compact, read_view
+from .media import decode_compact
 
 __all__ = ["DatasetViews", "ViewRecord", "open_dataset"]
 
@@ -62,7 +62,7 @@ class ViewRecord:
     def image(self) -> NDArray[Any]:
         """The view (as stored: uint8/uint16 from PNG, float32 from EXR)."""
         with self._store.local_file(self.record["image"]) as path:
-            return read_view(path)
+            return read_image(path)
 
     @property
     def field(self) -> PerspectiveField:
