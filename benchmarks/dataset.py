@@ -13,6 +13,7 @@ the interpreter's start and imports and the workers' start included; the Dask ro
 from __future__ import annotations
 
 import argparse
+import resource
 import shutil
 import statistics
 import subprocess
@@ -66,19 +67,24 @@ def startup(workers: int, repeat: int) -> float:
     return statistics.median(times)
 
 
-def command(source: Path, out: Path, config: ds.DatasetConfig, workers: int, repeat: int) -> float:
-    """Median wall-clock seconds of ``pfields dataset`` into a fresh folder."""
+def command(
+    source: Path, out: Path, config: ds.DatasetConfig, workers: int, repeat: int
+) -> tuple[float, float]:
+    """Median wall-clock and CPU seconds (all its processes) of ``pfields dataset``."""
     args = [sys.executable, "-m", "pfields", "dataset", str(source), str(out), "--quiet",
             "--views-per-panorama", str(config.views_per_panorama),
             "--size", f"{config.width}x{config.height}", "--fields", config.fields,
             "--workers", str(workers)]  # fmt: skip
-    times = []
+    times, cpus = [], []
     for _ in range(repeat):
         shutil.rmtree(out, ignore_errors=True)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         subprocess.run(args, check=True, capture_output=True)
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+    return statistics.median(times), statistics.median(cpus)
 
 
 def size_per_view(out: Path, sub: str, count: int) -> float:
@@ -89,7 +95,7 @@ def size_per_view(out: Path, sub: str, count: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--panoramas", type=int, default=16)
-    parser.add_argument("--views", type=int, default=4)
+    parser.add_argument("--views", type=int, default=8)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-dask", action="store_true")
     args = parser.parse_args()
@@ -103,17 +109,10 @@ def main() -> None:
         views = args.panoramas * args.views
         config = ds.DatasetConfig(views_per_panorama=args.views, width=320, height=320)
         rows = []
-        one = command(source, root / "o1", config, 1, args.repeat)
-        rows.append(["pfields dataset --workers 1", f"{one:.2f}", f"{views / one:.1f}", "1.00×"])
-        two = command(source, root / "o2", config, 2, args.repeat)
-        rows.append(
-            [
-                "pfields dataset --workers 2",
-                f"{two:.2f}",
-                f"{views / two:.1f}",
-                f"{one / two:.2f}×",
-            ]
-        )
+        one, cpu1 = command(source, root / "o1", config, 1, args.repeat)
+        two, cpu2 = command(source, root / "o2", config, 2, args.repeat)
+        rows.append(["pfields dataset --workers 1", one, cpu1, 1.0])
+        rows.append(["pfields dataset --workers 2", two, cpu2, one / two])
         if not args.no_dask:
             try:
                 import distributed
@@ -128,19 +127,19 @@ def main() -> None:
                     ds.generate(config, source, root / "warm", executor=executor, progress=False)
                     dask, _ = run(config, source, root / "o3", args.repeat, executor=executor)
                 cluster.close()
-                rows.append(
-                    [
-                        "Dask LocalCluster, 2 worker processes (started)",
-                        f"{dask:.2f}",
-                        f"{views / dask:.1f}",
-                        f"{one / dask:.2f}×",
-                    ]
-                )
+                rows.append(["generate on a Dask LocalCluster (2 processes, running)", dask,
+                             float("nan"), one / dask])  # fmt: skip
         print(
             f"\n{args.panoramas} panoramas 2048×1024 PNG × {args.views} views of 320×320 "
             f"= {views} views, median of {args.repeat}\n"
         )
-        print(table(["run", "s", "views/s", "vs 1 process"], rows))
+        print(
+            table(
+                ["run", "wall s", "views/s", "CPU s (all processes)", "vs 1 worker"],
+                [[r[0], f"{r[1]:.2f}", f"{views / r[1]:.1f}", f"{r[2]:.2f}", f"{r[3]:.2f}×"]
+                 for r in rows],
+            )
+        )  # fmt: skip
         print(
             f"\nworker start-up in a fresh process (fork server importing pfields and OpenCV "
             f"once, then the forks), 2 processes ready: {startup(2, args.repeat):.2f} s"
@@ -152,8 +151,8 @@ def main() -> None:
                 views_per_panorama=args.views, width=320, height=320, fields=fields
             )
             out = root / f"f-{fields}"
-            seconds = command(source, out, cfg, 1, args.repeat)
-            seconds2 = command(source, out, cfg, 2, args.repeat)
+            seconds, _ = command(source, out, cfg, 1, args.repeat)
+            seconds2, _ = command(source, out, cfg, 2, args.repeat)
             formats.append(
                 [
                     fields,

@@ -1,18 +1,21 @@
-"""Evaluation throughput: pairs/s of ``pfields.evaluation.evaluate_paths`` at 1024×768.
+"""Evaluation throughput: pairs/s of ``pfields evaluate`` at 1024×768.
 
-    python benchmarks/evaluate.py [--pairs 32] [--repeat 3]
+    python benchmarks/evaluate.py [--pairs 48] [--repeat 3]
 
-Rows, in one run on the same files: the 0.1 load (every field through the
-``PerspectiveField`` constructor, one process — what ``pfields evaluate`` did before),
-the load that checks a conforming file in a few passes, and that with 2 local
-processes. Also the parts of one pair (load, ``field_errors``).
+Rows, in one run on the same files, each the whole command (``pfields evaluate PRED GT
+--json``) from start to exit with its CPU time over all its processes: the 0.1 load
+(every field through the ``PerspectiveField`` constructor — what ``pfields evaluate`` did
+before), the load that checks a conforming file in a few passes, and that with
+``--workers 2``. Also the parts of one pair (load, checks, ``field_errors``).
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -21,7 +24,6 @@ import numpy as np
 from _common import machine, median_ms, table
 
 import pfields as pf
-from pfields.evaluation import evaluate_paths
 from pfields.io import fields as io_fields
 
 
@@ -39,41 +41,52 @@ def make_pairs(root: Path, count: int, dtype: type) -> tuple[Path, Path]:
     return pred, gt
 
 
-def seconds(fn, repeat: int) -> float:
-    times = []
+COMMAND = """
+import sys
+import pfields.io.fields as files
+from pfields.cli import main
+if sys.argv[1] == "0.1":
+    files._conforming_field = lambda arrays: None  # the constructor, always
+sys.exit(main(["evaluate", *sys.argv[2:], "--json", "--quiet"]))
+"""
+
+
+def command(repeat: int, *args: str) -> tuple[float, float]:
+    """Median wall-clock and CPU seconds (all processes) of the command."""
+    times, cpus = [], []
     for _ in range(repeat):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        fn()
+        subprocess.run([sys.executable, "-c", COMMAND, *args], check=True, capture_output=True)
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+    return statistics.median(times), statistics.median(cpus)
 
 
 def measure(root: Path, count: int, repeat: int, dtype: type) -> None:
     pred, gt = make_pairs(root, count, dtype)
-    real = io_fields._conforming_field
-
-    def old() -> None:
-        io_fields._conforming_field = lambda arrays: None  # the constructor, always
-        try:
-            evaluate_paths(pred, gt)
-        finally:
-            io_fields._conforming_field = real
-
-    base = seconds(old, repeat)
-    one = seconds(lambda: evaluate_paths(pred, gt), repeat)
-    two = seconds(lambda: evaluate_paths(pred, gt, workers=2), repeat)
+    p, g = str(pred), str(gt)
+    base, base_cpu = command(repeat, "0.1", p, g)
+    one, one_cpu = command(repeat, "new", p, g)
+    two, two_cpu = command(repeat, "new", p, g, "--workers", "2")
     rows = [
-        ["0.1: full constructor on load, 1 process", base, "1.00×"],
-        ["conforming load, 1 process", one, f"{base / one:.2f}×"],
-        ["conforming load, 2 processes (incl. start-up)", two, f"{base / two:.2f}×"],
+        ["0.1: full constructor on load, 1 process", base, base_cpu],
+        ["conforming load, 1 process", one, one_cpu],
+        ["conforming load, --workers 2", two, two_cpu],
     ]
     print(f"\n{count} pairs of 1024×768 {np.dtype(dtype).name} fields, median of {repeat}\n")
     print(
         table(
-            ["evaluate", "ms/pair", "pairs/s", "vs 0.1"],
-            [[r[0], f"{r[1] / count * 1e3:.1f}", f"{count / r[1]:.1f}", r[2]] for r in rows],
+            ["pfields evaluate", "wall s", "ms/pair", "pairs/s", "CPU s", "vs 0.1"],
+            [
+                [r[0], f"{r[1]:.2f}", f"{r[1] / count * 1e3:.1f}", f"{count / r[1]:.1f}",
+                 f"{r[2]:.2f}", f"{base / r[1]:.2f}×"]
+                for r in rows
+            ],
         )
-    )
+    )  # fmt: skip
+    real = io_fields._conforming_field
     f = pred / "0000.npz"
     a, b = pf.load_field(f), pf.load_field(gt / "0000.npz")
     arrays, _ = io_fields._read(f)
@@ -90,7 +103,7 @@ def measure(root: Path, count: int, repeat: int, dtype: type) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--pairs", type=int, default=32)
+    parser.add_argument("--pairs", type=int, default=48)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
