@@ -251,6 +251,12 @@ def test_reader_sequence_protocol(tmp_path, source):
     again = pickle.loads(pickle.dumps(views))
     assert again[2].name == "scene1_0000"
     assert again[2].camera == views[2].camera
+    manifest = out / "manifest.jsonl"
+    manifest.write_bytes(manifest.read_bytes().rstrip(b"\n"))  # edited by hand
+    assert ds.open(out)[-1].name == "scene1_0001"
+    manifest.write_text("not json\n")
+    with pytest.raises(pf.FileFormatError, match="line 1 is not JSON"):
+        ds.open(out)[0]
 
 
 # -- bad sizes, folders, modes ---------------------------------------------------------------

@@ -99,8 +99,10 @@ class DatasetViews(Sequence[ViewRecord]):
 
     @cached_property
     def _offsets(self) -> NDArray[np.int64]:
-        ends = np.flatnonzero(np.frombuffer(self._data, dtype=np.uint8) == ord("\n"))
-        return np.concatenate([[0], ends + 1]).astype(np.int64)
+        ends = np.flatnonzero(np.frombuffer(self._data, dtype=np.uint8) == ord("\n")) + 1
+        if self._data and not self._data.endswith(b"\n"):  # a last line without its newline
+            ends = np.append(ends, len(self._data))
+        return np.concatenate([[0], ends]).astype(np.int64)
 
     def __len__(self) -> int:
         return len(self._offsets) - 1
