@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._opencv import opencv
 from ..errors import FileFormatError, InvalidInputError, InvalidTypeError
 from ._headers import FORMATS, Header, HeaderError, inspect
 
@@ -232,8 +233,7 @@ def _check_max_pixels(value: object) -> int | None:
 @contextlib.contextmanager
 def _quiet_opencv() -> Iterator[Any]:
     """OpenCV without its log lines on stderr (failures become pfields errors instead)."""
-    import cv2
-
+    cv2 = opencv()
     logging = cv2.utils.logging
     before = logging.getLogLevel()
     logging.setLogLevel(logging.LOG_LEVEL_SILENT)

@@ -27,6 +27,8 @@ from collections.abc import Callable, Iterable, Iterator
 from types import FrameType
 from typing import Any, TypeVar
 
+from .._opencv import opencv
+
 __all__ = [
     "PARENT_POLL",
     "PoolExecutor",
@@ -129,9 +131,8 @@ def _start_worker(owner: int, threads: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the group; the owner acts
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     threading.Thread(target=_watch_parent, args=(owner,), daemon=True).start()
-    import cv2
-
-    cv2.setNumThreads(threads)
+    with contextlib.suppress(ImportError):  # tasks that need OpenCV say so themselves
+        opencv().setNumThreads(threads)
 
 
 def process_pool(
