@@ -45,6 +45,16 @@ def run(config, source, out, repeat, **kwargs) -> tuple[float, ds.Summary]:
     return statistics.median(times), summary
 
 
+#: ``pfields`` as a command, then the fork server stopped and waited for, so that the CPU
+#: time of the workers it forked counts in this process's children's.
+COMMAND = """
+import multiprocessing.forkserver, sys
+from pfields.cli import main
+status = main(sys.argv[1:])
+getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
+sys.exit(status)
+"""
+
 STARTUP = """
 import time
 import pfields.dataset.job
@@ -71,7 +81,7 @@ def command(
     source: Path, out: Path, config: ds.DatasetConfig, workers: int, repeat: int
 ) -> tuple[float, float]:
     """Median wall-clock and CPU seconds (all its processes) of ``pfields dataset``."""
-    args = [sys.executable, "-m", "pfields", "dataset", str(source), str(out), "--quiet",
+    args = [sys.executable, "-c", COMMAND, "dataset", str(source), str(out), "--quiet",
             "--views-per-panorama", str(config.views_per_panorama),
             "--size", f"{config.width}x{config.height}", "--fields", config.fields,
             "--workers", str(workers)]  # fmt: skip

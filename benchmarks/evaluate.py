@@ -41,13 +41,17 @@ def make_pairs(root: Path, count: int, dtype: type) -> tuple[Path, Path]:
     return pred, gt
 
 
+#: ``pfields evaluate`` (with the 0.1 load on request), then the fork server stopped and
+#: waited for, so that the CPU time of its workers counts in this process's children's.
 COMMAND = """
-import sys
+import multiprocessing.forkserver, sys
 import pfields.io.fields as files
 from pfields.cli import main
 if sys.argv[1] == "0.1":
     files._conforming_field = lambda arrays: None  # the constructor, always
-sys.exit(main(["evaluate", *sys.argv[2:], "--json", "--quiet"]))
+status = main(["evaluate", *sys.argv[2:], "--json", "--quiet"])
+getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
+sys.exit(status)
 """
 
 
