@@ -234,7 +234,7 @@ def test_a_huge_view_count_starts_work_at_once(tmp_path, source, monkeypatch):
     monkeypatch.setattr(ds_job, "view_camera", counting)
     monkeypatch.setattr(ds_job, "_render", first_task)
     config = ds.DatasetConfig(views_per_panorama=10**9, width=40, height=32)
-    with pytest.raises(KeyboardInterrupt, match="0 cameras drawn, 8 views"):
+    with pytest.raises(KeyboardInterrupt, match="0 cameras drawn, 64 views"):
         ds.generate(config, source, tmp_path / "out", progress=False)
 
 

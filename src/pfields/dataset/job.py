@@ -43,9 +43,10 @@ __all__ = [
 MANIFEST = "manifest.jsonl"
 #: Panoramas that could not be used, one JSON object a line (``panorama``, ``reason``).
 FAILED = "failed.jsonl"
-#: Most views of one panorama per task (the panorama is read once for them); a panorama's
-#: unfinished views are split evenly into tasks of at most this many.
-VIEWS_PER_TASK = 8
+#: Views of one panorama per task, at least and at most: a task is about an eighth of a
+#: worker's share of the run, within these bounds, and a panorama's unfinished views are
+#: split evenly into tasks of about that size (the panorama is read once per task).
+VIEWS_PER_TASK = (8, 64)
 #: Local processes are started only for at least this many views each (~0.3 s of work,
 #: the cost of starting one).
 MIN_VIEWS_PER_PROCESS = 16
@@ -246,8 +247,12 @@ def _tasks(
     config: DatasetConfig,
     out: str,
     failed: dict[str, str],
+    target: int,
 ) -> Iterator[_Task]:
-    """The tasks of the unfinished views, drawn lazily (none for a panorama that failed)."""
+    """The tasks of the unfinished views, drawn lazily (none for a panorama that failed).
+
+    A panorama's unfinished views are split evenly into tasks of at most ``target`` views.
+    """
     run = secrets.token_hex(8)
     views = config.views_per_panorama
     for pano in panoramas:
@@ -255,7 +260,7 @@ def _tasks(
         todo = views - sum(1 for i in finished if i < views)
         if todo <= 0:
             continue
-        size = -(-todo // -(-todo // VIEWS_PER_TASK))  # even tasks of ≤ VIEWS_PER_TASK views
+        size = -(-todo // -(-todo // target))  # even tasks of at most ``target`` views
         chunk: list[int] = []
         for index in range(views):
             if pano.file in failed:
@@ -349,9 +354,9 @@ def generate(
 
     Notes
     -----
-    The unit of work is one view, grouped in tasks of at most
-    ``VIEWS_PER_TASK`` (8) views of one panorama (read
-    once per task, and once per worker process for consecutive tasks). The output does
+    The unit of work is one view, grouped in tasks of 8 to 64 views of one panorama
+    (about an eighth of a worker's share; ``VIEWS_PER_TASK``); the panorama is read once
+    per task, or once for consecutive tasks on one worker. The output does
     not depend on the executor: each view's camera is a function of the seed, the
     panorama's name and the view's index. Tasks are drawn lazily, so memory stays bounded
     whatever ``views_per_panorama``.
@@ -396,7 +401,9 @@ def generate(
             ):
                 summary.workers = pool_size(pool)
                 window = 2 * summary.workers + 2
-                tasks = _tasks(active, done, config, store.location, failed)
+                low, high = VIEWS_PER_TASK
+                target = min(high, max(low, -(-todo // (8 * summary.workers))))
+                tasks = _tasks(active, done, config, store.location, failed, target)
                 for name, count_done, error in imap(pool, _render, tasks, window=window):
                     summary.written += count_done
                     bar.advance(count_done)
