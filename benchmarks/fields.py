@@ -6,7 +6,10 @@ round), so that load from other processes hits all of them alike; the table give
 medians and the ratios to the floor and to the pinhole float32 closed form, per round.
 The "floor" allocates and fills the three output arrays once: the memory-bandwidth bound.
 
-``--sizes``: the full table (640×480 and 1920×1080, both routes, peak extra memory).
+The lens models (every distortion model of ``docs/cameras.md``) run in float32.
+
+``--sizes``: the full table (640×480 and 1920×1080, both routes, peak extra memory; the lens
+models' closed form in float32).
 ``--case NAME --repeat 1``: run one case only (e.g. under
 ``valgrind --tool=callgrind``, whose instruction counts do not depend on the load).
 """
@@ -14,6 +17,7 @@ The "floor" allocates and fills the three output arrays once: the memory-bandwid
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import subprocess
 import sys
@@ -29,6 +33,8 @@ from _common import machine, median_ms, peak_mib, table
 import pfields as pf
 
 WIDTH, HEIGHT = 1920, 1080
+#: Orientation of every benchmarked lens.
+POSE = {"roll": 0.2, "pitch": 0.4}
 
 
 def cameras(w: int, h: int) -> dict[str, pf.Camera]:
@@ -42,6 +48,40 @@ def cameras(w: int, h: int) -> dict[str, pf.Camera]:
         "warped pinhole": pf.Warped(
             pin, np.array([[1.0, 0.05, 3.0], [0.02, 0.95, 2.0], [2e-5, 1e-5, 1.0]]), w, h
         ),
+    }
+
+
+def lenses(w: int, h: int) -> dict[str, pf.Camera]:
+    wide = math.radians(150)
+    return {
+        "brown_conrady radial": pf.BrownConrady.from_fov(w, h, 1.2, k1=-0.1, k2=0.01, **POSE),
+        "brown_conrady 12 coefficients": pf.BrownConrady.from_fov(
+            w,
+            h,
+            1.2,
+            k1=-0.1,
+            k2=0.01,
+            p1=1e-3,
+            p2=-1e-3,
+            k3=1e-3,
+            k4=0.01,
+            s1=1e-3,
+            s3=-1e-3,
+            **POSE,
+        ),
+        "kannala_brandt": pf.KannalaBrandt.from_fov(
+            w, h, wide, k1=0.03, k2=-0.005, k3=1e-3, k4=-1e-4, **POSE
+        ),
+        "thin_prism_fisheye": pf.ThinPrismFisheye.from_fov(
+            w, h, wide, k1=0.03, k2=-0.005, p1=1e-3, s1=1e-3, **POSE
+        ),
+        "rad_tan_thin_prism_fisheye": pf.RadTanThinPrismFisheye.from_fov(
+            w, h, wide, k1=0.03, k2=-0.005, p1=1e-3, s1=1e-3, **POSE
+        ),
+        "fov": pf.FieldOfView.from_fov(w, h, wide, omega=0.9, **POSE),
+        "division": pf.Division.from_fov(w, h, wide, k1=-0.2, **POSE),
+        "eucm": pf.EnhancedUnified.from_fov(w, h, wide, alpha=0.6, beta=1.1, **POSE),
+        "double_sphere": pf.DoubleSphere.from_fov(w, h, wide, xi=-0.2, alpha=0.6, **POSE),
     }
 
 
@@ -64,6 +104,8 @@ def cases(w: int, h: int) -> dict[str, Callable[[], object]]:
             out[f"{name} {np.dtype(dtype).name}"] = lambda cam=cam, dtype=dtype: (
                 pf.perspective_field(cam, dtype=dtype)
             )
+    for name, cam in lenses(w, h).items():
+        out[f"{name} float32"] = lambda cam=cam: pf.perspective_field(cam, dtype=np.float32)
     return out
 
 
@@ -95,7 +137,9 @@ def paired(repeat: int) -> None:
                 f"{min(ts):.1f}",
                 ratio(name, f"floor {dtype}"),
                 ratio(name, "pinhole float32"),
-                ratio(name, name.replace("float32", "float64")) if "float32" in name else "",
+                ratio(name, double)
+                if (double := name.replace("float32", "float64")) in times
+                else "",
             ]
         )
     header = ["case", "median ms", "min ms", "× floor", "× pinhole f32", "f32 / f64"]
@@ -117,7 +161,8 @@ def sizes() -> None:
                     "",
                 ]
             )
-            for name, cam in cameras(w, h).items():
+            every = {**cameras(w, h), **(lenses(w, h) if dtype is np.float32 else {})}
+            for name, cam in every.items():
                 for method in ("closed_form", "finite_difference"):
                     if dtype is np.float32 and method != "closed_form":
                         continue
