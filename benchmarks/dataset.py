@@ -2,6 +2,12 @@
 each field storage format with its size per view.
 
     python benchmarks/dataset.py [--panoramas 16] [--views 8] [--repeat 3]
+    python benchmarks/dataset.py --pairs 20 [--panoramas 16] [--views 32]
+
+With ``--pairs N`` it only runs 1 worker and 2 workers alternately N times and prints each
+run with the CPU time *other* processes used meanwhile (the machine's busy time from
+``/proc/stat`` minus this run's own CPU time): on a shared machine, only the pairs where
+both runs had the machine to themselves measure the speed-up.
 
 Every run makes the whole dataset into a fresh folder: reading the PNG panoramas,
 rendering, the fields, every write and the manifest. The local rows time the command
@@ -13,6 +19,7 @@ the interpreter's start and imports and the workers' start included; the Dask ro
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import shutil
 import statistics
@@ -81,20 +88,73 @@ def command(
     source: Path, out: Path, config: ds.DatasetConfig, workers: int, repeat: int
 ) -> tuple[float, float]:
     """Median wall-clock and CPU seconds (all its processes) of ``pfields dataset``."""
-    args = [sys.executable, "-c", COMMAND, "dataset", str(source), str(out), "--quiet",
-            "--views-per-panorama", str(config.views_per_panorama),
-            "--size", f"{config.width}x{config.height}", "--fields", config.fields,
-            "--workers", str(workers)]  # fmt: skip
+    args = dataset_args(source, out, config, workers)
     times, cpus = [], []
     for _ in range(repeat):
         shutil.rmtree(out, ignore_errors=True)
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        start = time.perf_counter()
-        subprocess.run(args, check=True, capture_output=True)
-        times.append(time.perf_counter() - start)
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+        wall, own, _ = timed_once(args)
+        times.append(wall)
+        cpus.append(own)
     return statistics.median(times), statistics.median(cpus)
+
+
+def dataset_args(source: Path, out: Path, config: ds.DatasetConfig, workers: int) -> list[str]:
+    """``pfields dataset`` as a command (the fork server stopped before it exits)."""
+    return [sys.executable, "-c", COMMAND, "dataset", str(source), str(out), "--quiet",
+            "--views-per-panorama", str(config.views_per_panorama),
+            "--size", f"{config.width}x{config.height}", "--fields", config.fields,
+            "--workers", str(workers)]  # fmt: skip
+
+
+def machine_busy() -> float:
+    """CPU seconds every process on the machine has used since boot (``/proc/stat``)."""
+    with open("/proc/stat") as stat:
+        ticks = [int(t) for t in stat.readline().split()[1:]]
+    idle = ticks[3] + ticks[4]  # idle and iowait
+    return (sum(ticks[:8]) - idle) / os.sysconf("SC_CLK_TCK")
+
+
+def timed_once(args: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, own CPU seconds (all processes) and other processes' CPU seconds of
+    one run of ``args``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    busy = machine_busy()
+    start = time.perf_counter()
+    subprocess.run(args, check=True, capture_output=True)
+    wall = time.perf_counter() - start
+    busy = machine_busy() - busy
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    own = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return wall, own, max(busy - own, 0.0)
+
+
+def interleaved(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> None:
+    """1 worker and 2 workers alternately, each run with the CPU time others used meanwhile."""
+    views = len(list(source.iterdir())) * config.views_per_panorama
+    rows, quiet = [], []
+    for index in range(pairs):
+        pair = []
+        for workers in (1, 2):
+            out = root / f"i{workers}"
+            shutil.rmtree(out, ignore_errors=True)
+            wall, own, other = timed_once(dataset_args(source, out, config, workers))
+            pair.append((wall, own, other))
+        (w1, c1, o1), (w2, c2, o2) = pair
+        rows.append([str(index), f"{w1:.2f}", f"{c1:.2f}", f"{o1:.2f}", f"{w2:.2f}",
+                     f"{c2:.2f}", f"{o2:.2f}", f"{w1 / w2:.2f}×"])  # fmt: skip
+        if max(o1 / w1, o2 / w2) < 0.1:  # others used < 10 % of one core meanwhile
+            quiet.append(w1 / w2)
+        print(rows[-1], os.getloadavg()[0], flush=True)
+    print(f"\n{views} views of {config.width}×{config.height}, 1 and 2 workers alternately\n")
+    header = ["pair", "1 worker s", "CPU s", "others' CPU s", "2 workers s", "CPU s",
+              "others' CPU s", "speed-up"]  # fmt: skip
+    print(table(header, rows))
+    if quiet:
+        print(f"\npairs with the machine otherwise idle (others < 10 % of a core): "
+              f"{len(quiet)}; speed-up median {statistics.median(quiet):.2f}×, "
+              f"range {min(quiet):.2f}–{max(quiet):.2f}×")  # fmt: skip
+    else:
+        print("\nno pair had the machine to itself: the speed-up was not measured")
 
 
 def size_per_view(out: Path, sub: str, count: int) -> float:
@@ -108,6 +168,7 @@ def main() -> None:
     parser.add_argument("--views", type=int, default=8)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-dask", action="store_true")
+    parser.add_argument("--pairs", type=int, default=0, help="only 1 vs 2 workers, alternately")
     args = parser.parse_args()
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(machine(), "|", load)
@@ -118,6 +179,9 @@ def main() -> None:
         make_panoramas(source, args.panoramas)
         views = args.panoramas * args.views
         config = ds.DatasetConfig(views_per_panorama=args.views, width=320, height=320)
+        if args.pairs:
+            interleaved(source, root, config, args.pairs)
+            return
         rows = []
         one, cpu1 = command(source, root / "o1", config, 1, args.repeat)
         two, cpu2 = command(source, root / "o2", config, 2, args.repeat)

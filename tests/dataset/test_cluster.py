@@ -1,7 +1,8 @@
 """The dataset job on a Dask ``LocalCluster`` of two worker processes (the ``cluster`` extra).
 
 The same files byte for byte as in this process and on two local processes, and the same
-after being stopped at random points and resumed.
+after being stopped at random points and resumed — stopped by cancelling the queued tasks
+in this process, and by killing a ``pfields dataset --scheduler`` client process.
 """
 
 from __future__ import annotations
@@ -143,3 +144,59 @@ def test_the_cluster_page_example_runs(tmp_path):
     assert "32 views written" in done.stdout
     assert "32 views; scene0_0000 (96, 128, 3) pinhole" in done.stdout
     assert "up error of the fields against themselves: 0.0" in done.stdout
+
+
+@pytest.mark.slow
+def test_a_killed_client_then_resumed_is_byte_identical(tmp_path, source, client):
+    """``pfields dataset --scheduler`` killed (SIGKILL, SIGTERM) at random points
+    while its tasks run on the cluster, then resumed: every file under its final name
+    loads after each kill, and the end result is the files of an uninterrupted run."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    config = ds.DatasetConfig(views_per_panorama=48, width=64, height=48)
+    reference = tmp_path / "reference"
+    ds.generate(config, source, reference, progress=False)
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "pfields", "dataset", str(source), str(out), "--size",
+            "64x48", "--views-per-panorama", "48", "--scheduler", client.scheduler.address,
+            "--quiet"]  # fmt: skip
+
+    def finished() -> list[Path]:
+        folder = out / "fields"
+        return [p for p in folder.iterdir() if p.name[0] != "."] if folder.is_dir() else []
+
+    def cluster_idle() -> bool:
+        def count(dask_scheduler):
+            return len(dask_scheduler.tasks)
+
+        return client.run_on_scheduler(count) == 0 and not list(out.rglob(f"{TMP_PREFIX}*"))
+
+    rng = random.Random(5)
+    interrupted = 0
+    for signum in (signal.SIGKILL, signal.SIGTERM, signal.SIGKILL):
+        target = len(finished()) + rng.randrange(1, 12)  # kill after this many views
+        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and len(finished()) < target:
+            assert time.monotonic() < deadline, "the run did not start"
+            time.sleep(0.01)
+        if proc.poll() is None:
+            interrupted += 1
+            proc.send_signal(signum)
+        _, err = proc.communicate(timeout=30)
+        if signum != signal.SIGKILL and proc.returncode in (130, 143):
+            assert err.count("\n") == 1, err  # one line, no traceback
+        deadline = time.monotonic() + 30
+        while not cluster_idle():  # the dead client's running tasks finish their writes
+            assert time.monotonic() < deadline, "tasks of a dead client still running"
+            time.sleep(0.05)
+        for field in finished():
+            pf.load_field(field)  # every file under a final name is complete
+    assert interrupted >= 2
+    done = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert not list(out.rglob(f"{TMP_PREFIX}*"))
+    assert files_of(out) == files_of(reference)
