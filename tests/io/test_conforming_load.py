@@ -69,21 +69,38 @@ def test_fields_pfields_writes_take_the_fast_path(tmp_path, camera, dtype, monke
 
 def perturbations():
     return st.sampled_from(
-        ["none", "scale", "tiny", "nan_valid", "value_invalid", "inf", "big_lat", "deg", "zero"]
+        [
+            "none",
+            "scale",
+            "tiny",
+            "edge",
+            "nan_valid",
+            "value_invalid",
+            "inf",
+            "big_lat",
+            "deg",
+            "zero",
+            "nan_up",
+        ]
     )
 
 
 @settings(max_examples=60, deadline=None)
 @given(
-    kind=perturbations(), dtype=st.sampled_from([np.float32, np.float64]), seed=st.integers(0, 99)
+    kind=perturbations(),
+    dtype=st.sampled_from([np.float32, np.float64]),
+    seed=st.integers(0, 99),
+    all_valid=st.booleans(),  # the fast path's two routes: every pixel valid, or not
 )
-def test_any_file_loads_as_the_constructor_builds_it(tmp_path_factory, kind, dtype, seed):
+def test_any_file_loads_as_the_constructor_builds_it(
+    tmp_path_factory, kind, dtype, seed, all_valid
+):
     rng = np.random.default_rng(seed)
     h, w = 5, 7
     angle = rng.uniform(-np.pi, np.pi, (h, w))
     up = np.stack([np.cos(angle), np.sin(angle)], -1).astype(dtype)
     lat = rng.uniform(-np.pi / 2, np.pi / 2, (h, w)).astype(dtype)
-    valid = rng.random((h, w)) < 0.8
+    valid = np.ones((h, w), bool) if all_valid else rng.random((h, w)) < 0.8
     up[~valid] = np.nan
     lat[~valid] = np.nan
     i = tuple(np.argwhere(valid)[0])
@@ -92,6 +109,10 @@ def test_any_file_loads_as_the_constructor_builds_it(tmp_path_factory, kind, dty
         up[i] *= 1.5  # renormalised by the constructor
     elif kind == "tiny":
         up[i] *= 1 + 3 * np.finfo(dtype).eps  # within the constructor's tolerance
+    elif kind == "edge":
+        up[i] *= 1 + 7 * np.finfo(dtype).eps  # kept by the constructor, not by the fast path
+    elif kind == "nan_up":
+        up[i][1] = np.nan  # one component only
     elif kind == "nan_valid":
         lat[i] = np.nan
     elif kind == "value_invalid" and j != i:
@@ -111,5 +132,5 @@ def test_any_file_loads_as_the_constructor_builds_it(tmp_path_factory, kind, dty
         assert got is pf.FileFormatError
     else:
         assert same(got, expected)
-    if kind in ("scale", "nan_valid", "inf", "big_lat", "deg", "zero"):
+    if kind in ("scale", "nan_valid", "inf", "big_lat", "deg", "zero", "nan_up"):
         assert io_fields._conforming_field({"up": up, "latitude": lat, "valid": valid}) is None

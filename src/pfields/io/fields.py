@@ -116,11 +116,12 @@ def _conforming_field(arrays: dict[str, NDArray[Any]]) -> PerspectiveField | Non
     What [`save_field`][pfields.io.fields.save_field] writes conforms: ``up (..., 2)`` and
     ``latitude (...)`` of one dtype, float32 or float64; ``valid`` bool of the same
     shape; NaN exactly where ``valid`` is False (in the latitude and both up components);
-    ``|latitude| ≤ π/2`` (rounded to the dtype) and ``|‖up‖² − 1| ≤ 8 eps`` where valid.
+    ``|latitude| ≤ π/2`` (rounded to the dtype) and ``|‖up‖ − 1| ≤ 6 eps`` where valid.
     Then the constructor would change nothing (it renormalises only vectors with
-    ``|‖up‖ − 1| > 8 eps``, and ``|‖up‖² − 1| ≤ 8 eps`` with its rounding gives
-    ``|‖up‖ − 1| ≤ 6 eps``), so the arrays are wrapped as they are. Returns ``None``
-    when any check fails: the caller then runs the constructor, which repairs or refuses.
+    ``|hypot(up) − 1| > 8 eps``; the 2 eps between the two bounds cover any difference
+    between its ``np.hypot`` and the complex modulus used here), so the arrays are
+    wrapped as they are. Returns ``None`` when any check fails: the caller then runs the
+    constructor, which repairs or refuses.
     """
     up, lat, valid = arrays["up"], arrays["latitude"], arrays["valid"]
     dtype = lat.dtype
@@ -133,6 +134,22 @@ def _conforming_field(arrays: dict[str, NDArray[Any]]) -> PerspectiveField | Non
         or valid.shape != lat.shape
     ):
         return None
+    tolerance = 6 * float(np.finfo(dtype).eps)
+    half_pi = dtype.type(np.pi / 2)  # the constructor's clip bound in this dtype
+    # ‖up‖ as the modulus of up seen as complex numbers: one pass (np.load's arrays are
+    # C-contiguous; anything else is copied first). NaN in either component gives NaN.
+    norm = np.abs(np.ascontiguousarray(up).view(_COMPLEX[dtype])[..., 0])
+    if lat.size and valid.all():
+        # Every pixel valid (most fields): four reductions, no temporaries. max and min
+        # propagate NaN, every comparison with NaN is False, and inf fails the bounds.
+        return (
+            PerspectiveField.unchecked(up, lat, valid)
+            if -half_pi <= lat.min()
+            and lat.max() <= half_pi
+            and 1 - tolerance <= norm.min()
+            and norm.max() <= 1 + tolerance
+            else None
+        )
     invalid = ~valid
     if not (
         np.array_equal(np.isnan(lat), invalid)
@@ -141,17 +158,17 @@ def _conforming_field(arrays: dict[str, NDArray[Any]]) -> PerspectiveField | Non
     ):
         return None
     # NaN (at invalid pixels) fails every comparison; inf fails the bounds.
-    tolerance = 8 * float(np.finfo(dtype).eps)
-    half_pi = dtype.type(np.pi / 2)  # the constructor's clip bound in this dtype
-    norm2 = np.einsum("...i,...i->...", up, up)
     if (
-        (norm2 > 1 + tolerance).any()
-        or (norm2 < 1 - tolerance).any()
+        (norm > 1 + tolerance).any()
+        or (norm < 1 - tolerance).any()
         or (lat > half_pi).any()
         or (lat < -half_pi).any()
     ):
         return None
     return PerspectiveField.unchecked(up, lat, valid)
+
+
+_COMPLEX = {np.dtype(np.float32): np.complex64, np.dtype(np.float64): np.complex128}
 
 
 def load_field(path: PathLike) -> PerspectiveField:
