@@ -82,10 +82,12 @@ def measure(root: Path, count: int, repeat: int, dtype: type) -> None:
     print(f"\n{count} pairs of 1024×768 {np.dtype(dtype).name} fields, median of {repeat}\n")
     print(
         table(
-            ["pfields evaluate", "wall s", "ms/pair", "pairs/s", "CPU s", "vs 0.1"],
+            ["pfields evaluate", "wall s", "ms/pair", "pairs/s", "CPU s", "CPU ms/pair",
+             "vs 0.1 (wall)", "vs 0.1 (CPU)"],
             [
                 [r[0], f"{r[1]:.2f}", f"{r[1] / count * 1e3:.1f}", f"{count / r[1]:.1f}",
-                 f"{r[2]:.2f}", f"{base / r[1]:.2f}×"]
+                 f"{r[2]:.2f}", f"{r[2] / count * 1e3:.1f}", f"{base / r[1]:.2f}×",
+                 f"{base_cpu / r[2]:.2f}×"]
                 for r in rows
             ],
         )

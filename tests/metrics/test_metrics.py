@@ -479,3 +479,39 @@ def test_point_sets_and_batches():
     stack = pf.PerspectiveField(np.stack([f.up, f.up]), np.stack([f.latitude, f.latitude + 0.01]))
     level = pf.PerspectiveField(np.stack([f.up, f.up]), np.stack([f.latitude, f.latitude]))
     assert pf.apfd(stack, level) == pytest.approx(0.5 * 0.5 * 0.01, abs=1e-15)
+
+
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from(["random", "close", "same", "opposite", "nan", "strided"]),
+)
+def test_float32_up_errors_take_the_complex_route_bit_for_bit(seed, kind):
+    """Two float32 fields: the up error from one complex product (float64) has the bits of
+    the real formula on the float64 widening — the products of float32 numbers are exact."""
+    from pfields.metrics.per_pixel import _up_angle, _up_angle_of_float32
+
+    rng = np.random.default_rng(seed)
+    angle = rng.uniform(-np.pi, np.pi, (9, 11))
+    other = {
+        "random": rng.uniform(-np.pi, np.pi, angle.shape),
+        "close": angle + 1e-7,
+        "same": angle,
+        "opposite": angle + np.pi,
+        "nan": angle,
+        "strided": angle + 0.3,
+    }
+    a = np.stack([np.cos(angle), np.sin(angle)], -1).astype(np.float32)
+    b = np.stack([np.cos(other[kind]), np.sin(other[kind])], -1).astype(np.float32)
+    if kind != "same":  # not unit: any 2-vector
+        b *= rng.uniform(0.5, 2.0, angle.shape)[..., None].astype(np.float32)
+    if kind == "nan":
+        a[rng.random(angle.shape) < 0.3] = np.nan
+    if kind == "strided":
+        a, b = a[:, ::2], np.asfortranarray(b[:, ::2])
+    fast = _up_angle_of_float32(a, b)
+    real = _up_angle(a.astype(np.float64), b.astype(np.float64))
+    assert fast.dtype == np.float64
+    assert np.array_equal(fast, real, equal_nan=True)
+    if kind == "same":
+        assert (fast == 0.0).all()  # a × a is exactly 0
+    assert np.array_equal(_up_angle_of_float32(b, a), fast, equal_nan=True)  # symmetric

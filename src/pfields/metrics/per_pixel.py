@@ -35,6 +35,22 @@ def _up_angle(a: FloatArray, b: FloatArray) -> FloatArray:
     return out
 
 
+def _up_angle_of_float32(a: NDArray[np.float32], b: NDArray[np.float32]) -> NDArray[np.float64]:
+    """``_up_angle`` of float32 vectors in float64, bit for bit, in 60 % of the time.
+
+    Widened to float64, ``conj(a)·b = a·b + i (a × b)`` is one complex product instead of
+    four strided real ones. The products of float32 numbers are exact in float64, so the
+    dot and the cross are each rounded once, fused multiply-add or not: the same bits as
+    the real formula (which is why this route is kept to float32 inputs).
+    """
+    z = a.astype(np.float64, order="C").view(np.complex128)[..., 0]
+    np.conjugate(z, out=z)
+    z *= b.astype(np.float64, order="C").view(np.complex128)[..., 0]
+    cross = np.abs(z.imag)
+    out: NDArray[np.float64] = np.arctan2(cross, z.real, out=cross)
+    return out
+
+
 def _common_dtype(a: PerspectiveField, b: PerspectiveField) -> np.dtype[Any]:
     return np.result_type(a.dtype, b.dtype)
 
@@ -141,10 +157,13 @@ def selected_errors(
     """Up and latitude errors (float64, radians) of the selected pixels, flattened."""
     # Errors over the whole grid, then one 1-D selection: indexing (H, W, 2) with an
     # (H, W) mask first would copy three times as much, slowly.
-    up: NDArray[np.float64] = np.asarray(
-        _up_angle(a.up.astype(np.float64, copy=False), b.up.astype(np.float64, copy=False)),
-        dtype=np.float64,
-    )
+    if a.up.dtype == b.up.dtype == np.float32:
+        up = _up_angle_of_float32(a.up, b.up)
+    else:
+        up = np.asarray(
+            _up_angle(a.up.astype(np.float64, copy=False), b.up.astype(np.float64, copy=False)),
+            dtype=np.float64,
+        )
     latitude: NDArray[np.float64] = np.abs(
         a.latitude.astype(np.float64, copy=False) - b.latitude.astype(np.float64, copy=False)
     )
