@@ -27,6 +27,7 @@ EXIT_STATUS: dict[str, int] = {
     "internal": 3,
     "interrupted": 130,
     "broken pipe": 141,
+    "terminated": 143,
 }
 
 EXIT_HELP = """\
@@ -37,7 +38,8 @@ exit status:
        files that cannot be written, not enough memory
   3    internal error (a bug: please report it; PFIELDS_DEBUG=1 shows the traceback)
   130  interrupted (Ctrl-C)
-  141  output closed early (e.g. '| head'), like a command killed by SIGPIPE"""
+  141  output closed early (e.g. '| head'), like a command killed by SIGPIPE
+  143  stopped by SIGTERM (dataset, evaluate: finished work is kept)"""
 
 
 def add_command(

@@ -28,7 +28,7 @@ from .bins import (
     encode_latitude_bins,
     encode_up_bins,
 )
-from .data import PanoramaViews
+from .data import DatasetViews, PanoramaViews
 from .fields import (
     camera_from_params,
     params_from_camera,
@@ -54,6 +54,7 @@ __all__ = [
     "UP_BINS",
     "UP_INVALID",
     "VERSIONS",
+    "DatasetViews",
     "ImageCalibration",
     "PanoramaViews",
     "ParamNet",

@@ -1,0 +1,255 @@
+"""Dataset throughput: views/s with 1 and 2 local workers (and a Dask LocalCluster), and
+each field storage format with its size per view.
+
+    python benchmarks/dataset.py [--panoramas 16] [--views 8] [--repeat 3]
+    python benchmarks/dataset.py --pairs 20 [--panoramas 16] [--views 32]
+
+With ``--pairs N`` it only runs 1 worker and 2 workers alternately N times and prints each
+run with the CPU time *other* processes used meanwhile (the machine's busy time from
+``/proc/stat`` minus this run's own CPU time): on a shared machine, only the pairs where
+both runs had the machine to themselves measure the speed-up.
+
+Every run makes the whole dataset into a fresh folder: reading the PNG panoramas,
+rendering, the fields, every write and the manifest. The local rows time the command
+(``python -m pfields dataset ... --workers N``) from start to exit, as a user sees it —
+the interpreter's start and imports and the workers' start included; the Dask row times
+``generate`` on a running cluster. Worker start-up is also measured on its own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from _common import machine, table
+
+import pfields as pf
+from pfields import dataset as ds
+
+
+def make_panoramas(folder: Path, count: int) -> None:
+    for seed in range(count):
+        pf.write_image(folder / f"pano{seed:03d}.png", pf.synthetic_panorama(2048, 1024, seed=seed))
+
+
+def run(config, source, out, repeat, **kwargs) -> tuple[float, ds.Summary]:
+    """Median seconds of ``repeat`` fresh runs."""
+    times, summary = [], None
+    for _ in range(repeat):
+        shutil.rmtree(out, ignore_errors=True)
+        start = time.perf_counter()
+        summary = ds.generate(config, source, out, progress=False, **kwargs)
+        times.append(time.perf_counter() - start)
+    assert summary is not None
+    return statistics.median(times), summary
+
+
+#: ``pfields`` as a command, then the fork server stopped and waited for, so that the CPU
+#: time of the workers it forked counts in this process's children's.
+COMMAND = """
+import multiprocessing.forkserver, sys
+from pfields.cli import main
+status = main(sys.argv[1:])
+getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
+sys.exit(status)
+"""
+
+STARTUP = """
+import time
+import pfields.dataset.job
+from pfields.runner import executor_for
+start = time.perf_counter()
+with executor_for(None, {workers}, 10**6, min_items_per_process=1,
+                  preload=("pfields.dataset.job",)):
+    print(time.perf_counter() - start)
+"""
+
+
+def startup(workers: int, repeat: int) -> float:
+    """Seconds from a fresh process's call to ``workers`` ready processes (a new fork server
+    that imports pfields and OpenCV once, then the forks)."""
+    times = []
+    for _ in range(repeat):
+        code = STARTUP.format(workers=workers)
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        times.append(float(done.stdout.split()[-1]))
+    return statistics.median(times)
+
+
+def command(
+    source: Path, out: Path, config: ds.DatasetConfig, workers: int, repeat: int
+) -> tuple[float, float]:
+    """Median wall-clock and CPU seconds (all its processes) of ``pfields dataset``."""
+    args = dataset_args(source, out, config, workers)
+    times, cpus = [], []
+    for _ in range(repeat):
+        shutil.rmtree(out, ignore_errors=True)
+        wall, own, _ = timed_once(args)
+        times.append(wall)
+        cpus.append(own)
+    return statistics.median(times), statistics.median(cpus)
+
+
+def dataset_args(source: Path, out: Path, config: ds.DatasetConfig, workers: int) -> list[str]:
+    """``pfields dataset`` as a command (the fork server stopped before it exits)."""
+    return [sys.executable, "-c", COMMAND, "dataset", str(source), str(out), "--quiet",
+            "--views-per-panorama", str(config.views_per_panorama),
+            "--size", f"{config.width}x{config.height}", "--fields", config.fields,
+            "--workers", str(workers)]  # fmt: skip
+
+
+def machine_busy() -> float:
+    """CPU seconds every process on the machine has used since boot (``/proc/stat``)."""
+    with open("/proc/stat") as stat:
+        ticks = [int(t) for t in stat.readline().split()[1:]]
+    idle = ticks[3] + ticks[4]  # idle and iowait
+    return (sum(ticks[:8]) - idle) / os.sysconf("SC_CLK_TCK")
+
+
+def timed_once(args: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, own CPU seconds (all processes) and other processes' CPU seconds of
+    one run of ``args``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    busy = machine_busy()
+    start = time.perf_counter()
+    subprocess.run(args, check=True, capture_output=True)
+    wall = time.perf_counter() - start
+    busy = machine_busy() - busy
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    own = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return wall, own, max(busy - own, 0.0)
+
+
+def interleaved(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> None:
+    """1 worker and 2 workers alternately, each run with the CPU time others used meanwhile."""
+    views = len(list(source.iterdir())) * config.views_per_panorama
+    rows, quiet = [], []
+    for index in range(pairs):
+        pair = []
+        for workers in (1, 2):
+            out = root / f"i{workers}"
+            shutil.rmtree(out, ignore_errors=True)
+            wall, own, other = timed_once(dataset_args(source, out, config, workers))
+            pair.append((wall, own, other))
+        (w1, c1, o1), (w2, c2, o2) = pair
+        rows.append([str(index), f"{w1:.2f}", f"{c1:.2f}", f"{o1:.2f}", f"{w2:.2f}",
+                     f"{c2:.2f}", f"{o2:.2f}", f"{w1 / w2:.2f}×"])  # fmt: skip
+        if max(o1 / w1, o2 / w2) < 0.1:  # others used < 10 % of one core meanwhile
+            quiet.append(w1 / w2)
+        print(rows[-1], os.getloadavg()[0], flush=True)
+    print(f"\n{views} views of {config.width}×{config.height}, 1 and 2 workers alternately\n")
+    header = ["pair", "1 worker s", "CPU s", "others' CPU s", "2 workers s", "CPU s",
+              "others' CPU s", "speed-up"]  # fmt: skip
+    print(table(header, rows))
+    if quiet:
+        print(f"\npairs with the machine otherwise idle (others < 10 % of a core): "
+              f"{len(quiet)}; speed-up median {statistics.median(quiet):.2f}×, "
+              f"range {min(quiet):.2f}–{max(quiet):.2f}×")  # fmt: skip
+    else:
+        print("\nno pair had the machine to itself: the speed-up was not measured")
+
+
+def size_per_view(out: Path, sub: str, count: int) -> float:
+    files = list((out / sub).rglob("*.*")) if (out / sub).is_dir() else []
+    return sum(p.stat().st_size for p in files) / max(count, 1) / 1024
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--panoramas", type=int, default=16)
+    parser.add_argument("--views", type=int, default=8)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--no-dask", action="store_true")
+    parser.add_argument("--pairs", type=int, default=0, help="only 1 vs 2 workers, alternately")
+    args = parser.parse_args()
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    print(machine(), "|", load)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        source = root / "panoramas"
+        source.mkdir()
+        make_panoramas(source, args.panoramas)
+        views = args.panoramas * args.views
+        config = ds.DatasetConfig(views_per_panorama=args.views, width=320, height=320)
+        if args.pairs:
+            interleaved(source, root, config, args.pairs)
+            return
+        rows = []
+        one, cpu1 = command(source, root / "o1", config, 1, args.repeat)
+        two, cpu2 = command(source, root / "o2", config, 2, args.repeat)
+        rows.append(["pfields dataset --workers 1", one, cpu1, 1.0])
+        rows.append(["pfields dataset --workers 2", two, cpu2, one / two])
+        if not args.no_dask:
+            try:
+                import distributed
+            except ImportError:
+                distributed = None
+            if distributed is not None:
+                cluster = distributed.LocalCluster(
+                    n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+                )
+                with distributed.Client(cluster) as client:
+                    executor = client.get_executor()
+                    ds.generate(config, source, root / "warm", executor=executor, progress=False)
+                    dask, _ = run(config, source, root / "o3", args.repeat, executor=executor)
+                cluster.close()
+                rows.append(["generate on a Dask LocalCluster (2 processes, running)", dask,
+                             float("nan"), one / dask])  # fmt: skip
+        print(
+            f"\n{args.panoramas} panoramas 2048×1024 PNG × {args.views} views of 320×320 "
+            f"= {views} views, median of {args.repeat}\n"
+        )
+        print(
+            table(
+                ["run", "wall s", "views/s", "CPU s (all processes)", "vs 1 worker"],
+                [[r[0], f"{r[1]:.2f}", f"{views / r[1]:.1f}", f"{r[2]:.2f}", f"{r[3]:.2f}×"]
+                 for r in rows],
+            )
+        )  # fmt: skip
+        print(
+            f"\nworker start-up in a fresh process (fork server importing pfields and OpenCV "
+            f"once, then the forks), 2 processes ready: {startup(2, args.repeat):.2f} s"
+        )
+
+        formats = []
+        for fields in ("npz", "compact", "none"):
+            cfg = ds.DatasetConfig(
+                views_per_panorama=args.views, width=320, height=320, fields=fields
+            )
+            out = root / f"f-{fields}"
+            seconds, _ = command(source, out, cfg, 1, args.repeat)
+            seconds2, _ = command(source, out, cfg, 2, args.repeat)
+            formats.append(
+                [
+                    fields,
+                    f"{views / seconds:.1f}",
+                    f"{views / seconds2:.1f}",
+                    f"{size_per_view(out, 'images', views):.0f}",
+                    f"{size_per_view(out, 'fields', views):.0f}",
+                ]
+            )
+        print("\nfield storage, 320×320 views (float32 fields)\n")
+        print(
+            table(
+                [
+                    "--fields",
+                    "views/s, 1 process",
+                    "views/s, 2 processes",
+                    "image KiB/view",
+                    "field KiB/view",
+                ],
+                formats,
+            )
+        )
+
+
+if __name__ == "__main__":
+    main()
