@@ -176,7 +176,22 @@ def test_warped_normalises_sign_and_composes():
         (lambda: pf.Pinhole(10, 10, "1", 1.0, 0.0, 0.0), "fx must be a real number"),
         (lambda: pf.Pinhole.from_fov(64, 48, 60.0), r"from_degrees\(vfov_deg=60\)"),
         (lambda: pf.Pinhole.from_fov(64, 48, 0.0), r"vfov must lie in \(0, π\)"),
-        (lambda: pf.Pinhole.from_degrees(64, 48, vfov_deg=200), "vfov_deg must lie in"),
+        (
+            lambda: pf.Pinhole.from_degrees(64, 48, vfov_deg=200),
+            r"vfov_deg must lie in \(0, 180\) degrees; got 200$",
+        ),
+        (
+            lambda: pf.Pinhole.from_degrees(64, 48, vfov_deg=-5),
+            r"vfov_deg must lie in \(0, 180\) degrees; got -5$",
+        ),
+        (
+            lambda: pf.Pinhole.from_degrees(64, 48, vfov_deg=60, roll_deg=400),
+            r"roll_deg must lie in \[-360, 360\] degrees; got 400$",
+        ),
+        (
+            lambda: pf.Pinhole.from_degrees(64, 48, vfov_deg=60, pitch_deg=100),
+            r"pitch_deg must lie in \[-90, 90\] degrees; got 100$",
+        ),
         (lambda: pf.UnifiedSpherical(10, 10, 1.0, 1.0, 0.0, 0.0, -0.1), "xi must be ≥ 0"),
         (lambda: pf.UnifiedSpherical.from_fov(10, 10, 3.2, xi=0.0), "vfov must lie in"),
         (lambda: pf.Equirectangular.panorama(-2, 1), "width"),

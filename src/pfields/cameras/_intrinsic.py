@@ -18,9 +18,9 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .._checks import check_angle, check_finite, check_positive, check_size
+from .._checks import check_finite, check_positive, check_size
 from ..errors import InvalidInputError
-from ._base import Camera, check_orientation, set_fields
+from ._base import ROLL_LIMIT, Camera, check_orientation, set_fields
 from .rotation import wrap_angle
 
 __all__ = ["IntrinsicCamera", "Parameter"]
@@ -262,19 +262,31 @@ class IntrinsicCamera(Camera):
             Centred vertical field of view in degrees, in ``(0, degrees(max_vfov))``
             (``(0, 180)`` for the pinhole).
         roll_deg, pitch_deg : float, optional
-            Degrees.
+            Degrees: roll in ``[-360, 360]``, pitch in ``[-90, 90]`` (> 0 looks up).
         cx, cy : float, optional
             Principal point in pixels; default the image centre.
         **parameters : float
             The model's own parameters.
+
+        Raises
+        ------
+        InvalidInputError
+            For an angle outside its range, named by its argument and in degrees.
         """
         values = cls.parameter_values(parameters)
         top = math.degrees(cls.max_vfov(values))
-        v = check_angle("vfov_deg", vfov_deg, 0.0, top, unit_hint=False)
+        v = check_finite("vfov_deg", vfov_deg)
         if not 0.0 < v < top:
             raise InvalidInputError(f"vfov_deg must lie in (0, {top:g}) degrees; got {v:g}")
         r = check_finite("roll_deg", roll_deg)
+        roll_top = math.degrees(ROLL_LIMIT)
+        if not -roll_top <= r <= roll_top:
+            raise InvalidInputError(
+                f"roll_deg must lie in [{-roll_top:g}, {roll_top:g}] degrees; got {r:g}"
+            )
         p = check_finite("pitch_deg", pitch_deg)
+        if not -90.0 <= p <= 90.0:
+            raise InvalidInputError(f"pitch_deg must lie in [-90, 90] degrees; got {p:g}")
         return cls.from_fov(
             width,
             height,
