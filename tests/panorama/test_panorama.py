@@ -516,6 +516,36 @@ def test_strided_panoramas_render_like_contiguous_ones():
         np.testing.assert_array_equal(pf.render(strided, cam, yaw=0.3).image, expected)
 
 
+@pytest.mark.parametrize("interpolation", ["nearest", "linear", "cubic"])
+@pytest.mark.parametrize("channels", [None, 5])
+@pytest.mark.parametrize("fixed_point", [False, True])
+def test_views_wider_or_taller_than_opencvs_remap_limit_are_tiled(
+    interpolation, channels, fixed_point
+):
+    # cv2.remap refuses outputs with a side ≥ 2¹⁵ − 1; a 40000 × 3 view (through the pole,
+    # so the polar strips are used too) is rendered in tiles, identical to two half views
+    # (the same rays: the principal point shifted by the first half's width).
+    rng = np.random.default_rng(3)
+    pano = (rng.random((64, 128, 5)) * 255).astype(np.uint8)
+    pano = pano[..., 0] if channels is None else np.ascontiguousarray(pano[..., :channels])
+    for w, h, shift in ((40000, 3, (20000, 0)), (3, 33000, (0, 16500))):
+        cam = pf.Pinhole(w, h, 300.0, 300.0, w / 2, h / 2, roll=0.2, pitch=1.2)
+        wide = pf.render_maps(cam, pano.shape[:2], yaw=0.3, fixed_point=fixed_point)
+        whole = wide.apply(pano, interpolation=interpolation).image
+        parts = []
+        for k in range(2):
+            dx, dy = k * shift[0], k * shift[1]
+            half = pf.Pinhole(
+                w - shift[0] if shift[0] else w,
+                h - shift[1] if shift[1] else h,
+                300.0, 300.0, w / 2 - dx, h / 2 - dy, roll=0.2, pitch=1.2,
+            )  # fmt: skip
+            maps = pf.render_maps(half, pano.shape[:2], yaw=0.3, fixed_point=fixed_point)
+            parts.append(maps.apply(pano, interpolation=interpolation).image)
+        assert whole.shape == (h, w, *pano.shape[2:])
+        np.testing.assert_array_equal(whole, np.concatenate(parts, axis=1 if shift[0] else 0))
+
+
 def test_render_does_not_write_into_the_panorama():
     pano = DIRECTIONS.copy()
     pf.render(pano, pf.Pinhole.from_degrees(8, 8, vfov_deg=170, pitch_deg=89), yaw=3.0)

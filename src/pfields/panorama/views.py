@@ -47,6 +47,8 @@ _STRIP_WIDTH = 4096
 _BLOCK = 1 << 15
 #: OpenCV's remap addresses the source with 16-bit integers.
 _MAX_SIDE = 32767 - 2 * POLE_PAD
+#: The longest side of a remap's output OpenCV accepts (larger views are remapped in tiles).
+_MAX_REMAP_SIDE = 32766
 #: The pole strips need four rows of panorama.
 _MIN_HEIGHT = _STRIP_ROWS
 _INTERPOLATIONS = ("nearest", "linear", "cubic")
@@ -459,9 +461,22 @@ def _remap_channels(
     if map_y.size == 0:
         return np.empty(map_y.shape + src.shape[2:], dtype=src.dtype)
 
-    def one(channels: NDArray[Any]) -> NDArray[Any]:
-        out: NDArray[Any] = cv2.remap(channels, map_x, map_y, flag, borderMode=cv2.BORDER_WRAP)
+    def tile(channels: NDArray[Any], mx: NDArray[Any], my: NDArray[Any]) -> NDArray[Any]:
+        out: NDArray[Any] = cv2.remap(channels, mx, my, flag, borderMode=cv2.BORDER_WRAP)
         return out if out.ndim == channels.ndim else out[..., None]
+
+    def one(channels: NDArray[Any]) -> NDArray[Any]:
+        h, w = map_y.shape[:2]
+        if max(h, w) <= _MAX_REMAP_SIDE:
+            return tile(channels, map_x, map_y)
+        # OpenCV's remap refuses outputs with a side of 2¹⁵ − 1 or more: tiles of the maps
+        out = np.empty((h, w, *channels.shape[2:]), dtype=channels.dtype)
+        for r in range(0, h, _MAX_REMAP_SIDE):
+            for c in range(0, w, _MAX_REMAP_SIDE):
+                part = np.s_[r : r + _MAX_REMAP_SIDE, c : c + _MAX_REMAP_SIDE]
+                mx, my = np.ascontiguousarray(map_x[part]), np.ascontiguousarray(map_y[part])
+                out[part] = tile(channels, mx, my)
+        return out
 
     if src.ndim == 2 or src.shape[2] <= 4:
         return one(src)
