@@ -186,3 +186,30 @@ def test_from_an_image_file_and_a_full_size_checkpoint(tmp_path: Path) -> None:
     assert isinstance(result.calibration, pf.CalibrationResult)
     assert result.calibration.pixel_count > 0
     json.dumps(result.as_dict())
+
+
+def test_save_checkpoint_records_the_version_and_architecture(tmp_path: Path) -> None:
+    # a network pfields saves (here a tiny one, under a name that is no released file)
+    # comes back whole: version, sizes, weights; the official "model" key is kept
+    torch.manual_seed(4)
+    for version in ("PersNet-360Cities", "PersNet_Paramnet-GSV-uncentered"):
+        net = pft.PerspectiveNet.tiny(version, input_size=64)
+        path = tmp_path / "mine.pth"
+        net.save_checkpoint(path)
+        assert set(torch.load(path, weights_only=True)) == {"model", "pfields"}
+        back = pft.PerspectiveNet.from_checkpoint(path)
+        assert back.version.name == version
+        assert back.input_size == 64
+        assert back.architecture == net.architecture
+        state = back.state_dict()
+        assert all(torch.equal(v, state[k]) for k, v in net.state_dict().items())
+        assert pft.PerspectiveNet.from_checkpoint(path, **pn._TINY).version.name == version
+        assert pft.PerspectiveNet.from_checkpoint(path, input_size=96).input_size == 96
+        other = next(v for v in pft.VERSIONS if v != version)
+        with pytest.raises(pf.InvalidInputError, match=f"records version '{version}'"):
+            pft.PerspectiveNet.from_checkpoint(path, version=other)
+    with pytest.raises(pf.InvalidInputError, match=r"\['dims'\] differ from it"):
+        pft.PerspectiveNet.from_checkpoint(path, dims=(64, 128, 320, 512))
+    torch.save({"model": {}, "pfields": {"version": 3}}, path)
+    with pytest.raises(pf.FileFormatError, match='"pfields" must be a dict with "version"'):
+        pft.PerspectiveNet.from_checkpoint(path)

@@ -117,6 +117,9 @@ _TINY: dict[str, Any] = {
     "drop_path_rate": 0.0,
 }
 
+#: The key of the version and architecture ``save_checkpoint`` adds to the official layout.
+_RECORD_KEY = "pfields"
+
 #: The key whose shape tells the binned heads (73 up classes) from the regression heads (2).
 _UP_HEAD_KEY = "persformer_heads.gravity_head.linear_pred_gravity.weight"
 
@@ -261,6 +264,21 @@ class PerspectiveNet(nn.Module):
         if input_size < 32 or input_size % 32:
             raise InvalidInputError(f"input_size must be a multiple of 32; got {input_size}")
         self.input_size = input_size
+        #: The constructor's arguments after ``version`` (what ``save_checkpoint`` records).
+        self.architecture: dict[str, Any] = {
+            "dims": [int(v) for v in dims],
+            "heads": [int(v) for v in heads],
+            "depths": [int(v) for v in depths],
+            "sr_ratios": [int(v) for v in sr_ratios],
+            "embed_dim": int(embed_dim),
+            "fusion_dim": int(fusion_dim),
+            "low_level_dim": int(low_level_dim),
+            "head_dims": [int(v) for v in head_dims],
+            "paramnet_depths": [int(v) for v in paramnet_depths],
+            "paramnet_dims": [int(v) for v in paramnet_dims],
+            "input_size": int(input_size),
+            "drop_path_rate": float(drop_path_rate),
+        }
         self.backbone = MixTransformer(dims, heads, depths, sr_ratios, 4, drop_path_rate)
         self.ll_enc = LowLevelEncoder(low_level_dim)
         classes = self.version.classification
@@ -322,6 +340,11 @@ class PerspectiveNet(nn.Module):
             shapes do not match ``version``.
         InvalidInputError
             If ``version`` is not given and cannot be told from the file.
+        A file written by
+        [`save_checkpoint`][pfields.torch.nn.perspective_net.PerspectiveNet.save_checkpoint]
+        also records the version and the architecture (e.g. a trained ``tiny`` network):
+        both are taken from it (``version`` and the layer sizes in ``kwargs`` must then agree
+        or be left out; ``input_size`` and ``drop_path_rate`` may be changed).
         """
         try:
             checkpoint = torch.load(os.fspath(path), map_location="cpu", weights_only=True)
@@ -335,6 +358,9 @@ class PerspectiveNet(nn.Module):
                 "checkpoint format)"
             )
         state = checkpoint["model"]
+        record = checkpoint.get(_RECORD_KEY)
+        if record is not None:
+            version, kwargs = _recorded(path, record, version, kwargs)
         if version is None:
             version = _version_of_checkpoint(path, state)
         net = cls(version, **kwargs)
@@ -343,6 +369,22 @@ class PerspectiveNet(nn.Module):
         except RuntimeError as error:
             raise FileFormatError(f"{path} does not match version {version!r}: {error}") from error
         return net.eval()
+
+    def save_checkpoint(self, path: str | os.PathLike[str]) -> None:
+        """Save the weights as an official checkpoint, plus the version and architecture.
+
+        The file is ``{"model": state_dict, "pfields": {"version", "architecture"}}``: the
+        official layout (other tools read ``"model"``), and
+        [`from_checkpoint`][pfields.torch.nn.perspective_net.PerspectiveNet.from_checkpoint]
+        rebuilds this network from it whatever its file name and size (a ``tiny`` one too).
+
+        Parameters
+        ----------
+        path : path-like
+            The file to write (``.pth`` by convention).
+        """
+        record = {"version": self.version.name, "architecture": dict(self.architecture)}
+        torch.save({"model": self.state_dict(), _RECORD_KEY: record}, os.fspath(path))
 
     def forward(self, images: Tensor) -> dict[str, Tensor]:
         """Network outputs at the input resolution.
@@ -548,6 +590,42 @@ class PerspectiveNet(nn.Module):
         if self.param_net is not None:
             camera, params = _camera(out["params"][i], height, width, self.version)
         return Prediction(field, confidence, camera, params)
+
+
+def _recorded(
+    path: str | os.PathLike[str], record: object, version: str | None, kwargs: dict[str, Any]
+) -> tuple[str, dict[str, Any]]:
+    """The version and constructor arguments a ``save_checkpoint`` file records."""
+    if (
+        not isinstance(record, dict)
+        or not isinstance(record.get("version"), str)
+        or not isinstance(record.get("architecture"), dict)
+    ):
+        raise FileFormatError(
+            f'{path}: "{_RECORD_KEY}" must be a dict with "version" (str) and "architecture" '
+            "(dict), as PerspectiveNet.save_checkpoint writes"
+        )
+    saved = str(record["version"])
+    if version is not None and version != saved:
+        raise InvalidInputError(f"{path} records version {saved!r}; got version={version!r}")
+    architecture = dict(record["architecture"])
+
+    def same(a: object, b: object) -> bool:
+        if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+            return list(a) == list(b)
+        return a == b
+
+    free = ("input_size", "drop_path_rate")  # not in the weights: may be changed
+    clash = [
+        k
+        for k, v in kwargs.items()
+        if k in architecture and k not in free and not same(v, architecture[k])
+    ]
+    if clash:
+        raise InvalidInputError(
+            f"{path} records its architecture; {sorted(clash)} differ from it: leave them out"
+        )
+    return saved, {**architecture, **kwargs}
 
 
 def _version_of_checkpoint(path: str | os.PathLike[str], state: dict[str, Any]) -> str:
