@@ -1,11 +1,13 @@
-"""Work over many files: the cameras of field files, on several processes.
+"""Work over many files: the cameras of field files, on several processes, or of images.
 
 The engine of ``pfields calibrate FILE...``:
 [`expand_paths`][pfields.batch.expand_paths] turns files, folders and glob patterns into
-field files, and [`calibrate_files`][pfields.batch.calibrate_files] yields one
+field (or image) files, and [`calibrate_files`][pfields.batch.calibrate_files] yields one
 [`FileCalibration`][pfields.batch.FileCalibration] per file, **in input order, as soon as
 it is done**, so that a consumer can stream them (memory stays that of one field per
-worker). A file that cannot be read or fitted is reported by name, never fatal.
+worker). [`calibrate_images`][pfields.batch.calibrate_images] does the same for images
+through a network (``--checkpoint``). A file that cannot be read or fitted is reported by
+name, never fatal.
 
 Worker processes are fresh interpreters (``spawn``) that ignore Ctrl-C (the parent stops
 them), exit when their parent dies (they watch its process id) and are terminated when
@@ -20,6 +22,7 @@ import os
 import signal
 import threading
 import time
+from collections import Counter
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +31,7 @@ from typing import Any
 from .errors import InvalidInputError, PFieldsError
 from .interop.files import FIELD_SUFFIXES, load_any_field
 
-__all__ = ["FileCalibration", "calibrate_files", "expand_paths"]
+__all__ = ["FileCalibration", "calibrate_files", "calibrate_images", "expand_paths"]
 
 
 @dataclass(frozen=True)
@@ -62,11 +65,13 @@ class FileCalibration:
         return {"file": self.path, **self.report}
 
 
-def expand_paths(items: Sequence[str | os.PathLike[str]]) -> tuple[list[Path], dict[str, str]]:
-    """Field files from files, folders and glob patterns, in the order given.
+def expand_paths(
+    items: Sequence[str | os.PathLike[str]], suffixes: Sequence[str] = FIELD_SUFFIXES
+) -> tuple[list[Path], dict[str, str]]:
+    """Files from files, folders and glob patterns, in the order given.
 
-    A folder gives its files with a suffix in
-    ``pfields.interop.files.FIELD_SUFFIXES`` (sorted, not recursive); a
+    A folder gives its files with one of ``suffixes`` (any case; default
+    ``pfields.interop.files.FIELD_SUFFIXES``, the field files; sorted, not recursive); a
     pattern (``*``, ``?``, ``[``) that names no existing file gives its matches (sorted; for
     shells that do not expand them). A file is listed once.
 
@@ -90,9 +95,10 @@ def expand_paths(items: Sequence[str | os.PathLike[str]]) -> tuple[list[Path], d
         text = os.fspath(item)
         path = Path(text)
         if path.is_dir():
-            found = sorted(p for p in path.iterdir() if p.suffix in FIELD_SUFFIXES and p.is_file())
+            wanted = {x.lower() for x in suffixes}
+            found = sorted(p for p in path.iterdir() if p.suffix.lower() in wanted and p.is_file())
             if not found:
-                problems[text] = f"no field files ({', '.join(FIELD_SUFFIXES)}) in this folder"
+                problems[text] = f"no {', '.join(suffixes)} files in this folder"
             for p in found:
                 add(p)
         elif not path.exists() and glob.has_magic(text):
@@ -153,6 +159,100 @@ def calibrate_files(
     finally:
         pool.terminate()  # a no-op when done; stops the workers when the consumer stopped
         pool.join()
+
+
+def calibrate_images(
+    paths: Sequence[str | os.PathLike[str]],
+    checkpoint: str | os.PathLike[str],
+    *,
+    version: str | None = None,
+    fields_dir: str | os.PathLike[str] | None = None,
+    **options: Any,
+) -> Iterator[FileCalibration]:
+    """Calibrate every image through a network; one result per image, in order, as done.
+
+    The options are checked and the checkpoint loaded when this is called, then each
+    image goes through
+    [`pfields.torch.calibrate_image`][pfields.torch.image.calibrate_image] in this process
+    (the network uses every core).
+
+    Parameters
+    ----------
+    paths : sequence of path
+        Image files ([`pfields.read_image`][pfields.read_image] reads them).
+    checkpoint : path-like
+        A PerspectiveNet checkpoint (an official file such as ``cvpr2023.pth``, or one
+        written by ``PerspectiveNet.save_checkpoint``); nothing is downloaded.
+    version : str, optional
+        The checkpoint's version when its file name does not tell it.
+    fields_dir : path-like, optional
+        Also write each image's predicted field to ``fields_dir/NAME.npz`` (``NAME`` the
+        image's stem), with the fitted camera and the network's version.
+    **options
+        Passed to ``calibrate_image`` and on to [`pfields.calibrate`][pfields.calibrate]
+        (``model``, ``loss``, ``max_pixels``, ...); checked before the network is loaded.
+
+    Yields
+    ------
+    FileCalibration
+        The report has one more key, ``network``: ``{"version", "camera"}`` (ParamNet's
+        camera as [`pfields.dict_from_camera`][pfields.dict_from_camera], or ``None``).
+
+    Raises
+    ------
+    ImportError
+        Without PyTorch (``pip install "pfields[torch]"``).
+    FileFormatError, InvalidInputError
+        A checkpoint that cannot be loaded, a bad option.
+    """
+    from . import torch as pft  # ImportError without PyTorch
+
+    names = [os.fspath(p) for p in paths]
+    calibrate_options = {k: v for k, v in options.items() if k != "model"}
+    _check_options(options)
+    out_dir = None if fields_dir is None else Path(fields_dir)
+    if out_dir is not None:
+        stems = Counter(Path(name).stem for name in names)
+        twice = sorted(stem for stem, count in stems.items() if count > 1)
+        if twice:
+            raise InvalidInputError(
+                f"fields_dir: several images would write the same field file: "
+                f"{', '.join(s + '.npz' for s in twice)}"
+            )
+    net = pft.PerspectiveNet.from_checkpoint(checkpoint, version=version)
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    model = options.get("model")
+    # checked and loaded above, now; the images one by one as the consumer asks
+    return (_calibrate_image(pft, net, n, model, calibrate_options, out_dir) for n in names)
+
+
+def _calibrate_image(
+    pft: Any,
+    net: Any,
+    name: str,
+    model: str | None,
+    options: Mapping[str, Any],
+    out_dir: Path | None,
+) -> FileCalibration:
+    from .calibration.report import report
+    from .cameras import Pinhole, dict_from_camera
+    from .io import save_field
+
+    try:
+        result = pft.calibrate_image(name, checkpoint=net, model=model or Pinhole.model, **options)
+    except (PFieldsError, OSError) as error:
+        return FileCalibration(name, None, _reason(name, error))
+    except Exception as error:  # one bad image never stops the run (as in _calibrate_one)
+        return FileCalibration(name, None, f"{type(error).__name__}: {error}")
+    guess = result.prediction.camera
+    fields: dict[str, Any] = {"version": result.version}
+    fields["camera"] = None if guess is None else dict_from_camera(guess)
+    if out_dir is not None:
+        meta = {"image": name, "network": result.version}
+        camera = result.camera if result.calibration.success else None
+        save_field(out_dir / f"{Path(name).stem}.npz", result.field, camera=camera, metadata=meta)
+    return FileCalibration(name, {**report(result.calibration), "network": fields})
 
 
 def _check_options(options: Mapping[str, Any]) -> None:

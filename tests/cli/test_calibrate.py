@@ -86,7 +86,7 @@ def test_nothing_to_read(tmp_path, capsys):
     assert main(["calibrate", str(tmp_path / "*.npz")]) == 2
     assert "no file matches this pattern" in capsys.readouterr().err
     assert main(["calibrate", str(tmp_path)]) == 2
-    assert "no field files" in capsys.readouterr().err
+    assert "no .npz, .pt, .pth files in this folder" in capsys.readouterr().err
 
 
 def test_bad_options(field_file, capsys):

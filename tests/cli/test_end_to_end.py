@@ -162,3 +162,28 @@ def test_interrupted_or_killed_runs_leave_no_workers(tmp_path, how):
         assert process.returncode == 130
         assert err.decode().strip() == "pfields calibrate: interrupted"
     assert wait_until_gone(marker), processes_with(marker)
+
+
+@pytest.mark.slow
+def test_an_image_to_its_camera_and_its_overlay(tmp_path):
+    # the whole path: a photo and a checkpoint (random tiny weights; nothing is downloaded)
+    # → the camera (JSON) and the predicted field → the field drawn over the photo
+    torch = pytest.importorskip("torch")
+    from pfields import torch as pft
+
+    torch.manual_seed(0)
+    checkpoint = tmp_path / "tiny.pth"
+    pft.PerspectiveNet.tiny("PersNet-360Cities", input_size=32).save_checkpoint(checkpoint)
+    cam = pf.Pinhole.from_degrees(48, 32, vfov_deg=60)
+    image = pf.render(pf.synthetic_panorama(256, 128, seed=1), cam).image
+    photo = pf.write_image(tmp_path / "photo.jpg", image)
+    fields = tmp_path / "fields"
+    args = ("calibrate", photo, "--checkpoint", checkpoint, "--json", "--fields-dir", fields)
+    result = pfields_cmd(*args)
+    assert result.returncode in (0, 1), result.stderr  # 1: a random network's field may not fit
+    assert "Traceback" not in result.stderr
+    report = json.loads(result.stdout)
+    assert report["network"]["version"] == "PersNet-360Cities"
+    assert report["camera"]["width"] == 48
+    ok(pfields_cmd("draw", photo, fields / "photo.npz", "--out", tmp_path / "overlay.png"))
+    assert pf.read_image(tmp_path / "overlay.png").shape[0] == 32

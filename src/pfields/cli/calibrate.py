@@ -1,4 +1,7 @@
-"""``pfields calibrate FILE...``: camera parameters from field files (engine: ``pfields.batch``)."""
+"""``pfields calibrate FILE...``: cameras from field files, or images through a network.
+
+The engine is ``pfields.batch``.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +13,11 @@ from typing import Any
 
 from ..calibration import calibratable_models
 from ..cameras import Pinhole
+from ..io.images import READ_FORMATS
 from ._common import EXIT_STATUS, Progress, add_command
+
+#: Suffixes of the image files ``--checkpoint`` takes from a folder (and tells apart without).
+IMAGE_SUFFIXES: tuple[str, ...] = tuple(s for group in READ_FORMATS.values() for s in group)
 
 __all__ = ["register", "run"]
 
@@ -19,6 +26,8 @@ EXAMPLES = """\
   pfields calibrate out/fields/                    # every field file of a folder: a table
   pfields calibrate 'out/fields/*.npz' --workers 0 --csv > cameras.csv
   pfields calibrate pred.pt --model unified --json | head -n 3   # JSON Lines
+  pfields calibrate photo.jpg --checkpoint paramnet_gsv_rpf.pth   # an image, via the network
+  pfields calibrate photos/ --checkpoint cvpr2023.pth --fields-dir fields/ --csv > cameras.csv
 """
 
 
@@ -33,9 +42,12 @@ def register(subparsers: Any) -> None:
             "parameters) to Perspective Fields: pfields field files, plain .npz files with "
             "up/latitude (radians), the official network's output (pred_gravity_original, "
             "pred_latitude_original in degrees) as .npz or torch .pt. FILE may be a folder "
-            "(its .npz/.pt/.pth files) or a quoted glob pattern. One file prints its values "
-            "with standard errors; several print a table, one row per file as each is done. "
-            "Files that cannot be read are skipped and named on stderr."
+            "(its .npz/.pt/.pth files) or a quoted glob pattern. With --checkpoint, FILE "
+            "are images (a folder gives its image files): a PerspectiveNet predicts each "
+            "one's field, which is then fitted (pfields.torch.calibrate_image; needs "
+            "PyTorch). One file prints its values with standard errors; several print a "
+            "table, one row per file as each is done. Files that cannot be read are skipped "
+            "and named on stderr."
         ),
         examples=EXAMPLES,
     )
@@ -75,6 +87,26 @@ def register(subparsers: Any) -> None:
         "--workers", type=int, default=1, metavar="N", help="processes (default 1; 0: every core)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress line on stderr")
+    images = parser.add_argument_group(
+        "images", "calibrate images through a PerspectiveNet (needs PyTorch; no download)"
+    )
+    images.add_argument(
+        "--checkpoint",
+        metavar="FILE",
+        help="a local checkpoint: an official one (cvpr2023.pth, paramnet_gsv_rpf.pth, ...) "
+        "or one PerspectiveNet.save_checkpoint wrote; FILE are then images",
+    )
+    images.add_argument(
+        "--net-version",
+        metavar="NAME",
+        help="the checkpoint's version when its file name is not a released one "
+        "(e.g. PersNet_Paramnet-GSV-centered)",
+    )
+    images.add_argument(
+        "--fields-dir",
+        metavar="DIR",
+        help="also write each image's predicted field to DIR/NAME.npz (with the fitted camera)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -93,21 +125,35 @@ def run(args: argparse.Namespace) -> int:
         max_pixels = DEFAULT_MAX_PIXELS
     elif max_pixels == 0:
         max_pixels = None
-    paths, problems = expand_paths(args.files)
+    options: dict[str, Any] = {
+        "model": args.model,
+        "estimate_principal_point": not args.fixed_principal_point,
+        "separate_focals": args.separate_focals,
+        "loss": args.loss,
+        "max_pixels": max_pixels,
+    }
+    if args.checkpoint is None:
+        for flag in ("net_version", "fields_dir"):
+            if getattr(args, flag) is not None:
+                raise InvalidInputError(f"--{flag.replace('_', '-')} needs --checkpoint FILE")
+        paths, problems = expand_paths(args.files)
+        paths = _without_images(paths, problems)
+        results = calibrate_files(paths, workers=args.workers, **options)
+    else:
+        if args.workers != 1:
+            raise InvalidInputError(
+                "--workers: images are calibrated in this process (the network uses every "
+                f"core); got --workers {args.workers}"
+            )
+        paths, problems = expand_paths(args.files, IMAGE_SUFFIXES)
+        results = _image_results(paths, args, options)
     for item, reason in problems.items():
         print(f"pfields calibrate: error: {item}: {reason}", file=sys.stderr)
     columns = _columns(args)
     single = len(paths) == 1 and not problems
     writer = _writer(args, columns, single)
-    progress = Progress(len(paths), "files", enabled=not args.quiet)
-    results = calibrate_files(
-        paths,
-        workers=args.workers,
-        model=args.model,
-        estimate_principal_point=not args.fixed_principal_point,
-        separate_focals=args.separate_focals,
-        loss=args.loss,
-        max_pixels=max_pixels,
+    progress = Progress(
+        len(paths), "images" if args.checkpoint else "files", enabled=not args.quiet
     )
     read = failed = 0
     for result in results:
@@ -124,6 +170,34 @@ def run(args: argparse.Namespace) -> int:
     if read == 0:
         return EXIT_STATUS["usage"]
     return EXIT_STATUS["some failed"] if failed or problems else EXIT_STATUS["ok"]
+
+
+def _without_images(paths: list[Any], problems: dict[str, str]) -> list[Any]:
+    """The paths without image files, which are named in ``problems`` with the remedy."""
+    kept = []
+    for path in paths:
+        if path.suffix.lower() in IMAGE_SUFFIXES:
+            problems[str(path)] = (
+                "an image, not a field file: give --checkpoint FILE (a PerspectiveNet "
+                "checkpoint, e.g. the official cvpr2023.pth) to calibrate it through the network"
+            )
+        else:
+            kept.append(path)
+    return kept
+
+
+def _image_results(paths: list[Any], args: argparse.Namespace, options: dict[str, Any]) -> Any:
+    """``calibrate_images``, with a clear error when PyTorch is missing."""
+    from ..batch import calibrate_images
+    from ..errors import InvalidInputError
+
+    try:
+        from .. import torch  # noqa: F401
+    except ImportError as error:
+        raise InvalidInputError(f"--checkpoint: {error}") from None
+    return calibrate_images(
+        paths, args.checkpoint, version=args.net_version, fields_dir=args.fields_dir, **options
+    )
 
 
 def _columns(args: argparse.Namespace) -> list[str]:
@@ -178,10 +252,16 @@ class _Table:
             print(f"{'error':7}" + "".join(f"{'—':>11}" for _ in self.columns) + f"  {r.path}")
             return
         values = r.report["values"]
-        cells = "".join(
-            f"{'—':>11}" if values.get(c) is None else f"{values[c]:11.4f}" for c in self.columns
-        )
+        cells = "".join(f"{_cell(values.get(c)):>11}" for c in self.columns)
         print(f"{'ok' if r.report['success'] else 'FAILED':7}{cells}  {r.path}")
+
+
+def _cell(value: float | None) -> str:
+    """A table cell of at most 10 characters: 4 decimals, or 4 significant digits."""
+    if value is None:
+        return "—"
+    text = f"{value:.4f}"
+    return text if len(text) <= 10 else f"{value:.4g}"
 
 
 def _print_report(r: Any, model: str) -> None:
@@ -199,3 +279,8 @@ def _print_report(r: Any, model: str) -> None:
         f"  {report['pixel_count']} pixels, {report['iterations']} iterations, "
         f"{report['elapsed_ms']:.1f} ms"
     )
+    network = report.get("network")
+    if network is not None:
+        guess = network["camera"]
+        start = "" if guess is None else "; ParamNet's camera started the fit"
+        print(f"  field predicted by {network['version']}{start}")
