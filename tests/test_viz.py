@@ -410,6 +410,13 @@ def test_latitude_legend_labels_and_options():
         viz.latitude_legend(200, background=(0, 0, 300))
 
 
+def test_legends_beside_large_pictures_have_larger_text():
+    # up to 600 pixels the font grows to 0.6, then with the height (the text widens the legend)
+    widths = [viz.latitude_legend(h).shape[1] for h in (300, 600, 1200, 3000, 6000)]
+    assert widths[0] == widths[1] < widths[2] < widths[3] == widths[4]  # capped at scale 3
+    assert np.array_equal(viz.latitude_legend(1200), viz.latitude_legend(1200, font_scale=1.2))
+
+
 def test_error_colormap_is_viridis_with_black_nan():
     out = viz.error_colormap([0.0, 2.5, 5.0, 9.0, -1.0, np.nan], vmax=5.0)
     assert out.dtype == np.uint8

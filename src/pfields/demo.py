@@ -30,7 +30,7 @@ from .cameras import (
 )
 from .fields import perspective_field
 from .panorama import render, synthetic_panorama
-from .viz import contact_sheet, draw_field, save_png
+from .viz import contact_sheet, draw_field, latitude_legend, save_png, with_legend
 
 __all__ = ["DemoRow", "demo_cameras", "run_demo"]
 
@@ -158,7 +158,8 @@ def run_demo(
         tiles += [image, draw_field(image, field)]
         labels += [name, "its Perspective Field"]
     sheet = contact_sheet(tiles, columns=4, labels=labels)
-    save_png(out / "demo.png", sheet)
+    legend = latitude_legend(max(min(sheet.shape[0] - 8, 360), 60))
+    save_png(out / "demo.png", with_legend(sheet, legend))
     for line in _table(rows):
         report(line)
     report(f"wrote {out / 'demo.png'} and {out / 'panorama.png'}")

@@ -186,4 +186,5 @@ def test_an_image_to_its_camera_and_its_overlay(tmp_path):
     assert report["network"]["version"] == "PersNet-360Cities"
     assert report["camera"]["width"] == 48
     ok(pfields_cmd("draw", photo, fields / "photo.npz", "--out", tmp_path / "overlay.png"))
-    assert pf.read_image(tmp_path / "overlay.png").shape[0] == 32
+    overlay = pf.read_image(tmp_path / "overlay.png")  # 48×32 + the legend (60 tall)
+    assert overlay.shape[:2] == (60, 48 + 8 + pf.viz.latitude_legend(60).shape[1])

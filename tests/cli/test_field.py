@@ -14,7 +14,11 @@ def test_field_file_and_picture_from_parameters(tmp_path, capsys):
     assert pf.load_camera(out) == expected
     field = pf.load_field(out)
     np.testing.assert_array_equal(field.up, pf.perspective_field(expected).up)
-    np.testing.assert_array_equal(pf.read_image(picture), pf.viz.draw_field(None, field))
+    drawn = pf.viz.draw_field(None, field)
+    expected = pf.viz.with_legend(drawn, pf.viz.latitude_legend(60))
+    np.testing.assert_array_equal(pf.read_image(picture), expected)
+    assert main([*argv, "--picture", str(picture), "--no-legend"]) == 0
+    np.testing.assert_array_equal(pf.read_image(picture), drawn)
     text = capsys.readouterr().out
     assert "pinhole 40×30: roll -5°, pitch 12°, vfov 70°" in text
     assert f"wrote {out}" in text

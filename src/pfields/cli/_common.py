@@ -17,6 +17,7 @@ __all__ = [
     "camera_from_options",
     "describe_camera",
     "parse_size",
+    "with_latitude_legend",
 ]
 
 #: The exit statuses of every command.
@@ -175,6 +176,20 @@ def describe_camera(camera: Any) -> str:
         f"pitch {math.degrees(camera.pitch):.6g}°, vfov {math.degrees(centered_vfov(camera)):.6g}°"
         f"{own}; fx {camera.fx:.6g}, fy {camera.fy:.6g}, cx {camera.cx:.6g}, cy {camera.cy:.6g} px"
     )
+
+
+# -- pictures -----------------------------------------------------------------------------------
+
+#: The shortest latitude legend drawn beside a picture (a smaller picture gets white above
+#: and below it).
+LEGEND_MIN_HEIGHT = 60
+
+
+def with_latitude_legend(picture: Any) -> Any:
+    """``picture`` with the latitude colour bar of ``pf.viz.draw_field`` to its right."""
+    from ..viz import latitude_legend, with_legend
+
+    return with_legend(picture, latitude_legend(max(picture.shape[0], LEGEND_MIN_HEIGHT)))
 
 
 # -- progress -----------------------------------------------------------------------------------

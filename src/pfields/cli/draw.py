@@ -5,13 +5,14 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ._common import EXIT_STATUS, add_command
+from ._common import EXIT_STATUS, add_command, with_latitude_legend
 
 __all__ = ["register", "run"]
 
 EXAMPLES = """\
   pfields draw photo.jpg field.npz --out overlay.png
   pfields draw photo.jpg pred.pt --out overlay.png --spacing 40 --no-contours
+  pfields draw photo.jpg fields/photo.npz --out overlay.jpg --no-legend   # the photo's size
 """
 
 
@@ -24,7 +25,8 @@ def register(subparsers: Any) -> None:
         description=(
             "Draw a Perspective Field over an image as in the paper's figures: green up "
             "arrows, the latitude as a colour overlay (red above the horizon, blue below), "
-            "contours every 10° and the horizon thicker. FIELD is any field file pfields "
+            "contours every 10° and the horizon thicker, with the latitude colour bar to the "
+            "right (--no-legend: the image's size). FIELD is any field file pfields "
             "reads (a pfields file, a plain up/latitude .npz, the official network's output "
             "as .npz or .pt) of the image's size."
         ),
@@ -42,6 +44,9 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--no-contours", action="store_true", help="no latitude contours")
     parser.add_argument("--no-horizon", action="store_true", help="no thick horizon line")
+    parser.add_argument(
+        "--no-legend", action="store_true", help="no latitude colour bar (the image's size)"
+    )
     parser.set_defaults(func=run)
 
 
@@ -68,5 +73,7 @@ def run(args: argparse.Namespace) -> int:
     if args.no_contours:
         options["contour_levels_deg"] = ()
     picture = draw_field(image, field, **options)
+    if not args.no_legend:
+        picture = with_latitude_legend(picture)
     print(f"wrote {write_image(args.out, picture)}")
     return EXIT_STATUS["ok"]

@@ -7,7 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from ._common import EXIT_STATUS, add_camera_options, add_command, describe_camera
+from ._common import (
+    EXIT_STATUS,
+    add_camera_options,
+    add_command,
+    describe_camera,
+    with_latitude_legend,
+)
 
 __all__ = ["register", "run"]
 
@@ -33,7 +39,14 @@ def register(subparsers: Any) -> None:
     )
     add_camera_options(parser, size_default="640x480")
     parser.add_argument("--out", metavar="FIELD.npz", help="write the field file here")
-    parser.add_argument("--picture", metavar="IMAGE", help="draw the field into this image")
+    parser.add_argument(
+        "--picture",
+        metavar="IMAGE",
+        help="draw the field (on grey, with the latitude colour bar) into this image",
+    )
+    parser.add_argument(
+        "--no-legend", action="store_true", help="no colour bar: the picture has the field's size"
+    )
     parser.add_argument(
         "--dtype", choices=("float32", "float64"), default="float32", help="default float32"
     )
@@ -65,5 +78,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         print(f"wrote {save_field(args.out, field, camera=camera)}")
     if args.picture is not None:
-        print(f"wrote {write_image(args.picture, draw_field(None, field))}")
+        picture = draw_field(None, field)
+        if not args.no_legend:
+            picture = with_latitude_legend(picture)
+        print(f"wrote {write_image(args.picture, picture)}")
     return EXIT_STATUS["ok"]

@@ -65,6 +65,17 @@ def error_colormap(error: ArrayLike, vmax: float) -> RGB8:
     return out
 
 
+def _font_scale(height: int) -> float:
+    """The default font scale of a legend ``height`` pixels tall.
+
+    0.35 to 0.6 up to 600 pixels, then growing with the height (a legend beside a photo
+    stays legible), at most 3.
+    """
+    if height <= 600:
+        return min(0.6, max(0.35, height / 500.0))
+    return min(3.0, height / 1000.0)
+
+
 def _tick_label(value: float, signed: bool) -> str:
     return "0" if value == 0 else f"{value:+.3g}" if signed else f"{value:.3g}"
 
@@ -84,11 +95,7 @@ def _bar(
     """A vertical colour bar, ``vmax`` at the top, with ticks, labels and a title."""
     h = check_size("height", height)
     bg = _check_color("background", background)
-    scale = (
-        min(0.6, max(0.35, h / 500.0))
-        if font_scale is None
-        else check_finite("font_scale", font_scale)
-    )
+    scale = _font_scale(h) if font_scale is None else check_finite("font_scale", font_scale)
     if scale <= 0:
         raise InvalidInputError(f"font_scale must be > 0; got {scale:g}")
     ink: Color = (0, 0, 0) if sum(bg) > 3 * 127 else (255, 255, 255)
@@ -154,7 +161,8 @@ def latitude_legend(
     background : (int, int, int), optional
         RGB around the bar (default white; the text is black, white on a dark background).
     font_scale : float, optional
-        OpenCV font scale; default from the height (0.35 to 0.6).
+        OpenCV font scale; default from the height: 0.35 to 0.6 up to 600 pixels, then
+        ``height / 1000`` (at most 3), so that a legend beside a large photo stays legible.
 
     Returns
     -------
