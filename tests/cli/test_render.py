@@ -1,6 +1,7 @@
 import math
 
 import numpy as np
+import pytest
 
 import pfields as pf
 from pfields.cli import main
@@ -36,3 +37,22 @@ def test_render_other_models_and_errors(tmp_path, panorama_file, capsys):
 def test_the_output_suffix_is_checked_before_the_work(tmp_path, capsys):
     assert main(["render", str(tmp_path / "missing.png"), "--out", str(tmp_path / "v.gif")]) == 2
     assert "cannot write images with suffix '.gif'" in capsys.readouterr().err
+
+
+def test_views_wider_than_opencvs_remap_limit_render(tmp_path, panorama_file, capsys):
+    # cv2.remap refuses a side ≥ 2¹⁵ − 1: pf.render tiles such views (this was status 3)
+    out = tmp_path / "wide.png"
+    argv = ["render", str(panorama_file), "--out", str(out), "--size", "40000x4"]
+    assert main([*argv, "--vfov-deg", "10"]) == 0
+    assert pf.read_image(out).shape == (4, 40000, 3)
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_sizes_beyond_what_pfields_reads_back_are_refused(tmp_path, panorama_file, capsys):
+    for command in (["field"], ["render", str(panorama_file), "--out", str(tmp_path / "v.png")]):
+        with pytest.raises(SystemExit) as exit_info:
+            main([*command, "--size", "16384x16385"])
+        assert exit_info.value.code == 2
+        err = capsys.readouterr().err
+        assert "size must be at most 268435456 pixels" in err
+        assert "got 16384x16385 = 268451840 pixels" in err

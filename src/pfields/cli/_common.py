@@ -30,6 +30,10 @@ EXIT_STATUS: dict[str, int] = {
     "broken pipe": 141,
 }
 
+#: The most pixels a ``--size`` may ask for: what ``pf.read_image`` and ``pf.load_field``
+#: read by default, so that every image and field a command writes can be read back.
+MAX_PIXELS = 1 << 28
+
 EXIT_HELP = """\
 exit status:
   0    success
@@ -65,6 +69,11 @@ def parse_size(text: str) -> tuple[int, int]:
         ) from error
     if w <= 0 or h <= 0:
         raise argparse.ArgumentTypeError(f"size must be positive; got {text!r}")
+    if w * h > MAX_PIXELS:
+        raise argparse.ArgumentTypeError(
+            f"size must be at most {MAX_PIXELS} pixels (2**28, the most pfields reads back); "
+            f"got {text} = {w * h} pixels"
+        )
     return w, h
 
 
