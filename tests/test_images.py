@@ -134,6 +134,72 @@ def test_a_phone_portrait_comes_back_upright(tmp_path):
     assert pf.read_image(path, exif_orientation=False).shape == (320, 400, 3)
 
 
+def phone_exif(orientation, thumbnail):
+    """An EXIF block laid out as phones write it: little-endian, the Orientation among other
+    IFD0 tags (strings and rationals stored out of line), an Exif sub-IFD, and IFD1 with an
+    embedded JPEG thumbnail (its own SOI, SOF and EOI markers inside the APP1 segment)."""
+    entries0 = [  # (tag, type, count, value or bytes)
+        (0x010F, 2, b"pfields-phone\0"),  # Make
+        (0x0110, 2, b"test model\0"),  # Model
+        (0x0112, 3, orientation),  # Orientation, SHORT
+        (0x011A, 5, struct.pack("<II", 72, 1)),  # XResolution, RATIONAL
+        (0x8769, 4, None),  # Exif IFD pointer, filled below
+    ]
+    exif_entries = [(0xA002, 4, 8), (0xA003, 4, 6)]  # PixelX/YDimension (of the thumbnail)
+    header = b"II*\0" + struct.pack("<I", 8)
+    ifd0_size = 2 + 12 * len(entries0) + 4
+    out_of_line = bytearray()
+    base = 8 + ifd0_size
+    raw = []
+    for tag, kind, value in entries0:
+        if isinstance(value, bytes) and len(value) > 4:
+            raw.append((tag, kind, len(value) if kind == 2 else 1, base + len(out_of_line)))
+            out_of_line += value + b"\0" * (len(value) % 2)
+        else:
+            raw.append((tag, kind, 1, value))
+    exif_ifd_at = base + len(out_of_line)
+    exif_ifd = struct.pack("<H", len(exif_entries))
+    exif_ifd += b"".join(struct.pack("<HHII", t, k, 1, v) for t, k, v in exif_entries)
+    exif_ifd += struct.pack("<I", 0)
+    ifd1_at = exif_ifd_at + len(exif_ifd)
+    thumb_at = ifd1_at + 2 + 12 * 3 + 4
+    ifd1 = struct.pack("<H", 3)
+    ifd1 += struct.pack("<HHIHH", 0x0112, 3, 1, 1, 0)  # the thumbnail is upright
+    ifd1 += struct.pack("<HHII", 0x0201, 4, 1, thumb_at)  # JPEGInterchangeFormat
+    ifd1 += struct.pack("<HHII", 0x0202, 4, 1, len(thumbnail))  # ...Length
+    ifd1 += struct.pack("<I", 0)
+    ifd0 = struct.pack("<H", len(raw))
+    for tag, kind, count, value in raw:
+        if tag == 0x8769:
+            value = exif_ifd_at
+        if kind == 3:
+            ifd0 += struct.pack("<HHIHH", tag, kind, count, value, 0)
+        else:
+            ifd0 += struct.pack("<HHII", tag, kind, count, value)
+    ifd0 += struct.pack("<I", ifd1_at)
+    return header + ifd0 + bytes(out_of_line) + exif_ifd + ifd1 + thumbnail
+
+
+@pytest.mark.parametrize("orientation", [1, 3, 6, 8])
+def test_a_phone_style_jpeg_is_turned_upright_without_pillow(tmp_path, orientation):
+    # built byte by byte (no Pillow): OpenCV's JPEG, then an APP1 EXIF block as phones
+    # write it, holding a 8×6 thumbnail JPEG whose markers must not be taken for the image's
+    cv2 = pytest.importorskip("cv2")
+    stored = smooth((30, 50, 3), np.uint8, np.random.default_rng(orientation))
+    _, main = cv2.imencode(".jpg", stored[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 95])
+    _, thumb = cv2.imencode(".jpg", np.zeros((6, 8, 3), np.uint8))
+    block = b"Exif\0\0" + phone_exif(orientation, thumb.tobytes())
+    app1 = b"\xff\xe1" + struct.pack(">H", len(block) + 2) + block
+    data = main.tobytes()
+    path = tmp_path / "phone.jpg"
+    path.write_bytes(data[:2] + app1 + data[2:])  # right after SOI, as cameras do
+    raw = pf.read_image(path, exif_orientation=False)
+    assert raw.shape == (30, 50, 3)
+    # the same pixels as the JPEG without its EXIF block (decoded by OpenCV itself)
+    np.testing.assert_array_equal(raw, cv2.imdecode(main, cv2.IMREAD_COLOR)[..., ::-1])
+    np.testing.assert_array_equal(pf.read_image(path), UPRIGHT[orientation](raw))
+
+
 def test_orientation_applies_to_16_bit_images(tmp_path):
     rng = np.random.default_rng(3)
     stored = rng.integers(0, 65535, (6, 9), dtype=np.uint16)

@@ -36,7 +36,7 @@ def register(subparsers: Any) -> None:
     parser = add_command(
         subparsers,
         "calibrate",
-        help="estimate camera parameters from field files",
+        help="estimate camera parameters from field files (or images, with --checkpoint)",
         description=(
             "Fit a camera (roll, pitch, field of view, principal point and the model's own "
             "parameters) to Perspective Fields: pfields field files, plain .npz files with "
