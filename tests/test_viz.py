@@ -410,6 +410,32 @@ def test_latitude_legend_labels_and_options():
         viz.latitude_legend(200, background=(0, 0, 300))
 
 
+def test_lines_far_outside_the_picture_are_clipped_not_wrapped():
+    # OpenCV takes int32 fixed-point coordinates; lines reaching 1e12 pixels away must draw
+    # what their visible part is (horizontal and vertical: the same pixels exactly)
+    grey = np.full((40, 60, 3), 128, np.uint8)
+    for far, near in (
+        ([[-1e12, 10.5], [1e12, 10.5]], [[-100.0, 10.5], [160.0, 10.5]]),
+        ([[20.25, 1e15], [20.25, -3e9]], [[20.25, 140.0], [20.25, -100.0]]),
+    ):
+        a = viz.draw_segments(grey, [far], color=(255, 0, 0), thickness=2)
+        b = viz.draw_segments(grey, [near], color=(255, 0, 0), thickness=2)
+        assert (a != grey).any()
+        np.testing.assert_array_equal(a, b)
+    nothing = viz.draw_segments(grey, [[[-1e12, -1e12], [-1e12, 1e12]]], color=(255, 0, 0))
+    np.testing.assert_array_equal(nothing, grey)  # wholly outside: dropped
+    cam = pf.Pinhole.from_degrees(60, 40, vfov_deg=60)
+    field = pf.perspective_field(cam)
+    # one vertical arrow through the centre whose head lies far off the picture either way
+    huge = viz.draw_field(grey, field, spacing=1e9, overlay_alpha=0, contour_levels_deg=())
+    large = viz.draw_field(
+        grey, field, spacing=1e9, length=1e6, overlay_alpha=0, contour_levels_deg=()
+    )
+    np.testing.assert_array_equal(huge, large)
+    with pytest.raises(pf.InvalidInputError, match=r"spacing must be ≥ 1 pixel; got 0\.001"):
+        viz.draw_field(grey, field, spacing=0.001)
+
+
 def test_legends_beside_large_pictures_have_larger_text():
     # up to 600 pixels the font grows to 0.6, then with the height (the text widens the legend)
     widths = [viz.latitude_legend(h).shape[1] for h in (300, 600, 1200, 3000, 6000)]

@@ -38,6 +38,9 @@ _SEISMIC_RGB = np.array(
 )
 _SHIFT = 4  # sub-pixel bits for OpenCV drawing
 _SCALE = 1 << _SHIFT
+#: Coordinates (pixels) beyond which lines are clipped before drawing: OpenCV takes int32
+#: fixed-point coordinates (2**31 / _SCALE pixels), and every image side is below this.
+_FAR = float(1 << 26)
 
 
 def _seismic(t: NDArray[np.float64]) -> RGB8:
@@ -143,10 +146,39 @@ def draw_segments(
 def _polylines(out: RGB8, lines: NDArray[np.floating[Any]], color: Color, thickness: int) -> None:
     """Draw polylines ``(K, P, 2)`` (pfields coordinates) into ``out`` in place."""
     lines = lines[np.isfinite(lines).all(axis=(1, 2))]
+    far = np.abs(lines).max(axis=(1, 2)) > _FAR if lines.size else np.zeros(0, bool)
+    if far.any():  # beyond OpenCV's fixed-point range: their pieces, clipped, drawn alone
+        pieces = np.stack([lines[far, :-1], lines[far, 1:]], axis=2).reshape(-1, 2, 2)
+        cv2.polylines(
+            out, list(_cv_points(_clip(pieces))), False, color, thickness, cv2.LINE_AA, _SHIFT
+        )
+        lines = lines[~far]
     if lines.shape[0] == 0:
         return
     pts = list(_cv_points(lines))
     cv2.polylines(out, pts, False, color, thickness, cv2.LINE_AA, _SHIFT)
+
+
+def _clip(segments: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
+    """Segments ``(K, 2, 2)`` cut to the square ``[-_FAR, _FAR]²`` (Liang–Barsky).
+
+    The parts inside are unchanged; segments wholly outside are dropped.
+    """
+    p0 = segments[:, 0].astype(np.float64)
+    d = segments[:, 1] - p0
+    t0, t1 = np.zeros(len(p0)), np.ones(len(p0))
+    keep = np.ones(len(p0), bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k in (0, 1):
+            for p, q in ((-d[:, k], p0[:, k] + _FAR), (d[:, k], _FAR - p0[:, k])):
+                keep &= (p != 0) | (q >= 0)
+                r = q / p
+                t0 = np.where(p < 0, np.maximum(t0, r), t0)
+                t1 = np.where(p > 0, np.minimum(t1, r), t1)
+    keep &= t0 <= t1
+    ends = np.stack([p0 + t0[:, None] * d, p0 + t1[:, None] * d], axis=1)
+    clipped: NDArray[np.float64] = ends[keep]
+    return clipped
 
 
 def _grid_positions(height: int, width: int, spacing: float) -> tuple[NDArray[Any], NDArray[Any]]:
@@ -217,7 +249,7 @@ def draw_field(
     field : PerspectiveField
         Shape ``(H, W)``, matching the image.
     spacing : float, optional
-        Distance in pixels between arrows; default ``max(8, min(H, W) / 12)``.
+        Distance in pixels between arrows, ``≥ 1``; default ``max(8, min(H, W) / 12)``.
     length : float, optional
         Arrow length in pixels; default ``0.8 · spacing``.
     color : (int, int, int), optional
@@ -267,8 +299,8 @@ def draw_field(
     line_rgb = _check_color("contour_color", contour_color)
     alpha = check_unit_interval("overlay_alpha", overlay_alpha)
     step = max(8.0, min(h, w) / 12.0) if spacing is None else check_finite("spacing", spacing)
-    if step <= 0:
-        raise InvalidInputError(f"spacing must be > 0 pixels; got {step:g}")
+    if step < 1:
+        raise InvalidInputError(f"spacing must be ≥ 1 pixel; got {step:g}")
     size = 0.8 * step if length is None else check_finite("length", length)
     if size < 0:
         raise InvalidInputError(f"length must be ≥ 0 pixels; got {size:g}")
