@@ -53,3 +53,14 @@ def test_the_legend_is_as_tall_as_a_large_picture(tmp_path):
     legend = pf.viz.latitude_legend(200)
     assert picture.shape == (200, 300 + 8 + legend.shape[1], 3)
     np.testing.assert_array_equal(picture[:, -legend.shape[1] :], legend)
+
+
+def test_pictures_go_to_formats_that_hold_uint8_rgb(tmp_path, field_file, capsys):
+    image_file = pf.write_image(tmp_path / "img.png", np.zeros((32, 48, 3), np.uint8))
+    out = tmp_path / "o.exr"
+    assert main(["draw", str(image_file), str(field_file), "--out", str(out)]) == 2
+    assert "o.exr: a .exr image holds float16 or float32" in capsys.readouterr().err
+    assert main(["field", "--size", "8x8", "--picture", str(tmp_path / "f.hdr")]) == 2
+    captured = capsys.readouterr()
+    assert "f.hdr: a .hdr image holds float32" in captured.err
+    assert captured.out == ""  # refused before the work

@@ -56,3 +56,14 @@ def test_sizes_beyond_what_pfields_reads_back_are_refused(tmp_path, panorama_fil
         err = capsys.readouterr().err
         assert "size must be at most 268435456 pixels" in err
         assert "got 16384x16385 = 268451840 pixels" in err
+
+
+def test_an_output_format_that_cannot_hold_the_view_is_refused_before_the_work(
+    tmp_path, panorama_file, capsys
+):
+    out = tmp_path / "v.hdr"  # float32 only; the panorama is uint8
+    assert main(["render", str(panorama_file), "--out", str(out), "--size", "8x8"]) == 2
+    err = capsys.readouterr().err
+    assert "v.hdr: a .hdr image holds float32 with 3 channel(s); this one would be uint8" in err
+    assert err.rstrip().endswith("use .png, .jpg, .jpeg, .tif, .tiff, .webp, .bmp")
+    assert not out.exists()

@@ -8,6 +8,8 @@ import sys
 import time
 from typing import Any, TextIO
 
+import numpy as np
+
 __all__ = [
     "EXIT_HELP",
     "EXIT_STATUS",
@@ -15,6 +17,7 @@ __all__ = [
     "add_camera_options",
     "add_command",
     "camera_from_options",
+    "check_output_image",
     "describe_camera",
     "parse_size",
     "with_latitude_legend",
@@ -185,6 +188,26 @@ def describe_camera(camera: Any) -> str:
         f"pitch {math.degrees(camera.pitch):.6g}°, vfov {math.degrees(centered_vfov(camera)):.6g}°"
         f"{own}; fx {camera.fx:.6g}, fy {camera.fy:.6g}, cx {camera.cx:.6g}, cy {camera.cy:.6g} px"
     )
+
+
+def check_output_image(path: str, dtype: Any = "uint8", channels: int = 3) -> None:
+    """Refuse, before any work, an output image whose format cannot hold what will be written.
+
+    Pictures are ``uint8`` RGB; a rendered view has its panorama's type and channels.
+    """
+    from ..errors import FileFormatError
+    from ..io.images import WRITE_FORMATS, check_image_suffix
+
+    suffix = check_image_suffix(path)
+    name = np.dtype(dtype).name
+    types, counts = WRITE_FORMATS[suffix]
+    if name not in types or channels not in counts:
+        holders = [s for s, (t, c) in WRITE_FORMATS.items() if name in t and channels in c]
+        raise FileFormatError(
+            f"{path}: a {suffix} image holds {' or '.join(types)} with "
+            f"{', '.join(map(str, counts))} channel(s); this one would be {name} with "
+            f"{channels}: use {', '.join(holders) or 'another format'}"
+        )
 
 
 # -- pictures -----------------------------------------------------------------------------------

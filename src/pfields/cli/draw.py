@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ._common import EXIT_STATUS, add_command, with_latitude_legend
+from ._common import EXIT_STATUS, add_command, check_output_image, with_latitude_legend
 
 __all__ = ["register", "run"]
 
@@ -55,10 +55,9 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InvalidInputError
     from ..interop.files import load_any_field
     from ..io import read_image, write_image
-    from ..io.images import check_image_suffix
     from ..viz import draw_field
 
-    check_image_suffix(args.out)  # before the work
+    check_output_image(args.out)  # before the work
     image = read_image(args.image)
     field = load_any_field(args.field)
     if len(field.shape) != 2 or field.shape != image.shape[:2]:

@@ -11,6 +11,7 @@ from ._common import (
     EXIT_STATUS,
     add_camera_options,
     add_command,
+    check_output_image,
     describe_camera,
     with_latitude_legend,
 )
@@ -57,12 +58,11 @@ def run(args: argparse.Namespace) -> int:
     """Run ``pfields field``."""
     from ..fields import perspective_field
     from ..io import save_field, write_image
-    from ..io.images import check_image_suffix
     from ..viz import draw_field
     from ._common import camera_from_options
 
     if args.picture is not None:
-        check_image_suffix(args.picture)  # before the work
+        check_output_image(args.picture)  # before the work
     camera = camera_from_options(args)
     field = perspective_field(camera, dtype=np.dtype(args.dtype))
     print(describe_camera(camera))

@@ -6,7 +6,13 @@ import argparse
 import math
 from typing import Any
 
-from ._common import EXIT_STATUS, add_camera_options, add_command, describe_camera
+from ._common import (
+    EXIT_STATUS,
+    add_camera_options,
+    add_command,
+    check_output_image,
+    describe_camera,
+)
 
 __all__ = ["register", "run"]
 
@@ -61,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     check_image_suffix(args.out)  # before the work
     camera = camera_from_options(args)
     panorama = read_image(args.panorama)
+    check_output_image(args.out, panorama.dtype, 1 if panorama.ndim == 2 else panorama.shape[2])
     h, w = panorama.shape[:2]
     yaw = math.radians(args.yaw_deg)
     view = render(panorama, camera, yaw=yaw, interpolation=args.interpolation)
