@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
                 f"core); got --workers {args.workers}"
             )
         paths, problems = expand_paths(args.files, IMAGE_SUFFIXES)
-        results = _image_results(paths, args, options)
+        results = _image_results(paths, args, options) if paths else iter(())
     for item, reason in problems.items():
         print(f"pfields calibrate: error: {item}: {reason}", file=sys.stderr)
     columns = _columns(args)
