@@ -25,9 +25,11 @@ The modules:
 from __future__ import annotations
 
 from .base import ModelCalibration
+from .many import ManyCalibrationResult, calibrate_many
 from .noise import perturb_field
 from .result import CalibrationResult
 from .solve import (
+    DEFAULT_LOSS,
     DEFAULT_LOSS_SCALE,
     DEFAULT_MAX_PIXELS,
     Loss,
@@ -37,13 +39,16 @@ from .solve import (
 )
 
 __all__ = [
+    "DEFAULT_LOSS",
     "DEFAULT_LOSS_SCALE",
     "DEFAULT_MAX_PIXELS",
     "CalibrationResult",
     "Loss",
+    "ManyCalibrationResult",
     "ModelCalibration",
     "calibratable_models",
     "calibrate",
+    "calibrate_many",
     "calibration_for",
     "perturb_field",
 ]
