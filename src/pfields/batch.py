@@ -192,11 +192,12 @@ def calibrate_images(
         Passed to ``calibrate_image`` and on to [`pfields.calibrate`][pfields.calibrate]
         (``model``, ``loss``, ``max_pixels``, ...); checked before the network is loaded.
 
-    Yields
-    ------
-    FileCalibration
-        The report has one more key, ``network``: ``{"version", "camera"}`` (ParamNet's
-        camera as [`pfields.dict_from_camera`][pfields.dict_from_camera], or ``None``).
+    Returns
+    -------
+    iterator of FileCalibration
+        One per path, in the order given, each computed when asked for. The report has one
+        more key, ``network``: ``{"version", "camera"}`` (ParamNet's camera as
+        [`pfields.dict_from_camera`][pfields.dict_from_camera], or ``None``).
 
     Raises
     ------
@@ -246,13 +247,15 @@ def _calibrate_image(
     except Exception as error:  # one bad image never stops the run (as in _calibrate_one)
         return FileCalibration(name, None, f"{type(error).__name__}: {error}")
     guess = result.prediction.camera
-    fields: dict[str, Any] = {"version": result.version}
-    fields["camera"] = None if guess is None else dict_from_camera(guess)
+    network = {
+        "version": result.version,
+        "camera": None if guess is None else dict_from_camera(guess),
+    }
     if out_dir is not None:
         meta = {"image": name, "network": result.version}
         camera = result.camera if result.calibration.success else None
         save_field(out_dir / f"{Path(name).stem}.npz", result.field, camera=camera, metadata=meta)
-    return FileCalibration(name, {**report(result.calibration), "network": fields})
+    return FileCalibration(name, {**report(result.calibration), "network": network})
 
 
 def _check_options(options: Mapping[str, Any]) -> None:
