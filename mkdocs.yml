@@ -23,6 +23,8 @@ nav:
   - Interop: interop.md
   - Calibration: calibration.md
   - Panoramas and training data: panoramas.md
+  - Undistort and straighten: reproject.md
+  - Datasets on a cluster: cluster.md
   - Torch layer: torch.md
   - Pictures: viz.md
   - Testing helpers: testing.md

@@ -50,7 +50,7 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers and IDEs
         rank_by_apfd,
         sliding_window,
     )
-    from .calibration import CalibrationResult, calibrate, perturb_field
+    from .calibration import CalibrationResult, calibrate, calibrate_many, perturb_field
     from .horizon import (
         VanishingPoint,
         horizon_from_field,
@@ -70,7 +70,18 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers and IDEs
         pfd,
         up_error,
     )
-    from .panorama import View, render, render_maps, sample_cameras, synthetic_panorama
+    from .panorama import (
+        View,
+        render,
+        render_maps,
+        reproject,
+        reproject_maps,
+        reproject_points,
+        sample_cameras,
+        synthetic_panorama,
+        undistorted,
+        upright,
+    )
 
 #: Names imported on first use: name → module.
 _LAZY: dict[str, str] = {
@@ -78,7 +89,9 @@ _LAZY: dict[str, str] = {
         ["Cutout", "Ranking", "object_cutout", "rank_by_apfd", "sliding_window"],
         "applications",
     ),
-    **dict.fromkeys(["CalibrationResult", "calibrate", "perturb_field"], "calibration"),
+    **dict.fromkeys(
+        ["CalibrationResult", "calibrate", "calibrate_many", "perturb_field"], "calibration"
+    ),
     **dict.fromkeys(
         ["VanishingPoint", "horizon_from_field", "horizon_line", "vertical_vanishing_point"],
         "horizon",
@@ -103,7 +116,19 @@ _LAZY: dict[str, str] = {
         "metrics",
     ),
     **dict.fromkeys(
-        ["View", "render", "render_maps", "sample_cameras", "synthetic_panorama"], "panorama"
+        [
+            "View",
+            "render",
+            "render_maps",
+            "reproject",
+            "reproject_maps",
+            "reproject_points",
+            "sample_cameras",
+            "synthetic_panorama",
+            "undistorted",
+            "upright",
+        ],
+        "panorama",
     ),
 }
 #: Subpackages available as attributes, imported on first use.
@@ -158,6 +183,7 @@ __all__ = [
     "aggregate",
     "apfd",
     "calibrate",
+    "calibrate_many",
     "camera_errors",
     "camera_from_dict",
     "camera_from_world",
@@ -183,14 +209,19 @@ __all__ = [
     "read_image",
     "render",
     "render_maps",
+    "reproject",
+    "reproject_maps",
+    "reproject_points",
     "roll_pitch_from_up",
     "sample_cameras",
     "save_field",
     "sliding_window",
     "synthetic_panorama",
     "transforms",
+    "undistorted",
     "up_direction",
     "up_error",
+    "upright",
     "vertical_vanishing_point",
     "viz",
     "write_image",

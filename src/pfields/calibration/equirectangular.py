@@ -137,6 +137,7 @@ class EquirectangularCalibration(ModelCalibration):
 
     model = Equirectangular
     analytic = True
+    solves = 1
 
     def residuals(
         self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False

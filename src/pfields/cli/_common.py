@@ -8,6 +8,8 @@ import sys
 import time
 from typing import Any, TextIO
 
+import numpy as np
+
 __all__ = [
     "EXIT_HELP",
     "EXIT_STATUS",
@@ -15,8 +17,10 @@ __all__ = [
     "add_camera_options",
     "add_command",
     "camera_from_options",
+    "check_output_image",
     "describe_camera",
     "parse_size",
+    "with_latitude_legend",
 ]
 
 #: The exit statuses of every command.
@@ -27,7 +31,12 @@ EXIT_STATUS: dict[str, int] = {
     "internal": 3,
     "interrupted": 130,
     "broken pipe": 141,
+    "terminated": 143,
 }
+
+#: The most pixels a ``--size`` may ask for: what ``pf.read_image`` and ``pf.load_field``
+#: read by default, so that every image and field a command writes can be read back.
+MAX_PIXELS = 1 << 28
 
 EXIT_HELP = """\
 exit status:
@@ -37,7 +46,8 @@ exit status:
        files that cannot be written, not enough memory
   3    internal error (a bug: please report it; PFIELDS_DEBUG=1 shows the traceback)
   130  interrupted (Ctrl-C)
-  141  output closed early (e.g. '| head'), like a command killed by SIGPIPE"""
+  141  output closed early (e.g. '| head'), like a command killed by SIGPIPE
+  143  stopped by SIGTERM (dataset, evaluate: finished work is kept)"""
 
 
 def add_command(
@@ -64,6 +74,11 @@ def parse_size(text: str) -> tuple[int, int]:
         ) from error
     if w <= 0 or h <= 0:
         raise argparse.ArgumentTypeError(f"size must be positive; got {text!r}")
+    if w * h > MAX_PIXELS:
+        raise argparse.ArgumentTypeError(
+            f"size must be at most {MAX_PIXELS} pixels (2**28, the most pfields reads back); "
+            f"got {text} = {w * h} pixels"
+        )
     return w, h
 
 
@@ -175,6 +190,40 @@ def describe_camera(camera: Any) -> str:
         f"pitch {math.degrees(camera.pitch):.6g}°, vfov {math.degrees(centered_vfov(camera)):.6g}°"
         f"{own}; fx {camera.fx:.6g}, fy {camera.fy:.6g}, cx {camera.cx:.6g}, cy {camera.cy:.6g} px"
     )
+
+
+def check_output_image(path: str, dtype: Any = "uint8", channels: int = 3) -> None:
+    """Refuse, before any work, an output image whose format cannot hold what will be written.
+
+    Pictures are ``uint8`` RGB; a rendered view has its panorama's type and channels.
+    """
+    from ..errors import FileFormatError
+    from ..io.images import WRITE_FORMATS, check_image_suffix
+
+    suffix = check_image_suffix(path)
+    name = np.dtype(dtype).name
+    types, counts = WRITE_FORMATS[suffix]
+    if name not in types or channels not in counts:
+        holders = [s for s, (t, c) in WRITE_FORMATS.items() if name in t and channels in c]
+        raise FileFormatError(
+            f"{path}: a {suffix} image holds {' or '.join(types)} with "
+            f"{', '.join(map(str, counts))} channel(s); this one would be {name} with "
+            f"{channels}: use {', '.join(holders) or 'another format'}"
+        )
+
+
+# -- pictures -----------------------------------------------------------------------------------
+
+#: The shortest latitude legend drawn beside a picture (a smaller picture gets white above
+#: and below it).
+LEGEND_MIN_HEIGHT = 60
+
+
+def with_latitude_legend(picture: Any) -> Any:
+    """``picture`` with the latitude colour bar of ``pf.viz.draw_field`` to its right."""
+    from ..viz import latitude_legend, with_legend
+
+    return with_legend(picture, latitude_legend(max(picture.shape[0], LEGEND_MIN_HEIGHT)))
 
 
 # -- progress -----------------------------------------------------------------------------------
