@@ -264,7 +264,7 @@ def test_reader_sequence_protocol(tmp_path, source):
 
 @pytest.mark.parametrize(
     ("size", "message"),
-    [("40000x4", "width must lie in [1, 32767]"), ("20000x20000", "at most 33554432 pixels")],
+    [("40000x4", "width must lie in [1, 32767]"), ("6000x6000", "at most 33554432 pixels")],
 )
 def test_sizes_opencv_or_memory_cannot_take_are_refused(tmp_path, source, capsys, size, message):
     assert main(["dataset", str(source), str(tmp_path / "o"), "--size", size]) == 2
