@@ -300,7 +300,8 @@ class DistortionLens(RadialLens):
                 stalled = np.where(err < best, 0, stalled + 1).astype(np.int8)
                 done |= stalled >= 3
             best = np.minimum(best, err)
-            if it >= _NEWTON or done.all():  # keep the finished, go on with the others
+            # keep the finished (once they are many, or all), go on with the others
+            if it >= _NEWTON or done.all() or 2 * np.count_nonzero(done) >= done.size:
                 good = done & (err <= limit_pixels) & (det > 0) & (cx * cx + cy * cy < rc * rc)
                 where = idx[done]
                 x[where], y[where], ok[where] = cx[done], cy[done], good[done]
@@ -337,8 +338,9 @@ class DistortionLens(RadialLens):
     def _first_guess(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
         """Undistorted points from the radial inverse of the distorted radius.
 
-        When the tangential and prism terms act on the radial image, fixed-point steps
-        undo them first.
+        (For large arrays from the table of the inverse alone: Newton refines the point.)
+        When the tangential and prism terms act on the radial image, fixed-point steps undo
+        them first.
         """
         if self._terms.after_radial:  # y = m_d − (T + S)(y): a contraction, |∂(T+S)| ≪ 1
             bx, by = x, y
@@ -349,7 +351,12 @@ class DistortionLens(RadialLens):
             bx, by = np.where(good, bx, x), np.where(good, by, y)
             r = np.hypot(bx, by)
             x, y = bx, by
-        u, _, _, _ = self._radial_inverse(np.minimum(r, (1.0 - 1e-9) * self._radial_image))
+        target = np.minimum(r, (1.0 - 1e-9) * self._radial_image)
+        table = self._inverse_table if r.size >= _TABLE_MIN else None
+        if table is not None:  # the table alone (Newton refines the 2-D point anyway)
+            u = np.clip(_hermite(table, target), 0.0, self._radial_limit)
+        else:
+            u, _, _, _ = self._radial_inverse(target)
         k = ratio(u, r, 1.0)
         return k * x, k * y
 
@@ -556,11 +563,11 @@ def _hermite(table: tuple[float, Array, Array, Array, Array], r: Array) -> Array
 
 def _into_disc(x: Array, y: Array, x0: Array, y0: Array, rc: float) -> tuple[Array, Array]:
     """Points outside the disc of radius ``rc`` pulled back halfway from ``(x0, y0)``."""
-    r = np.hypot(x, y)
-    out = ~(r < rc)
+    r2 = x * x + y * y
+    out = ~(r2 < rc * rc)
     if out.any():
         r0 = np.minimum(np.hypot(x0[out], y0[out]), rc)
-        k = 0.5 * (r0 + rc) / r[out]
+        k = 0.5 * (r0 + rc) / np.sqrt(r2[out])
         k[~np.isfinite(k)] = 0.0
         x, y = x.copy(), y.copy()
         x[out] *= k

@@ -24,13 +24,16 @@ field (``_fill_grid``): with ``d = a·s`` and ``λ = d + h (az − d cos θ) / g
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
+from typing import ClassVar
 
 import numpy as np
 
 from ..conventions import ZENITH_TOLERANCE
 from ._base import Array, BoolArray, FloatArray
+from ._grid import row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
 from .rotation import wrap_angle
 
@@ -46,10 +49,15 @@ __all__ = [
     "x_over_sin",
 ]
 
-#: Pixels per block of the grid field (bounds temporary memory, keeps the work in cache).
-_BLOCK = 1 << 14
 #: Within this angle (radians) of the zenith the grid field takes the cross-product latitude.
 _NEAR_ZENITH = 1e-3
+#: float32 grid path: pixels within this angle (rad) of the zenith or nadir, and those
+#: within this relative distance of the model's limit radius, are computed in float64.
+_F32_POLE = 0.2
+_F32_EDGE = 0.01
+#: ... and beyond the limit radius within this relative distance (where float32's ``r²``
+#: might decide validity otherwise than float64's).
+_F32_OUTSIDE = 1e-4
 #: Below this angle the small-angle series replace the direct formulas (radians).
 _SERIES_BELOW = 0.1
 #: Taylor coefficients of ``(sin x − x cos x) / sin³ x`` in ``x²`` (through ``x¹²``).
@@ -110,20 +118,6 @@ def sin_cos(x: Array) -> tuple[Array, Array]:
     t2 = t * t
     inv = 1.0 / (1.0 + t2)
     return 2.0 * t * inv, (1.0 - t2) * inv
-
-
-def _grid_rays(
-    mx: Array, my: Array, inv: Array, c: Array
-) -> Callable[[BoolArray], tuple[Array, Array, Array]]:
-    """The rays ``(m/g, cos θ)`` of the masked pixels of a block of rows."""
-
-    def rays(mask: BoolArray) -> tuple[Array, Array, Array]:
-        k = inv[mask]
-        xs = np.broadcast_to(mx, c.shape)[mask] * k
-        ys = np.broadcast_to(my[:, None], c.shape)[mask] * k
-        return xs, ys, c[mask]
-
-    return rays
 
 
 def near_zenith(
@@ -247,6 +241,13 @@ class RadialLens(LensCamera):
     ``max_vfov``.
     """
 
+    #: The float32 grid path computes the pixels of rays beyond this angle (radians) in
+    #: float64 (a model whose float32 field degrades toward its limit sets it).
+    _f32_max_angle: ClassVar[float] = math.inf
+    #: ``_lift`` is a closed form that keeps float32 accurate (to a few ε₃₂) up to
+    #: ``_f32_radius``: the float32 grid path runs it in float32 instead of a table.
+    _f32_closed_form: ClassVar[bool] = False
+
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         """``g`` of the unit rays with ``sin θ = s ≥ 0``, ``cos θ = c``, and their validity."""
         raise NotImplementedError
@@ -298,53 +299,255 @@ class RadialLens(LensCamera):
         dx, dy = self.fx * (g * tx - k * sx), self.fy * (g * ty - k * sy)
         return dx.reshape(shape), dy.reshape(shape)
 
-    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
-        """The field of every pixel from ``_lift`` and the radial closed form.
+    @property
+    def _f32_radius(self) -> float:
+        """Largest radius the float32 grid path computes itself (inf: every pixel).
 
-        Per pixel: the lift ``(cos θ, g, h)`` of ``r = |m|``, the ray ``(m/g, cos θ)``,
-        ``d = a·s``, the latitude ``asin d`` and the up vector
-        ``(fx (g ax − λ mx), fy (g ay − λ my))`` with ``λ = d + h (az − d cos θ)/g``, in
-        float64, stored in the outputs' dtype. Within 1e-3 rad of the zenith or nadir the
-        latitude is ``atan2(d, ‖s × a‖)`` instead (the precise form there), as on the
-        pointwise route.
+        ``1 − _F32_EDGE`` of the limit radius, and at most the image radius of rays at
+        ``_f32_max_angle``.
+        """
+        out = (1.0 - _F32_EDGE) * self._edge_radius
+        angle = self._f32_max_angle
+        if angle < self.max_angle:
+            s, c = np.array([math.sin(angle)]), np.array([math.cos(angle)])
+            g, _ = self._scale(s, c)
+            out = min(out, float(g[0] * s[0]))
+        return out
+
+    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+        """The field of every pixel from the lift and the radial closed form.
+
+        Per pixel: ``r² = |m|²`` from a per-column and a per-row term, the lift
+        ``(cos θ, g, h)`` of ``r``, ``d = a·s = (a_xy·m)/g + az cos θ``, the latitude
+        ``asin d`` and the up vector ``(fx (g ax − λ mx), fy (g ay − λ my))`` with
+        ``λ = d + h (az − d cos θ)/g`` (``_radial_field``).
+
+        float64: computed in float64 by ``_radial_field``. float32 (pixel aspect ≤
+        ``MAX_ASPECT``): computed in float32 with the model's closed-form lift run in
+        float32 (``_f32_closed_form``) or the lift's table (``_lift_table``: linear in
+        ``r²``, within ``_LIFT_ERROR`` of the float64 lift), every term a few ε of float32
+        relative to its size; recomputed in float64 by ``_radial_field`` are
+        the pixels within ``_F32_POLE`` rad of the zenith or nadir (``asin`` amplifies the
+        error of ``d`` by ``1/cos φ``, and the up vector's terms cancel there; looked for
+        only in the rows ``_rows_near_poles`` gives) and those
+        with ``r`` from ``_f32_radius`` (``1 − _F32_EDGE`` of the model's limit
+        ``_edge_radius``, where the lift is ill-conditioned at a fold; for the FOV model
+        rays beyond ``_f32_max_angle``; or where the table is not trusted) to
+        ``1 + _F32_OUTSIDE`` of the limit (only float64 decides validity there; beyond it
+        every pixel is invalid). The float32 field is then within 1e-5 rad of the float64
+        one and has the same validity (``tests/cameras/test_grid.py`` checks it over
+        random lenses, the zenith and the limit in view).
         """
         h_, w = self.height, self.width
-        ax, ay, az = (float(v) for v in self.up_direction)
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
         my = (np.arange(h_, dtype=np.float64) + 0.5 - self.cy) / self.fy
-        mx2, my2 = mx * mx, (my * my)[:, None]
-        axmx, aymy = ax * mx, (ay * my)[:, None]
-        fmx, fmy = self.fx * mx, (self.fy * my)[:, None]
-        fxax, fyay = self.fx * ax, self.fy * ay
-        rows = max(1, _BLOCK // w)
         with np.errstate(all="ignore"):
-            for i0 in range(0, h_, rows):
-                i1 = min(h_, i0 + rows)
-                r = np.sqrt(mx2 + my2[i0:i1])
-                c, g, hh, ok = self._lift(r)
-                inv = 1.0 / g
-                d = (axmx + aymy[i0:i1]) * inv
-                d += az * c
-                lat = latitude[i0:i1]
-                np.arcsin(d, out=lat)
-                lam = az - d * c
-                lam *= hh
-                lam *= inv
-                lam += d
-                ux = fxax * g
-                ux -= lam * fmx
-                uy = fyay * g
-                uy -= lam * fmy[i0:i1]
-                norm = ux * ux
-                norm += uy * uy
-                np.sqrt(norm, out=norm)
-                ok &= (norm > 0) & (norm < np.inf)
-                np.divide(ux, norm, out=up[i0:i1, :, 0])
-                np.divide(uy, norm, out=up[i0:i1, :, 1])
-                near_zenith(d, lat, ok, (ax, ay, az), _grid_rays(mx, my[i0:i1], inv, c))
-                valid[i0:i1] = ok
+            if working_dtype(up.dtype, self.fx, self.fy) == np.float32:
+                self._fill_float32(mx, my, up, latitude, valid)
+            else:
+                for i0, i1 in row_blocks(h_, w):
+                    ux, uy, lat, ok = self._radial_field(mx[None, :], my[i0:i1, None])
+                    up[i0:i1, :, 0] = ux
+                    up[i0:i1, :, 1] = uy
+                    latitude[i0:i1] = lat
+                    valid[i0:i1] = ok
         invalid = ~valid
-        if invalid.any():
-            up[invalid] = np.nan
-            latitude[invalid] = np.nan
+        np.copyto(up, np.nan, where=invalid[..., None])
+        np.copyto(latitude, np.nan, where=invalid)
         return True
+
+    def _radial_field(self, mx: Array, my: Array) -> tuple[Array, Array, Array, BoolArray]:
+        """Unit up vector, latitude and validity at normalised points (float64).
+
+        ``mx`` and ``my`` broadcast (a row and a column of a block, or flat points).
+        Within 1e-3 rad of the zenith or nadir the latitude is ``atan2(d, ‖s × a‖)``
+        instead (the precise form there), as on the pointwise route.
+        """
+        ax, ay, az = (float(v) for v in self.up_direction)
+        c, g, hh, ok = self._lift(np.sqrt(mx * mx + my * my))
+        inv = 1.0 / g
+        d = (ax * mx + ay * my) * inv
+        d += az * c
+        lat = np.arcsin(d)
+        lam = az - d * c
+        lam *= hh
+        lam *= inv
+        lam += d
+        ux = (self.fx * ax) * g - lam * (self.fx * mx)
+        uy = (self.fy * ay) * g - lam * (self.fy * my)
+        norm = np.sqrt(ux * ux + uy * uy)
+        ok &= (norm > 0) & (norm < np.inf)
+        ux /= norm
+        uy /= norm
+
+        def rays(mask: BoolArray) -> tuple[Array, Array, Array]:
+            k = inv[mask]
+            xs = np.broadcast_to(mx, c.shape)[mask] * k
+            ys = np.broadcast_to(my, c.shape)[mask] * k
+            return xs, ys, c[mask]
+
+        near_zenith(d, lat, ok, (ax, ay, az), rays)
+        return ux, uy, lat, ok
+
+    def _rows_near_poles(self, angle: float) -> BoolArray:
+        """Rows that may hold pixels within ``angle`` (rad) of the zenith or the nadir.
+
+        The rows spanned (with a two-pixel margin) by the image of the circle at ``angle``
+        around each pole; every row when a point of a circle or a pole is not imaged.
+        """
+        rows = np.zeros(self.height, dtype=bool)
+        a = np.asarray(self.up_direction, dtype=np.float64)
+        e1 = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(a, e1)
+        phi = np.linspace(0.0, 2 * math.pi, 64, endpoint=False)[:, None]
+        for p in (a, -a):
+            ring = math.cos(angle) * p + math.sin(angle) * (np.cos(phi) * e1 + np.sin(phi) * e2)
+            xy, ok = self.project(np.vstack([p, ring]))
+            if not ok.all():
+                rows[:] = True
+                return rows
+            y0 = max(0, math.floor(float(xy[:, 1].min()) - 2.0))
+            y1 = min(self.height, math.ceil(float(xy[:, 1].max()) + 2.0))
+            rows[y0:y1] = True
+        return rows
+
+    def _fill_float32(
+        self, mx: Array, my: Array, up: FloatArray, latitude: FloatArray, valid: BoolArray
+    ) -> None:
+        """The float32 grid path (``_fill_grid``)."""
+        h_, w = self.height, self.width
+        dt = np.float32
+        ax, ay, az = (float(v) for v in self.up_direction)
+
+        def col(v: Array) -> FloatArray:
+            return v.astype(dt)[None, :]
+
+        def row(v: Array) -> FloatArray:
+            return v.astype(dt)[:, None]
+
+        mx2, my2 = col(mx * mx), row(my * my)
+        axmx, aymy = col(ax * mx), row(ay * my)
+        fmx, fmy = col(self.fx * mx), row(self.fy * my)
+        fxax, fyay = self.fx * ax, self.fy * ay
+        r2_image = float((mx * mx).max() + (my * my).max())
+        top = min(r2_image, self._f32_radius**2)
+        table = None
+        if not self._f32_closed_form:  # one table for every orientation (the lift has none)
+            table = _lift_table(self.replace(roll=0.0, pitch=0.0), top)
+        trusted = top if table is None else table[1]
+        clamp = float(_LIFT_NODES) if r2_image > top else None
+        beyond = ((1.0 + _F32_OUTSIDE) * self._edge_radius) ** 2
+        row_r2 = my * my + (mx * mx).max()
+        cos_pole = math.cos(_F32_POLE)
+        pole_rows = self._rows_near_poles(1.5 * _F32_POLE)
+        flat_up = up.reshape(-1, 2)
+        flat_latitude, flat_valid = latitude.reshape(-1), valid.reshape(-1)
+        for i0, i1 in row_blocks(h_, w):
+            r2 = mx2 + my2[i0:i1]
+            c: FloatArray
+            g: FloatArray
+            hh: FloatArray
+            if table is None:
+                c, g, hh, _ = self._lift(np.sqrt(r2))
+            else:
+                c, g, hh = _from_table(table, r2, clamp)
+            inv = 1.0 / g
+            d = axmx + aymy[i0:i1]
+            d *= inv
+            d += az * c
+            lat = latitude[i0:i1]
+            np.arcsin(d, out=lat)
+            lam = az - d * c
+            lam *= hh
+            lam *= inv
+            lam += d
+            ux = fxax * g
+            ux -= lam * fmx
+            uy = fyay * g
+            uy -= lam * fmy[i0:i1]
+            norm = ux * ux
+            norm += uy * uy
+            np.sqrt(norm, out=norm)
+            np.divide(ux, norm, out=up[i0:i1, :, 0])
+            np.divide(uy, norm, out=up[i0:i1, :, 1])
+            ok = valid[i0:i1]
+            np.greater(norm, 0, out=ok)
+            ok &= norm < np.inf
+            if pole_rows[i0:i1].any():
+                redo = np.abs(d) >= cos_pole
+            else:
+                redo = np.zeros(r2.shape, dtype=bool)
+            if row_r2[i0:i1].max() >= trusted:  # beyond the trusted range: float64, or invalid
+                inside = r2 < trusted
+                redo &= inside
+                redo |= ~inside & (r2 < beyond)
+                ok &= inside
+            if redo.any():
+                k = np.flatnonzero(redo)
+                ii, jj = np.divmod(k, w)
+                ux64, uy64, lat64, ok64 = self._radial_field(mx[jj], my[ii + i0])
+                k += i0 * w
+                flat_up[k, 0] = ux64
+                flat_up[k, 1] = uy64
+                flat_latitude[k] = lat64
+                flat_valid[k] = ok64
+
+
+def _from_table(
+    table: _LiftTable, r2: FloatArray, clamp: float | None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``cos θ``, ``g`` and ``h`` at ``r²`` from the table (float32)."""
+    scale, _, (c0, c1, g0, g1, h0, h1) = table
+    t = r2 * scale
+    jf = np.trunc(t)
+    if clamp is not None:  # pixels beyond the table (recomputed or invalid)
+        np.minimum(jf, clamp, out=jf)
+    t -= jf
+    j = jf.astype(np.intp)
+    out = []
+    for f0, f1 in ((c0, c1), (g0, g1), (h0, h1)):
+        f = f1.take(j)
+        f *= t
+        f += f0.take(j)
+        out.append(f)
+    return out[0], out[1], out[2]
+
+
+#: Intervals of the float32 grid path's table of the lift ...
+_LIFT_NODES = 1 << 16
+#: ... trusted where its error at the intervals' midpoints stays below this (absolute for
+#: ``cos θ``, relative for ``g``, relative to ``g²`` for ``h``: each well below ε₃₂).
+_LIFT_ERROR = 2e-8
+
+
+#: ``(intervals per unit r², trusted r², (c0, c1, g0, g1, h0, h1))``.
+_LiftTable = tuple[
+    float, float, tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+]
+
+
+@functools.lru_cache(maxsize=8)  # 1.5 MiB each
+def _lift_table(camera: RadialLens, top: float) -> _LiftTable:
+    """Linear pieces of the lift ``(cos θ, g, h)`` in ``r²`` over ``[0, top]``, in float32.
+
+    Returns ``(intervals per unit r², trusted, (c0, c1, g0, g1, h0, h1))``: on interval
+    ``j`` the value is ``f0[j] + t f1[j]`` with ``t = r² · scale − j``; ``trusted`` is the
+    ``r²`` up to which every interval is valid, finite and within ``_LIFT_ERROR`` of the
+    float64 ``_lift`` at its midpoint. One spare interval past ``top`` absorbs rounding.
+    """
+    top = max(top, 1e-12)
+    step = top / _LIFT_NODES
+    nodes = np.arange(_LIFT_NODES + 2) * step
+    mid = (np.arange(_LIFT_NODES + 1) + 0.5) * step
+    with np.errstate(all="ignore"):
+        c, g, h, ok = camera._lift(np.sqrt(nodes))
+        cm, gm, hm, okm = camera._lift(np.sqrt(mid))
+        error = np.abs(0.5 * (c[:-1] + c[1:]) - cm)
+        error = np.maximum(error, np.abs(0.5 * (g[:-1] + g[1:]) - gm) / gm)
+        error = np.maximum(error, np.abs(0.5 * (h[:-1] + h[1:]) - hm) / (gm * gm))
+    good = ok[:-1] & ok[1:] & okm & (error < _LIFT_ERROR)
+    first_bad = int(np.argmin(good)) if not good.all() else _LIFT_NODES + 1
+    pieces = tuple(a.astype(np.float32) for f in (c, g, h) for a in (f[:-1], f[1:] - f[:-1]))
+    c0, c1, g0, g1, h0, h1 = pieces
+    return 1.0 / step, first_bad * step, (c0, c1, g0, g1, h0, h1)
