@@ -32,6 +32,7 @@ LAYERS: dict[str, int] = {
     "_contours": 0,
     "_version": 0,
     "conventions": 0,
+    "limits": 0,
     "cameras": 1,
     "fields": 2,
     "io": 2,
@@ -53,7 +54,7 @@ LAYERS: dict[str, int] = {
 }
 #: Same-layer imports the architecture allows, (importer, imported): the core modules use
 #: each other, files are fields on disk, ``python -m pfields`` is the command line.
-CORE = ("errors", "_checks", "_contours", "_version", "conventions")
+CORE = ("errors", "_checks", "_contours", "_version", "conventions", "limits")
 ALLOWED_SIDEWAYS: set[tuple[str, str]] = {
     *((a, b) for a in CORE for b in CORE),
     ("io", "fields"),

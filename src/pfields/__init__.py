@@ -30,11 +30,17 @@ from .cameras import (
     roll_pitch_from_up,
     up_direction,
 )
-from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
+from .errors import (
+    FileFormatError,
+    InvalidIndexError,
+    InvalidInputError,
+    InvalidTypeError,
+    PFieldsError,
+)
 from .fields import PerspectiveField, perspective_at, perspective_field
 
 if TYPE_CHECKING:  # the lazy names below, for type checkers and IDEs
-    from . import conventions, interop, transforms, viz
+    from . import conventions, interop, limits, transforms, viz
     from .applications import (
         Cutout,
         Ranking,
@@ -99,7 +105,7 @@ _LAZY: dict[str, str] = {
     ),
 }
 #: Subpackages available as attributes, imported on first use.
-_SUBMODULES = frozenset({"conventions", "interop", "transforms", "viz"})
+_SUBMODULES = frozenset({"conventions", "interop", "limits", "transforms", "viz"})
 
 
 def __getattr__(name: str) -> Any:
@@ -128,6 +134,7 @@ __all__ = [
     "FieldErrors",
     "FileFormatError",
     "IntrinsicCamera",
+    "InvalidIndexError",
     "InvalidInputError",
     "InvalidTypeError",
     "PFieldsError",
@@ -154,6 +161,7 @@ __all__ = [
     "horizon_line",
     "interop",
     "latitude_error",
+    "limits",
     "load_camera",
     "load_field",
     "load_metadata",

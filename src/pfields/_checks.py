@@ -11,12 +11,16 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
+import warnings
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from .errors import InvalidInputError, InvalidTypeError
+from .limits import COORDINATE_LIMIT, HOMOGRAPHY_CONDITION_LIMIT, MAX_PIXELS, MAX_SIZE
 
 __all__ = [
     "IMAGE_DTYPES",
@@ -26,13 +30,19 @@ __all__ = [
     "check_finite",
     "check_homography",
     "check_image",
+    "check_image_size",
     "check_mask",
+    "check_pair",
+    "check_path",
     "check_positive",
     "check_rng",
     "check_size",
     "check_unit_interval",
     "float_dtype",
+    "inside_coordinate_limit",
+    "is_choice",
     "points",
+    "whole_number",
 ]
 
 #: Pixel types of the images pfields reads, transforms and renders.
@@ -40,20 +50,32 @@ IMAGE_DTYPES = (np.dtype(np.uint8), np.dtype(np.uint16), np.dtype(np.float32), n
 
 
 def _is_real_scalar(value: object) -> bool:
-    if isinstance(value, bool):
+    if isinstance(value, bool | np.bool_):
         return False
-    if isinstance(value, numbers.Real):
+    if isinstance(value, numbers.Real | np.integer | np.floating):
         return True
     return isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"
 
 
+def _describe(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:57]}..."
+
+
 def check_finite(name: str, value: Any) -> float:
-    """Return ``value`` as a finite Python float, or raise naming ``name``."""
+    """Return ``value`` as a finite Python float, or raise naming ``name``.
+
+    Accepts Python and NumPy real numbers (and 0-d real arrays); refuses bools, strings,
+    complex numbers and arrays of other shapes.
+    """
     if not _is_real_scalar(value):
         raise InvalidTypeError(f"{name} must be a real number; got {type(value).__name__}")
-    out = float(value)
+    try:
+        out = float(value)
+    except OverflowError:
+        out = math.inf if value > 0 else -math.inf
     if not math.isfinite(out):
-        raise InvalidInputError(f"{name} must be finite; got {out}")
+        raise InvalidInputError(f"{name} must be finite; got {_describe(value)}")
     return out
 
 
@@ -61,19 +83,51 @@ def check_positive(name: str, value: Any) -> float:
     """Return ``value`` as a finite float > 0."""
     out = check_finite(name, value)
     if out <= 0:
-        raise InvalidInputError(f"{name} must be > 0 pixels; got {out}")
+        raise InvalidInputError(f"{name} must be > 0; got {out:g}")
     return out
 
 
-def check_size(name: str, value: Any) -> int:
-    """Return ``value`` as a positive int (an image width or height in pixels)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        if isinstance(value, numbers.Real) and float(value).is_integer() and float(value) > 0:
-            return int(float(value))
-        raise InvalidInputError(f"{name} must be a positive whole number of pixels; got {value!r}")
-    if value <= 0:
-        raise InvalidInputError(f"{name} must be a positive whole number of pixels; got {value}")
-    return int(value)
+def whole_number(value: Any) -> int | None:
+    """``value`` as an int if it is an integer or a whole-valued real number (not a bool)."""
+    if isinstance(value, bool | np.bool_):
+        return None
+    if isinstance(value, numbers.Integral | np.integer):
+        return int(value)
+    if isinstance(value, numbers.Real | np.floating):
+        try:
+            f = float(value)
+        except OverflowError:
+            return None
+        if math.isfinite(f) and f.is_integer():
+            return int(f)
+    return None
+
+
+def check_size(name: str, value: Any, maximum: int = MAX_SIZE) -> int:
+    """Return ``value`` as an int in ``[1, maximum]`` (an image width or height in pixels).
+
+    Integers and whole-valued floats are accepted; ``True`` is not a size.
+    """
+    out = whole_number(value)
+    if out is None or not 1 <= out <= maximum:
+        raise InvalidInputError(
+            f"{name} must be a whole number of pixels in [1, {maximum}]; got {_describe(value)}"
+        )
+    return out
+
+
+def check_image_size(
+    width: Any, height: Any, names: tuple[str, str] = ("width", "height")
+) -> tuple[int, int]:
+    """``(width, height)``, each in ``[1, MAX_SIZE]``, with ``width · height ≤ MAX_PIXELS``."""
+    w = check_size(names[0], width)
+    h = check_size(names[1], height)
+    if w * h > MAX_PIXELS:
+        raise InvalidInputError(
+            f"{names[0]} × {names[1]} = {w} × {h} = {w * h} pixels exceeds the limit of "
+            f"{MAX_PIXELS} pixels (pfields.limits.MAX_PIXELS)"
+        )
+    return w, h
 
 
 def check_angle(name: str, value: Any, low: float, high: float, *, unit_hint: bool = True) -> float:
@@ -97,19 +151,32 @@ def float_dtype(dtype: DTypeLike, name: str = "dtype") -> np.dtype[np.floating[A
     """Return float32 or float64, or raise for any other requested dtype."""
     try:
         out = np.dtype(dtype)
-    except TypeError as error:
-        raise InvalidTypeError(f"{name} must be float32 or float64; got {dtype!r}") from error
+    except Exception as error:  # numpy raises TypeError, ValueError, ...
+        raise InvalidTypeError(
+            f"{name} must be float32 or float64; got {_describe(dtype)}"
+        ) from error
     if out not in (np.dtype(np.float32), np.dtype(np.float64)):
         raise InvalidInputError(f"{name} must be float32 or float64; got {out}")
     return out  # type: ignore[return-value]
 
 
 def as_float_array(name: str, value: ArrayLike) -> NDArray[np.floating[Any]]:
-    """Return ``value`` as a float array: float32/float64 kept, integers and bools to float64."""
-    try:
-        arr = np.asarray(value)
-    except Exception as error:  # pragma: no cover - numpy raises many kinds
-        raise InvalidTypeError(f"{name} must be array-like; got {type(value).__name__}") from error
+    """Return ``value`` as a float array without copying float32/float64 input.
+
+    float16 becomes float64 (so do integers and bools); complex, string, object and
+    ragged input is refused. The caller's array is never written to: copy before writing.
+    """
+    if isinstance(value, np.ndarray):
+        arr = value
+    else:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                arr = np.asarray(value)
+        except Exception as error:  # ragged lists, objects numpy cannot convert
+            raise InvalidTypeError(
+                f"{name} must be an array of real numbers; got {type(value).__name__}"
+            ) from error
     if arr.dtype.kind == "f":
         if arr.dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
             arr = arr.astype(np.float64)
@@ -130,18 +197,78 @@ def points(name: str, value: ArrayLike, dim: int) -> NDArray[np.floating[Any]]:
     return arr
 
 
-def check_homography(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    """Return a finite, non-singular 3×3 float64 copy of ``value``."""
+def inside_coordinate_limit(xy: NDArray[np.floating[Any]]) -> NDArray[np.bool_]:
+    """Where both coordinates of ``xy (..., 2)`` lie within ``±COORDINATE_LIMIT`` (NaN: not)."""
+    with np.errstate(invalid="ignore"):
+        inside: NDArray[np.bool_] = np.abs(xy[..., 0]) <= COORDINATE_LIMIT
+        inside &= np.abs(xy[..., 1]) <= COORDINATE_LIMIT
+    return inside
+
+
+def check_homography(
+    name: str,
+    value: ArrayLike,
+    output_size: tuple[int, int],
+    input_size: tuple[int, int] | None = None,
+) -> NDArray[np.float64]:
+    """A finite, well-conditioned 3×3 homography, normalised in scale and sign (a new array).
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for messages.
+    value : array_like, shape (3, 3)
+        Maps input pixel coordinates to output pixel coordinates (homogeneous).
+    output_size, input_size : (int, int)
+        ``(width, height)`` of the output and input images (default: the output's).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        The same map, scaled so that ``|H[2, 2]| = 1`` (or, when ``H[2, 2]`` is below
+        ``1e-8`` of the largest entry, so that the largest entry is ``±1``) and signed so
+        that the output image's centre comes from a point in front of the map (its
+        preimage has a positive homogeneous coordinate): ``H`` and ``c·H`` give the same
+        matrix for every ``c ≠ 0``.
+
+    Raises
+    ------
+    InvalidInputError
+        For a matrix that is not 3×3 and finite, or whose condition number in image units
+        (pixel coordinates divided by the image's longer side) exceeds
+        ``HOMOGRAPHY_CONDITION_LIMIT`` (1e8), singular ones included.
+    """
     h = np.array(as_float_array(name, value), dtype=np.float64)
     if h.shape != (3, 3):
         raise InvalidInputError(f"{name} must have shape (3, 3); got {h.shape}")
     if not np.isfinite(h).all():
         raise InvalidInputError(f"{name} must be finite; got {h.tolist()}")
-    singular = np.linalg.svd(h, compute_uv=False)
-    if singular[-1] <= 1e-12 * singular[0]:
+    largest = float(np.abs(h).max())
+    if largest == 0:
+        raise InvalidInputError(f"{name} must be invertible; got the zero matrix")
+    if not 2.0**-500 <= largest <= 2.0**500:
+        h = np.ldexp(h, -math.frexp(largest)[1])  # exact (a power of two) into a safe range
+    corner = abs(float(h[2, 2]))
+    h /= corner if corner >= 1e-8 * float(np.abs(h).max()) else float(np.abs(h).max())
+    w_out, h_out = output_size
+    w_in, h_in = input_size if input_size is not None else output_size
+    scale_in, scale_out = float(max(w_in, h_in)), float(max(w_out, h_out))
+    unit = h * np.array([[scale_in / scale_out] * 2 + [1 / scale_out]] * 2 + [[scale_in] * 2 + [1]])
+    singular = np.linalg.svd(unit, compute_uv=False)
+    if not (singular[-1] > 0 and singular[0] <= HOMOGRAPHY_CONDITION_LIMIT * singular[-1]):
+        condition = singular[0] / singular[-1] if singular[-1] > 0 else math.inf
         raise InvalidInputError(
-            f"{name} must be invertible; got singular values {singular.tolist()}"
+            f"{name} must be an invertible, well-conditioned homography: its condition "
+            f"number in image units is {condition:.3g}, above the limit of "
+            f"{HOMOGRAPHY_CONDITION_LIMIT:g} (pfields.limits.HOMOGRAPHY_CONDITION_LIMIT)"
         )
+    inverse = np.linalg.inv(h)
+    for x, y in ((w_out / 2, h_out / 2), (0, 0), (w_out, 0), (0, h_out), (w_out, h_out)):
+        w = float(inverse[2, 0] * x + inverse[2, 1] * y + inverse[2, 2])
+        if w != 0:
+            if w < 0:
+                h = -h
+            break
     return h
 
 
@@ -155,7 +282,12 @@ def check_unit_interval(name: str, value: Any) -> float:
 
 def check_mask(name: str, value: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.bool_]:
     """Return ``value`` as a bool array of ``shape`` (True = use the pixel)."""
-    m = np.asarray(value)
+    try:
+        m = np.asarray(value)
+    except Exception as error:
+        raise InvalidTypeError(
+            f"{name} must be a bool array (True = use the pixel); got {type(value).__name__}"
+        ) from error
     if m.dtype != np.bool_:
         raise InvalidTypeError(
             f"{name} must be a bool array (True = use the pixel); got dtype {m.dtype}"
@@ -170,7 +302,9 @@ def check_rng(name: str, value: object) -> np.random.Generator:
     """A NumPy Generator from ``value``: a Generator, an int seed (≥ 0) or None (fresh)."""
     if isinstance(value, np.random.Generator):
         return value
-    if value is None or (not isinstance(value, bool) and isinstance(value, numbers.Integral)):
+    if value is None or (
+        not isinstance(value, bool | np.bool_) and isinstance(value, numbers.Integral | np.integer)
+    ):
         if value is not None and int(value) < 0:
             raise InvalidInputError(f"{name} seed must be ≥ 0; got {value}")
         return np.random.default_rng(None if value is None else int(value))
@@ -179,22 +313,32 @@ def check_rng(name: str, value: object) -> np.random.Generator:
     )
 
 
+def is_choice(value: object, choices: Any) -> bool:
+    """Whether ``value`` is one of the ``choices`` strings (False for non-strings, arrays)."""
+    return isinstance(value, str) and value in choices
+
+
+def check_pair(name: str, value: object) -> tuple[Any, Any]:
+    """``value`` as a 2-tuple (a tuple, list or 1-D array of two items), items unchecked."""
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = tuple(value.tolist())
+    if not isinstance(value, tuple | list) or len(value) != 2:
+        raise InvalidInputError(f"{name} must be a pair of two numbers; got {_describe(value)}")
+    return value[0], value[1]
+
+
 def check_box(name: str, box: Any, width: int, height: int) -> tuple[int, int, int, int]:
     """A box ``(x0, y0, width, height)`` of whole pixels inside a ``width × height`` image."""
-    try:
-        values = tuple(box)
-    except TypeError as error:
-        raise InvalidTypeError(
-            f"{name} must be (x0, y0, width, height) in pixels; got {box!r}"
-        ) from error
-    if len(values) != 4 or not all(
-        not isinstance(v, bool) and isinstance(v, numbers.Real) and float(v).is_integer()
-        for v in values
-    ):
+    if isinstance(box, np.ndarray) and box.ndim == 1:
+        box = box.tolist()
+    if not isinstance(box, tuple | list):
+        raise InvalidTypeError(f"{name} must be (x0, y0, width, height) in pixels; got {box!r}")
+    values = [whole_number(v) for v in box]
+    if len(values) != 4 or any(v is None for v in values):
         raise InvalidInputError(
-            f"{name} must be four whole numbers (x0, y0, width, height); got {box!r}"
+            f"{name} must be four whole numbers (x0, y0, width, height); got {_describe(box)}"
         )
-    x0, y0, w, h = (int(v) for v in values)
+    x0, y0, w, h = (int(v) for v in values)  # type: ignore[arg-type]
     if w <= 0 or h <= 0 or x0 < 0 or y0 < 0 or x0 + w > width or y0 + h > height:
         raise InvalidInputError(
             f"{name} (x0, y0, width, height) must lie inside the {width}×{height} image with "
@@ -204,7 +348,10 @@ def check_box(name: str, box: Any, width: int, height: int) -> tuple[int, int, i
 
 
 def check_image(name: str, image: object) -> NDArray[Any]:
-    """An ndarray ``(H, W)`` or ``(H, W, C)`` (``H, W, C > 0``) of an image pixel type."""
+    """An image: an ndarray ``(H, W)`` or ``(H, W, C)`` of an image pixel type.
+
+    ``0 < H, W ≤ MAX_SIZE`` and ``C > 0``.
+    """
     if not isinstance(image, np.ndarray):
         raise InvalidTypeError(f"{name} must be a numpy array; got {type(image).__name__}")
     if image.ndim not in (2, 3) or image.shape[0] == 0 or image.shape[1] == 0:
@@ -214,9 +361,32 @@ def check_image(name: str, image: object) -> NDArray[Any]:
         )
     if image.ndim == 3 and image.shape[2] == 0:
         raise InvalidInputError(f"{name} must have at least one channel; got {image.shape}")
+    if max(image.shape[:2]) > MAX_SIZE:
+        raise InvalidInputError(
+            f"{name} must be at most {MAX_SIZE} pixels on a side (pfields.limits.MAX_SIZE); "
+            f"got {image.shape[1]}×{image.shape[0]}"
+        )
     if image.dtype not in IMAGE_DTYPES:
         hint = " — use .astype(np.uint8) for masks" if image.dtype == np.bool_ else ""
         raise InvalidTypeError(
             f"{name} dtype must be uint8, uint16, float32 or float64; got {image.dtype}{hint}"
         )
     return image
+
+
+def check_path(name: str, value: object) -> Path:
+    """``value`` as a ``Path``: a non-empty ``str`` or ``os.PathLike`` without NUL bytes."""
+    if isinstance(value, str):
+        text = value
+    elif isinstance(value, os.PathLike):
+        raw = os.fspath(value)
+        if not isinstance(raw, str):
+            raise InvalidTypeError(f"{name} must be a str path; got a {type(raw).__name__} path")
+        text = raw
+    else:
+        raise InvalidTypeError(
+            f"{name} must be a path (str or os.PathLike); got {type(value).__name__}"
+        )
+    if not text or "\x00" in text:
+        raise InvalidInputError(f"{name} must be a non-empty path without NUL bytes; got {text!r}")
+    return Path(text)
