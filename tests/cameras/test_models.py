@@ -163,9 +163,9 @@ def test_warped_normalises_sign_and_composes():
 @pytest.mark.parametrize(
     ("make", "match"),
     [
-        (lambda: pf.Pinhole(0, 10, 1.0, 1.0, 0.0, 0.0), "width must be a positive whole number"),
-        (lambda: pf.Pinhole(10, 2.5, 1.0, 1.0, 0.0, 0.0), "height must be a positive whole number"),
-        (lambda: pf.Pinhole(10, 10, -1.0, 1.0, 0.0, 0.0), r"fx must be > 0"),
+        (lambda: pf.Pinhole(0, 10, 1.0, 1.0, 0.0, 0.0), r"width must be a whole .* \[1, 32766\]"),
+        (lambda: pf.Pinhole(10, 2.5, 1.0, 1.0, 0.0, 0.0), "height must be a whole number"),
+        (lambda: pf.Pinhole(10, 10, -1.0, 1.0, 0.0, 0.0), r"fx must lie in \(0, 1e\+12\] pixels"),
         (lambda: pf.Pinhole(10, 10, 1.0, math.inf, 0.0, 0.0), "fy must be finite"),
         (lambda: pf.Pinhole(10, 10, 1.0, 1.0, math.nan, 0.0), "cx must be finite"),
         (
@@ -177,7 +177,7 @@ def test_warped_normalises_sign_and_composes():
         (lambda: pf.Pinhole.from_fov(64, 48, 60.0), r"from_degrees\(vfov_deg=60\)"),
         (lambda: pf.Pinhole.from_fov(64, 48, 0.0), r"vfov must lie in \(0, π\)"),
         (lambda: pf.Pinhole.from_degrees(64, 48, vfov_deg=200), "vfov_deg must lie in"),
-        (lambda: pf.UnifiedSpherical(10, 10, 1.0, 1.0, 0.0, 0.0, -0.1), "xi must be ≥ 0"),
+        (lambda: pf.UnifiedSpherical(10, 10, 1, 1, 0, 0, -0.1), r"xi must lie in \[0, 1e\+06\]"),
         (lambda: pf.UnifiedSpherical.from_fov(10, 10, 3.2, xi=0.0), "vfov must lie in"),
         (lambda: pf.Equirectangular.panorama(-2, 1), "width"),
         (lambda: pf.Warped("cam", np.eye(3), 10, 10), "base must be a pfields camera"),

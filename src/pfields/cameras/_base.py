@@ -26,14 +26,13 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-import math
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_angle, points
-from ..errors import InvalidTypeError
+from .._checks import inside_coordinate_limit, points
+from ..errors import InvalidInputError, InvalidTypeError
 from .rotation import up_direction
 
 if TYPE_CHECKING:
@@ -44,9 +43,6 @@ __all__ = ["MODEL_PROTOCOL", "Camera", "check_camera"]
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 Array = NDArray[np.float64]
-
-#: Largest accepted ``|roll|`` in radians (rolls beyond ±π are allowed, e.g. after a flip).
-ROLL_LIMIT = 2 * math.pi
 
 #: The underscore methods of [`Camera`][pfields.cameras._base.Camera] that other layers of pfields
 #: may call.
@@ -132,11 +128,11 @@ class Camera(abc.ABC):
             Pixel coordinates, pixel centres at ``+0.5``; NaN where not valid. The dtype
             follows the input (float32 stays float32, integers become float64).
         valid : ndarray of bool, shape (...)
-            Where the model can project the point.
+            Where the model can project the point (non-finite points never).
         """
         s = points("points_3d", points_3d, 3)
         with np.errstate(all="ignore"):
-            xy, valid = self._project(s.astype(np.float64, copy=False))
+            xy, valid = self._project(_exactly_scaled(s.astype(np.float64, copy=False)))
         return _finish(xy, valid, s.dtype)
 
     def unproject(self, xy: ArrayLike) -> tuple[FloatArray, BoolArray]:
@@ -153,16 +149,20 @@ class Camera(abc.ABC):
             Unit rays in the camera frame; NaN where not valid. dtype follows ``xy``.
         valid : ndarray of bool, shape (...)
             Where the model can unproject the pixel (inside a fisheye's image circle,
-            before the unified model's fold, ...).
+            before the unified model's fold, ...); never where a coordinate is not finite
+            or beyond ``COORDINATE_LIMIT`` (``1e12`` pixels, [`pfields.limits`][pfields.limits]).
         """
         p = points("xy", xy, 2)
+        p64 = p.astype(np.float64, copy=False)
         with np.errstate(all="ignore"):
-            rays, valid = self._unproject(p.astype(np.float64, copy=False))
+            rays, valid = self._unproject(p64)
+            valid &= inside_coordinate_limit(p64)
         return _finish(rays, valid, p.dtype)
 
     def replace(self, **changes: Any) -> Camera:
         """Return a copy with some parameters changed (validated again)."""
-        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+        out: Camera = replace_fields(self, changes)
+        return out
 
     # -- kernels: float64 components in, no validation ----------------------------------
 
@@ -296,6 +296,34 @@ def check_camera(value: object, name: str = "camera") -> Camera:
     return value
 
 
+def replace_fields(camera: Any, changes: dict[str, Any]) -> Any:
+    """``dataclasses.replace`` with unknown names refused as an ``InvalidInputError``."""
+    names = {f.name for f in dataclasses.fields(camera) if f.init}
+    unknown = sorted(str(k) for k in changes if k not in names)
+    if unknown:
+        raise InvalidInputError(
+            f"a {camera.model} camera has no parameter {', '.join(unknown)}; "
+            f"its parameters are {sorted(names)}"
+        )
+    return dataclasses.replace(camera, **changes)
+
+
+def _exactly_scaled(s: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Directions ``s (..., 3)`` scaled by powers of two (exactly) into a safe range.
+
+    Only their direction matters; components beyond ``1e±150`` would overflow or lose
+    precision in the kernels' squares. Others are returned unchanged.
+    """
+    largest = np.max(np.abs(s), axis=-1) if s.size else np.zeros(s.shape[:-1])
+    with np.errstate(invalid="ignore"):
+        safe = (largest >= 1e-150) & (largest <= 1e150)
+    if bool(safe.all()):
+        return s
+    _, exponent = np.frexp(np.where(np.isfinite(largest), largest, 1.0))
+    out: NDArray[np.float64] = np.ldexp(s, -exponent[..., None])
+    return out
+
+
 def _finish(
     values: NDArray[np.float64], valid: BoolArray, dtype: np.dtype[Any]
 ) -> tuple[FloatArray, BoolArray]:
@@ -309,13 +337,6 @@ def _finish(
             out = out.copy()  # the kernels may return views of their inputs
         out[~valid] = np.nan
     return out, valid
-
-
-def check_orientation(roll: Any, pitch: Any) -> tuple[float, float]:
-    """Validate roll and pitch (radians)."""
-    r = check_angle("roll", roll, -ROLL_LIMIT, ROLL_LIMIT)
-    p = check_angle("pitch", pitch, -math.pi / 2, math.pi / 2)
-    return r, p
 
 
 def set_fields(obj: object, **values: Any) -> None:

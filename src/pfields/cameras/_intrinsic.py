@@ -18,10 +18,11 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .._checks import check_angle, check_finite, check_positive, check_size
-from ..errors import InvalidInputError
-from ._base import Camera, check_orientation, set_fields
-from .rotation import wrap_angle
+from .._checks import check_angle, check_finite, check_image_size, check_size
+from ..errors import InvalidInputError, InvalidTypeError
+from ..limits import EXTENT_LIMIT, FOCAL_LIMIT, PARAMETER_LIMIT
+from ._base import Camera, replace_fields, set_fields
+from .rotation import check_orientation, wrap_angle
 
 __all__ = ["IntrinsicCamera", "Parameter"]
 
@@ -37,7 +38,9 @@ class Parameter:
     name : str
         The dataclass field of the model (e.g. ``"xi"``).
     low, high : float
-        Closed domain of valid values (``±inf`` for none); checked on construction.
+        Closed domain of valid values (``±inf`` for none); checked on construction. Values
+        are also limited to ``|v| ≤ PARAMETER_LIMIT`` (``1e6``,
+        [`pfields.limits`][pfields.limits]) where the declared domain is wider.
     default : float
         Value when not given (e.g. by
         [`IntrinsicCamera.from_fov`][pfields.cameras._intrinsic.IntrinsicCamera.from_fov]) and when
@@ -62,23 +65,53 @@ class Parameter:
     starts: tuple[float, ...] = ()
     estimated: bool = True
 
+    @property
+    def domain(self) -> tuple[float, float]:
+        """The enforced closed range: ``[low, high]`` within ``±PARAMETER_LIMIT``."""
+        return max(self.low, -PARAMETER_LIMIT), min(self.high, PARAMETER_LIMIT)
+
     def check(self, value: Any) -> float:
         """``value`` as a float inside the domain, or an error naming the parameter."""
         v = check_finite(self.name, value)
-        if not self.low <= v <= self.high:
-            if self.high == math.inf:
-                raise InvalidInputError(f"{self.name} must be ≥ {self.low:g}; got {v:g}")
-            if self.low == -math.inf:
-                raise InvalidInputError(f"{self.name} must be ≤ {self.high:g}; got {v:g}")
-            raise InvalidInputError(
-                f"{self.name} must lie in [{self.low:g}, {self.high:g}]; got {v:g}"
-            )
+        low, high = self.domain
+        if not low <= v <= high:
+            raise InvalidInputError(f"{self.name} must lie in [{low:g}, {high:g}]; got {v:g}")
         return v
 
     @property
     def start_values(self) -> tuple[float, ...]:
         """Calibration's starting values (``starts`` or the default)."""
         return self.starts or (self.default,)
+
+
+def _check_focal(name: str, value: Any) -> float:
+    f = check_finite(name, value)
+    if not 0 < f <= FOCAL_LIMIT:
+        raise InvalidInputError(
+            f"{name} must lie in (0, {FOCAL_LIMIT:g}] pixels (pfields.limits.FOCAL_LIMIT); "
+            f"got {f:g}"
+        )
+    return f
+
+
+def _check_principal(name: str, value: Any, focal: float, size: int, side: str) -> float:
+    """The principal point, within ``EXTENT_LIMIT`` focal lengths of both image edges."""
+    c = check_finite(name, value)
+    reach = EXTENT_LIMIT * focal
+    f_name = "f" + name[1]
+    if size > 2 * reach:
+        raise InvalidInputError(
+            f"{f_name} = {focal:g} is too short for an image {size} pixels {side}: the image "
+            f"would span more than {2 * EXTENT_LIMIT:g} focal lengths "
+            f"(pfields.limits.EXTENT_LIMIT); {f_name} must be ≥ {size / (2 * EXTENT_LIMIT):.6g}"
+        )
+    if not size - reach <= c <= reach:
+        raise InvalidInputError(
+            f"{name} must lie within {EXTENT_LIMIT:g} focal lengths of the image edges, in "
+            f"[{size - reach:.6g}, {reach:.6g}] pixels for {f_name} = {focal:g} "
+            f"(pfields.limits.EXTENT_LIMIT); got {c:g}"
+        )
+    return c
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,11 +126,24 @@ class IntrinsicCamera(Camera):
     Parameters
     ----------
     width, height : int
-        Image size in pixels.
+        Image size in pixels, each in ``[1, MAX_SIZE]`` with ``width · height ≤ MAX_PIXELS``
+        ([`pfields.limits`][pfields.limits]).
     fx, fy : float
-        Focal lengths in pixels, ``> 0``.
+        Focal lengths in pixels, in ``(0, FOCAL_LIMIT]`` (``1e12``).
     cx, cy : float
-        Principal point in pixels (pixel centres at ``+0.5``; centred is ``(W/2, H/2)``).
+        Principal point in pixels (pixel centres at ``+0.5``; centred is ``(W/2, H/2)``),
+        within ``EXTENT_LIMIT`` (``1e6``) focal lengths of every image edge:
+        ``cx ∈ [W − 1e6·fx, 1e6·fx]``, ``cy ∈ [H − 1e6·fy, 1e6·fy]``. So a focal must be at
+        least ``W / 2e6`` (``H / 2e6``). docs/reliability.md derives these limits: inside
+        them float64 fields are exact to rounding and float32 fields agree with them to
+        2e-5 rad.
+
+    Raises
+    ------
+    InvalidInputError
+        For a value outside its domain, the domain stated in the message.
+    InvalidTypeError
+        For a value that is not a real number (``True`` is not a size).
     """
 
     width: int
@@ -108,14 +154,14 @@ class IntrinsicCamera(Camera):
     cy: float
 
     def __post_init__(self) -> None:
-        values: dict[str, Any] = {
-            "width": check_size("width", self.width),
-            "height": check_size("height", self.height),
-            "fx": check_positive("fx", self.fx),
-            "fy": check_positive("fy", self.fy),
-            "cx": check_finite("cx", self.cx),
-            "cy": check_finite("cy", self.cy),
-        }
+        width, height = check_image_size(self.width, self.height)
+        values: dict[str, Any] = {"width": width, "height": height}
+        for axis, size, side in (("x", width, "wide"), ("y", height, "high")):
+            f = _check_focal(f"f{axis}", getattr(self, f"f{axis}"))
+            values[f"f{axis}"] = f
+            values[f"c{axis}"] = _check_principal(
+                f"c{axis}", getattr(self, f"c{axis}"), f, size, side
+            )
         for p in self.parameters:
             values[p.name] = p.check(getattr(self, p.name))
         values["roll"], values["pitch"] = check_orientation(self.roll, self.pitch)
@@ -136,6 +182,11 @@ class IntrinsicCamera(Camera):
         InvalidInputError
             For a name the model does not have or a value outside its domain.
         """
+        if not isinstance(parameters, Mapping) or not all(isinstance(k, str) for k in parameters):
+            raise InvalidTypeError(
+                f"parameters must be a mapping of parameter names to values; "
+                f"got {type(parameters).__name__}"
+            )
         known = {p.name: p for p in cls.parameters}
         unknown = sorted(set(parameters) - set(known))
         if unknown:
@@ -310,7 +361,8 @@ class IntrinsicCamera(Camera):
 
     def replace(self: C, **changes: Any) -> C:
         """Return a copy with some parameters changed (validated again)."""
-        return dataclasses.replace(self, **changes)
+        out: C = replace_fields(self, changes)
+        return out
 
     def _crop(self, x0: int, y0: int, width: int, height: int) -> IntrinsicCamera:
         return self.replace(width=width, height=height, cx=self.cx - x0, cy=self.cy - y0)

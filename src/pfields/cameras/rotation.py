@@ -12,12 +12,32 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._checks import check_angle, check_finite, points
+from ..errors import InvalidInputError
+
 __all__ = ["camera_from_world", "roll_pitch_from_up", "up_direction", "wrap_angle"]
 
 
+#: Largest accepted ``|roll|`` in radians (rolls beyond ±π are allowed, e.g. after a flip).
+ROLL_LIMIT = 2 * math.pi
+
+
+def check_orientation(roll: Any, pitch: Any) -> tuple[float, float]:
+    """Validate roll (``|roll| ≤ 2π``) and pitch (``|pitch| ≤ π/2``), radians."""
+    r = check_angle("roll", roll, -ROLL_LIMIT, ROLL_LIMIT)
+    p = check_angle("pitch", pitch, -math.pi / 2, math.pi / 2)
+    return r, p
+
+
 def wrap_angle(angle: float) -> float:
-    """``angle`` brought into ``[-π, π]`` radians (``math.remainder`` by ``2π``)."""
-    return math.remainder(angle, 2 * math.pi)
+    """``angle`` brought into ``[-π, π]`` radians (``math.remainder`` by ``2π``).
+
+    Raises
+    ------
+    InvalidInputError, InvalidTypeError
+        For an angle that is not a finite real number.
+    """
+    return math.remainder(check_finite("angle", angle), 2 * math.pi)
 
 
 def up_direction(roll: float, pitch: float) -> NDArray[np.float64]:
@@ -26,14 +46,21 @@ def up_direction(roll: float, pitch: float) -> NDArray[np.float64]:
     Parameters
     ----------
     roll, pitch : float
-        Radians; see [`pfields.conventions`][pfields.conventions].
+        Radians, any finite angles (a camera's are ``|roll| ≤ 2π``, ``|pitch| ≤ π/2``);
+        see [`pfields.conventions`][pfields.conventions].
 
     Returns
     -------
     a : ndarray, shape (3,)
         ``(-sin r · cos p, -cos r · cos p, sin p)``, a unit vector in camera axes
         (x right, y down, z forward).
+
+    Raises
+    ------
+    InvalidInputError, InvalidTypeError
+        For angles that are not finite real numbers.
     """
+    roll, pitch = check_finite("roll", roll), check_finite("pitch", pitch)
     cp = math.cos(pitch)
     return np.array([-math.sin(roll) * cp, -math.cos(roll) * cp, math.sin(pitch)])
 
@@ -44,13 +71,21 @@ def camera_from_world(roll: float, pitch: float, yaw: float = 0.0) -> NDArray[np
     Parameters
     ----------
     roll, pitch, yaw : float
-        Radians. Yaw is the longitude of the optical axis, ``> 0`` turns toward world +x.
+        Radians, any finite angles. Yaw is the longitude of the optical axis, ``> 0``
+        turns toward world +x.
 
     Returns
     -------
     R : ndarray, shape (3, 3)
         ``R @ d_world = d_camera``; ``R @ (0, -1, 0) == up_direction(roll, pitch)``.
+
+    Raises
+    ------
+    InvalidInputError, InvalidTypeError
+        For angles that are not finite real numbers.
     """
+    roll, pitch = check_finite("roll", roll), check_finite("pitch", pitch)
+    yaw = check_finite("yaw", yaw)
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
@@ -67,16 +102,24 @@ def roll_pitch_from_up(up: ArrayLike) -> tuple[float, float]:
     Parameters
     ----------
     up : array_like, shape (3,)
-        World up in camera axes; need not be unit length.
+        World up in camera axes; finite, non-zero, need not be unit length.
 
     Returns
     -------
     roll, pitch : float
-        Radians; roll in ``(-π, π]``, pitch in ``[-π/2, π/2]``. At pitch ±π/2 roll is
+        Radians; roll in ``[-π, π]``, pitch in ``[-π/2, π/2]``. At pitch ±π/2 roll is
         undefined and returned as 0.
+
+    Raises
+    ------
+    InvalidInputError, InvalidTypeError
+        For anything but a finite, non-zero 3-vector.
     """
-    a: NDArray[Any] = np.asarray(up, dtype=np.float64)
-    horizontal = math.hypot(a[0], a[1])
-    pitch = math.atan2(a[2], horizontal)
-    roll = math.atan2(-a[0], -a[1]) if horizontal > 0 else 0.0
+    a: NDArray[Any] = points("up", up, 3).astype(np.float64)
+    if a.shape != (3,) or not np.isfinite(a).all() or not a.any():
+        raise InvalidInputError(f"up must be a finite, non-zero 3-vector; got {a.tolist()}")
+    x, y, z = (float(v) for v in a)
+    horizontal = math.hypot(x, y)
+    pitch = math.atan2(z, horizontal)
+    roll = math.atan2(-x, -y) if horizontal > 0 else 0.0
     return roll, pitch

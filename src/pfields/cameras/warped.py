@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._checks import check_homography, check_size
+from .._checks import check_homography, check_image_size
 from ..errors import InvalidTypeError
-from ._base import Array, BoolArray, Camera, set_fields
+from ._base import Array, BoolArray, Camera, replace_fields, set_fields
 
 __all__ = ["Warped"]
 
@@ -25,11 +25,16 @@ class Warped(Camera):
         Any camera model (including another ``Warped``).
     homography : array_like, shape (3, 3)
         Maps base pixel coordinates (centres at ``+0.5``) to this camera's pixel
-        coordinates, in homogeneous form. It is stored scaled so that the homogeneous
-        coordinate is positive at the base image centre; points whose homogeneous
-        coordinate is ``≤ 0`` (beyond the line at infinity) are invalid.
+        coordinates, in homogeneous form. Its condition number in image units must be at
+        most ``HOMOGRAPHY_CONDITION_LIMIT`` (1e8, [`pfields.limits`][pfields.limits]). It is
+        stored normalised: scaled so that ``|H[2, 2]| = 1`` (or its largest entry is ±1
+        when ``H[2, 2]`` is nearly 0) and signed so that the centre of the warped image
+        comes from a point in front of the map, so ``H`` and ``c·H`` make the same camera
+        for every ``c ≠ 0``; base points whose homogeneous coordinate is ``≤ 0`` (beyond
+        the line at infinity) are invalid.
     width, height : int
-        Size of the warped image in pixels.
+        Size of the warped image in pixels (as for every camera: each in
+        ``[1, MAX_SIZE]``, ``width · height ≤ MAX_PIXELS``).
 
     Notes
     -----
@@ -48,20 +53,13 @@ class Warped(Camera):
     def __post_init__(self) -> None:
         if not isinstance(self.base, Camera):
             raise InvalidTypeError(f"base must be a pfields camera; got {type(self.base).__name__}")
-        h = check_homography("homography", self.homography)
-        centre = np.array([self.base.width / 2.0, self.base.height / 2.0, 1.0])
-        if (h @ centre)[2] < 0:
-            h = -h
+        width, height = check_image_size(self.width, self.height)
+        base_size = (self.base.width, self.base.height)
+        h = check_homography("homography", self.homography, (width, height), base_size)
         h.setflags(write=False)
         inverse = np.linalg.inv(h)
         inverse.setflags(write=False)
-        set_fields(
-            self,
-            homography=h,
-            width=check_size("width", self.width),
-            height=check_size("height", self.height),
-            _inverse=inverse,
-        )
+        set_fields(self, homography=h, width=width, height=height, _inverse=inverse)
 
     @property
     def roll(self) -> float:
@@ -77,8 +75,12 @@ class Warped(Camera):
         """Copy with changes; ``roll`` and ``pitch`` are applied to the base camera."""
         orientation = {k: changes.pop(k) for k in ("roll", "pitch") if k in changes}
         if orientation:
-            changes["base"] = changes.get("base", self.base).replace(**orientation)
-        return dataclasses.replace(self, **changes)
+            base = changes.get("base", self.base)
+            if not isinstance(base, Camera):
+                raise InvalidTypeError(f"base must be a pfields camera; got {type(base).__name__}")
+            changes["base"] = base.replace(**orientation)
+        out: Camera = replace_fields(self, changes)
+        return out
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Warped):
