@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from .._checks import check_finite, check_image_size
 from ..errors import InvalidInputError
 from ._base import Camera, check_camera
 
@@ -166,13 +167,15 @@ def focal_from_general_vfov(
     ``t² − H cot(fov) t + b1 b2 = 0`` for its larger root gives the branch on which FoV*
     decreases as the focal length grows (the only branch when ``0 ≤ cy ≤ H``).
     """
-    fov = float(general_vfov)
-    if not (math.isfinite(fov) and 0.0 < fov < math.pi):
+    fov = check_finite("general_vfov", general_vfov)
+    if not 0.0 < fov < math.pi:
         raise InvalidInputError(f"general_vfov must lie in (0, π) radians; got {fov:g}")
+    width, height = check_image_size(width, height)
+    cx, cy = check_finite("cx", cx), check_finite("cy", cy)
     a = width / 2.0 - cx
     b1, b2 = -cy, height - cy
     cot = math.cos(fov) / math.sin(fov)
-    disc = (height * cot) ** 2 - 4.0 * b1 * b2
+    disc = (height * cot) * (height * cot) - 4.0 * b1 * b2
     t = (height * cot + math.sqrt(disc)) / 2.0 if disc >= 0 else -math.inf
     f2 = t * t - a * a
     if not (t > 0 and f2 > 0):
@@ -183,5 +186,9 @@ def focal_from_general_vfov(
         raise InvalidInputError(
             f"general_vfov = {math.degrees(fov):g}° is wider than any pinhole with this "
             f"principal point sees (the widest possible is {math.degrees(widest):.3f}°)"
+        )
+    if not math.isfinite(f2):
+        raise InvalidInputError(
+            f"general_vfov = {fov:g} rad is too narrow for a focal length in float range"
         )
     return math.sqrt(f2)

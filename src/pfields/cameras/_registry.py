@@ -68,7 +68,7 @@ def register_model(cls: T) -> T:
 
 def unregister_model(name: str) -> None:
     """Remove a model from ``MODELS`` (for tests and plugins that register their own)."""
-    if name not in _MODELS:
+    if not isinstance(name, str) or name not in _MODELS:
         raise InvalidInputError(f"no camera model {name!r} is registered")
     del _MODELS[name]
 
