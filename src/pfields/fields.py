@@ -14,15 +14,16 @@ projection, which works for any model and checks the closed forms in the tests.
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
-from ._checks import as_float_array, float_dtype, points
+from ._checks import as_float_array, float_dtype, inside_coordinate_limit, is_choice, points
 from .cameras import Camera, check_camera
 from .conventions import ZENITH_TOLERANCE
-from .errors import InvalidInputError, InvalidTypeError
+from .errors import InvalidIndexError, InvalidInputError, InvalidTypeError
 
 __all__ = [
     "FINITE_DIFFERENCE_STEP",
@@ -57,12 +58,27 @@ class PerspectiveField:
     valid : array_like of bool, shape (...), optional
         Defined pixels. Default: where both ``up`` and ``latitude`` are finite.
         Invalid pixels are stored as NaN.
+    copy : bool, optional
+        ``True`` (default): the field keeps copies; the caller's arrays are never touched.
+        ``False``: float32/float64 ndarrays of one dtype that are writeable are validated
+        in place and become the field's own (read-only; NaN written where invalid, non-unit
+        vectors renormalised) — the cheap route for arrays the caller just made (file
+        readers); other input is still copied.
+
+    Raises
+    ------
+    InvalidInputError
+        For mismatched shapes, non-finite values or zero up vectors where valid, or
+        ``|latitude| > π/2``.
+    InvalidTypeError
+        For arrays that do not hold real numbers, or a ``valid`` that is not bool.
 
     Notes
     -----
     The arrays are read-only; up and latitude share one float dtype (float32 or
-    float64; integers become float64). The same type holds a full ``(H, W)`` field
-    (``up (H, W, 2)``) and a set of points (``up (N, 2)``).
+    float64; integers, bools and float16 become float64). The same type holds a full
+    ``(H, W)`` field (``up (H, W, 2)``), a set of points (``up (N, 2)``), one point
+    (``up (2,)``, ``latitude ()``) and batches (``up (B, H, W, 2)``).
 
     Examples
     --------
@@ -74,11 +90,22 @@ class PerspectiveField:
 
     __slots__ = ("_latitude", "_up", "_valid")
 
+    # The constructor validates once, in a few vectorised passes: finite where valid, unit
+    # up vectors (renormalised only where they are not unit to within rounding), latitudes
+    # in range, NaN where invalid. ``copy=False`` lets it work on the caller's arrays.
+
     _up: FloatArray
     _latitude: FloatArray
     _valid: BoolArray
 
-    def __init__(self, up: ArrayLike, latitude: ArrayLike, valid: ArrayLike | None = None):
+    def __init__(
+        self,
+        up: ArrayLike,
+        latitude: ArrayLike,
+        valid: ArrayLike | None = None,
+        *,
+        copy: bool = True,
+    ):
         u = as_float_array("up", up)
         lat = as_float_array("latitude", latitude)
         if u.ndim == 0 or u.shape[-1] != 2:
@@ -88,50 +115,14 @@ class PerspectiveField:
             raise InvalidInputError(
                 f"latitude must have shape {u.shape[:-1]} to match up {u.shape}; got {lat.shape}"
             )
+        if not isinstance(copy, bool):
+            raise InvalidTypeError(f"copy must be a bool; got {type(copy).__name__}")
+        mask = None if valid is None else _check_valid(valid, lat.shape)
         dtype = np.result_type(u.dtype, lat.dtype)
-        u = u.astype(dtype)
-        lat = lat.astype(dtype)
-        finite = np.isfinite(lat) & np.isfinite(u).all(axis=-1)
-        if valid is None:
-            mask = finite
-        else:
-            mask = np.asarray(valid)
-            if mask.dtype != np.bool_:
-                raise InvalidTypeError(f"valid must be a bool array; got dtype {mask.dtype}")
-            if mask.shape != lat.shape:
-                raise InvalidInputError(f"valid must have shape {lat.shape}; got {mask.shape}")
-            bad = mask & ~finite
-            if bad.any():
-                where = tuple(int(i) for i in np.argwhere(bad)[0])
-                raise InvalidInputError(
-                    f"up and latitude must be finite where valid is True; "
-                    f"{int(bad.sum())} pixel(s) are not, the first at index {where}"
-                )
-            mask = mask.copy()
-        norm = np.hypot(u[..., 0], u[..., 1])
-        zero = mask & (norm == 0)
-        if zero.any():
-            where = tuple(int(i) for i in np.argwhere(zero)[0])
-            raise InvalidInputError(
-                f"up vectors must be non-zero where valid; {int(zero.sum())} are zero, "
-                f"the first at index {where}"
-            )
-        with np.errstate(invalid="ignore"):
-            out_of_range = mask & (np.abs(lat) > math.pi / 2 * (1 + 1e-7))
-        if out_of_range.any():
-            worst = float(np.max(np.abs(lat[out_of_range])))
-            raise InvalidInputError(
-                f"latitude must lie in [-π/2, π/2] radians; got |latitude| up to {worst:g}"
-                " — is it in degrees? Use np.radians"
-            )
-        # Renormalise vectors that are not unit to within rounding (unit ones stay exact).
-        with np.errstate(invalid="ignore", divide="ignore"):
-            off = mask & (np.abs(norm - 1) > 8 * np.finfo(dtype).eps)
-            u = np.where(off[..., None], u / norm[..., None], u)
-        u[~mask] = np.nan
-        lat = np.clip(lat, -math.pi / 2, math.pi / 2)
-        lat[~mask] = np.nan
-        self._set(u, lat, mask)
+        # Our own arrays: the caller's are copied (unless handed over with copy=False).
+        u = _own(u, dtype, copy and u is up)
+        lat = _own(lat, dtype, copy and lat is latitude)
+        self._set(*_validated(u, lat, mask, copy_mask=copy))
 
     @classmethod
     def unchecked(cls, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> PerspectiveField:
@@ -196,18 +187,48 @@ class PerspectiveField:
         return int(self._latitude.shape[-1])
 
     def astype(self, dtype: DTypeLike) -> PerspectiveField:
-        """The same field with up and latitude in another float dtype."""
+        """The same field with up and latitude in another float dtype (float32 or float64).
+
+        Up vectors are renormalised when the precision grows, so that they stay unit to
+        the new dtype's rounding.
+        """
         dt = float_dtype(dtype)
-        return PerspectiveField.unchecked(
-            self._up.astype(dt), self._latitude.astype(dt), self._valid
-        )
+        up = self._up.astype(dt)
+        if dt.itemsize > self._up.dtype.itemsize:
+            with np.errstate(invalid="ignore"):
+                up /= np.hypot(up[..., 0], up[..., 1])[..., None]
+        return PerspectiveField.unchecked(up, self._latitude.astype(dt), self._valid)
 
     def __getitem__(self, index: Any) -> PerspectiveField:
-        """Index the pixel dimensions, e.g. ``field[10:50, 20:80]`` (a view, no copy)."""
-        lat = self._latitude[index]
-        if not isinstance(lat, np.ndarray):
-            lat = np.asarray(lat)
-        return PerspectiveField.unchecked(self._up[index], lat, np.asarray(self._valid[index]))
+        """Index the pixel dimensions, e.g. ``field[10:50, 20:80]`` or ``field[..., ::2]``.
+
+        Any NumPy index of the latitude's shape (ints, slices, ``...``, ``None``, integer
+        and bool arrays) selects the same pixels of up, latitude and valid; basic indices
+        give views. An int index of a single pixel gives a 0-d field.
+
+        Raises
+        ------
+        InvalidIndexError
+            For an index out of range, or that is not an index (also an ``IndexError``).
+        """
+        key = index if isinstance(index, tuple) else (index,)
+        up_key = (*key, slice(None))  # the same pixels, both components
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")  # e.g. NumPy's deprecated index forms
+                lat = np.asarray(self._latitude[key])
+                up = np.asarray(self._up[up_key])
+                valid = np.asarray(self._valid[key])
+        except (IndexError, TypeError, ValueError, OverflowError, Warning) as error:
+            raise InvalidIndexError(
+                f"cannot index a field of shape {self.shape} with {index!r}: {error}"
+            ) from error
+        if up.shape != (*lat.shape, 2) or valid.shape != lat.shape:
+            raise InvalidIndexError(
+                f"index {index!r} does not select whole up vectors of a field of shape "
+                f"{self.shape}; index the pixel dimensions only"
+            )
+        return PerspectiveField.unchecked(up, lat, valid)
 
     def __repr__(self) -> str:
         return (
@@ -216,8 +237,90 @@ class PerspectiveField:
         )
 
 
+def _check_valid(valid: ArrayLike, shape: tuple[int, ...]) -> BoolArray:
+    try:
+        mask = np.asarray(valid)
+    except Exception as error:
+        raise InvalidTypeError(f"valid must be a bool array; got {type(valid).__name__}") from error
+    if mask.dtype != np.bool_:
+        raise InvalidTypeError(f"valid must be a bool array; got dtype {mask.dtype}")
+    if mask.shape != shape:
+        raise InvalidInputError(f"valid must have shape {shape}; got {mask.shape}")
+    return mask
+
+
+def _own(array: FloatArray, dtype: np.dtype[Any], copy: bool) -> FloatArray:
+    """``array`` as a writeable, owned array of ``dtype`` (a copy unless allowed and fit)."""
+    if copy or array.dtype != dtype or not array.flags.writeable:
+        out: FloatArray = np.array(array, dtype=dtype)
+        return out
+    return array
+
+
+def _validated(
+    u: FloatArray, lat: FloatArray, mask: BoolArray | None, *, copy_mask: bool
+) -> tuple[FloatArray, FloatArray, BoolArray]:
+    """Check and normalise a field's arrays in place (``u``, ``lat`` are ours to write)."""
+    dtype = lat.dtype
+    ux, uy = u[..., 0], u[..., 1]
+    with np.errstate(all="ignore"):
+        finite = np.isfinite(lat)
+        finite &= np.isfinite(ux)
+        finite &= np.isfinite(uy)
+        if mask is None:
+            mask = finite
+        else:
+            bad = mask & ~finite
+            if bad.any():
+                where = tuple(int(i) for i in np.argwhere(bad)[0])
+                raise InvalidInputError(
+                    f"up and latitude must be finite where valid is True; "
+                    f"{int(bad.sum())} pixel(s) are not, the first at index {where}"
+                )
+            mask = mask.copy() if copy_mask or not mask.flags.writeable else mask
+        # Unit vectors (to rounding) stay exact; the others are renormalised robustly.
+        norm2 = ux * ux + uy * uy
+        off = np.abs(norm2 - 1) > 16 * np.finfo(dtype).eps
+        off &= mask
+        if off.any():
+            _renormalise(u, off)
+        out_of_range = np.abs(lat) > math.pi / 2
+        out_of_range &= mask
+    if out_of_range.any():
+        worst = float(np.max(np.abs(lat[out_of_range])))
+        if worst > math.pi / 2 * (1 + 1e-7):
+            raise InvalidInputError(
+                f"latitude must lie in [-π/2, π/2] radians; got |latitude| up to {worst:g}"
+                " — is it in degrees? Use np.radians"
+            )
+        np.clip(lat, -math.pi / 2, math.pi / 2, out=lat)
+    if not mask.all():
+        invalid = ~mask
+        lat[invalid] = np.nan
+        u[invalid] = np.nan
+    return u, lat, mask
+
+
+def _renormalise(u: FloatArray, off: BoolArray) -> None:
+    """Divide the up vectors ``u[off]`` by their length (no overflow or underflow)."""
+    v = u[off].astype(np.float64)
+    largest = np.maximum(np.abs(v[:, 0]), np.abs(v[:, 1]))
+    if (largest == 0).any():
+        where = tuple(int(i) for i in np.argwhere(off)[int(np.argmax(largest == 0))])
+        raise InvalidInputError(
+            f"up vectors must be non-zero where valid; {int((largest == 0).sum())} are zero, "
+            f"the first at index {where}"
+        )
+    _, exponent = np.frexp(largest)
+    v = np.ldexp(v, -exponent[:, None])  # exact: powers of two
+    v /= np.hypot(v[:, 0], v[:, 1])[:, None]
+    u[off] = v
+
+
 def check_field(value: object, name: str = "field", *, image: bool = False) -> PerspectiveField:
     """``value`` if it is a PerspectiveField (over an image ``(H, W)`` if ``image``)."""
+    if not isinstance(image, bool):
+        raise InvalidTypeError(f"image must be a bool; got {type(image).__name__}")
     if not isinstance(value, PerspectiveField):
         raise InvalidTypeError(
             f"{name} must be a PerspectiveField; got {type(value).__name__}"
@@ -231,7 +334,7 @@ def check_field(value: object, name: str = "field", *, image: bool = False) -> P
 
 
 def _resolve_method(camera: Camera, method: str) -> str:
-    if method not in _METHODS:
+    if not is_choice(method, _METHODS):
         raise InvalidInputError(f"method must be one of {_METHODS}; got {method!r}")
     if method == "auto":
         return "closed_form" if camera._has_differential else "finite_difference"
@@ -319,14 +422,16 @@ def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") ->
         Any pfields camera.
     xy : array_like, shape (..., 2)
         Pixel coordinates (pixel centres at ``+0.5``). The output dtype follows
-        ``xy`` (float32 stays float32; integers become float64).
+        ``xy`` (float32 stays float32; integers and float16 become float64).
     method : {"auto", "closed_form", "finite_difference"}, optional
         As in [`perspective_field`][pfields.fields.perspective_field].
 
     Returns
     -------
     PerspectiveField
-        ``up (..., 2)``, ``latitude (...)``, ``valid (...)``.
+        ``up (..., 2)``, ``latitude (...)``, ``valid (...)``: shape ``()`` for one point
+        ``(x, y)``. Points with a non-finite coordinate or one beyond ``COORDINATE_LIMIT``
+        (``1e12`` px, [`pfields.limits`][pfields.limits]) are invalid.
     """
     cam = check_camera(camera)
     resolved = _resolve_method(cam, method)
@@ -340,6 +445,11 @@ def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") ->
     for i0 in range(0, n, _BLOCK):
         i1 = min(n, i0 + _BLOCK)
         _fill(cam, flat[i0:i1], resolved, up[i0:i1], latitude[i0:i1], valid[i0:i1])
+    outside = ~inside_coordinate_limit(flat)
+    if outside.any():
+        valid[outside] = False
+        up[outside] = np.nan
+        latitude[outside] = np.nan
     return PerspectiveField.unchecked(
         up.reshape(*shape, 2), latitude.reshape(shape), valid.reshape(shape)
     )
