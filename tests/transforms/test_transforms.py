@@ -654,13 +654,13 @@ def test_bad_input_raises_clear_errors():
     cam = Pinhole.from_degrees(20, 10, vfov_deg=60)
     with pytest.raises(InvalidInputError, match="inside the 20×10 image"):
         Crop(15, 0, 10, 5).camera(cam)
-    with pytest.raises(InvalidInputError, match="x0 must be ≥ 0"):
+    with pytest.raises(InvalidInputError, match=r"x0 must lie in \[0, 32766\]"):
         Crop(-1, 0, 4, 4)
-    with pytest.raises(InvalidInputError, match="width must be > 0"):
+    with pytest.raises(InvalidInputError, match=r"width must lie in \[1, 32766\]"):
         Crop(0, 0, 0, 4)
     with pytest.raises(InvalidInputError, match="whole number"):
         Crop(0.5, 0, 4, 4)
-    with pytest.raises(InvalidInputError, match="height must be a positive whole number"):
+    with pytest.raises(InvalidInputError, match="height must be a whole number of pixels"):
         Resize(4, -2)
     with pytest.raises(InvalidInputError, match="invertible"):
         Homography(np.ones((3, 3)), 4, 4)
@@ -698,13 +698,13 @@ def test_bad_input_raises_clear_errors():
         random_crop("0", 10, 10)
     with pytest.raises(InvalidInputError, match="scale must satisfy"):
         random_perspective(np.random.default_rng(), 10, 10, scale=(0.2, 0.1))
-    with pytest.raises(InvalidInputError, match="width must be a positive"):
+    with pytest.raises(InvalidInputError, match="width must be a whole number of pixels"):
         random_perspective(np.random.default_rng(), 0, 10)
     with pytest.raises(InvalidTypeError, match="sequence of transforms"):
         Compose(HFlip())
     with pytest.raises(InvalidInputError, match="invertible"):
         pf.transforms.resample_field(pf.perspective_field(cam), np.zeros((3, 3)), (4, 4))
-    with pytest.raises(InvalidInputError, match="size must be"):
+    with pytest.raises(InvalidInputError, match=r"size \(width, height\) must be"):
         pf.transforms.resample_field(pf.perspective_field(cam), np.eye(3), 4)
     with pytest.raises(InvalidInputError, match=r"xy must have shape \(\.\.\., 2\)"):
         Crop(0, 0, 2, 2).points([1.0, 2.0, 3.0])

@@ -9,7 +9,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_image, check_size, points
+from .._checks import check_image, check_image_size, check_pair, is_choice, points
 from ..cameras import Camera, check_camera
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField, check_field
@@ -59,7 +59,7 @@ class Transform(abc.ABC):
 
     def __post_init__(self) -> None:
         if self.input_size is not None:
-            size = _check_input_size(self.input_size)
+            size = check_input_size(self.input_size)
             object.__setattr__(self, "input_size", size)
         self._validate()
 
@@ -87,7 +87,7 @@ class Transform(abc.ABC):
             If the transform is already bound to another size, or its parameters do not
             fit the size (e.g. a crop box outside the image).
         """
-        size = (check_size("width", width), check_size("height", height))
+        size = check_image_size(width, height)
         if self.input_size is not None:
             if self.input_size != size:
                 raise InvalidInputError(
@@ -286,10 +286,9 @@ def _fmt(size: Size) -> str:
     return f"{size[0]}×{size[1]}"
 
 
-def _check_input_size(value: object) -> Size:
-    if not isinstance(value, tuple | list) or len(value) != 2:
-        raise InvalidInputError(f"input_size must be (width, height); got {value!r}")
-    return (check_size("width", value[0]), check_size("height", value[1]))
+def check_input_size(value: object) -> Size:
+    width, height = check_pair("input_size (width, height)", value)
+    return check_image_size(width, height, ("input width", "input height"))
 
 
 def require(size: Size | None, transform: Transform, what: str) -> Size:
@@ -308,28 +307,28 @@ def apply_matrix(m: NDArray[np.float64], p: FloatArray) -> FloatArray:
     """Apply a 3×3 homogeneous map to points ``p (..., 2)``; dtype follows ``p``."""
     x = p[..., 0].astype(np.float64)
     y = p[..., 1].astype(np.float64)
-    u = m[0, 0] * x + m[0, 1] * y + m[0, 2]
-    v = m[1, 0] * x + m[1, 1] * y + m[1, 2]
-    if m[2, 0] == 0 and m[2, 1] == 0 and m[2, 2] == 1:
-        out = np.stack([u, v], axis=-1)
-    else:
-        w = m[2, 0] * x + m[2, 1] * y + m[2, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(all="ignore"):  # non-finite input gives non-finite output
+        u = m[0, 0] * x + m[0, 1] * y + m[0, 2]
+        v = m[1, 0] * x + m[1, 1] * y + m[1, 2]
+        if m[2, 0] == 0 and m[2, 1] == 0 and m[2, 2] == 1:
+            out = np.stack([u, v], axis=-1)
+        else:
+            w = m[2, 0] * x + m[2, 1] * y + m[2, 2]
             out = np.stack([u / w, v / w], axis=-1)
-        out[w <= 0] = np.nan
-    return out.astype(p.dtype, copy=False)
+            out[~(w > 0)] = np.nan
+        return out.astype(p.dtype, copy=False)
 
 
 def check_interpolation(value: object) -> str:
     """Validate an interpolation name."""
-    if value not in _INTERPOLATIONS:
+    if not is_choice(value, _INTERPOLATIONS):
         raise InvalidInputError(f"interpolation must be one of {_INTERPOLATIONS}; got {value!r}")
     return str(value)
 
 
 def check_border(value: object) -> str:
     """Validate a border name."""
-    if value not in _BORDERS:
+    if not is_choice(value, _BORDERS):
         raise InvalidInputError(f"border must be one of {_BORDERS}; got {value!r}")
     return str(value)
 
@@ -388,10 +387,23 @@ def per_channel_chunks(
     return np.concatenate(parts, axis=-1)
 
 
-def border_values(value: float | tuple[float, ...], channels: int) -> tuple[float, ...]:
+def _fill_value(value: object) -> float:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+        raise InvalidTypeError(f"border_value must be a number; got {type(value).__name__}")
+    if isinstance(value, complex | np.complexfloating):
+        raise InvalidTypeError(f"border_value must be a real number; got {value!r}")
+    try:
+        return float(value)
+    except OverflowError as error:
+        raise InvalidInputError(f"border_value is too large for a float; got {value!r}") from error
+
+
+def border_values(value: object, channels: int) -> tuple[float, ...]:
     """One fill value per channel, from a number or a sequence of ``channels`` numbers."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
     if isinstance(value, tuple | list | np.ndarray):
-        values = tuple(float(v) for v in value)
+        values = tuple(_fill_value(v) for v in np.asarray(value, dtype=object).ravel())
         if len(values) == 1:
             return values * channels
         if len(values) != channels:
@@ -400,9 +412,7 @@ def border_values(value: float | tuple[float, ...], channels: int) -> tuple[floa
                 f"got {value!r}"
             )
         return values
-    if isinstance(value, bool) or not isinstance(value, int | float | np.number):
-        raise InvalidTypeError(f"border_value must be a number; got {type(value).__name__}")
-    return (float(value),) * channels
+    return (_fill_value(value),) * channels
 
 
 def opencv_scalar(values: tuple[float, ...], first: int) -> tuple[float, float, float, float]:

@@ -48,6 +48,10 @@ class Compose(Transform):
     def __init__(self, transforms: Iterable[Transform], *, input_size: Size | None = None):
         if isinstance(transforms, Transform):
             raise InvalidTypeError("transforms must be a sequence of transforms; got one transform")
+        if not isinstance(transforms, Iterable):
+            raise InvalidTypeError(
+                f"transforms must be a sequence of transforms; got {type(transforms).__name__}"
+            )
         flat: list[Transform] = []
         for t in transforms:
             if isinstance(t, Compose):

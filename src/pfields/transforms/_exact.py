@@ -9,27 +9,26 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._checks import whole_number
 from ..cameras import Camera
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField
+from ..limits import MAX_SIZE
 from ._base import Size, Transform, cv2_module, require, translation
 
 __all__ = ["Crop", "HFlip", "Rot90", "VFlip"]
 
 
 def _integer(name: str, value: Any, *, positive: bool) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InvalidInputError(f"{name} must be a whole number of pixels; got {value!r}")
-    if not float(value).is_integer():
+    out = whole_number(value)
+    if out is None:
         raise InvalidInputError(
             f"{name} must be a whole number of pixels (crops do not interpolate); got {value!r}"
             " — use Homography or Resize for sub-pixel boxes"
         )
-    out = int(float(value))
-    if positive and out <= 0:
-        raise InvalidInputError(f"{name} must be > 0 pixels; got {out}")
-    if not positive and out < 0:
-        raise InvalidInputError(f"{name} must be ≥ 0 pixels; got {out}")
+    low = 1 if positive else 0
+    if not low <= out <= MAX_SIZE:
+        raise InvalidInputError(f"{name} must lie in [{low}, {MAX_SIZE}] pixels; got {out}")
     return out
 
 
@@ -280,7 +279,7 @@ class Rot90(Transform):
 
     def _validate(self) -> None:
         k: Any = self.k
-        if isinstance(k, bool) or not isinstance(k, numbers.Integral):
+        if isinstance(k, bool | np.bool_) or not isinstance(k, numbers.Integral | np.integer):
             raise InvalidInputError(f"k must be an integer number of quarter turns; got {self.k!r}")
         object.__setattr__(self, "k", int(self.k))
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_finite, check_homography, check_size
+from .._checks import check_finite, check_homography, check_image_size, check_pair
 from ..cameras import Camera
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
@@ -19,6 +19,7 @@ from ._base import (
     Size,
     Transform,
     border_values,
+    check_input_size,
     cv2_border,
     cv2_interpolation,
     cv2_module,
@@ -73,8 +74,9 @@ class Resize(Transform):
     height: int
 
     def _validate(self) -> None:
-        object.__setattr__(self, "width", check_size("width", self.width))
-        object.__setattr__(self, "height", check_size("height", self.height))
+        width, height = check_image_size(self.width, self.height)
+        object.__setattr__(self, "width", width)
+        object.__setattr__(self, "height", height)
 
     def _output_size(self, size: Size | None) -> Size:
         return (self.width, self.height)
@@ -140,11 +142,9 @@ class Rotate(Transform):
     def _validate(self) -> None:
         object.__setattr__(self, "angle", check_finite("angle", self.angle))
         if self.center is not None:
-            c = self.center
-            if not isinstance(c, tuple | list | np.ndarray) or len(c) != 2:
-                raise InvalidInputError(f"center must be (x, y) in pixels; got {c!r}")
+            x, y = check_pair("center (x, y)", self.center)
             object.__setattr__(
-                self, "center", (check_finite("center x", c[0]), check_finite("center y", c[1]))
+                self, "center", (check_finite("center x", x), check_finite("center y", y))
             )
 
     def _center(self, size: Size | None) -> tuple[float, float] | None:
@@ -204,7 +204,12 @@ class Homography(Transform):
     ----------
     matrix : array_like, shape (3, 3)
         Maps input pixel coordinates to output pixel coordinates (pfields convention,
-        centres at ``+0.5``) in homogeneous form. Must be finite and invertible.
+        centres at ``+0.5``) in homogeneous form. Must be finite, with a condition number
+        in image units of at most ``HOMOGRAPHY_CONDITION_LIMIT`` (1e8,
+        [`pfields.limits`][pfields.limits]). Stored normalised (``.matrix``): scaled so that
+        ``|H[2, 2]| = 1`` (or its largest entry is ±1 when ``H[2, 2]`` is nearly 0) and
+        signed so that the centre of the output comes from a point in front of the map;
+        ``H`` and ``c·H`` are the same transform for every ``c ≠ 0``.
     width, height : int
         Output size in pixels.
 
@@ -231,10 +236,12 @@ class Homography(Transform):
         *,
         input_size: Size | None = None,
     ) -> None:
-        object.__setattr__(self, "matrix_", check_homography("matrix", matrix))
-        object.__setattr__(self, "width", check_size("width", width))
-        object.__setattr__(self, "height", check_size("height", height))
-        object.__setattr__(self, "input_size", input_size)
+        size = check_image_size(width, height)
+        bound = None if input_size is None else check_input_size(input_size)
+        object.__setattr__(self, "matrix_", check_homography("matrix", matrix, size, bound))
+        object.__setattr__(self, "width", size[0])
+        object.__setattr__(self, "height", size[1])
+        object.__setattr__(self, "input_size", bound)
         self.__post_init__()
 
     def _validate(self) -> None:
@@ -259,7 +266,7 @@ class Homography(Transform):
 
     def bind(self, width: int, height: int) -> Transform:
         """Bind to an input image of ``width × height`` pixels."""
-        size = (check_size("width", width), check_size("height", height))
+        size = check_image_size(width, height)
         if self.input_size is not None and self.input_size != size:
             return super().bind(width, height)
         return Homography(self.matrix_, self.width, self.height, input_size=size)
@@ -349,11 +356,13 @@ def resample_field(
     Raises
     ------
     InvalidInputError
-        For a singular or non-3×3 matrix, or sizes ≤ 0.
+        For a matrix that is not a finite, well-conditioned 3×3 homography (see
+        [`Homography`][pfields.transforms.Homography]), or sizes outside ``[1, MAX_SIZE]``.
 
     Notes
     -----
-    Each output pixel ``p`` has its source ``q = H⁻¹ p``. Latitude and the up vectors
+    The matrix is normalised like [`Homography`][pfields.transforms.Homography]'s. Each output
+    pixel ``p`` has its source ``q = H⁻¹ p``. Latitude and the up vectors
     (as 2-vectors) are interpolated bilinearly at ``q`` from the valid source pixels;
     the up vector is then pushed through the Jacobian ``J = ∂p/∂q`` — for a
     homography ``J ∝ H[:2, :2] − p ⊗ H[2, :2]`` with a positive factor — and
@@ -375,14 +384,9 @@ def resample_field(
     check_field(field)
     if len(field.shape) < 2:
         raise InvalidInputError(f"field must have shape (..., H, W); got {field.shape}")
-    m = check_homography("matrix", matrix)
-    if not isinstance(size, tuple | list) or len(size) != 2:
-        raise InvalidInputError(f"size must be (width, height); got {size!r}")
-    size = (check_size("width", size[0]), check_size("height", size[1]))
+    size = check_image_size(*check_pair("size (width, height)", size))
     h, w = field.shape[-2:]
-    centre = m @ np.array([w / 2.0, h / 2.0, 1.0])
-    if centre[2] < 0:
-        m = -m
+    m = check_homography("matrix", matrix, size, (w, h))
     lead = field.shape[:-2]
     if not lead:
         up, latitude, valid = _resample_one(field.up, field.latitude, field.valid, m, size)
