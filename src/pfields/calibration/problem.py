@@ -29,7 +29,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cameras import IntrinsicCamera, Parameter
+from ..errors import PFieldsError
 from ..fields import perspective_at
+from ..limits import EXTENT_LIMIT, FOCAL_LIMIT
 
 __all__ = [
     "F64",
@@ -129,9 +131,14 @@ class Problem:
         raise KeyError(name)
 
     def bounds(self) -> tuple[F64, F64]:
-        """Lower and upper bounds of ``θ`` (the own parameters' domains)."""
+        """Lower and upper bounds of ``θ`` (the focals' and own parameters' domains)."""
         low = np.full(self.size, -np.inf)
         high = np.full(self.size, np.inf)
+        sizes = (
+            (self.width, self.height) if self.separate_focals else (max(self.width, self.height),)
+        )
+        for k, size in enumerate(sizes, start=2):  # the focals' domain (pfields.limits)
+            low[k], high[k] = math.log(size / (2 * EXTENT_LIMIT)), math.log(FOCAL_LIMIT)
         for k, name in enumerate(self.own, start=self.own_start):
             p = self.parameter(name)
             low[k], high[k] = p.low, p.high
@@ -268,8 +275,15 @@ def masked_residuals(
 
 
 def generic_residuals(problem: Problem, samples: Samples, theta: F64) -> F64:
-    """Residuals ``(2N,)`` of any model from its own fields; unseen pixels get a constant."""
-    field = perspective_at(problem.camera(theta), samples.xy)
+    """Residuals ``(2N,)`` of any model from its own fields; unseen pixels get a constant.
+
+    A parameter vector outside the model's domain sees no pixel.
+    """
+    try:
+        camera = problem.camera(theta)
+    except PFieldsError:
+        return np.concatenate([samples.sqrt_up, samples.sqrt_latitude]) * INVISIBLE_RESIDUAL
+    field = perspective_at(camera, samples.xy)
     valid = field.valid
     up: F64 = field.up.astype(np.float64, copy=False)
     with np.errstate(invalid="ignore"):

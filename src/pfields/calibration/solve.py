@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._checks import as_float_array, check_finite, check_unit_interval
 from ..cameras import MODELS, Camera, IntrinsicCamera, Pinhole, model_class
-from ..errors import InvalidInputError, InvalidTypeError
+from ..errors import InvalidInputError, InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField, check_field
 from .base import ModelCalibration
 from .equirectangular import EquirectangularCalibration
@@ -270,7 +270,7 @@ def calibrate(
     start = time.perf_counter()
     f = check_field(field, image=True)
     cls = _check_model(model)
-    if loss not in _LOSSES:
+    if not isinstance(loss, str) or loss not in _LOSSES:
         raise InvalidInputError(f"loss must be one of {_LOSSES}; got {loss!r}")
     scale = check_finite("loss_scale", loss_scale)
     if scale <= 0:
@@ -286,6 +286,12 @@ def calibrate(
         or max_iterations < 1
     ):
         raise InvalidInputError(f"max_iterations must be a positive int; got {max_iterations!r}")
+    for flag, value in (
+        ("estimate_principal_point", estimate_principal_point),
+        ("separate_focals", separate_focals),
+    ):
+        if not isinstance(value, bool | np.bool_):
+            raise InvalidTypeError(f"{flag} must be a bool; got {type(value).__name__}")
     w = _check_weights("weights", weights, f.shape)
     m = _check_mask(mask, f.shape)
     guess = _check_initial(initial, cls, f)
@@ -327,13 +333,15 @@ def calibrate(
             initial=guess,
         )
 
+    low, high = problem.bounds()
     if guess is not None:
         theta0 = problem.pack_camera(guess)
     else:
         with np.errstate(all="ignore"):  # degenerate candidates are dropped, not reported
             starts = plugin.candidates(problem, samples, loss, scale)
             scored = []
-            for theta in starts:
+            for candidate in starts:
+                theta = np.clip(candidate, low, high)  # inside the parameters' domains
                 cost = robust_cost(plugin.residuals(problem, samples, theta)[0], loss, scale)
                 if math.isfinite(cost):
                     scored.append((cost, theta))
@@ -347,7 +355,10 @@ def calibrate(
                 initial=None,
             )
         theta0 = scored[0][1]
-    initial_camera = problem.camera(theta0)
+    try:
+        initial_camera = problem.camera(theta0)
+    except PFieldsError as error:  # a start outside the model's domain
+        return failure(problem, f"no initial guess: {error}", start, pixel_count=n, initial=None)
 
     def fun(theta: F64) -> F64:
         return plugin.residuals(problem, samples, theta)[0]
@@ -355,7 +366,6 @@ def calibrate(
     def jac(theta: F64) -> F64:
         return cast(F64, plugin.residuals(problem, samples, theta, jacobian=True)[1])
 
-    low, high = problem.bounds()
     theta0 = np.clip(theta0, low, high)
     with np.errstate(all="ignore"):
         solution = least_squares(
@@ -382,11 +392,21 @@ def calibrate(
             pixel_count=n,
             initial=initial_camera,
         )
-    camera = problem.camera(theta)
     covariance, determined = covariance_of(
         np.asarray(solution.jac), float(solution.cost), problem.size
     )
     covariance.setflags(write=False)
+    try:
+        camera = problem.camera(theta)
+        stderr = standard_errors(plugin, problem, theta, covariance)
+    except PFieldsError as error:  # the solver left the model's domain
+        return failure(
+            problem,
+            f"the solution is not a valid {cls.model} camera: {error}",
+            start,
+            pixel_count=n,
+            initial=initial_camera,
+        )
     message = str(solution.message)
     success = bool(solution.status > 0) and determined
     if solution.status <= 0:
@@ -403,7 +423,7 @@ def calibrate(
         nfev=int(solution.nfev),
         covariance=covariance,
         parameter_names=problem.names,
-        stderr=standard_errors(plugin, problem, theta, covariance),
+        stderr=stderr,
         pixel_count=n,
         initial_camera=initial_camera,
         elapsed=time.perf_counter() - start,
