@@ -10,7 +10,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_finite
+from .._checks import check_finite, is_choice
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
 from .per_pixel import check_pair, selected_errors, selection
@@ -218,8 +218,12 @@ def aggregate(errors: Sequence[FieldErrors], protocol: Protocol = "paper") -> Er
     The protocols differ whenever images differ in size or in how their errors are
     spread; the median-based ``"paper"`` numbers are robust to a few failed images.
     """
-    if protocol not in _PROTOCOLS:
+    if not is_choice(protocol, _PROTOCOLS):
         raise InvalidInputError(f"protocol must be one of {_PROTOCOLS}; got {protocol!r}")
+    if isinstance(errors, FieldErrors | str) or not isinstance(errors, Sequence):
+        raise InvalidTypeError(
+            f"errors must be a sequence of FieldErrors; got {type(errors).__name__}"
+        )
     items = list(errors)
     if not items:
         raise InvalidInputError("errors must hold at least one FieldErrors; got none")
