@@ -10,6 +10,7 @@ import numpy as np
 from .._checks import check_finite, check_rng, check_size
 from ..cameras import MODELS, Camera, IntrinsicCamera, Pinhole, model_class
 from ..errors import InvalidInputError, InvalidTypeError
+from ..limits import MAX_CAMERAS
 
 __all__ = ["PRESETS", "samplable_models", "sample_cameras"]
 
@@ -120,8 +121,11 @@ def sample_cameras(
     >>> [round(c.vfov, 6) for c in cams] == [round(np.radians(74), 6)] * 3
     True
     """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
-        raise InvalidInputError(f"n must be a whole number ≥ 0; got {n!r}")
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 0 <= n <= MAX_CAMERAS:
+        raise InvalidInputError(
+            f"n must be a whole number in [0, {MAX_CAMERAS}] (pfields.limits.MAX_CAMERAS); "
+            f"got {n!r}"
+        )
     generator = check_rng("rng", rng)
     cls = model_class(model)
     if not issubclass(cls, IntrinsicCamera):
@@ -130,7 +134,7 @@ def sample_cameras(
             f"got {model!r}"
         )
     name = "training" if preset is None else preset
-    if name not in PRESETS:
+    if not isinstance(name, str) or name not in PRESETS:
         raise InvalidInputError(f"preset must be one of {tuple(PRESETS)}; got {preset!r}")
     base = PRESETS[name]
     w = check_size("width", width)

@@ -357,7 +357,7 @@ def _interpolation_flag(interpolation: object) -> int:
     import cv2
 
     flags = {"nearest": cv2.INTER_NEAREST, "linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC}
-    if interpolation not in flags:
+    if not isinstance(interpolation, str) or interpolation not in flags:
         raise InvalidInputError(
             f"interpolation must be one of {_INTERPOLATIONS}; got {interpolation!r}"
         )
