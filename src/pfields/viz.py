@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import as_float_array, check_finite, check_size, check_unit_interval
+from ._checks import as_float_array, check_finite, check_path, check_size, check_unit_interval
 from ._contours import candidate_cells, contour_segments
 from .cameras import Camera
 from .errors import InvalidInputError, InvalidTypeError
@@ -62,6 +62,7 @@ def _seismic(t: NDArray[np.float64]) -> RGB8:
 #: The map tabulated at 4097 latitudes (every π/4096 rad); ±π/2, ±π/4 and 0 are entries.
 _LUT_SIZE = 4097
 _LUT = _seismic(np.linspace(0.0, 1.0, _LUT_SIZE))
+_LUT.setflags(write=False)
 
 
 def latitude_colormap(latitude: ArrayLike) -> RGB8:
@@ -94,10 +95,10 @@ def latitude_colormap(latitude: ArrayLike) -> RGB8:
     """
     lat = as_float_array("latitude", latitude)
     finite = np.isfinite(lat)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         t = (lat.astype(np.float64) * (1.0 / math.pi) + 0.5) * (_LUT_SIZE - 1)
         index = np.rint(np.clip(np.where(finite, t, 0.0), 0, _LUT_SIZE - 1)).astype(np.intp)
-    out: RGB8 = _LUT[index]
+    out: RGB8 = np.take(_LUT, index, axis=0)  # a copy, also for 0-d input
     out[~finite] = 0
     return out
 
@@ -214,7 +215,7 @@ def _grid_positions(height: int, width: int, spacing: float) -> tuple[NDArray[An
     """Rows and columns of a regular grid of pixels, centred in the image."""
 
     def axis(n: int) -> NDArray[np.intp]:
-        count = max(1, int(n // spacing))
+        count = n if spacing < 1 else max(1, int(n // spacing))  # one arrow a pixel at most
         start = (n - (count - 1) * spacing) / 2.0
         idx = np.floor(start + spacing * np.arange(count)).astype(np.intp)
         clipped: NDArray[np.intp] = np.clip(idx, 0, n - 1)
@@ -432,7 +433,7 @@ def save_png(path: str | os.PathLike[str], rgb: ArrayLike) -> Path:
     """
     from .io import write_image
 
-    p = Path(path)
+    p = check_path("path", path)
     if p.suffix.lower() != ".png":
         raise InvalidInputError(f"path must end in .png; got {str(p)!r}")
     arr = np.asarray(rgb)
@@ -479,6 +480,8 @@ def contact_sheet(
     -------
     rgb : ndarray of uint8, shape (H, W, 3)
     """
+    if not isinstance(images, Sequence) or isinstance(images, str | bytes):
+        raise InvalidTypeError(f"images must be a sequence of images; got {type(images).__name__}")
     tiles = [to_rgb8(im) for im in images]
     if not tiles:
         raise InvalidInputError("images must hold at least one image; got none")
@@ -486,6 +489,8 @@ def contact_sheet(
     cols = math.ceil(math.sqrt(n)) if columns is None else check_size("columns", columns)
     cols = min(cols, n)
     rows = math.ceil(n / cols)
+    if labels is not None and (not isinstance(labels, Sequence) or isinstance(labels, str)):
+        raise InvalidTypeError(f"labels must be a sequence of str; got {type(labels).__name__}")
     if labels is not None and len(labels) != n:
         raise InvalidInputError(f"labels must have one entry per image ({n}); got {len(labels)}")
     if isinstance(gap, bool) or not isinstance(gap, int) or gap < 0:
