@@ -23,6 +23,7 @@ from ._contours import contour_segments, edge_crossings
 from .cameras import Camera, check_camera
 from .errors import InvalidInputError
 from .fields import PerspectiveField, check_field
+from .limits import MAX_PIXELS
 
 __all__ = ["VanishingPoint", "horizon_from_field", "horizon_line", "vertical_vanishing_point"]
 
@@ -136,6 +137,12 @@ def horizon_line(camera: Camera, *, step: float = 1.0) -> NDArray[np.float64]:
     h = check_finite("step", step)
     if h <= 0:
         raise InvalidInputError(f"step must be > 0 pixels; got {h:g}")
+    points = (cam.width / h + 2) * (cam.height / h + 2)
+    if points > MAX_PIXELS:
+        raise InvalidInputError(
+            f"step = {h:g} pixels is too fine for a {cam.width}×{cam.height} image: the grid "
+            f"would hold {points:.3g} points, above {MAX_PIXELS} (pfields.limits.MAX_PIXELS)"
+        )
     xs = np.linspace(0.0, cam.width, max(2, math.ceil(cam.width / h) + 1))
     ys = np.linspace(0.0, cam.height, max(2, math.ceil(cam.height / h) + 1))
     grid = np.empty((ys.size, xs.size, 2))
