@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import check_size, points
+from ._checks import check_image_size, float_dtype, points
 
 __all__ = [
     "CONVENTIONS_ID",
@@ -66,8 +66,8 @@ def pixel_centers(width: int, height: int, dtype: type = np.float64) -> NDArray[
     xy : ndarray, shape (height, width, 2)
         ``xy[i, j] = (j + 0.5, i + 0.5)``.
     """
-    w, h = check_size("width", width), check_size("height", height)
-    xy: NDArray[np.floating[Any]] = np.empty((h, w, 2), dtype=dtype)
+    w, h = check_image_size(width, height)
+    xy: NDArray[np.floating[Any]] = np.empty((h, w, 2), dtype=float_dtype(dtype))
     xy[..., 0] = np.arange(w) + 0.5
     xy[..., 1] = (np.arange(h) + 0.5)[:, None]
     return xy

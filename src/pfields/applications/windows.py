@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_finite, check_size
+from .._checks import check_finite, check_pair, check_size
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
 
@@ -64,15 +64,8 @@ def sliding_window(
     if img.ndim < 2:
         raise InvalidInputError(f"image must have shape (H, W, ...); got {img.shape}")
     height, width = int(img.shape[0]), int(img.shape[1])
-    try:
-        rows, cols = (check_size("grid", g) for g in grid)
-        fh, fw = (check_finite("window", v) for v in window)
-    except ValueError:
-        raise
-    except TypeError as error:
-        raise InvalidTypeError(
-            f"grid and window must be pairs; got {grid!r}, {window!r}"
-        ) from error
+    rows, cols = (check_size("grid", g) for g in check_pair("grid (rows, columns)", grid))
+    fh, fw = (check_finite("window", v) for v in check_pair("window (height, width)", window))
     if not (0.0 < fh <= 1.0 and 0.0 < fw <= 1.0):
         raise InvalidInputError(f"window fractions must lie in (0, 1]; got {(fh, fw)}")
     wh = max(1, math.ceil(fh * height - 1e-9))

@@ -15,8 +15,6 @@ Conventions of GeoCalib (read from ``geocalib/camera.py`` and ``geocalib/gravity
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -163,5 +161,5 @@ def roll_pitch_from_gravity(vec3d: ArrayLike) -> tuple[float, float]:
     g = np.asarray(as_float_array("vec3d", vec3d), dtype=np.float64)
     if g.shape != (3,) or not np.isfinite(g).all() or not np.any(g):
         raise InvalidInputError(f"vec3d must be a finite non-zero 3-vector; got {g.tolist()}")
-    roll, pitch = roll_pitch_from_up(g / math.sqrt(float(g @ g)))
+    roll, pitch = roll_pitch_from_up(g / np.abs(g).max())  # its direction, without overflow
     return roll, pitch

@@ -62,7 +62,10 @@ def camera_from_matrix(
         raise InvalidInputError(f"matrix must be finite; got {k.tolist()}")
     if k[2, 2] == 0:
         raise InvalidInputError(f"matrix[2, 2] must be non-zero; got {k.tolist()}")
-    k = k / k[2, 2]
+    with np.errstate(all="ignore"):
+        k = k / k[2, 2]
+    if not np.isfinite(k).all():
+        raise InvalidInputError(f"matrix / matrix[2, 2] must be finite; got {k.tolist()}")
     scale = max(abs(k[0, 0]), abs(k[1, 1]), 1.0)
     off = (abs(k[1, 0]), abs(k[2, 0]), abs(k[2, 1]))
     if max(off) > 1e-12 * scale:
