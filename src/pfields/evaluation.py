@@ -23,6 +23,7 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from ._checks import check_path
 from .errors import FileFormatError, InvalidInputError, PFieldsError
 from .io import load_field, read_image
 from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
@@ -147,11 +148,12 @@ def evaluate_paths(
     InvalidInputError
         When PRED and GT are not two folders or two files.
     """
-    pairs, failures = _pairs(Path(pred), Path(gt))
+    pairs, failures = _pairs(check_path("pred", pred), check_path("gt", gt))
+    masks = None if mask_dir is None else check_path("mask_dir", mask_dir)
     errors: dict[str, FieldErrors] = {}
     for name, p, g in pairs:
         try:
-            mask = None if mask_dir is None else _load_mask(Path(mask_dir), name)
+            mask = None if masks is None else _load_mask(masks, name)
             errors[name] = field_errors(
                 load_field(p), load_field(g), mask=mask, threshold_deg=threshold_deg
             )

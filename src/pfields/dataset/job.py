@@ -16,8 +16,9 @@ from typing import Any, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
+from .._checks import check_path
 from ..cameras import Camera
-from ..errors import PFieldsError
+from ..errors import InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField
 from ..io import read_image, save_field, write_image
 from .config import DatasetConfig, check_settings
@@ -174,7 +175,9 @@ def run(
     """
     out = stream or sys.stderr
     start = time.perf_counter()
-    source, target = Path(panorama_dir), Path(out_dir)
+    source, target = check_path("panorama_dir", panorama_dir), check_path("out_dir", out_dir)
+    if not isinstance(config, DatasetConfig):
+        raise InvalidTypeError(f"config must be a DatasetConfig; got {type(config).__name__}")
     if not source.is_dir():
         raise PFieldsError(f"PANORAMA_DIR {source} is not a folder")
     (target / "images").mkdir(parents=True, exist_ok=True)

@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..cameras import Camera, dict_from_camera, general_vfov
-from ..errors import InvalidInputError
+from .._checks import check_finite, float_dtype
+from ..cameras import Camera, check_camera, dict_from_camera, general_vfov
+from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField, perspective_field
 from ..panorama import Interpolation, render, sample_cameras
 from .config import DatasetConfig
@@ -45,6 +46,7 @@ def view_camera(config: DatasetConfig, panorama_name: str, index: int) -> tuple[
     same view gets the same camera whichever worker renders it, and whichever other
     panoramas are in the folder.
     """
+    _check_view(config, panorama_name, index)
     digest = hashlib.sha256(panorama_name.encode("utf-8")).digest()
     words = [int.from_bytes(digest[k : k + 4], "little") for k in range(0, 16, 4)]
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, index, *words]))
@@ -87,7 +89,7 @@ def make_view(
         ``perspective_field(camera)``.
     """
     view = render(panorama, camera, yaw=yaw, interpolation=interpolation)
-    return view.image, perspective_field(camera, dtype=np.dtype(field_dtype))
+    return view.image, perspective_field(camera, dtype=float_dtype(field_dtype, "field_dtype"))
 
 
 def _vfov_deg(camera: Camera) -> float:
@@ -102,6 +104,9 @@ def view_record(
     config: DatasetConfig, panorama_file: str, index: int, camera: Camera, yaw: float
 ) -> dict[str, Any]:
     """The manifest entry of a view (radians in ``yaw`` and the camera; degrees in ``_deg``)."""
+    _check_view(config, panorama_file, index)
+    check_camera(camera)
+    yaw = check_finite("yaw", yaw)
     stem = view_stem(Path(panorama_file).stem, index)
     return {
         "name": stem,
@@ -118,6 +123,15 @@ def view_record(
         "height": camera.height,
         "camera": dict_from_camera(camera),
     }
+
+
+def _check_view(config: object, name: object, index: object) -> None:
+    if not isinstance(config, DatasetConfig):
+        raise InvalidTypeError(f"config must be a DatasetConfig; got {type(config).__name__}")
+    if not isinstance(name, str):
+        raise InvalidTypeError(f"the panorama name must be a str; got {type(name).__name__}")
+    if isinstance(index, bool) or not isinstance(index, int | np.integer) or index < 0:
+        raise InvalidInputError(f"index must be a whole number ≥ 0; got {index!r}")
 
 
 def view_stem(panorama_name: str, index: int) -> str:
