@@ -229,7 +229,7 @@ def check_homography(
         ``1e-8`` of the largest entry, so that the largest entry is ``±1``) and signed so
         that the output image's centre comes from a point in front of the map (its
         preimage has a positive homogeneous coordinate): ``H`` and ``c·H`` give the same
-        matrix for every ``c ≠ 0``.
+        matrix for every ``c ≠ 0`` (to rounding; exactly when ``c`` is a power of two).
 
     Raises
     ------

@@ -30,8 +30,8 @@ class Warped(Camera):
         stored normalised: scaled so that ``|H[2, 2]| = 1`` (or its largest entry is ±1
         when ``H[2, 2]`` is nearly 0) and signed so that the centre of the warped image
         comes from a point in front of the map, so ``H`` and ``c·H`` make the same camera
-        for every ``c ≠ 0``; base points whose homogeneous coordinate is ``≤ 0`` (beyond
-        the line at infinity) are invalid.
+        for every ``c ≠ 0`` (to rounding); base points whose homogeneous coordinate is
+        ``≤ 0`` (beyond the line at infinity) are invalid.
     width, height : int
         Size of the warped image in pixels (as for every camera: each in
         ``[1, MAX_SIZE]``, ``width · height ≤ MAX_PIXELS``).

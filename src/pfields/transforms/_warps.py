@@ -209,7 +209,7 @@ class Homography(Transform):
         [`pfields.limits`][pfields.limits]). Stored normalised (``.matrix``): scaled so that
         ``|H[2, 2]| = 1`` (or its largest entry is ±1 when ``H[2, 2]`` is nearly 0) and
         signed so that the centre of the output comes from a point in front of the map;
-        ``H`` and ``c·H`` are the same transform for every ``c ≠ 0``.
+        ``H`` and ``c·H`` are the same transform for every ``c ≠ 0`` (to rounding).
     width, height : int
         Output size in pixels.
 
