@@ -260,61 +260,76 @@ def _own(array: FloatArray, dtype: np.dtype[Any], copy: bool) -> FloatArray:
 def _validated(
     u: FloatArray, lat: FloatArray, mask: BoolArray | None, *, copy_mask: bool
 ) -> tuple[FloatArray, FloatArray, BoolArray]:
-    """Check and normalise a field's arrays in place (``u``, ``lat`` are ours to write)."""
-    dtype = lat.dtype
-    ux, uy = u[..., 0], u[..., 1]
+    """Check and normalise a field's arrays in place (``u``, ``lat`` are ours to write).
+
+    One test finds the pixels that need nothing: a unit up vector (to rounding) and a
+    latitude in range, both False for NaN and infinities. Only the others (invalid pixels,
+    and the rare valid ones to renormalise, clip or refuse) are looked at further.
+    """
+    if lat.ndim == 0:  # one point: the same checks on views of shape (1,)
+        one = None if mask is None else mask.reshape(1)
+        valid = _validated(u.reshape(1, 2), lat.reshape(1), one, copy_mask=copy_mask)[2]
+        return u, lat, valid.reshape(())
+    tolerance = 16 * np.finfo(lat.dtype).eps
     with np.errstate(all="ignore"):
-        finite = np.isfinite(lat)
-        finite &= np.isfinite(ux)
-        finite &= np.isfinite(uy)
+        square = np.square(u)
+        deviation = np.add(square[..., 0], square[..., 1])
+        del square
+        deviation -= 1
+        np.abs(deviation, out=deviation)
+        good = deviation <= tolerance
+        good &= np.abs(lat) <= math.pi / 2
         if mask is None:
-            mask = finite
-        else:
-            bad = mask & ~finite
-            if bad.any():
-                where = tuple(int(i) for i in np.argwhere(bad)[0])
-                raise InvalidInputError(
-                    f"up and latitude must be finite where valid is True; "
-                    f"{int(bad.sum())} pixel(s) are not, the first at index {where}"
-                )
-            mask = mask.copy() if copy_mask or not mask.flags.writeable else mask
-        # Unit vectors (to rounding) stay exact; the others are renormalised robustly.
-        norm2 = ux * ux + uy * uy
-        off = np.abs(norm2 - 1) > 16 * np.finfo(dtype).eps
-        off &= mask
-        if off.any():
-            _renormalise(u, off)
-        out_of_range = np.abs(lat) > math.pi / 2
-        out_of_range &= mask
-    if out_of_range.any():
-        worst = float(np.max(np.abs(lat[out_of_range])))
-        if worst > math.pi / 2 * (1 + 1e-7):
-            raise InvalidInputError(
-                f"latitude must lie in [-π/2, π/2] radians; got |latitude| up to {worst:g}"
-                " — is it in degrees? Use np.radians"
-            )
-        np.clip(lat, -math.pi / 2, math.pi / 2, out=lat)
+            if good.all():
+                return u, lat, np.ones(lat.shape, dtype=bool)
+            mask = np.isfinite(lat)
+            mask &= np.isfinite(u[..., 0])
+            mask &= np.isfinite(u[..., 1])
+        elif copy_mask or not mask.flags.writeable:
+            mask = mask.copy()
+        suspect = ~good
+        suspect &= mask
+        if suspect.any():
+            _repair(u, lat, np.nonzero(suspect))
     if not mask.all():
         invalid = ~mask
-        lat[invalid] = np.nan
-        u[invalid] = np.nan
+        np.copyto(lat, np.nan, where=invalid)
+        np.copyto(u, np.nan, where=invalid[..., None])
     return u, lat, mask
 
 
-def _renormalise(u: FloatArray, off: BoolArray) -> None:
-    """Divide the up vectors ``u[off]`` by their length (no overflow or underflow)."""
-    v = u[off].astype(np.float64)
+def _repair(u: FloatArray, lat: FloatArray, where: tuple[NDArray[np.intp], ...]) -> None:
+    """Valid pixels ``where`` that are not plainly fine: refuse, clip or renormalise them."""
+    v = u[where].astype(np.float64)
+    phi = lat[where].astype(np.float64)
+    finite = np.isfinite(phi) & np.isfinite(v).all(axis=-1)
+
+    def first(bad: NDArray[np.bool_]) -> tuple[int, ...]:
+        k = int(np.argmax(bad))
+        return tuple(int(axis[k]) for axis in where)
+
+    if not finite.all():
+        raise InvalidInputError(
+            f"up and latitude must be finite where valid is True; {int((~finite).sum())} "
+            f"pixel(s) are not, the first at index {first(~finite)}"
+        )
+    if (np.abs(phi) > math.pi / 2 * (1 + 1e-7)).any():
+        worst = float(np.max(np.abs(phi)))
+        raise InvalidInputError(
+            f"latitude must lie in [-π/2, π/2] radians; got |latitude| up to {worst:g}"
+            " — is it in degrees? Use np.radians"
+        )
+    lat[where] = np.clip(phi, -math.pi / 2, math.pi / 2)
     largest = np.maximum(np.abs(v[:, 0]), np.abs(v[:, 1]))
     if (largest == 0).any():
-        where = tuple(int(i) for i in np.argwhere(off)[int(np.argmax(largest == 0))])
         raise InvalidInputError(
             f"up vectors must be non-zero where valid; {int((largest == 0).sum())} are zero, "
-            f"the first at index {where}"
+            f"the first at index {first(largest == 0)}"
         )
     _, exponent = np.frexp(largest)
     v = np.ldexp(v, -exponent[:, None])  # exact: powers of two
     v /= np.hypot(v[:, 0], v[:, 1])[:, None]
-    u[off] = v
+    u[where] = v
 
 
 def check_field(value: object, name: str = "field", *, image: bool = False) -> PerspectiveField:
