@@ -25,7 +25,7 @@ Reading is strict and bounded; docs/reliability.md lists every check:
   (``PerspectiveField(..., copy=False)``): finite where valid, unit up vectors (not
   renormalised when they are unit to rounding), ``|latitude| ≤ π/2``.
 
-Memory is the field's own arrays plus one 4 MiB buffer; time is proportional to the
+Memory is the field's own arrays plus one 256 KiB buffer; time is proportional to the
 field's size, whatever else the archive holds.
 """
 
@@ -64,7 +64,7 @@ _HEADER_LIMIT = 10_000
 #: Largest central directory read (bytes): far above what ``ARCHIVE_MAX_MEMBERS`` need.
 _DIRECTORY_LIMIT = 1 << 20
 #: Bytes decompressed per read.
-_CHUNK = 1 << 22
+_CHUNK = 1 << 18  # 256 KiB: the copy and the CRC stay in cache (faster than 4 MiB)
 _FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 
 PathLike = str | os.PathLike[str]
