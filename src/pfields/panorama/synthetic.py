@@ -9,7 +9,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .._checks import check_size
+from .._checks import check_image_size
 from ..errors import InvalidInputError
 
 __all__ = ["EYE_HEIGHT", "synthetic_panorama"]
@@ -148,8 +148,7 @@ def synthetic_panorama(width: int = 2048, height: int = 1024, seed: int = 0) -> 
     >>> pano.shape, pano.dtype
     ((256, 512, 3), dtype('uint8'))
     """
-    w = check_size("width", width)
-    h = check_size("height", height)
+    w, h = check_image_size(width, height)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise InvalidInputError(f"seed must be a whole number ≥ 0; got {seed!r}")
     longitude = (np.arange(w) + 0.5) * (2 * math.pi / w) - math.pi
