@@ -28,6 +28,7 @@ nav:
   - Applications: applications.md
   - Performance: performance.md
   - Architecture: architecture.md
+  - Reliability: reliability.md
   - Gallery: gallery.md
   - API reference:
       - Cameras: api/cameras.md
