@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._checks import check_path
+from .._opencv import opencv
 from ..cameras import Camera
 from ..errors import InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField
@@ -87,8 +88,7 @@ def _render_panorama(
 
 
 def _worker_init() -> None:
-    import cv2
-
+    cv2 = opencv()
     cv2.setNumThreads(1)  # one process per core; no nested threads
 
 
