@@ -25,6 +25,7 @@ from .limits import COORDINATE_LIMIT, HOMOGRAPHY_CONDITION_LIMIT, MAX_PIXELS, MA
 __all__ = [
     "IMAGE_DTYPES",
     "as_float_array",
+    "as_list",
     "check_angle",
     "check_box",
     "check_finite",
@@ -316,6 +317,17 @@ def check_rng(name: str, value: object) -> np.random.Generator:
 def is_choice(value: object, choices: Any) -> bool:
     """Whether ``value`` is one of the ``choices`` strings (False for non-strings, arrays)."""
     return isinstance(value, str) and value in choices
+
+
+def as_list(name: str, value: object) -> list[Any]:
+    """``value`` as a list: a sequence or iterable of items (not a str, bytes or 0-d array)."""
+    if isinstance(value, str | bytes) or (isinstance(value, np.ndarray) and value.ndim == 0):
+        raise InvalidTypeError(f"{name} must be a sequence; got {type(value).__name__}")
+    try:
+        out: list[Any] = list(value)  # type: ignore[call-overload]
+    except TypeError as error:
+        raise InvalidTypeError(f"{name} must be a sequence; got {type(value).__name__}") from error
+    return out
 
 
 def check_pair(name: str, value: object) -> tuple[Any, Any]:
