@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._checks import check_path
 from ..cameras import Camera, camera_from_dict
 from ..errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField
@@ -99,7 +100,7 @@ def load_any_field(path: PathLike) -> PerspectiveField:
     >>> load_any_field(path).shape
     (2, 3)
     """
-    p = Path(path)
+    p = check_path("path", path)
     if p.exists() and not p.is_file():
         raise FileFormatError(f"{p}: not a regular file")
     with p.open("rb") as handle:
@@ -122,7 +123,9 @@ def load_any_camera(path: PathLike) -> Camera:
         Not JSON, too large (over 1 MiB), nested too deep, not a camera description, or a
         field file that stores no camera.
     """
-    p = Path(path)
+    p = check_path("path", path)
+    if p.exists() and not p.is_file():  # a folder, or a FIFO that would block
+        raise FileFormatError(f"{p}: not a regular file")
     with p.open("rb") as handle:
         head = handle.read(4)
     if head == b"PK\x03\x04":

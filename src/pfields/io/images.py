@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._checks import check_path
 from .._opencv import opencv
 from ..errors import FileFormatError, InvalidInputError, InvalidTypeError
 from ._headers import FORMATS, Header, HeaderError, inspect
@@ -116,7 +117,7 @@ def read_image(
     >>> pf.read_image(path).tolist()  # RGB order: red first
     [[[255, 0, 0]]]
     """
-    p = _check_path(path)
+    p = check_path("path", path)
     limit = _check_max_pixels(max_pixels)
     if p.exists() and not p.is_file():
         raise FileFormatError(f"{p}: not a regular file")
@@ -167,7 +168,7 @@ def write_image(path: PathLike, image: NDArray[Any]) -> Path:
     OSError
         The file cannot be written.
     """
-    p = _check_path(path)
+    p = check_path("path", path)
     suffix = check_image_suffix(p)
     if not isinstance(image, np.ndarray):
         raise InvalidTypeError(f"image must be a numpy array; got {type(image).__name__}")
@@ -203,7 +204,7 @@ def check_image_suffix(path: PathLike) -> str:
     FileFormatError
         A suffix that names no format in ``WRITE_FORMATS``.
     """
-    p = _check_path(path)
+    p = check_path("path", path)
     suffix = p.suffix.lower()
     if suffix not in WRITE_FORMATS:
         known = ", ".join(WRITE_FORMATS)
@@ -214,12 +215,6 @@ def check_image_suffix(path: PathLike) -> str:
 
 
 # -- decoding and encoding ---------------------------------------------------------------------
-
-
-def _check_path(path: object) -> Path:
-    if not isinstance(path, (str, os.PathLike)):
-        raise InvalidTypeError(f"path must be a str or os.PathLike; got {type(path).__name__}")
-    return Path(path)
 
 
 def _check_max_pixels(value: object) -> int | None:
