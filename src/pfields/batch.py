@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ._checks import as_list, check_path
 from .errors import InvalidInputError, PFieldsError
 from .interop.files import FIELD_SUFFIXES, load_any_field
 
@@ -86,9 +87,9 @@ def expand_paths(items: Sequence[str | os.PathLike[str]]) -> tuple[list[Path], d
             seen.add(path)
             paths.append(path)
 
-    for item in items:
+    for k, item in enumerate(as_list("items", items)):
+        path = check_path(f"items[{k}]", item)
         text = os.fspath(item)
-        path = Path(text)
         if path.is_dir():
             found = sorted(p for p in path.iterdir() if p.suffix in FIELD_SUFFIXES and p.is_file())
             if not found:
@@ -138,7 +139,7 @@ def calibrate_files(
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise InvalidInputError(f"workers must be an integer ≥ 0; got {workers!r}")
-    names = [os.fspath(p) for p in paths]
+    names = [os.fspath(check_path(f"paths[{k}]", p)) for k, p in enumerate(as_list("paths", paths))]
     _check_options(options)
     count = min(workers or (os.cpu_count() or 1), len(names))
     if count <= 1:

@@ -17,8 +17,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
+from ._checks import check_image_size, check_path, check_rng
 from .calibration import calibrate, perturb_field
 from .cameras import (
     Camera,
@@ -28,6 +27,7 @@ from .cameras import (
     general_vfov,
     principal_point,
 )
+from .errors import InvalidTypeError
 from .fields import perspective_field
 from .panorama import render, synthetic_panorama
 from .viz import contact_sheet, draw_field, save_png
@@ -51,6 +51,7 @@ class DemoRow:
 
 def demo_cameras(width: int, height: int) -> list[tuple[str, Camera, float]]:
     """The demo's cameras: ``(name, camera, yaw in radians)``; each is fitted with its own model."""
+    width, height = check_image_size(width, height)
     deg = math.radians
     return [
         (
@@ -124,14 +125,17 @@ def run_demo(
     """
     import scipy.optimize  # noqa: F401  (imported once here, so timings exclude it)
 
-    out = Path(out_dir)
+    out = check_path("out_dir", out_dir)
+    rng = check_rng("seed", seed)
+    if not callable(report):
+        raise InvalidTypeError(f"report must be callable; got {type(report).__name__}")
+    cameras = demo_cameras(width, height)
     out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(seed)
     pano = synthetic_panorama(2048, 1024, seed=seed)
     save_png(out / "panorama.png", pano[::4, ::4])
     rows: list[DemoRow] = []
     tiles, labels = [], []
-    for name, cam, yaw in demo_cameras(width, height):
+    for name, cam, yaw in cameras:
         start = time.perf_counter()
         view = render(pano, cam, yaw=yaw)
         render_ms = _ms_since(start)
