@@ -9,7 +9,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .._checks import check_box, check_finite, check_unit_interval
+from .._checks import as_list, check_box, check_finite, check_unit_interval
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
 from ..metrics import apfd
@@ -108,12 +108,15 @@ def rank_by_apfd(
     bg = check_field(background_field, "background_field", image=True)
     x0, y0, w, h = check_box("box", box, bg.width, bg.height)
     target = bg[y0 : y0 + h, x0 : x0 + w]
-    sprites = list(sprite_fields)
+    sprites = as_list("sprite_fields", sprite_fields)
     if not sprites:
         raise InvalidInputError("sprite_fields must hold at least one field; got none")
     for k, s in enumerate(sprites):
         check_field(s, f"sprite_fields[{k}]", image=True)
-    angles = np.array([check_finite("rotations_deg", a) for a in rotations_deg], dtype=float)
+    angles = np.array(
+        [check_finite("rotations_deg", a) for a in as_list("rotations_deg", rotations_deg)],
+        dtype=float,
+    )
     if angles.size == 0:
         raise InvalidInputError("rotations_deg must hold at least one angle; got none")
     lam = check_unit_interval("up_weight", up_weight)

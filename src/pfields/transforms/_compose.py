@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._checks import as_list
 from ..cameras import Camera
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
@@ -48,12 +49,8 @@ class Compose(Transform):
     def __init__(self, transforms: Iterable[Transform], *, input_size: Size | None = None):
         if isinstance(transforms, Transform):
             raise InvalidTypeError("transforms must be a sequence of transforms; got one transform")
-        if not isinstance(transforms, Iterable):
-            raise InvalidTypeError(
-                f"transforms must be a sequence of transforms; got {type(transforms).__name__}"
-            )
         flat: list[Transform] = []
-        for t in transforms:
+        for t in as_list("transforms", transforms):
             if isinstance(t, Compose):
                 flat.extend(t.transforms)
             elif isinstance(t, Transform):

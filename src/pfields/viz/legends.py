@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import as_float_array, check_finite, check_size
+from .._checks import as_float_array, as_list, check_finite, check_size
 from .._opencv import opencv
 from ..errors import InvalidInputError
 from .fields import latitude_colormap
@@ -130,7 +130,7 @@ def _bar(
 
 
 def _ticks(name: str, values: Sequence[float], low: float, high: float) -> list[float]:
-    ticks = [check_finite(name, v) for v in values]
+    ticks = [check_finite(name, v) for v in as_list(name, values)]
     if any(not low <= v <= high for v in ticks):
         raise InvalidInputError(f"{name} must lie in [{low:g}, {high:g}]; got {ticks}")
     return ticks

@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._checks import as_list, whole_number
 from ..errors import InvalidInputError, InvalidTypeError
 
 __all__ = ["to_rgb8"]
@@ -54,10 +55,11 @@ def to_rgb8(image: ArrayLike) -> RGB8:
 
 
 def _check_color(name: str, color: Any) -> Color:
-    try:
-        values = tuple(int(v) for v in color)
-    except TypeError as error:
-        raise InvalidTypeError(f"{name} must be an (r, g, b) tuple; got {color!r}") from error
+    items = as_list(name, color)
+    whole = [whole_number(v) for v in items]
+    if any(v is None for v in whole):
+        raise InvalidInputError(f"{name} must be three integers in [0, 255]; got {color!r}")
+    values = tuple(int(v) for v in whole)  # type: ignore[arg-type]
     if len(values) != 3 or not all(0 <= v <= 255 for v in values):
         raise InvalidInputError(f"{name} must be three integers in [0, 255]; got {color!r}")
     return values[0], values[1], values[2]
