@@ -15,9 +15,11 @@ import collections
 import dataclasses
 import importlib
 import inspect
+import itertools
 import json
 import math
 import os
+import pkgutil
 import traceback
 import warnings
 from collections.abc import Callable, Iterator
@@ -28,28 +30,35 @@ import numpy as np
 
 import pfields as pf
 
-#: The public modules whose ``__all__`` is the API.
-PUBLIC_MODULES = (
-    "pfields",
-    "pfields.cameras",
-    "pfields.fields",
-    "pfields.io",
-    "pfields.transforms",
-    "pfields.metrics",
-    "pfields.calibration",
-    "pfields.panorama",
-    "pfields.horizon",
-    "pfields.applications",
-    "pfields.viz",
-    "pfields.conventions",
-    "pfields.interop.geocalib",
-    "pfields.interop.opencv",
-    "pfields.interop.perspective2d",
-    "pfields.interop.py360convert",
-    "pfields.interop.colmap",
-    "pfields.dataset",
-    "pfields.evaluation",
-)
+#: Public modules left out of the discovery, and why.
+SKIPPED_MODULES = {
+    "pfields.cli": "the command line: argument parsing (tests/cli, issue 14 item 5)",
+    "pfields.__main__": "python -m pfields",
+    "pfields.torch": "the optional torch layer (tensors in, its own tests)",
+    "pfields.testing": "test helpers: assertions raise AssertionError by design",
+}
+
+
+def public_modules() -> list[str]:
+    """``pfields``, its modules and packages without a leading underscore, and the modules
+    their ``__all__`` lists (``pfields.interop.geocalib``, ...): their ``__all__`` is the API.
+    A new module is discovered without any change here."""
+    names = ["pfields"] + [
+        f"pfields.{m.name}"
+        for m in pkgutil.iter_modules(pf.__path__)
+        if not m.name.startswith("_") and f"pfields.{m.name}" not in SKIPPED_MODULES
+    ]
+    k = 0
+    while k < len(names):
+        module = importlib.import_module(names[k])
+        for n in getattr(module, "__all__", ()):
+            obj = getattr(module, n, None)
+            listed = inspect.ismodule(obj) and obj.__name__.startswith("pfields.")
+            if listed and obj.__name__ not in names and obj.__name__ not in SKIPPED_MODULES:
+                names.append(obj.__name__)
+        k += 1
+    return names
+
 
 #: Public names not fuzzed with generated arguments, and why.
 EXCLUDED = {
@@ -91,7 +100,10 @@ def _takes_paths(function: Callable[..., Any]) -> bool:
         names = inspect.signature(function).parameters
     except (TypeError, ValueError):
         return False
-    return any(n in names for n in ("path", "pred", "gt", "mask_dir", "panorama_dir", "out_dir"))
+    return any(
+        n in names
+        for n in ("path", "pred", "gt", "mask_dir", "panorama_dir", "out_dir", "items", "paths")
+    )
 
 
 def _methods(cls: type, prefix: str, receiver: str) -> Iterator[Public]:
@@ -111,7 +123,7 @@ def public_callables() -> list[Public]:
     """Every public function, class and method of pfields, once each."""
     out: dict[int, Public] = {}
     excluded: set[int] = set()
-    for module_name in PUBLIC_MODULES:
+    for module_name in public_modules():
         try:
             module = importlib.import_module(module_name)
         except ImportError:
@@ -309,6 +321,8 @@ def call(
             warnings.simplefilter("error", RuntimeWarning)
             warnings.simplefilter("ignore", UserWarning)
             result = public.function(*args, **kwargs)
+            if isinstance(result, Iterator) and not isinstance(result, np.ndarray):
+                result = list(itertools.islice(result, 8))  # run lazy results too
     except pf.PFieldsError:
         result = _RAISED
     except OS_ERRORS as error:

@@ -665,6 +665,9 @@ def _table() -> dict[str, st.SearchStrategy[Any]]:
         "panorama_name": choices("p.jpg", "", "a/b"),
         "panorama_file": choices("p.jpg", "", "a/b"),
         "value": st.one_of(cameras_any(), fields_any()),
+        "items": st.one_of(st.lists(paths(), max_size=3), weird()),
+        "paths": st.one_of(st.lists(paths(), max_size=3), weird()),
+        "report": st.just(lambda line: None),
         "": st.one_of(weird(), arrays(None), number(-10, 10)),
     }
     return table

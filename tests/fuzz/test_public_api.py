@@ -255,14 +255,13 @@ _SLOW = {
     "pfields.dataset.run": (4, 1000),
     "pfields.evaluation.evaluate_paths": (6, 1000),
     "pfields.sample_cameras": (8, 1000),
+    "pfields.demo.run_demo": (4, 1000),
+    "pfields.batch.calibrate_files": (6, 1000),
 }
 
 
 #: Escapes another helper's work fixes (issue 14's items they own), until it is merged.
-PENDING = {
-    "pfields.write_image": "issue 14 item 4 (src/pfields/io/images.py): write_image's suffix",
-    "pfields.read_image": "issue 14 item 4 (src/pfields/io/images.py): read_image's path",
-}
+PENDING: dict[str, str] = {}
 
 
 def _marks(public: Public) -> Any:
