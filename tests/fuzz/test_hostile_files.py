@@ -325,6 +325,8 @@ def mutations(draw: st.DrawFn) -> bytes:
     data = bytearray(_good())
     for _ in range(draw(st.integers(1, 4))):
         kind = draw(st.sampled_from(["flip", "set", "cut", "insert", "delete"]))
+        if not data:
+            kind = "insert"
         at = draw(st.integers(0, max(0, len(data) - 1)))
         if kind == "flip":
             data[at] ^= 1 << draw(st.integers(0, 7))
@@ -344,7 +346,9 @@ def mutations(draw: st.DrawFn) -> bytes:
 def test_mutated_files_are_refused_or_read_as_valid_fields(data, fuzz_files):
     path = fuzz_files.root / "mutated.npz"
     path.write_bytes(data)
-    for load in (pf.load_field, pf.load_metadata, pf.load_camera):
+    from pfields.interop import load_any_camera, load_any_field
+
+    for load in (pf.load_field, pf.load_metadata, pf.load_camera, load_any_field, load_any_camera):
         try:
             out = load(path)
         except pf.FileFormatError as error:
