@@ -1,0 +1,309 @@
+"""The distortion map of the distortion models, and its fold.
+
+A [`Distortion`][pfields.cameras._distortion.Distortion] is the map from an undistorted
+point ``m`` — on the perspective plane ``(sx, sy)/sz`` (Brown–Conrady) or on the
+equidistant plane ``θ · e`` (the fisheye models) — to the distorted point
+
+    D(m) = m P(|m|²) + T(m) + S(m)           (tangential and prism terms on m), or
+    D(m) = y + T(y) + S(y),  y = m P(|m|²)   (``after_radial``: on the radial image y)
+
+with the radial factor ``P(t) = (1 + a1 t + a2 t² + …)/(1 + b1 t + b2 t² + …)``, OpenCV's
+tangential term ``T(m) = (2p1 xy + p2 (t + 2x²), p1 (t + 2y²) + 2p2 xy)`` and its thin-prism
+term ``S(m) = (s1 t + s2 t², s3 t + s4 t²)`` (``t = |m|²``).
+
+**The fold.** ``D`` is inverted on the disc ``|m| < fold_radius``, the largest disc on which
+the Jacobian determinant of ``D`` stays positive (the distortion keeps its orientation and
+is one-to-one there), capped at the plane's own limit (``θ < 89.99994°`` on the
+perspective plane, ``θ < π`` on the equidistant one). For a purely radial ``D`` it is the
+first positive root of ``d(u P(u²))/du`` or of the denominator, from the polynomial's roots
+(exact); otherwise the first zero of the determinant along 64 directions, refined around
+the worst one, with the boundary checked to map to a star-shaped curve (a local
+diffeomorphism of a disc that is one-to-one on its boundary is one-to-one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+from numpy.polynomial import polynomial as npoly
+
+from ._base import Array
+
+__all__ = ["FOLD_DIRECTIONS", "PERSPECTIVE_LIMIT", "Distortion", "fold_radius"]
+
+#: Largest undistorted radius on the perspective plane (``θ = atan(1e6)``).
+PERSPECTIVE_LIMIT = 1e6
+#: Directions and radii of the polar grid on which a 2-D fold is searched.
+FOLD_DIRECTIONS = 64
+_FOLD_RADII = 128
+
+
+def _trimmed(coefficients: tuple[float, ...]) -> tuple[float, ...]:
+    """Coefficients without trailing zeros (a cheaper Horner scheme, the same polynomial)."""
+    out = [float(c) for c in coefficients]
+    while out and out[-1] == 0.0:
+        out.pop()
+    return tuple(out)
+
+
+def _horner(t: Array, coefficients: tuple[float, ...]) -> tuple[Array, Array]:
+    """``1 + c1 t + c2 t² + …`` and its derivative in ``t``."""
+    n = len(coefficients)
+    if n == 0:
+        return np.ones_like(t), np.zeros_like(t)
+    if n == 1:
+        value = coefficients[0] * t
+        value += 1.0
+        return value, np.full_like(t, coefficients[0])
+    value = coefficients[-1] * t
+    value += coefficients[-2]
+    slope = (n * coefficients[-1]) * t
+    slope += (n - 1) * coefficients[-2]
+    for k in range(n - 3, -1, -1):
+        value *= t
+        value += coefficients[k]
+        slope *= t
+        slope += (k + 1) * coefficients[k]
+    value *= t
+    value += 1.0
+    return value, slope
+
+
+@dataclasses.dataclass(frozen=True)
+class Distortion:
+    """The distortion map ``D`` of one camera (module docstring), a hashable value.
+
+    Attributes
+    ----------
+    numerator, denominator : tuple of float
+        ``a1, a2, …`` and ``b1, b2, …`` of the radial factor ``P``.
+    p1, p2 : float
+        Tangential coefficients.
+    s : tuple of 4 float
+        Thin-prism coefficients ``s1, s2, s3, s4``.
+    after_radial : bool
+        The tangential and prism terms act on the radially distorted point.
+    """
+
+    numerator: tuple[float, ...]
+    denominator: tuple[float, ...] = ()
+    p1: float = 0.0
+    p2: float = 0.0
+    s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    after_radial: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "numerator", _trimmed(self.numerator))
+        object.__setattr__(self, "denominator", _trimmed(self.denominator))
+
+    @property
+    def radial_only(self) -> bool:
+        """No tangential or prism term: the distortion is radially symmetric."""
+        return self.p1 == 0.0 and self.p2 == 0.0 and not any(self.s)
+
+    def radial(self, t: Array) -> tuple[Array, Array]:
+        """``P(t)`` and ``dP/dt``."""
+        num, dnum = _horner(t, self.numerator)
+        if not self.denominator:
+            return num, dnum
+        den, dden = _horner(t, self.denominator)
+        inv = 1.0 / den
+        p = num * inv
+        return p, (dnum - p * dden) * inv
+
+    def distort(
+        self, x: Array, y: Array, *, jacobian: bool
+    ) -> tuple[Array, Array, Array, Array, Array, Array]:
+        """``D(x, y)`` and (if asked, else placeholders) its Jacobian ``j11, j12, j21, j22``."""
+        t = x * x + y * y
+        p, dp = self.radial(t)
+        xr, yr = x * p, y * p
+        if self.radial_only:
+            if not jacobian:
+                return xr, yr, xr, xr, xr, xr
+            k = 2.0 * dp
+            return xr, yr, p + k * x * x, k * x * y, k * x * y, p + k * y * y
+        # D = m (P + 2q) + t (Pv + S1 + t S2) with q = Pv·m, Pv = (p2, p1), S1 = (s1, s3),
+        # S2 = (s2, s4): OpenCV's tangential and prism terms in vector form.
+        p1, p2 = self.p1, self.p2
+        s1, s2, s3, s4 = self.s
+        base: Array | float = p
+        if self.after_radial:  # the terms act on the radial image y = m P
+            bx, by, tb, base = xr, yr, xr * xr + yr * yr, 1.0
+        else:
+            bx, by, tb = x, y, t
+        q2 = 2.0 * (p2 * bx + p1 * by)
+        a = base + q2
+        ex = (p2 + s1) + s2 * tb
+        ey = (p1 + s3) + s4 * tb
+        xd = bx * a + tb * ex
+        yd = by * a + tb * ey
+        if not jacobian:
+            return xd, yd, xd, xd, xd, xd
+        fx2 = 2.0 * (ex + s2 * tb)
+        fy2 = 2.0 * (ey + s4 * tb)
+        if not self.after_radial:
+            u = 2.0 * (x * dp + p2)
+            v = 2.0 * (y * dp + p1)
+            return (xd, yd, a + x * (u + fx2), x * v + y * fx2, y * u + x * fy2, a + y * (v + fy2))
+        # (∂D/∂y) · (∂y/∂m)
+        f11 = a + bx * (2.0 * p2 + fx2)
+        f12 = bx * (2.0 * p1) + by * fx2
+        f21 = by * (2.0 * p2) + bx * fy2
+        f22 = a + by * (2.0 * p1 + fy2)
+        k = 2.0 * dp
+        r11, r12, r22 = p + k * x * x, k * x * y, p + k * y * y
+        return (
+            xd,
+            yd,
+            f11 * r11 + f12 * r12,
+            f11 * r12 + f12 * r22,
+            f21 * r11 + f22 * r12,
+            f21 * r12 + f22 * r22,
+        )
+
+    def distort_directional(self, x: Array, y: Array) -> tuple[Array, Array]:
+        """The tangential and prism terms ``(T + S)(x, y)`` alone."""
+        p1, p2 = self.p1, self.p2
+        s1, s2, s3, s4 = self.s
+        t = x * x + y * y
+        xy = x * y
+        dx = 2.0 * p1 * xy + p2 * (t + 2.0 * x * x) + (s1 + s2 * t) * t
+        dy = p1 * (t + 2.0 * y * y) + 2.0 * p2 * xy + (s3 + s4 * t) * t
+        return dx, dy
+
+    def determinant(self, x: Array, y: Array) -> Array:
+        """``det ∂D/∂m`` at ``(x, y)``."""
+        _, _, j11, j12, j21, j22 = self.distort(x, y, jacobian=True)
+        out: Array = j11 * j22 - j12 * j21
+        return out
+
+
+@functools.lru_cache(maxsize=256)
+def fold_radius(distortion: Distortion, equidistant: bool) -> float:
+    """Radius of the disc of the undistorted plane on which ``distortion`` is inverted.
+
+    The first fold of the distortion (module docstring), at most ``π`` on the
+    equidistant plane and ``PERSPECTIVE_LIMIT`` on the perspective one. Cached: it
+    depends on the distortion only.
+    """
+    limit = math.pi if equidistant else PERSPECTIVE_LIMIT
+    with np.errstate(all="ignore"):
+        radial = min(limit, _radial_fold(distortion))
+        if distortion.radial_only:
+            return radial
+        return _planar_fold(distortion, radial, equidistant)
+
+
+def _radial_fold(distortion: Distortion) -> float:
+    """First ``u > 0`` where ``d(u P(u²))/du`` or ``P``'s denominator vanishes."""
+    n = np.array([1.0, *distortion.numerator])
+    d = np.array([1.0, *distortion.denominator])
+    t_coef = np.array([0.0, 2.0])
+    # d/du [u N(u²)/D(u²)] ∝ (N + 2t N') D − 2t N D'   (t = u²)
+    q = npoly.polysub(
+        npoly.polymul(npoly.polyadd(n, npoly.polymul(t_coef, npoly.polyder(n))), d),
+        npoly.polymul(npoly.polymul(t_coef, n), npoly.polyder(d)),
+    )
+    t = min(_first_positive_root(q), _first_positive_root(d))
+    return math.sqrt(t) if math.isfinite(t) else math.inf
+
+
+def _planar_fold(distortion: Distortion, radial: float, equidistant: bool) -> float:
+    """The largest disc (radius ≤ ``radial``) on which ``det ∂D/∂m > 0``."""
+    if equidistant:
+        radii = radial * np.arange(1, _FOLD_RADII + 1) / _FOLD_RADII
+    else:
+        radii = np.tan(math.atan(radial) * np.arange(1, _FOLD_RADII + 1) / _FOLD_RADII)
+        radii[-1] = radial
+    phi = np.linspace(0.0, 2 * math.pi, FOLD_DIRECTIONS, endpoint=False)
+    first = _first_fold(distortion, phi, radii)
+    k = int(np.argmin(first))
+    step = 2 * math.pi / FOLD_DIRECTIONS
+    best, centre = float(first[k]), float(phi[k])
+    for _ in range(5):  # zoom in on the worst direction
+        around = centre + np.linspace(-step, step, 17)
+        found = _first_fold(distortion, around, radii)
+        j = int(np.argmin(found))
+        best, centre = min(best, float(found[j])), float(around[j])
+        step /= 8
+    rc = best * (1.0 - 1e-7)
+    for _ in range(60):  # one-to-one on the boundary: a star-shaped image
+        if _star_shaped(distortion, rc):
+            break
+        rc *= 0.5
+    return rc
+
+
+def _first_fold(distortion: Distortion, phi: Array, radii: Array) -> Array:
+    """Per direction ``phi``, the first radius where the determinant reaches 0 (else the last)."""
+    c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    det = distortion.determinant(c * radii, s * radii)
+    bad = ~(det > 0)
+    out = np.full(phi.shape, radii[-1])
+    rows = np.flatnonzero(bad.any(axis=1))
+    if not rows.size:
+        return out
+    j = np.argmax(bad[rows], axis=1)
+    hi = radii[j]
+    lo = np.where(j > 0, radii[np.maximum(j - 1, 0)], 0.0)
+    cr, sr = c[rows, 0], s[rows, 0]
+    f_lo = distortion.determinant(cr * lo, sr * lo)
+    f_hi = det[rows, j]
+    f_hi = np.where(np.isfinite(f_hi), f_hi, -1.0)
+    side = np.zeros(lo.shape, dtype=np.int8)  # the end moved last: +1 lo, −1 hi
+    for _ in range(100):  # Illinois (false position), keeping f(lo) > 0 ≥ f(hi)
+        if not (hi - lo > 1e-12 * hi).any():
+            break
+        mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        mid = np.where((mid > lo) & (mid < hi), mid, 0.5 * (lo + hi))
+        f_mid = distortion.determinant(cr * mid, sr * mid)
+        positive = f_mid > 0
+        # the end that stays a second time in a row has its value halved
+        f_hi = np.where(positive & (side == 1), 0.5 * f_hi, f_hi)
+        f_lo = np.where(~positive & (side == -1), 0.5 * f_lo, f_lo)
+        side = np.where(positive, 1, -1).astype(np.int8)
+        f_lo = np.where(positive, f_mid, f_lo)
+        f_hi = np.where(positive, f_hi, f_mid)
+        lo = np.where(positive, mid, lo)
+        hi = np.where(positive, hi, mid)
+        # a zero at rounding level (|det| ~ 1 at the centre): the root is found
+        found = np.abs(f_mid) < 1e-14
+        lo = np.where(found, mid, lo)
+        hi = np.where(found, mid, hi)
+    out[rows] = lo
+    return out
+
+
+def _star_shaped(distortion: Distortion, radius: float) -> bool:
+    """The circle of ``radius`` maps to a curve whose angle increases monotonically."""
+    phi = np.linspace(0.0, 2 * math.pi, 4 * FOLD_DIRECTIONS, endpoint=False)
+    x, y, *_ = distortion.distort(radius * np.cos(phi), radius * np.sin(phi), jacobian=False)
+    angle = np.unwrap(np.arctan2(y, x))
+    turn = np.diff(angle, append=angle[0] + 2 * math.pi)
+    return bool((turn > 0).all())
+
+
+def _first_positive_root(coefficients: Array) -> float:
+    """Smallest positive real root of a polynomial (coefficients low to high), or inf."""
+    c = npoly.polytrim(np.asarray(coefficients, dtype=np.float64), tol=0.0)
+    if c.size < 2:
+        return math.inf
+    roots = npoly.polyroots(c)
+    real = roots.real[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots))]
+    real = real[real > 0]
+    if not real.size:
+        return math.inf
+    t = float(real.min())
+    for _ in range(3):  # polish on the polynomial (the eigenvalues are good to ~1e-15)
+        value, slope = npoly.polyval(t, c), npoly.polyval(t, npoly.polyder(c))
+        if slope == 0 or not math.isfinite(value / slope):
+            break
+        t_new = t - value / slope
+        if not (t_new > 0 and abs(t_new - t) < 1e-6 * t):
+            break
+        t = t_new
+    return t
