@@ -93,7 +93,9 @@ class Resize(Transform):
         flag = cv2_interpolation(interpolation, resize=True)
         size = (self.width, self.height)
         return per_channel_chunks(
-            image, lambda im, _: cv2.resize(im, size, interpolation=flag), max_channels=512
+            image,
+            lambda im, _: cv2.resize(im, size, interpolation=flag),
+            max_channels=_RESIZE_CHANNELS,
         )
 
     def _field(self, field: PerspectiveField) -> PerspectiveField:
@@ -111,6 +113,10 @@ class Resize(Transform):
     def _inverse(self) -> Transform:
         w, h = require(self.input_size, self, "inverse()")
         return Resize(w, h, input_size=(self.width, self.height))
+
+
+#: Most channels ``cv2.resize`` takes in one call (its Python binding refuses more than 128).
+_RESIZE_CHANNELS = 128
 
 
 @dataclasses.dataclass(frozen=True)
