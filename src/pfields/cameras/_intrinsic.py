@@ -174,14 +174,18 @@ class IntrinsicCamera(Camera):
     # -- constructors ------------------------------------------------------------------------
 
     @classmethod
-    def parameter_values(cls, parameters: Mapping[str, Any]) -> dict[str, float]:
+    def parameter_values(cls, parameters: Mapping[str, Any] | None = None) -> dict[str, float]:
         """The model's own parameters from ``parameters``, defaults filled in, validated.
+
+        ``None`` (only ``None``: an empty array is not "no parameters") means the defaults.
 
         Raises
         ------
         InvalidInputError
             For a name the model does not have or a value outside its domain.
         """
+        if parameters is None:
+            parameters = {}
         if not isinstance(parameters, Mapping) or not all(isinstance(k, str) for k in parameters):
             raise InvalidTypeError(
                 f"parameters must be a mapping of parameter names to values; "

@@ -70,7 +70,7 @@ class Division(RadialLens):
     @classmethod
     def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
         """``2π`` for ``k1 < 0``, π for ``k1 = 0``, ``2·atan(1/(2√k1))`` for ``k1 > 0``."""
-        k = cls.parameter_values(parameters or {})["k1"]
+        k = cls.parameter_values(parameters)["k1"]
         if k < 0:
             return 2 * math.pi
         return math.pi if k == 0 else 2 * math.atan(0.5 / math.sqrt(k))

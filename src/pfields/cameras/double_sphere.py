@@ -79,7 +79,7 @@ class DoubleSphere(RadialLens):
 
         The ray where ``p = s + ξ e_z`` reaches ``p_z = −w |p|``, the fold of the EUCM part.
         """
-        values = cls.parameter_values(parameters or {})
+        values = cls.parameter_values(parameters)
         xi, a = values["xi"], values["alpha"]
         w = min(a, 1 - a) / max(a, 1 - a)
         k = 1 - w * w

@@ -75,7 +75,7 @@ class EnhancedUnified(RadialLens):
     @classmethod
     def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
         """``2θmax``, ``θmax = π − atan2(√(1 − w²), w√β)``, ``w = min(α, 1−α)/max(α, 1−α)``."""
-        values = cls.parameter_values(parameters or {})
+        values = cls.parameter_values(parameters)
         a, b = values["alpha"], values["beta"]
         w = min(a, 1 - a) / max(a, 1 - a)
         return 2 * (math.pi - math.atan2(math.sqrt(1 - w * w), w * math.sqrt(b)))

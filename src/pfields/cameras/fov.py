@@ -78,7 +78,7 @@ class FieldOfView(RadialLens):
     @classmethod
     def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
         """``2π`` for ``ω > 0`` (every ray but the backward axis), π for the pinhole."""
-        omega = cls.parameter_values(parameters or {})["omega"]
+        omega = cls.parameter_values(parameters)["omega"]
         return 2 * math.pi if omega > 0 else math.pi
 
     @property

@@ -81,7 +81,7 @@ class UnifiedSpherical(IntrinsicCamera):
     @classmethod
     def max_vfov(cls, parameters: Any = None) -> float:
         """``2·θmax``: ``θmax = acos(−ξ)`` for ``ξ ≤ 1``, ``acos(−1/ξ)`` for ``ξ > 1``."""
-        xi = cls.parameter_values({} if parameters is None else parameters)["xi"]
+        xi = cls.parameter_values(parameters)["xi"]
         return 2 * (math.acos(-xi) if xi <= 1 else math.acos(-1.0 / xi))
 
     @classmethod
