@@ -130,3 +130,29 @@ def test_transforms_of_cameras_in_the_domain(model, data, fuzz_files):
             continue
         assert field_problems(_quiet(pf.perspective_field, out)) == [], (cam, t)
         assert pf.camera_from_dict(pf.dict_from_camera(out)) == out
+
+
+def test_the_reliability_page_lists_every_model() -> None:
+    """docs/reliability.md states the domain of every registered model's own parameters."""
+    from pathlib import Path
+
+    page = (Path(__file__).parents[2] / "docs" / "reliability.md").read_text(encoding="utf-8")
+    rows = {line.split("|")[1].strip().strip("`") for line in page.splitlines() if line[:3] == "| `"}
+    for name, cls in MODELS.items():
+        assert name in rows, f"docs/reliability.md has no row for model {name!r}"
+        row = next(line for line in page.splitlines() if line.startswith(f"| `{name}` |"))
+        assert f"`{cls.__name__}`" in row, row
+        for p in getattr(cls, "parameters", ()):
+            assert p.name in row or p.name[0] + "1 …" in row, f"{name}: {p.name} not in {row}"
+
+
+def test_a_negligible_leading_distortion_coefficient_keeps_the_fold() -> None:
+    """A subnormal k1 with k6 ≠ 0 put infinities into the fold's companion matrix
+    (LinAlgError from perspective_field; found by the deep profile)."""
+    kwargs = dict(k2=0.05, k6=-0.006, s1=0.3, p2=6e-8)
+    tiny = pf.BrownConrady(2, 6, 1.0, 3.7e8, 0.0, 0.001, k1=-2.2250738585e-313, **kwargs)
+    zero = pf.BrownConrady(2, 6, 1.0, 3.7e8, 0.0, 0.001, k1=0.0, **kwargs)
+    assert tiny.fold_radius == pytest.approx(zero.fold_radius, rel=1e-12)
+    assert field_problems(pf.perspective_field(tiny)) == []
+    # No real root (1 − 0.9 t + 0.25 t² > 0): no fold before the perspective limit.
+    assert pf.BrownConrady(64, 48, 50.0, 50.0, 32, 24, k1=-0.3, k2=0.05).fold_radius == 1e6

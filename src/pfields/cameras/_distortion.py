@@ -192,14 +192,14 @@ def fold_radius(distortion: Distortion, equidistant: bool) -> float:
     """
     limit = math.pi if equidistant else PERSPECTIVE_LIMIT
     with np.errstate(all="ignore"):
-        radial = min(limit, _radial_fold(distortion))
+        radial = min(limit, _radial_fold(distortion, limit))
         if distortion.radial_only:
             return radial
         return _planar_fold(distortion, radial, equidistant)
 
 
-def _radial_fold(distortion: Distortion) -> float:
-    """First ``u > 0`` where ``d(u P(u²))/du`` or ``P``'s denominator vanishes."""
+def _radial_fold(distortion: Distortion, limit: float) -> float:
+    """First ``u ∈ (0, limit]`` where ``d(u P(u²))/du`` or the denominator vanishes (else inf)."""
     n = np.array([1.0, *distortion.numerator])
     d = np.array([1.0, *distortion.denominator])
     t_coef = np.array([0.0, 2.0])
@@ -208,7 +208,7 @@ def _radial_fold(distortion: Distortion) -> float:
         npoly.polymul(npoly.polyadd(n, npoly.polymul(t_coef, npoly.polyder(n))), d),
         npoly.polymul(npoly.polymul(t_coef, n), npoly.polyder(d)),
     )
-    t = min(_first_positive_root(q), _first_positive_root(d))
+    t = min(_first_positive_root(q, limit**2), _first_positive_root(d, limit**2))
     return math.sqrt(t) if math.isfinite(t) else math.inf
 
 
@@ -287,23 +287,33 @@ def _star_shaped(distortion: Distortion, radius: float) -> bool:
     return bool((turn > 0).all())
 
 
-def _first_positive_root(coefficients: Array) -> float:
-    """Smallest positive real root of a polynomial (coefficients low to high), or inf."""
-    c = npoly.polytrim(np.asarray(coefficients, dtype=np.float64), tol=0.0)
+def _first_positive_root(coefficients: Array, t_max: float) -> float:
+    """Smallest real root in ``(0, t_max]`` of a polynomial (coefficients low to high), or inf.
+
+    The roots are found in ``τ = t / t_max ∈ (0, 1]``, with the coefficients scaled to a
+    largest one of 1: terms below rounding of the largest across the whole range are
+    dropped (a leading coefficient of ``1e-313`` put infinities in the companion matrix).
+    """
+    c = np.asarray(coefficients, dtype=np.float64) * t_max ** np.arange(len(coefficients))
+    largest = float(np.abs(c).max(initial=0.0))
+    if not (math.isfinite(largest) and largest > 0):
+        return math.inf
+    c = npoly.polytrim(c / largest, tol=c.size * np.finfo(np.float64).eps)
     if c.size < 2:
         return math.inf
     roots = npoly.polyroots(c)
-    real = roots.real[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots))]
-    real = real[real > 0]
+    # real to 1e-9 of max(1, |t|), as t = τ·t_max
+    real = roots.real[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0 / t_max, np.abs(roots))]
+    real = real[(real > 0) & (real <= 1.0)]
     if not real.size:
         return math.inf
-    t = float(real.min())
+    tau = float(real.min())
     for _ in range(3):  # polish on the polynomial (the eigenvalues are good to ~1e-15)
-        value, slope = npoly.polyval(t, c), npoly.polyval(t, npoly.polyder(c))
+        value, slope = npoly.polyval(tau, c), npoly.polyval(tau, npoly.polyder(c))
         if slope == 0 or not math.isfinite(value / slope):
             break
-        t_new = t - value / slope
-        if not (t_new > 0 and abs(t_new - t) < 1e-6 * t):
+        tau_new = tau - value / slope
+        if not (tau_new > 0 and abs(tau_new - tau) < 1e-6 * tau):
             break
-        t = t_new
-    return t
+        tau = tau_new
+    return tau * t_max
