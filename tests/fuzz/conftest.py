@@ -35,6 +35,10 @@ def fuzz_files(tmp_path_factory: pytest.TempPathFactory):
         os.chdir(before)
 
 
+def pytest_runtest_logfinish(nodeid: str, location: tuple[str, int | None, str]) -> None:
+    SURVEY.write()  # after every test: a long survey that is stopped keeps its counts
+
+
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     SURVEY.write()
 
