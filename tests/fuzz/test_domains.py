@@ -137,7 +137,9 @@ def test_the_reliability_page_lists_every_model() -> None:
     from pathlib import Path
 
     page = (Path(__file__).parents[2] / "docs" / "reliability.md").read_text(encoding="utf-8")
-    rows = {line.split("|")[1].strip().strip("`") for line in page.splitlines() if line[:3] == "| `"}
+    rows = {
+        line.split("|")[1].strip().strip("`") for line in page.splitlines() if line[:3] == "| `"
+    }
     for name, cls in MODELS.items():
         assert name in rows, f"docs/reliability.md has no row for model {name!r}"
         row = next(line for line in page.splitlines() if line.startswith(f"| `{name}` |"))
@@ -149,7 +151,7 @@ def test_the_reliability_page_lists_every_model() -> None:
 def test_a_negligible_leading_distortion_coefficient_keeps_the_fold() -> None:
     """A subnormal k1 with k6 ≠ 0 put infinities into the fold's companion matrix
     (LinAlgError from perspective_field; found by the deep profile)."""
-    kwargs = dict(k2=0.05, k6=-0.006, s1=0.3, p2=6e-8)
+    kwargs = {"k2": 0.05, "k6": -0.006, "s1": 0.3, "p2": 6e-8}
     tiny = pf.BrownConrady(2, 6, 1.0, 3.7e8, 0.0, 0.001, k1=-2.2250738585e-313, **kwargs)
     zero = pf.BrownConrady(2, 6, 1.0, 3.7e8, 0.0, 0.001, k1=0.0, **kwargs)
     assert tiny.fold_radius == pytest.approx(zero.fold_radius, rel=1e-12)

@@ -206,6 +206,13 @@ def test_metadata_nested_deep_or_large(tmp_path):
     refused(path, "characters exceed the limit", (pf.load_field, pf.load_metadata))
 
 
+UP_UNITS = "unit vector, pixel axes (x right, y down)"  # what save_field writes
+
+
+def _units(units: Any) -> np.ndarray:
+    return np.array(json.dumps({"conventions": CONVENTIONS_ID, "units": units}))
+
+
 @pytest.mark.parametrize(
     ("metadata", "match"),
     [
@@ -215,6 +222,10 @@ def test_metadata_nested_deep_or_large(tmp_path):
         (np.array("[1, 2]"), "conventions id"),
         (np.array(json.dumps({"conventions": "perspective2d-degrees"})), "conventions id"),
         (np.array(json.dumps({"conventions": CONVENTIONS_ID, "units": 3})), "units must be"),
+        (_units({"up": UP_UNITS, "latitude": "gradians"}), "latitude units must be one of"),
+        (_units({"up": "degrees", "latitude": "radians"}), "up must be a 'unit vector"),
+        (_units({"latitude": "radians", "valid": "yes"}), "a dict with 'up' and 'latitude'"),
+        (_units("radians"), "units must be a dict"),
     ],
 )
 def test_bad_metadata(tmp_path, metadata, match):
