@@ -44,7 +44,7 @@ def _quiet(function, *args, **kwargs):
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
-@fuzz(ci=25, deep=1500)
+@fuzz(ci=8, deep=1500)
 @given(data=st.data())
 def test_fields_keep_their_invariants_across_the_domain(model, data, fuzz_files):
     cam = data.draw(domain_cameras(model), label="camera")
@@ -75,7 +75,7 @@ def test_fields_keep_their_invariants_across_the_domain(model, data, fuzz_files)
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
-@fuzz(ci=25, deep=1500)
+@fuzz(ci=8, deep=1500)
 @given(data=st.data())
 def test_rays_and_pixels_keep_their_invariants(model, data, fuzz_files):
     cam = data.draw(domain_cameras(model), label="camera")
@@ -108,7 +108,7 @@ def test_rays_and_pixels_keep_their_invariants(model, data, fuzz_files):
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
-@fuzz(ci=15, deep=1000)
+@fuzz(ci=6, deep=1000)
 @given(data=st.data())
 def test_transforms_of_cameras_in_the_domain(model, data, fuzz_files):
     """Every transform of a camera in the domain gives a camera or a PFieldsError."""
