@@ -158,3 +158,14 @@ def test_a_negligible_leading_distortion_coefficient_keeps_the_fold() -> None:
     assert field_problems(pf.perspective_field(tiny)) == []
     # No real root (1 − 0.9 t + 0.25 t² > 0): no fold before the perspective limit.
     assert pf.BrownConrady(64, 48, 50.0, 50.0, 32, 24, k1=-0.3, k2=0.05).fold_radius == 1e6
+
+
+def test_float32_pixels_beyond_float32_range_are_invalid() -> None:
+    """A float32 ``project`` whose pixel exceeds float32's range warned on the cast and
+    returned inf marked valid (found by the deep profile)."""
+    cam = pf.Division(3, 4, 69.7, 35.6, 0.85, 0.0, k1=0.0)
+    s = np.array([[1e-30, 1.0, 1e-38], [0.1, 0.2, 1.0]], np.float32)
+    xy, valid = _quiet(cam.project, s)
+    assert valid.tolist() == [False, True]
+    assert np.isnan(xy[0]).all()
+    assert _quiet(cam.project, s.astype(np.float64))[1].tolist() == [True, True]

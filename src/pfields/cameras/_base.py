@@ -349,7 +349,11 @@ def _finish(
     valid = valid.copy()
     for k in range(values.shape[-1]):  # faster than isfinite(values).all(axis=-1)
         valid &= np.isfinite(values[..., k])
-    out = values.astype(dtype, copy=False)
+    with np.errstate(over="ignore"):
+        out = values.astype(dtype, copy=False)
+    if out is not values:  # float32: values beyond its range are not representable there
+        for k in range(out.shape[-1]):
+            valid &= np.isfinite(out[..., k])
     if not valid.all():
         if out is values:
             out = out.copy()  # the kernels may return views of their inputs
