@@ -32,9 +32,18 @@ INTRINSIC = sorted(n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera
 
 def corners(cls: type[IntrinsicCamera]):
     """Cameras at the corners of the domain (those the model's own rules accept)."""
+    ranges = [sorted({p.default, *p.typical}) for p in cls.parameters]
+    if len(ranges) > 2:  # 12 distortion coefficients: 3**12 products; their extremes instead
+        ranges = [
+            [p.default for p in cls.parameters],
+            [r[0] for r in ranges],
+            [r[-1] for r in ranges],
+        ]
+        combos = [tuple(r) for r in ranges]
+    else:
+        combos = list(itertools.product(*ranges))
     own_values = [
-        {p.name: v for p, v in zip(cls.parameters, values, strict=True)}
-        for values in itertools.product(*[sorted({p.default, *p.typical}) for p in cls.parameters])
+        {p.name: v for p, v in zip(cls.parameters, values, strict=True)} for values in combos
     ]
     for (w, h), scale, where, (roll, pitch), own in itertools.product(
         [(1, 1), (7, 5)],
