@@ -32,6 +32,7 @@ nav:
   - Command line: cli.md
   - Performance: performance.md
   - Architecture: architecture.md
+  - Reliability: reliability.md
   - Gallery: gallery.md
   - API reference:
       - Cameras: api/cameras.md

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ._checks import as_list, check_path
 from .errors import InvalidInputError, PFieldsError
 from .interop.files import FIELD_SUFFIXES, load_any_field
 
@@ -91,9 +92,9 @@ def expand_paths(
             seen.add(path)
             paths.append(path)
 
-    for item in items:
+    for k, item in enumerate(as_list("items", items)):
+        path = check_path(f"items[{k}]", item)
         text = os.fspath(item)
-        path = Path(text)
         if path.is_dir():
             wanted = {x.lower() for x in suffixes}
             found = sorted(p for p in path.iterdir() if p.suffix.lower() in wanted and p.is_file())
@@ -144,7 +145,7 @@ def calibrate_files(
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise InvalidInputError(f"workers must be an integer ≥ 0; got {workers!r}")
-    names = [os.fspath(p) for p in paths]
+    names = [os.fspath(check_path(f"paths[{k}]", p)) for k, p in enumerate(as_list("paths", paths))]
     _check_options(options)
     count = min(workers or (os.cpu_count() or 1), len(names))
     if count <= 1:

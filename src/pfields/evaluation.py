@@ -38,6 +38,7 @@ from typing import Any, TextIO, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from ._checks import check_path
 from .errors import FileFormatError, InvalidInputError, PFieldsError
 from .interop.files import load_any_field
 from .io import read_image
@@ -231,7 +232,7 @@ def iter_rows(
         On Ctrl-C or ``SIGTERM`` (local workers are ended at once).
     """
     t = float(threshold_deg)
-    pairs, failures = _pairs(Path(pred), Path(gt))
+    pairs, failures = _pairs(check_path("pred", pred), check_path("gt", gt))
     missing = dict(failures)
     masks = None if mask_dir is None else Path(mask_dir)
     bar = Progress(len(pairs), stream or sys.stderr, progress, unit="pairs")

@@ -39,13 +39,17 @@ def test_the_output_suffix_is_checked_before_the_work(tmp_path, capsys):
     assert "cannot write images with suffix '.gif'" in capsys.readouterr().err
 
 
-def test_views_wider_than_opencvs_remap_limit_render(tmp_path, panorama_file, capsys):
-    # cv2.remap refuses a side ≥ 2¹⁵ − 1: pf.render tiles such views (this was status 3)
+def test_views_wider_than_opencvs_remap_limit_are_one_line(tmp_path, panorama_file, capsys):
+    # cv2.remap refuses a side ≥ 2¹⁵ − 1 (this was status 3): pfields.limits.MAX_SIZE
     out = tmp_path / "wide.png"
     argv = ["render", str(panorama_file), "--out", str(out), "--size", "40000x4"]
-    assert main([*argv, "--vfov-deg", "10"]) == 0
-    assert pf.read_image(out).shape == (4, 40000, 3)
-    assert "wrote" in capsys.readouterr().out
+    assert main([*argv, "--vfov-deg", "10"]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        "pfields render: error: width must be a whole number of pixels in [1, 32766]; "
+        "got 40000\n"
+    )
+    assert not out.exists()
 
 
 def test_sizes_beyond_what_pfields_reads_back_are_refused(tmp_path, panorama_file, capsys):

@@ -342,6 +342,6 @@ def test_bad_input():
         pf.undistorted(camera, width=0)
     with pytest.raises(InvalidInputError, match="xy"):
         pf.reproject_points(np.zeros((3, 3)), camera, camera)
-    big = pf.Pinhole.from_degrees(40000, 10, vfov_deg=50)
+    big = pf.Pinhole.from_degrees(32766, 10, vfov_deg=50)  # pfields.limits.MAX_SIZE
     with pytest.raises(InvalidInputError, match="OpenCV remap"):
         pf.reproject_maps(big, camera)

@@ -58,6 +58,11 @@ _F32_EDGE = 0.01
 #: ... and beyond the limit radius within this relative distance (where float32's ``r²``
 #: might decide validity otherwise than float64's).
 _F32_OUTSIDE = 1e-4
+#: ... and at normalised radii beyond this (rays near the backward axis of lenses with no
+#: limit, images far off the principal point): there the float32 lift's terms lose more
+#: than the 1e-5 rad bound (up to 0.02 rad at r ~ 1e6, tests/test_limits.py's corners).
+#: Realistic lenses image r < 10.
+_F32_MAX_RADIUS = 32.0
 #: Below this angle the small-angle series replace the direct formulas (radians).
 _SERIES_BELOW = 0.1
 #: Taylor coefficients of ``(sin x − x cos x) / sin³ x`` in ``x²`` (through ``x¹²``).
@@ -303,10 +308,10 @@ class RadialLens(LensCamera):
     def _f32_radius(self) -> float:
         """Largest radius the float32 grid path computes itself (inf: every pixel).
 
-        ``1 − _F32_EDGE`` of the limit radius, and at most the image radius of rays at
-        ``_f32_max_angle``.
+        ``1 − _F32_EDGE`` of the limit radius, at most ``_F32_MAX_RADIUS`` and at most the
+        image radius of rays at ``_f32_max_angle``.
         """
-        out = (1.0 - _F32_EDGE) * self._edge_radius
+        out = min((1.0 - _F32_EDGE) * self._edge_radius, _F32_MAX_RADIUS)
         angle = self._f32_max_angle
         if angle < self.max_angle:
             s, c = np.array([math.sin(angle)]), np.array([math.cos(angle)])

@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..cameras import Camera, dict_from_camera, general_vfov
-from ..errors import InvalidInputError
+from .._checks import check_finite, float_dtype
+from ..cameras import Camera, check_camera, dict_from_camera, general_vfov
+from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField, perspective_field
 from ..panorama import Interpolation, render, sample_cameras
 from .config import DatasetConfig
@@ -46,6 +47,7 @@ def view_camera(config: DatasetConfig, panorama_name: str, index: int) -> tuple[
     same view gets the same camera whichever worker renders it, and whichever other
     panoramas are in the folder.
     """
+    _check_view(config, panorama_name, index)
     digest = hashlib.sha256(panorama_name.encode("utf-8")).digest()
     words = [int.from_bytes(digest[k : k + 4], "little") for k in range(0, 16, 4)]
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, index, *words]))
@@ -88,7 +90,7 @@ def make_view(
         ``perspective_field(camera)``.
     """
     view = render(panorama, camera, yaw=yaw, interpolation=interpolation)
-    return view.image, perspective_field(camera, dtype=np.dtype(field_dtype))
+    return view.image, perspective_field(camera, dtype=float_dtype(field_dtype, "field_dtype"))
 
 
 def _vfov_deg(camera: Camera) -> float:
@@ -116,6 +118,9 @@ def view_record(
     ``panorama_file`` is the panorama's path relative to the source folder (its name is
     that without the suffix).
     """
+    _check_view(config, panorama_file, index)
+    check_camera(camera)
+    yaw = check_finite("yaw", yaw)
     name = str(PurePosixPath(panorama_file).with_suffix(""))
     image, field = view_files(config, name, index)
     return {
@@ -133,6 +138,15 @@ def view_record(
         "height": camera.height,
         "camera": dict_from_camera(camera),
     }
+
+
+def _check_view(config: object, name: object, index: object) -> None:
+    if not isinstance(config, DatasetConfig):
+        raise InvalidTypeError(f"config must be a DatasetConfig; got {type(config).__name__}")
+    if not isinstance(name, str):
+        raise InvalidTypeError(f"the panorama name must be a str; got {type(name).__name__}")
+    if isinstance(index, bool) or not isinstance(index, int | np.integer) or index < 0:
+        raise InvalidInputError(f"index must be a whole number ≥ 0; got {index!r}")
 
 
 def view_stem(panorama_name: str, index: int) -> str:

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._checks import as_list
 from ..cameras import Camera
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
@@ -49,7 +50,7 @@ class Compose(Transform):
         if isinstance(transforms, Transform):
             raise InvalidTypeError("transforms must be a sequence of transforms; got one transform")
         flat: list[Transform] = []
-        for t in transforms:
+        for t in as_list("transforms", transforms):
             if isinstance(t, Compose):
                 flat.extend(t.transforms)
             elif isinstance(t, Transform):

@@ -52,6 +52,7 @@ def _seismic(t: NDArray[np.float64]) -> RGB8:
 #: The map tabulated at 4097 latitudes (every π/4096 rad); ±π/2, ±π/4 and 0 are entries.
 _LUT_SIZE = 4097
 _LUT = _seismic(np.linspace(0.0, 1.0, _LUT_SIZE))
+_LUT.setflags(write=False)
 
 
 def latitude_colormap(latitude: ArrayLike) -> RGB8:
@@ -84,10 +85,10 @@ def latitude_colormap(latitude: ArrayLike) -> RGB8:
     """
     lat = as_float_array("latitude", latitude)
     finite = np.isfinite(lat)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         t = (lat.astype(np.float64) * (1.0 / math.pi) + 0.5) * (_LUT_SIZE - 1)
         index = np.rint(np.clip(np.where(finite, t, 0.0), 0, _LUT_SIZE - 1)).astype(np.intp)
-    out: RGB8 = _LUT[index]
+    out: RGB8 = np.take(_LUT, index, axis=0)  # a copy, also for 0-d input
     out[~finite] = 0
     return out
 
@@ -185,7 +186,7 @@ def _grid_positions(height: int, width: int, spacing: float) -> tuple[NDArray[An
     """Rows and columns of a regular grid of pixels, centred in the image."""
 
     def axis(n: int) -> NDArray[np.intp]:
-        count = max(1, int(n // spacing))
+        count = n if spacing < 1 else max(1, int(n // spacing))  # one arrow a pixel at most
         start = (n - (count - 1) * spacing) / 2.0
         idx = np.floor(start + spacing * np.arange(count)).astype(np.intp)
         clipped: NDArray[np.intp] = np.clip(idx, 0, n - 1)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import check_finite, check_size
+from .._checks import check_finite, check_path, check_size
 from .._opencv import opencv
 from ..errors import InvalidInputError, InvalidTypeError
 from .rgb import RGB8, _check_color, ascii_text, to_rgb8
@@ -37,7 +37,7 @@ def save_png(path: str | os.PathLike[str], rgb: ArrayLike) -> Path:
     """
     from ..io import write_image
 
-    p = Path(path)
+    p = check_path("path", path)
     if p.suffix.lower() != ".png":
         raise InvalidInputError(f"path must end in .png; got {str(p)!r}")
     arr = np.asarray(rgb)
@@ -84,6 +84,8 @@ def contact_sheet(
     -------
     rgb : ndarray of uint8, shape (H, W, 3)
     """
+    if not isinstance(images, Sequence) or isinstance(images, str | bytes):
+        raise InvalidTypeError(f"images must be a sequence of images; got {type(images).__name__}")
     tiles = [to_rgb8(im) for im in images]
     if not tiles:
         raise InvalidInputError("images must hold at least one image; got none")
@@ -91,6 +93,8 @@ def contact_sheet(
     cols = math.ceil(math.sqrt(n)) if columns is None else check_size("columns", columns)
     cols = min(cols, n)
     rows = math.ceil(n / cols)
+    if labels is not None and (not isinstance(labels, Sequence) or isinstance(labels, str)):
+        raise InvalidTypeError(f"labels must be a sequence of str; got {type(labels).__name__}")
     if labels is not None and len(labels) != n:
         raise InvalidInputError(f"labels must have one entry per image ({n}); got {len(labels)}")
     if isinstance(gap, bool) or not isinstance(gap, int) or gap < 0:
