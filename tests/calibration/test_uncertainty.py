@@ -10,6 +10,7 @@ at 1σ.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -353,6 +354,10 @@ def test_sandwich_singular_and_helpers() -> None:
     np.testing.assert_allclose(cov, np.diag([0.25, 1.0]))
     c = np.array([[4.0, 2.0], [2.0, 9.0]])
     np.testing.assert_allclose(correlation_matrix(c), [[1.0, 1 / 3], [1 / 3, 1.0]])
+    with warnings.catch_warnings():  # a rounding-negative variance: NaN, no warning
+        warnings.simplefilter("error")
+        r = correlation_matrix(np.array([[4.0, 1e-18], [1e-18, -1e-17]]))
+    np.testing.assert_array_equal(r, [[1.0, np.nan], [np.nan, np.nan]])
     assert condition_number(np.diag([2.0, 50.0])) == pytest.approx(1.0)
     assert condition_number(np.array([[1.0, 0.99], [0.99, 1.0]])) == pytest.approx(199.0)
     assert math.isinf(condition_number(np.diag([1.0, 0.0])))

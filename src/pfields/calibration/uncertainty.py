@@ -487,9 +487,9 @@ def independent_covariance(hessian: F64, cost: float, residuals: int) -> F64:
 
 
 def correlation_matrix(covariance: F64) -> F64:
-    """The correlations ``C_ij / √(C_ii C_jj)`` (NaN where a variance is 0 or infinite)."""
-    sd = np.sqrt(np.diagonal(covariance))
+    """The correlations ``C_ij / √(C_ii C_jj)`` (NaN where a variance is not > 0 and finite)."""
     with np.errstate(invalid="ignore", divide="ignore"):
+        sd = np.sqrt(np.diagonal(covariance))  # a rounding-negative variance gives NaN
         out: F64 = covariance / np.outer(sd, sd)
     ok = np.isfinite(sd) & (sd > 0)
     out[~(ok[:, None] & ok[None, :])] = np.nan
