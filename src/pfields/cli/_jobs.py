@@ -13,6 +13,7 @@ import argparse
 import concurrent.futures
 import concurrent.futures.process
 import contextlib
+import logging
 import sys
 from collections.abc import Callable, Iterator
 
@@ -41,6 +42,10 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+#: The loggers a Dask client writes to.
+_CLUSTER_LOGS = ("tornado", "distributed")
+
+
 @contextlib.contextmanager
 def executor_from(args: argparse.Namespace) -> Iterator[concurrent.futures.Executor | None]:
     """The executor ``--scheduler`` names (a Dask client's), or None for local work."""
@@ -59,6 +64,13 @@ def executor_from(args: argparse.Namespace) -> Iterator[concurrent.futures.Execu
         client = distributed.Client(args.scheduler, timeout=10)  # type: ignore[no-untyped-call]
     except (OSError, TimeoutError) as error:
         raise PFieldsError(f"cannot reach the Dask scheduler {args.scheduler} ({error})") from error
+    # A stop cancels queued work: tornado and distributed then log the cancelled transfers
+    # as warnings and tracebacks, also after close. The command's one line says what
+    # happened, and a task's failure reaches it as the future's exception, so their logs
+    # are off for the rest of the command.
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in _CLUSTER_LOGS]
+    for name in (*_CLUSTER_LOGS, *names):  # distributed sets levels on children too
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
     try:
         yield client.get_executor()  # type: ignore[no-untyped-call]
     finally:
