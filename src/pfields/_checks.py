@@ -28,6 +28,7 @@ __all__ = [
     "as_list",
     "check_angle",
     "check_box",
+    "check_count",
     "check_finite",
     "check_homography",
     "check_image",
@@ -113,6 +114,19 @@ def check_size(name: str, value: Any, maximum: int = MAX_SIZE) -> int:
     if out is None or not 1 <= out <= maximum:
         raise InvalidInputError(
             f"{name} must be a whole number of pixels in [1, {maximum}]; got {_describe(value)}"
+        )
+    return out
+
+
+def check_count(name: str, value: Any, low: int, high: int) -> int:
+    """Return ``value`` as an int in ``[low, high]`` (a number of items, workers, …).
+
+    Integers and whole-valued floats are accepted; bools are not.
+    """
+    out = whole_number(value)
+    if out is None or not low <= out <= high:
+        raise InvalidInputError(
+            f"{name} must be a whole number in [{low}, {high}]; got {_describe(value)}"
         )
     return out
 

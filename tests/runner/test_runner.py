@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import io
+import math
 import multiprocessing.pool
 import os
 import signal
@@ -226,3 +227,50 @@ def test_progress_lines():
     quiet = io.StringIO()
     runner.Progress(5, quiet, False).advance(5)
     assert quiet.getvalue() == ""
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "message"),
+    [
+        (lambda: runner.Store(1.5), pf.InvalidTypeError, "location must be a path"),
+        (lambda: runner.Store(""), pf.InvalidInputError, "location must be a non-empty path"),
+        (lambda: runner.is_url(None), pf.InvalidTypeError, "location must be a path"),
+        (lambda: runner.Progress(math.nan, None, False), pf.InvalidInputError, "total must be"),
+        (lambda: runner.Progress(-1, None, False), pf.InvalidInputError, r"\[0, "),
+        (lambda: runner.Progress(3, None, True), pf.InvalidTypeError, "stream must be"),
+        (lambda: runner.Progress(3, None, False, unit=1), pf.InvalidTypeError, "unit must be"),
+        (lambda: runner.process_pool(0), pf.InvalidInputError, r"workers must .* \[1, 4096\]"),
+        (lambda: runner.process_pool(2**63), pf.InvalidInputError, "workers must"),
+        (lambda: runner.process_pool(1, threads=0.5), pf.InvalidInputError, "threads must"),
+        (lambda: runner.process_pool(1, preload=math.nan), pf.InvalidTypeError, "preload must"),
+        (lambda: runner.process_pool(1, preload=(1,)), pf.InvalidTypeError, r"preload\[0\]"),
+        (lambda: runner.stop_pool(math.nan), pf.InvalidTypeError, "executor must"),
+        (
+            lambda: runner.stop_pool(concurrent.futures.ThreadPoolExecutor(1), [1]),
+            pf.InvalidTypeError,
+            r"children\[0\] must be a multiprocessing.Process",
+        ),
+        (lambda: runner.imap(1, len, [], window=1), pf.InvalidTypeError, "executor must"),
+        (lambda: runner.imap(None, 1, [], window=1), pf.InvalidTypeError, "fn must"),
+        (lambda: runner.imap(None, len, 1, window=1), pf.InvalidTypeError, "items must"),
+        (lambda: runner.imap(None, len, [], window=0), pf.InvalidInputError, "window must"),
+    ],
+)
+def test_bad_arguments_are_named_at_the_call(call, error, message):
+    with pytest.raises(error, match=message):
+        call()
+
+
+def test_imap_checks_when_called_and_draws_items_lazily():
+    drawn = []
+
+    def items():
+        for k in range(3):
+            drawn.append(k)
+            yield k
+
+    results = runner.imap(None, lambda k: 2 * k, items(), window=1)
+    assert drawn == []  # checked, nothing drawn yet
+    assert list(results) == [0, 2, 4]
+    with pytest.raises(pf.InvalidInputError, match="window"):
+        runner.imap(None, len, items(), window=math.nan)  # not on the first next()

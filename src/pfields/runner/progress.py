@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from typing import TextIO
+
+from .._checks import check_count
+from ..errors import InvalidTypeError
 
 __all__ = ["Progress"]
 
@@ -21,9 +25,10 @@ class Progress:
     Parameters
     ----------
     total : int
-        Items expected.
+        Items expected (≥ 0).
     stream : text file
-        Where the bar goes (usually ``sys.stderr``).
+        Where the bar goes (usually ``sys.stderr``); anything with ``write`` (unused when
+        not ``enabled``).
     enabled : bool
         Draw nothing when False (the counts still advance).
     unit : str, optional
@@ -36,7 +41,14 @@ class Progress:
     """
 
     def __init__(self, total: int, stream: TextIO, enabled: bool, unit: str = "items"):
-        self.total, self.done, self.stream, self.enabled = int(total), 0, stream, enabled
+        total = check_count("total", total, 0, sys.maxsize)
+        if enabled and not callable(getattr(stream, "write", None)):
+            raise InvalidTypeError(
+                f"stream must be a text file (with write) to draw on; got {type(stream).__name__}"
+            )
+        if not isinstance(unit, str):
+            raise InvalidTypeError(f"unit must be a str; got {type(unit).__name__}")
+        self.total, self.done, self.stream, self.enabled = total, 0, stream, enabled
         self.unit = unit
         self.start = self._last = time.perf_counter()
         isatty = getattr(stream, "isatty", None)

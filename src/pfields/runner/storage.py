@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from .._checks import check_path
 from ..errors import InvalidInputError, PFieldsError
 
 __all__ = ["TMP_PREFIX", "Store", "is_url", "open_store", "read_local"]
@@ -41,9 +42,15 @@ LOCK = ".pfields.lock"
 _ATOMIC_PUT = frozenset({"s3", "s3a", "gs", "gcs", "az", "abfs", "abfss", "adl"})
 
 
+def _location(location: object) -> str:
+    """``location`` as text: a non-empty ``str`` or ``os.PathLike`` (a path or a URL)."""
+    check_path("location", location)  # a str (or str PathLike), not empty; a URL is no Path
+    return location if isinstance(location, str) else str(os.fspath(location))  # type: ignore[call-overload]
+
+
 def is_url(location: str | os.PathLike[str]) -> bool:
     """Whether ``location`` is a URL with a scheme other than ``file://``."""
-    text = os.fspath(location)
+    text = _location(location)
     return "://" in text and not text.startswith("file://")
 
 
@@ -89,7 +96,7 @@ class Store:
     """
 
     def __init__(self, location: str | os.PathLike[str]):
-        self.location = os.fspath(location)
+        self.location = _location(location)
         self.local = not is_url(self.location)
         self._fs: Any = None
         self._root = ""

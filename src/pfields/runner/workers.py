@@ -21,13 +21,16 @@ import contextlib
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from types import FrameType
 from typing import Any, TypeVar
 
+from .._checks import as_list, check_count
 from .._opencv import opencv
+from ..errors import InvalidTypeError
 
 __all__ = [
     "PARENT_POLL",
@@ -47,6 +50,8 @@ R = TypeVar("R")
 
 #: Seconds between a worker's checks that its parent is alive.
 PARENT_POLL = 0.2
+#: The most local processes (and OpenCV threads per process) a pool may have.
+MAX_WORKERS = 4096
 
 
 class Terminated(BaseException):
@@ -143,9 +148,10 @@ def process_pool(
     Parameters
     ----------
     workers : int
-        Number of processes (≥ 1).
+        Number of processes, in ``[1, MAX_WORKERS]``.
     threads : int, optional
-        OpenCV threads per process (default 1: one process per core).
+        OpenCV threads per process (default 1: one process per core), in
+        ``[1, MAX_WORKERS]``.
     preload : tuple of str, optional
         Modules the fork server imports once, before it forks the workers (the modules
         of the tasks), so that a worker starts in milliseconds.
@@ -160,9 +166,17 @@ def process_pool(
     whose owner is gone (or whose fork server is) exits within
     ``PARENT_POLL`` s.
     """
+    workers = check_count("workers", workers, 1, MAX_WORKERS)
+    threads = check_count("threads", threads, 1, MAX_WORKERS)
+    modules = as_list("preload", preload)
+    for k, module in enumerate(modules):
+        if not isinstance(module, str):
+            raise InvalidTypeError(
+                f"preload[{k}] must be a module name (str); got {type(module).__name__}"
+            )
     if "forkserver" in multiprocessing.get_all_start_methods():
         context: Any = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["cv2", *preload])
+        context.set_forkserver_preload(["cv2", *modules])
     else:  # pragma: no cover - Windows
         context = multiprocessing.get_context("spawn")
     return concurrent.futures.ProcessPoolExecutor(
@@ -185,6 +199,9 @@ def pool_size(executor: concurrent.futures.Executor | None) -> int:
     return os.cpu_count() or 1
 
 
+_PROCESS_METHODS = ("terminate", "join", "is_alive", "kill")
+
+
 def stop_pool(executor: concurrent.futures.Executor, children: Iterable[Any] = ()) -> None:
     """Cancel what is queued and end ``children`` (the pool's processes) now.
 
@@ -195,8 +212,17 @@ def stop_pool(executor: concurrent.futures.Executor, children: Iterable[Any] = (
     children : iterable of multiprocessing.Process
         Processes to terminate (``SIGTERM``; ``SIGKILL`` after 1 s).
     """
+    if not callable(getattr(executor, "shutdown", None)):
+        raise InvalidTypeError(
+            f"executor must be a concurrent.futures.Executor; got {type(executor).__name__}"
+        )
+    procs = as_list("children", children)
+    for k, proc in enumerate(procs):
+        if not all(callable(getattr(proc, m, None)) for m in _PROCESS_METHODS):
+            raise InvalidTypeError(
+                f"children[{k}] must be a multiprocessing.Process; got {type(proc).__name__}"
+            )
     executor.shutdown(wait=False, cancel_futures=True)
-    procs = list(children)
     for proc in procs:
         with contextlib.suppress(Exception):
             proc.terminate()
@@ -239,8 +265,29 @@ def imap(
 
     With ``executor=None`` each item is computed here when its result is asked for. When
     the consumer stops early (an exception, ``close()``), the tasks still queued are
-    cancelled.
+    cancelled. The arguments are checked when this is called (``window`` ≥ 1); the items
+    are drawn as the results are asked for.
     """
+    if executor is not None and not callable(getattr(executor, "submit", None)):
+        raise InvalidTypeError(
+            f"executor must be a concurrent.futures.Executor or None; got {type(executor).__name__}"
+        )
+    if not callable(fn):
+        raise InvalidTypeError(f"fn must be callable; got {type(fn).__name__}")
+    try:
+        iterator = iter(items)
+    except TypeError:
+        raise InvalidTypeError(f"items must be iterable; got {type(items).__name__}") from None
+    window = check_count("window", window, 1, sys.maxsize)
+    return _imap(executor, fn, iterator, window)
+
+
+def _imap(
+    executor: concurrent.futures.Executor | None,
+    fn: Callable[[T], R],
+    items: Iterator[T],
+    window: int,
+) -> Iterator[R]:
     if executor is None:
         for item in items:
             yield fn(item)
