@@ -264,7 +264,10 @@ def test_reader_sequence_protocol(tmp_path, source):
 
 @pytest.mark.parametrize(
     ("size", "message"),
-    [("40000x4", "width must be a whole number of pixels in [1, 32766]"), ("6000x6000", "at most 33554432 pixels")],
+    [
+        ("40000x4", "width must be a whole number of pixels in [1, 32766]"),
+        ("6000x6000", "at most 33554432 pixels"),
+    ],
 )
 def test_sizes_opencv_or_memory_cannot_take_are_refused(tmp_path, source, capsys, size, message):
     assert main(["dataset", str(source), str(tmp_path / "o"), "--size", size]) == 2
@@ -313,3 +316,26 @@ def test_files_get_the_umask_mode(tmp_path, source, umask):
     for path in out.rglob("*"):
         mode = path.stat().st_mode & 0o777
         assert mode == (0o777 if path.is_dir() else 0o666) & ~umask, path
+
+
+def test_bad_arguments_of_the_public_pieces_are_named(tmp_path):
+    store = Store(tmp_path)
+    record = {
+        "name": "p_0000",
+        "camera": pf.dict_from_camera(pf.Pinhole.from_degrees(8, 6, vfov_deg=60)),
+    }
+    assert ds.ViewRecord(store, record, "float64").field.up.dtype == np.float64
+    with pytest.raises(pf.InvalidTypeError, match="store must be"):
+        ds.ViewRecord(str(tmp_path), record, "float32")
+    with pytest.raises(pf.InvalidInputError, match="record must be"):
+        ds.ViewRecord(store, {"name": "p_0000"}, "float32")
+    with pytest.raises(pf.InvalidInputError, match="field_dtype must be one of"):
+        ds.ViewRecord(store, record, "float16")
+    with pytest.raises(pf.InvalidTypeError, match="panoramas must be"):
+        ds.discover(math.nan)
+    with pytest.raises(pf.InvalidTypeError, match="panoramas must be a sequence; got bytes"):
+        ds.discover(b"folder")
+    with pytest.raises(pf.InvalidInputError, match="panoramas must be a non-empty path"):
+        ds.discover("")
+    with pytest.raises(pf.InvalidTypeError, match="field must be a PerspectiveField"):
+        ds.encode_compact(math.nan)

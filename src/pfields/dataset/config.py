@@ -14,6 +14,7 @@ from ..panorama import PRESETS, Interpolation, samplable_models
 from ..runner import Store
 
 __all__ = [
+    "FIELD_DTYPES",
     "FIELD_FORMATS",
     "IMAGE_FORMATS",
     "MAX_VIEW_PIXELS",
@@ -27,6 +28,8 @@ __all__ = [
 SETTINGS = "dataset.json"
 #: How fields are stored: ``npz`` (pfields field files), ``compact`` (16-bit PNG), ``none``.
 FIELD_FORMATS = ("npz", "compact", "none")
+#: The float types a field is made, decoded or computed in.
+FIELD_DTYPES = ("float32", "float64")
 #: How views are stored: ``png`` (8/16 bits) or ``exr`` (float32, needs the ``exr`` extra).
 IMAGE_FORMATS = ("png", "exr")
 #: Largest view side: OpenCV's remap takes at most 32767 pixels a side.
@@ -107,7 +110,7 @@ class DatasetConfig:
             "model": samplable_models(),
             "preset": tuple(PRESETS),
             "interpolation": ("nearest", "linear", "cubic"),
-            "field_dtype": ("float32", "float64"),
+            "field_dtype": FIELD_DTYPES,
             "fields": FIELD_FORMATS,
             "image_format": IMAGE_FORMATS,
         }

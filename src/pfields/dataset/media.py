@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FileFormatError, InvalidInputError
-from ..fields import PerspectiveField
+from ..fields import PerspectiveField, check_field
 from ..io import read_image, write_image
 
 __all__ = [
@@ -125,6 +125,7 @@ def encode_compact(field: PerspectiveField) -> NDArray[np.uint16]:
     0.00137° in latitude (computed in the field's dtype: exact for float64; float32 adds
     its rounding, ≤ 2e-5°). A PNG reader in any tool gives the three numbers back.
     """
+    check_field(field)
     if field.up.ndim != 3:
         raise InvalidInputError(f"a compact field needs shape (H, W); got {field.shape}")
     valid, invalid = field.valid, ~field.valid

@@ -12,11 +12,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cameras import Camera, camera_from_dict
-from ..errors import FileFormatError, InvalidInputError, PFieldsError
+from ..errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField, perspective_field
 from ..io import load_field, read_image
 from ..runner import Store, open_store
-from .config import SETTINGS
+from .config import FIELD_DTYPES, SETTINGS
 from .job import MANIFEST
 from .media import decode_compact
 
@@ -40,6 +40,16 @@ class ViewRecord:
     """
 
     def __init__(self, store: Store, record: dict[str, Any], field_dtype: str):
+        if not isinstance(store, Store):
+            raise InvalidTypeError(f"store must be a pfields Store; got {type(store).__name__}")
+        if not isinstance(record, dict) or not isinstance(record.get("camera"), dict):
+            raise InvalidInputError(
+                f"record must be a manifest line (a dict with a camera dict); got {record!r:.60}"
+            )
+        if field_dtype not in FIELD_DTYPES:
+            raise InvalidInputError(
+                f"field_dtype must be one of {FIELD_DTYPES}; got {field_dtype!r}"
+            )
         self._store = store
         self.record = record
         self._field_dtype = field_dtype

@@ -7,6 +7,7 @@ import os
 from collections.abc import Iterable
 from pathlib import PurePosixPath
 
+from .._checks import as_list, check_path
 from ..errors import InvalidInputError, PFieldsError
 from ..runner import Store, is_url
 
@@ -74,6 +75,7 @@ def discover(
     """
     found: list[tuple[str, str]] = []  # (relative file, url)
     if isinstance(panoramas, (str, os.PathLike)):
+        check_path("panoramas", panoramas)  # a URL is no Path: only the check
         store = Store(panoramas)
         kind = store.kind()
         if kind != "folder":
@@ -82,7 +84,7 @@ def discover(
             if (recursive or "/" not in key) and not _is_hidden(key):
                 found.append((key, store.url(key)))
     else:
-        for item in panoramas:
+        for item in as_list("panoramas", panoramas):
             if not isinstance(item, (str, os.PathLike)):
                 raise InvalidInputError(
                     f"panoramas must be a folder or paths of files; got a {type(item).__name__}"
