@@ -329,3 +329,14 @@ def test_the_command_maps_failures_through_main(folders, capsys, monkeypatch):
     assert status == 2
     assert err.startswith("pfields evaluate: error: not enough memory")
     assert pfields.evaluation.evaluate_paths is not out_of_memory
+
+
+def test_rows_of_other_things_are_refused_by_name():
+    from pfields import evaluation
+
+    with pytest.raises(pf.InvalidTypeError, match="values must be a FieldErrors"):
+        evaluation.csv_row("a", math.nan)
+    with pytest.raises(pf.InvalidTypeError, match="name must be a str"):
+        evaluation.csv_row(None, math.nan)
+    with pytest.raises(pf.InvalidTypeError, match="row must be an evaluation Row"):
+        evaluation.json_row({"name": "a"})

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._checks import check_path
-from .errors import FileFormatError, InvalidInputError, PFieldsError
+from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .interop.files import load_any_field
 from .io import read_image
 from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
@@ -339,6 +339,12 @@ def csv_header() -> str:
 
 def csv_row(name: str, values: FieldErrors | ErrorSummary) -> str:
     """One CSV line (no newline): the name, then ``COLUMNS``."""
+    if not isinstance(name, str):
+        raise InvalidTypeError(f"name must be a str; got {type(name).__name__}")
+    if not isinstance(values, FieldErrors | ErrorSummary):
+        raise InvalidTypeError(
+            f"values must be a FieldErrors or an ErrorSummary; got {type(values).__name__}"
+        )
     buffer = io.StringIO()
     csv.writer(buffer, lineterminator="").writerow(
         (name, *(repr(getattr(values, c)) for c in COLUMNS))
@@ -348,6 +354,8 @@ def csv_row(name: str, values: FieldErrors | ErrorSummary) -> str:
 
 def json_row(row: Row) -> str:
     """One JSON line (no newline): the name and the errors, or the name and ``"failed"``."""
+    if not isinstance(row, Row):
+        raise InvalidTypeError(f"row must be an evaluation Row; got {type(row).__name__}")
     if row.errors is not None:
         return json.dumps({"name": row.name, **row.errors.as_dict()}, allow_nan=False)
     return json.dumps({"name": row.name, "failed": row.failure})
