@@ -16,6 +16,7 @@ the consumer stops early.
 
 from __future__ import annotations
 
+import errno
 import glob
 import multiprocessing
 import os
@@ -29,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from ._checks import as_list, check_path
-from .errors import InvalidInputError, PFieldsError
+from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .interop.files import FIELD_SUFFIXES, load_any_field
 
 __all__ = ["FileCalibration", "calibrate_files", "calibrate_images", "expand_paths"]
@@ -83,6 +84,13 @@ def expand_paths(
     problems : dict
         Items that gave nothing, with the reason.
     """
+    wanted: set[str] = set()
+    for k, suffix in enumerate(as_list("suffixes", suffixes)):
+        if not isinstance(suffix, str):
+            raise InvalidTypeError(
+                f"suffixes[{k}] must be a suffix such as '.npz'; got {type(suffix).__name__}"
+            )
+        wanted.add(suffix.lower())
     paths: list[Path] = []
     problems: dict[str, str] = {}
     seen: set[Path] = set()
@@ -96,7 +104,6 @@ def expand_paths(
         path = check_path(f"items[{k}]", item)
         text = os.fspath(item)
         if path.is_dir():
-            wanted = {x.lower() for x in suffixes}
             found = sorted(p for p in path.iterdir() if p.suffix.lower() in wanted and p.is_file())
             if not found:
                 problems[text] = f"no {', '.join(suffixes)} files in this folder"
@@ -207,12 +214,20 @@ def calibrate_images(
     FileFormatError, InvalidInputError
         A checkpoint that cannot be loaded, a bad option.
     """
-    from . import torch as pft  # ImportError without PyTorch
-
-    names = [os.fspath(p) for p in paths]
+    items = as_list("paths", paths)
+    for k, item in enumerate(items):
+        check_path(f"paths[{k}]", item)
+    names = [os.fspath(p) for p in items]
+    weights = check_path("checkpoint", checkpoint)  # checked before torch is imported:
+    if not weights.exists():  # what torch.load says
+        raise FileNotFoundError(errno.ENOENT, "no such checkpoint file", os.fspath(weights))
+    if weights.is_dir():  # what from_checkpoint says
+        raise FileFormatError(f"{weights} is a folder, not a torch checkpoint")
+    if version is not None and not isinstance(version, str):
+        raise InvalidTypeError(f"version must be a str or None; got {type(version).__name__}")
     calibrate_options = {k: v for k, v in options.items() if k != "model"}
     _check_options(options)
-    out_dir = None if fields_dir is None else Path(fields_dir)
+    out_dir = None if fields_dir is None else check_path("fields_dir", fields_dir)
     if out_dir is not None:
         stems = Counter(Path(name).stem for name in names)
         twice = sorted(stem for stem, count in stems.items() if count > 1)
@@ -221,6 +236,8 @@ def calibrate_images(
                 f"fields_dir: several images would write the same field file: "
                 f"{', '.join(s + '.npz' for s in twice)}"
             )
+    from . import torch as pft  # ImportError without PyTorch
+
     net = pft.PerspectiveNet.from_checkpoint(checkpoint, version=version)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
