@@ -46,8 +46,7 @@ def test_views_wider_than_opencvs_remap_limit_are_one_line(tmp_path, panorama_fi
     assert main([*argv, "--vfov-deg", "10"]) == 2
     err = capsys.readouterr().err
     assert err == (
-        "pfields render: error: width must be a whole number of pixels in [1, 32766]; "
-        "got 40000\n"
+        "pfields render: error: width must be a whole number of pixels in [1, 32766]; got 40000\n"
     )
     assert not out.exists()
 
