@@ -27,7 +27,7 @@ def test_calibrate_images_checks_its_arguments_before_loading_torch(tmp_path):
         batch.calibrate_images([1], tmp_path / "net.pth")
     with pytest.raises(pf.InvalidTypeError, match="checkpoint must be a path"):
         batch.calibrate_images([], math.nan)
-    with pytest.raises(FileNotFoundError, match="no such checkpoint file"):
+    with pytest.raises(FileNotFoundError, match="No such file or directory"):
         batch.calibrate_images([], tmp_path / "net.pth")
     with pytest.raises(pf.FileFormatError, match="is a folder"):
         batch.calibrate_images([], tmp_path)

@@ -220,7 +220,7 @@ def calibrate_images(
     names = [os.fspath(p) for p in items]
     weights = check_path("checkpoint", checkpoint)  # checked before torch is imported:
     if not weights.exists():  # what torch.load says
-        raise FileNotFoundError(errno.ENOENT, "no such checkpoint file", os.fspath(weights))
+        raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), os.fspath(weights))
     if weights.is_dir():  # what from_checkpoint says
         raise FileFormatError(f"{weights} is a folder, not a torch checkpoint")
     if version is not None and not isinstance(version, str):
