@@ -340,3 +340,9 @@ def test_rows_of_other_things_are_refused_by_name():
         evaluation.csv_row(None, math.nan)
     with pytest.raises(pf.InvalidTypeError, match="row must be an evaluation Row"):
         evaluation.json_row({"name": "a"})
+
+
+def test_a_mask_dir_that_is_no_path_is_named(folders):
+    pred, gt = folders
+    with pytest.raises(pf.InvalidTypeError, match="mask_dir must be a path"):
+        pf.evaluation.evaluate_paths(pred, gt, mask_dir=3)

@@ -234,7 +234,7 @@ def iter_rows(
     t = float(threshold_deg)
     pairs, failures = _pairs(check_path("pred", pred), check_path("gt", gt))
     missing = dict(failures)
-    masks = None if mask_dir is None else Path(mask_dir)
+    masks = None if mask_dir is None else check_path("mask_dir", mask_dir)
     bar = Progress(len(pairs), stream or sys.stderr, progress, unit="pairs")
     with (
         stopping(),

@@ -339,3 +339,9 @@ def test_bad_arguments_of_the_public_pieces_are_named(tmp_path):
         ds.discover("")
     with pytest.raises(pf.InvalidTypeError, match="field must be a PerspectiveField"):
         ds.encode_compact(math.nan)
+    with pytest.raises(pf.InvalidInputError, match="model must be one of"):
+        ds.DatasetConfig(1, 8, 6, np.array([]))
+    config = ds.DatasetConfig(views_per_panorama=1, width=8, height=6)
+    camera = pf.Pinhole.from_degrees(8, 6, vfov_deg=60)
+    with pytest.raises(pf.InvalidInputError, match="panorama_file must name a file"):
+        ds.view_record(config, "", 0, camera, 0.0)

@@ -6,7 +6,7 @@ import dataclasses
 import json
 from typing import Any
 
-from .._checks import check_size
+from .._checks import check_size, is_choice
 from .._version import __version__
 from ..cameras import Pinhole
 from ..errors import InvalidInputError, PFieldsError
@@ -115,7 +115,7 @@ class DatasetConfig:
             "image_format": IMAGE_FORMATS,
         }
         for name, allowed in choices.items():
-            if getattr(self, name) not in allowed:
+            if not is_choice(getattr(self, name), allowed):
                 raise InvalidInputError(
                     f"{name} must be one of {allowed}; got {getattr(self, name)!r}"
                 )

@@ -121,6 +121,8 @@ def view_record(
     _check_view(config, panorama_file, index)
     check_camera(camera)
     yaw = check_finite("yaw", yaw)
+    if not PurePosixPath(panorama_file).name:
+        raise InvalidInputError(f"panorama_file must name a file (a/b.jpg); got {panorama_file!r}")
     name = str(PurePosixPath(panorama_file).with_suffix(""))
     image, field = view_files(config, name, index)
     return {
