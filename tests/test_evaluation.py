@@ -346,3 +346,9 @@ def test_a_mask_dir_that_is_no_path_is_named(folders):
     pred, gt = folders
     with pytest.raises(pf.InvalidTypeError, match="mask_dir must be a path"):
         pf.evaluation.evaluate_paths(pred, gt, mask_dir=3)
+    with pytest.raises(pf.InvalidTypeError, match="threshold_deg must be a real number"):
+        pf.evaluation.evaluate_paths(pred, gt, threshold_deg=[])
+    with pytest.raises(pf.InvalidInputError, match="protocol must be one of"):
+        pf.evaluation.evaluate_paths(pred, gt, protocol=np.array([]))
+    with pytest.raises(pf.InvalidTypeError, match="on_row must be callable"):
+        pf.evaluation.evaluate_paths(pred, gt, on_row=math.nan)

@@ -38,7 +38,7 @@ from typing import Any, TextIO, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from ._checks import check_path
+from ._checks import check_finite, check_path, is_choice
 from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .interop.files import load_any_field
 from .io import read_image
@@ -231,7 +231,7 @@ def iter_rows(
     KeyboardInterrupt, pfields.runner.Terminated
         On Ctrl-C or ``SIGTERM`` (local workers are ended at once).
     """
-    t = float(threshold_deg)
+    t = check_finite("threshold_deg", threshold_deg)
     pairs, failures = _pairs(check_path("pred", pred), check_path("gt", gt))
     missing = dict(failures)
     masks = None if mask_dir is None else check_path("mask_dir", mask_dir)
@@ -304,10 +304,12 @@ def evaluate_paths(
     InvalidInputError
         When PRED and GT are not two folders or two files, or for an unknown protocol.
     """
-    if protocol not in ("paper", "pooled", "evaluator"):
+    if not is_choice(protocol, ("paper", "pooled", "evaluator")):
         raise InvalidInputError(
             f'protocol must be one of ("paper", "pooled", "evaluator"); got {protocol!r}'
         )
+    if on_row is not None and not callable(on_row):
+        raise InvalidTypeError(f"on_row must be callable or None; got {type(on_row).__name__}")
     errors: dict[str, FieldErrors] = {}
     failures: dict[str, str] = {}
     rows = iter_rows(
