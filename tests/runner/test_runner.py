@@ -254,6 +254,11 @@ def test_progress_lines():
         (lambda: runner.imap(None, 1, [], window=1), pf.InvalidTypeError, "fn must"),
         (lambda: runner.imap(None, len, 1, window=1), pf.InvalidTypeError, "items must"),
         (lambda: runner.imap(None, len, [], window=0), pf.InvalidInputError, "window must"),
+        (
+            lambda: runner.executor_for(None, None, 9, min_items_per_process=1).__enter__(),
+            pf.InvalidInputError,
+            r"workers must be a whole number in \[0, 4096\]",
+        ),
     ],
 )
 def test_bad_arguments_are_named_at_the_call(call, error, message):

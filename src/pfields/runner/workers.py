@@ -374,8 +374,11 @@ def executor_for(
     if executor is not None:
         yield executor
         return
+    workers = check_count("workers", workers, 0, MAX_WORKERS)
+    items = check_count("items", items, 0, sys.maxsize)
+    per_process = check_count("min_items_per_process", min_items_per_process, 0, sys.maxsize)
     count = workers if workers > 0 else (os.cpu_count() or 1)
-    count = min(count, items // max(1, min_items_per_process))  # each gets enough work
+    count = min(count, items // max(1, per_process))  # each gets enough work
     if count <= 1:
         yield None
         return
