@@ -329,3 +329,26 @@ def test_the_command_maps_failures_through_main(folders, capsys, monkeypatch):
     assert status == 2
     assert err.startswith("pfields evaluate: error: not enough memory")
     assert pfields.evaluation.evaluate_paths is not out_of_memory
+
+
+def test_rows_of_other_things_are_refused_by_name():
+    from pfields import evaluation
+
+    with pytest.raises(pf.InvalidTypeError, match="values must be a FieldErrors"):
+        evaluation.csv_row("a", math.nan)
+    with pytest.raises(pf.InvalidTypeError, match="name must be a str"):
+        evaluation.csv_row(None, math.nan)
+    with pytest.raises(pf.InvalidTypeError, match="row must be an evaluation Row"):
+        evaluation.json_row({"name": "a"})
+
+
+def test_a_mask_dir_that_is_no_path_is_named(folders):
+    pred, gt = folders
+    with pytest.raises(pf.InvalidTypeError, match="mask_dir must be a path"):
+        pf.evaluation.evaluate_paths(pred, gt, mask_dir=3)
+    with pytest.raises(pf.InvalidTypeError, match="threshold_deg must be a real number"):
+        pf.evaluation.evaluate_paths(pred, gt, threshold_deg=[])
+    with pytest.raises(pf.InvalidInputError, match="protocol must be one of"):
+        pf.evaluation.evaluate_paths(pred, gt, protocol=np.array([]))
+    with pytest.raises(pf.InvalidTypeError, match="on_row must be callable"):
+        pf.evaluation.evaluate_paths(pred, gt, on_row=math.nan)

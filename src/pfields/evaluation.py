@@ -38,8 +38,8 @@ from typing import Any, TextIO, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from ._checks import check_path
-from .errors import FileFormatError, InvalidInputError, PFieldsError
+from ._checks import check_finite, check_path, is_choice
+from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .interop.files import load_any_field
 from .io import read_image
 from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
@@ -231,10 +231,10 @@ def iter_rows(
     KeyboardInterrupt, pfields.runner.Terminated
         On Ctrl-C or ``SIGTERM`` (local workers are ended at once).
     """
-    t = float(threshold_deg)
+    t = check_finite("threshold_deg", threshold_deg)
     pairs, failures = _pairs(check_path("pred", pred), check_path("gt", gt))
     missing = dict(failures)
-    masks = None if mask_dir is None else Path(mask_dir)
+    masks = None if mask_dir is None else check_path("mask_dir", mask_dir)
     bar = Progress(len(pairs), stream or sys.stderr, progress, unit="pairs")
     with (
         stopping(),
@@ -304,10 +304,12 @@ def evaluate_paths(
     InvalidInputError
         When PRED and GT are not two folders or two files, or for an unknown protocol.
     """
-    if protocol not in ("paper", "pooled", "evaluator"):
+    if not is_choice(protocol, ("paper", "pooled", "evaluator")):
         raise InvalidInputError(
             f'protocol must be one of ("paper", "pooled", "evaluator"); got {protocol!r}'
         )
+    if on_row is not None and not callable(on_row):
+        raise InvalidTypeError(f"on_row must be callable or None; got {type(on_row).__name__}")
     errors: dict[str, FieldErrors] = {}
     failures: dict[str, str] = {}
     rows = iter_rows(
@@ -339,6 +341,12 @@ def csv_header() -> str:
 
 def csv_row(name: str, values: FieldErrors | ErrorSummary) -> str:
     """One CSV line (no newline): the name, then ``COLUMNS``."""
+    if not isinstance(name, str):
+        raise InvalidTypeError(f"name must be a str; got {type(name).__name__}")
+    if not isinstance(values, FieldErrors | ErrorSummary):
+        raise InvalidTypeError(
+            f"values must be a FieldErrors or an ErrorSummary; got {type(values).__name__}"
+        )
     buffer = io.StringIO()
     csv.writer(buffer, lineterminator="").writerow(
         (name, *(repr(getattr(values, c)) for c in COLUMNS))
@@ -348,6 +356,8 @@ def csv_row(name: str, values: FieldErrors | ErrorSummary) -> str:
 
 def json_row(row: Row) -> str:
     """One JSON line (no newline): the name and the errors, or the name and ``"failed"``."""
+    if not isinstance(row, Row):
+        raise InvalidTypeError(f"row must be an evaluation Row; got {type(row).__name__}")
     if row.errors is not None:
         return json.dumps({"name": row.name, **row.errors.as_dict()}, allow_nan=False)
     return json.dumps({"name": row.name, "failed": row.failure})
