@@ -34,7 +34,8 @@ class DoubleSphere(RadialLens):
     cx, cy : float
         Principal point in pixels (pixel centres at ``+0.5``).
     xi : float, optional
-        Shift of the second sphere ``ξ ∈ [−1, 1]`` (default 0).
+        Shift of the second sphere ``ξ ∈ [−0.99, 1]`` (default 0; ``ξ = −1`` is
+        degenerate: the optical axis images at infinity).
     alpha : float, optional
         ``α ∈ [0, 1]`` (default 0).
     roll, pitch : float, optional
@@ -57,7 +58,10 @@ class DoubleSphere(RadialLens):
 
     model = "double_sphere"
     parameters = (
-        Parameter("xi", low=-1.0, high=1.0, typical=(-0.35, -0.15), starts=(-0.25,)),
+        # ξ = −1 is degenerate (the optical axis images at infinity: the fields of the
+        # grid, the pointwise and the finite-difference routes disagree near it), so the
+        # domain stops at −0.99; calibrated lenses have ξ ≈ −0.35 … 0.
+        Parameter("xi", low=-0.99, high=1.0, typical=(-0.35, -0.15), starts=(-0.25,)),
         Parameter("alpha", low=0.0, high=1.0, typical=(0.4, 0.7), starts=(0.5,)),
     )
     special_cases = ("pinhole", "unified")
