@@ -27,6 +27,12 @@ import pfields as pf
 from pfields.io import fields as io_fields
 
 
+def read_arrays(path: Path) -> dict[str, np.ndarray]:
+    """The three members of a field file, read as ``load_field`` reads them."""
+    with io_fields._Archive(path) as archive:
+        return {k: archive.read(k, *archive.header(k)) for k in ("latitude", "up", "valid")}
+
+
 def make_pairs(root: Path, count: int, dtype: type) -> tuple[Path, Path]:
     gt, pred = root / "gt", root / "pred"
     gt.mkdir()
@@ -95,10 +101,10 @@ def measure(root: Path, count: int, repeat: int, dtype: type) -> None:
     real = io_fields._conforming_field
     f = pred / "0000.npz"
     a, b = pf.load_field(f), pf.load_field(gt / "0000.npz")
-    arrays, _ = io_fields._read(f)
+    arrays = read_arrays(f)
     up, lat, valid = arrays["up"], arrays["latitude"], arrays["valid"]
     parts = [
-        ["np.load of the three arrays", median_ms(lambda: io_fields._read(f))],
+        ["reading the three arrays (CRC checked)", median_ms(lambda: read_arrays(f))],
         ["PerspectiveField constructor", median_ms(lambda: pf.PerspectiveField(up, lat, valid))],
         ["conforming check", median_ms(lambda: real(arrays))],
         ["field_errors", median_ms(lambda: pf.field_errors(a, b))],

@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 
 import pfields as pf
-from pfields.cli import dataset as ds
+from pfields import dataset as ds
 
 
 def median_ms(fn: Callable[[], object], repeats: int) -> float:
@@ -133,11 +133,11 @@ def main() -> None:
         threads = cv2.getNumThreads()
         cv2.setNumThreads(1)
         start = time.perf_counter()
-        ds.run(source, Path(tmp) / "one", config, workers=1, progress=False, stream=_Null())
+        ds.generate(config, source, Path(tmp) / "one", workers=1, progress=False)
         one = time.perf_counter() - start
         cv2.setNumThreads(threads)
         start = time.perf_counter()
-        ds.run(source, Path(tmp) / "two", config, workers=2, progress=False, stream=_Null())
+        ds.generate(config, source, Path(tmp) / "two", workers=2, progress=False)
         two = time.perf_counter() - start
 
     print(f"Python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__}"
@@ -154,18 +154,7 @@ def main() -> None:
     print("| dataset, 320×320 views, 4 per 2048×1024 PNG panorama | views/s |")
     print("|---|---:|")
     print(f"| 1 process, OpenCV 1 thread (per core) | {views / one:.1f} |")
-    print(f"| 2 worker processes (spawned; includes start-up) | {views / two:.1f} |")
-
-
-class _Null:
-    def write(self, text: str) -> int:
-        return len(text)
-
-    def flush(self) -> None:
-        pass
-
-    def isatty(self) -> bool:
-        return False
+    print(f"| 2 worker processes (start-up included) | {views / two:.1f} |")
 
 
 if __name__ == "__main__":
