@@ -271,7 +271,8 @@ def check_homography(
     unit = h * np.array([[scale_in / scale_out] * 2 + [1 / scale_out]] * 2 + [[scale_in] * 2 + [1]])
     singular = np.linalg.svd(unit, compute_uv=False)
     if not (singular[-1] > 0 and singular[0] <= HOMOGRAPHY_CONDITION_LIMIT * singular[-1]):
-        condition = singular[0] / singular[-1] if singular[-1] > 0 else math.inf
+        smallest = float(singular[-1])  # Python floats: a huge ratio is inf, not a warning
+        condition = float(singular[0]) / smallest if smallest > 0 else math.inf
         raise InvalidInputError(
             f"{name} must be an invertible, well-conditioned homography: its condition "
             f"number in image units is {condition:.3g}, above the limit of "

@@ -22,6 +22,12 @@ def assert_same_camera(a, b, max_angle):
     rays = unit_rays(500, max_angle)
     xa, va = a.project(rays)
     xb, vb = b.project(rays)
+    if isinstance(a, pf.DoubleSphere):
+        # The double sphere's image stops MAX_RADIUS focal lengths from the principal point.
+        m = (xb - [b.cx, b.cy]) / [b.fx, b.fy]
+        far = np.hypot(m[:, 0], m[:, 1]) >= a.MAX_RADIUS
+        assert not va[far].any()
+        vb = vb & ~far
     np.testing.assert_array_equal(va, vb)
     np.testing.assert_allclose(xa[va], xb[va], atol=1e-10)
     xy = np.random.default_rng(1).uniform(0, [a.width, a.height], (500, 2))
@@ -62,6 +68,28 @@ def test_double_sphere_with_alpha_zero_is_the_unified_model(xi):
     assert ds.special_cases == ("pinhole", "unified")
     zero = pf.DoubleSphere(80, 60, 30.0, 31.0, 40.0, 30.0)
     assert_same_camera(zero, pf.Pinhole(80, 60, 30.0, 31.0, 40.0, 30.0), 1.5)
+
+
+@pytest.mark.parametrize(("xi", "alpha"), [(-0.25, 0.5), (0.0, 0.0), (0.6, 0.3), (0.99, 0.5)])
+def test_double_sphere_pixels_beyond_max_radius_are_invalid(xi, alpha):
+    """Pixels at r = |m| ≥ MAX_RADIUS are invalid on every route, and their rays too."""
+    r = np.array([10.0, 999.0, 1000.0, 1e4])
+    cam = pf.DoubleSphere(4, 4, 1.0, 1.0, 0.0, 0.0, xi=xi, alpha=alpha)
+    rays, valid = cam.unproject(np.stack([r, np.zeros_like(r)], -1))
+    assert valid.tolist() == [True, True, False, False]
+    back, ok = cam.project(rays[:2])
+    assert ok.all()
+    np.testing.assert_allclose(back[:, 0], r[:2], rtol=1e-9)
+    # max_angle is the ray imaged at MAX_RADIUS; beyond it rays are invalid.
+    theta = cam.max_angle
+    edge, ok = cam.project(np.array([[math.sin(theta), 0.0, math.cos(theta)]]))
+    assert ok[0]
+    assert edge[0, 0] == pytest.approx(1000.0, rel=1e-6)
+    out = theta + 1e-6
+    assert not cam.project(np.array([[math.sin(out), 0.0, math.cos(out)]]))[1][0]
+    field = pf.perspective_at(cam, np.stack([r, np.zeros_like(r)], -1))
+    assert field.valid.tolist() == [True, True, False, False]
+    assert np.isnan(field.latitude[2:]).all()
 
 
 def numeric_max_angle(cam):

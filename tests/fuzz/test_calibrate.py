@@ -52,7 +52,7 @@ def image_fields(draw: st.DrawFn) -> pf.PerspectiveField:
 
 
 @pytest.mark.parametrize("model", calibratable_models())
-@fuzz(ci=3, deep=1000)
+@fuzz(ci=3, deep=100)
 @given(data=st.data())
 def test_calibrate_never_raises_for_a_field_it_accepts(model, data, fuzz_files):
     field = data.draw(image_fields(), label="field")

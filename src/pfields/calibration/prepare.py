@@ -211,6 +211,8 @@ def prepare(
     """Validate the arguments of ``calibrate`` and set up the problem (raises on bad input)."""
     f = check_field(field, image=True)
     cls = _check_model(model)
+    if not isinstance(loss, str):
+        raise InvalidTypeError(f"loss must be one of {LOSSES} (a str); got {type(loss).__name__}")
     if loss not in LOSSES:
         raise InvalidInputError(f"loss must be one of {LOSSES}; got {loss!r}")
     scale = check_finite("loss_scale", loss_scale)

@@ -186,8 +186,7 @@ class Problem:
         for k, size in enumerate(sizes, start=2):  # the focals' domain (pfields.limits)
             low[k], high[k] = math.log(size / (2 * EXTENT_LIMIT)), math.log(FOCAL_LIMIT)
         for k, name in enumerate(self.own, start=self.own_start):
-            p = self.parameter(name)
-            low[k], high[k] = p.low, p.high
+            low[k], high[k] = self.parameter(name).domain
         return low, high
 
     def raw(self, theta: F64) -> dict[str, float]:
@@ -211,8 +210,8 @@ class Problem:
             out["cy"] = float(theta[k])
             k += 1
         for name in self.own:
-            p = self.parameter(name)
-            out[name] = min(max(p.low, float(theta[k])), p.high)
+            low, high = self.parameter(name).domain  # the enforced range (PARAMETER_LIMIT)
+            out[name] = min(max(low, float(theta[k])), high)
             k += 1
         out.update(self.fixed)
         return out

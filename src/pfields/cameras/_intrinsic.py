@@ -279,7 +279,15 @@ class IntrinsicCamera(Camera):
             pi = "π" if limit == math.pi else f"{limit:.6g}"
             given = "".join(f" for {k}={x:g}" for k, x in values.items())
             raise InvalidInputError(f"vfov must lie in (0, {pi}) radians{given}; got {v:g}{hint}")
-        f = cls._focal_for_vfov(h, v, values)
+        try:
+            f = cls._focal_for_vfov(h, v, values)
+        except (ZeroDivisionError, OverflowError):  # vfov so narrow that tan(vfov/2) is 0
+            f = math.inf
+        if not f <= FOCAL_LIMIT:
+            raise InvalidInputError(
+                f"vfov = {v:g} radians is too narrow for a height of {h} px: its focal length "
+                f"exceeds {FOCAL_LIMIT:g} px (pfields.limits.FOCAL_LIMIT)"
+            )
         model: Any = cls  # subclasses declare roll and pitch
         out: C = model(
             w,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -34,8 +34,9 @@ class DoubleSphere(RadialLens):
     cx, cy : float
         Principal point in pixels (pixel centres at ``+0.5``).
     xi : float, optional
-        Shift of the second sphere ``ξ ∈ [−0.99, 1]`` (default 0; ``ξ = −1`` is
-        degenerate: the optical axis images at infinity).
+        Shift of the second sphere ``ξ ∈ [−0.99, 0.99]`` (default 0; ``ξ = ±1`` are
+        degenerate: at −1 the optical axis images at infinity, at 1 every pixel with
+        ``m_z < 0`` lifts to the backward axis).
     alpha : float, optional
         ``α ∈ [0, 1]`` (default 0).
     roll, pitch : float, optional
@@ -51,17 +52,27 @@ class DoubleSphere(RadialLens):
     ``ξ = −0.5, α = 0.9``: 68.6° against the fold's 66.6°). For ``α > 1/2`` the image is
     the disc ``r² < 1/(2α − 1)``. Projection and unprojection are closed-form.
 
+    Pixels more than ``MAX_RADIUS`` (1000) focal lengths from the principal point are
+    invalid, and so are the rays imaged there: for ``α ≤ 1/2`` the image is unbounded,
+    and far out the rays crowd against the model's limit (``cos θ`` within ``~1/r²`` of
+    its bound), where every route to the field loses ``~r²`` of its precision (at ``r =
+    10⁴`` the grid and pointwise up vectors differed by 2e-9 rad; at 1000, by 2e-11).
+
     References
     ----------
     V. Usenko, N. Demmel and D. Cremers, "The Double Sphere Camera Model", 3DV 2018.
     """
 
     model = "double_sphere"
+    #: Largest valid normalised image radius ``r = |m|`` (see Notes).
+    MAX_RADIUS: ClassVar[float] = 1e3
     parameters = (
         # ξ = −1 is degenerate (the optical axis images at infinity: the fields of the
         # grid, the pointwise and the finite-difference routes disagree near it), so the
         # domain stops at −0.99; calibrated lenses have ξ ≈ −0.35 … 0.
-        Parameter("xi", low=-0.99, high=1.0, typical=(-0.35, -0.15), starts=(-0.25,)),
+        # ξ = 1 is degenerate too: the lift of every pixel with m_z < 0 is the backward
+        # axis (m_z ξ + |m_z| = 0), so the domain stops at 0.99 as well.
+        Parameter("xi", low=-0.99, high=0.99, typical=(-0.35, -0.15), starts=(-0.25,)),
         Parameter("alpha", low=0.0, high=1.0, typical=(0.4, 0.7), starts=(0.5,)),
     )
     special_cases = ("pinhole", "unified")
@@ -82,21 +93,34 @@ class DoubleSphere(RadialLens):
     def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
         """``2θmax``: ``cos θmax = −ξ(1 − w²) − w√(1 − ξ²(1 − w²))``, ``w = min(α,1−α)/max(α,1−α)``.
 
-        The ray where ``p = s + ξ e_z`` reaches ``p_z = −w |p|``, the fold of the EUCM part.
+        The ray where ``p = s + ξ e_z`` reaches ``p_z = −w |p|``, the fold of the EUCM part;
+        or, when the image reaches ``MAX_RADIUS`` before, the ray imaged there.
         """
         values = cls.parameter_values(parameters)
         xi, a = values["xi"], values["alpha"]
         w = min(a, 1 - a) / max(a, 1 - a)
         k = 1 - w * w
         c = -xi * k - w * math.sqrt(max(1 - xi * xi * k, 0.0))
-        return 2 * math.acos(max(-1.0, min(1.0, c)))
+        fold = math.acos(max(-1.0, min(1.0, c)))
+        # Where the image is unbounded (or wider than MAX_RADIUS), the ray at MAX_RADIUS.
+        unit = cls(2, 2, 1.0, 1.0, 0.0, 0.0, xi=xi, alpha=a)
+        with np.errstate(all="ignore"):
+            c_far, _, _, ok = unit._lift(np.array([cls.MAX_RADIUS * (1.0 - 1e-12)]))
+        if bool(ok[0]):
+            fold = min(fold, math.acos(max(-1.0, min(1.0, float(c_far[0])))))
+        return 2 * fold
+
+    @property
+    def _edge_radius(self) -> float:
+        return min(super()._edge_radius, self.MAX_RADIUS)
 
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         a = self.alpha
         z = self.xi + c
         d = np.sqrt(s * s + z * z)
         den = a * d + (1.0 - a) * z
-        return 1.0 / den, (den > 0) & ((1.0 - a) * d + a * z > 0)
+        inside = s < self.MAX_RADIUS * den  # the image radius s / den below MAX_RADIUS
+        return 1.0 / den, (den > 0) & ((1.0 - a) * d + a * z > 0) & inside
 
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         a = self.alpha
@@ -109,7 +133,7 @@ class DoubleSphere(RadialLens):
         a, xi = self.alpha, self.xi
         r2 = r * r
         radicand = 1.0 - (2.0 * a - 1.0) * r2
-        valid = radicand > 0
+        valid = (radicand > 0) & (r2 < self.MAX_RADIUS**2)
         with np.errstate(invalid="ignore"):
             root = np.sqrt(radicand)  # NaN outside the image circle
         mz = (1.0 - (a * a) * r2) / (a * root + (1.0 - a))

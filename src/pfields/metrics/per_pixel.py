@@ -46,7 +46,7 @@ def _up_angle_of_float32(a: NDArray[np.float32], b: NDArray[np.float32]) -> NDAr
     z = a.astype(np.float64, order="C").view(np.complex128)[..., 0]
     np.conjugate(z, out=z)
     z *= b.astype(np.float64, order="C").view(np.complex128)[..., 0]
-    cross = np.abs(z.imag)
+    cross = np.abs(z.imag, out=np.empty(z.shape))  # an array also when 0-d
     out: NDArray[np.float64] = np.arctan2(cross, z.real, out=cross)
     return out
 

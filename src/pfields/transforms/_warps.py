@@ -95,7 +95,8 @@ class Resize(Transform):
         return per_channel_chunks(
             image,
             lambda im, _: cv2.resize(im, size, interpolation=flag),
-            max_channels=_RESIZE_CHANNELS,
+            # Area interpolation that is not an integer downscale takes at most 4.
+            max_channels=4 if flag == cv2.INTER_AREA else _RESIZE_CHANNELS,
         )
 
     def _field(self, field: PerspectiveField) -> PerspectiveField:
@@ -115,7 +116,8 @@ class Resize(Transform):
         return Resize(w, h, input_size=(self.width, self.height))
 
 
-#: Most channels ``cv2.resize`` takes in one call (its Python binding refuses more than 128).
+#: Most channels ``cv2.resize`` takes in one call (its Python binding refuses more than 128;
+#: area interpolation, when the scale is not an integer downscale, refuses more than 4).
 _RESIZE_CHANNELS = 128
 
 

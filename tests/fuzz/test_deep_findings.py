@@ -1,0 +1,111 @@
+"""Escapes the deep fuzz profile found, each kept as an explicit case (docs/reliability.md).
+
+Every test here failed before its fix: a non-pfields exception, a warning, or a field
+that broke its invariants.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from harness import field_problems
+
+import pfields as pf
+from pfields import transforms as tr
+
+
+def _strict(function, *args, **kwargs):
+    """Call with every warning an error (the fuzz harness's rule)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        return function(*args, **kwargs)
+
+
+@pytest.mark.parametrize("channels", [5, 7])
+def test_area_resize_of_more_than_four_channels(channels):
+    """cv2.resize with INTER_AREA at a non-integer scale refuses more than 4 channels."""
+    image = np.arange(4 * 5 * channels, dtype=np.uint8).reshape(4, 5, channels)
+    out = _strict(tr.Resize(4, 3).image, image, interpolation="area")
+    assert out.shape == (3, 4, channels)
+    for c in range(channels):  # chunked per 4 channels: the same as one channel at a time
+        one = tr.Resize(4, 3).image(image[..., c], interpolation="area")
+        np.testing.assert_array_equal(out[..., c], one)
+
+
+def test_a_field_of_view_too_narrow_for_any_focal():
+    """vfov = 5e-324 made tan(vfov / 2) zero: ZeroDivisionError from from_fov and sample."""
+    for vfov in (5e-324, 1e-13):
+        with pytest.raises(pf.InvalidInputError, match=r"too narrow.*FOCAL_LIMIT"):
+            pf.Pinhole.from_fov(1, 4, vfov)
+        with pytest.raises(pf.InvalidInputError, match="too narrow"):
+            pf.Pinhole.sample(9, 9, vfov=vfov, roll=0.0, pitch=0.0, cx=4.5, cy=4.5)
+    assert pf.Pinhole.from_fov(1, 4, 1e-11).fy == pytest.approx(4e11)
+
+
+def test_an_infinitely_ill_conditioned_homography_is_refused_without_a_warning():
+    """The condition number's division overflowed (RuntimeWarning) before the error."""
+    cam = pf.FieldOfView(7, 10, 12.6, 12.6, 5.45, 5.0, omega=0.41)
+    h = [[5e-324, 500.0, -2.3], [0.0637, 0.0, 0.0], [-0.0, -1e308, 1e-30]]
+    with pytest.raises(pf.InvalidInputError, match="condition number in image units is inf"):
+        _strict(pf.Warped, cam, h, 5, 4)
+
+
+def test_apfd_of_zero_dimensional_fields():
+    """The float32 up-angle route wrote into a NumPy scalar (TypeError) for 0-d fields."""
+    a = pf.PerspectiveField(np.array([0.0, 1.0], np.float32), np.float32(0.1))
+    b = pf.PerspectiveField(np.array([0.6, 0.8], np.float32), np.float32(0.2))
+    for weight in (0.0, 0.5, 1.0):
+        score = _strict(pf.apfd, a, b, up_weight=weight)
+        assert 0.0 <= score <= 100.0
+    assert float(pf.up_error(a, b)) == pytest.approx(math.atan2(0.6, 0.8), abs=1e-7)
+
+
+def test_calibrate_refuses_a_loss_that_is_not_a_name():
+    field = pf.perspective_field(pf.Pinhole.from_fov(5, 5, 1.0))
+    with pytest.raises(pf.InvalidTypeError, match="loss must be one of"):
+        pf.calibrate(field, loss=np.array([1.0, 2.0]))
+
+
+def test_calibration_stays_inside_the_enforced_parameter_domain():
+    """A fit that drove k2 to the domain's edge (PARAMETER_LIMIT) built a camera just
+    beyond it in the vfov gradient's differences (InvalidInputError from calibrate)."""
+    from pfields.calibration.problem import Problem
+    from pfields.limits import PARAMETER_LIMIT
+
+    fixed = {p.name: 0.0 for p in pf.BrownConrady.parameters if p.name not in ("k1", "k2")}
+    problem = Problem(
+        pf.BrownConrady, 5, 4, False, False, False, 2.5, 2.0, own=("k1", "k2"), fixed=fixed
+    )
+    low, high = problem.bounds()
+    assert (low[-2:] == -PARAMETER_LIMIT).all()
+    assert (high[-2:] == PARAMETER_LIMIT).all()
+    theta = np.array([0.1, 0.2, math.log(3.0), 0.5, -PARAMETER_LIMIT - 0.08])
+    camera = problem.camera(theta)
+    assert (camera.k1, camera.k2) == (0.5, -PARAMETER_LIMIT)
+    assert problem.camera(-theta).k2 == PARAMETER_LIMIT
+
+
+def test_double_sphere_domain_and_radius():
+    """xi = 1 lifts every pixel with m_z < 0 to the backward axis, and far pixels of an
+    unbounded image (alpha ≤ 1/2) crowd against the limit: grid and pointwise fields
+    disagreed (DoubleSphere(2, 5, 1, 1, 0, 0, xi=1, alpha=0.5); fy = 1e-5 px)."""
+    with pytest.raises(pf.InvalidInputError, match="xi must lie in"):
+        pf.DoubleSphere(2, 5, 1.0, 1.0, 0.0, 0.0, xi=1.0, alpha=0.5)
+    for cam in (
+        pf.DoubleSphere(2, 5, 1.0, 1.0, 0.0, 0.0, xi=0.99, alpha=0.5),
+        pf.DoubleSphere(1, 1, 1.0, 1e-5, 0.5, 0.5, xi=-0.25, alpha=0.5),
+        pf.DoubleSphere(8, 8, 10.0, 10.0, -9000.0, 3.0, xi=-0.25, alpha=0.5, roll=0.3),
+    ):
+        grid = _strict(pf.perspective_field, cam)
+        assert field_problems(grid) == []
+        xs, ys = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
+        at = pf.perspective_at(cam, np.stack([xs, ys], axis=-1))
+        np.testing.assert_array_equal(at.valid, grid.valid)
+        same = grid.valid
+        cross = at.up[..., 0] * grid.up[..., 1] - at.up[..., 1] * grid.up[..., 0]
+        dot = (at.up * grid.up).sum(-1)
+        assert (np.abs(np.arctan2(cross, dot))[same] <= 1e-9).all(), cam
+        np.testing.assert_allclose(at.latitude[same], grid.latitude[same], atol=1e-9)
