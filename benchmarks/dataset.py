@@ -4,10 +4,10 @@ each field storage format with its size per view.
     python benchmarks/dataset.py [--panoramas 16] [--views 8] [--repeat 3]
     python benchmarks/dataset.py --pairs 20 [--panoramas 16] [--views 32]
 
-With ``--pairs N`` it only runs 1 worker and 2 workers alternately N times and prints each
-run with the CPU time *other* processes used meanwhile (the machine's busy time from
-``/proc/stat`` minus this run's own CPU time): on a shared machine, only the pairs where
-both runs had the machine to themselves measure the speed-up.
+With ``--pairs N`` it only runs 1 worker, 1 worker with OpenCV on one thread, and 2 workers
+in turns, N times, and prints each run with the CPU time *other* processes used meanwhile
+(the machine's busy time from ``/proc/stat`` minus this run's own CPU time): on a shared
+machine, only the turns where every run had the machine to itself measure the speed-up.
 
 Every run makes the whole dataset into a fresh folder: reading the PNG panoramas,
 rendering, the fields, every write and the manifest. The local rows time the command
@@ -55,7 +55,10 @@ def run(config, source, out, repeat, **kwargs) -> tuple[float, ds.Summary]:
 #: ``pfields`` as a command, then the fork server stopped and waited for, so that the CPU
 #: time of the workers it forked counts in this process's children's.
 COMMAND = """
-import multiprocessing.forkserver, sys
+import multiprocessing.forkserver, os, sys
+if os.environ.get("BENCH_OPENCV_THREADS"):  # the in-process run with OpenCV on N threads
+    import cv2
+    cv2.setNumThreads(int(os.environ["BENCH_OPENCV_THREADS"]))
 from pfields.cli import main
 status = main(sys.argv[1:])
 getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
@@ -114,13 +117,13 @@ def machine_busy() -> float:
     return (sum(ticks[:8]) - idle) / os.sysconf("SC_CLK_TCK")
 
 
-def timed_once(args: list[str]) -> tuple[float, float, float]:
+def timed_once(args: list[str], env: dict[str, str] | None = None) -> tuple[float, float, float]:
     """Wall seconds, own CPU seconds (all processes) and other processes' CPU seconds of
     one run of ``args``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     busy = machine_busy()
     start = time.perf_counter()
-    subprocess.run(args, check=True, capture_output=True)
+    subprocess.run(args, check=True, capture_output=True, env={**os.environ, **(env or {})})
     wall = time.perf_counter() - start
     busy = machine_busy() - busy
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -128,33 +131,46 @@ def timed_once(args: list[str]) -> tuple[float, float, float]:
     return wall, own, max(busy - own, 0.0)
 
 
+#: The runs of ``--pairs``, taking turns: (label, workers, OpenCV threads of the parent).
+TURNS = (("1 worker", 1, None), ("1 worker, OpenCV 1 thread", 1, "1"), ("2 workers", 2, None))
+
+
 def interleaved(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> None:
-    """1 worker and 2 workers alternately, each run with the CPU time others used meanwhile."""
+    """1 worker (OpenCV on its default threads, and on one), then 2 workers, in turns; each
+    run with the CPU time others used meanwhile."""
     views = len(list(source.iterdir())) * config.views_per_panorama
     rows, quiet = [], []
     for index in range(pairs):
-        pair = []
-        for workers in (1, 2):
+        runs = []
+        for _, workers, threads in TURNS:
             out = root / f"i{workers}"
             shutil.rmtree(out, ignore_errors=True)
-            wall, own, other = timed_once(dataset_args(source, out, config, workers))
-            pair.append((wall, own, other))
-        (w1, c1, o1), (w2, c2, o2) = pair
-        rows.append([str(index), f"{w1:.2f}", f"{c1:.2f}", f"{o1:.2f}", f"{w2:.2f}",
-                     f"{c2:.2f}", f"{o2:.2f}", f"{w1 / w2:.2f}×"])  # fmt: skip
-        if max(o1 / w1, o2 / w2) < 0.1:  # others used < 10 % of one core meanwhile
-            quiet.append(w1 / w2)
+            env = {"BENCH_OPENCV_THREADS": threads} if threads else None
+            runs.append(timed_once(dataset_args(source, out, config, workers), env))
+        (w1, _, _), (w1t, _, _), (w2, _, _) = runs
+        row = [str(index)]
+        for wall, own, other in runs:
+            row += [f"{wall:.2f}", f"{own:.2f}", f"{other:.2f}"]
+        rows.append([*row, f"{w1 / w2:.2f}×", f"{w1t / w2:.2f}×"])
+        if max(other / wall for wall, _, other in runs) < 0.1:  # others < 10 % of a core
+            quiet.append((w1 / w2, w1t / w2))
         print(rows[-1], os.getloadavg()[0], flush=True)
-    print(f"\n{views} views of {config.width}×{config.height}, 1 and 2 workers alternately\n")
-    header = ["pair", "1 worker s", "CPU s", "others' CPU s", "2 workers s", "CPU s",
-              "others' CPU s", "speed-up"]  # fmt: skip
+    print(f"\n{views} views of {config.width}×{config.height}, the runs taking turns\n")
+    header = ["turn"]
+    for label, _, _ in TURNS:
+        header += [f"{label} s", "CPU s", "others' CPU s"]
+    header += ["2 workers vs 1", "vs 1 on one thread"]
     print(table(header, rows))
     if quiet:
-        print(f"\npairs with the machine otherwise idle (others < 10 % of a core): "
-              f"{len(quiet)}; speed-up median {statistics.median(quiet):.2f}×, "
-              f"range {min(quiet):.2f}–{max(quiet):.2f}×")  # fmt: skip
+        first = [q[0] for q in quiet]
+        single = [q[1] for q in quiet]
+        print(f"\nturns with the machine otherwise idle (others < 10 % of a core): "
+              f"{len(quiet)}; 2 workers vs 1: median {statistics.median(first):.2f}× "
+              f"({min(first):.2f}–{max(first):.2f}×); vs 1 worker with OpenCV on one "
+              f"thread: median {statistics.median(single):.2f}× "
+              f"({min(single):.2f}–{max(single):.2f}×)")  # fmt: skip
     else:
-        print("\nno pair had the machine to itself: the speed-up was not measured")
+        print("\nno turn had the machine to itself: the speed-up was not measured")
 
 
 def size_per_view(out: Path, sub: str, count: int) -> float:

@@ -1,17 +1,20 @@
 """Evaluation throughput: pairs/s of ``pfields evaluate`` at 1024×768.
 
-    python benchmarks/evaluate.py [--pairs 48] [--repeat 3]
+    python benchmarks/evaluate.py [--pairs 48] [--repeat 3] [--baseline 0.1.0-checkout/src]
 
 Rows, in one run on the same files, each the whole command (``pfields evaluate PRED GT
---json``) from start to exit with its CPU time over all its processes: the 0.1 load
-(every field through the ``PerspectiveField`` constructor — what ``pfields evaluate`` did
-before), the load that checks a conforming file in a few passes, and that with
-``--workers 2``. Also the parts of one pair (load, checks, ``field_errors``).
+--json``) from start to exit with its CPU time over all its processes: with
+``--baseline``, pfields 0.1.0's own command (``PYTHONPATH`` set to that source tree; the
+ratios are then against it); today's code with every field through the
+``PerspectiveField`` constructor (the 0.1 way to load); the load that checks a conforming
+file in a few passes, and that with ``--workers 2``. Also the parts of one pair (load,
+checks, ``field_errors``).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import statistics
 import subprocess
@@ -61,35 +64,50 @@ sys.exit(status)
 """
 
 
-def command(repeat: int, *args: str) -> tuple[float, float]:
+#: ``pfields evaluate`` of another source tree (``--baseline``: a checkout of 0.1.0).
+BASELINE = """
+import sys
+from pfields.cli import main
+sys.exit(main(["evaluate", *sys.argv[1:], "--json"]))
+"""
+
+
+def command(repeat: int, *args: str, baseline: Path | None = None) -> tuple[float, float]:
     """Median wall-clock and CPU seconds (all processes) of the command."""
     times, cpus = [], []
+    code = COMMAND if baseline is None else BASELINE
+    env = None if baseline is None else {**os.environ, "PYTHONPATH": str(baseline)}
     for _ in range(repeat):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        subprocess.run([sys.executable, "-c", COMMAND, *args], check=True, capture_output=True)
+        subprocess.run([sys.executable, "-c", code, *args], check=True, capture_output=True,
+                       env=env)  # fmt: skip
         times.append(time.perf_counter() - start)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
     return statistics.median(times), statistics.median(cpus)
 
 
-def measure(root: Path, count: int, repeat: int, dtype: type) -> None:
+def measure(root: Path, count: int, repeat: int, dtype: type, baseline: Path | None) -> None:
     pred, gt = make_pairs(root, count, dtype)
     p, g = str(pred), str(gt)
     base, base_cpu = command(repeat, "0.1", p, g)
+    released = command(repeat, p, g, baseline=baseline) if baseline is not None else None
     one, one_cpu = command(repeat, "new", p, g)
     two, two_cpu = command(repeat, "new", p, g, "--workers", "2")
     rows = [
-        ["0.1: full constructor on load, 1 process", base, base_cpu],
+        ["today's code, every field through the constructor", base, base_cpu],
         ["conforming load, 1 process", one, one_cpu],
         ["conforming load, --workers 2", two, two_cpu],
     ]
+    if released is not None:
+        rows.insert(0, ["pfields 0.1.0 as released (--baseline), 1 process", *released])
+        base, base_cpu = released
     print(f"\n{count} pairs of 1024×768 {np.dtype(dtype).name} fields, median of {repeat}\n")
     print(
         table(
             ["pfields evaluate", "wall s", "ms/pair", "pairs/s", "CPU s", "CPU ms/pair",
-             "vs 0.1 (wall)", "vs 0.1 (CPU)"],
+             "vs row 1 (wall)", "vs row 1 (CPU)"],
             [
                 [r[0], f"{r[1]:.2f}", f"{r[1] / count * 1e3:.1f}", f"{count / r[1]:.1f}",
                  f"{r[2]:.2f}", f"{r[2] / count * 1e3:.1f}", f"{base / r[1]:.2f}×",
@@ -117,12 +135,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--pairs", type=int, default=48)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument(
+        "--baseline", type=Path, default=None,
+        help="the src/ folder of a 0.1.0 checkout: its own pfields evaluate as a row",
+    )  # fmt: skip
     args = parser.parse_args()
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(machine(), "|", load)
     for dtype in (np.float32, np.float64):
         with tempfile.TemporaryDirectory() as tmp:
-            measure(Path(tmp), args.pairs, args.repeat, dtype)
+            measure(Path(tmp), args.pairs, args.repeat, dtype, args.baseline)
 
 
 if __name__ == "__main__":

@@ -118,6 +118,13 @@ def check_size(name: str, value: Any, maximum: int = MAX_SIZE) -> int:
     return out
 
 
+def check_bool(name: str, value: Any) -> bool:
+    """Return ``value`` as a bool: ``True`` or ``False`` (or NumPy's), nothing else."""
+    if not isinstance(value, bool | np.bool_):
+        raise InvalidTypeError(f"{name} must be True or False; got {_describe(value)}")
+    return bool(value)
+
+
 def check_count(name: str, value: Any, low: int, high: int) -> int:
     """Return ``value`` as an int in ``[low, high]`` (a number of items, workers, …).
 

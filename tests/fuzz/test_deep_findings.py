@@ -109,3 +109,60 @@ def test_double_sphere_domain_and_radius():
         dot = (at.up * grid.up).sum(-1)
         assert (np.abs(np.arctan2(cross, dot))[same] <= 1e-9).all(), cam
         np.testing.assert_allclose(at.latitude[same], grid.latitude[same], atol=1e-9)
+
+
+def test_progress_takes_only_a_bool_for_enabled():
+    """An empty array as ``enabled`` reached ``if enabled`` (ValueError: ambiguous truth)."""
+    import io
+
+    from pfields.runner import Progress
+
+    for enabled in (np.zeros((2, 0)), 1, "yes", None):
+        with pytest.raises(pf.InvalidTypeError, match="enabled must be True or False"):
+            Progress(3, io.StringIO(), enabled)
+    Progress(3, io.StringIO(), np.bool_(True)).advance(3)
+
+
+def test_sample_cameras_checks_its_ranges_by_type():
+    """``roll_range or default`` on an array (ambiguous truth), ``dict(nan)`` (TypeError)."""
+    rng = np.random.default_rng(0)
+    with pytest.raises(pf.PFieldsError, match="roll_range"):
+        pf.sample_cameras(3, rng, roll_range=np.zeros((2, 0)))
+    with pytest.raises(pf.InvalidTypeError, match="parameter_ranges must be a mapping"):
+        pf.sample_cameras(3, rng, parameter_ranges=math.nan)
+    cams = pf.sample_cameras(2, rng, roll_range=np.array([0.1, 0.2]))
+    assert all(0.1 <= c.roll <= 0.2 for c in cams)
+
+
+def test_save_field_needs_a_file_name(tmp_path):
+    """``save_field('.')``: pathlib's ValueError (an empty name)."""
+    field = pf.perspective_field(pf.Pinhole.from_fov(2, 2, 1.0))
+    for path in (".", "/", tmp_path.as_posix() + "/.."):
+        with pytest.raises(pf.InvalidInputError, match="path must name a file"):
+            pf.save_field(path, field)
+    again = pf.load_field(pf.save_field(tmp_path / "f", field))
+    np.testing.assert_array_equal(again.latitude, field.latitude)
+
+
+def test_random_perspective_bounds_its_scale():
+    """σ near the float range overflowed the normal draw (RuntimeWarning in the modulo)."""
+    with pytest.raises(pf.InvalidInputError, match="high ≤ 1000"):
+        pf.transforms.random_perspective(0, 7, 11, (1e-17, 1.7976931348623157e308))
+    assert _strict(pf.transforms.random_perspective, 0, 7, 11, (0.0, 1000.0)).matrix.shape == (3, 3)
+
+
+def test_pictures_refuse_what_they_cannot_draw():
+    """A contact sheet of 27 GiB (MemoryError), a tiny vmax (overflow warning), a title
+    that is not text (AttributeError), a 1-D or 0-d image to write (IndexError)."""
+    tiles = [np.zeros((6, 6), np.float32)] * 2
+    with pytest.raises(pf.InvalidInputError, match="MAX_SIZE"):
+        pf.viz.contact_sheet(tiles, gap=40000)
+    with pytest.raises(pf.InvalidInputError, match="font_scale must be > 0"):
+        pf.viz.contact_sheet(tiles, font_scale=-1.0)
+    colours = _strict(pf.viz.error_colormap, np.float32(5.9e16), 1e-300)
+    assert colours.tolist() == [253, 231, 37]
+    with pytest.raises(pf.InvalidTypeError, match="title must be a str"):
+        pf.viz.error_legend(8, 180.0, title=1e-289)
+    for image in (np.zeros(5, np.uint8), np.array(1.5)):
+        with pytest.raises(pf.InvalidInputError, match="image must have shape"):
+            pf.write_image("out.png", image)

@@ -44,7 +44,7 @@ import numpy as np
 from numpy.lib import format as npy_format
 from numpy.typing import NDArray
 
-from .._checks import check_path
+from .._checks import check_bool, check_path
 from .._version import __version__
 from ..cameras import Camera, camera_from_dict, check_camera, dict_from_camera
 from ..conventions import CONVENTIONS_ID
@@ -121,8 +121,9 @@ def save_field(
         _check_camera_size(camera, field.shape, InvalidInputError, "camera")
     if metadata is not None and not isinstance(metadata, Mapping):
         raise InvalidTypeError(f"metadata must be a dict; got {type(metadata).__name__}")
-    if not isinstance(compress, bool):
-        raise InvalidTypeError(f"compress must be a bool; got {type(compress).__name__}")
+    compress = check_bool("compress", compress)
+    if out.name in ("", ".", ".."):
+        raise InvalidInputError(f"path must name a file (such as field.npz); got {str(path)!r}")
     meta: dict[str, Any] = {
         "conventions": CONVENTIONS_ID,
         "units": _UNITS,

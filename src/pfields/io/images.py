@@ -174,11 +174,11 @@ def write_image(path: PathLike, image: NDArray[Any]) -> Path:
         raise InvalidTypeError(f"image must be a numpy array; got {type(image).__name__}")
     dtypes, channel_counts = WRITE_FORMATS[suffix]
     arr = image[..., 0] if image.ndim == 3 and image.shape[2] == 1 else image
-    channels = 1 if arr.ndim == 2 else arr.shape[2]
     if arr.ndim not in (2, 3) or arr.shape[0] == 0 or arr.shape[1] == 0:
         raise InvalidInputError(
             f"image must have shape (H, W), (H, W, 3) or (H, W, 4); got {image.shape}"
         )
+    channels = 1 if arr.ndim == 2 else arr.shape[2]
     if arr.dtype.name not in dtypes:
         holders = [s for s, (types, _) in WRITE_FORMATS.items() if arr.dtype.name in types]
         hint = f"; {arr.dtype} goes to {', '.join(holders)}" if holders else ""

@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_size, points
+from .._checks import check_bool, check_size, points
 from ..cameras import Camera, IntrinsicCamera, Pinhole, camera_from_world, check_camera
 from ..conventions import OPENCV_OFFSET
-from ..errors import InvalidInputError, InvalidTypeError
+from ..errors import InvalidInputError
 from .views import _BLOCK, Interpolation, RenderMaps, View, _check_shape, _fixed, _readonly
 
 __all__ = ["reproject", "reproject_maps", "reproject_points", "undistorted", "upright"]
@@ -183,8 +183,7 @@ def reproject_maps(
     """
     source = check_camera(source_camera, "source_camera")
     target = check_camera(target_camera, "target_camera")
-    if not isinstance(fixed_point, bool | np.bool_):
-        raise InvalidTypeError(f"fixed_point must be True or False; got {fixed_point!r}")
+    fixed_point = check_bool("fixed_point", fixed_point)
     shape = _check_shape((source.height, source.width), "image", 1)
     _check_shape((target.height, target.width), "target image", 1)
     src_h, src_w = shape

@@ -140,12 +140,20 @@ def sample_cameras(
     w = check_size("width", width)
     h = check_size("height", height)
     half = math.pi / 2
-    roll = _check_range("roll_range", roll_range or base["roll_range"], -2 * math.pi, 2 * math.pi)
-    pitch = _check_range("pitch_range", pitch_range or base["pitch_range"], -half, half)
-    vfov = _check_range("vfov_range", vfov_range or base["vfov_range"], 0.0, math.pi, open_low=True)
+    roll_range = base["roll_range"] if roll_range is None else roll_range
+    pitch_range = base["pitch_range"] if pitch_range is None else pitch_range
+    vfov_range = base["vfov_range"] if vfov_range is None else vfov_range
+    roll = _check_range("roll_range", roll_range, -2 * math.pi, 2 * math.pi)
+    pitch = _check_range("pitch_range", pitch_range, -half, half)
+    vfov = _check_range("vfov_range", vfov_range, 0.0, math.pi, open_low=True)
     if vfov[1] >= math.pi:
         raise InvalidInputError(f"vfov_range must lie inside (0, π) radians; got {vfov}")
     pp = _check_range("principal_point_range", principal_point_range, -10.0, 10.0)
+    if parameter_ranges is not None and not isinstance(parameter_ranges, Mapping):
+        raise InvalidTypeError(
+            "parameter_ranges must be a mapping of parameter names to (low, high) pairs; got "
+            f"{type(parameter_ranges).__name__}"
+        )
     ranges = dict(parameter_ranges or {})
     unknown = sorted(set(ranges) - {p.name for p in cls.parameters})
     if unknown:

@@ -24,7 +24,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .._checks import IMAGE_DTYPES, check_finite, check_size
+from .._checks import IMAGE_DTYPES, check_bool, check_finite, check_size
 from .._opencv import opencv
 from ..cameras import Camera, camera_from_world, check_camera
 from ..conventions import OPENCV_OFFSET
@@ -226,8 +226,7 @@ def render_maps(
     cam = check_camera(camera)
     shape = _check_shape(panorama_shape)
     yaw_value = check_finite("yaw", yaw)
-    if not isinstance(fixed_point, bool | np.bool_):
-        raise InvalidTypeError(f"fixed_point must be True or False; got {fixed_point!r}")
+    fixed_point = check_bool("fixed_point", fixed_point)
     height, width = shape
     rotation = camera_from_world(cam.roll, cam.pitch, yaw_value)
     h, w = cam.height, cam.width

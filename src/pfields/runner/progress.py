@@ -6,7 +6,7 @@ import sys
 import time
 from typing import TextIO
 
-from .._checks import check_count
+from .._checks import check_bool, check_count
 from ..errors import InvalidTypeError
 
 __all__ = ["Progress"]
@@ -42,6 +42,7 @@ class Progress:
 
     def __init__(self, total: int, stream: TextIO, enabled: bool, unit: str = "items"):
         total = check_count("total", total, 0, sys.maxsize)
+        enabled = check_bool("enabled", enabled)
         if enabled and not callable(getattr(stream, "write", None)):
             raise InvalidTypeError(
                 f"stream must be a text file (with write) to draw on; got {type(stream).__name__}"

@@ -148,6 +148,11 @@ def random_crop(rng: np.random.Generator | int | None, width: int, height: int) 
     return Compose([Crop(x0, y0, side, side), Resize(w, h)], input_size=(w, h))
 
 
+#: Largest standard deviation ``random_perspective`` takes (far beyond any use: the
+#: jitter is ``|N(0, σ)| mod 0.32``; ``σ`` near the float range overflows the normal draw).
+_MAX_SCALE = 1e3
+
+
 def random_perspective(
     rng: np.random.Generator | int | None,
     width: int,
@@ -164,7 +169,7 @@ def random_perspective(
         Image size in pixels (the output has the same size).
     scale : (float, float), optional
         Range of the standard deviation ``σ`` of the corner jitter, as a fraction of
-        the image size; ``0 ≤ low ≤ high``.
+        the image size; ``0 ≤ low ≤ high ≤ 1000``.
 
     Returns
     -------
@@ -182,8 +187,11 @@ def random_perspective(
     w, h = check_image_size(width, height)
     pair = check_pair("scale (low, high)", scale)
     low, high = (check_finite(f"scale {n}", v) for n, v in zip(("low", "high"), pair, strict=True))
-    if not 0 <= low <= high:
-        raise InvalidInputError(f"scale must satisfy 0 ≤ low ≤ high (finite); got {scale!r}")
+    if not 0 <= low <= high <= _MAX_SCALE:
+        raise InvalidInputError(
+            f"scale must satisfy 0 ≤ low ≤ high ≤ {_MAX_SCALE:g} (the jitter is taken modulo "
+            f"0.32 anyway); got {scale!r}"
+        )
     sigma = g.uniform(low, high)
     jitter = np.mod(np.abs(g.normal(0.0, sigma, (4, 2))), 0.32)
     unit = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._checks import as_float_array, as_list, check_finite, check_size
 from .._opencv import opencv
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, InvalidTypeError
 from .fields import latitude_colormap
 from .rgb import RGB8, Color, _check_color, ascii_text, to_rgb8
 
@@ -58,7 +58,7 @@ def error_colormap(error: ArrayLike, vmax: float) -> RGB8:
         raise InvalidInputError(f"vmax must be > 0; got {top:g}")
     values = as_float_array("error", error).astype(np.float64)
     finite = np.isfinite(values)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):  # inf (a tiny vmax) clips to 1
         t = np.clip(np.where(finite, values, 0.0) / top, 0.0, 1.0)
     out: RGB8 = _VIRIDIS[np.rint(t * 255.0).astype(np.intp)]
     out[~finite] = 0
@@ -94,6 +94,8 @@ def _bar(
 ) -> RGB8:
     """A vertical colour bar, ``vmax`` at the top, with ticks, labels and a title."""
     h = check_size("height", height)
+    if not isinstance(title, str):
+        raise InvalidTypeError(f"title must be a str; got {type(title).__name__}")
     bg = _check_color("background", background)
     scale = _font_scale(h) if font_scale is None else check_finite("font_scale", font_scale)
     if scale <= 0:

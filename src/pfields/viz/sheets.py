@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike
 from .._checks import check_finite, check_path, check_size
 from .._opencv import opencv
 from ..errors import InvalidInputError, InvalidTypeError
+from ..limits import MAX_SIZE
 from .rgb import RGB8, _check_color, ascii_text, to_rgb8
 
 __all__ = ["contact_sheet", "save_png"]
@@ -107,6 +108,8 @@ def contact_sheet(
         if font_scale is None
         else check_finite("font_scale", font_scale)
     )
+    if scale <= 0:
+        raise InvalidInputError(f"font_scale must be > 0; got {scale:g}")
     font = cv2.FONT_HERSHEY_SIMPLEX
     ink = (0, 0, 0) if sum(bg) > 3 * 127 else (255, 255, 255)
     text_thickness = max(1, round(scale * 1.5))
@@ -116,6 +119,12 @@ def contact_sheet(
         label_h = th + base + 6
     sheet_h = gap + rows * (cell_h + label_h + gap)
     sheet_w = gap + cols * (cell_w + gap)
+    if max(sheet_h, sheet_w) > MAX_SIZE:
+        raise InvalidInputError(
+            f"the sheet would be {sheet_w}×{sheet_h} pixels, above {MAX_SIZE} a side "
+            f"(pfields.limits.MAX_SIZE); use fewer or smaller images, a smaller gap ({gap}) "
+            "or font_scale"
+        )
     sheet = np.empty((sheet_h, sheet_w, 3), dtype=np.uint8)
     sheet[...] = bg
     for k, tile in enumerate(tiles):
