@@ -417,7 +417,7 @@ def _inside(q: NDArray[np.float64], n: int) -> NDArray[np.bool_]:
 
 
 #: Output pixels per band of rows: each band is warped and finished while it is in cache.
-_BAND_PIXELS = 1 << 15
+_BAND_PIXELS = 1 << 17
 _EXECUTOR: list[concurrent.futures.ThreadPoolExecutor] = []
 
 
