@@ -166,3 +166,16 @@ def test_pictures_refuse_what_they_cannot_draw():
     for image in (np.zeros(5, np.uint8), np.array(1.5)):
         with pytest.raises(pf.InvalidInputError, match="image must have shape"):
             pf.write_image("out.png", image)
+
+
+def test_float32_division_field_near_the_backward_axis():
+    """k1 = −180 takes the image's rays to within 1e-3 rad of the backward axis, where the
+    float32 grid path was 6e-5 rad off the float64 field (bound: 1e-5)."""
+    cam = pf.Division(4, 5, 1.0, 1.0, 1.9396608421268535, 0.0, k1=-180.0, pitch=0.5120478227)
+    f64 = pf.perspective_field(cam)
+    f32 = _strict(pf.perspective_field, cam, dtype=np.float32)
+    np.testing.assert_array_equal(f32.valid, f64.valid)
+    up32 = f32.up.astype(np.float64)
+    cross = up32[..., 0] * f64.up[..., 1] - up32[..., 1] * f64.up[..., 0]
+    assert np.abs(np.arcsin(cross[f64.valid])).max() <= 1e-5
+    assert np.abs(f32.latitude.astype(np.float64) - f64.latitude)[f64.valid].max() <= 1e-5

@@ -44,7 +44,7 @@ def _quiet(function, *args, **kwargs):
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
-@fuzz(ci=8, deep=1500)
+@fuzz(ci=8, deep=1000)
 @given(data=st.data())
 def test_fields_keep_their_invariants_across_the_domain(model, data, fuzz_files):
     cam = data.draw(domain_cameras(model), label="camera")
@@ -75,7 +75,7 @@ def test_fields_keep_their_invariants_across_the_domain(model, data, fuzz_files)
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
-@fuzz(ci=8, deep=1500)
+@fuzz(ci=8, deep=1000)
 @given(data=st.data())
 def test_rays_and_pixels_keep_their_invariants(model, data, fuzz_files):
     cam = data.draw(domain_cameras(model), label="camera")

@@ -57,6 +57,10 @@ class Division(RadialLens):
     parameters = (Parameter("k1", typical=(-0.3, 0.1), starts=(0.0, -0.2, 0.1)),)
     special_cases = ("pinhole",)
     _f32_closed_form = True
+    #: With ``k1 < 0`` the rays reach the backward axis, where ``1 + cos θ`` cancels in
+    #: float32 (6e-5 rad at ``k1 = −180``, found by the deep fuzz profile): the float32
+    #: grid path computes rays beyond 150° in float64.
+    _f32_max_angle = math.radians(150)
 
     width: int
     height: int
