@@ -427,9 +427,9 @@ def model_check(setup: Setup, fitted: Fitted) -> list[str]:
     camera = extended_problem.camera(theta)
     values = ", ".join(f"{n} = {float(getattr(camera, n)):.3g}" for n in extended_problem.own)
     others = [c.name for c in flagged if c is not candidate]
-    also = f" (the score test also flags {', '.join(others)})" if others else ""
+    also = f"; the score test also flags {', '.join(others)}" if others else ""
     return [
         f"the field is not a {problem.model.model} camera's: a {candidate.name} fit lowers "
         f"the cost by {100 * (1 - cost / base):.0f}% ({values}); try "
-        f"model={candidate.name!r}{also}"
+        f"model={candidate.name!r} (--model {candidate.name} on the command line{also})"
     ]
