@@ -179,3 +179,18 @@ def test_float32_division_field_near_the_backward_axis():
     cross = up32[..., 0] * f64.up[..., 1] - up32[..., 1] * f64.up[..., 0]
     assert np.abs(np.arcsin(cross[f64.valid])).max() <= 1e-5
     assert np.abs(f32.latitude.astype(np.float64) - f64.latitude)[f64.valid].max() <= 1e-5
+
+
+def test_the_vfov_gradient_stays_inside_the_focal_domain():
+    """A fit at FOCAL_LIMIT stepped beyond it in the vfov gradient's central difference
+    (InvalidInputError from calibrate); at a bound the difference is one-sided now."""
+    from pfields.calibration import calibration_for
+    from pfields.calibration.problem import Problem
+    from pfields.limits import FOCAL_LIMIT
+
+    problem = Problem(pf.DoubleSphere, 2, 2, False, False, False, 1.0, 1.0, own=("xi", "alpha"))
+    theta = np.array([0.1, 0.2, math.log(FOCAL_LIMIT), -0.2, 0.5])
+    grad = calibration_for(pf.DoubleSphere).vfov_gradient(problem, theta)
+    assert np.isfinite(grad).all()
+    # vfov ≈ H / f at this focal, so d vfov / d log f ≈ −H / f.
+    assert grad[2] == pytest.approx(-2.0 / FOCAL_LIMIT, rel=1e-3)

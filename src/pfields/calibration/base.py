@@ -19,6 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..cameras import IntrinsicCamera, centered_vfov
+from ..errors import PFieldsError
 from .problem import F64, Problem, Samples, generic_residuals
 
 __all__ = ["FINITE_DIFFERENCE_STEP", "ModelCalibration", "finite_difference_jacobian"]
@@ -103,18 +104,19 @@ class ModelCalibration:
     def vfov_gradient(self, problem: Problem, theta: F64) -> F64:
         """``∂ vfov / ∂θ`` of the centred vfov (``pfields.centered_vfov``), for its stderr.
 
-        Generic: central differences of the camera's centred vfov.
+        Generic: differences of the camera's centred vfov, central inside the bounds and
+        one-sided at them (``finite_difference_jacobian``); NaN when a step leaves the
+        cameras' domain all the same (a principal point at its limit).
         """
-        grad = np.zeros(problem.size)
-        for i in range(problem.size):
-            step = 1e-6 * max(1.0, abs(float(theta[i])))
-            plus, minus = theta.copy(), theta.copy()
-            plus[i] += step
-            minus[i] -= step
-            grad[i] = (
-                centered_vfov(problem.camera(plus)) - centered_vfov(problem.camera(minus))
-            ) / (2 * step)
-        return grad
+        low, high = problem.bounds()
+
+        def vfov(t: F64) -> F64:
+            return np.array([centered_vfov(problem.camera(t))])
+
+        try:
+            return finite_difference_jacobian(vfov, theta, low, high)[0]
+        except PFieldsError:
+            return np.full(problem.size, np.nan)
 
     def __repr__(self) -> str:
         name = "any model" if self.model is None else self.model.model

@@ -193,5 +193,6 @@ def standard_errors(
         out["vfov"] = math.inf
     else:
         grad = plugin.vfov_gradient(problem, theta)
-        out["vfov"] = math.sqrt(max(0.0, float(grad @ covariance @ grad)))
+        variance = float(grad @ covariance @ grad)  # NaN when the gradient is unknown
+        out["vfov"] = math.sqrt(max(0.0, variance)) if math.isfinite(variance) else math.nan
     return {name: out[name] for name in stderr_names(problem)}
