@@ -114,7 +114,8 @@ class ModelCalibration:
             return np.array([centered_vfov(problem.camera(t))])
 
         try:
-            return finite_difference_jacobian(vfov, theta, low, high)[0]
+            grad: F64 = finite_difference_jacobian(vfov, theta, low, high)[0]
+            return grad
         except PFieldsError:
             return np.full(problem.size, np.nan)
 
