@@ -149,6 +149,9 @@ def test_random_perspective_bounds_its_scale():
     with pytest.raises(pf.InvalidInputError, match="high ≤ 1000"):
         pf.transforms.random_perspective(0, 7, 11, (1e-17, 1.7976931348623157e308))
     assert _strict(pf.transforms.random_perspective, 0, 7, 11, (0.0, 1000.0)).matrix.shape == (3, 3)
+    # A negative zero above zero ("high - low < 0" from NumPy's uniform).
+    flat = pf.transforms.random_perspective(16777217, 1, 1, (np.float32(0.0), np.float32(-0.0)))
+    assert flat.matrix.shape == (3, 3)
 
 
 def test_pictures_refuse_what_they_cannot_draw():

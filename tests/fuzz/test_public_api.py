@@ -114,7 +114,10 @@ def _transform(name: str) -> st.SearchStrategy[Any]:
 def receiver(kind: str) -> st.SearchStrategy[Any]:
     if kind.startswith("camera:"):
         model = kind.split(":", 1)[1]
-        strategies = [domain_cameras(model)]
+        # domain_cameras("warped") falls back to the base camera when no warp is accepted:
+        # a method's receiver must be an instance of its model.
+        cls = pf.cameras.MODELS[model]
+        strategies = [domain_cameras(model).filter(lambda c: isinstance(c, cls))]
         if model in pf.testing.drawable_models() or model == "warped":
             strategies.append(pf.testing.cameras(models=(model,), max_size=10))
         return st.one_of(*strategies)

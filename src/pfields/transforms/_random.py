@@ -186,7 +186,10 @@ def random_perspective(
     g = check_rng("rng", rng)
     w, h = check_image_size(width, height)
     pair = check_pair("scale (low, high)", scale)
-    low, high = (check_finite(f"scale {n}", v) for n, v in zip(("low", "high"), pair, strict=True))
+    # + 0.0 turns −0.0 into 0.0 (NumPy's uniform refuses high = −0.0 above low = 0.0).
+    low, high = (
+        check_finite(f"scale {n}", v) + 0.0 for n, v in zip(("low", "high"), pair, strict=True)
+    )
     if not 0 <= low <= high <= _MAX_SCALE:
         raise InvalidInputError(
             f"scale must satisfy 0 ≤ low ≤ high ≤ {_MAX_SCALE:g} (the jitter is taken modulo "
