@@ -197,3 +197,22 @@ def test_the_vfov_gradient_stays_inside_the_focal_domain():
     assert np.isfinite(grad).all()
     # vfov ≈ H / f at this focal, so d vfov / d log f ≈ −H / f.
     assert grad[2] == pytest.approx(-2.0 / FOCAL_LIMIT, rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    "cam",
+    [
+        pf.FieldOfView(7, 8, 64.2, 1.08e-4, -0.001, 0.0, omega=5.2e-159, roll=-1.08, pitch=0.6),
+        pf.UnifiedSpherical(6, 5, 1e8, 0.7, 0.0, 2.2e-16, xi=492784.0315, roll=2e-8),
+    ],
+    ids=["fov, omega 5e-159", "unified, xi 5e5"],
+)
+def test_unprojected_rays_are_unit_to_rounding(cam):
+    """Accurate components, a norm 1e-10 to 6e-8 off 1 (the FOV model as ω → 0, pixels
+    1e5 focal lengths out; the unified model at ξ = 5e5)."""
+    xs = np.linspace(-12.0, 18.0, 301)
+    ys = np.concatenate([np.linspace(-1e-5, 1e-5, 21), np.linspace(-10.0, 15.0, 101)])
+    grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    rays, valid = cam.unproject(grid)
+    assert valid.sum() > 100
+    assert np.abs(np.linalg.norm(rays[valid], axis=-1) - 1).max() <= 1e-12

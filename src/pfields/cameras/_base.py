@@ -160,6 +160,10 @@ class Camera(abc.ABC):
         with np.errstate(all="ignore"):
             rays, valid = self._unproject(p64)
             valid &= inside_coordinate_limit(p64)
+            # Unit to rounding whatever the kernel's conditioning (a model's ray components
+            # can each be accurate and their norm off by 1e-8, e.g. the FOV model at
+            # ω → 0 with pixels 1e5 focal lengths out); a zero norm becomes invalid.
+            rays = rays / np.sqrt(np.einsum("...i,...i->...", rays, rays))[..., None]
         return _finish(rays, valid, p.dtype)
 
     def replace(self, **changes: Any) -> Camera:
