@@ -26,7 +26,7 @@ from .._checks import check_bool, check_size, points
 from ..cameras import Camera, IntrinsicCamera, Pinhole, camera_from_world, check_camera
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError
-from .views import _BLOCK, Interpolation, RenderMaps, View, _check_shape, _fixed, _readonly
+from .views import Interpolation, RenderMaps, View, _check_shape, _fixed, _readonly, _row_blocks
 
 __all__ = ["reproject", "reproject_maps", "reproject_points", "undistorted", "upright"]
 
@@ -193,9 +193,7 @@ def reproject_maps(
     map_x = np.empty((h, w), dtype=np.float32)
     map_y = np.empty((h, w), dtype=np.float32)
     valid = np.empty((h, w), dtype=bool)
-    rows = max(1, _BLOCK // w)
-    for i0 in range(0, h, rows):  # blocks of rows bound the float64 temporaries
-        i1 = min(h, i0 + rows)
+    for i0, i1 in _row_blocks(h, w):
         sx, sy, sz, ok_t = target._world_directions(rotation, i0, i1)
         with np.errstate(all="ignore"):
             x, y, ok = source._project_c(sx, sy, sz)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -52,6 +52,13 @@ _MIN_HEIGHT = _STRIP_ROWS
 _INTERPOLATIONS = ("nearest", "linear", "cubic")
 #: How error messages name the array whose shape to pass.
 _SHORT = {"panorama": "pano"}
+
+
+def _row_blocks(height: int, width: int) -> Iterator[tuple[int, int]]:
+    """``(i0, i1)`` row ranges of about ``_BLOCK`` pixels (the map builders' blocks)."""
+    rows = max(1, _BLOCK // width)
+    for i0 in range(0, height, rows):
+        yield i0, min(height, i0 + rows)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -233,9 +240,7 @@ def render_maps(
     map_x = np.empty((h, w), dtype=np.float32)
     map_y = np.empty((h, w), dtype=np.float32)
     valid = np.ones((h, w), dtype=bool)
-    rows = max(1, _BLOCK // w)
-    for i0 in range(0, h, rows):  # blocks of rows bound the float64 temporaries
-        i1 = min(h, i0 + rows)
+    for i0, i1 in _row_blocks(h, w):
         dx, dy, dz, ok = cam._world_directions(rotation, i0, i1)
         # float64 throughout; the stores into float32 are the only roundings.
         x = np.arctan2(dx, dz)
