@@ -451,8 +451,7 @@ def transforms(
     SearchStrategy
         Simplest example: the identity of the first kind (a full-image crop, a flip,
         ``Rot90(0)``, a resize to the same size, a rotation by 0, the identity
-        homography); compositions shrink toward two steps, the first of the first
-        listed kind.
+        homography); compositions shrink toward fewer steps (two at the least).
     """
     chosen = tuple(kinds)
     unknown = [k for k in chosen if k not in TRANSFORM_KINDS]
