@@ -36,6 +36,7 @@ from .cameras import (
     general_vfov,
     principal_point,
     roll_pitch_from_up,
+    stack,
     up_direction,
 )
 from .errors import (
@@ -224,6 +225,7 @@ __all__ = [
     "sample_cameras",
     "save_field",
     "sliding_window",
+    "stack",
     "synthetic_panorama",
     "transforms",
     "undistorted",

@@ -11,6 +11,7 @@ below (``docs/architecture.md`` shows the steps).
 from __future__ import annotations
 
 from ._base import MODEL_PROTOCOL, Camera, check_camera
+from ._batch import stack
 from ._geometry import centered_vfov, focal_from_general_vfov, general_vfov, principal_point
 from ._intrinsic import IntrinsicCamera, Parameter
 from ._registry import (
@@ -78,6 +79,7 @@ __all__ = [
     "principal_point",
     "register_model",
     "roll_pitch_from_up",
+    "stack",
     "unregister_model",
     "up_direction",
     "wrap_angle",

@@ -28,13 +28,16 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._backend import NUMPY, is_array, is_numpy, namespace, to_numpy
 from .._checks import inside_coordinate_limit, points
-from ..errors import InvalidInputError, InvalidTypeError
+from ..errors import InvalidIndexError, InvalidInputError, InvalidTypeError
+from ._points import kernel_input, project_any, unproject_any
 from .rotation import up_direction
 
 if TYPE_CHECKING:
@@ -52,6 +55,11 @@ MODEL_PROTOCOL = frozenset(
     {
         "_project_c",
         "_unproject_c",
+        "_for_kernels",
+        "_kernel_input",
+        "_up_axes",
+        "_plain",
+        "_numpy_route",
         "_differential_c",
         "_project_near_c",
         "_has_differential",
@@ -112,9 +120,180 @@ class Camera(abc.ABC):
         """Pitch in radians; ``> 0`` looks up."""
 
     @property
-    def up_direction(self) -> NDArray[np.float64]:
-        """World up in the camera frame, shape (3,): ``(-sin r cos p, -cos r cos p, sin p)``."""
-        return up_direction(self.roll, self.pitch)
+    def up_direction(self) -> Any:
+        """World up in the camera frame, shape ``batch_shape + (3,)``.
+
+        ``(-sin r cos p, -cos r cos p, sin p)``: a NumPy array for a plain camera, an
+        array of the parameters' namespace for a batch.
+        """
+        if self._plain:
+            return up_direction(self.roll, self.pitch)
+        cam = self._for_kernels(self.xp, self.dtype, self.device)
+        xp = self.xp
+        shape = (*self.batch_shape, 1) if self.batch_shape else ()
+        axes = [xp.broadcast_to(xp.asarray(c), shape) for c in cam._up_axes()]
+        return xp.reshape(xp.stack(axes, axis=-1), (*self.batch_shape, 3))
+
+    # -- batches -----------------------------------------------------------------------------
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        """``()`` for one camera, ``(B,)`` for a batch of ``B`` (parameters of shape ``(B,)``)."""
+        shape: tuple[int, ...] = self.__dict__.get("_batch_shape", ())
+        return shape
+
+    @property
+    def xp(self) -> Any:
+        """The array-API namespace of the parameters (NumPy's when they are numbers)."""
+        if not self.__dict__.get("_arrays", False):
+            return NUMPY
+        return namespace(*(getattr(self, n) for n in self._batch_fields()))
+
+    @property
+    def dtype(self) -> Any:
+        """The float dtype of the array parameters (``xp.float64`` when they are numbers)."""
+        for value in self._array_values():
+            return value.dtype
+        return self.xp.float64
+
+    @property
+    def device(self) -> Any:
+        """The device of the array parameters (``"cpu"`` when they are numbers)."""
+        for value in self._array_values():
+            return getattr(value, "device", "cpu")
+        return "cpu"
+
+    @property
+    def _plain(self) -> bool:
+        """One camera whose parameters are all numbers (the NumPy scalar path)."""
+        return not self.__dict__.get("_arrays", False)
+
+    def __len__(self) -> int:
+        if not self.batch_shape:
+            raise InvalidTypeError(
+                f"a single {self.model} camera has no len(); only a batch "
+                "(pfields.stack, or parameters of shape (B,)) has one"
+            )
+        return self.batch_shape[0]
+
+    def __bool__(self) -> bool:
+        return True
+
+    def __getitem__(self, index: Any) -> Camera:
+        """The ``index``-th camera of a batch, as a plain camera (its parameters numbers)."""
+        if not self.batch_shape:
+            raise InvalidIndexError(f"a single {self.model} camera cannot be indexed")
+        if isinstance(index, bool) or not isinstance(index, int | np.integer):
+            raise InvalidIndexError(
+                f"a camera batch is indexed by an int; got {type(index).__name__}"
+            )
+        n = self.batch_shape[0]
+        i = int(index)
+        if not -n <= i < n:
+            raise InvalidIndexError(f"index {i} is out of range for a batch of {n} cameras")
+        return self._item(i % n, self._host())
+
+    def __iter__(self) -> Iterator[Camera]:
+        if not self.batch_shape:
+            raise InvalidTypeError(f"a single {self.model} camera is not iterable")
+        host = self._host()
+        return (self._item(i, host) for i in range(self.batch_shape[0]))
+
+    @classmethod
+    def _batch_fields(cls) -> tuple[str, ...]:
+        """The dataclass fields that may hold arrays (every one but ``width``, ``height``)."""
+        return tuple(
+            f.name
+            for f in dataclasses.fields(cls)  # type: ignore[arg-type]
+            if f.name not in ("width", "height")
+        )
+
+    def _array_values(self) -> Iterator[Any]:
+        for name in self._batch_fields():
+            value = getattr(self, name)
+            if isinstance(value, Camera):
+                yield from value._array_values()
+            elif is_array(value):
+                yield value
+
+    def _host(self) -> dict[str, Any]:
+        """The batch fields with arrays copied to host NumPy (cameras as they are)."""
+        out: dict[str, Any] = {}
+        for name in self._batch_fields():
+            value = getattr(self, name)
+            out[name] = to_numpy(value) if is_array(value) else value
+        return out
+
+    def _item(self, i: int, host: dict[str, Any]) -> Camera:
+        """Camera ``i`` of the batch from the host copies ``host`` of the batch fields."""
+        values: dict[str, Any] = {}
+        for name, value in host.items():
+            if isinstance(value, Camera):
+                values[name] = value[i] if value.batch_shape else value
+            elif isinstance(value, np.ndarray) and value.ndim > self._item_ndim(name):
+                values[name] = _number(value[i])
+            elif isinstance(value, np.ndarray):
+                values[name] = _number(value)
+            else:
+                values[name] = value
+        return self.replace(**values)
+
+    @classmethod
+    def _item_ndim(cls, name: str) -> int:
+        """Dimensions of one camera's value of a batch field (2 for a homography)."""
+        return 0
+
+    def _for_kernels(self, xp: Any, dtype: Any, device: Any) -> Any:
+        """The camera as the kernels take it: every parameter an array of ``xp``.
+
+        For a batch, arrays of shape ``(B, 1)`` (item dimensions after), broadcasting
+        against points of shape ``(B or 1, N)``; for one camera, 0-d arrays. Numbers
+        become arrays of ``dtype`` on ``device``, except on NumPy, where they stay numbers
+        (the NumPy scalar path). Not validated again; cached per namespace, dtype and device.
+        """
+        if self._plain and is_numpy(xp):
+            return self
+        key = (xp.__name__, str(dtype), str(device))
+        cache: dict[tuple[str, str, str], Any] = self.__dict__.setdefault("_kernel_cameras", {})
+        if key not in cache:
+            new = object.__new__(type(self))
+            for f in dataclasses.fields(self):  # type: ignore[arg-type]
+                value = getattr(self, f.name)
+                if f.name in self._batch_fields():
+                    value = self._kernel_value(f.name, value, xp, dtype, device)
+                object.__setattr__(new, f.name, value)
+            object.__setattr__(new, "_batch_shape", self.batch_shape)
+            object.__setattr__(new, "_arrays", True)
+            object.__setattr__(new, "_kernel_cameras", {key: new})
+            cache[key] = new
+        return cache[key]
+
+    def _kernel_value(self, name: str, value: Any, xp: Any, dtype: Any, device: Any) -> Any:
+        if isinstance(value, Camera):
+            return value._for_kernels(xp, dtype, device)
+        if not is_array(value):
+            if is_numpy(xp):
+                return value
+            return xp.asarray(value, dtype=dtype, device=device)
+        if namespace(value) is not xp:
+            value = xp.asarray(to_numpy(value), dtype=dtype, device=device)
+        if self.batch_shape:
+            item = tuple(value.shape[1:])
+            value = xp.reshape(value, (self.batch_shape[0], 1, *item))
+        return value
+
+    def _kernel_input(self, value: object, dim: int, name: str) -> Any:
+        """Points ``value (..., dim)`` as the kernels take them (``cameras._points``)."""
+        return kernel_input(self, value, dim, name)
+
+    def _up_axes(self) -> tuple[Any, Any, Any]:
+        """World up ``(ax, ay, az)`` in the camera frame, as the kernels' parameters broadcast."""
+        if self._plain:
+            ax, ay, az = (float(v) for v in self.up_direction)
+            return ax, ay, az
+        xp = namespace(self.roll, self.pitch)
+        cp = xp.cos(self.pitch)
+        return -xp.sin(self.roll) * cp, -xp.cos(self.roll) * cp, xp.sin(self.pitch)
 
     def project(self, points_3d: ArrayLike) -> tuple[FloatArray, BoolArray]:
         """Project 3-D points or directions in camera axes to pixels.
@@ -133,6 +312,8 @@ class Camera(abc.ABC):
         valid : ndarray of bool, shape (...)
             Where the model can project the point (non-finite points never).
         """
+        if not self._numpy_route(points_3d):
+            return project_any(self, points_3d)
         s = points("points_3d", points_3d, 3)
         with np.errstate(all="ignore"):
             xy, valid = self._project(_exactly_scaled(s.astype(np.float64, copy=False)))
@@ -155,6 +336,8 @@ class Camera(abc.ABC):
             before the unified model's fold, ...); never where a coordinate is not finite
             or beyond ``COORDINATE_LIMIT`` (``1e12`` pixels, [`pfields.limits`][pfields.limits]).
         """
+        if not self._numpy_route(xy):
+            return unproject_any(self, xy)
         p = points("xy", xy, 2)
         p64 = p.astype(np.float64, copy=False)
         with np.errstate(all="ignore"):
@@ -165,6 +348,10 @@ class Camera(abc.ABC):
             # ω → 0 with pixels 1e5 focal lengths out); a zero norm becomes invalid.
             rays = rays / np.sqrt(np.einsum("...i,...i->...", rays, rays))[..., None]
         return _finish(rays, valid, p.dtype)
+
+    def _numpy_route(self, value: object) -> bool:
+        """Whether a call with ``value`` takes the NumPy scalar path (else the generic one)."""
+        return self._plain and (isinstance(value, np.ndarray) or not is_array(value))
 
     def replace(self, **changes: Any) -> Camera:
         """Return a copy with some parameters changed (validated again)."""
@@ -309,6 +496,13 @@ class Camera(abc.ABC):
     def _from_parameters(cls, parameters: dict[str, Any]) -> Camera:
         """The camera of ``_parameters``' output (nested cameras already decoded)."""
         return cls(**parameters)
+
+
+def _number(value: Any) -> Any:
+    """A 0-d host value as a Python float (other values unchanged)."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return float(value)
+    return value
 
 
 def check_camera(value: object, name: str = "camera") -> Camera:

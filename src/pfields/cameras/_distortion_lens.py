@@ -22,15 +22,8 @@ import numpy as np
 
 from ._base import Array, BoolArray, FloatArray
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
-from ._lens import (
-    RadialLens,
-    near_zenith,
-    ratio,
-    sin_cos,
-    sin_minus_x_cos,
-    vectors,
-    x_over_sin,
-)
+from ._lens import RadialLens, near_zenith, vectors
+from ._math import ratio, sin_cos, sin_minus_x_cos, x_over_sin
 
 __all__ = ["ROUND_TRIP_PIXELS", "DistortionLens"]
 

@@ -18,11 +18,12 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .._checks import check_finite, check_image_size, check_size
+from .._checks import check_angle, check_finite, check_image_size, check_size
 from ..errors import InvalidInputError, InvalidTypeError
 from ..limits import EXTENT_LIMIT, FOCAL_LIMIT, PARAMETER_LIMIT
 from ._base import Camera, replace_fields, set_fields
-from .rotation import ROLL_LIMIT, check_orientation, wrap_angle
+from ._batch import Host, array_parameters, check_each, first_bad, indexed, positive_up_to, within
+from .rotation import ROLL_LIMIT, wrap_angle
 
 __all__ = ["IntrinsicCamera", "Parameter"]
 
@@ -70,13 +71,22 @@ class Parameter:
         """The enforced closed range: ``[low, high]`` within ``±PARAMETER_LIMIT``."""
         return max(self.low, -PARAMETER_LIMIT), min(self.high, PARAMETER_LIMIT)
 
-    def check(self, value: Any) -> float:
-        """``value`` as a float inside the domain, or an error naming the parameter."""
-        v = check_finite(self.name, value)
+    def check(self, value: Any, name: str | None = None) -> float:
+        """``value`` as a float inside the domain, or an error naming the parameter.
+
+        ``name`` (default the parameter's) is the name the message gives, e.g. ``k1[3]``
+        for an element of a batch.
+        """
+        label = self.name if name is None else name
+        v = check_finite(label, value)
         low, high = self.domain
         if not low <= v <= high:
-            raise InvalidInputError(f"{self.name} must lie in [{low:g}, {high:g}]; got {v:g}")
+            raise InvalidInputError(f"{label} must lie in [{low:g}, {high:g}]; got {v:g}")
         return v
+
+    def check_as(self, name: str, value: Any) -> float:
+        """``check(value, name)``: the argument order of the batch checks."""
+        return self.check(value, name)
 
     @property
     def start_values(self) -> tuple[float, ...]:
@@ -94,11 +104,16 @@ def _check_focal(name: str, value: Any) -> float:
     return f
 
 
-def _check_principal(name: str, value: Any, focal: float, size: int, side: str) -> float:
-    """The principal point, within ``EXTENT_LIMIT`` focal lengths of both image edges."""
+def _check_principal(
+    name: str, value: Any, focal: float, size: int, side: str, f_name: str | None = None
+) -> float:
+    """The principal point, within ``EXTENT_LIMIT`` focal lengths of both image edges.
+
+    ``f_name`` names the focal in messages (default ``fx`` for ``cx``, ``fy`` for ``cy``).
+    """
     c = check_finite(name, value)
     reach = EXTENT_LIMIT * focal
-    f_name = "f" + name[1]
+    f_name = f_name or "f" + name[1]
     if size > 2 * reach:
         raise InvalidInputError(
             f"{f_name} = {focal:g} is too short for an image {size} pixels {side}: the image "
@@ -112,6 +127,35 @@ def _check_principal(name: str, value: Any, focal: float, size: int, side: str) 
             f"(pfields.limits.EXTENT_LIMIT); got {c:g}"
         )
     return c
+
+
+def _check_principal_each(name: str, raw: Any, focal: Any, host: Host, size: int, side: str) -> Any:
+    """``_check_principal`` for numbers or arrays (each element against its own focal)."""
+    f_name = "f" + name[1]
+    c_host, f_host = host.get(name), host.get(f_name)
+    if c_host is None and f_host is None:
+        return _check_principal(name, raw, focal, size, side)
+    c = np.asarray(c_host if c_host is not None else check_finite(name, raw), dtype=np.float64)
+    f = np.asarray(f_host if f_host is not None else focal, dtype=np.float64)
+    c, f = np.broadcast_arrays(c, f)
+    reach = EXTENT_LIMIT * f
+    with np.errstate(invalid="ignore"):
+        good = np.isfinite(c) & (size <= 2 * reach) & (size - reach <= c) & (c <= reach)
+    where = first_bad(good)
+    if where is None:
+        return raw
+    label = indexed(name, where) if c_host is not None else name
+    f_label = indexed(f_name, where) if f_host is not None else f_name
+    _check_principal(label, float(c[where]), float(f[where]), size, side, f_label)
+    raise InvalidInputError(f"{label} is outside its domain; got {float(c[where]):g}")
+
+
+def _check_roll(name: str, value: Any) -> float:
+    return check_angle(name, value, -ROLL_LIMIT, ROLL_LIMIT)
+
+
+def _check_pitch(name: str, value: Any) -> float:
+    return check_angle(name, value, -math.pi / 2, math.pi / 2)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -155,21 +199,31 @@ class IntrinsicCamera(Camera):
 
     def __post_init__(self) -> None:
         width, height = check_image_size(self.width, self.height)
+        raw = {name: getattr(self, name) for name in self._batch_fields()}
+        batch_shape, host = array_parameters(self.model, raw)
         values: dict[str, Any] = {"width": width, "height": height}
         for axis, size, side in (("x", width, "wide"), ("y", height, "high")):
-            f = _check_focal(f"f{axis}", getattr(self, f"f{axis}"))
-            values[f"f{axis}"] = f
-            values[f"c{axis}"] = _check_principal(
-                f"c{axis}", getattr(self, f"c{axis}"), f, size, side
+            f_name, c_name = f"f{axis}", f"c{axis}"
+            f = check_each(
+                f_name, raw[f_name], host.get(f_name), _check_focal, positive_up_to(FOCAL_LIMIT)
             )
+            values[f_name] = f
+            values[c_name] = _check_principal_each(c_name, raw[c_name], f, host, size, side)
         for p in self.parameters:
-            values[p.name] = p.check(getattr(self, p.name))
-        values["roll"], values["pitch"] = check_orientation(self.roll, self.pitch)
-        set_fields(self, **values)
-        self._validate()
-
-    def _validate(self) -> None:
-        """Further checks of a model's parameters (after the domains of ``parameters``)."""
+            values[p.name] = check_each(
+                p.name, raw[p.name], host.get(p.name), p.check_as, within(*p.domain)
+            )
+        values["roll"] = check_each(
+            "roll", raw["roll"], host.get("roll"), _check_roll, within(-ROLL_LIMIT, ROLL_LIMIT)
+        )
+        values["pitch"] = check_each(
+            "pitch",
+            raw["pitch"],
+            host.get("pitch"),
+            _check_pitch,
+            within(-math.pi / 2, math.pi / 2),
+        )
+        set_fields(self, **values, _batch_shape=batch_shape, _arrays=bool(host))
 
     # -- constructors ------------------------------------------------------------------------
 

@@ -31,23 +31,15 @@ from typing import ClassVar
 
 import numpy as np
 
+from .._backend import namespace
 from ..conventions import ZENITH_TOLERANCE
 from ._base import Array, BoolArray, FloatArray
 from ._grid import row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
+from ._math import norm2
 from .rotation import wrap_angle
 
-__all__ = [
-    "LensCamera",
-    "RadialLens",
-    "near_zenith",
-    "ratio",
-    "series",
-    "sin_cos",
-    "sin_minus_x_cos",
-    "vectors",
-    "x_over_sin",
-]
+__all__ = ["LensCamera", "RadialLens", "near_zenith", "vectors"]
 
 #: Within this angle (radians) of the zenith the grid field takes the cross-product latitude.
 _NEAR_ZENITH = 1e-3
@@ -63,66 +55,19 @@ _F32_OUTSIDE = 1e-4
 #: than the 1e-5 rad bound (up to 0.02 rad at r ~ 1e6, tests/test_limits.py's corners).
 #: Realistic lenses image r < 10.
 _F32_MAX_RADIUS = 32.0
-#: Below this angle the small-angle series replace the direct formulas (radians).
-_SERIES_BELOW = 0.1
-#: Taylor coefficients of ``(sin x − x cos x) / sin³ x`` in ``x²`` (through ``x¹²``).
-_SIN_MINUS_X_COS = (1 / 3, 2 / 15, 2 / 63, 4 / 675, 2 / 2079, 2764 / 19348875, 4 / 200475)
 #: Flips and the counter-clockwise quarter turn as maps of the normalised image plane.
 HFLIP = np.array([[-1.0, 0.0], [0.0, 1.0]])
 VFLIP = np.array([[1.0, 0.0], [0.0, -1.0]])
 QUARTER_TURN = np.array([[0.0, 1.0], [-1.0, 0.0]])
 
 
-def series(x2: Array, coefficients: tuple[float, ...]) -> Array:
-    """``Σ c_k x2^k`` (Horner)."""
-    out = np.full_like(x2, coefficients[-1])
-    for c in coefficients[-2::-1]:
-        out *= x2
-        out += c
-    return out
-
-
 def vectors(*arrays: Array) -> tuple[tuple[int, ...], tuple[Array, ...]]:
-    """The common shape of the kernels' inputs, and the inputs as arrays of at least 1-d.
+    """The common shape of NumPy inputs, and the inputs as arrays of at least 1-d.
 
-    NumPy returns scalars from 0-d arrays; the kernels index their arrays with masks.
+    NumPy returns scalars from 0-d arrays; the NumPy fast paths index arrays with masks.
     """
     shape = np.broadcast_shapes(*(np.shape(a) for a in arrays))
     return shape, tuple(np.atleast_1d(np.broadcast_to(a, shape)) for a in arrays)
-
-
-def ratio(num: Array, den: Array, limit: Array | float) -> Array:
-    """``num / den``, and ``limit`` where ``den == 0`` (a removable 0/0)."""
-    out = np.empty(np.broadcast(num, den).shape)
-    out[...] = limit
-    np.divide(num, den, out=out, where=den != 0)
-    return out
-
-
-def x_over_sin(x: Array, s: Array) -> Array:
-    """``x / sin x`` for ``x ∈ [0, π)`` given ``s = sin x`` (1 at 0)."""
-    return ratio(x, s, 1.0)
-
-
-def sin_minus_x_cos(x: Array, s: Array, c: Array) -> Array:
-    """``(sin x − x cos x) / sin³ x`` given ``s = sin x``, ``c = cos x`` (1/3 at 0).
-
-    The direct formula cancels for small ``x``; there the Taylor series (error < 1e-17).
-    """
-    with np.errstate(all="ignore"):
-        out = (s - x * c) / (s * s * s)
-    small = x < _SERIES_BELOW
-    if small.any():
-        out[small] = series(x[small] ** 2, _SIN_MINUS_X_COS)
-    return out
-
-
-def sin_cos(x: Array) -> tuple[Array, Array]:
-    """``sin x`` and ``cos x`` from one tangent of the half angle (``|x| < π``)."""
-    t = np.tan(0.5 * x)
-    t2 = t * t
-    inv = 1.0 / (1.0 + t2)
-    return 2.0 * t * inv, (1.0 - t2) * inv
 
 
 def near_zenith(
@@ -278,31 +223,29 @@ class RadialLens(LensCamera):
     # -- kernels ---------------------------------------------------------------------------
 
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
-        shape, (sx, sy, sz) = vectors(sx, sy, sz)
-        norm = np.sqrt(sx * sx + sy * sy + sz * sz)
-        inv = 1.0 / norm
-        g, valid = self._scale(np.hypot(sx, sy) * inv, sz * inv)
+        xp = namespace(sx, sy, sz)
+        planar = norm2(sx, sy)
+        norm = xp.sqrt(planar * planar + sz * sz)
+        positive = norm > 0
+        inv = 1.0 / xp.where(positive, norm, 1.0)
+        g, valid = self._scale(planar * inv, xp.where(positive, sz * inv, 1.0))
         k = g * inv
-        x, y = self.fx * k * sx + self.cx, self.fy * k * sy + self.cy
-        return x.reshape(shape), y.reshape(shape), (valid & (norm > 0)).reshape(shape)
+        return self.fx * k * sx + self.cx, self.fy * k * sy + self.cy, valid & positive
 
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
-        shape, (x, y) = vectors(x, y)
+        xp = namespace(x, y)
         mx = (x - self.cx) * (1.0 / self.fx)
         my = (y - self.cy) * (1.0 / self.fy)
-        c, g, _, valid = self._lift(np.hypot(mx, my))
-        inv = 1.0 / g
-        rx, ry = (mx * inv).reshape(shape), (my * inv).reshape(shape)
-        return rx, ry, c.reshape(shape), valid.reshape(shape)
+        c, g, _, valid = self._lift(norm2(mx, my))
+        inv = 1.0 / xp.where(valid, g, 1.0)
+        return mx * inv, my * inv, c, valid
 
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
-        shape, (sx, sy, sz, tx, ty, tz) = vectors(sx, sy, sz, tx, ty, tz)
-        g, h = self._slope(np.hypot(sx, sy), sz)
+        g, h = self._slope(norm2(sx, sy), sz)
         k = h * tz
-        dx, dy = self.fx * (g * tx - k * sx), self.fy * (g * ty - k * sy)
-        return dx.reshape(shape), dy.reshape(shape)
+        return self.fx * (g * tx - k * sx), self.fy * (g * ty - k * sy)
 
     @property
     def _f32_radius(self) -> float:

@@ -11,7 +11,8 @@ import numpy as np
 
 from ._base import Array, BoolArray
 from ._intrinsic import Parameter
-from ._lens import RadialLens, ratio, series
+from ._lens import RadialLens
+from ._math import ratio, series
 
 __all__ = ["FieldOfView"]
 

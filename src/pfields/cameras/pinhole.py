@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._backend import namespace
 from ._base import Array, BoolArray, FloatArray
 from ._intrinsic import IntrinsicCamera
 from ._projective import fill_projective
@@ -82,14 +83,17 @@ class Pinhole(IntrinsicCamera):
     # -- kernels -------------------------------------------------------------------------------
 
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
-        inv = 1.0 / sz
-        return self.fx * sx * inv + self.cx, self.fy * sy * inv + self.cy, sz > 0
+        xp = namespace(sx, sy, sz)
+        valid = sz > 0
+        inv = 1.0 / xp.where(valid, sz, 1.0)
+        return self.fx * sx * inv + self.cx, self.fy * sy * inv + self.cy, valid
 
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(x, y)
         xn = (x - self.cx) * (1.0 / self.fx)
         yn = (y - self.cy) * (1.0 / self.fy)
-        inv = 1.0 / np.sqrt(xn * xn + yn * yn + 1.0)
-        return xn * inv, yn * inv, inv, np.ones(x.shape, dtype=bool)
+        inv = 1.0 / xp.sqrt(xn * xn + yn * yn + 1.0)
+        return xn * inv, yn * inv, inv, xp.ones_like(inv, dtype=xp.bool)
 
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_angle, check_finite, points
+from .._checks import check_finite, points
 from ..errors import InvalidInputError
 
 __all__ = ["camera_from_world", "roll_pitch_from_up", "up_direction", "wrap_angle"]
@@ -20,13 +20,6 @@ __all__ = ["camera_from_world", "roll_pitch_from_up", "up_direction", "wrap_angl
 
 #: Largest accepted ``|roll|`` in radians (rolls beyond ±π are allowed, e.g. after a flip).
 ROLL_LIMIT = 2 * math.pi
-
-
-def check_orientation(roll: Any, pitch: Any) -> tuple[float, float]:
-    """Validate roll (``|roll| ≤ 2π``) and pitch (``|pitch| ≤ π/2``), radians."""
-    r = check_angle("roll", roll, -ROLL_LIMIT, ROLL_LIMIT)
-    p = check_angle("pitch", pitch, -math.pi / 2, math.pi / 2)
-    return r, p
 
 
 def wrap_angle(angle: float) -> float:

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._backend import namespace
 from ._base import Array, BoolArray, FloatArray
 from ._grid import BLOCK, NO_PIXELS, pixels_around, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera, Parameter
@@ -90,19 +91,24 @@ class UnifiedSpherical(IntrinsicCamera):
         return (height / 2.0) * (math.cos(half) + parameters["xi"]) / math.sin(half)
 
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
-        norm = np.sqrt(sx * sx + sy * sy + sz * sz)
-        z = sz / norm
-        valid = z > -1.0 / self.xi if self.xi > 1 else z + self.xi > 0
-        inv = 1.0 / (sz + self.xi * norm)
+        xp = namespace(sx, sy, sz)
+        xi = self.xi
+        norm = xp.sqrt(sx * sx + sy * sy + sz * sz)
+        den = sz + xi * norm
+        # Before the fold: sz/|s| > −1/ξ for ξ > 1, sz/|s| + ξ > 0 otherwise (both say
+        # den > 0 for ξ ≤ 1); written without dividing by ξ.
+        valid = xp.where(xi > 1, sz * xi + norm > 0, den > 0)
+        inv = 1.0 / xp.where(valid, den, 1.0)
         return self.fx * sx * inv + self.cx, self.fy * sy * inv + self.cy, valid
 
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(x, y)
         mx = (x - self.cx) * (1.0 / self.fx)
         my = (y - self.cy) * (1.0 / self.fy)
         r2 = mx * mx + my * my
         disc = 1.0 + (1.0 - self.xi * self.xi) * r2
         valid = disc > 0
-        lam = (self.xi + np.sqrt(np.where(valid, disc, np.nan))) / (1.0 + r2)
+        lam = (self.xi + xp.sqrt(xp.where(valid, disc, 1.0))) / (1.0 + r2)
         return lam * mx, lam * my, lam - self.xi, valid
 
     def _differential_c(
