@@ -18,6 +18,7 @@ nav:
   - Conventions: conventions.md
   - Cameras and fields: fields.md
   - Camera models: cameras.md
+  - Batches and backends: backends.md
   - Transforms: transforms.md
   - Metrics: metrics.md
   - Interop: interop.md

@@ -294,7 +294,7 @@ def _field_any(cam: Camera, method: str, dtype: Any) -> PerspectiveField:
             if batch:
                 x, y = x[None, :], y[None, :]
             outs = field_kernel(kernel, x, y, method)
-            parts.append(tuple(xp.broadcast_to(o, (*batch, n)) for o in outs))  # type: ignore[arg-type]
+            parts.append(tuple(xp.broadcast_to(o, (*batch, n)) for o in outs))
     ux, uy, latitude, valid = (xp.concat([p[k] for p in parts], axis=-1) for k in range(4))
     shape = (*batch, h, w)
     up = xp.stack([xp.reshape(ux, shape), xp.reshape(uy, shape)], axis=-1)
