@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from typing import Any
 
 import numpy as np
 from numpy.polynomial import polynomial as npoly
@@ -205,9 +206,14 @@ def _radial_fold(distortion: Distortion, limit: float) -> float:
     d = np.array([1.0, *distortion.denominator])
     t_coef = np.array([0.0, 2.0])
     # d/du [u N(u²)/D(u²)] ∝ (N + 2t N') D − 2t N D'   (t = u²)
-    q = npoly.polysub(
-        npoly.polymul(npoly.polyadd(n, npoly.polymul(t_coef, npoly.polyder(n))), d),
-        npoly.polymul(npoly.polymul(t_coef, n), npoly.polyder(d)),
+    # NumPy 2.4's stubs type these calls as never returning: the arithmetic is untyped.
+    poly: Any = npoly
+    q: Array = np.asarray(
+        poly.polysub(
+            poly.polymul(poly.polyadd(n, poly.polymul(t_coef, poly.polyder(n))), d),
+            poly.polymul(poly.polymul(t_coef, n), poly.polyder(d)),
+        ),
+        dtype=np.float64,
     )
     t = min(_first_positive_root(q, limit**2), _first_positive_root(d, limit**2))
     return math.sqrt(t) if math.isfinite(t) else math.inf
