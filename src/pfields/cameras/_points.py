@@ -81,7 +81,10 @@ def kernel_input(camera: Any, value: object, dim: int, name: str) -> KernelInput
     """``value`` (shape ``(..., dim)``) as kernel components, broadcast against the batch."""
     xp, camera_dtype, device = compute_namespace(camera, value, name)
     try:
-        arr = xp.asarray(value) if is_numpy(xp) else xp.asarray(value, device=device)
+        if is_array(value) and namespace(value) is xp:
+            arr = value  # as given: asarray would copy, or warn about requires_grad
+        else:
+            arr = xp.asarray(value) if is_numpy(xp) else xp.asarray(value, device=device)
     except (TypeError, ValueError, RuntimeError) as error:
         raise InvalidTypeError(
             f"{name} must be an array of real numbers; got {type(value).__name__}"
