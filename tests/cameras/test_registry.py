@@ -4,7 +4,8 @@
 ``register_model`` call. Registered, it gets fields (finite differences), crops, resizes
 and flips that keep its model, file I/O with the camera, calibration on a clean field,
 rendering from a panorama and ``pfields.testing.cameras`` — every law of
-``pfields.testing.laws``.
+``pfields.testing.laws``. Its two kernels follow the array-API rules (``docs/backends.md``),
+so the same class is also batched and differentiable on torch.
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ import pytest
 
 import pfields as pf
 from pfields import testing as pft
+from pfields._backend import namespace
 from pfields.cameras import IntrinsicCamera, register_model, unregister_model
+from pfields.cameras._math import norm2, ratio
 from pfields.testing import laws
 
 
@@ -39,17 +42,19 @@ class Equidistant(IntrinsicCamera):
     pitch: float = 0.0
 
     def _project_c(self, sx, sy, sz):
-        norm = np.sqrt(sx * sx + sy * sy + sz * sz)
-        planar = np.hypot(sx, sy)
-        theta = np.arctan2(planar, sz)
-        scale = np.where(planar > 0, theta / np.where(planar > 0, planar, 1.0), 1.0 / norm)
+        xp = namespace(sx, sy, sz)
+        planar = norm2(sx, sy)
+        theta = xp.atan2(planar, sz)
+        # θ / ρ, which is 1 / sz on the axis (ρ = 0): both operands finite, for gradients
+        scale = ratio(theta, planar, 1.0 / xp.where(sz > 0, sz, 1.0))
         return self.fx * sx * scale + self.cx, self.fy * sy * scale + self.cy, theta < math.pi
 
     def _unproject_c(self, x, y):
+        xp = namespace(x, y)
         mx, my = (x - self.cx) / self.fx, (y - self.cy) / self.fy
-        theta = np.hypot(mx, my)
-        k = np.where(theta > 0, np.sin(theta) / np.where(theta > 0, theta, 1.0), 1.0)
-        return k * mx, k * my, np.cos(theta), theta < math.pi
+        theta = norm2(mx, my)
+        k = ratio(xp.sin(theta), theta, 1.0)
+        return k * mx, k * my, xp.cos(theta), theta < math.pi
 
 
 @pytest.fixture
@@ -98,3 +103,28 @@ def test_registry_refuses_what_it_cannot_hold():
     with pytest.raises(pf.InvalidInputError, match="unknown camera model"):
         pf.camera_from_dict({"model": "equidistant", "width": 2})
     assert register_model(pf.Pinhole) is pf.Pinhole  # registering again is a no-op
+
+
+def test_the_new_model_is_batched_and_differentiable_on_torch(equidistant):
+    torch = pytest.importorskip("torch")
+    cams = pf.sample_cameras(3, 1, model="equidistant", width=24, height=18)
+    batch = pf.stack(cams, like=torch.empty(0, dtype=torch.float64))
+    field = pf.perspective_field(batch)
+    assert tuple(field.up.shape) == (3, 18, 24, 2)
+    for i, cam in enumerate(cams):
+        want = pf.perspective_field(cam)
+        valid = field.valid[i].numpy()
+        np.testing.assert_array_equal(valid, want.valid)
+        np.testing.assert_allclose(field.up[i].numpy()[valid], want.up[valid], atol=1e-8)
+        lat = field.latitude[i].numpy()
+        np.testing.assert_allclose(lat[valid], want.latitude[valid], atol=1e-8)
+    # d(Σ latitude)/d fx by autograd equals a central difference of the NumPy path
+    cam = cams[0]
+    fx = torch.tensor(cam.fx, dtype=torch.float64, requires_grad=True)
+    (grad,) = torch.autograd.grad(
+        pf.perspective_field(dataclasses.replace(cam, fx=fx)).latitude.sum(), fx
+    )
+    h = 1e-6 * cam.fx
+    plus = pf.perspective_field(dataclasses.replace(cam, fx=cam.fx + h)).latitude.sum()
+    minus = pf.perspective_field(dataclasses.replace(cam, fx=cam.fx - h)).latitude.sum()
+    assert float(grad) == pytest.approx((plus - minus) / (2 * h), rel=1e-5)
