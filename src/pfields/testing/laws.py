@@ -76,12 +76,32 @@ def _grid(camera: Camera, n: int = 9) -> np.ndarray:
     return np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
 
 
+def _near_a_validity_edge(valid: np.ndarray) -> np.ndarray:
+    """Pixels on the image's frame or with a 4-neighbour of the other validity.
+
+    Finite differences look ``FINITE_DIFFERENCE_STEP`` beyond a pixel's ray, so the two
+    field routes may differ only at the edge of the valid region (which may lie just
+    outside the image, beyond its frame).
+    """
+    edge = np.zeros_like(valid)
+    edge[[0, -1], :] = True
+    edge[:, [0, -1]] = True
+    change_y = valid[1:] != valid[:-1]
+    change_x = valid[:, 1:] != valid[:, :-1]
+    edge[1:] |= change_y
+    edge[:-1] |= change_y
+    edge[:, 1:] |= change_x
+    edge[:, :-1] |= change_x
+    return edge
+
+
 def check_round_trips(model: str, *, max_examples: int | None = None) -> None:
     """Pixels → rays → pixels and rays → pixels → rays agree where the model is valid.
 
-    Rays are unit; a valid pixel projects back to itself (to the representative nearest it,
-    for periodic models) within 1e-8 of the image size; a ray inside the valid cone whose
-    image lies in the image unprojects back to itself within 1e-9 rad.
+    Rays are unit; every valid pixel's ray projects as valid, back to the pixel (to the
+    representative nearest it, for periodic models) within 1e-8 of the image size; a ray
+    inside the valid cone whose image lies in the image unprojects back to itself within
+    1e-9 rad.
     """
 
     @given(cam=_strategy(model), ray=st.tuples(*[st.floats(-1, 1)] * 3))
@@ -96,7 +116,8 @@ def check_round_trips(model: str, *, max_examples: int | None = None) -> None:
                 xy[:, 0], xy[:, 1], rays[:, 0], rays[:, 1], rays[:, 2]
             )
         ok = valid & back_valid
-        _require(ok.sum() >= 0.5 * valid.sum(), "valid rays do not project back")
+        lost = xy[valid & ~back_valid]
+        _require(not lost.size, f"the rays of valid pixels {lost[:3].tolist()} do not project back")
         size = max(cam.width, cam.height)
         np.testing.assert_allclose(x[ok], xy[ok, 0], atol=1e-8 * size)
         np.testing.assert_allclose(y[ok], xy[ok, 1], atol=1e-8 * size)
@@ -146,9 +167,10 @@ def check_fields(model: str, *, max_examples: int | None = None) -> None:
         assert_fields_close(at, field, up_atol=1e-12, latitude_atol=1e-12)
         fd = perspective_field(cam, method="finite_difference")
         both = field.valid & fd.valid
+        differ = field.valid != fd.valid
         _require(
-            (field.valid == fd.valid).mean() > 0.9,
-            "the two routes disagree on validity at more than 10 % of the pixels",
+            not (differ & ~_near_a_validity_edge(field.valid)).any(),
+            "the two routes disagree on validity away from the edge of the valid region",
         )
         atol = 1e-6 if isinstance(cam, Warped) else 1e-8
         assert_fields_close(field, fd, up_atol=atol, latitude_atol=1e-12, valid=both)
