@@ -24,7 +24,7 @@ def _field_rows(w: int, h: int) -> list[list[str]]:
     cam = pf.Pinhole.from_degrees(w, h, vfov_deg=60, roll_deg=10, pitch_deg=-20)
     p64 = pft.params_from_camera(cam)
     p32 = p64.float().requires_grad_(True)
-    project, unproject = pft.pinhole_projection(cam.fx, cam.fy, cam.cx, cam.cy)
+    tensor_cam = pf.stack([cam], like=p64)
 
     def numpy_field() -> object:
         return pf.perspective_field(cam)
@@ -37,9 +37,7 @@ def _field_rows(w: int, h: int) -> list[list[str]]:
         (up.sum() + lat.sum()).backward()
 
     def torch_generic() -> object:
-        return pft.perspective_field_generic(
-            project, unproject, cam.roll, cam.pitch, height=h, width=w
-        )
+        return pf.perspective_field(tensor_cam, method="finite_difference")
 
     return [
         [f"numpy perspective_field {w}×{h} (float64)", f"{median_ms(numpy_field):.2f}"],

@@ -1,4 +1,11 @@
-"""Differentiable torch fields against the NumPy reference (pfields.perspective_field)."""
+"""pft.perspective_field (parameter vectors of pinholes) against the NumPy path.
+
+``pft.perspective_field`` is a thin packing of ``(roll, pitch, f, cx, cy)`` vectors into a
+``pf.Pinhole`` batch with tensor parameters; every formula is the camera's. These tests pin
+the packing (shapes, dtypes, the five- and six-parameter forms, errors), the agreement with
+the NumPy scalar path (an independent route: the pinhole's separable grid formulas), and
+the gradients against central differences of that NumPy path.
+"""
 
 from __future__ import annotations
 
@@ -16,12 +23,16 @@ import pfields as pf  # noqa: E402
 from pfields import testing as pft_testing  # noqa: E402
 from pfields import torch as pft  # noqa: E402
 
-# float64 closed forms agree to 1e-10 rad (same formulas, different evaluation order);
-# float32 to 1e-5 rad; the finite-difference route has an O(h²) = 1e-10 truncation error
-# plus round-off ~1e-16 / h, so 1e-8 rad.
-F64_TOL = 1e-10
-F32_TOL = 1e-5
-FD_TOL = 1e-8
+# float64: the generic route equals the NumPy scalar path to 1e-9 rad (docs/backends.md;
+# measured 3e-15 here). float32 computes every stage in float32: latitudes within 1e-6 rad
+# (measured 3.5e-7 over 300 random 40×30 cameras), up vectors within 1e-6 rad / cos(latitude)
+# (measured 2.6e-7 / cos φ: the up vector's direction is ill-conditioned next to the zenith
+# and nadir, 1.6e-5 rad at 0.27° from the zenith; 6e-6 rad wherever |φ| < 89°).
+F64_TOL = 1e-9
+F32_LATITUDE_TOL = 1e-6
+F32_UP_COS_TOL = 1e-6
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -31,8 +42,11 @@ def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _compare(field: pf.PerspectiveField, up: np.ndarray, lat: np.ndarray, tol: float) -> None:
+    """Same validity (NaN exactly where invalid), up and latitude within ``tol`` rad."""
     v = field.valid
     assert v.any()
+    np.testing.assert_array_equal(np.isfinite(lat), v)
+    np.testing.assert_array_equal(np.isfinite(up).all(-1), v)
     assert _angle(up[v], field.up[v]).max() <= tol
     assert np.abs(lat[v] - field.latitude[v]).max() <= tol
 
@@ -41,22 +55,30 @@ pinholes = pft_testing.cameras(["pinhole"], max_size=24)
 
 
 @given(cam=pinholes)
-def test_closed_form_matches_numpy_float64(cam: pf.Pinhole) -> None:
+def test_matches_numpy_float64(cam: pf.Pinhole) -> None:
     params = pft.params_from_camera(cam)
     up, lat = pft.perspective_field(params, height=cam.height, width=cam.width)
     assert up.dtype == torch.float64
     assert up.shape == (cam.height, cam.width, 2)
+    assert lat.shape == (cam.height, cam.width)
     _compare(pf.perspective_field(cam), up.numpy(), lat.numpy(), F64_TOL)
 
 
-@given(cam=pinholes)
-@settings(max_examples=20)
-def test_closed_form_float32(cam: pf.Pinhole) -> None:
+@given(cam=pft_testing.cameras(["pinhole"], max_size=24, vfov=(0.2, 2.8)))
+@settings(max_examples=30)
+def test_float32(cam: pf.Pinhole) -> None:
     params = pft.params_from_camera(cam, dtype=torch.float32)
     up, lat = pft.perspective_field(params, height=cam.height, width=cam.width)
     assert up.dtype == torch.float32
     assert lat.dtype == torch.float32
-    _compare(pf.perspective_field(cam), up.double().numpy(), lat.double().numpy(), F32_TOL)
+    ref = pf.perspective_field(cam)
+    # float32 may decide a pixel next to the zenith otherwise (at most the four around it)
+    ok = np.isfinite(lat.numpy()) & ref.valid
+    assert ok.sum() >= ref.valid.sum() - 4
+    lat_error = np.abs(lat.double().numpy()[ok] - ref.latitude[ok])
+    up_error = _angle(up.double().numpy()[ok], ref.up[ok])
+    assert lat_error.max() <= F32_LATITUDE_TOL
+    assert (up_error * np.cos(ref.latitude[ok])).max() <= F32_UP_COS_TOL
 
 
 def test_batched_and_five_parameter_form() -> None:
@@ -75,10 +97,18 @@ def test_batched_and_five_parameter_form() -> None:
     torch.testing.assert_close(lat5, lat6, rtol=0, atol=0)
     for i, cam in enumerate(cams):
         _compare(pf.perspective_field(cam), up6[i, 0].numpy(), lat6[i, 0].numpy(), F64_TOL)
+    # the same as the stacked cameras on the generic route, bit for bit
+    field = pf.perspective_field(pf.stack(cams, like=torch.empty(0, dtype=torch.float64)))
+    torch.testing.assert_close(up6[:, 0], field.up, rtol=0, atol=0, equal_nan=True)
+
+
+def test_integer_params_become_float64() -> None:
+    up, lat = pft.perspective_field(torch.tensor([0, 0, 10, 4, 3]), height=6, width=8)
+    assert up.dtype == lat.dtype == torch.float64
 
 
 def test_sign_conventions() -> None:
-    # upright camera: up (0, -1) everywhere; latitude at the principal point = pitch
+    # upright camera: latitude at the principal point = pitch
     params = torch.tensor([0.0, 0.3, 40.0, 20.5, 15.5], dtype=torch.float64)
     up, lat = pft.perspective_field(params, height=31, width=41)
     assert abs(float(lat[15, 20]) - 0.3) < 1e-12
@@ -87,36 +117,24 @@ def test_sign_conventions() -> None:
     up, _ = pft.perspective_field(params, height=31, width=41)
     expected = torch.tensor([-math.sin(0.25), -math.cos(0.25)], dtype=torch.float64)
     torch.testing.assert_close(up[15, 20], expected, rtol=0, atol=1e-12)
-    a = pft.up_direction(torch.tensor(0.25), torch.tensor(0.3))
-    ref = pf.up_direction(0.25, 0.3)
-    np.testing.assert_allclose(a.numpy(), ref, rtol=0, atol=1e-7)
 
 
-@given(cam=pinholes)
-@settings(max_examples=20)
-def test_generic_pinhole_matches_numpy(cam: pf.Pinhole) -> None:
-    project, unproject = pft.pinhole_projection(cam.fx, cam.fy, cam.cx, cam.cy)
-    up, lat = pft.perspective_field_generic(
-        project, unproject, cam.roll, cam.pitch, height=cam.height, width=cam.width
-    )
-    _compare(pf.perspective_field(cam), up.numpy(), lat.numpy(), FD_TOL)
+def test_undefined_pixels_are_nan_with_finite_gradients() -> None:
+    # looking straight up with the principal point on a pixel centre: the zenith is imaged
+    # there, the field is undefined at that pixel only
+    p = torch.tensor([0.1, math.pi / 2, 10.0, 2.5, 2.5], dtype=torch.float64, requires_grad=True)
+    up, lat = pft.perspective_field(p, height=5, width=5)
+    ref = pf.perspective_field(pft.camera_from_params(p, height=5, width=5))
+    assert not ref.valid[2, 2]
+    assert ref.valid.sum() == 24
+    _compare(ref, up.detach().numpy(), lat.detach().numpy(), F64_TOL)
+    ok = torch.isfinite(lat)
+    (up[ok].sum() + lat[ok].sum()).backward()
+    assert p.grad is not None
+    assert torch.isfinite(p.grad).all()
 
 
-@given(cam=pft_testing.cameras(["unified"], max_size=24))
-@settings(max_examples=20)
-def test_generic_unified_matches_numpy(cam: pf.UnifiedSpherical) -> None:
-    project, unproject = pft.unified_projection(cam.fx, cam.fy, cam.cx, cam.cy, cam.xi)
-    up, lat = pft.perspective_field_generic(
-        project, unproject, cam.roll, cam.pitch, height=cam.height, width=cam.width
-    )
-    ref = pf.perspective_field(cam)
-    # compare where numpy says valid and the torch lift is finite (same domain)
-    finite = np.isfinite(lat.numpy()) & np.isfinite(up.numpy()).all(-1)
-    assert (finite | ~ref.valid).all()
-    _compare(ref, up.numpy(), lat.numpy(), FD_TOL)
-
-
-def test_gradcheck_closed_form() -> None:
+def test_gradcheck() -> None:
     params = torch.tensor(
         [[0.2, -0.3, 9.0, 3.2, 2.1], [-1.0, 0.6, 5.0, 2.0, 3.5]],
         dtype=torch.float64,
@@ -127,32 +145,28 @@ def test_gradcheck_closed_form() -> None:
     )
 
 
-def test_gradcheck_generic() -> None:
-    intr = torch.tensor([9.0, 8.0, 3.2, 2.1, 0.7], dtype=torch.float64, requires_grad=True)
-    angles = torch.tensor([0.2, -0.3], dtype=torch.float64, requires_grad=True)
+def test_gradient_matches_central_differences_of_numpy() -> None:
+    # autograd through the torch route vs a central difference of the NumPy scalar path
+    p = np.array([0.3, -0.2, 30.0, 33.0, 11.0, 8.0])
+    rng = np.random.default_rng(0)
+    w_up, w_lat = rng.normal(size=(16, 24, 2)), rng.normal(size=(16, 24))
 
-    def field(intr: torch.Tensor, angles: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        project, unproject = pft.unified_projection(*intr.unbind())
-        return pft.perspective_field_generic(
-            project, unproject, angles[0], angles[1], height=4, width=5, step=1e-3
-        )
+    def numpy_loss(v: np.ndarray) -> float:
+        cam = pf.Pinhole(24, 16, v[2], v[3], v[4], v[5], roll=v[0], pitch=v[1])
+        f = pf.perspective_field(cam)
+        assert f.valid.all()
+        return float((f.up * w_up).sum() + (f.latitude * w_lat).sum())
 
-    assert torch.autograd.gradcheck(field, (intr, angles), atol=1e-5)
-
-
-def test_generic_gradient_matches_closed_form() -> None:
-    # d(field)/d(params) through finite differences ≈ the closed form's autograd gradient
-    p = torch.tensor([0.3, -0.2, 30.0, 30.0, 11.0, 8.0], dtype=torch.float64)
-    p1 = p.clone().requires_grad_(True)
-    up, lat = pft.perspective_field(p1, height=16, width=24)
-    (up[..., 0].sum() + lat.sum()).backward()
-    p2 = p.clone().requires_grad_(True)
-    project, unproject = pft.pinhole_projection(p2[2], p2[3], p2[4], p2[5])
-    up2, lat2 = pft.perspective_field_generic(project, unproject, p2[0], p2[1], height=16, width=24)
-    (up2[..., 0].sum() + lat2.sum()).backward()
-    assert p1.grad is not None
-    assert p2.grad is not None
-    torch.testing.assert_close(p2.grad, p1.grad, rtol=1e-6, atol=1e-8)
+    t = torch.tensor(p, requires_grad=True)
+    up, lat = pft.perspective_field(t, height=16, width=24)
+    ((up * torch.from_numpy(w_up)).sum() + (lat * torch.from_numpy(w_lat)).sum()).backward()
+    assert t.grad is not None
+    for k in range(6):
+        h = 1e-6 * max(1.0, abs(p[k]))
+        e = np.zeros(6)
+        e[k] = h
+        fd = (numpy_loss(p + e) - numpy_loss(p - e)) / (2 * h)
+        assert math.isclose(float(t.grad[k]), fd, rel_tol=1e-5, abs_tol=1e-6), (k, fd)
 
 
 def _fit(target: pf.PerspectiveField, initial: pf.Pinhole) -> pf.Pinhole:
@@ -217,23 +231,11 @@ def test_gradient_descent_recovers_camera(case: tuple[float, ...]) -> None:
     assert abs(fit.cy - truth.cy) < 1e-4
 
 
-def _calibrate():
-    """``pf.calibrate`` when the calibrate helper is present (it lands on another branch)."""
-    fn = getattr(pf, "calibrate", None)
-    if fn is None or not callable(fn):
-        try:
-            from pfields.calibration import calibrate as fn
-        except ImportError:
-            return None
-    return fn
-
-
-@pytest.mark.skipif(_calibrate() is None, reason="pf.calibrate not on this branch")
 @pytest.mark.parametrize("case", FIT_CASES)
 def test_gradient_descent_agrees_with_calibrate(case: tuple[float, ...]) -> None:
     field = pf.perspective_field(_truth(*case))
     fit = _fit(field, pf.Pinhole.from_degrees(40, 30, vfov_deg=70))
-    res = _calibrate()(field)
+    res = pf.calibrate(field)
     assert res.success
     cam = res.camera
     assert abs(cam.roll - fit.roll) < 1e-5
@@ -247,9 +249,10 @@ def test_camera_round_trip() -> None:
     cam = pf.Pinhole(30, 20, 25.0, 27.0, 14.0, 11.0, roll=0.1, pitch=-0.2)
     back = pft.camera_from_params(pft.params_from_camera(cam), height=20, width=30)
     assert back == cam
+    assert pft.params_from_camera(cam, dtype=torch.float32).dtype == torch.float32
 
 
-@given(shape=st.sampled_from([(3,), (2, 4)]))
+@given(shape=st.sampled_from([(3,), (2, 4), ()]))
 @settings(max_examples=4)
 def test_bad_params_rejected(shape: tuple[int, ...]) -> None:
     with pytest.raises(pf.InvalidInputError, match=r"params must have shape \(\.\.\., 5\)"):
@@ -258,12 +261,37 @@ def test_bad_params_rejected(shape: tuple[int, ...]) -> None:
 
 def test_bad_arguments_rejected() -> None:
     p = torch.tensor([0.0, 0.0, 10.0, 2.0, 2.0])
-    with pytest.raises(pf.InvalidInputError, match="height must be a positive int"):
+    with pytest.raises(pf.InvalidInputError, match=r"height must be a whole number .* got 0"):
         pft.perspective_field(p, height=0, width=4)
+    with pytest.raises(pf.InvalidInputError, match=r"fx\[1\] must lie in \(0, 1e\+12\].*got -10"):
+        pft.perspective_field(
+            torch.stack([p, p * torch.tensor([1, 1, -1, 1, 1])]), height=4, width=4
+        )
+    with pytest.raises(pf.InvalidInputError, match="at least one camera"):
+        pft.perspective_field(torch.zeros(0, 5), height=4, width=4)
     with pytest.raises(pf.InvalidTypeError, match=r"params must be a torch\.Tensor"):
         pft.perspective_field(np.zeros(5), height=4, width=4)  # type: ignore[arg-type]
     with pytest.raises(pf.InvalidTypeError, match="Pinhole"):
         pft.params_from_camera(pf.Equirectangular.panorama(8, 4))  # type: ignore[arg-type]
-    project, unproject = pft.pinhole_projection(10.0, 10.0, 2.0, 2.0)
-    with pytest.raises(pf.InvalidInputError, match="step must be > 0"):
-        pft.perspective_field_generic(project, unproject, 0.0, 0.0, height=4, width=4, step=0)
+    batch = pf.stack([pf.Pinhole.from_degrees(8, 6, vfov_deg=60)] * 2)
+    with pytest.raises(pf.InvalidInputError, match="one camera; got a batch of 2"):
+        pft.params_from_camera(batch)
+    with pytest.raises(pf.InvalidInputError, match=r"shape \(5,\) or \(6,\); got \(2, 5\)"):
+        pft.camera_from_params(torch.zeros(2, 5), height=4, width=4)
+
+
+@pytest.mark.parametrize(
+    ("name", "replacement"),
+    [
+        ("perspective_field_generic", "method='finite_difference'"),
+        ("pinhole_projection", "pfields.Pinhole"),
+        ("unified_projection", "pfields.UnifiedSpherical"),
+        ("up_direction", "camera.up_direction"),
+    ],
+)
+def test_retired_names_say_what_replaces_them(name: str, replacement: str) -> None:
+    assert name not in pft.__all__
+    with pytest.raises(AttributeError, match=f"retired in pfields 0.2.*{replacement}"):
+        getattr(pft, name)
+    with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
+        pft.no_such_name  # noqa: B018

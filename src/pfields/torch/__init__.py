@@ -29,15 +29,7 @@ from .bins import (
     encode_up_bins,
 )
 from .data import DatasetViews, PanoramaViews
-from .fields import (
-    camera_from_params,
-    params_from_camera,
-    perspective_field,
-    perspective_field_generic,
-    pinhole_projection,
-    unified_projection,
-    up_direction,
-)
+from .fields import camera_from_params, params_from_camera, perspective_field
 from .image import ImageCalibration, calibrate_image
 from .losses import (
     field_targets,
@@ -75,10 +67,28 @@ __all__ = [
     "param_targets",
     "params_from_camera",
     "perspective_field",
-    "perspective_field_generic",
     "perspective_loss",
     "perspective_regression_loss",
-    "pinhole_projection",
-    "unified_projection",
-    "up_direction",
 ]
+
+
+#: Names of pfields 0.1's torch layer that had their own copy of a camera formula, and what
+#: replaces each (CHANGELOG.md, 0.2.0).
+_RETIRED = {
+    "perspective_field_generic": "pfields.perspective_field(camera, method='finite_difference') "
+    "of a camera whose parameters are tensors (any registered model)",
+    "pinhole_projection": "the project / unproject methods of pfields.Pinhole with tensor "
+    "parameters",
+    "unified_projection": "the project / unproject methods of pfields.UnifiedSpherical with "
+    "tensor parameters",
+    "up_direction": "camera.up_direction of a camera whose roll and pitch are tensors",
+}
+
+
+def __getattr__(name: str) -> object:
+    if name in _RETIRED:
+        raise AttributeError(
+            f"pfields.torch.{name} was retired in pfields 0.2 (the torch layer has no camera "
+            f"formula of its own); use {_RETIRED[name]}"
+        )
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
