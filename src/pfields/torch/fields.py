@@ -145,4 +145,3 @@ def camera_from_params(params: Tensor, *, height: int, width: int) -> Pinhole:
         raise InvalidInputError(f"params must have shape (5,) or (6,); got {shape}")
     roll, pitch, fx, fy, cx, cy = (float(c) for c in _columns(params.detach().cpu()))
     return Pinhole(width, height, fx, fy, cx, cy, roll=roll, pitch=pitch)
-
