@@ -225,7 +225,7 @@ class PanoramaViews(Dataset[dict[str, Any]]):
         (``"training"``: roll U[−45°, 45°], pitch U[−90°, 90°], vfov U[30°, 120°]).
     model : str, optional
         The cameras' model: any of
-        [`pfields.samplable_models()`][pfields.panorama.samplers.samplable_models]
+        [`samplable_models()`][pfields.panorama.samplers.samplable_models]
         (``"pinhole"`` by default, ``"unified"``, ``"double_sphere"``, ...).
     parameter_ranges : mapping of str to (float, float), optional
         Ranges of the model's own parameters (``{"xi": (0.0, 1.0)}``); default each
