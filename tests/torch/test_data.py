@@ -14,6 +14,8 @@ torch = pytest.importorskip("torch")
 import pfields as pf  # noqa: E402
 from pfields import torch as pft  # noqa: E402
 
+from .conftest import ported_models  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -170,3 +172,60 @@ def test_dataset_views_put_16_bit_and_float_views_on_0_255() -> None:
     expected = items[0]["image"]
     torch.testing.assert_close(items[1]["image"], expected, rtol=0, atol=1e-4)
     torch.testing.assert_close(items[2]["image"], expected, rtol=0, atol=1e-4)
+
+
+@pytest.mark.parametrize("model", ported_models())
+def test_batch_fields_of_any_model(panorama: np.ndarray, model: str) -> None:
+    # fields="batch": items carry their camera; the targets computed from the collated
+    # cameras are the exact fields the items of fields="item" carry (to their float32)
+    kwargs = {"width": 32, "height": 32, "model": model, "seed": 5}
+    per_item = pft.PanoramaViews([panorama], 4, **kwargs)
+    per_batch = pft.PanoramaViews([panorama], 4, fields="batch", **kwargs)
+    item = per_batch[1]
+    assert "up" not in item
+    assert "latitude" not in item
+    camera = per_item.sample(1)[2]
+    assert item["camera"] == camera
+    assert camera.model == model
+    np.testing.assert_array_equal(item["image"].numpy(), per_item[1]["image"].numpy())
+    loader = torch.utils.data.DataLoader(per_batch, batch_size=4, collate_fn=pft.collate_views)
+    batch = next(iter(loader))
+    assert batch["image"].shape == (4, 3, 32, 32)
+    assert len(batch["camera"]) == 4
+    up, lat = pft.field_targets(batch["camera"], dtype=torch.float64)
+    items = next(iter(torch.utils.data.DataLoader(per_item, batch_size=4)))
+    assert torch.equal(torch.isfinite(lat), torch.isfinite(items["latitude"]))
+    ok = torch.isfinite(lat)
+    # the items' NumPy float32 fields are within 2e-5 rad of float64 (docs/fields.md)
+    assert (lat - items["latitude"].double())[ok].abs().max() < 2e-5
+    assert (up - items["up"].double())[ok].abs().max() < 2e-5
+    torch.testing.assert_close(batch["params"], items["params"])
+    net = pft.PerspectiveNet.tiny(input_size=32)
+    out = net(batch["image"])
+    loss = pft.perspective_loss(out["up"], out["latitude"], batch["camera"])
+    loss.backward()
+    assert torch.isfinite(loss)
+
+
+def test_dataset_views_batch_fields(dataset_dir: Path) -> None:
+    from pfields import dataset as pds
+
+    views = pds.open(dataset_dir)
+    data = pft.DatasetViews(views, fields="batch")
+    item = data[2]
+    assert item["camera"] == views[2].camera
+    assert "up" not in item
+    batch = pft.collate_views([data[0], data[1]])
+    assert batch["camera"] == [views[0].camera, views[1].camera]
+    assert batch["image"].shape == (2, 3, 24, 32)
+    with pytest.raises(pf.InvalidInputError, match="either every item"):
+        pft.collate_views([data[0], pft.DatasetViews(views)[1]])
+    with pytest.raises(pf.InvalidInputError, match=r"fields must be one of \('item', 'batch'\)"):
+        pft.DatasetViews(views, fields="loader")
+
+
+def test_panorama_views_check_the_model(panorama: np.ndarray) -> None:
+    with pytest.raises(pf.InvalidInputError, match="model must be one of"):
+        pft.PanoramaViews([panorama], 3, model="warped")
+    with pytest.raises(pf.InvalidInputError, match="fields must be one of"):
+        pft.PanoramaViews([panorama], 3, fields=None)  # type: ignore[arg-type]

@@ -28,7 +28,7 @@ from .bins import (
     encode_latitude_bins,
     encode_up_bins,
 )
-from .data import DatasetViews, PanoramaViews
+from .data import DatasetViews, PanoramaViews, collate_views
 from .fields import camera_from_params, params_from_camera, perspective_field
 from .image import ImageCalibration, calibrate_image
 from .losses import (
@@ -54,6 +54,7 @@ __all__ = [
     "Prediction",
     "calibrate_image",
     "camera_from_params",
+    "collate_views",
     "data",
     "decode_latitude_bins",
     "decode_latitude_logits",
