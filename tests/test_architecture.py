@@ -7,6 +7,8 @@ Parses every module of ``src/pfields`` (imports inside functions included) and f
 - ``x._name`` on another package's private attribute (the camera model protocol,
   ``pfields.cameras.MODEL_PROTOCOL``, excepted);
 - a camera-model name written as a string outside ``pfields.cameras``;
+- model math (projections, the world up, the pinhole normalisation) outside
+  ``pfields.cameras`` (``MODEL_MATH_ELSEWHERE`` lists the exceptions and why);
 - ``import cv2`` / ``scipy`` by ``import pfields``.
 """
 
@@ -272,6 +274,117 @@ def test_no_isinstance_on_model_classes_in_the_operations() -> None:
                 if pattern.search(line):
                     problems.append(f"{path.relative_to(SRC)}:{k}: {line.strip()}")
     assert not problems, "\n".join(problems)
+
+
+#: The model math rule (test_model_math_lives_in_cameras). Outside ``pfields.cameras``
+#: (which holds every model's projection, unprojection and differential, and the world up
+#: ``a(roll, pitch)`` in ``cameras/rotation.py``) and the field's one formula
+#: (``fields/_compute.field_kernel``, which only calls the camera's kernels), no module
+#:
+#: 1. defines a function named like a camera kernel: ``project``, ``unproject``,
+#:    ``_project*``, ``_unproject*``, ``*_projection``, ``up_direction``, ``_differential*``;
+#: 2. takes a trigonometric function of an expression naming ``roll`` or ``pitch`` (the
+#:    world-up formula of ``cameras/rotation.py``);
+#: 3. writes the pinhole normalisation ``(… − cx) / fx`` (or ``cy``, ``fy``): a camera's
+#:    unprojection.
+#:
+#: The criterion is syntactic (names, not meaning), so it catches the copies that were
+#: (pfields 0.1's torch/fields.py gives 13 findings: its pinhole and unified projections,
+#: world up and closed form) and new ones
+#: written the same way; a copy under other names would pass it.
+KERNEL_NAME = re.compile(r"^_?(un)?project(_|$)|_projection$|^up_direction$|^_?differential")
+TRIG = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "arcsin", "arccos", "arctan"}
+TRIG |= {"arctan2", "sin_cos"}
+#: Modules allowed model math outside cameras/, each with the reason; the test fails when
+#: one of them no longer has any (so that the list stays exact).
+MODEL_MATH_ELSEWHERE = {
+    # closed-form residuals and analytic Jacobians of the fits (speed: no autograd, no
+    # finite differences), tested against the cameras' fields
+    "calibration/pinhole.py": "the pinhole fit's residuals and analytic Jacobian",
+    "calibration/unified.py": "the unified fit's residuals and analytic Jacobian",
+    "calibration/equirectangular.py": "the equirectangular fit's residuals and Jacobian",
+    "calibration/initial.py": "the closed-form start of the pinhole fit (normalised rays)",
+}
+
+
+def _mentioned(node: ast.AST) -> set[str]:
+    out = set()
+    for n in ast.walk(node):
+        if isinstance(n, ast.Name):
+            out.add(n.id)
+        elif isinstance(n, ast.Attribute):
+            out.add(n.attr)
+    return out
+
+
+def _callee(node: ast.Call) -> str | None:
+    f = node.func
+    return f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else None
+
+
+def model_math_problems(root: Path = SRC) -> dict[str, list[str]]:
+    """The model math rule's findings outside ``cameras/``, by file (relative to root)."""
+    found: dict[str, list[str]] = {}
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if rel.startswith("cameras/"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            what = None
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                if KERNEL_NAME.search(node.name):
+                    what = f"defines {node.name}()"
+            elif isinstance(node, ast.Call) and _callee(node) in TRIG:
+                if any(_mentioned(a) & {"roll", "pitch"} for a in node.args):
+                    what = f"trig of roll/pitch: {ast.unparse(node)}"
+            elif (
+                isinstance(node, ast.BinOp)
+                and isinstance(node.op, ast.Div)
+                and _mentioned(node.right) & {"fx", "fy"}
+                and isinstance(node.left, ast.BinOp)
+                and isinstance(node.left.op, ast.Sub)
+                and _mentioned(node.left.right) & {"cx", "cy"}
+            ):
+                what = f"pinhole normalisation: {ast.unparse(node)}"
+            if what is not None:
+                found.setdefault(rel, []).append(f"{rel}:{getattr(node, 'lineno', 0)}: {what}")
+    return found
+
+
+def test_model_math_lives_in_cameras() -> None:
+    found = model_math_problems()
+    problems = [p for rel, ps in found.items() if rel not in MODEL_MATH_ELSEWHERE for p in ps]
+    assert not problems, "model math outside pfields.cameras:\n" + "\n".join(problems)
+    stale = sorted(set(MODEL_MATH_ELSEWHERE) - set(found))
+    assert not stale, f"no model math left in {stale}: remove them from MODEL_MATH_ELSEWHERE"
+
+
+def test_the_model_math_check_catches_the_old_torch_layer(tmp_path: Path) -> None:
+    # the three shapes of the copies pfields.torch.fields had (pfields 0.1)
+    (tmp_path / "torch").mkdir()
+    (tmp_path / "torch" / "fields.py").write_text(
+        "import torch\n"
+        "def pinhole_projection(fx, fy, cx, cy):\n"
+        "    def project(s):\n"
+        "        return s\n"
+        "    return project\n"
+        "def up_direction(roll, pitch):\n"
+        "    return torch.sin(roll) * torch.cos(pitch)\n"
+        "def field(x, cx, fx):\n"
+        "    return (x - cx[..., None]) / fx\n",
+        encoding="utf-8",
+    )
+    (tmp_path / "cameras").mkdir()
+    (tmp_path / "cameras" / "pinhole.py").write_text(
+        "def project(x, cx, fx):\n    return (x - cx) / fx\n", encoding="utf-8"
+    )
+    found = model_math_problems(tmp_path)
+    assert list(found) == ["torch/fields.py"]
+    text = "\n".join(found["torch/fields.py"])
+    for what in ("pinhole_projection()", "project()", "up_direction()", "torch.sin(roll)"):
+        assert what in text
+    assert "torch.cos(pitch)" in text
+    assert "pinhole normalisation: (x - cx[..., None]) / fx" in text
 
 
 @pytest.mark.slow
