@@ -218,6 +218,11 @@ def test_dataset_views_batch_fields(dataset_dir: Path) -> None:
     batch = pft.collate_views([data[0], data[1]])
     assert batch["camera"] == [views[0].camera, views[1].camera]
     assert batch["image"].shape == (2, 3, 24, 32)
+    # cameras cross to DataLoader workers and back (pickled) unchanged
+    loader = torch.utils.data.DataLoader(
+        data, batch_size=2, num_workers=2, collate_fn=pft.collate_views
+    )
+    assert next(iter(loader))["camera"] == batch["camera"]
     with pytest.raises(pf.InvalidInputError, match="either every item"):
         pft.collate_views([data[0], pft.DatasetViews(views)[1]])
     with pytest.raises(pf.InvalidInputError, match=r"fields must be one of \('item', 'batch'\)"):
