@@ -10,6 +10,9 @@ import types
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
+import numpy as np
+
+from .._backend import is_array, to_numpy
 from ..errors import InvalidInputError, InvalidTypeError
 from ._base import Camera, check_camera
 
@@ -87,23 +90,33 @@ def dict_from_camera(camera: Camera) -> dict[str, Any]:
     Parameters
     ----------
     camera : Camera
-        Any pfields camera. Angles stay in radians, lengths in pixels.
+        Any pfields camera. Angles stay in radians, lengths in pixels. A batch's array
+        parameters become lists (``B`` numbers each), read from their host copies
+        (tensors of any library and device; 0-d arrays become numbers).
 
     Returns
     -------
     dict
         Plain Python values; [`camera_from_dict`][pfields.cameras._registry.camera_from_dict]
-        inverts it exactly.
+        inverts it exactly (a batch becomes a NumPy float64 batch of the same values).
     """
     check_camera(camera)
     out: dict[str, Any] = {"model": camera.model}
     for key, value in camera._parameters().items():
-        out[key] = dict_from_camera(value) if isinstance(value, Camera) else value
+        if isinstance(value, Camera):
+            value = dict_from_camera(value)
+        elif is_array(value):
+            value = to_numpy(value).tolist()
+        out[key] = value
     return out
 
 
 def camera_from_dict(data: Mapping[str, Any]) -> Camera:
     """Rebuild a camera from ``dict_from_camera``'s output.
+
+    A parameter given as a list of more dimensions than one camera's value (``B``
+    numbers for ``fx``) becomes a float64 NumPy array: the description of a batch gives
+    the batch back.
 
     Raises
     ------
@@ -120,7 +133,28 @@ def camera_from_dict(data: Mapping[str, Any]) -> Camera:
     for key, value in params.items():
         if isinstance(value, Mapping) and "model" in value:
             params[key] = camera_from_dict(value)
+        elif _depth(value) > cls._item_ndim(key):
+            params[key] = _batch_values(name, key, value)
     try:
         return cls._from_parameters(params)
     except TypeError as error:
         raise InvalidInputError(f"bad parameters for a {name} camera: {error}") from error
+
+
+def _depth(value: object) -> int:
+    """How deeply lists nest at the start of ``value`` (0 for anything but a list)."""
+    depth = 0
+    while isinstance(value, list):
+        depth += 1
+        value = value[0] if value else None
+    return depth
+
+
+def _batch_values(model: str, key: str, value: list[Any]) -> Any:
+    """A batch parameter's list as a float64 array (an error naming it if it is not one)."""
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InvalidInputError(
+            f"bad parameters for a {model} camera: {key} must be a list of numbers; got {value!r}"
+        ) from error

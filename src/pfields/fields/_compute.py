@@ -11,9 +11,9 @@ from .._backend import namespace
 from .._checks import float_dtype, inside_coordinate_limit, is_choice, points
 from ..cameras import Camera, check_camera
 from ..conventions import ZENITH_TOLERANCE
-from ..errors import InvalidInputError, InvalidTypeError
+from ..errors import InvalidInputError
 from ..limits import COORDINATE_LIMIT
-from ._field import PerspectiveField
+from ._field import PerspectiveField, namespace_float_dtype
 
 __all__ = ["FINITE_DIFFERENCE_STEP", "perspective_at", "perspective_field"]
 
@@ -254,18 +254,7 @@ _GENERIC_BLOCK = 1 << 20
 
 def _generic_dtype(cam: Camera, dtype: Any) -> Any:
     """The namespace's float dtype of the output: ``dtype``, or the parameters' dtype."""
-    xp = cam.xp
-    if dtype is None:
-        return cam.dtype
-    name = dtype if isinstance(dtype, str) else getattr(dtype, "__name__", None)
-    if name is None:
-        try:
-            name = float_dtype(dtype).name
-        except InvalidTypeError:
-            name = str(dtype).replace("torch.", "")
-    if name not in ("float32", "float64"):
-        raise InvalidInputError(f"dtype must be float32 or float64; got {dtype!r}")
-    return getattr(xp, name)
+    return cam.dtype if dtype is None else namespace_float_dtype(cam.xp, dtype)
 
 
 def _field_any(cam: Camera, method: str, dtype: Any) -> PerspectiveField:

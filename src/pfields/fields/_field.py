@@ -1,4 +1,9 @@
-"""The Perspective Field type: up vectors, latitudes and validity, checked once."""
+"""The Perspective Field type: up vectors, latitudes and validity, checked once.
+
+A field holds arrays of one array library: NumPy (the tuned constructor below, read-only
+arrays) or any other array-API library (torch, CuPy, JAX: the generic constructor, which
+keeps the arrays in their library, dtype and device and the autograd graph).
+"""
 
 from __future__ import annotations
 
@@ -9,10 +14,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
+from .._backend import dtype_name, namespace, to_numpy
 from .._checks import as_float_array, float_dtype
 from ..errors import InvalidIndexError, InvalidInputError, InvalidTypeError
+from ._generic import foreign, itemsize, namespace_float_dtype, validated_any
 
-__all__ = ["PerspectiveField", "check_field"]
+__all__ = ["PerspectiveField", "check_field", "namespace_float_dtype"]
 
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
@@ -25,7 +32,8 @@ class PerspectiveField:
     ----------
     up : array_like, shape (..., 2)
         Up vectors in pixel axes (x right, y down). Non-unit vectors are normalised; a
-        zero-length vector at a valid pixel is an error.
+        zero-length vector at a valid pixel is an error. NumPy input (or lists); or an
+        array of another array-API library (a torch tensor), see Notes.
     latitude : array_like, shape (...)
         Radians in ``[-π/2, π/2]``, positive above the horizon.
     valid : array_like of bool, shape (...), optional
@@ -53,6 +61,18 @@ class PerspectiveField:
     ``(H, W)`` field (``up (H, W, 2)``), a set of points (``up (N, 2)``), one point
     (``up (2,)``, ``latitude ()``) and batches (``up (B, H, W, 2)``).
 
+    **Other array libraries.** When any argument is an array of another array-API library
+    (torch, CuPy, JAX), the field keeps that library, device and dtype: ``up`` and
+    ``latitude`` (and ``valid``, when given) must then be arrays of that one library on
+    one device, up and latitude of one dtype, float32 or float64 (nothing is converted:
+    an ``InvalidTypeError`` or ``InvalidInputError`` names the argument). The checks are
+    those above; the values are computed with ``where`` and safe operands, without
+    in-place writes, so the field is differentiable in ``up`` and ``latitude``: every
+    valid up vector becomes ``up / ‖up‖`` (also when it is unit already, so that its
+    gradient is that of the normalisation), latitudes within rounding of ``±π/2`` are
+    clipped, and invalid pixels are NaN with a zero gradient. ``copy=False`` only spares
+    the copy of ``valid``. Such arrays cannot be made read-only: do not write into them.
+
     Examples
     --------
     >>> import numpy as np, pfields as pf
@@ -67,9 +87,10 @@ class PerspectiveField:
     # up vectors (renormalised only where they are not unit to within rounding), latitudes
     # in range, NaN where invalid. ``copy=False`` lets it work on the caller's arrays.
 
-    _up: FloatArray
-    _latitude: FloatArray
-    _valid: BoolArray
+    # NumPy arrays, or arrays of another array-API library (typed as such or Any).
+    _up: FloatArray | Any
+    _latitude: FloatArray | Any
+    _valid: BoolArray | Any
 
     def __init__(
         self,
@@ -79,6 +100,11 @@ class PerspectiveField:
         *,
         copy: bool = True,
     ):
+        if foreign(up) or foreign(latitude) or foreign(valid):
+            if not isinstance(copy, bool):
+                raise InvalidTypeError(f"copy must be a bool; got {type(copy).__name__}")
+            self._set(*validated_any(up, latitude, valid, copy=copy))
+            return
         u = as_float_array("up", up)
         lat = as_float_array("latitude", latitude)
         if u.ndim == 0 or u.shape[-1] != 2:
@@ -103,8 +129,9 @@ class PerspectiveField:
 
         For pfields' kernels and trusted readers: ``up (..., 2)`` unit vectors and
         ``latitude (...)`` in ``[−π/2, π/2]`` of one float dtype, NaN exactly where the
-        bool ``valid (...)`` is False. The arrays are made read-only. Anything else breaks
-        the field's guarantees; use the constructor for data you did not make.
+        bool ``valid (...)`` is False, all three arrays of one library and device (NumPy
+        or another array-API library). NumPy arrays are made read-only. Anything else
+        breaks the field's guarantees; use the constructor for data you did not make.
         """
         field = cls.__new__(cls)
         field._set(up, latitude, valid)
@@ -142,9 +169,32 @@ class PerspectiveField:
         return tuple(self._latitude.shape)
 
     @property
-    def dtype(self) -> np.dtype[Any]:
-        """The float dtype of ``up`` and ``latitude``."""
+    def dtype(self) -> Any:
+        """The float dtype of ``up`` and ``latitude`` (of the arrays' library)."""
         return self._latitude.dtype
+
+    @property
+    def xp(self) -> Any:
+        """The array-API namespace of the arrays (``array_api_compat.numpy`` for NumPy)."""
+        return namespace(self._up)
+
+    @property
+    def device(self) -> Any:
+        """The device of the arrays (``"cpu"`` for NumPy)."""
+        if isinstance(self._up, np.ndarray):
+            return "cpu"
+        return getattr(self._up, "device", "cpu")
+
+    def to_numpy(self) -> PerspectiveField:
+        """The field as NumPy arrays on the host: copies, cut from any autograd graph.
+
+        A NumPy field is returned as it is (its arrays are read-only already).
+        """
+        if isinstance(self._up, np.ndarray):
+            return self
+        return PerspectiveField.unchecked(
+            *(np.array(to_numpy(a)) for a in (self._up, self._latitude, self._valid))
+        )
 
     @property
     def height(self) -> int:
@@ -164,8 +214,12 @@ class PerspectiveField:
         """The same field with up and latitude in another float dtype (float32 or float64).
 
         Up vectors are renormalised when the precision grows, so that they stay unit to
-        the new dtype's rounding.
+        the new dtype's rounding. ``dtype`` is a NumPy dtype, a name (``"float32"``) or,
+        for a field of another library, that library's dtype (``torch.float32``); the
+        field stays in its library and on its device (differentiably).
         """
+        if not isinstance(self._up, np.ndarray):
+            return self._astype_any(dtype)
         dt = float_dtype(dtype)
         up = self._up.astype(dt)
         if dt.itemsize > self._up.dtype.itemsize:
@@ -173,12 +227,27 @@ class PerspectiveField:
                 up /= np.hypot(up[..., 0], up[..., 1])[..., None]
         return PerspectiveField.unchecked(up, self._latitude.astype(dt), self._valid)
 
+    def _astype_any(self, dtype: Any) -> PerspectiveField:
+        """``astype`` of a field of another library (``where`` with safe operands)."""
+        xp = self.xp
+        dt = namespace_float_dtype(xp, dtype)
+        up = xp.astype(self._up, dt)
+        if itemsize(xp, dt) > itemsize(xp, self.dtype):
+            inside = self._valid[..., None]
+            safe = xp.where(inside, up, 1.0)
+            norm = xp.sqrt(xp.sum(safe * safe, axis=-1, keepdims=True))
+            up = xp.where(inside, safe / norm, xp.nan)
+        return PerspectiveField.unchecked(up, xp.astype(self._latitude, dt), self._valid)
+
     def __getitem__(self, index: Any) -> PerspectiveField:
         """Index the pixel dimensions, e.g. ``field[10:50, 20:80]`` or ``field[..., ::2]``.
 
         Any NumPy index of the latitude's shape (ints, slices, ``...``, ``None``, integer
         and bool arrays) selects the same pixels of up, latitude and valid; basic indices
-        give views. An int index of a single pixel gives a 0-d field.
+        give views. An int index of a single pixel gives a 0-d field; ``field[i]`` of a
+        batch ``(B, H, W)`` is its ``i``-th field. A field of another library is indexed
+        by that library's rules (torch: no negative steps; its own bool and integer
+        tensors) and stays in it.
 
         Raises
         ------
@@ -187,17 +256,20 @@ class PerspectiveField:
         """
         key = index if isinstance(index, tuple) else (index,)
         up_key = (*key, slice(None))  # the same pixels, both components
+        plain = isinstance(self._up, np.ndarray)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("error")  # e.g. NumPy's deprecated index forms
-                lat = np.asarray(self._latitude[key])
-                up = np.asarray(self._up[up_key])
-                valid = np.asarray(self._valid[key])
-        except (IndexError, TypeError, ValueError, OverflowError, Warning) as error:
+                lat = self._latitude[key]
+                up = self._up[up_key]
+                valid = self._valid[key]
+                if plain:
+                    lat, up, valid = np.asarray(lat), np.asarray(up), np.asarray(valid)
+        except (IndexError, TypeError, ValueError, OverflowError, RuntimeError, Warning) as error:
             raise InvalidIndexError(
                 f"cannot index a field of shape {self.shape} with {index!r}: {error}"
             ) from error
-        if up.shape != (*lat.shape, 2) or valid.shape != lat.shape:
+        if tuple(up.shape) != (*lat.shape, 2) or tuple(valid.shape) != tuple(lat.shape):
             raise InvalidIndexError(
                 f"index {index!r} does not select whole up vectors of a field of shape "
                 f"{self.shape}; index the pixel dimensions only"
@@ -205,9 +277,17 @@ class PerspectiveField:
         return PerspectiveField.unchecked(up, lat, valid)
 
     def __repr__(self) -> str:
+        if isinstance(self._up, np.ndarray):
+            return (
+                f"PerspectiveField(shape={self.shape}, dtype={self.dtype}, "
+                f"valid={int(self._valid.sum())}/{self._valid.size})"
+            )
+        xp = self.xp
+        library = type(self._up).__module__.split(".")[0]
         return (
-            f"PerspectiveField(shape={self.shape}, dtype={self.dtype}, "
-            f"valid={int(self._valid.sum())}/{self._valid.size})"
+            f"PerspectiveField(shape={self.shape}, dtype={dtype_name(xp, self.dtype)}, "
+            f"valid={int(xp.sum(xp.astype(self._valid, xp.int64)))}/{math.prod(self.shape)}, "
+            f"library={library}, device={self.device})"
         )
 
 

@@ -89,10 +89,15 @@ def save_field(
         Destination; ``.npz`` is appended when missing.
     field : PerspectiveField
         Any shape: an image ``(H, W)``, a batch ``(..., H, W)``, points ``(N,)`` or one
-        point ``()``.
+        point ``()``. A field of another array library (torch) is saved from its host
+        copy ([`to_numpy`][pfields.PerspectiveField.to_numpy]).
     camera : Camera, optional
         The camera the field belongs to, stored in the metadata. For a field of two or
-        more dimensions its size must be the field's ``(H, W)``.
+        more dimensions its size must be the field's ``(H, W)``. A batch of ``B``
+        cameras belongs to a field of ``B`` items, ``(B, H, W)`` (or points ``(B, N)``);
+        its parameters are stored as lists, from their host copies, and
+        [`load_camera`][pfields.io.fields.load_camera] gives the batch back (NumPy
+        float64).
     metadata : mapping, optional
         Extra JSON-serialisable entries, stored under ``"user"``.
     compress : bool, optional
@@ -115,7 +120,7 @@ def save_field(
         When the file cannot be written (a missing folder, no permission).
     """
     out = check_path("path", path)
-    check_field(field)
+    field = check_field(field).to_numpy()
     if camera is not None:
         check_camera(camera)
         _check_camera_size(camera, field.shape, InvalidInputError, "camera")
@@ -300,6 +305,14 @@ def _check_depth(value: Any, error: type[PFieldsError], what: str) -> None:
 def _check_camera_size(
     camera: Camera, shape: tuple[int, ...], error: type[PFieldsError], what: str
 ) -> None:
+    if camera.batch_shape:  # a batch: its items are the field's first axis
+        if shape[:1] != camera.batch_shape:
+            raise error(
+                f"{what} is a batch of {camera.batch_shape[0]} cameras but the field has "
+                f"shape {shape}; a batch belongs to a field of shape (B, H, W) (or (B, N) "
+                "points) with one item per camera"
+            )
+        shape = shape[1:]
     if len(shape) >= 2 and (camera.height, camera.width) != shape[-2:]:
         raise error(
             f"{what} is {camera.width}×{camera.height} but the field is "

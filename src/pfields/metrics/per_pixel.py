@@ -1,30 +1,82 @@
-"""Per-pixel errors between two fields, and their mean (APFD), in radians."""
+"""Per-pixel errors between two fields, and their mean (APFD), in radians.
+
+The per-pixel errors are computed in the fields' array library (NumPy, or torch and the
+other array-API libraries: differentiable, on the fields' device); the means and
+summaries read host NumPy copies and return Python and NumPy numbers.
+"""
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, Literal, TypeVar, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_mask, check_unit_interval
+from .._backend import is_array, to_numpy
+from .._checks import check_bool, check_mask, check_unit_interval
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
 
 __all__ = ["apfd", "latitude_error", "pfd", "up_error"]
 
 FloatArray = NDArray[np.floating[Any]]
+T = TypeVar("T")
+
+
+def _library(field: PerspectiveField) -> str:
+    return f"{type(field.up).__module__.split('.')[0]} on {field.device}"
 
 
 def check_pair(
     a: object, b: object, names: tuple[str, str] = ("a", "b")
 ) -> tuple[PerspectiveField, PerspectiveField]:
+    """Two fields of one shape, array library and device."""
     fa, fb = check_field(a, names[0]), check_field(b, names[1])
     if fa.shape != fb.shape:
         raise InvalidInputError(
             f"{names[0]} and {names[1]} must have the same shape; got {fa.shape} and {fb.shape}"
         )
+    if fa.xp is not fb.xp or str(fa.device) != str(fb.device):
+        raise InvalidInputError(
+            f"{names[0]} and {names[1]} must hold arrays of one library on one device; "
+            f"{names[0]} is {_library(fa)}, {names[1]} {_library(fb)} (field.to_numpy() "
+            "gives the NumPy copy of a field)"
+        )
     return fa, fb
+
+
+def _numpy(field: PerspectiveField) -> bool:
+    return isinstance(field.up, np.ndarray)
+
+
+def _host_mask(mask: ArrayLike) -> ArrayLike:
+    """A mask of any array library as a host NumPy array (anything else unchanged)."""
+    return to_numpy(mask) if is_array(mask) else mask
+
+
+def over_items(
+    one: Callable[[PerspectiveField, PerspectiveField, ArrayLike | None], T],
+    a: PerspectiveField,
+    b: PerspectiveField,
+    mask: ArrayLike | None,
+) -> list[T]:
+    """``one(a[i], b[i], mask[i])`` for each item ``i`` of the first axis of two fields.
+
+    An error of one item is raised again with the item's index in front.
+    """
+    if not a.shape:
+        raise InvalidInputError(
+            "per_item=True needs fields with a leading item axis, shape (B, ...); got shape ()"
+        )
+    m = None if mask is None else check_mask("mask", _host_mask(mask), a.shape)
+    out = []
+    for i in range(a.shape[0]):
+        try:
+            out.append(one(a[i], b[i], None if m is None else m[i]))
+        except InvalidInputError as error:
+            raise InvalidInputError(f"item {i} of the batch: {error}") from error
+    return out
 
 
 def _up_angle(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -55,6 +107,26 @@ def _common_dtype(a: PerspectiveField, b: PerspectiveField) -> np.dtype[Any]:
     return np.result_type(a.dtype, b.dtype)
 
 
+def _errors_any(a: PerspectiveField, b: PerspectiveField) -> tuple[Any, Any]:
+    """Up and latitude errors of two fields of another library than NumPy, in it.
+
+    ``where`` with safe operands (unit vectors ``(0, −1)``, latitude 0) where either
+    field is invalid: the errors are NaN there, their gradients zero.
+    """
+    xp = a.xp
+    dt = xp.result_type(a.dtype, b.dtype)
+    both = a.valid & b.valid
+    inside = both[..., None]
+    ua = xp.where(inside, xp.astype(a.up, dt), -1.0)
+    ub = xp.where(inside, xp.astype(b.up, dt), -1.0)
+    cross = ua[..., 0] * ub[..., 1] - ua[..., 1] * ub[..., 0]
+    dot = ua[..., 0] * ub[..., 0] + ua[..., 1] * ub[..., 1]
+    up = xp.where(both, xp.atan2(xp.abs(cross), dot), xp.nan)
+    la = xp.where(both, xp.astype(a.latitude, dt), 0.0)
+    lb = xp.where(both, xp.astype(b.latitude, dt), 0.0)
+    return up, xp.where(both, xp.abs(la - lb), xp.nan)
+
+
 def up_error(a: PerspectiveField, b: PerspectiveField) -> FloatArray:
     """Angle between the up vectors of two fields, per pixel.
 
@@ -67,7 +139,9 @@ def up_error(a: PerspectiveField, b: PerspectiveField) -> FloatArray:
     -------
     error : ndarray, shape (...)
         Radians in ``[0, π]``; NaN where either field is invalid. The dtype is the
-        common float type of the two fields.
+        common float type of the two fields. For fields of another array library
+        (torch), an array of that library on their device, differentiable (gradient
+        zero where either field is invalid).
 
     Notes
     -----
@@ -83,6 +157,8 @@ def up_error(a: PerspectiveField, b: PerspectiveField) -> FloatArray:
     45.0
     """
     fa, fb = check_pair(a, b)
+    if not _numpy(fa):
+        return _errors_any(fa, fb)[0]  # type: ignore[no-any-return]
     dt = _common_dtype(fa, fb)
     return _up_angle(fa.up.astype(dt, copy=False), fb.up.astype(dt, copy=False))
 
@@ -98,7 +174,8 @@ def latitude_error(a: PerspectiveField, b: PerspectiveField) -> FloatArray:
     Returns
     -------
     error : ndarray, shape (...)
-        ``|φa − φb|`` in radians, in ``[0, π]``; NaN where either field is invalid.
+        ``|φa − φb|`` in radians, in ``[0, π]``; NaN where either field is invalid. An
+        array of the fields' library for fields of another one (as ``up_error``).
 
     Notes
     -----
@@ -106,6 +183,8 @@ def latitude_error(a: PerspectiveField, b: PerspectiveField) -> FloatArray:
     difference is the exact angle between the two elevations.
     """
     fa, fb = check_pair(a, b)
+    if not _numpy(fa):
+        return _errors_any(fa, fb)[1]  # type: ignore[no-any-return]
     dt = _common_dtype(fa, fb)
     out: FloatArray = np.abs(fa.latitude.astype(dt, copy=False) - fb.latitude.astype(dt))
     return out
@@ -126,11 +205,16 @@ def pfd(a: PerspectiveField, b: PerspectiveField, up_weight: float = 0.5) -> Flo
     -------
     discrepancy : ndarray, shape (...)
         ``λ·up_error + (1 − λ)·latitude_error`` in radians; NaN where either field is
-        invalid.
+        invalid. An array of the fields' library for fields of another one
+        (differentiable: a training loss is ``pfd(pred, gt)[valid].mean()``).
     """
     w = check_unit_interval("up_weight", up_weight)
-    up = up_error(a, b)
-    latitude = latitude_error(a, b)
+    fa, fb = check_pair(a, b)
+    if not _numpy(fa):
+        up_any, latitude_any = _errors_any(fa, fb)
+        return w * up_any + (1.0 - w) * latitude_any  # type: ignore[no-any-return]
+    up = up_error(fa, fb)
+    latitude = latitude_error(fa, fb)
     out: FloatArray = w * up + (1.0 - w) * latitude
     return out.astype(up.dtype, copy=False)
 
@@ -141,7 +225,7 @@ def selection(
     """Pixels valid in both fields and inside ``mask``; raises when there are none."""
     both = a.valid & b.valid
     if mask is not None:
-        both = both & check_mask("mask", mask, a.shape)
+        both = both & check_mask("mask", _host_mask(mask), a.shape)
     if not both.any():
         where = "" if mask is None else " and inside mask"
         raise InvalidInputError(
@@ -173,35 +257,64 @@ def selected_errors(
     return up.reshape(-1)[flat], latitude.reshape(-1)[flat]
 
 
+@overload
+def apfd(
+    a: PerspectiveField,
+    b: PerspectiveField,
+    *,
+    mask: ArrayLike | None = ...,
+    up_weight: float = ...,
+    per_item: Literal[False] = ...,
+) -> float: ...
+
+
+@overload
+def apfd(
+    a: PerspectiveField,
+    b: PerspectiveField,
+    *,
+    mask: ArrayLike | None = ...,
+    up_weight: float = ...,
+    per_item: Literal[True],
+) -> NDArray[np.float64]: ...
+
+
 def apfd(
     a: PerspectiveField,
     b: PerspectiveField,
     *,
     mask: ArrayLike | None = None,
     up_weight: float = 0.5,
-) -> float:
+    per_item: bool = False,
+) -> float | NDArray[np.float64]:
     """Average Perspective Field Discrepancy (paper Eq. 3), radians.
 
     Parameters
     ----------
     a, b : PerspectiveField
-        Fields of the same shape ``(...)``.
+        Fields of the same shape ``(...)``, of one array library and device (fields of
+        another library than NumPy are read from their host copies: no gradient).
     mask : array_like of bool, shape (...), optional
         Restrict the mean to these pixels (e.g. an object's mask).
     up_weight : float, optional
         ``λ`` in ``[0, 1]``, the weight of the up error; default 0.5 as in the paper.
+    per_item : bool, optional
+        ``False`` (default): one mean over every selected pixel of the fields, whatever
+        their shape (a batch ``(B, H, W)`` pools its pixels). ``True``: one APFD per item
+        of the first axis, ``apfd(a[i], b[i], mask=mask[i])``.
 
     Returns
     -------
-    float
+    float or ndarray of float64, shape (B,)
         The mean of [`pfd`][pfields.metrics.per_pixel.pfd] over the pixels valid in both fields and
         inside
-        ``mask``, in radians (computed in float64).
+        ``mask``, in radians (computed in float64); per item with ``per_item=True``.
 
     Raises
     ------
     InvalidInputError
-        When no pixel is selected (the mean would be NaN), or for a bad weight or mask.
+        When no pixel is selected (the mean would be NaN; with ``per_item``, in any
+        item: the message names it), or for a bad weight or mask.
 
     References
     ----------
@@ -210,6 +323,17 @@ def apfd(
     """
     fa, fb = check_pair(a, b)
     w = check_unit_interval("up_weight", up_weight)
-    sel = selection(fa, fb, mask)
-    up, latitude = selected_errors(fa, fb, sel)
+    fa, fb = fa.to_numpy(), fb.to_numpy()
+    if check_bool("per_item", per_item):
+
+        def one(x: PerspectiveField, y: PerspectiveField, m: ArrayLike | None) -> float:
+            return _apfd(x, y, m, w)
+
+        return np.array(over_items(one, fa, fb, mask), dtype=np.float64)
+    return _apfd(fa, fb, mask, w)
+
+
+def _apfd(a: PerspectiveField, b: PerspectiveField, mask: ArrayLike | None, w: float) -> float:
+    sel = selection(a, b, mask)
+    up, latitude = selected_errors(a, b, sel)
     return float(np.mean(w * up + (1.0 - w) * latitude))

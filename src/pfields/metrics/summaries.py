@@ -5,15 +5,15 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import check_finite, is_choice
+from .._checks import check_bool, check_finite, is_choice
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
-from .per_pixel import check_pair, selected_errors, selection
+from .per_pixel import check_pair, over_items, selected_errors, selection
 
 __all__ = ["ErrorSummary", "FieldErrors", "Protocol", "aggregate", "field_errors"]
 
@@ -91,35 +91,65 @@ _SUMMARY_KEYS = (
 )
 
 
+@overload
+def field_errors(
+    pred: PerspectiveField,
+    gt: PerspectiveField,
+    *,
+    mask: ArrayLike | None = ...,
+    threshold_deg: float = ...,
+    per_item: Literal[False] = ...,
+) -> FieldErrors: ...
+
+
+@overload
+def field_errors(
+    pred: PerspectiveField,
+    gt: PerspectiveField,
+    *,
+    mask: ArrayLike | None = ...,
+    threshold_deg: float = ...,
+    per_item: Literal[True],
+) -> list[FieldErrors]: ...
+
+
 def field_errors(
     pred: PerspectiveField,
     gt: PerspectiveField,
     *,
     mask: ArrayLike | None = None,
     threshold_deg: float = 5,
-) -> FieldErrors:
+    per_item: bool = False,
+) -> FieldErrors | list[FieldErrors]:
     """Up and latitude errors of a predicted field: mean, median, fraction below a threshold.
 
     Parameters
     ----------
     pred, gt : PerspectiveField
-        Prediction and ground truth, the same shape ``(...)`` (usually ``(H, W)``).
+        Prediction and ground truth, the same shape ``(...)`` (usually ``(H, W)``), of
+        one array library and device (fields of another library than NumPy are read
+        from their host copies).
     mask : array_like of bool, shape (...), optional
         Evaluate only these pixels.
     threshold_deg : float, optional
         Threshold of the ``*_within`` fractions in degrees (the paper's "% < 5°").
+    per_item : bool, optional
+        ``False`` (default): one summary of every selected pixel (a batch ``(B, H, W)``
+        pools its pixels). ``True``: a list of ``B`` summaries, one per item of the first
+        axis (``field_errors(pred[i], gt[i], mask=mask[i])``), ready for
+        [`aggregate`][pfields.metrics.summaries.aggregate].
 
     Returns
     -------
-    FieldErrors
+    FieldErrors or list of FieldErrors
         Summary numbers in degrees plus the per-pixel errors (radians) over the pixels
-        valid in both fields and inside ``mask``.
+        valid in both fields and inside ``mask``; one per item with ``per_item=True``.
 
     Raises
     ------
     InvalidInputError
-        When no pixel is selected, the shapes differ, or the threshold is not in
-        ``(0, 180]``.
+        When no pixel is selected (with ``per_item``, in any item: the message names
+        it), the shapes differ, or the threshold is not in ``(0, 180]``.
 
     Examples
     --------
@@ -132,6 +162,19 @@ def field_errors(
     """
     fa, fb = check_pair(pred, gt, ("pred", "gt"))
     threshold = _check_threshold(threshold_deg)
+    fa, fb = fa.to_numpy(), fb.to_numpy()
+    if check_bool("per_item", per_item):
+
+        def one(a: PerspectiveField, b: PerspectiveField, m: ArrayLike | None) -> FieldErrors:
+            return _field_errors(a, b, m, threshold)
+
+        return over_items(one, fa, fb, mask)
+    return _field_errors(fa, fb, mask, threshold)
+
+
+def _field_errors(
+    fa: PerspectiveField, fb: PerspectiveField, mask: ArrayLike | None, threshold: float
+) -> FieldErrors:
     sel = selection(fa, fb, mask)
     up, latitude = selected_errors(fa, fb, sel)
     t = math.radians(threshold)
