@@ -26,7 +26,17 @@ from .._checks import check_bool, check_size, points
 from ..cameras import Camera, IntrinsicCamera, Pinhole, camera_from_world, check_camera
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError
-from .views import Interpolation, RenderMaps, View, _check_shape, _fixed, _readonly, _row_blocks
+from .views import (
+    Interpolation,
+    RenderMaps,
+    View,
+    _check_shape,
+    _fixed,
+    _readonly,
+    _row_blocks,
+    batch_maps,
+    host_camera,
+)
 
 __all__ = ["reproject", "reproject_maps", "reproject_points", "undistorted", "upright"]
 
@@ -158,6 +168,12 @@ def reproject_maps(
         The camera of the output: same centre, any model, size, roll and pitch (e.g.
         [`undistorted`][pfields.panorama.reprojection.undistorted]`(source_camera)` or
         [`upright`][pfields.panorama.reprojection.upright]`(source_camera)`).
+        Either camera, or both, may be a batch of ``B`` cameras (two batches pair item
+        by item): the maps of each pair are built one after the other and held in
+        ``items``, their arrays stacked ``(B, h, w)``; the maps of a batch
+        ``source_camera`` apply to ``B`` images ``(B, H, W[, C])``, one per camera.
+        Cameras whose parameters are arrays (torch tensors) are read from their host
+        copies.
     fixed_point : bool, optional
         Also build OpenCV's fixed-point tables, as in
         [`render_maps`][pfields.panorama.views.render_maps] (faster remaps, positions
@@ -184,6 +200,11 @@ def reproject_maps(
     source = check_camera(source_camera, "source_camera")
     target = check_camera(target_camera, "target_camera")
     fixed_point = check_bool("fixed_point", fixed_point)
+    if source.batch_shape or target.batch_shape:
+        pairs = _item_pairs(source, target)
+        items = [reproject_maps(s, t, fixed_point=fixed_point) for s, t in pairs]
+        return batch_maps(items, target, 0.0, fixed_point, source)
+    source, target = host_camera(source), host_camera(target)
     shape = _check_shape((source.height, source.width), "image", 1)
     _check_shape((target.height, target.width), "target image", 1)
     src_h, src_w = shape
@@ -247,11 +268,14 @@ def reproject(
     ----------
     image : ndarray, shape (H, W) or (H, W, C)
         The source image, ``(H, W) = (source_camera.height, source_camera.width)``; uint8,
-        uint16, float32 or float64, any number of channels.
+        uint16, float32 or float64, any number of channels. ``(B, H, W[, C])``, one image
+        per camera, when ``source_camera`` is a batch of ``B``.
     source_camera, target_camera : Camera
         Cameras with the same centre: any models, sizes, rolls and pitches. Undistort with
         ``target_camera = pf.undistorted(source_camera)``, straighten with
-        ``pf.upright(source_camera)``.
+        ``pf.upright(source_camera)``. Either or both may be batches (see
+        [`reproject_maps`][pfields.panorama.reprojection.reproject_maps]): the ``B``
+        images are reprojected one after the other (OpenCV's remap takes one at a time).
     interpolation : {"nearest", "linear", "cubic"}, optional
         Resampling kernel (OpenCV's).
     fill : float, optional
@@ -261,7 +285,8 @@ def reproject(
     Returns
     -------
     View
-        ``image (h, w[, C])`` of the target's size and ``image``'s dtype, ``valid (h, w)``.
+        ``image (h, w[, C])`` of the target's size and ``image``'s dtype, ``valid (h, w)``
+        (``(B, h, w[, C])`` and ``(B, h, w)`` for batches).
         ``perspective_field(target_camera)`` is the exact field of the result.
 
     Notes
@@ -281,6 +306,28 @@ def reproject(
     """
     maps = reproject_maps(source_camera, target_camera)
     return maps.apply(image, interpolation=interpolation, fill=fill)
+
+
+def _item_pairs(source: Camera, target: Camera) -> list[tuple[Camera, Camera]]:
+    """The ``(source, target)`` camera of each item of a reprojection of batches.
+
+    Two batches pair item by item (one size ``B``); a single camera pairs with every
+    camera of the other's batch.
+    """
+    sizes = {c.batch_shape for c in (source, target) if c.batch_shape}
+    if len(sizes) > 1:
+        raise InvalidInputError(
+            "source_camera and target_camera must be batches of one size (or one of them a "
+            f"single camera); got batches of {source.batch_shape[0]} and "
+            f"{target.batch_shape[0]} cameras"
+        )
+    sources = list(source) if source.batch_shape else None
+    targets = list(target) if target.batch_shape else None
+    n = len(sources or targets or ())
+    return [
+        (source if sources is None else sources[i], target if targets is None else targets[i])
+        for i in range(n)
+    ]
 
 
 def _relative_rotation(source: Camera, target: Camera) -> NDArray[np.float64]:

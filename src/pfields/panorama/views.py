@@ -26,7 +26,13 @@ from numpy.typing import NDArray
 
 from .._checks import IMAGE_DTYPES, check_bool, check_finite, check_size
 from .._opencv import opencv
-from ..cameras import Camera, camera_from_world, check_camera
+from ..cameras import (
+    Camera,
+    camera_from_dict,
+    camera_from_world,
+    check_camera,
+    dict_from_camera,
+)
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError, InvalidTypeError
 
@@ -68,10 +74,12 @@ class View:
     Attributes
     ----------
     image : ndarray, shape (h, w) or (h, w, C)
-        The view, same dtype and channel layout as the panorama.
+        The view, same dtype and channel layout as the panorama; ``(B, h, w[, C])``, one
+        view per camera, for a batch of ``B`` cameras.
     valid : ndarray of bool, shape (h, w)
         Pixels the camera can see (its model unprojects them). Other pixels hold the
-        fill value (NaN for float images, 0 for integers, by default).
+        fill value (NaN for float images, 0 for integers, by default). ``(B, h, w)`` for
+        a batch.
     """
 
     image: NDArray[Any]
@@ -99,9 +107,10 @@ class RenderMaps:
     map_x, map_y : ndarray of float32, shape (h, w)
         Panorama pixel coordinates (pfields convention, centres at ``+0.5``) that each
         view pixel samples: ``map_x`` in ``[0, W]`` (longitude −π to π), ``map_y`` in
-        ``[0, H]`` (zenith to nadir). NaN where ``valid`` is False.
+        ``[0, H]`` (zenith to nadir). NaN where ``valid`` is False. ``(B, h, w)`` for a
+        batch (see ``items``).
     valid : ndarray of bool, shape (h, w)
-        View pixels the camera can unproject.
+        View pixels the camera can unproject (``(B, h, w)`` for a batch).
     panorama_shape : (int, int)
         ``(H, W)`` of the panoramas (or source images) the tables are for.
     camera : Camera
@@ -117,6 +126,11 @@ class RenderMaps:
         ([`reproject_maps`][pfields.panorama.reprojection.reproject_maps]; their ``map_x,
         map_y`` are pixels of its images, and the border is replicated instead of
         wrapped); None for panorama maps.
+    items : tuple of RenderMaps
+        The maps of each camera of a batch, ``()`` for one camera. The maps of a batch of
+        ``B`` cameras (``camera.batch_shape == (B,)``, or a batch ``source_camera``) hold
+        ``map_x, map_y, valid`` of shape ``(B, h, w)``, the items' stacked; ``apply``
+        remaps with each item in turn (OpenCV's remap takes one image at a time).
     """
 
     map_x: NDArray[np.float32]
@@ -135,6 +149,7 @@ class RenderMaps:
     #: remaps, when ``fixed_point``.
     _fixed: tuple[NDArray[Any], ...] | None = dataclasses.field(repr=False, default=None)
     source_camera: Camera | None = None
+    items: tuple[RenderMaps, ...] = dataclasses.field(repr=False, default=())
 
     def apply(
         self,
@@ -149,7 +164,8 @@ class RenderMaps:
         ----------
         panorama : ndarray, shape (H, W) or (H, W, C)
             Equirectangular panorama of ``panorama_shape``; uint8, uint16, float32 or
-            float64, any number of channels.
+            float64, any number of channels. For the reprojection maps of a batch
+            ``source_camera`` of ``B`` cameras, one image per camera, ``(B, H, W[, C])``.
         interpolation : {"nearest", "linear", "cubic"}, optional
             Resampling kernel (OpenCV's; cubic is Keys' with ``a = −0.75``).
         fill : float, optional
@@ -159,8 +175,12 @@ class RenderMaps:
         Returns
         -------
         View
-            ``(image (h, w[, C]), valid (h, w))``.
+            ``(image (h, w[, C]), valid (h, w))``; for the maps of a batch, ``image (B, h,
+            w[, C])`` and ``valid (B, h, w)``, item ``i`` what ``items[i].apply`` gives
+            (one remap per item, in turn).
         """
+        if self.items:
+            return self._apply_items(panorama, interpolation, fill)
         name = "panorama" if self.source_camera is None else "image"
         pano = _check_panorama(panorama, name, _MIN_HEIGHT if self.source_camera is None else 1)
         if pano.shape[:2] != self.panorama_shape:
@@ -171,6 +191,33 @@ class RenderMaps:
         flag = _interpolation_flag(interpolation)
         fill_value = _fill_value(fill, pano.dtype)
         return View(self._remap(pano, flag, fill_value), self.valid)
+
+    def _apply_items(
+        self, panorama: object, interpolation: Interpolation, fill: float | None
+    ) -> View:
+        """``apply`` of the maps of a batch: each item's maps in turn (one remap each)."""
+        source = self.source_camera
+        if source is not None and source.batch_shape:  # one image per source camera
+            b = len(self.items)
+            expected = f"({b}, {self.panorama_shape[0]}, {self.panorama_shape[1]}[, C])"
+            if not isinstance(panorama, np.ndarray):
+                raise InvalidTypeError(
+                    f"image must be a numpy array {expected}, one image per source camera; "
+                    f"got {type(panorama).__name__}"
+                )
+            if panorama.shape[:1] != (b,):
+                raise InvalidInputError(
+                    f"image must hold one image per source camera, shape {expected}; got "
+                    f"{panorama.shape}"
+                )
+            images = [panorama[i] for i in range(b)]
+        else:
+            images = [panorama] * len(self.items)
+        views = [
+            maps.apply(image, interpolation=interpolation, fill=fill)
+            for maps, image in zip(self.items, images, strict=True)
+        ]
+        return View(np.stack([v.image for v in views]), self.valid)
 
     def _remap(self, pano: NDArray[Any], flag: int, fill_value: float) -> NDArray[Any]:
         main: tuple[NDArray[Any], NDArray[Any]] = (self._cv_x, self._cv_y)
@@ -201,11 +248,15 @@ def render_maps(
     ----------
     camera : Camera
         Any pfields camera (pinhole, unified, equirectangular, warped); its roll and pitch
-        orient the view.
+        orient the view. A batch of ``B`` cameras gives the maps of each (``items``),
+        built one camera after the other, and their arrays stacked, ``(B, h, w)``; a
+        camera whose parameters are arrays (torch tensors) is read from its host copy
+        (maps have no gradient).
     panorama_shape : (int, int)
         ``(H, W)`` of the panoramas (``pano.shape[:2]``).
     yaw : float, optional
         Longitude of the optical axis in radians; ``> 0`` turns right (toward world +x).
+        The same for every camera of a batch.
     fixed_point : bool, optional
         Also convert the tables to OpenCV's fixed-point form (``cv2.convertMaps`` to
         ``CV_16SC2``), which ``apply`` then uses for linear and cubic interpolation:
@@ -234,6 +285,10 @@ def render_maps(
     shape = _check_shape(panorama_shape)
     yaw_value = check_finite("yaw", yaw)
     fixed_point = check_bool("fixed_point", fixed_point)
+    if cam.batch_shape:
+        items = [render_maps(c, shape, yaw=yaw_value, fixed_point=fixed_point) for c in cam]
+        return batch_maps(items, cam, yaw_value, fixed_point)
+    cam = host_camera(cam)
     height, width = shape
     rotation = camera_from_world(cam.roll, cam.pitch, yaw_value)
     h, w = cam.height, cam.width
@@ -323,7 +378,10 @@ def render(
         float64, any number of channels. Usually ``W = 2H``; ``H ≥ 4``.
     camera : Camera
         Any pfields camera (every registered model, including [`pfields.Warped`][pfields.Warped]);
-        the view has its size, roll and pitch.
+        the view has its size, roll and pitch. A batch of ``B`` cameras gives ``B`` views
+        of the panorama, rendered one after the other (OpenCV's remap takes one image at
+        a time): ``image (B, h, w[, C])``, ``valid (B, h, w)``, item ``i`` the view of
+        ``camera[i]``.
     yaw : float, optional
         Longitude of the optical axis in radians; ``> 0`` turns right (toward world +x).
     interpolation : {"nearest", "linear", "cubic"}, optional
@@ -363,6 +421,48 @@ def render(
     pano = _check_panorama(panorama)
     maps = render_maps(camera, pano.shape[:2], yaw=yaw)
     return maps.apply(pano, interpolation=interpolation, fill=fill)
+
+
+# -- batches -------------------------------------------------------------------------------
+
+
+def host_camera(camera: Camera) -> Camera:
+    """One camera with plain (number) parameters: ``camera`` itself, or its host copy.
+
+    A camera whose parameters are 0-d arrays (torch tensors) becomes the camera of their
+    values (the maps are NumPy tables; they have no gradient).
+    """
+    if camera._plain:
+        return camera
+    return camera_from_dict(dict_from_camera(camera))
+
+
+def batch_maps(
+    items: list[RenderMaps],
+    camera: Camera,
+    yaw: float,
+    fixed_point: bool,
+    source_camera: Camera | None = None,
+) -> RenderMaps:
+    """The maps of a batch: the items' maps, and their arrays stacked ``(B, h, w)``."""
+    first = items[0]
+    empty = _readonly(np.zeros((0, 0), dtype=np.float32))
+    return RenderMaps(
+        map_x=_readonly(np.stack([m.map_x for m in items])),
+        map_y=_readonly(np.stack([m.map_y for m in items])),
+        valid=_readonly(np.stack([m.valid for m in items])),
+        panorama_shape=first.panorama_shape,
+        camera=camera,
+        yaw=yaw,
+        fixed_point=fixed_point,
+        _cv_x=empty,
+        _cv_y=empty,
+        _polar_index=_readonly(np.zeros(0, dtype=np.intp)),
+        _polar_x=empty,
+        _polar_y=empty,
+        source_camera=source_camera,
+        items=tuple(items),
+    )
 
 
 # -- validation and helpers -------------------------------------------------------------
