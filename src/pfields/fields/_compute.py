@@ -49,7 +49,8 @@ def perspective_field(
     Parameters
     ----------
     camera : Camera
-        Any pfields camera.
+        Any pfields camera; a batch of ``B`` cameras, or a camera whose parameters are
+        arrays (torch tensors), takes the generic route (``docs/backends.md``).
     method : {"auto", "closed_form", "finite_difference"}, optional
         ``"closed_form"`` uses the analytic derivative of the projection (models that
         have one; the model's own fast path over the whole grid where it has one, e.g.
@@ -68,7 +69,10 @@ def perspective_field(
         ``up (H, W, 2)``, ``latitude (H, W)`` in radians, ``valid (H, W)``; pixel
         ``(i, j)`` is sampled at its centre ``(j + 0.5, i + 0.5)``. Pixels the model
         cannot unproject, and pixels looking within ``ZENITH_TOLERANCE`` of the zenith
-        or nadir (up undefined), are NaN and invalid.
+        or nadir (up undefined), are NaN and invalid. For a batch, ``up (B, H, W, 2)``,
+        ``latitude (B, H, W)``, ``valid (B, H, W)``, item ``i`` the field of
+        ``camera[i]``; on the generic route the arrays are of the parameters' library,
+        device and dtype (or ``dtype``), and differentiable in the parameters.
 
     Notes
     -----
@@ -148,10 +152,14 @@ def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") ->
     Parameters
     ----------
     camera : Camera
-        Any pfields camera.
+        Any pfields camera, or a batch of ``B`` cameras.
     xy : array_like, shape (..., 2)
         Pixel coordinates (pixel centres at ``+0.5``). The output dtype follows
-        ``xy`` (float32 stays float32; integers and float16 become float64).
+        ``xy`` (float32 stays float32; integers and float16 become float64). For a
+        batch, the points broadcast against it along their first axis: ``(B, N, 2)``
+        gives each camera its own points, ``(1, N, 2)`` the same points to every camera,
+        ``(2,)`` one point to each (``docs/backends.md``). Tensors, or a camera whose
+        parameters are arrays, take the generic route.
     method : {"auto", "closed_form", "finite_difference"}, optional
         As in [`perspective_field`][pfields.fields.perspective_field].
 
@@ -159,7 +167,8 @@ def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") ->
     -------
     PerspectiveField
         ``up (..., 2)``, ``latitude (...)``, ``valid (...)``: shape ``()`` for one point
-        ``(x, y)``. Points with a non-finite coordinate or one beyond ``COORDINATE_LIMIT``
+        ``(x, y)``; for a batch ``(B, ...)``, item ``i`` the field of ``camera[i]`` at its
+        points. Points with a non-finite coordinate or one beyond ``COORDINATE_LIMIT``
         (``1e12`` px, [`pfields.limits`][pfields.limits]) are invalid.
     """
     cam = check_camera(camera)
