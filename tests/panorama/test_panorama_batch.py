@@ -144,3 +144,40 @@ def test_upright_and_undistorted_of_a_batch_are_each_cameras():
     batch = pf.stack(src)
     assert list(pf.upright(batch)) == [pf.upright(c) for c in src]
     assert list(pf.undistorted(batch)) == [pf.undistorted(c) for c in src]
+
+
+def test_reproject_points_of_batches_is_each_pairs():
+    src = fisheyes()
+    tgt = [pf.upright(c).replace(roll=0.05 * i) for i, c in enumerate(src)]
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(-5, [W + 5, H + 5], size=(3, 8, 2))
+    for source, target in ((pf.stack(src), pf.stack(tgt)), (pf.stack(src), tgt[0])):
+        out, valid = pf.reproject_points(xy, source, target)
+        assert out.shape == (3, 8, 2)
+        assert valid.shape == (3, 8)
+        assert not valid.all()  # beyond the fold
+        for i in range(3):
+            t = target[i] if target.batch_shape else target
+            one, ok = pf.reproject_points(xy[i], src[i], t)
+            np.testing.assert_array_equal(out[i], one)
+            np.testing.assert_array_equal(valid[i], ok)
+    shared, _ = pf.reproject_points(xy[:1], src[0], pf.stack(tgt))
+    point, _ = pf.reproject_points(xy[0, 0], src[0], pf.stack(tgt))
+    for i in range(3):
+        np.testing.assert_array_equal(shared[i], pf.reproject_points(xy[0], src[0], tgt[i])[0])
+        np.testing.assert_array_equal(point[i], pf.reproject_points(xy[0, 0], src[0], tgt[i])[0])
+    with pytest.raises(InvalidInputError, match="first axis"):
+        pf.reproject_points(xy[:2], pf.stack(src), tgt[0])
+
+
+def test_cameras_of_tensors_reproject_as_their_values(pano):
+    torch = pytest.importorskip("torch")
+    src = fisheyes()[1]
+    tensors = src.replace(xi=torch.tensor(src.xi, dtype=torch.float64))
+    image = pf.render(pano, src).image
+    target = pf.undistorted(src, vfov=np.radians(90))
+    same_view(pf.reproject(image, tensors, target), pf.reproject(image, src, target))
+    xy = np.array([[3.0, 4.0], [20.0, 15.0]])
+    np.testing.assert_array_equal(
+        pf.reproject_points(xy, tensors, target)[0], pf.reproject_points(xy, src, target)[0]
+    )

@@ -137,10 +137,21 @@ def reproject_points(
         Where the source unprojects the pixel and the target projects its ray. Positions
         outside the target image are returned (and valid): the target camera has no
         bounds here.
+
+    Notes
+    -----
+    Either camera, or both, may be a batch of ``B`` cameras (paired as in
+    [`reproject_maps`][pfields.panorama.reprojection.reproject_maps]); the points then
+    broadcast along their first axis (``(B, N, 2)`` each pair its own, ``(1, N, 2)`` or
+    ``(2,)`` the same for every pair) and the results have shape ``(B, ...)``, item ``i``
+    that of pair ``i`` (computed one pair after the other, on the host).
     """
     source = check_camera(source_camera, "source_camera")
     target = check_camera(target_camera, "target_camera")
     p = points("xy", xy, 2)
+    if source.batch_shape or target.batch_shape:
+        return _reproject_points_items(p, _item_pairs(source, target))
+    source, target = host_camera(source), host_camera(target)
     rotation = _relative_rotation(source, target)
     p64 = p.astype(np.float64, copy=False)
     with np.errstate(all="ignore"):
@@ -306,6 +317,23 @@ def reproject(
     """
     maps = reproject_maps(source_camera, target_camera)
     return maps.apply(image, interpolation=interpolation, fill=fill)
+
+
+def _reproject_points_items(
+    p: FloatArray, pairs: list[tuple[Camera, Camera]]
+) -> tuple[FloatArray, BoolArray]:
+    """``reproject_points`` of each ``(source, target)`` pair, the points broadcast."""
+    b = len(pairs)
+    lead = p.shape[:-1]
+    if lead and lead[0] not in (1, b):
+        raise InvalidInputError(
+            f"xy's first axis ({lead[0]}) must be 1 or the batch size {b}: a batch pairs its "
+            "cameras with the first axis of the points (shape (B, ..., 2), or (1, ..., 2) "
+            "for the same points in every camera)"
+        )
+    each = [p if not lead else p[i if lead[0] == b else 0] for i in range(b)]
+    out = [reproject_points(q, s, t) for q, (s, t) in zip(each, pairs, strict=True)]
+    return np.stack([xy for xy, _ in out]), np.stack([ok for _, ok in out])
 
 
 def _item_pairs(source: Camera, target: Camera) -> list[tuple[Camera, Camera]]:
