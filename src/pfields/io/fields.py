@@ -97,7 +97,8 @@ def save_field(
         cameras belongs to a field of ``B`` items, ``(B, H, W)`` (or points ``(B, N)``);
         its parameters are stored as lists, from their host copies, and
         [`load_camera`][pfields.io.fields.load_camera] gives the batch back (NumPy
-        float64).
+        float64, each item exactly). The metadata's ``METADATA_MAX_CHARS`` (2²⁰
+        characters) holds a batch of some 10,000 pinholes; a bigger one is refused.
     metadata : mapping, optional
         Extra JSON-serialisable entries, stored under ``"user"``.
     compress : bool, optional
