@@ -246,10 +246,21 @@ def test_apfd_and_field_errors_of_torch_fields_are_the_numpy_ones(torch, model):
     pred, gt, singles = fields_of(model, 3, like=f64(torch))
     assert isinstance(pred.up, torch.Tensor)
     mask = some_masks(3)
-    per_item = pf.apfd(pred, gt, mask=torch.from_numpy(mask), per_item=True)
     expected = [pf.apfd(p, g, mask=m) for (p, g), m in zip(singles, mask, strict=True)]
-    np.testing.assert_allclose(per_item, expected, rtol=1e-9, atol=1e-12)
-    assert pf.apfd(pred, gt) == pytest.approx(pf.apfd(pred.to_numpy(), gt.to_numpy()), rel=1e-15)
+    for given in (mask, torch.from_numpy(mask)):
+        per_item = pf.apfd(pred, gt, mask=given, per_item=True)
+        assert isinstance(per_item, torch.Tensor)
+        assert per_item.dtype == torch.float64
+        assert per_item.shape == (3,)
+        np.testing.assert_allclose(per_item.numpy(), expected, rtol=1e-9, atol=1e-12)
+        host = pf.apfd(pred.to_numpy(), gt.to_numpy(), mask=mask, per_item=True)
+        np.testing.assert_allclose(per_item.numpy(), host, rtol=1e-13, atol=0)
+    pooled = pf.apfd(pred, gt, up_weight=0.7)
+    assert isinstance(pooled, torch.Tensor)
+    assert pooled.shape == ()
+    assert float(pooled) == pytest.approx(
+        pf.apfd(pred.to_numpy(), gt.to_numpy(), up_weight=0.7), rel=1e-13
+    )
     summaries = pf.field_errors(pred, gt, per_item=True)
     for summary, (p, g) in zip(summaries, singles, strict=True):
         one = pf.field_errors(p, g)
@@ -326,6 +337,34 @@ def test_per_pixel_errors_of_torch_fields_are_the_numpy_ones_and_differentiable(
     value[[0, 2, 3, 4]].sum().backward()
     assert torch.isfinite(up.grad).all()
     assert (up.grad[1] == 0).all()
+
+
+def test_apfd_of_torch_fields_is_a_differentiable_loss_per_image(torch):
+    rng = np.random.default_rng(8)
+    target = pf.PerspectiveField(
+        torch.tensor(rng.normal(size=(2, 3, 4, 2))), torch.tensor(rng.uniform(-1, 1, (2, 3, 4)))
+    )
+    valid = torch.from_numpy(rng.uniform(size=(2, 3, 4)) > 0.3)
+    up = torch.tensor(rng.normal(size=(2, 3, 4, 2)), requires_grad=True)
+    latitude = torch.tensor(rng.uniform(-1, 1, (2, 3, 4)), requires_grad=True)
+    mask = rng.uniform(size=(2, 3, 4)) > 0.2
+
+    def loss(u, lat):
+        return pf.apfd(pf.PerspectiveField(u, lat, valid), target, mask=mask, per_item=True)
+
+    assert torch.autograd.gradcheck(loss, (up, latitude), eps=1e-6, atol=1e-8)
+    loss(up, latitude).sum().backward()
+    unused = ~(valid.numpy() & mask)
+    assert (latitude.grad[torch.from_numpy(unused)] == 0).all()
+    assert torch.isfinite(up.grad).all()
+    empty = valid.clone()
+    empty[1] = False
+    with pytest.raises(InvalidInputError, match="item 1 of the batch: no pixel"):
+        pf.apfd(pf.PerspectiveField(up, latitude, empty), target, per_item=True)
+    with pytest.raises(InvalidInputError, match="no pixel"):
+        pf.apfd(pf.PerspectiveField(up, latitude, empty & False), target)
+    with pytest.raises(InvalidInputError, match="mask must have shape"):
+        pf.apfd(target, target, mask=mask[0], per_item=True)
 
 
 # -- field files and camera dicts of batches --------------------------------------------

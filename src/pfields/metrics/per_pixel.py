@@ -1,8 +1,8 @@
 """Per-pixel errors between two fields, and their mean (APFD), in radians.
 
-The per-pixel errors are computed in the fields' array library (NumPy, or torch and the
-other array-API libraries: differentiable, on the fields' device); the means and
-summaries read host NumPy copies and return Python and NumPy numbers.
+The per-pixel errors and APFD are computed in the fields' array library (NumPy, or torch
+and the other array-API libraries: differentiable, on the fields' device); the summaries
+(``pfields.metrics.summaries``) read host NumPy copies and return Python and NumPy numbers.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Any, Literal, TypeVar, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._backend import is_array, to_numpy
+from .._backend import is_array, namespace, to_numpy
 from .._checks import check_bool, check_mask, check_unit_interval
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
@@ -55,6 +55,13 @@ def _host_mask(mask: ArrayLike) -> ArrayLike:
     return to_numpy(mask) if is_array(mask) else mask
 
 
+def _check_items(field: PerspectiveField) -> None:
+    if not field.shape:
+        raise InvalidInputError(
+            "per_item=True needs fields with a leading item axis, shape (B, ...); got shape ()"
+        )
+
+
 def over_items(
     one: Callable[[PerspectiveField, PerspectiveField, ArrayLike | None], T],
     a: PerspectiveField,
@@ -65,10 +72,7 @@ def over_items(
 
     An error of one item is raised again with the item's index in front.
     """
-    if not a.shape:
-        raise InvalidInputError(
-            "per_item=True needs fields with a leading item axis, shape (B, ...); got shape ()"
-        )
+    _check_items(a)
     m = None if mask is None else check_mask("mask", _host_mask(mask), a.shape)
     out = []
     for i in range(a.shape[0]):
@@ -292,10 +296,10 @@ def apfd(
     Parameters
     ----------
     a, b : PerspectiveField
-        Fields of the same shape ``(...)``, of one array library and device (fields of
-        another library than NumPy are read from their host copies: no gradient).
+        Fields of the same shape ``(...)``, of one array library and device.
     mask : array_like of bool, shape (...), optional
-        Restrict the mean to these pixels (e.g. an object's mask).
+        Restrict the mean to these pixels (e.g. an object's mask); NumPy or an array of
+        the fields' library.
     up_weight : float, optional
         ``λ`` in ``[0, 1]``, the weight of the up error; default 0.5 as in the paper.
     per_item : bool, optional
@@ -306,9 +310,11 @@ def apfd(
     Returns
     -------
     float or ndarray of float64, shape (B,)
-        The mean of [`pfd`][pfields.metrics.per_pixel.pfd] over the pixels valid in both fields and
-        inside
-        ``mask``, in radians (computed in float64); per item with ``per_item=True``.
+        The mean of [`pfd`][pfields.metrics.per_pixel.pfd] over the pixels valid in both
+        fields and inside ``mask``, in radians (computed in float64); per item with
+        ``per_item=True``. For fields of another array library (torch), a float64 array
+        of that library on the fields' device, 0-d or ``(B,)``, differentiable (a loss
+        per image): the sum of the selected pixels' ``pfd`` over their count.
 
     Raises
     ------
@@ -323,17 +329,54 @@ def apfd(
     """
     fa, fb = check_pair(a, b)
     w = check_unit_interval("up_weight", up_weight)
-    fa, fb = fa.to_numpy(), fb.to_numpy()
-    if check_bool("per_item", per_item):
+    items = check_bool("per_item", per_item)
+    if not _numpy(fa):
+        out: Any = _apfd_any(fa, fb, mask, w, items)
+        return out  # type: ignore[no-any-return]
+    return _apfd_numpy(fa, fb, mask, w, items)
+
+
+def _apfd_numpy(
+    a: PerspectiveField, b: PerspectiveField, mask: ArrayLike | None, w: float, per_item: bool
+) -> float | NDArray[np.float64]:
+    if per_item:
 
         def one(x: PerspectiveField, y: PerspectiveField, m: ArrayLike | None) -> float:
             return _apfd(x, y, m, w)
 
-        return np.array(over_items(one, fa, fb, mask), dtype=np.float64)
-    return _apfd(fa, fb, mask, w)
+        return np.array(over_items(one, a, b, mask), dtype=np.float64)
+    return _apfd(a, b, mask, w)
 
 
 def _apfd(a: PerspectiveField, b: PerspectiveField, mask: ArrayLike | None, w: float) -> float:
     sel = selection(a, b, mask)
     up, latitude = selected_errors(a, b, sel)
     return float(np.mean(w * up + (1.0 - w) * latitude))
+
+
+def _apfd_any(
+    a: PerspectiveField, b: PerspectiveField, mask: ArrayLike | None, w: float, per_item: bool
+) -> Any:
+    """``apfd`` of two fields of another library than NumPy, in it (differentiable).
+
+    The pixels outside the selection add ``where(selected, pfd, 0)``: zero, and zero
+    gradient (``pfd`` is computed with safe operands there). An empty selection is
+    reported by the NumPy route, with its message.
+    """
+    if per_item:
+        _check_items(a)
+    xp = a.xp
+    selected: Any = a.valid & b.valid
+    host_mask = None if mask is None else check_mask("mask", _host_mask(mask), a.shape)
+    if host_mask is not None:
+        inside: Any = mask if is_array(mask) and namespace(mask) is xp else None
+        if inside is None or str(getattr(inside, "device", "cpu")) != str(a.device):
+            inside = xp.asarray(host_mask, device=a.device)
+        selected = selected & inside
+    up, latitude = _errors_any(a, b)
+    values = xp.where(selected, xp.astype(w * up + (1.0 - w) * latitude, xp.float64), 0.0)
+    axes = tuple(range(1, len(a.shape))) if per_item else None
+    count = xp.sum(xp.astype(selected, xp.int64), axis=axes)
+    if bool(xp.any(count == 0)):  # the NumPy route raises, naming the item
+        _apfd_numpy(a.to_numpy(), b.to_numpy(), host_mask, w, per_item)
+    return xp.sum(values, axis=axes) / xp.astype(count, xp.float64)
