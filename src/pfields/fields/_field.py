@@ -1,8 +1,9 @@
 """The Perspective Field type: up vectors, latitudes and validity, checked once.
 
 A field holds arrays of one array library: NumPy (the tuned constructor below, read-only
-arrays) or any other array-API library (torch, CuPy, JAX: the generic constructor, which
-keeps the arrays in their library, dtype and device and the autograd graph).
+arrays) or any other array-API library (torch, CuPy, JAX: the generic constructor of
+``fields._generic``, which keeps the arrays in their library, dtype and device and the
+autograd graph).
 """
 
 from __future__ import annotations
