@@ -7,8 +7,10 @@ to the array API on every branch).
 
 from __future__ import annotations
 
+import copy
 import json
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -162,6 +164,17 @@ def test_torch_fields_index_cast_and_copy_to_numpy(torch):
     assert host.to_numpy() is host
     with pytest.raises(InvalidInputError, match="float32 or float64"):
         field.astype(torch.int32)
+
+
+def test_fields_pickle_and_copy_whole(torch):
+    cams = cameras_of("pinhole", 2)
+    for like in (None, f64(torch)):
+        field = pf.perspective_field(pf.stack(cams, like=like))
+        for back in (pickle.loads(pickle.dumps(field)), copy.deepcopy(field), copy.copy(field)):
+            assert type(back.up) is type(field.up)
+            assert_same_field(back, field)
+    back = pickle.loads(pickle.dumps(pf.perspective_field(cams[0])))
+    assert not back.up.flags.writeable  # NumPy arrays stay read-only
 
 
 # -- perspective_at of batches ----------------------------------------------------------

@@ -149,6 +149,10 @@ class PerspectiveField:
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError("PerspectiveField is immutable")
 
+    def __reduce__(self) -> tuple[Any, tuple[Any, Any, Any]]:
+        """Pickle (and ``copy``) as the three arrays: a field crosses processes whole."""
+        return PerspectiveField.unchecked, (self._up, self._latitude, self._valid)
+
     @property
     def up(self) -> FloatArray:
         """Unit up vectors, shape (..., 2), pixel axes; NaN where invalid."""
