@@ -90,7 +90,7 @@ def save_field(
     field : PerspectiveField
         Any shape: an image ``(H, W)``, a batch ``(..., H, W)``, points ``(N,)`` or one
         point ``()``. A field of another array library (torch) is saved from its host
-        copy ([`to_numpy`][pfields.PerspectiveField.to_numpy]).
+        copy ([`to_numpy`][pfields.fields.PerspectiveField.to_numpy]).
     camera : Camera, optional
         The camera the field belongs to, stored in the metadata. For a field of two or
         more dimensions its size must be the field's ``(H, W)``. A batch of ``B``
