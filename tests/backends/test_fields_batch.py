@@ -352,6 +352,15 @@ def test_per_pixel_errors_of_torch_fields_are_the_numpy_ones_and_differentiable(
     assert (up.grad[1] == 0).all()
 
 
+def test_apfd_of_float32_torch_fields_is_computed_in_float64(torch):
+    pred, gt, _ = fields_of("unified", 3, like=torch.empty(0, dtype=torch.float32))
+    assert pred.dtype == torch.float32
+    per_item = pf.apfd(pred, gt, per_item=True)
+    assert per_item.dtype == torch.float64
+    host = pf.apfd(pred.to_numpy(), gt.to_numpy(), per_item=True)  # NumPy: float64 too
+    np.testing.assert_allclose(per_item.numpy(), host, rtol=1e-13, atol=0)
+
+
 def test_apfd_of_torch_fields_is_a_differentiable_loss_per_image(torch):
     rng = np.random.default_rng(8)
     target = pf.PerspectiveField(

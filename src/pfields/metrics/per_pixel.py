@@ -111,14 +111,15 @@ def _common_dtype(a: PerspectiveField, b: PerspectiveField) -> np.dtype[Any]:
     return np.result_type(a.dtype, b.dtype)
 
 
-def _errors_any(a: PerspectiveField, b: PerspectiveField) -> tuple[Any, Any]:
+def _errors_any(a: PerspectiveField, b: PerspectiveField, dtype: Any = None) -> tuple[Any, Any]:
     """Up and latitude errors of two fields of another library than NumPy, in it.
 
-    ``where`` with safe operands (unit vectors ``(0, −1)``, latitude 0) where either
-    field is invalid: the errors are NaN there, their gradients zero.
+    Computed in ``dtype`` (default: the fields' common dtype). ``where`` with safe
+    operands (the vector ``(−1, −1)`` in both fields, latitude 0) where either field is
+    invalid: the errors are NaN there, their gradients zero.
     """
     xp = a.xp
-    dt = xp.result_type(a.dtype, b.dtype)
+    dt = xp.result_type(a.dtype, b.dtype) if dtype is None else dtype
     both = a.valid & b.valid
     inside = both[..., None]
     ua = xp.where(inside, xp.astype(a.up, dt), -1.0)
@@ -373,8 +374,8 @@ def _apfd_any(
         if inside is None or str(getattr(inside, "device", "cpu")) != str(a.device):
             inside = xp.asarray(host_mask, device=a.device)
         selected = selected & inside
-    up, latitude = _errors_any(a, b)
-    values = xp.where(selected, xp.astype(w * up + (1.0 - w) * latitude, xp.float64), 0.0)
+    up, latitude = _errors_any(a, b, xp.float64)
+    values = xp.where(selected, w * up + (1.0 - w) * latitude, 0.0)
     axes = tuple(range(1, len(a.shape))) if per_item else None
     count = xp.sum(xp.astype(selected, xp.int64), axis=axes)
     if bool(xp.any(count == 0)):  # the NumPy route raises, naming the item
