@@ -209,6 +209,9 @@ def test_perspective_at_of_a_torch_batch_is_each_cameras(torch, model):
     assert field.shape == (3, 6)
     for i, cam in enumerate(cams):
         assert_same_field(field[i], pf.perspective_at(cam, xy[i]), atol=1e-9)
+    from_numpy = pf.perspective_at(batch, xy)  # NumPy points: the batch's library
+    assert isinstance(from_numpy.latitude, torch.Tensor)
+    assert_same_field(from_numpy, field)
 
 
 # -- metrics per item -------------------------------------------------------------------
