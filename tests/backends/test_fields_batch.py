@@ -177,6 +177,20 @@ def test_fields_pickle_and_copy_whole(torch):
     assert not back.up.flags.writeable  # NumPy arrays stay read-only
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_the_dtype_of_a_batch_field_is_the_one_asked(torch, model):
+    cams = cameras_of(model, 2)
+    for like, names in ((None, (np.float32, "float32")), (f64(torch), (torch.float32, "float32"))):
+        batch = pf.stack(cams, like=like)
+        full = pf.perspective_field(batch)
+        for name in names:
+            single = pf.perspective_field(batch, dtype=name)
+            assert single.dtype == (np.float32 if like is None else torch.float32)
+            assert_same_field(single, full, atol=1e-7)  # float64 values, rounded once
+    t32 = pf.stack(cams, like=torch.empty(0, dtype=torch.float32))
+    assert pf.perspective_field(t32, dtype="float64").dtype == torch.float64
+
+
 # -- perspective_at of batches ----------------------------------------------------------
 
 

@@ -58,10 +58,14 @@ def perspective_field(
         central difference of the projection on the tangent plane (any model).
         ``"auto"`` takes the closed form where there is one.
     dtype : {float64, float32}, optional
-        Output float type. The generic route computes in float64; the grid fast paths
-        compute their per-pixel stage in ``dtype`` and leave the pixels where that is not
-        accurate enough (next to the zenith or nadir, at a fisheye's rim) to the generic
-        route, so float32 fields agree with float64 to the bound each model states.
+        Output float type. The NumPy scalar path computes in float64; the grid fast
+        paths compute their per-pixel stage in ``dtype`` and leave the pixels where that
+        is not accurate enough (next to the zenith or nadir, at a fisheye's rim) to the
+        float64 kernel, so float32 fields agree with float64 to the bound each model
+        states. On the generic route ``dtype`` (a name, a NumPy dtype or the
+        parameters' library's, e.g. ``torch.float32``; default: the parameters' dtype)
+        is the output's: float32 parameters compute in float32, float64 parameters in
+        float64 (stored in ``dtype``).
 
     Returns
     -------
@@ -294,6 +298,8 @@ def _field_any(cam: Camera, method: str, dtype: Any) -> PerspectiveField:
             outs = field_kernel(kernel, x, y, method)
             parts.append(tuple(xp.broadcast_to(o, (*batch, n)) for o in outs))
     ux, uy, latitude, valid = (xp.concat([p[k] for p in parts], axis=-1) for k in range(4))
+    if ux.dtype != dt:  # float64 parameters, float32 asked: computed in float64, stored
+        ux, uy, latitude = (xp.astype(v, dt) for v in (ux, uy, latitude))
     shape = (*batch, h, w)
     up = xp.stack([xp.reshape(ux, shape), xp.reshape(uy, shape)], axis=-1)
     return PerspectiveField.unchecked(up, xp.reshape(latitude, shape), xp.reshape(valid, shape))
