@@ -163,7 +163,8 @@ def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") ->
         batch, the points broadcast against it along their first axis: ``(B, N, 2)``
         gives each camera its own points, ``(1, N, 2)`` the same points to every camera,
         ``(2,)`` one point to each (``docs/backends.md``). Tensors, or a camera whose
-        parameters are arrays, take the generic route.
+        parameters are arrays, take the generic route; its output dtype is the common
+        dtype of the points and the parameters.
     method : {"auto", "closed_form", "finite_difference"}, optional
         As in [`perspective_field`][pfields.fields.perspective_field].
 
