@@ -11,9 +11,9 @@ from .._backend import namespace
 from .._checks import float_dtype, inside_coordinate_limit, is_choice, points
 from ..cameras import Camera, check_camera
 from ..conventions import ZENITH_TOLERANCE
-from ..errors import InvalidInputError, InvalidTypeError
+from ..errors import InvalidInputError
 from ..limits import COORDINATE_LIMIT
-from ._field import PerspectiveField
+from ._field import PerspectiveField, namespace_float_dtype
 
 __all__ = ["FINITE_DIFFERENCE_STEP", "perspective_at", "perspective_field"]
 
@@ -49,7 +49,8 @@ def perspective_field(
     Parameters
     ----------
     camera : Camera
-        Any pfields camera.
+        Any pfields camera; a batch of ``B`` cameras, or a camera whose parameters are
+        arrays (torch tensors), takes the generic route (``docs/backends.md``).
     method : {"auto", "closed_form", "finite_difference"}, optional
         ``"closed_form"`` uses the analytic derivative of the projection (models that
         have one; the model's own fast path over the whole grid where it has one, e.g.
@@ -57,10 +58,14 @@ def perspective_field(
         central difference of the projection on the tangent plane (any model).
         ``"auto"`` takes the closed form where there is one.
     dtype : {float64, float32}, optional
-        Output float type. The generic route computes in float64; the grid fast paths
-        compute their per-pixel stage in ``dtype`` and leave the pixels where that is not
-        accurate enough (next to the zenith or nadir, at a fisheye's rim) to the generic
-        route, so float32 fields agree with float64 to the bound each model states.
+        Output float type. The NumPy scalar path computes in float64; the grid fast
+        paths compute their per-pixel stage in ``dtype`` and leave the pixels where that
+        is not accurate enough (next to the zenith or nadir, at a fisheye's rim) to the
+        float64 kernel, so float32 fields agree with float64 to the bound each model
+        states. On the generic route ``dtype`` (a name, a NumPy dtype or the
+        parameters' library's, e.g. ``torch.float32``; default: the parameters' dtype)
+        is the output's: float32 parameters compute in float32, float64 parameters in
+        float64 (stored in ``dtype``).
 
     Returns
     -------
@@ -68,7 +73,10 @@ def perspective_field(
         ``up (H, W, 2)``, ``latitude (H, W)`` in radians, ``valid (H, W)``; pixel
         ``(i, j)`` is sampled at its centre ``(j + 0.5, i + 0.5)``. Pixels the model
         cannot unproject, and pixels looking within ``ZENITH_TOLERANCE`` of the zenith
-        or nadir (up undefined), are NaN and invalid.
+        or nadir (up undefined), are NaN and invalid. For a batch, ``up (B, H, W, 2)``,
+        ``latitude (B, H, W)``, ``valid (B, H, W)``, item ``i`` the field of
+        ``camera[i]``; on the generic route the arrays are of the parameters' library,
+        device and dtype (or ``dtype``), and differentiable in the parameters.
 
     Notes
     -----
@@ -148,10 +156,15 @@ def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") ->
     Parameters
     ----------
     camera : Camera
-        Any pfields camera.
+        Any pfields camera, or a batch of ``B`` cameras.
     xy : array_like, shape (..., 2)
         Pixel coordinates (pixel centres at ``+0.5``). The output dtype follows
-        ``xy`` (float32 stays float32; integers and float16 become float64).
+        ``xy`` (float32 stays float32; integers and float16 become float64). For a
+        batch, the points broadcast against it along their first axis: ``(B, N, 2)``
+        gives each camera its own points, ``(1, N, 2)`` the same points to every camera,
+        ``(2,)`` one point to each (``docs/backends.md``). Tensors, or a camera whose
+        parameters are arrays, take the generic route; its output dtype is the common
+        dtype of the points and the parameters.
     method : {"auto", "closed_form", "finite_difference"}, optional
         As in [`perspective_field`][pfields.fields.perspective_field].
 
@@ -159,7 +172,8 @@ def perspective_at(camera: Camera, xy: ArrayLike, *, method: Method = "auto") ->
     -------
     PerspectiveField
         ``up (..., 2)``, ``latitude (...)``, ``valid (...)``: shape ``()`` for one point
-        ``(x, y)``. Points with a non-finite coordinate or one beyond ``COORDINATE_LIMIT``
+        ``(x, y)``; for a batch ``(B, ...)``, item ``i`` the field of ``camera[i]`` at its
+        points. Points with a non-finite coordinate or one beyond ``COORDINATE_LIMIT``
         (``1e12`` px, [`pfields.limits`][pfields.limits]) are invalid.
     """
     cam = check_camera(camera)
@@ -254,18 +268,7 @@ _GENERIC_BLOCK = 1 << 20
 
 def _generic_dtype(cam: Camera, dtype: Any) -> Any:
     """The namespace's float dtype of the output: ``dtype``, or the parameters' dtype."""
-    xp = cam.xp
-    if dtype is None:
-        return cam.dtype
-    name = dtype if isinstance(dtype, str) else getattr(dtype, "__name__", None)
-    if name is None:
-        try:
-            name = float_dtype(dtype).name
-        except InvalidTypeError:
-            name = str(dtype).replace("torch.", "")
-    if name not in ("float32", "float64"):
-        raise InvalidInputError(f"dtype must be float32 or float64; got {dtype!r}")
-    return getattr(xp, name)
+    return cam.dtype if dtype is None else namespace_float_dtype(cam.xp, dtype)
 
 
 def _field_any(cam: Camera, method: str, dtype: Any) -> PerspectiveField:
@@ -296,6 +299,8 @@ def _field_any(cam: Camera, method: str, dtype: Any) -> PerspectiveField:
             outs = field_kernel(kernel, x, y, method)
             parts.append(tuple(xp.broadcast_to(o, (*batch, n)) for o in outs))
     ux, uy, latitude, valid = (xp.concat([p[k] for p in parts], axis=-1) for k in range(4))
+    if ux.dtype != dt:  # float64 parameters, float32 asked: computed in float64, stored
+        ux, uy, latitude = (xp.astype(v, dt) for v in (ux, uy, latitude))
     shape = (*batch, h, w)
     up = xp.stack([xp.reshape(ux, shape), xp.reshape(uy, shape)], axis=-1)
     return PerspectiveField.unchecked(up, xp.reshape(latitude, shape), xp.reshape(valid, shape))
