@@ -52,7 +52,8 @@ def test_items_iteration_and_length():
         len(cams[0])
     with pytest.raises(InvalidIndexError, match="cannot be indexed"):
         cams[0][0]
-    assert bool(cams[0]) and bool(batch)
+    assert bool(cams[0])
+    assert bool(batch)
 
 
 def test_replace_keeps_the_graph():
@@ -144,7 +145,7 @@ def test_stack_refuses_what_is_not_one_model_of_one_size():
 
 def test_points_broadcast_along_their_first_axis_only():
     batch = pf.stack(pinholes(3), like=F64)
-    one, ok = batch.unproject(np.array([3.0, 4.0]))
+    one, _ok = batch.unproject(np.array([3.0, 4.0]))
     assert tuple(one.shape) == (3, 3)
     same, _ = batch.unproject(np.zeros((1, 5, 2)))
     assert tuple(same.shape) == (3, 5, 3)
@@ -159,7 +160,7 @@ def test_points_broadcast_along_their_first_axis_only():
 def test_points_of_a_plain_camera_in_torch_take_the_generic_route():
     cam = pinholes(1)[0]
     xy = torch.tensor([[3.0, 4.0], [10.5, 7.25]], dtype=torch.float64, requires_grad=True)
-    rays, valid = cam.unproject(xy)
+    rays, _valid = cam.unproject(xy)
     assert isinstance(rays, torch.Tensor)
     want, _ = cam.unproject(xy.detach().numpy())
     np.testing.assert_allclose(rays.detach().numpy(), want, atol=1e-15)

@@ -80,6 +80,7 @@ def compute_namespace(camera: Any, value: object, name: str) -> tuple[Any, Any, 
 def kernel_input(camera: Any, value: object, dim: int, name: str) -> KernelInput:
     """``value`` (shape ``(..., dim)``) as kernel components, broadcast against the batch."""
     xp, camera_dtype, device = compute_namespace(camera, value, name)
+    arr: Any
     try:
         if is_array(value) and namespace(value) is xp:
             arr = value  # as given: asarray would copy, or warn about requires_grad
