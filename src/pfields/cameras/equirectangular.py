@@ -9,10 +9,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._backend import NUMPY, namespace
 from .._checks import check_size
 from ._base import Array, BoolArray, FloatArray
 from ._grid import BLOCK, pixels_around, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
+from ._math import norm2
 
 __all__ = ["Equirectangular"]
 
@@ -20,6 +22,23 @@ __all__ = ["Equirectangular"]
 _POLE_ROWS = 1e-6
 #: The grid path handles views spanning at most this many turns of longitude.
 _MAX_TURNS = 64
+#: Rounding slack of a pole's pixel, in units of the dtype's ε (``_latitude``).
+_POLE_SLACK = 8.0
+
+
+def _latitude(xp: Any, y: Array, cy: Any, fy: Any) -> tuple[Array, BoolArray]:
+    """The latitude ``(cy − y)/fy`` of pixel rows ``y``, clamped to ``[−π/2, π/2]``, and valid.
+
+    A row is valid where ``|θ| ≤ π/2`` up to the rounding of the projection that put a
+    pole there (``cy − fy·(±π/2)``) and of this division: ``_POLE_SLACK`` ε (the dtype's)
+    times ``π/2 + (|y| + |cy|)/fy``. So the pixel of the straight-up and straight-down
+    rays unprojects (to the pole) whatever ``cy`` and ``fy``.
+    """
+    latitude = (cy - y) * (1.0 / fy)
+    eps = float(xp.finfo(latitude.dtype).eps) if hasattr(latitude, "dtype") else 2.0**-52
+    slack = _POLE_SLACK * eps * (math.pi / 2 + (xp.abs(y) + abs(cy)) * (1.0 / fy))
+    valid = xp.abs(latitude) <= math.pi / 2 + slack
+    return xp.clip(latitude, -math.pi / 2, math.pi / 2), valid
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,34 +135,47 @@ class Equirectangular(IntrinsicCamera):
         return cls(w, h, w / (2 * math.pi), h / math.pi, w / 2.0, h / 2.0, roll=roll, pitch=pitch)
 
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
-        horizontal = np.sqrt(sx * sx + sz * sz)
-        longitude = np.arctan2(sx, sz)
-        latitude = np.arctan2(-sy, horizontal)
-        valid = (horizontal > 0) | (sy != 0)
+        xp = namespace(sx, sy, sz)
+        horizontal = norm2(sx, sz)
+        # Straight up or down (no horizontal part): longitude 0 by convention; safe
+        # operands keep atan2's gradient finite there.
+        level = horizontal > 0
+        longitude = xp.atan2(xp.where(level, sx, 0.0), xp.where(level, sz, 1.0))
+        valid = level | (sy != 0)
+        latitude = xp.atan2(-sy, xp.where(valid, horizontal, 1.0))
         return self.cx + self.fx * longitude, self.cy - self.fy * latitude, valid
 
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(x, y)
         longitude = (x - self.cx) * (1.0 / self.fx)
-        latitude = (self.cy - y) * (1.0 / self.fy)
-        valid = np.abs(latitude) <= math.pi / 2
-        c = np.cos(latitude)
-        return c * np.sin(longitude), -np.sin(latitude), c * np.cos(longitude), valid
+        latitude, valid = _latitude(xp, y, self.cy, self.fy)
+        c = xp.cos(latitude)
+        return c * xp.sin(longitude), -xp.sin(latitude), c * xp.cos(longitude), valid
 
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
+        # Undefined on the model's poles (no horizontal part): NaN there, so that the field
+        # marks those pixels invalid (safe operands keep the gradients finite).
+        xp = namespace(sx, sy, sz)
         h2 = sx * sx + sz * sz
-        horizontal = np.sqrt(h2)
-        d_longitude = (sz * tx - sx * tz) / h2
+        level = h2 > 0
+        safe = xp.where(level, h2, 1.0)
+        horizontal = xp.sqrt(safe)
+        d_longitude = (sz * tx - sx * tz) / safe
         d_latitude = sy * (sx * tx + sz * tz) / horizontal - ty * horizontal
-        return self.fx * d_longitude, -self.fy * d_latitude
+        return (
+            xp.where(level, self.fx * d_longitude, xp.nan),
+            xp.where(level, -self.fy * d_latitude, xp.nan),
+        )
 
     def _project_near_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array
     ) -> tuple[Array, Array, BoolArray]:
+        xp = namespace(x, sx)
         px, py, valid = self._project_c(sx, sy, sz)
         period = 2 * math.pi * self.fx
-        return px + period * np.round((x - px) / period), py, valid
+        return px + period * xp.round((x - px) / period), py, valid
 
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
@@ -170,8 +202,7 @@ class Equirectangular(IntrinsicCamera):
         dt = working_dtype(up.dtype, self.fx, self.fy)
         ax, ay, az = (float(v) for v in self.up_direction)
         lon = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) * (1.0 / self.fx)
-        lat_row = (self.cy - (np.arange(h, dtype=np.float64) + 0.5)) * (1.0 / self.fy)
-        rows_ok = np.abs(lat_row) <= math.pi / 2
+        lat_row, rows_ok = _latitude(NUMPY, np.arange(h, dtype=np.float64) + 0.5, self.cy, self.fy)
         ca = math.hypot(ax, az)
         zenith_lat, zenith_lon = math.atan2(-ay, ca), math.atan2(ax, az)
         delta = lon - zenith_lon

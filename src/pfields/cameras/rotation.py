@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._backend import is_array, namespace
 from .._checks import check_finite, points
 from ..errors import InvalidInputError
 
@@ -20,17 +21,48 @@ __all__ = ["camera_from_world", "roll_pitch_from_up", "up_direction", "wrap_angl
 
 #: Largest accepted ``|roll|`` in radians (rolls beyond ±π are allowed, e.g. after a flip).
 ROLL_LIMIT = 2 * math.pi
+#: Angles up to this size (radians) are wrapped by ``math.remainder`` (exact); larger ones
+#: by ``atan2(sin θ, cos θ)`` (``wrap_angle``).
+WRAP_EXACT_BELOW = 1e6
 
 
-def wrap_angle(angle: float) -> float:
-    """``angle`` brought into ``[-π, π]`` radians (``math.remainder`` by ``2π``).
+def wrap_angle(angle: Any) -> Any:
+    """``angle`` brought into ``[-π, π]`` radians: the angle of ``(cos θ, sin θ)``.
+
+    Every finite angle wraps to the direction its cosine and sine give (the rotation a
+    matrix built from them applies). Up to ``|θ| ≤ WRAP_EXACT_BELOW`` (``1e6`` rad) this is
+    ``math.remainder(θ, 2π)``, exact in floating point and within ``|θ| · 4e-17`` rad
+    (``4e-11`` at the bound) of the true reduction; beyond it, where that remainder by the
+    rounded ``2π`` drifts by whole radians, it is ``atan2(sin θ, cos θ)`` (whose argument
+    reduction is exact), within one rounding of the true value.
+
+    Parameters
+    ----------
+    angle : float or array
+        Radians: a number, or an array of any array-API library (element by element,
+        differentiable: the derivative is 1).
+
+    Returns
+    -------
+    float or array
+        A Python float for a number, an array of the same namespace otherwise.
 
     Raises
     ------
     InvalidInputError, InvalidTypeError
-        For an angle that is not a finite real number.
+        For a number that is not a finite real number (arrays are wrapped as they are).
     """
-    return math.remainder(check_finite("angle", angle), 2 * math.pi)
+    if is_array(angle):
+        xp = namespace(angle)
+        turns = xp.round(angle * (1.0 / (2 * math.pi)))
+        near = xp.abs(angle) <= WRAP_EXACT_BELOW
+        reduced = angle - turns * (2 * math.pi)
+        far = xp.atan2(xp.sin(angle), xp.cos(angle))
+        return xp.where(near, reduced, far)
+    x = check_finite("angle", angle)
+    if abs(x) <= WRAP_EXACT_BELOW:
+        return math.remainder(x, 2 * math.pi)
+    return math.atan2(math.sin(x), math.cos(x))
 
 
 def up_direction(roll: float, pitch: float) -> NDArray[np.float64]:
