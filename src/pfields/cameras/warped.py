@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._checks import check_homography, check_image_size
-from ..errors import InvalidTypeError
+from .._backend import NUMPY, is_array, is_numpy, namespace, to_numpy
+from .._checks import as_float_array, check_homography, check_image_size
+from ..errors import InvalidInputError, InvalidTypeError
 from ._base import Array, BoolArray, Camera, FloatArray, replace_fields, set_fields
+from ._batch import array_parameters, indexed
 from ._projective import fill_projective
 
 __all__ = ["Warped"]
@@ -23,8 +26,8 @@ class Warped(Camera):
     Parameters
     ----------
     base : Camera
-        Any camera model (including another ``Warped``).
-    homography : array_like, shape (3, 3)
+        Any camera model (including another ``Warped``), or a batch of cameras.
+    homography : array_like, shape (3, 3) or (B, 3, 3)
         Maps base pixel coordinates (centres at ``+0.5``) to this camera's pixel
         coordinates, in homogeneous form. Its condition number in image units must be at
         most ``HOMOGRAPHY_CONDITION_LIMIT`` (1e8, [`pfields.limits`][pfields.limits]). It is
@@ -32,7 +35,11 @@ class Warped(Camera):
         when ``H[2, 2]`` is nearly 0) and signed so that the centre of the warped image
         comes from a point in front of the map, so ``H`` and ``c·H`` make the same camera
         for every ``c ≠ 0`` (to rounding); base points whose homogeneous coordinate is
-        ``≤ 0`` (beyond the line at infinity) are invalid.
+        ``≤ 0`` (beyond the line at infinity) are invalid. A NumPy ``(3, 3)`` matrix (or a
+        nested list) is one homography, shared by every camera of a batch ``base``; an
+        array of another library, or of shape ``(B, 3, 3)``, is a parameter like any
+        other (``docs/backends.md``): ``(B, 3, 3)`` makes a batch of ``B`` cameras, each
+        homography checked and normalised on its own (the array keeps its graph).
     width, height : int
         Size of the warped image in pixels (as for every camera: each in
         ``[1, MAX_SIZE]``, ``width · height ≤ MAX_PIXELS``).
@@ -41,7 +48,8 @@ class Warped(Camera):
     -----
     Roll and pitch are the base camera's; [`replace`][pfields.cameras.warped.Warped.replace] with
     ``roll`` or ``pitch``
-    changes them on the base.
+    changes them on the base. ``pfields.stack`` of Warped cameras stacks their bases (one
+    model and one base image size) and their homographies.
     """
 
     model = "warped"
@@ -55,12 +63,37 @@ class Warped(Camera):
         if not isinstance(self.base, Camera):
             raise InvalidTypeError(f"base must be a pfields camera; got {type(self.base).__name__}")
         width, height = check_image_size(self.width, self.height)
-        base_size = (self.base.width, self.base.height)
-        h = check_homography("homography", self.homography, (width, height), base_size)
-        h.setflags(write=False)
-        inverse = np.linalg.inv(h)
-        inverse.setflags(write=False)
-        set_fields(self, homography=h, width=width, height=height, _inverse=inverse)
+        sizes = ((width, height), (self.base.width, self.base.height))
+        value: Any = self.homography
+        if not is_array(value) or (isinstance(value, np.ndarray) and value.ndim == 2):
+            value = as_float_array("homography", value)
+        if isinstance(value, np.ndarray) and value.ndim == 2:
+            h = check_homography("homography", value, *sizes)
+            h.setflags(write=False)
+            inverse = np.linalg.inv(h)
+            inverse.setflags(write=False)
+            batch_shape = self.base.batch_shape
+            set_fields(
+                self,
+                homography=h,
+                width=width,
+                height=height,
+                _inverse=inverse,
+                _homography_array=False,
+                _batch_shape=batch_shape,
+                _arrays=not self.base._plain,
+            )
+            return
+        h, batch_shape = _checked_homographies(value, self.base, *sizes)
+        set_fields(
+            self,
+            homography=h,
+            width=width,
+            height=height,
+            _homography_array=True,
+            _batch_shape=batch_shape,
+            _arrays=True,
+        )
 
     @property
     def roll(self) -> float:
@@ -71,6 +104,12 @@ class Warped(Camera):
     def pitch(self) -> float:
         """Pitch of the base camera, radians."""
         return self.base.pitch
+
+    @property
+    def xp(self) -> Any:
+        """The array-API namespace of the parameters (the base's and the homographies')."""
+        values = list(self._array_values())
+        return namespace(*values) if values else NUMPY
 
     def replace(self, **changes: Any) -> Camera:
         """Copy with changes; ``roll`` and ``pitch`` are applied to the base camera."""
@@ -89,59 +128,108 @@ class Warped(Camera):
         return (
             self.base == other.base
             and (self.width, self.height) == (other.width, other.height)
-            and bool(np.array_equal(self.homography, other.homography))
+            and bool(np.array_equal(to_numpy(self.homography), to_numpy(other.homography)))
         )
 
     __hash__ = None  # type: ignore[assignment]
 
+    # -- batches -----------------------------------------------------------------------------
+
+    @classmethod
+    def _item_ndim(cls, name: str) -> int:
+        return 2 if name == "homography" else 0
+
+    def _array_values(self) -> Iterator[Any]:
+        yield from self.base._array_values()
+        if self.__dict__.get("_homography_array", False):
+            yield self.homography
+
+    def _kernel_value(self, name: str, value: Any, xp: Any, dtype: Any, device: Any) -> Any:
+        if name != "homography":
+            return super()._kernel_value(name, value, xp, dtype, device)
+        if not (is_array(value) and namespace(value) is xp and value.dtype == dtype):
+            host = to_numpy(value)
+            value = (
+                host.astype(dtype) if is_numpy(xp) else xp.asarray(host, dtype=dtype, device=device)
+            )
+        if value.ndim == 3:
+            value = xp.reshape(value, (value.shape[0], 1, 3, 3))
+        return value
+
+    def _for_kernels(self, xp: Any, dtype: Any, device: Any) -> Any:
+        out = super()._for_kernels(xp, dtype, device)
+        if "_inverse" not in out.__dict__:
+            object.__setattr__(out, "_inverse", _inverse(namespace(out.homography), out.homography))
+        return out
+
+    # -- transforms --------------------------------------------------------------------------
+
     def _warp(self, matrix: Array, width: int, height: int) -> Warped:
         # A homography of a Warped camera composes with its own.
-        return Warped(self.base, matrix @ self.homography, width, height)
+        h = self.homography
+        if self.__dict__.get("_homography_array", False):
+            xp = namespace(h)
+            device = getattr(h, "device", "cpu")
+            m = np.asarray(matrix, dtype=np.float64)
+            m = m.astype(h.dtype) if is_numpy(xp) else xp.asarray(m, dtype=h.dtype, device=device)
+            return Warped(self.base, m @ h, width, height)
+        return Warped(self.base, matrix @ h, width, height)
 
     def _parameters(self) -> dict[str, Any]:
         return {
             "base": self.base,
-            "homography": self.homography.tolist(),
+            "homography": to_numpy(self.homography).tolist(),
             "width": self.width,
             "height": self.height,
         }
 
+    # -- kernels -----------------------------------------------------------------------------
+
     @staticmethod
     def _apply(h: Array, x: Array, y: Array) -> tuple[Array, Array, Array]:
-        """Homogeneous image ``(u, v, w)`` of pixels ``(x, y)`` under ``h``."""
-        u = h[0, 0] * x + h[0, 1] * y + h[0, 2]
-        v = h[1, 0] * x + h[1, 1] * y + h[1, 2]
-        w = h[2, 0] * x + h[2, 1] * y + h[2, 2]
+        """Homogeneous image ``(u, v, w)`` of pixels ``(x, y)`` under ``h (..., 3, 3)``."""
+        u = h[..., 0, 0] * x + h[..., 0, 1] * y + h[..., 0, 2]
+        v = h[..., 1, 0] * x + h[..., 1, 1] * y + h[..., 1, 2]
+        w = h[..., 2, 0] * x + h[..., 2, 1] * y + h[..., 2, 2]
         return u, v, w
 
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        xp = namespace(sx, sy, sz)
         xb, yb, valid = self.base._project_c(sx, sy, sz)
         u, v, w = self._apply(self.homography, xb, yb)
-        inv = 1.0 / w
-        return u * inv, v * inv, valid & (w > 0)
+        front = w > 0
+        inv = 1.0 / xp.where(front, w, 1.0)
+        return u * inv, v * inv, valid & front
 
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
-        inverse: Array = self._inverse  # type: ignore[attr-defined]
-        u, v, w = self._apply(inverse, x, y)
-        inv = 1.0 / w
-        rx, ry, rz, valid = self.base._unproject_c(u * inv, v * inv)
-        return rx, ry, rz, valid & (w > 0)
+        xb, yb, scale = self._base_pixel(x, y)
+        rx, ry, rz, valid = self.base._unproject_c(xb, yb)
+        return rx, ry, rz, valid & (scale > 0)
 
     def _base_pixel(self, x: Array, y: Array) -> tuple[Array, Array, Array]:
-        """The base pixel under ``(x, y)`` and the homogeneous scale ``w`` of its image."""
+        """The base pixel ``b`` under ``(x, y)``, and ``1/w`` for ``w`` the scale of ``H b̃``.
+
+        ``1/w = H⁻¹[2]·(x, y, 1)`` is positive where ``b`` lies in front of the map;
+        elsewhere it is returned as 0 and ``b`` is an arbitrary finite pixel (safe operands
+        for the kernels).
+        """
+        xp = namespace(x, y)
         inverse: Array = self._inverse  # type: ignore[attr-defined]
         u, v, w_inv = self._apply(inverse, x, y)
-        inv = 1.0 / w_inv
-        return u * inv, v * inv, inv
+        front = w_inv > 0
+        inv = 1.0 / xp.where(front, w_inv, 1.0)
+        return u * inv, v * inv, xp.where(front, w_inv, 0.0)
 
     def _project_near_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array
     ) -> tuple[Array, Array, BoolArray]:
+        xp = namespace(x, y, sx)
         xr, yr, _ = self._base_pixel(x, y)
         xb, yb, valid = self.base._project_near_c(xr, yr, sx, sy, sz)
         u, v, w = self._apply(self.homography, xb, yb)
-        inv = 1.0 / w
-        return u * inv, v * inv, valid & (w > 0)
+        front = w > 0
+        inv = 1.0 / xp.where(front, w, 1.0)
+        return u * inv, v * inv, valid & front
 
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
@@ -150,14 +238,14 @@ class Warped(Camera):
         # base derivative: J d = (H[:2, :2] d − (x, y) · (H[2, :2] · d)) / w with
         # w = H[2] · (b, 1). Evaluated at the pixel itself, not at a re-projection of s,
         # which for a periodic base (equirectangular) may be another representative.
+        # w = H[2] · (b, 1); 1/w comes from _base_pixel (0 beyond the line at infinity).
         h = self.homography
-        xb, yb, w = self._base_pixel(x, y)
+        xb, yb, inv = self._base_pixel(x, y)
         dx, dy = self.base._differential_c(xb, yb, sx, sy, sz, tx, ty, tz)
-        dw = h[2, 0] * dx + h[2, 1] * dy
-        inv = 1.0 / w
+        dw = h[..., 2, 0] * dx + h[..., 2, 1] * dy
         return (
-            (h[0, 0] * dx + h[0, 1] * dy - x * dw) * inv,
-            (h[1, 0] * dx + h[1, 1] * dy - y * dw) * inv,
+            (h[..., 0, 0] * dx + h[..., 0, 1] * dy - x * dw) * inv,
+            (h[..., 1, 0] * dx + h[..., 1, 1] * dy - y * dw) * inv,
         )
 
     @property
@@ -168,6 +256,8 @@ class Warped(Camera):
         # The base pixel of (x, y) is H⁻¹ p̃ (valid where its w > 0): a base whose every
         # pixel is valid with ray N_b (x, y, 1) — last row (0, 0, 1) — makes this camera
         # projective with N = N_b H⁻¹, whose last row is that of H⁻¹ exactly.
+        if not self._plain:
+            return None
         base = self.base._ray_matrix()
         if base is None or not np.array_equal(base[2], [0.0, 0.0, 1.0]):
             return None
@@ -189,3 +279,61 @@ class Warped(Camera):
         if rays is None:
             return False
         return fill_projective(rays, self.up_direction, up, latitude, valid)
+
+
+def _checked_homographies(
+    value: Any, base: Camera, size: tuple[int, int], base_size: tuple[int, int]
+) -> tuple[Any, tuple[int, ...]]:
+    """Homographies given as an array parameter, each checked and normalised on its own.
+
+    Returns the stored array (``value`` itself when every matrix is already normalised, so
+    the graph and identity are kept; else ``value`` times per-matrix factors computed on
+    the host) and the batch shape of the camera (with the base's).
+    """
+    arrays = {"homography": value}
+    arrays.update({f"base parameter {i}": v for i, v in enumerate(base._array_values())})
+    _, host = array_parameters("warped", arrays, {"homography": 2})
+    found = host["homography"]
+    batch_shape = tuple(int(n) for n in found.shape[:-2])
+    if base.batch_shape and batch_shape and base.batch_shape != batch_shape:
+        raise InvalidInputError(
+            f"homography holds {batch_shape[0]} matrices and base is a batch of "
+            f"{base.batch_shape[0]} cameras; they must have one length"
+        )
+    matrices = found.reshape(-1, 3, 3)
+    factors = np.ones(len(matrices))
+    for i, m in enumerate(matrices):
+        index = (i,) if batch_shape else ()
+        checked = check_homography(indexed("homography", index), m, size, base_size)
+        if not np.array_equal(checked, m):
+            k = np.unravel_index(int(np.argmax(np.abs(m))), (3, 3))
+            factors[i] = checked[k] / m[k]
+    if np.all(factors == 1):
+        return value, batch_shape or base.batch_shape
+    xp = namespace(value)
+    f = factors.reshape(*batch_shape, 1, 1)
+    scale = (
+        f.astype(value.dtype)
+        if is_numpy(xp)
+        else xp.asarray(f, dtype=value.dtype, device=getattr(value, "device", "cpu"))
+    )
+    return value * scale, batch_shape or base.batch_shape
+
+
+def _inverse(xp: Any, h: Any) -> Any:
+    """The inverses of homographies ``h (..., 3, 3)`` (adjugate over determinant).
+
+    Written with elementwise operations so that it runs (and differentiates) on every
+    namespace; the homographies are well conditioned (``check_homography``).
+    """
+    a, b, c = h[..., 0, 0], h[..., 0, 1], h[..., 0, 2]
+    d, e, f = h[..., 1, 0], h[..., 1, 1], h[..., 1, 2]
+    g, k, m = h[..., 2, 0], h[..., 2, 1], h[..., 2, 2]
+    cof = (
+        (e * m - f * k, c * k - b * m, b * f - c * e),
+        (f * g - d * m, a * m - c * g, c * d - a * f),
+        (d * k - e * g, b * g - a * k, a * e - b * d),
+    )
+    inv = 1.0 / (a * cof[0][0] + b * cof[1][0] + c * cof[2][0])
+    rows = [xp.stack([x * inv for x in row], axis=-1) for row in cof]
+    return xp.stack(rows, axis=-2)
