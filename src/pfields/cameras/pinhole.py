@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._backend import namespace
+from .._backend import namespace, to_numpy
 from ._base import Array, BoolArray, FloatArray
 from ._intrinsic import IntrinsicCamera
 from ._projective import fill_projective
@@ -104,10 +104,12 @@ class Pinhole(IntrinsicCamera):
     # -- hooks and fast paths ------------------------------------------------------------------
 
     def _rotate(self, angle: float, matrix: Array) -> Pinhole | None:
-        if self.fx != self.fy:
+        # A batch keeps the model only when every camera has square pixels.
+        if not bool(np.all(to_numpy(self.fx) == to_numpy(self.fy))):
             return None
-        cx, cy = matrix[:2, :2] @ np.array([self.cx, self.cy]) + matrix[:2, 2]
-        return self.replace(cx=float(cx), cy=float(cy), roll=wrap_angle(self.roll + angle))
+        cx = matrix[0, 0] * self.cx + matrix[0, 1] * self.cy + matrix[0, 2]
+        cy = matrix[1, 0] * self.cx + matrix[1, 1] * self.cy + matrix[1, 2]
+        return self.replace(cx=cx, cy=cy, roll=wrap_angle(self.roll + angle))
 
     def _horizon_line(self) -> NDArray[np.float64]:
         # The horizon is the image of the plane a·r = 0: l = K⁻ᵀ a.

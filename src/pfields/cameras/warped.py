@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._backend import NUMPY, is_array, is_numpy, namespace, to_numpy
+from .._backend import NUMPY, is_array, is_numpy, namespace, requires_grad, to_numpy
 from .._checks import as_float_array, check_homography, check_image_size
 from ..errors import InvalidInputError, InvalidTypeError
 from ._base import Array, BoolArray, Camera, FloatArray, replace_fields, set_fields
@@ -165,15 +165,18 @@ class Warped(Camera):
     # -- transforms --------------------------------------------------------------------------
 
     def _warp(self, matrix: Array, width: int, height: int) -> Warped:
-        # A homography of a Warped camera composes with its own.
+        # A homography of a Warped camera composes with its own (the same sums for a
+        # batch and for each of its cameras, so that their items agree exactly).
         h = self.homography
+        m = np.asarray(matrix, dtype=np.float64)
         if self.__dict__.get("_homography_array", False):
             xp = namespace(h)
-            device = getattr(h, "device", "cpu")
-            m = np.asarray(matrix, dtype=np.float64)
-            m = m.astype(h.dtype) if is_numpy(xp) else xp.asarray(m, dtype=h.dtype, device=device)
-            return Warped(self.base, m @ h, width, height)
-        return Warped(self.base, matrix @ h, width, height)
+            if is_numpy(xp):
+                m = m.astype(h.dtype)
+            else:
+                m = xp.asarray(m, dtype=h.dtype, device=getattr(h, "device", "cpu"))
+            return Warped(self.base, _product(xp, m, h), width, height)
+        return Warped(self.base, _product(NUMPY, m, h), width, height)
 
     def _parameters(self) -> dict[str, Any]:
         return {
@@ -311,12 +314,16 @@ def _checked_homographies(
     if np.all(factors == 1):
         return value, batch_shape or base.batch_shape
     xp = namespace(value)
+    if is_numpy(xp) or not requires_grad(value):
+        # No graph to keep: the checked matrices themselves (as an item's check gives them).
+        exact = np.stack([check_homography("homography", m, size, base_size) for m in matrices])
+        exact = exact.reshape(found.shape)
+        if is_numpy(xp):
+            return exact.astype(value.dtype), batch_shape or base.batch_shape
+        device = getattr(value, "device", "cpu")
+        return xp.asarray(exact, dtype=value.dtype, device=device), batch_shape or base.batch_shape
     f = factors.reshape(*batch_shape, 1, 1)
-    scale = (
-        f.astype(value.dtype)
-        if is_numpy(xp)
-        else xp.asarray(f, dtype=value.dtype, device=getattr(value, "device", "cpu"))
-    )
+    scale = xp.asarray(f, dtype=value.dtype, device=getattr(value, "device", "cpu"))
     return value * scale, batch_shape or base.batch_shape
 
 
@@ -336,4 +343,16 @@ def _inverse(xp: Any, h: Any) -> Any:
     )
     inv = 1.0 / (a * cof[0][0] + b * cof[1][0] + c * cof[2][0])
     rows = [xp.stack([x * inv for x in row], axis=-1) for row in cof]
+    return xp.stack(rows, axis=-2)
+
+
+def _product(xp: Any, m: Any, h: Any) -> Any:
+    """``m @ h`` for 3 × 3 matrices (stacks broadcast), summed in one fixed order."""
+
+    def entry(i: int, j: int) -> Any:
+        return (
+            m[..., i, 0] * h[..., 0, j] + m[..., i, 1] * h[..., 1, j] + m[..., i, 2] * h[..., 2, j]
+        )
+
+    rows = [xp.stack([entry(i, j) for j in range(3)], axis=-1) for i in range(3)]
     return xp.stack(rows, axis=-2)

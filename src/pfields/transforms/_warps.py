@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import check_finite, check_homography, check_image_size, check_pair
-from ..cameras import Camera
+from ..cameras import Camera, wrap_angle
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
 from ._base import (
@@ -195,7 +195,9 @@ class Rotate(Transform):
     def _camera(self, camera: Camera) -> Camera:
         m = self._matrix((camera.width, camera.height))
         assert m is not None
-        out = camera._rotate(self.angle, m)
+        # The camera turns by the angle the matrix applies: its cosine and sine, wrapped
+        # (``wrap_angle``), so that a huge angle cannot round the camera's roll away.
+        out = camera._rotate(wrap_angle(self.angle), m)
         if out is None:
             out = camera._warp(m, camera.width, camera.height)
         return out
