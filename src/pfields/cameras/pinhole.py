@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._backend import namespace, to_numpy
+from .._backend import namespace, requires_grad, to_numpy
 from ._base import Array, BoolArray, FloatArray
 from ._intrinsic import IntrinsicCamera
 from ._projective import fill_projective
@@ -104,7 +104,11 @@ class Pinhole(IntrinsicCamera):
     # -- hooks and fast paths ------------------------------------------------------------------
 
     def _rotate(self, angle: float, matrix: Array) -> Pinhole | None:
-        # A batch keeps the model only when every camera has square pixels.
+        # A batch keeps the model only when every camera has square pixels. The rule holds
+        # at fx == fy only, so its derivative in fx or fy is not the rotation's: focal
+        # lengths that record gradients take the Warped route (exact derivatives).
+        if requires_grad(self.fx) or requires_grad(self.fy):
+            return None
         if not bool(np.all(to_numpy(self.fx) == to_numpy(self.fy))):
             return None
         cx = matrix[0, 0] * self.cx + matrix[0, 1] * self.cy + matrix[0, 2]
