@@ -197,3 +197,41 @@ def test_batch_fields_of_a_transformed_batch_agree_with_the_transformed_fields()
         for i in range(len(cams)):
             assert_field_equal(direct[i], moved[i])
     assert numpy_of(direct.up).shape == (len(cams), WIDTH, HEIGHT, 2)
+
+
+def _torch_field(field):
+    return pf.PerspectiveField.unchecked(
+        torch.as_tensor(field.up), torch.as_tensor(field.latitude), torch.as_tensor(field.valid)
+    )
+
+
+@pytest.mark.parametrize("t", TRANSFORMS, ids=[f"{i}-{_ids(t)}" for i, t in enumerate(TRANSFORMS)])
+@pytest.mark.parametrize("batched", [False, True], ids=["one", "batch"])
+def test_torch_fields_transform_like_numpy_fields_and_stay_torch(t, batched):
+    field = pf.perspective_field(pf.stack(cameras_of("unified", seed=21)))
+    if not batched:
+        field = field[1]
+    out = t.field(_torch_field(field))
+    want = t.field(field)
+    assert isinstance(out.up, torch.Tensor)
+    assert isinstance(out.valid, torch.Tensor)
+    np.testing.assert_array_equal(out.valid.numpy(), want.valid)
+    np.testing.assert_array_equal(out.up.numpy(), want.up)
+    np.testing.assert_array_equal(out.latitude.numpy(), want.latitude)
+
+
+def test_exact_transforms_of_torch_fields_keep_the_graph_resampling_ones_refuse_it():
+    cams = cameras_of("pinhole", seed=22)
+    fx = torch.tensor([c.fx for c in cams], dtype=torch.float64, requires_grad=True)
+    field = pf.perspective_field(dataclasses.replace(pf.stack(cams, like=F64), fx=fx))
+    t = Compose([Crop(2, 1, 16, 12), HFlip(), Rot90(1), VFlip()])
+    moved = t.field(field)
+    direct = pf.perspective_field(t.camera(dataclasses.replace(pf.stack(cams, like=F64), fx=fx)))
+    weights = torch.linspace(-1.0, 1.0, moved.up.numel(), dtype=torch.float64)
+    weights = weights.reshape(moved.up.shape)
+    (grad_moved,) = torch.autograd.grad((moved.up * weights).sum(), fx)
+    (grad_direct,) = torch.autograd.grad((direct.up * weights).sum(), fx)
+    # The law t.field(field(cam)) == field(t.camera(cam)) holds for the derivatives too.
+    np.testing.assert_allclose(grad_moved.numpy(), grad_direct.numpy(), rtol=1e-9, atol=1e-12)
+    with pytest.raises(InvalidInputError, match="not differentiable"):
+        Resize(12, 9).field(field)

@@ -9,6 +9,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._backend import is_numpy, namespace, requires_grad, to_numpy
 from .._checks import check_image, check_image_size, check_pair, is_choice, points
 from .._opencv import opencv
 from ..cameras import Camera, check_camera
@@ -51,6 +52,8 @@ class Transform(abc.ABC):
     """
 
     exact: ClassVar[bool] = False
+    #: ``_field`` takes fields of any array namespace (else they go through the host).
+    _any_namespace: ClassVar[bool] = False
 
     input_size: Size | None = dataclasses.field(default=None, kw_only=True)
 
@@ -213,6 +216,16 @@ class Transform(abc.ABC):
         PerspectiveField
             ``(..., H', W')``. Exact transforms move pixels and rotate up vectors;
             resampling transforms interpolate (see [`Homography`][pfields.transforms.Homography]).
+            Arrays of the field's namespace and device: exact transforms move torch (or
+            other array-API) fields where they are, keeping their autograd graph;
+            resampling ones run OpenCV on a host copy and return the result on the
+            field's device.
+
+        Raises
+        ------
+        InvalidInputError
+            For a resampling transform of a field that records gradients (OpenCV's
+            interpolation is not differentiable: the graph would be cut silently).
         """
         check_field(field)
         if len(field.shape) < 2:
@@ -220,7 +233,9 @@ class Transform(abc.ABC):
                 f"field must have shape (..., H, W) over an image; got shape {field.shape}"
             )
         bound = self._bound(field.width, field.height)
-        return bound._field(field)
+        if bound._any_namespace or is_numpy(namespace(field.up)):
+            return bound._field(field)
+        return _on_the_host(bound, field)
 
     def camera(self, camera: Camera) -> Camera:
         """The camera that sees the transformed image.
@@ -277,6 +292,27 @@ class Transform(abc.ABC):
 
 
 # -- helpers -----------------------------------------------------------------------------
+
+
+def _on_the_host(transform: Transform, field: PerspectiveField) -> PerspectiveField:
+    """``transform._field`` of a field of another namespace, through a NumPy copy."""
+    if requires_grad(field.up) or requires_grad(field.latitude):
+        raise InvalidInputError(
+            f"{type(transform).__name__} resamples fields with OpenCV, which is not "
+            "differentiable: the field records gradients (detach it first, or use an exact "
+            "transform: Crop, HFlip, VFlip, Rot90)"
+        )
+    xp = namespace(field.up)
+    device = getattr(field.up, "device", "cpu")
+    host = PerspectiveField.unchecked(
+        to_numpy(field.up), to_numpy(field.latitude), to_numpy(field.valid)
+    )
+    out = transform._field(host)
+    up, latitude, valid = (
+        xp.asarray(np.ascontiguousarray(a), device=device)
+        for a in (out.up, out.latitude, out.valid)
+    )
+    return PerspectiveField.unchecked(up, latitude, valid)
 
 
 def _fmt(size: Size) -> str:

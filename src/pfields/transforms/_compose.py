@@ -45,6 +45,7 @@ class Compose(Transform):
     """
 
     transforms: tuple[Transform, ...]
+    _any_namespace = True  # each step takes the field as its own field method does
 
     def __init__(self, transforms: Iterable[Transform], *, input_size: Size | None = None):
         if isinstance(transforms, Transform):

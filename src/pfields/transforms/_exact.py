@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._backend import namespace
 from .._checks import whole_number
 from ..cameras import Camera
 from ..errors import InvalidInputError
@@ -66,11 +67,42 @@ def _moved_field(
 def _field(
     field: PerspectiveField, up: NDArray[Any], latitude: NDArray[Any], valid: NDArray[np.bool_]
 ) -> PerspectiveField:
-    """Wrap moved arrays (contiguous copies, read-only)."""
+    """Wrap moved arrays (NumPy: contiguous copies, read-only; others as they are)."""
     del field
-    return PerspectiveField.unchecked(
-        np.ascontiguousarray(up), np.ascontiguousarray(latitude), np.ascontiguousarray(valid)
-    )
+    if isinstance(up, np.ndarray):
+        up, latitude, valid = (np.ascontiguousarray(a) for a in (up, latitude, valid))
+    return PerspectiveField.unchecked(up, latitude, valid)
+
+
+def _signs(up: Any, sx: float, sy: float) -> Any:
+    """``(sx, sy)`` as an array of ``up``'s namespace, dtype and device (to scale up vectors)."""
+    if isinstance(up, np.ndarray):
+        return np.array([sx, sy], dtype=up.dtype)
+    xp = namespace(up)
+    return xp.asarray([sx, sy], dtype=up.dtype, device=getattr(up, "device", "cpu"))
+
+
+def _flip(x: Any, axis: int) -> Any:
+    """``x`` reversed along ``axis`` (a view for NumPy, ``flip`` of its namespace otherwise)."""
+    if isinstance(x, np.ndarray):
+        return np.flip(x, axis=axis)
+    return namespace(x).flip(x, axis=axis)
+
+
+def _rot90(x: Any, k: int, rows: int, cols: int) -> Any:
+    """``numpy.rot90(x, k, axes=(rows, cols))`` in ``x``'s namespace (``k`` in 0..3)."""
+    if isinstance(x, np.ndarray):
+        return np.rot90(x, k, axes=(rows, cols))
+    xp = namespace(x)
+    order = list(range(x.ndim))
+    order[rows], order[cols] = order[cols], order[rows]
+    if k == 1:
+        return xp.permute_dims(xp.flip(x, axis=cols), tuple(order))
+    if k == 2:
+        return xp.flip(xp.flip(x, axis=rows), axis=cols)
+    if k == 3:
+        return xp.flip(xp.permute_dims(x, tuple(order)), axis=cols)
+    return x
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,6 +134,7 @@ class Crop(Transform):
     """
 
     exact = True
+    _any_namespace = True
 
     x0: int
     y0: int
@@ -179,6 +212,7 @@ class HFlip(Transform):
     """
 
     exact = True
+    _any_namespace = True
 
     def _output_size(self, size: Size | None) -> Size | None:
         return size
@@ -193,10 +227,10 @@ class HFlip(Transform):
         return out
 
     def _field(self, field: PerspectiveField) -> PerspectiveField:
-        if len(field.shape) == 2:
+        if len(field.shape) == 2 and isinstance(field.up, np.ndarray):
             return _moved_field(field, lambda a: cv2_module().flip(a, 1), conjugate=True, factor=-1)
-        up = field.up[..., :, ::-1, :] * np.array([-1, 1], dtype=field.dtype)
-        return _field(field, up, field.latitude[..., :, ::-1], field.valid[..., :, ::-1])
+        up = _flip(field.up, -2) * _signs(field.up, -1.0, 1.0)
+        return _field(field, up, _flip(field.latitude, -1), _flip(field.valid, -1))
 
     def _camera(self, camera: Camera) -> Camera:
         out = camera._hflip()
@@ -223,6 +257,7 @@ class VFlip(Transform):
     """
 
     exact = True
+    _any_namespace = True
 
     def _output_size(self, size: Size | None) -> Size | None:
         return size
@@ -237,10 +272,10 @@ class VFlip(Transform):
         return out
 
     def _field(self, field: PerspectiveField) -> PerspectiveField:
-        if len(field.shape) == 2:
+        if len(field.shape) == 2 and isinstance(field.up, np.ndarray):
             return _moved_field(field, lambda a: cv2_module().flip(a, 0), conjugate=True, factor=1)
-        up = field.up[..., ::-1, :, :] * np.array([1, -1], dtype=field.dtype)
-        return _field(field, up, field.latitude[..., ::-1, :], field.valid[..., ::-1, :])
+        up = _flip(field.up, -3) * _signs(field.up, 1.0, -1.0)
+        return _field(field, up, _flip(field.latitude, -2), _flip(field.valid, -2))
 
     def _camera(self, camera: Camera) -> Camera:
         out = camera._vflip()
@@ -274,6 +309,7 @@ class Rot90(Transform):
     """
 
     exact = True
+    _any_namespace = True
 
     k: int = 1
 
@@ -308,7 +344,7 @@ class Rot90(Transform):
 
     def _field(self, field: PerspectiveField) -> PerspectiveField:
         k = self.turns
-        if len(field.shape) == 2 and k:
+        if len(field.shape) == 2 and k and isinstance(field.up, np.ndarray):
             cv2 = cv2_module()
             code = [
                 cv2.ROTATE_90_COUNTERCLOCKWISE,
@@ -318,14 +354,18 @@ class Rot90(Transform):
             return _moved_field(
                 field, lambda a: cv2.rotate(a, code), conjugate=False, factor=(1, -1j, -1, 1j)[k]
             )
-        up = np.rot90(field.up, k, axes=(-3, -2))
+        nd = len(field.shape)
+        up = _rot90(field.up, k, nd - 2, nd - 1)
         ux, uy = up[..., 0], up[..., 1]
         turned = [(ux, uy), (uy, -ux), (-ux, -uy), (-uy, ux)][k]
+        stacked = np.stack(turned, axis=-1) if isinstance(up, np.ndarray) else None
+        if stacked is None:
+            stacked = namespace(up).stack(turned, axis=-1)
         return _field(
             field,
-            np.stack(turned, axis=-1),
-            np.rot90(field.latitude, k, axes=(-2, -1)),
-            np.rot90(field.valid, k, axes=(-2, -1)),
+            stacked,
+            _rot90(field.latitude, k, nd - 2, nd - 1),
+            _rot90(field.valid, k, nd - 2, nd - 1),
         )
 
     def _camera(self, camera: Camera) -> Camera:
