@@ -243,13 +243,16 @@ class Transform(abc.ABC):
         Parameters
         ----------
         camera : Camera
-            Camera of the input image.
+            Camera of the input image, or a batch of cameras (``pfields.stack``).
 
         Returns
         -------
         Camera
             Its ``perspective_field`` equals ``self.field(perspective_field(camera))``
-            (exactly for exact transforms, to interpolation accuracy otherwise).
+            (exactly for exact transforms, to interpolation accuracy otherwise). For a
+            batch, the batch of the transformed cameras (item ``i`` equal to transforming
+            ``camera[i]``; the parameters' namespace and autograd graph kept); a model rule
+            that does not hold for every camera of the batch makes the batch ``Warped``.
         """
         check_camera(camera)
         bound = self._bound(camera.width, camera.height)

@@ -139,7 +139,9 @@ class Rotate(Transform):
     Matrix ``p → c + R(p − c)`` with ``R = [[cos θ, sin θ], [−sin θ, cos θ]]``; the output
     has the input's size. Cameras follow their model's rotation rule: a pinhole camera
     with ``fx == fy`` stays a pinhole with ``roll + θ`` and principal point
-    ``c + R(pp − c)``; other cameras become [`Warped`][pfields.cameras.Warped]. Fields are
+    ``c + R(pp − c)``; other cameras become [`Warped`][pfields.cameras.Warped]. The
+    camera turns by ``wrap_angle(θ)``, the angle of ``(cos θ, sin θ)``: the rotation the
+    matrix, image and field apply, for every finite ``θ``. Fields are
     resampled ([`resample_field`][pfields.transforms._warps.resample_field]) and up vectors rotated
     by ``R``.
     """
