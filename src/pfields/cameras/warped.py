@@ -147,7 +147,10 @@ class Warped(Camera):
     def _kernel_value(self, name: str, value: Any, xp: Any, dtype: Any, device: Any) -> Any:
         if name != "homography":
             return super()._kernel_value(name, value, xp, dtype, device)
-        if not (is_array(value) and namespace(value) is xp and value.dtype == dtype):
+        if is_array(value) and namespace(value) is xp:
+            if value.dtype != dtype:
+                value = xp.astype(value, dtype)  # keeps the graph
+        else:
             host = to_numpy(value)
             value = (
                 host.astype(dtype) if is_numpy(xp) else xp.asarray(host, dtype=dtype, device=device)
@@ -241,7 +244,7 @@ class Warped(Camera):
         # base derivative: J d = (H[:2, :2] d − (x, y) · (H[2, :2] · d)) / w with
         # w = H[2] · (b, 1). Evaluated at the pixel itself, not at a re-projection of s,
         # which for a periodic base (equirectangular) may be another representative.
-        # w = H[2] · (b, 1); 1/w comes from _base_pixel (0 beyond the line at infinity).
+        # 1/w comes from _base_pixel (0 beyond the line at infinity).
         h = self.homography
         xb, yb, inv = self._base_pixel(x, y)
         dx, dy = self.base._differential_c(xb, yb, sx, sy, sz, tx, ty, tz)
@@ -289,9 +292,11 @@ def _checked_homographies(
 ) -> tuple[Any, tuple[int, ...]]:
     """Homographies given as an array parameter, each checked and normalised on its own.
 
-    Returns the stored array (``value`` itself when every matrix is already normalised, so
-    the graph and identity are kept; else ``value`` times per-matrix factors computed on
-    the host) and the batch shape of the camera (with the base's).
+    Returns the stored array and the batch shape of the camera (with the base's). The
+    array is ``value`` itself when every matrix is already normalised (graph and identity
+    kept); else the normalised matrices (as each item's own check gives them), or, for an
+    array that records gradients, ``value`` times per-matrix factors from the host (its
+    graph kept; the factors are exact to rounding).
     """
     arrays = {"homography": value}
     arrays.update({f"base parameter {i}": v for i, v in enumerate(base._array_values())})
@@ -303,28 +308,25 @@ def _checked_homographies(
             f"homography holds {batch_shape[0]} matrices and base is a batch of "
             f"{base.batch_shape[0]} cameras; they must have one length"
         )
+    shape = batch_shape or base.batch_shape
     matrices = found.reshape(-1, 3, 3)
-    factors = np.ones(len(matrices))
-    for i, m in enumerate(matrices):
-        index = (i,) if batch_shape else ()
-        checked = check_homography(indexed("homography", index), m, size, base_size)
-        if not np.array_equal(checked, m):
-            k = np.unravel_index(int(np.argmax(np.abs(m))), (3, 3))
-            factors[i] = checked[k] / m[k]
-    if np.all(factors == 1):
-        return value, batch_shape or base.batch_shape
+    names = [indexed("homography", (i,) if batch_shape else ()) for i in range(len(matrices))]
+    checked = np.stack(
+        [check_homography(n, m, size, base_size) for n, m in zip(names, matrices, strict=True)]
+    )
+    if np.array_equal(checked, matrices):
+        return value, shape
     xp = namespace(value)
-    if is_numpy(xp) or not requires_grad(value):
-        # No graph to keep: the checked matrices themselves (as an item's check gives them).
-        exact = np.stack([check_homography("homography", m, size, base_size) for m in matrices])
-        exact = exact.reshape(found.shape)
-        if is_numpy(xp):
-            return exact.astype(value.dtype), batch_shape or base.batch_shape
-        device = getattr(value, "device", "cpu")
-        return xp.asarray(exact, dtype=value.dtype, device=device), batch_shape or base.batch_shape
-    f = factors.reshape(*batch_shape, 1, 1)
-    scale = xp.asarray(f, dtype=value.dtype, device=getattr(value, "device", "cpu"))
-    return value * scale, batch_shape or base.batch_shape
+    device = getattr(value, "device", "cpu")
+    if is_numpy(xp):
+        return checked.reshape(found.shape).astype(value.dtype), shape
+    if not requires_grad(value):
+        return xp.asarray(checked.reshape(found.shape), dtype=value.dtype, device=device), shape
+    largest = np.abs(matrices).reshape(-1, 9).argmax(axis=1)
+    rows = np.arange(len(matrices))
+    factors = checked.reshape(-1, 9)[rows, largest] / matrices.reshape(-1, 9)[rows, largest]
+    scale = xp.asarray(factors.reshape(*batch_shape, 1, 1), dtype=value.dtype, device=device)
+    return value * scale, shape
 
 
 def _inverse(xp: Any, h: Any) -> Any:
