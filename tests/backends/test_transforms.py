@@ -43,8 +43,9 @@ TRANSFORMS = [
     Compose([Crop(1, 1, 20, 15), Rotate(0.2), HFlip(), Resize(12, 9)]),
 ]
 
-#: Models whose transform hooks are written for batches (the lens models' own hooks, in
-#: their modules, are not yet: see the module docstring of ``cameras._lens``).
+#: Models whose transform hooks are written for batches. The lens models' own hooks are
+#: not yet: ``LensCamera._rotate`` (cameras/_lens.py) branches on ``fx != fy`` and the
+#: distortion models' flips and turns convert their parameters with ``float()``.
 MODELS = ["pinhole", "unified", "equirectangular", "warped"]
 
 
