@@ -104,16 +104,18 @@ def test_transforms_keep_the_graph_and_give_the_gradients_of_each_camera():
 # -- Warped batches ------------------------------------------------------------------------
 
 
-def test_a_warped_of_a_base_batch_is_the_warped_of_each_base():
+@pytest.mark.parametrize("method", ["closed_form", "finite_difference"])
+def test_a_warped_of_a_base_batch_is_the_warped_of_each_base(method):
     bases = cameras_of("equirectangular", seed=14)
     for like in (None, F64):
         batch = Warped(pf.stack(bases, like=like), TILT, WIDTH, HEIGHT)
         assert batch.batch_shape == (len(bases),)
-        field = pf.perspective_field(batch)
+        field = pf.perspective_field(batch, method=method)
         for i, base in enumerate(bases):
             want = Warped(base, TILT, WIDTH, HEIGHT)
             assert batch[i] == want
-            assert_field_equal(field[i], pf.perspective_field(want))
+            atol = 1e-9 if method == "closed_form" else 1e-8
+            assert_field_equal(field[i], pf.perspective_field(want, method=method), atol=atol)
 
 
 def test_homographies_of_shape_b33_over_one_base():
