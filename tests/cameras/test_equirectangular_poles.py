@@ -147,3 +147,55 @@ def test_up_vectors_on_the_pole_row_are_the_limits_along_the_row():
     zenith_lon = math.atan2(*base.up_direction[[0, 2]])
     away = np.abs(np.sin(lon - zenith_lon)) > 1e-3
     assert np.abs(at.up[away, 1]).max() <= 1e-6
+
+
+def _central_difference(cam, xy, step):
+    """The projection's central difference along the tangent toward the zenith, by hand."""
+    r, _ = cam.unproject(xy)
+    a = cam.up_direction
+    t = a - (r @ a)[:, None] * r
+    t /= np.linalg.norm(t, axis=-1, keepdims=True)
+    ends = []
+    for sign in (1.0, -1.0):
+        p, valid = cam.project(r + sign * step[:, None] * t)
+        assert valid.all()
+        period = 2 * math.pi * cam.fx
+        p[:, 0] += period * np.round((xy[:, 0] - p[:, 0]) / period)
+        ends.append(p)
+    return ends[0] - ends[1]
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["top", "bottom"])
+def test_the_closed_form_is_right_next_to_a_pole(sign):
+    # Independent route: central differences with a step far below the distance to the
+    # pole (the library's finite difference uses 1e-5 rad, which cannot resolve it there).
+    base = pf.Equirectangular.panorama(128, 64, roll=0.3, pitch=0.5)
+    a = base.up_direction
+    zenith_lon = math.atan2(a[0], a[2])
+    lon = zenith_lon + np.array([0.0, 0.5, 1.5, math.pi - 0.01, math.pi, -2.0])
+    lon = np.remainder(lon + math.pi, 2 * math.pi) - math.pi
+    for distance in (1e-3, 1e-5, 1e-7):
+        y = np.full_like(lon, base.cy - sign * base.fy * (math.pi / 2 - distance))
+        xy = np.stack([base.cx + base.fx * lon, y], axis=-1)
+        field = pf.perspective_at(base, xy)
+        assert field.valid.all()
+        want = _central_difference(base, xy, np.full(len(lon), 1e-3 * distance))
+        want /= np.linalg.norm(want, axis=-1, keepdims=True)
+        assert _angle(field.up, want).max() <= 1e-6, distance
+
+
+def test_finite_differences_cannot_resolve_the_field_within_their_step_of_a_pole():
+    # The documented limit (docs/cameras.md): within FINITE_DIFFERENCE_STEP (1e-5 rad) of a
+    # pole a step crosses or sweeps round it; on the zenith's meridian the result is 90°
+    # off. Beyond 1e-3 rad it agrees with the closed form.
+    base = pf.Equirectangular.panorama(128, 64, roll=0.3, pitch=0.5)
+    a = base.up_direction
+    x = base.cx + base.fx * math.atan2(a[0], a[2])
+    for distance, agree in ((1e-3, True), (1e-6, False)):
+        xy = np.array([[x, base.cy - base.fy * (math.pi / 2 - distance)]])
+        closed = pf.perspective_at(base, xy)
+        fd = pf.perspective_at(base, xy, method="finite_difference")
+        assert closed.valid.all()
+        assert fd.valid.all()
+        error = float(_angle(closed.up, fd.up)[0])
+        assert (error <= 1e-6) if agree else (error >= math.radians(80)), (distance, error)
