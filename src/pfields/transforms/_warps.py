@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import check_finite, check_homography, check_image_size, check_pair
-from ..cameras import Camera
+from ..cameras import Camera, wrap_angle
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
 from ._base import (
@@ -139,7 +139,9 @@ class Rotate(Transform):
     Matrix ``p → c + R(p − c)`` with ``R = [[cos θ, sin θ], [−sin θ, cos θ]]``; the output
     has the input's size. Cameras follow their model's rotation rule: a pinhole camera
     with ``fx == fy`` stays a pinhole with ``roll + θ`` and principal point
-    ``c + R(pp − c)``; other cameras become [`Warped`][pfields.cameras.Warped]. Fields are
+    ``c + R(pp − c)``; other cameras become [`Warped`][pfields.cameras.Warped]. The
+    camera turns by ``wrap_angle(θ)``, the angle of ``(cos θ, sin θ)``: the rotation the
+    matrix, image and field apply, for every finite ``θ``. Fields are
     resampled ([`resample_field`][pfields.transforms._warps.resample_field]) and up vectors rotated
     by ``R``.
     """
@@ -195,7 +197,9 @@ class Rotate(Transform):
     def _camera(self, camera: Camera) -> Camera:
         m = self._matrix((camera.width, camera.height))
         assert m is not None
-        out = camera._rotate(self.angle, m)
+        # The camera turns by the angle the matrix applies: its cosine and sine, wrapped
+        # (``wrap_angle``), so that a huge angle cannot round the camera's roll away.
+        out = camera._rotate(wrap_angle(self.angle), m)
         if out is None:
             out = camera._warp(m, camera.width, camera.height)
         return out
