@@ -185,3 +185,10 @@ def test_batches_pickle_and_numpy_batches_hold_numpy():
     assert list(back) == list(batch)
     tb = pf.stack(pinholes(), like=F64)
     assert list(pickle.loads(pickle.dumps(tb))) == list(tb)
+
+
+def test_stack_names_the_base_of_a_warped_camera_that_does_not_fit():
+    a = pf.Warped(pf.Pinhole.from_degrees(32, 24, vfov_deg=50), np.eye(3), 32, 24)
+    b = pf.Warped(pf.Pinhole.from_degrees(30, 24, vfov_deg=50), np.eye(3), 32, 24)
+    with pytest.raises(pf.InvalidInputError, match=r"the base of cameras\[1\] is 30×24"):
+        pf.stack([a, b])

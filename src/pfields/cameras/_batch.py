@@ -226,6 +226,11 @@ def stack(cameras: Sequence[Any], *, like: Any = None) -> Any:
     >>> batch.batch_shape, len(batch), batch[1] == cams[1]
     ((3,), 3, True)
     """
+    return _stack(cameras, like, lambda i: f"cameras[{i}]")
+
+
+def _stack(cameras: Sequence[Any], like: Any, label: Callable[[int], str]) -> Any:
+    """[`stack`][pfields.cameras.stack], naming camera ``i`` ``label(i)`` in its errors."""
     from ._base import Camera
 
     if isinstance(cameras, Camera) or not isinstance(cameras, Sequence) or not cameras:
@@ -235,22 +240,20 @@ def stack(cameras: Sequence[Any], *, like: Any = None) -> Any:
     first = cameras[0]
     for i, cam in enumerate(cameras):
         if not isinstance(cam, Camera):
-            raise InvalidTypeError(
-                f"cameras[{i}] must be a pfields camera; got {type(cam).__name__}"
-            )
+            raise InvalidTypeError(f"{label(i)} must be a pfields camera; got {type(cam).__name__}")
         if type(cam) is not type(first):
             raise InvalidInputError(
-                f"cameras[{i}] is a {cam.model} camera and cameras[0] a {first.model} one; "
+                f"{label(i)} is a {cam.model} camera and {label(0)} a {first.model} one; "
                 "a batch holds cameras of one model"
             )
         if (cam.width, cam.height) != (first.width, first.height):
             raise InvalidInputError(
-                f"cameras[{i}] is {cam.width}×{cam.height} and cameras[0] "
+                f"{label(i)} is {cam.width}×{cam.height} and {label(0)} "
                 f"{first.width}×{first.height}; a batch shares one image size"
             )
         if cam.batch_shape:
             raise InvalidInputError(
-                f"cameras[{i}] is a batch of {len(cam)}; stack single cameras "
+                f"{label(i)} is a batch of {len(cam)}; stack single cameras "
                 "(list(batch) gives them)"
             )
     if like is None:
@@ -269,7 +272,7 @@ def stack(cameras: Sequence[Any], *, like: Any = None) -> Any:
     for name in first._batch_fields():
         column = [getattr(cam, name) for cam in cameras]
         if isinstance(column[0], Camera):
-            values[name] = stack(column, like=like)
+            values[name] = _stack(column, like, lambda i, n=name: f"the {n} of {label(i)}")
         else:
             host = np.asarray([to_numpy(v) if is_array(v) else v for v in column], np.float64)
             if is_numpy(xp):
