@@ -15,6 +15,7 @@ kept), and an error names the parameter, the index and the value (``fx[3] must l
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -229,6 +230,11 @@ def stack(cameras: Sequence[Any], *, like: Any = None) -> Any:
     return _stack(cameras, like, lambda i: f"cameras[{i}]")
 
 
+def _part(name: str, label: Callable[[int], str], i: int) -> str:
+    """``the base of cameras[i]``: how errors name a camera inside camera ``i``."""
+    return f"the {name} of {label(i)}"
+
+
 def _stack(cameras: Sequence[Any], like: Any, label: Callable[[int], str]) -> Any:
     """[`stack`][pfields.cameras.stack], naming camera ``i`` ``label(i)`` in its errors."""
     from ._base import Camera
@@ -272,7 +278,7 @@ def _stack(cameras: Sequence[Any], like: Any, label: Callable[[int], str]) -> An
     for name in first._batch_fields():
         column = [getattr(cam, name) for cam in cameras]
         if isinstance(column[0], Camera):
-            values[name] = _stack(column, like, lambda i, n=name: f"the {n} of {label(i)}")
+            values[name] = _stack(column, like, functools.partial(_part, name, label))
         else:
             host = np.asarray([to_numpy(v) if is_array(v) else v for v in column], np.float64)
             if is_numpy(xp):
