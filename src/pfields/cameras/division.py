@@ -7,8 +7,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-
+from .._backend import namespace
 from ._base import Array, BoolArray
 from ._intrinsic import Parameter
 from ._lens import RadialLens
@@ -81,18 +80,24 @@ class Division(RadialLens):
         return math.pi if k == 0 else 2 * math.atan(0.5 / math.sqrt(k))
 
     def _root(self, s: Array, c: Array) -> tuple[Array, Array, BoolArray]:
-        """``g`` and ``w = √(c² − 4 k1 s²)`` of unit rays, and where the ray is imaged."""
+        """``g`` and ``w = √(c² − 4 k1 s²)`` of unit rays, and where the ray is imaged.
+
+        In front (``c ≥ 0``) ``g = 2/(c + w)``; behind the camera (reached for ``k1 < 0``)
+        ``c + w`` cancels and ``g = (w − c)/(−2 k1 s²)``, the same number. Every operand
+        is finite also where the ray is not imaged (``w = 1`` there).
+        """
+        xp = namespace(s, c)
         k = self.k1
-        w2 = c * c - 4.0 * k * s * s
-        valid = w2 > 0
-        w = np.sqrt(np.where(valid, w2, np.nan))
-        with np.errstate(all="ignore"):
-            g = 2.0 / (c + w)
-            if k < 0:  # behind the camera c + w cancels: 2/(c + w) = (w − c)/(−2 k1 s²)
-                back = c < 0
-                if back.any():
-                    g = np.where(back, (w - c) / (-2.0 * k * s * s), g)
-        return g, w, valid & (c + w > 0)
+        w2 = c * c - (4.0 * k) * (s * s)
+        real = w2 > 0
+        w = xp.sqrt(xp.where(real, w2, 1.0))
+        front_den = c + w
+        imaged = real & (front_den > 0)
+        g = 2.0 / xp.where(front_den > 0, front_den, 1.0)
+        back_den = (-2.0 * k) * (s * s)
+        back = (c < 0) & (back_den > 0)
+        g = xp.where(back, (w - c) / xp.where(back, back_den, 1.0), g)
+        return g, w, imaged
 
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         g, _, valid = self._root(s, c)
@@ -103,10 +108,13 @@ class Division(RadialLens):
         return g, 0.5 * g * g * (1.0 + c * (1.0 + 4.0 * self.k1) / w)
 
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(r)
         k = self.k1
-        kr2 = k * r * r
+        kr2 = k * (r * r)
         q = 1.0 + kr2
-        n = np.sqrt(r * r + q * q)
+        n2 = r * r + q * q
+        n = xp.sqrt(n2)  # > 0: q = 0 only at r > 0
         fold = 1.0 - kr2
-        h = 0.5 * n * n * (1.0 + q * (1.0 + 4.0 * k) / fold)
-        return q / n, n, h, fold > 0
+        valid = fold > 0
+        h = 0.5 * n2 * (1.0 + q * (1.0 + 4.0 * k) / xp.where(valid, fold, 1.0))
+        return q / n, n, h, valid

@@ -9,6 +9,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .._backend import namespace
 from ._base import Array, BoolArray
 from ._intrinsic import Parameter
 from ._lens import RadialLens
@@ -114,32 +115,42 @@ class DoubleSphere(RadialLens):
     def _edge_radius(self) -> float:
         return min(super()._edge_radius, self.MAX_RADIUS)
 
-    def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
+    def _sphere(self, s: Array, c: Array) -> tuple[Array, Array, Array, Array]:
+        """``z = ξ + cos θ``, ``d₂ = √(sin² θ + z²)``, ``α d₂ + (1 − α) z`` and ``g``.
+
+        ``d₂ > 0`` (``|ξ| < 1``); ``g`` is finite everywhere (1 where the denominator is
+        not positive).
+        """
+        xp = namespace(s, c)
         a = self.alpha
         z = self.xi + c
-        d = np.sqrt(s * s + z * z)
+        d = xp.sqrt(s * s + z * z)
         den = a * d + (1.0 - a) * z
+        return z, d, den, 1.0 / xp.where(den > 0, den, 1.0)
+
+    def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
+        a = self.alpha
+        z, d, den, g = self._sphere(s, c)
         inside = s < self.MAX_RADIUS * den  # the image radius s / den below MAX_RADIUS
-        return 1.0 / den, (den > 0) & ((1.0 - a) * d + a * z > 0) & inside
+        return g, (den > 0) & ((1.0 - a) * d + a * z > 0) & inside
 
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         a = self.alpha
-        z = self.xi + c
-        d = np.sqrt(s * s + z * z)
-        g = 1.0 / (a * d + (1.0 - a) * z)
+        _, d, _, g = self._sphere(s, c)
         return g, g * g * (1.0 - a + a * self.xi / d)
 
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(r)
         a, xi = self.alpha, self.xi
         r2 = r * r
         radicand = 1.0 - (2.0 * a - 1.0) * r2
-        valid = (radicand > 0) & (r2 < self.MAX_RADIUS**2)
-        with np.errstate(invalid="ignore"):
-            root = np.sqrt(radicand)  # NaN outside the image circle
+        inside = radicand > 0  # outside the image circle the operands below stay finite
+        valid = inside & (r2 < self.MAX_RADIUS**2)
+        root = xp.sqrt(xp.where(inside, radicand, 1.0))
         mz = (1.0 - (a * a) * r2) / (a * root + (1.0 - a))
-        q = mz * mz + r2
-        k = (mz * xi + np.sqrt(q - (xi * xi) * r2)) / q
+        q = mz * mz + r2  # > 0: mz = 1 at r = 0
+        k = (mz * xi + xp.sqrt(mz * mz + (1.0 - xi * xi) * r2)) / q  # > 0 for |ξ| < 1
         g = 1.0 / k
-        h = (1.0 - a) + (a * xi) * g / np.sqrt(q)  # αξ/d₂ with d₂ = k √q
-        h *= g * g
+        h = (1.0 - a) + (a * xi) * g / xp.sqrt(q)  # αξ/d₂ with d₂ = k √q
+        h = h * (g * g)
         return k * mz - xi, g, h, valid

@@ -7,8 +7,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-
+from .._backend import namespace
 from ._base import Array, BoolArray
 from ._intrinsic import Parameter
 from ._lens import RadialLens
@@ -81,32 +80,43 @@ class EnhancedUnified(RadialLens):
         w = min(a, 1 - a) / max(a, 1 - a)
         return 2 * (math.pi - math.atan2(math.sqrt(1 - w * w), w * math.sqrt(b)))
 
-    def _ellipsoid(self, s: Array, c: Array) -> tuple[Array, Array]:
-        d = np.sqrt(self.beta * s * s + c * c)
-        return d, 1.0 / (self.alpha * d + (1.0 - self.alpha) * c)
+    def _ellipsoid(self, s: Array, c: Array) -> tuple[Array, Array, Array]:
+        """``d = √(β s² + c²)``, the denominator ``α d + (1 − α) c`` and its inverse ``g``.
+
+        ``g`` is finite everywhere (1 where the denominator is not positive).
+        """
+        xp = namespace(s, c)
+        d2 = self.beta * (s * s) + c * c
+        positive = d2 > 0  # d = 0 only for β = 0 at 90°
+        d = xp.where(positive, xp.sqrt(xp.where(positive, d2, 1.0)), 0.0)
+        den = self.alpha * d + (1.0 - self.alpha) * c
+        return d, den, 1.0 / xp.where(den > 0, den, 1.0)
 
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         a = self.alpha
-        d, g = self._ellipsoid(s, c)
-        return g, (a * d + (1.0 - a) * c > 0) & ((1.0 - a) * d + a * c > 0)
+        d, den, g = self._ellipsoid(s, c)
+        return g, (den > 0) & ((1.0 - a) * d + a * c > 0)
 
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
+        xp = namespace(s, c)
         a = self.alpha
-        d, g = self._ellipsoid(s, c)
-        return g, g * g * ((1.0 - a) - a * (self.beta - 1.0) * c / d)
+        d, _, g = self._ellipsoid(s, c)
+        cos_over_d = c / xp.where(d > 0, d, 1.0)
+        return g, g * g * ((1.0 - a) - a * (self.beta - 1.0) * cos_over_d)
 
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(r)
         a, b = self.alpha, self.beta
         r2 = r * r
         radicand = 1.0 - ((2.0 * a - 1.0) * b) * r2
-        valid = radicand > 0
-        with np.errstate(invalid="ignore"):
-            root = np.sqrt(radicand)  # NaN outside the image circle
+        valid = radicand > 0  # outside the image circle the operands below stay finite
+        root = xp.sqrt(xp.where(valid, radicand, 1.0))
         mz = (1.0 - (a * a * b) * r2) / (a * root + (1.0 - a))
         mz2 = mz * mz
         n2 = r2 + mz2
-        n = np.sqrt(n2)
+        n = xp.sqrt(n2)  # > 0: mz = 1 at r = 0
         # h = n² ((1 − α) − α (β − 1) cos θ / d) with cos θ / d = mz / √(β r² + mz²)
-        h = (1.0 - a) - (a * (b - 1.0)) * mz / np.sqrt(b * r2 + mz2)
-        h *= n2
+        e2 = b * r2 + mz2
+        cos_over_d = mz / xp.sqrt(xp.where(e2 > 0, e2, 1.0))
+        h = ((1.0 - a) - (a * (b - 1.0)) * cos_over_d) * n2
         return mz / n, n, h, valid

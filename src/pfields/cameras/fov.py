@@ -7,8 +7,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-
+from .._backend import is_array, namespace
 from ._base import Array, BoolArray
 from ._intrinsic import Parameter
 from ._lens import RadialLens
@@ -85,67 +84,107 @@ class FieldOfView(RadialLens):
         omega = cls.parameter_values(parameters)["omega"]
         return 2 * math.pi if omega > 0 else math.pi
 
-    @property
-    def _tan2(self) -> float:
-        """``2 tan(ω/2)``."""
-        return 2.0 * math.tan(0.5 * self.omega)
+    def _constants(self) -> tuple[Any, Any, Any]:
+        """``ω == 0`` (a bool for a number, else an array), and ``ω`` and ``2 tan(ω/2)``.
+
+        Where ``ω = 0`` the pair is that of ``ω = 1`` (safe operands: the pinhole's
+        formulas are chosen there, and the field is even in ``ω``, so its derivative at
+        ``ω = 0`` is the pinhole branch's, 0).
+        """
+        omega = self.omega
+        if not is_array(omega):
+            w = float(omega) if omega != 0 else 1.0
+            return omega == 0, w, 2.0 * math.tan(0.5 * w)
+        xp = namespace(omega)
+        zero = omega == 0
+        w = xp.where(zero, 1.0, omega)
+        return zero, w, 2.0 * xp.tan(0.5 * w)
+
+    @staticmethod
+    def _choose(zero: Any, pinhole: tuple[Any, ...], fov: tuple[Any, ...]) -> tuple[Any, ...]:
+        """The pinhole's values where ``ω = 0``, the FOV model's elsewhere."""
+        if isinstance(zero, bool):
+            return pinhole if zero else fov
+        xp = namespace(*fov)
+        return tuple(xp.where(zero, p, f) for p, f in zip(pinhole, fov, strict=True))
+
+    def _g(self, s: Array, c: Array, w: Any, t: Any) -> Array:
+        """``g = atan2(t s, c) / (ω s)`` (``t/ω`` on the axis)."""
+        xp = namespace(s, c)
+        return ratio(xp.atan2(t * s, c), w * s, t / w)
 
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
-        if self.omega == 0:
-            return 1.0 / c, c > 0
-        t, w = self._tan2, self.omega
-        g = ratio(np.arctan2(t * s, c), w * s, (t / w) / c)
-        return g, (s > 0) | (c > 0)
+        xp = namespace(s, c)
+        zero, w, t = self._constants()
+        if zero is True:
+            return 1.0 / xp.where(c > 0, c, 1.0), c > 0
+        fov = (self._g(s, c, w, t), (s > 0) | (c > 0))
+        if zero is False:
+            return fov
+        pinhole = (1.0 / xp.where(c > 0, c, 1.0), c > 0)
+        g, valid = self._choose(zero, pinhole, fov)
+        return g, valid
 
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
-        if self.omega == 0:
-            return 1.0 / c, 1.0 / (c * c)
-        t, w = self._tan2, self.omega
-        g = ratio(np.arctan2(t * s, c), w * s, (t / w) / c)
-        return g, self._h(s, c, g)
-
-    def _h(self, s: Array, c: Array, g: Array) -> Array:
-        """``h = (ρ' − g cos θ)/sin² θ``, from its stable form in front of the camera."""
-        t, w = self._tan2, self.omega
+        xp = namespace(s, c)
+        zero, w, t = self._constants()
+        inv = 1.0 / xp.where(c > 0, c, 1.0)
+        pinhole = (inv, inv * inv)
+        if zero is True:
+            return pinhole
+        g = self._g(s, c, w, t)
         front = c > 0
-        with np.errstate(all="ignore"):
-            x = t * s / c
-            x2 = x * x
-            e = (np.arctan(x) / x - 1.0 / (1.0 + x2)) / x2
-            small = np.abs(x) < _SERIES_BELOW
-            if small.any():
-                e[small] = series(x2[small], _E_SERIES)
-            h = (t / w) / (c * c) * (1.0 / (1.0 + x2) - t * t * e)
-            if not front.all():
-                slope = (t / w) / (c * c + t * t * s * s)
-                h = np.where(front, h, (slope - g * c) / (s * s))
-        return h
+        x = t * s * inv  # t tan θ in front
+        fov = (g, self._h(s, c, g, w, t, front, x, xp.atan(x)))
+        g, h = self._choose(zero, pinhole, fov)
+        return g, h
+
+    @staticmethod
+    def _h(
+        s: Array, c: Array, g: Array, w: Any, t: Any, front: BoolArray, x: Array, atan_x: Array
+    ) -> Array:
+        """``h = (ρ' − g cos θ)/sin² θ``.
+
+        In front (``c > 0``) from ``x = t tan θ`` and ``atan x`` in the stable form
+        ``(t/ω)/c² · (1/(1 + x²) − t² E(x))``, ``E(x) = (atan x / x − 1/(1 + x²))/x²``
+        (its series below ``|x| = _SERIES_BELOW``); behind, directly from
+        ``ρ' = (t/ω)/(c² + t² s²)``. Both branches are finite everywhere.
+        """
+        xp = namespace(s, c, x)
+        x2 = x * x
+        inv1 = 1.0 / (1.0 + x2)
+        small = xp.abs(x) < _SERIES_BELOW
+        xs = xp.where(small, 1.0, x)
+        e = xp.where(small, series(x2, _E_SERIES), (atan_x / xs - inv1) / (xs * xs))
+        cf = xp.where(front, c, 1.0)
+        h_front = (t / w) / (cf * cf) * (inv1 - t * t * e)
+        slope = (t / w) / (c * c + t * t * (s * s))
+        sb = xp.where(front | (s == 0), 1.0, s)
+        h_back = (slope - g * c) / (sb * sb)
+        return xp.where(front, h_front, h_back)
 
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
-        if self.omega == 0:
-            c = 1.0 / np.sqrt(1.0 + r * r)
-            return c, 1.0 / c, 1.0 / (c * c), np.ones(r.shape, dtype=bool)
-        t, w = self._tan2, self.omega
+        xp = namespace(r)
+        zero, w, t = self._constants()
+        r2 = r * r
+        c0 = 1.0 / xp.sqrt(1.0 + r2)
+        pinhole = (c0, 1.0 / c0, 1.0 + r2, r == r)
+        if zero is True:
+            return pinhole
         half = (0.5 * w) * r
         valid = half < 0.5 * math.pi
+        half = xp.where(valid, half, 0.0)
         # θ = atan2(sin ωr, t cos ωr) from q = tan(ωr/2): (sin θ, cos θ) ∝ (2q, t (1 − q²))
-        q = np.tan(half)
+        q = xp.tan(half)
         a = 2.0 * q
         b = t * (1.0 - q * q)
-        n = np.sqrt(a * a + b * b)
+        n = xp.sqrt(a * a + b * b)  # ≥ t > 0
         inv = 1.0 / n
         s, c = a * inv, b * inv
         g = n * ratio(half, q, 1.0) * (1.0 / w)  # r / sin θ
-        if not (c > 0).all():
-            return c, g, self._h(s, c, g), valid
-        # in front: x = t tan θ = tan ωr and atan x = ωr, so E(x) needs no arctangent
-        x = t * a / b
-        x2 = x * x
-        inv1 = 1.0 / (1.0 + x2)
-        with np.errstate(all="ignore"):
-            e = ((2.0 * half) / x - inv1) / x2
-        small = np.abs(x) < _SERIES_BELOW
-        if small.any():
-            e[small] = series(x2[small], _E_SERIES)
-        h = (inv1 - t * t * e) * ((t / w) / (c * c))
+        # in front: x = t tan θ = tan ωr and atan x = ωr (no arctangent needed)
+        front = b > 0
+        x = t * a / xp.where(front, b, 1.0)
+        h = self._h(s, c, g, w, t, front, x, 2.0 * half)
+        c, g, h, valid = self._choose(zero, pinhole, (c, g, h, valid))
         return c, g, h, valid
