@@ -210,6 +210,14 @@ class RadialLens(LensCamera):
         """``cos θ``, ``g``, ``h`` and validity of the rays imaged at normalised radius ``r``."""
         raise NotImplementedError
 
+    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
+        """``cos θ``, ``g`` and validity at radius ``r``: the lift without ``h``.
+
+        A model whose ``h`` is costly overrides it (the unprojection needs no ``h``).
+        """
+        c, g, _, valid = self._lift(r)
+        return c, g, valid
+
     @property
     def _edge_radius(self) -> float:
         """``ρ`` just before ``max_angle`` (inf when the image radius grows without bound)."""
@@ -236,7 +244,7 @@ class RadialLens(LensCamera):
         xp = namespace(x, y)
         mx = (x - self.cx) * (1.0 / self.fx)
         my = (y - self.cy) * (1.0 / self.fy)
-        c, g, _, valid = self._lift(norm2(mx, my))
+        c, g, valid = self._lift_ray(norm2(mx, my))
         inv = 1.0 / xp.where(valid, g, 1.0)
         return mx * inv, my * inv, c, valid
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 from .._backend import namespace
 from ._base import Array, BoolArray
@@ -44,7 +44,12 @@ class Division(RadialLens):
     ``k1 ≤ 0`` every pixel is valid and rays up to ``θ < π`` are imaged (``1 + k1 r² < 0``:
     behind the camera, where COLMAP's ``cam_from_img`` flips the ray); for ``k1 > 0`` the
     image is the disc ``r < 1/√k1`` and rays are valid up to
-    ``θ = atan(1 / (2√k1))``.
+    ``θ = atan(1 / (2√k1))``. At the fold ``dr/dθ = n²/(1 − k1 r²)`` (``n² = r² + (1 +
+    k1 r²)²``) grows without bound, and so does the error of a pixel recomputed from its
+    (rounded) ray: next to it (``k1 r² > 1/2``) a pixel is valid only while ``dr/dθ`` stays
+    below ``MAX_AMPLIFICATION`` (1e6) times ``max(r, 1)``, a band of relative width
+    ``5e-7 (1 + 4 k1)/max(√k1, k1)`` of the fold radius. Every valid pixel's ray then projects as
+    valid, back to the pixel within ~1e-9 of ``max(r, 1)`` focal lengths.
 
     References
     ----------
@@ -53,6 +58,9 @@ class Division(RadialLens):
     """
 
     model = "division"
+    #: Next to the fold a pixel is valid while the ray-to-pixel derivative ``dr/dθ`` stays
+    #: below this many image radii (at least one; see Notes).
+    MAX_AMPLIFICATION: ClassVar[float] = 1e6
     parameters = (Parameter("k1", typical=(-0.3, 0.1), starts=(0.0, -0.2, 0.1)),)
     special_cases = ("pinhole",)
     _f32_closed_form = True
@@ -115,6 +123,11 @@ class Division(RadialLens):
         n2 = r * r + q * q
         n = xp.sqrt(n2)  # > 0: q = 0 only at r > 0
         fold = 1.0 - kr2
-        valid = fold > 0
+        # Before the fold (fold > 0), and, next to it (k1 r² > 1/2), only while the round
+        # trip's amplification dr/dθ = n²/fold stays below MAX_AMPLIFICATION radii (at least
+        # one): there the ray's rounding moves its pixel by < 1e-9 of its radius, and the
+        # projection's test c² − 4 k1 s² = (fold/n)² > 0 cannot fail by rounding.
+        big = xp.where(r > 1.0, r, 1.0)
+        valid = (fold > 0) & ((kr2 < 0.5) | (fold * big * self.MAX_AMPLIFICATION > n2))
         h = 0.5 * n2 * (1.0 + q * (1.0 + 4.0 * k) / xp.where(valid, fold, 1.0))
         return q / n, n, h, valid

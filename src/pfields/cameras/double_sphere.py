@@ -67,6 +67,10 @@ class DoubleSphere(RadialLens):
     model = "double_sphere"
     #: Largest valid normalised image radius ``r = |m|`` (see Notes).
     MAX_RADIUS: ClassVar[float] = 1e3
+    #: Pixels are valid below this radius, a hair inside ``MAX_RADIUS``: out there a ray's
+    #: rounding moves its image by up to ~1e-10 of the radius, and the ray of every valid
+    #: pixel must project inside ``MAX_RADIUS`` (as valid; issue 26).
+    _LIFT_RADIUS: ClassVar[float] = MAX_RADIUS * (1.0 - 1e-8)
     parameters = (
         # ξ = −1 is degenerate (the optical axis images at infinity: the fields of the
         # grid, the pointwise and the finite-difference routes disagree near it), so the
@@ -106,7 +110,7 @@ class DoubleSphere(RadialLens):
         # Where the image is unbounded (or wider than MAX_RADIUS), the ray at MAX_RADIUS.
         unit = cls(2, 2, 1.0, 1.0, 0.0, 0.0, xi=xi, alpha=a)
         with np.errstate(all="ignore"):
-            c_far, _, _, ok = unit._lift(np.array([cls.MAX_RADIUS * (1.0 - 1e-12)]))
+            c_far, _, _, ok = unit._lift(np.array([cls._LIFT_RADIUS * (1.0 - 1e-12)]))
         if bool(ok[0]):
             fold = min(fold, math.acos(max(-1.0, min(1.0, float(c_far[0])))))
         return 2 * fold
@@ -145,7 +149,7 @@ class DoubleSphere(RadialLens):
         r2 = r * r
         radicand = 1.0 - (2.0 * a - 1.0) * r2
         inside = radicand > 0  # outside the image circle the operands below stay finite
-        valid = inside & (r2 < self.MAX_RADIUS**2)
+        valid = inside & (r2 < self._LIFT_RADIUS**2)
         root = xp.sqrt(xp.where(inside, radicand, 1.0))
         mz = (1.0 - (a * a) * r2) / (a * root + (1.0 - a))
         q = mz * mz + r2  # > 0: mz = 1 at r = 0

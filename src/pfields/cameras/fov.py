@@ -7,8 +7,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from .._backend import is_array, namespace
-from ._base import Array, BoolArray
+from .._backend import Array, is_array, namespace
+from ._base import BoolArray
 from ._intrinsic import Parameter
 from ._lens import RadialLens
 from ._math import ratio, series
@@ -164,11 +164,20 @@ class FieldOfView(RadialLens):
         return xp.where(front, h_front, h_back)
 
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        c, g, h, valid = self._lifted(r, slope=True)
+        return c, g, h, valid
+
+    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
+        c, g, _, valid = self._lifted(r, slope=False)
+        return c, g, valid
+
+    def _lifted(self, r: Array, *, slope: bool) -> tuple[Array, Array, Array, BoolArray]:
+        """``cos θ``, ``g``, ``h`` (``r`` itself unless ``slope``) and validity at radius ``r``."""
         xp = namespace(r)
         zero, w, t = self._constants()
         r2 = r * r
         c0 = 1.0 / xp.sqrt(1.0 + r2)
-        pinhole = (c0, 1.0 / c0, 1.0 + r2, r == r)
+        pinhole = (c0, 1.0 / c0, 1.0 + r2 if slope else r, r == r)
         if zero is True:
             return pinhole
         half = (0.5 * w) * r
@@ -182,9 +191,11 @@ class FieldOfView(RadialLens):
         inv = 1.0 / n
         s, c = a * inv, b * inv
         g = n * ratio(half, q, 1.0) * (1.0 / w)  # r / sin θ
-        # in front: x = t tan θ = tan ωr and atan x = ωr (no arctangent needed)
-        front = b > 0
-        x = t * a / xp.where(front, b, 1.0)
-        h = self._h(s, c, g, w, t, front, x, 2.0 * half)
+        h = r
+        if slope:
+            # in front: x = t tan θ = tan ωr and atan x = ωr (no arctangent needed)
+            front = b > 0
+            x = t * a / xp.where(front, b, 1.0)
+            h = self._h(s, c, g, w, t, front, x, 2.0 * half)
         c, g, h, valid = self._choose(zero, pinhole, (c, g, h, valid))
         return c, g, h, valid
