@@ -48,8 +48,8 @@ class Division(RadialLens):
     k1 r²)²``) grows without bound, and so does the error of a pixel recomputed from its
     (rounded) ray: next to it (``k1 r² > 1/2``) a pixel is valid only while ``dr/dθ`` stays
     below ``MAX_AMPLIFICATION`` (1e6) times ``max(r, 1)``, a band of relative width
-    ``5e-7 (1 + 4 k1)/max(√k1, k1)`` of the fold radius. Every valid pixel's ray then projects as
-    valid, back to the pixel within ~1e-9 of ``max(r, 1)`` focal lengths.
+    ``5e-7 (1 + 4 k1)/max(√k1, k1)`` of the fold radius. Every valid pixel's ray then
+    projects as valid, back to the pixel within ~1e-9 of ``max(r, 1)`` focal lengths.
 
     References
     ----------

@@ -53,8 +53,9 @@ class DoubleSphere(RadialLens):
     ``ξ = −0.5, α = 0.9``: 68.6° against the fold's 66.6°). For ``α > 1/2`` the image is
     the disc ``r² < 1/(2α − 1)``. Projection and unprojection are closed-form.
 
-    Pixels more than ``MAX_RADIUS`` (1000) focal lengths from the principal point are
-    invalid, and so are the rays imaged there: for ``α ≤ 1/2`` the image is unbounded,
+    Pixels ``MAX_RADIUS`` (1000) focal lengths from the principal point or more (and a
+    relative 1e-8 inside it, so that every valid pixel's ray projects inside it too) are
+    invalid, and so are the rays imaged beyond it: for ``α ≤ 1/2`` the image is unbounded,
     and far out the rays crowd against the model's limit (``cos θ`` within ``~1/r²`` of
     its bound), where every route to the field loses ``~r²`` of its precision (at ``r =
     10⁴`` the grid and pointwise up vectors differed by 2e-9 rad; at 1000, by 2e-11).

@@ -104,7 +104,8 @@ class EnhancedUnified(RadialLens):
         cos_over_d = c / xp.where(d > 0, d, 1.0)
         return g, g * g * ((1.0 - a) - a * (self.beta - 1.0) * cos_over_d)
 
-    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+    def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array]]:
+        """``cos θ``, ``g``, validity, and ``(r², m_z, n²)`` for ``h``, at radius ``r``."""
         xp = namespace(r)
         a, b = self.alpha, self.beta
         r2 = r * r
@@ -112,11 +113,20 @@ class EnhancedUnified(RadialLens):
         valid = radicand > 0  # outside the image circle the operands below stay finite
         root = xp.sqrt(xp.where(valid, radicand, 1.0))
         mz = (1.0 - (a * a * b) * r2) / (a * root + (1.0 - a))
-        mz2 = mz * mz
-        n2 = r2 + mz2
+        n2 = r2 + mz * mz
         n = xp.sqrt(n2)  # > 0: mz = 1 at r = 0
+        return mz / n, n, valid, (r2, mz, n2)
+
+    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
+        c, g, valid, _ = self._lifted(r)
+        return c, g, valid
+
+    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(r)
+        a, b = self.alpha, self.beta
+        c, g, valid, (r2, mz, n2) = self._lifted(r)
         # h = n² ((1 − α) − α (β − 1) cos θ / d) with cos θ / d = mz / √(β r² + mz²)
-        e2 = b * r2 + mz2
+        e2 = b * r2 + mz * mz
         cos_over_d = mz / xp.sqrt(xp.where(e2 > 0, e2, 1.0))
         h = ((1.0 - a) - (a * (b - 1.0)) * cos_over_d) * n2
-        return mz / n, n, h, valid
+        return c, g, h, valid
