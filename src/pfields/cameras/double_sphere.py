@@ -109,11 +109,13 @@ class DoubleSphere(RadialLens):
         c = -xi * k - w * math.sqrt(max(1 - xi * xi * k, 0.0))
         fold = math.acos(max(-1.0, min(1.0, c)))
         # Where the image is unbounded (or wider than MAX_RADIUS), the ray at MAX_RADIUS.
+        # Its angle from atan2(sin θ = r/g, cos θ): acos would lose ~1e-4 of π − θ there.
         unit = cls(2, 2, 1.0, 1.0, 0.0, 0.0, xi=xi, alpha=a)
+        far = cls._LIFT_RADIUS * (1.0 - 1e-12)
         with np.errstate(all="ignore"):
-            c_far, _, _, ok = unit._lift(np.array([cls._LIFT_RADIUS * (1.0 - 1e-12)]))
+            c_far, g_far, _, ok = unit._lift(np.array([far]))
         if bool(ok[0]):
-            fold = min(fold, math.acos(max(-1.0, min(1.0, float(c_far[0])))))
+            fold = min(fold, math.atan2(far / float(g_far[0]), float(c_far[0])))
         return 2 * fold
 
     @property
