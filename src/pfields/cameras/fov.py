@@ -101,11 +101,12 @@ class FieldOfView(RadialLens):
         return zero, w, 2.0 * xp.tan(0.5 * w)
 
     @staticmethod
-    def _choose(zero: Any, pinhole: tuple[Any, ...], fov: tuple[Any, ...]) -> tuple[Any, ...]:
-        """The pinhole's values where ``ω = 0``, the FOV model's elsewhere."""
-        if isinstance(zero, bool):
-            return pinhole if zero else fov
-        xp = namespace(*fov)
+    def _choose(zero: Array, pinhole: tuple[Any, ...], fov: tuple[Any, ...]) -> tuple[Any, ...]:
+        """The pinhole's values where ``ω = 0`` (an array), the FOV model's elsewhere.
+
+        For a number ``ω`` the kernels compute only the branch it takes.
+        """
+        xp = namespace(zero, *fov)
         return tuple(xp.where(zero, p, f) for p, f in zip(pinhole, fov, strict=True))
 
     def _g(self, s: Array, c: Array, w: Any, t: Any) -> Array:
@@ -128,15 +129,16 @@ class FieldOfView(RadialLens):
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         xp = namespace(s, c)
         zero, w, t = self._constants()
-        inv = 1.0 / xp.where(c > 0, c, 1.0)
-        pinhole = (inv, inv * inv)
-        if zero is True:
-            return pinhole
-        g = self._g(s, c, w, t)
         front = c > 0
+        inv = 1.0 / xp.where(front, c, 1.0)
+        if zero is True:
+            return inv, inv * inv
+        g = self._g(s, c, w, t)
         x = t * s * inv  # t tan θ in front
-        fov = (g, self._h(s, c, g, w, t, front, x, xp.atan(x)))
-        g, h = self._choose(zero, pinhole, fov)
+        h = self._h(s, c, g, w, t, front, x, xp.atan(x))
+        if zero is False:
+            return g, h
+        g, h = self._choose(zero, (inv, inv * inv), (g, h))
         return g, h
 
     @staticmethod
@@ -175,11 +177,14 @@ class FieldOfView(RadialLens):
         """``cos θ``, ``g``, ``h`` (``r`` itself unless ``slope``) and validity at radius ``r``."""
         xp = namespace(r)
         zero, w, t = self._constants()
-        r2 = r * r
-        c0 = 1.0 / xp.sqrt(1.0 + r2)
-        pinhole = (c0, 1.0 / c0, 1.0 + r2 if slope else r, r == r)
+
+        def pinhole() -> tuple[Array, Array, Array, BoolArray]:
+            r2 = r * r
+            c0 = 1.0 / xp.sqrt(1.0 + r2)
+            return c0, 1.0 / c0, 1.0 + r2 if slope else r, r == r
+
         if zero is True:
-            return pinhole
+            return pinhole()
         half = (0.5 * w) * r
         valid = half < 0.5 * math.pi
         half = xp.where(valid, half, 0.0)
@@ -197,5 +202,7 @@ class FieldOfView(RadialLens):
             front = b > 0
             x = t * a / xp.where(front, b, 1.0)
             h = self._h(s, c, g, w, t, front, x, 2.0 * half)
-        c, g, h, valid = self._choose(zero, pinhole, (c, g, h, valid))
+        if zero is False:
+            return c, g, h, valid
+        c, g, h, valid = self._choose(zero, pinhole(), (c, g, h, valid))
         return c, g, h, valid
