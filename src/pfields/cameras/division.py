@@ -115,10 +115,10 @@ class Division(RadialLens):
         g, w, _ = self._root(s, c)
         return g, 0.5 * g * g * (1.0 + c * (1.0 + 4.0 * self.k1) / w)
 
-    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+    def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array]]:
+        """``cos θ``, ``g``, validity, and ``(q, n², fold)`` for ``h``, at radius ``r``."""
         xp = namespace(r)
-        k = self.k1
-        kr2 = k * (r * r)
+        kr2 = self.k1 * (r * r)
         q = 1.0 + kr2
         n2 = r * r + q * q
         n = xp.sqrt(n2)  # > 0: q = 0 only at r > 0
@@ -129,5 +129,14 @@ class Division(RadialLens):
         # projection's test c² − 4 k1 s² = (fold/n)² > 0 cannot fail by rounding.
         big = xp.where(r > 1.0, r, 1.0)
         valid = (fold > 0) & ((kr2 < 0.5) | (fold * big * self.MAX_AMPLIFICATION > n2))
-        h = 0.5 * n2 * (1.0 + q * (1.0 + 4.0 * k) / xp.where(valid, fold, 1.0))
-        return q / n, n, h, valid
+        return q / n, n, valid, (q, n2, fold)
+
+    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
+        c, g, valid, _ = self._lifted(r)
+        return c, g, valid
+
+    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(r)
+        c, g, valid, (q, n2, fold) = self._lifted(r)
+        h = 0.5 * n2 * (1.0 + q * (1.0 + 4.0 * self.k1) / xp.where(valid, fold, 1.0))
+        return c, g, h, valid

@@ -146,7 +146,8 @@ class DoubleSphere(RadialLens):
         _, d, _, g = self._sphere(s, c)
         return g, g * g * (1.0 - a + a * self.xi / d)
 
-    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+    def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, Array]:
+        """``cos θ``, ``g``, validity, and ``q = m_z² + r²`` for ``h``, at radius ``r``."""
         xp = namespace(r)
         a, xi = self.alpha, self.xi
         r2 = r * r
@@ -157,7 +158,15 @@ class DoubleSphere(RadialLens):
         mz = (1.0 - (a * a) * r2) / (a * root + (1.0 - a))
         q = mz * mz + r2  # > 0: mz = 1 at r = 0
         k = (mz * xi + xp.sqrt(mz * mz + (1.0 - xi * xi) * r2)) / q  # > 0 for |ξ| < 1
-        g = 1.0 / k
-        h = (1.0 - a) + (a * xi) * g / xp.sqrt(q)  # αξ/d₂ with d₂ = k √q
-        h = h * (g * g)
-        return k * mz - xi, g, h, valid
+        return k * mz - xi, 1.0 / k, valid, q
+
+    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
+        c, g, valid, _ = self._lifted(r)
+        return c, g, valid
+
+    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(r)
+        a = self.alpha
+        c, g, valid, q = self._lifted(r)
+        h = (1.0 - a) + (a * self.xi) * g / xp.sqrt(q)  # αξ/d₂ with d₂ = k √q
+        return c, g, h * (g * g), valid
