@@ -7,7 +7,7 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-from .._backend import namespace
+from .._backend import is_array, namespace
 from ._base import Array, BoolArray
 from ._intrinsic import Parameter
 from ._lens import RadialLens
@@ -102,6 +102,8 @@ class Division(RadialLens):
         front_den = c + w
         imaged = real & (front_den > 0)
         g = 2.0 / xp.where(front_den > 0, front_den, 1.0)
+        if not is_array(k) and k >= 0:  # nothing behind the camera is imaged
+            return g, w, imaged
         back_den = (-2.0 * k) * (s * s)
         back = (c < 0) & (back_den > 0)
         g = xp.where(back, (w - c) / xp.where(back, back_den, 1.0), g)
@@ -118,18 +120,22 @@ class Division(RadialLens):
     def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array]]:
         """``cos θ``, ``g``, validity, and ``(q, n², fold)`` for ``h``, at radius ``r``."""
         xp = namespace(r)
-        kr2 = self.k1 * (r * r)
+        k = self.k1
+        r2 = r * r
+        kr2 = k * r2
         q = 1.0 + kr2
-        n2 = r * r + q * q
+        n2 = r2 + q * q
         n = xp.sqrt(n2)  # > 0: q = 0 only at r > 0
         fold = 1.0 - kr2
-        # Before the fold (fold > 0), and, next to it (k1 r² > 1/2), only while the round
-        # trip's amplification dr/dθ = n²/fold stays below MAX_AMPLIFICATION radii (at least
-        # one): there the ray's rounding moves its pixel by < 1e-9 of its radius, and the
-        # projection's test c² − 4 k1 s² = (fold/n)² > 0 cannot fail by rounding.
-        big = xp.where(r > 1.0, r, 1.0)
-        valid = (fold > 0) & ((kr2 < 0.5) | (fold * big * self.MAX_AMPLIFICATION > n2))
-        return q / n, n, valid, (q, n2, fold)
+        if not is_array(k) and k <= 0:  # no fold: every pixel (fold ≥ 1)
+            return q / n, n, fold > 0, (q, n2, fold)
+        # Before the fold, and, next to it (k1 r² > 1/2), only while the round trip's
+        # amplification dr/dθ = n²/fold stays below MAX_AMPLIFICATION radii (at least one):
+        # there the ray's rounding moves its pixel by < 1e-9 of its radius, and the
+        # projection's test c² − 4 k1 s² = (fold/n)² > 0 cannot fail by rounding. (The
+        # second test implies fold > 0; k1 r² < 1/2 implies fold > 1/2.)
+        near = fold * (xp.maximum(r, 1.0) * self.MAX_AMPLIFICATION) > n2
+        return q / n, n, (kr2 < 0.5) | near, (q, n2, fold)
 
     def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
         c, g, valid, _ = self._lifted(r)
@@ -138,5 +144,7 @@ class Division(RadialLens):
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         xp = namespace(r)
         c, g, valid, (q, n2, fold) = self._lifted(r)
-        h = 0.5 * n2 * (1.0 + q * (1.0 + 4.0 * self.k1) / xp.where(valid, fold, 1.0))
+        k = self.k1
+        safe = fold if not is_array(k) and k <= 0 else xp.where(valid, fold, 1.0)
+        h = 0.5 * n2 * (1.0 + q * (1.0 + 4.0 * k) / safe)
         return c, g, h, valid

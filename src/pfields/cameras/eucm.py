@@ -7,7 +7,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from .._backend import namespace
+from .._backend import is_array, namespace
 from ._base import Array, BoolArray
 from ._intrinsic import Parameter
 from ._lens import RadialLens
@@ -86,9 +86,13 @@ class EnhancedUnified(RadialLens):
         ``g`` is finite everywhere (1 where the denominator is not positive).
         """
         xp = namespace(s, c)
-        d2 = self.beta * (s * s) + c * c
-        positive = d2 > 0  # d = 0 only for β = 0 at 90°
-        d = xp.where(positive, xp.sqrt(xp.where(positive, d2, 1.0)), 0.0)
+        b = self.beta
+        d2 = b * (s * s) + c * c
+        if not is_array(b) and b > 0:  # d² ≥ min(β, 1) for a unit ray
+            d = xp.sqrt(d2)
+        else:
+            positive = d2 > 0  # d = 0 only for β = 0 at 90°
+            d = xp.where(positive, xp.sqrt(xp.where(positive, d2, 1.0)), 0.0)
         den = self.alpha * d + (1.0 - self.alpha) * c
         return d, den, 1.0 / xp.where(den > 0, den, 1.0)
 
