@@ -100,7 +100,8 @@ class DoubleSphere(RadialLens):
         """``2θmax``: ``cos θmax = −ξ(1 − w²) − w√(1 − ξ²(1 − w²))``, ``w = min(α,1−α)/max(α,1−α)``.
 
         The ray where ``p = s + ξ e_z`` reaches ``p_z = −w |p|``, the fold of the EUCM part;
-        or, when the image reaches ``MAX_RADIUS`` before, the ray imaged there.
+        or, when the image reaches ``MAX_RADIUS`` before, the ray of the last valid pixel
+        (``_LIFT_RADIUS``).
         """
         values = cls.parameter_values(parameters)
         xi, a = values["xi"], values["alpha"]

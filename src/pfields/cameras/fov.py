@@ -174,7 +174,7 @@ class FieldOfView(RadialLens):
         return c, g, valid
 
     def _lifted(self, r: Array, *, slope: bool) -> tuple[Array, Array, Array, BoolArray]:
-        """``cos θ``, ``g``, ``h`` (``r`` itself unless ``slope``) and validity at radius ``r``."""
+        """``cos θ``, ``g``, ``h`` (unless ``slope`` is False: then ``r``) and validity at ``r``."""
         xp = namespace(r)
         zero, w, t = self._constants()
 
@@ -192,7 +192,7 @@ class FieldOfView(RadialLens):
         q = xp.tan(half)
         a = 2.0 * q
         b = t * (1.0 - q * q)
-        n = xp.sqrt(a * a + b * b)  # ≥ t > 0
+        n = xp.sqrt(a * a + b * b)  # > 0: a = 0 only at q = 0, where b = t
         inv = 1.0 / n
         s, c = a * inv, b * inv
         g = n * ratio(half, q, 1.0) * (1.0 / w)  # r / sin θ
