@@ -123,28 +123,29 @@ class DoubleSphere(RadialLens):
     def _edge_radius(self) -> float:
         return min(super()._edge_radius, self.MAX_RADIUS)
 
-    def _sphere(self, s: Array, c: Array) -> tuple[Array, Array, Array, Array]:
-        """``z = ξ + cos θ``, ``d₂ = √(sin² θ + z²)``, ``α d₂ + (1 − α) z`` and ``g``.
+    def _sphere(self, s: Array, c: Array) -> tuple[Array, Array, Array, BoolArray, Array]:
+        """``z = ξ + cos θ``, ``d₂``, ``den = α d₂ + (1 − α) z``, ``den > 0`` and ``g``.
 
-        ``d₂ > 0`` (``|ξ| < 1``); ``g`` is finite everywhere (1 where the denominator is
-        not positive).
+        ``d₂ = √(sin² θ + z²) > 0`` (``|ξ| < 1``); ``g = 1/den``, finite everywhere (1
+        where ``den`` is not positive).
         """
         xp = namespace(s, c)
         a = self.alpha
         z = self.xi + c
         d = xp.sqrt(s * s + z * z)
         den = a * d + (1.0 - a) * z
-        return z, d, den, 1.0 / xp.where(den > 0, den, 1.0)
+        positive = den > 0
+        return z, d, den, positive, 1.0 / xp.where(positive, den, 1.0)
 
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         a = self.alpha
-        z, d, den, g = self._sphere(s, c)
+        z, d, den, positive, g = self._sphere(s, c)
         inside = s < self.MAX_RADIUS * den  # the image radius s / den below MAX_RADIUS
-        return g, (den > 0) & ((1.0 - a) * d + a * z > 0) & inside
+        return g, positive & ((1.0 - a) * d + a * z > 0) & inside
 
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         a = self.alpha
-        _, d, _, g = self._sphere(s, c)
+        _, d, _, _, g = self._sphere(s, c)
         return g, g * g * (1.0 - a + a * self.xi / d)
 
     def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, Array]:

@@ -80,8 +80,8 @@ class EnhancedUnified(RadialLens):
         w = min(a, 1 - a) / max(a, 1 - a)
         return 2 * (math.pi - math.atan2(math.sqrt(1 - w * w), w * math.sqrt(b)))
 
-    def _ellipsoid(self, s: Array, c: Array) -> tuple[Array, Array, Array]:
-        """``d = √(β s² + c²)``, the denominator ``α d + (1 − α) c`` and its inverse ``g``.
+    def _ellipsoid(self, s: Array, c: Array) -> tuple[Array, BoolArray, Array]:
+        """``d = √(β s² + c²)``, whether ``α d + (1 − α) c > 0``, and its inverse ``g``.
 
         ``g`` is finite everywhere (1 where the denominator is not positive).
         """
@@ -94,12 +94,13 @@ class EnhancedUnified(RadialLens):
             positive = d2 > 0  # d = 0 only for β = 0 at 90°
             d = xp.where(positive, xp.sqrt(xp.where(positive, d2, 1.0)), 0.0)
         den = self.alpha * d + (1.0 - self.alpha) * c
-        return d, den, 1.0 / xp.where(den > 0, den, 1.0)
+        positive = den > 0
+        return d, positive, 1.0 / xp.where(positive, den, 1.0)
 
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         a = self.alpha
-        d, den, g = self._ellipsoid(s, c)
-        return g, (den > 0) & ((1.0 - a) * d + a * c > 0)
+        d, positive, g = self._ellipsoid(s, c)
+        return g, positive & ((1.0 - a) * d + a * c > 0)
 
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         xp = namespace(s, c)
