@@ -5,10 +5,9 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
-import numpy as np
-
+from .._backend import is_array, namespace
 from ._base import Array, BoolArray
 from ._intrinsic import Parameter
 from ._lens import RadialLens
@@ -45,7 +44,12 @@ class Division(RadialLens):
     ``k1 ≤ 0`` every pixel is valid and rays up to ``θ < π`` are imaged (``1 + k1 r² < 0``:
     behind the camera, where COLMAP's ``cam_from_img`` flips the ray); for ``k1 > 0`` the
     image is the disc ``r < 1/√k1`` and rays are valid up to
-    ``θ = atan(1 / (2√k1))``.
+    ``θ = atan(1 / (2√k1))``. At the fold ``dr/dθ = n²/(1 − k1 r²)`` (``n² = r² + (1 +
+    k1 r²)²``) grows without bound, and so does the error of a pixel recomputed from its
+    (rounded) ray: next to it (``k1 r² > 1/2``) a pixel is valid only while ``dr/dθ`` stays
+    below ``MAX_AMPLIFICATION`` (1e6) times ``max(r, 1)``, a band of relative width
+    ``5e-7 (1 + 4 k1)/max(√k1, k1)`` of the fold radius. Every valid pixel's ray then
+    projects as valid, back to the pixel within ~1e-9 of ``max(r, 1)`` focal lengths.
 
     References
     ----------
@@ -54,6 +58,9 @@ class Division(RadialLens):
     """
 
     model = "division"
+    #: Next to the fold a pixel is valid while the ray-to-pixel derivative ``dr/dθ`` stays
+    #: below this many image radii (at least one; see Notes).
+    MAX_AMPLIFICATION: ClassVar[float] = 1e6
     parameters = (Parameter("k1", typical=(-0.3, 0.1), starts=(0.0, -0.2, 0.1)),)
     special_cases = ("pinhole",)
     _f32_closed_form = True
@@ -81,18 +88,26 @@ class Division(RadialLens):
         return math.pi if k == 0 else 2 * math.atan(0.5 / math.sqrt(k))
 
     def _root(self, s: Array, c: Array) -> tuple[Array, Array, BoolArray]:
-        """``g`` and ``w = √(c² − 4 k1 s²)`` of unit rays, and where the ray is imaged."""
+        """``g`` and ``w = √(c² − 4 k1 s²)`` of unit rays, and where the ray is imaged.
+
+        In front (``c ≥ 0``) ``g = 2/(c + w)``; behind the camera (reached for ``k1 < 0``)
+        ``c + w`` cancels and ``g = (w − c)/(−2 k1 s²)``, the same number. Every operand
+        is finite also where the ray is not imaged (``w = 1`` there).
+        """
+        xp = namespace(s, c)
         k = self.k1
-        w2 = c * c - 4.0 * k * s * s
-        valid = w2 > 0
-        w = np.sqrt(np.where(valid, w2, np.nan))
-        with np.errstate(all="ignore"):
-            g = 2.0 / (c + w)
-            if k < 0:  # behind the camera c + w cancels: 2/(c + w) = (w − c)/(−2 k1 s²)
-                back = c < 0
-                if back.any():
-                    g = np.where(back, (w - c) / (-2.0 * k * s * s), g)
-        return g, w, valid & (c + w > 0)
+        w2 = c * c - (4.0 * k) * (s * s)
+        real = w2 > 0
+        w = xp.sqrt(xp.where(real, w2, 1.0))
+        front_den = c + w
+        imaged = real & (front_den > 0)
+        g = 2.0 / xp.where(front_den > 0, front_den, 1.0)
+        if not is_array(k) and k >= 0:  # nothing behind the camera is imaged
+            return g, w, imaged
+        back_den = (-2.0 * k) * (s * s)
+        back = (c < 0) & (back_den > 0)
+        g = xp.where(back, (w - c) / xp.where(back, back_den, 1.0), g)
+        return g, w, imaged
 
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         g, _, valid = self._root(s, c)
@@ -102,11 +117,34 @@ class Division(RadialLens):
         g, w, _ = self._root(s, c)
         return g, 0.5 * g * g * (1.0 + c * (1.0 + 4.0 * self.k1) / w)
 
-    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+    def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array]]:
+        """``cos θ``, ``g``, validity, and ``(q, n², fold)`` for ``h``, at radius ``r``."""
+        xp = namespace(r)
         k = self.k1
-        kr2 = k * r * r
+        r2 = r * r
+        kr2 = k * r2
         q = 1.0 + kr2
-        n = np.sqrt(r * r + q * q)
+        n2 = r2 + q * q
+        n = xp.sqrt(n2)  # > 0: q = 0 only at r > 0
         fold = 1.0 - kr2
-        h = 0.5 * n * n * (1.0 + q * (1.0 + 4.0 * k) / fold)
-        return q / n, n, h, fold > 0
+        if not is_array(k) and k <= 0:  # no fold: every pixel (fold ≥ 1)
+            return q / n, n, fold > 0, (q, n2, fold)
+        # Before the fold, and, next to it (k1 r² > 1/2), only while the round trip's
+        # amplification dr/dθ = n²/fold stays below MAX_AMPLIFICATION radii (at least one):
+        # there the ray's rounding moves its pixel by < 1e-9 of its radius, and the
+        # projection's test c² − 4 k1 s² = (fold/n)² > 0 cannot fail by rounding. (The
+        # second test implies fold > 0; k1 r² < 1/2 implies fold > 1/2.)
+        near = fold * (xp.maximum(r, 1.0) * self.MAX_AMPLIFICATION) > n2
+        return q / n, n, (kr2 < 0.5) | near, (q, n2, fold)
+
+    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
+        c, g, valid, _ = self._lifted(r)
+        return c, g, valid
+
+    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(r)
+        c, g, valid, (q, n2, fold) = self._lifted(r)
+        k = self.k1
+        safe = fold if not is_array(k) and k <= 0 else xp.where(valid, fold, 1.0)
+        h = 0.5 * n2 * (1.0 + q * (1.0 + 4.0 * k) / safe)
+        return c, g, h, valid

@@ -9,6 +9,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .._backend import namespace
 from ._base import Array, BoolArray
 from ._intrinsic import Parameter
 from ._lens import RadialLens
@@ -52,8 +53,9 @@ class DoubleSphere(RadialLens):
     ``ξ = −0.5, α = 0.9``: 68.6° against the fold's 66.6°). For ``α > 1/2`` the image is
     the disc ``r² < 1/(2α − 1)``. Projection and unprojection are closed-form.
 
-    Pixels more than ``MAX_RADIUS`` (1000) focal lengths from the principal point are
-    invalid, and so are the rays imaged there: for ``α ≤ 1/2`` the image is unbounded,
+    Pixels ``MAX_RADIUS`` (1000) focal lengths from the principal point or more (and a
+    relative 1e-8 inside it, so that every valid pixel's ray projects inside it too) are
+    invalid, and so are the rays imaged beyond it: for ``α ≤ 1/2`` the image is unbounded,
     and far out the rays crowd against the model's limit (``cos θ`` within ``~1/r²`` of
     its bound), where every route to the field loses ``~r²`` of its precision (at ``r =
     10⁴`` the grid and pointwise up vectors differed by 2e-9 rad; at 1000, by 2e-11).
@@ -66,6 +68,10 @@ class DoubleSphere(RadialLens):
     model = "double_sphere"
     #: Largest valid normalised image radius ``r = |m|`` (see Notes).
     MAX_RADIUS: ClassVar[float] = 1e3
+    #: Pixels are valid below this radius, a hair inside ``MAX_RADIUS``: out there a ray's
+    #: rounding moves its image by up to ~1e-10 of the radius, and the ray of every valid
+    #: pixel must project inside ``MAX_RADIUS`` (as valid; issue 26).
+    _LIFT_RADIUS: ClassVar[float] = MAX_RADIUS * (1.0 - 1e-8)
     parameters = (
         # ξ = −1 is degenerate (the optical axis images at infinity: the fields of the
         # grid, the pointwise and the finite-difference routes disagree near it), so the
@@ -94,7 +100,8 @@ class DoubleSphere(RadialLens):
         """``2θmax``: ``cos θmax = −ξ(1 − w²) − w√(1 − ξ²(1 − w²))``, ``w = min(α,1−α)/max(α,1−α)``.
 
         The ray where ``p = s + ξ e_z`` reaches ``p_z = −w |p|``, the fold of the EUCM part;
-        or, when the image reaches ``MAX_RADIUS`` before, the ray imaged there.
+        or, when the image reaches ``MAX_RADIUS`` before, the ray of the last valid pixel
+        (``_LIFT_RADIUS``).
         """
         values = cls.parameter_values(parameters)
         xi, a = values["xi"], values["alpha"]
@@ -103,43 +110,65 @@ class DoubleSphere(RadialLens):
         c = -xi * k - w * math.sqrt(max(1 - xi * xi * k, 0.0))
         fold = math.acos(max(-1.0, min(1.0, c)))
         # Where the image is unbounded (or wider than MAX_RADIUS), the ray at MAX_RADIUS.
+        # Its angle from atan2(sin θ = r/g, cos θ): acos would lose ~1e-4 of π − θ there.
         unit = cls(2, 2, 1.0, 1.0, 0.0, 0.0, xi=xi, alpha=a)
+        far = cls._LIFT_RADIUS * (1.0 - 1e-12)
         with np.errstate(all="ignore"):
-            c_far, _, _, ok = unit._lift(np.array([cls.MAX_RADIUS * (1.0 - 1e-12)]))
+            c_far, g_far, _, ok = unit._lift(np.array([far]))
         if bool(ok[0]):
-            fold = min(fold, math.acos(max(-1.0, min(1.0, float(c_far[0])))))
+            fold = min(fold, math.atan2(far / float(g_far[0]), float(c_far[0])))
         return 2 * fold
 
     @property
     def _edge_radius(self) -> float:
         return min(super()._edge_radius, self.MAX_RADIUS)
 
-    def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
+    def _sphere(self, s: Array, c: Array) -> tuple[Array, Array, Array, BoolArray, Array]:
+        """``z = ξ + cos θ``, ``d₂``, ``den = α d₂ + (1 − α) z``, ``den > 0`` and ``g``.
+
+        ``d₂ = √(sin² θ + z²) > 0`` (``|ξ| < 1``); ``g = 1/den``, finite everywhere (1
+        where ``den`` is not positive).
+        """
+        xp = namespace(s, c)
         a = self.alpha
         z = self.xi + c
-        d = np.sqrt(s * s + z * z)
+        d = xp.sqrt(s * s + z * z)
         den = a * d + (1.0 - a) * z
+        positive = den > 0
+        return z, d, den, positive, 1.0 / xp.where(positive, den, 1.0)
+
+    def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
+        a = self.alpha
+        z, d, den, positive, g = self._sphere(s, c)
         inside = s < self.MAX_RADIUS * den  # the image radius s / den below MAX_RADIUS
-        return 1.0 / den, (den > 0) & ((1.0 - a) * d + a * z > 0) & inside
+        return g, positive & ((1.0 - a) * d + a * z > 0) & inside
 
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         a = self.alpha
-        z = self.xi + c
-        d = np.sqrt(s * s + z * z)
-        g = 1.0 / (a * d + (1.0 - a) * z)
+        _, d, _, _, g = self._sphere(s, c)
         return g, g * g * (1.0 - a + a * self.xi / d)
 
-    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+    def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, Array]:
+        """``cos θ``, ``g``, validity, and ``q = m_z² + r²`` for ``h``, at radius ``r``."""
+        xp = namespace(r)
         a, xi = self.alpha, self.xi
         r2 = r * r
         radicand = 1.0 - (2.0 * a - 1.0) * r2
-        valid = (radicand > 0) & (r2 < self.MAX_RADIUS**2)
-        with np.errstate(invalid="ignore"):
-            root = np.sqrt(radicand)  # NaN outside the image circle
+        inside = radicand > 0  # outside the image circle the operands below stay finite
+        valid = inside & (r2 < self._LIFT_RADIUS**2)
+        root = xp.sqrt(xp.where(inside, radicand, 1.0))
         mz = (1.0 - (a * a) * r2) / (a * root + (1.0 - a))
-        q = mz * mz + r2
-        k = (mz * xi + np.sqrt(q - (xi * xi) * r2)) / q
-        g = 1.0 / k
-        h = (1.0 - a) + (a * xi) * g / np.sqrt(q)  # αξ/d₂ with d₂ = k √q
-        h *= g * g
-        return k * mz - xi, g, h, valid
+        q = mz * mz + r2  # > 0: mz = 1 at r = 0
+        k = (mz * xi + xp.sqrt(mz * mz + (1.0 - xi * xi) * r2)) / q  # > 0 for |ξ| < 1
+        return k * mz - xi, 1.0 / k, valid, q
+
+    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
+        c, g, valid, _ = self._lifted(r)
+        return c, g, valid
+
+    def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
+        xp = namespace(r)
+        a = self.alpha
+        c, g, valid, q = self._lifted(r)
+        h = (1.0 - a) + (a * self.xi) * g / xp.sqrt(q)  # αξ/d₂ with d₂ = k √q
+        return c, g, h * (g * g), valid
