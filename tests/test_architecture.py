@@ -29,6 +29,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "pfields"
 LAYERS: dict[str, int] = {
     "errors": 0,
     "_checks": 0,
+    "_files": 0,
     "_contours": 0,
     "_version": 0,
     "_opencv": 0,
@@ -57,7 +58,7 @@ LAYERS: dict[str, int] = {
 }
 #: Same-layer imports the architecture allows, (importer, imported): the core modules use
 #: each other, files are fields on disk, ``python -m pfields`` is the command line.
-CORE = ("errors", "_checks", "_contours", "_version", "_opencv", "conventions", "limits")
+CORE = ("errors", "_checks", "_files", "_contours", "_version", "_opencv", "conventions", "limits")
 ALLOWED_SIDEWAYS: set[tuple[str, str]] = {
     *((a, b) for a in CORE for b in CORE),
     ("io", "fields"),
@@ -136,7 +137,7 @@ def import_problems(root: Path = SRC) -> list[str]:
                 if any(part.startswith("_") for part in inner):
                     problems.append(f"{where}: {home} imports the private module {dotted}")
                 private = [n for n in imported if n.startswith("_") and not n.startswith("__")]
-                if private and other not in ("_checks", "_contours", "_version", "_opencv"):
+                if private and other not in ("_checks", "_files", "_contours", "_version", "_opencv"):
                     problems.append(f"{where}: {home} imports private {private} from {dotted}")
     return problems
 

@@ -45,6 +45,7 @@ from numpy.lib import format as npy_format
 from numpy.typing import NDArray
 
 from .._checks import check_bool, check_path
+from .._files import replacing
 from .._version import __version__
 from ..cameras import Camera, camera_from_dict, check_camera, dict_from_camera
 from ..conventions import CONVENTIONS_ID
@@ -145,7 +146,8 @@ def save_field(
     if out.suffix != ".npz":
         out = out.with_name(out.name + ".npz")
     save = np.savez_compressed if compress else np.savez
-    save(out, up=field.up, latitude=field.latitude, valid=field.valid, metadata=np.array(text))
+    with replacing(out) as tmp:  # a failed write leaves the previous file
+        save(tmp, up=field.up, latitude=field.latitude, valid=field.valid, metadata=np.array(text))
     return out
 
 

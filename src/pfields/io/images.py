@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._checks import check_path
+from .._files import replacing
 from .._opencv import opencv
 from ..errors import FileFormatError, InvalidInputError, InvalidTypeError
 from ._headers import FORMATS, Header, HeaderError, inspect
@@ -192,7 +193,8 @@ def write_image(path: PathLike, image: NDArray[Any]) -> Path:
     if suffix == ".hdr" and not (np.isfinite(arr).all() and (arr >= 0).all()):
         raise InvalidInputError("a .hdr image must be finite and ≥ 0 (RGBE stores no sign)")
     data = _encode_exr(arr) if suffix == ".exr" else _encode(arr, suffix)
-    p.write_bytes(data)
+    with replacing(p) as tmp:  # a failed write leaves the previous file
+        tmp.write_bytes(data)
     return p
 
 

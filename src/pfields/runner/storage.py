@@ -21,21 +21,23 @@ interrupted run left.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import re
 import secrets
 import shutil
+import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 from .._checks import check_path
+from .._files import TMP_PREFIX, create_empty, replacing
 from ..errors import InvalidInputError, PFieldsError
 
 __all__ = ["TMP_PREFIX", "Store", "is_url", "open_store", "read_local"]
 
-#: Prefix of temporary files (never under a final name).
-TMP_PREFIX = ".pfields-tmp-"
 #: The lock file of a folder in use by a run.
 LOCK = ".pfields.lock"
 #: Protocols whose single PUT is atomic (the object appears whole or not at all).
@@ -72,12 +74,6 @@ def _filesystem(url: str) -> tuple[Any, str]:
     except (ImportError, ValueError) as error:
         raise PFieldsError(f"cannot open {url}: {error}") from error
     return fs, str(root).rstrip("/")
-
-
-def _create_file(path: Path) -> None:
-    """Create an empty file with the umask's mode (``0o666 & ~umask``), failing if it exists."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    os.close(fd)
 
 
 class Store:
@@ -201,18 +197,12 @@ class Store:
         if self.local:
             final = self.path / key
             final.parent.mkdir(parents=True, exist_ok=True)
-            tmp = final.with_name(f"{TMP_PREFIX}{secrets.token_hex(8)}{suffix}")
-            _create_file(tmp)
-            try:
+            with replacing(final) as tmp:
                 yield tmp
-                os.replace(tmp, final)
-            finally:
-                with contextlib.suppress(FileNotFoundError):
-                    tmp.unlink()
             return
         with tempfile.TemporaryDirectory(prefix=TMP_PREFIX) as folder:
             tmp = Path(folder) / f"file{suffix}"
-            _create_file(tmp)
+            create_empty(tmp)
             yield tmp
             self.write_bytes(key, tmp.read_bytes())
 
@@ -264,12 +254,16 @@ class Store:
 
         Local folders only (``fcntl.flock`` on ``.pfields.lock``, released by the kernel
         when the process ends, however it ends); URLs and systems without ``fcntl`` are not
-        locked.
+        locked. The lock file is opened without following a symlink and must be a regular
+        file with one link holding nothing but a pid (what a killed run leaves): anything
+        else under that name is refused, never truncated or replaced. It is removed when
+        the run ends.
 
         Raises
         ------
         PFieldsError
-            When another process holds the folder (its pid is in the message).
+            When another process holds the folder (its pid is in the message), or
+            ``.pfields.lock`` is not a pfields lock file.
         """
         try:
             import fcntl
@@ -280,25 +274,101 @@ class Store:
             yield
             return
         path = self.path / LOCK
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-        try:
+        while True:  # until the file locked is the one under the name (see _still_named)
+            fd = _open_lock(path)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
+                os.close(fd)
                 raise PFieldsError(
                     f"{self.path} is in use by another pfields run (pid {holder}; lock file "
                     f"{path}); wait for it to finish or stop it, or use another folder"
                 ) from None
-            os.ftruncate(fd, 0)
+            except BaseException:
+                os.close(fd)
+                raise
+            if _still_named(fd, path):
+                break
+            os.close(fd)  # the run before removed it after we opened it: open the new one
+        try:
+            _check_lock_content(fd, path)
+            os.ftruncate(fd, 0)  # a pid, or empty: pfields' own file
             os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
             try:
                 yield
             finally:
-                os.ftruncate(fd, 0)
-                fcntl.flock(fd, fcntl.LOCK_UN)
+                if _still_named(fd, path):
+                    with contextlib.suppress(FileNotFoundError):
+                        path.unlink()  # while still locked: no run can take the old file
         finally:
-            os.close(fd)
+            os.close(fd)  # releases the flock
+
+
+def _open_lock(path: Path) -> int:
+    """Open (or create) the lock file: never through a symlink, only a regular file."""
+    try:
+        info = os.lstat(path)
+    except FileNotFoundError:
+        info = None
+    if info is not None and not stat.S_ISREG(info.st_mode):
+        raise PFieldsError(
+            f"{path} is not a pfields lock file ({_kind(info.st_mode)}); remove it or use "
+            "another output folder"
+        )
+    flags = os.O_RDWR | os.O_CREAT | os.O_NOCTTY | os.O_NONBLOCK
+    flags |= getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags, 0o666)
+    except OSError as error:
+        if error.errno == errno.ELOOP:  # a symlink put there since the lstat
+            raise PFieldsError(
+                f"{path} is not a pfields lock file (a symlink); remove it or use another "
+                "output folder"
+            ) from None
+        raise
+    try:
+        opened = os.fstat(fd)
+        if not stat.S_ISREG(opened.st_mode) or opened.st_nlink > 1:  # 0: removed, retried
+            what = _kind(opened.st_mode) if not stat.S_ISREG(opened.st_mode) else "a hard link"
+            raise PFieldsError(
+                f"{path} is not a pfields lock file ({what}); remove it or use another "
+                "output folder"
+            )
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+def _check_lock_content(fd: int, path: Path) -> None:
+    """Refuse a lock file holding anything but a pid line (a user's file, never truncated)."""
+    data = os.pread(fd, 65, 0)
+    if len(data) > 64 or not re.fullmatch(rb"(\d{1,20}\n?)?", data):
+        raise PFieldsError(
+            f"{path} is not a pfields lock file (it holds {len(data)}+ bytes other than a "
+            "pid); pfields never overwrites it: remove it or use another output folder"
+        )
+
+
+def _still_named(fd: int, path: Path) -> bool:
+    """Whether ``path`` still names the file open as ``fd`` (not removed or replaced)."""
+    try:
+        named = os.lstat(path)
+    except FileNotFoundError:
+        return False
+    opened = os.fstat(fd)
+    return (named.st_dev, named.st_ino) == (opened.st_dev, opened.st_ino)
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISLNK(mode):
+        return "a symlink"
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a pipe"
+    return "not a regular file"
 
 
 def open_store(location: str | os.PathLike[str] | Store) -> Store:
