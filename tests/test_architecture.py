@@ -137,7 +137,8 @@ def import_problems(root: Path = SRC) -> list[str]:
                 if any(part.startswith("_") for part in inner):
                     problems.append(f"{where}: {home} imports the private module {dotted}")
                 private = [n for n in imported if n.startswith("_") and not n.startswith("__")]
-                if private and other not in ("_checks", "_files", "_contours", "_version", "_opencv"):
+                shared = ("_checks", "_files", "_contours", "_version", "_opencv")
+                if private and other not in shared:
                     problems.append(f"{where}: {home} imports private {private} from {dotted}")
     return problems
 

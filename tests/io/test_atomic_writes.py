@@ -129,11 +129,21 @@ def test_the_file_size_limit_of_a_real_process_keeps_the_previous_files(tmp_path
 def test_replacing_needs_the_folder_and_leaves_nothing_on_failure(tmp_path):
     with pytest.raises(FileNotFoundError), replacing(tmp_path / "missing" / "x.txt"):
         pass
-    with pytest.raises(ValueError, match="writer"), replacing(tmp_path / "x.txt") as tmp:
-        tmp.write_text("half")
-        raise ValueError("the writer failed")
+
+    def failing_writer():
+        with replacing(tmp_path / "x.txt") as tmp:
+            tmp.write_text("half")
+            raise ValueError("the writer failed")
+
+    with pytest.raises(ValueError, match="writer"):
+        failing_writer()
     assert list(tmp_path.iterdir()) == []
     (tmp_path / "folder").mkdir()
-    with pytest.raises(OSError), replacing(tmp_path / "folder") as tmp:  # noqa: PT012
-        tmp.write_text("x")
+
+    def onto_a_folder():
+        with replacing(tmp_path / "folder") as tmp:
+            tmp.write_text("x")
+
+    with pytest.raises(IsADirectoryError):
+        onto_a_folder()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["folder"]

@@ -66,7 +66,9 @@ def _big_pid_like(tmp_path, target):
 
 
 @pytest.mark.parametrize(
-    "make", [_symlink, _user_file, _hard_link, _folder, _pipe, _big_pid_like], ids=lambda f: f.__name__
+    "make",
+    [_symlink, _user_file, _hard_link, _folder, _pipe, _big_pid_like],
+    ids=lambda f: f.__name__,
 )
 def test_anything_but_a_lock_file_is_refused_and_left_as_it_was(tmp_path, make):
     out = tmp_path / "out"

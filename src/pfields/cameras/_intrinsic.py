@@ -274,11 +274,14 @@ class IntrinsicCamera(Camera):
         limit = cls.max_vfov(values)
         if not 0.0 < v < limit:
             hint = ""
-            if 0.0 < v < math.degrees(limit):
-                hint = f" — did you mean {cls.__name__}.from_degrees(vfov_deg={v:g})?"
+            if math.pi < v < math.degrees(limit):  # no radians: degrees, most likely
+                hint = f"; did you mean {cls.__name__}.from_degrees(vfov_deg={v:g})?"
             pi = "π" if limit == math.pi else f"{limit:.6g}"
-            given = "".join(f" for {k}={x:g}" for k, x in values.items())
-            raise InvalidInputError(f"vfov must lie in (0, {pi}) radians{given}; got {v:g}{hint}")
+            lens = ", ".join(f"{k}={x:g}" for k, x in values.items())
+            which = f"a {cls.model} camera with {lens}" if lens else f"a {cls.model} camera"
+            raise InvalidInputError(
+                f"vfov must lie in (0, {pi}) radians for {which}; got {v:g}{hint}"
+            )
         try:
             f = cls._focal_for_vfov(h, v, values)
         except (ZeroDivisionError, OverflowError):  # vfov so narrow that tan(vfov/2) is 0

@@ -12,9 +12,12 @@ from ..cameras import MODELS, Camera, IntrinsicCamera, Pinhole, model_class
 from ..errors import InvalidInputError, InvalidTypeError
 from ..limits import MAX_CAMERAS
 
-__all__ = ["PRESETS", "samplable_models", "sample_cameras"]
+__all__ = ["FOLD_MARGIN", "PRESETS", "samplable_models", "sample_cameras"]
 
 _DEG = math.pi / 180.0
+#: Cameras are drawn with a vfov of at most this fraction of what their lens can see
+#: (``max_vfov``, the fold of a distortion): beyond it no camera exists.
+FOLD_MARGIN = 0.99
 
 #: Camera distributions of the paper (radians): the training set and two test sets.
 PRESETS: dict[str, dict[str, tuple[float, float]]] = {
@@ -98,7 +101,11 @@ def sample_cameras(
         Image size in pixels.
     roll_range, pitch_range, vfov_range : (float, float), optional
         Uniform ranges in radians (``low == high`` fixes the value). Pitch must lie in
-        ``[−π/2, π/2]`` and vfov in ``(0, π)``.
+        ``[−π/2, π/2]`` and vfov in ``(0, π)``. Only cameras that exist are drawn: a
+        lens that sees less than the range's top (a distortion's fold,
+        ``max_vfov(parameters)``) draws its vfov uniformly in
+        ``[low, FOLD_MARGIN · max_vfov]`` instead (``FOLD_MARGIN`` = 0.99; the same
+        uniform number, so the other cameras are as they were).
     principal_point_range : (float, float), optional
         Offset of the principal point from the image centre as a fraction of the size,
         drawn independently for x and y; default centred.
@@ -113,6 +120,12 @@ def sample_cameras(
         ``n`` cameras; draws are made in blocks per parameter (roll, pitch, vfov, the
         principal point, then the model's own parameters in their declared order), so
         for a given generator state the result depends only on the arguments.
+
+    Raises
+    ------
+    InvalidInputError
+        For a range outside its domain, or a drawn lens that cannot see even the low end
+        of ``vfov_range`` (only with ``parameter_ranges`` beyond the typical ones).
 
     Examples
     --------
@@ -177,16 +190,44 @@ def sample_cameras(
     out: list[Camera] = []
     for k in range(count):
         cx, cy = w / 2 + float(dxs[k]) * w, h / 2 + float(dys[k]) * h
+        lens = {name: float(v[k]) for name, v in draws.items()}
         out.append(
             cls.sample(
                 w,
                 h,
-                vfov=float(vfovs[k]),
+                vfov=_within_lens(cls, model, lens, vfov, float(vfovs[k])),
                 roll=float(rolls[k]),
                 pitch=float(pitches[k]),
                 cx=cx,
                 cy=cy,
-                **{name: float(v[k]) for name, v in draws.items()},
+                **lens,
             )
         )
     return out
+
+
+def _within_lens(
+    cls: type[IntrinsicCamera],
+    model: str,
+    lens: dict[str, float],
+    vfov_range: tuple[float, float],
+    vfov: float,
+) -> float:
+    """The drawn ``vfov``, in ``vfov_range`` bounded by what the drawn lens can see.
+
+    A lens whose ``max_vfov`` (its fold) is below ``FOLD_MARGIN · vfov_range[1]`` maps the
+    draw linearly onto ``[low, FOLD_MARGIN · max_vfov]``: uniform there, as the draw was
+    in the range (the same uniform number; other lenses keep the draw as it is).
+    """
+    low, high = vfov_range
+    top = FOLD_MARGIN * cls.max_vfov(lens)
+    if high < top:
+        return vfov
+    if low >= top:
+        given = ", ".join(f"{k}={x:.6g}" for k, x in lens.items())
+        raise InvalidInputError(
+            f"vfov_range starts at {low:.6g} radians, but a {model} camera with {given} "
+            f"(drawn from parameter_ranges) sees at most {cls.max_vfov(lens):.6g} radians "
+            "(its fold); lower vfov_range or narrow parameter_ranges"
+        )
+    return low + (vfov - low) * ((top - low) / (high - low))
