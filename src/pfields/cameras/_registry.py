@@ -77,7 +77,10 @@ def model_class(name: object) -> type[Camera]:
     """The registered class of a model name, or an error listing the registered ones."""
     cls = _MODELS.get(name) if isinstance(name, str) else None
     if cls is None:
-        raise InvalidInputError(f"unknown camera model {name!r}; expected one of {sorted(_MODELS)}")
+        shown = repr(name) if isinstance(name, str | int | float | None) else type(name).__name__
+        raise InvalidInputError(
+            f"unknown camera model {shown:.80}; expected one of {sorted(_MODELS)}"
+        )
     return cls
 
 
@@ -102,24 +105,41 @@ def dict_from_camera(camera: Camera) -> dict[str, Any]:
     return out
 
 
+#: Deepest nesting of camera descriptions ``camera_from_dict`` rebuilds (a ``warped``
+#: camera holds its base; deeper descriptions are refused, not a ``RecursionError``).
+CAMERA_MAX_DEPTH = 64
+
+
 def camera_from_dict(data: Mapping[str, Any]) -> Camera:
     """Rebuild a camera from ``dict_from_camera``'s output.
 
     Raises
     ------
     InvalidInputError
-        For an unknown model or missing or unexpected parameters.
+        For an unknown model or missing or unexpected parameters, or cameras nested more
+        than ``CAMERA_MAX_DEPTH`` (64) deep.
     """
+    return _camera_from_dict(data, 1)
+
+
+def _camera_from_dict(data: Mapping[str, Any], depth: int) -> Camera:
     if not isinstance(data, Mapping) or "model" not in data:
+        shown = f"keys {sorted(map(str, data))[:8]}" if isinstance(data, Mapping) else None
         raise InvalidInputError(
-            f"camera description must be a dict with a 'model' key; got {data!r}"
+            "camera description must be a dict with a 'model' key; got "
+            f"{shown or type(data).__name__}"
+        )
+    if depth > CAMERA_MAX_DEPTH:
+        raise InvalidInputError(
+            f"camera descriptions may nest at most {CAMERA_MAX_DEPTH} cameras deep "
+            "(a warped camera holds its base); this one nests deeper"
         )
     params = dict(data)
     name = params.pop("model")
     cls = model_class(name)
     for key, value in params.items():
         if isinstance(value, Mapping) and "model" in value:
-            params[key] = camera_from_dict(value)
+            params[key] = _camera_from_dict(value, depth + 1)
     try:
         return cls._from_parameters(params)
     except TypeError as error:

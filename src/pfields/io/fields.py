@@ -442,6 +442,8 @@ class _Archive:
             raise self._fail(key, f"not a readable .npy header ({error})") from error
         if dtype.hasobject:
             raise self._fail(key, f"holds Python objects ({dtype}): pfields never loads pickles")
+        if not all(isinstance(n, int) and n >= 0 for n in shape):
+            raise self._fail(key, f"the header declares the shape {shape}: sizes must be ≥ 0")
         count = math.prod(shape)
         if info.file_size != start + count * dtype.itemsize:
             raise self._fail(
@@ -483,6 +485,11 @@ class _Archive:
                 "(pfields.limits.METADATA_MAX_CHARS)",
             )
         raw = self.read("metadata", dtype, shape, fortran, stream)
+        points = raw.reshape(1).view(np.uint32)  # UTF-32 code points, native order by now
+        if points.size and int(points.max()) > 0x10FFFF:
+            raise self._fail(
+                "metadata", f"holds the invalid code point {int(points.max()):#x} (> U+10FFFF)"
+            )
         try:
             text = str(raw[()])
             meta = json.loads(text)
