@@ -146,10 +146,10 @@ def test_files_of_another_size_than_the_camera_are_refused_on_read(copy):
     pf.save_field(copy / "fields" / "room_0001.npz", pf.perspective_field(swap), camera=swap)
     views = ds.open(copy)
     with pytest.raises(pf.FileFormatError, match=r"line 1, key 'image': .* is 64×48 but the"):
-        views[0].image
+        _ = views[0].image
     assert views[0].field.shape == (16, 24)
     with pytest.raises(pf.FileFormatError, match=r"line 2, key 'field': .* is 64×48 but the"):
-        views[1].field
+        _ = views[1].field
     assert views[1].image.shape[:2] == (16, 24)
 
 

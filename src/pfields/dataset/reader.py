@@ -177,8 +177,7 @@ def _check_entries(
         value = record.get(key, getattr(camera, key))
         if value != getattr(camera, key) or isinstance(value, bool):
             raise error(
-                f"{where}, key {key!r}: {value!r} is not the camera's {key} "
-                f"{getattr(camera, key)}"
+                f"{where}, key {key!r}: {value!r} is not the camera's {key} {getattr(camera, key)}"
             )
     for key, optional in _FILE_KEYS.items():
         value = record.get(key)
