@@ -76,6 +76,7 @@ class ViewRecord:
             raise InvalidInputError(
                 f"field_dtype must be one of {FIELD_DTYPES}; got {field_dtype!r}"
             )
+        error: type[PFieldsError]
         if line is None:
             where, error = "record", InvalidInputError
         else:
