@@ -27,13 +27,14 @@ from ..runner import (
 )
 from .config import DatasetConfig, check_settings
 from .media import UnusablePanorama, encode_compact, read_panorama, write_view
-from .sources import Panorama, Source, discover
+from .sources import Panorama, Source, discover, fingerprint
 from .views import make_view, view_camera, view_files, view_record
 
 __all__ = [
     "FAILED",
     "MANIFEST",
     "MIN_VIEWS_PER_PROCESS",
+    "SOURCES",
     "VIEWS_PER_TASK",
     "Summary",
     "generate",
@@ -43,6 +44,9 @@ __all__ = [
 MANIFEST = "manifest.jsonl"
 #: Panoramas that could not be used, one JSON object a line (``panorama``, ``reason``).
 FAILED = "failed.jsonl"
+#: The fingerprint of every panorama the views were made from: panorama file →
+#: ``{"size", "sha256"}`` (written before any view of a run).
+SOURCES = "sources.json"
 #: Views of one panorama per task, at least and at most: a task is about an eighth of a
 #: worker's share of the run, within these bounds, and a panorama's unfinished views are
 #: split evenly into tasks of about that size (the panorama is read once per task).
@@ -90,6 +94,13 @@ def _forget_panorama() -> None:
     _LAST = None
 
 
+def _unreadable(pano: Panorama, error: Exception) -> str:
+    """The reason recorded for a panorama that cannot be read."""
+    detail = str(error).split(": ", 1)[-1] if str(error).startswith(pano.url) else str(error)
+    unreadable = "not a readable image"
+    return unreadable if detail == unreadable else f"{unreadable} ({detail})"
+
+
 def _render(task: _Task) -> tuple[str, int, str | None]:
     """Render and write the task's views; returns (panorama file, views written, error)."""
     config, pano = task.config, task.panorama
@@ -98,9 +109,7 @@ def _render(task: _Task) -> tuple[str, int, str | None]:
     except UnusablePanorama as error:
         return pano.file, 0, str(error)
     except (PFieldsError, OSError) as error:
-        detail = str(error).split(": ", 1)[-1] if str(error).startswith(pano.url) else str(error)
-        unreadable = "not a readable image"
-        return pano.file, 0, unreadable if detail == unreadable else f"{unreadable} ({detail})"
+        return pano.file, 0, _unreadable(pano, error)
     store = _store(task.out)
     done = 0
     for index in task.indices:
@@ -130,13 +139,15 @@ def _render(task: _Task) -> tuple[str, int, str | None]:
     return pano.file, done, None
 
 
-def _records(chunk: tuple[DatasetConfig, Panorama, int, int, str]) -> str:
+def _records(chunk: tuple[DatasetConfig, Panorama, int, int, dict[str, Any], str]) -> str:
     """The manifest lines of views ``start … stop − 1`` of one panorama."""
-    config, pano, start, stop, _ = chunk
+    config, pano, start, stop, source, _ = chunk
     lines = []
     for index in range(start, stop):
         camera, yaw = view_camera(config, pano.name, index)
         record = view_record(config, pano.file, index, camera, yaw)
+        record["panorama_size"] = source.get("size")
+        record["panorama_sha256"] = source.get("sha256")
         lines.append(json.dumps(record, sort_keys=True) + "\n")
     return "".join(lines)
 
@@ -160,6 +171,9 @@ class Summary:
         Panorama file → reason, for every panorama left out (this run's failures, files
         with the name of another, and those that failed in an earlier run and were not
         retried); also in ``failed.jsonl``.
+    changed : list of str
+        Panoramas whose content changed since their views were made (size or SHA-256
+        against ``sources.json``): their old views were removed and rendered again.
     ignored : list of str
         Files in the folder that are not panoramas (their suffix).
     seconds : float
@@ -172,6 +186,7 @@ class Summary:
     written: int = 0
     skipped: int = 0
     failed: dict[str, str] = dataclasses.field(default_factory=dict)
+    changed: list[str] = dataclasses.field(default_factory=list)
     ignored: list[str] = dataclasses.field(default_factory=list)
     seconds: float = 0.0
     workers: int = 1
@@ -183,6 +198,9 @@ class Summary:
     def report(self) -> list[str]:
         """The lines ``pfields dataset`` prints: each failure by name, then the counts."""
         lines = [f"skipped {name}: {reason}" for name, reason in sorted(self.failed.items())]
+        lines += [
+            f"re-rendered {name}: it changed since its views were made" for name in self.changed
+        ]
         if self.ignored:
             shown = ", ".join(self.ignored[:5]) + (", …" if len(self.ignored) > 5 else "")
             lines.append(f"ignored {len(self.ignored)} file(s) that are not panoramas: {shown}")
@@ -241,6 +259,52 @@ def _write_failed(store: Store, failed: dict[str, str]) -> None:
     store.write_text(FAILED, "".join(line + "\n" for line in lines))
 
 
+def _read_sources(store: Store) -> dict[str, dict[str, Any]]:
+    """The fingerprints recorded by earlier runs (none for a dataset made before them)."""
+    if not store.exists(SOURCES):
+        return {}
+    try:
+        recorded = json.loads(store.read_text(SOURCES))
+    except (ValueError, RecursionError) as error:
+        raise PFieldsError(f"{store.url(SOURCES)} is not valid JSON ({error})") from None
+    if not isinstance(recorded, dict) or not all(isinstance(v, dict) for v in recorded.values()):
+        raise PFieldsError(f"{store.url(SOURCES)} is not a panorama → fingerprint object")
+    return recorded
+
+
+def _check_sources(
+    store: Store,
+    config: DatasetConfig,
+    active: list[Panorama],
+    done: dict[str, set[int]],
+    failed: dict[str, str],
+) -> tuple[dict[str, dict[str, Any]], list[str]]:
+    """Fingerprint the panoramas; the views of one that changed are removed (re-rendered).
+
+    Returns the fingerprints (recorded in ``SOURCES`` before any view is rendered, so an
+    interrupted run never leaves old views beside new ones) and the changed panoramas.
+    A panorama that cannot be read is added to ``failed``.
+    """
+    recorded = _read_sources(store)
+    current: dict[str, dict[str, Any]] = {}
+    changed: list[str] = []
+    for pano in active:
+        try:
+            current[pano.file] = fingerprint(pano.url)
+        except (OSError, PFieldsError) as error:
+            failed.setdefault(pano.file, _unreadable(pano, error))
+            continue
+        if pano.file in recorded and recorded[pano.file] != current[pano.file]:
+            changed.append(pano.file)
+            for index in sorted(done.pop(pano.name, ())):
+                for key in view_files(config, pano.name, index):
+                    if key is not None:
+                        store.remove(key)
+    if current != {k: recorded.get(k) for k in current}:
+        store.write_text(SOURCES, json.dumps({**recorded, **current}, indent=1, sort_keys=True))
+    return current, changed
+
+
 def _tasks(
     panoramas: list[Panorama],
     done: dict[str, set[int]],
@@ -279,14 +343,16 @@ def _write_manifest(
     store: Store,
     config: DatasetConfig,
     panoramas: list[Panorama],
+    sources: dict[str, dict[str, Any]],
     executor: concurrent.futures.Executor | None,
     window: int,
 ) -> None:
     run = secrets.token_hex(8)
+    views = config.views_per_panorama
     chunks = (
-        (config, pano, start, min(start + _RECORDS_PER_TASK, config.views_per_panorama), run)
+        (config, pano, start, min(start + _RECORDS_PER_TASK, views), sources[pano.file], run)
         for pano in panoramas
-        for start in range(0, config.views_per_panorama, _RECORDS_PER_TASK)
+        for start in range(0, views, _RECORDS_PER_TASK)
     )
     with store.writing(MANIFEST) as tmp, open(tmp, "w", encoding="utf-8") as handle:
         for text in imap(executor, _records, chunks, window=window):
@@ -316,7 +382,10 @@ def generate(
     out : path or URL
         Output folder (created if needed; an fsspec URL such as ``s3://bucket/set`` or
         ``memory://set``). Views already finished there are skipped, a dataset with fewer
-        views per panorama is extended, one made with other settings is refused.
+        views per panorama is extended, one made with other settings is refused. Each
+        panorama's size and SHA-256 are recorded (``sources.json``, and in the manifest);
+        the views of a panorama whose content changed since are removed and rendered
+        again (``Summary.changed``), so old and new views are never mixed.
     executor : concurrent.futures.Executor, optional
         Where the tasks run: a Dask client's ``client.get_executor()``, a
         ``ProcessPoolExecutor``, a Ray pool wrapped in
@@ -382,6 +451,8 @@ def generate(
             failed.update({k: v for k, v in earlier.items() if k not in failed})
         active = [p for p in found if p.file not in failed]
         done = _finished(store, config)
+        sources, summary.changed = _check_sources(store, config, active, done, failed)
+        active = [p for p in active if p.file not in failed]
         views = config.views_per_panorama
         finished = sum(len({i for i in done.get(p.name, ()) if i < views}) for p in active)
         todo = len(active) * views - finished
@@ -411,7 +482,7 @@ def generate(
                         failed.setdefault(name, error)
                 bar.close()
                 kept = [p for p in active if p.file not in failed]
-                _write_manifest(store, config, kept, pool, window)
+                _write_manifest(store, config, kept, sources, pool, window)
                 _write_failed(store, {k: v for k, v in failed.items() if k not in duplicates})
         except BaseException:  # Ctrl-C, SIGTERM, a failed write: the pool is ended by now
             bar.close()

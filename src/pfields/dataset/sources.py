@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 from collections.abc import Iterable
 from pathlib import PurePosixPath
 
 from .._checks import as_list, check_path
 from ..errors import InvalidInputError, PFieldsError
-from ..runner import Store, is_url
+from ..runner import Store, is_url, read_local
 
-__all__ = ["SUFFIXES", "Panorama", "discover"]
+__all__ = ["SUFFIXES", "Panorama", "discover", "fingerprint"]
 
 #: Panorama file suffixes (case-insensitive); ``.exr`` needs the ``openexr`` package.
 SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp", ".hdr", ".exr")
@@ -106,3 +107,22 @@ def discover(
             continue
         chosen[name] = Panorama(file, name, url)
     return sorted(chosen.values(), key=lambda p: p.name), ignored, duplicates
+
+
+def fingerprint(url: str) -> dict[str, int | str]:
+    """What a panorama's views were made from: ``{"size": bytes, "sha256": hex digest}``.
+
+    Reads the whole file once (a URL through a local copy), 1 MiB at a time.
+
+    Raises
+    ------
+    OSError, PFieldsError
+        When the file cannot be read.
+    """
+    digest = hashlib.sha256()
+    size = 0
+    with read_local(url) as path, open(path, "rb") as handle:
+        while chunk := handle.read(1 << 20):
+            digest.update(chunk)
+            size += len(chunk)
+    return {"size": size, "sha256": digest.hexdigest()}
