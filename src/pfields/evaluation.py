@@ -113,12 +113,32 @@ def _pairs(pred: Path, gt: Path) -> tuple[list[tuple[str, Path, Path]], dict[str
             f"PRED and GT must both be folders or both be files; got {pred} "
             f"({_kind(pred)}) and {gt} ({_kind(gt)})"
         )
-    pred_names = {p.name for p in pred.glob("*.npz") if p.is_file()}
-    gt_names = {p.name for p in gt.glob("*.npz") if p.is_file()}
+    failures: dict[str, str] = {}
+    pred_names = _field_names(pred, failures)
+    gt_names = _field_names(gt, failures)
     pairs = [(n, pred / n, gt / n) for n in sorted(pred_names & gt_names)]
-    failures = {n: f"no ground truth {gt / n}" for n in sorted(pred_names - gt_names)}
-    failures.update({n: f"no prediction {pred / n}" for n in sorted(gt_names - pred_names)})
-    return pairs, failures
+    for name in sorted(pred_names - gt_names):
+        failures.setdefault(name, f"no ground truth {gt / name}")
+    for name in sorted(gt_names - pred_names):
+        failures.setdefault(name, f"no prediction {pred / name}")
+    return pairs, dict(sorted(failures.items()))
+
+
+def _field_names(folder: Path, failures: dict[str, str]) -> set[str]:
+    """The names of a folder's field files: suffix ``.npz`` in any case (``a.NPZ`` too).
+
+    Entries with that suffix that are not files (a folder ``x.npz``, a broken link) are
+    failures, never skipped in silence.
+    """
+    names = set()
+    for entry in folder.iterdir():
+        if entry.suffix.lower() != ".npz":
+            continue
+        if entry.is_file():
+            names.add(entry.name)
+        else:
+            failures.setdefault(entry.name, f"{entry} is {_kind(entry)}, not a field file")
+    return names
 
 
 def _kind(path: Path) -> str:

@@ -45,6 +45,6 @@ def test_bad_camera_options(tmp_path, capsys):
     assert "vfov_deg must lie in" in capsys.readouterr().err
     assert main(["field", "--pitch-deg", "nan"]) == 2
     assert main(["field", "--out", str(tmp_path / "missing" / "f.npz")]) == 2
-    assert "No such file or directory" in capsys.readouterr().err
+    assert "missing does not exist (nothing was written)" in capsys.readouterr().err
     assert main(["field", "--picture", str(tmp_path / "f.gif")]) == 2
     assert "cannot write images with suffix '.gif'" in capsys.readouterr().err

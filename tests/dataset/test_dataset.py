@@ -106,7 +106,7 @@ def test_deterministic_byte_for_byte_whatever_the_workers(tmp_path, panoramas):
     assert summary.written == 6
     a, b = files_of(one), files_of(two)
     assert sorted(a) == sorted(b)
-    assert len(a) == 2 * 3 * 2 + 2  # images, fields, manifest, settings
+    assert len(a) == 2 * 3 * 2 + 3  # images, fields, manifest, settings, sources
     assert a == b
     other = tmp_path / "other"
     assert run_cli(panoramas, other, "--seed", "1") == 0

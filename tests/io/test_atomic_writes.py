@@ -37,17 +37,23 @@ def _write_store(path: Path) -> None:
     runner.Store(path.parent).write_text(path.name, "new content\n" * 100)
 
 
-WRITERS = {"field.npz": _write_field, "image.png": _write_png, "table.jsonl": _write_store}
+WRITERS = {
+    "field.npz": _write_field,
+    "field.NPZ": _write_field,
+    "image.png": _write_png,
+    "table.jsonl": _write_store,
+}
 
 
 def _partial_then_fail(real):
-    """A writer that writes half its output, then fails as a full disk does."""
+    """A writer that writes part of its output, then fails as a full disk does."""
 
     def write(target, *args, **kwargs):
-        real(target, *args, **kwargs)
-        data = Path(target).read_bytes() if not hasattr(target, "write") else b""
-        with open(target, "wb") as handle:
-            handle.write(data[: len(data) // 2])
+        if hasattr(target, "write"):
+            target.write(b"PK\x03\x04 the first bytes")
+        else:
+            with open(target, "wb") as handle:
+                handle.write(b"\x89PNG the first bytes")
         raise OSError(errno.ENOSPC, "No space left on device")
 
     return write
@@ -57,7 +63,7 @@ def _partial_then_fail(real):
 def test_a_write_failing_part_way_keeps_the_previous_file(tmp_path, monkeypatch, name):
     path = tmp_path / name
     path.write_bytes(b"the previous good file")
-    if name.endswith(".npz"):
+    if name.lower().endswith(".npz"):
         monkeypatch.setattr(np, "savez", _partial_then_fail(np.savez))
     else:
         monkeypatch.setattr(Path, "write_bytes", _partial_then_fail(Path.write_bytes))
@@ -147,3 +153,11 @@ def test_replacing_needs_the_folder_and_leaves_nothing_on_failure(tmp_path):
     with pytest.raises(IsADirectoryError):
         onto_a_folder()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["folder"]
+
+
+@pytest.mark.parametrize("name", ["f.NPZ", "f.Npz", "f.npz", "f"])
+def test_save_field_writes_the_name_it_returns(tmp_path, name):
+    path = pf.save_field(tmp_path / name, _field())
+    assert path == tmp_path / (name if name.lower().endswith(".npz") else name + ".npz")
+    assert pf.load_field(path).shape == (12, 16)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]

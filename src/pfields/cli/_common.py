@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
+from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
@@ -190,6 +192,87 @@ def describe_camera(camera: Any) -> str:
         f"pitch {math.degrees(camera.pitch):.6g}°, vfov {math.degrees(centered_vfov(camera)):.6g}°"
         f"{own}; fx {camera.fx:.6g}, fy {camera.fy:.6g}, cx {camera.cx:.6g}, cy {camera.cy:.6g} px"
     )
+
+
+def check_files(inputs: dict[str, str | None], outputs: dict[str, str | None]) -> None:
+    """Refuse, before any work, outputs that cannot be written or would overwrite an input.
+
+    Parameters
+    ----------
+    inputs, outputs : dict
+        Option or argument name (``"IMAGE"``, ``"--out"``) → path (``None``: not given).
+        Field outputs are given as ``save_field`` writes them (with ``.npz``).
+
+    Raises
+    ------
+    InvalidInputError
+        An output that is a folder, in a folder that does not exist, or the same file as
+        an input or another output (``pfields reproject --out X X``).
+    """
+    from ..errors import InvalidInputError
+
+    seen: dict[tuple[Any, ...], str] = {}
+    for name, value in inputs.items():
+        if value is not None:
+            seen.setdefault(_identity(Path(value)), f"{name} {value}")
+    for name, value in outputs.items():
+        if value is None:
+            continue
+        path = Path(value)
+        if path.is_dir():
+            raise InvalidInputError(f"{name} {value} is a folder; give the file to write")
+        folder = path.parent
+        if not folder.is_dir():
+            raise InvalidInputError(
+                f"{name} {value}: the folder {folder} does not exist (nothing was written)"
+            )
+        same = seen.get(_identity(path))
+        if same is not None:
+            raise InvalidInputError(
+                f"{name} {value} is the same file as {same}; pfields never writes over its "
+                "input or another output: give another file"
+            )
+        seen[_identity(path)] = f"{name} {value}"
+
+
+def _identity(path: Path) -> tuple[Any, ...]:
+    """A file's identity: its device and inode when it exists, else its resolved path."""
+    try:
+        info = path.stat()
+    except OSError:
+        return ("path", os.path.realpath(path))
+    return ("inode", info.st_dev, info.st_ino)
+
+
+def check_content(path: str, expected: str, what: str) -> None:
+    """Refuse an input whose content is the other kind (an image given as a field file).
+
+    ``expected`` is ``"image"`` or ``"field"``; a file of neither kind is left to its
+    reader (which says why it cannot read it).
+
+    Raises
+    ------
+    FileFormatError
+        When the first bytes show the other kind.
+    """
+    from ..errors import FileFormatError
+    from ..io.images import content_kind
+
+    kind = content_kind(path)
+    if kind is None or kind == expected:
+        return
+    holds = "a field file (a zip archive or pickle)" if kind == "field" else "an image"
+    raise FileFormatError(f"{what} {path} holds {holds}, not {_ARTICLE[expected]}")
+
+
+_ARTICLE = {"image": "an image", "field": "a field file"}
+
+
+def field_output(path: str | None) -> str | None:
+    """The path ``save_field`` writes for ``path`` (``.npz`` appended when missing)."""
+    if path is None or Path(path).suffix.lower() == ".npz":
+        return path
+    return path + ".npz"
 
 
 def check_output_image(path: str, dtype: Any = "uint8", channels: int = 3) -> None:

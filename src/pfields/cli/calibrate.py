@@ -146,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
                 f"core); got --workers {args.workers}"
             )
         paths, problems = expand_paths(args.files, IMAGE_SUFFIXES)
+        paths = _only_images(paths, problems)
         results = _image_results(paths, args, options) if paths else iter(())
     for item, reason in problems.items():
         print(f"pfields calibrate: error: {item}: {reason}", file=sys.stderr)
@@ -173,13 +174,42 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _without_images(paths: list[Any], problems: dict[str, str]) -> list[Any]:
-    """The paths without image files, which are named in ``problems`` with the remedy."""
+    """The paths without image files, which are named in ``problems`` with the remedy.
+
+    A file is judged by its content (its first bytes), its suffix only when the content
+    is neither an image nor a field file; a suffix that contradicts the content is named.
+    """
+    from ..io.images import content_kind
+
     kept = []
     for path in paths:
-        if path.suffix.lower() in IMAGE_SUFFIXES:
+        kind = content_kind(path)
+        named_image = path.suffix.lower() in IMAGE_SUFFIXES
+        if kind == "image" or (kind is None and named_image):
             problems[str(path)] = (
                 "an image, not a field file: give --checkpoint FILE (a PerspectiveNet "
                 "checkpoint, e.g. the official cvpr2023.pth) to calibrate it through the network"
+            )
+        elif kind == "field" and named_image:
+            problems[str(path)] = (
+                f"holds a field file (a zip archive or pickle) but is named like an image "
+                f"({path.suffix}); rename it (.npz, .pt) to calibrate it"
+            )
+        else:
+            kept.append(path)
+    return kept
+
+
+def _only_images(paths: list[Any], problems: dict[str, str]) -> list[Any]:
+    """The paths that do not hold field files (those are named in ``problems``)."""
+    from ..io.images import content_kind
+
+    kept = []
+    for path in paths:
+        if content_kind(path) == "field":
+            problems[str(path)] = (
+                "holds a field file (a zip archive or pickle), not an image: calibrate field "
+                "files without --checkpoint"
             )
         else:
             kept.append(path)

@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ._common import EXIT_STATUS, add_command, check_output_image, with_latitude_legend
+from ._common import (
+    EXIT_STATUS,
+    add_command,
+    check_content,
+    check_files,
+    check_output_image,
+    with_latitude_legend,
+)
 
 __all__ = ["register", "run"]
 
@@ -58,6 +65,9 @@ def run(args: argparse.Namespace) -> int:
     from ..viz import draw_field
 
     check_output_image(args.out)  # before the work
+    check_files({"IMAGE": args.image, "FIELD": args.field}, {"--out": args.out})
+    check_content(args.image, "image", "IMAGE")
+    check_content(args.field, "field", "FIELD")
     image = read_image(args.image)
     field = load_any_field(args.field)
     if len(field.shape) != 2 or field.shape != image.shape[:2]:

@@ -11,8 +11,10 @@ from ._common import (
     EXIT_STATUS,
     add_camera_options,
     add_command,
+    check_files,
     check_output_image,
     describe_camera,
+    field_output,
     with_latitude_legend,
 )
 
@@ -63,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.picture is not None:
         check_output_image(args.picture)  # before the work
+    out = field_output(args.out)
+    check_files({}, {"--out": out, "--picture": args.picture})
     camera = camera_from_options(args)
     field = perspective_field(camera, dtype=np.dtype(args.dtype))
     print(describe_camera(camera))
@@ -75,11 +79,13 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         print(f"field {field.width}×{field.height}: no valid pixel")
-    if args.out is not None:
-        print(f"wrote {save_field(args.out, field, camera=camera)}")
-    if args.picture is not None:
+    picture = None
+    if args.picture is not None:  # made before the first file is written
         picture = draw_field(None, field)
         if not args.no_legend:
             picture = with_latitude_legend(picture)
+    if out is not None:
+        print(f"wrote {save_field(out, field, camera=camera)}")
+    if picture is not None:
         print(f"wrote {write_image(args.picture, picture)}")
     return EXIT_STATUS["ok"]

@@ -10,8 +10,11 @@ from ._common import (
     EXIT_STATUS,
     add_camera_options,
     add_command,
+    check_content,
+    check_files,
     check_output_image,
     describe_camera,
+    field_output,
 )
 
 __all__ = ["register", "run"]
@@ -65,16 +68,19 @@ def run(args: argparse.Namespace) -> int:
     if not math.isfinite(args.yaw_deg):
         raise InvalidInputError(f"--yaw-deg must be finite; got {args.yaw_deg}")
     check_image_suffix(args.out)  # before the work
+    field_path = field_output(args.field)
+    check_files({"PANORAMA": args.panorama}, {"--out": args.out, "--field": field_path})
+    check_content(args.panorama, "image", "PANORAMA")
     camera = camera_from_options(args)
     panorama = read_image(args.panorama)
     check_output_image(args.out, panorama.dtype, 1 if panorama.ndim == 2 else panorama.shape[2])
     h, w = panorama.shape[:2]
     yaw = math.radians(args.yaw_deg)
     view = render(panorama, camera, yaw=yaw, interpolation=args.interpolation)
+    field = None if field_path is None else perspective_field(camera)  # all work before writes
     print(f"{args.panorama} ({w}×{h}) at yaw {args.yaw_deg:g}° → {describe_camera(camera)}")
     print(f"wrote {write_image(args.out, view.image)}")
-    if args.field is not None:
+    if field is not None and field_path is not None:
         meta = {"panorama": str(args.panorama), "yaw": yaw}
-        path = save_field(args.field, perspective_field(camera), camera=camera, metadata=meta)
-        print(f"wrote {path}")
+        print(f"wrote {save_field(field_path, field, camera=camera, metadata=meta)}")
     return EXIT_STATUS["ok"]

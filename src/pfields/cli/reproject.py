@@ -6,7 +6,16 @@ import argparse
 import math
 from typing import Any
 
-from ._common import EXIT_STATUS, add_command, describe_camera, parse_size
+from ._common import (
+    EXIT_STATUS,
+    add_command,
+    check_content,
+    check_files,
+    check_output_image,
+    describe_camera,
+    field_output,
+    parse_size,
+)
 
 __all__ = ["register", "run"]
 
@@ -131,9 +140,18 @@ def run(args: argparse.Namespace) -> int:
     for path in (args.out, args.mask):
         if path is not None:
             check_image_suffix(path)  # before the work
+    field_path = field_output(args.field)
+    check_files(
+        {"IMAGE": args.image, "CAMERA": args.camera},
+        {"--out": args.out, "--mask": args.mask, "--field": field_path},
+    )
+    check_content(args.image, "image", "IMAGE")
+    if args.mask is not None:
+        check_output_image(args.mask, "uint8", 1)
     source = load_any_camera(args.camera)
     target = target_camera(args, source)
     image = read_image(args.image)
+    check_output_image(args.out, image.dtype, 1 if image.ndim == 2 else image.shape[2])
     h, w = image.shape[:2]
     if (w, h) != (source.width, source.height):
         raise InvalidInputError(
@@ -143,15 +161,16 @@ def run(args: argparse.Namespace) -> int:
         )
     maps = reproject_maps(source, target)
     view = maps.apply(image, interpolation=args.interpolation, fill=args.fill)
+    # every output is made before the first is written
+    mask = np.where(view.valid, np.uint8(255), np.uint8(0)) if args.mask is not None else None
+    field = None if field_path is None else perspective_field(target)
     print(f"{args.image} ({w}×{h}): {describe_camera(source)}")
     print(f"→ {describe_camera(target)}")
     print(f"{100 * view.valid.mean():.1f}% of the output seen by the source")
     print(f"wrote {write_image(args.out, view.image)}")
-    if args.mask is not None:
-        mask = np.where(view.valid, np.uint8(255), np.uint8(0))
+    if mask is not None:
         print(f"wrote {write_image(args.mask, mask)}")
-    if args.field is not None:
+    if field is not None and field_path is not None:
         meta = {"reprojected_from": str(args.image)}
-        path = save_field(args.field, perspective_field(target), camera=target, metadata=meta)
-        print(f"wrote {path}")
+        print(f"wrote {save_field(field_path, field, camera=target, metadata=meta)}")
     return EXIT_STATUS["ok"]

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FORMATS", "Header", "HeaderError", "inspect"]
+__all__ = ["FORMATS", "Header", "HeaderError", "format_of", "inspect"]
 
 #: The formats read by content (not by suffix): name → the suffixes they usually have.
 FORMATS: dict[str, tuple[str, ...]] = {
@@ -44,6 +44,14 @@ class Header:
     width: int
     height: int
     orientation: int = 1
+
+
+def format_of(data: bytes) -> str | None:
+    """The image format (a ``FORMATS`` name) the bytes start like, or ``None``."""
+    for magic, reader in _READERS:
+        if data.startswith(magic):
+            return _NAMES[reader]
+    return None
 
 
 def inspect(data: bytes, *, orientation: bool = True) -> Header:
@@ -326,3 +334,13 @@ _READERS = (
     (b"#?RGBE", _hdr),
     (b"v/1\x01", _exr),
 )
+_NAMES = {
+    _jpeg: "JPEG",
+    _png: "PNG",
+    _tiff: "TIFF",
+    _webp: "WebP",
+    _bmp: "BMP",
+    _pnm: "PNM",
+    _hdr: "Radiance HDR",
+    _exr: "OpenEXR",
+}

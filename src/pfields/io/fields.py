@@ -87,7 +87,7 @@ def save_field(
     Parameters
     ----------
     path : str or PathLike
-        Destination; ``.npz`` is appended when missing.
+        Destination; ``.npz`` is appended when missing (``.NPZ`` is kept).
     field : PerspectiveField
         Any shape: an image ``(H, W)``, a batch ``(..., H, W)``, points ``(N,)`` or one
         point ``()``.
@@ -143,11 +143,15 @@ def save_field(
             f"metadata must be at most {METADATA_MAX_CHARS} characters as JSON "
             f"(pfields.limits.METADATA_MAX_CHARS); got {len(text)}"
         )
-    if out.suffix != ".npz":
+    if out.suffix.lower() != ".npz":
         out = out.with_name(out.name + ".npz")
     save = np.savez_compressed if compress else np.savez
-    with replacing(out) as tmp:  # a failed write leaves the previous file
-        save(tmp, up=field.up, latitude=field.latitude, valid=field.valid, metadata=np.array(text))
+    # A failed write leaves the previous file. numpy is given a file, not a name: it would
+    # append ".npz" to a name ending otherwise (".NPZ").
+    with replacing(out) as tmp, open(tmp, "wb") as handle:
+        save(
+            handle, up=field.up, latitude=field.latitude, valid=field.valid, metadata=np.array(text)
+        )
     return out
 
 

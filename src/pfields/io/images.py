@@ -36,13 +36,14 @@ from .._checks import check_path
 from .._files import replacing
 from .._opencv import opencv
 from ..errors import FileFormatError, InvalidInputError, InvalidTypeError
-from ._headers import FORMATS, Header, HeaderError, inspect
+from ._headers import FORMATS, Header, HeaderError, format_of, inspect
 
 __all__ = [
     "DEFAULT_MAX_PIXELS",
     "READ_FORMATS",
     "WRITE_FORMATS",
     "check_image_suffix",
+    "content_kind",
     "read_image",
     "write_image",
 ]
@@ -196,6 +197,30 @@ def write_image(path: PathLike, image: NDArray[Any]) -> Path:
     with replacing(p) as tmp:  # a failed write leaves the previous file
         tmp.write_bytes(data)
     return p
+
+
+#: How field files start: a zip archive (``.npz``, ``torch.save``) or a pickle (old torch).
+_FIELD_MAGIC = (b"PK\x03\x04", b"\x80\x02", b"\x80\x03", b"\x80\x04", b"\x80\x05")
+
+
+def content_kind(path: PathLike) -> str | None:
+    """What a file holds by its first bytes: ``"image"``, ``"field"`` or ``None`` (neither).
+
+    An image is a format ``read_image`` reads (``READ_FORMATS``); a field file is a zip
+    archive (``.npz``, a ``torch.save`` file) or a pickle. A missing or unreadable path
+    (a folder) is ``None``: its reader says why.
+    """
+    p = check_path("path", path)
+    try:
+        if not p.is_file():
+            return None
+        with p.open("rb") as handle:
+            head = handle.read(16)
+    except OSError:
+        return None
+    if format_of(head) is not None:
+        return "image"
+    return "field" if head.startswith(_FIELD_MAGIC) else None
 
 
 def check_image_suffix(path: PathLike) -> str:
