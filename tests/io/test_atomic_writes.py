@@ -161,3 +161,17 @@ def test_save_field_writes_the_name_it_returns(tmp_path, name):
     assert path == tmp_path / (name if name.lower().endswith(".npz") else name + ".npz")
     assert pf.load_field(path).shape == (12, 16)
     assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
+
+
+def test_a_checkpoint_failing_part_way_keeps_the_previous_one(tmp_path, monkeypatch):
+    torch = pytest.importorskip("torch")
+    from pfields.torch.nn import PerspectiveNet
+
+    net = PerspectiveNet.tiny(input_size=64)
+    path = tmp_path / "net.pth"
+    path.write_bytes(b"the previous checkpoint")
+    monkeypatch.setattr(torch, "save", _partial_then_fail(torch.save))
+    with pytest.raises(OSError, match="No space left"):
+        net.save_checkpoint(path)
+    assert path.read_bytes() == b"the previous checkpoint"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["net.pth"]

@@ -34,6 +34,7 @@ import torch.nn.functional as F
 from numpy.typing import NDArray
 from torch import Tensor, nn
 
+from ..._files import replacing
 from ...cameras import Pinhole, focal_from_general_vfov
 from ...errors import FileFormatError, InvalidInputError, InvalidTypeError
 from ...fields import PerspectiveField
@@ -384,7 +385,8 @@ class PerspectiveNet(nn.Module):
             The file to write (``.pth`` by convention).
         """
         record = {"version": self.version.name, "architecture": dict(self.architecture)}
-        torch.save({"model": self.state_dict(), _RECORD_KEY: record}, os.fspath(path))
+        with replacing(os.fspath(path)) as tmp:  # a failed write keeps the previous file
+            torch.save({"model": self.state_dict(), _RECORD_KEY: record}, tmp)
 
     def forward(self, images: Tensor) -> dict[str, Tensor]:
         """Network outputs at the input resolution.
