@@ -170,7 +170,8 @@ def test_a_checkpoint_failing_part_way_keeps_the_previous_one(tmp_path, monkeypa
     net = PerspectiveNet.tiny(input_size=64)
     path = tmp_path / "net.pth"
     path.write_bytes(b"the previous checkpoint")
-    monkeypatch.setattr(torch, "save", _partial_then_fail(torch.save))
+    fail = _partial_then_fail(None)
+    monkeypatch.setattr(torch, "save", lambda obj, target, *a, **k: fail(target))
     with pytest.raises(OSError, match="No space left"):
         net.save_checkpoint(path)
     assert path.read_bytes() == b"the previous checkpoint"
