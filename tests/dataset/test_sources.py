@@ -137,3 +137,29 @@ def test_a_tampered_sources_file_is_refused(tmp_path, src):
     (out / SOURCES).write_text("[" * 100_000)
     with pytest.raises(pf.PFieldsError, match=r"sources\.json is not valid JSON"):
         ds.generate(CONFIG, src, out, progress=False)
+
+
+def test_a_manifest_write_failing_part_way_keeps_the_previous_manifest(tmp_path, src, monkeypatch):
+    import errno
+
+    from pfields.dataset import job
+
+    out = tmp_path / "out"
+    ds.generate(CONFIG, src, out, progress=False)
+    before = (out / ds.MANIFEST).read_bytes()
+    real = job._records
+    calls = []
+
+    def full_disk(chunk):
+        if calls:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        calls.append(chunk)
+        return real(chunk)
+
+    monkeypatch.setattr(job, "_records", full_disk)
+    more = ds.DatasetConfig(views_per_panorama=4, width=24, height=16)
+    with pytest.raises(OSError, match="No space left"):
+        ds.generate(more, src, out, progress=False)
+    assert calls  # the first panorama's lines were written to the temporary
+    assert (out / ds.MANIFEST).read_bytes() == before
+    assert not [p for p in out.iterdir() if p.name.startswith(".pfields-tmp-")]
