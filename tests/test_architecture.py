@@ -31,6 +31,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "pfields"
 LAYERS: dict[str, int] = {
     "errors": 0,
     "_checks": 0,
+    "_files": 0,
     "_contours": 0,
     "_version": 0,
     "_opencv": 0,
@@ -63,6 +64,7 @@ LAYERS: dict[str, int] = {
 CORE = (
     "errors",
     "_checks",
+    "_files",
     "_contours",
     "_version",
     "_opencv",
@@ -148,13 +150,8 @@ def import_problems(root: Path = SRC) -> list[str]:
                 if any(part.startswith("_") for part in inner):
                     problems.append(f"{where}: {home} imports the private module {dotted}")
                 private = [n for n in imported if n.startswith("_") and not n.startswith("__")]
-                if private and other not in (
-                    "_checks",
-                    "_contours",
-                    "_version",
-                    "_opencv",
-                    "_backend",
-                ):
+                shared = ("_checks", "_files", "_contours", "_version", "_opencv", "_backend")
+                if private and other not in shared:
                     problems.append(f"{where}: {home} imports private {private} from {dotted}")
     return problems
 

@@ -45,6 +45,7 @@ from numpy.lib import format as npy_format
 from numpy.typing import NDArray
 
 from .._checks import check_bool, check_path
+from .._files import replacing
 from .._version import __version__
 from ..cameras import Camera, camera_from_dict, check_camera, dict_from_camera
 from ..conventions import CONVENTIONS_ID
@@ -86,7 +87,7 @@ def save_field(
     Parameters
     ----------
     path : str or PathLike
-        Destination; ``.npz`` is appended when missing.
+        Destination; ``.npz`` is appended when missing (``.NPZ`` is kept).
     field : PerspectiveField
         Any shape: an image ``(H, W)``, a batch ``(..., H, W)``, points ``(N,)`` or one
         point ``()``. A field of another array library (torch) is saved from its host
@@ -148,10 +149,15 @@ def save_field(
             f"metadata must be at most {METADATA_MAX_CHARS} characters as JSON "
             f"(pfields.limits.METADATA_MAX_CHARS); got {len(text)}"
         )
-    if out.suffix != ".npz":
+    if out.suffix.lower() != ".npz":
         out = out.with_name(out.name + ".npz")
     save = np.savez_compressed if compress else np.savez
-    save(out, up=field.up, latitude=field.latitude, valid=field.valid, metadata=np.array(text))
+    # A failed write leaves the previous file. numpy is given a file, not a name: it would
+    # append ".npz" to a name ending otherwise (".NPZ").
+    with replacing(out) as tmp, open(tmp, "wb") as handle:
+        save(
+            handle, up=field.up, latitude=field.latitude, valid=field.valid, metadata=np.array(text)
+        )
     return out
 
 
@@ -454,6 +460,8 @@ class _Archive:
             raise self._fail(key, f"not a readable .npy header ({error})") from error
         if dtype.hasobject:
             raise self._fail(key, f"holds Python objects ({dtype}): pfields never loads pickles")
+        if not all(isinstance(n, int) and n >= 0 for n in shape):
+            raise self._fail(key, f"the header declares the shape {shape}: sizes must be ≥ 0")
         count = math.prod(shape)
         if info.file_size != start + count * dtype.itemsize:
             raise self._fail(
@@ -495,6 +503,11 @@ class _Archive:
                 "(pfields.limits.METADATA_MAX_CHARS)",
             )
         raw = self.read("metadata", dtype, shape, fortran, stream)
+        points = raw.reshape(1).view(np.uint32)  # UTF-32 code points, native order by now
+        if points.size and int(points.max()) > 0x10FFFF:
+            raise self._fail(
+                "metadata", f"holds the invalid code point {int(points.max()):#x} (> U+10FFFF)"
+            )
         try:
             text = str(raw[()])
             meta = json.loads(text)
