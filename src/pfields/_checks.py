@@ -186,10 +186,19 @@ def as_float_array(name: str, value: ArrayLike) -> NDArray[np.floating[Any]]:
     """Return ``value`` as a float array without copying float32/float64 input.
 
     float16 becomes float64 (so do integers and bools); complex, string, object and
-    ragged input is refused. The caller's array is never written to: copy before writing.
+    ragged input is refused, and so are NumPy masked arrays (NumPy's arithmetic would
+    carry the mask through the kernels and give another answer than the data's: the
+    caller says what a masked value means, with ``.filled(np.nan)`` for "undefined").
+    Other ndarray subclasses are read as plain arrays of their data. The caller's array is
+    never written to: copy before writing.
     """
+    if isinstance(value, np.ma.MaskedArray):
+        raise InvalidTypeError(
+            f"{name} must be a plain array, not a numpy masked array: pass "
+            f"{name}.filled(np.nan) (masked values undefined) or {name}.data"
+        )
     if isinstance(value, np.ndarray):
-        arr = value
+        arr = np.asarray(value)
     else:
         try:
             with warnings.catch_warnings():

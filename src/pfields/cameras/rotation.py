@@ -46,8 +46,8 @@ def up_direction(roll: float, pitch: float) -> NDArray[np.float64]:
     Parameters
     ----------
     roll, pitch : float
-        Radians, any finite angles (a camera's are ``|roll| ≤ 2π``, ``|pitch| ≤ π/2``);
-        see [`pfields.conventions`][pfields.conventions].
+        Radians, in a camera's domain: ``|roll| ≤ 2π``, ``|pitch| ≤ π/2`` (the same check
+        every camera makes); see [`pfields.conventions`][pfields.conventions].
 
     Returns
     -------
@@ -58,9 +58,9 @@ def up_direction(roll: float, pitch: float) -> NDArray[np.float64]:
     Raises
     ------
     InvalidInputError, InvalidTypeError
-        For angles that are not finite real numbers.
+        For angles that are not real numbers in those ranges.
     """
-    roll, pitch = check_finite("roll", roll), check_finite("pitch", pitch)
+    roll, pitch = check_orientation(roll, pitch)
     cp = math.cos(pitch)
     return np.array([-math.sin(roll) * cp, -math.cos(roll) * cp, math.sin(pitch)])
 

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import as_float_array, check_finite
+from .._checks import as_float_array
 from ..cameras import (
     BrownConrady,
     Camera,
@@ -41,6 +41,7 @@ from ..cameras import (
     roll_pitch_from_up,
     up_direction,
 )
+from ..cameras.rotation import check_orientation
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError, InvalidTypeError
 
@@ -142,8 +143,7 @@ def camera_from_vector(
         float(v[4]) + GEOCALIB_OFFSET,
         float(v[5]) + GEOCALIB_OFFSET,
     )
-    r = check_finite("roll", roll)
-    p = check_finite("pitch", pitch)
+    r, p = check_orientation(roll, pitch)
     k1, k2 = coefficients["k1"], coefficients["k2"]  # unused ones are 0 here
     if model == _PINHOLE:
         return Pinhole(*args, roll=r, pitch=p)
@@ -244,17 +244,20 @@ def gravity_from_roll_pitch(roll: float, pitch: float) -> NDArray[np.float64]:
     Parameters
     ----------
     roll, pitch : float
-        Radians.
+        Radians, in a camera's domain (``|roll| ≤ 2π``, ``|pitch| ≤ π/2``).
 
     Returns
     -------
     vec3d : ndarray, shape (3,)
         ``(−sin r·cos p, −cos r·cos p, sin p)``: the world-up direction in the camera frame,
         identical to [`pfields.up_direction`][pfields.up_direction].
+
+    Raises
+    ------
+    InvalidInputError, InvalidTypeError
+        For angles outside those ranges, as every camera refuses them.
     """
-    r = check_finite("roll", roll)
-    p = check_finite("pitch", pitch)
-    return up_direction(r, p)
+    return up_direction(roll, pitch)
 
 
 def roll_pitch_from_gravity(vec3d: ArrayLike) -> tuple[float, float]:

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
-from .._checks import as_float_array, check_finite, check_size, float_dtype
+from .._checks import as_float_array, check_finite, check_image_size, check_size, float_dtype
 from ..cameras import Camera, Pinhole, focal_from_general_vfov, general_vfov
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField, check_field, perspective_at, perspective_field
@@ -234,7 +234,8 @@ def latitude_grid(width: int, height: int, dtype: DTypeLike = np.float64) -> Flo
     Parameters
     ----------
     width, height : int
-        Image size in pixels.
+        Image size in pixels, each in ``[1, 32766]``, at most ``2**28`` pixels
+        (``pfields.limits.MAX_PIXELS``, as a camera).
     dtype : {float64, float32}, optional
 
     Returns
@@ -250,8 +251,7 @@ def latitude_grid(width: int, height: int, dtype: DTypeLike = np.float64) -> Flo
     >>> perspective2d.latitude_grid(3, 2)[..., 0].tolist()
     [[0.0, 1.5, 3.0], [0.0, 1.5, 3.0]]
     """
-    w = check_size("width", width)
-    h = check_size("height", height)
+    w, h = check_image_size(width, height)
     dt = float_dtype(dtype)
     xy = np.empty((h, w, 2), dtype=dt)
     xy[..., 0] = np.linspace(0.0, float(w), w)[None, :]

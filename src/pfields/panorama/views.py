@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
+import warnings
 from collections.abc import Iterator, Sequence
 from typing import Any, Literal
 
@@ -70,8 +72,10 @@ class View:
     image : ndarray, shape (h, w) or (h, w, C)
         The view, same dtype and channel layout as the panorama.
     valid : ndarray of bool, shape (h, w)
-        Pixels the camera can see (its model unprojects them). Other pixels hold the
-        fill value (NaN for float images, 0 for integers, by default).
+        Pixels the camera can see (its model unprojects them) and whose value is finite
+        (a float panorama's NaN or infinite samples within the interpolation kernel's
+        reach make a pixel invalid). Other pixels hold the fill value (NaN for float
+        images, 0 for integers, by default).
     """
 
     image: NDArray[Any]
@@ -153,8 +157,10 @@ class RenderMaps:
         interpolation : {"nearest", "linear", "cubic"}, optional
             Resampling kernel (OpenCV's; cubic is Keys' with ``a = −0.75``).
         fill : float, optional
-            Value of pixels the camera cannot see; default NaN for float panoramas and 0
-            for integer ones.
+            Value of pixels the camera cannot see (and of pixels whose samples are not
+            finite); default NaN for float panoramas and 0 for integer ones. It must be
+            representable in the panorama's dtype (a whole number in range for integers,
+            at most ``3.4e38`` in magnitude for float32).
 
         Returns
         -------
@@ -170,7 +176,17 @@ class RenderMaps:
             )
         flag = _interpolation_flag(interpolation)
         fill_value = _fill_value(fill, pano.dtype)
-        return View(self._remap(pano, flag, fill_value), self.valid)
+        image = self._remap(pano, flag, fill_value)
+        valid = self.valid
+        if image.dtype.kind == "f":
+            # A NaN or infinite sample of the panorama (or one within the kernel's reach)
+            # makes the pixel undefined: invalid, holding the fill value like the pixels
+            # the camera cannot see — never valid and NaN.
+            finite = np.isfinite(image) if image.ndim == 2 else np.isfinite(image).all(axis=2)
+            if not finite[valid].all():
+                valid = _readonly(valid & finite)
+                image[~valid] = fill_value
+        return View(image, valid)
 
     def _remap(self, pano: NDArray[Any], flag: int, fill_value: float) -> NDArray[Any]:
         main: tuple[NDArray[Any], NDArray[Any]] = (self._cv_x, self._cv_y)
@@ -235,6 +251,15 @@ def render_maps(
     yaw_value = check_finite("yaw", yaw)
     fixed_point = check_bool("fixed_point", fixed_point)
     height, width = shape
+    if width != 2 * height:
+        warnings.warn(
+            f"the panorama is {width}×{height} pixels, not 2:1: an equirectangular panorama "
+            f"spans 360° × 180°, so its pixels are {360 / width:.4g}° wide and "
+            f"{180 / height:.4g}° high here; the view is rendered as if it were 360° × 180° "
+            f"(resize it to {2 * height}×{height} if it is a crop or a stretched image)",
+            UserWarning,
+            stacklevel=_caller_level(),
+        )
     rotation = camera_from_world(cam.roll, cam.pitch, yaw_value)
     h, w = cam.height, cam.width
     map_x = np.empty((h, w), dtype=np.float32)
@@ -320,7 +345,9 @@ def render(
         360° × 180° equirectangular image
         ([`pfields.Equirectangular.panorama`][pfields.cameras.Equirectangular.panorama]:
         column 0 at longitude −π, row 0 at the zenith); uint8, uint16, float32 or
-        float64, any number of channels. Usually ``W = 2H``; ``H ≥ 4``.
+        float64, any number of channels; ``H ≥ 4`` and ``W = 2H`` (another shape is
+        rendered as if it spanned 360° × 180°, with a ``UserWarning``). NaN or infinite
+        samples give invalid pixels (below).
     camera : Camera
         Any pfields camera (every registered model, including [`pfields.Warped`][pfields.Warped]);
         the view has its size, roll and pitch.
@@ -366,6 +393,14 @@ def render(
 
 
 # -- validation and helpers -------------------------------------------------------------
+
+
+def _caller_level() -> int:
+    """The ``stacklevel`` naming the first frame outside pfields (the user's call)."""
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_globals.get("__name__", "").startswith("pfields."):
+        frame, level = frame.f_back, level + 1  # type: ignore[assignment]
+    return level
 
 
 def _readonly(a: NDArray[Any]) -> NDArray[Any]:
@@ -436,6 +471,12 @@ def _fill_value(fill: object, dtype: np.dtype[Any]) -> float:
             raise InvalidInputError(
                 f"fill must be a whole number in [0, {top}] for a {dtype} panorama; got {value:g}"
             )
+    elif not abs(value) <= float(np.finfo(dtype).max):
+        # float32 rounds values above its range to inf (fill=1e300 wrote inf pixels).
+        raise InvalidInputError(
+            f"fill must be representable in the image's {dtype}: finite and at most "
+            f"{float(np.finfo(dtype).max):.8g} in magnitude (or NaN); got {value:g}"
+        )
     return value
 
 

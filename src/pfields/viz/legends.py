@@ -13,7 +13,7 @@ from .._checks import as_float_array, as_list, check_finite, check_size
 from .._opencv import opencv
 from ..errors import InvalidInputError, InvalidTypeError
 from .fields import latitude_colormap
-from .rgb import RGB8, Color, _check_color, ascii_text, to_rgb8
+from .rgb import RGB8, Color, _check_color, ascii_text, check_canvas, to_rgb8
 
 __all__ = ["error_colormap", "error_legend", "latitude_legend", "with_legend"]
 
@@ -116,6 +116,7 @@ def _bar(
             f"font_scale {scale:g}; got {h}"
         )
     width = max(title_w, bar_w + _TICK + 2 + label_w) + 2 * _MARGIN
+    check_canvas("the legend", width, h, "use a shorter title or labels, or a smaller font_scale")
     out = np.empty((h, width, 3), dtype=np.uint8)
     out[...] = bg
     cv2.putText(out, ascii_text(title), (x0, _MARGIN + title_h), _FONT, scale, ink, 1, cv2.LINE_AA)
@@ -276,7 +277,9 @@ def with_legend(
         raise InvalidInputError(f"gap must be a whole number of pixels ≥ 0; got {gap!r}")
     bg = _check_color("background", background)
     h = max(a.shape[0], b.shape[0])
-    out = np.empty((h, a.shape[1] + gap + b.shape[1], 3), dtype=np.uint8)
+    w = a.shape[1] + gap + b.shape[1]
+    check_canvas("the picture with its legend", w, h, f"use a smaller gap ({gap}) or image")
+    out = np.empty((h, w, 3), dtype=np.uint8)
     out[...] = bg
     ya, yb = (h - a.shape[0]) // 2, (h - b.shape[0]) // 2
     out[ya : ya + a.shape[0], : a.shape[1]] = a

@@ -9,6 +9,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._checks import as_list, whole_number
 from ..errors import InvalidInputError, InvalidTypeError
+from ..limits import MAX_SIZE
 
 __all__ = ["to_rgb8"]
 
@@ -63,6 +64,20 @@ def _check_color(name: str, color: Any) -> Color:
     if len(values) != 3 or not all(0 <= v <= 255 for v in values):
         raise InvalidInputError(f"{name} must be three integers in [0, 255]; got {color!r}")
     return values[0], values[1], values[2]
+
+
+def check_canvas(what: str, width: int, height: int, advice: str) -> None:
+    """Refuse a picture ``width × height`` with a side above ``MAX_SIZE`` before allocating it.
+
+    Every picture :mod:`pfields.viz` composes (sheets, legends, a picture beside its legend)
+    checks its size here first, so no argument (a gap, a font scale, a title) can ask for
+    more than a 32766-pixel side.
+    """
+    if max(width, height) > MAX_SIZE:
+        raise InvalidInputError(
+            f"{what} would be {width}×{height} pixels, above {MAX_SIZE} a side "
+            f"(pfields.limits.MAX_SIZE); {advice}"
+        )
 
 
 def ascii_text(text: str) -> str:

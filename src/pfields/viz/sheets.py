@@ -13,8 +13,7 @@ from numpy.typing import ArrayLike
 from .._checks import check_finite, check_path, check_size
 from .._opencv import opencv
 from ..errors import InvalidInputError, InvalidTypeError
-from ..limits import MAX_SIZE
-from .rgb import RGB8, _check_color, ascii_text, to_rgb8
+from .rgb import RGB8, _check_color, ascii_text, check_canvas, to_rgb8
 
 __all__ = ["contact_sheet", "save_png"]
 
@@ -119,12 +118,12 @@ def contact_sheet(
         label_h = th + base + 6
     sheet_h = gap + rows * (cell_h + label_h + gap)
     sheet_w = gap + cols * (cell_w + gap)
-    if max(sheet_h, sheet_w) > MAX_SIZE:
-        raise InvalidInputError(
-            f"the sheet would be {sheet_w}×{sheet_h} pixels, above {MAX_SIZE} a side "
-            f"(pfields.limits.MAX_SIZE); use fewer or smaller images, a smaller gap ({gap}) "
-            "or font_scale"
-        )
+    check_canvas(
+        "the sheet",
+        sheet_w,
+        sheet_h,
+        f"use fewer or smaller images, a smaller gap ({gap}) or font_scale",
+    )
     sheet = np.empty((sheet_h, sheet_w, 3), dtype=np.uint8)
     sheet[...] = bg
     for k, tile in enumerate(tiles):
