@@ -185,7 +185,13 @@ def test_normalise_angles() -> None:
         r, p = normalise_angles(roll, pitch)
         assert -math.pi / 2 <= p <= math.pi / 2
         assert -math.pi < r <= math.pi
-        np.testing.assert_allclose(pf.up_direction(r, p), pf.up_direction(roll, pitch), atol=1e-15)
+        # the world-up formula itself: up_direction takes only a camera's angles
+        raw = [
+            -math.sin(roll) * math.cos(pitch),
+            -math.cos(roll) * math.cos(pitch),
+            math.sin(pitch),
+        ]
+        np.testing.assert_allclose(pf.up_direction(r, p), raw, atol=1e-15)
 
 
 # -- equivariance: crop and flips ------------------------------------------------------------

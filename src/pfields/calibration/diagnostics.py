@@ -331,7 +331,7 @@ class _Candidate:
 
 def _confirm(setup: Setup, fitted: Fitted, candidate: _Candidate) -> tuple[float, F64] | None:
     """Fit the candidate model on the full grid: its cost and ``θ`` (None if it failed)."""
-    from .prepare import TOLERANCE
+    from .prepare import EXACT_FIT, TOLERANCE
 
     test, theta = candidate.test, candidate.theta
     problem = test.problem
@@ -345,8 +345,10 @@ def _confirm(setup: Setup, fitted: Fitted, candidate: _Candidate) -> tuple[float
     costs = [test.evaluate(np.clip(t, low, high), False).cost for t in starts]
     best = np.clip(starts[int(np.argmin(costs))], low, high)
     full = dataclasses.replace(test, samples=setup.samples)
-    budget = min(setup.max_nfev, _CONFIRM_EVALUATIONS * problem.size)
-    solution = full.solve(best, budget, TOLERANCE)
+    budget = min(setup.budget.remaining, _CONFIRM_EVALUATIONS * problem.size)
+    if budget == 0:  # max_iterations is spent: no confirmation, so no warning
+        return None
+    solution = setup.budget.spend(full.solve(best, budget, TOLERANCE, EXACT_FIT))
     cost = solution.point.cost
     if not (math.isfinite(cost) and np.isfinite(solution.theta).all()):
         return None

@@ -175,8 +175,14 @@ class ImageFit:
             prior_jacobian=pj if jacobian else None,
         )
 
-    def solve(self, theta0: F64, max_nfev: int, tolerance: float) -> Solution:
-        """Levenberg–Marquardt from ``θ0`` inside the problem's bounds."""
+    def solve(
+        self, theta0: F64, max_nfev: int, tolerance: float, exact_rms: float = 0.0
+    ) -> Solution:
+        """Levenberg–Marquardt from ``θ0`` inside the problem's bounds.
+
+        It stops as converged when the residuals' RMS per pixel is at most ``exact_rms``
+        radians (an exact fit; the cost is then ``≤ exact_rms² · N``).
+        """
         low, high = self.problem.bounds()
         return levenberg_marquardt(
             self.evaluate,
@@ -186,6 +192,7 @@ class ImageFit:
             max_nfev=max_nfev,
             tolerance=tolerance,
             jacobian_with_residuals=self.plugin.analytic,
+            exact_cost=exact_rms**2 * self.samples.count,
         )
 
     def with_priors(self, point: ImagePoint, uncertainty: Uncertainty) -> ImageFit:

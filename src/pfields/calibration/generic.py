@@ -46,8 +46,21 @@ def central_scale(model: type[IntrinsicCamera], parameters: dict[str, float]) ->
 
 
 def _own_combinations(problem: Problem) -> list[dict[str, float]]:
+    """The own parameters' start values: their defaults first, then combinations of starts.
+
+    The defaults are the model's special case (the pinhole for the double sphere at
+    ``ξ = α = 0``, the FOV model at ``ω = 0``, ...): from there a field of the special case
+    is fitted exactly at once, where starting beside it leaves the solver crawling along the
+    valley in which the model's parameters trade off to first order.
+    """
+    defaults = tuple(problem.parameter(n).default for n in problem.own)
     values = [problem.parameter(n).start_values for n in problem.own]
-    combos = itertools.islice(itertools.product(*values), MAX_START_COMBINATIONS)
+    combos = [defaults]
+    for c in itertools.product(*values):
+        if len(combos) == MAX_START_COMBINATIONS:
+            break
+        if c != defaults:
+            combos.append(c)
     return [dict(zip(problem.own, c, strict=True)) for c in combos]
 
 

@@ -31,16 +31,19 @@ from .samples import make_samples, thin_grid
 from .solver import Solution
 
 __all__ = [
+    "CONSTANT_FIELD",
     "DEFAULT_LOSS",
     "DEFAULT_LOSS_SCALE",
     "DEFAULT_MAX_PIXELS",
     "EXACT_FIT",
     "LOSSES",
     "TOLERANCE",
+    "Budget",
     "Fitted",
     "Loss",
     "Setup",
     "best_starts",
+    "is_constant",
     "prepare",
     "solve_image",
 ]
@@ -63,6 +66,44 @@ TOLERANCE = 1e-10
 _COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
 #: A fit whose residuals are this small (radians, RMS) ends the search over starts.
 EXACT_FIT = 1e-10
+#: A field whose up vectors and latitudes vary by at most this much (radians) is constant:
+#: no camera of the domain's focal lengths (≤ 1e12 pixels, a pixel apart ≥ 1e-12 rad)
+#: is determined by it.
+CONSTANT_FIELD = 1e-13
+
+
+def is_constant(samples: Samples) -> bool:
+    """Whether the samples' up vectors and latitudes are all equal to ``CONSTANT_FIELD``."""
+    if samples.count == 0:
+        return True
+    spread = max(float(np.ptp(samples.latitude)), float(np.ptp(samples.up, axis=0).max()))
+    return spread <= CONSTANT_FIELD
+
+
+@dataclasses.dataclass
+class Budget:
+    """The solver iterations one call may spend (``max_iterations``) and what it spent.
+
+    Every solve of the call — the coarse pass, each start, the refit with the priors, the
+    model check's fits — draws on it, so ``max_iterations`` bounds the whole call's work:
+    each iteration evaluates the residuals once (``nfev``), and at most once their Jacobian
+    (``njev``; analytic, or ``2P`` more evaluations by central differences).
+    """
+
+    limit: int
+    nfev: int = 0
+    njev: int = 0
+
+    @property
+    def remaining(self) -> int:
+        """Iterations left (``≥ 0``)."""
+        return max(0, self.limit - self.nfev)
+
+    def spend(self, solution: Solution) -> Solution:
+        """Count a solve's evaluations; returns it."""
+        self.nfev += solution.nfev
+        self.njev += solution.njev
+        return solution
 
 
 def _check_weights(name: str, value: ArrayLike | None, shape: tuple[int, ...]) -> F64 | None:
@@ -171,8 +212,8 @@ class Setup:
         ``initial``.
     fit : ImageFit
         The least-squares problem (its priors not yet weighted).
-    max_nfev : int
-        Residual evaluations allowed per solve.
+    budget : Budget
+        The residual evaluations the call may still spend, over all its solves.
     """
 
     field: PerspectiveField
@@ -183,7 +224,7 @@ class Setup:
     coarse_index: NDArray[np.intp] | None
     guess: IntrinsicCamera | None
     fit: ImageFit
-    max_nfev: int
+    budget: Budget
 
     @property
     def priors(self) -> dict[str, tuple[float, float]]:
@@ -250,9 +291,7 @@ def prepare(
     if samples.count > _COARSE_ABOVE:
         coarse, index = thin_grid(samples, DEFAULT_MAX_PIXELS)
     fit = ImageFit(problem, plugin, samples, loss, scale, terms)
-    return Setup(
-        f, problem, plugin, samples, coarse, index, guess, fit, max_iterations * problem.size
-    )
+    return Setup(f, problem, plugin, samples, coarse, index, guess, fit, Budget(max_iterations))
 
 
 def best_starts(setup: Setup) -> list[F64]:
@@ -284,7 +323,11 @@ def best_starts(setup: Setup) -> list[F64]:
     if setup.coarse is not None:
         coarse = dataclasses.replace(fit, samples=setup.coarse, priors=())
         for k, theta0 in enumerate(starts):
-            solution = coarse.solve(theta0, setup.max_nfev, TOLERANCE)
+            if setup.budget.remaining == 0:
+                break
+            solution = setup.budget.spend(
+                coarse.solve(theta0, setup.budget.remaining, TOLERANCE, EXACT_FIT)
+            )
             if np.isfinite(solution.theta).all() and solution.status >= 0:
                 starts[k] = solution.theta
     return starts
@@ -324,13 +367,13 @@ def solve_image(setup: Setup, starts: Sequence[F64]) -> tuple[F64, Fitted | None
     (RMS, radians). Returns the winning start and its fit; the first start and None when
     every solve diverged (non-finite, or outside the model's domain).
     """
-    fit, problem = setup.fit, setup.problem
+    fit, problem, budget = setup.fit, setup.problem, setup.budget
     n = setup.samples.count
     best: tuple[F64, Solution] | None = None
-    nfev = njev = 0
     for theta0 in starts:
-        trial = fit.solve(theta0, setup.max_nfev, TOLERANCE)
-        nfev, njev = nfev + trial.nfev, njev + trial.njev
+        if budget.remaining == 0:
+            break
+        trial = budget.spend(fit.solve(theta0, budget.remaining, TOLERANCE, EXACT_FIT))
         if not _usable(problem, trial):
             continue
         if best is None or trial.point.cost < best[1].point.cost:
@@ -343,16 +386,20 @@ def solve_image(setup: Setup, starts: Sequence[F64]) -> tuple[F64, Fitted | None
     point = solution.point
     assert isinstance(point, ImagePoint)
     uncertainty = fit.uncertainty(point)
-    if fit.priors:
+    status, message = solution.status, solution.message
+    if fit.priors and budget.remaining == 0:
+        # no iteration left to weigh the priors in: the fit without them, not converged
+        status, message = 0, "the evaluation budget is exhausted before the refit with the priors"
+    elif fit.priors:
         fit = fit.with_priors(point, uncertainty)
-        solution = fit.solve(solution.theta, setup.max_nfev, TOLERANCE)
-        nfev, njev = nfev + solution.nfev, njev + solution.njev
+        solution = budget.spend(fit.solve(solution.theta, budget.remaining, TOLERANCE, EXACT_FIT))
         if not _usable(problem, solution):
             return theta0, None
         point = solution.point
         assert isinstance(point, ImagePoint)
         uncertainty = fit.uncertainty(point)
+        status, message = solution.status, solution.message
     fitted = Fitted(
-        fit, solution.theta, point, uncertainty, solution.status, solution.message, nfev, njev
+        fit, solution.theta, point, uncertainty, status, message, budget.nfev, budget.njev
     )
     return theta0, fitted

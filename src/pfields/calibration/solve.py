@@ -12,6 +12,7 @@ from ..fields import PerspectiveField
 from .diagnostics import diagnose
 from .plugins import calibratable_models, calibration_for
 from .prepare import (
+    CONSTANT_FIELD,
     DEFAULT_LOSS,
     DEFAULT_LOSS_SCALE,
     DEFAULT_MAX_PIXELS,
@@ -19,6 +20,7 @@ from .prepare import (
     Loss,
     Setup,
     best_starts,
+    is_constant,
     prepare,
     solve_image,
 )
@@ -106,7 +108,13 @@ def calibrate(
         ``λ`` in ``[0, 1]``: the weight of the up-vector residuals against the
         latitude residuals (``1 − λ``), as in the paper's loss (0.5).
     max_iterations : int, optional
-        Cap on residual evaluations, per parameter and solve.
+        Cap on the solver's iterations over the whole call: the coarse pass, every start,
+        the refit with the priors and the model check's fits share it. Each iteration
+        evaluates the residuals once (``nfev``) and at most once their Jacobian
+        (``iterations``; analytic, or ``2P`` more evaluations by central differences for
+        ``P`` parameters), so the work is bounded by ``max_iterations`` whatever the
+        field. A fit that needs more ends with ``success = False``, "did not converge:
+        the evaluation budget is exhausted".
     priors : mapping of str to (float, float), optional
         Gaussian priors ``name → (mean, sigma)`` in the parameter's unit: ``roll``,
         ``pitch``, ``vfov`` (radians), ``focal`` (or ``fx``, ``fy``), ``cx``, ``cy``
@@ -216,6 +224,18 @@ def calibrate(
             initial=setup.guess,
             priors=setup.priors,
         )
+    if is_constant(samples):
+        return failure(
+            problem,
+            f"the field is constant (its up vectors and latitudes vary by at most "
+            f"{CONSTANT_FIELD:g} rad over the {n} pixels used): every camera with a long "
+            "enough focal length gives it, so it determines neither the focal length nor "
+            "the principal point",
+            start,
+            pixel_count=n,
+            initial=setup.guess,
+            priors=setup.priors,
+        )
     starts = best_starts(setup)
     if not starts:
         return failure(
@@ -272,8 +292,8 @@ def result_of(
         success=success,
         message=message,
         cost=fitted.point.data_cost,
-        iterations=fitted.njev,
-        nfev=fitted.nfev,
+        iterations=setup.budget.njev,  # the whole call's, the model check's included
+        nfev=setup.budget.nfev,
         covariance=covariance,
         parameter_names=problem.names,
         stderr=stderr,

@@ -177,8 +177,8 @@ class Solution:
     point : Point
         The problem evaluated there, with its normal system.
     status : int
-        1 gradient, 2 cost change, 3 step size below tolerance (converged); 0 evaluation
-        budget exhausted; −1 no finite evaluation.
+        1 gradient, 2 cost change, 3 step size below tolerance, 4 an exact fit (converged);
+        0 evaluation budget exhausted; −1 no finite evaluation.
     message : str
         The status in words.
     nfev, njev : int
@@ -197,6 +197,7 @@ _MESSAGES = {
     1: "converged: the gradient is below its tolerance",
     2: "converged: the relative cost change is below its tolerance",
     3: "converged: the step is below its tolerance",
+    4: "converged: the residuals are at rounding level (an exact fit)",
     0: "the evaluation budget is exhausted",
     -1: "no finite evaluation",
 }
@@ -212,6 +213,7 @@ def levenberg_marquardt(
     tolerance: float,
     jacobian_with_residuals: bool,
     start: Point | None = None,
+    exact_cost: float = 0.0,
 ) -> Solution:
     """Minimise ``evaluate(θ).cost`` by Levenberg–Marquardt inside ``[low, high]``.
 
@@ -233,6 +235,9 @@ def levenberg_marquardt(
         only at accepted ones.
     start : Point, optional
         ``evaluate(theta0, True)`` if already known.
+    exact_cost : float, optional
+        A cost at or below which the fit is exact (residuals at rounding level): the solve
+        stops there (status 4) instead of following a valley of the cost down to rounding.
 
     Returns
     -------
@@ -251,6 +256,9 @@ def levenberg_marquardt(
             raise RuntimeError("evaluate(θ, True) returned a point without its system")
         g = system.gradient()
         diag = system.diagonal()
+        if point.cost <= exact_cost:
+            status = 4
+            break
         if point.cost == 0.0 or _gradient_small(g, diag, point.cost, tolerance):
             status = 1
             break

@@ -38,12 +38,17 @@ class HeaderError(Exception):
 
 @dataclass(frozen=True)
 class Header:
-    """Format name, declared size in pixels and EXIF orientation (1–8; 1 = as stored)."""
+    """Format name, declared size in pixels and EXIF orientation (1–8; 1 = as stored).
+
+    ``notes`` are one-line warnings about metadata that was ignored (an EXIF block that
+    cannot be read, an orientation outside 1–8): the image itself is read as stored.
+    """
 
     format: str
     width: int
     height: int
     orientation: int = 1
+    notes: tuple[str, ...] = ()
 
 
 def inspect(data: bytes, *, orientation: bool = True) -> Header:
@@ -95,10 +100,20 @@ def _tiff_tags(data: bytes, wanted: tuple[int, ...]) -> dict[int, int]:
     return found
 
 
-def _exif_orientation(block: bytes) -> int:
-    """The Orientation tag (274) of an EXIF block; 1 when absent or out of 1–8."""
-    value = _tiff_tags(block, (274,)).get(274, 1)
-    return value if 1 <= value <= 8 else 1
+def _exif_orientation(block: bytes) -> tuple[int, tuple[str, ...]]:
+    """The Orientation tag (274) of an EXIF block, and a note when it was ignored.
+
+    An EXIF block is metadata beside the image: one that cannot be read (a directory
+    pointer past its end, no byte-order mark) is ignored with a note, as Pillow and OpenCV
+    decode such files; so is an orientation outside 1–8. Both give 1 (as stored).
+    """
+    try:
+        value = _tiff_tags(block, (274,)).get(274, 1)
+    except HeaderError as error:
+        return 1, (f"its EXIF block cannot be read ({error}): ignored, read as stored",)
+    if not 1 <= value <= 8:
+        return 1, (f"EXIF orientation {value} is not one of 1–8: ignored, read as stored",)
+    return value, ()
 
 
 def _tiff(data: bytes, orientation: bool) -> Header:
@@ -111,7 +126,8 @@ def _tiff(data: bytes, orientation: bool) -> Header:
             f"TIFF with Orientation = {turn} (OpenCV decodes these inconsistently: as stored, "
             "rotated or not at all, by version and pixel type); save it upright"
         )
-    return Header("TIFF", tags[256], tags[257])
+    notes = () if turn == 1 else (f"TIFF Orientation {turn} is not one of 1–8: ignored",)
+    return Header("TIFF", tags[256], tags[257], 1, notes)
 
 
 # -- JPEG --------------------------------------------------------------------------------------
@@ -135,6 +151,7 @@ def _jpeg(data: bytes, orientation: bool) -> Header:
     pos = 2
     size: tuple[int, int] | None = None
     turn = 1
+    notes: tuple[str, ...] = ()
     exif_seen = False
     markers: NDArray[np.intp] | None = None
     while True:
@@ -168,7 +185,7 @@ def _jpeg(data: bytes, orientation: bool) -> Header:
             size = (width, height)
         elif code == 0xE1 and orientation and not exif_seen and segment[:6] == b"Exif\0\0":
             exif_seen = True
-            turn = _exif_orientation(segment[6:])
+            turn, notes = _exif_orientation(segment[6:])
         elif code == 0xDA:
             if size is None:
                 raise HeaderError("corrupt JPEG (a scan before the frame header)")
@@ -182,7 +199,7 @@ def _jpeg(data: bytes, orientation: bool) -> Header:
         pos = end
     if size is None:
         raise HeaderError("corrupt JPEG (no frame header)")
-    return Header("JPEG", size[0], size[1], turn)
+    return Header("JPEG", size[0], size[1], turn, notes)
 
 
 # -- PNG ---------------------------------------------------------------------------------------
@@ -195,6 +212,7 @@ def _png(data: bytes, orientation: bool) -> Header:
         raise HeaderError("truncated or corrupt PNG (no IHDR chunk)")
     width, height = struct.unpack(">II", data[16:24])
     turn = 1
+    notes: tuple[str, ...] = ()
     pos = 8
     while True:
         if pos + 8 > n:
@@ -207,9 +225,9 @@ def _png(data: bytes, orientation: bool) -> Header:
         if kind == b"IEND":
             break
         if kind == b"eXIf" and orientation:
-            turn = _exif_orientation(data[pos + 8 : pos + 8 + length])
+            turn, notes = _exif_orientation(data[pos + 8 : pos + 8 + length])
         pos = end
-    return Header("PNG", width, height, turn)
+    return Header("PNG", width, height, turn, notes)
 
 
 # -- WebP --------------------------------------------------------------------------------------
@@ -223,6 +241,7 @@ def _webp(data: bytes, orientation: bool) -> Header:
         raise HeaderError("truncated WebP (shorter than its RIFF size)")
     size: tuple[int, int] | None = None
     turn = 1
+    notes: tuple[str, ...] = ()
     pos = 12
     while pos + 8 <= 8 + riff:
         kind = data[pos : pos + 4]
@@ -242,11 +261,11 @@ def _webp(data: bytes, orientation: bool) -> Header:
             (bits,) = struct.unpack("<I", body[1:5])
             size = ((bits & 0x3FFF) + 1, ((bits >> 14) & 0x3FFF) + 1)
         elif kind == b"EXIF" and orientation:
-            turn = _exif_orientation(body[6:] if body.startswith(b"Exif\0\0") else body)
+            turn, notes = _exif_orientation(body[6:] if body.startswith(b"Exif\0\0") else body)
         pos += 8 + length + (length & 1)
     if size is None:
         raise HeaderError("corrupt WebP (no image chunk)")
-    return Header("WebP", size[0], size[1], turn)
+    return Header("WebP", size[0], size[1], turn, notes)
 
 
 # -- the simple formats ------------------------------------------------------------------------

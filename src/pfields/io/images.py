@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -126,6 +127,8 @@ def read_image(
         header = inspect(data, orientation=exif_orientation)
     except HeaderError as error:
         raise FileFormatError(f"{p}: {error}") from None
+    for note in header.notes:  # metadata ignored: the file is still read
+        warnings.warn(f"{p}: {note}", UserWarning, stacklevel=2)
     if header.width <= 0 or header.height <= 0:
         raise FileFormatError(f"{p}: the header declares {header.width}×{header.height} pixels")
     if limit is not None and header.width * header.height > limit:
