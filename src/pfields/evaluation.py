@@ -113,12 +113,24 @@ def _pairs(pred: Path, gt: Path) -> tuple[list[tuple[str, Path, Path]], dict[str
             f"PRED and GT must both be folders or both be files; got {pred} "
             f"({_kind(pred)}) and {gt} ({_kind(gt)})"
         )
-    pred_names = {p.name for p in pred.glob("*.npz") if p.is_file()}
-    gt_names = {p.name for p in gt.glob("*.npz") if p.is_file()}
+    pred_names, odd = _field_names(pred)
+    gt_names, odd_gt = _field_names(gt)
     pairs = [(n, pred / n, gt / n) for n in sorted(pred_names & gt_names)]
     failures = {n: f"no ground truth {gt / n}" for n in sorted(pred_names - gt_names)}
     failures.update({n: f"no prediction {pred / n}" for n in sorted(gt_names - pred_names)})
+    for folder, names in ((pred, odd), (gt, odd_gt)):
+        failures.update({n: f"{folder / n} is not a regular file" for n in names})
     return pairs, failures
+
+
+def _field_names(folder: Path) -> tuple[set[str], set[str]]:
+    """The field files of a folder (suffix ``.npz`` in any case) and the other entries so named.
+
+    ``x.NPZ`` is a field file like ``x.npz``; a folder (or FIFO, ...) named ``x.npz`` is
+    reported, never skipped in silence.
+    """
+    named = [p for p in folder.iterdir() if p.suffix.lower() == ".npz"]
+    return {p.name for p in named if p.is_file()}, {p.name for p in named if not p.is_file()}
 
 
 def _kind(path: Path) -> str:
@@ -146,6 +158,13 @@ def _load_mask(mask_dir: Path, name: str) -> NDArray[np.bool_]:
                     data = data.any(axis=-1)
             if data.dtype.kind not in "biuf":
                 raise FileFormatError(f"mask {candidate} must hold numbers; got dtype {data.dtype}")
+            if data.dtype.kind == "f" and not np.isfinite(data).all():
+                # NaN != 0 is True: it would count as inside. Neither inside nor outside.
+                bad = int(np.count_nonzero(~np.isfinite(data)))
+                raise FileFormatError(
+                    f"mask {candidate} holds {bad} NaN or infinite values: a mask is 0 "
+                    "outside and non-zero inside (finite numbers or bools)"
+                )
             return np.asarray(data != 0)
     raise FileFormatError(f"no mask {stem}.npy or {stem}.png in {mask_dir}")
 

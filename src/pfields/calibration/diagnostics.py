@@ -331,7 +331,7 @@ class _Candidate:
 
 def _confirm(setup: Setup, fitted: Fitted, candidate: _Candidate) -> tuple[float, F64] | None:
     """Fit the candidate model on the full grid: its cost and ``θ`` (None if it failed)."""
-    from .prepare import EXACT_FIT, TOLERANCE
+    from .prepare import ROUNDING_FIT, TOLERANCE
 
     test, theta = candidate.test, candidate.theta
     problem = test.problem
@@ -348,7 +348,7 @@ def _confirm(setup: Setup, fitted: Fitted, candidate: _Candidate) -> tuple[float
     budget = min(setup.budget.remaining, _CONFIRM_EVALUATIONS * problem.size)
     if budget == 0:  # max_iterations is spent: no confirmation, so no warning
         return None
-    solution = setup.budget.spend(full.solve(best, budget, TOLERANCE, EXACT_FIT))
+    solution = setup.budget.spend(full.solve(best, budget, TOLERANCE, ROUNDING_FIT))
     cost = solution.point.cost
     if not (math.isfinite(cost) and np.isfinite(solution.theta).all()):
         return None

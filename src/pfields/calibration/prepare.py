@@ -37,6 +37,7 @@ __all__ = [
     "DEFAULT_MAX_PIXELS",
     "EXACT_FIT",
     "LOSSES",
+    "ROUNDING_FIT",
     "TOLERANCE",
     "Budget",
     "Fitted",
@@ -66,6 +67,9 @@ TOLERANCE = 1e-10
 _COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
 #: A fit whose residuals are this small (radians, RMS) ends the search over starts.
 EXACT_FIT = 1e-10
+#: Residuals this small (radians, RMS) are rounding: a solve stops there as converged
+#: (instead of following a flat valley of the cost, e.g. a model near its special case).
+ROUNDING_FIT = 1e-12
 #: A field whose up vectors and latitudes vary by at most this much (radians) is constant:
 #: no camera of the domain's focal lengths (≤ 1e12 pixels, a pixel apart ≥ 1e-12 rad)
 #: is determined by it.
@@ -326,7 +330,7 @@ def best_starts(setup: Setup) -> list[F64]:
             if setup.budget.remaining == 0:
                 break
             solution = setup.budget.spend(
-                coarse.solve(theta0, setup.budget.remaining, TOLERANCE, EXACT_FIT)
+                coarse.solve(theta0, setup.budget.remaining, TOLERANCE, ROUNDING_FIT)
             )
             if np.isfinite(solution.theta).all() and solution.status >= 0:
                 starts[k] = solution.theta
@@ -373,7 +377,7 @@ def solve_image(setup: Setup, starts: Sequence[F64]) -> tuple[F64, Fitted | None
     for theta0 in starts:
         if budget.remaining == 0:
             break
-        trial = budget.spend(fit.solve(theta0, budget.remaining, TOLERANCE, EXACT_FIT))
+        trial = budget.spend(fit.solve(theta0, budget.remaining, TOLERANCE, ROUNDING_FIT))
         if not _usable(problem, trial):
             continue
         if best is None or trial.point.cost < best[1].point.cost:
@@ -392,7 +396,9 @@ def solve_image(setup: Setup, starts: Sequence[F64]) -> tuple[F64, Fitted | None
         status, message = 0, "the evaluation budget is exhausted before the refit with the priors"
     elif fit.priors:
         fit = fit.with_priors(point, uncertainty)
-        solution = budget.spend(fit.solve(solution.theta, budget.remaining, TOLERANCE, EXACT_FIT))
+        solution = budget.spend(
+            fit.solve(solution.theta, budget.remaining, TOLERANCE, ROUNDING_FIT)
+        )
         if not _usable(problem, solution):
             return theta0, None
         point = solution.point
