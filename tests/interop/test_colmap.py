@@ -10,6 +10,7 @@ within ``r < 0.01`` of the centre (errors ~1e-8): those points are left out.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -230,17 +231,43 @@ def test_colmap_round_trip_property(c, roll, pitch):
     assert c.model in _TWO_FOCALS or cam.fx == cam.fy
 
 
+def _equirectangular_representable(cam):
+    return math.isclose(cam.cx, math.pi * cam.fx, rel_tol=1e-12) and math.isclose(
+        cam.cy, math.pi * cam.fy / 2, rel_tol=1e-12
+    )
+
+
+#: Whether COLMAP has a model of a camera, for every registered model — stated independently
+#: of the module's table. A model added to the registry must be added here (a test checks).
+COLMAP_HAS = {
+    "pinhole": lambda cam: True,
+    "unified": lambda cam: True,  # as COLMAP's EUCM with beta = 1
+    "equirectangular": _equirectangular_representable,
+    "brown_conrady": lambda cam: cam.s1 == cam.s2 == cam.s3 == cam.s4 == 0,
+    "kannala_brandt": lambda cam: True,
+    "thin_prism_fisheye": lambda cam: cam.s2 == cam.s4 == 0,
+    "rad_tan_thin_prism_fisheye": lambda cam: True,
+    "fov": lambda cam: True,
+    "division": lambda cam: True,
+    "eucm": lambda cam: True,
+    "double_sphere": lambda cam: False,
+    "warped": lambda cam: False,
+}
+
+
 def _representable(cam):
-    """Whether COLMAP has a model of ``cam`` — stated independently of the module's table."""
-    if isinstance(cam, pf.BrownConrady):
-        return cam.s1 == cam.s2 == cam.s3 == cam.s4 == 0
-    if isinstance(cam, pf.ThinPrismFisheye):
-        return cam.s2 == cam.s4 == 0
-    if isinstance(cam, pf.Equirectangular):
-        return math.isclose(cam.cx, math.pi * cam.fx, rel_tol=1e-12) and math.isclose(
-            cam.cy, math.pi * cam.fy / 2, rel_tol=1e-12
-        )
-    return not isinstance(cam, pf.DoubleSphere | pf.Warped)
+    """Whether COLMAP has a model of ``cam``; an unknown model fails (never assumed)."""
+    assert cam.model in COLMAP_HAS, f"state in COLMAP_HAS whether COLMAP has {cam.model!r}"
+    return COLMAP_HAS[cam.model](cam)
+
+
+def test_the_representability_table_covers_every_registered_model():
+    assert set(COLMAP_HAS) == set(pf.cameras.MODELS)
+    unknown = dataclasses.make_dataclass("Unknown", [])  # a camera of an unregistered model
+    fake = unknown()
+    fake.model = "not_a_model"
+    with pytest.raises(AssertionError, match="state in COLMAP_HAS"):
+        _representable(fake)
 
 
 @given(cameras(models=drawable_models(), max_size=64))
