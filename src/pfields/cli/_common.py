@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 import time
+from collections.abc import Iterator
 from typing import Any, TextIO
 
 import numpy as np
@@ -13,7 +15,9 @@ import numpy as np
 __all__ = [
     "EXIT_HELP",
     "EXIT_STATUS",
+    "LONG_WORK_PIXELS",
     "Progress",
+    "Stages",
     "add_camera_options",
     "add_command",
     "camera_from_options",
@@ -255,3 +259,36 @@ class Progress:
         self.stream.write(f"\r\033[K[{self.done}/{self.total}] {rate:.1f} {self.unit}/s")
         self.stream.flush()
         self.shown = True
+
+
+#: Work on at least this many pixels (2048 × 2048) prints a line on stderr per stage: a
+#: 16384 × 16384 field or reprojection takes more than 15 s.
+LONG_WORK_PIXELS = 1 << 22
+
+
+class Stages:
+    """Progress of one command's long work: a line on stderr as each stage starts and ends.
+
+    ``pfields field: computing the field (16384×16384) …`` then ``pfields field: computing
+    the field: 12.3 s``. Written for work of at least ``LONG_WORK_PIXELS`` pixels (to a
+    terminal or a log alike: a line each, no redrawing); silent for smaller work.
+    """
+
+    def __init__(self, command: str, pixels: int, stream: TextIO | None = None):
+        self.command = command
+        self.stream = stream or sys.stderr
+        self.enabled = pixels >= LONG_WORK_PIXELS
+
+    @contextlib.contextmanager
+    def __call__(self, what: str) -> Iterator[None]:
+        """A stage: its line before, its duration after (nothing when it fails)."""
+        if not self.enabled:
+            yield
+            return
+        self.stream.write(f"pfields {self.command}: {what} …\n")
+        self.stream.flush()
+        start = time.perf_counter()
+        yield
+        elapsed = time.perf_counter() - start
+        self.stream.write(f"pfields {self.command}: {what}: {elapsed:.1f} s\n")
+        self.stream.flush()

@@ -9,6 +9,7 @@ import numpy as np
 
 from ._common import (
     EXIT_STATUS,
+    Stages,
     add_camera_options,
     add_command,
     check_output_image,
@@ -64,7 +65,9 @@ def run(args: argparse.Namespace) -> int:
     if args.picture is not None:
         check_output_image(args.picture)  # before the work
     camera = camera_from_options(args)
-    field = perspective_field(camera, dtype=np.dtype(args.dtype))
+    stage = Stages("field", camera.width * camera.height)
+    with stage(f"computing the field ({camera.width}×{camera.height})"):
+        field = perspective_field(camera, dtype=np.dtype(args.dtype))
     print(describe_camera(camera))
     valid = field.valid
     if valid.any():
@@ -76,10 +79,15 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"field {field.width}×{field.height}: no valid pixel")
     if args.out is not None:
-        print(f"wrote {save_field(args.out, field, camera=camera)}")
+        with stage(f"writing {args.out}"):
+            path = save_field(args.out, field, camera=camera)
+        print(f"wrote {path}")
     if args.picture is not None:
-        picture = draw_field(None, field)
-        if not args.no_legend:
-            picture = with_latitude_legend(picture)
-        print(f"wrote {write_image(args.picture, picture)}")
+        with stage("drawing the picture"):
+            picture = draw_field(None, field)
+            if not args.no_legend:
+                picture = with_latitude_legend(picture)
+        with stage(f"writing {args.picture}"):
+            path = write_image(args.picture, picture)
+        print(f"wrote {path}")
     return EXIT_STATUS["ok"]

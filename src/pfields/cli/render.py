@@ -8,6 +8,7 @@ from typing import Any
 
 from ._common import (
     EXIT_STATUS,
+    Stages,
     add_camera_options,
     add_command,
     check_output_image,
@@ -70,11 +71,18 @@ def run(args: argparse.Namespace) -> int:
     check_output_image(args.out, panorama.dtype, 1 if panorama.ndim == 2 else panorama.shape[2])
     h, w = panorama.shape[:2]
     yaw = math.radians(args.yaw_deg)
-    view = render(panorama, camera, yaw=yaw, interpolation=args.interpolation)
+    stage = Stages("render", camera.width * camera.height)
+    with stage(f"rendering the view ({camera.width}×{camera.height})"):
+        view = render(panorama, camera, yaw=yaw, interpolation=args.interpolation)
     print(f"{args.panorama} ({w}×{h}) at yaw {args.yaw_deg:g}° → {describe_camera(camera)}")
-    print(f"wrote {write_image(args.out, view.image)}")
+    with stage(f"writing {args.out}"):
+        path = write_image(args.out, view.image)
+    print(f"wrote {path}")
     if args.field is not None:
         meta = {"panorama": str(args.panorama), "yaw": yaw}
-        path = save_field(args.field, perspective_field(camera), camera=camera, metadata=meta)
+        with stage("computing the field"):
+            field = perspective_field(camera)
+        with stage(f"writing {args.field}"):
+            path = save_field(args.field, field, camera=camera, metadata=meta)
         print(f"wrote {path}")
     return EXIT_STATUS["ok"]

@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from ._common import EXIT_STATUS, add_command, describe_camera, parse_size
+from ._common import EXIT_STATUS, Stages, add_command, describe_camera, parse_size
 
 __all__ = ["register", "run"]
 
@@ -141,17 +141,25 @@ def run(args: argparse.Namespace) -> int:
             f"{source.width}×{source.height}; give the camera of this image (pf.transforms "
             "resizes cameras)"
         )
-    maps = reproject_maps(source, target)
-    view = maps.apply(image, interpolation=args.interpolation, fill=args.fill)
+    stage = Stages("reproject", max(w * h, target.width * target.height))
+    with stage(f"building the maps ({target.width}×{target.height})"):
+        maps = reproject_maps(source, target)
+    with stage("resampling the image"):
+        view = maps.apply(image, interpolation=args.interpolation, fill=args.fill)
     print(f"{args.image} ({w}×{h}): {describe_camera(source)}")
     print(f"→ {describe_camera(target)}")
     print(f"{100 * view.valid.mean():.1f}% of the output seen by the source")
-    print(f"wrote {write_image(args.out, view.image)}")
+    with stage(f"writing {args.out}"):
+        path = write_image(args.out, view.image)
+    print(f"wrote {path}")
     if args.mask is not None:
         mask = np.where(view.valid, np.uint8(255), np.uint8(0))
         print(f"wrote {write_image(args.mask, mask)}")
     if args.field is not None:
         meta = {"reprojected_from": str(args.image)}
-        path = save_field(args.field, perspective_field(target), camera=target, metadata=meta)
+        with stage("computing the field"):
+            field = perspective_field(target)
+        with stage(f"writing {args.field}"):
+            path = save_field(args.field, field, camera=target, metadata=meta)
         print(f"wrote {path}")
     return EXIT_STATUS["ok"]
