@@ -164,9 +164,24 @@ def mangled(draw: st.DrawFn, array: np.ndarray) -> Any:
     """``array`` as it may arrive: itself, a list, a strided/reversed/Fortran/read-only copy."""
     how = draw(
         st.sampled_from(
-            ["same", "same", "list", "strided", "reversed", "fortran", "readonly", "dtype"]
+            [
+                "same",
+                "same",
+                "list",
+                "strided",
+                "reversed",
+                "fortran",
+                "readonly",
+                "dtype",
+                "masked",
+            ]
         )
     )
+    if how == "masked":  # refused by every array argument (pfields._checks.as_float_array)
+        mask = np.zeros(array.shape, bool)
+        if array.size and draw(st.booleans()):
+            mask.flat[0] = True
+        return np.ma.masked_array(array, mask=mask)
     if how == "list":
         return array.tolist()
     if how == "strided":

@@ -377,7 +377,9 @@ def calibrate_many(
     estimate, estimate_principal_point, separate_focals : optional
         As for [`calibrate`][pfields.calibrate], for every image.
     loss, loss_scale, max_pixels, up_weight, max_iterations : optional
-        As for ``calibrate``, for every image.
+        As for ``calibrate``, for every image: each image's own fit spends at most
+        ``max_iterations`` iterations; the joint fit at most ``max_iterations`` per
+        parameter of the joint problem.
     weights, masks : sequence of array_like or None, optional
         Per-image weights and masks (one entry per field, each as in ``calibrate``).
     initial : Camera or sequence of Camera, optional
