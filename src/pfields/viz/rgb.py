@@ -69,7 +69,7 @@ def _check_color(name: str, color: Any) -> Color:
 def check_canvas(what: str, width: int, height: int, advice: str) -> None:
     """Refuse a picture ``width × height`` with a side above ``MAX_SIZE`` before allocating it.
 
-    Every picture :mod:`pfields.viz` composes (sheets, legends, a picture beside its legend)
+    Every picture `pfields.viz` composes (sheets, legends, a picture beside its legend)
     checks its size here first, so no argument (a gap, a font scale, a title) can ask for
     more than a 32766-pixel side.
     """
