@@ -71,13 +71,13 @@ EXACT_FIT = 1e-10
 #: (instead of following a flat valley of the cost, e.g. a model near its special case).
 ROUNDING_FIT = 1e-12
 #: A field whose up vectors and latitudes vary by at most this much (radians) is constant:
-#: no camera of the domain's focal lengths (≤ 1e12 pixels, a pixel apart ≥ 1e-12 rad)
-#: is determined by it.
+#: it determines no focal length (a camera of the domain, focal ≤ 1e12 pixels, changes its
+#: field by about 1e-12 rad a pixel or more where it changes it at all).
 CONSTANT_FIELD = 1e-13
 
 
 def is_constant(samples: Samples) -> bool:
-    """Whether the samples' up vectors and latitudes are all equal to ``CONSTANT_FIELD``."""
+    """Whether the samples' up vectors and latitudes are all equal, to ``CONSTANT_FIELD``."""
     if samples.count == 0:
         return True
     spread = max(float(np.ptp(samples.latitude)), float(np.ptp(samples.up, axis=0).max()))

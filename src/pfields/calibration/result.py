@@ -146,8 +146,14 @@ def failure(
     pixel_count: int,
     initial: Camera | None,
     priors: dict[str, tuple[float, float]] | None = None,
+    iterations: int = 0,
+    nfev: int = 0,
 ) -> CalibrationResult:
-    """The result of a calibration that could not run."""
+    """The result of a calibration that could not run, or ended without a usable fit.
+
+    ``iterations`` and ``nfev`` count the Jacobian and residual evaluations spent (0 when
+    nothing ran).
+    """
     p = problem.size
     covariance = np.full((p, p), np.inf)
     covariance.setflags(write=False)
@@ -158,8 +164,8 @@ def failure(
         success=False,
         message=message,
         cost=math.nan,
-        iterations=0,
-        nfev=0,
+        iterations=iterations,
+        nfev=nfev,
         covariance=covariance,
         parameter_names=problem.names,
         stderr=dict.fromkeys(stderr_names(problem), math.inf),

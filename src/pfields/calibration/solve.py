@@ -249,13 +249,19 @@ def calibrate(
     theta0, fitted = solve_image(setup, starts)
     initial_camera = problem.camera(theta0)
     if fitted is None:
+        spent = setup.budget.remaining == 0
         return failure(
             problem,
-            "the solver diverged (to non-finite parameters or out of the model's domain)",
+            f"did not converge: the evaluation budget (max_iterations = {max_iterations}) is "
+            "exhausted before a fit of the full grid"
+            if spent
+            else "the solver diverged (to non-finite parameters or out of the model's domain)",
             start,
             pixel_count=n,
             initial=initial_camera,
             priors=setup.priors,
+            iterations=setup.budget.njev,
+            nfev=setup.budget.nfev,
         )
     return result_of(setup, fitted, initial_camera, start, check_model=check_model)
 
