@@ -160,3 +160,17 @@ def test_a_model_fitted_to_its_special_case_stops_at_it(model):
         rtol=1e-6,
         atol=1e-6,
     )
+
+
+def test_a_budget_spent_on_the_coarse_pass_is_reported_as_such():
+    """A large grid is first fitted on a coarse one; if that spends the budget, the result
+    says the budget ran out (not that the solver diverged) and counts what was spent."""
+    camera = pf.KannalaBrandt.from_degrees(200, 150, vfov_deg=120, pitch_deg=-10, k1=0.05)
+    field = pf.perspective_field(camera)
+    result = pf.calibrate(field, model="kannala_brandt", max_pixels=None, max_iterations=3)
+    assert not result.success
+    assert "evaluation budget (max_iterations = 3) is exhausted" in result.message
+    assert 0 < result.nfev <= 3
+    enough = pf.calibrate(field, model="kannala_brandt", max_pixels=None, max_iterations=200)
+    assert enough.success, enough.message
+    assert enough.nfev <= 200
