@@ -397,6 +397,11 @@ def check_image(name: str, image: object) -> NDArray[Any]:
     """
     if not isinstance(image, np.ndarray):
         raise InvalidTypeError(f"{name} must be a numpy array; got {type(image).__name__}")
+    if isinstance(image, np.ma.MaskedArray):  # OpenCV would read the data, ignoring the mask
+        raise InvalidTypeError(
+            f"{name} must be a plain array, not a numpy masked array: pass "
+            f"{name}.filled(value) or {name}.data"
+        )
     if image.ndim not in (2, 3) or image.shape[0] == 0 or image.shape[1] == 0:
         hint = " — is this a batch? Transform each image" if image.ndim == 4 else ""
         raise InvalidInputError(

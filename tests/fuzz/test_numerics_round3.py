@@ -282,3 +282,20 @@ def test_gravity_conversions_take_the_cameras_orientations(roll, pitch):
             up, pf.Pinhole(8, 6, 5, 5, 4, 3, roll=roll, pitch=pitch).up_direction
         )
         assert abs(float(np.linalg.norm(up)) - 1.0) < 1e-15
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda im: pf.render(im, CAM),
+        lambda im: pf.reproject(im[:12, :16], CAM, FISH),
+        lambda im: pf.transforms.Resize(4, 2).image(im),
+        lambda im: pf.viz.draw_field(im[:12, :16], pf.perspective_field(CAM)),
+    ],
+    ids=["render", "reproject", "transform", "draw_field"],
+)
+def test_masked_images_are_refused(call):
+    """OpenCV reads a masked array's data and ignores its mask: refused, not half-used."""
+    image = np.ma.masked_array(np.zeros((16, 32, 3), np.uint8), mask=False)
+    with pytest.raises(pf.InvalidTypeError, match="masked"):
+        call(image)

@@ -435,9 +435,11 @@ def _check_shape(
 def _check_panorama(
     panorama: object, name: str = "panorama", min_height: int = _MIN_HEIGHT
 ) -> NDArray[Any]:
-    if not isinstance(panorama, np.ndarray):
+    if not isinstance(panorama, np.ndarray) or isinstance(panorama, np.ma.MaskedArray):
+        kind = "a numpy masked array" if isinstance(panorama, np.ndarray) else None
         raise InvalidTypeError(
-            f"{name} must be a numpy array (H, W[, C]); got {type(panorama).__name__}"
+            f"{name} must be a numpy array (H, W[, C]), not a masked one: pass "
+            f"{name}.filled(value); got {kind or type(panorama).__name__}"
         )
     if panorama.dtype not in IMAGE_DTYPES:
         raise InvalidTypeError(

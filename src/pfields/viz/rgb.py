@@ -31,6 +31,10 @@ def to_rgb8(image: ArrayLike) -> RGB8:
     -------
     rgb : ndarray of uint8, shape (H, W, 3)
     """
+    if isinstance(image, np.ma.MaskedArray):  # np.asarray would drop the mask
+        raise InvalidTypeError(
+            "image must be a plain array, not a numpy masked array: pass image.filled(value)"
+        )
     arr = np.asarray(image)
     if arr.ndim == 3 and arr.shape[2] in (1, 3, 4):
         arr = arr[..., :3] if arr.shape[2] != 1 else arr[..., 0]
