@@ -166,6 +166,13 @@ def _load_mask(mask_dir: Path, name: str) -> NDArray[np.bool_]:
                     data = data.any(axis=-1)
             if data.dtype.kind not in "biuf":
                 raise FileFormatError(f"mask {candidate} must hold numbers; got dtype {data.dtype}")
+            if data.dtype.kind == "f" and not np.isfinite(data).all():
+                # NaN != 0 is True: it would count as inside. Neither inside nor outside.
+                bad = int(np.count_nonzero(~np.isfinite(data)))
+                raise FileFormatError(
+                    f"mask {candidate} holds {bad} NaN or infinite values: a mask is 0 "
+                    "outside and non-zero inside (finite numbers or bools)"
+                )
             return np.asarray(data != 0)
     raise FileFormatError(f"no mask {stem}.npy or {stem}.png in {mask_dir}")
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from ._common import (
     EXIT_STATUS,
+    Stages,
     add_camera_options,
     add_command,
     check_files,
@@ -68,7 +69,9 @@ def run(args: argparse.Namespace) -> int:
     out = field_output(args.out)
     check_files({}, {"--out": out, "--picture": args.picture})
     camera = camera_from_options(args)
-    field = perspective_field(camera, dtype=np.dtype(args.dtype))
+    stage = Stages("field", camera.width * camera.height)
+    with stage(f"computing the field ({camera.width}×{camera.height})"):
+        field = perspective_field(camera, dtype=np.dtype(args.dtype))
     print(describe_camera(camera))
     valid = field.valid
     if valid.any():
@@ -81,11 +84,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"field {field.width}×{field.height}: no valid pixel")
     picture = None
     if args.picture is not None:  # made before the first file is written
-        picture = draw_field(None, field)
-        if not args.no_legend:
-            picture = with_latitude_legend(picture)
+        with stage("drawing the picture"):
+            picture = draw_field(None, field)
+            if not args.no_legend:
+                picture = with_latitude_legend(picture)
     if out is not None:
-        print(f"wrote {save_field(out, field, camera=camera)}")
+        with stage(f"writing {out}"):
+            path = save_field(out, field, camera=camera)
+        print(f"wrote {path}")
     if picture is not None:
-        print(f"wrote {write_image(args.picture, picture)}")
+        with stage(f"writing {args.picture}"):
+            path = write_image(args.picture, picture)
+        print(f"wrote {path}")
     return EXIT_STATUS["ok"]

@@ -8,6 +8,7 @@ from typing import Any
 
 from ._common import (
     EXIT_STATUS,
+    Stages,
     add_camera_options,
     add_command,
     check_content,
@@ -76,11 +77,20 @@ def run(args: argparse.Namespace) -> int:
     check_output_image(args.out, panorama.dtype, 1 if panorama.ndim == 2 else panorama.shape[2])
     h, w = panorama.shape[:2]
     yaw = math.radians(args.yaw_deg)
-    view = render(panorama, camera, yaw=yaw, interpolation=args.interpolation)
-    field = None if field_path is None else perspective_field(camera)  # all work before writes
+    stage = Stages("render", camera.width * camera.height)
+    with stage(f"rendering the view ({camera.width}×{camera.height})"):
+        view = render(panorama, camera, yaw=yaw, interpolation=args.interpolation)
+    field = None
+    if field_path is not None:  # all work before the first write
+        with stage("computing the field"):
+            field = perspective_field(camera)
     print(f"{args.panorama} ({w}×{h}) at yaw {args.yaw_deg:g}° → {describe_camera(camera)}")
-    print(f"wrote {write_image(args.out, view.image)}")
+    with stage(f"writing {args.out}"):
+        path = write_image(args.out, view.image)
+    print(f"wrote {path}")
     if field is not None and field_path is not None:
         meta = {"panorama": str(args.panorama), "yaw": yaw}
-        print(f"wrote {save_field(field_path, field, camera=camera, metadata=meta)}")
+        with stage(f"writing {field_path}"):
+            path = save_field(field_path, field, camera=camera, metadata=meta)
+        print(f"wrote {path}")
     return EXIT_STATUS["ok"]

@@ -8,6 +8,7 @@ from typing import Any
 
 from ._common import (
     EXIT_STATUS,
+    Stages,
     add_command,
     check_content,
     check_files,
@@ -159,18 +160,28 @@ def run(args: argparse.Namespace) -> int:
             f"{source.width}×{source.height}; give the camera of this image (pf.transforms "
             "resizes cameras)"
         )
-    maps = reproject_maps(source, target)
-    view = maps.apply(image, interpolation=args.interpolation, fill=args.fill)
+    stage = Stages("reproject", max(w * h, target.width * target.height))
+    with stage(f"building the maps ({target.width}×{target.height})"):
+        maps = reproject_maps(source, target)
+    with stage("resampling the image"):
+        view = maps.apply(image, interpolation=args.interpolation, fill=args.fill)
     # every output is made before the first is written
     mask = np.where(view.valid, np.uint8(255), np.uint8(0)) if args.mask is not None else None
-    field = None if field_path is None else perspective_field(target)
+    field = None
+    if field_path is not None:
+        with stage("computing the field"):
+            field = perspective_field(target)
     print(f"{args.image} ({w}×{h}): {describe_camera(source)}")
     print(f"→ {describe_camera(target)}")
     print(f"{100 * view.valid.mean():.1f}% of the output seen by the source")
-    print(f"wrote {write_image(args.out, view.image)}")
+    with stage(f"writing {args.out}"):
+        path = write_image(args.out, view.image)
+    print(f"wrote {path}")
     if mask is not None:
         print(f"wrote {write_image(args.mask, mask)}")
     if field is not None and field_path is not None:
         meta = {"reprojected_from": str(args.image)}
-        print(f"wrote {save_field(field_path, field, camera=target, metadata=meta)}")
+        with stage(f"writing {field_path}"):
+            path = save_field(field_path, field, camera=target, metadata=meta)
+        print(f"wrote {path}")
     return EXIT_STATUS["ok"]
