@@ -43,6 +43,7 @@ from .errors import (
     InvalidIndexError,
     InvalidInputError,
     InvalidTypeError,
+    MissingDependencyError,
     PFieldsError,
 )
 from .fields import PerspectiveField, perspective_at, perspective_field
@@ -176,6 +177,7 @@ __all__ = [
     "InvalidInputError",
     "InvalidTypeError",
     "KannalaBrandt",
+    "MissingDependencyError",
     "PFieldsError",
     "PerspectiveField",
     "Pinhole",

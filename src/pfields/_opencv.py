@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from .errors import MissingDependencyError
+
 __all__ = ["OPENCV_HINT", "opencv"]
 
 #: What to install when ``cv2`` is missing.
@@ -35,12 +37,13 @@ def opencv() -> Any:
 
     Raises
     ------
-    ImportError
-        With [`OPENCV_HINT`][pfields._opencv.OPENCV_HINT] when no OpenCV wheel is
-        installed (the original error is its ``__cause__``).
+    MissingDependencyError
+        With [`OPENCV_HINT`][pfields._opencv.OPENCV_HINT] (``extra = "opencv"``) when no
+        OpenCV wheel is installed (the original error is its ``__cause__``); an
+        ``ImportError``.
     """
     try:
         import cv2
     except ImportError as error:
-        raise ImportError(OPENCV_HINT) from error
+        raise MissingDependencyError(OPENCV_HINT, extra="opencv") from error
     return cv2

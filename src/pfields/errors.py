@@ -2,8 +2,9 @@
 
 Every error pfields raises for bad input is a subclass of both ``PFieldsError``
 and the built-in ``ValueError``, ``TypeError`` or ``IndexError``, so ordinary
-``except ValueError`` handlers keep working. docs/reliability.md lists what each public
-function raises.
+``except ValueError`` handlers keep working; a missing optional package is a
+``MissingDependencyError``, also an ``ImportError``. docs/reliability.md lists what each
+public function raises.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ __all__ = [
     "InvalidIndexError",
     "InvalidInputError",
     "InvalidTypeError",
+    "MissingDependencyError",
     "PFieldsError",
 ]
 
@@ -39,3 +41,21 @@ class InvalidIndexError(PFieldsError, IndexError):
     Raised by [`PerspectiveField`][pfields.PerspectiveField]'s indexing; an ``IndexError``,
     so iteration over a field's rows stops where it should.
     """
+
+
+class MissingDependencyError(PFieldsError, ImportError):
+    """An optional package that a feature needs is not installed.
+
+    An ``ImportError`` too, so ``except ImportError`` handlers keep working. The message
+    says what to install; the command line prints it as one line with exit status 2.
+
+    Attributes
+    ----------
+    extra : str
+        The pfields extra that installs the package (``"opencv"``:
+        ``pip install "pfields[opencv]"``).
+    """
+
+    def __init__(self, message: str, *, extra: str) -> None:
+        super().__init__(message)
+        self.extra = extra
