@@ -32,6 +32,24 @@ def raising(error):
     return func
 
 
+def _chained_import_error(module):
+    """An ImportError raised ``from`` the missing module's one, as pfields.torch raises it."""
+    try:
+        try:
+            raise ModuleNotFoundError(f"No module named {module!r}", name=module)
+        except ModuleNotFoundError as error:
+            raise ImportError(f"pfields needs {module}") from error
+    except ImportError as outer:
+        return outer
+
+
+def test_a_missing_dependency_is_a_pfields_error_and_an_import_error():
+    error = pf.MissingDependencyError("needs OpenCV", extra="opencv")
+    assert isinstance(error, pf.PFieldsError)
+    assert isinstance(error, ImportError)
+    assert error.extra == "opencv"
+
+
 @pytest.fixture
 def patched(monkeypatch):
     """Run ``pfields field`` with its function replaced."""
@@ -53,6 +71,21 @@ def patched(monkeypatch):
         (KeyboardInterrupt(), 130, "pfields field: interrupted"),
         (RuntimeError("boom"), 3, "internal error: RuntimeError: boom — a bug in pfields"),
         (ZeroDivisionError("x"), 3, "PFIELDS_DEBUG=1 shows the traceback"),
+        (pf.MissingDependencyError("needs OpenCV", extra="opencv"), 2, "field: needs OpenCV"),
+        (
+            _chained_import_error("torch"),
+            2,
+            'needs torch: install it with pip install "pfields[torch]"',
+        ),
+        (ModuleNotFoundError("x", name="OpenEXR"), 2, '"pfields[exr]"'),
+        (ModuleNotFoundError("x", name="dask.distributed"), 2, '"pfields[cluster]"'),
+        # a module pfields always has, or no module at all: a bug, not an extra
+        (
+            ModuleNotFoundError("no numpy.x", name="numpy.x"),
+            3,
+            "internal error: ModuleNotFoundError",
+        ),
+        (ImportError("cannot import name 'y'"), 3, "internal error: ImportError"),
     ],
 )
 def test_failures_are_one_line_and_a_status(patched, capsys, error, status, line):

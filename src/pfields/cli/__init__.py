@@ -16,7 +16,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-from ..errors import PFieldsError
+from ..errors import MissingDependencyError, PFieldsError
 from ._common import EXIT_STATUS, parse_size
 
 __all__ = ["EXIT_STATUS", "main", "parse_size"]
@@ -78,17 +78,56 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MemoryError:
         _say(f"{command}: error: not enough memory (try a smaller size or fewer workers)")
         return EXIT_STATUS["usage"]
+    except MissingDependencyError as error:  # an optional package (OpenCV) not installed
+        _say(f"{command}: {_describe(error)}")
+        return EXIT_STATUS["usage"]
+    except ImportError as error:
+        missing = _missing_module(error)
+        if missing is None:
+            return _internal(command, error)
+        module, extra = missing
+        _say(f'{command}: needs {module}: install it with pip install "pfields[{extra}]"')
+        return EXIT_STATUS["usage"]
     except (PFieldsError, OSError) as error:  # bad input, missing files, permissions
         _say(f"{command}: error: {_describe(error)}")
         return EXIT_STATUS["usage"]
     except Exception as error:
-        if os.environ.get("PFIELDS_DEBUG"):
-            raise
-        _say(
-            f"{command}: internal error: {type(error).__name__}: {_describe(error)} — a bug in "
-            "pfields; please report it (PFIELDS_DEBUG=1 shows the traceback)"
-        )
-        return EXIT_STATUS["internal"]
+        return _internal(command, error)
+
+
+def _internal(command: str, error: Exception) -> int:
+    """Report a bug in one line (``PFIELDS_DEBUG=1``: raise it, with its traceback)."""
+    if os.environ.get("PFIELDS_DEBUG"):
+        raise error
+    _say(
+        f"{command}: internal error: {type(error).__name__}: {_describe(error)} — a bug in "
+        "pfields; please report it (PFIELDS_DEBUG=1 shows the traceback)"
+    )
+    return EXIT_STATUS["internal"]
+
+
+#: The pfields extra (pyproject.toml) that installs each optional top-level module.
+OPTIONAL_MODULES: dict[str, str] = {
+    "cv2": "opencv",
+    "torch": "torch",
+    "dask": "cluster",
+    "distributed": "cluster",
+    "fsspec": "cluster",
+    "OpenEXR": "exr",
+    "hypothesis": "testing",
+}
+
+
+def _missing_module(error: ImportError) -> tuple[str, str] | None:
+    """The missing optional module of ``error`` and its extra (None: not an optional one)."""
+    cause: BaseException | None = error
+    while cause is not None:  # pfields' own ImportErrors chain the original one
+        if isinstance(cause, ImportError) and cause.name:
+            module = cause.name.split(".")[0]
+            extra = OPTIONAL_MODULES.get(module)
+            return None if extra is None else (module, extra)
+        cause = cause.__cause__
+    return None
 
 
 def _describe(error: BaseException) -> str:

@@ -94,6 +94,9 @@ def register(subparsers: Any) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
+    from .._opencv import opencv
+
+    opencv()  # every view is rendered and written with OpenCV: say so before any work
     config = DatasetConfig(
         views_per_panorama=args.views_per_panorama,
         width=args.size[0],

@@ -57,8 +57,7 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``pfields field``."""
     from ..fields import perspective_field
-    from ..io import save_field, write_image
-    from ..viz import draw_field
+    from ..io import save_field
     from ._common import camera_from_options
 
     if args.picture is not None:
@@ -78,6 +77,9 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         print(f"wrote {save_field(args.out, field, camera=camera)}")
     if args.picture is not None:
+        from ..io import write_image
+        from ..viz import draw_field  # needs OpenCV: a field file alone does not
+
         picture = draw_field(None, field)
         if not args.no_legend:
             picture = with_latitude_legend(picture)
