@@ -271,7 +271,8 @@ def _table(rows: list[DemoRow]) -> list[str]:
         lines.append(
             f"{row.name:28} {'true':11} "
             + " ".join(f"{v:8.2f}" for v in t)
-            + f" {row.render_ms:10.1f} {row.field_ms:9.1f} {row.calibrate_ms:9.1f}"
+            + (f" {'—':>10}" if math.isnan(row.render_ms) else f" {row.render_ms:10.1f}")
+            + f" {row.field_ms:9.1f} {row.calibrate_ms:9.1f}"
             + _lens(row.true)
         )
         if row.recovered is None:
