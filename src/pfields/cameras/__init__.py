@@ -22,6 +22,7 @@ from ._registry import (
     unregister_model,
 )
 from .brown_conrady import BrownConrady
+from .describe import ModelDescription, ParameterDescription, describe, describe_all, register_names
 from .division import Division
 from .double_sphere import DoubleSphere
 from .equirectangular import Equirectangular
@@ -61,7 +62,9 @@ __all__ = [
     "FieldOfView",
     "IntrinsicCamera",
     "KannalaBrandt",
+    "ModelDescription",
     "Parameter",
+    "ParameterDescription",
     "Pinhole",
     "RadTanThinPrismFisheye",
     "ThinPrismFisheye",
@@ -71,12 +74,15 @@ __all__ = [
     "camera_from_world",
     "centered_vfov",
     "check_camera",
+    "describe",
+    "describe_all",
     "dict_from_camera",
     "focal_from_general_vfov",
     "general_vfov",
     "model_class",
     "principal_point",
     "register_model",
+    "register_names",
     "roll_pitch_from_up",
     "unregister_model",
     "up_direction",

@@ -24,6 +24,7 @@ __all__ = ["EXIT_STATUS", "main", "parse_size"]
 #: Sub-command modules, in the order ``pfields --help`` lists them.
 COMMANDS: tuple[str, ...] = (
     "demo",
+    "models",
     "field",
     "render",
     "reproject",

@@ -25,7 +25,7 @@ None of them imports the tool it converts for (``files`` imports PyTorch only to
 
 from __future__ import annotations
 
-from . import colmap, files, geocalib, opencv, perspective2d, py360convert
+from . import colmap, files, geocalib, names, opencv, perspective2d, py360convert
 from .files import load_any_camera, load_any_field
 
 __all__ = [
@@ -34,6 +34,7 @@ __all__ = [
     "geocalib",
     "load_any_camera",
     "load_any_field",
+    "names",
     "opencv",
     "perspective2d",
     "py360convert",
