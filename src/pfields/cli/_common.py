@@ -14,6 +14,7 @@ __all__ = [
     "EXIT_HELP",
     "EXIT_STATUS",
     "Progress",
+    "add_camera_file_options",
     "add_camera_options",
     "add_command",
     "camera_from_options",
@@ -97,6 +98,21 @@ def _own_parameters() -> dict[str, list[str]]:
     return names
 
 
+def add_camera_file_options(group: Any, *, required: bool = False, help_suffix: str = "") -> None:
+    """``--camera FILE|LINE`` in any form ``pfields.cli._cameras`` reads, and ``--camera-id``."""
+    from ._cameras import CAMERA_HELP
+
+    group.add_argument(
+        "--camera", required=required, metavar="FILE|LINE", help=CAMERA_HELP + help_suffix
+    )
+    group.add_argument(
+        "--camera-id",
+        type=int,
+        metavar="ID",
+        help="which camera of a COLMAP cameras.txt/cameras.bin holding several",
+    )
+
+
 def add_camera_options(parser: argparse.ArgumentParser, *, size_default: str | None) -> None:
     """``--camera FILE`` or the model, size, angles and parameters of a camera."""
     from ..cameras import MODELS, IntrinsicCamera, Pinhole
@@ -107,12 +123,7 @@ def add_camera_options(parser: argparse.ArgumentParser, *, size_default: str | N
     group = parser.add_argument_group(
         "camera", "a camera file, or a model with its size, field of view and angles (degrees)"
     )
-    group.add_argument(
-        "--camera",
-        metavar="FILE",
-        help="camera JSON (pfields.dict_from_camera) or a field file that stores its camera; "
-        "replaces the options below",
-    )
+    add_camera_file_options(group, help_suffix="; replaces the options below")
     group.add_argument(
         "--model", choices=models, default=Pinhole.model, help="camera model (default: pinhole)"
     )
@@ -147,10 +158,12 @@ def camera_from_options(args: argparse.Namespace, size: tuple[int, int] | None =
     """The camera the options describe; ``size`` fills in when ``--size`` was not given."""
     from ..cameras import model_class
     from ..errors import InvalidInputError
-    from ..interop.files import load_any_camera
+    from ._cameras import read_camera
 
     if args.camera is not None:
-        return load_any_camera(args.camera)
+        return read_camera(args.camera, args.camera_id)
+    if args.camera_id is not None:
+        raise InvalidInputError("--camera-id chooses a camera of --camera FILE; give --camera")
     cls: Any = model_class(args.model)
     width, height = args.size or size or (None, None)
     if width is None or height is None:

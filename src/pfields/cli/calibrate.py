@@ -8,12 +8,14 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import sys
 from typing import Any
 
 from ..calibration import DEFAULT_LOSS, calibratable_models
 from ..cameras import Pinhole
 from ..io.images import READ_FORMATS
+from ._cameras import CAMERA_FORMATS
 from ._common import EXIT_STATUS, Progress, add_command
 
 #: Suffixes of the image files ``--checkpoint`` takes from a folder (and tells apart without).
@@ -28,6 +30,9 @@ EXAMPLES = """\
   pfields calibrate pred.pt --model unified --json | head -n 3   # JSON Lines
   pfields calibrate photo.jpg --checkpoint paramnet_gsv_rpf.pth   # an image, via the network
   pfields calibrate photos/ --checkpoint cvpr2023.pth --fields-dir fields/ --csv > cameras.csv
+  pfields calibrate field.npz --model brown_conrady --estimate k1,k2,p1,p2 --prior vfov_deg=70:10
+  pfields calibrate fields/ --model kannala_brandt --camera-format colmap > cameras.txt
+  pfields calibrate field.npz --model brown_conrady --camera-out calibration.yml   # OpenCV
 """
 
 
@@ -67,6 +72,22 @@ def register(subparsers: Any) -> None:
         "--separate-focals", action="store_true", help="estimate fx and fy separately"
     )
     parser.add_argument(
+        "--estimate",
+        metavar="NAMES",
+        type=_names,
+        help="the model's own parameters to fit, comma-separated (e.g. k1,k2,p1,p2; default: "
+        "those 'pfields models MODEL' marks fitted; '' for none)",
+    )
+    parser.add_argument(
+        "--prior",
+        action="append",
+        type=_prior,
+        default=[],
+        metavar="NAME=MEAN:SIGMA",
+        help="a Gaussian prior on a fitted parameter (repeatable): roll_deg, pitch_deg, "
+        "vfov_deg (degrees), focal, cx, cy (pixels) or an own parameter (k1, xi, ...)",
+    )
+    parser.add_argument(
         "--loss",
         choices=("huber", "linear", "soft_l1", "cauchy", "arctan"),
         default=DEFAULT_LOSS,
@@ -83,6 +104,20 @@ def register(subparsers: Any) -> None:
         "--json", action="store_true", help="JSON Lines: one object per file, one per line"
     )
     out.add_argument("--csv", action="store_true", help="CSV: a header, then one row per file")
+    out.add_argument(
+        "--camera-format",
+        choices=CAMERA_FORMATS,
+        help="print the fitted cameras instead of the report: json (pfields camera JSON "
+        "Lines), colmap (cameras.txt, ids 1, 2, ... in file order), opencv (FileStorage "
+        "YAML; one file)",
+    )
+    parser.add_argument(
+        "--camera-out",
+        metavar="FILE",
+        help="also write the fitted camera(s) to FILE: cameras.txt/.bin (COLMAP, every file's "
+        "camera), .yml/.yaml (OpenCV) or .json (pfields; OpenCV's with --camera-format "
+        "opencv); one camera unless COLMAP",
+    )
     parser.add_argument(
         "--workers", type=int, default=1, metavar="N", help="processes (default 1; 0: every core)"
     )
@@ -114,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``pfields calibrate``; 0 all fitted, 1 some failed, 2 nothing could be read."""
     from ..batch import calibrate_files, expand_paths
     from ..calibration import DEFAULT_MAX_PIXELS
+    from ..cameras import camera_from_dict
     from ..errors import InvalidInputError
 
     if args.workers < 0:
@@ -132,6 +168,12 @@ def run(args: argparse.Namespace) -> int:
         "loss": args.loss,
         "max_pixels": max_pixels,
     }
+    if args.estimate is not None:
+        options["estimate"] = args.estimate
+    if args.prior:
+        options["priors"] = dict(args.prior)
+    if args.camera_format == "opencv" and args.camera_out is None and len(args.files) != 1:
+        raise InvalidInputError("--camera-format opencv prints one camera: give one file")
     if args.checkpoint is None:
         for flag in ("net_version", "fields_dir"):
             if getattr(args, flag) is not None:
@@ -156,6 +198,7 @@ def run(args: argparse.Namespace) -> int:
         len(paths), "images" if args.checkpoint else "files", enabled=not args.quiet
     )
     read = failed = 0
+    cameras: list[tuple[str, Any]] = []
     for result in results:
         progress.clear()
         if result.report is None:
@@ -163,13 +206,62 @@ def run(args: argparse.Namespace) -> int:
         else:
             read += 1
         failed += not result.ok
-        writer(result)
+        if result.ok and result.report is not None:
+            cameras.append((str(result.path), camera_from_dict(result.report["camera"])))
+        elif result.report is not None and args.camera_format is not None:
+            print(f"pfields calibrate: error: {result.path}: fit failed", file=sys.stderr)
+        if args.camera_format is None:
+            writer(result)
         sys.stdout.flush()
         progress.advance()
     progress.clear()
     if read == 0:
         return EXIT_STATUS["usage"]
+    _write_cameras(args, cameras)
     return EXIT_STATUS["some failed"] if failed or problems else EXIT_STATUS["ok"]
+
+
+def _names(text: str) -> tuple[str, ...]:
+    """``--estimate k1,k2``: the names (empty: none)."""
+    return tuple(n.strip() for n in text.split(",") if n.strip())
+
+
+#: The --prior names in degrees, and the radians calibrate's priors take.
+_DEGREE_PRIORS = {"roll_deg": "roll", "pitch_deg": "pitch", "vfov_deg": "vfov"}
+
+
+def _prior(text: str) -> tuple[str, tuple[float, float]]:
+    """``NAME=MEAN:SIGMA`` → ``(name, (mean, sigma))`` in calibrate's units (radians)."""
+    try:
+        name, rest = text.split("=", 1)
+        mean, sigma = (float(v) for v in rest.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"a prior is NAME=MEAN:SIGMA (e.g. vfov_deg=60:5 or k1=-0.1:0.05); got {text!r}"
+        ) from None
+    name = name.strip()
+    if not (math.isfinite(mean) and math.isfinite(sigma) and sigma > 0):
+        raise argparse.ArgumentTypeError(f"{name}: MEAN must be finite and SIGMA > 0; got {text!r}")
+    if name in ("roll", "pitch", "vfov"):
+        raise argparse.ArgumentTypeError(f"give {name}_deg=MEAN:SIGMA in degrees; got {text!r}")
+    if name in _DEGREE_PRIORS:
+        return _DEGREE_PRIORS[name], (math.radians(mean), math.radians(sigma))
+    return name, (mean, sigma)
+
+
+def _write_cameras(args: argparse.Namespace, cameras: list[tuple[str, Any]]) -> None:
+    """Print the cameras in ``--camera-format`` and write ``--camera-out``."""
+    from ._cameras import camera_format_of, camera_text, write_cameras
+
+    if args.camera_format is not None and args.camera_out is None and cameras:
+        sys.stdout.write(camera_text(cameras, args.camera_format))
+    if args.camera_out is not None:
+        if not cameras:
+            print("pfields calibrate: no camera fitted: nothing written", file=sys.stderr)
+            return
+        form = camera_format_of(args.camera_out, args.camera_format)
+        path = write_cameras(args.camera_out, cameras, form)
+        print(f"wrote {path}", file=sys.stderr)
 
 
 def _without_images(paths: list[Any], problems: dict[str, str]) -> list[Any]:

@@ -6,7 +6,13 @@ import argparse
 import math
 from typing import Any
 
-from ._common import EXIT_STATUS, add_command, describe_camera, parse_size
+from ._common import (
+    EXIT_STATUS,
+    add_camera_file_options,
+    add_command,
+    describe_camera,
+    parse_size,
+)
 
 __all__ = ["register", "run"]
 
@@ -15,6 +21,10 @@ EXAMPLES = """\
   pfields reproject photo.jpg --camera photo_field.npz --to upright --out straight.png
   pfields reproject photo.jpg --camera lens.json --to pinhole --upright --out level.png --mask m.png
   pfields reproject flat.png --camera pinhole.json --to fisheye.json --out redistorted.png
+  pfields reproject IMG_1.jpg --camera sparse/0/cameras.bin --camera-id 1 --to pinhole --out f.png
+  pfields reproject photo.jpg --camera '1 OPENCV 1920 1080 1400 1400 960 540 -0.1 0.01 0 0' \
+      --to pinhole --out flat.png
+  pfields reproject photo.jpg --camera calibration.yml --to pinhole --out flat.png   # OpenCV
 """
 
 
@@ -35,18 +45,13 @@ def register(subparsers: Any) -> None:
         examples=EXAMPLES,
     )
     parser.add_argument("image", metavar="IMAGE", help="the photo (any format pf.read_image reads)")
-    parser.add_argument(
-        "--camera",
-        required=True,
-        metavar="FILE",
-        help="the photo's camera: JSON (pfields.dict_from_camera) or a field file storing it",
-    )
+    add_camera_file_options(parser, required=True)
     parser.add_argument(
         "--to",
         required=True,
         metavar="pinhole|upright|FILE",
         help="the output's camera: 'pinhole' (undistorted), 'upright' (roll and pitch 0) or "
-        "a camera file",
+        "a camera in any form --camera takes",
     )
     parser.add_argument("--out", required=True, metavar="IMAGE", help="the output image")
     parser.add_argument(
@@ -92,8 +97,8 @@ def target_camera(args: argparse.Namespace, source: Any) -> Any:
     """
     from ..cameras import Pinhole
     from ..errors import InvalidInputError
-    from ..interop.files import load_any_camera
     from ..panorama import undistorted, upright
+    from ._cameras import read_camera
 
     pinhole_only = {"--vfov-deg": args.vfov_deg, "--size": args.size}
     if args.to != Pinhole.model:
@@ -113,7 +118,7 @@ def target_camera(args: argparse.Namespace, source: Any) -> Any:
         width, height = args.size or (None, None)
         target: Any = undistorted(source, vfov=vfov, width=width, height=height)
     else:
-        target = load_any_camera(args.to)
+        target = read_camera(args.to)
     return upright(target) if args.upright else target
 
 
@@ -123,15 +128,15 @@ def run(args: argparse.Namespace) -> int:
 
     from ..errors import InvalidInputError
     from ..fields import perspective_field
-    from ..interop.files import load_any_camera
     from ..io import read_image, save_field, write_image
     from ..io.images import check_image_suffix
     from ..panorama import reproject_maps
+    from ._cameras import read_camera
 
     for path in (args.out, args.mask):
         if path is not None:
             check_image_suffix(path)  # before the work
-    source = load_any_camera(args.camera)
+    source = read_camera(args.camera, args.camera_id)
     target = target_camera(args, source)
     image = read_image(args.image)
     h, w = image.shape[:2]
