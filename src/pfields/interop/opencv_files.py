@@ -2,8 +2,9 @@
 
 OpenCV's calibration samples write the camera as ``image_width``, ``image_height``,
 ``camera_matrix`` (3×3) and ``distortion_coefficients`` (an ``opencv-matrix`` of 4, 5, 8,
-12 or 14 values; ``cv2.fisheye``'s 4 with ``fisheye_model: 1``), among other keys that are
-read past. [`read_opencv_camera`][pfields.interop.opencv_files.read_opencv_camera] and
+12 or 14 values; ``cv2.fisheye``'s 4 with ``fisheye_model: 1``; none or an empty one: a
+pinhole), among other keys that are read past.
+[`read_opencv_camera`][pfields.interop.opencv_files.read_opencv_camera] and
 [`write_opencv_camera`][pfields.interop.opencv_files.write_opencv_camera] read and write
 these files without OpenCV, in either form (YAML: ``%YAML:1.0``; JSON: ``{...}``), with
 every number exact (Python's shortest exact decimals; ``cv2.FileStorage`` reads them bit
@@ -83,7 +84,9 @@ def opencv_camera_text(camera: Camera, *, form: str = "yaml") -> str:
     scalars: dict[str, Any] = {"image_width": cam.width, "image_height": cam.height}
     if fisheye:
         scalars["fisheye_model"] = 1
-    matrices = {"camera_matrix": k, "distortion_coefficients": dist.reshape(-1, 1)}
+    matrices = {"camera_matrix": k}
+    if dist.size:  # a pinhole has none (OpenCV reads an empty matrix as no matrix)
+        matrices["distortion_coefficients"] = dist.reshape(-1, 1)
     orientation = {"pfields_roll": cam.roll, "pfields_pitch": cam.pitch}
     if form == "json":
         data: dict[str, Any] = dict(scalars)
