@@ -45,6 +45,7 @@ from .errors import (
     InvalidTypeError,
     MissingDependencyError,
     PFieldsError,
+    PFieldsWarning,
 )
 from .fields import PerspectiveField, perspective_at, perspective_field
 
@@ -179,6 +180,7 @@ __all__ = [
     "KannalaBrandt",
     "MissingDependencyError",
     "PFieldsError",
+    "PFieldsWarning",
     "PerspectiveField",
     "Pinhole",
     "RadTanThinPrismFisheye",

@@ -16,6 +16,7 @@ __all__ = [
     "InvalidTypeError",
     "MissingDependencyError",
     "PFieldsError",
+    "PFieldsWarning",
 ]
 
 
@@ -59,3 +60,10 @@ class MissingDependencyError(PFieldsError, ImportError):
     def __init__(self, message: str, *, extra: str) -> None:
         super().__init__(message)
         self.extra = extra
+
+
+class PFieldsWarning(UserWarning):
+    """Something pfields read past without failing (e.g. an EXIF block it cannot trust).
+
+    The message is one line naming the file and what was ignored.
+    """

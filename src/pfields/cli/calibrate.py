@@ -18,6 +18,11 @@ from ..io.images import READ_FORMATS
 from ._cameras import CAMERA_FORMATS
 from ._common import EXIT_STATUS, Progress, add_command
 
+#: The standard deviation of the focal prior from EXIF, relative to its focal length: the
+#: 35 mm equivalent is rounded to a millimetre and defined across the diagonal, and lenses
+#: breathe with focus.
+EXIF_PRIOR_SIGMA = 0.1
+
 #: Suffixes of the image files ``--checkpoint`` takes from a folder (and tells apart without).
 IMAGE_SUFFIXES: tuple[str, ...] = tuple(s for group in READ_FORMATS.values() for s in group)
 
@@ -138,6 +143,20 @@ def register(subparsers: Any) -> None:
         "(e.g. PersNet_Paramnet-GSV-centered)",
     )
     images.add_argument(
+        "--no-exif-prior",
+        action="store_true",
+        help="do not use the focal length in each image's EXIF (by default it is a focal "
+        f"prior with a {100 * EXIF_PRIOR_SIGMA:g}%% standard deviation, said on stderr; a "
+        "--prior on focal or vfov_deg replaces it)",
+    )
+    images.add_argument(
+        "--sensor-width-mm",
+        type=float,
+        metavar="MM",
+        help="the sensor's long side, for EXIF that has FocalLength but no 35 mm equivalent "
+        "nor focal-plane resolution",
+    )
+    images.add_argument(
         "--fields-dir",
         metavar="DIR",
         help="also write each image's predicted field to DIR/NAME.npz (with the fitted camera)",
@@ -175,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
     if args.camera_format == "opencv" and args.camera_out is None and len(args.files) != 1:
         raise InvalidInputError("--camera-format opencv prints one camera: give one file")
     if args.checkpoint is None:
-        for flag in ("net_version", "fields_dir"):
+        for flag in ("net_version", "fields_dir", "sensor_width_mm"):
             if getattr(args, flag) is not None:
                 raise InvalidInputError(f"--{flag.replace('_', '-')} needs --checkpoint FILE")
         paths, problems = expand_paths(args.files)
@@ -279,7 +298,13 @@ def _without_images(paths: list[Any], problems: dict[str, str]) -> list[Any]:
 
 
 def _image_results(paths: list[Any], args: argparse.Namespace, options: dict[str, Any]) -> Any:
-    """``calibrate_images``, with a clear error when PyTorch is missing."""
+    """``calibrate_images``, with each image's EXIF focal prior and a clear error without PyTorch.
+
+    Consecutive images with the same EXIF prior (a camera's photos at one zoom) share one
+    ``calibrate_images`` call, and so one load of the network.
+    """
+    import itertools
+
     from ..batch import calibrate_images
     from ..errors import InvalidInputError
 
@@ -287,9 +312,59 @@ def _image_results(paths: list[Any], args: argparse.Namespace, options: dict[str
         from .. import torch  # noqa: F401
     except ImportError as error:
         raise InvalidInputError(f"--checkpoint: {error}") from None
-    return calibrate_images(
-        paths, args.checkpoint, version=args.net_version, fields_dir=args.fields_dir, **options
-    )
+    given = set(options.get("priors", {}))
+    use_exif = not args.no_exif_prior and not given & {"focal", "fx", "fy", "vfov"}
+    priors = [_exif_prior(p, args) if use_exif else None for p in paths]
+    runs = []
+    for prior, run in itertools.groupby(zip(paths, priors, strict=True), key=lambda x: x[1]):
+        group = [path for path, _ in run]
+        run_options = dict(options)
+        if prior is not None:
+            (mean, sigma), source = prior
+            names = ("fx", "fy") if args.separate_focals else ("focal",)
+            exif = dict.fromkeys(names, (mean, sigma))
+            run_options["priors"] = {**options.get("priors", {}), **exif}
+            shown = group[0] if len(group) == 1 else f"{group[0]} and {len(group) - 1} more"
+            print(
+                f"pfields calibrate: {shown}: focal prior {mean:.1f} ± {sigma:.1f} px from EXIF "
+                f"{source} (--no-exif-prior: none)",
+                file=sys.stderr,
+            )
+        runs.append((group, run_options))
+
+    def results(group: list[Any], run_options: dict[str, Any]) -> Any:
+        return calibrate_images(
+            group, args.checkpoint, version=args.net_version, fields_dir=args.fields_dir,
+            **run_options,
+        )  # fmt: skip
+
+    first = results(*runs[0])  # the checkpoint and options checked now, before any output
+
+    def every_run() -> Any:  # one network loaded at a time
+        yield from first
+        for run in runs[1:]:
+            yield from results(*run)
+
+    return every_run()
+
+
+def _exif_prior(path: Any, args: argparse.Namespace) -> tuple[tuple[float, float], str] | None:
+    """``((mean, sigma) px, source)`` of an image's EXIF focal; warnings as one line each."""
+    import warnings
+
+    from ..io.exif import exif_focal_length
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            focal = exif_focal_length(path, sensor_width_mm=args.sensor_width_mm)
+        except OSError:
+            focal = None  # calibrate_images names the unreadable file
+    for warning in caught:
+        print(f"pfields calibrate: warning: {warning.message}", file=sys.stderr)
+    if focal is None:
+        return None
+    return (focal.focal_px, EXIF_PRIOR_SIGMA * focal.focal_px), focal.source
 
 
 def _columns(args: argparse.Namespace) -> list[str]:

@@ -326,3 +326,135 @@ _READERS = (
     (b"#?RGBE", _hdr),
     (b"v/1\x01", _exr),
 )
+
+
+# -- EXIF focal length (read by pfields.io.exif) -----------------------------------------------
+
+#: The Exif IFD pointer of IFD0, and the tags of the Exif IFD read for the focal length.
+_EXIF_POINTER = 0x8769
+_FOCAL_TAGS = {
+    0x920A: "focal_mm",  # FocalLength, RATIONAL, mm
+    0xA405: "focal_35mm",  # FocalLengthIn35mmFilm, SHORT, mm
+    0xA20E: "plane_x_resolution",  # FocalPlaneXResolution, RATIONAL, pixels per unit
+    0xA210: "plane_unit",  # FocalPlaneResolutionUnit, SHORT: 2 inch, 3 cm, 4 mm, 5 µm
+    0xA002: "pixel_width",  # PixelXDimension, SHORT or LONG
+    0xA003: "pixel_height",  # PixelYDimension
+}
+_MAX_EXIF_ENTRIES = 1000
+
+
+@dataclass(frozen=True)
+class ExifFocal:
+    """The focal-length tags of an EXIF block (None: absent); values as stored."""
+
+    focal_mm: float | None = None
+    focal_35mm: float | None = None
+    plane_x_resolution: float | None = None
+    plane_unit: int | None = None
+    pixel_width: int | None = None
+    pixel_height: int | None = None
+
+
+def exif_focal(data: bytes) -> ExifFocal | None:
+    """The focal-length tags of an image file's EXIF block; None when it has no block.
+
+    Reads JPEG (APP1 ``Exif``), PNG (``eXIf``), WebP (``EXIF``) and TIFF files. Raises
+    ``HeaderError`` for a block whose structure cannot be trusted (offsets past its end,
+    a directory too long, a zero denominator).
+    """
+    block = _exif_block(data)
+    if block is None:
+        return None
+    if len(block) < 8 or block[:2] not in (b"II", b"MM"):
+        raise HeaderError("EXIF block without a byte-order mark")
+    e = "<" if block[:2] == b"II" else ">"
+    (offset,) = struct.unpack(e + "I", block[4:8])
+    pointer = _exif_entries(block, offset, e).get(_EXIF_POINTER)
+    if pointer is None:
+        return ExifFocal()
+    where = _exif_value(block, *pointer, e)
+    if not isinstance(where, int):
+        raise HeaderError("EXIF pointer that is not an offset")
+    values: dict[str, float | int] = {}
+    for tag, (kind, count, at) in _exif_entries(block, where, e).items():
+        name = _FOCAL_TAGS.get(tag)
+        if name is not None:
+            values[name] = _exif_value(block, kind, count, at, e)
+    return ExifFocal(**values)  # type: ignore[arg-type]
+
+
+def _exif_block(data: bytes) -> bytes | None:
+    """The TIFF structure of a file's EXIF block (the whole file for a TIFF)."""
+    if data[:4] in (b"II*\0", b"MM\0*"):
+        return data
+    if data[:2] == b"\xff\xd8":  # JPEG: the segments before the first scan
+        pos, n = 2, len(data)
+        while pos + 4 <= n and data[pos] == 0xFF:
+            code = data[pos + 1]
+            if code in (0xD9, 0xDA):
+                return None
+            length = int.from_bytes(data[pos + 2 : pos + 4], "big")
+            segment = data[pos + 4 : pos + 2 + length]
+            if code == 0xE1 and segment[:6] == b"Exif\0\0":
+                return segment[6:]
+            pos += 2 + max(length, 2)
+        return None
+    if data[:8] == b"\x89PNG\r\n\x1a\n":
+        pos = 8
+        while pos + 8 <= len(data):
+            (length,) = struct.unpack(">I", data[pos : pos + 4])
+            kind = data[pos + 4 : pos + 8]
+            if kind == b"eXIf":
+                return data[pos + 8 : pos + 8 + length]
+            if kind in (b"IDAT", b"IEND"):
+                return None
+            pos += 12 + length
+        return None
+    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+        pos = 12
+        while pos + 8 <= len(data):
+            kind = data[pos : pos + 4]
+            (length,) = struct.unpack("<I", data[pos + 4 : pos + 8])
+            if kind == b"EXIF":
+                body = data[pos + 8 : pos + 8 + length]
+                return body[6:] if body.startswith(b"Exif\0\0") else body
+            pos += 8 + length + (length & 1)
+    return None
+
+
+def _exif_entries(block: bytes, offset: int, e: str) -> dict[int, tuple[int, int, int]]:
+    """``tag → (type, count, position of the value field)`` of the directory at ``offset``."""
+    if offset + 2 > len(block):
+        raise HeaderError("EXIF directory beyond the end of the block")
+    (count,) = struct.unpack(e + "H", block[offset : offset + 2])
+    if count > _MAX_EXIF_ENTRIES or offset + 2 + 12 * count > len(block):
+        raise HeaderError("EXIF directory beyond the end of the block")
+    entries = {}
+    for k in range(count):
+        at = offset + 2 + 12 * k
+        tag, kind, n = struct.unpack(e + "HHI", block[at : at + 8])
+        entries[tag] = (kind, n, at + 8)
+    return entries
+
+
+def _exif_value(block: bytes, kind: int, count: int, at: int, e: str) -> int | float:
+    """The first value of an entry: SHORT, LONG, FLOAT (inline), (S)RATIONAL, DOUBLE."""
+    if count < 1:
+        raise HeaderError("EXIF entry without a value")
+    if kind in (3, 4, 11):
+        code = {3: "H", 4: "I", 11: "f"}[kind]
+        (value,) = struct.unpack(e + code, block[at : at + struct.calcsize(code)])
+        return float(value) if kind == 11 else int(value)
+    if kind not in (5, 10, 12):
+        raise HeaderError(f"EXIF entry of unexpected type {kind}")
+    (where,) = struct.unpack(e + "I", block[at : at + 4])
+    if where + 8 > len(block):
+        raise HeaderError("EXIF value beyond the end of the block")
+    if kind == 12:
+        return float(struct.unpack(e + "d", block[where : where + 8])[0])
+    numerator, denominator = struct.unpack(
+        e + ("II" if kind == 5 else "ii"), block[where : where + 8]
+    )
+    if denominator == 0:
+        raise HeaderError("EXIF rational with a zero denominator")
+    return float(numerator) / float(denominator)
