@@ -280,12 +280,9 @@ def _table(rows: list[DemoRow]) -> list[str]:
             continue
         r = _describe(row.recovered)
         status = "recovered" if row.success else "unconverged"
-        lines.append(
-            f"{'':28} {status:11} "
-            + " ".join(f"{v:8.2f}" for v in r)
-            + " " * 32
-            + _lens(row.recovered)
-        )
+        lens = _lens(row.recovered)
+        numbers = " ".join(f"{v:8.2f}" for v in r)
+        lines.append(f"{'':28} {status:11} {numbers}" + (" " * 32 + lens if lens else ""))
     return lines
 
 
