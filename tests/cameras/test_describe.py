@@ -10,7 +10,8 @@ import pytest
 
 import pfields as pf
 import pfields.interop  # registers the COLMAP, OpenCV and GeoCalib names
-from pfields.cameras import MODELS, IntrinsicCamera, describe, describe_all, register_names
+from pfields.cameras import MODELS, IntrinsicCamera, describe, describe_all
+from pfields.cameras.description import register_names
 
 INTRINSIC = [n for n, c in MODELS.items() if issubclass(c, IntrinsicCamera)]
 

@@ -22,7 +22,7 @@ from ._registry import (
     unregister_model,
 )
 from .brown_conrady import BrownConrady
-from .describe import ModelDescription, ParameterDescription, describe, describe_all, register_names
+from .description import ModelDescription, ParameterDescription, describe, describe_all
 from .division import Division
 from .double_sphere import DoubleSphere
 from .equirectangular import Equirectangular
@@ -82,7 +82,6 @@ __all__ = [
     "model_class",
     "principal_point",
     "register_model",
-    "register_names",
     "roll_pitch_from_up",
     "unregister_model",
     "up_direction",

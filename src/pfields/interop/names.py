@@ -1,7 +1,7 @@
 """The names COLMAP, OpenCV and GeoCalib give pfields' models, read off the conversions.
 
 Importing this module (``import pfields.interop`` does) registers, for
-[`pfields.cameras.describe`][pfields.cameras.describe.describe] and ``pfields models``:
+[`pfields.cameras.describe`][pfields.cameras.description.describe] and ``pfields models``:
 
 - ``COLMAP``: the COLMAP models [`camera_from_colmap`][pfields.interop.colmap.camera_from_colmap]
   turns into each pfields model, and the one
@@ -23,7 +23,8 @@ import contextlib
 import math
 from typing import Any
 
-from ..cameras import MODELS, IntrinsicCamera, register_names
+from ..cameras import MODELS, IntrinsicCamera
+from ..cameras.description import register_names
 from ..errors import PFieldsError
 from .colmap import COLMAP_MODELS, camera_from_colmap, camera_to_colmap
 from .geocalib import GEOCALIB_MODELS, camera_from_vector
@@ -80,7 +81,7 @@ def interop_names() -> dict[str, dict[str, tuple[str, ...]]]:
 
 
 def register_all() -> None:
-    """Register every tool's names with ``pfields.cameras.register_names``."""
+    """Register every tool's names with ``pfields.cameras.description.register_names``."""
     for tool, table in interop_names().items():
         register_names(tool, table)
 

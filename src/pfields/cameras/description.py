@@ -1,12 +1,12 @@
 """What each registered model is: its parameters, domains, defaults and other tools' names.
 
-[`describe`][pfields.cameras.describe.describe] reads everything from the model's own
+[`describe`][pfields.cameras.description.describe] reads everything from the model's own
 declarations — its dataclass fields, its [`Parameter`][pfields.cameras.Parameter]
 declarations (domain, default, whether calibration estimates it), its
 ``gauge_parameters`` and ``special_cases`` — and the names other tools give it from the
 conversions that make it: each [`pfields.interop`][pfields.interop] module registers the
 names of the models it converts with
-[`register_names`][pfields.cameras.describe.register_names] (``import pfields.interop``
+[`register_names`][pfields.cameras.description.register_names] (``import pfields.interop``
 does it; ``pfields models`` prints it all).
 """
 
@@ -77,7 +77,7 @@ class ParameterDescription:
 
 @dataclasses.dataclass(frozen=True)
 class ModelDescription:
-    """A registered camera model as [`describe`][pfields.cameras.describe.describe] tells it.
+    """A registered camera model as [`describe`][pfields.cameras.description.describe] tells it.
 
     Attributes
     ----------
@@ -229,5 +229,5 @@ def describe(model: str) -> ModelDescription:
 
 
 def describe_all() -> list[ModelDescription]:
-    """[`describe`][pfields.cameras.describe.describe] of every registered model, in order."""
+    """[`describe`][pfields.cameras.description.describe] of every registered model, in order."""
     return [describe(name) for name in MODELS]
