@@ -164,7 +164,7 @@ def describe(model: str) -> ModelDescription:
     Parameters
     ----------
     model : str
-        A name in [`MODELS`][pfields.cameras.MODELS] (``"pinhole"``, ``"brown_conrady"``,
+        A name in ``pfields.cameras.MODELS`` (``"pinhole"``, ``"brown_conrady"``,
         ...).
 
     Returns
