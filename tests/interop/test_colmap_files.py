@@ -166,7 +166,7 @@ def test_bad_files_are_file_format_errors(tmp_path, data):
 def test_writing_refuses_bad_ids_and_values(tmp_path):
     with pytest.raises(pf.InvalidInputError, match="ids must lie"):
         write_cameras(tmp_path / "c.txt", {-1: ColmapCamera("PINHOLE", 4, 4, (1, 1, 2, 2))})
-    with pytest.raises(pf.InvalidInputError, match="finite"):
+    with pytest.raises(pf.InvalidInputError, match="finite numbers"):
         write_cameras(
             tmp_path / "c.txt", {1: ColmapCamera("PINHOLE", 4, 4, (1, 1, 2, float("nan")))}
         )

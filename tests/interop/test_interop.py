@@ -409,6 +409,6 @@ def test_interop_does_not_import_the_tools():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == (
-        "['colmap', 'files', 'geocalib', 'load_any_camera', 'load_any_field', 'opencv', "
-        "'perspective2d', 'py360convert']"
+        "['colmap', 'colmap_files', 'files', 'geocalib', 'load_any_camera', 'load_any_field', "
+        "'names', 'opencv', 'opencv_files', 'perspective2d', 'py360convert']"
     )

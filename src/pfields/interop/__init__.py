@@ -14,6 +14,11 @@ tool's units, pixel-centre convention and sign conventions checked against its s
 - [`pfields.interop.py360convert`][pfields.interop.py360convert]: ``py360convert.e2p`` arguments;
 - [`pfields.interop.opencv`][pfields.interop.opencv]: OpenCV's ``K`` with ``distCoeffs`` or
   ``cv2.fisheye``'s ``D``;
+- [`pfields.interop.colmap_files`][pfields.interop.colmap_files]: COLMAP's ``cameras.txt``,
+  ``cameras.bin`` and camera lines; [`pfields.interop.opencv_files`][pfields.interop.opencv_files]:
+  OpenCV's FileStorage calibration files (YAML, JSON), read and written without OpenCV;
+- [`pfields.interop.names`][pfields.interop.names]: the COLMAP, OpenCV and GeoCalib names of
+  every model, for [`pfields.cameras.describe`][pfields.cameras.description.describe];
 - [`pfields.interop.files`][pfields.interop.files]: field files as the ecosystem writes them
   (plain ``np.savez``, the official network's output keys, ``torch.save`` dicts) and camera
   JSON files: [`load_any_field`][pfields.interop.files.load_any_field],
@@ -25,17 +30,29 @@ None of them imports the tool it converts for (``files`` imports PyTorch only to
 
 from __future__ import annotations
 
-from . import colmap, files, geocalib, names, opencv, perspective2d, py360convert
+from . import (
+    colmap,
+    colmap_files,
+    files,
+    geocalib,
+    names,
+    opencv,
+    opencv_files,
+    perspective2d,
+    py360convert,
+)
 from .files import load_any_camera, load_any_field
 
 __all__ = [
     "colmap",
+    "colmap_files",
     "files",
     "geocalib",
     "load_any_camera",
     "load_any_field",
     "names",
     "opencv",
+    "opencv_files",
     "perspective2d",
     "py360convert",
 ]

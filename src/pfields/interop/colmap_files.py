@@ -107,10 +107,56 @@ def parse_camera_line(line: str) -> tuple[int, ColmapCamera]:
     return camera_id, ColmapCamera(model, w, h, values)
 
 
-def format_camera_line(camera_id: int, camera: ColmapCamera) -> str:
-    """The ``cameras.txt`` line of a camera (parameters as exact shortest decimals)."""
-    params = " ".join(_number(v) for v in camera.params)
-    return f"{camera_id} {camera.model} {camera.width} {camera.height} {params}"
+def format_camera_line(camera_id: int, camera: ColmapCamera | Camera) -> str:
+    """The ``cameras.txt`` line of a camera (parameters as exact shortest decimals).
+
+    Parameters
+    ----------
+    camera_id : int
+        In ``[0, 2³²)``.
+    camera : ColmapCamera or Camera
+        A pfields camera converts with
+        [`camera_to_colmap`][pfields.interop.colmap.camera_to_colmap].
+
+    Raises
+    ------
+    InvalidInputError, InvalidTypeError
+        For an id out of range or not an int, a camera that is neither, or parameters that
+        are not finite.
+    """
+    camera_id, colmap = _checked(camera_id, camera)
+    params = " ".join(_number(v) for v in colmap.params)
+    return f"{camera_id} {colmap.model} {colmap.width} {colmap.height} {params}"
+
+
+def _checked(camera_id: object, camera: object) -> tuple[int, ColmapCamera]:
+    """A valid id and the COLMAP camera of ``camera``."""
+    if isinstance(camera_id, bool) or not isinstance(camera_id, int):
+        raise InvalidTypeError(f"camera ids must be int; got {camera_id!r}")
+    if not 0 <= camera_id <= _UINT32:
+        raise InvalidInputError(f"camera ids must lie in [0, {_UINT32}]; got {camera_id}")
+    if isinstance(camera, ColmapCamera):
+        colmap = camera
+    elif isinstance(camera, Camera):
+        colmap = camera_to_colmap(camera)
+    else:
+        raise InvalidTypeError(
+            f"camera {camera_id}: a ColmapCamera or a pfields camera; got {type(camera).__name__}"
+        )
+    if colmap.model not in COLMAP_MODEL_IDS:
+        raise InvalidInputError(f"camera {camera_id}: unknown COLMAP model {colmap.model!r}")
+    names = COLMAP_MODELS[colmap.model]
+    if len(colmap.params) != len(names):
+        raise InvalidInputError(
+            f"camera {camera_id}: a {colmap.model} camera has {len(names)} parameters; got "
+            f"{len(colmap.params)}"
+        )
+    sizes = (colmap.width, colmap.height)
+    if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in sizes):
+        raise InvalidInputError(f"camera {camera_id}: width and height must be ints ≥ 0")
+    if not all(isinstance(v, int | float) and math.isfinite(v) for v in colmap.params):
+        raise InvalidInputError(f"camera {camera_id}: parameters must be finite numbers")
+    return camera_id, colmap
 
 
 def _number(value: float) -> str:
@@ -213,18 +259,7 @@ def write_cameras(
     p = check_path("path", path)
     if not isinstance(cameras, Mapping):
         raise InvalidTypeError(f"cameras must map ids to cameras; got {type(cameras).__name__}")
-    items: list[tuple[int, ColmapCamera]] = []
-    for camera_id, camera in cameras.items():
-        if isinstance(camera_id, bool) or not isinstance(camera_id, int):
-            raise InvalidTypeError(f"camera ids must be int; got {camera_id!r}")
-        if not 0 <= camera_id <= _UINT32:
-            raise InvalidInputError(f"camera ids must lie in [0, {_UINT32}]; got {camera_id}")
-        colmap = camera if isinstance(camera, ColmapCamera) else camera_to_colmap(camera)
-        if colmap.model not in COLMAP_MODEL_IDS:
-            raise InvalidInputError(f"camera {camera_id}: unknown COLMAP model {colmap.model!r}")
-        if not all(math.isfinite(v) for v in colmap.params):
-            raise InvalidInputError(f"camera {camera_id}: parameters must be finite")
-        items.append((camera_id, colmap))
+    items = [_checked(camera_id, camera) for camera_id, camera in cameras.items()]
     if p.suffix.lower() == ".bin":
         chunks = [struct.pack("<Q", len(items))]
         for camera_id, c in items:
