@@ -44,7 +44,9 @@ from .errors import (
     InvalidIndexError,
     InvalidInputError,
     InvalidTypeError,
+    MissingDependencyError,
     PFieldsError,
+    PFieldsWarning,
 )
 from .fields import PerspectiveField, perspective_at, perspective_field
 
@@ -177,7 +179,9 @@ __all__ = [
     "InvalidInputError",
     "InvalidTypeError",
     "KannalaBrandt",
+    "MissingDependencyError",
     "PFieldsError",
+    "PFieldsWarning",
     "PerspectiveField",
     "Pinhole",
     "RadTanThinPrismFisheye",

@@ -23,6 +23,7 @@ from ._registry import (
     unregister_model,
 )
 from .brown_conrady import BrownConrady
+from .description import ModelDescription, ParameterDescription, describe, describe_all
 from .division import Division
 from .double_sphere import DoubleSphere
 from .equirectangular import Equirectangular
@@ -62,7 +63,9 @@ __all__ = [
     "FieldOfView",
     "IntrinsicCamera",
     "KannalaBrandt",
+    "ModelDescription",
     "Parameter",
+    "ParameterDescription",
     "Pinhole",
     "RadTanThinPrismFisheye",
     "ThinPrismFisheye",
@@ -72,6 +75,8 @@ __all__ = [
     "camera_from_world",
     "centered_vfov",
     "check_camera",
+    "describe",
+    "describe_all",
     "dict_from_camera",
     "focal_from_general_vfov",
     "general_vfov",

@@ -18,12 +18,12 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .._checks import check_angle, check_finite, check_image_size, check_size
+from .._checks import check_finite, check_image_size, check_size
 from ..errors import InvalidInputError, InvalidTypeError
 from ..limits import EXTENT_LIMIT, FOCAL_LIMIT, PARAMETER_LIMIT
 from ._base import Camera, replace_fields, set_fields
 from ._batch import Host, array_parameters, check_each, first_bad, indexed, positive_up_to, within
-from .rotation import ROLL_LIMIT, wrap_angle
+from .rotation import ROLL_LIMIT, check_pitch, check_roll, wrap_angle
 
 __all__ = ["IntrinsicCamera", "Parameter"]
 
@@ -150,14 +150,6 @@ def _check_principal_each(name: str, raw: Any, focal: Any, host: Host, size: int
     raise InvalidInputError(f"{label} is outside its domain; got {float(c[where]):g}")
 
 
-def _check_roll(name: str, value: Any) -> float:
-    return check_angle(name, value, -ROLL_LIMIT, ROLL_LIMIT)
-
-
-def _check_pitch(name: str, value: Any) -> float:
-    return check_angle(name, value, -math.pi / 2, math.pi / 2)
-
-
 @dataclasses.dataclass(frozen=True)
 class IntrinsicCamera(Camera):
     """Base of the models ``pixel = (fx·mx(s) + cx, fy·my(s) + cy)``.
@@ -214,13 +206,13 @@ class IntrinsicCamera(Camera):
                 p.name, raw[p.name], host.get(p.name), p.check_as, within(*p.domain)
             )
         values["roll"] = check_each(
-            "roll", raw["roll"], host.get("roll"), _check_roll, within(-ROLL_LIMIT, ROLL_LIMIT)
+            "roll", raw["roll"], host.get("roll"), check_roll, within(-ROLL_LIMIT, ROLL_LIMIT)
         )
         values["pitch"] = check_each(
             "pitch",
             raw["pitch"],
             host.get("pitch"),
-            _check_pitch,
+            check_pitch,
             within(-math.pi / 2, math.pi / 2),
         )
         set_fields(self, **values, _batch_shape=batch_shape, _arrays=bool(host))

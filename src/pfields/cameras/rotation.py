@@ -13,10 +13,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._backend import is_array, namespace
-from .._checks import check_finite, points
+from .._checks import check_angle, check_finite, points
 from ..errors import InvalidInputError
 
-__all__ = ["camera_from_world", "roll_pitch_from_up", "up_direction", "wrap_angle"]
+__all__ = [
+    "camera_from_world",
+    "check_orientation",
+    "check_pitch",
+    "check_roll",
+    "roll_pitch_from_up",
+    "up_direction",
+    "wrap_angle",
+]
 
 
 #: Largest accepted ``|roll|`` in radians (rolls beyond ±π are allowed, e.g. after a flip).
@@ -63,6 +71,21 @@ def wrap_angle(angle: Any) -> Any:
     if abs(x) <= WRAP_EXACT_BELOW:
         return math.remainder(x, 2 * math.pi)
     return math.atan2(math.sin(x), math.cos(x))
+
+
+def check_roll(name: str, value: Any) -> float:
+    """A roll in the cameras' domain, ``|roll| ≤ ROLL_LIMIT`` (2π) radians, as a float."""
+    return check_angle(name, value, -ROLL_LIMIT, ROLL_LIMIT)
+
+
+def check_pitch(name: str, value: Any) -> float:
+    """A pitch in the cameras' domain, ``|pitch| ≤ π/2`` radians, as a float."""
+    return check_angle(name, value, -math.pi / 2, math.pi / 2)
+
+
+def check_orientation(roll: Any, pitch: Any) -> tuple[float, float]:
+    """``(roll, pitch)`` checked as every camera checks them (radians)."""
+    return check_roll("roll", roll), check_pitch("pitch", pitch)
 
 
 def up_direction(roll: float, pitch: float) -> NDArray[np.float64]:

@@ -8,13 +8,20 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import sys
 from typing import Any
 
 from ..calibration import DEFAULT_LOSS, calibratable_models
 from ..cameras import Pinhole
 from ..io.images import READ_FORMATS
+from ._cameras import CAMERA_FORMATS
 from ._common import EXIT_STATUS, Progress, add_command
+
+#: The standard deviation of the focal prior from EXIF, relative to its focal length: the
+#: 35 mm equivalent is rounded to a millimetre and defined across the diagonal, and lenses
+#: breathe with focus.
+EXIF_PRIOR_SIGMA = 0.1
 
 #: Suffixes of the image files ``--checkpoint`` takes from a folder (and tells apart without).
 IMAGE_SUFFIXES: tuple[str, ...] = tuple(s for group in READ_FORMATS.values() for s in group)
@@ -28,6 +35,9 @@ EXAMPLES = """\
   pfields calibrate pred.pt --model unified --json | head -n 3   # JSON Lines
   pfields calibrate photo.jpg --checkpoint paramnet_gsv_rpf.pth   # an image, via the network
   pfields calibrate photos/ --checkpoint cvpr2023.pth --fields-dir fields/ --csv > cameras.csv
+  pfields calibrate field.npz --model brown_conrady --estimate k1,k2,p1,p2 --prior vfov_deg=70:10
+  pfields calibrate fields/ --model kannala_brandt --camera-format colmap > cameras.txt
+  pfields calibrate field.npz --model brown_conrady --camera-out calibration.yml   # OpenCV
 """
 
 
@@ -67,6 +77,22 @@ def register(subparsers: Any) -> None:
         "--separate-focals", action="store_true", help="estimate fx and fy separately"
     )
     parser.add_argument(
+        "--estimate",
+        metavar="NAMES",
+        type=_names,
+        help="the model's own parameters to fit, comma-separated (e.g. k1,k2,p1,p2; default: "
+        "those 'pfields models MODEL' marks fitted; '' for none)",
+    )
+    parser.add_argument(
+        "--prior",
+        action="append",
+        type=_prior,
+        default=[],
+        metavar="NAME=MEAN:SIGMA",
+        help="a Gaussian prior on a fitted parameter (repeatable): roll_deg, pitch_deg, "
+        "vfov_deg (degrees), focal, cx, cy (pixels) or an own parameter (k1, xi, ...)",
+    )
+    parser.add_argument(
         "--loss",
         choices=("huber", "linear", "soft_l1", "cauchy", "arctan"),
         default=DEFAULT_LOSS,
@@ -83,6 +109,20 @@ def register(subparsers: Any) -> None:
         "--json", action="store_true", help="JSON Lines: one object per file, one per line"
     )
     out.add_argument("--csv", action="store_true", help="CSV: a header, then one row per file")
+    out.add_argument(
+        "--camera-format",
+        choices=CAMERA_FORMATS,
+        help="print the fitted cameras instead of the report: json (pfields camera JSON "
+        "Lines), colmap (cameras.txt, ids 1, 2, ... in file order), opencv (FileStorage "
+        "YAML; one file)",
+    )
+    parser.add_argument(
+        "--camera-out",
+        metavar="FILE",
+        help="also write the fitted camera(s) to FILE: cameras.txt/.bin (COLMAP, every file's "
+        "camera), .yml/.yaml (OpenCV) or .json (pfields; OpenCV's with --camera-format "
+        "opencv); one camera unless COLMAP",
+    )
     parser.add_argument(
         "--workers", type=int, default=1, metavar="N", help="processes (default 1; 0: every core)"
     )
@@ -103,6 +143,20 @@ def register(subparsers: Any) -> None:
         "(e.g. PersNet_Paramnet-GSV-centered)",
     )
     images.add_argument(
+        "--no-exif-prior",
+        action="store_true",
+        help="do not use the focal length in each image's EXIF (by default it is a focal "
+        f"prior with a {100 * EXIF_PRIOR_SIGMA:g}%% standard deviation, said on stderr; a "
+        "--prior on focal or vfov_deg replaces it)",
+    )
+    images.add_argument(
+        "--sensor-width-mm",
+        type=float,
+        metavar="MM",
+        help="the sensor's long side, for EXIF that has FocalLength but no 35 mm equivalent "
+        "nor focal-plane resolution",
+    )
+    images.add_argument(
         "--fields-dir",
         metavar="DIR",
         help="also write each image's predicted field to DIR/NAME.npz (with the fitted camera)",
@@ -114,6 +168,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``pfields calibrate``; 0 all fitted, 1 some failed, 2 nothing could be read."""
     from ..batch import calibrate_files, expand_paths
     from ..calibration import DEFAULT_MAX_PIXELS
+    from ..cameras import camera_from_dict
     from ..errors import InvalidInputError
 
     if args.workers < 0:
@@ -132,8 +187,14 @@ def run(args: argparse.Namespace) -> int:
         "loss": args.loss,
         "max_pixels": max_pixels,
     }
+    if args.estimate is not None:
+        options["estimate"] = args.estimate
+    if args.prior:
+        options["priors"] = dict(args.prior)
+    if args.camera_format == "opencv" and args.camera_out is None and len(args.files) != 1:
+        raise InvalidInputError("--camera-format opencv prints one camera: give one file")
     if args.checkpoint is None:
-        for flag in ("net_version", "fields_dir"):
+        for flag in ("net_version", "fields_dir", "sensor_width_mm"):
             if getattr(args, flag) is not None:
                 raise InvalidInputError(f"--{flag.replace('_', '-')} needs --checkpoint FILE")
         paths, problems = expand_paths(args.files)
@@ -157,6 +218,7 @@ def run(args: argparse.Namespace) -> int:
         len(paths), "images" if args.checkpoint else "files", enabled=not args.quiet
     )
     read = failed = 0
+    cameras: list[tuple[str, Any]] = []
     for result in results:
         progress.clear()
         if result.report is None:
@@ -164,13 +226,62 @@ def run(args: argparse.Namespace) -> int:
         else:
             read += 1
         failed += not result.ok
-        writer(result)
+        if result.ok and result.report is not None:
+            cameras.append((str(result.path), camera_from_dict(result.report["camera"])))
+        elif result.report is not None and args.camera_format is not None:
+            print(f"pfields calibrate: error: {result.path}: fit failed", file=sys.stderr)
+        if args.camera_format is None:
+            writer(result)
         sys.stdout.flush()
         progress.advance()
     progress.clear()
     if read == 0:
         return EXIT_STATUS["usage"]
+    _write_cameras(args, cameras)
     return EXIT_STATUS["some failed"] if failed or problems else EXIT_STATUS["ok"]
+
+
+def _names(text: str) -> tuple[str, ...]:
+    """``--estimate k1,k2``: the names (empty: none)."""
+    return tuple(n.strip() for n in text.split(",") if n.strip())
+
+
+#: The --prior names in degrees, and the radians calibrate's priors take.
+_DEGREE_PRIORS = {"roll_deg": "roll", "pitch_deg": "pitch", "vfov_deg": "vfov"}
+
+
+def _prior(text: str) -> tuple[str, tuple[float, float]]:
+    """``NAME=MEAN:SIGMA`` → ``(name, (mean, sigma))`` in calibrate's units (radians)."""
+    try:
+        name, rest = text.split("=", 1)
+        mean, sigma = (float(v) for v in rest.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"a prior is NAME=MEAN:SIGMA (e.g. vfov_deg=60:5 or k1=-0.1:0.05); got {text!r}"
+        ) from None
+    name = name.strip()
+    if not (math.isfinite(mean) and math.isfinite(sigma) and sigma > 0):
+        raise argparse.ArgumentTypeError(f"{name}: MEAN must be finite and SIGMA > 0; got {text!r}")
+    if name in ("roll", "pitch", "vfov"):
+        raise argparse.ArgumentTypeError(f"give {name}_deg=MEAN:SIGMA in degrees; got {text!r}")
+    if name in _DEGREE_PRIORS:
+        return _DEGREE_PRIORS[name], (math.radians(mean), math.radians(sigma))
+    return name, (mean, sigma)
+
+
+def _write_cameras(args: argparse.Namespace, cameras: list[tuple[str, Any]]) -> None:
+    """Print the cameras in ``--camera-format`` and write ``--camera-out``."""
+    from ._cameras import camera_format_of, camera_text, write_cameras
+
+    if args.camera_format is not None and args.camera_out is None and cameras:
+        sys.stdout.write(camera_text(cameras, args.camera_format))
+    if args.camera_out is not None:
+        if not cameras:
+            print("pfields calibrate: no camera fitted: nothing written", file=sys.stderr)
+            return
+        form = camera_format_of(args.camera_out, args.camera_format)
+        path = write_cameras(args.camera_out, cameras, form)
+        print(f"wrote {path}", file=sys.stderr)
 
 
 def _without_images(paths: list[Any], problems: dict[str, str]) -> list[Any]:
@@ -217,7 +328,13 @@ def _only_images(paths: list[Any], problems: dict[str, str]) -> list[Any]:
 
 
 def _image_results(paths: list[Any], args: argparse.Namespace, options: dict[str, Any]) -> Any:
-    """``calibrate_images``, with a clear error when PyTorch is missing."""
+    """``calibrate_images``, with each image's EXIF focal prior and a clear error without PyTorch.
+
+    Consecutive images with the same EXIF prior (a camera's photos at one zoom) share one
+    ``calibrate_images`` call, and so one load of the network.
+    """
+    import itertools
+
     from ..batch import calibrate_images
     from ..errors import InvalidInputError
 
@@ -225,9 +342,59 @@ def _image_results(paths: list[Any], args: argparse.Namespace, options: dict[str
         from .. import torch  # noqa: F401
     except ImportError as error:
         raise InvalidInputError(f"--checkpoint: {error}") from None
-    return calibrate_images(
-        paths, args.checkpoint, version=args.net_version, fields_dir=args.fields_dir, **options
-    )
+    given = set(options.get("priors", {}))
+    use_exif = not args.no_exif_prior and not given & {"focal", "fx", "fy", "vfov"}
+    priors = [_exif_prior(p, args) if use_exif else None for p in paths]
+    runs = []
+    for prior, run in itertools.groupby(zip(paths, priors, strict=True), key=lambda x: x[1]):
+        group = [path for path, _ in run]
+        run_options = dict(options)
+        if prior is not None:
+            (mean, sigma), source = prior
+            names = ("fx", "fy") if args.separate_focals else ("focal",)
+            exif = dict.fromkeys(names, (mean, sigma))
+            run_options["priors"] = {**options.get("priors", {}), **exif}
+            shown = group[0] if len(group) == 1 else f"{group[0]} and {len(group) - 1} more"
+            print(
+                f"pfields calibrate: {shown}: focal prior {mean:.1f} ± {sigma:.1f} px from EXIF "
+                f"{source} (--no-exif-prior: none)",
+                file=sys.stderr,
+            )
+        runs.append((group, run_options))
+
+    def results(group: list[Any], run_options: dict[str, Any]) -> Any:
+        return calibrate_images(
+            group, args.checkpoint, version=args.net_version, fields_dir=args.fields_dir,
+            **run_options,
+        )  # fmt: skip
+
+    first = results(*runs[0])  # the checkpoint and options checked now, before any output
+
+    def every_run() -> Any:  # one network loaded at a time
+        yield from first
+        for run in runs[1:]:
+            yield from results(*run)
+
+    return every_run()
+
+
+def _exif_prior(path: Any, args: argparse.Namespace) -> tuple[tuple[float, float], str] | None:
+    """``((mean, sigma) px, source)`` of an image's EXIF focal; warnings as one line each."""
+    import warnings
+
+    from ..io.exif import exif_focal_length
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            focal = exif_focal_length(path, sensor_width_mm=args.sensor_width_mm)
+        except OSError:
+            focal = None  # calibrate_images names the unreadable file
+    for warning in caught:
+        print(f"pfields calibrate: warning: {warning.message}", file=sys.stderr)
+    if focal is None:
+        return None
+    return (focal.focal_px, EXIF_PRIOR_SIGMA * focal.focal_px), focal.source
 
 
 def _columns(args: argparse.Namespace) -> list[str]:

@@ -60,8 +60,7 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``pfields field``."""
     from ..fields import perspective_field
-    from ..io import save_field, write_image
-    from ..viz import draw_field
+    from ..io import save_field
     from ._common import camera_from_options
 
     if args.picture is not None:
@@ -84,6 +83,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"field {field.width}×{field.height}: no valid pixel")
     picture = None
     if args.picture is not None:  # made before the first file is written
+        from ..io import write_image
+        from ..viz import draw_field  # needs OpenCV: a field file alone does not
+
         with stage("drawing the picture"):
             picture = draw_field(None, field)
             if not args.no_legend:

@@ -9,6 +9,7 @@ from typing import Any
 from ._common import (
     EXIT_STATUS,
     Stages,
+    add_camera_file_options,
     add_command,
     check_content,
     check_files,
@@ -25,6 +26,10 @@ EXAMPLES = """\
   pfields reproject photo.jpg --camera photo_field.npz --to upright --out straight.png
   pfields reproject photo.jpg --camera lens.json --to pinhole --upright --out level.png --mask m.png
   pfields reproject flat.png --camera pinhole.json --to fisheye.json --out redistorted.png
+  pfields reproject IMG_1.jpg --camera sparse/0/cameras.bin --camera-id 1 --to pinhole --out f.png
+  pfields reproject photo.jpg --camera '1 OPENCV 1920 1080 1400 1400 960 540 -0.1 0.01 0 0' \
+      --to pinhole --out flat.png
+  pfields reproject photo.jpg --camera calibration.yml --to pinhole --out flat.png   # OpenCV
 """
 
 
@@ -45,18 +50,13 @@ def register(subparsers: Any) -> None:
         examples=EXAMPLES,
     )
     parser.add_argument("image", metavar="IMAGE", help="the photo (any format pf.read_image reads)")
-    parser.add_argument(
-        "--camera",
-        required=True,
-        metavar="FILE",
-        help="the photo's camera: JSON (pfields.dict_from_camera) or a field file storing it",
-    )
+    add_camera_file_options(parser, required=True)
     parser.add_argument(
         "--to",
         required=True,
         metavar="pinhole|upright|FILE",
         help="the output's camera: 'pinhole' (undistorted), 'upright' (roll and pitch 0) or "
-        "a camera file",
+        "a camera in any form --camera takes",
     )
     parser.add_argument("--out", required=True, metavar="IMAGE", help="the output image")
     parser.add_argument(
@@ -102,8 +102,8 @@ def target_camera(args: argparse.Namespace, source: Any) -> Any:
     """
     from ..cameras import Pinhole
     from ..errors import InvalidInputError
-    from ..interop.files import load_any_camera
     from ..panorama import undistorted, upright
+    from ._cameras import read_camera
 
     pinhole_only = {"--vfov-deg": args.vfov_deg, "--size": args.size}
     if args.to != Pinhole.model:
@@ -123,7 +123,7 @@ def target_camera(args: argparse.Namespace, source: Any) -> Any:
         width, height = args.size or (None, None)
         target: Any = undistorted(source, vfov=vfov, width=width, height=height)
     else:
-        target = load_any_camera(args.to)
+        target = read_camera(args.to)
     return upright(target) if args.upright else target
 
 
@@ -133,10 +133,10 @@ def run(args: argparse.Namespace) -> int:
 
     from ..errors import InvalidInputError
     from ..fields import perspective_field
-    from ..interop.files import load_any_camera
     from ..io import read_image, save_field, write_image
     from ..io.images import check_image_suffix
     from ..panorama import reproject_maps
+    from ._cameras import read_camera
 
     for path in (args.out, args.mask):
         if path is not None:
@@ -149,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
     check_content(args.image, "image", "IMAGE")
     if args.mask is not None:
         check_output_image(args.mask, "uint8", 1)
-    source = load_any_camera(args.camera)
+    source = read_camera(args.camera, args.camera_id)
     target = target_camera(args, source)
     image = read_image(args.image)
     check_output_image(args.out, image.dtype, 1 if image.ndim == 2 else image.shape[2])
