@@ -505,3 +505,17 @@ def test_the_dict_of_a_batch_is_json_and_gives_the_batch_back(model, torch):
     data["roll"] = [0.1, "high", 0.2]
     with pytest.raises(InvalidInputError, match="roll must be a list of numbers"):
         pf.camera_from_dict(data)
+
+
+def test_numpy_only_operations_refuse_a_torch_field_naming_to_numpy():
+    torch = pytest.importorskip("torch")
+    cam = pf.Pinhole.from_degrees(16, 12, vfov_deg=60, roll_deg=3)
+    field = pf.perspective_field(pf.stack([cam], like=torch.empty(0, dtype=torch.float64)))[0]
+    for call in (
+        lambda: pf.calibrate(field),
+        lambda: pf.horizon_from_field(field),
+        lambda: pf.viz.draw_field(None, field),
+    ):
+        with pytest.raises(pf.InvalidTypeError, match=r"torch arrays — pass field\.to_numpy\(\)"):
+            call()
+    assert pf.calibrate(field.to_numpy()).success

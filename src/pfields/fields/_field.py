@@ -392,13 +392,23 @@ def _repair(u: FloatArray, lat: FloatArray, where: tuple[NDArray[np.intp], ...])
 
 
 def check_field(value: object, name: str = "field", *, image: bool = False) -> PerspectiveField:
-    """``value`` if it is a PerspectiveField (over an image ``(H, W)`` if ``image``)."""
+    """``value`` if it is a PerspectiveField (over an image ``(H, W)`` if ``image``).
+
+    ``image=True`` is for the operations that work on NumPy image fields only (pictures,
+    calibration, the horizon, the applications): a field of another array library is
+    refused there with an error that names ``to_numpy()``.
+    """
     if not isinstance(image, bool):
         raise InvalidTypeError(f"image must be a bool; got {type(image).__name__}")
     if not isinstance(value, PerspectiveField):
         raise InvalidTypeError(
             f"{name} must be a PerspectiveField; got {type(value).__name__}"
             " — build one with pfields.PerspectiveField(up, latitude)"
+        )
+    if image and not isinstance(value.up, np.ndarray):
+        raise InvalidTypeError(
+            f"{name} must hold NumPy arrays here; got a field of "
+            f"{type(value.up).__module__.split('.')[0]} arrays — pass field.to_numpy()"
         )
     if image and len(value.shape) != 2:
         raise InvalidInputError(
