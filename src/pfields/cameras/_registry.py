@@ -6,6 +6,7 @@ command line — is ``MODELS``.
 
 from __future__ import annotations
 
+import reprlib
 import types
 from collections.abc import Mapping
 from typing import Any, TypeVar
@@ -176,5 +177,6 @@ def _batch_values(model: str, key: str, value: list[Any]) -> Any:
         return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as error:
         raise InvalidInputError(
-            f"bad parameters for a {model} camera: {key} must be a list of numbers; got {value!r}"
+            f"bad parameters for a {model} camera: {key} must be a list of numbers; got "
+            f"{reprlib.repr(value)}"
         ) from error
