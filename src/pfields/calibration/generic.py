@@ -35,14 +35,8 @@ _CENTRAL_ANGLE = 1e-4
 
 def central_scale(model: type[IntrinsicCamera], parameters: dict[str, float]) -> float:
     """``ρ(θ)/θ`` near the axis for a unit focal: 1 for the pinhole, ``1/(1 + ξ)`` unified."""
-    unit = model(2, 2, 1.0, 1.0, 0.0, 0.0, **parameters)
-    t = _CENTRAL_ANGLE
-    with np.errstate(all="ignore"):
-        _, y, valid = unit._project_c(
-            np.array([0.0]), np.array([math.sin(t)]), np.array([math.cos(t)])
-        )
-    rho = float(y[0]) / t
-    return rho if bool(valid[0]) and math.isfinite(rho) and rho > 0 else 1.0
+    rho = model._unit_radius(_CENTRAL_ANGLE, parameters) / _CENTRAL_ANGLE
+    return 1.0 if math.isnan(rho) else rho
 
 
 def _own_combinations(problem: Problem) -> list[dict[str, float]]:

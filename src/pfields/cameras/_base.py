@@ -74,6 +74,8 @@ MODEL_PROTOCOL = frozenset(
         "_warp",
         "_fill_grid",
         "_focal_for_vfov",
+        "_unit",
+        "_unit_radius",
         "_world_directions",
         "_horizon_line",
         "_ray_matrix",

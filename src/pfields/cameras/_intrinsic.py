@@ -256,20 +256,37 @@ class IntrinsicCamera(Camera):
         return 2 * math.pi
 
     @classmethod
+    def _unit(cls: type[C], **parameters: Any) -> C:
+        """The camera of unit focal lengths with its principal point at the origin.
+
+        Its pixels are the model's normalised image coordinates (a 2×2 image, which no
+        caller looks at); the model's own parameters as given.
+        """
+        return cls(width=2, height=2, fx=1.0, fy=1.0, cx=0.0, cy=0.0, **parameters)
+
+    @classmethod
+    def _unit_radius(cls, angle: float, parameters: Mapping[str, Any]) -> float:
+        """How far from the principal point (unit focal) the ray ``angle`` off the axis lands.
+
+        NaN where the model does not project that ray (or not to a positive radius).
+        """
+        unit = cls._unit(**parameters)
+        with np.errstate(all="ignore"):
+            _, y, valid = unit._project_c(
+                np.array([0.0]), np.array([math.sin(angle)]), np.array([math.cos(angle)])
+            )
+        rho = float(y[0])
+        return rho if bool(valid[0]) and math.isfinite(rho) and rho > 0 else math.nan
+
+    @classmethod
     def _focal_for_vfov(cls, height: int, vfov: float, parameters: dict[str, float]) -> float:
         """Square-pixel focal whose centred vertical field of view is ``vfov``.
 
         Generic route: the ray ``vfov / 2`` off the axis, projected with a unit focal,
         lands ``ρ`` from the principal point; the focal is ``(H/2) / ρ``.
         """
-        unit = cls(2, 2, 1.0, 1.0, 0.0, 0.0, **parameters)
-        half = vfov / 2.0
-        with np.errstate(all="ignore"):
-            _, y, valid = unit._project_c(
-                np.array([0.0]), np.array([math.sin(half)]), np.array([math.cos(half)])
-            )
-        rho = float(y[0])
-        if not (bool(valid[0]) and math.isfinite(rho) and rho > 0):
+        rho = cls._unit_radius(vfov / 2.0, parameters)
+        if math.isnan(rho):
             raise InvalidInputError(
                 f"vfov = {vfov:g} radians is wider than a {cls.model} camera with "
                 f"{parameters or 'these parameters'} can see"

@@ -111,7 +111,7 @@ class DoubleSphere(RadialLens):
         fold = math.acos(max(-1.0, min(1.0, c)))
         # Where the image is unbounded (or wider than MAX_RADIUS), the ray at MAX_RADIUS.
         # Its angle from atan2(sin θ = r/g, cos θ): acos would lose ~1e-4 of π − θ there.
-        unit = cls(2, 2, 1.0, 1.0, 0.0, 0.0, xi=xi, alpha=a)
+        unit = cls._unit(xi=xi, alpha=a)
         far = cls._LIFT_RADIUS * (1.0 - 1e-12)
         with np.errstate(all="ignore"):
             c_far, g_far, _, ok = unit._lift(np.array([far]))
