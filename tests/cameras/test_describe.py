@@ -85,10 +85,9 @@ def test_every_pycolmap_model_has_one_pfields_model():
             listed.setdefault(colmap_name, d.model)
     known = [m for m in pycolmap.CameraModelId.__members__ if m != "INVALID"]
     assert set(known) <= set(listed)
+    create = getattr(pycolmap.Camera, "create_from_model_id", None) or pycolmap.Camera.create
     for colmap_name in known:
-        camera = pycolmap.Camera.create(
-            1, getattr(pycolmap.CameraModelId, colmap_name), 50.0, 64, 48
-        )
+        camera = create(1, getattr(pycolmap.CameraModelId, colmap_name), 50.0, 64, 48)
         if colmap_name == "EQUIRECTANGULAR":
             camera.params = [128.0, 64.0]
         converted = pf.interop.colmap.camera_from_colmap(camera)

@@ -24,9 +24,10 @@ def pycolmap_cameras(seed: int = 0) -> dict[int, object]:
     """One pycolmap camera of every model, ids 7, 8, ..., parameters with 17 digits."""
     rng = np.random.default_rng(seed)
     out = {}
+    create = getattr(pycolmap.Camera, "create_from_model_id", None) or pycolmap.Camera.create
     for i, name in enumerate(COLMAP_MODEL_IDS):
         model = getattr(pycolmap.CameraModelId, name)
-        camera = pycolmap.Camera.create_from_model_id(i + 7, model, 500.0 + rng.random(), 640, 480)
+        camera = create(i + 7, model, 500.0 + rng.random(), 640, 480)
         params = np.array(camera.params)
         if name != "EQUIRECTANGULAR":
             params[3:] += rng.normal(size=params.size - 3) * 1e-3
