@@ -73,6 +73,24 @@ def test_reproject_undistorts_with_every_form(forms, tmp_path, form, capsys):
     )
 
 
+def test_reproject_to_a_camera_of_a_colmap_file(forms, tmp_path, capsys):
+    image = (np.arange(64 * 48 * 3) % 251).astype(np.uint8).reshape(48, 64, 3)
+    photo = pf.write_image(tmp_path / "photo.png", image)
+    camera = ["--camera", *forms["pfields json"]]
+    colmap_file = forms["cameras.bin"][0]
+    out_a, out_b = str(tmp_path / "a.png"), str(tmp_path / "b.png")
+    pinhole = tmp_path / "pinhole.json"
+    pinhole.write_text(json.dumps(pf.dict_from_camera(pf.Pinhole(64, 48, 40.0, 40.0, 32.0, 24.0))))
+    assert main(["reproject", str(photo), *camera, "--to", str(pinhole), "--out", out_a]) == 0
+    to = ["--to", colmap_file, "--to-camera-id", "1"]
+    assert main(["reproject", str(photo), *camera, *to, "--out", out_b]) == 0
+    capsys.readouterr()
+    np.testing.assert_array_equal(pf.read_image(out_a), pf.read_image(out_b))
+    to = ["--to", "upright", "--to-camera-id", "1"]
+    assert main(["reproject", str(photo), *camera, *to, "--out", out_b]) == 2
+    assert "--to-camera-id chooses a camera of a --to FILE" in capsys.readouterr().err
+
+
 def test_a_file_of_several_cameras_needs_its_id(forms, capsys):
     assert main(["field", "--camera", forms["cameras.txt"][0], "--out", "x.npz"]) == 2
     err = capsys.readouterr().err

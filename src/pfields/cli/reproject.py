@@ -53,6 +53,12 @@ def register(subparsers: Any) -> None:
         help="the output's camera: 'pinhole' (undistorted), 'upright' (roll and pitch 0) or "
         "a camera in any form --camera takes",
     )
+    parser.add_argument(
+        "--to-camera-id",
+        type=int,
+        metavar="ID",
+        help="which camera of a COLMAP cameras.txt/cameras.bin given to --to",
+    )
     parser.add_argument("--out", required=True, metavar="IMAGE", help="the output image")
     parser.add_argument(
         "--upright",
@@ -101,6 +107,9 @@ def target_camera(args: argparse.Namespace, source: Any) -> Any:
     from ._cameras import read_camera
 
     pinhole_only = {"--vfov-deg": args.vfov_deg, "--size": args.size}
+    keyword = args.to in (Pinhole.model, "upright")
+    if keyword and args.to_camera_id is not None:
+        raise InvalidInputError("--to-camera-id chooses a camera of a --to FILE")
     if args.to != Pinhole.model:
         given = [name for name, value in pinhole_only.items() if value is not None]
         if given:
@@ -118,7 +127,7 @@ def target_camera(args: argparse.Namespace, source: Any) -> Any:
         width, height = args.size or (None, None)
         target: Any = undistorted(source, vfov=vfov, width=width, height=height)
     else:
-        target = read_camera(args.to)
+        target = read_camera(args.to, args.to_camera_id)
     return upright(target) if args.upright else target
 
 
