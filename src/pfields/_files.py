@@ -18,7 +18,7 @@ import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["TMP_PREFIX", "create_empty", "replacing"]
+__all__ = ["TMP_PREFIX", "create_empty", "replacing", "write_bytes"]
 
 #: Prefix of temporary files (never under a final name).
 TMP_PREFIX = ".pfields-tmp-"
@@ -59,3 +59,10 @@ def replacing(final: str | os.PathLike[str]) -> Iterator[Path]:
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+
+
+def write_bytes(final: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` to ``final`` through [`replacing`][pfields._files.replacing]."""
+    with replacing(final) as tmp:
+        tmp.write_bytes(data)
+    return Path(final)

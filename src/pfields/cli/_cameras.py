@@ -152,8 +152,8 @@ def write_cameras(path: str, cameras: Sequence[tuple[str, Any]], form: str) -> P
     A JSON or OpenCV file holds one camera; COLMAP's hold them all, with ids 1, 2, ...
     (OpenCV's form is JSON FileStorage for ``.json``, else YAML.)
     """
+    from .._files import write_bytes
     from ..errors import InvalidInputError
-    from ..interop.atomic import write_atomically
     from ..interop.colmap_files import write_cameras as write_colmap
     from ..interop.opencv_files import opencv_camera_text
 
@@ -174,4 +174,4 @@ def write_cameras(path: str, cameras: Sequence[tuple[str, Any]], form: str) -> P
         text = json.dumps(dict_from_camera(cameras[0][1]), indent=2) + "\n"
     else:
         text = camera_text(cameras, form)
-    return write_atomically(target, text.encode("utf-8"))
+    return write_bytes(target, text.encode("utf-8"))

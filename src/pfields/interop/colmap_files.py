@@ -21,9 +21,9 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from .._checks import check_path
+from .._files import write_bytes
 from ..cameras import Camera, IntrinsicCamera
 from ..errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
-from .atomic import write_atomically
 from .colmap import COLMAP_MODELS, ColmapCamera, camera_from_colmap, camera_to_colmap
 
 __all__ = [
@@ -265,14 +265,14 @@ def write_cameras(
         for camera_id, c in items:
             chunks.append(struct.pack("<IiQQ", camera_id, COLMAP_MODEL_IDS[c.model], *c[1:3]))
             chunks.append(struct.pack(f"<{len(c.params)}d", *c.params))
-        return write_atomically(p, b"".join(chunks))
+        return write_bytes(p, b"".join(chunks))
     lines = [
         "# Camera list with one line of data per camera:",
         "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]",
         f"# Number of cameras: {len(items)}",
         *(format_camera_line(i, c) for i, c in items),
     ]
-    return write_atomically(p, ("\n".join(lines) + "\n").encode("utf-8"))
+    return write_bytes(p, ("\n".join(lines) + "\n").encode("utf-8"))
 
 
 def load_colmap_camera(

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from .._checks import check_path
+from .._files import write_bytes
 from ..cameras import Camera, IntrinsicCamera, check_camera
 from ..errors import FileFormatError, InvalidInputError, PFieldsError
-from .atomic import write_atomically
 from .opencv import camera_from_opencv, opencv_from_camera
 
 __all__ = ["MAX_OPENCV_BYTES", "opencv_camera_text", "read_opencv_camera", "write_opencv_camera"]
@@ -118,7 +118,7 @@ def write_opencv_camera(path: str | os.PathLike[str], camera: Camera) -> Path:
     """Write ``camera`` as an OpenCV FileStorage file: JSON for ``.json``, else YAML."""
     p = check_path("path", path)
     form = "json" if p.suffix.lower() == ".json" else "yaml"
-    return write_atomically(p, opencv_camera_text(camera, form=form).encode("utf-8"))
+    return write_bytes(p, opencv_camera_text(camera, form=form).encode("utf-8"))
 
 
 def _number(value: float) -> str:
