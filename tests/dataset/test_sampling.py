@@ -28,6 +28,7 @@ UNCHANGED = {
     "fov": "f8feba61318b19a4",
     "eucm": "6d607fb49d7ccfcd",
     "double_sphere": "845c696ca5663842",
+    "division": "fa5564d38708ca7c",  # none of these 64 drew beyond its lens
 }
 
 
@@ -60,9 +61,32 @@ def test_every_model_draws_only_cameras_its_lens_can_see(monkeypatch, model):
     assert len(cams) == 60
     low, high = pf.panorama.PRESETS["training"]["vfov_range"]
     for vfov, lens in drawn:
-        top = min(high, FOLD_MARGIN * cls.max_vfov(lens))
-        assert low <= vfov <= top
+        limit = cls.max_vfov(lens)
+        assert low <= vfov <= (high if high < limit else FOLD_MARGIN * limit)
     assert all(c.model == model for c in cams)
+
+
+def test_draws_below_the_bound_are_kept_and_the_others_mapped(monkeypatch):
+    """The documented blocks (roll, pitch, vfov, ...) give the raw draws independently."""
+    cls, drawn = _spy(monkeypatch, "brown_conrady", build=False)
+    n = 150  # each drawn lens' fold costs ~40 ms
+    pf.sample_cameras(n, 11, model="brown_conrady")
+    preset = pf.panorama.PRESETS["training"]
+    rng = np.random.default_rng(11)
+    rng.uniform(*preset["roll_range"], n)
+    rng.uniform(*preset["pitch_range"], n)
+    raw = rng.uniform(*preset["vfov_range"], n)
+    low, high = preset["vfov_range"]
+    moved = 0
+    for (vfov, lens), first in zip(drawn, raw, strict=True):
+        top = FOLD_MARGIN * cls.max_vfov(lens)
+        if first < top or high < cls.max_vfov(lens):
+            assert vfov == first
+        else:
+            moved += 1
+            assert vfov == pytest.approx(low + (first - top) * (top - low) / (high - top))
+            assert low <= vfov <= top
+    assert 0.01 * n < moved < 0.2 * n  # ~6 %: the lenses that fold below 120°
 
 
 def test_a_narrow_lens_draws_uniformly_below_its_fold(monkeypatch):

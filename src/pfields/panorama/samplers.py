@@ -102,10 +102,11 @@ def sample_cameras(
     roll_range, pitch_range, vfov_range : (float, float), optional
         Uniform ranges in radians (``low == high`` fixes the value). Pitch must lie in
         ``[−π/2, π/2]`` and vfov in ``(0, π)``. Only cameras that exist are drawn: a
-        lens that sees less than the range's top (a distortion's fold,
-        ``max_vfov(parameters)``) draws its vfov uniformly in
-        ``[low, FOLD_MARGIN · max_vfov]`` instead (``FOLD_MARGIN`` = 0.99; the same
-        uniform number, so the other cameras are as they were).
+        lens that cannot see the range's top (a distortion's fold,
+        ``max_vfov(parameters)`` ≤ the top) draws its vfov uniformly in
+        ``[low, FOLD_MARGIN · max_vfov]`` instead (``FOLD_MARGIN`` = 0.99): draws below
+        that bound are kept, those above it are mapped linearly into the range, so every
+        camera drawn below the bound is the camera drawn before.
     principal_point_range : (float, float), optional
         Offset of the principal point from the image centre as a fraction of the size,
         drawn independently for x and y; default centred.
@@ -215,19 +216,25 @@ def _within_lens(
 ) -> float:
     """The drawn ``vfov``, in ``vfov_range`` bounded by what the drawn lens can see.
 
-    A lens whose ``max_vfov`` (its fold) is below ``FOLD_MARGIN · vfov_range[1]`` maps the
-    draw linearly onto ``[low, FOLD_MARGIN · max_vfov]``: uniform there, as the draw was
-    in the range (the same uniform number; other lenses keep the draw as it is).
+    For a lens whose ``max_vfov`` (its fold) is not above ``vfov_range[1]``, with
+    ``top = FOLD_MARGIN · max_vfov``: a draw below ``top`` is kept, a draw in
+    ``[top, high]`` is mapped linearly onto ``[low, top]``. The result is uniform on
+    ``[low, top]`` (the kept draws have density ``1/(high − low)`` there, the mapped ones
+    add ``(high − top)/((high − low)(top − low))``: together ``1/(top − low)``), and every
+    draw that lies below ``top`` is the camera it was before the bound.
     """
     low, high = vfov_range
-    top = FOLD_MARGIN * cls.max_vfov(lens)
-    if high < top:
+    limit = cls.max_vfov(lens)
+    if high < limit:  # every draw exists
         return vfov
+    top = FOLD_MARGIN * limit
     if low >= top:
         given = ", ".join(f"{k}={x:.6g}" for k, x in lens.items())
         raise InvalidInputError(
             f"vfov_range starts at {low:.6g} radians, but a {model} camera with {given} "
-            f"(drawn from parameter_ranges) sees at most {cls.max_vfov(lens):.6g} radians "
-            "(its fold); lower vfov_range or narrow parameter_ranges"
+            f"(drawn from parameter_ranges) sees at most {limit:.6g} radians (its fold); "
+            "lower vfov_range or narrow parameter_ranges"
         )
-    return low + (vfov - low) * ((top - low) / (high - low))
+    if vfov < top:
+        return vfov
+    return low + (vfov - top) * ((top - low) / (high - top))
