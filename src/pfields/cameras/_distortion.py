@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
+from .._backend import detach, is_array
 from ._base import Array
 
 __all__ = ["FOLD_DIRECTIONS", "PERSPECTIVE_LIMIT", "Distortion", "fold_radius"]
@@ -42,19 +43,36 @@ FOLD_DIRECTIONS = 64
 _FOLD_RADII = 128
 
 
-def _trimmed(coefficients: tuple[float, ...]) -> tuple[float, ...]:
-    """Coefficients without trailing zeros (a cheaper Horner scheme, the same polynomial)."""
-    out = [float(c) for c in coefficients]
-    while out and out[-1] == 0.0:
+def _trimmed(coefficients: tuple[Any, ...]) -> tuple[Any, ...]:
+    """Coefficients without trailing zeros (a cheaper Horner scheme, the same polynomial).
+
+    Numbers become floats; arrays (a batch's coefficients, ``docs/backends.md``) are kept
+    as they are, zero or not: their gradients exist at zero too.
+    """
+    out = [c if is_array(c) else float(c) for c in coefficients]
+    while out and not is_array(out[-1]) and out[-1] == 0.0:
         out.pop()
     return tuple(out)
 
 
-def _horner(t: Array, coefficients: tuple[float, ...]) -> tuple[Array, Array]:
-    """``1 + c1 t + c2 t² + …`` and its derivative in ``t``."""
+def _horner(t: Array, coefficients: tuple[Any, ...]) -> tuple[Array, Array]:
+    """``1 + c1 t + c2 t² + …`` and its derivative in ``t``.
+
+    In place on NumPy arrays with numbers for coefficients (the NumPy scalar path);
+    otherwise without writing into any array (autograd records every operation).
+    """
     n = len(coefficients)
     if n == 0:
-        return np.ones_like(t), np.zeros_like(t)
+        return t * 0.0 + 1.0, t * 0.0
+    if not isinstance(t, np.ndarray) or any(is_array(c) for c in coefficients):
+        if n == 1:
+            return coefficients[0] * t + 1.0, coefficients[0] + 0.0 * t
+        value = coefficients[-1] * t + coefficients[-2]
+        slope = (n * coefficients[-1]) * t + (n - 1) * coefficients[-2]
+        for k in range(n - 3, -1, -1):
+            value = value * t + coefficients[k]
+            slope = slope * t + (k + 1) * coefficients[k]
+        return value * t + 1.0, slope
     if n == 1:
         value = coefficients[0] * t
         value += 1.0
@@ -89,11 +107,11 @@ class Distortion:
         The tangential and prism terms act on the radially distorted point.
     """
 
-    numerator: tuple[float, ...]
-    denominator: tuple[float, ...] = ()
-    p1: float = 0.0
-    p2: float = 0.0
-    s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    numerator: tuple[Any, ...]
+    denominator: tuple[Any, ...] = ()
+    p1: Any = 0.0
+    p2: Any = 0.0
+    s: tuple[Any, Any, Any, Any] = (0.0, 0.0, 0.0, 0.0)
     after_radial: bool = False
 
     def __post_init__(self) -> None:
@@ -102,8 +120,23 @@ class Distortion:
 
     @property
     def radial_only(self) -> bool:
-        """No tangential or prism term: the distortion is radially symmetric."""
-        return self.p1 == 0.0 and self.p2 == 0.0 and not any(self.s)
+        """No tangential or prism term: the distortion is radially symmetric.
+
+        A structural property: a coefficient that is an array (a batch's, or one that
+        records gradients) is a term, whatever its value.
+        """
+        return all(not is_array(c) and c == 0.0 for c in (self.p1, self.p2, *self.s))
+
+    def detached(self) -> Distortion:
+        """The same map with every array coefficient cut from the autograd graph."""
+        return Distortion(
+            tuple(detach(c) for c in self.numerator),
+            tuple(detach(c) for c in self.denominator),
+            detach(self.p1),
+            detach(self.p2),
+            (detach(self.s[0]), detach(self.s[1]), detach(self.s[2]), detach(self.s[3])),
+            self.after_radial,
+        )
 
     def radial(self, t: Array) -> tuple[Array, Array]:
         """``P(t)`` and ``dP/dt``."""

@@ -20,29 +20,37 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .._backend import is_array, namespace, to_numpy
 from ._base import Array, BoolArray, FloatArray
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
 from ._lens import RadialLens, near_zenith, vectors
-from ._math import ratio, sin_cos, sin_minus_x_cos, x_over_sin
+from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
+from ._undistort import (
+    NEWTON,
+    PLANAR_ITERATIONS,
+    STALL_STEPS,
+    TOLERANCE_ULPS,
+    Domain,
+    trust_step,
+    undistort_any,
+)
 
 __all__ = ["ROUND_TRIP_PIXELS", "DistortionLens"]
 
 #: A valid pixel's undistorted point projects back to within this many pixels.
 ROUND_TRIP_PIXELS = 1e-9
-#: Newton iterations over the whole array before the stragglers get the safeguarded solver.
-_NEWTON = 8
 #: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
 _TABLE_MIN = 4096
 _TABLE_NODES = 512
 #: Pixels per block of the grid field of the 2-D inversion.
 _GRID_BLOCK = 1 << 14
-#: Iterations of the 2-D inversion at most (Newton, then steps in a trust region).
-_PLANAR_ITERATIONS = 60
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
 #: Relative residual of a converged inversion (rounding level of ``u P(u²)``).
-_TOLERANCE = 64 * _EPS
+_TOLERANCE = TOLERANCE_ULPS * _EPS
+#: Margin of the fold image's largest radius beyond which the generic route tries no point.
+_OUTSIDE_MARGIN = 1e-4
 
 
 class DistortionLens(RadialLens):
@@ -201,10 +209,10 @@ class DistortionLens(RadialLens):
             with np.errstate(all="ignore"):
                 u = np.clip(target / p, 0.0, rc)
             u[~np.isfinite(u)] = 0.0
-            for it in range(_NEWTON + 1):
+            for it in range(NEWTON + 1):
                 p, dp = self._radial(u * u)
                 e = u * p - target
-                if it == _NEWTON or not (np.abs(e) > _TOLERANCE * target).any():
+                if it == NEWTON or not (np.abs(e) > _TOLERANCE * target).any():
                     break
                 u -= e / (p + 2.0 * u * u * dp)
                 np.clip(u, 0.0, rc, out=u)
@@ -260,10 +268,11 @@ class DistortionLens(RadialLens):
     ) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array, Array]]:
         """Undistorted points of the distorted ``(xd, yd)``, where valid, and ``∂D/∂m`` there.
 
-        Newton's method with the analytic Jacobian from the radial inverse along the
-        pixel's direction (the first-order inverse ``2m_d − D(m_d)`` where that fails);
-        points still unconverged after ``_NEWTON`` steps continue with steps capped at a
-        tenth of their radius. Points beyond the image of the fold circle are not tried.
+        The NumPy fast path of ``_undistort.undistort_any`` (the same iteration and
+        validity): Newton's method with the analytic Jacobian from the radial inverse along
+        the pixel's direction; points still unconverged after ``NEWTON`` steps continue in
+        the trust region (``trust_step``). Points beyond the image of the fold circle are
+        not tried, and converged points leave the iteration (once they are half, or all).
         """
         rc = self.fold_radius
         shape = xd.shape
@@ -276,35 +285,36 @@ class DistortionLens(RadialLens):
             candidate[beyond] = self._inside_fold_image(bx[beyond], by[beyond], r[beyond])
         idx = np.flatnonzero(candidate)
         tx, ty, tr = bx[idx], by[idx], r[idx]
-        cx, cy = self._first_guess(tx, ty, tr)
+        ux, uy = self._first_guess(tx, ty, tr)
         x, y = np.full(n, np.nan), np.full(n, np.nan)
         jac = tuple(np.full(n, np.nan) for _ in range(4))
         ok = np.zeros(n, dtype=bool)
-        limit_pixels = ROUND_TRIP_PIXELS / max(self.fx, self.fy)
+        residual = ROUND_TRIP_PIXELS / max(self.fx, self.fy)
         best = np.full(idx.shape, np.inf)  # the smallest residual so far
         stalled = np.zeros(idx.shape, dtype=np.int8)
-        for it in range(_PLANAR_ITERATIONS):
-            dx, dy, j11, j12, j21, j22 = self._distort(cx, cy, jacobian=True)
+        for it in range(PLANAR_ITERATIONS):
+            dx, dy, j11, j12, j21, j22 = self._distort(ux, uy, jacobian=True)
             ex, ey = dx - tx, dy - ty
             err = np.maximum(np.abs(ex), np.abs(ey))
             det = j11 * j22 - j12 * j21
-            done = (err <= _TOLERANCE * tr) | (it == _PLANAR_ITERATIONS - 1)
-            if it >= _NEWTON:  # no progress for three steps: converged, or beyond the fold
+            done = (err <= _TOLERANCE * tr) | (it == PLANAR_ITERATIONS - 1)
+            if it >= NEWTON:  # no progress for STALL_STEPS: converged, or beyond the fold
                 stalled = np.where(err < best, 0, stalled + 1).astype(np.int8)
-                done |= stalled >= 3
+                done |= stalled >= STALL_STEPS
             best = np.minimum(best, err)
             # keep the finished (once they are many, or all), go on with the others
-            if it >= _NEWTON or done.all() or 2 * np.count_nonzero(done) >= done.size:
-                good = done & (err <= limit_pixels) & (det > 0) & (cx * cx + cy * cy < rc * rc)
+            if it >= NEWTON or done.all() or 2 * np.count_nonzero(done) >= done.size:
+                limit = np.maximum(residual, _TOLERANCE * tr)
+                good = done & (err <= limit) & (det > 0) & (ux * ux + uy * uy < rc * rc)
                 where = idx[done]
-                x[where], y[where], ok[where] = cx[done], cy[done], good[done]
+                x[where], y[where], ok[where] = ux[done], uy[done], good[done]
                 for out, j in zip(jac, (j11, j12, j21, j22), strict=True):
                     out[where] = j[done]
                 keep = ~done
                 idx, tx, ty, tr = idx[keep], tx[keep], ty[keep], tr[keep]
-                cx, cy, ex, ey, det, err = (
-                    cx[keep],
-                    cy[keep],
+                ux, uy, ex, ey, det, err = (
+                    ux[keep],
+                    uy[keep],
                     ex[keep],
                     ey[keep],
                     det[keep],
@@ -314,17 +324,11 @@ class DistortionLens(RadialLens):
                 stalled, best = stalled[keep], best[keep]
                 if not idx.size:
                     break
-            with np.errstate(all="ignore"):
-                inv = 1.0 / det
-                sx = (j22 * ex - j12 * ey) * inv
-                sy = (j11 * ey - j21 * ex) * inv
-            if it >= _NEWTON:  # a trust region: steps of at most a tenth of the radius (or 0.1)
-                limit = np.maximum(0.1 * np.hypot(cx, cy), 0.1)
-                length = np.hypot(sx, sy)
-                shrink = np.where(length > limit, limit / length, 1.0)
-                shrink[~np.isfinite(shrink)] = 0.0
-                sx, sy = shrink * sx, shrink * sy
-            cx, cy = _into_disc(cx - sx, cy - sy, cx, cy, rc)
+            regular = det != 0
+            inv = 1.0 / np.where(regular, det, 1.0)
+            step_x = np.where(regular, (j22 * ex - j12 * ey) * inv, 0.0)
+            step_y = np.where(regular, (j11 * ey - j21 * ex) * inv, 0.0)
+            ux, uy = trust_step(ux, uy, step_x, step_y, rc, it >= NEWTON)
         m = [a.reshape(shape) for a in jac]
         return x.reshape(shape), y.reshape(shape), ok.reshape(shape), (m[0], m[1], m[2], m[3])
 
@@ -381,22 +385,26 @@ class DistortionLens(RadialLens):
     # -- the planes ---------------------------------------------------------------------------
 
     def _to_plane(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
-        """Undistorted point of (any length) rays and where it exists."""
+        """Undistorted point of (any length) rays and where it exists (0 where it does not)."""
+        xp = namespace(sx, sy, sz)
         if not self.equidistant:
-            inv = 1.0 / sz
-            return sx * inv, sy * inv, sz > 0
-        planar = np.hypot(sx, sy)
-        theta = np.arctan2(planar, sz)
-        norm = np.sqrt(planar * planar + sz * sz)
-        k = ratio(theta, planar, 1.0 / norm)
-        return k * sx, k * sy, (theta < math.pi) & (norm > 0)
+            front = sz > 0
+            inv = 1.0 / xp.where(front, sz, 1.0)
+            return sx * inv, sy * inv, front
+        planar = norm2(sx, sy)
+        theta = xp.atan2(planar, sz)
+        norm = xp.sqrt(planar * planar + sz * sz)
+        some = norm > 0
+        k = ratio(theta, planar, 1.0 / xp.where(some, norm, 1.0))
+        return k * sx, k * sy, (theta < math.pi) & some
 
     def _from_plane(self, x: Array, y: Array) -> tuple[Array, Array, Array]:
         """Unit rays of undistorted points."""
+        xp = namespace(x, y)
         if not self.equidistant:
-            inv = 1.0 / np.sqrt(1.0 + x * x + y * y)
+            inv = 1.0 / xp.sqrt(1.0 + x * x + y * y)
             return x * inv, y * inv, inv
-        theta = np.hypot(x, y)
+        theta = norm2(x, y)
         s, c = sin_cos(theta)
         k = ratio(s, theta, 1.0)
         return k * x, k * y, c
@@ -405,11 +413,13 @@ class DistortionLens(RadialLens):
         self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
         """Derivative of the undistorted point of the unit ray ``s`` along ``t ⊥ s``."""
+        xp = namespace(sx, sy, sz, tx, ty, tz)
         if not self.equidistant:
-            inv = 1.0 / (sz * sz)
+            sz2 = sz * sz
+            inv = 1.0 / xp.where(sz2 > 0, sz2, 1.0)
             return (tx * sz - sx * tz) * inv, (ty * sz - sy * tz) * inv
-        s = np.hypot(sx, sy)
-        theta = np.arctan2(s, sz)
+        s = norm2(sx, sy)
+        theta = xp.atan2(s, sz)
         g = x_over_sin(theta, s)
         k = sin_minus_x_cos(theta, s, sz) * tz
         return g * tx - k * sx, g * ty - k * sy
@@ -455,6 +465,8 @@ class DistortionLens(RadialLens):
     # -- kernels --------------------------------------------------------------------------------
 
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        if not self._plain:
+            return self._project_any(sx, sy, sz)
         if self._terms.radial_only:
             return super()._project_c(sx, sy, sz)
         shape, (sx, sy, sz) = vectors(sx, sy, sz)
@@ -466,6 +478,12 @@ class DistortionLens(RadialLens):
         return px.reshape(shape), py.reshape(shape), valid.reshape(shape)
 
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        if not self._plain:
+            mx = (x - self.cx) * (1.0 / self.fx)
+            my = (y - self.cy) * (1.0 / self.fy)
+            ux, uy, valid = undistort_any(self._terms, mx, my, self._domain)
+            rx, ry, rz = self._from_plane(ux, uy)
+            return rx, ry, rz, valid
         if self._terms.radial_only:
             return super()._unproject_c(x, y)
         shape, (x, y) = vectors(x, y)
@@ -478,14 +496,73 @@ class DistortionLens(RadialLens):
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
-        if self._terms.radial_only:
+        if self._plain and self._terms.radial_only:
             return super()._differential_c(x, y, sx, sy, sz, tx, ty, tz)
-        shape, (sx, sy, sz, tx, ty, tz) = vectors(sx, sy, sz, tx, ty, tz)
+        if self._plain:
+            shape, (sx, sy, sz, tx, ty, tz) = vectors(sx, sy, sz, tx, ty, tz)
+        else:
+            shape = ()
         ux, uy, _ = self._to_plane(sx, sy, sz)
         dx, dy = self._plane_differential(sx, sy, sz, tx, ty, tz)
         _, _, j11, j12, j21, j22 = self._distort(ux, uy, jacobian=True)
         px, py = self.fx * (j11 * dx + j12 * dy), self.fy * (j21 * dx + j22 * dy)
+        if not self._plain:
+            return px, py
         return px.reshape(shape), py.reshape(shape)
+
+    # -- the generic route (docs/backends.md) ---------------------------------------------------
+
+    def _project_any(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        """``_project_c`` of a batch or of array parameters: valid inside the fold's disc."""
+        xp = namespace(sx, sy, sz)
+        x, y, valid = self._to_plane(sx, sy, sz)
+        rc = self._domain.fold
+        valid = valid & (x * x + y * y < rc * rc)
+        x, y = xp.where(valid, x, 0.0), xp.where(valid, y, 0.0)
+        xd, yd, *_ = self._distort(x, y, jacobian=False)
+        return self.fx * xd + self.cx, self.fy * yd + self.cy, valid
+
+    def _host_cameras(self) -> list[DistortionLens]:
+        """The plain cameras of a batch (or of array parameters), from host copies."""
+        host: dict[str, Any] = {}
+        for name in self._batch_fields():
+            value = getattr(self, name)
+            host[name] = np.reshape(to_numpy(value), -1) if is_array(value) else value
+        n = self.batch_shape[0] if self.batch_shape else 1
+        model: Any = type(self)
+        out: list[DistortionLens] = []
+        for i in range(n):
+            values = {
+                k: float(v[i if v.size > 1 else 0]) if isinstance(v, np.ndarray) else float(v)
+                for k, v in host.items()
+            }
+            out.append(model(self.width, self.height, **values))
+        return out
+
+    @functools.cached_property
+    def _domain(self) -> Domain:
+        """The inversion's per-camera domain on the host, as arrays of the parameters."""
+        rows = []
+        for cam in self._host_cameras():
+            _, radii = cam._fold_curve
+            outside = radii[0] if cam._terms.radial_only else radii.max() * (1 + _OUTSIDE_MARGIN)
+            rows.append(
+                (
+                    cam.fold_radius,
+                    cam._radial_limit,
+                    cam._radial_image,
+                    float(outside),
+                    ROUND_TRIP_PIXELS / max(cam.fx, cam.fy),
+                )
+            )
+        table = np.asarray(rows, dtype=np.float64)
+        xp, dtype, device = self.xp, self.dtype, self.device
+        shape = (len(rows), 1) if self.batch_shape else ()
+        columns = [
+            xp.asarray(np.reshape(table[:, k], shape), dtype=dtype, device=device)
+            for k in range(table.shape[1])
+        ]
+        return Domain(*columns)
 
     def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
         """The radial closed form, or the 2-D inversion with its Jacobian reused.
@@ -552,17 +629,3 @@ def _hermite(table: tuple[float, Array, Array, Array, Array], r: Array) -> Array
     out *= t
     out += c0.take(j)
     return out
-
-
-def _into_disc(x: Array, y: Array, x0: Array, y0: Array, rc: float) -> tuple[Array, Array]:
-    """Points outside the disc of radius ``rc`` pulled back halfway from ``(x0, y0)``."""
-    r2 = x * x + y * y
-    out = ~(r2 < rc * rc)
-    if out.any():
-        r0 = np.minimum(np.hypot(x0[out], y0[out]), rc)
-        k = 0.5 * (r0 + rc) / np.sqrt(r2[out])
-        k[~np.isfinite(k)] = 0.0
-        x, y = x.copy(), y.copy()
-        x[out] *= k
-        y[out] *= k
-    return x, y

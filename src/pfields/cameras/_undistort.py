@@ -1,0 +1,222 @@
+"""The inverse of a distortion map on the array API: undistortion for batches and tensors.
+
+The distortion models' generic route (``docs/backends.md``) inverts ``D(u) = m`` for the
+undistorted point ``u`` of a distorted point ``m`` with Newton's method and the analytic
+Jacobian, on any namespace:
+
+1. on **detached** values, from the radial inverse along the point's direction, to at most
+   ``PLANAR_ITERATIONS`` steps (after ``NEWTON`` of them inside a trust region of
+   ``TRUST_FRACTION`` of the radius, at least ``TRUST_FLOOR``), each point frozen by
+   ``where`` once converged or stalled (no smaller residual in ``STALL_STEPS`` steps);
+   the loop stops early when every point is frozen;
+2. the domain (the fold's disc, the radius beyond which no point has a preimage in it, the
+   round-trip limit) is decided per camera on the host and enters as arrays of the batch
+   ([`Domain`][pfields.cameras._undistort.Domain]);
+3. **one final attached Newton step** from the detached solution, with the attached
+   coefficients and target, when gradients are recorded: at a converged solution it is
+   the implicit derivative ``du/dθ = −(∂D/∂u)⁻¹ ∂D/∂θ``.
+
+A point is valid where it converged to within the round-trip limit, inside the fold's
+disc, with a positive Jacobian determinant: the rules of the NumPy fast path
+(``_distortion_lens``), which shares ``trust_step`` with this module.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from .._backend import Array, detach, is_numpy, namespace, requires_grad
+from ._distortion import Distortion
+from ._math import norm2, ratio
+
+__all__ = [
+    "NEWTON",
+    "PLANAR_ITERATIONS",
+    "STALL_STEPS",
+    "TOLERANCE_ULPS",
+    "TRUST_FLOOR",
+    "TRUST_FRACTION",
+    "Domain",
+    "trust_step",
+    "undistort_any",
+]
+
+#: Newton iterations before the trust region (and before stalled points stop).
+NEWTON = 8
+#: Iterations of the 2-D inversion at most (Newton, then steps in a trust region).
+PLANAR_ITERATIONS = 60
+#: A point whose residual did not decrease for this many steps (after ``NEWTON``) stops.
+STALL_STEPS = 3
+#: The trust region: steps of at most this fraction of the point's radius ...
+TRUST_FRACTION = 0.1
+#: ... and at least this length (normalised units).
+TRUST_FLOOR = 0.1
+#: A converged inversion's residual, in units of the dtype's epsilon times the radius.
+TOLERANCE_ULPS = 64
+#: The first guess clamps the radius to this fraction of the radial part's largest image.
+_INSIDE_RADIAL_IMAGE = 1.0 - 1e-9
+#: Fixed-point steps that undo tangential and prism terms acting after the radial part.
+_FIXED_POINT_STEPS = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class Domain:
+    """Per camera quantities of the inversion, decided on the host (arrays of the batch).
+
+    Each is a number (one plain camera), a 0-d array or a ``(B, 1)`` array.
+
+    Attributes
+    ----------
+    fold : array
+        Radius of the undistorted disc the inverse lives in (``fold_radius``).
+    radial_limit, radial_image : array
+        The radial part's own fold radius and its image radius there.
+    outside : array
+        Distorted radii from which no point of the disc is reached (the largest radius of
+        the fold circle's image, with a margin).
+    residual : array
+        The round-trip limit ``ROUND_TRIP_PIXELS / max(fx, fy)`` (normalised units).
+    """
+
+    fold: Any
+    radial_limit: Any
+    radial_image: Any
+    outside: Any
+    residual: Any
+
+
+def trust_step(
+    ux: Array, uy: Array, step_x: Array, step_y: Array, fold: Any, trusted: bool
+) -> tuple[Array, Array]:
+    """``u − step``, the step capped to the trust region (if ``trusted``), kept in the disc.
+
+    Points that would leave the disc of radius ``fold`` are pulled back halfway from the
+    current point's radius to the rim (a non-finite step stays non-finite).
+    """
+    xp = namespace(ux, uy, step_x, step_y)
+    if trusted:
+        limit = xp.maximum(TRUST_FRACTION * norm2(ux, uy), TRUST_FLOOR)
+        length = norm2(step_x, step_y)
+        long = length > limit
+        shrink = xp.where(long, limit / xp.where(long, length, 1.0), 1.0)
+        shrink = xp.where(xp.isfinite(shrink), shrink, 0.0)
+        step_x, step_y = shrink * step_x, shrink * step_y
+    nx, ny = ux - step_x, uy - step_y
+    r2 = nx * nx + ny * ny
+    out = ~(r2 < fold * fold)
+    if is_numpy(xp) and not bool(xp.any(out)):  # nothing to pull back (the common case)
+        return nx, ny
+    start = xp.minimum(norm2(ux, uy), fold)
+    k = 0.5 * (start + fold) / xp.sqrt(xp.where(out, r2, 1.0))
+    k = xp.where(xp.isfinite(k), k, 0.0)
+    return xp.where(out, k * nx, nx), xp.where(out, k * ny, ny)
+
+
+def _radial_inverse(terms: Distortion, target: Array, limit: Any, tol: float) -> Array:
+    """``u ∈ [0, limit]`` with ``u P(u²) ≈ target``: clamped Newton steps (a first guess)."""
+    xp = namespace(target)
+    p, _ = terms.radial(target * target)
+    u = target / xp.where(p != 0, p, 1.0)
+    u = xp.minimum(xp.maximum(xp.where(xp.isfinite(u), u, 0.0), 0.0), limit)
+    for _ in range(NEWTON):
+        p, dp = terms.radial(u * u)
+        e = u * p - target
+        if not bool(xp.any(xp.abs(e) > tol * target)):
+            break
+        slope = p + 2.0 * u * u * dp
+        new = u - e / xp.where(slope != 0, slope, 1.0)
+        u = xp.minimum(xp.maximum(xp.where(xp.isfinite(new), new, u), 0.0), limit)
+    return u
+
+
+def _first_guess(
+    terms: Distortion, tx: Array, ty: Array, domain: Domain, tol: float
+) -> tuple[Array, Array]:
+    """Undistorted points from the radial inverse of the distorted radius (``_radial_inverse``).
+
+    When the tangential and prism terms act on the radial image, fixed-point steps undo
+    them first (``y = m − (T + S)(y)``: a contraction for realistic terms).
+    """
+    xp = namespace(tx, ty)
+    bx, by = tx, ty
+    if terms.after_radial:
+        for _ in range(_FIXED_POINT_STEPS):
+            fx, fy = terms.distort_directional(bx, by)
+            bx, by = tx - fx, ty - fy
+        good = xp.isfinite(bx) & xp.isfinite(by)
+        bx, by = xp.where(good, bx, tx), xp.where(good, by, ty)
+    r = norm2(bx, by)
+    target = xp.minimum(r, _INSIDE_RADIAL_IMAGE * domain.radial_image)
+    u = _radial_inverse(terms, target, domain.radial_limit, tol)
+    k = ratio(u, r, 1.0)
+    return k * bx, k * by
+
+
+def undistort_any(terms: Distortion, xd: Array, yd: Array, domain: Domain) -> tuple[Array, Array, Array]:
+    """Undistorted points ``u`` with ``D(u) = (xd, yd)``, and where they are valid.
+
+    Parameters
+    ----------
+    terms : Distortion
+        The map, its coefficients numbers or arrays broadcasting against the points.
+    xd, yd : array
+        Distorted normalised points (any shape broadcasting with the coefficients).
+    domain : Domain
+        The host decisions of each camera.
+
+    Returns
+    -------
+    ux, uy : array
+        The undistorted points (0 where not valid); differentiable in the coefficients
+        and the points by the final attached Newton step (module docstring).
+    valid : array of bool
+        Converged to within ``max(domain.residual, TOLERANCE_ULPS·ε·|m|)``, inside the
+        fold's disc, with ``det ∂D/∂u > 0``.
+    """
+    xp = namespace(xd, yd)
+    fixed = terms.detached()
+    tx, ty = detach(xd), detach(yd)
+    tol = TOLERANCE_ULPS * float(xp.finfo(tx.dtype).eps)
+    tr = norm2(tx, ty)
+    candidate = xp.isfinite(tr) & (tr < domain.outside)
+    tx, ty = xp.where(candidate, tx, 0.0), xp.where(candidate, ty, 0.0)
+    tr = xp.where(candidate, tr, 0.0)
+    ux, uy = _first_guess(fixed, tx, ty, domain, tol)
+    ux, uy = xp.where(candidate, ux, 0.0), xp.where(candidate, uy, 0.0)
+    done = ~candidate
+    best = xp.full_like(tr, float("inf"))
+    stalled = xp.zeros(tr.shape, dtype=xp.int32, device=getattr(tr, "device", None))
+    for it in range(PLANAR_ITERATIONS):
+        dx, dy, j11, j12, j21, j22 = fixed.distort(ux, uy, jacobian=True)
+        ex, ey = dx - tx, dy - ty
+        err = xp.maximum(xp.abs(ex), xp.abs(ey))
+        det = j11 * j22 - j12 * j21
+        finished = err <= tol * tr
+        if it >= NEWTON:
+            stalled = xp.where(err < best, 0, stalled + 1)
+            finished = finished | (stalled >= STALL_STEPS)
+        best = xp.minimum(best, err)
+        done = done | finished
+        if it == PLANAR_ITERATIONS - 1 or bool(xp.all(done)):
+            break
+        regular = det != 0
+        inv = 1.0 / xp.where(regular, det, 1.0)
+        step_x = xp.where(regular, (j22 * ex - j12 * ey) * inv, 0.0)
+        step_y = xp.where(regular, (j11 * ey - j21 * ex) * inv, 0.0)
+        nx, ny = trust_step(ux, uy, step_x, step_y, domain.fold, it >= NEWTON)
+        ux, uy = xp.where(done, ux, nx), xp.where(done, uy, ny)
+    fold = domain.fold
+    limit = xp.maximum(domain.residual, tol * tr)
+    valid = candidate & (err <= limit) & (det > 0) & (ux * ux + uy * uy < fold * fold)
+    ux, uy = xp.where(valid, ux, 0.0), xp.where(valid, uy, 0.0)
+    coefficients = (*terms.numerator, *terms.denominator, terms.p1, terms.p2, *terms.s)
+    if not any(requires_grad(v) for v in (xd, yd, *coefficients)):
+        return ux, uy, valid
+    # One attached Newton step from the solution: the implicit derivative.
+    dx, dy, j11, j12, j21, j22 = terms.distort(ux, uy, jacobian=True)
+    ex, ey = xp.where(valid, dx - xd, 0.0), xp.where(valid, dy - yd, 0.0)
+    inv = 1.0 / xp.where(valid, j11 * j22 - j12 * j21, 1.0)
+    ux = ux - xp.where(valid, (j22 * ex - j12 * ey) * inv, 0.0)
+    uy = uy - xp.where(valid, (j11 * ey - j21 * ex) * inv, 0.0)
+    return ux, uy, valid
