@@ -91,6 +91,13 @@ def _horner(t: Array, coefficients: tuple[Any, ...]) -> tuple[Array, Array]:
     return value, slope
 
 
+def _plus_times(a: Any, b: Any, t: Array) -> Any:
+    """``a + b t``, or ``a`` when ``b`` is the number 0 (a term the map does not have)."""
+    if not is_array(b) and b == 0.0:
+        return a
+    return a + b * t
+
+
 @dataclasses.dataclass(frozen=True)
 class Distortion:
     """The distortion map ``D`` of one camera (module docstring), a hashable value.
@@ -172,14 +179,14 @@ class Distortion:
             bx, by, tb = x, y, t
         q2 = 2.0 * (p2 * bx + p1 * by)
         a = base + q2
-        ex = (p2 + s1) + s2 * tb
-        ey = (p1 + s3) + s4 * tb
+        ex = _plus_times(p2 + s1, s2, tb)
+        ey = _plus_times(p1 + s3, s4, tb)
         xd = bx * a + tb * ex
         yd = by * a + tb * ey
         if not jacobian:
             return xd, yd, xd, xd, xd, xd
-        fx2 = 2.0 * (ex + s2 * tb)
-        fy2 = 2.0 * (ey + s4 * tb)
+        fx2 = 2.0 * _plus_times(ex, s2, tb)
+        fy2 = 2.0 * _plus_times(ey, s4, tb)
         if not self.after_radial:
             u = 2.0 * (x * dp + p2)
             v = 2.0 * (y * dp + p1)

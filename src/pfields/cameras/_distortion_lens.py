@@ -20,13 +20,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._backend import is_array, namespace, to_numpy
+from .._backend import is_array, namespace, requires_grad, to_numpy
 from ._base import Array, BoolArray, FloatArray
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
 from ._lens import RadialLens, near_zenith, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
 from ._undistort import (
     NEWTON,
+    OUTSIDE_AZIMUTHS,
     PLANAR_ITERATIONS,
     STALL_STEPS,
     TOLERANCE_ULPS,
@@ -49,8 +50,10 @@ _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
 #: Relative residual of a converged inversion (rounding level of ``u P(u²)``).
 _TOLERANCE = TOLERANCE_ULPS * _EPS
-#: Margin of the fold image's largest radius beyond which the generic route tries no point.
-_OUTSIDE_MARGIN = 1e-4
+#: The generic route tries no point beyond the image of the fold circle, sampled at this many
+#: points (chords within ~3e-7 of the curve) and enlarged by this relative margin.
+_OUTSIDE_SAMPLES = 4096
+_OUTSIDE_MARGIN = 1e-6
 
 
 class DistortionLens(RadialLens):
@@ -71,6 +74,18 @@ class DistortionLens(RadialLens):
     @functools.cached_property
     def _terms(self) -> Distortion:
         return self._distortion()
+
+    def _coefficient(self, name: str) -> Any:
+        """The parameter ``name`` as the distortion map takes it.
+
+        On the generic route an array that is zero in every camera and records no
+        gradient is the number 0 (a structural choice made once per batch: the map skips
+        the term, its values unchanged).
+        """
+        value = getattr(self, name)
+        if is_array(value) and not requires_grad(value) and not np.any(to_numpy(value)):
+            return 0.0
+        return value
 
     @classmethod
     def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
@@ -324,10 +339,9 @@ class DistortionLens(RadialLens):
                 stalled, best = stalled[keep], best[keep]
                 if not idx.size:
                     break
-            regular = det != 0
-            inv = 1.0 / np.where(regular, det, 1.0)
-            step_x = np.where(regular, (j22 * ex - j12 * ey) * inv, 0.0)
-            step_y = np.where(regular, (j11 * ey - j21 * ex) * inv, 0.0)
+            inv = 1.0 / np.where(det != 0, det, np.inf)  # a zero step where det = 0
+            step_x = (j22 * ex - j12 * ey) * inv
+            step_y = (j11 * ey - j21 * ex) * inv
             ux, uy = trust_step(ux, uy, step_x, step_y, rc, it >= NEWTON)
         m = [a.reshape(shape) for a in jac]
         return x.reshape(shape), y.reshape(shape), ok.reshape(shape), (m[0], m[1], m[2], m[3])
@@ -542,27 +556,37 @@ class DistortionLens(RadialLens):
     @functools.cached_property
     def _domain(self) -> Domain:
         """The inversion's per-camera domain on the host, as arrays of the parameters."""
-        rows = []
+        rows, curves = [], []
+        azimuths = np.linspace(-math.pi, math.pi, OUTSIDE_AZIMUTHS + 1)
+        phi = np.linspace(0.0, 2 * math.pi, _OUTSIDE_SAMPLES, endpoint=False)
         for cam in self._host_cameras():
-            _, radii = cam._fold_curve
-            outside = radii[0] if cam._terms.radial_only else radii.max() * (1 + _OUTSIDE_MARGIN)
+            rc = cam.fold_radius
+            with np.errstate(all="ignore"):
+                x, y, *_ = cam._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
+            radius = np.hypot(x, y)
+            if cam._terms.radial_only:  # a circle (NumPy's test: r < its radius)
+                curves.append(np.full(azimuths.shape, radius[0]))
+            else:
+                azimuth = np.unwrap(np.arctan2(y, x))
+                curve = np.interp(azimuths, azimuth, radius, period=2 * math.pi)
+                curves.append(curve * (1.0 + _OUTSIDE_MARGIN))
             rows.append(
                 (
                     cam.fold_radius,
                     cam._radial_limit,
                     cam._radial_image,
-                    float(outside),
                     ROUND_TRIP_PIXELS / max(cam.fx, cam.fy),
                 )
             )
         table = np.asarray(rows, dtype=np.float64)
         xp, dtype, device = self.xp, self.dtype, self.device
         shape = (len(rows), 1) if self.batch_shape else ()
-        columns = [
+        fold, limit, image, residual = (
             xp.asarray(np.reshape(table[:, k], shape), dtype=dtype, device=device)
             for k in range(table.shape[1])
-        ]
-        return Domain(*columns)
+        )
+        outside = np.stack(curves) if self.batch_shape else curves[0]
+        return Domain(fold, limit, image, residual, xp.asarray(outside, dtype=dtype, device=device))
 
     def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
         """The radial closed form, or the 2-D inversion with its Jacobian reused.

@@ -24,19 +24,24 @@ disc, with a positive Jacobian determinant: the rules of the NumPy fast path
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
-from .._backend import Array, detach, is_numpy, namespace, requires_grad
+from .._backend import Array, detach, is_array, namespace, requires_grad
 from ._distortion import Distortion
 from ._math import norm2, ratio
 
 __all__ = [
+    "COMPACT",
+    "COMPACT_MIN",
+    "FIRST_GUESS_STEPS",
     "NEWTON",
     "PLANAR_ITERATIONS",
     "STALL_STEPS",
     "TOLERANCE_ULPS",
     "TRUST_FLOOR",
     "TRUST_FRACTION",
+    "OUTSIDE_AZIMUTHS",
     "Domain",
     "trust_step",
     "undistort_any",
@@ -56,6 +61,13 @@ TRUST_FLOOR = 0.1
 TOLERANCE_ULPS = 64
 #: The first guess clamps the radius to this fraction of the radial part's largest image.
 _INSIDE_RADIAL_IMAGE = 1.0 - 1e-9
+#: The points left go on alone when they are at most 1/COMPACT of at least COMPACT_MIN.
+COMPACT = 8
+COMPACT_MIN = 4096
+#: Newton steps of the radial first guess at most (the 2-D iteration refines it).
+FIRST_GUESS_STEPS = 3
+#: Azimuths of the fold image's table (``Domain.outside``).
+OUTSIDE_AZIMUTHS = 1024
 #: Fixed-point steps that undo tangential and prism terms acting after the radial part.
 _FIXED_POINT_STEPS = 4
 
@@ -72,18 +84,20 @@ class Domain:
         Radius of the undistorted disc the inverse lives in (``fold_radius``).
     radial_limit, radial_image : array
         The radial part's own fold radius and its image radius there.
-    outside : array
-        Distorted radii from which no point of the disc is reached (the largest radius of
-        the fold circle's image, with a margin).
     residual : array
         The round-trip limit ``ROUND_TRIP_PIXELS / max(fx, fy)`` (normalised units).
+    outside : array
+        The radius of the fold circle's image (a star-shaped curve, with a margin) at
+        ``OUTSIDE_AZIMUTHS`` equally spaced azimuths from ``−π`` to ``π`` (both ends):
+        shape ``(B, OUTSIDE_AZIMUTHS + 1)`` or ``(OUTSIDE_AZIMUTHS + 1,)``. Points beyond
+        it have no undistorted point in the disc and are not tried.
     """
 
     fold: Any
     radial_limit: Any
     radial_image: Any
-    outside: Any
     residual: Any
+    outside: Any
 
 
 def trust_step(
@@ -105,12 +119,36 @@ def trust_step(
     nx, ny = ux - step_x, uy - step_y
     r2 = nx * nx + ny * ny
     out = ~(r2 < fold * fold)
-    if is_numpy(xp) and not bool(xp.any(out)):  # nothing to pull back (the common case)
+    if not bool(xp.any(out)):  # nothing to pull back (the common case; the same result)
         return nx, ny
     start = xp.minimum(norm2(ux, uy), fold)
     k = 0.5 * (start + fold) / xp.sqrt(xp.where(out, r2, 1.0))
     k = xp.where(xp.isfinite(k), k, 0.0)
     return xp.where(out, k * nx, nx), xp.where(out, k * ny, ny)
+
+
+def _device(x: Array) -> Any:
+    return getattr(x, "device", None)
+
+
+def _inside(tx: Array, ty: Array, tr: Array, outside: Array) -> Array:
+    """Points inside the fold image: ``tr`` below the table's radius at their azimuth."""
+    xp = namespace(tx, ty, outside)
+    k = OUTSIDE_AZIMUTHS
+    t = (xp.atan2(ty, tx) + math.pi) * (k / (2 * math.pi))
+    j = xp.astype(xp.clip(xp.floor(t), 0, k - 1), xp.int64)
+    w = t - xp.astype(j, t.dtype)
+    if outside.ndim == 2:  # a batch: one table per camera, flattened
+        b = outside.shape[0]
+        j = xp.broadcast_to(j, (b, *j.shape[1:]))
+        offsets = xp.reshape(xp.arange(b, device=_device(j)), (b, 1))
+        j = j + (k + 1) * offsets
+        w = xp.broadcast_to(w, j.shape)
+    flat = xp.reshape(outside, (-1,))
+    lo = xp.reshape(xp.take(flat, xp.reshape(j, (-1,))), j.shape)
+    hi = xp.reshape(xp.take(flat, xp.reshape(j + 1, (-1,))), j.shape)
+    out: Array = tr < lo + w * (hi - lo)
+    return out
 
 
 def _radial_inverse(terms: Distortion, target: Array, limit: Any, tol: float) -> Array:
@@ -119,7 +157,7 @@ def _radial_inverse(terms: Distortion, target: Array, limit: Any, tol: float) ->
     p, _ = terms.radial(target * target)
     u = target / xp.where(p != 0, p, 1.0)
     u = xp.minimum(xp.maximum(xp.where(xp.isfinite(u), u, 0.0), 0.0), limit)
-    for _ in range(NEWTON):
+    for _ in range(FIRST_GUESS_STEPS):
         p, dp = terms.radial(u * u)
         e = u * p - target
         if not bool(xp.any(xp.abs(e) > tol * target)):
@@ -153,6 +191,109 @@ def _first_guess(
     return k * bx, k * by
 
 
+@dataclasses.dataclass
+class _State:
+    """The iterates, the smallest residual so far and the steps since it (detached)."""
+
+    ux: Array
+    uy: Array
+    best: Array
+    stalled: Array
+
+    def taken(self, take: Any) -> _State:
+        return _State(take(self.ux), take(self.uy), take(self.best), take(self.stalled))
+
+
+def _iterate(
+    fixed: Distortion,
+    tx: Array,
+    ty: Array,
+    converged: Array,
+    fold: Any,
+    done: Array,
+    state: _State,
+    first: int,
+) -> tuple[Array, Array, Array, Array]:
+    """Newton iterations ``first, …`` from ``state``; points frozen once ``done``.
+
+    Returns the final points, and the residual and Jacobian determinant there. When no
+    more than ``1/COMPACT`` of the points are left, they go on alone: gathered (integer
+    indices of the detached values) into arrays of their own, iterated by this function,
+    and gathered back into place (``_gathered_back``) — the same steps on fewer points.
+    """
+    xp = namespace(tx, ty, state.ux)
+    ux, uy, best, stalled = state.ux, state.uy, state.best, state.stalled
+    err = det = None
+    for it in range(first, PLANAR_ITERATIONS):
+        if err is not None and det is not None:
+            left = ~done
+            count = int(xp.sum(xp.astype(left, xp.int32)))
+            size = math.prod(left.shape)
+            if size >= COMPACT_MIN and count * COMPACT <= size:
+                return _compacted(fixed, tx, ty, converged, fold, left, _State(ux, uy, best, stalled), it, err, det)
+        dx, dy, j11, j12, j21, j22 = fixed.distort(ux, uy, jacobian=True)
+        ex, ey = dx - tx, dy - ty
+        err = xp.maximum(xp.abs(ex), xp.abs(ey))
+        det = j11 * j22 - j12 * j21
+        finished = err <= converged
+        if it >= NEWTON:
+            stalled = xp.where(err < best, 0, stalled + 1)
+            finished = finished | (stalled >= STALL_STEPS)
+        best = xp.minimum(best, err)
+        done = done | finished
+        if it == PLANAR_ITERATIONS - 1 or bool(xp.all(done)):
+            break
+        inv = 1.0 / xp.where(det != 0, det, float("inf"))  # a zero step where det = 0
+        step_x = (j22 * ex - j12 * ey) * inv
+        step_y = (j11 * ey - j21 * ex) * inv
+        nx, ny = trust_step(ux, uy, step_x, step_y, fold, it >= NEWTON)
+        ux, uy = xp.where(done, ux, nx), xp.where(done, uy, ny)
+    return ux, uy, err, det
+
+
+def _compacted(
+    fixed: Distortion,
+    tx: Array,
+    ty: Array,
+    converged: Array,
+    fold: Any,
+    left: Array,
+    state: _State,
+    first: int,
+    err: Array,
+    det: Array,
+) -> tuple[Array, Array, Array, Array]:
+    """``_iterate`` of the points ``left`` alone, their results gathered back into place."""
+    xp = namespace(tx, ty, left)
+    shape = tuple(int(n) for n in left.shape)
+    flat_left = xp.reshape(left, (-1,))
+    (index,) = xp.nonzero(flat_left)
+
+    def take(a: Any) -> Any:
+        if not is_array(a):
+            return a
+        return xp.take(xp.reshape(xp.broadcast_to(a, shape), (-1,)), index)
+
+    sub = Distortion(
+        tuple(take(c) for c in fixed.numerator),
+        tuple(take(c) for c in fixed.denominator),
+        take(fixed.p1),
+        take(fixed.p2),
+        (take(fixed.s[0]), take(fixed.s[1]), take(fixed.s[2]), take(fixed.s[3])),
+        fixed.after_radial,
+    )
+    none = xp.zeros(index.shape, dtype=xp.bool, device=_device(index))
+    out = _iterate(sub, take(tx), take(ty), take(converged), take(fold), none, state.taken(take), first)
+    # position → its rank among the points left (a gather: no scatter in the array API)
+    rank = xp.cumulative_sum(xp.astype(flat_left, xp.int64)) - 1
+    rank = xp.where(flat_left, rank, 0)
+    full = (state.ux, state.uy, err, det)
+    return tuple(
+        xp.where(left, xp.reshape(xp.take(o, rank), shape), xp.broadcast_to(f, shape))
+        for o, f in zip(out, full, strict=True)
+    )  # type: ignore[return-value]
+
+
 def undistort_any(terms: Distortion, xd: Array, yd: Array, domain: Domain) -> tuple[Array, Array, Array]:
     """Undistorted points ``u`` with ``D(u) = (xd, yd)``, and where they are valid.
 
@@ -179,35 +320,19 @@ def undistort_any(terms: Distortion, xd: Array, yd: Array, domain: Domain) -> tu
     tx, ty = detach(xd), detach(yd)
     tol = TOLERANCE_ULPS * float(xp.finfo(tx.dtype).eps)
     tr = norm2(tx, ty)
-    candidate = xp.isfinite(tr) & (tr < domain.outside)
+    finite = xp.isfinite(tr)
+    tx, ty = xp.where(finite, tx, 0.0), xp.where(finite, ty, 0.0)
+    tr = xp.where(finite, tr, 0.0)
+    candidate = finite & _inside(tx, ty, tr, domain.outside)
     tx, ty = xp.where(candidate, tx, 0.0), xp.where(candidate, ty, 0.0)
     tr = xp.where(candidate, tr, 0.0)
     ux, uy = _first_guess(fixed, tx, ty, domain, tol)
     ux, uy = xp.where(candidate, ux, 0.0), xp.where(candidate, uy, 0.0)
-    done = ~candidate
-    best = xp.full_like(tr, float("inf"))
-    stalled = xp.zeros(tr.shape, dtype=xp.int32, device=getattr(tr, "device", None))
-    for it in range(PLANAR_ITERATIONS):
-        dx, dy, j11, j12, j21, j22 = fixed.distort(ux, uy, jacobian=True)
-        ex, ey = dx - tx, dy - ty
-        err = xp.maximum(xp.abs(ex), xp.abs(ey))
-        det = j11 * j22 - j12 * j21
-        finished = err <= tol * tr
-        if it >= NEWTON:
-            stalled = xp.where(err < best, 0, stalled + 1)
-            finished = finished | (stalled >= STALL_STEPS)
-        best = xp.minimum(best, err)
-        done = done | finished
-        if it == PLANAR_ITERATIONS - 1 or bool(xp.all(done)):
-            break
-        regular = det != 0
-        inv = 1.0 / xp.where(regular, det, 1.0)
-        step_x = xp.where(regular, (j22 * ex - j12 * ey) * inv, 0.0)
-        step_y = xp.where(regular, (j11 * ey - j21 * ex) * inv, 0.0)
-        nx, ny = trust_step(ux, uy, step_x, step_y, domain.fold, it >= NEWTON)
-        ux, uy = xp.where(done, ux, nx), xp.where(done, uy, ny)
+    converged = tol * tr
+    state = _State(ux, uy, xp.full_like(tr, float("inf")), xp.zeros(tr.shape, dtype=xp.int32, device=_device(tr)))
+    ux, uy, err, det = _iterate(fixed, tx, ty, converged, domain.fold, ~candidate, state, 0)
     fold = domain.fold
-    limit = xp.maximum(domain.residual, tol * tr)
+    limit = xp.maximum(domain.residual, converged)
     valid = candidate & (err <= limit) & (det > 0) & (ux * ux + uy * uy < fold * fold)
     ux, uy = xp.where(valid, ux, 0.0), xp.where(valid, uy, 0.0)
     coefficients = (*terms.numerator, *terms.denominator, terms.p1, terms.p2, *terms.s)

@@ -79,4 +79,5 @@ class KannalaBrandt(DistortionLens):
     pitch: float = 0.0
 
     def _distortion(self) -> Distortion:
-        return Distortion((self.k1, self.k2, self.k3, self.k4))
+        c = self._coefficient
+        return Distortion((c("k1"), c("k2"), c("k3"), c("k4")))

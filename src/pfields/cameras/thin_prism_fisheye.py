@@ -96,10 +96,11 @@ class ThinPrismFisheye(DistortionLens):
     pitch: float = 0.0
 
     def _distortion(self) -> Distortion:
+        c = self._coefficient
         return Distortion(
-            (self.k1, self.k2, self.k3, self.k4),
+            (c("k1"), c("k2"), c("k3"), c("k4")),
             (),
-            self.p1,
-            self.p2,
-            (self.s1, self.s2, self.s3, self.s4),
+            c("p1"),
+            c("p2"),
+            (c("s1"), c("s2"), c("s3"), c("s4")),
         )

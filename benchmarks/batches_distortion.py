@@ -1,0 +1,66 @@
+"""A batch of distortion cameras on torch against the NumPy loop over the same cameras.
+
+Run: ``python benchmarks/batches_distortion.py [threads]`` (needs torch). Prints a Markdown
+table of medians: ``perspective_field`` of 16 OPENCV cameras (Brown–Conrady with
+``k1, k2, p1, p2``) at 320×240, as a loop over the plain cameras (the NumPy fast path,
+float64 and float32) and as one torch batch (``pfields.stack``, float32 and float64; the
+generic route, ``docs/backends.md``), with the field's agreement.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import machine, median_ms, table
+
+import pfields as pf
+
+N, WIDTH, HEIGHT = 16, 320, 240
+
+
+def opencv_cameras(n: int = N, seed: int = 0) -> list[pf.Camera]:
+    """``n`` OPENCV cameras (k1, k2, p1, p2; the other coefficients 0)."""
+    rng = np.random.default_rng(seed)
+    cams = pf.sample_cameras(n, rng, model="brown_conrady", width=WIDTH, height=HEIGHT)
+    zero = dict.fromkeys(("k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4"), 0.0)
+    return [
+        cam.replace(**zero, p1=float(rng.uniform(-2e-3, 2e-3)), p2=float(rng.uniform(-2e-3, 2e-3)))
+        for cam in cams
+    ]
+
+
+def main() -> None:
+    if len(sys.argv) > 1:
+        torch.set_num_threads(int(sys.argv[1]))
+    cams = opencv_cameras()
+    rows = []
+    want = [pf.perspective_field(c) for c in cams]
+    for name, dtype in (("float32", np.float32), ("float64", np.float64)):
+        ms = median_ms(lambda dt=dtype: [pf.perspective_field(c, dtype=dt) for c in cams], 5)
+        rows.append([f"NumPy loop, {name}", f"{ms:.1f}", "—"])
+    for name, dtype in (("float32", torch.float32), ("float64", torch.float64)):
+        batch = pf.stack(cams, like=torch.empty(0, dtype=dtype))
+        ms = median_ms(lambda b=batch: pf.perspective_field(b), 5)
+        field = pf.perspective_field(batch)
+        worst = 0.0
+        for i, w in enumerate(want):
+            up = field.up[i].double().numpy()
+            lat = field.latitude[i].double().numpy()
+            ok = field.valid[i].numpy() & w.valid
+            cross = up[..., 0] * w.up[..., 1] - up[..., 1] * w.up[..., 0]
+            angle = np.abs(np.arctan2(cross, (up * w.up).sum(-1)))[ok]
+            worst = max(worst, float(angle.max()), float(np.abs(lat - w.latitude)[ok].max()))
+        rows.append([f"torch batch, {name}", f"{ms:.1f}", f"{worst:.1e}"])
+    print(machine(), f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+    print(f"load average {os.getloadavg()[0]:.2f}; {N} cameras at {WIDTH}×{HEIGHT}\n")
+    print(table(["route", "ms (median of 5)", "max error vs float64 NumPy (rad)"], rows))
+
+
+if __name__ == "__main__":
+    main()
