@@ -65,7 +65,7 @@ _INSIDE_RADIAL_IMAGE = 1.0 - 1e-9
 COMPACT = 8
 COMPACT_MIN = 4096
 #: Newton steps of the radial first guess at most (the 2-D iteration refines it).
-FIRST_GUESS_STEPS = 3
+FIRST_GUESS_STEPS = 2
 #: Azimuths of the fold image's table (``Domain.outside``).
 OUTSIDE_AZIMUTHS = 1024
 #: Fixed-point steps that undo tangential and prism terms acting after the radial part.
@@ -151,26 +151,25 @@ def _inside(tx: Array, ty: Array, tr: Array, outside: Array) -> Array:
     return out
 
 
-def _radial_inverse(terms: Distortion, target: Array, limit: Any, tol: float) -> Array:
-    """``u ∈ [0, limit]`` with ``u P(u²) ≈ target``: clamped Newton steps (a first guess)."""
+def _radial_inverse(terms: Distortion, target: Array, limit: Any) -> Array:
+    """``u ∈ [0, limit]`` with ``u P(u²) ≈ target``: ``FIRST_GUESS_STEPS`` clamped Newton steps.
+
+    A first guess only: the 2-D iteration refines it, also where these steps do not
+    converge.
+    """
     xp = namespace(target)
     p, _ = terms.radial(target * target)
     u = target / xp.where(p != 0, p, 1.0)
     u = xp.minimum(xp.maximum(xp.where(xp.isfinite(u), u, 0.0), 0.0), limit)
     for _ in range(FIRST_GUESS_STEPS):
         p, dp = terms.radial(u * u)
-        e = u * p - target
-        if not bool(xp.any(xp.abs(e) > tol * target)):
-            break
         slope = p + 2.0 * u * u * dp
-        new = u - e / xp.where(slope != 0, slope, 1.0)
+        new = u - (u * p - target) / xp.where(slope != 0, slope, 1.0)
         u = xp.minimum(xp.maximum(xp.where(xp.isfinite(new), new, u), 0.0), limit)
     return u
 
 
-def _first_guess(
-    terms: Distortion, tx: Array, ty: Array, domain: Domain, tol: float
-) -> tuple[Array, Array]:
+def _first_guess(terms: Distortion, tx: Array, ty: Array, domain: Domain) -> tuple[Array, Array]:
     """Undistorted points from the radial inverse of the distorted radius (``_radial_inverse``).
 
     When the tangential and prism terms act on the radial image, fixed-point steps undo
@@ -186,7 +185,7 @@ def _first_guess(
         bx, by = xp.where(good, bx, tx), xp.where(good, by, ty)
     r = norm2(bx, by)
     target = xp.minimum(r, _INSIDE_RADIAL_IMAGE * domain.radial_image)
-    u = _radial_inverse(terms, target, domain.radial_limit, tol)
+    u = _radial_inverse(terms, target, domain.radial_limit)
     k = ratio(u, r, 1.0)
     return k * bx, k * by
 
@@ -323,10 +322,8 @@ def undistort_any(terms: Distortion, xd: Array, yd: Array, domain: Domain) -> tu
     finite = xp.isfinite(tr)
     tx, ty = xp.where(finite, tx, 0.0), xp.where(finite, ty, 0.0)
     tr = xp.where(finite, tr, 0.0)
-    candidate = finite & _inside(tx, ty, tr, domain.outside)
-    tx, ty = xp.where(candidate, tx, 0.0), xp.where(candidate, ty, 0.0)
-    tr = xp.where(candidate, tr, 0.0)
-    ux, uy = _first_guess(fixed, tx, ty, domain, tol)
+    candidate = finite & _inside(tx, ty, tr, domain.outside)  # the others: done from the start
+    ux, uy = _first_guess(fixed, tx, ty, domain)
     ux, uy = xp.where(candidate, ux, 0.0), xp.where(candidate, uy, 0.0)
     converged = tol * tr
     state = _State(ux, uy, xp.full_like(tr, float("inf")), xp.zeros(tr.shape, dtype=xp.int32, device=_device(tr)))
