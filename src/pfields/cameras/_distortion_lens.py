@@ -21,6 +21,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._backend import is_array, namespace, requires_grad, to_numpy
+from ..limits import COORDINATE_LIMIT
 from ._base import Array, BoolArray, FloatArray
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
 from ._lens import RadialLens, near_zenith, vectors
@@ -236,7 +237,7 @@ class DistortionLens(RadialLens):
         if stuck.size:
             us, ps, dps, es = self._radial_safeguarded(target[stuck], u[stuck])
             u[stuck], p[stuck], dp[stuck], error[stuck] = us, ps, dps, np.abs(es)
-        ok &= error <= ROUND_TRIP_PIXELS / max(self.fx, self.fy)
+        ok &= (error <= ROUND_TRIP_PIXELS / max(self.fx, self.fy)) | (error <= _TOLERANCE * target)
         ok &= u < rc
         return u.reshape(shape), p.reshape(shape), dp.reshape(shape), ok.reshape(shape)
 
@@ -479,16 +480,23 @@ class DistortionLens(RadialLens):
     # -- kernels --------------------------------------------------------------------------------
 
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        """Pixels of rays; valid inside the fold's disc and within ``COORDINATE_LIMIT``.
+
+        A pixel beyond ``COORDINATE_LIMIT`` is never unprojected, so its ray is not a
+        valid projection either: a valid ray's pixel unprojects back to it (issue 26).
+        """
         if not self._plain:
             return self._project_any(sx, sy, sz)
         if self._terms.radial_only:
-            return super()._project_c(sx, sy, sz)
+            px, py, valid = super()._project_c(sx, sy, sz)
+            return px, py, valid & _addressable(px, py)
         shape, (sx, sy, sz) = vectors(sx, sy, sz)
         x, y, valid = self._to_plane(sx, sy, sz)
         rc = self.fold_radius
         valid &= x * x + y * y < rc * rc
         xd, yd, *_ = self._distort(x, y, jacobian=False)
         px, py = self.fx * xd + self.cx, self.fy * yd + self.cy
+        valid &= _addressable(px, py)
         return px.reshape(shape), py.reshape(shape), valid.reshape(shape)
 
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
@@ -534,7 +542,8 @@ class DistortionLens(RadialLens):
         valid = valid & (x * x + y * y < rc * rc)
         x, y = xp.where(valid, x, 0.0), xp.where(valid, y, 0.0)
         xd, yd, *_ = self._distort(x, y, jacobian=False)
-        return self.fx * xd + self.cx, self.fy * yd + self.cy, valid
+        px, py = self.fx * xd + self.cx, self.fy * yd + self.cy
+        return px, py, valid & _addressable(px, py)
 
     def _host_cameras(self) -> list[DistortionLens]:
         """The plain cameras of a batch (or of array parameters), from host copies."""
@@ -628,6 +637,13 @@ class DistortionLens(RadialLens):
             up[invalid] = np.nan
             latitude[invalid] = np.nan
         return True
+
+
+def _addressable(px: Array, py: Array) -> BoolArray:
+    """Pixels within ``COORDINATE_LIMIT`` (the only ones ``unproject`` takes); NaN is not."""
+    xp = namespace(px, py)
+    out: BoolArray = (xp.abs(px) <= COORDINATE_LIMIT) & (xp.abs(py) <= COORDINATE_LIMIT)
+    return out
 
 
 def _masked(rx: Array, ry: Array, rz: Array) -> Callable[[BoolArray], tuple[Array, Array, Array]]:
