@@ -32,7 +32,9 @@ from ._undistort import (
     PLANAR_ITERATIONS,
     STALL_STEPS,
     TOLERANCE_ULPS,
+    CONDITION_LIMIT,
     Domain,
+    accepted,
     trust_step,
     undistort_any,
 )
@@ -49,6 +51,8 @@ _GRID_BLOCK = 1 << 14
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
+#: ``_radial_image`` is taken this far (relative) inside the radial limit.
+_INSIDE_LIMIT = 1e-12
 #: Relative residual of a converged inversion (rounding level of ``u P(u²)``).
 _TOLERANCE = TOLERANCE_ULPS * _EPS
 #: The generic route tries no point beyond the image of the fold circle, sampled at this many
@@ -154,8 +158,12 @@ class DistortionLens(RadialLens):
 
     @functools.cached_property
     def _radial_image(self) -> float:
-        """``u P(u²)`` at ``_radial_limit``: the largest radius of the radial part."""
-        u = self._radial_limit
+        """``u P(u²)`` at ``_radial_limit``: the largest radius of the radial part.
+
+        Taken just inside the limit: at a pole of ``P`` the value at the limit itself has
+        the sign of the denominator's rounding (−1e16 made every pixel invalid).
+        """
+        u = self._radial_limit * (1.0 - _INSIDE_LIMIT)
         with np.errstate(all="ignore"):
             p, _ = self._radial(np.array([u * u]))
         return float(u * p[0])
@@ -237,7 +245,9 @@ class DistortionLens(RadialLens):
         if stuck.size:
             us, ps, dps, es = self._radial_safeguarded(target[stuck], u[stuck])
             u[stuck], p[stuck], dp[stuck], error[stuck] = us, ps, dps, np.abs(es)
-        ok &= (error <= ROUND_TRIP_PIXELS / max(self.fx, self.fy)) | (error <= _TOLERANCE * target)
+        spread = np.abs(p + 2.0 * u * u * dp) * u  # as in _undistort.accepted
+        limit = np.maximum(ROUND_TRIP_PIXELS / max(self.fx, self.fy), _TOLERANCE * (target + spread))
+        ok &= (error <= limit) & (spread <= CONDITION_LIMIT * target)
         ok &= u < rc
         return u.reshape(shape), p.reshape(shape), dp.reshape(shape), ok.reshape(shape)
 
@@ -320,8 +330,8 @@ class DistortionLens(RadialLens):
             best = np.minimum(best, err)
             # keep the finished (once they are many, or all), go on with the others
             if it >= NEWTON or done.all() or 2 * np.count_nonzero(done) >= done.size:
-                limit = np.maximum(residual, _TOLERANCE * tr)
-                good = done & (err <= limit) & (det > 0) & (ux * ux + uy * uy < rc * rc)
+                good = accepted(err, residual, tr, ux, uy, (j11, j12, j21, j22))
+                good &= done & (det > 0) & (ux * ux + uy * uy < rc * rc)
                 where = idx[done]
                 x[where], y[where], ok[where] = ux[done], uy[done], good[done]
                 for out, j in zip(jac, (j11, j12, j21, j22), strict=True):
@@ -573,8 +583,8 @@ class DistortionLens(RadialLens):
             with np.errstate(all="ignore"):
                 x, y, *_ = cam._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
             radius = np.hypot(x, y)
-            if cam._terms.radial_only:  # a circle (NumPy's test: r < its radius)
-                curves.append(np.full(azimuths.shape, radius[0]))
+            if cam._terms.radial_only:  # a circle (NumPy's test: r < _radial_image)
+                curves.append(np.full(azimuths.shape, cam._radial_image))
             else:
                 azimuth = np.unwrap(np.arctan2(y, x))
                 curve = np.interp(azimuths, azimuth, radius, period=2 * math.pi)

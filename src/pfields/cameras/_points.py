@@ -154,7 +154,8 @@ def project_any(camera: Any, points_3d: object) -> tuple[Any, Any]:
     largest = xp.maximum(xp.maximum(xp.abs(sx), xp.abs(sy)), xp.abs(sz))
     usable = (largest > 0) & xp.isfinite(largest)
     scale = 1.0 / xp.where(usable, largest, 1.0)
-    x, y, valid = k.camera._project_c(sx * scale, sy * scale, sz * scale)
+    with np.errstate(all="ignore"):  # the NumPy boundary (docs/backends.md, rule 5)
+        x, y, valid = k.camera._project_c(sx * scale, sy * scale, sz * scale)
     return finish(xp, (x, y), valid & usable, k.shape)
 
 
@@ -165,7 +166,8 @@ def unproject_any(camera: Any, xy: object) -> tuple[Any, Any]:
     x, y = k.components
     inside = (xp.abs(x) <= COORDINATE_LIMIT) & (xp.abs(y) <= COORDINATE_LIMIT)
     x, y = xp.where(inside, x, 0.0), xp.where(inside, y, 0.0)
-    rx, ry, rz, valid = k.camera._unproject_c(x, y)
+    with np.errstate(all="ignore"):  # the NumPy boundary (docs/backends.md, rule 5)
+        rx, ry, rz, valid = k.camera._unproject_c(x, y)
     norm = xp.sqrt(rx * rx + ry * ry + rz * rz)
     valid = valid & inside & (norm > 0)
     inv = 1.0 / xp.where(valid, norm, 1.0)

@@ -32,6 +32,7 @@ from ._distortion import Distortion
 from ._math import norm2, ratio
 
 __all__ = [
+    "CONDITION_LIMIT",
     "COMPACT",
     "COMPACT_MIN",
     "FIRST_GUESS_STEPS",
@@ -43,6 +44,7 @@ __all__ = [
     "TRUST_FRACTION",
     "OUTSIDE_AZIMUTHS",
     "Domain",
+    "accepted",
     "trust_step",
     "undistort_any",
 ]
@@ -61,11 +63,13 @@ TRUST_FLOOR = 0.1
 TOLERANCE_ULPS = 64
 #: The first guess clamps the radius to this fraction of the radial part's largest image.
 _INSIDE_RADIAL_IMAGE = 1.0 - 1e-9
+#: A valid point's ``‖∂D/∂u‖·‖u‖`` is at most this many times ``|m|`` (``accepted``).
+CONDITION_LIMIT = 1e4
 #: The points left go on alone when they are at most 1/COMPACT of at least COMPACT_MIN.
 COMPACT = 8
 COMPACT_MIN = 4096
 #: Newton steps of the radial first guess at most (the 2-D iteration refines it).
-FIRST_GUESS_STEPS = 2
+FIRST_GUESS_STEPS = 3
 #: Azimuths of the fold image's table (``Domain.outside``).
 OUTSIDE_AZIMUTHS = 1024
 #: Fixed-point steps that undo tangential and prism terms acting after the radial part.
@@ -98,6 +102,32 @@ class Domain:
     radial_image: Any
     residual: Any
     outside: Any
+
+
+def accepted(
+    err: Array,
+    residual: Any,
+    tr: Array,
+    ux: Array,
+    uy: Array,
+    jacobian: tuple[Array, Array, Array, Array],
+) -> Array:
+    """Where a converged inversion's residual ``err`` makes its point valid.
+
+    With ``spread = ‖∂D/∂u‖·‖u‖∞`` (how far the rounding of ``u`` alone moves ``D(u)``,
+    relative to ``ε``): the residual is within ``max(residual, TOLERANCE_ULPS·ε·(|m| +
+    spread))``, and the map is not so steep there that this lets the round trip's pixel
+    drift: ``spread ≤ CONDITION_LIMIT·|m|`` (next to a pole of the rational factor it is
+    not). Both are smooth in the point, so routes that round differently agree.
+    """
+    xp = namespace(err, tr, ux, uy)
+    eps = float(xp.finfo(tr.dtype).eps)
+    j11, j12, j21, j22 = jacobian
+    norm = xp.maximum(xp.abs(j11) + xp.abs(j12), xp.abs(j21) + xp.abs(j22))
+    spread = norm * xp.maximum(xp.abs(ux), xp.abs(uy))
+    limit = xp.maximum(residual, (TOLERANCE_ULPS * eps) * (tr + spread))
+    out: Array = (err <= limit) & (spread <= CONDITION_LIMIT * tr)
+    return out
 
 
 def trust_step(
@@ -152,20 +182,26 @@ def _inside(tx: Array, ty: Array, tr: Array, outside: Array) -> Array:
 
 
 def _radial_inverse(terms: Distortion, target: Array, limit: Any) -> Array:
-    """``u ∈ [0, limit]`` with ``u P(u²) ≈ target``: ``FIRST_GUESS_STEPS`` clamped Newton steps.
+    """``u ∈ [0, limit]`` with ``u P(u²) ≈ target``: ``FIRST_GUESS_STEPS`` safeguarded steps.
 
-    A first guess only: the 2-D iteration refines it, also where these steps do not
-    converge.
+    Newton's steps inside the bracket ``[lo, hi]`` of the root (``u P − target`` changes
+    sign there), bisection where a step leaves it. A first guess only: the 2-D iteration
+    refines it.
     """
     xp = namespace(target)
+    lo = xp.zeros_like(target)
+    hi = xp.broadcast_to(xp.asarray(limit, dtype=target.dtype), target.shape) if is_array(limit) else lo + limit
     p, _ = terms.radial(target * target)
     u = target / xp.where(p != 0, p, 1.0)
-    u = xp.minimum(xp.maximum(xp.where(xp.isfinite(u), u, 0.0), 0.0), limit)
+    u = xp.where(xp.isfinite(u) & (u > lo) & (u < hi), u, 0.5 * hi)
     for _ in range(FIRST_GUESS_STEPS):
         p, dp = terms.radial(u * u)
+        e = u * p - target
+        lo = xp.where(e < 0, u, lo)
+        hi = xp.where(e > 0, u, hi)
         slope = p + 2.0 * u * u * dp
-        new = u - (u * p - target) / xp.where(slope != 0, slope, 1.0)
-        u = xp.minimum(xp.maximum(xp.where(xp.isfinite(new), new, u), 0.0), limit)
+        new = u - e / xp.where(slope != 0, slope, 1.0)
+        u = xp.where(xp.isfinite(new) & (new > lo) & (new < hi), new, 0.5 * (lo + hi))
     return u
 
 
@@ -212,28 +248,31 @@ def _iterate(
     done: Array,
     state: _State,
     first: int,
-) -> tuple[Array, Array, Array, Array]:
+) -> tuple[Array, ...]:
     """Newton iterations ``first, …`` from ``state``; points frozen once ``done``.
 
-    Returns the final points, and the residual and Jacobian determinant there. When no
+    Returns the final points, and the residual, the Jacobian determinant and the Jacobian
+    ``j11, j12, j21, j22`` there. When no
     more than ``1/COMPACT`` of the points are left, they go on alone: gathered (integer
     indices of the detached values) into arrays of their own, iterated by this function,
     and gathered back into place (``_gathered_back``) — the same steps on fewer points.
     """
     xp = namespace(tx, ty, state.ux)
     ux, uy, best, stalled = state.ux, state.uy, state.best, state.stalled
-    err = det = None
+    last: tuple[Array, ...] = ()
     for it in range(first, PLANAR_ITERATIONS):
-        if err is not None and det is not None:
+        if last:
             left = ~done
             count = int(xp.sum(xp.astype(left, xp.int32)))
             size = math.prod(left.shape)
             if size >= COMPACT_MIN and count * COMPACT <= size:
-                return _compacted(fixed, tx, ty, converged, fold, left, _State(ux, uy, best, stalled), it, err, det)
+                state = _State(ux, uy, best, stalled)
+                return _compacted(fixed, tx, ty, converged, fold, left, state, it, last)
         dx, dy, j11, j12, j21, j22 = fixed.distort(ux, uy, jacobian=True)
         ex, ey = dx - tx, dy - ty
         err = xp.maximum(xp.abs(ex), xp.abs(ey))
         det = j11 * j22 - j12 * j21
+        last = (err, det, j11, j12, j21, j22)
         finished = err <= converged
         if it >= NEWTON:
             stalled = xp.where(err < best, 0, stalled + 1)
@@ -247,7 +286,7 @@ def _iterate(
         step_y = (j11 * ey - j21 * ex) * inv
         nx, ny = trust_step(ux, uy, step_x, step_y, fold, it >= NEWTON)
         ux, uy = xp.where(done, ux, nx), xp.where(done, uy, ny)
-    return ux, uy, err, det
+    return (ux, uy, *last)
 
 
 def _compacted(
@@ -259,9 +298,8 @@ def _compacted(
     left: Array,
     state: _State,
     first: int,
-    err: Array,
-    det: Array,
-) -> tuple[Array, Array, Array, Array]:
+    last: tuple[Array, ...],
+) -> tuple[Array, ...]:
     """``_iterate`` of the points ``left`` alone, their results gathered back into place."""
     xp = namespace(tx, ty, left)
     shape = tuple(int(n) for n in left.shape)
@@ -286,11 +324,11 @@ def _compacted(
     # position → its rank among the points left (a gather: no scatter in the array API)
     rank = xp.cumulative_sum(xp.astype(flat_left, xp.int64)) - 1
     rank = xp.where(flat_left, rank, 0)
-    full = (state.ux, state.uy, err, det)
+    full = (state.ux, state.uy, *last)
     return tuple(
         xp.where(left, xp.reshape(xp.take(o, rank), shape), xp.broadcast_to(f, shape))
         for o, f in zip(out, full, strict=True)
-    )  # type: ignore[return-value]
+    )
 
 
 def undistort_any(terms: Distortion, xd: Array, yd: Array, domain: Domain) -> tuple[Array, Array, Array]:
@@ -327,10 +365,11 @@ def undistort_any(terms: Distortion, xd: Array, yd: Array, domain: Domain) -> tu
     ux, uy = xp.where(candidate, ux, 0.0), xp.where(candidate, uy, 0.0)
     converged = tol * tr
     state = _State(ux, uy, xp.full_like(tr, float("inf")), xp.zeros(tr.shape, dtype=xp.int32, device=_device(tr)))
-    ux, uy, err, det = _iterate(fixed, tx, ty, converged, domain.fold, ~candidate, state, 0)
+    ux, uy, err, det, *jac = _iterate(fixed, tx, ty, converged, domain.fold, ~candidate, state, 0)
     fold = domain.fold
-    limit = xp.maximum(domain.residual, converged)
-    valid = candidate & (err <= limit) & (det > 0) & (ux * ux + uy * uy < fold * fold)
+    j11, j12, j21, j22 = jac
+    good = accepted(err, domain.residual, tr, ux, uy, (j11, j12, j21, j22))
+    valid = candidate & good & (det > 0) & (ux * ux + uy * uy < fold * fold)
     ux, uy = xp.where(valid, ux, 0.0), xp.where(valid, uy, 0.0)
     coefficients = (*terms.numerator, *terms.denominator, terms.p1, terms.p2, *terms.s)
     if not any(requires_grad(v) for v in (xd, yd, *coefficients)):
