@@ -22,7 +22,12 @@ from pfields.cameras import MODELS
 
 torch = pytest.importorskip("torch")
 
-DISTORTION_MODELS = ("brown_conrady", "kannala_brandt", "thin_prism_fisheye", "rad_tan_thin_prism_fisheye")
+DISTORTION_MODELS = (
+    "brown_conrady",
+    "kannala_brandt",
+    "thin_prism_fisheye",
+    "rad_tan_thin_prism_fisheye",
+)
 DIRECTIONAL = ("p1", "p2", "s1", "s2", "s3", "s4")
 #: float32 batch fields against the float64 NumPy field (rad), 320×240 OPENCV-like lenses.
 FLOAT32_BOUND = 2e-4
@@ -95,11 +100,15 @@ def test_unprojection_gradients_are_the_implicit_derivative(model):
         assert bool(ok[keep].all())
         return rays[keep]
 
-    inputs = tuple(torch.tensor(float(getattr(cam, n)), dtype=torch.float64, requires_grad=True) for n in names)
+    inputs = tuple(
+        torch.tensor(float(getattr(cam, n)), dtype=torch.float64, requires_grad=True) for n in names
+    )
     assert torch.autograd.gradcheck(rays_of, inputs, eps=1e-7, atol=1e-6, rtol=1e-5)
 
 
-@pytest.mark.parametrize("model", ["brown_conrady", "thin_prism_fisheye", "rad_tan_thin_prism_fisheye"])
+@pytest.mark.parametrize(
+    "model", ["brown_conrady", "thin_prism_fisheye", "rad_tan_thin_prism_fisheye"]
+)
 def test_a_zero_coefficient_has_its_gradient(model):
     """p1 = 0 as a tensor that records gradients is a term of the map (not skipped)."""
     cam = random_lenses(model, 1, seed=8, tangential=False)[0]
@@ -126,8 +135,25 @@ def test_float32_batches_are_within_their_bound():
     cams = []
     for _ in range(4):
         f = float(rng.uniform(200, 400))
-        values = {"k1": rng.uniform(-0.3, 0.1), "k2": rng.uniform(-0.03, 0.06), "p1": rng.uniform(-2e-3, 2e-3), "p2": rng.uniform(-2e-3, 2e-3)}
-        cams.append(pf.BrownConrady(320, 240, f, f, 160.0, 120.0, **values, roll=rng.uniform(-0.3, 0.3), pitch=rng.uniform(-0.5, 0.5)))
+        values = {
+            "k1": rng.uniform(-0.3, 0.1),
+            "k2": rng.uniform(-0.03, 0.06),
+            "p1": rng.uniform(-2e-3, 2e-3),
+            "p2": rng.uniform(-2e-3, 2e-3),
+        }
+        cams.append(
+            pf.BrownConrady(
+                320,
+                240,
+                f,
+                f,
+                160.0,
+                120.0,
+                **values,
+                roll=rng.uniform(-0.3, 0.3),
+                pitch=rng.uniform(-0.5, 0.5),
+            )
+        )
     field = pf.perspective_field(pf.stack(cams, like=torch.empty(0, dtype=torch.float32)))
     assert field.up.dtype == torch.float32
     for i, cam in enumerate(cams):
@@ -138,4 +164,7 @@ def test_float32_batches_are_within_their_bound():
         cross = up[:, 0] * want.up[valid][:, 1] - up[:, 1] * want.up[valid][:, 0]
         angle = np.abs(np.arctan2(cross, (up * want.up[valid]).sum(-1)))
         assert angle.max() <= FLOAT32_BOUND
-        assert np.abs(field.latitude[i].double().numpy()[valid] - want.latitude[valid]).max() <= FLOAT32_BOUND
+        assert (
+            np.abs(field.latitude[i].double().numpy()[valid] - want.latitude[valid]).max()
+            <= FLOAT32_BOUND
+        )

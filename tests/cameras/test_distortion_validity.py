@@ -102,4 +102,5 @@ def test_the_issue_26_lens_refuses_rays_whose_pixels_unprojection_refuses():
     assert valid.tolist() == [False, False, True]
     np.testing.assert_allclose(xy[2], pixels[2], rtol=1e-12)
     rays, back = cam.unproject(xy[2])
-    assert back and _angle(rays, s[2]) <= 1e-9
+    assert back
+    assert _angle(rays, s[2]) <= 1e-9

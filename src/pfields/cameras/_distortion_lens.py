@@ -27,12 +27,12 @@ from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_ra
 from ._lens import RadialLens, near_zenith, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
 from ._undistort import (
+    CONDITION_LIMIT,
     NEWTON,
     OUTSIDE_AZIMUTHS,
     PLANAR_ITERATIONS,
     STALL_STEPS,
     TOLERANCE_ULPS,
-    CONDITION_LIMIT,
     Domain,
     accepted,
     trust_step,
@@ -246,7 +246,9 @@ class DistortionLens(RadialLens):
             us, ps, dps, es = self._radial_safeguarded(target[stuck], u[stuck])
             u[stuck], p[stuck], dp[stuck], error[stuck] = us, ps, dps, np.abs(es)
         spread = np.abs(p + 2.0 * u * u * dp) * u  # as in _undistort.accepted
-        limit = np.maximum(ROUND_TRIP_PIXELS / max(self.fx, self.fy), _TOLERANCE * (target + spread))
+        limit = np.maximum(
+            ROUND_TRIP_PIXELS / max(self.fx, self.fy), _TOLERANCE * (target + spread)
+        )
         ok &= (error <= limit) & (spread <= CONDITION_LIMIT * target)
         ok &= u < rc
         return u.reshape(shape), p.reshape(shape), dp.reshape(shape), ok.reshape(shape)

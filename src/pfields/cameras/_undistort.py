@@ -32,17 +32,17 @@ from ._distortion import Distortion
 from ._math import norm2, ratio
 
 __all__ = [
-    "CONDITION_LIMIT",
     "COMPACT",
     "COMPACT_MIN",
+    "CONDITION_LIMIT",
     "FIRST_GUESS_STEPS",
     "NEWTON",
+    "OUTSIDE_AZIMUTHS",
     "PLANAR_ITERATIONS",
     "STALL_STEPS",
     "TOLERANCE_ULPS",
     "TRUST_FLOOR",
     "TRUST_FRACTION",
-    "OUTSIDE_AZIMUTHS",
     "Domain",
     "accepted",
     "trust_step",
@@ -190,7 +190,11 @@ def _radial_inverse(terms: Distortion, target: Array, limit: Any) -> Array:
     """
     xp = namespace(target)
     lo = xp.zeros_like(target)
-    hi = xp.broadcast_to(xp.asarray(limit, dtype=target.dtype), target.shape) if is_array(limit) else lo + limit
+    hi = (
+        xp.broadcast_to(xp.asarray(limit, dtype=target.dtype), target.shape)
+        if is_array(limit)
+        else lo + limit
+    )
     p, _ = terms.radial(target * target)
     u = target / xp.where(p != 0, p, 1.0)
     u = xp.where(xp.isfinite(u) & (u > lo) & (u < hi), u, 0.5 * hi)
@@ -320,7 +324,9 @@ def _compacted(
         fixed.after_radial,
     )
     none = xp.zeros(index.shape, dtype=xp.bool, device=_device(index))
-    out = _iterate(sub, take(tx), take(ty), take(converged), take(fold), none, state.taken(take), first)
+    out = _iterate(
+        sub, take(tx), take(ty), take(converged), take(fold), none, state.taken(take), first
+    )
     # position → its rank among the points left (a gather: no scatter in the array API)
     rank = xp.cumulative_sum(xp.astype(flat_left, xp.int64)) - 1
     rank = xp.where(flat_left, rank, 0)
@@ -331,7 +337,9 @@ def _compacted(
     )
 
 
-def undistort_any(terms: Distortion, xd: Array, yd: Array, domain: Domain) -> tuple[Array, Array, Array]:
+def undistort_any(
+    terms: Distortion, xd: Array, yd: Array, domain: Domain
+) -> tuple[Array, Array, Array]:
     """Undistorted points ``u`` with ``D(u) = (xd, yd)``, and where they are valid.
 
     Parameters
@@ -364,7 +372,12 @@ def undistort_any(terms: Distortion, xd: Array, yd: Array, domain: Domain) -> tu
     ux, uy = _first_guess(fixed, tx, ty, domain)
     ux, uy = xp.where(candidate, ux, 0.0), xp.where(candidate, uy, 0.0)
     converged = tol * tr
-    state = _State(ux, uy, xp.full_like(tr, float("inf")), xp.zeros(tr.shape, dtype=xp.int32, device=_device(tr)))
+    state = _State(
+        ux,
+        uy,
+        xp.full_like(tr, float("inf")),
+        xp.zeros(tr.shape, dtype=xp.int32, device=_device(tr)),
+    )
     ux, uy, err, det, *jac = _iterate(fixed, tx, ty, converged, domain.fold, ~candidate, state, 0)
     fold = domain.fold
     j11, j12, j21, j22 = jac
