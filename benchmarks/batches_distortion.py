@@ -10,14 +10,17 @@ generic route, ``docs/backends.md``), with the field's agreement.
 from __future__ import annotations
 
 import os
+import statistics
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, median_ms, table
+from _common import machine, table
 
 import pfields as pf
 
@@ -35,6 +38,18 @@ def opencv_cameras(n: int = N, seed: int = 0) -> list[pf.Camera]:
     ]
 
 
+def timed(fn: Callable[[], object], repeat: int = 5) -> tuple[float, float]:
+    """Median wall-clock and CPU (this process, all threads) milliseconds of ``fn()``."""
+    fn()
+    wall, cpu = [], []
+    for _ in range(repeat):
+        w, c = time.perf_counter(), time.process_time()
+        fn()
+        wall.append(time.perf_counter() - w)
+        cpu.append(time.process_time() - c)
+    return statistics.median(wall) * 1e3, statistics.median(cpu) * 1e3
+
+
 def main() -> None:
     if len(sys.argv) > 1:
         torch.set_num_threads(int(sys.argv[1]))
@@ -42,11 +57,11 @@ def main() -> None:
     rows = []
     want = [pf.perspective_field(c) for c in cams]
     for name, dtype in (("float32", np.float32), ("float64", np.float64)):
-        ms = median_ms(lambda dt=dtype: [pf.perspective_field(c, dtype=dt) for c in cams], 5)
-        rows.append([f"NumPy loop, {name}", f"{ms:.1f}", "—"])
+        wall, cpu = timed(lambda dt=dtype: [pf.perspective_field(c, dtype=dt) for c in cams])
+        rows.append([f"NumPy loop, {name}", f"{wall:.0f}", f"{cpu:.0f}", "—"])
     for name, dtype in (("float32", torch.float32), ("float64", torch.float64)):
         batch = pf.stack(cams, like=torch.empty(0, dtype=dtype))
-        ms = median_ms(lambda b=batch: pf.perspective_field(b), 5)
+        wall, cpu = timed(lambda b=batch: pf.perspective_field(b))
         field = pf.perspective_field(batch)
         worst = 0.0
         for i, w in enumerate(want):
@@ -56,10 +71,12 @@ def main() -> None:
             cross = up[..., 0] * w.up[..., 1] - up[..., 1] * w.up[..., 0]
             angle = np.abs(np.arctan2(cross, (up * w.up).sum(-1)))[ok]
             worst = max(worst, float(angle.max()), float(np.abs(lat - w.latitude)[ok].max()))
-        rows.append([f"torch batch, {name}", f"{ms:.1f}", f"{worst:.1e}"])
+        rows.append([f"torch batch, {name}", f"{wall:.0f}", f"{cpu:.0f}", f"{worst:.1e}"])
     print(machine(), f"torch {torch.__version__}, {torch.get_num_threads()} threads")
     print(f"load average {os.getloadavg()[0]:.2f}; {N} cameras at {WIDTH}×{HEIGHT}\n")
-    print(table(["route", "ms (median of 5)", "max error vs float64 NumPy (rad)"], rows))
+    header = ["route", "wall ms", "CPU ms", "max error vs float64 NumPy (rad)"]
+    print(table(header, rows))
+    print("\n(medians of 5; CPU: this process, every thread)")
 
 
 if __name__ == "__main__":

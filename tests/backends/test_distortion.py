@@ -30,7 +30,7 @@ DISTORTION_MODELS = (
 )
 DIRECTIONAL = ("p1", "p2", "s1", "s2", "s3", "s4")
 #: float32 batch fields against the float64 NumPy field (rad), 320×240 OPENCV-like lenses.
-FLOAT32_BOUND = 2e-4
+FLOAT32_BOUND = 5e-5
 
 
 def random_lenses(
