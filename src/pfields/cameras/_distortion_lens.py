@@ -29,20 +29,19 @@ from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
 from ._undistort import (
     CONDITION_LIMIT,
     NEWTON,
-    OUTSIDE_AZIMUTHS,
     PLANAR_ITERATIONS,
+    ROUND_TRIP_PIXELS,
     STALL_STEPS,
     TOLERANCE_ULPS,
     Domain,
     accepted,
+    host_domain,
     trust_step,
     undistort_any,
 )
 
 __all__ = ["ROUND_TRIP_PIXELS", "DistortionLens"]
 
-#: A valid pixel's undistorted point projects back to within this many pixels.
-ROUND_TRIP_PIXELS = 1e-9
 #: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
 _TABLE_MIN = 4096
 _TABLE_NODES = 512
@@ -55,10 +54,6 @@ _EPS = float(np.finfo(np.float64).eps)
 _INSIDE_LIMIT = 1e-12
 #: Relative residual of a converged inversion (rounding level of ``u P(u²)``).
 _TOLERANCE = TOLERANCE_ULPS * _EPS
-#: The generic route tries no point beyond the image of the fold circle, sampled at this many
-#: points (chords within ~3e-7 of the curve) and enlarged by this relative margin.
-_OUTSIDE_SAMPLES = 4096
-_OUTSIDE_MARGIN = 1e-6
 
 
 class DistortionLens(RadialLens):
@@ -557,57 +552,10 @@ class DistortionLens(RadialLens):
         px, py = self.fx * xd + self.cx, self.fy * yd + self.cy
         return px, py, valid & _addressable(px, py)
 
-    def _host_cameras(self) -> list[DistortionLens]:
-        """The plain cameras of a batch (or of array parameters), from host copies."""
-        host: dict[str, Any] = {}
-        for name in self._batch_fields():
-            value = getattr(self, name)
-            host[name] = np.reshape(to_numpy(value), -1) if is_array(value) else value
-        n = self.batch_shape[0] if self.batch_shape else 1
-        model: Any = type(self)
-        out: list[DistortionLens] = []
-        for i in range(n):
-            values = {
-                k: float(v[i if v.size > 1 else 0]) if isinstance(v, np.ndarray) else float(v)
-                for k, v in host.items()
-            }
-            out.append(model(self.width, self.height, **values))
-        return out
-
     @functools.cached_property
     def _domain(self) -> Domain:
-        """The inversion's per-camera domain on the host, as arrays of the parameters."""
-        rows, curves = [], []
-        azimuths = np.linspace(-math.pi, math.pi, OUTSIDE_AZIMUTHS + 1)
-        phi = np.linspace(0.0, 2 * math.pi, _OUTSIDE_SAMPLES, endpoint=False)
-        for cam in self._host_cameras():
-            rc = cam.fold_radius
-            with np.errstate(all="ignore"):
-                x, y, *_ = cam._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
-            radius = np.hypot(x, y)
-            if cam._terms.radial_only:  # a circle (NumPy's test: r < _radial_image)
-                curves.append(np.full(azimuths.shape, cam._radial_image))
-            else:
-                azimuth = np.unwrap(np.arctan2(y, x))
-                curve = np.interp(azimuths, azimuth, radius, period=2 * math.pi)
-                curves.append(curve * (1.0 + _OUTSIDE_MARGIN))
-            rows.append(
-                (
-                    cam.fold_radius,
-                    cam._radial_limit,
-                    cam._radial_image,
-                    ROUND_TRIP_PIXELS / max(cam.fx, cam.fy),
-                )
-            )
-        table = np.asarray(rows, dtype=np.float64)
-        xp, dtype, device = self.xp, self.dtype, self.device
-        shape = (len(rows), 1) if self.batch_shape else ()
-        fold, limit, image, residual = (
-            xp.asarray(np.reshape(table[:, k], shape), dtype=dtype, device=device)
-            for k in range(table.shape[1])
-        )
-        outside = np.stack(curves) if self.batch_shape else curves[0]
-        return Domain(fold, limit, image, residual, xp.asarray(outside, dtype=dtype, device=device))
+        """The inversion's per-camera domain, decided on the host (``_undistort``)."""
+        return host_domain(self)
 
     def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
         """The radial closed form, or the 2-D inversion with its Jacobian reused.

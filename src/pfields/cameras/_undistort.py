@@ -27,7 +27,9 @@ import dataclasses
 import math
 from typing import Any
 
-from .._backend import Array, detach, is_array, namespace, requires_grad
+import numpy as np
+
+from .._backend import Array, detach, is_array, namespace, requires_grad, to_numpy
 from ._distortion import Distortion
 from ._math import norm2, ratio
 
@@ -39,12 +41,14 @@ __all__ = [
     "NEWTON",
     "OUTSIDE_AZIMUTHS",
     "PLANAR_ITERATIONS",
+    "ROUND_TRIP_PIXELS",
     "STALL_STEPS",
     "TOLERANCE_ULPS",
     "TRUST_FLOOR",
     "TRUST_FRACTION",
     "Domain",
     "accepted",
+    "host_domain",
     "trust_step",
     "undistort_any",
 ]
@@ -70,8 +74,14 @@ COMPACT = 8
 COMPACT_MIN = 4096
 #: Newton steps of the radial first guess at most (the 2-D iteration refines it).
 FIRST_GUESS_STEPS = 3
-#: Azimuths of the fold image's table (``Domain.outside``).
+#: A valid pixel's undistorted point projects back to within this many pixels.
+ROUND_TRIP_PIXELS = 1e-9
+#: Azimuths of the fold image's table (``Domain.outside``) ...
 OUTSIDE_AZIMUTHS = 1024
+#: ... made from this many points of the fold circle's image (chords within ~3e-7 of the
+#: curve), enlarged by this relative margin: points beyond it are not tried.
+_OUTSIDE_SAMPLES = 4096
+_OUTSIDE_MARGIN = 1e-6
 #: Fixed-point steps that undo tangential and prism terms acting after the radial part.
 _FIXED_POINT_STEPS = 4
 
@@ -155,6 +165,56 @@ def trust_step(
     k = 0.5 * (start + fold) / xp.sqrt(xp.where(out, r2, 1.0))
     k = xp.where(xp.isfinite(k), k, 0.0)
     return xp.where(out, k * nx, nx), xp.where(out, k * ny, ny)
+
+
+def _plain_cameras(camera: Any) -> list[Any]:
+    """The plain cameras of a batch (or of a camera with array parameters), from host copies."""
+    host: dict[str, Any] = {}
+    for name in camera._batch_fields():
+        value = getattr(camera, name)
+        host[name] = np.reshape(to_numpy(value), -1) if is_array(value) else value
+    n = camera.batch_shape[0] if camera.batch_shape else 1
+    out = []
+    for i in range(n):
+        values = {
+            k: float(v[i if v.size > 1 else 0]) if isinstance(v, np.ndarray) else float(v)
+            for k, v in host.items()
+        }
+        out.append(type(camera)(camera.width, camera.height, **values))
+    return out
+
+
+def host_domain(camera: Any) -> Domain:
+    """The ``Domain`` of a distortion camera's batch, as arrays of its parameters.
+
+    Per plain camera on the host: the fold radius, the radial part's limit and image, the
+    round-trip limit and the table of the fold circle's image.
+    """
+    rows, curves = [], []
+    azimuths = np.linspace(-math.pi, math.pi, OUTSIDE_AZIMUTHS + 1)
+    phi = np.linspace(0.0, 2 * math.pi, _OUTSIDE_SAMPLES, endpoint=False)
+    for cam in _plain_cameras(camera):
+        rc = cam.fold_radius
+        if cam._terms.radial_only:  # a circle (the NumPy path's test: r < _radial_image)
+            curves.append(np.full(azimuths.shape, cam._radial_image))
+        else:
+            with np.errstate(all="ignore"):
+                x, y, *_ = cam._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
+            azimuth = np.unwrap(np.arctan2(y, x))
+            curve = np.interp(azimuths, azimuth, np.hypot(x, y), period=2 * math.pi)
+            curves.append(curve * (1.0 + _OUTSIDE_MARGIN))
+        limit = ROUND_TRIP_PIXELS / max(cam.fx, cam.fy)
+        rows.append((rc, cam._radial_limit, cam._radial_image, limit))
+    table = np.asarray(rows, dtype=np.float64)
+    xp, dtype, device = camera.xp, camera.dtype, camera.device
+    shape = (len(rows), 1) if camera.batch_shape else ()
+    fold, radial_limit, radial_image, residual = (
+        xp.asarray(np.reshape(table[:, k], shape), dtype=dtype, device=device)
+        for k in range(table.shape[1])
+    )
+    outside = np.stack(curves) if camera.batch_shape else curves[0]
+    outside = xp.asarray(outside, dtype=dtype, device=device)
+    return Domain(fold, radial_limit, radial_image, residual, outside)
 
 
 def _device(x: Array) -> Any:
