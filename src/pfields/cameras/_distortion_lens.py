@@ -28,6 +28,7 @@ from ._lens import RadialLens, near_zenith, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
 from ._undistort import (
     CONDITION_LIMIT,
+    FIXED_POINT_STEPS,
     NEWTON,
     PLANAR_ITERATIONS,
     ROUND_TRIP_PIXELS,
@@ -363,9 +364,9 @@ class DistortionLens(RadialLens):
         """
         if self._terms.after_radial:  # y = m_d − (T + S)(y): a contraction, |∂(T+S)| ≪ 1
             bx, by = x, y
-            for _ in range(4):
-                fx, fy, *_ = self._terms.distort_directional(bx, by)
-                bx, by = x - fx, y - fy
+            for _ in range(FIXED_POINT_STEPS):
+                dx, dy = self._terms.distort_directional(bx, by)
+                bx, by = x - dx, y - dy
             good = np.isfinite(bx) & np.isfinite(by)
             bx, by = np.where(good, bx, x), np.where(good, by, y)
             r = np.hypot(bx, by)

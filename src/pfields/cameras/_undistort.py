@@ -38,6 +38,7 @@ __all__ = [
     "COMPACT_MIN",
     "CONDITION_LIMIT",
     "FIRST_GUESS_STEPS",
+    "FIXED_POINT_STEPS",
     "NEWTON",
     "OUTSIDE_AZIMUTHS",
     "PLANAR_ITERATIONS",
@@ -83,7 +84,7 @@ OUTSIDE_AZIMUTHS = 1024
 _OUTSIDE_SAMPLES = 4096
 _OUTSIDE_MARGIN = 1e-6
 #: Fixed-point steps that undo tangential and prism terms acting after the radial part.
-_FIXED_POINT_STEPS = 4
+FIXED_POINT_STEPS = 4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -278,9 +279,9 @@ def _first_guess(terms: Distortion, tx: Array, ty: Array, domain: Domain) -> tup
     xp = namespace(tx, ty)
     bx, by = tx, ty
     if terms.after_radial:
-        for _ in range(_FIXED_POINT_STEPS):
-            fx, fy = terms.distort_directional(bx, by)
-            bx, by = tx - fx, ty - fy
+        for _ in range(FIXED_POINT_STEPS):
+            dx, dy = terms.distort_directional(bx, by)
+            bx, by = tx - dx, ty - dy
         good = xp.isfinite(bx) & xp.isfinite(by)
         bx, by = xp.where(good, bx, tx), xp.where(good, by, ty)
     r = norm2(bx, by)
