@@ -4,7 +4,13 @@ Run: ``python benchmarks/batches_distortion.py [threads]`` (needs torch). Prints
 table of medians: ``perspective_field`` of 16 OPENCV cameras (Brown–Conrady with
 ``k1, k2, p1, p2``) at 320×240, as a loop over the plain cameras (the NumPy fast path,
 float64 and float32) and as one torch batch (``pfields.stack``, float32 and float64; the
-generic route, ``docs/backends.md``), with the field's agreement.
+generic route, ``docs/backends.md``), with the field's agreement. (Zeroing the sampled
+cameras' other coefficients can bring the fold into the image: the float32 batch's largest
+error, 2.7e-2 rad, is at one camera's fold, where the map is singular; elsewhere ≤ 3e-5.)
+
+On 2026-12-25 (the shared 2-core VM, load average 4.4, torch on one thread): NumPy loop
+float64 613 ms, float32 519 ms; torch batch float32 549 ms, float64 1884 ms. With two
+torch threads on that loaded machine the batch took 5.9 s (the threads contend).
 """
 
 from __future__ import annotations
