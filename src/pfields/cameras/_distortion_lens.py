@@ -20,29 +20,41 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .._backend import is_array, namespace, requires_grad, to_numpy
+from ..limits import COORDINATE_LIMIT
 from ._base import Array, BoolArray, FloatArray
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
 from ._lens import RadialLens, near_zenith, vectors
-from ._math import ratio, sin_cos, sin_minus_x_cos, x_over_sin
+from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
+from ._undistort import (
+    CONDITION_LIMIT,
+    FIXED_POINT_STEPS,
+    NEWTON,
+    PLANAR_ITERATIONS,
+    ROUND_TRIP_PIXELS,
+    STALL_STEPS,
+    TOLERANCE_ULPS,
+    Domain,
+    accepted,
+    host_domain,
+    trust_step,
+    undistort_any,
+)
 
 __all__ = ["ROUND_TRIP_PIXELS", "DistortionLens"]
 
-#: A valid pixel's undistorted point projects back to within this many pixels.
-ROUND_TRIP_PIXELS = 1e-9
-#: Newton iterations over the whole array before the stragglers get the safeguarded solver.
-_NEWTON = 8
 #: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
 _TABLE_MIN = 4096
 _TABLE_NODES = 512
 #: Pixels per block of the grid field of the 2-D inversion.
 _GRID_BLOCK = 1 << 14
-#: Iterations of the 2-D inversion at most (Newton, then steps in a trust region).
-_PLANAR_ITERATIONS = 60
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
+#: ``_radial_image`` is taken this far (relative) inside the radial limit.
+_INSIDE_LIMIT = 1e-12
 #: Relative residual of a converged inversion (rounding level of ``u P(u²)``).
-_TOLERANCE = 64 * _EPS
+_TOLERANCE = TOLERANCE_ULPS * _EPS
 
 
 class DistortionLens(RadialLens):
@@ -63,6 +75,18 @@ class DistortionLens(RadialLens):
     @functools.cached_property
     def _terms(self) -> Distortion:
         return self._distortion()
+
+    def _coefficient(self, name: str) -> Any:
+        """The parameter ``name`` as the distortion map takes it.
+
+        On the generic route an array that is zero in every camera and records no
+        gradient is the number 0 (a structural choice made once per batch: the map skips
+        the term, its values unchanged).
+        """
+        value = getattr(self, name)
+        if is_array(value) and not requires_grad(value) and not np.any(to_numpy(value)):
+            return 0.0
+        return value
 
     @classmethod
     def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
@@ -130,8 +154,12 @@ class DistortionLens(RadialLens):
 
     @functools.cached_property
     def _radial_image(self) -> float:
-        """``u P(u²)`` at ``_radial_limit``: the largest radius of the radial part."""
-        u = self._radial_limit
+        """``u P(u²)`` at ``_radial_limit``: the largest radius of the radial part.
+
+        Taken just inside the limit: at a pole of ``P`` the value at the limit itself has
+        the sign of the denominator's rounding (−1e16 made every pixel invalid).
+        """
+        u = self._radial_limit * (1.0 - _INSIDE_LIMIT)
         with np.errstate(all="ignore"):
             p, _ = self._radial(np.array([u * u]))
         return float(u * p[0])
@@ -201,10 +229,10 @@ class DistortionLens(RadialLens):
             with np.errstate(all="ignore"):
                 u = np.clip(target / p, 0.0, rc)
             u[~np.isfinite(u)] = 0.0
-            for it in range(_NEWTON + 1):
+            for it in range(NEWTON + 1):
                 p, dp = self._radial(u * u)
                 e = u * p - target
-                if it == _NEWTON or not (np.abs(e) > _TOLERANCE * target).any():
+                if it == NEWTON or not (np.abs(e) > _TOLERANCE * target).any():
                     break
                 u -= e / (p + 2.0 * u * u * dp)
                 np.clip(u, 0.0, rc, out=u)
@@ -213,7 +241,11 @@ class DistortionLens(RadialLens):
         if stuck.size:
             us, ps, dps, es = self._radial_safeguarded(target[stuck], u[stuck])
             u[stuck], p[stuck], dp[stuck], error[stuck] = us, ps, dps, np.abs(es)
-        ok &= error <= ROUND_TRIP_PIXELS / max(self.fx, self.fy)
+        spread = np.abs(p + 2.0 * u * u * dp) * u  # as in _undistort.accepted
+        limit = np.maximum(
+            ROUND_TRIP_PIXELS / max(self.fx, self.fy), _TOLERANCE * (target + spread)
+        )
+        ok &= (error <= limit) & (spread <= CONDITION_LIMIT * target)
         ok &= u < rc
         return u.reshape(shape), p.reshape(shape), dp.reshape(shape), ok.reshape(shape)
 
@@ -260,10 +292,11 @@ class DistortionLens(RadialLens):
     ) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array, Array]]:
         """Undistorted points of the distorted ``(xd, yd)``, where valid, and ``∂D/∂m`` there.
 
-        Newton's method with the analytic Jacobian from the radial inverse along the
-        pixel's direction (the first-order inverse ``2m_d − D(m_d)`` where that fails);
-        points still unconverged after ``_NEWTON`` steps continue with steps capped at a
-        tenth of their radius. Points beyond the image of the fold circle are not tried.
+        The NumPy fast path of ``_undistort.undistort_any`` (the same iteration and
+        validity): Newton's method with the analytic Jacobian from the radial inverse along
+        the pixel's direction; points still unconverged after ``NEWTON`` steps continue in
+        the trust region (``trust_step``). Points beyond the image of the fold circle are
+        not tried, and converged points leave the iteration (once they are half, or all).
         """
         rc = self.fold_radius
         shape = xd.shape
@@ -276,35 +309,36 @@ class DistortionLens(RadialLens):
             candidate[beyond] = self._inside_fold_image(bx[beyond], by[beyond], r[beyond])
         idx = np.flatnonzero(candidate)
         tx, ty, tr = bx[idx], by[idx], r[idx]
-        cx, cy = self._first_guess(tx, ty, tr)
+        ux, uy = self._first_guess(tx, ty, tr)
         x, y = np.full(n, np.nan), np.full(n, np.nan)
         jac = tuple(np.full(n, np.nan) for _ in range(4))
         ok = np.zeros(n, dtype=bool)
-        limit_pixels = ROUND_TRIP_PIXELS / max(self.fx, self.fy)
+        residual = ROUND_TRIP_PIXELS / max(self.fx, self.fy)
         best = np.full(idx.shape, np.inf)  # the smallest residual so far
         stalled = np.zeros(idx.shape, dtype=np.int8)
-        for it in range(_PLANAR_ITERATIONS):
-            dx, dy, j11, j12, j21, j22 = self._distort(cx, cy, jacobian=True)
+        for it in range(PLANAR_ITERATIONS):
+            dx, dy, j11, j12, j21, j22 = self._distort(ux, uy, jacobian=True)
             ex, ey = dx - tx, dy - ty
             err = np.maximum(np.abs(ex), np.abs(ey))
             det = j11 * j22 - j12 * j21
-            done = (err <= _TOLERANCE * tr) | (it == _PLANAR_ITERATIONS - 1)
-            if it >= _NEWTON:  # no progress for three steps: converged, or beyond the fold
+            done = (err <= _TOLERANCE * tr) | (it == PLANAR_ITERATIONS - 1)
+            if it >= NEWTON:  # no progress for STALL_STEPS: converged, or beyond the fold
                 stalled = np.where(err < best, 0, stalled + 1).astype(np.int8)
-                done |= stalled >= 3
+                done |= stalled >= STALL_STEPS
             best = np.minimum(best, err)
             # keep the finished (once they are many, or all), go on with the others
-            if it >= _NEWTON or done.all() or 2 * np.count_nonzero(done) >= done.size:
-                good = done & (err <= limit_pixels) & (det > 0) & (cx * cx + cy * cy < rc * rc)
+            if it >= NEWTON or done.all() or 2 * np.count_nonzero(done) >= done.size:
+                good = accepted(err, residual, tr, ux, uy, (j11, j12, j21, j22))
+                good &= done & (det > 0) & (ux * ux + uy * uy < rc * rc)
                 where = idx[done]
-                x[where], y[where], ok[where] = cx[done], cy[done], good[done]
+                x[where], y[where], ok[where] = ux[done], uy[done], good[done]
                 for out, j in zip(jac, (j11, j12, j21, j22), strict=True):
                     out[where] = j[done]
                 keep = ~done
                 idx, tx, ty, tr = idx[keep], tx[keep], ty[keep], tr[keep]
-                cx, cy, ex, ey, det, err = (
-                    cx[keep],
-                    cy[keep],
+                ux, uy, ex, ey, det, err = (
+                    ux[keep],
+                    uy[keep],
                     ex[keep],
                     ey[keep],
                     det[keep],
@@ -314,17 +348,10 @@ class DistortionLens(RadialLens):
                 stalled, best = stalled[keep], best[keep]
                 if not idx.size:
                     break
-            with np.errstate(all="ignore"):
-                inv = 1.0 / det
-                sx = (j22 * ex - j12 * ey) * inv
-                sy = (j11 * ey - j21 * ex) * inv
-            if it >= _NEWTON:  # a trust region: steps of at most a tenth of the radius (or 0.1)
-                limit = np.maximum(0.1 * np.hypot(cx, cy), 0.1)
-                length = np.hypot(sx, sy)
-                shrink = np.where(length > limit, limit / length, 1.0)
-                shrink[~np.isfinite(shrink)] = 0.0
-                sx, sy = shrink * sx, shrink * sy
-            cx, cy = _into_disc(cx - sx, cy - sy, cx, cy, rc)
+            inv = 1.0 / np.where(det != 0, det, np.inf)  # a zero step where det = 0
+            step_x = (j22 * ex - j12 * ey) * inv
+            step_y = (j11 * ey - j21 * ex) * inv
+            ux, uy = trust_step(ux, uy, step_x, step_y, rc, it >= NEWTON)
         m = [a.reshape(shape) for a in jac]
         return x.reshape(shape), y.reshape(shape), ok.reshape(shape), (m[0], m[1], m[2], m[3])
 
@@ -337,9 +364,9 @@ class DistortionLens(RadialLens):
         """
         if self._terms.after_radial:  # y = m_d − (T + S)(y): a contraction, |∂(T+S)| ≪ 1
             bx, by = x, y
-            for _ in range(4):
-                fx, fy, *_ = self._terms.distort_directional(bx, by)
-                bx, by = x - fx, y - fy
+            for _ in range(FIXED_POINT_STEPS):
+                dx, dy = self._terms.distort_directional(bx, by)
+                bx, by = x - dx, y - dy
             good = np.isfinite(bx) & np.isfinite(by)
             bx, by = np.where(good, bx, x), np.where(good, by, y)
             r = np.hypot(bx, by)
@@ -381,22 +408,26 @@ class DistortionLens(RadialLens):
     # -- the planes ---------------------------------------------------------------------------
 
     def _to_plane(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
-        """Undistorted point of (any length) rays and where it exists."""
+        """Undistorted point of (any length) rays and where it exists (0 where it does not)."""
+        xp = namespace(sx, sy, sz)
         if not self.equidistant:
-            inv = 1.0 / sz
-            return sx * inv, sy * inv, sz > 0
-        planar = np.hypot(sx, sy)
-        theta = np.arctan2(planar, sz)
-        norm = np.sqrt(planar * planar + sz * sz)
-        k = ratio(theta, planar, 1.0 / norm)
-        return k * sx, k * sy, (theta < math.pi) & (norm > 0)
+            front = sz > 0
+            inv = 1.0 / xp.where(front, sz, 1.0)
+            return sx * inv, sy * inv, front
+        planar = norm2(sx, sy)
+        theta = xp.atan2(planar, sz)
+        norm = xp.sqrt(planar * planar + sz * sz)
+        some = norm > 0
+        k = ratio(theta, planar, 1.0 / xp.where(some, norm, 1.0))
+        return k * sx, k * sy, (theta < math.pi) & some
 
     def _from_plane(self, x: Array, y: Array) -> tuple[Array, Array, Array]:
         """Unit rays of undistorted points."""
+        xp = namespace(x, y)
         if not self.equidistant:
-            inv = 1.0 / np.sqrt(1.0 + x * x + y * y)
+            inv = 1.0 / xp.sqrt(1.0 + x * x + y * y)
             return x * inv, y * inv, inv
-        theta = np.hypot(x, y)
+        theta = norm2(x, y)
         s, c = sin_cos(theta)
         k = ratio(s, theta, 1.0)
         return k * x, k * y, c
@@ -405,11 +436,13 @@ class DistortionLens(RadialLens):
         self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
         """Derivative of the undistorted point of the unit ray ``s`` along ``t ⊥ s``."""
+        xp = namespace(sx, sy, sz, tx, ty, tz)
         if not self.equidistant:
-            inv = 1.0 / (sz * sz)
+            sz2 = sz * sz
+            inv = 1.0 / xp.where(sz2 > 0, sz2, 1.0)
             return (tx * sz - sx * tz) * inv, (ty * sz - sy * tz) * inv
-        s = np.hypot(sx, sy)
-        theta = np.arctan2(s, sz)
+        s = norm2(sx, sy)
+        theta = xp.atan2(s, sz)
         g = x_over_sin(theta, s)
         k = sin_minus_x_cos(theta, s, sz) * tz
         return g * tx - k * sx, g * ty - k * sy
@@ -455,17 +488,32 @@ class DistortionLens(RadialLens):
     # -- kernels --------------------------------------------------------------------------------
 
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        """Pixels of rays; valid inside the fold's disc and within ``COORDINATE_LIMIT``.
+
+        A pixel beyond ``COORDINATE_LIMIT`` is never unprojected, so its ray is not a
+        valid projection either: a valid ray's pixel unprojects back to it (issue 26).
+        """
+        if not self._plain:
+            return self._project_any(sx, sy, sz)
         if self._terms.radial_only:
-            return super()._project_c(sx, sy, sz)
+            px, py, valid = super()._project_c(sx, sy, sz)
+            return px, py, valid & _addressable(px, py)
         shape, (sx, sy, sz) = vectors(sx, sy, sz)
         x, y, valid = self._to_plane(sx, sy, sz)
         rc = self.fold_radius
         valid &= x * x + y * y < rc * rc
         xd, yd, *_ = self._distort(x, y, jacobian=False)
         px, py = self.fx * xd + self.cx, self.fy * yd + self.cy
+        valid &= _addressable(px, py)
         return px.reshape(shape), py.reshape(shape), valid.reshape(shape)
 
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
+        if not self._plain:
+            mx = (x - self.cx) * (1.0 / self.fx)
+            my = (y - self.cy) * (1.0 / self.fy)
+            ux, uy, valid = undistort_any(self._terms, mx, my, self._domain)
+            rx, ry, rz = self._from_plane(ux, uy)
+            return rx, ry, rz, valid
         if self._terms.radial_only:
             return super()._unproject_c(x, y)
         shape, (x, y) = vectors(x, y)
@@ -478,14 +526,37 @@ class DistortionLens(RadialLens):
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
-        if self._terms.radial_only:
+        if self._plain and self._terms.radial_only:
             return super()._differential_c(x, y, sx, sy, sz, tx, ty, tz)
-        shape, (sx, sy, sz, tx, ty, tz) = vectors(sx, sy, sz, tx, ty, tz)
+        if self._plain:
+            shape, (sx, sy, sz, tx, ty, tz) = vectors(sx, sy, sz, tx, ty, tz)
+        else:
+            shape = ()
         ux, uy, _ = self._to_plane(sx, sy, sz)
         dx, dy = self._plane_differential(sx, sy, sz, tx, ty, tz)
         _, _, j11, j12, j21, j22 = self._distort(ux, uy, jacobian=True)
         px, py = self.fx * (j11 * dx + j12 * dy), self.fy * (j21 * dx + j22 * dy)
+        if not self._plain:
+            return px, py
         return px.reshape(shape), py.reshape(shape)
+
+    # -- the generic route (docs/backends.md) ---------------------------------------------------
+
+    def _project_any(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
+        """``_project_c`` of a batch or of array parameters: valid inside the fold's disc."""
+        xp = namespace(sx, sy, sz)
+        x, y, valid = self._to_plane(sx, sy, sz)
+        rc = self._domain.fold
+        valid = valid & (x * x + y * y < rc * rc)
+        x, y = xp.where(valid, x, 0.0), xp.where(valid, y, 0.0)
+        xd, yd, *_ = self._distort(x, y, jacobian=False)
+        px, py = self.fx * xd + self.cx, self.fy * yd + self.cy
+        return px, py, valid & _addressable(px, py)
+
+    @functools.cached_property
+    def _domain(self) -> Domain:
+        """The inversion's per-camera domain, decided on the host (``_undistort``)."""
+        return host_domain(self)
 
     def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
         """The radial closed form, or the 2-D inversion with its Jacobian reused.
@@ -529,6 +600,13 @@ class DistortionLens(RadialLens):
         return True
 
 
+def _addressable(px: Array, py: Array) -> BoolArray:
+    """Pixels within ``COORDINATE_LIMIT`` (the only ones ``unproject`` takes); NaN is not."""
+    xp = namespace(px, py)
+    out: BoolArray = (xp.abs(px) <= COORDINATE_LIMIT) & (xp.abs(py) <= COORDINATE_LIMIT)
+    return out
+
+
 def _masked(rx: Array, ry: Array, rz: Array) -> Callable[[BoolArray], tuple[Array, Array, Array]]:
     """The rays of the masked pixels, for ``near_zenith``."""
 
@@ -552,17 +630,3 @@ def _hermite(table: tuple[float, Array, Array, Array, Array], r: Array) -> Array
     out *= t
     out += c0.take(j)
     return out
-
-
-def _into_disc(x: Array, y: Array, x0: Array, y0: Array, rc: float) -> tuple[Array, Array]:
-    """Points outside the disc of radius ``rc`` pulled back halfway from ``(x0, y0)``."""
-    r2 = x * x + y * y
-    out = ~(r2 < rc * rc)
-    if out.any():
-        r0 = np.minimum(np.hypot(x0[out], y0[out]), rc)
-        k = 0.5 * (r0 + rc) / np.sqrt(r2[out])
-        k[~np.isfinite(k)] = 0.0
-        x, y = x.copy(), y.copy()
-        x[out] *= k
-        y[out] *= k
-    return x, y
