@@ -1,7 +1,7 @@
 """Ground-truth fields of a batch of 64 random lens cameras, on the GPU, in a training step.
 
-64 cameras of one model with a distortion-like parameter (the unified model's ξ by
-default) are drawn with mixed focal length, roll, pitch and distortion
+64 cameras of one distortion model (the Kannala–Brandt fisheye of ``cv2.fisheye`` by
+default, its k1…k4 drawn per camera) are drawn with mixed focal length, roll, pitch and distortion
 (``pf.sample_cameras``), stacked into one camera whose parameters are ``(64,)`` tensors on
 the device (``pf.stack(cameras, like=tensor)``: a CUDA GPU when there is one, else the
 CPU), and their exact Perspective Fields are computed there at once, on the model's one
@@ -14,7 +14,7 @@ The check: the device targets equal the NumPy fields of the same cameras (printe
 the script stops if they differ by more than 1e-4 rad in float32). It writes
 ``gpu_targets.json`` (device, model, timings, losses, the check) into OUT_DIR.
 
-Run: ``python examples/gpu_targets.py [OUT_DIR] [--model unified] [--size 32] [--steps 2]``
+Run: ``python examples/gpu_targets.py [OUT_DIR] [--model kannala_brandt] [--size 32] [--steps 2]``
 (needs torch; about ten seconds on one CPU core at the default size, which keeps
 the example suite fast; ``--size 320`` is the paper's input).
 """
@@ -45,7 +45,7 @@ TOLERANCE = 1e-4
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", nargs="?", default="gpu_targets_out", help="output folder")
-    parser.add_argument("--model", default="unified", help="a samplable camera model")
+    parser.add_argument("--model", default="kannala_brandt", help="a samplable camera model")
     parser.add_argument("--size", type=int, default=32, help="view side, a multiple of 32")
     parser.add_argument("--steps", type=int, default=2, help="training steps")
     args = parser.parse_args()

@@ -13,32 +13,12 @@ def one_torch_thread():
     torch.set_num_threads(threads)
 
 
-#: Registered models whose kernels do not run on the generic route on this branch yet
-#: (NumPy calls inside their kernels; their port is another branch's work): the
-#: registry-wide tests of the torch layer leave exactly these out, by name, and test every
-#: other registered model. ``test_not_ported_models_are_still_not_ported`` fails as soon
-#: as one of them runs differentiably on torch, to have it removed from this set.
-NOT_PORTED = frozenset(
-    {
-        "brown_conrady",
-        "double_sphere",
-        "equirectangular",
-        "eucm",
-        "division",
-        "fov",
-        "kannala_brandt",
-        "rad_tan_thin_prism_fisheye",
-        "thin_prism_fisheye",
-        "warped",
-    }
-)
+def sampled_models() -> list[str]:
+    """The registered models the sampler draws (every one but ``warped``), sorted: the
+    registry-wide tests of the torch layer run each of them."""
+    from pfields.panorama.samplers import samplable_models
 
-
-def ported_models() -> list[str]:
-    """The registered models the torch layer's registry-wide tests run (sorted)."""
-    from pfields.cameras import MODELS
-
-    return sorted(set(MODELS) - NOT_PORTED)
+    return sorted(samplable_models())
 
 
 def cameras_of(model: str, n: int, seed: int, width: int = 20, height: int = 15) -> list:

@@ -14,7 +14,7 @@ torch = pytest.importorskip("torch")
 import pfields as pf  # noqa: E402
 from pfields import torch as pft  # noqa: E402
 
-from .conftest import ported_models  # noqa: E402
+from .conftest import sampled_models  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -174,7 +174,7 @@ def test_dataset_views_put_16_bit_and_float_views_on_0_255() -> None:
     torch.testing.assert_close(items[2]["image"], expected, rtol=0, atol=1e-4)
 
 
-@pytest.mark.parametrize("model", ported_models())
+@pytest.mark.parametrize("model", sampled_models())
 def test_batch_fields_of_any_model(panorama: np.ndarray, model: str) -> None:
     # fields="batch": items carry their camera; the targets computed from the collated
     # cameras are the exact fields the items of fields="item" carry (to their float32)

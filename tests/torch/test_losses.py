@@ -1,4 +1,4 @@
-"""Loss targets of cameras of every ported model, against the NumPy scalar path.
+"""Loss targets of cameras of every sampled model, against the NumPy scalar path.
 
 ``field_targets`` (and the losses through it) computes the exact fields of cameras on the
 generic route, on the outputs' device; the reference is ``pf.perspective_field`` of each
@@ -15,7 +15,7 @@ torch = pytest.importorskip("torch")
 import pfields as pf  # noqa: E402
 from pfields import torch as pft  # noqa: E402
 
-from .conftest import cameras_of, ported_models  # noqa: E402
+from .conftest import cameras_of, sampled_models  # noqa: E402
 
 #: The generic route equals the NumPy scalar path to 1e-9 rad in float64 (docs/backends.md).
 F64_TOL = 1e-9
@@ -38,7 +38,7 @@ def _assert_equal_fields(up: torch.Tensor, lat: torch.Tensor, cams: list[pf.Came
         np.testing.assert_allclose(la[v], ref.latitude[v], rtol=0, atol=F64_TOL)
 
 
-@pytest.mark.parametrize("model", ported_models())
+@pytest.mark.parametrize("model", sampled_models())
 def test_field_targets_of_cameras(model: str) -> None:
     cams = cameras_of(model, 4, seed=1, width=W, height=H)
     up, lat = pft.field_targets(cams, dtype=torch.float64)
@@ -54,7 +54,7 @@ def test_field_targets_of_cameras(model: str) -> None:
     torch.testing.assert_close(one_lat, lat[2:3], rtol=0, atol=0, equal_nan=True)
 
 
-@pytest.mark.parametrize("model", ported_models())
+@pytest.mark.parametrize("model", sampled_models())
 def test_losses_of_cameras_equal_losses_of_their_fields(model: str) -> None:
     cams = cameras_of(model, 3, seed=2, width=W, height=H)
     fields = [pf.perspective_field(c) for c in cams]
@@ -82,7 +82,7 @@ def test_losses_of_cameras_equal_losses_of_their_fields(model: str) -> None:
 
 
 def test_mixed_models_keep_their_order() -> None:
-    models = ported_models()
+    models = sampled_models()
     cams = [cameras_of(models[k % len(models)], 1, seed=k, width=W, height=H)[0] for k in range(7)]
     up, lat = pft.field_targets(cams, dtype=torch.float64)
     _assert_equal_fields(up, lat, cams)
@@ -152,25 +152,3 @@ def test_targets_on_the_gpu() -> None:
     up, lat = pft.field_targets(cams, device=torch.device("cuda"), dtype=torch.float64)
     assert up.device.type == lat.device.type == "cuda"
     _assert_equal_fields(up, lat, cams)
-
-
-def test_not_ported_models_are_still_not_ported() -> None:
-    from pfields.cameras import MODELS
-
-    from .conftest import NOT_PORTED
-
-    assert NOT_PORTED.issubset(MODELS)
-    like = torch.empty(0, dtype=torch.float64)
-    for model in sorted(NOT_PORTED - {"warped"}):
-        cam = pf.stack(cameras_of(model, 2, seed=8, width=W, height=H), like=like)
-        fx = cam.fx.clone().requires_grad_(True)
-        try:
-            field = pf.perspective_field(cam.replace(fx=fx))
-            field.latitude[field.valid].sum().backward()
-        except (RuntimeError, TypeError, ValueError):
-            continue
-        raise AssertionError(f"{model} runs on torch now: remove it from NOT_PORTED")
-    base = cameras_of("pinhole", 1, seed=9, width=W, height=H)[0]
-    warped = pf.Warped(base, np.eye(3), W, H)
-    with pytest.raises(pf.InvalidInputError):  # a Warped batch cannot be built yet
-        pf.stack([warped, warped], like=like)

@@ -92,7 +92,7 @@ class DistortionLens(RadialLens):
     def max_vfov(cls, parameters: Mapping[str, Any] | None = None) -> float:
         """Twice the largest angle the model images: the fold radius as an angle."""
         values = cls.parameter_values(parameters)
-        unit = cls(2, 2, 1.0, 1.0, 0.0, 0.0, **values)
+        unit = cls._unit(**values)
         rc = unit.fold_radius
         return 2.0 * (rc if cls.equidistant else math.atan(rc))
 
