@@ -49,9 +49,11 @@ def test_field_targets_of_cameras(model: str) -> None:
         up2, lat2 = pft.field_targets(batch, dtype=torch.float64)
         torch.testing.assert_close(up2, up, rtol=0, atol=0, equal_nan=True)
         torch.testing.assert_close(lat2, lat, rtol=0, atol=0, equal_nan=True)
+    # one camera alone: to rounding (the distortion models' Newton iterates the points
+    # left unconverged apart, so the batch's make-up can change the last bit)
     one_up, one_lat = pft.field_targets(cams[2], dtype=torch.float64)
-    torch.testing.assert_close(one_up, up[2:3], rtol=0, atol=0, equal_nan=True)
-    torch.testing.assert_close(one_lat, lat[2:3], rtol=0, atol=0, equal_nan=True)
+    torch.testing.assert_close(one_up, up[2:3], rtol=0, atol=1e-13, equal_nan=True)
+    torch.testing.assert_close(one_lat, lat[2:3], rtol=0, atol=1e-13, equal_nan=True)
 
 
 @pytest.mark.parametrize("model", sampled_models())
