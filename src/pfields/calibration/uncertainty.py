@@ -456,15 +456,24 @@ def _floor(b: F64, independent: F64) -> F64:
     return floored
 
 
+#: Relative eigenvalue of the Hessian below which a direction counts as undetermined. The
+#: eigenvalues of a float64 Hessian built from a Jacobian carry rounding errors of about
+#: 1e-16 of the largest, amplified by its assembly: a null direction (up vectors alone
+#: fix only the vertical vanishing point, three parameters of the pinhole) shows up as
+#: 1e-17 to 1e-15 of the largest; a determined fit is far above (2e-6 for an 80×60
+#: pinhole with its principal point free).
+SINGULAR_BELOW = 1e-12
+
+
 def sandwich(hessian: F64, score: F64) -> tuple[F64, bool]:
     """``H⁻¹ B H⁻¹`` and whether ``H`` determines every parameter.
 
-    ``H`` counts as singular when its smallest eigenvalue is below 1e-20 of its largest;
-    the covariance is then ``inf``.
+    ``H`` counts as singular when its smallest eigenvalue is below ``SINGULAR_BELOW``
+    (1e-12) of its largest; the covariance is then ``inf``.
     """
     size = hessian.shape[0]
     eigenvalues, vectors = np.linalg.eigh(hessian)
-    if size == 0 or not eigenvalues[0] > 1e-20 * eigenvalues[-1]:
+    if size == 0 or not eigenvalues[0] > SINGULAR_BELOW * eigenvalues[-1]:
         return np.full((size, size), np.inf), False
     inverse = (vectors / eigenvalues) @ vectors.T
     covariance: F64 = inverse @ score @ inverse
