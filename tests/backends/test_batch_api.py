@@ -192,3 +192,14 @@ def test_stack_names_the_base_of_a_warped_camera_that_does_not_fit():
     b = pf.Warped(pf.Pinhole.from_degrees(30, 24, vfov_deg=50), np.eye(3), 32, 24)
     with pytest.raises(pf.InvalidInputError, match=r"the base of cameras\[1\] is 30×24"):
         pf.stack([a, b])
+
+
+def test_batches_compare_as_cameras():
+    cams = pf.sample_cameras(3, 0, model="fov", width=20, height=15)
+    batch = pf.stack(cams)
+    assert batch == pf.stack(cams)
+    assert batch == pf.stack(cams, like=torch.empty(0, dtype=torch.float64))
+    assert batch != pf.stack(cams[::-1])
+    assert batch != cams[0]
+    assert batch[1] == cams[1]
+    assert pf.camera_from_dict(pf.dict_from_camera(batch)) == batch

@@ -48,10 +48,10 @@ def test_field_prints_each_stage_of_long_work(tmp_path, capsys, long_work):
     assert main([*argv, "--picture", str(picture)]) == 0
     captured = capsys.readouterr()
     names = _balanced(_stages(captured.err))
-    assert names == [
+    assert names == [  # every output is made before the first is written
         "computing the field (40×30)",
-        f"writing {out}",
         "drawing the picture",
+        f"writing {out}",
         f"writing {picture}",
     ]
     assert "pfields field:" not in captured.out  # results stay on stdout, progress on stderr
@@ -77,8 +77,12 @@ def test_reproject_and_render_print_each_stage(tmp_path, capsys, long_work, pano
         == 0
     )
     names = _balanced(_stages(capsys.readouterr().err))
-    assert names[0] == "rendering the view (32×24)"
-    assert names[-2:] == ["computing the field", f"writing {tmp_path / 'v.npz'}"]
+    assert names == [  # every output is made before the first is written
+        "rendering the view (32×24)",
+        "computing the field",
+        f"writing {tmp_path / 'v.png'}",
+        f"writing {tmp_path / 'v.npz'}",
+    ]
     path = tmp_path / "cam.json"
     path.write_text(json.dumps(pf.dict_from_camera(camera)))
     argv = ["reproject", str(tmp_path / "v.png"), "--camera", str(path), "--to", "upright"]

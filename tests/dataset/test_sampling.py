@@ -17,18 +17,21 @@ from pfields.panorama import samplable_models
 from pfields.panorama.samplers import FOLD_MARGIN
 
 #: ``sample_cameras(64, 7, model=m, width=48, height=32)`` before the fold bound (pfields
-#: 0.x main, 2026-12): the models that never drew a camera beyond their lens keep it.
+#: 0.x main, 2026-12): the models that never drew a camera beyond their lens keep it. The
+#: array-API kernels (issue 23) moved the focal lengths of three models by rounding
+#: (Kannala–Brandt and EUCM ≤ 2.5e-16 relative, division ≤ 1.6e-12): their digests are
+#: those of the same draws on the rewritten kernels.
 UNCHANGED = {
     "pinhole": "718c8ed6a2ba9d10",
     "unified": "4db3cd53e3504391",
     "equirectangular": "93239ea0b117dd0e",
-    "kannala_brandt": "e2a66c9616feea1d",
+    "kannala_brandt": "2d5d17125804a296",
     "thin_prism_fisheye": "ed84ff068f6dc195",
     "rad_tan_thin_prism_fisheye": "07637bfd8db488a4",
     "fov": "f8feba61318b19a4",
-    "eucm": "6d607fb49d7ccfcd",
+    "eucm": "f08e1c1c1d1ec686",
     "double_sphere": "845c696ca5663842",
-    "division": "fa5564d38708ca7c",  # none of these 64 drew beyond its lens
+    "division": "e488dbdf31af8629",  # none of these 64 drew beyond its lens
 }
 
 

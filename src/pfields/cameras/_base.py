@@ -111,6 +111,36 @@ class Camera(abc.ABC):
     width: int
     height: int
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        # The dataclass decorator (which runs after this) adds its field-tuple ``__eq__``
+        # only where the class has none: give every model the array-aware one, so that
+        # batches (fields holding arrays) compare as cameras, not as arrays.
+        if "__eq__" not in cls.__dict__:
+            cls.__eq__ = Camera._same_as  # type: ignore[method-assign,assignment]
+
+    def _same_as(self, other: object) -> bool:
+        """Equality of two cameras of one model: every field equal, arrays element-wise.
+
+        A batch equals a camera of the same model whose parameters hold the same values
+        in the same shapes (in any array library: compared on the host); a batch never
+        equals a plain camera.
+        """
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            if not f.compare:
+                continue
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if is_array(a) or is_array(b):
+                left = to_numpy(a) if is_array(a) else np.asarray(a)
+                right = to_numpy(b) if is_array(b) else np.asarray(b)
+                if left.shape != right.shape or not np.array_equal(left, right):
+                    return False
+            elif a != b:
+                return False
+        return True
+
     @property
     @abc.abstractmethod
     def roll(self) -> float:
