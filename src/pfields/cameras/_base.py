@@ -119,8 +119,10 @@ class Camera(abc.ABC):
         if "__eq__" not in cls.__dict__:
             cls.__eq__ = Camera._same_as  # type: ignore[method-assign,assignment]
 
-    def _same_as(self, other: object) -> bool:
-        """Equality of two cameras of one model: every field equal, arrays element-wise.
+    def _same_as(self, other: object) -> Any:
+        """Equality of two cameras of one model (a bool; ``NotImplemented`` for others).
+
+        Every field equal, arrays element-wise.
 
         A batch equals a camera of the same model whose parameters hold the same values
         in the same shapes (in any array library: compared on the host); a batch never
