@@ -24,9 +24,9 @@ from hypothesis import strategies as st
 
 import pfields as pf
 
-from .test_models import _loss_numpy, angle_between, assert_field_equal, numpy_of
-
 torch = pytest.importorskip("torch")
+
+from .test_models import _loss_numpy, angle_between, assert_field_equal, numpy_of  # noqa: E402
 
 F64 = torch.empty(0, dtype=torch.float64)
 F32 = torch.empty(0, dtype=torch.float32)

@@ -20,9 +20,10 @@ from pfields.errors import InvalidInputError
 from pfields.transforms import Compose, Crop, HFlip, Homography, Resize, Rot90, Rotate, VFlip
 
 from .conftest import HEIGHT, WIDTH, cameras_of
-from .test_models import assert_field_equal, numpy_of
 
 torch = pytest.importorskip("torch")
+
+from .test_models import assert_field_equal, numpy_of  # noqa: E402
 
 F64 = torch.empty(0, dtype=torch.float64)
 
