@@ -32,6 +32,7 @@ LAYERS: dict[str, int] = {
     "errors": 0,
     "_checks": 0,
     "_files": 0,
+    "_blocks": 0,
     "_contours": 0,
     "_version": 0,
     "_opencv": 0,
@@ -64,6 +65,7 @@ LAYERS: dict[str, int] = {
 CORE = (
     "errors",
     "_checks",
+    "_blocks",
     "_files",
     "_contours",
     "_version",
@@ -150,7 +152,15 @@ def import_problems(root: Path = SRC) -> list[str]:
                 if any(part.startswith("_") for part in inner):
                     problems.append(f"{where}: {home} imports the private module {dotted}")
                 private = [n for n in imported if n.startswith("_") and not n.startswith("__")]
-                shared = ("_checks", "_files", "_contours", "_version", "_opencv", "_backend")
+                shared = (
+                    "_checks",
+                    "_blocks",
+                    "_files",
+                    "_contours",
+                    "_version",
+                    "_opencv",
+                    "_backend",
+                )
                 if private and other not in shared:
                     problems.append(f"{where}: {home} imports private {private} from {dotted}")
     return problems

@@ -24,6 +24,7 @@ from .._backend import is_array, namespace, requires_grad, to_numpy
 from ..limits import COORDINATE_LIMIT
 from ._base import Array, BoolArray, FloatArray
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
+from ._grid import row_blocks
 from ._lens import RadialLens, near_zenith, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
 from ._undistort import (
@@ -46,8 +47,6 @@ __all__ = ["ROUND_TRIP_PIXELS", "DistortionLens"]
 #: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
 _TABLE_MIN = 4096
 _TABLE_NODES = 512
-#: Pixels per block of the grid field of the 2-D inversion.
-_GRID_BLOCK = 1 << 14
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
@@ -571,10 +570,8 @@ class DistortionLens(RadialLens):
         ax, ay, az = (float(v) for v in self.up_direction)
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
         my = (np.arange(h, dtype=np.float64) + 0.5 - self.cy) / self.fy
-        rows = max(1, _GRID_BLOCK // w)
         with np.errstate(all="ignore"):
-            for i0 in range(0, h, rows):
-                i1 = min(h, i0 + rows)
+            for i0, i1 in row_blocks(h, w):
                 shape = (i1 - i0, w)
                 bx = np.broadcast_to(mx, shape)
                 by = np.broadcast_to(my[i0:i1, None], shape)

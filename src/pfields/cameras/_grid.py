@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _blocks as blocks
+
 __all__ = ["BLOCK", "MAX_ASPECT", "NO_PIXELS", "pixels_around", "row_blocks", "working_dtype"]
 
 #: Pixels per block of rows (bounds the temporaries and keeps them in cache).
@@ -40,9 +42,7 @@ def working_dtype(dtype: np.dtype[Any], fx: float, fy: float) -> np.dtype[Any]:
 
 def row_blocks(height: int, width: int) -> Iterator[tuple[int, int]]:
     """``(i0, i1)`` row ranges of about ``BLOCK`` pixels covering ``height`` rows."""
-    rows = max(1, BLOCK // width)
-    for i0 in range(0, height, rows):
-        yield i0, min(height, i0 + rows)
+    return blocks.row_blocks(height, width, BLOCK)
 
 
 def pixels_around(points: list[tuple[float, float]], width: int, height: int) -> NDArray[np.intp]:

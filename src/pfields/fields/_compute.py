@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._backend import namespace
+from .._blocks import row_blocks
 from .._checks import float_dtype, inside_coordinate_limit, is_choice, points
 from ..cameras import Camera, check_camera
 from ..conventions import ZENITH_TOLERANCE
@@ -112,9 +113,7 @@ def perspective_field(
     grid = cam._fill_grid(up, latitude, valid) if resolved == "closed_form" else False
     if grid is False:
         xs = np.arange(w, dtype=np.float64) + 0.5
-        rows = max(1, _BLOCK // w)
-        for i0 in range(0, h, rows):
-            i1 = min(h, i0 + rows)
+        for i0, i1 in row_blocks(h, w, _BLOCK):
             xy = np.empty((i1 - i0, w, 2))
             xy[..., 0] = xs
             xy[..., 1] = (np.arange(i0, i1, dtype=np.float64) + 0.5)[:, None]
@@ -285,11 +284,9 @@ def _field_any(cam: Camera, method: str, dtype: Any) -> PerspectiveField:
     batch = cam.batch_shape
     b = batch[0] if batch else 1
     xs = xp.arange(w, dtype=dt, device=device) + 0.5
-    rows = max(1, _GENERIC_BLOCK // (b * w))
     parts: list[tuple[Any, Any, Any, Any]] = []
     with np.errstate(all="ignore"):
-        for i0 in range(0, h, rows):
-            i1 = min(h, i0 + rows)
+        for i0, i1 in row_blocks(h, w, _GENERIC_BLOCK // b):
             ys = xp.arange(i0, i1, dtype=dt, device=device) + 0.5
             n = (i1 - i0) * w
             x = xp.reshape(xp.broadcast_to(xs[None, :], (i1 - i0, w)), (n,))

@@ -26,6 +26,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from .._blocks import row_blocks
 from .._checks import IMAGE_DTYPES, check_bool, check_finite, check_size
 from .._opencv import opencv
 from ..cameras import (
@@ -64,9 +65,7 @@ _SHORT = {"panorama": "pano"}
 
 def _row_blocks(height: int, width: int) -> Iterator[tuple[int, int]]:
     """``(i0, i1)`` row ranges of about ``_BLOCK`` pixels (the map builders' blocks)."""
-    rows = max(1, _BLOCK // width)
-    for i0 in range(0, height, rows):
-        yield i0, min(height, i0 + rows)
+    return row_blocks(height, width, _BLOCK)
 
 
 @dataclasses.dataclass(frozen=True)

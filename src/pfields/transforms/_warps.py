@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._blocks import row_blocks
 from .._checks import check_finite, check_homography, check_image_size, check_pair
 from ..cameras import Camera, wrap_angle
 from ..errors import InvalidInputError
@@ -434,8 +435,7 @@ def _executor() -> concurrent.futures.ThreadPoolExecutor:
 
 
 def _bands(height: int, width: int) -> list[tuple[int, int]]:
-    rows = max(1, _BAND_PIXELS // width)
-    return [(r0, min(height, r0 + rows)) for r0 in range(0, height, rows)]
+    return list(row_blocks(height, width, _BAND_PIXELS))
 
 
 def _run_bands(function: Any, bands: list[tuple[int, int]]) -> None:
