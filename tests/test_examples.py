@@ -9,6 +9,8 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 #: Scripts owned elsewhere that need optional extras (the torch layer's training demo).
 SKIP = {"train_tiny.py"}
+#: Scripts of the torch layer, run where torch is installed (CI's torch step).
+NEEDS_TORCH = {"gpu_targets.py"}
 SCRIPTS = sorted(
     p for p in EXAMPLES.glob("*.py") if not p.name.startswith("_") and p.name not in SKIP
 )
@@ -22,6 +24,8 @@ def test_examples_exist():
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=[p.stem for p in SCRIPTS])
 def test_example_runs_and_writes_into_the_given_directory(script, tmp_path, monkeypatch, capsys):
+    if script.name in NEEDS_TORCH:
+        pytest.importorskip("torch")
     out = tmp_path / "out"
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(sys, "argv", [str(script), str(out)])

@@ -18,6 +18,8 @@ import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
+from .errors import InvalidInputError
+
 __all__ = ["TMP_PREFIX", "create_empty", "replacing", "write_bytes"]
 
 #: Prefix of temporary files (never under a final name).
@@ -51,6 +53,8 @@ def replacing(final: str | os.PathLike[str]) -> Iterator[Path]:
     rename fails (``final`` is a folder, say) the ``OSError`` propagates, the same way.
     """
     target = Path(final)
+    if not target.name or target.name in (".", ".."):
+        raise InvalidInputError(f"the path of a file to write must name a file; got {final!s}")
     tmp = target.with_name(f"{TMP_PREFIX}{secrets.token_hex(8)}{target.suffix}")
     create_empty(tmp)
     try:

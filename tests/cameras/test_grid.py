@@ -178,8 +178,9 @@ def test_the_fast_paths_leave_few_pixels_to_the_generic_kernel():
             latitude = np.empty((cam.height, cam.width), dtype=dtype)
             valid = np.empty((cam.height, cam.width), dtype=bool)
             left = cam._fill_grid(up, latitude, valid)
-            assert left is not False
-            assert np.asarray(left).size <= 8, (cam, dtype)
+            assert left is not None, (cam, dtype)
+            assert left.dtype == np.intp
+            assert left.size <= 8, (cam, dtype)
 
 
 class Refined(pf.UnifiedSpherical):
@@ -198,7 +199,7 @@ class Declined(pf.UnifiedSpherical):
     model = "declined-test"
 
     def _fill_grid(self, up, latitude, valid):
-        return False
+        return None
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])

@@ -472,16 +472,17 @@ class Camera(abc.ABC):
 
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
-    ) -> bool | NDArray[np.intp]:
-        """Write the closed-form field of every pixel into the outputs; False if no fast path.
+    ) -> NDArray[np.intp] | None:
+        """Write the closed-form field of every pixel into the outputs; None if no fast path.
 
         ``up (H, W, 2)``, ``latitude (H, W)`` and ``valid (H, W)`` are preallocated in the
-        requested dtype; invalid pixels get NaN. Return True when every pixel is written,
-        or the flat indices (into ``H·W``) of the pixels the fast path cannot compute to
-        its stated accuracy in this dtype (next to the zenith, at a rim): the caller
-        recomputes those with the generic float64 kernel.
+        requested dtype; invalid pixels get NaN. Return the flat indices (into ``H·W``) of
+        the pixels the fast path cannot compute to its stated accuracy in this dtype (next
+        to the zenith, at a rim; ``NO_PIXELS`` when it wrote every pixel): the caller
+        recomputes those with the generic float64 kernel. None (nothing written): the
+        generic kernel computes every pixel.
         """
-        return False
+        return None
 
     def _ray_matrix(self) -> NDArray[np.float64] | None:
         """``N`` (3, 3) if the model is projective: the ray of pixel ``(x, y)`` is ``N p̃``.

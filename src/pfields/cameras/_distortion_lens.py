@@ -19,12 +19,13 @@ from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._backend import is_array, namespace, requires_grad, to_numpy
 from ..limits import COORDINATE_LIMIT
 from ._base import Array, BoolArray, FloatArray
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
-from ._grid import row_blocks
+from ._grid import NO_PIXELS, row_blocks
 from ._lens import RadialLens, near_zenith, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
 from ._undistort import (
@@ -557,7 +558,9 @@ class DistortionLens(RadialLens):
         """The inversion's per-camera domain, decided on the host (``_undistort``)."""
         return host_domain(self)
 
-    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+    def _fill_grid(
+        self, up: FloatArray, latitude: FloatArray, valid: BoolArray
+    ) -> NDArray[np.intp] | None:
         """The radial closed form, or the 2-D inversion with its Jacobian reused.
 
         With tangential or prism terms: per pixel the undistorted point and ``∂D/∂m``
@@ -594,7 +597,7 @@ class DistortionLens(RadialLens):
         if invalid.any():
             up[invalid] = np.nan
             latitude[invalid] = np.nan
-        return True
+        return NO_PIXELS
 
 
 def _addressable(px: Array, py: Array) -> BoolArray:

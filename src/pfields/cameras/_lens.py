@@ -30,11 +30,12 @@ from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._backend import namespace
 from ..conventions import ZENITH_TOLERANCE
 from ._base import Array, BoolArray, FloatArray
-from ._grid import row_blocks, working_dtype
+from ._grid import NO_PIXELS, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
 from ._math import norm2
 from .rotation import wrap_angle
@@ -270,7 +271,9 @@ class RadialLens(LensCamera):
             out = min(out, float(g[0] * s[0]))
         return out
 
-    def _fill_grid(self, up: FloatArray, latitude: FloatArray, valid: BoolArray) -> bool:
+    def _fill_grid(
+        self, up: FloatArray, latitude: FloatArray, valid: BoolArray
+    ) -> NDArray[np.intp] | None:
         """The field of every pixel from the lift and the radial closed form.
 
         Per pixel: ``r² = |m|²`` from a per-column and a per-row term, the lift
@@ -310,7 +313,7 @@ class RadialLens(LensCamera):
         invalid = ~valid
         np.copyto(up, np.nan, where=invalid[..., None])
         np.copyto(latitude, np.nan, where=invalid)
-        return True
+        return NO_PIXELS
 
     def _radial_field(self, mx: Array, my: Array) -> tuple[Array, Array, Array, BoolArray]:
         """Unit up vector, latitude and validity at normalised points (float64).

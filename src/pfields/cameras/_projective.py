@@ -42,10 +42,10 @@ def fill_projective(
     up: FloatArray,
     latitude: FloatArray,
     valid: BoolArray,
-) -> bool | NDArray[np.intp]:
+) -> NDArray[np.intp] | None:
     """Fill the field of the projective camera with ray matrix ``rays`` (``N``).
 
-    Returns False (nothing written) when the line at infinity ``(N p̃)_z = 0`` comes
+    Returns None (nothing written) when the line at infinity ``(N p̃)_z = 0`` comes
     within ``_MIN_SCALE`` of the image (some pixels may be invalid: the generic kernel
     decides them), else the flat indices of the pixels around the vertical vanishing
     point, left to the generic kernel.
@@ -59,7 +59,7 @@ def fill_projective(
         n[2, 0] * x + n[2, 1] * y + n[2, 2] for x in (xs[0], xs[-1]) for y in (ys[0], ys[-1])
     ]
     if min(corners_w) <= _MIN_SCALE * max(abs(c) for c in corners_w):
-        return False
+        return None
     dt = up.dtype
     x0, y0 = width / 2.0, height / 2.0
 

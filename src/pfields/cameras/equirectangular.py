@@ -179,7 +179,7 @@ class Equirectangular(IntrinsicCamera):
 
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
-    ) -> bool | NDArray[np.intp]:
+    ) -> NDArray[np.intp] | None:
         """Separable closed form of the equirectangular field, in the outputs' dtype.
 
         With the longitude ``λ`` per column, the latitude ``θ`` per row and the zenith at
@@ -209,7 +209,7 @@ class Equirectangular(IntrinsicCamera):
         facing = np.cos(delta) >= 0  # columns facing the zenith
         left = self._pole_pixels(zenith_lon, zenith_lat)
         if left is None:
-            return False
+            return None
         sin_t, cos_t = np.sin(lat_row), np.cos(lat_row)
 
         def col(v: NDArray[np.float64]) -> FloatArray:

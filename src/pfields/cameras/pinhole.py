@@ -147,7 +147,7 @@ class Pinhole(IntrinsicCamera):
 
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
-    ) -> bool | NDArray[np.intp]:
+    ) -> NDArray[np.intp] | None:
         """Separable closed form of the pinhole field, written into preallocated outputs.
 
         With ``xn = (x − cx)/fx``, ``yn = (y − cy)/fy``, ``u ∝ (fx (ax − xn az),

@@ -120,7 +120,7 @@ class UnifiedSpherical(IntrinsicCamera):
 
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
-    ) -> bool | NDArray[np.intp]:
+    ) -> NDArray[np.intp] | None:
         """The field of every pixel from per-row and per-column terms, in the output dtype.
 
         Written relative to the pole ``p = ±a`` in front (``p_z ≥ 0``), so that nothing

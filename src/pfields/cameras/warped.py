@@ -67,7 +67,7 @@ class Warped(Camera):
         value: Any = self.homography
         if not is_array(value) or (isinstance(value, np.ndarray) and value.ndim == 2):
             value = as_float_array("homography", value)
-        if isinstance(value, np.ndarray) and value.ndim == 2:
+        if isinstance(value, np.ndarray) and value.ndim != 3:  # one matrix (or a bad shape)
             h = check_homography("homography", value, *sizes)
             h.setflags(write=False)
             inverse = np.linalg.inv(h)
@@ -273,7 +273,7 @@ class Warped(Camera):
 
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
-    ) -> bool | NDArray[np.intp]:
+    ) -> NDArray[np.intp] | None:
         """A homography of a projective base (a pinhole) is projective: its separable field.
 
         See ``pfields.cameras._projective``: the up vector points to the vertical vanishing
@@ -283,7 +283,7 @@ class Warped(Camera):
         """
         rays = self._ray_matrix()
         if rays is None:
-            return False
+            return None
         return fill_projective(rays, self.up_direction, up, latitude, valid)
 
 

@@ -110,16 +110,16 @@ def perspective_field(
     up = np.empty((h, w, 2), dtype=dt)
     latitude = np.empty((h, w), dtype=dt)
     valid = np.empty((h, w), dtype=bool)
-    grid = cam._fill_grid(up, latitude, valid) if resolved == "closed_form" else False
-    if grid is False:
+    left = cam._fill_grid(up, latitude, valid) if resolved == "closed_form" else None
+    if left is None:  # no fast path: the generic kernel, every pixel
         xs = np.arange(w, dtype=np.float64) + 0.5
         for i0, i1 in row_blocks(h, w, _BLOCK):
             xy = np.empty((i1 - i0, w, 2))
             xy[..., 0] = xs
             xy[..., 1] = (np.arange(i0, i1, dtype=np.float64) + 0.5)[:, None]
             _fill(cam, xy, resolved, up[i0:i1], latitude[i0:i1], valid[i0:i1])
-    elif grid is not True:
-        _refine(cam, np.asarray(grid, dtype=np.intp), up, latitude, valid)
+    elif left.size:  # the pixels the fast path leaves to the generic float64 kernel
+        _refine(cam, left, up, latitude, valid)
     return PerspectiveField.unchecked(up, latitude, valid)
 
 
