@@ -49,6 +49,15 @@ FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 Array = NDArray[np.float64]
 
+if TYPE_CHECKING:
+    from typing_extensions import override as override
+else:
+
+    def override(method: Any) -> Any:
+        """``typing.override`` for the type checker (a misspelt hook is an error); a no-op."""
+        return method
+
+
 #: The underscore methods of [`Camera`][pfields.cameras._base.Camera] that other layers of pfields
 #: may call.
 MODEL_PROTOCOL = frozenset(

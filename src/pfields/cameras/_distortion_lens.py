@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from .._backend import is_array, namespace, requires_grad, to_numpy
 from ..limits import COORDINATE_LIMIT
-from ._base import Array, BoolArray, FloatArray
+from ._base import Array, BoolArray, FloatArray, override
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
 from ._grid import NO_PIXELS, row_blocks
 from ._lens import RadialLens, near_zenith, vectors
@@ -96,6 +96,7 @@ class DistortionLens(RadialLens):
         rc = unit.fold_radius
         return 2.0 * (rc if cls.equidistant else math.atan(rc))
 
+    @override
     def _turned(self, q: Array) -> dict[str, float]:
         """``(p2, p1)``, ``(s1, s3)`` and ``(s2, s4)`` are vectors of the normalised plane."""
         if not self._directional:
@@ -194,6 +195,7 @@ class DistortionLens(RadialLens):
         c3 = 2.0 * (y0 - y1) + m0 + m1
         return 1.0 / step, y0, m0, c2, c3
 
+    @override
     @property
     def _edge_radius(self) -> float:
         """The fold's nearest image radius; without a fold, that of the backward axis."""
@@ -449,6 +451,7 @@ class DistortionLens(RadialLens):
 
     # -- radial kernels (no tangential or prism term) -------------------------------------------
 
+    @override
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         if not self.equidistant:
             u = s / c
@@ -458,6 +461,7 @@ class DistortionLens(RadialLens):
         p, _ = self._radial(theta * theta)
         return p * x_over_sin(theta, s), theta < self.fold_radius
 
+    @override
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         if not self.equidistant:
             u = s / c
@@ -469,6 +473,7 @@ class DistortionLens(RadialLens):
         q = x_over_sin(theta, s)
         return p * q, 2.0 * dp * q * q + p * sin_minus_x_cos(theta, s, c)
 
+    @override
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         u, p, dp, ok = self._radial_inverse(r)
         if not self.equidistant:
@@ -487,6 +492,7 @@ class DistortionLens(RadialLens):
 
     # -- kernels --------------------------------------------------------------------------------
 
+    @override
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
         """Pixels of rays; valid inside the fold's disc and within ``COORDINATE_LIMIT``.
 
@@ -507,6 +513,7 @@ class DistortionLens(RadialLens):
         valid &= _addressable(px, py)
         return px.reshape(shape), py.reshape(shape), valid.reshape(shape)
 
+    @override
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
         if not self._plain:
             mx = (x - self.cx) * (1.0 / self.fx)
@@ -523,6 +530,7 @@ class DistortionLens(RadialLens):
         rx, ry, rz = self._from_plane(ux, uy)
         return rx.reshape(shape), ry.reshape(shape), rz.reshape(shape), valid.reshape(shape)
 
+    @override
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
@@ -558,6 +566,7 @@ class DistortionLens(RadialLens):
         """The inversion's per-camera domain, decided on the host (``_undistort``)."""
         return host_domain(self)
 
+    @override
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
     ) -> NDArray[np.intp] | None:

@@ -21,7 +21,7 @@ import numpy as np
 from .._checks import check_finite, check_image_size, check_size
 from ..errors import InvalidInputError, InvalidTypeError
 from ..limits import EXTENT_LIMIT, FOCAL_LIMIT, PARAMETER_LIMIT
-from ._base import Camera, replace_fields, set_fields
+from ._base import Camera, override, replace_fields, set_fields
 from ._batch import Host, array_parameters, check_each, first_bad, indexed, positive_up_to, within
 from .rotation import ROLL_LIMIT, check_pitch, check_roll, wrap_angle
 
@@ -454,9 +454,11 @@ class IntrinsicCamera(Camera):
         out: C = replace_fields(self, changes)
         return out
 
+    @override
     def _crop(self, x0: int, y0: int, width: int, height: int) -> IntrinsicCamera:
         return self.replace(width=width, height=height, cx=self.cx - x0, cy=self.cy - y0)
 
+    @override
     def _resize(self, width: int, height: int) -> IntrinsicCamera:
         sx, sy = width / self.width, height / self.height
         return self.replace(
@@ -468,16 +470,19 @@ class IntrinsicCamera(Camera):
             cy=self.cy * sy,
         )
 
+    @override
     def _hflip(self) -> IntrinsicCamera | None:
         if not self.mirror_symmetric:
             return None
         return self.replace(cx=self.width - self.cx, roll=wrap_angle(-self.roll))
 
+    @override
     def _vflip(self) -> IntrinsicCamera | None:
         if not self.mirror_symmetric:
             return None
         return self.replace(cy=self.height - self.cy, roll=wrap_angle(math.pi - self.roll))
 
+    @override
     def _rot90(self) -> IntrinsicCamera | None:
         if not self.quarter_turn_symmetric:
             return None

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from .._backend import namespace
 from ..conventions import ZENITH_TOLERANCE
-from ._base import Array, BoolArray, FloatArray
+from ._base import Array, BoolArray, FloatArray, override
 from ._grid import NO_PIXELS, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
 from ._math import norm2
@@ -161,18 +161,22 @@ class LensCamera(IntrinsicCamera):
     def _own(self) -> dict[str, float]:
         return {p.name: float(getattr(self, p.name)) for p in self.parameters}
 
+    @override
     def _hflip(self) -> IntrinsicCamera | None:
         out = super()._hflip()
         return None if out is None else out.replace(**self._turned(HFLIP))
 
+    @override
     def _vflip(self) -> IntrinsicCamera | None:
         out = super()._vflip()
         return None if out is None else out.replace(**self._turned(VFLIP))
 
+    @override
     def _rot90(self) -> IntrinsicCamera | None:
         out = super()._rot90()
         return None if out is None else out.replace(**self._turned(QUARTER_TURN))
 
+    @override
     def _rotate(self, angle: float, matrix: Array) -> IntrinsicCamera | None:
         if self.fx != self.fy:
             return None
@@ -219,6 +223,7 @@ class RadialLens(LensCamera):
         c, g, _, valid = self._lift(r)
         return c, g, valid
 
+    @override
     @property
     def _edge_radius(self) -> float:
         """``ρ`` just before ``max_angle`` (inf when the image radius grows without bound)."""
@@ -231,6 +236,7 @@ class RadialLens(LensCamera):
 
     # -- kernels ---------------------------------------------------------------------------
 
+    @override
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
         xp = namespace(sx, sy, sz)
         planar = norm2(sx, sy)
@@ -241,6 +247,7 @@ class RadialLens(LensCamera):
         k = g * inv
         return self.fx * k * sx + self.cx, self.fy * k * sy + self.cy, valid & positive
 
+    @override
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
         xp = namespace(x, y)
         mx = (x - self.cx) * (1.0 / self.fx)
@@ -249,6 +256,7 @@ class RadialLens(LensCamera):
         inv = 1.0 / xp.where(valid, g, 1.0)
         return mx * inv, my * inv, c, valid
 
+    @override
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
@@ -271,6 +279,7 @@ class RadialLens(LensCamera):
             out = min(out, float(g[0] * s[0]))
         return out
 
+    @override
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
     ) -> NDArray[np.intp] | None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from ._base import override
 from ._distortion import Distortion
 from ._distortion_lens import DistortionLens
 from ._intrinsic import Parameter
@@ -99,6 +100,7 @@ class BrownConrady(DistortionLens):
     roll: float = 0.0
     pitch: float = 0.0
 
+    @override
     def _distortion(self) -> Distortion:
         c = self._coefficient
         return Distortion(

@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from .._backend import is_array, namespace
-from ._base import Array, BoolArray
+from ._base import Array, BoolArray, override
 from ._intrinsic import Parameter
 from ._lens import RadialLens
 
@@ -109,10 +109,12 @@ class Division(RadialLens):
         g = xp.where(back, (w - c) / xp.where(back, back_den, 1.0), g)
         return g, w, imaged
 
+    @override
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         g, _, valid = self._root(s, c)
         return g, valid
 
+    @override
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         g, w, _ = self._root(s, c)
         return g, 0.5 * g * g * (1.0 + c * (1.0 + 4.0 * self.k1) / w)
@@ -137,10 +139,12 @@ class Division(RadialLens):
         near = fold * (xp.maximum(r, 1.0) * self.MAX_AMPLIFICATION) > n2
         return q / n, n, (kr2 < 0.5) | near, (q, n2, fold)
 
+    @override
     def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
         c, g, valid, _ = self._lifted(r)
         return c, g, valid
 
+    @override
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         xp = namespace(r)
         c, g, valid, (q, n2, fold) = self._lifted(r)

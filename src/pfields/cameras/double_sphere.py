@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._backend import namespace
-from ._base import Array, BoolArray
+from ._base import Array, BoolArray, override
 from ._intrinsic import Parameter
 from ._lens import RadialLens
 
@@ -119,6 +119,7 @@ class DoubleSphere(RadialLens):
             fold = min(fold, math.atan2(far / float(g_far[0]), float(c_far[0])))
         return 2 * fold
 
+    @override
     @property
     def _edge_radius(self) -> float:
         return min(super()._edge_radius, self.MAX_RADIUS)
@@ -137,12 +138,14 @@ class DoubleSphere(RadialLens):
         positive = den > 0
         return z, d, den, positive, 1.0 / xp.where(positive, den, 1.0)
 
+    @override
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         a = self.alpha
         z, d, den, positive, g = self._sphere(s, c)
         inside = s < self.MAX_RADIUS * den  # the image radius s / den below MAX_RADIUS
         return g, positive & ((1.0 - a) * d + a * z > 0) & inside
 
+    @override
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         a = self.alpha
         _, d, _, _, g = self._sphere(s, c)
@@ -162,10 +165,12 @@ class DoubleSphere(RadialLens):
         k = (mz * xi + xp.sqrt(mz * mz + (1.0 - xi * xi) * r2)) / q  # > 0 for |ξ| < 1
         return k * mz - xi, 1.0 / k, valid, q
 
+    @override
     def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
         c, g, valid, _ = self._lifted(r)
         return c, g, valid
 
+    @override
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         xp = namespace(r)
         a = self.alpha

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from .._backend import NUMPY, namespace
 from .._checks import check_size
-from ._base import Array, BoolArray, FloatArray
+from ._base import Array, BoolArray, FloatArray, override
 from ._grid import BLOCK, pixels_around, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
 from ._math import norm2
@@ -87,6 +87,7 @@ class Equirectangular(IntrinsicCamera):
         """π: the latitude span of a whole panorama."""
         return math.pi
 
+    @override
     @classmethod
     def _focal_for_vfov(cls, height: int, vfov: float, parameters: dict[str, float]) -> float:
         return height / vfov
@@ -134,6 +135,7 @@ class Equirectangular(IntrinsicCamera):
         h = check_size("height", height)
         return cls(w, h, w / (2 * math.pi), h / math.pi, w / 2.0, h / 2.0, roll=roll, pitch=pitch)
 
+    @override
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
         xp = namespace(sx, sy, sz)
         horizontal = norm2(sx, sz)
@@ -145,6 +147,7 @@ class Equirectangular(IntrinsicCamera):
         latitude = xp.atan2(-sy, xp.where(valid, horizontal, 1.0))
         return self.cx + self.fx * longitude, self.cy - self.fy * latitude, valid
 
+    @override
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
         xp = namespace(x, y)
         longitude = (x - self.cx) * (1.0 / self.fx)
@@ -152,6 +155,7 @@ class Equirectangular(IntrinsicCamera):
         c = xp.cos(latitude)
         return c * xp.sin(longitude), -xp.sin(latitude), c * xp.cos(longitude), valid
 
+    @override
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
@@ -169,6 +173,7 @@ class Equirectangular(IntrinsicCamera):
             xp.where(level, -self.fy * d_latitude, xp.nan),
         )
 
+    @override
     def _project_near_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array
     ) -> tuple[Array, Array, BoolArray]:
@@ -177,6 +182,7 @@ class Equirectangular(IntrinsicCamera):
         period = 2 * math.pi * self.fx
         return px + period * xp.round((x - px) / period), py, valid
 
+    @override
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
     ) -> NDArray[np.intp] | None:

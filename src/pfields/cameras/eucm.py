@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from .._backend import is_array, namespace
-from ._base import Array, BoolArray
+from ._base import Array, BoolArray, override
 from ._intrinsic import Parameter
 from ._lens import RadialLens
 
@@ -97,11 +97,13 @@ class EnhancedUnified(RadialLens):
         positive = den > 0
         return d, positive, 1.0 / xp.where(positive, den, 1.0)
 
+    @override
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         a = self.alpha
         d, positive, g = self._ellipsoid(s, c)
         return g, positive & ((1.0 - a) * d + a * c > 0)
 
+    @override
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         xp = namespace(s, c)
         a = self.alpha
@@ -122,10 +124,12 @@ class EnhancedUnified(RadialLens):
         n = xp.sqrt(n2)  # > 0: mz = 1 at r = 0
         return mz / n, n, valid, (r2, mz, n2)
 
+    @override
     def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
         c, g, valid, _ = self._lifted(r)
         return c, g, valid
 
+    @override
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         xp = namespace(r)
         a, b = self.alpha, self.beta

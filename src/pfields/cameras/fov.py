@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from .._backend import Array, is_array, namespace
-from ._base import BoolArray
+from ._base import BoolArray, override
 from ._intrinsic import Parameter
 from ._lens import RadialLens
 from ._math import ratio, series
@@ -114,6 +114,7 @@ class FieldOfView(RadialLens):
         xp = namespace(s, c)
         return ratio(xp.atan2(t * s, c), w * s, t / w)
 
+    @override
     def _scale(self, s: Array, c: Array) -> tuple[Array, BoolArray]:
         xp = namespace(s, c)
         zero, w, t = self._constants()
@@ -126,6 +127,7 @@ class FieldOfView(RadialLens):
         g, valid = self._choose(zero, pinhole, fov)
         return g, valid
 
+    @override
     def _slope(self, s: Array, c: Array) -> tuple[Array, Array]:
         xp = namespace(s, c)
         zero, w, t = self._constants()
@@ -165,10 +167,12 @@ class FieldOfView(RadialLens):
         h_back = (slope - g * c) / (sb * sb)
         return xp.where(front, h_front, h_back)
 
+    @override
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
         c, g, h, valid = self._lifted(r, slope=True)
         return c, g, h, valid
 
+    @override
     def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
         c, g, _, valid = self._lifted(r, slope=False)
         return c, g, valid

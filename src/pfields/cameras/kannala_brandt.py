@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from ._base import override
 from ._distortion import Distortion
 from ._distortion_lens import DistortionLens
 from ._intrinsic import Parameter
@@ -78,6 +79,7 @@ class KannalaBrandt(DistortionLens):
     roll: float = 0.0
     pitch: float = 0.0
 
+    @override
     def _distortion(self) -> Distortion:
         c = self._coefficient
         return Distortion((c("k1"), c("k2"), c("k3"), c("k4")))

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._backend import namespace, requires_grad, to_numpy
-from ._base import Array, BoolArray, FloatArray
+from ._base import Array, BoolArray, FloatArray, override
 from ._intrinsic import IntrinsicCamera
 from ._projective import fill_projective
 from .rotation import wrap_angle
@@ -66,6 +66,7 @@ class Pinhole(IntrinsicCamera):
         """π: a pinhole sees less than a half-space."""
         return math.pi
 
+    @override
     @classmethod
     def _focal_for_vfov(cls, height: int, vfov: float, parameters: dict[str, float]) -> float:
         return height / (2.0 * math.tan(vfov / 2.0))
@@ -82,12 +83,14 @@ class Pinhole(IntrinsicCamera):
 
     # -- kernels -------------------------------------------------------------------------------
 
+    @override
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
         xp = namespace(sx, sy, sz)
         valid = sz > 0
         inv = 1.0 / xp.where(valid, sz, 1.0)
         return self.fx * sx * inv + self.cx, self.fy * sy * inv + self.cy, valid
 
+    @override
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
         xp = namespace(x, y)
         xn = (x - self.cx) * (1.0 / self.fx)
@@ -95,6 +98,7 @@ class Pinhole(IntrinsicCamera):
         inv = 1.0 / xp.sqrt(xn * xn + yn * yn + 1.0)
         return xn * inv, yn * inv, inv, xp.ones_like(inv, dtype=xp.bool)
 
+    @override
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
@@ -103,6 +107,7 @@ class Pinhole(IntrinsicCamera):
 
     # -- hooks and fast paths ------------------------------------------------------------------
 
+    @override
     def _rotate(self, angle: float, matrix: Array) -> Pinhole | None:
         # A batch keeps the model only when every camera has square pixels. The rule holds
         # at fx == fy only, so its derivative in fx or fy is not the rotation's: focal
@@ -115,6 +120,7 @@ class Pinhole(IntrinsicCamera):
         cy = matrix[1, 0] * self.cx + matrix[1, 1] * self.cy + matrix[1, 2]
         return self.replace(cx=cx, cy=cy, roll=wrap_angle(self.roll + angle))
 
+    @override
     def _horizon_line(self) -> NDArray[np.float64]:
         # The horizon is the image of the plane a·r = 0: l = K⁻ᵀ a.
         ax, ay, az = self.up_direction
@@ -122,6 +128,7 @@ class Pinhole(IntrinsicCamera):
             [ax / self.fx, ay / self.fy, az - self.cx * ax / self.fx - self.cy * ay / self.fy]
         )
 
+    @override
     def _world_directions(
         self, rotation: Array, i0: int, i1: int
     ) -> tuple[Array, Array, Array, BoolArray | None]:
@@ -135,6 +142,7 @@ class Pinhole(IntrinsicCamera):
         )
         return comps[0], comps[1], comps[2], None
 
+    @override
     def _ray_matrix(self) -> NDArray[np.float64]:
         # K⁻¹: the ray of pixel (x, y) is ((x − cx)/fx, (y − cy)/fy, 1).
         return np.array(
@@ -145,6 +153,7 @@ class Pinhole(IntrinsicCamera):
             ]
         )
 
+    @override
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
     ) -> NDArray[np.intp] | None:

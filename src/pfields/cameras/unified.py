@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._backend import namespace
-from ._base import Array, BoolArray, FloatArray
+from ._base import Array, BoolArray, FloatArray, override
 from ._grid import BLOCK, NO_PIXELS, pixels_around, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera, Parameter
 
@@ -85,11 +85,13 @@ class UnifiedSpherical(IntrinsicCamera):
         xi = cls.parameter_values(parameters)["xi"]
         return 2 * (math.acos(-xi) if xi <= 1 else math.acos(-1.0 / xi))
 
+    @override
     @classmethod
     def _focal_for_vfov(cls, height: int, vfov: float, parameters: dict[str, float]) -> float:
         half = vfov / 2.0
         return (height / 2.0) * (math.cos(half) + parameters["xi"]) / math.sin(half)
 
+    @override
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
         xp = namespace(sx, sy, sz)
         xi = self.xi
@@ -101,6 +103,7 @@ class UnifiedSpherical(IntrinsicCamera):
         inv = 1.0 / xp.where(valid, den, 1.0)
         return self.fx * sx * inv + self.cx, self.fy * sy * inv + self.cy, valid
 
+    @override
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
         xp = namespace(x, y)
         mx = (x - self.cx) * (1.0 / self.fx)
@@ -111,6 +114,7 @@ class UnifiedSpherical(IntrinsicCamera):
         lam = (self.xi + xp.sqrt(xp.where(valid, disc, 1.0))) / (1.0 + r2)
         return lam * mx, lam * my, lam - self.xi, valid
 
+    @override
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
@@ -118,6 +122,7 @@ class UnifiedSpherical(IntrinsicCamera):
         inv = 1.0 / (d * d)
         return self.fx * (tx * d - sx * tz) * inv, self.fy * (ty * d - sy * tz) * inv
 
+    @override
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
     ) -> NDArray[np.intp] | None:

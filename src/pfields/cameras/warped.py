@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from .._backend import NUMPY, is_array, is_numpy, namespace, requires_grad, to_numpy
 from .._checks import as_float_array, check_homography, check_image_size
 from ..errors import InvalidInputError, InvalidTypeError
-from ._base import Array, BoolArray, Camera, FloatArray, replace_fields, set_fields
+from ._base import Array, BoolArray, Camera, FloatArray, override, replace_fields, set_fields
 from ._batch import array_parameters, indexed
 from ._projective import fill_projective
 
@@ -135,15 +135,18 @@ class Warped(Camera):
 
     # -- batches -----------------------------------------------------------------------------
 
+    @override
     @classmethod
     def _item_ndim(cls, name: str) -> int:
         return 2 if name == "homography" else 0
 
+    @override
     def _array_values(self) -> Iterator[Any]:
         yield from self.base._array_values()
         if self.__dict__.get("_homography_array", False):
             yield self.homography
 
+    @override
     def _kernel_value(self, name: str, value: Any, xp: Any, dtype: Any, device: Any) -> Any:
         if name != "homography":
             return super()._kernel_value(name, value, xp, dtype, device)
@@ -159,6 +162,7 @@ class Warped(Camera):
             value = xp.reshape(value, (value.shape[0], 1, 3, 3))
         return value
 
+    @override
     def _for_kernels(self, xp: Any, dtype: Any, device: Any) -> Any:
         out = super()._for_kernels(xp, dtype, device)
         if "_inverse" not in out.__dict__:
@@ -167,6 +171,7 @@ class Warped(Camera):
 
     # -- transforms --------------------------------------------------------------------------
 
+    @override
     def _warp(self, matrix: Array, width: int, height: int) -> Warped:
         # A homography of a Warped camera composes with its own (the same sums for a
         # batch and for each of its cameras, so that their items agree exactly).
@@ -181,6 +186,7 @@ class Warped(Camera):
             return Warped(self.base, _product(xp, m, h), width, height)
         return Warped(self.base, _product(NUMPY, m, h), width, height)
 
+    @override
     def _parameters(self) -> dict[str, Any]:
         return {
             "base": self.base,
@@ -199,6 +205,7 @@ class Warped(Camera):
         w = h[..., 2, 0] * x + h[..., 2, 1] * y + h[..., 2, 2]
         return u, v, w
 
+    @override
     def _project_c(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
         xp = namespace(sx, sy, sz)
         xb, yb, valid = self.base._project_c(sx, sy, sz)
@@ -207,6 +214,7 @@ class Warped(Camera):
         inv = 1.0 / xp.where(front, w, 1.0)
         return u * inv, v * inv, valid & front
 
+    @override
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
         xb, yb, scale = self._base_pixel(x, y)
         rx, ry, rz, valid = self.base._unproject_c(xb, yb)
@@ -226,6 +234,7 @@ class Warped(Camera):
         inv = 1.0 / xp.where(front, w_inv, 1.0)
         return u * inv, v * inv, xp.where(front, w_inv, 0.0)
 
+    @override
     def _project_near_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array
     ) -> tuple[Array, Array, BoolArray]:
@@ -237,6 +246,7 @@ class Warped(Camera):
         inv = 1.0 / xp.where(front, w, 1.0)
         return u * inv, v * inv, valid & front
 
+    @override
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
     ) -> tuple[Array, Array]:
@@ -254,10 +264,12 @@ class Warped(Camera):
             (h[..., 1, 0] * dx + h[..., 1, 1] * dy - y * dw) * inv,
         )
 
+    @override
     @property
     def _has_differential(self) -> bool:
         return self.base._has_differential
 
+    @override
     def _ray_matrix(self) -> NDArray[np.float64] | None:
         # The base pixel of (x, y) is H⁻¹ p̃ (valid where its w > 0): a base whose every
         # pixel is valid with ray N_b (x, y, 1) — last row (0, 0, 1) — makes this camera
@@ -271,6 +283,7 @@ class Warped(Camera):
         rays: NDArray[np.float64] = base @ inverse
         return rays
 
+    @override
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
     ) -> NDArray[np.intp] | None:
