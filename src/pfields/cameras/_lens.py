@@ -24,10 +24,11 @@ field (``_fill_grid``): with ``d = a·s`` and ``λ = d + h (az − d cos θ) / g
 
 from __future__ import annotations
 
+import abc
 import functools
 import math
 from collections.abc import Callable
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,7 +41,7 @@ from ._intrinsic import IntrinsicCamera
 from ._math import norm2
 from .rotation import wrap_angle
 
-__all__ = ["LensCamera", "RadialLens", "near_zenith", "vectors"]
+__all__ = ["LensCamera", "RadialLens", "SharedLift", "near_zenith", "vectors"]
 
 #: Within this angle (radians) of the zenith the grid field takes the cross-product latitude.
 _NEAR_ZENITH = 1e-3
@@ -460,6 +461,24 @@ class RadialLens(LensCamera):
                 flat_up[k, 1] = uy64
                 flat_latitude[k] = lat64
                 flat_valid[k] = ok64
+
+
+class SharedLift(RadialLens):
+    """A radial lens whose lift of the ray and full lift share a first stage, ``_lifted``.
+
+    ``_lifted(r)`` gives ``cos θ``, ``g``, the validity and the intermediates ``_lift``
+    reuses for ``h``; the unprojection (``_lift_ray``) stops there. (The division, EUCM
+    and double sphere models.)
+    """
+
+    @abc.abstractmethod
+    def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, Any]:
+        """``cos θ``, ``g``, validity at radius ``r``, and what ``_lift`` needs for ``h``."""
+
+    @override
+    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
+        c, g, valid, _ = self._lifted(r)
+        return c, g, valid
 
 
 def _from_table(

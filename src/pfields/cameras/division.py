@@ -10,13 +10,13 @@ from typing import Any, ClassVar
 from .._backend import is_array, namespace
 from ._base import Array, BoolArray, override
 from ._intrinsic import Parameter
-from ._lens import RadialLens
+from ._lens import SharedLift
 
 __all__ = ["Division"]
 
 
 @dataclasses.dataclass(frozen=True)
-class Division(RadialLens):
+class Division(SharedLift):
     """Division model: pixel ``m`` (normalised, ``r = |m|``) sees the ray ``(m, 1 + k1 r²)``.
 
     The undistorted point is ``m / (1 + k1 r²)`` (``r_u = r_d / (1 + k1 r_d²)``), so the
@@ -119,6 +119,7 @@ class Division(RadialLens):
         g, w, _ = self._root(s, c)
         return g, 0.5 * g * g * (1.0 + c * (1.0 + 4.0 * self.k1) / w)
 
+    @override
     def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array]]:
         """``cos θ``, ``g``, validity, and ``(q, n², fold)`` for ``h``, at radius ``r``."""
         xp = namespace(r)
@@ -138,11 +139,6 @@ class Division(RadialLens):
         # second test implies fold > 0; k1 r² < 1/2 implies fold > 1/2.)
         near = fold * (xp.maximum(r, 1.0) * self.MAX_AMPLIFICATION) > n2
         return q / n, n, (kr2 < 0.5) | near, (q, n2, fold)
-
-    @override
-    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
-        c, g, valid, _ = self._lifted(r)
-        return c, g, valid
 
     @override
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:

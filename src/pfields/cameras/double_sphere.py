@@ -12,13 +12,13 @@ import numpy as np
 from .._backend import namespace
 from ._base import Array, BoolArray, override
 from ._intrinsic import Parameter
-from ._lens import RadialLens
+from ._lens import SharedLift
 
 __all__ = ["DoubleSphere"]
 
 
 @dataclasses.dataclass(frozen=True)
-class DoubleSphere(RadialLens):
+class DoubleSphere(SharedLift):
     """Double sphere: a unit sphere, a second one shifted by ``ξ``, then a pinhole.
 
     A unit ray ``s`` lands at ``m = (sx, sy) / (α d₂ + (1 − α)(ξ + sz))`` with
@@ -151,6 +151,7 @@ class DoubleSphere(RadialLens):
         _, d, _, _, g = self._sphere(s, c)
         return g, g * g * (1.0 - a + a * self.xi / d)
 
+    @override
     def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, Array]:
         """``cos θ``, ``g``, validity, and ``q = m_z² + r²`` for ``h``, at radius ``r``."""
         xp = namespace(r)
@@ -164,11 +165,6 @@ class DoubleSphere(RadialLens):
         q = mz * mz + r2  # > 0: mz = 1 at r = 0
         k = (mz * xi + xp.sqrt(mz * mz + (1.0 - xi * xi) * r2)) / q  # > 0 for |ξ| < 1
         return k * mz - xi, 1.0 / k, valid, q
-
-    @override
-    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
-        c, g, valid, _ = self._lifted(r)
-        return c, g, valid
 
     @override
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:

@@ -10,13 +10,13 @@ from typing import Any
 from .._backend import is_array, namespace
 from ._base import Array, BoolArray, override
 from ._intrinsic import Parameter
-from ._lens import RadialLens
+from ._lens import SharedLift
 
 __all__ = ["EnhancedUnified"]
 
 
 @dataclasses.dataclass(frozen=True)
-class EnhancedUnified(RadialLens):
+class EnhancedUnified(SharedLift):
     """EUCM: ``m = (sx, sy) / (α d + (1 − α) sz)`` with ``d = √(β (sx² + sy²) + sz²)``.
 
     The unified model generalised to an ellipsoid: ``β = 1`` is the unified spherical
@@ -111,6 +111,7 @@ class EnhancedUnified(RadialLens):
         cos_over_d = c / xp.where(d > 0, d, 1.0)
         return g, g * g * ((1.0 - a) - a * (self.beta - 1.0) * cos_over_d)
 
+    @override
     def _lifted(self, r: Array) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array]]:
         """``cos θ``, ``g``, validity, and ``(r², m_z, n²)`` for ``h``, at radius ``r``."""
         xp = namespace(r)
@@ -123,11 +124,6 @@ class EnhancedUnified(RadialLens):
         n2 = r2 + mz * mz
         n = xp.sqrt(n2)  # > 0: mz = 1 at r = 0
         return mz / n, n, valid, (r2, mz, n2)
-
-    @override
-    def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
-        c, g, valid, _ = self._lifted(r)
-        return c, g, valid
 
     @override
     def _lift(self, r: Array) -> tuple[Array, Array, Array, BoolArray]:
