@@ -74,6 +74,9 @@ CORE = (
     "conventions",
     "limits",
 )
+#: The core's private modules, which every layer may use (the validation vocabulary, row
+#: blocks, atomic writes, contours, the version, OpenCV, array namespaces).
+SHARED_PRIVATE = tuple(m for m in CORE if m.startswith("_"))
 ALLOWED_SIDEWAYS: set[tuple[str, str]] = {
     *((a, b) for a in CORE for b in CORE),
     ("io", "fields"),
@@ -152,16 +155,7 @@ def import_problems(root: Path = SRC) -> list[str]:
                 if any(part.startswith("_") for part in inner):
                     problems.append(f"{where}: {home} imports the private module {dotted}")
                 private = [n for n in imported if n.startswith("_") and not n.startswith("__")]
-                shared = (
-                    "_checks",
-                    "_blocks",
-                    "_files",
-                    "_contours",
-                    "_version",
-                    "_opencv",
-                    "_backend",
-                )
-                if private and other not in shared:
+                if private and other not in SHARED_PRIVATE:
                     problems.append(f"{where}: {home} imports private {private} from {dotted}")
     return problems
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -136,12 +137,17 @@ class Distortion:
 
     def detached(self) -> Distortion:
         """The same map with every array coefficient cut from the autograd graph."""
+        return self.with_coefficients(detach)
+
+    def with_coefficients(self, change: Callable[[Any], Any]) -> Distortion:
+        """The same form of map with ``change(c)`` for every coefficient ``c``."""
+        s0, s1, s2, s3 = (change(c) for c in self.s)
         return Distortion(
-            tuple(detach(c) for c in self.numerator),
-            tuple(detach(c) for c in self.denominator),
-            detach(self.p1),
-            detach(self.p2),
-            (detach(self.s[0]), detach(self.s[1]), detach(self.s[2]), detach(self.s[3])),
+            tuple(change(c) for c in self.numerator),
+            tuple(change(c) for c in self.denominator),
+            change(self.p1),
+            change(self.p2),
+            (s0, s1, s2, s3),
             self.after_radial,
         )
 

@@ -376,14 +376,7 @@ def _compacted(
             return a
         return xp.take(xp.reshape(xp.broadcast_to(a, shape), (-1,)), index)
 
-    sub = Distortion(
-        tuple(take(c) for c in fixed.numerator),
-        tuple(take(c) for c in fixed.denominator),
-        take(fixed.p1),
-        take(fixed.p2),
-        (take(fixed.s[0]), take(fixed.s[1]), take(fixed.s[2]), take(fixed.s[3])),
-        fixed.after_radial,
-    )
+    sub = fixed.with_coefficients(take)
     none = xp.zeros(index.shape, dtype=xp.bool, device=_device(index))
     out = _iterate(
         sub, take(tx), take(ty), take(converged), take(fold), none, state.taken(take), first
