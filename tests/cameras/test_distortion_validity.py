@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -104,3 +105,35 @@ def test_the_issue_26_lens_refuses_rays_whose_pixels_unprojection_refuses():
     rays, back = cam.unproject(xy[2])
     assert back
     assert _angle(rays, s[2]) <= 1e-9
+
+
+@pytest.mark.parametrize("p1", [0.0, 1e-3])
+def test_next_to_a_pole_a_ray_is_valid_only_where_its_pixel_unprojects(p1):
+    # P(t) = 1 / (1 + k6 t³) has its pole at u = 2; u D'(u)/D(u) = 1 + 6 s/(1 − s) with
+    # s = u⁶/64 reaches CONDITION_LIMIT = 1e4 at s = 9999/10005, where unprojection stops
+    # accepting (formerly the ray at u = 1.99995 projected as valid to 1.3e6 px).
+    cam = pf.BrownConrady(640, 480, 100, 100, 320, 240, k6=-(0.5**6), p1=p1)
+    steep = 2.0 * (9999.0 / 10005.0) ** (1.0 / 6.0)
+    if p1 == 0.0:
+        assert cam.fold_radius == pytest.approx(steep, rel=1e-12)
+    assert cam.fold_radius <= steep * (1 + 1e-12)
+    u = np.concatenate([np.linspace(1.9, 2.0, 2001), steep * (1 + np.linspace(-1e-6, 1e-6, 21))])
+    phi = np.linspace(0.0, 2 * math.pi, u.size)
+    s = np.stack([u * np.cos(phi), u * np.sin(phi), np.ones(u.size)], -1)
+    xy, valid = cam.project(s)
+    assert valid.any()
+    assert not valid.all()
+    rays, back = cam.unproject(np.where(valid[:, None], xy, 0.0))
+    assert back[valid].all()
+    assert _angle(rays[valid], s[valid]).max() <= 1e-9
+    # and the pixels out there that unproject as valid project back from their rays
+    distance = np.geomspace(1e4, 1e8, 4000)
+    phi = np.linspace(0.0, 2 * math.pi, distance.size)
+    xy = np.stack([320 + distance * np.cos(phi), 240 + distance * np.sin(phi)], -1)
+    rays, valid = cam.unproject(xy)
+    assert valid.any()
+    assert not valid.all()
+    pixels, ok = cam.project(np.where(valid[:, None], rays, 1.0))
+    assert ok[valid].all()
+    error = np.linalg.norm(pixels[valid] - xy[valid], axis=-1)
+    assert (error <= 1e-6 * distance[valid]).all()

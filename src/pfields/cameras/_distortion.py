@@ -16,9 +16,12 @@ the Jacobian determinant of ``D`` stays positive (the distortion keeps its orien
 is one-to-one there), capped at the plane's own limit (``θ < 89.99994°`` on the
 perspective plane, ``θ < π`` on the equidistant one). For a purely radial ``D`` it is the
 first positive root of ``d(u P(u²))/du`` or of the denominator, from the polynomial's roots
-(exact); otherwise the first zero of the determinant along 64 directions, refined around
-the worst one, with the boundary checked to map to a star-shaped curve (a local
-diffeomorphism of a disc that is one-to-one on its boundary is one-to-one).
+(exact) — or, before a pole of the rational factor, the radius where the map becomes too
+steep to invert to a pixel's accuracy (``u D'(u) / D(u) = CONDITION_LIMIT``; the
+unprojection refuses steeper points, so the projection must not image them); otherwise
+the first zero of the determinant along 64 directions, refined around the worst one, with
+the boundary checked to map to a star-shaped curve (a local diffeomorphism of a disc that
+is one-to-one on its boundary is one-to-one).
 """
 
 from __future__ import annotations
@@ -35,7 +38,11 @@ from numpy.polynomial import polynomial as npoly
 from .._backend import detach, is_array
 from ._base import Array
 
-__all__ = ["FOLD_DIRECTIONS", "PERSPECTIVE_LIMIT", "Distortion", "fold_radius"]
+__all__ = ["CONDITION_LIMIT", "FOLD_DIRECTIONS", "PERSPECTIVE_LIMIT", "Distortion", "fold_radius"]
+
+#: A valid point's ``‖∂D/∂u‖·‖u‖`` is at most this many times ``|D(u)|``: a steeper map
+#: (next to a pole of the rational factor) lets the rounding of ``u`` move the pixel.
+CONDITION_LIMIT = 1e4
 
 #: Largest undistorted radius on the perspective plane (``θ = atan(1e6)``).
 PERSPECTIVE_LIMIT = 1e6
@@ -229,6 +236,18 @@ class Distortion:
         out: Array = j11 * j22 - j12 * j21
         return out
 
+    def steepness_margin(self, x: Array, y: Array) -> Array:
+        """``1 − ‖∂D/∂m‖∞·‖m‖∞ / (CONDITION_LIMIT·|D(m)|)``: positive where not too steep.
+
+        The measure of ``_undistort.accepted``, whose unprojection refuses points where it
+        is not positive (next to a pole of the radial factor).
+        """
+        xd, yd, j11, j12, j21, j22 = self.distort(x, y, jacobian=True)
+        norm = np.maximum(np.abs(j11) + np.abs(j12), np.abs(j21) + np.abs(j22))
+        spread = norm * np.maximum(np.abs(x), np.abs(y))
+        out: Array = 1.0 - spread / (CONDITION_LIMIT * np.hypot(xd, yd))
+        return out
+
 
 @functools.lru_cache(maxsize=256)
 def fold_radius(distortion: Distortion, equidistant: bool) -> float:
@@ -247,7 +266,11 @@ def fold_radius(distortion: Distortion, equidistant: bool) -> float:
 
 
 def _radial_fold(distortion: Distortion, limit: float) -> float:
-    """First ``u ∈ (0, limit]`` where ``d(u P(u²))/du`` or the denominator vanishes (else inf)."""
+    """First ``u ∈ (0, limit]`` where ``u P(u²)`` folds, has a pole or is too steep (else inf).
+
+    Too steep: ``u D'(u)/D(u) = CONDITION_LIMIT``, i.e. ``q = CONDITION_LIMIT·N·D`` with
+    ``q`` below (``D'(u) = q/D²``); before the first fold that happens only next to a pole.
+    """
     n = np.array([1.0, *distortion.numerator])
     d = np.array([1.0, *distortion.denominator])
     t_coef = np.array([0.0, 2.0])
@@ -261,25 +284,48 @@ def _radial_fold(distortion: Distortion, limit: float) -> float:
         ),
         dtype=np.float64,
     )
-    t = min(_first_positive_root(q, limit**2), _first_positive_root(d, limit**2))
+    steep = poly.polysub(q, CONDITION_LIMIT * poly.polymul(n, d))
+    t = min(
+        _first_positive_root(q, limit**2),
+        _first_positive_root(d, limit**2),
+        _first_positive_root(np.asarray(steep, dtype=np.float64), limit**2),
+    )
     return math.sqrt(t) if math.isfinite(t) else math.inf
 
 
 def _planar_fold(distortion: Distortion, radial: float, equidistant: bool) -> float:
-    """The largest disc (radius ≤ ``radial``) on which ``det ∂D/∂m > 0``."""
+    """The largest disc (radius ≤ ``radial``) on which ``det ∂D/∂m > 0`` (and not too steep).
+
+    Too steep (only next to a pole of the radial factor): ``‖∂D/∂m‖·‖m‖`` beyond
+    ``CONDITION_LIMIT·|D|`` (``steepness_margin``), which unprojection refuses.
+    """
+    margins: list[Callable[[Array, Array], Array]] = [distortion.determinant]
+    limit = math.pi if equidistant else PERSPECTIVE_LIMIT
+    if math.isfinite(_first_positive_root(np.array([1.0, *distortion.denominator]), limit**2)):
+        margins.append(distortion.steepness_margin)
+    return min(_planar_fold_of(distortion, margin, radial, equidistant) for margin in margins)
+
+
+def _planar_fold_of(
+    distortion: Distortion,
+    margin: Callable[[Array, Array], Array],
+    radial: float,
+    equidistant: bool,
+) -> float:
+    """The largest disc (radius ≤ ``radial``) on which ``margin > 0``, star-shaped image."""
     if equidistant:
         radii = radial * np.arange(1, _FOLD_RADII + 1) / _FOLD_RADII
     else:
         radii = np.tan(math.atan(radial) * np.arange(1, _FOLD_RADII + 1) / _FOLD_RADII)
         radii[-1] = radial
     phi = np.linspace(0.0, 2 * math.pi, FOLD_DIRECTIONS, endpoint=False)
-    first = _first_fold(distortion, phi, radii)
+    first = _first_fold(margin, phi, radii)
     k = int(np.argmin(first))
     step = 2 * math.pi / FOLD_DIRECTIONS
     best, centre = float(first[k]), float(phi[k])
     for _ in range(5):  # zoom in on the worst direction
         around = centre + np.linspace(-step, step, 17)
-        found = _first_fold(distortion, around, radii)
+        found = _first_fold(margin, around, radii)
         j = int(np.argmin(found))
         best, centre = min(best, float(found[j])), float(around[j])
         step /= 8
@@ -291,10 +337,10 @@ def _planar_fold(distortion: Distortion, radial: float, equidistant: bool) -> fl
     return rc
 
 
-def _first_fold(distortion: Distortion, phi: Array, radii: Array) -> Array:
-    """Per direction ``phi``, the first radius where the determinant reaches 0 (else the last)."""
+def _first_fold(margin: Callable[[Array, Array], Array], phi: Array, radii: Array) -> Array:
+    """Per direction ``phi``, the first radius where ``margin`` reaches 0 (else the last)."""
     c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
-    det = distortion.determinant(c * radii, s * radii)
+    det = margin(c * radii, s * radii)
     bad = ~(det > 0)
     out = np.full(phi.shape, radii[-1])
     rows = np.flatnonzero(bad.any(axis=1))
@@ -304,7 +350,7 @@ def _first_fold(distortion: Distortion, phi: Array, radii: Array) -> Array:
     hi = radii[j]
     lo = np.where(j > 0, radii[np.maximum(j - 1, 0)], 0.0)
     cr, sr = c[rows, 0], s[rows, 0]
-    f_lo = distortion.determinant(cr * lo, sr * lo)
+    f_lo = margin(cr * lo, sr * lo)
     f_hi = det[rows, j]
     f_hi = np.where(np.isfinite(f_hi), f_hi, -1.0)
     side = np.zeros(lo.shape, dtype=np.int8)  # the end moved last: +1 lo, −1 hi
@@ -313,7 +359,7 @@ def _first_fold(distortion: Distortion, phi: Array, radii: Array) -> Array:
             break
         mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
         mid = np.where((mid > lo) & (mid < hi), mid, 0.5 * (lo + hi))
-        f_mid = distortion.determinant(cr * mid, sr * mid)
+        f_mid = margin(cr * mid, sr * mid)
         positive = f_mid > 0
         # the end that stays a second time in a row has its value halved
         f_hi = np.where(positive & (side == 1), 0.5 * f_hi, f_hi)

@@ -24,12 +24,17 @@ from numpy.typing import NDArray
 from .._backend import is_array, namespace, requires_grad, to_numpy
 from ..limits import COORDINATE_LIMIT
 from ._base import Array, BoolArray, FloatArray, override
-from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
+from ._distortion import (
+    CONDITION_LIMIT,
+    FOLD_DIRECTIONS,
+    PERSPECTIVE_LIMIT,
+    Distortion,
+    fold_radius,
+)
 from ._grid import NO_PIXELS, row_blocks
 from ._lens import RadialLens, near_zenith, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
 from ._undistort import (
-    CONDITION_LIMIT,
     FIXED_POINT_STEPS,
     NEWTON,
     PLANAR_ITERATIONS,

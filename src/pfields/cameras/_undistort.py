@@ -30,13 +30,12 @@ from typing import Any
 import numpy as np
 
 from .._backend import Array, detach, is_array, namespace, requires_grad, to_numpy
-from ._distortion import Distortion
+from ._distortion import CONDITION_LIMIT, Distortion
 from ._math import norm2, ratio
 
 __all__ = [
     "COMPACT",
     "COMPACT_MIN",
-    "CONDITION_LIMIT",
     "FIRST_GUESS_STEPS",
     "FIXED_POINT_STEPS",
     "NEWTON",
@@ -68,8 +67,6 @@ TRUST_FLOOR = 0.1
 TOLERANCE_ULPS = 64
 #: The first guess clamps the radius to this fraction of the radial part's largest image.
 _INSIDE_RADIAL_IMAGE = 1.0 - 1e-9
-#: A valid point's ``‖∂D/∂u‖·‖u‖`` is at most this many times ``|m|`` (``accepted``).
-CONDITION_LIMIT = 1e4
 #: The points left go on alone when they are at most 1/COMPACT of at least COMPACT_MIN.
 COMPACT = 8
 COMPACT_MIN = 4096
