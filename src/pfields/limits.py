@@ -15,6 +15,7 @@ Each limit is derived in docs/reliability.md ("Domains and why"):
 | `METADATA_MAX_DEPTH` | 32 | the nesting of that JSON |
 | `ARCHIVE_MAX_MEMBERS` | 64 | the members a field file's zip archive lists |
 | `MAX_CAMERAS` | 2**20 | the cameras `sample_cameras` draws in one call |
+| `MAX_WINDOWS` | 2**16 | the windows `sliding_window` runs its predictor on (the paper: 216) |
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ __all__ = [
     "MAX_CAMERAS",
     "MAX_PIXELS",
     "MAX_SIZE",
+    "MAX_WINDOWS",
     "METADATA_MAX_CHARS",
     "METADATA_MAX_DEPTH",
     "PARAMETER_LIMIT",
@@ -56,3 +58,5 @@ METADATA_MAX_DEPTH = 32
 ARCHIVE_MAX_MEMBERS = 64
 #: Most cameras ``sample_cameras`` draws in one call.
 MAX_CAMERAS = 2**20
+#: Most windows ``sliding_window`` runs its predictor on (rows · columns; the paper's 216).
+MAX_WINDOWS = 2**16

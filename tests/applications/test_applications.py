@@ -433,6 +433,12 @@ def test_sliding_window_keeps_float32_and_checks_predictions():
         pf.sliding_window(exact_predictor(field), coordinate_image(16, 20), window=(0, 0.5))
     with pytest.raises(pf.InvalidInputError, match="grid"):
         pf.sliding_window(exact_predictor(field), coordinate_image(16, 20), grid=(0, 2))
+    calls = []
+    with pytest.raises(pf.InvalidInputError, match=r"MAX_WINDOWS = 65536.*32766 × 32766"):
+        pf.sliding_window(calls.append, coordinate_image(16, 20), grid=(32766, 32766))
+    with pytest.raises(pf.InvalidInputError, match=r"257 × 256 = 65792"):
+        pf.sliding_window(calls.append, coordinate_image(16, 20), grid=(257, 256))
+    assert not calls  # refused before the first window
     # One half-size window leaves the rest uncovered: invalid there.
     partial = pf.sliding_window(
         exact_predictor(field), coordinate_image(16, 20), grid=(1, 1), window=(0.5, 0.5)

@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._checks import check_finite, check_pair, check_size
 from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
+from ..limits import MAX_WINDOWS
 
 __all__ = ["sliding_window"]
 
@@ -37,7 +38,8 @@ def sliding_window(
         The image; crops are ``image[y0 : y0 + h, x0 : x0 + w]``.
     grid : (int, int), optional
         Window positions ``(rows, columns)``, spread evenly from the top-left to the
-        bottom-right corner (default the paper's 12 × 18).
+        bottom-right corner (default the paper's 12 × 18); at most ``MAX_WINDOWS``
+        (65,536, [`pfields.limits`][pfields.limits]) windows in all.
     window : (float, float), optional
         Window ``(height, width)`` as fractions in ``(0, 1]`` of the image's (default
         0.5 × 0.5), rounded up to whole pixels.
@@ -65,6 +67,11 @@ def sliding_window(
         raise InvalidInputError(f"image must have shape (H, W, ...); got {img.shape}")
     height, width = int(img.shape[0]), int(img.shape[1])
     rows, cols = (check_size("grid", g) for g in check_pair("grid (rows, columns)", grid))
+    if rows * cols > MAX_WINDOWS:
+        raise InvalidInputError(
+            f"grid must hold at most MAX_WINDOWS = {MAX_WINDOWS} windows (rows · columns); "
+            f"got {rows} × {cols} = {rows * cols}"
+        )
     fh, fw = (check_finite("window", v) for v in check_pair("window (height, width)", window))
     if not (0.0 < fh <= 1.0 and 0.0 < fw <= 1.0):
         raise InvalidInputError(f"window fractions must lie in (0, 1]; got {(fh, fw)}")
