@@ -10,7 +10,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 #: Scripts owned elsewhere that need optional extras (the torch layer's training demo).
 SKIP = {"train_tiny.py"}
 #: Scripts of the torch layer, run where torch is installed (CI's torch step).
-NEEDS_TORCH = {"gpu_targets.py"}
+NEEDS_TORCH = {"calibration_layer.py", "gpu_targets.py"}
 SCRIPTS = sorted(
     p for p in EXAMPLES.glob("*.py") if not p.name.startswith("_") and p.name not in SKIP
 )

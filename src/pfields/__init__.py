@@ -59,7 +59,14 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers and IDEs
         rank_by_apfd,
         sliding_window,
     )
-    from .calibration import CalibrationResult, calibrate, calibrate_many, perturb_field
+    from .calibration import (
+        BatchCalibration,
+        CalibrationResult,
+        calibrate,
+        calibrate_batch,
+        calibrate_many,
+        perturb_field,
+    )
     from .horizon import (
         VanishingPoint,
         horizon_from_field,
@@ -99,7 +106,15 @@ _LAZY: dict[str, str] = {
         "applications",
     ),
     **dict.fromkeys(
-        ["CalibrationResult", "calibrate", "calibrate_many", "perturb_field"], "calibration"
+        [
+            "BatchCalibration",
+            "CalibrationResult",
+            "calibrate",
+            "calibrate_batch",
+            "calibrate_many",
+            "perturb_field",
+        ],
+        "calibration",
     ),
     **dict.fromkeys(
         ["VanishingPoint", "horizon_from_field", "horizon_line", "vertical_vanishing_point"],
@@ -161,6 +176,7 @@ def __dir__() -> list[str]:
 
 __all__ = [
     "MODELS",
+    "BatchCalibration",
     "BrownConrady",
     "CalibrationResult",
     "Camera",
@@ -195,6 +211,7 @@ __all__ = [
     "aggregate",
     "apfd",
     "calibrate",
+    "calibrate_batch",
     "calibrate_many",
     "camera_errors",
     "camera_from_dict",

@@ -11,6 +11,8 @@ benchmark.
 The modules:
 
 - ``solve``: [`calibrate`][pfields.calibration.calibrate], the driver;
+- ``batched``: [`calibrate_batch`][pfields.calibration.batched.calibrate_batch], ``B`` fields
+  at once on their array library (NumPy, torch), differentiable;
 - ``result``: [`CalibrationResult`][pfields.calibration.CalibrationResult] and the uncertainty;
 - ``samples``: the pixel grid;
 - ``problem``: parameter vectors and generic residuals;
@@ -25,6 +27,7 @@ The modules:
 from __future__ import annotations
 
 from .base import ModelCalibration
+from .batched import BatchCalibration, calibrate_batch
 from .many import ManyCalibrationResult, calibrate_many
 from .noise import perturb_field
 from .result import CalibrationResult
@@ -42,12 +45,14 @@ __all__ = [
     "DEFAULT_LOSS",
     "DEFAULT_LOSS_SCALE",
     "DEFAULT_MAX_PIXELS",
+    "BatchCalibration",
     "CalibrationResult",
     "Loss",
     "ManyCalibrationResult",
     "ModelCalibration",
     "calibratable_models",
     "calibrate",
+    "calibrate_batch",
     "calibrate_many",
     "calibration_for",
     "perturb_field",

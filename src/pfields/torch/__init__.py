@@ -15,6 +15,8 @@ except ImportError as error:  # pragma: no cover - exercised without torch insta
         "pfields.torch needs PyTorch; install it with `pip install pfields[torch]`"
     ) from error
 
+from ..calibration.batched import BatchCalibration
+from ..calibration.batched import calibrate_batch as calibrate
 from . import data, nn
 from .bins import (
     LATITUDE_BINS,
@@ -46,12 +48,14 @@ __all__ = [
     "UP_BINS",
     "UP_INVALID",
     "VERSIONS",
+    "BatchCalibration",
     "DatasetViews",
     "ImageCalibration",
     "PanoramaViews",
     "ParamNet",
     "PerspectiveNet",
     "Prediction",
+    "calibrate",
     "calibrate_image",
     "camera_from_params",
     "collate_views",
