@@ -83,8 +83,9 @@ def test_our_files_are_read_by_pycolmap_exactly(reconstruction, tmp_path):
         assert back.cameras[camera_id].model.name == camera.model
         assert tuple(back.cameras[camera_id].params) == camera.params
     write_cameras(tmp_path / "cameras.bin", ours)
-    # byte for byte what pycolmap writes
+    # byte for byte what pycolmap writes, in both forms
     assert (tmp_path / "cameras.bin").read_bytes() == (root / "bin" / "cameras.bin").read_bytes()
+    assert (tmp_path / "cameras.txt").read_bytes() == (root / "txt" / "cameras.txt").read_bytes()
     assert read_cameras(tmp_path / "cameras.txt") == ours
     assert read_cameras(tmp_path / "cameras.bin") == ours
 
@@ -111,7 +112,10 @@ def test_a_line_parses_with_or_without_its_id():
         "OPENCV", 1920, 1080, (1400.5, 1401, 960, 540, -0.1, 0.01, 1e-4, -2e-4)
     )
     assert parse_camera_line(line[2:]) == (1, camera)
-    assert format_camera_line(1, camera) == line
+    assert format_camera_line(1, camera) == (
+        "1 OPENCV 1920 1080 1400.5 1401 960 540 -0.10000000000000001 0.01 0.0001 "
+        "-0.00020000000000000001"
+    )  # COLMAP's %.17g
     cam = load_colmap_camera(line)
     assert cam == colmap.camera_from_colmap(*camera)
     assert (cam.fx, cam.k1, cam.p2) == (1400.5, -0.1, -2e-4)

@@ -174,16 +174,19 @@ def camera_from_colmap(
         ``params`` come from it and must not be given).
     width, height : int
         Image size in pixels.
-    params : array_like, shape (n,)
+    params : array_like, shape (n,) or (B, n)
         COLMAP's parameters in COLMAP's order (``pycolmap.Camera.params_info``), pixels
-        with COLMAP's (and pfields') pixel centres at ``+0.5``.
-    roll, pitch : float, optional
+        with COLMAP's (and pfields') pixel centres at ``+0.5``; ``B`` rows give a batch of
+        ``B`` cameras of one model and one image size.
+    roll, pitch : float or array_like of shape (B,), optional
         Orientation to gravity in radians (a COLMAP camera has none; it is the image's).
 
     Returns
     -------
     IntrinsicCamera
-        The camera of the table in [`pfields.interop.colmap`][pfields.interop.colmap].
+        The camera of the table in [`pfields.interop.colmap`][pfields.interop.colmap]; for
+        ``(B, n)`` parameters a batch (``batch_shape == (B,)``, NumPy float64 parameters,
+        ``batch[i]`` the camera of row ``i``).
 
     Raises
     ------
@@ -214,36 +217,48 @@ def camera_from_colmap(
     w = check_size("width", width)
     h = check_size("height", height)
     p = np.asarray(as_float_array("params", params), dtype=np.float64)
-    if p.shape != (len(spec.colmap_params),):
+    n = len(spec.colmap_params)
+    if p.ndim not in (1, 2) or p.shape[-1] != n or p.size == 0:
         raise InvalidInputError(
-            f"params of {model} must be ({', '.join(spec.colmap_params)}): "
-            f"{len(spec.colmap_params)} values; got shape {p.shape}"
+            f"params of {model} must be ({', '.join(spec.colmap_params)}): {n} values, or "
+            f"B rows of them (shape (B, {n})); got shape {p.shape}"
         )
     if not np.isfinite(p).all():
-        raise InvalidInputError(f"params must be finite; got {p.tolist()}")
-    values = dict(zip(spec.pfields_params, (float(v) for v in p), strict=True))
+        bad = np.argwhere(~np.isfinite(p))[0]
+        raise InvalidInputError(
+            f"params must be finite; got {p[tuple(bad)]} at params[{', '.join(map(str, bad))}]"
+        )
+    # a number per parameter for one camera, a (B,) column for a batch
+    columns: list[Any] = [float(v) for v in p] if p.ndim == 1 else list(p.T.copy())
+    values = dict(zip(spec.pfields_params, columns, strict=True))
     if spec.camera is Equirectangular:
         pw, ph = values.pop("w"), values.pop("h")
-        if not (pw > 0 and ph > 0):
+        if not (np.all(pw > 0) and np.all(ph > 0)):
             raise InvalidInputError(
-                f"params of EQUIRECTANGULAR (w, h) must be positive; got {pw:g}, {ph:g}"
+                f"params of EQUIRECTANGULAR (w, h) must be positive; got {pw}, {ph}"
             )
         values = {"fx": pw / (2 * math.pi), "fy": ph / math.pi, "cx": pw / 2, "cy": ph / 2}
     elif "f" in values:
-        values["fx"] = values["fy"] = values.pop("f")
+        values["fx"] = values.pop("f")
+        values["fy"] = values["fx"] if p.ndim == 1 else values["fx"].copy()
     factory: Any = spec.camera
     camera: IntrinsicCamera = factory(w, h, roll=roll, pitch=pitch, **values)
     return camera
 
 
-def camera_to_colmap(camera: Camera) -> ColmapCamera:
+def camera_to_colmap(camera: Camera, *, model: str | None = None) -> ColmapCamera:
     """The most specific COLMAP camera that represents a pfields camera exactly.
 
     Parameters
     ----------
     camera : Camera
         A camera of a class in the table of [`pfields.interop.colmap`][pfields.interop.colmap]
-        (or a [`UnifiedSpherical`][pfields.UnifiedSpherical], which becomes ``EUCM``).
+        (or a [`UnifiedSpherical`][pfields.UnifiedSpherical], which becomes ``EUCM``); one
+        camera (a batch converts item by item: ``[camera_to_colmap(c) for c in batch]``).
+    model : str, optional
+        The COLMAP model to write it as (``"OPENCV"`` for an ``OPENCV`` camera whose
+        ``p1 = p2 = 0``, which would otherwise come back as ``RADIAL``); default: the most
+        specific that represents it. It must be a model of the camera's class.
 
     Returns
     -------
@@ -256,13 +271,20 @@ def camera_to_colmap(camera: Camera) -> ColmapCamera:
     ------
     InvalidInputError
         For a camera of a COLMAP-representable class with parameters COLMAP has no place
-        for (a Brown–Conrady camera with thin-prism terms, an equirectangular crop, ...):
-        the message names them.
+        for (a Brown–Conrady camera with thin-prism terms, an equirectangular crop, ...,
+        or parameters ``model`` has no place for): the message names them; for a batch,
+        and for a ``model`` that is not a COLMAP model of the camera's class.
     InvalidTypeError
         For a camera of a model COLMAP does not have (a double sphere, a
         [`Warped`][pfields.Warped] camera), or anything that is not a pfields camera.
     """
     cam = check_camera(camera)
+    if cam.batch_shape:
+        raise InvalidInputError(
+            f"camera: a batch of {len(cam)} {cam.model} cameras; a ColmapCamera is one "
+            "camera: convert each ([camera_to_colmap(c) for c in batch]) or write the batch "
+            "with pfields.interop.colmap_files.write_cameras"
+        )
     if isinstance(cam, UnifiedSpherical):
         scale = 1.0 / (1.0 + cam.xi)
         cam = EnhancedUnified(
@@ -281,6 +303,13 @@ def camera_to_colmap(camera: Camera) -> ColmapCamera:
             f"camera: COLMAP has no model of a {type(cam).__name__} camera; it represents "
             + ", ".join(sorted({m.camera.__name__ for m in _TABLE} | {"UnifiedSpherical"}))
         )
+    if model is not None:
+        if model not in {m.name for m in specs}:
+            raise InvalidInputError(
+                f"model must be a COLMAP model of a {type(cam).__name__} camera "
+                f"({', '.join(m.name for m in specs)}); got {model!r}"
+            )
+        specs = [_BY_NAME[model]]
     assert isinstance(cam, IntrinsicCamera)
     if isinstance(cam, Equirectangular):
         return _equirectangular_to_colmap(cam)
@@ -307,9 +336,12 @@ def camera_to_colmap(camera: Camera) -> ColmapCamera:
         for name, (value, default) in own.items()
         if name not in widest.pfields_params and value != default
     ]
+    if "f" in widest.pfields_params and cam.fx != cam.fy:
+        extra.insert(0, f"fx = {cam.fx:g} ≠ fy = {cam.fy:g}")
+    which = f"{model} has" if model is not None else f"the widest, {widest.name}, has"
     raise InvalidInputError(
-        f"camera: no COLMAP model represents this {type(cam).__name__} camera: "
-        f"{', '.join(extra)} (the widest, {widest.name}, has "
+        f"camera: {model or 'no COLMAP model'} {'cannot represent' if model else 'represents'}"
+        f" this {type(cam).__name__} camera: {', '.join(extra)} ({which} "
         f"{', '.join(widest.colmap_params)})"
     )
 

@@ -3,34 +3,52 @@
 A line of ``cameras.txt`` is ``CAMERA_ID MODEL WIDTH HEIGHT PARAMS...`` (``#`` starts a
 comment line); ``cameras.bin`` is COLMAP's binary form (little-endian: ``uint64`` count, then
 per camera ``uint32`` id, ``int32`` model id, ``uint64`` width and height, ``float64``
-parameters). Both hold cameras by id; [`read_cameras`][pfields.interop.colmap_files.read_cameras]
-and [`write_cameras`][pfields.interop.colmap_files.write_cameras] read and write them as
-``{id: ColmapCamera}`` exactly (the text form writes each parameter as Python's shortest
-exact decimal, so every float comes back bit for bit), and
-[`load_colmap_camera`][pfields.interop.colmap_files.load_colmap_camera] gives the pfields camera
-of one of them (or of a single line). Parameters convert with
-[`pfields.interop.colmap`][pfields.interop.colmap].
+parameters). Both hold cameras by id. pfields reads and writes them exactly as COLMAP does
+(``colmap/scene/reconstruction_io.cc``: cameras sorted by id, the text form's parameters
+printed as C's ``%.17g``, which gives every float back bit for bit), so a file COLMAP wrote
+and pfields read is written back byte for byte.
+
+- [`read_cameras`][pfields.interop.colmap_files.read_cameras] and
+  [`write_cameras`][pfields.interop.colmap_files.write_cameras]: ``{id: ColmapCamera}``;
+- [`load_colmap_cameras`][pfields.interop.colmap_files.load_colmap_cameras]: every camera of
+  a file in one call, as pfields batches grouped by COLMAP model and image size
+  ([`ColmapCameras`][pfields.interop.colmap_files.ColmapCameras], which
+  ``write_cameras`` writes back);
+- [`load_colmap_camera`][pfields.interop.colmap_files.load_colmap_camera]: the pfields
+  camera of one of them (or of a single line).
+
+Parameters convert with [`pfields.interop.colmap`][pfields.interop.colmap]. A file that is
+not a cameras file is a ``FileFormatError`` naming the line (text) or the byte offset
+(binary) of the first fault.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import struct
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
 
 from .._checks import check_path
 from .._files import write_bytes
-from ..cameras import Camera, IntrinsicCamera
+from ..cameras import Camera, IntrinsicCamera, stack
 from ..errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .colmap import COLMAP_MODELS, ColmapCamera, camera_from_colmap, camera_to_colmap
 
 __all__ = [
     "COLMAP_MODEL_IDS",
     "MAX_CAMERAS_BYTES",
+    "CameraGroup",
+    "ColmapCameras",
+    "GroupKey",
     "format_camera_line",
     "load_colmap_camera",
+    "load_colmap_cameras",
     "parse_camera_line",
     "read_cameras",
     "write_cameras",
@@ -108,7 +126,10 @@ def parse_camera_line(line: str) -> tuple[int, ColmapCamera]:
 
 
 def format_camera_line(camera_id: int, camera: ColmapCamera | Camera) -> str:
-    """The ``cameras.txt`` line of a camera (parameters as exact shortest decimals).
+    """The ``cameras.txt`` line of a camera, as COLMAP writes it.
+
+    Parameters are printed as C's ``%.17g`` (COLMAP's ``precision(17)``): ``500``,
+    ``0.10000000000000001``, ``1e+20``; each reads back as the same float.
 
     Parameters
     ----------
@@ -125,12 +146,18 @@ def format_camera_line(camera_id: int, camera: ColmapCamera | Camera) -> str:
         are not finite.
     """
     camera_id, colmap = _checked(camera_id, camera)
+    return _line(camera_id, colmap)
+
+
+def _line(camera_id: int, colmap: ColmapCamera) -> str:
     params = " ".join(_number(v) for v in colmap.params)
     return f"{camera_id} {colmap.model} {colmap.width} {colmap.height} {params}"
 
 
-def _checked(camera_id: object, camera: object) -> tuple[int, ColmapCamera]:
-    """A valid id and the COLMAP camera of ``camera``."""
+def _checked(
+    camera_id: object, camera: object, model: str | None = None
+) -> tuple[int, ColmapCamera]:
+    """A valid id and the COLMAP camera of ``camera`` (as ``model``, if given)."""
     if isinstance(camera_id, bool) or not isinstance(camera_id, int):
         raise InvalidTypeError(f"camera ids must be int; got {camera_id!r}")
     if not 0 <= camera_id <= _UINT32:
@@ -138,7 +165,10 @@ def _checked(camera_id: object, camera: object) -> tuple[int, ColmapCamera]:
     if isinstance(camera, ColmapCamera):
         colmap = camera
     elif isinstance(camera, Camera):
-        colmap = camera_to_colmap(camera)
+        try:
+            colmap = camera_to_colmap(camera, model=model)
+        except PFieldsError as error:
+            raise type(error)(f"camera {camera_id}: {error}") from None
     else:
         raise InvalidTypeError(
             f"camera {camera_id}: a ColmapCamera or a pfields camera; got {type(camera).__name__}"
@@ -152,52 +182,217 @@ def _checked(camera_id: object, camera: object) -> tuple[int, ColmapCamera]:
             f"{len(colmap.params)}"
         )
     sizes = (colmap.width, colmap.height)
-    if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in sizes):
-        raise InvalidInputError(f"camera {camera_id}: width and height must be ints ≥ 0")
+    if not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 1 << 64 for v in sizes):
+        raise InvalidInputError(f"camera {camera_id}: width and height must be ints in [0, 2⁶⁴)")
     if not all(isinstance(v, int | float) and math.isfinite(v) for v in colmap.params):
         raise InvalidInputError(f"camera {camera_id}: parameters must be finite numbers")
     return camera_id, colmap
 
 
 def _number(value: float) -> str:
-    """Python's shortest exact decimal, without a trailing ``.0`` (COLMAP writes ``500``)."""
-    text = repr(float(value))
-    return text[:-2] if text.endswith(".0") else text
+    """C's ``%.17g`` of ``value``, as COLMAP's text writer prints a parameter."""
+    return f"{float(value):.17g}"
+
+
+class GroupKey(NamedTuple):
+    """What the cameras of one batch of a cameras file share."""
+
+    #: COLMAP's model name (``"OPENCV"``): each camera is written back as this model.
+    model: str
+    width: int
+    height: int
+
+
+class CameraGroup(NamedTuple):
+    """The cameras of one COLMAP model and image size of a cameras file, as one batch."""
+
+    #: The COLMAP camera ids, in the batch's order.
+    ids: tuple[int, ...]
+    #: A pfields batch (``batch_shape == (len(ids),)``): ``cameras[i]`` is camera ``ids[i]``.
+    cameras: IntrinsicCamera
+
+
+@dataclasses.dataclass(frozen=True)
+class ColmapCameras(Mapping[GroupKey, CameraGroup]):
+    """Every camera of a COLMAP cameras file, batched: ``GroupKey → CameraGroup``.
+
+    Cameras of one COLMAP model and one image size form a batch (width and height are
+    a batch's shared ints). Groups are in the order of their first camera in the file.
+    [`by_id`][pfields.interop.colmap_files.ColmapCameras.by_id] gives the flat view;
+    [`write_cameras`][pfields.interop.colmap_files.write_cameras] writes it back (each
+    camera as its group's COLMAP model, so an ``OPENCV`` camera whose ``p1 = p2 = 0``
+    stays ``OPENCV``). Replace a group's batch (after a calibration, say) with
+    ``ColmapCameras({**cams, key: cams[key]._replace(cameras=new)})``.
+
+    Examples
+    --------
+    >>> from pfields.interop.colmap_files import ColmapCameras
+    >>> from pfields.interop.colmap import ColmapCamera
+    >>> cams = ColmapCameras.from_colmap({
+    ...     3: ColmapCamera("SIMPLE_RADIAL", 640, 480, (500.0, 320.0, 240.0, -0.1)),
+    ...     1: ColmapCamera("SIMPLE_RADIAL", 640, 480, (510.0, 320.0, 240.0, -0.12)),
+    ...     2: ColmapCamera("PINHOLE", 320, 240, (250.0, 251.0, 160.0, 120.0)),
+    ... })
+    >>> [(key.model, group.ids, group.cameras.batch_shape) for key, group in cams.items()]
+    [('SIMPLE_RADIAL', (3, 1), (2,)), ('PINHOLE', (2,), (1,))]
+    >>> sorted(cams.by_id()), cams.by_id()[1].fx
+    ([1, 2, 3], 510.0)
+    """
+
+    groups: Mapping[GroupKey, CameraGroup]
+
+    def __post_init__(self) -> None:
+        seen: set[int] = set()
+        for key, group in self.groups.items():
+            _, width, height = key
+            if not isinstance(group, CameraGroup) or not isinstance(group.cameras, Camera):
+                raise InvalidTypeError(
+                    f"groups[{tuple(key)}] must be a CameraGroup(ids, cameras); got "
+                    f"{type(group).__name__}"
+                )
+            cams = group.cameras
+            if cams.batch_shape != (len(group.ids),):
+                raise InvalidInputError(
+                    f"groups[{tuple(key)}]: {len(group.ids)} ids for a camera batch of shape "
+                    f"{cams.batch_shape}"
+                )
+            if (cams.width, cams.height) != (width, height):
+                raise InvalidInputError(
+                    f"groups[{tuple(key)}]: its cameras are {cams.width}×{cams.height}"
+                )
+            again = seen.intersection(group.ids)
+            if again or len(set(group.ids)) != len(group.ids):
+                raise InvalidInputError(f"groups[{tuple(key)}]: camera ids repeated ({again})")
+            seen.update(group.ids)
+
+    def __getitem__(self, key: tuple[str, int, int]) -> CameraGroup:
+        return self.groups[GroupKey(*key)]
+
+    def __iter__(self) -> Iterator[GroupKey]:
+        return iter(self.groups)
+
+    def __len__(self) -> int:
+        return len(self.groups)
+
+    def by_id(self) -> dict[int, IntrinsicCamera]:
+        """Every camera, ``{id: camera}`` in increasing id order (plain cameras)."""
+        out: dict[int, Any] = {}
+        for group in self.groups.values():
+            out.update(zip(group.ids, group.cameras, strict=True))
+        return dict(sorted(out.items()))
+
+    def to_colmap(self) -> dict[int, ColmapCamera]:
+        """Every camera as its group's COLMAP model, ``{id: ColmapCamera}`` by increasing id.
+
+        Raises
+        ------
+        InvalidInputError
+            For a camera its group's model cannot hold (the message names the camera id
+            and the parameters).
+        """
+        out: dict[int, ColmapCamera] = {}
+        for key, group in self.groups.items():
+            for camera_id, camera in zip(group.ids, group.cameras, strict=True):
+                out[camera_id] = _checked(camera_id, camera, key.model)[1]
+        return dict(sorted(out.items()))
+
+    @classmethod
+    def from_colmap(
+        cls,
+        cameras: Mapping[int, ColmapCamera],
+        *,
+        roll: float = 0.0,
+        pitch: float = 0.0,
+        like: Any = None,
+    ) -> ColmapCameras:
+        """Group COLMAP cameras by model and image size into pfields batches.
+
+        Parameters
+        ----------
+        cameras : Mapping[int, ColmapCamera]
+            By id (as [`read_cameras`][pfields.interop.colmap_files.read_cameras] gives).
+        roll, pitch : float, optional
+            Radians, for every camera (a COLMAP camera has no orientation to gravity).
+        like : array, optional
+            The batches take its namespace, float dtype and device (as
+            [`pfields.stack`][pfields.cameras.stack]); default NumPy float64.
+
+        Raises
+        ------
+        InvalidInputError
+            For a camera outside its pfields model's domain: the message names its id.
+        """
+        return _grouped(cameras, {i: f"camera {i}" for i in cameras}, roll, pitch, like)
+
+
+def _grouped(
+    cameras: Mapping[int, ColmapCamera],
+    where: Mapping[int, str],
+    roll: float,
+    pitch: float,
+    like: Any,
+) -> ColmapCameras:
+    """``ColmapCameras.from_colmap``; ``where[id]`` names a camera's place in errors."""
+    members: dict[GroupKey, list[int]] = {}
+    for camera_id, camera in cameras.items():
+        _checked(camera_id, camera)
+        members.setdefault(GroupKey(*camera[:3]), []).append(camera_id)
+    groups: dict[GroupKey, CameraGroup] = {}
+    for key, ids in members.items():
+        params = np.array([cameras[i].params for i in ids], dtype=np.float64)
+        try:
+            batch = camera_from_colmap(*key, params, roll=roll, pitch=pitch)
+        except PFieldsError as error:
+            for i in ids:  # name the camera (the batch's message has its index in the group)
+                try:
+                    camera_from_colmap(*cameras[i], roll=roll, pitch=pitch)
+                except PFieldsError as one:
+                    raise InvalidInputError(f"{where[i]}: {one}") from None
+            raise InvalidInputError(f"the {key.model} cameras: {error}") from None
+        if like is not None:
+            batch = stack(list(batch), like=like)
+        groups[key] = CameraGroup(tuple(ids), batch)
+    return ColmapCameras(groups)
 
 
 def read_cameras(path: str | os.PathLike[str]) -> dict[int, ColmapCamera]:
     """The cameras of a ``cameras.txt`` or ``cameras.bin`` file, by id (file order).
 
-    The binary form is recognised by its content (its first 8 bytes are its count), so
-    the file may have any name.
+    The binary form is recognised by its content (it holds zero bytes, which text never
+    does), so the file may have any name.
 
     Raises
     ------
     FileFormatError
-        For a file that is neither, a truncated binary file, an unknown model, a repeated
-        id, or a file larger than ``MAX_CAMERAS_BYTES``.
+        For a file that is neither, naming the line or the byte offset: a truncated
+        binary file (or one that declares more cameras than its bytes can hold: nothing is
+        allocated for them), an unknown model, a repeated id, or a file larger than
+        ``MAX_CAMERAS_BYTES``.
     """
     p = check_path("path", path)
+    return {i: camera for i, (camera, _) in _read(p).items()}
+
+
+def _read(p: Path) -> dict[int, tuple[ColmapCamera, str]]:
+    """The cameras of a file, by id, each with where it is (``line 4``, ``byte 32``)."""
     if p.stat().st_size > MAX_CAMERAS_BYTES:
         raise FileFormatError(f"{p}: larger than {MAX_CAMERAS_BYTES} bytes; not a camera file")
     data = p.read_bytes()
     try:
-        if _looks_binary(data):
+        if b"\0" in data:
             return _from_binary(data)
         return _from_text(data.decode("utf-8"))
-    except (PFieldsError, UnicodeDecodeError) as error:
+    except UnicodeDecodeError as error:
+        raise FileFormatError(
+            f"{p}: not a COLMAP cameras file (byte {error.start} is not UTF-8 text, and the "
+            "file is not binary)"
+        ) from None
+    except PFieldsError as error:
         raise FileFormatError(f"{p}: not a COLMAP cameras file ({error})") from None
 
 
-def _looks_binary(data: bytes) -> bool:
-    if len(data) < 8:
-        return False
-    (count,) = struct.unpack("<Q", data[:8])
-    return b"\0" in data[:8] and count * 24 <= len(data) - 8
-
-
-def _from_text(text: str) -> dict[int, ColmapCamera]:
-    cameras: dict[int, ColmapCamera] = {}
+def _from_text(text: str) -> dict[int, tuple[ColmapCamera, str]]:
+    cameras: dict[int, tuple[ColmapCamera, str]] = {}
     for number, line in enumerate(text.splitlines(), 1):
         if not line.strip() or line.lstrip().startswith("#"):
             continue
@@ -208,71 +403,166 @@ def _from_text(text: str) -> dict[int, ColmapCamera]:
         except InvalidInputError as error:
             raise InvalidInputError(f"line {number}: {error}") from None
         if camera_id in cameras:
-            raise InvalidInputError(f"line {number}: camera {camera_id} again")
-        cameras[camera_id] = camera
+            raise InvalidInputError(
+                f"line {number}: camera {camera_id} again (first on {cameras[camera_id][1]})"
+            )
+        cameras[camera_id] = (camera, f"line {number}")
     return cameras
 
 
-def _from_binary(data: bytes) -> dict[int, ColmapCamera]:
-    (count,) = struct.unpack("<Q", data[:8])
+#: The bytes of a camera record before its parameters (id, model id, width, height).
+_RECORD = struct.Struct("<IiQQ")
+#: The fewest bytes a camera record can have (the model of fewest parameters).
+_SMALLEST = _RECORD.size + 8 * min(len(n) for n in COLMAP_MODELS.values())
+
+
+def _from_binary(data: bytes) -> dict[int, tuple[ColmapCamera, str]]:
+    if len(data) < 8:
+        raise InvalidInputError(f"byte 0: the camera count needs 8 bytes; the file has {len(data)}")
+    (count,) = struct.unpack_from("<Q", data)
+    room = (len(data) - 8) // _SMALLEST
+    if count > room:
+        raise InvalidInputError(
+            f"byte 0: the file declares {count} cameras; its {len(data)} bytes hold at most {room}"
+        )
     at = 8
-    cameras: dict[int, ColmapCamera] = {}
-    for _ in range(count):
-        if at + 24 > len(data):
-            raise InvalidInputError("truncated")
-        camera_id, model_id, width, height = struct.unpack("<IiQQ", data[at : at + 24])
-        at += 24
+    cameras: dict[int, tuple[ColmapCamera, str]] = {}
+    for k in range(count):
+        start = at
+        if at + _RECORD.size > len(data):
+            raise InvalidInputError(f"byte {at}: camera {k + 1} of {count} is truncated")
+        camera_id, model_id, width, height = _RECORD.unpack_from(data, at)
         model = _BY_ID.get(model_id)
         if model is None:
-            raise InvalidInputError(f"camera {camera_id} has an unknown model id {model_id}")
+            raise InvalidInputError(
+                f"byte {at + 4}: camera {camera_id} has an unknown model id {model_id} "
+                f"(COLMAP's are 0 to {max(_BY_ID)})"
+            )
+        at += _RECORD.size
         n = len(COLMAP_MODELS[model])
         if at + 8 * n > len(data):
-            raise InvalidInputError("truncated")
-        params = struct.unpack(f"<{n}d", data[at : at + 8 * n])
+            raise InvalidInputError(
+                f"byte {at}: the {n} parameters of camera {camera_id} ({model}) are truncated"
+            )
+        params = struct.unpack_from(f"<{n}d", data, at)
         at += 8 * n
         if camera_id in cameras:
-            raise InvalidInputError(f"camera {camera_id} again")
-        cameras[camera_id] = ColmapCamera(model, width, height, tuple(params))
+            raise InvalidInputError(
+                f"byte {start}: camera {camera_id} again (first at {cameras[camera_id][1]})"
+            )
+        cameras[camera_id] = (ColmapCamera(model, width, height, params), f"byte {start}")
     if at != len(data):
-        raise InvalidInputError(f"{len(data) - at} bytes after the last camera")
+        raise InvalidInputError(f"byte {at}: {len(data) - at} bytes after the last camera")
     return cameras
 
 
 def write_cameras(
-    path: str | os.PathLike[str], cameras: Mapping[int, ColmapCamera | Camera]
+    path: str | os.PathLike[str], cameras: Mapping[int, ColmapCamera | Camera] | ColmapCameras
 ) -> Path:
-    """Write ``cameras.txt`` (any suffix but ``.bin``) or ``cameras.bin`` (``.bin``).
+    """Write ``cameras.txt`` (any suffix but ``.bin``) or ``cameras.bin`` (``.bin``), as COLMAP.
+
+    Cameras in increasing id order, COLMAP's header, parameters as ``%.17g``: the bytes
+    COLMAP (``pycolmap.Reconstruction.write_text`` / ``write_binary``) writes for them.
 
     Parameters
     ----------
     path : str or PathLike
         The file, written under a temporary name and renamed into place.
-    cameras : Mapping[int, ColmapCamera or Camera]
+    cameras : Mapping[int, ColmapCamera or Camera] or ColmapCameras
         By id (``0 ≤ id < 2³²``); pfields cameras convert with
         [`camera_to_colmap`][pfields.interop.colmap.camera_to_colmap] (roll and pitch are
-        not part of a COLMAP camera).
+        not part of a COLMAP camera); the batches of a
+        [`ColmapCameras`][pfields.interop.colmap_files.ColmapCameras] convert with each
+        group's COLMAP model.
 
     Returns
     -------
     Path
+
+    Raises
+    ------
+    InvalidInputError, InvalidTypeError
+        For a bad id, camera or parameter (named by its id); nothing is written then.
     """
     p = check_path("path", path)
-    if not isinstance(cameras, Mapping):
+    if isinstance(cameras, ColmapCameras):
+        colmap = cameras.to_colmap()
+    elif isinstance(cameras, Mapping):
+        colmap = dict(sorted(_checked(i, c) for i, c in cameras.items()))
+    else:
         raise InvalidTypeError(f"cameras must map ids to cameras; got {type(cameras).__name__}")
-    items = [_checked(camera_id, camera) for camera_id, camera in cameras.items()]
     if p.suffix.lower() == ".bin":
-        chunks = [struct.pack("<Q", len(items))]
-        for camera_id, c in items:
-            chunks.append(struct.pack("<IiQQ", camera_id, COLMAP_MODEL_IDS[c.model], *c[1:3]))
+        chunks = [struct.pack("<Q", len(colmap))]
+        for camera_id, c in colmap.items():
+            chunks.append(_RECORD.pack(camera_id, COLMAP_MODEL_IDS[c.model], c.width, c.height))
             chunks.append(struct.pack(f"<{len(c.params)}d", *c.params))
         return write_bytes(p, b"".join(chunks))
     lines = [
         "# Camera list with one line of data per camera:",
         "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]",
-        f"# Number of cameras: {len(items)}",
-        *(format_camera_line(i, c) for i, c in items),
+        f"# Number of cameras: {len(colmap)}",
+        *(_line(i, c) for i, c in colmap.items()),
     ]
     return write_bytes(p, ("\n".join(lines) + "\n").encode("utf-8"))
+
+
+def load_colmap_cameras(
+    path: str | os.PathLike[str],
+    *,
+    roll: float = 0.0,
+    pitch: float = 0.0,
+    like: Any = None,
+) -> ColmapCameras:
+    """Every camera of a ``cameras.txt`` / ``cameras.bin`` file as pfields batches, in one call.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        A COLMAP cameras file (either form, recognised by its content).
+    roll, pitch : float, optional
+        Radians, for every camera (a COLMAP camera has no orientation to gravity).
+    like : array, optional
+        The batches take its namespace, float dtype and device (a torch tensor, say);
+        default NumPy float64.
+
+    Returns
+    -------
+    ColmapCameras
+        ``GroupKey(model, width, height) → CameraGroup(ids, cameras)``;
+        ``.by_id()`` is the flat ``{id: camera}`` view, and
+        ``write_cameras(path, result)`` writes the file back byte for byte.
+
+    Raises
+    ------
+    FileFormatError
+        For a file that is not a COLMAP cameras file, or a camera outside its pfields
+        model's domain (a focal length ≤ 0, ...), naming its line or byte offset.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from pfields.interop.colmap import ColmapCamera
+    >>> from pfields.interop.colmap_files import load_colmap_cameras, write_cameras
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "cameras.bin"
+    >>> _ = write_cameras(path, {1: ColmapCamera("PINHOLE", 640, 480, (500, 500, 320, 240)),
+    ...                          2: ColmapCamera("PINHOLE", 640, 480, (510, 510, 320, 240))})
+    >>> cams = load_colmap_cameras(path)
+    >>> group = cams["PINHOLE", 640, 480]
+    >>> group.ids, group.cameras.fx.tolist()
+    ((1, 2), [500.0, 510.0])
+    """
+    p = check_path("path", path)
+    records = _read(p)
+    try:
+        return _grouped(
+            {i: c for i, (c, _) in records.items()},
+            {i: f"{w} (camera {i})" for i, (_, w) in records.items()},
+            roll,
+            pitch,
+            like,
+        )
+    except InvalidInputError as error:
+        raise FileFormatError(f"{p}: {error}") from None
 
 
 def load_colmap_camera(
