@@ -402,13 +402,14 @@ def test_interop_does_not_import_the_tools():
 
     code = (
         "import sys\n"
-        "for name in ('py360convert', 'geocalib', 'perspective2d', 'torch', 'pycolmap'):\n"
+        "for name in ('py360convert', 'geocalib', 'perspective2d', 'torch', 'pycolmap',\n"
+        "             'kornia'):\n"
         "    sys.modules[name] = None\n"
         "import pfields.interop as i\n"
         "print(sorted(i.__all__))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == (
-        "['colmap', 'colmap_files', 'files', 'geocalib', 'load_any_camera', 'load_any_field', "
-        "'names', 'opencv', 'opencv_files', 'perspective2d', 'py360convert']"
+        "['colmap', 'colmap_files', 'files', 'geocalib', 'kornia', 'load_any_camera', "
+        "'load_any_field', 'names', 'opencv', 'opencv_files', 'perspective2d', 'py360convert']"
     )

@@ -10,22 +10,25 @@ tool's units, pixel-centre convention and sign conventions checked against its s
 - [`pfields.interop.colmap`][pfields.interop.colmap]: every COLMAP camera model
   (``cameras.txt``, ``pycolmap.Camera``);
 - [`pfields.interop.geocalib`][pfields.interop.geocalib]: GeoCalib (Veicht et al., ECCV 2024):
-  its pinhole, simple radial, radial and simple divisional cameras;
+  its pinhole, simple radial, radial and simple divisional cameras, one vector or batched
+  camera and gravity tensors;
+- [`pfields.interop.kornia`][pfields.interop.kornia]: kornia's ``PinholeCamera`` (its
+  intrinsics, extrinsics and image size tensors) ↔ a pinhole batch;
 - [`pfields.interop.py360convert`][pfields.interop.py360convert]: ``py360convert.e2p`` arguments;
 - [`pfields.interop.opencv`][pfields.interop.opencv]: OpenCV's ``K`` with ``distCoeffs`` or
   ``cv2.fisheye``'s ``D``;
 - [`pfields.interop.colmap_files`][pfields.interop.colmap_files]: COLMAP's ``cameras.txt``,
   ``cameras.bin`` and camera lines; [`pfields.interop.opencv_files`][pfields.interop.opencv_files]:
   OpenCV's FileStorage calibration files (YAML, JSON), read and written without OpenCV;
-- [`pfields.interop.names`][pfields.interop.names]: the COLMAP, OpenCV and GeoCalib names of
-  every model, for [`pfields.cameras.describe`][pfields.cameras.description.describe];
+- [`pfields.interop.names`][pfields.interop.names]: the COLMAP, OpenCV, GeoCalib and kornia
+  names of every model, for [`pfields.cameras.describe`][pfields.cameras.description.describe];
 - [`pfields.interop.files`][pfields.interop.files]: field files as the ecosystem writes them
   (plain ``np.savez``, the official network's output keys, ``torch.save`` dicts) and camera
   JSON files: [`load_any_field`][pfields.interop.files.load_any_field],
   [`load_any_camera`][pfields.interop.files.load_any_camera].
 
 None of them imports the tool it converts for (``files`` imports PyTorch only to read a
-``torch.save`` file).
+``torch.save`` file; ``kornia.to_kornia`` imports kornia to build its camera).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from . import (
     colmap_files,
     files,
     geocalib,
+    kornia,
     names,
     opencv,
     opencv_files,
@@ -48,6 +52,7 @@ __all__ = [
     "colmap_files",
     "files",
     "geocalib",
+    "kornia",
     "load_any_camera",
     "load_any_field",
     "names",

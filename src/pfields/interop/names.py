@@ -1,4 +1,4 @@
-"""The names COLMAP, OpenCV and GeoCalib give pfields' models, read off the conversions.
+"""The names COLMAP, OpenCV, GeoCalib and kornia give pfields' models, read off the conversions.
 
 Importing this module (``import pfields.interop`` does) registers, for
 [`pfields.cameras.describe`][pfields.cameras.description.describe] and ``pfields models``:
@@ -11,7 +11,9 @@ Importing this module (``import pfields.interop`` does) registers, for
   ``fisheye`` (``K`` with ``cv2.fisheye``'s ``D``), as
   [`opencv_from_camera`][pfields.interop.opencv.opencv_from_camera] converts the model;
 - ``GeoCalib``: GeoCalib's camera models
-  [`camera_from_vector`][pfields.interop.geocalib.camera_from_vector] turns into each.
+  [`camera_from_vector`][pfields.interop.geocalib.camera_from_vector] turns into each;
+- ``kornia``: ``PinholeCamera`` for the models
+  [`tensors_from_pinhole`][pfields.interop.kornia.tensors_from_pinhole] converts.
 
 Every name comes from calling the conversion on a camera of the model, so the names cannot
 drift from what the conversions do.
@@ -28,6 +30,7 @@ from ..cameras.description import register_names
 from ..errors import PFieldsError
 from .colmap import COLMAP_MODELS, camera_from_colmap, camera_to_colmap
 from .geocalib import GEOCALIB_MODELS, camera_from_vector
+from .kornia import tensors_from_pinhole
 from .opencv import opencv_from_camera
 
 __all__ = ["OPENCV_MODULES", "interop_names", "register_all"]
@@ -59,9 +62,13 @@ def interop_names() -> dict[str, dict[str, tuple[str, ...]]]:
         camera = camera_from_colmap(name, _WIDTH, _HEIGHT, _colmap_params(name))
         colmap.setdefault(camera.model, []).append(name)
     opencv: dict[str, list[str]] = {}
+    kornia: dict[str, list[str]] = {}
     intrinsic = [c for c in MODELS.values() if issubclass(c, IntrinsicCamera)]
     for cls in intrinsic:
         sample = _sample(cls)
+        with contextlib.suppress(PFieldsError):  # no kornia camera of it
+            tensors_from_pinhole(sample)
+            kornia[cls.model] = ["PinholeCamera"]
         if cls.model not in colmap:
             with contextlib.suppress(PFieldsError):  # no COLMAP model of it
                 colmap[cls.model] = [camera_to_colmap(sample).model]
@@ -76,7 +83,12 @@ def interop_names() -> dict[str, dict[str, tuple[str, ...]]]:
         geocalib.setdefault(camera_from_vector(vector, model=name).model, []).append(name)
     return {
         tool: {model: tuple(names) for model, names in table.items()}
-        for tool, table in (("COLMAP", colmap), ("OpenCV", opencv), ("GeoCalib", geocalib))
+        for tool, table in (
+            ("COLMAP", colmap),
+            ("OpenCV", opencv),
+            ("GeoCalib", geocalib),
+            ("kornia", kornia),
+        )
     }
 
 
