@@ -1,10 +1,12 @@
 """Perspective Fields of the cameras in a COLMAP ``cameras.txt``, and their OpenCV form.
 
 Each line of COLMAP's ``cameras.txt`` is ``CAMERA_ID MODEL WIDTH HEIGHT PARAMS…``;
-``pfields.interop.colmap`` turns it into the pfields camera of that lens (no half-pixel
-shift: COLMAP's pixel centres are pfields'), whose exact field is drawn over a view rendered
-from the synthetic panorama. The cameras OpenCV can take are printed as ``K`` and
-``distCoeffs`` (OpenCV's integer pixel centres: ``cx − 0.5``).
+``pfields.interop.colmap_files.load_colmap_cameras`` reads the whole file in one call into
+pfields batches (one per COLMAP model and image size; no half-pixel shift: COLMAP's pixel
+centres are pfields'), and ``write_cameras`` writes them back byte for byte. Each camera's
+exact field is drawn over a view rendered from the synthetic panorama. The cameras OpenCV
+can take are printed as ``K`` and ``distCoeffs`` (OpenCV's integer pixel centres:
+``cx − 0.5``).
 
 Run: ``python examples/colmap_cameras.py [OUT_DIR]`` (default ``colmap_cameras``).
 """
@@ -17,6 +19,7 @@ import numpy as np
 
 import pfields as pf
 from pfields.interop import colmap, opencv
+from pfields.interop.colmap_files import load_colmap_cameras, write_cameras
 
 CAMERAS_TXT = """\
 # Camera list with one line of data per camera:
@@ -28,28 +31,20 @@ CAMERAS_TXT = """\
 """
 
 
-def read_cameras(text: str) -> dict[int, colmap.ColmapCamera]:
-    """The cameras of a ``cameras.txt`` (comments and blank lines skipped)."""
-    cameras = {}
-    for line in text.splitlines():
-        if line.strip() and not line.startswith("#"):
-            camera_id, model, width, height, *params = line.split()
-            cameras[int(camera_id)] = colmap.ColmapCamera(
-                model, int(width), int(height), tuple(float(p) for p in params)
-            )
-    return cameras
-
-
 def main(out_dir: Path) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     pano = pf.synthetic_panorama(1024, 512, seed=0)
+    (out_dir / "cameras.txt").write_text(CAMERAS_TXT)
+    cameras = load_colmap_cameras(out_dir / "cameras.txt")  # every camera, in batches
+    for key, group in cameras.items():
+        print(f"{key.model} {key.width}×{key.height}: cameras {group.ids}, one batch")
+    write_cameras(out_dir / "cameras.bin", cameras)  # COLMAP's binary form of the same
+    assert load_colmap_cameras(out_dir / "cameras.bin") == cameras
     images, labels = [], []
-    for camera_id, entry in read_cameras(CAMERAS_TXT).items():
+    for camera_id, plain in cameras.by_id().items():
+        entry = colmap.camera_to_colmap(plain)  # the model and parameters of its line
         # COLMAP cameras have no orientation; give each view a roll and pitch
-        cam = colmap.camera_from_colmap(
-            *entry, roll=math.radians(8), pitch=math.radians(-12 + 8 * camera_id)
-        )
-        assert colmap.camera_to_colmap(cam) == entry  # the same model and parameters back
+        cam = plain.replace(roll=math.radians(8), pitch=math.radians(-12 + 8 * camera_id))
         field = pf.perspective_field(cam)
         view = pf.render(pano, cam, yaw=0.6 * camera_id).image
         images.append(pf.viz.draw_field(view, field, spacing=20))
