@@ -229,8 +229,10 @@ def test_bad_types_and_models():
         geocalib.batch_from_tensors(torch.zeros((2, 8), dtype=torch.int64))
     with pytest.raises(pf.InvalidInputError, match="model must be one of GeoCalib's"):
         geocalib.batch_from_tensors(_data("pinhole"), model="fisheye")
-    with pytest.raises(TypeError):
+    with pytest.raises(pf.InvalidTypeError, match="gravity is a numpy array"):
         geocalib.batch_from_tensors(torch.asarray(_data("pinhole")), _gravity()[0])
+    with pytest.raises(pf.InvalidInputError, match="at least one camera"):
+        geocalib.batch_from_tensors(np.zeros((0, 8)))
     batch = geocalib.batch_from_tensors(_data("radial"), model="radial")
     with pytest.raises(pf.InvalidInputError, match="'simple_radial' cannot hold"):
         geocalib.tensors_from_batch(batch, model="simple_radial")

@@ -175,6 +175,12 @@ def test_other_cameras_are_refused():
         pk.tensors_from_pinhole(pf.BrownConrady(W, H, 50, 50, 40, 30, k1=0.1))
     with pytest.raises(pf.InvalidTypeError, match="kornia PinholeCamera"):
         pk.from_kornia(object())
+    _, batch = _batch()
+    k, e, h, w = pk.tensors_from_pinhole(batch)
+    with pytest.raises(pf.InvalidTypeError, match="extrinsics is a numpy array"):
+        pk.pinhole_from_tensors(k, e.numpy(), h, w)
+    with pytest.raises(pf.InvalidInputError, match="at least one camera"):
+        pk.pinhole_from_tensors(k[:0], e[:0], h[:0], w[:0])
     with pytest.raises(pf.InvalidTypeError, match="float32 or float64"):
         pk.pinhole_from_tensors(*(torch.zeros(s, dtype=torch.int64) for s in ((1, 4, 4),) * 2),
                                 torch.ones(1), torch.ones(1))  # fmt: skip

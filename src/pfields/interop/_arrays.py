@@ -16,7 +16,7 @@ from .._checks import as_float_array
 from ..cameras import Camera
 from ..errors import InvalidInputError, InvalidTypeError
 
-__all__ = ["as_array", "column", "host", "roll_pitch_of_up", "whole_size"]
+__all__ = ["as_array", "column", "host", "one_library", "roll_pitch_of_up", "whole_size"]
 
 
 def as_array(name: str, value: Any) -> Any:
@@ -35,6 +35,25 @@ def as_array(name: str, value: Any) -> Any:
             f"{name} must be a float32 or float64 array; got dtype {dtype_name(xp, value.dtype)}"
         )
     return value
+
+
+def one_library(**arrays: Any) -> Any:
+    """The namespace of ``arrays`` (by argument name), which must come from one library.
+
+    Raises
+    ------
+    InvalidTypeError
+        For arrays of two libraries (a NumPy gravity with torch rows, say).
+    """
+    try:
+        return namespace(*arrays.values())
+    except TypeError as error:
+        kinds = ", ".join(
+            f"{n} is a {type(v).__module__.split('.')[0]} array" for n, v in arrays.items()
+        )
+        raise InvalidTypeError(
+            f"{' and '.join(arrays)} must be arrays of one library; {kinds}"
+        ) from error
 
 
 def host(value: Any) -> np.ndarray[Any, Any]:
@@ -64,6 +83,8 @@ def whole_size(name: str, values: Any, what: str) -> int:
         not positive: the message names the index.
     """
     v = host(values).reshape(-1)
+    if not v.size:
+        raise InvalidInputError(f"{name}: a batch holds at least one camera; got none")
     bad = np.flatnonzero((v != v[0]) | (v != np.round(v)) | ~(v > 0))
     if bad.size:
         i = int(bad[0])

@@ -242,13 +242,33 @@ class ColmapCameras(Mapping[GroupKey, CameraGroup]):
     groups: Mapping[GroupKey, CameraGroup]
 
     def __post_init__(self) -> None:
+        if not isinstance(self.groups, Mapping):
+            raise InvalidTypeError(
+                f"groups must map GroupKey(model, width, height) to CameraGroup(ids, cameras); "
+                f"got {type(self.groups).__name__}"
+            )
         seen: set[int] = set()
         for key, group in self.groups.items():
+            if not (
+                isinstance(key, tuple)
+                and len(key) == 3
+                and key[0] in COLMAP_MODEL_IDS
+                and all(isinstance(v, int) and not isinstance(v, bool) for v in key[1:])
+            ):
+                raise InvalidInputError(
+                    f"groups: a key is GroupKey(model, width, height) with a COLMAP model; "
+                    f"got {key!r}"
+                )
             _, width, height = key
-            if not isinstance(group, CameraGroup) or not isinstance(group.cameras, Camera):
+            if not (
+                isinstance(group, CameraGroup)
+                and isinstance(group.cameras, Camera)
+                and isinstance(group.ids, tuple)
+                and all(isinstance(i, int) and not isinstance(i, bool) for i in group.ids)
+            ):
                 raise InvalidTypeError(
-                    f"groups[{tuple(key)}] must be a CameraGroup(ids, cameras); got "
-                    f"{type(group).__name__}"
+                    f"groups[{tuple(key)}] must be a CameraGroup(ids, cameras): a tuple of int "
+                    f"ids and a camera batch; got {group!r:.80}"
                 )
             cams = group.cameras
             if cams.batch_shape != (len(group.ids),):

@@ -44,7 +44,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._backend import namespace
 from .._checks import as_float_array
 from ..cameras import (
     BrownConrady,
@@ -59,7 +58,7 @@ from ..cameras import (
 from ..cameras.rotation import check_orientation
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError, InvalidTypeError
-from ._arrays import as_array, column, host, roll_pitch_of_up, whole_size
+from ._arrays import as_array, column, host, one_library, roll_pitch_of_up, whole_size
 
 __all__ = [
     "GEOCALIB_MODELS",
@@ -389,7 +388,7 @@ def batch_from_tensors(
         params[name] = data[..., i] if shape[-1] > i else 0.0
     if gravity is not None:
         g = as_array("gravity", gravity)
-        namespace(data, g)  # one library (its TypeError is the one of mixed libraries)
+        one_library(camera=data, gravity=g)
         if tuple(g.shape) != (*shape[:-1], 3):
             raise InvalidInputError(
                 f"gravity must have shape {(*shape[:-1], 3)} (a 3-vector per camera row); got "

@@ -35,11 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from .._backend import is_array, namespace
+from .._backend import is_array
 from ..cameras import Camera, Pinhole, check_camera, stack
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError, InvalidTypeError, MissingDependencyError
-from ._arrays import as_array, column, host, roll_pitch_of_up, whole_size
+from ._arrays import as_array, column, host, one_library, roll_pitch_of_up, whole_size
 
 __all__ = [
     "KORNIA_OFFSET",
@@ -154,7 +154,7 @@ def pinhole_from_tensors(intrinsics: Any, extrinsics: Any, height: Any, width: A
     """
     k = as_array("intrinsics", intrinsics)
     e = as_array("extrinsics", extrinsics)
-    namespace(k, e)  # one library
+    one_library(intrinsics=k, extrinsics=e)
     if len(k.shape) != 3 or tuple(k.shape[1:]) not in ((3, 3), (4, 4)):
         raise InvalidInputError(f"intrinsics must have shape (B, 4, 4); got {tuple(k.shape)}")
     b = int(k.shape[0])
