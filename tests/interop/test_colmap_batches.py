@@ -165,6 +165,18 @@ def test_batches_take_the_namespace_of_like():
     assert cams.to_colmap() == dict(sorted(cameras.items()))
 
 
+def test_the_result_is_a_mapping_of_groups():
+    cams = ColmapCameras.from_colmap({4: ColmapCamera("PINHOLE", 64, 48, (50.0, 50, 32, 24))})
+    assert ("PINHOLE", 64, 48) in cams
+    assert GroupKey("PINHOLE", 64, 48) in cams
+    assert "PINHOLE" not in cams
+    assert ("PINHOLE", 64, 49) not in cams
+    assert len(cams) == 1
+    assert dict(cams) == {GroupKey("PINHOLE", 64, 48): cams["PINHOLE", 64, 48]}
+    with pytest.raises(pf.InvalidTypeError, match="cameras must map ids"):
+        ColmapCameras.from_colmap([ColmapCamera("PINHOLE", 64, 48, (50.0, 50, 32, 24))])
+
+
 def test_cameras_of_one_pfields_model_but_two_colmap_models_stay_apart():
     cameras = {
         1: ColmapCamera("OPENCV", 64, 48, (50.0, 50.0, 32.0, 24.0, -0.1, 0.01, 0.0, 0.0)),

@@ -286,6 +286,8 @@ class ColmapCameras(Mapping[GroupKey, CameraGroup]):
             seen.update(group.ids)
 
     def __getitem__(self, key: tuple[str, int, int]) -> CameraGroup:
+        if not isinstance(key, tuple) or len(key) != 3:
+            raise KeyError(key)
         return self.groups[GroupKey(*key)]
 
     def __iter__(self) -> Iterator[GroupKey]:
@@ -353,6 +355,8 @@ def _grouped(
     like: Any,
 ) -> ColmapCameras:
     """``ColmapCameras.from_colmap``; ``where[id]`` names a camera's place in errors."""
+    if not isinstance(cameras, Mapping):
+        raise InvalidTypeError(f"cameras must map ids to cameras; got {type(cameras).__name__}")
     members: dict[GroupKey, list[int]] = {}
     for camera_id, camera in cameras.items():
         _checked(camera_id, camera)
