@@ -24,7 +24,7 @@ def register(subparsers: Any) -> None:
     parser = add_command(
         subparsers,
         "models",
-        help="list the camera models: parameters, domains, defaults, COLMAP/OpenCV names",
+        help="list the camera models: parameters, domains, defaults, other tools' names",
         description=(
             "List every registered camera model with its own parameters, what "
             "'pfields calibrate' estimates by default, and the names COLMAP, OpenCV and "
