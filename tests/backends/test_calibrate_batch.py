@@ -25,7 +25,7 @@ def tensors(field: pf.PerspectiveField, dtype=torch.float64) -> pf.PerspectiveFi
     return pf.PerspectiveField(
         torch.tensor(np.array(field.up), dtype=dtype),
         torch.tensor(np.array(field.latitude), dtype=dtype),
-        torch.as_tensor(field.valid),
+        torch.tensor(np.array(field.valid)),
     )
 
 
@@ -68,9 +68,9 @@ def test_no_gradient_unless_the_fields_carry_one():
 
 def test_gradcheck_of_the_cameras_in_the_fields():
     _, fields, start = small_problem()
-    up = torch.as_tensor(fields.up).requires_grad_(True)
-    lat = torch.as_tensor(fields.latitude).requires_grad_(True)
-    valid = torch.as_tensor(fields.valid)
+    up = torch.tensor(np.array(fields.up)).requires_grad_(True)
+    lat = torch.tensor(np.array(fields.latitude)).requires_grad_(True)
+    valid = torch.tensor(np.array(fields.valid))
 
     def fit(up, lat):
         c = pft.calibrate(pf.PerspectiveField(up, lat, valid), "pinhole", initial=start).camera
@@ -81,8 +81,8 @@ def test_gradcheck_of_the_cameras_in_the_fields():
 
 def test_the_focal_gradient_equals_central_differences_of_refits():
     _, fields, start = small_problem()
-    lat = torch.as_tensor(fields.latitude).requires_grad_(True)
-    up, valid = torch.as_tensor(fields.up), torch.as_tensor(fields.valid)
+    lat = torch.tensor(np.array(fields.latitude)).requires_grad_(True)
+    up, valid = torch.tensor(np.array(fields.up)), torch.tensor(np.array(fields.valid))
     out = pft.calibrate(pf.PerspectiveField(up, lat, valid), "pinhole", initial=start)
     (grad,) = torch.autograd.grad(out.camera.fx.sum(), lat)
     h = 1e-6

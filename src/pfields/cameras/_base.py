@@ -174,7 +174,10 @@ class Camera(abc.ABC):
         cam = self._for_kernels(self.xp, self.dtype, self.device)
         xp = self.xp
         shape = (*self.batch_shape, 1) if self.batch_shape else ()
-        axes = [xp.broadcast_to(xp.asarray(c), shape) for c in cam._up_axes()]
+        axes = [
+            xp.broadcast_to(c if is_array(c) else xp.asarray(c, dtype=self.dtype), shape)
+            for c in cam._up_axes()
+        ]
         return xp.reshape(xp.stack(axes, axis=-1), (*self.batch_shape, 3))
 
     # -- batches -----------------------------------------------------------------------------

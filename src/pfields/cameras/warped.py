@@ -154,9 +154,11 @@ class Warped(Camera):
             if value.dtype != dtype:
                 value = xp.astype(value, dtype)  # keeps the graph
         else:
-            host = to_numpy(value)
+            host = to_numpy(value)  # copied for torch, which warns on read-only arrays
             value = (
-                host.astype(dtype) if is_numpy(xp) else xp.asarray(host, dtype=dtype, device=device)
+                host.astype(dtype)
+                if is_numpy(xp)
+                else xp.asarray(np.array(host), dtype=dtype, device=device)
             )
         if value.ndim == 3:
             value = xp.reshape(value, (value.shape[0], 1, 3, 3))
