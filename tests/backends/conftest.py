@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import pfields as pf
+from pfields._backend import to_numpy
 from pfields.cameras import MODELS, Warped
 
 #: Image size of the backend tests (small: every model runs several routes).
@@ -38,3 +39,38 @@ def cameras_of(model: str, n: int = 4, seed: int = 0) -> list[pf.Camera]:
 @pytest.fixture(params=sorted(MODELS))
 def model(request: pytest.FixtureRequest) -> str:
     return str(request.param)
+
+
+# -- helpers shared by the backend tests (torch-free: the NumPy parts run without it) -----
+
+
+def angle_between(u, v):
+    """Angle (rad) between up vectors of shape (..., 2)."""
+    cross = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+    dot = (u * v).sum(-1)
+    return np.abs(np.arctan2(cross, dot))
+
+
+def numpy_of(x):
+    """A NumPy copy of an array of any library (torch tensors detached, off the device)."""
+    return to_numpy(x)
+
+
+def assert_field_equal(got, want, atol=1e-9):
+    valid = numpy_of(got.valid)
+    np.testing.assert_array_equal(valid, want.valid)
+    up = numpy_of(got.up)
+    lat = numpy_of(got.latitude)
+    assert np.isnan(up[~valid]).all()
+    assert np.isnan(lat[~valid]).all()
+    if valid.any():
+        assert angle_between(up[valid], want.up[valid]).max() <= atol
+        assert np.abs(lat[valid] - want.latitude[valid]).max() <= atol
+
+
+def loss_numpy(cam, weights, valid):
+    f = pf.perspective_field(cam)
+    assert f.valid[valid].all(), "a step changed the validity"
+    return float(
+        (f.up[valid] * weights[0][valid]).sum() + (f.latitude[valid] * weights[1][valid]).sum()
+    )

@@ -14,8 +14,7 @@ import pytest
 
 import pfields as pf
 
-from .conftest import cameras_of
-from .test_models import angle_between
+from .conftest import angle_between, cameras_of
 
 torch = pytest.importorskip("torch")
 

@@ -18,34 +18,18 @@ import pytest
 import pfields as pf
 from pfields.cameras import IntrinsicCamera, Warped
 
-from .conftest import HEIGHT, WIDTH, cameras_of
+from .conftest import (
+    HEIGHT,
+    WIDTH,
+    assert_field_equal,
+    cameras_of,
+    loss_numpy,
+    numpy_of,
+)
 
 torch = pytest.importorskip("torch")
 
 F64 = torch.empty(0, dtype=torch.float64)
-
-
-def angle_between(u, v):
-    """Angle (rad) between up vectors of shape (..., 2)."""
-    cross = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-    dot = (u * v).sum(-1)
-    return np.abs(np.arctan2(cross, dot))
-
-
-def numpy_of(x):
-    return x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else np.asarray(x)
-
-
-def assert_field_equal(got, want, atol=1e-9):
-    valid = numpy_of(got.valid)
-    np.testing.assert_array_equal(valid, want.valid)
-    up = numpy_of(got.up)
-    lat = numpy_of(got.latitude)
-    assert np.isnan(up[~valid]).all()
-    assert np.isnan(lat[~valid]).all()
-    if valid.any():
-        assert angle_between(up[valid], want.up[valid]).max() <= atol
-        assert np.abs(lat[valid] - want.latitude[valid]).max() <= atol
 
 
 @pytest.mark.parametrize("method", ["closed_form", "finite_difference"])
@@ -119,14 +103,6 @@ def _value(cam, name):
     return getattr(cam.base if isinstance(cam, Warped) else cam, name)
 
 
-def _loss_numpy(cam, weights, valid):
-    f = pf.perspective_field(cam)
-    assert f.valid[valid].all(), "a step changed the validity"
-    return float(
-        (f.up[valid] * weights[0][valid]).sum() + (f.latitude[valid] * weights[1][valid]).sum()
-    )
-
-
 def test_gradients_equal_central_differences(model):
     cam = cameras_of(model, n=1, seed=5)[0]
     base = pf.perspective_field(cam)
@@ -147,8 +123,8 @@ def test_gradients_equal_central_differences(model):
         loss = loss + (field.latitude[mask] * torch.as_tensor(weights[1])[mask]).sum()
         (grad,) = torch.autograd.grad(loss, t)
         h = 1e-6 * max(1.0, abs(v))
-        fd = (_loss_numpy(_with(cam, name, v + h), weights, valid)
-              - _loss_numpy(_with(cam, name, v - h), weights, valid)) / (2 * h)  # fmt: skip
+        fd = (loss_numpy(_with(cam, name, v + h), weights, valid)
+              - loss_numpy(_with(cam, name, v - h), weights, valid)) / (2 * h)  # fmt: skip
         assert math.isclose(float(grad), fd, rel_tol=1e-5, abs_tol=1e-5 * max(1.0, abs(fd))), (
             name,
             float(grad),

@@ -24,12 +24,16 @@ from hypothesis import strategies as st
 
 import pfields as pf
 
-torch = pytest.importorskip("torch")
+from .conftest import angle_between, assert_field_equal, loss_numpy, numpy_of
 
-from .test_models import _loss_numpy, angle_between, assert_field_equal, numpy_of  # noqa: E402
+try:
+    import torch
+except ImportError:  # the NumPy tests run without torch; the torch ones skip
+    torch = None
 
-F64 = torch.empty(0, dtype=torch.float64)
-F32 = torch.empty(0, dtype=torch.float32)
+needs_torch = pytest.mark.skipif(torch is None, reason="needs torch")
+F64 = None if torch is None else torch.empty(0, dtype=torch.float64)
+F32 = None if torch is None else torch.empty(0, dtype=torch.float32)
 RADIAL = ("fov", "division", "eucm", "double_sphere")
 #: The round trip pixel → ray → pixel, relative to ``max(r, 1)`` focal lengths.
 ROUND_TRIP = 1e-9
@@ -108,6 +112,8 @@ def test_valid_pixels_have_valid_rays_that_image_back_near_the_fold(model, data)
     rays, valid = cam.unproject(xy)
     back, ok = cam.project(rays[valid])
     _check_round_trip(cam, xy, rays, valid, back, ok)
+    if torch is None:  # the generic route's half runs where torch is (CI's torch step)
+        return
     # the generic route (a camera whose parameters are torch tensors), its own validity
     own = {p.name: torch.tensor(getattr(cam, p.name), dtype=torch.float64) for p in cam.parameters}
     tcam = dataclasses.replace(cam, fx=torch.tensor(cam.fx, dtype=torch.float64), **own)
@@ -164,7 +170,9 @@ def _special_cameras(model):
     ]
 
 
-@pytest.mark.parametrize("like", [None, F64], ids=["numpy", "torch"])
+@pytest.mark.parametrize(
+    "like", [pytest.param(None, id="numpy"), pytest.param(F64, id="torch", marks=needs_torch)]
+)
 @pytest.mark.parametrize("model", RADIAL)
 def test_batches_with_the_special_values_equal_each_camera(model, like):
     cams = _special_cameras(model)
@@ -200,6 +208,7 @@ def _inner_valid(cam):
     return base, valid
 
 
+@needs_torch
 @pytest.mark.parametrize(
     ("model", "params"),
     [
@@ -229,8 +238,8 @@ def test_gradients_in_every_own_parameter_equal_central_differences(model, param
         (grad,) = torch.autograd.grad(loss, t)
         h = 1e-6 * max(1.0, abs(v))
         fd = (
-            _loss_numpy(cam.replace(**{name: v + h}), weights, valid)
-            - _loss_numpy(cam.replace(**{name: v - h}), weights, valid)
+            loss_numpy(cam.replace(**{name: v + h}), weights, valid)
+            - loss_numpy(cam.replace(**{name: v - h}), weights, valid)
         ) / (2 * h)
         assert math.isclose(float(grad), fd, rel_tol=1e-5, abs_tol=1e-5 * max(1.0, abs(fd))), (
             name,
@@ -239,6 +248,7 @@ def test_gradients_in_every_own_parameter_equal_central_differences(model, param
         )
 
 
+@needs_torch
 def test_the_fov_field_is_even_in_omega_so_its_gradient_at_zero_is_zero():
     cam = pf.FieldOfView.from_fov(24, 18, 1.4, roll=0.2, pitch=0.3)
     _, valid = _inner_valid(cam)
@@ -272,6 +282,7 @@ F32_LATITUDE = 2e-6
 F32_UP_COS = 4e-6
 
 
+@needs_torch
 @pytest.mark.parametrize("model", RADIAL)
 def test_float32_generic_route_within_the_stated_bound(model):
     cams = pf.sample_cameras(16, 11, model=model, width=64, height=48)

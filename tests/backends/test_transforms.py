@@ -23,7 +23,7 @@ from .conftest import HEIGHT, WIDTH, cameras_of
 
 torch = pytest.importorskip("torch")
 
-from .test_models import assert_field_equal, numpy_of  # noqa: E402
+from .conftest import assert_field_equal, numpy_of  # noqa: E402
 
 F64 = torch.empty(0, dtype=torch.float64)
 
