@@ -83,10 +83,9 @@ def _rows(model: str, repeat: int) -> list[list[str]]:
         assert isinstance(fit, pf.BatchCalibration)
         err = _error_deg(cameras, list(fit.camera))
         rows.append([name, f"{ms:.0f}", f"{ms / base:.2f}", f"{err:.1e}"])
-    up = tensors.up.clone().requires_grad_(True)
-    graph = pf.PerspectiveField(up, tensors.latitude, tensors.valid)
-
     def with_backward() -> None:
+        up = tensors.up.clone().requires_grad_(True)
+        graph = pf.PerspectiveField(up, tensors.latitude, tensors.valid)
         fit = pf.calibrate_batch(graph, model, initial=start_t)
         fit.camera.fx.sum().backward()
 
