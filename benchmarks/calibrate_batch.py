@@ -1,6 +1,7 @@
 """Benchmark: ``calibrate_batch`` of 16 fields against a loop of ``calibrate``.
 
-For each model: 16 cameras at 160×120 (``pf.sample_cameras``), their clean fields, fitted
+For each model: 16 cameras at 160×120 (``pf.sample_cameras``, the parameters calibration
+holds by default at their defaults, so that the fit can be exact), their clean fields, fitted
 
 - by a loop of the NumPy ``pf.calibrate(field, model)`` (its own starts);
 - by ``pf.calibrate_batch`` on NumPy and on torch (float64, CPU), both from the default
@@ -43,7 +44,9 @@ def _error_deg(cameras: list[pf.Camera], fitted: list[pf.Camera]) -> float:
 
 
 def _rows(model: str, repeat: int) -> list[list[str]]:
-    cameras = pf.sample_cameras(BATCH, 1, model=model, width=WIDTH, height=HEIGHT)
+    drawn = pf.sample_cameras(BATCH, 1, model=model, width=WIDTH, height=HEIGHT)
+    held = {p.name: p.default for p in pf.MODELS[model].parameters if not p.estimated}
+    cameras = [dataclasses.replace(c, **held) for c in drawn]  # lenses the fit can represent
     fields = [pf.perspective_field(c) for c in cameras]
     stacked = [np.stack([getattr(f, k) for f in fields]) for k in ("up", "latitude", "valid")]
     host = pf.PerspectiveField(*stacked)
@@ -83,6 +86,7 @@ def _rows(model: str, repeat: int) -> list[list[str]]:
         assert isinstance(fit, pf.BatchCalibration)
         err = _error_deg(cameras, list(fit.camera))
         rows.append([name, f"{ms:.0f}", f"{ms / base:.2f}", f"{err:.1e}"])
+
     def with_backward() -> None:
         up = tensors.up.clone().requires_grad_(True)
         graph = pf.PerspectiveField(up, tensors.latitude, tensors.valid)
