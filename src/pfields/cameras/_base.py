@@ -409,7 +409,12 @@ class Camera(abc.ABC):
 
     @abc.abstractmethod
     def _unproject_c(self, x: Array, y: Array) -> tuple[Array, Array, Array, BoolArray]:
-        """Unit rays ``(rx, ry, rz)`` through pixels ``(x, y)``, and valid."""
+        """Rays ``(rx, ry, rz)`` through pixels ``(x, y)``, and valid.
+
+        Unit to the kernel's conditioning (not always to rounding: 6e-8 off for the FOV
+        model as ``ω → 0`` far out); the callers that need unit rays normalise them once
+        (``unproject``, ``unproject_any``, ``fields.field_kernel``).
+        """
 
     def _differential_c(
         self, x: Array, y: Array, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array

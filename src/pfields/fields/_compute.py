@@ -220,7 +220,9 @@ def field_kernel(cam: Camera, x: Any, y: Any, method: str) -> tuple[Any, Any, An
     """Unit up vector, latitude and validity at pixels ``(x, y)``: the field's one formula.
 
     ``cam`` is a camera as the kernels take it (``Camera._for_kernels``; a plain camera
-    itself), ``x, y`` arrays of its namespace that broadcast against its parameters.
+    itself), ``x, y`` arrays of its namespace that broadcast against its parameters. The
+    rays of ``cam._unproject_c`` may be of any positive length: they are normalised before
+    the tangent is taken (and before ``_differential_c``, which takes unit rays).
     Written against the array API: every intermediate stays finite at invalid pixels
     (safe operands in ``where``), so that no gradient becomes NaN; invalid pixels are NaN
     in the outputs.
@@ -228,6 +230,12 @@ def field_kernel(cam: Camera, x: Any, y: Any, method: str) -> tuple[Any, Any, An
     xp = namespace(x, y)
     ax, ay, az = cam._up_axes()
     rx, ry, rz, valid = cam._unproject_c(x, y)
+    # The kernels' rays are unit to their conditioning, not to rounding (the FOV model as
+    # ω → 0 with pixels 1e5 focal lengths out: 6e-8 off); the tangent below and the
+    # models' differentials take unit rays, so they are normalised here, once.
+    n2 = rx * rx + ry * ry + rz * rz
+    inv = 1.0 / xp.sqrt(xp.where(n2 > 0, n2, 1.0))
+    rx, ry, rz = rx * inv, ry * inv, rz * inv
     # ‖r × a‖ = sin(angle to the zenith): computed from the cross product (precise near
     # the zenith), used for the latitude and the validity.
     dot = rx * ax + ry * ay + rz * az

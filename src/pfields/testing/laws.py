@@ -8,7 +8,8 @@ by being registered; a model defined elsewhere runs them with
 [`check_model`][pfields.testing.laws.check_model].
 
 Tolerances (float64): round trips 1e-8 of the image size in pixels and 1e-9 rad on rays;
-fields: unit up vectors to 1e-12, the analytic and finite-difference routes to 1e-8 rad
+fields: unit up vectors to 1e-12, independent of the kernel rays' lengths to 1e-12 (1e-9
+by finite differences), the analytic and finite-difference routes to 1e-8 rad
 (1e-6 through a homography), float32 to 2e-5 rad; exact transforms to 1e-9 rad and
 resampling ones to [`equivariance_tolerance`][pfields.testing.equivariance_tolerance]; clean
 calibration
@@ -17,6 +18,7 @@ to 1e-7 rad on the recovered field.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tempfile
 from collections.abc import Callable
@@ -144,7 +146,8 @@ def check_fields(model: str, *, max_examples: int | None = None) -> None:
 
     Unit up vectors and ``|latitude| ≤ π/2`` where valid, NaN exactly where not;
     ``perspective_at`` at the pixel centres equals ``perspective_field``; the analytic
-    route (if the model has one) equals finite differences; float32 equals float64.
+    route (if the model has one) equals finite differences; float32 equals float64; the
+    field does not depend on the lengths of the model's kernel rays.
     """
 
     @given(cam=_strategy(model, max_size=24))
@@ -177,8 +180,40 @@ def check_fields(model: str, *, max_examples: int | None = None) -> None:
         single = perspective_field(cam, dtype=np.float32)
         both = field.valid & single.valid
         assert_fields_close(single, field, up_atol=2e-5, latitude_atol=2e-5, valid=both)
+        _check_ray_length_free(cam)
 
     _run(law, max_examples)
+
+
+def _check_ray_length_free(cam: Camera) -> None:
+    """The field's kernel depends on the directions of the model's rays, not their lengths.
+
+    ``_unproject_c`` promises rays unit only to its conditioning (e.g. 6e-8 off for the FOV
+    model as ``ω → 0``); the field normalises them. A camera of the same model whose rays
+    are scaled by ``1 ± 0.5`` per pixel has the same field, with the same validity: to
+    1e-12 rad on the analytic route, to 1e-9 rad by finite differences (which divide the
+    rays' rounding by the step).
+    """
+
+    class Scaled(type(cam)):  # type: ignore[misc]
+        def _unproject_c(self, x: Any, y: Any) -> Any:
+            rx, ry, rz, ok = super()._unproject_c(x, y)
+            k = 1.0 + 0.5 * np.sin(3.0 * x + 5.0 * y)
+            return k * rx, k * ry, k * rz, ok
+
+    scaled = Scaled(*(getattr(cam, f.name) for f in dataclasses.fields(cam)))  # type: ignore[arg-type]
+    xs, ys = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
+    xy = np.stack([xs, ys], axis=-1)
+    for method in ("closed_form", "finite_difference") if cam._has_differential else ("auto",):
+        want = perspective_at(cam, xy, method=method)
+        got = perspective_at(scaled, xy, method=method)
+        _require(
+            np.array_equal(got.valid, want.valid),
+            f"rays scaled per pixel change the validity of the {method} field of {cam}",
+        )
+        # finite differences divide the rays' rounding by the step (1e-5): 1e-9 rad there
+        atol = 1e-12 if method == "closed_form" else 1e-9
+        assert_fields_close(got, want, up_atol=atol, latitude_atol=1e-12)
 
 
 def check_transforms(model: str, *, max_examples: int | None = None) -> None:
