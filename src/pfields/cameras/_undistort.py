@@ -8,7 +8,8 @@ Jacobian, on any namespace:
    ``PLANAR_ITERATIONS`` steps (after ``NEWTON`` of them inside a trust region of
    ``TRUST_FRACTION`` of the radius, at least ``TRUST_FLOOR``), each point frozen by
    ``where`` once converged or stalled (no smaller residual in ``STALL_STEPS`` steps);
-   the loop stops early when every point is frozen;
+   the loop stops early when every point is frozen; then one more Newton step from the
+   last residual and Jacobian (no new evaluation) takes the points to rounding;
 2. the domain (the fold's disc, the radius beyond which no point has a preimage in it, the
    round-trip limit) is decided per camera on the host and enters as arrays of the batch
    ([`Domain`][pfields.cameras._undistort.Domain]);
@@ -316,8 +317,8 @@ def _iterate(
 ) -> tuple[Array, ...]:
     """Newton iterations ``first, …`` from ``state``; points frozen once ``done``.
 
-    Returns the final points, and the residual, the Jacobian determinant and the Jacobian
-    ``j11, j12, j21, j22`` there. When no
+    Returns the final points, and the residual, the Jacobian determinant, the Jacobian
+    ``j11, j12, j21, j22`` and the residual's components ``ex, ey`` there. When no
     more than ``1/COMPACT`` of the points are left, they go on alone: gathered (integer
     indices of the detached values) into arrays of their own, iterated by this function,
     and gathered back into place (``_gathered_back``) — the same steps on fewer points.
@@ -337,7 +338,7 @@ def _iterate(
         ex, ey = dx - tx, dy - ty
         err = xp.maximum(xp.abs(ex), xp.abs(ey))
         det = j11 * j22 - j12 * j21
-        last = (err, det, j11, j12, j21, j22)
+        last = (err, det, j11, j12, j21, j22, ex, ey)
         finished = err <= converged
         if it >= NEWTON:
             stalled = xp.where(err < best, 0, stalled + 1)
@@ -432,12 +433,20 @@ def undistort_any(
         xp.full_like(tr, float("inf")),
         xp.zeros(tr.shape, dtype=xp.int32, device=_device(tr)),
     )
-    ux, uy, err, det, *jac = _iterate(fixed, tx, ty, converged, domain.fold, ~candidate, state, 0)
+    ux, uy, err, det, j11, j12, j21, j22, ex, ey = _iterate(
+        fixed, tx, ty, converged, domain.fold, ~candidate, state, 0
+    )
     fold = domain.fold
-    j11, j12, j21, j22 = jac
     good = accepted(err, domain.residual, tr, ux, uy, (j11, j12, j21, j22))
     valid = candidate & good & (det > 0) & (ux * ux + uy * uy < fold * fold)
-    ux, uy = xp.where(valid, ux, 0.0), xp.where(valid, uy, 0.0)
+    # A point stops once within TOLERANCE_ULPS of its target; one more Newton step, from
+    # the residual and Jacobian already there, takes it to rounding (quadratic
+    # convergence). In float32 the 64-ulp stop alone left pixels up to 1e-4 px off, and
+    # 1.7e-4 rad in the up vector of a lens whose radial map is nearly stationary in the
+    # image (the field turns by radians per pixel there).
+    inv = 1.0 / xp.where(valid, det, 1.0)
+    ux = xp.where(valid, ux - (j22 * ex - j12 * ey) * inv, 0.0)
+    uy = xp.where(valid, uy - (j11 * ey - j21 * ex) * inv, 0.0)
     coefficients = (*terms.numerator, *terms.denominator, terms.p1, terms.p2, *terms.s)
     if not any(requires_grad(v) for v in (xd, yd, *coefficients)):
         return ux, uy, valid
