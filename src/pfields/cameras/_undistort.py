@@ -423,7 +423,13 @@ def undistort_any(
     finite = xp.isfinite(tr)
     tx, ty = xp.where(finite, tx, 0.0), xp.where(finite, ty, 0.0)
     tr = xp.where(finite, tr, 0.0)
-    candidate = finite & _inside(tx, ty, tr, domain.outside)  # the others: done from the start
+    # the others: done from the start. Every point inside the fold image's inscribed circle
+    # (the common case: no fold near the image) needs no look-up: the same result.
+    inscribed = xp.min(domain.outside, axis=-1, keepdims=True)
+    if bool(xp.all(tr < inscribed)):
+        candidate = finite
+    else:
+        candidate = finite & _inside(tx, ty, tr, domain.outside)
     ux, uy = _first_guess(fixed, tx, ty, domain)
     ux, uy = xp.where(candidate, ux, 0.0), xp.where(candidate, uy, 0.0)
     converged = tol * tr
