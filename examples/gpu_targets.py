@@ -38,7 +38,9 @@ from pfields import torch as pft
 BATCH = 64
 #: Largest difference (radians) allowed between the device's float32 targets and the
 #: NumPy float64 fields away from the zenith and nadir (|latitude| < 89°, where the up
-#: vector's direction is well conditioned).
+#: vector's direction is well conditioned). Measured at the default size: at most 6.7e-6
+#: for every samplable model (brown_conrady 5.6e-6; it was 1.7e-4 while the float32
+#: undistortion stopped 64 ulps short of its target, docs/backends.md).
 TOLERANCE = 1e-4
 
 
