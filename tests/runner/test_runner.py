@@ -183,21 +183,10 @@ def test_signals_and_exit_statuses():
                 pass
             reached.append("after the signal")
 
-    def interrupted_while_held():
-        with runner.stopping():
-            with workers._stops_deferred():
-                os.kill(os.getpid(), signal.SIGINT)
-                for _ in range(10**5):
-                    pass
-                reached.append("held")
-            reached.append("after the block")
-
     with pytest.raises(runner.Terminated):
         terminated()
     assert signal.getsignal(signal.SIGTERM) is before
-    with pytest.raises(KeyboardInterrupt):
-        interrupted_while_held()
-    assert reached == ["held"]  # raised at the end of the held block, not before
+    assert reached == []  # raised between bytecodes, not after the loop
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 

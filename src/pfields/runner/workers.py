@@ -7,7 +7,9 @@
 - [`imap`][pfields.runner.workers.imap]: results of ``fn(item)`` in the items' order, with
   at most ``window`` tasks submitted at a time (items are drawn lazily: memory stays
   bounded however many there are) on any ``concurrent.futures.Executor`` — a local pool,
-  a Dask client's ``get_executor()``, a Ray pool — or in this process.
+  a Dask client's ``get_executor()``, a Ray pool — or in this process. Where the
+  environment fixed glibc's ``malloc`` thresholds (Dask's workers do), a task's arrays
+  still come from the heap (see ``_array_heap``).
 - [`stopping`][pfields.runner.workers.stopping]: ``SIGTERM`` raises
   [`Terminated`][pfields.runner.workers.Terminated] in the main thread (as Ctrl-C raises
   ``KeyboardInterrupt``), and on either the pool's processes are ended at once.
@@ -18,6 +20,8 @@ from __future__ import annotations
 import collections
 import concurrent.futures
 import contextlib
+import ctypes
+import functools
 import multiprocessing
 import os
 import signal
@@ -92,39 +96,10 @@ def _watch_parent(owner: int) -> None:
     os._exit(128 + int(signal.SIGHUP))  # the owner is gone: stop now, write nothing more
 
 
-_deferring = False
-_pending: list[int] = []
-
-
-def _raise_for(signum: int) -> None:
+def _on_stop(signum: int, frame: FrameType | None) -> None:
     if signum == signal.SIGINT:
         raise KeyboardInterrupt
     raise Terminated(signum)
-
-
-def _on_stop(signum: int, frame: FrameType | None) -> None:
-    if _deferring:
-        _pending.append(signum)
-        return
-    _raise_for(signum)
-
-
-@contextlib.contextmanager
-def _stops_deferred() -> Iterator[None]:
-    """Hold Ctrl-C and SIGTERM until the block is done, then raise the first that came.
-
-    Only under [`stopping`][pfields.runner.workers.stopping], whose handlers do the holding.
-    """
-    global _deferring
-    _deferring = True
-    try:
-        yield
-    finally:
-        _deferring = False
-    if _pending:
-        signum = _pending[0]
-        _pending.clear()
-        _raise_for(signum)
 
 
 def _ready() -> int:
@@ -238,10 +213,9 @@ def stop_pool(executor: concurrent.futures.Executor, children: Iterable[Any] = (
 def stopping() -> Iterator[None]:
     """While the block runs, ``SIGTERM`` raises [`Terminated`][pfields.runner.workers.Terminated].
 
-    Ctrl-C raises ``KeyboardInterrupt`` as usual. Both are held while a local pool starts
-    its processes (so that none is left half-started) and raised right after. Only in the
-    main thread (elsewhere signals cannot be handled and nothing changes); the previous
-    handlers are restored afterwards.
+    Ctrl-C raises ``KeyboardInterrupt`` as usual. Only in the main thread (elsewhere
+    signals cannot be handled and nothing changes); the previous handlers are restored
+    afterwards.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -252,6 +226,89 @@ def stopping() -> Iterator[None]:
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+
+
+#: ``mallopt`` parameters (glibc's malloc.h).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+#: glibc's default ``M_MMAP_THRESHOLD`` and ``M_TRIM_THRESHOLD``.
+_MMAP_DEFAULT = _TRIM_DEFAULT = 128 * 1024
+#: While a task runs: blocks up to this size come from the heap, and the heap keeps this
+#: much free memory at its top (given back when the last task of the process ends).
+_TASK_MMAP_THRESHOLD = 64 * 1024 * 1024
+_TASK_TRIM_THRESHOLD = 256 * 1024 * 1024
+_heap_lock = threading.Lock()
+_heap_users = 0
+
+
+@functools.cache
+def _glibc() -> Any:
+    """The C library with ``mallopt`` and ``malloc_trim`` (glibc's), or None."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL(None)
+        libc.mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+        libc.malloc_trim.argtypes = (ctypes.c_size_t,)
+    except (OSError, AttributeError):  # musl, or a malloc without them
+        return None
+    return libc
+
+
+def _fixed_thresholds() -> tuple[int, int] | None:
+    """The mmap and trim thresholds the environment fixed (glibc's tunables), or None.
+
+    Setting either (Dask's nanny sets ``MALLOC_TRIM_THRESHOLD_=65536`` in its workers)
+    turns off glibc's dynamic thresholds: every block above 128 KiB is then ``mmap``-ed and
+    unmapped again, so each new array faults its pages in afresh.
+    """
+    trim = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    mmap = os.environ.get("MALLOC_MMAP_THRESHOLD_")
+    if trim is None and mmap is None:
+        return None
+    try:
+        return int(mmap or _MMAP_DEFAULT), int(trim or _TRIM_DEFAULT)
+    except ValueError:
+        return None
+
+
+@contextlib.contextmanager
+def _array_heap() -> Iterator[None]:
+    """While the block runs, arrays of up to 64 MiB come from the heap (glibc).
+
+    A no-op unless the environment fixed glibc's thresholds (``MALLOC_TRIM_THRESHOLD_`` or
+    ``MALLOC_MMAP_THRESHOLD_``, as Dask's worker processes do), under which every array
+    above 128 KiB is a fresh ``mmap`` whose pages fault in on first touch: a dataset view
+    costs 1.7× its CPU time that way. The block then takes its temporaries from the heap;
+    when the last block of the process ends (blocks may run in several threads), the
+    thresholds the environment set are restored and the free memory given back
+    (``malloc_trim``), as the environment asked.
+    """
+    global _heap_users
+    fixed = _fixed_thresholds()
+    libc = _glibc() if fixed is not None else None
+    if fixed is None or libc is None:
+        yield
+        return
+    with _heap_lock:
+        _heap_users += 1
+        if _heap_users == 1:
+            libc.mallopt(_M_MMAP_THRESHOLD, _TASK_MMAP_THRESHOLD)
+            libc.mallopt(_M_TRIM_THRESHOLD, _TASK_TRIM_THRESHOLD)
+    try:
+        yield
+    finally:
+        with _heap_lock:
+            _heap_users -= 1
+            if _heap_users == 0:
+                libc.mallopt(_M_MMAP_THRESHOLD, fixed[0])
+                libc.mallopt(_M_TRIM_THRESHOLD, fixed[1])
+                libc.malloc_trim(0)
+
+
+def _task(fn: Callable[[T], R], item: T) -> R:
+    """``fn(item)`` as a task of [`imap`][pfields.runner.workers.imap] runs it."""
+    with _array_heap():
+        return fn(item)
 
 
 def imap(
@@ -282,6 +339,92 @@ def imap(
     return _imap(executor, fn, iterator, window)
 
 
+def _here(fn: Callable[[T], R], item: T) -> concurrent.futures.Future[R]:
+    """``fn(item)`` computed in this process, as a finished future."""
+    future: concurrent.futures.Future[R] = concurrent.futures.Future()
+    try:
+        future.set_result(_task(fn, item))
+    except Exception as error:  # raised when its turn comes, as a worker's would be
+        future.set_exception(error)
+    return future
+
+
+class _Start:
+    """The processes of an own pool, started by a thread; tasks wait here meanwhile.
+
+    Starting a process of a fork-server pool waits for the server to import the task
+    modules (~0.5 s of CPU, as long as this process's own imports): the thread waits, this
+    process works (see [`imap`][pfields.runner.workers.imap]), and the tasks submitted
+    meanwhile are queued here and handed to the pool the moment its processes answer.
+    """
+
+    def __init__(self, pool: concurrent.futures.Executor, count: int):
+        self.pool = pool
+        self._lock = threading.Lock()
+        self._queued: list[tuple[concurrent.futures.Future[Any], Callable[..., Any], Any]] = []
+        self._started = False
+        self._stopped = False
+        self._thread = threading.Thread(target=self._start, args=(count,), daemon=True)
+        self._thread.start()
+
+    @property
+    def started(self) -> bool:
+        """Whether every process has answered (or starting them failed)."""
+        return self._started
+
+    def _start(self, count: int) -> None:
+        try:
+            # Each submit to a pool without an idle process starts one.
+            ready = [self.pool.submit(_ready) for _ in range(count) if not self._stopped]
+            concurrent.futures.wait(ready)
+        except Exception:  # a broken pool: the tasks' futures report it (submit raises again)
+            pass
+        with self._lock:
+            self._started = True
+            queued, self._queued = self._queued, []
+        for outer, fn, item in queued:
+            self._forward(outer, fn, item)
+
+    def _forward(
+        self, outer: concurrent.futures.Future[Any], fn: Callable[..., Any], item: Any
+    ) -> None:
+        if self._stopped or not outer.set_running_or_notify_cancel():
+            return
+        try:
+            inner = self.pool.submit(_task, fn, item)
+        except Exception as error:  # a broken or shut-down pool
+            outer.set_exception(error)
+            return
+
+        def done(future: concurrent.futures.Future[Any]) -> None:
+            if future.cancelled():
+                outer.cancel()
+            elif future.exception() is not None:
+                outer.set_exception(future.exception())
+            else:
+                outer.set_result(future.result())
+
+        inner.add_done_callback(done)
+
+    def submit(self, fn: Callable[[T], R], item: T) -> concurrent.futures.Future[R]:
+        """``fn(item)`` on the pool, queued until its processes have started."""
+        with self._lock:
+            if not self._started:
+                outer: concurrent.futures.Future[R] = concurrent.futures.Future()
+                self._queued.append((outer, fn, item))
+                return outer
+        return self.pool.submit(_task, fn, item)
+
+    def stop(self) -> None:
+        """Start no more processes and forward nothing more; wait for the thread."""
+        self._stopped = True
+        self._thread.join()
+
+
+#: Own pools of [`executor_for`][pfields.runner.workers.executor_for] → their start.
+_STARTS: dict[int, _Start] = {}
+
+
 def _imap(
     executor: concurrent.futures.Executor | None,
     fn: Callable[[T], R],
@@ -290,13 +433,27 @@ def _imap(
 ) -> Iterator[R]:
     if executor is None:
         for item in items:
-            yield fn(item)
+            yield _task(fn, item)
         return
+    start = _STARTS.get(id(executor))
+    if start is not None and start.pool is not executor:
+        start = None
+
+    def submit(item: T) -> concurrent.futures.Future[R]:
+        if start is not None:
+            return start.submit(fn, item)
+        return executor.submit(_task, fn, item)
+
     pending: collections.deque[concurrent.futures.Future[R]] = collections.deque()
     try:
         for item in items:
-            pending.append(executor.submit(fn, item))
-            if len(pending) >= window:
+            if start is not None and len(pending) >= window and not start.started:
+                # The window waits for the pool's processes, which still start: do the
+                # next task here meanwhile.
+                pending.append(_here(fn, item))
+                continue
+            pending.append(submit(item))
+            while len(pending) >= window and (start is None or start.started or pending[0].done()):
                 yield pending.popleft().result()
         while pending:
             yield pending.popleft().result()
@@ -367,9 +524,12 @@ def executor_for(
     Notes
     -----
     Yields ``None`` (work in this process) when one process is enough. An own pool is
-    shut down at the end; when the block raises (Ctrl-C,
-    [`Terminated`][pfields.runner.workers.Terminated], an error) its processes are ended at
-    once and its queued tasks cancelled.
+    yielded as soon as its processes are asked for: until they have all started (the
+    fork server imports the task modules, ~0.5 s), [`imap`][pfields.runner.workers.imap]
+    keeps its window of tasks queued on the pool and computes the next tasks in this
+    process, so the start-up is not serial time. An own pool is shut down at the end;
+    when the block raises (Ctrl-C, [`Terminated`][pfields.runner.workers.Terminated], an
+    error) its processes are ended at once and its queued tasks cancelled.
     """
     if executor is not None:
         yield executor
@@ -385,15 +545,16 @@ def executor_for(
     before = set(multiprocessing.active_children())
     pool = process_pool(count, preload=preload)
     try:
-        # Start every process now (each submit to a pool without an idle process starts
-        # one), with Ctrl-C and SIGTERM held so that none is left half-started; then wait.
-        with _stops_deferred():
-            ready = [pool.submit(_ready) for _ in range(count)]
-        for future in ready:
-            future.result()
-        yield pool
-    except BaseException:
-        stop_pool(pool, set(multiprocessing.active_children()) - before)
-        raise
+        # Start every process now, in a thread (imap works here meanwhile).
+        start = _STARTS[id(pool)] = _Start(pool, count)
+        try:
+            yield pool
+        except BaseException:
+            start.stop()  # no process is left half-started
+            stop_pool(pool, set(multiprocessing.active_children()) - before)
+            raise
+        finally:
+            del _STARTS[id(pool)]
+            start.stop()
     finally:
         pool.shutdown(wait=True)
