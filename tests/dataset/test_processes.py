@@ -101,14 +101,20 @@ def wait_for_work(
     proc: subprocess.Popen[str], out: Path, views: int = 1, may_end: bool = False
 ) -> set[int]:
     """Wait until the run has its workers and has written ``views`` views; its processes
-    (with ``may_end``, an empty set if it ended first: little work left runs in-process)."""
+    (with ``may_end``, an empty set if it ended first: little work left runs in-process).
+
+    The run works in-process while its workers start, so a view may be written before
+    they exist: with ``views``, wait for the fork server, the resource tracker and the
+    two workers; without (``views=0``), for the start to have begun (two processes).
+    """
     deadline = time.monotonic() + 60
+    wanted = 4 if views else 2
     while time.monotonic() < deadline:
         if may_end and proc.poll() is not None:
             return set()
         assert proc.poll() is None, proc.communicate()
         procs = descendants(proc.pid)
-        if len(procs) >= 2 and len(finished(out)) >= views:
+        if len(procs) >= wanted and len(finished(out)) >= views:
             return procs
         time.sleep(0.02)
     raise AssertionError("the run did not start its workers")

@@ -8,6 +8,8 @@ import math
 import multiprocessing.pool
 import os
 import signal
+import subprocess
+import sys
 import threading
 
 import pytest
@@ -268,3 +270,76 @@ def test_imap_checks_when_called_and_draws_items_lazily():
     assert list(results) == [0, 2, 4]
     with pytest.raises(pf.InvalidInputError, match="window"):
         runner.imap(None, len, items(), window=math.nan)  # not on the first next()
+
+
+# -- start-up and memory of the tasks ---------------------------------------------------------
+
+
+SLOW_START = """
+import os, sys, time
+sys.path.insert(0, {folder!r})
+from pfields.runner import executor_for, imap
+from tasks import which
+
+if __name__ == "__main__":
+    with executor_for(None, 2, 100, min_items_per_process=1, preload=("slow",)) as pool:
+        rows = list(imap(pool, which, range(40), window=2))
+    assert [i for i, _ in rows] == list(range(40)), rows
+    pids = {{pid for _, pid in rows}}
+    print(int(os.getpid() in pids), len(pids - {{os.getpid()}}))
+"""
+
+
+def test_an_own_pool_starting_leaves_the_work_to_this_process_meanwhile(tmp_path):
+    # The fork server imports ``slow`` (1 s): the caller does the tasks beyond the window
+    # meanwhile, then the workers take over; the results keep their order.
+    (tmp_path / "slow.py").write_text("import time\ntime.sleep(1.0)\n")
+    (tmp_path / "tasks.py").write_text(
+        "import os, time\n\ndef which(i):\n    time.sleep(0.02)\n    return i, os.getpid()\n"
+    )
+    script = tmp_path / "run.py"
+    script.write_text(SLOW_START.format(folder=str(tmp_path)))
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert done.returncode == 0, done.stderr
+    here, workers_used = map(int, done.stdout.split())
+    assert here == 1  # the caller worked while the fork server imported
+    assert workers_used >= 1  # and the workers did the rest once started
+
+
+HEAP = """
+import resource
+import numpy as np
+from pfields.runner.workers import _array_heap
+
+def faults():
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(40):
+        np.ones(1 << 20)  # 8 MiB, freed at once
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+fixed = faults()
+with _array_heap():
+    faults()  # the heap grows once
+    heap = faults()
+restored = faults()
+print(fixed, heap, restored)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_tasks_take_their_arrays_from_the_heap_when_the_environment_fixed_mallocs_thresholds():
+    # Dask's workers run with MALLOC_TRIM_THRESHOLD_=65536: every array is a fresh mmap
+    # whose pages fault in (2048 of 4 KiB, fewer with transparent huge pages); under
+    # _array_heap the heap's pages are reused, and the environment's setting is back
+    # afterwards.
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
+    done = subprocess.run(
+        [sys.executable, "-c", HEAP], capture_output=True, text=True, env=env, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+    fixed, heap, restored = map(int, done.stdout.split())
+    assert fixed > 40 * 100
+    assert heap < fixed / 10
+    assert restored > fixed / 2

@@ -23,6 +23,7 @@ import contextlib
 import ctypes
 import functools
 import multiprocessing
+import multiprocessing.forkserver
 import os
 import signal
 import sys
@@ -415,9 +416,20 @@ class _Start:
                 return outer
         return self.pool.submit(_task, fn, item)
 
-    def stop(self) -> None:
-        """Start no more processes and forward nothing more; wait for the thread."""
+    def stop(self, *, abort: bool = False) -> None:
+        """Start no more processes and forward nothing more; wait for the thread.
+
+        With ``abort`` (Ctrl-C, ``SIGTERM``, an error) while the processes still start,
+        the fork server is ended first: it would otherwise finish its imports (seconds
+        on a loaded machine) before the thread could stop waiting for it.
+        """
         self._stopped = True
+        if abort and not self._started:
+            server = getattr(multiprocessing.forkserver, "_forkserver", None)
+            pid = getattr(server, "_forkserver_pid", None)
+            if isinstance(pid, int):
+                with contextlib.suppress(OSError):
+                    os.kill(pid, signal.SIGKILL)
         self._thread.join()
 
 
@@ -550,7 +562,7 @@ def executor_for(
         try:
             yield pool
         except BaseException:
-            start.stop()  # no process is left half-started
+            start.stop(abort=True)  # no process is left half-started
             stop_pool(pool, set(multiprocessing.active_children()) - before)
             raise
         finally:
