@@ -1,13 +1,21 @@
 """Dataset throughput: views/s with 1 and 2 local workers (and a Dask LocalCluster), and
 each field storage format with its size per view.
 
-    python benchmarks/dataset.py [--panoramas 16] [--views 8] [--repeat 3]
+    python benchmarks/dataset.py [--panoramas 16] [--views 8] [--size 320x320] [--repeat 3]
     python benchmarks/dataset.py --pairs 20 [--panoramas 16] [--views 32]
+    python benchmarks/dataset.py --trace [--panoramas 4 --views 40 --size 512x512]
+
+The workload of issue 24 is ``--panoramas 4 --views 40 --size 512x512`` (160 views).
 
 With ``--pairs N`` it only runs 1 worker, 1 worker with OpenCV on one thread, and 2 workers
 in turns, N times, and prints each run with the CPU time *other* processes used meanwhile
 (the machine's busy time from ``/proc/stat`` minus this run's own CPU time): on a shared
 machine, only the turns where every run had the machine to itself measure the speed-up.
+
+With ``--trace`` it runs ``generate`` with 2 local workers, then on a Dask LocalCluster of
+2 processes, in this process, and prints every task's start and end (seconds from the
+call) and CPU time by process — the parent's tasks too (it works while its workers
+start) — with the time before the first task and after the last: the critical path.
 
 Every run makes the whole dataset into a fresh folder: reading the PNG panoramas,
 rendering, the fields, every write and the manifest. The local rows time the command
@@ -33,6 +41,9 @@ from _common import machine, table
 
 import pfields as pf
 from pfields import dataset as ds
+from pfields.runner import workers as runner_workers
+
+TASK = runner_workers._task
 
 
 def make_panoramas(folder: Path, count: int) -> None:
@@ -173,6 +184,68 @@ def interleaved(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) 
         print("\nno turn had the machine to itself: the speed-up was not measured")
 
 
+#: The tasks' log of ``--trace``: (pid, start, end, CPU seconds of the process).
+TRACE = Path(tempfile.gettempdir()) / f"pfields-trace-{os.getpid()}.txt"
+
+
+def traced(fn, item):  # runs in the workers too (pickled by reference or by value)
+    """``fn(item)`` as pfields runs a task, logged with its times."""
+    start, cpu = time.time(), time.process_time()
+    result = TASK(fn, item)
+    with open(os.environ["PFIELDS_TRACE"], "a") as log:
+        print(os.getpid(), start, time.time(), time.process_time() - cpu, file=log)
+    return result
+
+
+def timeline(start: float, seconds: float) -> None:
+    """Each process's tasks, from the log."""
+    rows = [line.split() for line in TRACE.read_text().splitlines()]
+    TRACE.unlink()
+    by: dict[int, list[tuple[float, float, float]]] = {}
+    for pid, a, b, cpu in rows:
+        by.setdefault(int(pid), []).append((float(a) - start, float(b) - start, float(cpu)))
+    for pid, tasks in sorted(by.items(), key=lambda kv: min(kv[1])):
+        tasks.sort()
+        who = "caller" if pid == os.getpid() else "worker"
+        busy = sum(b - a for a, b, _ in tasks)
+        print(f"  {who} {pid}: {len(tasks)} tasks, busy {busy:.2f} s of {seconds:.2f}, "
+              f"CPU {sum(c for *_, c in tasks):.2f} s, first at {tasks[0][0]:.2f} s, "
+              f"last ends {tasks[-1][1]:.2f} s")  # fmt: skip
+        print("    " + " ".join(f"[{a:.2f}–{b:.2f}]" for a, b, _ in tasks))
+
+
+def trace(source: Path, root: Path, config: ds.DatasetConfig) -> None:
+    """``generate`` on 2 local workers, then on a Dask LocalCluster of 2, with each task's
+    times (see the module's notes)."""
+    os.environ["PFIELDS_TRACE"] = str(TRACE)
+    runner_workers._task = traced  # what imap submits and runs here
+    print("load before:", os.getloadavg())
+    start = time.time()
+    summary = ds.generate(config, source, root / "t-local", workers=2, progress=False)
+    seconds = time.time() - start
+    print(f"\n2 local workers: generate {seconds:.2f} s, {summary.written} views")
+    timeline(start, seconds)
+    try:
+        import distributed
+    except ImportError:
+        return
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        executor = client.get_executor()
+        ds.generate(config, source, root / "t-warm", executor=executor, progress=False)
+        TRACE.unlink(missing_ok=True)
+        start = time.time()
+        summary = ds.generate(config, source, root / "t-dask", executor=executor, progress=False)
+        seconds = time.time() - start
+    print(f"\nDask LocalCluster of 2 (running, warmed): generate {seconds:.2f} s")
+    timeline(start, seconds)
+    print("\nload after:", os.getloadavg())
+
+
 def size_per_view(out: Path, sub: str, count: int) -> float:
     files = list((out / sub).rglob("*.*")) if (out / sub).is_dir() else []
     return sum(p.stat().st_size for p in files) / max(count, 1) / 1024
@@ -184,7 +257,9 @@ def main() -> None:
     parser.add_argument("--views", type=int, default=8)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-dask", action="store_true")
+    parser.add_argument("--size", default="320x320", help="view size WxH")
     parser.add_argument("--pairs", type=int, default=0, help="only 1 vs 2 workers, alternately")
+    parser.add_argument("--trace", action="store_true", help="every task's start and end")
     args = parser.parse_args()
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(machine(), "|", load)
@@ -194,7 +269,11 @@ def main() -> None:
         source.mkdir()
         make_panoramas(source, args.panoramas)
         views = args.panoramas * args.views
-        config = ds.DatasetConfig(views_per_panorama=args.views, width=320, height=320)
+        width, height = (int(n) for n in args.size.split("x"))
+        config = ds.DatasetConfig(views_per_panorama=args.views, width=width, height=height)
+        if args.trace:
+            trace(source, root, config)
+            return
         if args.pairs:
             interleaved(source, root, config, args.pairs)
             return
@@ -220,7 +299,7 @@ def main() -> None:
                 rows.append(["generate on a Dask LocalCluster (2 processes, running)", dask,
                              float("nan"), one / dask])  # fmt: skip
         print(
-            f"\n{args.panoramas} panoramas 2048×1024 PNG × {args.views} views of 320×320 "
+            f"\n{args.panoramas} panoramas 2048×1024 PNG × {args.views} views of {args.size} "
             f"= {views} views, median of {args.repeat}\n"
         )
         print(
@@ -230,6 +309,8 @@ def main() -> None:
                  for r in rows],
             )
         )  # fmt: skip
+        after = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+        print(f"\nafter the rows: {after}")
         print(
             f"\nworker start-up in a fresh process (fork server importing pfields and OpenCV "
             f"once, then the forks), 2 processes ready: {startup(2, args.repeat):.2f} s"
@@ -238,7 +319,7 @@ def main() -> None:
         formats = []
         for fields in ("npz", "compact", "none"):
             cfg = ds.DatasetConfig(
-                views_per_panorama=args.views, width=320, height=320, fields=fields
+                views_per_panorama=args.views, width=width, height=height, fields=fields
             )
             out = root / f"f-{fields}"
             seconds, _ = command(source, out, cfg, 1, args.repeat)
@@ -252,7 +333,7 @@ def main() -> None:
                     f"{size_per_view(out, 'fields', views):.0f}",
                 ]
             )
-        print("\nfield storage, 320×320 views (float32 fields)\n")
+        print(f"\nfield storage, {args.size} views (float32 fields)\n")
         print(
             table(
                 [

@@ -282,20 +282,24 @@ from pfields.runner import executor_for, imap
 from tasks import which
 
 if __name__ == "__main__":
+    os.environ["CALLER"] = str(os.getpid())
     with executor_for(None, 2, 100, min_items_per_process=1, preload=("slow",)) as pool:
-        rows = list(imap(pool, which, range(40), window=2))
-    assert [i for i, _ in rows] == list(range(40)), rows
+        rows = list(imap(pool, which, range(400), window=2))
+    assert [i for i, _ in rows] == list(range(400)), rows
     pids = {{pid for _, pid in rows}}
     print(int(os.getpid() in pids), len(pids - {{os.getpid()}}))
 """
 
 
 def test_an_own_pool_starting_leaves_the_work_to_this_process_meanwhile(tmp_path):
-    # The fork server imports ``slow`` (1 s): the caller does the tasks beyond the window
-    # meanwhile, then the workers take over; the results keep their order.
+    # The fork server imports ``slow`` (1 s): the caller does the first waiting tasks
+    # meanwhile (50 ms each here, up to 20 s), then the workers take over (at once each);
+    # the order is kept.
     (tmp_path / "slow.py").write_text("import time\ntime.sleep(1.0)\n")
     (tmp_path / "tasks.py").write_text(
-        "import os, time\n\ndef which(i):\n    time.sleep(0.02)\n    return i, os.getpid()\n"
+        "import os, time\n\ndef which(i):\n"
+        "    if os.getpid() == int(os.environ['CALLER']):\n        time.sleep(0.05)\n"
+        "    return i, os.getpid()\n"
     )
     script = tmp_path / "run.py"
     script.write_text(SLOW_START.format(folder=str(tmp_path)))

@@ -56,6 +56,8 @@ VIEWS_PER_TASK = (8, 64)
 MIN_VIEWS_PER_PROCESS = 16
 #: Manifest records computed per task.
 _RECORDS_PER_TASK = 64
+#: Panoramas fingerprinted per task.
+_PANORAMAS_PER_CHECK = 16
 
 
 # -- the work of one task (runs in a worker) ----------------------------------------------------
@@ -272,28 +274,48 @@ def _read_sources(store: Store) -> dict[str, dict[str, Any]]:
     return recorded
 
 
+def _fingerprints(chunk: tuple[tuple[Panorama, ...], str]) -> list[dict[str, Any] | str]:
+    """The fingerprint of each panorama of a chunk, or the reason it cannot be read."""
+    panoramas, _ = chunk  # (the run's token: executors that cache by arguments never reuse)
+    out: list[dict[str, Any] | str] = []
+    for pano in panoramas:
+        try:
+            out.append(fingerprint(pano.url))
+        except (OSError, PFieldsError) as error:
+            out.append(_unreadable(pano, error))
+    return out
+
+
 def _check_sources(
     store: Store,
     config: DatasetConfig,
     active: list[Panorama],
     done: dict[str, set[int]],
     failed: dict[str, str],
+    executor: concurrent.futures.Executor | None,
+    window: int,
 ) -> tuple[dict[str, dict[str, Any]], list[str]]:
     """Fingerprint the panoramas; the views of one that changed are removed (re-rendered).
 
-    Returns the fingerprints (recorded in ``SOURCES`` before any view is rendered, so an
-    interrupted run never leaves old views beside new ones) and the changed panoramas.
-    A panorama that cannot be read is added to ``failed``.
+    The panoramas are read (SHA-256) on ``executor``, where they are rendered, in chunks
+    of ``_PANORAMAS_PER_CHECK``. Returns the fingerprints (recorded in ``SOURCES`` before
+    any view is rendered, so an interrupted run never leaves old views beside new ones)
+    and the changed panoramas. A panorama that cannot be read is added to ``failed``.
     """
     recorded = _read_sources(store)
     current: dict[str, dict[str, Any]] = {}
     changed: list[str] = []
-    for pano in active:
-        try:
-            current[pano.file] = fingerprint(pano.url)
-        except (OSError, PFieldsError) as error:
-            failed.setdefault(pano.file, _unreadable(pano, error))
+    run = secrets.token_hex(8)
+    chunks = (
+        (tuple(active[i : i + _PANORAMAS_PER_CHECK]), run)
+        for i in range(0, len(active), _PANORAMAS_PER_CHECK)
+    )
+    results = (r for rs in imap(executor, _fingerprints, chunks, window=window) for r in rs)
+    for pano, result in zip(active, results, strict=True):
+        if isinstance(result, str):
+            failed.setdefault(pano.file, result)
             continue
+        current[pano.file] = result
         if pano.file in recorded and recorded[pano.file] != current[pano.file]:
             changed.append(pano.file)
             for index in sorted(done.pop(pano.name, ())):
@@ -451,27 +473,30 @@ def generate(
             failed.update({k: v for k, v in earlier.items() if k not in failed})
         active = [p for p in found if p.file not in failed]
         done = _finished(store, config)
-        sources, summary.changed = _check_sources(store, config, active, done, failed)
-        active = [p for p in active if p.file not in failed]
         views = config.views_per_panorama
         finished = sum(len({i for i in done.get(p.name, ()) if i < views}) for p in active)
-        todo = len(active) * views - finished
-        summary.skipped = finished
-
-        bar = Progress(todo, report, progress, unit="views")
+        bar: Progress | None = None
         try:
             with (
                 stopping(),
                 executor_for(
                     executor,
                     workers,
-                    todo,
+                    len(active) * views - finished,  # before the changed panoramas' views
                     min_items_per_process=MIN_VIEWS_PER_PROCESS,
                     preload=(__name__,),
                 ) as pool,
             ):
                 summary.workers = pool_size(pool)
                 window = 2 * summary.workers + 2
+                sources, summary.changed = _check_sources(
+                    store, config, active, done, failed, pool, window
+                )
+                active = [p for p in active if p.file not in failed]
+                finished = sum(len({i for i in done.get(p.name, ()) if i < views}) for p in active)
+                todo = len(active) * views - finished
+                summary.skipped = finished
+                bar = Progress(todo, report, progress, unit="views")
                 low, high = VIEWS_PER_TASK
                 target = min(high, max(low, -(-todo // (8 * summary.workers))))
                 tasks = _tasks(active, done, config, store.location, failed, target)
@@ -485,7 +510,8 @@ def generate(
                 _write_manifest(store, config, kept, sources, pool, window)
                 _write_failed(store, {k: v for k, v in failed.items() if k not in duplicates})
         except BaseException:  # Ctrl-C, SIGTERM, a failed write: the pool is ended by now
-            bar.close()
+            if bar is not None:
+                bar.close()
             with contextlib.suppress(OSError):
                 store.remove_stale()  # this run's temporaries
             raise

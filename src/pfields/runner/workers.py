@@ -340,23 +340,14 @@ def imap(
     return _imap(executor, fn, iterator, window)
 
 
-def _here(fn: Callable[[T], R], item: T) -> concurrent.futures.Future[R]:
-    """``fn(item)`` computed in this process, as a finished future."""
-    future: concurrent.futures.Future[R] = concurrent.futures.Future()
-    try:
-        future.set_result(_task(fn, item))
-    except Exception as error:  # raised when its turn comes, as a worker's would be
-        future.set_exception(error)
-    return future
-
-
 class _Start:
     """The processes of an own pool, started by a thread; tasks wait here meanwhile.
 
     Starting a process of a fork-server pool waits for the server to import the task
-    modules (~0.5 s of CPU, as long as this process's own imports): the thread waits, this
-    process works (see [`imap`][pfields.runner.workers.imap]), and the tasks submitted
-    meanwhile are queued here and handed to the pool the moment its processes answer.
+    modules (~0.5 s of CPU, as long as this process's own imports): the thread waits, the
+    tasks submitted meanwhile are queued here, and [`imap`][pfields.runner.workers.imap]
+    takes the first of them back to do in this process; the rest go to the pool the
+    moment its processes answer.
     """
 
     def __init__(self, pool: concurrent.futures.Executor, count: int):
@@ -367,11 +358,6 @@ class _Start:
         self._stopped = False
         self._thread = threading.Thread(target=self._start, args=(count,), daemon=True)
         self._thread.start()
-
-    @property
-    def started(self) -> bool:
-        """Whether every process has answered (or starting them failed)."""
-        return self._started
 
     def _start(self, count: int) -> None:
         try:
@@ -416,6 +402,22 @@ class _Start:
                 return outer
         return self.pool.submit(_task, fn, item)
 
+    def run_here(self, outer: concurrent.futures.Future[Any]) -> None:
+        """Do ``outer``'s task in this process if it still waits for the processes."""
+        with self._lock:
+            if self._started:
+                return
+            found = [k for k, entry in enumerate(self._queued) if entry[0] is outer]
+            if not found:
+                return
+            _, fn, item = self._queued.pop(found[0])
+        if not outer.set_running_or_notify_cancel():
+            return
+        try:
+            outer.set_result(_task(fn, item))
+        except Exception as error:  # raised when its turn comes, as a worker's would be
+            outer.set_exception(error)
+
     def stop(self, *, abort: bool = False) -> None:
         """Start no more processes and forward nothing more; wait for the thread.
 
@@ -456,19 +458,19 @@ def _imap(
             return start.submit(fn, item)
         return executor.submit(_task, fn, item)
 
+    def result(future: concurrent.futures.Future[R]) -> R:
+        if start is not None:
+            start.run_here(future)  # still waiting for the processes: do it here
+        return future.result()
+
     pending: collections.deque[concurrent.futures.Future[R]] = collections.deque()
     try:
         for item in items:
-            if start is not None and len(pending) >= window and not start.started:
-                # The window waits for the pool's processes, which still start: do the
-                # next task here meanwhile.
-                pending.append(_here(fn, item))
-                continue
             pending.append(submit(item))
-            while len(pending) >= window and (start is None or start.started or pending[0].done()):
-                yield pending.popleft().result()
+            if len(pending) >= window:
+                yield result(pending.popleft())
         while pending:
-            yield pending.popleft().result()
+            yield result(pending.popleft())
     finally:
         for future in pending:
             future.cancel()
@@ -537,9 +539,9 @@ def executor_for(
     -----
     Yields ``None`` (work in this process) when one process is enough. An own pool is
     yielded as soon as its processes are asked for: until they have all started (the
-    fork server imports the task modules, ~0.5 s), [`imap`][pfields.runner.workers.imap]
-    keeps its window of tasks queued on the pool and computes the next tasks in this
-    process, so the start-up is not serial time. An own pool is shut down at the end;
+    fork server imports the task modules, ~0.5 s), the tasks
+    [`imap`][pfields.runner.workers.imap] submits wait for them and it does the first
+    ones in this process, so the start-up is not serial time. An own pool is shut down at the end;
     when the block raises (Ctrl-C, [`Terminated`][pfields.runner.workers.Terminated], an
     error) its processes are ended at once and its queued tasks cancelled.
     """
