@@ -77,12 +77,14 @@ sys.exit(status)
 """
 
 STARTUP = """
-import time
+import os, time
 import pfields.dataset.job
 from pfields.runner import executor_for
 start = time.perf_counter()
 with executor_for(None, {workers}, 10**6, min_items_per_process=1,
-                  preload=("pfields.dataset.job",)):
+                  preload=("pfields.dataset.job",)) as pool:
+    ready = [pool.submit(os.getpid) for _ in range({workers})]  # once the start is done
+    pids = {{f.result() for f in ready}}
     print(time.perf_counter() - start)
 """
 
@@ -100,16 +102,18 @@ def startup(workers: int, repeat: int) -> float:
 
 def command(
     source: Path, out: Path, config: ds.DatasetConfig, workers: int, repeat: int
-) -> tuple[float, float]:
-    """Median wall-clock and CPU seconds (all its processes) of ``pfields dataset``."""
+) -> tuple[float, float, float]:
+    """Median wall-clock, CPU seconds (all its processes) and other processes' CPU seconds
+    of ``pfields dataset``."""
     args = dataset_args(source, out, config, workers)
-    times, cpus = [], []
+    times, cpus, others = [], [], []
     for _ in range(repeat):
         shutil.rmtree(out, ignore_errors=True)
-        wall, own, _ = timed_once(args)
+        wall, own, other = timed_once(args)
         times.append(wall)
         cpus.append(own)
-    return statistics.median(times), statistics.median(cpus)
+        others.append(other)
+    return statistics.median(times), statistics.median(cpus), statistics.median(others)
 
 
 def dataset_args(source: Path, out: Path, config: ds.DatasetConfig, workers: int) -> list[str]:
@@ -257,6 +261,7 @@ def main() -> None:
     parser.add_argument("--views", type=int, default=8)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-dask", action="store_true")
+    parser.add_argument("--no-formats", action="store_true", help="skip the storage table")
     parser.add_argument("--size", default="320x320", help="view size WxH")
     parser.add_argument("--pairs", type=int, default=0, help="only 1 vs 2 workers, alternately")
     parser.add_argument("--trace", action="store_true", help="every task's start and end")
@@ -278,10 +283,10 @@ def main() -> None:
             interleaved(source, root, config, args.pairs)
             return
         rows = []
-        one, cpu1 = command(source, root / "o1", config, 1, args.repeat)
-        two, cpu2 = command(source, root / "o2", config, 2, args.repeat)
-        rows.append(["pfields dataset --workers 1", one, cpu1, 1.0])
-        rows.append(["pfields dataset --workers 2", two, cpu2, one / two])
+        one, cpu1, other1 = command(source, root / "o1", config, 1, args.repeat)
+        two, cpu2, other2 = command(source, root / "o2", config, 2, args.repeat)
+        rows.append(["pfields dataset --workers 1", one, cpu1, 1.0, other1])
+        rows.append(["pfields dataset --workers 2", two, cpu2, one / two, other2])
         if not args.no_dask:
             try:
                 import distributed
@@ -294,18 +299,23 @@ def main() -> None:
                 with distributed.Client(cluster) as client:
                     executor = client.get_executor()
                     ds.generate(config, source, root / "warm", executor=executor, progress=False)
+                    busy = machine_busy()
                     dask, _ = run(config, source, root / "o3", args.repeat, executor=executor)
+                    busy = (machine_busy() - busy) / args.repeat
                 cluster.close()
                 rows.append(["generate on a Dask LocalCluster (2 processes, running)", dask,
-                             float("nan"), one / dask])  # fmt: skip
+                             float("nan"), one / dask, float("nan"), busy])  # fmt: skip
         print(
             f"\n{args.panoramas} panoramas 2048×1024 PNG × {args.views} views of {args.size} "
             f"= {views} views, median of {args.repeat}\n"
         )
         print(
             table(
-                ["run", "wall s", "views/s", "CPU s (all processes)", "vs 1 worker"],
-                [[r[0], f"{r[1]:.2f}", f"{views / r[1]:.1f}", f"{r[2]:.2f}", f"{r[3]:.2f}×"]
+                ["run", "wall s", "views/s", "CPU s (all processes)", "vs 1 worker",
+                 "others' CPU s", "machine busy, cores"],
+                [[r[0], f"{r[1]:.2f}", f"{views / r[1]:.1f}", f"{r[2]:.2f}", f"{r[3]:.2f}×",
+                  f"{r[4]:.2f}", f"{(r[4] + r[2]) / r[1]:.2f}" if len(r) == 5
+                  else f"{r[5] / r[1]:.2f}"]
                  for r in rows],
             )
         )  # fmt: skip
@@ -316,14 +326,16 @@ def main() -> None:
             f"once, then the forks), 2 processes ready: {startup(2, args.repeat):.2f} s"
         )
 
+        if args.no_formats:
+            return
         formats = []
         for fields in ("npz", "compact", "none"):
             cfg = ds.DatasetConfig(
                 views_per_panorama=args.views, width=width, height=height, fields=fields
             )
             out = root / f"f-{fields}"
-            seconds, _ = command(source, out, cfg, 1, args.repeat)
-            seconds2, _ = command(source, out, cfg, 2, args.repeat)
+            seconds, _, _ = command(source, out, cfg, 1, args.repeat)
+            seconds2, _, _ = command(source, out, cfg, 2, args.repeat)
             formats.append(
                 [
                     fields,

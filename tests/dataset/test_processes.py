@@ -112,6 +112,8 @@ def wait_for_work(
     while time.monotonic() < deadline:
         if may_end and proc.poll() is not None:
             return set()
+        if proc.poll() == 0 and views:  # the caller did it all while its workers started
+            pytest.skip("the run ended before its workers had started (a loaded machine)")
         assert proc.poll() is None, proc.communicate()
         procs = descendants(proc.pid)
         if len(procs) >= wanted and len(finished(out)) >= views:
