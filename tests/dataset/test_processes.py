@@ -22,7 +22,7 @@ from pfields.runner import TMP_PREFIX
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 
-VIEWS = 16
+VIEWS = 48  # enough work that the workers start before the caller has done it all
 SIZE = (96, 72)
 CONFIG = ds.DatasetConfig(views_per_panorama=VIEWS, width=SIZE[0], height=SIZE[1])
 
