@@ -41,7 +41,7 @@ from ._intrinsic import IntrinsicCamera
 from ._math import norm2
 from .rotation import wrap_angle
 
-__all__ = ["LensCamera", "RadialLens", "SharedLift", "near_zenith", "vectors"]
+__all__ = ["LensCamera", "RadialLens", "SharedLift", "fill_invalid", "near_zenith", "vectors"]
 
 #: Within this angle (radians) of the zenith the grid field takes the cross-product latitude.
 _NEAR_ZENITH = 1e-3
@@ -93,6 +93,20 @@ def near_zenith(
     sine = np.sqrt((ry * az - rz * ay) ** 2 + (rz * ax - rx * az) ** 2 + (rx * ay - ry * ax) ** 2)
     latitude[near] = np.arctan2(d[near], sine)
     valid[near] &= sine > ZENITH_TOLERANCE
+
+
+def fill_invalid(up: FloatArray, latitude: FloatArray, valid: BoolArray) -> None:
+    """NaN in the up vectors ``(h, w, 2)`` and latitudes ``(h, w)`` of the invalid pixels.
+
+    Per component: ``copyto`` with the mask broadcast over the last axis costs a hundred
+    times more (34 ms at 1280×720, more than the whole field).
+    """
+    if valid.all():
+        return
+    invalid = ~valid
+    np.copyto(up[..., 0], np.nan, where=invalid)
+    np.copyto(up[..., 1], np.nan, where=invalid)
+    np.copyto(latitude, np.nan, where=invalid)
 
 
 class LensCamera(IntrinsicCamera):
@@ -216,6 +230,18 @@ class RadialLens(LensCamera):
         """``cos θ``, ``g``, ``h`` and validity of the rays imaged at normalised radius ``r``."""
         raise NotImplementedError
 
+    def _grid_lift(self, r2: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``cos θ``, ``g`` and ``h`` at squared radii ``r2`` (NumPy, any float dtype).
+
+        The float32 grid path's lift of a closed-form model (``_f32_closed_form``): the
+        values of ``_lift(√r2)`` where it is valid (elsewhere anything; the grid path
+        decides validity by radius). A model whose lift is a function of ``r²`` overrides
+        it with the same formulas in place on NumPy (no square root and square, no guards,
+        fewer temporaries).
+        """
+        c, g, h, _ = self._lift(np.sqrt(r2))
+        return c, g, h
+
     def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
         """``cos θ``, ``g`` and validity at radius ``r``: the lift without ``h``.
 
@@ -320,9 +346,7 @@ class RadialLens(LensCamera):
                     up[i0:i1, :, 1] = uy
                     latitude[i0:i1] = lat
                     valid[i0:i1] = ok
-        invalid = ~valid
-        np.copyto(up, np.nan, where=invalid[..., None])
-        np.copyto(latitude, np.nan, where=invalid)
+        fill_invalid(up, latitude, valid)
         return NO_PIXELS
 
     def _radial_field(self, mx: Array, my: Array) -> tuple[Array, Array, Array, BoolArray]:
@@ -418,7 +442,7 @@ class RadialLens(LensCamera):
             g: FloatArray
             hh: FloatArray
             if table is None:
-                c, g, hh, _ = self._lift(np.sqrt(r2))
+                c, g, hh = self._grid_lift(r2)
             else:
                 c, g, hh = _from_table(table, r2, clamp)
             inv = 1.0 / g

@@ -7,8 +7,10 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+import numpy as np
+
 from .._backend import is_array, namespace
-from ._base import Array, BoolArray, override
+from ._base import Array, BoolArray, FloatArray, override
 from ._intrinsic import Parameter
 from ._lens import SharedLift
 
@@ -148,3 +150,22 @@ class Division(SharedLift):
         safe = fold if not is_array(k) and k <= 0 else xp.where(valid, fold, 1.0)
         h = 0.5 * n2 * (1.0 + q * (1.0 + 4.0 * k) / safe)
         return c, g, h, valid
+
+    @override
+    def _grid_lift(self, r2: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``_lift``'s formulas in place, from ``r²`` (NumPy; values where valid)."""
+        k = self.k1
+        q = r2 * k
+        fold = 1.0 - q
+        q += 1.0
+        n2 = q * q
+        n2 += r2
+        g = np.sqrt(n2)
+        c = q / g
+        # h = n²/2 · (1 + q (1 + 4 k1)/fold)
+        q *= 1.0 + 4.0 * k
+        q /= fold
+        q += 1.0
+        q *= n2
+        q *= 0.5
+        return c, g, q

@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._backend import namespace
-from ._base import Array, BoolArray, override
+from ._base import Array, BoolArray, FloatArray, override
 from ._intrinsic import Parameter
 from ._lens import SharedLift
 
@@ -173,3 +173,34 @@ class DoubleSphere(SharedLift):
         c, g, valid, q = self._lifted(r)
         h = (1.0 - a) + (a * self.xi) * g / xp.sqrt(q)  # αξ/d₂ with d₂ = k √q
         return c, g, h * (g * g), valid
+
+    @override
+    def _grid_lift(self, r2: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``_lift``'s formulas in place, from ``r²`` (NumPy; values where valid)."""
+        a, xi = self.alpha, self.xi
+        root = r2 * -(2.0 * a - 1.0)
+        root += 1.0
+        np.sqrt(root, out=root)
+        root *= a
+        root += 1.0 - a
+        mz = r2 * -(a * a)
+        mz += 1.0
+        mz /= root  # m_z
+        mz2 = mz * mz
+        q = mz2 + r2
+        k = r2 * (1.0 - xi * xi)
+        k += mz2
+        np.sqrt(k, out=k)
+        k += mz * xi
+        k /= q
+        c = k * mz
+        c -= xi
+        g = np.divide(1.0, k, out=k)
+        # h = ((1 − α) + αξ g/√q) g²
+        np.sqrt(q, out=q)
+        np.divide(g, q, out=q)
+        q *= a * xi
+        q += 1.0 - a
+        q *= g
+        q *= g
+        return c, g, q

@@ -7,8 +7,10 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from .._backend import is_array, namespace
-from ._base import Array, BoolArray, override
+from ._base import Array, BoolArray, FloatArray, override
 from ._intrinsic import Parameter
 from ._lens import SharedLift
 
@@ -135,3 +137,34 @@ class EnhancedUnified(SharedLift):
         cos_over_d = mz / xp.sqrt(xp.where(e2 > 0, e2, 1.0))
         h = ((1.0 - a) - (a * (b - 1.0)) * cos_over_d) * n2
         return c, g, h, valid
+
+    @override
+    def _grid_lift(self, r2: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``_lift``'s formulas in place, from ``r²`` (NumPy; values where valid)."""
+        a, b = self.alpha, self.beta
+        if not b > 0:  # cos θ / d needs its guard at 90° (d = 0 for β = 0)
+            return super()._grid_lift(r2)
+        root = r2 * (-(2.0 * a - 1.0) * b)
+        root += 1.0
+        np.sqrt(root, out=root)
+        root *= a
+        root += 1.0 - a
+        mz = r2 * -(a * a * b)
+        mz += 1.0
+        mz /= root
+        mz2 = mz * mz
+        n2 = r2 + mz2
+        g = np.sqrt(n2)
+        c = mz / g
+        if b == 1.0:  # the unified model: no cos θ / d term
+            n2 *= 1.0 - a
+            return c, g, n2
+        # h = n² ((1 − α) − α (β − 1) m_z / √(β r² + m_z²)) (β > 0: the root is positive)
+        e = r2 * b
+        e += mz2
+        np.sqrt(e, out=e)
+        np.divide(mz, e, out=e)
+        e *= -(a * (b - 1.0))
+        e += 1.0 - a
+        e *= n2
+        return c, g, e
