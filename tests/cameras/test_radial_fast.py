@@ -80,7 +80,8 @@ def test_fill_invalid_writes_nan_exactly_where_invalid(mask, dtype):
     valid = np.array(mask).reshape(6, 7)
     before_up, before_latitude = up.copy(), latitude.copy()
     fill_invalid(up, latitude, valid)
-    assert np.isnan(up[~valid]).all() and np.isnan(latitude[~valid]).all()
+    assert np.isnan(up[~valid]).all()
+    assert np.isnan(latitude[~valid]).all()
     np.testing.assert_array_equal(up[valid], before_up[valid])
     np.testing.assert_array_equal(latitude[valid], before_latitude[valid])
 
@@ -99,7 +100,8 @@ def test_fields_beyond_the_limit_agree_with_the_generic_route(cam):
     # generic route's validity and values within the documented bounds.
     wide = cam.replace(fx=0.6 * cam.fx, fy=0.6 * cam.fy)
     reference = pf.perspective_at(wide, pf.conventions.pixel_centers(wide.width, wide.height))
-    assert not reference.valid.all() and reference.valid.any()
+    assert not reference.valid.all()
+    assert reference.valid.any()
     for dtype, atol in ((np.float64, 1e-12), (np.float32, 1e-5)):
         field = pf.perspective_field(wide, dtype=dtype)
         pft.assert_fields_close(field, reference, up_atol=atol, latitude_atol=atol)
