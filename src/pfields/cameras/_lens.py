@@ -125,12 +125,12 @@ class LensCamera(IntrinsicCamera):
         """The own parameters after the orthogonal map ``q`` (2×2) of the normalised plane."""
         return {}
 
-    @property
+    @functools.cached_property
     def max_angle(self) -> float:
         """Largest angle (radians) between the optical axis and a ray the model images.
 
         Rays at this angle or beyond are invalid (the fold, where the image radius stops
-        growing with the angle, or the model's own limit).
+        growing with the angle, or the model's own limit). Computed once per camera.
         """
         return 0.5 * type(self).max_vfov(self._own())
 
@@ -251,9 +251,12 @@ class RadialLens(LensCamera):
         return c, g, valid
 
     @override
-    @property
+    @functools.cached_property
     def _edge_radius(self) -> float:
-        """``ρ`` just before ``max_angle`` (inf when the image radius grows without bound)."""
+        """``ρ`` just before ``max_angle`` (inf when the image radius grows without bound).
+
+        Computed once per camera (the grid path asks for it on every field).
+        """
         top = self.max_angle * (1.0 - 1e-9)
         s, c = np.array([math.sin(top)]), np.array([math.cos(top)])
         with np.errstate(all="ignore"):
@@ -291,7 +294,7 @@ class RadialLens(LensCamera):
         k = h * tz
         return self.fx * (g * tx - k * sx), self.fy * (g * ty - k * sy)
 
-    @property
+    @functools.cached_property
     def _f32_radius(self) -> float:
         """Largest radius the float32 grid path computes itself (inf: every pixel).
 
@@ -336,12 +339,14 @@ class RadialLens(LensCamera):
         h_, w = self.height, self.width
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
         my = (np.arange(h_, dtype=np.float64) + 0.5 - self.cy) / self.fy
+        ax, ay, az = (float(v) for v in self.up_direction)
+        a = (ax, ay, az)
         with np.errstate(all="ignore"):
             if working_dtype(up.dtype, self.fx, self.fy) == np.float32:
-                self._fill_float32(mx, my, up, latitude, valid)
+                self._fill_float32(mx, my, a, up, latitude, valid)
             else:
                 for i0, i1 in row_blocks(h_, w):
-                    ux, uy, lat, ok = self._radial_field(mx[None, :], my[i0:i1, None])
+                    ux, uy, lat, ok = self._radial_field(mx[None, :], my[i0:i1, None], a)
                     up[i0:i1, :, 0] = ux
                     up[i0:i1, :, 1] = uy
                     latitude[i0:i1] = lat
@@ -349,14 +354,17 @@ class RadialLens(LensCamera):
         fill_invalid(up, latitude, valid)
         return NO_PIXELS
 
-    def _radial_field(self, mx: Array, my: Array) -> tuple[Array, Array, Array, BoolArray]:
+    def _radial_field(
+        self, mx: Array, my: Array, a: tuple[float, float, float]
+    ) -> tuple[Array, Array, Array, BoolArray]:
         """Unit up vector, latitude and validity at normalised points (float64).
 
-        ``mx`` and ``my`` broadcast (a row and a column of a block, or flat points).
+        ``mx`` and ``my`` broadcast (a row and a column of a block, or flat points); ``a``
+        is the up direction (``up_direction``, taken once per field).
         Within 1e-3 rad of the zenith or nadir the latitude is ``atan2(d, ‖s × a‖)``
         instead (the precise form there), as on the pointwise route.
         """
-        ax, ay, az = (float(v) for v in self.up_direction)
+        ax, ay, az = a
         c, g, hh, ok = self._lift(np.sqrt(mx * mx + my * my))
         inv = 1.0 / g
         d = (ax * mx + ay * my) * inv
@@ -382,22 +390,23 @@ class RadialLens(LensCamera):
         near_zenith(d, lat, ok, (ax, ay, az), rays)
         return ux, uy, lat, ok
 
-    def _rows_near_poles(self, angle: float) -> BoolArray:
+    def _rows_near_poles(self, angle: float, up: tuple[float, float, float]) -> BoolArray:
         """Rows that may hold pixels within ``angle`` (rad) of the zenith or the nadir.
 
         The rows spanned (with a two-pixel margin) by the image of the circle at ``angle``
-        around each pole; every row when a point of a circle or a pole is not imaged.
+        around each pole (``up``: the up direction); every row when a point of a circle or
+        a pole is not imaged.
         """
         rows = np.zeros(self.height, dtype=bool)
-        a = np.asarray(self.up_direction, dtype=np.float64)
+        a = np.array(up, dtype=np.float64)
         e1 = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(a, e1)
         phi = np.linspace(0.0, 2 * math.pi, 64, endpoint=False)[:, None]
         for p in (a, -a):
             ring = math.cos(angle) * p + math.sin(angle) * (np.cos(phi) * e1 + np.sin(phi) * e2)
-            xy, ok = self.project(np.vstack([p, ring]))
-            if not ok.all():
+            xy, ok = self._project(np.vstack([p, ring]))  # unit rays: the kernel itself
+            if not (ok.all() and np.isfinite(xy).all()):
                 rows[:] = True
                 return rows
             y0 = max(0, math.floor(float(xy[:, 1].min()) - 2.0))
@@ -406,12 +415,18 @@ class RadialLens(LensCamera):
         return rows
 
     def _fill_float32(
-        self, mx: Array, my: Array, up: FloatArray, latitude: FloatArray, valid: BoolArray
+        self,
+        mx: Array,
+        my: Array,
+        a: tuple[float, float, float],
+        up: FloatArray,
+        latitude: FloatArray,
+        valid: BoolArray,
     ) -> None:
-        """The float32 grid path (``_fill_grid``)."""
+        """The float32 grid path (``_fill_grid``; ``a`` the up direction)."""
         h_, w = self.height, self.width
         dt = np.float32
-        ax, ay, az = (float(v) for v in self.up_direction)
+        ax, ay, az = a
 
         def col(v: Array) -> FloatArray:
             return v.astype(dt)[None, :]
@@ -433,7 +448,7 @@ class RadialLens(LensCamera):
         beyond = ((1.0 + _F32_OUTSIDE) * self._edge_radius) ** 2
         row_r2 = my * my + (mx * mx).max()
         cos_pole = math.cos(_F32_POLE)
-        pole_rows = self._rows_near_poles(1.5 * _F32_POLE)
+        pole_rows = self._rows_near_poles(1.5 * _F32_POLE, a)
         flat_up = up.reshape(-1, 2)
         flat_latitude, flat_valid = latitude.reshape(-1), valid.reshape(-1)
         for i0, i1 in row_blocks(h_, w):
@@ -479,7 +494,7 @@ class RadialLens(LensCamera):
             if redo.any():
                 k = np.flatnonzero(redo)
                 ii, jj = np.divmod(k, w)
-                ux64, uy64, lat64, ok64 = self._radial_field(mx[jj], my[ii + i0])
+                ux64, uy64, lat64, ok64 = self._radial_field(mx[jj], my[ii + i0], a)
                 k += i0 * w
                 flat_up[k, 0] = ux64
                 flat_up[k, 1] = uy64
