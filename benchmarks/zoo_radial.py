@@ -6,8 +6,12 @@ each case per round, so that load from other processes hits all of them alike). 
 gives the median and minimum milliseconds and the median over rounds of each round's ratio
 to the pinhole field. The target of issue 24 is ≤ 3× for every COLMAP row.
 
+``--cold``: every round takes a new camera (its principal point moved by a micro-pixel), so
+that each field pays for the per-camera work too (the lift's table of the table models).
 ``--case NAME --repeat 1 --size 320x240`` runs one case only (e.g. under
-``valgrind --tool=callgrind``, whose instruction counts do not depend on the load).
+``valgrind --tool=callgrind``, whose instruction counts do not depend on the load);
+``--instructions``: every model's instructions per 320×240 field under callgrind (the
+difference of 3 and 1 fields, halved) and the ratio to the pinhole's (slow).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import argparse
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -61,19 +66,22 @@ def cameras(w: int, h: int) -> dict[str, pf.Camera]:
     return out
 
 
-def paired(w: int, h: int, repeat: int) -> None:
+def paired(w: int, h: int, repeat: int, cold: bool) -> None:
     cams = cameras(w, h)
     for cam in cams.values():
         pf.perspective_field(cam, dtype=np.float32)
     times: dict[str, list[float]] = {name: [] for name in cams}
-    for _ in range(repeat):
+    for k in range(repeat):
         for name, cam in cams.items():
+            if cold:
+                cam = cam.replace(cx=cam.cx + 1e-6 * (k + 1))
             start = time.perf_counter()
             pf.perspective_field(cam, dtype=np.float32)
             times[name].append(1e3 * (time.perf_counter() - start))
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(f"Machine: {machine()}; pfields {pf.__version__}")
-    print(f"{w}×{h} float32, {repeat} rounds taking turns; uptime: {load}\n")
+    kind = "a new camera every round" if cold else "the same cameras"
+    print(f"{w}×{h} float32, {repeat} rounds taking turns ({kind}); uptime: {load}\n")
     rows = []
     for name, ts in times.items():
         per_round = [a / b for a, b in zip(ts, times["PINHOLE"], strict=True)]
@@ -90,16 +98,51 @@ def paired(w: int, h: int, repeat: int) -> None:
     print(table(["model", "median ms", "min ms", "× pinhole", "target"], rows))
 
 
+def _callgrind(case: str, repeat: int) -> int:
+    """Instructions of ``repeat`` fields of ``case`` at 320×240 (with start-up)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "callgrind.out"
+        command = [sys.executable, __file__, "--case", case, "--repeat", str(repeat)]
+        subprocess.run(
+            [
+                "valgrind",
+                "--tool=callgrind",
+                f"--callgrind-out-file={out}",
+                *command,
+                "--size",
+                "320x240",
+            ],
+            check=True,
+            capture_output=True,
+        )
+        for line in out.read_text().splitlines():
+            if line.startswith(("summary:", "totals:")):
+                return int(line.split()[1])
+    raise RuntimeError("no callgrind summary")
+
+
+def instructions() -> None:
+    """Instructions per field (the difference of 3 and 1 fields, halved) at 320×240."""
+    counts = {n: (_callgrind(n, 3) - _callgrind(n, 1)) / 2 for n in cameras(2, 2)}
+    rows = [[n, f"{c / 1e6:.1f}", f"{c / counts['PINHOLE']:.2f}"] for n, c in counts.items()]
+    print(f"Machine: {machine()}; pfields {pf.__version__}; 320×240, valgrind --tool=callgrind\n")
+    print(table(["model", "M instructions per field", "× pinhole"], rows))
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=15)
     parser.add_argument("--size", default=f"{WIDTH}x{HEIGHT}", help="WxH")
     parser.add_argument("--case", help="run only this model (for callgrind)")
+    parser.add_argument("--cold", action="store_true", help="a new camera every round")
+    parser.add_argument("--instructions", action="store_true", help="callgrind counts")
     args = parser.parse_args()
     width, height = (int(v) for v in args.size.split("x"))
     if args.case:
         camera = cameras(width, height)[args.case]
         for _ in range(args.repeat):
             pf.perspective_field(camera, dtype=np.float32)
+    elif args.instructions:
+        instructions()
     else:
-        paired(width, height, args.repeat)
+        paired(width, height, args.repeat, args.cold)

@@ -54,10 +54,13 @@ def check_grid(cam: pf.Camera) -> None:
     reference = generic(cam)
     double = pf.perspective_field(cam)
     pft.assert_fields_close(double, reference, up_atol=FLOAT64_ATOL, latitude_atol=FLOAT64_ATOL)
-    single = pf.perspective_field(cam, dtype=np.float32)
-    assert single.up.dtype == single.latitude.dtype == np.float32
-    pft.assert_fields_close(single, reference, up_atol=FLOAT32_ATOL, latitude_atol=FLOAT32_ATOL)
-    for field, unit in ((double, 1e-12), (single, 1e-6)):
+    # A table model's first float32 field of a small image is computed in float64, the
+    # second from the lift's table (_lens._table_for): both are checked.
+    singles = [pf.perspective_field(cam, dtype=np.float32) for _ in range(2)]
+    for single in singles:
+        assert single.up.dtype == single.latitude.dtype == np.float32
+        pft.assert_fields_close(single, reference, up_atol=FLOAT32_ATOL, latitude_atol=FLOAT32_ATOL)
+    for field, unit in ((double, 1e-12), *((single, 1e-6) for single in singles)):
         v = field.valid
         assert np.isfinite(field.up[v]).all()
         assert np.isfinite(field.latitude[v]).all()

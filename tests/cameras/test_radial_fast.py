@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 import pfields as pf
 from pfields import testing as pft
+from pfields.cameras import _lens
 from pfields.cameras._lens import fill_invalid
 
 CLOSED_FORM = pft.cameras(models=("division", "eucm", "double_sphere"), max_size=8)
@@ -107,3 +108,32 @@ def test_fields_beyond_the_limit_agree_with_the_generic_route(cam):
         pft.assert_fields_close(field, reference, up_atol=atol, latitude_atol=atol)
         assert np.isnan(field.up[~field.valid]).all()
         assert math.isfinite(float(np.abs(field.latitude[field.valid]).max()))
+
+
+@pytest.mark.parametrize(
+    "cam",
+    [
+        pf.KannalaBrandt.from_fov(40, 30, 2.6, k1=0.03, k2=-0.005, roll=0.2, pitch=0.4),
+        pf.FieldOfView.from_fov(40, 30, 2.6, omega=0.9, roll=0.2, pitch=0.4),
+        pf.BrownConrady.from_fov(40, 30, 1.2, k1=-0.1, k2=0.01, roll=0.2, pitch=0.4),
+    ],
+    ids=lambda c: c.model,
+)
+def test_a_new_small_camera_builds_its_table_on_its_second_field(cam):
+    # First float32 field of a small image: float64 (no table); the second: the table.
+    cam = cam.replace(cx=cam.cx + 1e-3)  # a camera no other test has asked for
+    mx = (np.arange(40) + 0.5 - cam.cx) / cam.fx
+    my = (np.arange(30) + 0.5 - cam.cy) / cam.fy
+    top = min(float((mx * mx).max() + (my * my).max()), cam._f32_radius**2)
+    key = cam.replace(roll=0.0, pitch=0.0)
+    assert _lens._table_for(key, top, 40 * 30) is None  # a new key: no table yet
+    assert _lens._table_for(key, top, 40 * 30) is not None  # asked again: built
+    fresh = cam.replace(cx=cam.cx + 1e-3)
+    first = pf.perspective_field(fresh, dtype=np.float32)
+    second = pf.perspective_field(fresh, dtype=np.float32)
+    double = pf.perspective_field(fresh)
+    # the first is the float64 field rounded to float32; the second the table's
+    np.testing.assert_array_equal(first.up, double.up.astype(np.float32))
+    np.testing.assert_array_equal(first.valid, double.valid)
+    assert not np.array_equal(second.up, first.up)
+    pft.assert_fields_close(second, double, up_atol=1e-5, latitude_atol=1e-5)

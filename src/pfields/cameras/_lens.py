@@ -25,6 +25,7 @@ field (``_fill_grid``): with ``d = a·s`` and ``λ = d + h (az − d cos θ) / g
 from __future__ import annotations
 
 import abc
+import collections
 import functools
 import math
 from collections.abc import Callable
@@ -342,9 +343,8 @@ class RadialLens(LensCamera):
         ax, ay, az = (float(v) for v in self.up_direction)
         a = (ax, ay, az)
         with np.errstate(all="ignore"):
-            if working_dtype(up.dtype, self.fx, self.fy) == np.float32:
-                self._fill_float32(mx, my, a, up, latitude, valid)
-            else:
+            single = working_dtype(up.dtype, self.fx, self.fy) == np.float32
+            if not (single and self._fill_float32(mx, my, a, up, latitude, valid)):
                 for i0, i1 in row_blocks(h_, w):
                     ux, uy, lat, ok = self._radial_field(mx[None, :], my[i0:i1, None], a)
                     up[i0:i1, :, 0] = ux
@@ -422,8 +422,12 @@ class RadialLens(LensCamera):
         up: FloatArray,
         latitude: FloatArray,
         valid: BoolArray,
-    ) -> None:
-        """The float32 grid path (``_fill_grid``; ``a`` the up direction)."""
+    ) -> bool:
+        """The float32 grid path (``_fill_grid``; ``a`` the up direction).
+
+        False (nothing written) for a table model's small image whose table is not built
+        yet (``_table_for``): the float64 path is cheaper then.
+        """
         h_, w = self.height, self.width
         dt = np.float32
         ax, ay, az = a
@@ -442,7 +446,9 @@ class RadialLens(LensCamera):
         top = min(r2_image, self._f32_radius**2)
         table = None
         if not self._f32_closed_form:  # one table for every orientation (the lift has none)
-            table = _lift_table(self.replace(roll=0.0, pitch=0.0), top)
+            table = _table_for(self.replace(roll=0.0, pitch=0.0), top, h_ * w)
+            if table is None:
+                return False
         trusted = top if table is None else table[1]
         clamp = float(_LIFT_NODES) if r2_image > top else None
         beyond = ((1.0 + _F32_OUTSIDE) * self._edge_radius) ** 2
@@ -500,6 +506,7 @@ class RadialLens(LensCamera):
                 flat_up[k, 1] = uy64
                 flat_latitude[k] = lat64
                 flat_valid[k] = ok64
+        return True
 
 
 class SharedLift(RadialLens):
@@ -551,6 +558,33 @@ _LIFT_ERROR = 2e-8
 _LiftTable = tuple[
     float, float, tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
 ]
+
+
+#: A table costs ``2 · _LIFT_NODES`` lifts: below this many pixels a camera's first float32
+#: field is computed in float64 instead (one lift per pixel), and its table is built on its
+#: second field (``_table_for``). At 320×240 a new Kannala–Brandt camera's float32 field
+#: took 56 times the pinhole's, the table's cost.
+_TABLE_PIXELS = 2 * _LIFT_NODES
+#: The (camera, range) keys asked for lately (at most ``_SEEN_MAX``, the oldest dropped).
+_SEEN: collections.OrderedDict[tuple[RadialLens, float], None] = collections.OrderedDict()
+_SEEN_MAX = 256
+
+
+def _table_for(camera: RadialLens, top: float, pixels: int) -> _LiftTable | None:
+    """The lift's table (``_lift_table``), or None for a new camera's small image.
+
+    A camera (with ``top``) asked for before, or an image of ``_TABLE_PIXELS`` or more,
+    gets the table; otherwise the key is remembered and None returned.
+    """
+    key = (camera, top)
+    seen = key in _SEEN
+    _SEEN[key] = None
+    _SEEN.move_to_end(key)
+    while len(_SEEN) > _SEEN_MAX:
+        _SEEN.popitem(last=False)
+    if not seen and pixels < _TABLE_PIXELS:
+        return None
+    return _lift_table(camera, top)
 
 
 @functools.lru_cache(maxsize=8)  # 1.5 MiB each
