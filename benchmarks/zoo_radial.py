@@ -11,7 +11,8 @@ that each field pays for the per-camera work too (the lift's table of the table 
 ``--case NAME --repeat 1 --size 320x240`` runs one case only (e.g. under
 ``valgrind --tool=callgrind``, whose instruction counts do not depend on the load);
 ``--instructions``: every model's instructions per 320×240 field under callgrind (the
-difference of 3 and 1 fields, halved) and the ratio to the pinhole's (slow).
+difference of 4 and 2 fields of one camera, halved: a table model builds its table on a
+camera's second field of a small image) and the ratio to the pinhole's (slow).
 """
 
 from __future__ import annotations
@@ -122,8 +123,8 @@ def _callgrind(case: str, repeat: int) -> int:
 
 
 def instructions() -> None:
-    """Instructions per field (the difference of 3 and 1 fields, halved) at 320×240."""
-    counts = {n: (_callgrind(n, 3) - _callgrind(n, 1)) / 2 for n in cameras(2, 2)}
+    """Instructions per field (the difference of 4 and 2 fields, halved) at 320×240."""
+    counts = {n: (_callgrind(n, 4) - _callgrind(n, 2)) / 2 for n in cameras(2, 2)}
     rows = [[n, f"{c / 1e6:.1f}", f"{c / counts['PINHOLE']:.2f}"] for n, c in counts.items()]
     print(f"Machine: {machine()}; pfields {pf.__version__}; 320×240, valgrind --tool=callgrind\n")
     print(table(["model", "M instructions per field", "× pinhole"], rows))
