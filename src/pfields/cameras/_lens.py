@@ -566,7 +566,7 @@ _LiftTable = tuple[
 #: took 56 times the pinhole's, the table's cost.
 _TABLE_PIXELS = 2 * _LIFT_NODES
 #: The (camera, range) keys asked for lately (at most ``_SEEN_MAX``, the oldest dropped).
-_SEEN: collections.OrderedDict[tuple[RadialLens, float], None] = collections.OrderedDict()
+_SEEN: collections.OrderedDict[tuple[RadialLens, float], bool] = collections.OrderedDict()
 _SEEN_MAX = 256
 
 
@@ -577,11 +577,13 @@ def _table_for(camera: RadialLens, top: float, pixels: int) -> _LiftTable | None
     gets the table; otherwise the key is remembered and None returned.
     """
     key = (camera, top)
-    seen = key in _SEEN
-    _SEEN[key] = None
-    _SEEN.move_to_end(key)
+    seen = _SEEN.pop(key, False)  # each step atomic (threads may share the record)
+    _SEEN[key] = True
     while len(_SEEN) > _SEEN_MAX:
-        _SEEN.popitem(last=False)
+        try:
+            _SEEN.popitem(last=False)
+        except KeyError:  # emptied by another thread
+            break
     if not seen and pixels < _TABLE_PIXELS:
         return None
     return _lift_table(camera, top)
