@@ -117,6 +117,8 @@ def main(count: int, seed: int) -> None:
             reference = pf.perspective_at(cam, pf.conventions.pixel_centers(cam.width, cam.height))
             for dtype, errors in worst.items():
                 field = pf.perspective_field(cam, dtype=dtype)
+                if dtype is np.float32:  # a new camera's first small field is float64's
+                    field = pf.perspective_field(cam, dtype=dtype)  # the table's (cameras.md)
                 differ += int((field.valid != reference.valid).any())
                 both = field.valid & reference.valid
                 if both.any():
