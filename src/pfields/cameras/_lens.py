@@ -335,7 +335,9 @@ class RadialLens(LensCamera):
         ``1 + _F32_OUTSIDE`` of the limit (only float64 decides validity there; beyond it
         every pixel is invalid). The float32 field is then within 1e-5 rad of the float64
         one and has the same validity (``tests/cameras/test_grid.py`` checks it over
-        random lenses, the zenith and the limit in view).
+        random lenses, the zenith and the limit in view). A table model's first float32
+        field of a new camera's image of fewer than ``_TABLE_PIXELS`` pixels is the
+        float64 one rounded (``_table_for``: the table would cost more than the field).
         """
         h_, w = self.height, self.width
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
@@ -562,8 +564,7 @@ _LiftTable = tuple[
 
 #: A table costs ``2 · _LIFT_NODES`` lifts: below this many pixels a camera's first float32
 #: field is computed in float64 instead (one lift per pixel), and its table is built on its
-#: second field (``_table_for``). At 320×240 a new Kannala–Brandt camera's float32 field
-#: took 56 times the pinhole's, the table's cost.
+#: second field (``_table_for``). At 320×240 the table cost several times the field.
 _TABLE_PIXELS = 2 * _LIFT_NODES
 #: The (camera, range) keys asked for lately (at most ``_SEEN_MAX``, the oldest dropped).
 _SEEN: collections.OrderedDict[tuple[RadialLens, float], bool] = collections.OrderedDict()
