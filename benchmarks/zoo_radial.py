@@ -52,10 +52,10 @@ MODELS: dict[str, tuple[float, ...]] = {
 _PIXELS = {"SIMPLE_DIVISION": 3, "SIMPLE_RADIAL": 3, "RADIAL": 3}
 
 
-def cameras(w: int, h: int) -> dict[str, pf.Camera]:
+def cameras(w: int, h: int) -> dict[str, pf.IntrinsicCamera]:
     """The benchmarked cameras at ``w × h``."""
     scale = w / WIDTH
-    out: dict[str, pf.Camera] = {}
+    out: dict[str, pf.IntrinsicCamera] = {}
     for name, params in MODELS.items():
         n = _PIXELS.get(name, 4)
         p = [v * scale if i < n else v for i, v in enumerate(params)]
