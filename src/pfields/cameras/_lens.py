@@ -25,6 +25,7 @@ field (``_fill_grid``): with ``d = a·s`` and ``λ = d + h (az − d cos θ) / g
 from __future__ import annotations
 
 import abc
+import collections
 import functools
 import math
 from collections.abc import Callable
@@ -41,7 +42,7 @@ from ._intrinsic import IntrinsicCamera
 from ._math import norm2
 from .rotation import wrap_angle
 
-__all__ = ["LensCamera", "RadialLens", "SharedLift", "near_zenith", "vectors"]
+__all__ = ["LensCamera", "RadialLens", "SharedLift", "fill_invalid", "near_zenith", "vectors"]
 
 #: Within this angle (radians) of the zenith the grid field takes the cross-product latitude.
 _NEAR_ZENITH = 1e-3
@@ -95,6 +96,20 @@ def near_zenith(
     valid[near] &= sine > ZENITH_TOLERANCE
 
 
+def fill_invalid(up: FloatArray, latitude: FloatArray, valid: BoolArray) -> None:
+    """NaN in the up vectors ``(h, w, 2)`` and latitudes ``(h, w)`` of the invalid pixels.
+
+    Per component: ``copyto`` with the mask broadcast over the last axis costs a hundred
+    times more (34 ms at 1280×720, more than the whole field).
+    """
+    if valid.all():
+        return
+    invalid = ~valid
+    np.copyto(up[..., 0], np.nan, where=invalid)
+    np.copyto(up[..., 1], np.nan, where=invalid)
+    np.copyto(latitude, np.nan, where=invalid)
+
+
 class LensCamera(IntrinsicCamera):
     """Base of the lens models: flips, quarter turns and rotations keep the model.
 
@@ -111,12 +126,12 @@ class LensCamera(IntrinsicCamera):
         """The own parameters after the orthogonal map ``q`` (2×2) of the normalised plane."""
         return {}
 
-    @property
+    @functools.cached_property
     def max_angle(self) -> float:
         """Largest angle (radians) between the optical axis and a ray the model images.
 
         Rays at this angle or beyond are invalid (the fold, where the image radius stops
-        growing with the angle, or the model's own limit).
+        growing with the angle, or the model's own limit). Computed once per camera.
         """
         return 0.5 * type(self).max_vfov(self._own())
 
@@ -216,6 +231,18 @@ class RadialLens(LensCamera):
         """``cos θ``, ``g``, ``h`` and validity of the rays imaged at normalised radius ``r``."""
         raise NotImplementedError
 
+    def _grid_lift(self, r2: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``cos θ``, ``g`` and ``h`` at squared radii ``r2`` (NumPy, any float dtype).
+
+        The float32 grid path's lift of a closed-form model (``_f32_closed_form``): the
+        values of ``_lift(√r2)`` where it is valid (elsewhere anything; the grid path
+        decides validity by radius). A model whose lift is a function of ``r²`` overrides
+        it with the same formulas in place on NumPy (no square root and square, no guards,
+        fewer temporaries).
+        """
+        c, g, h, _ = self._lift(np.sqrt(r2))
+        return c, g, h
+
     def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
         """``cos θ``, ``g`` and validity at radius ``r``: the lift without ``h``.
 
@@ -225,9 +252,12 @@ class RadialLens(LensCamera):
         return c, g, valid
 
     @override
-    @property
+    @functools.cached_property
     def _edge_radius(self) -> float:
-        """``ρ`` just before ``max_angle`` (inf when the image radius grows without bound)."""
+        """``ρ`` just before ``max_angle`` (inf when the image radius grows without bound).
+
+        Computed once per camera (the grid path asks for it on every field).
+        """
         top = self.max_angle * (1.0 - 1e-9)
         s, c = np.array([math.sin(top)]), np.array([math.cos(top)])
         with np.errstate(all="ignore"):
@@ -265,7 +295,7 @@ class RadialLens(LensCamera):
         k = h * tz
         return self.fx * (g * tx - k * sx), self.fy * (g * ty - k * sy)
 
-    @property
+    @functools.cached_property
     def _f32_radius(self) -> float:
         """Largest radius the float32 grid path computes itself (inf: every pixel).
 
@@ -305,34 +335,38 @@ class RadialLens(LensCamera):
         ``1 + _F32_OUTSIDE`` of the limit (only float64 decides validity there; beyond it
         every pixel is invalid). The float32 field is then within 1e-5 rad of the float64
         one and has the same validity (``tests/cameras/test_grid.py`` checks it over
-        random lenses, the zenith and the limit in view).
+        random lenses, the zenith and the limit in view). A table model's first float32
+        field of a new camera's image of fewer than ``_TABLE_PIXELS`` pixels is the
+        float64 one rounded (``_table_for``: the table would cost more than the field).
         """
         h_, w = self.height, self.width
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
         my = (np.arange(h_, dtype=np.float64) + 0.5 - self.cy) / self.fy
+        ax, ay, az = (float(v) for v in self.up_direction)
+        a = (ax, ay, az)
         with np.errstate(all="ignore"):
-            if working_dtype(up.dtype, self.fx, self.fy) == np.float32:
-                self._fill_float32(mx, my, up, latitude, valid)
-            else:
+            single = working_dtype(up.dtype, self.fx, self.fy) == np.float32
+            if not (single and self._fill_float32(mx, my, a, up, latitude, valid)):
                 for i0, i1 in row_blocks(h_, w):
-                    ux, uy, lat, ok = self._radial_field(mx[None, :], my[i0:i1, None])
+                    ux, uy, lat, ok = self._radial_field(mx[None, :], my[i0:i1, None], a)
                     up[i0:i1, :, 0] = ux
                     up[i0:i1, :, 1] = uy
                     latitude[i0:i1] = lat
                     valid[i0:i1] = ok
-        invalid = ~valid
-        np.copyto(up, np.nan, where=invalid[..., None])
-        np.copyto(latitude, np.nan, where=invalid)
+        fill_invalid(up, latitude, valid)
         return NO_PIXELS
 
-    def _radial_field(self, mx: Array, my: Array) -> tuple[Array, Array, Array, BoolArray]:
+    def _radial_field(
+        self, mx: Array, my: Array, a: tuple[float, float, float]
+    ) -> tuple[Array, Array, Array, BoolArray]:
         """Unit up vector, latitude and validity at normalised points (float64).
 
-        ``mx`` and ``my`` broadcast (a row and a column of a block, or flat points).
+        ``mx`` and ``my`` broadcast (a row and a column of a block, or flat points); ``a``
+        is the up direction (``up_direction``, taken once per field).
         Within 1e-3 rad of the zenith or nadir the latitude is ``atan2(d, ‖s × a‖)``
         instead (the precise form there), as on the pointwise route.
         """
-        ax, ay, az = (float(v) for v in self.up_direction)
+        ax, ay, az = a
         c, g, hh, ok = self._lift(np.sqrt(mx * mx + my * my))
         inv = 1.0 / g
         d = (ax * mx + ay * my) * inv
@@ -358,22 +392,23 @@ class RadialLens(LensCamera):
         near_zenith(d, lat, ok, (ax, ay, az), rays)
         return ux, uy, lat, ok
 
-    def _rows_near_poles(self, angle: float) -> BoolArray:
+    def _rows_near_poles(self, angle: float, up: tuple[float, float, float]) -> BoolArray:
         """Rows that may hold pixels within ``angle`` (rad) of the zenith or the nadir.
 
         The rows spanned (with a two-pixel margin) by the image of the circle at ``angle``
-        around each pole; every row when a point of a circle or a pole is not imaged.
+        around each pole (``up``: the up direction); every row when a point of a circle or
+        a pole is not imaged.
         """
         rows = np.zeros(self.height, dtype=bool)
-        a = np.asarray(self.up_direction, dtype=np.float64)
+        a = np.array(up, dtype=np.float64)
         e1 = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(a, e1)
         phi = np.linspace(0.0, 2 * math.pi, 64, endpoint=False)[:, None]
         for p in (a, -a):
             ring = math.cos(angle) * p + math.sin(angle) * (np.cos(phi) * e1 + np.sin(phi) * e2)
-            xy, ok = self.project(np.vstack([p, ring]))
-            if not ok.all():
+            xy, ok = self._project(np.vstack([p, ring]))  # unit rays: the kernel itself
+            if not (ok.all() and np.isfinite(xy).all()):
                 rows[:] = True
                 return rows
             y0 = max(0, math.floor(float(xy[:, 1].min()) - 2.0))
@@ -382,12 +417,22 @@ class RadialLens(LensCamera):
         return rows
 
     def _fill_float32(
-        self, mx: Array, my: Array, up: FloatArray, latitude: FloatArray, valid: BoolArray
-    ) -> None:
-        """The float32 grid path (``_fill_grid``)."""
+        self,
+        mx: Array,
+        my: Array,
+        a: tuple[float, float, float],
+        up: FloatArray,
+        latitude: FloatArray,
+        valid: BoolArray,
+    ) -> bool:
+        """The float32 grid path (``_fill_grid``; ``a`` the up direction).
+
+        False (nothing written) for a table model's small image whose table is not built
+        yet (``_table_for``): the float64 path is cheaper then.
+        """
         h_, w = self.height, self.width
         dt = np.float32
-        ax, ay, az = (float(v) for v in self.up_direction)
+        ax, ay, az = a
 
         def col(v: Array) -> FloatArray:
             return v.astype(dt)[None, :]
@@ -403,13 +448,15 @@ class RadialLens(LensCamera):
         top = min(r2_image, self._f32_radius**2)
         table = None
         if not self._f32_closed_form:  # one table for every orientation (the lift has none)
-            table = _lift_table(self.replace(roll=0.0, pitch=0.0), top)
+            table = _table_for(self.replace(roll=0.0, pitch=0.0), top, h_ * w)
+            if table is None:
+                return False
         trusted = top if table is None else table[1]
         clamp = float(_LIFT_NODES) if r2_image > top else None
         beyond = ((1.0 + _F32_OUTSIDE) * self._edge_radius) ** 2
         row_r2 = my * my + (mx * mx).max()
         cos_pole = math.cos(_F32_POLE)
-        pole_rows = self._rows_near_poles(1.5 * _F32_POLE)
+        pole_rows = self._rows_near_poles(1.5 * _F32_POLE, a)
         flat_up = up.reshape(-1, 2)
         flat_latitude, flat_valid = latitude.reshape(-1), valid.reshape(-1)
         for i0, i1 in row_blocks(h_, w):
@@ -418,7 +465,7 @@ class RadialLens(LensCamera):
             g: FloatArray
             hh: FloatArray
             if table is None:
-                c, g, hh, _ = self._lift(np.sqrt(r2))
+                c, g, hh = self._grid_lift(r2)
             else:
                 c, g, hh = _from_table(table, r2, clamp)
             inv = 1.0 / g
@@ -455,12 +502,13 @@ class RadialLens(LensCamera):
             if redo.any():
                 k = np.flatnonzero(redo)
                 ii, jj = np.divmod(k, w)
-                ux64, uy64, lat64, ok64 = self._radial_field(mx[jj], my[ii + i0])
+                ux64, uy64, lat64, ok64 = self._radial_field(mx[jj], my[ii + i0], a)
                 k += i0 * w
                 flat_up[k, 0] = ux64
                 flat_up[k, 1] = uy64
                 flat_latitude[k] = lat64
                 flat_valid[k] = ok64
+        return True
 
 
 class SharedLift(RadialLens):
@@ -512,6 +560,34 @@ _LIFT_ERROR = 2e-8
 _LiftTable = tuple[
     float, float, tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
 ]
+
+
+#: A table costs ``2 · _LIFT_NODES`` lifts: below this many pixels a camera's first float32
+#: field is computed in float64 instead (one lift per pixel), and its table is built on its
+#: second field (``_table_for``). At 320×240 the table cost several times the field.
+_TABLE_PIXELS = 2 * _LIFT_NODES
+#: The (camera, range) keys asked for lately (at most ``_SEEN_MAX``, the oldest dropped).
+_SEEN: collections.OrderedDict[tuple[RadialLens, float], bool] = collections.OrderedDict()
+_SEEN_MAX = 256
+
+
+def _table_for(camera: RadialLens, top: float, pixels: int) -> _LiftTable | None:
+    """The lift's table (``_lift_table``), or None for a new camera's small image.
+
+    A camera (with ``top``) asked for before, or an image of ``_TABLE_PIXELS`` or more,
+    gets the table; otherwise the key is remembered and None returned.
+    """
+    key = (camera, top)
+    seen = _SEEN.pop(key, False)  # each step atomic (threads may share the record)
+    _SEEN[key] = True
+    while len(_SEEN) > _SEEN_MAX:
+        try:
+            _SEEN.popitem(last=False)
+        except KeyError:  # emptied by another thread
+            break
+    if not seen and pixels < _TABLE_PIXELS:
+        return None
+    return _lift_table(camera, top)
 
 
 @functools.lru_cache(maxsize=8)  # 1.5 MiB each
