@@ -86,6 +86,7 @@ MODEL_PROTOCOL = frozenset(
         "_unit",
         "_unit_radius",
         "_world_directions",
+        "_pinhole_pixels",
         "_horizon_line",
         "_ray_matrix",
         "_parameters",
@@ -522,6 +523,19 @@ class Camera(abc.ABC):
             rx, ry, rz = (np.where(invalid, 0.0, c) for c in (rx, ry, rz))
         d = tuple(rotation[0, k] * rx + rotation[1, k] * ry + rotation[2, k] * rz for k in range(3))
         return d[0], d[1], d[2], valid
+
+    def _pinhole_pixels(
+        self, target: Camera, i0: int, i1: int, px: FloatArray, py: FloatArray
+    ) -> BoolArray | None:
+        """The pixels of the rays of rows ``i0:i1`` of ``target`` in this camera.
+
+        A fast path of the undistortion maps (``reproject_maps`` to a pinhole of this
+        camera's roll and pitch): the pixels written into the float32 ``px, py`` of shape
+        ``(i1 − i0, target.width)``; returns where ``_project_c`` accepts the ray and the
+        pixel lies in ``[0, W] × [0, H]`` of this camera. None (the default, and for other
+        targets): no such path, nothing written.
+        """
+        return None
 
     def _horizon_line(self) -> NDArray[np.float64] | None:
         """The horizon as a homogeneous image line ``l`` (``l·(x, y, 1) = 0``), or None.

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 from numpy.polynomial import polynomial as npoly
+from numpy.typing import NDArray
 
 from .._backend import detach, is_array
 from ._base import Array
@@ -92,6 +93,18 @@ def _horner(t: Array, coefficients: tuple[Any, ...]) -> tuple[Array, Array]:
     return value, slope
 
 
+def _horner_value(t: NDArray[Any], coefficients: tuple[float, ...]) -> NDArray[Any]:
+    """``1 + c1 t + c2 t² + …`` of a NumPy array and numbers, in place (no derivative)."""
+    if not coefficients:
+        return np.ones_like(t)
+    value: NDArray[Any] = coefficients[-1] * t
+    for c in coefficients[-2::-1]:
+        value += c
+        value *= t
+    value += 1.0
+    return value
+
+
 def _plus_times(a: Any, b: Any, t: Array) -> Any:
     """``a + b t``, or ``a`` when ``b`` is the number 0 (a term the map does not have)."""
     if not is_array(b) and b == 0.0:
@@ -126,7 +139,7 @@ class Distortion:
         object.__setattr__(self, "numerator", _trimmed(self.numerator))
         object.__setattr__(self, "denominator", _trimmed(self.denominator))
 
-    @property
+    @functools.cached_property
     def radial_only(self) -> bool:
         """No tangential or prism term: the distortion is radially symmetric.
 
@@ -151,6 +164,22 @@ class Distortion:
             self.after_radial,
         )
 
+    @functools.cached_property
+    def numeric(self) -> bool:
+        """Every coefficient a number (no array: a plain camera's map)."""
+        return not any(
+            is_array(c) for c in (*self.numerator, *self.denominator, self.p1, self.p2, *self.s)
+        )
+
+    def radial_value(self, t: Array) -> Array:
+        """``P(t)`` alone (``radial`` without the derivative)."""
+        if not (self.numeric and isinstance(t, np.ndarray)):
+            return self.radial(t)[0]
+        num = _horner_value(t, self.numerator)
+        if self.denominator:
+            num /= _horner_value(t, self.denominator)
+        return num
+
     def radial(self, t: Array) -> tuple[Array, Array]:
         """``P(t)`` and ``dP/dt``."""
         num, dnum = _horner(t, self.numerator)
@@ -166,7 +195,10 @@ class Distortion:
     ) -> tuple[Array, Array, Array, Array, Array, Array]:
         """``D(x, y)`` and (if asked, else placeholders) its Jacobian ``j11, j12, j21, j22``."""
         t = x * x + y * y
-        p, dp = self.radial(t)
+        if jacobian:
+            p, dp = self.radial(t)
+        else:
+            p, dp = self.radial_value(t), t
         if self.radial_only:
             xr, yr = x * p, y * p
             if not jacobian:

@@ -22,8 +22,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._backend import is_array, namespace, requires_grad, to_numpy
+from .._opencv import opencv
+from ..conventions import OPENCV_OFFSET
+from ..errors import MissingDependencyError
 from ..limits import COORDINATE_LIMIT
-from ._base import Array, BoolArray, FloatArray, override
+from ._base import Array, BoolArray, Camera, FloatArray, override
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
 from ._grid import NO_PIXELS, row_blocks
 from ._lens import RadialLens, near_zenith, vectors
@@ -42,6 +45,7 @@ from ._undistort import (
     trust_step,
     undistort_any,
 )
+from .pinhole import Pinhole
 
 __all__ = ["ROUND_TRIP_PIXELS", "DistortionLens"]
 
@@ -548,6 +552,97 @@ class DistortionLens(RadialLens):
             return px, py
         return px.reshape(shape), py.reshape(shape)
 
+    @override
+    def _pinhole_pixels(
+        self, target: Camera, i0: int, i1: int, px: FloatArray, py: FloatArray
+    ) -> BoolArray | None:
+        """The undistortion maps' block: a projection of the pinhole's rays (no inversion).
+
+        The ray ``(xn, yn, 1)`` of a pinhole pixel has the undistorted point ``(xn, yn)``
+        (perspective plane) or ``atan(r)/r · (xn, yn)`` (equidistant, ``r = |(xn, yn)|``),
+        which the distortion moves: OpenCV's own table where it has the model and is
+        installed (``_opencv_table``, float64 inside), else ``_plane_pixels`` (NumPy,
+        float32). Valid (``_project_c``'s rule) inside the fold's disc — ``r`` against a
+        precomputed radius (``fold_radius``, or ``tan`` of it on the equidistant plane),
+        per pixel only in the rows that reach it — and inside the image. None for a
+        radial-only rational factor (its projection's bound lives in ``_project_c``).
+        """
+        terms = self._terms
+        if not (
+            isinstance(target, Pinhole)
+            and (target.roll, target.pitch) == (self.roll, self.pitch)
+            and self._plain
+            and target._plain
+        ) or (terms.radial_only and terms.denominator):
+            return None
+        pinhole = target
+        xn = ((np.arange(pinhole.width) + 0.5) - pinhole.cx) / pinhole.fx
+        yn = ((np.arange(i0, i1) + 0.5) - pinhole.cy) / pinhole.fy
+        cv2 = _cv2()
+        if cv2 is None or not self._opencv_table(cv2, pinhole, i0, i1, px, py):
+            self._plane_pixels(xn, yn, px, py)
+        rc = self.fold_radius
+        limit = rc  # the disc of the pinhole's plane whose rays lie inside the fold
+        if self.equidistant:
+            limit = math.tan(rc) if rc < 0.5 * math.pi else math.inf
+        x2, y2 = xn * xn, yn * yn
+        valid = np.ones(px.shape, dtype=bool)
+        rows = np.flatnonzero(y2 + max(x2[0], x2[-1]) >= limit * limit)  # reach the rim
+        if rows.size:
+            valid[rows] = np.add.outer(y2[rows], x2) < limit * limit
+        w, h = self.width, self.height
+        with np.errstate(invalid="ignore"):
+            if not (px.min() >= 0.0 and px.max() <= w and py.min() >= 0.0 and py.max() <= h):
+                valid &= (px >= 0.0) & (px <= w) & (py >= 0.0) & (py <= h)
+        return valid
+
+    def _opencv_table(
+        self, cv2: Any, pinhole: Any, i0: int, i1: int, px: FloatArray, py: FloatArray
+    ) -> bool:
+        """OpenCV's undistortion table of rows ``i0:i1`` of ``pinhole``, written into ``px, py``.
+
+        False (the default): OpenCV has no table of this model.
+        """
+        return False
+
+    def _plane_pixels(self, xn: Array, yn: Array, px: FloatArray, py: FloatArray) -> None:
+        """``(fx, fy)·D(m) + (cx, cy)`` of the plane points of the grid ``xn × yn``, in float32.
+
+        Into ``px, py`` of shape ``(len(yn), len(xn))``: ``Distortion.distort`` on the
+        column and row vectors (the terms broadcast; errors ≈ 1e-7 of the pixel radius).
+        """
+        x: Any = xn.astype(np.float32)[None, :]
+        y: Any = yn.astype(np.float32)[:, None]
+        with np.errstate(all="ignore"):
+            if self.equidistant:
+                r = np.hypot(x, y)
+                k = ratio(np.arctan(r), r, 1.0)
+                x, y = k * x, k * y
+            xd, yd, *_ = self._terms.distort(x, y, jacobian=False)
+            np.multiply(xd, np.float32(self.fx), out=px)
+            px += np.float32(self.cx)
+            np.multiply(yd, np.float32(self.fy), out=py)
+            py += np.float32(self.cy)
+
+    def _opencv_matrices(
+        self, pinhole: Any, i0: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """OpenCV's camera matrix of this lens and the new one of ``pinhole``'s rows ``i0:``.
+
+        This lens' principal point in pfields pixels (OpenCV's table then holds pfields'
+        pixels), the pinhole's in OpenCV's (pixel centres at integers) and shifted by
+        ``i0`` rows: the table's row 0 is the pinhole's row ``i0``.
+        """
+        source = np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+        target = np.array(
+            [
+                [pinhole.fx, 0.0, pinhole.cx - OPENCV_OFFSET],
+                [0.0, pinhole.fy, pinhole.cy - OPENCV_OFFSET - i0],
+                [0.0, 0.0, 1.0],
+            ]
+        )
+        return source, target
+
     # -- the generic route (docs/backends.md) ---------------------------------------------------
 
     def _project_any(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
@@ -607,6 +702,24 @@ class DistortionLens(RadialLens):
             up[invalid] = np.nan
             latitude[invalid] = np.nan
         return NO_PIXELS
+
+
+@functools.cache
+def _cv2() -> Any:
+    """OpenCV's module, or None when no OpenCV wheel is installed (looked up once)."""
+    try:
+        return opencv()
+    except MissingDependencyError:
+        return None
+
+
+def _written(out: Any, px: FloatArray, py: FloatArray) -> bool:
+    """Whether OpenCV wrote its tables ``out`` into ``px, py`` (else they are copied in)."""
+    map1, map2 = out
+    for table, into in ((map1, px), (map2, py)):
+        if not np.shares_memory(table, into):
+            into[...] = table
+    return True
 
 
 def _addressable(px: Array, py: Array) -> BoolArray:

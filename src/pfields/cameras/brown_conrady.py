@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
-from ._base import override
+import numpy as np
+
+from ._base import FloatArray, override
 from ._distortion import Distortion
-from ._distortion_lens import DistortionLens
+from ._distortion_lens import DistortionLens, _written
 from ._intrinsic import Parameter
 
 __all__ = ["BrownConrady"]
+
+#: OpenCV's order of the 12 ``distCoeffs``.
+_OPENCV_ORDER = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,3 +116,14 @@ class BrownConrady(DistortionLens):
             c("p2"),
             (c("s1"), c("s2"), c("s3"), c("s4")),
         )
+
+    @override
+    def _opencv_table(
+        self, cv2: Any, pinhole: Any, i0: int, i1: int, px: FloatArray, py: FloatArray
+    ) -> bool:
+        """``cv2.initUndistortRectifyMap`` with the 12 ``distCoeffs`` (the same map)."""
+        source, target = self._opencv_matrices(pinhole, i0)
+        dist = np.array([getattr(self, n) for n in _OPENCV_ORDER], dtype=np.float64)
+        size = (pinhole.width, i1 - i0)
+        out = cv2.initUndistortRectifyMap(source, dist, None, target, size, cv2.CV_32FC1, px, py)
+        return _written(out, px, py)
