@@ -580,7 +580,8 @@ class DistortionLens(RadialLens):
         yn = ((np.arange(i0, i1) + 0.5) - pinhole.cy) / pinhole.fy
         cv2 = _cv2()
         if cv2 is None or not self._opencv_table(cv2, pinhole, i0, i1, px, py):
-            self._plane_pixels(xn, yn, px, py)
+            for j0, j1 in row_blocks(i1 - i0, pinhole.width):
+                self._plane_pixels(xn, yn[j0:j1], px[j0:j1], py[j0:j1])
         rc = self.fold_radius
         limit = rc  # the disc of the pinhole's plane whose rays lie inside the fold
         if self.equidistant:
@@ -591,8 +592,9 @@ class DistortionLens(RadialLens):
         if rows.size:
             valid[rows] = np.add.outer(y2[rows], x2) < limit * limit
         w, h = self.width, self.height
-        with np.errstate(invalid="ignore"):
-            if not (px.min() >= 0.0 and px.max() <= w and py.min() >= 0.0 and py.max() <= h):
+        # one test of the extent (a NaN fails it), per pixel only when needed
+        if not (px.min() >= 0.0 and px.max() <= w and py.min() >= 0.0 and py.max() <= h):
+            with np.errstate(invalid="ignore"):
                 valid &= (px >= 0.0) & (px <= w) & (py >= 0.0) & (py <= h)
         return valid
 

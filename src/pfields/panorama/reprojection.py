@@ -224,34 +224,28 @@ def reproject_maps(
     h, w = target.height, target.width
     map_x = np.empty((h, w), dtype=np.float32)
     map_y = np.empty((h, w), dtype=np.float32)
-    valid = np.empty((h, w), dtype=bool)
-    cv_x = np.empty((h, w), dtype=np.float32)
-    cv_y = np.empty((h, w), dtype=np.float32)
-    offset = np.float32(OPENCV_OFFSET)  # OpenCV addresses pixel centres at integers
-    for i0, i1 in _row_blocks(h, w):
-        bx, by, bcx, bcy = map_x[i0:i1], map_y[i0:i1], cv_x[i0:i1], cv_y[i0:i1]
-        # the source's own fast path (undistortion maps: a pinhole target), if it has one
-        fast = source._pinhole_pixels(target, i0, i1, bx, by)
-        if fast is not None:
-            ok = fast
-        else:
+    # the source's own fast path (undistortion maps: a pinhole target), if it has one
+    fast = source._pinhole_pixels(target, 0, h, map_x, map_y)
+    if fast is not None:
+        valid = fast
+    else:
+        valid = np.empty((h, w), dtype=bool)
+        for i0, i1 in _row_blocks(h, w):
             sx, sy, sz, ok_t = target._world_directions(rotation, i0, i1)
             with np.errstate(all="ignore"):
                 x, y, ok = source._project_c(sx, sy, sz)
                 ok = ok & (x >= 0.0) & (x <= src_w) & (y >= 0.0) & (y <= src_h)
             if ok_t is not None:
                 ok &= ok_t
-            bx[...] = x
-            by[...] = y
-        np.subtract(bx, offset, out=bcx)
-        np.subtract(by, offset, out=bcy)
-        valid[i0:i1] = ok
-        if not ok.all():
-            invalid = ~ok
-            bx[invalid] = np.nan
-            by[invalid] = np.nan
-            bcx[invalid] = 0.0
-            bcy[invalid] = 0.0
+            map_x[i0:i1] = x
+            map_y[i0:i1] = y
+            valid[i0:i1] = ok
+    cv_x = map_x - np.float32(OPENCV_OFFSET)  # OpenCV addresses pixel centres at integers
+    cv_y = map_y - np.float32(OPENCV_OFFSET)
+    if not valid.all():
+        invalid = ~valid
+        for table, fill in ((map_x, np.nan), (map_y, np.nan), (cv_x, 0.0), (cv_y, 0.0)):
+            np.copyto(table, fill, where=invalid)
     fixed = None
     if fixed_point:
         fixed = tuple(_readonly(a) for a in _fixed(cv_x, cv_y))

@@ -1,0 +1,263 @@
+"""Benchmark: the whole table of issue 24 in one run — ``python benchmarks/zoo.py [--quick]``.
+
+Every row is a pair measured in rounds that take turns (as ``benchmarks/fields.py``): per
+round each case runs once, and a row's ratio is the median over the rounds of its time
+divided by its reference's time in the same round, so load from other processes hits both
+alike. At 1280×720:
+
+- the field of each of the 11 non-pinhole COLMAP models (float32) against the pinhole
+  field (float32);
+- the undistortion maps, ``pf.reproject_maps(camera, pf.undistorted(camera))``, of an
+  OPENCV camera against ``cv2.initUndistortRectifyMap`` and of an OPENCV_FISHEYE camera
+  against ``cv2.fisheye.initUndistortRectifyMap`` (``CV_32FC1``, OpenCV's default thread
+  count), and the largest difference of the maps where pfields' are valid;
+- unprojecting every pixel of the OPENCV camera against ``cv2.undistortPoints`` run to the
+  same accuracy (20 iterations, eps 1e-12), and kornia's ``undistort_points`` (float64, 20
+  iterations) when kornia is installed.
+
+``--quick``: 2 rounds (a smoke run); ``--rounds N`` otherwise (default 7).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import machine, table
+
+import pfields as pf
+
+WIDTH, HEIGHT = 1280, 720
+POSE = {"roll": 0.2, "pitch": 0.4}
+WIDE = math.radians(150)
+#: cv2.undistortPoints run to the accuracy of pfields' unprojection.
+CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 20, 1e-12)
+
+
+def models(w: int, h: int) -> dict[str, pf.Camera]:
+    """The 11 non-pinhole COLMAP models of the issue's table, as pfields cameras."""
+    division = pf.Division.from_fov(w, h, WIDE, k1=-0.2, **POSE)
+    return {
+        "SIMPLE_DIVISION": division,
+        "DIVISION": division.replace(fy=1.02 * division.fx, cx=0.49 * w),
+        "EUCM": pf.EnhancedUnified.from_fov(w, h, WIDE, alpha=0.6, beta=1.1, **POSE),
+        "FOV": pf.FieldOfView.from_fov(w, h, WIDE, omega=0.9, **POSE),
+        "SIMPLE_RADIAL": pf.BrownConrady.from_fov(w, h, 1.2, k1=-0.1, **POSE),
+        "RADIAL": pf.BrownConrady.from_fov(w, h, 1.2, k1=-0.1, k2=0.01, **POSE),
+        "OPENCV_FISHEYE": pf.KannalaBrandt.from_fov(
+            w, h, WIDE, k1=0.03, k2=-0.005, k3=1e-3, k4=-1e-4, **POSE
+        ),
+        "OPENCV": opencv_camera(w, h).replace(**POSE),
+        "FULL_OPENCV": pf.BrownConrady.from_fov(
+            w,
+            h,
+            1.2,
+            k1=-0.1,
+            k2=0.01,
+            p1=1e-3,
+            p2=-1e-3,
+            k3=1e-3,
+            k4=0.01,
+            k5=-1e-3,
+            k6=1e-4,
+            **POSE,
+        ),  # fmt: skip
+        "THIN_PRISM_FISHEYE": pf.ThinPrismFisheye.from_fov(
+            w, h, WIDE, k1=0.03, k2=-0.005, p1=1e-3, s1=1e-3, **POSE
+        ),
+        "RAD_TAN_THIN_PRISM_FISHEYE": pf.RadTanThinPrismFisheye.from_fov(
+            w, h, WIDE, k1=0.03, k2=-0.005, p1=1e-3, s1=1e-3, **POSE
+        ),
+    }
+
+
+def opencv_camera(w: int, h: int) -> pf.BrownConrady:
+    return pf.BrownConrady.from_fov(w, h, 1.2, k1=-0.1, k2=0.01, p1=1e-3, p2=-1e-3)
+
+
+def fisheye_camera(w: int, h: int) -> pf.KannalaBrandt:
+    return pf.KannalaBrandt.from_fov(w, h, WIDE, k1=0.03, k2=-0.005, k3=1e-3, k4=-1e-4)
+
+
+def opencv_k(camera: pf.IntrinsicCamera) -> np.ndarray:
+    """OpenCV's camera matrix: pixel centres at integers (principal point − 0.5)."""
+    return np.array(
+        [[camera.fx, 0.0, camera.cx - 0.5], [0.0, camera.fy, camera.cy - 0.5], [0.0, 0.0, 1.0]]
+    )
+
+
+Pair = tuple[str, Callable[[], object], str, Callable[[], object], str]
+
+
+def pairs(w: int, h: int) -> list[Pair]:
+    """``(row, pfields, reference name, reference, target)`` for every row of the table."""
+    pinhole = pf.Pinhole.from_fov(w, h, 1.2, **POSE)
+
+    def field(camera: pf.Camera) -> Callable[[], object]:
+        return lambda: pf.perspective_field(camera, dtype=np.float32)
+
+    reference = field(pinhole)
+    out: list[Pair] = []
+    for name, camera in models(w, h).items():
+        target = "≤ 6×" if "OPENCV" in name and name != "OPENCV_FISHEYE" else "≤ 3×"
+        if "THIN_PRISM" in name:
+            target = "≤ 6×"
+        out.append((f"field / pinhole field: {name}", field(camera), "pinhole", reference, target))
+    brown, fish = opencv_camera(w, h), fisheye_camera(w, h)
+    brown_dist = np.array([brown.k1, brown.k2, brown.p1, brown.p2])
+    fish_dist = np.array([fish.k1, fish.k2, fish.k3, fish.k4])
+    size = (w, h)
+    out.append(
+        (
+            "undistortion maps OPENCV → undistorted() pinhole",
+            lambda: pf.reproject_maps(brown, pf.undistorted(brown)),
+            "cv2.initUndistortRectifyMap",
+            lambda: cv2.initUndistortRectifyMap(
+                opencv_k(brown), brown_dist, None, opencv_k(brown), size, cv2.CV_32FC1
+            ),
+            "≤ 1.0×",
+        )
+    )
+    out.append(
+        (
+            "undistortion maps OPENCV_FISHEYE → undistorted() pinhole",
+            lambda: pf.reproject_maps(fish, pf.undistorted(fish)),
+            "cv2.fisheye.initUndistortRectifyMap",
+            lambda: cv2.fisheye.initUndistortRectifyMap(
+                opencv_k(fish), fish_dist, np.eye(3), opencv_k(fish), size, cv2.CV_32FC1
+            ),
+            "≤ 1.0×",
+        )
+    )
+    xs, ys = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    pixels = np.stack([xs, ys], axis=-1).reshape(-1, 2)
+    cv_pixels = (pixels - 0.5)[:, None].copy()
+    out.append(
+        (
+            "unproject every pixel, OPENCV",
+            lambda: brown.unproject(pixels),
+            "cv2.undistortPoints (20 it., 1e-12)",
+            lambda: cv2.undistortPoints(cv_pixels, opencv_k(brown), brown_dist, criteria=CRITERIA),
+            "≤ 0.7×",
+        )
+    )
+    kornia = kornia_unproject(brown, pixels)
+    if kornia is not None:
+        out.append(
+            (
+                "kornia undistort_points (float64, 20 it.) / pfields",
+                kornia,
+                "pfields unproject",
+                lambda: brown.unproject(pixels),
+                "",
+            )
+        )
+    return out
+
+
+def kornia_unproject(camera: pf.BrownConrady, pixels: np.ndarray) -> Callable[[], object] | None:
+    """kornia's undistortion of the pixels (float64, CPU, 20 iterations), if installed."""
+    try:
+        import kornia
+        import torch
+    except ImportError:
+        return None
+    k = torch.from_numpy(opencv_k(camera))
+    dist = torch.tensor([camera.k1, camera.k2, camera.p1, camera.p2], dtype=torch.float64)
+    points = torch.from_numpy(pixels - 0.5)
+    undistort = kornia.geometry.calibration.undistort_points
+    return lambda: undistort(points, k, dist, num_iters=20)
+
+
+def map_agreement(w: int, h: int) -> tuple[float, float]:
+    """Largest |pfields − OpenCV| (px) of both maps where pfields' are valid."""
+    out = []
+    brown, fish = opencv_camera(w, h), fisheye_camera(w, h)
+    for camera, build in (
+        (brown, lambda c: cv2.initUndistortRectifyMap(
+            opencv_k(c), np.array([c.k1, c.k2, c.p1, c.p2]), None, opencv_k(c), (w, h),
+            cv2.CV_32FC1)),
+        (fish, lambda c: cv2.fisheye.initUndistortRectifyMap(
+            opencv_k(c), np.array([c.k1, c.k2, c.k3, c.k4]), np.eye(3), opencv_k(c), (w, h),
+            cv2.CV_32FC1)),
+    ):  # fmt: skip
+        maps = pf.reproject_maps(camera, pf.undistorted(camera))
+        cv_x, cv_y = build(camera)
+        v = maps.valid
+        out.append(
+            max(
+                float(np.abs(maps.map_x[v] - 0.5 - cv_x[v]).max()),
+                float(np.abs(maps.map_y[v] - 0.5 - cv_y[v]).max()),
+            )
+        )
+    return out[0], out[1]
+
+
+def uptime() -> str:
+    return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--quick", action="store_true", help="2 rounds (a smoke run)")
+    args = parser.parse_args()
+    rounds = 2 if args.quick else args.rounds
+    rows = pairs(WIDTH, HEIGHT)
+    functions: dict[str, Callable[[], object]] = {}
+    for name, ours, ref_name, ref, _ in rows:
+        functions[name] = ours
+        functions.setdefault(ref_name, ref)
+    for function in functions.values():  # warm-up: caches, imports, thread pools
+        function()
+    before = uptime()
+    times: dict[str, list[float]] = {name: [] for name in functions}
+    for _ in range(rounds):
+        for name, function in functions.items():
+            start = time.perf_counter()
+            function()
+            times[name].append(1e3 * (time.perf_counter() - start))
+    after = uptime()
+    out = []
+    for name, _, ref_name, _, target in rows:
+        per_round = [a / b for a, b in zip(times[name], times[ref_name], strict=True)]
+        ratio = statistics.median(per_round)
+        met = ""
+        if target:
+            bound = float(target.strip("≤ ×"))
+            met = "yes" if ratio <= bound else "no"
+        out.append(
+            [
+                name,
+                f"{statistics.median(times[name]):.1f}",
+                f"{ref_name} {statistics.median(times[ref_name]):.1f}",
+                f"{ratio:.2f}× ({min(per_round):.2f}–{max(per_round):.2f})",
+                target,
+                met,
+            ]
+        )
+    brown_px, fish_px = map_agreement(WIDTH, HEIGHT)
+    print(f"Machine: {machine()}; pfields {pf.__version__}; OpenCV {cv2.__version__} "
+          f"({cv2.getNumThreads()} threads)")  # fmt: skip
+    print(f"{WIDTH}×{HEIGHT}, {rounds} rounds taking turns")
+    print(f"uptime before: {before}\nuptime after:  {after}\n")
+    header = ["work", "pfields ms", "reference ms", "ratio (median, range)", "target", "met"]
+    print(table(header, out))
+    print(
+        f"\nmaps vs OpenCV where pfields' are valid: OPENCV {brown_px:.1e} px, "
+        f"OPENCV_FISHEYE {fish_px:.1e} px"
+    )
+
+
+if __name__ == "__main__":
+    main()
