@@ -176,8 +176,8 @@ class Distortion:
         if not (self.numeric and isinstance(t, np.ndarray)):
             return self.radial(t)[0]
         num = _horner_value(t, self.numerator)
-        if self.denominator:
-            num /= _horner_value(t, self.denominator)
+        if self.denominator:  # times the reciprocal, rounded as ``radial`` rounds
+            num *= 1.0 / _horner_value(t, self.denominator)
         return num
 
     def radial(self, t: Array) -> tuple[Array, Array]:

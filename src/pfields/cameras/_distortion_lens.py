@@ -52,6 +52,10 @@ __all__ = ["ROUND_TRIP_PIXELS", "DistortionLens"]
 #: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
 _TABLE_MIN = 4096
 _TABLE_NODES = 512
+#: Pixels between the nodes of the grid of exact inverses that starts Newton (a field) ...
+_COARSE = 8
+#: ... used where its nodes lie inside this fraction of the fold's radius.
+_COARSE_INSIDE = 0.8
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
@@ -294,7 +298,7 @@ class DistortionLens(RadialLens):
         return out_u, p, dp, out_e
 
     def _undistort(
-        self, xd: Array, yd: Array
+        self, xd: Array, yd: Array, start: tuple[Array, Array] | None = None
     ) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array, Array]]:
         """Undistorted points of the distorted ``(xd, yd)``, where valid, and ``∂D/∂m`` there.
 
@@ -303,6 +307,7 @@ class DistortionLens(RadialLens):
         the pixel's direction; points still unconverged after ``NEWTON`` steps continue in
         the trust region (``trust_step``). Points beyond the image of the fold circle are
         not tried, and converged points leave the iteration (once they are half, or all).
+        ``start``: first guesses of the points (NaN: none; then the radial one).
         """
         rc = self.fold_radius
         shape = xd.shape
@@ -313,15 +318,26 @@ class DistortionLens(RadialLens):
         beyond = np.flatnonzero(candidate & (r >= self._fold_image))
         if beyond.size:
             candidate[beyond] = self._inside_fold_image(bx[beyond], by[beyond], r[beyond])
-        idx = np.flatnonzero(candidate)
-        tx, ty, tr = bx[idx], by[idx], r[idx]
-        ux, uy = self._first_guess(tx, ty, tr)
-        x, y = np.full(n, np.nan), np.full(n, np.nan)
-        jac = tuple(np.full(n, np.nan) for _ in range(4))
-        ok = np.zeros(n, dtype=bool)
+        # ``idx``: the output position of each point iterated; None while they are all of
+        # them in order (no gather, and the results are the iterates themselves)
+        idx: NDArray[np.intp] | None = None
+        if candidate.all():
+            tx, ty, tr = bx, by, r
+        else:
+            idx = np.flatnonzero(candidate)
+            tx, ty, tr = bx[idx], by[idx], r[idx]
+        if start is None:
+            ux, uy = self._first_guess(tx, ty, tr)
+        else:
+            ux, uy = (g.ravel() if idx is None else g.ravel()[idx] for g in start)
+            radial = np.flatnonzero(~np.isfinite(ux))
+            if radial.size:
+                ux, uy = ux.copy(), uy.copy()
+                ux[radial], uy[radial] = self._first_guess(tx[radial], ty[radial], tr[radial])
+        out: list[Array] = []  # x, y, ok and the Jacobian, allocated when first gathered into
         residual = ROUND_TRIP_PIXELS / max(self.fx, self.fy)
-        best = np.full(idx.shape, np.inf)  # the smallest residual so far
-        stalled = np.zeros(idx.shape, dtype=np.int8)
+        best = np.full(tr.shape, np.inf)  # the smallest residual so far
+        stalled = np.zeros(tr.shape, dtype=np.int8)
         for it in range(PLANAR_ITERATIONS):
             dx, dy, j11, j12, j21, j22 = self._distort(ux, uy, jacobian=True)
             ex, ey = dx - tx, dy - ty
@@ -333,13 +349,22 @@ class DistortionLens(RadialLens):
                 done |= stalled >= STALL_STEPS
             best = np.minimum(best, err)
             # keep the finished (once they are many, or all), go on with the others
-            if it >= NEWTON or done.all() or 2 * np.count_nonzero(done) >= done.size:
+            every = done.all()
+            if it >= NEWTON or every or 2 * np.count_nonzero(done) >= done.size:
                 good = accepted(err, residual, tr, ux, uy, (j11, j12, j21, j22))
                 good &= done & (det > 0) & (ux * ux + uy * uy < rc * rc)
+                if every and idx is None:  # all of them at once: the iterates are the result
+                    m = [a.reshape(shape) for a in (j11, j12, j21, j22)]
+                    ok = good.reshape(shape)
+                    return ux.reshape(shape), uy.reshape(shape), ok, (m[0], m[1], m[2], m[3])
+                if not out:
+                    out = [np.full(n, np.nan) for _ in range(6)]
+                    out.append(np.zeros(n, dtype=bool))
+                if idx is None:
+                    idx = np.arange(n)
                 where = idx[done]
-                x[where], y[where], ok[where] = ux[done], uy[done], good[done]
-                for out, j in zip(jac, (j11, j12, j21, j22), strict=True):
-                    out[where] = j[done]
+                for into, value in zip(out, (ux, uy, j11, j12, j21, j22, good), strict=True):
+                    into[where] = value[done]
                 keep = ~done
                 idx, tx, ty, tr = idx[keep], tx[keep], ty[keep], tr[keep]
                 ux, uy, ex, ey, det, err = (
@@ -358,8 +383,11 @@ class DistortionLens(RadialLens):
             step_x = (j22 * ex - j12 * ey) * inv
             step_y = (j11 * ey - j21 * ex) * inv
             ux, uy = trust_step(ux, uy, step_x, step_y, rc, it >= NEWTON)
-        m = [a.reshape(shape) for a in jac]
-        return x.reshape(shape), y.reshape(shape), ok.reshape(shape), (m[0], m[1], m[2], m[3])
+        if not out:  # no candidate at all
+            out = [np.full(n, np.nan) for _ in range(6)]
+            out.append(np.zeros(n, dtype=bool))
+        x, y, *jac, ok = (a.reshape(shape) for a in out)
+        return x, y, ok, (jac[0], jac[1], jac[2], jac[3])
 
     def _first_guess(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
         """Undistorted points from the radial inverse of the distorted radius.
@@ -385,6 +413,34 @@ class DistortionLens(RadialLens):
             u, _, _, _ = self._radial_inverse(target)
         k = ratio(u, r, 1.0)
         return k * x, k * y
+
+    def _coarse_guess(self, mx: Array, my: Array) -> Callable[[int, int], tuple[Array, Array]]:
+        """First guesses of the grid ``mx × my``: the cubic interpolation of exact inverses.
+
+        The inverse is solved (``_undistort``) on a grid of every ``_COARSE``-th pixel
+        (one node beyond each side) and interpolated by 4-point Lagrange cubics, separably
+        (error ~ (``_COARSE``/f)⁴ · |u⁗|, ~1e-8: one Newton step converges where the
+        radial guess takes three or more). Pixels whose 16 nodes are not all valid and
+        inside ``_COARSE_INSIDE`` of the fold's radius get NaN (the radial guess): near
+        the fold the iteration starts where the generic route's does.
+        Returns ``rows(i0, i1) -> (gx, gy)`` of shape ``(i1 − i0, len(mx))``.
+        """
+        s = _COARSE
+        w, h = mx.shape[0], my.shape[0]
+        kx = np.arange(-1, (w - 1) // s + 3)
+        ky = np.arange(-1, (h - 1) // s + 3)
+        nx, ny = np.meshgrid(mx[0] + kx * (s / self.fx), my[0] + ky * (s / self.fy))
+        ux, uy, ok, _ = self._undistort(nx, ny)
+        inside = _COARSE_INSIDE * self.fold_radius
+        ok &= ux * ux + uy * uy < inside * inside
+        ux, uy = np.where(ok, ux, np.nan), np.where(ok, uy, np.nan)  # NaN spreads to the
+        gx = _cubic_rows(_cubic_rows(ux, h, s).T, w, s).T  # pixels that use the node
+        gy = _cubic_rows(_cubic_rows(uy, h, s).T, w, s).T
+
+        def rows(i0: int, i1: int) -> tuple[Array, Array]:
+            return gx[i0:i1], gy[i0:i1]
+
+        return rows
 
     @functools.cached_property
     def _fold_curve(self) -> tuple[Array, Array]:
@@ -680,11 +736,12 @@ class DistortionLens(RadialLens):
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
         my = (np.arange(h, dtype=np.float64) + 0.5 - self.cy) / self.fy
         with np.errstate(all="ignore"):
+            guess = self._coarse_guess(mx, my)
             for i0, i1 in row_blocks(h, w):
                 shape = (i1 - i0, w)
                 bx = np.broadcast_to(mx, shape)
                 by = np.broadcast_to(my[i0:i1, None], shape)
-                ux, uy, ok, (j11, j12, j21, j22) = self._undistort(bx, by)
+                ux, uy, ok, (j11, j12, j21, j22) = self._undistort(bx, by, guess(i0, i1))
                 rx, ry, rz = self._from_plane(ux, uy)
                 d = ax * rx + ay * ry + az * rz
                 lat = latitude[i0:i1]
@@ -738,6 +795,30 @@ def _masked(rx: Array, ry: Array, rz: Array) -> Callable[[BoolArray], tuple[Arra
         return rx[mask], ry[mask], rz[mask]
 
     return rays
+
+
+def _cubic_rows(nodes: Array, n: int, step: int) -> Array:
+    """Rows ``0 … n−1`` interpolated from node rows every ``step`` rows from ``−step``.
+
+    Row ``i`` lies in the interval of node row ``i // step + 1`` at ``f = (i % step) /
+    step``: the 4-point Lagrange cubic of the node rows at offsets −1, 0, 1, 2 (exact for
+    cubics). The rows of one phase ``f`` share their weights: slices, no gather.
+    """
+    out = np.empty((n, nodes.shape[1]))
+    for phase in range(min(step, n)):
+        f = phase / step
+        weights = (
+            -f * (f - 1.0) * (f - 2.0) / 6.0,
+            (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0,
+            -(f + 1.0) * f * (f - 2.0) / 2.0,
+            (f + 1.0) * f * (f - 1.0) / 6.0,
+        )
+        count = len(range(phase, n, step))
+        into = out[phase::step]
+        np.multiply(nodes[0:count], weights[0], out=into)
+        for a in range(1, 4):
+            into += weights[a] * nodes[a : a + count]
+    return out
 
 
 def _hermite(table: tuple[float, Array, Array, Array, Array], r: Array) -> Array:
