@@ -312,29 +312,33 @@ class DistortionLens(RadialLens):
         rc = self.fold_radius
         shape = xd.shape
         bx, by = xd.ravel(), yd.ravel()
-        n = bx.shape[0]
         r = np.hypot(bx, by)
         candidate = np.isfinite(r)
         beyond = np.flatnonzero(candidate & (r >= self._fold_image))
         if beyond.size:
             candidate[beyond] = self._inside_fold_image(bx[beyond], by[beyond], r[beyond])
-        # ``idx``: the output position of each point iterated; None while they are all of
-        # them in order (no gather, and the results are the iterates themselves)
+        # ``idx``: the output position of each point iterated; None while they are all the
+        # points in order (the non-candidates at 0, finished from the start): no gather
         idx: NDArray[np.intp] | None = None
-        if candidate.all():
+        every_candidate = bool(candidate.all())
+        if every_candidate:
             tx, ty, tr = bx, by, r
         else:
-            idx = np.flatnonzero(candidate)
-            tx, ty, tr = bx[idx], by[idx], r[idx]
+            tx, ty = np.where(candidate, bx, 0.0), np.where(candidate, by, 0.0)
+            tr = np.where(candidate, r, 0.0)
         if start is None:
             ux, uy = self._first_guess(tx, ty, tr)
         else:
-            ux, uy = (g.ravel() if idx is None else g.ravel()[idx] for g in start)
-            radial = np.flatnonzero(~np.isfinite(ux))
+            ux, uy = (g.ravel() for g in start)
+            radial = np.flatnonzero(~(np.isfinite(ux) & np.isfinite(uy)))
             if radial.size:
                 ux, uy = ux.copy(), uy.copy()
                 ux[radial], uy[radial] = self._first_guess(tx[radial], ty[radial], tr[radial])
-        out: list[Array] = []  # x, y, ok and the Jacobian, allocated when first gathered into
+        if not every_candidate:
+            ux, uy = np.where(candidate, ux, 0.0), np.where(candidate, uy, 0.0)
+        # x, y, the Jacobian and ok: the full iterates when the first points finish, the
+        # later ones scattered into them
+        out: list[Array] = []
         residual = ROUND_TRIP_PIXELS / max(self.fx, self.fy)
         best = np.full(tr.shape, np.inf)  # the smallest residual so far
         stalled = np.zeros(tr.shape, dtype=np.int8)
@@ -344,37 +348,33 @@ class DistortionLens(RadialLens):
             err = np.maximum(np.abs(ex), np.abs(ey))
             det = j11 * j22 - j12 * j21
             done = (err <= _TOLERANCE * tr) | (it == PLANAR_ITERATIONS - 1)
+            if idx is None and not every_candidate:
+                done |= ~candidate
             if it >= NEWTON:  # no progress for STALL_STEPS: converged, or beyond the fold
                 stalled = np.where(err < best, 0, stalled + 1).astype(np.int8)
                 done |= stalled >= STALL_STEPS
             best = np.minimum(best, err)
             # keep the finished (once they are many, or all), go on with the others
-            every = done.all()
+            every = bool(done.all())
             if it >= NEWTON or every or 2 * np.count_nonzero(done) >= done.size:
                 good = accepted(err, residual, tr, ux, uy, (j11, j12, j21, j22))
                 good &= done & (det > 0) & (ux * ux + uy * uy < rc * rc)
-                if every and idx is None:  # all of them at once: the iterates are the result
-                    m = [a.reshape(shape) for a in (j11, j12, j21, j22)]
-                    ok = good.reshape(shape)
-                    return ux.reshape(shape), uy.reshape(shape), ok, (m[0], m[1], m[2], m[3])
-                if not out:
-                    out = [np.full(n, np.nan) for _ in range(6)]
-                    out.append(np.zeros(n, dtype=bool))
-                if idx is None:
-                    idx = np.arange(n)
-                where = idx[done]
-                for into, value in zip(out, (ux, uy, j11, j12, j21, j22, good), strict=True):
-                    into[where] = value[done]
-                keep = ~done
-                idx, tx, ty, tr = idx[keep], tx[keep], ty[keep], tr[keep]
-                ux, uy, ex, ey, det, err = (
-                    ux[keep],
-                    uy[keep],
-                    ex[keep],
-                    ey[keep],
-                    det[keep],
-                    err[keep],
-                )
+                if idx is None:  # the iterates are the outputs (the others overwritten later)
+                    if not every_candidate:
+                        good &= candidate
+                    out = [ux, uy, j11, j12, j21, j22, good]
+                    if every:
+                        break
+                    idx = np.flatnonzero(~done)
+                    keep: Any = idx
+                else:
+                    where = idx[done]
+                    for into, value in zip(out, (ux, uy, j11, j12, j21, j22, good), strict=True):
+                        into[where] = value[done]
+                    keep = ~done
+                    idx = idx[keep]
+                tx, ty, tr = tx[keep], ty[keep], tr[keep]
+                ux, uy, ex, ey, det = ux[keep], uy[keep], ex[keep], ey[keep], det[keep]
                 j11, j12, j21, j22 = j11[keep], j12[keep], j21[keep], j22[keep]
                 stalled, best = stalled[keep], best[keep]
                 if not idx.size:
@@ -383,11 +383,12 @@ class DistortionLens(RadialLens):
             step_x = (j22 * ex - j12 * ey) * inv
             step_y = (j11 * ey - j21 * ex) * inv
             ux, uy = trust_step(ux, uy, step_x, step_y, rc, it >= NEWTON)
-        if not out:  # no candidate at all
-            out = [np.full(n, np.nan) for _ in range(6)]
-            out.append(np.zeros(n, dtype=bool))
-        x, y, *jac, ok = (a.reshape(shape) for a in out)
-        return x, y, ok, (jac[0], jac[1], jac[2], jac[3])
+        x, y, *jac, ok = out
+        if not every_candidate:  # no point tried: NaN
+            for a in (x, y, *jac):
+                np.copyto(a, np.nan, where=~candidate)
+        m = [a.reshape(shape) for a in jac]
+        return x.reshape(shape), y.reshape(shape), ok.reshape(shape), (m[0], m[1], m[2], m[3])
 
     def _first_guess(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
         """Undistorted points from the radial inverse of the distorted radius.

@@ -207,6 +207,13 @@ def reproject_maps(
     the same tables for a Brown–Conrady source and a pinhole target (its ``R`` is
     ``R_T R_Sᵀ``; its pixel centres are at integers, ``map − 0.5``); pfields' also mark the
     pixels beyond the lens' fold invalid, where OpenCV's are meaningless.
+
+    The undistortion maps (a distortion lens to a pinhole of its own roll and pitch, as
+    ``undistorted(source_camera)``) take the lens' fast path: the pinhole's rays are
+    projected from their plane directly — OpenCV's own table for Brown–Conrady and
+    Kannala–Brandt when OpenCV is installed (float64 inside), else NumPy in float32
+    (``< 10⁻³`` px from the float64 route, tested) — with pfields' validity: the fold as a
+    disc of the pinhole's plane, and the image's bounds.
     """
     source = check_camera(source_camera, "source_camera")
     target = check_camera(target_camera, "target_camera")
