@@ -383,12 +383,12 @@ class DistortionLens(RadialLens):
             step_x = (j22 * ex - j12 * ey) * inv
             step_y = (j11 * ey - j21 * ex) * inv
             ux, uy = trust_step(ux, uy, step_x, step_y, rc, it >= NEWTON)
-        x, y, *jac, ok = out
         if not every_candidate:  # no point tried: NaN
-            for a in (x, y, *jac):
+            for a in out[:6]:
                 np.copyto(a, np.nan, where=~candidate)
-        m = [a.reshape(shape) for a in jac]
-        return x.reshape(shape), y.reshape(shape), ok.reshape(shape), (m[0], m[1], m[2], m[3])
+        x, y, j11, j12, j21, j22 = (a.reshape(shape) for a in out[:6])
+        ok: BoolArray = out[6].reshape(shape)
+        return x, y, ok, (j11, j12, j21, j22)
 
     def _first_guess(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
         """Undistorted points from the radial inverse of the distorted radius.
