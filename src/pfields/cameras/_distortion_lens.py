@@ -387,7 +387,7 @@ class DistortionLens(RadialLens):
             for a in out[:6]:
                 np.copyto(a, np.nan, where=~candidate)
         x, y, j11, j12, j21, j22 = (a.reshape(shape) for a in out[:6])
-        ok: BoolArray = out[6].reshape(shape)
+        ok: BoolArray = np.asarray(out[6], dtype=bool).reshape(shape)
         return x, y, ok, (j11, j12, j21, j22)
 
     def _first_guess(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
