@@ -435,11 +435,18 @@ class DistortionLens(RadialLens):
         inside = _COARSE_INSIDE * self.fold_radius
         ok &= ux * ux + uy * uy < inside * inside
         ux, uy = np.where(ok, ux, np.nan), np.where(ok, uy, np.nan)  # NaN spreads to the
-        gx = _cubic_rows(_cubic_rows(ux, h, s).T, w, s).T  # pixels that use the node
-        gy = _cubic_rows(_cubic_rows(uy, h, s).T, w, s).T
+        # down the rows once (x and y together), across in each block (in cache); a NaN
+        # node spreads to the pixels that use it
+        down = _cubic_rows(np.stack([ux, uy], axis=1), h, s)  # (h, 2, nodes)
+        j = np.arange(w)
+        first, weights = j // s, _cubic_weights((j % s) / s)
 
         def rows(i0: int, i1: int) -> tuple[Array, Array]:
-            return gx[i0:i1], gy[i0:i1]
+            block = down[i0:i1]
+            g = weights[0] * block[..., first]
+            for a in range(1, 4):
+                g += weights[a] * block[..., first + a]
+            return g[:, 0], g[:, 1]
 
         return rows
 
@@ -798,6 +805,18 @@ def _masked(rx: Array, ry: Array, rz: Array) -> Callable[[BoolArray], tuple[Arra
     return rays
 
 
+def _cubic_weights(f: Array) -> Array:
+    """The 4-point Lagrange cubic's weights of the nodes at −1, 0, 1, 2 at ``f``: (4, …)."""
+    return np.stack(
+        [
+            -f * (f - 1.0) * (f - 2.0) / 6.0,
+            (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0,
+            -(f + 1.0) * f * (f - 2.0) / 2.0,
+            (f + 1.0) * f * (f - 1.0) / 6.0,
+        ]
+    )
+
+
 def _cubic_rows(nodes: Array, n: int, step: int) -> Array:
     """Rows ``0 … n−1`` interpolated from node rows every ``step`` rows from ``−step``.
 
@@ -805,15 +824,9 @@ def _cubic_rows(nodes: Array, n: int, step: int) -> Array:
     step``: the 4-point Lagrange cubic of the node rows at offsets −1, 0, 1, 2 (exact for
     cubics). The rows of one phase ``f`` share their weights: slices, no gather.
     """
-    out = np.empty((n, nodes.shape[1]))
+    out = np.empty((n, *nodes.shape[1:]))
     for phase in range(min(step, n)):
-        f = phase / step
-        weights = (
-            -f * (f - 1.0) * (f - 2.0) / 6.0,
-            (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0,
-            -(f + 1.0) * f * (f - 2.0) / 2.0,
-            (f + 1.0) * f * (f - 1.0) / 6.0,
-        )
+        weights = _cubic_weights(np.array(phase / step))
         count = len(range(phase, n, step))
         into = out[phase::step]
         np.multiply(nodes[0:count], weights[0], out=into)
