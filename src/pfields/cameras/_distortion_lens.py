@@ -6,7 +6,9 @@ its undistorted point (perspective or equidistant plane) and that point through 
 ``= (fx, fy)·D + (cx, cy)``. A radial distortion is a radial model (the 1-D inverse
 ``u P(u²) = r``, from a Hermite table of the inverse for large arrays, safeguarded by
 bisection); with tangential or prism terms the inverse is Newton's method with the
-analytic 2×2 Jacobian. A pixel is valid when the undistorted point found lies inside the
+analytic 2×2 Jacobian (a field's grid starts it from the cubic interpolation of exact
+inverses at every 8th pixel, one step from convergence). The undistortion maps to a pinhole
+project its rays' plane directly (``_pinhole_pixels``: OpenCV's table where it has one). A pixel is valid when the undistorted point found lies inside the
 fold's disc, with a positive Jacobian determinant there, and projects back to within
 ``ROUND_TRIP_PIXELS``.
 """
