@@ -71,7 +71,7 @@ def models(w: int, h: int) -> dict[str, pf.Camera]:
             k5=-1e-3,
             k6=1e-4,
             **POSE,
-        ),  # fmt: skip
+        ),
         "THIN_PRISM_FISHEYE": pf.ThinPrismFisheye.from_fov(
             w, h, WIDE, k1=0.03, k2=-0.005, p1=1e-3, s1=1e-3, **POSE
         ),

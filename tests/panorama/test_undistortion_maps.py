@@ -19,7 +19,7 @@ import pytest
 
 import pfields as pf
 from pfields._opencv import opencv
-from pfields.cameras import _distortion_lens
+from pfields.cameras import _distortion_grid
 
 cv2 = opencv()
 DEG = math.pi / 180
@@ -88,7 +88,7 @@ TARGETS = {
 def route(request, monkeypatch):
     """The fast path with OpenCV's tables, and without them (the NumPy projection)."""
     if request.param == "numpy":
-        monkeypatch.setattr(_distortion_lens, "_cv2", lambda: None)
+        monkeypatch.setattr(_distortion_grid, "_cv2", lambda: None)
     return request.param
 
 

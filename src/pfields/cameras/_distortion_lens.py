@@ -6,11 +6,10 @@ its undistorted point (perspective or equidistant plane) and that point through 
 ``= (fx, fy)·D + (cx, cy)``. A radial distortion is a radial model (the 1-D inverse
 ``u P(u²) = r``, from a Hermite table of the inverse for large arrays, safeguarded by
 bisection); with tangential or prism terms the inverse is Newton's method with the
-analytic 2×2 Jacobian (a field's grid starts it from the cubic interpolation of exact
-inverses at every 8th pixel, one step from convergence). The undistortion maps to a pinhole
-project its rays' plane directly (``_pinhole_pixels``: OpenCV's table where it has one). A pixel is valid when the undistorted point found lies inside the
+analytic 2×2 Jacobian. A pixel is valid when the undistorted point found lies inside the
 fold's disc, with a positive Jacobian determinant there, and projects back to within
-``ROUND_TRIP_PIXELS``.
+``ROUND_TRIP_PIXELS``. The whole-image shortcuts (a field's first guesses, the undistortion
+maps) are in ``_distortion_grid``.
 """
 
 from __future__ import annotations
@@ -24,12 +23,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._backend import is_array, namespace, requires_grad, to_numpy
-from .._opencv import opencv
-from ..conventions import OPENCV_OFFSET
-from ..errors import MissingDependencyError
 from ..limits import COORDINATE_LIMIT
 from ._base import Array, BoolArray, Camera, FloatArray, override
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
+from ._distortion_grid import coarse_guess, pinhole_pixels
 from ._grid import NO_PIXELS, row_blocks
 from ._lens import RadialLens, near_zenith, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
@@ -47,17 +44,12 @@ from ._undistort import (
     trust_step,
     undistort_any,
 )
-from .pinhole import Pinhole
 
 __all__ = ["ROUND_TRIP_PIXELS", "DistortionLens"]
 
 #: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
 _TABLE_MIN = 4096
 _TABLE_NODES = 512
-#: Pixels between the nodes of the grid of exact inverses that starts Newton (a field) ...
-_COARSE = 8
-#: ... used where its nodes lie inside this fraction of the fold's radius.
-_COARSE_INSIDE = 0.8
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
@@ -417,41 +409,6 @@ class DistortionLens(RadialLens):
         k = ratio(u, r, 1.0)
         return k * x, k * y
 
-    def _coarse_guess(self, mx: Array, my: Array) -> Callable[[int, int], tuple[Array, Array]]:
-        """First guesses of the grid ``mx × my``: the cubic interpolation of exact inverses.
-
-        The inverse is solved (``_undistort``) on a grid of every ``_COARSE``-th pixel
-        (one node beyond each side) and interpolated by 4-point Lagrange cubics, separably
-        (error ~ (``_COARSE``/f)⁴ · |u⁗|, ~1e-8: one Newton step converges where the
-        radial guess takes three or more). Pixels whose 16 nodes are not all valid and
-        inside ``_COARSE_INSIDE`` of the fold's radius get NaN (the radial guess): near
-        the fold the iteration starts where the generic route's does.
-        Returns ``rows(i0, i1) -> (gx, gy)`` of shape ``(i1 − i0, len(mx))``.
-        """
-        s = _COARSE
-        w, h = mx.shape[0], my.shape[0]
-        kx = np.arange(-1, (w - 1) // s + 3)
-        ky = np.arange(-1, (h - 1) // s + 3)
-        nx, ny = np.meshgrid(mx[0] + kx * (s / self.fx), my[0] + ky * (s / self.fy))
-        ux, uy, ok, _ = self._undistort(nx, ny)
-        inside = _COARSE_INSIDE * self.fold_radius
-        ok &= ux * ux + uy * uy < inside * inside
-        ux, uy = np.where(ok, ux, np.nan), np.where(ok, uy, np.nan)  # NaN spreads to the
-        # down the rows once (x and y together), across in each block (in cache); a NaN
-        # node spreads to the pixels that use it
-        down = _cubic_rows(np.stack([ux, uy], axis=1), h, s)  # (h, 2, nodes)
-        j = np.arange(w)
-        first, weights = j // s, _cubic_weights((j % s) / s)
-
-        def rows(i0: int, i1: int) -> tuple[Array, Array]:
-            block = down[i0:i1]
-            g = weights[0] * block[..., first]
-            for a in range(1, 4):
-                g += weights[a] * block[..., first + a]
-            return g[:, 0], g[:, 1]
-
-        return rows
-
     @functools.cached_property
     def _fold_curve(self) -> tuple[Array, Array]:
         """The image of the fold circle: azimuths (increasing over 2π) and radii."""
@@ -622,94 +579,18 @@ class DistortionLens(RadialLens):
     def _pinhole_pixels(
         self, target: Camera, i0: int, i1: int, px: FloatArray, py: FloatArray
     ) -> BoolArray | None:
-        """The undistortion maps' block: a projection of the pinhole's rays (no inversion).
-
-        The ray ``(xn, yn, 1)`` of a pinhole pixel has the undistorted point ``(xn, yn)``
-        (perspective plane) or ``atan(r)/r · (xn, yn)`` (equidistant, ``r = |(xn, yn)|``),
-        which the distortion moves: OpenCV's own table where it has the model and is
-        installed (``_opencv_table``, float64 inside), else ``_plane_pixels`` (NumPy,
-        float32). Valid (``_project_c``'s rule) inside the fold's disc — ``r`` against a
-        precomputed radius (``fold_radius``, or ``tan`` of it on the equidistant plane),
-        per pixel only in the rows that reach it — and inside the image. None for a
-        radial-only rational factor (its projection's bound lives in ``_project_c``).
-        """
-        terms = self._terms
-        if not (
-            isinstance(target, Pinhole)
-            and (target.roll, target.pitch) == (self.roll, self.pitch)
-            and self._plain
-            and target._plain
-        ) or (terms.radial_only and terms.denominator):
-            return None
-        pinhole = target
-        xn = ((np.arange(pinhole.width) + 0.5) - pinhole.cx) / pinhole.fx
-        yn = ((np.arange(i0, i1) + 0.5) - pinhole.cy) / pinhole.fy
-        cv2 = _cv2()
-        if cv2 is None or not self._opencv_table(cv2, pinhole, i0, i1, px, py):
-            for j0, j1 in row_blocks(i1 - i0, pinhole.width):
-                self._plane_pixels(xn, yn[j0:j1], px[j0:j1], py[j0:j1])
-        rc = self.fold_radius
-        limit = rc  # the disc of the pinhole's plane whose rays lie inside the fold
-        if self.equidistant:
-            limit = math.tan(rc) if rc < 0.5 * math.pi else math.inf
-        x2, y2 = xn * xn, yn * yn
-        valid = np.ones(px.shape, dtype=bool)
-        rows = np.flatnonzero(y2 + max(x2[0], x2[-1]) >= limit * limit)  # reach the rim
-        if rows.size:
-            valid[rows] = np.add.outer(y2[rows], x2) < limit * limit
-        w, h = self.width, self.height
-        # one test of the extent (a NaN fails it), per pixel only when needed
-        if not (px.min() >= 0.0 and px.max() <= w and py.min() >= 0.0 and py.max() <= h):
-            with np.errstate(invalid="ignore"):
-                valid &= (px >= 0.0) & (px <= w) & (py >= 0.0) & (py <= h)
-        return valid
+        """The undistortion maps' block (``_distortion_grid.pinhole_pixels``)."""
+        return pinhole_pixels(self, target, i0, i1, px, py)
 
     def _opencv_table(
-        self, cv2: Any, pinhole: Any, i0: int, i1: int, px: FloatArray, py: FloatArray
+        self, cv2: Any, pinhole: Camera, i0: int, i1: int, px: FloatArray, py: FloatArray
     ) -> bool:
         """OpenCV's undistortion table of rows ``i0:i1`` of ``pinhole``, written into ``px, py``.
 
-        False (the default): OpenCV has no table of this model.
+        False (the default): OpenCV has no table of this model. The models that have one
+        call it with ``opencv_matrices`` (``_distortion_grid``).
         """
         return False
-
-    def _plane_pixels(self, xn: Array, yn: Array, px: FloatArray, py: FloatArray) -> None:
-        """``(fx, fy)·D(m) + (cx, cy)`` of the plane points of the grid ``xn × yn``, in float32.
-
-        Into ``px, py`` of shape ``(len(yn), len(xn))``: ``Distortion.distort`` on the
-        column and row vectors (the terms broadcast; errors ≈ 1e-7 of the pixel radius).
-        """
-        x: Any = xn.astype(np.float32)[None, :]
-        y: Any = yn.astype(np.float32)[:, None]
-        with np.errstate(all="ignore"):
-            if self.equidistant:
-                r = np.hypot(x, y)
-                k = ratio(np.arctan(r), r, 1.0)
-                x, y = k * x, k * y
-            xd, yd, *_ = self._terms.distort(x, y, jacobian=False)
-            np.multiply(xd, np.float32(self.fx), out=px)
-            px += np.float32(self.cx)
-            np.multiply(yd, np.float32(self.fy), out=py)
-            py += np.float32(self.cy)
-
-    def _opencv_matrices(
-        self, pinhole: Any, i0: int
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """OpenCV's camera matrix of this lens and the new one of ``pinhole``'s rows ``i0:``.
-
-        This lens' principal point in pfields pixels (OpenCV's table then holds pfields'
-        pixels), the pinhole's in OpenCV's (pixel centres at integers) and shifted by
-        ``i0`` rows: the table's row 0 is the pinhole's row ``i0``.
-        """
-        source = np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
-        target = np.array(
-            [
-                [pinhole.fx, 0.0, pinhole.cx - OPENCV_OFFSET],
-                [0.0, pinhole.fy, pinhole.cy - OPENCV_OFFSET - i0],
-                [0.0, 0.0, 1.0],
-            ]
-        )
-        return source, target
 
     # -- the generic route (docs/backends.md) ---------------------------------------------------
 
@@ -746,7 +627,7 @@ class DistortionLens(RadialLens):
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
         my = (np.arange(h, dtype=np.float64) + 0.5 - self.cy) / self.fy
         with np.errstate(all="ignore"):
-            guess = self._coarse_guess(mx, my)
+            guess = coarse_guess(self, mx, my)
             for i0, i1 in row_blocks(h, w):
                 shape = (i1 - i0, w)
                 bx = np.broadcast_to(mx, shape)
@@ -773,24 +654,6 @@ class DistortionLens(RadialLens):
         return NO_PIXELS
 
 
-@functools.cache
-def _cv2() -> Any:
-    """OpenCV's module, or None when no OpenCV wheel is installed (looked up once)."""
-    try:
-        return opencv()
-    except MissingDependencyError:
-        return None
-
-
-def _written(out: Any, px: FloatArray, py: FloatArray) -> bool:
-    """Whether OpenCV wrote its tables ``out`` into ``px, py`` (else they are copied in)."""
-    map1, map2 = out
-    for table, into in ((map1, px), (map2, py)):
-        if not np.shares_memory(table, into):
-            into[...] = table
-    return True
-
-
 def _addressable(px: Array, py: Array) -> BoolArray:
     """Pixels within ``COORDINATE_LIMIT`` (the only ones ``unproject`` takes); NaN is not."""
     xp = namespace(px, py)
@@ -805,36 +668,6 @@ def _masked(rx: Array, ry: Array, rz: Array) -> Callable[[BoolArray], tuple[Arra
         return rx[mask], ry[mask], rz[mask]
 
     return rays
-
-
-def _cubic_weights(f: Array) -> Array:
-    """The 4-point Lagrange cubic's weights of the nodes at −1, 0, 1, 2 at ``f``: (4, …)."""
-    return np.stack(
-        [
-            -f * (f - 1.0) * (f - 2.0) / 6.0,
-            (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0,
-            -(f + 1.0) * f * (f - 2.0) / 2.0,
-            (f + 1.0) * f * (f - 1.0) / 6.0,
-        ]
-    )
-
-
-def _cubic_rows(nodes: Array, n: int, step: int) -> Array:
-    """Rows ``0 … n−1`` interpolated from node rows every ``step`` rows from ``−step``.
-
-    Row ``i`` lies in the interval of node row ``i // step + 1`` at ``f = (i % step) /
-    step``: the 4-point Lagrange cubic of the node rows at offsets −1, 0, 1, 2 (exact for
-    cubics). The rows of one phase ``f`` share their weights: slices, no gather.
-    """
-    out = np.empty((n, *nodes.shape[1:]))
-    for phase in range(min(step, n)):
-        weights = _cubic_weights(np.array(phase / step))
-        count = len(range(phase, n, step))
-        into = out[phase::step]
-        np.multiply(nodes[0:count], weights[0], out=into)
-        for a in range(1, 4):
-            into += weights[a] * nodes[a : a + count]
-    return out
 
 
 def _hermite(table: tuple[float, Array, Array, Array, Array], r: Array) -> Array:

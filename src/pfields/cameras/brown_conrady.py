@@ -9,7 +9,8 @@ import numpy as np
 
 from ._base import FloatArray, override
 from ._distortion import Distortion
-from ._distortion_lens import DistortionLens, _written
+from ._distortion_grid import opencv_matrices, written
+from ._distortion_lens import DistortionLens
 from ._intrinsic import Parameter
 
 __all__ = ["BrownConrady"]
@@ -122,8 +123,8 @@ class BrownConrady(DistortionLens):
         self, cv2: Any, pinhole: Any, i0: int, i1: int, px: FloatArray, py: FloatArray
     ) -> bool:
         """``cv2.initUndistortRectifyMap`` with the 12 ``distCoeffs`` (the same map)."""
-        source, target = self._opencv_matrices(pinhole, i0)
+        source, target = opencv_matrices(self, pinhole, i0)
         dist = np.array([getattr(self, n) for n in _OPENCV_ORDER], dtype=np.float64)
         size = (pinhole.width, i1 - i0)
         out = cv2.initUndistortRectifyMap(source, dist, None, target, size, cv2.CV_32FC1, px, py)
-        return _written(out, px, py)
+        return written(out, px, py)

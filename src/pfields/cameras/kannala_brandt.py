@@ -10,7 +10,8 @@ import numpy as np
 
 from ._base import FloatArray, override
 from ._distortion import Distortion
-from ._distortion_lens import DistortionLens, _written
+from ._distortion_grid import opencv_matrices, written
+from ._distortion_lens import DistortionLens
 from ._intrinsic import Parameter
 
 __all__ = ["KannalaBrandt"]
@@ -92,11 +93,11 @@ class KannalaBrandt(DistortionLens):
         self, cv2: Any, pinhole: Any, i0: int, i1: int, px: FloatArray, py: FloatArray
     ) -> bool:
         """``cv2.fisheye.initUndistortRectifyMap`` (``θ = atan r`` of the pinhole's rays)."""
-        source, target = self._opencv_matrices(pinhole, i0)
+        source, target = opencv_matrices(self, pinhole, i0)
         dist = np.array([self.k1, self.k2, self.k3, self.k4], dtype=np.float64)
         size = (pinhole.width, i1 - i0)
         eye = np.eye(3)
         out = cv2.fisheye.initUndistortRectifyMap(
             source, dist, eye, target, size, cv2.CV_32FC1, px, py
         )
-        return _written(out, px, py)
+        return written(out, px, py)

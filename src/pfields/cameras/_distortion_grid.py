@@ -1,0 +1,217 @@
+"""Whole-image work of the distortion models' NumPy path: the field's first guesses, the maps.
+
+Two grid shortcuts of a [`DistortionLens`][pfields.cameras._distortion_lens.DistortionLens]
+(issue 24):
+
+- [`coarse_guess`][pfields.cameras._distortion_grid.coarse_guess]: a field's Newton
+  iteration starts from the cubic interpolation of exact inverses on every ``COARSE``-th
+  pixel, one step from convergence (the radial guess takes three or more);
+- [`pinhole_pixels`][pfields.cameras._distortion_grid.pinhole_pixels]: the undistortion
+  maps to a pinhole of the lens' orientation are a projection of the pinhole's rays (no
+  inversion): OpenCV's own table where the model has one and OpenCV is installed, else the
+  NumPy projection of the pinhole's plane in float32; with pfields' validity.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._opencv import opencv
+from ..conventions import OPENCV_OFFSET
+from ..errors import MissingDependencyError
+from ._base import Array, BoolArray, FloatArray
+from ._grid import row_blocks
+from ._math import ratio
+from .pinhole import Pinhole
+
+__all__ = [
+    "COARSE",
+    "COARSE_INSIDE",
+    "coarse_guess",
+    "opencv_matrices",
+    "pinhole_pixels",
+    "written",
+]
+
+#: Pixels between the nodes of the grid of exact inverses that starts Newton (a field) ...
+COARSE = 8
+#: ... used where its nodes lie inside this fraction of the fold's radius.
+COARSE_INSIDE = 0.8
+
+
+def coarse_guess(lens: Any, mx: Array, my: Array) -> Callable[[int, int], tuple[Array, Array]]:
+    """First guesses of the grid ``mx × my``: the cubic interpolation of exact inverses.
+
+    The inverse is solved (``lens._undistort``) on a grid of every ``COARSE``-th pixel
+    (one node beyond each side) and interpolated by 4-point Lagrange cubics, separably
+    (error ~ (``COARSE``/f)⁴ · |u⁗|: measured 7e-8 for OPENCV and 8e-7 for the thin-prism
+    fisheye at 1280×720, where one Newton step converges). Pixels whose 16 nodes are not
+    all valid and inside ``COARSE_INSIDE`` of the fold's radius get NaN (the radial
+    guess): near the fold the iteration starts where the generic route's does.
+
+    Returns ``rows(i0, i1) -> (gx, gy)`` of shape ``(i1 − i0, len(mx))``.
+    """
+    s = COARSE
+    w, h = mx.shape[0], my.shape[0]
+    kx = np.arange(-1, (w - 1) // s + 3)
+    ky = np.arange(-1, (h - 1) // s + 3)
+    nx, ny = np.meshgrid(mx[0] + kx * (s / lens.fx), my[0] + ky * (s / lens.fy))
+    ux, uy, ok, _ = lens._undistort(nx, ny)
+    inside = COARSE_INSIDE * lens.fold_radius
+    ok &= ux * ux + uy * uy < inside * inside
+    ux, uy = np.where(ok, ux, np.nan), np.where(ok, uy, np.nan)
+    # down the rows once (x and y together), across in each block (in cache); a NaN node
+    # spreads to the pixels that use it
+    down = _cubic_rows(np.stack([ux, uy], axis=1), h, s)  # (h, 2, nodes)
+    j = np.arange(w)
+    first, weights = j // s, _cubic_weights((j % s) / s)
+
+    def rows(i0: int, i1: int) -> tuple[Array, Array]:
+        block = down[i0:i1]
+        g = weights[0] * block[..., first]
+        for a in range(1, 4):
+            g += weights[a] * block[..., first + a]
+        return g[:, 0], g[:, 1]
+
+    return rows
+
+
+def _cubic_weights(f: Array) -> Array:
+    """The 4-point Lagrange cubic's weights of the nodes at −1, 0, 1, 2 at ``f``: (4, …)."""
+    out: Array = np.stack(
+        [
+            -f * (f - 1.0) * (f - 2.0) / 6.0,
+            (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0,
+            -(f + 1.0) * f * (f - 2.0) / 2.0,
+            (f + 1.0) * f * (f - 1.0) / 6.0,
+        ]
+    )
+    return out
+
+
+def _cubic_rows(nodes: Array, n: int, step: int) -> Array:
+    """Rows ``0 … n−1`` interpolated from node rows every ``step`` rows from ``−step``.
+
+    Row ``i`` lies in the interval of node row ``i // step + 1`` at ``f = (i % step) /
+    step``: the 4-point Lagrange cubic of the node rows at offsets −1, 0, 1, 2 (exact for
+    cubics). The rows of one phase ``f`` share their weights: slices, no gather.
+    """
+    out = np.empty((n, *nodes.shape[1:]))
+    for phase in range(min(step, n)):
+        weights = _cubic_weights(np.array(phase / step))
+        count = len(range(phase, n, step))
+        into = out[phase::step]
+        np.multiply(nodes[0:count], weights[0], out=into)
+        for a in range(1, 4):
+            into += weights[a] * nodes[a : a + count]
+    return out
+
+
+def pinhole_pixels(
+    lens: Any, target: Any, i0: int, i1: int, px: FloatArray, py: FloatArray
+) -> BoolArray | None:
+    """The undistortion maps' block: a projection of the pinhole's rays (no inversion).
+
+    The ray ``(xn, yn, 1)`` of a pinhole pixel has the undistorted point ``(xn, yn)``
+    (perspective plane) or ``atan(r)/r · (xn, yn)`` (equidistant, ``r = |(xn, yn)|``),
+    which the distortion moves: OpenCV's own table where the model has one and OpenCV is
+    installed (``lens._opencv_table``, float64 inside), else ``_plane_pixels`` (NumPy,
+    float32). Valid (``_project_c``'s rule) inside the fold's disc — ``r`` against a
+    precomputed radius (``fold_radius``, or ``tan`` of it on the equidistant plane), per
+    pixel only in the rows that reach it — and inside the image. None for other targets,
+    non-plain cameras and a radial-only rational factor (its projection's bound lives in
+    ``_project_c``).
+    """
+    terms = lens._terms
+    if not (
+        isinstance(target, Pinhole)
+        and (target.roll, target.pitch) == (lens.roll, lens.pitch)
+        and lens._plain
+        and target._plain
+    ) or (terms.radial_only and terms.denominator):
+        return None
+    xn = ((np.arange(target.width) + 0.5) - target.cx) / target.fx
+    yn = ((np.arange(i0, i1) + 0.5) - target.cy) / target.fy
+    cv2 = _cv2()
+    if cv2 is None or not lens._opencv_table(cv2, target, i0, i1, px, py):
+        for j0, j1 in row_blocks(i1 - i0, target.width):
+            _plane_pixels(lens, xn, yn[j0:j1], px[j0:j1], py[j0:j1])
+    rc = lens.fold_radius
+    limit = rc  # the disc of the pinhole's plane whose rays lie inside the fold
+    if lens.equidistant:
+        limit = math.tan(rc) if rc < 0.5 * math.pi else math.inf
+    x2, y2 = xn * xn, yn * yn
+    valid = np.ones(px.shape, dtype=bool)
+    reach = np.flatnonzero(y2 + max(x2[0], x2[-1]) >= limit * limit)  # rows at the rim
+    if reach.size:
+        valid[reach] = np.add.outer(y2[reach], x2) < limit * limit
+    w, h = lens.width, lens.height
+    # one test of the extent (a NaN fails it), per pixel only when needed
+    if not (px.min() >= 0.0 and px.max() <= w and py.min() >= 0.0 and py.max() <= h):
+        with np.errstate(invalid="ignore"):
+            valid &= (px >= 0.0) & (px <= w) & (py >= 0.0) & (py <= h)
+    return valid
+
+
+def _plane_pixels(lens: Any, xn: Array, yn: Array, px: FloatArray, py: FloatArray) -> None:
+    """``(fx, fy)·D(m) + (cx, cy)`` of the plane points of the grid ``xn × yn``, in float32.
+
+    Into ``px, py`` of shape ``(len(yn), len(xn))``: ``Distortion.distort`` on the column
+    and row vectors (the terms broadcast; errors ≈ 1e-7 of the pixel radius).
+    """
+    x: Any = xn.astype(np.float32)[None, :]
+    y: Any = yn.astype(np.float32)[:, None]
+    with np.errstate(all="ignore"):
+        if lens.equidistant:
+            r = np.hypot(x, y)
+            k = ratio(np.arctan(r), r, 1.0)
+            x, y = k * x, k * y
+        xd, yd, *_ = lens._terms.distort(x, y, jacobian=False)
+        np.multiply(xd, np.float32(lens.fx), out=px)
+        px += np.float32(lens.cx)
+        np.multiply(yd, np.float32(lens.fy), out=py)
+        py += np.float32(lens.cy)
+
+
+def opencv_matrices(
+    lens: Any, pinhole: Any, i0: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """OpenCV's camera matrix of the lens and the new one of ``pinhole``'s rows ``i0:``.
+
+    The lens' principal point in pfields pixels (OpenCV's table then holds pfields'
+    pixels), the pinhole's in OpenCV's (pixel centres at integers) and shifted by ``i0``
+    rows: the table's row 0 is the pinhole's row ``i0``.
+    """
+    source = np.array([[lens.fx, 0.0, lens.cx], [0.0, lens.fy, lens.cy], [0.0, 0.0, 1.0]])
+    target = np.array(
+        [
+            [pinhole.fx, 0.0, pinhole.cx - OPENCV_OFFSET],
+            [0.0, pinhole.fy, pinhole.cy - OPENCV_OFFSET - i0],
+            [0.0, 0.0, 1.0],
+        ]
+    )
+    return source, target
+
+
+@functools.cache
+def _cv2() -> Any:
+    """OpenCV's module, or None when no OpenCV wheel is installed (looked up once)."""
+    try:
+        return opencv()
+    except MissingDependencyError:
+        return None
+
+
+def written(out: Any, px: FloatArray, py: FloatArray) -> bool:
+    """True, once OpenCV's tables ``out`` are in ``px, py`` (copied if it wrote elsewhere)."""
+    map1, map2 = out
+    for table, into in ((map1, px), (map2, py)):
+        if not np.shares_memory(table, into):
+            into[...] = table
+    return True
