@@ -452,26 +452,46 @@ class DistortionLens(RadialLens):
 
     def _from_plane(self, x: Array, y: Array) -> tuple[Array, Array, Array]:
         """Unit rays of undistorted points."""
+        rx, ry, rz, _ = self._rays_and_angle(x, y)
+        return rx, ry, rz
+
+    def _rays_and_angle(
+        self, x: Array, y: Array
+    ) -> tuple[Array, Array, Array, tuple[Array, Array] | None]:
+        """``_from_plane``, and on the equidistant plane the rays' ``(θ, sin θ)`` (else None)."""
         xp = namespace(x, y)
         if not self.equidistant:
             inv = 1.0 / xp.sqrt(1.0 + x * x + y * y)
-            return x * inv, y * inv, inv
+            return x * inv, y * inv, inv, None
         theta = norm2(x, y)
         s, c = sin_cos(theta)
         k = ratio(s, theta, 1.0)
-        return k * x, k * y, c
+        return k * x, k * y, c, (theta, s)
 
     def _plane_differential(
-        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+        self,
+        sx: Array,
+        sy: Array,
+        sz: Array,
+        tx: Array,
+        ty: Array,
+        tz: Array,
+        angle: tuple[Array, Array] | None = None,
     ) -> tuple[Array, Array]:
-        """Derivative of the undistorted point of the unit ray ``s`` along ``t ⊥ s``."""
+        """Derivative of the undistorted point of the unit ray ``s`` along ``t ⊥ s``.
+
+        ``angle``: the rays' ``(θ, sin θ)`` when known (``_rays_and_angle``).
+        """
         xp = namespace(sx, sy, sz, tx, ty, tz)
         if not self.equidistant:
             sz2 = sz * sz
             inv = 1.0 / xp.where(sz2 > 0, sz2, 1.0)
             return (tx * sz - sx * tz) * inv, (ty * sz - sy * tz) * inv
-        s = norm2(sx, sy)
-        theta = xp.atan2(s, sz)
+        if angle is None:
+            s = norm2(sx, sy)
+            theta = xp.atan2(s, sz)
+        else:
+            theta, s = angle
         g = x_over_sin(theta, s)
         k = sin_minus_x_cos(theta, s, sz) * tz
         return g * tx - k * sx, g * ty - k * sy
@@ -633,12 +653,12 @@ class DistortionLens(RadialLens):
                 bx = np.broadcast_to(mx, shape)
                 by = np.broadcast_to(my[i0:i1, None], shape)
                 ux, uy, ok, (j11, j12, j21, j22) = self._undistort(bx, by, guess(i0, i1))
-                rx, ry, rz = self._from_plane(ux, uy)
+                rx, ry, rz, angle = self._rays_and_angle(ux, uy)
                 d = ax * rx + ay * ry + az * rz
                 lat = latitude[i0:i1]
                 np.arcsin(d, out=lat)
                 tx, ty, tz = ax - d * rx, ay - d * ry, az - d * rz
-                dx, dy = self._plane_differential(rx, ry, rz, tx, ty, tz)
+                dx, dy = self._plane_differential(rx, ry, rz, tx, ty, tz, angle)
                 vx = self.fx * (j11 * dx + j12 * dy)
                 vy = self.fy * (j21 * dx + j22 * dy)
                 norm = np.sqrt(vx * vx + vy * vy)
