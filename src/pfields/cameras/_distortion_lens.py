@@ -26,7 +26,7 @@ from .._backend import is_array, namespace, requires_grad, to_numpy
 from ..limits import COORDINATE_LIMIT
 from ._base import Array, BoolArray, Camera, FloatArray, override
 from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
-from ._distortion_grid import coarse_guess, pinhole_pixels
+from ._distortion_grid import COARSE_INSIDE, coarse_guess, pinhole_pixels
 from ._grid import NO_PIXELS, row_blocks
 from ._lens import RadialLens, near_zenith, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
@@ -400,6 +400,20 @@ class DistortionLens(RadialLens):
             bx, by = np.where(good, bx, x), np.where(good, by, y)
             r = np.hypot(bx, by)
             x, y = bx, by
+        gx, gy = self._radially_inverted(x, y, r)
+        if self._terms.after_radial:
+            return gx, gy
+        # One fixed-point step u P(|u|²) = m − (T + S)(u₀) (a contraction: the terms are
+        # small), well inside the fold only (near it the generic route's start is kept).
+        dx, dy = self._terms.distort_directional(gx, gy)
+        bx, by = x - dx, y - dy
+        nx, ny = self._radially_inverted(bx, by, np.hypot(bx, by))
+        inside = COARSE_INSIDE * self.fold_radius
+        use = (gx * gx + gy * gy < inside * inside) & np.isfinite(nx) & np.isfinite(ny)
+        return np.where(use, nx, gx), np.where(use, ny, gy)
+
+    def _radially_inverted(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
+        """The point along ``(x, y)`` whose radial image has radius ``r`` (``|(x, y)|``)."""
         target = np.minimum(r, (1.0 - 1e-9) * self._radial_image)
         table = self._inverse_table if r.size >= _TABLE_MIN else None
         if table is not None:  # the table alone (Newton refines the 2-D point anyway)
@@ -571,11 +585,15 @@ class DistortionLens(RadialLens):
         if self._terms.radial_only:
             return super()._unproject_c(x, y)
         shape, (x, y) = vectors(x, y)
-        mx = (x - self.cx) * (1.0 / self.fx)
-        my = (y - self.cy) * (1.0 / self.fy)
-        ux, uy, valid, _ = self._undistort(mx, my)
-        rx, ry, rz = self._from_plane(ux, uy)
-        return rx.reshape(shape), ry.reshape(shape), rz.reshape(shape), valid.reshape(shape)
+        n = x.shape[0]
+        rays, valid = np.empty((3, n)), np.empty(n, dtype=bool)
+        for i0, i1 in row_blocks(n, 1):  # blocks of points: the temporaries stay in cache
+            mx = (x[i0:i1] - self.cx) * (1.0 / self.fx)
+            my = (y[i0:i1] - self.cy) * (1.0 / self.fy)
+            ux, uy, valid[i0:i1], _ = self._undistort(mx, my)
+            rays[0, i0:i1], rays[1, i0:i1], rays[2, i0:i1] = self._from_plane(ux, uy)
+        rx, ry, rz = (r.reshape(shape) for r in rays)
+        return rx, ry, rz, valid.reshape(shape)
 
     @override
     def _differential_c(
