@@ -585,6 +585,7 @@ class DistortionLens(RadialLens):
         if self._terms.radial_only:
             return super()._unproject_c(x, y)
         shape, (x, y) = vectors(x, y)
+        x, y = x.ravel(), y.ravel()
         n = x.shape[0]
         rays, valid = np.empty((3, n)), np.empty(n, dtype=bool)
         for i0, i1 in row_blocks(n, 1):  # blocks of points: the temporaries stay in cache
