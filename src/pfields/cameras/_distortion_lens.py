@@ -8,7 +8,8 @@ its undistorted point (perspective or equidistant plane) and that point through 
 bisection); with tangential or prism terms the inverse is Newton's method with the
 analytic 2×2 Jacobian. A pixel is valid when the undistorted point found lies inside the
 fold's disc, with a positive Jacobian determinant there, and projects back to within
-``ROUND_TRIP_PIXELS``.
+``ROUND_TRIP_PIXELS``. The whole-image shortcuts (a field's first guesses, the undistortion
+maps) are in ``_distortion_grid``.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from numpy.typing import NDArray
 
 from .._backend import is_array, namespace, requires_grad, to_numpy
 from ..limits import COORDINATE_LIMIT
-from ._base import Array, BoolArray, FloatArray, override
+from ._base import Array, BoolArray, Camera, FloatArray, override
 from ._distortion import (
     CONDITION_LIMIT,
     FOLD_DIRECTIONS,
@@ -31,6 +32,7 @@ from ._distortion import (
     Distortion,
     fold_radius,
 )
+from ._distortion_grid import COARSE_INSIDE, coarse_guess, pinhole_pixels
 from ._grid import NO_PIXELS, row_blocks
 from ._lens import RadialLens, near_zenith, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
@@ -295,7 +297,7 @@ class DistortionLens(RadialLens):
         return out_u, p, dp, out_e
 
     def _undistort(
-        self, xd: Array, yd: Array
+        self, xd: Array, yd: Array, start: tuple[Array, Array] | None = None
     ) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array, Array]]:
         """Undistorted points of the distorted ``(xd, yd)``, where valid, and ``∂D/∂m`` there.
 
@@ -304,53 +306,74 @@ class DistortionLens(RadialLens):
         the pixel's direction; points still unconverged after ``NEWTON`` steps continue in
         the trust region (``trust_step``). Points beyond the image of the fold circle are
         not tried, and converged points leave the iteration (once they are half, or all).
+        ``start``: first guesses of the points (NaN: none; then the radial one).
         """
         rc = self.fold_radius
         shape = xd.shape
         bx, by = xd.ravel(), yd.ravel()
-        n = bx.shape[0]
         r = np.hypot(bx, by)
         candidate = np.isfinite(r)
         beyond = np.flatnonzero(candidate & (r >= self._fold_image))
         if beyond.size:
             candidate[beyond] = self._inside_fold_image(bx[beyond], by[beyond], r[beyond])
-        idx = np.flatnonzero(candidate)
-        tx, ty, tr = bx[idx], by[idx], r[idx]
-        ux, uy = self._first_guess(tx, ty, tr)
-        x, y = np.full(n, np.nan), np.full(n, np.nan)
-        jac = tuple(np.full(n, np.nan) for _ in range(4))
-        ok = np.zeros(n, dtype=bool)
+        # ``idx``: the output position of each point iterated; None while they are all the
+        # points in order (the non-candidates at 0, finished from the start): no gather
+        idx: NDArray[np.intp] | None = None
+        every_candidate = bool(candidate.all())
+        if every_candidate:
+            tx, ty, tr = bx, by, r
+        else:
+            tx, ty = np.where(candidate, bx, 0.0), np.where(candidate, by, 0.0)
+            tr = np.where(candidate, r, 0.0)
+        if start is None:
+            ux, uy = self._first_guess(tx, ty, tr)
+        else:
+            ux, uy = (g.ravel() for g in start)
+            radial = np.flatnonzero(~(np.isfinite(ux) & np.isfinite(uy)))
+            if radial.size:
+                ux, uy = ux.copy(), uy.copy()
+                ux[radial], uy[radial] = self._first_guess(tx[radial], ty[radial], tr[radial])
+        if not every_candidate:
+            ux, uy = np.where(candidate, ux, 0.0), np.where(candidate, uy, 0.0)
+        # x, y, the Jacobian and ok: the full iterates when the first points finish, the
+        # later ones scattered into them
+        out: list[Array] = []
         residual = ROUND_TRIP_PIXELS / max(self.fx, self.fy)
-        best = np.full(idx.shape, np.inf)  # the smallest residual so far
-        stalled = np.zeros(idx.shape, dtype=np.int8)
+        best = np.full(tr.shape, np.inf)  # the smallest residual so far
+        stalled = np.zeros(tr.shape, dtype=np.int8)
         for it in range(PLANAR_ITERATIONS):
             dx, dy, j11, j12, j21, j22 = self._distort(ux, uy, jacobian=True)
             ex, ey = dx - tx, dy - ty
             err = np.maximum(np.abs(ex), np.abs(ey))
             det = j11 * j22 - j12 * j21
             done = (err <= _TOLERANCE * tr) | (it == PLANAR_ITERATIONS - 1)
+            if idx is None and not every_candidate:
+                done |= ~candidate
             if it >= NEWTON:  # no progress for STALL_STEPS: converged, or beyond the fold
                 stalled = np.where(err < best, 0, stalled + 1).astype(np.int8)
                 done |= stalled >= STALL_STEPS
             best = np.minimum(best, err)
             # keep the finished (once they are many, or all), go on with the others
-            if it >= NEWTON or done.all() or 2 * np.count_nonzero(done) >= done.size:
+            every = bool(done.all())
+            if it >= NEWTON or every or 2 * np.count_nonzero(done) >= done.size:
                 good = accepted(err, residual, tr, ux, uy, (j11, j12, j21, j22))
                 good &= done & (det > 0) & (ux * ux + uy * uy < rc * rc)
-                where = idx[done]
-                x[where], y[where], ok[where] = ux[done], uy[done], good[done]
-                for out, j in zip(jac, (j11, j12, j21, j22), strict=True):
-                    out[where] = j[done]
-                keep = ~done
-                idx, tx, ty, tr = idx[keep], tx[keep], ty[keep], tr[keep]
-                ux, uy, ex, ey, det, err = (
-                    ux[keep],
-                    uy[keep],
-                    ex[keep],
-                    ey[keep],
-                    det[keep],
-                    err[keep],
-                )
+                if idx is None:  # the iterates are the outputs (the others overwritten later)
+                    if not every_candidate:
+                        good &= candidate
+                    out = [ux, uy, j11, j12, j21, j22, good]
+                    if every:
+                        break
+                    idx = np.flatnonzero(~done)
+                    keep: Any = idx
+                else:
+                    where = idx[done]
+                    for into, value in zip(out, (ux, uy, j11, j12, j21, j22, good), strict=True):
+                        into[where] = value[done]
+                    keep = ~done
+                    idx = idx[keep]
+                tx, ty, tr = tx[keep], ty[keep], tr[keep]
+                ux, uy, ex, ey, det = ux[keep], uy[keep], ex[keep], ey[keep], det[keep]
                 j11, j12, j21, j22 = j11[keep], j12[keep], j21[keep], j22[keep]
                 stalled, best = stalled[keep], best[keep]
                 if not idx.size:
@@ -359,8 +382,12 @@ class DistortionLens(RadialLens):
             step_x = (j22 * ex - j12 * ey) * inv
             step_y = (j11 * ey - j21 * ex) * inv
             ux, uy = trust_step(ux, uy, step_x, step_y, rc, it >= NEWTON)
-        m = [a.reshape(shape) for a in jac]
-        return x.reshape(shape), y.reshape(shape), ok.reshape(shape), (m[0], m[1], m[2], m[3])
+        if not every_candidate:  # no point tried: NaN
+            for a in out[:6]:
+                np.copyto(a, np.nan, where=~candidate)
+        x, y, j11, j12, j21, j22 = (a.reshape(shape) for a in out[:6])
+        ok: BoolArray = np.asarray(out[6], dtype=bool).reshape(shape)
+        return x, y, ok, (j11, j12, j21, j22)
 
     def _first_guess(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
         """Undistorted points from the radial inverse of the distorted radius.
@@ -378,6 +405,20 @@ class DistortionLens(RadialLens):
             bx, by = np.where(good, bx, x), np.where(good, by, y)
             r = np.hypot(bx, by)
             x, y = bx, by
+        gx, gy = self._radially_inverted(x, y, r)
+        if self._terms.after_radial:
+            return gx, gy
+        # One fixed-point step u P(|u|²) = m − (T + S)(u₀) (a contraction: the terms are
+        # small), well inside the fold only (near it the generic route's start is kept).
+        dx, dy = self._terms.distort_directional(gx, gy)
+        bx, by = x - dx, y - dy
+        nx, ny = self._radially_inverted(bx, by, np.hypot(bx, by))
+        inside = COARSE_INSIDE * self.fold_radius
+        use = (gx * gx + gy * gy < inside * inside) & np.isfinite(nx) & np.isfinite(ny)
+        return np.where(use, nx, gx), np.where(use, ny, gy)
+
+    def _radially_inverted(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
+        """The point along ``(x, y)`` whose radial image has radius ``r`` (``|(x, y)|``)."""
         target = np.minimum(r, (1.0 - 1e-9) * self._radial_image)
         table = self._inverse_table if r.size >= _TABLE_MIN else None
         if table is not None:  # the table alone (Newton refines the 2-D point anyway)
@@ -430,26 +471,46 @@ class DistortionLens(RadialLens):
 
     def _from_plane(self, x: Array, y: Array) -> tuple[Array, Array, Array]:
         """Unit rays of undistorted points."""
+        rx, ry, rz, _ = self._rays_and_angle(x, y)
+        return rx, ry, rz
+
+    def _rays_and_angle(
+        self, x: Array, y: Array
+    ) -> tuple[Array, Array, Array, tuple[Array, Array] | None]:
+        """``_from_plane``, and on the equidistant plane the rays' ``(θ, sin θ)`` (else None)."""
         xp = namespace(x, y)
         if not self.equidistant:
             inv = 1.0 / xp.sqrt(1.0 + x * x + y * y)
-            return x * inv, y * inv, inv
+            return x * inv, y * inv, inv, None
         theta = norm2(x, y)
         s, c = sin_cos(theta)
         k = ratio(s, theta, 1.0)
-        return k * x, k * y, c
+        return k * x, k * y, c, (theta, s)
 
     def _plane_differential(
-        self, sx: Array, sy: Array, sz: Array, tx: Array, ty: Array, tz: Array
+        self,
+        sx: Array,
+        sy: Array,
+        sz: Array,
+        tx: Array,
+        ty: Array,
+        tz: Array,
+        angle: tuple[Array, Array] | None = None,
     ) -> tuple[Array, Array]:
-        """Derivative of the undistorted point of the unit ray ``s`` along ``t ⊥ s``."""
+        """Derivative of the undistorted point of the unit ray ``s`` along ``t ⊥ s``.
+
+        ``angle``: the rays' ``(θ, sin θ)`` when known (``_rays_and_angle``).
+        """
         xp = namespace(sx, sy, sz, tx, ty, tz)
         if not self.equidistant:
             sz2 = sz * sz
             inv = 1.0 / xp.where(sz2 > 0, sz2, 1.0)
             return (tx * sz - sx * tz) * inv, (ty * sz - sy * tz) * inv
-        s = norm2(sx, sy)
-        theta = xp.atan2(s, sz)
+        if angle is None:
+            s = norm2(sx, sy)
+            theta = xp.atan2(s, sz)
+        else:
+            theta, s = angle
         g = x_over_sin(theta, s)
         k = sin_minus_x_cos(theta, s, sz) * tz
         return g * tx - k * sx, g * ty - k * sy
@@ -529,11 +590,16 @@ class DistortionLens(RadialLens):
         if self._terms.radial_only:
             return super()._unproject_c(x, y)
         shape, (x, y) = vectors(x, y)
-        mx = (x - self.cx) * (1.0 / self.fx)
-        my = (y - self.cy) * (1.0 / self.fy)
-        ux, uy, valid, _ = self._undistort(mx, my)
-        rx, ry, rz = self._from_plane(ux, uy)
-        return rx.reshape(shape), ry.reshape(shape), rz.reshape(shape), valid.reshape(shape)
+        x, y = x.ravel(), y.ravel()
+        n = x.shape[0]
+        rays, valid = np.empty((3, n)), np.empty(n, dtype=bool)
+        for i0, i1 in row_blocks(n, 1):  # blocks of points: the temporaries stay in cache
+            mx = (x[i0:i1] - self.cx) * (1.0 / self.fx)
+            my = (y[i0:i1] - self.cy) * (1.0 / self.fy)
+            ux, uy, valid[i0:i1], _ = self._undistort(mx, my)
+            rays[0, i0:i1], rays[1, i0:i1], rays[2, i0:i1] = self._from_plane(ux, uy)
+        rx, ry, rz = (r.reshape(shape) for r in rays)
+        return rx, ry, rz, valid.reshape(shape)
 
     @override
     def _differential_c(
@@ -552,6 +618,23 @@ class DistortionLens(RadialLens):
         if not self._plain:
             return px, py
         return px.reshape(shape), py.reshape(shape)
+
+    @override
+    def _pinhole_pixels(
+        self, target: Camera, i0: int, i1: int, px: FloatArray, py: FloatArray
+    ) -> BoolArray | None:
+        """The undistortion maps' block (``_distortion_grid.pinhole_pixels``)."""
+        return pinhole_pixels(self, target, i0, i1, px, py)
+
+    def _opencv_table(
+        self, cv2: Any, pinhole: Camera, i0: int, i1: int, px: FloatArray, py: FloatArray
+    ) -> bool:
+        """OpenCV's undistortion table of rows ``i0:i1`` of ``pinhole``, written into ``px, py``.
+
+        False (the default): OpenCV has no table of this model. The models that have one
+        call it with ``opencv_matrices`` (``_distortion_grid``).
+        """
+        return False
 
     # -- the generic route (docs/backends.md) ---------------------------------------------------
 
@@ -588,17 +671,18 @@ class DistortionLens(RadialLens):
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
         my = (np.arange(h, dtype=np.float64) + 0.5 - self.cy) / self.fy
         with np.errstate(all="ignore"):
+            guess = coarse_guess(self, mx, my)
             for i0, i1 in row_blocks(h, w):
                 shape = (i1 - i0, w)
                 bx = np.broadcast_to(mx, shape)
                 by = np.broadcast_to(my[i0:i1, None], shape)
-                ux, uy, ok, (j11, j12, j21, j22) = self._undistort(bx, by)
-                rx, ry, rz = self._from_plane(ux, uy)
+                ux, uy, ok, (j11, j12, j21, j22) = self._undistort(bx, by, guess(i0, i1))
+                rx, ry, rz, angle = self._rays_and_angle(ux, uy)
                 d = ax * rx + ay * ry + az * rz
                 lat = latitude[i0:i1]
                 np.arcsin(d, out=lat)
                 tx, ty, tz = ax - d * rx, ay - d * ry, az - d * rz
-                dx, dy = self._plane_differential(rx, ry, rz, tx, ty, tz)
+                dx, dy = self._plane_differential(rx, ry, rz, tx, ty, tz, angle)
                 vx = self.fx * (j11 * dx + j12 * dy)
                 vy = self.fy * (j21 * dx + j22 * dy)
                 norm = np.sqrt(vx * vx + vy * vy)

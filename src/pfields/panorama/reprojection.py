@@ -207,6 +207,13 @@ def reproject_maps(
     the same tables for a Brown–Conrady source and a pinhole target (its ``R`` is
     ``R_T R_Sᵀ``; its pixel centres are at integers, ``map − 0.5``); pfields' also mark the
     pixels beyond the lens' fold invalid, where OpenCV's are meaningless.
+
+    The undistortion maps (a distortion lens to a pinhole of its own roll and pitch, as
+    ``undistorted(source_camera)``) take the lens' fast path: the pinhole's rays are
+    projected from their plane directly — OpenCV's own table for Brown–Conrady and
+    Kannala–Brandt when OpenCV is installed (float64 inside), else NumPy in float32
+    (``< 10⁻³`` px from the float64 route, tested) — with pfields' validity: the fold as a
+    disc of the pinhole's plane, and the image's bounds.
     """
     source = check_camera(source_camera, "source_camera")
     target = check_camera(target_camera, "target_camera")
@@ -224,25 +231,28 @@ def reproject_maps(
     h, w = target.height, target.width
     map_x = np.empty((h, w), dtype=np.float32)
     map_y = np.empty((h, w), dtype=np.float32)
-    valid = np.empty((h, w), dtype=bool)
-    for i0, i1 in _row_blocks(h, w):
-        sx, sy, sz, ok_t = target._world_directions(rotation, i0, i1)
-        with np.errstate(all="ignore"):
-            x, y, ok = source._project_c(sx, sy, sz)
-            ok = ok & (x >= 0.0) & (x <= src_w) & (y >= 0.0) & (y <= src_h)
-        if ok_t is not None:
-            ok &= ok_t
-        map_x[i0:i1] = x
-        map_y[i0:i1] = y
-        valid[i0:i1] = ok
+    # the source's own fast path (undistortion maps: a pinhole target), if it has one
+    fast = source._pinhole_pixels(target, 0, h, map_x, map_y)
+    if fast is not None:
+        valid = fast
+    else:
+        valid = np.empty((h, w), dtype=bool)
+        for i0, i1 in _row_blocks(h, w):
+            sx, sy, sz, ok_t = target._world_directions(rotation, i0, i1)
+            with np.errstate(all="ignore"):
+                x, y, ok = source._project_c(sx, sy, sz)
+                ok = ok & (x >= 0.0) & (x <= src_w) & (y >= 0.0) & (y <= src_h)
+            if ok_t is not None:
+                ok &= ok_t
+            map_x[i0:i1] = x
+            map_y[i0:i1] = y
+            valid[i0:i1] = ok
     cv_x = map_x - np.float32(OPENCV_OFFSET)  # OpenCV addresses pixel centres at integers
     cv_y = map_y - np.float32(OPENCV_OFFSET)
     if not valid.all():
         invalid = ~valid
-        map_x[invalid] = np.nan
-        map_y[invalid] = np.nan
-        cv_x[invalid] = 0.0
-        cv_y[invalid] = 0.0
+        for table, fill in ((map_x, np.nan), (map_y, np.nan), (cv_x, 0.0), (cv_y, 0.0)):
+            np.copyto(table, fill, where=invalid)
     fixed = None
     if fixed_point:
         fixed = tuple(_readonly(a) for a in _fixed(cv_x, cv_y))
