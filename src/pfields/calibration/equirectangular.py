@@ -2,18 +2,70 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
 import numpy as np
 
+from .._checks import check_finite
 from ..cameras import Equirectangular
+from ..errors import InvalidTypeError
 from ..conventions import ZENITH_TOLERANCE
 from .base import ModelCalibration, focal_index
 from .initial import GRID_SAMPLES, TRUNCATE, VFOV_GRID, angles, thin
 from .problem import F64, Problem, Samples, masked_residuals
 
-__all__ = ["EquirectangularCalibration", "equirectangular_candidates", "equirectangular_residuals"]
+__all__ = [
+    "EquirectangularCalibration",
+    "equirectangular_candidates",
+    "equirectangular_residuals",
+    "regauge",
+]
+
+
+def regauge(camera: Equirectangular, cx: float) -> Equirectangular:
+    """The equirectangular camera with principal point ``cx`` whose field is ``camera``'s.
+
+    A field does not determine an equirectangular camera's ``cx``: moving it by ``δ`` pixels
+    moves every longitude by ``−δ/fx``, a turn of every ray about the camera's vertical
+    axis, and the same turn of the world up ``a`` leaves every latitude and up vector as
+    it was. ``calibrate`` therefore holds ``cx`` fixed (``initial``'s, or ``W/2``) and
+    the roll and pitch it reports are relative to it; this gives the same fit for another
+    ``cx`` (a known one), with ``a' = R_y((cx − camera.cx)/fx) a``.
+
+    Parameters
+    ----------
+    camera : Equirectangular
+        A plain camera (numbers, not a batch).
+    cx : float
+        The principal point to move to, pixels.
+
+    Returns
+    -------
+    Equirectangular
+        ``camera`` with ``cx`` and the roll and pitch of the turned world up; everything
+        else unchanged. Its field equals ``camera``'s to rounding (a test checks 1e-12).
+
+    Examples
+    --------
+    >>> import math, pfields as pf
+    >>> cam = pf.Equirectangular(320, 240, 60.0, 60.0, 161.0, 120.0, roll=0.2, pitch=0.3)
+    >>> fit = pf.calibrate(pf.perspective_field(cam), model="equirectangular").camera
+    >>> fit.cx, round(regauge(fit, 161.0).roll, 9), round(regauge(fit, 161.0).pitch, 9)
+    (160.0, 0.2, 0.3)
+    """
+    if not isinstance(camera, Equirectangular):
+        raise InvalidTypeError(
+            f"camera must be an Equirectangular camera; got {type(camera).__name__}"
+        )
+    cx = check_finite("cx", cx)
+    shift = (float(camera.cx) - cx) / float(camera.fx)  # the longitude of a pixel grows by it
+    a = np.asarray(camera.up_direction, dtype=np.float64)
+    c, s = math.cos(shift), math.sin(shift)
+    turned = np.array([c * a[0] + s * a[2], a[1], -s * a[0] + c * a[2]])
+    roll, pitch = angles(turned)
+    return dataclasses.replace(camera, cx=cx, roll=roll, pitch=pitch)
 
 
 def equirectangular_residuals(

@@ -1,0 +1,211 @@
+"""Calibration at the information bound, and honest standard errors, for every model.
+
+The protocol of issue 25 (item 2): each model's camera (a real lens: tangential and prism
+terms nonzero where the model has them) at 160×120 with random roll, pitch and principal
+point; independent Gaussian noise of 2° on every pixel's up angle and latitude
+(``perturb_field(..., sigma_px=0, outlier_fraction=0, white_fraction=1)``); the default
+estimate set; every pixel used (``max_pixels=None``). Per model it prints
+
+- RMS error / RMS √bound of roll and pitch over the cameras, where the bound is the exact
+  Cramér–Rao bound ``σ² (JᵀJ)⁻¹`` of the fitted parameter set (``J`` the Jacobian of the
+  residuals at the true camera, ``σ`` the noise) — with priors, the bound of the
+  posterior ``(JᵀJ/σ² + Λ)⁻¹``; 1 = an efficient estimator;
+- the coverage of the reported standard errors: the fraction of the errors of every
+  estimated parameter within 1 and 2 reported standard errors (68 % and 95 % if honest);
+- the median time of a fit.
+
+The equirectangular ``cx`` is a gauge (a shift of it is a turn about the vertical axis that
+changes no field; ``pfields.calibration.equirectangular.regauge``): the fitted camera is
+compared with the truth after moving it to the truth's ``cx``.
+
+Run ``python benchmarks/calibration_bound.py [--cameras 10] [--models opencv,fov]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import time
+from collections.abc import Callable
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np
+
+import pfields as pf
+from pfields.calibration import perturb_field
+from pfields.calibration.equirectangular import regauge
+from pfields.calibration.prepare import prepare
+
+SIZE = (160, 120)
+NOISE_DEG = 2.0
+
+#: A real lens: (label, model, vfov in radians, own parameters).
+LENSES: list[tuple[str, str, float, dict[str, float]]] = [
+    ("PINHOLE", "pinhole", 1.0, {}),
+    ("SIMPLE_RADIAL", "brown_conrady", 1.0, {"k1": -0.18}),
+    ("RADIAL", "brown_conrady", 1.0, {"k1": -0.2, "k2": 0.04}),
+    ("OPENCV", "brown_conrady", 1.0, {"k1": -0.2, "k2": 0.04, "p1": 1e-3, "p2": -8e-4}),
+    (
+        "FULL_OPENCV",
+        "brown_conrady",
+        1.0,
+        {"k1": -0.2, "k2": 0.04, "p1": 1e-3, "p2": -8e-4, "k3": 5e-3, "k4": 0.02},
+    ),
+    ("OPENCV_FISHEYE", "kannala_brandt", 2.4, {"k1": 0.04, "k2": -5e-3}),
+    (
+        "THIN_PRISM_FISHEYE",
+        "thin_prism_fisheye",
+        2.4,
+        {"k1": 0.04, "k2": -5e-3, "p1": 5e-4, "p2": -4e-4, "s1": 6e-4, "s3": -5e-4},
+    ),
+    (
+        "RAD_TAN_THIN_PRISM_FISHEYE",
+        "rad_tan_thin_prism_fisheye",
+        2.4,
+        {"k1": 0.04, "k2": -5e-3, "p1": 5e-4, "p2": -4e-4, "s1": 6e-4, "s3": -5e-4},
+    ),
+    ("FOV", "fov", 2.2, {"omega": 0.85}),
+    ("DIVISION", "division", 1.6, {"k1": -0.25}),
+    ("UNIFIED", "unified", 2.0, {"xi": 0.6}),
+    ("EUCM", "eucm", 2.4, {"alpha": 0.6, "beta": 1.15}),
+    ("DOUBLE_SPHERE", "double_sphere", 2.4, {"xi": -0.2, "alpha": 0.58}),
+    ("EQUIRECTANGULAR", "equirectangular", 1.6, {}),
+]
+
+
+def random_camera(
+    model: str, vfov: float, own: dict[str, float], rng: np.random.Generator
+) -> pf.Camera:
+    """A camera of ``model``: roll, pitch U[−30°, 30°], principal point ±5 % of the size."""
+    w, h = SIZE
+    cls: Callable[..., pf.Camera] = pf.cameras.MODELS[model].from_fov  # type: ignore[attr-defined]
+    return cls(
+        w,
+        h,
+        vfov,
+        roll=math.radians(rng.uniform(-30, 30)),
+        pitch=math.radians(rng.uniform(-30, 30)),
+        cx=w / 2 + rng.uniform(-0.05, 0.05) * w,
+        cy=h / 2 + rng.uniform(-0.05, 0.05) * h,
+        **own,
+    )
+
+
+def bound(field: pf.PerspectiveField, model: str, truth: pf.Camera, sigma: float) -> np.ndarray:
+    """The Cramér–Rao covariance of the default estimate set at the truth, ``(P, P)``.
+
+    ``σ² (JᵀJ)⁻¹``, with the default priors' information added where the fit uses them.
+    """
+    setup = prepare(
+        field,
+        model,
+        estimate=None,
+        estimate_principal_point=True,
+        separate_focals=False,
+        weights=None,
+        mask=None,
+        loss="linear",
+        loss_scale=1.0,
+        initial=truth,
+        max_pixels=None,
+        up_weight=0.5,
+        max_iterations=1,
+        priors=None,
+    )
+    problem = setup.problem
+    theta = problem.pack_camera(truth)  # type: ignore[arg-type]
+    jac = setup.plugin.residuals(problem, setup.samples, theta, jacobian=True)[1]
+    assert jac is not None
+    information = jac.T @ jac / sigma**2
+    out: np.ndarray = np.linalg.inv(information)
+    return out
+
+
+def errors(res: pf.calibration.CalibrationResult, truth: pf.Camera) -> np.ndarray:
+    """The estimate minus the truth, in the order and units of ``res.parameter_names``."""
+    cam = res.camera
+    assert cam is not None
+    if isinstance(cam, pf.Equirectangular):
+        cam = regauge(cam, float(truth.cx))  # type: ignore[attr-defined]
+    out = []
+    for name in res.parameter_names:
+        if name == "roll":
+            out.append(math.remainder(cam.roll - truth.roll, 2 * math.pi))
+        elif name == "pitch":
+            out.append(cam.pitch - truth.pitch)
+        elif name == "log_focal":
+            out.append(math.log(cam.fy / truth.fy))  # type: ignore[attr-defined]
+        else:
+            out.append(float(getattr(cam, name)) - float(getattr(truth, name)))
+    return np.array(out)
+
+
+def study(label: str, model: str, vfov: float, own: dict[str, float], cameras: int, seed: int):
+    rng = np.random.default_rng(seed)
+    sigma = math.radians(NOISE_DEG)
+    err_rp, bound_rp, z, times, failed = [], [], [], [], 0
+    names: tuple[str, ...] = ()
+    for _ in range(cameras):
+        truth = random_camera(model, vfov, own, rng)
+        clean = pf.perspective_field(truth)
+        noisy = perturb_field(
+            clean, rng, noise_deg=NOISE_DEG, sigma_px=0, outlier_fraction=0, white_fraction=1
+        )
+        t0 = time.perf_counter()
+        res = pf.calibrate(noisy, model=model, max_pixels=None)
+        times.append(time.perf_counter() - t0)
+        if not res.success or res.camera is None:
+            failed += 1
+            continue
+        names = res.parameter_names
+        e = errors(res, truth)
+        crb = bound(noisy, model, truth, sigma)
+        err_rp.append(e[:2])
+        bound_rp.append(np.diagonal(crb)[:2])
+        se = np.sqrt(np.diagonal(res.covariance))
+        z.append(e / se)
+    if not err_rp:
+        return [label, "—", "—", "—", "—", str(failed), f"{np.median(times):.2f}", ""]
+    e2 = np.mean(np.square(err_rp), axis=0)
+    b2 = np.mean(bound_rp, axis=0)
+    ratio = np.sqrt(e2 / b2)
+    zs = np.abs(np.concatenate(z))
+    return [
+        label,
+        f"{ratio[0]:.2f}",
+        f"{ratio[1]:.2f}",
+        f"{100 * np.mean(zs <= 1):.0f} %",
+        f"{100 * np.mean(zs <= 2):.0f} %",
+        str(failed),
+        f"{np.median(times):.2f}",
+        ", ".join(names[3:]),
+    ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cameras", type=int, default=10, help="cameras per model")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--models", default="", help="comma-separated labels (default: all)")
+    args = parser.parse_args()
+    chosen = {m.strip().upper() for m in args.models.split(",") if m.strip()}
+    print(
+        f"{SIZE[0]}×{SIZE[1]}, independent {NOISE_DEG:g}° noise on up and latitude, every "
+        f"pixel, default estimate set, {args.cameras} cameras a model (seed {args.seed}); "
+        f"load {os.getloadavg()[0]:.1f}\n"
+    )
+    head = ["model", "roll RMS/bound", "pitch RMS/bound", "1σ cover", "2σ cover", "failed"]
+    head += ["median s", "estimated besides roll, pitch, focal"]
+    print("| " + " | ".join(head) + " |")
+    print("|" + " --- |" * len(head))
+    for k, (label, model, vfov, own) in enumerate(LENSES):
+        if chosen and label not in chosen:
+            continue
+        cells = study(label, model, vfov, own, args.cameras, args.seed + 1000 * k)
+        print("| " + " | ".join(cells) + " |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
