@@ -8,10 +8,12 @@ estimate set; every pixel used (``max_pixels=None``). Per model it prints
 
 - RMS error / RMS √bound of roll and pitch over the cameras, where the bound is the exact
   Cramér–Rao bound ``σ² (JᵀJ)⁻¹`` of the fitted parameter set (``J`` the Jacobian of the
-  residuals at the true camera, ``σ`` the noise) — with priors, the bound of the
-  posterior ``(JᵀJ/σ² + Λ)⁻¹``; 1 = an efficient estimator;
-- the coverage of the reported standard errors: the fraction of the errors of every
-  estimated parameter within 1 and 2 reported standard errors (68 % and 95 % if honest);
+  residuals at the true camera, ``σ`` the noise) — with the model's declared priors, the
+  bound of the posterior ``(JᵀJ/σ² + Λ)⁻¹``
+  ([`information_bound`][pfields.calibration.bound.information_bound]); 1 = efficient;
+- the coverage of the reported standard errors: the fraction of the roll and pitch errors,
+  and of every estimated parameter's, within 1 and 2 reported standard errors (68 % and
+  95 % if honest);
 - the median time of a fit.
 
 The equirectangular ``cx`` is a gauge (a shift of it is a turn about the vertical axis that
@@ -35,8 +37,8 @@ import numpy as np
 
 import pfields as pf
 from pfields.calibration import perturb_field
+from pfields.calibration.bound import information_bound
 from pfields.calibration.equirectangular import regauge
-from pfields.calibration.prepare import prepare
 
 SIZE = (160, 120)
 NOISE_DEG = 2.0
@@ -93,36 +95,6 @@ def random_camera(
     )
 
 
-def bound(field: pf.PerspectiveField, model: str, truth: pf.Camera, sigma: float) -> np.ndarray:
-    """The Cramér–Rao covariance of the default estimate set at the truth, ``(P, P)``.
-
-    ``σ² (JᵀJ)⁻¹``, with the default priors' information added where the fit uses them.
-    """
-    setup = prepare(
-        field,
-        model,
-        estimate=None,
-        estimate_principal_point=True,
-        separate_focals=False,
-        weights=None,
-        mask=None,
-        loss="linear",
-        loss_scale=1.0,
-        initial=truth,
-        max_pixels=None,
-        up_weight=0.5,
-        max_iterations=1,
-        priors=None,
-    )
-    problem = setup.problem
-    theta = problem.pack_camera(truth)  # type: ignore[arg-type]
-    jac = setup.plugin.residuals(problem, setup.samples, theta, jacobian=True)[1]
-    assert jac is not None
-    information = jac.T @ jac / sigma**2
-    out: np.ndarray = np.linalg.inv(information)
-    return out
-
-
 def errors(res: pf.calibration.CalibrationResult, truth: pf.Camera) -> np.ndarray:
     """The estimate minus the truth, in the order and units of ``res.parameter_names``."""
     cam = res.camera
@@ -161,7 +133,7 @@ def study(label: str, model: str, vfov: float, own: dict[str, float], cameras: i
             continue
         names = res.parameter_names
         e = errors(res, truth)
-        crb = bound(noisy, model, truth, sigma)
+        crb = information_bound(truth, sigma)[1]  # type: ignore[arg-type]
         err_rp.append(e[:2])
         bound_rp.append(np.diagonal(crb)[:2])
         se = np.sqrt(np.diagonal(res.covariance))
@@ -171,13 +143,14 @@ def study(label: str, model: str, vfov: float, own: dict[str, float], cameras: i
     e2 = np.mean(np.square(err_rp), axis=0)
     b2 = np.mean(bound_rp, axis=0)
     ratio = np.sqrt(e2 / b2)
-    zs = np.abs(np.concatenate(z))
+    z_rp = np.abs(np.array(z)[:, :2]).ravel()
+    z_all = np.abs(np.concatenate(z))
     return [
         label,
         f"{ratio[0]:.2f}",
         f"{ratio[1]:.2f}",
-        f"{100 * np.mean(zs <= 1):.0f} %",
-        f"{100 * np.mean(zs <= 2):.0f} %",
+        f"{100 * np.mean(z_rp <= 1):.0f} / {100 * np.mean(z_all <= 1):.0f} %",
+        f"{100 * np.mean(z_rp <= 2):.0f} / {100 * np.mean(z_all <= 2):.0f} %",
         str(failed),
         f"{np.median(times):.2f}",
         ", ".join(names[3:]),
@@ -197,6 +170,7 @@ def main() -> None:
         f"load {os.getloadavg()[0]:.1f}\n"
     )
     head = ["model", "roll RMS/bound", "pitch RMS/bound", "1σ cover", "2σ cover", "failed"]
+    # cover: of the roll and pitch errors / of every estimated parameter's
     head += ["median s", "estimated besides roll, pitch, focal"]
     print("| " + " | ".join(head) + " |")
     print("|" + " --- |" * len(head))

@@ -13,6 +13,10 @@
 - **weakly determined**: a standard error above ``WEAK`` (roll, pitch 1°; vfov 2°; the
   principal point 5 % of the size; a focal 10 %).
 - **strongly correlated**: two parameters correlated beyond ``STRONG_CORRELATION`` (0.99).
+- **not separated**: a combination of the estimated parameters the field does not
+  determine at all (``CalibrationResult.unseparated``,
+  [`unseparated`][pfields.calibration.uncertainty.unseparated]): the parameters in it, the
+  condition number, and what separates them (a prior, or holding one).
 - **not significant**: a model's own estimated parameter within 2 standard errors of its
   default (the value where the model is its special case: ``ξ = 0``, a distortion 0).
 - **not the model asked for** ([`model_check`][pfields.calibration.diagnostics.model_check]):
@@ -37,7 +41,7 @@ from .fit import ImageFit
 from .plugins import calibration_for
 from .problem import F64, Problem, Samples
 from .solver import loss_weights
-from .uncertainty import EXACT
+from .uncertainty import EXACT, condition_number, unseparated
 
 if TYPE_CHECKING:
     from .prepare import Fitted, Setup
@@ -89,6 +93,7 @@ def diagnose(
     out: list[str] = []
     out += _view(setup, camera, stderr)
     out += _weak(problem, camera, stderr)
+    out += _unseparated(problem, fitted)
     out += _correlated(problem, correlation)
     out += _significance(problem, camera, stderr)
     if fitted.uncertainty.correlation.limited and _inexact(fitted):
@@ -156,6 +161,20 @@ def _weak(problem: Problem, camera: IntrinsicCamera, stderr: dict[str, float]) -
         if name in stderr and stderr[name] > WEAK_FOCAL * value:
             weak.append(f"{name} ± {stderr[name]:.3g} px ({stderr[name] / value:.2g} of it)")
     return [f"weakly determined: {', '.join(weak)}"] if weak else []
+
+
+def _unseparated(problem: Problem, fitted: Fitted) -> list[str]:
+    hessian = fitted.uncertainty.hessian
+    names = unseparated(hessian, problem.names)
+    if not names:
+        return []
+    example = names[-1].removeprefix("log_")
+    return [
+        f"the field does not separate {', '.join(names)} (condition number "
+        f"{condition_number(hessian):.2g}): only a combination of them is determined; hold "
+        f"some (estimate=..., estimate_principal_point=False) or add priors, e.g. "
+        f"priors={{{example!r}: (mean, sigma)}}"
+    ]
 
 
 def _correlated(problem: Problem, correlation: F64) -> list[str]:

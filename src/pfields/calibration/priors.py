@@ -20,6 +20,12 @@ independent residuals of variance ``σ²`` and grows with the correlation. Then 
 of the cost is (to first order) the Gaussian posterior's mode, and the reported covariance
 is the posterior's.
 
+A model declares a prior for the own parameters whose values a field alone does not
+separate from the others (``Parameter.prior``: the spread of real lenses about the default,
+e.g. the thin-prism terms): when such a parameter is estimated, its declared prior is added
+unless ``priors`` names it (then the call's wins); ``CalibrationResult.priors`` lists every
+prior used, the declared ones included.
+
 Names and units: ``roll``, ``pitch``, ``vfov`` (radians; ``vfov`` is
 [`pfields.centered_vfov`][pfields.centered_vfov]), ``focal`` (or ``fx``, ``fy`` with
 ``separate_focals``; pixels), ``cx``, ``cy`` (pixels, when estimated) and the model's own
@@ -44,6 +50,7 @@ __all__ = [
     "Prior",
     "PriorTerm",
     "check_priors",
+    "declared_priors",
     "prior_names",
     "prior_values",
     "prior_weights",
@@ -74,8 +81,22 @@ def prior_names(problem: Problem) -> tuple[str, ...]:
     return tuple(names)
 
 
+def declared_priors(problem: Problem) -> tuple[PriorTerm, ...]:
+    """The priors the model declares for its estimated own parameters (``Parameter.prior``)."""
+    out = []
+    for name in problem.own:
+        p = problem.parameter(name)
+        if p.prior is not None:
+            out.append(PriorTerm(name, p.default, p.prior))
+    return tuple(out)
+
+
 def check_priors(priors: Mapping[str, Prior] | None, problem: Problem) -> tuple[PriorTerm, ...]:
-    """Validate ``priors``: known names of estimated parameters, finite means, sigmas > 0.
+    """Validate ``priors`` and add the model's declared ones it does not name.
+
+    ``priors``: known names of estimated parameters, finite means, sigmas > 0. The model's
+    declared priors (``declared_priors``) of the parameters ``priors`` does not name are
+    added; the terms come in the order of ``prior_names``.
 
     Raises
     ------
@@ -84,8 +105,9 @@ def check_priors(priors: Mapping[str, Prior] | None, problem: Problem) -> tuple[
     InvalidInputError
         An unknown name or one that is not estimated, a non-finite mean, a sigma ``≤ 0``.
     """
+    declared = declared_priors(problem)
     if priors is None:
-        return ()
+        return declared
     if not isinstance(priors, Mapping):
         raise InvalidTypeError(
             f"priors must be a mapping of names to (mean, sigma); got {type(priors).__name__}"
@@ -114,6 +136,7 @@ def check_priors(priors: Mapping[str, Prior] | None, problem: Problem) -> tuple[
         if not (math.isfinite(sigma) and sigma > 0):
             raise InvalidInputError(f"priors[{name!r}] sigma must be finite and > 0; got {sigma!r}")
         terms.append(PriorTerm(name, mean, sigma))
+    terms += [t for t in declared if t.name not in priors]
     order = {n: i for i, n in enumerate(allowed)}
     return tuple(sorted(terms, key=lambda t: order[t.name]))
 

@@ -81,7 +81,16 @@ class CalibrationResult:
     effective_pixels : float
         How many independent pixels the ``pixel_count`` correlated ones are worth.
     priors : dict of str to (float, float)
-        The priors used, ``name → (mean, sigma)``.
+        The priors used, ``name → (mean, sigma)``: the call's and the model's declared
+        ones (``Parameter.prior``, e.g. the thin-prism terms).
+    unseparated : tuple of str
+        The estimated parameters the field cannot separate from each other: those taking
+        part in a direction of ``H`` (scaled to a unit diagonal) that the field does not
+        determine (an eigenvalue below 1e-10 of the largest;
+        [`unseparated`][pfields.calibration.uncertainty.unseparated]). Empty when every
+        parameter is determined; otherwise ``warnings`` names them with the condition
+        number, and a prior on one of them (``priors=``) or holding it (``estimate=``)
+        separates the rest.
     """
 
     camera: Camera | None
@@ -102,6 +111,7 @@ class CalibrationResult:
     correlation_length: float = 0.0
     effective_pixels: float = 0.0
     priors: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
+    unseparated: tuple[str, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         """Every attribute as plain Python values (cameras as ``dict_from_camera``)."""
@@ -126,6 +136,7 @@ class CalibrationResult:
             "correlation_length": self.correlation_length,
             "effective_pixels": self.effective_pixels,
             "priors": {k: list(v) for k, v in self.priors.items()},
+            "unseparated": list(self.unseparated),
         }
 
 

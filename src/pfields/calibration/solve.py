@@ -26,7 +26,7 @@ from .prepare import (
 )
 from .priors import Prior
 from .result import CalibrationResult, failure, standard_errors
-from .uncertainty import condition_number, correlation_matrix
+from .uncertainty import condition_number, correlation_matrix, unseparated
 
 __all__ = [
     "DEFAULT_LOSS",
@@ -312,4 +312,5 @@ def result_of(
         correlation_length=unc.correlation.length_px,
         effective_pixels=unc.correlation.effective_samples,
         priors=setup.priors,
+        unseparated=unseparated(unc.hessian, problem.names),
     )

@@ -57,6 +57,7 @@ __all__ = [
     "independent_covariance",
     "sandwich",
     "score_covariance",
+    "unseparated",
 ]
 
 #: The correlation is estimated on at most about this many grid cells.
@@ -515,3 +516,50 @@ def condition_number(hessian: F64) -> float:
         return math.inf
     values = np.linalg.eigvalsh(hessian / np.outer(d, d))
     return float(values[-1] / values[0]) if values[0] > 0 else math.inf
+
+
+#: A direction of the unit-diagonal Hessian whose eigenvalue is below this fraction of the
+#: largest is not determined by the field (a condition number above 1e10: beyond what a
+#: float64 fit of noisy residuals resolves; a determined fit of the zoo is below 1e6).
+UNSEPARATED_BELOW = 1e-10
+#: A parameter takes part in such a direction when its share of the unit eigenvector is
+#: at least this (squared component; the shares sum to 1).
+UNSEPARATED_SHARE = 0.05
+
+
+def unseparated(hessian: F64, names: tuple[str, ...]) -> tuple[str, ...]:
+    """The parameters the field cannot separate: those in ``H``'s undetermined directions.
+
+    ``H`` is scaled to a unit diagonal (so the parameters' units drop out); every
+    eigenvector whose eigenvalue is below ``UNSEPARATED_BELOW`` of the largest is a
+    combination of the parameters that the field does not determine, and the parameters
+    with a share of at least ``UNSEPARATED_SHARE`` in one of them are named (in the order
+    of ``names``). A parameter the residuals do not depend on at all (a zero column) is
+    named too. Empty when every parameter is determined.
+
+    Parameters
+    ----------
+    hessian : ndarray, shape (P, P)
+        ``H = Jᵀ diag(ψ') J`` of the fit (with priors, the posterior's).
+    names : tuple of str
+        The parameters' names, length ``P``.
+
+    Returns
+    -------
+    tuple of str
+    """
+    size = hessian.shape[0]
+    if size == 0 or not np.isfinite(hessian).all():
+        return ()
+    d = np.sqrt(np.maximum(np.diagonal(hessian), 0.0))
+    dead = ~(d > 1e-300)
+    live = np.flatnonzero(~dead)
+    chosen = dead.copy()
+    if live.size:
+        scaled = hessian[np.ix_(live, live)] / np.outer(d[live], d[live])
+        values, vectors = np.linalg.eigh(scaled)
+        weak = values < UNSEPARATED_BELOW * values[-1]
+        if weak.any():
+            share = (vectors[:, weak] ** 2).max(axis=1)
+            chosen[live[share >= UNSEPARATED_SHARE]] = True
+    return tuple(n for n, c in zip(names, chosen, strict=True) if c)

@@ -56,6 +56,11 @@ class Parameter:
         ``(default,)``).
     estimated : bool
         Whether [`pfields.calibrate`][pfields.calibrate] estimates it unless told otherwise.
+    prior : float or None
+        The spread of real lenses' values: when calibration estimates the parameter it adds
+        a Gaussian prior ``(default, prior)`` (unless the call's ``priors`` name it), for
+        terms a field alone does not separate from the others (the prism terms from the
+        tangential ones and the principal point). None: no prior.
     """
 
     name: str
@@ -65,6 +70,7 @@ class Parameter:
     typical: tuple[float, float] = (0.0, 0.0)
     starts: tuple[float, ...] = ()
     estimated: bool = True
+    prior: float | None = None
 
     @property
     def domain(self) -> tuple[float, float]:

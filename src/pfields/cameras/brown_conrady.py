@@ -62,11 +62,16 @@ class BrownConrady(DistortionLens):
     """
 
     model = "brown_conrady"
+    # The default estimate set is OPENCV's, k1 k2 p1 p2: a real lens has tangential terms
+    # and a field determines them (±5e-4 at 160×120 and 2° of noise), so holding them at 0
+    # would bias roll and pitch. k3…k6 trade with k1, k2 and the focal over an image's
+    # radii (held at 0, k1 and k2 are those of the closest two-term curve), s1…s4 with p1,
+    # p2 and the principal point: estimate them by name, with priors.
     parameters = (
         Parameter("k1", typical=(-0.3, 0.1), starts=(-0.1, 0.0, 0.1)),
         Parameter("k2", typical=(-0.03, 0.06), starts=(0.0,)),
-        Parameter("p1", typical=(-2e-3, 2e-3), estimated=False),
-        Parameter("p2", typical=(-2e-3, 2e-3), estimated=False),
+        Parameter("p1", typical=(-2e-3, 2e-3)),
+        Parameter("p2", typical=(-2e-3, 2e-3)),
         Parameter("k3", typical=(-0.01, 0.01), estimated=False),
         Parameter("k4", typical=(-0.05, 0.05), estimated=False),
         Parameter("k5", typical=(-0.01, 0.01), estimated=False),

@@ -61,16 +61,21 @@ class ThinPrismFisheye(DistortionLens):
     """
 
     model = "thin_prism_fisheye"
+    # The default estimate set is k1 k2 p1 p2 s1 s3 (COLMAP's THIN_PRISM_FISHEYE less k3,
+    # k4): a real prism lens has all of them. A field alone does not separate the
+    # tangential terms from the prism terms and the principal point (with all free, roll
+    # is 20× less certain), so these carry priors of a real lens's spread (1e-3). k3 and
+    # higher trade with k1, k2 and the focal; s2, s4 (r⁴ prism terms) with s1, s3.
     parameters = (
         Parameter("k1", typical=(-0.05, 0.1), starts=(0.0, -0.03, 0.08)),
-        Parameter("k2", typical=(-0.02, 0.02), estimated=False),
+        Parameter("k2", typical=(-0.02, 0.02)),
         Parameter("k3", typical=(-5e-3, 5e-3), estimated=False),
         Parameter("k4", typical=(-1e-3, 1e-3), estimated=False),
-        Parameter("p1", typical=(-1e-3, 1e-3), estimated=False),
-        Parameter("p2", typical=(-1e-3, 1e-3), estimated=False),
-        Parameter("s1", typical=(-1e-3, 1e-3), estimated=False),
+        Parameter("p1", typical=(-1e-3, 1e-3), prior=1e-3),
+        Parameter("p2", typical=(-1e-3, 1e-3), prior=1e-3),
+        Parameter("s1", typical=(-1e-3, 1e-3), prior=1e-3),
         Parameter("s2", typical=(-1e-3, 1e-3), estimated=False),
-        Parameter("s3", typical=(-1e-3, 1e-3), estimated=False),
+        Parameter("s3", typical=(-1e-3, 1e-3), prior=1e-3),
         Parameter("s4", typical=(-1e-3, 1e-3), estimated=False),
     )
     special_cases = ("kannala_brandt",)
