@@ -114,7 +114,9 @@ def errors(res: pf.calibration.CalibrationResult, truth: pf.Camera) -> np.ndarra
     return np.array(out)
 
 
-def study(label: str, model: str, vfov: float, own: dict[str, float], cameras: int, seed: int):
+def study(
+    label: str, model: str, vfov: float, own: dict[str, float], cameras: int, seed: int
+) -> list[str]:
     rng = np.random.default_rng(seed)
     sigma = math.radians(NOISE_DEG)
     err_rp, bound_rp, z, times, failed = [], [], [], [], 0

@@ -31,18 +31,18 @@ def white(field: pf.PerspectiveField, rng: np.random.Generator) -> pf.Perspectiv
     )
 
 
-def errors_over_draws(
-    cam: pf.Camera, draws: int, seed: int, **kwargs: object
-) -> tuple[np.ndarray, np.ndarray]:
+def errors_over_draws(cam: pf.Camera, draws: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Roll and pitch errors ``(draws, 2)`` and their reported standard errors."""
     field = pf.perspective_field(cam)
     rng = np.random.default_rng(seed)
     err, se = [], []
     for _ in range(draws):
-        res = calibrate(white(field, rng), model=cam.model, max_pixels=None, **kwargs)
+        res = calibrate(white(field, rng), model=cam.model, max_pixels=None)
         assert res.success, res.message
         assert res.camera is not None
-        err.append([math.remainder(res.camera.roll - cam.roll, 2 * math.pi), res.camera.pitch - cam.pitch])
+        err.append(
+            [math.remainder(res.camera.roll - cam.roll, 2 * math.pi), res.camera.pitch - cam.pitch]
+        )
         se.append([res.stderr["roll"], res.stderr["pitch"]])
     return np.array(err), np.array(se)
 
@@ -96,7 +96,7 @@ def test_the_pinhole_is_at_the_bound_with_honest_standard_errors() -> None:
     err, se = errors_over_draws(cam, 120, seed=25)
     bound = np.sqrt(np.diagonal(information_bound(cam, NOISE)[1])[:2])
     ratio = np.sqrt(np.mean(err**2, axis=0)) / bound
-    assert ((0.8 <= ratio) & (ratio <= 1.3)).all(), ratio
+    assert ((ratio >= 0.8) & (ratio <= 1.3)).all(), ratio
     z = np.abs(err / se)
     assert 0.53 <= np.mean(z <= 1) <= 0.83, np.mean(z <= 1)
     assert np.mean(z <= 2) >= 0.89, np.mean(z <= 2)

@@ -21,7 +21,7 @@ from pfields.calibration.equirectangular import regauge
 from pfields.calibration.priors import check_priors
 from pfields.calibration.problem import Problem
 from pfields.calibration.uncertainty import unseparated
-from pfields.cameras import MODELS
+from pfields.cameras import MODELS, IntrinsicCamera
 from pfields.errors import InvalidInputError, InvalidTypeError
 
 PANO = pf.Equirectangular(320, 240, 60.0, 60.0, 161.0, 120.0, roll=0.2, pitch=0.3)
@@ -36,12 +36,14 @@ def fields_agree(a: pf.Camera, b: pf.Camera) -> float:
 
 
 @pytest.mark.parametrize("cx", [100.0, 160.0, 161.0, 250.0])
-@pytest.mark.parametrize("roll, pitch", [(0.2, 0.3), (-1.0, 0.05), (2.5, -1.2), (0.0, 0.0)])
+@pytest.mark.parametrize(("roll", "pitch"), [(0.2, 0.3), (-1.0, 0.05), (2.5, -1.2), (0.0, 0.0)])
 def test_the_equirectangular_cx_is_an_exact_gauge(cx: float, roll: float, pitch: float) -> None:
     """At every roll and pitch, the camera moved to another ``cx`` has the same field."""
     cam = pf.Equirectangular(320, 240, 60.0, 60.0, 161.0, 120.0, roll=roll, pitch=pitch)
     moved = regauge(cam, cx)
-    assert moved.cx == cx and moved.fx == cam.fx and moved.cy == cam.cy
+    assert moved.cx == cx
+    assert moved.fx == cam.fx
+    assert moved.cy == cam.cy
     assert fields_agree(cam, moved) < 1e-12
     back = regauge(moved, 161.0)
     assert abs(math.remainder(back.roll - roll, 2 * math.pi)) < 1e-12
@@ -53,17 +55,21 @@ def test_a_known_cx_comes_back_exact() -> None:
     ``initial`` holding 161 the camera comes back to rounding."""
     field = pf.perspective_field(PANO)
     res = calibrate(field, model="equirectangular")
-    assert res.success and res.camera is not None
-    assert res.camera.cx == 160.0 and "cx" not in res.parameter_names
-    for cam in (
-        regauge(res.camera, 161.0),
-        calibrate(field, model="equirectangular", initial=pf.Equirectangular(
-            320, 240, 50.0, 50.0, 161.0, 110.0
-        )).camera,
-    ):
-        assert cam is not None
-        assert abs(cam.roll - PANO.roll) < 1e-9 and abs(cam.pitch - PANO.pitch) < 1e-9
-        assert abs(cam.fx / PANO.fx - 1) < 1e-9 and abs(cam.cy - PANO.cy) < 1e-6
+    assert res.success
+    assert isinstance(res.camera, pf.Equirectangular)
+    assert res.camera.cx == 160.0
+    assert "cx" not in res.parameter_names
+    held = calibrate(
+        field,
+        model="equirectangular",
+        initial=pf.Equirectangular(320, 240, 50.0, 50.0, 161.0, 110.0),
+    ).camera
+    assert isinstance(held, pf.Equirectangular)
+    for cam in (regauge(res.camera, 161.0), held):
+        assert abs(cam.roll - PANO.roll) < 1e-9
+        assert abs(cam.pitch - PANO.pitch) < 1e-9
+        assert abs(cam.fx / PANO.fx - 1) < 1e-9
+        assert abs(cam.cy - PANO.cy) < 1e-6
         assert cam.cx == 161.0
 
 
@@ -104,7 +110,8 @@ def test_a_fit_says_what_it_cannot_separate() -> None:
     assert res.as_dict()["unseparated"] == list(res.unseparated)
     priors = {"focal": (104.0, 10.0), "cx": (80.0, 8.0), "cy": (60.0, 8.0)}
     separated = calibrate(field, up_weight=1.0, priors=priors)
-    assert separated.success and separated.unseparated == ()
+    assert separated.success
+    assert separated.unseparated == ()
     assert calibrate(field).unseparated == ()
 
 
@@ -112,23 +119,27 @@ def test_an_eucm_at_its_pinhole_case_cannot_tell_beta() -> None:
     """At ``α = 0`` the EUCM is the pinhole whatever ``β``: only ``β`` is named."""
     cam = pf.Pinhole.from_degrees(96, 72, vfov_deg=60, roll_deg=5, pitch_deg=-10)
     res = calibrate(pf.perspective_field(cam), model="eucm")
-    assert res.camera is not None and abs(res.camera.alpha) < 1e-9
+    assert isinstance(res.camera, pf.EnhancedUnified)
+    assert abs(res.camera.alpha) < 1e-9
     assert res.unseparated == ("beta",)
     assert not res.success
     assert any("does not separate beta" in w for w in res.warnings)
 
 
 def problem(model: str, own: tuple[str, ...]) -> Problem:
-    return Problem(MODELS[model], 64, 48, False, True, True, 32.0, 24.0, own=own)
+    cls = MODELS[model]
+    assert issubclass(cls, IntrinsicCamera)
+    return Problem(cls, 64, 48, False, True, True, 32.0, 24.0, own=own)
 
 
 def test_declared_priors_are_added_unless_the_call_names_them() -> None:
     own = ("k1", "k2", "p1", "p2", "s1", "s3")
     prism = problem("thin_prism_fisheye", own)
     terms = {t.name: (t.mean, t.sigma) for t in check_priors(None, prism)}
-    assert terms == {n: (0.0, 1e-3) for n in ("p1", "p2", "s1", "s3")}
+    assert terms == dict.fromkeys(("p1", "p2", "s1", "s3"), (0.0, 0.001))
     terms = {t.name: (t.mean, t.sigma) for t in check_priors({"s1": (1e-4, 5e-3)}, prism)}
-    assert terms["s1"] == (1e-4, 5e-3) and terms["p1"] == (0.0, 1e-3)
+    assert terms["s1"] == (1e-4, 5e-3)
+    assert terms["p1"] == (0.0, 1e-3)
     # a held parameter has no prior; a model without declared priors gets none
     assert [t.name for t in check_priors(None, problem("thin_prism_fisheye", ("k1", "p1")))] == [
         "p1"

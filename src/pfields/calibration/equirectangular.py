@@ -10,8 +10,8 @@ import numpy as np
 
 from .._checks import check_finite
 from ..cameras import Equirectangular
-from ..errors import InvalidTypeError
 from ..conventions import ZENITH_TOLERANCE
+from ..errors import InvalidTypeError
 from .base import ModelCalibration, focal_index
 from .initial import GRID_SAMPLES, TRUNCATE, VFOV_GRID, angles, thin
 from .problem import F64, Problem, Samples, masked_residuals
