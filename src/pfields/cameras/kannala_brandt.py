@@ -55,12 +55,12 @@ class KannalaBrandt(DistortionLens):
     """
 
     model = "kannala_brandt"
-    # The default estimate set is k1 k2: a field determines k2 (±3e-4 at 160×120 and 2° of
-    # noise); k3, k4 trade with k1, k2 and the focal over an image's angles (held at 0,
-    # k1 and k2 are those of the closest two-term curve).
+    # The default estimate set is k1: k2, k3, k4 trade with k1 and the focal over an image's
+    # angles (on the demo's smooth noise k1 and k2 free miss k1 = 0.05 by 0.05), so they are
+    # held at 0 and k1 is that of the closest one-term curve; estimate them by name.
     parameters = (
         Parameter("k1", typical=(-0.05, 0.1), starts=(0.0, -0.03, 0.08)),
-        Parameter("k2", typical=(-0.02, 0.02)),
+        Parameter("k2", typical=(-0.02, 0.02), estimated=False),
         Parameter("k3", typical=(-5e-3, 5e-3), estimated=False),
         Parameter("k4", typical=(-1e-3, 1e-3), estimated=False),
     )

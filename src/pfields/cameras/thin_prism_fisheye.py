@@ -61,14 +61,15 @@ class ThinPrismFisheye(DistortionLens):
     """
 
     model = "thin_prism_fisheye"
-    # The default estimate set is k1 k2 p1 p2 s1 s3 (COLMAP's THIN_PRISM_FISHEYE less k3,
-    # k4): a real prism lens has all of them. A field alone does not separate the
-    # tangential terms from the prism terms and the principal point (with all free, roll
-    # is 20× less certain), so these carry priors of a real lens's spread (1e-3). k3 and
-    # higher trade with k1, k2 and the focal; s2, s4 (r⁴ prism terms) with s1, s3.
+    # The default estimate set is k1 p1 p2 s1 s3 (COLMAP's THIN_PRISM_FISHEYE less k2, k3,
+    # k4): a real prism lens has tangential and prism terms. A field alone does not
+    # separate them from each other and the principal point (with all free, roll is 20×
+    # less certain), so they carry priors of a real lens's spread (1e-3). k2 and higher
+    # trade with k1 and the focal, as for Kannala–Brandt; s2, s4 (r⁴ prism terms, not in
+    # COLMAP's model) with s1, s3.
     parameters = (
         Parameter("k1", typical=(-0.05, 0.1), starts=(0.0, -0.03, 0.08)),
-        Parameter("k2", typical=(-0.02, 0.02)),
+        Parameter("k2", typical=(-0.02, 0.02), estimated=False),
         Parameter("k3", typical=(-5e-3, 5e-3), estimated=False),
         Parameter("k4", typical=(-1e-3, 1e-3), estimated=False),
         Parameter("p1", typical=(-1e-3, 1e-3), prior=1e-3),
