@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 import time
 from collections.abc import Callable
 
@@ -132,6 +133,7 @@ def study(
         times.append(time.perf_counter() - t0)
         if not res.success or res.camera is None:
             failed += 1
+            print(f"  {label}: failed: {res.message[:160]}", file=sys.stderr, flush=True)
             continue
         names = res.parameter_names
         e = errors(res, truth)

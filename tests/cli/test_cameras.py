@@ -191,11 +191,11 @@ def test_estimate_chooses_the_fitted_parameters(tmp_path, capsys):
     field = pf.perspective_field(LENS.replace(roll=0.1, pitch=0.05))
     path = str(pf.save_field(tmp_path / "lens.npz", field))
     model = ["--model", pf.BrownConrady.model]
-    _, default = fitted_camera(path, capsys, *model)
-    assert {"p1", "p2"} <= set(default["fixed"])
-    fitted, chosen = fitted_camera(path, capsys, *model, "--estimate", "k1,k2,p1,p2")
+    _, held = fitted_camera(path, capsys, *model, "--estimate", "k1,k2")
+    assert {"p1", "p2"} <= set(held["fixed"])
+    fitted, chosen = fitted_camera(path, capsys, *model)  # the default set: OPENCV's
     assert not {"k1", "k2", "p1", "p2"} & set(chosen["fixed"])
-    # the exact field of a lens with tangential terms: now they are recovered
+    # the exact field of a lens with tangential terms: they are recovered
     assert abs(fitted.p1 - LENS.p1) < 1e-6
     assert abs(fitted.p2 - LENS.p2) < 1e-6
     assert main(["calibrate", path, *model, "--estimate", "nope"]) == 2
