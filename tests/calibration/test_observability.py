@@ -157,3 +157,31 @@ def test_the_default_sets_hold_a_real_lens_terms() -> None:
         assert default(model) == ("k1", "p1", "p2", "s1", "s3")
         declared = {p.name: p.prior for p in MODELS[model].parameters if p.prior is not None}
         assert declared == dict.fromkeys(("p1", "p2", "s1", "s3"), 1e-3)
+
+
+def test_a_pixel_at_the_edge_of_the_fold_has_no_derivative() -> None:
+    """A sample just inside the image of a Brown–Conrady fold (``k1 < 0``): a difference's
+    step of the focal hides it, and the jump to the constant unseen residual would be a
+    derivative of ~π/2h ≈ 1e6 that swamps ``H`` (a fit ended "singular" so). Its row is 0;
+    the other sample's row is the derivative (finite, checked against a wider difference).
+    """
+    from pfields.calibration.base import ModelCalibration
+    from pfields.calibration.problem import Samples
+
+    k1 = -0.18
+    cam = pf.BrownConrady(160, 120, 100.0, 100.0, 80.0, 60.0, k1=k1, roll=0.1, pitch=0.2)
+    fold = 1 / math.sqrt(-3 * k1)
+    edge = cam.fx * fold * (1 + k1 * fold**2)  # the fold's image radius, pixels
+    xy = np.array([[80.0 + edge * (1 - 1e-9), 60.0], [70.0, 50.0]])
+    field = pf.perspective_at(cam, xy)
+    assert field.valid.all()
+    one = np.ones(2)
+    samples = Samples(xy, field.up.astype(float), field.latitude.astype(float), one, one, one)
+    fixed = {p.name: p.default for p in pf.BrownConrady.parameters if p.name != "k1"}
+    prob = Problem(pf.BrownConrady, 160, 120, False, True, True, 80.0, 60.0, ("k1",), fixed)
+    theta = prob.pack_camera(cam)
+    _, jac = ModelCalibration().residuals(prob, samples, theta, jacobian=True)
+    assert jac is not None
+    assert (jac[[0, 2]] == 0).all()  # the edge pixel's up and latitude rows
+    assert np.isfinite(jac).all()
+    assert np.abs(jac).max() < 1e3

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..cameras import IntrinsicCamera, centered_vfov
 from ..errors import PFieldsError
-from .problem import F64, Problem, Samples, generic_residuals
+from .problem import F64, INVISIBLE_RESIDUAL, Problem, Samples, generic_residuals
 
 __all__ = ["FINITE_DIFFERENCE_STEP", "ModelCalibration", "finite_difference_jacobian"]
 
@@ -84,15 +84,27 @@ class ModelCalibration:
 
         Generic: the camera's own field at the samples (``generic_residuals``) and a
         central-difference Jacobian
-        ([`finite_difference_jacobian`][pfields.calibration.base.finite_difference_jacobian]).
+        ([`finite_difference_jacobian`][pfields.calibration.base.finite_difference_jacobian]);
+        the rows of a pixel that a difference's step hides or shows are 0.
         """
         value = generic_residuals(problem, samples, theta)
         if not jacobian:
             return value, None
         low, high = problem.bounds()
-        jac = finite_difference_jacobian(
-            lambda t: generic_residuals(problem, samples, t), theta, low, high, value
-        )
+        unseen = np.concatenate([samples.sqrt_up, samples.sqrt_latitude]) * INVISIBLE_RESIDUAL
+        hidden = value == unseen
+        toggled = np.zeros(value.shape, dtype=bool)
+
+        def fun(t: F64) -> F64:
+            out = generic_residuals(problem, samples, t)
+            toggled[(out == unseen) != hidden] = True
+            return out
+
+        jac = finite_difference_jacobian(fun, theta, low, high, value)
+        # a pixel that a step hides or shows is at the edge of the image of the fold: the
+        # difference would be the jump to the constant INVISIBLE_RESIDUAL (~π/2h, which
+        # swamps H and makes it singular); like an unseen pixel, it has no derivative
+        jac[toggled] = 0.0
         return value, jac
 
     def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
