@@ -59,6 +59,9 @@ class KannalaBrandt(DistortionLens):
     """
 
     model = "kannala_brandt"
+    # The default estimate set is k1: k2, k3, k4 trade with k1 and the focal over an image's
+    # angles (on the demo's smooth noise k1 and k2 free miss k1 = 0.05 by 0.05), so they are
+    # held at 0 and k1 is that of the closest one-term curve; estimate them by name.
     parameters = (
         Parameter("k1", typical=(-0.05, 0.1), starts=(0.0, -0.03, 0.08)),
         Parameter("k2", typical=(-0.02, 0.02), estimated=False),
