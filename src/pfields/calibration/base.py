@@ -5,9 +5,10 @@ A [`ModelCalibration`][pfields.calibration.base.ModelCalibration] proposes start
 and computes residuals with their Jacobian
 ([`residuals`][pfields.calibration.base.ModelCalibration.residuals]). The
 base class works for every model with focal lengths and a principal point, from the
-camera's own fields and a finite-difference Jacobian; a model's plugin module (here:
-``pinhole``, ``unified``,
-``equirectangular``) overrides what it can do in closed form.
+camera's own kernels and the implicit derivative of its unprojection
+([`implicit_residuals`][pfields.calibration.base.implicit_residuals]); a model's plugin
+module (here: ``pinhole``, ``unified``, ``equirectangular``) overrides what it can do in
+closed form.
 """
 
 from __future__ import annotations
@@ -20,9 +21,15 @@ import numpy as np
 
 from ..cameras import IntrinsicCamera, centered_vfov
 from ..errors import PFieldsError
-from .problem import F64, Problem, Samples, generic_residuals
+from .implicit import implicit_residuals
+from .problem import F64, Problem, Samples
 
-__all__ = ["FINITE_DIFFERENCE_STEP", "ModelCalibration", "finite_difference_jacobian"]
+__all__ = [
+    "FINITE_DIFFERENCE_STEP",
+    "ModelCalibration",
+    "finite_difference_jacobian",
+    "implicit_residuals",
+]
 
 #: Relative step of the central differences of the generic Jacobian.
 FINITE_DIFFERENCE_STEP = 1e-6
@@ -66,11 +73,14 @@ class ModelCalibration:
         The model the plugin is for (None: any model).
     analytic : bool
         True when [`residuals`][pfields.calibration.base.ModelCalibration.residuals] returns an
-        analytic Jacobian.
+        analytic Jacobian (a closed form of the model); the generic route's is implicit
+        (``implicit_residuals``), about as cheap per parameter as a residual evaluation
+        on the projection alone, so the solver also evaluates it with every trial.
     solves : int
         From how many of its best-scoring candidates the local solver runs (the lowest
-        cost wins). The generic route's starts are not closed-form and the cost of a start
-        does not tell its basin: 3. The analytic plugins' starts are: 1.
+        cost wins; the search ends at the first exact fit). The generic route's starts are
+        not closed-form and the cost of a start does not tell its basin: 3. The analytic
+        plugins' starts are: 1.
     """
 
     model: ClassVar[type[IntrinsicCamera] | None] = None
@@ -82,18 +92,11 @@ class ModelCalibration:
     ) -> tuple[F64, F64 | None]:
         """Residuals ``(2N,)`` at ``θ`` and, on request, their Jacobian ``(2N, P)``.
 
-        Generic: the camera's own field at the samples (``generic_residuals``) and a
-        central-difference Jacobian
-        ([`finite_difference_jacobian`][pfields.calibration.base.finite_difference_jacobian]).
+        Generic: the camera's own field at the samples and its derivative through the
+        implicit function theorem
+        ([`implicit_residuals`][pfields.calibration.base.implicit_residuals]).
         """
-        value = generic_residuals(problem, samples, theta)
-        if not jacobian:
-            return value, None
-        low, high = problem.bounds()
-        jac = finite_difference_jacobian(
-            lambda t: generic_residuals(problem, samples, t), theta, low, high, value
-        )
-        return value, jac
+        return implicit_residuals(problem, samples, theta, jacobian=jacobian)
 
     def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
         """Starting points ``θ`` (any order; the caller keeps the one of lowest cost)."""
