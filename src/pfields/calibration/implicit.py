@@ -146,10 +146,28 @@ class _OwnParameter:
         h, offsets, weights = _offsets(self.value, self.bounds)
         gx, gy = np.zeros(s[0].shape), np.zeros(s[0].shape)
         for delta, weight in zip(offsets, weights, strict=True):
-            qx, qy, _ = self.camera(delta)._project_c(*s)
-            gx += weight * np.asarray(qx, dtype=np.float64)
-            gy += weight * np.asarray(qy, dtype=np.float64)
+            qx, qy = _projected(self.camera(delta), s)
+            gx += weight * qx
+            gy += weight * qy
         return gx / h, gy / h
+
+
+def _projected(camera: IntrinsicCamera, s: Vec) -> tuple[F64, F64]:
+    """The pixels of rays ``s``, without the model's domain test.
+
+    The distortion family (``_to_plane``, ``_distort``: Brown–Conrady, the thin-prism
+    fisheyes) maps the plane's point through its distortion; its domain (the fold of the
+    distortion, a search on the host per set of coefficients) is not needed for a
+    derivative and would cost more than the whole Jacobian. Other models: ``_project_c``.
+    """
+    to_plane = getattr(camera, "_to_plane", None)
+    distort = getattr(camera, "_distort", None)
+    if to_plane is not None and distort is not None:
+        px, py, _ = to_plane(*s)
+        xd, yd, *_ = distort(px, py, jacobian=False)
+        return camera.fx * xd + camera.cx, camera.fy * yd + camera.cy
+    qx, qy, _ = camera._project_c(*s)
+    return np.asarray(qx, dtype=np.float64), np.asarray(qy, dtype=np.float64)
 
 
 def implicit_residuals(

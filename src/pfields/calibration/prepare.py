@@ -65,6 +65,11 @@ LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
 TOLERANCE = 1e-10
 #: Grids of more than this many pixels are first fitted on the default grid (a start).
 _COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
+#: The generic route (no closed-form plugin) scores its starts and solves from them first
+#: on a grid of at most this many pixels, when the residual grid has more than twice as
+#: many: on a clean field that fit is already exact, and on a noisy one the solves of the
+#: finer grids start next to their minimum (coarse to fine).
+START_PIXELS = 256
 #: A fit whose residuals are this small (radians, RMS) ends the search over starts.
 EXACT_FIT = 1e-10
 #: Residuals this small (radians, RMS) are rounding: a solve stops there as converged
@@ -212,6 +217,9 @@ class Setup:
         model check) cheaply when ``samples`` is much larger.
     coarse_index : ndarray of int or None
         The indices of ``coarse`` in ``samples``.
+    start : Samples or None
+        A thinning of ``samples`` to ``START_PIXELS`` (the generic route only): where the
+        starts are scored and first solved.
     guess : IntrinsicCamera or None
         ``initial``.
     fit : ImageFit
@@ -229,6 +237,7 @@ class Setup:
     guess: IntrinsicCamera | None
     fit: ImageFit
     budget: Budget
+    start: Samples | None = None
 
     @property
     def priors(self) -> dict[str, tuple[float, float]]:
@@ -294,8 +303,13 @@ def prepare(
     coarse, index = None, None
     if samples.count > _COARSE_ABOVE:
         coarse, index = thin_grid(samples, DEFAULT_MAX_PIXELS)
+    start = None
+    if not plugin.analytic and samples.count > 2 * START_PIXELS and samples.grid is not None:
+        start = thin_grid(samples, START_PIXELS)[0]
     fit = ImageFit(problem, plugin, samples, loss, scale, terms)
-    return Setup(f, problem, plugin, samples, coarse, index, guess, fit, Budget(max_iterations))
+    return Setup(
+        f, problem, plugin, samples, coarse, index, guess, fit, Budget(max_iterations), start
+    )
 
 
 def best_starts(setup: Setup) -> list[F64]:
@@ -303,11 +317,15 @@ def best_starts(setup: Setup) -> list[F64]:
 
     A plugin runs from its ``solves`` best-scoring candidates
     ([`ModelCalibration.solves`][pfields.calibration.base.ModelCalibration]).
-    With a ``coarse`` grid the candidates are scored, and the chosen ones refined, on it.
-    Empty when no candidate has a finite cost.
+    The candidates are scored on the coarsest grid there is (``start``, else ``coarse``,
+    else the samples). Each chosen start is then solved on the coarser grids in turn
+    (``start``, then ``coarse``): on ``start`` the lowest cost wins (the search stops at
+    the first exact fit) and only the winner goes on. Empty when no candidate has a
+    finite cost.
     """
     problem, plugin = setup.problem, setup.plugin
-    samples = setup.coarse if setup.coarse is not None else setup.samples
+    levels = [g for g in (setup.start, setup.coarse) if g is not None]
+    samples = levels[0] if levels else setup.samples
     fit = setup.fit
     if setup.guess is not None:
         chosen = [problem.pack_camera(setup.guess)]
@@ -324,16 +342,28 @@ def best_starts(setup: Setup) -> list[F64]:
         chosen = [theta for _, theta in scored[: plugin.solves]]
     low, high = problem.bounds()
     starts = [np.clip(theta0, low, high) for theta0 in chosen]
-    if setup.coarse is not None:
-        coarse = dataclasses.replace(fit, samples=setup.coarse, priors=())
-        for k, theta0 in enumerate(starts):
+    for level in levels:
+        coarse = dataclasses.replace(fit, samples=level, priors=())
+        best: tuple[float, F64] | None = None
+        solved = []
+        for theta0 in starts:
             if setup.budget.remaining == 0:
                 break
             solution = setup.budget.spend(
                 coarse.solve(theta0, setup.budget.remaining, TOLERANCE, ROUNDING_FIT)
             )
-            if np.isfinite(solution.theta).all() and solution.status >= 0:
-                starts[k] = solution.theta
+            usable = np.isfinite(solution.theta).all() and solution.status >= 0
+            theta = solution.theta if usable else theta0
+            solved.append(theta)
+            cost = solution.point.cost if usable else math.inf
+            if best is None or cost < best[0]:
+                best = (cost, theta)
+            if level is setup.start and cost <= EXACT_FIT**2 * level.count:
+                break
+        if level is setup.start and best is not None:
+            starts = [best[1]]
+        else:
+            starts = solved + starts[len(solved) :]
     return starts
 
 
