@@ -107,20 +107,30 @@ class ModelCalibration:
     def vfov_gradient(self, problem: Problem, theta: F64) -> F64:
         """``∂ vfov / ∂θ`` of the centred vfov (``pfields.centered_vfov``), for its stderr.
 
-        Generic: differences of the camera's centred vfov, central inside the bounds and
-        one-sided at them (``finite_difference_jacobian``); NaN when a step leaves the
+        Generic: differences of the camera's centred vfov in the focal(s) and the own
+        parameters, central inside the bounds and one-sided at them
+        (``finite_difference_jacobian``); roll, pitch and the principal point do not move
+        it (its rays are taken about the principal point). NaN when a step leaves the
         cameras' domain all the same (a principal point at its limit).
         """
         low, high = problem.bounds()
+        moving = np.array(
+            [n.startswith("log_") or k >= problem.own_start for k, n in enumerate(problem.names)]
+        )
 
         def vfov(t: F64) -> F64:
-            return np.array([centered_vfov(problem.camera(t))])
+            full = theta.copy()
+            full[moving] = t
+            return np.array([centered_vfov(problem.camera(full))])
 
+        grad = np.zeros(problem.size)
         try:
-            grad: F64 = finite_difference_jacobian(vfov, theta, low, high)[0]
-            return grad
+            grad[moving] = finite_difference_jacobian(
+                vfov, theta[moving], low[moving], high[moving]
+            )[0]
         except PFieldsError:
             return np.full(problem.size, np.nan)
+        return grad
 
     def __repr__(self) -> str:
         name = "any model" if self.model is None else self.model.model

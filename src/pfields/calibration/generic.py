@@ -3,11 +3,14 @@
 Two families, both scored by the caller with the model's own residuals:
 
 - the best closed-form pinhole start (``pinhole_candidates``),
-  for every combination of the model's own start values, its focal scaled so that the
-  model and the pinhole agree near the optical axis;
-- a grid of vertical fields of view: for each, the rays of the samples are known and
-  ``sin φ = r·a`` is linear in the world up ``a`` (weighted least squares), as for the
-  equirectangular model; the best few are kept.
+  for every combination of the model's own start values (first their defaults, the
+  model's special case; then a one-dimensional search over the values of its main term,
+  ``Parameter.start_values``), its focal scaled so that the model and the pinhole agree
+  near the optical axis;
+- only when none of those fits the field (RMS residual above ``GOOD_START`` rad, e.g.
+  a fisheye beyond the pinhole's reach): a grid of vertical fields of view. For each,
+  the rays of the samples are known and ``sin φ = r·a`` is linear in the world up ``a``
+  (weighted least squares), as for the equirectangular model; the best few are kept.
 """
 
 from __future__ import annotations
@@ -25,10 +28,13 @@ from .initial import GRID_SAMPLES, TRUNCATE, VFOV_GRID, angles, pinhole_candidat
 from .pinhole import pinhole_residuals
 from .problem import F64, Problem, Samples, robust_cost
 
-__all__ = ["MAX_START_COMBINATIONS", "central_scale", "generic_candidates"]
+__all__ = ["GOOD_START", "MAX_START_COMBINATIONS", "central_scale", "generic_candidates"]
 
 #: At most this many combinations of the own parameters' start values are tried.
 MAX_START_COMBINATIONS = 64
+#: A pinhole-mapped start whose residuals' RMS is below this (radians) is in the basin of
+#: the solution: the grid of fields of view is not searched.
+GOOD_START = 0.1
 #: Angle (radians) off the axis at which the model's central scale is measured.
 _CENTRAL_ANGLE = 1e-4
 
@@ -117,4 +123,13 @@ def _vfov_grid(problem: Problem, samples: Samples) -> list[F64]:
 
 def generic_candidates(problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
     """Starting points for any model (see the module docstring)."""
-    return _pinhole_mapped(problem, samples, loss, scale) + _vfov_grid(problem, samples)
+    from .implicit import implicit_residuals
+
+    mapped = _pinhole_mapped(problem, samples, loss, scale)
+    with np.errstate(all="ignore"):
+        for theta in mapped:
+            r = implicit_residuals(problem, samples, theta)[0]
+            rms = math.sqrt(float(r @ r) / max(1, r.shape[0]))
+            if rms < GOOD_START:
+                return mapped
+    return mapped + _vfov_grid(problem, samples)

@@ -27,6 +27,7 @@ lens models — per parameter.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from typing import Any
@@ -98,9 +99,13 @@ def _world_up(roll: float, pitch: float) -> tuple[float, float, float]:
 
 
 def _largest(values: F64, valid: Any) -> float:
-    """``max |values|`` over the valid pixels (0 if none)."""
-    picked = np.abs(np.where(valid, values, 0.0))
-    return float(np.max(picked, initial=0.0))
+    """The 90th percentile of ``|values|`` over the valid pixels (0 if none).
+
+    Not the maximum: one pixel next to a fold of the model (where the ray moves fast)
+    must not shrink the step of every pixel into rounding.
+    """
+    picked = np.abs(values[valid])
+    return float(np.percentile(picked, 90)) if picked.size else 0.0
 
 
 def _offsets(
@@ -134,12 +139,12 @@ class _OwnParameter:
         self._cameras: dict[float, IntrinsicCamera] = {0.0: camera}
 
     def camera(self, delta: float) -> IntrinsicCamera:
-        """The camera with this parameter moved by ``delta``."""
+        """The camera with this parameter moved by ``delta`` (inside its bounds)."""
         if delta not in self._cameras:
-            moved = self.theta.copy()
-            moved[self.index] += delta
-            self._cameras[delta] = self.problem.camera(moved)
+            name = self.problem.names[self.index]
+            self._cameras[delta] = _moved_camera(self._cameras[0.0], name, self.value + delta)
         return self._cameras[delta]
+
 
     def projection_derivative(self, s: Vec) -> tuple[F64, F64]:
         """``∂π/∂θ_k`` at the rays ``s``: differences of the projection (no unprojection)."""
@@ -150,6 +155,23 @@ class _OwnParameter:
             gx += weight * qx
             gy += weight * qy
         return gx / h, gy / h
+
+
+def _moved_camera(camera: IntrinsicCamera, name: str, value: float) -> IntrinsicCamera:
+    """``camera`` with one own parameter set to ``value`` in its domain, not validated again.
+
+    A plain camera's validation (every parameter checked, the dataclass rebuilt) costs
+    more than the kernels of a Jacobian column on a coarse grid; the step stays inside the
+    bounds, which are the parameter's domain, so the result is a valid camera. The fields
+    are copied, the caches (distortion terms, domains) are not.
+    """
+    new = object.__new__(type(camera))
+    for f in dataclasses.fields(camera):  # type: ignore[arg-type]
+        object.__setattr__(new, f.name, getattr(camera, f.name))
+    object.__setattr__(new, name, float(value))
+    object.__setattr__(new, "_batch_shape", ())
+    object.__setattr__(new, "_arrays", False)
+    return new
 
 
 def _projected(camera: IntrinsicCamera, s: Vec) -> tuple[F64, F64]:

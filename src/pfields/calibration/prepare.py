@@ -320,8 +320,8 @@ def best_starts(setup: Setup) -> list[F64]:
     The candidates are scored on the coarsest grid there is (``start``, else ``coarse``,
     else the samples). Each chosen start is then solved on the coarser grids in turn
     (``start``, then ``coarse``): on ``start`` the lowest cost wins (the search stops at
-    the first exact fit) and only the winner goes on. Empty when no candidate has a
-    finite cost.
+    the first exact fit), the starts share half the remaining budget, and only the winner
+    goes on. Empty when no candidate has a finite cost.
     """
     problem, plugin = setup.problem, setup.plugin
     levels = [g for g in (setup.start, setup.coarse) if g is not None]
@@ -346,12 +346,20 @@ def best_starts(setup: Setup) -> list[F64]:
         coarse = dataclasses.replace(fit, samples=level, priors=())
         best: tuple[float, F64] | None = None
         solved = []
-        for theta0 in starts:
-            if setup.budget.remaining == 0:
+        # on the start grid, the starts share half the budget: one that crawls along a
+        # boundary of the model's domain (pixels that turn invisible) must leave the others
+        # and the fine grid their turn
+        share = setup.budget.remaining // 2 if level is setup.start else setup.budget.remaining
+        for k, theta0 in enumerate(starts):
+            allowed = max(1, share // (len(starts) - k))
+            if setup.budget.remaining == 0 or share <= 0:
                 break
             solution = setup.budget.spend(
-                coarse.solve(theta0, setup.budget.remaining, TOLERANCE, ROUNDING_FIT)
+                coarse.solve(
+                    theta0, min(allowed, setup.budget.remaining), TOLERANCE, ROUNDING_FIT
+                )
             )
+            share -= solution.nfev
             usable = np.isfinite(solution.theta).all() and solution.status >= 0
             theta = solution.theta if usable else theta0
             solved.append(theta)
