@@ -22,7 +22,12 @@ from .problem import F64, Problem, Samples
 from .solver import DenseSystem, Solution, levenberg_marquardt, loss_weights
 from .uncertainty import ResidualCorrelation, correlated_score, sandwich
 
-__all__ = ["ImageFit", "ImagePoint", "Uncertainty"]
+__all__ = ["LARGE_RESIDUAL", "ImageFit", "ImagePoint", "Uncertainty", "residual_warning"]
+
+#: A fit whose median angle error (radians, up and latitude residuals together) is above
+#: this explains the field poorly: ``residual_warning`` says so (pure noise, a wrong
+#: model, a broken field), whatever the solver's convergence.
+LARGE_RESIDUAL = math.radians(10.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -226,3 +231,25 @@ class ImageFit:
             score = score + pj.T @ (pj * tau[:, None])
         covariance, determined = sandwich(hessian, score)
         return Uncertainty(covariance, determined, hessian, score, correlation)
+
+
+def residual_warning(samples: Samples, residuals: F64) -> str | None:
+    """A warning when the fitted residuals are large (median above ``LARGE_RESIDUAL``).
+
+    The residuals are taken as plain angle errors (their weights divided out); the median
+    is robust to the outliers the loss discounts. None when the fit explains the field.
+    """
+    weights = np.concatenate([samples.sqrt_up, samples.sqrt_latitude])
+    used = weights > 0
+    if not used.any():
+        return None
+    with np.errstate(all="ignore"):
+        errors = np.abs(residuals[used] / weights[used])
+    median = float(np.median(errors))
+    if not median > LARGE_RESIDUAL:
+        return None
+    return (
+        f"the residuals are large (median angle error {math.degrees(median):.1f}°, above "
+        f"{math.degrees(LARGE_RESIDUAL):.0f}°): the fitted camera does not explain the field "
+        "(noise, a wrong model or a broken field), converged or not"
+    )

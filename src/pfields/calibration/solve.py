@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike
 from ..cameras import Camera, Pinhole
 from ..fields import PerspectiveField
 from .diagnostics import diagnose
+from .fit import residual_warning
 from .plugins import calibratable_models, calibration_for
 from .prepare import (
     CONSTANT_FIELD,
@@ -291,6 +292,9 @@ def result_of(
     correlation.setflags(write=False)
     camera = problem.camera(theta)
     warnings = diagnose(setup, fitted, camera, stderr, correlation, check_model=check_model)
+    large = residual_warning(setup.samples, fitted.point.residuals)
+    if large is not None:
+        warnings = (large, *warnings)
     if warnings:
         message += "; " + "; ".join(warnings)
     return CalibrationResult(
