@@ -39,8 +39,18 @@ ZOO: dict[str, tuple[pf.Camera, tuple[str, ...] | None]] = {
     ),
     "FULL_OPENCV": (
         pf.BrownConrady.from_fov(
-            W, H, 1.2, k1=-0.2, k2=0.04, p1=1e-3, p2=-8e-4, k3=0.01, k4=0.05, k5=-0.01,
-            k6=0.005, **POSE,
+            W,
+            H,
+            1.2,
+            k1=-0.2,
+            k2=0.04,
+            p1=1e-3,
+            p2=-8e-4,
+            k3=0.01,
+            k4=0.05,
+            k5=-0.01,
+            k6=0.005,
+            **POSE,
         ),
         ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
     ),
@@ -54,15 +64,41 @@ ZOO: dict[str, tuple[pf.Camera, tuple[str, ...] | None]] = {
     ),
     "THIN_PRISM_FISHEYE": (
         pf.ThinPrismFisheye.from_fov(
-            W, H, 2.4, k1=0.04, k2=-0.01, k3=0.002, k4=-5e-4, p1=1e-3, p2=-8e-4, s1=5e-4,
-            s2=-3e-4, s3=4e-4, s4=2e-4, **POSE,
+            W,
+            H,
+            2.4,
+            k1=0.04,
+            k2=-0.01,
+            k3=0.002,
+            k4=-5e-4,
+            p1=1e-3,
+            p2=-8e-4,
+            s1=5e-4,
+            s2=-3e-4,
+            s3=4e-4,
+            s4=2e-4,
+            **POSE,
         ),
         ("k1", "k2", "k3", "k4", "p1", "p2", "s1", "s2", "s3", "s4"),
     ),
     "RAD_TAN_THIN_PRISM_FISHEYE": (
         pf.RadTanThinPrismFisheye.from_fov(
-            W, H, 2.4, k1=0.04, k2=-0.01, k3=0.002, k4=-5e-4, k5=1e-4, k6=-2e-5, p1=1e-3,
-            p2=-8e-4, s1=5e-4, s2=-3e-4, s3=4e-4, s4=2e-4, **POSE,
+            W,
+            H,
+            2.4,
+            k1=0.04,
+            k2=-0.01,
+            k3=0.002,
+            k4=-5e-4,
+            k5=1e-4,
+            k6=-2e-5,
+            p1=1e-3,
+            p2=-8e-4,
+            s1=5e-4,
+            s2=-3e-4,
+            s3=4e-4,
+            s4=2e-4,
+            **POSE,
         ),
         ("k1", "k2", "k3", "k4", "k5", "k6", "p1", "p2", "s1", "s2", "s3", "s4"),
     ),
@@ -81,8 +117,18 @@ def estimated(cam: pf.Camera, estimate: tuple[str, ...] | None) -> tuple[str, ..
 def problem_of(cam, own, separate):
     fixed = {p.name: float(getattr(cam, p.name)) for p in cam.parameters if p.name not in own}
     free_cx = "cx" not in cam.gauge_parameters
-    return Problem(type(cam), cam.width, cam.height, separate, free_cx, True, cam.cx, cam.cy,
-                   own=own, fixed=fixed)
+    return Problem(
+        type(cam),
+        cam.width,
+        cam.height,
+        separate,
+        free_cx,
+        True,
+        cam.cx,
+        cam.cy,
+        own=own,
+        fixed=fixed,
+    )
 
 
 def samples_of(cam, rng, count=150):

@@ -145,7 +145,6 @@ class _OwnParameter:
             self._cameras[delta] = _moved_camera(self._cameras[0.0], name, self.value + delta)
         return self._cameras[delta]
 
-
     def projection_derivative(self, s: Vec) -> tuple[F64, F64]:
         """``∂π/∂θ_k`` at the rays ``s``: differences of the projection (no unprojection)."""
         h, offsets, weights = _offsets(self.value, self.bounds)
@@ -166,7 +165,7 @@ def _moved_camera(camera: IntrinsicCamera, name: str, value: float) -> Intrinsic
     are copied, the caches (distortion terms, domains) are not.
     """
     new = object.__new__(type(camera))
-    for f in dataclasses.fields(camera):  # type: ignore[arg-type]
+    for f in dataclasses.fields(camera):
         object.__setattr__(new, f.name, getattr(camera, f.name))
     object.__setattr__(new, name, float(value))
     object.__setattr__(new, "_batch_shape", ())

@@ -355,9 +355,7 @@ def best_starts(setup: Setup) -> list[F64]:
             if setup.budget.remaining == 0 or share <= 0:
                 break
             solution = setup.budget.spend(
-                coarse.solve(
-                    theta0, min(allowed, setup.budget.remaining), TOLERANCE, ROUNDING_FIT
-                )
+                coarse.solve(theta0, min(allowed, setup.budget.remaining), TOLERANCE, ROUNDING_FIT)
             )
             share -= solution.nfev
             usable = np.isfinite(solution.theta).all() and solution.status >= 0
