@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ..cameras import IntrinsicCamera
+from ..cameras import IntrinsicCamera, up_direction
 from ..conventions import ZENITH_TOLERANCE
 from ..errors import PFieldsError
 from ..fields import FINITE_DIFFERENCE_STEP as FIELD_STEP
@@ -94,8 +94,9 @@ def _moved(s: Vec, d: Vec, h: float) -> Vec:
 
 
 def _world_up(roll: float, pitch: float) -> tuple[float, float, float]:
-    sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
-    return -sr * cp, -cr * cp, sp
+    """The world up in the camera frame (``pfields.up_direction``), as numbers."""
+    ax, ay, az = (float(c) for c in up_direction(roll, pitch))
+    return ax, ay, az
 
 
 def _largest(values: F64, valid: Any) -> float:
