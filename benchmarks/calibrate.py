@@ -24,8 +24,14 @@
    noise; how well each distortion parameter is identified, its standard error and how
    often the fit calls it significant.
 
-Run: ``python benchmarks/calibrate.py [--count 200] [--seed 0] [--picture PATH]``. The
-picture is the error against the predicted standard error (docs/gallery).
+9. The zoo (issue 25, ``--zoo``): a clean 320×240 field of every model, every nonzero
+   parameter estimated; time as a multiple of the pinhole's in the same run (best of
+   ``--repeat``), and the errors (roll, pitch in degrees; focal, principal point relative;
+   own parameters absolute).
+
+Run: ``python benchmarks/calibrate.py [--count 200] [--seed 0] [--picture PATH]``, or
+``--zoo`` for the zoo's table alone. The picture is the error against the predicted
+standard error (docs/gallery).
 
 OpenBLAS threads are set to 1 unless ``OPENBLAS_NUM_THREADS`` is already set.
 """
@@ -787,6 +793,91 @@ def study_lenses(seeds: int, seed: int) -> None:
             )
 
 
+# -- 9. the zoo ------------------------------------------------------------------------------
+
+ZOO_SIZE = (320, 240)
+ZOO_POSE = {"roll": math.radians(8), "pitch": math.radians(-15), "cx": 166.0, "cy": 112.5}
+
+
+def zoo_cases() -> list[tuple[str, pf.Camera, tuple[str, ...] | None]]:
+    """A camera of every model (COLMAP's names where they differ), every own parameter set."""
+    w, h = ZOO_SIZE
+    pose = ZOO_POSE
+    kb = {"k1": 0.04, "k2": -0.01, "k3": 0.002, "k4": -5e-4}
+    tangential = {"p1": 1e-3, "p2": -8e-4}
+    prism = {"s1": 5e-4, "s2": -3e-4, "s3": 4e-4, "s4": 2e-4}
+    opencv = {"k1": -0.2, "k2": 0.04, **tangential}
+    full = {**opencv, "k3": 0.01, "k4": 0.05, "k5": -0.01, "k6": 0.005}
+    rad_tan = {**kb, "k5": 1e-4, "k6": -2e-5, **tangential, **prism}
+    return [
+        ("PINHOLE", pf.Pinhole.from_fov(w, h, 1.2, **pose), None),
+        ("EQUIRECTANGULAR", pf.Equirectangular(w, h, 80.0, 80.0, w / 2, 112.5, 0.14, -0.26), None),
+        ("UNIFIED", pf.UnifiedSpherical.from_fov(w, h, 2.0, xi=0.8, **pose), None),
+        ("SIMPLE_RADIAL", pf.BrownConrady.from_fov(w, h, 1.2, k1=-0.18, **pose), ("k1",)),
+        ("RADIAL", pf.BrownConrady.from_fov(w, h, 1.2, k1=-0.2, k2=0.04, **pose), ("k1", "k2")),
+        ("OPENCV", pf.BrownConrady.from_fov(w, h, 1.2, **opencv, **pose), tuple(opencv)),
+        ("FULL_OPENCV", pf.BrownConrady.from_fov(w, h, 1.2, **full, **pose), tuple(full)),
+        ("DIVISION", pf.Division.from_fov(w, h, 1.6, k1=-0.25, **pose), None),
+        ("EUCM", pf.EnhancedUnified.from_fov(w, h, 2.4, alpha=0.6, beta=1.15, **pose), None),
+        ("FOV", pf.FieldOfView.from_fov(w, h, 2.2, omega=0.85, **pose), None),
+        ("DOUBLE_SPHERE", pf.DoubleSphere.from_fov(w, h, 2.4, xi=-0.2, alpha=0.58, **pose), None),
+        ("OPENCV_FISHEYE", pf.KannalaBrandt.from_fov(w, h, 2.4, **kb, **pose), tuple(kb)),
+        (
+            "THIN_PRISM_FISHEYE",
+            pf.ThinPrismFisheye.from_fov(w, h, 2.4, **kb, **tangential, **prism, **pose),
+            (*kb, *tangential, *prism),
+        ),
+        (
+            "RAD_TAN_THIN_PRISM_FISHEYE",
+            pf.RadTanThinPrismFisheye.from_fov(w, h, 2.4, **rad_tan, **pose),
+            tuple(rad_tan),
+        ),
+    ]
+
+
+def study_zoo(repeat: int) -> None:
+    header(
+        f"9. The zoo: clean {ZOO_SIZE[0]}×{ZOO_SIZE[1]} fields, every nonzero parameter "
+        f"estimated, best of {repeat}"
+    )
+    row(["model", "ms", "× pinhole", "roll °", "pitch °", "focal rel", "pp rel", "own", "nfev"])
+    row(["---"] * 9)
+    base = None
+    for name, cam, estimate in zoo_cases():
+        field = pf.perspective_field(cam)
+        times = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            res = calibrate(field, model=cam.model, estimate=estimate)
+            times.append(time.perf_counter() - t0)
+        t = min(times)
+        base = t if base is None else base
+        got = res.camera
+        if got is None:
+            row([name, f"{1000 * t:.1f}", f"{t / base:.1f}", "failed", res.message, "", "", "", ""])
+            continue
+        own = [p.name for p in cam.parameters if (p.name in estimate if estimate else p.estimated)]
+        errors = [
+            abs(math.degrees(math.remainder(got.roll - cam.roll, 2 * math.pi))),
+            abs(math.degrees(got.pitch - cam.pitch)),
+            abs(got.fy / cam.fy - 1),  # type: ignore[attr-defined]
+            max(
+                abs(got.cx - cam.cx) / cam.width,  # type: ignore[attr-defined]
+                abs(got.cy - cam.cy) / cam.height,  # type: ignore[attr-defined]
+            ),
+            max((abs(getattr(got, n) - getattr(cam, n)) for n in own), default=0.0),
+        ]
+        row(
+            [
+                name,
+                f"{1000 * t:.1f}",
+                f"{t / base:.1f}",
+                *(f"{e:.1e}" for e in errors),
+                str(res.nfev),
+            ]
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=200, help="cameras per study")
@@ -798,7 +889,10 @@ def main() -> None:
     parser.add_argument(
         "--studies", default="12345678", help="which studies to run (digits, default all)"
     )
+    parser.add_argument("--zoo", action="store_true", help="only the zoo's table (study 9)")
     args = parser.parse_args()
+    if args.zoo:
+        args.studies = "9"
     print("# pfields.calibration benchmark\n")
     print(
         f"Python {platform.python_version()}, numpy {np.__version__}, scipy "
@@ -834,6 +928,8 @@ def main() -> None:
         study_crops(max(20, args.count // 4), args.seed)
     if "8" in args.studies:
         study_lenses(args.lens_seeds, args.seed)
+    if "9" in args.studies:
+        study_zoo(args.repeat)
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
 
 

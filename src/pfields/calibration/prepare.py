@@ -70,6 +70,11 @@ _COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
 #: many: on a clean field that fit is already exact, and on a noisy one the solves of the
 #: finer grids start next to their minimum (coarse to fine).
 START_PIXELS = 256
+#: Evaluations each start gets on the start grid before the best one goes on (``_race``).
+RACE = 25
+#: A raced start whose residuals' RMS (radians) is below this is in the basin of an exact
+#: fit: the race ends and it goes on (noisy fields never get there; their race runs on).
+BASIN_RMS = 1e-3
 #: A fit whose residuals are this small (radians, RMS) ends the search over starts.
 EXACT_FIT = 1e-10
 #: Residuals this small (radians, RMS) are rounding: a solve stops there as converged
@@ -319,8 +324,7 @@ def best_starts(setup: Setup) -> list[F64]:
     ([`ModelCalibration.solves`][pfields.calibration.base.ModelCalibration]).
     The candidates are scored on the coarsest grid there is (``start``, else ``coarse``,
     else the samples). Each chosen start is then solved on the coarser grids in turn
-    (``start``, then ``coarse``): on ``start`` the lowest cost wins (the search stops at
-    the first exact fit), the starts share half the remaining budget, and only the winner
+    (``start``, then ``coarse``): on ``start`` they race (``_race``) and only the winner
     goes on. Empty when no candidate has a finite cost.
     """
     problem, plugin = setup.problem, setup.plugin
@@ -344,33 +348,56 @@ def best_starts(setup: Setup) -> list[F64]:
     starts = [np.clip(theta0, low, high) for theta0 in chosen]
     for level in levels:
         coarse = dataclasses.replace(fit, samples=level, priors=())
-        best: tuple[float, F64] | None = None
-        solved = []
-        # on the start grid, the starts share half the budget: one that crawls along a
-        # boundary of the model's domain (pixels that turn invisible) must leave the others
-        # and the fine grid their turn
-        share = setup.budget.remaining // 2 if level is setup.start else setup.budget.remaining
+        if level is setup.start:
+            starts = _race(setup, coarse, starts)
+            continue
         for k, theta0 in enumerate(starts):
-            allowed = max(1, share // (len(starts) - k))
-            if setup.budget.remaining == 0 or share <= 0:
+            if setup.budget.remaining == 0:
                 break
             solution = setup.budget.spend(
-                coarse.solve(theta0, min(allowed, setup.budget.remaining), TOLERANCE, ROUNDING_FIT)
+                coarse.solve(theta0, setup.budget.remaining, TOLERANCE, ROUNDING_FIT)
             )
-            share -= solution.nfev
-            usable = np.isfinite(solution.theta).all() and solution.status >= 0
-            theta = solution.theta if usable else theta0
-            solved.append(theta)
-            cost = solution.point.cost if usable else math.inf
-            if best is None or cost < best[0]:
-                best = (cost, theta)
-            if level is setup.start and cost <= EXACT_FIT**2 * level.count:
-                break
-        if level is setup.start and best is not None:
-            starts = [best[1]]
-        else:
-            starts = solved + starts[len(solved) :]
+            if np.isfinite(solution.theta).all() and solution.status >= 0:
+                starts[k] = solution.theta
     return starts
+
+
+def _race(setup: Setup, fit: ImageFit, starts: list[F64]) -> list[F64]:
+    """The one start the start grid's solves pick: a short solve from each, then the best on.
+
+    Each start gets ``RACE`` evaluations (a start in the basin of a clean field's solution
+    fits it exactly within them; the race ends there); the lowest cost then continues with
+    what is left of half the remaining budget. So a start that crawls (along a boundary of
+    the model's domain, where pixels turn invisible) costs ``RACE`` evaluations, not the
+    budget.
+    """
+    share = setup.budget.remaining // 2
+    exact = EXACT_FIT**2 * (fit.samples.count)
+    best: tuple[float, F64, int] | None = None
+    for theta0 in starts:
+        allowed = min(RACE, share, setup.budget.remaining)
+        if allowed <= 0:
+            break
+        solution = setup.budget.spend(fit.solve(theta0, allowed, TOLERANCE, ROUNDING_FIT))
+        share -= solution.nfev
+        if not (np.isfinite(solution.theta).all() and solution.status >= 0):
+            continue
+        cost = solution.point.cost
+        if best is None or cost < best[0]:
+            best = (cost, solution.theta, solution.status)
+        if cost <= exact:
+            return [solution.theta]
+        if cost <= BASIN_RMS**2 * fit.samples.count:
+            break  # in the basin of an exact fit, converging: no other start can do better
+    if best is None:
+        return starts[:1]
+    cost, theta, status = best
+    allowed = min(share, setup.budget.remaining)
+    if status == 0 and allowed > 0:  # stopped by the race's budget: go on
+        solution = setup.budget.spend(fit.solve(theta, allowed, TOLERANCE, ROUNDING_FIT))
+        if np.isfinite(solution.theta).all() and solution.status >= 0:
+            theta = solution.theta
+    return [theta]
 
 
 @dataclasses.dataclass(frozen=True)
