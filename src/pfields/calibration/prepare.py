@@ -70,6 +70,11 @@ _COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
 #: many: on a clean field that fit is already exact, and on a noisy one the solves of the
 #: finer grids start next to their minimum (coarse to fine).
 START_PIXELS = 256
+#: The start grid's loss: soft (its scale ``START_LOSS_SCALE`` times the fit's), so that a
+#: start many degrees off converges as fast as least squares, while gross outliers still
+#: pull little; the fine grids then solve with the fit's own loss.
+START_LOSS = "soft_l1"
+START_LOSS_SCALE = 10.0
 #: Evaluations each start gets on the start grid before the best one goes on (``_race``).
 RACE = 25
 #: A raced start whose residuals' RMS (radians) is below this is in the basin of an exact
@@ -349,7 +354,17 @@ def best_starts(setup: Setup) -> list[F64]:
     for level in levels:
         coarse = dataclasses.replace(fit, samples=level, priors=())
         if level is setup.start:
-            starts = _race(setup, coarse, starts)
+            loss = START_LOSS if fit.loss != "linear" else "linear"
+            scale = START_LOSS_SCALE * fit.scale
+            soft = _race(setup, dataclasses.replace(coarse, loss=loss, scale=scale), starts)
+            found = coarse.evaluate(soft[0], False)
+            if loss != fit.loss and found.cost > BASIN_RMS**2 * level.count:
+                # not in an exact fit's basin: race again with the fit's own loss, keep the
+                # better of the two by that loss
+                own = _race(setup, coarse, starts)
+                if coarse.evaluate(own[0], False).cost < found.cost:
+                    soft = own
+            starts = soft
             continue
         for k, theta0 in enumerate(starts):
             if setup.budget.remaining == 0:
