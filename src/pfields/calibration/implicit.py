@@ -192,6 +192,52 @@ def _projected(camera: IntrinsicCamera, s: Vec) -> tuple[F64, F64]:
     return np.asarray(qx, dtype=np.float64), np.asarray(qy, dtype=np.float64)
 
 
+#: Newton steps of a warm-started unprojection (from rays of nearby parameters).
+WARM_STEPS = 4
+#: A warm-started unprojection must reproduce the pixel to this, in the plane's units.
+WARM_TOLERANCE = 1e-12
+
+
+def _warm_rays(
+    camera: IntrinsicCamera, samples: Samples, model: type[IntrinsicCamera]
+) -> tuple[Vec, Any] | None:
+    """The rays of the samples by Newton's method in the plane from the last rays, or None.
+
+    For the distortion family (``_to_plane``, ``_distort``, ``_from_plane``), whose own
+    unprojection first decides its domain on the host (the fold of the distortion: a
+    search per set of coefficients, costlier than a whole evaluation): the last rays of the
+    samples for this model (an LM step away) are mapped to the plane and refined by
+    ``u ← u − J_D(u)⁻¹ (D(u) − m)``. Used only when every sample was valid there and every
+    one converges to ``WARM_TOLERANCE`` with the distortion's orientation kept
+    (``det J_D > 0``: no fold crossed); else None (the model's own unprojection).
+    """
+    to_plane = getattr(camera, "_to_plane", None)
+    distort = getattr(camera, "_distort", None)
+    from_plane = getattr(camera, "_from_plane", None)
+    last = samples.warm.get(model)
+    if to_plane is None or distort is None or from_plane is None or last is None:
+        return None
+    s0, valid0 = last  # type: ignore[misc]
+    if not bool(np.all(valid0)):
+        return None
+    ux, uy, front = to_plane(*s0)
+    mx = (samples.x - camera.cx) / camera.fx
+    my = (samples.y - camera.cy) / camera.fy
+    for _ in range(WARM_STEPS):
+        xd, yd, j11, j12, j21, j22 = distort(ux, uy, jacobian=True)
+        det = j11 * j22 - j12 * j21
+        inv = 1.0 / np.where(det != 0, det, 1.0)
+        rx, ry = xd - mx, yd - my
+        ux = ux - (j22 * rx - j12 * ry) * inv
+        uy = uy - (j11 * ry - j21 * rx) * inv
+    xd, yd, j11, j12, j21, j22 = distort(ux, uy, jacobian=True)
+    error = np.hypot(xd - mx, yd - my)
+    ok = front & (j11 * j22 - j12 * j21 > 0) & (error <= WARM_TOLERANCE * (1.0 + np.hypot(mx, my)))
+    if not bool(np.all(ok)):
+        return None
+    return from_plane(ux, uy), ok
+
+
 def implicit_residuals(
     problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
 ) -> tuple[F64, F64 | None]:
@@ -209,7 +255,11 @@ def implicit_residuals(
     v = problem.raw(theta)
     a = _world_up(v["roll"], v["pitch"])
     x, y = samples.x, samples.y
-    rx, ry, rz, valid = camera._unproject_c(x, y)
+    warm = _warm_rays(camera, samples, problem.model)
+    if warm is None:
+        rx, ry, rz, valid = camera._unproject_c(x, y)
+    else:
+        (rx, ry, rz), valid = warm
     norm = np.sqrt(rx * rx + ry * ry + rz * rz)
     valid = np.asarray(valid) & np.isfinite(norm) & (norm > 0)
     inv = 1.0 / np.where(valid, norm, 1.0)
@@ -223,6 +273,7 @@ def implicit_residuals(
     u2 = ux * ux + uy * uy
     valid = valid & (c > ZENITH_TOLERANCE) & np.isfinite(u2) & (u2 > 0)
     out = masked_residuals(samples, ux, uy, n, c, valid)
+    samples.warm[problem.model] = (s, valid)
     if not jacobian:
         return out, None
 

@@ -76,6 +76,9 @@ class Samples:
         Rows and columns of that grid.
     stride : int, optional
         Pixels between neighbouring grid points.
+    warm : dict
+        The generic route's last rays of these samples, by model: the start of the next
+        unprojection (``calibration.implicit``); not part of the samples' value.
     """
 
     xy: F64
@@ -87,6 +90,7 @@ class Samples:
     grid: NDArray[np.intp] | None = None
     grid_shape: tuple[int, int] | None = None
     stride: int = 1
+    warm: dict[object, object] = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
     @property
     def count(self) -> int:
