@@ -305,6 +305,7 @@ MODEL_MATH_ELSEWHERE = {
     "calibration/unified.py": "the unified fit's residuals and analytic Jacobian",
     "calibration/equirectangular.py": "the equirectangular fit's residuals and Jacobian",
     "calibration/initial.py": "the closed-form start of the pinhole fit (normalised rays)",
+    "calibration/implicit.py": "the generic fit's warm-started unprojection (K⁻¹ of a pixel)",
 }
 
 
