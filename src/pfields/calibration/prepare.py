@@ -69,7 +69,7 @@ _COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
 #: on a grid of at most this many pixels, when the residual grid has more than twice as
 #: many: on a clean field that fit is already exact, and on a noisy one the solves of the
 #: finer grids start next to their minimum (coarse to fine).
-START_PIXELS = 256
+START_PIXELS = 512
 #: The start grid's loss: soft (its scale ``START_LOSS_SCALE`` times the fit's), so that a
 #: start many degrees off converges as fast as least squares, while gross outliers still
 #: pull little; the fine grids then solve with the fit's own loss.
