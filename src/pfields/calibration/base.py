@@ -5,9 +5,10 @@ A [`ModelCalibration`][pfields.calibration.base.ModelCalibration] proposes start
 and computes residuals with their Jacobian
 ([`residuals`][pfields.calibration.base.ModelCalibration.residuals]). The
 base class works for every model with focal lengths and a principal point, from the
-camera's own fields and a finite-difference Jacobian; a model's plugin module (here:
-``pinhole``, ``unified``,
-``equirectangular``) overrides what it can do in closed form.
+camera's own kernels and the implicit derivative of its unprojection
+([`implicit_residuals`][pfields.calibration.base.implicit_residuals]); a model's plugin
+module (here: ``pinhole``, ``unified``, ``equirectangular``) overrides what it can do in
+closed form.
 """
 
 from __future__ import annotations
@@ -20,9 +21,15 @@ import numpy as np
 
 from ..cameras import IntrinsicCamera, centered_vfov
 from ..errors import PFieldsError
-from .problem import F64, INVISIBLE_RESIDUAL, Problem, Samples, generic_residuals
+from .implicit import implicit_residuals
+from .problem import F64, Problem, Samples
 
-__all__ = ["FINITE_DIFFERENCE_STEP", "ModelCalibration", "finite_difference_jacobian"]
+__all__ = [
+    "FINITE_DIFFERENCE_STEP",
+    "ModelCalibration",
+    "finite_difference_jacobian",
+    "implicit_residuals",
+]
 
 #: Relative step of the central differences of the generic Jacobian.
 FINITE_DIFFERENCE_STEP = 1e-6
@@ -66,11 +73,14 @@ class ModelCalibration:
         The model the plugin is for (None: any model).
     analytic : bool
         True when [`residuals`][pfields.calibration.base.ModelCalibration.residuals] returns an
-        analytic Jacobian.
+        analytic Jacobian (a closed form of the model; the solver then evaluates it with
+        every trial). The generic route's is implicit (``implicit_residuals``): a few
+        calls of the projection per parameter, evaluated at accepted points only.
     solves : int
         From how many of its best-scoring candidates the local solver runs (the lowest
-        cost wins). The generic route's starts are not closed-form and the cost of a start
-        does not tell its basin: 3. The analytic plugins' starts are: 1.
+        cost wins; the search ends at the first exact fit). The generic route's starts are
+        not closed-form and the cost of a start does not tell its basin: 3. The analytic
+        plugins' starts are: 1.
     """
 
     model: ClassVar[type[IntrinsicCamera] | None] = None
@@ -82,30 +92,11 @@ class ModelCalibration:
     ) -> tuple[F64, F64 | None]:
         """Residuals ``(2N,)`` at ``θ`` and, on request, their Jacobian ``(2N, P)``.
 
-        Generic: the camera's own field at the samples (``generic_residuals``) and a
-        central-difference Jacobian
-        ([`finite_difference_jacobian`][pfields.calibration.base.finite_difference_jacobian]);
-        the rows of a pixel that a difference's step hides or shows are 0.
+        Generic: the camera's own field at the samples and its derivative through the
+        implicit function theorem
+        ([`implicit_residuals`][pfields.calibration.base.implicit_residuals]).
         """
-        value = generic_residuals(problem, samples, theta)
-        if not jacobian:
-            return value, None
-        low, high = problem.bounds()
-        unseen = np.concatenate([samples.sqrt_up, samples.sqrt_latitude]) * INVISIBLE_RESIDUAL
-        hidden = value == unseen
-        toggled = np.zeros(value.shape, dtype=bool)
-
-        def fun(t: F64) -> F64:
-            out = generic_residuals(problem, samples, t)
-            toggled[(out == unseen) != hidden] = True
-            return out
-
-        jac = finite_difference_jacobian(fun, theta, low, high, value)
-        # a pixel that a step hides or shows is at the edge of the image of the fold: the
-        # difference would be the jump to the constant INVISIBLE_RESIDUAL (~π/2h, which
-        # swamps H and makes it singular); like an unseen pixel, it has no derivative
-        jac[toggled] = 0.0
-        return value, jac
+        return implicit_residuals(problem, samples, theta, jacobian=jacobian)
 
     def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
         """Starting points ``θ`` (any order; the caller keeps the one of lowest cost)."""
@@ -116,20 +107,30 @@ class ModelCalibration:
     def vfov_gradient(self, problem: Problem, theta: F64) -> F64:
         """``∂ vfov / ∂θ`` of the centred vfov (``pfields.centered_vfov``), for its stderr.
 
-        Generic: differences of the camera's centred vfov, central inside the bounds and
-        one-sided at them (``finite_difference_jacobian``); NaN when a step leaves the
+        Generic: differences of the camera's centred vfov in the focal(s) and the own
+        parameters, central inside the bounds and one-sided at them
+        (``finite_difference_jacobian``); roll, pitch and the principal point do not move
+        it (its rays are taken about the principal point). NaN when a step leaves the
         cameras' domain all the same (a principal point at its limit).
         """
         low, high = problem.bounds()
+        moving = np.array(
+            [n.startswith("log_") or k >= problem.own_start for k, n in enumerate(problem.names)]
+        )
 
         def vfov(t: F64) -> F64:
-            return np.array([centered_vfov(problem.camera(t))])
+            full = theta.copy()
+            full[moving] = t
+            return np.array([centered_vfov(problem.camera(full))])
 
+        grad = np.zeros(problem.size)
         try:
-            grad: F64 = finite_difference_jacobian(vfov, theta, low, high)[0]
-            return grad
+            grad[moving] = finite_difference_jacobian(
+                vfov, theta[moving], low[moving], high[moving]
+            )[0]
         except PFieldsError:
             return np.full(problem.size, np.nan)
+        return grad
 
     def __repr__(self) -> str:
         name = "any model" if self.model is None else self.model.model

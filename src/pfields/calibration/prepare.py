@@ -65,6 +65,21 @@ LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
 TOLERANCE = 1e-10
 #: Grids of more than this many pixels are first fitted on the default grid (a start).
 _COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
+#: The generic route (no closed-form plugin) scores its starts and solves from them first
+#: on a grid of at most this many pixels, when the residual grid has more than twice as
+#: many: on a clean field that fit is already exact, and on a noisy one the solves of the
+#: finer grids start next to their minimum (coarse to fine).
+START_PIXELS = 512
+#: The start grid's loss: soft (its scale ``START_LOSS_SCALE`` times the fit's), so that a
+#: start many degrees off converges as fast as least squares, while gross outliers still
+#: pull little; the fine grids then solve with the fit's own loss.
+START_LOSS = "soft_l1"
+START_LOSS_SCALE = 10.0
+#: Evaluations each start gets on the start grid before the best one goes on (``_race``).
+RACE = 25
+#: A raced start whose residuals' RMS (radians) is below this is in the basin of an exact
+#: fit: the race ends and it goes on (noisy fields never get there; their race runs on).
+BASIN_RMS = 1e-3
 #: A fit whose residuals are this small (radians, RMS) ends the search over starts.
 EXACT_FIT = 1e-10
 #: Residuals this small (radians, RMS) are rounding: a solve stops there as converged
@@ -212,6 +227,9 @@ class Setup:
         model check) cheaply when ``samples`` is much larger.
     coarse_index : ndarray of int or None
         The indices of ``coarse`` in ``samples``.
+    start : Samples or None
+        A thinning of ``samples`` to ``START_PIXELS`` (the generic route only): where the
+        starts are scored and first solved.
     guess : IntrinsicCamera or None
         ``initial``.
     fit : ImageFit
@@ -229,6 +247,7 @@ class Setup:
     guess: IntrinsicCamera | None
     fit: ImageFit
     budget: Budget
+    start: Samples | None = None
 
     @property
     def priors(self) -> dict[str, tuple[float, float]]:
@@ -294,8 +313,13 @@ def prepare(
     coarse, index = None, None
     if samples.count > _COARSE_ABOVE:
         coarse, index = thin_grid(samples, DEFAULT_MAX_PIXELS)
+    start = None
+    if not plugin.analytic and samples.count > 2 * START_PIXELS and samples.grid is not None:
+        start = thin_grid(samples, START_PIXELS)[0]
     fit = ImageFit(problem, plugin, samples, loss, scale, terms)
-    return Setup(f, problem, plugin, samples, coarse, index, guess, fit, Budget(max_iterations))
+    return Setup(
+        f, problem, plugin, samples, coarse, index, guess, fit, Budget(max_iterations), start
+    )
 
 
 def best_starts(setup: Setup) -> list[F64]:
@@ -303,11 +327,14 @@ def best_starts(setup: Setup) -> list[F64]:
 
     A plugin runs from its ``solves`` best-scoring candidates
     ([`ModelCalibration.solves`][pfields.calibration.base.ModelCalibration]).
-    With a ``coarse`` grid the candidates are scored, and the chosen ones refined, on it.
-    Empty when no candidate has a finite cost.
+    The candidates are scored on the coarsest grid there is (``start``, else ``coarse``,
+    else the samples). Each chosen start is then solved on the coarser grids in turn
+    (``start``, then ``coarse``): on ``start`` they race (``_race``) and only the winner
+    goes on. Empty when no candidate has a finite cost.
     """
     problem, plugin = setup.problem, setup.plugin
-    samples = setup.coarse if setup.coarse is not None else setup.samples
+    levels = [g for g in (setup.start, setup.coarse) if g is not None]
+    samples = levels[0] if levels else setup.samples
     fit = setup.fit
     if setup.guess is not None:
         chosen = [problem.pack_camera(setup.guess)]
@@ -324,8 +351,21 @@ def best_starts(setup: Setup) -> list[F64]:
         chosen = [theta for _, theta in scored[: plugin.solves]]
     low, high = problem.bounds()
     starts = [np.clip(theta0, low, high) for theta0 in chosen]
-    if setup.coarse is not None:
-        coarse = dataclasses.replace(fit, samples=setup.coarse, priors=())
+    for level in levels:
+        coarse = dataclasses.replace(fit, samples=level, priors=())
+        if level is setup.start:
+            loss = START_LOSS if fit.loss != "linear" else "linear"
+            scale = START_LOSS_SCALE * fit.scale
+            soft = _race(setup, dataclasses.replace(coarse, loss=loss, scale=scale), starts)
+            found = coarse.evaluate(soft[0], False)
+            if loss != fit.loss and found.cost > BASIN_RMS**2 * level.count:
+                # not in an exact fit's basin: race again with the fit's own loss, keep the
+                # better of the two by that loss
+                own = _race(setup, coarse, starts)
+                if coarse.evaluate(own[0], False).cost < found.cost:
+                    soft = own
+            starts = soft
+            continue
         for k, theta0 in enumerate(starts):
             if setup.budget.remaining == 0:
                 break
@@ -335,6 +375,44 @@ def best_starts(setup: Setup) -> list[F64]:
             if np.isfinite(solution.theta).all() and solution.status >= 0:
                 starts[k] = solution.theta
     return starts
+
+
+def _race(setup: Setup, fit: ImageFit, starts: list[F64]) -> list[F64]:
+    """The one start the start grid's solves pick: a short solve from each, then the best on.
+
+    Each start gets ``RACE`` evaluations (a start in the basin of a clean field's solution
+    fits it exactly within them; the race ends there); the lowest cost then continues with
+    what is left of half the remaining budget. So a start that crawls (along a boundary of
+    the model's domain, where pixels turn invisible) costs ``RACE`` evaluations, not the
+    budget.
+    """
+    share = setup.budget.remaining // 2
+    exact = EXACT_FIT**2 * (fit.samples.count)
+    best: tuple[float, F64, int] | None = None
+    for theta0 in starts:
+        allowed = min(RACE, share, setup.budget.remaining)
+        if allowed <= 0:
+            break
+        solution = setup.budget.spend(fit.solve(theta0, allowed, TOLERANCE, ROUNDING_FIT))
+        share -= solution.nfev
+        if not (np.isfinite(solution.theta).all() and solution.status >= 0):
+            continue
+        cost = solution.point.cost
+        if best is None or cost < best[0]:
+            best = (cost, solution.theta, solution.status)
+        if cost <= exact:
+            return [solution.theta]
+        if cost <= BASIN_RMS**2 * fit.samples.count:
+            break  # in the basin of an exact fit, converging: no other start can do better
+    if best is None:
+        return starts[:1]
+    cost, theta, status = best
+    allowed = min(share, setup.budget.remaining)
+    if status == 0 and allowed > 0:  # stopped by the race's budget: go on
+        solution = setup.budget.spend(fit.solve(theta, allowed, TOLERANCE, ROUNDING_FIT))
+        if np.isfinite(solution.theta).all() and solution.status >= 0:
+            theta = solution.theta
+    return [theta]
 
 
 @dataclasses.dataclass(frozen=True)
