@@ -137,3 +137,25 @@ def test_next_to_a_pole_a_ray_is_valid_only_where_its_pixel_unprojects(p1):
     assert ok[valid].all()
     error = np.linalg.norm(pixels[valid] - xy[valid], axis=-1)
     assert (error <= 1e-6 * distance[valid]).all()
+
+
+@pytest.mark.parametrize("k1", [-0.2, -0.05, -1e-3])
+@pytest.mark.parametrize("tiny", [0.0, 1.9e-19, -1e-19, 1e-30, 1e-16])
+@pytest.mark.parametrize("fisheye", [False, True])
+def test_coefficients_at_rounding_level_do_not_hide_the_fold(k1, tiny, fisheye):
+    # u(1 + k1 u²) folds at u = 1/√(−3 k1); a k2 at rounding level moves that by ~k2 only.
+    # Formerly the roots were found at the scale of the plane's limit alone (t ≤ 1e12),
+    # where the companion matrix loses t = 1/(−3 k1) in the noise of the huge other root:
+    # the fold came out at the perspective limit and batches marked most pixels invalid.
+    fold = 1 / math.sqrt(-3 * k1)
+    if fisheye:
+        cam = pf.KannalaBrandt(64, 48, 30.0, 30.0, 32.0, 24.0, k1=k1, k2=tiny)
+        fold = min(fold, math.pi)
+    else:
+        cam = pf.BrownConrady(64, 48, 50.0, 50.0, 32.0, 24.0, k1=k1, k2=tiny, k3=tiny)
+    assert cam.fold_radius == pytest.approx(fold, rel=1e-6)
+    # and the same with tangential terms at rounding level (the planar search, capped by it)
+    if not fisheye:
+        bent = pf.BrownConrady(64, 48, 50.0, 50.0, 32.0, 24.0, k1=k1, k2=tiny, p1=tiny, p2=tiny)
+        assert bent.fold_radius <= fold * (1 + 1e-6)
+        assert bent.fold_radius >= fold * (1 - 1e-4)

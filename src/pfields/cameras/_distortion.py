@@ -421,30 +421,54 @@ def _star_shaped(distortion: Distortion, radius: float) -> bool:
 def _first_positive_root(coefficients: Array, t_max: float) -> float:
     """Smallest real root in ``(0, t_max]`` of a polynomial (coefficients low to high), or inf.
 
-    The roots are found in ``τ = t / t_max ∈ (0, 1]``, with the coefficients scaled to a
-    largest one of 1: terms below rounding of the largest across the whole range are
-    dropped (a leading coefficient of ``1e-313`` put infinities in the companion matrix).
+    The companion matrix resolves a root only to rounding of the largest root's scale, so
+    the roots are found at three scales of ``t`` (``τ = t / s`` for ``s = 1, √t_max,
+    t_max``, the coefficients scaled to a largest one of 1 and the terms below rounding
+    dropped: a leading coefficient of ``1e-313`` put infinities in the companion matrix).
+    At ``t_max = 1e12`` alone, ``1 − 0.6 t + 9.5e-19 t²`` (``k1 = −0.2`` with a ``k2`` at
+    rounding level) lost its root ``t = 5/3`` in the noise of the one near ``6e17``. Every
+    candidate is polished by Newton's method on the polynomial and kept when it is a root
+    to ``1e-9`` of the polynomial's terms there.
     """
-    c = np.asarray(coefficients, dtype=np.float64) * t_max ** np.arange(len(coefficients))
+    coef = np.asarray(coefficients, dtype=np.float64)
+    if not np.isfinite(coef).all():
+        return math.inf
+    best = math.inf
+    for scale in sorted({1.0, math.sqrt(t_max), t_max}):
+        for tau in _scaled_real_roots(coef, scale):
+            t = _polished_root(coef, tau * scale)
+            if 0.0 < t <= t_max and t < best:
+                best = t
+    return best
+
+
+def _scaled_real_roots(coef: Array, scale: float) -> list[float]:
+    """Real roots ``τ`` of the polynomial in ``τ = t / scale`` (real to 1e-9 of ``max(1, |τ|)``)."""
+    c = coef * scale ** np.arange(coef.size)
     largest = float(np.abs(c).max(initial=0.0))
     if not (math.isfinite(largest) and largest > 0):
-        return math.inf
+        return []
     c = npoly.polytrim(c / largest, tol=c.size * np.finfo(np.float64).eps)
     if c.size < 2:
-        return math.inf
+        return []
     roots = npoly.polyroots(c)
-    # real to 1e-9 of max(1, |t|), as t = τ·t_max
-    real = roots.real[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0 / t_max, np.abs(roots))]
-    real = real[(real > 0) & (real <= 1.0)]
-    if not real.size:
-        return math.inf
-    tau = float(real.min())
-    for _ in range(3):  # polish on the polynomial (the eigenvalues are good to ~1e-15)
-        value, slope = npoly.polyval(tau, c), npoly.polyval(tau, npoly.polyder(c))
+    real = roots.real[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots))]
+    return [float(r) for r in real if r > 0]
+
+
+def _polished_root(coef: Array, t: float) -> float:
+    """``t`` after Newton steps on the polynomial, or NaN if it is not a root there."""
+    slope_coef = npoly.polyder(coef)
+    for _ in range(5):
+        value, slope = float(npoly.polyval(t, coef)), float(npoly.polyval(t, slope_coef))
         if slope == 0 or not math.isfinite(value / slope):
             break
-        tau_new = tau - value / slope
-        if not (tau_new > 0 and abs(tau_new - tau) < 1e-6 * tau):
+        step = value / slope
+        if not abs(step) < 0.5 * abs(t):
             break
-        tau = tau_new
-    return tau * t_max
+        t -= step
+        if abs(step) <= 1e-15 * abs(t):
+            break
+    terms = float(np.abs(coef * t ** np.arange(coef.size)).sum())
+    value = float(npoly.polyval(t, coef))
+    return t if math.isfinite(terms) and abs(value) <= 1e-9 * terms else math.nan
