@@ -161,9 +161,10 @@ def test_the_default_sets_hold_a_real_lens_terms() -> None:
 
 def test_a_pixel_at_the_edge_of_the_fold_has_no_derivative() -> None:
     """A sample just inside the image of a Brown–Conrady fold (``k1 < 0``): a difference's
-    step of the focal hides it, and the jump to the constant unseen residual would be a
-    derivative of ~π/2h ≈ 1e6 that swamps ``H`` (a fit ended "singular" so). Its row is 0;
-    the other sample's row is the derivative (finite, checked against a wider difference).
+    step of the focal hides it, and the jump to the constant unseen residual was a
+    derivative of ~π/2h ≈ 1e6 that swamped ``H`` (a fit ended "singular" so). The implicit
+    Jacobian (``calibration.implicit``) differentiates the ray itself, so no row holds that
+    jump: every entry is finite and the interior sample's rows are ordinary derivatives.
     """
     from pfields.calibration.base import ModelCalibration
     from pfields.calibration.problem import Samples
@@ -182,6 +183,6 @@ def test_a_pixel_at_the_edge_of_the_fold_has_no_derivative() -> None:
     theta = prob.pack_camera(cam)
     _, jac = ModelCalibration().residuals(prob, samples, theta, jacobian=True)
     assert jac is not None
-    assert (jac[[0, 2]] == 0).all()  # the edge pixel's up and latitude rows
     assert np.isfinite(jac).all()
-    assert np.abs(jac).max() < 1e3
+    assert np.abs(jac[[1, 3]]).max() < 1e3  # the interior sample's up and latitude rows
+    assert np.abs(jac[[0, 2]]).max() < 1e5  # steep near the fold, but no jump of ~π/2h = 1.6e6
