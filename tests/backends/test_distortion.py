@@ -168,3 +168,32 @@ def test_float32_batches_are_within_their_bound():
             np.abs(field.latitude[i].double().numpy()[valid] - want.latitude[valid]).max()
             <= FLOAT32_BOUND
         )
+
+
+def test_float32_batches_converge_to_rounding_where_the_map_is_nearly_stationary():
+    """A lens whose radial map ``u P(u²)`` nearly stops growing inside the image (slope 0.05
+    at ``u ≈ 1.5``, no fold): the field turns by radians per pixel there, so a float32
+    inversion stopped at its 64-ulp tolerance (1e-4 px) gave up vectors 1.7e-4 rad off
+    (``examples/gpu_targets.py --model brown_conrady``); one more Newton step from the
+    last residual and Jacobian takes it to rounding (measured 5.6e-6 rad)."""
+    cam = pf.BrownConrady(
+        32, 32, 21.195124678400134, 21.195124678400134, 16.0, 16.0,
+        k1=-0.270513426950185, k2=0.022774051931853993, p1=-0.0012327314074589814,
+        p2=4.859647848360141e-05, k3=0.00442331572233684, k4=-0.013391969132934146,
+        k5=-0.0020997414000482606, k6=0.0031596478847815343, s1=-0.0003979520380387689,
+        s2=-0.0009995566005794037, s3=0.0005802556053204047, s4=-0.0004074880899213142,
+        roll=-0.1827188704892322, pitch=0.71947220936794,
+    )  # fmt: skip
+    u = np.linspace(0.0, 3.0, 3001)
+    rd = u * np.polyval([cam.k3, cam.k2, cam.k1, 1.0], u * u)
+    rd /= np.polyval([cam.k6, cam.k5, cam.k4, 1.0], u * u)
+    slope = np.gradient(rd, u)
+    assert (slope > 0).all() and slope.min() < 0.06  # monotone, nearly stationary
+    want = pf.perspective_field(cam)
+    field = pf.perspective_field(pf.stack([cam], like=torch.empty(0, dtype=torch.float32)))
+    valid = field.valid[0].numpy()
+    np.testing.assert_array_equal(valid, want.valid)
+    ok = valid & (np.abs(want.latitude) < math.radians(80))
+    up = field.up[0].double().numpy()[ok]
+    cross = up[:, 0] * want.up[ok][:, 1] - up[:, 1] * want.up[ok][:, 0]
+    assert np.abs(np.arctan2(cross, (up * want.up[ok]).sum(-1))).max() <= 2e-5

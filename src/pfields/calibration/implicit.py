@@ -30,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -217,7 +217,7 @@ def _warm_rays(
     last = samples.warm.get(model)
     if to_plane is None or distort is None or from_plane is None or last is None:
         return None
-    s0, valid0 = last  # type: ignore[misc]
+    s0, valid0 = cast(tuple[Vec, Any], last)
     if not bool(np.all(valid0)):
         return None
     ux, uy, front = to_plane(*s0)
