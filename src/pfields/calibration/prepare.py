@@ -329,8 +329,9 @@ def best_starts(setup: Setup) -> list[F64]:
     ([`ModelCalibration.solves`][pfields.calibration.base.ModelCalibration]).
     The candidates are scored on the coarsest grid there is (``start``, else ``coarse``,
     else the samples). Each chosen start is then solved on the coarser grids in turn
-    (``start``, then ``coarse``): on ``start`` they race (``_race``) and only the winner
-    goes on. Empty when no candidate has a finite cost.
+    (``start``, then ``coarse``): on ``start`` they race (``_race``): the winner alone goes
+    on when it is in an exact fit's basin, else every raced start does. Empty when no
+    candidate has a finite cost.
     """
     problem, plugin = setup.problem, setup.plugin
     levels = [g for g in (setup.start, setup.coarse) if g is not None]
@@ -357,13 +358,6 @@ def best_starts(setup: Setup) -> list[F64]:
             loss = START_LOSS if fit.loss != "linear" else "linear"
             scale = START_LOSS_SCALE * fit.scale
             soft = _race(setup, dataclasses.replace(coarse, loss=loss, scale=scale), starts)
-            found = coarse.evaluate(soft[0], False)
-            if loss != fit.loss and found.cost > BASIN_RMS**2 * level.count:
-                # not in an exact fit's basin: race again with the fit's own loss, keep the
-                # better of the two by that loss
-                own = _race(setup, coarse, starts)
-                if coarse.evaluate(own[0], False).cost < found.cost:
-                    soft = own
             starts = soft
             continue
         for k, theta0 in enumerate(starts):
@@ -378,17 +372,21 @@ def best_starts(setup: Setup) -> list[F64]:
 
 
 def _race(setup: Setup, fit: ImageFit, starts: list[F64]) -> list[F64]:
-    """The one start the start grid's solves pick: a short solve from each, then the best on.
+    """The starts the start grid's solves pick: a short solve from each, then the best on.
 
-    Each start gets ``RACE`` evaluations (a start in the basin of a clean field's solution
-    fits it exactly within them; the race ends there); the lowest cost then continues with
-    what is left of half the remaining budget. So a start that crawls (along a boundary of
-    the model's domain, where pixels turn invisible) costs ``RACE`` evaluations, not the
+    Each start gets ``RACE`` evaluations. A start that fits exactly, or whose residuals fall
+    below ``BASIN_RMS`` (the basin of an exact fit), ends the race and is the one start
+    returned (continued while it has budget). Otherwise (a noisy field) the raced solutions
+    are returned best first, the best continued with what is left of half the remaining
+    budget: the fine grid solves each and keeps the lowest cost, since the start grid's
+    ranking of noisy fits need not be the fine grid's. A start that crawls (along a boundary
+    of the model's domain, where pixels turn invisible) costs ``RACE`` evaluations, not the
     budget.
     """
     share = setup.budget.remaining // 2
     exact = EXACT_FIT**2 * (fit.samples.count)
-    best: tuple[float, F64, int] | None = None
+    raced: list[tuple[float, F64, int]] = []
+    basin = False
     for theta0 in starts:
         allowed = min(RACE, share, setup.budget.remaining)
         if allowed <= 0:
@@ -398,21 +396,25 @@ def _race(setup: Setup, fit: ImageFit, starts: list[F64]) -> list[F64]:
         if not (np.isfinite(solution.theta).all() and solution.status >= 0):
             continue
         cost = solution.point.cost
-        if best is None or cost < best[0]:
-            best = (cost, solution.theta, solution.status)
         if cost <= exact:
             return [solution.theta]
+        raced.append((cost, solution.theta, solution.status))
         if cost <= BASIN_RMS**2 * fit.samples.count:
-            break  # in the basin of an exact fit, converging: no other start can do better
-    if best is None:
+            basin = True  # converging to an exact fit: no other start can do better
+            raced = raced[-1:]
+            break
+    if not raced:
         return starts[:1]
-    cost, theta, status = best
+    raced.sort(key=lambda item: item[0])
+    cost, theta, status = raced[0]
     allowed = min(share, setup.budget.remaining)
     if status == 0 and allowed > 0:  # stopped by the race's budget: go on
         solution = setup.budget.spend(fit.solve(theta, allowed, TOLERANCE, ROUNDING_FIT))
         if np.isfinite(solution.theta).all() and solution.status >= 0:
             theta = solution.theta
-    return [theta]
+    if basin:
+        return [theta]
+    return [theta] + [t for _, t, _ in raced[1:]]
 
 
 @dataclasses.dataclass(frozen=True)
