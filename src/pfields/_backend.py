@@ -24,6 +24,7 @@ __all__ = [
     "Array",
     "detach",
     "dtype_name",
+    "fill_invalid",
     "is_array",
     "is_float_dtype",
     "is_numpy",
@@ -104,3 +105,17 @@ def dtype_name(xp: Any, dtype: Any) -> str:
 def is_float_dtype(xp: Any, dtype: Any) -> bool:
     """Whether ``dtype`` is float32 or float64 of namespace ``xp``."""
     return dtype_name(xp, dtype) in ("float32", "float64")
+
+
+def fill_invalid(up: Any, latitude: Any, valid: Any) -> None:
+    """NaN in the NumPy up vectors ``(..., 2)`` and latitudes ``(...)`` of the invalid pixels.
+
+    Per component: ``copyto`` with the mask broadcast over the last axis costs a hundred
+    times more (34 ms at 1280×720, more than the whole field).
+    """
+    if valid.all():
+        return
+    invalid = ~valid
+    np.copyto(up[..., 0], np.nan, where=invalid)
+    np.copyto(up[..., 1], np.nan, where=invalid)
+    np.copyto(latitude, np.nan, where=invalid)

@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 
 import pfields as pf
 from pfields import testing as pft
+from pfields._backend import fill_invalid
 from pfields.cameras import _lens
-from pfields.cameras._lens import fill_invalid
 
 CLOSED_FORM = pft.cameras(models=("division", "eucm", "double_sphere"), max_size=8)
 

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._backend import Array, detach, namespace, to_numpy
-from ..cameras import Camera, IntrinsicCamera
+from ..cameras import Camera, IntrinsicCamera, Pinhole
 from ..errors import InvalidInputError, InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField, perspective_at
 from .base import FINITE_DIFFERENCE_STEP
@@ -121,7 +121,7 @@ class _Spec:
 
 def calibrate_batch(
     fields: PerspectiveField,
-    model: str = "pinhole",
+    model: str = Pinhole.model,
     *,
     estimate: Sequence[str] | None = None,
     estimate_principal_point: bool = True,

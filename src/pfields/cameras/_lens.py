@@ -34,7 +34,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from .._backend import namespace
+from .._backend import fill_invalid, namespace
 from ..conventions import ZENITH_TOLERANCE
 from ._base import Array, BoolArray, FloatArray, override
 from ._grid import NO_PIXELS, row_blocks, working_dtype
@@ -42,7 +42,7 @@ from ._intrinsic import IntrinsicCamera
 from ._math import norm2
 from .rotation import wrap_angle
 
-__all__ = ["LensCamera", "RadialLens", "SharedLift", "fill_invalid", "near_zenith", "vectors"]
+__all__ = ["LensCamera", "RadialLens", "SharedLift", "near_zenith", "vectors"]
 
 #: Within this angle (radians) of the zenith the grid field takes the cross-product latitude.
 _NEAR_ZENITH = 1e-3
@@ -94,20 +94,6 @@ def near_zenith(
     sine = np.sqrt((ry * az - rz * ay) ** 2 + (rz * ax - rx * az) ** 2 + (rx * ay - ry * ax) ** 2)
     latitude[near] = np.arctan2(d[near], sine)
     valid[near] &= sine > ZENITH_TOLERANCE
-
-
-def fill_invalid(up: FloatArray, latitude: FloatArray, valid: BoolArray) -> None:
-    """NaN in the up vectors ``(h, w, 2)`` and latitudes ``(h, w)`` of the invalid pixels.
-
-    Per component: ``copyto`` with the mask broadcast over the last axis costs a hundred
-    times more (34 ms at 1280×720, more than the whole field).
-    """
-    if valid.all():
-        return
-    invalid = ~valid
-    np.copyto(up[..., 0], np.nan, where=invalid)
-    np.copyto(up[..., 1], np.nan, where=invalid)
-    np.copyto(latitude, np.nan, where=invalid)
 
 
 class LensCamera(IntrinsicCamera):

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
-from .._backend import dtype_name, namespace, to_numpy
+from .._backend import dtype_name, fill_invalid, namespace, to_numpy
 from .._checks import as_float_array, float_dtype
 from ..errors import InvalidIndexError, InvalidInputError, InvalidTypeError
 from ._generic import foreign, itemsize, namespace_float_dtype, validated_any
@@ -350,10 +350,7 @@ def _validated(
         suspect &= mask
         if suspect.any():
             _repair(u, lat, np.nonzero(suspect))
-    if not mask.all():
-        invalid = ~mask
-        np.copyto(lat, np.nan, where=invalid)
-        np.copyto(u, np.nan, where=invalid[..., None])
+    fill_invalid(u, lat, mask)
     return u, lat, mask
 
 
