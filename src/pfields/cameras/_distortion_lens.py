@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from .._backend import is_array, namespace, requires_grad, to_numpy
 from ..limits import COORDINATE_LIMIT
 from ._base import Array, BoolArray, Camera, FloatArray, override
-from ._distortion import FOLD_DIRECTIONS, PERSPECTIVE_LIMIT, Distortion, fold_radius
+from ._distortion import PERSPECTIVE_LIMIT, Distortion, fold_radius
 from ._distortion_grid import COARSE_INSIDE, coarse_guess, pinhole_pixels
 from ._grid import NO_PIXELS, row_blocks
 from ._lens import RadialLens, near_zenith, vectors
@@ -41,6 +41,7 @@ from ._undistort import (
     Domain,
     accepted,
     host_domain,
+    inside_fold_image,
     trust_step,
     undistort_any,
 )
@@ -310,7 +311,10 @@ class DistortionLens(RadialLens):
         candidate = np.isfinite(r)
         beyond = np.flatnonzero(candidate & (r >= self._fold_image))
         if beyond.size:
-            candidate[beyond] = self._inside_fold_image(bx[beyond], by[beyond], r[beyond])
+            # the generic route's table of the fold circle's image (``Domain.outside``)
+            candidate[beyond] = inside_fold_image(
+                bx[beyond], by[beyond], r[beyond], self._domain.outside
+            )
         # ``idx``: the output position of each point iterated; None while they are all the
         # points in order (the non-candidates at 0, finished from the start): no gather
         idx: NDArray[np.intp] | None = None
@@ -422,31 +426,6 @@ class DistortionLens(RadialLens):
             u, _, _, _ = self._radial_inverse(target)
         k = ratio(u, r, 1.0)
         return k * x, k * y
-
-    @functools.cached_property
-    def _fold_curve(self) -> tuple[Array, Array]:
-        """The image of the fold circle: azimuths (increasing over 2π) and radii."""
-        rc = self.fold_radius
-        phi = np.linspace(0.0, 2 * math.pi, 4 * FOLD_DIRECTIONS, endpoint=False)
-        with np.errstate(all="ignore"):
-            x, y, *_ = self._distort(rc * np.cos(phi), rc * np.sin(phi), jacobian=False)
-        azimuth = np.unwrap(np.arctan2(y, x))
-        return azimuth, np.hypot(x, y)
-
-    def _inside_fold_image(self, x: Array, y: Array, r: Array) -> BoolArray:
-        """Points that may lie inside the image of the fold circle (it is star-shaped).
-
-        Points farther than the curve (linearly interpolated in azimuth, with a 1e-4
-        margin for the chords) have no undistorted point inside the disc.
-        """
-        azimuth, radius = self._fold_curve
-        if self._terms.radial_only:
-            out: BoolArray = r < radius[0]
-            return out
-        a = np.arctan2(y, x)
-        boundary = np.interp(a, azimuth, radius, period=2 * math.pi)
-        inside: BoolArray = r < boundary * (1.0 + 1e-4)
-        return inside
 
     # -- the planes ---------------------------------------------------------------------------
 

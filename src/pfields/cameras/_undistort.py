@@ -50,6 +50,7 @@ __all__ = [
     "Domain",
     "accepted",
     "host_domain",
+    "inside_fold_image",
     "trust_step",
     "undistort_any",
 ]
@@ -222,7 +223,7 @@ def _device(x: Array) -> Any:
     return getattr(x, "device", None)
 
 
-def _inside(tx: Array, ty: Array, tr: Array, outside: Array) -> Array:
+def inside_fold_image(tx: Array, ty: Array, tr: Array, outside: Array) -> Array:
     """Points inside the fold image: ``tr`` below the table's radius at their azimuth."""
     xp = namespace(tx, ty, outside)
     k = OUTSIDE_AZIMUTHS
@@ -422,7 +423,9 @@ def undistort_any(
     finite = xp.isfinite(tr)
     tx, ty = xp.where(finite, tx, 0.0), xp.where(finite, ty, 0.0)
     tr = xp.where(finite, tr, 0.0)
-    candidate = finite & _inside(tx, ty, tr, domain.outside)  # the others: done from the start
+    candidate = finite & inside_fold_image(
+        tx, ty, tr, domain.outside
+    )  # the others: done from the start
     ux, uy = _first_guess(fixed, tx, ty, domain)
     ux, uy = xp.where(candidate, ux, 0.0), xp.where(candidate, uy, 0.0)
     converged = tol * tr
