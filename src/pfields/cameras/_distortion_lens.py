@@ -420,8 +420,13 @@ class DistortionLens(RadialLens):
         """The point along ``(x, y)`` whose radial image has radius ``r`` (``|(x, y)|``)."""
         target = np.minimum(r, (1.0 - 1e-9) * self._radial_image)
         table = self._inverse_table if r.size >= _TABLE_MIN else None
-        if table is not None:  # the table alone (Newton refines the 2-D point anyway)
+        if table is not None:  # the table alone (Newton refines the 2-D point anyway) ...
             u = np.clip(_hermite(table, target), 0.0, self._radial_limit)
+            # ... within its range: beyond the image's corner it would extrapolate (the
+            # first guesses of points far outside the image failed there)
+            far = np.flatnonzero(~(target * table[0] <= table[1].shape[0]))
+            if far.size:
+                u[far] = self._radial_inverse(target[far])[0]
         else:
             u, _, _, _ = self._radial_inverse(target)
         k = ratio(u, r, 1.0)
