@@ -43,6 +43,8 @@ __all__ = [
 COARSE = 8
 #: ... used where its nodes lie inside this fraction of the fold's radius.
 COARSE_INSIDE = 0.8
+#: Largest spacing of the guess nodes in focal lengths (``COARSE / f``; 0.008 at f = 1000).
+COARSE_SPAN = 0.05
 
 
 def coarse_guess(lens: Any, mx: Array, my: Array) -> Callable[[int, int], tuple[Array, Array]]:
@@ -53,12 +55,17 @@ def coarse_guess(lens: Any, mx: Array, my: Array) -> Callable[[int, int], tuple[
     (error ~ (``COARSE``/f)⁴ · |u⁗|: measured 7e-8 for OPENCV and 8e-7 for the thin-prism
     fisheye at 1280×720, where one Newton step converges). Pixels whose 16 nodes are not
     all valid and inside ``COARSE_INSIDE`` of the fold's radius get NaN (the radial
-    guess): near the fold the iteration starts where the generic route's does.
+    guess): near the fold the iteration starts where the generic route's does. So do all
+    pixels when the nodes lie more than ``COARSE_SPAN`` focal lengths apart (a focal of a
+    few pixels: the cubic's error bound does not hold, and a wild guess fails Newton).
 
     Returns ``rows(i0, i1) -> (gx, gy)`` of shape ``(i1 − i0, len(mx))``.
     """
     s = COARSE
     w, h = mx.shape[0], my.shape[0]
+    if s / min(lens.fx, lens.fy) > COARSE_SPAN:  # nodes too far apart to interpolate
+        none = np.full((h, w), np.nan)
+        return lambda i0, i1: (none[i0:i1], none[i0:i1])
     kx = np.arange(-1, (w - 1) // s + 3)
     ky = np.arange(-1, (h - 1) // s + 3)
     nx, ny = np.meshgrid(mx[0] + kx * (s / lens.fx), my[0] + ky * (s / lens.fy))

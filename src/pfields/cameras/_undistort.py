@@ -50,6 +50,7 @@ __all__ = [
     "Domain",
     "accepted",
     "host_domain",
+    "inside_fold_image",
     "trust_step",
     "undistort_any",
 ]
@@ -220,7 +221,7 @@ def _device(x: Array) -> Any:
     return getattr(x, "device", None)
 
 
-def _inside(tx: Array, ty: Array, tr: Array, outside: Array) -> Array:
+def inside_fold_image(tx: Array, ty: Array, tr: Array, outside: Array) -> Array:
     """Points inside the fold image: ``tr`` below the table's radius at their azimuth."""
     xp = namespace(tx, ty, outside)
     k = OUTSIDE_AZIMUTHS
@@ -426,7 +427,7 @@ def undistort_any(
     if bool(xp.all(tr < inscribed)):
         candidate = finite
     else:
-        candidate = finite & _inside(tx, ty, tr, domain.outside)
+        candidate = finite & inside_fold_image(tx, ty, tr, domain.outside)
     ux, uy = _first_guess(fixed, tx, ty, domain)
     ux, uy = xp.where(candidate, ux, 0.0), xp.where(candidate, uy, 0.0)
     converged = tol * tr
