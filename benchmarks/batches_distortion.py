@@ -11,6 +11,13 @@ error, 2.7e-2 rad, is at one camera's fold, where the map is singular; elsewhere
 On 2026-12-25 (the shared 2-core VM, load average 4.4, torch on one thread): NumPy loop
 float64 613 ms, float32 519 ms; torch batch float32 549 ms, float64 1884 ms. With two
 torch threads on that loaded machine the batch took 5.9 s (the threads contend).
+
+Again at 06:17 UTC (load average 8.8, wall / CPU ms): one torch thread — NumPy loop float32
+5655 / 565, torch batch float32 3958 / 843; two threads (the default) — NumPy loop 2709 /
+656, torch batch 17325 / 4939. On a 2-core machine with four times as many runnable
+processes as cores, torch's two intra-op threads wait for each other at every operation
+(CPU ×6 over one thread); the float32 batch's largest error is now 1.0e-3 rad (at one
+camera's fold; 2.7e-2 before the undistortion's final Newton step).
 """
 
 from __future__ import annotations
