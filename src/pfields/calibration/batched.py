@@ -17,6 +17,9 @@ derivative of the minimiser (exact for fields the model fits exactly; first orde
 residual otherwise, the Gauss–Newton layer of GeoCalib). On torch the returned cameras'
 parameters carry that gradient back to the fields.
 
+Not (yet) here: robust losses, priors (given, or declared by the model), the sandwich
+covariance; ``calibrate`` has them, item by item.
+
 The start of each item comes from the host: ``initial`` if given, else the NumPy
 [`calibrate`][pfields.calibrate] of the item on a coarse grid (``start_pixels``).
 """
