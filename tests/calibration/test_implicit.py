@@ -304,3 +304,28 @@ def test_residual_warning_threshold():
     assert residual_warning(samples, small) is None
     large = np.concatenate([np.full(5, 2 * LARGE_RESIDUAL), np.zeros(3)])
     assert residual_warning(samples, large) is not None
+
+
+@pytest.mark.parametrize(
+    "turns", [(0.0, 2 * math.pi), (math.pi, math.pi), (-2 * math.pi, -2 * math.pi)]
+)
+def test_angles_the_solver_reaches_beyond_the_cameras_domain_give_the_same_residuals(turns):
+    # θ is unbounded in roll and pitch (problem.py); the implicit route read the raw angles
+    # into up_direction, which refuses a pitch beyond ±π/2 (a fuzz find: pitch 6.34).
+    cam = pf.KannalaBrandt(W, H, 40.0, 40.0, 80.0, 56.5, k1=0.02, roll=0.1, pitch=0.3)
+    prob = problem_of(cam, ("k1",), False)
+    samples = samples_of(cam, np.random.default_rng(3))
+    theta = prob.pack_camera(cam)
+    value, _ = implicit_residuals(prob, samples, theta, jacobian=False)
+    dr, dp = turns
+    moved = theta.copy()
+    # a(r + π, π − p) = a(r, p) and a(r, p + 2π) = a(r, p): the same up, the same camera
+    if dr == math.pi:
+        moved[0], moved[1] = theta[0] + math.pi, math.pi - theta[1]
+    else:
+        moved[0], moved[1] = theta[0] + dr, theta[1] + dp
+    assert abs(moved[1]) > math.pi / 2
+    value2, jac2 = implicit_residuals(prob, samples, moved, jacobian=True)
+    np.testing.assert_allclose(value2, value, atol=1e-12)
+    assert jac2 is not None
+    assert np.isfinite(jac2).all()

@@ -187,13 +187,12 @@ def calibrate_batch(
         raise InvalidInputError(f"up_weight must be a number in [0, 1]; got {up_weight!r}")
     batch, height, width = fields.shape
     own, fixed = _own_parameters(cls, estimate, None)
-    problem = Problem(
-        model=cls,
-        width=width,
-        height=height,
-        separate_focals=bool(separate_focals),
-        estimate_cx=bool(estimate_principal_point) and "cx" not in cls.gauge_parameters,
-        estimate_cy=bool(estimate_principal_point) and "cy" not in cls.gauge_parameters,
+    problem = Problem.of(
+        cls,
+        width,
+        height,
+        separate_focals=separate_focals,
+        estimate_principal_point=estimate_principal_point,
         cx=width / 2.0,
         cy=height / 2.0,
         own=own,
@@ -386,20 +385,7 @@ def _values(problem: Problem, theta: Array) -> dict[str, Array]:
 
 def _cameras(problem: Problem, theta: Array) -> Any:
     """The batch camera of ``θ (B, P)``."""
-    v = _values(problem, theta)
-    own = {p.name: v[p.name] for p in problem.model.parameters}
-    model: Any = problem.model
-    return model(
-        problem.width,
-        problem.height,
-        v["fx"],
-        v["fy"],
-        v["cx"],
-        v["cy"],
-        **own,
-        roll=v["roll"],
-        pitch=v["pitch"],
-    )
+    return problem.camera_of(_values(problem, theta))
 
 
 def _residuals(spec: _Spec, theta: Array) -> tuple[Array, Array]:

@@ -38,7 +38,14 @@ from ..cameras import IntrinsicCamera, up_direction
 from ..conventions import ZENITH_TOLERANCE
 from ..errors import PFieldsError
 from ..fields import FINITE_DIFFERENCE_STEP as FIELD_STEP
-from .problem import F64, INVISIBLE_RESIDUAL, Problem, Samples, masked_residuals
+from .problem import (
+    F64,
+    INVISIBLE_RESIDUAL,
+    Problem,
+    Samples,
+    masked_residuals,
+    normalise_angles,
+)
 
 __all__ = ["JACOBIAN_STEP", "implicit_residuals"]
 
@@ -94,8 +101,12 @@ def _moved(s: Vec, d: Vec, h: float) -> Vec:
 
 
 def _world_up(roll: float, pitch: float) -> tuple[float, float, float]:
-    """The world up in the camera frame (``pfields.up_direction``), as numbers."""
-    ax, ay, az = (float(c) for c in up_direction(roll, pitch))
+    """The world up in the camera frame (``pfields.up_direction``), as numbers.
+
+    Any ``(roll, pitch)`` of the solver: the same up as its normalised angles (a pitch
+    beyond ±π/2 is refused by ``up_direction``).
+    """
+    ax, ay, az = (float(c) for c in up_direction(*normalise_angles(roll, pitch)))
     return ax, ay, az
 
 

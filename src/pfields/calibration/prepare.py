@@ -295,13 +295,12 @@ def prepare(
         cx0, cy0 = float(guess.cx), float(guess.cy)
     else:
         cx0, cy0 = wd / 2.0, h / 2.0
-    problem = Problem(
-        model=cls,
-        width=wd,
-        height=h,
-        separate_focals=bool(separate_focals),
-        estimate_cx=bool(estimate_principal_point) and "cx" not in cls.gauge_parameters,
-        estimate_cy=bool(estimate_principal_point) and "cy" not in cls.gauge_parameters,
+    problem = Problem.of(
+        cls,
+        wd,
+        h,
+        separate_focals=separate_focals,
+        estimate_principal_point=estimate_principal_point,
         cx=cx0,
         cy=cy0,
         own=own,

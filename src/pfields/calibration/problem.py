@@ -226,12 +226,44 @@ class Problem:
         out["roll"], out["pitch"] = normalise_angles(out["roll"], out["pitch"])
         return out
 
+    @classmethod
+    def of(
+        cls,
+        model: type[IntrinsicCamera],
+        width: int,
+        height: int,
+        *,
+        separate_focals: bool,
+        estimate_principal_point: bool,
+        cx: float,
+        cy: float,
+        own: tuple[str, ...],
+        fixed: Mapping[str, float],
+    ) -> Problem:
+        """The problem of a fit: the principal point estimated unless a model's gauge."""
+        return cls(
+            model=model,
+            width=width,
+            height=height,
+            separate_focals=bool(separate_focals),
+            estimate_cx=bool(estimate_principal_point) and "cx" not in model.gauge_parameters,
+            estimate_cy=bool(estimate_principal_point) and "cy" not in model.gauge_parameters,
+            cx=cx,
+            cy=cy,
+            own=own,
+            fixed=fixed,
+        )
+
     def camera(self, theta: F64) -> IntrinsicCamera:
         """The camera of a parameter vector."""
-        v = self.unpack(theta)
+        camera: IntrinsicCamera = self.camera_of(self.unpack(theta))
+        return camera
+
+    def camera_of(self, v: Mapping[str, Any]) -> Any:
+        """The camera of named values (numbers, or ``(B,)`` arrays for a batch)."""
         own = {p.name: v[p.name] for p in self.model.parameters}
         model: Any = self.model  # subclasses declare roll and pitch
-        camera: IntrinsicCamera = model(
+        return model(
             self.width,
             self.height,
             v["fx"],
@@ -242,7 +274,6 @@ class Problem:
             roll=v["roll"],
             pitch=v["pitch"],
         )
-        return camera
 
     def pack(
         self,

@@ -304,7 +304,7 @@ def camera_to_colmap(camera: Camera, *, model: str | None = None) -> ColmapCamer
             + ", ".join(sorted({m.camera.__name__ for m in _TABLE} | {"UnifiedSpherical"}))
         )
     if model is not None:
-        if model not in {m.name for m in specs}:
+        if not isinstance(model, str) or model not in {m.name for m in specs}:
             raise InvalidInputError(
                 f"model must be a COLMAP model of a {type(cam).__name__} camera "
                 f"({', '.join(m.name for m in specs)}); got {model!r}"
