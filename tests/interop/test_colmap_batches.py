@@ -15,9 +15,8 @@ import pytest
 
 import pfields as pf
 from pfields.interop import colmap
-from pfields.interop.colmap import ColmapCamera
+from pfields.interop.colmap import COLMAP_MODEL_IDS, ColmapCamera
 from pfields.interop.colmap_files import (
-    COLMAP_MODEL_IDS,
     CameraGroup,
     ColmapCameras,
     GroupKey,

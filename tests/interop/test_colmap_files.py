@@ -7,9 +7,8 @@ import pytest
 
 import pfields as pf
 from pfields.interop import colmap
-from pfields.interop.colmap import COLMAP_MODELS, ColmapCamera
+from pfields.interop.colmap import COLMAP_MODEL_IDS, COLMAP_MODELS, ColmapCamera
 from pfields.interop.colmap_files import (
-    COLMAP_MODEL_IDS,
     format_camera_line,
     load_colmap_camera,
     parse_camera_line,

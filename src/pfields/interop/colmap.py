@@ -65,7 +65,36 @@ from ..cameras import (
 )
 from ..errors import InvalidInputError, InvalidTypeError
 
-__all__ = ["COLMAP_MODELS", "ColmapCamera", "camera_from_colmap", "camera_to_colmap"]
+__all__ = [
+    "COLMAP_MODELS",
+    "COLMAP_MODEL_IDS",
+    "ColmapCamera",
+    "camera_from_colmap",
+    "camera_to_colmap",
+]
+
+
+#: COLMAP's model ids (``pycolmap.CameraModelId``), as ``cameras.bin`` stores them.
+COLMAP_MODEL_IDS: dict[str, int] = {
+    "SIMPLE_PINHOLE": 0,
+    "PINHOLE": 1,
+    "SIMPLE_RADIAL": 2,
+    "RADIAL": 3,
+    "OPENCV": 4,
+    "OPENCV_FISHEYE": 5,
+    "FULL_OPENCV": 6,
+    "FOV": 7,
+    "SIMPLE_RADIAL_FISHEYE": 8,
+    "RADIAL_FISHEYE": 9,
+    "THIN_PRISM_FISHEYE": 10,
+    "RAD_TAN_THIN_PRISM_FISHEYE": 11,
+    "SIMPLE_DIVISION": 12,
+    "DIVISION": 13,
+    "SIMPLE_FISHEYE": 14,
+    "FISHEYE": 15,
+    "EUCM": 16,
+    "EQUIRECTANGULAR": 17,
+}
 
 
 class ColmapCamera(NamedTuple):

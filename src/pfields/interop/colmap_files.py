@@ -25,9 +25,7 @@ not a cameras file is a ``FileFormatError`` naming the line (text) or the byte o
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
-import struct
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -38,10 +36,10 @@ from .._checks import check_path
 from .._files import write_bytes
 from ..cameras import Camera, IntrinsicCamera, stack
 from ..errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
-from .colmap import COLMAP_MODELS, ColmapCamera, camera_from_colmap, camera_to_colmap
+from ._colmap_records import UINT32, binary_file, checked, from_binary, text_line
+from .colmap import COLMAP_MODEL_IDS, COLMAP_MODELS, ColmapCamera, camera_from_colmap
 
 __all__ = [
-    "COLMAP_MODEL_IDS",
     "MAX_CAMERAS_BYTES",
     "CameraGroup",
     "ColmapCameras",
@@ -54,33 +52,8 @@ __all__ = [
     "write_cameras",
 ]
 
-#: COLMAP's model ids (``pycolmap.CameraModelId``), as ``cameras.bin`` stores them.
-COLMAP_MODEL_IDS: dict[str, int] = {
-    "SIMPLE_PINHOLE": 0,
-    "PINHOLE": 1,
-    "SIMPLE_RADIAL": 2,
-    "RADIAL": 3,
-    "OPENCV": 4,
-    "OPENCV_FISHEYE": 5,
-    "FULL_OPENCV": 6,
-    "FOV": 7,
-    "SIMPLE_RADIAL_FISHEYE": 8,
-    "RADIAL_FISHEYE": 9,
-    "THIN_PRISM_FISHEYE": 10,
-    "RAD_TAN_THIN_PRISM_FISHEYE": 11,
-    "SIMPLE_DIVISION": 12,
-    "DIVISION": 13,
-    "SIMPLE_FISHEYE": 14,
-    "FISHEYE": 15,
-    "EUCM": 16,
-    "EQUIRECTANGULAR": 17,
-}
-_BY_ID = {i: name for name, i in COLMAP_MODEL_IDS.items()}
-
 #: The largest camera file read (a reconstruction's cameras, not its images or points).
 MAX_CAMERAS_BYTES = 1 << 26
-
-_UINT32 = (1 << 32) - 1
 
 
 def parse_camera_line(line: str) -> tuple[int, ColmapCamera]:
@@ -120,8 +93,8 @@ def parse_camera_line(line: str) -> tuple[int, ColmapCamera]:
             f"a COLMAP camera line has integer WIDTH, HEIGHT and numeric parameters; got "
             f"{line.strip()[:80]!r}"
         ) from None
-    if not 0 <= camera_id <= _UINT32:
-        raise InvalidInputError(f"CAMERA_ID must lie in [0, {_UINT32}]; got {camera_id}")
+    if not 0 <= camera_id <= UINT32:
+        raise InvalidInputError(f"CAMERA_ID must lie in [0, {UINT32}]; got {camera_id}")
     return camera_id, ColmapCamera(model, w, h, values)
 
 
@@ -145,53 +118,8 @@ def format_camera_line(camera_id: int, camera: ColmapCamera | Camera) -> str:
         For an id out of range or not an int, a camera that is neither, or parameters that
         are not finite.
     """
-    camera_id, colmap = _checked(camera_id, camera)
-    return _line(camera_id, colmap)
-
-
-def _line(camera_id: int, colmap: ColmapCamera) -> str:
-    params = " ".join(_number(v) for v in colmap.params)
-    return f"{camera_id} {colmap.model} {colmap.width} {colmap.height} {params}"
-
-
-def _checked(
-    camera_id: object, camera: object, model: str | None = None
-) -> tuple[int, ColmapCamera]:
-    """A valid id and the COLMAP camera of ``camera`` (as ``model``, if given)."""
-    if isinstance(camera_id, bool) or not isinstance(camera_id, int):
-        raise InvalidTypeError(f"camera ids must be int; got {camera_id!r}")
-    if not 0 <= camera_id <= _UINT32:
-        raise InvalidInputError(f"camera ids must lie in [0, {_UINT32}]; got {camera_id}")
-    if isinstance(camera, ColmapCamera):
-        colmap = camera
-    elif isinstance(camera, Camera):
-        try:
-            colmap = camera_to_colmap(camera, model=model)
-        except PFieldsError as error:
-            raise type(error)(f"camera {camera_id}: {error}") from None
-    else:
-        raise InvalidTypeError(
-            f"camera {camera_id}: a ColmapCamera or a pfields camera; got {type(camera).__name__}"
-        )
-    if colmap.model not in COLMAP_MODEL_IDS:
-        raise InvalidInputError(f"camera {camera_id}: unknown COLMAP model {colmap.model!r}")
-    names = COLMAP_MODELS[colmap.model]
-    if len(colmap.params) != len(names):
-        raise InvalidInputError(
-            f"camera {camera_id}: a {colmap.model} camera has {len(names)} parameters; got "
-            f"{len(colmap.params)}"
-        )
-    sizes = (colmap.width, colmap.height)
-    if not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 1 << 64 for v in sizes):
-        raise InvalidInputError(f"camera {camera_id}: width and height must be ints in [0, 2⁶⁴)")
-    if not all(isinstance(v, int | float) and math.isfinite(v) for v in colmap.params):
-        raise InvalidInputError(f"camera {camera_id}: parameters must be finite numbers")
-    return camera_id, colmap
-
-
-def _number(value: float) -> str:
-    """C's ``%.17g`` of ``value``, as COLMAP's text writer prints a parameter."""
-    return f"{float(value):.17g}"
+    camera_id, colmap = checked(camera_id, camera)
+    return text_line(camera_id, colmap)
 
 
 class GroupKey(NamedTuple):
@@ -315,7 +243,7 @@ class ColmapCameras(Mapping[GroupKey, CameraGroup]):
         out: dict[int, ColmapCamera] = {}
         for key, group in self.groups.items():
             for camera_id, camera in zip(group.ids, group.cameras, strict=True):
-                out[camera_id] = _checked(camera_id, camera, key.model)[1]
+                out[camera_id] = checked(camera_id, camera, key.model)[1]
         return dict(sorted(out.items()))
 
     @classmethod
@@ -359,7 +287,7 @@ def _grouped(
         raise InvalidTypeError(f"cameras must map ids to cameras; got {type(cameras).__name__}")
     members: dict[GroupKey, list[int]] = {}
     for camera_id, camera in cameras.items():
-        _checked(camera_id, camera)
+        checked(camera_id, camera)
         members.setdefault(GroupKey(*camera[:3]), []).append(camera_id)
     groups: dict[GroupKey, CameraGroup] = {}
     for key, ids in members.items():
@@ -404,7 +332,7 @@ def _read(p: Path) -> dict[int, tuple[ColmapCamera, str]]:
     data = p.read_bytes()
     try:
         if b"\0" in data:
-            return _from_binary(data)
+            return from_binary(data)
         return _from_text(data.decode("utf-8"))
     except UnicodeDecodeError as error:
         raise FileFormatError(
@@ -431,52 +359,6 @@ def _from_text(text: str) -> dict[int, tuple[ColmapCamera, str]]:
                 f"line {number}: camera {camera_id} again (first on {cameras[camera_id][1]})"
             )
         cameras[camera_id] = (camera, f"line {number}")
-    return cameras
-
-
-#: The bytes of a camera record before its parameters (id, model id, width, height).
-_RECORD = struct.Struct("<IiQQ")
-#: The fewest bytes a camera record can have (the model of fewest parameters).
-_SMALLEST = _RECORD.size + 8 * min(len(n) for n in COLMAP_MODELS.values())
-
-
-def _from_binary(data: bytes) -> dict[int, tuple[ColmapCamera, str]]:
-    if len(data) < 8:
-        raise InvalidInputError(f"byte 0: the camera count needs 8 bytes; the file has {len(data)}")
-    (count,) = struct.unpack_from("<Q", data)
-    room = (len(data) - 8) // _SMALLEST
-    if count > room:
-        raise InvalidInputError(
-            f"byte 0: the file declares {count} cameras; its {len(data)} bytes hold at most {room}"
-        )
-    at = 8
-    cameras: dict[int, tuple[ColmapCamera, str]] = {}
-    for k in range(count):
-        start = at
-        if at + _RECORD.size > len(data):
-            raise InvalidInputError(f"byte {at}: camera {k + 1} of {count} is truncated")
-        camera_id, model_id, width, height = _RECORD.unpack_from(data, at)
-        model = _BY_ID.get(model_id)
-        if model is None:
-            raise InvalidInputError(
-                f"byte {at + 4}: camera {camera_id} has an unknown model id {model_id} "
-                f"(COLMAP's are 0 to {max(_BY_ID)})"
-            )
-        at += _RECORD.size
-        n = len(COLMAP_MODELS[model])
-        if at + 8 * n > len(data):
-            raise InvalidInputError(
-                f"byte {at}: the {n} parameters of camera {camera_id} ({model}) are truncated"
-            )
-        params = struct.unpack_from(f"<{n}d", data, at)
-        at += 8 * n
-        if camera_id in cameras:
-            raise InvalidInputError(
-                f"byte {start}: camera {camera_id} again (first at {cameras[camera_id][1]})"
-            )
-        cameras[camera_id] = (ColmapCamera(model, width, height, params), f"byte {start}")
-    if at != len(data):
-        raise InvalidInputError(f"byte {at}: {len(data) - at} bytes after the last camera")
     return cameras
 
 
@@ -512,20 +394,16 @@ def write_cameras(
     if isinstance(cameras, ColmapCameras):
         colmap = cameras.to_colmap()
     elif isinstance(cameras, Mapping):
-        colmap = dict(sorted(_checked(i, c) for i, c in cameras.items()))
+        colmap = dict(sorted(checked(i, c) for i, c in cameras.items()))
     else:
         raise InvalidTypeError(f"cameras must map ids to cameras; got {type(cameras).__name__}")
     if p.suffix.lower() == ".bin":
-        chunks = [struct.pack("<Q", len(colmap))]
-        for camera_id, c in colmap.items():
-            chunks.append(_RECORD.pack(camera_id, COLMAP_MODEL_IDS[c.model], c.width, c.height))
-            chunks.append(struct.pack(f"<{len(c.params)}d", *c.params))
-        return write_bytes(p, b"".join(chunks))
+        return write_bytes(p, binary_file(colmap))
     lines = [
         "# Camera list with one line of data per camera:",
         "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]",
         f"# Number of cameras: {len(colmap)}",
-        *(_line(i, c) for i, c in colmap.items()),
+        *(text_line(i, c) for i, c in colmap.items()),
     ]
     return write_bytes(p, ("\n".join(lines) + "\n").encode("utf-8"))
 
