@@ -14,6 +14,7 @@ torch = pytest.importorskip("torch")
 import pfields as pf  # noqa: E402
 from pfields import torch as pft  # noqa: E402
 from pfields.torch.nn import perspective_net as pn  # noqa: E402
+from pfields.torch.nn import versions  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -154,7 +155,7 @@ def test_version_from_the_released_file_name_or_the_weights(tmp_path: Path) -> N
         path, state = _save_tiny(tmp_path, version.name, version.checkpoint)
         net = pft.PerspectiveNet.from_checkpoint(path, **pn._TINY)
         assert net.version == version
-        assert torch.equal(net.state_dict()[pn._UP_HEAD_KEY], state[pn._UP_HEAD_KEY])
+        assert torch.equal(net.state_dict()[versions.UP_HEAD_KEY], state[versions.UP_HEAD_KEY])
     # renamed: the binned heads tell PersNet-360Cities; a ParamNet file needs version=
     path, _ = _save_tiny(tmp_path, "PersNet-360Cities", "mine.pth")
     assert pft.PerspectiveNet.from_checkpoint(path, **pn._TINY).version.name == "PersNet-360Cities"

@@ -13,7 +13,7 @@ torch = pytest.importorskip("torch")
 import pfields as pf  # noqa: E402
 from pfields import torch as pft  # noqa: E402
 from pfields.torch.nn import heads as heads_module  # noqa: E402
-from pfields.torch.nn import perspective_net as pn  # noqa: E402
+from pfields.torch.nn import versions  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 LAYOUTS = {
@@ -306,7 +306,9 @@ def test_postprocess_classification_bins() -> None:
 
 def test_param_camera_from_outputs() -> None:
     centred = pft.VERSIONS["PersNet_Paramnet-GSV-centered"]
-    cam, params = pn._camera(torch.tensor([0.1, -0.2, 60 / 90, 0.3, 0.3]), 48, 64, centred)
+    cam, params = versions.camera_of_params(
+        torch.tensor([0.1, -0.2, 60 / 90, 0.3, 0.3]), 48, 64, centred
+    )
     ref = pf.Pinhole.from_degrees(64, 48, vfov_deg=60, roll_deg=9, pitch_deg=-18)
     assert cam is not None
     # the raw outputs are float32: 1e-6 relative
@@ -314,7 +316,9 @@ def test_param_camera_from_outputs() -> None:
         assert getattr(cam, name) == pytest.approx(getattr(ref, name), rel=1e-6, abs=1e-7)
     assert params["vfov_deg"] == pytest.approx(60.0)
     uncentred = pft.VERSIONS["PersNet_Paramnet-GSV-uncentered"]
-    cam, params = pn._camera(torch.tensor([0.1, -0.2, 60 / 90, 0.1, -0.05]), 48, 64, uncentred)
+    cam, params = versions.camera_of_params(
+        torch.tensor([0.1, -0.2, 60 / 90, 0.1, -0.05]), 48, 64, uncentred
+    )
     assert cam is not None
     assert cam.cx == pytest.approx(0.6 * 64)
     assert cam.cy == pytest.approx(0.45 * 48)
@@ -411,10 +415,14 @@ def test_focal_from_general_vfov_limits() -> None:
     with pytest.raises(pf.InvalidInputError, match=r"widest possible is 41\.8"):
         pf.cameras.focal_from_general_vfov(1.0, 64, 48, 32, 60)
     uncentred = pft.VERSIONS["PersNet_Paramnet-GSV-uncentered"]
-    cam, params = pn._camera(torch.tensor([0.0, 0.0, 1.5, 0.0, 0.7]), 48, 64, uncentred)
+    cam, params = versions.camera_of_params(
+        torch.tensor([0.0, 0.0, 1.5, 0.0, 0.7]), 48, 64, uncentred
+    )
     assert cam is None
     assert params["rel_cy"] == pytest.approx(0.7)
-    cam, _ = pn._camera(torch.tensor([math.nan, 0.0, 0.5, 0.0, 0.0]), 48, 64, uncentred)
+    cam, _ = versions.camera_of_params(
+        torch.tensor([math.nan, 0.0, 0.5, 0.0, 0.0]), 48, 64, uncentred
+    )
     assert cam is None
 
 

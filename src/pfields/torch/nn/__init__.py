@@ -9,14 +9,9 @@ from __future__ import annotations
 from .convnext import ConvNeXt, convnext_tiny
 from .heads import DPTHead, FeatureFusionBlock, LowLevelEncoder, ResidualConvUnit
 from .mit import MixTransformer, mit_b3
-from .perspective_net import (
-    VERSIONS,
-    ParamNet,
-    PerspectiveNet,
-    Prediction,
-    Version,
-)
+from .perspective_net import ParamNet, PerspectiveNet, Prediction
 from .resize import pil_bilinear_resize
+from .versions import VERSIONS, Version
 
 __all__ = [
     "VERSIONS",

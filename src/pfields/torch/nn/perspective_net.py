@@ -23,10 +23,9 @@ version                                heads           camera
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import torch
@@ -35,7 +34,7 @@ from numpy.typing import NDArray
 from torch import Tensor, nn
 
 from ..._files import replacing
-from ...cameras import Pinhole, focal_from_general_vfov
+from ...cameras import Pinhole
 from ...errors import FileFormatError, InvalidInputError, InvalidTypeError
 from ...fields import PerspectiveField
 from ..bins import LATITUDE_BINS, UP_BINS, decode_latitude_logits, decode_up_logits
@@ -43,14 +42,15 @@ from .convnext import ConvNeXt
 from .heads import LowLevelEncoder, PersformerHeads
 from .mit import MixTransformer
 from .resize import pil_bilinear_resize
+from .versions import (
+    RECORD_KEY,
+    camera_of_params,
+    recorded,
+    version_named,
+    version_of_checkpoint,
+)
 
-__all__ = [
-    "VERSIONS",
-    "ParamNet",
-    "PerspectiveNet",
-    "Prediction",
-    "Version",
-]
+__all__ = ["ParamNet", "PerspectiveNet", "Prediction"]
 
 #: Per-channel means (B, G, R) on the 0–255 scale subtracted from the input; std is 1.
 PIXEL_MEAN = (103.53, 116.28, 123.675)
@@ -60,49 +60,6 @@ INPUT_SIZE = 320
 #: Side of the field map fed to the uncentered ParamNet (nearest resize).
 PARAMNET_INPUT_SIZE = 64
 
-
-@dataclasses.dataclass(frozen=True)
-class Version:
-    """How one official version is built and post-processed.
-
-    Attributes
-    ----------
-    name : str
-        Official model-zoo name.
-    classification : bool
-        Binned heads (73 up classes, 180 latitude classes) rather than regression heads.
-    param : {None, "centered", "uncentered"}
-        The ParamNet variant, if any.
-    checkpoint : str
-        File name of the released weights (``cvpr2023.pth``, ...).
-    """
-
-    name: str
-    classification: bool
-    param: Literal["centered", "uncentered"] | None
-    checkpoint: str
-
-
-VERSIONS: dict[str, Version] = {
-    v.name: v
-    for v in (
-        Version("PersNet-360Cities", True, None, "cvpr2023.pth"),
-        Version(
-            "Paramnet-360Cities-edina-centered",
-            False,
-            "centered",
-            "paramnet_360cities_edina_rpf.pth",
-        ),
-        Version(
-            "Paramnet-360Cities-edina-uncentered",
-            False,
-            "uncentered",
-            "paramnet_360cities_edina_rpfpp.pth",
-        ),
-        Version("PersNet_Paramnet-GSV-centered", False, "centered", "paramnet_gsv_rpf.pth"),
-        Version("PersNet_Paramnet-GSV-uncentered", False, "uncentered", "paramnet_gsv_rpfpp.pth"),
-    )
-}
 
 #: The widths and depths of ``PerspectiveNet.tiny``.
 _TINY: dict[str, Any] = {
@@ -117,18 +74,6 @@ _TINY: dict[str, Any] = {
     "paramnet_dims": (16, 32, 64, 128),
     "drop_path_rate": 0.0,
 }
-
-#: The key of the version and architecture ``save_checkpoint`` adds to the official layout.
-_RECORD_KEY = "pfields"
-
-#: The key whose shape tells the binned heads (73 up classes) from the regression heads (2).
-_UP_HEAD_KEY = "persformer_heads.gravity_head.linear_pred_gravity.weight"
-
-
-def _version(version: str) -> Version:
-    if version not in VERSIONS:
-        raise InvalidInputError(f"version must be one of {sorted(VERSIONS)}; got {version!r}")
-    return VERSIONS[version]
 
 
 class ParamNet(nn.Module):
@@ -261,7 +206,7 @@ class PerspectiveNet(nn.Module):
         drop_path_rate: float = 0.1,
     ) -> None:
         super().__init__()
-        self.version = _version(version)
+        self.version = version_named(version)
         if input_size < 32 or input_size % 32:
             raise InvalidInputError(f"input_size must be a multiple of 32; got {input_size}")
         self.input_size = input_size
@@ -359,11 +304,11 @@ class PerspectiveNet(nn.Module):
                 "checkpoint format)"
             )
         state = checkpoint["model"]
-        record = checkpoint.get(_RECORD_KEY)
+        record = checkpoint.get(RECORD_KEY)
         if record is not None:
-            version, kwargs = _recorded(path, record, version, kwargs)
+            version, kwargs = recorded(path, record, version, kwargs)
         if version is None:
-            version = _version_of_checkpoint(path, state)
+            version = version_of_checkpoint(path, state)
         net = cls(version, **kwargs)
         try:
             net.load_state_dict(state, strict=True)
@@ -386,7 +331,7 @@ class PerspectiveNet(nn.Module):
         """
         record = {"version": self.version.name, "architecture": dict(self.architecture)}
         with replacing(os.fspath(path)) as tmp:  # a failed write keeps the previous file
-            torch.save({"model": self.state_dict(), _RECORD_KEY: record}, tmp)
+            torch.save({"model": self.state_dict(), RECORD_KEY: record}, tmp)
 
     def forward(self, images: Tensor) -> dict[str, Tensor]:
         """Network outputs at the input resolution.
@@ -590,93 +535,11 @@ class PerspectiveNet(nn.Module):
         camera: Pinhole | None = None
         params: dict[str, float] = {}
         if self.param_net is not None:
-            camera, params = _camera(out["params"][i], height, width, self.version)
+            camera, params = camera_of_params(out["params"][i], height, width, self.version)
         return Prediction(field, confidence, camera, params)
-
-
-def _recorded(
-    path: str | os.PathLike[str], record: object, version: str | None, kwargs: dict[str, Any]
-) -> tuple[str, dict[str, Any]]:
-    """The version and constructor arguments a ``save_checkpoint`` file records."""
-    if (
-        not isinstance(record, dict)
-        or not isinstance(record.get("version"), str)
-        or not isinstance(record.get("architecture"), dict)
-    ):
-        raise FileFormatError(
-            f'{path}: "{_RECORD_KEY}" must be a dict with "version" (str) and "architecture" '
-            "(dict), as PerspectiveNet.save_checkpoint writes"
-        )
-    saved = str(record["version"])
-    if version is not None and version != saved:
-        raise InvalidInputError(f"{path} records version {saved!r}; got version={version!r}")
-    architecture = dict(record["architecture"])
-
-    def same(a: object, b: object) -> bool:
-        if isinstance(a, list | tuple) and isinstance(b, list | tuple):
-            return list(a) == list(b)
-        return a == b
-
-    free = ("input_size", "drop_path_rate")  # not in the weights: may be changed
-    clash = [
-        k
-        for k, v in kwargs.items()
-        if k in architecture and k not in free and not same(v, architecture[k])
-    ]
-    if clash:
-        raise InvalidInputError(
-            f"{path} records its architecture; {sorted(clash)} differ from it: leave them out"
-        )
-    return saved, {**architecture, **kwargs}
-
-
-def _version_of_checkpoint(path: str | os.PathLike[str], state: dict[str, Any]) -> str:
-    """The version a checkpoint is: by its released file name, else by its weights."""
-    name = os.path.basename(os.fspath(path))
-    for version in VERSIONS.values():
-        if version.checkpoint == name:
-            return version.name
-    up_head = state.get(_UP_HEAD_KEY)
-    if isinstance(up_head, Tensor) and up_head.shape[0] == UP_BINS + 1:
-        return "PersNet-360Cities"
-    released = ", ".join(f"{v.checkpoint} ({v.name})" for v in VERSIONS.values())
-    raise InvalidInputError(
-        f"cannot tell the version of {name}: pass version= (one of {sorted(VERSIONS)}); "
-        f"the released files are {released}"
-    )
 
 
 def _resize(x: Tensor, height: int, width: int) -> Tensor:
     if x.shape[-2:] == (height, width):
         return x
     return F.interpolate(x, size=(height, width), mode="bilinear", align_corners=False)
-
-
-#: Limits (degrees) applied to a predicted (general) vfov so that a camera always exists.
-_VFOV_LIMITS_DEG = (0.5, 179.5)
-
-
-def _camera(
-    raw: Tensor, height: int, width: int, version: Version
-) -> tuple[Pinhole | None, dict[str, float]]:
-    values = [float(v) for v in raw.double()]
-    if not all(math.isfinite(v) for v in values):
-        return None, dict(zip(("raw0", "raw1", "raw2", "raw3", "raw4"), values, strict=True))
-    roll_deg, pitch_deg, vfov_deg = (90.0 * v for v in values[:3])
-    vfov = math.radians(min(max(vfov_deg, _VFOV_LIMITS_DEG[0]), _VFOV_LIMITS_DEG[1]))
-    # keep a camera for any output: roll wrapped to (-180, 180], pitch clipped to ±90
-    roll = math.radians(roll_deg - 360.0 * math.floor((roll_deg + 180.0) / 360.0))
-    pitch = math.radians(min(max(pitch_deg, -90.0), 90.0))
-    params = {"roll_deg": roll_deg, "pitch_deg": pitch_deg}
-    if version.param == "centered":
-        params["vfov_deg"] = vfov_deg
-        return Pinhole.from_fov(width, height, vfov, roll=roll, pitch=pitch), params
-    rel_cx, rel_cy = values[3], values[4]
-    params.update(general_vfov_deg=vfov_deg, rel_cx=rel_cx, rel_cy=rel_cy)
-    cx = (rel_cx + 0.5) * width
-    cy = (rel_cy + 0.5) * height
-    try:
-        f = focal_from_general_vfov(vfov, width, height, cx, cy)
-    except InvalidInputError:
-        return None, params
-    return Pinhole(width, height, f, f, cx, cy, roll=roll, pitch=pitch), params
