@@ -170,8 +170,11 @@ def test_the_maps_are_opencvs(lens, target, route):
     assert valid.mean() > 0.2
     assert np.abs(maps.map_x[valid] - 0.5 - cv_x[valid]).max() < PIXELS
     assert np.abs(maps.map_y[valid] - 0.5 - cv_y[valid]).max() < PIXELS
-    # OpenCV's own tables (``apply``'s) are the maps in its convention
-    np.testing.assert_array_equal(maps._cv_x[valid], maps.map_x[valid] - np.float32(0.5))
+    # the tables ``apply`` remaps with are OpenCV's, and map_x, map_y derive from them
+    assert np.abs(maps._cv_x[valid] - cv_x[valid]).max() < PIXELS
+    assert np.abs(maps._cv_y[valid] - cv_y[valid]).max() < PIXELS
+    np.testing.assert_array_equal(maps.map_x[valid], maps._cv_x[valid] + np.float32(0.5))
+    np.testing.assert_array_equal(maps.map_y[valid], maps._cv_y[valid] + np.float32(0.5))
 
 
 def test_other_targets_take_the_generic_route():

@@ -538,7 +538,8 @@ class Camera(abc.ABC):
         """The pixels of the rays of rows ``i0:i1`` of ``target`` in this camera.
 
         A fast path of the undistortion maps (``reproject_maps`` to a pinhole of this
-        camera's roll and pitch): the pixels written into the float32 ``px, py`` of shape
+        camera's roll and pitch): the pixels, in OpenCV's convention (centres at integers,
+        pfields' pixel − 0.5), written into the float32 ``px, py`` of shape
         ``(i1 − i0, target.width)``; returns where ``_project_c`` accepts the ray and the
         pixel lies in ``[0, W] × [0, H]`` of this camera. None (the default, and for other
         targets): no such path, nothing written.

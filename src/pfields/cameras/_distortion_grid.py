@@ -125,13 +125,18 @@ def pinhole_pixels(
 ) -> BoolArray | None:
     """The undistortion maps' block: a projection of the pinhole's rays (no inversion).
 
-    The ray ``(xn, yn, 1)`` of a pinhole pixel has the undistorted point ``(xn, yn)``
-    (perspective plane) or ``atan(r)/r · (xn, yn)`` (equidistant, ``r = |(xn, yn)|``),
-    which the distortion moves: OpenCV's own table where the model has one and OpenCV is
-    installed (``lens._opencv_table``, float64 inside), else ``_plane_pixels`` (NumPy,
-    float32). Valid (``_project_c``'s rule) inside the fold's disc — ``r`` against a
-    precomputed radius (``fold_radius``, or ``tan`` of it on the equidistant plane), per
-    pixel only in the rows that reach it — and inside the image. None for other targets,
+    Writes OpenCV's tables (pixel centres at integers: pfields' pixel − 0.5, the tables
+    ``RenderMaps`` keeps) into ``px, py``. The ray ``(xn, yn, 1)`` of a pinhole pixel has
+    the undistorted point ``(xn, yn)`` (perspective plane) or ``atan(r)/r · (xn, yn)``
+    (equidistant, ``r = |(xn, yn)|``), which the distortion moves: OpenCV's own table
+    where the model has one and OpenCV is installed (``lens._opencv_table``, float64
+    inside), else ``_plane_pixels`` (NumPy, float32).
+
+    Valid (``_project_c``'s rule) inside the fold's disc — ``r`` against a precomputed
+    radius (``fold_radius``, or ``tan`` of it on the equidistant plane), per pixel only in
+    the rows that reach it — and inside the image: decided from the block's border
+    (``_inside_by_border``) when the block lies inside the disc, else by one min/max of
+    each table, per pixel only when they leave the image. None for other targets,
     non-plain cameras and a radial-only rational factor (its projection's bound lives in
     ``_project_c``).
     """
@@ -158,32 +163,95 @@ def pinhole_pixels(
     reach = np.flatnonzero(y2 + max(x2[0], x2[-1]) >= limit * limit)  # rows at the rim
     if reach.size:
         valid[reach] = np.add.outer(y2[reach], x2) < limit * limit
-    w, h = lens.width, lens.height
+    # [0, W] × [0, H] in OpenCV's pixels
+    bounds = (-OPENCV_OFFSET, lens.width - OPENCV_OFFSET, lens.height - OPENCV_OFFSET)
+    if reach.size == 0 and _inside_by_border(px, py, *bounds):
+        return valid
+    lo, w, h = bounds
     # one test of the extent (a NaN fails it), per pixel only when needed
-    if not (px.min() >= 0.0 and px.max() <= w and py.min() >= 0.0 and py.max() <= h):
+    if not (px.min() >= lo and px.max() <= w and py.min() >= lo and py.max() <= h):
         with np.errstate(invalid="ignore"):
-            valid &= (px >= 0.0) & (px <= w) & (py >= 0.0) & (py <= h)
+            valid &= (px >= lo) & (px <= w) & (py >= lo) & (py <= h)
     return valid
 
 
-def _plane_pixels(lens: Any, xn: Array, yn: Array, px: FloatArray, py: FloatArray) -> None:
-    """``(fx, fy)·D(m) + (cx, cy)`` of the plane points of the grid ``xn × yn``, in float32.
+def _inside_by_border(px: FloatArray, py: FloatArray, lo: float, w: float, h: float) -> bool:
+    """True when the border of the tables proves every pixel inside ``[lo, w] × [lo, h]``.
 
-    Into ``px, py`` of shape ``(len(yn), len(xn))``: ``Distortion.distort`` on the column
-    and row vectors (the terms broadcast; errors ≈ 1e-7 of the pixel radius).
+    Only for a block inside the fold's disc: there the lens maps the rectangle of the
+    pinhole's pixel centres one-to-one with a positive Jacobian (the fold's definition),
+    so it maps the rectangle's interior into the region the image of its boundary
+    encloses, and no coordinate exceeds its extremes on the boundary. The boundary is
+    sampled at the border pixels, 1 target pixel apart: between two samples it lies
+    within half the pixel's step (``|F′|/2``) of one of them, and the margin is the
+    largest step between neighbouring border samples, twice that (the step is ``|F′|``
+    to the curvature's 10⁻³ px). False (decide per pixel) when the margin does not fit,
+    or a border value is NaN.
+    """
+    if min(px.shape) < 2:
+        return False  # every pixel is a border pixel: the per-pixel test is as cheap
+    ring = np.stack([_ring(px), _ring(py)])  # a closed walk through the border pixels
+    step = np.diff(ring, axis=1, append=ring[:, :1])
+    margin = math.sqrt(float((step * step).sum(axis=0).max()))  # NaN fails every test
+    (x0, y0), (x1, y1) = ring.min(axis=1) - margin, ring.max(axis=1) + margin
+    return bool(x0 >= lo and x1 <= w and y0 >= lo and y1 <= h)
+
+
+def _ring(table: FloatArray) -> FloatArray:
+    """The border of ``table`` (at least 2 × 2) clockwise from its first pixel."""
+    out: FloatArray = np.concatenate(
+        (table[0], table[1:, -1], table[-1, -2::-1], table[-2:0:-1, 0])
+    )
+    return out
+
+
+def _plane_pixels(lens: Any, xn: Array, yn: Array, px: FloatArray, py: FloatArray) -> None:
+    """OpenCV's pixels ``(fx, fy)·D(m) + (cx, cy) − 0.5`` of the grid ``xn × yn``, float32.
+
+    Into ``px, py`` of shape ``(len(yn), len(xn))``. A radial-only distortion is one
+    factor per pixel from the radius (``_radial_factor``); otherwise
+    ``Distortion.distort`` on the column and row vectors (the terms broadcast). Errors ≈
+    1e-7 of the pixel radius.
     """
     x: Any = xn.astype(np.float32)[None, :]
     y: Any = yn.astype(np.float32)[:, None]
+    cx, cy = np.float32(lens.cx - OPENCV_OFFSET), np.float32(lens.cy - OPENCV_OFFSET)
+    fx, fy = np.float32(lens.fx), np.float32(lens.fy)
     with np.errstate(all="ignore"):
-        if lens.equidistant:
-            r = np.hypot(x, y)
-            k = ratio(np.arctan(r), r, 1.0)
-            x, y = k * x, k * y
-        xd, yd, *_ = lens._terms.distort(x, y, jacobian=False)
-        np.multiply(xd, np.float32(lens.fx), out=px)
-        px += np.float32(lens.cx)
-        np.multiply(yd, np.float32(lens.fy), out=py)
-        py += np.float32(lens.cy)
+        if lens._terms.radial_only:  # D(m) = k·m, k a function of |m| alone
+            k = _radial_factor(lens, x * x + y * y)
+            np.multiply(k, fx * x, out=px)
+            np.multiply(k, fy * y, out=py)
+        else:
+            if lens.equidistant:
+                r = np.sqrt(x * x + y * y)
+                k = ratio(np.arctan(r), r, 1.0)
+                x, y = k * x, k * y
+            xd, yd, *_ = lens._terms.distort(x, y, jacobian=False)
+            np.multiply(xd, fx, out=px)
+            np.multiply(yd, fy, out=py)
+        px += cx
+        py += cy
+
+
+def _radial_factor(lens: Any, t: FloatArray) -> FloatArray:
+    """``|D(m)| / |(xn, yn)|`` of a radial-only lens from ``t = xn² + yn²`` (in place).
+
+    ``P(t)`` on the perspective plane; ``θ P(θ²) / r`` with ``θ = atan r`` on the
+    equidistant one (``r`` kept above float32's smallest normal, where ``atan r = r``:
+    the factor is ``P(0) = 1`` at the centre, no 0/0).
+    """
+    terms = lens._terms
+    if not lens.equidistant:
+        out: FloatArray = terms.radial_value(t)
+        return out
+    r = np.sqrt(t, out=t)
+    np.maximum(r, np.finfo(r.dtype).tiny, out=r)
+    theta = np.arctan(r)
+    k: FloatArray = terms.radial_value(theta * theta)
+    k *= theta
+    k /= r
+    return k
 
 
 def opencv_matrices(
@@ -191,11 +259,11 @@ def opencv_matrices(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """OpenCV's camera matrix of the lens and the new one of ``pinhole``'s rows ``i0:``.
 
-    The lens' principal point in pfields pixels (OpenCV's table then holds pfields'
-    pixels), the pinhole's in OpenCV's (pixel centres at integers) and shifted by ``i0``
-    rows: the table's row 0 is the pinhole's row ``i0``.
+    Both principal points in OpenCV's pixels (centres at integers), the pinhole's shifted
+    by ``i0`` rows: the table's row 0 is the pinhole's row ``i0``.
     """
-    source = np.array([[lens.fx, 0.0, lens.cx], [0.0, lens.fy, lens.cy], [0.0, 0.0, 1.0]])
+    c = OPENCV_OFFSET
+    source = np.array([[lens.fx, 0.0, lens.cx - c], [0.0, lens.fy, lens.cy - c], [0.0, 0.0, 1.0]])
     target = np.array(
         [
             [pinhole.fx, 0.0, pinhole.cx - OPENCV_OFFSET],

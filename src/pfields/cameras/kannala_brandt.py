@@ -4,13 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
 
-import numpy as np
-
-from ._base import FloatArray, override
+from ._base import override
 from ._distortion import Distortion
-from ._distortion_grid import opencv_matrices, written
 from ._distortion_lens import DistortionLens
 from ._intrinsic import Parameter
 
@@ -90,17 +86,3 @@ class KannalaBrandt(DistortionLens):
     def _distortion(self) -> Distortion:
         c = self._coefficient
         return Distortion((c("k1"), c("k2"), c("k3"), c("k4")))
-
-    @override
-    def _opencv_table(
-        self, cv2: Any, pinhole: Any, i0: int, i1: int, px: FloatArray, py: FloatArray
-    ) -> bool:
-        """``cv2.fisheye.initUndistortRectifyMap`` (``θ = atan r`` of the pinhole's rays)."""
-        source, target = opencv_matrices(self, pinhole, i0)
-        dist = np.array([self.k1, self.k2, self.k3, self.k4], dtype=np.float64)
-        size = (pinhole.width, i1 - i0)
-        eye = np.eye(3)
-        out = cv2.fisheye.initUndistortRectifyMap(
-            source, dist, eye, target, size, cv2.CV_32FC1, px, py
-        )
-        return written(out, px, py)

@@ -229,37 +229,37 @@ def reproject_maps(
     # _world_directions(M) returns Mᵀ r_T; with M = R_T R_Sᵀ that is R_S R_Tᵀ r_T = r_S.
     rotation = _relative_rotation(source, target)
     h, w = target.height, target.width
-    map_x = np.empty((h, w), dtype=np.float32)
-    map_y = np.empty((h, w), dtype=np.float32)
+    # OpenCV's tables (pixel centres at integers) are the only ones built: ``apply``
+    # remaps with them, and map_x, map_y derive from them when read
+    cv_x = np.empty((h, w), dtype=np.float32)
+    cv_y = np.empty((h, w), dtype=np.float32)
     # the source's own fast path (undistortion maps: a pinhole target), if it has one
-    fast = source._pinhole_pixels(target, 0, h, map_x, map_y)
+    fast = source._pinhole_pixels(target, 0, h, cv_x, cv_y)
     if fast is not None:
         valid = fast
     else:
         valid = np.empty((h, w), dtype=bool)
+        half = np.float32(OPENCV_OFFSET)
         for i0, i1 in _row_blocks(h, w):
             sx, sy, sz, ok_t = target._world_directions(rotation, i0, i1)
             with np.errstate(all="ignore"):
                 x, y, ok = source._project_c(sx, sy, sz)
                 ok = ok & (x >= 0.0) & (x <= src_w) & (y >= 0.0) & (y <= src_h)
+                # rounded once to float32, the half pixel taken off there (exact ≥ 0.5)
+                np.subtract(x.astype(np.float32), half, out=cv_x[i0:i1])
+                np.subtract(y.astype(np.float32), half, out=cv_y[i0:i1])
             if ok_t is not None:
                 ok &= ok_t
-            map_x[i0:i1] = x
-            map_y[i0:i1] = y
             valid[i0:i1] = ok
-    cv_x = map_x - np.float32(OPENCV_OFFSET)  # OpenCV addresses pixel centres at integers
-    cv_y = map_y - np.float32(OPENCV_OFFSET)
     if not valid.all():
         invalid = ~valid
-        for table, fill in ((map_x, np.nan), (map_y, np.nan), (cv_x, 0.0), (cv_y, 0.0)):
-            np.copyto(table, fill, where=invalid)
+        for table in (cv_x, cv_y):
+            np.copyto(table, np.float32(0.0), where=invalid)
     fixed = None
     if fixed_point:
         fixed = tuple(_readonly(a) for a in _fixed(cv_x, cv_y))
     empty = np.zeros((0, 0), dtype=np.float32)
     return RenderMaps(
-        map_x=_readonly(map_x),
-        map_y=_readonly(map_y),
         valid=_readonly(valid),
         panorama_shape=shape,
         camera=target,

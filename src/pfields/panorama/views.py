@@ -17,6 +17,7 @@ column 0 starts at longitude −π, row 0 at the zenith, so ``d`` lands at
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 import warnings
@@ -110,7 +111,10 @@ class RenderMaps:
         Panorama pixel coordinates (pfields convention, centres at ``+0.5``) that each
         view pixel samples: ``map_x`` in ``[0, W]`` (longitude −π to π), ``map_y`` in
         ``[0, H]`` (zenith to nadir). NaN where ``valid`` is False. ``(B, h, w)`` for a
-        batch (see ``items``).
+        batch (see ``items``). Derived on first access from the tables ``apply`` remaps
+        with (OpenCV's, centres at integers: ``map_x = map1 + 0.5``, exact in float32
+        from 0.5 px on, within 3·10⁻⁸ px below) and cached: maps that are only applied
+        never build them.
     valid : ndarray of bool, shape (h, w)
         View pixels the camera can unproject (``(B, h, w)`` for a batch).
     panorama_shape : (int, int)
@@ -135,8 +139,6 @@ class RenderMaps:
         remaps with each item in turn (OpenCV's remap takes one image at a time).
     """
 
-    map_x: NDArray[np.float32]
-    map_y: NDArray[np.float32]
     valid: BoolArray
     panorama_shape: tuple[int, int]
     camera: Camera
@@ -152,6 +154,25 @@ class RenderMaps:
     _fixed: tuple[NDArray[Any], ...] | None = dataclasses.field(repr=False, default=None)
     source_camera: Camera | None = None
     items: tuple[RenderMaps, ...] = dataclasses.field(repr=False, default=())
+
+    @functools.cached_property
+    def map_x(self) -> NDArray[np.float32]:
+        """Source x of each view pixel, pfields' convention, NaN where invalid (cached)."""
+        return self._pfields_table("x")
+
+    @functools.cached_property
+    def map_y(self) -> NDArray[np.float32]:
+        """Source y of each view pixel, pfields' convention, NaN where invalid (cached)."""
+        return self._pfields_table("y")
+
+    def _pfields_table(self, axis: Literal["x", "y"]) -> NDArray[np.float32]:
+        """``map_x`` or ``map_y``: OpenCV's table + 0.5 (the items' stacked for a batch)."""
+        if self.items:
+            return _readonly(np.stack([getattr(m, f"map_{axis}") for m in self.items]))
+        out = (self._cv_x if axis == "x" else self._cv_y) + np.float32(OPENCV_OFFSET)
+        if not self.valid.all():
+            np.copyto(out, np.float32(np.nan), where=~self.valid)
+        return _readonly(out)
 
     def apply(
         self,
@@ -315,29 +336,28 @@ def render_maps(
         )
     rotation = camera_from_world(cam.roll, cam.pitch, yaw_value)
     h, w = cam.height, cam.width
-    map_x = np.empty((h, w), dtype=np.float32)
-    map_y = np.empty((h, w), dtype=np.float32)
+    # OpenCV's tables (pixel centres at integers) are the only ones built (map_x, map_y
+    # derive from them when read)
+    cv_x = np.empty((h, w), dtype=np.float32)
+    cv_y = np.empty((h, w), dtype=np.float32)
     valid = np.ones((h, w), dtype=bool)
+    half = np.float32(OPENCV_OFFSET)
     for i0, i1 in _row_blocks(h, w):
         dx, dy, dz, ok = cam._world_directions(rotation, i0, i1)
-        # float64 throughout; the stores into float32 are the only roundings.
+        # float64 throughout; the stores into float32 are the only roundings (the half
+        # pixel is taken off in float32: exact from 0.5 px on).
         x = np.arctan2(dx, dz)
         x *= width / (2.0 * math.pi)
         x += width / 2.0
         y = np.arctan2(-dy, np.sqrt(dx * dx + dz * dz))
         y *= -height / math.pi
         y += height / 2.0
-        map_x[i0:i1] = x
-        map_y[i0:i1] = y
+        np.subtract(x.astype(np.float32), half, out=cv_x[i0:i1])
+        np.subtract(y.astype(np.float32), half, out=cv_y[i0:i1])
         if ok is not None:
             valid[i0:i1] = ok
-    # OpenCV addresses pixel centres at integers.
-    cv_x = map_x - np.float32(OPENCV_OFFSET)
-    cv_y = map_y - np.float32(OPENCV_OFFSET)
     if not valid.all():
         invalid = ~valid
-        map_x[invalid] = np.nan
-        map_y[invalid] = np.nan
         cv_x[invalid] = 0.0
         cv_y[invalid] = 1.0
     # Interior samples (every tap, even cubic's rows y−1 … y+2, inside the panorama) are
@@ -355,8 +375,6 @@ def render_maps(
     if fixed_point:
         fixed = tuple(_readonly(a) for a in (*_fixed(cv_x, cv_y), *_fixed(polar_x, polar_y)))
     return RenderMaps(
-        map_x=_readonly(map_x),
-        map_y=_readonly(map_y),
         valid=_readonly(valid),
         panorama_shape=shape,
         camera=cam,
@@ -469,12 +487,13 @@ def batch_maps(
     fixed_point: bool,
     source_camera: Camera | None = None,
 ) -> RenderMaps:
-    """The maps of a batch: the items' maps, and their arrays stacked ``(B, h, w)``."""
+    """The maps of a batch: the items' maps, and their arrays stacked ``(B, h, w)``.
+
+    ``valid`` is stacked here, ``map_x, map_y`` when first read.
+    """
     first = items[0]
     empty = _readonly(np.zeros((0, 0), dtype=np.float32))
     return RenderMaps(
-        map_x=_readonly(np.stack([m.map_x for m in items])),
-        map_y=_readonly(np.stack([m.map_y for m in items])),
         valid=_readonly(np.stack([m.valid for m in items])),
         panorama_shape=first.panorama_shape,
         camera=camera,
