@@ -184,3 +184,55 @@ def test_other_targets_take_the_generic_route():
     assert source._pinhole_pixels(turned, 0, 4, *np.empty((2, 4, 640), np.float32)) is None
     fish = pf.KannalaBrandt(640, 480, 250.0, 250.0, 320.0, 240.0)
     assert source._pinhole_pixels(fish, 0, 4, *np.empty((2, 4, 640), np.float32)) is None
+
+
+def random_lens(rng: np.random.Generator) -> pf.DistortionLens:
+    """A lens of 160×120 with a random distortion and principal point."""
+    f, cx, cy = rng.uniform(60, 140), rng.uniform(70, 90), rng.uniform(50, 70)
+    if rng.random() < 0.5:
+        k1, k2, p1, p2 = rng.uniform(-0.3, 0.2), rng.uniform(-0.05, 0.05), *rng.normal(0, 3e-3, 2)
+        return pf.BrownConrady(160, 120, f, f, cx, cy, k1=k1, k2=k2, p1=p1, p2=p2)
+    k1, k2 = rng.uniform(-0.05, 0.1), rng.uniform(-0.02, 0.02)
+    return pf.KannalaBrandt(160, 120, f, f, cx, cy, k1=k1, k2=k2)
+
+
+def test_the_border_decides_the_bounds_as_each_pixel_does(route):
+    """Where the block lies inside the fold, its border's extent decides the image's bounds.
+
+    Random lenses, and pinholes scaled so that the maps' extent falls around the image's
+    edges: the validity is the fold's disc and each pixel's own bounds test on the same
+    tables, and both the shortcut and the per-pixel test are taken.
+    """
+    rng = np.random.default_rng(24)
+    taken = []
+    for _ in range(60):
+        lens = random_lens(rng)
+        scale = rng.uniform(0.6, 1.3)
+        pinhole = pf.undistorted(lens).replace(fx=lens.fx * scale, fy=lens.fy * scale)
+        px, py = np.empty((2, 120, 160), np.float32)
+        valid = lens._pinhole_pixels(pinhole, 0, 120, px, py)
+        xn = (np.arange(160) + 0.5 - pinhole.cx) / pinhole.fx
+        yn = (np.arange(120) + 0.5 - pinhole.cy) / pinhole.fy
+        r = np.hypot(xn[None, :], yn[:, None])
+        rc = lens.fold_radius
+        inside_fold = r < (rc if not lens.equidistant else np.tan(min(rc, np.pi / 2)))
+        with np.errstate(invalid="ignore"):
+            inside = (px >= -0.5) & (px <= 159.5) & (py >= -0.5) & (py <= 119.5)
+        np.testing.assert_array_equal(valid, inside_fold & inside)
+        if inside_fold.all():
+            taken.append(_distortion_grid._inside_by_border(px, py, -0.5, 159.5, 119.5))
+    assert sum(taken) >= 10
+    assert len(taken) - sum(taken) >= 10
+
+
+def test_the_border_shortcut_refuses_nan_and_thin_blocks():
+    table = np.tile(np.arange(10, dtype=np.float32), (5, 1))
+    rows = np.tile(np.arange(5, dtype=np.float32)[:, None], (1, 10))
+    # steps of 1 px: a margin of 1 px on every side
+    assert _distortion_grid._inside_by_border(table, rows, -1.0, 10.0, 5.0)
+    assert not _distortion_grid._inside_by_border(table, rows, -0.9, 10.0, 5.0)
+    assert not _distortion_grid._inside_by_border(table, rows, -1.0, 9.9, 5.0)
+    assert not _distortion_grid._inside_by_border(table, rows, -1.0, 10.0, 4.9)
+    table[2, 0] = np.nan
+    assert not _distortion_grid._inside_by_border(table, rows, -9.0, 99.0, 99.0)
+    assert not _distortion_grid._inside_by_border(table[:1], rows[:1], -9.0, 99.0, 99.0)

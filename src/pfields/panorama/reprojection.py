@@ -203,17 +203,21 @@ def reproject_maps(
     Per target pixel centre ``p``: ``r_T = T.unproject(p)``, ``r_S = R_S R_Tᵀ r_T``,
     ``q = S.project(r_S)``; valid where both models accept the pixel and the ray and ``q``
     lies in ``[0, W] × [0, H]``. Computed in float64 in blocks of rows and rounded once to
-    float32 (``< 10⁻³`` px below 2¹⁴ px). OpenCV's ``initUndistortRectifyMap`` computes
+    float32 (``< 10⁻³`` px below 2¹⁴ px), straight into the tables ``apply`` remaps with
+    (OpenCV's, ``q − 0.5``); ``map_x, map_y`` are derived from them when first read.
+    OpenCV's ``initUndistortRectifyMap`` computes
     the same tables for a Brown–Conrady source and a pinhole target (its ``R`` is
     ``R_T R_Sᵀ``; its pixel centres are at integers, ``map − 0.5``); pfields' also mark the
     pixels beyond the lens' fold invalid, where OpenCV's are meaningless.
 
     The undistortion maps (a distortion lens to a pinhole of its own roll and pitch, as
     ``undistorted(source_camera)``) take the lens' fast path: the pinhole's rays are
-    projected from their plane directly — OpenCV's own table for Brown–Conrady and
-    Kannala–Brandt when OpenCV is installed (float64 inside), else NumPy in float32
-    (``< 10⁻³`` px from the float64 route, tested) — with pfields' validity: the fold as a
-    disc of the pinhole's plane, and the image's bounds.
+    projected from their plane directly — OpenCV's own table for Brown–Conrady when
+    OpenCV is installed (float64 inside), else NumPy in float32 (``< 10⁻³`` px from the
+    float64 route, tested; a radial-only distortion, as Kannala–Brandt's, as one factor
+    per pixel from the radius) — with pfields' validity: the fold as a disc of the
+    pinhole's plane, and the image's bounds (from the border of the tables when the
+    pinhole lies inside the fold's disc, where the lens maps it one-to-one).
     """
     source = check_camera(source_camera, "source_camera")
     target = check_camera(target_camera, "target_camera")
@@ -225,32 +229,15 @@ def reproject_maps(
     source, target = host_camera(source), host_camera(target)
     shape = _check_shape((source.height, source.width), "image", 1)
     _check_shape((target.height, target.width), "target image", 1)
-    src_h, src_w = shape
-    # _world_directions(M) returns Mᵀ r_T; with M = R_T R_Sᵀ that is R_S R_Tᵀ r_T = r_S.
-    rotation = _relative_rotation(source, target)
     h, w = target.height, target.width
     # OpenCV's tables (pixel centres at integers) are the only ones built: ``apply``
     # remaps with them, and map_x, map_y derive from them when read
     cv_x = np.empty((h, w), dtype=np.float32)
     cv_y = np.empty((h, w), dtype=np.float32)
     # the source's own fast path (undistortion maps: a pinhole target), if it has one
-    fast = source._pinhole_pixels(target, 0, h, cv_x, cv_y)
-    if fast is not None:
-        valid = fast
-    else:
-        valid = np.empty((h, w), dtype=bool)
-        half = np.float32(OPENCV_OFFSET)
-        for i0, i1 in _row_blocks(h, w):
-            sx, sy, sz, ok_t = target._world_directions(rotation, i0, i1)
-            with np.errstate(all="ignore"):
-                x, y, ok = source._project_c(sx, sy, sz)
-                ok = ok & (x >= 0.0) & (x <= src_w) & (y >= 0.0) & (y <= src_h)
-                # rounded once to float32, the half pixel taken off there (exact ≥ 0.5)
-                np.subtract(x.astype(np.float32), half, out=cv_x[i0:i1])
-                np.subtract(y.astype(np.float32), half, out=cv_y[i0:i1])
-            if ok_t is not None:
-                ok &= ok_t
-            valid[i0:i1] = ok
+    valid = source._pinhole_pixels(target, 0, h, cv_x, cv_y)
+    if valid is None:
+        valid = _projected_tables(source, target, cv_x, cv_y)
     if not valid.all():
         invalid = ~valid
         for table in (cv_x, cv_y):
@@ -344,6 +331,33 @@ def _reproject_points_items(
     each = [p if not lead else p[i if lead[0] == b else 0] for i in range(b)]
     out = [reproject_points(q, s, t) for q, (s, t) in zip(each, pairs, strict=True)]
     return np.stack([xy for xy, _ in out]), np.stack([ok for _, ok in out])
+
+
+def _projected_tables(
+    source: Camera, target: Camera, cv_x: NDArray[np.float32], cv_y: NDArray[np.float32]
+) -> BoolArray:
+    """The generic route: every target ray projected by the source, in row blocks.
+
+    Writes OpenCV's tables (the source pixel − 0.5; computed in float64, rounded once to
+    float32 and the half pixel taken off there, exactly from 0.5 px on) into ``cv_x,
+    cv_y`` and returns where the pixel is valid.
+    """
+    h, w = cv_x.shape
+    # _world_directions(M) returns Mᵀ r_T; with M = R_T R_Sᵀ that is R_S R_Tᵀ r_T = r_S.
+    rotation = _relative_rotation(source, target)
+    valid = np.empty((h, w), dtype=bool)
+    half = np.float32(OPENCV_OFFSET)
+    for i0, i1 in _row_blocks(h, w):
+        sx, sy, sz, ok_t = target._world_directions(rotation, i0, i1)
+        with np.errstate(all="ignore"):
+            x, y, ok = source._project_c(sx, sy, sz)
+            ok = ok & (x >= 0.0) & (x <= source.width) & (y >= 0.0) & (y <= source.height)
+            np.subtract(x.astype(np.float32), half, out=cv_x[i0:i1])
+            np.subtract(y.astype(np.float32), half, out=cv_y[i0:i1])
+        if ok_t is not None:
+            ok &= ok_t
+        valid[i0:i1] = ok
+    return valid
 
 
 def _item_pairs(source: Camera, target: Camera) -> list[tuple[Camera, Camera]]:
