@@ -15,7 +15,13 @@ alike. At 1280×720:
   same accuracy (20 iterations, eps 1e-12), and kornia's ``undistort_points`` (float64, 20
   iterations) when kornia is installed.
 
-``--quick``: 2 rounds (a smoke run); ``--rounds N`` otherwise (default 7).
+``--quick``: 2 rounds (a smoke run); ``--rounds N`` otherwise (default 7). ``--maps``: only
+the two map rows, with their CPU-time ratios beside the wall-clock ones (the CPU time of
+the process, OpenCV's threads included: the work, less dependent on the load), then the
+stages of each (CPU ms, the same rounds): OpenCV's own call writing into pfields' tables,
+the lens' block (the tables and the validity), ``reproject_maps``, the first read of
+``map_x, map_y`` (derived from OpenCV's tables on demand) and ``apply`` against
+``cv2.remap`` of an RGB uint8 image.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import cv2
@@ -203,6 +210,97 @@ def map_agreement(w: int, h: int) -> tuple[float, float]:
     return out[0], out[1]
 
 
+def map_stages(w: int, h: int) -> dict[str, Callable[[], object]]:
+    """The stages of both map rows (see the module docstring), as functions to time."""
+    out: dict[str, Callable[[], object]] = {}
+    image = np.random.default_rng(0).integers(0, 256, (h, w, 3), dtype=np.uint8)
+    x, y = np.empty((2, h, w), np.float32)
+    for name, camera in (("OPENCV", opencv_camera(w, h)), ("OPENCV_FISHEYE", fisheye_camera(w, h))):
+        target = pf.undistorted(camera)
+        if isinstance(camera, pf.BrownConrady):
+            out[f"{name}: OpenCV's call into pfields' tables"] = partial(
+                camera._opencv_table, cv2, target, 0, h, x, y
+            )
+        out[f"{name}: the lens' block (tables + validity)"] = partial(
+            camera._pinhole_pixels, target, 0, h, x, y
+        )
+        out[f"{name}: reproject_maps"] = partial(pf.reproject_maps, camera, target)
+        out[f"{name}: reproject_maps, then map_x, map_y read"] = partial(
+            read_tables, camera, target
+        )
+        maps = pf.reproject_maps(camera, target)
+        out[f"{name}: maps.apply (RGB uint8)"] = partial(maps.apply, image)
+        out[f"{name}: cv2.remap (RGB uint8)"] = partial(
+            cv2.remap, image, maps._cv_x, maps._cv_y, cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )  # fmt: skip
+    return out
+
+
+def read_tables(camera: pf.Camera, target: pf.Camera) -> object:
+    """New maps and their ``map_x, map_y`` (derived from OpenCV's tables when first read)."""
+    maps = pf.reproject_maps(camera, target)
+    return maps.map_x, maps.map_y
+
+
+def maps_only(rounds: int) -> None:
+    """``--maps``: the map rows with CPU-time ratios, and their stages."""
+    rows = [r for r in pairs(WIDTH, HEIGHT) if r[0].startswith("undistortion maps")]
+    functions: dict[str, Callable[[], object]] = {}
+    for name, ours, ref_name, ref, _ in rows:
+        functions[name] = ours
+        functions[ref_name] = ref
+    stages = map_stages(WIDTH, HEIGHT)
+    functions.update(stages)
+    for function in functions.values():
+        function()
+    before = uptime()
+    wall: dict[str, list[float]] = {name: [] for name in functions}
+    cpu: dict[str, list[float]] = {name: [] for name in functions}
+    for _ in range(rounds):
+        for name, function in functions.items():
+            c0, t0 = time.process_time(), time.perf_counter()
+            function()
+            wall[name].append(1e3 * (time.perf_counter() - t0))
+            cpu[name].append(1e3 * (time.process_time() - c0))
+    after = uptime()
+
+    def ratio(a: list[float], b: list[float]) -> str:
+        per_round = [x / y for x, y in zip(a, b, strict=True)]
+        return f"{statistics.median(per_round):.2f}× ({min(per_round):.2f}–{max(per_round):.2f})"
+
+    out = []
+    for name, _, ref_name, _, target in rows:
+        out.append(
+            [
+                name,
+                f"{statistics.median(wall[name]):.1f} / {statistics.median(cpu[name]):.1f}",
+                f"{ref_name} {statistics.median(wall[ref_name]):.1f} / "
+                f"{statistics.median(cpu[ref_name]):.1f}",
+                ratio(wall[name], wall[ref_name]),
+                ratio(cpu[name], cpu[ref_name]),
+                target,
+            ]
+        )
+    print(f"Machine: {machine()}; pfields {pf.__version__}; OpenCV {cv2.__version__} "
+          f"({cv2.getNumThreads()} threads)")  # fmt: skip
+    print(f"{WIDTH}×{HEIGHT}, {rounds} rounds taking turns")
+    print(f"uptime before: {before}\nuptime after:  {after}\n")
+    header = ["work", "pfields ms wall / CPU", "reference ms wall / CPU", "wall ratio", "CPU ratio"]
+    print(table([*header, "target"], out))
+    stage_rows = [
+        [name, f"{statistics.median(cpu[name]):.2f}", f"{statistics.median(wall[name]):.2f}"]
+        for name in stages
+    ]
+    print()
+    print(table(["stage (same rounds)", "CPU ms", "wall ms"], stage_rows))
+    brown_px, fish_px = map_agreement(WIDTH, HEIGHT)
+    print(
+        f"\nmaps vs OpenCV where pfields' are valid: OPENCV {brown_px:.1e} px, "
+        f"OPENCV_FISHEYE {fish_px:.1e} px"
+    )
+
+
 def uptime() -> str:
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
 
@@ -211,8 +309,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--quick", action="store_true", help="2 rounds (a smoke run)")
+    parser.add_argument("--maps", action="store_true", help="the map rows and their stages")
     args = parser.parse_args()
     rounds = 2 if args.quick else args.rounds
+    if args.maps:
+        maps_only(rounds)
+        return
     rows = pairs(WIDTH, HEIGHT)
     functions: dict[str, Callable[[], object]] = {}
     for name, ours, ref_name, ref, _ in rows:
