@@ -236,3 +236,14 @@ def test_the_border_shortcut_refuses_nan_and_thin_blocks():
     table[2, 0] = np.nan
     assert not _distortion_grid._inside_by_border(table, rows, -9.0, 99.0, 99.0)
     assert not _distortion_grid._inside_by_border(table[:1], rows[:1], -9.0, 99.0, 99.0)
+
+
+@pytest.mark.parametrize("lens", ["opencv_fisheye", "radial"])
+def test_the_principal_points_pixel_maps_to_it(lens, route):
+    """A pixel centre on the optical axis (r = 0: the radial factor's 0/0 avoided)."""
+    source = LENSES[lens].replace(cx=320.5, cy=240.5)
+    maps = pf.reproject_maps(source, pf.undistorted(source))
+    assert maps.valid[240, 320]
+    assert maps.map_x[240, 320] == np.float32(320.5)
+    assert maps.map_y[240, 320] == np.float32(240.5)
+    assert np.isfinite(maps.map_x[maps.valid]).all()
