@@ -1,8 +1,8 @@
 """The undistortion maps' fast path (a distortion lens to a pinhole of its orientation).
 
 ``reproject_maps(lens, pinhole)`` takes the lens' ``_pinhole_pixels``: OpenCV's own table
-where OpenCV has the model (Brown–Conrady, Kannala–Brandt), else the NumPy float32
-projection of the pinhole's plane. Reference routes: (1) the generic float64 route of every
+where the model has one (Brown–Conrady), else the NumPy float32 projection of the
+pinhole's plane (Kannala–Brandt's by one radial factor per pixel, faster than OpenCV's). Reference routes: (1) the generic float64 route of every
 other reprojection (the pinhole's world directions through ``_project_c``), computed here
 directly; (2) OpenCV's ``initUndistortRectifyMap`` / ``fisheye.initUndistortRectifyMap``,
 K and distCoeffs written by hand (pixel centres at integers). Both routes of the fast
