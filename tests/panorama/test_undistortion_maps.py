@@ -2,12 +2,12 @@
 
 ``reproject_maps(lens, pinhole)`` takes the lens' ``_pinhole_pixels``: OpenCV's own table
 where the model has one (Brown–Conrady), else the NumPy float32 projection of the
-pinhole's plane (Kannala–Brandt's by one radial factor per pixel, faster than OpenCV's). Reference routes: (1) the generic float64 route of every
-other reprojection (the pinhole's world directions through ``_project_c``), computed here
-directly; (2) OpenCV's ``initUndistortRectifyMap`` / ``fisheye.initUndistortRectifyMap``,
-K and distCoeffs written by hand (pixel centres at integers). Both routes of the fast
-path are checked, the NumPy one with OpenCV's table switched off as on a machine without
-OpenCV.
+pinhole's plane (Kannala–Brandt's by one radial factor per pixel, faster than OpenCV's).
+Reference routes: (1) the generic float64 route of every other reprojection (the
+pinhole's world directions through ``_project_c``), computed here directly; (2) OpenCV's
+``initUndistortRectifyMap`` / ``fisheye.initUndistortRectifyMap``, K and distCoeffs
+written by hand (pixel centres at integers). Both routes of the fast path are checked,
+the NumPy one with OpenCV's table switched off as on a machine without OpenCV.
 """
 
 from __future__ import annotations
