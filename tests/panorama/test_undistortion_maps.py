@@ -247,3 +247,17 @@ def test_the_principal_points_pixel_maps_to_it(lens, route):
     assert maps.map_x[240, 320] == np.float32(320.5)
     assert maps.map_y[240, 320] == np.float32(240.5)
     assert np.isfinite(maps.map_x[maps.valid]).all()
+
+
+def test_map_x_and_map_y_are_built_when_first_read():
+    """Maps that are only applied never build pfields' tables; read, they are cached."""
+    source = LENSES["strong_barrel"]
+    maps = pf.reproject_maps(source, pf.undistorted(source, vfov=150 * DEG))
+    assert not maps.valid.all()
+    view = maps.apply(np.full((150, 200), 7, np.uint8))
+    assert (view.image[maps.valid] == 7).all()
+    assert "map_x" not in vars(maps)
+    assert "map_y" not in vars(maps)
+    assert maps.map_x is maps.map_x
+    assert not maps.map_x.flags.writeable
+    np.testing.assert_array_equal(np.isnan(maps.map_y), ~maps.valid)
