@@ -1,13 +1,13 @@
 """The undistortion maps' fast path (a distortion lens to a pinhole of its orientation).
 
 ``reproject_maps(lens, pinhole)`` takes the lens' ``_pinhole_pixels``: OpenCV's own table
-where OpenCV has the model (Brown–Conrady, Kannala–Brandt), else the NumPy float32
-projection of the pinhole's plane. Reference routes: (1) the generic float64 route of every
-other reprojection (the pinhole's world directions through ``_project_c``), computed here
-directly; (2) OpenCV's ``initUndistortRectifyMap`` / ``fisheye.initUndistortRectifyMap``,
-K and distCoeffs written by hand (pixel centres at integers). Both routes of the fast
-path are checked, the NumPy one with OpenCV's table switched off as on a machine without
-OpenCV.
+where the model has one (Brown–Conrady), else the NumPy float32 projection of the
+pinhole's plane (Kannala–Brandt's by one radial factor per pixel, faster than OpenCV's).
+Reference routes: (1) the generic float64 route of every other reprojection (the
+pinhole's world directions through ``_project_c``), computed here directly; (2) OpenCV's
+``initUndistortRectifyMap`` / ``fisheye.initUndistortRectifyMap``, K and distCoeffs
+written by hand (pixel centres at integers). Both routes of the fast path are checked,
+the NumPy one with OpenCV's table switched off as on a machine without OpenCV.
 """
 
 from __future__ import annotations
@@ -170,8 +170,11 @@ def test_the_maps_are_opencvs(lens, target, route):
     assert valid.mean() > 0.2
     assert np.abs(maps.map_x[valid] - 0.5 - cv_x[valid]).max() < PIXELS
     assert np.abs(maps.map_y[valid] - 0.5 - cv_y[valid]).max() < PIXELS
-    # OpenCV's own tables (``apply``'s) are the maps in its convention
-    np.testing.assert_array_equal(maps._cv_x[valid], maps.map_x[valid] - np.float32(0.5))
+    # the tables ``apply`` remaps with are OpenCV's, and map_x, map_y derive from them
+    assert np.abs(maps._cv_x[valid] - cv_x[valid]).max() < PIXELS
+    assert np.abs(maps._cv_y[valid] - cv_y[valid]).max() < PIXELS
+    np.testing.assert_array_equal(maps.map_x[valid], maps._cv_x[valid] + np.float32(0.5))
+    np.testing.assert_array_equal(maps.map_y[valid], maps._cv_y[valid] + np.float32(0.5))
 
 
 def test_other_targets_take_the_generic_route():
@@ -181,3 +184,80 @@ def test_other_targets_take_the_generic_route():
     assert source._pinhole_pixels(turned, 0, 4, *np.empty((2, 4, 640), np.float32)) is None
     fish = pf.KannalaBrandt(640, 480, 250.0, 250.0, 320.0, 240.0)
     assert source._pinhole_pixels(fish, 0, 4, *np.empty((2, 4, 640), np.float32)) is None
+
+
+def random_lens(rng: np.random.Generator) -> pf.DistortionLens:
+    """A lens of 160×120 with a random distortion and principal point."""
+    f, cx, cy = rng.uniform(60, 140), rng.uniform(70, 90), rng.uniform(50, 70)
+    if rng.random() < 0.5:
+        k1, k2, p1, p2 = rng.uniform(-0.3, 0.2), rng.uniform(-0.05, 0.05), *rng.normal(0, 3e-3, 2)
+        return pf.BrownConrady(160, 120, f, f, cx, cy, k1=k1, k2=k2, p1=p1, p2=p2)
+    k1, k2 = rng.uniform(-0.05, 0.1), rng.uniform(-0.02, 0.02)
+    return pf.KannalaBrandt(160, 120, f, f, cx, cy, k1=k1, k2=k2)
+
+
+def test_the_border_decides_the_bounds_as_each_pixel_does(route):
+    """Where the block lies inside the fold, its border's extent decides the image's bounds.
+
+    Random lenses, and pinholes scaled so that the maps' extent falls around the image's
+    edges: the validity is the fold's disc and each pixel's own bounds test on the same
+    tables, and both the shortcut and the per-pixel test are taken.
+    """
+    rng = np.random.default_rng(24)
+    taken = []
+    for _ in range(60):
+        lens = random_lens(rng)
+        scale = rng.uniform(0.6, 1.3)
+        pinhole = pf.undistorted(lens).replace(fx=lens.fx * scale, fy=lens.fy * scale)
+        px, py = np.empty((2, 120, 160), np.float32)
+        valid = lens._pinhole_pixels(pinhole, 0, 120, px, py)
+        xn = (np.arange(160) + 0.5 - pinhole.cx) / pinhole.fx
+        yn = (np.arange(120) + 0.5 - pinhole.cy) / pinhole.fy
+        r = np.hypot(xn[None, :], yn[:, None])
+        rc = lens.fold_radius
+        inside_fold = r < (rc if not lens.equidistant else np.tan(min(rc, np.pi / 2)))
+        with np.errstate(invalid="ignore"):
+            inside = (px >= -0.5) & (px <= 159.5) & (py >= -0.5) & (py <= 119.5)
+        np.testing.assert_array_equal(valid, inside_fold & inside)
+        if inside_fold.all():
+            taken.append(_distortion_grid._inside_by_border(px, py, -0.5, 159.5, 119.5))
+    assert sum(taken) >= 10
+    assert len(taken) - sum(taken) >= 10
+
+
+def test_the_border_shortcut_refuses_nan_and_thin_blocks():
+    table = np.tile(np.arange(10, dtype=np.float32), (5, 1))
+    rows = np.tile(np.arange(5, dtype=np.float32)[:, None], (1, 10))
+    # steps of 1 px: a margin of 1 px on every side
+    assert _distortion_grid._inside_by_border(table, rows, -1.0, 10.0, 5.0)
+    assert not _distortion_grid._inside_by_border(table, rows, -0.9, 10.0, 5.0)
+    assert not _distortion_grid._inside_by_border(table, rows, -1.0, 9.9, 5.0)
+    assert not _distortion_grid._inside_by_border(table, rows, -1.0, 10.0, 4.9)
+    table[2, 0] = np.nan
+    assert not _distortion_grid._inside_by_border(table, rows, -9.0, 99.0, 99.0)
+    assert not _distortion_grid._inside_by_border(table[:1], rows[:1], -9.0, 99.0, 99.0)
+
+
+@pytest.mark.parametrize("lens", ["opencv_fisheye", "radial"])
+def test_the_principal_points_pixel_maps_to_it(lens, route):
+    """A pixel centre on the optical axis (r = 0: the radial factor's 0/0 avoided)."""
+    source = LENSES[lens].replace(cx=320.5, cy=240.5)
+    maps = pf.reproject_maps(source, pf.undistorted(source))
+    assert maps.valid[240, 320]
+    assert maps.map_x[240, 320] == np.float32(320.5)
+    assert maps.map_y[240, 320] == np.float32(240.5)
+    assert np.isfinite(maps.map_x[maps.valid]).all()
+
+
+def test_map_x_and_map_y_are_built_when_first_read():
+    """Maps that are only applied never build pfields' tables; read, they are cached."""
+    source = LENSES["strong_barrel"]
+    maps = pf.reproject_maps(source, pf.undistorted(source, vfov=150 * DEG))
+    assert not maps.valid.all()
+    view = maps.apply(np.full((150, 200), 7, np.uint8))
+    assert (view.image[maps.valid] == 7).all()
+    assert "map_x" not in vars(maps)
+    assert "map_y" not in vars(maps)
+    assert maps.map_x is maps.map_x
+    assert not maps.map_x.flags.writeable
+    np.testing.assert_array_equal(np.isnan(maps.map_y), ~maps.valid)
