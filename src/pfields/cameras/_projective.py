@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._base import BoolArray, FloatArray
+from ._fastmath import atan2
 from ._grid import BLOCK, NO_PIXELS, pixels_around, row_blocks
 
 __all__ = ["fill_projective"]
@@ -112,7 +113,7 @@ def fill_projective(
                 np.add(col_sq_t, row_sq_t[i0:i1], out=tmp)
             np.sqrt(tmp, out=tmp)
             np.add(dot_col_t, dot_row_t[i0:i1], out=lat)
-            np.arctan2(lat, tmp, out=lat)
+            atan2(lat, tmp, lat, x_nonnegative=True)  # ‖r × a‖ ≥ 0
             np.add(ux2_t, uy2_t[i0:i1], out=tmp)
             np.sqrt(tmp, out=tmp)
             np.divide(ux_t, tmp, out=up[i0:i1, :, 0])
