@@ -17,6 +17,11 @@ __all__ = ["PinholeCalibration", "pinhole_residuals"]
 _TINY = 1e-12
 
 
+#: Samples per block of the residual kernel: its ~20 per-sample temporaries stay in the
+#: core's cache (whole-length temporaries of 10⁵ samples went to memory and back).
+_BLOCK = 8192
+
+
 def pinhole_residuals(
     problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
 ) -> tuple[F64, F64 | None]:
@@ -28,45 +33,68 @@ def pinhole_residuals(
     ``a``, the predicted up is ``u = (fx (ax − xn az), fy (ay − yn az))`` and the latitude
     ``φ = atan2(n, c)`` with ``n = q·a`` and ``c = ‖q × a‖``. For a parameter ``t``:
     ``∂ψ = (ux ∂uy − uy ∂ux) / ‖u‖²`` (ψ the angle of ``u``; the scale of ``u`` drops out)
-    and ``∂φ = (∂n − n (q·∂q)/‖q‖²) / c``.
+    and ``∂φ = (∂n − n (q·∂q)/‖q‖²) / c``. Computed in blocks of ``_BLOCK`` samples (the
+    same numbers as one pass over all of them: every operation is per sample).
     """
     v = problem.raw(theta)
-    roll, pitch, fx, fy, cx, cy = (v[k] for k in ("roll", "pitch", "fx", "fy", "cx", "cy"))
+    camera = tuple(float(v[k]) for k in ("roll", "pitch", "fx", "fy", "cx", "cy"))
+    m = samples.count
+    residuals = np.empty(2 * m)
+    jac_t = np.empty((problem.size, 2 * m)) if jacobian else None  # rows: one parameter each
+    for k0 in range(0, m, _BLOCK):
+        _block(problem, samples, camera, k0, min(m, k0 + _BLOCK), residuals, jac_t)
+    return residuals, None if jac_t is None else jac_t.T
+
+
+def _block(
+    problem: Problem,
+    samples: Samples,
+    camera: tuple[float, ...],
+    k0: int,
+    k1: int,
+    residuals: F64,
+    jac_t: F64 | None,
+) -> None:
+    """Residuals (and Jacobian rows) of samples ``k0:k1`` into their slices.
+
+    ``camera``: roll, pitch (radians), fx, fy, cx, cy (pixels).
+    """
+    roll, pitch, fx, fy, cx, cy = camera
     sr, cr = math.sin(roll), math.cos(roll)
     sp, cp = math.sin(pitch), math.cos(pitch)
     ax, ay, az = -sr * cp, -cr * cp, sp
-    xn = (samples.x - cx) / fx
-    yn = (samples.y - cy) / fy
+    m = samples.count
+    xn = (samples.x[k0:k1] - cx) / fx
+    yn = (samples.y[k0:k1] - cy) / fy
     ux = fx * (ax - xn * az)
     uy = fy * (ay - yn * az)
     # q × a = (yn az − ay, ax − xn az, xn ay − yn ax) = (−uy/fy, ux/fx, xn ay − yn ax)
     c3 = xn * ay - yn * ax
     c = np.sqrt((uy / fy) ** 2 + (ux / fx) ** 2 + c3 * c3)
     n = xn * ax + yn * ay + az
-    ox, oy = samples.up_x, samples.up_y
-    m = samples.count
-    residuals = np.empty(2 * m)
-    np.arctan2(ox * uy - oy * ux, ox * ux + oy * uy, out=residuals[:m])
-    residuals[:m] *= samples.sqrt_up
-    np.arctan2(n, c, out=residuals[m:])
-    residuals[m:] -= samples.latitude
-    residuals[m:] *= samples.sqrt_latitude
-    if not jacobian:
-        return residuals, None
+    ox, oy = samples.up_x[k0:k1], samples.up_y[k0:k1]
+    sqrt_up, sqrt_latitude = samples.sqrt_up[k0:k1], samples.sqrt_latitude[k0:k1]
+    res_up, res_lat = residuals[k0:k1], residuals[m + k0 : m + k1]
+    np.arctan2(ox * uy - oy * ux, ox * ux + oy * uy, out=res_up)
+    res_up *= sqrt_up
+    np.arctan2(n, c, out=res_lat)
+    res_lat -= samples.latitude[k0:k1]
+    res_lat *= sqrt_latitude
+    if jac_t is None:
+        return
 
     # Every column is a combination of a few per-sample arrays (docstring's ∂ψ and ∂φ):
     # up: col = A ∂uy − B ∂ux with A = w ux/‖u‖², B = w uy/‖u‖²;
     # latitude: col = L ∂n − Nq (q·∂q) with L = w/c, Nq = L n/‖q‖².
     u2 = ux * ux + uy * uy
     u2 = np.where(u2 > 0, u2, _TINY)
-    w_up = samples.sqrt_up / u2
+    w_up = sqrt_up / u2
     a_up, b_up = w_up * ux, w_up * uy
     q2 = xn * xn + yn * yn + 1.0
-    el = samples.sqrt_latitude / np.maximum(c, _TINY)
+    el = sqrt_latitude / np.maximum(c, _TINY)
     lx, ly = el * xn, el * yn
     nq = el * n / q2
-    jac_t = np.empty((problem.size, 2 * m))  # rows: one parameter each (contiguous)
-    up, lat = jac_t[:, :m], jac_t[:, m:]
+    up, lat = jac_t[:, k0:k1], jac_t[:, m + k0 : m + k1]
     # roll: ∂a = (−cr cp, sr cp, 0)
     dax, day = -cr * cp, sr * cp
     up[0] = (fy * day) * a_up - (fx * dax) * b_up
@@ -94,7 +122,6 @@ def pinhole_residuals(
     if problem.estimate_cy:
         up[col] = az * a_up
         lat[col] = (-ay / fy) * el + nq * (yn / fy)
-    return residuals, jac_t.T
 
 
 class PinholeCalibration(ModelCalibration):
