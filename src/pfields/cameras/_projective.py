@@ -26,15 +26,20 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _blocks as blocks
 from ._base import BoolArray, FloatArray
 from ._fastmath import atan2
-from ._grid import BLOCK, NO_PIXELS, pixels_around, row_blocks
+from ._grid import BLOCK, NO_PIXELS, pixels_around
 
 __all__ = ["fill_projective"]
 
 #: A homography whose homogeneous scale on the image falls below this fraction of its
 #: largest value (the line at infinity in or near the image) takes the generic route.
 _MIN_SCALE = 1e-9
+#: Pixels per block: twice the other grid paths' (``BLOCK``). This kernel's passes are so
+#: short that NumPy's per-call overhead is a large part of a 16 Ki block; at 32 Ki its
+#: temporaries (≤ 0.7 MiB in float32, with ``atan2``'s) still stay in the core's cache.
+_BLOCK = 2 * BLOCK
 
 
 def fill_projective(
@@ -91,11 +96,11 @@ def fill_projective(
     uy = v[1] - v[2] * ys
     ux_t, uy_t = ux.astype(dt)[None, :], uy.astype(dt)[:, None]
     ux2_t, uy2_t = (ux * ux).astype(dt)[None, :], (uy * uy).astype(dt)[:, None]
-    rows = min(height, max(1, BLOCK // width))
+    rows = min(height, max(1, _BLOCK // width))
     tmp_full = np.empty((rows, width), dtype=dt)
     tmp2_full = np.empty((rows, width), dtype=dt) if len(mixed) > 1 else tmp_full
     with np.errstate(all="ignore"):
-        for i0, i1 in row_blocks(height, width):
+        for i0, i1 in blocks.row_blocks(height, width, _BLOCK):
             tmp = tmp_full[: i1 - i0]
             lat = latitude[i0:i1]
             if mixed:
