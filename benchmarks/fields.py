@@ -16,6 +16,11 @@ models' closed form in float32).
 ``--repeat`` rounds taking turns) at 640×480 and 1920×1080 in float32 beside the pinhole.
 ``--instructions``: every 1080p float32 case at 320×240 under callgrind, the instructions per
 field and their ratio to the pinhole's (slow: a few minutes).
+``--carried``: the carried-over targets of issue 24 in one run (rounds taking turns, CPU
+and wall-clock ratios per round): the pinhole float32 field against the floor, unified
+float64 against float32, ``Homography.field`` against ``cv2.warpPerspective`` (the cases
+of ``benchmarks/transforms.py``) and a noisy 320² ``calibrate`` on every pixel (the case of
+``benchmarks/calibrate.py``'s speed study); ``evaluate`` is ``benchmarks/evaluate.py``'s.
 """
 
 from __future__ import annotations
@@ -230,6 +235,79 @@ def lens_table(repeat: int) -> None:
     print(table(["model", "640×480 ms", "1920×1080 ms", "× pinhole at 1080p"], rows))
 
 
+def carried(repeat: int) -> None:
+    """The carried-over targets of issue 24: rows to paste into docs/performance.md."""
+    from pfields.calibration import calibrate, perturb_field
+    from transforms import Case
+
+    cams = cameras(WIDTH, HEIGHT)
+    warp = Case()
+    size = 320
+    pin = pf.Pinhole.from_degrees(
+        size, size, vfov_deg=70, roll_deg=10, pitch_deg=-20, cx=0.45 * size, cy=0.55 * size
+    )
+    noisy = perturb_field(pf.perspective_field(pin), 0, sigma_px=size / 40)
+    functions: dict[str, Callable[[], object]] = {
+        "floor float32": lambda: floor(WIDTH, HEIGHT, np.float32),
+        "pinhole float32": lambda: pf.perspective_field(cams["pinhole"], dtype=np.float32),
+        "warped pinhole float32": lambda: pf.perspective_field(
+            cams["warped pinhole"], dtype=np.float32
+        ),
+        "unified float32": lambda: pf.perspective_field(cams["unified"], dtype=np.float32),
+        "unified float64": lambda: pf.perspective_field(cams["unified"], dtype=np.float64),
+        "cv2.warpPerspective float32 ×3": warp.floor,
+        "Homography.field float32": lambda: warp.homography.field(warp.field32),
+        "calibrate, noisy 320², every pixel": lambda: calibrate(noisy, max_pixels=None),
+    }
+    for function in functions.values():
+        function()
+    cpu: dict[str, list[float]] = {name: [] for name in functions}
+    wall: dict[str, list[float]] = {name: [] for name in functions}
+    for _ in range(repeat):
+        for name, function in functions.items():
+            start, start_cpu = time.perf_counter(), time.process_time()
+            function()
+            cpu[name].append(1e3 * (time.process_time() - start_cpu))
+            wall[name].append(1e3 * (time.perf_counter() - start))
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    print(f"Machine: {machine()}; pfields {pf.__version__}")
+    print(f"{repeat} rounds taking turns; uptime: {load}\n")
+
+    def ratio(times: dict[str, list[float]], name: str, reference: str) -> float:
+        return statistics.median(a / b for a, b in zip(times[name], times[reference], strict=True))
+
+    print(table(
+        ["case", "CPU ms (median)", "wall ms (median)"],
+        [[n, f"{statistics.median(cpu[n]):.1f}", f"{statistics.median(wall[n]):.1f}"]
+         for n in functions],
+    ))  # fmt: skip
+    print()
+    targets = [
+        ("pinhole float32 field, 1920×1080, × the allocate-and-fill floor", "≤ 2.5×",
+         "pinhole float32", "floor float32"),
+        ("warped pinhole float32 field × the floor (same kernel)", "—",
+         "warped pinhole float32", "floor float32"),
+        ("unified: float64 time / float32 time, 1920×1080", "≥ 1.3×",
+         "unified float64", "unified float32"),
+        ("`Homography.field` float32 × `cv2.warpPerspective` float32 ×3 (1920×1080)", "≤ 2×",
+         "Homography.field float32", "cv2.warpPerspective float32 ×3"),
+    ]  # fmt: skip
+    rows = [
+        [what, f"{ratio(cpu, a, b):.2f}×", f"{ratio(wall, a, b):.2f}×", target]
+        for what, target, a, b in targets
+    ]
+    name = "calibrate, noisy 320², every pixel"
+    rows.append(
+        [
+            "noisy `calibrate` at 320², every pixel (ms)",
+            f"{statistics.median(cpu[name]):.0f} ms",
+            f"{statistics.median(wall[name]):.0f} ms",
+            "≤ 60 ms",
+        ]
+    )
+    print(table(["target", "CPU, median of rounds", "wall, median of rounds", "target"], rows))
+
+
 def _callgrind(case: str, repeat: int) -> int:
     """Instructions of ``repeat`` calls of ``case`` at 320×240 (with start-up and warm-up)."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -276,6 +354,7 @@ if __name__ == "__main__":
     parser.add_argument("--size", default=f"{WIDTH}x{HEIGHT}", help="WxH of --case")
     parser.add_argument("--instructions", action="store_true", help="callgrind counts")
     parser.add_argument("--lenses", action="store_true", help="the lens models' CPU table")
+    parser.add_argument("--carried", action="store_true", help="issue 24's carried-over rows")
     args = parser.parse_args()
     if args.case:
         w, h = (int(v) for v in args.size.split("x"))
@@ -286,6 +365,8 @@ if __name__ == "__main__":
         instructions()
     elif args.lenses:
         lens_table(args.repeat)
+    elif args.carried:
+        carried(args.repeat)
     elif args.sizes:
         sizes()
     else:

@@ -37,26 +37,36 @@ def timings(functions: list[Callable[[], object]], repeat: int) -> list[list[flo
     return times
 
 
+class Case:
+    """The benchmark's inputs: a 1080p pinhole field (float64 and float32), two random
+    images, a random homography and the floor (``cv2.warpPerspective`` of the float32
+    image by it)."""
+
+    def __init__(self) -> None:
+        self.camera = pf.Pinhole.from_degrees(WIDTH, HEIGHT, vfov_deg=60, roll_deg=5, pitch_deg=10)
+        self.field64 = pf.perspective_field(self.camera)
+        self.field32 = self.field64.astype(np.float32)
+        rng = np.random.default_rng(0)
+        self.image8 = rng.integers(0, 256, (HEIGHT, WIDTH, 3), dtype=np.uint8)
+        self.image32 = rng.random((HEIGHT, WIDTH, 3), dtype=np.float32)
+        warp = pf.transforms.random_perspective(rng, WIDTH, HEIGHT)
+        self.homography = Homography(warp.matrix, WIDTH, HEIGHT)
+        # OpenCV pixel centres are integers: shift by half a pixel, pass the inverse map.
+        shift = np.array([[1.0, 0, 0.5], [0, 1.0, 0.5], [0, 0, 1.0]])
+        self.cv_inverse = np.linalg.inv(shift) @ np.linalg.inv(warp.matrix) @ shift
+
+    def floor(self) -> object:
+        flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+        return cv2.warpPerspective(self.image32, self.cv_inverse, (WIDTH, HEIGHT), flags=flags)
+
+
 def main(repeat: int) -> None:
-    cam = pf.Pinhole.from_degrees(WIDTH, HEIGHT, vfov_deg=60, roll_deg=5, pitch_deg=10)
-    field64 = pf.perspective_field(cam)
-    field32 = field64.astype(np.float32)
-    rng = np.random.default_rng(0)
-    image8 = rng.integers(0, 256, (HEIGHT, WIDTH, 3), dtype=np.uint8)
-    image32 = rng.random((HEIGHT, WIDTH, 3), dtype=np.float32)
-    warp = pf.transforms.random_perspective(rng, WIDTH, HEIGHT)
-    homography = Homography(warp.matrix, WIDTH, HEIGHT)
+    case = Case()
+    cam, homography = case.camera, case.homography
+    field32, field64, image8, image32 = case.field32, case.field64, case.image8, case.image32
     resize = Resize(640, 360)
-    # OpenCV pixel centres are integers: shift by half a pixel, pass the inverse map.
-    shift = np.array([[1.0, 0, 0.5], [0, 1.0, 0.5], [0, 0, 1.0]])
-    cv_inverse = np.linalg.inv(shift) @ np.linalg.inv(warp.matrix) @ shift
     rows = [
-        (
-            "cv2.warpPerspective float32 ×3 (floor)",
-            lambda: cv2.warpPerspective(
-                image32, cv_inverse, (WIDTH, HEIGHT), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-            ),
-        ),
+        ("cv2.warpPerspective float32 ×3 (floor)", case.floor),
         ("Homography.field float32", lambda: homography.field(field32)),
         ("Homography.field float64", lambda: homography.field(field64)),
         ("HFlip.field float32 (exact, reference)", lambda: HFlip().field(field32)),
