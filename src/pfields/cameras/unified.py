@@ -11,7 +11,6 @@ from numpy.typing import NDArray
 
 from .._backend import namespace
 from ._base import Array, BoolArray, FloatArray, override
-from ._fastmath import atan2
 from ._grid import BLOCK, NO_PIXELS, pixels_around, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera, Parameter
 
@@ -239,12 +238,7 @@ class UnifiedSpherical(IntrinsicCamera):
                     if mask.any():
                         left.append(np.flatnonzero(mask) + i0 * w)
                 np.sqrt(t1, out=t2)
-                if single:  # asin(|e/2|) = atan2(|e/2|, √(1 − |e/2|²)): see _fastmath
-                    np.subtract(1.0, t1, out=t3)
-                    np.sqrt(t3, out=t3)
-                    atan2(t2, t3, t2, x_nonnegative=True)
-                else:
-                    np.arcsin(t2, out=t2)
+                np.arcsin(t2, out=t2)
                 np.multiply(t2, -2.0 * sign, out=lat)
                 lat += sign * (math.pi / 2)
                 np.multiply(t1, kx_c, out=t2)
