@@ -82,3 +82,13 @@ def test_float64_is_numpys(dtype):
     out = np.empty_like(y)
     atan2(y, x, out)
     assert np.array_equal(out, np.arctan2(y, x))
+
+
+def test_the_fitted_polynomial_is_within_its_fit_error():
+    # The coefficients evaluated in float64: the approximation error alone (2.5e-8 rad).
+    from pfields.cameras._fastmath import _ATAN_Q
+
+    t = np.linspace(0.0, 1.0, 1_000_001)
+    z = t * t
+    q = np.polynomial.polynomial.polyval(z, _ATAN_Q)
+    assert np.abs(t + t * z * q - np.arctan(t)).max() <= 3e-8

@@ -3,12 +3,13 @@
 NumPy vectorises its float32 ``arctan2`` and ``arcsin`` only with AVX-512; on other
 machines (AVX2, e.g. this project's benchmark VM) every element is a scalar libm call,
 20–50 ns, which is 100–300 times an addition and the largest part of a float32 field.
-[`atan2`][pfields.cameras._fastmath.atan2] computes it in about 30 vectorised passes:
+``atan2`` computes it in about 30 vectorised passes:
 
 - ``t = min(|y|, |x|) / max(|y|, |x|)`` in ``[0, 1]``;
 - ``atan t = t + t z Q(z)``, ``z = t²``, ``Q`` of degree 7 fitted here to the minimax
-  absolute error of ``atan`` on ``[0, 1]`` (Lawson's iteration on 40 000 points; fit error
-  7.4e-9 rad; writing the leading ``t`` apart keeps Horner's rounding to the small term);
+  absolute error of ``atan`` on ``[0, 1]`` (Lawson's iteration on 40 000 points; 2.5e-8
+  rad with the coefficients rounded to float32, as the passes use them; writing the
+  leading ``t`` apart keeps Horner's rounding to the small term);
 - the octant from ``|y| > |x|`` (``π/2 − atan t``), the sign of ``x`` (``π − …``) and the
   sign of ``y`` (copied), as sums of 0/1 masks times constants, never a masked write.
 
