@@ -515,3 +515,19 @@ def test_float32_up_errors_take_the_complex_route_bit_for_bit(seed, kind):
     if kind == "same":
         assert (fast == 0.0).all()  # a × a is exactly 0
     assert np.array_equal(_up_angle_of_float32(b, a), fast, equal_nan=True)  # symmetric
+
+
+def test_float32_up_errors_in_blocks_equal_the_real_formula():
+    """Fields larger than one block of ``_up_angle_of_float32`` (and a short last block)."""
+    from pfields.metrics.per_pixel import _BLOCK, _up_angle, _up_angle_of_float32
+
+    rng = np.random.default_rng(7)
+    shape = (3, _BLOCK // 100 + 1, 100)  # three items of a batch, > 3 blocks in all
+    a = rng.normal(size=(*shape, 2)).astype(np.float32)
+    b = rng.normal(size=(*shape, 2)).astype(np.float32)
+    fast = _up_angle_of_float32(a, b)
+    assert fast.shape == shape
+    assert np.array_equal(fast, _up_angle(a.astype(np.float64), b.astype(np.float64)))
+    one = _up_angle_of_float32(a[0, 0, 0], b[0, 0, 0])
+    assert one.shape == ()
+    assert one == fast[0, 0, 0]

@@ -91,20 +91,35 @@ def _up_angle(a: FloatArray, b: FloatArray) -> FloatArray:
     return out
 
 
+#: Pixels per block of ``_up_angle_of_float32`` (its float64 temporaries stay in cache).
+_BLOCK = 1 << 14
+
+
 def _up_angle_of_float32(a: NDArray[np.float32], b: NDArray[np.float32]) -> NDArray[np.float64]:
     """``_up_angle`` of float32 vectors in float64, bit for bit, in 60 % of the time.
 
     Widened to float64, ``conj(a)·b = a·b + i (a × b)`` is one complex product instead of
     four strided real ones. The products of float32 numbers are exact in float64, so the
     dot and the cross are each rounded once, fused multiply-add or not: the same bits as
-    the real formula (which is why this route is kept to float32 inputs).
+    the real formula (which is why this route is kept to float32 inputs). In blocks of
+    ``_BLOCK`` vectors: the widened copies and the product never leave the cache.
     """
-    z = a.astype(np.float64, order="C").view(np.complex128)[..., 0]
-    np.conjugate(z, out=z)
-    z *= b.astype(np.float64, order="C").view(np.complex128)[..., 0]
-    cross = np.abs(z.imag, out=np.empty(z.shape))  # an array also when 0-d
-    out: NDArray[np.float64] = np.arctan2(cross, z.real, out=cross)
-    return out
+    shape = a.shape[:-1]
+    va, vb = a.reshape(-1, 2), b.reshape(-1, 2)
+    n = va.shape[0]
+    out: NDArray[np.float64] = np.empty(n)
+    za = np.empty(min(n, _BLOCK), dtype=np.complex128)
+    zb = np.empty_like(za)
+    for k0 in range(0, n, _BLOCK):
+        k1 = min(n, k0 + _BLOCK)
+        x, y = za[: k1 - k0], zb[: k1 - k0]
+        x.view(np.float64).reshape(-1, 2)[...] = va[k0:k1]
+        y.view(np.float64).reshape(-1, 2)[...] = vb[k0:k1]
+        np.conjugate(x, out=x)
+        x *= y
+        cross = np.abs(x.imag, out=out[k0:k1])
+        np.arctan2(cross, x.real, out=cross)
+    return out.reshape(shape)
 
 
 def _common_dtype(a: PerspectiveField, b: PerspectiveField) -> np.dtype[Any]:
