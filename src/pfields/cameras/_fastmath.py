@@ -1,8 +1,8 @@
 """``atan2`` for the float32 grid paths: a polynomial in NumPy passes instead of libm.
 
-NumPy vectorises its float32 ``arctan2`` and ``arcsin`` only with AVX-512; on other
-machines (AVX2, e.g. this project's benchmark VM) every element is a scalar libm call,
-20–50 ns, which is 100–300 times an addition and the largest part of a float32 field.
+NumPy's vectorised float32 ``arctan2`` and ``arcsin`` are its AVX-512 builds; on other
+machines (AVX2, e.g. this project's benchmark VM) they cost a scalar libm call an element,
+20–50 ns measured, 100–300 times an addition and the largest part of a float32 field.
 ``atan2`` computes it in about 30 vectorised passes:
 
 - ``t = min(|y|, |x|) / max(|y|, |x|)`` in ``[0, 1]``;
