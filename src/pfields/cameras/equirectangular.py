@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from .._backend import NUMPY, namespace
 from .._checks import check_size
 from ._base import Array, BoolArray, FloatArray, override
+from ._fastmath import atan2
 from ._grid import BLOCK, pixels_around, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
 from ._math import norm2
@@ -255,7 +256,7 @@ class Equirectangular(IntrinsicCamera):
                 np.sqrt(t3, out=t3)  # ‖r × a‖
                 np.multiply(c_r[i0:i1], a_c, out=lat)
                 lat += t_r[i0:i1]  # sin φ
-                np.arctan2(lat, t3, out=lat)
+                atan2(lat, t3, lat, x_nonnegative=True)  # t3 = ‖r × a‖ ≥ +0
                 t2 *= uy2_r[i0:i1]
                 t2 += ux2_c
                 np.sqrt(t2, out=t2)
