@@ -1,11 +1,8 @@
-"""Whole-image work of the distortion models' NumPy path: the field's first guesses, the maps.
+"""Whole-image work of the distortion models' NumPy path: the undistortion maps.
 
-Two grid shortcuts of a [`DistortionLens`][pfields.cameras._distortion_lens.DistortionLens]
-(issue 24):
+A grid shortcut of a [`DistortionLens`][pfields.cameras._distortion_lens.DistortionLens]
+(issue 24; the field's is ``_distortion_field``):
 
-- [`coarse_guess`][pfields.cameras._distortion_grid.coarse_guess]: a field's Newton
-  iteration starts from the cubic interpolation of exact inverses on every ``COARSE``-th
-  pixel, one step from convergence (the radial guess takes three or more);
 - [`pinhole_pixels`][pfields.cameras._distortion_grid.pinhole_pixels]: the undistortion
   maps to a pinhole of the lens' orientation are a projection of the pinhole's rays (no
   inversion): OpenCV's own table where the model has one and OpenCV is installed, else the
@@ -16,7 +13,6 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -30,94 +26,7 @@ from ._grid import row_blocks
 from ._math import ratio
 from .pinhole import Pinhole
 
-__all__ = [
-    "COARSE",
-    "COARSE_INSIDE",
-    "coarse_guess",
-    "opencv_matrices",
-    "pinhole_pixels",
-    "written",
-]
-
-#: Pixels between the nodes of the grid of exact inverses that starts Newton (a field) ...
-COARSE = 8
-#: ... used where its nodes lie inside this fraction of the fold's radius.
-COARSE_INSIDE = 0.8
-#: Largest spacing of the guess nodes in focal lengths (``COARSE / f``; 0.008 at f = 1000).
-COARSE_SPAN = 0.05
-
-
-def coarse_guess(lens: Any, mx: Array, my: Array) -> Callable[[int, int], tuple[Array, Array]]:
-    """First guesses of the grid ``mx × my``: the cubic interpolation of exact inverses.
-
-    The inverse is solved (``lens._undistort``) on a grid of every ``COARSE``-th pixel
-    (one node beyond each side) and interpolated by 4-point Lagrange cubics, separably
-    (error ~ (``COARSE``/f)⁴ · |u⁗|: measured 7e-8 for OPENCV and 8e-7 for the thin-prism
-    fisheye at 1280×720, where one Newton step converges). Pixels whose 16 nodes are not
-    all valid and inside ``COARSE_INSIDE`` of the fold's radius get NaN (the radial
-    guess): near the fold the iteration starts where the generic route's does. So do all
-    pixels when the nodes lie more than ``COARSE_SPAN`` focal lengths apart (a focal of a
-    few pixels: the cubic's error bound does not hold, and a wild guess fails Newton).
-
-    Returns ``rows(i0, i1) -> (gx, gy)`` of shape ``(i1 − i0, len(mx))``.
-    """
-    s = COARSE
-    w, h = mx.shape[0], my.shape[0]
-    if s / min(lens.fx, lens.fy) > COARSE_SPAN:  # nodes too far apart to interpolate
-        none = np.full((h, w), np.nan)
-        return lambda i0, i1: (none[i0:i1], none[i0:i1])
-    kx = np.arange(-1, (w - 1) // s + 3)
-    ky = np.arange(-1, (h - 1) // s + 3)
-    nx, ny = np.meshgrid(mx[0] + kx * (s / lens.fx), my[0] + ky * (s / lens.fy))
-    ux, uy, ok, _ = lens._undistort(nx, ny)
-    inside = COARSE_INSIDE * lens.fold_radius
-    ok &= ux * ux + uy * uy < inside * inside
-    ux, uy = np.where(ok, ux, np.nan), np.where(ok, uy, np.nan)
-    # down the rows once (x and y together), across in each block (in cache); a NaN node
-    # spreads to the pixels that use it
-    down = _cubic_rows(np.stack([ux, uy], axis=1), h, s)  # (h, 2, nodes)
-    j = np.arange(w)
-    first, weights = j // s, _cubic_weights((j % s) / s)
-
-    def rows(i0: int, i1: int) -> tuple[Array, Array]:
-        block = down[i0:i1]
-        g = weights[0] * block[..., first]
-        for a in range(1, 4):
-            g += weights[a] * block[..., first + a]
-        return g[:, 0], g[:, 1]
-
-    return rows
-
-
-def _cubic_weights(f: Array) -> Array:
-    """The 4-point Lagrange cubic's weights of the nodes at −1, 0, 1, 2 at ``f``: (4, …)."""
-    out: Array = np.stack(
-        [
-            -f * (f - 1.0) * (f - 2.0) / 6.0,
-            (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0,
-            -(f + 1.0) * f * (f - 2.0) / 2.0,
-            (f + 1.0) * f * (f - 1.0) / 6.0,
-        ]
-    )
-    return out
-
-
-def _cubic_rows(nodes: Array, n: int, step: int) -> Array:
-    """Rows ``0 … n−1`` interpolated from node rows every ``step`` rows from ``−step``.
-
-    Row ``i`` lies in the interval of node row ``i // step + 1`` at ``f = (i % step) /
-    step``: the 4-point Lagrange cubic of the node rows at offsets −1, 0, 1, 2 (exact for
-    cubics). The rows of one phase ``f`` share their weights: slices, no gather.
-    """
-    out = np.empty((n, *nodes.shape[1:]))
-    for phase in range(min(step, n)):
-        weights = _cubic_weights(np.array(phase / step))
-        count = len(range(phase, n, step))
-        into = out[phase::step]
-        np.multiply(nodes[0:count], weights[0], out=into)
-        for a in range(1, 4):
-            into += weights[a] * nodes[a : a + count]
-    return out
+__all__ = ["opencv_matrices", "pinhole_pixels", "written"]
 
 
 def pinhole_pixels(

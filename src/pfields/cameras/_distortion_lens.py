@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -26,37 +26,23 @@ from .._backend import is_array, namespace, requires_grad, to_numpy
 from ..limits import COORDINATE_LIMIT
 from ._base import Array, BoolArray, Camera, FloatArray, override
 from ._distortion import CONDITION_LIMIT, PERSPECTIVE_LIMIT, Distortion, fold_radius
-from ._distortion_grid import COARSE_INSIDE, coarse_guess, pinhole_pixels
-from ._grid import NO_PIXELS, row_blocks
-from ._lens import RadialLens, near_zenith, vectors
+from ._distortion_field import fill_grid
+from ._distortion_grid import pinhole_pixels
+from ._distortion_solve import TABLE_MIN, TOLERANCE, hermite, undistort
+from ._grid import row_blocks
+from ._lens import RadialLens, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
-from ._undistort import (
-    FIXED_POINT_STEPS,
-    NEWTON,
-    PLANAR_ITERATIONS,
-    ROUND_TRIP_PIXELS,
-    STALL_STEPS,
-    TOLERANCE_ULPS,
-    Domain,
-    accepted,
-    host_domain,
-    inside_fold_image,
-    trust_step,
-    undistort_any,
-)
+from ._undistort import NEWTON, ROUND_TRIP_PIXELS, Domain, host_domain, undistort_any
 
 __all__ = ["ROUND_TRIP_PIXELS", "DistortionLens"]
 
-#: Radii from which Newton's first guess is a lookup in a table (and the table's intervals).
-_TABLE_MIN = 4096
+#: Intervals of the table of the radial inverse (Newton's first guess).
 _TABLE_NODES = 512
 #: Iterations of the safeguarded solvers.
 _SAFEGUARDED = 200
 _EPS = float(np.finfo(np.float64).eps)
 #: ``_radial_image`` is taken this far (relative) inside the radial limit.
 _INSIDE_LIMIT = 1e-12
-#: Relative residual of a converged inversion (rounding level of ``u P(u²)``).
-_TOLERANCE = TOLERANCE_ULPS * _EPS
 
 
 class DistortionLens(RadialLens):
@@ -220,9 +206,9 @@ class DistortionLens(RadialLens):
         r = r.ravel()
         ok = r < self._radial_image
         target = r if ok.all() else np.where(ok, r, 0.0)
-        table = self._inverse_table if r.size >= _TABLE_MIN else None
+        table = self._inverse_table if r.size >= TABLE_MIN else None
         if table is not None:  # one Newton step from the table's guess
-            u = _hermite(table, target)
+            u = hermite(table, target)
             p, dp = self._radial(u * u)
             u -= (u * p - target) / (p + 2.0 * u * u * dp)
             np.clip(u, 0.0, rc, out=u)
@@ -236,19 +222,17 @@ class DistortionLens(RadialLens):
             for it in range(NEWTON + 1):
                 p, dp = self._radial(u * u)
                 e = u * p - target
-                if it == NEWTON or not (np.abs(e) > _TOLERANCE * target).any():
+                if it == NEWTON or not (np.abs(e) > TOLERANCE * target).any():
                     break
                 u -= e / (p + 2.0 * u * u * dp)
                 np.clip(u, 0.0, rc, out=u)
         error = np.abs(e)
-        stuck = np.flatnonzero(~(error <= _TOLERANCE * target))
+        stuck = np.flatnonzero(~(error <= TOLERANCE * target))
         if stuck.size:
             us, ps, dps, es = self._radial_safeguarded(target[stuck], u[stuck])
             u[stuck], p[stuck], dp[stuck], error[stuck] = us, ps, dps, np.abs(es)
         spread = np.abs(p + 2.0 * u * u * dp) * u  # as in _undistort.accepted
-        limit = np.maximum(
-            ROUND_TRIP_PIXELS / max(self.fx, self.fy), _TOLERANCE * (target + spread)
-        )
+        limit = np.maximum(ROUND_TRIP_PIXELS / max(self.fx, self.fy), TOLERANCE * (target + spread))
         ok &= (error <= limit) & (spread <= CONDITION_LIMIT * target)
         ok &= u < rc
         return u.reshape(shape), p.reshape(shape), dp.reshape(shape), ok.reshape(shape)
@@ -269,7 +253,7 @@ class DistortionLens(RadialLens):
             e = u * p - target
             lo = np.where(e < 0, u, lo)
             hi = np.where(e > 0, u, hi)
-            done = (np.abs(e) <= _TOLERANCE * target) | (hi - lo <= 4 * _EPS * hi)
+            done = (np.abs(e) <= TOLERANCE * target) | (hi - lo <= 4 * _EPS * hi)
             done |= it == _SAFEGUARDED - 1
             if done.any():
                 out_u[idx[done]], out_e[idx[done]] = u[done], e[done]
@@ -290,146 +274,6 @@ class DistortionLens(RadialLens):
             u = np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi))
         p, dp = self._radial(out_u * out_u)
         return out_u, p, dp, out_e
-
-    def _undistort(
-        self, xd: Array, yd: Array, start: tuple[Array, Array] | None = None
-    ) -> tuple[Array, Array, BoolArray, tuple[Array, Array, Array, Array]]:
-        """Undistorted points of the distorted ``(xd, yd)``, where valid, and ``∂D/∂m`` there.
-
-        The NumPy fast path of ``_undistort.undistort_any`` (the same iteration and
-        validity): Newton's method with the analytic Jacobian from the radial inverse along
-        the pixel's direction; points still unconverged after ``NEWTON`` steps continue in
-        the trust region (``trust_step``). Points beyond the image of the fold circle are
-        not tried, and converged points leave the iteration (once they are half, or all).
-        ``start``: first guesses of the points (NaN: none; then the radial one).
-        """
-        rc = self.fold_radius
-        shape = xd.shape
-        bx, by = xd.ravel(), yd.ravel()
-        r = np.hypot(bx, by)
-        candidate = np.isfinite(r)
-        beyond = np.flatnonzero(candidate & (r >= self._fold_image))
-        if beyond.size:
-            # the generic route's table of the fold circle's image (``Domain.outside``)
-            candidate[beyond] = inside_fold_image(
-                bx[beyond], by[beyond], r[beyond], self._domain.outside
-            )
-        # ``idx``: the output position of each point iterated; None while they are all the
-        # points in order (the non-candidates at 0, finished from the start): no gather
-        idx: NDArray[np.intp] | None = None
-        every_candidate = bool(candidate.all())
-        if every_candidate:
-            tx, ty, tr = bx, by, r
-        else:
-            tx, ty = np.where(candidate, bx, 0.0), np.where(candidate, by, 0.0)
-            tr = np.where(candidate, r, 0.0)
-        if start is None:
-            ux, uy = self._first_guess(tx, ty, tr)
-        else:
-            ux, uy = (g.ravel() for g in start)
-            radial = np.flatnonzero(~(np.isfinite(ux) & np.isfinite(uy)))
-            if radial.size:
-                ux, uy = ux.copy(), uy.copy()
-                ux[radial], uy[radial] = self._first_guess(tx[radial], ty[radial], tr[radial])
-        if not every_candidate:
-            ux, uy = np.where(candidate, ux, 0.0), np.where(candidate, uy, 0.0)
-        # x, y, the Jacobian and ok: the full iterates when the first points finish, the
-        # later ones scattered into them
-        out: list[Array] = []
-        residual = ROUND_TRIP_PIXELS / max(self.fx, self.fy)
-        best = np.full(tr.shape, np.inf)  # the smallest residual so far
-        stalled = np.zeros(tr.shape, dtype=np.int8)
-        for it in range(PLANAR_ITERATIONS):
-            dx, dy, j11, j12, j21, j22 = self._distort(ux, uy, jacobian=True)
-            ex, ey = dx - tx, dy - ty
-            err = np.maximum(np.abs(ex), np.abs(ey))
-            det = j11 * j22 - j12 * j21
-            done = (err <= _TOLERANCE * tr) | (it == PLANAR_ITERATIONS - 1)
-            if idx is None and not every_candidate:
-                done |= ~candidate
-            if it >= NEWTON:  # no progress for STALL_STEPS: converged, or beyond the fold
-                stalled = np.where(err < best, 0, stalled + 1).astype(np.int8)
-                done |= stalled >= STALL_STEPS
-            best = np.minimum(best, err)
-            # keep the finished (once they are many, or all), go on with the others
-            every = bool(done.all())
-            if it >= NEWTON or every or 2 * np.count_nonzero(done) >= done.size:
-                good = accepted(err, residual, tr, ux, uy, (j11, j12, j21, j22))
-                good &= done & (det > 0) & (ux * ux + uy * uy < rc * rc)
-                if idx is None:  # the iterates are the outputs (the others overwritten later)
-                    if not every_candidate:
-                        good &= candidate
-                    out = [ux, uy, j11, j12, j21, j22, good]
-                    if every:
-                        break
-                    idx = np.flatnonzero(~done)
-                    keep: Any = idx
-                else:
-                    where = idx[done]
-                    for into, value in zip(out, (ux, uy, j11, j12, j21, j22, good), strict=True):
-                        into[where] = value[done]
-                    keep = ~done
-                    idx = idx[keep]
-                tx, ty, tr = tx[keep], ty[keep], tr[keep]
-                ux, uy, ex, ey, det = ux[keep], uy[keep], ex[keep], ey[keep], det[keep]
-                j11, j12, j21, j22 = j11[keep], j12[keep], j21[keep], j22[keep]
-                stalled, best = stalled[keep], best[keep]
-                if not idx.size:
-                    break
-            inv = 1.0 / np.where(det != 0, det, np.inf)  # a zero step where det = 0
-            step_x = (j22 * ex - j12 * ey) * inv
-            step_y = (j11 * ey - j21 * ex) * inv
-            ux, uy = trust_step(ux, uy, step_x, step_y, rc, it >= NEWTON)
-        if not every_candidate:  # no point tried: NaN
-            for a in out[:6]:
-                np.copyto(a, np.nan, where=~candidate)
-        x, y, j11, j12, j21, j22 = (a.reshape(shape) for a in out[:6])
-        ok: BoolArray = np.asarray(out[6], dtype=bool).reshape(shape)
-        return x, y, ok, (j11, j12, j21, j22)
-
-    def _first_guess(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
-        """Undistorted points from the radial inverse of the distorted radius.
-
-        (For large arrays from the table of the inverse alone: Newton refines the point.)
-        When the tangential and prism terms act on the radial image, fixed-point steps undo
-        them first.
-        """
-        if self._terms.after_radial:  # y = m_d − (T + S)(y): a contraction, |∂(T+S)| ≪ 1
-            bx, by = x, y
-            for _ in range(FIXED_POINT_STEPS):
-                dx, dy = self._terms.distort_directional(bx, by)
-                bx, by = x - dx, y - dy
-            good = np.isfinite(bx) & np.isfinite(by)
-            bx, by = np.where(good, bx, x), np.where(good, by, y)
-            r = np.hypot(bx, by)
-            x, y = bx, by
-        gx, gy = self._radially_inverted(x, y, r)
-        if self._terms.after_radial:
-            return gx, gy
-        # One fixed-point step u P(|u|²) = m − (T + S)(u₀) (a contraction: the terms are
-        # small), well inside the fold only (near it the generic route's start is kept).
-        dx, dy = self._terms.distort_directional(gx, gy)
-        bx, by = x - dx, y - dy
-        nx, ny = self._radially_inverted(bx, by, np.hypot(bx, by))
-        inside = COARSE_INSIDE * self.fold_radius
-        use = (gx * gx + gy * gy < inside * inside) & np.isfinite(nx) & np.isfinite(ny)
-        return np.where(use, nx, gx), np.where(use, ny, gy)
-
-    def _radially_inverted(self, x: Array, y: Array, r: Array) -> tuple[Array, Array]:
-        """The point along ``(x, y)`` whose radial image has radius ``r`` (``|(x, y)|``)."""
-        target = np.minimum(r, (1.0 - 1e-9) * self._radial_image)
-        table = self._inverse_table if r.size >= _TABLE_MIN else None
-        if table is not None:  # the table alone (Newton refines the 2-D point anyway) ...
-            u = np.clip(_hermite(table, target), 0.0, self._radial_limit)
-            # ... within its range: beyond the image's corner it would extrapolate (the
-            # first guesses of points far outside the image failed there)
-            far = np.flatnonzero(~(target * table[0] <= table[1].shape[0]))
-            if far.size:
-                u[far] = self._radial_inverse(target[far])[0]
-        else:
-            u, _, _, _ = self._radial_inverse(target)
-        k = ratio(u, r, 1.0)
-        return k * x, k * y
 
     # -- the planes ---------------------------------------------------------------------------
 
@@ -574,7 +418,7 @@ class DistortionLens(RadialLens):
         for i0, i1 in row_blocks(n, 1):  # blocks of points: the temporaries stay in cache
             mx = (x[i0:i1] - self.cx) * (1.0 / self.fx)
             my = (y[i0:i1] - self.cy) * (1.0 / self.fy)
-            ux, uy, valid[i0:i1], _ = self._undistort(mx, my)
+            ux, uy, valid[i0:i1], _ = undistort(self, mx, my)
             rays[0, i0:i1], rays[1, i0:i1], rays[2, i0:i1] = self._from_plane(ux, uy)
         rx, ry, rz = (r.reshape(shape) for r in rays)
         return rx, ry, rz, valid.reshape(shape)
@@ -636,73 +480,14 @@ class DistortionLens(RadialLens):
     def _fill_grid(
         self, up: FloatArray, latitude: FloatArray, valid: BoolArray
     ) -> NDArray[np.intp] | None:
-        """The radial closed form, or the 2-D inversion with its Jacobian reused.
-
-        With tangential or prism terms: per pixel the undistorted point and ``∂D/∂m``
-        (Newton's last step), the ray, the latitude ``asin(a·s)`` and the up vector
-        ``(fx, fy)·∂D/∂m · dm`` with ``dm`` the plane's derivative toward the zenith.
-        """
+        """The radial closed form, or the 2-D inversion (``_distortion_field.fill_grid``)."""
         if self._terms.radial_only:
             return super()._fill_grid(up, latitude, valid)
-        h, w = self.height, self.width
-        ax, ay, az = (float(v) for v in self.up_direction)
-        mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
-        my = (np.arange(h, dtype=np.float64) + 0.5 - self.cy) / self.fy
-        with np.errstate(all="ignore"):
-            guess = coarse_guess(self, mx, my)
-            for i0, i1 in row_blocks(h, w):
-                shape = (i1 - i0, w)
-                bx = np.broadcast_to(mx, shape)
-                by = np.broadcast_to(my[i0:i1, None], shape)
-                ux, uy, ok, (j11, j12, j21, j22) = self._undistort(bx, by, guess(i0, i1))
-                rx, ry, rz, angle = self._rays_and_angle(ux, uy)
-                d = ax * rx + ay * ry + az * rz
-                lat = latitude[i0:i1]
-                np.arcsin(d, out=lat)
-                tx, ty, tz = ax - d * rx, ay - d * ry, az - d * rz
-                dx, dy = self._plane_differential(rx, ry, rz, tx, ty, tz, angle)
-                vx = self.fx * (j11 * dx + j12 * dy)
-                vy = self.fy * (j21 * dx + j22 * dy)
-                norm = np.sqrt(vx * vx + vy * vy)
-                ok &= (norm > 0) & (norm < np.inf)
-                np.divide(vx, norm, out=up[i0:i1, :, 0])
-                np.divide(vy, norm, out=up[i0:i1, :, 1])
-                near_zenith(d, lat, ok, (ax, ay, az), _masked(rx, ry, rz))
-                valid[i0:i1] = ok
-        invalid = ~valid
-        if invalid.any():
-            up[invalid] = np.nan
-            latitude[invalid] = np.nan
-        return NO_PIXELS
+        return fill_grid(self, up, latitude, valid)
 
 
 def _addressable(px: Array, py: Array) -> BoolArray:
     """Pixels within ``COORDINATE_LIMIT`` (the only ones ``unproject`` takes); NaN is not."""
     xp = namespace(px, py)
     out: BoolArray = (xp.abs(px) <= COORDINATE_LIMIT) & (xp.abs(py) <= COORDINATE_LIMIT)
-    return out
-
-
-def _masked(rx: Array, ry: Array, rz: Array) -> Callable[[BoolArray], tuple[Array, Array, Array]]:
-    """The rays of the masked pixels, for ``near_zenith``."""
-
-    def rays(mask: BoolArray) -> tuple[Array, Array, Array]:
-        return rx[mask], ry[mask], rz[mask]
-
-    return rays
-
-
-def _hermite(table: tuple[float, Array, Array, Array, Array], r: Array) -> Array:
-    """The table's cubic at radii ``r`` (clamped to its range)."""
-    scale, c0, c1, c2, c3 = table
-    t = r * scale
-    j = np.minimum(t.astype(np.intp), c0.shape[0] - 1)
-    t -= j
-    out: Array = c3.take(j)
-    out *= t
-    out += c2.take(j)
-    out *= t
-    out += c1.take(j)
-    out *= t
-    out += c0.take(j)
     return out

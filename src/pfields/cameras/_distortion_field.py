@@ -1,0 +1,355 @@
+"""The field of the distortion models with tangential or prism terms: the NumPy grid path.
+
+[`fill_grid`][pfields.cameras._distortion_field.fill_grid] is the ``_fill_grid`` of a plain
+[`DistortionLens`][pfields.cameras._distortion_lens.DistortionLens] whose distortion is not
+radially symmetric (issue 24). Every pixel needs its own 2-D inverse ``D(u) = m``; it starts
+from [`coarse_guess`][pfields.cameras._distortion_field.coarse_guess], the cubic
+interpolation of exact inverses on every ``COARSE``-th pixel, one Newton step from
+convergence.
+
+**float64** (``field64``): Newton's method from that guess to rounding
+(``_distortion_solve.undistort``, the unprojection's iteration and validity), then the
+ray, the latitude ``asin(a·s)`` and the up vector ``(fx, fy)·∂D/∂u·du`` with ``du`` the
+plane's derivative toward the zenith (Newton's last Jacobian).
+
+**float32** (``_fill_float32``): per pixel one Newton step in float32 from the guess
+(``D`` and ``∂D/∂u`` at the guess, the step ``(∂D/∂u)⁻¹ (D − m)``), that Jacobian reused
+for the up vector, and the tail in float32 in forms without cancellation: the up vector
+is ``(fx, fy)·∂D/∂u·du`` with ``du`` up to a positive factor
+
+    perspective plane:  du ∝ a_xy − a_z u                       (d = (a_xy·u + a_z) / √(1 + |u|²))
+    equidistant plane:  du ∝ a_xy + (K (a_xy·u) − a_z S²) u     (d = S (a_xy·u) + a_z cos θ)
+
+with ``θ = |u|``, ``S = sin θ / θ`` and ``K = (S cos θ − 1) / θ²`` (bounded: −2/3 at 0; its
+rounding is multiplied by ``|u|²``). The step is the check that the guess is good: where
+it is at most ``STEP_LIMIT`` (normalised units), a root of ``D = m`` lies within about that
+distance of the guess (Newton–Kantorovich: the Jacobian is smooth well inside the fold),
+inside the fold's disc with a positive determinant, so the pixel is valid exactly as on
+the float64 route, and one step leaves an error of the order of float32's rounding of
+``D``. The pixels with a larger (or no) step, without a guess (near the fold, where the
+nodes are not all inside ``COARSE_INSIDE`` of its radius) and within ``_F32_POLE`` rad of
+the zenith or nadir (looked for in the rows the radial path's ``_rows_near_poles`` gives)
+are computed by ``field64`` instead. Tested against the float64 field to 1e-5 rad with the
+same validity (``tests/cameras/test_distortion_field.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import _blocks as blocks
+from .._backend import fill_invalid
+from ._base import Array, BoolArray, FloatArray
+from ._distortion_solve import COARSE_INSIDE, undistort
+from ._grid import BLOCK, NO_PIXELS, row_blocks, working_dtype
+from ._lens import _F32_POLE, near_zenith
+
+__all__ = [
+    "COARSE",
+    "COARSE_SPAN",
+    "F32_BLOCK",
+    "F32_INSIDE",
+    "STEP_LIMIT",
+    "coarse_guess",
+    "field64",
+    "fill_grid",
+    "toward_zenith",
+]
+
+#: Pixels between the nodes of the grid of exact inverses that starts Newton ...
+COARSE = 8
+#: ... whose spacing is at most this many focal lengths (``COARSE / f``; 0.008 at f = 1000).
+COARSE_SPAN = 0.05
+#: float32: the largest Newton step (``|Δx| + |Δy|``, normalised) of a pixel kept in float32.
+STEP_LIMIT = 1e-5
+#: float32: the guesses' nodes lie inside this fraction of the fold's radius (the step
+#: decides; the float64 route's start keeps ``COARSE_INSIDE``).
+F32_INSIDE = 0.95
+#: float32: pixels per block of rows (the float32 temporaries are half the float64 ones').
+F32_BLOCK = 1 << 15
+
+Up = tuple[float, float, float]
+
+
+def fill_grid(
+    lens: Any, up: FloatArray, latitude: FloatArray, valid: BoolArray
+) -> NDArray[np.intp]:
+    """Write the field of every pixel (module docstring); ``NO_PIXELS`` (none left over)."""
+    h, w = lens.height, lens.width
+    ax, ay, az = (float(v) for v in lens.up_direction)
+    a = (ax, ay, az)
+    mx = (np.arange(w, dtype=np.float64) + 0.5 - lens.cx) / lens.fx
+    my = (np.arange(h, dtype=np.float64) + 0.5 - lens.cy) / lens.fy
+    with np.errstate(all="ignore"):
+        if working_dtype(up.dtype, lens.fx, lens.fy) == np.float32:
+            _fill_float32(lens, mx, my, a, up, latitude, valid)
+        else:
+            guess = coarse_guess(lens, mx, my, np.float64)
+            for i0, i1 in row_blocks(h, w):
+                shape = (i1 - i0, w)
+                bx = np.broadcast_to(mx, shape)
+                by = np.broadcast_to(my[i0:i1, None], shape)
+                vx, vy, lat, ok = field64(lens, bx, by, guess(i0, i1), a)
+                up[i0:i1, :, 0] = vx
+                up[i0:i1, :, 1] = vy
+                latitude[i0:i1] = lat
+                valid[i0:i1] = ok
+    fill_invalid(up, latitude, valid)
+    return NO_PIXELS
+
+
+def field64(
+    lens: Any, mx: Array, my: Array, start: tuple[Array, Array] | None, a: Up
+) -> tuple[Array, Array, Array, BoolArray]:
+    """Unit up vector, latitude and validity at normalised points ``(mx, my)``, in float64.
+
+    ``start``: first guesses of the undistorted points (NaN: the radial one); ``a`` the
+    up direction. Within 1e-3 rad of the zenith or nadir the latitude is the precise
+    ``atan2`` form and the zenith test applies (``near_zenith``).
+    """
+    ax, ay, az = a
+    ux, uy, ok, (j11, j12, j21, j22) = undistort(lens, mx, my, start)
+    rx, ry, rz, angle = lens._rays_and_angle(ux, uy)
+    d = ax * rx + ay * ry + az * rz
+    lat = np.arcsin(d)
+    tx, ty, tz = ax - d * rx, ay - d * ry, az - d * rz
+    dx, dy = lens._plane_differential(rx, ry, rz, tx, ty, tz, angle)
+    vx = lens.fx * (j11 * dx + j12 * dy)
+    vy = lens.fy * (j21 * dx + j22 * dy)
+    norm = np.sqrt(vx * vx + vy * vy)
+    ok &= (norm > 0) & (norm < np.inf)
+    vx /= norm
+    vy /= norm
+    near_zenith(d, lat, ok, a, _masked(rx, ry, rz))
+    return vx, vy, lat, ok
+
+
+def _fill_float32(
+    lens: Any,
+    mx: Array,
+    my: Array,
+    a: Up,
+    up: FloatArray,
+    latitude: FloatArray,
+    valid: BoolArray,
+) -> None:
+    """The float32 grid path (module docstring), into the float32 outputs."""
+    dt = np.float32
+    h, w = lens.height, lens.width
+    ax, ay, _ = a
+    fx, fy = dt(lens.fx), dt(lens.fy)
+    terms = lens._terms
+    equidistant = bool(lens.equidistant)
+    mx32, my32 = mx.astype(dt)[None, :], my.astype(dt)[:, None]
+    guess = coarse_guess(lens, mx, my, dt, F32_INSIDE)
+    start_rim = (COARSE_INSIDE * lens.fold_radius) ** 2
+    fold2 = dt(lens.fold_radius**2)
+    pole_rows = lens._rows_near_poles(1.5 * _F32_POLE, a)
+    cos_pole = math.cos(_F32_POLE)
+    flat_up = up.reshape(-1, 2)
+    flat_latitude, flat_valid = latitude.reshape(-1), valid.reshape(-1)
+    left: list[NDArray[np.intp]] = []
+    starts_x: list[Array] = []
+    starts_y: list[Array] = []
+    for i0, i1 in blocks.row_blocks(h, w, F32_BLOCK):
+        gx, gy = guess(i0, i1)
+        # one Newton step from the guess, its Jacobian kept for the up vector
+        ex, ey, j11, j12, j21, j22 = terms.distort(gx, gy, jacobian=True)
+        ex -= mx32
+        ey -= my32[i0:i1]
+        det = j11 * j22
+        det -= j12 * j21
+        inv = np.divide(1.0, det, dtype=dt)
+        sx = j22 * ex
+        sx -= j12 * ey
+        sx *= inv
+        sy = j11 * ey
+        sy -= j21 * ex
+        sy *= inv
+        ux, uy = gx - sx, gy - sy
+        np.abs(sx, out=sx)
+        np.abs(sy, out=sy)
+        sx += sy
+        good = sx <= STEP_LIMIT  # False for NaN (no guess) and inf
+        good &= det > 0
+        t2 = ux * ux
+        t2 += uy * uy
+        good &= t2 < fold2  # inside the fold's disc (the nodes are, well inside)
+        d, k = toward_zenith(ux, uy, t2, a, equidistant)
+        lat = latitude[i0:i1]
+        np.arcsin(d, out=lat)
+        dmx = k * ux  # du ∝ a_xy + k u
+        dmx += ax
+        dmy = k * uy
+        dmy += ay
+        vx = j11 * dmx
+        vx += j12 * dmy
+        vx *= fx
+        vy = j21 * dmx
+        vy += j22 * dmy
+        vy *= fy
+        norm = vx * vx
+        norm += vy * vy
+        np.sqrt(norm, out=norm)
+        np.divide(vx, norm, out=up[i0:i1, :, 0])
+        np.divide(vy, norm, out=up[i0:i1, :, 1])
+        ok = valid[i0:i1]
+        np.greater(norm, 0, out=ok)
+        ok &= norm < np.inf
+        redo = ~good
+        if pole_rows[i0:i1].any():
+            redo |= np.abs(d) >= cos_pole
+        if redo.any():  # float64 from the guess (the radial one where the step failed)
+            index = np.flatnonzero(redo)
+            bx, by = gx.reshape(-1)[index], gy.reshape(-1)[index]
+            keep = good.reshape(-1)[index] & (bx * bx + by * by < start_rim)
+            left.append(index + i0 * w)
+            starts_x.append(np.where(keep, bx, np.nan))
+            starts_y.append(np.where(keep, by, np.nan))
+    if not left:
+        return
+    # the pixels left, together (fewer, larger calls; the radial inverse's table)
+    pixels = np.concatenate(left)
+    from_x, from_y = np.concatenate(starts_x), np.concatenate(starts_y)
+    for j0 in range(0, pixels.size, BLOCK):
+        part = pixels[j0 : j0 + BLOCK]
+        ii, jj = np.divmod(part, w)
+        start = (from_x[j0 : j0 + BLOCK], from_y[j0 : j0 + BLOCK])
+        vx64, vy64, lat64, ok64 = field64(lens, mx[jj], my[ii], start, a)
+        flat_up[part, 0] = vx64
+        flat_up[part, 1] = vy64
+        flat_latitude[part] = lat64
+        flat_valid[part] = ok64
+
+
+def toward_zenith(
+    ux: FloatArray, uy: FloatArray, t2: FloatArray, a: Up, equidistant: bool
+) -> tuple[FloatArray, FloatArray | float]:
+    """``d = a·s`` of the rays of undistorted points ``u``, and ``k``: ``du ∝ a_xy + k u``.
+
+    ``du`` is the derivative of the undistorted point along the tangent of the ray ``s``
+    toward the zenith ``a``, up to a positive factor (module docstring): ``k = −a_z`` on the
+    perspective plane, ``K (a_xy·u) − a_z S²`` on the equidistant one. In the dtype of
+    ``u``; ``t2 = |u|²`` is overwritten.
+    """
+    ax, ay, az = a
+    au = ax * ux
+    au += ay * uy
+    if not equidistant:
+        np.add(t2, 1.0, out=t2)
+        np.sqrt(t2, out=t2)
+        au += az
+        au /= t2
+        return au, -az
+    theta = np.sqrt(t2)
+    c = np.cos(theta)
+    s = np.sin(theta)
+    with np.errstate(invalid="ignore"):
+        s /= theta
+    s[theta == 0] = 1.0  # S = sin θ / θ, 1 at the centre
+    d = s * au
+    d += az * c
+    k = s * c
+    k -= 1.0
+    with np.errstate(invalid="ignore"):
+        k /= t2
+    k[t2 == 0] = 0.0  # K's term is 0 at the centre
+    k *= au
+    s *= s
+    s *= az
+    k -= s
+    return d, k
+
+
+def coarse_guess(
+    lens: Any, mx: Array, my: Array, dtype: Any, inside: float = COARSE_INSIDE
+) -> Callable[[int, int], tuple[Array, Array]]:
+    """First guesses of the grid ``mx × my``: the cubic interpolation of exact inverses.
+
+    The inverse is solved (``undistort``, float64) on a grid of every ``COARSE``-th pixel
+    (one node beyond each side) and interpolated by 4-point Lagrange cubics, separably, in
+    ``dtype`` (error ~ (``COARSE``/f)⁴ · |u⁗|: measured 7e-8 for OPENCV and 8e-7 for the
+    thin-prism fisheye at 1280×720, where one Newton step converges). Pixels whose 16
+    nodes are not all valid and inside ``inside`` of the fold's radius get NaN (the
+    radial guess; ``COARSE_INSIDE``: near the fold the float64 iteration starts where the
+    generic route's does). So
+    do all pixels when the nodes lie more than ``COARSE_SPAN`` focal lengths apart (a
+    focal of a few pixels: the cubic's error bound does not hold, and a wild guess fails
+    Newton).
+
+    Returns ``rows(i0, i1) -> (gx, gy)`` of shape ``(i1 − i0, len(mx))`` (views of one
+    array).
+    """
+    s = COARSE
+    w, h = mx.shape[0], my.shape[0]
+    if s / min(lens.fx, lens.fy) > COARSE_SPAN:  # nodes too far apart to interpolate
+        none = np.full((h, w), np.nan, dtype=dtype)
+        return lambda i0, i1: (none[i0:i1], none[i0:i1])
+    kx = np.arange(-1, (w - 1) // s + 3)
+    ky = np.arange(-1, (h - 1) // s + 3)
+    nx, ny = np.meshgrid(mx[0] + kx * (s / lens.fx), my[0] + ky * (s / lens.fy))
+    ux, uy, ok, _ = undistort(lens, nx, ny)
+    rim = inside * lens.fold_radius
+    ok &= ux * ux + uy * uy < rim * rim
+    ux, uy = np.where(ok, ux, np.nan), np.where(ok, uy, np.nan)
+    # down the rows once (x and y together), across in each block (in cache); a NaN node
+    # spreads to the pixels that use it
+    down = _cubic_rows(np.stack([ux, uy], axis=1), h, s).astype(dtype)  # (h, 2, nodes)
+    spans = -(-w // s)  # node intervals the columns lie in
+    # the weights of the 4 nodes of each of the s phases (a column's position in its span)
+    weights = _cubic_weights(np.arange(s) / s).astype(dtype)  # (4, s)
+
+    def rows(i0: int, i1: int) -> tuple[Array, Array]:
+        block = down[i0:i1, :, :, None]
+        g = block[:, :, 0:spans] * weights[0]  # (rows, 2, spans, s)
+        for k in range(1, 4):
+            g += block[:, :, k : k + spans] * weights[k]
+        flat = g.reshape(i1 - i0, 2, spans * s)[:, :, :w]
+        return flat[:, 0], flat[:, 1]
+
+    return rows
+
+
+def _cubic_weights(f: Array) -> Array:
+    """The 4-point Lagrange cubic's weights of the nodes at −1, 0, 1, 2 at ``f``: (4, …)."""
+    out: Array = np.stack(
+        [
+            -f * (f - 1.0) * (f - 2.0) / 6.0,
+            (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0,
+            -(f + 1.0) * f * (f - 2.0) / 2.0,
+            (f + 1.0) * f * (f - 1.0) / 6.0,
+        ]
+    )
+    return out
+
+
+def _cubic_rows(nodes: Array, n: int, step: int) -> Array:
+    """Rows ``0 … n−1`` interpolated from node rows every ``step`` rows from ``−step``.
+
+    Row ``i`` lies in the interval of node row ``i // step + 1`` at ``f = (i % step) /
+    step``: the 4-point Lagrange cubic of the node rows at offsets −1, 0, 1, 2 (exact for
+    cubics). The rows of one phase ``f`` share their weights: slices, no gather.
+    """
+    out = np.empty((n, *nodes.shape[1:]))
+    for phase in range(min(step, n)):
+        weights = _cubic_weights(np.array(phase / step))
+        count = len(range(phase, n, step))
+        into = out[phase::step]
+        np.multiply(nodes[0:count], weights[0], out=into)
+        for a in range(1, 4):
+            into += weights[a] * nodes[a : a + count]
+    return out
+
+
+def _masked(rx: Array, ry: Array, rz: Array) -> Callable[[BoolArray], tuple[Array, Array, Array]]:
+    """The rays of the masked pixels, for ``near_zenith``."""
+
+    def rays(mask: BoolArray) -> tuple[Array, Array, Array]:
+        return rx[mask], ry[mask], rz[mask]
+
+    return rays
