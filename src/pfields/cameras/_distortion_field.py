@@ -297,20 +297,14 @@ def coarse_guess(
     rim = inside * lens.fold_radius
     ok &= ux * ux + uy * uy < rim * rim
     ux, uy = np.where(ok, ux, np.nan), np.where(ok, uy, np.nan)
-    # down the rows once (x and y together), across in each block (in cache); a NaN node
-    # spreads to the pixels that use it
-    down = _cubic_rows(np.stack([ux, uy], axis=1), h, s).astype(dtype)  # (h, 2, nodes)
-    spans = -(-w // s)  # node intervals the columns lie in
-    # the weights of the 4 nodes of each of the s phases (a column's position in its span)
-    weights = _cubic_weights(np.arange(s) / s).astype(dtype)  # (4, s)
+    # across the node rows once (x and y together), down in each block: long contiguous
+    # rows, no gather; a NaN node spreads to the pixels that use it
+    nodes = np.stack([ux, uy], axis=1).astype(dtype)  # (node rows, 2, node columns)
+    across = np.ascontiguousarray(_cubic_rows(nodes.transpose(2, 1, 0), 0, w, s).transpose(2, 1, 0))
 
     def rows(i0: int, i1: int) -> tuple[Array, Array]:
-        block = down[i0:i1, :, :, None]
-        g = block[:, :, 0:spans] * weights[0]  # (rows, 2, spans, s)
-        for k in range(1, 4):
-            g += block[:, :, k : k + spans] * weights[k]
-        flat = g.reshape(i1 - i0, 2, spans * s)[:, :, :w]
-        return flat[:, 0], flat[:, 1]
+        g = _cubic_rows(across, i0, i1 - i0, s)  # (rows, 2, w)
+        return g[:, 0], g[:, 1]
 
     return rows
 
@@ -328,21 +322,25 @@ def _cubic_weights(f: Array) -> Array:
     return out
 
 
-def _cubic_rows(nodes: Array, n: int, step: int) -> Array:
-    """Rows ``0 … n−1`` interpolated from node rows every ``step`` rows from ``−step``.
+def _cubic_rows(nodes: Array, first: int, n: int, step: int) -> Array:
+    """Rows ``first … first+n−1`` interpolated from node rows every ``step`` rows from ``−step``.
 
     Row ``i`` lies in the interval of node row ``i // step + 1`` at ``f = (i % step) /
     step``: the 4-point Lagrange cubic of the node rows at offsets −1, 0, 1, 2 (exact for
-    cubics). The rows of one phase ``f`` share their weights: slices, no gather.
+    cubics), in the nodes' dtype. The rows of one phase ``f`` share their weights: slices,
+    no gather.
     """
-    out = np.empty((n, *nodes.shape[1:]))
+    out = np.empty((n, *nodes.shape[1:]), dtype=nodes.dtype)
+    phases = _cubic_weights(np.arange(step) / step).astype(nodes.dtype)  # (4, step)
     for phase in range(min(step, n)):
-        weights = _cubic_weights(np.array(phase / step))
+        i = first + phase  # the block's rows of this phase: i, i + step, …
+        weights = phases[:, i % step]
         count = len(range(phase, n, step))
         into = out[phase::step]
-        np.multiply(nodes[0:count], weights[0], out=into)
+        j = i // step
+        np.multiply(nodes[j : j + count], weights[0], out=into)
         for a in range(1, 4):
-            into += weights[a] * nodes[a : a + count]
+            into += weights[a] * nodes[j + a : j + a + count]
     return out
 
 
