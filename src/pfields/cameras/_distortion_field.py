@@ -71,7 +71,7 @@ STEP_LIMIT = 1e-5
 #: decides; the float64 route's start keeps ``COARSE_INSIDE``).
 F32_INSIDE = 0.95
 #: float32: pixels per block of rows (the float32 temporaries are half the float64 ones').
-F32_BLOCK = 1 << 15
+F32_BLOCK = 1 << 16
 
 Up = tuple[float, float, float]
 
