@@ -46,7 +46,7 @@ from .. import _blocks as blocks
 from .._backend import fill_invalid
 from ._base import Array, BoolArray, FloatArray
 from ._distortion_solve import COARSE_INSIDE, undistort
-from ._grid import BLOCK, NO_PIXELS, row_blocks, working_dtype
+from ._grid import NO_PIXELS, row_blocks, working_dtype
 from ._lens import _F32_POLE, near_zenith
 
 __all__ = [
@@ -54,6 +54,7 @@ __all__ = [
     "COARSE_SPAN",
     "F32_BLOCK",
     "F32_INSIDE",
+    "LEFT_BLOCK",
     "STEP_LIMIT",
     "coarse_guess",
     "field64",
@@ -72,6 +73,9 @@ STEP_LIMIT = 1e-5
 F32_INSIDE = 0.95
 #: float32: pixels per block of rows (the float32 temporaries are half the float64 ones').
 F32_BLOCK = 1 << 16
+#: float32: the pixels left to float64 are computed in pieces of this many (few pieces:
+#: each may hold a straggler that iterates alone, at Python's cost per step).
+LEFT_BLOCK = 1 << 17
 
 Up = tuple[float, float, float]
 
@@ -216,10 +220,10 @@ def _fill_float32(
     # the pixels left, together (fewer, larger calls; the radial inverse's table)
     pixels = np.concatenate(left)
     from_x, from_y = np.concatenate(starts_x), np.concatenate(starts_y)
-    for j0 in range(0, pixels.size, BLOCK):
-        part = pixels[j0 : j0 + BLOCK]
+    for j0 in range(0, pixels.size, LEFT_BLOCK):
+        part = pixels[j0 : j0 + LEFT_BLOCK]
         ii, jj = np.divmod(part, w)
-        start = (from_x[j0 : j0 + BLOCK], from_y[j0 : j0 + BLOCK])
+        start = (from_x[j0 : j0 + LEFT_BLOCK], from_y[j0 : j0 + LEFT_BLOCK])
         vx64, vy64, lat64, ok64 = field64(lens, mx[jj], my[ii], start, a)
         flat_up[part, 0] = vx64
         flat_up[part, 1] = vy64
