@@ -15,7 +15,10 @@ alike. At 1280×720:
   same accuracy (20 iterations, eps 1e-12), and kornia's ``undistort_points`` (float64, 20
   iterations) when kornia is installed.
 
-``--quick``: 2 rounds (a smoke run); ``--rounds N`` otherwise (default 7).
+``--quick``: 2 rounds (a smoke run); ``--rounds N`` otherwise (default 7). ``--fields``: the
+field rows alone (no OpenCV or kornia rows), and for the models with tangential or prism
+terms the float32 field's largest difference from the float64 field (up vector and
+latitude, radians; the bound is 1e-5) and whether the validity masks are equal.
 """
 
 from __future__ import annotations
@@ -99,7 +102,7 @@ def opencv_k(camera: pf.IntrinsicCamera) -> np.ndarray:
 Pair = tuple[str, Callable[[], object], str, Callable[[], object], str]
 
 
-def pairs(w: int, h: int) -> list[Pair]:
+def pairs(w: int, h: int, fields_only: bool = False) -> list[Pair]:
     """``(row, pfields, reference name, reference, target)`` for every row of the table."""
     pinhole = pf.Pinhole.from_fov(w, h, 1.2, **POSE)
 
@@ -113,6 +116,8 @@ def pairs(w: int, h: int) -> list[Pair]:
         if "THIN_PRISM" in name:
             target = "≤ 6×"
         out.append((f"field / pinhole field: {name}", field(camera), "pinhole", reference, target))
+    if fields_only:
+        return out
     brown, fish = opencv_camera(w, h), fisheye_camera(w, h)
     brown_dist = np.array([brown.k1, brown.k2, brown.p1, brown.p2])
     fish_dist = np.array([fish.k1, fish.k2, fish.k3, fish.k4])
@@ -203,6 +208,27 @@ def map_agreement(w: int, h: int) -> tuple[float, float]:
     return out[0], out[1]
 
 
+#: The models whose field inverts a 2-D distortion (tangential or prism terms).
+PLANAR = ("OPENCV", "FULL_OPENCV", "THIN_PRISM_FISHEYE", "RAD_TAN_THIN_PRISM_FISHEYE")
+
+
+def float32_accuracy(w: int, h: int) -> list[list[str]]:
+    """Per 2-D model: the float32 field against the float64 one (radians), same validity."""
+    rows = []
+    cameras = models(w, h)
+    for name in PLANAR:
+        f64 = pf.perspective_field(cameras[name])
+        f32 = pf.perspective_field(cameras[name], dtype=np.float32)
+        v = f64.valid
+        a, b = f32.up[v].astype(np.float64), f64.up[v]
+        cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        up = float(np.abs(np.arctan2(cross, (a * b).sum(axis=-1))).max())
+        lat = float(np.abs(f32.latitude[v] - f64.latitude[v]).max())
+        same = bool(np.array_equal(f32.valid, v))
+        rows.append([name, f"{up:.1e}", f"{lat:.1e}", "yes" if same else "NO", f"{v.mean():.4f}"])
+    return rows
+
+
 def uptime() -> str:
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
 
@@ -211,9 +237,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--quick", action="store_true", help="2 rounds (a smoke run)")
+    parser.add_argument("--fields", action="store_true", help="the field rows only")
     args = parser.parse_args()
     rounds = 2 if args.quick else args.rounds
-    rows = pairs(WIDTH, HEIGHT)
+    rows = pairs(WIDTH, HEIGHT, args.fields)
     functions: dict[str, Callable[[], object]] = {}
     for name, ours, ref_name, ref, _ in rows:
         functions[name] = ours
@@ -246,13 +273,17 @@ def main() -> None:
                 met,
             ]
         )
-    brown_px, fish_px = map_agreement(WIDTH, HEIGHT)
     print(f"Machine: {machine()}; pfields {pf.__version__}; OpenCV {cv2.__version__} "
           f"({cv2.getNumThreads()} threads)")  # fmt: skip
     print(f"{WIDTH}×{HEIGHT}, {rounds} rounds taking turns")
     print(f"uptime before: {before}\nuptime after:  {after}\n")
     header = ["work", "pfields ms", "reference ms", "ratio (median, range)", "target", "met"]
     print(table(header, out))
+    if args.fields:
+        header = ["float32 field vs float64", "up, rad", "latitude, rad", "same validity", "valid"]
+        print("\n" + table(header, float32_accuracy(WIDTH, HEIGHT)))
+        return
+    brown_px, fish_px = map_agreement(WIDTH, HEIGHT)
     print(
         f"\nmaps vs OpenCV where pfields' are valid: OPENCV {brown_px:.1e} px, "
         f"OPENCV_FISHEYE {fish_px:.1e} px"
