@@ -108,9 +108,11 @@ def undistort(
             stalled = np.where(err < best, 0, stalled + 1).astype(np.int8)
             done |= stalled >= STALL_STEPS
         best = np.minimum(best, err)
-        # keep the finished (once they are many, or all), go on with the others
+        # keep the finished (once they are many, or all), go on with the others (once the
+        # iterates are gathered, a step where none finished has nothing to keep)
         every = bool(done.all())
-        if it >= NEWTON or every or 2 * np.count_nonzero(done) >= done.size:
+        finished = np.count_nonzero(done)
+        if (idx is None or finished) and (it >= NEWTON or every or 2 * finished >= done.size):
             good = accepted(err, residual, tr, ux, uy, (j11, j12, j21, j22))
             good &= done & (det > 0) & (ux * ux + uy * uy < rc * rc)
             if idx is None:  # the iterates are the outputs (the others overwritten later)
