@@ -141,7 +141,7 @@ def test_coarse_guess_against_the_exact_inverse(name):
     # (COARSE/f)⁴·|u⁗|: f = 175 and 181 here, near the largest node spacing COARSE_SPAN,
     # and the fisheye's fold near the rim (a larger step goes to float64)
     for dtype, bound in ((np.float64, 5e-5), (np.float32, 5e-5)):
-        gx, gy = coarse_guess(cam, mx, my, dtype)(0, cam.height)
+        gx, gy = coarse_guess(cam, dtype)(0, cam.height)
         assert gx.dtype == gy.dtype == dtype
         has = np.isfinite(gx) & np.isfinite(gy)
         assert has.mean() > 0.6
@@ -151,6 +151,6 @@ def test_coarse_guess_against_the_exact_inverse(name):
         error = np.maximum(np.abs(gx[has] - ux[has]), np.abs(gy[has] - uy[has]))
         assert error.max() < bound
     # rows of a block are the same as rows of the whole
-    rows = coarse_guess(cam, mx, my, np.float64)
+    rows = coarse_guess(cam, np.float64)
     whole, part = rows(0, cam.height)[0], rows(37, 90)[0]
     np.testing.assert_array_equal(part, whole[37:90])

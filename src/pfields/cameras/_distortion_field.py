@@ -35,6 +35,7 @@ same validity (``tests/cameras/test_distortion_field.py``).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import Any
@@ -93,7 +94,7 @@ def fill_grid(
         if working_dtype(up.dtype, lens.fx, lens.fy) == np.float32:
             _fill_float32(lens, mx, my, a, up, latitude, valid)
         else:
-            guess = coarse_guess(lens, mx, my, np.float64)
+            guess = coarse_guess(lens, np.float64)
             for i0, i1 in row_blocks(h, w):
                 shape = (i1 - i0, w)
                 bx = np.broadcast_to(mx, shape)
@@ -150,7 +151,7 @@ def _fill_float32(
     terms = lens._terms
     equidistant = bool(lens.equidistant)
     mx32, my32 = mx.astype(dt)[None, :], my.astype(dt)[:, None]
-    guess = coarse_guess(lens, mx, my, dt, F32_INSIDE)
+    guess = coarse_guess(lens, dt, F32_INSIDE)
     start_rim = (COARSE_INSIDE * lens.fold_radius) ** 2
     fold2 = dt(lens.fold_radius**2)
     pole_rows = lens._rows_near_poles(1.5 * _F32_POLE, a)
@@ -271,9 +272,9 @@ def toward_zenith(
 
 
 def coarse_guess(
-    lens: Any, mx: Array, my: Array, dtype: Any, inside: float = COARSE_INSIDE
+    lens: Any, dtype: Any, inside: float = COARSE_INSIDE
 ) -> Callable[[int, int], tuple[Array, Array]]:
-    """First guesses of the grid ``mx × my``: the cubic interpolation of exact inverses.
+    """First guesses of the lens' pixel centres: the cubic interpolation of exact inverses.
 
     The inverse is solved (``undistort``, float64) on a grid of every ``COARSE``-th pixel
     (one node beyond each side) and interpolated by 4-point Lagrange cubics, separably, in
@@ -281,36 +282,51 @@ def coarse_guess(
     thin-prism fisheye at 1280×720, where one Newton step converges). Pixels whose 16
     nodes are not all valid and inside ``inside`` of the fold's radius get NaN (the
     radial guess; ``COARSE_INSIDE``: near the fold the float64 iteration starts where the
-    generic route's does). So
-    do all pixels when the nodes lie more than ``COARSE_SPAN`` focal lengths apart (a
-    focal of a few pixels: the cubic's error bound does not hold, and a wild guess fails
-    Newton).
+    generic route's does). So do all pixels when the nodes lie more than ``COARSE_SPAN``
+    focal lengths apart (a focal of a few pixels: the cubic's error bound does not hold,
+    and a wild guess fails Newton). The guesses do not depend on the orientation: the
+    nodes, interpolated across, are kept for the last few cameras (``_across``).
 
-    Returns ``rows(i0, i1) -> (gx, gy)`` of shape ``(i1 − i0, len(mx))`` (views of one
+    Returns ``rows(i0, i1) -> (gx, gy)`` of shape ``(i1 − i0, width)`` (views of one
     array).
     """
     s = COARSE
-    w, h = mx.shape[0], my.shape[0]
+    w, h = lens.width, lens.height
     if s / min(lens.fx, lens.fy) > COARSE_SPAN:  # nodes too far apart to interpolate
         none = np.full((h, w), np.nan, dtype=dtype)
         return lambda i0, i1: (none[i0:i1], none[i0:i1])
-    kx = np.arange(-1, (w - 1) // s + 3)
-    ky = np.arange(-1, (h - 1) // s + 3)
-    nx, ny = np.meshgrid(mx[0] + kx * (s / lens.fx), my[0] + ky * (s / lens.fy))
-    ux, uy, ok, _ = undistort(lens, nx, ny)
-    rim = inside * lens.fold_radius
-    ok &= ux * ux + uy * uy < rim * rim
-    ux, uy = np.where(ok, ux, np.nan), np.where(ok, uy, np.nan)
-    # across the node rows once (x and y together), down in each block: long contiguous
-    # rows, no gather; a NaN node spreads to the pixels that use it
-    nodes = np.stack([ux, uy], axis=1).astype(dtype)  # (node rows, 2, node columns)
-    across = np.ascontiguousarray(_cubic_rows(nodes.transpose(2, 1, 0), 0, w, s).transpose(2, 1, 0))
+    across = _across(lens.replace(roll=0.0, pitch=0.0), np.dtype(dtype), inside)
 
     def rows(i0: int, i1: int) -> tuple[Array, Array]:
         g = _cubic_rows(across, i0, i1 - i0, s)  # (rows, 2, w)
         return g[:, 0], g[:, 1]
 
     return rows
+
+
+@functools.lru_cache(maxsize=8)  # 1 MiB each at 1280×720 in float32
+def _across(lens: Any, dtype: np.dtype[Any], inside: float) -> Array:
+    """The inverses at the nodes of ``coarse_guess``, interpolated across: (node rows, 2, W).
+
+    Read-only. NaN where a node is invalid or beyond ``inside`` of the fold's radius.
+    """
+    s = COARSE
+    w, h = lens.width, lens.height
+    kx = np.arange(-1, (w - 1) // s + 3)
+    ky = np.arange(-1, (h - 1) // s + 3)
+    x0, y0 = (0.5 - lens.cx) / lens.fx, (0.5 - lens.cy) / lens.fy
+    nx, ny = np.meshgrid(x0 + kx * (s / lens.fx), y0 + ky * (s / lens.fy))
+    with np.errstate(all="ignore"):
+        ux, uy, ok, _ = undistort(lens, nx, ny)
+    rim = inside * lens.fold_radius
+    ok &= ux * ux + uy * uy < rim * rim
+    ux, uy = np.where(ok, ux, np.nan), np.where(ok, uy, np.nan)
+    # across the node rows once (x and y together), down in each block: long contiguous
+    # rows, no gather; a NaN node spreads to the pixels that use it
+    nodes = np.stack([ux, uy], axis=1).astype(dtype)  # (node rows, 2, node columns)
+    out = np.ascontiguousarray(_cubic_rows(nodes.transpose(2, 1, 0), 0, w, s).transpose(2, 1, 0))
+    out.setflags(write=False)
+    return out
 
 
 def _cubic_weights(f: Array) -> Array:

@@ -6,7 +6,7 @@
 the analytic 2×2 Jacobian from the radial inverse along each point's direction
 ([`first_guess`][pfields.cameras._distortion_solve.first_guess], or a caller's guesses),
 the converged points leaving the iteration. Its users: the lens' unprojection, the coarse
-grid of a field's first guesses (``_distortion_grid.coarse_guess``) and the field's
+grid of a field's first guesses (``_distortion_field.coarse_guess``) and the field's
 pixels that the float32 path leaves to float64 (``_distortion_field``).
 """
 
