@@ -12,7 +12,9 @@ convergence.
 ray, the latitude ``asin(a·s)`` and the up vector ``(fx, fy)·∂D/∂u·du`` with ``du`` the
 plane's derivative toward the zenith (Newton's last Jacobian).
 
-**float32** (``_fill_float32``): per pixel one Newton step in float32 from the guess
+**float32** (``_fill_float32``, where the guesses exist: nodes at most ``COARSE_SPAN``
+focal lengths apart; else the float64 path, stored in float32 — as for a pixel aspect
+beyond ``MAX_ASPECT``): per pixel one Newton step in float32 from the guess
 (``D`` and ``∂D/∂u`` at the guess, the step ``(∂D/∂u)⁻¹ (D − m)``), that Jacobian reused
 for the up vector, and the tail in float32 in forms without cancellation: the up vector
 is ``(fx, fy)·∂D/∂u·du`` with ``du`` up to a positive factor
@@ -76,7 +78,7 @@ F32_INSIDE = 0.95
 F32_BLOCK = 1 << 16
 #: float32: the pixels left to float64 are computed in pieces of this many (few pieces:
 #: each may hold a straggler that iterates alone, at Python's cost per step).
-LEFT_BLOCK = 1 << 17
+LEFT_BLOCK = 1 << 16
 
 Up = tuple[float, float, float]
 
@@ -91,7 +93,8 @@ def fill_grid(
     mx = (np.arange(w, dtype=np.float64) + 0.5 - lens.cx) / lens.fx
     my = (np.arange(h, dtype=np.float64) + 0.5 - lens.cy) / lens.fy
     with np.errstate(all="ignore"):
-        if working_dtype(up.dtype, lens.fx, lens.fy) == np.float32:
+        single = working_dtype(up.dtype, lens.fx, lens.fy) == np.float32
+        if single and COARSE / min(lens.fx, lens.fy) <= COARSE_SPAN:  # (else no guesses)
             _fill_float32(lens, mx, my, a, up, latitude, valid)
         else:
             guess = coarse_guess(lens, np.float64)
