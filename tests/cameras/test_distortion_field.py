@@ -32,6 +32,10 @@ CAMERAS = {
         320, 240, 1.2, k1=-0.1, k2=0.01, p1=2e-3, p2=-1e-3, k3=1e-3, k4=0.01, k5=-1e-3,
         k6=1e-4, s1=1e-3, s4=-1e-3, roll=-0.3, pitch=1.15,
     ),
+    "opencv_aspect_off_centre": pf.BrownConrady(
+        320, 240, 260.0, 230.0, 140.0, 131.0, k1=-0.12, k2=0.02, p1=-2e-3, p2=1.5e-3,
+        roll=2.5, pitch=-0.7,
+    ),
     "brown_fold": pf.BrownConrady.from_fov(
         480, 360, 1.4, k1=-0.25, p1=2e-3, p2=1e-3, roll=0.1, pitch=0.2
     ),
