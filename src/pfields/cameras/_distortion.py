@@ -30,7 +30,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.polynomial import polynomial as npoly
@@ -279,6 +279,121 @@ class Distortion:
         spread = norm * np.maximum(np.abs(x), np.abs(y))
         out: Array = 1.0 - spread / (CONDITION_LIMIT * np.hypot(xd, yd))
         return out
+
+    def coefficient_jacobian(
+        self, x: Array, y: Array, dx: Array, dy: Array, slots: tuple[str, ...]
+    ) -> dict[str, tuple[Array, Array, Array, Array]]:
+        """Derivatives of ``D`` and of its directional derivative in the coefficients.
+
+        For each coefficient ``c`` named in ``slots`` (``coefficient_slots``: ``"a1"``,
+        ``"a2"``, … of the numerator, ``"b1"``, … of the denominator, ``"p1"``, ``"p2"``,
+        ``"s1"`` … ``"s4"``; a slot the map has at zero is differentiated all the same):
+        ``(gx, gy, hx, hy)`` with ``g = ∂D/∂c`` at ``m = (x, y)`` and
+        ``h = ∂(J_D(m)·d)/∂c``, the coefficient's derivative of the derivative of ``D``
+        along ``d = (dx, dy)`` — one pass for every coefficient (``D`` is polynomial or
+        rational in each: closed forms, module docstring).
+
+        Parameters
+        ----------
+        x, y : array
+            Undistorted points (any shape).
+        dx, dy : array
+            A direction at each point (same shape).
+        slots : tuple of str
+            The coefficients wanted.
+
+        Returns
+        -------
+        dict of str to (gx, gy, hx, hy)
+            Arrays of the points' shape, plane units per unit of the coefficient.
+        """
+        unknown = sorted(set(slots) - set(self.coefficient_slots))
+        if unknown:
+            raise KeyError(f"unknown coefficients {unknown}; known: {self.coefficient_slots}")
+        t = x * x + y * y
+        td = 2.0 * (x * dx + y * dy)
+        p, dp = self.radial(t)
+        q, dq = _horner(t, self.denominator)
+        inv_q = 1.0 / q
+        if self.after_radial:  # the terms act on y = m P: b and its derivative along d
+            bx, by = x * p, y * p
+            ex, ey = p * dx + dp * td * x, p * dy + dp * td * y
+        else:
+            bx, by, ex, ey = x, y, dx, dy
+        tb = bx * bx + by * by
+        tbd = 2.0 * (bx * ex + by * ey)
+        out: dict[str, tuple[Array, Array, Array, Array]] = {}
+        for slot in slots:
+            kind, power = slot[0], int(slot[1:])
+            if kind in "ab":  # ∂P/∂c = π(t), its derivative π'(t)
+                tk = t**power
+                tk1 = power * t ** (power - 1)
+                w = tk * inv_q
+                w1 = (tk1 - w * dq) * inv_q
+                if kind == "a":
+                    pi, pi1 = w, w1
+                else:
+                    pi, pi1 = -p * w, -(dp * w + p * w1)
+                gx, gy = x * pi, y * pi
+                hx, hy = dx * pi + x * pi1 * td, dy * pi + y * pi1 * td
+                if self.after_radial:  # through D(b): ∂D/∂c = F(b)·∂b/∂c
+                    fx, fy = self._terms_along(bx, by, tb, gx, gy)
+                    sx, sy = self._terms_second(bx, by, tb, ex, ey, gx, gy)
+                    gfx, gfy = self._terms_along(bx, by, tb, hx, hy)
+                    hx, hy = hx + gfx + sx, hy + gfy + sy
+                    gx, gy = gx + fx, gy + fy
+                out[slot] = (gx, gy, hx, hy)
+                continue
+            xy2 = 2.0 * bx * by
+            cross = 2.0 * (ex * by + bx * ey)
+            zero = 0.0 * t
+            if slot == "p1":
+                out[slot] = (xy2, tb + 2.0 * by * by, cross, tbd + 4.0 * by * ey)
+            elif slot == "p2":
+                out[slot] = (tb + 2.0 * bx * bx, xy2, tbd + 4.0 * bx * ex, cross)
+            else:  # s1, s3: t; s2, s4: t² — on x (s1, s2) or on y (s3, s4)
+                value, slope = (tb, tbd) if power in (1, 3) else (tb * tb, 2.0 * tb * tbd)
+                pair = (value, zero, slope, zero) if power < 3 else (zero, value, zero, slope)
+                out[slot] = pair
+        return out
+
+    def _terms_along(self, bx: Array, by: Array, tb: Array, vx: Array, vy: Array) -> Any:
+        """``∂(T + S)/∂b · v``: the tangential and prism terms' derivative along ``v``."""
+        p1, p2 = self.p1, self.p2
+        s1, s2, s3, s4 = self.s
+        bv = bx * vx + by * vy
+        cross = vx * by + bx * vy
+        return (
+            2.0 * p1 * cross + p2 * (2.0 * bv + 4.0 * bx * vx) + (2.0 * s1 + 4.0 * s2 * tb) * bv,
+            p1 * (2.0 * bv + 4.0 * by * vy) + 2.0 * p2 * cross + (2.0 * s3 + 4.0 * s4 * tb) * bv,
+        )
+
+    def _terms_second(
+        self, bx: Array, by: Array, tb: Array, ex: Array, ey: Array, vx: Array, vy: Array
+    ) -> Any:
+        """``∂²(T + S)/∂b² [e, v]``: the terms' second derivative along ``e`` and ``v``."""
+        p1, p2 = self.p1, self.p2
+        s1, s2, s3, s4 = self.s
+        ev = ex * vx + ey * vy
+        cross = ex * vy + ey * vx
+        quad = 8.0 * (bx * ex + by * ey) * (bx * vx + by * vy) + 4.0 * tb * ev
+        return (
+            2.0 * p1 * cross + p2 * (2.0 * ev + 4.0 * ex * vx) + 2.0 * s1 * ev + s2 * quad,
+            p1 * (2.0 * ev + 4.0 * ey * vy) + 2.0 * p2 * cross + 2.0 * s3 * ev + s4 * quad,
+        )
+
+    #: The coefficients by slot (``coefficient_jacobian``): ``a1 …`` of the radial
+    #: numerator, ``b1 …`` of its denominator, the tangential ``p1, p2``, the prism ``s1 … s4``.
+    coefficient_slots: ClassVar[tuple[str, ...]] = (
+        *(f"a{i}" for i in range(1, 9)),
+        *(f"b{i}" for i in range(1, 9)),
+        "p1",
+        "p2",
+        "s1",
+        "s2",
+        "s3",
+        "s4",
+    )
 
 
 @functools.lru_cache(maxsize=256)
