@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 from typing import Any, cast
 
 import numpy as np
@@ -51,10 +50,11 @@ __all__ = ["JACOBIAN_STEP", "implicit_residuals"]
 
 #: Relative step of the central differences along a parameter (as the residuals' own).
 JACOBIAN_STEP = 1e-6
+#: Step (radians) of the central differences of the predicted up along the ray.
+RAY_STEP = 1e-6
 
 Vec = tuple[Any, Any, Any]
 Bounds = tuple[float, float]
-UpAt = Callable[[float, Vec], tuple[F64, F64]]
 
 
 def _along(camera: IntrinsicCamera, x: F64, y: F64, s: Vec, t: Vec) -> tuple[F64, F64]:
@@ -110,28 +110,13 @@ def _world_up(roll: float, pitch: float) -> tuple[float, float, float]:
     return ax, ay, az
 
 
-def _largest(values: F64, valid: Any) -> float:
-    """The 90th percentile of ``|values|`` over the valid pixels (0 if none).
-
-    Not the maximum: one pixel next to a fold of the model (where the ray moves fast)
-    must not shrink the step of every pixel into rounding.
-    """
-    picked = np.abs(values[valid])
-    return float(np.percentile(picked, 90)) if picked.size else 0.0
-
-
-def _offsets(
-    value: float, bounds: Bounds, rate: float = 0.0
-) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
+def _offsets(value: float, bounds: Bounds) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
     """Step ``h``, the offsets of a difference inside ``bounds`` and their weights.
 
-    ``h = JACOBIAN_STEP · max(1, |value|)``, or ``JACOBIAN_STEP / rate`` if smaller.
-    Central ``(h, −h)`` inside; the one-sided second-order ``(0, ±h, ±2h)`` at a bound.
-    The derivative is ``Σ w f(offset) / h``.
+    ``h = JACOBIAN_STEP · max(1, |value|)``. Central ``(h, −h)`` inside; the one-sided
+    second-order ``(0, ±h, ±2h)`` at a bound. The derivative is ``Σ w f(offset) / h``.
     """
     h = JACOBIAN_STEP * max(1.0, abs(value))
-    if rate * h > JACOBIAN_STEP:
-        h = JACOBIAN_STEP / rate
     low, high = bounds
     if value + 2 * h > high:
         return h, (0.0, -h, -2 * h), (1.5, -2.0, 0.5)
@@ -163,6 +148,16 @@ class _OwnParameter:
         gx, gy = np.zeros(s[0].shape), np.zeros(s[0].shape)
         for delta, weight in zip(offsets, weights, strict=True):
             qx, qy = _projected(self.camera(delta), s)
+            gx += weight * qx
+            gy += weight * qy
+        return gx / h, gy / h
+
+    def up_derivative(self, x: F64, y: F64, s: Vec, t: Vec, up: tuple[F64, F64]) -> tuple[F64, F64]:
+        """``∂(Dπ t̂)/∂θ_k`` at the fixed rays ``s`` (``up``: the value at the parameter)."""
+        h, offsets, weights = _offsets(self.value, self.bounds)
+        gx, gy = np.zeros(s[0].shape), np.zeros(s[0].shape)
+        for delta, weight in zip(offsets, weights, strict=True):
+            qx, qy = up if delta == 0.0 else _along(self.camera(delta), x, y, s, t)
             gx += weight * qx
             gy += weight * qy
         return gx / h, gy / h
@@ -201,6 +196,78 @@ def _projected(camera: IntrinsicCamera, s: Vec) -> tuple[F64, F64]:
         return camera.fx * xd + camera.cx, camera.fy * yd + camera.cy
     qx, qy, _ = camera._project_c(*s)
     return np.asarray(qx, dtype=np.float64), np.asarray(qy, dtype=np.float64)
+
+
+def _ray_derivative(
+    camera: IntrinsicCamera, x: F64, y: F64, s: Vec, d: Vec, a: tuple[float, float, float]
+) -> tuple[F64, F64]:
+    """The predicted up's derivative per radian of the ray along the tangent ``d``.
+
+    Central differences of ``s' ↦ Dπ(s') t̂(s')`` at ``normalise(s ± h d)``, ``h =
+    RAY_STEP`` (the camera fixed; no unprojection).
+    """
+    h = RAY_STEP
+    px, py = _up_at(camera, x, y, _moved(s, d, h), a)
+    qx, qy = _up_at(camera, x, y, _moved(s, d, -h), a)
+    return (px - qx) / (2 * h), (py - qy) / (2 * h)
+
+
+#: The slot of each own parameter in its model's distortion map, by model (None: not one
+#: coefficient of a ``Distortion``, or not a distortion model).
+_SLOTS: dict[tuple[type, str], str | None] = {}
+
+
+def _distortion_slot(camera: IntrinsicCamera, name: str) -> str | None:
+    """The coefficient of the camera's distortion map that its parameter ``name`` is.
+
+    Read from the model's own map: the camera with every own parameter at 0 and ``name``
+    at ½ must give a map with that one coefficient at ½. None for a model without a
+    distortion map (``_distortion``) or a parameter that is not one coefficient of it.
+    """
+    key = (type(camera), name)
+    if key not in _SLOTS:
+        _SLOTS[key] = None
+        probe = camera
+        for p in camera.parameters:
+            probe = _moved_camera(probe, p.name, 0.0)
+        build = getattr(_moved_camera(probe, name, 0.5), "_distortion", None)
+        if build is not None:
+            terms = build()
+            values = {
+                **{f"a{i}": c for i, c in enumerate(terms.numerator, start=1)},
+                **{f"b{i}": c for i, c in enumerate(terms.denominator, start=1)},
+                "p1": terms.p1,
+                "p2": terms.p2,
+                **{f"s{i}": c for i, c in enumerate(terms.s, start=1)},
+            }
+            found = [k for k, c in values.items() if c == 0.5]
+            rest = [c for k, c in values.items() if c != 0.5]
+            if len(found) == 1 and not any(rest) and found[0] in terms.coefficient_slots:
+                _SLOTS[key] = found[0]
+    return _SLOTS[key]
+
+
+def _coefficient_columns(
+    camera: IntrinsicCamera, own: tuple[str, ...], s: Vec, t: Vec
+) -> list[tuple[F64, F64, F64, F64]] | None:
+    """Per own parameter ``∂D/∂c`` and ``∂(J_D ṁ)/∂c`` from the distortion's closed forms.
+
+    ``ṁ``: the undistorted point's derivative along ``t̂``; in the plane's units, to be
+    scaled by the focals. None unless every parameter is a coefficient of the camera's
+    distortion map (``Distortion.coefficient_jacobian``).
+    """
+    slots = [_distortion_slot(camera, name) for name in own]
+    to_plane = getattr(camera, "_to_plane", None)
+    along = getattr(camera, "_plane_differential", None)
+    terms = getattr(camera, "_terms", None)
+    if any(slot is None for slot in slots) or to_plane is None or along is None or terms is None:
+        return None
+    px, py, _ = to_plane(*s)
+    dx, dy = along(*s, *t)
+    found = terms.coefficient_jacobian(
+        px, py, dx, dy, tuple(slot for slot in slots if slot is not None)
+    )
+    return [found[slot] for slot in slots if slot is not None]
 
 
 #: Newton steps of a warm-started unprojection (from rays of nearby parameters).
@@ -310,65 +377,54 @@ def implicit_residuals(
         eda = e[0] * da[0] + e[1] * da[1] + e[2] * da[2]
         put(col, eda * det / (safe_c * safe_u2), sda / safe_c)
 
-    def implicit(col: int, gx: F64, gy: F64, up_at: UpAt, value: float, bounds: Bounds) -> None:
+    def turn(dx: F64, dy: F64) -> F64:
+        """The up's angle change of a change ``(dx, dy)`` of the predicted up."""
+        out: F64 = (ux * dy - uy * dx) / safe_u2
+        return out
+
+    # the up's turn per radian of the ray along t̂ and along e, the camera fixed: with the
+    # ray's implicit move ṡ = α t̂ + β e every column's share is α·turn_t + β·turn_e
+    turn_t, turn_e = (turn(*_ray_derivative(camera, x, y, s, direction, a)) for direction in (t, e))
+
+    def implicit(col: int, gx: F64, gy: F64, explicit: F64 | None) -> None:
         """Column ``col`` of a parameter that moves the projection by ``(gx, gy)``.
 
-        ``up_at(δ, s')``: the predicted up at the ray ``s'`` with the parameter moved by δ.
-        The step is the smaller of ``JACOBIAN_STEP · max(1, |value|)`` and the one that
-        moves a latitude by ``JACOBIAN_STEP`` rad (a distortion term of a high power moves
-        the field a lot per unit: its difference would leave the linear range).
+        ``explicit``: the up's turn per unit of the parameter at the fixed ray (None: 0).
         """
         alpha = -(vy * gx - vx * gy) / safe_det
         beta = -(ux * gy - uy * gx) / safe_det
-        d = tuple(alpha * t[k] + beta * e[k] for k in range(3))
-        h, offsets, weights = _offsets(value, bounds, _largest(alpha, valid))
-        d_psi = np.zeros(m)
-        for delta, weight in zip(offsets, weights, strict=True):
-            if delta == 0.0:
-                continue  # the angle relative to the up at δ = 0 is 0 there
-            px, py = up_at(delta, _moved(s, d, delta))
-            d_psi += weight * np.arctan2(ux * py - uy * px, ux * px + uy * py)
-        put(col, d_psi / h, alpha)
+        d_psi = alpha * turn_t + beta * turn_e
+        put(col, d_psi if explicit is None else d_psi + explicit, alpha)
 
     fx, fy = v["fx"], v["fy"]
-    low, high = problem.bounds()
-
-    def focal_up(sx: float, sy: float) -> UpAt:
-        def up(delta: float, moved: Vec) -> tuple[F64, F64]:
-            px, py = _up_at(camera, x, y, moved, a)
-            return px * math.exp(sx * delta), py * math.exp(sy * delta)
-
-        return up
-
-    def plain_up(delta: float, moved: Vec) -> tuple[F64, F64]:
-        return _up_at(camera, x, y, moved, a)
-
     zeros, ones = np.zeros(m), np.ones(m)
-    free = (-math.inf, math.inf)
-    bounds_fx = (float(low[2]), float(high[2]))
-    if problem.separate_focals:
-        bounds_fy = (float(low[3]), float(high[3]))
-        implicit(2, x - v["cx"], zeros, focal_up(1.0, 0.0), math.log(fx), bounds_fx)
-        implicit(3, zeros, y - v["cy"], focal_up(0.0, 1.0), math.log(fy), bounds_fy)
+    if problem.separate_focals:  # the up (fx·a, fy·b) turns when one focal moves
+        implicit(2, x - v["cx"], zeros, turn(ux, zeros))
+        implicit(3, zeros, y - v["cy"], turn(zeros, uy))
         col = 4
-    else:
-        implicit(2, x - v["cx"], y - v["cy"], plain_up, math.log(fx), bounds_fx)
+    else:  # the up scales: no turn
+        implicit(2, x - v["cx"], y - v["cy"], None)
         col = 3
     if problem.estimate_cx:
-        implicit(col, ones, zeros, plain_up, v["cx"], free)
+        implicit(col, ones, zeros, None)
         col += 1
     if problem.estimate_cy:
-        implicit(col, zeros, ones, plain_up, v["cy"], free)
+        implicit(col, zeros, ones, None)
         col += 1
+    if col == problem.size:
+        return out, jac_t.T
+    closed = _coefficient_columns(camera, problem.own, s, t)
+    if closed is not None:
+        for k, (gx, gy, hx, hy) in enumerate(closed, start=col):
+            implicit(k, fx * gx, fy * gy, turn(fx * hx, fy * hy))
+        return out, jac_t.T
+    low, high = problem.bounds()
     for k in range(col, problem.size):
         own = _OwnParameter(problem, camera, theta, k, (float(low[k]), float(high[k])))
         try:
             gx, gy = own.projection_derivative(s)
+            dux, duy = own.up_derivative(x, y, s, t, (ux, uy))
         except PFieldsError:  # pragma: no cover - a step inside the bounds stays in the domain
             continue
-
-        def own_up(delta: float, moved: Vec, own: _OwnParameter = own) -> tuple[F64, F64]:
-            return _up_at(own.camera(delta), x, y, moved, a)
-
-        implicit(k, gx, gy, own_up, own.value, own.bounds)
+        implicit(k, gx, gy, turn(dux, duy))
     return out, jac_t.T
