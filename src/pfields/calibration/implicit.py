@@ -198,18 +198,39 @@ def _projected(camera: IntrinsicCamera, s: Vec) -> tuple[F64, F64]:
     return np.asarray(qx, dtype=np.float64), np.asarray(qy, dtype=np.float64)
 
 
-def _ray_derivative(
-    camera: IntrinsicCamera, x: F64, y: F64, s: Vec, d: Vec, a: tuple[float, float, float]
-) -> tuple[F64, F64]:
-    """The predicted up's derivative per radian of the ray along the tangent ``d``.
+def _stacked(vectors: list[Vec]) -> Vec:
+    """The vectors' components, each concatenated."""
+    return (
+        np.concatenate([v[0] for v in vectors]),
+        np.concatenate([v[1] for v in vectors]),
+        np.concatenate([v[2] for v in vectors]),
+    )
 
-    Central differences of ``s' ↦ Dπ(s') t̂(s')`` at ``normalise(s ± h d)``, ``h =
-    RAY_STEP`` (the camera fixed; no unprojection).
+
+def _along_many(
+    camera: IntrinsicCamera, x: F64, y: F64, pairs: list[tuple[Vec, Vec]]
+) -> list[tuple[F64, F64]]:
+    """``Dπ(s)·d`` for several pairs of rays and directions of the samples, in one call.
+
+    The pairs are stacked into one array (the kernels' cost at a few hundred samples is
+    their fixed cost per call) and split again.
     """
-    h = RAY_STEP
-    px, py = _up_at(camera, x, y, _moved(s, d, h), a)
-    qx, qy = _up_at(camera, x, y, _moved(s, d, -h), a)
-    return (px - qx) / (2 * h), (py - qy) / (2 * h)
+    k = len(pairs)
+    rays, tangents = (_stacked([pair[i] for pair in pairs]) for i in (0, 1))
+    dx, dy = _along(camera, np.tile(x, k), np.tile(y, k), rays, tangents)
+    return [(px, py) for px, py in zip(np.split(dx, k), np.split(dy, k), strict=True)]
+
+
+def _ray_pairs(
+    s: Vec, directions: tuple[Vec, ...], a: tuple[float, float, float]
+) -> list[tuple[Vec, Vec]]:
+    """The rays ``normalise(s ± h d)`` (``h = RAY_STEP``) with their tangents toward the zenith."""
+    out = []
+    for d in directions:
+        for h in (RAY_STEP, -RAY_STEP):
+            moved = _moved(s, d, h)
+            out.append((moved, _frame(moved, a)[2]))
+    return out
 
 
 #: The slot of each own parameter in its model's distortion map, by model (None: not one
@@ -285,9 +306,11 @@ def _warm_rays(
     unprojection first decides its domain on the host (the fold of the distortion: a
     search per set of coefficients, costlier than a whole evaluation): the last rays of the
     samples for this model (an LM step away) are mapped to the plane and refined by
-    ``u ← u − J_D(u)⁻¹ (D(u) − m)``. Used only when every sample was valid there and every
-    one converges to ``WARM_TOLERANCE`` with the distortion's orientation kept
-    (``det J_D > 0``: no fold crossed); else None (the model's own unprojection).
+    ``u ← u − J_D(u)⁻¹ (D(u) − m)``: at most ``WARM_STEPS`` steps, ending with the step
+    after every sample is within ``WARM_TOLERANCE`` (which takes it to rounding). Used only
+    when every sample was valid there and every one converges with the distortion's
+    orientation kept (``det J_D > 0``: no fold crossed); else None (the model's own
+    unprojection).
     """
     to_plane = getattr(camera, "_to_plane", None)
     distort = getattr(camera, "_distort", None)
@@ -301,18 +324,20 @@ def _warm_rays(
     ux, uy, front = to_plane(*s0)
     mx = (samples.x - camera.cx) / camera.fx
     my = (samples.y - camera.cy) / camera.fy
-    for _ in range(WARM_STEPS):
+    tolerance = WARM_TOLERANCE * (1.0 + np.hypot(mx, my))
+    for step in range(WARM_STEPS + 1):
         xd, yd, j11, j12, j21, j22 = distort(ux, uy, jacobian=True)
         det = j11 * j22 - j12 * j21
-        inv = 1.0 / np.where(det != 0, det, 1.0)
         rx, ry = xd - mx, yd - my
+        ok = front & (det > 0) & (np.hypot(rx, ry) <= tolerance)
+        done = bool(np.all(ok))
+        if not done and step == WARM_STEPS:
+            return None
+        inv = 1.0 / np.where(det != 0, det, 1.0)
         ux = ux - (j22 * rx - j12 * ry) * inv
         uy = uy - (j11 * ry - j21 * rx) * inv
-    xd, yd, j11, j12, j21, j22 = distort(ux, uy, jacobian=True)
-    error = np.hypot(xd - mx, yd - my)
-    ok = front & (j11 * j22 - j12 * j21 > 0) & (error <= WARM_TOLERANCE * (1.0 + np.hypot(mx, my)))
-    if not bool(np.all(ok)):
-        return None
+        if done:  # one more step from within the tolerance: to rounding (quadratic)
+            break
     return from_plane(ux, uy), ok
 
 
@@ -347,7 +372,12 @@ def implicit_residuals(
         np.where(valid, rz * inv, 1.0),
     )
     n, c, t, e = _frame(s, a)
-    ux, uy = _along(camera, x, y, s, t)
+    if jacobian:  # the up, its partner Dπ e and the up at the rays of the turn: one call
+        (ux, uy), (vx, vy), *moved = _along_many(
+            camera, x, y, [(s, t), (s, e), *_ray_pairs(s, (t, e), a)]
+        )
+    else:
+        ux, uy = _along(camera, x, y, s, t)
     u2 = ux * ux + uy * uy
     valid = valid & (c > ZENITH_TOLERANCE) & np.isfinite(u2) & (u2 > 0)
     out = masked_residuals(samples, ux, uy, n, c, valid)
@@ -356,7 +386,6 @@ def implicit_residuals(
         return out, None
 
     jac_t = np.zeros((problem.size, 2 * m))
-    vx, vy = _along(camera, x, y, s, e)
     det = ux * vy - uy * vx
     valid = valid & np.isfinite(det) & (det != 0)
     safe_det = np.where(valid, det, 1.0)
@@ -384,7 +413,10 @@ def implicit_residuals(
 
     # the up's turn per radian of the ray along t̂ and along e, the camera fixed: with the
     # ray's implicit move ṡ = α t̂ + β e every column's share is α·turn_t + β·turn_e
-    turn_t, turn_e = (turn(*_ray_derivative(camera, x, y, s, direction, a)) for direction in (t, e))
+    h2 = 2 * RAY_STEP
+    (ptx, pty), (qtx, qty), (pex, pey), (qex, qey) = moved
+    turn_t = turn((ptx - qtx) / h2, (pty - qty) / h2)
+    turn_e = turn((pex - qex) / h2, (pey - qey) / h2)
 
     def implicit(col: int, gx: F64, gy: F64, explicit: F64 | None) -> None:
         """Column ``col`` of a parameter that moves the projection by ``(gx, gy)``.
