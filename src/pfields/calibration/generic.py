@@ -81,42 +81,60 @@ def _pinhole_mapped(problem: Problem, samples: Samples, loss: str, scale: float)
 
 
 def _vfov_grid(problem: Problem, samples: Samples) -> list[F64]:
+    """The best few starts of a grid of vertical fields of view (module docstring).
+
+    One camera of unit focal (the model's ``_unit``) gives every grid value's focal (the
+    ray ``vfov / 2`` off the axis lands ``ρ`` from the principal point: ``f = (H/2)/ρ``)
+    and the rays of the samples for all of them, in one projection and one unprojection
+    of the normalised pixels ``(x − cx)/f``; ``a`` of each is one small weighted
+    least-squares solve.
+    """
     idx = thin(samples, GRID_SAMPLES)
     xy, lat, w = samples.xy[idx], samples.latitude[idx], samples.weight[idx]
-    s = np.sin(lat)
     own = {n: problem.parameter(n).start_values[0] for n in problem.own}
     parameters = {**problem.fixed, **own}
     limit = problem.model.max_vfov(parameters)
+    grid = VFOV_GRID[VFOV_GRID < limit]
+    try:
+        unit = problem.model._unit(**parameters)
+    except InvalidInputError:
+        return []
+    with np.errstate(all="ignore"):
+        half = grid / 2.0
+        _, rho, seen = unit._project_c(np.zeros_like(half), np.sin(half), np.cos(half))
+        rho = np.asarray(rho, dtype=np.float64)
+        seen = np.asarray(seen) & np.isfinite(rho) & (rho > 0)
+        focal = (problem.height / 2.0) / rho[seen]
+        if not focal.size:
+            return []
+        mx = (xy[:, 0] - problem.cx) / focal[:, None]
+        my = (xy[:, 1] - problem.cy) / focal[:, None]
+        rx, ry, rz, valid = unit._unproject_c(mx.ravel(), my.ravel())
+        r = np.stack([rx, ry, rz], axis=-1).reshape(focal.size, -1, 3)
+        valid = np.asarray(valid).reshape(focal.size, -1) & np.isfinite(r).all(axis=-1)
+        r = np.where(valid[..., None], r, 0.0)
+        weight = np.where(valid, w, 0.0)
+        normal = np.einsum("gn,gni,gnj->gij", weight, r, r)
+        right = np.einsum("gn,gni->gi", weight * np.sin(lat), r)
+        enough = valid.sum(axis=1) >= 3
+        a = np.full(right.shape, np.nan)
+        for g in np.flatnonzero(enough):
+            try:
+                a[g] = np.linalg.solve(normal[g], right[g])
+            except np.linalg.LinAlgError:
+                continue
+        norm = np.linalg.norm(a, axis=1)
+        usable = enough & (norm > 0) & np.isfinite(norm)
+        a = a / np.where(usable, norm, 1.0)[:, None]
+        error = np.abs(np.arcsin(np.clip(np.einsum("gni,gi->gn", r, a), -1, 1)) - lat)
+        truncated = np.where(valid, np.minimum(error, TRUNCATE), 0.0)
+        cost = truncated.sum(axis=1) / np.maximum(valid.sum(axis=1), 1)
     scored: list[tuple[float, F64]] = []
-    for vfov in VFOV_GRID:
-        if not vfov < limit:
-            continue
-        try:
-            f = problem.model._focal_for_vfov(problem.height, float(vfov), parameters)
-            camera = problem.model(
-                problem.width, problem.height, f, f, problem.cx, problem.cy, **parameters
-            )
-        except InvalidInputError:
-            continue
-        with np.errstate(all="ignore"):
-            r, valid = camera._unproject(xy)
-        valid &= np.isfinite(r).all(axis=1)
-        if np.count_nonzero(valid) < 3:
-            continue
-        rv, sv, wv = r[valid], s[valid], w[valid]
-        rw = rv * wv[:, None]
-        try:
-            a = np.linalg.solve(rw.T @ rv, rw.T @ sv)
-        except np.linalg.LinAlgError:
-            continue
-        norm = float(np.linalg.norm(a))
-        if not (norm > 0 and math.isfinite(norm)):
-            continue
-        a /= norm
-        error = np.abs(np.arcsin(np.clip(rv @ a, -1, 1)) - lat[valid])
-        cost = float(np.minimum(error, TRUNCATE).mean())
-        roll, pitch = angles(a)
-        scored.append((cost, problem.pack(roll, pitch, f, f, problem.cx, problem.cy, **own)))
+    for g in np.flatnonzero(usable):
+        f = float(focal[g])
+        roll, pitch = angles(a[g])
+        theta = problem.pack(roll, pitch, f, f, problem.cx, problem.cy, **own)
+        scored.append((float(cost[g]), theta))
     scored.sort(key=lambda item: item[0])
     return [theta for _, theta in scored[:3]]
 
