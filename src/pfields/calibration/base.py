@@ -21,7 +21,7 @@ import numpy as np
 
 from ..cameras import IntrinsicCamera, centered_vfov
 from ..errors import PFieldsError
-from .implicit import implicit_residuals
+from .implicit import implicit_residuals, implicit_vfov_gradient
 from .problem import F64, Problem, Samples
 
 __all__ = [
@@ -107,12 +107,17 @@ class ModelCalibration:
     def vfov_gradient(self, problem: Problem, theta: F64) -> F64:
         """``∂ vfov / ∂θ`` of the centred vfov (``pfields.centered_vfov``), for its stderr.
 
-        Generic: differences of the camera's centred vfov in the focal(s) and the own
-        parameters, central inside the bounds and one-sided at them
-        (``finite_difference_jacobian``); roll, pitch and the principal point do not move
+        Generic: implicit differentiation of the unprojection of its two rays
+        ([`implicit_vfov_gradient`][pfields.calibration.implicit.implicit_vfov_gradient]);
+        where that does not apply, differences of the camera's centred vfov in the
+        focal(s) and the own parameters, central inside the bounds and one-sided at them
+        (``finite_difference_jacobian``). Roll, pitch and the principal point do not move
         it (its rays are taken about the principal point). NaN when a step leaves the
         cameras' domain all the same (a principal point at its limit).
         """
+        implicit = implicit_vfov_gradient(problem, theta)
+        if implicit is not None:
+            return implicit
         low, high = problem.bounds()
         moving = np.array(
             [n.startswith("log_") or k >= problem.own_start for k, n in enumerate(problem.names)]

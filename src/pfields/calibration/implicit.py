@@ -33,7 +33,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from ..cameras import IntrinsicCamera, up_direction
+from ..cameras import IntrinsicCamera, principal_point, up_direction
 from ..conventions import ZENITH_TOLERANCE
 from ..errors import PFieldsError
 from ..fields import FINITE_DIFFERENCE_STEP as FIELD_STEP
@@ -46,7 +46,7 @@ from .problem import (
     normalise_angles,
 )
 
-__all__ = ["JACOBIAN_STEP", "implicit_residuals"]
+__all__ = ["JACOBIAN_STEP", "implicit_residuals", "implicit_vfov_gradient"]
 
 #: Relative step of the central differences along a parameter (as the residuals' own).
 JACOBIAN_STEP = 1e-6
@@ -460,3 +460,77 @@ def implicit_residuals(
             continue
         implicit(k, gx, gy, turn(dux, duy))
     return out, jac_t.T
+
+
+def implicit_vfov_gradient(problem: Problem, theta: F64) -> F64 | None:
+    """``∂ vfov / ∂θ`` of the centred vfov by implicit differentiation of its two rays.
+
+    ``vfov`` is the angle between the rays ``s1, s2`` of the pixels ``(cx, cy ∓ H/2)``
+    (``pfields.centered_vfov``). A parameter that moves the projection by ``∂π/∂θ_i``
+    (as in ``implicit_residuals``: closed form for the focals, the distortion's closed
+    forms or differences of the projection for the own parameters) moves each ray by
+    ``ṡ = −M⁻¹ ∂π/∂θ_i`` on its tangent plane (``M`` the projection's derivative there),
+    so ``∂vfov = −(ṡ1·s2 + s1·ṡ2) / sin vfov``. Roll, pitch and the principal point move
+    neither ray (the pixels move with the principal point). One unprojection of two
+    pixels instead of two per parameter (each a new camera, for a distortion model a new
+    domain). None when it does not apply (a ray undefined, a vfov at 0 or π, an optical
+    axis that does not image at ``(cx, cy)``): the caller differences.
+    """
+    try:
+        camera = problem.camera(theta)
+        pp = principal_point(camera)
+    except PFieldsError:
+        return None
+    cx, cy = float(camera.cx), float(camera.cy)
+    if max(abs(pp[0] - cx), abs(pp[1] - cy)) > 1e-9 * (1.0 + abs(cx) + abs(cy)):
+        return None
+    x = np.array([cx, cx])
+    y = np.array([cy - problem.height / 2.0, cy + problem.height / 2.0])
+    with np.errstate(all="ignore"):
+        rx, ry, rz, valid = camera._unproject_c(x, y)
+        norm = np.sqrt(rx * rx + ry * ry + rz * rz)
+        if not (bool(np.all(valid)) and bool(np.all(np.isfinite(norm) & (norm > 0)))):
+            return None
+        s: Vec = (rx / norm, ry / norm, rz / norm)
+        # a tangent basis: e1 toward the image's x axis (the rays lie near the y–z plane)
+        tx, ty, tz = 1.0 - s[0] * s[0], -s[0] * s[1], -s[0] * s[2]
+        inv = 1.0 / np.sqrt(tx * tx + ty * ty + tz * tz)
+        e1: Vec = (tx * inv, ty * inv, tz * inv)
+        e2: Vec = (
+            s[1] * e1[2] - s[2] * e1[1],
+            s[2] * e1[0] - s[0] * e1[2],
+            s[0] * e1[1] - s[1] * e1[0],
+        )
+        (m11, m21), (m12, m22) = _along_many(camera, x, y, [(s, e1), (s, e2)])
+        det = m11 * m22 - m12 * m21
+        cross = np.cross(np.array([c[0] for c in s]), np.array([c[1] for c in s]))
+        sin_vfov = float(np.linalg.norm(cross))
+        if not (bool(np.all(np.isfinite(det) & (det != 0))) and sin_vfov > 1e-9):
+            return None
+        v = problem.raw(theta)
+        columns: list[tuple[int, F64, F64]] = []
+        offset = (x - cx, y - cy)
+        if problem.separate_focals:
+            columns.append((3, np.zeros(2), offset[1]))
+        else:
+            columns.append((2, offset[0], offset[1]))
+        k = problem.own_start
+        closed = _coefficient_columns(camera, problem.own, s, e1)
+        if closed is not None:
+            columns += [
+                (i, v["fx"] * gx, v["fy"] * gy) for i, (gx, gy, _, _) in enumerate(closed, start=k)
+            ]
+        else:
+            low, high = problem.bounds()
+            for i in range(k, problem.size):
+                own = _OwnParameter(problem, camera, theta, i, (float(low[i]), float(high[i])))
+                columns.append((i, *own.projection_derivative(s)))
+        grad = np.zeros(problem.size)
+        for i, gx, gy in columns:
+            alpha = -(m22 * gx - m12 * gy) / det
+            beta = -(m11 * gy - m21 * gx) / det
+            d = [alpha * e1[j] + beta * e2[j] for j in range(3)]
+            # ṡ1·s2 + s1·ṡ2
+            change = sum(d[j][0] * s[j][1] + s[j][0] * d[j][1] for j in range(3))
+            grad[i] = -float(change) / sin_vfov
+    return grad if bool(np.isfinite(grad).all()) else None
