@@ -9,10 +9,19 @@ largest entry (the implicit columns err by ~1e-9 here, the reference by less).
 Round trips: clean 160×120 fields of every model, every nonzero parameter estimated, come back
 to roll and pitch within 1e-5°, focal and principal point within 1e-6 relative, own parameters
 within 1e-6 — the issue's bound.
+
+The closed forms of the route, each against an independent route:
+``Distortion.coefficient_jacobian`` against central differences of ``Distortion.distort`` in
+each coefficient (zero ones too; error ~1e-10, tolerance 1e-7 of each column's largest
+entry); the own parameters' columns from it against differences of the projection (the
+central models' route); ``implicit_vfov_gradient`` against central differences of
+``centered_vfov`` of moved cameras; the vfov grid of the generic starts against one camera
+per grid value.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -20,9 +29,21 @@ import pytest
 
 import pfields as pf
 from pfields.calibration import calibratable_models, calibrate
+from pfields.calibration.base import ModelCalibration, finite_difference_jacobian
 from pfields.calibration.fit import LARGE_RESIDUAL, residual_warning
-from pfields.calibration.implicit import implicit_residuals
+from pfields.calibration.generic import _vfov_grid
+from pfields.calibration.implicit import (
+    _along,
+    _coefficient_columns,
+    _distortion_slot,
+    _OwnParameter,
+    implicit_residuals,
+    implicit_vfov_gradient,
+)
+from pfields.calibration.initial import GRID_SAMPLES, TRUNCATE, VFOV_GRID, angles, thin
+from pfields.calibration.prepare import prepare
 from pfields.calibration.problem import Problem, Samples, generic_residuals
+from pfields.cameras import centered_vfov
 
 W, H = 160, 120
 POSE = {"roll": math.radians(8), "pitch": math.radians(-15), "cx": 83.0, "cy": 56.5}
@@ -329,3 +350,210 @@ def test_angles_the_solver_reaches_beyond_the_cameras_domain_give_the_same_resid
     np.testing.assert_allclose(value2, value, atol=1e-12)
     assert jac2 is not None
     assert np.isfinite(jac2).all()
+
+
+# -- the closed forms ------------------------------------------------------------------------
+
+Distortion = type(ZOO["FULL_OPENCV"][0]._terms)
+
+MAPS = {
+    "full": Distortion(
+        (-0.2, 0.04, 0.01), (0.05, -0.01, 0.005), 1e-3, -8e-4, (5e-4, -3e-4, 4e-4, 2e-4)
+    ),
+    "fisheye": Distortion((0.04, -0.01, 0.002, -5e-4)),
+    "prism": Distortion((0.04, -0.01), (), 1e-3, -8e-4, (5e-4, -3e-4, 4e-4, 2e-4)),
+    "after radial": Distortion(
+        (0.04, -0.01, 0.002, -5e-4, 1e-4, -2e-5),
+        (),
+        1e-3,
+        -8e-4,
+        (5e-4, -3e-4, 4e-4, 2e-4),
+        after_radial=True,
+    ),
+    "after radial, rational": Distortion(
+        (-0.1, 0.02), (0.03,), 2e-3, 1e-3, (1e-3, 0.0, -5e-4, 0.0), after_radial=True
+    ),
+}
+SLOTS = ("a1", "a2", "a3", "a4", "a5", "a6", "b1", "b2", "b3", "p1", "p2", "s1", "s2", "s3", "s4")
+
+
+def moved(d, slot, h):
+    """The map with coefficient ``slot`` moved by ``h`` (a missing one from 0)."""
+    kind, i = slot[0], int(slot[1:])
+    if kind in "ab":
+        name = "numerator" if kind == "a" else "denominator"
+        c = list(getattr(d, name))
+        c += [0.0] * (i - len(c))
+        c[i - 1] += h
+        return dataclasses.replace(d, **{name: tuple(c)})
+    if slot in ("p1", "p2"):
+        return dataclasses.replace(d, **{slot: getattr(d, slot) + h})
+    s = list(d.s)
+    s[i - 1] += h
+    return dataclasses.replace(d, s=tuple(s))
+
+
+@pytest.mark.parametrize("name", list(MAPS))
+def test_coefficient_jacobian_matches_central_differences(name):
+    d = MAPS[name]
+    rng = np.random.default_rng(len(name))
+    x, y = rng.uniform(-0.8, 0.8, (2, 64))
+    dx, dy = rng.normal(size=(2, 64))
+    got = d.coefficient_jacobian(x, y, dx, dy, SLOTS)
+    assert set(got) == set(SLOTS)
+
+    def value(m):
+        xd, yd, j11, j12, j21, j22 = m.distort(x, y, jacobian=True)
+        return np.array([xd, yd, j11 * dx + j12 * dy, j21 * dx + j22 * dy])
+
+    h = 1e-6
+    for slot in SLOTS:
+        ref = (value(moved(d, slot, h)) - value(moved(d, slot, -h))) / (2 * h)
+        error = np.abs(np.array(got[slot]) - ref).max(axis=1)
+        assert (error <= 1e-7 * np.abs(ref).max(axis=1) + 1e-12).all(), (slot, error)
+
+
+def test_coefficient_jacobian_refuses_unknown_slots():
+    with pytest.raises(KeyError, match="k1"):
+        MAPS["full"].coefficient_jacobian(np.zeros(1), np.zeros(1), np.ones(1), np.ones(1), ("k1",))
+
+
+LENSES = ["FULL_OPENCV", "OPENCV_FISHEYE", "THIN_PRISM_FISHEYE", "RAD_TAN_THIN_PRISM_FISHEYE"]
+
+
+def slot_values(d):
+    """The coefficients of a map by slot (trailing zeros of the radial factor included)."""
+    out = {f"a{i}": 0.0 for i in range(1, 9)} | {f"b{i}": 0.0 for i in range(1, 9)}
+    out |= {f"a{i}": c for i, c in enumerate(d.numerator, start=1)}
+    out |= {f"b{i}": c for i, c in enumerate(d.denominator, start=1)}
+    return out | {"p1": d.p1, "p2": d.p2} | {f"s{i}": c for i, c in enumerate(d.s, start=1)}
+
+
+@pytest.mark.parametrize("name", LENSES)
+def test_every_lens_parameter_is_one_coefficient_of_its_map(name):
+    cam, _ = ZOO[name]
+    for p in cam.parameters:
+        slot = _distortion_slot(cam, p.name)
+        # moving the parameter moves that coefficient alone, by as much
+        before = slot_values(cam._terms)
+        after = slot_values(cam.replace(**{p.name: getattr(cam, p.name) + 0.25})._terms)
+        changed = {k for k in before if after[k] != before[k]}
+        assert changed == {slot}, (p.name, slot, changed)
+        assert after[slot] - before[slot] == pytest.approx(0.25)
+    assert _distortion_slot(ZOO["DOUBLE_SPHERE"][0], "xi") is None
+
+
+@pytest.mark.parametrize("name", LENSES)
+def test_closed_form_columns_equal_the_projection_differences(name):
+    cam, _ = ZOO[name]
+    names = tuple(p.name for p in cam.parameters)  # every parameter, the zero ones too
+    problem = problem_of(cam, names, False)
+    theta = problem.pack_camera(cam)
+    rng = np.random.default_rng(5)
+    xy = rng.uniform(0, 1, (80, 2)) * [cam.width, cam.height]
+    rx, ry, rz, valid = cam._unproject_c(xy[:, 0], xy[:, 1])
+    s = (rx[valid], ry[valid], rz[valid])
+    a = tuple(float(c) for c in cam.up_direction)
+    n = s[0] * a[0] + s[1] * a[1] + s[2] * a[2]
+    t = tuple((a[k] - n * s[k]) for k in range(3))
+    norm = np.sqrt(sum(c * c for c in t))
+    t = tuple(c / norm for c in t)
+    closed = _coefficient_columns(cam, names, s, t)
+    assert closed is not None
+    low, high = problem.bounds()
+    x, y = xy[valid, 0], xy[valid, 1]
+    up = _along(cam, x, y, s, t)
+    for k, (gx, gy, hx, hy) in enumerate(closed, start=problem.own_start):
+        own = _OwnParameter(problem, cam, theta, k, (float(low[k]), float(high[k])))
+        rgx, rgy = own.projection_derivative(s)
+        rhx, rhy = own.up_derivative(x, y, s, t, up)
+        for got, ref in ((cam.fx * gx, rgx), (cam.fy * gy, rgy), (cam.fx * hx, rhx)):
+            assert np.abs(got - ref).max() <= 1e-6 * np.abs(ref).max() + 1e-9, problem.names[k]
+        assert np.abs(cam.fy * hy - rhy).max() <= 1e-6 * np.abs(rhy).max() + 1e-9
+
+
+@pytest.mark.parametrize("name", list(ZOO))
+@pytest.mark.parametrize("separate", [False, True])
+def test_implicit_vfov_gradient_matches_differences_of_the_centred_vfov(name, separate):
+    cam, estimate = ZOO[name]
+    problem = problem_of(cam, estimated(cam, estimate), separate)
+    theta = problem.pack_camera(cam)
+    got = implicit_vfov_gradient(problem, theta)
+    assert got is not None
+    low, high = problem.bounds()
+    moving = np.array(
+        [n.startswith("log_") or k >= problem.own_start for k, n in enumerate(problem.names)]
+    )
+
+    def vfov(t):
+        full = theta.copy()
+        full[moving] = t
+        return np.array([centered_vfov(problem.camera(full))])
+
+    ref = np.zeros(problem.size)
+    ref[moving] = finite_difference_jacobian(vfov, theta[moving], low[moving], high[moving])[0]
+    assert np.abs(got - ref).max() <= 1e-6 * np.abs(ref).max()
+    assert ModelCalibration().vfov_gradient(problem, theta) == pytest.approx(got)
+
+
+def test_implicit_vfov_gradient_declines_an_undefined_ray():
+    # a fisheye whose image circle misses the top and bottom edges: no vfov, no gradient
+    cam = pf.KannalaBrandt(160, 120, 10.0, 10.0, 80.0, 60.0, k1=0.01)
+    assert math.isnan(centered_vfov(cam))
+    problem = problem_of(cam, ("k1",), False)
+    assert implicit_vfov_gradient(problem, problem.pack_camera(cam)) is None
+
+
+def reference_grid(problem, samples):
+    """The grid of fields of view one camera per value (the route the unit camera replaces)."""
+    idx = thin(samples, GRID_SAMPLES)
+    xy, lat, w = samples.xy[idx], samples.latitude[idx], samples.weight[idx]
+    own = {n: problem.parameter(n).start_values[0] for n in problem.own}
+    parameters = {**problem.fixed, **own}
+    scored = []
+    for vfov in VFOV_GRID[problem.model.max_vfov(parameters) > VFOV_GRID]:
+        try:
+            f = problem.model._focal_for_vfov(problem.height, float(vfov), parameters)
+            camera = problem.model(
+                problem.width, problem.height, f, f, problem.cx, problem.cy, **parameters
+            )
+        except pf.InvalidInputError:
+            continue
+        with np.errstate(all="ignore"):
+            r, valid = camera._unproject(xy)
+        valid &= np.isfinite(r).all(axis=1)
+        rv, wv = r[valid], w[valid]
+        a = np.linalg.solve((rv * wv[:, None]).T @ rv, (rv * wv[:, None]).T @ np.sin(lat[valid]))
+        a /= np.linalg.norm(a)
+        error = np.abs(np.arcsin(np.clip(rv @ a, -1, 1)) - lat[valid])
+        roll, pitch = angles(a)
+        theta = problem.pack(roll, pitch, f, f, problem.cx, problem.cy, **own)
+        scored.append((float(np.minimum(error, TRUNCATE).mean()), theta))
+    scored.sort(key=lambda item: item[0])
+    return [theta for _, theta in scored[:3]]
+
+
+@pytest.mark.parametrize("name", ["EUCM", "DOUBLE_SPHERE", "OPENCV", "THIN_PRISM_FISHEYE"])
+def test_the_vfov_grid_equals_one_camera_per_value(name):
+    cam, estimate = ZOO[name]
+    setup = prepare(
+        pf.perspective_field(cam),
+        cam.model,
+        estimate=estimate,
+        estimate_principal_point=True,
+        separate_focals=False,
+        weights=None,
+        mask=None,
+        loss="cauchy",
+        loss_scale=0.05,
+        initial=None,
+        max_pixels=4096,
+        up_weight=0.5,
+        max_iterations=200,
+        priors=None,
+    )
+    got = _vfov_grid(setup.problem, setup.samples)
+    ref = reference_grid(setup.problem, setup.samples)
+    assert len(got) == len(ref) == 3
+    for a, b in zip(got, ref, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
