@@ -94,7 +94,7 @@ def _vfov_grid(problem: Problem, samples: Samples) -> list[F64]:
     own = {n: problem.parameter(n).start_values[0] for n in problem.own}
     parameters = {**problem.fixed, **own}
     limit = problem.model.max_vfov(parameters)
-    grid = VFOV_GRID[VFOV_GRID < limit]
+    grid = VFOV_GRID[limit > VFOV_GRID]
     try:
         unit = problem.model._unit(**parameters)
     except InvalidInputError:

@@ -46,7 +46,7 @@ from .problem import (
     normalise_angles,
 )
 
-__all__ = ["JACOBIAN_STEP", "implicit_residuals", "implicit_vfov_gradient"]
+__all__ = ["JACOBIAN_STEP", "implicit_residuals", "implicit_vfov_gradient", "seed_warm"]
 
 #: Relative step of the central differences along a parameter (as the residuals' own).
 JACOBIAN_STEP = 1e-6
@@ -291,8 +291,9 @@ def _coefficient_columns(
     return [found[slot] for slot in slots if slot is not None]
 
 
-#: Newton steps of a warm-started unprojection (from rays of nearby parameters).
-WARM_STEPS = 4
+#: Newton steps of a warm-started unprojection (from rays of nearby parameters, or of
+#: neighbouring samples: ``seed_warm``).
+WARM_STEPS = 6
 #: A warm-started unprojection must reproduce the pixel to this, in the plane's units.
 WARM_TOLERANCE = 1e-12
 
@@ -339,6 +340,36 @@ def _warm_rays(
         if done:  # one more step from within the tolerance: to rounding (quadratic)
             break
     return from_plane(ux, uy), ok
+
+
+def seed_warm(coarse: Samples, fine: Samples, model: type[IntrinsicCamera]) -> None:
+    """Start ``fine``'s next warm unprojection from the last rays of ``coarse``.
+
+    ``coarse`` is a thinning of ``fine`` on a regular lattice (``samples.thin_grid``); each
+    fine sample takes the ray of the nearest lattice point, so that the fine grid's first
+    evaluation, at the coarse solution, is Newton's method from a neighbour's ray
+    (``_warm_rays``) instead of the model's own unprojection and its domain search. Nothing
+    is seeded when the coarse rays are not all valid or a lattice point is missing (the
+    model's own route then).
+    """
+    last = coarse.warm.get(model)
+    if last is None or model in fine.warm or coarse.grid is None or coarse.grid_shape is None:
+        return
+    s, valid = cast(tuple[Vec, Any], last)
+    if not (bool(np.all(valid)) and coarse.count):
+        return
+    step = float(coarse.stride)
+    rows, cols = coarse.grid[:, 0], coarse.grid[:, 1]
+    x0 = float(coarse.x[0]) - step * float(cols[0])
+    y0 = float(coarse.y[0]) - step * float(rows[0])
+    table = np.full(coarse.grid_shape, -1, dtype=np.intp)
+    table[rows, cols] = np.arange(coarse.count)
+    col = np.clip(np.rint((fine.x - x0) / step), 0, coarse.grid_shape[1] - 1).astype(np.intp)
+    row = np.clip(np.rint((fine.y - y0) / step), 0, coarse.grid_shape[0] - 1).astype(np.intp)
+    nearest = table[row, col]
+    if bool(np.any(nearest < 0)):
+        return
+    fine.warm[model] = ((s[0][nearest], s[1][nearest], s[2][nearest]), valid[nearest])
 
 
 def implicit_residuals(

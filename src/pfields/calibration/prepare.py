@@ -24,6 +24,7 @@ from ..errors import InvalidInputError, InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField, check_field
 from .base import ModelCalibration
 from .fit import ImageFit, ImagePoint, Uncertainty
+from .implicit import seed_warm
 from .plugins import calibratable_models, calibration_for
 from .priors import Prior, check_priors
 from .problem import F64, Problem, Samples, robust_cost
@@ -351,13 +352,16 @@ def best_starts(setup: Setup) -> list[F64]:
         chosen = [theta for _, theta in scored[: plugin.solves]]
     low, high = problem.bounds()
     starts = [np.clip(theta0, low, high) for theta0 in chosen]
-    for level in levels:
+    finer = [*levels[1:], setup.samples][: len(levels)]
+    for level, next_level in zip(levels, finer, strict=True):
         coarse = dataclasses.replace(fit, samples=level, priors=())
         if level is setup.start:
             loss = START_LOSS if fit.loss != "linear" else "linear"
             scale = START_LOSS_SCALE * fit.scale
             soft = _race(setup, dataclasses.replace(coarse, loss=loss, scale=scale), starts)
             starts = soft
+            if len(starts) == 1:  # the next grid starts where this one ended
+                seed_warm(level, next_level, problem.model)
             continue
         for k, theta0 in enumerate(starts):
             if setup.budget.remaining == 0:

@@ -14,7 +14,8 @@ the cost of an iteration is one pass over the residuals and their Jacobian — n
 ``2N × P`` Jacobian (what made scipy's ``least_squares`` slow with every pixel). The damping
 ``μ`` follows Nielsen's rule (its fall per accepted step floored at 1/10 instead of 1/3: a
 curved valley of nearly degenerate parameters, e.g. the numerator and denominator terms of a
-rational distortion, is crawled along while ``μ`` falls to the Gauss–Newton step); bounds (the models' own parameters, e.g. ``ξ ≥ 0``) are kept by
+rational distortion, is crawled along while ``μ`` falls to the Gauss–Newton step); bounds
+(the models' own parameters, e.g. ``ξ ≥ 0``) are kept by
 clipping the step and freezing the parameters at a bound that the gradient pushes outward.
 Termination mirrors scipy's: relative cost change below ``ftol`` (measured, or predicted
 by the Newton decrement ``½ gᵀ H⁻¹ g`` before a step is tried), step below
