@@ -372,6 +372,25 @@ def seed_warm(coarse: Samples, fine: Samples, model: type[IntrinsicCamera]) -> N
     fine.warm[model] = ((s[0][nearest], s[1][nearest], s[2][nearest]), valid[nearest])
 
 
+#: The residuals of this many recent parameter vectors are kept with the samples.
+REMEMBERED = 8
+
+
+def _remembered_key(problem: Problem, theta: F64) -> tuple[object, ...]:
+    """The key of a residual vector in ``Samples.warm``: the problem's layout and ``θ``."""
+    fixed = tuple(sorted(problem.fixed.items()))
+    layout = (problem.model, problem.names, problem.cx, problem.cy, fixed)
+    return ("residuals", *layout, theta.tobytes())
+
+
+def _remember(samples: Samples, key: tuple[object, ...], values: F64) -> None:
+    """Keep ``values`` under ``key``, dropping the oldest beyond ``REMEMBERED``."""
+    kept = [k for k in samples.warm if isinstance(k, tuple) and k[:1] == ("residuals",)]
+    for old in kept[: max(0, len(kept) + 1 - REMEMBERED)]:
+        del samples.warm[old]
+    samples.warm[key] = values.copy()
+
+
 def implicit_residuals(
     problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
 ) -> tuple[F64, F64 | None]:
@@ -381,6 +400,9 @@ def implicit_residuals(
     pixel (constant residuals, zero Jacobian); so does a pixel the camera cannot see.
     """
     m = samples.count
+    key = _remembered_key(problem, theta)
+    if not jacobian and key in samples.warm:  # a start scored twice (candidates, then best)
+        return cast(F64, samples.warm[key]).copy(), None
     try:
         camera = problem.camera(theta)
     except PFieldsError:
@@ -414,6 +436,7 @@ def implicit_residuals(
     out = masked_residuals(samples, ux, uy, n, c, valid)
     samples.warm[problem.model] = (s, valid)
     if not jacobian:
+        _remember(samples, key, out)
         return out, None
 
     jac_t = np.zeros((problem.size, 2 * m))

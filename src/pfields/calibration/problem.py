@@ -78,7 +78,8 @@ class Samples:
         Pixels between neighbouring grid points.
     warm : dict
         The generic route's last rays of these samples, by model: the start of the next
-        unprojection (``calibration.implicit``); not part of the samples' value.
+        unprojection, and the residuals of its last few parameter vectors
+        (``calibration.implicit``); not part of the samples' value.
     """
 
     xy: F64
