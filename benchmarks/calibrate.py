@@ -25,9 +25,9 @@
    often the fit calls it significant.
 
 9. The zoo (issue 25, ``--zoo``): a clean 320×240 field of every model, every nonzero
-   parameter estimated; time as a multiple of the pinhole's in the same run (best of
-   ``--repeat``), and the errors (roll, pitch in degrees; focal, principal point relative;
-   own parameters absolute).
+   parameter estimated; time as a multiple of the pinhole's, the two taking turns (best of
+   ``--repeat`` each; wall-clock and CPU time), and the errors (roll, pitch in degrees;
+   focal, principal point relative; own parameters absolute).
 
 Run: ``python benchmarks/calibrate.py [--count 200] [--seed 0] [--picture PATH]``, or
 ``--zoo`` for the zoo's table alone. The picture is the error against the predicted
@@ -835,26 +835,59 @@ def zoo_cases() -> list[tuple[str, pf.Camera, tuple[str, ...] | None]]:
     ]
 
 
+def _timed(fn: Callable[[], object]) -> tuple[float, float, object]:
+    """Wall-clock and CPU seconds of one call, and its result."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - wall, time.process_time() - cpu, out
+
+
 def study_zoo(repeat: int) -> None:
     header(
         f"9. The zoo: clean {ZOO_SIZE[0]}×{ZOO_SIZE[1]} fields, every nonzero parameter "
         f"estimated, best of {repeat}"
     )
-    row(["model", "ms", "× pinhole", "roll °", "pitch °", "focal rel", "pp rel", "own", "nfev"])
-    row(["---"] * 9)
-    base = None
-    for name, cam, estimate in zoo_cases():
+    print(
+        "Each model's calibrate takes turns with the pinhole's (pinhole, model, pinhole, "
+        "...), and each ratio is of the best of the repeats in those turns: the wall-clock "
+        "ratio (× pinhole) and the CPU-time ratio (× CPU, the process's own time, which "
+        "other jobs on the machine disturb less).\n"
+    )
+    cells = ["model", "ms", "× pinhole", "× CPU", "roll °", "pitch °", "focal rel", "pp rel"]
+    row([*cells, "own", "nfev"])
+    row(["---"] * 10)
+    cases = zoo_cases()
+    pinhole_field = pf.perspective_field(cases[0][1])
+
+    def pinhole() -> object:
+        return calibrate(pinhole_field)
+
+    for name, cam, estimate in cases:
         field = pf.perspective_field(cam)
-        times = []
+
+        def fit(
+            field: pf.PerspectiveField = field,
+            cam: pf.Camera = cam,
+            estimate: tuple[str, ...] | None = estimate,
+        ) -> object:
+            return calibrate(field, model=cam.model, estimate=estimate)
+
+        walls, cpus, base_walls, base_cpus = [], [], [], []
+        res = None
         for _ in range(repeat):
-            t0 = time.perf_counter()
-            res = calibrate(field, model=cam.model, estimate=estimate)
-            times.append(time.perf_counter() - t0)
-        t = min(times)
-        base = t if base is None else base
+            wall, cpu, _ = _timed(pinhole)
+            base_walls.append(wall)
+            base_cpus.append(cpu)
+            wall, cpu, res = _timed(fit)
+            walls.append(wall)
+            cpus.append(cpu)
+        t, base = min(walls), min(base_walls)
+        cpu_ratio = min(cpus) / min(base_cpus)
+        assert isinstance(res, pf.calibration.CalibrationResult)
         got = res.camera
+        timing = [name, f"{1000 * t:.1f}", f"{t / base:.1f}", f"{cpu_ratio:.1f}"]
         if got is None:
-            row([name, f"{1000 * t:.1f}", f"{t / base:.1f}", "failed", res.message, "", "", "", ""])
+            row([*timing, "failed", res.message, "", "", "", ""])
             continue
         own = [p.name for p in cam.parameters if (p.name in estimate if estimate else p.estimated)]
         errors = [
@@ -867,15 +900,7 @@ def study_zoo(repeat: int) -> None:
             ),
             max((abs(getattr(got, n) - getattr(cam, n)) for n in own), default=0.0),
         ]
-        row(
-            [
-                name,
-                f"{1000 * t:.1f}",
-                f"{t / base:.1f}",
-                *(f"{e:.1e}" for e in errors),
-                str(res.nfev),
-            ]
-        )
+        row([*timing, *(f"{e:.1e}" for e in errors), str(res.nfev)])
 
 
 def main() -> None:

@@ -98,6 +98,17 @@ class ModelCalibration:
         """
         return implicit_residuals(problem, samples, theta, jacobian=jacobian)
 
+    def start_residuals(self, problem: Problem, samples: Samples, theta: F64) -> F64:
+        """Residuals ``(2N,)`` that rank a start (``prepare.best_starts``).
+
+        Generic: ``implicit_residuals(..., score=True)`` (a distortion model skips its
+        domain search where Newton's method from the undistorted guess converges); a
+        plugin with residuals of its own ranks by them.
+        """
+        if type(self).residuals is not ModelCalibration.residuals:
+            return self.residuals(problem, samples, theta)[0]
+        return implicit_residuals(problem, samples, theta, score=True)[0]
+
     def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
         """Starting points ``θ`` (any order; the caller keeps the one of lowest cost)."""
         from .generic import generic_candidates

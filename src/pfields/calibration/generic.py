@@ -146,7 +146,7 @@ def generic_candidates(problem: Problem, samples: Samples, loss: str, scale: flo
     mapped = _pinhole_mapped(problem, samples, loss, scale)
     with np.errstate(all="ignore"):
         for theta in mapped:
-            r = implicit_residuals(problem, samples, theta)[0]
+            r = implicit_residuals(problem, samples, theta, score=True)[0]
             rms = math.sqrt(float(r @ r) / max(1, r.shape[0]))
             if rms < GOOD_START:
                 return mapped

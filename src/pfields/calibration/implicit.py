@@ -299,7 +299,7 @@ WARM_TOLERANCE = 1e-12
 
 
 def _warm_rays(
-    camera: IntrinsicCamera, samples: Samples, model: type[IntrinsicCamera]
+    camera: IntrinsicCamera, samples: Samples, model: type[IntrinsicCamera], *, seeded: bool = False
 ) -> tuple[Vec, Any] | None:
     """The rays of the samples by Newton's method in the plane from the last rays, or None.
 
@@ -311,20 +311,24 @@ def _warm_rays(
     after every sample is within ``WARM_TOLERANCE`` (which takes it to rounding). Used only
     when every sample was valid there and every one converges with the distortion's
     orientation kept (``det J_D > 0``: no fold crossed); else None (the model's own
-    unprojection).
+    unprojection). ``seeded``: without such rays, Newton starts from ``u = m`` (the
+    distortion taken for the identity) — for ranking starts only (``implicit_residuals``'s
+    ``score``), whose rays are not kept.
     """
     to_plane = getattr(camera, "_to_plane", None)
     distort = getattr(camera, "_distort", None)
     from_plane = getattr(camera, "_from_plane", None)
-    last = samples.warm.get(model)
-    if to_plane is None or distort is None or from_plane is None or last is None:
+    if to_plane is None or distort is None or from_plane is None:
         return None
-    s0, valid0 = cast(tuple[Vec, Any], last)
-    if not bool(np.all(valid0)):
-        return None
-    ux, uy, front = to_plane(*s0)
     mx = (samples.x - camera.cx) / camera.fx
     my = (samples.y - camera.cy) / camera.fy
+    last = samples.warm.get(model)
+    if last is not None and bool(np.all(cast(tuple[Vec, Any], last)[1])):
+        ux, uy, front = to_plane(*cast(tuple[Vec, Any], last)[0])
+    elif seeded:
+        ux, uy, front = mx, my, np.ones(mx.shape, dtype=bool)
+    else:
+        return None
     tolerance = WARM_TOLERANCE * (1.0 + np.hypot(mx, my))
     for step in range(WARM_STEPS + 1):
         xd, yd, j11, j12, j21, j22 = distort(ux, uy, jacobian=True)
@@ -376,10 +380,10 @@ def seed_warm(coarse: Samples, fine: Samples, model: type[IntrinsicCamera]) -> N
 REMEMBERED = 8
 
 
-def _remembered_key(problem: Problem, theta: F64) -> tuple[object, ...]:
+def _remembered_key(problem: Problem, theta: F64, score: bool) -> tuple[object, ...]:
     """The key of a residual vector in ``Samples.warm``: the problem's layout and ``θ``."""
     fixed = tuple(sorted(problem.fixed.items()))
-    layout = (problem.model, problem.names, problem.cx, problem.cy, fixed)
+    layout = (problem.model, problem.names, problem.cx, problem.cy, fixed, score)
     return ("residuals", *layout, theta.tobytes())
 
 
@@ -392,15 +396,19 @@ def _remember(samples: Samples, key: tuple[object, ...], values: F64) -> None:
 
 
 def implicit_residuals(
-    problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
+    problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False, score: bool = False
 ) -> tuple[F64, F64 | None]:
     """Residuals ``(2N,)`` of any model from its kernels and, on request, their Jacobian.
 
     See the module docstring. A parameter vector outside the model's domain sees no
     pixel (constant residuals, zero Jacobian); so does a pixel the camera cannot see.
+    ``score``: residuals that rank a start (no Jacobian): a distortion model without usable
+    last rays unprojects by Newton's method from the undistorted guess ``u = m`` (its own
+    route when that does not converge), and the rays are not kept for the next evaluation
+    (which starts from validated rays or the model's own route).
     """
     m = samples.count
-    key = _remembered_key(problem, theta)
+    key = _remembered_key(problem, theta, score)
     if not jacobian and key in samples.warm:  # a start scored twice (candidates, then best)
         return cast(F64, samples.warm[key]).copy(), None
     try:
@@ -411,7 +419,7 @@ def implicit_residuals(
     v = problem.raw(theta)
     a = _world_up(v["roll"], v["pitch"])
     x, y = samples.x, samples.y
-    warm = _warm_rays(camera, samples, problem.model)
+    warm = _warm_rays(camera, samples, problem.model, seeded=score and not jacobian)
     if warm is None:
         rx, ry, rz, valid = camera._unproject_c(x, y)
     else:
@@ -434,7 +442,8 @@ def implicit_residuals(
     u2 = ux * ux + uy * uy
     valid = valid & (c > ZENITH_TOLERANCE) & np.isfinite(u2) & (u2 > 0)
     out = masked_residuals(samples, ux, uy, n, c, valid)
-    samples.warm[problem.model] = (s, valid)
+    if not score:
+        samples.warm[problem.model] = (s, valid)
     if not jacobian:
         _remember(samples, key, out)
         return out, None

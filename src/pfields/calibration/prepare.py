@@ -344,7 +344,7 @@ def best_starts(setup: Setup) -> list[F64]:
             scored = []
             for theta in plugin.candidates(problem, samples, fit.loss, fit.scale):
                 cost = robust_cost(
-                    plugin.residuals(problem, samples, theta)[0], fit.loss, fit.scale
+                    plugin.start_residuals(problem, samples, theta), fit.loss, fit.scale
                 )
                 if math.isfinite(cost):
                     scored.append((cost, theta))
