@@ -448,81 +448,88 @@ def implicit_residuals(
         _remember(samples, key, out)
         return out, None
 
-    jac_t = np.zeros((problem.size, 2 * m))
     det = ux * vy - uy * vx
     valid = valid & np.isfinite(det) & (det != 0)
     safe_det = np.where(valid, det, 1.0)
     safe_c = np.where(valid, c, 1.0)
     safe_u2 = np.where(valid, u2, 1.0)
-    w_up = np.where(valid, samples.sqrt_up, 0.0)
-    w_lat = np.where(valid, samples.sqrt_latitude, 0.0)
-
-    def put(col: int, d_psi: F64, d_phi: F64) -> None:
-        jac_t[col, :m] = np.where(np.isfinite(d_psi), w_up * d_psi, 0.0)
-        jac_t[col, m:] = np.where(np.isfinite(d_phi), w_lat * d_phi, 0.0)
-
-    # roll and pitch: only a moves
-    sr, cr = math.sin(v["roll"]), math.cos(v["roll"])
-    sp, cp = math.sin(v["pitch"]), math.cos(v["pitch"])
-    for col, da in ((0, (-cr * cp, sr * cp, 0.0)), (1, (sr * sp, cr * sp, cp))):
-        sda = s[0] * da[0] + s[1] * da[1] + s[2] * da[2]
-        eda = e[0] * da[0] + e[1] * da[1] + e[2] * da[2]
-        put(col, eda * det / (safe_c * safe_u2), sda / safe_c)
 
     def turn(dx: F64, dy: F64) -> F64:
         """The up's angle change of a change ``(dx, dy)`` of the predicted up."""
         out: F64 = (ux * dy - uy * dx) / safe_u2
         return out
 
-    # the up's turn per radian of the ray along t̂ and along e, the camera fixed: with the
-    # ray's implicit move ṡ = α t̂ + β e every column's share is α·turn_t + β·turn_e
+    # roll and pitch: only a moves
+    sr, cr = math.sin(v["roll"]), math.cos(v["roll"])
+    sp, cp = math.sin(v["pitch"]), math.cos(v["pitch"])
+    d_psi_rows, d_phi_rows = [], []
+    for da in ((-cr * cp, sr * cp, 0.0), (sr * sp, cr * sp, cp)):
+        sda = s[0] * da[0] + s[1] * da[1] + s[2] * da[2]
+        eda = e[0] * da[0] + e[1] * da[1] + e[2] * da[2]
+        d_psi_rows.append(eda * det / (safe_c * safe_u2))
+        d_phi_rows.append(sda / safe_c)
+
+    # every other parameter moves the projection by g = ∂π/∂θ (rows of gx, gy) and may
+    # turn the up at the fixed ray (explicit; 0 if None)
+    fx, fy = v["fx"], v["fy"]
+    zeros, ones = np.zeros(m), np.ones(m)
+    gxs: list[Any] = []
+    gys: list[Any] = []
+    explicit: list[F64 | None] = []
+
+    def column(gx: Any, gy: Any, turned: F64 | None) -> None:
+        gxs.append(gx)
+        gys.append(gy)
+        explicit.append(turned)
+
+    if problem.separate_focals:  # the up (fx·a, fy·b) turns when one focal moves
+        column(x - v["cx"], zeros, turn(ux, zeros))
+        column(zeros, y - v["cy"], turn(zeros, uy))
+    else:  # the up scales: no turn
+        column(x - v["cx"], y - v["cy"], None)
+    if problem.estimate_cx:
+        column(ones, zeros, None)
+    if problem.estimate_cy:
+        column(zeros, ones, None)
+    closed = _coefficient_columns(camera, problem.own, s, t) if problem.own else None
+    if closed is not None:
+        for gx, gy, hx, hy in closed:
+            column(fx * gx, fy * gy, turn(fx * hx, fy * hy))
+    else:
+        low, high = problem.bounds()
+        for k in range(problem.own_start, problem.size):
+            own = _OwnParameter(problem, camera, theta, k, (float(low[k]), float(high[k])))
+            try:
+                gx, gy = own.projection_derivative(s)
+                dux, duy = own.up_derivative(x, y, s, t, (ux, uy))
+            except PFieldsError:  # pragma: no cover - a step inside the bounds stays inside
+                column(zeros, zeros, None)
+                continue
+            column(gx, gy, turn(dux, duy))
+
+    # implicit differentiation, all columns at once: the ray moves by ṡ = α t̂ + β e with
+    # (α, β) = −M⁻¹ g; the latitude by α, the up by α·turn_t + β·turn_e (its turn per radian
+    # of the ray along t̂ and e, the camera fixed) plus the explicit turn
     h2 = 2 * RAY_STEP
     (ptx, pty), (qtx, qty), (pex, pey), (qex, qey) = moved
     turn_t = turn((ptx - qtx) / h2, (pty - qty) / h2)
     turn_e = turn((pex - qex) / h2, (pey - qey) / h2)
-
-    def implicit(col: int, gx: F64, gy: F64, explicit: F64 | None) -> None:
-        """Column ``col`` of a parameter that moves the projection by ``(gx, gy)``.
-
-        ``explicit``: the up's turn per unit of the parameter at the fixed ray (None: 0).
-        """
-        alpha = -(vy * gx - vx * gy) / safe_det
-        beta = -(ux * gy - uy * gx) / safe_det
-        d_psi = alpha * turn_t + beta * turn_e
-        put(col, d_psi if explicit is None else d_psi + explicit, alpha)
-
-    fx, fy = v["fx"], v["fy"]
-    zeros, ones = np.zeros(m), np.ones(m)
-    if problem.separate_focals:  # the up (fx·a, fy·b) turns when one focal moves
-        implicit(2, x - v["cx"], zeros, turn(ux, zeros))
-        implicit(3, zeros, y - v["cy"], turn(zeros, uy))
-        col = 4
-    else:  # the up scales: no turn
-        implicit(2, x - v["cx"], y - v["cy"], None)
-        col = 3
-    if problem.estimate_cx:
-        implicit(col, ones, zeros, None)
-        col += 1
-    if problem.estimate_cy:
-        implicit(col, zeros, ones, None)
-        col += 1
-    if col == problem.size:
-        return out, jac_t.T
-    closed = _coefficient_columns(camera, problem.own, s, t)
-    if closed is not None:
-        for k, (gx, gy, hx, hy) in enumerate(closed, start=col):
-            implicit(k, fx * gx, fy * gy, turn(fx * hx, fy * hy))
-        return out, jac_t.T
-    low, high = problem.bounds()
-    for k in range(col, problem.size):
-        own = _OwnParameter(problem, camera, theta, k, (float(low[k]), float(high[k])))
-        try:
-            gx, gy = own.projection_derivative(s)
-            dux, duy = own.up_derivative(x, y, s, t, (ux, uy))
-        except PFieldsError:  # pragma: no cover - a step inside the bounds stays in the domain
-            continue
-        implicit(k, gx, gy, turn(dux, duy))
-    return out, jac_t.T
+    g_x = np.array(gxs)
+    g_y = np.array(gys)
+    alpha = -(vy * g_x - vx * g_y) / safe_det
+    beta = -(ux * g_y - uy * g_x) / safe_det
+    d_psi = alpha * turn_t + beta * turn_e
+    for k, turned in enumerate(explicit):
+        if turned is not None:
+            d_psi[k] += turned
+    d_psi = np.concatenate([np.array(d_psi_rows), d_psi])
+    d_phi = np.concatenate([np.array(d_phi_rows), alpha])
+    w_up = np.where(valid, samples.sqrt_up, 0.0)
+    w_lat = np.where(valid, samples.sqrt_latitude, 0.0)
+    jac = np.empty((2 * m, problem.size))
+    jac[:m] = np.where(np.isfinite(d_psi), w_up * d_psi, 0.0).T
+    jac[m:] = np.where(np.isfinite(d_phi), w_lat * d_phi, 0.0).T
+    return out, jac
 
 
 def implicit_vfov_gradient(problem: Problem, theta: F64) -> F64 | None:

@@ -52,6 +52,8 @@ __all__ = [
 _TINY = 1e-30
 #: The most ``μ`` falls after one accepted step (Nielsen's rule has 1/3).
 MIN_DAMPING_FALL = 0.1
+#: ``μ`` of the first step, relative to the diagonal of ``H``.
+INITIAL_DAMPING = 1e-3
 
 
 def robust_rho(z: F64, loss: str) -> tuple[F64, F64, F64]:
@@ -253,7 +255,7 @@ def levenberg_marquardt(
     nfev = njev = 1 if start is None else 0
     if not math.isfinite(point.cost):
         return Solution(theta, point, -1, _MESSAGES[-1], nfev, njev)
-    mu, nu = 1e-3, 2.0
+    mu, nu = INITIAL_DAMPING, 2.0
     status = 0
     while True:
         system = point.system()
