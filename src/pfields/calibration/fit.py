@@ -19,7 +19,7 @@ import numpy as np
 from .base import ModelCalibration
 from .priors import PriorTerm, prior_values, prior_weights
 from .problem import F64, Problem, Samples
-from .solver import DenseSystem, Solution, levenberg_marquardt, loss_weights
+from .solver import DAMPING_FALL, DenseSystem, Solution, levenberg_marquardt, loss_weights
 from .uncertainty import ResidualCorrelation, correlated_score, sandwich
 
 __all__ = ["LARGE_RESIDUAL", "ImageFit", "ImagePoint", "Uncertainty", "residual_warning"]
@@ -157,7 +157,26 @@ class ImageFit:
             return ImagePoint(
                 theta, math.inf, math.inf, nothing, None, nothing, nothing, np.zeros(0), None
             )
-        data_cost = cost
+        point = ImagePoint(
+            theta=theta,
+            cost=cost,
+            data_cost=cost,
+            residuals=r,
+            jacobian=jac,
+            gradient_weight=d1,
+            curvature_weight=curvature,
+            prior_residuals=np.zeros(0),
+            prior_jacobian=np.zeros((0, self.problem.size)) if jacobian else None,
+        )
+        return self.with_prior_terms(point)
+
+    def with_prior_terms(self, point: ImagePoint) -> ImagePoint:
+        """``point`` (data terms evaluated) with this fit's prior terms and cost.
+
+        The data terms do not depend on the priors' weights: a point of the fit without
+        them becomes one of the fit with them at no evaluation (``solve``'s ``start``).
+        """
+        theta, cost = point.theta, point.data_cost
         if self.active_priors:
             assert self.prior_weight is not None
             values, grads = prior_values(self.priors, self.problem, self.plugin, theta)
@@ -166,29 +185,37 @@ class ImageFit:
             cost += 0.5 * float(p @ p)
         else:
             p, pj = np.zeros(0), np.zeros((0, self.problem.size))
-        if not np.isfinite(r).all():
+        if not np.isfinite(point.residuals).all():
             cost = np.inf
-        return ImagePoint(
-            theta=theta,
+        return dataclasses.replace(
+            point,
             cost=cost,
-            data_cost=data_cost,
-            residuals=r,
-            jacobian=jac,
-            gradient_weight=d1,
-            curvature_weight=curvature,
             prior_residuals=p,
-            prior_jacobian=pj if jacobian else None,
+            prior_jacobian=pj if point.jacobian is not None else None,
         )
 
     def solve(
-        self, theta0: F64, max_nfev: int, tolerance: float, exact_rms: float = 0.0
+        self,
+        theta0: F64,
+        max_nfev: int,
+        tolerance: float,
+        exact_rms: float = 0.0,
+        start: ImagePoint | None = None,
+        damping_fall: float = DAMPING_FALL,
     ) -> Solution:
         """Levenberg–Marquardt from ``θ0`` inside the problem's bounds.
 
         It stops as converged when the residuals' RMS per pixel is at most ``exact_rms``
-        radians (an exact fit; the cost is then ``≤ exact_rms² · N``).
+        radians (an exact fit; the cost is then ``≤ exact_rms² · N``). ``start``: the data
+        terms at ``θ0`` with their Jacobian, if known (of this fit's samples and loss; its
+        priors' terms are recomputed), which saves the first evaluation. ``damping_fall``:
+        the most the damping falls per accepted step (``solver.levenberg_marquardt``).
         """
         low, high = self.problem.bounds()
+        known = None
+        if start is not None and start.jacobian is not None:
+            known = self.with_prior_terms(start)
+            theta0 = start.theta
         return levenberg_marquardt(
             self.evaluate,
             theta0,
@@ -197,7 +224,9 @@ class ImageFit:
             max_nfev=max_nfev,
             tolerance=tolerance,
             jacobian_with_residuals=self.plugin.analytic,
+            start=known,
             exact_cost=exact_rms**2 * self.samples.count,
+            damping_fall=damping_fall,
         )
 
     def with_priors(self, point: ImagePoint, uncertainty: Uncertainty) -> ImageFit:

@@ -78,6 +78,9 @@ START_LOSS = "soft_l1"
 START_LOSS_SCALE = 10.0
 #: Evaluations each start gets on the start grid before the best one goes on (``_race``).
 RACE = 25
+#: The most the damping falls per accepted step in the race (``solver``; Nielsen's 1/3
+#: elsewhere): a valley of nearly degenerate lens terms is crawled along for fewer steps.
+RACE_DAMPING_FALL = 0.1
 #: A raced start whose residuals' RMS (radians) is below this is in the basin of an exact
 #: fit: the race ends and it goes on (noisy fields never get there; their race runs on).
 BASIN_RMS = 1e-3
@@ -394,7 +397,9 @@ def _race(setup: Setup, fit: ImageFit, starts: list[F64]) -> list[F64]:
         allowed = min(RACE, share, setup.budget.remaining)
         if allowed <= 0:
             break
-        solution = setup.budget.spend(fit.solve(theta0, allowed, TOLERANCE, ROUNDING_FIT))
+        solution = setup.budget.spend(
+            fit.solve(theta0, allowed, TOLERANCE, ROUNDING_FIT, damping_fall=RACE_DAMPING_FALL)
+        )
         share -= solution.nfev
         if not (np.isfinite(solution.theta).all() and solution.status >= 0):
             continue
@@ -412,7 +417,9 @@ def _race(setup: Setup, fit: ImageFit, starts: list[F64]) -> list[F64]:
     cost, theta, status = raced[0]
     allowed = min(share, setup.budget.remaining)
     if status == 0 and allowed > 0:  # stopped by the race's budget: go on
-        solution = setup.budget.spend(fit.solve(theta, allowed, TOLERANCE, ROUNDING_FIT))
+        solution = setup.budget.spend(
+            fit.solve(theta, allowed, TOLERANCE, ROUNDING_FIT, damping_fall=RACE_DAMPING_FALL)
+        )
         if np.isfinite(solution.theta).all() and solution.status >= 0:
             theta = solution.theta
     if basin:
@@ -479,8 +486,9 @@ def solve_image(setup: Setup, starts: Sequence[F64]) -> tuple[F64, Fitted | None
         status, message = 0, "the evaluation budget is exhausted before the refit with the priors"
     elif fit.priors:
         fit = fit.with_priors(point, uncertainty)
+        # from the evaluated point (its data terms are the refit's): no new evaluation
         solution = budget.spend(
-            fit.solve(solution.theta, budget.remaining, TOLERANCE, ROUNDING_FIT)
+            fit.solve(point.theta, budget.remaining, TOLERANCE, ROUNDING_FIT, start=point)
         )
         if not _usable(problem, solution):
             return theta0, None

@@ -12,10 +12,10 @@ Gaussian priors). Each iteration solves the small ``P × P`` system
 (``z = (r/C)²``; the curvature weights are clipped at 0, as scipy's robust scaling does), so
 the cost of an iteration is one pass over the residuals and their Jacobian — no SVD of the
 ``2N × P`` Jacobian (what made scipy's ``least_squares`` slow with every pixel). The damping
-``μ`` follows Nielsen's rule (its fall per accepted step floored at 1/10 instead of 1/3: a
-curved valley of nearly degenerate parameters, e.g. the numerator and denominator terms of a
-rational distortion, is crawled along while ``μ`` falls to the Gauss–Newton step); bounds
-(the models' own parameters, e.g. ``ξ ≥ 0``) are kept by
+``μ`` follows Nielsen's rule (its fall per accepted step floored at ``damping_fall``, 1/3;
+the start grid's race takes 1/10: a curved valley of nearly degenerate parameters, e.g. the
+numerator and denominator terms of a rational distortion, is crawled along while ``μ`` falls
+to the Gauss–Newton step); bounds (the models' own parameters, e.g. ``ξ ≥ 0``) are kept by
 clipping the step and freezing the parameters at a bound that the gradient pushes outward.
 Termination mirrors scipy's: relative cost change below ``ftol`` (measured, or predicted
 by the Newton decrement ``½ gᵀ H⁻¹ g`` before a step is tried), step below
@@ -50,8 +50,8 @@ __all__ = [
 
 #: Smallest relative diagonal of ``H`` used for the damping (keeps singular systems solvable).
 _TINY = 1e-30
-#: The most ``μ`` falls after one accepted step (Nielsen's rule has 1/3).
-MIN_DAMPING_FALL = 0.1
+#: The most ``μ`` falls after one accepted step (Nielsen's rule).
+DAMPING_FALL = 1.0 / 3.0
 #: ``μ`` of the first step, relative to the diagonal of ``H``.
 INITIAL_DAMPING = 1e-3
 
@@ -221,6 +221,7 @@ def levenberg_marquardt(
     jacobian_with_residuals: bool,
     start: Point | None = None,
     exact_cost: float = 0.0,
+    damping_fall: float = DAMPING_FALL,
 ) -> Solution:
     """Minimise ``evaluate(θ).cost`` by Levenberg–Marquardt inside ``[low, high]``.
 
@@ -245,6 +246,8 @@ def levenberg_marquardt(
     exact_cost : float, optional
         A cost at or below which the fit is exact (residuals at rounding level): the solve
         stops there (status 4) instead of following a valley of the cost down to rounding.
+    damping_fall : float, optional
+        The most ``μ`` falls after an accepted step (default ``DAMPING_FALL``, Nielsen's 1/3).
 
     Returns
     -------
@@ -298,7 +301,7 @@ def levenberg_marquardt(
         reduction = point.cost - candidate.cost
         if math.isfinite(candidate.cost) and reduction > 0:
             ratio = reduction / predicted if predicted > 0 else 1.0
-            mu *= max(MIN_DAMPING_FALL, 1.0 - (2.0 * ratio - 1.0) ** 3)
+            mu *= max(damping_fall, 1.0 - (2.0 * ratio - 1.0) ** 3)
             nu = 2.0
             converged_cost = reduction < tolerance * point.cost and ratio > 0.25
             theta = trial
