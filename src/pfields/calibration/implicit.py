@@ -6,23 +6,31 @@ that solves ``π(s; θ) = p`` (``π`` the model's projection) and through the wo
 ``c = ‖s × a‖``) and ``e = s × t̂``, the projection's derivative on the tangent plane of
 ``s`` is the 2 × 2 matrix ``M = [Dπ t̂, Dπ e]`` (the model's ``_differential_c``). Then:
 
-- the predicted up is the direction of ``Dπ t̂`` and the latitude ``φ = atan2(n, c)``;
-- a parameter that moves the projection by ``∂π/∂θ_i`` (closed form for the focal
-  lengths and the principal point, ``π = K m(s)``; central differences of the cheap
-  projection for the model's own parameters) moves the ray by
-  ``ṡ = α t̂ + β e`` with ``(α, β) = −M⁻¹ ∂π/∂θ_i`` (implicit differentiation), so
-  ``∂φ = α`` exactly;
-- the up's angle changes along the curve ``h ↦ (normalise(s + h ṡ), θ + h e_i)``: its
-  central difference needs the projection's derivative at two nearby rays and no
-  unprojection (the curve follows ``s(θ)`` to first order, and the second-order
-  deviation, even in ``h``, cancels in the central difference; so does it in the
-  one-sided second-order difference used at a bound);
+- the predicted up is ``u = Dπ t̂`` (its direction) and the latitude ``φ = atan2(n, c)``;
+- a parameter that moves the projection by ``g = ∂π/∂θ_i`` at the fixed ray moves the ray
+  by ``ṡ = α t̂ + β e`` with ``(α, β) = −M⁻¹ g`` (implicit differentiation), so
+  ``∂φ = α`` exactly. ``g`` is closed form for the focal lengths and the principal point
+  (``π = K m(s)``); for a distortion model's coefficients it is ``K ∂D/∂c`` of the
+  distortion map ``D`` (``Distortion.coefficient_jacobian``: polynomial or rational in each
+  coefficient, every column in one call); for other models' own parameters central
+  differences of the projection (two cameras, two projections);
+- the up's angle ``ψ`` changes by ``(u × u̇)/‖u‖²`` with ``u̇ = D_s u [ṡ] + ∂u/∂θ_i``:
+  the ray's share is linear in ``ṡ``, so ``D_s u [t̂]`` and ``D_s u [e]`` (central
+  differences of ``s' ↦ Dπ(s') t̂(s')`` at ``normalise(s ± h t̂)``, ``normalise(s ± h e)``,
+  ``h = RAY_STEP``, no unprojection) serve every column as ``α D_s u[t̂] + β D_s u[e]``;
+  the explicit share ``∂u/∂θ_i`` at the fixed ray is ``u`` itself for a focal (no turn;
+  ``(u_x, 0)`` and ``(0, u_y)`` for separate focals), 0 for the principal point,
+  ``K ∂(J_D ṁ)/∂c`` for a distortion coefficient (the same closed forms, ``ṁ`` the
+  undistorted point's derivative along ``t̂``), and central (one-sided second-order at a
+  bound) differences of the differential of moved cameras for other own parameters;
 - roll and pitch move only ``a``: ``∂φ = (s·∂a)/c`` and ``∂ψ = (∂a·e) det M / (c ‖Dπ t̂‖²)``.
 
-So a Jacobian costs one unprojection (the residuals') and, per parameter, two calls of the
-projection's derivative (and two projections and two cameras for an own parameter), where
-central differences of the whole residual cost two unprojections — Newton's method for most
-lens models — per parameter.
+So a Jacobian costs one unprojection (the residuals'; warm-started by Newton's method in
+the plane from the samples' last rays for the distortion models) and one stacked call of
+the projection's derivative (``u``, ``Dπ e`` and the four rays of the turn), plus one call
+of the coefficients' closed forms for a distortion model, or two projections and two
+differentials per own parameter for the others — where central differences of the whole
+residual cost two unprojections per parameter.
 """
 
 from __future__ import annotations
