@@ -314,7 +314,8 @@ def _warm_rays(
     For the distortion family (``_to_plane``, ``_distort``, ``_from_plane``), whose own
     unprojection first decides its domain on the host (the fold of the distortion: a
     search per set of coefficients, costlier than a whole evaluation): the last rays of the
-    samples for this model (an LM step away) are mapped to the plane and refined by
+    samples for this model where every sample had one (an LM step or two away: a rejected
+    trial that lost samples keeps the accepted point's) are mapped to the plane and refined by
     ``u ← u − J_D(u)⁻¹ (D(u) − m)``: at most ``WARM_STEPS`` steps, ending with the step
     after every sample is within ``WARM_TOLERANCE`` (which takes it to rounding). Used only
     when every sample was valid there and every one converges with the distortion's
@@ -434,6 +435,7 @@ def implicit_residuals(
         (rx, ry, rz), valid = warm
     norm = np.sqrt(rx * rx + ry * ry + rz * rz)
     valid = np.asarray(valid) & np.isfinite(norm) & (norm > 0)
+    rays_valid = valid
     inv = 1.0 / np.where(valid, norm, 1.0)
     s: Vec = (
         np.where(valid, rx * inv, 0.0),
@@ -450,8 +452,8 @@ def implicit_residuals(
     u2 = ux * ux + uy * uy
     valid = valid & (c > ZENITH_TOLERANCE) & np.isfinite(u2) & (u2 > 0)
     out = masked_residuals(samples, ux, uy, n, c, valid)
-    if not score:
-        samples.warm[problem.model] = (s, valid)
+    if not score and bool(np.all(rays_valid)):  # the last rays every sample has
+        samples.warm[problem.model] = (s, rays_valid)
     if not jacobian:
         _remember(samples, key, out)
         return out, None
