@@ -74,8 +74,8 @@ class ModelCalibration:
     analytic : bool
         True when [`residuals`][pfields.calibration.base.ModelCalibration.residuals] returns an
         analytic Jacobian (a closed form of the model; the solver then evaluates it with
-        every trial). The generic route's is implicit (``implicit_residuals``): a few
-        calls of the projection per parameter, evaluated at accepted points only.
+        every trial). The generic route's is implicit (``implicit_residuals``): about two
+        and a half residual evaluations' worth, evaluated at accepted points only.
     solves : int
         From how many of its best-scoring candidates the local solver runs (the lowest
         cost wins; the search ends at the first exact fit). The generic route's starts are

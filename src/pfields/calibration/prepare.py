@@ -79,8 +79,10 @@ START_LOSS_SCALE = 10.0
 #: Evaluations each start gets on the start grid before the best one goes on (``_race``).
 RACE = 25
 #: The most the damping falls per accepted step in the race (``solver``; Nielsen's 1/3
-#: elsewhere): a valley of nearly degenerate lens terms is crawled along for fewer steps.
-RACE_DAMPING_FALL = 0.1
+#: elsewhere): a valley of nearly degenerate lens terms is crawled along for fewer steps,
+#: and a damping raised by a first step that overshot (pixels turned invisible) is back at
+#: the Gauss–Newton step within a few accepted steps.
+RACE_DAMPING_FALL = 0.01
 #: A raced start whose residuals' RMS (radians) is below this is in the basin of an exact
 #: fit: the race ends and it goes on (noisy fields never get there; their race runs on).
 BASIN_RMS = 1e-3

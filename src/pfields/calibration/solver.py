@@ -13,7 +13,7 @@ Gaussian priors). Each iteration solves the small ``P × P`` system
 the cost of an iteration is one pass over the residuals and their Jacobian — no SVD of the
 ``2N × P`` Jacobian (what made scipy's ``least_squares`` slow with every pixel). The damping
 ``μ`` follows Nielsen's rule (its fall per accepted step floored at ``damping_fall``, 1/3;
-the start grid's race takes 1/10: a curved valley of nearly degenerate parameters, e.g. the
+the start grid's race takes 1/100: a curved valley of nearly degenerate parameters, e.g. the
 numerator and denominator terms of a rational distortion, is crawled along while ``μ`` falls
 to the Gauss–Newton step); bounds (the models' own parameters, e.g. ``ξ ≥ 0``) are kept by
 clipping the step and freezing the parameters at a bound that the gradient pushes outward.
