@@ -39,6 +39,7 @@ from pfields.calibration.implicit import (
     _OwnParameter,
     implicit_residuals,
     implicit_vfov_gradient,
+    seed_warm,
 )
 from pfields.calibration.initial import GRID_SAMPLES, TRUNCATE, VFOV_GRID, angles, thin
 from pfields.calibration.prepare import prepare
@@ -557,3 +558,66 @@ def test_the_vfov_grid_equals_one_camera_per_value(name):
     assert len(got) == len(ref) == 3
     for a, b in zip(got, ref, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+# -- the warm starts and the start ranking ------------------------------------------------
+
+
+def zoo_setup(name, field=None):
+    cam, estimate = ZOO[name]
+    return prepare(
+        pf.perspective_field(cam) if field is None else field,
+        cam.model,
+        estimate=estimate,
+        estimate_principal_point=True,
+        separate_focals=False,
+        weights=None,
+        mask=None,
+        loss="cauchy",
+        loss_scale=0.05,
+        initial=None,
+        max_pixels=None,
+        up_weight=0.5,
+        max_iterations=200,
+        priors=None,
+    )
+
+
+@pytest.mark.parametrize(
+    "name", ["FULL_OPENCV", "THIN_PRISM_FISHEYE", "RAD_TAN_THIN_PRISM_FISHEYE"]
+)
+def test_seeded_and_ranked_residuals_equal_the_models_own_route(name):
+    # a camera beside the truth: nonzero residuals, every pixel seen
+    cam, _ = ZOO[name]
+    setup = zoo_setup(name)
+    assert setup.start is not None
+    problem, fine, coarse = setup.problem, setup.samples, setup.start
+    theta = problem.pack_camera(cam.replace(fx=cam.fx * 1.01, fy=cam.fy * 1.01, roll=0.15))
+    cold, _ = implicit_residuals(problem, dataclasses.replace(fine, warm={}), theta)
+    # ranking a start: Newton from the undistorted guess, no rays kept
+    ranked = setup.plugin.start_residuals(problem, fine, theta)
+    np.testing.assert_allclose(ranked, cold, rtol=0, atol=1e-12)
+    assert problem.model not in fine.warm
+    # the fine grid's first evaluation from the coarse grid's rays (seed_warm)
+    implicit_residuals(problem, coarse, theta, jacobian=True)
+    seed_warm(coarse, fine, problem.model)
+    assert problem.model in fine.warm
+    seeded, jac = implicit_residuals(problem, fine, theta, jacobian=True)
+    np.testing.assert_allclose(seeded, cold, rtol=0, atol=1e-12)
+    _, ref = implicit_residuals(problem, dataclasses.replace(fine, warm={}), theta, jacobian=True)
+    np.testing.assert_allclose(jac, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+    # kept residuals: the same vector again, not the array handed out
+    again, _ = implicit_residuals(problem, fine, theta)
+    again[:] = 0.0
+    np.testing.assert_allclose(implicit_residuals(problem, fine, theta)[0], cold, atol=1e-12)
+
+
+def test_seed_warm_needs_every_coarse_ray():
+    setup = zoo_setup("OPENCV")
+    problem, fine, coarse = setup.problem, setup.samples, setup.start
+    s = tuple(np.ones(coarse.count) * c for c in (0.0, 0.0, 1.0))
+    valid = np.ones(coarse.count, dtype=bool)
+    valid[0] = False
+    coarse.warm[problem.model] = (s, valid)
+    seed_warm(coarse, fine, problem.model)
+    assert problem.model not in fine.warm

@@ -359,11 +359,12 @@ def seed_warm(coarse: Samples, fine: Samples, model: type[IntrinsicCamera]) -> N
     """Start ``fine``'s next warm unprojection from the last rays of ``coarse``.
 
     ``coarse`` is a thinning of ``fine`` on a regular lattice (``samples.thin_grid``); each
-    fine sample takes the ray of the nearest lattice point, so that the fine grid's first
-    evaluation, at the coarse solution, is Newton's method from a neighbour's ray
-    (``_warm_rays``) instead of the model's own unprojection and its domain search. Nothing
-    is seeded when the coarse rays are not all valid or a lattice point is missing (the
-    model's own route then).
+    fine sample takes the ray of the nearest lattice point (or of a neighbour of it where
+    that point has no sample: the rim of a fisheye's image circle), so that the fine grid's
+    first evaluation, at the coarse solution, is Newton's method from a neighbour's ray
+    (``_warm_rays``) instead of the model's own unprojection and its domain search.
+    Nothing is seeded when the coarse rays are not all valid or no neighbour has a sample
+    (the model's own route then).
     """
     last = coarse.warm.get(model)
     if last is None or model in fine.warm or coarse.grid is None or coarse.grid_shape is None:
@@ -377,9 +378,18 @@ def seed_warm(coarse: Samples, fine: Samples, model: type[IntrinsicCamera]) -> N
     y0 = float(coarse.y[0]) - step * float(rows[0])
     table = np.full(coarse.grid_shape, -1, dtype=np.intp)
     table[rows, cols] = np.arange(coarse.count)
-    col = np.clip(np.rint((fine.x - x0) / step), 0, coarse.grid_shape[1] - 1).astype(np.intp)
-    row = np.clip(np.rint((fine.y - y0) / step), 0, coarse.grid_shape[0] - 1).astype(np.intp)
-    nearest = table[row, col]
+    rows_n, cols_n = coarse.grid_shape
+    col = np.rint((fine.x - x0) / step).astype(np.intp)
+    row = np.rint((fine.y - y0) / step).astype(np.intp)
+    nearest = np.full(fine.count, -1, dtype=np.intp)
+    # the nearest lattice point, else a neighbour (a lattice point outside the usable pixels)
+    for dr, dc in ((0, 0), (0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1)):
+        missing = nearest < 0
+        if not missing.any():
+            break
+        r = np.clip(row + dr, 0, rows_n - 1)
+        c = np.clip(col + dc, 0, cols_n - 1)
+        nearest = np.where(missing, table[r, c], nearest)
     if bool(np.any(nearest < 0)):
         return
     fine.warm[model] = ((s[0][nearest], s[1][nearest], s[2][nearest]), valid[nearest])
