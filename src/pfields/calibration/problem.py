@@ -151,6 +151,9 @@ class Problem:
     cy: float
     own: tuple[str, ...] = ()
     fixed: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    _cameras: dict[bytes, IntrinsicCamera] = dataclasses.field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -256,8 +259,19 @@ class Problem:
         )
 
     def camera(self, theta: F64) -> IntrinsicCamera:
-        """The camera of a parameter vector."""
-        camera: IntrinsicCamera = self.camera_of(self.unpack(theta))
+        """The camera of a parameter vector.
+
+        The last two are kept (by ``θ``): a solver evaluates the same ``θ`` again (a trial,
+        then its Jacobian; the solution, then its standard errors and diagnostics), and
+        the camera's cached terms (a distortion model's map and domain) come with it.
+        """
+        key = np.asarray(theta, dtype=np.float64).tobytes()
+        camera = self._cameras.get(key)
+        if camera is None:
+            camera = self.camera_of(self.unpack(theta))
+            if len(self._cameras) >= 2:
+                del self._cameras[next(iter(self._cameras))]
+            self._cameras[key] = camera
         return camera
 
     def camera_of(self, v: Mapping[str, Any]) -> Any:
