@@ -15,6 +15,7 @@ Two families, both scored by the caller with the model's own residuals:
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import itertools
 import math
@@ -113,29 +114,31 @@ def _vfov_grid(problem: Problem, samples: Samples) -> list[F64]:
         r = np.stack([rx, ry, rz], axis=-1).reshape(focal.size, -1, 3)
         valid = np.asarray(valid).reshape(focal.size, -1) & np.isfinite(r).all(axis=-1)
         r = np.where(valid[..., None], r, 0.0)
-        weight = np.where(valid, w, 0.0)
-        normal = np.einsum("gn,gni,gnj->gij", weight, r, r)
-        right = np.einsum("gn,gni->gi", weight * np.sin(lat), r)
+        weighted = r * np.where(valid, w, 0.0)[..., None]
+        normal = np.matmul(weighted.transpose(0, 2, 1), r)  # (G, 3, 3)
+        right = np.matmul(weighted.transpose(0, 2, 1), np.sin(lat)[:, None])[..., 0]
         enough = valid.sum(axis=1) >= 3
         a = np.full(right.shape, np.nan)
-        for g in np.flatnonzero(enough):
-            try:
-                a[g] = np.linalg.solve(normal[g], right[g])
-            except np.linalg.LinAlgError:
-                continue
+        try:
+            a[enough] = np.linalg.solve(normal[enough], right[enough][..., None])[..., 0]
+        except np.linalg.LinAlgError:  # one singular system: each on its own
+            for g in np.flatnonzero(enough):
+                with contextlib.suppress(np.linalg.LinAlgError):
+                    a[g] = np.linalg.solve(normal[g], right[g])
         norm = np.linalg.norm(a, axis=1)
         usable = enough & (norm > 0) & np.isfinite(norm)
         a = a / np.where(usable, norm, 1.0)[:, None]
-        error = np.abs(np.arcsin(np.clip(np.einsum("gni,gi->gn", r, a), -1, 1)) - lat)
+        along = np.matmul(r, a[..., None])[..., 0]
+        error = np.abs(np.arcsin(np.clip(along, -1, 1)) - lat)
         truncated = np.where(valid, np.minimum(error, TRUNCATE), 0.0)
         cost = truncated.sum(axis=1) / np.maximum(valid.sum(axis=1), 1)
+    order = [int(g) for g in np.argsort(cost, kind="stable") if usable[g]][:3]
     scored: list[tuple[float, F64]] = []
-    for g in np.flatnonzero(usable):
-        f = float(focal[g])
-        roll, pitch = angles(a[g])
+    for k in order:
+        f = float(focal[k])
+        roll, pitch = angles(a[k])
         theta = problem.pack(roll, pitch, f, f, problem.cx, problem.cy, **own)
-        scored.append((float(cost[g]), theta))
-    scored.sort(key=lambda item: item[0])
+        scored.append((float(cost[k]), theta))
     return [theta for _, theta in scored[:3]]
 
 
