@@ -93,14 +93,6 @@ def _frame(s: Vec, a: tuple[float, float, float]) -> tuple[Any, Any, Vec, Vec]:
     return n, c, t, e
 
 
-def _up_at(
-    camera: IntrinsicCamera, x: F64, y: F64, s: Vec, a: tuple[float, float, float]
-) -> tuple[F64, F64]:
-    """The (unnormalised) predicted up ``Dπ t̂`` at a unit ray ``s``."""
-    _, _, t, _ = _frame(s, a)
-    return _along(camera, x, y, s, t)
-
-
 def _moved(s: Vec, d: Vec, h: float) -> Vec:
     """``normalise(s + h d)``."""
     m = (s[0] + h * d[0], s[1] + h * d[1], s[2] + h * d[2])
