@@ -21,7 +21,7 @@ import numpy as np
 
 from ..cameras import IntrinsicCamera, centered_vfov
 from ..errors import PFieldsError
-from .implicit import implicit_residuals
+from .implicit import implicit_residuals, implicit_vfov_gradient
 from .problem import F64, Problem, Samples
 
 __all__ = [
@@ -74,8 +74,8 @@ class ModelCalibration:
     analytic : bool
         True when [`residuals`][pfields.calibration.base.ModelCalibration.residuals] returns an
         analytic Jacobian (a closed form of the model; the solver then evaluates it with
-        every trial). The generic route's is implicit (``implicit_residuals``): a few
-        calls of the projection per parameter, evaluated at accepted points only.
+        every trial). The generic route's is implicit (``implicit_residuals``): about two
+        and a half residual evaluations' worth, evaluated at accepted points only.
     solves : int
         From how many of its best-scoring candidates the local solver runs (the lowest
         cost wins; the search ends at the first exact fit). The generic route's starts are
@@ -98,6 +98,17 @@ class ModelCalibration:
         """
         return implicit_residuals(problem, samples, theta, jacobian=jacobian)
 
+    def start_residuals(self, problem: Problem, samples: Samples, theta: F64) -> F64:
+        """Residuals ``(2N,)`` that rank a start (``prepare.best_starts``).
+
+        Generic: ``implicit_residuals(..., score=True)`` (a distortion model skips its
+        domain search where Newton's method from the undistorted guess converges); a
+        plugin with residuals of its own ranks by them.
+        """
+        if type(self).residuals is not ModelCalibration.residuals:
+            return self.residuals(problem, samples, theta)[0]
+        return implicit_residuals(problem, samples, theta, score=True)[0]
+
     def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
         """Starting points ``θ`` (any order; the caller keeps the one of lowest cost)."""
         from .generic import generic_candidates
@@ -107,12 +118,17 @@ class ModelCalibration:
     def vfov_gradient(self, problem: Problem, theta: F64) -> F64:
         """``∂ vfov / ∂θ`` of the centred vfov (``pfields.centered_vfov``), for its stderr.
 
-        Generic: differences of the camera's centred vfov in the focal(s) and the own
-        parameters, central inside the bounds and one-sided at them
-        (``finite_difference_jacobian``); roll, pitch and the principal point do not move
+        Generic: implicit differentiation of the unprojection of its two rays
+        ([`implicit_vfov_gradient`][pfields.calibration.implicit.implicit_vfov_gradient]);
+        where that does not apply, differences of the camera's centred vfov in the
+        focal(s) and the own parameters, central inside the bounds and one-sided at them
+        (``finite_difference_jacobian``). Roll, pitch and the principal point do not move
         it (its rays are taken about the principal point). NaN when a step leaves the
         cameras' domain all the same (a principal point at its limit).
         """
+        implicit = implicit_vfov_gradient(problem, theta)
+        if implicit is not None:
+            return implicit
         low, high = problem.bounds()
         moving = np.array(
             [n.startswith("log_") or k >= problem.own_start for k, n in enumerate(problem.names)]

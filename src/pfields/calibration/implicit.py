@@ -6,35 +6,42 @@ that solves ``π(s; θ) = p`` (``π`` the model's projection) and through the wo
 ``c = ‖s × a‖``) and ``e = s × t̂``, the projection's derivative on the tangent plane of
 ``s`` is the 2 × 2 matrix ``M = [Dπ t̂, Dπ e]`` (the model's ``_differential_c``). Then:
 
-- the predicted up is the direction of ``Dπ t̂`` and the latitude ``φ = atan2(n, c)``;
-- a parameter that moves the projection by ``∂π/∂θ_i`` (closed form for the focal
-  lengths and the principal point, ``π = K m(s)``; central differences of the cheap
-  projection for the model's own parameters) moves the ray by
-  ``ṡ = α t̂ + β e`` with ``(α, β) = −M⁻¹ ∂π/∂θ_i`` (implicit differentiation), so
-  ``∂φ = α`` exactly;
-- the up's angle changes along the curve ``h ↦ (normalise(s + h ṡ), θ + h e_i)``: its
-  central difference needs the projection's derivative at two nearby rays and no
-  unprojection (the curve follows ``s(θ)`` to first order, and the second-order
-  deviation, even in ``h``, cancels in the central difference; so does it in the
-  one-sided second-order difference used at a bound);
+- the predicted up is ``u = Dπ t̂`` (its direction) and the latitude ``φ = atan2(n, c)``;
+- a parameter that moves the projection by ``g = ∂π/∂θ_i`` at the fixed ray moves the ray
+  by ``ṡ = α t̂ + β e`` with ``(α, β) = −M⁻¹ g`` (implicit differentiation), so
+  ``∂φ = α`` exactly. ``g`` is closed form for the focal lengths and the principal point
+  (``π = K m(s)``); for a distortion model's coefficients it is ``K ∂D/∂c`` of the
+  distortion map ``D`` (``Distortion.coefficient_jacobian``: polynomial or rational in each
+  coefficient, every column in one call); for other models' own parameters central
+  differences of the projection (two cameras, two projections);
+- the up's angle ``ψ`` changes by ``(u × u̇)/‖u‖²`` with ``u̇ = D_s u [ṡ] + ∂u/∂θ_i``:
+  the ray's share is linear in ``ṡ``, so ``D_s u [t̂]`` and ``D_s u [e]`` (central
+  differences of ``s' ↦ Dπ(s') t̂(s')`` at ``normalise(s ± h t̂)``, ``normalise(s ± h e)``,
+  ``h = RAY_STEP``, no unprojection) serve every column as ``α D_s u[t̂] + β D_s u[e]``;
+  the explicit share ``∂u/∂θ_i`` at the fixed ray is ``u`` itself for a focal (no turn;
+  ``(u_x, 0)`` and ``(0, u_y)`` for separate focals), 0 for the principal point,
+  ``K ∂(J_D ṁ)/∂c`` for a distortion coefficient (the same closed forms, ``ṁ`` the
+  undistorted point's derivative along ``t̂``), and central (one-sided second-order at a
+  bound) differences of the differential of moved cameras for other own parameters;
 - roll and pitch move only ``a``: ``∂φ = (s·∂a)/c`` and ``∂ψ = (∂a·e) det M / (c ‖Dπ t̂‖²)``.
 
-So a Jacobian costs one unprojection (the residuals') and, per parameter, two calls of the
-projection's derivative (and two projections and two cameras for an own parameter), where
-central differences of the whole residual cost two unprojections — Newton's method for most
-lens models — per parameter.
+So a Jacobian costs one unprojection (the residuals'; warm-started by Newton's method in
+the plane from the samples' last rays for the distortion models) and one stacked call of
+the projection's derivative (``u``, ``Dπ e`` and the four rays of the turn), plus one call
+of the coefficients' closed forms for a distortion model, or two projections and two
+differentials per own parameter for the others — where central differences of the whole
+residual cost two unprojections per parameter.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 from typing import Any, cast
 
 import numpy as np
 
-from ..cameras import IntrinsicCamera, up_direction
+from ..cameras import IntrinsicCamera, principal_point, up_direction
 from ..conventions import ZENITH_TOLERANCE
 from ..errors import PFieldsError
 from ..fields import FINITE_DIFFERENCE_STEP as FIELD_STEP
@@ -47,14 +54,15 @@ from .problem import (
     normalise_angles,
 )
 
-__all__ = ["JACOBIAN_STEP", "implicit_residuals"]
+__all__ = ["JACOBIAN_STEP", "implicit_residuals", "implicit_vfov_gradient", "seed_warm"]
 
 #: Relative step of the central differences along a parameter (as the residuals' own).
 JACOBIAN_STEP = 1e-6
+#: Step (radians) of the central differences of the predicted up along the ray.
+RAY_STEP = 1e-6
 
 Vec = tuple[Any, Any, Any]
 Bounds = tuple[float, float]
-UpAt = Callable[[float, Vec], tuple[F64, F64]]
 
 
 def _along(camera: IntrinsicCamera, x: F64, y: F64, s: Vec, t: Vec) -> tuple[F64, F64]:
@@ -85,14 +93,6 @@ def _frame(s: Vec, a: tuple[float, float, float]) -> tuple[Any, Any, Vec, Vec]:
     return n, c, t, e
 
 
-def _up_at(
-    camera: IntrinsicCamera, x: F64, y: F64, s: Vec, a: tuple[float, float, float]
-) -> tuple[F64, F64]:
-    """The (unnormalised) predicted up ``Dπ t̂`` at a unit ray ``s``."""
-    _, _, t, _ = _frame(s, a)
-    return _along(camera, x, y, s, t)
-
-
 def _moved(s: Vec, d: Vec, h: float) -> Vec:
     """``normalise(s + h d)``."""
     m = (s[0] + h * d[0], s[1] + h * d[1], s[2] + h * d[2])
@@ -110,28 +110,13 @@ def _world_up(roll: float, pitch: float) -> tuple[float, float, float]:
     return ax, ay, az
 
 
-def _largest(values: F64, valid: Any) -> float:
-    """The 90th percentile of ``|values|`` over the valid pixels (0 if none).
-
-    Not the maximum: one pixel next to a fold of the model (where the ray moves fast)
-    must not shrink the step of every pixel into rounding.
-    """
-    picked = np.abs(values[valid])
-    return float(np.percentile(picked, 90)) if picked.size else 0.0
-
-
-def _offsets(
-    value: float, bounds: Bounds, rate: float = 0.0
-) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
+def _offsets(value: float, bounds: Bounds) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
     """Step ``h``, the offsets of a difference inside ``bounds`` and their weights.
 
-    ``h = JACOBIAN_STEP · max(1, |value|)``, or ``JACOBIAN_STEP / rate`` if smaller.
-    Central ``(h, −h)`` inside; the one-sided second-order ``(0, ±h, ±2h)`` at a bound.
-    The derivative is ``Σ w f(offset) / h``.
+    ``h = JACOBIAN_STEP · max(1, |value|)``. Central ``(h, −h)`` inside; the one-sided
+    second-order ``(0, ±h, ±2h)`` at a bound. The derivative is ``Σ w f(offset) / h``.
     """
     h = JACOBIAN_STEP * max(1.0, abs(value))
-    if rate * h > JACOBIAN_STEP:
-        h = JACOBIAN_STEP / rate
     low, high = bounds
     if value + 2 * h > high:
         return h, (0.0, -h, -2 * h), (1.5, -2.0, 0.5)
@@ -163,6 +148,16 @@ class _OwnParameter:
         gx, gy = np.zeros(s[0].shape), np.zeros(s[0].shape)
         for delta, weight in zip(offsets, weights, strict=True):
             qx, qy = _projected(self.camera(delta), s)
+            gx += weight * qx
+            gy += weight * qy
+        return gx / h, gy / h
+
+    def up_derivative(self, x: F64, y: F64, s: Vec, t: Vec, up: tuple[F64, F64]) -> tuple[F64, F64]:
+        """``∂(Dπ t̂)/∂θ_k`` at the fixed rays ``s`` (``up``: the value at the parameter)."""
+        h, offsets, weights = _offsets(self.value, self.bounds)
+        gx, gy = np.zeros(s[0].shape), np.zeros(s[0].shape)
+        for delta, weight in zip(offsets, weights, strict=True):
+            qx, qy = up if delta == 0.0 else _along(self.camera(delta), x, y, s, t)
             gx += weight * qx
             gy += weight * qy
         return gx / h, gy / h
@@ -203,61 +198,230 @@ def _projected(camera: IntrinsicCamera, s: Vec) -> tuple[F64, F64]:
     return np.asarray(qx, dtype=np.float64), np.asarray(qy, dtype=np.float64)
 
 
-#: Newton steps of a warm-started unprojection (from rays of nearby parameters).
-WARM_STEPS = 4
+def _stacked(vectors: list[Vec]) -> Vec:
+    """The vectors' components, each concatenated."""
+    return (
+        np.concatenate([v[0] for v in vectors]),
+        np.concatenate([v[1] for v in vectors]),
+        np.concatenate([v[2] for v in vectors]),
+    )
+
+
+def _along_many(
+    camera: IntrinsicCamera, x: F64, y: F64, pairs: list[tuple[Vec, Vec]]
+) -> list[tuple[F64, F64]]:
+    """``Dπ(s)·d`` for several pairs of rays and directions of the samples, in one call.
+
+    The pairs are stacked into one array (the kernels' cost at a few hundred samples is
+    their fixed cost per call) and split again.
+    """
+    k = len(pairs)
+    rays, tangents = (_stacked([pair[i] for pair in pairs]) for i in (0, 1))
+    dx, dy = _along(camera, np.tile(x, k), np.tile(y, k), rays, tangents)
+    return [(px, py) for px, py in zip(np.split(dx, k), np.split(dy, k), strict=True)]
+
+
+def _ray_pairs(
+    s: Vec, directions: tuple[Vec, ...], a: tuple[float, float, float]
+) -> list[tuple[Vec, Vec]]:
+    """The rays ``normalise(s ± h d)`` (``h = RAY_STEP``) with their tangents toward the zenith."""
+    out = []
+    for d in directions:
+        for h in (RAY_STEP, -RAY_STEP):
+            moved = _moved(s, d, h)
+            out.append((moved, _frame(moved, a)[2]))
+    return out
+
+
+#: The slot of each own parameter in its model's distortion map, by model (None: not one
+#: coefficient of a ``Distortion``, or not a distortion model).
+_SLOTS: dict[tuple[type, str], str | None] = {}
+
+
+def _distortion_slot(camera: IntrinsicCamera, name: str) -> str | None:
+    """The coefficient of the camera's distortion map that its parameter ``name`` is.
+
+    Read from the model's own map: the camera with every own parameter at 0 and ``name``
+    at ½ must give a map with that one coefficient at ½. None for a model without a
+    distortion map (``_distortion``) or a parameter that is not one coefficient of it.
+    """
+    key = (type(camera), name)
+    if key not in _SLOTS:
+        _SLOTS[key] = None
+        probe = camera
+        for p in camera.parameters:
+            probe = _moved_camera(probe, p.name, 0.0)
+        build = getattr(_moved_camera(probe, name, 0.5), "_distortion", None)
+        if build is not None:
+            terms = build()
+            values = {
+                **{f"a{i}": c for i, c in enumerate(terms.numerator, start=1)},
+                **{f"b{i}": c for i, c in enumerate(terms.denominator, start=1)},
+                "p1": terms.p1,
+                "p2": terms.p2,
+                **{f"s{i}": c for i, c in enumerate(terms.s, start=1)},
+            }
+            found = [k for k, c in values.items() if c == 0.5]
+            rest = [c for k, c in values.items() if c != 0.5]
+            if len(found) == 1 and not any(rest) and found[0] in terms.coefficient_slots:
+                _SLOTS[key] = found[0]
+    return _SLOTS[key]
+
+
+def _coefficient_columns(
+    camera: IntrinsicCamera, own: tuple[str, ...], s: Vec, t: Vec
+) -> list[tuple[F64, F64, F64, F64]] | None:
+    """Per own parameter ``∂D/∂c`` and ``∂(J_D ṁ)/∂c`` from the distortion's closed forms.
+
+    ``ṁ``: the undistorted point's derivative along ``t̂``; in the plane's units, to be
+    scaled by the focals. None unless every parameter is a coefficient of the camera's
+    distortion map (``Distortion.coefficient_jacobian``).
+    """
+    slots = [_distortion_slot(camera, name) for name in own]
+    to_plane = getattr(camera, "_to_plane", None)
+    along = getattr(camera, "_plane_differential", None)
+    terms = getattr(camera, "_terms", None)
+    if any(slot is None for slot in slots) or to_plane is None or along is None or terms is None:
+        return None
+    px, py, _ = to_plane(*s)
+    dx, dy = along(*s, *t)
+    found = terms.coefficient_jacobian(
+        px, py, dx, dy, tuple(slot for slot in slots if slot is not None)
+    )
+    return [found[slot] for slot in slots if slot is not None]
+
+
+#: Newton steps of a warm-started unprojection (from rays of nearby parameters, or of
+#: neighbouring samples: ``seed_warm``).
+WARM_STEPS = 6
 #: A warm-started unprojection must reproduce the pixel to this, in the plane's units.
 WARM_TOLERANCE = 1e-12
 
 
 def _warm_rays(
-    camera: IntrinsicCamera, samples: Samples, model: type[IntrinsicCamera]
+    camera: IntrinsicCamera, samples: Samples, model: type[IntrinsicCamera], *, seeded: bool = False
 ) -> tuple[Vec, Any] | None:
     """The rays of the samples by Newton's method in the plane from the last rays, or None.
 
     For the distortion family (``_to_plane``, ``_distort``, ``_from_plane``), whose own
     unprojection first decides its domain on the host (the fold of the distortion: a
     search per set of coefficients, costlier than a whole evaluation): the last rays of the
-    samples for this model (an LM step away) are mapped to the plane and refined by
-    ``u ← u − J_D(u)⁻¹ (D(u) − m)``. Used only when every sample was valid there and every
-    one converges to ``WARM_TOLERANCE`` with the distortion's orientation kept
-    (``det J_D > 0``: no fold crossed); else None (the model's own unprojection).
+    samples for this model where every sample had one (an LM step or two away: a rejected
+    trial that lost samples keeps the accepted point's) are mapped to the plane and refined by
+    ``u ← u − J_D(u)⁻¹ (D(u) − m)``: at most ``WARM_STEPS`` steps, ending with the step
+    after every sample is within ``WARM_TOLERANCE`` (which takes it to rounding). Used only
+    when every sample was valid there and every one converges with the distortion's
+    orientation kept (``det J_D > 0``: no fold crossed); else None (the model's own
+    unprojection). ``seeded``: without such rays, Newton starts from ``u = m`` (the
+    distortion taken for the identity) — for ranking starts only (``implicit_residuals``'s
+    ``score``), whose rays are not kept.
     """
     to_plane = getattr(camera, "_to_plane", None)
     distort = getattr(camera, "_distort", None)
     from_plane = getattr(camera, "_from_plane", None)
-    last = samples.warm.get(model)
-    if to_plane is None or distort is None or from_plane is None or last is None:
+    if to_plane is None or distort is None or from_plane is None:
         return None
-    s0, valid0 = cast(tuple[Vec, Any], last)
-    if not bool(np.all(valid0)):
-        return None
-    ux, uy, front = to_plane(*s0)
     mx = (samples.x - camera.cx) / camera.fx
     my = (samples.y - camera.cy) / camera.fy
-    for _ in range(WARM_STEPS):
+    last = samples.warm.get(model)
+    if last is not None and bool(np.all(cast(tuple[Vec, Any], last)[1])):
+        ux, uy, front = to_plane(*cast(tuple[Vec, Any], last)[0])
+    elif seeded:
+        ux, uy, front = mx, my, np.ones(mx.shape, dtype=bool)
+    else:
+        return None
+    tolerance = WARM_TOLERANCE * (1.0 + np.hypot(mx, my))
+    for step in range(WARM_STEPS + 1):
         xd, yd, j11, j12, j21, j22 = distort(ux, uy, jacobian=True)
         det = j11 * j22 - j12 * j21
-        inv = 1.0 / np.where(det != 0, det, 1.0)
         rx, ry = xd - mx, yd - my
+        ok = front & (det > 0) & (np.hypot(rx, ry) <= tolerance)
+        done = bool(np.all(ok))
+        if not done and step == WARM_STEPS:
+            return None
+        inv = 1.0 / np.where(det != 0, det, 1.0)
         ux = ux - (j22 * rx - j12 * ry) * inv
         uy = uy - (j11 * ry - j21 * rx) * inv
-    xd, yd, j11, j12, j21, j22 = distort(ux, uy, jacobian=True)
-    error = np.hypot(xd - mx, yd - my)
-    ok = front & (j11 * j22 - j12 * j21 > 0) & (error <= WARM_TOLERANCE * (1.0 + np.hypot(mx, my)))
-    if not bool(np.all(ok)):
-        return None
+        if done:  # one more step from within the tolerance: to rounding (quadratic)
+            break
     return from_plane(ux, uy), ok
 
 
+def seed_warm(coarse: Samples, fine: Samples, model: type[IntrinsicCamera]) -> None:
+    """Start ``fine``'s next warm unprojection from the last rays of ``coarse``.
+
+    ``coarse`` is a thinning of ``fine`` on a regular lattice (``samples.thin_grid``); each
+    fine sample takes the ray of the nearest lattice point (or of a neighbour of it where
+    that point has no sample: the rim of a fisheye's image circle), so that the fine grid's
+    first evaluation, at the coarse solution, is Newton's method from a neighbour's ray
+    (``_warm_rays``) instead of the model's own unprojection and its domain search.
+    Nothing is seeded when the coarse rays are not all valid or no neighbour has a sample
+    (the model's own route then).
+    """
+    last = coarse.warm.get(model)
+    if last is None or model in fine.warm or coarse.grid is None or coarse.grid_shape is None:
+        return
+    s, valid = cast(tuple[Vec, Any], last)
+    if not (bool(np.all(valid)) and coarse.count):
+        return
+    step = float(coarse.stride)
+    rows, cols = coarse.grid[:, 0], coarse.grid[:, 1]
+    x0 = float(coarse.x[0]) - step * float(cols[0])
+    y0 = float(coarse.y[0]) - step * float(rows[0])
+    table = np.full(coarse.grid_shape, -1, dtype=np.intp)
+    table[rows, cols] = np.arange(coarse.count)
+    rows_n, cols_n = coarse.grid_shape
+    col = np.rint((fine.x - x0) / step).astype(np.intp)
+    row = np.rint((fine.y - y0) / step).astype(np.intp)
+    nearest = np.full(fine.count, -1, dtype=np.intp)
+    # the nearest lattice point, else a neighbour (a lattice point outside the usable pixels)
+    for dr, dc in ((0, 0), (0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1)):
+        missing = nearest < 0
+        if not missing.any():
+            break
+        r = np.clip(row + dr, 0, rows_n - 1)
+        c = np.clip(col + dc, 0, cols_n - 1)
+        nearest = np.where(missing, table[r, c], nearest)
+    if bool(np.any(nearest < 0)):
+        return
+    fine.warm[model] = ((s[0][nearest], s[1][nearest], s[2][nearest]), valid[nearest])
+
+
+#: The residuals of this many recent parameter vectors are kept with the samples.
+REMEMBERED = 8
+
+
+def _remembered_key(problem: Problem, theta: F64, score: bool) -> tuple[object, ...]:
+    """The key of a residual vector in ``Samples.warm``: the problem's layout and ``θ``."""
+    fixed = tuple(sorted(problem.fixed.items()))
+    layout = (problem.model, problem.names, problem.cx, problem.cy, fixed, score)
+    return ("residuals", *layout, theta.tobytes())
+
+
+def _remember(samples: Samples, key: tuple[object, ...], values: F64) -> None:
+    """Keep ``values`` under ``key``, dropping the oldest beyond ``REMEMBERED``."""
+    kept = [k for k in samples.warm if isinstance(k, tuple) and k[:1] == ("residuals",)]
+    for old in kept[: max(0, len(kept) + 1 - REMEMBERED)]:
+        del samples.warm[old]
+    samples.warm[key] = values.copy()
+
+
 def implicit_residuals(
-    problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
+    problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False, score: bool = False
 ) -> tuple[F64, F64 | None]:
     """Residuals ``(2N,)`` of any model from its kernels and, on request, their Jacobian.
 
     See the module docstring. A parameter vector outside the model's domain sees no
     pixel (constant residuals, zero Jacobian); so does a pixel the camera cannot see.
+    ``score``: residuals that rank a start (no Jacobian): a distortion model without usable
+    last rays unprojects by Newton's method from the undistorted guess ``u = m`` (its own
+    route when that does not converge), and the rays are not kept for the next evaluation
+    (which starts from validated rays or the model's own route).
     """
     m = samples.count
+    key = _remembered_key(problem, theta, score)
+    if not jacobian and key in samples.warm:  # a start scored twice (candidates, then best)
+        return cast(F64, samples.warm[key]).copy(), None
     try:
         camera = problem.camera(theta)
     except PFieldsError:
@@ -266,13 +430,14 @@ def implicit_residuals(
     v = problem.raw(theta)
     a = _world_up(v["roll"], v["pitch"])
     x, y = samples.x, samples.y
-    warm = _warm_rays(camera, samples, problem.model)
+    warm = _warm_rays(camera, samples, problem.model, seeded=score and not jacobian)
     if warm is None:
         rx, ry, rz, valid = camera._unproject_c(x, y)
     else:
         (rx, ry, rz), valid = warm
     norm = np.sqrt(rx * rx + ry * ry + rz * rz)
     valid = np.asarray(valid) & np.isfinite(norm) & (norm > 0)
+    rays_valid = valid
     inv = 1.0 / np.where(valid, norm, 1.0)
     s: Vec = (
         np.where(valid, rx * inv, 0.0),
@@ -280,95 +445,174 @@ def implicit_residuals(
         np.where(valid, rz * inv, 1.0),
     )
     n, c, t, e = _frame(s, a)
-    ux, uy = _along(camera, x, y, s, t)
+    if jacobian:  # the up, its partner Dπ e and the up at the rays of the turn: one call
+        (ux, uy), (vx, vy), *moved = _along_many(
+            camera, x, y, [(s, t), (s, e), *_ray_pairs(s, (t, e), a)]
+        )
+    else:
+        ux, uy = _along(camera, x, y, s, t)
     u2 = ux * ux + uy * uy
     valid = valid & (c > ZENITH_TOLERANCE) & np.isfinite(u2) & (u2 > 0)
     out = masked_residuals(samples, ux, uy, n, c, valid)
-    samples.warm[problem.model] = (s, valid)
+    if not score and bool(np.all(rays_valid)):  # the last rays every sample has
+        samples.warm[problem.model] = (s, rays_valid)
     if not jacobian:
+        _remember(samples, key, out)
         return out, None
 
-    jac_t = np.zeros((problem.size, 2 * m))
-    vx, vy = _along(camera, x, y, s, e)
     det = ux * vy - uy * vx
     valid = valid & np.isfinite(det) & (det != 0)
     safe_det = np.where(valid, det, 1.0)
     safe_c = np.where(valid, c, 1.0)
     safe_u2 = np.where(valid, u2, 1.0)
-    w_up = np.where(valid, samples.sqrt_up, 0.0)
-    w_lat = np.where(valid, samples.sqrt_latitude, 0.0)
 
-    def put(col: int, d_psi: F64, d_phi: F64) -> None:
-        jac_t[col, :m] = np.where(np.isfinite(d_psi), w_up * d_psi, 0.0)
-        jac_t[col, m:] = np.where(np.isfinite(d_phi), w_lat * d_phi, 0.0)
+    def turn(dx: F64, dy: F64) -> F64:
+        """The up's angle change of a change ``(dx, dy)`` of the predicted up."""
+        out: F64 = (ux * dy - uy * dx) / safe_u2
+        return out
 
     # roll and pitch: only a moves
     sr, cr = math.sin(v["roll"]), math.cos(v["roll"])
     sp, cp = math.sin(v["pitch"]), math.cos(v["pitch"])
-    for col, da in ((0, (-cr * cp, sr * cp, 0.0)), (1, (sr * sp, cr * sp, cp))):
+    d_psi_rows, d_phi_rows = [], []
+    for da in ((-cr * cp, sr * cp, 0.0), (sr * sp, cr * sp, cp)):
         sda = s[0] * da[0] + s[1] * da[1] + s[2] * da[2]
         eda = e[0] * da[0] + e[1] * da[1] + e[2] * da[2]
-        put(col, eda * det / (safe_c * safe_u2), sda / safe_c)
+        d_psi_rows.append(eda * det / (safe_c * safe_u2))
+        d_phi_rows.append(sda / safe_c)
 
-    def implicit(col: int, gx: F64, gy: F64, up_at: UpAt, value: float, bounds: Bounds) -> None:
-        """Column ``col`` of a parameter that moves the projection by ``(gx, gy)``.
-
-        ``up_at(δ, s')``: the predicted up at the ray ``s'`` with the parameter moved by δ.
-        The step is the smaller of ``JACOBIAN_STEP · max(1, |value|)`` and the one that
-        moves a latitude by ``JACOBIAN_STEP`` rad (a distortion term of a high power moves
-        the field a lot per unit: its difference would leave the linear range).
-        """
-        alpha = -(vy * gx - vx * gy) / safe_det
-        beta = -(ux * gy - uy * gx) / safe_det
-        d = tuple(alpha * t[k] + beta * e[k] for k in range(3))
-        h, offsets, weights = _offsets(value, bounds, _largest(alpha, valid))
-        d_psi = np.zeros(m)
-        for delta, weight in zip(offsets, weights, strict=True):
-            if delta == 0.0:
-                continue  # the angle relative to the up at δ = 0 is 0 there
-            px, py = up_at(delta, _moved(s, d, delta))
-            d_psi += weight * np.arctan2(ux * py - uy * px, ux * px + uy * py)
-        put(col, d_psi / h, alpha)
-
+    # every other parameter moves the projection by g = ∂π/∂θ (rows of gx, gy) and may
+    # turn the up at the fixed ray (explicit; 0 if None)
     fx, fy = v["fx"], v["fy"]
-    low, high = problem.bounds()
-
-    def focal_up(sx: float, sy: float) -> UpAt:
-        def up(delta: float, moved: Vec) -> tuple[F64, F64]:
-            px, py = _up_at(camera, x, y, moved, a)
-            return px * math.exp(sx * delta), py * math.exp(sy * delta)
-
-        return up
-
-    def plain_up(delta: float, moved: Vec) -> tuple[F64, F64]:
-        return _up_at(camera, x, y, moved, a)
-
     zeros, ones = np.zeros(m), np.ones(m)
-    free = (-math.inf, math.inf)
-    bounds_fx = (float(low[2]), float(high[2]))
-    if problem.separate_focals:
-        bounds_fy = (float(low[3]), float(high[3]))
-        implicit(2, x - v["cx"], zeros, focal_up(1.0, 0.0), math.log(fx), bounds_fx)
-        implicit(3, zeros, y - v["cy"], focal_up(0.0, 1.0), math.log(fy), bounds_fy)
-        col = 4
-    else:
-        implicit(2, x - v["cx"], y - v["cy"], plain_up, math.log(fx), bounds_fx)
-        col = 3
+    gxs: list[Any] = []
+    gys: list[Any] = []
+    explicit: list[F64 | None] = []
+
+    def column(gx: Any, gy: Any, turned: F64 | None) -> None:
+        gxs.append(gx)
+        gys.append(gy)
+        explicit.append(turned)
+
+    if problem.separate_focals:  # the up (fx·a, fy·b) turns when one focal moves
+        column(x - v["cx"], zeros, turn(ux, zeros))
+        column(zeros, y - v["cy"], turn(zeros, uy))
+    else:  # the up scales: no turn
+        column(x - v["cx"], y - v["cy"], None)
     if problem.estimate_cx:
-        implicit(col, ones, zeros, plain_up, v["cx"], free)
-        col += 1
+        column(ones, zeros, None)
     if problem.estimate_cy:
-        implicit(col, zeros, ones, plain_up, v["cy"], free)
-        col += 1
-    for k in range(col, problem.size):
-        own = _OwnParameter(problem, camera, theta, k, (float(low[k]), float(high[k])))
-        try:
-            gx, gy = own.projection_derivative(s)
-        except PFieldsError:  # pragma: no cover - a step inside the bounds stays in the domain
-            continue
+        column(zeros, ones, None)
+    closed = _coefficient_columns(camera, problem.own, s, t) if problem.own else None
+    if closed is not None:
+        for gx, gy, hx, hy in closed:
+            column(fx * gx, fy * gy, turn(fx * hx, fy * hy))
+    else:
+        low, high = problem.bounds()
+        for k in range(problem.own_start, problem.size):
+            own = _OwnParameter(problem, camera, theta, k, (float(low[k]), float(high[k])))
+            try:
+                gx, gy = own.projection_derivative(s)
+                dux, duy = own.up_derivative(x, y, s, t, (ux, uy))
+            except PFieldsError:  # pragma: no cover - a step inside the bounds stays inside
+                column(zeros, zeros, None)
+                continue
+            column(gx, gy, turn(dux, duy))
 
-        def own_up(delta: float, moved: Vec, own: _OwnParameter = own) -> tuple[F64, F64]:
-            return _up_at(own.camera(delta), x, y, moved, a)
+    # implicit differentiation, all columns at once: the ray moves by ṡ = α t̂ + β e with
+    # (α, β) = −M⁻¹ g; the latitude by α, the up by α·turn_t + β·turn_e (its turn per radian
+    # of the ray along t̂ and e, the camera fixed) plus the explicit turn
+    h2 = 2 * RAY_STEP
+    (ptx, pty), (qtx, qty), (pex, pey), (qex, qey) = moved
+    turn_t = turn((ptx - qtx) / h2, (pty - qty) / h2)
+    turn_e = turn((pex - qex) / h2, (pey - qey) / h2)
+    g_x = np.array(gxs)
+    g_y = np.array(gys)
+    alpha = -(vy * g_x - vx * g_y) / safe_det
+    beta = -(ux * g_y - uy * g_x) / safe_det
+    d_psi = alpha * turn_t + beta * turn_e
+    for k, turned in enumerate(explicit):
+        if turned is not None:
+            d_psi[k] += turned
+    d_psi = np.concatenate([np.array(d_psi_rows), d_psi])
+    d_phi = np.concatenate([np.array(d_phi_rows), alpha])
+    w_up = np.where(valid, samples.sqrt_up, 0.0)
+    w_lat = np.where(valid, samples.sqrt_latitude, 0.0)
+    jac = np.empty((2 * m, problem.size))
+    jac[:m] = np.where(np.isfinite(d_psi), w_up * d_psi, 0.0).T
+    jac[m:] = np.where(np.isfinite(d_phi), w_lat * d_phi, 0.0).T
+    return out, jac
 
-        implicit(k, gx, gy, own_up, own.value, own.bounds)
-    return out, jac_t.T
+
+def implicit_vfov_gradient(problem: Problem, theta: F64) -> F64 | None:
+    """``∂ vfov / ∂θ`` of the centred vfov by implicit differentiation of its two rays.
+
+    ``vfov`` is the angle between the rays ``s1, s2`` of the pixels ``(cx, cy ∓ H/2)``
+    (``pfields.centered_vfov``). A parameter that moves the projection by ``∂π/∂θ_i``
+    (as in ``implicit_residuals``: closed form for the focals, the distortion's closed
+    forms or differences of the projection for the own parameters) moves each ray by
+    ``ṡ = −M⁻¹ ∂π/∂θ_i`` on its tangent plane (``M`` the projection's derivative there),
+    so ``∂vfov = −(ṡ1·s2 + s1·ṡ2) / sin vfov``. Roll, pitch and the principal point move
+    neither ray (the pixels move with the principal point). One unprojection of two
+    pixels instead of two per parameter (each a new camera, for a distortion model a new
+    domain). None when it does not apply (a ray undefined, a vfov at 0 or π, an optical
+    axis that does not image at ``(cx, cy)``): the caller differences.
+    """
+    try:
+        camera = problem.camera(theta)
+        pp = principal_point(camera)
+    except PFieldsError:
+        return None
+    cx, cy = float(camera.cx), float(camera.cy)
+    if max(abs(pp[0] - cx), abs(pp[1] - cy)) > 1e-9 * (1.0 + abs(cx) + abs(cy)):
+        return None
+    x = np.array([cx, cx])
+    y = np.array([cy - problem.height / 2.0, cy + problem.height / 2.0])
+    with np.errstate(all="ignore"):
+        rx, ry, rz, valid = camera._unproject_c(x, y)
+        norm = np.sqrt(rx * rx + ry * ry + rz * rz)
+        if not (bool(np.all(valid)) and bool(np.all(np.isfinite(norm) & (norm > 0)))):
+            return None
+        s: Vec = (rx / norm, ry / norm, rz / norm)
+        # a tangent basis: e1 toward the image's x axis (the rays lie near the y–z plane)
+        tx, ty, tz = 1.0 - s[0] * s[0], -s[0] * s[1], -s[0] * s[2]
+        inv = 1.0 / np.sqrt(tx * tx + ty * ty + tz * tz)
+        e1: Vec = (tx * inv, ty * inv, tz * inv)
+        e2: Vec = (
+            s[1] * e1[2] - s[2] * e1[1],
+            s[2] * e1[0] - s[0] * e1[2],
+            s[0] * e1[1] - s[1] * e1[0],
+        )
+        (m11, m21), (m12, m22) = _along_many(camera, x, y, [(s, e1), (s, e2)])
+        det = m11 * m22 - m12 * m21
+        cross = np.cross(np.array([c[0] for c in s]), np.array([c[1] for c in s]))
+        sin_vfov = float(np.linalg.norm(cross))
+        if not (bool(np.all(np.isfinite(det) & (det != 0))) and sin_vfov > 1e-9):
+            return None
+        v = problem.raw(theta)
+        columns: list[tuple[int, F64, F64]] = []
+        offset = (x - cx, y - cy)
+        if problem.separate_focals:
+            columns.append((3, np.zeros(2), offset[1]))
+        else:
+            columns.append((2, offset[0], offset[1]))
+        k = problem.own_start
+        closed = _coefficient_columns(camera, problem.own, s, e1)
+        if closed is not None:
+            columns += [
+                (i, v["fx"] * gx, v["fy"] * gy) for i, (gx, gy, _, _) in enumerate(closed, start=k)
+            ]
+        else:
+            low, high = problem.bounds()
+            for i in range(k, problem.size):
+                own = _OwnParameter(problem, camera, theta, i, (float(low[i]), float(high[i])))
+                columns.append((i, *own.projection_derivative(s)))
+        grad = np.zeros(problem.size)
+        for i, gx, gy in columns:
+            alpha = -(m22 * gx - m12 * gy) / det
+            beta = -(m11 * gy - m21 * gx) / det
+            d = [alpha * e1[j] + beta * e2[j] for j in range(3)]
+            # ṡ1·s2 + s1·ṡ2
+            change = sum(d[j][0] * s[j][1] + s[j][0] * d[j][1] for j in range(3))
+            grad[i] = -float(change) / sin_vfov
+    return grad if bool(np.isfinite(grad).all()) else None

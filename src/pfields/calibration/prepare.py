@@ -24,6 +24,7 @@ from ..errors import InvalidInputError, InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField, check_field
 from .base import ModelCalibration
 from .fit import ImageFit, ImagePoint, Uncertainty
+from .implicit import seed_warm
 from .plugins import calibratable_models, calibration_for
 from .priors import Prior, check_priors
 from .problem import F64, Problem, Samples, robust_cost
@@ -77,6 +78,11 @@ START_LOSS = "soft_l1"
 START_LOSS_SCALE = 10.0
 #: Evaluations each start gets on the start grid before the best one goes on (``_race``).
 RACE = 25
+#: The most the damping falls per accepted step in the race (``solver``; Nielsen's 1/3
+#: elsewhere): a valley of nearly degenerate lens terms is crawled along for fewer steps,
+#: and a damping raised by a first step that overshot (pixels turned invisible) is back at
+#: the Gauss–Newton step within a few accepted steps.
+RACE_DAMPING_FALL = 0.01
 #: A raced start whose residuals' RMS (radians) is below this is in the basin of an exact
 #: fit: the race ends and it goes on (noisy fields never get there; their race runs on).
 BASIN_RMS = 1e-3
@@ -343,7 +349,7 @@ def best_starts(setup: Setup) -> list[F64]:
             scored = []
             for theta in plugin.candidates(problem, samples, fit.loss, fit.scale):
                 cost = robust_cost(
-                    plugin.residuals(problem, samples, theta)[0], fit.loss, fit.scale
+                    plugin.start_residuals(problem, samples, theta), fit.loss, fit.scale
                 )
                 if math.isfinite(cost):
                     scored.append((cost, theta))
@@ -351,13 +357,16 @@ def best_starts(setup: Setup) -> list[F64]:
         chosen = [theta for _, theta in scored[: plugin.solves]]
     low, high = problem.bounds()
     starts = [np.clip(theta0, low, high) for theta0 in chosen]
-    for level in levels:
+    finer = [*levels[1:], setup.samples][: len(levels)]
+    for level, next_level in zip(levels, finer, strict=True):
         coarse = dataclasses.replace(fit, samples=level, priors=())
         if level is setup.start:
             loss = START_LOSS if fit.loss != "linear" else "linear"
             scale = START_LOSS_SCALE * fit.scale
             soft = _race(setup, dataclasses.replace(coarse, loss=loss, scale=scale), starts)
             starts = soft
+            if len(starts) == 1:  # the next grid starts where this one ended
+                seed_warm(level, next_level, problem.model)
             continue
         for k, theta0 in enumerate(starts):
             if setup.budget.remaining == 0:
@@ -390,7 +399,9 @@ def _race(setup: Setup, fit: ImageFit, starts: list[F64]) -> list[F64]:
         allowed = min(RACE, share, setup.budget.remaining)
         if allowed <= 0:
             break
-        solution = setup.budget.spend(fit.solve(theta0, allowed, TOLERANCE, ROUNDING_FIT))
+        solution = setup.budget.spend(
+            fit.solve(theta0, allowed, TOLERANCE, ROUNDING_FIT, damping_fall=RACE_DAMPING_FALL)
+        )
         share -= solution.nfev
         if not (np.isfinite(solution.theta).all() and solution.status >= 0):
             continue
@@ -408,7 +419,9 @@ def _race(setup: Setup, fit: ImageFit, starts: list[F64]) -> list[F64]:
     cost, theta, status = raced[0]
     allowed = min(share, setup.budget.remaining)
     if status == 0 and allowed > 0:  # stopped by the race's budget: go on
-        solution = setup.budget.spend(fit.solve(theta, allowed, TOLERANCE, ROUNDING_FIT))
+        solution = setup.budget.spend(
+            fit.solve(theta, allowed, TOLERANCE, ROUNDING_FIT, damping_fall=RACE_DAMPING_FALL)
+        )
         if np.isfinite(solution.theta).all() and solution.status >= 0:
             theta = solution.theta
     if basin:
@@ -475,8 +488,9 @@ def solve_image(setup: Setup, starts: Sequence[F64]) -> tuple[F64, Fitted | None
         status, message = 0, "the evaluation budget is exhausted before the refit with the priors"
     elif fit.priors:
         fit = fit.with_priors(point, uncertainty)
+        # from the evaluated point (its data terms are the refit's): no new evaluation
         solution = budget.spend(
-            fit.solve(solution.theta, budget.remaining, TOLERANCE, ROUNDING_FIT)
+            fit.solve(point.theta, budget.remaining, TOLERANCE, ROUNDING_FIT, start=point)
         )
         if not _usable(problem, solution):
             return theta0, None
