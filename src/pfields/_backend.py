@@ -13,7 +13,10 @@ knows (NumPy arrays of one or more dimensions, torch tensors of any shape, CuPy,
 
 from __future__ import annotations
 
+import importlib
 import numbers
+import sys
+from types import ModuleType
 from typing import Any
 
 import array_api_compat as compat
@@ -36,6 +39,56 @@ __all__ = [
 #: An array of any array-API library (the standard has no static type for it).
 Array = Any
 
+#: NumPy's submodules that no array-API namespace has and no kernel uses. Importing
+#: ``array_api_compat.numpy`` copies every name ``numpy`` lists, and so imports these:
+#: f2py and testing alone are a fifth of ``import pfields`` (1.40 → 1.09 G instructions
+#: without them), in every process — the command's, the fork server's, each Dask worker's.
+_UNUSED_SUBMODULES = frozenset(
+    {"char", "ctypeslib", "f2py", "polynomial", "rec", "strings", "testing"}
+)
+
+
+def _numpy_namespace() -> ModuleType:
+    """``array_api_compat.numpy``, imported without NumPy's unused submodules.
+
+    While it is imported, ``numpy`` lists (``dir``, ``__all__``) all its names but
+    ``_UNUSED_SUBMODULES``; the namespace then finds those on first use (``xp.testing``
+    imports ``numpy.testing`` then) and lists every name it would have listed. Already
+    imported (before pfields), it is left as it is.
+    """
+    name = "array_api_compat.numpy"
+    if name in sys.modules:
+        return sys.modules[name]
+    numpy: Any = np
+    own = numpy.__dict__.get("__dir__")
+    listed, everything = dir(numpy), list(numpy.__all__)
+    numpy.__dir__ = lambda: [n for n in listed if n not in _UNUSED_SUBMODULES]
+    numpy.__all__ = [n for n in everything if n not in _UNUSED_SUBMODULES]
+    try:
+        xp: Any = importlib.import_module(name)
+    finally:
+        if own is None:
+            del numpy.__dir__
+        else:
+            numpy.__dir__ = own
+        numpy.__all__ = everything
+    skipped = sorted(_UNUSED_SUBMODULES & (set(listed) | set(everything)))
+
+    def later(attribute: str) -> Any:
+        if attribute in skipped:
+            module = importlib.import_module(f"numpy.{attribute}")
+            setattr(xp, attribute, module)
+            return module
+        raise AttributeError(f"module {name!r} has no attribute {attribute!r}")
+
+    if not hasattr(xp, "__getattr__"):
+        xp.__getattr__ = later
+        if isinstance(getattr(xp, "__all__", None), list):
+            xp.__all__ = sorted({*xp.__all__, *skipped})
+    return xp  # type: ignore[no-any-return]
+
+
+_numpy_namespace()
 #: The array-API namespace of NumPy (``array_api_compat.numpy``).
 NUMPY: Any = compat.array_namespace(np.empty(0))
 
