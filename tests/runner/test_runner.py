@@ -347,3 +347,55 @@ def test_tasks_take_their_arrays_from_the_heap_when_the_environment_fixed_malloc
     assert fixed > 40 * 100
     assert heap < fixed / 10
     assert restored > fixed / 2
+
+
+SHARED_SERVER = """
+import os, sys, time
+from pfields.runner import executor_for, workers
+
+original = workers._Start._start
+
+def slow_start(self, count):  # a start still under way when its block aborts
+    while not self._stopped:
+        time.sleep(0.01)
+    original(self, count)
+
+def server():
+    return workers.multiprocessing.forkserver._forkserver._forkserver_pid
+
+def alive(pid):
+    return workers._alive(pid)
+
+def aborted():
+    try:
+        with executor_for(None, 2, 100, min_items_per_process=1):
+            raise RuntimeError("a task failed")
+    except RuntimeError:
+        pass
+
+with executor_for(None, 2, 100, min_items_per_process=1) as first:
+    [first.submit(abs, 1).result() for _ in range(8)]
+    before = {child.pid for child in workers.multiprocessing.active_children()}
+    pid = server()
+    workers._Start._start = slow_start
+    aborted()  # another pool's abort while it starts: the server is shared, left alone
+    workers._Start._start = original
+    time.sleep(3 * workers.PARENT_POLL)  # workers of a killed server would be gone by now
+    results = [first.submit(abs, -k).result() for k in range(4)]
+    after = {child.pid for child in workers.multiprocessing.active_children()}
+    print(alive(pid), len(before) == 2 and after == before, results)
+workers._Start._start = slow_start
+aborted()  # alone: the server is ended (it may still be importing)
+time.sleep(0.5)
+print(alive(pid))
+"""
+
+
+def test_an_abort_while_starting_ends_only_its_own_pool():
+    done = subprocess.run(
+        [sys.executable, "-c", SHARED_SERVER], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    shared, alone = done.stdout.splitlines()
+    assert shared == "True True [0, 1, 2, 3]"
+    assert alone == "False"

@@ -422,11 +422,13 @@ class _Start:
         """Start no more processes and forward nothing more; wait for the thread.
 
         With ``abort`` (Ctrl-C, ``SIGTERM``, an error) while the processes still start,
-        the fork server is ended first: it would otherwise finish its imports (seconds
-        on a loaded machine) before the thread could stop waiting for it.
+        the fork server is ended first — it would otherwise finish its imports (seconds
+        on a loaded machine) before the thread could stop waiting for it — but only when
+        no other pool of this process uses it (it is shared: no other pool starting, no
+        process of another pool alive); otherwise the abort waits for it.
         """
         self._stopped = True
-        if abort and not self._started:
+        if abort and not self._started and not self._server_shared():
             server = getattr(multiprocessing.forkserver, "_forkserver", None)
             pid = getattr(server, "_forkserver_pid", None)
             if isinstance(pid, int):
@@ -434,9 +436,22 @@ class _Start:
                     os.kill(pid, signal.SIGKILL)
         self._thread.join()
 
+    def _server_shared(self) -> bool:
+        """Whether another pool of this process uses (or waits for) the fork server."""
+        if any(start is not self and not start._started for start in _STARTS.values()):
+            return True
+        mine = set(_processes(self.pool))
+        return any(child not in mine for child in multiprocessing.active_children())
+
 
 #: Own pools of [`executor_for`][pfields.runner.workers.executor_for] → their start.
 _STARTS: dict[int, _Start] = {}
+
+
+def _processes(pool: concurrent.futures.Executor) -> list[Any]:
+    """The processes of a ``ProcessPoolExecutor`` (none for other executors)."""
+    processes = getattr(pool, "_processes", None)
+    return list(processes.values()) if isinstance(processes, dict) else []
 
 
 def _imap(
@@ -556,7 +571,6 @@ def executor_for(
     if count <= 1:
         yield None
         return
-    before = set(multiprocessing.active_children())
     pool = process_pool(count, preload=preload)
     try:
         # Start every process now, in a thread (imap works here meanwhile).
@@ -565,7 +579,7 @@ def executor_for(
             yield pool
         except BaseException:
             start.stop(abort=True)  # no process is left half-started
-            stop_pool(pool, set(multiprocessing.active_children()) - before)
+            stop_pool(pool, _processes(pool))  # this pool's processes only
             raise
         finally:
             del _STARTS[id(pool)]
