@@ -57,3 +57,18 @@ def test_numpy_namespace_is_the_same_with_or_without_pfields() -> None:
         assert seen["star"] == plain["star"]
         assert seen["late"] == [True, True, True]
     assert {"testing", "f2py"} <= set(plain["names"])
+
+
+@pytest.mark.slow
+def test_one_command_imports_only_its_own_modules() -> None:
+    code = (
+        "import contextlib, io, sys\n"
+        "from pfields.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()) as out, contextlib.suppress(SystemExit):\n"
+        "    main(['dataset', '--help'])\n"
+        "assert '--views-per-panorama' in out.getvalue()\n"
+        "print(sorted(m for m in ('pfields.calibration', 'pfields.evaluation', "
+        "'pfields.interop', 'pfields.cli.calibrate') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

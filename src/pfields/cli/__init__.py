@@ -35,8 +35,13 @@ COMMANDS: tuple[str, ...] = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every sub-command registered."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser with every sub-command registered, or only ``command``.
+
+    A run of one command registers only its own (``main`` does): the other commands'
+    modules (calibration, evaluation, interop: a third of the command's start-up) are
+    not imported.
+    """
     from .. import __version__
     from ._common import EXIT_HELP
 
@@ -49,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"pfields {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        importlib.import_module(f"{__name__}.{name}").register(subparsers)
+        if command is None or name == command:
+            importlib.import_module(f"{__name__}.{name}").register(subparsers)
     return parser
 
 
@@ -61,7 +67,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     command = "pfields"
     try:
-        parser = build_parser()
+        argv = sys.argv[1:] if argv is None else list(argv)
+        parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
         args = parser.parse_args(argv)
         if getattr(args, "func", None) is None:
             parser.print_help(sys.stderr)
