@@ -172,7 +172,10 @@ def test_a_killed_client_then_resumed_is_byte_identical(tmp_path, source, client
         def count(dask_scheduler):
             return len(dask_scheduler.tasks)
 
-        return client.run_on_scheduler(count) == 0 and not list(out.rglob(f"{TMP_PREFIX}*"))
+        # the workers' temporaries (the killed client's own manifest under way is stale:
+        # the next run removes it)
+        views = [p for sub in ("images", "fields") for p in (out / sub).glob(f"{TMP_PREFIX}*")]
+        return client.run_on_scheduler(count) == 0 and not views
 
     rng = random.Random(5)
     interrupted = 0

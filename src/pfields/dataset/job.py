@@ -47,14 +47,15 @@ FAILED = "failed.jsonl"
 #: The fingerprint of every panorama the views were made from: panorama file →
 #: ``{"size", "sha256"}`` (written before any view of a run).
 SOURCES = "sources.json"
-#: Views of one panorama per task, at least and at most: a task is about an eighth of a
-#: worker's share of the run, within these bounds, and a panorama's unfinished views are
-#: split evenly into tasks of about that size (the panorama is read once per task).
-VIEWS_PER_TASK = (8, 64)
+#: Views of one panorama per task, at least and at most. Within these bounds a task is
+#: a quarter of each worker's share of the views still to hand out (guided
+#: self-scheduling): large at first, small at the end, so that the workers finish
+#: together (the panorama is read once per task, or not at all when the worker holds it).
+VIEWS_PER_TASK = (2, 64)
 #: Local processes are started only for at least this many views each (~0.3 s of work,
 #: the cost of starting one).
 MIN_VIEWS_PER_PROCESS = 16
-#: Manifest records computed per task.
+#: Manifest records per task of a panorama with nothing to render.
 _RECORDS_PER_TASK = 64
 #: Panoramas fingerprinted per task.
 _PANORAMAS_PER_CHECK = 16
@@ -66,7 +67,9 @@ _PANORAMAS_PER_CHECK = 16
 @dataclasses.dataclass(frozen=True)
 class _Task:
     panorama: Panorama
-    indices: tuple[int, ...]
+    indices: tuple[int, ...]  # the views to render (none: only records)
+    records: tuple[int, int]  # the manifest lines of views start … stop − 1
+    source: dict[str, Any]  # the panorama's fingerprint, in its manifest lines
     config: DatasetConfig
     out: str
     run: str  # unique per run: executors that cache by arguments (Dask) never reuse a task
@@ -103,15 +106,27 @@ def _unreadable(pano: Panorama, error: Exception) -> str:
     return unreadable if detail == unreadable else f"{unreadable} ({detail})"
 
 
-def _render(task: _Task) -> tuple[str, int, str | None]:
-    """Render and write the task's views; returns (panorama file, views written, error)."""
-    config, pano = task.config, task.panorama
+def _render(task: _Task) -> tuple[str, int, str | None, str]:
+    """Render and write the task's views and compute its manifest lines.
+
+    Returns (panorama file, views written, error or None, the lines of ``task.records``).
+    """
+    pano = task.panorama
+    if not task.indices:
+        return pano.file, 0, None, _records(task)
     try:
         pixels = _panorama_pixels(pano.url)
     except UnusablePanorama as error:
-        return pano.file, 0, str(error)
+        return pano.file, 0, str(error), ""
     except (PFieldsError, OSError) as error:
-        return pano.file, 0, _unreadable(pano, error)
+        return pano.file, 0, _unreadable(pano, error), ""
+    done, failure = _render_views(task, pixels)
+    return pano.file, done, failure, "" if failure is not None else _records(task)
+
+
+def _render_views(task: _Task, pixels: Any) -> tuple[int, str | None]:
+    """Render and write the views of ``task.indices``: (views written, error)."""
+    config, pano = task.config, task.panorama
     store = _store(task.out)
     done = 0
     for index in task.indices:
@@ -125,7 +140,7 @@ def _render(task: _Task) -> tuple[str, int, str | None]:
                 field_dtype=config.field_dtype,
             )
         except PFieldsError as error:  # e.g. a panorama too large for OpenCV's remap
-            return pano.file, done, f"cannot render view {index} ({error})"
+            return done, f"cannot render view {index} ({error})"
         image_key, field_key = view_files(config, pano.name, index)
         # The image first, then the field: the last file written marks the view finished.
         with store.writing(image_key) as tmp:
@@ -138,14 +153,14 @@ def _render(task: _Task) -> tuple[str, int, str | None]:
                     meta = {"panorama": pano.file, "view": index, "yaw": yaw}
                     save_field(tmp, field, camera=camera, metadata=meta)
         done += 1
-    return pano.file, done, None
+    return done, None
 
 
-def _records(chunk: tuple[DatasetConfig, Panorama, int, int, dict[str, Any], str]) -> str:
-    """The manifest lines of views ``start … stop − 1`` of one panorama."""
-    config, pano, start, stop, source, _ = chunk
+def _records(task: _Task) -> str:
+    """The manifest lines of the task's views ``records[0] … records[1] − 1``."""
+    config, pano, source = task.config, task.panorama, task.source
     lines = []
-    for index in range(start, stop):
+    for index in range(*task.records):
         camera, yaw = view_camera(config, pano.name, index)
         record = view_record(config, pano.file, index, camera, yaw)
         record["panorama_size"] = source.get("size")
@@ -332,53 +347,62 @@ def _tasks(
     done: dict[str, set[int]],
     config: DatasetConfig,
     out: str,
-    failed: dict[str, str],
-    target: int,
+    sources: dict[str, dict[str, Any]],
+    workers: int,
 ) -> Iterator[_Task]:
-    """The tasks of the unfinished views, drawn lazily (none for a panorama that failed).
+    """Every panorama's tasks, drawn lazily: its unfinished views and all its records.
 
-    A panorama's unfinished views are split evenly into tasks of at most ``target`` views.
+    A task renders up to a quarter of each worker's share of the views not yet handed
+    out (within ``VIEWS_PER_TASK``; the last views of a panorama are not left to a task
+    of their own below the minimum) and computes the manifest lines of its views and of
+    the finished ones just before them; the other finished views' lines are tasks of
+    ``_RECORDS_PER_TASK`` lines that read nothing.
     """
     run = secrets.token_hex(8)
     views = config.views_per_panorama
+    low, high = VIEWS_PER_TASK
+    unfinished = {
+        p.name: views - len({i for i in done.get(p.name, ()) if i < views}) for p in panoramas
+    }
+    left = sum(unfinished.values())
+
+    def size(remaining: int) -> int:
+        wanted = min(high, max(low, -(-left // (4 * workers))))
+        return remaining if remaining - wanted < low else wanted
+
     for pano in panoramas:
         finished = done.get(pano.name, set())
-        todo = views - sum(1 for i in finished if i < views)
-        if todo <= 0:
-            continue
-        size = -(-todo // -(-todo // target))  # even tasks of at most ``target`` views
+        remaining = unfinished[pano.name]
+
+        def task(indices: list[int], start: int, stop: int, pano: Panorama = pano) -> _Task:
+            return _Task(pano, tuple(indices), (start, stop), sources[pano.file], config, out, run)
+
+        start, wanted = 0, size(remaining)
         chunk: list[int] = []
-        for index in range(views):
-            if pano.file in failed:
-                break
+        for index in range(views) if remaining else ():
             if index in finished:
+                if not chunk and index + 1 - start >= _RECORDS_PER_TASK:
+                    yield task([], start, index + 1)
+                    start = index + 1
                 continue
             chunk.append(index)
-            if len(chunk) == size:
-                yield _Task(pano, tuple(chunk), config, out, run)
-                chunk = []
-        if chunk and pano.file not in failed:
-            yield _Task(pano, tuple(chunk), config, out, run)
+            if len(chunk) == wanted:
+                remaining -= wanted
+                left -= wanted
+                yield task(chunk, start, index + 1)
+                start, chunk = index + 1, []
+                if not remaining:
+                    break
+                wanted = size(remaining)
+        for first in range(start, views, _RECORDS_PER_TASK):
+            yield task([], first, min(first + _RECORDS_PER_TASK, views))
 
 
-def _write_manifest(
-    store: Store,
-    config: DatasetConfig,
-    panoramas: list[Panorama],
-    sources: dict[str, dict[str, Any]],
-    executor: concurrent.futures.Executor | None,
-    window: int,
-) -> None:
-    run = secrets.token_hex(8)
-    views = config.views_per_panorama
-    chunks = (
-        (config, pano, start, min(start + _RECORDS_PER_TASK, views), sources[pano.file], run)
-        for pano in panoramas
-        for start in range(0, views, _RECORDS_PER_TASK)
-    )
-    with store.writing(MANIFEST) as tmp, open(tmp, "w", encoding="utf-8") as handle:
-        for text in imap(executor, _records, chunks, window=window):
-            handle.write(text)
+def _flush(manifest: TextIO, held: tuple[str, list[str]], failed: dict[str, str]) -> None:
+    """Write a panorama's manifest lines unless it failed."""
+    name, lines = held
+    if name not in failed:
+        manifest.write("".join(lines))
 
 
 def generate(
@@ -445,12 +469,15 @@ def generate(
 
     Notes
     -----
-    The unit of work is one view, grouped in tasks of 8 to 64 views of one panorama
-    (about an eighth of a worker's share; ``VIEWS_PER_TASK``); the panorama is read once
-    per task, or once for consecutive tasks on one worker. The output does
-    not depend on the executor: each view's camera is a function of the seed, the
-    panorama's name and the view's index. Tasks are drawn lazily, so memory stays bounded
-    whatever ``views_per_panorama``.
+    The unit of work is one view, grouped in tasks of 2 to 64 views of one panorama
+    (``VIEWS_PER_TASK``): a quarter of each worker's share of what is left, so the tasks
+    shrink towards the end and the workers finish together. A task also computes its
+    views' manifest lines, so that nothing is left after the last one but writing the
+    manifest. The panorama is read once per task, or once for consecutive tasks on one
+    worker. The output does not depend on the executor: each view's camera is a
+    function of the seed, the panorama's name and the view's index. Tasks are drawn
+    lazily, so memory stays bounded whatever ``views_per_panorama`` (the caller holds
+    the manifest lines of one panorama at a time).
     """
     report = stream or sys.stderr
     start = time.perf_counter()
@@ -497,17 +524,25 @@ def generate(
                 todo = len(active) * views - finished
                 summary.skipped = finished
                 bar = Progress(todo, report, progress, unit="views")
-                low, high = VIEWS_PER_TASK
-                target = min(high, max(low, -(-todo // (8 * summary.workers))))
-                tasks = _tasks(active, done, config, store.location, failed, target)
-                for name, count_done, error in imap(pool, _render, tasks, window=window):
-                    summary.written += count_done
-                    bar.advance(count_done)
-                    if error is not None:
-                        failed.setdefault(name, error)
-                bar.close()
-                kept = [p for p in active if p.file not in failed]
-                _write_manifest(store, config, kept, sources, pool, window)
+                tasks = _tasks(active, done, config, store.location, sources, summary.workers)
+                with (
+                    store.writing(MANIFEST) as tmp,
+                    open(tmp, "w", encoding="utf-8") as manifest,
+                ):
+                    # A panorama's lines are written once its last task is back (the
+                    # results come in order), and only if none of its tasks failed.
+                    held: tuple[str, list[str]] = ("", [])
+                    for name, count, error, lines in imap(pool, _render, tasks, window=window):
+                        summary.written += count
+                        bar.advance(count)
+                        if error is not None:
+                            failed.setdefault(name, error)
+                        if name != held[0]:
+                            _flush(manifest, held, failed)
+                            held = (name, [])
+                        held[1].append(lines)
+                    _flush(manifest, held, failed)
+                    bar.close()
                 _write_failed(store, {k: v for k, v in failed.items() if k not in duplicates})
         except BaseException:  # Ctrl-C, SIGTERM, a failed write: the pool is ended by now
             if bar is not None:
