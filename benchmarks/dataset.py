@@ -250,6 +250,141 @@ def trace(source: Path, root: Path, config: ds.DatasetConfig) -> None:
     print("\nload after:", os.getloadavg())
 
 
+#: ``--critical-path``: a module on the workers' path that logs every task as
+#: ``pid start end cpu before`` (wall seconds since the epoch, the task's CPU seconds,
+#: the process's CPU seconds before it).
+TRACER = """
+import os, time
+from pfields.runner import workers
+_task = workers._task
+
+def traced(fn, item):
+    start, cpu = time.time(), time.process_time()
+    result = _task(fn, item)
+    with open(os.environ["PFIELDS_TRACE"], "a") as log:
+        print("task", os.getpid(), start, time.time(), time.process_time() - cpu, cpu,
+              file=log)
+    return result
+"""
+
+#: ``pfields dataset`` as a command, its tasks traced, with the caller's start and end
+#: (wall, CPU) and the fork server's own CPU seconds.
+TRACED_COMMAND = """
+import multiprocessing.forkserver, os, sys, time
+with open("/proc/self/stat") as stat:
+    ticks = int(stat.read().rpartition(")")[2].split()[19])
+with open("/proc/stat") as stat:
+    boot = next(int(line.split()[1]) for line in stat if line.startswith("btime"))
+born = boot + ticks / os.sysconf("SC_CLK_TCK")
+import tracer
+from pfields.runner import workers
+workers._task = tracer.traced
+from pfields.cli import main
+status = main(sys.argv[1:])
+server = getattr(multiprocessing.forkserver._forkserver, "_forkserver_pid", None)
+server_cpu = 0.0
+if server is not None:
+    with open(f"/proc/{server}/stat") as stat:
+        fields = stat.read().rpartition(")")[2].split()
+    server_cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+with open(os.environ["PFIELDS_TRACE"], "a") as log:
+    print("caller", os.getpid(), born, time.time(), time.process_time(), server_cpu, file=log)
+getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
+sys.exit(status)
+"""
+
+
+def traced_command(source: Path, out: Path, config: ds.DatasetConfig, workers: int) -> dict:
+    """One traced run of the command: its events, wall seconds and CPU seconds."""
+    folder = Path(tempfile.mkdtemp())
+    (folder / "tracer.py").write_text(TRACER)
+    log = folder / "trace.txt"
+    args = dataset_args(source, out, config, workers)
+    args[2] = TRACED_COMMAND
+    env = {
+        "PFIELDS_TRACE": str(log),
+        "PYTHONPATH": os.pathsep.join([str(folder), os.environ.get("PYTHONPATH", "")]),
+    }
+    shutil.rmtree(out, ignore_errors=True)
+    start = time.time()
+    wall, cpu, other = timed_once(args, env)
+    exited = start + wall
+    tasks, caller = [], None
+    for line in log.read_text().splitlines():
+        kind, pid, *values = line.split()
+        if kind == "task":
+            tasks.append((int(pid), *map(float, values)))
+        else:
+            caller = (int(pid), *map(float, values))
+    shutil.rmtree(folder)
+    assert caller is not None
+    return {"tasks": sorted(tasks, key=lambda t: t[1]), "caller": caller, "exited": exited,
+            "wall": wall, "cpu": cpu, "other": other}  # fmt: skip
+
+
+def critical_path(run: dict, cores: int) -> dict[str, float]:
+    """The parts of a traced run in CPU seconds, and its wall time on ``cores`` idle cores
+    (tasks placed as the runner places them, each taking its measured CPU time)."""
+    pid, _, _, _, server = run["caller"]
+    tasks = run["tasks"]
+    mine = [t for t in tasks if t[0] == pid]
+    theirs = [t for t in tasks if t[0] != pid]
+    # Each task: (pid, start, end, CPU seconds, the process's CPU seconds before it).
+    # The caller's CPU before its first task: the interpreter, its imports, the set-up.
+    serial_cpu = mine[0][4]
+    inflation = sum(t[2] - t[1] for t in tasks) / max(sum(t[3] for t in tasks), 1e-9)
+    after = run["exited"] - max(t[2] for t in tasks)  # the last task's end to the exit, wall
+    after_cpu = after / max(inflation, 1.0)
+    work = sum(t[3] for t in tasks)
+    if not theirs:  # one process: its CPU in a row
+        estimate = serial_cpu + work + after_cpu
+    else:  # the caller's tasks on one core from the start; the fork server on another,
+        # then the workers' tasks, in order, on whichever core is free first
+        ready = serial_cpu + server
+        free = [serial_cpu + sum(t[3] for t in mine), ready] + [ready] * (cores - 2)
+        for t in theirs:
+            k = min(range(cores), key=free.__getitem__)
+            free[k] = max(free[k], ready) + t[3]
+        estimate = max(free) + after_cpu
+    return {"serial start": serial_cpu, "tasks": work, "fork server": server,
+            "after the last task": after_cpu, "estimate": estimate,
+            "load factor": inflation}  # fmt: skip
+
+
+def critical(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> None:
+    """1 and 2 workers in turns, each run traced; the parts and the quiet-machine estimate."""
+    rows = []
+    for turn in range(pairs):
+        one = traced_command(source, root / "c1", config, 1)
+        two = traced_command(source, root / "c2", config, 2)
+        p1, p2 = critical_path(one, 2), critical_path(two, 2)
+        rows.append([str(turn), f"{one['wall']:.2f}", f"{two['wall']:.2f}",
+                     f"{one['wall'] / two['wall']:.2f}×", f"{p1['load factor']:.2f}",
+                     f"{p1['serial start']:.2f}", f"{p2['serial start']:.2f}",
+                     f"{p1['tasks']:.2f}", f"{p2['tasks']:.2f}", f"{p2['fork server']:.2f}",
+                     f"{p1['after the last task']:.2f}", f"{p2['after the last task']:.2f}",
+                     f"{p1['estimate']:.2f}", f"{p2['estimate']:.2f}",
+                     f"{p1['estimate'] / p2['estimate']:.2f}×"])  # fmt: skip
+        print(rows[-1], os.getloadavg()[0], flush=True)
+        two_tasks = two["tasks"]
+        by: dict[int, list[float]] = {}
+        for pid, _, _, cpu, _ in two_tasks:
+            by.setdefault(pid, []).append(cpu)
+        born = two["caller"][1]
+        for pid, cpus in by.items():
+            last = max(t[2] for t in two_tasks if t[0] == pid) - born
+            print(f"   2 workers: process {pid}: {len(cpus)} tasks, {sum(cpus):.2f} s CPU, "
+                  f"last ends {last:.2f} s after the command started")  # fmt: skip
+    views = len(list(source.iterdir())) * config.views_per_panorama
+    print(f"\n{views} views of {config.width}×{config.height}: 1 and 2 workers in turns; "
+          "CPU seconds of each part, and each run on an idle 2-core machine (the parts "
+          "placed as the runner places them)\n")  # fmt: skip
+    print(table(["turn", "1 worker wall s", "2 workers wall s", "measured", "load factor",
+                 "serial start s (1)", "(2)", "task CPU s (1)", "(2)", "fork server CPU s",
+                 "after last task s (1)", "(2)", "idle estimate s (1)", "(2)",
+                 "estimated 2 vs 1"], rows))  # fmt: skip
+
+
 def size_per_view(out: Path, sub: str, count: int) -> float:
     files = list((out / sub).rglob("*.*")) if (out / sub).is_dir() else []
     return sum(p.stat().st_size for p in files) / max(count, 1) / 1024
@@ -265,6 +400,8 @@ def main() -> None:
     parser.add_argument("--size", default="320x320", help="view size WxH")
     parser.add_argument("--pairs", type=int, default=0, help="only 1 vs 2 workers, alternately")
     parser.add_argument("--trace", action="store_true", help="every task's start and end")
+    parser.add_argument("--critical-path", type=int, default=0, metavar="TURNS",
+                        help="1 and 2 workers traced in turns: the critical path")  # fmt: skip
     args = parser.parse_args()
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(machine(), "|", load)
@@ -278,6 +415,9 @@ def main() -> None:
         config = ds.DatasetConfig(views_per_panorama=args.views, width=width, height=height)
         if args.trace:
             trace(source, root, config)
+            return
+        if args.critical_path:
+            critical(source, root, config, args.critical_path)
             return
         if args.pairs:
             interleaved(source, root, config, args.pairs)

@@ -398,13 +398,6 @@ def _tasks(
             yield task([], first, min(first + _RECORDS_PER_TASK, views))
 
 
-def _flush(manifest: TextIO, held: tuple[str, list[str]], failed: dict[str, str]) -> None:
-    """Write a panorama's manifest lines unless it failed."""
-    name, lines = held
-    if name not in failed:
-        manifest.write("".join(lines))
-
-
 def generate(
     config: DatasetConfig,
     panoramas: Source,
@@ -476,8 +469,7 @@ def generate(
     manifest. The panorama is read once per task, or once for consecutive tasks on one
     worker. The output does not depend on the executor: each view's camera is a
     function of the seed, the panorama's name and the view's index. Tasks are drawn
-    lazily, so memory stays bounded whatever ``views_per_panorama`` (the caller holds
-    the manifest lines of one panorama at a time).
+    lazily, so memory stays bounded whatever ``views_per_panorama``.
     """
     report = stream or sys.stderr
     start = time.perf_counter()
@@ -529,19 +521,19 @@ def generate(
                     store.writing(MANIFEST) as tmp,
                     open(tmp, "w", encoding="utf-8") as manifest,
                 ):
-                    # A panorama's lines are written once its last task is back (the
-                    # results come in order), and only if none of its tasks failed.
-                    held: tuple[str, list[str]] = ("", [])
+                    # The results come in order; a panorama that fails drops its lines.
+                    current, mark = "", 0
                     for name, count, error, lines in imap(pool, _render, tasks, window=window):
                         summary.written += count
                         bar.advance(count)
-                        if error is not None:
-                            failed.setdefault(name, error)
-                        if name != held[0]:
-                            _flush(manifest, held, failed)
-                            held = (name, [])
-                        held[1].append(lines)
-                    _flush(manifest, held, failed)
+                        if name != current:
+                            current, mark = name, manifest.tell()
+                        if error is not None and name not in failed:
+                            failed[name] = error
+                            manifest.seek(mark)
+                            manifest.truncate()
+                        if name not in failed:
+                            manifest.write(lines)
                     bar.close()
                 _write_failed(store, {k: v for k, v in failed.items() if k not in duplicates})
         except BaseException:  # Ctrl-C, SIGTERM, a failed write: the pool is ended by now
