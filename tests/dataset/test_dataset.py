@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -302,3 +303,28 @@ def test_a_panorama_that_cannot_be_rendered_is_reported(tmp_path, panoramas, mon
     err = capsys.readouterr().err
     assert "skipped scene1.png: cannot render view 0 (panorama width must lie in" in err
     assert [r["panorama"] for r in manifest(out)] == ["scene0.png"] * 3
+
+
+def test_a_machines_workers_share_a_panoramas_decoded_pixels(tmp_path, monkeypatch):
+    path = tmp_path / "p.png"
+    pf.write_image(path, pf.synthetic_panorama(64, 32, seed=3))
+    pano = ds.sources.discover(tmp_path)[0][0]
+    source = ds.sources.fingerprint(pano.url)
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    task = ds_run._Task(pano, (0,), (0, 1), source, str(cache), CONFIG, "out", "run")
+    reads = []
+    real = ds_run.read_panorama
+    monkeypatch.setattr(ds_run, "read_panorama", lambda p: reads.append(p) or real(p))
+    first = ds_run._decoded(task)  # decoded, and the raw copy made
+    again = ds_run._decoded(task)  # another worker: mapped, not decoded
+    assert len(reads) == 1
+    assert isinstance(again, np.memmap)
+    assert not again.flags.writeable
+    np.testing.assert_array_equal(again, first)
+    assert again.dtype == first.dtype == np.uint8
+    ds_run._drop_raw(str(cache), source)  # its tasks are back: the copy goes
+    assert list(cache.iterdir()) == []
+    ds_run._decoded(task)
+    ds_run._decoded(dataclasses.replace(task, cache=None))  # no folder (Dask): decoded
+    assert len(reads) == 3
