@@ -359,6 +359,7 @@ def critical(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> 
         two = traced_command(source, root / "c2", config, 2)
         p1, p2 = critical_path(one, 2), critical_path(two, 2)
         rows.append([str(turn), f"{one['wall']:.2f}", f"{two['wall']:.2f}",
+                     f"{one['other']:.2f}", f"{two['other']:.2f}",
                      f"{one['wall'] / two['wall']:.2f}×", f"{p1['load factor']:.2f}",
                      f"{p1['serial start']:.2f}", f"{p2['serial start']:.2f}",
                      f"{p1['tasks']:.2f}", f"{p2['tasks']:.2f}", f"{p2['fork server']:.2f}",
@@ -379,7 +380,8 @@ def critical(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> 
     print(f"\n{views} views of {config.width}×{config.height}: 1 and 2 workers in turns; "
           "CPU seconds of each part, and each run on an idle 2-core machine (the parts "
           "placed as the runner places them)\n")  # fmt: skip
-    print(table(["turn", "1 worker wall s", "2 workers wall s", "measured", "load factor",
+    print(table(["turn", "1 worker wall s", "2 workers wall s", "others' CPU s (1)", "(2)",
+                 "measured", "load factor",
                  "serial start s (1)", "(2)", "task CPU s (1)", "(2)", "fork server CPU s",
                  "after last task s (1)", "(2)", "idle estimate s (1)", "(2)",
                  "estimated 2 vs 1"], rows))  # fmt: skip
