@@ -63,6 +63,9 @@ VIEWS_PER_TASK = (2, 64)
 MIN_VIEWS_PER_PROCESS = 16
 #: Manifest records per task of a panorama with nothing to render.
 _RECORDS_PER_TASK = 64
+#: The largest decoded panorama the local workers share through a temporary file (a
+#: few are in flight at a time; larger ones are decoded by each worker).
+_SHARED_BYTES = 256 * 1024 * 1024
 #: Panoramas fingerprinted per task.
 _PANORAMAS_PER_CHECK = 16
 
@@ -119,7 +122,7 @@ def _decoded(task: _Task) -> Any:
             return np.load(raw, mmap_mode="r")
     with read_local(task.panorama.url) as path:
         pixels = read_panorama(path)
-    if raw is not None:
+    if raw is not None and pixels.nbytes <= _SHARED_BYTES:
         with contextlib.suppress(OSError), replacing(raw) as tmp, open(tmp, "wb") as handle:
             np.save(handle, pixels)
     return pixels
