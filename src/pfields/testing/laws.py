@@ -333,7 +333,8 @@ def check_reproject(model: str, *, max_examples: int | None = None) -> None:
         ``reproject_maps(cam, cam)`` samples every pixel's own centre (float32 maps: 1e-4 px)
         and is valid exactly where the camera unprojects; ``reproject_points`` from ``cam`` to
         ``upright(cam)`` and back returns every point it maps (those landing in the image
-    always map back) within 1e-6 px; the uprighted image's
+    always map back) within 1e-6 px, or a pixel of the same ray (1e-9) where the image
+    repeats; the uprighted image's
         field is the field of the camera with roll and pitch 0: the latitude at the target
         pixel is the source's (1e-9 rad) and the up vector is the source's pushed through the
         map's Jacobian (central differences, 1e-6 rad; where the differences of two steps
@@ -362,7 +363,13 @@ def check_reproject(model: str, *, max_examples: int | None = None) -> None:
             seen &= (p[:, 1] >= 0) & (p[:, 1] <= cam.height)
         _require(ok_back[seen].all(), "a reprojected point in the image does not reproject back")
         there_and_back = ok & ok_back
-        np.testing.assert_allclose(back[there_and_back], q[there_and_back], atol=1e-6)
+        # A camera whose image repeats (an equirectangular one narrower than 2π fx) has
+        # several pixels of a ray: the way back may land on another; it is the same ray.
+        moved = there_and_back & (np.abs(back - q).max(axis=-1, initial=0.0) > 1e-6)
+        if moved.any():
+            there, _ = cam.unproject(q[moved])
+            again, _ = cam.unproject(back[moved])
+            np.testing.assert_allclose(again, there, atol=1e-9)
 
         # The map's Jacobian by central differences at steps h and 2h (error ~h², rounding
         # ~1e-16·size/h); only where the two agree (no seam, no singular line in between).
