@@ -305,7 +305,7 @@ MODEL_MATH_ELSEWHERE = {
     "calibration/unified.py": "the unified fit's residuals and analytic Jacobian",
     "calibration/equirectangular.py": "the equirectangular fit's residuals and Jacobian",
     "calibration/initial.py": "the closed-form start of the pinhole fit (normalised rays)",
-    "calibration/implicit.py": "the generic fit's warm-started unprojection (K⁻¹ of a pixel)",
+    "calibration/warm.py": "the generic fit's warm-started unprojection (K⁻¹ of a pixel)",
     # a law's test double: the model's own kernel with its rays rescaled (no formula)
     "testing/laws.py": "the ray-length law's camera, whose _unproject_c scales the model's",
 }

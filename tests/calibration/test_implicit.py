@@ -39,11 +39,11 @@ from pfields.calibration.implicit import (
     _OwnParameter,
     implicit_residuals,
     implicit_vfov_gradient,
-    seed_warm,
 )
 from pfields.calibration.initial import GRID_SAMPLES, TRUNCATE, VFOV_GRID, angles, thin
 from pfields.calibration.prepare import prepare
 from pfields.calibration.problem import Problem, Samples, generic_residuals
+from pfields.calibration.warm import seed_warm
 from pfields.cameras import centered_vfov
 
 W, H = 160, 120

@@ -24,12 +24,12 @@ from ..errors import InvalidInputError, InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField, check_field
 from .base import ModelCalibration
 from .fit import ImageFit, ImagePoint, Uncertainty
-from .implicit import seed_warm
 from .plugins import calibratable_models, calibration_for
 from .priors import Prior, check_priors
 from .problem import F64, Problem, Samples, robust_cost
 from .samples import make_samples, thin_grid
 from .solver import Solution
+from .warm import seed_warm
 
 __all__ = [
     "CONSTANT_FIELD",
