@@ -16,11 +16,17 @@ estimate set; every pixel used (``max_pixels=None``). Per model it prints
   95 % if honest);
 - the median time of a fit.
 
+Every ratio and coverage is printed with its 95 % sampling interval, ``1.05 (0.86–1.27)``:
+the 2.5 and 97.5 percentiles of the figure over ``BOOTSTRAP`` resamplings of the cameras
+(with replacement; a fixed seed), so a figure whose interval holds the target is not a
+miss of the estimator but of the sample: with 10 cameras the RMS ratio spans about ±25 %
+and a coverage ±10–15 %; ``--cameras 40`` halves that.
+
 The equirectangular ``cx`` is a gauge (a shift of it is a turn about the vertical axis that
 changes no field; ``pfields.calibration.equirectangular.regauge``): the fitted camera is
 compared with the truth after moving it to the truth's ``cx``.
 
-Run ``python benchmarks/calibration_bound.py [--cameras 10] [--models opencv,fov]``.
+Run ``python benchmarks/calibration_bound.py [--cameras 40] [--models opencv,fov]``.
 """
 
 from __future__ import annotations
@@ -115,6 +121,33 @@ def errors(res: pf.calibration.CalibrationResult, truth: pf.Camera) -> np.ndarra
     return np.array(out)
 
 
+#: Resamplings of the cameras for the sampling intervals.
+BOOTSTRAP = 2000
+
+
+def figures(err: np.ndarray, bound: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Roll and pitch RMS / RMS √bound; 1σ and 2σ coverage of roll and pitch, and of all.
+
+    ``err``, ``bound`` ``(K, 2)``: the cameras' roll and pitch errors and bound variances;
+    ``z`` ``(K, P)``: every estimated parameter's error over its reported standard error.
+    """
+    ratio = np.sqrt(np.mean(err**2, axis=0) / np.mean(bound, axis=0))
+    a_rp, a_all = np.abs(z[:, :2]), np.abs(z)
+    cover = [np.mean(a <= k) for k in (1, 2) for a in (a_rp, a_all)]
+    return np.array([ratio[0], ratio[1], *cover])
+
+
+def intervals(err: np.ndarray, bound: np.ndarray, z: np.ndarray, seed: int) -> np.ndarray:
+    """The 95 % bootstrap intervals of ``figures`` over the cameras, shape (2, 6)."""
+    rng = np.random.default_rng(seed)
+    k = err.shape[0]
+    draws = np.array(
+        [figures(err[i], bound[i], z[i]) for i in rng.integers(0, k, size=(BOOTSTRAP, k))]
+    )
+    out: np.ndarray = np.percentile(draws, [2.5, 97.5], axis=0)
+    return out
+
+
 def study(
     label: str, model: str, vfov: float, own: dict[str, float], cameras: int, seed: int
 ) -> list[str]:
@@ -144,17 +177,25 @@ def study(
         z.append(e / se)
     if not err_rp:
         return [label, "—", "—", "—", "—", str(failed), f"{np.median(times):.2f}", ""]
-    e2 = np.mean(np.square(err_rp), axis=0)
-    b2 = np.mean(bound_rp, axis=0)
-    ratio = np.sqrt(e2 / b2)
-    z_rp = np.abs(np.array(z)[:, :2]).ravel()
-    z_all = np.abs(np.concatenate(z))
+    err, bound, zs = np.array(err_rp), np.array(bound_rp), np.array(z)
+    value = figures(err, bound, zs)
+    low, high = intervals(err, bound, zs, seed)
+
+    def ratio(i: int) -> str:
+        return f"{value[i]:.2f} ({low[i]:.2f}–{high[i]:.2f})"
+
+    def cover(i: int) -> str:
+        cells = (
+            f"{100 * value[j]:.0f} ({100 * low[j]:.0f}–{100 * high[j]:.0f})" for j in (i, i + 1)
+        )
+        return " / ".join(cells) + " %"
+
     return [
         label,
-        f"{ratio[0]:.2f}",
-        f"{ratio[1]:.2f}",
-        f"{100 * np.mean(z_rp <= 1):.0f} / {100 * np.mean(z_all <= 1):.0f} %",
-        f"{100 * np.mean(z_rp <= 2):.0f} / {100 * np.mean(z_all <= 2):.0f} %",
+        ratio(0),
+        ratio(1),
+        cover(2),
+        cover(4),
         str(failed),
         f"{np.median(times):.2f}",
         ", ".join(names[3:]),
@@ -163,7 +204,7 @@ def study(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cameras", type=int, default=10, help="cameras per model")
+    parser.add_argument("--cameras", type=int, default=40, help="cameras per model")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--models", default="", help="comma-separated labels (default: all)")
     args = parser.parse_args()
@@ -171,7 +212,8 @@ def main() -> None:
     print(
         f"{SIZE[0]}×{SIZE[1]}, independent {NOISE_DEG:g}° noise on up and latitude, every "
         f"pixel, default estimate set, {args.cameras} cameras a model (seed {args.seed}); "
-        f"load {os.getloadavg()[0]:.1f}\n"
+        f"load {os.getloadavg()[0]:.1f}; in brackets the 95 % sampling interval over the "
+        "cameras (bootstrap)\n"
     )
     head = ["model", "roll RMS/bound", "pitch RMS/bound", "1σ cover", "2σ cover", "failed"]
     # cover: of the roll and pitch errors / of every estimated parameter's
