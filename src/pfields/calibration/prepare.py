@@ -47,6 +47,7 @@ __all__ = [
     "is_constant",
     "prepare",
     "solve_image",
+    "usable",
 ]
 
 Loss = Literal["linear", "huber", "soft_l1", "cauchy", "arctan"]
@@ -430,7 +431,7 @@ class Fitted:
     njev: int
 
 
-def _usable(problem: Problem, solution: Solution) -> bool:
+def usable(problem: Problem, solution: Solution) -> bool:
     """The solve ended at finite parameters inside the model's domain."""
     if solution.status < 0 or not np.isfinite(solution.theta).all():
         return False
@@ -457,7 +458,7 @@ def solve_image(setup: Setup, starts: Sequence[F64]) -> tuple[F64, Fitted | None
         if budget.remaining == 0:
             break
         trial = budget.spend(fit.solve(theta0, budget.remaining, TOLERANCE, ROUNDING_FIT))
-        if not _usable(problem, trial):
+        if not usable(problem, trial):
             continue
         if best is None or trial.point.cost < best[1].point.cost:
             best = (theta0, trial)
@@ -478,7 +479,7 @@ def solve_image(setup: Setup, starts: Sequence[F64]) -> tuple[F64, Fitted | None
         solution = budget.spend(
             fit.solve(solution.theta, budget.remaining, TOLERANCE, ROUNDING_FIT)
         )
-        if not _usable(problem, solution):
+        if not usable(problem, solution):
             return theta0, None
         point = solution.point
         assert isinstance(point, ImagePoint)

@@ -57,6 +57,7 @@ def calibrate(
     max_iterations: int = 200,
     priors: Mapping[str, Prior] | None = None,
     check_model: bool = True,
+    whiten: bool = False,
 ) -> CalibrationResult:
     """Estimate a camera from its Perspective Field.
 
@@ -128,6 +129,13 @@ def calibrate(
         Test whether the field is better explained by a registered model of which the
         fitted one is a special case (a unified camera for a pinhole fit) and warn when it
         clearly is (default True; a score test, refitted only when it fires).
+    whiten : bool, optional
+        Refit by generalised least squares: the residuals whitened by a separable model
+        of their spatial correlation estimated from the robust fit, outliers (beyond
+        4 robust standard deviations) left out
+        ([`pfields.calibration.whitening`][pfields.calibration.whitening]). Closer to the
+        bound when neighbouring pixels err alike (a network's field); the same fit when
+        the residuals are independent. Default False.
 
     Returns
     -------
@@ -248,6 +256,10 @@ def calibrate(
             priors=setup.priors,
         )
     theta0, fitted = solve_image(setup, starts)
+    if whiten and fitted is not None:
+        from .whitening import whitened
+
+        fitted = whitened(setup, fitted)
     initial_camera = problem.camera(theta0)
     if fitted is None:
         spent = setup.budget.remaining == 0

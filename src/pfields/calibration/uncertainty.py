@@ -50,6 +50,7 @@ __all__ = [
     "EXACT",
     "MAX_CELLS",
     "ResidualCorrelation",
+    "axis_profile",
     "condition_number",
     "correlated_score",
     "correlation_matrix",
@@ -182,10 +183,12 @@ def _cells(
     return sums.reshape(*lead, 2, *shape), counts.reshape(shape)
 
 
-def _axis_profile(images: F64, mask: F64, axis: int, count: int) -> F64:
-    """Correlation (both channels pooled) at lags ``0 … count − 1`` along one grid axis.
+def axis_profile(images: F64, mask: F64, axis: int, count: int) -> F64:
+    """Correlation (the channels pooled) at lags ``0 … count − 1`` along one grid axis.
 
-    ``images`` is ``(2, R, C)``, ``mask`` ``(R, C)``; ``axis`` is −1 (along rows) or −2.
+    ``images`` is ``(K, R, C)`` (``K`` channels: 2 for up and latitude, 1 for one of
+    them; missing pixels 0), ``mask`` ``(R, C)`` (1 where present); ``axis`` is −1
+    (along rows) or −2. Zeros where no pair is that far apart.
     """
     from scipy import fft
 
@@ -263,7 +266,7 @@ def _estimate(
         return _independent(influence, n, samples.stride), None
     # the window: the first lag at which the pooled axis correlation drops below 0.05
     profile = 0.5 * (
-        _axis_profile(images, mask, -1, half + 1) + _axis_profile(images, mask, -2, half + 1)
+        axis_profile(images, mask, -1, half + 1) + axis_profile(images, mask, -2, half + 1)
     )
     below = np.flatnonzero(profile[1:] < CORRELATION_THRESHOLD)
     limited = below.size == 0

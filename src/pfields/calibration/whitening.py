@@ -1,0 +1,317 @@
+"""Generalised least squares: the residuals whitened by their estimated spatial correlation.
+
+The errors of a predicted field are smooth, and least squares that treats them as
+independent weighs every pixel alike; the Cramér–Rao bound of correlated noise is that of
+an estimator that knows their covariance ``Σ`` and minimises ``rᵀ Σ⁻¹ r`` (GLS).
+``calibrate(..., whiten=True)`` does so with a covariance estimated from the residuals of
+the robust fit:
+
+1. **Outliers out.** A pixel whose up or latitude residual is beyond ``OUTLIER_MADS``
+   robust standard deviations (``1.4826 · MAD`` of its channel) gets weight 0: whitening
+   spreads a residual over its neighbours, and a gross error must not. (With
+   ``loss="linear"`` no pixel is rejected.)
+2. **A separable model of the correlation.** Per channel (up, latitude), the correlation
+   of the kept residuals along the grid's rows ``ρx(d)`` and columns ``ρy(d)`` (FFTs, as
+   for the sandwich, [`pfields.calibration.uncertainty`][pfields.calibration.uncertainty])
+   gives the model ``Σ ∝ g Ky ⊗ Kx + (1 − g) I``: ``K`` the Toeplitz matrices of
+   ``k(d) = ρ(d)/g``, kept up to the correlation length ``T`` and tapered to 0 at ``2T``
+   (the sandwich's flat-top window), and ``g`` the smooth part, extrapolated from
+   ``ρ(1), ρ(2)`` to lag 0 (``log ρ`` quadratic in ``d``) and held at most
+   ``1 − MIN_WHITE`` (a white floor of at least 5 %: a regulariser — too large a floor
+   costs little, too small one amplifies noise at the finest scales).
+3. **Whitening.** With ``K = U Λ Uᵀ`` the whitened residuals are
+   ``ε = Σ^{-1/2} r = (Uy ⊗ Ux) D^{-1/2} (Uy ⊗ Ux)ᵀ r``, ``D = g Λy ⊗ Λx + 1 − g``: four
+   small matrix products per image, exact for a complete grid (missing grid points count as
+   residual 0). The fit minimises ``½ Σ ε²`` (its Jacobian ``Σ^{-1/2} J``) from the robust
+   fit, and its covariance is the sandwich of the whitened residuals — whose own
+   correlation is estimated as for any fit, so the standard errors stay honest when the
+   model of ``Σ`` is only approximate (the estimate is consistent for any positive
+   weighting; the model only decides how efficient it is).
+
+Asymptotically, on the correlated-noise protocol (160×120, 2° noise smooth over σ = 4 px
+with a 1 % white floor, the default grid of stride 3), least squares is at 1.16 / 1.14×
+the bound (roll / pitch; every pixel used and the exact covariance known), GLS with the
+exact covariance on that grid at 1.05 / 1.04, and with a 5 % floor at 1.06 / 1.05.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import toeplitz
+
+from .base import ModelCalibration
+from .fit import ImagePoint
+from .prepare import ROUNDING_FIT, TOLERANCE, Fitted, Setup, usable
+from .problem import F64, Problem, Samples
+from .uncertainty import CORRELATION_THRESHOLD, axis_profile
+
+__all__ = [
+    "MAX_HOLES",
+    "MIN_WHITE",
+    "OUTLIER_MADS",
+    "WhitenedCalibration",
+    "Whitening",
+    "estimate_whitening",
+    "whitened",
+]
+
+#: Pixels whose residual is beyond this many robust standard deviations are left out.
+OUTLIER_MADS = 4.0
+#: Smallest white fraction of the correlation model (a regulariser).
+MIN_WHITE = 0.05
+#: At most this many grid points without a kept residual are imputed (each costs one
+#: application of the model's precision when the whitening is set up); beyond, no GLS.
+MAX_HOLES = 2048
+#: MAD to standard deviation for Gaussian residuals.
+_MAD_TO_SD = 1.4826
+
+
+@dataclasses.dataclass(frozen=True)
+class _Channel:
+    """``Σ^{-1/2}`` of one channel's model on the grid, and its holes' imputation."""
+
+    rows: F64  # Uy (R, R)
+    cols: F64  # Ux (C, C)
+    factor: F64  # D^{-1/2} (R, C)
+    holes: NDArray[np.intp]  # flat grid indices without a kept residual
+    inverse: F64 | None  # (Q_hh)⁻¹, Q = Σ⁻¹ of the model (None without holes)
+
+    def power(self, images: F64, exponent: int) -> F64:
+        """``Σ^{−exponent/2}`` of ``(q, R, C)`` images (1: whiten, 2: the precision ``Q``)."""
+        spectral = self.rows.T @ images @ self.cols
+        spectral *= self.factor**exponent
+        out: F64 = self.rows @ spectral @ self.cols.T
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Whitening:
+    """GLS whitening on the sampling grid: per channel a separable stationary model.
+
+    Residuals are placed on the ``R × C`` grid; the grid points without a kept residual
+    (outliers left out, pixels not sampled) are *imputed* by their conditional mean under
+    the model, ``m = −Q_hh⁻¹ Q_ho r_o`` (``Q = Σ⁻¹``), and the completed image is whitened:
+    ``ε = Σ^{-1/2} [r_o; m]``, for which ``‖ε‖² = r_oᵀ Σ_oo⁻¹ r_o`` — the GLS form of the
+    kept residuals (a hole left at 0 instead would inject its neighbours' correlated noise,
+    amplified by the whitening, into the fit). ``ε`` is read at the samples' grid points:
+    exact for a complete grid.
+
+    Attributes
+    ----------
+    channels : tuple of _Channel or None
+        Up, latitude (None: that channel is not correlated and is left as it is).
+    flat : ndarray of int, shape (N,)
+        Each sample's flat index on the grid.
+    shape : (int, int)
+        ``(R, C)``.
+    keep : ndarray, shape (2N,)
+        1 for the residuals used, 0 for the pixels left out as outliers.
+    """
+
+    channels: tuple[_Channel | None, _Channel | None]
+    flat: NDArray[np.intp]
+    shape: tuple[int, int]
+    keep: F64
+
+    def apply(self, values: F64) -> F64:
+        """The whitened residuals ``(2N,)`` or Jacobian columns ``(2N, Q)``."""
+        n = self.flat.shape[0]
+        columns = (values * (self.keep if values.ndim == 1 else self.keep[:, None])).reshape(
+            2 * n, -1
+        )
+        q = columns.shape[1]
+        out = np.empty_like(columns)
+        size = self.shape[0] * self.shape[1]
+        for c, channel in enumerate(self.channels):
+            part = columns[c * n : (c + 1) * n]
+            if channel is None:
+                out[c * n : (c + 1) * n] = part
+                continue
+            images = np.zeros((q, size))
+            images[:, self.flat] = part.T
+            if channel.inverse is not None:
+                precision = channel.power(images.reshape(q, *self.shape), 2).reshape(q, size)
+                images[:, channel.holes] = -(precision[:, channel.holes] @ channel.inverse)
+            back = channel.power(images.reshape(q, *self.shape), 1).reshape(q, size)
+            out[c * n : (c + 1) * n] = back[:, self.flat].T
+        result: F64 = out.reshape(values.shape)
+        return result
+
+
+def _toeplitz_basis(profile: F64, smooth: float, length: int, count: int) -> tuple[F64, F64]:
+    """Eigenvalues (clipped at 0) and eigenvectors of the tapered smooth correlation."""
+    d = np.arange(count, dtype=np.float64)
+    k = np.zeros(count)
+    m = min(count, profile.shape[0])
+    k[:m] = profile[:m] / smooth
+    k *= np.clip(2.0 - d / max(length, 1), 0.0, 1.0)
+    k[0] = 1.0
+    values, vectors = np.linalg.eigh(toeplitz(np.clip(k, -1.0, 1.0)))
+    return np.maximum(values, 0.0), vectors
+
+
+def _length(profile: F64) -> int:
+    """The first lag at which the correlation falls below ``CORRELATION_THRESHOLD``."""
+    below = np.flatnonzero(profile[1:] < CORRELATION_THRESHOLD)
+    return int(below[0]) + 1 if below.size else profile.shape[0] - 1
+
+
+def _smooth_part(profiles: tuple[F64, F64]) -> float:
+    """``g``: the correlation's smooth part at lag 0, from ``ρ(1), ρ(2)`` of both axes."""
+    parts = []
+    for p in profiles:
+        if p.shape[0] > 2 and p[1] > CORRELATION_THRESHOLD:
+            if p[2] > 0:
+                parts.append(math.exp((4.0 * math.log(p[1]) - math.log(p[2])) / 3.0))
+            else:
+                parts.append(float(p[1]))
+    if not parts:
+        return 0.0
+    return min(float(np.mean(parts)), 1.0)
+
+
+def estimate_whitening(samples: Samples, residuals: F64, reject: bool) -> Whitening | None:
+    """The whitening of a fit's residuals ``(2N,)``; None without a grid or correlation.
+
+    Parameters
+    ----------
+    samples : Samples
+        The sampled pixels, on their grid.
+    residuals : ndarray, shape (2N,)
+        The residuals of the robust fit (up, then latitude).
+    reject : bool
+        Leave out the pixels beyond ``OUTLIER_MADS`` robust standard deviations.
+
+    Returns
+    -------
+    Whitening or None
+        None when the samples are not on a grid or neither channel is correlated.
+    """
+    if samples.grid is None or samples.grid_shape is None:
+        return None
+    n = samples.count
+    rows_n, cols_n = samples.grid_shape
+    if n < 4 or min(rows_n, cols_n) < 4:
+        return None
+    flat: NDArray[np.intp] = samples.grid[:, 0] * cols_n + samples.grid[:, 1]
+    used = np.concatenate([samples.sqrt_up, samples.sqrt_latitude]) > 0
+    keep_pixel = used[:n] & used[n:]
+    if reject:
+        for c in range(2):
+            part = residuals[c * n : (c + 1) * n]
+            mad = float(np.median(np.abs(part[keep_pixel]))) if keep_pixel.any() else 0.0
+            if mad > 0:
+                keep_pixel &= np.abs(part) <= OUTLIER_MADS * _MAD_TO_SD * mad
+    keep = np.tile(keep_pixel.astype(np.float64), 2)
+    mask = np.zeros(rows_n * cols_n)
+    mask[flat] = keep_pixel
+    mask = mask.reshape(rows_n, cols_n)
+    holes = np.flatnonzero(mask.ravel() == 0)
+    if holes.size > MAX_HOLES:
+        return None
+    channels: list[_Channel | None] = []
+    for c in range(2):
+        image = np.zeros(rows_n * cols_n)
+        image[flat] = residuals[c * n : (c + 1) * n] * keep[:n]
+        image = image.reshape(1, rows_n, cols_n)
+        px = axis_profile(image, mask, -1, cols_n // 2 + 1)
+        py = axis_profile(image, mask, -2, rows_n // 2 + 1)
+        g = _smooth_part((px, py))
+        if g <= 0.0:
+            channels.append(None)
+            continue
+        lx, ux = _toeplitz_basis(px, g, _length(px), cols_n)
+        ly, uy = _toeplitz_basis(py, g, _length(py), rows_n)
+        held = min(g, 1.0 - MIN_WHITE)
+        factor = 1.0 / np.sqrt(held * np.outer(ly, lx) + (1.0 - held))
+        channel = _Channel(uy, ux, factor, holes, None)
+        if holes.size:
+            units = np.zeros((holes.size, rows_n * cols_n))
+            units[np.arange(holes.size), holes] = 1.0
+            q_hh = channel.power(units.reshape(-1, rows_n, cols_n), 2).reshape(holes.size, -1)
+            q_hh = q_hh[:, holes]
+            channel = dataclasses.replace(channel, inverse=np.linalg.inv(0.5 * (q_hh + q_hh.T)))
+        channels.append(channel)
+    if channels[0] is None and channels[1] is None:
+        return None
+    return Whitening((channels[0], channels[1]), flat, (rows_n, cols_n), keep)
+
+
+class WhitenedCalibration(ModelCalibration):
+    """A model's calibration plugin with its residuals and Jacobian whitened."""
+
+    def __init__(self, inner: ModelCalibration, whitening: Whitening) -> None:
+        self.inner = inner
+        self.whitening = whitening
+        self.model = inner.model  # type: ignore[misc]
+        self.analytic = inner.analytic  # type: ignore[misc]
+        self.solves = inner.solves  # type: ignore[misc]
+
+    def residuals(
+        self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
+    ) -> tuple[F64, F64 | None]:
+        """``Σ^{-1/2} r`` and, on request, ``Σ^{-1/2} J``."""
+        r, jac = self.inner.residuals(problem, samples, theta, jacobian=jacobian)
+        white = self.whitening.apply(r)
+        return white, None if jac is None else self.whitening.apply(jac)
+
+    def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
+        """The inner plugin's."""
+        return self.inner.candidates(problem, samples, loss, scale)
+
+    def vfov_gradient(self, problem: Problem, theta: F64) -> F64:
+        """The inner plugin's."""
+        return self.inner.vfov_gradient(problem, theta)
+
+
+def whitened(setup: Setup, fitted: Fitted) -> Fitted:
+    """The GLS refit of a robust fit: whitened residuals, least squares, from its ``θ``.
+
+    The priors are weighted again from the whitened fit's own uncertainty (its residuals
+    have another scale per unit of curvature). The returned fit's ``point`` holds the
+    plain residuals at the GLS estimate (what the result's cost, residual warning and
+    model check read), its ``uncertainty`` the whitened fit's sandwich. ``fitted`` itself
+    when there is nothing to whiten (no grid, no correlation, an exact fit), no budget
+    left, or a refit that diverges.
+    """
+    fit, budget = setup.fit, setup.budget
+    whitening = estimate_whitening(
+        setup.samples, fitted.point.residuals, reject=fit.loss != "linear"
+    )
+    if whitening is None or budget.remaining == 0:
+        return fitted
+    plugin = WhitenedCalibration(fit.plugin, whitening)
+    gls = dataclasses.replace(fit, plugin=plugin, loss="linear", prior_weight=None)
+    solution = budget.spend(gls.solve(fitted.theta, budget.remaining, TOLERANCE, ROUNDING_FIT))
+    if not usable(setup.problem, solution):
+        return fitted
+    point = solution.point
+    assert isinstance(point, ImagePoint)
+    uncertainty = gls.uncertainty(point)
+    if gls.priors:
+        if budget.remaining == 0:
+            return fitted
+        gls = gls.with_priors(point, uncertainty)
+        solution = budget.spend(
+            gls.solve(solution.theta, budget.remaining, TOLERANCE, ROUNDING_FIT)
+        )
+        if not usable(setup.problem, solution):
+            return fitted
+        point = solution.point
+        assert isinstance(point, ImagePoint)
+        uncertainty = gls.uncertainty(point)
+    plain = fitted.fit.evaluate(solution.theta, jacobian=True)
+    return Fitted(
+        gls,
+        solution.theta,
+        plain,
+        uncertainty,
+        solution.status,
+        solution.message,
+        budget.nfev,
+        budget.njev,
+    )
