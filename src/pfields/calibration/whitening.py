@@ -53,6 +53,7 @@ __all__ = [
     "MAX_HOLES",
     "MIN_WHITE",
     "OUTLIER_MADS",
+    "Channel",
     "WhitenedCalibration",
     "Whitening",
     "estimate_whitening",
@@ -71,14 +72,53 @@ _MAD_TO_SD = 1.4826
 
 
 @dataclasses.dataclass(frozen=True)
-class _Channel:
-    """``Σ^{-1/2}`` of one channel's model on the grid, and its holes' imputation."""
+class Channel:
+    """``Σ^{-1/2}`` of one channel's model on the grid, and its holes' imputation.
 
-    rows: F64  # Uy (R, R)
-    cols: F64  # Ux (C, C)
-    factor: F64  # D^{-1/2} (R, C)
-    holes: NDArray[np.intp]  # flat grid indices without a kept residual
-    inverse: F64 | None  # (Q_hh)⁻¹, Q = Σ⁻¹ of the model (None without holes)
+    Attributes
+    ----------
+    rows, cols : ndarray
+        The eigenvectors ``Uy`` ``(R, R)`` and ``Ux`` ``(C, C)`` of the Toeplitz
+        correlation matrices ``Ky``, ``Kx``.
+    factor : ndarray, shape (R, C)
+        ``D^{-1/2}``, ``D = g Λy ⊗ Λx + 1 − g``.
+    holes : ndarray of int
+        Flat grid indices without a kept residual.
+    inverse : ndarray or None
+        ``Q_hh⁻¹`` (``Q = Σ⁻¹``, the holes' rows and columns); None without holes.
+    """
+
+    rows: F64
+    cols: F64
+    factor: F64
+    holes: NDArray[np.intp]
+    inverse: F64 | None
+
+    @classmethod
+    def separable(cls, kx: F64, ky: F64, smooth: float, holes: NDArray[np.intp]) -> Channel:
+        """The channel of ``Σ = g Ky ⊗ Kx + (1 − g) I``.
+
+        Parameters
+        ----------
+        kx, ky : ndarray, shapes (C,), (R,)
+            The smooth correlation along a row and a column at lags ``0 …``
+            (``k(0) = 1``); negative eigenvalues of their Toeplitz matrices are taken as 0.
+        smooth : float
+            ``g`` in ``(0, 1)``.
+        holes : ndarray of int
+            Flat indices (row-major on the ``R × C`` grid) to impute.
+        """
+        lx, ux = np.linalg.eigh(toeplitz(kx))
+        ly, uy = np.linalg.eigh(toeplitz(ky))
+        spectrum = smooth * np.outer(np.maximum(ly, 0.0), np.maximum(lx, 0.0)) + (1.0 - smooth)
+        channel = cls(uy, ux, 1.0 / np.sqrt(spectrum), holes, None)
+        if not holes.size:
+            return channel
+        shape = (ky.shape[0], kx.shape[0])
+        units = np.zeros((holes.size, shape[0] * shape[1]))
+        units[np.arange(holes.size), holes] = 1.0
+        q = channel.power(units.reshape(-1, *shape), 2).reshape(holes.size, -1)[:, holes]
+        return dataclasses.replace(channel, inverse=np.linalg.inv(0.5 * (q + q.T)))
 
     def power(self, images: F64, exponent: int) -> F64:
         """``Σ^{−exponent/2}`` of ``(q, R, C)`` images (1: whiten, 2: the precision ``Q``)."""
@@ -102,7 +142,7 @@ class Whitening:
 
     Attributes
     ----------
-    channels : tuple of _Channel or None
+    channels : tuple of Channel or None
         Up, latitude (None: that channel is not correlated and is left as it is).
     flat : ndarray of int, shape (N,)
         Each sample's flat index on the grid.
@@ -112,7 +152,7 @@ class Whitening:
         1 for the residuals used, 0 for the pixels left out as outliers.
     """
 
-    channels: tuple[_Channel | None, _Channel | None]
+    channels: tuple[Channel | None, Channel | None]
     flat: NDArray[np.intp]
     shape: tuple[int, int]
     keep: F64
@@ -142,16 +182,16 @@ class Whitening:
         return result
 
 
-def _toeplitz_basis(profile: F64, smooth: float, length: int, count: int) -> tuple[F64, F64]:
-    """Eigenvalues (clipped at 0) and eigenvectors of the tapered smooth correlation."""
+def _smooth_correlation(profile: F64, smooth: float, count: int) -> F64:
+    """``k(d) = ρ(d)/g`` at lags ``0 … count − 1``, tapered from ``T`` to 0 at ``2T``."""
     d = np.arange(count, dtype=np.float64)
     k = np.zeros(count)
     m = min(count, profile.shape[0])
     k[:m] = profile[:m] / smooth
-    k *= np.clip(2.0 - d / max(length, 1), 0.0, 1.0)
+    k *= np.clip(2.0 - d / max(_length(profile), 1), 0.0, 1.0)
     k[0] = 1.0
-    values, vectors = np.linalg.eigh(toeplitz(np.clip(k, -1.0, 1.0)))
-    return np.maximum(values, 0.0), vectors
+    out: F64 = np.clip(k, -1.0, 1.0)
+    return out
 
 
 def _length(profile: F64) -> int:
@@ -207,35 +247,26 @@ def estimate_whitening(samples: Samples, residuals: F64, reject: bool) -> Whiten
             if mad > 0:
                 keep_pixel &= np.abs(part) <= OUTLIER_MADS * _MAD_TO_SD * mad
     keep = np.tile(keep_pixel.astype(np.float64), 2)
-    mask = np.zeros(rows_n * cols_n)
-    mask[flat] = keep_pixel
-    mask = mask.reshape(rows_n, cols_n)
-    holes = np.flatnonzero(mask.ravel() == 0)
+    present = np.zeros(rows_n * cols_n)
+    present[flat] = keep_pixel
+    mask: F64 = present.reshape(rows_n, cols_n)
+    holes = np.flatnonzero(present == 0)
     if holes.size > MAX_HOLES:
         return None
-    channels: list[_Channel | None] = []
+    channels: list[Channel | None] = []
     for c in range(2):
-        image = np.zeros(rows_n * cols_n)
-        image[flat] = residuals[c * n : (c + 1) * n] * keep[:n]
-        image = image.reshape(1, rows_n, cols_n)
+        values = np.zeros(rows_n * cols_n)
+        values[flat] = residuals[c * n : (c + 1) * n] * keep[:n]
+        image: F64 = values.reshape(1, rows_n, cols_n)
         px = axis_profile(image, mask, -1, cols_n // 2 + 1)
         py = axis_profile(image, mask, -2, rows_n // 2 + 1)
         g = _smooth_part((px, py))
         if g <= 0.0:
             channels.append(None)
             continue
-        lx, ux = _toeplitz_basis(px, g, _length(px), cols_n)
-        ly, uy = _toeplitz_basis(py, g, _length(py), rows_n)
-        held = min(g, 1.0 - MIN_WHITE)
-        factor = 1.0 / np.sqrt(held * np.outer(ly, lx) + (1.0 - held))
-        channel = _Channel(uy, ux, factor, holes, None)
-        if holes.size:
-            units = np.zeros((holes.size, rows_n * cols_n))
-            units[np.arange(holes.size), holes] = 1.0
-            q_hh = channel.power(units.reshape(-1, rows_n, cols_n), 2).reshape(holes.size, -1)
-            q_hh = q_hh[:, holes]
-            channel = dataclasses.replace(channel, inverse=np.linalg.inv(0.5 * (q_hh + q_hh.T)))
-        channels.append(channel)
+        kx = _smooth_correlation(px, g, cols_n)
+        ky = _smooth_correlation(py, g, rows_n)
+        channels.append(Channel.separable(kx, ky, min(g, 1.0 - MIN_WHITE), holes))
     if channels[0] is None and channels[1] is None:
         return None
     return Whitening((channels[0], channels[1]), flat, (rows_n, cols_n), keep)
