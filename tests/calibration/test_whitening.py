@@ -164,3 +164,14 @@ def test_gls_beats_least_squares_on_correlated_noise_with_honest_errors() -> Non
     cover = np.array(z)
     assert 0.55 <= (cover <= 1).mean() <= 0.81
     assert 0.88 <= (cover <= 2).mean() <= 1.0
+
+
+def test_too_many_holes_to_impute_are_said_not_whitened() -> None:
+    """Every pixel of 160×120 with 5 % outliers: ~960 holes, beyond ``MAX_WORK``."""
+    cam = pf.Pinhole.from_degrees(160, 120, vfov_deg=60, roll_deg=5, pitch_deg=-10)
+    field = perturb_field(pf.perspective_field(cam), 1, sigma_px=4)
+    plain = pf.calibrate(field, check_model=False, max_pixels=None)
+    white = pf.calibrate(field, check_model=False, max_pixels=None, whiten=True)
+    assert "not whitened" in white.message
+    assert "not whitened" not in plain.message
+    assert white.camera == plain.camera

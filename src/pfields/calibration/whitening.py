@@ -50,7 +50,7 @@ from .problem import F64, Problem, Samples
 from .uncertainty import CORRELATION_THRESHOLD, axis_profile
 
 __all__ = [
-    "MAX_HOLES",
+    "MAX_WORK",
     "MIN_WHITE",
     "OUTLIER_MADS",
     "Channel",
@@ -64,9 +64,11 @@ __all__ = [
 OUTLIER_MADS = 4.0
 #: Smallest white fraction of the correlation model (a regulariser).
 MIN_WHITE = 0.05
-#: At most this many grid points without a kept residual are imputed (each costs one
-#: application of the model's precision when the whitening is set up); beyond, no GLS.
-MAX_HOLES = 2048
+#: The imputation of the grid points without a kept residual costs, to set up, one
+#: application of the model's precision per hole (``~4 R C (R + C)`` operations each); a
+#: fit whose holes would cost more than this many operations is not whitened (its
+#: message says so): e.g. every pixel of a 160×120 field with 5 % outliers (960 holes).
+MAX_WORK = 1e9
 #: MAD to standard deviation for Gaussian residuals.
 _MAD_TO_SD = 1.4826
 
@@ -230,6 +232,11 @@ def estimate_whitening(samples: Samples, residuals: F64, reject: bool) -> Whiten
     -------
     Whitening or None
         None when the samples are not on a grid or neither channel is correlated.
+
+    Raises
+    ------
+    _TooLarge
+        Imputing the holes would cost more than ``MAX_WORK`` operations.
     """
     if samples.grid is None or samples.grid_shape is None:
         return None
@@ -251,8 +258,8 @@ def estimate_whitening(samples: Samples, residuals: F64, reject: bool) -> Whiten
     present[flat] = keep_pixel
     mask: F64 = present.reshape(rows_n, cols_n)
     holes = np.flatnonzero(present == 0)
-    if holes.size > MAX_HOLES:
-        return None
+    if 4.0 * holes.size * rows_n * cols_n * (rows_n + cols_n) > MAX_WORK:
+        raise _TooLarge(holes.size)
     channels: list[Channel | None] = []
     for c in range(2):
         values = np.zeros(rows_n * cols_n)
@@ -270,6 +277,10 @@ def estimate_whitening(samples: Samples, residuals: F64, reject: bool) -> Whiten
     if channels[0] is None and channels[1] is None:
         return None
     return Whitening((channels[0], channels[1]), flat, (rows_n, cols_n), keep)
+
+
+class _TooLarge(Exception):
+    """The imputation of this many holes would cost more than ``MAX_WORK``."""
 
 
 class WhitenedCalibration(ModelCalibration):
@@ -307,12 +318,20 @@ def whitened(setup: Setup, fitted: Fitted) -> Fitted:
     plain residuals at the GLS estimate (what the result's cost, residual warning and
     model check read), its ``uncertainty`` the whitened fit's sandwich. ``fitted`` itself
     when there is nothing to whiten (no grid, no correlation, an exact fit), no budget
-    left, or a refit that diverges.
+    left, or a refit that diverges; with a note in its message when the holes are too
+    many to impute (``MAX_WORK``).
     """
     fit, budget = setup.fit, setup.budget
-    whitening = estimate_whitening(
-        setup.samples, fitted.point.residuals, reject=fit.loss != "linear"
-    )
+    try:
+        whitening = estimate_whitening(
+            setup.samples, fitted.point.residuals, reject=fit.loss != "linear"
+        )
+    except _TooLarge as error:
+        note = (
+            f"not whitened: {error.args[0]} grid points without a kept residual (outliers, "
+            "unsampled pixels) are too many to impute on a grid this size; lower max_pixels"
+        )
+        return dataclasses.replace(fitted, message=f"{fitted.message}; {note}")
     if whitening is None or budget.remaining == 0:
         return fitted
     plugin = WhitenedCalibration(fit.plugin, whitening)
