@@ -26,7 +26,16 @@ The equirectangular ``cx`` is a gauge (a shift of it is a turn about the vertica
 changes no field; ``pfields.calibration.equirectangular.regauge``): the fitted camera is
 compared with the truth after moving it to the truth's ``cx``.
 
-Run ``python benchmarks/calibration_bound.py [--cameras 40] [--models opencv,fov]``.
+``--correlated`` runs instead the correlated-noise protocol of the project's bound study
+(``benchmarks/calibrate.py``, study 3: pinholes at 160×120, 2° noise smooth over σ = 4 px
+with a 1 % white floor, 5 % outliers, principal point estimated; the exact Cramér–Rao
+bound of that noise over every pixel) for least squares (the default) and GLS
+(``whiten=True``): the efficiency ``√mean((error / √CRLB)²)`` of roll, pitch, vfov, cx, cy
+with its 95 % interval, the coverage of the reported standard errors and the median CPU
+time of a fit.
+
+Run ``python benchmarks/calibration_bound.py [--cameras 40] [--models opencv,fov]`` or
+``python benchmarks/calibration_bound.py --correlated [--cameras 200]``.
 """
 
 from __future__ import annotations
@@ -202,12 +211,76 @@ def study(
     ]
 
 
+def correlated(cameras: int, seed: int) -> None:
+    """The correlated protocol, least squares against GLS (``--correlated``)."""
+    from calibrate import (  # benchmarks/calibrate.py: the protocol and its bound
+        NAMES,
+        PROTOCOL,
+        SIGMA,
+        WHITE,
+        Bound,
+        protocol_fields,
+        random_pinholes,
+        signed_errors,
+    )
+    from calibrate import NOISE_DEG as PROTOCOL_NOISE_DEG
+
+    cams = random_pinholes(cameras, np.random.default_rng(seed), PROTOCOL, pitch=45)
+    bound_of = Bound(PROTOCOL, SIGMA, math.radians(PROTOCOL_NOISE_DEG), WHITE)
+    bound = np.array([bound_of.variances(c) for c in cams])
+    fields = protocol_fields(cams, seed)
+    print(
+        f"Correlated protocol: {cameras} pinholes {PROTOCOL[0]}×{PROTOCOL[1]}, "
+        f"{PROTOCOL_NOISE_DEG:g}° noise smooth over σ = {SIGMA:g} px (+{100 * WHITE:g} % "
+        f"white), 5 % outliers (seed {seed}); load {os.getloadavg()[0]:.1f}. Efficiency "
+        "√mean((error / √CRLB)²), 1 = the bound, in brackets its 95 % interval (bootstrap "
+        "over the cameras); coverage of roll, pitch, vfov, cx, cy pooled\n"
+    )
+    head = ["variant", *NAMES, "1σ / 2σ cover", "median CPU ms"]
+    print("| " + " | ".join(head) + " |")
+    print("|" + " --- |" * len(head))
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, cameras, size=(BOOTSTRAP, cameras))
+    variants = (("least squares (default)", {}), ("GLS (whiten=True)", {"whiten": True}))
+    found = []
+    for label, options in variants:
+        z_bound, z_se, cpu = [], [], []
+        for field, cam, b in zip(fields, cams, bound, strict=True):
+            t0 = time.process_time()
+            res = pf.calibrate(field, **options)  # type: ignore[arg-type]
+            cpu.append(time.process_time() - t0)
+            err = signed_errors(res.camera, cam)
+            z_bound.append(err / np.sqrt(b))
+            z_se.append(err / np.array([res.stderr[k] for k in NAMES]))
+        zb, zs = np.array(z_bound), np.abs(np.array(z_se))
+        eff = np.sqrt(np.mean(zb**2, axis=0))
+        low, high = np.percentile(np.sqrt(np.mean(zb[draws] ** 2, axis=1)), [2.5, 97.5], axis=0)
+        cells = [f"{e:.3f} ({lo:.2f}–{hi:.2f})" for e, lo, hi in zip(eff, low, high, strict=True)]
+        cover = f"{100 * np.mean(zs <= 1):.0f} / {100 * np.mean(zs <= 2):.0f} %"
+        row = [label, *cells, cover, f"{1000 * np.median(cpu):.0f}"]
+        print("| " + " | ".join(row) + " |", flush=True)
+        found.append(zb)
+    # the ratio of the two on the same fields: its interval is much narrower (paired)
+    ls, gls = found
+    ratio = np.sqrt(np.mean(gls**2, axis=0) / np.mean(ls**2, axis=0))
+    paired = np.sqrt(np.mean(gls[draws] ** 2, axis=1) / np.mean(ls[draws] ** 2, axis=1))
+    low, high = np.percentile(paired, [2.5, 97.5], axis=0)
+    cells = [f"{r:.3f} ({lo:.2f}–{hi:.2f})" for r, lo, hi in zip(ratio, low, high, strict=True)]
+    print("| " + " | ".join(["GLS / least squares", *cells, "", ""]) + " |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cameras", type=int, default=40, help="cameras per model")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--models", default="", help="comma-separated labels (default: all)")
+    parser.add_argument(
+        "--correlated", action="store_true", help="the correlated protocol: least squares vs GLS"
+    )
     args = parser.parse_args()
+    if args.correlated:
+        correlated(args.cameras, args.seed)
+        return
     chosen = {m.strip().upper() for m in args.models.split(",") if m.strip()}
     print(
         f"{SIZE[0]}×{SIZE[1]}, independent {NOISE_DEG:g}° noise on up and latitude, every "
