@@ -209,3 +209,53 @@ def test_shared_orientation_and_priors() -> None:
     free = calibrate_many(fields)
     with_prior = calibrate_many(fields, priors={"cx": (40.0, 2.0)})
     assert with_prior.shared_stderr["cx"] < free.shared_stderr["cx"]
+
+
+def test_frame_hessians_are_the_joint_marginals_and_name_the_unseparated() -> None:
+    """Each frame's Hessian with the others eliminated inverts to the marginal of the dense
+    joint inverse Hessian; up vectors alone (the vertical vanishing point of each frame)
+    leave the focal and principal point unseparated in every frame, as for ``calibrate``,
+    and a prior on ``cx`` separates it."""
+    from pfields.calibration import many
+
+    cams = frames(3, 3)
+    fields = [
+        perturb_field(pf.perspective_field(c), 10 + i, sigma_px=2.0) for i, c in enumerate(cams)
+    ]
+    captured = {}
+    original = many._frame_hessians
+
+    def spy(joint, point):
+        captured["joint"], captured["point"] = joint, point
+        captured["out"] = original(joint, point)
+        return captured["out"]
+
+    many._frame_hessians = spy
+    try:
+        res = calibrate_many(fields)
+    finally:
+        many._frame_hessians = original
+    joint, point = captured["joint"], captured["point"]
+    lay = joint.layout
+    dense = np.zeros((lay.size, lay.size))
+    places = []
+    for i, p in enumerate(point.points):
+        place = np.empty(lay.shared + lay.local, dtype=int)
+        place[lay.shared_index] = np.arange(lay.shared)
+        place[lay.local_index] = lay.shared + i * lay.local + np.arange(lay.local)
+        dense[np.ix_(place, place)] += p.normal.hessian
+        places.append(place)
+    inv = np.linalg.inv(dense)
+    for place, hessian, result in zip(places, captured["out"], res.results, strict=True):
+        np.testing.assert_allclose(np.linalg.inv(hessian), inv[np.ix_(place, place)], rtol=1e-7)
+        assert result.unseparated == ()
+        assert math.isfinite(result.condition_number)
+    alone = calibrate(fields[0], up_weight=1.0)
+    up_only = calibrate_many(fields, up_weight=1.0)
+    assert not up_only.success
+    for result in up_only.results:
+        assert result.unseparated == alone.unseparated == ("roll", "pitch", "log_focal", "cx", "cy")
+    with_prior = calibrate_many(fields, up_weight=1.0, priors={"cx": (40.0, 5.0)})
+    for result in with_prior.results:
+        assert "cx" not in result.unseparated
+        assert "log_focal" in result.unseparated

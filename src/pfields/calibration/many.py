@@ -46,6 +46,7 @@ from .uncertainty import (
     condition_number,
     correlated_score,
     correlation_matrix,
+    unseparated,
 )
 
 __all__ = ["ManyCalibrationResult", "calibrate_many", "shared_names"]
@@ -501,6 +502,7 @@ def calibrate_many(
     point = solution.point
     assert isinstance(point, _JointPoint)
     covariances, determined = _joint_covariance(joint, point)
+    hessians = _frame_hessians(joint, point)
     results: list[CalibrationResult | None] = [None] * count
     warnings: list[str] = [f"field {i}: left out (no usable start)" for i in left_out]
     ok = solution.status > 0 and determined and math.isfinite(point.cost)
@@ -540,11 +542,12 @@ def calibrate_many(
             initial_camera=setup.problem.camera(single.theta),
             elapsed=time.perf_counter() - start,
             warnings=image_warnings,
-            condition_number=condition_number(single.uncertainty.hessian),
+            condition_number=condition_number(hessians[k]),
             correlation=correlation,
             correlation_length=single.uncertainty.correlation.length_px,
             effective_pixels=single.uncertainty.correlation.effective_samples,
             priors=setup.priors,
+            unseparated=unseparated(hessians[k], setup.problem.names),
         )
     for i in left_out:
         s = setups[i]
@@ -616,6 +619,35 @@ def _joint_bounds(bounds: F64, layout: _Layout) -> F64:
     return np.concatenate(
         [bounds[layout.shared_index], np.tile(bounds[layout.local_index], layout.count)]
     )
+
+
+def _frame_hessians(joint: _Joint, point: _JointPoint) -> list[F64]:
+    """What the joint fit knows of each image's ``θ``: its Hessian with the others eliminated.
+
+    Image ``i``'s block over (shared, local) with the other images' information on the
+    shared parameters added, ``[[H_ss − Σ_{j≠i} K_j H_js, H_si], [H_is, H_ii]]``
+    (``K_j = H_sj H_jj⁺``, a pseudo-inverse so that an image whose own parameters are not
+    determined still counts), in the order of the image's ``parameter_names``: its inverse
+    is the marginal of the joint inverse Hessian. ``unseparated`` and ``condition_number``
+    of a frame's result read it.
+    """
+    lay = joint.layout
+    system = point.system()
+    assert system is not None
+    si, li = lay.shared_index, lay.local_index
+    p_size = lay.shared + lay.local
+    with np.errstate(all="ignore"):
+        k = system.hsl @ np.linalg.pinv(system.hll, hermitian=True)  # (n, S, L)
+        taken = np.einsum("nsl,ntl->nst", k, system.hsl)  # K_j H_js
+    out = []
+    for i in range(lay.count):
+        full = np.empty((p_size, p_size))
+        full[np.ix_(si, si)] = system.hss - (taken.sum(axis=0) - taken[i])
+        full[np.ix_(si, li)] = system.hsl[i]
+        full[np.ix_(li, si)] = system.hsl[i].T
+        full[np.ix_(li, li)] = system.hll[i]
+        out.append(full)
+    return out
 
 
 def _joint_covariance(joint: _Joint, point: _JointPoint) -> tuple[list[F64], bool]:
