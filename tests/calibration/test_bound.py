@@ -136,3 +136,22 @@ def test_a_real_lens_is_fitted_with_honest_standard_errors() -> None:
     err, se = errors_over_draws(OPENCV, 6, seed=26)
     mean_z2 = float(np.mean((err / se) ** 2))
     assert 0.1 <= mean_z2 <= 3.3, mean_z2
+
+
+def test_the_result_says_which_own_parameters_were_held() -> None:
+    """``held``: what the fit assumed the lens has (the default set's held terms at 0)."""
+    lens = pf.BrownConrady(64, 48, 50.0, 50.0, 32.0, 24.0, k1=-0.1, roll=0.1, pitch=-0.2)
+    field = pf.perspective_field(lens)
+    res = calibrate(field, model="brown_conrady", check_model=False)
+    assert res.held == dict.fromkeys(("k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4"), 0.0)
+    assert res.as_dict()["held"] == res.held
+    start = pf.BrownConrady(64, 48, 50.0, 50.0, 32.0, 24.0, k2=0.01)
+    res = calibrate(field, model="brown_conrady", estimate=("k1",), initial=start)
+    assert set(res.held) == {"k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4"}
+    assert res.held["k2"] == 0.01  # initial's, where it held it
+    assert calibrate(pf.perspective_field(pf.Pinhole(64, 48, 50.0, 50.0, 32.0, 24.0))).held == {}
+    cams = [pf.Pinhole(64, 48, 50.0, 50.0, 32.0, 24.0, pitch=p) for p in (-0.2, 0.1)]
+    unified = pf.calibrate_many(
+        [pf.perspective_field(c) for c in cams], model="unified", estimate=()
+    )
+    assert all(r.held == {"xi": 0.0} for r in unified.results)

@@ -548,6 +548,7 @@ def calibrate_many(
             effective_pixels=single.uncertainty.correlation.effective_samples,
             priors=setup.priors,
             unseparated=unseparated(hessians[k], setup.problem.names),
+            held=dict(setup.problem.fixed),
         )
     for i in left_out:
         s = setups[i]

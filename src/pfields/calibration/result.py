@@ -91,6 +91,13 @@ class CalibrationResult:
         parameter is determined; otherwise ``warnings`` names them with the condition
         number, and a prior on one of them (``priors=``) or holding it (``estimate=``)
         separates the rest.
+    held : dict of str to float
+        The model's own parameters the fit did not estimate, at the values it held them
+        (their defaults, or ``initial``'s): what the field was assumed to have — e.g. the
+        Brown–Conrady ``k3``–``k6`` and thin-prism ``s1``–``s4`` at 0 by default. A real
+        lens with such terms biases the fit by what the estimated terms cannot absorb,
+        which the standard errors do not include (docs/calibration.md, the default
+        estimate sets).
     """
 
     camera: Camera | None
@@ -112,6 +119,7 @@ class CalibrationResult:
     effective_pixels: float = 0.0
     priors: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
     unseparated: tuple[str, ...] = ()
+    held: dict[str, float] = dataclasses.field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         """Every attribute as plain Python values (cameras as ``dict_from_camera``)."""
@@ -137,6 +145,7 @@ class CalibrationResult:
             "effective_pixels": self.effective_pixels,
             "priors": {k: list(v) for k, v in self.priors.items()},
             "unseparated": list(self.unseparated),
+            "held": dict(self.held),
         }
 
 
@@ -186,6 +195,7 @@ def failure(
         condition_number=math.inf,
         correlation=correlation,
         priors=dict(priors or {}),
+        held=dict(problem.fixed),
     )
 
 

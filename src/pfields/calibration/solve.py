@@ -329,4 +329,5 @@ def result_of(
         effective_pixels=unc.correlation.effective_samples,
         priors=setup.priors,
         unseparated=unseparated(unc.hessian, problem.names),
+        held=dict(problem.fixed),
     )
