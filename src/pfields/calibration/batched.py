@@ -17,8 +17,16 @@ derivative of the minimiser (exact for fields the model fits exactly; first orde
 residual otherwise, the Gauss–Newton layer of GeoCalib). On torch the returned cameras'
 parameters carry that gradient back to the fields.
 
-Not (yet) here: robust losses, priors (given, or declared by the model), the sandwich
-covariance; ``calibrate`` has them, item by item.
+The priors a model declares for its estimated own parameters (``Parameter.prior``: the
+thin-prism fisheyes' ``p1, p2, s1, s3``, mean the default, ``σ`` the declared spread) are
+residuals ``√τ_i (θ_k − μ_k) / σ_k`` of each item ``i``, with ``τ_i = Σ r² / (m_i − P)``
+the residual variance of the item at its start (``m_i`` weighted residuals; held fixed
+during the solve, at least ``MIN_WEIGHT``): the weight that makes a prior count as a
+Gaussian prior against independent residuals. On an exact field ``τ`` is ~0 and the
+prior has no pull.
+
+Not (yet) here: robust losses, priors given by the call, the sandwich covariance and its
+weighting of the priors for correlated residuals; ``calibrate`` has them, item by item.
 
 The start of each item comes from the host: ``initial`` if given, else the NumPy
 [`calibrate`][pfields.calibrate] of the item on a coarse grid (``start_pixels``).
@@ -40,6 +48,7 @@ from ..errors import InvalidInputError, InvalidTypeError, PFieldsError
 from ..fields import PerspectiveField, perspective_at
 from .base import FINITE_DIFFERENCE_STEP
 from .prepare import _check_model, _check_positive_int, _own_parameters
+from .priors import MIN_WEIGHT, declared_priors
 from .problem import INVISIBLE_RESIDUAL, Problem
 
 __all__ = ["BatchCalibration", "calibrate_batch"]
@@ -101,15 +110,20 @@ class _Spec:
     sqrt_latitude: Array  # (B, N)
     low: Array  # (P,)
     high: Array  # (P,)
+    prior_index: tuple[int, ...] = ()  # (K,) the declared priors' places in θ
+    prior_mean: Array | None = None  # (K,)
+    prior_weight: Array | None = None  # (B, K): √τ_i / σ_k
 
     def take(self, index: Array) -> _Spec:
         xp = namespace(self.up)
+        weight = self.prior_weight
         return dataclasses.replace(
             self,
             up=xp.take(self.up, index, axis=0),
             latitude=xp.take(self.latitude, index, axis=0),
             sqrt_up=xp.take(self.sqrt_up, index, axis=0),
             sqrt_latitude=xp.take(self.sqrt_latitude, index, axis=0),
+            prior_weight=None if weight is None else xp.take(weight, index, axis=0),
         )
 
     def detached(self) -> _Spec:
@@ -208,6 +222,7 @@ def calibrate_batch(
     for i in np.flatnonzero(counts == 0):
         usable[i], messages[i] = False, "no valid pixel to fit"
     theta = xp.asarray(starts, dtype=xp.float64, device=_device(spec.up))
+    spec = _with_priors(spec, theta)
     iterations = np.zeros(batch, dtype=np.intp)
     converged = np.zeros(batch, dtype=bool)
     plain = spec.detached()
@@ -223,7 +238,8 @@ def calibrate_batch(
             messages[i] = why[k]
     theta = _attached_step(spec, theta, usable)
     residuals, _ = _residuals(plain, detach(theta))
-    rms = np.sqrt(np.mean(to_numpy(residuals) ** 2, axis=1))
+    data = to_numpy(residuals)[:, : 2 * spec.pixels.shape[0]]  # the field's, not the priors'
+    rms = np.sqrt(np.mean(data**2, axis=1))
     rms[counts == 0] = math.nan
     return BatchCalibration(
         camera=_cameras(problem, theta),
@@ -283,6 +299,41 @@ def _observations(
         low=xp.asarray(low, dtype=f64, device=device),
         high=xp.asarray(high, dtype=f64, device=device),
     )
+
+
+def _with_priors(spec: _Spec, theta: Array) -> _Spec:
+    """``spec`` with the model's declared priors weighted by each item's start (``τ_i``)."""
+    terms = declared_priors(spec.problem)
+    if not terms:
+        return spec
+    xp = namespace(spec.up)
+    device = _device(spec.up)
+    r, _ = _residuals(spec, detach(theta))
+    r = detach(r)
+    used = xp.sum(
+        xp.astype(xp.concat([spec.sqrt_up, spec.sqrt_latitude], axis=1) > 0, xp.float64), axis=1
+    )
+    dof = xp.maximum(used - spec.problem.size, 1.0)
+    tau = xp.maximum(xp.sum(r * r, axis=1) / dof, MIN_WEIGHT)
+    tau = xp.where(xp.isfinite(tau), tau, MIN_WEIGHT)
+    sigma = xp.asarray([t.sigma for t in terms], dtype=xp.float64, device=device)
+    names = spec.problem.names
+    return dataclasses.replace(
+        spec,
+        prior_index=tuple(names.index(t.name) for t in terms),
+        prior_mean=xp.asarray([t.mean for t in terms], dtype=xp.float64, device=device),
+        prior_weight=xp.sqrt(tau)[:, None] / sigma[None, :],
+    )
+
+
+def _prior_rows(spec: _Spec, theta: Array) -> Array | None:
+    """The priors' residuals ``(B, K)``, or None without priors."""
+    if spec.prior_weight is None or spec.prior_mean is None:
+        return None
+    xp = namespace(theta)
+    values = xp.stack([theta[:, k] for k in spec.prior_index], axis=1)
+    rows: Array = spec.prior_weight * (values - spec.prior_mean[None, :])
+    return rows
 
 
 def _starts(
@@ -389,10 +440,20 @@ def _cameras(problem: Problem, theta: Array) -> Any:
 
 
 def _residuals(spec: _Spec, theta: Array) -> tuple[Array, Array]:
-    """Residuals ``(B, 2N)`` and which items' ``θ`` lie in the model's domain ``(B,)``.
+    """Residuals ``(B, 2N + K)`` and which items' ``θ`` lie in the model's domain ``(B,)``.
 
-    An item outside the domain gets ``INVISIBLE_RESIDUAL`` at every weighted pixel.
+    The field's ``2N``, then the ``K`` declared priors' (none without them). An item
+    outside the domain gets ``INVISIBLE_RESIDUAL`` at every weighted pixel.
     """
+    r, inside = _field_residuals(spec, theta)
+    prior = _prior_rows(spec, theta)
+    if prior is None:
+        return r, inside
+    return namespace(r).concat([r, prior], axis=1), inside
+
+
+def _field_residuals(spec: _Spec, theta: Array) -> tuple[Array, Array]:
+    """The field's residuals ``(B, 2N)`` and which items lie in the domain ``(B,)``."""
     xp = namespace(theta, spec.up)
     device = _device(theta)
     try:
@@ -403,7 +464,7 @@ def _residuals(spec: _Spec, theta: Array) -> tuple[Array, Array]:
         good = np.flatnonzero(inside)
         if good.size and not all(inside):
             pick = xp.asarray(good, device=device)
-            part, _ = _residuals(spec.take(pick), xp.take(theta, pick, axis=0))
+            part, _ = _field_residuals(spec.take(pick), xp.take(theta, pick, axis=0))
             blind = _put(xp, blind, good, part)
         return blind, xp.asarray(inside, device=device)
     field = perspective_at(camera, spec.pixels[None, ...])
