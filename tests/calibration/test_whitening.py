@@ -98,6 +98,7 @@ def test_independent_residuals_are_not_whitened() -> None:
     residuals = setup.plugin.residuals(setup.problem, setup.samples, theta)[0]
     assert estimate_whitening(setup.samples, residuals, reject=True) is None
     white = pf.calibrate(field, check_model=False, whiten=True)
+    assert "whitened" not in white.message
     assert white.camera == fit.camera
     np.testing.assert_array_equal(white.covariance, fit.covariance)
 
@@ -119,6 +120,8 @@ def test_whitening_a_lens_model_refits_and_reports() -> None:
     )
     assert white.success
     assert white.nfev > plain.nfev  # the GLS refit ran
+    assert "whitened: GLS" in white.message
+    assert "whitened" not in plain.message
     assert white.camera.roll != plain.camera.roll
     for k in ("roll", "pitch", "k1"):
         assert 0 < white.stderr[k] < math.inf

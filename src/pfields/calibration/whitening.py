@@ -88,6 +88,8 @@ class Channel:
         Flat grid indices without a kept residual.
     inverse : ndarray or None
         ``Q_hh⁻¹`` (``Q = Σ⁻¹``, the holes' rows and columns); None without holes.
+    smooth : float
+        ``g``.
     """
 
     rows: F64
@@ -95,6 +97,12 @@ class Channel:
     factor: F64
     holes: NDArray[np.intp]
     inverse: F64 | None
+    smooth: float = 0.0
+
+    @property
+    def label(self) -> str:
+        """``smooth part g``."""
+        return f"smooth part {self.smooth:.2f}"
 
     @classmethod
     def separable(cls, kx: F64, ky: F64, smooth: float, holes: NDArray[np.intp]) -> Channel:
@@ -113,7 +121,7 @@ class Channel:
         lx, ux = np.linalg.eigh(toeplitz(kx))
         ly, uy = np.linalg.eigh(toeplitz(ky))
         spectrum = smooth * np.outer(np.maximum(ly, 0.0), np.maximum(lx, 0.0)) + (1.0 - smooth)
-        channel = cls(uy, ux, 1.0 / np.sqrt(spectrum), holes, None)
+        channel = cls(uy, ux, 1.0 / np.sqrt(spectrum), holes, None, smooth)
         if not holes.size:
             return channel
         shape = (ky.shape[0], kx.shape[0])
@@ -158,6 +166,18 @@ class Whitening:
     flat: NDArray[np.intp]
     shape: tuple[int, int]
     keep: F64
+
+    def describe(self) -> str:
+        """The model in words (for the result's message)."""
+        parts = []
+        for name, channel in zip(("up", "latitude"), self.channels, strict=True):
+            parts.append(f"{name} white" if channel is None else f"{name} {channel.label}")
+        left = int(self.flat.shape[0] - self.keep[: self.flat.shape[0]].sum())
+        return (
+            "GLS on the residuals whitened by a separable model of their correlation ("
+            + ", ".join(parts)
+            + f"; {left} outlier pixels left out)"
+        )
 
     def apply(self, values: F64) -> F64:
         """The whitened residuals ``(2N,)`` or Jacobian columns ``(2N, Q)``."""
@@ -361,7 +381,7 @@ def whitened(setup: Setup, fitted: Fitted) -> Fitted:
         plain,
         uncertainty,
         solution.status,
-        solution.message,
+        f"{solution.message}; whitened: {whitening.describe()}",
         budget.nfev,
         budget.njev,
     )
