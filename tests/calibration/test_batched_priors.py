@@ -94,3 +94,31 @@ def test_the_batch_is_the_map_of_its_stated_prior_weights() -> None:
         assert abs(float(getattr(got, name)) - map_fit[k]) < 2e-8
     pulled = max(abs(map_fit[k] - ml_fit[k]) for k in index)
     assert pulled > 1e-5  # 500× the tolerance: the priors pull
+
+
+def test_the_priors_on_torch_equal_numpy_and_differentiate() -> None:
+    torch = pytest.importorskip("torch")
+    cams = [lens(), lens(s1=-8e-4)]
+    noisy = [
+        perturb_field(
+            pf.perspective_field(c),
+            i,
+            noise_deg=2.0,
+            sigma_px=0,
+            outlier_fraction=0,
+            white_fraction=1,
+        )
+        for i, c in enumerate(cams)
+    ]
+    host = pf.calibrate_batch(batch(noisy), "thin_prism_fisheye")
+    up = torch.tensor(np.stack([f.up for f in noisy]), dtype=torch.float64, requires_grad=True)
+    lat = torch.tensor(np.stack([f.latitude for f in noisy]), dtype=torch.float64)
+    lat.requires_grad_(True)
+    valid = torch.tensor(np.stack([f.valid for f in noisy]))
+    fit = pf.calibrate_batch(pf.PerspectiveField(up, lat, valid), "thin_prism_fisheye")
+    assert fit.converged.all()
+    for name in OWN:
+        got = getattr(fit.camera, name).detach().numpy()
+        np.testing.assert_allclose(got, np.asarray(getattr(host.camera, name)), atol=1e-10)
+    fit.camera.s1.sum().backward()
+    assert float(lat.grad.abs().sum()) > 0
