@@ -178,3 +178,15 @@ def test_too_many_holes_to_impute_are_said_not_whitened() -> None:
     assert "not whitened" in white.message
     assert "not whitened" not in plain.message
     assert white.camera == plain.camera
+
+
+def test_latitudes_alone_are_whitened_alone() -> None:
+    """``up_weight=0``: the up residuals have weight 0, so only the latitude channel has a
+    model (a pixel without an up residual is not a hole of the latitude channel)."""
+    cam = pf.Pinhole.from_degrees(96, 72, vfov_deg=60, roll_deg=5, pitch_deg=-10)
+    field = perturb_field(pf.perspective_field(cam), 2, sigma_px=3)
+    res = pf.calibrate(field, up_weight=0.0, check_model=False, whiten=True)
+    assert res.success
+    assert "whitened: GLS" in res.message
+    assert "up white" in res.message
+    assert abs(res.camera.roll - cam.roll) < 4 * res.stderr["roll"]

@@ -159,7 +159,8 @@ class Whitening:
     shape : (int, int)
         ``(R, C)``.
     keep : ndarray, shape (2N,)
-        1 for the residuals used, 0 for the pixels left out as outliers.
+        1 for the residuals used, 0 for the pixels left out as outliers (in both channels)
+        and for a channel's residuals of weight 0 (``up_weight`` 0 or 1).
     """
 
     channels: tuple[Channel | None, Channel | None]
@@ -172,7 +173,8 @@ class Whitening:
         parts = []
         for name, channel in zip(("up", "latitude"), self.channels, strict=True):
             parts.append(f"{name} white" if channel is None else f"{name} {channel.label}")
-        left = int(self.flat.shape[0] - self.keep[: self.flat.shape[0]].sum())
+        n = self.flat.shape[0]
+        left = int(np.sum((self.keep[:n] == 0) & (self.keep[n:] == 0)))
         return (
             "GLS on the residuals whitened by a separable model of their correlation ("
             + ", ".join(parts)
@@ -265,25 +267,29 @@ def estimate_whitening(samples: Samples, residuals: F64, reject: bool) -> Whiten
     if n < 4 or min(rows_n, cols_n) < 4:
         return None
     flat: NDArray[np.intp] = samples.grid[:, 0] * cols_n + samples.grid[:, 1]
-    used = np.concatenate([samples.sqrt_up, samples.sqrt_latitude]) > 0
-    keep_pixel = used[:n] & used[n:]
+    used = (samples.sqrt_up > 0, samples.sqrt_latitude > 0)  # up_weight 0 or 1: one channel
+    inlier = used[0] | used[1]
     if reject:
         for c in range(2):
             part = residuals[c * n : (c + 1) * n]
-            mad = float(np.median(np.abs(part[keep_pixel]))) if keep_pixel.any() else 0.0
+            mad = float(np.median(np.abs(part[used[c]]))) if used[c].any() else 0.0
             if mad > 0:
-                keep_pixel &= np.abs(part) <= OUTLIER_MADS * _MAD_TO_SD * mad
-    keep = np.tile(keep_pixel.astype(np.float64), 2)
-    present = np.zeros(rows_n * cols_n)
-    present[flat] = keep_pixel
-    mask: F64 = present.reshape(rows_n, cols_n)
-    holes = np.flatnonzero(present == 0)
-    if 4.0 * holes.size * rows_n * cols_n * (rows_n + cols_n) > MAX_WORK:
-        raise _TooLarge(holes.size)
+                inlier &= ~used[c] | (np.abs(part) <= OUTLIER_MADS * _MAD_TO_SD * mad)
+    kept = (used[0] & inlier, used[1] & inlier)
+    keep = np.concatenate(kept).astype(np.float64)
     channels: list[Channel | None] = []
     for c in range(2):
+        present = np.zeros(rows_n * cols_n)
+        present[flat] = kept[c]
+        if not kept[c].any():
+            channels.append(None)
+            continue
+        holes = np.flatnonzero(present == 0)
+        if 4.0 * holes.size * rows_n * cols_n * (rows_n + cols_n) > MAX_WORK:
+            raise _TooLarge(holes.size)
+        mask: F64 = present.reshape(rows_n, cols_n)
         values = np.zeros(rows_n * cols_n)
-        values[flat] = residuals[c * n : (c + 1) * n] * keep[:n]
+        values[flat] = residuals[c * n : (c + 1) * n] * keep[c * n : (c + 1) * n]
         image: F64 = values.reshape(1, rows_n, cols_n)
         px = axis_profile(image, mask, -1, cols_n // 2 + 1)
         py = axis_profile(image, mask, -2, rows_n // 2 + 1)
