@@ -19,19 +19,23 @@ the robust fit:
    ``ρ(1), ρ(2)`` to lag 0 (``log ρ`` quadratic in ``d``) and held at most
    ``1 − MIN_WHITE`` (a white floor of at least 5 %: a regulariser — too large a floor
    costs little, too small one amplifies noise at the finest scales).
-3. **Whitening.** With ``K = U Λ Uᵀ`` the whitened residuals are
-   ``ε = Σ^{-1/2} r = (Uy ⊗ Ux) D^{-1/2} (Uy ⊗ Ux)ᵀ r``, ``D = g Λy ⊗ Λx + 1 − g``: four
-   small matrix products per image, exact for a complete grid (missing grid points count as
-   residual 0). The fit minimises ``½ Σ ε²`` (its Jacobian ``Σ^{-1/2} J``) from the robust
-   fit, and its covariance is the sandwich of the whitened residuals — whose own
+3. **Whitening, the holes imputed.** With ``K = U Λ Uᵀ``,
+   ``Σ^{-1/2} = (Uy ⊗ Ux) D^{-1/2} (Uy ⊗ Ux)ᵀ``, ``D = g Λy ⊗ Λx + 1 − g``: four small
+   matrix products per image. The grid points without a kept residual (the outliers,
+   unsampled pixels; per channel) are filled with their conditional mean under the model
+   (``Whitening``), so that ``‖ε‖²`` is the GLS form of the kept residuals — exact for a
+   complete grid. The fit minimises ``½ ‖ε‖²`` (its Jacobian whitened alike) from the
+   robust fit, and its covariance is the sandwich of the whitened residuals — whose own
    correlation is estimated as for any fit, so the standard errors stay honest when the
    model of ``Σ`` is only approximate (the estimate is consistent for any positive
    weighting; the model only decides how efficient it is).
 
-Asymptotically, on the correlated-noise protocol (160×120, 2° noise smooth over σ = 4 px
-with a 1 % white floor, the default grid of stride 3), least squares is at 1.16 / 1.14×
-the bound (roll / pitch; every pixel used and the exact covariance known), GLS with the
-exact covariance on that grid at 1.05 / 1.04, and with a 5 % floor at 1.06 / 1.05.
+Linearised, on the correlated-noise protocol (160×120, 2° noise smooth over σ = 4 px with
+a 1 % white floor, no outliers; efficiency against the bound of every pixel with the exact
+covariance), least squares on the default grid (stride 3) is at 1.16 / 1.14 (roll /
+pitch), GLS with the exact covariance on that grid at 1.05 / 1.04, and with its model's
+white floor at 5 % at 1.06 / 1.05. Measured with outliers and the estimated model:
+1.06 / 1.14 against least squares' 1.18 / 1.24 (docs/calibration.md).
 """
 
 from __future__ import annotations
