@@ -45,6 +45,8 @@ __all__ = [
     "robust_rho",
 ]
 
+#: The largest step (relative to ``max(1, |θ_i|)``) the final Newton step may take.
+POLISH_STEP = 1e-3
 #: Smallest relative diagonal of ``H`` used for the damping (keeps singular systems solvable).
 _TINY = 1e-30
 
@@ -330,7 +332,14 @@ def _polish(theta: F64, point: Point, low: F64, high: F64) -> F64:
     newton = system.solve(0.0, free)
     if newton is None or not -(float(g @ newton) + 0.5 * system.curvature(newton)) >= 0:
         return theta
-    out: F64 = np.clip(theta + newton, low, high)
+    # only a step the converged point's model can vouch for: small, inside the bounds (a
+    # near-singular direction gives a tiny decrement with a huge step, e.g. a double
+    # sphere's ξ, α and focal sent to the corner of their domain, unevaluated)
+    if not bool(np.all(np.abs(newton) <= POLISH_STEP * np.maximum(1.0, np.abs(theta)))):
+        return theta
+    out: F64 = theta + newton
+    if bool(np.any(out < low) or np.any(out > high)):
+        return theta
     return out
 
 
