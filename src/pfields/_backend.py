@@ -111,7 +111,9 @@ def namespace(*values: object) -> Any:
         When the arrays come from different libraries (``array_api_compat``'s error).
     """
     arrays = [v for v in values if is_array(v)]
-    return compat.array_namespace(*arrays) if arrays else NUMPY
+    if all(type(a) is np.ndarray for a in arrays):  # the common case, without compat's walk
+        return NUMPY
+    return compat.array_namespace(*arrays)
 
 
 def is_numpy(xp: Any) -> bool:

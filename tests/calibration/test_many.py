@@ -11,7 +11,7 @@ import pytest
 import pfields as pf
 from pfields import testing as pft
 from pfields.calibration import calibrate, calibrate_many, perturb_field
-from pfields.calibration.many import _BlockSystem
+from pfields.calibration.joint import BlockSystem
 from pfields.cameras import centered_vfov
 
 
@@ -81,7 +81,7 @@ def test_block_solver_equals_the_dense_solve() -> None:
     rng = np.random.default_rng(2)
     n, s, ell = 5, 3, 2
     dense, g, hsl, hll = block_arrow(rng, n, s, ell)
-    system = _BlockSystem(dense[:s, :s], hsl, hll, g[:s], g[s:].reshape(n, ell))
+    system = BlockSystem(dense[:s, :s], hsl, hll, g[:s], g[s:].reshape(n, ell))
     free = np.ones(dense.shape[0], bool)
     for mu in (0.0, 0.5):
         damped = dense + mu * np.diag(np.diag(dense))
@@ -111,17 +111,17 @@ def test_joint_covariance_equals_the_dense_sandwich() -> None:
         perturb_field(pf.perspective_field(c), 10 + i, sigma_px=2.0) for i, c in enumerate(cams)
     ]
     captured = {}
-    original = many._joint_covariance
+    original = many.joint_covariance
 
     def spy(joint, point):
         captured["joint"], captured["point"] = joint, point
         return original(joint, point)
 
-    many._joint_covariance = spy
+    many.joint_covariance = spy
     try:
         res = calibrate_many(fields)
     finally:
-        many._joint_covariance = original
+        many.joint_covariance = original
     joint, point = captured["joint"], captured["point"]
     lay = joint.layout
     from pfields.calibration.uncertainty import estimate_correlation, score_covariance
@@ -223,18 +223,18 @@ def test_frame_hessians_are_the_joint_marginals_and_name_the_unseparated() -> No
         perturb_field(pf.perspective_field(c), 10 + i, sigma_px=2.0) for i, c in enumerate(cams)
     ]
     captured = {}
-    original = many._frame_hessians
+    original = many.frame_hessians
 
     def spy(joint, point):
         captured["joint"], captured["point"] = joint, point
         captured["out"] = original(joint, point)
         return captured["out"]
 
-    many._frame_hessians = spy
+    many.frame_hessians = spy
     try:
         res = calibrate_many(fields)
     finally:
-        many._frame_hessians = original
+        many.frame_hessians = original
     joint, point = captured["joint"], captured["point"]
     lay = joint.layout
     dense = np.zeros((lay.size, lay.size))
