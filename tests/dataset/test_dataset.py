@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -14,6 +13,7 @@ import pytest
 import pfields as pf
 from pfields import dataset as ds
 from pfields.cli import main
+from pfields.dataset import decoded as ds_decoded
 from pfields.dataset import job as ds_run
 from pfields.dataset import views as ds_views
 from pfields.runner import TMP_PREFIX, process_pool
@@ -309,22 +309,44 @@ def test_a_machines_workers_share_a_panoramas_decoded_pixels(tmp_path, monkeypat
     path = tmp_path / "p.png"
     pf.write_image(path, pf.synthetic_panorama(64, 32, seed=3))
     pano = ds.sources.discover(tmp_path)[0][0]
-    source = ds.sources.fingerprint(pano.url)
+    sha = ds.sources.fingerprint(pano.url)["sha256"]
     cache = tmp_path / "cache"
     cache.mkdir()
-    task = ds_run._Task(pano, (0,), (0, 1), source, str(cache), CONFIG, "out", "run")
     reads = []
-    real = ds_run.read_panorama
-    monkeypatch.setattr(ds_run, "read_panorama", lambda p: reads.append(p) or real(p))
-    first = ds_run._decoded(task)  # decoded, and the raw copy made
-    again = ds_run._decoded(task)  # another worker: mapped, not decoded
+    real = ds_decoded.read_panorama
+    monkeypatch.setattr(ds_decoded, "read_panorama", lambda p: reads.append(p) or real(p))
+    first = ds_decoded.decoded(pano.url, str(cache), sha)  # decoded, and the raw copy made
+    again = ds_decoded.decoded(pano.url, str(cache), sha)  # another worker: mapped
     assert len(reads) == 1
     assert isinstance(again, np.memmap)
     assert not again.flags.writeable
     np.testing.assert_array_equal(again, first)
     assert again.dtype == first.dtype == np.uint8
-    ds_run._drop_raw(str(cache), source)  # its tasks are back: the copy goes
+    ds_decoded.drop(str(cache), sha)  # its tasks are back: the copy goes
     assert list(cache.iterdir()) == []
-    ds_run._decoded(task)
-    ds_run._decoded(dataclasses.replace(task, cache=None))  # no folder (Dask): decoded
+    ds_decoded.decoded(pano.url, str(cache), sha)
+    ds_decoded.decoded(pano.url, None, sha)  # no folder (Dask): decoded
     assert len(reads) == 3
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the sweep is POSIX only")
+def test_a_killed_runs_shared_folder_is_removed_by_the_next_run(tmp_path, monkeypatch):
+    import subprocess
+    import sys
+
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    dead = tmp_path / f"{ds_decoded.PREFIX}{int(gone.stdout)}-abc"
+    live = tmp_path / f"{ds_decoded.PREFIX}{os.getpid()}-def"
+    other = tmp_path / "pfields-panoramas-notapid-x"
+    for folder in (dead, live, other):
+        folder.mkdir()
+        (folder / "x.npy").write_bytes(b"0")
+    assert ds_decoded.sweep_stale(str(tmp_path)) == 1
+    assert not dead.exists()
+    assert live.exists()
+    assert other.exists()
+    monkeypatch.setattr(ds_decoded.tempfile, "tempdir", str(tmp_path))
+    made = ds_decoded.shared_folder()  # a new run sweeps first, then names its own
+    assert Path(made).name.startswith(f"{ds_decoded.PREFIX}{os.getpid()}-")
+    assert oct(os.stat(made).st_mode & 0o777) == oct(0o700)

@@ -10,15 +10,10 @@ import os
 import secrets
 import shutil
 import sys
-import tempfile
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any, TextIO
 
-import numpy as np
-
-from .._files import replacing
 from ..errors import PFieldsError
 from ..io import save_field, write_image
 from ..runner import (
@@ -28,11 +23,11 @@ from ..runner import (
     imap,
     open_store,
     pool_size,
-    read_local,
     stopping,
 )
 from .config import DatasetConfig, check_settings
-from .media import UnusablePanorama, encode_compact, read_panorama, write_view
+from .decoded import decoded, drop, shared_folder
+from .media import UnusablePanorama, encode_compact, write_view
 from .sources import Panorama, Source, discover, fingerprint
 from .views import make_view, view_camera, view_files, view_record
 
@@ -63,9 +58,6 @@ VIEWS_PER_TASK = (2, 64)
 MIN_VIEWS_PER_PROCESS = 16
 #: Manifest records per task of a panorama with nothing to render.
 _RECORDS_PER_TASK = 64
-#: The largest decoded panorama the local workers share through a temporary file (a
-#: few are in flight at a time; larger ones are decoded by each worker).
-_SHARED_BYTES = 256 * 1024 * 1024
 #: Panoramas fingerprinted per task.
 _PANORAMAS_PER_CHECK = 16
 
@@ -100,32 +92,8 @@ def _panorama_pixels(task: _Task) -> Any:
     url = task.panorama.url
     if _LAST is None or _LAST[0] != url:
         _LAST = None  # free the previous one before reading the next
-        _LAST = (url, _decoded(task))
+        _LAST = (url, decoded(url, task.cache, task.source.get("sha256")))
     return _LAST[1]
-
-
-def _raw_copy(task: _Task) -> Path | None:
-    """Where the decoded pixels of the task's panorama are shared (by its SHA-256)."""
-    sha = task.source.get("sha256")
-    return None if task.cache is None or not sha else Path(task.cache) / f"{sha}.npy"
-
-
-def _decoded(task: _Task) -> Any:
-    """The panorama's pixels, decoded once a machine.
-
-    Memory-mapped from the raw copy another worker of this machine made, or decoded (and
-    the raw copy made for the others) — 37 ms saved a read at 2048×1024.
-    """
-    raw = _raw_copy(task)
-    if raw is not None:
-        with contextlib.suppress(OSError, ValueError):
-            return np.load(raw, mmap_mode="r")
-    with read_local(task.panorama.url) as path:
-        pixels = read_panorama(path)
-    if raw is not None and pixels.nbytes <= _SHARED_BYTES:
-        with contextlib.suppress(OSError), replacing(raw) as tmp, open(tmp, "wb") as handle:
-            np.save(handle, pixels)
-    return pixels
 
 
 def _forget_panorama() -> None:
@@ -434,14 +402,6 @@ def _tasks(
             yield task([], first, min(first + _RECORDS_PER_TASK, views))
 
 
-def _drop_raw(cache: str | None, source: dict[str, Any] | None) -> None:
-    """Remove a panorama's shared decoded copy (its tasks are all back)."""
-    sha = (source or {}).get("sha256")
-    if cache is not None and sha:
-        with contextlib.suppress(OSError):
-            os.remove(os.path.join(cache, f"{sha}.npy"))
-
-
 def generate(
     config: DatasetConfig,
     panoramas: Source,
@@ -564,7 +524,7 @@ def generate(
                 bar = Progress(todo, report, progress, unit="views")
                 # Local workers share each panorama's decoded pixels (one decode a panorama,
                 # not one a worker); a panorama's copy is removed once its tasks are back.
-                cache = tempfile.mkdtemp(prefix="pfields-panoramas-") if own else None
+                cache = shared_folder() if own else None
                 tasks = _tasks(
                     active, done, config, store.location, sources, summary.workers, cache
                 )
@@ -578,7 +538,7 @@ def generate(
                         summary.written += count
                         bar.advance(count)
                         if name != current:
-                            _drop_raw(cache, sources.get(current))
+                            drop(cache, (sources.get(current) or {}).get("sha256"))
                             current, mark = name, manifest.tell()
                         if error is not None and name not in failed:
                             failed[name] = error
