@@ -50,6 +50,12 @@ W, H = 160, 120
 POSE = {"roll": math.radians(8), "pitch": math.radians(-15), "cx": 83.0, "cy": 56.5}
 
 #: A camera of each calibratable model with every own parameter nonzero (COLMAP's names).
+#: The thin-prism fisheyes' coefficients (as benchmarks/calibrate.py's zoo).
+_KB = {"k1": 0.04, "k2": -0.01, "k3": 0.002, "k4": -5e-4}
+_TANGENTIAL = {"p1": 1e-3, "p2": -8e-4}
+_PRISM = {"s1": 5e-4, "s2": -3e-4, "s3": 4e-4, "s4": 2e-4}
+_RAD_TAN = {**_KB, "k5": 1e-4, "k6": -2e-5, **_TANGENTIAL, **_PRISM}
+
 ZOO: dict[str, tuple[pf.Camera, tuple[str, ...] | None]] = {
     "PINHOLE": (pf.Pinhole.from_fov(W, H, 1.2, **POSE), None),
     "UNIFIED": (pf.UnifiedSpherical.from_fov(W, H, 2.0, xi=0.8, **POSE), None),
@@ -85,44 +91,12 @@ ZOO: dict[str, tuple[pf.Camera, tuple[str, ...] | None]] = {
         ("k1", "k2", "k3", "k4"),
     ),
     "THIN_PRISM_FISHEYE": (
-        pf.ThinPrismFisheye.from_fov(
-            W,
-            H,
-            2.4,
-            k1=0.04,
-            k2=-0.01,
-            k3=0.002,
-            k4=-5e-4,
-            p1=1e-3,
-            p2=-8e-4,
-            s1=5e-4,
-            s2=-3e-4,
-            s3=4e-4,
-            s4=2e-4,
-            **POSE,
-        ),
-        ("k1", "k2", "k3", "k4", "p1", "p2", "s1", "s2", "s3", "s4"),
+        pf.ThinPrismFisheye.from_fov(W, H, 2.4, **_KB, **_TANGENTIAL, **_PRISM, **POSE),
+        (*_KB, *_TANGENTIAL, *_PRISM),
     ),
     "RAD_TAN_THIN_PRISM_FISHEYE": (
-        pf.RadTanThinPrismFisheye.from_fov(
-            W,
-            H,
-            2.4,
-            k1=0.04,
-            k2=-0.01,
-            k3=0.002,
-            k4=-5e-4,
-            k5=1e-4,
-            k6=-2e-5,
-            p1=1e-3,
-            p2=-8e-4,
-            s1=5e-4,
-            s2=-3e-4,
-            s3=4e-4,
-            s4=2e-4,
-            **POSE,
-        ),
-        ("k1", "k2", "k3", "k4", "k5", "k6", "p1", "p2", "s1", "s2", "s3", "s4"),
+        pf.RadTanThinPrismFisheye.from_fov(W, H, 2.4, **_RAD_TAN, **POSE),
+        tuple(_RAD_TAN),
     ),
     "EQUIRECTANGULAR": (pf.Equirectangular(W, H, 40.0, 40.0, 80.0, 56.5, 0.1, -0.2), None),
 }
