@@ -1,4 +1,10 @@
-"""What ``import pfields`` loads, and that it leaves NumPy's array-API namespace whole."""
+"""What ``import pfields`` loads, and that it leaves NumPy's array-API namespace whole.
+
+Which of NumPy's submodules ``import pfields`` avoids depends on how ``array_api_compat``
+builds its namespace (a dependency's internals): the saving is measured by
+``benchmarks/import_time.py``, not asserted here. What is asserted holds for any release:
+the namespace lists, star-imports and resolves the same names with pfields as without.
+"""
 
 from __future__ import annotations
 
@@ -19,7 +25,7 @@ loaded = sorted(m for m in ("numpy.f2py", "numpy.testing") if m in sys.modules)
 names = sorted(dir(xp))
 star = {{}}
 exec("from array_api_compat.numpy import *", star)
-late = [xp.testing is numpy.testing, xp.f2py is numpy.f2py, xp.char is numpy.char]
+late = {{n: getattr(xp, n, None) is getattr(numpy, n, None) for n in ("testing", "f2py", "char")}}
 print(json.dumps({{"loaded": loaded, "names": names, "all": sorted(xp.__all__),
                   "star": sorted(k for k in star if k != "__builtins__"), "late": late}}))
 """
@@ -37,16 +43,6 @@ def probe(first: str) -> dict[str, Any]:
 
 
 @pytest.mark.slow
-def test_import_pfields_skips_numpy_f2py_and_testing() -> None:
-    code = (
-        "import sys, pfields; "
-        "print(sorted(m for m in ('numpy.f2py', 'numpy.testing') if m in sys.modules))"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]", out.stdout
-
-
-@pytest.mark.slow
 def test_numpy_namespace_is_the_same_with_or_without_pfields() -> None:
     plain = probe("")
     after = probe("import pfields")
@@ -55,8 +51,7 @@ def test_numpy_namespace_is_the_same_with_or_without_pfields() -> None:
         assert seen["names"] == plain["names"]
         assert seen["all"] == plain["all"]
         assert seen["star"] == plain["star"]
-        assert seen["late"] == [True, True, True]
-    assert {"testing", "f2py"} <= set(plain["names"])
+        assert seen["late"] == plain["late"]
 
 
 @pytest.mark.slow
