@@ -15,6 +15,7 @@ from typing import Any
 from ..cameras import Pinhole
 from ..dataset import FIELD_FORMATS, IMAGE_FORMATS, DatasetConfig, generate
 from ..panorama import PRESETS, samplable_models
+from ..runner import allow_fork
 from ._common import EXIT_STATUS, add_command, parse_size
 from ._jobs import add_executor_arguments, executor_from, run_job
 
@@ -112,6 +113,9 @@ def _main(args: argparse.Namespace) -> int:
 
     def job() -> int:
         with executor_from(args) as executor:
+            # Nothing here has run OpenCV's threads yet: local workers are forked from
+            # this process, with its imports, instead of a fork server importing again.
+            allow_fork()
             summary = generate(
                 config,
                 args.panorama_dir,

@@ -42,6 +42,24 @@ __all__ = ["TMP_PREFIX", "Store", "is_url", "open_store", "read_local"]
 LOCK = ".pfields.lock"
 #: Protocols whose single PUT is atomic (the object appears whole or not at all).
 _ATOMIC_PUT = frozenset({"s3", "s3a", "gs", "gcs", "az", "abfs", "abfss", "adl"})
+#: Descriptors of the lock files this process holds.
+_HELD: set[int] = set()
+
+
+def _close_held_in_child() -> None:
+    """In a forked child: close its copies of the parent's lock descriptors.
+
+    The lock belongs to the parent's run; a child keeping a copy of the descriptor would
+    hold it after the parent is gone (killed, say) until the child ends too.
+    """
+    for fd in _HELD:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _HELD.clear()
+
+
+if hasattr(os, "register_at_fork"):  # POSIX
+    os.register_at_fork(after_in_child=_close_held_in_child)
 
 
 def _location(location: object) -> str:
@@ -295,6 +313,7 @@ class Store:
             _check_lock_content(fd, path)
             os.ftruncate(fd, 0)  # a pid, or empty: pfields' own file
             os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+            _HELD.add(fd)
             try:
                 yield
             finally:
@@ -302,6 +321,7 @@ class Store:
                     with contextlib.suppress(FileNotFoundError):
                         path.unlink()  # while still locked: no run can take the old file
         finally:
+            _HELD.discard(fd)
             os.close(fd)  # releases the flock
 
 

@@ -1,9 +1,10 @@
 """Running tasks: local worker processes that die with their parent, any executor, signals.
 
 - [`process_pool`][pfields.runner.workers.process_pool]: a ``ProcessPoolExecutor`` of
-  spawned processes, each on one OpenCV thread, ignoring Ctrl-C (the parent handles it)
-  and watching its parent: a worker whose parent is gone — killed with ``SIGKILL``
-  included — exits within ``PARENT_POLL`` seconds.
+  local processes (from a fork server, or forked from this process after
+  [`allow_fork`][pfields.runner.workers.allow_fork]), each on one OpenCV thread, ignoring
+  Ctrl-C (the parent handles it) and watching its parent: a worker whose parent is gone —
+  killed with ``SIGKILL`` included — exits within ``PARENT_POLL`` seconds.
 - [`imap`][pfields.runner.workers.imap]: results of ``fn(item)`` in the items' order, with
   at most ``window`` tasks submitted at a time (items are drawn lazily: memory stays
   bounded however many there are) on any ``concurrent.futures.Executor`` — a local pool,
@@ -41,6 +42,7 @@ __all__ = [
     "PARENT_POLL",
     "PoolExecutor",
     "Terminated",
+    "allow_fork",
     "executor_for",
     "exit_status",
     "imap",
@@ -116,8 +118,33 @@ def _start_worker(owner: int, threads: int) -> None:
         opencv().setNumThreads(threads)
 
 
+#: Whether the next [`executor_for`][pfields.runner.workers.executor_for] may fork its
+#: pool from this process (set by [`allow_fork`][pfields.runner.workers.allow_fork]).
+_fork_next = False
+
+
+def allow_fork() -> None:
+    """Let the next own pool fork its workers from this process instead of a fork server.
+
+    For a process that has not run OpenCV's (or another library's) native worker threads
+    yet — the ``pfields`` command before its first task: forking a process whose threads
+    have run can deadlock the child, which is why pools start from a fresh fork server
+    otherwise. Forked, the workers have at once what this process imported, where a fork
+    server first imports it all again (~0.4 s of CPU a run). Only the next call of
+    [`executor_for`][pfields.runner.workers.executor_for] uses it (whether or not it
+    starts a pool), and only while this process runs one Python thread.
+    """
+    global _fork_next
+    _fork_next = True
+
+
+def _forkable() -> bool:
+    """Whether a pool may fork this process now (one Python thread, ``fork`` exists)."""
+    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+
+
 def process_pool(
-    workers: int, *, threads: int = 1, preload: tuple[str, ...] = ()
+    workers: int, *, threads: int = 1, preload: tuple[str, ...] = (), fork: bool = False
 ) -> concurrent.futures.ProcessPoolExecutor:
     """A pool of ``workers`` local processes that die with this one.
 
@@ -131,6 +158,12 @@ def process_pool(
     preload : tuple of str, optional
         Modules the fork server imports once, before it forks the workers (the modules
         of the tasks), so that a worker starts in milliseconds.
+    fork : bool, optional
+        Fork the workers from this process (all at once, at the first ``submit``; no fork
+        server, ``preload`` unused) — only for a process that has run no native worker
+        threads (see [`allow_fork`][pfields.runner.workers.allow_fork]). Ignored (a fork
+        server is used) where ``fork`` does not exist or this process runs more than one
+        Python thread.
 
     Notes
     -----
@@ -150,8 +183,10 @@ def process_pool(
             raise InvalidTypeError(
                 f"preload[{k}] must be a module name (str); got {type(module).__name__}"
             )
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        context: Any = multiprocessing.get_context("forkserver")
+    if fork and _forkable():
+        context: Any = multiprocessing.get_context("fork")
+    elif "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
         context.set_forkserver_preload(["cv2", *modules])
     else:  # pragma: no cover - Windows
         context = multiprocessing.get_context("spawn")
@@ -552,14 +587,18 @@ def executor_for(
 
     Notes
     -----
-    Yields ``None`` (work in this process) when one process is enough. An own pool is
-    yielded as soon as its processes are asked for: until they have all started (the
-    fork server imports the task modules, ~0.5 s), the tasks
-    [`imap`][pfields.runner.workers.imap] submits wait for them and it does the first
-    ones in this process, so the start-up is not serial time. An own pool is shut down at the end;
-    when the block raises (Ctrl-C, [`Terminated`][pfields.runner.workers.Terminated], an
-    error) its processes are ended at once and its queued tasks cancelled.
+    Yields ``None`` (work in this process) when one process is enough. After
+    [`allow_fork`][pfields.runner.workers.allow_fork] an own pool's processes are forked
+    from this process before the block starts (milliseconds). Otherwise it is yielded as
+    soon as its processes are asked for: until they have all started (the fork server
+    imports the task modules, ~0.5 s), the tasks [`imap`][pfields.runner.workers.imap]
+    submits wait for them and it does the first ones in this process, so the start-up
+    is not serial time. An own pool is shut down at the end; when the block raises
+    (Ctrl-C, [`Terminated`][pfields.runner.workers.Terminated], an error) its processes
+    are ended at once and its queued tasks cancelled.
     """
+    global _fork_next
+    fork, _fork_next = _fork_next, False  # for this call only
     if executor is not None:
         yield executor
         return
@@ -571,7 +610,18 @@ def executor_for(
     if count <= 1:
         yield None
         return
-    pool = process_pool(count, preload=preload)
+    fork = fork and _forkable()
+    pool = process_pool(count, preload=preload, fork=fork)
+    if fork:
+        try:
+            pool.submit(_ready)  # forks every process now, from this thread
+            yield pool
+        except BaseException:
+            stop_pool(pool, _processes(pool))
+            raise
+        finally:
+            pool.shutdown(wait=True)
+        return
     try:
         # Start every process now, in a thread (imap works here meanwhile).
         start = _STARTS[id(pool)] = _Start(pool, count)
