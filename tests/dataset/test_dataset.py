@@ -325,8 +325,11 @@ def test_a_machines_workers_share_a_panoramas_decoded_pixels(tmp_path, monkeypat
     ds_decoded.drop(str(cache), sha)  # its tasks are back: the copy goes
     assert list(cache.iterdir()) == []
     ds_decoded.decoded(pano.url, str(cache), sha)
-    ds_decoded.decoded(pano.url, None, sha)  # no folder (Dask): decoded
-    assert len(reads) == 3
+    ds_decoded.decoded(pano.url, None, sha)  # no folder: decoded
+    elsewhere = tmp_path / "on-the-callers-machine"  # a worker of another machine
+    np.testing.assert_array_equal(ds_decoded.decoded(pano.url, str(elsewhere), sha), first)
+    assert len(reads) == 4
+    assert not elsewhere.exists()  # decoded for itself, nothing made
 
 
 @pytest.mark.skipif(os.name != "posix", reason="the sweep is POSIX only")

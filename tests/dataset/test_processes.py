@@ -103,16 +103,15 @@ def wait_for_work(
     """Wait until the run has its workers and has written ``views`` views; its processes
     (with ``may_end``, an empty set if it ended first: little work left runs in-process).
 
-    The run works in-process while its workers start, so a view may be written before
-    they exist: with ``views``, wait for the fork server, the resource tracker and the
-    two workers; without (``views=0``), for the start to have begun (two processes).
+    The command forks its two workers from itself before its first task
+    (``pfields.runner.allow_fork``), so they exist before any view is written.
     """
     deadline = time.monotonic() + 60
-    wanted = 4 if views else 2
+    wanted = 2
     while time.monotonic() < deadline:
         if may_end and proc.poll() is not None:
             return set()
-        if proc.poll() == 0 and views:  # the caller did it all while its workers started
+        if proc.poll() == 0 and views:  # ended before this saw its workers
             pytest.skip("the run ended before its workers had started (a loaded machine)")
         assert proc.poll() is None, proc.communicate()
         procs = descendants(proc.pid)

@@ -399,3 +399,122 @@ def test_an_abort_while_starting_ends_only_its_own_pool():
     shared, alone = done.stdout.splitlines()
     assert shared == "True True [0, 1, 2, 3]"
     assert alone == "False"
+
+
+FORKED = """
+import multiprocessing, os, threading, time
+from pfields.runner import allow_fork, executor_for, workers
+
+def server():
+    return getattr(multiprocessing.forkserver._forkserver, "_forkserver_pid", None)
+
+def parents(pool):
+    return {pool.submit(os.getppid).result() for _ in range(8)}
+
+allow_fork()
+with executor_for(None, 2, 100, min_items_per_process=1) as pool:
+    print(pool._mp_context.get_start_method(), len(workers._processes(pool)),
+          parents(pool) == {os.getpid()}, server())
+with executor_for(None, 2, 100, min_items_per_process=1) as pool:  # used once only
+    print(pool._mp_context.get_start_method(), os.getpid() not in parents(pool))
+allow_fork()
+with executor_for(None, 1, 100, min_items_per_process=1) as pool:  # no pool: used up too
+    pass
+with executor_for(None, 2, 100, min_items_per_process=1) as pool:
+    print(pool._mp_context.get_start_method())
+stop = threading.Event()
+other = threading.Thread(target=stop.wait)
+other.start()
+allow_fork()
+with executor_for(None, 2, 100, min_items_per_process=1) as pool:  # two threads: no fork
+    print(pool._mp_context.get_start_method(), sorted(pool.map(abs, [-1, -2])))
+stop.set()
+other.join()
+"""
+
+
+@pytest.mark.skipif(
+    "fork" not in multiprocessing.get_all_start_methods(), reason="needs the fork start"
+)
+def test_allow_fork_forks_the_next_pool_from_this_process_only():
+    # The processes of the next own pool are forked from the caller before the block
+    # starts (no fork server); later pools, and any pool while another Python thread
+    # runs here, start from the fork server again.
+    done = subprocess.run(
+        [sys.executable, "-c", FORKED], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == [
+        "fork 2 True None",
+        "forkserver True",
+        "forkserver",
+        "forkserver [1, 2]",
+    ]
+
+
+FORKED_LOCK = """
+import os, sys, time
+from pfields.runner import open_store
+
+with open_store(sys.argv[1]).lock():
+    started, ready = os.pipe()
+    child = os.fork()
+    if child == 0:  # a child of the run (a forked worker) outlives it
+        os.write(ready, b"1")  # running (its at-fork handlers have run)
+        time.sleep(60)
+        os._exit(0)
+    os.read(started, 1)
+    print(child, flush=True)
+    os._exit(0)  # the run ends without unlocking: the kernel releases its lock
+"""
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_does_not_hold_its_parents_run_lock(tmp_path):
+    proc = subprocess.Popen(
+        [sys.executable, "-c", FORKED_LOCK, str(tmp_path)], stdout=subprocess.PIPE, text=True
+    )
+    assert proc.stdout is not None
+    child = int(proc.stdout.readline())  # locked, then forked
+    try:
+        assert proc.wait(timeout=30) == 0
+        assert workers._alive(child)  # still running, with its copy of the descriptors
+        with runner.open_store(tmp_path).lock():  # yet the folder is free
+            pass
+    finally:
+        os.kill(child, signal.SIGKILL)
+
+
+THREADS = """
+import os
+import cv2
+from pfields.runner import match_opencv_threads, process_pool
+
+def threads():
+    match_opencv_threads()
+    return cv2.getNumThreads()
+
+cv2.setNumThreads(2)
+with process_pool(1, fork=True) as pool:  # an own pool's worker keeps its one thread
+    print(pool.submit(threads).result(), end=" ")
+match_opencv_threads()
+here = cv2.getNumThreads()
+cv2.setNumThreads(2)
+match_opencv_threads()  # once a process
+print(here, cv2.getNumThreads())
+"""
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"), [("1", "1 1 2"), ("3", "1 3 2"), (None, "1 2 2"), ("x", "1 2 2")]
+)
+def test_opencv_follows_omp_num_threads_outside_own_pools(value, expected):
+    # Dask's nanny sets OMP_NUM_THREADS=1 in its workers; OpenCV reads no such variable.
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}
+    if value is not None:
+        env["OMP_NUM_THREADS"] = value
+    done = subprocess.run(
+        [sys.executable, "-c", THREADS], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == expected.split()

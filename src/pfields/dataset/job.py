@@ -21,6 +21,7 @@ from ..runner import (
     Store,
     executor_for,
     imap,
+    match_opencv_threads,
     open_store,
     pool_size,
     stopping,
@@ -122,6 +123,7 @@ def _render(task: _Task) -> tuple[str, int, str | None, str]:
         return pano.file, 0, str(error), ""
     except (PFieldsError, OSError) as error:
         return pano.file, 0, _unreadable(pano, error), ""
+    match_opencv_threads()
     done, failure = _render_views(task, pixels)
     return pano.file, done, failure, "" if failure is not None else _records(task)
 
@@ -512,7 +514,6 @@ def generate(
                 ) as pool,
             ):
                 summary.workers = pool_size(pool)
-                own = executor is None and pool is not None  # this machine's processes
                 window = 2 * summary.workers + 2
                 sources, summary.changed = _check_sources(
                     store, config, active, done, failed, pool, window
@@ -522,9 +523,11 @@ def generate(
                 todo = len(active) * views - finished
                 summary.skipped = finished
                 bar = Progress(todo, report, progress, unit="views")
-                # Local workers share each panorama's decoded pixels (one decode a panorama,
-                # not one a worker); a panorama's copy is removed once its tasks are back.
-                cache = shared_folder() if own else None
+                # The workers on this machine (a local pool's, a Dask LocalCluster's) share
+                # each panorama's decoded pixels (one decode a panorama, not one a worker;
+                # workers elsewhere do not find the folder and decode for themselves); a
+                # panorama's copy is removed once its tasks are back.
+                cache = shared_folder() if pool is not None else None
                 tasks = _tasks(
                     active, done, config, store.location, sources, summary.workers, cache
                 )

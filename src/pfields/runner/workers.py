@@ -46,6 +46,7 @@ __all__ = [
     "executor_for",
     "exit_status",
     "imap",
+    "match_opencv_threads",
     "pool_size",
     "process_pool",
     "stop_pool",
@@ -109,13 +110,37 @@ def _ready() -> int:
     return os.getpid()
 
 
+#: Whether this process's OpenCV threads are set (an own pool's worker, or matched once).
+_threads_set = False
+
+
 def _start_worker(owner: int, threads: int) -> None:
     """Initializer of every pool process."""
+    global _threads_set
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the group; the owner acts
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     threading.Thread(target=_watch_parent, args=(owner,), daemon=True).start()
     with contextlib.suppress(ImportError):  # tasks that need OpenCV say so themselves
         opencv().setNumThreads(threads)
+    _threads_set = True
+
+
+def match_opencv_threads() -> None:
+    """Run OpenCV on ``OMP_NUM_THREADS`` threads where the environment sets it.
+
+    For tasks that use OpenCV, on any worker but an own pool's (whose processes are on
+    ``threads`` each already): Dask's nanny starts its workers with ``OMP_NUM_THREADS=1``
+    so that the numeric libraries of processes × threads fit the cores, but OpenCV reads
+    no such variable and would run its remap on every core in every worker process.
+    Once a process; nothing where the variable is unset or not a whole number ≥ 1.
+    """
+    global _threads_set
+    if _threads_set:
+        return
+    _threads_set = True
+    value = os.environ.get("OMP_NUM_THREADS", "").strip()
+    if value.isdigit() and 1 <= int(value) <= MAX_WORKERS:
+        opencv().setNumThreads(int(value))
 
 
 #: Whether the next [`executor_for`][pfields.runner.workers.executor_for] may fork its
