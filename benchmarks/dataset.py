@@ -65,11 +65,19 @@ def run(config, source, out, repeat, **kwargs) -> tuple[float, ds.Summary]:
 
 #: ``pfields`` as a command, then the fork server stopped and waited for, so that the CPU
 #: time of the workers it forked counts in this process's children's.
+#: With ``BENCH_FORKSERVER=1`` the workers start from a fork server, as before session 31.
+FORKSERVER = """
+if os.environ.get("BENCH_FORKSERVER"):
+    import pfields.runner, pfields.runner.workers
+    pfields.runner.allow_fork = pfields.runner.workers.allow_fork = lambda: None
+"""
+
 COMMAND = """
 import multiprocessing.forkserver, os, sys
 if os.environ.get("BENCH_OPENCV_THREADS"):  # the in-process run with OpenCV on N threads
     import cv2
     cv2.setNumThreads(int(os.environ["BENCH_OPENCV_THREADS"]))
+""" + FORKSERVER + """
 from pfields.cli import main
 status = main(sys.argv[1:])
 getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
@@ -251,20 +259,31 @@ def trace(source: Path, root: Path, config: ds.DatasetConfig) -> None:
 
 
 #: ``--critical-path``: a module on the workers' path that logs every task as
-#: ``pid start end cpu before`` (wall seconds since the epoch, the task's CPU seconds,
-#: the process's CPU seconds before it).
+#: ``pid start end cpu before faults`` (wall seconds since the epoch, the task's CPU
+#: seconds, the process's CPU seconds before it, its minor page faults).
 TRACER = """
-import os, time
+import os, resource, time
 from pfields.runner import workers
 _task = workers._task
 
 def traced(fn, item):
     start, cpu = time.time(), time.process_time()
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     result = _task(fn, item)
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
     with open(os.environ["PFIELDS_TRACE"], "a") as log:
         print("task", os.getpid(), start, time.time(), time.process_time() - cpu, cpu,
-              file=log)
+              faults, file=log)
     return result
+
+_process_pool = workers.process_pool
+
+def process_pool(*args, **kwargs):  # the caller's CPU seconds when it makes its pool
+    with open(os.environ["PFIELDS_TRACE"], "a") as log:
+        print("pool", os.getpid(), time.time(), time.process_time(), file=log)
+    return _process_pool(*args, **kwargs)
+
+workers.process_pool = process_pool
 """
 
 #: ``pfields dataset`` as a command, its tasks traced, with the caller's start and end
@@ -279,6 +298,7 @@ born = boot + ticks / os.sysconf("SC_CLK_TCK")
 import tracer
 from pfields.runner import workers
 workers._task = tracer.traced
+""" + FORKSERVER + """
 from pfields.cli import main
 status = main(sys.argv[1:])
 server = getattr(multiprocessing.forkserver._forkserver, "_forkserver_pid", None)
@@ -294,8 +314,11 @@ sys.exit(status)
 """
 
 
-def traced_command(source: Path, out: Path, config: ds.DatasetConfig, workers: int) -> dict:
-    """One traced run of the command: its events, wall seconds and CPU seconds."""
+def traced_command(
+    source: Path, out: Path, config: ds.DatasetConfig, workers: int, forkserver: bool = False
+) -> dict:
+    """One traced run of the command: its events, wall seconds and CPU seconds (with
+    ``forkserver``, its workers started from a fork server as before session 31)."""
     folder = Path(tempfile.mkdtemp())
     (folder / "tracer.py").write_text(TRACER)
     log = folder / "trace.txt"
@@ -304,40 +327,48 @@ def traced_command(source: Path, out: Path, config: ds.DatasetConfig, workers: i
     env = {
         "PFIELDS_TRACE": str(log),
         "PYTHONPATH": os.pathsep.join([str(folder), os.environ.get("PYTHONPATH", "")]),
+        **({"BENCH_FORKSERVER": "1"} if forkserver else {}),
     }
     shutil.rmtree(out, ignore_errors=True)
     start = time.time()
     wall, cpu, other = timed_once(args, env)
     exited = start + wall
-    tasks, caller = [], None
+    tasks, caller, pool = [], None, None
     for line in log.read_text().splitlines():
         kind, pid, *values = line.split()
         if kind == "task":
             tasks.append((int(pid), *map(float, values)))
+        elif kind == "pool":
+            pool = float(values[1])
         else:
             caller = (int(pid), *map(float, values))
     shutil.rmtree(folder)
     assert caller is not None
     return {"tasks": sorted(tasks, key=lambda t: t[1]), "caller": caller, "exited": exited,
-            "wall": wall, "cpu": cpu, "other": other}  # fmt: skip
+            "wall": wall, "cpu": cpu, "other": other, "pool": pool}  # fmt: skip
 
 
 def critical_path(run: dict, cores: int) -> dict[str, float]:
     """The parts of a traced run in CPU seconds, and its wall time on ``cores`` idle cores
     (tasks placed as the runner places them, each taking its measured CPU time)."""
-    pid, _, _, _, server = run["caller"]
+    pid, _, _, caller_cpu, server = run["caller"]
     tasks = run["tasks"]
     mine = [t for t in tasks if t[0] == pid]
     theirs = [t for t in tasks if t[0] != pid]
     # Each task: (pid, start, end, CPU seconds, the process's CPU seconds before it).
-    # The caller's CPU before its first task: the interpreter, its imports, the set-up.
-    serial_cpu = mine[0][4]
+    # The caller's CPU before its first task (or, when its workers were forked from it
+    # and it runs none, before it made its pool): the interpreter, imports, the set-up.
+    serial_cpu = mine[0][4] if mine else run["pool"]
     inflation = sum(t[2] - t[1] for t in tasks) / max(sum(t[3] for t in tasks), 1e-9)
     after = run["exited"] - max(t[2] for t in tasks)  # the last task's end to the exit, wall
     after_cpu = after / max(inflation, 1.0)
     work = sum(t[3] for t in tasks)
+    # The caller's CPU outside its tasks after the start (results, manifest, its pool's
+    # threads): shared with the workers' cores.
+    coordination = max(0.0, caller_cpu - serial_cpu - sum(t[3] for t in mine))
     if not theirs:  # one process: its CPU in a row
         estimate = serial_cpu + work + after_cpu
+        coordination = 0.0
     else:  # the caller's tasks on one core from the start; the fork server on another,
         # then the workers' tasks, in order, on whichever core is free first
         ready = serial_cpu + server
@@ -345,46 +376,57 @@ def critical_path(run: dict, cores: int) -> dict[str, float]:
         for t in theirs:
             k = min(range(cores), key=free.__getitem__)
             free[k] = max(free[k], ready) + t[3]
-        estimate = max(free) + after_cpu
+        estimate = max(free) + coordination / cores + after_cpu
     return {"serial start": serial_cpu, "tasks": work, "fork server": server,
-            "after the last task": after_cpu, "estimate": estimate,
-            "load factor": inflation}  # fmt: skip
+            "coordination": coordination, "after the last task": after_cpu,
+            "estimate": estimate, "load factor": inflation}  # fmt: skip
 
 
 def critical(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> None:
-    """1 and 2 workers in turns, each run traced; the parts and the quiet-machine estimate."""
+    """1 worker, 2 forked workers (today) and 2 workers from a fork server (before session
+    31) in turns, each run traced; the parts and the quiet-machine estimate."""
     rows = []
     for turn in range(pairs):
         one = traced_command(source, root / "c1", config, 1)
         two = traced_command(source, root / "c2", config, 2)
-        p1, p2 = critical_path(one, 2), critical_path(two, 2)
+        old = traced_command(source, root / "c3", config, 2, forkserver=True)
+        p1, p2, p3 = (critical_path(r, 2) for r in (one, two, old))
         rows.append([str(turn), f"{one['wall']:.2f}", f"{two['wall']:.2f}",
-                     f"{one['other']:.2f}", f"{two['other']:.2f}",
-                     f"{one['wall'] / two['wall']:.2f}×", f"{p1['load factor']:.2f}",
+                     f"{old['wall']:.2f}", f"{one['other']:.2f}", f"{two['other']:.2f}",
+                     f"{old['other']:.2f}", f"{one['wall'] / two['wall']:.2f}×",
+                     f"{one['wall'] / old['wall']:.2f}×", f"{p1['load factor']:.2f}",
                      f"{p1['serial start']:.2f}", f"{p2['serial start']:.2f}",
-                     f"{p1['tasks']:.2f}", f"{p2['tasks']:.2f}", f"{p2['fork server']:.2f}",
+                     f"{p3['serial start']:.2f}", f"{p1['tasks']:.2f}", f"{p2['tasks']:.2f}",
+                     f"{p3['tasks']:.2f}", f"{p3['fork server']:.2f}",
+                     f"{p2['coordination']:.2f}", f"{p3['coordination']:.2f}",
                      f"{p1['after the last task']:.2f}", f"{p2['after the last task']:.2f}",
-                     f"{p1['estimate']:.2f}", f"{p2['estimate']:.2f}",
-                     f"{p1['estimate'] / p2['estimate']:.2f}×"])  # fmt: skip
+                     f"{p1['estimate']:.2f}", f"{p2['estimate']:.2f}", f"{p3['estimate']:.2f}",
+                     f"{p1['estimate'] / p2['estimate']:.2f}×",
+                     f"{p1['estimate'] / p3['estimate']:.2f}×"])  # fmt: skip
         print(rows[-1], os.getloadavg()[0], flush=True)
-        two_tasks = two["tasks"]
-        by: dict[int, list[float]] = {}
-        for pid, _, _, cpu, _ in two_tasks:
-            by.setdefault(pid, []).append(cpu)
-        born = two["caller"][1]
-        for pid, cpus in by.items():
-            last = max(t[2] for t in two_tasks if t[0] == pid) - born
-            print(f"   2 workers: process {pid}: {len(cpus)} tasks, {sum(cpus):.2f} s CPU, "
-                  f"last ends {last:.2f} s after the command started")  # fmt: skip
+        for label, run in (("1 worker", one), ("2 workers", two), ("2 workers, fork server",
+                                                                    old)):
+            by: dict[int, list[tuple[float, float]]] = {}
+            for pid, _, _, cpu, _, faults in run["tasks"]:
+                by.setdefault(int(pid), []).append((cpu, faults))
+            born = run["caller"][1]
+            for pid, parts in by.items():
+                last = max(t[2] for t in run["tasks"] if t[0] == pid) - born
+                print(f"   {label}: process {pid}: {len(parts)} tasks, "
+                      f"{sum(c for c, _ in parts):.2f} s CPU, "
+                      f"{sum(f for _, f in parts):.0f} minor page faults, "
+                      f"last ends {last:.2f} s after the command started")  # fmt: skip
     views = len(list(source.iterdir())) * config.views_per_panorama
-    print(f"\n{views} views of {config.width}×{config.height}: 1 and 2 workers in turns; "
-          "CPU seconds of each part, and each run on an idle 2-core machine (the parts "
-          "placed as the runner places them)\n")  # fmt: skip
-    print(table(["turn", "1 worker wall s", "2 workers wall s", "others' CPU s (1)", "(2)",
-                 "measured", "load factor",
-                 "serial start s (1)", "(2)", "task CPU s (1)", "(2)", "fork server CPU s",
-                 "after last task s (1)", "(2)", "idle estimate s (1)", "(2)",
-                 "estimated 2 vs 1"], rows))  # fmt: skip
+    print(f"\n{views} views of {config.width}×{config.height}: 1 worker (1), 2 workers "
+          "forked from the command (2) and 2 workers from a fork server as before session "
+          "31 (2fs), in turns; CPU seconds of each part, and each run on an idle 2-core "
+          "machine (the parts placed as the runner places them)\n")  # fmt: skip
+    print(table(["turn", "wall s (1)", "(2)", "(2fs)", "others' CPU s (1)", "(2)", "(2fs)",
+                 "measured (2)", "(2fs)", "load factor (1)",
+                 "serial start s (1)", "(2)", "(2fs)", "task CPU s (1)", "(2)", "(2fs)",
+                 "fork server CPU s (2fs)", "caller's other CPU s (2)", "(2fs)",
+                 "after last task s (1)", "(2)", "idle estimate s (1)", "(2)", "(2fs)",
+                 "estimated (2) vs (1)", "(2fs) vs (1)"], rows))  # fmt: skip
 
 
 def size_per_view(out: Path, sub: str, count: int) -> float:
