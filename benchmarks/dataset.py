@@ -72,17 +72,21 @@ if os.environ.get("BENCH_FORKSERVER"):
     pfields.runner.allow_fork = pfields.runner.workers.allow_fork = lambda: None
 """
 
-COMMAND = """
+COMMAND = (
+    """
 import multiprocessing.forkserver, os, sys
 if os.environ.get("BENCH_OPENCV_THREADS"):  # the in-process run with OpenCV on N threads
     import cv2
     cv2.setNumThreads(int(os.environ["BENCH_OPENCV_THREADS"]))
-""" + FORKSERVER + """
+"""
+    + FORKSERVER
+    + """
 from pfields.cli import main
 status = main(sys.argv[1:])
 getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
 sys.exit(status)
 """
+)
 
 STARTUP = """
 import os, time
@@ -97,6 +101,19 @@ with executor_for(None, {workers}, 10**6, min_items_per_process=1,
 """
 
 
+def dask_as(today: bool) -> None:
+    """On a Dask worker: today's settings, or those before session 31 (each worker decodes
+    every panorama it renders; OpenCV on its default threads)."""
+    import cv2
+
+    from pfields.dataset import decoded
+    from pfields.runner import workers
+
+    decoded.SHARED_BYTES = 256 * 1024 * 1024 if today else 0
+    workers._threads_set = not today
+    cv2.setNumThreads(-1)  # OpenCV's default (every core); today's tasks set it again
+
+
 def startup(workers: int, repeat: int) -> float:
     """Seconds from a fresh process's call to ``workers`` ready processes (a new fork server
     that imports pfields and OpenCV once, then the forks)."""
@@ -109,7 +126,12 @@ def startup(workers: int, repeat: int) -> float:
 
 
 def command(
-    source: Path, out: Path, config: ds.DatasetConfig, workers: int, repeat: int
+    source: Path,
+    out: Path,
+    config: ds.DatasetConfig,
+    workers: int,
+    repeat: int,
+    env: dict[str, str] | None = None,
 ) -> tuple[float, float, float]:
     """Median wall-clock, CPU seconds (all its processes) and other processes' CPU seconds
     of ``pfields dataset``."""
@@ -117,7 +139,7 @@ def command(
     times, cpus, others = [], [], []
     for _ in range(repeat):
         shutil.rmtree(out, ignore_errors=True)
-        wall, own, other = timed_once(args)
+        wall, own, other = timed_once(args, env)
         times.append(wall)
         cpus.append(own)
         others.append(other)
@@ -288,7 +310,8 @@ workers.process_pool = process_pool
 
 #: ``pfields dataset`` as a command, its tasks traced, with the caller's start and end
 #: (wall, CPU) and the fork server's own CPU seconds.
-TRACED_COMMAND = """
+TRACED_COMMAND = (
+    """
 import multiprocessing.forkserver, os, sys, time
 with open("/proc/self/stat") as stat:
     ticks = int(stat.read().rpartition(")")[2].split()[19])
@@ -298,7 +321,9 @@ born = boot + ticks / os.sysconf("SC_CLK_TCK")
 import tracer
 from pfields.runner import workers
 workers._task = tracer.traced
-""" + FORKSERVER + """
+"""
+    + FORKSERVER
+    + """
 from pfields.cli import main
 status = main(sys.argv[1:])
 server = getattr(multiprocessing.forkserver._forkserver, "_forkserver_pid", None)
@@ -312,6 +337,7 @@ with open(os.environ["PFIELDS_TRACE"], "a") as log:
 getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
 sys.exit(status)
 """
+)
 
 
 def traced_command(
@@ -404,8 +430,7 @@ def critical(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> 
                      f"{p1['estimate'] / p2['estimate']:.2f}×",
                      f"{p1['estimate'] / p3['estimate']:.2f}×"])  # fmt: skip
         print(rows[-1], os.getloadavg()[0], flush=True)
-        for label, run in (("1 worker", one), ("2 workers", two), ("2 workers, fork server",
-                                                                    old)):
+        for label, run in (("1 worker", one), ("2 workers", two), ("2 workers, fork server", old)):
             by: dict[int, list[tuple[float, float]]] = {}
             for pid, _, _, cpu, _, faults in run["tasks"]:
                 by.setdefault(int(pid), []).append((cpu, faults))
@@ -471,6 +496,9 @@ def main() -> None:
         two, cpu2, other2 = command(source, root / "o2", config, 2, args.repeat)
         rows.append(["pfields dataset --workers 1", one, cpu1, 1.0, other1])
         rows.append(["pfields dataset --workers 2", two, cpu2, one / two, other2])
+        old = command(source, root / "o2fs", config, 2, args.repeat, {"BENCH_FORKSERVER": "1"})
+        rows.append(["pfields dataset --workers 2, from a fork server (before session 31)",
+                     old[0], old[1], one / old[0], old[2]])  # fmt: skip
         if not args.no_dask:
             try:
                 import distributed
@@ -483,12 +511,21 @@ def main() -> None:
                 with distributed.Client(cluster) as client:
                     executor = client.get_executor()
                     ds.generate(config, source, root / "warm", executor=executor, progress=False)
-                    busy = machine_busy()
-                    dask, _ = run(config, source, root / "o3", args.repeat, executor=executor)
-                    busy = (machine_busy() - busy) / args.repeat
+                    times: dict[bool, list[float]] = {True: [], False: []}
+                    busy = {True: 0.0, False: 0.0}
+                    for _ in range(args.repeat):  # today and as before session 31, in turns
+                        for today in (True, False):
+                            client.run(dask_as, today)
+                            before = machine_busy()
+                            seconds, _ = run(config, source, root / "o3", 1, executor=executor)
+                            busy[today] += (machine_busy() - before) / args.repeat
+                            times[today].append(seconds)
                 cluster.close()
-                rows.append(["generate on a Dask LocalCluster (2 processes, running)", dask,
-                             float("nan"), one / dask, float("nan"), busy])  # fmt: skip
+                for today, label in ((True, ""), (False, ", as before session 31")):
+                    dask = statistics.median(times[today])
+                    rows.append([f"generate on a Dask LocalCluster (2 processes, running){label}",
+                                 dask, float("nan"), one / dask, float("nan"),
+                                 busy[today]])  # fmt: skip
         print(
             f"\n{args.panoramas} panoramas 2048×1024 PNG × {args.views} views of {args.size} "
             f"= {views} views, median of {args.repeat}\n"
