@@ -454,6 +454,66 @@ def critical(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> 
                  "estimated (2) vs (1)", "(2fs) vs (1)"], rows))  # fmt: skip
 
 
+#: ``--contention``: one process rendering ``views`` views (OpenCV on one thread, nothing
+#: written), printing its wall and CPU seconds once all processes of the turn are ready.
+RENDER = """
+import sys, time
+import cv2
+cv2.setNumThreads(1)
+from pfields import dataset as ds
+from pfields.dataset.media import read_panorama
+from pfields.dataset.views import make_view, view_camera
+config = ds.DatasetConfig(views_per_panorama=1000, width={width}, height={height})
+pixels = read_panorama({panorama!r})
+make_view(pixels, *view_camera(config, "warm", 0))
+print("ready", flush=True)
+sys.stdin.readline()  # all processes start together
+start, cpu = time.perf_counter(), time.process_time()
+for index in range({views}):
+    make_view(pixels, *view_camera(config, "pano", index))
+print(time.perf_counter() - start, time.process_time() - cpu, flush=True)
+"""
+
+
+def contention(source: Path, config: ds.DatasetConfig, views: int, turns: int) -> None:
+    """The same rendering in 1 process, then in 2 at once: does the second core double the
+    throughput of this machine at all (shared caches, memory, the host's cores)?"""
+    panorama = str(sorted(source.iterdir())[0])
+    code = RENDER.format(width=config.width, height=config.height, panorama=panorama,
+                         views=views)  # fmt: skip
+    rows = []
+    for turn in range(turns):
+        row = [str(turn)]
+        for count in (1, 2):
+            procs = [subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
+                                      stdout=subprocess.PIPE, text=True)
+                     for _ in range(count)]  # fmt: skip
+            for proc in procs:
+                assert proc.stdout is not None
+                assert proc.stdout.readline().strip() == "ready"
+            busy, start = machine_busy(), time.perf_counter()
+            for proc in procs:
+                assert proc.stdin is not None
+                proc.stdin.write("go\n")
+                proc.stdin.flush()
+            parts = [proc.communicate()[0].split() for proc in procs]
+            wall = time.perf_counter() - start
+            cpu = sum(float(cpu) for _, cpu in parts)
+            other = max(0.0, machine_busy() - busy - cpu)
+            row += [f"{wall:.2f}", f"{cpu / (views * count) * 1e3:.1f}", f"{other:.2f}"]
+            if count == 1:
+                one = wall
+            else:
+                row.append(f"{2 * one / wall:.2f}×")
+        rows.append(row)
+        print(rows[-1], os.getloadavg()[0], flush=True)
+    print(f"\n{views} views of {config.width}×{config.height} a process (no writes, OpenCV "
+          "on one thread), 1 process then 2 at once, in turns\n")  # fmt: skip
+    print(table(["turn", "1 process wall s", "CPU ms/view", "others' CPU s",
+                 "2 processes wall s", "CPU ms/view", "others' CPU s",
+                 "throughput 2 vs 1"], rows))  # fmt: skip
+
+
 def size_per_view(out: Path, sub: str, count: int) -> float:
     files = list((out / sub).rglob("*.*")) if (out / sub).is_dir() else []
     return sum(p.stat().st_size for p in files) / max(count, 1) / 1024
@@ -469,6 +529,8 @@ def main() -> None:
     parser.add_argument("--size", default="320x320", help="view size WxH")
     parser.add_argument("--pairs", type=int, default=0, help="only 1 vs 2 workers, alternately")
     parser.add_argument("--trace", action="store_true", help="every task's start and end")
+    parser.add_argument("--contention", type=int, default=0, metavar="TURNS",
+                        help="the same rendering in 1 process, then 2 at once")  # fmt: skip
     parser.add_argument("--critical-path", type=int, default=0, metavar="TURNS",
                         help="1 and 2 workers traced in turns: the critical path")  # fmt: skip
     args = parser.parse_args()
@@ -484,6 +546,9 @@ def main() -> None:
         config = ds.DatasetConfig(views_per_panorama=args.views, width=width, height=height)
         if args.trace:
             trace(source, root, config)
+            return
+        if args.contention:
+            contention(source, config, args.views, args.contention)
             return
         if args.critical_path:
             critical(source, root, config, args.critical_path)
