@@ -4,6 +4,8 @@ each field storage format with its size per view.
     python benchmarks/dataset.py [--panoramas 16] [--views 8] [--size 320x320] [--repeat 3]
     python benchmarks/dataset.py --pairs 20 [--panoramas 16] [--views 32]
     python benchmarks/dataset.py --trace [--panoramas 4 --views 40 --size 512x512]
+    python benchmarks/dataset.py --critical-path 4 [--panoramas 4 --views 40 --size 512x512]
+    python benchmarks/dataset.py --contention 3 [--panoramas 1 --views 40 --size 512x512]
 
 The workload of issue 24 is ``--panoramas 4 --views 40 --size 512x512`` (160 views).
 
@@ -17,11 +19,22 @@ With ``--trace`` it runs ``generate`` with 2 local workers, then on a Dask Local
 call) and CPU time by process — the parent's tasks too (it works while its workers
 start) — with the time before the first task and after the last: the critical path.
 
+With ``--critical-path N`` it runs the command with 1 worker, 2 workers (forked from the
+command) and 2 workers from a fork server (as before session 31) in turns, each traced:
+the CPU seconds of each part (serial start, tasks, fork server, the caller's other CPU,
+after the last task), page faults per process, and each run placed on an idle 2-core
+machine as the runner places it. With ``--contention N`` it renders the same views (no
+writes, OpenCV on one thread) in one process, then in two at once: whether the second
+core doubles this machine's throughput at all.
+
 Every run makes the whole dataset into a fresh folder: reading the PNG panoramas,
 rendering, the fields, every write and the manifest. The local rows time the command
 (``python -m pfields dataset ... --workers N``) from start to exit, as a user sees it —
-the interpreter's start and imports and the workers' start included; the Dask row times
-``generate`` on a running cluster. Worker start-up is also measured on its own.
+the interpreter's start and imports and the workers' start included (a row with the
+workers from a fork server, as before session 31, too); the Dask rows time ``generate``
+on a running cluster, today's settings and those before session 31 (each worker
+decoding every panorama it renders, OpenCV on its default threads) in turns. Worker
+start-up is also measured on its own.
 """
 
 from __future__ import annotations
