@@ -9,8 +9,9 @@ each field storage format with its size per view.
 
 The workload of issue 24 is ``--panoramas 4 --views 40 --size 512x512`` (160 views).
 
-With ``--pairs N`` it only runs 1 worker, 1 worker with OpenCV on one thread, and 2 workers
-in turns, N times, and prints each run with the CPU time *other* processes used meanwhile
+With ``--pairs N`` it only runs 1 worker, 1 worker with OpenCV on one thread, 2 workers and
+2 workers from a fork server (as before session 31) in turns, N times, and prints each
+run with the CPU time *other* processes used meanwhile
 (the machine's busy time from ``/proc/stat`` minus this run's own CPU time): on a shared
 machine, only the turns where every run had the machine to itself measure the speed-up.
 
@@ -189,8 +190,13 @@ def timed_once(args: list[str], env: dict[str, str] | None = None) -> tuple[floa
     return wall, own, max(busy - own, 0.0)
 
 
-#: The runs of ``--pairs``, taking turns: (label, workers, OpenCV threads of the parent).
-TURNS = (("1 worker", 1, None), ("1 worker, OpenCV 1 thread", 1, "1"), ("2 workers", 2, None))
+#: The runs of ``--pairs``, taking turns: (label, workers, the command's environment).
+TURNS = (
+    ("1 worker", 1, {}),
+    ("1 worker, OpenCV 1 thread", 1, {"BENCH_OPENCV_THREADS": "1"}),
+    ("2 workers", 2, {}),
+    ("2 workers, fork server", 2, {"BENCH_FORKSERVER": "1"}),
+)
 
 
 def interleaved(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> None:
@@ -200,16 +206,15 @@ def interleaved(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) 
     rows, quiet = [], []
     for index in range(pairs):
         runs = []
-        for _, workers, threads in TURNS:
+        for _, workers, env in TURNS:
             out = root / f"i{workers}"
             shutil.rmtree(out, ignore_errors=True)
-            env = {"BENCH_OPENCV_THREADS": threads} if threads else None
             runs.append(timed_once(dataset_args(source, out, config, workers), env))
-        (w1, _, _), (w1t, _, _), (w2, _, _) = runs
+        (w1, _, _), (w1t, _, _), (w2, _, _), (w2fs, _, _) = runs
         row = [str(index)]
         for wall, own, other in runs:
             row += [f"{wall:.2f}", f"{own:.2f}", f"{other:.2f}"]
-        rows.append([*row, f"{w1 / w2:.2f}×", f"{w1t / w2:.2f}×"])
+        rows.append([*row, f"{w1 / w2:.2f}×", f"{w1t / w2:.2f}×", f"{w1 / w2fs:.2f}×"])
         if max(other / wall for wall, _, other in runs) < 0.1:  # others < 10 % of a core
             quiet.append((w1 / w2, w1t / w2))
         print(rows[-1], os.getloadavg()[0], flush=True)
@@ -217,7 +222,7 @@ def interleaved(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) 
     header = ["turn"]
     for label, _, _ in TURNS:
         header += [f"{label} s", "CPU s", "others' CPU s"]
-    header += ["2 workers vs 1", "vs 1 on one thread"]
+    header += ["2 workers vs 1", "vs 1 on one thread", "fork server vs 1"]
     print(table(header, rows))
     if quiet:
         first = [q[0] for q in quiet]
