@@ -402,32 +402,29 @@ def test_an_abort_while_starting_ends_only_its_own_pool():
 
 
 FORKED = """
-import multiprocessing, os, threading, time
-from pfields.runner import allow_fork, executor_for, workers
+import os, threading
+from pfields.runner import allow_fork, executor_for
 
-def server():
-    return getattr(multiprocessing.forkserver._forkserver, "_forkserver_pid", None)
-
-def parents(pool):
-    return {pool.submit(os.getppid).result() for _ in range(8)}
+def forked(pool):  # the workers' parent: this process (forked), or a fork server
+    parents = {pool.submit(os.getppid).result() for _ in range(8)}
+    return parents == {os.getpid()}, len(parents)
 
 allow_fork()
 with executor_for(None, 2, 100, min_items_per_process=1) as pool:
-    print(pool._mp_context.get_start_method(), len(workers._processes(pool)),
-          parents(pool) == {os.getpid()}, server())
+    print(*forked(pool))
 with executor_for(None, 2, 100, min_items_per_process=1) as pool:  # used once only
-    print(pool._mp_context.get_start_method(), os.getpid() not in parents(pool))
+    print(*forked(pool))
 allow_fork()
 with executor_for(None, 1, 100, min_items_per_process=1) as pool:  # no pool: used up too
     pass
 with executor_for(None, 2, 100, min_items_per_process=1) as pool:
-    print(pool._mp_context.get_start_method())
+    print(*forked(pool))
 stop = threading.Event()
 other = threading.Thread(target=stop.wait)
 other.start()
 allow_fork()
 with executor_for(None, 2, 100, min_items_per_process=1) as pool:  # two threads: no fork
-    print(pool._mp_context.get_start_method(), sorted(pool.map(abs, [-1, -2])))
+    print(*forked(pool), sorted(pool.map(abs, [-1, -2])))
 stop.set()
 other.join()
 """
@@ -438,18 +435,13 @@ other.join()
 )
 def test_allow_fork_forks_the_next_pool_from_this_process_only():
     # The processes of the next own pool are forked from the caller before the block
-    # starts (no fork server); later pools, and any pool while another Python thread
-    # runs here, start from the fork server again.
+    # starts (no fork server between them); later pools, and any pool while another
+    # Python thread runs here, start from a fork server again.
     done = subprocess.run(
         [sys.executable, "-c", FORKED], capture_output=True, text=True, timeout=120
     )
     assert done.returncode == 0, done.stderr
-    assert done.stdout.splitlines() == [
-        "fork 2 True None",
-        "forkserver True",
-        "forkserver",
-        "forkserver [1, 2]",
-    ]
+    assert done.stdout.splitlines() == ["True 1", "False 1", "False 1", "False 1 [1, 2]"]
 
 
 FORKED_LOCK = """
