@@ -19,7 +19,7 @@ import numpy as np
 from .base import ModelCalibration
 from .priors import PriorTerm, prior_values, prior_weights
 from .problem import F64, Problem, Samples
-from .solver import DAMPING_FALL, DenseSystem, Solution, levenberg_marquardt, loss_weights
+from .solver import DAMPING_FALL, DenseSystem, Solution, levenberg_marquardt, robust_normal
 from .uncertainty import ResidualCorrelation, correlated_score, sandwich
 
 __all__ = ["LARGE_RESIDUAL", "ImageFit", "ImagePoint", "Uncertainty", "residual_warning"]
@@ -47,6 +47,9 @@ class ImagePoint:
         ``ρ'`` and ``max(ρ' + 2zρ'', 0)`` of the loss.
     prior_residuals : ndarray, shape (K,)
     prior_jacobian : ndarray, shape (K, P), or None
+    data_normal : (ndarray (P, P), ndarray (P,)), or None
+        ``Jᵀ diag(ψ') J`` and ``Jᵀ ψ`` when computed with the weights (else from
+        ``jacobian`` on demand).
     """
 
     theta: F64
@@ -58,10 +61,13 @@ class ImagePoint:
     curvature_weight: F64
     prior_residuals: F64
     prior_jacobian: F64 | None
+    data_normal: tuple[F64, F64] | None = None
 
     @functools.cached_property
     def data_hessian(self) -> F64:
         """``Jᵀ diag(ψ') J``, shape (P, P)."""
+        if self.data_normal is not None:
+            return self.data_normal[0]
         assert self.jacobian is not None
         jw = self.jacobian * np.sqrt(self.curvature_weight)[:, None]
         out: F64 = jw.T @ jw  # numpy's matmul takes the symmetric (syrk) route
@@ -79,7 +85,10 @@ class ImagePoint:
         if self.jacobian is None:
             return None
         hessian = self.data_hessian.copy()
-        grad = self.jacobian.T @ self.influence
+        if self.data_normal is not None:
+            grad = self.data_normal[1].copy()
+        else:
+            grad = self.jacobian.T @ self.influence
         if self.prior_jacobian is not None and self.prior_jacobian.size:
             hessian += self.prior_jacobian.T @ self.prior_jacobian
             grad = grad + self.prior_jacobian.T @ self.prior_residuals
@@ -150,7 +159,7 @@ class ImageFit:
         try:
             with np.errstate(all="ignore"):
                 r, jac = self.plugin.residuals(self.problem, self.samples, theta, jacobian=jacobian)
-                cost, d1, curvature = loss_weights(r, self.loss, self.scale)
+                cost, d1, curvature, normal = robust_normal(r, jac, self.loss, self.scale)
         except (ArithmeticError, ValueError):  # a trial so far out that the camera overflows
             size = 2 * self.samples.count
             nothing = np.full(size, np.nan)
@@ -167,6 +176,7 @@ class ImageFit:
             curvature_weight=curvature,
             prior_residuals=np.zeros(0),
             prior_jacobian=np.zeros((0, self.problem.size)) if jacobian else None,
+            data_normal=normal,
         )
         return self.with_prior_terms(point)
 

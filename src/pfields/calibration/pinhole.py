@@ -75,9 +75,9 @@ def _block(
     ox, oy = samples.up_x[k0:k1], samples.up_y[k0:k1]
     sqrt_up, sqrt_latitude = samples.sqrt_up[k0:k1], samples.sqrt_latitude[k0:k1]
     res_up, res_lat = residuals[k0:k1], residuals[m + k0 : m + k1]
-    np.arctan2(ox * uy - oy * ux, ox * ux + oy * uy, out=res_up)
+    _angle(ox * uy - oy * ux, ox * ux + oy * uy, res_up)
     res_up *= sqrt_up
-    np.arctan2(n, c, out=res_lat)
+    _angle(n, c, res_lat)
     res_lat -= samples.latitude[k0:k1]
     res_lat *= sqrt_latitude
     if jac_t is None:
@@ -122,6 +122,22 @@ def _block(
     if problem.estimate_cy:
         up[col] = az * a_up
         lat[col] = (-ay / fy) * el + nq * (yn / fy)
+
+
+def _angle(s: F64, c: F64, out: F64) -> None:
+    """``atan2(s, c)`` into ``out``: ``atan(s / c)`` where ``c > 0``, ``atan2`` elsewhere.
+
+    NumPy's float64 ``arctan`` is about half the price of its ``arctan2`` on machines
+    without AVX-512 (both libm calls); for ``c > 0`` the two agree to an ulp or two. The
+    other samples (an up residual beyond 90°, the zenith pixel) are few: ``atan2`` itself,
+    with its signs and zeros.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        np.divide(s, c, out=out)
+    np.arctan(out, out=out)
+    other = np.flatnonzero(~(c > 0))
+    if other.size:
+        out[other] = np.arctan2(s[other], c[other])
 
 
 class PinholeCalibration(ModelCalibration):

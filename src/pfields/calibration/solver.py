@@ -45,6 +45,7 @@ __all__ = [
     "Solution",
     "levenberg_marquardt",
     "loss_weights",
+    "robust_normal",
     "robust_rho",
 ]
 
@@ -56,6 +57,10 @@ _TINY = 1e-30
 DAMPING_FALL = 1.0 / 3.0
 #: ``μ`` of the first step, relative to the diagonal of ``H``.
 INITIAL_DAMPING = 1e-3
+#: Residuals per block of ``robust_normal``: the per-residual temporaries of the loss stay
+#: in the core's cache (whole-length ones of 10⁵ pixels went to memory, and their fresh
+#: pages cost more than the arithmetic), and ``Jᵀ W J`` of a block is one small product.
+_BLOCK = 8192
 
 
 def robust_rho(z: F64, loss: str) -> tuple[F64, F64, F64]:
@@ -102,10 +107,59 @@ def loss_weights(residuals: F64, loss: str, scale: float) -> tuple[float, F64, F
         s = np.sqrt(np.maximum(z, 1.0))
         cost = 0.5 * scale * scale * float(np.sum(np.where(inside, z, 2 * s - 1)))
         return cost, 1.0 / s, inside.astype(np.float64)
+    if loss == "cauchy":  # ρ' + 2zρ'' = (1 − z) / (1 + z)²
+        d1 = 1.0 / (1.0 + z)
+        curvature = (1.0 - z) * d1
+        curvature *= d1
+        np.maximum(curvature, 0.0, out=curvature)
+        return 0.5 * scale * scale * float(np.sum(np.log1p(z))), d1, curvature
     rho, d1, d2 = robust_rho(z, loss)
     cost = 0.5 * scale * scale * float(np.sum(rho))
     curvature = np.maximum(d1 + 2.0 * z * d2, 0.0)
     return cost, d1, curvature
+
+
+def robust_normal(
+    residuals: F64, jacobian: F64 | None, loss: str, scale: float
+) -> tuple[float, F64, F64, tuple[F64, F64] | None]:
+    """``loss_weights`` and, with the Jacobian, the data's normal equations, in blocks.
+
+    Parameters
+    ----------
+    residuals : ndarray, shape (M,)
+    jacobian : ndarray, shape (M, P), or None
+    loss : str
+    scale : float
+
+    Returns
+    -------
+    cost, gradient_weight, curvature_weight
+        As ``loss_weights``.
+    normal : (ndarray (P, P), ndarray (P,)) or None
+        ``Jᵀ diag(ψ') J`` and ``Jᵀ (ρ' r)`` (None without the Jacobian).
+
+    Notes
+    -----
+    One pass in blocks of ``_BLOCK`` residuals: the weights of a block, then its
+    contributions to ``JᵀWJ`` and ``Jᵀψ`` while it is in cache. The same numbers as
+    ``loss_weights`` and the whole-length products, to rounding.
+    """
+    m = residuals.shape[0]
+    d1, curvature = np.empty(m), np.empty(m)
+    size = 0 if jacobian is None else jacobian.shape[1]
+    hessian, grad = np.zeros((size, size)), np.zeros(size)
+    cost = 0.0
+    for k0 in range(0, m, _BLOCK):
+        k1 = min(m, k0 + _BLOCK)
+        r = residuals[k0:k1]
+        part, d1[k0:k1], curvature[k0:k1] = loss_weights(r, loss, scale)
+        cost += part
+        if jacobian is not None:
+            rows = jacobian[k0:k1].T  # (P, B): contiguous rows for a (P, M) layout's view
+            weighted = rows * np.sqrt(curvature[k0:k1])
+            hessian += weighted @ weighted.T
+            grad += rows @ (d1[k0:k1] * r)
+    return cost, d1, curvature, None if jacobian is None else (hessian, grad)
 
 
 class NormalSystem(Protocol):

@@ -172,8 +172,7 @@ def _cells(
     if n == height * width:  # every grid point, in row-major order: sums of blocks
         rows = np.arange(0, height, block)
         cols = np.arange(0, width, block)
-        full = pair.reshape(-1, height, width)
-        sums = np.add.reduceat(np.add.reduceat(full, rows, axis=1), cols, axis=2)
+        sums = _block_sums(pair.reshape(-1, height, width), block)
         counts = np.outer(np.diff(rows, append=height), np.diff(cols, append=width))
         return sums.reshape(*lead, 2, *shape), counts.astype(np.float64)
     sums = np.empty((pair.shape[0], size))
@@ -181,6 +180,31 @@ def _cells(
         sums[k] = np.bincount(flat, weights=pair[k], minlength=size)
     counts = np.bincount(flat, minlength=size).astype(np.float64)
     return sums.reshape(*lead, 2, *shape), counts.reshape(shape)
+
+
+def _block_sums(full: F64, block: int) -> F64:
+    """Sums of ``block × block`` tiles of ``(K, R, C)`` images: ``(K, ⌈R/b⌉, ⌈C/b⌉)``.
+
+    ``block`` strided additions along each axis (the last tile of a row or column may be
+    partial): a few times faster than ``np.add.reduceat`` over two axes, the same sums to
+    rounding.
+    """
+    k, height, width = full.shape
+    whole_r, whole_c = height // block, width // block
+    rows = np.empty((k, -(-height // block), width))
+    tiles = full[:, : whole_r * block].reshape(k, whole_r, block, width)
+    np.copyto(rows[:, :whole_r], tiles[:, :, 0])
+    for j in range(1, block):
+        rows[:, :whole_r] += tiles[:, :, j]
+    if height % block:
+        rows[:, whole_r] = full[:, whole_r * block :].sum(axis=1)
+    out = np.empty((k, rows.shape[1], -(-width // block)))
+    np.copyto(out[..., :whole_c], rows[..., 0 : whole_c * block : block])
+    for j in range(1, block):
+        out[..., :whole_c] += rows[..., j : whole_c * block : block]
+    if width % block:
+        out[..., whole_c] = rows[..., whole_c * block :].sum(axis=-1)
+    return out
 
 
 def axis_profile(images: F64, mask: F64, axis: int, count: int) -> F64:
@@ -279,9 +303,9 @@ def _estimate(
     kernel *= window
     if fit is not None:
         jacobian, weights = fit
-        jw = jacobian * np.sqrt(weights)[:, None]
-        sums = _cells(samples, jw.T, block, index)[0]
-        kernel += _projection_correction(samples, sums, jw.T @ jw, mask, window, kernel)
+        jw_t = jacobian.T * np.sqrt(weights)  # (P, 2N): rows, as the cells take them
+        sums = _cells(samples, jw_t, block, index)[0]
+        kernel += _projection_correction(samples, sums, jw_t @ jw_t.T, mask, window, kernel)
     # n_eff = N · (variance per sample) / (long-run variance per sample)
     per_sample = float(influence @ influence) / n
     per_cell = n / float(mask.sum())
