@@ -40,6 +40,7 @@ from ..fields import perspective_at
 from .fit import ImageFit
 from .plugins import calibration_for
 from .problem import F64, Problem, Samples
+from .samples import thin_grid
 from .solver import loss_weights
 from .uncertainty import EXACT, condition_number, unseparated
 
@@ -49,6 +50,7 @@ if TYPE_CHECKING:
 __all__ = [
     "MODEL_CHECK_REDUCTION",
     "NARROW_VFOV",
+    "SCORE_PIXELS",
     "SIGNIFICANCE",
     "STRONG_CORRELATION",
     "WEAK",
@@ -77,6 +79,11 @@ _CONFIRM_MODELS = 2
 _SAME_COST = 0.01
 #: At most this many samples are used to find the horizon.
 _HORIZON_SAMPLES = 2048
+#: The score tests run on a thinning of the samples to at most this many pixels (when
+#: there are more than twice as many): their statistic is a ratio of costs, whose value
+#: does not grow with the pixels, and an evaluation of a lens model's field costs about
+#: its fixed overhead below this size.
+SCORE_PIXELS = 1024
 
 
 def diagnose(
@@ -223,13 +230,23 @@ class _Restricted:
 
 
 def _restricted(setup: Setup, fitted: Fitted) -> _Restricted | None:
-    """The fit's residuals and Jacobian, on the coarse grid when there is one (cheap)."""
+    """The fit's residuals and Jacobian on a thinning of its samples (``SCORE_PIXELS``).
+
+    The coarse grid when there is one, thinned further to at most ``SCORE_PIXELS``
+    pixels when it has more than twice as many (and is a grid).
+    """
     point = fitted.point
     if point.jacobian is None:
         return None
-    if setup.coarse is None or setup.coarse_index is None:
+    samples, index = setup.samples, None
+    if setup.coarse is not None and setup.coarse_index is not None:
+        samples, index = setup.coarse, setup.coarse_index
+    if samples.count > 2 * SCORE_PIXELS and samples.grid is not None:
+        samples, thinned = thin_grid(samples, SCORE_PIXELS)
+        index = thinned if index is None else index[thinned]
+    if index is None:
         return _Restricted(
-            setup.samples,
+            samples,
             point.residuals,
             point.jacobian,
             point.curvature_weight,
@@ -237,19 +254,10 @@ def _restricted(setup: Setup, fitted: Fitted) -> _Restricted | None:
             point.data_cost,
         )
     n = setup.samples.count
-    index = np.concatenate([setup.coarse_index, setup.coarse_index + n])
-    residuals = point.residuals[index]
+    rows = np.concatenate([index, index + n])
+    residuals = point.residuals[rows]
     cost, d1, curvature = loss_weights(residuals, setup.fit.loss, setup.fit.scale)
-    influence = d1 * residuals
-    jacobian = point.jacobian[index]
-    return _Restricted(
-        setup.coarse,
-        residuals,
-        jacobian,
-        curvature,
-        influence,
-        cost,
-    )
+    return _Restricted(samples, residuals, point.jacobian[rows], curvature, d1 * residuals, cost)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -386,7 +394,7 @@ def model_check(setup: Setup, fitted: Fitted) -> list[str]:
     models for the pinhole): the score of ``M``'s extra estimated parameters at the fit
     (the gradient of the cost with respect to them, the fitted parameters partialled out)
     and the cost reduction one Gauss–Newton step from there predicts. That is cheap (one
-    evaluation per parameter, on at most the default grid's pixels). The models whose
+    evaluation per parameter, on at most ``SCORE_PIXELS`` of the pixels). The models whose
     predicted reduction reaches ``MODEL_CHECK_REDUCTION`` (10 %; a correct model's noise
     gives ~χ²/2 n_eff, about 1 %) are fitted (each from the best of that step and ``M``'s
     own starting points) in Occam's order — fewer extra parameters first, then
