@@ -312,20 +312,31 @@ def _extra_columns(fit: ImageFit, theta: F64, base: F64, extra: tuple[int, ...])
 
 
 def _score_test(
-    fit: _Restricted, extended: ImageFit, theta: F64, extra: tuple[int, ...]
+    fit: _Restricted,
+    extended: ImageFit,
+    theta: F64,
+    extra: tuple[int, ...],
+    *,
+    declared: bool = False,
 ) -> _Score | None:
     """Score test of ``extended``'s ``extra`` parameters at ``θ`` (at their defaults).
 
     The information of the extra parameters may be singular (a parameter whose effect
     vanishes at the special case, as FOV's even ``ω`` or EUCM's ``β`` at ``α = 0``): the
     step is the minimum-norm one (pseudo-inverse), and a parameter without effect predicts
-    no reduction.
+    no reduction. ``declared``: every parameter of ``extended`` beyond the fitted problem's
+    is at its default, where the model is the fitted one by its declared special case, so
+    the fit's residuals are its residuals at ``θ`` (to rounding: 4e-16 rad for the
+    pinhole's six); otherwise they are evaluated and compared.
     """
     problem = extended.problem
     with np.errstate(all="ignore"):
-        base = extended.plugin.residuals(problem, extended.samples, theta)[0]
-        if not np.allclose(base, fit.residuals, rtol=1e-6, atol=1e-9):
-            return None  # not this model's special case at these values
+        if declared:
+            base = fit.residuals
+        else:
+            base = extended.plugin.residuals(problem, extended.samples, theta)[0]
+            if not np.allclose(base, fit.residuals, rtol=1e-6, atol=1e-9):
+                return None  # not this model's special case at these values
         columns = _extra_columns(extended, theta, base, extra)
     if not np.isfinite(columns).all():
         return None
@@ -414,6 +425,9 @@ def model_check(setup: Setup, fitted: Fitted) -> list[str]:
     if restricted is None or not restricted.data_cost > 0:
         return []
     problem = setup.problem
+    # a fit without own or held parameters (the pinhole) is every extended model at its
+    # defaults: its residuals need no second evaluation
+    declared = not problem.own and not problem.fixed
     flagged = []
     for name, cls in MODELS.items():
         if (
@@ -433,7 +447,7 @@ def model_check(setup: Setup, fitted: Fitted) -> list[str]:
             setup.fit.scale,
         )
         theta = _embed(problem, extended_problem, fitted.point.theta)
-        score = _score_test(restricted, test, theta, extra)
+        score = _score_test(restricted, test, theta, extra, declared=declared)
         if score is not None and score.reduction >= MODEL_CHECK_REDUCTION:
             flagged.append(_Candidate(name, test, theta, extra, score))
     if not flagged:

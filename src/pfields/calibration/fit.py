@@ -278,12 +278,25 @@ def residual_warning(samples: Samples, residuals: F64) -> str | None:
     The residuals are taken as plain angle errors (their weights divided out); the median
     is robust to the outliers the loss discounts. None when the fit explains the field.
     """
-    weights = np.concatenate([samples.sqrt_up, samples.sqrt_latitude])
-    used = weights > 0
-    if not used.any():
+    n = samples.count
+    up, latitude = np.abs(residuals[:n]), np.abs(residuals[n:])
+    # the median is above the limit iff more than half of the errors are, unless exactly
+    # half are (then the mean of the middle two decides): counted without the division
+    # and the sort; the median itself only for the message
+    used = int(np.count_nonzero(samples.sqrt_up > 0)) + int(
+        np.count_nonzero(samples.sqrt_latitude > 0)
+    )
+    if used == 0:
         return None
+    above = int(np.count_nonzero(up > LARGE_RESIDUAL * samples.sqrt_up)) + int(
+        np.count_nonzero(latitude > LARGE_RESIDUAL * samples.sqrt_latitude)
+    )
+    if 2 * above < used:
+        return None
+    weights = np.concatenate([samples.sqrt_up, samples.sqrt_latitude])
+    positive = weights > 0
     with np.errstate(all="ignore"):
-        errors = np.abs(residuals[used] / weights[used])
+        errors = np.abs(residuals[positive] / weights[positive])
     median = float(np.median(errors))
     if not median > LARGE_RESIDUAL:
         return None

@@ -62,7 +62,8 @@ def make_samples(
     h, w = field.shape
     shape = (len(range(offset, h, stride)), len(range(offset, w, stride)))
     if idx.shape[0] == h * w:  # every pixel: no gathering, the grid is the image
-        rows_grid, cols_grid = np.divmod(np.arange(h * w, dtype=np.intp), w)
+        rows_grid = np.repeat(np.arange(h, dtype=np.intp), w)
+        cols_grid = np.tile(np.arange(w, dtype=np.intp), h)
         rows, cols = rows_grid, cols_grid
         up = field.up.reshape(-1, 2).astype(np.float64)
         latitude = field.latitude.reshape(-1).astype(np.float64)
@@ -74,19 +75,24 @@ def make_samples(
     xy = np.empty((idx.shape[0], 2))
     np.add(cols, 0.5, out=xy[:, 0])
     np.add(rows, 0.5, out=xy[:, 1])
-    up /= np.hypot(up[:, 0], up[:, 1])[:, None]
+    # a valid pixel's up is unit to its dtype's rounding: no overflow or underflow to guard
+    up /= np.sqrt(up[:, 0] * up[:, 0] + up[:, 1] * up[:, 1])[:, None]
     if weights is None:
         pixel = np.ones(idx.shape[0])
+        sqrt_up = np.full(idx.shape[0], math.sqrt(2 * up_weight))
+        sqrt_latitude = np.full(idx.shape[0], math.sqrt(2 * (1 - up_weight)))
     else:
         pixel = weights.reshape(-1)[idx]
         pixel = pixel / pixel.mean() if pixel.size else pixel
+        sqrt_up = np.sqrt(2 * up_weight * pixel)
+        sqrt_latitude = np.sqrt(2 * (1 - up_weight) * pixel)
     grid = np.stack([rows_grid, cols_grid], axis=1)
     return Samples(
         xy=xy,
         up=up,
         latitude=latitude,
-        sqrt_up=np.sqrt(2 * up_weight * pixel),
-        sqrt_latitude=np.sqrt(2 * (1 - up_weight) * pixel),
+        sqrt_up=sqrt_up,
+        sqrt_latitude=sqrt_latitude,
         weight=pixel,
         grid=grid,
         grid_shape=shape,
@@ -103,14 +109,23 @@ def thin_grid(samples: Samples, max_pixels: int) -> tuple[Samples, NDArray[np.in
     assert samples.grid is not None
     assert samples.grid_shape is not None
     rows, cols = samples.grid[:, 0], samples.grid[:, 1]
+    height, width = samples.grid_shape
+    complete = samples.count == height * width  # every grid point, in row-major order
     step = max(1, math.isqrt(samples.count // max_pixels))
     while True:
         o = step // 2
-        keep = ((rows - o) % step == 0) & ((cols - o) % step == 0) & (rows >= o) & (cols >= o)
-        if int(keep.sum()) <= max_pixels:
-            break
+        if complete:  # the kept points are known: no modulo over every sample
+            kept_r = np.arange(o, height, step, dtype=np.intp)
+            kept_c = np.arange(o, width, step, dtype=np.intp)
+            if kept_r.size * kept_c.size <= max_pixels:
+                index = (kept_r[:, None] * width + kept_c[None, :]).reshape(-1)
+                break
+        else:
+            keep = ((rows - o) % step == 0) & ((cols - o) % step == 0) & (rows >= o) & (cols >= o)
+            if int(keep.sum()) <= max_pixels:
+                index = np.flatnonzero(keep)
+                break
         step += 1
-    index = np.flatnonzero(keep)
     grid = np.stack([(rows[index] - o) // step, (cols[index] - o) // step], axis=1)
     shape = (
         len(range(o, samples.grid_shape[0], step)),
