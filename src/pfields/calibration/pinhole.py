@@ -41,8 +41,9 @@ def pinhole_residuals(
     m = samples.count
     residuals = np.empty(2 * m)
     jac_t = np.empty((problem.size, 2 * m)) if jacobian else None  # rows: one parameter each
-    for k0 in range(0, m, _BLOCK):
-        _block(problem, samples, camera, k0, min(m, k0 + _BLOCK), residuals, jac_t)
+    with np.errstate(divide="ignore", invalid="ignore"):  # s / 0 in ``_angle``: atan2's
+        for k0 in range(0, m, _BLOCK):
+            _block(problem, samples, camera, k0, min(m, k0 + _BLOCK), residuals, jac_t)
     return residuals, None if jac_t is None else jac_t.T
 
 
@@ -57,35 +58,55 @@ def _block(
 ) -> None:
     """Residuals (and Jacobian rows) of samples ``k0:k1`` into their slices.
 
-    ``camera``: roll, pitch (radians), fx, fy, cx, cy (pixels).
+    ``camera``: roll, pitch (radians), fx, fy, cx, cy (pixels). With ``p = u / fx``
+    (``px = ax − xn az``, ``py = (ay − yn az)``, ``u = (fx px, fy py)``) and ``ρ = fy/fx``,
+    the up residual is ``atan2(ρ ox py − oy px, ox px + ρ oy py)`` (both arguments of
+    ``atan2`` divided by ``fx > 0``): fewer passes than with ``u`` itself.
     """
     roll, pitch, fx, fy, cx, cy = camera
+    rho = fy / fx
     sr, cr = math.sin(roll), math.cos(roll)
     sp, cp = math.sin(pitch), math.cos(pitch)
     ax, ay, az = -sr * cp, -cr * cp, sp
     m = samples.count
-    xn = (samples.x[k0:k1] - cx) / fx
-    yn = (samples.y[k0:k1] - cy) / fy
-    ux = fx * (ax - xn * az)
-    uy = fy * (ay - yn * az)
-    # q × a = (yn az − ay, ax − xn az, xn ay − yn ax) = (−uy/fy, ux/fx, xn ay − yn ax)
-    c3 = xn * ay - yn * ax
-    c = np.sqrt((uy / fy) ** 2 + (ux / fx) ** 2 + c3 * c3)
-    n = xn * ax + yn * ay + az
+    xn = samples.x[k0:k1] - cx
+    xn /= fx
+    yn = samples.y[k0:k1] - cy
+    yn /= fy
+    px = xn * az
+    np.subtract(ax, px, out=px)
+    py = yn * az
+    np.subtract(ay, py, out=py)
+    # q × a = (yn az − ay, ax − xn az, xn ay − yn ax) = (−py, px, c3)
+    c3 = xn * ay
+    c3 -= yn * ax
+    c = px * px
+    c += py * py
+    c += c3 * c3
+    np.sqrt(c, out=c)
+    n = xn * ax
+    n += yn * ay
+    n += az
     ox, oy = samples.up_x[k0:k1], samples.up_y[k0:k1]
     sqrt_up, sqrt_latitude = samples.sqrt_up[k0:k1], samples.sqrt_latitude[k0:k1]
     res_up, res_lat = residuals[k0:k1], residuals[m + k0 : m + k1]
-    _angle(ox * uy - oy * ux, ox * ux + oy * uy, res_up)
+    across, along = ox * py, oy * py
+    if rho != 1.0:
+        across *= rho
+        along *= rho
+    across -= oy * px
+    along += ox * px
+    _angle(across, along, res_up)
     res_up *= sqrt_up
     _angle(n, c, res_lat)
     res_lat -= samples.latitude[k0:k1]
     res_lat *= sqrt_latitude
     if jac_t is None:
         return
-
     # Every column is a combination of a few per-sample arrays (docstring's ∂ψ and ∂φ):
     # up: col = A ∂uy − B ∂ux with A = w ux/‖u‖², B = w uy/‖u‖²;
     # latitude: col = L ∂n − Nq (q·∂q) with L = w/c, Nq = L n/‖q‖².
+    ux, uy = fx * px, fy * py
     u2 = ux * ux + uy * uy
     u2 = np.where(u2 > 0, u2, _TINY)
     w_up = sqrt_up / u2
@@ -130,12 +151,11 @@ def _angle(s: F64, c: F64, out: F64) -> None:
     NumPy's float64 ``arctan`` is about half the price of its ``arctan2`` on machines
     without AVX-512 (both libm calls); for ``c > 0`` the two agree to an ulp or two. The
     other samples (an up residual beyond 90°, the zenith pixel) are few: ``atan2`` itself,
-    with its signs and zeros.
+    with its signs and zeros. The caller silences the division's warnings (``c = 0``).
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        np.divide(s, c, out=out)
+    np.divide(s, c, out=out)
     np.arctan(out, out=out)
-    other = np.flatnonzero(~(c > 0))
+    other = np.flatnonzero(~(c > 0))  # NaN included: atan2 gives its NaN
     if other.size:
         out[other] = np.arctan2(s[other], c[other])
 
