@@ -16,8 +16,7 @@ import numpy as np
 import pytest
 
 import pfields as pf
-from pfields.calibration import calibrate, perturb_field
-from pfields.calibration import diagnostics, solver
+from pfields.calibration import calibrate, diagnostics, perturb_field, solver
 from pfields.calibration.fit import LARGE_RESIDUAL, residual_warning
 from pfields.calibration.pinhole import _angle, pinhole_residuals
 from pfields.calibration.plugins import calibration_for
@@ -60,7 +59,7 @@ def test_cauchy_curvature_is_the_generic_formula() -> None:
     r = 0.05 * np.sqrt(z)
     _, d1, curvature = solver.loss_weights(r, "cauchy", 0.05)
     z = (r / 0.05) ** 2
-    rho, e1, e2 = solver.robust_rho(z, "cauchy")
+    _, e1, e2 = solver.robust_rho(z, "cauchy")
     np.testing.assert_allclose(d1, e1, rtol=1e-15)
     np.testing.assert_allclose(curvature, np.maximum(e1 + 2 * z * e2, 0.0), atol=1e-15)
 
