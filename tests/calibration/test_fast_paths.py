@@ -17,7 +17,7 @@ import pytest
 
 import pfields as pf
 from pfields.calibration import calibrate, diagnostics, perturb_field, solver
-from pfields.calibration.fit import LARGE_RESIDUAL, residual_warning
+from pfields.calibration.fit import LARGE_RESIDUAL, ImageFit, residual_warning
 from pfields.calibration.pinhole import _angle, pinhole_residuals
 from pfields.calibration.plugins import calibration_for
 from pfields.calibration.prepare import DEFAULT_LOSS_SCALE, best_starts, prepare, solve_image
@@ -128,6 +128,8 @@ def test_thinning_a_complete_grid_is_the_modulo_rule(height: int, width: int, mo
     _, general = thin_grid(rest, most)
     np.testing.assert_array_equal(index[index > 0], general + 1)
     assert thinned.count <= most
+    assert thinned.grid is not None
+    assert thinned.grid_shape is not None
     assert np.array_equal(thinned.grid, np.argwhere(np.ones(thinned.grid_shape, bool)))
 
 
@@ -166,6 +168,7 @@ def test_residual_warning_is_the_median_rule() -> None:
 def test_declared_special_case_gives_the_evaluated_score(which: str) -> None:
     """The pinhole fit's residuals as every extended model's at its defaults: the score
     tests' reductions are the evaluated ones (far below the threshold or far above)."""
+    cam: pf.Camera
     if which == "fisheye":
         cam = pf.UnifiedSpherical.from_fov(96, 72, math.radians(110), xi=0.6, roll=0.1, pitch=0.2)
     else:
@@ -197,7 +200,7 @@ def test_declared_special_case_gives_the_evaluated_score(which: str) -> None:
         if not issubclass(cls, IntrinsicCamera) or "pinhole" not in cls.special_cases:
             continue
         problem, extra = diagnostics._extended(setup.problem, cls)
-        test = diagnostics.ImageFit(
+        test = ImageFit(
             problem, calibration_for(cls), restricted.samples, "cauchy", DEFAULT_LOSS_SCALE
         )
         theta = diagnostics._embed(setup.problem, problem, fitted.point.theta)
