@@ -147,7 +147,8 @@ def robust_normal(
     m = residuals.shape[0]
     d1, curvature = np.empty(m), np.empty(m)
     size = 0 if jacobian is None else jacobian.shape[1]
-    hessian, grad = np.zeros((size, size)), np.zeros(size)
+    both = np.zeros((size, size + 1))  # [JᵀWJ | Jᵀψ]
+    weighted = np.empty((size + 1, min(m, _BLOCK)))
     cost = 0.0
     for k0 in range(0, m, _BLOCK):
         k1 = min(m, k0 + _BLOCK)
@@ -155,11 +156,17 @@ def robust_normal(
         part, d1[k0:k1], curvature[k0:k1] = loss_weights(r, loss, scale)
         cost += part
         if jacobian is not None:
+            # one product J_bᵀ [W J_b, ψ_b] for both (a single-threaded BLAS call at
+            # this size: OpenBLAS's threads cost more than they save on blocks this short)
             rows = jacobian[k0:k1].T  # (P, B): contiguous rows for a (P, M) layout's view
-            weighted = rows * np.sqrt(curvature[k0:k1])
-            hessian += weighted @ weighted.T
-            grad += rows @ (d1[k0:k1] * r)
-    return cost, d1, curvature, None if jacobian is None else (hessian, grad)
+            block = weighted[:, : k1 - k0]
+            np.multiply(rows, curvature[k0:k1], out=block[:size])
+            np.multiply(d1[k0:k1], r, out=block[size])
+            both += rows @ block.T
+    if jacobian is None:
+        return cost, d1, curvature, None
+    hessian = 0.5 * (both[:, :size] + both[:, :size].T)
+    return cost, d1, curvature, (hessian, both[:, size].copy())
 
 
 class NormalSystem(Protocol):
