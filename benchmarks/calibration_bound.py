@@ -13,7 +13,9 @@ estimate set; every pixel used (``max_pixels=None``). Per model it prints
   ([`information_bound`][pfields.calibration.bound.information_bound]); 1 = efficient;
 - the coverage of the reported standard errors: the fraction of the roll and pitch errors,
   and of every estimated parameter's, within 1 and 2 reported standard errors (68 % and
-  95 % if honest);
+  95 % if honest) — the reported covariance includes the held parameters' share
+  (``held_spread="typical"``, ``result.held_covariance``); the unwidened coverage (the plain
+  covariance, ``covariance − held_covariance``) is printed beside it;
 - the median time of a fit.
 
 Every ratio and coverage is printed with its 95 % sampling interval, ``1.05 (0.86–1.27)``:
@@ -157,12 +159,32 @@ def intervals(err: np.ndarray, bound: np.ndarray, z: np.ndarray, seed: int) -> n
     return out
 
 
+def save(path: str, records: list[tuple[pf.Camera, object, object]]) -> None:
+    """Pickle the (truth, noisy field, result) of every camera so far to ``path``.
+
+    Written to a temporary name in the same folder and renamed into place.
+    """
+    import pickle
+
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "wb") as out:
+        pickle.dump(records, out)
+    os.replace(tmp, path)
+
+
 def study(
-    label: str, model: str, vfov: float, own: dict[str, float], cameras: int, seed: int
+    label: str,
+    model: str,
+    vfov: float,
+    own: dict[str, float],
+    cameras: int,
+    seed: int,
+    save_to: str = "",
 ) -> list[str]:
     rng = np.random.default_rng(seed)
+    records: list[tuple[pf.Camera, object, object]] = []
     sigma = math.radians(NOISE_DEG)
-    err_rp, bound_rp, z, times, failed = [], [], [], [], 0
+    err_rp, bound_rp, z, z_plain, times, failed = [], [], [], [], [], 0
     names: tuple[str, ...] = ()
     for _ in range(cameras):
         truth = random_camera(model, vfov, own, rng)
@@ -173,6 +195,9 @@ def study(
         t0 = time.perf_counter()
         res = pf.calibrate(noisy, model=model, max_pixels=None)
         times.append(time.perf_counter() - t0)
+        if save_to:
+            records.append((truth, noisy, res))
+            save(save_to, records)
         if not res.success or res.camera is None:
             failed += 1
             print(f"  {label}: failed: {res.message[:160]}", file=sys.stderr, flush=True)
@@ -184,11 +209,16 @@ def study(
         bound_rp.append(np.diagonal(crb)[:2])
         se = np.sqrt(np.diagonal(res.covariance))
         z.append(e / se)
+        plain = np.diagonal(res.covariance - res.held_covariance)
+        z_plain.append(e / np.sqrt(np.maximum(plain, 0.0)))
     if not err_rp:
-        return [label, "—", "—", "—", "—", str(failed), f"{np.median(times):.2f}", ""]
-    err, bound, zs = np.array(err_rp), np.array(bound_rp), np.array(z)
+        return [label, "—", "—", "—", "—", "—", str(failed), f"{np.median(times):.2f}", ""]
+    err, bound, zs, zp = np.array(err_rp), np.array(bound_rp), np.array(z), np.array(z_plain)
     value = figures(err, bound, zs)
     low, high = intervals(err, bound, zs, seed)
+    # the plain covariance (held_spread=None): its coverage of roll, pitch and of all
+    plain = figures(err, bound, zp)
+    plain_cover = " / ".join(f"{100 * plain[j]:.0f}" for j in (2, 3, 4, 5)) + " %"
 
     def ratio(i: int) -> str:
         return f"{value[i]:.2f} ({low[i]:.2f}–{high[i]:.2f})"
@@ -205,6 +235,7 @@ def study(
         ratio(1),
         cover(2),
         cover(4),
+        plain_cover,
         str(failed),
         f"{np.median(times):.2f}",
         ", ".join(names[3:]),
@@ -277,6 +308,11 @@ def main() -> None:
     parser.add_argument(
         "--correlated", action="store_true", help="the correlated protocol: least squares vs GLS"
     )
+    parser.add_argument(
+        "--save",
+        default="",
+        help="pickle every camera's (truth, noisy field, result) to SAVE.LABEL.pkl",
+    )
     args = parser.parse_args()
     if args.correlated:
         correlated(args.cameras, args.seed)
@@ -288,15 +324,18 @@ def main() -> None:
         f"load {os.getloadavg()[0]:.1f}; in brackets the 95 % sampling interval over the "
         "cameras (bootstrap)\n"
     )
-    head = ["model", "roll RMS/bound", "pitch RMS/bound", "1σ cover", "2σ cover", "failed"]
-    # cover: of the roll and pitch errors / of every estimated parameter's
+    head = ["model", "roll RMS/bound", "pitch RMS/bound", "1σ cover", "2σ cover"]
+    head += ["unwidened 1σ, 2σ cover", "failed"]
+    # cover: of the roll and pitch errors / of every estimated parameter's; unwidened: the
+    # same four (1σ roll-pitch / all, 2σ roll-pitch / all) with the plain covariance
     head += ["median s", "estimated besides roll, pitch, focal"]
     print("| " + " | ".join(head) + " |")
     print("|" + " --- |" * len(head))
     for k, (label, model, vfov, own) in enumerate(LENSES):
         if chosen and label not in chosen:
             continue
-        cells = study(label, model, vfov, own, args.cameras, args.seed + 1000 * k)
+        save_to = f"{args.save}.{label}.pkl" if args.save else ""
+        cells = study(label, model, vfov, own, args.cameras, args.seed + 1000 * k, save_to)
         print("| " + " | ".join(cells) + " |", flush=True)
 
 

@@ -44,8 +44,10 @@ class CalibrationResult:
         units: the sandwich ``H⁻¹ B H⁻¹`` of the robust fit, with ``B`` from the residuals'
         estimated *spatial* covariance, so that it stays honest when neighbouring pixels
         err alike (see [`pfields.calibration.uncertainty`][pfields.calibration.uncertainty]);
-        with priors, the posterior's. It tends to 0 on exact fields. ``inf`` where the
-        field does not determine the parameters.
+        with priors, the posterior's; plus ``held_covariance``, what the held parameters'
+        spread adds (``calibrate(..., held_spread=...)``). It tends to
+        ``held_covariance`` on exact fields. ``inf`` where the field does not determine
+        the parameters.
     parameter_names : tuple of str
         The estimated parameters: ``roll``, ``pitch`` (radians), ``log_focal`` (or
         ``log_fx``, ``log_fy``; natural log of pixels), ``cx``, ``cy`` (pixels, when
@@ -96,8 +98,23 @@ class CalibrationResult:
         (their defaults, or ``initial``'s): what the field was assumed to have — e.g. the
         Brown–Conrady ``k3``–``k6`` and thin-prism ``s1``–``s4`` at 0 by default. A real
         lens with such terms biases the fit by what the estimated terms cannot absorb,
-        which the standard errors do not include (docs/calibration.md, the default
-        estimate sets).
+        which ``held_covariance`` takes into the covariance (docs/calibration.md, the
+        default estimate sets).
+    held_spread : dict of str to float
+        ``τ``: the spread, in its unit, assumed for each held parameter that widens the
+        covariance (``calibrate``'s ``held_spread``; by default each one's declared prior
+        or the root mean square offset over its typical range,
+        [`pfields.calibration.held`][pfields.calibration.held]). Empty with
+        ``held_spread=None``.
+    held_sensitivity : ndarray, shape (P, K)
+        ``S = ∂θ̂/∂h₀``: how far each estimated parameter (rows, as ``parameter_names``)
+        moves per unit of each held value of ``held_spread`` (columns, in its order), to
+        first order. A lens whose held parameters are ``h`` instead of ``held``'s ``h₀``
+        biases the estimate by ``S (h₀ − h)``.
+    held_covariance : ndarray, shape (P, P)
+        ``S diag(τ²) Sᵀ``: the held parameters' share of ``covariance``; the fit's own
+        (the plain sandwich) is ``covariance − held_covariance``. Zeros when nothing
+        widens.
     """
 
     camera: Camera | None
@@ -120,6 +137,13 @@ class CalibrationResult:
     priors: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
     unseparated: tuple[str, ...] = ()
     held: dict[str, float] = dataclasses.field(default_factory=dict)
+    held_spread: dict[str, float] = dataclasses.field(default_factory=dict)
+    held_sensitivity: NDArray[np.float64] = dataclasses.field(
+        default_factory=lambda: np.zeros((0, 0))
+    )
+    held_covariance: NDArray[np.float64] = dataclasses.field(
+        default_factory=lambda: np.zeros((0, 0))
+    )
 
     def as_dict(self) -> dict[str, Any]:
         """Every attribute as plain Python values (cameras as ``dict_from_camera``)."""
@@ -146,6 +170,9 @@ class CalibrationResult:
             "priors": {k: list(v) for k, v in self.priors.items()},
             "unseparated": list(self.unseparated),
             "held": dict(self.held),
+            "held_spread": dict(self.held_spread),
+            "held_sensitivity": self.held_sensitivity.tolist(),
+            "held_covariance": self.held_covariance.tolist(),
         }
 
 
@@ -196,6 +223,8 @@ def failure(
         correlation=correlation,
         priors=dict(priors or {}),
         held=dict(problem.fixed),
+        held_sensitivity=np.zeros((p, 0)),
+        held_covariance=np.zeros((p, p)),
     )
 
 

@@ -11,6 +11,7 @@ from ..cameras import Camera, Pinhole
 from ..fields import PerspectiveField
 from .diagnostics import diagnose
 from .fit import residual_warning
+from .held import HeldSpread, HeldWidening, check_held_spread, held_widening
 from .plugins import calibratable_models, calibration_for
 from .prepare import (
     CONSTANT_FIELD,
@@ -58,6 +59,7 @@ def calibrate(
     priors: Mapping[str, Prior] | None = None,
     check_model: bool = True,
     whiten: bool = False,
+    held_spread: HeldSpread = "typical",
 ) -> CalibrationResult:
     """Estimate a camera from its Perspective Field.
 
@@ -136,6 +138,15 @@ def calibrate(
         ([`pfields.calibration.whitening`][pfields.calibration.whitening]). Closer to the
         bound when neighbouring pixels err alike (a network's field); the same fit when
         the residuals are independent. Default False.
+    held_spread : "typical", mapping of str to float, or None, optional
+        What the model's own parameters the fit holds (``result.held``) may be off by:
+        the covariance is widened by their spread ``τ`` through the estimate's
+        sensitivity to them, ``Σ + S diag(τ²) Sᵀ``
+        ([`pfields.calibration.held`][pfields.calibration.held]; ``result.held_covariance``
+        is the widening). ``"typical"`` (default): each held parameter's declared prior or
+        the spread of its typical range about the held value; a mapping ``name → τ`` (in
+        the parameter's unit) gives them (unnamed held parameters: 0; 0 for one whose
+        value you know); None: the plain covariance, the held values taken as exact.
 
     Returns
     -------
@@ -214,6 +225,7 @@ def calibrate(
         priors=priors,
     )
     problem, samples = setup.problem, setup.samples
+    spread = check_held_spread(held_spread, problem)
     n = samples.count
     if n == 0:
         return failure(
@@ -276,7 +288,9 @@ def calibrate(
             iterations=setup.budget.njev,
             nfev=setup.budget.nfev,
         )
-    return result_of(setup, fitted, initial_camera, start, check_model=check_model)
+    return result_of(
+        setup, fitted, initial_camera, start, check_model=check_model, held_spread=spread
+    )
 
 
 def result_of(
@@ -286,12 +300,20 @@ def result_of(
     start: float,
     *,
     check_model: bool,
+    held_spread: Mapping[str, float] | None = None,
 ) -> CalibrationResult:
-    """The ``CalibrationResult`` of a solved image, with its diagnostics."""
+    """The ``CalibrationResult`` of a solved image, with its diagnostics.
+
+    ``held_spread``: ``τ`` of the held parameters that widen the covariance
+    (``held.check_held_spread``; none by default).
+    """
     problem, plugin = setup.problem, setup.plugin
     theta = fitted.theta
     unc = fitted.uncertainty
-    covariance = unc.covariance
+    widening = HeldWidening.none(problem.size)
+    if held_spread and unc.determined:
+        widening = held_widening(fitted.fit, theta, unc.hessian, held_spread)
+    covariance = unc.covariance + widening.covariance
     covariance.setflags(write=False)
     stderr = standard_errors(plugin, problem, theta, covariance)
     message = fitted.message
@@ -330,4 +352,7 @@ def result_of(
         priors=setup.priors,
         unseparated=unseparated(unc.hessian, problem.names),
         held=dict(problem.fixed),
+        held_spread=widening.spread,
+        held_sensitivity=widening.sensitivity,
+        held_covariance=widening.covariance,
     )

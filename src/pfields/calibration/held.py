@@ -1,0 +1,198 @@
+"""What the held parameters do to an estimate: its sensitivity to them, and the widening.
+
+A fit holds some of the model's own parameters ``h`` at assumed values ``h₀`` (the
+Brown–Conrady ``k3``–``k6`` and ``s1``–``s4`` at 0 by default, ``result.held``). The
+estimate's sensitivity to the held values follows from the optimality condition
+``g(θ̂, h₀) = 0`` of the fitted objective (``g`` its gradient in the estimated ``θ``) by
+the implicit function theorem,
+
+    S = ∂θ̂/∂h₀ = −H⁻¹ Jᵀ W J_h
+
+(``H`` the fit's Gauss–Newton Hessian, priors included, ``J`` and ``J_h`` the residuals'
+Jacobians in ``θ`` and in ``h`` at the optimum, ``W`` the robust loss's curvature weights
+``max(ρ' + 2zρ'', 0)``; the whitened residuals and Jacobians for a GLS fit). The field of
+a lens whose value is ``h`` is, near the fit, that of ``h₀`` with the held value moved the
+other way, so it biases the estimate by ``S (h₀ − h)`` to first order. Taking ``h − h₀`` as
+a random lens's offset with spread ``τ_h``, the estimate's covariance is
+``Σ + S diag(τ²) Sᵀ``: what [`calibrate`][pfields.calibrate] reports with
+``held_spread="typical"`` (the default), ``Σ`` alone with ``held_spread=None``.
+
+``τ_h`` of ``"typical"``: the parameter's declared prior (``Parameter.prior``, the spread of
+real lenses about the default) when it has one, else the root mean square offset from
+``h₀`` over its declared typical range (``Parameter.typical = (a, b)``, taken as uniform:
+``τ² = ((a − h₀)² + (a − h₀)(b − h₀) + (b − h₀)²) / 3``; ``(b − a)/√12`` for a range
+centred on ``h₀``, 0 for a parameter declaring none).
+
+``J_h`` comes from the fit's own Jacobian machinery: the plugin's residuals of the problem
+with the held parameters estimated too, at ``(θ̂, h₀)`` (closed-form columns for a
+distortion model's coefficients, ``Distortion.coefficient_jacobian``; implicit
+differentiation of the unprojection for the others).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Literal
+
+import numpy as np
+
+from ..errors import InvalidInputError, InvalidTypeError
+from .fit import ImageFit
+from .problem import F64, Problem
+from .solver import loss_weights
+
+__all__ = ["HeldSpread", "HeldWidening", "check_held_spread", "held_widening", "typical_spread"]
+
+#: ``held_spread`` of ``calibrate``: ``"typical"``, explicit spreads by name, or None.
+HeldSpread = Literal["typical"] | Mapping[str, float] | None
+
+
+@dataclasses.dataclass(frozen=True)
+class HeldWidening:
+    """The held parameters' share of an estimate's covariance.
+
+    Attributes
+    ----------
+    spread : dict of str to float
+        ``τ_h`` of each held parameter that widens (``> 0``), in its unit, in declared
+        order.
+    sensitivity : ndarray, shape (P, K)
+        ``S = ∂θ̂/∂h₀``: the estimated parameters' (rows, in the order of
+        ``Problem.names`` and their units) first-order change per unit of each held value
+        (columns, in the order of ``spread``).
+    covariance : ndarray, shape (P, P)
+        ``S diag(τ²) Sᵀ`` (zeros when nothing widens).
+    """
+
+    spread: dict[str, float]
+    sensitivity: F64
+    covariance: F64
+
+    @classmethod
+    def none(cls, size: int) -> HeldWidening:
+        """No widening of a ``size``-parameter estimate."""
+        return cls({}, np.zeros((size, 0)), np.zeros((size, size)))
+
+
+def typical_spread(problem: Problem, name: str) -> float:
+    """``τ`` of a held parameter under ``held_spread="typical"`` (module docstring)."""
+    p = problem.parameter(name)
+    if p.prior is not None:
+        return float(p.prior)
+    h0 = float(problem.fixed[name])
+    a, b = (float(v) - h0 for v in p.typical)
+    return math.sqrt(max(0.0, (a * a + a * b + b * b) / 3.0))
+
+
+def check_held_spread(held_spread: object, problem: Problem) -> dict[str, float]:
+    """Validate ``held_spread`` and give ``τ`` of every held parameter that widens.
+
+    Returns the held parameters (in declared order) with ``τ > 0``: under ``"typical"``
+    each one's ``typical_spread``; under a mapping those it names (a name of an estimated
+    parameter is ignored: its uncertainty is in the covariance already); none for None.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``held_spread`` is neither ``"typical"``, None nor a mapping of names to numbers.
+    InvalidInputError
+        A name the model does not have, or a spread not finite and ``≥ 0``.
+    """
+    if held_spread is None:
+        return {}
+    held = [p.name for p in problem.model.parameters if p.name in problem.fixed]
+    if isinstance(held_spread, str):
+        if held_spread != "typical":
+            raise InvalidInputError(
+                f'held_spread must be "typical", None or a mapping of the model\'s own '
+                f"parameters to spreads; got {held_spread!r}"
+            )
+        spreads = {name: typical_spread(problem, name) for name in held}
+        return {k: v for k, v in spreads.items() if v > 0}
+    if not isinstance(held_spread, Mapping):
+        raise InvalidTypeError(
+            'held_spread must be "typical", None or a mapping of names to spreads; got '
+            f"{type(held_spread).__name__}"
+        )
+    own = [p.name for p in problem.model.parameters]
+    out: dict[str, float] = {}
+    for name, value in held_spread.items():
+        if name not in own:
+            raise InvalidInputError(
+                f"held_spread names {name!r}, which a {problem.model.model} camera does not "
+                f"have; its own parameters are {own or 'none'}"
+            )
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InvalidTypeError(
+                f"held_spread[{name!r}] must be a number (the spread in the parameter's "
+                f"unit); got {value!r}"
+            )
+        if not (math.isfinite(value) and value >= 0):
+            raise InvalidInputError(
+                f"held_spread[{name!r}] must be a finite spread >= 0; got {value!r}"
+            )
+    for name in held:
+        tau = float(held_spread.get(name, 0.0))
+        if tau > 0:
+            out[name] = tau
+    return out
+
+
+def extended(problem: Problem, names: tuple[str, ...]) -> Problem:
+    """``problem`` with the held parameters ``names`` estimated too (declared order)."""
+    own = tuple(
+        p.name for p in problem.model.parameters if p.name in problem.own or p.name in names
+    )
+    fixed = {k: v for k, v in problem.fixed.items() if k not in names}
+    return dataclasses.replace(problem, own=own, fixed=fixed)
+
+
+def held_widening(
+    fit: ImageFit, theta: F64, hessian: F64, spread: Mapping[str, float]
+) -> HeldWidening:
+    """The sensitivity to the held parameters and the widening at a solution.
+
+    Parameters
+    ----------
+    fit : ImageFit
+        The fit that ended at ``theta`` (its plugin whitened for a GLS fit).
+    theta : ndarray, shape (P,)
+        The solution.
+    hessian : ndarray, shape (P, P)
+        ``H`` of the fit at ``theta`` (``Uncertainty.hessian``: the data's and the priors').
+    spread : mapping of str to float
+        ``τ`` of the held parameters that widen (``check_held_spread``).
+
+    Returns
+    -------
+    HeldWidening
+        None of it (zeros) when nothing widens or ``H`` is singular (the covariance is
+        then infinite anyway).
+    """
+    problem = fit.problem
+    if not spread:
+        return HeldWidening.none(problem.size)
+    names = tuple(spread)
+    wide = extended(problem, names)
+    values = {**problem.fixed, **dict(zip(problem.own, theta[problem.own_start :], strict=True))}
+    theta_wide = np.concatenate([theta[: problem.own_start], [float(values[n]) for n in wide.own]])
+    with np.errstate(all="ignore"):
+        r, jac = fit.plugin.residuals(wide, fit.samples, theta_wide, jacobian=True)
+        _, _, curvature = loss_weights(r, fit.loss, fit.scale)
+    assert jac is not None
+    index = {n: i for i, n in enumerate(wide.names)}
+    j = jac[:, [index[n] for n in problem.names]]
+    jh = jac[:, [index[n] for n in names]]
+    cross = (j * curvature[:, None]).T @ jh  # Jᵀ W J_h, (P, K)
+    try:
+        sensitivity: F64 = -np.linalg.solve(hessian, cross)
+    except np.linalg.LinAlgError:
+        return HeldWidening.none(problem.size)
+    if not np.isfinite(sensitivity).all():
+        return HeldWidening.none(problem.size)
+    tau = np.array([spread[n] for n in names])
+    scaled = sensitivity * tau
+    covariance: F64 = scaled @ scaled.T
+    return HeldWidening(dict(spread), sensitivity, 0.5 * (covariance + covariance.T))
