@@ -1,0 +1,251 @@
+"""The held parameters' widening: the sensitivity against refits, the spreads, the options.
+
+``result.held_sensitivity`` (``S = −H⁻¹ JᵀW J_h`` at the optimum) is checked against central
+differences of the whole fit: refits with the held value moved by ``±δ`` (``initial=``
+holds it there), on clean and on noisy fields, through the closed-form distortion columns
+(Brown–Conrady), the generic implicit route (Kannala–Brandt) and an analytic plugin
+(unified); and against a lens that has the held term (the estimate is biased by
+``−S δ``). The coverage it buys is the bound benchmark's (docs/calibration.md).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+import pfields as pf
+from pfields.calibration import calibrate, perturb_field
+from pfields.calibration.held import typical_spread
+from pfields.calibration.problem import Problem
+from pfields.calibration.report import report
+from pfields.errors import InvalidInputError, InvalidTypeError
+
+SIZE = (160, 120)
+
+
+def lens(model: str, vfov: float, **own: float) -> pf.IntrinsicCamera:
+    """A camera of ``model`` off the centre, rolled and pitched."""
+    cls = pf.cameras.MODELS[model]
+    return cls.from_fov(*SIZE, vfov, roll=0.2, pitch=-0.3, cx=83.0, cy=58.0, **own)  # type: ignore[attr-defined,no-any-return]
+
+
+def moved(camera: pf.IntrinsicCamera, name: str, value: float) -> pf.IntrinsicCamera:
+    """``camera`` with one own parameter changed."""
+    changes: dict[str, Any] = {name: value}
+    return camera.replace(**changes)
+
+
+def values(res: pf.calibration.CalibrationResult) -> np.ndarray:
+    """The estimate in the units of ``parameter_names`` (log focal)."""
+    cam = res.camera
+    assert cam is not None
+    out = []
+    for name in res.parameter_names:
+        if name == "log_focal":
+            out.append(math.log(cam.fy))  # type: ignore[attr-defined]
+        else:
+            out.append(float(getattr(cam, name)))
+    return np.array(out)
+
+
+BROWN = lens("brown_conrady", 1.0, k1=-0.2, k2=0.04, p1=1e-3, p2=-8e-4)
+KANNALA = lens("kannala_brandt", 2.4, k1=0.04)
+UNIFIED = lens("unified", 2.0, xi=0.6)
+
+#: (camera, estimate, the held parameters to move, step δ of each)
+CASES = [
+    pytest.param(BROWN, None, {"k3": 1e-3, "k4": 4e-3, "s1": 1e-4, "s3": 1e-4}, id="brown"),
+    pytest.param(KANNALA, None, {"k2": 1e-4, "k4": 2e-5}, id="kannala"),
+    pytest.param(UNIFIED, (), {"xi": 1e-3}, id="unified-xi-held"),
+]
+
+
+def field_of(camera: pf.IntrinsicCamera, noisy: bool) -> pf.PerspectiveField:
+    clean = pf.perspective_field(camera)
+    if not noisy:
+        return clean
+    rng = np.random.default_rng(3)
+    return perturb_field(clean, rng, noise_deg=2.0, sigma_px=0, outlier_fraction=0.02)
+
+
+@pytest.mark.parametrize("noisy", [False, True], ids=["clean", "noisy"])
+@pytest.mark.parametrize(("camera", "estimate", "steps"), CASES)
+def test_sensitivity_is_the_refits_derivative(
+    camera: pf.IntrinsicCamera,
+    estimate: tuple[str, ...] | None,
+    steps: dict[str, float],
+    noisy: bool,
+) -> None:
+    field = field_of(camera, noisy)
+    res = calibrate(field, camera.model, estimate=estimate, initial=camera)
+    assert res.success, res.message
+    assert set(steps) <= set(res.held_spread)
+    s = res.held_sensitivity
+    assert s.shape == (len(res.parameter_names), len(res.held_spread))
+    plain = np.sqrt(np.diagonal(res.covariance - res.held_covariance))
+    for j, (name, tau) in enumerate(res.held_spread.items()):
+        if name not in steps:
+            continue
+        d = steps[name]
+        refits = []
+        for sign in (1, -1):
+            start = moved(camera, name, res.held[name] + sign * d)
+            refit = calibrate(field, camera.model, estimate=estimate, initial=start)
+            assert refit.success
+            assert refit.held[name] == pytest.approx(res.held[name] + sign * d)
+            refits.append(values(refit))
+        fd = (refits[0] - refits[1]) / (2 * d)
+        scale = np.abs(s[:, j]).max()
+        assert scale > 0
+        if not noisy:
+            # second-order terms cancel; third-order ones and the solver's tolerance remain
+            np.testing.assert_allclose(s[:, j], fd, rtol=0, atol=2e-3 * scale, err_msg=name)
+        else:
+            # S is the Gauss–Newton sensitivity, the expected one: this field's refits also
+            # move by the zero-mean Σ ψ ∂²r/∂θ∂h term (2° noise), which changes the widened
+            # standard errors by less than 10 %
+            ours = np.hypot(plain, tau * s[:, j])
+            theirs = np.hypot(plain, tau * fd)
+            np.testing.assert_allclose(ours, theirs, rtol=0.1, err_msg=name)
+
+
+def test_a_lens_with_the_held_term_biases_by_minus_s_delta() -> None:
+    # the field of a lens with k3 = δ, fitted with k3 held at 0: θ̂ − θ ≈ −S δ
+    res = calibrate(pf.perspective_field(BROWN), BROWN.model, initial=BROWN)
+    k = list(res.held_spread).index("k3")
+    delta = 1e-4  # one-sided: first order, the error O(δ) (1 % of the largest entry here)
+    biased = calibrate(pf.perspective_field(moved(BROWN, "k3", delta)), BROWN.model, initial=BROWN)
+    bias = values(biased) - values(res)
+    expected = -res.held_sensitivity[:, k] * delta
+    np.testing.assert_allclose(bias, expected, rtol=0, atol=0.02 * np.abs(expected).max())
+
+
+def test_the_widening_is_s_tau2_st_and_held_spread_none_is_the_plain_covariance() -> None:
+    field = field_of(BROWN, noisy=True)
+    plain = calibrate(field, BROWN.model, held_spread=None)
+    wide = calibrate(field, BROWN.model)
+    assert plain.held_spread == {}
+    assert plain.held_sensitivity.shape == (9, 0)
+    np.testing.assert_array_equal(plain.held_covariance, np.zeros((9, 9)))
+    # the same fit: the plain covariance is the widened one less its held share
+    np.testing.assert_array_equal(values(plain), values(wide))
+    np.testing.assert_allclose(
+        wide.covariance - wide.held_covariance, plain.covariance, rtol=1e-12, atol=0
+    )
+    tau = np.array(list(wide.held_spread.values()))
+    s = wide.held_sensitivity
+    np.testing.assert_allclose(wide.held_covariance, (s * tau**2) @ s.T, rtol=1e-12, atol=0)
+    assert (np.linalg.eigvalsh(wide.held_covariance) > -1e-15).all()
+    # the default spreads: every held Brown–Conrady term has a typical range
+    assert (
+        set(wide.held_spread)
+        == set(wide.held)
+        == {"k3", "k4", "k5", "k6", "s1", "s2"}
+        | {
+            "s3",
+            "s4",
+        }
+    )
+    # k1, k2 trade with k3, k4: their standard errors grow most
+    assert wide.stderr["k1"] > 2 * plain.stderr["k1"]
+    assert wide.stderr["roll"] >= plain.stderr["roll"]
+    # an explicit mapping: only what it names, by its spread; 0 means known
+    one = calibrate(field, BROWN.model, held_spread={"k3": 0.01, "k4": 0.0})
+    assert one.held_spread == {"k3": 0.01}
+    column = s[:, list(wide.held_spread).index("k3")]
+    np.testing.assert_allclose(
+        one.held_covariance, 1e-4 * np.outer(column, column), rtol=1e-9, atol=1e-18
+    )
+
+
+def test_typical_spread_is_the_rms_offset_over_the_typical_range_or_the_prior() -> None:
+    cls = pf.cameras.MODELS["thin_prism_fisheye"]
+    problem = Problem.of(
+        cls,  # type: ignore[arg-type]
+        *SIZE,
+        separate_focals=False,
+        estimate_principal_point=True,
+        cx=80.0,
+        cy=60.0,
+        own=("k1",),
+        fixed={"k2": 0.005, "k3": 0.0, "k4": 0.0, "p1": 0.0, "p2": 0.0}
+        | {"s1": 0.0, "s2": 0.0, "s3": 0.0, "s4": 0.0},
+    )
+    for name in ("k2", "k3", "s2"):
+        low, high = problem.parameter(name).typical
+        grid = np.linspace(low, high, 200001)  # uniform over the range: the mean square
+        expected = math.sqrt(float(np.mean((grid - problem.fixed[name]) ** 2)))
+        assert typical_spread(problem, name) == pytest.approx(expected, rel=1e-4)
+    # a parameter with a declared prior: the prior's sigma, the spread of real lenses
+    assert problem.parameter("p1").prior == 1e-3
+    assert typical_spread(problem, "p1") == 1e-3
+
+
+def test_whitened_fits_widen_too() -> None:
+    # smooth noise, which GLS whitens: the sensitivity of the whitened fit
+    field = perturb_field(pf.perspective_field(BROWN), np.random.default_rng(5), noise_deg=2.0)
+    res = calibrate(field, BROWN.model, whiten=True)
+    plain = calibrate(field, BROWN.model, whiten=True, held_spread=None)
+    assert "whitened" in res.message
+    np.testing.assert_array_equal(values(res), values(plain))
+    np.testing.assert_allclose(
+        res.covariance - res.held_covariance, plain.covariance, rtol=1e-12, atol=0
+    )
+    assert np.isfinite(res.held_covariance).all()
+    assert res.held_covariance[5, 5] > 0
+
+
+def test_models_holding_nothing_do_not_widen() -> None:
+    cam = pf.Pinhole.from_fov(*SIZE, 1.0, roll=0.1)
+    res = calibrate(pf.perspective_field(cam))
+    assert res.held == {}
+    assert res.held_spread == {}
+    np.testing.assert_array_equal(res.held_covariance, np.zeros((5, 5)))
+    out = report(res)
+    assert out["assumed"] == ""
+    assert set(out["widening"].values()) == {1.0}
+
+
+def test_report_says_what_was_assumed_and_how_much_it_widens() -> None:
+    field = field_of(BROWN, noisy=True)
+    res = calibrate(field, BROWN.model)
+    out = report(res)
+    assert out["held"] == res.held
+    assert out["held_spread"] == res.held_spread
+    assert "the fit assumed k3 = 0" in out["assumed"]
+    assert "widens the standard errors" in (out["assumed"])
+    plain = res.covariance - res.held_covariance
+    k = res.parameter_names.index("k1")
+    assert out["widening"]["k1"] == pytest.approx(
+        math.sqrt(res.covariance[k, k] / plain[k, k]), rel=1e-12
+    )
+    assert set(out["widening"]) == {"roll_deg", "pitch_deg", "focal", "cx", "cy"} | {
+        "k1",
+        "k2",
+        "p1",
+        "p2",
+    }
+    assert all(f >= 1.0 for f in out["widening"].values())
+    none = report(calibrate(field, BROWN.model, held_spread=None))
+    assert none["assumed"].endswith("the standard errors take these values as exact")
+
+
+@pytest.mark.parametrize(
+    ("value", "error", "words"),
+    [
+        ("wide", InvalidInputError, '"typical", None or a mapping'),
+        (1.0, InvalidTypeError, "mapping of names"),
+        ({"k9": 0.1}, InvalidInputError, "does not have"),
+        ({"k3": -0.1}, InvalidInputError, "finite spread >= 0"),
+        ({"k3": math.nan}, InvalidInputError, "finite spread >= 0"),
+        ({"k3": "0.1"}, InvalidTypeError, "must be a number"),
+    ],
+)
+def test_bad_held_spread(value: object, error: type[Exception], words: str) -> None:
+    field = pf.perspective_field(BROWN)
+    with pytest.raises(error, match=words) as info:
+        calibrate(field, BROWN.model, held_spread=value)  # type: ignore[arg-type]
+    assert "held_spread" in str(info.value)
