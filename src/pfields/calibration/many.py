@@ -182,6 +182,7 @@ def calibrate_many(
     up_weight: float = 0.5,
     max_iterations: int = 200,
     priors: Mapping[str, Prior] | None = None,
+    whiten: bool = False,
 ) -> ManyCalibrationResult:
     """Calibrate many fields of one camera at once: shared intrinsics, per-image orientation.
 
@@ -209,6 +210,12 @@ def calibrate_many(
     priors : mapping of str to (float, float), optional
         Gaussian priors as in ``calibrate``: on a shared parameter it counts once, on a
         per-image parameter once per image.
+    whiten : bool, optional
+        Generalised least squares, as ``calibrate(..., whiten=True)``: each image's
+        residuals whitened by the model of their spatial correlation estimated from its
+        own robust fit (outliers left out), and the joint fit minimises the sum of the
+        whitened images' squares; its covariance is the sandwich of the whitened
+        residuals. Images with nothing to whiten keep their robust loss. Default False.
 
     Returns
     -------
@@ -219,7 +226,8 @@ def calibrate_many(
     ------
     InvalidTypeError, InvalidInputError
         As ``calibrate`` for any field; also fields of different sizes, unknown
-        ``shared`` names, per-image sequences of the wrong length, no fields.
+        ``shared`` names, per-image sequences of the wrong length, no fields, a
+        ``whiten`` that is not a bool.
 
     Notes
     -----
@@ -246,6 +254,8 @@ def calibrate_many(
         )
     if len(fields) == 0:
         raise InvalidInputError("fields must hold at least one field; got none")
+    if not isinstance(whiten, bool):
+        raise InvalidTypeError(f"whiten must be a bool; got {whiten!r}")
     count = len(fields)
     weight_list = _per_field(weights, count, "weights")
     mask_list = _per_field(masks, count, "masks")
@@ -279,7 +289,12 @@ def calibrate_many(
     singles: list[Fitted | None] = []
     for setup in setups:
         starts = best_starts(setup) if setup.samples.count * 2 > setup.problem.size else []
-        singles.append(solve_image(setup, starts)[1] if starts else None)
+        single = solve_image(setup, starts)[1] if starts else None
+        if whiten and single is not None:
+            from .whitening import whitened  # scipy: imported when asked for
+
+            single = whitened(setup, single)
+        singles.append(single)
     used = [i for i, f in enumerate(singles) if f is not None]
     left_out = [i for i in range(count) if i not in used]
     if not used:
@@ -340,6 +355,9 @@ def calibrate_many(
         correlation.setflags(write=False)
         single = fitted[k]
         assert single is not None
+        gls = whiten and hasattr(single.fit.plugin, "whitening")  # WhitenedCalibration
+        if gls:  # the plain residuals at the estimate (the cost, the diagnostics read them)
+            image_point = setup.fit.evaluate(theta, jacobian=True)
         uncertainty = dataclasses.replace(single.uncertainty, covariance=covariance)
         joint_fitted = dataclasses.replace(
             single, theta=theta, point=image_point, uncertainty=uncertainty
@@ -349,6 +367,10 @@ def calibrate_many(
         )
         warnings += [f"field {i}: {w}" for w in image_warnings]
         message = solution.message if ok else f"joint fit failed: {solution.message}"
+        if gls:
+            message += f"; whitened: {single.fit.plugin.whitening.describe()}"  # type: ignore[attr-defined]
+        elif whiten:
+            message += "; not whitened (nothing to whiten: no correlation, or an exact fit)"
         results[i] = CalibrationResult(
             camera=camera,
             success=ok,
