@@ -99,6 +99,12 @@ def register(subparsers: Any) -> None:
         help=f"robust loss (default: {DEFAULT_LOSS})",
     )
     parser.add_argument(
+        "--whiten",
+        action="store_true",
+        help="refit by generalised least squares, the residuals whitened by their estimated "
+        "spatial correlation (calibrate(..., whiten=True); for predicted fields)",
+    )
+    parser.add_argument(
         "--max-pixels",
         type=int,
         default=None,
@@ -187,6 +193,8 @@ def run(args: argparse.Namespace) -> int:
         "loss": args.loss,
         "max_pixels": max_pixels,
     }
+    if args.whiten:
+        options["whiten"] = True
     if args.estimate is not None:
         options["estimate"] = args.estimate
     if args.prior:
