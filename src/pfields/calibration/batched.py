@@ -148,6 +148,7 @@ def calibrate_batch(
     start_pixels: int = DEFAULT_START_PIXELS,
     up_weight: float = 0.5,
     max_iterations: int = 100,
+    whiten: bool = False,
 ) -> BatchCalibration:
     """Fit one camera model to each of ``B`` fields, batched, on the fields' library.
 
@@ -172,6 +173,9 @@ def calibrate_batch(
     max_iterations : int, optional
         Levenberg–Marquardt iterations at most (each: one Jacobian by central differences,
         ``2P`` batched evaluations, and one trial step).
+    whiten : bool, optional
+        Only False: the batched route has no GLS (``calibrate(..., whiten=True)``, whose
+        correlation model and imputation are NumPy's); True raises.
 
     Returns
     -------
@@ -184,8 +188,15 @@ def calibrate_batch(
     ------
     InvalidInputError, InvalidTypeError
         For a field that is not a batch, an unknown model or option, or an ``initial``
-        that is not a batch of ``B`` cameras of the model and the fields' size.
+        that is not a batch of ``B`` cameras of the model and the fields' size;
+        ``whiten=True``.
     """
+    if whiten is not False:
+        raise InvalidInputError(
+            f"whiten={whiten!r}: the batched route fits by least squares only; the GLS fit "
+            "(its residuals' correlation model and imputation are NumPy-only) is "
+            "pfields.calibrate(field, whiten=True), one field at a time"
+        )
     if not isinstance(fields, PerspectiveField):
         raise InvalidTypeError(f"fields must be a PerspectiveField; got {type(fields).__name__}")
     if len(fields.shape) != 3:
