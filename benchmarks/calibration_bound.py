@@ -86,6 +86,13 @@ LENSES: list[tuple[str, str, float, dict[str, float]]] = [
         2.4,
         {"k1": 0.04, "p1": 5e-4, "p2": -4e-4, "s1": 6e-4, "s3": -5e-4},
     ),
+    ("FULL_OPENCV_DRAWN", "brown_conrady", 1.0, {"k1": -0.2, "k2": 0.04, "p1": 1e-3, "p2": -8e-4}),
+    (
+        "THIN_PRISM_FISHEYE_DRAWN",
+        "thin_prism_fisheye",
+        2.4,
+        {"k1": 0.04, "p1": 5e-4, "p2": -4e-4, "s1": 6e-4, "s3": -5e-4},
+    ),
     ("FOV", "fov", 2.2, {"omega": 0.85}),
     ("DIVISION", "division", 1.6, {"k1": -0.25}),
     ("UNIFIED", "unified", 2.0, {"xi": 0.6}),
@@ -93,6 +100,21 @@ LENSES: list[tuple[str, str, float, dict[str, float]]] = [
     ("DOUBLE_SPHERE", "double_sphere", 2.4, {"xi": -0.2, "alpha": 0.58}),
     ("EQUIRECTANGULAR", "equirectangular", 1.6, {}),
 ]
+
+
+#: Lenses whose held own parameters (those the default estimate set holds) are drawn, for
+#: each camera, uniformly from their typical range (``Parameter.typical``): the population
+#: that ``held_spread="typical"`` describes, so their coverage tests its honesty.
+DRAW_HELD = {"FULL_OPENCV_DRAWN", "THIN_PRISM_FISHEYE_DRAWN"}
+
+
+def drawn(model: str, own: dict[str, float], rng: np.random.Generator) -> dict[str, float]:
+    """``own`` with every held parameter of the default estimate set drawn from its range."""
+    out = dict(own)
+    for p in pf.cameras.MODELS[model].parameters:
+        if not p.estimated and p.name not in own:
+            out[p.name] = float(rng.uniform(*p.typical))
+    return out
 
 
 def random_camera(
@@ -187,7 +209,9 @@ def study(
     err_rp, bound_rp, z, z_plain, times, failed = [], [], [], [], [], 0
     names: tuple[str, ...] = ()
     for _ in range(cameras):
-        truth = random_camera(model, vfov, own, rng)
+        truth = random_camera(
+            model, vfov, drawn(model, own, rng) if label in DRAW_HELD else own, rng
+        )
         clean = pf.perspective_field(truth)
         noisy = perturb_field(
             clean, rng, noise_deg=NOISE_DEG, sigma_px=0, outlier_fraction=0, white_fraction=1
