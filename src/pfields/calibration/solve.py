@@ -192,7 +192,8 @@ def calibrate(
 
     The covariance is the sandwich of the robust fit with the residuals' spatial
     covariance estimated from the residuals
-    ([`pfields.calibration.uncertainty`][pfields.calibration.uncertainty]).
+    ([`pfields.calibration.uncertainty`][pfields.calibration.uncertainty]), widened by the
+    held parameters' spread (``held_spread``).
 
     References
     ----------
