@@ -18,6 +18,11 @@ estimate set; every pixel used (``max_pixels=None``). Per model it prints
   covariance, ``covariance − held_covariance``) is printed beside it;
 - the median time of a fit.
 
+The lenses of ``DRAW_HELD`` (``FULL_OPENCV_DRAWN``, ``THIN_PRISM_FISHEYE_DRAWN``) draw each
+camera's held terms uniformly from their typical ranges: the population that the
+widening describes, so their coverage tests it (the fixed lenses hold some of them at the
+truth, 0, and over-cover by what the widening adds for them).
+
 Every ratio and coverage is printed with its 95 % sampling interval, ``1.05 (0.86–1.27)``:
 the 2.5 and 97.5 percentiles of the figure over ``BOOTSTRAP`` resamplings of the cameras
 (with replacement; a fixed seed), so a figure whose interval holds the target is not a
