@@ -43,7 +43,15 @@ from .fit import ImageFit
 from .problem import F64, Problem
 from .solver import loss_weights
 
-__all__ = ["HeldSpread", "HeldWidening", "check_held_spread", "held_widening", "typical_spread"]
+__all__ = [
+    "HeldSpread",
+    "HeldWidening",
+    "check_held_spread",
+    "held_cross",
+    "held_widening",
+    "typical_spread",
+    "widening_of",
+]
 
 #: ``held_spread`` of ``calibrate``: ``"typical"``, explicit spreads by name, or None.
 HeldSpread = Literal["typical"] | Mapping[str, float] | None
@@ -174,7 +182,31 @@ def held_widening(
     problem = fit.problem
     if not spread:
         return HeldWidening.none(problem.size)
-    names = tuple(spread)
+    cross = held_cross(fit, theta, tuple(spread))
+    try:
+        sensitivity: F64 = -np.linalg.solve(hessian, cross)
+    except np.linalg.LinAlgError:
+        return HeldWidening.none(problem.size)
+    return widening_of(sensitivity, spread)
+
+
+def widening_of(sensitivity: F64, spread: Mapping[str, float]) -> HeldWidening:
+    """``S diag(τ²) Sᵀ`` of a sensitivity ``(P, K)`` (none when it is not finite)."""
+    if not np.isfinite(sensitivity).all():
+        return HeldWidening.none(sensitivity.shape[0])
+    tau = np.array([spread[n] for n in spread])
+    scaled = sensitivity * tau
+    covariance: F64 = scaled @ scaled.T
+    return HeldWidening(dict(spread), sensitivity, 0.5 * (covariance + covariance.T))
+
+
+def held_cross(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> F64:
+    """``Jᵀ W J_h``, shape (P, K): the gradient's change per unit of each held value.
+
+    ``J``, ``J_h`` and ``W`` at ``theta`` from the fit's plugin (whitened for a GLS fit)
+    for the problem with ``names`` estimated too (module docstring).
+    """
+    problem = fit.problem
     wide = extended(problem, names)
     values = {**problem.fixed, **dict(zip(problem.own, theta[problem.own_start :], strict=True))}
     theta_wide = np.concatenate([theta[: problem.own_start], [float(values[n]) for n in wide.own]])
@@ -185,14 +217,5 @@ def held_widening(
     index = {n: i for i, n in enumerate(wide.names)}
     j = jac[:, [index[n] for n in problem.names]]
     jh = jac[:, [index[n] for n in names]]
-    cross = (j * curvature[:, None]).T @ jh  # Jᵀ W J_h, (P, K)
-    try:
-        sensitivity: F64 = -np.linalg.solve(hessian, cross)
-    except np.linalg.LinAlgError:
-        return HeldWidening.none(problem.size)
-    if not np.isfinite(sensitivity).all():
-        return HeldWidening.none(problem.size)
-    tau = np.array([spread[n] for n in names])
-    scaled = sensitivity * tau
-    covariance: F64 = scaled @ scaled.T
-    return HeldWidening(dict(spread), sensitivity, 0.5 * (covariance + covariance.T))
+    out: F64 = (j * curvature[:, None]).T @ jh
+    return out
