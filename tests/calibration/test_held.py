@@ -249,3 +249,46 @@ def test_bad_held_spread(value: object, error: type[Exception], words: str) -> N
     with pytest.raises(error, match=words) as info:
         calibrate(field, BROWN.model, held_spread=value)  # type: ignore[arg-type]
     assert "held_spread" in str(info.value)
+
+
+def test_calibrate_many_widens_through_the_joint_sensitivity() -> None:
+    rng = np.random.default_rng(7)
+    cams = [
+        pf.BrownConrady.from_fov(
+            *SIZE, 1.0, roll=r, pitch=p, cx=83.0, cy=58.0, k1=-0.2, k2=0.04, p1=1e-3, p2=-8e-4
+        )
+        for r, p in [(0.2, -0.3), (-0.1, 0.25), (0.05, 0.1)]
+    ]
+    fields = [
+        perturb_field(pf.perspective_field(c), rng, noise_deg=2.0, sigma_px=0, white_fraction=1)
+        for c in cams
+    ]
+    # sharing nothing, the joint problem separates: each image's own widening (the two
+    # estimates agree to 1e-5 px, but H is near-singular here — k1, k2 and the focal
+    # correlate at 1.000 — so the points 1e-4 apart where each evaluates it, before and
+    # after the solver's last step, give S to 1e-2 of each column)
+    alone = pf.calibrate_many(fields, "brown_conrady", shared=())
+    assert alone.success, alone.message
+    for field, result in zip(fields, alone.results, strict=True):
+        single = calibrate(field, "brown_conrady", check_model=False)
+        assert result.held_spread == single.held_spread
+        scale = np.abs(single.held_sensitivity).max(axis=0)
+        np.testing.assert_allclose(
+            result.held_sensitivity / scale, single.held_sensitivity / scale, rtol=0, atol=1e-2
+        )
+        np.testing.assert_allclose(
+            np.diagonal(result.covariance), np.diagonal(single.covariance), rtol=2e-3
+        )
+    # sharing the intrinsics: one sensitivity of the shared parameters for every image
+    joint = pf.calibrate_many(fields, "brown_conrady")
+    plain = pf.calibrate_many(fields, "brown_conrady", held_spread=None)
+    assert joint.success, joint.message
+    shared = [joint.results[0].parameter_names.index(n) for n in ("log_focal", "k1", "k2")]
+    first = joint.results[0].held_sensitivity[shared]
+    for result, bare in zip(joint.results, plain.results, strict=True):
+        np.testing.assert_allclose(result.held_sensitivity[shared], first, rtol=1e-12)
+        np.testing.assert_allclose(
+            result.covariance - result.held_covariance, bare.covariance, rtol=1e-9, atol=0
+        )
+        assert result.stderr["k1"] > 2 * bare.stderr["k1"]
+    assert plain.results[0].held_spread == {}

@@ -184,10 +184,10 @@ def held_widening(
         return HeldWidening.none(problem.size)
     cross = held_cross(fit, theta, tuple(spread))
     try:
-        sensitivity: F64 = -np.linalg.solve(hessian, cross)
+        sensitivity = np.linalg.solve(hessian, cross)
     except np.linalg.LinAlgError:
         return HeldWidening.none(problem.size)
-    return widening_of(sensitivity, spread)
+    return widening_of(-np.asarray(sensitivity, dtype=np.float64), spread)
 
 
 def widening_of(sensitivity: F64, spread: Mapping[str, float]) -> HeldWidening:

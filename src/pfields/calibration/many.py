@@ -26,6 +26,7 @@ from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
 from .diagnostics import diagnose
 from .fit import ImageFit
+from .held import HeldSpread, HeldWidening, check_held_spread, held_cross, widening_of
 from .joint import Joint, JointPoint, Layout, frame_hessians, joint_bounds, joint_covariance
 from .prepare import (
     DEFAULT_LOSS,
@@ -183,6 +184,7 @@ def calibrate_many(
     max_iterations: int = 200,
     priors: Mapping[str, Prior] | None = None,
     whiten: bool = False,
+    held_spread: HeldSpread = "typical",
 ) -> ManyCalibrationResult:
     """Calibrate many fields of one camera at once: shared intrinsics, per-image orientation.
 
@@ -216,6 +218,11 @@ def calibrate_many(
         own robust fit (outliers left out), and the joint fit minimises the sum of the
         whitened images' squares; its covariance is the sandwich of the whitened
         residuals. Images with nothing to whiten keep their robust loss. Default False.
+    held_spread : "typical", mapping of str to float, or None, optional
+        As for ``calibrate``: every image's covariance widened by the held parameters'
+        spread through the joint estimate's sensitivity to them (the held values are the
+        same for every image, so their effect on the shared parameters adds up over the
+        images). Default ``"typical"``.
 
     Returns
     -------
@@ -285,6 +292,7 @@ def calibrate_many(
             f"fields must all have the same size to share a camera; got {sorted(shapes)}"
         )
     names = _check_shared(shared, setups[0])
+    spread = check_held_spread(held_spread, setups[0].problem)
     # 1. every image on its own: the starts, the priors' weights
     singles: list[Fitted | None] = []
     for setup in setups:
@@ -339,6 +347,7 @@ def calibrate_many(
     assert isinstance(point, JointPoint)
     covariances, determined = joint_covariance(joint, point)
     hessians = frame_hessians(joint, point)
+    widenings = _held_widenings(joint, point, solution.theta, spread, determined)
     results: list[CalibrationResult | None] = [None] * count
     warnings: list[str] = [f"field {i}: left out (no usable start)" for i in left_out]
     ok = solution.status > 0 and determined and math.isfinite(point.cost)
@@ -347,7 +356,8 @@ def calibrate_many(
         setup = setups[i]
         theta = layout.theta(solution.theta, k)
         image_point = point.points[k]
-        covariance = covariances[k]
+        widening = widenings[k]
+        covariance = covariances[k] + widening.covariance
         covariance.setflags(write=False)
         stderr = standard_errors(setup.plugin, setup.problem, theta, covariance)
         camera = setup.problem.camera(theta)
@@ -392,6 +402,9 @@ def calibrate_many(
             priors=setup.priors,
             unseparated=unseparated(hessians[k], setup.problem.names),
             held=dict(setup.problem.fixed),
+            held_spread=widening.spread,
+            held_sensitivity=widening.sensitivity,
+            held_covariance=widening.covariance,
         )
     for i in left_out:
         s = setups[i]
@@ -421,6 +434,39 @@ def calibrate_many(
         elapsed=time.perf_counter() - start,
         warnings=tuple(warnings),
     )
+
+
+def _held_widenings(
+    joint: Joint, point: JointPoint, z: F64, spread: Mapping[str, float], determined: bool
+) -> list[HeldWidening]:
+    """Each image's share of the held parameters' widening of the joint estimate.
+
+    The joint sensitivity ``S = −H⁻¹ C`` (``C`` the images' ``Jᵀ W J_h`` laid out over
+    ``z``: the shared rows summed over the images) by the Schur complement of the block
+    system, one column per held parameter; each image's rows give its widening.
+    """
+    layout = joint.layout
+    size = len(joint.fits[0].problem.names)
+    system = point.system() if spread and determined else None
+    if system is None:
+        return [HeldWidening.none(size) for _ in joint.fits]
+    names = tuple(spread)
+    thetas = [layout.theta(z, k) for k in range(layout.count)]
+    crosses = [held_cross(fit, t, names) for fit, t in zip(joint.fits, thetas, strict=True)]
+    si, li = layout.shared_index, layout.local_index
+    columns = []
+    for j in range(len(names)):
+        gs = np.sum([c[si, j] for c in crosses], axis=0)
+        gl = np.array([c[li, j] for c in crosses]).reshape(layout.count, layout.local)
+        step = dataclasses.replace(system, gs=gs, gl=gl).solve(0.0, np.ones(layout.size, bool))
+        if step is None:  # H δ = −C: the step is S's column
+            return [HeldWidening.none(size) for _ in joint.fits]
+        columns.append(step)
+    sensitivity = np.array(columns).T  # (Z, K)
+    return [
+        widening_of(np.array([layout.theta(c, k) for c in sensitivity.T]).T, spread)
+        for k in range(layout.count)
+    ]
 
 
 def _prior_on(term: PriorTerm, shared: tuple[str, ...], own: tuple[str, ...]) -> bool:
