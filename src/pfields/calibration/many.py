@@ -65,7 +65,8 @@ class ManyCalibrationResult:
     results : tuple of CalibrationResult
         One per field, in order: its camera, and its ``covariance`` / ``stderr`` /
         ``correlation`` over its own parameters (``parameter_names``), the shared ones
-        included — the marginals of the joint covariance. Fields that could not be used
+        included — the marginals of the joint covariance, widened by the held parameters
+        (``held_spread``; ``held_covariance`` the widening). Fields that could not be used
         (no usable pixels, no start) have a failed result and take no part in the joint
         fit.
     shared : tuple of str
