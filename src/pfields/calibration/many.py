@@ -26,6 +26,7 @@ from ..errors import InvalidInputError, InvalidTypeError
 from ..fields import PerspectiveField
 from .diagnostics import diagnose
 from .fit import ImageFit
+from .held import HeldSpread, HeldWidening, check_held_spread, held_cross, widening_of
 from .joint import Joint, JointPoint, Layout, frame_hessians, joint_bounds, joint_covariance
 from .prepare import (
     DEFAULT_LOSS,
@@ -64,7 +65,8 @@ class ManyCalibrationResult:
     results : tuple of CalibrationResult
         One per field, in order: its camera, and its ``covariance`` / ``stderr`` /
         ``correlation`` over its own parameters (``parameter_names``), the shared ones
-        included — the marginals of the joint covariance. Fields that could not be used
+        included — the marginals of the joint covariance, widened by the held parameters
+        (``held_spread``; ``held_covariance`` the widening). Fields that could not be used
         (no usable pixels, no start) have a failed result and take no part in the joint
         fit.
     shared : tuple of str
@@ -182,6 +184,8 @@ def calibrate_many(
     up_weight: float = 0.5,
     max_iterations: int = 200,
     priors: Mapping[str, Prior] | None = None,
+    whiten: bool = False,
+    held_spread: HeldSpread = "typical",
 ) -> ManyCalibrationResult:
     """Calibrate many fields of one camera at once: shared intrinsics, per-image orientation.
 
@@ -209,6 +213,17 @@ def calibrate_many(
     priors : mapping of str to (float, float), optional
         Gaussian priors as in ``calibrate``: on a shared parameter it counts once, on a
         per-image parameter once per image.
+    whiten : bool, optional
+        Generalised least squares, as ``calibrate(..., whiten=True)``: each image's
+        residuals whitened by the model of their spatial correlation estimated from its
+        own robust fit (outliers left out), and the joint fit minimises the sum of the
+        whitened images' squares; its covariance is the sandwich of the whitened
+        residuals. Images with nothing to whiten keep their robust loss. Default False.
+    held_spread : "typical", mapping of str to float, or None, optional
+        As for ``calibrate``: every image's covariance widened by the held parameters'
+        spread through the joint estimate's sensitivity to them (the held values are the
+        same for every image, so their effect on the shared parameters adds up over the
+        images). Default ``"typical"``.
 
     Returns
     -------
@@ -219,7 +234,8 @@ def calibrate_many(
     ------
     InvalidTypeError, InvalidInputError
         As ``calibrate`` for any field; also fields of different sizes, unknown
-        ``shared`` names, per-image sequences of the wrong length, no fields.
+        ``shared`` names, per-image sequences of the wrong length, no fields, a
+        ``whiten`` that is not a bool.
 
     Notes
     -----
@@ -246,6 +262,8 @@ def calibrate_many(
         )
     if len(fields) == 0:
         raise InvalidInputError("fields must hold at least one field; got none")
+    if not isinstance(whiten, bool):
+        raise InvalidTypeError(f"whiten must be a bool; got {whiten!r}")
     count = len(fields)
     weight_list = _per_field(weights, count, "weights")
     mask_list = _per_field(masks, count, "masks")
@@ -275,11 +293,17 @@ def calibrate_many(
             f"fields must all have the same size to share a camera; got {sorted(shapes)}"
         )
     names = _check_shared(shared, setups[0])
+    spread = check_held_spread(held_spread, setups[0].problem)
     # 1. every image on its own: the starts, the priors' weights
     singles: list[Fitted | None] = []
     for setup in setups:
         starts = best_starts(setup) if setup.samples.count * 2 > setup.problem.size else []
-        singles.append(solve_image(setup, starts)[1] if starts else None)
+        single = solve_image(setup, starts)[1] if starts else None
+        if whiten and single is not None:
+            from .whitening import whitened  # scipy: imported when asked for
+
+            single = whitened(setup, single)
+        singles.append(single)
     used = [i for i, f in enumerate(singles) if f is not None]
     left_out = [i for i in range(count) if i not in used]
     if not used:
@@ -324,6 +348,7 @@ def calibrate_many(
     assert isinstance(point, JointPoint)
     covariances, determined = joint_covariance(joint, point)
     hessians = frame_hessians(joint, point)
+    widenings = _held_widenings(joint, point, solution.theta, spread, determined)
     results: list[CalibrationResult | None] = [None] * count
     warnings: list[str] = [f"field {i}: left out (no usable start)" for i in left_out]
     ok = solution.status > 0 and determined and math.isfinite(point.cost)
@@ -332,7 +357,8 @@ def calibrate_many(
         setup = setups[i]
         theta = layout.theta(solution.theta, k)
         image_point = point.points[k]
-        covariance = covariances[k]
+        widening = widenings[k]
+        covariance = covariances[k] + widening.covariance
         covariance.setflags(write=False)
         stderr = standard_errors(setup.plugin, setup.problem, theta, covariance)
         camera = setup.problem.camera(theta)
@@ -340,6 +366,9 @@ def calibrate_many(
         correlation.setflags(write=False)
         single = fitted[k]
         assert single is not None
+        gls = whiten and hasattr(single.fit.plugin, "whitening")  # WhitenedCalibration
+        if gls:  # the plain residuals at the estimate (the cost, the diagnostics read them)
+            image_point = setup.fit.evaluate(theta, jacobian=True)
         uncertainty = dataclasses.replace(single.uncertainty, covariance=covariance)
         joint_fitted = dataclasses.replace(
             single, theta=theta, point=image_point, uncertainty=uncertainty
@@ -349,6 +378,10 @@ def calibrate_many(
         )
         warnings += [f"field {i}: {w}" for w in image_warnings]
         message = solution.message if ok else f"joint fit failed: {solution.message}"
+        if gls:
+            message += f"; whitened: {single.fit.plugin.whitening.describe()}"  # type: ignore[attr-defined]
+        elif whiten:
+            message += "; not whitened (nothing to whiten: no correlation, or an exact fit)"
         results[i] = CalibrationResult(
             camera=camera,
             success=ok,
@@ -370,6 +403,9 @@ def calibrate_many(
             priors=setup.priors,
             unseparated=unseparated(hessians[k], setup.problem.names),
             held=dict(setup.problem.fixed),
+            held_spread=widening.spread,
+            held_sensitivity=widening.sensitivity,
+            held_covariance=widening.covariance,
         )
     for i in left_out:
         s = setups[i]
@@ -399,6 +435,39 @@ def calibrate_many(
         elapsed=time.perf_counter() - start,
         warnings=tuple(warnings),
     )
+
+
+def _held_widenings(
+    joint: Joint, point: JointPoint, z: F64, spread: Mapping[str, float], determined: bool
+) -> list[HeldWidening]:
+    """Each image's share of the held parameters' widening of the joint estimate.
+
+    The joint sensitivity ``S = −H⁻¹ C`` (``C`` the images' ``Jᵀ W J_h`` laid out over
+    ``z``: the shared rows summed over the images) by the Schur complement of the block
+    system, one column per held parameter; each image's rows give its widening.
+    """
+    layout = joint.layout
+    size = len(joint.fits[0].problem.names)
+    system = point.system() if spread and determined else None
+    if system is None:
+        return [HeldWidening.none(size) for _ in joint.fits]
+    names = tuple(spread)
+    thetas = [layout.theta(z, k) for k in range(layout.count)]
+    crosses = [held_cross(fit, t, names) for fit, t in zip(joint.fits, thetas, strict=True)]
+    si, li = layout.shared_index, layout.local_index
+    columns = []
+    for j in range(len(names)):
+        gs = np.sum([c[si, j] for c in crosses], axis=0)
+        gl = np.array([c[li, j] for c in crosses]).reshape(layout.count, layout.local)
+        step = dataclasses.replace(system, gs=gs, gl=gl).solve(0.0, np.ones(layout.size, bool))
+        if step is None:  # H δ = −C: the step is S's column
+            return [HeldWidening.none(size) for _ in joint.fits]
+        columns.append(step)
+    sensitivity = np.array(columns).T  # (Z, K)
+    return [
+        widening_of(np.array([layout.theta(c, k) for c in sensitivity.T]).T, spread)
+        for k in range(layout.count)
+    ]
 
 
 def _prior_on(term: PriorTerm, shared: tuple[str, ...], own: tuple[str, ...]) -> bool:
