@@ -23,10 +23,13 @@ vanishing point go to the generic kernel (validity within ``ZENITH_TOLERANCE``).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
 from .. import _blocks as blocks
+from . import _compiled as compiled
 from ._base import BoolArray, FloatArray
 from ._fastmath import atan2
 from ._grid import BLOCK, NO_PIXELS, pixels_around
@@ -73,9 +76,20 @@ def fill_projective(
         """``c·p̃`` as a per-column plus a per-row term, both about the image centre."""
         return c[0] * (xs - x0), c[1] * (ys - y0) + (c[0] * x0 + c[1] * y0 + c[2])
 
+    cross = np.cross(n.T, a).T  # row k: the coefficients of (r × a)_k in p̃
+    v = np.linalg.solve(n, a)  # the vertical vanishing point, homogeneous
+    ux = v[0] - v[2] * xs
+    uy = v[1] - v[2] * ys
+    if compiled.kernels() is not None:
+        # one pass (``_compiled_kernels.projective_field``): the column and the row parts
+        # of the three components of r × a, of r·a and of the up vector, each row ``dt``
+        parts = [split(c) for c in (*cross, n.T @ a)]
+        column_parts = np.stack([*(col for col, _ in parts), ux, ux * ux]).astype(dt)
+        row_parts = np.stack([*(row for _, row in parts), uy, uy * uy]).astype(dt)
+        if compiled.run("projective_field", column_parts, row_parts, up, latitude, valid):
+            return _around_vanishing_point(v, width, height)
     # ‖r × a‖²: components with both a column and a row part are squared per pixel; the
     # squares of the others are per-column or per-row terms.
-    cross = np.cross(n.T, a).T  # row k: the coefficients of (r × a)_k in p̃
     mixed: list[tuple[NDArray[np.floating], NDArray[np.floating]]] = []
     col_sq = np.zeros(width)
     row_sq = np.zeros(height)
@@ -91,9 +105,6 @@ def fill_projective(
     row_sq_t = row_sq.astype(dt)[:, None]
     dot_col, dot_row = split(n.T @ a)
     dot_col_t, dot_row_t = dot_col.astype(dt)[None, :], dot_row.astype(dt)[:, None]
-    v = np.linalg.solve(n, a)  # the vertical vanishing point, homogeneous
-    ux = v[0] - v[2] * xs
-    uy = v[1] - v[2] * ys
     ux_t, uy_t = ux.astype(dt)[None, :], uy.astype(dt)[:, None]
     ux2_t, uy2_t = (ux * ux).astype(dt)[None, :], (uy * uy).astype(dt)[:, None]
     rows = min(height, max(1, _BLOCK // width))
@@ -124,7 +135,13 @@ def fill_projective(
             np.divide(ux_t, tmp, out=up[i0:i1, :, 0])
             np.divide(uy_t[i0:i1], tmp, out=up[i0:i1, :, 1])
     valid[...] = True
-    # The vanishing point V = (v_x, v_y) / v_w, when it is not at infinity.
+    return _around_vanishing_point(v, width, height)
+
+
+def _around_vanishing_point(
+    v: NDArray[np.floating[Any]], width: int, height: int
+) -> NDArray[np.intp]:
+    """The pixels around the vanishing point ``V = (v_x, v_y) / v_w``; none at infinity."""
     if abs(v[2]) * 4.0 * (width + height) < max(abs(v[0]), abs(v[1])):
         return NO_PIXELS
     return pixels_around([(v[0] / v[2], v[1] / v[2])], width, height)

@@ -1,0 +1,71 @@
+"""The optional compiled accelerator (numba): whether it is used, and its one entry point.
+
+``pip install "pfields[fast]"`` adds numba; then the grid paths that have a compiled kernel
+(``_compiled_kernels``: the pinhole and warped-pinhole field, the Brown–Conrady
+undistortion maps) run it instead of their NumPy passes, with the same results (tested
+against the NumPy route: ``tests/cameras/test_compiled.py``). The environment variable
+``PFIELDS_COMPILED=0`` selects the NumPy route (read at every call); any other value, or
+none, uses the kernels when numba imports.
+
+``import pfields`` does not import numba: the first call that has a kernel imports it
+(about 0.3 s) and compiles the kernel's signature (1–3 s; later processes load it from
+numba's cache in milliseconds). When numba is missing, fails to import or a kernel fails
+to compile, the NumPy route runs, silently: one debug message on the ``pfields`` logger
+(``logging.getLogger("pfields.cameras._compiled")``), then no further attempt in the
+process.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import os
+from types import ModuleType
+from typing import Any
+
+__all__ = ["ENV", "kernels", "run"]
+
+#: The switch: ``PFIELDS_COMPILED=0`` selects the NumPy routes.
+ENV = "PFIELDS_COMPILED"
+
+_log = logging.getLogger(__name__)
+#: Set when a kernel failed (to compile): the NumPy routes for the rest of the process.
+_failed: list[BaseException] = []
+
+
+def kernels() -> ModuleType | None:
+    """The compiled kernels' module, or None: switched off, numba missing or broken."""
+    if os.environ.get(ENV, "").strip() == "0" or _failed:
+        return None
+    return _load()
+
+
+@functools.cache
+def _load() -> ModuleType | None:
+    """Import ``_compiled_kernels`` (and numba) once; None, logged, if that fails."""
+    try:
+        from . import _compiled_kernels
+    except Exception as error:  # ImportError, or a numba/llvmlite that cannot start
+        _log.debug("pfields: numba unavailable (%r); the NumPy routes run", error)
+        return None
+    return _compiled_kernels
+
+
+def run(name: str, *arguments: Any) -> bool:
+    """Run kernel ``name`` on ``arguments``; False (nothing to trust written) if it did not.
+
+    False when [`kernels`][pfields.cameras._compiled.kernels] is None, or when the kernel
+    raises (a compilation failure: logged once at debug level, and the kernels are not
+    tried again in this process). The caller then runs its NumPy route, which overwrites
+    every output.
+    """
+    module = kernels()
+    if module is None:
+        return False
+    try:
+        getattr(module, name)(*arguments)
+    except Exception as error:  # numba's TypingError, LoweringError, an LLVM failure
+        _failed.append(error)
+        _log.debug("pfields: compiled kernel %s failed (%r); the NumPy routes run", name, error)
+        return False
+    return True

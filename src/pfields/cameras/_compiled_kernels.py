@@ -1,0 +1,169 @@
+"""The numba kernels of [`_compiled`][pfields.cameras._compiled]: import only through it.
+
+Importing this module imports numba (``pip install "pfields[fast]"``). Each kernel is one
+pass over the pixels that computes and stores every output once; the NumPy routes they
+replace (``_projective.fill_projective``, ``_distortion_grid.pinhole_pixels``) are the
+reference, and ``tests/cameras/test_compiled.py`` holds the kernels equal to them.
+
+Compiled for one thread, lazily per signature on the first call, and cached on disk
+(``cache=True``, next to this file or in numba's user cache; when neither is writable,
+e.g. a read-only site-packages and home, each process compiles again: ``_jit``). The
+fastmath flags allow contraction to FMA, reassociation and ignoring the sign of zero, and
+nothing that changes NaN, infinities, validity or the accuracy of a division or square
+root (no ``nnan``/``ninf``, and no ``afn``/``arcp``: with them LLVM takes ``1/√x`` from
+the approximate ``vrsqrtps``).
+
+``atan2`` is not libm's (a scalar call an element on this AVX2 machine, 20–50 ns):
+
+- float32: ``_fastmath``'s polynomial (the same coefficients, ``_ATAN_Q``; within 3e-7 rad);
+- float64: ``t = min/max`` of the absolute values, then for ``t > tan(π/8)`` the
+  reduction ``atan t = π/4 + atan((t − 1)/(t + 1))`` (one division either way:
+  ``(min − max)/(min + max)``), so ``|t'| ≤ tan(π/8)``, and ``atan t' = t' + t' z Q(z)``,
+  ``z = t'²``, with ``Q`` of degree 10 (``_ATAN64_Q``: Lawson's iteration in 50-digit
+  arithmetic, mpmath, on 2000 Chebyshev points of ``z ∈ [0, 1.001·tan²(π/8)]``, for the
+  minimax of ``z·|Q − g|``, the error relative to ``t'``; 1.3e-18). Within a few 1e-16 rad
+  of the exact angle (tested against NumPy's ``arctan2``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numba
+import numpy as np
+from numba import types
+from numba.extending import overload
+
+from ._fastmath import _ATAN_Q
+
+__all__ = ["projective_field"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+#: LLVM's fastmath flags the kernels allow (module docstring).
+FASTMATH = frozenset({"nsz", "contract", "reassoc"})
+
+#: ``Q`` of ``atan t ≈ t + t z Q(z)``, ``z = t² ≤ tan²(π/8)``, float64: lowest degree first.
+_ATAN64_Q = (
+    -0.33333333333333204,
+    0.1999999999995497,
+    -0.14285714280311118,
+    0.11111110788365701,
+    -0.0909089788152092,
+    0.0769206217765707,
+    -0.06663124141169563,
+    0.05848021876587382,
+    -0.05039849045379864,
+    0.03807720877005493,
+    -0.01791990935102422,
+)
+_Q32 = tuple(np.float32(c) for c in _ATAN_Q)
+_TINY32 = np.float32(np.finfo(np.float32).smallest_subnormal)
+_HALF_PI32 = np.float32(math.pi / 2)
+_TINY64 = float(np.finfo(np.float64).smallest_subnormal)
+_TAN_PI_8 = math.tan(math.pi / 8)
+
+
+def _jit(function: F) -> F:
+    """``numba.njit`` for one thread, cached on disk where numba finds a writable place."""
+    options: dict[str, Any] = {"fastmath": set(FASTMATH), "error_model": "numpy"}
+    try:
+        compiled: F = numba.njit(cache=True, **options)(function)
+    except RuntimeError:  # "cannot cache function …: no locator available"
+        compiled = numba.njit(**options)(function)
+    return compiled
+
+
+def atan2_nonnegative_x(y: Any, x: Any) -> Any:
+    """``atan2(y, x)`` for ``x ≥ 0`` (radians in ``[−π/2, π/2]``), in the dtype of ``y``."""
+    raise NotImplementedError("compiled only")  # pragma: no cover
+
+
+@overload(atan2_nonnegative_x, inline="always")
+def _atan2_overload(y: Any, x: Any) -> Any:
+    if isinstance(y, types.Float) and y.bitwidth == 32:
+        return _atan2_32
+    return _atan2_64
+
+
+def _atan2_32(y: Any, x: Any) -> Any:
+    # _fastmath.atan2's passes, per element (x ≥ 0: no pass for its sign)
+    ay = abs(y)
+    hi = max(max(ay, x), _TINY32)  # 0 / 0 is 0
+    t = min(ay, x) / hi
+    z = t * t
+    q = _Q32[7]
+    q = q * z + _Q32[6]
+    q = q * z + _Q32[5]
+    q = q * z + _Q32[4]
+    q = q * z + _Q32[3]
+    q = q * z + _Q32[2]
+    q = q * z + _Q32[1]
+    q = q * z + _Q32[0]
+    r = t + t * z * q
+    if ay > x:
+        r = abs(_HALF_PI32 - r)
+    return math.copysign(r, y)
+
+
+def _atan2_64(y: Any, x: Any) -> Any:
+    ay = abs(y)
+    lo = min(ay, x)
+    hi = max(max(ay, x), _TINY64)
+    big = lo > _TAN_PI_8 * hi
+    t = ((lo - hi) if big else lo) / ((lo + hi) if big else hi)
+    z = t * t
+    q = _ATAN64_Q[10]
+    q = q * z + _ATAN64_Q[9]
+    q = q * z + _ATAN64_Q[8]
+    q = q * z + _ATAN64_Q[7]
+    q = q * z + _ATAN64_Q[6]
+    q = q * z + _ATAN64_Q[5]
+    q = q * z + _ATAN64_Q[4]
+    q = q * z + _ATAN64_Q[3]
+    q = q * z + _ATAN64_Q[2]
+    q = q * z + _ATAN64_Q[1]
+    q = q * z + _ATAN64_Q[0]
+    r = t + t * z * q
+    if big:
+        r += 0.25 * math.pi
+    if ay > x:
+        r = 0.5 * math.pi - r
+    return math.copysign(r, y)
+
+
+def _projective_row(columns: Any, rows: Any, i: int, up: Any, latitude: Any, valid: Any) -> None:
+    # One row: ‖r × a‖ from the three components' column + row parts, r·a, the up vector
+    # toward the vanishing point (its two parts), written once (up interleaved, flat).
+    c0, c1, c2, dot, ux, ux2 = (
+        columns[0],
+        columns[1],
+        columns[2],
+        columns[3],
+        columns[4],
+        columns[5],
+    )
+    r0, r1, r2, d0, uy, uy2 = rows[0, i], rows[1, i], rows[2, i], rows[3, i], rows[4, i], rows[5, i]
+    for j in range(latitude.shape[0]):
+        a = c0[j] + r0
+        b = c1[j] + r1
+        c = c2[j] + r2
+        norm = math.sqrt(a * a + b * b + c * c)
+        latitude[j] = atan2_nonnegative_x(dot[j] + d0, norm)
+        length = math.sqrt(ux2[j] + uy2)
+        up[2 * j] = ux[j] / length
+        up[2 * j + 1] = uy / length
+        valid[j] = True
+
+
+def _projective(columns: Any, rows: Any, up: Any, latitude: Any, valid: Any) -> None:
+    height, width = latitude.shape
+    flat_up = up.reshape(height, 2 * width)
+    for i in range(height):
+        _projective_row_jit(columns, rows, i, flat_up[i], latitude[i], valid[i])
+
+
+_projective_row_jit = _jit(_projective_row)
+projective_field = _jit(_projective)
