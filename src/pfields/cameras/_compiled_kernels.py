@@ -38,7 +38,7 @@ from numba.extending import overload
 
 from ._fastmath import _ATAN_Q
 
-__all__ = ["projective_field"]
+__all__ = ["distortion_tables", "projective_field"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -167,3 +167,50 @@ def _projective(columns: Any, rows: Any, up: Any, latitude: Any, valid: Any) -> 
 
 _projective_row_jit = _jit(_projective_row)
 projective_field = _jit(_projective)
+
+
+def _distortion_row(
+    xn: Any, x2: Any, y: float, y2: float, c: Any, limit2: float, px: Any, py: Any, valid: Any
+) -> None:
+    # One row of the undistortion maps: D(m) of m = (xn, y) in float64, OpenCV's pixels
+    # rounded once to float32, and the validity: inside the fold's disc (``y2 + x2``, as
+    # the NumPy route adds them) and the float32 pixel inside [lo, w] × [lo, h].
+    fx, fy, cx, cy, k1, k2, k3, d1, d2, d3 = (
+        c[0],
+        c[1],
+        c[2],
+        c[3],
+        c[4],
+        c[5],
+        c[6],
+        c[7],
+        c[8],
+        c[9],
+    )
+    p1, p2, s1, s2, s3, s4, lo, w, h = c[10], c[11], c[12], c[13], c[14], c[15], c[16], c[17], c[18]
+    rational = d1 != 0.0 or d2 != 0.0 or d3 != 0.0
+    ex0, ey0, py0 = p2 + s1, p1 + s3, 2.0 * p1 * y
+    for j in range(px.shape[0]):
+        x = xn[j]
+        t = y2 + x2[j]
+        radial = 1.0 + t * (k1 + t * (k2 + t * k3))
+        if rational:
+            radial /= 1.0 + t * (d1 + t * (d2 + t * d3))
+        a = radial + (2.0 * p2 * x + py0)
+        u = np.float32(fx * (x * a + t * (ex0 + s2 * t)) + cx)
+        v = np.float32(fy * (y * a + t * (ey0 + s4 * t)) + cy)
+        px[j] = u
+        py[j] = v
+        uu, vv = np.float64(u), np.float64(v)
+        valid[j] = (t < limit2) & (uu >= lo) & (uu <= w) & (vv >= lo) & (vv <= h)
+
+
+def _distortion(xn: Any, yn: Any, c: Any, limit2: float, px: Any, py: Any, valid: Any) -> None:
+    x2 = xn * xn
+    for i in range(px.shape[0]):
+        y = yn[i]
+        _distortion_row_jit(xn, x2, y, y * y, c, limit2, px[i], py[i], valid[i])
+
+
+_distortion_row_jit = _jit(_distortion_row)
+distortion_tables = _jit(_distortion)

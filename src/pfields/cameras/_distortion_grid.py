@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from .._opencv import opencv
 from ..conventions import OPENCV_OFFSET
 from ..errors import MissingDependencyError
+from . import _compiled as compiled
 from ._base import Array, BoolArray, FloatArray
 from ._grid import row_blocks
 from ._math import ratio
@@ -59,21 +60,24 @@ def pinhole_pixels(
         return None
     xn = ((np.arange(target.width) + 0.5) - target.cx) / target.fx
     yn = ((np.arange(i0, i1) + 0.5) - target.cy) / target.fy
-    cv2 = _cv2()
-    if cv2 is None or not lens._opencv_table(cv2, target, i0, i1, px, py):
-        for j0, j1 in row_blocks(i1 - i0, target.width):
-            _plane_pixels(lens, xn, yn[j0:j1], px[j0:j1], py[j0:j1])
     rc = lens.fold_radius
     limit = rc  # the disc of the pinhole's plane whose rays lie inside the fold
     if lens.equidistant:
         limit = math.tan(rc) if rc < 0.5 * math.pi else math.inf
+    # [0, W] × [0, H] in OpenCV's pixels
+    bounds = (-OPENCV_OFFSET, lens.width - OPENCV_OFFSET, lens.height - OPENCV_OFFSET)
+    compiled_valid = _compiled_tables(lens, xn, yn, limit, bounds, px, py)
+    if compiled_valid is not None:
+        return compiled_valid
+    cv2 = _cv2()
+    if cv2 is None or not lens._opencv_table(cv2, target, i0, i1, px, py):
+        for j0, j1 in row_blocks(i1 - i0, target.width):
+            _plane_pixels(lens, xn, yn[j0:j1], px[j0:j1], py[j0:j1])
     x2, y2 = xn * xn, yn * yn
     valid = np.ones(px.shape, dtype=bool)
     reach = np.flatnonzero(y2 + max(x2[0], x2[-1]) >= limit * limit)  # rows at the rim
     if reach.size:
         valid[reach] = np.add.outer(y2[reach], x2) < limit * limit
-    # [0, W] × [0, H] in OpenCV's pixels
-    bounds = (-OPENCV_OFFSET, lens.width - OPENCV_OFFSET, lens.height - OPENCV_OFFSET)
     if reach.size == 0 and _inside_by_border(px, py, *bounds):
         return valid
     lo, w, h = bounds
@@ -81,6 +85,52 @@ def pinhole_pixels(
     if not (px.min() >= lo and px.max() <= w and py.min() >= lo and py.max() <= h):
         with np.errstate(invalid="ignore"):
             valid &= (px >= lo) & (px <= w) & (py >= lo) & (py <= h)
+    return valid
+
+
+def _compiled_tables(
+    lens: Any,
+    xn: NDArray[np.float64],
+    yn: NDArray[np.float64],
+    limit: float,
+    bounds: tuple[float, float, float],
+    px: FloatArray,
+    py: FloatArray,
+) -> BoolArray | None:
+    """The tables and their validity in one compiled pass, or None (then the NumPy route).
+
+    ``_compiled_kernels.distortion_tables``: the same rules as ``pinhole_pixels``' NumPy
+    route (the fold's disc from ``yn² + xn²``, the float32 pixel inside the image), the
+    pixels computed in float64 as OpenCV's table and rounded once. For a distortion on the
+    perspective plane acting on the undistorted point (Brown–Conrady) with at most three
+    coefficients in the numerator and the denominator of its radial factor.
+    """
+    terms = lens._terms
+    if (
+        lens.equidistant
+        or terms.after_radial
+        or max(len(terms.numerator), len(terms.denominator)) > 3
+        or compiled.kernels() is None
+    ):
+        return None
+    coefficients = np.array(
+        [
+            lens.fx,
+            lens.fy,
+            lens.cx - OPENCV_OFFSET,
+            lens.cy - OPENCV_OFFSET,
+            *(*terms.numerator, 0.0, 0.0, 0.0)[:3],
+            *(*terms.denominator, 0.0, 0.0, 0.0)[:3],
+            terms.p1,
+            terms.p2,
+            *terms.s,
+            *bounds,
+        ],
+        dtype=np.float64,
+    )
+    valid = np.empty(px.shape, dtype=bool)
+    if not compiled.run("distortion_tables", xn, yn, coefficients, limit * limit, px, py, valid):
+        return None
     return valid
 
 
