@@ -6,8 +6,9 @@ pinhole's plane (Kannala–Brandt's by one radial factor per pixel, faster than 
 Reference routes: (1) the generic float64 route of every other reprojection (the
 pinhole's world directions through ``_project_c``), computed here directly; (2) OpenCV's
 ``initUndistortRectifyMap`` / ``fisheye.initUndistortRectifyMap``, K and distCoeffs
-written by hand (pixel centres at integers). Both routes of the fast path are checked,
-the NumPy one with OpenCV's table switched off as on a machine without OpenCV.
+written by hand (pixel centres at integers). Every route of the fast path is checked: the
+compiled kernel (numba installed), OpenCV's table (``PFIELDS_COMPILED=0``) and the NumPy
+one with OpenCV's table switched off as well, as on a machine without OpenCV.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import pytest
 
 import pfields as pf
 from pfields._opencv import opencv
+from pfields.cameras import _compiled as compiled
 from pfields.cameras import _distortion_grid
 
 cv2 = opencv()
@@ -84,9 +86,14 @@ TARGETS = {
 }
 
 
-@pytest.fixture(params=["opencv", "numpy"])
+@pytest.fixture(params=["compiled", "opencv", "numpy"])
 def route(request, monkeypatch):
-    """The fast path with OpenCV's tables, and without them (the NumPy projection)."""
+    """The fast path: compiled (numba, when installed; for Brown–Conrady), with OpenCV's
+    tables, and without either (the NumPy projection)."""
+    if request.param == "compiled":
+        pytest.importorskip("numba")
+    else:
+        monkeypatch.setenv(compiled.ENV, "0")
     if request.param == "numpy":
         monkeypatch.setattr(_distortion_grid, "_cv2", lambda: None)
     return request.param

@@ -1,0 +1,414 @@
+"""The compiled kernels (numba: ``pfields.cameras._compiled``) against the NumPy routes.
+
+Each kernel replaces a NumPy route that stays the reference (``PFIELDS_COMPILED=0``):
+
+- the projective field (pinhole, warped pinhole): float64 equal to the NumPy route to
+  1e-14 rad, float32 within the grid paths' float32 bound of the float64 field, the
+  validity identical; the kernels' ``atan2`` against NumPy's;
+- the Brown–Conrady undistortion maps: the float32 tables are the float64 projection
+  rounded once (within half a float32 ulp, + 1e-9 px), one ulp from OpenCV's table at
+  most, the validity identical to the route with OpenCV's table.
+
+Then the switch, the fallback without numba or when a kernel fails to compile, and the
+disk cache's fallback where numba finds no writable place for it. The kernels compile once
+per signature and process (and load from numba's cache afterwards).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import example, given
+from hypothesis import strategies as st
+
+import pfields as pf
+import pfields.cameras as cameras_package
+from pfields import testing as pft
+from pfields.cameras import _compiled as compiled
+
+#: float64: the compiled field equals the NumPy route to this (rad).
+FLOAT64_ATOL = 1e-14
+#: float32 fields are within this of the float64 field (rad): docs/fields.md's bound.
+FLOAT32_ATOL = 1e-5
+SRC = Path(__file__).resolve().parents[2] / "src"
+
+
+@pytest.fixture(scope="module")
+def kernels():
+    """The kernels' module (numba installed), with no failure recorded before or after."""
+    pytest.importorskip("numba")
+    module = compiled.kernels()
+    assert module is not None
+    yield module
+    assert not compiled._failed, compiled._failed
+
+
+@contextlib.contextmanager
+def numpy_route() -> Iterator[None]:
+    """``PFIELDS_COMPILED=0`` for the block (not a fixture: hypothesis tests use it)."""
+    old = os.environ.get(compiled.ENV)
+    os.environ[compiled.ENV] = "0"
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ[compiled.ENV]
+        else:
+            os.environ[compiled.ENV] = old
+
+
+def up_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a, b = a.astype(np.float64), b.astype(np.float64)
+    cross = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return np.abs(np.arctan2(cross, (a * b).sum(axis=-1)))
+
+
+# -- the projective field ----------------------------------------------------------------------
+
+PINHOLES = pft.cameras(
+    models=("pinhole",),
+    min_size=1,
+    max_size=48,
+    vfov=(0.05, 3.1),
+    pitch=(-math.pi / 2, math.pi / 2),
+    principal_point=(-0.6, 0.6),
+)
+
+
+@st.composite
+def projective_cameras(draw: st.DrawFn) -> pf.Camera:
+    """Pinholes (the zenith or nadir in view included, unequal focals) and warped ones."""
+    cam = draw(PINHOLES)
+    cam = cam.replace(fy=cam.fx * draw(st.floats(1 / 8, 8)))
+    if draw(st.booleans()):
+        w, h = cam.width, cam.height
+        small = st.floats(-0.4, 0.4)
+        a, b, c, d, e, f = (draw(small) for _ in range(6))
+        g = st.floats(-0.5, 0.5)
+        matrix = np.array([[1 + a, b, e * w], [c, 1 + d, f * h], [draw(g) / w, draw(g) / h, 1.0]])
+        cam = pf.Warped(cam, matrix, w, h)
+    return cam
+
+
+def check_projective(cam: pf.Camera) -> None:
+    """Both dtypes of the compiled route against the NumPy route (module docstring)."""
+    fast64 = pf.perspective_field(cam)
+    fast32 = pf.perspective_field(cam, dtype=np.float32)
+    with numpy_route():
+        reference = pf.perspective_field(cam)
+        reference32 = pf.perspective_field(cam, dtype=np.float32)
+    assert fast32.up.dtype == fast32.latitude.dtype == np.float32
+    pft.assert_fields_close(fast64, reference, up_atol=FLOAT64_ATOL, latitude_atol=FLOAT64_ATOL)
+    pft.assert_fields_close(fast32, reference, up_atol=FLOAT32_ATOL, latitude_atol=FLOAT32_ATOL)
+    np.testing.assert_array_equal(fast32.valid, reference32.valid)
+    for field, unit in ((fast64, 1e-14), (fast32, 1e-6)):
+        v = field.valid
+        assert np.isnan(field.up[~v]).all()
+        assert np.isnan(field.latitude[~v]).all()
+        norms = np.linalg.norm(field.up[v].astype(np.float64), axis=-1)
+        np.testing.assert_allclose(norms, 1.0, atol=unit)
+
+
+@given(cam=projective_cameras())
+@example(cam=pf.Pinhole.from_degrees(40, 30, vfov_deg=90, pitch_deg=90))  # the zenith
+@example(cam=pf.Pinhole.from_degrees(40, 30, vfov_deg=90, pitch_deg=-90, roll_deg=30))
+@example(cam=pf.Pinhole.from_degrees(1, 1, vfov_deg=60))
+def test_the_compiled_projective_field_is_the_numpy_route(kernels, cam):
+    check_projective(cam)
+
+
+@pytest.mark.parametrize(
+    "cam",
+    [
+        pf.Pinhole.from_degrees(1920, 1080, vfov_deg=60, roll_deg=10, pitch_deg=20, cx=864),
+        pf.Pinhole.from_degrees(1920, 1080, vfov_deg=100, roll_deg=-30, pitch_deg=75),
+        pf.Warped(
+            pf.Pinhole.from_degrees(1920, 1080, vfov_deg=60, roll_deg=10, pitch_deg=20),
+            np.array([[1.0, 0.05, 3.0], [0.02, 0.95, 2.0], [2e-5, 1e-5, 1.0]]),
+            1920,
+            1080,
+        ),
+    ],
+    ids=["benchmark", "zenith in view", "warped"],
+)
+def test_the_compiled_projective_field_at_1080p(kernels, cam):
+    check_projective(cam)
+
+
+def atan2_of(dtype: type) -> object:
+    """The kernels' ``atan2`` (``x ≥ 0``) over arrays, compiled here (one signature)."""
+    import numba
+
+    from pfields.cameras._compiled_kernels import atan2_nonnegative_x
+
+    @numba.njit
+    def run(y, x, out):  # pragma: no cover - compiled
+        for k in range(y.size):
+            out[k] = atan2_nonnegative_x(y[k], x[k])
+
+    def call(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+        out = np.empty_like(y.astype(dtype))
+        run(y.astype(dtype), x.astype(dtype), out)
+        return out
+
+    return call
+
+
+@pytest.mark.parametrize(("dtype", "bound"), [(np.float64, 4.5e-16), (np.float32, 3e-7)])
+def test_the_kernels_atan2_is_numpys(kernels, dtype, bound):
+    """Every magnitude and both signs of ``y``, ``x ≥ 0``: float64 within two ulps of π/2
+    (against NumPy's float64, itself within one), float32 within _fastmath's 3e-7."""
+    rng = np.random.default_rng(31)
+    n = 200_000
+    y = rng.standard_normal(n) * 10.0 ** rng.uniform(-30, 30, n)
+    x = np.abs(rng.standard_normal(n)) * 10.0 ** rng.uniform(-30, 30, n)
+    near = np.abs(rng.standard_normal(n))  # |y| ≈ x, and ≈ tan(π/8) x: the branches' edges
+    y = np.concatenate(
+        [y, near * (1 + 1e-9 * rng.standard_normal(n)), near * math.tan(math.pi / 8)]
+    )
+    x = np.concatenate([x, near, near])
+    y = np.concatenate([y, [0.0, -0.0, 1.0, -1.0, 0.0]])
+    x = np.concatenate([x, [0.0, 0.0, 0.0, 0.0, 1.0]])
+    if dtype == np.float32:  # inputs that float32 holds
+        y, x = y.astype(np.float32).astype(np.float64), x.astype(np.float32).astype(np.float64)
+        keep = np.isfinite(y) & np.isfinite(x)
+        y, x = y[keep], x[keep]
+    got = atan2_of(dtype)(y, x)
+    assert got.dtype == dtype
+    assert np.abs(got.astype(np.float64) - np.arctan2(y, x)).max() <= bound
+    np.testing.assert_array_equal(np.signbit(got[-5:-3]), [False, True])
+
+
+# -- the undistortion maps ---------------------------------------------------------------------
+
+
+@st.composite
+def brown_conrady_maps(draw: st.DrawFn) -> tuple[pf.BrownConrady, pf.Pinhole]:
+    """A Brown–Conrady lens with any of its 12 coefficients, and a pinhole target of its
+    orientation whose field of view reaches beyond the image or the fold, or not."""
+    w, h = draw(st.integers(2, 64)), draw(st.integers(2, 64))
+    f = draw(st.floats(0.4, 2.0)) * max(w, h)
+    coefficient = {
+        "k1": (-0.4, 0.2),
+        "k2": (-0.05, 0.05),
+        "p1": (-3e-3, 3e-3),
+        "p2": (-3e-3, 3e-3),
+        "k3": (-0.01, 0.01),
+        "k4": (-0.05, 0.05),
+        "k5": (-0.01, 0.01),
+        "k6": (-0.01, 0.01),
+        "s1": (-1e-3, 1e-3),
+        "s2": (-1e-3, 1e-3),
+        "s3": (-1e-3, 1e-3),
+        "s4": (-1e-3, 1e-3),
+    }
+    used = draw(st.sets(st.sampled_from(sorted(coefficient))))
+    lens = pf.BrownConrady(
+        w,
+        h,
+        f,
+        f * draw(st.floats(0.8, 1.25)),
+        w * draw(st.floats(0.3, 0.7)),
+        h * draw(st.floats(0.3, 0.7)),
+        **{n: draw(st.floats(*coefficient[n])) for n in used},
+        roll=draw(st.floats(-math.pi, math.pi)),
+        pitch=draw(st.floats(-1.4, 1.4)),
+    )
+    target = pf.undistorted(lens)
+    scale = draw(st.floats(0.3, 1.5))
+    target = target.replace(
+        width=draw(st.integers(1, 64)),
+        height=draw(st.integers(1, 64)),
+        fx=target.fx * scale,
+        fy=target.fy * scale * draw(st.floats(0.8, 1.25)),
+    )
+    return lens, target.replace(cx=target.width * draw(st.floats(0.2, 0.8)))
+
+
+def float64_pixels(lens: pf.Camera, target: pf.Camera) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's pixels of the target's pixel centres, float64, by the generic projection."""
+    sx, sy, sz, _ = target._world_directions(np.eye(3), 0, target.height)
+    with np.errstate(all="ignore"):
+        x, y, _ = lens._project_c(sx, sy, sz)
+    return x - 0.5, y - 0.5
+
+
+def lens_block(lens: pf.Camera, target: pf.Camera) -> tuple[np.ndarray, np.ndarray, object]:
+    px, py = np.empty((2, target.height, target.width), np.float32)
+    valid = lens._pinhole_pixels(target, 0, target.height, px, py)
+    return px, py, valid
+
+
+def check_maps(lens: pf.BrownConrady, target: pf.Pinhole) -> None:
+    px, py, valid = lens_block(lens, target)
+    with numpy_route():
+        cv_x, cv_y, cv_valid = lens_block(lens, target)  # OpenCV's table, pfields' validity
+    if cv_valid is None:  # no fast path (a radial-only rational factor): none compiled
+        assert valid is None
+        return
+    np.testing.assert_array_equal(valid, cv_valid)
+    x, y = float64_pixels(lens, target)
+    v = valid
+    for table, exact, opencv in ((px, x, cv_x), (py, y, cv_y)):
+        half_ulp = np.spacing(np.abs(table[v])) / 2
+        assert (np.abs(table[v] - exact[v]) <= half_ulp + 1e-9).all()
+        assert (np.abs(table[v] - opencv[v]) <= 2 * half_ulp).all()
+        assert np.isfinite(table[v]).all()
+
+
+@given(maps=brown_conrady_maps())
+def test_the_compiled_maps_are_the_numpy_route(kernels, maps):
+    pytest.importorskip("cv2")
+    check_maps(*maps)
+
+
+def test_the_compiled_maps_at_720p(kernels):
+    """The benchmark's lens and a wide pinhole beyond its fold and its image."""
+    pytest.importorskip("cv2")
+    lens = pf.BrownConrady.from_fov(1280, 720, 1.2, k1=-0.1, k2=0.01, p1=1e-3, p2=-1e-3)
+    check_maps(lens, pf.undistorted(lens))
+    wide = pf.undistorted(lens, vfov=math.radians(150), width=1000, height=800)
+    _, _, valid = lens_block(lens, wide)
+    assert 0.05 < valid.mean() < 0.95
+    check_maps(lens, wide)
+
+
+# -- the switch and the fallbacks --------------------------------------------------------------
+
+
+def camera() -> pf.Pinhole:
+    return pf.Pinhole.from_degrees(64, 48, vfov_deg=70, roll_deg=10, pitch_deg=30, cx=30)
+
+
+def test_the_switch_selects_the_numpy_route(kernels, monkeypatch):
+    calls = []
+    original = kernels.projective_field
+    monkeypatch.setattr(kernels, "projective_field", lambda *a: calls.append(original(*a)))
+    pf.perspective_field(camera())
+    assert len(calls) == 1
+    monkeypatch.setenv(compiled.ENV, "0")
+    assert compiled.kernels() is None
+    pf.perspective_field(camera())
+    assert len(calls) == 1
+
+
+def fresh_load():
+    compiled._load.cache_clear()
+
+
+@pytest.fixture
+def no_numba(monkeypatch):
+    """numba (and so the kernels' module) cannot be imported, as when it is not installed."""
+    monkeypatch.setitem(sys.modules, "numba", None)
+    monkeypatch.setitem(sys.modules, "pfields.cameras._compiled_kernels", None)
+    monkeypatch.delattr(cameras_package, "_compiled_kernels", raising=False)
+    fresh_load()
+    yield
+    fresh_load()
+
+
+def test_without_numba_the_numpy_route_runs_silently(no_numba, caplog):
+    with numpy_route():
+        reference = pf.perspective_field(camera(), dtype=np.float32)
+    with caplog.at_level(logging.DEBUG, logger=compiled.__name__), warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert compiled.kernels() is None
+        fields = [pf.perspective_field(camera(), dtype=np.float32) for _ in range(3)]
+    for field in fields:
+        np.testing.assert_array_equal(field.up, reference.up)
+        np.testing.assert_array_equal(field.latitude, reference.latitude)
+    assert len(caplog.records) == 1  # once, not per call
+    assert "numba unavailable" in caplog.records[0].getMessage()
+
+
+def test_a_kernel_that_fails_to_compile_falls_back_once(kernels, monkeypatch, caplog):
+    from numba.core.errors import TypingError
+
+    monkeypatch.setattr(compiled, "_failed", [])
+
+    def broken(*arguments: object) -> None:
+        raise TypingError("a kernel that does not compile")
+
+    monkeypatch.setattr(kernels, "projective_field", broken)
+    with numpy_route():
+        reference = pf.perspective_field(camera())
+    with caplog.at_level(logging.DEBUG, logger=compiled.__name__):
+        fields = [pf.perspective_field(camera()) for _ in range(2)]
+    for field in fields:
+        np.testing.assert_array_equal(field.up, reference.up)
+        np.testing.assert_array_equal(field.latitude, reference.latitude)
+    assert len(compiled._failed) == 1
+    assert compiled.kernels() is None  # not tried again in this process
+    assert len(caplog.records) == 1
+    monkeypatch.setattr(compiled, "_failed", [])
+
+
+def run_python(code: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
+
+
+def test_import_pfields_does_not_import_numba():
+    out = run_python(
+        "import sys, pfields; print('numba' in sys.modules, 'llvmlite' in sys.modules)",
+        {**os.environ, "PYTHONPATH": str(SRC)},
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "False"]
+
+
+@pytest.mark.slow
+def test_no_writable_cache_compiles_in_memory(kernels, tmp_path):
+    """A copy of pfields where numba can write no cache (its ``__pycache__`` a file, the
+    user cache under a file; as a read-only site-packages and home): the kernels still
+    compile and run, with nothing on stderr."""
+    package = tmp_path / "site" / "pfields"
+    shutil.copytree(SRC / "pfields", package, ignore=shutil.ignore_patterns("__pycache__"))
+    (package / "cameras" / "__pycache__").write_text("not a directory")
+    blocker = tmp_path / "blocker"
+    blocker.write_text("not a directory")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env.update(
+        PYTHONPATH=str(tmp_path / "site"),
+        PYTHONDONTWRITEBYTECODE="1",
+        XDG_CACHE_HOME=str(blocker / "cache"),
+        HOME=str(blocker / "home"),
+    )
+    env.pop(compiled.ENV, None)
+    out = run_python(
+        """
+        import os, numpy as np, pfields as pf
+        from pfields.cameras import _compiled
+        assert pf.__file__.startswith(os.environ["PYTHONPATH"]), pf.__file__
+        cam = pf.Pinhole.from_degrees(32, 24, vfov_deg=60, pitch_deg=20)
+        fast = pf.perspective_field(cam, dtype=np.float32)
+        assert _compiled.kernels() is not None and not _compiled._failed, _compiled._failed
+        os.environ[_compiled.ENV] = "0"
+        reference = pf.perspective_field(cam, dtype=np.float32)
+        assert np.array_equal(fast.valid, reference.valid)
+        assert np.abs(fast.latitude - reference.latitude).max() < 1e-6
+        print("ok")
+        """,
+        env,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
+    assert out.stderr == ""
+    assert not any(p.suffix in (".nbi", ".nbc") for p in tmp_path.rglob("*"))
