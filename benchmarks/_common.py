@@ -52,3 +52,32 @@ def table(header: list[str], rows: list[list[str]]) -> str:
         "| " + " | ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) + " |" for r in rows
     ]
     return "\n".join(lines)
+
+
+def numpy_route(function: Callable[[], object]) -> Callable[[], object]:
+    """``function`` with pfields' compiled kernels switched off (``PFIELDS_COMPILED=0``)."""
+    from pfields.cameras import _compiled
+
+    def run() -> object:
+        old = os.environ.get(_compiled.ENV)
+        os.environ[_compiled.ENV] = "0"
+        try:
+            return function()
+        finally:
+            if old is None:
+                del os.environ[_compiled.ENV]
+            else:
+                os.environ[_compiled.ENV] = old
+
+    return run
+
+
+def compiled_route() -> str:
+    """Whether pfields' compiled kernels (numba) are in use: for the tables' first line."""
+    from pfields.cameras import _compiled
+
+    if _compiled.kernels() is None:
+        return "compiled kernels: not in use (numba missing or PFIELDS_COMPILED=0)"
+    import numba
+
+    return f"compiled kernels: numba {numba.__version__}, one thread"

@@ -21,6 +21,11 @@ and wall-clock ratios per round): the pinhole float32 field against the floor, u
 float64 against float32, ``Homography.field`` against ``cv2.warpPerspective`` (the cases
 of ``benchmarks/transforms.py``) and a noisy 320² ``calibrate`` on every pixel (the case of
 ``benchmarks/calibrate.py``'s speed study); ``evaluate`` is ``benchmarks/evaluate.py``'s.
+The pinhole and warped-pinhole rows run both routes in the same rounds: the compiled kernel
+(numba installed: ``pip install "pfields[fast]"``) and the NumPy route
+(``PFIELDS_COMPILED=0``); without numba the two are the same route, and the table says so.
+``--threads``: the compiled pinhole kernel on one thread against the same kernel over
+``numba.prange`` (numba's threads, 2 here), float32 and float64, CPU and wall clock.
 """
 
 from __future__ import annotations
@@ -33,16 +38,22 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, median_ms, peak_mib, table
+from _common import compiled_route, machine, median_ms, numpy_route, peak_mib, table
 
 import pfields as pf
+from pfields.cameras import _compiled
 
 WIDTH, HEIGHT = 1920, 1080
+#: The cameras with a compiled kernel: their plain case names are the NumPy route
+#: (``PFIELDS_COMPILED=0``), so that every ratio to the pinhole keeps its meaning; the
+#: compiled route is the case ``"… , compiled"``.
+PROJECTIVE = ("pinhole", "warped pinhole")
 #: Orientation of every benchmarked lens.
 POSE = {"roll": 0.2, "pitch": 0.4}
 
@@ -111,9 +122,11 @@ def cases(w: int, h: int) -> dict[str, Callable[[], object]]:
     }
     for name, cam in cameras(w, h).items():
         for dtype in (np.float32, np.float64):
-            out[f"{name} {np.dtype(dtype).name}"] = lambda cam=cam, dtype=dtype: (
-                pf.perspective_field(cam, dtype=dtype)
-            )
+            key = f"{name} {np.dtype(dtype).name}"
+            out[key] = lambda cam=cam, dtype=dtype: pf.perspective_field(cam, dtype=dtype)
+            if name in PROJECTIVE:  # the plain name is the NumPy route, as before numba
+                out[f"{key}, compiled"] = out[key]
+                out[key] = numpy_route(out[key])
     for name, cam in lenses(w, h).items():
         out[f"{name} float32"] = lambda cam=cam: pf.perspective_field(cam, dtype=np.float32)
     return out
@@ -130,7 +143,7 @@ def paired(repeat: int) -> None:
             function()
             times[name].append(1e3 * (time.perf_counter() - start))
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    print(f"Machine: {machine()}; pfields {pf.__version__}")
+    print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
     print(f"{WIDTH}×{HEIGHT}, {repeat} rounds taking turns; uptime: {load}\n")
 
     def ratio(name: str, reference: str) -> str:
@@ -139,7 +152,7 @@ def paired(repeat: int) -> None:
 
     rows = []
     for name, ts in times.items():
-        dtype = name.rsplit(" ", 1)[1]
+        dtype = name.removesuffix(", compiled").rsplit(" ", 1)[1]
         rows.append(
             [
                 name,
@@ -192,7 +205,7 @@ def sizes() -> None:
                             f"{extra:.1f}",
                         ]
                     )
-    print(f"Machine: {machine()}\n")
+    print(f"Machine: {machine()}; {compiled_route()}\n")
     print(
         table(["size", "camera / path", "dtype", "median ms", "output MiB", "extra peak MiB"], rows)
     )
@@ -206,22 +219,27 @@ def lens_table(repeat: int) -> None:
             "pinhole": cameras(*size)["pinhole"],
             **lenses(*size),
             "unified": cameras(*size)["unified"],
+            "pinhole, compiled": cameras(*size)["pinhole"],
         }
         for size in sizes
+    }
+    run = {  # the pinhole on its NumPy route: the reference of every ratio
+        name: (lambda f: f) if name != "pinhole" else numpy_route for name in every[sizes[0]]
     }
     best: dict[tuple[tuple[int, int], str], float] = {}
     for size, cams in every.items():
         for name, cam in cams.items():
-            pf.perspective_field(cam, dtype=np.float32)
+            run[name](partial(pf.perspective_field, cam, dtype=np.float32))()
             best[size, name] = math.inf
     for _ in range(repeat):
         for size, cams in every.items():
             for name, cam in cams.items():
+                function = run[name](partial(pf.perspective_field, cam, dtype=np.float32))
                 start = time.process_time()
-                pf.perspective_field(cam, dtype=np.float32)
+                function()
                 best[size, name] = min(best[size, name], time.process_time() - start)
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    print(f"Machine: {machine()}; pfields {pf.__version__}")
+    print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
     print(f"CPU ms, best of {repeat} rounds taking turns, float32; uptime: {load}\n")
     big = sizes[-1]
     rows = [
@@ -247,12 +265,16 @@ def carried(repeat: int) -> None:
         size, size, vfov_deg=70, roll_deg=10, pitch_deg=-20, cx=0.45 * size, cy=0.55 * size
     )
     noisy = perturb_field(pf.perspective_field(pin), 0, sigma_px=size / 40)
+
+    def field(name: str) -> Callable[[], object]:
+        return lambda: pf.perspective_field(cams[name], dtype=np.float32)
+
     functions: dict[str, Callable[[], object]] = {
         "floor float32": lambda: floor(WIDTH, HEIGHT, np.float32),
-        "pinhole float32": lambda: pf.perspective_field(cams["pinhole"], dtype=np.float32),
-        "warped pinhole float32": lambda: pf.perspective_field(
-            cams["warped pinhole"], dtype=np.float32
-        ),
+        "pinhole float32, compiled": field("pinhole"),
+        "pinhole float32": numpy_route(field("pinhole")),
+        "warped pinhole float32, compiled": field("warped pinhole"),
+        "warped pinhole float32": numpy_route(field("warped pinhole")),
         "unified float32": lambda: pf.perspective_field(cams["unified"], dtype=np.float32),
         "unified float64": lambda: pf.perspective_field(cams["unified"], dtype=np.float64),
         "cv2.warpPerspective float32 ×3": warp.floor,
@@ -270,7 +292,7 @@ def carried(repeat: int) -> None:
             cpu[name].append(1e3 * (time.process_time() - start_cpu))
             wall[name].append(1e3 * (time.perf_counter() - start))
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    print(f"Machine: {machine()}; pfields {pf.__version__}")
+    print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
     print(f"{repeat} rounds taking turns; uptime: {load}\n")
 
     def ratio(times: dict[str, list[float]], name: str, reference: str) -> float:
@@ -283,10 +305,13 @@ def carried(repeat: int) -> None:
     ))  # fmt: skip
     print()
     targets = [
-        ("pinhole float32 field, 1920×1080, × the allocate-and-fill floor", "≤ 2.5×",
+        ("pinhole float32 field, 1920×1080, × the allocate-and-fill floor: compiled", "≤ 2.5×",
+         "pinhole float32, compiled", "floor float32"),
+        ("the same, NumPy route (`PFIELDS_COMPILED=0`)", "≤ 2.5×",
          "pinhole float32", "floor float32"),
-        ("warped pinhole float32 field × the floor (same kernel)", "—",
-         "warped pinhole float32", "floor float32"),
+        ("warped pinhole float32 field × the floor (same kernel): compiled", "—",
+         "warped pinhole float32, compiled", "floor float32"),
+        ("the same, NumPy route", "—", "warped pinhole float32", "floor float32"),
         ("unified: float64 time / float32 time, 1920×1080", "≥ 1.3×",
          "unified float64", "unified float32"),
         ("`Homography.field` float32 × `cv2.warpPerspective` float32 ×3 (1920×1080)", "≤ 2×",
@@ -306,6 +331,74 @@ def carried(repeat: int) -> None:
         ]
     )
     print(table(["target", "CPU, median of rounds", "wall, median of rounds", "target"], rows))
+
+
+def threads(repeat: int) -> None:
+    """``--threads``: the pinhole field with the compiled kernel on one thread and on
+    numba's threads (the same row function over ``numba.prange``), rounds taking turns."""
+    kernels = _compiled.kernels()
+    if kernels is None:
+        print(compiled_route())
+        return
+    import numba
+
+    row = kernels._projective_row_jit
+
+    @numba.njit(parallel=True, fastmath=set(kernels.FASTMATH), error_model="numpy")
+    def parallel(columns, rows, up, latitude, valid):  # the kernel's loop over prange
+        height, width = latitude.shape
+        flat_up = up.reshape(height, 2 * width)
+        for i in numba.prange(height):
+            row(columns, rows, i, flat_up[i], latitude[i], valid[i])
+
+    one = kernels.projective_field
+    cam = cameras(WIDTH, HEIGHT)["pinhole"]
+
+    def field(kernel: Callable[..., None], dtype: type) -> Callable[[], object]:
+        def run() -> object:
+            kernels.projective_field = kernel
+            try:
+                return pf.perspective_field(cam, dtype=dtype)
+            finally:
+                kernels.projective_field = one
+
+        return run
+
+    functions: dict[str, Callable[[], object]] = {}
+    for dtype in (np.float32, np.float64):
+        name = np.dtype(dtype).name
+        functions[f"floor {name}"] = lambda dtype=dtype: floor(WIDTH, HEIGHT, dtype)
+        functions[f"pinhole {name}, one thread"] = field(one, dtype)
+        functions[f"pinhole {name}, {numba.get_num_threads()} threads"] = field(parallel, dtype)
+    for function in functions.values():
+        function()
+    cpu: dict[str, list[float]] = {name: [] for name in functions}
+    wall: dict[str, list[float]] = {name: [] for name in functions}
+    for _ in range(repeat):
+        for name, function in functions.items():
+            start, start_cpu = time.perf_counter(), time.process_time()
+            function()
+            cpu[name].append(1e3 * (time.process_time() - start_cpu))
+            wall[name].append(1e3 * (time.perf_counter() - start))
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
+    print(f"{WIDTH}×{HEIGHT}, {repeat} rounds taking turns; uptime: {load}\n")
+    rows = []
+    for name in functions:
+        floor_name = f"floor {name.split()[1].rstrip(',')}" if name.startswith("pinhole") else name
+        per_round = [a / b for a, b in zip(wall[name], wall[floor_name], strict=True)]
+        per_round_cpu = [a / b for a, b in zip(cpu[name], cpu[floor_name], strict=True)]
+        rows.append(
+            [
+                name,
+                f"{statistics.median(cpu[name]):.2f}",
+                f"{statistics.median(wall[name]):.2f}",
+                f"{statistics.median(per_round_cpu):.2f}×",
+                f"{statistics.median(per_round):.2f}×",
+            ]
+        )
+    header = ["case", "CPU ms", "wall ms", "× floor, CPU", "× floor, wall"]
+    print(table(header, rows))
 
 
 def _callgrind(case: str, repeat: int) -> int:
@@ -338,11 +431,13 @@ def _callgrind(case: str, repeat: int) -> int:
 def instructions() -> None:
     """Instructions per field (the difference of 3 and 1 calls, halved) at 320×240."""
     names = ["pinhole float32", *(f"{n} float32" for n in lenses(2, 2)), "unified float32"]
+    names.append("pinhole float32, compiled")
     counts = {n: (_callgrind(n, 3) - _callgrind(n, 1)) / 2 for n in names}
     rows = [
         [n, f"{c / 1e6:.1f}", f"{c / counts['pinhole float32']:.2f}"] for n, c in counts.items()
     ]
-    print(f"Machine: {machine()}; pfields {pf.__version__}; 320×240, valgrind --tool=callgrind\n")
+    print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
+    print("320×240, valgrind --tool=callgrind\n")
     print(table(["case", "M instructions per field", "× pinhole"], rows))
 
 
@@ -355,6 +450,7 @@ if __name__ == "__main__":
     parser.add_argument("--instructions", action="store_true", help="callgrind counts")
     parser.add_argument("--lenses", action="store_true", help="the lens models' CPU table")
     parser.add_argument("--carried", action="store_true", help="issue 24's carried-over rows")
+    parser.add_argument("--threads", action="store_true", help="compiled: 1 thread vs prange")
     args = parser.parse_args()
     if args.case:
         w, h = (int(v) for v in args.size.split("x"))
@@ -367,6 +463,8 @@ if __name__ == "__main__":
         lens_table(args.repeat)
     elif args.carried:
         carried(args.repeat)
+    elif args.threads:
+        threads(args.repeat)
     elif args.sizes:
         sizes()
     else:

@@ -6,7 +6,9 @@ divided by its reference's time in the same round, so load from other processes 
 alike. At 1280×720:
 
 - the field of each of the 11 non-pinhole COLMAP models (float32) against the pinhole
-  field (float32);
+  field (float32) on its NumPy route (``PFIELDS_COMPILED=0``: the ratios mean what they
+  meant before the compiled kernels), and the pinhole field on its compiled route (numba
+  installed) against the same;
 - the undistortion maps, ``pf.reproject_maps(camera, pf.undistorted(camera))``, of an
   OPENCV camera against ``cv2.initUndistortRectifyMap`` and of an OPENCV_FISHEYE camera
   against ``cv2.fisheye.initUndistortRectifyMap`` (``CV_32FC1``, OpenCV's default thread
@@ -16,10 +18,12 @@ alike. At 1280×720:
   iterations) when kornia is installed.
 
 ``--quick``: 2 rounds (a smoke run); ``--rounds N`` otherwise (default 7). ``--maps``: only
-the two map rows, with their CPU-time ratios beside the wall-clock ones (the CPU time of
-the process, OpenCV's threads included: the work, less dependent on the load), then the
-stages of each (CPU ms, the same rounds): OpenCV's own call writing into pfields' tables,
-the lens' block (the tables and the validity), ``reproject_maps``, the first read of
+the map rows — OPENCV's on both routes, the compiled kernel (numba installed) and the NumPy
+route (``PFIELDS_COMPILED=0``: OpenCV's table and pfields' validity) — with their CPU-time
+ratios beside the wall-clock ones (the CPU time of the process, OpenCV's threads included:
+the work, less dependent on the load), then the stages of each (CPU ms, the same rounds):
+OpenCV's own call writing into pfields' tables, the lens' block (the tables and the
+validity; OPENCV's on both routes), ``reproject_maps``, the first read of
 ``map_x, map_y`` (derived from OpenCV's tables on demand) and ``apply`` against
 ``cv2.remap`` of an RGB uint8 image. ``--fields``: the field rows alone (no OpenCV or kornia
 rows), and for the models with tangential or prism terms the float32 field's largest
@@ -43,7 +47,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, table
+from _common import compiled_route, machine, numpy_route, table
 
 import pfields as pf
 
@@ -116,30 +120,44 @@ def pairs(w: int, h: int, fields_only: bool = False) -> list[Pair]:
     def field(camera: pf.Camera) -> Callable[[], object]:
         return lambda: pf.perspective_field(camera, dtype=np.float32)
 
-    reference = field(pinhole)
+    reference = numpy_route(field(pinhole))
     out: list[Pair] = []
     for name, camera in models(w, h).items():
         target = "≤ 6×" if "OPENCV" in name and name != "OPENCV_FISHEYE" else "≤ 3×"
         if "THIN_PRISM" in name:
             target = "≤ 6×"
-        out.append((f"field / pinhole field: {name}", field(camera), "pinhole", reference, target))
+        out.append(
+            (f"field / pinhole field: {name}", field(camera), "pinhole, NumPy", reference, target)
+        )
+    out.append(
+        ("the pinhole field, compiled route", field(pinhole), "pinhole, NumPy", reference, "")
+    )
     if fields_only:
         return out
     brown, fish = opencv_camera(w, h), fisheye_camera(w, h)
     brown_dist = np.array([brown.k1, brown.k2, brown.p1, brown.p2])
     fish_dist = np.array([fish.k1, fish.k2, fish.k3, fish.k4])
     size = (w, h)
-    out.append(
-        (
-            "undistortion maps OPENCV → undistorted() pinhole",
-            lambda: pf.reproject_maps(brown, pf.undistorted(brown)),
-            "cv2.initUndistortRectifyMap",
-            lambda: cv2.initUndistortRectifyMap(
-                opencv_k(brown), brown_dist, None, opencv_k(brown), size, cv2.CV_32FC1
-            ),
-            "≤ 1.0×",
-        )
+    opencv_maps = partial(
+        cv2.initUndistortRectifyMap,
+        opencv_k(brown),
+        brown_dist,
+        None,
+        opencv_k(brown),
+        size,
+        cv2.CV_32FC1,
     )
+    brown_maps = partial(maps_of, brown)
+    for route, ours in (("compiled", brown_maps), ("NumPy route", numpy_route(brown_maps))):
+        out.append(
+            (
+                f"undistortion maps OPENCV → undistorted() pinhole, {route}",
+                ours,
+                "cv2.initUndistortRectifyMap",
+                opencv_maps,
+                "≤ 1.0×",
+            )
+        )
     out.append(
         (
             "undistortion maps OPENCV_FISHEYE → undistorted() pinhole",
@@ -177,6 +195,11 @@ def pairs(w: int, h: int, fields_only: bool = False) -> list[Pair]:
     return out
 
 
+def maps_of(camera: pf.Camera) -> object:
+    """The row's work: the undistortion maps of ``camera`` to its ``undistorted()`` pinhole."""
+    return pf.reproject_maps(camera, pf.undistorted(camera))
+
+
 def kornia_unproject(camera: pf.BrownConrady, pixels: np.ndarray) -> Callable[[], object] | None:
     """kornia's undistortion of the pixels (float64, CPU, 20 iterations), if installed."""
     try:
@@ -191,28 +214,29 @@ def kornia_unproject(camera: pf.BrownConrady, pixels: np.ndarray) -> Callable[[]
     return lambda: undistort(points, k, dist, num_iters=20)
 
 
-def map_agreement(w: int, h: int) -> tuple[float, float]:
-    """Largest |pfields − OpenCV| (px) of both maps where pfields' are valid."""
+def map_agreement(w: int, h: int) -> str:
+    """Largest |pfields − OpenCV| (px) of the maps where pfields' are valid, per route."""
     out = []
     brown, fish = opencv_camera(w, h), fisheye_camera(w, h)
-    for camera, build in (
-        (brown, lambda c: cv2.initUndistortRectifyMap(
+    for name, camera, route, build in (
+        ("OPENCV, compiled", brown, maps_of, lambda c: cv2.initUndistortRectifyMap(
             opencv_k(c), np.array([c.k1, c.k2, c.p1, c.p2]), None, opencv_k(c), (w, h),
             cv2.CV_32FC1)),
-        (fish, lambda c: cv2.fisheye.initUndistortRectifyMap(
+        ("OPENCV, NumPy route", brown, lambda c: numpy_route(partial(maps_of, c))(), None),
+        ("OPENCV_FISHEYE", fish, maps_of, lambda c: cv2.fisheye.initUndistortRectifyMap(
             opencv_k(c), np.array([c.k1, c.k2, c.k3, c.k4]), np.eye(3), opencv_k(c), (w, h),
             cv2.CV_32FC1)),
     ):  # fmt: skip
-        maps = pf.reproject_maps(camera, pf.undistorted(camera))
-        cv_x, cv_y = build(camera)
+        maps = route(camera)
+        if build is not None:
+            cv_x, cv_y = build(camera)
         v = maps.valid
-        out.append(
-            max(
-                float(np.abs(maps.map_x[v] - 0.5 - cv_x[v]).max()),
-                float(np.abs(maps.map_y[v] - 0.5 - cv_y[v]).max()),
-            )
+        px = max(
+            float(np.abs(maps.map_x[v] - 0.5 - cv_x[v]).max()),
+            float(np.abs(maps.map_y[v] - 0.5 - cv_y[v]).max()),
         )
-    return out[0], out[1]
+        out.append(f"{name} {px:.1e} px")
+    return "maps vs OpenCV where pfields' are valid: " + ", ".join(out)
 
 
 def map_stages(w: int, h: int) -> dict[str, Callable[[], object]]:
@@ -226,9 +250,11 @@ def map_stages(w: int, h: int) -> dict[str, Callable[[], object]]:
             out[f"{name}: OpenCV's call into pfields' tables"] = partial(
                 camera._opencv_table, cv2, target, 0, h, x, y
             )
-        out[f"{name}: the lens' block (tables + validity)"] = partial(
-            camera._pinhole_pixels, target, 0, h, x, y
-        )
+        block = partial(camera._pinhole_pixels, target, 0, h, x, y)
+        if isinstance(camera, pf.BrownConrady):
+            out[f"{name}: the lens' block, compiled (tables + validity)"] = block
+            block = numpy_route(block)
+        out[f"{name}: the lens' block (tables + validity)"] = block
         out[f"{name}: reproject_maps"] = partial(pf.reproject_maps, camera, target)
         out[f"{name}: reproject_maps, then map_x, map_y read"] = partial(
             read_tables, camera, target
@@ -288,7 +314,7 @@ def maps_only(rounds: int) -> None:
             ]
         )
     print(f"Machine: {machine()}; pfields {pf.__version__}; OpenCV {cv2.__version__} "
-          f"({cv2.getNumThreads()} threads)")  # fmt: skip
+          f"({cv2.getNumThreads()} threads); {compiled_route()}")  # fmt: skip
     print(f"{WIDTH}×{HEIGHT}, {rounds} rounds taking turns")
     print(f"uptime before: {before}\nuptime after:  {after}\n")
     header = ["work", "pfields ms wall / CPU", "reference ms wall / CPU", "wall ratio", "CPU ratio"]
@@ -299,11 +325,7 @@ def maps_only(rounds: int) -> None:
     ]
     print()
     print(table(["stage (same rounds)", "CPU ms", "wall ms"], stage_rows))
-    brown_px, fish_px = map_agreement(WIDTH, HEIGHT)
-    print(
-        f"\nmaps vs OpenCV where pfields' are valid: OPENCV {brown_px:.1e} px, "
-        f"OPENCV_FISHEYE {fish_px:.1e} px"
-    )
+    print("\n" + map_agreement(WIDTH, HEIGHT))
 
 
 #: The models whose field inverts a 2-D distortion (tangential or prism terms).
@@ -376,7 +398,7 @@ def main() -> None:
             ]
         )
     print(f"Machine: {machine()}; pfields {pf.__version__}; OpenCV {cv2.__version__} "
-          f"({cv2.getNumThreads()} threads)")  # fmt: skip
+          f"({cv2.getNumThreads()} threads); {compiled_route()}")  # fmt: skip
     print(f"{WIDTH}×{HEIGHT}, {rounds} rounds taking turns")
     print(f"uptime before: {before}\nuptime after:  {after}\n")
     header = ["work", "pfields ms", "reference ms", "ratio (median, range)", "target", "met"]
@@ -385,11 +407,7 @@ def main() -> None:
         header = ["float32 field vs float64", "up, rad", "latitude, rad", "same validity", "valid"]
         print("\n" + table(header, float32_accuracy(WIDTH, HEIGHT)))
         return
-    brown_px, fish_px = map_agreement(WIDTH, HEIGHT)
-    print(
-        f"\nmaps vs OpenCV where pfields' are valid: OPENCV {brown_px:.1e} px, "
-        f"OPENCV_FISHEYE {fish_px:.1e} px"
-    )
+    print("\n" + map_agreement(WIDTH, HEIGHT))
 
 
 if __name__ == "__main__":
