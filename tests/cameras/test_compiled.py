@@ -47,11 +47,15 @@ SRC = Path(__file__).resolve().parents[2] / "src"
 
 @pytest.fixture(scope="module")
 def kernels():
-    """The kernels' module (numba installed), with no failure recorded before or after."""
+    """The kernels' module (numba installed), for grids of any size (``MIN_PIXELS`` 0),
+    with no failure recorded before or after."""
     pytest.importorskip("numba")
     module = compiled.kernels()
     assert module is not None
+    size = compiled.MIN_PIXELS
+    compiled.MIN_PIXELS = 0
     yield module
+    compiled.MIN_PIXELS = size
     assert not compiled._failed, compiled._failed
 
 
@@ -365,13 +369,36 @@ def run_python(code: str, env: dict[str, str]) -> subprocess.CompletedProcess[st
     )
 
 
-def test_import_pfields_does_not_import_numba():
+def test_import_pfields_and_small_grids_do_not_import_numba():
+    """``import pfields``, and fields and maps below ``MIN_PIXELS``: no numba loaded."""
     out = run_python(
-        "import sys, pfields; print('numba' in sys.modules, 'llvmlite' in sys.modules)",
+        """
+        import sys, numpy as np, pfields as pf
+        from pfields.cameras import _compiled
+        print("numba" in sys.modules, "llvmlite" in sys.modules)
+        side = int(_compiled.MIN_PIXELS**0.5) - 1
+        pf.perspective_field(pf.Pinhole.from_degrees(side, side, vfov_deg=60), dtype=np.float32)
+        lens = pf.BrownConrady.from_fov(side, side, 1.2, k1=-0.1, p1=1e-3)
+        pf.reproject_maps(lens, pf.undistorted(lens))
+        print("numba" in sys.modules)
+        """,
         {**os.environ, "PYTHONPATH": str(SRC)},
     )
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["False", "False"]
+    assert out.stdout.split() == ["False", "False", "False"]
+
+
+def test_grids_below_min_pixels_take_the_numpy_route(kernels, monkeypatch):
+    monkeypatch.setattr(compiled, "MIN_PIXELS", 64 * 48 + 1)
+    calls = []
+    monkeypatch.setattr(kernels, "projective_field", lambda *a: calls.append(a))
+    with numpy_route():
+        reference = pf.perspective_field(camera(), dtype=np.float32)
+    field = pf.perspective_field(camera(), dtype=np.float32)
+    assert not calls
+    np.testing.assert_array_equal(field.latitude, reference.latitude)
+    monkeypatch.setattr(compiled, "MIN_PIXELS", 64 * 48)
+    assert compiled.use(64 * 48)
 
 
 @pytest.mark.slow
@@ -397,6 +424,7 @@ def test_no_writable_cache_compiles_in_memory(kernels, tmp_path):
         import os, numpy as np, pfields as pf
         from pfields.cameras import _compiled
         assert pf.__file__.startswith(os.environ["PYTHONPATH"]), pf.__file__
+        _compiled.MIN_PIXELS = 0
         cam = pf.Pinhole.from_degrees(32, 24, vfov_deg=60, pitch_deg=20)
         fast = pf.perspective_field(cam, dtype=np.float32)
         assert _compiled.kernels() is not None and not _compiled._failed, _compiled._failed

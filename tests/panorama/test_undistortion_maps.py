@@ -92,6 +92,7 @@ def route(request, monkeypatch):
     tables, and without either (the NumPy projection)."""
     if request.param == "compiled":
         pytest.importorskip("numba")
+        monkeypatch.setattr(compiled, "MIN_PIXELS", 0)  # these images are small
     else:
         monkeypatch.setenv(compiled.ENV, "0")
     if request.param == "numpy":

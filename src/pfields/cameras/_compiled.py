@@ -7,12 +7,14 @@ against the NumPy route: ``tests/cameras/test_compiled.py``). The environment va
 ``PFIELDS_COMPILED=0`` selects the NumPy route (read at every call); any other value, or
 none, uses the kernels when numba imports.
 
-``import pfields`` does not import numba: the first call that has a kernel imports it
-(about 0.3 s) and compiles the kernel's signature (1–3 s; later processes load it from
-numba's cache in milliseconds). When numba is missing, fails to import or a kernel fails
-to compile, the NumPy route runs, silently: one debug message on the ``pfields`` logger
-(``logging.getLogger("pfields.cameras._compiled")``), then no further attempt in the
-process.
+Only grids of at least ``MIN_PIXELS`` pixels take a kernel (the choice depends on the call
+alone, so the same call gives the same bits in every process): ``import pfields`` does not
+import numba, and the first such grid imports it and loads (or, the first time, compiles:
+1–3 s a signature) its kernels, about 1 s of CPU once per process on the benchmark machine
+— what a 1080p float32 pinhole field saves about 50 times over, and what a dataset worker
+making small views would never earn back. When numba is missing, fails to import or a
+kernel fails to compile, the NumPy route runs, silently: one debug message on the
+``pfields.cameras._compiled`` logger, then no further attempt in the process.
 """
 
 from __future__ import annotations
@@ -23,10 +25,13 @@ import os
 from types import ModuleType
 from typing import Any
 
-__all__ = ["ENV", "kernels", "run"]
+__all__ = ["ENV", "MIN_PIXELS", "kernels", "run", "use"]
 
 #: The switch: ``PFIELDS_COMPILED=0`` selects the NumPy routes.
 ENV = "PFIELDS_COMPILED"
+#: Grids of fewer pixels keep the NumPy route (0.5 Mpx: 1280×720 takes the kernels,
+#: 1024×512 does not).
+MIN_PIXELS = 1 << 19
 
 _log = logging.getLogger(__name__)
 #: Set when a kernel failed (to compile): the NumPy routes for the rest of the process.
@@ -38,6 +43,11 @@ def kernels() -> ModuleType | None:
     if os.environ.get(ENV, "").strip() == "0" or _failed:
         return None
     return _load()
+
+
+def use(pixels: int) -> bool:
+    """True when a grid of ``pixels`` pixels takes the compiled kernels (module docstring)."""
+    return pixels >= MIN_PIXELS and kernels() is not None
 
 
 @functools.cache

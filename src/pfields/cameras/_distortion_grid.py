@@ -110,7 +110,7 @@ def _compiled_tables(
         lens.equidistant
         or terms.after_radial
         or max(len(terms.numerator), len(terms.denominator)) > 3
-        or compiled.kernels() is None
+        or not compiled.use(px.size)
     ):
         return None
     coefficients = np.array(

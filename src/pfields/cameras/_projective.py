@@ -80,7 +80,7 @@ def fill_projective(
     v = np.linalg.solve(n, a)  # the vertical vanishing point, homogeneous
     ux = v[0] - v[2] * xs
     uy = v[1] - v[2] * ys
-    if compiled.kernels() is not None:
+    if compiled.use(height * width):
         # one pass (``_compiled_kernels.projective_field``): the column and the row parts
         # of the three components of r × a, of r·a and of the up vector, each row ``dt``
         parts = [split(c) for c in (*cross, n.T @ a)]
