@@ -240,7 +240,8 @@ def lens_table(repeat: int) -> None:
                 best[size, name] = min(best[size, name], time.process_time() - start)
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
-    print(f"CPU ms, best of {repeat} rounds taking turns, float32; uptime: {load}\n")
+    print(f"CPU ms, best of {repeat} rounds taking turns, float32; uptime: {load}")
+    print(f"(the compiled route takes grids from {_compiled.MIN_PIXELS} pixels on)\n")
     big = sizes[-1]
     rows = [
         [

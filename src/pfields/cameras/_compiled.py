@@ -10,9 +10,9 @@ none, uses the kernels when numba imports.
 Only grids of at least ``MIN_PIXELS`` pixels take a kernel (the choice depends on the call
 alone, so the same call gives the same bits in every process): ``import pfields`` does not
 import numba, and the first such grid imports it and loads (or, the first time, compiles:
-1–3 s a signature) its kernels, about 1 s of CPU once per process on the benchmark machine
-— what a 1080p float32 pinhole field saves about 50 times over, and what a dataset worker
-making small views would never earn back. When numba is missing, fails to import or a
+1–3 s a signature) its kernels: about 1 s of CPU once per process on the benchmark
+machine, repaid by some 50 pinhole fields of 1080p in float32 (20 ms faster each) and
+never by a dataset worker that makes small views. When numba is missing, fails to import or a
 kernel fails to compile, the NumPy route runs, silently: one debug message on the
 ``pfields.cameras._compiled`` logger, then no further attempt in the process.
 """
