@@ -205,11 +205,13 @@ def _distortion_row(
         valid[j] = (t < limit2) & (uu >= lo) & (uu <= w) & (vv >= lo) & (vv <= h)
 
 
-def _distortion(xn: Any, yn: Any, c: Any, limit2: float, px: Any, py: Any, valid: Any) -> None:
-    x2 = xn * xn
+def _distortion(
+    xn: Any, x2: Any, yn: Any, y2: Any, c: Any, limit2: float, px: Any, py: Any, valid: Any
+) -> None:
+    # x2, y2 come rounded from the caller (NumPy's xn * xn, yn * yn): no contraction of
+    # y² + x² into an FMA can move the fold's test from the NumPy route's
     for i in range(px.shape[0]):
-        y = yn[i]
-        _distortion_row_jit(xn, x2, y, y * y, c, limit2, px[i], py[i], valid[i])
+        _distortion_row_jit(xn, x2, yn[i], y2[i], c, limit2, px[i], py[i], valid[i])
 
 
 _distortion_row_jit = _jit(_distortion_row)

@@ -129,7 +129,9 @@ def _compiled_tables(
         dtype=np.float64,
     )
     valid = np.empty(px.shape, dtype=bool)
-    if not compiled.run("distortion_tables", xn, yn, coefficients, limit * limit, px, py, valid):
+    x2, y2 = xn * xn, yn * yn  # as the NumPy route rounds them
+    arguments = (xn, x2, yn, y2, coefficients, limit * limit, px, py, valid)
+    if not compiled.run("distortion_tables", *arguments):
         return None
     return valid
 
