@@ -5,8 +5,10 @@ A grid shortcut of a [`DistortionLens`][pfields.cameras._distortion_lens.Distort
 
 - [`pinhole_pixels`][pfields.cameras._distortion_grid.pinhole_pixels]: the undistortion
   maps to a pinhole of the lens' orientation are a projection of the pinhole's rays (no
-  inversion): OpenCV's own table where the model has one and OpenCV is installed, else the
-  NumPy projection of the pinhole's plane in float32; with pfields' validity.
+  inversion): the compiled kernel where numba is installed and the model has one
+  (Brown–Conrady: tables and validity in one pass), else OpenCV's own table where the model
+  has one and OpenCV is installed, else the NumPy projection of the pinhole's plane in
+  float32; with pfields' validity.
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ def pinhole_pixels(
     Writes OpenCV's tables (pixel centres at integers: pfields' pixel − 0.5, the tables
     ``RenderMaps`` keeps) into ``px, py``. The ray ``(xn, yn, 1)`` of a pinhole pixel has
     the undistorted point ``(xn, yn)`` (perspective plane) or ``atan(r)/r · (xn, yn)``
-    (equidistant, ``r = |(xn, yn)|``), which the distortion moves: OpenCV's own table
+    (equidistant, ``r = |(xn, yn)|``), which the distortion moves: the compiled kernel
+    with the validity (``_compiled_tables``) where it applies, else OpenCV's own table
     where the model has one and OpenCV is installed (``lens._opencv_table``, float64
     inside), else ``_plane_pixels`` (NumPy, float32).
 

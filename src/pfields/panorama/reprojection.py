@@ -212,8 +212,10 @@ def reproject_maps(
 
     The undistortion maps (a distortion lens to a pinhole of its own roll and pitch, as
     ``undistorted(source_camera)``) take the lens' fast path: the pinhole's rays are
-    projected from their plane directly — OpenCV's own table for Brown–Conrady when
-    OpenCV is installed (float64 inside), else NumPy in float32 (``< 10⁻³`` px from the
+    projected from their plane directly — for Brown–Conrady one compiled float64 pass
+    that writes the tables and the validity when numba is installed (``pfields[fast]``,
+    maps of at least 2¹⁹ pixels; docs/backends.md), else OpenCV's own table when OpenCV
+    is installed (float64 inside), else NumPy in float32 (``< 10⁻³`` px from the
     float64 route, tested; a radial-only distortion, as Kannala–Brandt's, as one factor
     per pixel from the radius) — with pfields' validity: the fold as a disc of the
     pinhole's plane, and the image's bounds (from the border of the tables when the
