@@ -308,6 +308,31 @@ def test_the_switch_selects_the_numpy_route(kernels, monkeypatch):
     assert len(calls) == 1
 
 
+def test_outputs_that_are_not_contiguous_take_the_numpy_route(kernels, monkeypatch):
+    from pfields.cameras._projective import fill_projective
+
+    calls = []
+    original = kernels.projective_field
+    monkeypatch.setattr(kernels, "projective_field", lambda *a: calls.append(original(*a)))
+    cam = camera()
+    h, w = cam.height, cam.width
+
+    def fill(up: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        latitude, valid = np.empty((h, w)), np.empty((h, w), dtype=bool)
+        fill_projective(cam._ray_matrix(), cam.up_direction, up, latitude, valid)
+        return up, latitude, valid
+
+    strided = fill(np.empty((h, w, 3))[..., :2])
+    assert not calls
+    fill(np.empty((h, w, 2)))
+    assert len(calls) == 1  # the same call with contiguous outputs takes the kernel
+    with numpy_route():
+        reference = fill(np.empty((h, w, 2)))
+    for got, want in zip(strided, reference, strict=True):
+        np.testing.assert_array_equal(got, want)  # the NumPy route's own bits
+    assert not compiled._failed
+
+
 def fresh_load():
     compiled._load.cache_clear()
 

@@ -25,6 +25,8 @@ import os
 from types import ModuleType
 from typing import Any
 
+import numpy as np
+
 __all__ = ["ENV", "MIN_PIXELS", "kernels", "run", "use"]
 
 #: The switch: ``PFIELDS_COMPILED=0`` selects the NumPy routes.
@@ -64,13 +66,16 @@ def _load() -> ModuleType | None:
 def run(name: str, *arguments: Any) -> bool:
     """Run kernel ``name`` on ``arguments``; False (nothing to trust written) if it did not.
 
-    False when [`kernels`][pfields.cameras._compiled.kernels] is None, or when the kernel
+    False when [`kernels`][pfields.cameras._compiled.kernels] is None, when an array
+    argument is not C-contiguous (the kernels are compiled for those), or when the kernel
     raises (a compilation failure: logged once at debug level, and the kernels are not
     tried again in this process). The caller then runs its NumPy route, which overwrites
     every output.
     """
     module = kernels()
     if module is None:
+        return False
+    if not all(a.flags.c_contiguous for a in arguments if isinstance(a, np.ndarray)):
         return False
     try:
         getattr(module, name)(*arguments)
