@@ -17,6 +17,7 @@ from .._backend import is_array, namespace, to_numpy
 from .._checks import check_bool, check_mask, check_unit_interval
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
+from ._angles import atan2_float64
 
 __all__ = ["apfd", "latitude_error", "pfd", "up_error"]
 
@@ -84,31 +85,67 @@ def over_items(
 
 
 def _up_angle(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Unsigned angle between 2-vectors ``(..., 2)``, radians in ``[0, π]``."""
+    """Unsigned angle between 2-vectors ``(..., 2)``, radians in ``[0, π]``.
+
+    ``atan2(|a × b|, a · b)``; float64 by ``_up_angle_of_float64`` (no libm call), any
+    other dtype by NumPy's ``arctan2`` in that dtype.
+    """
+    if a.dtype == b.dtype == np.float64:
+        return _up_angle_of_float64(a, b)
     cross = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
     dot = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
     out: FloatArray = np.arctan2(np.abs(cross), dot)
     return out
 
 
-#: Pixels per block of ``_up_angle_of_float32`` (its float64 temporaries stay in cache).
-_BLOCK = 1 << 14
+#: Pixels per block of the up angles (their float64 temporaries stay in cache).
+_BLOCK = 1 << 13
 
 
-def _up_angle_of_float32(a: NDArray[np.float32], b: NDArray[np.float32]) -> NDArray[np.float64]:
-    """``_up_angle`` of float32 vectors in float64, bit for bit, in 60 % of the time.
+def _up_angle_of_float64(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``_up_angle`` of float64 vectors, in blocks of ``_BLOCK`` that stay in cache.
 
-    Widened to float64, ``conj(a)·b = a·b + i (a × b)`` is one complex product instead of
-    four strided real ones. The products of float32 numbers are exact in float64, so the
-    dot and the cross are each rounded once, fused multiply-add or not: the same bits as
-    the real formula (which is why this route is kept to float32 inputs). In blocks of
-    ``_BLOCK`` vectors: the widened copies and the product never leave the cache.
+    The dot and the cross are the real formula's, operation for operation (the same
+    bits); the angle is [`atan2_float64`][pfields.metrics._angles.atan2_float64]'s,
+    within 1e-15 relative + 1e-16 absolute of NumPy's ``arctan2`` and 1.5–2× faster where
+    that is libm's scalar call.
     """
     shape = a.shape[:-1]
     va, vb = a.reshape(-1, 2), b.reshape(-1, 2)
     n = va.shape[0]
     out: NDArray[np.float64] = np.empty(n)
-    za = np.empty(min(n, _BLOCK), dtype=np.complex128)
+    size = max(1, min(n, _BLOCK))
+    cross, dot, work = (np.empty(size) for _ in range(3))
+    for k0 in range(0, n, size):
+        k1 = min(n, k0 + size)
+        x, y, t = cross[: k1 - k0], dot[: k1 - k0], work[: k1 - k0]
+        a0, a1, b0, b1 = va[k0:k1, 0], va[k0:k1, 1], vb[k0:k1, 0], vb[k0:k1, 1]
+        np.multiply(a0, b1, out=x)
+        np.multiply(a1, b0, out=t)
+        np.subtract(x, t, out=x)
+        np.abs(x, out=x)
+        np.multiply(a0, b0, out=y)
+        np.multiply(a1, b1, out=t)
+        np.add(y, t, out=y)
+        atan2_float64(x, y, out[k0:k1], y_nonnegative=True)
+    return out.reshape(shape)
+
+
+def _up_angle_of_float32(a: NDArray[np.float32], b: NDArray[np.float32]) -> NDArray[np.float64]:
+    """``_up_angle`` of float32 vectors in float64: the real formula's dot and cross.
+
+    Widened to float64, ``conj(a)·b = a·b + i (a × b)`` is one complex product instead of
+    four strided real ones. The products of float32 numbers are exact in float64, so the
+    dot and the cross are each rounded once, fused multiply-add or not: the same bits as
+    the real formula (which is why this route is kept to float32 inputs); the angle as in
+    ``_up_angle_of_float64``. In blocks of ``_BLOCK`` vectors: the widened copies and the
+    product never leave the cache.
+    """
+    shape = a.shape[:-1]
+    va, vb = a.reshape(-1, 2), b.reshape(-1, 2)
+    n = va.shape[0]
+    out: NDArray[np.float64] = np.empty(n)
+    za = np.empty(max(1, min(n, _BLOCK)), dtype=np.complex128)
     zb = np.empty_like(za)
     for k0 in range(0, n, _BLOCK):
         k1 = min(n, k0 + _BLOCK)
@@ -118,7 +155,7 @@ def _up_angle_of_float32(a: NDArray[np.float32], b: NDArray[np.float32]) -> NDAr
         np.conjugate(x, out=x)
         x *= y
         cross = np.abs(x.imag, out=out[k0:k1])
-        np.arctan2(cross, x.real, out=cross)
+        atan2_float64(cross, x.real, cross, y_nonnegative=True)
     return out.reshape(shape)
 
 
