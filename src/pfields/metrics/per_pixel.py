@@ -102,7 +102,7 @@ def _up_angle(a: FloatArray, b: FloatArray) -> FloatArray:
 _BLOCK = 1 << 13
 
 
-def _up_angle_of_float64(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+def _up_angle_of_float64(a: FloatArray, b: FloatArray) -> NDArray[np.float64]:
     """``_up_angle`` of float64 vectors, in blocks of ``_BLOCK`` that stay in cache.
 
     The dot and the cross are the real formula's, operation for operation (the same
