@@ -36,6 +36,7 @@ import math
 import os
 import stat
 import zipfile
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import IO, Any
@@ -170,12 +171,11 @@ def _conforming_field(arrays: dict[str, NDArray[Any]]) -> PerspectiveField | Non
     What [`save_field`][pfields.io.fields.save_field] writes conforms: ``up (..., 2)`` and
     ``latitude (...)`` of one dtype, float32 or float64; ``valid`` bool of the same
     shape; NaN exactly where ``valid`` is False (in the latitude and both up components);
-    ``|latitude| ≤ π/2`` (rounded to the dtype) and ``|‖up‖ − 1| ≤ 6 eps`` where valid.
-    Then the constructor would change nothing (it renormalises only vectors with
-    ``|hypot(up) − 1| > 8 eps``; the 2 eps between the two bounds cover any difference
-    between its ``np.hypot`` and the complex modulus used here), so the arrays are
-    wrapped as they are. Returns ``None`` when any check fails: the caller then runs the
-    constructor, which repairs or refuses.
+    ``|latitude| ≤ π/2`` (rounded to the dtype) and, where valid, ``|x² + y² − 1| ≤ 16
+    eps`` computed as the constructor computes it (so exactly the vectors it leaves
+    alone). Then the constructor would change nothing, so the arrays are wrapped as they
+    are. Returns ``None`` when any check fails: the caller then runs the constructor,
+    which repairs or refuses.
     """
     up, lat, valid = arrays["up"], arrays["latitude"], arrays["valid"]
     dtype = lat.dtype
@@ -188,20 +188,13 @@ def _conforming_field(arrays: dict[str, NDArray[Any]]) -> PerspectiveField | Non
         or valid.shape != lat.shape
     ):
         return None
-    tolerance = 6 * float(np.finfo(dtype).eps)
     half_pi = dtype.type(np.pi / 2)  # the constructor's clip bound in this dtype
-    # ‖up‖ as the modulus of up seen as complex numbers: one pass (np.load's arrays are
-    # C-contiguous; anything else is copied first). NaN in either component gives NaN.
-    norm = np.abs(np.ascontiguousarray(up).view(_COMPLEX[dtype])[..., 0])
     if lat.size and valid.all():
-        # Every pixel valid (most fields): four reductions, no temporaries. max and min
-        # propagate NaN, every comparison with NaN is False, and inf fails the bounds.
+        # Every pixel valid (most fields): reductions only. max and min propagate NaN,
+        # every comparison with NaN is False, and inf fails the bounds.
         return (
             PerspectiveField.unchecked(up, lat, valid)
-            if -half_pi <= lat.min()
-            and lat.max() <= half_pi
-            and 1 - tolerance <= norm.min()
-            and norm.max() <= 1 + tolerance
+            if -half_pi <= lat.min() and lat.max() <= half_pi and _unit(up, skip_nan=False)
             else None
         )
     invalid = ~valid
@@ -211,18 +204,41 @@ def _conforming_field(arrays: dict[str, NDArray[Any]]) -> PerspectiveField | Non
         and np.array_equal(np.isnan(up[..., 1]), invalid)
     ):
         return None
-    # NaN (at invalid pixels) fails every comparison; inf fails the bounds.
-    if (
-        (norm > 1 + tolerance).any()
-        or (norm < 1 - tolerance).any()
-        or (lat > half_pi).any()
-        or (lat < -half_pi).any()
-    ):
+    # NaN (at invalid pixels) is skipped by fmin/fmax and fails every comparison.
+    if (lat > half_pi).any() or (lat < -half_pi).any() or not _unit(up, skip_nan=True):
         return None
     return PerspectiveField.unchecked(up, lat, valid)
 
 
-_COMPLEX = {np.dtype(np.float32): np.complex64, np.dtype(np.float64): np.complex128}
+#: Vectors per block of ``_unit`` (its two temporaries stay in cache).
+_UNIT_BLOCK = 1 << 14
+
+
+def _unit(up: NDArray[Any], *, skip_nan: bool) -> bool:
+    """Whether ``|x² + y² − 1| ≤ 16 eps`` for every vector, as the constructor tests it.
+
+    ``x·x + y·y`` is rounded as the constructor's ``square`` and ``add``, and ``1 ± 16
+    eps`` are exact, so bounds on its smallest and largest values decide exactly as the
+    constructor's ``|x² + y² − 1| ≤ 16 eps``. A NaN fails, or with ``skip_nan`` is
+    skipped (``fmin``/``fmax``). In blocks: one pass over ``up``, in cache.
+    """
+    vectors = up.reshape(-1, 2)
+    n = vectors.shape[0]
+    tolerance = 16 * np.finfo(up.dtype).eps
+    low, high = up.dtype.type(1 - tolerance), up.dtype.type(1 + tolerance)
+    size = max(1, min(n, _UNIT_BLOCK))
+    square, other = np.empty(size, up.dtype), np.empty(size, up.dtype)
+    smallest, largest = (np.fmin, np.fmax) if skip_nan else (np.minimum, np.maximum)
+    for k0 in range(0, n, size):
+        k1 = min(n, k0 + size)
+        a, b = square[: k1 - k0], other[: k1 - k0]
+        np.multiply(vectors[k0:k1, 0], vectors[k0:k1, 0], out=a)
+        np.multiply(vectors[k0:k1, 1], vectors[k0:k1, 1], out=b)
+        a += b
+        lo, hi = smallest.reduce(a), largest.reduce(a)
+        if (lo < low or hi > high) if skip_nan else not (low <= lo and hi <= high):
+            return False
+    return True
 
 
 def load_field(path: PathLike) -> PerspectiveField:
@@ -474,23 +490,56 @@ class _Archive:
     def read(
         self, key: str, dtype: np.dtype[Any], shape: tuple[int, ...], fortran: bool, stream: Any
     ) -> NDArray[Any]:
-        """The member's data into a new array (exactly its declared bytes; CRC checked)."""
+        """The member's data into a new array (exactly its declared bytes; CRC checked).
+
+        A stored member (``np.savez``'s) is read from the file straight into the array
+        (``readinto``, no intermediate bytes) with its CRC-32 computed over each chunk
+        while it is in cache; a deflated one through ``zipfile``, which checks the CRC.
+        """
         out = np.empty(shape[::-1] if fortran else shape, dtype=dtype)
         view = out.reshape(-1).view(np.uint8).data
-        done = 0
+        info = self.zip.getinfo(f"{key}.npy")
         try:
-            while done < len(view):
-                chunk = stream.read(min(_CHUNK, len(view) - done))
-                if not chunk:
-                    raise ValueError(f"the data ends after {done} of {len(view)} bytes")
-                view[done : done + len(chunk)] = chunk
-                done += len(chunk)
-            stream.read(1)  # reaches the end: zipfile checks the CRC there
+            if info.compress_type == zipfile.ZIP_STORED:
+                self._read_stored(info, stream.tell(), view)
+            else:
+                done = 0
+                while done < len(view):
+                    chunk = stream.read(min(_CHUNK, len(view) - done))
+                    if not chunk:
+                        raise ValueError(f"the data ends after {done} of {len(view)} bytes")
+                    view[done : done + len(chunk)] = chunk
+                    done += len(chunk)
+                stream.read(1)  # reaches the end: zipfile checks the CRC there
         except Exception as error:  # BadZipFile (CRC), zlib.error, EOFError, ...
             raise self._fail(key, f"truncated or corrupt data ({error})") from error
         if not dtype.isnative:
             out = out.byteswap(inplace=True).view(dtype.newbyteorder("="))
         return out.T if fortran else out
+
+    def _read_stored(self, info: zipfile.ZipInfo, start: int, view: memoryview) -> None:
+        """A stored member's data from byte ``start`` into ``view``, its CRC-32 checked.
+
+        ``zipfile`` has checked the member's local header when it opened it (``header``);
+        its name and extra field lengths give where the member's bytes begin.
+        """
+        handle = self.handle
+        handle.seek(info.header_offset)
+        local = handle.read(30)
+        if len(local) < 30 or local[:4] != b"PK\x03\x04":
+            raise ValueError("bad local file header")
+        begin = info.header_offset + 30 + int.from_bytes(local[26:28], "little")
+        handle.seek(begin + int.from_bytes(local[28:30], "little"))
+        crc = zlib.crc32(handle.read(start))  # the .npy header, read and checked before
+        done = 0
+        while done < len(view):
+            count = handle.readinto(view[done : done + _CHUNK])
+            if not count:
+                raise ValueError(f"the data ends after {done} of {len(view)} bytes")
+            crc = zlib.crc32(view[done : done + count], crc)
+            done += count
+        if crc != info.CRC:
+            raise ValueError(f"bad CRC-32 for {info.filename!r}")
 
     def metadata(self) -> dict[str, Any]:
         dtype, shape, fortran, stream = self.header("metadata")
