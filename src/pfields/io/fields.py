@@ -222,20 +222,19 @@ def _unit(up: NDArray[Any], *, skip_nan: bool) -> bool:
     constructor's ``|x² + y² − 1| ≤ 16 eps``. A NaN fails, or with ``skip_nan`` is
     skipped (``fmin``/``fmax``). In blocks: one pass over ``up``, in cache.
     """
-    vectors = up.reshape(-1, 2)
-    n = vectors.shape[0]
+    values = up.reshape(-1)  # x0, y0, x1, y1, ...
+    n = values.size
     tolerance = 16 * np.finfo(up.dtype).eps
     low, high = up.dtype.type(1 - tolerance), up.dtype.type(1 + tolerance)
-    size = max(1, min(n, _UNIT_BLOCK))
-    square, other = np.empty(size, up.dtype), np.empty(size, up.dtype)
+    size = max(2, min(n, 2 * _UNIT_BLOCK))
+    squares, sums = np.empty(size, up.dtype), np.empty(size // 2, up.dtype)
     smallest, largest = (np.fmin, np.fmax) if skip_nan else (np.minimum, np.maximum)
     for k0 in range(0, n, size):
         k1 = min(n, k0 + size)
-        a, b = square[: k1 - k0], other[: k1 - k0]
-        np.multiply(vectors[k0:k1, 0], vectors[k0:k1, 0], out=a)
-        np.multiply(vectors[k0:k1, 1], vectors[k0:k1, 1], out=b)
-        a += b
-        lo, hi = smallest.reduce(a), largest.reduce(a)
+        a, b = squares[: k1 - k0], sums[: (k1 - k0) // 2]
+        np.multiply(values[k0:k1], values[k0:k1], out=a)  # contiguous: faster than x, y apart
+        np.add(a[0::2], a[1::2], out=b)
+        lo, hi = smallest.reduce(b), largest.reduce(b)
         if (lo < low or hi > high) if skip_nan else not (low <= lo and hi <= high):
             return False
     return True
