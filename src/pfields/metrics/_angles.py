@@ -38,8 +38,8 @@ _ATAN_P64 = (
 )
 _TAN_PI_8 = math.tan(math.pi / 8)
 _TINY64 = float(np.finfo(np.float64).smallest_subnormal)
-#: Elements per block of ``atan2_float64``: its seven work arrays (≈ 0.4 MiB) stay in L2.
-_BLOCK64 = 1 << 13
+#: Elements per block of ``atan2_float64``: its work arrays (≈ 0.8 MiB) stay in L2.
+_BLOCK64 = 1 << 14
 
 
 def atan2_float64(
@@ -59,7 +59,9 @@ def atan2_float64(
       error 3.4e-17);
     - ``π/2 − r`` where ``|y| > |x|`` and ``π − r`` where ``x`` is negative (or ``−0``), as
       ``|mask·c − r|`` (0/1 masks times constants: NumPy's masked passes are ten times
-      slower), then the sign of ``y`` copied.
+      slower), then the sign of ``y`` copied;
+    - a block that needs no reduction, no ``π/2 − r`` or no ``π − r`` skips those passes
+      (the small angles of most up errors need none: about 30 passes).
 
     Parameters
     ----------
@@ -95,19 +97,23 @@ def atan2_float64(
             np.abs(yb, out=b)
             yb = b
         np.greater(yb, a, out=g)  # |y| > |x|: the angle is π/2 − atan(|x| / |y|)
-        np.copyto(f, g)  # as 0/1
+        swapped = bool(g.any())
+        if swapped:
+            np.multiply(g, math.pi / 2, out=f)
         np.minimum(a, yb, out=c)
         np.maximum(a, yb, out=b)
         np.maximum(b, _TINY64, out=b)  # 0 / 0 is 0 (atan2(±0, ±0)), a positive max unchanged
         np.multiply(b, _TAN_PI_8, out=d)
         np.greater(c, d, out=g)  # lo / hi > tan(π/8): reduce by π/4
-        np.copyto(d, g)  # as 0/1
-        np.multiply(d, b, out=a)
-        np.multiply(d, c, out=r)
-        np.subtract(c, a, out=c)  # numerator: lo − hi or lo
-        np.add(b, r, out=b)  # denominator: lo + hi or hi
+        reduced = bool(g.any())
+        if reduced:
+            np.copyto(d, g)  # as 0/1
+            np.multiply(d, b, out=a)
+            np.multiply(d, c, out=r)
+            np.subtract(c, a, out=c)  # numerator: lo − hi or lo
+            np.add(b, r, out=b)  # denominator: lo + hi or hi
+            np.multiply(d, math.pi / 4, out=a)  # what the reduction took away
         np.divide(c, b, out=c)  # u
-        np.multiply(d, math.pi / 4, out=a)  # what the reduction took away
         np.multiply(c, c, out=d)
         np.multiply(d, _ATAN_P64[-1], out=r)
         for coefficient in _ATAN_P64[-2::-1]:
@@ -115,13 +121,16 @@ def atan2_float64(
             r *= d
         r *= c
         r += c  # atan u
-        r += a  # atan(lo / hi), in [0, π/4]
-        f *= math.pi / 2  # |y| > |x|: π/2 − r, as |f·π/2 − r| (r ≤ π/4 ≤ π/2 − r)
-        np.subtract(f, r, out=r)
-        np.abs(r, out=r)
-        np.signbit(xb, out=g)  # x < 0 (or −0): π − r, as |g·π − r|
-        np.multiply(g, math.pi, out=f)
-        np.subtract(f, r, out=r)
+        if reduced:
+            r += a  # atan(lo / hi), in [0, π/4]
+        if swapped:  # π/2 − r, as |f − r| with f = π/2 there, 0 elsewhere (r ≤ π/4 ≤ π/2 − r)
+            np.subtract(f, r, out=r)
+        np.signbit(xb, out=g)  # x < 0 (or −0): π − r, as |g·π − r| with r ≥ 0
+        if g.any():
+            if swapped:
+                np.abs(r, out=r)
+            np.multiply(g, math.pi, out=f)
+            np.subtract(f, r, out=r)
         if y_nonnegative:
             np.abs(r, out=target[k0:k1])
         else:

@@ -99,7 +99,7 @@ def _up_angle(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 #: Pixels per block of the up angles (their float64 temporaries stay in cache).
-_BLOCK = 1 << 13
+_BLOCK = 1 << 14
 
 
 def _up_angle_of_float64(a: FloatArray, b: FloatArray) -> NDArray[np.float64]:
@@ -107,8 +107,8 @@ def _up_angle_of_float64(a: FloatArray, b: FloatArray) -> NDArray[np.float64]:
 
     The dot and the cross are the real formula's, operation for operation (the same
     bits); the angle is [`atan2_float64`][pfields.metrics._angles.atan2_float64]'s,
-    within 1e-15 relative + 1e-16 absolute of NumPy's ``arctan2`` and 1.5–2× faster where
-    that is libm's scalar call.
+    within 1e-15 relative + 1e-16 absolute of NumPy's ``arctan2`` and about 2× faster where
+    that is libm's scalar call (12–14 against 28 ms at 1024×768 on the project's VM).
     """
     shape = a.shape[:-1]
     va, vb = a.reshape(-1, 2), b.reshape(-1, 2)
