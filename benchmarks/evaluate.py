@@ -1,6 +1,7 @@
 """Evaluation throughput: pairs/s of ``pfields evaluate`` at 1024×768.
 
     python benchmarks/evaluate.py [--pairs 48] [--repeat 3] [--baseline 0.1.0-checkout/src]
+                                  [--parts-only] [--dtype float64]
 
 Rows, in one run on the same files, each the whole command (``pfields evaluate PRED GT
 --json``) from start to exit with its CPU time over all its processes: with
@@ -8,7 +9,10 @@ Rows, in one run on the same files, each the whole command (``pfields evaluate P
 ratios are then against it); today's code with every field through the
 ``PerspectiveField`` constructor (the 0.1 way to load); the load that checks a conforming
 file in a few passes, and that with ``--workers 2``. Also the parts of one pair (load,
-checks, ``field_errors``).
+checks, ``field_errors``), each the median of its CPU time taken in turns (less sensitive
+to other processes than wall-clock time), with the floor of the reading: ``zlib.crc32``
+over the file's bytes, which every read of a stored member pays. ``--parts-only`` skips
+the commands.
 """
 
 from __future__ import annotations
@@ -21,13 +25,16 @@ import subprocess
 import sys
 import tempfile
 import time
+import zlib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from _common import machine, median_ms, table
+from _common import machine, table
 
 import pfields as pf
 from pfields.io import fields as io_fields
+from pfields.metrics import per_pixel
 
 
 def read_arrays(path: Path) -> dict[str, np.ndarray]:
@@ -88,8 +95,73 @@ def command(repeat: int, *args: str, baseline: Path | None = None) -> tuple[floa
     return statistics.median(times), statistics.median(cpus)
 
 
-def measure(root: Path, count: int, repeat: int, dtype: type, baseline: Path | None) -> None:
+def cpu_ms(parts: dict[str, Callable[[], object]], repeat: int) -> dict[str, float]:
+    """Median CPU milliseconds of each part, the parts taken in turns ``repeat`` times."""
+    times: dict[str, list[float]] = {name: [] for name in parts}
+    for fn in parts.values():
+        fn()  # warm-up
+    for _ in range(repeat):
+        for name, fn in parts.items():
+            start = time.process_time()
+            fn()
+            times[name].append(time.process_time() - start)
+    return {name: statistics.median(v) * 1e3 for name, v in times.items()}
+
+
+def crc_of_file(path: Path) -> int:
+    """``zlib.crc32`` over the file's bytes: the CRC floor of reading it."""
+    with path.open("rb") as handle:
+        return zlib.crc32(handle.read())
+
+
+def libm_up_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The up angle as 0.1.0 computed it (NumPy's ``arctan2``, libm's scalar call here)."""
+    cross = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    dot = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
+    return np.arctan2(np.abs(cross), dot)
+
+
+def parts_of_a_pair(pred: Path, gt: Path, repeat: int) -> None:
+    real = io_fields._conforming_field
+    f, g = pred / "0000.npz", gt / "0000.npz"
+    a, b = pf.load_field(f), pf.load_field(g)
+    arrays = read_arrays(f)
+    up, lat, valid = arrays["up"], arrays["latitude"], arrays["valid"]
+    float32 = a.dtype == np.float32
+    angle = per_pixel._up_angle_of_float32 if float32 else per_pixel._up_angle
+    wide = (a.up.astype(np.float64), b.up.astype(np.float64))
+    parts = {
+        "one field: zlib.crc32 of the file's bytes (the floor of reading)": lambda: crc_of_file(f),
+        "one field: reading the three arrays (CRC checked)": lambda: read_arrays(f),
+        "one field: conforming check": lambda: real(arrays),
+        "one field: PerspectiveField constructor (the 0.1 load's checks)": lambda: (
+            pf.PerspectiveField(up, lat, valid)
+        ),
+        "one field: load_field (all of the above)": lambda: pf.load_field(f),
+        "pair: up angle, this version": lambda: angle(a.up, b.up),
+        "pair: up angle with np.arctan2 in float64 (0.1.0's)": lambda: libm_up_angle(*wide),
+        "pair: field_errors (both errors, means, medians, fractions)": lambda: pf.field_errors(
+            a, b
+        ),
+    }
+    size = f.stat().st_size / 2**20
+    ms = cpu_ms(parts, max(5, 3 * repeat))
+    print(f"\nParts ({a.dtype.name}, one file {size:.1f} MiB), CPU ms, median in turns\n")
+    print(table(["part", "CPU ms"], [[n, f"{v:.2f}"] for n, v in ms.items()]))
+
+
+def measure(
+    root: Path, count: int, repeat: int, dtype: type, baseline: Path | None, commands: bool
+) -> None:
     pred, gt = make_pairs(root, count, dtype)
+    if commands:
+        run_commands(pred, gt, count, repeat, dtype, baseline)
+    parts_of_a_pair(pred, gt, repeat)
+
+
+def run_commands(
+    pred: Path, gt: Path, count: int, repeat: int, dtype: type, baseline: Path | None
+) -> None:
     p, g = str(pred), str(gt)
     base, base_cpu = command(repeat, "0.1", p, g)
     released = command(repeat, p, g, baseline=baseline) if baseline is not None else None
@@ -116,19 +188,6 @@ def measure(root: Path, count: int, repeat: int, dtype: type, baseline: Path | N
             ],
         )
     )  # fmt: skip
-    real = io_fields._conforming_field
-    f = pred / "0000.npz"
-    a, b = pf.load_field(f), pf.load_field(gt / "0000.npz")
-    arrays = read_arrays(f)
-    up, lat, valid = arrays["up"], arrays["latitude"], arrays["valid"]
-    parts = [
-        ["reading the three arrays (CRC checked)", median_ms(lambda: read_arrays(f))],
-        ["PerspectiveField constructor", median_ms(lambda: pf.PerspectiveField(up, lat, valid))],
-        ["conforming check", median_ms(lambda: real(arrays))],
-        ["field_errors", median_ms(lambda: pf.field_errors(a, b))],
-    ]
-    print()
-    print(table(["one field's / pair's parts", "ms"], [[n, f"{v:.1f}"] for n, v in parts]))
 
 
 def main() -> None:
@@ -139,12 +198,18 @@ def main() -> None:
         "--baseline", type=Path, default=None,
         help="the src/ folder of a 0.1.0 checkout: its own pfields evaluate as a row",
     )  # fmt: skip
+    parser.add_argument("--parts-only", action="store_true", help="only the parts of a pair")
+    parser.add_argument("--dtype", choices=("float32", "float64"), action="append",
+                        help="the fields' dtype (repeatable; default both)")  # fmt: skip
     args = parser.parse_args()
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(machine(), "|", load)
-    for dtype in (np.float32, np.float64):
+    for name in args.dtype or ("float32", "float64"):
         with tempfile.TemporaryDirectory() as tmp:
-            measure(Path(tmp), args.pairs, args.repeat, dtype, args.baseline)
+            count = 1 if args.parts_only else args.pairs
+            measure(Path(tmp), count, args.repeat, np.dtype(name).type, args.baseline,
+                    not args.parts_only)  # fmt: skip
+    print("\n" + subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
 
 
 if __name__ == "__main__":
