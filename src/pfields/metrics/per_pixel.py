@@ -305,9 +305,9 @@ def selected_errors(
             _up_angle(a.up.astype(np.float64, copy=False), b.up.astype(np.float64, copy=False)),
             dtype=np.float64,
         )
-    latitude: NDArray[np.float64] = np.abs(
-        a.latitude.astype(np.float64, copy=False) - b.latitude.astype(np.float64, copy=False)
-    )
+    # In float64 by the ufunc's own casting (no widened copies), then in place.
+    latitude: NDArray[np.float64] = np.subtract(a.latitude, b.latitude, dtype=np.float64)
+    np.abs(latitude, out=latitude)
     if selection.all():
         return up.reshape(-1), latitude.reshape(-1)
     flat = selection.reshape(-1)
