@@ -306,7 +306,8 @@ def selected_errors(
             dtype=np.float64,
         )
     # In float64 by the ufunc's own casting (no widened copies), then in place.
-    latitude: NDArray[np.float64] = np.subtract(a.latitude, b.latitude, dtype=np.float64)
+    latitude: NDArray[np.float64] = np.empty(a.latitude.shape)  # an array even for 0-d
+    np.subtract(a.latitude, b.latitude, out=latitude, dtype=np.float64)
     np.abs(latitude, out=latitude)
     if selection.all():
         return up.reshape(-1), latitude.reshape(-1)
