@@ -87,6 +87,20 @@ class ModelCalibration:
     analytic: ClassVar[bool] = False
     solves: ClassVar[int] = 3
 
+    @property
+    def coarse_to_fine(self) -> bool:
+        """Whether the starts are first solved on a thinning of the grid (``prepare``).
+
+        On at most ``prepare.START_PIXELS`` pixels, under a soft loss (``_race``), before
+        the full grid: a start many degrees off then costs evaluations of a few hundred
+        pixels, and the full grid's solve starts next to its minimum. Default: when the
+        residuals are not analytic (the generic route). The unified and equirectangular
+        plugins say True (their starts are not exact for their models: 19–20 full-grid
+        evaluations from them under the Cauchy loss); the pinhole's closed-form start is
+        exact on a clean field, so it solves on the full grid at once.
+        """
+        return not self.analytic
+
     def residuals(
         self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False
     ) -> tuple[F64, F64 | None]:
@@ -108,6 +122,20 @@ class ModelCalibration:
         if type(self).residuals is not ModelCalibration.residuals:
             return self.residuals(problem, samples, theta)[0]
         return implicit_residuals(problem, samples, theta, score=True)[0]
+
+    def trial_residuals(self, problem: Problem, samples: Samples, theta: F64) -> F64:
+        """Residuals ``(2N,)`` of a solver's trial step: each ``|r_i|`` at least the exact one.
+
+        The solver only compares a trial's cost with the current one's and evaluates an
+        accepted trial again with its Jacobian, so a bound that is exact wherever it is cheap
+        to be decides as the exact residuals do. Generic:
+        ``implicit_residuals(..., trial=True)`` (a distortion model's samples whose warm
+        unprojection does not converge count as unseen, instead of the model's own
+        unprojection of every sample); a plugin with residuals of its own: those.
+        """
+        if type(self).residuals is not ModelCalibration.residuals:
+            return self.residuals(problem, samples, theta)[0]
+        return implicit_residuals(problem, samples, theta, trial=True)[0]
 
     def candidates(self, problem: Problem, samples: Samples, loss: str, scale: float) -> list[F64]:
         """Starting points ``θ`` (any order; the caller keeps the one of lowest cost)."""

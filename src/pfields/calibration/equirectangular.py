@@ -190,6 +190,7 @@ class EquirectangularCalibration(ModelCalibration):
     model = Equirectangular
     analytic = True
     solves = 1
+    coarse_to_fine = True  # its start is not exact: solved first on a thinned grid
 
     def residuals(
         self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False

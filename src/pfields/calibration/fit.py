@@ -145,11 +145,21 @@ class ImageFit:
         """Priors are given and weighted."""
         return bool(self.priors) and self.prior_weight is not None
 
-    def evaluate(self, theta: F64, jacobian: bool) -> ImagePoint:
-        """The problem at ``θ`` (with the Jacobian on request)."""
+    def evaluate(self, theta: F64, jacobian: bool, *, trial: bool = False) -> ImagePoint:
+        """The problem at ``θ`` (with the Jacobian on request).
+
+        ``trial`` (without the Jacobian): a solver's trial step, whose residuals may be
+        bounds of the exact ones (``ModelCalibration.trial_residuals``).
+        """
         try:
             with np.errstate(all="ignore"):
-                r, jac = self.plugin.residuals(self.problem, self.samples, theta, jacobian=jacobian)
+                if trial and not jacobian:
+                    r = self.plugin.trial_residuals(self.problem, self.samples, theta)
+                    jac = None
+                else:
+                    r, jac = self.plugin.residuals(
+                        self.problem, self.samples, theta, jacobian=jacobian
+                    )
                 cost, d1, curvature = loss_weights(r, self.loss, self.scale)
         except (ArithmeticError, ValueError):  # a trial so far out that the camera overflows
             size = 2 * self.samples.count
@@ -217,7 +227,7 @@ class ImageFit:
             known = self.with_prior_terms(start)
             theta0 = start.theta
         return levenberg_marquardt(
-            self.evaluate,
+            self.trial_evaluate,
             theta0,
             low,
             high,
@@ -228,6 +238,10 @@ class ImageFit:
             exact_cost=exact_rms**2 * self.samples.count,
             damping_fall=damping_fall,
         )
+
+    def trial_evaluate(self, theta: F64, jacobian: bool) -> ImagePoint:
+        """The solver's evaluation: without the Jacobian, a trial step's (``evaluate``)."""
+        return self.evaluate(theta, jacobian, trial=not jacobian)
 
     def with_priors(self, point: ImagePoint, uncertainty: Uncertainty) -> ImageFit:
         """The fit with its priors weighted from a first fit's uncertainty (``τ_k``)."""

@@ -312,7 +312,13 @@ def _remember(samples: Samples, key: tuple[object, ...], values: F64) -> None:
 
 
 def implicit_residuals(
-    problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False, score: bool = False
+    problem: Problem,
+    samples: Samples,
+    theta: F64,
+    *,
+    jacobian: bool = False,
+    score: bool = False,
+    trial: bool = False,
 ) -> tuple[F64, F64 | None]:
     """Residuals ``(2N,)`` of any model from its kernels and, on request, their Jacobian.
 
@@ -322,6 +328,13 @@ def implicit_residuals(
     last rays unprojects by Newton's method from the undistorted guess ``u = m`` (its own
     route when that does not converge), and the rays are not kept for the next evaluation
     (which starts from validated rays or the model's own route).
+    ``trial``: residuals of a solver's trial step (no Jacobian), each at least as large in
+    magnitude as the exact one: a distortion model's samples whose warm unprojection from
+    the last rays does not converge get ``INVISIBLE_RESIDUAL`` (the largest a residual can
+    be) instead of the model's own unprojection of the whole grid (its domain search and
+    safeguarded solves: 10–50 ms where the warm route takes 1–2 ms). A trial that is
+    rejected so is rejected exactly (its exact cost is no lower); one that is accepted is
+    evaluated again, exactly, with its Jacobian. Not kept as the exact residuals.
     """
     m = samples.count
     key = _remembered_key(problem, theta, score)
@@ -335,11 +348,14 @@ def implicit_residuals(
     v = problem.raw(theta)
     a = _world_up(v["roll"], v["pitch"])
     x, y = samples.x, samples.y
-    warm = warm_rays(camera, samples, problem.model, seeded=score and not jacobian)
+    bounded = trial and not (jacobian or score)
+    warm = warm_rays(camera, samples, problem.model, seeded=score and not jacobian, partial=bounded)
+    lost = False  # samples counted as unseen by a trial's bound
     if warm is None:
         rx, ry, rz, valid = camera._unproject_c(x, y)
     else:
         (rx, ry, rz), valid = warm
+        lost = not bool(np.all(valid))
     norm = np.sqrt(rx * rx + ry * ry + rz * rz)
     valid = np.asarray(valid) & np.isfinite(norm) & (norm > 0)
     rays_valid = valid
@@ -362,7 +378,8 @@ def implicit_residuals(
     if not score and bool(np.all(rays_valid)):  # the last rays every sample has
         samples.warm[problem.model] = (s, rays_valid)
     if not jacobian:
-        _remember(samples, key, out)
+        if not lost:  # a bound is not the exact residuals
+            _remember(samples, key, out)
         return out, None
 
     det = ux * vy - uy * vx

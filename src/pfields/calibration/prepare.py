@@ -235,8 +235,9 @@ class Setup:
     coarse_index : ndarray of int or None
         The indices of ``coarse`` in ``samples``.
     start : Samples or None
-        A thinning of ``samples`` to ``START_PIXELS`` (the generic route only): where the
-        starts are scored and first solved.
+        A thinning of ``samples`` to ``START_PIXELS`` (plugins that are
+        ``coarse_to_fine``): where the starts are first solved (and, for the generic
+        route, scored).
     guess : IntrinsicCamera or None
         ``initial``.
     fit : ImageFit
@@ -320,7 +321,7 @@ def prepare(
     if samples.count > _COARSE_ABOVE:
         coarse, index = thin_grid(samples, DEFAULT_MAX_PIXELS)
     start = None
-    if not plugin.analytic and samples.count > 2 * START_PIXELS and samples.grid is not None:
+    if plugin.coarse_to_fine and samples.count > 2 * START_PIXELS and samples.grid is not None:
         start = thin_grid(samples, START_PIXELS)[0]
     fit = ImageFit(problem, plugin, samples, loss, scale, terms)
     return Setup(
@@ -342,6 +343,8 @@ def best_starts(setup: Setup) -> list[F64]:
     problem, plugin = setup.problem, setup.plugin
     levels = [g for g in (setup.start, setup.coarse) if g is not None]
     samples = levels[0] if levels else setup.samples
+    if plugin.analytic:  # closed-form starts, scored where the fits are decided
+        samples = setup.coarse if setup.coarse is not None else setup.samples
     fit = setup.fit
     if setup.guess is not None:
         chosen = [problem.pack_camera(setup.guess)]

@@ -116,6 +116,7 @@ class UnifiedCalibration(ModelCalibration):
     model = UnifiedSpherical
     analytic = True
     solves = 1
+    coarse_to_fine = True  # its start is not exact: solved first on a thinned grid
 
     def residuals(
         self, problem: Problem, samples: Samples, theta: F64, *, jacobian: bool = False

@@ -22,14 +22,22 @@ Vec = tuple[Any, Any, Any]
 
 
 #: Newton steps of a warm-started unprojection (from rays of nearby parameters, or of
-#: neighbouring samples: ``seed_warm``).
-WARM_STEPS = 6
+#: neighbouring samples: ``seed_warm``). The fine grid seeded from a start grid's lattice
+#: takes up to 7 at the rim of a thin-prism fisheye (its steps from a neighbour 15 px away
+#: converge only linearly at first); the loop ends at convergence, so a larger cap costs
+#: only where the alternative is the model's own unprojection.
+WARM_STEPS = 10
 #: A warm-started unprojection must reproduce the pixel to this, in the plane's units.
 WARM_TOLERANCE = 1e-12
 
 
 def warm_rays(
-    camera: IntrinsicCamera, samples: Samples, model: type[IntrinsicCamera], *, seeded: bool = False
+    camera: IntrinsicCamera,
+    samples: Samples,
+    model: type[IntrinsicCamera],
+    *,
+    seeded: bool = False,
+    partial: bool = False,
 ) -> tuple[Vec, Any] | None:
     """The rays of the samples by Newton's method in the plane from the last rays, or None.
 
@@ -44,7 +52,10 @@ def warm_rays(
     orientation kept (``det J_D > 0``: no fold crossed); else None (the model's own
     unprojection). ``seeded``: without such rays, Newton starts from ``u = m`` (the
     distortion taken for the identity) — for ranking starts only (``implicit_residuals``'s
-    ``score``), whose rays are not kept.
+    ``score``), whose rays are not kept. ``partial``: when some samples do not converge,
+    the rays with the mask of those that did (the others' rays are not usable) instead of
+    None — for a solver's trial, which may count the others as unseen
+    (``implicit_residuals``'s ``trial``).
     """
     to_plane = getattr(camera, "_to_plane", None)
     distort = getattr(camera, "_distort", None)
@@ -67,12 +78,12 @@ def warm_rays(
         rx, ry = xd - mx, yd - my
         ok = front & (det > 0) & (np.hypot(rx, ry) <= tolerance)
         done = bool(np.all(ok))
-        if not done and step == WARM_STEPS:
+        if not done and step == WARM_STEPS and not partial:
             return None
         inv = 1.0 / np.where(det != 0, det, 1.0)
         ux = ux - (j22 * rx - j12 * ry) * inv
         uy = uy - (j11 * ry - j21 * rx) * inv
-        if done:  # one more step from within the tolerance: to rounding (quadratic)
+        if done or step == WARM_STEPS:  # one step more from within the tolerance: to rounding
             break
     return from_plane(ux, uy), ok
 
