@@ -311,6 +311,68 @@ def _remember(samples: Samples, key: tuple[object, ...], values: F64) -> None:
     samples.warm[key] = values.copy()
 
 
+#: The key in ``Samples.warm`` of the last exact evaluation's state (``_State``).
+_STATE = "implicit state"
+
+
+@dataclasses.dataclass(frozen=True)
+class _State:
+    """What the residuals at ``θ`` computed and their Jacobian needs again.
+
+    ``camera``; the unit rays ``s`` with ``rays_valid`` (the unprojection's); the frame
+    ``c, t̂, e``; the predicted up ``(ux, uy)``; ``valid`` (the residuals' pixels);
+    the residuals ``out``; ``lost``: a trial's bound counted some samples as unseen.
+    """
+
+    camera: IntrinsicCamera
+    s: Vec
+    rays_valid: Any
+    c: Any
+    t: Vec
+    e: Vec
+    ux: F64
+    uy: F64
+    valid: Any
+    out: F64
+    lost: bool
+
+
+def _state(
+    problem: Problem, samples: Samples, theta: F64, *, jacobian: bool, score: bool, trial: bool
+) -> _State:
+    """The rays, frame, up and residuals at ``θ`` (``implicit_residuals``' flags).
+
+    Raises ``PFieldsError`` when ``θ`` is outside the model's domain.
+    """
+    camera = problem.camera(theta)
+    v = problem.raw(theta)
+    a = _world_up(v["roll"], v["pitch"])
+    x, y = samples.x, samples.y
+    bounded = trial and not (jacobian or score)
+    warm = warm_rays(camera, samples, problem.model, seeded=score and not jacobian, partial=bounded)
+    lost = False  # samples counted as unseen by a trial's bound
+    if warm is None:
+        rx, ry, rz, valid = camera._unproject_c(x, y)
+    else:
+        (rx, ry, rz), valid = warm
+        lost = not bool(np.all(valid))
+    norm = np.sqrt(rx * rx + ry * ry + rz * rz)
+    valid = np.asarray(valid) & np.isfinite(norm) & (norm > 0)
+    rays_valid = valid
+    inv = 1.0 / np.where(valid, norm, 1.0)
+    s: Vec = (
+        np.where(valid, rx * inv, 0.0),
+        np.where(valid, ry * inv, 0.0),
+        np.where(valid, rz * inv, 1.0),
+    )
+    n, c, t, e = _frame(s, a)
+    ux, uy = _along(camera, x, y, s, t)
+    u2 = ux * ux + uy * uy
+    valid = valid & (c > ZENITH_TOLERANCE) & np.isfinite(u2) & (u2 > 0)
+    out = masked_residuals(samples, ux, uy, n, c, valid)
+    return _State(camera, s, rays_valid, c, t, e, ux, uy, valid, out, lost)
+
+
 def implicit_residuals(
     problem: Problem,
     samples: Samples,
@@ -340,48 +402,33 @@ def implicit_residuals(
     key = _remembered_key(problem, theta, score)
     if not jacobian and key in samples.warm:  # a start scored twice (candidates, then best)
         return cast(F64, samples.warm[key]).copy(), None
-    try:
-        camera = problem.camera(theta)
-    except PFieldsError:
-        out = np.concatenate([samples.sqrt_up, samples.sqrt_latitude]) * INVISIBLE_RESIDUAL
-        return out, (np.zeros((2 * m, problem.size)) if jacobian else None)
+    last = samples.warm.get(_STATE)
+    if jacobian and last is not None and cast(tuple[object, ...], last)[0] == key:
+        # the accepted trial's Jacobian: its rays, frame and up as the trial computed them
+        state = cast(_State, cast(tuple[object, ...], last)[1])
+    else:
+        try:
+            state = _state(problem, samples, theta, jacobian=jacobian, score=score, trial=trial)
+        except PFieldsError:
+            out = np.concatenate([samples.sqrt_up, samples.sqrt_latitude]) * INVISIBLE_RESIDUAL
+            return out, (np.zeros((2 * m, problem.size)) if jacobian else None)
+        if not score and bool(np.all(state.rays_valid)):  # the last rays every sample has
+            samples.warm[problem.model] = (state.s, state.rays_valid)
+    camera, s, t, e, c = state.camera, state.s, state.t, state.e, state.c
+    ux, uy, valid, out = state.ux, state.uy, state.valid, state.out
+    if not jacobian:
+        if not state.lost:  # a bound is not the exact residuals
+            _remember(samples, key, out)
+            if not score:  # the Jacobian at an accepted trial starts from here
+                samples.warm[_STATE] = (key, state)
+        return out, None
+
     v = problem.raw(theta)
     a = _world_up(v["roll"], v["pitch"])
     x, y = samples.x, samples.y
-    bounded = trial and not (jacobian or score)
-    warm = warm_rays(camera, samples, problem.model, seeded=score and not jacobian, partial=bounded)
-    lost = False  # samples counted as unseen by a trial's bound
-    if warm is None:
-        rx, ry, rz, valid = camera._unproject_c(x, y)
-    else:
-        (rx, ry, rz), valid = warm
-        lost = not bool(np.all(valid))
-    norm = np.sqrt(rx * rx + ry * ry + rz * rz)
-    valid = np.asarray(valid) & np.isfinite(norm) & (norm > 0)
-    rays_valid = valid
-    inv = 1.0 / np.where(valid, norm, 1.0)
-    s: Vec = (
-        np.where(valid, rx * inv, 0.0),
-        np.where(valid, ry * inv, 0.0),
-        np.where(valid, rz * inv, 1.0),
-    )
-    n, c, t, e = _frame(s, a)
-    if jacobian:  # the up, its partner Dπ e and the up at the rays of the turn: one call
-        (ux, uy), (vx, vy), *moved = _along_many(
-            camera, x, y, [(s, t), (s, e), *_ray_pairs(s, (t, e), a)]
-        )
-    else:
-        ux, uy = _along(camera, x, y, s, t)
+    # Dπ e and the up at the rays of the turn: one call
+    (vx, vy), *moved = _along_many(camera, x, y, [(s, e), *_ray_pairs(s, (t, e), a)])
     u2 = ux * ux + uy * uy
-    valid = valid & (c > ZENITH_TOLERANCE) & np.isfinite(u2) & (u2 > 0)
-    out = masked_residuals(samples, ux, uy, n, c, valid)
-    if not score and bool(np.all(rays_valid)):  # the last rays every sample has
-        samples.warm[problem.model] = (s, rays_valid)
-    if not jacobian:
-        if not lost:  # a bound is not the exact residuals
-            _remember(samples, key, out)
-        return out, None
-
     det = ux * vy - uy * vx
     valid = valid & np.isfinite(det) & (det != 0)
     safe_det = np.where(valid, det, 1.0)

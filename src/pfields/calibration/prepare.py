@@ -72,9 +72,10 @@ _COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
 #: many: on a clean field that fit is already exact, and on a noisy one the solves of the
 #: finer grids start next to their minimum (coarse to fine).
 START_PIXELS = 512
-#: The start grid's loss: soft (its scale ``START_LOSS_SCALE`` times the fit's), so that a
-#: start many degrees off converges as fast as least squares, while gross outliers still
-#: pull little; the fine grids then solve with the fit's own loss.
+#: The generic route's start grid's loss: soft (its scale ``START_LOSS_SCALE`` times the
+#: fit's), so that a start many degrees off converges as fast as least squares, while gross
+#: outliers still pull little; the fine grids then solve with the fit's own loss. (The
+#: analytic plugins' one start solves the fit's own loss on the start grid.)
 START_LOSS = "soft_l1"
 START_LOSS_SCALE = 10.0
 #: Evaluations each start gets on the start grid before the best one goes on (``_race``).
@@ -367,6 +368,11 @@ def best_starts(setup: Setup) -> list[F64]:
         if level is setup.start:
             loss = START_LOSS if fit.loss != "linear" else "linear"
             scale = START_LOSS_SCALE * fit.scale
+            if plugin.analytic:
+                # one closed-form start near its basin: the fit's own problem on the
+                # thinning (a soft loss's minimum of a noisy field is pulled by its
+                # outliers: the full grid would start 1–2° from its own, 12 evaluations)
+                loss, scale = fit.loss, fit.scale
             soft = _race(setup, dataclasses.replace(coarse, loss=loss, scale=scale), starts)
             starts = soft
             if len(starts) == 1:  # the next grid starts where this one ended
