@@ -46,8 +46,9 @@ def warm_rays(
     search per set of coefficients, costlier than a whole evaluation): the last rays of the
     samples for this model where every sample had one (an LM step or two away: a rejected
     trial that lost samples keeps the accepted point's) are mapped to the plane and refined by
-    ``u ← u − J_D(u)⁻¹ (D(u) − m)``: at most ``WARM_STEPS`` steps, ending with the step
-    after every sample is within ``WARM_TOLERANCE`` (which takes it to rounding). Used only
+    ``u ← u − J_D(u)⁻¹ (D(u) − m)``: at most ``WARM_STEPS`` steps, each sample's ending
+    with the step after it is within ``WARM_TOLERANCE`` (which takes it to rounding; the
+    samples that converged leave the iteration). Used only
     when every sample was valid there and every one converges with the distortion's
     orientation kept (``det J_D > 0``: no fold crossed); else None (the model's own
     unprojection). ``seeded``: without such rays, Newton starts from ``u = m`` (the
@@ -72,19 +73,27 @@ def warm_rays(
     else:
         return None
     tolerance = WARM_TOLERANCE * (1.0 + np.hypot(mx, my))
-    for step in range(WARM_STEPS + 1):
-        xd, yd, j11, j12, j21, j22 = distort(ux, uy, jacobian=True)
+    if not (partial or bool(np.all(front))):
+        return None
+    ux, uy = np.array(ux, dtype=np.float64), np.array(uy, dtype=np.float64)
+    ok = np.zeros(ux.shape, dtype=bool)
+    active = np.arange(ux.shape[0])  # the samples still iterated (a sample leaves the set
+    # one step after it first meets the tolerance: to rounding, as Newton is quadratic)
+    for _ in range(WARM_STEPS + 1):
+        u, v = ux[active], uy[active]
+        xd, yd, j11, j12, j21, j22 = distort(u, v, jacobian=True)
         det = j11 * j22 - j12 * j21
-        rx, ry = xd - mx, yd - my
-        ok = front & (det > 0) & (np.hypot(rx, ry) <= tolerance)
-        done = bool(np.all(ok))
-        if not done and step == WARM_STEPS and not partial:
-            return None
+        rx, ry = xd - mx[active], yd - my[active]
+        met = front[active] & (det > 0) & (np.hypot(rx, ry) <= tolerance[active])
         inv = 1.0 / np.where(det != 0, det, 1.0)
-        ux = ux - (j22 * rx - j12 * ry) * inv
-        uy = uy - (j11 * ry - j21 * rx) * inv
-        if done or step == WARM_STEPS:  # one step more from within the tolerance: to rounding
+        ux[active] = u - (j22 * rx - j12 * ry) * inv
+        uy[active] = v - (j11 * ry - j21 * rx) * inv
+        ok[active] = met
+        active = active[~met]
+        if not active.size:
             break
+    if active.size and not partial:
+        return None
     return from_plane(ux, uy), ok
 
 
