@@ -91,6 +91,13 @@ MODEL_PROTOCOL = frozenset(
         "_ray_matrix",
         "_parameters",
         "_from_parameters",
+        # the distortion family (optional; calibration's implicit Jacobian and warm start)
+        "_distortion",
+        "_terms",
+        "_distort",
+        "_to_plane",
+        "_from_plane",
+        "_plane_differential",
     }
 )
 
