@@ -245,6 +245,9 @@ class Setup:
         The least-squares problem (its priors not yet weighted).
     budget : Budget
         The residual evaluations the call may still spend, over all its solves.
+    chosen : list of ndarray
+        The starts ``best_starts`` chose (``initial``, or the best candidates), before the
+        coarser grids refined them: where the solver started.
     """
 
     field: PerspectiveField
@@ -257,6 +260,7 @@ class Setup:
     fit: ImageFit
     budget: Budget
     start: Samples | None = None
+    chosen: list[F64] = dataclasses.field(default_factory=list, compare=False)
 
     @property
     def priors(self) -> dict[str, tuple[float, float]]:
@@ -362,6 +366,7 @@ def best_starts(setup: Setup) -> list[F64]:
         chosen = [theta for _, theta in scored[: plugin.solves]]
     low, high = problem.bounds()
     starts = [np.clip(theta0, low, high) for theta0 in chosen]
+    setup.chosen[:] = [theta.copy() for theta in starts]
     finer = [*levels[1:], setup.samples][: len(levels)]
     for level, next_level in zip(levels, finer, strict=True):
         coarse = dataclasses.replace(fit, samples=level, priors=())

@@ -260,7 +260,9 @@ def calibrate(
         from .whitening import whitened
 
         fitted = whitened(setup, fitted)
-    initial_camera = problem.camera(theta0)
+    # where the solver started: the one chosen start (``initial`` or the closed form), not
+    # its refinement on a coarser grid; of several, the one whose refinement won
+    initial_camera = problem.camera(setup.chosen[0] if len(setup.chosen) == 1 else theta0)
     if fitted is None:
         spent = setup.budget.remaining == 0
         return failure(
