@@ -184,6 +184,11 @@ class Problem:
                 return p
         raise KeyError(name)
 
+    @functools.cached_property
+    def own_domains(self) -> tuple[tuple[str, float, float], ...]:
+        """``(name, low, high)`` of each estimated own parameter: its enforced domain."""
+        return tuple((name, *self.parameter(name).domain) for name in self.own)
+
     def bounds(self) -> tuple[F64, F64]:
         """Lower and upper bounds of ``θ`` (the focals' and own parameters' domains)."""
         low = np.full(self.size, -np.inf)
@@ -193,8 +198,8 @@ class Problem:
         )
         for k, size in enumerate(sizes, start=2):  # the focals' domain (pfields.limits)
             low[k], high[k] = math.log(size / (2 * EXTENT_LIMIT)), math.log(FOCAL_LIMIT)
-        for k, name in enumerate(self.own, start=self.own_start):
-            low[k], high[k] = self.parameter(name).domain
+        for k, (_, lo, hi) in enumerate(self.own_domains, start=self.own_start):
+            low[k], high[k] = lo, hi
         return low, high
 
     def raw(self, theta: F64) -> dict[str, float]:
@@ -217,8 +222,7 @@ class Problem:
         if self.estimate_cy:
             out["cy"] = float(theta[k])
             k += 1
-        for name in self.own:
-            low, high = self.parameter(name).domain  # the enforced range (PARAMETER_LIMIT)
+        for name, low, high in self.own_domains:  # the enforced range (PARAMETER_LIMIT)
             out[name] = min(max(low, float(theta[k])), high)
             k += 1
         out.update(self.fixed)
