@@ -169,7 +169,10 @@ def calibrate(
     pinhole, unified and equirectangular models have closed-form residuals and an
     analytic Jacobian (tested against the generic route and finite differences); any
     other model gets the generic plugin, whose residuals are the camera's own fields
-    and whose Jacobian is a central difference.
+    and whose Jacobian is the implicit derivative of its unprojection
+    ([`pfields.calibration.implicit`][pfields.calibration.implicit]). Except for the
+    pinhole (its closed-form start is exact on a clean field), the starts are first
+    solved on a thinning of the grid to at most 512 pixels, then on the full grid.
 
     The pinhole's start is the best (lowest robust cost) of: the latitude closed form
     (the image of the absolute conic and the horizon line from one linear system, exact
