@@ -172,7 +172,8 @@ def calibrate(
     and whose Jacobian is the implicit derivative of its unprojection
     ([`pfields.calibration.implicit`][pfields.calibration.implicit]). Except for the
     pinhole (its closed-form start is exact on a clean field), the starts are first
-    solved on a thinning of the grid to at most 512 pixels, then on the full grid.
+    solved on a thinning of the grid to at most 512 pixels (when it has more than
+    1,024), then on the full grid.
 
     The pinhole's start is the best (lowest robust cost) of: the latitude closed form
     (the image of the absolute conic and the horizon line from one linear system, exact
