@@ -72,9 +72,10 @@ _COARSE_ABOVE = 2 * DEFAULT_MAX_PIXELS
 #: many: on a clean field that fit is already exact, and on a noisy one the solves of the
 #: finer grids start next to their minimum (coarse to fine).
 START_PIXELS = 512
-#: The start grid's loss: soft (its scale ``START_LOSS_SCALE`` times the fit's), so that a
-#: start many degrees off converges as fast as least squares, while gross outliers still
-#: pull little; the fine grids then solve with the fit's own loss.
+#: The generic route's start grid's loss: soft (its scale ``START_LOSS_SCALE`` times the
+#: fit's), so that a start many degrees off converges as fast as least squares, while gross
+#: outliers still pull little; the fine grids then solve with the fit's own loss. (The
+#: analytic plugins' one start solves the fit's own loss on the start grid.)
 START_LOSS = "soft_l1"
 START_LOSS_SCALE = 10.0
 #: Evaluations each start gets on the start grid before the best one goes on (``_race``).
@@ -235,14 +236,18 @@ class Setup:
     coarse_index : ndarray of int or None
         The indices of ``coarse`` in ``samples``.
     start : Samples or None
-        A thinning of ``samples`` to ``START_PIXELS`` (the generic route only): where the
-        starts are scored and first solved.
+        A thinning of ``samples`` to ``START_PIXELS`` (plugins that are
+        ``coarse_to_fine``): where the starts are first solved (and, for the generic
+        route, scored).
     guess : IntrinsicCamera or None
         ``initial``.
     fit : ImageFit
         The least-squares problem (its priors not yet weighted).
     budget : Budget
         The residual evaluations the call may still spend, over all its solves.
+    chosen : list of ndarray
+        The starts ``best_starts`` chose (``initial``, or the best candidates), before the
+        coarser grids refined them: where the solver started.
     """
 
     field: PerspectiveField
@@ -255,6 +260,7 @@ class Setup:
     fit: ImageFit
     budget: Budget
     start: Samples | None = None
+    chosen: list[F64] = dataclasses.field(default_factory=list, compare=False)
 
     @property
     def priors(self) -> dict[str, tuple[float, float]]:
@@ -320,7 +326,7 @@ def prepare(
     if samples.count > _COARSE_ABOVE:
         coarse, index = thin_grid(samples, DEFAULT_MAX_PIXELS)
     start = None
-    if not plugin.analytic and samples.count > 2 * START_PIXELS and samples.grid is not None:
+    if plugin.coarse_to_fine and samples.count > 2 * START_PIXELS and samples.grid is not None:
         start = thin_grid(samples, START_PIXELS)[0]
     fit = ImageFit(problem, plugin, samples, loss, scale, terms)
     return Setup(
@@ -342,6 +348,8 @@ def best_starts(setup: Setup) -> list[F64]:
     problem, plugin = setup.problem, setup.plugin
     levels = [g for g in (setup.start, setup.coarse) if g is not None]
     samples = levels[0] if levels else setup.samples
+    if plugin.analytic:  # closed-form starts, scored where the fits are decided
+        samples = setup.coarse if setup.coarse is not None else setup.samples
     fit = setup.fit
     if setup.guess is not None:
         chosen = [problem.pack_camera(setup.guess)]
@@ -358,12 +366,18 @@ def best_starts(setup: Setup) -> list[F64]:
         chosen = [theta for _, theta in scored[: plugin.solves]]
     low, high = problem.bounds()
     starts = [np.clip(theta0, low, high) for theta0 in chosen]
+    setup.chosen[:] = [theta.copy() for theta in starts]
     finer = [*levels[1:], setup.samples][: len(levels)]
     for level, next_level in zip(levels, finer, strict=True):
         coarse = dataclasses.replace(fit, samples=level, priors=())
         if level is setup.start:
             loss = START_LOSS if fit.loss != "linear" else "linear"
             scale = START_LOSS_SCALE * fit.scale
+            if plugin.analytic:
+                # one closed-form start near its basin: the fit's own problem on the
+                # thinning (a soft loss's minimum of a noisy field is pulled by its
+                # outliers: the full grid would start 1–2° from its own, 12 evaluations)
+                loss, scale = fit.loss, fit.scale
             soft = _race(setup, dataclasses.replace(coarse, loss=loss, scale=scale), starts)
             starts = soft
             if len(starts) == 1:  # the next grid starts where this one ended

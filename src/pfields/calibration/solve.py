@@ -180,7 +180,11 @@ def calibrate(
     pinhole, unified and equirectangular models have closed-form residuals and an
     analytic Jacobian (tested against the generic route and finite differences); any
     other model gets the generic plugin, whose residuals are the camera's own fields
-    and whose Jacobian is a central difference.
+    and whose Jacobian is the implicit derivative of its unprojection
+    ([`pfields.calibration.implicit`][pfields.calibration.implicit]). Except for the
+    pinhole (its closed-form start is exact on a clean field), the starts are first
+    solved on a thinning of the grid to at most 512 pixels (when it has more than
+    1,024), then on the full grid.
 
     The pinhole's start is the best (lowest robust cost) of: the latitude closed form
     (the image of the absolute conic and the horizon line from one linear system, exact
@@ -273,7 +277,9 @@ def calibrate(
         from .whitening import whitened
 
         fitted = whitened(setup, fitted)
-    initial_camera = problem.camera(theta0)
+    # where the solver started: the one chosen start (``initial`` or the closed form), not
+    # its refinement on a coarser grid; of several, the one whose refinement won
+    initial_camera = problem.camera(setup.chosen[0] if len(setup.chosen) == 1 else theta0)
     if fitted is None:
         spent = setup.budget.remaining == 0
         return failure(

@@ -22,14 +22,22 @@ Vec = tuple[Any, Any, Any]
 
 
 #: Newton steps of a warm-started unprojection (from rays of nearby parameters, or of
-#: neighbouring samples: ``seed_warm``).
-WARM_STEPS = 6
+#: neighbouring samples: ``seed_warm``). The fine grid seeded from a start grid's lattice
+#: takes up to 7 at the rim of a thin-prism fisheye (its steps from a neighbour 15 px away
+#: converge only linearly at first); the loop ends at convergence, so a larger cap costs
+#: only where the alternative is the model's own unprojection.
+WARM_STEPS = 10
 #: A warm-started unprojection must reproduce the pixel to this, in the plane's units.
 WARM_TOLERANCE = 1e-12
 
 
 def warm_rays(
-    camera: IntrinsicCamera, samples: Samples, model: type[IntrinsicCamera], *, seeded: bool = False
+    camera: IntrinsicCamera,
+    samples: Samples,
+    model: type[IntrinsicCamera],
+    *,
+    seeded: bool = False,
+    partial: bool = False,
 ) -> tuple[Vec, Any] | None:
     """The rays of the samples by Newton's method in the plane from the last rays, or None.
 
@@ -38,13 +46,17 @@ def warm_rays(
     search per set of coefficients, costlier than a whole evaluation): the last rays of the
     samples for this model where every sample had one (an LM step or two away: a rejected
     trial that lost samples keeps the accepted point's) are mapped to the plane and refined by
-    ``u ← u − J_D(u)⁻¹ (D(u) − m)``: at most ``WARM_STEPS`` steps, ending with the step
-    after every sample is within ``WARM_TOLERANCE`` (which takes it to rounding). Used only
+    ``u ← u − J_D(u)⁻¹ (D(u) − m)``: at most ``WARM_STEPS`` steps, each sample's ending
+    with the step after it is within ``WARM_TOLERANCE`` (which takes it to rounding; the
+    samples that converged leave the iteration). Used only
     when every sample was valid there and every one converges with the distortion's
     orientation kept (``det J_D > 0``: no fold crossed); else None (the model's own
     unprojection). ``seeded``: without such rays, Newton starts from ``u = m`` (the
     distortion taken for the identity) — for ranking starts only (``implicit_residuals``'s
-    ``score``), whose rays are not kept.
+    ``score``), whose rays are not kept. ``partial``: when some samples do not converge,
+    the rays with the mask of those that did (the others' rays are not usable) instead of
+    None — for a solver's trial, which may count the others as unseen
+    (``implicit_residuals``'s ``trial``).
     """
     to_plane = getattr(camera, "_to_plane", None)
     distort = getattr(camera, "_distort", None)
@@ -61,19 +73,27 @@ def warm_rays(
     else:
         return None
     tolerance = WARM_TOLERANCE * (1.0 + np.hypot(mx, my))
-    for step in range(WARM_STEPS + 1):
-        xd, yd, j11, j12, j21, j22 = distort(ux, uy, jacobian=True)
+    if not (partial or bool(np.all(front))):
+        return None
+    ux, uy = np.array(ux, dtype=np.float64), np.array(uy, dtype=np.float64)
+    ok = np.zeros(ux.shape, dtype=bool)
+    active = np.arange(ux.shape[0])  # the samples still iterated (a sample leaves the set
+    # one step after it first meets the tolerance: to rounding, as Newton is quadratic)
+    for _ in range(WARM_STEPS + 1):
+        u, v = ux[active], uy[active]
+        xd, yd, j11, j12, j21, j22 = distort(u, v, jacobian=True)
         det = j11 * j22 - j12 * j21
-        rx, ry = xd - mx, yd - my
-        ok = front & (det > 0) & (np.hypot(rx, ry) <= tolerance)
-        done = bool(np.all(ok))
-        if not done and step == WARM_STEPS:
-            return None
+        rx, ry = xd - mx[active], yd - my[active]
+        met = front[active] & (det > 0) & (np.hypot(rx, ry) <= tolerance[active])
         inv = 1.0 / np.where(det != 0, det, 1.0)
-        ux = ux - (j22 * rx - j12 * ry) * inv
-        uy = uy - (j11 * ry - j21 * rx) * inv
-        if done:  # one more step from within the tolerance: to rounding (quadratic)
+        ux[active] = u - (j22 * rx - j12 * ry) * inv
+        uy[active] = v - (j11 * ry - j21 * rx) * inv
+        ok[active] = met
+        active = active[~met]
+        if not active.size:
             break
+    if active.size and not partial:
+        return None
     return from_plane(ux, uy), ok
 
 
