@@ -55,7 +55,7 @@ def check_grid(cam: pf.Camera) -> None:
     double = pf.perspective_field(cam)
     pft.assert_fields_close(double, reference, up_atol=FLOAT64_ATOL, latitude_atol=FLOAT64_ATOL)
     # A table model's first float32 field of a small image is computed in float64, the
-    # second from the lift's table (_lens._table_for): both are checked.
+    # second from the lift's table (_lift_table.table_for): both are checked.
     singles = [pf.perspective_field(cam, dtype=np.float32) for _ in range(2)]
     for single in singles:
         assert single.up.dtype == single.latitude.dtype == np.float32

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 import pfields as pf
 from pfields import testing as pft
 from pfields._backend import fill_invalid
-from pfields.cameras import _lens
+from pfields.cameras import _lift_table
 
 CLOSED_FORM = pft.cameras(models=("division", "eucm", "double_sphere"), max_size=8)
 
@@ -126,8 +126,8 @@ def test_a_new_small_camera_builds_its_table_on_its_second_field(cam):
     my = (np.arange(30) + 0.5 - cam.cy) / cam.fy
     top = min(float((mx * mx).max() + (my * my).max()), cam._f32_radius**2)
     key = cam.replace(roll=0.0, pitch=0.0)
-    assert _lens._table_for(key, top, 40 * 30) is None  # a new key: no table yet
-    assert _lens._table_for(key, top, 40 * 30) is not None  # asked again: built
+    assert _lift_table.table_for(key, top, 40 * 30) is None  # a new key: no table yet
+    assert _lift_table.table_for(key, top, 40 * 30) is not None  # asked again: built
     fresh = cam.replace(cx=cam.cx + 1e-3)
     first = pf.perspective_field(fresh, dtype=np.float32)
     second = pf.perspective_field(fresh, dtype=np.float32)

@@ -25,7 +25,6 @@ field (``_fill_grid``): with ``d = a·s`` and ``λ = d + h (az − d cos θ) / g
 from __future__ import annotations
 
 import abc
-import collections
 import functools
 import math
 from collections.abc import Callable
@@ -39,6 +38,7 @@ from ..conventions import ZENITH_TOLERANCE
 from ._base import Array, BoolArray, FloatArray, override
 from ._grid import NO_PIXELS, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
+from ._lift_table import LIFT_NODES, from_table, table_for
 from ._math import norm2
 from .rotation import wrap_angle
 
@@ -58,6 +58,8 @@ _F32_OUTSIDE = 1e-4
 #: than the 1e-5 rad bound (up to 0.02 rad at r ~ 1e6, tests/test_limits.py's corners).
 #: Realistic lenses image r < 10.
 _F32_MAX_RADIUS = 32.0
+#: ... and those pixels are computed in pieces of this many (one piece at most sizes).
+_LEFT_BLOCK = 1 << 16
 #: Flips and the counter-clockwise quarter turn as maps of the normalised image plane.
 HFLIP = np.array([[-1.0, 0.0], [0.0, 1.0]])
 VFLIP = np.array([[1.0, 0.0], [0.0, -1.0]])
@@ -310,7 +312,7 @@ class RadialLens(LensCamera):
         float64: computed in float64 by ``_radial_field``. float32 (pixel aspect ≤
         ``MAX_ASPECT``): computed in float32 with the model's closed-form lift run in
         float32 (``_f32_closed_form``) or the lift's table (``_lift_table``: linear in
-        ``r²``, within ``_LIFT_ERROR`` of the float64 lift), every term a few ε of float32
+        ``r²``, within its ``_LIFT_ERROR`` of the float64 lift), every term a few ε of float32
         relative to its size; recomputed in float64 by ``_radial_field`` are
         the pixels within ``_F32_POLE`` rad of the zenith or nadir (``asin`` amplifies the
         error of ``d`` by ``1/cos φ``, and the up vector's terms cancel there; looked for
@@ -322,8 +324,8 @@ class RadialLens(LensCamera):
         every pixel is invalid). The float32 field is then within 1e-5 rad of the float64
         one and has the same validity (``tests/cameras/test_grid.py`` checks it over
         random lenses, the zenith and the limit in view). A table model's first float32
-        field of a new camera's image of fewer than ``_TABLE_PIXELS`` pixels is the
-        float64 one rounded (``_table_for``: the table would cost more than the field).
+        field of a new camera's image of fewer than ``_lift_table._TABLE_PIXELS`` pixels is the
+        float64 one rounded (``table_for``: the table would cost more than the field).
         """
         h_, w = self.height, self.width
         mx = (np.arange(w, dtype=np.float64) + 0.5 - self.cx) / self.fx
@@ -414,7 +416,7 @@ class RadialLens(LensCamera):
         """The float32 grid path (``_fill_grid``; ``a`` the up direction).
 
         False (nothing written) for a table model's small image whose table is not built
-        yet (``_table_for``): the float64 path is cheaper then.
+        yet (``table_for``): the float64 path is cheaper then.
         """
         h_, w = self.height, self.width
         dt = np.float32
@@ -434,17 +436,18 @@ class RadialLens(LensCamera):
         top = min(r2_image, self._f32_radius**2)
         table = None
         if not self._f32_closed_form:  # one table for every orientation (the lift has none)
-            table = _table_for(self.replace(roll=0.0, pitch=0.0), top, h_ * w)
+            table = table_for(self.replace(roll=0.0, pitch=0.0), top, h_ * w)
             if table is None:
                 return False
         trusted = top if table is None else table[1]
-        clamp = float(_LIFT_NODES) if r2_image > top else None
+        clamp = float(LIFT_NODES) if r2_image > top else None
         beyond = ((1.0 + _F32_OUTSIDE) * self._edge_radius) ** 2
         row_r2 = my * my + (mx * mx).max()
         cos_pole = math.cos(_F32_POLE)
         pole_rows = self._rows_near_poles(1.5 * _F32_POLE, a)
         flat_up = up.reshape(-1, 2)
         flat_latitude, flat_valid = latitude.reshape(-1), valid.reshape(-1)
+        left: list[NDArray[np.intp]] = []
         for i0, i1 in row_blocks(h_, w):
             r2 = mx2 + my2[i0:i1]
             c: FloatArray
@@ -453,7 +456,7 @@ class RadialLens(LensCamera):
             if table is None:
                 c, g, hh = self._grid_lift(r2)
             else:
-                c, g, hh = _from_table(table, r2, clamp)
+                c, g, hh = from_table(table, r2, clamp)
             inv = 1.0 / g
             d = axmx + aymy[i0:i1]
             d *= inv
@@ -486,14 +489,18 @@ class RadialLens(LensCamera):
                 redo |= ~inside & (r2 < beyond)
                 ok &= inside
             if redo.any():
-                k = np.flatnonzero(redo)
-                ii, jj = np.divmod(k, w)
-                ux64, uy64, lat64, ok64 = self._radial_field(mx[jj], my[ii + i0], a)
-                k += i0 * w
-                flat_up[k, 0] = ux64
-                flat_up[k, 1] = uy64
-                flat_latitude[k] = lat64
-                flat_valid[k] = ok64
+                left.append(np.flatnonzero(redo) + i0 * w)
+        # the pixels left, together: few calls (the radial inverse's per-call and
+        # per-iteration costs are paid once, not once per block)
+        pixels = np.concatenate(left) if left else NO_PIXELS
+        for j0 in range(0, pixels.size, _LEFT_BLOCK):
+            k = pixels[j0 : j0 + _LEFT_BLOCK]
+            ii, jj = np.divmod(k, w)
+            ux64, uy64, lat64, ok64 = self._radial_field(mx[jj], my[ii], a)
+            flat_up[k, 0] = ux64
+            flat_up[k, 1] = uy64
+            flat_latitude[k] = lat64
+            flat_valid[k] = ok64
         return True
 
 
@@ -513,90 +520,3 @@ class SharedLift(RadialLens):
     def _lift_ray(self, r: Array) -> tuple[Array, Array, BoolArray]:
         c, g, valid, _ = self._lifted(r)
         return c, g, valid
-
-
-def _from_table(
-    table: _LiftTable, r2: FloatArray, clamp: float | None
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """``cos θ``, ``g`` and ``h`` at ``r²`` from the table (float32)."""
-    scale, _, (c0, c1, g0, g1, h0, h1) = table
-    t = r2 * scale
-    jf = np.trunc(t)
-    if clamp is not None:  # pixels beyond the table (recomputed or invalid)
-        np.minimum(jf, clamp, out=jf)
-    t -= jf
-    j = jf.astype(np.intp)
-    out = []
-    for f0, f1 in ((c0, c1), (g0, g1), (h0, h1)):
-        f = f1.take(j)
-        f *= t
-        f += f0.take(j)
-        out.append(f)
-    return out[0], out[1], out[2]
-
-
-#: Intervals of the float32 grid path's table of the lift ...
-_LIFT_NODES = 1 << 16
-#: ... trusted where its error at the intervals' midpoints stays below this (absolute for
-#: ``cos θ``, relative for ``g``, relative to ``g²`` for ``h``: each well below ε₃₂).
-_LIFT_ERROR = 2e-8
-
-
-#: ``(intervals per unit r², trusted r², (c0, c1, g0, g1, h0, h1))``.
-_LiftTable = tuple[
-    float, float, tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
-]
-
-
-#: A table costs ``2 · _LIFT_NODES`` lifts: below this many pixels a camera's first float32
-#: field is computed in float64 instead (one lift per pixel), and its table is built on its
-#: second field (``_table_for``). At 320×240 the table cost several times the field.
-_TABLE_PIXELS = 2 * _LIFT_NODES
-#: The (camera, range) keys asked for lately (at most ``_SEEN_MAX``, the oldest dropped).
-_SEEN: collections.OrderedDict[tuple[RadialLens, float], bool] = collections.OrderedDict()
-_SEEN_MAX = 256
-
-
-def _table_for(camera: RadialLens, top: float, pixels: int) -> _LiftTable | None:
-    """The lift's table (``_lift_table``), or None for a new camera's small image.
-
-    A camera (with ``top``) asked for before, or an image of ``_TABLE_PIXELS`` or more,
-    gets the table; otherwise the key is remembered and None returned.
-    """
-    key = (camera, top)
-    seen = _SEEN.pop(key, False)  # each step atomic (threads may share the record)
-    _SEEN[key] = True
-    while len(_SEEN) > _SEEN_MAX:
-        try:
-            _SEEN.popitem(last=False)
-        except KeyError:  # emptied by another thread
-            break
-    if not seen and pixels < _TABLE_PIXELS:
-        return None
-    return _lift_table(camera, top)
-
-
-@functools.lru_cache(maxsize=8)  # 1.5 MiB each
-def _lift_table(camera: RadialLens, top: float) -> _LiftTable:
-    """Linear pieces of the lift ``(cos θ, g, h)`` in ``r²`` over ``[0, top]``, in float32.
-
-    Returns ``(intervals per unit r², trusted, (c0, c1, g0, g1, h0, h1))``: on interval
-    ``j`` the value is ``f0[j] + t f1[j]`` with ``t = r² · scale − j``; ``trusted`` is the
-    ``r²`` up to which every interval is valid, finite and within ``_LIFT_ERROR`` of the
-    float64 ``_lift`` at its midpoint. One spare interval past ``top`` absorbs rounding.
-    """
-    top = max(top, 1e-12)
-    step = top / _LIFT_NODES
-    nodes = np.arange(_LIFT_NODES + 2) * step
-    mid = (np.arange(_LIFT_NODES + 1) + 0.5) * step
-    with np.errstate(all="ignore"):
-        c, g, h, ok = camera._lift(np.sqrt(nodes))
-        cm, gm, hm, okm = camera._lift(np.sqrt(mid))
-        error = np.abs(0.5 * (c[:-1] + c[1:]) - cm)
-        error = np.maximum(error, np.abs(0.5 * (g[:-1] + g[1:]) - gm) / gm)
-        error = np.maximum(error, np.abs(0.5 * (h[:-1] + h[1:]) - hm) / (gm * gm))
-    good = ok[:-1] & ok[1:] & okm & (error < _LIFT_ERROR)
-    first_bad = int(np.argmin(good)) if not good.all() else _LIFT_NODES + 1
-    pieces = tuple(a.astype(np.float32) for f in (c, g, h) for a in (f[:-1], f[1:] - f[:-1]))
-    c0, c1, g0, g1, h0, h1 = pieces
-    return 1.0 / step, first_bad * step, (c0, c1, g0, g1, h0, h1)
