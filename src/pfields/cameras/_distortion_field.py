@@ -29,10 +29,14 @@ distance of the guess (Newton–Kantorovich: the Jacobian is smooth well inside 
 inside the fold's disc with a positive determinant, so the pixel is valid exactly as on
 the float64 route, and one step leaves an error of the order of float32's rounding of
 ``D``. The pixels with a larger (or no) step, without a guess (near the fold, where the
-nodes are not all inside ``COARSE_INSIDE`` of its radius) and within ``_F32_POLE`` rad of
+nodes are not all inside ``F32_INSIDE`` of its radius) and within ``_F32_POLE`` rad of
 the zenith or nadir (looked for in the rows the radial path's ``_rows_near_poles`` gives)
-are computed by ``field64`` instead. Tested against the float64 field to 1e-5 rad with the
-same validity (``tests/cameras/test_distortion_field.py``).
+are computed by ``field64`` instead, all together after the blocks: from the float32
+step's end where the step is at most ``START_STEP`` (with a positive determinant, inside
+the fold's disc: the root is near, one or two float64 steps away, the same root the
+float64 route's iteration finds), else from the radial guess as on the generic route.
+Tested against the float64 field to 1e-5 rad with the same validity
+(``tests/cameras/test_distortion_field.py``).
 """
 
 from __future__ import annotations
@@ -71,8 +75,12 @@ COARSE = 8
 COARSE_SPAN = 0.05
 #: float32: the largest Newton step (``|Δx| + |Δy|``, normalised) of a pixel kept in float32.
 STEP_LIMIT = 1e-5
+#: float32: a pixel left to float64 starts from its float32 step's end when the step is at
+#: most this long (normalised; with a positive determinant, inside the fold's disc): the
+#: root is near (Newton–Kantorovich, as for ``STEP_LIMIT``), one or two float64 steps away.
+START_STEP = 1e-3
 #: float32: the guesses' nodes lie inside this fraction of the fold's radius (the step
-#: decides; the float64 route's start keeps ``COARSE_INSIDE``).
+#: decides; the float64 grid route's start keeps ``COARSE_INSIDE``).
 F32_INSIDE = 0.95
 #: float32: pixels per block of rows (the float32 temporaries are half the float64 ones').
 F32_BLOCK = 1 << 16
@@ -155,7 +163,6 @@ def _fill_float32(
     equidistant = bool(lens.equidistant)
     mx32, my32 = mx.astype(dt)[None, :], my.astype(dt)[:, None]
     guess = coarse_guess(lens, dt, F32_INSIDE)
-    start_rim = (COARSE_INSIDE * lens.fold_radius) ** 2
     fold2 = dt(lens.fold_radius**2)
     pole_rows = lens._rows_near_poles(1.5 * _F32_POLE, a)
     cos_pole = math.cos(_F32_POLE)
@@ -187,7 +194,8 @@ def _fill_float32(
         good &= det > 0
         t2 = ux * ux
         t2 += uy * uy
-        good &= t2 < fold2  # inside the fold's disc (the nodes are, well inside)
+        t2_fold = t2 < fold2  # inside the fold's disc (the nodes are, well inside)
+        good &= t2_fold
         d, k = toward_zenith(ux, uy, t2, a, equidistant)
         lat = latitude[i0:i1]
         np.arcsin(d, out=lat)
@@ -212,13 +220,14 @@ def _fill_float32(
         redo = ~good
         if pole_rows[i0:i1].any():
             redo |= np.abs(d) >= cos_pole
-        if redo.any():  # float64 from the guess (the radial one where the step failed)
+        if redo.any():  # float64 from the float32 step (the radial guess where it is long)
             index = np.flatnonzero(redo)
-            bx, by = gx.reshape(-1)[index], gy.reshape(-1)[index]
-            keep = good.reshape(-1)[index] & (bx * bx + by * by < start_rim)
+            keep = sx.reshape(-1)[index] <= START_STEP  # False for NaN
+            keep &= det.reshape(-1)[index] > 0
+            keep &= t2_fold.reshape(-1)[index]
             left.append(index + i0 * w)
-            starts_x.append(np.where(keep, bx, np.nan))
-            starts_y.append(np.where(keep, by, np.nan))
+            starts_x.append(np.where(keep, ux.reshape(-1)[index], np.nan))
+            starts_y.append(np.where(keep, uy.reshape(-1)[index], np.nan))
     if not left:
         return
     # the pixels left, together (fewer, larger calls; the radial inverse's table)

@@ -40,6 +40,12 @@ COARSE_INSIDE = 0.8
 TABLE_MIN = 4096
 #: Relative residual of a converged inversion (rounding level of ``u P(u²)``).
 TOLERANCE = TOLERANCE_ULPS * float(np.finfo(np.float64).eps)
+#: The converged points leave the iteration once they are this fraction of those iterated
+#: (a gather of its arrays against the passes of every later step) ...
+LEAVE_OUT = 0.25
+#: ... and the points not tried (beyond the fold's image) from the start when they are at
+#: least this fraction (else they finish in its first step, at no gather).
+NOT_TRIED_OUT = 1.0 / 16
 
 
 def _radius(x: Array, y: Array) -> Array:
@@ -57,7 +63,7 @@ def undistort(
     validity): Newton's method with the analytic Jacobian from the radial inverse along
     the pixel's direction; points still unconverged after ``NEWTON`` steps continue in
     the trust region (``trust_step``). Points beyond the image of the fold circle are
-    not tried, and converged points leave the iteration (once they are half, or all).
+    not tried, and converged points leave the iteration (once they are a quarter, or all).
     ``start``: first guesses of the points (NaN: none; then the radial one).
     """
     rc = lens.fold_radius
@@ -74,29 +80,36 @@ def undistort(
     # ``idx``: the output position of each point iterated; None while they are all the
     # points in order (the non-candidates at 0, finished from the start): no gather
     idx: NDArray[np.intp] | None = None
+    # x, y, the Jacobian and ok: the full iterates when the first points finish, the
+    # later ones scattered into them
+    out: list[Array] = []
     every_candidate = bool(candidate.all())
+    tried = int(np.count_nonzero(candidate))
+    compact = not every_candidate and tried <= (1.0 - NOT_TRIED_OUT) * candidate.size
     if every_candidate:
         tx, ty, tr = bx, by, r
+    elif compact:  # many not tried (beyond the fold's image): left out from the start
+        idx = np.flatnonzero(candidate)
+        tx, ty, tr = bx[idx], by[idx], r[idx]
+        out = [np.full(candidate.size, np.nan) for _ in range(6)]
+        out.append(np.zeros(candidate.size, dtype=bool))
     else:
         tx, ty = np.where(candidate, bx, 0.0), np.where(candidate, by, 0.0)
         tr = np.where(candidate, r, 0.0)
     if start is None:
         ux, uy = first_guess(lens, tx, ty, tr)
     else:
-        ux, uy = (g.ravel() for g in start)
+        ux, uy = (g.ravel() if idx is None else g.ravel()[idx] for g in start)
         radial = np.flatnonzero(~(np.isfinite(ux) & np.isfinite(uy)))
         if radial.size:
-            ux, uy = ux.copy(), uy.copy()
+            ux, uy = (ux, uy) if compact else (ux.copy(), uy.copy())
             ux[radial], uy[radial] = first_guess(lens, tx[radial], ty[radial], tr[radial])
-    if not every_candidate:
+    if not every_candidate and not compact:
         ux, uy = np.where(candidate, ux, 0.0), np.where(candidate, uy, 0.0)
-    # x, y, the Jacobian and ok: the full iterates when the first points finish, the
-    # later ones scattered into them
-    out: list[Array] = []
     residual = ROUND_TRIP_PIXELS / max(lens.fx, lens.fy)
     best = np.full(tr.shape, np.inf)  # the smallest residual so far
     stalled = np.zeros(tr.shape, dtype=np.int8)
-    for it in range(PLANAR_ITERATIONS):
+    for it in range(PLANAR_ITERATIONS if tried else 0):
         dx, dy, j11, j12, j21, j22 = lens._distort(ux, uy, jacobian=True)
         ex, ey = dx - tx, dy - ty
         err = np.maximum(np.abs(ex), np.abs(ey))
@@ -112,7 +125,8 @@ def undistort(
         # iterates are gathered, a step where none finished has nothing to keep)
         every = bool(done.all())
         finished = np.count_nonzero(done)
-        if (idx is None or finished) and (it >= NEWTON or every or 2 * finished >= done.size):
+        many = finished >= LEAVE_OUT * done.size
+        if (idx is None or finished) and (it >= NEWTON or every or many):
             good = accepted(err, residual, tr, ux, uy, (j11, j12, j21, j22))
             good &= done & (det > 0) & (ux * ux + uy * uy < rc * rc)
             if idx is None:  # the iterates are the outputs (the others overwritten later)
@@ -139,7 +153,10 @@ def undistort(
         step_x = (j22 * ex - j12 * ey) * inv
         step_y = (j11 * ey - j21 * ex) * inv
         ux, uy = trust_step(ux, uy, step_x, step_y, rc, it >= NEWTON)
-    if not every_candidate:  # no point tried: NaN
+    if not tried:
+        out = [np.full(candidate.size, np.nan) for _ in range(6)]
+        out.append(np.zeros(candidate.size, dtype=bool))
+    elif not (every_candidate or compact):  # no point tried: NaN
         for a in out[:6]:
             np.copyto(a, np.nan, where=~candidate)
     x, y, j11, j12, j21, j22 = (a.reshape(shape) for a in out[:6])
