@@ -157,77 +157,74 @@ def _fill_float32(
     """The float32 grid path (module docstring), into the float32 outputs."""
     dt = np.float32
     h, w = lens.height, lens.width
-    ax, ay, _ = a
-    fx, fy = dt(lens.fx), dt(lens.fy)
-    terms = lens._terms
-    equidistant = bool(lens.equidistant)
     mx32, my32 = mx.astype(dt)[None, :], my.astype(dt)[:, None]
     guess = coarse_guess(lens, dt, F32_INSIDE)
-    fold2 = dt(lens.fold_radius**2)
     pole_rows = lens._rows_near_poles(1.5 * _F32_POLE, a)
     cos_pole = math.cos(_F32_POLE)
     flat_up = up.reshape(-1, 2)
     flat_latitude, flat_valid = latitude.reshape(-1), valid.reshape(-1)
-    left: list[NDArray[np.intp]] = []
+    again: list[NDArray[np.intp]] = []  # a second float32 step (a short first one)
+    again_x: list[FloatArray] = []
+    again_y: list[FloatArray] = []
+    left: list[NDArray[np.intp]] = []  # float64 (from a guess, or the radial one: NaN)
     starts_x: list[Array] = []
     starts_y: list[Array] = []
+
+    def sort(
+        index: NDArray[np.intp] | int,
+        good: BoolArray,
+        near: BoolArray,
+        step: FloatArray,
+        ux: FloatArray,
+        uy: FloatArray,
+        first: bool,
+    ) -> None:
+        """File the pixels the step did not settle, or near a pole.
+
+        ``index``: their flat indices, or the first one's of a block. The first pass
+        files a pixel with a short step (``START_STEP``) for a second float32 step from
+        its end; the others (and all after the second pass) for float64, from the step's
+        end where it is short, else from the radial guess (NaN).
+        """
+        redo = ~good
+        redo |= near
+        if not redo.any():
+            return
+        k = np.flatnonzero(redo)
+        at = k + index if isinstance(index, int) else index[k]
+        short = step[k] <= START_STEP  # False for NaN: a start near the root
+        if first:  # a second float32 step where short
+            second = short & ~good[k]
+            again.append(at[second])
+            again_x.append(ux[k[second]])
+            again_y.append(uy[k[second]])
+            k, short, at = k[~second], short[~second], at[~second]
+        left.append(at)
+        starts_x.append(np.where(short, ux[k], np.nan))
+        starts_y.append(np.where(short, uy[k], np.nan))
+
     for i0, i1 in blocks.row_blocks(h, w, F32_BLOCK):
         gx, gy = guess(i0, i1)
-        # one Newton step from the guess, its Jacobian kept for the up vector
-        ex, ey, j11, j12, j21, j22 = terms.distort(gx, gy, jacobian=True)
-        ex -= mx32
-        ey -= my32[i0:i1]
-        det = j11 * j22
-        det -= j12 * j21
-        inv = np.divide(1.0, det, dtype=dt)
-        sx = j22 * ex
-        sx -= j12 * ey
-        sx *= inv
-        sy = j11 * ey
-        sy -= j21 * ex
-        sy *= inv
-        ux, uy = gx - sx, gy - sy
-        np.abs(sx, out=sx)
-        np.abs(sy, out=sy)
-        sx += sy
-        good = sx <= STEP_LIMIT  # False for NaN (no guess) and inf
-        good &= det > 0
-        t2 = ux * ux
-        t2 += uy * uy
-        t2_fold = t2 < fold2  # inside the fold's disc (the nodes are, well inside)
-        good &= t2_fold
-        d, k = toward_zenith(ux, uy, t2, a, equidistant)
-        lat = latitude[i0:i1]
-        np.arcsin(d, out=lat)
-        dmx = k * ux  # du ∝ a_xy + k u
-        dmx += ax
-        dmy = k * uy
-        dmy += ay
-        vx = j11 * dmx
-        vx += j12 * dmy
-        vx *= fx
-        vy = j21 * dmx
-        vy += j22 * dmy
-        vy *= fy
-        norm = vx * vx
-        norm += vy * vy
-        np.sqrt(norm, out=norm)
-        np.divide(vx, norm, out=up[i0:i1, :, 0])
-        np.divide(vy, norm, out=up[i0:i1, :, 1])
-        ok = valid[i0:i1]
-        np.greater(norm, 0, out=ok)
-        ok &= norm < np.inf
-        redo = ~good
-        if pole_rows[i0:i1].any():
-            redo |= np.abs(d) >= cos_pole
-        if redo.any():  # float64 from the float32 step (the radial guess where it is long)
-            index = np.flatnonzero(redo)
-            keep = sx.reshape(-1)[index] <= START_STEP  # False for NaN
-            keep &= det.reshape(-1)[index] > 0
-            keep &= t2_fold.reshape(-1)[index]
-            left.append(index + i0 * w)
-            starts_x.append(np.where(keep, ux.reshape(-1)[index], np.nan))
-            starts_y.append(np.where(keep, uy.reshape(-1)[index], np.nan))
+        lat, ok = latitude[i0:i1], valid[i0:i1]
+        vx, vy = up[i0:i1, :, 0], up[i0:i1, :, 1]
+        good, step, d, ux, uy = _step32(lens, gx, gy, mx32, my32[i0:i1], a, (vx, vy, lat, ok))
+        near = np.abs(d) >= cos_pole if pole_rows[i0:i1].any() else np.zeros_like(good)
+        sort(
+            i0 * w, good.reshape(-1), near.reshape(-1), step.reshape(-1), ux.reshape(-1),
+            uy.reshape(-1), first=True,
+        )  # fmt: skip
+    if again:  # the second step, together: from the first one's end
+        index = np.concatenate(again)
+        ii, jj = np.divmod(index, w)
+        gx, gy = np.concatenate(again_x), np.concatenate(again_y)
+        vx, vy, lat = (np.empty(index.size, dtype=dt) for _ in range(3))
+        ok = np.empty(index.size, dtype=bool)
+        good, step, d, ux, uy = _step32(
+            lens, gx, gy, mx32[0, jj], my32[ii, 0], a, (vx, vy, lat, ok)
+        )
+        flat_up[index, 0], flat_up[index, 1], flat_latitude[index] = vx, vy, lat
+        flat_valid[index] = ok
+        sort(index, good, np.abs(d) >= cos_pole, step, ux, uy, first=False)
     if not left:
         return
     # the pixels left, together (fewer, larger calls; the radial inverse's table)
@@ -242,6 +239,72 @@ def _fill_float32(
         flat_up[part, 1] = vy64
         flat_latitude[part] = lat64
         flat_valid[part] = ok64
+
+
+def _step32(
+    lens: Any,
+    gx: FloatArray,
+    gy: FloatArray,
+    mx: FloatArray,
+    my: FloatArray,
+    a: Up,
+    out: tuple[FloatArray, FloatArray, FloatArray, BoolArray],
+) -> tuple[BoolArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """One float32 Newton step from the guesses ``g`` of ``D(u) = m``, and the field there.
+
+    Writes the unit up vector (from ``D``'s Jacobian at the guess), the latitude and
+    whether the up vector is finite into ``out``. Returns ``good`` (the step settles the
+    pixel: at most ``STEP_LIMIT``, a positive determinant, the step's end inside the
+    fold's disc), the step's length ``|Δx| + |Δy|`` where the determinant is positive and
+    the end inside the disc (NaN elsewhere and without a guess), ``d = a·s`` and the end
+    ``u`` of the step.
+    """
+    dt = np.float32
+    ax, ay, _ = a
+    vx_out, vy_out, lat, ok = out
+    ex, ey, j11, j12, j21, j22 = lens._terms.distort(gx, gy, jacobian=True)
+    ex -= mx
+    ey -= my
+    det = j11 * j22
+    det -= j12 * j21
+    inv = np.divide(1.0, det, dtype=dt)
+    sx = j22 * ex
+    sx -= j12 * ey
+    sx *= inv
+    sy = j11 * ey
+    sy -= j21 * ex
+    sy *= inv
+    ux, uy = gx - sx, gy - sy
+    np.abs(sx, out=sx)
+    np.abs(sy, out=sy)
+    sx += sy
+    t2 = ux * ux
+    t2 += uy * uy
+    fine = det > 0
+    fine &= t2 < dt(lens.fold_radius**2)  # inside the fold's disc
+    good = sx <= STEP_LIMIT  # False for NaN (no guess) and inf
+    good &= fine
+    step = np.where(fine, sx, np.nan)
+    d, k = toward_zenith(ux, uy, t2, a, bool(lens.equidistant))
+    np.arcsin(d, out=lat)
+    dmx = k * ux  # du ∝ a_xy + k u
+    dmx += ax
+    dmy = k * uy
+    dmy += ay
+    vx = j11 * dmx
+    vx += j12 * dmy
+    vx *= dt(lens.fx)
+    vy = j21 * dmx
+    vy += j22 * dmy
+    vy *= dt(lens.fy)
+    norm = vx * vx
+    norm += vy * vy
+    np.sqrt(norm, out=norm)
+    np.divide(vx, norm, out=vx_out)
+    np.divide(vy, norm, out=vy_out)
+    np.greater(norm, 0, out=ok)
+    ok &= norm < np.inf
+    return good, step, d, ux, uy
 
 
 def toward_zenith(
