@@ -24,6 +24,7 @@ from ._undistort import (
     NEWTON,
     PLANAR_ITERATIONS,
     ROUND_TRIP_PIXELS,
+    STALL_PROGRESS,
     STALL_STEPS,
     TOLERANCE_ULPS,
     accepted,
@@ -118,7 +119,8 @@ def undistort(
         if idx is None and not every_candidate:
             done |= ~candidate
         if it >= NEWTON:  # no progress for STALL_STEPS: converged, or beyond the fold
-            stalled = np.where(err < best, 0, stalled + 1).astype(np.int8)
+            progress = err < (1.0 - STALL_PROGRESS) * best
+            stalled = np.where(progress, 0, stalled + 1).astype(np.int8)
             done |= stalled >= STALL_STEPS
         best = np.minimum(best, err)
         # keep the finished (once they are many, or all), go on with the others (once the

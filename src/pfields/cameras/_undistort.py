@@ -7,7 +7,8 @@ Jacobian, on any namespace:
 1. on **detached** values, from the radial inverse along the point's direction, to at most
    ``PLANAR_ITERATIONS`` steps (after ``NEWTON`` of them inside a trust region of
    ``TRUST_FRACTION`` of the radius, at least ``TRUST_FLOOR``), each point frozen by
-   ``where`` once converged or stalled (no smaller residual in ``STALL_STEPS`` steps);
+   ``where`` once converged or stalled (no residual smaller by ``STALL_PROGRESS`` in
+   ``STALL_STEPS`` steps);
    the loop stops early when every point is frozen; then one more Newton step from the
    last residual and Jacobian (no new evaluation) takes the points to rounding;
 2. the domain (the fold's disc, the radius beyond which no point has a preimage in it, the
@@ -43,6 +44,7 @@ __all__ = [
     "OUTSIDE_AZIMUTHS",
     "PLANAR_ITERATIONS",
     "ROUND_TRIP_PIXELS",
+    "STALL_PROGRESS",
     "STALL_STEPS",
     "TOLERANCE_ULPS",
     "TRUST_FLOOR",
@@ -59,8 +61,12 @@ __all__ = [
 NEWTON = 8
 #: Iterations of the 2-D inversion at most (Newton, then steps in a trust region).
 PLANAR_ITERATIONS = 60
-#: A point whose residual did not decrease for this many steps (after ``NEWTON``) stops.
+#: A point whose residual did not decrease for this many steps (after ``NEWTON``) stops ...
 STALL_STEPS = 3
+#: ... a decrease by less than this fraction of the smallest residual so far counting as
+#: none (a point pulled back toward the fold's rim step after step halves its distance to
+#: the rim while its residual tends to a positive limit: 40 steps to rounding, alone).
+STALL_PROGRESS = 1e-3
 #: The trust region: steps of at most this fraction of the point's radius ...
 TRUST_FRACTION = 0.1
 #: ... and at least this length (normalised units).
@@ -339,7 +345,7 @@ def _iterate(
         last = (err, det, j11, j12, j21, j22, ex, ey)
         finished = err <= converged
         if it >= NEWTON:
-            stalled = xp.where(err < best, 0, stalled + 1)
+            stalled = xp.where(err < (1.0 - STALL_PROGRESS) * best, 0, stalled + 1)
             finished = finished | (stalled >= STALL_STEPS)
         best = xp.minimum(best, err)
         done = done | finished
