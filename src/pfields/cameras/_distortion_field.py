@@ -128,8 +128,21 @@ def field64(
     up direction. Within 1e-3 rad of the zenith or nadir the latitude is the precise
     ``atan2`` form and the zenith test applies (``near_zenith``).
     """
+    ux, uy, ok, jacobian = undistort(lens, mx, my, start)
+    return _tail64(lens, ux, uy, ok, jacobian, a)
+
+
+def _tail64(
+    lens: Any,
+    ux: Array,
+    uy: Array,
+    ok: BoolArray,
+    jacobian: tuple[Array, Array, Array, Array],
+    a: Up,
+) -> tuple[Array, Array, Array, BoolArray]:
+    """``field64`` from the undistorted points ``u``, their validity and ``∂D/∂u`` there."""
     ax, ay, az = a
-    ux, uy, ok, (j11, j12, j21, j22) = undistort(lens, mx, my, start)
+    j11, j12, j21, j22 = jacobian
     rx, ry, rz, angle = lens._rays_and_angle(ux, uy)
     d = ax * rx + ay * ry + az * rz
     lat = np.arcsin(d)
@@ -166,6 +179,9 @@ def _fill_float32(
     again: list[NDArray[np.intp]] = []  # a second float32 step (a short first one)
     again_x: list[FloatArray] = []
     again_y: list[FloatArray] = []
+    polish: list[NDArray[np.intp]] = []  # settled near a pole: one float64 step
+    polish_x: list[FloatArray] = []
+    polish_y: list[FloatArray] = []
     left: list[NDArray[np.intp]] = []  # float64 (from a guess, or the radial one: NaN)
     starts_x: list[Array] = []
     starts_y: list[Array] = []
@@ -192,9 +208,15 @@ def _fill_float32(
             return
         k = np.flatnonzero(redo)
         at = k + index if isinstance(index, int) else index[k]
+        settled = good[k]  # near a pole: the float64 tail after one float64 step
+        if settled.any():
+            polish.append(at[settled])
+            polish_x.append(ux[k[settled]])
+            polish_y.append(uy[k[settled]])
+            k, at = k[~settled], at[~settled]
         short = step[k] <= START_STEP  # False for NaN: a start near the root
         if first:  # a second float32 step where short
-            second = short & ~good[k]
+            second = short
             again.append(at[second])
             again_x.append(ux[k[second]])
             again_y.append(uy[k[second]])
@@ -225,6 +247,23 @@ def _fill_float32(
         flat_up[index, 0], flat_up[index, 1], flat_latitude[index] = vx, vy, lat
         flat_valid[index] = ok
         sort(index, good, np.abs(d) >= cos_pole, step, ux, uy, first=False)
+    if polish:  # validity and Jacobian from float32, the point and the tail in float64
+        index = np.concatenate(polish)
+        ii, jj = np.divmod(index, w)
+        ux = np.concatenate(polish_x).astype(np.float64)
+        uy = np.concatenate(polish_y).astype(np.float64)
+        ex, ey, *jacobian = lens._distort(ux, uy, jacobian=True)
+        j11, j12, j21, j22 = jacobian
+        ex -= mx[jj]
+        ey -= my[ii]
+        inv = 1.0 / (j11 * j22 - j12 * j21)  # positive (the float32 step's test)
+        ux -= (j22 * ex - j12 * ey) * inv
+        uy -= (j11 * ey - j21 * ex) * inv
+        vx64, vy64, lat64, ok64 = _tail64(lens, ux, uy, flat_valid[index], jacobian, a)
+        flat_up[index, 0] = vx64
+        flat_up[index, 1] = vy64
+        flat_latitude[index] = lat64
+        flat_valid[index] = ok64
     if not left:
         return
     # the pixels left, together (fewer, larger calls; the radial inverse's table)
