@@ -28,13 +28,17 @@ it is at most ``STEP_LIMIT`` (normalised units), a root of ``D = m`` lies within
 distance of the guess (Newton–Kantorovich: the Jacobian is smooth well inside the fold),
 inside the fold's disc with a positive determinant, so the pixel is valid exactly as on
 the float64 route, and one step leaves an error of the order of float32's rounding of
-``D``. The pixels with a larger (or no) step, without a guess (near the fold, where the
-nodes are not all inside ``F32_INSIDE`` of its radius) and within ``_F32_POLE`` rad of
-the zenith or nadir (looked for in the rows the radial path's ``_rows_near_poles`` gives)
-are computed by ``field64`` instead, all together after the blocks: from the float32
-step's end where the step is at most ``START_STEP`` (with a positive determinant, inside
-the fold's disc: the root is near, one or two float64 steps away, the same root the
-float64 route's iteration finds), else from the radial guess as on the generic route.
+``D``. After the blocks, all together (few calls): a pixel whose step was short
+(``START_STEP``, a positive determinant, the end inside the disc) but longer than
+``STEP_LIMIT`` takes a second float32 step from the first one's end, under the same test
+(``_step32``); a settled pixel within ``_F32_POLE`` rad of the zenith or nadir (looked for
+in the rows the radial path's ``_rows_near_poles`` gives) keeps the float32 validity and
+Jacobian and takes one float64 Newton step and the float64 tail (``_tail64``: ``asin``
+amplifies the error of ``d`` there); the others — no guess (near the fold, where the
+nodes are not all inside ``F32_INSIDE`` of its radius), a long step, a step that leaves
+the disc — are computed by ``field64``, from the float32 step's end where it was short,
+else from the radial guess as on the generic route (near the fold the validity is the
+float64 iteration's).
 Tested against the float64 field to 1e-5 rad with the same validity
 (``tests/cameras/test_distortion_field.py``).
 """
