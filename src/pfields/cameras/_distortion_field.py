@@ -415,8 +415,12 @@ def coarse_guess(
         return lambda i0, i1: (none[i0:i1], none[i0:i1])
     across = _across(lens.replace(roll=0.0, pitch=0.0), np.dtype(dtype), inside)
 
+    whole: list[Array] = []  # every row at once (8 phases, not 8 per block of rows)
+
     def rows(i0: int, i1: int) -> tuple[Array, Array]:
-        g = _cubic_rows(across, i0, i1 - i0, s)  # (rows, 2, w)
+        if not whole:
+            whole.append(_cubic_rows(across, 0, h, s))  # (h, 2, w)
+        g = whole[0][i0:i1]
         return g[:, 0], g[:, 1]
 
     return rows
@@ -477,8 +481,10 @@ def _cubic_rows(nodes: Array, first: int, n: int, step: int) -> Array:
         into = out[phase::step]
         j = i // step
         np.multiply(nodes[j : j + count], weights[0], out=into)
+        term = np.empty_like(into)
         for a in range(1, 4):
-            into += weights[a] * nodes[j + a : j + a + count]
+            np.multiply(nodes[j + a : j + a + count], weights[a], out=term)
+            into += term
     return out
 
 
