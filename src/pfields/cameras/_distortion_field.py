@@ -28,11 +28,19 @@ it is at most ``STEP_LIMIT`` (normalised units), a root of ``D = m`` lies within
 distance of the guess (Newton–Kantorovich: the Jacobian is smooth well inside the fold),
 inside the fold's disc with a positive determinant, so the pixel is valid exactly as on
 the float64 route, and one step leaves an error of the order of float32's rounding of
-``D``. The pixels with a larger (or no) step, without a guess (near the fold, where the
-nodes are not all inside ``COARSE_INSIDE`` of its radius) and within ``_F32_POLE`` rad of
-the zenith or nadir (looked for in the rows the radial path's ``_rows_near_poles`` gives)
-are computed by ``field64`` instead. Tested against the float64 field to 1e-5 rad with the
-same validity (``tests/cameras/test_distortion_field.py``).
+``D``. After the blocks, all together (few calls): a pixel whose step was short
+(``START_STEP``, a positive determinant, the end inside the disc) but longer than
+``STEP_LIMIT`` takes a second float32 step from the first one's end, under the same test
+(``_step32``); a settled pixel within ``_F32_POLE`` rad of the zenith or nadir (looked for
+in the rows the radial path's ``_rows_near_poles`` gives) keeps the float32 validity and
+Jacobian and takes one float64 Newton step and the float64 tail (``_tail64``: ``asin``
+amplifies the error of ``d`` there); the others — no guess (near the fold, where the
+nodes are not all inside ``F32_INSIDE`` of its radius), a long step, a step that leaves
+the disc — are computed by ``field64``, from the float32 step's end where it was short,
+else from the radial guess as on the generic route (near the fold the validity is the
+float64 iteration's).
+Tested against the float64 field to 1e-5 rad with the same validity
+(``tests/cameras/test_distortion_field.py``).
 """
 
 from __future__ import annotations
@@ -71,8 +79,12 @@ COARSE = 8
 COARSE_SPAN = 0.05
 #: float32: the largest Newton step (``|Δx| + |Δy|``, normalised) of a pixel kept in float32.
 STEP_LIMIT = 1e-5
+#: float32: a pixel left to float64 starts from its float32 step's end when the step is at
+#: most this long (normalised; with a positive determinant, inside the fold's disc): the
+#: root is near (Newton–Kantorovich, as for ``STEP_LIMIT``), one or two float64 steps away.
+START_STEP = 1e-3
 #: float32: the guesses' nodes lie inside this fraction of the fold's radius (the step
-#: decides; the float64 route's start keeps ``COARSE_INSIDE``).
+#: decides; the float64 grid route's start keeps ``COARSE_INSIDE``).
 F32_INSIDE = 0.95
 #: float32: pixels per block of rows (the float32 temporaries are half the float64 ones').
 F32_BLOCK = 1 << 16
@@ -120,8 +132,21 @@ def field64(
     up direction. Within 1e-3 rad of the zenith or nadir the latitude is the precise
     ``atan2`` form and the zenith test applies (``near_zenith``).
     """
+    ux, uy, ok, jacobian = undistort(lens, mx, my, start)
+    return _tail64(lens, ux, uy, ok, jacobian, a)
+
+
+def _tail64(
+    lens: Any,
+    ux: Array,
+    uy: Array,
+    ok: BoolArray,
+    jacobian: tuple[Array, Array, Array, Array],
+    a: Up,
+) -> tuple[Array, Array, Array, BoolArray]:
+    """``field64`` from the undistorted points ``u``, their validity and ``∂D/∂u`` there."""
     ax, ay, az = a
-    ux, uy, ok, (j11, j12, j21, j22) = undistort(lens, mx, my, start)
+    j11, j12, j21, j22 = jacobian
     rx, ry, rz, angle = lens._rays_and_angle(ux, uy)
     d = ax * rx + ay * ry + az * rz
     lat = np.arcsin(d)
@@ -149,76 +174,100 @@ def _fill_float32(
     """The float32 grid path (module docstring), into the float32 outputs."""
     dt = np.float32
     h, w = lens.height, lens.width
-    ax, ay, _ = a
-    fx, fy = dt(lens.fx), dt(lens.fy)
-    terms = lens._terms
-    equidistant = bool(lens.equidistant)
     mx32, my32 = mx.astype(dt)[None, :], my.astype(dt)[:, None]
     guess = coarse_guess(lens, dt, F32_INSIDE)
-    start_rim = (COARSE_INSIDE * lens.fold_radius) ** 2
-    fold2 = dt(lens.fold_radius**2)
     pole_rows = lens._rows_near_poles(1.5 * _F32_POLE, a)
     cos_pole = math.cos(_F32_POLE)
     flat_up = up.reshape(-1, 2)
     flat_latitude, flat_valid = latitude.reshape(-1), valid.reshape(-1)
-    left: list[NDArray[np.intp]] = []
+    again: list[NDArray[np.intp]] = []  # a second float32 step (a short first one)
+    again_x: list[FloatArray] = []
+    again_y: list[FloatArray] = []
+    polish: list[NDArray[np.intp]] = []  # settled near a pole: one float64 step
+    polish_x: list[FloatArray] = []
+    polish_y: list[FloatArray] = []
+    left: list[NDArray[np.intp]] = []  # float64 (from a guess, or the radial one: NaN)
     starts_x: list[Array] = []
     starts_y: list[Array] = []
+
+    def sort(
+        index: NDArray[np.intp] | int,
+        good: BoolArray,
+        near: BoolArray,
+        step: FloatArray,
+        ux: FloatArray,
+        uy: FloatArray,
+        first: bool,
+    ) -> None:
+        """File the pixels the step did not settle, or near a pole.
+
+        ``index``: their flat indices, or the first one's of a block. The first pass
+        files a pixel with a short step (``START_STEP``) for a second float32 step from
+        its end; the others (and all after the second pass) for float64, from the step's
+        end where it is short, else from the radial guess (NaN).
+        """
+        redo = ~good
+        redo |= near
+        if not redo.any():
+            return
+        k = np.flatnonzero(redo)
+        at = k + index if isinstance(index, int) else index[k]
+        settled = good[k]  # near a pole: the float64 tail after one float64 step
+        if settled.any():
+            polish.append(at[settled])
+            polish_x.append(ux[k[settled]])
+            polish_y.append(uy[k[settled]])
+            k, at = k[~settled], at[~settled]
+        short = step[k] <= START_STEP  # False for NaN: a start near the root
+        if first:  # a second float32 step where short
+            second = short
+            again.append(at[second])
+            again_x.append(ux[k[second]])
+            again_y.append(uy[k[second]])
+            k, short, at = k[~second], short[~second], at[~second]
+        left.append(at)
+        starts_x.append(np.where(short, ux[k], np.nan))
+        starts_y.append(np.where(short, uy[k], np.nan))
+
     for i0, i1 in blocks.row_blocks(h, w, F32_BLOCK):
         gx, gy = guess(i0, i1)
-        # one Newton step from the guess, its Jacobian kept for the up vector
-        ex, ey, j11, j12, j21, j22 = terms.distort(gx, gy, jacobian=True)
-        ex -= mx32
-        ey -= my32[i0:i1]
-        det = j11 * j22
-        det -= j12 * j21
-        inv = np.divide(1.0, det, dtype=dt)
-        sx = j22 * ex
-        sx -= j12 * ey
-        sx *= inv
-        sy = j11 * ey
-        sy -= j21 * ex
-        sy *= inv
-        ux, uy = gx - sx, gy - sy
-        np.abs(sx, out=sx)
-        np.abs(sy, out=sy)
-        sx += sy
-        good = sx <= STEP_LIMIT  # False for NaN (no guess) and inf
-        good &= det > 0
-        t2 = ux * ux
-        t2 += uy * uy
-        good &= t2 < fold2  # inside the fold's disc (the nodes are, well inside)
-        d, k = toward_zenith(ux, uy, t2, a, equidistant)
-        lat = latitude[i0:i1]
-        np.arcsin(d, out=lat)
-        dmx = k * ux  # du ∝ a_xy + k u
-        dmx += ax
-        dmy = k * uy
-        dmy += ay
-        vx = j11 * dmx
-        vx += j12 * dmy
-        vx *= fx
-        vy = j21 * dmx
-        vy += j22 * dmy
-        vy *= fy
-        norm = vx * vx
-        norm += vy * vy
-        np.sqrt(norm, out=norm)
-        np.divide(vx, norm, out=up[i0:i1, :, 0])
-        np.divide(vy, norm, out=up[i0:i1, :, 1])
-        ok = valid[i0:i1]
-        np.greater(norm, 0, out=ok)
-        ok &= norm < np.inf
-        redo = ~good
-        if pole_rows[i0:i1].any():
-            redo |= np.abs(d) >= cos_pole
-        if redo.any():  # float64 from the guess (the radial one where the step failed)
-            index = np.flatnonzero(redo)
-            bx, by = gx.reshape(-1)[index], gy.reshape(-1)[index]
-            keep = good.reshape(-1)[index] & (bx * bx + by * by < start_rim)
-            left.append(index + i0 * w)
-            starts_x.append(np.where(keep, bx, np.nan))
-            starts_y.append(np.where(keep, by, np.nan))
+        lat, ok = latitude[i0:i1], valid[i0:i1]
+        vx, vy = up[i0:i1, :, 0], up[i0:i1, :, 1]
+        good, step, d, ux, uy = _step32(lens, gx, gy, mx32, my32[i0:i1], a, (vx, vy, lat, ok))
+        near = np.abs(d) >= cos_pole if pole_rows[i0:i1].any() else np.zeros_like(good)
+        sort(
+            i0 * w, good.reshape(-1), near.reshape(-1), step.reshape(-1), ux.reshape(-1),
+            uy.reshape(-1), first=True,
+        )  # fmt: skip
+    if again:  # the second step, together: from the first one's end
+        index = np.concatenate(again)
+        ii, jj = np.divmod(index, w)
+        gx, gy = np.concatenate(again_x), np.concatenate(again_y)
+        vx, vy, lat = (np.empty(index.size, dtype=dt) for _ in range(3))
+        ok = np.empty(index.size, dtype=bool)
+        good, step, d, ux, uy = _step32(
+            lens, gx, gy, mx32[0, jj], my32[ii, 0], a, (vx, vy, lat, ok)
+        )
+        flat_up[index, 0], flat_up[index, 1], flat_latitude[index] = vx, vy, lat
+        flat_valid[index] = ok
+        sort(index, good, np.abs(d) >= cos_pole, step, ux, uy, first=False)
+    if polish:  # validity and Jacobian from float32, the point and the tail in float64
+        index = np.concatenate(polish)
+        ii, jj = np.divmod(index, w)
+        ux = np.concatenate(polish_x).astype(np.float64)
+        uy = np.concatenate(polish_y).astype(np.float64)
+        ex, ey, *jacobian = lens._distort(ux, uy, jacobian=True)
+        j11, j12, j21, j22 = jacobian
+        ex -= mx[jj]
+        ey -= my[ii]
+        inv = 1.0 / (j11 * j22 - j12 * j21)  # positive (the float32 step's test)
+        ux -= (j22 * ex - j12 * ey) * inv
+        uy -= (j11 * ey - j21 * ex) * inv
+        vx64, vy64, lat64, ok64 = _tail64(lens, ux, uy, flat_valid[index], jacobian, a)
+        flat_up[index, 0] = vx64
+        flat_up[index, 1] = vy64
+        flat_latitude[index] = lat64
+        flat_valid[index] = ok64
     if not left:
         return
     # the pixels left, together (fewer, larger calls; the radial inverse's table)
@@ -233,6 +282,72 @@ def _fill_float32(
         flat_up[part, 1] = vy64
         flat_latitude[part] = lat64
         flat_valid[part] = ok64
+
+
+def _step32(
+    lens: Any,
+    gx: FloatArray,
+    gy: FloatArray,
+    mx: FloatArray,
+    my: FloatArray,
+    a: Up,
+    out: tuple[FloatArray, FloatArray, FloatArray, BoolArray],
+) -> tuple[BoolArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """One float32 Newton step from the guesses ``g`` of ``D(u) = m``, and the field there.
+
+    Writes the unit up vector (from ``D``'s Jacobian at the guess), the latitude and
+    whether the up vector is finite into ``out``. Returns ``good`` (the step settles the
+    pixel: at most ``STEP_LIMIT``, a positive determinant, the step's end inside the
+    fold's disc), the step's length ``|Δx| + |Δy|`` where the determinant is positive and
+    the end inside the disc (NaN elsewhere and without a guess), ``d = a·s`` and the end
+    ``u`` of the step.
+    """
+    dt = np.float32
+    ax, ay, _ = a
+    vx_out, vy_out, lat, ok = out
+    ex, ey, j11, j12, j21, j22 = lens._terms.distort(gx, gy, jacobian=True)
+    ex -= mx
+    ey -= my
+    det = j11 * j22
+    det -= j12 * j21
+    inv = np.divide(1.0, det, dtype=dt)
+    sx = j22 * ex
+    sx -= j12 * ey
+    sx *= inv
+    sy = j11 * ey
+    sy -= j21 * ex
+    sy *= inv
+    ux, uy = gx - sx, gy - sy
+    np.abs(sx, out=sx)
+    np.abs(sy, out=sy)
+    sx += sy
+    t2 = ux * ux
+    t2 += uy * uy
+    fine = det > 0
+    fine &= t2 < dt(lens.fold_radius**2)  # inside the fold's disc
+    good = sx <= STEP_LIMIT  # False for NaN (no guess) and inf
+    good &= fine
+    step = np.where(fine, sx, np.nan)
+    d, k = toward_zenith(ux, uy, t2, a, bool(lens.equidistant))
+    np.arcsin(d, out=lat)
+    dmx = k * ux  # du ∝ a_xy + k u
+    dmx += ax
+    dmy = k * uy
+    dmy += ay
+    vx = j11 * dmx
+    vx += j12 * dmy
+    vx *= dt(lens.fx)
+    vy = j21 * dmx
+    vy += j22 * dmy
+    vy *= dt(lens.fy)
+    norm = vx * vx
+    norm += vy * vy
+    np.sqrt(norm, out=norm)
+    np.divide(vx, norm, out=vx_out)
+    np.divide(vy, norm, out=vy_out)
+    np.greater(norm, 0, out=ok)
+    ok &= norm < np.inf
+    return good, step, d, ux, uy
 
 
 def toward_zenith(
@@ -300,8 +415,12 @@ def coarse_guess(
         return lambda i0, i1: (none[i0:i1], none[i0:i1])
     across = _across(lens.replace(roll=0.0, pitch=0.0), np.dtype(dtype), inside)
 
+    whole: list[Array] = []  # every row at once (8 phases, not 8 per block of rows)
+
     def rows(i0: int, i1: int) -> tuple[Array, Array]:
-        g = _cubic_rows(across, i0, i1 - i0, s)  # (rows, 2, w)
+        if not whole:
+            whole.append(_cubic_rows(across, 0, h, s))  # (h, 2, w)
+        g = whole[0][i0:i1]
         return g[:, 0], g[:, 1]
 
     return rows
@@ -362,8 +481,10 @@ def _cubic_rows(nodes: Array, first: int, n: int, step: int) -> Array:
         into = out[phase::step]
         j = i // step
         np.multiply(nodes[j : j + count], weights[0], out=into)
+        term = np.empty_like(into)
         for a in range(1, 4):
-            into += weights[a] * nodes[j + a : j + a + count]
+            np.multiply(nodes[j + a : j + a + count], weights[a], out=term)
+            into += term
     return out
 
 
