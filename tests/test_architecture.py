@@ -37,6 +37,7 @@ LAYERS: dict[str, int] = {
     "_version": 0,
     "_opencv": 0,
     "_backend": 0,
+    "_fastmath": 0,
     "conventions": 0,
     "limits": 0,
     "cameras": 1,
@@ -71,11 +72,12 @@ CORE = (
     "_version",
     "_opencv",
     "_backend",
+    "_fastmath",
     "conventions",
     "limits",
 )
 #: The core's private modules, which every layer may use (the validation vocabulary, row
-#: blocks, atomic writes, contours, the version, OpenCV, array namespaces).
+#: blocks, atomic writes, contours, the version, OpenCV, array namespaces, atan2).
 SHARED_PRIVATE = tuple(m for m in CORE if m.startswith("_"))
 ALLOWED_SIDEWAYS: set[tuple[str, str]] = {
     *((a, b) for a in CORE for b in CORE),

@@ -19,10 +19,9 @@ the approximate ``vrsqrtps``).
 - float64: ``t = min/max`` of the absolute values, then for ``t > tan(π/8)`` the
   reduction ``atan t = π/4 + atan((t − 1)/(t + 1))`` (one division either way:
   ``(min − max)/(min + max)``), so ``|t'| ≤ tan(π/8)``, and ``atan t' = t' + t' z Q(z)``,
-  ``z = t'²``, with ``Q`` of degree 10 (``_ATAN64_Q``: Lawson's iteration in 50-digit
-  arithmetic, mpmath, on 2000 Chebyshev points of ``z ∈ [0, 1.001·tan²(π/8)]``, for the
-  minimax of ``z·|Q − g|``, the error relative to ``t'``; 1.3e-18). Within a few 1e-16 rad
-  of the exact angle (tested against NumPy's ``arctan2``).
+  ``z = t'²``, with ``_fastmath``'s float64 ``P`` of degree 9 (``_ATAN_P64``, relative
+  error 3.4e-17). Within a few 1e-16 rad of the exact angle (tested against NumPy's
+  ``arctan2``).
 """
 
 from __future__ import annotations
@@ -36,7 +35,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from ._fastmath import _ATAN_Q
+from .._fastmath import _ATAN_P64, _ATAN_Q
 
 __all__ = ["distortion_tables", "projective_field"]
 
@@ -45,20 +44,6 @@ F = TypeVar("F", bound=Callable[..., Any])
 #: LLVM's fastmath flags the kernels allow (module docstring).
 FASTMATH = frozenset({"nsz", "contract", "reassoc"})
 
-#: ``Q`` of ``atan t ≈ t + t z Q(z)``, ``z = t² ≤ tan²(π/8)``, float64: lowest degree first.
-_ATAN64_Q = (
-    -0.33333333333333204,
-    0.1999999999995497,
-    -0.14285714280311118,
-    0.11111110788365701,
-    -0.0909089788152092,
-    0.0769206217765707,
-    -0.06663124141169563,
-    0.05848021876587382,
-    -0.05039849045379864,
-    0.03807720877005493,
-    -0.01791990935102422,
-)
 _Q32 = tuple(np.float32(c) for c in _ATAN_Q)
 _TINY32 = np.float32(np.finfo(np.float32).smallest_subnormal)
 _HALF_PI32 = np.float32(math.pi / 2)
@@ -115,17 +100,16 @@ def _atan2_64(y: Any, x: Any) -> Any:
     big = lo > _TAN_PI_8 * hi
     t = ((lo - hi) if big else lo) / ((lo + hi) if big else hi)
     z = t * t
-    q = _ATAN64_Q[10]
-    q = q * z + _ATAN64_Q[9]
-    q = q * z + _ATAN64_Q[8]
-    q = q * z + _ATAN64_Q[7]
-    q = q * z + _ATAN64_Q[6]
-    q = q * z + _ATAN64_Q[5]
-    q = q * z + _ATAN64_Q[4]
-    q = q * z + _ATAN64_Q[3]
-    q = q * z + _ATAN64_Q[2]
-    q = q * z + _ATAN64_Q[1]
-    q = q * z + _ATAN64_Q[0]
+    q = _ATAN_P64[9]
+    q = q * z + _ATAN_P64[8]
+    q = q * z + _ATAN_P64[7]
+    q = q * z + _ATAN_P64[6]
+    q = q * z + _ATAN_P64[5]
+    q = q * z + _ATAN_P64[4]
+    q = q * z + _ATAN_P64[3]
+    q = q * z + _ATAN_P64[2]
+    q = q * z + _ATAN_P64[1]
+    q = q * z + _ATAN_P64[0]
     r = t + t * z * q
     if big:
         r += 0.25 * math.pi

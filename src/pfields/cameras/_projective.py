@@ -29,9 +29,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _blocks as blocks
+from .._fastmath import atan2
 from . import _compiled as compiled
 from ._base import BoolArray, FloatArray
-from ._fastmath import atan2
 from ._grid import BLOCK, NO_PIXELS, pixels_around
 
 __all__ = ["fill_projective"]

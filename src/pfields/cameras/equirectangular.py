@@ -11,8 +11,8 @@ from numpy.typing import NDArray
 
 from .._backend import NUMPY, namespace
 from .._checks import check_size
+from .._fastmath import atan2
 from ._base import Array, BoolArray, FloatArray, override
-from ._fastmath import atan2
 from ._grid import BLOCK, pixels_around, row_blocks, working_dtype
 from ._intrinsic import IntrinsicCamera
 from ._math import norm2

@@ -15,9 +15,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._backend import is_array, namespace, to_numpy
 from .._checks import check_bool, check_mask, check_unit_interval
+from .._fastmath import atan2_float64
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
-from ._angles import atan2_float64
 
 __all__ = ["apfd", "latitude_error", "pfd", "up_error"]
 
@@ -106,7 +106,7 @@ def _up_angle_of_float64(a: FloatArray, b: FloatArray) -> NDArray[np.float64]:
     """``_up_angle`` of float64 vectors, in blocks of ``_BLOCK`` that stay in cache.
 
     The dot and the cross are the real formula's, operation for operation (the same
-    bits); the angle is [`atan2_float64`][pfields.metrics._angles.atan2_float64]'s,
+    bits); the angle is [`atan2_float64`][pfields._fastmath.atan2_float64]'s,
     within 1e-15 relative + 1e-16 absolute of NumPy's ``arctan2`` and about 2× faster where
     that is libm's scalar call (12–14 against 28 ms at 1024×768 on the project's VM).
     """

@@ -1,4 +1,4 @@
-"""The float32 ``atan2`` of the grid paths (``cameras/_fastmath.py``) against float64 NumPy."""
+"""The float32 ``atan2`` of the grid paths (``pfields/_fastmath.py``) against float64 NumPy."""
 
 import math
 
@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pfields.cameras._fastmath import atan2
+from pfields._fastmath import atan2
 
 #: The stated bound (rad): about 2.5 float32 ulps of π.
 ATOL = 3e-7
@@ -86,7 +86,7 @@ def test_float64_is_numpys(dtype):
 
 def test_the_fitted_polynomial_is_within_its_fit_error():
     # The coefficients evaluated in float64: the approximation error alone (2.5e-8 rad).
-    from pfields.cameras._fastmath import _ATAN_Q
+    from pfields._fastmath import _ATAN_Q
 
     t = np.linspace(0.0, 1.0, 1_000_001)
     z = t * t

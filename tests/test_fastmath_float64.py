@@ -1,4 +1,4 @@
-"""The float64 ``atan2`` of the metrics (``metrics/_angles.py``) against NumPy's ``arctan2``.
+"""The float64 ``atan2`` of the metrics (``pfields/_fastmath.py``) against NumPy's ``arctan2``.
 
 The stated bound: within 1e-15 relative + 1e-16 absolute of ``np.arctan2`` for every
 finite pair; the up angle of two fields within the same bound of the real formula's
@@ -13,8 +13,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import pfields as pf
+from pfields._fastmath import _ATAN_P64, _BLOCK64, _TAN_PI_8, atan2_float64
 from pfields.metrics import per_pixel
-from pfields.metrics._angles import _ATAN_P64, _BLOCK64, _TAN_PI_8, atan2_float64
 
 RTOL, ATOL = 1e-15, 1e-16
 
