@@ -32,7 +32,14 @@ from ._distortion_solve import TABLE_MIN, TOLERANCE, hermite, undistort
 from ._grid import row_blocks
 from ._lens import RadialLens, vectors
 from ._math import norm2, ratio, sin_cos, sin_minus_x_cos, x_over_sin
-from ._undistort import NEWTON, ROUND_TRIP_PIXELS, Domain, host_domain, undistort_any
+from ._undistort import (
+    NEWTON,
+    ROUND_TRIP_PIXELS,
+    Domain,
+    host_domain,
+    inside_fold_image,
+    undistort_any,
+)
 
 __all__ = ["ROUND_TRIP_PIXELS", "DistortionLens"]
 
@@ -386,6 +393,10 @@ class DistortionLens(RadialLens):
 
         A pixel beyond ``COORDINATE_LIMIT`` is never unprojected, so its ray is not a
         valid projection either: a valid ray's pixel unprojects back to it (issue 26).
+        Nor is one beyond the table of the fold circle's image (``Domain.outside``),
+        which unprojection does not try: with strong tangential terms the disc's image
+        can reach beyond its circle's (rays near 90° off the axis; ``tests/cameras/
+        test_distortion_validity.py``).
         """
         if not self._plain:
             return self._project_any(sx, sy, sz)
@@ -399,6 +410,10 @@ class DistortionLens(RadialLens):
         xd, yd, *_ = self._distort(x, y, jacobian=False)
         px, py = self.fx * xd + self.cx, self.fy * yd + self.cy
         valid &= _addressable(px, py)
+        rd = np.sqrt(xd * xd + yd * yd)
+        far = np.nonzero(valid & (rd >= self._fold_image))
+        if far[0].size:  # unprojection's test of these (``_distortion_solve.undistort``)
+            valid[far] = inside_fold_image(xd[far], yd[far], rd[far], self._domain.outside)
         return px.reshape(shape), py.reshape(shape), valid.reshape(shape)
 
     @override
@@ -461,7 +476,7 @@ class DistortionLens(RadialLens):
     # -- the generic route (docs/backends.md) ---------------------------------------------------
 
     def _project_any(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
-        """``_project_c`` of a batch or of array parameters: valid inside the fold's disc."""
+        """``_project_c`` of a batch or of array parameters (the same validity)."""
         xp = namespace(sx, sy, sz)
         x, y, valid = self._to_plane(sx, sy, sz)
         rc = self._domain.fold
@@ -469,7 +484,10 @@ class DistortionLens(RadialLens):
         x, y = xp.where(valid, x, 0.0), xp.where(valid, y, 0.0)
         xd, yd, *_ = self._distort(x, y, jacobian=False)
         px, py = self.fx * xd + self.cx, self.fy * yd + self.cy
-        return px, py, valid & _addressable(px, py)
+        valid = valid & _addressable(px, py)
+        if not self._terms.radial_only:  # unprojection's table (``undistort_any``)
+            valid = valid & inside_fold_image(xd, yd, norm2(xd, yd), self._domain.outside)
+        return px, py, valid
 
     @functools.cached_property
     def _domain(self) -> Domain:
