@@ -132,6 +132,25 @@ def cases(w: int, h: int) -> dict[str, Callable[[], object]]:
     return out
 
 
+def rounds(
+    functions: dict[str, Callable[[], object]], repeat: int
+) -> tuple[dict[str, list[float]], dict[str, list[float]], str]:
+    """CPU and wall ms of each function over ``repeat`` rounds taking turns (after a warm-up
+    call each), and the machine's ``uptime`` after them."""
+    for function in functions.values():
+        function()
+    cpu: dict[str, list[float]] = {name: [] for name in functions}
+    wall: dict[str, list[float]] = {name: [] for name in functions}
+    for _ in range(repeat):
+        for name, function in functions.items():
+            start, start_cpu = time.perf_counter(), time.process_time()
+            function()
+            cpu[name].append(1e3 * (time.process_time() - start_cpu))
+            wall[name].append(1e3 * (time.perf_counter() - start))
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    return cpu, wall, load
+
+
 def paired(repeat: int) -> None:
     functions = cases(WIDTH, HEIGHT)
     for function in functions.values():
@@ -282,17 +301,7 @@ def carried(repeat: int) -> None:
         "Homography.field float32": lambda: warp.homography.field(warp.field32),
         "calibrate, noisy 320², every pixel": lambda: calibrate(noisy, max_pixels=None),
     }
-    for function in functions.values():
-        function()
-    cpu: dict[str, list[float]] = {name: [] for name in functions}
-    wall: dict[str, list[float]] = {name: [] for name in functions}
-    for _ in range(repeat):
-        for name, function in functions.items():
-            start, start_cpu = time.perf_counter(), time.process_time()
-            function()
-            cpu[name].append(1e3 * (time.process_time() - start_cpu))
-            wall[name].append(1e3 * (time.perf_counter() - start))
-    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    cpu, wall, load = rounds(functions, repeat)
     print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
     print(f"{repeat} rounds taking turns; uptime: {load}\n")
 
@@ -371,17 +380,7 @@ def threads(repeat: int) -> None:
         functions[f"floor {name}"] = lambda dtype=dtype: floor(WIDTH, HEIGHT, dtype)
         functions[f"pinhole {name}, one thread"] = field(one, dtype)
         functions[f"pinhole {name}, {numba.get_num_threads()} threads"] = field(parallel, dtype)
-    for function in functions.values():
-        function()
-    cpu: dict[str, list[float]] = {name: [] for name in functions}
-    wall: dict[str, list[float]] = {name: [] for name in functions}
-    for _ in range(repeat):
-        for name, function in functions.items():
-            start, start_cpu = time.perf_counter(), time.process_time()
-            function()
-            cpu[name].append(1e3 * (time.process_time() - start_cpu))
-            wall[name].append(1e3 * (time.perf_counter() - start))
-    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    cpu, wall, load = rounds(functions, repeat)
     print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
     print(f"{WIDTH}×{HEIGHT}, {repeat} rounds taking turns; uptime: {load}\n")
     rows = []

@@ -25,53 +25,26 @@ import pfields as pf
 from pfields.calibration import calibrate, perturb_field, warm
 from pfields.calibration import fit as fit_module
 from pfields.calibration.implicit import _STATE, implicit_residuals
-from pfields.calibration.prepare import ROUNDING_FIT, TOLERANCE, best_starts, prepare
+from pfields.calibration.prepare import ROUNDING_FIT, TOLERANCE, best_starts
 from pfields.calibration.problem import INVISIBLE_RESIDUAL, Samples
 
-W, H = 160, 120
-POSE = {"roll": math.radians(8), "pitch": math.radians(-15), "cx": 83.0, "cy": 56.5}
-_KB = {"k1": 0.04, "k2": -0.01, "k3": 0.002, "k4": -5e-4}
-_TANGENTIAL = {"p1": 1e-3, "p2": -8e-4}
-_PRISM = {"s1": 5e-4, "s2": -3e-4, "s3": 4e-4, "s4": 2e-4}
-_RAD_TAN = {**_KB, "k5": 1e-4, "k6": -2e-5, **_TANGENTIAL, **_PRISM}
-_OPENCV = {"k1": -0.2, "k2": 0.04, **_TANGENTIAL}
+from .conftest import setup_of
+from .test_implicit import ZOO as IMPLICIT_ZOO
 
 #: Cameras of the zoo of ``test_implicit.py`` (the models whose fit paths changed here).
-ZOO: dict[str, tuple[pf.Camera, tuple[str, ...] | None]] = {
-    "UNIFIED": (pf.UnifiedSpherical.from_fov(W, H, 2.0, xi=0.8, **POSE), None),
-    "EQUIRECTANGULAR": (pf.Equirectangular(W, H, 40.0, 40.0, 80.0, 56.5, 0.1, -0.2), None),
-    "SIMPLE_RADIAL": (pf.BrownConrady.from_fov(W, H, 1.2, k1=-0.18, **POSE), ("k1",)),
-    "OPENCV": (pf.BrownConrady.from_fov(W, H, 1.2, **_OPENCV, **POSE), tuple(_OPENCV)),
-    "FOV": (pf.FieldOfView.from_fov(W, H, 2.2, omega=0.85, **POSE), None),
-    "OPENCV_FISHEYE": (pf.KannalaBrandt.from_fov(W, H, 2.4, **_KB, **POSE), tuple(_KB)),
-    "THIN_PRISM_FISHEYE": (
-        pf.ThinPrismFisheye.from_fov(W, H, 2.4, **_KB, **_TANGENTIAL, **_PRISM, **POSE),
-        (*_KB, *_TANGENTIAL, *_PRISM),
-    ),
-    "RAD_TAN_THIN_PRISM_FISHEYE": (
-        pf.RadTanThinPrismFisheye.from_fov(W, H, 2.4, **_RAD_TAN, **POSE),
-        tuple(_RAD_TAN),
-    ),
-}
-
-
-def _setup(field: pf.PerspectiveField, model: str, estimate: tuple[str, ...] | None = None):
-    return prepare(
-        field,
-        model,
-        estimate=estimate,
-        estimate_principal_point=True,
-        separate_focals=False,
-        weights=None,
-        mask=None,
-        loss="cauchy",
-        loss_scale=math.radians(3.0),
-        initial=None,
-        max_pixels=4096,
-        up_weight=0.5,
-        max_iterations=200,
-        priors=None,
+ZOO = {
+    name: IMPLICIT_ZOO[name]
+    for name in (
+        "UNIFIED",
+        "EQUIRECTANGULAR",
+        "SIMPLE_RADIAL",
+        "OPENCV",
+        "FOV",
+        "OPENCV_FISHEYE",
+        "THIN_PRISM_FISHEYE",
+        "RAD_TAN_THIN_PRISM_FISHEYE",
     )
+}
 
 
 def _fresh(samples: Samples) -> Samples:
@@ -82,7 +55,7 @@ def _fresh(samples: Samples) -> Samples:
 @pytest.mark.parametrize("name", ["OPENCV", "RAD_TAN_THIN_PRISM_FISHEYE"])
 def test_trial_residuals_bound_the_exact_ones(name, monkeypatch):
     cam, estimate = ZOO[name]
-    setup = _setup(pf.perspective_field(cam), cam.model, estimate)
+    setup = setup_of(pf.perspective_field(cam), cam.model, estimate=estimate)
     problem, samples = setup.problem, setup.samples
     theta = problem.pack_camera(cam)
     implicit_residuals(problem, samples, theta, jacobian=True)  # the last rays, at θ
@@ -109,7 +82,7 @@ def test_trial_residuals_bound_the_exact_ones(name, monkeypatch):
 @pytest.mark.parametrize("name", ["OPENCV", "OPENCV_FISHEYE", "RAD_TAN_THIN_PRISM_FISHEYE", "FOV"])
 def test_the_jacobian_from_a_trials_rays_equals_a_cold_one(name):
     cam, estimate = ZOO[name]
-    setup = _setup(pf.perspective_field(cam), cam.model, estimate)
+    setup = setup_of(pf.perspective_field(cam), cam.model, estimate=estimate)
     problem, samples = setup.problem, setup.samples
     theta = problem.pack_camera(cam)
     implicit_residuals(problem, samples, theta, jacobian=True)
@@ -188,7 +161,7 @@ def test_a_noisy_analytic_fit_ends_at_the_full_grids_minimum(name, seed):
     noisy = perturb_field(pf.perspective_field(cam), seed)
     res = calibrate(noisy, model=cam.model)
     # the reference: the full grid alone, from the same closed-form start (the old route)
-    setup = _setup(noisy, cam.model)
+    setup = setup_of(noisy, cam.model)
     start = dataclasses.replace(setup, start=None)
     (theta0,) = best_starts(start)
     reference = setup.fit.solve(theta0, 200, TOLERANCE, ROUNDING_FIT)

@@ -20,11 +20,13 @@ from pfields.calibration import calibrate, diagnostics, perturb_field, solver
 from pfields.calibration.fit import LARGE_RESIDUAL, ImageFit, residual_warning
 from pfields.calibration.pinhole import _angle, pinhole_residuals
 from pfields.calibration.plugins import calibration_for
-from pfields.calibration.prepare import DEFAULT_LOSS_SCALE, best_starts, prepare, solve_image
+from pfields.calibration.prepare import DEFAULT_LOSS_SCALE, best_starts, solve_image
 from pfields.calibration.problem import Problem, Samples, generic_residuals
 from pfields.calibration.samples import make_samples, thin_grid
 from pfields.calibration.uncertainty import _block_sums
 from pfields.cameras import MODELS, IntrinsicCamera
+
+from .conftest import setup_of
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
 
@@ -174,22 +176,7 @@ def test_declared_special_case_gives_the_evaluated_score(which: str) -> None:
     else:
         cam = pf.Pinhole.from_degrees(96, 72, vfov_deg=80, roll_deg=-10, pitch_deg=15, cx=40.0)
     field = perturb_field(pf.perspective_field(cam), 2, sigma_px=2.0)
-    setup = prepare(
-        field,
-        "pinhole",
-        estimate=None,
-        estimate_principal_point=True,
-        separate_focals=False,
-        weights=None,
-        mask=None,
-        loss="cauchy",
-        loss_scale=DEFAULT_LOSS_SCALE,
-        initial=None,
-        max_pixels=None,
-        up_weight=0.5,
-        max_iterations=200,
-        priors=None,
-    )
+    setup = setup_of(field, max_pixels=None)
     fitted = solve_image(setup, best_starts(setup))[1]
     assert fitted is not None
     restricted = diagnostics._restricted(setup, fitted)

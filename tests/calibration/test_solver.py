@@ -15,9 +15,10 @@ from scipy.optimize import least_squares
 
 import pfields as pf
 from pfields.calibration import calibrate, perturb_field
-from pfields.calibration.prepare import prepare
 from pfields.calibration.solver import DenseSystem, loss_weights, robust_rho
 from pfields.testing.assertions import angle_difference
+
+from .conftest import setup_of
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
 
@@ -77,22 +78,7 @@ def test_same_minimum_as_scipy_least_squares(loss: str) -> None:
     noisy = perturb_field(pf.perspective_field(cam), 3, sigma_px=2.0)
     res = calibrate(noisy, loss=loss, max_pixels=None)
     assert res.success, res.message
-    setup = prepare(
-        noisy,
-        "pinhole",
-        estimate=None,
-        estimate_principal_point=True,
-        separate_focals=False,
-        weights=None,
-        mask=None,
-        loss=loss,
-        loss_scale=math.radians(3),
-        initial=None,
-        max_pixels=None,
-        up_weight=0.5,
-        max_iterations=200,
-        priors=None,
-    )
+    setup = setup_of(noisy, loss=loss, max_pixels=None)
     problem, plugin, samples = setup.problem, setup.plugin, setup.samples
     start = problem.pack_camera(res.camera) + np.array([0.02, -0.01, 0.05, 2.0, -1.0])
     reference = least_squares(

@@ -18,7 +18,7 @@ import pytest
 import pfields as pf
 from pfields.calibration import calibrate, perturb_field
 from pfields.calibration.noise import noise_correlation
-from pfields.calibration.prepare import best_starts, prepare, solve_image
+from pfields.calibration.prepare import best_starts, solve_image
 from pfields.calibration.problem import Samples
 from pfields.calibration.result import standard_errors
 from pfields.calibration.uncertainty import (
@@ -31,6 +31,8 @@ from pfields.calibration.uncertainty import (
     score_covariance,
 )
 from pfields.cameras import centered_vfov
+
+from .conftest import setup_of
 
 NAMES = ("roll", "pitch", "vfov", "cx", "cy")
 
@@ -229,22 +231,7 @@ def test_white_noise_sandwich_matches_the_textbook_covariance() -> None:
     """Independent residuals, linear loss: the sandwich is ``σ² H⁻¹`` to within its noise."""
     cam = pf.Pinhole.from_degrees(96, 72, vfov_deg=70, roll_deg=10, pitch_deg=20, cx=40.0)
     noisy = perturb_field(pf.perspective_field(cam), 4, sigma_px=0.0, outlier_fraction=0.0)
-    setup = prepare(
-        noisy,
-        "pinhole",
-        estimate=None,
-        estimate_principal_point=True,
-        separate_focals=False,
-        weights=None,
-        mask=None,
-        loss="linear",
-        loss_scale=0.05,
-        initial=None,
-        max_pixels=None,
-        up_weight=0.5,
-        max_iterations=200,
-        priors=None,
-    )
+    setup = setup_of(noisy, loss="linear", loss_scale=0.05, max_pixels=None)
     start = best_starts(setup)[0]
     fitted = solve_image(setup, [start])[1]
     assert fitted is not None
@@ -272,22 +259,7 @@ def coverage(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
             cy=h / 2 + rng.uniform(-0.2, 0.2) * h,
         )
         field = perturb_field(pf.perspective_field(cam), rng, sigma_px=2.0)
-        setup = prepare(
-            field,
-            "pinhole",
-            estimate=None,
-            estimate_principal_point=True,
-            separate_focals=False,
-            weights=None,
-            mask=None,
-            loss="cauchy",
-            loss_scale=math.radians(3),
-            initial=None,
-            max_pixels=4096,
-            up_weight=0.5,
-            max_iterations=200,
-            priors=None,
-        )
+        setup = setup_of(field)
         start = best_starts(setup)[0]
         fitted = solve_image(setup, [start])[1]
         assert fitted is not None

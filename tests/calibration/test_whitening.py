@@ -11,8 +11,10 @@ from scipy.linalg import toeplitz
 import pfields as pf
 from pfields.calibration import perturb_field
 from pfields.calibration.noise import noise_correlation
-from pfields.calibration.prepare import Setup, prepare
+from pfields.calibration.prepare import Setup
 from pfields.calibration.whitening import Channel, Whitening, estimate_whitening
+
+from .conftest import setup_of
 
 ROWS, COLS = 9, 11
 SMOOTH = 0.9
@@ -70,22 +72,7 @@ def test_imputed_holes_give_the_gls_form_of_the_kept_residuals() -> None:
 
 
 def _setup(field: pf.PerspectiveField) -> Setup:
-    return prepare(
-        field,
-        "pinhole",
-        estimate=None,
-        estimate_principal_point=True,
-        separate_focals=False,
-        weights=None,
-        mask=None,
-        loss="cauchy",
-        loss_scale=math.radians(3),
-        initial=None,
-        max_pixels=4096,
-        up_weight=0.5,
-        max_iterations=50,
-        priors=None,
-    )
+    return setup_of(field, max_iterations=50)
 
 
 def test_independent_residuals_are_not_whitened() -> None:
