@@ -363,12 +363,10 @@ def test_without_numba_the_numpy_route_runs_silently(no_numba, caplog):
 
 
 def test_a_kernel_that_fails_to_compile_falls_back_once(kernels, monkeypatch, caplog):
-    from numba.core.errors import TypingError
-
     monkeypatch.setattr(compiled, "_failed", [])
 
-    def broken(*arguments: object) -> None:
-        raise TypingError("a kernel that does not compile")
+    def broken(*arguments: object) -> None:  # as numba's typing or lowering errors do
+        raise RuntimeError("a kernel that does not compile")
 
     monkeypatch.setattr(kernels, "projective_field", broken)
     with numpy_route():
