@@ -41,10 +41,11 @@ from pfields.calibration.implicit import (
     implicit_vfov_gradient,
 )
 from pfields.calibration.initial import GRID_SAMPLES, TRUNCATE, VFOV_GRID, angles, thin
-from pfields.calibration.prepare import prepare
 from pfields.calibration.problem import Problem, Samples, generic_residuals
 from pfields.calibration.warm import seed_warm
 from pfields.cameras import centered_vfov
+
+from .conftest import setup_of
 
 W, H = 160, 120
 POSE = {"roll": math.radians(8), "pitch": math.radians(-15), "cx": 83.0, "cy": 56.5}
@@ -511,22 +512,7 @@ def reference_grid(problem, samples):
 @pytest.mark.parametrize("name", ["EUCM", "DOUBLE_SPHERE", "OPENCV", "THIN_PRISM_FISHEYE"])
 def test_the_vfov_grid_equals_one_camera_per_value(name):
     cam, estimate = ZOO[name]
-    setup = prepare(
-        pf.perspective_field(cam),
-        cam.model,
-        estimate=estimate,
-        estimate_principal_point=True,
-        separate_focals=False,
-        weights=None,
-        mask=None,
-        loss="cauchy",
-        loss_scale=0.05,
-        initial=None,
-        max_pixels=4096,
-        up_weight=0.5,
-        max_iterations=200,
-        priors=None,
-    )
+    setup = setup_of(pf.perspective_field(cam), cam.model, estimate=estimate, loss_scale=0.05)
     got = _vfov_grid(setup.problem, setup.samples)
     ref = reference_grid(setup.problem, setup.samples)
     assert len(got) == len(ref) == 3
@@ -539,21 +525,12 @@ def test_the_vfov_grid_equals_one_camera_per_value(name):
 
 def zoo_setup(name, field=None):
     cam, estimate = ZOO[name]
-    return prepare(
+    return setup_of(
         pf.perspective_field(cam) if field is None else field,
         cam.model,
         estimate=estimate,
-        estimate_principal_point=True,
-        separate_focals=False,
-        weights=None,
-        mask=None,
-        loss="cauchy",
         loss_scale=0.05,
-        initial=None,
         max_pixels=None,
-        up_weight=0.5,
-        max_iterations=200,
-        priors=None,
     )
 
 
