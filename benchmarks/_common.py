@@ -56,7 +56,7 @@ def table(header: list[str], rows: list[list[str]]) -> str:
 
 def numpy_route(function: Callable[[], object]) -> Callable[[], object]:
     """``function`` with pfields' compiled kernels switched off (``PFIELDS_COMPILED=0``)."""
-    from pfields.cameras import _compiled
+    from pfields import _compiled
 
     def run() -> object:
         old = os.environ.get(_compiled.ENV)
@@ -74,9 +74,9 @@ def numpy_route(function: Callable[[], object]) -> Callable[[], object]:
 
 def compiled_route() -> str:
     """Whether pfields' compiled kernels (numba) are in use: for the tables' first line."""
-    from pfields.cameras import _compiled
+    from pfields.cameras._grid import KERNELS
 
-    if _compiled.kernels() is None:
+    if KERNELS.module() is None:
         return "compiled kernels: not in use (numba missing or PFIELDS_COMPILED=0)"
     import numba
 

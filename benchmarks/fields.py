@@ -47,7 +47,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _common import compiled_route, machine, median_ms, numpy_route, peak_mib, table
 
 import pfields as pf
-from pfields.cameras import _compiled
+from pfields import _compiled
+from pfields.cameras._grid import KERNELS
 
 WIDTH, HEIGHT = 1920, 1080
 #: The cameras with a compiled kernel: their plain case names are the NumPy route
@@ -346,7 +347,7 @@ def carried(repeat: int) -> None:
 def threads(repeat: int) -> None:
     """``--threads``: the pinhole field with the compiled kernel on one thread and on
     numba's threads (the same row function over ``numba.prange``), rounds taking turns."""
-    kernels = _compiled.kernels()
+    kernels = KERNELS.module()
     if kernels is None:
         print(compiled_route())
         return

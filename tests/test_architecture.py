@@ -38,6 +38,8 @@ LAYERS: dict[str, int] = {
     "_opencv": 0,
     "_backend": 0,
     "_fastmath": 0,
+    "_compiled": 0,
+    "_numba": 0,
     "conventions": 0,
     "limits": 0,
     "cameras": 1,
@@ -73,11 +75,14 @@ CORE = (
     "_opencv",
     "_backend",
     "_fastmath",
+    "_compiled",
+    "_numba",
     "conventions",
     "limits",
 )
 #: The core's private modules, which every layer may use (the validation vocabulary, row
-#: blocks, atomic writes, contours, the version, OpenCV, array namespaces, atan2).
+#: blocks, atomic writes, contours, the version, OpenCV, array namespaces, atan2, the
+#: compiled kernels' switch and numba's options).
 SHARED_PRIVATE = tuple(m for m in CORE if m.startswith("_"))
 ALLOWED_SIDEWAYS: set[tuple[str, str]] = {
     *((a, b) for a in CORE for b in CORE),

@@ -1,4 +1,4 @@
-"""The compiled kernels (numba: ``pfields.cameras._compiled``) against the NumPy routes.
+"""The compiled kernels (numba: ``pfields._compiled``) against the NumPy routes.
 
 Each kernel replaces a NumPy route that stays the reference (``PFIELDS_COMPILED=0``):
 
@@ -35,8 +35,9 @@ from hypothesis import strategies as st
 
 import pfields as pf
 import pfields.cameras as cameras_package
+from pfields import _compiled as compiled
 from pfields import testing as pft
-from pfields.cameras import _compiled as compiled
+from pfields.cameras._grid import KERNELS
 
 #: float64: the compiled field equals the NumPy route to this (rad).
 FLOAT64_ATOL = 1e-14
@@ -50,7 +51,7 @@ def kernels():
     """The kernels' module (numba installed), for grids of any size (``MIN_PIXELS`` 0),
     with no failure recorded before or after."""
     pytest.importorskip("numba")
-    module = compiled.kernels()
+    module = KERNELS.module()
     assert module is not None
     size = compiled.MIN_PIXELS
     compiled.MIN_PIXELS = 0
@@ -155,7 +156,7 @@ def atan2_of(dtype: type) -> object:
     """The kernels' ``atan2`` (``x ≥ 0``) over arrays, compiled here (one signature)."""
     import numba
 
-    from pfields.cameras._compiled_kernels import atan2_nonnegative_x
+    from pfields._numba import atan2_nonnegative_x
 
     @numba.njit
     def run(y, x, out):  # pragma: no cover - compiled
@@ -303,7 +304,7 @@ def test_the_switch_selects_the_numpy_route(kernels, monkeypatch):
     pf.perspective_field(camera())
     assert len(calls) == 1
     monkeypatch.setenv(compiled.ENV, "0")
-    assert compiled.kernels() is None
+    assert KERNELS.module() is None
     pf.perspective_field(camera())
     assert len(calls) == 1
 
@@ -353,7 +354,7 @@ def test_without_numba_the_numpy_route_runs_silently(no_numba, caplog):
         reference = pf.perspective_field(camera(), dtype=np.float32)
     with caplog.at_level(logging.DEBUG, logger=compiled.__name__), warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert compiled.kernels() is None
+        assert KERNELS.module() is None
         fields = [pf.perspective_field(camera(), dtype=np.float32) for _ in range(3)]
     for field in fields:
         np.testing.assert_array_equal(field.up, reference.up)
@@ -377,7 +378,7 @@ def test_a_kernel_that_fails_to_compile_falls_back_once(kernels, monkeypatch, ca
         np.testing.assert_array_equal(field.up, reference.up)
         np.testing.assert_array_equal(field.latitude, reference.latitude)
     assert len(compiled._failed) == 1
-    assert compiled.kernels() is None  # not tried again in this process
+    assert KERNELS.module() is None  # not tried again in this process
     assert len(caplog.records) == 1
     monkeypatch.setattr(compiled, "_failed", [])
 
@@ -397,7 +398,7 @@ def test_import_pfields_and_small_grids_do_not_import_numba():
     out = run_python(
         """
         import sys, numpy as np, pfields as pf
-        from pfields.cameras import _compiled
+        from pfields import _compiled
         print("numba" in sys.modules, "llvmlite" in sys.modules)
         side = int(_compiled.MIN_PIXELS**0.5) - 1
         pf.perspective_field(pf.Pinhole.from_degrees(side, side, vfov_deg=60), dtype=np.float32)
@@ -421,7 +422,7 @@ def test_grids_below_min_pixels_take_the_numpy_route(kernels, monkeypatch):
     assert not calls
     np.testing.assert_array_equal(field.latitude, reference.latitude)
     monkeypatch.setattr(compiled, "MIN_PIXELS", 64 * 48)
-    assert compiled.use(64 * 48)
+    assert KERNELS.use(64 * 48)
 
 
 @pytest.mark.slow
@@ -445,12 +446,13 @@ def test_no_writable_cache_compiles_in_memory(kernels, tmp_path):
     out = run_python(
         """
         import os, numpy as np, pfields as pf
-        from pfields.cameras import _compiled
+        from pfields import _compiled
+        from pfields.cameras._grid import KERNELS
         assert pf.__file__.startswith(os.environ["PYTHONPATH"]), pf.__file__
         _compiled.MIN_PIXELS = 0
         cam = pf.Pinhole.from_degrees(32, 24, vfov_deg=60, pitch_deg=20)
         fast = pf.perspective_field(cam, dtype=np.float32)
-        assert _compiled.kernels() is not None and not _compiled._failed, _compiled._failed
+        assert KERNELS.module() is not None and not _compiled._failed, _compiled._failed
         os.environ[_compiled.ENV] = "0"
         reference = pf.perspective_field(cam, dtype=np.float32)
         assert np.array_equal(fast.valid, reference.valid)

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 import pfields as pf
+from pfields import _compiled as compiled
 from pfields._opencv import opencv
-from pfields.cameras import _compiled as compiled
 from pfields.cameras import _distortion_grid
 
 cv2 = opencv()

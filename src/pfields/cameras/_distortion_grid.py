@@ -23,9 +23,8 @@ from numpy.typing import NDArray
 from .._opencv import opencv
 from ..conventions import OPENCV_OFFSET
 from ..errors import MissingDependencyError
-from . import _compiled as compiled
 from ._base import Array, BoolArray, FloatArray
-from ._grid import row_blocks
+from ._grid import KERNELS, row_blocks
 from ._math import ratio
 from .pinhole import Pinhole
 
@@ -113,7 +112,7 @@ def _compiled_tables(
         lens.equidistant
         or terms.after_radial
         or max(len(terms.numerator), len(terms.denominator)) > 3
-        or not compiled.use(px.size)
+        or not KERNELS.use(px.size)
     ):
         return None
     coefficients = np.array(
@@ -134,7 +133,7 @@ def _compiled_tables(
     valid = np.empty(px.shape, dtype=bool)
     x2, y2 = xn * xn, yn * yn  # as the NumPy route rounds them
     arguments = (xn, x2, yn, y2, coefficients, limit * limit, px, py, valid)
-    if not compiled.run("distortion_tables", *arguments):
+    if not KERNELS.run("distortion_tables", *arguments):
         return None
     return valid
 

@@ -18,9 +18,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _blocks as blocks
+from .._compiled import Kernels
 
-__all__ = ["BLOCK", "MAX_ASPECT", "NO_PIXELS", "pixels_around", "row_blocks", "working_dtype"]
+__all__ = [
+    "BLOCK",
+    "KERNELS",
+    "MAX_ASPECT",
+    "NO_PIXELS",
+    "pixels_around",
+    "row_blocks",
+    "working_dtype",
+]
 
+#: The cameras' compiled kernels (``pfields[fast]``): the pinhole and warped-pinhole field,
+#: the Brown–Conrady undistortion maps.
+KERNELS = Kernels("pfields.cameras._compiled_kernels")
 #: Pixels per block of rows (bounds the temporaries and keeps them in cache).
 BLOCK = 1 << 14
 #: An empty index array (no pixel left to the generic kernel).

@@ -30,9 +30,8 @@ from numpy.typing import NDArray
 
 from .. import _blocks as blocks
 from .._fastmath import atan2
-from . import _compiled as compiled
 from ._base import BoolArray, FloatArray
-from ._grid import BLOCK, NO_PIXELS, pixels_around
+from ._grid import BLOCK, KERNELS, NO_PIXELS, pixels_around
 
 __all__ = ["fill_projective"]
 
@@ -80,13 +79,13 @@ def fill_projective(
     v = np.linalg.solve(n, a)  # the vertical vanishing point, homogeneous
     ux = v[0] - v[2] * xs
     uy = v[1] - v[2] * ys
-    if compiled.use(height * width):
+    if KERNELS.use(height * width):
         # one pass (``_compiled_kernels.projective_field``): the column and the row parts
         # of the three components of r × a, of r·a and of the up vector, each row ``dt``
         parts = [split(c) for c in (*cross, n.T @ a)]
         column_parts = np.stack([*(col for col, _ in parts), ux, ux * ux]).astype(dt)
         row_parts = np.stack([*(row for _, row in parts), uy, uy * uy]).astype(dt)
-        if compiled.run("projective_field", column_parts, row_parts, up, latitude, valid):
+        if KERNELS.run("projective_field", column_parts, row_parts, up, latitude, valid):
             return _around_vanishing_point(v, width, height)
     # ‖r × a‖²: components with both a column and a row part are squared per pixel; the
     # squares of the others are per-column or per-row terms.
