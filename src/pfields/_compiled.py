@@ -18,26 +18,58 @@ machine, repaid by some 50 pinhole fields of 1080p in float32 (20 ms faster each
 never by a dataset worker that makes small views. When numba is missing, fails to import or a
 kernel fails to compile, the NumPy route runs, silently: one debug message on the
 ``pfields._compiled`` logger, then no further attempt in the process.
+
+**Threads.** A kernel that takes a row range ``(start, stop, ...)`` runs through
+[`Kernels.run_rows`][pfields._compiled.Kernels.run_rows]: the rows are split into
+[`threads`][pfields._compiled.threads] bands of consecutive rows, one on the calling thread
+and the others on a small pool of threads this module owns (the kernels are compiled
+``nogil``: the bands run at once). Each output row is written by one band with the same
+compiled code, so the bits do not depend on the thread count. The count is the CPUs this
+process may use (``os.sched_getaffinity``), at most ``OMP_NUM_THREADS`` where the
+environment sets it (as Dask's workers do), or what
+[`set_threads`][pfields._compiled.set_threads] set. Fork-safe: the pool is shut down
+(its idle threads joined) before a ``fork()``, so the child starts with one thread and no
+lock held, and made again on the next use in either process. No numba threading layer
+(OpenMP, TBB, workqueue) is involved.
 """
 
 from __future__ import annotations
 
 import functools
 import importlib
+import itertools
 import logging
 import os
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from types import ModuleType
 from typing import Any
 
 import numpy as np
 
-__all__ = ["ENV", "MIN_PIXELS", "Kernels", "enabled"]
+from .errors import InvalidInputError, InvalidTypeError
+
+__all__ = [
+    "ENV",
+    "MAX_THREADS",
+    "MIN_BAND_VALUES",
+    "MIN_PIXELS",
+    "Kernels",
+    "enabled",
+    "set_threads",
+    "threads",
+]
 
 #: The switch: ``PFIELDS_COMPILED=0`` selects the NumPy routes.
 ENV = "PFIELDS_COMPILED"
 #: Grids of fewer pixels keep the NumPy route (0.5 Mpx: 1280×720 takes the kernels,
 #: 1024×512 does not).
 MIN_PIXELS = 1 << 19
+#: A band writes at least this many values of the largest array argument (fewer bands on
+#: a small grid: handing a band to a thread costs some 10–50 µs).
+MIN_BAND_VALUES = 1 << 16
+#: The most threads [`set_threads`][pfields._compiled.set_threads] accepts.
+MAX_THREADS = 256
 
 _log = logging.getLogger(__name__)
 #: Set when a kernel failed (to compile): the NumPy routes for the rest of the process.
@@ -89,17 +121,167 @@ class Kernels:
         tried again in this process). The caller then runs its NumPy route, which
         overwrites every output.
         """
-        module = self.module()
-        if module is None:
-            return False
-        if not all(a.flags.c_contiguous for a in arguments if isinstance(a, np.ndarray)):
+        function = self._kernel(kernel, arguments)
+        if function is None:
             return False
         try:
-            getattr(module, kernel)(*arguments)
+            function(*arguments)
         except Exception as error:  # numba's TypingError, LoweringError, an LLVM failure
-            _failed.append(error)
-            _log.debug(
-                "pfields: compiled kernel %s failed (%r); the NumPy routes run", kernel, error
-            )
-            return False
+            return _failure(kernel, error)
         return True
+
+    def run_rows(self, kernel: str, rows: int, *arguments: Any) -> bool:
+        """Run ``kernel(start, stop, *arguments)`` over ``rows`` rows, in bands on threads.
+
+        The rows ``0 … rows − 1`` are split into at most [`threads`][pfields._compiled.threads]
+        bands of consecutive rows, each of at least ``MIN_BAND_VALUES`` values of the
+        largest array argument (its size over ``rows`` a row); the first runs on the
+        calling thread, the others on the module's pool, and the call returns when every
+        band has. The kernel must write each output row from its inputs alone (no row
+        depends on another's outputs), so the result is the same for any split. False as
+        for [`run`][pfields._compiled.Kernels.run], after every band has stopped (none is
+        still writing when the caller's NumPy route overwrites the outputs).
+        """
+        function = self._kernel(kernel, arguments)
+        if function is None:
+            return False
+        values = max((a.size for a in arguments if isinstance(a, np.ndarray)), default=0)
+        count = max(1, min(threads(), rows, values // max(MIN_BAND_VALUES, 1)))
+        edges = [rows * k // count for k in range(count + 1)]
+        try:
+            _run_bands(function, edges, arguments)
+        except Exception as error:  # as in ``run``
+            return _failure(kernel, error)
+        return True
+
+    def _kernel(self, kernel: str, arguments: tuple[Any, ...]) -> Any:
+        """The compiled ``kernel``, or None: no module, or an array not C-contiguous."""
+        module = self.module()
+        if module is None:
+            return None
+        if not all(a.flags.c_contiguous for a in arguments if isinstance(a, np.ndarray)):
+            return None
+        return getattr(module, kernel)
+
+
+def _failure(kernel: str, error: BaseException) -> bool:
+    """Record a kernel's failure (no kernel runs again in this process): False."""
+    _failed.append(error)
+    _log.debug("pfields: compiled kernel %s failed (%r); the NumPy routes run", kernel, error)
+    return False
+
+
+# -- threads -------------------------------------------------------------------------------
+
+#: The thread count set by ``set_threads`` (None: from the CPUs and ``OMP_NUM_THREADS``).
+_threads: int | None = None
+#: The pool of the bands after the first (``threads() − 1`` workers), made on demand.
+_pool: ThreadPoolExecutor | None = None
+_pool_size = 0
+_pool_pid = 0
+_pool_lock = threading.Lock()
+
+
+def threads() -> int:
+    """The most bands a kernel runs in at once: the threads the kernels use.
+
+    [`set_threads`][pfields._compiled.set_threads]'s count where one was set; else the
+    CPUs this process may run on (``os.sched_getaffinity``; ``os.cpu_count`` where that
+    does not exist), at most ``OMP_NUM_THREADS`` where the environment sets it to a whole
+    number ≥ 1 (read at every call).
+    """
+    if _threads is not None:
+        return _threads
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS, Windows
+        cpus = os.cpu_count() or 1
+    value = os.environ.get("OMP_NUM_THREADS", "").strip()
+    if value.isdigit() and int(value) >= 1:
+        cpus = min(cpus, int(value))
+    return max(1, cpus)
+
+
+def set_threads(count: int | None) -> None:
+    """Run the compiled kernels on at most ``count`` threads (None: the default again).
+
+    For a process that runs several at once, e.g. a dataset worker: ``set_threads(1)`` in
+    each of two worker processes on two cores. The results do not depend on it.
+
+    Raises
+    ------
+    InvalidTypeError
+        When ``count`` is neither None nor a whole number.
+    InvalidInputError
+        When ``count`` is outside ``[1, MAX_THREADS]``.
+    """
+    global _threads
+    if count is not None:
+        if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
+            raise InvalidTypeError(
+                f"count must be a whole number in [1, {MAX_THREADS}] or None, got {count!r}"
+            )
+        if not 1 <= count <= MAX_THREADS:
+            raise InvalidInputError(f"count must be in [1, {MAX_THREADS}], got {count}")
+        count = int(count)
+    _threads = count
+
+
+def _run_bands(function: Any, edges: list[int], arguments: tuple[Any, ...]) -> None:
+    """``function(start, stop, *arguments)`` for each band ``edges[k] … edges[k + 1]``."""
+    if len(edges) == 2:
+        function(edges[0], edges[1], *arguments)
+        return
+    pool = _the_pool(len(edges) - 2)
+    futures: list[Future[Any]] = []
+    here = [(edges[0], edges[1])]
+    for start, stop in itertools.pairwise(edges[1:]):
+        try:
+            futures.append(pool.submit(function, start, stop, *arguments))
+        except RuntimeError:  # the pool was shut down (a fork from another thread)
+            here.append((start, stop))
+    errors: list[BaseException] = []
+    for start, stop in here:
+        try:
+            function(start, stop, *arguments)
+        except Exception as error:
+            errors.append(error)
+    for future in futures:  # every band stops before the caller goes on
+        failed = future.exception()
+        if failed is not None:
+            errors.append(failed)
+    if errors:
+        raise errors[0]
+
+
+def _the_pool(workers: int) -> ThreadPoolExecutor:
+    """The module's pool with at least ``workers`` threads (made again after a fork)."""
+    global _pool, _pool_size, _pool_pid
+    with _pool_lock:
+        pool = _pool
+        if pool is None or _pool_pid != os.getpid() or _pool_size < workers:
+            if pool is not None and _pool_pid == os.getpid():
+                pool.shutdown(wait=False)  # its threads end when their queue is empty
+            pool = ThreadPoolExecutor(workers, thread_name_prefix="pfields-kernels")
+            _pool, _pool_size, _pool_pid = pool, workers, os.getpid()
+        return pool
+
+
+def _shutdown_pool() -> None:
+    """Before a fork: join the pool's threads (a child then starts with none)."""
+    global _pool
+    with _pool_lock:
+        pool, _pool = _pool, None
+    if pool is not None and _pool_pid == os.getpid():
+        pool.shutdown(wait=True)
+
+
+def _forget_pool() -> None:
+    """In a forked child: no pool, a new lock (the parent's may have been held)."""
+    global _pool, _pool_lock
+    _pool = None
+    _pool_lock = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):  # POSIX
+    os.register_at_fork(before=_shutdown_pool, after_in_child=_forget_pool)

@@ -3,9 +3,11 @@
 Imported only by the layers' ``_compiled_kernels`` modules, which [`_compiled`][pfields._compiled]
 imports on demand; importing it imports numba (``pip install "pfields[fast]"``).
 
-Kernels are compiled for one thread, lazily per signature on the first call, and cached on
-disk (``cache=True``, next to the module or in numba's user cache; when neither is
-writable, e.g. a read-only site-packages and home, each process compiles again: ``jit``).
+Kernels are compiled lazily per signature on the first call, without the GIL (``nogil``:
+[`Kernels.run_rows`][pfields._compiled.Kernels.run_rows] runs bands of rows on several
+Python threads at once; no numba threading layer), and cached on disk (``cache=True``,
+next to the module or in numba's user cache; when neither is writable, e.g. a read-only
+site-packages and home, each process compiles again: ``jit``).
 The fastmath flags allow contraction to FMA, reassociation and ignoring the sign of zero,
 and nothing that changes NaN, infinities, validity or the accuracy of a division or square
 root (no ``nnan``/``ninf``, and no ``afn``/``arcp``: with them LLVM takes ``1/√x`` from
@@ -50,8 +52,8 @@ _TAN_PI_8 = math.tan(math.pi / 8)
 
 
 def jit(function: F) -> F:
-    """``numba.njit`` for one thread, cached on disk where numba finds a writable place."""
-    options: dict[str, Any] = {"fastmath": set(FASTMATH), "error_model": "numpy"}
+    """``numba.njit`` without the GIL, cached on disk where numba finds a writable place."""
+    options: dict[str, Any] = {"fastmath": set(FASTMATH), "error_model": "numpy", "nogil": True}
     try:
         compiled: F = numba.njit(cache=True, **options)(function)
     except RuntimeError:  # "cannot cache function …: no locator available"

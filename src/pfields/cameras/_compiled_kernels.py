@@ -1,9 +1,11 @@
 """The numba kernels of the cameras: import only through ``_grid.KERNELS``.
 
 Importing this module imports numba (``pip install "pfields[fast]"``). Each kernel is one
-pass over the pixels that computes and stores every output once; the NumPy routes they
-replace (``_projective.fill_projective``, ``_distortion_grid.pinhole_pixels``) are the
-reference, and ``tests/cameras/test_compiled.py`` holds the kernels equal to them. The
+pass over the pixels of the rows ``start … stop − 1`` that computes and stores every output
+once, each row from the inputs alone (``KERNELS.run_rows`` runs bands of rows on
+threads); the NumPy routes they replace (``_projective.fill_projective``,
+``_distortion_grid.pinhole_pixels``) are the reference, and
+``tests/cameras/test_compiled.py`` holds the kernels equal to them. The
 compilation options and ``atan2`` are [`_numba`][pfields._numba]'s.
 """
 
@@ -43,10 +45,12 @@ def _projective_row(columns: Any, rows: Any, i: int, up: Any, latitude: Any, val
         valid[j] = True
 
 
-def _projective(columns: Any, rows: Any, up: Any, latitude: Any, valid: Any) -> None:
+def _projective(
+    start: int, stop: int, columns: Any, rows: Any, up: Any, latitude: Any, valid: Any
+) -> None:
     height, width = latitude.shape
     flat_up = up.reshape(height, 2 * width)
-    for i in range(height):
+    for i in range(start, stop):
         _projective_row_jit(columns, rows, i, flat_up[i], latitude[i], valid[i])
 
 
@@ -91,11 +95,21 @@ def _distortion_row(
 
 
 def _distortion(
-    xn: Any, x2: Any, yn: Any, y2: Any, c: Any, limit2: float, px: Any, py: Any, valid: Any
+    start: int,
+    stop: int,
+    xn: Any,
+    x2: Any,
+    yn: Any,
+    y2: Any,
+    c: Any,
+    limit2: float,
+    px: Any,
+    py: Any,
+    valid: Any,
 ) -> None:
     # x2, y2 come rounded from the caller (NumPy's xn * xn, yn * yn): no contraction of
     # y² + x² into an FMA can move the fold's test from the NumPy route's
-    for i in range(px.shape[0]):
+    for i in range(start, stop):
         _distortion_row_jit(xn, x2, yn[i], y2[i], c, limit2, px[i], py[i], valid[i])
 
 

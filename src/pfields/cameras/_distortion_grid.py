@@ -133,7 +133,7 @@ def _compiled_tables(
     valid = np.empty(px.shape, dtype=bool)
     x2, y2 = xn * xn, yn * yn  # as the NumPy route rounds them
     arguments = (xn, x2, yn, y2, coefficients, limit * limit, px, py, valid)
-    if not KERNELS.run("distortion_tables", *arguments):
+    if not KERNELS.run_rows("distortion_tables", len(yn), *arguments):
         return None
     return valid
 

@@ -85,7 +85,8 @@ def fill_projective(
         parts = [split(c) for c in (*cross, n.T @ a)]
         column_parts = np.stack([*(col for col, _ in parts), ux, ux * ux]).astype(dt)
         row_parts = np.stack([*(row for _, row in parts), uy, uy * uy]).astype(dt)
-        if KERNELS.run("projective_field", column_parts, row_parts, up, latitude, valid):
+        arguments = (column_parts, row_parts, up, latitude, valid)
+        if KERNELS.run_rows("projective_field", height, *arguments):
             return _around_vanishing_point(v, width, height)
     # ‖r × a‖²: components with both a column and a row part are squared per pixel; the
     # squares of the others are per-column or per-row terms.
