@@ -9,21 +9,27 @@ Each kernel replaces a NumPy route that stays the reference (``PFIELDS_COMPILED=
   rounded once (within half a float32 ulp, + 1e-9 px), one ulp from OpenCV's table at
   most, the validity identical to the route with OpenCV's table.
 
-Then the switch, the fallback without numba or when a kernel fails to compile, and the
-disk cache's fallback where numba finds no writable place for it. The kernels compile once
-per signature and process (and load from numba's cache afterwards).
+Each on one thread and in bands of rows on two and three (``Kernels.run_rows``): the same
+bits for every thread count. Then the threads (the count, the bands, a failing band, a
+forked child after the parent's pool ran), the switch, the fallback without numba or when a
+kernel fails to compile, and the disk cache's fallback where numba finds no writable place
+for it. The kernels compile once per signature and process (and load from numba's cache
+afterwards).
 """
 
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import math
+import multiprocessing
 import os
 import shutil
 import subprocess
 import sys
 import textwrap
+import threading
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -38,12 +44,15 @@ import pfields.cameras as cameras_package
 from pfields import _compiled as compiled
 from pfields import testing as pft
 from pfields.cameras._grid import KERNELS
+from pfields.errors import InvalidInputError, InvalidTypeError
 
 #: float64: the compiled field equals the NumPy route to this (rad).
 FLOAT64_ATOL = 1e-14
 #: float32 fields are within this of the float64 field (rad): docs/fields.md's bound.
 FLOAT32_ATOL = 1e-5
 SRC = Path(__file__).resolve().parents[2] / "src"
+#: The thread counts every kernel is run on (bands of rows, any grid split).
+THREADS = (1, 2, 3)
 
 
 @pytest.fixture(scope="module")
@@ -72,6 +81,28 @@ def numpy_route() -> Iterator[None]:
             del os.environ[compiled.ENV]
         else:
             os.environ[compiled.ENV] = old
+
+
+@contextlib.contextmanager
+def on_threads(count: int) -> Iterator[None]:
+    """The kernels on ``count`` threads for the block, in bands however small the grid."""
+    size = compiled.MIN_BAND_VALUES
+    compiled.set_threads(count)
+    compiled.MIN_BAND_VALUES = 0
+    try:
+        yield
+    finally:
+        compiled.set_threads(None)
+        compiled.MIN_BAND_VALUES = size
+
+
+def assert_same_bits(a: object, b: object) -> None:
+    """Fields or tuples of arrays with the same bits (NaN where NaN)."""
+    if isinstance(a, pf.PerspectiveField):
+        a, b = (a.up, a.latitude, a.valid), (b.up, b.latitude, b.valid)
+    for x, y in zip(a, b, strict=True):
+        assert x.dtype == y.dtype
+        np.testing.assert_array_equal(x.view(np.uint8), y.view(np.uint8))
 
 
 def up_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -107,10 +138,17 @@ def projective_cameras(draw: st.DrawFn) -> pf.Camera:
     return cam
 
 
-def check_projective(cam: pf.Camera) -> None:
-    """Both dtypes of the compiled route against the NumPy route (module docstring)."""
-    fast64 = pf.perspective_field(cam)
-    fast32 = pf.perspective_field(cam, dtype=np.float32)
+def check_projective(cam: pf.Camera, counts: tuple[int, ...] = THREADS) -> None:
+    """Both dtypes of the compiled route against the NumPy route (module docstring), on
+    each of ``counts`` threads with the same bits."""
+    fields = []
+    for count in counts:
+        with on_threads(count):
+            fields.append((pf.perspective_field(cam), pf.perspective_field(cam, dtype=np.float32)))
+    for other in fields[1:]:
+        for got, first in zip(other, fields[0], strict=True):
+            assert_same_bits(got, first)
+    fast64, fast32 = fields[0]
     with numpy_route():
         reference = pf.perspective_field(cam)
         reference32 = pf.perspective_field(cam, dtype=np.float32)
@@ -134,6 +172,7 @@ def test_the_compiled_projective_field_is_the_numpy_route(kernels, cam):
     check_projective(cam)
 
 
+@pytest.mark.parametrize("count", [1, 2])
 @pytest.mark.parametrize(
     "cam",
     [
@@ -148,8 +187,8 @@ def test_the_compiled_projective_field_is_the_numpy_route(kernels, cam):
     ],
     ids=["benchmark", "zenith in view", "warped"],
 )
-def test_the_compiled_projective_field_at_1080p(kernels, cam):
-    check_projective(cam)
+def test_the_compiled_projective_field_at_1080p(kernels, cam, count):
+    check_projective(cam, counts=(count,))
 
 
 def atan2_of(dtype: type) -> object:
@@ -256,8 +295,19 @@ def lens_block(lens: pf.Camera, target: pf.Camera) -> tuple[np.ndarray, np.ndarr
     return px, py, valid
 
 
-def check_maps(lens: pf.BrownConrady, target: pf.Pinhole) -> None:
-    px, py, valid = lens_block(lens, target)
+def check_maps(
+    lens: pf.BrownConrady, target: pf.Pinhole, counts: tuple[int, ...] = THREADS
+) -> None:
+    blocks = []
+    for count in counts:
+        with on_threads(count):
+            blocks.append(lens_block(lens, target))
+    px, py, valid = blocks[0]
+    for other in blocks[1:]:
+        if valid is None:
+            assert other[2] is None
+        else:
+            assert_same_bits(other, blocks[0])
     with numpy_route():
         cv_x, cv_y, cv_valid = lens_block(lens, target)  # OpenCV's table, pfields' validity
     if cv_valid is None:  # no fast path (a radial-only rational factor): none compiled
@@ -279,15 +329,172 @@ def test_the_compiled_maps_are_the_numpy_route(kernels, maps):
     check_maps(*maps)
 
 
-def test_the_compiled_maps_at_720p(kernels):
+@pytest.mark.parametrize("count", [1, 2])
+def test_the_compiled_maps_at_720p(kernels, count):
     """The benchmark's lens and a wide pinhole beyond its fold and its image."""
     pytest.importorskip("cv2")
     lens = pf.BrownConrady.from_fov(1280, 720, 1.2, k1=-0.1, k2=0.01, p1=1e-3, p2=-1e-3)
-    check_maps(lens, pf.undistorted(lens))
+    check_maps(lens, pf.undistorted(lens), counts=(count,))
     wide = pf.undistorted(lens, vfov=math.radians(150), width=1000, height=800)
     _, _, valid = lens_block(lens, wide)
     assert 0.05 < valid.mean() < 0.95
-    check_maps(lens, wide)
+    check_maps(lens, wide, counts=(count,))
+
+
+# -- the threads -------------------------------------------------------------------------------
+
+BENCHMARK_LENS = pf.BrownConrady.from_fov(1280, 720, 1.2, k1=-0.1, k2=0.01, p1=1e-3, p2=-1e-3)
+
+
+def recording(kernels: object, name: str, monkeypatch: pytest.MonkeyPatch) -> list[tuple]:
+    """Record each band ``kernels.name`` runs: ``(start, stop, thread)``."""
+    bands: list[tuple] = []
+    original = getattr(kernels, name)
+
+    def run(start: int, stop: int, *arguments: object) -> None:
+        bands.append((start, stop, threading.get_ident()))
+        original(start, stop, *arguments)
+
+    monkeypatch.setattr(kernels, name, run)
+    return bands
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_the_bits_are_the_same_on_1_2_and_3_threads(kernels, monkeypatch, dtype):
+    """The 1080p field and the 720p maps (through the fold and the image's edge) in 1, 2
+    and 3 bands of rows, the first on the calling thread and the others on the pool's:
+    bit for bit the same."""
+    cam = pf.Pinhole.from_degrees(1920, 1080, vfov_deg=60, roll_deg=10, pitch_deg=20, cx=864)
+    wide = pf.undistorted(BENCHMARK_LENS, vfov=math.radians(150), width=1000, height=801)
+    field_bands = recording(kernels, "projective_field", monkeypatch)
+    map_bands = recording(kernels, "distortion_tables", monkeypatch)
+    results = []
+    for count in THREADS:
+        field_bands.clear()
+        map_bands.clear()
+        compiled.set_threads(count)
+        try:
+            field = pf.perspective_field(cam, dtype=dtype)
+            block = lens_block(BENCHMARK_LENS, wide)
+        finally:
+            compiled.set_threads(None)
+        for bands, rows in ((field_bands, 1080), (map_bands, 801)):
+            edges = [rows * k // count for k in range(count + 1)]
+            assert sorted(b[:2] for b in bands) == list(itertools.pairwise(edges))
+            caller = [b for b in bands if b[2] == threading.get_ident()]
+            assert [b[:2] for b in caller] == [(0, edges[1])]  # the first band, here
+            # the others on the pool's count − 1 threads (one may take two bands)
+            assert min(1, count - 1) <= len({b[2] for b in bands}) - 1 <= count - 1
+        results.append((field, block))
+    for field, block in results[1:]:
+        assert_same_bits(field, results[0][0])
+        assert_same_bits(block, results[0][1])
+
+
+def test_the_thread_count(kernels, monkeypatch):
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    cpus = len(os.sched_getaffinity(0))
+    assert compiled.threads() == cpus
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert compiled.threads() == 1
+    monkeypatch.setenv("OMP_NUM_THREADS", str(cpus + 5))  # no more than the CPUs
+    assert compiled.threads() == cpus
+    monkeypatch.setenv("OMP_NUM_THREADS", "two")  # not a count: ignored
+    assert compiled.threads() == cpus
+    try:
+        compiled.set_threads(3)
+        assert compiled.threads() == 3  # the setting wins over the CPUs and the variable
+        compiled.set_threads(np.int64(2))
+        assert compiled.threads() == 2
+    finally:
+        compiled.set_threads(None)
+    assert compiled.threads() == cpus
+    bad = [
+        (0, InvalidInputError),
+        (compiled.MAX_THREADS + 1, InvalidInputError),
+        (1.5, InvalidTypeError),
+        (True, InvalidTypeError),
+        ("2", InvalidTypeError),
+    ]
+    for value, error in bad:
+        with pytest.raises(error, match="count"):
+            compiled.set_threads(value)
+    assert compiled.threads() == cpus
+
+
+def test_small_grids_run_in_one_band_on_the_calling_thread(kernels, monkeypatch):
+    bands = recording(kernels, "projective_field", monkeypatch)
+    compiled.set_threads(2)
+    try:
+        pf.perspective_field(camera())  # 64 × 48 × 2 values: below MIN_BAND_VALUES
+    finally:
+        compiled.set_threads(None)
+    assert bands == [(0, 48, threading.get_ident())]
+
+
+def test_a_failing_band_falls_back_after_every_band_stopped(kernels, monkeypatch):
+    """The calling thread's band fails at once; the other band still runs to its end
+    before the NumPy route overwrites the outputs."""
+    monkeypatch.setattr(compiled, "_failed", [])
+    original = kernels.projective_field
+    finished = []
+
+    def first_band_fails(start: int, stop: int, *arguments: object) -> None:
+        if start == 0:
+            raise RuntimeError("a kernel that does not compile")
+        original(start, stop, *arguments)
+        finished.append(stop)
+
+    monkeypatch.setattr(kernels, "projective_field", first_band_fails)
+    cam = pf.Pinhole.from_degrees(1280, 720, vfov_deg=60, pitch_deg=20)
+    with numpy_route():
+        reference = pf.perspective_field(cam, dtype=np.float32)
+    compiled.set_threads(2)
+    try:
+        field = pf.perspective_field(cam, dtype=np.float32)
+    finally:
+        compiled.set_threads(None)
+    assert finished == [720]
+    assert_same_bits(field, reference)
+    assert len(compiled._failed) == 1
+    monkeypatch.setattr(compiled, "_failed", [])
+
+
+def _child(expected: tuple[np.ndarray, ...], count: int) -> None:
+    """In a forked child: the kernels on ``count`` threads; exit 0 when the bits match."""
+    compiled.set_threads(count)
+    block = lens_block(BENCHMARK_LENS, pf.undistorted(BENCHMARK_LENS))
+    same = all(
+        np.array_equal(a.view(np.uint8), b.view(np.uint8))
+        for a, b in zip(block, expected, strict=True)
+    )
+    os._exit(0 if same else 3)
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="fork() is POSIX")
+def test_a_forked_child_runs_the_kernels_after_the_parents_pool_did(kernels):
+    """The parent's pool has run bands (its threads idle); a child forked then (the
+    'fork' context, as dataset workers and users' multiprocessing do) runs the kernels on
+    one and on two threads and exits: no hang, the same bits. The parent's kernels run
+    again afterwards."""
+    compiled.set_threads(2)
+    try:
+        expected = lens_block(BENCHMARK_LENS, pf.undistorted(BENCHMARK_LENS))
+        assert compiled._pool is not None  # the parent's pool ran the second band
+        context = multiprocessing.get_context("fork")
+        for count in (1, 2):
+            child = context.Process(target=_child, args=(expected, count))
+            child.start()
+            child.join(timeout=300)
+            if child.exitcode is None:
+                child.kill()
+                child.join()
+                pytest.fail(f"the forked child on {count} threads hung")
+            assert child.exitcode == 0
+        again = lens_block(BENCHMARK_LENS, pf.undistorted(BENCHMARK_LENS))
+    finally:
+        compiled.set_threads(None)
+    assert_same_bits(again, expected)
 
 
 # -- the switch and the fallbacks --------------------------------------------------------------

@@ -7,8 +7,9 @@ Reference routes: (1) the generic float64 route of every other reprojection (the
 pinhole's world directions through ``_project_c``), computed here directly; (2) OpenCV's
 ``initUndistortRectifyMap`` / ``fisheye.initUndistortRectifyMap``, K and distCoeffs
 written by hand (pixel centres at integers). Every route of the fast path is checked: the
-compiled kernel (numba installed), OpenCV's table (``PFIELDS_COMPILED=0``) and the NumPy
-one with OpenCV's table switched off as well, as on a machine without OpenCV.
+compiled kernel (numba installed) on one thread and in bands on two, OpenCV's table
+(``PFIELDS_COMPILED=0``) and the NumPy one with OpenCV's table switched off as well, as on
+a machine without OpenCV.
 """
 
 from __future__ import annotations
@@ -86,13 +87,17 @@ TARGETS = {
 }
 
 
-@pytest.fixture(params=["compiled", "opencv", "numpy"])
+@pytest.fixture(params=["compiled", "compiled on 2 threads", "opencv", "numpy"])
 def route(request, monkeypatch):
-    """The fast path: compiled (numba, when installed; for Brown–Conrady), with OpenCV's
-    tables, and without either (the NumPy projection)."""
-    if request.param == "compiled":
+    """The fast path: compiled (numba, when installed; for Brown–Conrady) on one thread and
+    in bands of rows on two, with OpenCV's tables, and without either (the NumPy
+    projection)."""
+    if request.param.startswith("compiled"):
         pytest.importorskip("numba")
         monkeypatch.setattr(compiled, "MIN_PIXELS", 0)  # these images are small
+        monkeypatch.setattr(compiled, "MIN_BAND_VALUES", 0)  # and so are their bands
+        monkeypatch.setattr(compiled, "_threads", None)  # undone after the test
+        compiled.set_threads(2 if request.param.endswith("2 threads") else 1)
     else:
         monkeypatch.setenv(compiled.ENV, "0")
     if request.param == "numpy":
