@@ -72,12 +72,30 @@ def numpy_route(function: Callable[[], object]) -> Callable[[], object]:
     return run
 
 
+def on_threads(count: int, function: Callable[[], object]) -> Callable[[], object]:
+    """``function`` with pfields' compiled kernels on ``count`` threads (``set_threads``)."""
+    from pfields import _compiled
+
+    def run() -> object:
+        _compiled.set_threads(count)
+        try:
+            return function()
+        finally:
+            _compiled.set_threads(None)
+
+    return run
+
+
 def compiled_route() -> str:
-    """Whether pfields' compiled kernels (numba) are in use: for the tables' first line."""
+    """Whether pfields' compiled kernels (numba) are in use, on how many threads: for the
+    tables' first line."""
+    from pfields import _compiled
     from pfields.cameras._grid import KERNELS
 
     if KERNELS.module() is None:
         return "compiled kernels: not in use (numba missing or PFIELDS_COMPILED=0)"
     import numba
 
-    return f"compiled kernels: numba {numba.__version__}, one thread"
+    count = _compiled.threads()
+    threads = "one thread" if count == 1 else f"{count} threads (bands of rows)"
+    return f"compiled kernels: numba {numba.__version__}, {threads}"

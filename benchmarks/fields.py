@@ -24,8 +24,11 @@ of ``benchmarks/transforms.py``) and a noisy 320² ``calibrate`` on every pixel 
 The pinhole and warped-pinhole rows run both routes in the same rounds: the compiled kernel
 (numba installed: ``pip install "pfields[fast]"``) and the NumPy route
 (``PFIELDS_COMPILED=0``); without numba the two are the same route, and the table says so.
-``--threads``: the compiled pinhole kernel on one thread against the same kernel over
-``numba.prange`` (numba's threads, 2 here), float32 and float64, CPU and wall clock.
+The compiled rows run on the default threads (``pfields._compiled.threads()``: bands of
+rows), and the pinhole's also on one thread.
+``--threads``: the compiled pinhole kernel on one thread against the same kernel in bands
+of rows on 2 and 3 threads (``pfields._compiled.set_threads``), float32 and float64, CPU
+and wall clock.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import compiled_route, machine, median_ms, numpy_route, peak_mib, table
+from _common import compiled_route, machine, median_ms, numpy_route, on_threads, peak_mib, table
 
 import pfields as pf
 from pfields import _compiled
@@ -293,6 +296,7 @@ def carried(repeat: int) -> None:
     functions: dict[str, Callable[[], object]] = {
         "floor float32": lambda: floor(WIDTH, HEIGHT, np.float32),
         "pinhole float32, compiled": field("pinhole"),
+        "pinhole float32, compiled, one thread": on_threads(1, field("pinhole")),
         "pinhole float32": numpy_route(field("pinhole")),
         "warped pinhole float32, compiled": field("warped pinhole"),
         "warped pinhole float32": numpy_route(field("warped pinhole")),
@@ -318,6 +322,8 @@ def carried(repeat: int) -> None:
     targets = [
         ("pinhole float32 field, 1920×1080, × the allocate-and-fill floor: compiled", "≤ 2.5×",
          "pinhole float32, compiled", "floor float32"),
+        ("the same, compiled on one thread", "≤ 2.5×",
+         "pinhole float32, compiled, one thread", "floor float32"),
         ("the same, NumPy route (`PFIELDS_COMPILED=0`)", "≤ 2.5×",
          "pinhole float32", "floor float32"),
         ("warped pinhole float32 field × the floor (same kernel): compiled", "—",
@@ -345,42 +351,23 @@ def carried(repeat: int) -> None:
 
 
 def threads(repeat: int) -> None:
-    """``--threads``: the pinhole field with the compiled kernel on one thread and on
-    numba's threads (the same row function over ``numba.prange``), rounds taking turns."""
-    kernels = KERNELS.module()
-    if kernels is None:
+    """``--threads``: the pinhole field with the compiled kernel on one thread and in bands
+    of rows on two and three (``set_threads``), rounds taking turns."""
+    if KERNELS.module() is None:
         print(compiled_route())
         return
-    import numba
-
-    row = kernels._projective_row_jit
-
-    @numba.njit(parallel=True, fastmath=set(kernels.FASTMATH), error_model="numpy")
-    def parallel(columns, rows, up, latitude, valid):  # the kernel's loop over prange
-        height, width = latitude.shape
-        flat_up = up.reshape(height, 2 * width)
-        for i in numba.prange(height):
-            row(columns, rows, i, flat_up[i], latitude[i], valid[i])
-
-    one = kernels.projective_field
     cam = cameras(WIDTH, HEIGHT)["pinhole"]
 
-    def field(kernel: Callable[..., None], dtype: type) -> Callable[[], object]:
-        def run() -> object:
-            kernels.projective_field = kernel
-            try:
-                return pf.perspective_field(cam, dtype=dtype)
-            finally:
-                kernels.projective_field = one
-
-        return run
+    def field(dtype: type) -> Callable[[], object]:
+        return lambda: pf.perspective_field(cam, dtype=dtype)
 
     functions: dict[str, Callable[[], object]] = {}
     for dtype in (np.float32, np.float64):
         name = np.dtype(dtype).name
         functions[f"floor {name}"] = lambda dtype=dtype: floor(WIDTH, HEIGHT, dtype)
-        functions[f"pinhole {name}, one thread"] = field(one, dtype)
-        functions[f"pinhole {name}, {numba.get_num_threads()} threads"] = field(parallel, dtype)
+        for count in (1, 2, 3):
+            threads = "one thread" if count == 1 else f"{count} threads"
+            functions[f"pinhole {name}, {threads}"] = on_threads(count, field(dtype))
     cpu, wall, load = rounds(functions, repeat)
     print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
     print(f"{WIDTH}×{HEIGHT}, {repeat} rounds taking turns; uptime: {load}\n")

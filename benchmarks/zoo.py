@@ -18,12 +18,13 @@ alike. At 1280×720:
   iterations) when kornia is installed.
 
 ``--quick``: 2 rounds (a smoke run); ``--rounds N`` otherwise (default 7). ``--maps``: only
-the map rows — OPENCV's on both routes, the compiled kernel (numba installed) and the NumPy
-route (``PFIELDS_COMPILED=0``: OpenCV's table and pfields' validity) — with their CPU-time
-ratios beside the wall-clock ones (the CPU time of the process, OpenCV's threads included:
-the work, less dependent on the load), then the stages of each (CPU ms, the same rounds):
+the map rows — OPENCV's on every route: the compiled kernel (numba installed) on the
+default threads and on one, and the NumPy route (``PFIELDS_COMPILED=0``: OpenCV's table
+and pfields' validity) — with their CPU-time ratios beside the wall-clock ones (the CPU
+time of the process, OpenCV's and pfields' threads included: the work, less dependent on
+the load), then the stages of each (CPU ms, the same rounds):
 OpenCV's own call writing into pfields' tables, the lens' block (the tables and the
-validity; OPENCV's on both routes), ``reproject_maps``, the first read of
+validity; OPENCV's on every route), ``reproject_maps``, the first read of
 ``map_x, map_y`` (derived from OpenCV's tables on demand) and ``apply`` against
 ``cv2.remap`` of an RGB uint8 image. ``--fields``: the field rows alone (no OpenCV or kornia
 rows), and for the models with tangential or prism terms the float32 field's largest
@@ -47,7 +48,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import compiled_route, machine, numpy_route, table
+from _common import compiled_route, machine, numpy_route, on_threads, table
 
 import pfields as pf
 
@@ -148,7 +149,12 @@ def pairs(w: int, h: int, fields_only: bool = False) -> list[Pair]:
         cv2.CV_32FC1,
     )
     brown_maps = partial(maps_of, brown)
-    for route, ours in (("compiled", brown_maps), ("NumPy route", numpy_route(brown_maps))):
+    routes = (
+        ("compiled", brown_maps),
+        ("compiled, one thread", on_threads(1, brown_maps)),
+        ("NumPy route", numpy_route(brown_maps)),
+    )
+    for route, ours in routes:
         out.append(
             (
                 f"undistortion maps OPENCV → undistorted() pinhole, {route}",
@@ -253,6 +259,7 @@ def map_stages(w: int, h: int) -> dict[str, Callable[[], object]]:
         block = partial(camera._pinhole_pixels, target, 0, h, x, y)
         if isinstance(camera, pf.BrownConrady):
             out[f"{name}: the lens' block, compiled (tables + validity)"] = block
+            out[f"{name}: the lens' block, compiled, one thread"] = on_threads(1, block)
             block = numpy_route(block)
         out[f"{name}: the lens' block (tables + validity)"] = block
         out[f"{name}: reproject_maps"] = partial(pf.reproject_maps, camera, target)
