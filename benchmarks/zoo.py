@@ -22,7 +22,9 @@ the map rows — OPENCV's on every route: the compiled kernel (numba installed) 
 default threads and on one, and the NumPy route (``PFIELDS_COMPILED=0``: OpenCV's table
 and pfields' validity) — with their CPU-time ratios beside the wall-clock ones (the CPU
 time of the process, OpenCV's and pfields' threads included: the work, less dependent on
-the load), then the stages of each (CPU ms, the same rounds):
+the load) and the ratio of the fastest rounds' wall clocks (each case's least
+preempted round: under load closer to the quiet machine's ratio than the median), then the
+stages of each (CPU ms, the same rounds):
 OpenCV's own call writing into pfields' tables, the lens' block (the tables and the
 validity; OPENCV's on every route), ``reproject_maps``, the first read of
 ``map_x, map_y`` (derived from OpenCV's tables on demand) and ``apply`` against
@@ -316,6 +318,7 @@ def maps_only(rounds: int) -> None:
                 f"{ref_name} {statistics.median(wall[ref_name]):.1f} / "
                 f"{statistics.median(cpu[ref_name]):.1f}",
                 ratio(wall[name], wall[ref_name]),
+                f"{min(wall[name]) / min(wall[ref_name]):.2f}×",
                 ratio(cpu[name], cpu[ref_name]),
                 target,
             ]
@@ -324,7 +327,8 @@ def maps_only(rounds: int) -> None:
           f"({cv2.getNumThreads()} threads); {compiled_route()}")  # fmt: skip
     print(f"{WIDTH}×{HEIGHT}, {rounds} rounds taking turns")
     print(f"uptime before: {before}\nuptime after:  {after}\n")
-    header = ["work", "pfields ms wall / CPU", "reference ms wall / CPU", "wall ratio", "CPU ratio"]
+    header = ["work", "pfields ms wall / CPU", "reference ms wall / CPU", "wall ratio"]
+    header += ["best wall / best wall", "CPU ratio"]
     print(table([*header, "target"], out))
     stage_rows = [
         [name, f"{statistics.median(cpu[name]):.2f}", f"{statistics.median(wall[name]):.2f}"]
