@@ -366,8 +366,8 @@ def threads(repeat: int) -> None:
         name = np.dtype(dtype).name
         functions[f"floor {name}"] = lambda dtype=dtype: floor(WIDTH, HEIGHT, dtype)
         for count in (1, 2, 3):
-            threads = "one thread" if count == 1 else f"{count} threads"
-            functions[f"pinhole {name}, {threads}"] = on_threads(count, field(dtype))
+            label = "one thread" if count == 1 else f"{count} threads"
+            functions[f"pinhole {name}, {label}"] = on_threads(count, field(dtype))
     cpu, wall, load = rounds(functions, repeat)
     print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
     print(f"{WIDTH}×{HEIGHT}, {repeat} rounds taking turns; uptime: {load}\n")
