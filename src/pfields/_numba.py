@@ -51,9 +51,15 @@ _TINY64 = float(np.finfo(np.float64).smallest_subnormal)
 _TAN_PI_8 = math.tan(math.pi / 8)
 
 
-def jit(function: F) -> F:
-    """``numba.njit`` without the GIL, cached on disk where numba finds a writable place."""
+def jit(function: F, *, inline: bool = False) -> F:
+    """``numba.njit`` without the GIL, cached on disk where numba finds a writable place.
+
+    ``inline``: inlined into its callers in numba's IR (``inline="always"``), so that a
+    literal argument removes a branch before LLVM compiles the loop around the call.
+    """
     options: dict[str, Any] = {"fastmath": set(FASTMATH), "error_model": "numpy", "nogil": True}
+    if inline:
+        options["inline"] = "always"
     try:
         compiled: F = numba.njit(cache=True, **options)(function)
     except RuntimeError:  # "cannot cache function …: no locator available"
