@@ -497,6 +497,24 @@ def test_a_forked_child_runs_the_kernels_after_the_parents_pool_did(kernels):
     assert_same_bits(again, expected)
 
 
+@given(
+    bound=st.floats(-1e6, 1e6) | st.integers(-(2**24), 2**24).map(lambda n: n - 0.5),
+    steps=st.integers(-3, 3),
+)
+def test_the_kernels_float32_bounds_decide_as_the_float64_ones(bound, steps):
+    """For every float32 ``p`` (here the float32 values around ``bound``):
+    ``p ≥ bound`` ⇔ ``p ≥ at_least(bound)`` and ``p ≤ bound`` ⇔ ``p ≤ at_most(bound)``."""
+    from pfields.cameras._distortion_grid import _float32_at_least, _float32_at_most
+
+    p = np.float32(bound)
+    for _ in range(abs(steps)):
+        p = np.nextafter(p, np.float32(math.copysign(np.inf, steps)))
+    lo, hi = _float32_at_least(bound), _float32_at_most(bound)
+    assert lo.dtype == hi.dtype == np.float32
+    assert (float(p) >= bound) == bool(p >= lo)
+    assert (float(p) <= bound) == bool(p <= hi)
+
+
 # -- the switch and the fallbacks --------------------------------------------------------------
 
 

@@ -59,36 +59,45 @@ projective_field = jit(_projective)
 
 
 def _distortion_pixel(
-    x: float, t: float, y: float, c: Any, rational: bool, e: Any, limit2: float
+    x: float, t: float, y: float, c: Any, rational: bool, e: Any, limit2: float, b: Any
 ) -> tuple[Any, Any, bool]:
     # One pixel of the undistortion maps: D(m) of m = (x, y), t = |m|², in float64,
     # OpenCV's pixels rounded once to float32, and the validity: inside the fold's disc and
-    # the float32 pixel inside [lo, w] × [lo, h]. ``e``: the row's constants (p2 + s1,
-    # p1 + s3, 2 p1 y); ``rational`` a literal at each call (inlined: one loop each).
+    # the float32 pixel inside [lo, w] × [lo, h] (``b``: float32 bounds that give the same
+    # answers for float32 pixels). ``e``: the row's constants (p2 + s1, p1 + s3, 2 p1 y);
+    # ``rational`` a literal at each call (inlined: one loop each).
     fx, fy, cx, cy, k1, k2, k3 = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
-    d1, d2, d3, p2, s2, s4, lo, w, h = c[7], c[8], c[9], c[11], c[13], c[15], c[16], c[17], c[18]
+    d1, d2, d3, p2, s2, s4 = c[7], c[8], c[9], c[11], c[13], c[15]
     radial = 1.0 + t * (k1 + t * (k2 + t * k3))
     if rational:
         radial /= 1.0 + t * (d1 + t * (d2 + t * d3))
     a = radial + (2.0 * p2 * x + e[2])
     u = np.float32(fx * (x * a + t * (e[0] + s2 * t)) + cx)
     v = np.float32(fy * (y * a + t * (e[1] + s4 * t)) + cy)
-    uu, vv = np.float64(u), np.float64(v)
-    return u, v, (t < limit2) & (uu >= lo) & (uu <= w) & (vv >= lo) & (vv <= h)
+    return u, v, (t < limit2) & (u >= b[0]) & (u <= b[1]) & (v >= b[0]) & (v <= b[2])
 
 
 def _distortion_row(
-    xn: Any, x2: Any, y: float, y2: float, c: Any, limit2: float, px: Any, py: Any, valid: Any
+    xn: Any,
+    x2: Any,
+    y: float,
+    y2: float,
+    c: Any,
+    limit2: float,
+    b: Any,
+    px: Any,
+    py: Any,
+    valid: Any,
 ) -> None:
     # One row: the fold's disc from ``y2 + x2`` as the NumPy route adds them; the loop
     # without the rational factor's division where it is 1 (the same bits: x / 1 = x)
     e = (c[11] + c[12], c[10] + c[14], 2.0 * c[10] * y)
     if c[7] != 0.0 or c[8] != 0.0 or c[9] != 0.0:
         for j in range(px.shape[0]):
-            px[j], py[j], valid[j] = _pixel(xn[j], y2 + x2[j], y, c, True, e, limit2)
+            px[j], py[j], valid[j] = _pixel(xn[j], y2 + x2[j], y, c, True, e, limit2, b)
     else:
         for j in range(px.shape[0]):
-            px[j], py[j], valid[j] = _pixel(xn[j], y2 + x2[j], y, c, False, e, limit2)
+            px[j], py[j], valid[j] = _pixel(xn[j], y2 + x2[j], y, c, False, e, limit2, b)
 
 
 def _distortion(
@@ -100,6 +109,7 @@ def _distortion(
     y2: Any,
     c: Any,
     limit2: float,
+    b: Any,
     px: Any,
     py: Any,
     valid: Any,
@@ -107,7 +117,7 @@ def _distortion(
     # x2, y2 come rounded from the caller (NumPy's xn * xn, yn * yn): no contraction of
     # y² + x² into an FMA can move the fold's test from the NumPy route's
     for i in range(start, stop):
-        _distortion_row_jit(xn, x2, yn[i], y2[i], c, limit2, px[i], py[i], valid[i])
+        _distortion_row_jit(xn, x2, yn[i], y2[i], c, limit2, b, px[i], py[i], valid[i])
 
 
 _pixel = jit(_distortion_pixel, inline=True)

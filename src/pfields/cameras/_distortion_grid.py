@@ -102,8 +102,9 @@ def _compiled_tables(
     """The tables and their validity in one compiled pass, or None (then the NumPy route).
 
     ``_compiled_kernels.distortion_tables``: the same rules as ``pinhole_pixels``' NumPy
-    route (the fold's disc from ``yn² + xn²``, the float32 pixel inside the image), the
-    pixels computed in float64 as OpenCV's table and rounded once. For a distortion on the
+    route (the fold's disc from ``yn² + xn²``, the float32 pixel inside the image: compared
+    with float32 bounds that decide as the float64 ones do), the pixels computed in float64
+    as OpenCV's table and rounded once. For a distortion on the
     perspective plane acting on the undistorted point (Brown–Conrady) with at most three
     coefficients in the numerator and the denominator of its radial factor.
     """
@@ -126,16 +127,35 @@ def _compiled_tables(
             terms.p1,
             terms.p2,
             *terms.s,
-            *bounds,
         ],
         dtype=np.float64,
     )
+    lo, w, h = bounds
+    bounds32 = np.array(
+        [_float32_at_least(lo), _float32_at_most(w), _float32_at_most(h)], dtype=np.float32
+    )
     valid = np.empty(px.shape, dtype=bool)
     x2, y2 = xn * xn, yn * yn  # as the NumPy route rounds them
-    arguments = (xn, x2, yn, y2, coefficients, limit * limit, px, py, valid)
+    arguments = (xn, x2, yn, y2, coefficients, limit * limit, bounds32, px, py, valid)
     if not KERNELS.run_rows("distortion_tables", len(yn), *arguments):
         return None
     return valid
+
+
+def _float32_at_least(bound: float) -> np.float32:
+    """The least float32 ≥ ``bound``: ``p ≥ bound`` ⇔ ``p ≥`` it, for every float32 ``p``."""
+    f: np.float32 = np.float32(bound)
+    if float(f) < bound:  # float64 comparisons (a float32 with a Python float is float32)
+        f = np.float32(np.nextafter(f, np.float32(np.inf)))
+    return f
+
+
+def _float32_at_most(bound: float) -> np.float32:
+    """The greatest float32 ≤ ``bound``: ``p ≤ bound`` ⇔ ``p ≤`` it, for every float32 ``p``."""
+    f: np.float32 = np.float32(bound)
+    if float(f) > bound:
+        f = np.float32(np.nextafter(f, np.float32(-np.inf)))
+    return f
 
 
 def _inside_by_border(px: FloatArray, py: FloatArray, lo: float, w: float, h: float) -> bool:
