@@ -1,4 +1,4 @@
-"""The optional compiled accelerator (numba): whether it is used, and its one entry point.
+"""The optional compiled accelerator (numba): whether it is used, and how kernels run.
 
 ``pip install "pfields[fast]"`` adds numba; then the paths that have a compiled kernel run
 it instead of their NumPy passes, with the same results (each kernel module is tested
