@@ -460,6 +460,28 @@ def test_a_failing_band_falls_back_after_every_band_stopped(kernels, monkeypatch
     monkeypatch.setattr(compiled, "_failed", [])
 
 
+def test_python_threads_may_call_the_kernels_at_once(kernels):
+    """Four Python threads, each running the maps and the field in bands on 2 and on 3
+    threads (the pool replaced by a larger one meanwhile): every result the same bits."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    cam = pf.Pinhole.from_degrees(640, 480, vfov_deg=70, roll_deg=5, pitch_deg=40)
+    target = pf.undistorted(BENCHMARK_LENS)
+
+    def work(count: int) -> tuple[object, ...]:
+        compiled.set_threads(count)  # the process's setting: the counts interleave
+        return (lens_block(BENCHMARK_LENS, target), pf.perspective_field(cam))
+
+    with on_threads(1):
+        expected = work(1)
+    with on_threads(2), ThreadPoolExecutor(4) as callers:
+        results = list(callers.map(work, [2, 3] * 4))
+    for block, field in results:
+        assert_same_bits(block, expected[0])
+        assert_same_bits(field, expected[1])
+    assert not compiled._failed
+
+
 def _child(expected: tuple[np.ndarray, ...], count: int) -> None:
     """In a forked child: the kernels on ``count`` threads; exit 0 when the bits match."""
     compiled.set_threads(count)
