@@ -393,7 +393,8 @@ def test_the_bits_are_the_same_on_1_2_and_3_threads(kernels, monkeypatch, dtype)
 
 def test_the_thread_count(kernels, monkeypatch):
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
-    cpus = len(os.sched_getaffinity(0))
+    has_affinity = hasattr(os, "sched_getaffinity")  # Linux
+    cpus = len(os.sched_getaffinity(0)) if has_affinity else os.cpu_count() or 1
     assert compiled.threads() == cpus
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
     assert compiled.threads() == 1
