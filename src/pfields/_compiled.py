@@ -4,7 +4,7 @@
 it instead of their NumPy passes, with the same results (each kernel module is tested
 against its NumPy route). A layer's kernels live in its own ``_compiled_kernels`` module
 (``pfields.cameras._compiled_kernels``: the pinhole and warped-pinhole field, the
-Brown–Conrady undistortion maps), which imports numba and the shared pieces of
+Brown–Conrady and Kannala–Brandt undistortion maps), which imports numba and the shared pieces of
 [`_numba`][pfields._numba]; the layer reaches them only through a
 [`Kernels`][pfields._compiled.Kernels] of this module. The environment variable
 ``PFIELDS_COMPILED=0`` selects the NumPy routes (read at every call); any other value, or

@@ -7,7 +7,9 @@ Each kernel replaces a NumPy route that stays the reference (``PFIELDS_COMPILED=
   validity identical; the kernels' ``atan2`` against NumPy's;
 - the Brown–Conrady undistortion maps: the float32 tables are the float64 projection
   rounded once (within half a float32 ulp, + 1e-9 px), one ulp from OpenCV's table at
-  most, the validity identical to the route with OpenCV's table.
+  most, the validity identical to the route with OpenCV's table;
+- the Kannala–Brandt undistortion maps: the float64 projection rounded once, the validity
+  the NumPy route's (float32 tables) except within 1e-3 px of the image's edge.
 
 Each on one thread and in bands of rows on two and three (``Kernels.run_rows``): the same
 bits for every thread count. Then the threads (the count, the bands, a failing band, a
@@ -339,6 +341,90 @@ def test_the_compiled_maps_at_720p(kernels, count):
     _, _, valid = lens_block(lens, wide)
     assert 0.05 < valid.mean() < 0.95
     check_maps(lens, wide, counts=(count,))
+
+
+@st.composite
+def kannala_brandt_maps(draw: st.DrawFn) -> tuple[pf.KannalaBrandt, pf.Pinhole]:
+    """A Kannala–Brandt lens (any of its 4 coefficients, folds inside the view included)
+    and a pinhole target of its orientation, wider or narrower than the image."""
+    w, h = draw(st.integers(2, 64)), draw(st.integers(2, 64))
+    f = draw(st.floats(0.3, 1.0)) * max(w, h)
+    ranges = {"k1": (-0.3, 0.1), "k2": (-0.05, 0.05), "k3": (-0.01, 0.01), "k4": (-3e-3, 3e-3)}
+    used = draw(st.sets(st.sampled_from(sorted(ranges))))
+    lens = pf.KannalaBrandt(
+        w,
+        h,
+        f,
+        f * draw(st.floats(0.8, 1.25)),
+        w * draw(st.floats(0.3, 0.7)),
+        h * draw(st.floats(0.3, 0.7)),
+        **{n: draw(st.floats(*ranges[n])) for n in used},
+        roll=draw(st.floats(-math.pi, math.pi)),
+        pitch=draw(st.floats(-1.4, 1.4)),
+    )
+    target = pf.undistorted(lens)
+    scale = draw(st.floats(0.1, 1.5))
+    target = target.replace(
+        width=draw(st.integers(1, 64)),
+        height=draw(st.integers(1, 64)),
+        fx=target.fx * scale,
+        fy=target.fy * scale * draw(st.floats(0.8, 1.25)),
+    )
+    return lens, target.replace(cx=target.width * draw(st.floats(0.2, 0.8)))
+
+
+def check_fisheye_maps(
+    lens: pf.KannalaBrandt, target: pf.Pinhole, counts: tuple[int, ...] = THREADS
+) -> None:
+    """The compiled tables within half a float32 ulp of the float64 projection (+ 1e-9
+    px), the same bits on every thread count; the validity the NumPy route's (float32
+    tables, ~1e-4 px from float64) except where a table lies within 1e-3 px of the image's
+    edge, and the fold's part of it exactly the NumPy route's."""
+    blocks = []
+    for count in counts:
+        with on_threads(count):
+            blocks.append(lens_block(lens, target))
+    for other in blocks[1:]:
+        assert_same_bits(other, blocks[0])
+    px, py, valid = blocks[0]
+    with numpy_route():
+        np_x, np_y, np_valid = lens_block(lens, target)
+    lo, w, h = -0.5, lens.width - 0.5, lens.height - 0.5
+    with np.errstate(invalid="ignore"):
+        near = np.zeros(px.shape, dtype=bool)
+        for table, top in ((np_x, w), (np_y, h)):
+            near |= (np.abs(table - lo) < 1e-3) | (np.abs(table - top) < 1e-3)
+    np.testing.assert_array_equal(valid[~near], np_valid[~near])
+    x, y = float64_pixels(lens, target)
+    v = valid
+    for table, exact in ((px, x), (py, y)):
+        assert np.isfinite(table[v]).all()
+        half_ulp = np.spacing(np.abs(table[v])) / 2
+        assert (np.abs(table[v] - exact[v]) <= half_ulp + 1e-9).all()
+
+
+@given(maps=kannala_brandt_maps())
+@example(maps=(pf.KannalaBrandt(40, 30, 12.0, 12.0, 20.0, 15.0, k1=-0.3), None))
+def test_the_compiled_fisheye_maps_are_the_float64_projection(kernels, maps):
+    lens, target = maps
+    if target is None:  # a fold inside the view: the rim's pixels invalid
+        target = pf.undistorted(lens, vfov=math.radians(170))
+        assert lens.fold_radius < math.pi / 2
+        assert not lens_block(lens, target)[2].all()
+    check_fisheye_maps(lens, target)
+
+
+@pytest.mark.parametrize("count", [1, 2])
+def test_the_compiled_fisheye_maps_at_720p(kernels, count):
+    """The benchmark's fisheye (150° vertical), and a wide pinhole beyond its image."""
+    lens = pf.KannalaBrandt.from_fov(
+        1280, 720, math.radians(150), k1=0.03, k2=-0.005, k3=1e-3, k4=-1e-4
+    )
+    check_fisheye_maps(lens, pf.undistorted(lens), counts=(count,))
+    wide = pf.undistorted(lens, vfov=math.radians(170), width=1000, height=800)
+    _, _, valid = lens_block(lens, wide)
+    assert 0.05 < valid.mean() < 0.95
+    check_fisheye_maps(lens, wide, counts=(count,))
 
 
 # -- the threads -------------------------------------------------------------------------------

@@ -1,6 +1,7 @@
 """The undistortion maps' fast path (a distortion lens to a pinhole of its orientation).
 
-``reproject_maps(lens, pinhole)`` takes the lens' ``_pinhole_pixels``: OpenCV's own table
+``reproject_maps(lens, pinhole)`` takes the lens' ``_pinhole_pixels``: the compiled
+kernel where numba is installed (Brown–Conrady, Kannala–Brandt), else OpenCV's own table
 where the model has one (Brown–Conrady), else the NumPy float32 projection of the
 pinhole's plane (Kannala–Brandt's by one radial factor per pixel, faster than OpenCV's).
 Reference routes: (1) the generic float64 route of every other reprojection (the
@@ -89,9 +90,9 @@ TARGETS = {
 
 @pytest.fixture(params=["compiled", "compiled on 2 threads", "opencv", "numpy"])
 def route(request, monkeypatch):
-    """The fast path: compiled (numba, when installed; for Brown–Conrady) on one thread and
-    in bands of rows on two, with OpenCV's tables, and without either (the NumPy
-    projection)."""
+    """The fast path: compiled (numba, when installed; for Brown–Conrady and Kannala–Brandt)
+    on one thread and in bands of rows on two, with OpenCV's tables, and without either
+    (the NumPy projection)."""
     if request.param.startswith("compiled"):
         pytest.importorskip("numba")
         monkeypatch.setattr(compiled, "MIN_PIXELS", 0)  # these images are small

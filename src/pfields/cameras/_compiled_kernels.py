@@ -18,7 +18,7 @@ import numpy as np
 
 from .._numba import atan2_nonnegative_x, jit
 
-__all__ = ["distortion_tables", "projective_field"]
+__all__ = ["distortion_tables", "equidistant_tables", "projective_field"]
 
 
 def _projective_row(columns: Any, rows: Any, i: int, up: Any, latitude: Any, valid: Any) -> None:
@@ -123,3 +123,59 @@ def _distortion(
 _pixel = jit(_distortion_pixel, inline=True)
 _distortion_row_jit = jit(_distortion_row)
 distortion_tables = jit(_distortion)
+
+
+#: float64's smallest normal: the radius is kept above it (``atan r = r`` there: k = P(0)).
+_TINY = float(np.finfo(np.float64).tiny)
+
+
+def _equidistant_row(
+    xn: Any,
+    x2: Any,
+    y: float,
+    y2: float,
+    c: Any,
+    limit2: float,
+    b: Any,
+    px: Any,
+    py: Any,
+    valid: Any,
+) -> None:
+    # One row of a radial-only equidistant lens' maps (Kannala–Brandt): the factor
+    # k = θ P(θ²) / r of r = |m|, θ = atan r, in float64, OpenCV's pixels rounded once to
+    # float32, the validity as in ``_distortion_pixel``
+    fx, fy, cx, cy, k1, k2, k3, k4 = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]
+    for j in range(px.shape[0]):
+        x = xn[j]
+        t = y2 + x2[j]
+        r = max(math.sqrt(t), _TINY)
+        theta = atan2_nonnegative_x(r, 1.0)
+        z = theta * theta
+        k = theta * (1.0 + z * (k1 + z * (k2 + z * (k3 + z * k4)))) / r
+        u = np.float32(fx * (k * x) + cx)
+        v = np.float32(fy * (k * y) + cy)
+        px[j] = u
+        py[j] = v
+        valid[j] = (t < limit2) & (u >= b[0]) & (u <= b[1]) & (v >= b[0]) & (v <= b[2])
+
+
+def _equidistant(
+    start: int,
+    stop: int,
+    xn: Any,
+    x2: Any,
+    yn: Any,
+    y2: Any,
+    c: Any,
+    limit2: float,
+    b: Any,
+    px: Any,
+    py: Any,
+    valid: Any,
+) -> None:
+    for i in range(start, stop):
+        _equidistant_row_jit(xn, x2, yn[i], y2[i], c, limit2, b, px[i], py[i], valid[i])
+
+
+_equidistant_row_jit = jit(_equidistant_row)
+equidistant_tables = jit(_equidistant)

@@ -6,9 +6,9 @@ A grid shortcut of a [`DistortionLens`][pfields.cameras._distortion_lens.Distort
 - [`pinhole_pixels`][pfields.cameras._distortion_grid.pinhole_pixels]: the undistortion
   maps to a pinhole of the lens' orientation are a projection of the pinhole's rays (no
   inversion): the compiled kernel where numba is installed and the model has one
-  (Brown–Conrady: tables and validity in one pass), else OpenCV's own table where the model
-  has one and OpenCV is installed, else the NumPy projection of the pinhole's plane in
-  float32; with pfields' validity.
+  (Brown–Conrady, Kannala–Brandt: tables and validity in one pass), else OpenCV's own
+  table where the model has one and OpenCV is installed, else the NumPy projection of the
+  pinhole's plane in float32; with pfields' validity.
 """
 
 from __future__ import annotations
@@ -101,35 +101,37 @@ def _compiled_tables(
 ) -> BoolArray | None:
     """The tables and their validity in one compiled pass, or None (then the NumPy route).
 
-    ``_compiled_kernels.distortion_tables``: the same rules as ``pinhole_pixels``' NumPy
-    route (the fold's disc from ``yn² + xn²``, the float32 pixel inside the image: compared
-    with float32 bounds that decide as the float64 ones do), the pixels computed in float64
-    as OpenCV's table and rounded once. For a distortion on the
-    perspective plane acting on the undistorted point (Brown–Conrady) with at most three
-    coefficients in the numerator and the denominator of its radial factor.
+    The same rules as ``pinhole_pixels``' NumPy route (the fold's disc from ``yn² + xn²``,
+    the float32 pixel inside the image: compared with float32 bounds that decide as the
+    float64 ones do), the pixels computed in float64 and rounded once to float32:
+
+    - ``_compiled_kernels.distortion_tables``: a distortion on the perspective plane
+      acting on the undistorted point (Brown–Conrady; OpenCV's table) with at most three
+      coefficients in the numerator and the denominator of its radial factor;
+    - ``_compiled_kernels.equidistant_tables``: a radial-only polynomial of the angle on
+      the equidistant plane (Kannala–Brandt; at most four coefficients).
     """
     terms = lens._terms
-    if (
-        lens.equidistant
-        or terms.after_radial
-        or max(len(terms.numerator), len(terms.denominator)) > 3
-        or not KERNELS.use(px.size)
-    ):
+    if not KERNELS.use(px.size) or terms.after_radial:
         return None
-    coefficients = np.array(
-        [
-            lens.fx,
-            lens.fy,
-            lens.cx - OPENCV_OFFSET,
-            lens.cy - OPENCV_OFFSET,
+    if lens.equidistant:
+        if not terms.radial_only or terms.denominator or len(terms.numerator) > 4:
+            return None
+        kernel = "equidistant_tables"
+        radial: tuple[float, ...] = (*terms.numerator, 0.0, 0.0, 0.0, 0.0)[:4]
+    elif max(len(terms.numerator), len(terms.denominator)) > 3:
+        return None
+    else:
+        kernel = "distortion_tables"
+        radial = (
             *(*terms.numerator, 0.0, 0.0, 0.0)[:3],
             *(*terms.denominator, 0.0, 0.0, 0.0)[:3],
             terms.p1,
             terms.p2,
             *terms.s,
-        ],
-        dtype=np.float64,
-    )
+        )
+    origin = (lens.fx, lens.fy, lens.cx - OPENCV_OFFSET, lens.cy - OPENCV_OFFSET)
+    coefficients = np.array([*origin, *radial], dtype=np.float64)
     lo, w, h = bounds
     bounds32 = np.array(
         [_float32_at_least(lo), _float32_at_most(w), _float32_at_most(h)], dtype=np.float32
@@ -137,7 +139,7 @@ def _compiled_tables(
     valid = np.empty(px.shape, dtype=bool)
     x2, y2 = xn * xn, yn * yn  # as the NumPy route rounds them
     arguments = (xn, x2, yn, y2, coefficients, limit * limit, bounds32, px, py, valid)
-    if not KERNELS.run_rows("distortion_tables", len(yn), *arguments):
+    if not KERNELS.run_rows(kernel, len(yn), *arguments):
         return None
     return valid
 
