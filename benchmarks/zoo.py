@@ -20,11 +20,11 @@ alike. At 1280×720:
 ``--quick``: 2 rounds (a smoke run); ``--rounds N`` otherwise (default 7). ``--maps``: only
 the map rows — OPENCV's on every route: the compiled kernel (numba installed) on the
 default threads and on one, and the NumPy route (``PFIELDS_COMPILED=0``: OpenCV's table
-and pfields' validity) — with their CPU-time ratios beside the wall-clock ones (the CPU
-time of the process, OpenCV's and pfields' threads included: the work, less dependent on
-the load) and the ratio of the fastest rounds' wall clocks (each case's least
-preempted round: under load closer to the quiet machine's ratio than the median), then the
-stages of each (CPU ms, the same rounds):
+and pfields' validity); OPENCV_FISHEYE's compiled and NumPy routes — with their CPU-time
+ratios beside the wall-clock ones (the CPU time of the process, OpenCV's and pfields'
+threads included: the work, less dependent on the load) and the ratio of the fastest
+rounds' wall clocks (each case's least preempted round: under load closer to the quiet
+machine's ratio than the median), then the stages of each (CPU ms, the same rounds):
 OpenCV's own call writing into pfields' tables, the lens' block (the tables and the
 validity; OPENCV's on every route), ``reproject_maps``, the first read of
 ``map_x, map_y`` (derived from OpenCV's tables on demand) and ``apply`` against
@@ -166,17 +166,19 @@ def pairs(w: int, h: int, fields_only: bool = False) -> list[Pair]:
                 "≤ 1.0×",
             )
         )
-    out.append(
-        (
-            "undistortion maps OPENCV_FISHEYE → undistorted() pinhole",
-            lambda: pf.reproject_maps(fish, pf.undistorted(fish)),
-            "cv2.fisheye.initUndistortRectifyMap",
-            lambda: cv2.fisheye.initUndistortRectifyMap(
-                opencv_k(fish), fish_dist, np.eye(3), opencv_k(fish), size, cv2.CV_32FC1
-            ),
-            "≤ 1.0×",
+    fish_maps = partial(maps_of, fish)
+    for route, ours in (("compiled", fish_maps), ("NumPy route", numpy_route(fish_maps))):
+        out.append(
+            (
+                f"undistortion maps OPENCV_FISHEYE → undistorted() pinhole, {route}",
+                ours,
+                "cv2.fisheye.initUndistortRectifyMap",
+                lambda: cv2.fisheye.initUndistortRectifyMap(
+                    opencv_k(fish), fish_dist, np.eye(3), opencv_k(fish), size, cv2.CV_32FC1
+                ),
+                "≤ 1.0×",
+            )
         )
-    )
     xs, ys = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
     pixels = np.stack([xs, ys], axis=-1).reshape(-1, 2)
     cv_pixels = (pixels - 0.5)[:, None].copy()
@@ -231,9 +233,11 @@ def map_agreement(w: int, h: int) -> str:
             opencv_k(c), np.array([c.k1, c.k2, c.p1, c.p2]), None, opencv_k(c), (w, h),
             cv2.CV_32FC1)),
         ("OPENCV, NumPy route", brown, lambda c: numpy_route(partial(maps_of, c))(), None),
-        ("OPENCV_FISHEYE", fish, maps_of, lambda c: cv2.fisheye.initUndistortRectifyMap(
+        ("OPENCV_FISHEYE, compiled", fish, maps_of, lambda c: cv2.fisheye.initUndistortRectifyMap(
             opencv_k(c), np.array([c.k1, c.k2, c.k3, c.k4]), np.eye(3), opencv_k(c), (w, h),
             cv2.CV_32FC1)),
+        ("OPENCV_FISHEYE, NumPy route", fish, lambda c: numpy_route(partial(maps_of, c))(),
+         None),
     ):  # fmt: skip
         maps = route(camera)
         if build is not None:
@@ -259,11 +263,9 @@ def map_stages(w: int, h: int) -> dict[str, Callable[[], object]]:
                 camera._opencv_table, cv2, target, 0, h, x, y
             )
         block = partial(camera._pinhole_pixels, target, 0, h, x, y)
-        if isinstance(camera, pf.BrownConrady):
-            out[f"{name}: the lens' block, compiled (tables + validity)"] = block
-            out[f"{name}: the lens' block, compiled, one thread"] = on_threads(1, block)
-            block = numpy_route(block)
-        out[f"{name}: the lens' block (tables + validity)"] = block
+        out[f"{name}: the lens' block, compiled (tables + validity)"] = block
+        out[f"{name}: the lens' block, compiled, one thread"] = on_threads(1, block)
+        out[f"{name}: the lens' block, NumPy route (tables + validity)"] = numpy_route(block)
         out[f"{name}: reproject_maps"] = partial(pf.reproject_maps, camera, target)
         out[f"{name}: reproject_maps, then map_x, map_y read"] = partial(
             read_tables, camera, target
