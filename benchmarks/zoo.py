@@ -26,7 +26,7 @@ threads included: the work, less dependent on the load) and the ratio of the fas
 rounds' wall clocks (each case's least preempted round: under load closer to the quiet
 machine's ratio than the median), then the stages of each (CPU ms, the same rounds):
 OpenCV's own call writing into pfields' tables, the lens' block (the tables and the
-validity; OPENCV's on every route), ``reproject_maps``, the first read of
+validity; each lens' on every route), ``reproject_maps``, the first read of
 ``map_x, map_y`` (derived from OpenCV's tables on demand) and ``apply`` against
 ``cv2.remap`` of an RGB uint8 image. ``--fields``: the field rows alone (no OpenCV or kornia
 rows), and for the models with tangential or prism terms the float32 field's largest
