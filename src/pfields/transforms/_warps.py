@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._blocks import row_blocks
 from .._checks import check_finite, check_homography, check_image_size, check_pair
+from .._compiled import Kernels
 from ..cameras import Camera, wrap_angle
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
@@ -47,6 +48,8 @@ RESAMPLING_WEIGHT_STEP = 1.0 / 32.0
 #: disagree by more than ~120°: the direction is undefined and the pixel invalid.
 MIN_UP_NORM = 0.5
 _EDGE = 1e-9
+#: The transforms' compiled kernels (``pfields[fast]``): ``resample_field``'s.
+KERNELS = Kernels("pfields.transforms._compiled_kernels")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -449,6 +452,33 @@ def _run_bands(function: Any, bands: list[tuple[int, int]]) -> None:
         function(*bands[0])
 
 
+def _resample_compiled(
+    up: NDArray[Any], latitude: NDArray[Any], m: NDArray[np.float64], size: Size
+) -> tuple[NDArray[Any], NDArray[Any], NDArray[np.bool_]] | None:
+    """``_resample_one`` by the compiled kernel; None when it did not run.
+
+    The kernel samples at exact positions (exact bilinear weights in float64, where the
+    NumPy route takes OpenCV's float32 interpolation) and tests the source's edges with
+    the ``_EDGE`` tolerance of the resize path.
+    """
+    if up.dtype != latitude.dtype:
+        return None
+    out_w, out_h = size
+    inverse = np.linalg.inv(m)
+    constants = np.concatenate(
+        [inverse.ravel(), m[:2, :2].ravel(), m[2, :2], [_EDGE, MIN_UP_NORM**2]]
+    ).astype(np.float64)
+    up_out = np.empty((out_h, out_w, 2), dtype=latitude.dtype)
+    lat_out = np.empty((out_h, out_w), dtype=latitude.dtype)
+    valid_out = np.empty((out_h, out_w), dtype=bool)
+    lat_in, up_in = np.ascontiguousarray(latitude), np.ascontiguousarray(up)
+    if not KERNELS.run(
+        "resample_field", 0, out_h, lat_in, up_in, constants, up_out, lat_out, valid_out
+    ):
+        return None
+    return up_out, lat_out, valid_out
+
+
 def _resample_one(
     up: NDArray[Any],
     latitude: NDArray[Any],
@@ -467,14 +497,18 @@ def _resample_one(
     its own (the map restricted to those rows), then turned into the outputs while it is
     in cache: no full-size intermediate.
     """
-    cv2 = cv2_module()
     h, w = latitude.shape
     out_w, out_h = size
-    dt = np.dtype(np.float32)
     if not valid.all():
         # Fields built with PerspectiveField already hold NaN there; make sure.
         latitude = np.where(valid, latitude, np.nan)
         up = np.where(valid[..., None], up, np.nan)
+    if KERNELS.use(out_w * out_h):
+        compiled = _resample_compiled(up, latitude, m, size)
+        if compiled is not None:
+            return compiled
+    cv2 = cv2_module()
+    dt = np.dtype(np.float32)
     packed = np.empty((h, w, 3), dtype=dt)
     lat_in = np.ascontiguousarray(latitude)
     up_in = np.ascontiguousarray(up)
