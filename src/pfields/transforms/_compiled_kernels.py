@@ -12,8 +12,12 @@ Each output row runs in chunks of ``CHUNK`` pixels through three loops, so that 
 that LLVM can vectorise are vectorised (AVX2: one loop with the table look-ups in it is
 not): the source positions (float64: the map, its division, the edge tests, the cell and
 its weights), the look-ups of the four taps of latitude and up (scalar loads), and the
-finish (validity, Jacobian, normalisation, clip, the stores). Array positions are unsigned
-(``uint64``) so that numba's negative-index wraparound does not stop the vectorisation.
+finish (validity, Jacobian, normalisation, clip, the stores). What keeps the two loops
+vectorised on AVX2 (each measured): array positions are unsigned, so that numba's
+negative-index wraparound does not stop the vectorisation; the cell's index is computed in
+32 bits (AVX2 has no 64-bit multiply; ``MAX_PIXELS = 2**28`` bounds it); the column ``x``
+is a float induction (``x += 1``, exact: integers plus 0.5), not a conversion of ``j`` (no
+AVX2 instruction converts 64-bit integers).
 """
 
 from __future__ import annotations
@@ -54,8 +58,9 @@ def _positions(
     xr, yr, wr = i01 * y + i02, i11 * y + i12, i21 * y + i22
     hi_x, hi_y = w - 1.0, h - 1.0
     dtype = tx.dtype.type
+    row = np.int32(w)
+    x = j0 + 0.5
     for j in range(n):
-        x = (j0 + j) + 0.5
         wq = i20 * x + wr
         r = 1.0 / wq
         qx = (i00 * x + xr) * r - 0.5
@@ -65,10 +70,11 @@ def _positions(
         qy = min(max(qy, 0.0), hi_y) if ok else 0.0
         x0 = np.int32(qx)
         y0 = np.int32(qy)
-        cell[j] = np.int64(y0) * w + x0
+        cell[j] = y0 * row + x0
         tx[j] = dtype(qx - x0)
         ty[j] = dtype(qy - y0)
         inside[j] = ok
+        x += 1.0
 
 
 def _sample(
@@ -82,7 +88,7 @@ def _sample(
     u0, u1 = numba.uint64(0), numba.uint64(1)
     for j in range(n):
         a, b = tx[j], ty[j]
-        k00 = cell[j]
+        k00 = numba.uint64(cell[j])
         dx = u1 if a > zero else u0
         k01 = k00 + dx
         k10 = k00 + (row if b > zero else u0)
@@ -120,10 +126,10 @@ def _finish(
     a10, a11 = dtype(c[11] - y * m20), dtype(c[12] - y * m21)
     nan, one, half_pi = dtype(math.nan), dtype(1.0), dtype(0.5 * math.pi)
     u1 = numba.uint64(1)
+    x = j0 + 0.5
     for j in range(n):
         la, vx, vy = lat_b[j], vx_b[j], vy_b[j]
         ok = inside[j] & (vx * vx + vy * vy > min_norm2) & (la == la)
-        x = (j0 + j) + 0.5
         ux = dtype(m00 - x * m20) * vx + dtype(m01 - x * m21) * vy
         uy = a10 * vx + a11 * vy
         scale = one / math.sqrt(ux * ux + uy * uy)
@@ -132,6 +138,7 @@ def _finish(
         up_out[q + q] = ux * scale if ok else nan
         up_out[q + q + u1] = uy * scale if ok else nan
         valid_out[q] = ok
+        x += 1.0
 
 
 def _resample(
@@ -154,7 +161,7 @@ def _resample(
     flat_lat_out = lat_out.reshape(out_h * out_w)
     flat_valid = valid_out.reshape(out_h * out_w)
     dtype = lat_out.dtype
-    cell = np.empty(CHUNK, np.uint64)
+    cell = np.empty(CHUNK, np.uint32)
     tx, ty = np.empty(CHUNK, dtype), np.empty(CHUNK, dtype)
     inside = np.empty(CHUNK, np.bool_)
     lat_b, vx_b, vy_b = np.empty(CHUNK, dtype), np.empty(CHUNK, dtype), np.empty(CHUNK, dtype)
