@@ -6,7 +6,7 @@ differences of the map, the validity from the documented rules (docs/transforms.
 "Resampling fields"). Tolerances (rad):
 
 - the kernel, float64 fields: latitude 1e-12, up 1e-8 (the finite-difference Jacobian);
-- the kernel, float32 fields: 2e-6 against the exact route on the float64 field (float32
+- the kernel, float32 fields: 1e-6 against the exact route on the float64 field (float32
   inputs and arithmetic, the Jacobian's condition number ≤ 3 here);
 - the NumPy route (OpenCV's float32 interpolation) for either dtype: the documented
   quantisation term, ``|∇f|/64`` per axis (OpenCV 4 quantises positions to 1/32 pixel;
@@ -46,7 +46,7 @@ from pfields.transforms._warps import KERNELS, MIN_UP_NORM
 #: threshold, may be valid in one route and not in another.
 AMBIGUOUS = 1e-6
 KERNEL64_LATITUDE, KERNEL64_UP = 1e-12, 1e-8
-KERNEL32 = 2e-6
+KERNEL32 = 1e-6
 #: The grids that take a kernel by default (the module fixture lowers it to 0).
 DEFAULT_MIN_PIXELS = compiled.MIN_PIXELS
 
