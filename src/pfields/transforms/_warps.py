@@ -396,6 +396,9 @@ def resample_field(
     pixels; bilinear remainder plus the quantisation, kept so the bound holds for both
     versions), multiplied for up vectors by the condition number of ``J``;
     [`pfields.testing.assert_equivariant`][pfields.testing.assert_equivariant] uses this bound.
+    With ``pfields[fast]`` (numba), outputs of at least ``MIN_PIXELS`` pixels take a
+    compiled kernel with exact bilinear weights and the same rules, within that bound of
+    this route (``PFIELDS_COMPILED=0`` selects this one).
     """
     check_field(field)
     if len(field.shape) < 2:
@@ -457,9 +460,10 @@ def _resample_compiled(
 ) -> tuple[NDArray[Any], NDArray[Any], NDArray[np.bool_]] | None:
     """``_resample_one`` by the compiled kernel; None when it did not run.
 
-    The kernel samples at exact positions (exact bilinear weights in float64, where the
-    NumPy route takes OpenCV's float32 interpolation) and tests the source's edges with
-    the ``_EDGE`` tolerance of the resize path.
+    The kernel computes the source positions in float64 and interpolates with exact
+    bilinear weights in the field's dtype (the NumPy route: OpenCV's float32
+    interpolation), and tests the source's edges with the ``_EDGE`` tolerance of the
+    resize path (docs/transforms.md, "Resampling fields").
     """
     if up.dtype != latitude.dtype:
         return None
