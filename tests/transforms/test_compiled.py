@@ -148,8 +148,10 @@ def gradient_bound(field: pf.PerspectiveField) -> float:
     angle = np.unwrap(np.arctan2(field.up[..., 1], field.up[..., 0]))
     worst = 0.0
     for f in (field.latitude, angle):
-        gy, gx = np.gradient(np.where(field.valid, f, np.nan))
-        g = np.abs(gx) + np.abs(gy)
+        f = np.where(field.valid, f, np.nan)
+        # An axis of one pixel is never interpolated along (its only position is 0).
+        g = sum(np.abs(np.gradient(f, axis=a)) for a in (0, 1) if f.shape[a] > 1)
+        g = np.asarray(g, dtype=np.float64)
         worst = max(worst, float(g[np.isfinite(g)].max(initial=0)) / 64)
     return worst
 
@@ -215,8 +217,8 @@ def test_both_routes_are_the_exact_route(kernels, m):
 @settings(max_examples=60, deadline=None)
 @given(
     data=st.data(),
-    width=st.integers(2, 40),
-    height=st.integers(2, 40),
+    width=st.integers(1, 40),
+    height=st.integers(1, 40),
     strength=st.floats(0.0, 0.25),
     holes=st.integers(0, 4),
     roll=st.floats(-40, 40),
