@@ -476,8 +476,8 @@ def _resample_compiled(
     lat_out = np.empty((out_h, out_w), dtype=latitude.dtype)
     valid_out = np.empty((out_h, out_w), dtype=bool)
     lat_in, up_in = np.ascontiguousarray(latitude), np.ascontiguousarray(up)
-    if not KERNELS.run(
-        "resample_field", 0, out_h, lat_in, up_in, constants, up_out, lat_out, valid_out
+    if not KERNELS.run_rows(
+        "resample_field", out_h, lat_in, up_in, constants, up_out, lat_out, valid_out
     ):
         return None
     return up_out, lat_out, valid_out
