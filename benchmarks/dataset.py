@@ -60,6 +60,51 @@ from pfields.runner import workers as runner_workers
 TASK = runner_workers._task
 
 
+#: Where the benchmark keeps the bytecode of every module its commands import, when the
+#: environment asks Python not to write ``__pycache__`` (``PYTHONDONTWRITEBYTECODE``).
+PYCACHE = Path(tempfile.gettempdir()) / f"pfields-bench-pycache-{os.getuid()}"
+
+
+def cache_bytecode() -> None:
+    """Run with the bytecode cached, as an installed package is (re-executes this script).
+
+    Where ``PYTHONDONTWRITEBYTECODE`` is set (this project's sessions set it) and the source
+    tree has no ``__pycache__``, every command compiled pfields' ~100 modules again:
+    ~40 % of its start-up, which no installed copy pays (pip compiles at install; an
+    editable one compiles on its first import). The script then runs itself again with
+    the bytecode in ``PYCACHE`` (``PYTHONPYCACHEPREFIX``; nothing is written into the
+    tree), and so do the commands and the Dask workers it starts.
+    """
+    if not sys.flags.dont_write_bytecode and "PYTHONDONTWRITEBYTECODE" not in os.environ:
+        return
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = str(PYCACHE)
+    os.execve(sys.executable, [sys.executable, *sys.argv], env)
+
+
+def bytecode_line() -> str:
+    """Whether the runs compile their modules on every start (the first line of output)."""
+    if sys.flags.dont_write_bytecode:
+        return "bytecode: not cached (every process compiles pfields again, as before session 32)"
+    prefix = sys.pycache_prefix
+    where = f"in {prefix}" if prefix else "in __pycache__"
+    return f"bytecode: cached {where}, as an installed package (--no-bytecode-cache: not)"
+
+
+def warm(source: Path, root: Path, config: ds.DatasetConfig, baseline: Path | None) -> None:
+    """One untimed run with 2 workers (and of the baseline): the bytecode cache is filled
+    and the panoramas are in the page cache before the first timed run."""
+    trees = [None] if baseline is None else [None, baseline]
+    for tree in trees:
+        out = root / "warm"
+        shutil.rmtree(out, ignore_errors=True)
+        env = {**os.environ, **({} if tree is None else {"PYTHONPATH": str(tree)})}
+        for fork_server in ("", "1"):
+            subprocess.run(dataset_args(source, out, config, 2), check=True,
+                           capture_output=True, env={**env, "BENCH_FORKSERVER": fork_server})  # fmt: skip
+            shutil.rmtree(out, ignore_errors=True)
+
+
 def make_panoramas(folder: Path, count: int) -> None:
     for seed in range(count):
         pf.write_image(folder / f"pano{seed:03d}.png", pf.synthetic_panorama(2048, 1024, seed=seed))
@@ -199,30 +244,42 @@ TURNS = (
 )
 
 
-def interleaved(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> None:
+def interleaved(
+    source: Path, root: Path, config: ds.DatasetConfig, pairs: int, baseline: Path | None
+) -> None:
     """1 worker (OpenCV on its default threads, and on one), then 2 workers, in turns; each
-    run with the CPU time others used meanwhile."""
+    run with the CPU time others used meanwhile. With ``baseline``, that source tree's 1
+    and 2 workers too, in the same turns."""
     views = len(list(source.iterdir())) * config.views_per_panorama
+    turns = list(TURNS)
+    if baseline is not None:
+        turns += [(f"baseline {label}", workers, {"PYTHONPATH": str(baseline)})
+                  for label, workers in (("1 worker", 1), ("2 workers", 2))]  # fmt: skip
     rows, quiet = [], []
     for index in range(pairs):
         runs = []
-        for _, workers, env in TURNS:
+        for _, workers, env in turns:
             out = root / f"i{workers}"
             shutil.rmtree(out, ignore_errors=True)
             runs.append(timed_once(dataset_args(source, out, config, workers), env))
-        (w1, _, _), (w1t, _, _), (w2, _, _), (w2fs, _, _) = runs
+        (w1, _, _), (w1t, _, _), (w2, _, _), (w2fs, _, _) = runs[:4]
         row = [str(index)]
         for wall, own, other in runs:
             row += [f"{wall:.2f}", f"{own:.2f}", f"{other:.2f}"]
-        rows.append([*row, f"{w1 / w2:.2f}×", f"{w1t / w2:.2f}×", f"{w1 / w2fs:.2f}×"])
+        row += [f"{w1 / w2:.2f}×", f"{w1t / w2:.2f}×", f"{w1 / w2fs:.2f}×"]
+        if baseline is not None:
+            row.append(f"{runs[4][0] / runs[5][0]:.2f}×")
+        rows.append(row)
         if max(other / wall for wall, _, other in runs) < 0.1:  # others < 10 % of a core
             quiet.append((w1 / w2, w1t / w2))
         print(rows[-1], os.getloadavg()[0], flush=True)
     print(f"\n{views} views of {config.width}×{config.height}, the runs taking turns\n")
     header = ["turn"]
-    for label, _, _ in TURNS:
+    for label, _, _ in turns:
         header += [f"{label} s", "CPU s", "others' CPU s"]
     header += ["2 workers vs 1", "vs 1 on one thread", "fork server vs 1"]
+    if baseline is not None:
+        header.append("baseline 2 vs 1")
     print(table(header, rows))
     if quiet:
         first = [q[0] for q in quiet]
@@ -551,9 +608,18 @@ def main() -> None:
                         help="the same rendering in 1 process, then 2 at once")  # fmt: skip
     parser.add_argument("--critical-path", type=int, default=0, metavar="TURNS",
                         help="1 and 2 workers traced in turns: the critical path")  # fmt: skip
+    parser.add_argument("--baseline", type=Path, metavar="SRC",
+                        help="with --pairs: also run 1 and 2 workers of this source tree "
+                             "(e.g. main's src) in the same turns")  # fmt: skip
+    parser.add_argument("--no-bytecode-cache", action="store_true",
+                        help="compile pfields on every start, as runs before session 32 "
+                             "did where PYTHONDONTWRITEBYTECODE is set")  # fmt: skip
     args = parser.parse_args()
+    if not args.no_bytecode_cache:
+        cache_bytecode()
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(machine(), "|", load)
+    print(bytecode_line())
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         source = root / "panoramas"
@@ -562,6 +628,7 @@ def main() -> None:
         views = args.panoramas * args.views
         width, height = (int(n) for n in args.size.split("x"))
         config = ds.DatasetConfig(views_per_panorama=args.views, width=width, height=height)
+        warm(source, root, config, args.baseline if args.pairs else None)
         if args.trace:
             trace(source, root, config)
             return
@@ -572,7 +639,7 @@ def main() -> None:
             critical(source, root, config, args.critical_path)
             return
         if args.pairs:
-            interleaved(source, root, config, args.pairs)
+            interleaved(source, root, config, args.pairs, args.baseline)
             return
         rows = []
         one, cpu1, other1 = command(source, root / "o1", config, 1, args.repeat)
