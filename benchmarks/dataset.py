@@ -100,8 +100,9 @@ def warm(source: Path, root: Path, config: ds.DatasetConfig, baseline: Path | No
         shutil.rmtree(out, ignore_errors=True)
         env = {**os.environ, **({} if tree is None else {"PYTHONPATH": str(tree)})}
         for fork_server in ("", "1"):
-            subprocess.run(dataset_args(source, out, config, 2), check=True,
-                           capture_output=True, env={**env, "BENCH_FORKSERVER": fork_server})  # fmt: skip
+            run_env = {**env, "BENCH_FORKSERVER": fork_server}
+            args = dataset_args(source, out, config, 2)
+            subprocess.run(args, check=True, capture_output=True, env=run_env)
             shutil.rmtree(out, ignore_errors=True)
 
 
