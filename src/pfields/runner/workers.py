@@ -21,6 +21,7 @@ from __future__ import annotations
 import collections
 import concurrent.futures
 import contextlib
+import ctypes
 import functools
 import multiprocessing
 import multiprocessing.forkserver
@@ -305,8 +306,6 @@ def _glibc() -> Any:
     """The C library with ``mallopt`` and ``malloc_trim`` (glibc's), or None."""
     if not sys.platform.startswith("linux"):
         return None
-    import ctypes  # here: only under fixed thresholds (Dask), not in every command's start
-
     try:
         libc = ctypes.CDLL(None)
         libc.mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
