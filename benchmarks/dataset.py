@@ -5,7 +5,7 @@ each field storage format with its size per view.
     python benchmarks/dataset.py --pairs 20 [--panoramas 16] [--views 32]
     python benchmarks/dataset.py --trace [--panoramas 4 --views 40 --size 512x512]
     python benchmarks/dataset.py --critical-path 4 [--panoramas 4 --views 40 --size 512x512]
-    python benchmarks/dataset.py --contention 3 [--panoramas 1 --views 40 --size 512x512]
+    python benchmarks/dataset.py --contention 3 [--writes] [--panoramas 1 --views 40 --size 512x512]
 
 The workload of issue 24 is ``--panoramas 4 --views 40 --size 512x512`` (160 views).
 
@@ -26,7 +26,8 @@ the CPU seconds of each part (serial start, tasks, fork server, the caller's oth
 after the last task), page faults per process, and each run placed on an idle 2-core
 machine as the runner places it. With ``--contention N`` it renders the same views (no
 writes, OpenCV on one thread) in one process, then in two at once: whether the second
-core doubles this machine's throughput at all.
+core doubles this machine's throughput at all; with ``--writes`` each process makes the
+whole dataset instead (``generate`` in the process: every write and the manifest).
 
 Every run makes the whole dataset into a fresh folder: reading the PNG panoramas,
 rendering, the fields, every write and the manifest. The local rows time the command
@@ -551,19 +552,49 @@ print(time.perf_counter() - start, time.process_time() - cpu, flush=True)
 """
 
 
-def contention(source: Path, config: ds.DatasetConfig, views: int, turns: int) -> None:
+#: ``--contention --writes``: one process making the whole dataset of ``source`` into its
+#: own folder (``generate`` in the process, OpenCV on one thread: every write included).
+GENERATE = """
+import shutil, sys, time
+import cv2
+cv2.setNumThreads(1)
+from pfields import dataset as ds
+config = ds.DatasetConfig(views_per_panorama={views}, width={width}, height={height})
+warm = ds.DatasetConfig(views_per_panorama=1, width=64, height=64)
+ds.generate(warm, {source!r}, sys.argv[1] + "-warm", progress=False)
+shutil.rmtree(sys.argv[1] + "-warm")
+print("ready", flush=True)
+sys.stdin.readline()  # all processes start together
+start, cpu = time.perf_counter(), time.process_time()
+ds.generate(config, {source!r}, sys.argv[1], progress=False)
+print(time.perf_counter() - start, time.process_time() - cpu, flush=True)
+"""
+
+
+def contention(
+    source: Path, root: Path, config: ds.DatasetConfig, views: int, turns: int, writes: bool
+) -> None:
     """The same rendering in 1 process, then in 2 at once: does the second core double the
-    throughput of this machine at all (shared caches, memory, the host's cores)?"""
-    panorama = str(sorted(source.iterdir())[0])
-    code = RENDER.format(width=config.width, height=config.height, panorama=panorama,
-                         views=views)  # fmt: skip
+    throughput of this machine at all (shared caches, memory, the host's cores)? With
+    ``writes``, each process makes the whole dataset (the PNGs, ``.npz`` and manifest too)."""
+    if writes:
+        code = GENERATE.format(width=config.width, height=config.height, source=str(source),
+                               views=views)  # fmt: skip
+        views *= len(list(source.iterdir()))
+    else:
+        panorama = str(sorted(source.iterdir())[0])
+        code = RENDER.format(width=config.width, height=config.height, panorama=panorama,
+                             views=views)  # fmt: skip
     rows = []
     for turn in range(turns):
         row = [str(turn)]
         for count in (1, 2):
-            procs = [subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
-                                      stdout=subprocess.PIPE, text=True)
-                     for _ in range(count)]  # fmt: skip
+            outs = [root / f"contention-{k}" for k in range(count)]
+            for out in outs:
+                shutil.rmtree(out, ignore_errors=True)
+            procs = [subprocess.Popen([sys.executable, "-c", code, str(out)],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                     for out in outs]  # fmt: skip
             for proc in procs:
                 assert proc.stdout is not None
                 assert proc.stdout.readline().strip() == "ready"
@@ -583,7 +614,8 @@ def contention(source: Path, config: ds.DatasetConfig, views: int, turns: int) -
                 row.append(f"{2 * one / wall:.2f}×")
         rows.append(row)
         print(rows[-1], os.getloadavg()[0], flush=True)
-    print(f"\n{views} views of {config.width}×{config.height} a process (no writes, OpenCV "
+    what = "the whole dataset, every write" if writes else "no writes"
+    print(f"\n{views} views of {config.width}×{config.height} a process ({what}, OpenCV "
           "on one thread), 1 process then 2 at once, in turns\n")  # fmt: skip
     print(table(["turn", "1 process wall s", "CPU ms/view", "others' CPU s",
                  "2 processes wall s", "CPU ms/view", "others' CPU s",
@@ -607,6 +639,8 @@ def main() -> None:
     parser.add_argument("--trace", action="store_true", help="every task's start and end")
     parser.add_argument("--contention", type=int, default=0, metavar="TURNS",
                         help="the same rendering in 1 process, then 2 at once")  # fmt: skip
+    parser.add_argument("--writes", action="store_true",
+                        help="with --contention: each process makes the whole dataset")  # fmt: skip
     parser.add_argument("--critical-path", type=int, default=0, metavar="TURNS",
                         help="1 and 2 workers traced in turns: the critical path")  # fmt: skip
     parser.add_argument("--baseline", type=Path, metavar="SRC",
@@ -634,7 +668,7 @@ def main() -> None:
             trace(source, root, config)
             return
         if args.contention:
-            contention(source, config, args.views, args.contention)
+            contention(source, root, config, args.views, args.contention, args.writes)
             return
         if args.critical_path:
             critical(source, root, config, args.critical_path)
