@@ -5,7 +5,7 @@ each field storage format with its size per view.
     python benchmarks/dataset.py --pairs 20 [--panoramas 16] [--views 32]
     python benchmarks/dataset.py --trace [--panoramas 4 --views 40 --size 512x512]
     python benchmarks/dataset.py --critical-path 4 [--panoramas 4 --views 40 --size 512x512]
-    python benchmarks/dataset.py --contention 3 [--panoramas 1 --views 40 --size 512x512]
+    python benchmarks/dataset.py --contention 3 [--writes] [--panoramas 1 --views 40 --size 512x512]
 
 The workload of issue 24 is ``--panoramas 4 --views 40 --size 512x512`` (160 views).
 
@@ -26,7 +26,8 @@ the CPU seconds of each part (serial start, tasks, fork server, the caller's oth
 after the last task), page faults per process, and each run placed on an idle 2-core
 machine as the runner places it. With ``--contention N`` it renders the same views (no
 writes, OpenCV on one thread) in one process, then in two at once: whether the second
-core doubles this machine's throughput at all.
+core doubles this machine's throughput at all; with ``--writes`` each process makes the
+whole dataset instead (``generate`` in the process: every write and the manifest).
 
 Every run makes the whole dataset into a fresh folder: reading the PNG panoramas,
 rendering, the fields, every write and the manifest. The local rows time the command
@@ -58,6 +59,52 @@ from pfields import dataset as ds
 from pfields.runner import workers as runner_workers
 
 TASK = runner_workers._task
+
+
+#: Where the benchmark keeps the bytecode of every module its commands import, when the
+#: environment asks Python not to write ``__pycache__`` (``PYTHONDONTWRITEBYTECODE``).
+PYCACHE = Path(tempfile.gettempdir()) / f"pfields-bench-pycache-{os.getuid()}"
+
+
+def cache_bytecode() -> None:
+    """Run with the bytecode cached, as an installed package is (re-executes this script).
+
+    Where ``PYTHONDONTWRITEBYTECODE`` is set (this project's sessions set it) and the source
+    tree has no ``__pycache__``, every command compiled pfields' ~100 modules again:
+    ~40 % of its start-up, which no installed copy pays (pip compiles at install; an
+    editable one compiles on its first import). The script then runs itself again with
+    the bytecode in ``PYCACHE`` (``PYTHONPYCACHEPREFIX``; nothing is written into the
+    tree), and so do the commands and the Dask workers it starts.
+    """
+    if not sys.flags.dont_write_bytecode and "PYTHONDONTWRITEBYTECODE" not in os.environ:
+        return
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = str(PYCACHE)
+    os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], env)  # -X … kept
+
+
+def bytecode_line() -> str:
+    """Whether the runs compile their modules on every start (the first line of output)."""
+    if sys.flags.dont_write_bytecode:
+        return "bytecode: not cached (every process compiles pfields again, as before session 32)"
+    prefix = sys.pycache_prefix
+    where = f"in {prefix}" if prefix else "in __pycache__"
+    return f"bytecode: cached {where}, as an installed package (--no-bytecode-cache: not)"
+
+
+def warm(source: Path, root: Path, config: ds.DatasetConfig, baseline: Path | None) -> None:
+    """One untimed run with 2 workers (and of the baseline): the bytecode cache is filled
+    and the panoramas are in the page cache before the first timed run."""
+    trees = [None] if baseline is None else [None, baseline]
+    for tree in trees:
+        out = root / "warm"
+        shutil.rmtree(out, ignore_errors=True)
+        env = {**os.environ, **({} if tree is None else {"PYTHONPATH": str(tree)})}
+        for fork_server in ("", "1"):
+            run_env = {**env, "BENCH_FORKSERVER": fork_server}
+            args = dataset_args(source, out, config, 2)
+            subprocess.run(args, check=True, capture_output=True, env=run_env)
+            shutil.rmtree(out, ignore_errors=True)
 
 
 def make_panoramas(folder: Path, count: int) -> None:
@@ -199,30 +246,42 @@ TURNS = (
 )
 
 
-def interleaved(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> None:
+def interleaved(
+    source: Path, root: Path, config: ds.DatasetConfig, pairs: int, baseline: Path | None
+) -> None:
     """1 worker (OpenCV on its default threads, and on one), then 2 workers, in turns; each
-    run with the CPU time others used meanwhile."""
+    run with the CPU time others used meanwhile. With ``baseline``, that source tree's 1
+    and 2 workers too, in the same turns."""
     views = len(list(source.iterdir())) * config.views_per_panorama
+    turns = list(TURNS)
+    if baseline is not None:
+        turns += [(f"baseline {label}", workers, {"PYTHONPATH": str(baseline)})
+                  for label, workers in (("1 worker", 1), ("2 workers", 2))]  # fmt: skip
     rows, quiet = [], []
     for index in range(pairs):
         runs = []
-        for _, workers, env in TURNS:
+        for _, workers, env in turns:
             out = root / f"i{workers}"
             shutil.rmtree(out, ignore_errors=True)
             runs.append(timed_once(dataset_args(source, out, config, workers), env))
-        (w1, _, _), (w1t, _, _), (w2, _, _), (w2fs, _, _) = runs
+        (w1, _, _), (w1t, _, _), (w2, _, _), (w2fs, _, _) = runs[:4]
         row = [str(index)]
         for wall, own, other in runs:
             row += [f"{wall:.2f}", f"{own:.2f}", f"{other:.2f}"]
-        rows.append([*row, f"{w1 / w2:.2f}×", f"{w1t / w2:.2f}×", f"{w1 / w2fs:.2f}×"])
+        row += [f"{w1 / w2:.2f}×", f"{w1t / w2:.2f}×", f"{w1 / w2fs:.2f}×"]
+        if baseline is not None:
+            row.append(f"{runs[4][0] / runs[5][0]:.2f}×")
+        rows.append(row)
         if max(other / wall for wall, _, other in runs) < 0.1:  # others < 10 % of a core
             quiet.append((w1 / w2, w1t / w2))
         print(rows[-1], os.getloadavg()[0], flush=True)
     print(f"\n{views} views of {config.width}×{config.height}, the runs taking turns\n")
     header = ["turn"]
-    for label, _, _ in TURNS:
+    for label, _, _ in turns:
         header += [f"{label} s", "CPU s", "others' CPU s"]
     header += ["2 workers vs 1", "vs 1 on one thread", "fork server vs 1"]
+    if baseline is not None:
+        header.append("baseline 2 vs 1")
     print(table(header, rows))
     if quiet:
         first = [q[0] for q in quiet]
@@ -493,19 +552,49 @@ print(time.perf_counter() - start, time.process_time() - cpu, flush=True)
 """
 
 
-def contention(source: Path, config: ds.DatasetConfig, views: int, turns: int) -> None:
+#: ``--contention --writes``: one process making the whole dataset of ``source`` into its
+#: own folder (``generate`` in the process, OpenCV on one thread: every write included).
+GENERATE = """
+import shutil, sys, time
+import cv2
+cv2.setNumThreads(1)
+from pfields import dataset as ds
+config = ds.DatasetConfig(views_per_panorama={views}, width={width}, height={height})
+warm = ds.DatasetConfig(views_per_panorama=1, width=64, height=64)
+ds.generate(warm, {source!r}, sys.argv[1] + "-warm", progress=False)
+shutil.rmtree(sys.argv[1] + "-warm")
+print("ready", flush=True)
+sys.stdin.readline()  # all processes start together
+start, cpu = time.perf_counter(), time.process_time()
+ds.generate(config, {source!r}, sys.argv[1], progress=False)
+print(time.perf_counter() - start, time.process_time() - cpu, flush=True)
+"""
+
+
+def contention(
+    source: Path, root: Path, config: ds.DatasetConfig, views: int, turns: int, writes: bool
+) -> None:
     """The same rendering in 1 process, then in 2 at once: does the second core double the
-    throughput of this machine at all (shared caches, memory, the host's cores)?"""
-    panorama = str(sorted(source.iterdir())[0])
-    code = RENDER.format(width=config.width, height=config.height, panorama=panorama,
-                         views=views)  # fmt: skip
+    throughput of this machine at all (shared caches, memory, the host's cores)? With
+    ``writes``, each process makes the whole dataset (the PNGs, ``.npz`` and manifest too)."""
+    if writes:
+        code = GENERATE.format(width=config.width, height=config.height, source=str(source),
+                               views=views)  # fmt: skip
+        views *= len(list(source.iterdir()))
+    else:
+        panorama = str(sorted(source.iterdir())[0])
+        code = RENDER.format(width=config.width, height=config.height, panorama=panorama,
+                             views=views)  # fmt: skip
     rows = []
     for turn in range(turns):
         row = [str(turn)]
         for count in (1, 2):
-            procs = [subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
-                                      stdout=subprocess.PIPE, text=True)
-                     for _ in range(count)]  # fmt: skip
+            outs = [root / f"contention-{k}" for k in range(count)]
+            for out in outs:
+                shutil.rmtree(out, ignore_errors=True)
+            procs = [subprocess.Popen([sys.executable, "-c", code, str(out)],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                     for out in outs]  # fmt: skip
             for proc in procs:
                 assert proc.stdout is not None
                 assert proc.stdout.readline().strip() == "ready"
@@ -525,7 +614,8 @@ def contention(source: Path, config: ds.DatasetConfig, views: int, turns: int) -
                 row.append(f"{2 * one / wall:.2f}×")
         rows.append(row)
         print(rows[-1], os.getloadavg()[0], flush=True)
-    print(f"\n{views} views of {config.width}×{config.height} a process (no writes, OpenCV "
+    what = "the whole dataset, every write" if writes else "no writes"
+    print(f"\n{views} views of {config.width}×{config.height} a process ({what}, OpenCV "
           "on one thread), 1 process then 2 at once, in turns\n")  # fmt: skip
     print(table(["turn", "1 process wall s", "CPU ms/view", "others' CPU s",
                  "2 processes wall s", "CPU ms/view", "others' CPU s",
@@ -549,11 +639,22 @@ def main() -> None:
     parser.add_argument("--trace", action="store_true", help="every task's start and end")
     parser.add_argument("--contention", type=int, default=0, metavar="TURNS",
                         help="the same rendering in 1 process, then 2 at once")  # fmt: skip
+    parser.add_argument("--writes", action="store_true",
+                        help="with --contention: each process makes the whole dataset")  # fmt: skip
     parser.add_argument("--critical-path", type=int, default=0, metavar="TURNS",
                         help="1 and 2 workers traced in turns: the critical path")  # fmt: skip
+    parser.add_argument("--baseline", type=Path, metavar="SRC",
+                        help="with --pairs: also run 1 and 2 workers of this source tree "
+                             "(e.g. main's src) in the same turns")  # fmt: skip
+    parser.add_argument("--no-bytecode-cache", action="store_true",
+                        help="compile pfields on every start, as runs before session 32 "
+                             "did where PYTHONDONTWRITEBYTECODE is set")  # fmt: skip
     args = parser.parse_args()
+    if not args.no_bytecode_cache:
+        cache_bytecode()
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(machine(), "|", load)
+    print(bytecode_line())
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         source = root / "panoramas"
@@ -562,17 +663,18 @@ def main() -> None:
         views = args.panoramas * args.views
         width, height = (int(n) for n in args.size.split("x"))
         config = ds.DatasetConfig(views_per_panorama=args.views, width=width, height=height)
+        warm(source, root, config, args.baseline if args.pairs else None)
         if args.trace:
             trace(source, root, config)
             return
         if args.contention:
-            contention(source, config, args.views, args.contention)
+            contention(source, root, config, args.views, args.contention, args.writes)
             return
         if args.critical_path:
             critical(source, root, config, args.critical_path)
             return
         if args.pairs:
-            interleaved(source, root, config, args.pairs)
+            interleaved(source, root, config, args.pairs, args.baseline)
             return
         rows = []
         one, cpu1, other1 = command(source, root / "o1", config, 1, args.repeat)
