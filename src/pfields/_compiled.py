@@ -57,6 +57,7 @@ __all__ = [
     "Kernels",
     "enabled",
     "set_threads",
+    "stop_pool",
     "threads",
 ]
 
@@ -267,8 +268,12 @@ def _the_pool(workers: int) -> ThreadPoolExecutor:
         return pool
 
 
-def _shutdown_pool() -> None:
-    """Before a fork: join the pool's threads (a child then starts with none)."""
+def stop_pool() -> None:
+    """Join the kernels' pool threads (before every fork; the next kernel makes a new pool).
+
+    So a child starts with no thread of this module; and a caller that forks only when it
+    is single-threaded (``runner.workers``) can stop the pool first.
+    """
     global _pool
     with _pool_lock:
         pool, _pool = _pool, None
@@ -284,4 +289,4 @@ def _forget_pool() -> None:
 
 
 if hasattr(os, "register_at_fork"):  # POSIX
-    os.register_at_fork(before=_shutdown_pool, after_in_child=_forget_pool)
+    os.register_at_fork(before=stop_pool, after_in_child=_forget_pool)

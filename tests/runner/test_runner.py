@@ -510,3 +510,28 @@ def test_opencv_follows_omp_num_threads_outside_own_pools(value, expected):
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == expected.split()
+
+
+def compiled_threads() -> int:
+    from pfields import _compiled
+
+    return _compiled.threads()
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_an_own_pools_worker_runs_the_compiled_kernels_on_its_threads(threads):
+    # the kernels' bands follow the pool's `threads`, as OpenCV's threads do
+    with runner.process_pool(1, threads=threads) as pool:
+        assert pool.submit(compiled_threads).result() == threads
+
+
+def test_the_compiled_kernels_idle_threads_do_not_stop_a_fork():
+    from pfields import _compiled
+
+    before = threading.active_count()
+    _compiled._the_pool(1).submit(int).result()  # the pool a two-band kernel leaves idle
+    assert threading.active_count() == before + 1
+    forkable = workers._forkable()
+    assert threading.active_count() == before  # joined: a fork takes no idle thread along
+    if before == 1:
+        assert forkable == ("fork" in multiprocessing.get_all_start_methods())

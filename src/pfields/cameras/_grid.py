@@ -31,7 +31,7 @@ __all__ = [
 ]
 
 #: The cameras' compiled kernels (``pfields[fast]``): the pinhole and warped-pinhole field,
-#: the Brown–Conrady undistortion maps.
+#: the Brown–Conrady and Kannala–Brandt undistortion maps.
 KERNELS = Kernels("pfields.cameras._compiled_kernels")
 #: Pixels per block of rows (bounds the temporaries and keeps them in cache).
 BLOCK = 1 << 14

@@ -34,6 +34,7 @@ from collections.abc import Callable, Iterable, Iterator
 from types import FrameType
 from typing import Any, TypeVar
 
+from .. import _compiled
 from .._checks import as_list, check_count
 from .._opencv import opencv
 from ..errors import InvalidTypeError
@@ -122,6 +123,7 @@ def _start_worker(owner: int, threads: int) -> None:
     threading.Thread(target=_watch_parent, args=(owner,), daemon=True).start()
     with contextlib.suppress(ImportError):  # tasks that need OpenCV say so themselves
         opencv().setNumThreads(threads)
+    _compiled.set_threads(min(threads, _compiled.MAX_THREADS))  # the kernels' bands, alike
     _threads_set = True
 
 
@@ -165,7 +167,10 @@ def allow_fork() -> None:
 
 def _forkable() -> bool:
     """Whether a pool may fork this process now (one Python thread, ``fork`` exists)."""
-    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return False
+    _compiled.stop_pool()  # the compiled kernels' idle threads (joined before a fork anyway)
+    return threading.active_count() == 1
 
 
 def process_pool(
@@ -178,8 +183,8 @@ def process_pool(
     workers : int
         Number of processes, in ``[1, MAX_WORKERS]``.
     threads : int, optional
-        OpenCV threads per process (default 1: one process per core), in
-        ``[1, MAX_WORKERS]``.
+        OpenCV's threads per process, and the compiled kernels' (default 1: one process
+        per core), in ``[1, MAX_WORKERS]``.
     preload : tuple of str, optional
         Modules the fork server imports once, before it forks the workers (the modules
         of the tasks), so that a worker starts in milliseconds.
