@@ -40,6 +40,7 @@ LAYERS: dict[str, int] = {
     "_fastmath": 0,
     "_compiled": 0,
     "_numba": 0,
+    "_crc": 0,
     "conventions": 0,
     "limits": 0,
     "cameras": 1,
@@ -77,6 +78,7 @@ CORE = (
     "_fastmath",
     "_compiled",
     "_numba",
+    "_crc",
     "conventions",
     "limits",
 )

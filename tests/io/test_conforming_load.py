@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pfields as pf
-from pfields.io import fields as io_fields
+from pfields.io import _archive as io_archive
 
 
 def constructed(up, lat, valid):
@@ -59,7 +59,7 @@ def test_fields_pfields_writes_take_the_fast_path(tmp_path, camera, dtype, monke
     def no_constructor(*args, **kwargs):
         raise AssertionError("the constructor ran on a conforming file")
 
-    monkeypatch.setattr(io_fields, "PerspectiveField", type("P", (), {
+    monkeypatch.setattr(io_archive, "PerspectiveField", type("P", (), {
         "__init__": no_constructor, "unchecked": staticmethod(pf.PerspectiveField.unchecked)
     }))  # fmt: skip
     out = pf.load_field(path)
@@ -133,4 +133,4 @@ def test_any_file_loads_as_the_constructor_builds_it(
     else:
         assert same(got, expected)
     if kind in ("scale", "nan_valid", "inf", "big_lat", "deg", "zero", "nan_up"):
-        assert io_fields._conforming_field({"up": up, "latitude": lat, "valid": valid}) is None
+        assert io_archive.conforming_field({"up": up, "latitude": lat, "valid": valid}) is None

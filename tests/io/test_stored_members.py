@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import pfields as pf
-from pfields.io import fields as io_fields
+from pfields.io import _archive as io_archive
 
 CAM = pf.Pinhole.from_degrees(48, 36, vfov_deg=60, roll_deg=7, pitch_deg=-11)
 
@@ -28,7 +28,7 @@ def zipfile_arrays(path: Path) -> dict[str, np.ndarray]:
 
 
 def read_arrays(path: Path) -> dict[str, np.ndarray]:
-    with io_fields._Archive(path) as archive:
+    with io_archive.Archive(path) as archive:
         return {k: archive.read(k, *archive.header(k)) for k in ("latitude", "up", "valid")}
 
 
