@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._backend import is_array, namespace, to_numpy
 from .._checks import check_bool, check_mask, check_unit_interval
+from .._compiled import Kernels
 from .._fastmath import atan2_float64
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
@@ -23,6 +24,10 @@ __all__ = ["apfd", "latitude_error", "pfd", "up_error"]
 
 FloatArray = NDArray[np.floating[Any]]
 T = TypeVar("T")
+
+#: The compiled per-pixel errors (``pfields[fast]``; ``_compiled_kernels``): the same bits
+#: as ``_grid_errors``' NumPy passes, in one pass.
+KERNELS = Kernels("pfields.metrics._compiled_kernels")
 
 
 def _library(field: PerspectiveField) -> str:
@@ -298,21 +303,51 @@ def selected_errors(
     """Up and latitude errors (float64, radians) of the selected pixels, flattened."""
     # Errors over the whole grid, then one 1-D selection: indexing (H, W, 2) with an
     # (H, W) mask first would copy three times as much, slowly.
-    if a.up.dtype == b.up.dtype == np.float32:
-        up = _up_angle_of_float32(a.up, b.up)
-    else:
-        up = np.asarray(
-            _up_angle(a.up.astype(np.float64, copy=False), b.up.astype(np.float64, copy=False)),
-            dtype=np.float64,
-        )
-    # In float64 by the ufunc's own casting (no widened copies), then in place.
-    latitude: NDArray[np.float64] = np.empty(a.latitude.shape)  # an array even for 0-d
-    np.subtract(a.latitude, b.latitude, out=latitude, dtype=np.float64)
-    np.abs(latitude, out=latitude)
+    up, latitude = _grid_errors(a.up, b.up, a.latitude, b.latitude)
     if selection.all():
         return up.reshape(-1), latitude.reshape(-1)
     flat = selection.reshape(-1)
     return up.reshape(-1)[flat], latitude.reshape(-1)[flat]
+
+
+def _grid_errors(
+    up_a: FloatArray, up_b: FloatArray, latitude_a: FloatArray, latitude_b: FloatArray
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Up and latitude errors (float64, radians) at every pixel of two NumPy fields.
+
+    The compiled kernel (``KERNELS``) for two fields of one dtype on a grid large enough,
+    else NumPy's passes; the same bits either way (``_compiled_kernels``).
+    """
+    shape = latitude_a.shape
+    dtypes = {up_a.dtype, up_b.dtype, latitude_a.dtype, latitude_b.dtype}
+    one = len(dtypes) == 1 and dtypes <= {np.dtype(np.float32), np.dtype(np.float64)}
+    if one and KERNELS.use(latitude_a.size):
+        columns = shape[-1] if shape else 1
+        rows = latitude_a.size // max(columns, 1)
+        up: NDArray[np.float64] = np.empty(shape)
+        latitude: NDArray[np.float64] = np.empty(shape)
+        grids = (
+            up_a.reshape(rows, 2 * columns),
+            up_b.reshape(rows, 2 * columns),
+            latitude_a.reshape(rows, columns),
+            latitude_b.reshape(rows, columns),
+            up.reshape(rows, columns),
+            latitude.reshape(rows, columns),
+        )
+        if KERNELS.run("errors", 0, rows, *grids):
+            return up, latitude
+    if up_a.dtype == up_b.dtype == np.float32:
+        up = _up_angle_of_float32(up_a, up_b)
+    else:
+        up = np.asarray(
+            _up_angle(up_a.astype(np.float64, copy=False), up_b.astype(np.float64, copy=False)),
+            dtype=np.float64,
+        )
+    # In float64 by the ufunc's own casting (no widened copies), then in place.
+    latitude = np.empty(shape)  # an array even for 0-d
+    np.subtract(latitude_a, latitude_b, out=latitude, dtype=np.float64)
+    np.abs(latitude, out=latitude)
+    return up, latitude
 
 
 @overload
