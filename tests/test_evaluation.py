@@ -352,3 +352,52 @@ def test_a_mask_dir_that_is_no_path_is_named(folders):
         pf.evaluation.evaluate_paths(pred, gt, protocol=np.array([]))
     with pytest.raises(pf.InvalidTypeError, match="on_row must be callable"):
         pf.evaluation.evaluate_paths(pred, gt, on_row=math.nan)
+
+
+def test_threads_give_the_same_bytes(many, capsys):
+    """Two threads (the default) and one give the same output, byte for byte, in order."""
+    pred, gt = many
+    outputs = {}
+    for threads in ("1", "2", "5"):
+        for form in ("--json", "--jsonl", "--csv"):
+            status, out, err = run(capsys, pred, gt, form, "--protocol", "pooled",
+                                   "--threads", threads)  # fmt: skip
+            assert status == 1
+            assert err.count("\n") == 1  # the malformed one, named
+            outputs[threads, form] = out
+    for form in ("--json", "--jsonl", "--csv"):
+        assert outputs["2", form] == outputs["1", form] == outputs["5", form]
+    names = [json.loads(line).get("name") for line in outputs["2", "--jsonl"].splitlines()]
+    assert names[:-1] == [f"v{k:02d}.npz" for k in range(24)]
+
+
+def test_pairs_run_on_threads_of_this_process(many, monkeypatch):
+    import threading
+
+    import pfields.evaluation as evaluation
+
+    seen = set()
+    real = evaluation._evaluate_one
+
+    def spy(*arguments):
+        seen.add(threading.current_thread().name.split("_")[0])
+        return real(*arguments)
+
+    monkeypatch.setattr(evaluation, "_evaluate_one", spy)
+    pred, gt = many
+    two = evaluation.evaluate_paths(pred, gt)
+    assert seen == {"pfields-evaluate"}
+    seen.clear()
+    one = evaluation.evaluate_paths(pred, gt, threads=1)
+    assert seen == {"MainThread"}
+    assert one.as_dict() == two.as_dict()
+    with pytest.raises(pf.InvalidInputError, match="threads must be a whole number in"):
+        evaluation.evaluate_paths(pred, gt, threads=0)
+
+
+def test_bad_thread_counts_are_usage_errors(many, capsys):
+    pred, gt = many
+    for bad in ("0", "65"):
+        status, _, err = run(capsys, pred, gt, "--threads", bad)
+        assert status == 2
+        assert f"--threads must lie in [1, 64]; got {bad}" in err

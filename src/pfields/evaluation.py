@@ -24,6 +24,7 @@ the ``"pooled"`` protocol (16 bytes per pixel: 10k pairs of 1024×768 need 126 G
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import csv
 import dataclasses
 import io
@@ -38,7 +39,7 @@ from typing import Any, TextIO, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from ._checks import check_finite, check_path, is_choice
+from ._checks import check_count, check_finite, check_path, is_choice
 from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .interop.files import load_any_field
 from .io import read_image
@@ -49,6 +50,7 @@ __all__ = [
     "COLUMNS",
     "MIN_PAIRS_PER_PROCESS",
     "PAIRS_PER_TASK",
+    "THREADS",
     "Evaluation",
     "Row",
     "csv_header",
@@ -62,6 +64,11 @@ __all__ = [
 PAIRS_PER_TASK = 4
 #: Local processes are started only for at least this many pairs each.
 MIN_PAIRS_PER_PROCESS = 8
+#: Pairs evaluated at once by threads of this process when no process is started: while
+#: one thread computes a pair's errors, the other reads the next pair (the CRC, the reads
+#: and NumPy's and the compiled kernels' passes release the GIL), so one process uses two
+#: cores without the start of worker processes.
+THREADS = 2
 
 #: The per-image columns of the CSV output.
 COLUMNS = (
@@ -225,6 +232,7 @@ def iter_rows(
     keep_pixels: bool = False,
     executor: concurrent.futures.Executor | None = None,
     workers: int = 1,
+    threads: int = THREADS,
     progress: bool = False,
     stream: TextIO | None = None,
 ) -> Iterator[Row]:
@@ -248,6 +256,10 @@ def iter_rows(
         Without ``executor``: local processes (``0``: one per core; ``1``: this process);
         started only for at least
         ``MIN_PAIRS_PER_PROCESS`` pairs each.
+    threads : int, optional
+        When the pairs are evaluated in this process (no ``executor``, no process
+        started): how many at once, by threads (default ``THREADS``, 2; ``1``: one after
+        the other). The rows, and so every output, are the same whatever the number.
     progress : bool, optional
         Draw a progress bar (pairs, rate, ETA) on ``stream`` (default ``sys.stderr``).
 
@@ -259,6 +271,7 @@ def iter_rows(
         On Ctrl-C or ``SIGTERM`` (local workers are ended at once).
     """
     t = check_finite("threshold_deg", threshold_deg)
+    threads = check_count("threads", threads, 1, 64)
     pairs, failures = _pairs(check_path("pred", pred), check_path("gt", gt))
     missing = dict(failures)
     masks = None if mask_dir is None else check_path("mask_dir", mask_dir)
@@ -272,14 +285,17 @@ def iter_rows(
             min_items_per_process=MIN_PAIRS_PER_PROCESS,
             preload=(__name__,),
         ) as pool,
+        _threads(pool, min(threads, len(pairs))) as local,
     ):
         run = secrets.token_hex(8)
+        runner = pool if local is None else local
+        # one pair a task on threads (they share the pairs evenly to the last one)
+        size = PAIRS_PER_TASK if local is None else 1
         tasks = (
-            (pairs[i : i + PAIRS_PER_TASK], masks, t, keep_pixels, run)
-            for i in range(0, len(pairs), PAIRS_PER_TASK)
+            (pairs[i : i + size], masks, t, keep_pixels, run) for i in range(0, len(pairs), size)
         )
         names = sorted(missing)
-        for rows in imap(pool, _evaluate_task, tasks, window=2 * pool_size(pool) + 2):
+        for rows in imap(runner, _evaluate_task, tasks, window=2 * pool_size(runner) + 2):
             for row in rows:
                 while names and names[0] < row.name:  # unmatched names, in their place
                     name = names.pop(0)
@@ -291,6 +307,24 @@ def iter_rows(
             yield Row(name, failure=missing[name])
 
 
+@contextlib.contextmanager
+def _threads(
+    pool: concurrent.futures.Executor | None, count: int
+) -> Iterator[concurrent.futures.ThreadPoolExecutor | None]:
+    """``count`` threads of this process when the work stays here (``pool`` None), else None.
+
+    On the way out, the pairs not started are cancelled and the running ones finished.
+    """
+    if pool is not None or count < 2:
+        yield None
+        return
+    local = concurrent.futures.ThreadPoolExecutor(count, thread_name_prefix="pfields-evaluate")
+    try:
+        yield local
+    finally:
+        local.shutdown(wait=True, cancel_futures=True)
+
+
 def evaluate_paths(
     pred: Path,
     gt: Path,
@@ -300,6 +334,7 @@ def evaluate_paths(
     protocol: str = "paper",
     executor: concurrent.futures.Executor | None = None,
     workers: int = 1,
+    threads: int = THREADS,
     progress: bool = False,
     on_row: Callable[[Row], None] | None = None,
 ) -> Evaluation:
@@ -315,7 +350,7 @@ def evaluate_paths(
         Threshold of the ``*_within`` fractions, degrees.
     protocol : {"paper", "pooled", "evaluator"}, optional
         Passed to [`pfields.aggregate`][pfields.aggregate].
-    executor, workers, progress
+    executor, workers, threads, progress
         As in [`iter_rows`][pfields.evaluation.iter_rows].
     on_row : callable, optional
         Called with every [`Row`][pfields.evaluation.Row] as it comes (e.g. to write it).
@@ -347,6 +382,7 @@ def evaluate_paths(
         keep_pixels=protocol == "pooled",
         executor=executor,
         workers=workers,
+        threads=threads,
         progress=progress,
     )
     for row in rows:

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..evaluation import Row, csv_header, csv_row, evaluate_paths, json_row
+from ..evaluation import THREADS, Row, csv_header, csv_row, evaluate_paths, json_row
 from ._common import EXIT_STATUS, add_command
 from ._jobs import add_executor_arguments, executor_from, run_job
 
@@ -72,6 +72,15 @@ def register(subparsers: Any) -> None:
         help="print JSON lines: one object per image (or failure), then {'summary': ...}",
     )
     add_executor_arguments(parser)
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=THREADS,
+        metavar="N",
+        help=f"pairs evaluated at once by threads of this process when no worker process "
+        f"is started (default {THREADS}: one reads the next pair while the other computes; "
+        "1: one at a time); the output is the same",
+    )
     shown = parser.add_mutually_exclusive_group()
     shown.add_argument(
         "--progress", action="store_true", help="progress bar on stderr (default: on a terminal)"
@@ -87,6 +96,11 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"pfields evaluate: --threshold-deg must lie in (0, 180]; got {threshold}",
             file=sys.stderr,
+        )
+        return 2
+    if not 1 <= args.threads <= 64:
+        print(
+            f"pfields evaluate: --threads must lie in [1, 64]; got {args.threads}", file=sys.stderr
         )
         return 2
     progress = args.progress or (not args.quiet and sys.stderr.isatty())
@@ -111,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
                 protocol=args.protocol,
                 executor=executor,
                 workers=args.workers,
+                threads=args.threads,
                 progress=progress,
                 on_row=on_row,
             )
