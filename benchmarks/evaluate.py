@@ -7,12 +7,14 @@ Rows, in one run on the same files, each the whole command (``pfields evaluate P
 --json``) from start to exit with its CPU time over all its processes: with
 ``--baseline``, pfields 0.1.0's own command (``PYTHONPATH`` set to that source tree; the
 ratios are then against it); today's code with every field through the
-``PerspectiveField`` constructor (the 0.1 way to load); the load that checks a conforming
-file in a few passes, and that with ``--workers 2``. Also the parts of one pair (load,
+``PerspectiveField`` constructor (the 0.1 way to load); today's command one pair at a
+time (``--threads 1``) without and with ``pfields[fast]`` (``PFIELDS_COMPILED=0
+PFIELDS_CRC=zlib``: the NumPy route and zlib's CRC, as without the extra), the default
+two threads without and with it, and ``--workers 2``. Also the parts of one pair (load,
 checks, ``field_errors``), each the median of its CPU time taken in turns (less sensitive
-to other processes than wall-clock time), with the floor of the reading: ``zlib.crc32``
-over the file's bytes, which every read of a stored member pays. ``--parts-only`` skips
-the commands.
+to other processes than wall-clock time), with the floor of the reading: the CRC-32 over
+the file's bytes (zlib's and ISA-L's), which every read of a stored member pays.
+``--parts-only`` skips the commands. The tables print as Markdown rows, ready to paste.
 """
 
 from __future__ import annotations
@@ -33,13 +35,19 @@ import numpy as np
 from _common import machine, table
 
 import pfields as pf
-from pfields.io import fields as io_fields
+from pfields import _crc
+from pfields.io import _archive
 from pfields.metrics import per_pixel
+
+try:
+    from isal.isal_zlib import crc32 as isal_crc32
+except ImportError:  # without pfields[fast]
+    isal_crc32 = None
 
 
 def read_arrays(path: Path) -> dict[str, np.ndarray]:
     """The three members of a field file, read as ``load_field`` reads them."""
-    with io_fields._Archive(path) as archive:
+    with _archive.Archive(path) as archive:
         return {k: archive.read(k, *archive.header(k)) for k in ("latitude", "up", "valid")}
 
 
@@ -61,10 +69,10 @@ def make_pairs(root: Path, count: int, dtype: type) -> tuple[Path, Path]:
 #: waited for, so that the CPU time of its workers counts in this process's children's.
 COMMAND = """
 import multiprocessing.forkserver, sys
-import pfields.io.fields as files
+import pfields.io._archive as archive
 from pfields.cli import main
 if sys.argv[1] == "0.1":
-    files._conforming_field = lambda arrays: None  # the constructor, always
+    archive.conforming_field = lambda arrays: None  # the constructor, always
 status = main(["evaluate", *sys.argv[2:], "--json", "--quiet"])
 getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
 sys.exit(status)
@@ -79,11 +87,20 @@ sys.exit(main(["evaluate", *sys.argv[1:], "--json"]))
 """
 
 
-def command(repeat: int, *args: str, baseline: Path | None = None) -> tuple[float, float]:
+#: The environment of a command without ``pfields[fast]``'s effects: NumPy and zlib.
+PLAIN = {"PFIELDS_COMPILED": "0", "PFIELDS_CRC": "zlib"}
+#: ... and with them (the kernels and ISA-L's CRC when installed).
+FAST = {"PFIELDS_COMPILED": "1", "PFIELDS_CRC": "isal"}
+
+
+def command(
+    repeat: int, *args: str, baseline: Path | None = None, env: dict[str, str] | None = None
+) -> tuple[float, float]:
     """Median wall-clock and CPU seconds (all processes) of the command."""
     times, cpus = [], []
     code = COMMAND if baseline is None else BASELINE
-    env = None if baseline is None else {**os.environ, "PYTHONPATH": str(baseline)}
+    extra = {"PYTHONPATH": str(baseline)} if baseline is not None else {}
+    env = {**os.environ, **FAST, **(env or {}), **extra}
     for _ in range(repeat):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
@@ -108,10 +125,10 @@ def cpu_ms(parts: dict[str, Callable[[], object]], repeat: int) -> dict[str, flo
     return {name: statistics.median(v) * 1e3 for name, v in times.items()}
 
 
-def crc_of_file(path: Path) -> int:
-    """``zlib.crc32`` over the file's bytes: the CRC floor of reading it."""
+def crc_of_file(path: Path, crc: Callable[[bytes], int] = zlib.crc32) -> int:
+    """The CRC-32 over the file's bytes (``crc``: zlib's, ISA-L's): the floor of reading it."""
     with path.open("rb") as handle:
-        return zlib.crc32(handle.read())
+        return crc(handle.read())
 
 
 def libm_up_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -122,7 +139,7 @@ def libm_up_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def parts_of_a_pair(pred: Path, gt: Path, repeat: int) -> None:
-    real = io_fields._conforming_field
+    real = _archive.conforming_field
     f, g = pred / "0000.npz", gt / "0000.npz"
     a, b = pf.load_field(f), pf.load_field(g)
     arrays = read_arrays(f)
@@ -130,24 +147,56 @@ def parts_of_a_pair(pred: Path, gt: Path, repeat: int) -> None:
     float32 = a.dtype == np.float32
     angle = per_pixel._up_angle_of_float32 if float32 else per_pixel._up_angle
     wide = (a.up.astype(np.float64), b.up.astype(np.float64))
+    grid = (a.up, b.up, a.latitude, b.latitude)
+    numpy_route = plain(lambda: per_pixel._grid_errors(*grid))
     parts = {
         "one field: zlib.crc32 of the file's bytes (the floor of reading)": lambda: crc_of_file(f),
-        "one field: reading the three arrays (CRC checked)": lambda: read_arrays(f),
+    }
+    if isal_crc32 is not None:
+        parts["one field: ISA-L's crc32 of the file's bytes (pfields[fast])"] = lambda: crc_of_file(
+            f, isal_crc32
+        )
+    parts.update({
+        "one field: reading the three arrays, zlib's CRC": plain(lambda: read_arrays(f)),
+        "one field: reading the three arrays, pfields[fast]": lambda: read_arrays(f),
         "one field: conforming check": lambda: real(arrays),
         "one field: PerspectiveField constructor (the 0.1 load's checks)": lambda: (
             pf.PerspectiveField(up, lat, valid)
         ),
-        "one field: load_field (all of the above)": lambda: pf.load_field(f),
-        "pair: up angle, this version": lambda: angle(a.up, b.up),
+        "one field: load_field, pfields[fast]": lambda: pf.load_field(f),
+        "pair: up angle, NumPy route": lambda: angle(a.up, b.up),
         "pair: up angle with np.arctan2 in float64 (0.1.0's)": lambda: libm_up_angle(*wide),
-        "pair: field_errors (both errors, means, medians, fractions)": lambda: pf.field_errors(
-            a, b
+        "pair: both per-pixel errors, NumPy route": numpy_route,
+        "pair: both per-pixel errors, compiled kernel (pfields[fast])": lambda: (
+            per_pixel._grid_errors(*grid)
         ),
-    }
+        "pair: field_errors, NumPy route": plain(lambda: pf.field_errors(a, b)),
+        "pair: field_errors, pfields[fast]": lambda: pf.field_errors(a, b),
+    })  # fmt: skip
     size = f.stat().st_size / 2**20
     ms = cpu_ms(parts, max(5, 3 * repeat))
     print(f"\nParts ({a.dtype.name}, one file {size:.1f} MiB), CPU ms, median in turns\n")
     print(table(["part", "CPU ms"], [[n, f"{v:.2f}"] for n, v in ms.items()]))
+
+
+def plain(fn: Callable[[], object]) -> Callable[[], object]:
+    """``fn`` with ``PFIELDS_COMPILED=0`` and zlib's CRC (as without ``pfields[fast]``)."""
+
+    def run() -> object:
+        saved = {k: os.environ.get(k) for k in PLAIN}
+        os.environ.update(PLAIN)
+        _crc.implementation.cache_clear()
+        try:
+            return fn()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    del os.environ[k]
+                else:
+                    os.environ[k] = v
+            _crc.implementation.cache_clear()
+
+    return run
 
 
 def measure(
@@ -163,19 +212,24 @@ def run_commands(
     pred: Path, gt: Path, count: int, repeat: int, dtype: type, baseline: Path | None
 ) -> None:
     p, g = str(pred), str(gt)
-    base, base_cpu = command(repeat, "0.1", p, g)
-    released = command(repeat, p, g, baseline=baseline) if baseline is not None else None
-    one, one_cpu = command(repeat, "new", p, g)
-    two, two_cpu = command(repeat, "new", p, g, "--workers", "2")
-    rows = [
-        ["today's code, every field through the constructor", base, base_cpu],
-        ["conforming load, 1 process", one, one_cpu],
-        ["conforming load, --workers 2", two, two_cpu],
-    ]
-    if released is not None:
-        rows.insert(0, ["pfields 0.1.0 as released (--baseline), 1 process", *released])
-        base, base_cpu = released
-    print(f"\n{count} pairs of 1024×768 {np.dtype(dtype).name} fields, median of {repeat}\n")
+    specs = [
+        ("today's code, every field through the constructor, 1 thread", ("0.1", "--threads", "1"),
+         PLAIN),
+        ("1 process, 1 thread, without pfields[fast]", ("new", "--threads", "1"), PLAIN),
+        ("1 process, 1 thread, pfields[fast]", ("new", "--threads", "1"), FAST),
+        ("1 process, 2 threads (default), without pfields[fast]", ("new",), PLAIN),
+        ("1 process, 2 threads (default), pfields[fast]", ("new",), FAST),
+        ("--workers 2, pfields[fast]", ("new", "--workers", "2"), FAST),
+    ]  # fmt: skip
+    rows = []
+    if baseline is not None:
+        rows.append(["pfields 0.1.0 as released (--baseline)",
+                     *command(repeat, p, g, baseline=baseline)])  # fmt: skip
+    for name, (kind, *options), env in specs:
+        rows.append([name, *command(repeat, kind, p, g, *options, env=env)])
+    base, base_cpu = rows[0][1], rows[0][2]
+    print(f"\n{count} pairs of 1024×768 {np.dtype(dtype).name} fields, median of {repeat}, "
+          "the whole command (start-up included)\n")  # fmt: skip
     print(
         table(
             ["pfields evaluate", "wall s", "ms/pair", "pairs/s", "CPU s", "CPU ms/pair",

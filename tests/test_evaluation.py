@@ -401,3 +401,31 @@ def test_bad_thread_counts_are_usage_errors(many, capsys):
         status, _, err = run(capsys, pred, gt, "--threads", bad)
         assert status == 2
         assert f"--threads must lie in [1, 64]; got {bad}" in err
+
+
+def test_reused_arrays_give_the_api_numbers_and_are_dropped(many):
+    import pfields.evaluation as evaluation
+
+    pred, gt = many
+    names = [f"v{k:02d}.npz" for k in range(24) if k != 5]
+    for threads in (1, 2):
+        result = evaluation.evaluate_paths(pred, gt, protocol="pooled", threads=threads)
+        want = api_errors(pred, gt, names)
+        assert result.errors == want
+        for name in names:
+            assert np.array_equal(result.errors[name].up_errors, want[name].up_errors)
+        assert not hasattr(evaluation._local, "buffers")  # not kept after the run
+    # a plain archive and a malformed file: load_any_field's results and messages
+    np.savez(pred / "plain.npz", up=np.asarray(pf.load_field(gt / "v00.npz").up),
+             latitude=np.asarray(pf.load_field(gt / "v00.npz").latitude))  # fmt: skip
+    pf.save_field(gt / "plain.npz", pf.load_field(gt / "v00.npz"))
+    row = evaluation._evaluate_one("plain.npz", pred / "plain.npz", gt / "plain.npz", None, 5.0,
+                                   False, True)  # fmt: skip
+    assert row.errors is not None
+    assert row.errors.up_mean_deg == 0.0
+    failed = evaluation._evaluate_one("v05.npz", pred / "v05.npz", gt / "v05.npz", None, 5.0,
+                                      False, True)  # fmt: skip
+    plain = evaluation._evaluate_one("v05.npz", pred / "v05.npz", gt / "v05.npz", None, 5.0,
+                                     False, False)  # fmt: skip
+    assert failed.failure == plain.failure
+    assert "not a readable .npz" in str(failed.failure)

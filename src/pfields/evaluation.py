@@ -31,6 +31,7 @@ import io
 import json
 import secrets
 import sys
+import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,8 +42,10 @@ from numpy.typing import NDArray
 
 from ._checks import check_count, check_finite, check_path, is_choice
 from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
+from .fields import PerspectiveField
 from .interop.files import load_any_field
 from .io import read_image
+from .io.fields import Buffers, read_field
 from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
 from .runner import Progress, executor_for, imap, pool_size, stopping
 
@@ -197,13 +200,45 @@ _EMPTY = np.empty(0, dtype=np.float64)
 _EMPTY.setflags(write=False)
 
 
+#: Per thread: the two fields' arrays, reused pair after pair (see ``_field``).
+_local = threading.local()
+
+
+def _buffers() -> tuple[Buffers, Buffers]:
+    pair: tuple[Buffers, Buffers] | None = getattr(_local, "buffers", None)
+    if pair is None:
+        pair = _local.buffers = (Buffers(), Buffers())
+    return pair
+
+
+def _field(path: Path, buffers: Buffers | None) -> PerspectiveField:
+    """``load_any_field(path)``; a pfields field file read into ``buffers``.
+
+    A pfields field file is what ``load_any_field`` reads with ``load_field``: read here
+    into the thread's reused arrays (``read_field``), it is the same field without 20 MiB
+    of new pages a file. Anything else — and any file ``read_field`` refuses — goes
+    through ``load_any_field``, so its result and its errors are ``load_any_field``'s.
+    """
+    if buffers is not None:
+        with contextlib.suppress(FileFormatError, OSError):
+            return read_field(path, buffers)
+    return load_any_field(path)
+
+
 def _evaluate_one(
-    name: str, pred: Path, gt: Path, mask_dir: Path | None, threshold_deg: float, pixels: bool
+    name: str,
+    pred: Path,
+    gt: Path,
+    mask_dir: Path | None,
+    threshold_deg: float,
+    pixels: bool,
+    reuse: bool = False,
 ) -> Row:
+    buffers = _buffers() if reuse else (None, None)
     try:
         mask = None if mask_dir is None else _load_mask(mask_dir, name)
         errors = field_errors(
-            load_any_field(pred), load_any_field(gt), mask=mask, threshold_deg=threshold_deg
+            _field(pred, buffers[0]), _field(gt, buffers[1]), mask=mask, threshold_deg=threshold_deg
         )
     except PFieldsError as error:
         return Row(name, failure=str(error))
@@ -217,10 +252,11 @@ def _evaluate_one(
 
 
 def _evaluate_task(
-    task: tuple[list[tuple[str, Path, Path]], Path | None, float, bool, str],
+    task: tuple[list[tuple[str, Path, Path]], Path | None, float, bool, str, bool],
 ) -> list[Row]:
-    pairs, mask_dir, threshold_deg, pixels, _ = task  # the last: unique per run (Dask keys)
-    return [_evaluate_one(n, p, g, mask_dir, threshold_deg, pixels) for n, p, g in pairs]
+    # the fifth: unique per run (Dask keys); the last: reuse arrays (own threads, processes)
+    pairs, mask_dir, threshold_deg, pixels, _, reuse = task
+    return [_evaluate_one(n, p, g, mask_dir, threshold_deg, pixels, reuse) for n, p, g in pairs]
 
 
 def iter_rows(
@@ -276,35 +312,42 @@ def iter_rows(
     missing = dict(failures)
     masks = None if mask_dir is None else check_path("mask_dir", mask_dir)
     bar = Progress(len(pairs), stream or sys.stderr, progress, unit="pairs")
-    with (
-        stopping(),
-        executor_for(
-            executor,
-            workers,
-            len(pairs),
-            min_items_per_process=MIN_PAIRS_PER_PROCESS,
-            preload=(__name__,),
-        ) as pool,
-        _threads(pool, min(threads, len(pairs))) as local,
-    ):
-        run = secrets.token_hex(8)
-        runner = pool if local is None else local
-        # one pair a task on threads (they share the pairs evenly to the last one)
-        size = PAIRS_PER_TASK if local is None else 1
-        tasks = (
-            (pairs[i : i + size], masks, t, keep_pixels, run) for i in range(0, len(pairs), size)
-        )
-        names = sorted(missing)
-        for rows in imap(runner, _evaluate_task, tasks, window=2 * pool_size(runner) + 2):
-            for row in rows:
-                while names and names[0] < row.name:  # unmatched names, in their place
-                    name = names.pop(0)
-                    yield Row(name, failure=missing[name])
-                bar.advance(1)
-                yield row
-        bar.close()
-        for name in names:
-            yield Row(name, failure=missing[name])
+    try:
+        with (
+            stopping(),
+            executor_for(
+                executor,
+                workers,
+                len(pairs),
+                min_items_per_process=MIN_PAIRS_PER_PROCESS,
+                preload=(__name__,),
+            ) as pool,
+            _threads(pool, min(threads, len(pairs))) as local,
+        ):
+            run = secrets.token_hex(8)
+            runner = pool if local is None else local
+            # one pair a task on threads (they share the pairs evenly to the last one)
+            size = PAIRS_PER_TASK if local is None else 1
+            # arrays reused in own threads and processes, not in the threads of an executor
+            # given (they would keep them after the run)
+            reuse = executor is None
+            tasks = (
+                (pairs[i : i + size], masks, t, keep_pixels, run, reuse)
+                for i in range(0, len(pairs), size)
+            )
+            names = sorted(missing)
+            for rows in imap(runner, _evaluate_task, tasks, window=2 * pool_size(runner) + 2):
+                for row in rows:
+                    while names and names[0] < row.name:  # unmatched names, in their place
+                        name = names.pop(0)
+                        yield Row(name, failure=missing[name])
+                    bar.advance(1)
+                    yield row
+            bar.close()
+            for name in names:
+                yield Row(name, failure=missing[name])
+    finally:
+        _local.__dict__.pop("buffers", None)  # this thread's, when it ran pairs itself
 
 
 @contextlib.contextmanager

@@ -29,7 +29,7 @@ from ..errors import FileFormatError, InvalidInputError, InvalidTypeError, PFiel
 from ..fields import PerspectiveField
 from ..limits import ARCHIVE_MAX_MEMBERS, MAX_PIXELS, METADATA_MAX_CHARS, METADATA_MAX_DEPTH
 
-__all__ = ["KEYS", "Archive", "check_depth", "conforming_field"]
+__all__ = ["KEYS", "Archive", "Buffers", "check_depth", "conforming_field"]
 
 #: The members of a field file.
 KEYS = ("up", "latitude", "valid", "metadata")
@@ -157,6 +157,31 @@ def _directory_entries(handle: IO[bytes], size: int) -> int:
     return entries
 
 
+class Buffers:
+    """The arrays of one field, filled again by the next read of the same shape and dtype.
+
+    For a caller that reads many fields one after another and drops each before the next
+    (``pfields evaluate``): the fresh arrays of a 1024×768 float64 field are 20 MiB of new
+    pages a file, which the kernel maps and zeroes on first touch (about a third of a
+    read's CPU time on the project's machine) and unmaps again when they are freed; these
+    are kept and reused. A field read into them is valid only until the next read into
+    them.
+    """
+
+    def __init__(self) -> None:
+        self._arrays: dict[str, NDArray[Any]] = {}
+
+    def array(self, key: str, shape: tuple[int, ...], dtype: np.dtype[Any]) -> NDArray[Any]:
+        """The member ``key``'s array of ``shape`` and ``dtype``: the kept one, or a new one."""
+        out = self._arrays.get(key)
+        if out is None or out.shape != shape or out.dtype != dtype:
+            out = np.empty(shape, dtype=dtype)
+            self._arrays[key] = out
+        else:
+            out.setflags(write=True)  # the field that held it last made it read-only
+        return out
+
+
 class Archive:
     """A field file opened for bounded reading of its expected members."""
 
@@ -243,15 +268,24 @@ class Archive:
         return dtype, tuple(shape), bool(fortran), stream
 
     def read(
-        self, key: str, dtype: np.dtype[Any], shape: tuple[int, ...], fortran: bool, stream: Any
+        self,
+        key: str,
+        dtype: np.dtype[Any],
+        shape: tuple[int, ...],
+        fortran: bool,
+        stream: Any,
+        buffers: Buffers | None = None,
     ) -> NDArray[Any]:
-        """The member's data into a new array (exactly its declared bytes; CRC checked).
+        """The member's data (exactly its declared bytes; CRC checked), in a new array.
+
+        Or in ``buffers``' array for the member (see ``Buffers``).
 
         A stored member (``np.savez``'s) is read from the file straight into the array
         (``readinto``, no intermediate bytes) with its CRC-32 computed over each chunk
         while it is in cache; a deflated one through ``zipfile``, which checks the CRC.
         """
-        out = np.empty(shape[::-1] if fortran else shape, dtype=dtype)
+        stored = shape[::-1] if fortran else shape
+        out = np.empty(stored, dtype) if buffers is None else buffers.array(key, stored, dtype)
         view = out.reshape(-1).view(np.uint8).data
         info = self.zip.getinfo(f"{key}.npy")
         try:
@@ -326,7 +360,7 @@ class Archive:
             )
         return meta
 
-    def field(self, latitude_factor: float) -> PerspectiveField:
+    def field(self, latitude_factor: float, buffers: Buffers | None = None) -> PerspectiveField:
         lat_dtype, shape, lat_order, lat_stream = self.header("latitude")
         if lat_dtype.newbyteorder("=") not in _FLOATS:
             raise self._fail("latitude", f"must be float32 or float64; got {lat_dtype}")
@@ -346,9 +380,9 @@ class Archive:
             raise self._fail(
                 "valid", f"must be bool of shape {shape}; got {valid_shape} {valid_dtype}"
             )
-        latitude = self.read("latitude", lat_dtype, shape, lat_order, lat_stream)
-        up = self.read("up", up_dtype, up_shape, up_order, up_stream)
-        valid = self.read("valid", valid_dtype, shape, valid_order, valid_stream)
+        latitude = self.read("latitude", lat_dtype, shape, lat_order, lat_stream, buffers)
+        up = self.read("up", up_dtype, up_shape, up_order, up_stream, buffers)
+        valid = self.read("valid", valid_dtype, shape, valid_order, valid_stream, buffers)
         if valid.view(np.uint8).max(initial=0) > 1:
             raise self._fail("valid", "holds bytes other than 0 and 1")
         if latitude_factor != 1.0:

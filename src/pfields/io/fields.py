@@ -49,6 +49,7 @@ from ..errors import FileFormatError, InvalidInputError, InvalidTypeError, PFiel
 from ..fields import PerspectiveField, check_field
 from ..limits import METADATA_MAX_CHARS
 from ._archive import Archive, check_depth
+from ._archive import Buffers as Buffers  # for read_field's callers (pfields.evaluation)
 
 __all__ = ["load_camera", "load_field", "load_metadata", "save_field"]
 
@@ -177,10 +178,22 @@ def load_field(path: PathLike) -> PerspectiveField:
     OSError
         When the file cannot be opened (missing, a folder, no permission).
     """
+    return read_field(path)
+
+
+def read_field(path: PathLike, buffers: Buffers | None = None) -> PerspectiveField:
+    """[`load_field`][pfields.io.fields.load_field], into reused arrays when given ``buffers``.
+
+    For pfields' own loops (not public: ``pfields.evaluation``). With a ``Buffers``
+    (``io._archive``) the arrays are filled again at each
+    read of the same shape and dtype: the field returned is valid only until the next read
+    into the same ``buffers`` (for a loop that drops each field before the next, such as
+    ``pfields evaluate``'s). Everything else is ``load_field``'s.
+    """
     p = check_path("path", path)
     with Archive(p) as archive:
         meta = archive.metadata()
-        field = archive.field(_latitude_factor(p, meta))
+        field = archive.field(_latitude_factor(p, meta), buffers)
         _stored_camera(p, meta, field.shape)
     return field
 
