@@ -57,7 +57,11 @@ def check_depth(value: Any, error: type[PFieldsError], what: str) -> None:
             stack.extend((child, depth + 1) for child in children)
 
 
-def conforming_field(arrays: dict[str, NDArray[Any]]) -> PerspectiveField | None:
+def conforming_field(
+    arrays: dict[str, NDArray[Any]],
+    latitude_range: tuple[Any, Any] | None = None,
+    squares_range: tuple[Any, Any] | None = None,
+) -> PerspectiveField | None:
     """The field of arrays that already satisfy every invariant, checked in a few passes.
 
     What [`save_field`][pfields.io.fields.save_field] writes conforms: ``up (..., 2)`` and
@@ -68,6 +72,10 @@ def conforming_field(arrays: dict[str, NDArray[Any]]) -> PerspectiveField | None
     alone). Then the constructor would change nothing, so the arrays are wrapped as they
     are. Returns ``None`` when any check fails: the caller then runs the constructor,
     which repairs or refuses.
+
+    ``latitude_range`` and ``squares_range``, when given, are the smallest and largest
+    latitude and ``x·x + y·y`` (NaN if any is NaN), gathered while the arrays were read
+    (``Extremes``): for a field valid everywhere they decide without another pass.
     """
     up, lat, valid = arrays["up"], arrays["latitude"], arrays["valid"]
     dtype = lat.dtype
@@ -84,9 +92,16 @@ def conforming_field(arrays: dict[str, NDArray[Any]]) -> PerspectiveField | None
     if lat.size and valid.all():
         # Every pixel valid (most fields): reductions only. max and min propagate NaN,
         # every comparison with NaN is False, and inf fails the bounds.
+        low, high = (lat.min(), lat.max()) if latitude_range is None else latitude_range
+        unit = (
+            _unit(up, skip_nan=False)
+            if squares_range is None
+            else _unit_bounds(dtype)[0] <= squares_range[0]
+            and squares_range[1] <= _unit_bounds(dtype)[1]
+        )
         return (
             PerspectiveField.unchecked(up, lat, valid)
-            if -half_pi <= lat.min() and lat.max() <= half_pi and _unit(up, skip_nan=False)
+            if -half_pi <= low and high <= half_pi and unit
             else None
         )
     invalid = ~valid
@@ -116,8 +131,7 @@ def _unit(up: NDArray[Any], *, skip_nan: bool) -> bool:
     """
     values = up.reshape(-1)  # x0, y0, x1, y1, ...
     n = values.size
-    tolerance = 16 * np.finfo(up.dtype).eps
-    low, high = up.dtype.type(1 - tolerance), up.dtype.type(1 + tolerance)
+    low, high = _unit_bounds(up.dtype)
     size = max(2, min(n, 2 * _UNIT_BLOCK))
     squares, sums = np.empty(size, up.dtype), np.empty(size // 2, up.dtype)
     smallest, largest = (np.fmin, np.fmax) if skip_nan else (np.minimum, np.maximum)
@@ -130,6 +144,62 @@ def _unit(up: NDArray[Any], *, skip_nan: bool) -> bool:
         if (lo < low or hi > high) if skip_nan else not (low <= lo and hi <= high):
             return False
     return True
+
+
+def _unit_bounds(dtype: np.dtype[Any]) -> tuple[Any, Any]:
+    """``1 ± 16 eps`` in ``dtype`` (exact): the constructor's bounds on ``x·x + y·y``."""
+    tolerance = 16 * np.finfo(dtype).eps
+    return dtype.type(1 - tolerance), dtype.type(1 + tolerance)
+
+
+class Extremes:
+    """The smallest and largest value of a member (``squares``: of its vectors' ``x·x + y·y``).
+
+    Gathered chunk by chunk while ``Archive.read`` reads the member, each chunk while it
+    is in cache, so a field valid everywhere needs no other pass for the conforming check.
+    ``x·x + y·y`` is rounded as ``_unit`` (and the constructor) round it; ``np.minimum``
+    and ``np.maximum`` propagate NaN, as the check's reductions do. ``result`` is None
+    unless the read bound it (a stored member of native byte order in C order) and saw
+    every value.
+    """
+
+    def __init__(self, *, squares: bool) -> None:
+        self.squares = squares
+        self.values: NDArray[Any] | None = None
+        self.seen = 0
+        self.low: Any = None
+        self.high: Any = None
+
+    def bind(self, array: NDArray[Any]) -> None:
+        """Gather over ``array``'s values as its bytes arrive (``update``)."""
+        self.values = array.reshape(-1)
+        if self.squares:
+            count = _CHUNK // array.itemsize + 2
+            self.work = (np.empty(count, array.dtype), np.empty(count // 2, array.dtype))
+
+    def update(self, done: int) -> None:
+        """The first ``done`` bytes of the bound array are read: take its new values."""
+        if self.values is None:
+            return
+        step = 2 if self.squares else 1
+        end = done // self.values.itemsize // step * step  # whole values (vectors) only
+        part = self.values[self.seen : end]
+        self.seen = end
+        if not part.size:
+            return
+        if self.squares:
+            squares, sums = self.work[0][: part.size], self.work[1][: part.size // 2]
+            np.multiply(part, part, out=squares)
+            part = np.add(squares[0::2], squares[1::2], out=sums)
+        low, high = np.minimum.reduce(part), np.maximum.reduce(part)
+        self.low = low if self.low is None else np.minimum(self.low, low)
+        self.high = high if self.high is None else np.maximum(self.high, high)
+
+    def result(self) -> tuple[Any, Any] | None:
+        """``(smallest, largest)``, or None when not every value was seen."""
+        if self.values is None or self.seen != self.values.size or self.low is None:
+            return None
+        return self.low, self.high
 
 
 def _directory_entries(handle: IO[bytes], size: int) -> int:
@@ -275,10 +345,12 @@ class Archive:
         fortran: bool,
         stream: Any,
         buffers: Buffers | None = None,
+        extremes: Extremes | None = None,
     ) -> NDArray[Any]:
         """The member's data (exactly its declared bytes; CRC checked), in a new array.
 
-        Or in ``buffers``' array for the member (see ``Buffers``).
+        Or in ``buffers``' array for the member (see ``Buffers``); ``extremes`` gathers
+        the values' range as they are read.
 
         A stored member (``np.savez``'s) is read from the file straight into the array
         (``readinto``, no intermediate bytes) with its CRC-32 computed over each chunk
@@ -290,7 +362,9 @@ class Archive:
         info = self.zip.getinfo(f"{key}.npy")
         try:
             if info.compress_type == zipfile.ZIP_STORED:
-                self._read_stored(info, stream.tell(), view)
+                if extremes is not None and dtype.isnative and not fortran:
+                    extremes.bind(out)
+                self._read_stored(info, stream.tell(), view, extremes)
             else:
                 done = 0
                 while done < len(view):
@@ -306,7 +380,9 @@ class Archive:
             out = out.byteswap(inplace=True).view(dtype.newbyteorder("="))
         return out.T if fortran else out
 
-    def _read_stored(self, info: zipfile.ZipInfo, start: int, view: memoryview) -> None:
+    def _read_stored(
+        self, info: zipfile.ZipInfo, start: int, view: memoryview, extremes: Extremes | None
+    ) -> None:
         """A stored member's data from byte ``start`` into ``view``, its CRC-32 checked.
 
         ``zipfile`` has checked the member's local header when it opened it (``header``);
@@ -327,6 +403,8 @@ class Archive:
                 raise ValueError(f"the data ends after {done} of {len(view)} bytes")
             crc = crc32(view[done : done + count], crc)
             done += count
+            if extremes is not None:
+                extremes.update(done)
         if crc != info.CRC:
             raise ValueError(f"bad CRC-32 for {info.filename!r}")
 
@@ -380,14 +458,19 @@ class Archive:
             raise self._fail(
                 "valid", f"must be bool of shape {shape}; got {valid_shape} {valid_dtype}"
             )
-        latitude = self.read("latitude", lat_dtype, shape, lat_order, lat_stream, buffers)
-        up = self.read("up", up_dtype, up_shape, up_order, up_stream, buffers)
+        lat_range, squares_range = Extremes(squares=False), Extremes(squares=True)
+        latitude = self.read(
+            "latitude", lat_dtype, shape, lat_order, lat_stream, buffers, lat_range
+        )
+        up = self.read("up", up_dtype, up_shape, up_order, up_stream, buffers, squares_range)
         valid = self.read("valid", valid_dtype, shape, valid_order, valid_stream, buffers)
         if valid.view(np.uint8).max(initial=0) > 1:
             raise self._fail("valid", "holds bytes other than 0 and 1")
         if latitude_factor != 1.0:
             np.multiply(latitude, latitude_factor, out=latitude)
-        fast = conforming_field({"up": up, "latitude": latitude, "valid": valid})
+            lat_range = Extremes(squares=False)  # gathered before the conversion: not used
+        arrays = {"up": up, "latitude": latitude, "valid": valid}
+        fast = conforming_field(arrays, lat_range.result(), squares_range.result())
         if fast is not None:
             return fast
         try:
