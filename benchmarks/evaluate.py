@@ -72,7 +72,7 @@ import multiprocessing.forkserver, sys
 import pfields.io._archive as archive
 from pfields.cli import main
 if sys.argv[1] == "0.1":
-    archive.conforming_field = lambda arrays: None  # the constructor, always
+    archive.conforming_field = lambda *arguments: None  # the constructor, always
 status = main(["evaluate", *sys.argv[2:], "--json", "--quiet"])
 getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
 sys.exit(status)
