@@ -51,13 +51,17 @@ _TINY64 = float(np.finfo(np.float64).smallest_subnormal)
 _TAN_PI_8 = math.tan(math.pi / 8)
 
 
-def jit(function: F, *, inline: bool = False) -> F:
+def jit(function: F, *, inline: bool = False, exact: bool = False) -> F:
     """``numba.njit`` without the GIL, cached on disk where numba finds a writable place.
 
     ``inline``: inlined into its callers in numba's IR (``inline="always"``), so that a
     literal argument removes a branch before LLVM compiles the loop around the call.
+    ``exact``: without the fastmath flags, for a kernel that must give its NumPy route's
+    bits (every operation in NumPy's order and rounding: no FMA, no reassociation).
     """
-    options: dict[str, Any] = {"fastmath": set(FASTMATH), "error_model": "numpy", "nogil": True}
+    options: dict[str, Any] = {"error_model": "numpy", "nogil": True}
+    if not exact:
+        options["fastmath"] = set(FASTMATH)
     if inline:
         options["inline"] = "always"
     try:

@@ -7,7 +7,7 @@ angle and latitude error, over the whole grid) stays the reference, and the kern
 the dot and the cross of the up vectors (of float32 vectors in float64, where their
 products are exact), then [`atan2_float64`][pfields._fastmath.atan2_float64]'s reduction,
 polynomial (``_ATAN_P64``) and octant fixes, element by element; the latitude error
-``|φa − φb|`` in float64. So it is compiled **without** the fastmath flags of
+``|φa − φb|`` in float64. So it is compiled ``exact``, **without** the fastmath flags of
 [`_numba.jit`][pfields._numba.jit] (contraction to FMA or reassociation would change the
 last bits and with them the documented float64 results), and with ``nogil``: two
 threads (``pfields evaluate``'s reader and evaluator, or a row-banded runner) run it at
@@ -20,10 +20,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numba
 import numpy as np
 
 from .._fastmath import _ATAN_P64, _TAN_PI_8, _TINY64
+from .._numba import jit
 
 __all__ = ["errors"]
 
@@ -87,10 +87,5 @@ def _errors(
             out_latitude[j] = abs(np.float64(la[j]) - np.float64(lb[j]))
 
 
-_OPTIONS: dict[str, Any] = {"nogil": True, "error_model": "numpy"}
-try:
-    _angle_jit = numba.njit(cache=True, inline="always", **_OPTIONS)(_angle)
-    errors = numba.njit(cache=True, **_OPTIONS)(_errors)
-except RuntimeError:  # "cannot cache function …: no locator available" (see _numba.jit)
-    _angle_jit = numba.njit(inline="always", **_OPTIONS)(_angle)
-    errors = numba.njit(**_OPTIONS)(_errors)
+_angle_jit = jit(_angle, inline=True, exact=True)
+errors = jit(_errors, exact=True)

@@ -334,7 +334,7 @@ def _grid_errors(
             up.reshape(rows, columns),
             latitude.reshape(rows, columns),
         )
-        if KERNELS.run("errors", 0, rows, *grids):
+        if KERNELS.run_rows("errors", rows, *grids):
             return up, latitude
     if up_a.dtype == up_b.dtype == np.float32:
         up = _up_angle_of_float32(up_a, up_b)
