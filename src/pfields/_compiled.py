@@ -113,24 +113,6 @@ class Kernels:
         """True when a grid of ``pixels`` pixels takes the kernels (module docstring)."""
         return pixels >= MIN_PIXELS and self.module() is not None
 
-    def run(self, kernel: str, *arguments: Any) -> bool:
-        """Run ``kernel`` on ``arguments``; False (nothing to trust written) if it did not.
-
-        False when [`module`][pfields._compiled.Kernels.module] is None, when an array
-        argument is not C-contiguous (the kernels are compiled for those), or when the
-        kernel raises (a compilation failure: logged once at debug level, and no kernel is
-        tried again in this process). The caller then runs its NumPy route, which
-        overwrites every output.
-        """
-        function = self._kernel(kernel, arguments)
-        if function is None:
-            return False
-        try:
-            function(*arguments)
-        except Exception as error:  # numba's TypingError, LoweringError, an LLVM failure
-            return _failure(kernel, error)
-        return True
-
     def run_rows(self, kernel: str, rows: int, *arguments: Any) -> bool:
         """Run ``kernel(start, stop, *arguments)`` over ``rows`` rows, in bands on threads.
 
@@ -139,9 +121,13 @@ class Kernels:
         largest array argument (its size over ``rows`` a row); the first runs on the
         calling thread, the others on the module's pool, and the call returns when every
         band has. The kernel must write each output row from its inputs alone (no row
-        depends on another's outputs), so the result is the same for any split. False as
-        for [`run`][pfields._compiled.Kernels.run], after every band has stopped (none is
-        still writing when the caller's NumPy route overwrites the outputs).
+        depends on another's outputs), so the result is the same for any split.
+
+        False (nothing to trust written) when [`module`][pfields._compiled.Kernels.module]
+        is None, when an array argument is not C-contiguous (the kernels are compiled for
+        those), or when a band raises (a compilation failure: logged once at debug level,
+        and no kernel is tried again in this process) — after every band has stopped, so
+        none is still writing when the caller's NumPy route overwrites every output.
         """
         function = self._kernel(kernel, arguments)
         if function is None:

@@ -547,23 +547,6 @@ def test_a_failing_band_falls_back_after_every_band_stopped(kernels, monkeypatch
     monkeypatch.setattr(compiled, "_failed", [])
 
 
-def test_run_calls_a_kernel_once_on_the_calling_thread(kernels, monkeypatch):
-    """``Kernels.run`` (kernels that are not split into bands): the arguments as given."""
-    bands = recording(kernels, "projective_field", monkeypatch)
-
-    def whole(kernel: str, rows: int, *arguments: object) -> bool:
-        return KERNELS.run(kernel, 0, rows, *arguments)
-
-    monkeypatch.setattr(KERNELS, "run_rows", whole)
-    cam = camera()
-    with on_threads(2):
-        field = pf.perspective_field(cam)
-    assert bands == [(0, cam.height, threading.get_ident())]
-    monkeypatch.undo()
-    with on_threads(2):
-        assert_same_bits(field, pf.perspective_field(cam))
-
-
 def test_python_threads_may_call_the_kernels_at_once(kernels):
     """Four Python threads, each running the maps and the field in bands on 2 and on 3
     threads (the pool replaced by a larger one meanwhile): every result the same bits."""
