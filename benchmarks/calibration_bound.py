@@ -117,7 +117,7 @@ def drawn(model: str, own: dict[str, float], rng: np.random.Generator) -> dict[s
     """``own`` with every held parameter of the default estimate set drawn from its range."""
     out = dict(own)
     for p in pf.cameras.MODELS[model].parameters:
-        if not p.estimated and p.name not in own:
+        if p.name not in own:
             out[p.name] = float(rng.uniform(*p.typical))
     return out
 

@@ -123,11 +123,12 @@ def test_a_lens_with_the_held_term_biases_by_minus_s_delta() -> None:
     np.testing.assert_allclose(bias, expected, rtol=0, atol=0.02 * np.abs(expected).max())
 
 
-def test_the_widening_is_s_tau2_st_and_held_spread_none_is_the_plain_covariance() -> None:
+def test_held_spread_none_is_the_plain_covariance_and_the_widening_its_difference() -> None:
     field = field_of(BROWN, noisy=True)
     plain = calibrate(field, BROWN.model, held_spread=None)
     wide = calibrate(field, BROWN.model)
     assert plain.held_spread == {}
+    assert plain.held_offset == {}
     assert plain.held_sensitivity.shape == (9, 0)
     np.testing.assert_array_equal(plain.held_covariance, np.zeros((9, 9)))
     # the same fit: the plain covariance is the widened one less its held share
@@ -135,30 +136,77 @@ def test_the_widening_is_s_tau2_st_and_held_spread_none_is_the_plain_covariance(
     np.testing.assert_allclose(
         wide.covariance - wide.held_covariance, plain.covariance, rtol=1e-12, atol=0
     )
+    assert (np.linalg.eigvalsh(wide.covariance) > 0).all()
+    # the default spreads: every held Brown–Conrady term has a typical range
+    assert set(wide.held_spread) == set(wide.held) == set(wide.held_offset)
+    assert set(wide.held) == {"k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4"}
+    # k1, k2 absorb most of k3, k4: the residuals reveal part of them, so the widening is
+    # a part of the prior's S diag(τ²) Sᵀ, and k1's standard error grows most
     tau = np.array(list(wide.held_spread.values()))
     s = wide.held_sensitivity
-    np.testing.assert_allclose(wide.held_covariance, (s * tau**2) @ s.T, rtol=1e-12, atol=0)
-    assert (np.linalg.eigvalsh(wide.held_covariance) > -1e-15).all()
-    # the default spreads: every held Brown–Conrady term has a typical range
-    assert (
-        set(wide.held_spread)
-        == set(wide.held)
-        == {"k3", "k4", "k5", "k6", "s1", "s2"}
-        | {
-            "s3",
-            "s4",
-        }
-    )
-    # k1, k2 trade with k3, k4: their standard errors grow most
+    prior = (s * tau**2) @ s.T
+    k = wide.parameter_names.index("k1")
+    assert 0.1 * prior[k, k] < wide.held_covariance[k, k] < prior[k, k]
     assert wide.stderr["k1"] > 2 * plain.stderr["k1"]
-    assert wide.stderr["roll"] >= plain.stderr["roll"]
-    # an explicit mapping: only what it names, by its spread; 0 means known
+    # an explicit mapping: only what it names, by its spread; 0 means known; S is the same
     one = calibrate(field, BROWN.model, held_spread={"k3": 0.01, "k4": 0.0})
     assert one.held_spread == {"k3": 0.01}
+    assert set(one.held_offset) == {"k3"}
     column = s[:, list(wide.held_spread).index("k3")]
-    np.testing.assert_allclose(
-        one.held_covariance, 1e-4 * np.outer(column, column), rtol=1e-9, atol=1e-18
+    np.testing.assert_allclose(one.held_sensitivity[:, 0], column, rtol=1e-9, atol=0)
+    assert one.stderr["k1"] < wide.stderr["k1"]
+
+
+PRISM = lens("thin_prism_fisheye", 2.4, k1=0.04, p1=5e-4, p2=-4e-4, s1=6e-4, s3=-5e-4)
+
+
+@pytest.mark.parametrize("k3", [0.0, 3e-3], ids=["held-right", "held-wrong"])
+def test_the_widening_is_the_posterior_of_the_fit_that_estimates_the_held_terms(
+    k3: float,
+) -> None:
+    # An independent route: the fit with the held terms estimated too, under priors of
+    # their spreads τ, is the posterior of the estimate given the residuals. Its estimate is
+    # θ̂ + S m (m = held_offset, what the residuals reveal) and its covariance the
+    # held-fixed fit's Σ' + S M Sᵀ; the reported covariance adds the bias S m mᵀ Sᵀ.
+    camera = moved(PRISM, "k3", k3)
+    rng = np.random.default_rng(1)
+    field = perturb_field(
+        pf.perspective_field(camera), rng, noise_deg=2.0, sigma_px=0, outlier_fraction=0,
+        white_fraction=1,
     )
+    res = calibrate(field, camera.model, loss="linear")
+    assert res.success, res.message
+    assert set(res.held_spread) == {"k3", "k4", "s2", "s4"}
+    names = res.parameter_names
+    own = names[5:] + tuple(res.held_spread)
+    priors = {k: (res.held[k], tau) for k, tau in res.held_spread.items()}
+    ext = calibrate(
+        field, camera.model, loss="linear", estimate=own, priors=priors, held_spread=None
+    )
+    assert ext.success, ext.message
+    index = [ext.parameter_names.index(n) for n in names]
+    se_ext = np.sqrt(np.diagonal(ext.covariance))
+    m = np.array([res.held_offset[k] for k in res.held_spread])
+    corrected = values(res) + res.held_sensitivity @ m
+    np.testing.assert_allclose(
+        (corrected - values(ext)[index]) / se_ext[index], 0.0, rtol=0, atol=0.1
+    )
+    for k, name in enumerate(res.held_spread):
+        i = ext.parameter_names.index(name)
+        truth = k3 if name == "k3" else 0.0
+        fitted = float(getattr(ext.camera, name))
+        assert abs(res.held_offset[name] - fitted) < 0.1 * se_ext[i], name
+        assert abs(fitted - truth) < 3 * se_ext[i], name
+    bias = res.held_sensitivity @ np.outer(m, m) @ res.held_sensitivity.T
+    posterior = np.diagonal(res.covariance - bias)[:5]
+    np.testing.assert_allclose(posterior, np.diagonal(ext.covariance)[index][:5], rtol=0.05)
+    # the plain sandwich is smaller, and on the wrong lens the old widening S diag(τ²) Sᵀ
+    # (with the misfit also in the sandwich) is wider than the posterior
+    plain = np.diagonal(res.covariance - res.held_covariance)
+    assert (plain[:5] < np.diagonal(res.covariance)[:5]).all()
+    if k3:
+        # the residuals reveal k3: its posterior offset is off 0 by more than its spread
+        assert res.held_offset["k3"] > 0.25 * res.held_spread["k3"]
 
 
 def test_typical_spread_is_the_rms_offset_over_the_typical_range_or_the_prior() -> None:
@@ -174,7 +222,7 @@ def test_typical_spread_is_the_rms_offset_over_the_typical_range_or_the_prior() 
         fixed={"k2": 0.005, "k3": 0.0, "k4": 0.0, "p1": 0.0, "p2": 0.0}
         | {"s1": 0.0, "s2": 0.0, "s3": 0.0, "s4": 0.0},
     )
-    for name in ("k2", "k3", "s2"):
+    for name in [n for n in ("k2", "k3", "s2") if problem.parameter(n).prior is None]:
         low, high = problem.parameter(name).typical
         grid = np.linspace(low, high, 200001)  # uniform over the range: the mean square
         expected = math.sqrt(float(np.mean((grid - problem.fixed[name]) ** 2)))
@@ -182,6 +230,21 @@ def test_typical_spread_is_the_rms_offset_over_the_typical_range_or_the_prior() 
     # a parameter with a declared prior: the prior's sigma, the spread of real lenses
     assert problem.parameter("p1").prior == 1e-3
     assert typical_spread(problem, "p1") == 1e-3
+    # the Kannala–Brandt k2 (no prior), held off its range's centre
+    kb = Problem.of(
+        pf.cameras.MODELS["kannala_brandt"],  # type: ignore[arg-type]
+        *SIZE,
+        separate_focals=False,
+        estimate_principal_point=True,
+        cx=80.0,
+        cy=60.0,
+        own=("k1",),
+        fixed={"k2": 0.005, "k3": 0.0, "k4": 0.0},
+    )
+    grid = np.linspace(-0.02, 0.02, 200001)
+    assert kb.parameter("k2").typical == (-0.02, 0.02)
+    expected = math.sqrt(float(np.mean((grid - 0.005) ** 2)))
+    assert typical_spread(kb, "k2") == pytest.approx(expected, rel=1e-4)
 
 
 def test_whitened_fits_widen_too() -> None:
@@ -276,9 +339,12 @@ def test_calibrate_many_widens_through_the_joint_sensitivity() -> None:
         np.testing.assert_allclose(
             result.held_sensitivity / scale, single.held_sensitivity / scale, rtol=0, atol=1e-2
         )
-        np.testing.assert_allclose(
-            np.diagonal(result.covariance), np.diagonal(single.covariance), rtol=2e-3
-        )
+        # calibrate_many widens by the prior's S diag(τ²) Sᵀ (it does not use what each
+        # image's residuals reveal of the held terms, as calibrate does)
+        tau = np.array(list(single.held_spread.values()))
+        s = single.held_sensitivity
+        widened = single.covariance - single.held_covariance + (s * tau**2) @ s.T
+        np.testing.assert_allclose(np.diagonal(result.covariance), np.diagonal(widened), rtol=2e-3)
     # sharing the intrinsics: one sensitivity of the shared parameters for every image
     joint = pf.calibrate_many(fields, "brown_conrady")
     plain = pf.calibrate_many(fields, "brown_conrady", held_spread=None)

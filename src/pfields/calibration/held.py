@@ -39,14 +39,17 @@ from typing import Literal
 import numpy as np
 
 from ..errors import InvalidInputError, InvalidTypeError
-from .fit import ImageFit
+from .fit import ImageFit, Uncertainty
+from .priors import prior_score
 from .problem import F64, Problem
 from .solver import loss_weights
+from .uncertainty import correlated_score, sandwich
 
 __all__ = [
     "HeldSpread",
     "HeldWidening",
     "check_held_spread",
+    "held_columns",
     "held_cross",
     "held_widening",
     "typical_spread",
@@ -77,6 +80,7 @@ class HeldWidening:
     spread: dict[str, float]
     sensitivity: F64
     covariance: F64
+    offset: dict[str, float] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def none(cls, size: int) -> HeldWidening:
@@ -158,9 +162,20 @@ def extended(problem: Problem, names: tuple[str, ...]) -> Problem:
 
 
 def held_widening(
-    fit: ImageFit, theta: F64, hessian: F64, spread: Mapping[str, float]
+    fit: ImageFit, theta: F64, uncertainty: Uncertainty, spread: Mapping[str, float]
 ) -> HeldWidening:
-    """The sensitivity to the held parameters and the widening at a solution.
+    """What the held parameters add to the covariance of a solution, given its residuals.
+
+    The residuals of the fit show the share of the held terms' effect that the estimated
+    parameters cannot absorb; their best fit ``d`` of the held offsets (covariance ``V``) and
+    the prior ``N(0, diag(τ²))`` give the posterior ``N(m, M)`` of ``h − h₀``, and the
+    estimate's bias ``−S (h − h₀)`` has the posterior mean square ``S (M + m mᵀ) Sᵀ``. The
+    noise part is the sandwich of the residuals with the held columns' best fit taken out,
+    ``Σ'`` (else that share of the misfit would count twice: once as correlated noise, once
+    as the held terms'). The returned ``covariance`` is the difference to the plain
+    sandwich ``Σ`` (module docstring):
+
+        covariance = Σ' − Σ + S (M + m mᵀ) Sᵀ
 
     Parameters
     ----------
@@ -168,8 +183,8 @@ def held_widening(
         The fit that ended at ``theta`` (its plugin whitened for a GLS fit).
     theta : ndarray, shape (P,)
         The solution.
-    hessian : ndarray, shape (P, P)
-        ``H`` of the fit at ``theta`` (``Uncertainty.hessian``: the data's and the priors').
+    uncertainty : Uncertainty
+        The fit's at ``theta`` (``H``, the data's and the priors', and ``Σ``).
     spread : mapping of str to float
         ``τ`` of the held parameters that widen (``check_held_spread``).
 
@@ -182,16 +197,71 @@ def held_widening(
     problem = fit.problem
     if not spread:
         return HeldWidening.none(problem.size)
-    cross = held_cross(fit, theta, tuple(spread))
+    columns = held_columns(fit, theta, tuple(spread))
+    hessian = uncertainty.hessian
+    j, jh, w = columns.jacobian, columns.held, columns.curvature
+    cross = (j * w[:, None]).T @ jh
     try:
-        sensitivity = np.linalg.solve(hessian, cross)
+        sensitivity = -np.linalg.solve(hessian, cross)
     except np.linalg.LinAlgError:
         return HeldWidening.none(problem.size)
-    return widening_of(-np.asarray(sensitivity, dtype=np.float64), spread)
+    if not np.isfinite(sensitivity).all():
+        return HeldWidening.none(problem.size)
+    tau = np.array([spread[n] for n in spread])
+    # in units of τ: the held columns with what the estimate absorbs taken out, E, their
+    # information G (the Schur complement of the extended system) and gradient
+    e = (jh + j @ sensitivity) * tau
+    g = tau[:, None] * ((jh * w[:, None]).T @ jh + cross.T @ sensitivity) * tau
+    g = 0.5 * (g + g.T)
+    psi = columns.influence
+    gh = tau * (jh.T @ psi)
+    # the residuals' best fit of the held offsets (unregularised), taken out of them
+    best = -_pinv(g) @ gh
+    clean = psi + w * (e @ best)
+    both = np.concatenate([j, e], axis=1)
+    score = correlated_score(fit.samples, clean, both, w)[1]
+    p = problem.size
+    prior = np.zeros((p, p))
+    if fit.active_priors:
+        assert fit.prior_weight is not None
+        prior = prior_score(fit.priors, fit.prior_weight, problem, fit.plugin, theta)
+    s_tau = sensitivity * tau
+    noise, determined = sandwich(hessian, score[:p, :p] + prior)
+    if not determined:
+        return HeldWidening.none(p)
+    # the information of the held offsets' fit, G B̃⁻¹ G (B̃ the covariance of its gradient,
+    # the priors' included), and the posterior in units of τ: M = (I + I_d)⁻¹, m = M b
+    b_h = score[p:, p:] + s_tau.T @ prior @ s_tau
+    weigh = g @ _pinv(b_h)
+    information = weigh @ g
+    values, vectors = np.linalg.eigh(0.5 * (information + information.T))
+    posterior = (vectors / (1.0 + np.maximum(values, 0.0))) @ vectors.T
+    mean = posterior @ (weigh @ -gh)
+    second = posterior + np.outer(mean, mean)
+    bias = s_tau @ second @ s_tau.T
+    covariance = noise - uncertainty.covariance + 0.5 * (bias + bias.T)
+    if not np.isfinite(covariance).all():
+        return HeldWidening.none(p)
+    offset = dict(zip(spread, (tau * mean).tolist(), strict=True))
+    return HeldWidening(dict(spread), sensitivity, covariance, offset)
+
+
+def _pinv(matrix: F64) -> F64:
+    """The pseudo-inverse of a symmetric positive semi-definite matrix (eigenvalues below
+    ``1e-12`` of the largest dropped)."""
+    values, vectors = np.linalg.eigh(0.5 * (matrix + matrix.T))
+    top = float(values[-1]) if values.size else 0.0
+    keep = values > 1e-12 * top if top > 0 else np.zeros(values.shape, dtype=bool)
+    inverse = np.where(keep, 1.0 / np.where(keep, values, 1.0), 0.0)
+    out: F64 = (vectors * inverse) @ vectors.T
+    return out
 
 
 def widening_of(sensitivity: F64, spread: Mapping[str, float]) -> HeldWidening:
-    """``S diag(τ²) Sᵀ`` of a sensitivity ``(P, K)`` (none when it is not finite)."""
+    """``S diag(τ²) Sᵀ`` of a sensitivity ``(P, K)`` (none when it is not finite).
+
+    The prior's widening, without what the residuals reveal (``calibrate_many``).
+    """
     if not np.isfinite(sensitivity).all():
         return HeldWidening.none(sensitivity.shape[0])
     tau = np.array([spread[n] for n in spread])
@@ -200,22 +270,50 @@ def widening_of(sensitivity: F64, spread: Mapping[str, float]) -> HeldWidening:
     return HeldWidening(dict(spread), sensitivity, 0.5 * (covariance + covariance.T))
 
 
-def held_cross(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> F64:
-    """``Jᵀ W J_h``, shape (P, K): the gradient's change per unit of each held value.
+@dataclasses.dataclass(frozen=True)
+class HeldColumns:
+    """The fit's Jacobian and the held parameters' columns at a solution (one evaluation).
 
-    ``J``, ``J_h`` and ``W`` at ``theta`` from the fit's plugin (whitened for a GLS fit)
-    for the problem with ``names`` estimated too (module docstring).
+    Attributes
+    ----------
+    jacobian : ndarray, shape (2N, P)
+        ``J``, in the order of ``Problem.names``.
+    held : ndarray, shape (2N, K)
+        ``J_h``, in the order of the names asked for.
+    influence : ndarray, shape (2N,)
+        ``ψ = ρ' r``.
+    curvature : ndarray, shape (2N,)
+        ``W``: the loss's curvature weights.
     """
+
+    jacobian: F64
+    held: F64
+    influence: F64
+    curvature: F64
+
+
+def held_columns(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> HeldColumns:
+    """``J``, ``J_h``, ``ψ`` and ``W`` at ``theta`` from the fit's plugin (whitened for a GLS
+    fit), for the problem with ``names`` estimated too (module docstring)."""
     problem = fit.problem
     wide = extended(problem, names)
     values = {**problem.fixed, **dict(zip(problem.own, theta[problem.own_start :], strict=True))}
     theta_wide = np.concatenate([theta[: problem.own_start], [float(values[n]) for n in wide.own]])
     with np.errstate(all="ignore"):
         r, jac = fit.plugin.residuals(wide, fit.samples, theta_wide, jacobian=True)
-        _, _, curvature = loss_weights(r, fit.loss, fit.scale)
+        _, gradient, curvature = loss_weights(r, fit.loss, fit.scale)
     assert jac is not None
     index = {n: i for i, n in enumerate(wide.names)}
     j = jac[:, [index[n] for n in problem.names]]
     jh = jac[:, [index[n] for n in names]]
-    out: F64 = (j * curvature[:, None]).T @ jh
+    return HeldColumns(j, jh, gradient * r, curvature)
+
+
+def held_cross(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> F64:
+    """``Jᵀ W J_h``, shape (P, K): the gradient's change per unit of each held value.
+
+    ``J``, ``J_h`` and ``W`` at ``theta`` (``held_columns``).
+    """
+    columns = held_columns(fit, theta, names)
+    out: F64 = (columns.jacobian * columns.curvature[:, None]).T @ columns.held
     return out

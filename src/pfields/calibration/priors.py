@@ -52,6 +52,7 @@ __all__ = [
     "check_priors",
     "declared_priors",
     "prior_names",
+    "prior_score",
     "prior_values",
     "prior_weights",
 ]
@@ -200,4 +201,21 @@ def prior_weights(
     taus = np.maximum(taus, MIN_WEIGHT)
     for k, term in enumerate(terms):
         out[k] = math.sqrt(taus[k]) / term.sigma
+    return out
+
+
+def prior_score(
+    terms: tuple[PriorTerm, ...], weight: F64, problem: Problem, plugin: ModelCalibration,
+    theta: F64,
+) -> F64:
+    """The priors' share of the score covariance ``B`` at ``θ``, shape (P, P).
+
+    ``Σ_k τ_k ∇p_kᵀ ∇p_k`` with ``∇p_k = w_k ∇g_k`` and ``τ_k = (w_k sigma_k)²`` (``w_k``
+    the prior residuals' weights ``√τ_k / sigma_k``): each prior's residual has the variance
+    of one unit of the field's curvature in its direction (module docstring).
+    """
+    _, grads = prior_values(terms, problem, plugin, theta)
+    pj = weight[:, None] * grads
+    tau = (weight * np.array([t.sigma for t in terms])) ** 2
+    out: F64 = pj.T @ (pj * tau[:, None])
     return out

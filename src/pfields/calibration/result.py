@@ -112,9 +112,19 @@ class CalibrationResult:
         first order. A lens whose held parameters are ``h`` instead of ``held``'s ``h₀``
         biases the estimate by ``S (h₀ − h)``.
     held_covariance : ndarray, shape (P, P)
-        ``S diag(τ²) Sᵀ``: the held parameters' share of ``covariance``; the fit's own
-        (the plain sandwich) is ``covariance − held_covariance``. Zeros when nothing
+        The held parameters' share of ``covariance``: the plain sandwich (what
+        ``held_spread=None`` reports) is ``covariance − held_covariance``. It is
+        ``Σ' − Σ + S (M + m mᵀ) Sᵀ``: the posterior mean square of the bias
+        ``S (h₀ − h)`` given what the residuals reveal of the held terms (``N(m, M)``, the
+        prior ``held_spread``), and the sandwich ``Σ'`` of the residuals with the held
+        columns' best fit taken out in place of the plain ``Σ`` (the misfit counted once;
+        [`pfields.calibration.held`][pfields.calibration.held]). Zeros when nothing
         widens.
+    held_offset : dict of str to float
+        ``m``: what the residuals reveal of each widening held parameter's offset from its
+        held value (the posterior mean of ``h − h₀``, in its unit; 0 where the residuals
+        show nothing of it, e.g. a term the estimated ones absorb). ``held + held_offset``
+        is the lens the residuals point to; the estimate itself is that of ``held``.
     """
 
     camera: Camera | None
@@ -144,6 +154,7 @@ class CalibrationResult:
     held_covariance: NDArray[np.float64] = dataclasses.field(
         default_factory=lambda: np.zeros((0, 0))
     )
+    held_offset: dict[str, float] = dataclasses.field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         """Every attribute as plain Python values (cameras as ``dict_from_camera``)."""
@@ -173,6 +184,7 @@ class CalibrationResult:
             "held_spread": dict(self.held_spread),
             "held_sensitivity": self.held_sensitivity.tolist(),
             "held_covariance": self.held_covariance.tolist(),
+            "held_offset": dict(self.held_offset),
         }
 
 

@@ -319,7 +319,7 @@ def result_of(
     unc = fitted.uncertainty
     widening = HeldWidening.none(problem.size)
     if held_spread and unc.determined:
-        widening = held_widening(fitted.fit, theta, unc.hessian, held_spread)
+        widening = held_widening(fitted.fit, theta, unc, held_spread)
     covariance = unc.covariance + widening.covariance
     covariance.setflags(write=False)
     stderr = standard_errors(plugin, problem, theta, covariance)
@@ -362,4 +362,5 @@ def result_of(
         held_spread=widening.spread,
         held_sensitivity=widening.sensitivity,
         held_covariance=widening.covariance,
+        held_offset=widening.offset,
     )

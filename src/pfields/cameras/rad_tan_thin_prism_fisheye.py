@@ -68,7 +68,7 @@ class RadTanThinPrismFisheye(DistortionLens):
     # COLMAP's model) with s1, s3.
     parameters = (
         Parameter("k1", typical=(-0.05, 0.1), starts=(0.0, -0.03, 0.08)),
-        Parameter("k2", typical=(-0.02, 0.02), estimated=False),
+        Parameter("k2", typical=(-0.02, 0.02), prior=0.02),
         Parameter("k3", typical=(-5e-3, 5e-3), estimated=False),
         Parameter("k4", typical=(-1e-3, 1e-3), estimated=False),
         Parameter("k5", typical=(-2e-4, 2e-4), estimated=False),

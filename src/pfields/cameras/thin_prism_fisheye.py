@@ -69,7 +69,7 @@ class ThinPrismFisheye(DistortionLens):
     # COLMAP's model) with s1, s3.
     parameters = (
         Parameter("k1", typical=(-0.05, 0.1), starts=(0.0, -0.03, 0.08)),
-        Parameter("k2", typical=(-0.02, 0.02), estimated=False),
+        Parameter("k2", typical=(-0.02, 0.02), prior=0.02),
         Parameter("k3", typical=(-5e-3, 5e-3), estimated=False),
         Parameter("k4", typical=(-1e-3, 1e-3), estimated=False),
         Parameter("p1", typical=(-1e-3, 1e-3), prior=1e-3),
