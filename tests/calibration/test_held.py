@@ -171,7 +171,11 @@ def test_the_widening_is_the_posterior_of_the_fit_that_estimates_the_held_terms(
     camera = moved(PRISM, "k3", k3)
     rng = np.random.default_rng(1)
     field = perturb_field(
-        pf.perspective_field(camera), rng, noise_deg=2.0, sigma_px=0, outlier_fraction=0,
+        pf.perspective_field(camera),
+        rng,
+        noise_deg=2.0,
+        sigma_px=0,
+        outlier_fraction=0,
         white_fraction=1,
     )
     res = calibrate(field, camera.model, loss="linear")
@@ -191,7 +195,7 @@ def test_the_widening_is_the_posterior_of_the_fit_that_estimates_the_held_terms(
     np.testing.assert_allclose(
         (corrected - values(ext)[index]) / se_ext[index], 0.0, rtol=0, atol=0.1
     )
-    for k, name in enumerate(res.held_spread):
+    for name in res.held_spread:
         i = ext.parameter_names.index(name)
         truth = k3 if name == "k3" else 0.0
         fitted = float(getattr(ext.camera, name))

@@ -247,8 +247,10 @@ def held_widening(
 
 
 def _pinv(matrix: F64) -> F64:
-    """The pseudo-inverse of a symmetric positive semi-definite matrix (eigenvalues below
-    ``1e-12`` of the largest dropped)."""
+    """The pseudo-inverse of a symmetric positive semi-definite matrix.
+
+    Eigenvalues below ``1e-12`` of the largest are dropped.
+    """
     values, vectors = np.linalg.eigh(0.5 * (matrix + matrix.T))
     top = float(values[-1]) if values.size else 0.0
     keep = values > 1e-12 * top if top > 0 else np.zeros(values.shape, dtype=bool)
@@ -293,8 +295,11 @@ class HeldColumns:
 
 
 def held_columns(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> HeldColumns:
-    """``J``, ``J_h``, ``ψ`` and ``W`` at ``theta`` from the fit's plugin (whitened for a GLS
-    fit), for the problem with ``names`` estimated too (module docstring)."""
+    """``J``, ``J_h``, ``ψ`` and ``W`` at ``theta``, from one evaluation.
+
+    The fit's plugin (whitened for a GLS fit) evaluates the problem with ``names`` estimated
+    too (module docstring).
+    """
     problem = fit.problem
     wide = extended(problem, names)
     values = {**problem.fixed, **dict(zip(problem.own, theta[problem.own_start :], strict=True))}

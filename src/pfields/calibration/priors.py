@@ -205,7 +205,10 @@ def prior_weights(
 
 
 def prior_score(
-    terms: tuple[PriorTerm, ...], weight: F64, problem: Problem, plugin: ModelCalibration,
+    terms: tuple[PriorTerm, ...],
+    weight: F64,
+    problem: Problem,
+    plugin: ModelCalibration,
     theta: F64,
 ) -> F64:
     """The priors' share of the score covariance ``B`` at ``θ``, shape (P, P).
