@@ -295,7 +295,10 @@ def test_report_says_what_was_assumed_and_how_much_it_widens() -> None:
         "p1",
         "p2",
     }
-    assert all(f >= 1.0 for f in out["widening"].values())
+    # the held terms widen k1, k2 most; the others change little (the noise part of the
+    # widened covariance is the sandwich with the held columns' best fit taken out)
+    assert out["widening"]["k1"] > 2
+    assert all(0.8 < f < 100 for f in out["widening"].values())
     none = report(calibrate(field, BROWN.model, held_spread=None))
     assert none["assumed"].endswith("the standard errors take these values as exact")
 

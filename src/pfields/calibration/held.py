@@ -6,16 +6,41 @@ estimate's sensitivity to the held values follows from the optimality condition
 ``g(θ̂, h₀) = 0`` of the fitted objective (``g`` its gradient in the estimated ``θ``) by
 the implicit function theorem,
 
-    S = ∂θ̂/∂h₀ = −H⁻¹ Jᵀ W J_h
+    S = ∂θ̂/∂h₀ = −H⁻¹ C,    C = Jᵀ W J_h
 
 (``H`` the fit's Gauss–Newton Hessian, priors included, ``J`` and ``J_h`` the residuals'
 Jacobians in ``θ`` and in ``h`` at the optimum, ``W`` the robust loss's curvature weights
-``max(ρ' + 2zρ'', 0)``; the whitened residuals and Jacobians for a GLS fit). The field of
-a lens whose value is ``h`` is, near the fit, that of ``h₀`` with the held value moved the
-other way, so it biases the estimate by ``S (h₀ − h)`` to first order. Taking ``h − h₀`` as
-a random lens's offset with spread ``τ_h``, the estimate's covariance is
-``Σ + S diag(τ²) Sᵀ``: what [`calibrate`][pfields.calibrate] reports with
-``held_spread="typical"`` (the default), ``Σ`` alone with ``held_spread=None``.
+``max(ρ' + 2zρ'', 0)``; the whitened residuals and Jacobians for a GLS fit). A lens whose
+value is ``h`` biases the estimate by ``S (h₀ − h)`` to first order.
+
+What the residuals reveal. The share of the held terms' effect that ``θ`` cannot absorb,
+``E = J_h + J S`` (the held columns with their projection on the estimated ones taken
+out), stays in the residuals. Their best fit of the offset ``δ = h − h₀`` is
+``d = −G⁻¹ J_hᵀ ψ`` (``ψ = ρ' r`` the influences, ``G = J_hᵀ W J_h + Cᵀ S`` the Schur
+complement of the extended system: the held offsets' information left after ``θ``), with
+the covariance ``V = G⁻¹ B̃ G⁻¹`` (``B̃`` the correlated score covariance of ``E``, the
+priors' share ``Sᵀ B_p S`` included). With the prior ``δ ~ N(0, T)``, ``T = diag(τ²)``, the
+posterior is ``N(m, M)``, ``M = (T⁻¹ + V⁻¹)⁻¹``, ``m = M V⁻¹ d`` (computed in units of
+``τ`` as ``(I + Tᐟ² G B̃⁺ G Tᐟ²)⁻¹``, so a held term the residuals show nothing of keeps its
+prior). The estimate ``θ̂`` (of ``h₀``) then errs by ``−S δ`` plus noise, whose posterior
+mean square is ``S (M + m mᵀ) Sᵀ``; the noise part is the sandwich ``Σ'`` of the
+influences with the held columns' best fit taken out, ``ψ' = ψ + W E d`` (its correlation
+estimated with ``P + K`` fitted directions), for the misfit that ``d`` explains is not
+noise: left in, the sandwich would count it as correlated noise on top of the bias term
+(the double count of session 31's ``Σ + S T Sᵀ``). So [`calibrate`][pfields.calibrate]
+with ``held_spread="typical"`` (the default) reports
+
+    covariance = Σ' + S (M + m mᵀ) Sᵀ
+
+``held_covariance = covariance − Σ`` (``Σ`` the plain sandwich, ``held_spread=None``)
+and ``held_offset = m``. Over a population of lenses with ``δ ~ N(0, T)`` its mean is
+``Σ + S T Sᵀ`` (``E[M + m mᵀ] = T``); a lens whose held terms are right (``δ = 0``) gets
+``≈ Σ + S (M + M V⁻¹ M) Sᵀ``, small where the residuals determine the held terms; a term
+the estimated ones absorb (``E ≈ 0``: Brown–Conrady's ``k3`` against ``k1, k2``) keeps
+``S T Sᵀ``. ``θ̂ + S m`` and ``Σ' + S M Sᵀ`` are, to first order, the estimate and the
+covariance of the fit that estimates the held terms too under the priors ``N(h₀, τ²)``
+(``tests/calibration/test_held.py`` checks both). ``calibrate_many`` widens by the prior's
+``S T Sᵀ`` (``widening_of``): its joint fit does not use what the residuals reveal.
 
 ``τ_h`` of ``"typical"``: the parameter's declared prior (``Parameter.prior``, the spread of
 real lenses about the default) when it has one, else the root mean square offset from

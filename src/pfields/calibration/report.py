@@ -95,7 +95,9 @@ def widening(result: CalibrationResult) -> dict[str, float]:
     parameters, ...): ``√(C_ii / (C − C_held)_ii)`` with ``C`` the result's covariance and
     ``C_held`` its ``held_covariance`` (a ratio of standard errors in any unit: the
     focal's is that of the log focal); ``inf`` where the held share is all of it (an
-    exact fit), NaN where the covariance is not finite.
+    exact fit), NaN where the covariance is not finite. Below 1 where the residuals
+    explain by the held terms a misfit that the plain sandwich counts as noise
+    ([`pfields.calibration.held`][pfields.calibration.held]).
     """
     total = np.diagonal(result.covariance)
     held = result.held_covariance
@@ -105,7 +107,7 @@ def widening(result: CalibrationResult) -> dict[str, float]:
         plain = float(t - s)
         if not math.isfinite(t):
             ratio = math.nan
-        elif s <= 0:
+        elif s == 0:
             ratio = 1.0
         else:
             ratio = math.sqrt(t / plain) if plain > 0 else math.inf
