@@ -60,12 +60,16 @@ class RadTanThinPrismFisheye(DistortionLens):
     """
 
     model = "rad_tan_thin_prism_fisheye"
-    # The default estimate set is k1 p1 p2 s1 s3 (COLMAP's THIN_PRISM_FISHEYE less k2, k3,
+    # The default estimate set is k1 k2 p1 p2 s1 s3 (COLMAP's THIN_PRISM_FISHEYE less k3,
     # k4): a real prism lens has tangential and prism terms. A field alone does not
     # separate them from each other and the principal point (with all free, roll is 20×
-    # less certain), so they carry priors of a real lens's spread (1e-3). k2 and higher
-    # trade with k1 and the focal, as for Kannala–Brandt; s2, s4 (r⁴ prism terms, not in
-    # COLMAP's model) with s1, s3.
+    # less certain), so they carry priors of a real lens's spread (1e-3). k2 is estimated
+    # with a prior of its typical spread (0.02): held, a typical k2 biased roll and pitch
+    # by 3–7× the bound (docs/calibration.md, session 32); k3, k4 trade with k1, k2 and the
+    # focal (k2–k3 correlate at −0.993; estimated too, a quarter of the fits ran out of
+    # budget). s2, s4 (r⁴ prism terms, not in COLMAP's model, whose lenses have them 0)
+    # trade with s1, s3; their typical range follows the radial terms' fall-off (5×
+    # smaller than s1, s3).
     parameters = (
         Parameter("k1", typical=(-0.05, 0.1), starts=(0.0, -0.03, 0.08)),
         Parameter("k2", typical=(-0.02, 0.02), prior=0.02),
@@ -76,9 +80,9 @@ class RadTanThinPrismFisheye(DistortionLens):
         Parameter("p1", typical=(-1e-3, 1e-3), prior=1e-3),
         Parameter("p2", typical=(-1e-3, 1e-3), prior=1e-3),
         Parameter("s1", typical=(-1e-3, 1e-3), prior=1e-3),
-        Parameter("s2", typical=(-1e-3, 1e-3), estimated=False),
+        Parameter("s2", typical=(-2e-4, 2e-4), estimated=False),
         Parameter("s3", typical=(-1e-3, 1e-3), prior=1e-3),
-        Parameter("s4", typical=(-1e-3, 1e-3), estimated=False),
+        Parameter("s4", typical=(-2e-4, 2e-4), estimated=False),
     )
     special_cases = ("kannala_brandt",)
     equidistant = True
