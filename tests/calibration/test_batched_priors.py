@@ -12,12 +12,13 @@ import pfields as pf
 from pfields.calibration import perturb_field
 
 W, H = 64, 48
-OWN = ("k1", "p1", "p2", "s1", "s3")
-PRIOR = {"p1": 1e-3, "p2": 1e-3, "s1": 1e-3, "s3": 1e-3}  # ThinPrismFisheye's declared spread
+OWN = ("k1", "k2", "p1", "p2", "s1", "s3")
+#: ThinPrismFisheye's declared spreads
+PRIOR = {"k2": 0.02, "p1": 1e-3, "p2": 1e-3, "s1": 1e-3, "s3": 1e-3}
 
 
 def lens(**kw: float) -> pf.ThinPrismFisheye:
-    values = {"k1": 0.04, "p1": 5e-4, "p2": -4e-4, "s1": 6e-4, "s3": -5e-4}
+    values = {"k1": 0.04, "k2": 4e-3, "p1": 5e-4, "p2": -4e-4, "s1": 6e-4, "s3": -5e-4}
     values.update(kw)
     return pf.ThinPrismFisheye(W, H, 30.0, 30.0, 32.5, 24.0, roll=0.05, pitch=-0.2, **values)
 
@@ -53,7 +54,7 @@ def test_the_batch_is_the_map_of_its_stated_prior_weights() -> None:
         outlier_fraction=0,
         white_fraction=1,
     )
-    start = pf.stack([lens(p1=0.0, p2=0.0, s1=0.0, s3=0.0)])
+    start = pf.stack([lens(k2=0.0, p1=0.0, p2=0.0, s1=0.0, s3=0.0)])
     fit = pf.calibrate_batch(batch([noisy]), "thin_prism_fisheye", initial=start)
     assert fit.converged.all()
     xs, ys = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)  # every pixel: 3072 ≤ 4096

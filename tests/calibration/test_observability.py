@@ -133,10 +133,10 @@ def problem(model: str, own: tuple[str, ...]) -> Problem:
 
 
 def test_declared_priors_are_added_unless_the_call_names_them() -> None:
-    own = ("k1", "p1", "p2", "s1", "s3")
+    own = ("k1", "k2", "p1", "p2", "s1", "s3")
     prism = problem("thin_prism_fisheye", own)
     terms = {t.name: (t.mean, t.sigma) for t in check_priors(None, prism)}
-    assert terms == dict.fromkeys(("p1", "p2", "s1", "s3"), (0.0, 0.001))
+    assert terms == {"k2": (0.0, 0.02)} | dict.fromkeys(("p1", "p2", "s1", "s3"), (0.0, 0.001))
     terms = {t.name: (t.mean, t.sigma) for t in check_priors({"s1": (1e-4, 5e-3)}, prism)}
     assert terms["s1"] == (1e-4, 5e-3)
     assert terms["p1"] == (0.0, 1e-3)
@@ -154,9 +154,9 @@ def test_the_default_sets_hold_a_real_lens_terms() -> None:
     assert default("brown_conrady") == ("k1", "k2", "p1", "p2")
     assert default("kannala_brandt") == ("k1",)
     for model in ("thin_prism_fisheye", "rad_tan_thin_prism_fisheye"):
-        assert default(model) == ("k1", "p1", "p2", "s1", "s3")
+        assert default(model) == ("k1", "k2", "p1", "p2", "s1", "s3")
         declared = {p.name: p.prior for p in MODELS[model].parameters if p.prior is not None}
-        assert declared == dict.fromkeys(("p1", "p2", "s1", "s3"), 1e-3)
+        assert declared == {"k2": 0.02} | dict.fromkeys(("p1", "p2", "s1", "s3"), 1e-3)
 
 
 def test_a_pixel_at_the_edge_of_the_fold_has_no_derivative() -> None:
