@@ -240,9 +240,15 @@ def held_widening(
     g = 0.5 * (g + g.T)
     psi = columns.influence
     gh = tau * (jh.T @ psi)
-    # the residuals' best fit of the held offsets (unregularised), taken out of them
-    best = -_pinv(g) @ gh
-    clean = psi + w * (e @ best)
+    # the held offsets' information in the eigenbasis of G (directions u, λ = uᵀ G u): the
+    # best fit d_u = −uᵀ g_h / λ, of variance uᵀ B̃ u / λ², so the information λ² / uᵀ B̃ u
+    # (the sandwich direction by direction: no inverse of the nearly singular B̃ — the
+    # absorbed terms' columns E are nearly collinear, and G B̃⁻¹ G amplified its error)
+    lam, u = np.linalg.eigh(g)
+    live = lam > 1e-12 * max(float(lam[-1]), 0.0)
+    lam, u = lam[live], u[:, live]
+    best = u @ (-(u.T @ gh) / lam)
+    clean = psi + w * (e @ best)  # the residuals with the held columns' best fit taken out
     both = np.concatenate([j, e], axis=1)
     score = correlated_score(fit.samples, clean, both, w)[1]
     p = problem.size
@@ -254,14 +260,16 @@ def held_widening(
     noise, determined = sandwich(hessian, score[:p, :p] + prior)
     if not determined:
         return HeldWidening.none(p)
-    # the information of the held offsets' fit, G B̃⁻¹ G (B̃ the covariance of its gradient,
-    # the priors' included), and the posterior in units of τ: M = (I + I_d)⁻¹, m = M b
-    b_h = score[p:, p:] + s_tau.T @ prior @ s_tau
-    weigh = g @ _pinv(b_h)
-    information = weigh @ g
-    values, vectors = np.linalg.eigh(0.5 * (information + information.T))
+    b_h = score[p:, p:] + s_tau.T @ prior @ s_tau  # B̃, the priors' share included
+    spread_u = np.einsum("ki,kl,li->i", u, b_h, u)
+    seen = spread_u > 0
+    per = np.where(seen, lam / np.where(seen, spread_u, 1.0), 0.0)  # λ / uᵀ B̃ u
+    information = per * lam
+    # the posterior in units of τ: M = (I + U diag(info) Uᵀ)⁻¹, m = M U (info · d_u)
+    pulled = u @ (-per * (u.T @ gh))
+    values, vectors = np.linalg.eigh((u * information) @ u.T)
     posterior = (vectors / (1.0 + np.maximum(values, 0.0))) @ vectors.T
-    mean = posterior @ (weigh @ -gh)
+    mean = posterior @ pulled
     second = posterior + np.outer(mean, mean)
     bias = s_tau @ second @ s_tau.T
     covariance = noise - uncertainty.covariance + 0.5 * (bias + bias.T)
@@ -269,19 +277,6 @@ def held_widening(
         return HeldWidening.none(p)
     offset = dict(zip(spread, (tau * mean).tolist(), strict=True))
     return HeldWidening(dict(spread), sensitivity, covariance, offset)
-
-
-def _pinv(matrix: F64) -> F64:
-    """The pseudo-inverse of a symmetric positive semi-definite matrix.
-
-    Eigenvalues below ``1e-12`` of the largest are dropped.
-    """
-    values, vectors = np.linalg.eigh(0.5 * (matrix + matrix.T))
-    top = float(values[-1]) if values.size else 0.0
-    keep = values > 1e-12 * top if top > 0 else np.zeros(values.shape, dtype=bool)
-    inverse = np.where(keep, 1.0 / np.where(keep, values, 1.0), 0.0)
-    out: F64 = (vectors * inverse) @ vectors.T
-    return out
 
 
 def widening_of(sensitivity: F64, spread: Mapping[str, float]) -> HeldWidening:
