@@ -19,9 +19,11 @@ estimate set; every pixel used (``max_pixels=None``). Per model it prints
 - the median time of a fit.
 
 The lenses of ``DRAW_HELD`` (``FULL_OPENCV_DRAWN``, ``THIN_PRISM_FISHEYE_DRAWN``) draw each
-camera's held terms uniformly from their typical ranges: the population that the
-widening describes, so their coverage tests it (the fixed lenses hold some of them at the
-truth, 0, and over-cover by what the widening adds for them).
+camera's own parameters that the lens does not set (the held terms, and the prism
+fisheyes' ``k2``) uniformly from their typical ranges: the population that the widening
+describes, so their coverage tests it. The fixed lenses have their held terms at the held
+values, 0: the widening then adds only what the residuals cannot rule out (session 32's
+posterior widening), which for terms the estimated ones absorb is the prior's.
 
 Every ratio and coverage is printed with its 95 % sampling interval, ``1.05 (0.86–1.27)``:
 the 2.5 and 97.5 percentiles of the figure over ``BOOTSTRAP`` resamplings of the cameras
@@ -107,14 +109,15 @@ LENSES: list[tuple[str, str, float, dict[str, float]]] = [
 ]
 
 
-#: Lenses whose held own parameters (those the default estimate set holds) are drawn, for
-#: each camera, uniformly from their typical range (``Parameter.typical``): the population
-#: that ``held_spread="typical"`` describes, so their coverage tests its honesty.
+#: Lenses whose own parameters not given in ``LENSES`` (the default set's held terms, and
+#: the prism fisheyes' ``k2``) are drawn, for each camera, uniformly from their typical
+#: range (``Parameter.typical``): the population that ``held_spread="typical"`` describes,
+#: so their coverage tests its honesty.
 DRAW_HELD = {"FULL_OPENCV_DRAWN", "THIN_PRISM_FISHEYE_DRAWN"}
 
 
 def drawn(model: str, own: dict[str, float], rng: np.random.Generator) -> dict[str, float]:
-    """``own`` with every held parameter of the default estimate set drawn from its range."""
+    """``own`` with every other own parameter of the model drawn from its typical range."""
     out = dict(own)
     for p in pf.cameras.MODELS[model].parameters:
         if p.name not in own:
