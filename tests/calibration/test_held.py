@@ -213,6 +213,23 @@ def test_the_widening_is_the_posterior_of_the_fit_that_estimates_the_held_terms(
         assert res.held_offset["k3"] > 0.25 * res.held_spread["k3"]
 
 
+@pytest.mark.parametrize("camera", [BROWN, PRISM], ids=["brown", "prism"])
+def test_an_exact_field_rules_the_held_offsets_out(camera: pf.IntrinsicCamera) -> None:
+    # exact residuals reveal that every held term the field sees at all is at its held
+    # value: the posterior offset is ~0 and so is the widening (the sandwich is ~0 too)
+    res = calibrate(pf.perspective_field(camera), camera.model)
+    assert res.success, res.message
+    assert set(res.held_offset) == set(res.held_spread)
+    assert res.held_spread
+    tau = np.array(list(res.held_spread.values()))
+    m = np.array(list(res.held_offset.values()))
+    assert (np.abs(m) < 0.01 * tau).all()
+    s = res.held_sensitivity
+    prior = np.diagonal((s * tau**2) @ s.T)
+    assert np.isfinite(res.covariance).all()
+    assert (np.abs(np.diagonal(res.held_covariance)) <= 1e-4 * prior).all()
+
+
 def test_typical_spread_is_the_rms_offset_over_the_typical_range_or_the_prior() -> None:
     cls = pf.cameras.MODELS["thin_prism_fisheye"]
     problem = Problem.of(
