@@ -62,8 +62,9 @@ def test_the_bound_of_an_analytic_jacobian_equals_the_generic_one() -> None:
 
 
 def test_the_bound_counts_the_declared_priors() -> None:
-    """A prism lens's declared priors (1e-3 on p1, p2, s1, s3; 0.02 on k2) add ``1/σ²`` of information:
-    the bound of p1 is below the prior's σ and above what the field alone gives."""
+    """A prism lens's declared priors (1e-3 on p1, p2, s1, s3; 0.02 on k2) add ``1/σ²`` of
+    information: the bound of p1 is below the prior's σ and above what the field alone
+    gives."""
     cam = pf.ThinPrismFisheye.from_fov(40, 30, 2.0, roll=0.1, pitch=0.2, k1=0.04)
     names, cov = information_bound(cam, NOISE)
     assert names[5:] == ("k1", "k2", "p1", "p2", "s1", "s3")
