@@ -223,7 +223,9 @@ def calibrate_many(
         As for ``calibrate``: every image's covariance widened by the held parameters'
         spread through the joint estimate's sensitivity to them (the held values are the
         same for every image, so their effect on the shared parameters adds up over the
-        images). Default ``"typical"``.
+        images). Unlike ``calibrate`` it is the prior's ``S diag(τ²) Sᵀ``, added to the
+        plain sandwich: what the residuals reveal of the held terms is not used
+        (``held_offset`` empty). Default ``"typical"``.
 
     Returns
     -------
