@@ -20,9 +20,11 @@ out), stays in the residuals. Their best fit of the offset ``δ = h − h₀`` i
 complement of the extended system: the held offsets' information left after ``θ``), with
 the covariance ``V = G⁻¹ B̃ G⁻¹`` (``B̃`` the correlated score covariance of ``E``, the
 priors' share ``Sᵀ B_p S`` included). With the prior ``δ ~ N(0, T)``, ``T = diag(τ²)``, the
-posterior is ``N(m, M)``, ``M = (T⁻¹ + V⁻¹)⁻¹``, ``m = M V⁻¹ d`` (computed in units of
-``τ`` as ``(I + Tᐟ² G B̃⁺ G Tᐟ²)⁻¹``, so a held term the residuals show nothing of keeps its
-prior). The estimate ``θ̂`` (of ``h₀``) then errs by ``−S δ`` plus noise, whose posterior
+posterior is ``N(m, M)``, ``M = (T⁻¹ + V⁻¹)⁻¹``, ``m = M V⁻¹ d``, with ``V⁻¹`` taken
+direction by direction in the eigenbasis of ``G`` in units of ``τ`` (direction ``u``,
+eigenvalue ``λ``: the information ``λ² / uᵀ B̃ u``, exact for independent residuals,
+where ``B̃ = σ² G``, and stable where the columns of absorbed terms are nearly collinear),
+so a held term the residuals show nothing of keeps its prior. The estimate ``θ̂`` (of ``h₀``) then errs by ``−S δ`` plus noise, whose posterior
 mean square is ``S (M + m mᵀ) Sᵀ``; the noise part is the sandwich ``Σ'`` of the
 influences with the held columns' best fit taken out, ``ψ' = ψ + W E d`` (its correlation
 estimated with ``P + K`` fitted directions), for the misfit that ``d`` explains is not
