@@ -24,7 +24,8 @@ posterior is ``N(m, M)``, ``M = (T⁻¹ + V⁻¹)⁻¹``, ``m = M V⁻¹ d``, wi
 direction by direction in the eigenbasis of ``G`` in units of ``τ`` (direction ``u``,
 eigenvalue ``λ``: the information ``λ² / uᵀ B̃ u``, exact for independent residuals,
 where ``B̃ = σ² G``, and stable where the columns of absorbed terms are nearly collinear),
-so a held term the residuals show nothing of keeps its prior. The estimate ``θ̂`` (of ``h₀``) then errs by ``−S δ`` plus noise, whose posterior
+so a held term the residuals show nothing of keeps its prior. The estimate ``θ̂`` (of
+``h₀``) then errs by ``−S δ`` plus noise, whose posterior
 mean square is ``S (M + m mᵀ) Sᵀ``; the noise part is the sandwich ``Σ'`` of the
 influences with the held columns' best fit taken out, ``ψ' = ψ + W E d`` (its correlation
 estimated with ``P + K`` fitted directions), for the misfit that ``d`` explains is not
