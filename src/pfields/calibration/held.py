@@ -6,16 +6,44 @@ estimate's sensitivity to the held values follows from the optimality condition
 ``g(θ̂, h₀) = 0`` of the fitted objective (``g`` its gradient in the estimated ``θ``) by
 the implicit function theorem,
 
-    S = ∂θ̂/∂h₀ = −H⁻¹ Jᵀ W J_h
+    S = ∂θ̂/∂h₀ = −H⁻¹ C,    C = Jᵀ W J_h
 
 (``H`` the fit's Gauss–Newton Hessian, priors included, ``J`` and ``J_h`` the residuals'
 Jacobians in ``θ`` and in ``h`` at the optimum, ``W`` the robust loss's curvature weights
-``max(ρ' + 2zρ'', 0)``; the whitened residuals and Jacobians for a GLS fit). The field of
-a lens whose value is ``h`` is, near the fit, that of ``h₀`` with the held value moved the
-other way, so it biases the estimate by ``S (h₀ − h)`` to first order. Taking ``h − h₀`` as
-a random lens's offset with spread ``τ_h``, the estimate's covariance is
-``Σ + S diag(τ²) Sᵀ``: what [`calibrate`][pfields.calibrate] reports with
-``held_spread="typical"`` (the default), ``Σ`` alone with ``held_spread=None``.
+``max(ρ' + 2zρ'', 0)``; the whitened residuals and Jacobians for a GLS fit). A lens whose
+value is ``h`` biases the estimate by ``S (h₀ − h)`` to first order.
+
+What the residuals reveal. The share of the held terms' effect that ``θ`` cannot absorb,
+``E = J_h + J S`` (the held columns with their projection on the estimated ones taken
+out), stays in the residuals. Their best fit of the offset ``δ = h − h₀`` is
+``d = −G⁻¹ J_hᵀ ψ`` (``ψ = ρ' r`` the influences, ``G = J_hᵀ W J_h + Cᵀ S`` the Schur
+complement of the extended system: the held offsets' information left after ``θ``), with
+the covariance ``V = G⁻¹ B̃ G⁻¹`` (``B̃`` the correlated score covariance of ``E``, the
+priors' share ``Sᵀ B_p S`` included). With the prior ``δ ~ N(0, T)``, ``T = diag(τ²)``, the
+posterior is ``N(m, M)``, ``M = (T⁻¹ + V⁻¹)⁻¹``, ``m = M V⁻¹ d``, with ``V⁻¹`` taken
+direction by direction in the eigenbasis of ``G`` in units of ``τ`` (direction ``u``,
+eigenvalue ``λ``: the information ``λ² / uᵀ B̃ u``, exact for independent residuals,
+where ``B̃ = σ² G``, and stable where the columns of absorbed terms are nearly collinear),
+so a held term the residuals show nothing of keeps its prior. The estimate ``θ̂`` (of
+``h₀``) then errs by ``−S δ`` plus noise, whose posterior
+mean square is ``S (M + m mᵀ) Sᵀ``; the noise part is the sandwich ``Σ'`` of the
+influences with the held columns' best fit taken out, ``ψ' = ψ + W E d`` (its correlation
+estimated with ``P + K`` fitted directions), for the misfit that ``d`` explains is not
+noise: left in, the sandwich would count it as correlated noise on top of the bias term
+(the double count of session 31's ``Σ + S T Sᵀ``). So [`calibrate`][pfields.calibrate]
+with ``held_spread="typical"`` (the default) reports
+
+    covariance = Σ' + S (M + m mᵀ) Sᵀ
+
+``held_covariance = covariance − Σ`` (``Σ`` the plain sandwich, ``held_spread=None``)
+and ``held_offset = m``. Over a population of lenses with ``δ ~ N(0, T)`` its mean is
+``Σ + S T Sᵀ`` (``E[M + m mᵀ] = T``); a lens whose held terms are right (``δ = 0``) gets
+``≈ Σ + S (M + M V⁻¹ M) Sᵀ``, small where the residuals determine the held terms; a term
+the estimated ones absorb (``E ≈ 0``: Brown–Conrady's ``k3`` against ``k1, k2``) keeps
+``S T Sᵀ``. ``θ̂ + S m`` and ``Σ' + S M Sᵀ`` are, to first order, the estimate and the
+covariance of the fit that estimates the held terms too under the priors ``N(h₀, τ²)``
+(``tests/calibration/test_held.py`` checks both). ``calibrate_many`` widens by the prior's
+``S T Sᵀ`` (``widening_of``): its joint fit does not use what the residuals reveal.
 
 ``τ_h`` of ``"typical"``: the parameter's declared prior (``Parameter.prior``, the spread of
 real lenses about the default) when it has one, else the root mean square offset from
@@ -39,14 +67,17 @@ from typing import Literal
 import numpy as np
 
 from ..errors import InvalidInputError, InvalidTypeError
-from .fit import ImageFit
+from .fit import ImageFit, Uncertainty
+from .priors import prior_score
 from .problem import F64, Problem
 from .solver import loss_weights
+from .uncertainty import correlated_score, sandwich
 
 __all__ = [
     "HeldSpread",
     "HeldWidening",
     "check_held_spread",
+    "held_columns",
     "held_cross",
     "held_widening",
     "typical_spread",
@@ -77,6 +108,7 @@ class HeldWidening:
     spread: dict[str, float]
     sensitivity: F64
     covariance: F64
+    offset: dict[str, float] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def none(cls, size: int) -> HeldWidening:
@@ -158,9 +190,20 @@ def extended(problem: Problem, names: tuple[str, ...]) -> Problem:
 
 
 def held_widening(
-    fit: ImageFit, theta: F64, hessian: F64, spread: Mapping[str, float]
+    fit: ImageFit, theta: F64, uncertainty: Uncertainty, spread: Mapping[str, float]
 ) -> HeldWidening:
-    """The sensitivity to the held parameters and the widening at a solution.
+    """What the held parameters add to the covariance of a solution, given its residuals.
+
+    The residuals of the fit show the share of the held terms' effect that the estimated
+    parameters cannot absorb; their best fit ``d`` of the held offsets (covariance ``V``) and
+    the prior ``N(0, diag(τ²))`` give the posterior ``N(m, M)`` of ``h − h₀``, and the
+    estimate's bias ``−S (h − h₀)`` has the posterior mean square ``S (M + m mᵀ) Sᵀ``. The
+    noise part is the sandwich of the residuals with the held columns' best fit taken out,
+    ``Σ'`` (else that share of the misfit would count twice: once as correlated noise, once
+    as the held terms'). The returned ``covariance`` is the difference to the plain
+    sandwich ``Σ`` (module docstring):
+
+        covariance = Σ' − Σ + S (M + m mᵀ) Sᵀ
 
     Parameters
     ----------
@@ -168,8 +211,8 @@ def held_widening(
         The fit that ended at ``theta`` (its plugin whitened for a GLS fit).
     theta : ndarray, shape (P,)
         The solution.
-    hessian : ndarray, shape (P, P)
-        ``H`` of the fit at ``theta`` (``Uncertainty.hessian``: the data's and the priors').
+    uncertainty : Uncertainty
+        The fit's at ``theta`` (``H``, the data's and the priors', and ``Σ``).
     spread : mapping of str to float
         ``τ`` of the held parameters that widen (``check_held_spread``).
 
@@ -182,16 +225,68 @@ def held_widening(
     problem = fit.problem
     if not spread:
         return HeldWidening.none(problem.size)
-    cross = held_cross(fit, theta, tuple(spread))
+    columns = held_columns(fit, theta, tuple(spread))
+    hessian = uncertainty.hessian
+    j, jh, w = columns.jacobian, columns.held, columns.curvature
+    cross = (j * w[:, None]).T @ jh
     try:
-        sensitivity = np.linalg.solve(hessian, cross)
+        sensitivity = -np.linalg.solve(hessian, cross)
     except np.linalg.LinAlgError:
         return HeldWidening.none(problem.size)
-    return widening_of(-np.asarray(sensitivity, dtype=np.float64), spread)
+    if not np.isfinite(sensitivity).all():
+        return HeldWidening.none(problem.size)
+    tau = np.array([spread[n] for n in spread])
+    # in units of τ: the held columns with what the estimate absorbs taken out, E, their
+    # information G (the Schur complement of the extended system) and gradient
+    e = (jh + j @ sensitivity) * tau
+    g = tau[:, None] * ((jh * w[:, None]).T @ jh + cross.T @ sensitivity) * tau
+    g = 0.5 * (g + g.T)
+    psi = columns.influence
+    gh = tau * (jh.T @ psi)
+    # the held offsets' information in the eigenbasis of G (directions u, λ = uᵀ G u): the
+    # best fit d_u = −uᵀ g_h / λ, of variance uᵀ B̃ u / λ², so the information λ² / uᵀ B̃ u
+    # (the sandwich direction by direction: no inverse of the nearly singular B̃ — the
+    # absorbed terms' columns E are nearly collinear, and G B̃⁻¹ G amplified its error)
+    lam, u = np.linalg.eigh(g)
+    live = lam > 1e-12 * max(float(lam[-1]), 0.0)
+    lam, u = lam[live], u[:, live]
+    best = u @ (-(u.T @ gh) / lam)
+    clean = psi + w * (e @ best)  # the residuals with the held columns' best fit taken out
+    both = np.concatenate([j, e], axis=1)
+    score = correlated_score(fit.samples, clean, both, w)[1]
+    p = problem.size
+    prior = np.zeros((p, p))
+    if fit.active_priors:
+        assert fit.prior_weight is not None
+        prior = prior_score(fit.priors, fit.prior_weight, problem, fit.plugin, theta)
+    s_tau = sensitivity * tau
+    noise, determined = sandwich(hessian, score[:p, :p] + prior)
+    if not determined:
+        return HeldWidening.none(p)
+    b_h = score[p:, p:] + s_tau.T @ prior @ s_tau  # B̃, the priors' share included
+    spread_u = np.einsum("ki,kl,li->i", u, b_h, u)
+    seen = spread_u > 0
+    per = np.where(seen, lam / np.where(seen, spread_u, 1.0), 0.0)  # λ / uᵀ B̃ u
+    information = per * lam
+    # the posterior in units of τ: M = (I + U diag(info) Uᵀ)⁻¹, m = M U (info · d_u)
+    pulled = u @ (-per * (u.T @ gh))
+    values, vectors = np.linalg.eigh((u * information) @ u.T)
+    posterior = (vectors / (1.0 + np.maximum(values, 0.0))) @ vectors.T
+    mean = posterior @ pulled
+    second = posterior + np.outer(mean, mean)
+    bias = s_tau @ second @ s_tau.T
+    covariance = noise - uncertainty.covariance + 0.5 * (bias + bias.T)
+    if not np.isfinite(covariance).all():
+        return HeldWidening.none(p)
+    offset = dict(zip(spread, (tau * mean).tolist(), strict=True))
+    return HeldWidening(dict(spread), sensitivity, covariance, offset)
 
 
 def widening_of(sensitivity: F64, spread: Mapping[str, float]) -> HeldWidening:
-    """``S diag(τ²) Sᵀ`` of a sensitivity ``(P, K)`` (none when it is not finite)."""
+    """``S diag(τ²) Sᵀ`` of a sensitivity ``(P, K)`` (none when it is not finite).
+
+    The prior's widening, without what the residuals reveal (``calibrate_many``).
+    """
     if not np.isfinite(sensitivity).all():
         return HeldWidening.none(sensitivity.shape[0])
     tau = np.array([spread[n] for n in spread])
@@ -200,11 +295,33 @@ def widening_of(sensitivity: F64, spread: Mapping[str, float]) -> HeldWidening:
     return HeldWidening(dict(spread), sensitivity, 0.5 * (covariance + covariance.T))
 
 
-def held_cross(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> F64:
-    """``Jᵀ W J_h``, shape (P, K): the gradient's change per unit of each held value.
+@dataclasses.dataclass(frozen=True)
+class HeldColumns:
+    """The fit's Jacobian and the held parameters' columns at a solution (one evaluation).
 
-    ``J``, ``J_h`` and ``W`` at ``theta`` from the fit's plugin (whitened for a GLS fit)
-    for the problem with ``names`` estimated too (module docstring).
+    Attributes
+    ----------
+    jacobian : ndarray, shape (2N, P)
+        ``J``, in the order of ``Problem.names``.
+    held : ndarray, shape (2N, K)
+        ``J_h``, in the order of the names asked for.
+    influence : ndarray, shape (2N,)
+        ``ψ = ρ' r``.
+    curvature : ndarray, shape (2N,)
+        ``W``: the loss's curvature weights.
+    """
+
+    jacobian: F64
+    held: F64
+    influence: F64
+    curvature: F64
+
+
+def held_columns(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> HeldColumns:
+    """``J``, ``J_h``, ``ψ`` and ``W`` at ``theta``, from one evaluation.
+
+    The fit's plugin (whitened for a GLS fit) evaluates the problem with ``names`` estimated
+    too (module docstring).
     """
     problem = fit.problem
     wide = extended(problem, names)
@@ -212,10 +329,19 @@ def held_cross(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> F64:
     theta_wide = np.concatenate([theta[: problem.own_start], [float(values[n]) for n in wide.own]])
     with np.errstate(all="ignore"):
         r, jac = fit.plugin.residuals(wide, fit.samples, theta_wide, jacobian=True)
-        _, _, curvature = loss_weights(r, fit.loss, fit.scale)
+        _, gradient, curvature = loss_weights(r, fit.loss, fit.scale)
     assert jac is not None
     index = {n: i for i, n in enumerate(wide.names)}
     j = jac[:, [index[n] for n in problem.names]]
     jh = jac[:, [index[n] for n in names]]
-    out: F64 = (j * curvature[:, None]).T @ jh
+    return HeldColumns(j, jh, gradient * r, curvature)
+
+
+def held_cross(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> F64:
+    """``Jᵀ W J_h``, shape (P, K): the gradient's change per unit of each held value.
+
+    ``J``, ``J_h`` and ``W`` at ``theta`` (``held_columns``).
+    """
+    columns = held_columns(fit, theta, names)
+    out: F64 = (columns.jacobian * columns.curvature[:, None]).T @ columns.held
     return out
