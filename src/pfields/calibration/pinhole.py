@@ -10,6 +10,7 @@ from ..cameras import Pinhole
 from .base import ModelCalibration, focal_index
 from .initial import pinhole_candidates
 from .problem import F64, Problem, Samples
+from .solver import KERNELS, MIN_SAMPLES
 
 __all__ = ["PinholeCalibration", "pinhole_residuals"]
 
@@ -34,17 +35,61 @@ def pinhole_residuals(
     ``φ = atan2(n, c)`` with ``n = q·a`` and ``c = ‖q × a‖``. For a parameter ``t``:
     ``∂ψ = (ux ∂uy − uy ∂ux) / ‖u‖²`` (ψ the angle of ``u``; the scale of ``u`` drops out)
     and ``∂φ = (∂n − n (q·∂q)/‖q‖²) / c``. Computed in blocks of ``_BLOCK`` samples (the
-    same numbers as one pass over all of them: every operation is per sample).
+    same numbers as one pass over all of them: every operation is per sample). From
+    ``solver.MIN_SAMPLES`` samples on, the compiled kernel ``pinhole_rows`` when numba is
+    installed (the same formulas per sample; equal to this route to rounding).
     """
     v = problem.raw(theta)
     camera = tuple(float(v[k]) for k in ("roll", "pitch", "fx", "fy", "cx", "cy"))
     m = samples.count
     residuals = np.empty(2 * m)
     jac_t = np.empty((problem.size, 2 * m)) if jacobian else None  # rows: one parameter each
+    if m >= MIN_SAMPLES and _compiled(problem, samples, camera, residuals, jac_t):
+        return residuals, None if jac_t is None else jac_t.T
     with np.errstate(divide="ignore", invalid="ignore"):  # s / 0 in ``_angle``: atan2's
         for k0 in range(0, m, _BLOCK):
             _block(problem, samples, camera, k0, min(m, k0 + _BLOCK), residuals, jac_t)
     return residuals, None if jac_t is None else jac_t.T
+
+
+def _compiled(
+    problem: Problem,
+    samples: Samples,
+    camera: tuple[float, ...],
+    residuals: F64,
+    jac_t: F64 | None,
+) -> bool:
+    """``pinhole_rows`` into ``residuals`` and ``jac_t``; False when it did not run."""
+    roll, pitch, fx, fy, cx, cy = camera
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    # a, then ∂a/∂roll = (−cr cp, sr cp, 0) and ∂a/∂pitch = (sr sp, cr sp, cp) (``_block``)
+    values = [-sr * cp, -cr * cp, sp, fx, fy, cx, cy, -cr * cp, sr * cp, sr * sp, cr * sp, cp]
+    col = 2
+    columns = [col, -1, -1, -1]  # rows of log fx, log fy, cx, cy in the Jacobian (−1: none)
+    if problem.separate_focals:
+        col += 1
+        columns[1] = col
+    for k, estimated in ((2, problem.estimate_cx), (3, problem.estimate_cy)):
+        if estimated:
+            col += 1
+            columns[k] = col
+    return KERNELS.run(
+        "pinhole_rows",
+        0,
+        samples.count,
+        samples.x,
+        samples.y,
+        samples.up_x,
+        samples.up_y,
+        samples.latitude,
+        samples.sqrt_up,
+        samples.sqrt_latitude,
+        np.array(values),
+        np.array(columns, dtype=np.intp),
+        residuals,
+        np.empty((0, 0)) if jac_t is None else jac_t,
+    )
 
 
 def _block(

@@ -1,0 +1,197 @@
+"""The numba kernels of the calibration: import only through ``solver.KERNELS``.
+
+Importing this module imports numba (``pip install "pfields[fast]"``). Two kernels, each a
+row range ``(start, stop, ...)`` of its samples so that a two-thread runner can split them:
+
+- ``pinhole_rows``: the pinhole's residuals and, on request, their Jacobian rows — the
+  NumPy route ``pinhole._block`` per sample, in one pass;
+- ``robust_rows``: the robust loss's weights and its share of ``Jᵀ W J``, ``Jᵀ ψ`` and the
+  cost — the NumPy route ``solver.robust_normal`` (``loss_weights`` and one product a
+  block).
+
+Those NumPy routes are the reference; ``tests/calibration/test_compiled_calibration.py``
+holds the kernels equal to them (to rounding: ``atan2`` is
+[`_numba`][pfields._numba]'s polynomial, within a few 1e-16 rad of NumPy's, and the sums
+are taken in another order). The compilation options are ``_numba``'s.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .._numba import atan2_nonnegative_x, jit
+
+__all__ = ["pinhole_rows", "robust_rows"]
+
+#: Loss codes of ``robust_rows`` (``solver._LOSS_CODES`` maps the names to them).
+LINEAR, HUBER, SOFT_L1, CAUCHY, ARCTAN = 0, 1, 2, 3, 4
+#: Residuals per block of ``robust_rows``' products (its rows of ``J`` stay in cache).
+_BLOCK = 2048
+#: Smallest ``‖u‖²`` and ``‖q × a‖`` of the Jacobian (``pinhole._TINY``).
+_TINY = 1e-12
+
+
+def _angle(s: float, c: float) -> float:
+    # atan2(s, c): the polynomial where c > 0, C's atan2 for the rest (signs, zeros, NaN)
+    if c > 0.0:
+        return atan2_nonnegative_x(s, c)  # type: ignore[no-any-return]
+    return math.atan2(s, c)
+
+
+def _pinhole(
+    start: int,
+    stop: int,
+    x: Any,
+    y: Any,
+    ox: Any,
+    oy: Any,
+    latitude: Any,
+    sqrt_up: Any,
+    sqrt_latitude: Any,
+    camera: Any,
+    columns: Any,
+    residuals: Any,
+    jac_t: Any,
+) -> None:
+    # ``camera``: ax, ay, az, fx, fy, cx, cy and the world up's derivatives by roll
+    # (dax, day) and pitch (dax, day, daz); ``columns``: the Jacobian's row of each of
+    # log fx, log fy (−1: one focal), cx, cy (−1: held); jac_t of 0 rows: no Jacobian.
+    # The formulas are ``pinhole._block``'s, per sample.
+    ax, ay, az, fx, fy, cx, cy = (
+        camera[0],
+        camera[1],
+        camera[2],
+        camera[3],
+        camera[4],
+        camera[5],
+        camera[6],
+    )
+    rdx, rdy, pdx, pdy, pdz = camera[7], camera[8], camera[9], camera[10], camera[11]
+    rho = fy / fx
+    m = latitude.shape[0]
+    jacobian = jac_t.shape[0] > 0
+    c_fx, c_fy, c_cx, c_cy = columns[0], columns[1], columns[2], columns[3]
+    for i in range(start, stop):
+        xn = (x[i] - cx) / fx
+        yn = (y[i] - cy) / fy
+        px = ax - xn * az
+        py = ay - yn * az
+        c3 = xn * ay - yn * ax
+        c = math.sqrt(px * px + py * py + c3 * c3)
+        n = xn * ax + yn * ay + az
+        su, sl = sqrt_up[i], sqrt_latitude[i]
+        across = rho * ox[i] * py - oy[i] * px
+        along = rho * oy[i] * py + ox[i] * px
+        residuals[i] = su * _angle_jit(across, along)
+        residuals[m + i] = sl * (_angle_jit(n, c) - latitude[i])
+        if not jacobian:
+            continue
+        ux, uy = fx * px, fy * py
+        u2 = ux * ux + uy * uy
+        if not u2 > 0.0:
+            u2 = _TINY
+        w_up = su / u2
+        a_up, b_up = w_up * ux, w_up * uy
+        q2 = xn * xn + yn * yn + 1.0
+        el = sl / (_TINY if c < _TINY else c)  # NaN stays NaN, as np.maximum's
+        lx, ly = el * xn, el * yn
+        nq = el * n / q2
+        jac_t[0, i] = (fy * rdy) * a_up - (fx * rdx) * b_up
+        jac_t[0, m + i] = rdx * lx + rdy * ly
+        jac_t[1, i] = (
+            (fy * pdy) * a_up - (fx * pdx) * b_up - pdz * (fy * yn * a_up - fx * xn * b_up)
+        )
+        jac_t[1, m + i] = pdx * lx + pdy * ly + pdz * el
+        if c_fy < 0:
+            jac_t[c_fx, i] = (fy * ay) * a_up - (fx * ax) * b_up
+            jac_t[c_fx, m + i] = -ax * lx - ay * ly + nq * (q2 - 1.0)
+        else:
+            jac_t[c_fx, i] = -(fx * ax) * b_up
+            jac_t[c_fx, m + i] = -ax * lx + nq * (xn * xn)
+            jac_t[c_fy, i] = (fy * ay) * a_up
+            jac_t[c_fy, m + i] = -ay * ly + nq * (yn * yn)
+        if c_cx >= 0:
+            jac_t[c_cx, i] = -az * b_up
+            jac_t[c_cx, m + i] = (-ax / fx) * el + nq * (xn / fx)
+        if c_cy >= 0:
+            jac_t[c_cy, i] = az * a_up
+            jac_t[c_cy, m + i] = (-ay / fy) * el + nq * (yn / fy)
+
+
+def _weights(z: float, loss: int) -> tuple[float, float, float]:
+    # ρ(z), ρ'(z) and ρ' + 2zρ'' (``solver.loss_weights`` clips it at 0; NaN stays NaN)
+    if loss == CAUCHY:
+        d1 = 1.0 / (1.0 + z)
+        return math.log1p(z), d1, (1.0 - z) * d1 * d1
+    if loss == LINEAR:
+        return z, 1.0, 1.0
+    if loss == HUBER:
+        if z <= 1.0:
+            return z, 1.0, 1.0
+        s = math.sqrt(z)
+        return 2.0 * s - 1.0, 1.0 / s, 0.0
+    if loss == SOFT_L1:
+        t = 1.0 + z
+        s = math.sqrt(t)
+        d1 = 1.0 / s
+        return 2.0 * (s - 1.0), d1, d1 - z / (t * s)
+    t = 1.0 + z * z  # arctan
+    d1 = 1.0 / t
+    return math.atan(z), d1, d1 - 4.0 * z * z / (t * t)
+
+
+def _robust(
+    start: int,
+    stop: int,
+    residuals: Any,
+    jac_t: Any,
+    loss: int,
+    scale: float,
+    d1: Any,
+    curvature: Any,
+    both: Any,
+    negative: Any,
+    cost: Any,
+) -> None:
+    # ``both`` += [J_bᵀ W J_b | J_bᵀ ψ_b] (upper triangle of the first block, P × (P + 1)),
+    # ``negative`` += J_bᵀ diag(min(ρ' + 2zρ'', 0)) J_b (lower triangle),
+    # ``cost[0]`` += Σ ρ of rows start:stop (not yet times ½ C²); d1, curvature written.
+    # jac_t of 0 rows: the weights and the cost alone.
+    size = jac_t.shape[0]
+    inverse = 1.0 / scale
+    total = 0.0
+    for k0 in range(start, stop, _BLOCK):
+        k1 = min(stop, k0 + _BLOCK)
+        r_b, g_b, h_b = residuals[k0:k1], d1[k0:k1], curvature[k0:k1]
+        for i in range(k1 - k0):  # from 0: no negative-index test, the loops vectorise
+            r = r_b[i] * inverse
+            rho, g, h = _weights_jit(r * r, loss)
+            total += rho
+            g_b[i] = g
+            if h < 0.0:  # beyond the loss scale (few): its share of ``negative``
+                for a in range(size):
+                    ja = h * jac_t[a, k0 + i]
+                    for b in range(a + 1):
+                        negative[a, b] += ja * jac_t[b, k0 + i]
+                h = 0.0
+            h_b[i] = h
+        for a in range(size):
+            row_a = jac_t[a, k0:k1]
+            for b in range(a, size):
+                row_b = jac_t[b, k0:k1]
+                s = 0.0
+                for i in range(k1 - k0):
+                    s += row_a[i] * h_b[i] * row_b[i]
+                both[a, b] += s
+            s = 0.0
+            for i in range(k1 - k0):
+                s += row_a[i] * g_b[i] * r_b[i]
+            both[a, size] += s
+    cost[0] += total
+
+
+_angle_jit = jit(_angle)
+_weights_jit = jit(_weights)
+pinhole_rows = jit(_pinhole)
+robust_rows = jit(_robust)
