@@ -135,10 +135,10 @@ def _weights(z: float, loss: int) -> tuple[float, float, float]:
         t = 1.0 + z
         s = math.sqrt(t)
         d1 = 1.0 / s
-        return 2.0 * (s - 1.0), d1, d1 - z / (t * s)
+        return 2.0 * (s - 1.0), d1, d1 + 2.0 * z * (-0.5 / (t * s))  # robust_rho's
     t = 1.0 + z * z  # arctan
     d1 = 1.0 / t
-    return math.atan(z), d1, d1 - 4.0 * z * z / (t * t)
+    return math.atan(z), d1, d1 + 2.0 * z * (-2.0 * z / (t * t))
 
 
 def _robust(

@@ -7,10 +7,10 @@ import math
 import numpy as np
 
 from ..cameras import Pinhole
+from . import solver
 from .base import ModelCalibration, focal_index
 from .initial import pinhole_candidates
 from .problem import F64, Problem, Samples
-from .solver import KERNELS, MIN_SAMPLES
 
 __all__ = ["PinholeCalibration", "pinhole_residuals"]
 
@@ -44,7 +44,7 @@ def pinhole_residuals(
     m = samples.count
     residuals = np.empty(2 * m)
     jac_t = np.empty((problem.size, 2 * m)) if jacobian else None  # rows: one parameter each
-    if m >= MIN_SAMPLES and _compiled(problem, samples, camera, residuals, jac_t):
+    if m >= solver.MIN_SAMPLES and _compiled(problem, samples, camera, residuals, jac_t):
         return residuals, None if jac_t is None else jac_t.T
     with np.errstate(divide="ignore", invalid="ignore"):  # s / 0 in ``_angle``: atan2's
         for k0 in range(0, m, _BLOCK):
@@ -74,7 +74,7 @@ def _compiled(
         if estimated:
             col += 1
             columns[k] = col
-    return KERNELS.run(
+    return solver.KERNELS.run(
         "pinhole_rows",
         0,
         samples.count,
