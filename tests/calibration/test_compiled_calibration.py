@@ -145,10 +145,8 @@ def test_robust_rows_are_the_numpy_route(kernels, loss, with_jacobian) -> None:
     assert want[3] is not None
     for a, b in zip(got[3], want[3], strict=True):
         np.testing.assert_allclose(a, b, rtol=0, atol=RELATIVE * np.abs(b).max(initial=1.0))
-    hessian, _, negative = got[3]
+    hessian = got[3][0]
     np.testing.assert_array_equal(hessian, hessian.T)
-    np.testing.assert_array_equal(negative, negative.T)
-    assert (loss in ("cauchy", "arctan")) == bool(np.any(negative != 0))
 
 
 @pytest.mark.parametrize("loss", LOSSES)

@@ -151,11 +151,9 @@ def _robust(
     d1: Any,
     curvature: Any,
     both: Any,
-    negative: Any,
     cost: Any,
 ) -> None:
     # ``both`` += [J_bᵀ W J_b | J_bᵀ ψ_b] (upper triangle of the first block, P × (P + 1)),
-    # ``negative`` += J_bᵀ diag(min(ρ' + 2zρ'', 0)) J_b (lower triangle),
     # ``cost[0]`` += Σ ρ of rows start:stop (not yet times ½ C²); d1, curvature written.
     # jac_t of 0 rows: the weights and the cost alone.
     size = jac_t.shape[0]
@@ -169,13 +167,7 @@ def _robust(
             rho, g, h = _weights_jit(r * r, loss)
             total += rho
             g_b[i] = g
-            if h < 0.0:  # beyond the loss scale (few): its share of ``negative``
-                for a in range(size):
-                    ja = h * jac_t[a, k0 + i]
-                    for b in range(a + 1):
-                        negative[a, b] += ja * jac_t[b, k0 + i]
-                h = 0.0
-            h_b[i] = h
+            h_b[i] = 0.0 if h < 0.0 else h  # clipped at 0 (NaN stays NaN)
         for a in range(size):
             row_a = jac_t[a, k0:k1]
             for b in range(a, size):
