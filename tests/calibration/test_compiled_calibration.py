@@ -163,6 +163,24 @@ def test_robust_rows_keep_nan(kernels, loss) -> None:
         np.testing.assert_allclose(a, b, rtol=1e-13, equal_nan=True)
 
 
+@pytest.mark.parametrize("spread", [1e-7, 1e-3, 0.02, 0.3])
+def test_the_cauchy_cost_of_products_is_the_sum_of_log1p(kernels, spread) -> None:
+    """Blocks whose mean ``min(z, 1)`` reaches ``PRODUCT_MEAN`` (noisy fits) take the
+    logarithms of products of ``1 + z``: within 3.1e-14 of Σ log1p z (the kernel module's
+    bound); near-exact fits (``z`` ~ 1e-12) and groups whose product overflows take log1p."""
+    rng = np.random.default_rng(11)
+    r = rng.standard_t(3, 10_000) * spread
+    r[5000:5008] = 1e100  # a group whose product overflows
+    r[7000] = 4e-153  # z underflows to 0 in a product group
+    d1, curvature, both, total = np.empty(r.size), np.empty(r.size), np.zeros((0, 1)), np.zeros(1)
+    kernels.robust_rows(0, r.size, r, np.zeros((0, r.size)), 3, 0.05, d1, curvature, both, total)
+    z = (r / 0.05) ** 2
+    want = np.log1p(z)
+    assert total[0] == pytest.approx(float(want.sum()), rel=3.1e-14, abs=0.0)
+    if spread < 1e-2:  # every block below PRODUCT_MEAN but the overflowing one's: log1p
+        assert np.mean(np.minimum(z[:2048], 1.0)) < kernels.PRODUCT_MEAN
+
+
 def noisy_field(size: int = 160) -> pf.PerspectiveField:
     cam = pf.Pinhole.from_degrees(
         size, size, vfov_deg=70, roll_deg=10, pitch_deg=-20, cx=0.45 * size, cy=0.55 * size

@@ -7,7 +7,8 @@ row range ``(start, stop, ...)`` of its samples so that a two-thread runner can 
   NumPy route ``pinhole._block`` per sample, in one pass;
 - ``robust_rows``: the robust loss's weights and its share of ``Jᵀ W J``, ``Jᵀ ψ`` and the
   cost — the NumPy route ``solver.robust_normal`` (``loss_weights`` and one product a
-  block).
+  block); the Cauchy cost of a noisy block as logarithms of products of ``1 + z``
+  (``_cauchy_block``: within 3.1e-14 of the sum of ``log1p``).
 
 Those NumPy routes are the reference; ``tests/calibration/test_compiled_calibration.py``
 holds the kernels equal to them (to rounding: ``atan2`` is
@@ -28,6 +29,11 @@ __all__ = ["pinhole_rows", "robust_rows"]
 LINEAR, HUBER, SOFT_L1, CAUCHY, ARCTAN = 0, 1, 2, 3, 4
 #: Residuals per block of ``robust_rows``' products (its rows of ``J`` stay in cache).
 _BLOCK = 2048
+#: A block's mean ``z`` from which its Cauchy cost is taken as logarithms of products.
+PRODUCT_MEAN = 1e-2
+#: Residuals a product of ``1 + z`` takes, and the largest product used.
+_GROUP = 8
+_PRODUCT_MAX = 1e300
 #: Smallest ``‖u‖²`` and ``‖q × a‖`` of the Jacobian (``pinhole._TINY``).
 _TINY = 1e-12
 
@@ -141,6 +147,47 @@ def _weights(z: float, loss: int) -> tuple[float, float, float]:
     return math.atan(z), d1, d1 + 2.0 * z * (-2.0 * z / (t * t))
 
 
+def _cauchy_block(r_b: Any, inverse: float, g_b: Any, h_b: Any) -> float:
+    # One block of Cauchy weights and Σ log(1 + z). Where the block's mean of min(z, 1)
+    # is at least ``PRODUCT_MEAN`` (then Σ log(1 + z) ≥ ln 2 · PRODUCT_MEAN a residual),
+    # the logarithm of products of ``1 + z`` in groups of ``_GROUP``: each product's
+    # rounding (2·_GROUP − 1 roundings, ≤ 1.7e-15 relative) is ≤ 1.7e-15 absolute in its
+    # logarithm, so the block's sum is within 1.7e-15 / (8 ln 2 · PRODUCT_MEAN) = 3.1e-14
+    # of itself — one libm call a group instead of one a residual. Below it (near an
+    # exact fit, where z ~ 1e-12 and the rounding of ``1 + z`` would be most of
+    # ``log1p z``), ``log1p`` of each; so too for a group whose product is not below
+    # ``_PRODUCT_MAX`` (overflow, inf, NaN).
+    count = r_b.shape[0]
+    zsum = 0.0
+    for i in range(count):
+        r = r_b[i] * inverse
+        z = r * r
+        zsum += z if z < 1.0 else 1.0
+        g = 1.0 / (1.0 + z)
+        g_b[i] = g
+        h = (1.0 - z) * g * g
+        h_b[i] = 0.0 if h < 0.0 else h  # clipped at 0 (NaN stays NaN)
+    total = 0.0
+    start = 0
+    if zsum >= PRODUCT_MEAN * count:
+        start = count - count % _GROUP
+        for j in range(0, start, _GROUP):
+            product = 1.0
+            for i in range(j, j + _GROUP):
+                r = r_b[i] * inverse
+                product *= 1.0 + r * r
+            if product < _PRODUCT_MAX:
+                total += math.log(product)
+            else:
+                for i in range(j, j + _GROUP):
+                    r = r_b[i] * inverse
+                    total += math.log1p(r * r)
+    for i in range(start, count):
+        r = r_b[i] * inverse
+        total += math.log1p(r * r)
+    return total
+
+
 def _robust(
     start: int,
     stop: int,
@@ -162,12 +209,15 @@ def _robust(
     for k0 in range(start, stop, _BLOCK):
         k1 = min(stop, k0 + _BLOCK)
         r_b, g_b, h_b = residuals[k0:k1], d1[k0:k1], curvature[k0:k1]
-        for i in range(k1 - k0):  # from 0: no negative-index test, the loops vectorise
-            r = r_b[i] * inverse
-            rho, g, h = _weights_jit(r * r, loss)
-            total += rho
-            g_b[i] = g
-            h_b[i] = 0.0 if h < 0.0 else h  # clipped at 0 (NaN stays NaN)
+        if loss == CAUCHY:
+            total += _cauchy_block_jit(r_b, inverse, g_b, h_b)
+        else:
+            for i in range(k1 - k0):  # from 0: no negative-index test, the loops vectorise
+                r = r_b[i] * inverse
+                rho, g, h = _weights_jit(r * r, loss)
+                total += rho
+                g_b[i] = g
+                h_b[i] = 0.0 if h < 0.0 else h  # clipped at 0 (NaN stays NaN)
         for a in range(size):
             row_a = jac_t[a, k0:k1]
             for b in range(a, size):
@@ -185,5 +235,6 @@ def _robust(
 
 _angle_jit = jit(_angle)
 _weights_jit = jit(_weights)
+_cauchy_block_jit = jit(_cauchy_block)
 pinhole_rows = jit(_pinhole)
 robust_rows = jit(_robust)
