@@ -1,11 +1,13 @@
-"""The solver near its minimum: the undamped Newton step.
+"""The solver near its minimum: the exact loss curvature, the undamped Newton step.
 
-``levenberg_marquardt`` takes the undamped Newton step once the Newton decrement is below
-``NEWTON_DECREMENT`` of the cost (one step to the minimum of a quadratic), never right
-after a rejected trial. On a noisy every-pixel pinhole fit the solve ends within 1e-5
-standard errors of the cost's true minimiser (Newton's method with the Hessian by central
-differences of the gradient, the residuals' second derivatives included), with at most
-the three evaluations of the full grid it took before.
+``DenseSystem``'s Newton step (``μ = 0``) uses ``H + negative`` (the curvature the
+clipping of the weights left out) exactly when ``H + 2 negative`` is positive definite, its
+damped steps ``H``; ``levenberg_marquardt`` takes the undamped Newton step once the Newton
+decrement is below ``NEWTON_DECREMENT`` of the cost (one step to the minimum of a
+quadratic), never right after a rejected trial. On a noisy every-pixel pinhole fit the
+solve ends within 1e-5 standard errors of the cost's true minimiser (Newton's method with
+the Hessian by central differences of the gradient, the residuals' second derivatives
+included), with at most the three evaluations of the full grid it took before.
 """
 
 from __future__ import annotations
@@ -14,12 +16,33 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 
 import pfields as pf
 from pfields.calibration import calibrate, fit, perturb_field, solver
 from pfields.calibration.solver import NEWTON_DECREMENT, DenseSystem, levenberg_marquardt
 
 from .conftest import setup_of
+
+
+def test_the_newton_step_adds_the_clipped_curvature_when_safe() -> None:
+    h = np.array([[4.0, 1.0], [1.0, 3.0]])
+    g = np.array([1.0, -1.0])
+    free = np.ones(2, dtype=bool)
+    v = np.array([1.0, 0.5])  # vᵀH⁻¹v = 3/11: H + 2c vvᵀ is definite for c < 11/6
+    small = -0.4 * np.outer(v, v)
+    system = DenseSystem(h, g, small)
+    np.testing.assert_array_equal(system.exact, h + small)
+    np.testing.assert_allclose(system.solve(0.0, free), -np.linalg.solve(h + small, g), rtol=1e-14)
+    damped = system.solve(0.1, free)  # damped steps: the Gauss–Newton H
+    d = np.diag(np.diagonal(h))
+    np.testing.assert_allclose(damped, -np.linalg.solve(h + 0.1 * d, g), rtol=1e-14)
+    assert system.curvature(damped) == pytest.approx(damped @ h @ damped, rel=1e-14)
+    np.testing.assert_array_equal(system.diagonal(), np.diagonal(h))  # the gradient test's
+    large = -2.5 * np.outer(v, v)
+    assert np.linalg.eigvalsh(h + 2 * large).min() < 0 < np.linalg.eigvalsh(h + large).min()
+    np.testing.assert_array_equal(DenseSystem(h, g, large).exact, h)
+    np.testing.assert_array_equal(DenseSystem(h, g).exact, h)
 
 
 @dataclasses.dataclass

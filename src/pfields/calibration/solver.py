@@ -29,6 +29,7 @@ the last Newton step of its quadratic model (no evaluation: it is below the tole
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from typing import Protocol
@@ -141,9 +142,27 @@ def loss_weights(residuals: F64, loss: str, scale: float) -> tuple[float, F64, F
     return cost, d1, curvature
 
 
+def _negative_curvature(z: F64, loss: str) -> tuple[NDArray[np.intp], F64]:
+    """Where ``ρ' + 2zρ''`` is negative (clipped to 0 by ``loss_weights``), and its values.
+
+    Only Cauchy (``z > 1``) and arctan (``z² > 1/3``) have such residuals: Huber's is 0
+    beyond its scale, soft-L1's positive everywhere.
+    """
+    if loss == "cauchy":
+        index = np.flatnonzero(z > 1.0)
+        t = 1.0 + z[index]
+        return index, (1.0 - z[index]) / (t * t)
+    if loss == "arctan":
+        index = np.flatnonzero(3.0 * z * z > 1.0)
+        q = z[index]
+        t = 1.0 + q * q
+        return index, (1.0 - 3.0 * q * q) / (t * t)
+    return np.zeros(0, dtype=np.intp), np.zeros(0)
+
+
 def robust_normal(
     residuals: F64, jacobian: F64 | None, loss: str, scale: float
-) -> tuple[float, F64, F64, tuple[F64, F64] | None]:
+) -> tuple[float, F64, F64, tuple[F64, F64, F64] | None]:
     """``loss_weights`` and, with the Jacobian, the data's normal equations, in blocks.
 
     Parameters
@@ -157,8 +176,11 @@ def robust_normal(
     -------
     cost, gradient_weight, curvature_weight
         As ``loss_weights``.
-    normal : (ndarray (P, P), ndarray (P,)) or None
-        ``Jᵀ diag(ψ') J`` and ``Jᵀ (ρ' r)`` (None without the Jacobian).
+    normal : (ndarray (P, P), ndarray (P,), ndarray (P, P)) or None
+        ``Jᵀ diag(ψ') J``, ``Jᵀ (ρ' r)`` and what the clipping of the curvature weights
+        left out, ``Jᵀ diag(min(ρ' + 2zρ'', 0)) J`` (negative semidefinite: the Newton
+        step's exact loss curvature of [`DenseSystem`][pfields.calibration.solver.DenseSystem]);
+        None without the Jacobian.
 
     Notes
     -----
@@ -172,19 +194,23 @@ def robust_normal(
     d1, curvature = np.empty(m), np.empty(m)
     size = 0 if jacobian is None else jacobian.shape[1]
     both = np.zeros((size, size + 1))  # [JᵀWJ | Jᵀψ]
+    negative = np.zeros((size, size))
     if m >= 2 * MIN_SAMPLES and loss in _LOSS_CODES:
         jac_t = np.zeros((0, m)) if jacobian is None else jacobian.T
         total = np.zeros(1)
         code = _LOSS_CODES[loss]
-        arguments = (0, m, residuals, jac_t, code, scale, d1, curvature, both, total)
+        arguments = (0, m, residuals, jac_t, code, scale, d1, curvature, both, negative, total)
         if KERNELS.run("robust_rows", *arguments):
             cost = 0.5 * scale * scale * float(total[0])
             if jacobian is None:
                 return cost, d1, curvature, None
             upper = np.triu(both[:, :size])
             hessian = upper + np.triu(upper, 1).T
-            return cost, d1, curvature, (hessian, both[:, size].copy())
+            lower = np.tril(negative)
+            clipped = lower + np.tril(lower, -1).T
+            return cost, d1, curvature, (hessian, both[:, size].copy(), clipped)
         both[:] = 0.0  # the NumPy route from nothing
+        negative[:] = 0.0
     weighted = np.empty((size + 1, min(m, _BLOCK)))
     cost = 0.0
     for k0 in range(0, m, _BLOCK):
@@ -200,10 +226,14 @@ def robust_normal(
             np.multiply(rows, curvature[k0:k1], out=block[:size])
             np.multiply(d1[k0:k1], r, out=block[size])
             both += rows @ block.T
+            index, values = _negative_curvature((r / scale) ** 2, loss)
+            if index.size:  # the residuals beyond the loss scale (few)
+                outliers = rows[:, index]
+                negative += (outliers * values) @ outliers.T
     if jacobian is None:
         return cost, d1, curvature, None
     hessian = 0.5 * (both[:, :size] + both[:, :size].T)
-    return cost, d1, curvature, (hessian, both[:, size].copy())
+    return cost, d1, curvature, (hessian, both[:, size].copy(), 0.5 * (negative + negative.T))
 
 
 class NormalSystem(Protocol):
@@ -228,10 +258,33 @@ class NormalSystem(Protocol):
 
 @dataclasses.dataclass(frozen=True)
 class DenseSystem:
-    """A dense normal system ``H δ = −g`` (one image)."""
+    """A dense normal system ``H δ = −g`` (one image).
+
+    ``hessian`` is the Gauss–Newton ``H`` (curvature weights clipped at 0, as scipy's);
+    ``negative`` (optional, negative semidefinite) what the clipping left out,
+    ``Jᵀ diag(min(ρ' + 2zρ'', 0)) J``. The damped steps use ``H``. The Newton step
+    (``μ = 0``: the Newton decrement, the undamped step near convergence, the final
+    polish) uses the loss's exact curvature ``H + negative`` where the residuals beyond
+    the loss scale take at most half of ``H``'s curvature in any direction
+    (``H + 2 negative`` positive definite, so the sum is too): a closer model of the cost
+    near its minimum (``exact``).
+    """
 
     hessian: F64
     grad: F64
+    negative: F64 | None = None
+
+    @functools.cached_property
+    def exact(self) -> F64:
+        """``H + negative`` where that is safe (class docstring), else ``H``."""
+        if self.negative is None or not bool(np.any(self.negative)):
+            return self.hessian
+        try:
+            np.linalg.cholesky(self.hessian + 2.0 * self.negative)
+        except np.linalg.LinAlgError:
+            return self.hessian
+        out: F64 = self.hessian + self.negative
+        return out
 
     def gradient(self) -> F64:
         """``g``."""
@@ -243,11 +296,11 @@ class DenseSystem:
         return out
 
     def solve(self, mu: float, free: NDArray[np.bool_]) -> F64 | None:
-        """The damped Gauss–Newton step over the free parameters."""
+        """The damped Gauss–Newton step over the free parameters (``μ = 0``: ``exact``'s)."""
         step = np.zeros(self.grad.shape[0])
         if not free.any():
             return step
-        h = self.hessian[np.ix_(free, free)]
+        h = (self.exact if mu == 0.0 else self.hessian)[np.ix_(free, free)]
         d = np.maximum(np.diagonal(h), _TINY * max(1.0, float(np.max(np.abs(h)))))
         try:
             step[free] = -np.linalg.solve(h + mu * np.diag(d), self.grad[free])
@@ -256,7 +309,7 @@ class DenseSystem:
         return step if bool(np.isfinite(step).all()) else None
 
     def curvature(self, step: F64) -> float:
-        """``δᵀ H δ``."""
+        """``δᵀ H δ`` (of a damped step; a Newton step's decrement is ``−½ gᵀδ``)."""
         return float(step @ self.hessian @ step)
 
 
@@ -380,14 +433,16 @@ def levenberg_marquardt(
         newton = system.solve(0.0, free)
         step = None
         if newton is not None:
-            # the Newton decrement: the most a full step could still gain
-            decrement = -(float(g @ newton) + 0.5 * system.curvature(newton))
+            # the Newton decrement ½ gᵀA⁻¹g (A the step's curvature): the most a full step
+            # could still gain
+            decrement = -0.5 * float(g @ newton)
             if 0 <= decrement < tolerance * point.cost:
                 status = 2
                 break
             near = 0 <= decrement < NEWTON_DECREMENT * point.cost
             if undamped and near and _vouched(newton, theta, low, high):
                 step = newton
+        predicted = decrement if step is not None else math.nan
         if step is None:
             step = system.solve(mu, free)
         if step is None:
@@ -397,8 +452,9 @@ def levenberg_marquardt(
                 break
             continue
         trial = np.clip(theta + step, low, high)
-        step = trial - theta
-        predicted = -(float(g @ step) + 0.5 * system.curvature(step))
+        if step is not newton:  # a damped step (clipped into the bounds)
+            step = trial - theta
+            predicted = -(float(g @ step) + 0.5 * system.curvature(step))
         candidate = evaluate(trial, jacobian_with_residuals)
         nfev += 1
         njev += int(jacobian_with_residuals)
@@ -446,7 +502,7 @@ def _polish(theta: F64, point: Point, low: F64, high: F64) -> F64:
     g = system.gradient()
     free = ~(((theta <= low) & (g > 0)) | ((theta >= high) & (g < 0)))
     newton = system.solve(0.0, free)
-    if newton is None or not -(float(g @ newton) + 0.5 * system.curvature(newton)) >= 0:
+    if newton is None or not -0.5 * float(g @ newton) >= 0:
         return theta
     if not _vouched(newton, theta, low, high):
         return theta
