@@ -54,7 +54,7 @@ from scipy.linalg import toeplitz
 from scipy.optimize import least_squares
 
 import pfields as pf
-from pfields.calibration import calibrate, calibrate_many, perturb_field
+from pfields.calibration import calibrate, calibrate_many, perturb_field, solver
 from pfields.calibration.noise import noise_correlation
 from pfields.calibration.pinhole import PinholeCalibration, pinhole_residuals
 from pfields.calibration.prepare import best_starts, prepare, solve_image
@@ -923,7 +923,9 @@ def main() -> None:
         f"Python {platform.python_version()}, numpy {np.__version__}, scipy "
         f"{scipy.__version__}, {platform.machine()}, {os.cpu_count()} cores, "
         f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}, load average "
-        f"{os.getloadavg()[0]:.2f} at the start"
+        f"{os.getloadavg()[0]:.2f} at the start; the calibration's compiled kernels "
+        f"(pfields[fast], every-pixel fits of {solver.MIN_SAMPLES}+ pixels): "
+        f"{'on' if solver.KERNELS.module() is not None else 'off'}"
     )
     rng = np.random.default_rng(args.seed)
     calibrate(pf.perspective_field(pf.Pinhole.from_degrees(64, 48, vfov_deg=60)))  # imports

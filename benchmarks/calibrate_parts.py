@@ -9,7 +9,8 @@ parts: validation and sampling (``prepare``), the start on the default grid
 every pixel, its covariance (``ImageFit.uncertainty``), the model check and the rest of the
 diagnostics. ``--baseline SRC``: the same table for another checkout's ``src`` (e.g. main's),
 its calls taking turns with this one's (two processes, one call each per round), and the
-medians of the ratios per round.
+medians of the ratios per round. ``--numpy``: also this checkout with ``PFIELDS_COMPILED=0``
+(the NumPy routes, when numba is installed), in the same rounds.
 
 Run with ``OPENBLAS_NUM_THREADS=1`` for the single-threaded work; without it, OpenBLAS's
 threads spin on a loaded 2-core machine and count as CPU time.
@@ -87,8 +88,10 @@ def worker() -> None:
         print(json.dumps(answer), flush=True)
 
 
-def _start(src: str) -> subprocess.Popen[str]:
+def _start(src: str, compiled: bool = True) -> subprocess.Popen[str]:
     env = dict(os.environ, PYTHONPATH=src)
+    if not compiled:
+        env["PFIELDS_COMPILED"] = "0"
     process = subprocess.Popen(
         [sys.executable, __file__, "--worker"],
         env=env,
@@ -118,14 +121,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeat", type=int, default=9, help="calls (rounds with --baseline)")
     parser.add_argument("--baseline", default="", help="another checkout's src to compare")
+    parser.add_argument("--numpy", action="store_true", help="also this src's NumPy routes")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         worker()
         return
     here = str(Path(__file__).resolve().parent.parent / "src")
-    sources = {"this": here} | ({"baseline": args.baseline} if args.baseline else {})
-    processes = {key: _start(src) for key, src in sources.items()}
+    sources = {"this": here} | ({"numpy": here} if args.numpy else {})
+    sources |= {"baseline": args.baseline} if args.baseline else {}
+    processes = {key: _start(src, key != "numpy") for key, src in sources.items()}
     runs: dict[str, list[dict[str, Any]]] = {k: [] for k in sources}
     for _ in range(args.repeat):  # the checkouts take turns, one call each per round
         for key, process in processes.items():
@@ -158,12 +163,12 @@ def main() -> None:
     print(table(header, rows))
     for key in sources:
         print(f"{key}: nfev {runs[key][0]['nfev']}, roll pitch fx cx {runs[key][0]['camera']}")
-    if args.baseline:
+    for other in [k for k in ("numpy", "baseline") if k in runs]:
         for what in ("wall", "cpu"):
             ratio = statistics.median(
-                a[what] / b[what] for a, b in zip(runs["this"], runs["baseline"], strict=True)
+                a[what] / b[what] for a, b in zip(runs["this"], runs[other], strict=True)
             )
-            print(f"this / baseline, {what}, median of {args.repeat} rounds: {ratio:.3f}")
+            print(f"this / {other}, {what}, median of {args.repeat} rounds: {ratio:.3f}")
 
 
 if __name__ == "__main__":
