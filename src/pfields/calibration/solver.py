@@ -21,6 +21,11 @@ Termination mirrors scipy's: relative cost change below ``ftol`` (measured, or p
 by the Newton decrement ``½ gᵀ H⁻¹ g`` before a step is tried), step below
 ``xtol · (xtol + ‖θ‖)``, or scaled gradient below ``gtol``; the converged ``θ`` then takes
 the last Newton step of its quadratic model (no evaluation: it is below the tolerance).
+Near the minimum (Newton decrement below ``NEWTON_DECREMENT`` of the cost) the step tried
+is the undamped Newton step; the Newton step of a
+[`DenseSystem`][pfields.calibration.solver.DenseSystem] (decrement, undamped step, polish)
+uses the loss's exact curvature, the clipped-off negative weights included, where that is
+safely definite.
 
 [`NormalSystem`][pfields.calibration.solver.NormalSystem] is the dense system of one image;
 ``calibrate_many`` supplies a block-arrow system solved through its Schur complement.
