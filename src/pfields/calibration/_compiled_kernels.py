@@ -1,7 +1,8 @@
 """The numba kernels of the calibration: import only through ``solver.KERNELS``.
 
-Importing this module imports numba (``pip install "pfields[fast]"``). Two kernels, each a
-row range ``(start, stop, ...)`` of its samples so that a two-thread runner can split them:
+Importing this module imports numba (``pip install "pfields[fast]"``). Two kernels, each
+over a range ``(start, stop, ...)`` of its samples so that a two-thread runner can split
+them (``robust_rows`` adds into its sums: a split needs one set of them per thread):
 
 - ``pinhole_rows``: the pinhole's residuals and, on request, their Jacobian rows — the
   NumPy route ``pinhole._block`` per sample, in one pass;
@@ -29,7 +30,8 @@ __all__ = ["pinhole_rows", "robust_rows"]
 LINEAR, HUBER, SOFT_L1, CAUCHY, ARCTAN = 0, 1, 2, 3, 4
 #: Residuals per block of ``robust_rows``' products (its rows of ``J`` stay in cache).
 _BLOCK = 2048
-#: A block's mean ``z`` from which its Cauchy cost is taken as logarithms of products.
+#: A block's mean ``min(z, 1)`` from which its Cauchy cost is taken as logarithms of
+#: products (``_cauchy_block``).
 PRODUCT_MEAN = 1e-2
 #: Residuals a product of ``1 + z`` takes, and the largest product used.
 _GROUP = 8
