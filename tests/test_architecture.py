@@ -309,6 +309,7 @@ MODEL_MATH_ELSEWHERE = {
     # closed-form residuals and analytic Jacobians of the fits (speed: no autograd, no
     # finite differences), tested against the cameras' fields
     "calibration/pinhole.py": "the pinhole fit's residuals and analytic Jacobian",
+    "calibration/_compiled_kernels.py": "pinhole.py's residuals and Jacobian, compiled",
     "calibration/unified.py": "the unified fit's residuals and analytic Jacobian",
     "calibration/equirectangular.py": "the equirectangular fit's residuals and Jacobian",
     "calibration/initial.py": "the closed-form start of the pinhole fit (normalised rays)",
