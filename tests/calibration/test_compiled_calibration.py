@@ -145,10 +145,8 @@ def test_robust_rows_are_the_numpy_route(kernels, loss, with_jacobian) -> None:
     assert want[3] is not None
     for a, b in zip(got[3], want[3], strict=True):
         np.testing.assert_allclose(a, b, rtol=0, atol=RELATIVE * np.abs(b).max(initial=1.0))
-    hessian, _, negative = got[3]
+    hessian = got[3][0]
     np.testing.assert_array_equal(hessian, hessian.T)
-    np.testing.assert_array_equal(negative, negative.T)
-    assert (loss in ("cauchy", "arctan")) == bool(np.any(negative != 0))
 
 
 @pytest.mark.parametrize("loss", LOSSES)
@@ -175,8 +173,7 @@ def test_the_cauchy_cost_of_products_is_the_sum_of_log1p(kernels, spread) -> Non
     r[5000:5008] = 1e100  # a group whose product overflows
     r[7000] = 4e-153  # z underflows to 0 in a product group
     d1, curvature, both, total = np.empty(r.size), np.empty(r.size), np.zeros((0, 1)), np.zeros(1)
-    jac_t, negative = np.zeros((0, r.size)), np.zeros((0, 0))
-    kernels.robust_rows(0, r.size, r, jac_t, 3, 0.05, d1, curvature, both, negative, total)
+    kernels.robust_rows(0, r.size, r, np.zeros((0, r.size)), 3, 0.05, d1, curvature, both, total)
     z = (r / 0.05) ** 2
     want = np.log1p(z)
     assert total[0] == pytest.approx(float(want.sum()), rel=3.1e-14, abs=0.0)

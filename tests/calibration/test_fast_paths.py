@@ -51,17 +51,9 @@ def test_robust_normal_equals_the_whole_length_products(
         assert normal is None
         return
     assert normal is not None
-    hessian, grad, negative = normal
+    hessian, grad = normal
     np.testing.assert_allclose(hessian, (jac * curvature[:, None]).T @ jac, rtol=1e-12)
     np.testing.assert_allclose(grad, jac.T @ (d1 * r), rtol=1e-12, atol=1e-12)
-    # the clipped-off curvature: ρ' + 2zρ'' of robust_rho where it is negative
-    z = (r / 0.05) ** 2
-    _, e1, e2 = solver.robust_rho(z, loss)
-    exact = np.minimum(e1 + 2 * z * e2, 0.0)
-    exact[exact > -1e-12] = 0.0  # Huber's is 0 beyond its scale (the formula: rounding)
-    assert (loss in ("cauchy", "arctan")) == bool(np.any(exact < 0))
-    want = (jac * exact[:, None]).T @ jac
-    np.testing.assert_allclose(negative, want, rtol=1e-12, atol=1e-14 * np.abs(want).max(initial=1))
 
 
 def test_cauchy_curvature_is_the_generic_formula() -> None:

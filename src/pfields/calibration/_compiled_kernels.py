@@ -200,12 +200,9 @@ def _robust(
     d1: Any,
     curvature: Any,
     both: Any,
-    negative: Any,
     cost: Any,
 ) -> None:
     # ``both`` += [J_bᵀ W J_b | J_bᵀ ψ_b] (upper triangle of the first block, P × (P + 1)),
-    # ``negative`` += J_bᵀ diag(min(ρ' + 2zρ'', 0)) J_b (lower triangle; the residuals
-    # beyond the loss scale, few, one at a time),
     # ``cost[0]`` += Σ ρ of rows start:stop (not yet times ½ C²); d1, curvature written.
     # jac_t of 0 rows: the weights and the cost alone.
     size = jac_t.shape[0]
@@ -223,16 +220,6 @@ def _robust(
                 total += rho
                 g_b[i] = g
                 h_b[i] = 0.0 if h < 0.0 else h  # clipped at 0 (NaN stays NaN)
-        if loss in (CAUCHY, ARCTAN):  # the only losses with ρ' + 2zρ'' < 0
-            for i in range(k1 - k0):
-                if h_b[i] == 0.0:
-                    r = r_b[i] * inverse
-                    h = _weights_jit(r * r, loss)[2]
-                    if h < 0.0:
-                        for a in range(size):
-                            ja = h * jac_t[a, k0 + i]
-                            for b in range(a + 1):
-                                negative[a, b] += ja * jac_t[b, k0 + i]
         for a in range(size):
             row_a = jac_t[a, k0:k1]
             for b in range(a, size):

@@ -47,10 +47,9 @@ class ImagePoint:
         ``ρ'`` and ``max(ρ' + 2zρ'', 0)`` of the loss.
     prior_residuals : ndarray, shape (K,)
     prior_jacobian : ndarray, shape (K, P), or None
-    data_normal : (ndarray (P, P), ndarray (P,), ndarray (P, P)), or None
-        ``Jᵀ diag(ψ') J``, ``Jᵀ ψ`` and the curvature the clipping left out, when computed
-        with the weights (``solver.robust_normal``; else the first two from ``jacobian``
-        on demand).
+    data_normal : (ndarray (P, P), ndarray (P,)), or None
+        ``Jᵀ diag(ψ') J`` and ``Jᵀ ψ`` when computed with the weights (else from
+        ``jacobian`` on demand).
     """
 
     theta: F64
@@ -62,7 +61,7 @@ class ImagePoint:
     curvature_weight: F64
     prior_residuals: F64
     prior_jacobian: F64 | None
-    data_normal: tuple[F64, F64, F64] | None = None
+    data_normal: tuple[F64, F64] | None = None
 
     @functools.cached_property
     def data_hessian(self) -> F64:
@@ -86,15 +85,14 @@ class ImagePoint:
         if self.jacobian is None:
             return None
         hessian = self.data_hessian.copy()
-        negative = None
         if self.data_normal is not None:
-            grad, negative = self.data_normal[1].copy(), self.data_normal[2]
+            grad = self.data_normal[1].copy()
         else:
             grad = self.jacobian.T @ self.influence
         if self.prior_jacobian is not None and self.prior_jacobian.size:
             hessian += self.prior_jacobian.T @ self.prior_jacobian
             grad = grad + self.prior_jacobian.T @ self.prior_residuals
-        return DenseSystem(hessian, grad, negative)
+        return DenseSystem(hessian, grad)
 
     def system(self) -> DenseSystem | None:
         """The solver's normal system."""

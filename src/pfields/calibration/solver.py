@@ -21,11 +21,6 @@ Termination mirrors scipy's: relative cost change below ``ftol`` (measured, or p
 by the Newton decrement ``½ gᵀ H⁻¹ g`` before a step is tried), step below
 ``xtol · (xtol + ‖θ‖)``, or scaled gradient below ``gtol``; the converged ``θ`` then takes
 the last Newton step of its quadratic model (no evaluation: it is below the tolerance).
-Near the minimum (Newton decrement below ``NEWTON_DECREMENT`` of the cost) the step tried
-is the undamped Newton step; the Newton step of a
-[`DenseSystem`][pfields.calibration.solver.DenseSystem] (decrement, undamped step, polish)
-uses the loss's exact curvature, the clipped-off negative weights included, where that is
-safely definite.
 
 [`NormalSystem`][pfields.calibration.solver.NormalSystem] is the dense system of one image;
 ``calibrate_many`` supplies a block-arrow system solved through its Schur complement.
@@ -34,7 +29,6 @@ safely definite.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from collections.abc import Callable
 from typing import Protocol
@@ -58,15 +52,8 @@ __all__ = [
     "robust_rho",
 ]
 
-#: The largest step (relative to ``max(1, |θ_i|)``) the final Newton step may take, and
-#: an undamped one (``NEWTON_DECREMENT``).
+#: The largest step (relative to ``max(1, |θ_i|)``) the final Newton step may take.
 POLISH_STEP = 1e-3
-#: A Newton decrement below this fraction of the cost: the step is the undamped Newton
-#: step (if small, ``POLISH_STEP``, and not right after a rejected trial). The quadratic
-#: model is then accurate far beyond the damping's trust region, and the damping's
-#: ``μ diag H`` would leave ~``μ`` of the error in every direction a step (the fine grid's
-#: solve, started at the coarse grid's minimum, needed a third evaluation for it).
-NEWTON_DECREMENT = 1e-4
 #: Smallest relative diagonal of ``H`` used for the damping (keeps singular systems solvable).
 _TINY = 1e-30
 #: The most ``μ`` falls after one accepted step (Nielsen's rule).
@@ -147,27 +134,9 @@ def loss_weights(residuals: F64, loss: str, scale: float) -> tuple[float, F64, F
     return cost, d1, curvature
 
 
-def _negative_curvature(z: F64, loss: str) -> tuple[NDArray[np.intp], F64]:
-    """Where ``ρ' + 2zρ''`` is negative (clipped to 0 by ``loss_weights``), and its values.
-
-    Only Cauchy (``z > 1``) and arctan (``z² > 1/3``) have such residuals: Huber's is 0
-    beyond its scale, soft-L1's positive everywhere.
-    """
-    if loss == "cauchy":
-        index = np.flatnonzero(z > 1.0)
-        t = 1.0 + z[index]
-        return index, (1.0 - z[index]) / (t * t)
-    if loss == "arctan":
-        index = np.flatnonzero(3.0 * z * z > 1.0)
-        q = z[index]
-        t = 1.0 + q * q
-        return index, (1.0 - 3.0 * q * q) / (t * t)
-    return np.zeros(0, dtype=np.intp), np.zeros(0)
-
-
 def robust_normal(
     residuals: F64, jacobian: F64 | None, loss: str, scale: float
-) -> tuple[float, F64, F64, tuple[F64, F64, F64] | None]:
+) -> tuple[float, F64, F64, tuple[F64, F64] | None]:
     """``loss_weights`` and, with the Jacobian, the data's normal equations, in blocks.
 
     Parameters
@@ -181,11 +150,8 @@ def robust_normal(
     -------
     cost, gradient_weight, curvature_weight
         As ``loss_weights``.
-    normal : (ndarray (P, P), ndarray (P,), ndarray (P, P)) or None
-        ``Jᵀ diag(ψ') J``, ``Jᵀ (ρ' r)`` and what the clipping of the curvature weights
-        left out, ``Jᵀ diag(min(ρ' + 2zρ'', 0)) J`` (negative semidefinite: the Newton
-        step's exact loss curvature of [`DenseSystem`][pfields.calibration.solver.DenseSystem]);
-        None without the Jacobian.
+    normal : (ndarray (P, P), ndarray (P,)) or None
+        ``Jᵀ diag(ψ') J`` and ``Jᵀ (ρ' r)`` (None without the Jacobian).
 
     Notes
     -----
@@ -193,29 +159,25 @@ def robust_normal(
     contributions to ``JᵀWJ`` and ``Jᵀψ`` while it is in cache. The same numbers as
     ``loss_weights`` and the whole-length products, to rounding. From ``2 × MIN_SAMPLES``
     residuals on, the compiled kernel ``robust_rows`` when numba is installed (equal to
-    this route to rounding: the sums are taken in another order).
+    this route to rounding: the sums are taken in another order, and a noisy block's
+    Cauchy cost is a logarithm of products, within 3.1e-14 of the sum of ``log1p``).
     """
     m = residuals.shape[0]
     d1, curvature = np.empty(m), np.empty(m)
     size = 0 if jacobian is None else jacobian.shape[1]
     both = np.zeros((size, size + 1))  # [JᵀWJ | Jᵀψ]
-    negative = np.zeros((size, size))
     if m >= 2 * MIN_SAMPLES and loss in _LOSS_CODES:
         jac_t = np.zeros((0, m)) if jacobian is None else jacobian.T
         total = np.zeros(1)
-        code = _LOSS_CODES[loss]
-        arguments = (0, m, residuals, jac_t, code, scale, d1, curvature, both, negative, total)
+        arguments = (0, m, residuals, jac_t, _LOSS_CODES[loss], scale, d1, curvature, both, total)
         if KERNELS.run("robust_rows", *arguments):
             cost = 0.5 * scale * scale * float(total[0])
             if jacobian is None:
                 return cost, d1, curvature, None
             upper = np.triu(both[:, :size])
             hessian = upper + np.triu(upper, 1).T
-            lower = np.tril(negative)
-            clipped = lower + np.tril(lower, -1).T
-            return cost, d1, curvature, (hessian, both[:, size].copy(), clipped)
+            return cost, d1, curvature, (hessian, both[:, size].copy())
         both[:] = 0.0  # the NumPy route from nothing
-        negative[:] = 0.0
     weighted = np.empty((size + 1, min(m, _BLOCK)))
     cost = 0.0
     for k0 in range(0, m, _BLOCK):
@@ -231,14 +193,10 @@ def robust_normal(
             np.multiply(rows, curvature[k0:k1], out=block[:size])
             np.multiply(d1[k0:k1], r, out=block[size])
             both += rows @ block.T
-            index, values = _negative_curvature((r / scale) ** 2, loss)
-            if index.size:  # the residuals beyond the loss scale (few)
-                outliers = rows[:, index]
-                negative += (outliers * values) @ outliers.T
     if jacobian is None:
         return cost, d1, curvature, None
     hessian = 0.5 * (both[:, :size] + both[:, :size].T)
-    return cost, d1, curvature, (hessian, both[:, size].copy(), 0.5 * (negative + negative.T))
+    return cost, d1, curvature, (hessian, both[:, size].copy())
 
 
 class NormalSystem(Protocol):
@@ -263,33 +221,10 @@ class NormalSystem(Protocol):
 
 @dataclasses.dataclass(frozen=True)
 class DenseSystem:
-    """A dense normal system ``H δ = −g`` (one image).
-
-    ``hessian`` is the Gauss–Newton ``H`` (curvature weights clipped at 0, as scipy's);
-    ``negative`` (optional, negative semidefinite) what the clipping left out,
-    ``Jᵀ diag(min(ρ' + 2zρ'', 0)) J``. The damped steps use ``H``. The Newton step
-    (``μ = 0``: the Newton decrement, the undamped step near convergence, the final
-    polish) uses the loss's exact curvature ``H + negative`` where the residuals beyond
-    the loss scale take at most half of ``H``'s curvature in any direction
-    (``H + 2 negative`` positive definite, so the sum is too): a closer model of the cost
-    near its minimum (``exact``).
-    """
+    """A dense normal system ``H δ = −g`` (one image)."""
 
     hessian: F64
     grad: F64
-    negative: F64 | None = None
-
-    @functools.cached_property
-    def exact(self) -> F64:
-        """``H + negative`` where that is safe (class docstring), else ``H``."""
-        if self.negative is None or not bool(np.any(self.negative)):
-            return self.hessian
-        try:
-            np.linalg.cholesky(self.hessian + 2.0 * self.negative)
-        except np.linalg.LinAlgError:
-            return self.hessian
-        out: F64 = self.hessian + self.negative
-        return out
 
     def gradient(self) -> F64:
         """``g``."""
@@ -301,11 +236,11 @@ class DenseSystem:
         return out
 
     def solve(self, mu: float, free: NDArray[np.bool_]) -> F64 | None:
-        """The damped Gauss–Newton step over the free parameters (``μ = 0``: ``exact``'s)."""
+        """The damped Gauss–Newton step over the free parameters."""
         step = np.zeros(self.grad.shape[0])
         if not free.any():
             return step
-        h = (self.exact if mu == 0.0 else self.hessian)[np.ix_(free, free)]
+        h = self.hessian[np.ix_(free, free)]
         d = np.maximum(np.diagonal(h), _TINY * max(1.0, float(np.max(np.abs(h)))))
         try:
             step[free] = -np.linalg.solve(h + mu * np.diag(d), self.grad[free])
@@ -314,7 +249,7 @@ class DenseSystem:
         return step if bool(np.isfinite(step).all()) else None
 
     def curvature(self, step: F64) -> float:
-        """``δᵀ H δ`` (of a damped step; a Newton step's decrement is ``−½ gᵀδ``)."""
+        """``δᵀ H δ``."""
         return float(step @ self.hessian @ step)
 
 
@@ -418,7 +353,6 @@ def levenberg_marquardt(
         return Solution(theta, point, -1, _MESSAGES[-1], nfev, njev)
     mu, nu = INITIAL_DAMPING, 2.0
     status = 0
-    undamped = True  # the Newton step may be tried (not after a rejected trial)
     while True:
         system = point.system()
         if system is None:  # pragma: no cover - evaluate honours jacobian=True
@@ -436,20 +370,13 @@ def levenberg_marquardt(
             break
         free = ~(((theta <= low) & (g > 0)) | ((theta >= high) & (g < 0)))
         newton = system.solve(0.0, free)
-        step = None
         if newton is not None:
-            # the Newton decrement ½ gᵀA⁻¹g (A the step's curvature): the most a full step
-            # could still gain
-            decrement = -0.5 * float(g @ newton)
+            # the Newton decrement: the most a full step could still gain
+            decrement = -(float(g @ newton) + 0.5 * system.curvature(newton))
             if 0 <= decrement < tolerance * point.cost:
                 status = 2
                 break
-            near = 0 <= decrement < NEWTON_DECREMENT * point.cost
-            if undamped and near and _vouched(newton, theta, low, high):
-                step = newton
-        predicted = decrement if step is not None else math.nan
-        if step is None:
-            step = system.solve(mu, free)
+        step = system.solve(mu, free)
         if step is None:
             mu, nu = mu * nu, nu * 2
             if mu > 1e30:
@@ -457,9 +384,8 @@ def levenberg_marquardt(
                 break
             continue
         trial = np.clip(theta + step, low, high)
-        if step is not newton:  # a damped step (clipped into the bounds)
-            step = trial - theta
-            predicted = -(float(g @ step) + 0.5 * system.curvature(step))
+        step = trial - theta
+        predicted = -(float(g @ step) + 0.5 * system.curvature(step))
         candidate = evaluate(trial, jacobian_with_residuals)
         nfev += 1
         njev += int(jacobian_with_residuals)
@@ -472,7 +398,6 @@ def levenberg_marquardt(
             nu = 2.0
             converged_cost = reduction < tolerance * point.cost and ratio > 0.25
             theta = trial
-            undamped = True
             if candidate.system() is None:
                 candidate = evaluate(trial, True)
                 njev += 1
@@ -488,7 +413,6 @@ def levenberg_marquardt(
                 status = 3
                 break
             mu, nu = mu * nu, nu * 2
-            undamped = False
     if status > 0:
         theta = _polish(theta, point, low, high)
     return Solution(theta, point, status, _MESSAGES[status], nfev, njev)
@@ -507,24 +431,17 @@ def _polish(theta: F64, point: Point, low: F64, high: F64) -> F64:
     g = system.gradient()
     free = ~(((theta <= low) & (g > 0)) | ((theta >= high) & (g < 0)))
     newton = system.solve(0.0, free)
-    if newton is None or not -0.5 * float(g @ newton) >= 0:
+    if newton is None or not -(float(g @ newton) + 0.5 * system.curvature(newton)) >= 0:
         return theta
-    if not _vouched(newton, theta, low, high):
+    # only a step the converged point's model can vouch for: small, inside the bounds (a
+    # near-singular direction gives a tiny decrement with a huge step, e.g. a double
+    # sphere's ξ, α and focal sent to the corner of their domain, unevaluated)
+    if not bool(np.all(np.abs(newton) <= POLISH_STEP * np.maximum(1.0, np.abs(theta)))):
         return theta
     out: F64 = theta + newton
+    if bool(np.any(out < low) or np.any(out > high)):
+        return theta
     return out
-
-
-def _vouched(newton: F64, theta: F64, low: F64, high: F64) -> bool:
-    """A Newton step the point's quadratic model can vouch for: small, inside the bounds.
-
-    A near-singular direction gives a tiny decrement with a huge step (e.g. a double
-    sphere's ξ, α and focal sent to the corner of their domain).
-    """
-    if not bool(np.all(np.abs(newton) <= POLISH_STEP * np.maximum(1.0, np.abs(theta)))):
-        return False
-    out = theta + newton
-    return not bool(np.any(out < low) or np.any(out > high))
 
 
 def _gradient_small(g: F64, diag: F64, cost: float, tolerance: float) -> bool:
