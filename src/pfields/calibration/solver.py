@@ -36,9 +36,12 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from .._compiled import Kernels
 from .problem import F64
 
 __all__ = [
+    "KERNELS",
+    "MIN_SAMPLES",
     "DenseSystem",
     "NormalSystem",
     "Point",
@@ -61,6 +64,18 @@ INITIAL_DAMPING = 1e-3
 #: in the core's cache (whole-length ones of 10⁵ pixels went to memory, and their fresh
 #: pages cost more than the arithmetic), and ``Jᵀ W J`` of a block is one small product.
 _BLOCK = 8192
+#: The calibration's compiled kernels (``pfields[fast]``): the pinhole's residuals and
+#: Jacobian (``pinhole.pinhole_residuals``), the loss's weights and normal equations
+#: (``robust_normal``).
+KERNELS = Kernels("pfields.calibration._compiled_kernels")
+#: Sampled pixels from which a problem takes the compiled kernels (``2 × MIN_SAMPLES``
+#: residuals for ``robust_normal``): every-pixel fits of ~180² pixels and more, never the
+#: default grid of 4 096 (the first kernel call of a process imports numba and loads the
+#: kernels, ~0.5–1 s, repaid by some 20 every-pixel fits of 320²). The choice depends on
+#: the call alone, so the same call gives the same bits in every process.
+MIN_SAMPLES = 1 << 15
+#: ``robust_rows``' codes of the losses.
+_LOSS_CODES = {"linear": 0, "huber": 1, "soft_l1": 2, "cauchy": 3, "arctan": 4}
 
 
 def robust_rho(z: F64, loss: str) -> tuple[F64, F64, F64]:
@@ -142,12 +157,27 @@ def robust_normal(
     -----
     One pass in blocks of ``_BLOCK`` residuals: the weights of a block, then its
     contributions to ``JᵀWJ`` and ``Jᵀψ`` while it is in cache. The same numbers as
-    ``loss_weights`` and the whole-length products, to rounding.
+    ``loss_weights`` and the whole-length products, to rounding. From ``2 × MIN_SAMPLES``
+    residuals on, the compiled kernel ``robust_rows`` when numba is installed (equal to
+    this route to rounding: the sums are taken in another order, and a noisy block's
+    Cauchy cost is a logarithm of products, within 3.1e-14 of the sum of ``log1p``).
     """
     m = residuals.shape[0]
     d1, curvature = np.empty(m), np.empty(m)
     size = 0 if jacobian is None else jacobian.shape[1]
     both = np.zeros((size, size + 1))  # [JᵀWJ | Jᵀψ]
+    if m >= 2 * MIN_SAMPLES and loss in _LOSS_CODES:
+        jac_t = np.zeros((0, m)) if jacobian is None else jacobian.T
+        total = np.zeros(1)
+        arguments = (0, m, residuals, jac_t, _LOSS_CODES[loss], scale, d1, curvature, both, total)
+        if KERNELS.run("robust_rows", *arguments):
+            cost = 0.5 * scale * scale * float(total[0])
+            if jacobian is None:
+                return cost, d1, curvature, None
+            upper = np.triu(both[:, :size])
+            hessian = upper + np.triu(upper, 1).T
+            return cost, d1, curvature, (hessian, both[:, size].copy())
+        both[:] = 0.0  # the NumPy route from nothing
     weighted = np.empty((size + 1, min(m, _BLOCK)))
     cost = 0.0
     for k0 in range(0, m, _BLOCK):
