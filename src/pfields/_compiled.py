@@ -113,6 +113,21 @@ class Kernels:
         """True when a grid of ``pixels`` pixels takes the kernels (module docstring)."""
         return pixels >= MIN_PIXELS and self.module() is not None
 
+    def run(self, kernel: str, *arguments: Any) -> bool:
+        """Run ``kernel(*arguments)`` once, on the calling thread; False as ``run_rows``.
+
+        For a kernel that cannot be split into row bands (one that adds into shared
+        outputs: ``calibration``'s normal equations).
+        """
+        function = self._kernel(kernel, arguments)
+        if function is None:
+            return False
+        try:
+            function(*arguments)
+        except Exception as error:  # numba's TypingError, LoweringError, an LLVM failure
+            return _failure(kernel, error)
+        return True
+
     def run_rows(self, kernel: str, rows: int, *arguments: Any) -> bool:
         """Run ``kernel(start, stop, *arguments)`` over ``rows`` rows, in bands on threads.
 

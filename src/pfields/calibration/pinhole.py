@@ -74,9 +74,8 @@ def _compiled(
         if estimated:
             col += 1
             columns[k] = col
-    return solver.KERNELS.run(
+    return solver.KERNELS.run_rows(
         "pinhole_rows",
-        0,
         samples.count,
         samples.x,
         samples.y,
