@@ -42,6 +42,7 @@ import argparse
 import math
 import os
 import platform
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -842,10 +843,10 @@ def _timed(fn: Callable[[], object]) -> tuple[float, float, object]:
     return time.perf_counter() - wall, time.process_time() - cpu, out
 
 
-def study_zoo(repeat: int) -> None:
+def study_zoo(repeat: int, held_spread: str | None = "typical") -> None:
     header(
         f"9. The zoo: clean {ZOO_SIZE[0]}×{ZOO_SIZE[1]} fields, every nonzero parameter "
-        f"estimated, best of {repeat}"
+        f"estimated, best of {repeat}, held_spread={held_spread!r}"
     )
     print(
         "Each model's calibrate takes turns with the pinhole's (pinhole, model, pinhole, "
@@ -870,7 +871,7 @@ def study_zoo(repeat: int) -> None:
             cam: pf.Camera = cam,
             estimate: tuple[str, ...] | None = estimate,
         ) -> object:
-            return calibrate(field, model=cam.model, estimate=estimate)
+            return calibrate(field, model=cam.model, estimate=estimate, held_spread=held_spread)
 
         walls, cpus, base_walls, base_cpus = [], [], [], []
         res = None
@@ -903,6 +904,65 @@ def study_zoo(repeat: int) -> None:
         row([*timing, *(f"{e:.1e}" for e in errors), str(res.nfev)])
 
 
+def _zoo_instructions_child(calls: int, held_spread: str | None) -> None:
+    """Under callgrind (``study_zoo_instructions``): each model's calls between two dumps.
+
+    ``os.getpriority`` is the marker: callgrind dumps its counts before each call of it
+    (``--dump-before=getpriority``), so each model's ``calls`` calibrations (after a
+    warm-up call, dumped with the set-up) are one part of the output.
+    """
+    for _, cam, estimate in zoo_cases():
+        field = pf.perspective_field(cam)
+        for k in range(calls + 1):
+            if k < 2:
+                os.getpriority(os.PRIO_PROCESS, 0)  # the warm-up call is before the dump
+            calibrate(field, model=cam.model, estimate=estimate, held_spread=held_spread)
+        os.getpriority(os.PRIO_PROCESS, 0)
+
+
+def study_zoo_instructions(calls: int, held_spread: str | None) -> None:
+    """The zoo's instruction counts (callgrind; independent of the machine's load)."""
+    import subprocess
+    import tempfile
+
+    header(
+        f"9b. The zoo in instructions (valgrind --tool=callgrind, {calls} calls a model after "
+        f"a warm-up call), held_spread={held_spread!r}"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "cg.out"
+        subprocess.run(
+            [
+                "valgrind",
+                "--tool=callgrind",
+                "--dump-before=getpriority",
+                f"--callgrind-out-file={out}",
+                sys.executable,
+                __file__,
+                "--zoo-child",
+                str(calls),
+                "--held-spread",
+                str(held_spread),
+            ],
+            check=True,
+            capture_output=True,
+        )
+        parts = sorted(Path(tmp).glob("cg.out.*"), key=lambda p: int(p.name.rsplit(".", 1)[1]))
+        totals = []
+        for part in parts:
+            for line in part.read_text().splitlines():
+                if line.startswith(("summary:", "totals:")):
+                    totals.append(int(line.split()[1]))
+                    break
+    # three parts a model: what came before its warm-up, the warm-up, its calls
+    counts = totals[2::3][: len(zoo_cases())]
+    row(["model", "M instructions a call", "× pinhole"])
+    row(["---"] * 3)
+    base = counts[0] / calls
+    for (name, _, _), count in zip(zoo_cases(), counts, strict=True):
+        row([name, f"{count / calls / 1e6:.1f}", f"{count / calls / base:.2f}"])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=200, help="cameras per study")
@@ -915,7 +975,27 @@ def main() -> None:
         "--studies", default="12345678", help="which studies to run (digits, default all)"
     )
     parser.add_argument("--zoo", action="store_true", help="only the zoo's table (study 9)")
+    parser.add_argument(
+        "--held-spread",
+        default="typical",
+        help="the zoo's calibrate(held_spread=...): typical (default) or None",
+    )
+    parser.add_argument(
+        "--instructions",
+        type=int,
+        default=0,
+        metavar="CALLS",
+        help="with --zoo: the zoo's callgrind instruction counts of CALLS calls a model",
+    )
+    parser.add_argument("--zoo-child", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    held_spread = None if args.held_spread == "None" else args.held_spread
+    if args.zoo_child:
+        _zoo_instructions_child(args.zoo_child, held_spread)
+        return
+    if args.zoo and args.instructions:
+        study_zoo_instructions(args.instructions, held_spread)
+        return
     if args.zoo:
         args.studies = "9"
     print("# pfields.calibration benchmark\n")
@@ -954,7 +1034,7 @@ def main() -> None:
     if "8" in args.studies:
         study_lenses(args.lens_seeds, args.seed)
     if "9" in args.studies:
-        study_zoo(args.repeat)
+        study_zoo(args.repeat, held_spread)
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
 
 

@@ -39,7 +39,7 @@ from ..errors import PFieldsError
 from ..fields import perspective_at
 from .fit import ImageFit
 from .plugins import calibration_for
-from .problem import F64, Problem, Samples
+from .problem import F64, INVISIBLE_RESIDUAL, Problem, Samples
 from .samples import thin_grid
 from .solver import loss_weights
 from .uncertainty import EXACT, condition_number, unseparated
@@ -77,8 +77,12 @@ _CONFIRM_EVALUATIONS = 20
 _CONFIRM_MODELS = 2
 #: Confirmed models within this fraction of the lowest cost count as fitting as well.
 _SAME_COST = 0.01
-#: At most this many samples are used to find the horizon.
+#: At most this many samples are used to find the horizon (the camera's own field).
 _HORIZON_SAMPLES = 2048
+#: The fitted point's residuals give the fitted camera's latitudes (linearised in the
+#: solver's last step) when that step moves none by more than this (radians; the linear
+#: model's error is then ~1e-6 rad at most, far below what the warnings resolve).
+_LINEAR_STEP = 1e-3
 #: The score tests run on a thinning of the samples to at most this many pixels (when
 #: there are more than twice as many): their statistic is a ratio of costs, whose value
 #: does not grow with the pixels, and an evaluation of a lens model's field costs about
@@ -98,7 +102,7 @@ def diagnose(
     """The warnings of a solved image, in words (see the module docstring)."""
     problem = setup.problem
     out: list[str] = []
-    out += _view(setup, camera, stderr)
+    out += _view(setup, fitted, camera, stderr)
     out += _weak(problem, camera, stderr)
     out += _unseparated(problem, fitted)
     out += _correlated(problem, correlation)
@@ -123,13 +127,48 @@ def _deg(value: float) -> str:
     return f"{math.degrees(value):.2g}°"
 
 
-def _view(setup: Setup, camera: IntrinsicCamera, stderr: dict[str, float]) -> list[str]:
-    out = []
-    samples = setup.samples
-    step = max(1, samples.count // _HORIZON_SAMPLES)
+def _fitted_latitudes(setup: Setup, fitted: Fitted, camera: IntrinsicCamera) -> F64:
+    """The fitted camera's latitudes (radians) at the used pixels it sees.
+
+    From the fitted point's own latitude residuals ``r = √w (φ̂ − φ)`` and their Jacobian
+    ``J``: ``φ̂ = φ + (r + J Δθ)/√w``, where ``Δθ`` is the solver's last step past its
+    evaluated point (``solver._polish``: the same linear model, below the tolerance at
+    convergence) — no new unprojection, whose domain search and safeguarded solves cost a
+    lens model more than its whole full-grid evaluation. A pixel the camera does not see has
+    the residual ``INVISIBLE_RESIDUAL`` and a zero Jacobian row (``φ̂ = φ + π ≥ π/2``:
+    beyond every latitude). The camera's own field at (at most ``_HORIZON_SAMPLES`` of) the
+    pixels where the residuals do not tell: a latitude weight of 0 (``up_weight = 1``), no
+    Jacobian, other samples, or a step that moves a latitude by more than ``_LINEAR_STEP``.
+    """
+    samples, point = setup.samples, fitted.point
+    n = samples.count
+    weight = samples.sqrt_latitude
+    jacobian = point.jacobian
+    if (
+        point.residuals.shape == (2 * n,)
+        and jacobian is not None
+        and jacobian.shape == (2 * n, fitted.theta.shape[0])
+        and bool(np.all(weight > 0))
+    ):
+        with np.errstate(all="ignore"):
+            step = jacobian[n:] @ (fitted.theta - point.theta) / weight
+            if bool(np.all(np.abs(step) <= _LINEAR_STEP)):
+                lat = samples.latitude + point.residuals[n:] / weight + step
+                keep = np.isfinite(lat) & (np.abs(lat) < INVISIBLE_RESIDUAL / 2)
+                out: F64 = lat[keep]
+                return out
+    thinned = max(1, n // _HORIZON_SAMPLES)
     with np.errstate(all="ignore"):
-        field = perspective_at(camera, samples.xy[::step])
-    lat = field.latitude[field.valid]
+        field = perspective_at(camera, samples.xy[::thinned])
+    seen: F64 = field.latitude[field.valid].astype(np.float64)
+    return seen
+
+
+def _view(
+    setup: Setup, fitted: Fitted, camera: IntrinsicCamera, stderr: dict[str, float]
+) -> list[str]:
+    out = []
+    lat = _fitted_latitudes(setup, fitted, camera)
     if lat.size and (lat.min() > 0 or lat.max() < 0):
         out.append(
             f"the horizon is not in the image (latitudes {_deg(float(lat.min()))} to "
