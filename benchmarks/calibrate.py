@@ -800,8 +800,22 @@ ZOO_SIZE = (320, 240)
 ZOO_POSE = {"roll": math.radians(8), "pitch": math.radians(-15), "cx": 166.0, "cy": 112.5}
 
 
-def zoo_cases() -> list[tuple[str, pf.Camera, tuple[str, ...] | None]]:
-    """A camera of every model (COLMAP's names where they differ), every own parameter set."""
+def zoo_cases(
+    models: str | None = None,
+) -> list[tuple[str, pf.Camera, tuple[str, ...] | None]]:
+    """A camera of every model (COLMAP's names where they differ), every own parameter set.
+
+    ``models``: comma-separated names to keep (the pinhole always comes first: the ratios'
+    denominator); None keeps all.
+    """
+    cases = _zoo_cases()
+    if models is None:
+        return cases
+    keep = {"PINHOLE", *models.upper().split(",")}
+    return [case for case in cases if case[0] in keep]
+
+
+def _zoo_cases() -> list[tuple[str, pf.Camera, tuple[str, ...] | None]]:
     w, h = ZOO_SIZE
     pose = ZOO_POSE
     kb = {"k1": 0.04, "k2": -0.01, "k3": 0.002, "k4": -5e-4}
@@ -843,7 +857,7 @@ def _timed(fn: Callable[[], object]) -> tuple[float, float, object]:
     return time.perf_counter() - wall, time.process_time() - cpu, out
 
 
-def study_zoo(repeat: int, held_spread: str | None = "typical") -> None:
+def study_zoo(repeat: int, held_spread: str | None = "typical", models: str | None = None) -> None:
     header(
         f"9. The zoo: clean {ZOO_SIZE[0]}×{ZOO_SIZE[1]} fields, every nonzero parameter "
         f"estimated, best of {repeat}, held_spread={held_spread!r}"
@@ -857,7 +871,7 @@ def study_zoo(repeat: int, held_spread: str | None = "typical") -> None:
     cells = ["model", "ms", "× pinhole", "× CPU", "roll °", "pitch °", "focal rel", "pp rel"]
     row([*cells, "own", "nfev"])
     row(["---"] * 10)
-    cases = zoo_cases()
+    cases = zoo_cases(models)
     pinhole_field = pf.perspective_field(cases[0][1])
 
     def pinhole() -> object:
@@ -904,14 +918,14 @@ def study_zoo(repeat: int, held_spread: str | None = "typical") -> None:
         row([*timing, *(f"{e:.1e}" for e in errors), str(res.nfev)])
 
 
-def _zoo_instructions_child(calls: int, held_spread: str | None) -> None:
+def _zoo_instructions_child(calls: int, held_spread: str | None, models: str | None) -> None:
     """Under callgrind (``study_zoo_instructions``): each model's calls between two dumps.
 
     ``os.getpriority`` is the marker: callgrind dumps its counts before each call of it
     (``--dump-before=getpriority``), so each model's ``calls`` calibrations (after a
     warm-up call, dumped with the set-up) are one part of the output.
     """
-    for _, cam, estimate in zoo_cases():
+    for _, cam, estimate in zoo_cases(models):
         field = pf.perspective_field(cam)
         for k in range(calls + 1):
             if k < 2:
@@ -920,7 +934,7 @@ def _zoo_instructions_child(calls: int, held_spread: str | None) -> None:
         os.getpriority(os.PRIO_PROCESS, 0)
 
 
-def study_zoo_instructions(calls: int, held_spread: str | None) -> None:
+def study_zoo_instructions(calls: int, held_spread: str | None, models: str | None) -> None:
     """The zoo's instruction counts (callgrind; independent of the machine's load)."""
     import subprocess
     import tempfile
@@ -943,6 +957,7 @@ def study_zoo_instructions(calls: int, held_spread: str | None) -> None:
                 str(calls),
                 "--held-spread",
                 str(held_spread),
+                *(["--models", models] if models else []),
             ],
             check=True,
             capture_output=True,
@@ -955,11 +970,12 @@ def study_zoo_instructions(calls: int, held_spread: str | None) -> None:
                     totals.append(int(line.split()[1]))
                     break
     # three parts a model: what came before its warm-up, the warm-up, its calls
-    counts = totals[2::3][: len(zoo_cases())]
+    cases = zoo_cases(models)
+    counts = totals[2::3][: len(cases)]
     row(["model", "M instructions a call", "× pinhole"])
     row(["---"] * 3)
     base = counts[0] / calls
-    for (name, _, _), count in zip(zoo_cases(), counts, strict=True):
+    for (name, _, _), count in zip(cases, counts, strict=True):
         row([name, f"{count / calls / 1e6:.1f}", f"{count / calls / base:.2f}"])
 
 
@@ -987,14 +1003,15 @@ def main() -> None:
         metavar="CALLS",
         help="with --zoo: the zoo's callgrind instruction counts of CALLS calls a model",
     )
+    parser.add_argument("--models", default=None, help="with --zoo: only these (comma-separated)")
     parser.add_argument("--zoo-child", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
     held_spread = None if args.held_spread == "None" else args.held_spread
     if args.zoo_child:
-        _zoo_instructions_child(args.zoo_child, held_spread)
+        _zoo_instructions_child(args.zoo_child, held_spread, args.models)
         return
     if args.zoo and args.instructions:
-        study_zoo_instructions(args.instructions, held_spread)
+        study_zoo_instructions(args.instructions, held_spread, args.models)
         return
     if args.zoo:
         args.studies = "9"
@@ -1034,7 +1051,7 @@ def main() -> None:
     if "8" in args.studies:
         study_lenses(args.lens_seeds, args.seed)
     if "9" in args.studies:
-        study_zoo(args.repeat, held_spread)
+        study_zoo(args.repeat, held_spread, args.models)
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from ..cameras import IntrinsicCamera
 from .problem import Samples
 
-__all__ = ["WARM_STEPS", "WARM_TOLERANCE", "seed_warm", "warm_rays"]
+__all__ = ["WARM_FREE_STEPS", "WARM_STEPS", "WARM_TOLERANCE", "seed_warm", "warm_rays"]
 
 Vec = tuple[Any, Any, Any]
 
@@ -29,6 +29,19 @@ Vec = tuple[Any, Any, Any]
 WARM_STEPS = 10
 #: A warm-started unprojection must reproduce the pixel to this, in the plane's units.
 WARM_TOLERANCE = 1e-12
+#: A trial's warm unprojection (``partial``) stops iterating a sample whose residual does not
+#: fall from one step to the next after this many steps: Newton's method from the last
+#: rays, an LM step away, converges by then (quadratically, or at least monotonically);
+#: one whose residual grows or stalls has crossed a fold of the distortion (beyond which
+#: the model sees nothing) or oscillates about it, and would take every remaining step
+#: (each a kernel call's fixed cost) to end unconverged. It counts as unseen: the trial's
+#: residuals stay an upper bound of the exact ones. A ranking's seeded iteration
+#: (``seeded``, from ``u = m``) gives up at once on such a sample (None: the model's own
+#: unprojection, as at the end of the steps, so the residuals are the same). The exact
+#: evaluations from the last rays (and the fine grid's seeded from a neighbour's) never
+#: give up early: their fallback, the model's own unprojection of every sample, costs more
+#: than the steps.
+WARM_FREE_STEPS = 3
 
 
 def warm_rays(
@@ -56,7 +69,9 @@ def warm_rays(
     ``score``), whose rays are not kept. ``partial``: when some samples do not converge,
     the rays with the mask of those that did (the others' rays are not usable) instead of
     None — for a solver's trial, which may count the others as unseen
-    (``implicit_residuals``'s ``trial``).
+    (``implicit_residuals``'s ``trial``); a sample whose residual stops falling after
+    ``WARM_FREE_STEPS`` steps then leaves the iteration unconverged (and a ``seeded``
+    iteration without last rays ends with None at once).
     """
     to_plane = getattr(camera, "_to_plane", None)
     distort = getattr(camera, "_distort", None)
@@ -66,10 +81,12 @@ def warm_rays(
     mx = (samples.x - camera.cx) / camera.fx
     my = (samples.y - camera.cy) / camera.fy
     last = samples.warm.get(model)
+    guessed = False  # Newton from the undistorted guess (``seeded``), not from last rays
     if last is not None and bool(np.all(cast(tuple[Vec, Any], last)[1])):
         ux, uy, front = to_plane(*cast(tuple[Vec, Any], last)[0])
     elif seeded:
         ux, uy, front = mx, my, np.ones(mx.shape, dtype=bool)
+        guessed = True
     else:
         return None
     tolerance = WARM_TOLERANCE * (1.0 + np.hypot(mx, my))
@@ -79,17 +96,29 @@ def warm_rays(
     ok = np.zeros(ux.shape, dtype=bool)
     active = np.arange(ux.shape[0])  # the samples still iterated (a sample leaves the set
     # one step after it first meets the tolerance: to rounding, as Newton is quadratic)
-    for _ in range(WARM_STEPS + 1):
+    # a trial's or a ranking's iteration gives up on a stalled sample (``WARM_FREE_STEPS``)
+    stalls = partial or guessed
+    previous = np.full(ux.shape, np.inf)  # each active sample's last residual
+    for step in range(WARM_STEPS + 1):
         u, v = ux[active], uy[active]
         xd, yd, j11, j12, j21, j22 = distort(u, v, jacobian=True)
         det = j11 * j22 - j12 * j21
         rx, ry = xd - mx[active], yd - my[active]
-        met = front[active] & (det > 0) & (np.hypot(rx, ry) <= tolerance[active])
+        size = np.hypot(rx, ry)
+        met = front[active] & (det > 0) & (size <= tolerance[active])
         inv = 1.0 / np.where(det != 0, det, 1.0)
         ux[active] = u - (j22 * rx - j12 * ry) * inv
         uy[active] = v - (j11 * ry - j21 * rx) * inv
         ok[active] = met
-        active = active[~met]
+        keep = ~met
+        if stalls:  # a sample whose residual stopped falling: not converging from here
+            if step >= WARM_FREE_STEPS:
+                stalled = size >= previous[active]
+                if not partial and bool(np.any(stalled)):
+                    return None
+                keep &= ~stalled
+            previous[active] = size
+        active = active[keep]
         if not active.size:
             break
     if active.size and not partial:
