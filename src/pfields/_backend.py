@@ -95,6 +95,8 @@ NUMPY: Any = compat.array_namespace(np.empty(0))
 
 def is_array(value: object) -> bool:
     """Whether ``value`` is an array (not a number: NumPy scalars and 0-d ndarrays are numbers)."""
+    if type(value) is float:  # the common number first: ``numbers.Number`` is an ABC (slow)
+        return False
     if isinstance(value, np.ndarray):
         return value.ndim > 0
     if isinstance(value, np.generic | numbers.Number):
