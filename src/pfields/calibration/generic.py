@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import itertools
 import math
 
@@ -41,8 +42,23 @@ _CENTRAL_ANGLE = 1e-4
 
 
 def central_scale(model: type[IntrinsicCamera], parameters: dict[str, float]) -> float:
-    """``ρ(θ)/θ`` near the axis for a unit focal: 1 for the pinhole, ``1/(1 + ξ)`` unified."""
-    rho = model._unit_radius(_CENTRAL_ANGLE, parameters) / _CENTRAL_ANGLE
+    """``ρ(θ)/θ`` near the axis for a unit focal: 1 for the pinhole, ``1/(1 + ξ)`` unified.
+
+    A function of the model and its own parameters alone (the start values, mostly the
+    same from call to call): kept for the last ``_KEPT`` of them.
+    """
+    return _central_scale(model, tuple(sorted(parameters.items())))
+
+
+#: ``central_scale`` keeps this many (model, parameters) values.
+_KEPT = 256
+
+
+@functools.lru_cache(maxsize=_KEPT)
+def _central_scale(
+    model: type[IntrinsicCamera], parameters: tuple[tuple[str, float], ...]
+) -> float:
+    rho = model._unit_radius(_CENTRAL_ANGLE, dict(parameters)) / _CENTRAL_ANGLE
     return 1.0 if math.isnan(rho) else rho
 
 
