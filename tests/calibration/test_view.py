@@ -7,7 +7,8 @@ independent route) on noisy fields of several models, to 1e-7 rad (the linearisa
 second-order error; 1e-12 where the step is 0), with the camera's own route made to fail
 so that the residuals' route is the one tested; pixels the camera does not see (the
 residual ``INVISIBLE_RESIDUAL``) are left out; with no latitude weight (``up_weight = 1``)
-the camera's own field is used.
+the camera's own field is used. ``implicit.edge_vfov`` (the vfov of the warning, from the
+edge rays that the vfov's standard error unprojected) against ``centered_vfov`` to 1e-14.
 
 (Not the thin-prism fisheyes: on their noisy fields the warm unprojection of the residuals
 accepts a few rim samples beyond the fold that the model's own unprojection calls unseen.)
@@ -16,6 +17,7 @@ accepts a few rim samples beyond the fold that the model's own unprojection call
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -23,9 +25,10 @@ import pytest
 import pfields as pf
 from pfields.calibration import diagnostics, perturb_field
 from pfields.calibration.diagnostics import _fitted_latitudes
+from pfields.calibration.implicit import edge_rays, edge_vfov
 from pfields.calibration.prepare import Fitted, Setup, best_starts, solve_image
 from pfields.calibration.problem import INVISIBLE_RESIDUAL
-from pfields.cameras import IntrinsicCamera
+from pfields.cameras import IntrinsicCamera, centered_vfov
 from pfields.fields import perspective_at
 
 from .conftest import setup_of
@@ -101,3 +104,23 @@ def test_a_point_far_from_the_fit_is_not_read() -> None:
     point = dataclasses.replace(fitted.point, theta=moved)
     got = _fitted_latitudes(setup, dataclasses.replace(fitted, point=point), camera)
     np.testing.assert_allclose(got, _own_latitudes(setup, camera), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", [*MODELS, "FULL_OPENCV", "THIN_PRISM_FISHEYE"])
+def test_edge_vfov_is_the_centered_vfov(name: str) -> None:
+    cam, _ = ZOO[name]
+    assert isinstance(cam, IntrinsicCamera)
+    assert edge_vfov(cam) == pytest.approx(centered_vfov(cam), rel=1e-14, abs=1e-14)
+    # kept: the second call reads the same rays
+    first = edge_rays(cam)
+    assert first is not None
+    assert edge_rays(cam) is first
+
+
+def test_edge_vfov_where_a_ray_is_undefined() -> None:
+    # a fisheye whose image circle does not reach the top and bottom edges: NaN as
+    # centered_vfov says
+    cam = pf.KannalaBrandt.from_fov(160, 120, 2.4, k1=0.04, k2=-0.01, k3=0.002, k4=-5e-4)
+    small = dataclasses.replace(cam, fx=cam.fx / 4, fy=cam.fy / 4)
+    assert edge_rays(small) is None
+    assert math.isnan(centered_vfov(small)) == math.isnan(edge_vfov(small))

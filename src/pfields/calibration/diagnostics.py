@@ -34,10 +34,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..cameras import MODELS, IntrinsicCamera, centered_vfov
+from ..cameras import MODELS, IntrinsicCamera
 from ..errors import PFieldsError
 from ..fields import perspective_at
 from .fit import ImageFit
+from .implicit import edge_vfov
 from .plugins import calibration_for
 from .problem import F64, INVISIBLE_RESIDUAL, Problem, Samples
 from .samples import thin_grid
@@ -186,7 +187,7 @@ def _view(
                 f"(± {_deg(stderr['roll'])})"
             )
     problem = setup.problem
-    vfov = centered_vfov(camera)
+    vfov = edge_vfov(camera)  # the rays the vfov's standard error unprojected
     if vfov < NARROW_VFOV and (problem.estimate_cx or problem.estimate_cy):
         out.append(
             f"narrow field of view ({_deg(vfov)}): the principal point trades off against "

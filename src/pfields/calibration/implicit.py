@@ -35,13 +35,15 @@ residual cost two unprojections per parameter.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import weakref
 from typing import Any, cast
 
 import numpy as np
 
-from ..cameras import IntrinsicCamera, principal_point, up_direction
+from ..cameras import IntrinsicCamera, centered_vfov, principal_point, up_direction
 from ..conventions import ZENITH_TOLERANCE
 from ..errors import PFieldsError
 from ..fields import FINITE_DIFFERENCE_STEP as FIELD_STEP
@@ -55,7 +57,13 @@ from .problem import (
 )
 from .warm import warm_rays
 
-__all__ = ["JACOBIAN_STEP", "implicit_residuals", "implicit_vfov_gradient"]
+__all__ = [
+    "JACOBIAN_STEP",
+    "edge_rays",
+    "edge_vfov",
+    "implicit_residuals",
+    "implicit_vfov_gradient",
+]
 
 #: Relative step of the central differences along a parameter (as the residuals' own).
 JACOBIAN_STEP = 1e-6
@@ -513,6 +521,64 @@ def implicit_residuals(
     return out, jac
 
 
+#: The rays of the centred vfov's two pixels, kept per camera (``edge_rays``): the vfov's
+#: standard error and the view diagnostics ask for them at the same fitted camera.
+_EDGE_RAYS: weakref.WeakKeyDictionary[IntrinsicCamera, tuple[F64, F64, Vec] | None] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def edge_rays(camera: IntrinsicCamera) -> tuple[F64, F64, Vec] | None:
+    """The pixels ``(cx, cy ∓ H/2)`` and their unit rays (``pfields.centered_vfov``'s).
+
+    Kept per camera (one unprojection of two pixels: about a millisecond for a lens model,
+    its safeguarded solves' fixed cost). None when a ray is undefined or the optical axis
+    does not image at ``(cx, cy)`` (the principal point of ``centered_vfov`` is then
+    another).
+    """
+    try:
+        return _EDGE_RAYS[camera]
+    except (KeyError, TypeError):  # not yet, or a camera that is not hashable
+        pass
+    found = _find_edge_rays(camera)
+    with contextlib.suppress(TypeError):  # every plain camera is hashable
+        _EDGE_RAYS[camera] = found
+    return found
+
+
+def _find_edge_rays(camera: IntrinsicCamera) -> tuple[F64, F64, Vec] | None:
+    try:
+        pp = principal_point(camera)
+    except PFieldsError:
+        return None
+    cx, cy = float(camera.cx), float(camera.cy)
+    if max(abs(pp[0] - cx), abs(pp[1] - cy)) > 1e-9 * (1.0 + abs(cx) + abs(cy)):
+        return None
+    x = np.array([cx, cx])
+    y = np.array([cy - camera.height / 2.0, cy + camera.height / 2.0])
+    with np.errstate(all="ignore"):
+        rx, ry, rz, valid = camera._unproject_c(x, y)
+        norm = np.sqrt(rx * rx + ry * ry + rz * rz)
+        if not (bool(np.all(valid)) and bool(np.all(np.isfinite(norm) & (norm > 0)))):
+            return None
+        return x, y, (rx / norm, ry / norm, rz / norm)
+
+
+def edge_vfov(camera: IntrinsicCamera) -> float:
+    """``pfields.centered_vfov`` of the camera from its kept edge rays (``edge_rays``).
+
+    The same angle, ``atan2(‖s1 × s2‖, s1·s2)``, to rounding; the camera's own
+    ``centered_vfov`` where the edge rays do not apply.
+    """
+    edge = edge_rays(camera)
+    if edge is None:
+        return centered_vfov(camera)
+    s = edge[2]
+    r1 = np.array([float(c[0]) for c in s])
+    r2 = np.array([float(c[1]) for c in s])
+    return float(math.atan2(float(np.linalg.norm(np.cross(r1, r2))), float(r1 @ r2)))
+
+
 def implicit_vfov_gradient(problem: Problem, theta: F64) -> F64 | None:
     """``∂ vfov / ∂θ`` of the centred vfov by implicit differentiation of its two rays.
 
@@ -529,20 +595,14 @@ def implicit_vfov_gradient(problem: Problem, theta: F64) -> F64 | None:
     """
     try:
         camera = problem.camera(theta)
-        pp = principal_point(camera)
     except PFieldsError:
         return None
-    cx, cy = float(camera.cx), float(camera.cy)
-    if max(abs(pp[0] - cx), abs(pp[1] - cy)) > 1e-9 * (1.0 + abs(cx) + abs(cy)):
+    edge = edge_rays(camera)
+    if edge is None:
         return None
-    x = np.array([cx, cx])
-    y = np.array([cy - problem.height / 2.0, cy + problem.height / 2.0])
+    x, y, s = edge
+    cx, cy = float(camera.cx), float(camera.cy)
     with np.errstate(all="ignore"):
-        rx, ry, rz, valid = camera._unproject_c(x, y)
-        norm = np.sqrt(rx * rx + ry * ry + rz * rz)
-        if not (bool(np.all(valid)) and bool(np.all(np.isfinite(norm) & (norm > 0)))):
-            return None
-        s: Vec = (rx / norm, ry / norm, rz / norm)
         # a tangent basis: e1 toward the image's x axis (the rays lie near the y–z plane)
         tx, ty, tz = 1.0 - s[0] * s[0], -s[0] * s[1], -s[0] * s[2]
         inv = 1.0 / np.sqrt(tx * tx + ty * ty + tz * tz)
