@@ -21,14 +21,17 @@ from pfields.panorama.samplers import FOLD_MARGIN
 #: array-API kernels (issue 23) moved the focal lengths of three models by rounding
 #: (Kannala–Brandt and EUCM ≤ 2.5e-16 relative, division ≤ 1.6e-12): their digests are
 #: those of the same draws on the rewritten kernels. Issue 24's faster kernels moved two
-#: of the 64 rad-tan thin-prism focal lengths by 2.2e-16 relative (one ulp).
+#: of the 64 rad-tan thin-prism focal lengths by 2.2e-16 relative (one ulp). Issue 25's
+#: round 4 narrowed the prism fisheyes' typical ``s2, s4`` (±1e-3 → ±2e-4, the r⁴ prism
+#: terms COLMAP's lenses do not have), which the sampler draws from: both models' digests
+#: are the new draws (neither model was in a release before).
 UNCHANGED = {
     "pinhole": "718c8ed6a2ba9d10",
     "unified": "4db3cd53e3504391",
     "equirectangular": "93239ea0b117dd0e",
     "kannala_brandt": "2d5d17125804a296",
-    "thin_prism_fisheye": "ed84ff068f6dc195",
-    "rad_tan_thin_prism_fisheye": "ef1ffcd08ff4cafd",
+    "thin_prism_fisheye": "5e5acec8fd09d07c",
+    "rad_tan_thin_prism_fisheye": "1081d830869af15a",
     "fov": "f8feba61318b19a4",
     "eucm": "f08e1c1c1d1ec686",
     "double_sphere": "845c696ca5663842",

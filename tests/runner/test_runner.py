@@ -528,6 +528,7 @@ def test_an_own_pools_worker_runs_the_compiled_kernels_on_its_threads(threads):
 def test_the_compiled_kernels_idle_threads_do_not_stop_a_fork():
     from pfields import _compiled
 
+    _compiled.stop_pool()  # none left by earlier kernels of this process
     before = threading.active_count()
     _compiled._the_pool(1).submit(int).result()  # the pool a two-band kernel leaves idle
     assert threading.active_count() == before + 1
