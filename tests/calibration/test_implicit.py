@@ -30,6 +30,7 @@ import pytest
 import pfields as pf
 from pfields.calibration import calibratable_models, calibrate
 from pfields.calibration.base import ModelCalibration, finite_difference_jacobian
+from pfields.calibration.edge_rays import implicit_vfov_gradient
 from pfields.calibration.fit import LARGE_RESIDUAL, residual_warning
 from pfields.calibration.generic import _vfov_grid
 from pfields.calibration.implicit import (
@@ -38,7 +39,6 @@ from pfields.calibration.implicit import (
     _distortion_slot,
     _OwnParameter,
     implicit_residuals,
-    implicit_vfov_gradient,
 )
 from pfields.calibration.initial import GRID_SAMPLES, TRUNCATE, VFOV_GRID, angles, thin
 from pfields.calibration.problem import Problem, Samples, generic_residuals

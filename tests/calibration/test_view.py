@@ -7,7 +7,7 @@ independent route) on noisy fields of several models, to 1e-7 rad (the linearisa
 second-order error; 1e-12 where the step is 0), with the camera's own route made to fail
 so that the residuals' route is the one tested; pixels the camera does not see (the
 residual ``INVISIBLE_RESIDUAL``) are left out; with no latitude weight (``up_weight = 1``)
-the camera's own field is used. ``implicit.edge_vfov`` (the vfov of the warning, from the
+the camera's own field is used. ``edge_rays.edge_vfov`` (the vfov of the warning, from the
 edge rays that the vfov's standard error unprojected) against ``centered_vfov`` to 1e-14.
 
 (Not the thin-prism fisheyes: on their noisy fields the warm unprojection of the residuals
@@ -25,7 +25,7 @@ import pytest
 import pfields as pf
 from pfields.calibration import diagnostics, perturb_field
 from pfields.calibration.diagnostics import _fitted_latitudes
-from pfields.calibration.implicit import edge_rays, edge_vfov
+from pfields.calibration.edge_rays import edge_rays, edge_vfov
 from pfields.calibration.prepare import Fitted, Setup, best_starts, solve_image
 from pfields.calibration.problem import INVISIBLE_RESIDUAL
 from pfields.cameras import IntrinsicCamera, centered_vfov

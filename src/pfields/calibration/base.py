@@ -21,7 +21,8 @@ import numpy as np
 
 from ..cameras import IntrinsicCamera, centered_vfov
 from ..errors import PFieldsError
-from .implicit import implicit_residuals, implicit_vfov_gradient
+from .edge_rays import implicit_vfov_gradient
+from .implicit import implicit_residuals
 from .problem import F64, Problem, Samples
 
 __all__ = [
@@ -147,7 +148,7 @@ class ModelCalibration:
         """``∂ vfov / ∂θ`` of the centred vfov (``pfields.centered_vfov``), for its stderr.
 
         Generic: implicit differentiation of the unprojection of its two rays
-        ([`implicit_vfov_gradient`][pfields.calibration.implicit.implicit_vfov_gradient]);
+        ([`implicit_vfov_gradient`][pfields.calibration.edge_rays.implicit_vfov_gradient]);
         where that does not apply, differences of the camera's centred vfov in the
         focal(s) and the own parameters, central inside the bounds and one-sided at them
         (``finite_difference_jacobian``). Roll, pitch and the principal point do not move

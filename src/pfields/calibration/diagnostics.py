@@ -37,8 +37,8 @@ import numpy as np
 from ..cameras import MODELS, IntrinsicCamera
 from ..errors import PFieldsError
 from ..fields import perspective_at
+from .edge_rays import edge_vfov
 from .fit import ImageFit
-from .implicit import edge_vfov
 from .plugins import calibration_for
 from .problem import F64, INVISIBLE_RESIDUAL, Problem, Samples
 from .samples import thin_grid
