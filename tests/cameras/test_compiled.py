@@ -464,7 +464,11 @@ def test_the_bits_are_the_same_on_1_2_and_3_threads(kernels, monkeypatch, dtype)
             block = lens_block(BENCHMARK_LENS, wide)
         finally:
             compiled.set_threads(None)
-        for bands, rows in ((field_bands, 1080), (map_bands, 801)):
+        # the field runs on the calling thread alone (``_projective``: into new outputs
+        # two bands fault their pages in at once), the maps in ``count`` bands
+        assert [b[:2] for b in field_bands] == [(0, 1080)]
+        assert field_bands[0][2] == threading.get_ident()
+        for bands, rows in ((map_bands, 801),):
             edges = [rows * k // count for k in range(count + 1)]
             assert sorted(b[:2] for b in bands) == list(itertools.pairwise(edges))
             caller = [b for b in bands if b[2] == threading.get_ident()]
@@ -523,7 +527,7 @@ def test_a_failing_band_falls_back_after_every_band_stopped(kernels, monkeypatch
     """The calling thread's band fails at once; the other band still runs to its end
     before the NumPy route overwrites the outputs."""
     monkeypatch.setattr(compiled, "_failed", [])
-    original = kernels.projective_field
+    original = kernels.distortion_tables
     finished = []
 
     def first_band_fails(start: int, stop: int, *arguments: object) -> None:
@@ -532,17 +536,17 @@ def test_a_failing_band_falls_back_after_every_band_stopped(kernels, monkeypatch
         original(start, stop, *arguments)
         finished.append(stop)
 
-    monkeypatch.setattr(kernels, "projective_field", first_band_fails)
-    cam = pf.Pinhole.from_degrees(1280, 720, vfov_deg=60, pitch_deg=20)
+    monkeypatch.setattr(kernels, "distortion_tables", first_band_fails)
+    target = pf.undistorted(BENCHMARK_LENS, vfov=math.radians(150), width=1000, height=801)
     with numpy_route():
-        reference = pf.perspective_field(cam, dtype=np.float32)
+        reference = lens_block(BENCHMARK_LENS, target)
     compiled.set_threads(2)
     try:
-        field = pf.perspective_field(cam, dtype=np.float32)
+        block = lens_block(BENCHMARK_LENS, target)
     finally:
         compiled.set_threads(None)
-    assert finished == [720]
-    assert_same_bits(field, reference)
+    assert finished == [801]
+    assert_same_bits(block, reference)
     assert len(compiled._failed) == 1
     monkeypatch.setattr(compiled, "_failed", [])
 

@@ -86,7 +86,10 @@ def fill_projective(
         column_parts = np.stack([*(col for col, _ in parts), ux, ux * ux]).astype(dt)
         row_parts = np.stack([*(row for _, row in parts), uy, uy * uy]).astype(dt)
         arguments = (column_parts, row_parts, up, latitude, valid)
-        if KERNELS.run_rows("projective_field", height, *arguments):
+        # on one thread: into new outputs two bands fault their pages in at once, and
+        # at 1080p float32 that took 2.35× the floor's wall time against 1.93× on one
+        # (``benchmarks/fields.py --carried``; into reused outputs two bands are faster)
+        if KERNELS.run("projective_field", 0, height, *arguments):
             return _around_vanishing_point(v, width, height)
     # ‖r × a‖²: components with both a column and a row part are squared per pixel; the
     # squares of the others are per-column or per-row terms.
