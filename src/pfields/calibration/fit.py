@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from .base import ModelCalibration
-from .priors import PriorTerm, prior_values, prior_weights
+from .priors import PriorTerm, prior_score_of, prior_values, prior_weights
 from .problem import F64, Problem, Samples
 from .solver import DAMPING_FALL, DenseSystem, Solution, levenberg_marquardt, robust_normal
 from .uncertainty import ResidualCorrelation, correlated_score, sandwich
@@ -279,9 +279,8 @@ class ImageFit:
         if self.active_priors and point.prior_jacobian is not None:
             assert self.prior_weight is not None
             pj = point.prior_jacobian
-            tau = (self.prior_weight * np.array([t.sigma for t in self.priors])) ** 2
             hessian += pj.T @ pj
-            score = score + pj.T @ (pj * tau[:, None])
+            score = score + prior_score_of(self.priors, self.prior_weight, pj)
         covariance, determined = sandwich(hessian, score)
         return Uncertainty(covariance, determined, hessian, score, correlation)
 

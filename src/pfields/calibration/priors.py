@@ -53,6 +53,7 @@ __all__ = [
     "declared_priors",
     "prior_names",
     "prior_score",
+    "prior_score_of",
     "prior_values",
     "prior_weights",
 ]
@@ -218,7 +219,11 @@ def prior_score(
     of one unit of the field's curvature in its direction (module docstring).
     """
     _, grads = prior_values(terms, problem, plugin, theta)
-    pj = weight[:, None] * grads
+    return prior_score_of(terms, weight, weight[:, None] * grads)
+
+
+def prior_score_of(terms: tuple[PriorTerm, ...], weight: F64, prior_jacobian: F64) -> F64:
+    """``prior_score`` from the weighted prior residuals' Jacobian ``∇p`` (K, P)."""
     tau = (weight * np.array([t.sigma for t in terms])) ** 2
-    out: F64 = pj.T @ (pj * tau[:, None])
+    out: F64 = prior_jacobian.T @ (prior_jacobian * tau[:, None])
     return out
