@@ -59,29 +59,8 @@ def numpy_route(function: Callable[[], object]) -> Callable[[], object]:
     from pfields import _compiled
 
     def run() -> object:
-        old = os.environ.get(_compiled.ENV)
-        os.environ[_compiled.ENV] = "0"
-        try:
+        with _compiled.numpy_routes():
             return function()
-        finally:
-            if old is None:
-                del os.environ[_compiled.ENV]
-            else:
-                os.environ[_compiled.ENV] = old
-
-    return run
-
-
-def on_threads(count: int, function: Callable[[], object]) -> Callable[[], object]:
-    """``function`` with pfields' compiled kernels on ``count`` threads (``set_threads``)."""
-    from pfields import _compiled
-
-    def run() -> object:
-        _compiled.set_threads(count)
-        try:
-            return function()
-        finally:
-            _compiled.set_threads(None)
 
     return run
 

@@ -35,12 +35,14 @@ lock held, and made again on the next use in either process. No numba threading 
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib
 import itertools
 import logging
 import os
 import threading
+from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from types import ModuleType
 from typing import Any
@@ -56,6 +58,7 @@ __all__ = [
     "MIN_PIXELS",
     "Kernels",
     "enabled",
+    "numpy_routes",
     "set_threads",
     "stop_pool",
     "threads",
@@ -80,6 +83,24 @@ _failed: list[BaseException] = []
 def enabled() -> bool:
     """False when ``PFIELDS_COMPILED=0`` or a kernel has failed in this process."""
     return os.environ.get(ENV, "").strip() != "0" and not _failed
+
+
+@contextlib.contextmanager
+def numpy_routes() -> Iterator[None]:
+    """The NumPy routes for the block: ``PFIELDS_COMPILED=0`` set, then put back as it was.
+
+    For comparing a kernel with its reference in one process (tests, benchmarks); not
+    thread-safe (the environment is the process's).
+    """
+    old = os.environ.get(ENV)
+    os.environ[ENV] = "0"
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ[ENV]
+        else:
+            os.environ[ENV] = old
 
 
 @functools.cache

@@ -11,12 +11,9 @@ kernel that fails to compile, a non-contiguous Jacobian, problems below ``MIN_SA
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
-import os
 import sys
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -48,18 +45,7 @@ def kernels(monkeypatch: pytest.MonkeyPatch):
     assert not compiled._failed, compiled._failed
 
 
-@contextlib.contextmanager
-def numpy_route() -> Iterator[None]:
-    """``PFIELDS_COMPILED=0`` for the block."""
-    old = os.environ.get(compiled.ENV)
-    os.environ[compiled.ENV] = "0"
-    try:
-        yield
-    finally:
-        if old is None:
-            del os.environ[compiled.ENV]
-        else:
-            os.environ[compiled.ENV] = old
+numpy_route = compiled.numpy_routes
 
 
 def field_samples(cam: pf.Pinhole, sigma_px: float = 3.0):

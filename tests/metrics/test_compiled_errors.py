@@ -9,11 +9,8 @@ and masks, and the fallbacks (switch off, no numba, a failed kernel, mixed dtype
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import os
 import sys
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -40,18 +37,7 @@ def kernels():
     assert not compiled._failed, compiled._failed
 
 
-@contextlib.contextmanager
-def numpy_route() -> Iterator[None]:
-    """``PFIELDS_COMPILED=0`` for the block (not a fixture: hypothesis tests use it)."""
-    old = os.environ.get(compiled.ENV)
-    os.environ[compiled.ENV] = "0"
-    try:
-        yield
-    finally:
-        if old is None:
-            del os.environ[compiled.ENV]
-        else:
-            os.environ[compiled.ENV] = old
+numpy_route = compiled.numpy_routes
 
 
 def both_routes(*arrays):
