@@ -65,6 +65,20 @@ def numpy_route(function: Callable[[], object]) -> Callable[[], object]:
     return run
 
 
+def on_threads(count: int, function: Callable[[], object]) -> Callable[[], object]:
+    """``function`` with pfields' compiled kernels on ``count`` threads (``set_threads``)."""
+    from pfields import _compiled
+
+    def run() -> object:
+        _compiled.set_threads(count)
+        try:
+            return function()
+        finally:
+            _compiled.set_threads(None)
+
+    return run
+
+
 def compiled_route() -> str:
     """Whether pfields' compiled kernels (numba) are in use, on how many threads: for the
     tables' first line."""
