@@ -1,8 +1,16 @@
-"""Hypothesis profiles: ``ci`` (default, derandomised) and ``dev`` (fast)."""
+"""Hypothesis profiles: ``ci`` (default, derandomised) and ``dev`` (fast); the compiled
+kernels' fixture every layer's kernel tests share."""
 
 import os
+from collections.abc import Callable, Iterator
+from types import ModuleType
+from typing import TYPE_CHECKING
 
+import pytest
 from hypothesis import HealthCheck, settings
+
+if TYPE_CHECKING:
+    from pfields._compiled import Kernels
 
 settings.register_profile(
     "ci",
@@ -13,3 +21,23 @@ settings.register_profile(
 )
 settings.register_profile("dev", max_examples=15, deadline=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+@pytest.fixture(scope="module")
+def any_grid_size() -> Iterator[Callable[["Kernels"], ModuleType]]:
+    """Every grid takes the compiled kernels (``MIN_PIXELS`` 0) in this test module, with
+    numba installed and no kernel failure recorded before or after; gives the function
+    that loads a layer's ``Kernels`` (its module, asserted loaded)."""
+    pytest.importorskip("numba")
+    from pfields import _compiled
+
+    def load(kernels: "Kernels") -> ModuleType:
+        module = kernels.module()
+        assert module is not None
+        return module
+
+    size = _compiled.MIN_PIXELS
+    _compiled.MIN_PIXELS = 0
+    yield load
+    _compiled.MIN_PIXELS = size
+    assert not _compiled._failed, _compiled._failed

@@ -58,17 +58,9 @@ THREADS = (1, 2, 3)
 
 
 @pytest.fixture(scope="module")
-def kernels():
-    """The kernels' module (numba installed), for grids of any size (``MIN_PIXELS`` 0),
-    with no failure recorded before or after."""
-    pytest.importorskip("numba")
-    module = KERNELS.module()
-    assert module is not None
-    size = compiled.MIN_PIXELS
-    compiled.MIN_PIXELS = 0
-    yield module
-    compiled.MIN_PIXELS = size
-    assert not compiled._failed, compiled._failed
+def kernels(any_grid_size):
+    """This layer's kernels' module, for grids of any size (``tests/conftest.py``)."""
+    return any_grid_size(KERNELS)
 
 
 numpy_route = compiled.numpy_routes
