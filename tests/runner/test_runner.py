@@ -360,8 +360,10 @@ def slow_start(self, count):  # a start still under way when its block aborts
         time.sleep(0.01)
     original(self, count)
 
-def server():
-    return workers.multiprocessing.forkserver._forkserver._forkserver_pid
+def server(pool):  # the fork server is the workers' parent (public: no stdlib internals)
+    pid = pool.submit(os.getppid).result()
+    assert pid != os.getpid()
+    return pid
 
 def alive(pid):
     return workers._alive(pid)
@@ -376,7 +378,7 @@ def aborted():
 with executor_for(None, 2, 100, min_items_per_process=1) as first:
     [first.submit(abs, 1).result() for _ in range(8)]
     before = {child.pid for child in workers.multiprocessing.active_children()}
-    pid = server()
+    pid = server(first)
     workers._Start._start = slow_start
     aborted()  # another pool's abort while it starts: the server is shared, left alone
     workers._Start._start = original
