@@ -26,13 +26,12 @@ from .._checks import check_bool, check_size, points
 from ..cameras import Camera, IntrinsicCamera, Pinhole, camera_from_world, check_camera
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError
+from ._remap import check_shape, readonly
 from .views import (
     Interpolation,
     RenderMaps,
     View,
-    _check_shape,
     _fixed,
-    _readonly,
     _row_blocks,
     batch_maps,
     host_camera,
@@ -229,8 +228,8 @@ def reproject_maps(
         items = [reproject_maps(s, t, fixed_point=fixed_point) for s, t in pairs]
         return batch_maps(items, target, 0.0, fixed_point, source)
     source, target = host_camera(source), host_camera(target)
-    shape = _check_shape((source.height, source.width), "image", 1)
-    _check_shape((target.height, target.width), "target image", 1)
+    shape = check_shape((source.height, source.width), "image", 1)
+    check_shape((target.height, target.width), "target image", 1)
     h, w = target.height, target.width
     # OpenCV's tables (pixel centres at integers) are the only ones built: ``apply``
     # remaps with them, and map_x, map_y derive from them when read
@@ -246,19 +245,19 @@ def reproject_maps(
             np.copyto(table, np.float32(0.0), where=invalid)
     fixed = None
     if fixed_point:
-        fixed = tuple(_readonly(a) for a in _fixed(cv_x, cv_y))
+        fixed = tuple(readonly(a) for a in _fixed(cv_x, cv_y))
     empty = np.zeros((0, 0), dtype=np.float32)
     return RenderMaps(
-        valid=_readonly(valid),
+        valid=readonly(valid),
         panorama_shape=shape,
         camera=target,
         yaw=0.0,
         fixed_point=bool(fixed_point),
-        _cv_x=_readonly(cv_x),
-        _cv_y=_readonly(cv_y),
-        _polar_index=_readonly(np.zeros(0, dtype=np.intp)),
-        _polar_x=_readonly(empty),
-        _polar_y=_readonly(empty.copy()),
+        _cv_x=readonly(cv_x),
+        _cv_y=readonly(cv_y),
+        _polar_index=readonly(np.zeros(0, dtype=np.intp)),
+        _polar_x=readonly(empty),
+        _polar_y=readonly(empty.copy()),
         _fixed=fixed if fixed is None else (*fixed, empty, empty),
         source_camera=source,
     )

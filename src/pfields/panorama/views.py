@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import sys
 import warnings
 from collections.abc import Iterator, Sequence
 from typing import Any, Literal
@@ -28,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._blocks import row_blocks
-from .._checks import IMAGE_DTYPES, check_bool, check_finite, check_size
+from .._checks import check_bool, check_finite
 from .._opencv import opencv
 from ..cameras import (
     Camera,
@@ -39,6 +38,20 @@ from ..cameras import (
 )
 from ..conventions import OPENCV_OFFSET
 from ..errors import InvalidInputError, InvalidTypeError
+from ._remap import (
+    MIN_HEIGHT,
+    POLE_PAD,
+    STRIP_ROWS,
+    caller_level,
+    check_fill,
+    check_panorama,
+    check_shape,
+    interpolation_flag,
+    pole_strips,
+    readonly,
+    remap_channels,
+    strip_layout,
+)
 
 __all__ = ["POLE_PAD", "RenderMaps", "View", "render", "render_maps"]
 
@@ -46,22 +59,8 @@ Interpolation = Literal["nearest", "linear", "cubic"]
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 
-#: Rows reflected across each pole for samples near it; two rows cover the four taps of
-#: cubic interpolation.
-POLE_PAD = 2
-#: Rows of the panorama itself in each pole strip (the taps of samples within them).
-_STRIP_ROWS = 4
-#: Samples per row of the pole-strip remap (OpenCV limits image sides to 2¹⁵ − 1).
-_STRIP_WIDTH = 4096
 #: View pixels per block while building maps (bounds float64 temporaries).
 _BLOCK = 1 << 15
-#: OpenCV's remap addresses the source with 16-bit integers.
-_MAX_SIDE = 32767 - 2 * POLE_PAD
-#: The pole strips need four rows of panorama.
-_MIN_HEIGHT = _STRIP_ROWS
-_INTERPOLATIONS = ("nearest", "linear", "cubic")
-#: How error messages name the array whose shape to pass.
-_SHORT = {"panorama": "pano"}
 
 
 def _row_blocks(height: int, width: int) -> Iterator[tuple[int, int]]:
@@ -168,11 +167,11 @@ class RenderMaps:
     def _pfields_table(self, axis: Literal["x", "y"]) -> NDArray[np.float32]:
         """``map_x`` or ``map_y``: OpenCV's table + 0.5 (the items' stacked for a batch)."""
         if self.items:
-            return _readonly(np.stack([getattr(m, f"map_{axis}") for m in self.items]))
+            return readonly(np.stack([getattr(m, f"map_{axis}") for m in self.items]))
         out = (self._cv_x if axis == "x" else self._cv_y) + np.float32(OPENCV_OFFSET)
         if not self.valid.all():
             np.copyto(out, np.float32(np.nan), where=~self.valid)
-        return _readonly(out)
+        return readonly(out)
 
     def apply(
         self,
@@ -207,14 +206,14 @@ class RenderMaps:
         if self.items:
             return self._apply_items(panorama, interpolation, fill)
         name = "panorama" if self.source_camera is None else "image"
-        pano = _check_panorama(panorama, name, _MIN_HEIGHT if self.source_camera is None else 1)
+        pano = check_panorama(panorama, name, MIN_HEIGHT if self.source_camera is None else 1)
         if pano.shape[:2] != self.panorama_shape:
             raise InvalidInputError(
                 f"{name} must have shape {self.panorama_shape} (+ channels) for these maps; "
                 f"got {pano.shape}"
             )
-        flag = _interpolation_flag(interpolation)
-        fill_value = _fill_value(fill, pano.dtype)
+        flag = interpolation_flag(interpolation)
+        fill_value = check_fill(fill, pano.dtype)
         image = self._remap(pano, flag, fill_value)
         valid = self.valid
         if image.dtype.kind == "f":
@@ -223,7 +222,7 @@ class RenderMaps:
             # the camera cannot see — never valid and NaN.
             finite = np.isfinite(image) if image.ndim == 2 else np.isfinite(image).all(axis=2)
             if not finite[valid].all():
-                valid = _readonly(valid & finite)
+                valid = readonly(valid & finite)
                 image[~valid] = fill_value
         return View(image, valid)
 
@@ -257,16 +256,16 @@ class RenderMaps:
     def _remap(self, pano: NDArray[Any], flag: int, fill_value: float) -> NDArray[Any]:
         main: tuple[NDArray[Any], NDArray[Any]] = (self._cv_x, self._cv_y)
         strips: tuple[NDArray[Any], NDArray[Any]] = (self._polar_x, self._polar_y)
-        if self._fixed is not None and flag != _interpolation_flag("nearest"):
+        if self._fixed is not None and flag != interpolation_flag("nearest"):
             main, strips = (self._fixed[0], self._fixed[1]), (self._fixed[2], self._fixed[3])
         cv2 = opencv()
         border = cv2.BORDER_WRAP if self.source_camera is None else cv2.BORDER_REPLICATE
-        image = np.ascontiguousarray(_remap_channels(pano, *main, flag, border))
+        image = np.ascontiguousarray(remap_channels(pano, *main, flag, border))
         count = self._polar_index.size
         if count:
             # Samples within 1.5 rows of a pole come from two small strips: the rows
-            # next to the pole plus the rows reflected across it (see _pole_strips).
-            polar = _remap_channels(_pole_strips(pano), *strips, flag, border)
+            # next to the pole plus the rows reflected across it (see pole_strips).
+            polar = remap_channels(pole_strips(pano), *strips, flag, border)
             flat = image.reshape(image.shape[0] * image.shape[1], -1)
             flat[self._polar_index] = polar.reshape(-1, flat.shape[1])[:count]
         if not self.valid.all():
@@ -317,7 +316,7 @@ def render_maps(
     weights for float32 images).
     """
     cam = check_camera(camera)
-    shape = _check_shape(panorama_shape)
+    shape = check_shape(panorama_shape)
     yaw_value = check_finite("yaw", yaw)
     fixed_point = check_bool("fixed_point", fixed_point)
     if cam.batch_shape:
@@ -332,7 +331,7 @@ def render_maps(
             f"{180 / height:.4g}° high here; the view is rendered as if it were 360° × 180° "
             f"(resize it to {2 * height}×{height} if it is a crop or a stretched image)",
             UserWarning,
-            stacklevel=_caller_level(),
+            stacklevel=caller_level(),
         )
     rotation = camera_from_world(cam.roll, cam.pitch, yaw_value)
     h, w = cam.height, cam.width
@@ -368,23 +367,23 @@ def render_maps(
     strip_y = np.where(
         top.ravel()[polar_index],
         cv_y.ravel()[polar_index] + np.float32(POLE_PAD),
-        cv_y.ravel()[polar_index] + np.float32(2 * (_STRIP_ROWS + POLE_PAD) - POLE_PAD - height),
+        cv_y.ravel()[polar_index] + np.float32(2 * (STRIP_ROWS + POLE_PAD) - POLE_PAD - height),
     )
-    polar_x, polar_y = _strip_layout(cv_x.ravel()[polar_index], strip_y)
+    polar_x, polar_y = strip_layout(cv_x.ravel()[polar_index], strip_y)
     fixed = None
     if fixed_point:
-        fixed = tuple(_readonly(a) for a in (*_fixed(cv_x, cv_y), *_fixed(polar_x, polar_y)))
+        fixed = tuple(readonly(a) for a in (*_fixed(cv_x, cv_y), *_fixed(polar_x, polar_y)))
     return RenderMaps(
-        valid=_readonly(valid),
+        valid=readonly(valid),
         panorama_shape=shape,
         camera=cam,
         yaw=yaw_value,
         fixed_point=bool(fixed_point),
-        _cv_x=_readonly(cv_x),
-        _cv_y=_readonly(cv_y),
-        _polar_index=_readonly(polar_index),
-        _polar_x=_readonly(polar_x),
-        _polar_y=_readonly(polar_y),
+        _cv_x=readonly(cv_x),
+        _cv_y=readonly(cv_y),
+        _polar_index=readonly(polar_index),
+        _polar_x=readonly(polar_x),
+        _polar_y=readonly(polar_y),
         _fixed=fixed,
     )
 
@@ -461,7 +460,7 @@ def render(
     >>> view.image.shape, view.image.dtype, bool(view.valid.all())
     ((48, 64, 3), dtype('uint8'), True)
     """
-    pano = _check_panorama(panorama)
+    pano = check_panorama(panorama)
     maps = render_maps(camera, pano.shape[:2], yaw=yaw)
     return maps.apply(pano, interpolation=interpolation, fill=fill)
 
@@ -492,159 +491,18 @@ def batch_maps(
     ``valid`` is stacked here, ``map_x, map_y`` when first read.
     """
     first = items[0]
-    empty = _readonly(np.zeros((0, 0), dtype=np.float32))
+    empty = readonly(np.zeros((0, 0), dtype=np.float32))
     return RenderMaps(
-        valid=_readonly(np.stack([m.valid for m in items])),
+        valid=readonly(np.stack([m.valid for m in items])),
         panorama_shape=first.panorama_shape,
         camera=camera,
         yaw=yaw,
         fixed_point=fixed_point,
         _cv_x=empty,
         _cv_y=empty,
-        _polar_index=_readonly(np.zeros(0, dtype=np.intp)),
+        _polar_index=readonly(np.zeros(0, dtype=np.intp)),
         _polar_x=empty,
         _polar_y=empty,
         source_camera=source_camera,
         items=tuple(items),
     )
-
-
-# -- validation and helpers -------------------------------------------------------------
-
-
-def _caller_level() -> int:
-    """The ``stacklevel`` naming the first frame outside pfields (the user's call)."""
-    frame, level = sys._getframe(1), 1
-    while frame is not None and frame.f_globals.get("__name__", "").startswith("pfields."):
-        frame, level = frame.f_back, level + 1  # type: ignore[assignment]
-    return level
-
-
-def _readonly(a: NDArray[Any]) -> NDArray[Any]:
-    a.setflags(write=False)
-    return a
-
-
-def _check_shape(
-    shape: Sequence[int], name: str = "panorama", min_height: int = _MIN_HEIGHT
-) -> tuple[int, int]:
-    try:
-        values = tuple(shape)
-    except TypeError as error:
-        raise InvalidTypeError(
-            f"{name}_shape must be (H, W); got {type(shape).__name__}"
-        ) from error
-    if len(values) != 2:
-        raise InvalidInputError(
-            f"{name}_shape must be (H, W) — pass {_SHORT.get(name, name)}.shape[:2]; got {values!r}"
-        )
-    h = check_size(f"{name} height", values[0])
-    w = check_size(f"{name} width", values[1])
-    min_width = min(2, min_height)
-    if w < min_width or h < min_height or max(h, w) > _MAX_SIDE:
-        raise InvalidInputError(
-            f"{name} height must lie in [{min_height}, {_MAX_SIDE}] and width in "
-            f"[{min_width}, {_MAX_SIDE}] pixels (OpenCV remap); got (H, W) = {(h, w)}"
-        )
-    return h, w
-
-
-def _check_panorama(
-    panorama: object, name: str = "panorama", min_height: int = _MIN_HEIGHT
-) -> NDArray[Any]:
-    if not isinstance(panorama, np.ndarray) or isinstance(panorama, np.ma.MaskedArray):
-        kind = "a numpy masked array" if isinstance(panorama, np.ndarray) else None
-        raise InvalidTypeError(
-            f"{name} must be a numpy array (H, W[, C]), not a masked one: pass "
-            f"{name}.filled(value); got {kind or type(panorama).__name__}"
-        )
-    if panorama.dtype not in IMAGE_DTYPES:
-        raise InvalidTypeError(
-            f"{name} must be uint8, uint16, float32 or float64; got {panorama.dtype}"
-        )
-    if panorama.ndim not in (2, 3) or (panorama.ndim == 3 and panorama.shape[2] == 0):
-        raise InvalidInputError(f"{name} must have shape (H, W) or (H, W, C); got {panorama.shape}")
-    _check_shape(panorama.shape[:2], name, min_height)
-    return panorama
-
-
-def _interpolation_flag(interpolation: object) -> int:
-    cv2 = opencv()
-    flags = {"nearest": cv2.INTER_NEAREST, "linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC}
-    if not isinstance(interpolation, str) or interpolation not in flags:
-        raise InvalidInputError(
-            f"interpolation must be one of {_INTERPOLATIONS}; got {interpolation!r}"
-        )
-    return int(flags[str(interpolation)])
-
-
-def _fill_value(fill: object, dtype: np.dtype[Any]) -> float:
-    if fill is None:
-        return math.nan if dtype.kind == "f" else 0.0
-    if dtype.kind == "f" and isinstance(fill, float | np.floating) and math.isnan(fill):
-        return math.nan
-    value = check_finite("fill", fill)
-    if dtype.kind == "u":
-        top = np.iinfo(dtype).max
-        if not (0 <= value <= top and value.is_integer()):
-            raise InvalidInputError(
-                f"fill must be a whole number in [0, {top}] for a {dtype} panorama; got {value:g}"
-            )
-    elif not abs(value) <= float(np.finfo(dtype).max):
-        # float32 rounds values above its range to inf (fill=1e300 wrote inf pixels).
-        raise InvalidInputError(
-            f"fill must be representable in the image's {dtype}: finite and at most "
-            f"{float(np.finfo(dtype).max):.8g} in magnitude (or NaN); got {value:g}"
-        )
-    return value
-
-
-def _pole_strips(pano: NDArray[Any]) -> NDArray[Any]:
-    """The rows around both poles, ``(2·(POLE_PAD + _STRIP_ROWS), W[, C])``.
-
-    Top strip: rows −2, −1 (rows 1, 0 reflected across the zenith, i.e. shifted by half a
-    turn of longitude), then rows 0 … 3. Bottom strip: rows H−4 … H−1, then H, H+1 (rows
-    H−1, H−2 reflected across the nadir). A sample at OpenCV row ``y`` near the zenith is at
-    strip row ``y + 2``; near the nadir at ``y − (H − 4) + 6``.
-    """
-    shift = pano.shape[1] // 2
-    top = np.roll(pano[POLE_PAD - 1 :: -1], shift, axis=1)
-    bottom = np.roll(pano[: -POLE_PAD - 1 : -1], shift, axis=1)
-    return np.ascontiguousarray(
-        np.concatenate([top, pano[:_STRIP_ROWS], pano[-_STRIP_ROWS:], bottom], axis=0)
-    )
-
-
-def _strip_layout(
-    x: NDArray[np.float32], y: NDArray[np.float32]
-) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """Lay out a list of sample positions as remap tables of ``_STRIP_WIDTH`` columns."""
-    rows = -(-x.size // _STRIP_WIDTH)
-    out_x = np.zeros(rows * _STRIP_WIDTH, dtype=np.float32)
-    out_y = np.full(rows * _STRIP_WIDTH, float(POLE_PAD), dtype=np.float32)
-    out_x[: x.size] = x
-    out_y[: y.size] = y
-    return out_x.reshape(rows, _STRIP_WIDTH), out_y.reshape(rows, _STRIP_WIDTH)
-
-
-def _remap_channels(
-    src: NDArray[Any], map_x: NDArray[Any], map_y: NDArray[Any], flag: int, border: int
-) -> NDArray[Any]:
-    """``cv2.remap`` with ``border`` (longitude wrap for panoramas), any channel count.
-
-    Channels go in groups of at most four. ``map_x, map_y`` are float32 positions or the
-    fixed-point pair (``CV_16SC2`` positions, uint16 fractions).
-    """
-    cv2 = opencv()
-    if map_y.size == 0:
-        return np.empty(map_y.shape + src.shape[2:], dtype=src.dtype)
-
-    def one(channels: NDArray[Any]) -> NDArray[Any]:
-        # Views are at most pfields.limits.MAX_SIZE a side: within what cv2.remap accepts.
-        out: NDArray[Any] = cv2.remap(channels, map_x, map_y, flag, borderMode=border)
-        return out if out.ndim == channels.ndim else out[..., None]
-
-    if src.ndim == 2 or src.shape[2] <= 4:
-        return one(src)
-    parts = [one(np.ascontiguousarray(src[..., k : k + 4])) for k in range(0, src.shape[2], 4)]
-    return np.concatenate(parts, axis=2)
