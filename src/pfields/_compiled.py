@@ -38,11 +38,10 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib
-import itertools
 import logging
 import os
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from types import ModuleType
 from typing import Any
@@ -59,6 +58,7 @@ __all__ = [
     "Kernels",
     "enabled",
     "numpy_routes",
+    "run_bands",
     "set_threads",
     "stop_pool",
     "threads",
@@ -170,9 +170,9 @@ class Kernels:
             return False
         values = max((a.size for a in arguments if isinstance(a, np.ndarray)), default=0)
         count = max(1, min(threads(), rows, values // max(MIN_BAND_VALUES, 1)))
-        edges = [rows * k // count for k in range(count + 1)]
+        bands = [(rows * k // count, rows * (k + 1) // count) for k in range(count)]
         try:
-            _run_bands(function, edges, arguments)
+            run_bands(function, bands, *arguments)
         except Exception as error:  # as in ``run``
             return _failure(kernel, error)
         return True
@@ -250,23 +250,46 @@ def set_threads(count: int | None) -> None:
     _threads = count
 
 
-def _run_bands(function: Any, edges: list[int], arguments: tuple[Any, ...]) -> None:
-    """``function(start, stop, *arguments)`` for each band ``edges[k] … edges[k + 1]``."""
-    if len(edges) == 2:
-        function(edges[0], edges[1], *arguments)
-        return
-    pool = _the_pool(len(edges) - 2)
-    futures: list[Future[Any]] = []
-    here = [(edges[0], edges[1])]
-    for start, stop in itertools.pairwise(edges[1:]):
-        try:
-            futures.append(pool.submit(function, start, stop, *arguments))
-        except RuntimeError:  # the pool was shut down (a fork from another thread)
-            here.append((start, stop))
-    errors: list[BaseException] = []
-    for start, stop in here:
-        try:
+def run_bands(function: Any, bands: Sequence[tuple[int, int]], *arguments: Any) -> None:
+    """``function(start, stop, *arguments)`` for every band, on up to ``threads()`` threads.
+
+    The bands are dealt out in turn to the calling thread and ``threads() − 1`` threads of
+    the module's pool (band ``k`` to thread ``k mod n``), so a function that releases the
+    GIL (a ``nogil`` kernel, NumPy's and OpenCV's passes) runs on the cores at once. Each
+    band must write its own outputs; the call returns when every band has ended, and then
+    raises the first band's exception, if any.
+
+    Parameters
+    ----------
+    function : callable
+        Called as ``function(start, stop, *arguments)``.
+    bands : sequence of (int, int)
+        The ``(start, stop)`` ranges, e.g. of rows.
+    *arguments
+        Passed on to every call.
+    """
+    count = max(1, min(threads(), len(bands)))
+    if count == 1:
+        for start, stop in bands:
             function(start, stop, *arguments)
+        return
+
+    def share(first: int) -> None:
+        for start, stop in bands[first::count]:
+            function(start, stop, *arguments)
+
+    pool = _the_pool(count - 1)
+    futures: list[Future[Any]] = []
+    here = [0]
+    for first in range(1, count):
+        try:
+            futures.append(pool.submit(share, first))
+        except RuntimeError:  # the pool was shut down (a fork from another thread)
+            here.append(first)
+    errors: list[BaseException] = []
+    for first in here:
+        try:
+            share(first)
         except Exception as error:
             errors.append(error)
     for future in futures:  # every band stops before the caller goes on

@@ -784,3 +784,45 @@ def test_no_writable_cache_compiles_in_memory(kernels, tmp_path):
     assert out.stdout.strip() == "ok"
     assert out.stderr == ""
     assert not any(p.suffix in (".nbi", ".nbc") for p in tmp_path.rglob("*"))
+
+
+def test_run_bands_deals_every_band_once_to_the_threads():
+    """``run_bands`` (the kernels' and the NumPy routes' bands): each band exactly once,
+    band ``k`` in share ``k mod n`` (the caller's the first), none on a pool at one thread;
+    a failing band raises after every other band has ended."""
+    bands = [(k, k + 1) for k in range(7)]
+    for count in (1, 2, 3):
+        calls: list[tuple[int, int, int, str]] = []
+        lock = threading.Lock()
+
+        def record(start: int, stop: int, tag: str, calls=calls, lock=lock) -> None:
+            with lock:
+                calls.append((start, stop, threading.get_ident(), tag))
+
+        compiled.set_threads(count)
+        try:
+            compiled.run_bands(record, bands, "x")
+        finally:
+            compiled.set_threads(None)
+        assert sorted(c[:2] for c in calls) == bands
+        assert {c[3] for c in calls} == {"x"}
+        owner = {c[0]: c[2] for c in calls}
+        assert all(owner[k] == threading.get_ident() for k in range(0, 7, count))
+        # A pool thread may run two shares one after the other: at most ``count`` threads,
+        # the caller and (from two threads on) the pool.
+        assert min(count, 2) <= len(set(owner.values())) <= count
+        assert all(owner[k] == owner[k % count] for k in range(7))
+    ended = []
+
+    def fails_first(start: int, stop: int) -> None:
+        if start == 0:
+            raise RuntimeError("band 0")
+        ended.append(start)
+
+    compiled.set_threads(2)
+    try:
+        with pytest.raises(RuntimeError, match="band 0"):
+            compiled.run_bands(fails_first, bands)
+    finally:
+        compiled.set_threads(None)
+    assert sorted(ended) == [1, 3, 5]  # the other thread's bands ran to their end

@@ -36,7 +36,7 @@ import pfields as pf
 import pfields.transforms as transforms_package
 from pfields import _compiled as compiled
 from pfields import testing as pft
-from pfields.transforms import Homography, Resize, Rotate
+from pfields.transforms import Homography, Resize, Rotate, _warps
 from pfields.transforms._warps import KERNELS, MIN_UP_NORM
 
 #: Source positions this close (pixels) to an edge, and up lengths this close to the
@@ -361,3 +361,32 @@ def test_a_kernel_that_fails_to_compile_falls_back_once(kernels, monkeypatch, ca
     assert KERNELS.module() is None  # not tried again in this process
     assert len(caplog.records) == 1
     monkeypatch.setattr(compiled, "_failed", [])
+
+
+def test_the_numpy_route_runs_its_bands_on_the_kernels_threads(monkeypatch):
+    """The NumPy route's row bands go through ``_compiled.run_bands``: the thread count
+    the kernels use (``set_threads``), the same field on one thread and on two (OpenCV's
+    float32 warp differs by an ulp from call to call: 3e-7)."""
+    rng = np.random.default_rng(1)
+    field = camera_field(1280, 720, vfov_deg=60, roll_deg=5, pitch_deg=10)
+    t = Homography(pf.transforms.random_perspective(rng, 1280, 720).matrix, 1280, 720)
+    seen: list[int] = []
+    original = compiled.run_bands
+
+    def counting(function, bands, *arguments):
+        seen.append(min(compiled.threads(), len(bands)))
+        original(function, bands, *arguments)
+
+    monkeypatch.setattr(_warps, "run_bands", counting)
+    results = []
+    for count in (1, 2):
+        compiled.set_threads(count)
+        try:
+            with numpy_route():
+                results.append(t.field(field.astype(np.float32)))
+        finally:
+            compiled.set_threads(None)
+    assert seen[0] == 1
+    assert seen[-1] == 2
+    np.testing.assert_array_equal(results[0].valid, results[1].valid)
+    pft.assert_fields_close(results[0], results[1], up_atol=3e-7, latitude_atol=3e-7)

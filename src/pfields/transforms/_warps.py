@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import math
-import os
 from typing import Any
 
 import numpy as np
@@ -13,7 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._blocks import row_blocks
 from .._checks import check_finite, check_homography, check_image_size, check_pair
-from .._compiled import Kernels
+from .._compiled import Kernels, run_bands
 from ..cameras import Camera, wrap_angle
 from ..errors import InvalidInputError
 from ..fields import PerspectiveField, check_field
@@ -429,30 +427,10 @@ def _inside(q: NDArray[np.float64], n: int) -> NDArray[np.bool_]:
 
 #: Output pixels per band of rows: each band is warped and finished while it is in cache.
 _BAND_PIXELS = 1 << 17
-_EXECUTOR: list[concurrent.futures.ThreadPoolExecutor] = []
-
-
-def _executor() -> concurrent.futures.ThreadPoolExecutor:
-    """A shared thread pool, one worker per core (created on first use)."""
-    if not _EXECUTOR:
-        workers = max(1, min(8, os.cpu_count() or 1))
-        _EXECUTOR.append(concurrent.futures.ThreadPoolExecutor(workers, "pfields-resample"))
-    return _EXECUTOR[0]
 
 
 def _bands(height: int, width: int) -> list[tuple[int, int]]:
     return list(row_blocks(height, width, _BAND_PIXELS))
-
-
-def _run_bands(function: Any, bands: list[tuple[int, int]]) -> None:
-    """``function(r0, r1)`` for every band; in the thread pool when there are several.
-
-    Bands are independent and NumPy and OpenCV release the GIL: use the cores.
-    """
-    if len(bands) > 1:
-        list(_executor().map(lambda b: function(*b), bands))
-    else:
-        function(*bands[0])
 
 
 def _resample_compiled(
@@ -521,7 +499,7 @@ def _resample_one(
         cv2.merge([lat_in[r0:r1].astype(dt, copy=False), up_in[r0:r1].astype(dt, copy=False)],
                   dst=packed[r0:r1])  # fmt: skip
 
-    _run_bands(pack, _bands(h, w))
+    run_bands(pack, _bands(h, w))  # NumPy and OpenCV release the GIL: the cores at once
     inverse: NDArray[np.float64] = np.asarray(np.linalg.inv(m), dtype=np.float64)
     xs = np.arange(out_w, dtype=np.float64) + 0.5
     ys = np.arange(out_h, dtype=np.float64) + 0.5
@@ -604,5 +582,5 @@ def _resample_one(
             up_out[r0:r1] = cv2.merge([vx, vy])
         np.clip(lat_b, -math.pi / 2, math.pi / 2, out=lat_all[r0:r1])
 
-    _run_bands(band, _bands(out_h, out_w))
+    run_bands(band, _bands(out_h, out_w))
     return up_out, lat_all, ok_all
