@@ -37,7 +37,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,11 +44,19 @@ from numpy.typing import NDArray
 from .._backend import Array, detach, namespace, to_numpy
 from ..cameras import Camera, IntrinsicCamera, Pinhole
 from ..errors import InvalidInputError, InvalidTypeError, PFieldsError
-from ..fields import PerspectiveField, perspective_at
-from .base import FINITE_DIFFERENCE_STEP
+from ..fields import PerspectiveField
+from .batch_residuals import (
+    BatchSpec,
+    batch_cameras,
+    device_of,
+    jacobian,
+    normal_equations,
+    put_rows,
+    residuals,
+)
 from .prepare import _check_model, _check_positive_int, _own_parameters
 from .priors import MIN_WEIGHT, declared_priors
-from .problem import INVISIBLE_RESIDUAL, Problem
+from .problem import Problem
 
 __all__ = ["BatchCalibration", "calibrate_batch"]
 
@@ -96,44 +103,6 @@ class BatchCalibration:
 
     def __len__(self) -> int:
         return len(self.messages)
-
-
-@dataclasses.dataclass(frozen=True)
-class _Spec:
-    """The batched problem: what is estimated and the observations of every item."""
-
-    problem: Problem
-    pixels: Array  # (N, 2)
-    up: Array  # (B, N, 2), invalid observations replaced by (0, -1)
-    latitude: Array  # (B, N)
-    sqrt_up: Array  # (B, N)
-    sqrt_latitude: Array  # (B, N)
-    low: Array  # (P,)
-    high: Array  # (P,)
-    prior_index: tuple[int, ...] = ()  # (K,) the declared priors' places in θ
-    prior_mean: Array | None = None  # (K,)
-    prior_weight: Array | None = None  # (B, K): √τ_i / σ_k
-
-    def take(self, index: Array) -> _Spec:
-        xp = namespace(self.up)
-        weight = self.prior_weight
-        return dataclasses.replace(
-            self,
-            up=xp.take(self.up, index, axis=0),
-            latitude=xp.take(self.latitude, index, axis=0),
-            sqrt_up=xp.take(self.sqrt_up, index, axis=0),
-            sqrt_latitude=xp.take(self.sqrt_latitude, index, axis=0),
-            prior_weight=None if weight is None else xp.take(weight, index, axis=0),
-        )
-
-    def detached(self) -> _Spec:
-        return dataclasses.replace(
-            self,
-            up=detach(self.up),
-            latitude=detach(self.latitude),
-            sqrt_up=detach(self.sqrt_up),
-            sqrt_latitude=detach(self.sqrt_latitude),
-        )
 
 
 def calibrate_batch(
@@ -232,28 +201,28 @@ def calibrate_batch(
     counts = to_numpy(xp.sum(xp.astype(detach(spec.sqrt_up) > 0, xp.float64), axis=1))
     for i in np.flatnonzero(counts == 0):
         usable[i], messages[i] = False, "no valid pixel to fit"
-    theta = xp.asarray(starts, dtype=xp.float64, device=_device(spec.up))
+    theta = xp.asarray(starts, dtype=xp.float64, device=device_of(spec.up))
     spec = _with_priors(spec, theta)
     iterations = np.zeros(batch, dtype=np.intp)
     converged = np.zeros(batch, dtype=bool)
     plain = spec.detached()
     index = np.flatnonzero(usable)
     if index.size:
-        sub = xp.asarray(index, device=_device(spec.up))
+        sub = xp.asarray(index, device=device_of(spec.up))
         solved, conv, its, why = _solve(
             plain.take(sub), xp.take(theta, sub, axis=0), max_iterations
         )
-        theta = _put(xp, theta, index, solved)
+        theta = put_rows(xp, theta, index, solved)
         converged[index], iterations[index] = conv, its
         for k, i in enumerate(index):
             messages[i] = why[k]
     theta = _attached_step(spec, theta, usable)
-    residuals, _ = _residuals(plain, detach(theta))
-    data = to_numpy(residuals)[:, : 2 * spec.pixels.shape[0]]  # the field's, not the priors'
+    final, _ = residuals(plain, detach(theta))
+    data = to_numpy(final)[:, : 2 * spec.pixels.shape[0]]  # the field's, not the priors'
     rms = np.sqrt(np.mean(data**2, axis=1))
     rms[counts == 0] = math.nan
     return BatchCalibration(
-        camera=_cameras(problem, theta),
+        camera=batch_cameras(problem, theta),
         converged=converged,
         rms=rms.astype(np.float64),
         iterations=iterations,
@@ -262,10 +231,6 @@ def calibrate_batch(
 
 
 # -- set-up ------------------------------------------------------------------------------------
-
-
-def _device(x: Array) -> Any:
-    return getattr(x, "device", None)
 
 
 def _grid(height: int, width: int, max_pixels: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -279,13 +244,13 @@ def _grid(height: int, width: int, max_pixels: int) -> tuple[NDArray[np.intp], N
 
 def _observations(
     fields: PerspectiveField, problem: Problem, max_pixels: int, up_weight: float
-) -> _Spec:
+) -> BatchSpec:
     """The grid's observations of every item, their weights, and the bounds of ``θ``."""
     xp = fields.xp
     batch, height, width = fields.shape
     rows, cols = _grid(height, width, max_pixels)
     rr, cc = np.meshgrid(rows, cols, indexing="ij")
-    device = _device(fields.latitude)
+    device = device_of(fields.latitude)
     flat = xp.asarray((rr * width + cc).ravel(), device=device)
     f64 = xp.float64
     lat = xp.take(xp.reshape(xp.astype(fields.latitude, f64), (batch, -1)), flat, axis=1)
@@ -300,7 +265,7 @@ def _observations(
     weight = weight * (weight.shape[1] / xp.where(count > 0, count, 1.0))  # mean 1 per item
     pixels = np.stack([cc.ravel() + 0.5, rr.ravel() + 0.5], axis=-1)
     low, high = problem.bounds()
-    return _Spec(
+    return BatchSpec(
         problem=problem,
         pixels=xp.asarray(pixels, dtype=f64, device=device),
         up=up,
@@ -312,14 +277,14 @@ def _observations(
     )
 
 
-def _with_priors(spec: _Spec, theta: Array) -> _Spec:
+def _with_priors(spec: BatchSpec, theta: Array) -> BatchSpec:
     """``spec`` with the model's declared priors weighted by each item's start (``τ_i``)."""
     terms = declared_priors(spec.problem)
     if not terms:
         return spec
     xp = namespace(spec.up)
-    device = _device(spec.up)
-    r, _ = _residuals(spec, detach(theta))
+    device = device_of(spec.up)
+    r, _ = residuals(spec, detach(theta))
     r = detach(r)
     used = xp.sum(
         xp.astype(xp.concat([spec.sqrt_up, spec.sqrt_latitude], axis=1) > 0, xp.float64), axis=1
@@ -335,16 +300,6 @@ def _with_priors(spec: _Spec, theta: Array) -> _Spec:
         prior_mean=xp.asarray([t.mean for t in terms], dtype=xp.float64, device=device),
         prior_weight=xp.sqrt(tau)[:, None] / sigma[None, :],
     )
-
-
-def _prior_rows(spec: _Spec, theta: Array) -> Array | None:
-    """The priors' residuals ``(B, K)``, or None without priors."""
-    if spec.prior_weight is None or spec.prior_mean is None:
-        return None
-    xp = namespace(theta)
-    values = xp.stack([theta[:, k] for k in spec.prior_index], axis=1)
-    rows: Array = spec.prior_weight * (values - spec.prior_mean[None, :])
-    return rows
 
 
 def _starts(
@@ -404,163 +359,17 @@ def _starts(
     return out, messages
 
 
-# -- the residuals of a batch ------------------------------------------------------------------
-
-
-def _normalised(xp: Any, roll: Array, pitch: Array) -> tuple[Array, Array]:
-    """``(roll, pitch)`` with the same world up, pitch in ``[−π/2, π/2]`` (``normalise_angles``)."""
-    tau = 2.0 * math.pi
-    p = xp.remainder(pitch + math.pi, tau) - math.pi  # [−π, π)
-    high, low = p > math.pi / 2, p < -math.pi / 2
-    flip = high | low
-    p = xp.where(high, math.pi - p, xp.where(low, -math.pi - p, p))
-    r = xp.where(flip, roll + math.pi, roll)
-    r = xp.remainder(r + math.pi, tau) - math.pi  # [−π, π)
-    return r, p
-
-
-def _values(problem: Problem, theta: Array) -> dict[str, Array]:
-    """The camera values of ``θ (B, P)``: ``(B,)`` arrays (own parameters clipped)."""
-    xp = namespace(theta)
-    col = {name: theta[:, k] for k, name in enumerate(problem.names)}
-    roll, pitch = _normalised(xp, col["roll"], col["pitch"])
-    if problem.separate_focals:
-        fx, fy = xp.exp(col["log_fx"]), xp.exp(col["log_fy"])
-    else:
-        fx = fy = xp.exp(col["log_focal"])
-    ones = xp.ones_like(roll)
-    out = {
-        "roll": roll,
-        "pitch": pitch,
-        "fx": fx,
-        "fy": fy,
-        "cx": col["cx"] if problem.estimate_cx else problem.cx * ones,
-        "cy": col["cy"] if problem.estimate_cy else problem.cy * ones,
-    }
-    for name in problem.own:
-        low, high = problem.parameter(name).domain
-        out[name] = xp.clip(col[name], low, high)
-    for name, value in problem.fixed.items():
-        out[name] = value * ones
-    return out
-
-
-def _cameras(problem: Problem, theta: Array) -> Any:
-    """The batch camera of ``θ (B, P)``."""
-    return problem.camera_of(_values(problem, theta))
-
-
-def _residuals(spec: _Spec, theta: Array) -> tuple[Array, Array]:
-    """Residuals ``(B, 2N + K)`` and which items' ``θ`` lie in the model's domain ``(B,)``.
-
-    The field's ``2N``, then the ``K`` declared priors' (none without them). An item
-    outside the domain gets ``INVISIBLE_RESIDUAL`` at every weighted pixel.
-    """
-    r, inside = _field_residuals(spec, theta)
-    prior = _prior_rows(spec, theta)
-    if prior is None:
-        return r, inside
-    return namespace(r).concat([r, prior], axis=1), inside
-
-
-def _field_residuals(spec: _Spec, theta: Array) -> tuple[Array, Array]:
-    """The field's residuals ``(B, 2N)`` and which items lie in the domain ``(B,)``."""
-    xp = namespace(theta, spec.up)
-    device = _device(theta)
-    try:
-        camera = _cameras(spec.problem, theta)
-    except (PFieldsError, ArithmeticError):
-        inside = _inside(spec.problem, theta)
-        blind = xp.concat([spec.sqrt_up, spec.sqrt_latitude], axis=1) * INVISIBLE_RESIDUAL
-        good = np.flatnonzero(inside)
-        if good.size and not all(inside):
-            pick = xp.asarray(good, device=device)
-            part, _ = _field_residuals(spec.take(pick), xp.take(theta, pick, axis=0))
-            blind = _put(xp, blind, good, part)
-        return blind, xp.asarray(inside, device=device)
-    field = perspective_at(camera, spec.pixels[None, ...])
-    valid = field.valid
-    down = xp.asarray([0.0, -1.0], dtype=xp.float64, device=_device(theta))
-    up = xp.where(valid[..., None], xp.astype(field.up, xp.float64), down)
-    lat = xp.where(valid, xp.astype(field.latitude, xp.float64), 0.0)
-    obs = spec.up
-    cross = obs[..., 0] * up[..., 1] - obs[..., 1] * up[..., 0]
-    dot = obs[..., 0] * up[..., 0] + obs[..., 1] * up[..., 1]
-    e_up = xp.where(valid, xp.atan2(cross, dot), INVISIBLE_RESIDUAL)
-    e_lat = xp.where(valid, lat - spec.latitude, INVISIBLE_RESIDUAL)
-    r = xp.concat([spec.sqrt_up * e_up, spec.sqrt_latitude * e_lat], axis=1)
-    return r, xp.ones((theta.shape[0],), dtype=xp.bool, device=device)
-
-
-def _inside(problem: Problem, theta: Array) -> list[bool]:
-    """Per item: ``θ`` makes a camera of the model (checked on the host, item by item)."""
-    host = to_numpy(detach(theta))
-    out = []
-    for row in host:
-        if not np.isfinite(row).all():
-            out.append(False)
-            continue
-        try:
-            problem.camera(row)
-        except (PFieldsError, ArithmeticError, ValueError):
-            out.append(False)
-        else:
-            out.append(True)
-    return out
-
-
-def _put(xp: Any, into: Array, index: NDArray[np.intp], values: Array) -> Array:
-    """``into`` with rows ``index`` replaced by ``values`` (no in-place write)."""
-    rows = np.full(into.shape[0], -1, dtype=np.int64)
-    rows[index] = np.arange(index.size)
-    device = _device(into)
-    pick = xp.asarray(np.maximum(rows, 0), device=device)
-    taken = xp.take(values, pick, axis=0)
-    mask = xp.asarray(rows >= 0, device=device)
-    shape = (into.shape[0],) + (1,) * (len(into.shape) - 1)
-    return xp.where(xp.reshape(mask, shape), taken, into)
-
-
-def _jacobian(spec: _Spec, theta: Array, r0: Array) -> Array:
-    """Central-difference Jacobian ``(B, 2N, P)``; one-sided (second order) at a bound."""
-    xp = namespace(theta)
-    columns = []
-    for k in range(theta.shape[1]):
-        value = theta[:, k]
-        h = FINITE_DIFFERENCE_STEP * xp.maximum(xp.abs(value), 1.0)
-        upper = value + 2.0 * h > spec.high[k]
-        lower = value - h < spec.low[k]
-        a = xp.where(upper, -1.0, 1.0)  # the two points: θ + a·h and θ + b·h
-        b = xp.where(upper, -2.0, xp.where(lower, 2.0, -1.0))
-        unit = xp.asarray(np.eye(theta.shape[1])[k], dtype=xp.float64, device=_device(theta))
-        fa, _ = _residuals(spec, theta + (a * h)[:, None] * unit)
-        fb, _ = _residuals(spec, theta + (b * h)[:, None] * unit)
-        one_sided = upper | lower
-        sign = xp.where(upper, -1.0, 1.0)
-        central = (fa - fb) / (2.0 * h)[:, None]
-        side = sign[:, None] * (-3.0 * r0 + 4.0 * fa - fb) / (2.0 * h)[:, None]
-        columns.append(xp.where(one_sided[:, None], side, central))
-    return xp.stack(columns, axis=-1)
-
-
-def _normal(jac: Array, r: Array) -> tuple[Array, Array]:
-    """``JᵀJ (B, P, P)`` and ``Jᵀr (B, P)``."""
-    xp = namespace(jac)
-    jt = xp.permute_dims(jac, (0, 2, 1))
-    return jt @ jac, (jt @ r[..., None])[..., 0]
-
-
 # -- the solve ---------------------------------------------------------------------------------
 
 
 def _solve(
-    spec: _Spec, theta: Array, max_iterations: int
+    spec: BatchSpec, theta: Array, max_iterations: int
 ) -> tuple[Array, NDArray[np.bool_], NDArray[np.intp], list[str]]:
     """Levenberg–Marquardt for every item, each with its own damping and stop."""
     xp = namespace(theta)
     batch, size = theta.shape
-    device = _device(theta)
-    r, _ = _residuals(spec, theta)
+    device = device_of(theta)
+    r, _ = residuals(spec, theta)
     cost = 0.5 * xp.sum(r * r, axis=1)
     damping = xp.full((batch,), 1e-3, dtype=xp.float64, device=device)
     active = np.ones(batch, dtype=bool)
@@ -576,20 +385,20 @@ def _solve(
         s, t, rs = spec.take(sub), xp.take(theta, sub, axis=0), xp.take(r, sub, axis=0)
         cs = xp.take(cost, sub, axis=0)
         mu = xp.take(damping, sub, axis=0)
-        jac = _jacobian(s, t, rs)
-        hess, grad = _normal(jac, rs)
+        jac = jacobian(s, t, rs)
+        hess, grad = normal_equations(jac, rs)
         diag = xp.sum(hess * eye, axis=-1)
         scale = xp.maximum(diag, 1e-12 * xp.max(diag, axis=1, keepdims=True) + 1e-300)
         system = hess + (mu[:, None] * scale)[:, :, None] * eye
         step = -xp.linalg.solve(system, grad[..., None])[..., 0]
         trial = xp.clip(t + step, s.low, s.high)
-        rt, inside = _residuals(s, trial)
+        rt, inside = residuals(s, trial)
         ct = 0.5 * xp.sum(rt * rt, axis=1)
         better = inside & (ct < cs)
-        theta = _put(xp, theta, index, xp.where(better[:, None], trial, t))
-        r = _put(xp, r, index, xp.where(better[:, None], rt, rs))
-        cost = _put(xp, cost, index, xp.where(better, ct, cs))
-        damping = _put(xp, damping, index, xp.where(better, mu * 0.3, mu * 4.0))
+        theta = put_rows(xp, theta, index, xp.where(better[:, None], trial, t))
+        r = put_rows(xp, r, index, xp.where(better[:, None], rt, rs))
+        cost = put_rows(xp, cost, index, xp.where(better, ct, cs))
+        damping = put_rows(xp, damping, index, xp.where(better, mu * 0.3, mu * 4.0))
         iterations[index] += 1
         moved = to_numpy(xp.max(xp.abs(trial - t) / xp.maximum(xp.abs(t), 1.0), axis=1))
         ok = to_numpy(better)
@@ -607,7 +416,7 @@ def _solve(
     return theta, converged, iterations, why
 
 
-def _attached_step(spec: _Spec, theta: Array, usable: NDArray[np.bool_]) -> Array:
+def _attached_step(spec: BatchSpec, theta: Array, usable: NDArray[np.bool_]) -> Array:
     """One Gauss–Newton step from the detached ``θ*`` with the residuals attached.
 
     ``θ* − (JᵀJ)⁻¹ Jᵀ r(θ*, f)``: unchanged at the optimum, the implicit derivative of the
@@ -617,16 +426,16 @@ def _attached_step(spec: _Spec, theta: Array, usable: NDArray[np.bool_]) -> Arra
     index = np.flatnonzero(usable)
     if not index.size:
         return theta
-    sub = xp.asarray(index, device=_device(theta))
+    sub = xp.asarray(index, device=device_of(theta))
     fixed = detach(xp.take(theta, sub, axis=0))
     attached = spec.take(sub)
-    r, _ = _residuals(attached, fixed)
-    jac = _jacobian(attached.detached(), fixed, detach(r))
-    hess, _ = _normal(jac, detach(r))
+    r, _ = residuals(attached, fixed)
+    jac = jacobian(attached.detached(), fixed, detach(r))
+    hess, _ = normal_equations(jac, detach(r))
     size = theta.shape[1]
-    eye = xp.asarray(np.eye(size), dtype=xp.float64, device=_device(theta))
+    eye = xp.asarray(np.eye(size), dtype=xp.float64, device=device_of(theta))
     diag = xp.sum(hess * eye, axis=-1)
     ridge = RIDGE * xp.max(diag, axis=1) + 1e-300
     grad = (xp.permute_dims(jac, (0, 2, 1)) @ r[..., None])[..., 0]
     step = xp.linalg.solve(hess + ridge[:, None, None] * eye, grad[..., None])[..., 0]
-    return _put(xp, detach(theta), index, fixed - step)
+    return put_rows(xp, detach(theta), index, fixed - step)
