@@ -1,13 +1,16 @@
-"""Shared helpers for the benchmark scripts: timing, memory and the machine line."""
+"""Shared helpers for the benchmark scripts: timing, memory, the machine line, bytecode."""
 
 from __future__ import annotations
 
 import os
 import platform
 import statistics
+import sys
+import tempfile
 import time
 import tracemalloc
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -92,3 +95,37 @@ def compiled_route() -> str:
     count = _compiled.threads()
     threads = "one thread" if count == 1 else f"{count} threads (bands of rows)"
     return f"compiled kernels: numba {numba.__version__}, {threads}"
+
+
+#: Where the benchmark keeps the bytecode of every module its commands import, when the
+#: environment asks Python not to write ``__pycache__`` (``PYTHONDONTWRITEBYTECODE``).
+PYCACHE = Path(tempfile.gettempdir()) / f"pfields-bench-pycache-{os.getuid()}"
+
+
+def cache_bytecode() -> None:
+    """Run with the bytecode cached, as an installed package is (re-executes this script).
+
+    Where ``PYTHONDONTWRITEBYTECODE`` is set (this project's sessions set it) and the source
+    tree has no ``__pycache__``, every command compiled pfields' ~100 modules again:
+    ~40 % of its start-up, which no installed copy pays (pip compiles at install; an
+    editable one compiles on its first import). The script then runs itself again with
+    the bytecode in ``PYCACHE`` (``PYTHONPYCACHEPREFIX``; nothing is written into the
+    tree), and so do the commands and the workers it starts — those of another source
+    tree (``--baseline``: 0.1.0, main) too, so a comparison stays fair. Used by
+    ``dataset.py`` and ``evaluate.py`` (their ``--no-bytecode-cache`` skips it); a script
+    runs each command once untimed first, which fills the cache.
+    """
+    if not sys.flags.dont_write_bytecode and "PYTHONDONTWRITEBYTECODE" not in os.environ:
+        return
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = str(PYCACHE)
+    os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], env)  # -X … kept
+
+
+def bytecode_line() -> str:
+    """Whether the runs compile their modules on every start (the first line of output)."""
+    if sys.flags.dont_write_bytecode:
+        return "bytecode: not cached (every process compiles pfields again, as before session 32)"
+    prefix = sys.pycache_prefix
+    where = f"in {prefix}" if prefix else "in __pycache__"
+    return f"bytecode: cached {where}, as an installed package (--no-bytecode-cache: not)"

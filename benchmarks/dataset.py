@@ -52,44 +52,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import machine, table
+from _common import bytecode_line, cache_bytecode, machine, table
 
 import pfields as pf
 from pfields import dataset as ds
 from pfields.runner import workers as runner_workers
 
 TASK = runner_workers._task
-
-
-#: Where the benchmark keeps the bytecode of every module its commands import, when the
-#: environment asks Python not to write ``__pycache__`` (``PYTHONDONTWRITEBYTECODE``).
-PYCACHE = Path(tempfile.gettempdir()) / f"pfields-bench-pycache-{os.getuid()}"
-
-
-def cache_bytecode() -> None:
-    """Run with the bytecode cached, as an installed package is (re-executes this script).
-
-    Where ``PYTHONDONTWRITEBYTECODE`` is set (this project's sessions set it) and the source
-    tree has no ``__pycache__``, every command compiled pfields' ~100 modules again:
-    ~40 % of its start-up, which no installed copy pays (pip compiles at install; an
-    editable one compiles on its first import). The script then runs itself again with
-    the bytecode in ``PYCACHE`` (``PYTHONPYCACHEPREFIX``; nothing is written into the
-    tree), and so do the commands and the Dask workers it starts.
-    """
-    if not sys.flags.dont_write_bytecode and "PYTHONDONTWRITEBYTECODE" not in os.environ:
-        return
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    env["PYTHONPYCACHEPREFIX"] = str(PYCACHE)
-    os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], env)  # -X … kept
-
-
-def bytecode_line() -> str:
-    """Whether the runs compile their modules on every start (the first line of output)."""
-    if sys.flags.dont_write_bytecode:
-        return "bytecode: not cached (every process compiles pfields again, as before session 32)"
-    prefix = sys.pycache_prefix
-    where = f"in {prefix}" if prefix else "in __pycache__"
-    return f"bytecode: cached {where}, as an installed package (--no-bytecode-cache: not)"
 
 
 def warm(source: Path, root: Path, config: ds.DatasetConfig, baseline: Path | None) -> None:

@@ -15,6 +15,11 @@ checks, ``field_errors``), each the median of its CPU time taken in turns (less 
 to other processes than wall-clock time), with the floor of the reading: the CRC-32 over
 the file's bytes (zlib's and ISA-L's), which every read of a stored member pays.
 ``--parts-only`` skips the commands. The tables print as Markdown rows, ready to paste.
+
+Every command runs with its bytecode cached, as an installed package's is (``_common.
+cache_bytecode``; before session 33 each compiled pfields' ~100 modules first where
+``PYTHONDONTWRITEBYTECODE`` is set): 0.1.0's tree too; the first output line says so
+(``--no-bytecode-cache``: as before).
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from _common import machine, table
+from _common import bytecode_line, cache_bytecode, machine, table
 
 import pfields as pf
 from pfields import _crc
@@ -96,11 +101,16 @@ FAST = {"PFIELDS_COMPILED": "1", "PFIELDS_CRC": "isal"}
 def command(
     repeat: int, *args: str, baseline: Path | None = None, env: dict[str, str] | None = None
 ) -> tuple[float, float]:
-    """Median wall-clock and CPU seconds (all processes) of the command."""
+    """Median wall-clock and CPU seconds (all processes) of the command.
+
+    After one untimed run: the bytecode cache (``cache_bytecode``) and the page cache are
+    filled, for every tree alike.
+    """
     times, cpus = [], []
     code = COMMAND if baseline is None else BASELINE
     extra = {"PYTHONPATH": str(baseline)} if baseline is not None else {}
     env = {**os.environ, **FAST, **(env or {}), **extra}
+    subprocess.run([sys.executable, "-c", code, *args], check=True, capture_output=True, env=env)
     for _ in range(repeat):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
@@ -255,8 +265,14 @@ def main() -> None:
     parser.add_argument("--parts-only", action="store_true", help="only the parts of a pair")
     parser.add_argument("--dtype", choices=("float32", "float64"), action="append",
                         help="the fields' dtype (repeatable; default both)")  # fmt: skip
+    parser.add_argument("--no-bytecode-cache", action="store_true",
+                        help="compile pfields on every start, as runs before session 33 "
+                             "did where PYTHONDONTWRITEBYTECODE is set")  # fmt: skip
     args = parser.parse_args()
+    if not args.no_bytecode_cache:
+        cache_bytecode()
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    print(bytecode_line())
     print(machine(), "|", load)
     for name in args.dtype or ("float32", "float64"):
         with tempfile.TemporaryDirectory() as tmp:
