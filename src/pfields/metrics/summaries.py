@@ -31,22 +31,65 @@ def _summary_deg(errors: NDArray[np.float64], threshold: float) -> tuple[float, 
     )
 
 
+#: Fewer values than this: ``_median`` partitions them all (below, a sample costs more than
+#: it saves).
+_SELECT_MIN = 1 << 15
+#: About this many values in ``_middle``'s sample.
+_SAMPLE = 1 << 13
+
+
 def _median(errors: NDArray[np.float64], mean: float) -> float:
-    """``np.median(errors)``, bit for bit, from one selection instead of three.
+    """``np.median(errors)``, bit for bit, in fewer passes than its three selections.
 
     ``np.median`` partitions at the two middle ranks and at the last (to find a NaN);
-    with a finite ``mean`` there is no NaN, so one partition at ``n // 2`` and the largest
-    value below it (the other middle rank) give the same two values, averaged the same
-    way (``(a + b) / 2``). About 40 % faster on 786k values.
+    with a finite ``mean`` there is no NaN (nor infinity), so the two middle values are
+    enough: from ``_middle`` (a sample's bracket, then a partition of the values inside
+    it: 0.8 against 2.3 ms on 786k values) where it can, else from one partition at
+    ``n // 2`` and the largest value below it. Averaged as ``np.median`` averages them
+    (``(a + b) / 2``).
     """
     n = errors.size
     if n == 0 or not math.isfinite(mean):
         return float(np.median(errors))
     k = n // 2
-    part = np.partition(errors, k)
+    middle = _middle(errors, k) if n >= _SELECT_MIN else None
+    if middle is None:
+        part = np.partition(errors, k)
+        middle = (part[:k].max() if n % 2 == 0 else part[k], part[k])
+    low, high = middle
     if n % 2:
-        return float(part[k])
-    return float((part[:k].max() + part[k]) / 2)
+        return float(high)
+    return float((low + high) / 2)
+
+
+def _middle(errors: NDArray[np.float64], k: int) -> tuple[Any, Any] | None:
+    """The values of rank ``k − 1`` and ``k`` of ``errors`` (no NaN), or None.
+
+    Exact selection in a few cheap passes: a strided sample of about ``_SAMPLE`` values,
+    sorted, gives two values ``lo ≤ hi`` that bracket rank ``k`` with a margin of six
+    standard deviations of a sample's rank (``3 √m`` sample ranks each side); one pass
+    counts the values below ``lo`` and gathers those in ``[lo, hi]`` (a few % of them),
+    and a partition of those gives the two ranks — when both lie inside the bracket,
+    which the counts prove. Otherwise (a sample unlike the data: a pattern of the
+    stride's period) None, and the caller partitions everything. Ties are no exception:
+    values equal to ``lo`` or ``hi`` are gathered, and a rank is a rank.
+    """
+    n = errors.size
+    step = max(1, n // _SAMPLE)
+    sample = np.sort(errors[::step])
+    m = sample.size
+    at, margin = k * m // n, 3 * math.isqrt(m) + 1
+    lo, hi = sample[max(0, at - margin)], sample[min(m - 1, at + margin)]
+    below = errors < lo
+    inside = errors <= hi
+    np.logical_xor(inside, below, out=inside)  # lo ≤ e ≤ hi (below implies e ≤ hi)
+    count = int(np.count_nonzero(below))
+    gathered = errors[inside]
+    rank = k - count
+    if rank < 1 or rank >= gathered.size:  # rank k − 1 or k outside the bracket
+        return None
+    part = np.partition(gathered, rank)
+    return part[:rank].max(), part[rank]
 
 
 def _check_threshold(threshold_deg: Any) -> float:
