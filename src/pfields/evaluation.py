@@ -29,6 +29,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 import secrets
 import sys
 import threading
@@ -45,12 +46,14 @@ from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PField
 from .fields import PerspectiveField
 from .interop.files import load_any_field
 from .io import read_image
-from .io.fields import Buffers, read_field
-from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
+from .io.fields import Buffers, field_shape, read_field
+from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate
+from .metrics.summaries import image_errors
 from .runner import Progress, executor_for, imap, pool_size, stopping
 
 __all__ = [
     "COLUMNS",
+    "KERNEL_MIN_PIXELS",
     "MIN_PAIRS_PER_PROCESS",
     "PAIRS_PER_TASK",
     "THREADS",
@@ -72,6 +75,15 @@ MIN_PAIRS_PER_PROCESS = 8
 #: and NumPy's and the compiled kernels' passes release the GIL), so one process uses two
 #: cores without the start of worker processes.
 THREADS = 2
+
+#: The compiled per-pixel errors (``pfields[fast]``) are used only by a job of at least this
+#: many pixels per process (pairs × the first prediction's pixels): importing numba and
+#: loading the kernel cost ≈ 0.5 s of CPU once per process, the kernel saves ≈ 14 ns a
+#: float64 pixel (19 a float32 one) of NumPy's passes, and the load is serial while the
+#: saving is shared by the two threads: 2²⁶ pixels is ≈ 85 pairs of 1024×768. Below it,
+#: NumPy's passes (the same bits), unless this process has imported numba already. An
+#: executor given (a cluster whose workers live on) keeps the kernels' own rule.
+KERNEL_MIN_PIXELS = 1 << 26
 
 #: The per-image columns of the CSV output.
 COLUMNS = (
@@ -233,13 +245,13 @@ def _evaluate_one(
     threshold_deg: float,
     pixels: bool,
     reuse: bool = False,
+    compiled: bool = True,
 ) -> Row:
     buffers = _buffers() if reuse else (None, None)
     try:
         mask = None if mask_dir is None else _load_mask(mask_dir, name)
-        errors = field_errors(
-            _field(pred, buffers[0]), _field(gt, buffers[1]), mask=mask, threshold_deg=threshold_deg
-        )
+        fields = _field(pred, buffers[0]), _field(gt, buffers[1])
+        errors = image_errors(*fields, mask, threshold_deg, compiled)
     except PFieldsError as error:
         return Row(name, failure=str(error))
     except MemoryError:
@@ -252,11 +264,36 @@ def _evaluate_one(
 
 
 def _evaluate_task(
-    task: tuple[list[tuple[str, Path, Path]], Path | None, float, bool, str, bool],
+    task: tuple[list[tuple[str, Path, Path]], Path | None, float, bool, str, bool, bool],
 ) -> list[Row]:
-    # the fifth: unique per run (Dask keys); the last: reuse arrays (own threads, processes)
-    pairs, mask_dir, threshold_deg, pixels, _, reuse = task
-    return [_evaluate_one(n, p, g, mask_dir, threshold_deg, pixels, reuse) for n, p, g in pairs]
+    # the fifth: unique per run (Dask keys); the sixth: reuse arrays (own threads,
+    # processes); the last: the compiled kernel (``_kernel_repays``)
+    pairs, mask_dir, threshold_deg, pixels, _, reuse, compiled = task
+    return [
+        _evaluate_one(n, p, g, mask_dir, threshold_deg, pixels, reuse, compiled)
+        for n, p, g in pairs
+    ]
+
+
+def _kernel_repays(
+    pairs: list[tuple[str, Path, Path]], processes: int, executor_given: bool
+) -> bool:
+    """Whether the job's pairs take the compiled kernel (``KERNEL_MIN_PIXELS``).
+
+    Always with an executor given (its workers may live on) or in a process that has
+    imported numba already; else when the pairs times the first prediction's pixels (from
+    its header; a file pfields cannot read as a field file counts as none) reach
+    ``KERNEL_MIN_PIXELS`` per process.
+    """
+    if executor_given or (processes == 1 and "numba" in sys.modules):
+        return True
+    if not pairs:
+        return False
+    try:
+        shape = field_shape(pairs[0][1])
+    except (PFieldsError, OSError):
+        return False
+    return len(pairs) * math.prod(shape) >= KERNEL_MIN_PIXELS * processes
 
 
 def iter_rows(
@@ -331,8 +368,9 @@ def iter_rows(
             # arrays reused in own threads and processes, not in the threads of an executor
             # given (they would keep them after the run)
             reuse = executor is None
+            compiled = _kernel_repays(pairs, pool_size(pool), executor is not None)
             tasks = (
-                (pairs[i : i + size], masks, t, keep_pixels, run, reuse)
+                (pairs[i : i + size], masks, t, keep_pixels, run, reuse, compiled)
                 for i in range(0, len(pairs), size)
             )
             names = sorted(missing)

@@ -198,6 +198,17 @@ def read_field(path: PathLike, buffers: Buffers | None = None) -> PerspectiveFie
     return field
 
 
+def field_shape(path: PathLike) -> tuple[int, ...]:
+    """The shape of a field file's field, from the latitude's ``.npy`` header alone.
+
+    For pfields' own planning (not public: ``pfields.evaluation``); raises as
+    [`load_field`][pfields.io.fields.load_field] for a file that is not an archive of
+    the field's members.
+    """
+    with Archive(check_path("path", path)) as archive:
+        return archive.header("latitude")[1]
+
+
 def load_metadata(path: PathLike) -> dict[str, Any]:
     """The JSON metadata of a field file, as a dict (no array is decompressed).
 

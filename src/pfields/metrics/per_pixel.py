@@ -298,12 +298,18 @@ def selection(
 
 
 def selected_errors(
-    a: PerspectiveField, b: PerspectiveField, selection: NDArray[np.bool_]
+    a: PerspectiveField,
+    b: PerspectiveField,
+    selection: NDArray[np.bool_],
+    compiled: bool = True,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Up and latitude errors (float64, radians) of the selected pixels, flattened."""
+    """Up and latitude errors (float64, radians) of the selected pixels, flattened.
+
+    ``compiled=False``: NumPy's passes even where the kernel would run (the same bits).
+    """
     # Errors over the whole grid, then one 1-D selection: indexing (H, W, 2) with an
     # (H, W) mask first would copy three times as much, slowly.
-    up, latitude = _grid_errors(a.up, b.up, a.latitude, b.latitude)
+    up, latitude = _grid_errors(a.up, b.up, a.latitude, b.latitude, compiled)
     if selection.all():
         return up.reshape(-1), latitude.reshape(-1)
     flat = selection.reshape(-1)
@@ -311,17 +317,22 @@ def selected_errors(
 
 
 def _grid_errors(
-    up_a: FloatArray, up_b: FloatArray, latitude_a: FloatArray, latitude_b: FloatArray
+    up_a: FloatArray,
+    up_b: FloatArray,
+    latitude_a: FloatArray,
+    latitude_b: FloatArray,
+    compiled: bool = True,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Up and latitude errors (float64, radians) at every pixel of two NumPy fields.
 
-    The compiled kernel (``KERNELS``) for two fields of one dtype on a grid large enough,
-    else NumPy's passes; the same bits either way (``_compiled_kernels``).
+    The compiled kernel (``KERNELS``) for two fields of one dtype on a grid large enough
+    (and ``compiled``), else NumPy's passes; the same bits either way
+    (``_compiled_kernels``).
     """
     shape = latitude_a.shape
     dtypes = {up_a.dtype, up_b.dtype, latitude_a.dtype, latitude_b.dtype}
     one = len(dtypes) == 1 and dtypes <= {np.dtype(np.float32), np.dtype(np.float64)}
-    if one and KERNELS.use(latitude_a.size):
+    if one and compiled and KERNELS.use(latitude_a.size):
         columns = shape[-1] if shape else 1
         rows = latitude_a.size // max(columns, 1)
         up: NDArray[np.float64] = np.empty(shape)

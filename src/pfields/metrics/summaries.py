@@ -234,11 +234,33 @@ def field_errors(
     return _field_errors(fa, fb, mask, threshold)
 
 
+def image_errors(
+    pred: PerspectiveField,
+    gt: PerspectiveField,
+    mask: ArrayLike | None,
+    threshold_deg: float,
+    compiled: bool,
+) -> FieldErrors:
+    """``field_errors(pred, gt, mask=mask, threshold_deg=threshold_deg)`` of two fields.
+
+    For ``pfields.evaluation``, which decides per job whether the compiled kernel repays
+    its load: ``compiled=False`` computes the per-pixel errors by NumPy's passes even on
+    a grid that would take the kernel. The same numbers either way (the same bits).
+    """
+    fa, fb = check_pair(pred, gt, ("pred", "gt"))
+    threshold = _check_threshold(threshold_deg)
+    return _field_errors(fa.to_numpy(), fb.to_numpy(), mask, threshold, compiled)
+
+
 def _field_errors(
-    fa: PerspectiveField, fb: PerspectiveField, mask: ArrayLike | None, threshold: float
+    fa: PerspectiveField,
+    fb: PerspectiveField,
+    mask: ArrayLike | None,
+    threshold: float,
+    compiled: bool = True,
 ) -> FieldErrors:
     sel = selection(fa, fb, mask)
-    up, latitude = selected_errors(fa, fb, sel)
+    up, latitude = selected_errors(fa, fb, sel, compiled)
     t = math.radians(threshold)
     u = _summary_deg(up, t)
     la = _summary_deg(latitude, t)
