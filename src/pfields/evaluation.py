@@ -44,8 +44,6 @@ from numpy.typing import NDArray
 from ._checks import check_count, check_finite, check_path, is_choice
 from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .fields import PerspectiveField
-from .interop.files import load_any_field
-from .io import read_image
 from .io.fields import Buffers, field_shape, read_field
 from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate
 from .metrics.summaries import image_errors
@@ -183,6 +181,8 @@ def _load_mask(mask_dir: Path, name: str) -> NDArray[np.bool_]:
                         f"mask {candidate} is not a readable .npy ({error})"
                     ) from error
             else:
+                from .io.images import read_image  # on first use: masks are rare
+
                 data = read_image(candidate)
                 if data.ndim == 3:
                     data = data.any(axis=-1)
@@ -229,11 +229,14 @@ def _field(path: Path, buffers: Buffers | None) -> PerspectiveField:
     A pfields field file is what ``load_any_field`` reads with ``load_field``: read here
     into the thread's reused arrays (``read_field``), it is the same field without 20 MiB
     of new pages a file. Anything else — and any file ``read_field`` refuses — goes
-    through ``load_any_field``, so its result and its errors are ``load_any_field``'s.
+    through ``load_any_field``, so its result and its errors are ``load_any_field``'s
+    (``pfields.interop`` is imported then, on first use: most runs never need it).
     """
     if buffers is not None:
         with contextlib.suppress(FileFormatError, OSError):
             return read_field(path, buffers)
+    from .interop.files import load_any_field
+
     return load_any_field(path)
 
 
