@@ -9,8 +9,10 @@ Rows, in one run on the same files, each the whole command (``pfields evaluate P
 ratios are then against it); today's code with every field through the
 ``PerspectiveField`` constructor (the 0.1 way to load); today's command one pair at a
 time (``--threads 1``) without and with ``pfields[fast]`` (``PFIELDS_COMPILED=0
-PFIELDS_CRC=zlib``: the NumPy route and zlib's CRC, as without the extra), the default
-two threads without and with it, and ``--workers 2``. Also the parts of one pair (load,
+PFIELDS_CRC=zlib``: the NumPy route and zlib's CRC, as without the extra; with it, ISA-L's
+CRC and the compiled kernel where the job repays its load, ``evaluation.KERNEL_MIN_PIXELS``:
+not at 48 pairs of 1024×768) and with the kernel forced, the default two threads the same
+three ways, and ``--workers 2``. Also the parts of one pair (load,
 checks, ``field_errors``), each the median of its CPU time taken in turns (less sensitive
 to other processes than wall-clock time), with the floor of the reading: the CRC-32 over
 the file's bytes (zlib's and ISA-L's), which every read of a stored member pays.
@@ -42,7 +44,7 @@ from _common import bytecode_line, cache_bytecode, machine, table
 import pfields as pf
 from pfields import _crc
 from pfields.io import _archive
-from pfields.metrics import per_pixel
+from pfields.metrics import per_pixel, summaries
 
 try:
     from isal.isal_zlib import crc32 as isal_crc32
@@ -78,6 +80,9 @@ import pfields.io._archive as archive
 from pfields.cli import main
 if sys.argv[1] == "0.1":
     archive.conforming_field = lambda *arguments: None  # the constructor, always
+if sys.argv[1] == "kernel":  # the compiled kernel whatever the job's size
+    import pfields.evaluation
+    pfields.evaluation.KERNEL_MIN_PIXELS = 0
 status = main(["evaluate", *sys.argv[2:], "--json", "--quiet"])
 getattr(multiprocessing.forkserver._forkserver, "_stop", lambda: None)()
 sys.exit(status)
@@ -159,6 +164,7 @@ def parts_of_a_pair(pred: Path, gt: Path, repeat: int) -> None:
     wide = (a.up.astype(np.float64), b.up.astype(np.float64))
     grid = (a.up, b.up, a.latitude, b.latitude)
     numpy_route = plain(lambda: per_pixel._grid_errors(*grid))
+    errors = [e.reshape(-1) for e in per_pixel._grid_errors(*grid)]
     parts = {
         "one field: zlib.crc32 of the file's bytes (the floor of reading)": lambda: crc_of_file(f),
     }
@@ -180,6 +186,12 @@ def parts_of_a_pair(pred: Path, gt: Path, repeat: int) -> None:
         "pair: both per-pixel errors, compiled kernel (pfields[fast])": lambda: (
             per_pixel._grid_errors(*grid)
         ),
+        "pair: the two exact medians (a sample's bracket, session 33)": lambda: [
+            summaries._median(e, 1.0) for e in errors
+        ],
+        "pair: the two exact medians, one np.partition each (before)": lambda: [
+            partition_median(e) for e in errors
+        ],
         "pair: field_errors, NumPy route": plain(lambda: pf.field_errors(a, b)),
         "pair: field_errors, pfields[fast]": lambda: pf.field_errors(a, b),
     })  # fmt: skip
@@ -187,6 +199,13 @@ def parts_of_a_pair(pred: Path, gt: Path, repeat: int) -> None:
     ms = cpu_ms(parts, max(5, 3 * repeat))
     print(f"\nParts ({a.dtype.name}, one file {size:.1f} MiB), CPU ms, median in turns\n")
     print(table(["part", "CPU ms"], [[n, f"{v:.2f}"] for n, v in ms.items()]))
+
+
+def partition_median(errors: np.ndarray) -> float:
+    """The median as before session 33: one ``np.partition`` at ``n // 2`` and a max."""
+    k = errors.size // 2
+    part = np.partition(errors, k)
+    return float(part[k] if errors.size % 2 else (part[:k].max() + part[k]) / 2)
 
 
 def plain(fn: Callable[[], object]) -> Callable[[], object]:
@@ -226,9 +245,13 @@ def run_commands(
         ("today's code, every field through the constructor, 1 thread", ("0.1", "--threads", "1"),
          PLAIN),
         ("1 process, 1 thread, without pfields[fast]", ("new", "--threads", "1"), PLAIN),
-        ("1 process, 1 thread, pfields[fast]", ("new", "--threads", "1"), FAST),
+        ("1 process, 1 thread, pfields[fast] (kernel as the job decides)",
+         ("new", "--threads", "1"), FAST),
+        ("1 process, 1 thread, pfields[fast], kernel forced", ("kernel", "--threads", "1"), FAST),
         ("1 process, 2 threads (default), without pfields[fast]", ("new",), PLAIN),
-        ("1 process, 2 threads (default), pfields[fast]", ("new",), FAST),
+        ("1 process, 2 threads (default), pfields[fast] (kernel as the job decides)", ("new",),
+         FAST),
+        ("1 process, 2 threads, pfields[fast], kernel forced", ("kernel",), FAST),
         ("--workers 2, pfields[fast]", ("new", "--workers", "2"), FAST),
     ]  # fmt: skip
     rows = []
