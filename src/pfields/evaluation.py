@@ -19,6 +19,10 @@ can be written as they come (``pfields evaluate --csv`` / ``--jsonl``) and memor
 bounded: per image only the summary numbers are kept, and the per-pixel errors only for
 the ``"pooled"`` protocol (16 bytes per pixel: 10k pairs of 1024×768 need 126 GB — use
 ``"paper"`` or ``"evaluator"`` for large sets).
+
+With ``pfields[fast]``, the per-pixel errors take the compiled kernel only in a job that
+repays numba's import (``KERNEL_MIN_PIXELS`` pixels a process, or an executor given, or
+numba imported already); smaller jobs take NumPy's passes. The results are the same bits.
 """
 
 from __future__ import annotations
