@@ -52,6 +52,7 @@ def test_the_bracketed_selection_is_numpys_median(values, sample):
     # small samples: brackets that miss (the fallback) and that hit, ties at their edges
     errors = np.array(values)
     assert _median_by_sample(errors, sample) == float(np.median(errors))
+    assert math.isnan(_median_by_sample(np.append(errors, np.nan), sample))  # as np.median
 
 
 @pytest.mark.parametrize("n", [32_768, 32_769, 786_432, 786_433])
