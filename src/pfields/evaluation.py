@@ -19,6 +19,10 @@ can be written as they come (``pfields evaluate --csv`` / ``--jsonl``) and memor
 bounded: per image only the summary numbers are kept, and the per-pixel errors only for
 the ``"pooled"`` protocol (16 bytes per pixel: 10k pairs of 1024×768 need 126 GB — use
 ``"paper"`` or ``"evaluator"`` for large sets).
+
+With ``pfields[fast]``, the per-pixel errors take the compiled kernel only in a job that
+repays numba's import (``KERNEL_MIN_PIXELS`` pixels a process, or an executor given, or
+numba imported already); smaller jobs take NumPy's passes. The results are the same bits.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 import secrets
 import sys
 import threading
@@ -43,14 +48,14 @@ from numpy.typing import NDArray
 from ._checks import check_count, check_finite, check_path, is_choice
 from .errors import FileFormatError, InvalidInputError, InvalidTypeError, PFieldsError
 from .fields import PerspectiveField
-from .interop.files import load_any_field
-from .io import read_image
-from .io.fields import Buffers, read_field
-from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate, field_errors
+from .io.fields import Buffers, field_shape, read_field
+from .metrics import ErrorSummary, FieldErrors, Protocol, aggregate
+from .metrics.summaries import image_errors
 from .runner import Progress, executor_for, imap, pool_size, stopping
 
 __all__ = [
     "COLUMNS",
+    "KERNEL_MIN_PIXELS",
     "MIN_PAIRS_PER_PROCESS",
     "PAIRS_PER_TASK",
     "THREADS",
@@ -72,6 +77,15 @@ MIN_PAIRS_PER_PROCESS = 8
 #: and NumPy's and the compiled kernels' passes release the GIL), so one process uses two
 #: cores without the start of worker processes.
 THREADS = 2
+
+#: The compiled per-pixel errors (``pfields[fast]``) are used only by a job of at least this
+#: many pixels per process (pairs × the first prediction's pixels): importing numba and
+#: loading the kernel cost ≈ 0.5 s of CPU once per process, the kernel saves ≈ 14 ns a
+#: float64 pixel (19 a float32 one) of NumPy's passes, and the load is serial while the
+#: saving is shared by the two threads: 2²⁶ pixels is ≈ 85 pairs of 1024×768. Below it,
+#: NumPy's passes (the same bits), unless this process has imported numba already. An
+#: executor given (a cluster whose workers live on) keeps the kernels' own rule.
+KERNEL_MIN_PIXELS = 1 << 26
 
 #: The per-image columns of the CSV output.
 COLUMNS = (
@@ -171,6 +185,8 @@ def _load_mask(mask_dir: Path, name: str) -> NDArray[np.bool_]:
                         f"mask {candidate} is not a readable .npy ({error})"
                     ) from error
             else:
+                from .io.images import read_image  # on first use: masks are rare
+
                 data = read_image(candidate)
                 if data.ndim == 3:
                     data = data.any(axis=-1)
@@ -217,11 +233,14 @@ def _field(path: Path, buffers: Buffers | None) -> PerspectiveField:
     A pfields field file is what ``load_any_field`` reads with ``load_field``: read here
     into the thread's reused arrays (``read_field``), it is the same field without 20 MiB
     of new pages a file. Anything else — and any file ``read_field`` refuses — goes
-    through ``load_any_field``, so its result and its errors are ``load_any_field``'s.
+    through ``load_any_field``, so its result and its errors are ``load_any_field``'s
+    (``pfields.interop`` is imported then, on first use: most runs never need it).
     """
     if buffers is not None:
         with contextlib.suppress(FileFormatError, OSError):
             return read_field(path, buffers)
+    from .interop.files import load_any_field
+
     return load_any_field(path)
 
 
@@ -233,13 +252,13 @@ def _evaluate_one(
     threshold_deg: float,
     pixels: bool,
     reuse: bool = False,
+    compiled: bool = True,
 ) -> Row:
     buffers = _buffers() if reuse else (None, None)
     try:
         mask = None if mask_dir is None else _load_mask(mask_dir, name)
-        errors = field_errors(
-            _field(pred, buffers[0]), _field(gt, buffers[1]), mask=mask, threshold_deg=threshold_deg
-        )
+        fields = _field(pred, buffers[0]), _field(gt, buffers[1])
+        errors = image_errors(*fields, mask, threshold_deg, compiled)
     except PFieldsError as error:
         return Row(name, failure=str(error))
     except MemoryError:
@@ -252,11 +271,36 @@ def _evaluate_one(
 
 
 def _evaluate_task(
-    task: tuple[list[tuple[str, Path, Path]], Path | None, float, bool, str, bool],
+    task: tuple[list[tuple[str, Path, Path]], Path | None, float, bool, str, bool, bool],
 ) -> list[Row]:
-    # the fifth: unique per run (Dask keys); the last: reuse arrays (own threads, processes)
-    pairs, mask_dir, threshold_deg, pixels, _, reuse = task
-    return [_evaluate_one(n, p, g, mask_dir, threshold_deg, pixels, reuse) for n, p, g in pairs]
+    # the fifth: unique per run (Dask keys); the sixth: reuse arrays (own threads,
+    # processes); the last: the compiled kernel (``_kernel_repays``)
+    pairs, mask_dir, threshold_deg, pixels, _, reuse, compiled = task
+    return [
+        _evaluate_one(n, p, g, mask_dir, threshold_deg, pixels, reuse, compiled)
+        for n, p, g in pairs
+    ]
+
+
+def _kernel_repays(
+    pairs: list[tuple[str, Path, Path]], processes: int, executor_given: bool
+) -> bool:
+    """Whether the job's pairs take the compiled kernel (``KERNEL_MIN_PIXELS``).
+
+    Always with an executor given (its workers may live on) or in a process that has
+    imported numba already; else when the pairs times the first prediction's pixels (from
+    its header; a file pfields cannot read as a field file counts as none) reach
+    ``KERNEL_MIN_PIXELS`` per process.
+    """
+    if executor_given or (processes == 1 and "numba" in sys.modules):
+        return True
+    if not pairs:
+        return False
+    try:
+        shape = field_shape(pairs[0][1])
+    except (PFieldsError, OSError):
+        return False
+    return len(pairs) * math.prod(shape) >= KERNEL_MIN_PIXELS * processes
 
 
 def iter_rows(
@@ -331,8 +375,9 @@ def iter_rows(
             # arrays reused in own threads and processes, not in the threads of an executor
             # given (they would keep them after the run)
             reuse = executor is None
+            compiled = _kernel_repays(pairs, pool_size(pool), executor is not None)
             tasks = (
-                (pairs[i : i + size], masks, t, keep_pixels, run, reuse)
+                (pairs[i : i + size], masks, t, keep_pixels, run, reuse, compiled)
                 for i in range(0, len(pairs), size)
             )
             names = sorted(missing)
