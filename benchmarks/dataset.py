@@ -29,13 +29,20 @@ writes, OpenCV on one thread) in one process, then in two at once: whether the s
 core doubles this machine's throughput at all; with ``--writes`` each process makes the
 whole dataset instead (``generate`` in the process: every write and the manifest).
 
-Every run makes the whole dataset into a fresh folder: reading the PNG panoramas,
-rendering, the fields, every write and the manifest. The local rows time the command
+Every run makes the whole dataset into a fresh folder, removed again after it (untimed: a
+run writes ~540 MB into the page cache, and kept outputs pushed later runs past the
+kernel's writeback threshold): reading the PNG panoramas, rendering, the fields, every
+write and the manifest. Each row also gives the MiB the kernel wrote back to disk during
+its runs (``/proc/vmstat``, the whole machine's). The local rows take turns in every round
+(1 worker, 2, 2 from a fork server), each against the 1-worker run of its round (the
+range), and time the command
 (``python -m pfields dataset ... --workers N``) from start to exit, as a user sees it —
 the interpreter's start and imports and the workers' start included (a row with the
 workers from a fork server, as before session 31, too); the Dask rows time ``generate``
 on a running cluster, today's settings and those before session 31 (each worker
-decoding every panorama it renders, OpenCV on its default threads) in turns. Worker
+decoding every panorama it renders, OpenCV on its default threads) in turns, then on a
+cluster with Dask's statistical profiler off and its event loops' tick at 1 s (its
+monitors cost ~0.1 core on this machine while the cluster merely runs). Worker
 start-up is also measured on its own.
 """
 
@@ -112,16 +119,17 @@ def make_panoramas(folder: Path, count: int) -> None:
         pf.write_image(folder / f"pano{seed:03d}.png", pf.synthetic_panorama(2048, 1024, seed=seed))
 
 
-def run(config, source, out, repeat, **kwargs) -> tuple[float, ds.Summary]:
-    """Median seconds of ``repeat`` fresh runs."""
-    times, summary = [], None
-    for _ in range(repeat):
-        shutil.rmtree(out, ignore_errors=True)
-        start = time.perf_counter()
-        summary = ds.generate(config, source, out, progress=False, **kwargs)
-        times.append(time.perf_counter() - start)
-    assert summary is not None
-    return statistics.median(times), summary
+def run(config, source, out, **kwargs) -> tuple[float, float, float]:
+    """Seconds of one fresh ``generate`` into ``out`` (removed before and after it, as in
+    ``timed_once``), the machine's busy CPU seconds and the MiB written back meanwhile."""
+    shutil.rmtree(out, ignore_errors=True)
+    busy, written = machine_busy(), page_cache()[1]
+    start = time.perf_counter()
+    ds.generate(config, source, out, progress=False, **kwargs)
+    seconds = time.perf_counter() - start
+    busy, written = machine_busy() - busy, page_cache()[1] - written
+    shutil.rmtree(out, ignore_errors=True)
+    return seconds, busy, written
 
 
 #: ``pfields`` as a command, then the fork server stopped and waited for, so that the CPU
@@ -195,16 +203,42 @@ def command(
     env: dict[str, str] | None = None,
 ) -> tuple[float, float, float]:
     """Median wall-clock, CPU seconds (all its processes) and other processes' CPU seconds
-    of ``pfields dataset``."""
+    of ``pfields dataset`` (the output kept after the last run, for its sizes)."""
     args = dataset_args(source, out, config, workers)
     times, cpus, others = [], [], []
-    for _ in range(repeat):
+    for k in range(repeat):
         shutil.rmtree(out, ignore_errors=True)
-        wall, own, other = timed_once(args, env)
+        wall, own, other, _ = timed_once(args, env, out if k < repeat - 1 else None)
         times.append(wall)
         cpus.append(own)
         others.append(other)
     return statistics.median(times), statistics.median(cpus), statistics.median(others)
+
+
+#: The local rows of the main table, taking turns in every round: (label, workers, the
+#: command's environment).
+LOCAL = (
+    ("pfields dataset --workers 1", 1, {}),
+    ("pfields dataset --workers 2", 2, {}),
+    ("pfields dataset --workers 2, from a fork server (before session 31)", 2,
+     {"BENCH_FORKSERVER": "1"}),
+)  # fmt: skip
+
+
+def local_rounds(
+    source: Path, root: Path, config: ds.DatasetConfig, repeat: int
+) -> dict[str, list[tuple[float, float, float, float]]]:
+    """The local rows in turns (1 worker, 2, 2 from a fork server; ``repeat`` rounds),
+    each run into a fresh folder removed after it: every run starts from the same page
+    cache, and a slow spell of the machine falls on every row alike. (Before session 33
+    each row ran ``repeat`` times in a row, keeping its last output.)"""
+    runs: dict[str, list[tuple[float, float, float, float]]] = {label: [] for label, *_ in LOCAL}
+    for _ in range(repeat):
+        for label, workers, env in LOCAL:
+            out = root / "local"
+            runs[label].append(timed_once(dataset_args(source, out, config, workers), env, out))
+        print([f"{r[-1][0]:.2f}" for r in runs.values()], os.getloadavg()[0], flush=True)
+    return runs
 
 
 def dataset_args(source: Path, out: Path, config: ds.DatasetConfig, workers: int) -> list[str]:
@@ -223,18 +257,50 @@ def machine_busy() -> float:
     return (sum(ticks[:8]) - idle) / os.sysconf("SC_CLK_TCK")
 
 
-def timed_once(args: list[str], env: dict[str, str] | None = None) -> tuple[float, float, float]:
-    """Wall seconds, own CPU seconds (all processes) and other processes' CPU seconds of
-    one run of ``args``."""
+def page_cache() -> tuple[float, float]:
+    """MiB of dirty pages now, and MiB the kernel has written back since boot
+    (``/proc/vmstat`` ``nr_dirty``, ``nr_written``; zeros where there is none)."""
+    values = {"nr_dirty": 0, "nr_written": 0}
+    try:
+        with open("/proc/vmstat") as vmstat:
+            for line in vmstat:
+                name, _, value = line.partition(" ")
+                if name in values:
+                    values[name] = int(value)
+    except OSError:
+        pass
+    page = os.sysconf("SC_PAGE_SIZE") / 2**20
+    return values["nr_dirty"] * page, values["nr_written"] * page
+
+
+def timed_once(
+    args: list[str], env: dict[str, str] | None = None, out: Path | None = None
+) -> tuple[float, float, float, float]:
+    """Wall seconds, own CPU seconds (all processes), other processes' CPU seconds and
+    MiB the kernel wrote back to disk meanwhile, of one run of ``args``.
+
+    ``out`` (the run's output folder) is removed before the run and again after it,
+    untimed: a run writes ~540 MB of views (issue 24's workload) into the page cache, and
+    the kernel writes dirty pages back only past its background threshold
+    (``vm.dirty_background_ratio``, ~2 GB here) — which the outputs of earlier runs,
+    when kept, pushed a later run over (``--repeat`` kept four of them, the Dask rows
+    ran past it).
+    """
+    if out is not None:
+        shutil.rmtree(out, ignore_errors=True)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     busy = machine_busy()
+    written = page_cache()[1]
     start = time.perf_counter()
     subprocess.run(args, check=True, capture_output=True, env={**os.environ, **(env or {})})
     wall = time.perf_counter() - start
     busy = machine_busy() - busy
+    written = page_cache()[1] - written
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     own = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
-    return wall, own, max(busy - own, 0.0)
+    if out is not None:
+        shutil.rmtree(out, ignore_errors=True)
+    return wall, own, max(busy - own, 0.0), written
 
 
 #: The runs of ``--pairs``, taking turns: (label, workers, the command's environment).
@@ -262,24 +328,25 @@ def interleaved(
         runs = []
         for _, workers, env in turns:
             out = root / f"i{workers}"
-            shutil.rmtree(out, ignore_errors=True)
-            runs.append(timed_once(dataset_args(source, out, config, workers), env))
-        (w1, _, _), (w1t, _, _), (w2, _, _), (w2fs, _, _) = runs[:4]
+            runs.append(timed_once(dataset_args(source, out, config, workers), env, out))
+        w1, w1t, w2, w2fs = (r[0] for r in runs[:4])
         row = [str(index)]
-        for wall, own, other in runs:
+        for wall, own, other, _ in runs:
             row += [f"{wall:.2f}", f"{own:.2f}", f"{other:.2f}"]
-        row += [f"{w1 / w2:.2f}×", f"{w1t / w2:.2f}×", f"{w1 / w2fs:.2f}×"]
+        row += [f"{w1 / w2:.2f}×", f"{w1t / w2:.2f}×", f"{w1 / w2fs:.2f}×",
+                f"{max(r[3] for r in runs):.0f}"]  # fmt: skip
         if baseline is not None:
             row.append(f"{runs[4][0] / runs[5][0]:.2f}×")
         rows.append(row)
-        if max(other / wall for wall, _, other in runs) < 0.1:  # others < 10 % of a core
+        if max(other / wall for wall, _, other, _ in runs) < 0.1:  # others < 10 % of a core
             quiet.append((w1 / w2, w1t / w2))
         print(rows[-1], os.getloadavg()[0], flush=True)
     print(f"\n{views} views of {config.width}×{config.height}, the runs taking turns\n")
     header = ["turn"]
     for label, _, _ in turns:
         header += [f"{label} s", "CPU s", "others' CPU s"]
-    header += ["2 workers vs 1", "vs 1 on one thread", "fork server vs 1"]
+    header += ["2 workers vs 1", "vs 1 on one thread", "fork server vs 1",
+               "written back MiB (most in a run)"]  # fmt: skip
     if baseline is not None:
         header.append("baseline 2 vs 1")
     print(table(header, rows))
@@ -434,7 +501,7 @@ def traced_command(
     }
     shutil.rmtree(out, ignore_errors=True)
     start = time.time()
-    wall, cpu, other = timed_once(args, env)
+    wall, cpu, other, _ = timed_once(args, env, out)
     exited = start + wall
     tasks, caller, pool = [], None, None
     for line in log.read_text().splitlines():
@@ -622,6 +689,80 @@ def contention(
                  "throughput 2 vs 1"], rows))  # fmt: skip
 
 
+#: Dask settings of the "monitors relaxed" row: its statistical profiler off (it samples
+#: every worker thread's stack every 10 ms) and the event loops' tick at 1 s (20 ms).
+RELAXED = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
+
+
+def dask_rows(source: Path, root: Path, config: ds.DatasetConfig, repeat: int) -> list[dict]:
+    """``generate`` on a running Dask LocalCluster of 2 processes: today's settings and
+    those before session 31 in turns, then a cluster with Dask's monitors relaxed."""
+    try:
+        import dask
+        import distributed
+    except ImportError:
+        return []
+    labels = {"today": "", "before": ", as before session 31",
+              "relaxed": ", Dask's profiler off and tick 1 s"}  # fmt: skip
+    runs: dict[str, list[tuple[float, float, float]]] = {k: [] for k in labels}
+    for settings, kinds in (({}, ("today", "before")), (RELAXED, ("relaxed",))):
+        with (
+            dask.config.set(settings),
+            distributed.LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            ) as cluster,
+            distributed.Client(cluster) as client,
+        ):
+            executor = client.get_executor()
+            run(config, source, root / "warm", executor=executor)
+            for _ in range(repeat):
+                for kind in kinds:
+                    client.run(dask_as, kind != "before")
+                    runs[kind].append(run(config, source, root / "dask", executor=executor))
+    rows = []
+    for kind, label in labels.items():
+        walls = [r[0] for r in runs[kind]]
+        rows.append({"label": f"generate on a Dask LocalCluster (2 processes, running){label}",
+                     "walls": walls, "cpu": float("nan"), "others": float("nan"),
+                     "busy": statistics.median(r[1] / r[0] for r in runs[kind]),
+                     "written": max(r[2] for r in runs[kind])})  # fmt: skip
+    return rows
+
+
+def main_table(source: Path, root: Path, config: ds.DatasetConfig, repeat: int, dask: bool) -> None:
+    """The local rows in turns, then the Dask rows; each against 1 local worker."""
+    rows = []
+    for label, runs in local_rounds(source, root, config, repeat).items():
+        rows.append({"label": label, "walls": [r[0] for r in runs],
+                     "cpu": statistics.median(r[1] for r in runs),
+                     "others": statistics.median(r[2] for r in runs),
+                     "busy": statistics.median((r[1] + r[2]) / r[0] for r in runs),
+                     "written": max(r[3] for r in runs)})  # fmt: skip
+    if dask:
+        rows += dask_rows(source, root, config, repeat)
+    ones = rows[0]["walls"]
+    one = statistics.median(ones)
+    views = len(list(source.iterdir())) * config.views_per_panorama
+    print(f"\n{len(list(source.iterdir()))} panoramas 2048×1024 PNG × "
+          f"{config.views_per_panorama} views of {config.width}x{config.height} = {views} "
+          f"views; median of {repeat} rounds, the local rows taking turns in each; each "
+          "run into a fresh folder removed after it\n")  # fmt: skip
+    table_rows = []
+    for r in rows:
+        wall = statistics.median(r["walls"])
+        if len(r["walls"]) == len(ones) and r["cpu"] == r["cpu"]:  # a local row: by turn
+            turns = [a / b for a, b in zip(ones, r["walls"], strict=True)]
+            spread = f"{min(turns):.2f}–{max(turns):.2f}×"
+        else:
+            spread = f"{one / max(r['walls']):.2f}–{one / min(r['walls']):.2f}×"
+        table_rows.append([r["label"], f"{wall:.2f}", f"{views / wall:.1f}", f"{r['cpu']:.2f}",
+                           f"{one / wall:.2f}×", spread, f"{r['others']:.2f}",
+                           f"{r['busy']:.2f}", f"{r['written']:.0f}"])  # fmt: skip
+    print(table(["run", "wall s", "views/s", "CPU s (all processes)", "vs 1 worker",
+                 "range (turns)", "others' CPU s", "machine busy, cores",
+                 "written back MiB (machine, most in a run)"], table_rows))  # fmt: skip
+
+
 def size_per_view(out: Path, sub: str, count: int) -> float:
     files = list((out / sub).rglob("*.*")) if (out / sub).is_dir() else []
     return sum(p.stat().st_size for p in files) / max(count, 1) / 1024
@@ -676,55 +817,7 @@ def main() -> None:
         if args.pairs:
             interleaved(source, root, config, args.pairs, args.baseline)
             return
-        rows = []
-        one, cpu1, other1 = command(source, root / "o1", config, 1, args.repeat)
-        two, cpu2, other2 = command(source, root / "o2", config, 2, args.repeat)
-        rows.append(["pfields dataset --workers 1", one, cpu1, 1.0, other1])
-        rows.append(["pfields dataset --workers 2", two, cpu2, one / two, other2])
-        old = command(source, root / "o2fs", config, 2, args.repeat, {"BENCH_FORKSERVER": "1"})
-        rows.append(["pfields dataset --workers 2, from a fork server (before session 31)",
-                     old[0], old[1], one / old[0], old[2]])  # fmt: skip
-        if not args.no_dask:
-            try:
-                import distributed
-            except ImportError:
-                distributed = None
-            if distributed is not None:
-                cluster = distributed.LocalCluster(
-                    n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-                )
-                with distributed.Client(cluster) as client:
-                    executor = client.get_executor()
-                    ds.generate(config, source, root / "warm", executor=executor, progress=False)
-                    times: dict[bool, list[float]] = {True: [], False: []}
-                    busy = {True: 0.0, False: 0.0}
-                    for _ in range(args.repeat):  # today and as before session 31, in turns
-                        for today in (True, False):
-                            client.run(dask_as, today)
-                            before = machine_busy()
-                            seconds, _ = run(config, source, root / "o3", 1, executor=executor)
-                            busy[today] += (machine_busy() - before) / args.repeat
-                            times[today].append(seconds)
-                cluster.close()
-                for today, label in ((True, ""), (False, ", as before session 31")):
-                    dask = statistics.median(times[today])
-                    rows.append([f"generate on a Dask LocalCluster (2 processes, running){label}",
-                                 dask, float("nan"), one / dask, float("nan"),
-                                 busy[today]])  # fmt: skip
-        print(
-            f"\n{args.panoramas} panoramas 2048×1024 PNG × {args.views} views of {args.size} "
-            f"= {views} views, median of {args.repeat}\n"
-        )
-        print(
-            table(
-                ["run", "wall s", "views/s", "CPU s (all processes)", "vs 1 worker",
-                 "others' CPU s", "machine busy, cores"],
-                [[r[0], f"{r[1]:.2f}", f"{views / r[1]:.1f}", f"{r[2]:.2f}", f"{r[3]:.2f}×",
-                  f"{r[4]:.2f}", f"{(r[4] + r[2]) / r[1]:.2f}" if len(r) == 5
-                  else f"{r[5] / r[1]:.2f}"]
-                 for r in rows],
-            )
-        )  # fmt: skip
+        main_table(source, root, config, args.repeat, not args.no_dask)
         after = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
         print(f"\nafter the rows: {after}")
         print(
