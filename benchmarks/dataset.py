@@ -433,13 +433,13 @@ from pfields.runner import workers
 _task = workers._task
 
 def traced(fn, item):
-    start, cpu = time.time(), time.process_time()
+    start, cpu, own = time.time(), time.process_time(), time.thread_time()
     faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     result = _task(fn, item)
     faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
     with open(os.environ["PFIELDS_TRACE"], "a") as log:
         print("task", os.getpid(), start, time.time(), time.process_time() - cpu, cpu,
-              faults, file=log)
+              faults, time.thread_time() - own, file=log)
     return result
 
 _process_pool = workers.process_pool
@@ -525,7 +525,8 @@ def critical_path(run: dict, cores: int) -> dict[str, float]:
     tasks = run["tasks"]
     mine = [t for t in tasks if t[0] == pid]
     theirs = [t for t in tasks if t[0] != pid]
-    # Each task: (pid, start, end, CPU seconds, the process's CPU seconds before it).
+    # Each task: (pid, start, end, CPU seconds, the process's CPU seconds before it,
+    # minor page faults, CPU seconds of the thread that ran it).
     # The caller's CPU before its first task (or, when its workers were forked from it
     # and it runs none, before it made its pool): the interpreter, imports, the set-up.
     serial_cpu = mine[0][4] if mine else run["pool"]
@@ -536,8 +537,9 @@ def critical_path(run: dict, cores: int) -> dict[str, float]:
     # The caller's CPU outside its tasks after the start (results, manifest, its pool's
     # threads): shared with the workers' cores.
     coordination = max(0.0, caller_cpu - serial_cpu - sum(t[3] for t in mine))
-    if not theirs:  # one process: its CPU in a row
-        estimate = serial_cpu + work + after_cpu
+    if not theirs:  # one process: its main thread's CPU in a row (OpenCV's other
+        # threads, 0.3–0.9 s of a 1-worker run's CPU, ran beside it: not on its path)
+        estimate = serial_cpu + sum(t[6] for t in tasks) + after_cpu
         coordination = 0.0
     else:  # the caller's tasks on one core from the start; the fork server on another,
         # then the workers' tasks, in order, on whichever core is free first
@@ -549,7 +551,8 @@ def critical_path(run: dict, cores: int) -> dict[str, float]:
         estimate = max(free) + coordination / cores + after_cpu
     return {"serial start": serial_cpu, "tasks": work, "fork server": server,
             "coordination": coordination, "after the last task": after_cpu,
-            "estimate": estimate, "load factor": inflation}  # fmt: skip
+            "estimate": estimate, "load factor": inflation,
+            "main thread": sum(t[6] for t in tasks)}  # fmt: skip
 
 
 def critical(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> None:
@@ -566,7 +569,8 @@ def critical(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> 
                      f"{old['other']:.2f}", f"{one['wall'] / two['wall']:.2f}×",
                      f"{one['wall'] / old['wall']:.2f}×", f"{p1['load factor']:.2f}",
                      f"{p1['serial start']:.2f}", f"{p2['serial start']:.2f}",
-                     f"{p3['serial start']:.2f}", f"{p1['tasks']:.2f}", f"{p2['tasks']:.2f}",
+                     f"{p3['serial start']:.2f}", f"{p1['tasks']:.2f}", f"{p1['main thread']:.2f}",
+                     f"{p2['tasks']:.2f}",
                      f"{p3['tasks']:.2f}", f"{p3['fork server']:.2f}",
                      f"{p2['coordination']:.2f}", f"{p3['coordination']:.2f}",
                      f"{p1['after the last task']:.2f}", f"{p2['after the last task']:.2f}",
@@ -576,7 +580,7 @@ def critical(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> 
         print(rows[-1], os.getloadavg()[0], flush=True)
         for label, run in (("1 worker", one), ("2 workers", two), ("2 workers, fork server", old)):
             by: dict[int, list[tuple[float, float]]] = {}
-            for pid, _, _, cpu, _, faults in run["tasks"]:
+            for pid, _, _, cpu, _, faults, _ in run["tasks"]:
                 by.setdefault(int(pid), []).append((cpu, faults))
             born = run["caller"][1]
             for pid, parts in by.items():
@@ -592,7 +596,8 @@ def critical(source: Path, root: Path, config: ds.DatasetConfig, pairs: int) -> 
           "machine (the parts placed as the runner places them)\n")  # fmt: skip
     print(table(["turn", "wall s (1)", "(2)", "(2fs)", "others' CPU s (1)", "(2)", "(2fs)",
                  "measured (2)", "(2fs)", "load factor (1)",
-                 "serial start s (1)", "(2)", "(2fs)", "task CPU s (1)", "(2)", "(2fs)",
+                 "serial start s (1)", "(2)", "(2fs)", "task CPU s (1)",
+                 "(1) its main thread", "(2)", "(2fs)",
                  "fork server CPU s (2fs)", "caller's other CPU s (2)", "(2fs)",
                  "after last task s (1)", "(2)", "idle estimate s (1)", "(2)", "(2fs)",
                  "estimated (2) vs (1)", "(2fs) vs (1)"], rows))  # fmt: skip
