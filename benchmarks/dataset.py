@@ -29,11 +29,11 @@ writes, OpenCV on one thread) in one process, then in two at once: whether the s
 core doubles this machine's throughput at all; with ``--writes`` each process makes the
 whole dataset instead (``generate`` in the process: every write and the manifest).
 
-Every run makes the whole dataset into a fresh folder, removed again after it (untimed: a
-run writes ~540 MB into the page cache, and kept outputs pushed later runs past the
-kernel's writeback threshold): reading the PNG panoramas, rendering, the fields, every
-write and the manifest. Each row also gives the MiB the kernel wrote back to disk during
-its runs (``/proc/vmstat``, the whole machine's). The local rows take turns in every round
+Every run makes the whole dataset into a fresh folder, removed again after it (untimed):
+reading the PNG panoramas, rendering, the fields, every write and the manifest. Each row
+also gives the MiB the kernel wrote back to disk during its runs (``/proc/vmstat``, the
+whole machine's: a run's own output, ~540 MiB for issue 24's workload, is written back
+as its files close). The local rows take turns in every round
 (1 worker, 2, 2 from a fork server), each against the 1-worker run of its round (the
 range), and time the command
 (``python -m pfields dataset ... --workers N``) from start to exit, as a user sees it —
@@ -229,8 +229,8 @@ def local_rounds(
     source: Path, root: Path, config: ds.DatasetConfig, repeat: int
 ) -> dict[str, list[tuple[float, float, float, float]]]:
     """The local rows in turns (1 worker, 2, 2 from a fork server; ``repeat`` rounds),
-    each run into a fresh folder removed after it: every run starts from the same page
-    cache, and a slow spell of the machine falls on every row alike. (Before session 33
+    each run into a fresh folder removed after it: every run starts alike, and a slow
+    spell of the machine falls on every row alike. (Before session 33
     each row ran ``repeat`` times in a row, keeping its last output.)"""
     runs: dict[str, list[tuple[float, float, float, float]]] = {label: [] for label, *_ in LOCAL}
     for _ in range(repeat):
@@ -280,11 +280,10 @@ def timed_once(
     MiB the kernel wrote back to disk meanwhile, of one run of ``args``.
 
     ``out`` (the run's output folder) is removed before the run and again after it,
-    untimed: a run writes ~540 MB of views (issue 24's workload) into the page cache, and
-    the kernel writes dirty pages back only past its background threshold
-    (``vm.dirty_background_ratio``, ~2 GB here) — which the outputs of earlier runs,
-    when kept, pushed a later run over (``--repeat`` kept four of them, the Dask rows
-    ran past it).
+    untimed: every run starts alike, and removing files still being written back (which
+    waits for their writes) never falls in a timed run. pfields' files are written back
+    as they close (ext4's ``auto_da_alloc``: the writer truncates the empty temporary
+    ``replacing`` made), so a run's own ~540 MiB (issue 24's workload) show here.
     """
     if out is not None:
         shutil.rmtree(out, ignore_errors=True)
