@@ -210,13 +210,14 @@ def study(
     cameras: int,
     seed: int,
     save_to: str = "",
+    only: frozenset[int] = frozenset(),
 ) -> list[str]:
     rng = np.random.default_rng(seed)
     records: list[tuple[pf.Camera, object, object]] = []
     sigma = math.radians(NOISE_DEG)
     err_rp, bound_rp, z, z_plain, times, failed = [], [], [], [], [], 0
     names: tuple[str, ...] = ()
-    for _ in range(cameras):
+    for index in range(cameras):
         truth = random_camera(
             model, vfov, drawn(model, own, rng) if label in DRAW_HELD else own, rng
         )
@@ -224,9 +225,17 @@ def study(
         noisy = perturb_field(
             clean, rng, noise_deg=NOISE_DEG, sigma_px=0, outlier_fraction=0, white_fraction=1
         )
+        if only and index not in only:
+            continue  # drawn all the same: camera ``index`` is the same in every run
         t0 = time.perf_counter()
         res = pf.calibrate(noisy, model=model, max_pixels=None)
         times.append(time.perf_counter() - t0)
+        print(
+            f"  {label} camera {index}: success {res.success}, cost {res.cost:.12g}, "
+            f"nfev {res.nfev}, iterations {res.iterations}, {times[-1]:.1f} s",
+            file=sys.stderr,
+            flush=True,
+        )
         if save_to:
             records.append((truth, noisy, res))
             save(save_to, records)
@@ -338,6 +347,11 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--models", default="", help="comma-separated labels (default: all)")
     parser.add_argument(
+        "--only",
+        default="",
+        help="comma-separated camera indices (0-based) to fit; the others are drawn, not fitted",
+    )
+    parser.add_argument(
         "--correlated", action="store_true", help="the correlated protocol: least squares vs GLS"
     )
     parser.add_argument(
@@ -367,7 +381,8 @@ def main() -> None:
         if chosen and label not in chosen:
             continue
         save_to = f"{args.save}.{label}.pkl" if args.save else ""
-        cells = study(label, model, vfov, own, args.cameras, args.seed + 1000 * k, save_to)
+        only = frozenset(int(i) for i in args.only.split(",") if i.strip())
+        cells = study(label, model, vfov, own, args.cameras, args.seed + 1000 * k, save_to, only)
         print("| " + " | ".join(cells) + " |", flush=True)
 
 
