@@ -22,6 +22,20 @@ by the Newton decrement ``½ gᵀ H⁻¹ g`` before a step is tried), step below
 ``xtol · (xtol + ‖θ‖)``, or scaled gradient below ``gtol``; the converged ``θ`` then takes
 the last Newton step of its quadratic model (no evaluation: it is below the tolerance).
 
+A lens model's cost has walls: at a fold of the distortion a pixel turns invisible and its
+residual jumps to the largest there is, while just inside the fold its ray, and so its
+residual, moves ever faster — the cost falls steeply up to the wall, and a fit can end
+there. Two rules keep such a solve honest and bounded. A step is taken only where the
+*exact* cost falls: a trial's cost (``evaluate(θ, False)``) may be a cheaper route's that
+does not see the wall (a warm unprojection converging where the model's own calls the
+pixel unseen), so a trial that looks lower is evaluated exactly, with its Jacobian, before
+it is taken. And a rejected step below ``ftol`` in the metric of the curvature
+(``½ δᵀ H δ < ftol · cost``, the Newton decrement's test applied to the step the damping
+proposed) ends the solve as converged (status 3): a smooth cost does not reject a step
+that short, so the solve is at a wall (or at rounding), within the tolerance of it in the
+units of ``θ``'s own uncertainty. (The Euclidean step test needed the steps to shrink to
+``1e-10 ‖θ‖`` there: 40–110 evaluations of a fit's budget on one wall.)
+
 [`NormalSystem`][pfields.calibration.solver.NormalSystem] is the dense system of one image;
 ``calibrate_many`` supplies a block-arrow system solved through its Schur complement.
 """
@@ -277,7 +291,8 @@ class Solution:
     point : Point
         The problem evaluated there, with its normal system.
     status : int
-        1 gradient, 2 cost change, 3 step size below tolerance, 4 an exact fit (converged);
+        1 gradient, 2 cost change, 3 step size below tolerance (or a rejected step below
+        it in the curvature's metric: at a wall), 4 an exact fit (converged);
         0 evaluation budget exhausted; −1 no finite evaluation.
     message : str
         The status in words.
@@ -392,15 +407,18 @@ def levenberg_marquardt(
         step_norm = float(np.linalg.norm(step))
         small_step = step_norm < tolerance * (tolerance + float(np.linalg.norm(theta)))
         reduction = point.cost - candidate.cost
+        if math.isfinite(candidate.cost) and reduction > 0 and candidate.system() is None:
+            # a trial's cost may be a bound of the exact one, or (at a fold of the model's
+            # domain) not: the step is taken only if the exact cost is lower too
+            candidate = evaluate(trial, True)
+            njev += 1
+            reduction = point.cost - candidate.cost
         if math.isfinite(candidate.cost) and reduction > 0:
             ratio = reduction / predicted if predicted > 0 else 1.0
             mu *= max(damping_fall, 1.0 - (2.0 * ratio - 1.0) ** 3)
             nu = 2.0
             converged_cost = reduction < tolerance * point.cost and ratio > 0.25
             theta = trial
-            if candidate.system() is None:
-                candidate = evaluate(trial, True)
-                njev += 1
             point = candidate
             if converged_cost:
                 status = 2
@@ -409,7 +427,7 @@ def levenberg_marquardt(
                 status = 3
                 break
         else:
-            if small_step:
+            if small_step or _blocked(step, system, point.cost, tolerance):
                 status = 3
                 break
             mu, nu = mu * nu, nu * 2
@@ -442,6 +460,20 @@ def _polish(theta: F64, point: Point, low: F64, high: F64) -> F64:
     if bool(np.any(out < low) or np.any(out > high)):
         return theta
     return out
+
+
+def _blocked(step: F64, system: NormalSystem, cost: float, tolerance: float) -> bool:
+    """A rejected step below the tolerance in the metric of the cost's curvature.
+
+    ``½ δᵀ H δ < tol · cost``: the step the Newton decrement would call converged, so a
+    shorter one — every step the damping can still propose — moves ``θ`` by less than the
+    tolerance in the units of its own uncertainty (``H`` is the fit's information). A
+    smooth cost does not reject such a step; one that rises within it is not smooth there:
+    a pixel turning invisible at a fold of the model's domain (the cost jumps by the unseen
+    residual), or rounding. The minimum is then at that wall, and the solve has reached it.
+    """
+    curvature = system.curvature(step)
+    return math.isfinite(curvature) and 0.0 <= 0.5 * curvature < tolerance * cost
 
 
 def _gradient_small(g: F64, diag: F64, cost: float, tolerance: float) -> bool:
