@@ -15,7 +15,10 @@ the cost of an iteration is one pass over the residuals and their Jacobian — n
 ``μ`` follows Nielsen's rule (its fall per accepted step floored at ``damping_fall``, 1/3;
 the start grid's race takes 1/100: a curved valley of nearly degenerate parameters, e.g. the
 numerator and denominator terms of a rational distortion, is crawled along while ``μ`` falls
-to the Gauss–Newton step); bounds (the models' own parameters, e.g. ``ξ ≥ 0``) are kept by
+to the Gauss–Newton step), except that a step accepted right after a rejected one does not
+lower ``μ``: the rejection showed the model failing at a step about twice as long, and falling
+at once re-proposes it (at a wall, below, two rejected trials for each accepted step, where
+keeping ``μ`` takes about one); bounds (the models' own parameters, e.g. ``ξ ≥ 0``) are kept by
 clipping the step and freezing the parameters at a bound that the gradient pushes outward.
 Termination mirrors scipy's: relative cost change below ``ftol`` (measured, or predicted
 by the Newton decrement ``½ gᵀ H⁻¹ g`` before a step is tried), step below
@@ -415,7 +418,10 @@ def levenberg_marquardt(
             reduction = point.cost - candidate.cost
         if math.isfinite(candidate.cost) and reduction > 0:
             ratio = reduction / predicted if predicted > 0 else 1.0
-            mu *= max(damping_fall, 1.0 - (2.0 * ratio - 1.0) ** 3)
+            fall = max(damping_fall, 1.0 - (2.0 * ratio - 1.0) ** 3)
+            if nu > 2.0:  # right after a rejected step: no fall (the module's docstring)
+                fall = max(fall, 1.0)
+            mu *= fall
             nu = 2.0
             converged_cost = reduction < tolerance * point.cost and ratio > 0.25
             theta = trial
