@@ -43,8 +43,13 @@ bound of that noise over every pixel) for least squares (the default) and GLS
 with its 95 % interval, the coverage of the reported standard errors and the median CPU
 time of a fit.
 
-Run ``python benchmarks/calibration_bound.py [--cameras 40] [--models opencv,fov]`` or
-``python benchmarks/calibration_bound.py --correlated [--cameras 200]``.
+Every fit prints a line to stderr (its camera index, success, cost, evaluations, seconds).
+``--only 3,5`` fits only those cameras (0-based) of the ``--cameras`` drawn: the others are
+drawn all the same, so camera ``k`` is the same field in every run, and a failure of a
+study is reproduced alone (``--save`` keeps its field for a closer look).
+
+Run ``python benchmarks/calibration_bound.py [--cameras 40] [--models opencv,fov]
+[--only 3,5]`` or ``python benchmarks/calibration_bound.py --correlated [--cameras 200]``.
 """
 
 from __future__ import annotations
