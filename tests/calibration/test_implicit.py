@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 import pfields as pf
-from pfields.calibration import calibratable_models, calibrate
+from pfields.calibration import calibratable_models, calibrate, implicit
 from pfields.calibration.base import ModelCalibration, finite_difference_jacobian
 from pfields.calibration.edge_rays import implicit_vfov_gradient
 from pfields.calibration.fit import LARGE_RESIDUAL, residual_warning
@@ -561,6 +561,39 @@ def test_seeded_and_ranked_residuals_equal_the_models_own_route(name):
     again, _ = implicit_residuals(problem, fine, theta)
     again[:] = 0.0
     np.testing.assert_allclose(implicit_residuals(problem, fine, theta)[0], cold, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["OPENCV", "DOUBLE_SPHERE"])
+def test_a_wider_problem_at_the_same_camera_reuses_the_kept_rays_exactly(name):
+    # the held columns at a solution (held.held_columns): the problem with more of the
+    # model's parameters estimated, at the camera of the last evaluation, finds its state
+    cam, _ = ZOO[name]
+    setup = zoo_setup(name)
+    narrow, fine = setup.problem, setup.samples
+    names = [p.name for p in cam.parameters]
+    narrow = dataclasses.replace(
+        narrow, own=tuple(names[:1]), fixed={n: float(getattr(cam, n)) for n in names[1:]}
+    )
+    wide = dataclasses.replace(narrow, own=tuple(names), fixed={})
+    near = cam.replace(fx=cam.fx * 1.01, fy=cam.fy * 1.01, roll=0.15)
+    theta = narrow.pack_camera(near)
+    theta_wide = wide.pack_camera(near)
+    r, jac = implicit_residuals(narrow, fine, theta, jacobian=True)
+    kept = fine.warm[implicit._STATE]
+    assert implicit._state_key(wide, theta_wide) in kept  # the same camera's state
+    r_wide, jac_wide = implicit_residuals(wide, fine, theta_wide, jacobian=True)
+    cold, ref = implicit_residuals(
+        wide, dataclasses.replace(fine, warm={}), theta_wide, jacobian=True
+    )
+    np.testing.assert_array_equal(r_wide, r)
+    np.testing.assert_allclose(r_wide, cold, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(jac_wide, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    index = [wide.names.index(n) for n in narrow.names]
+    np.testing.assert_allclose(jac_wide[:, index], jac, rtol=0, atol=1e-12 * np.abs(jac).max())
+    # a few states are kept, the oldest dropped
+    for k in range(implicit.STATES + 2):
+        implicit_residuals(narrow, fine, theta + 1e-3 * (k + 1), jacobian=True)
+    assert len(fine.warm[implicit._STATE]) == implicit.STATES
 
 
 def test_seed_warm_needs_every_coarse_ray():

@@ -311,8 +311,34 @@ def _remember(samples: Samples, key: tuple[object, ...], values: F64) -> None:
     samples.warm[key] = values.copy()
 
 
-#: The key in ``Samples.warm`` of the last exact evaluation's state (``_State``).
+#: The key in ``Samples.warm`` of the last exact evaluations' states (``_State``), by
+#: ``_state_key``; the last ``STATES`` are kept.
 _STATE = "implicit state"
+STATES = 3
+
+
+def _state_key(problem: Problem, theta: F64) -> tuple[object, ...]:
+    """The key of an evaluation's state: the camera's values, whatever the problem's layout.
+
+    The rays, frame and residuals depend only on the camera: a problem that estimates more
+    of its parameters (``held.held_columns``) at the same camera finds them.
+    """
+    return (problem.model, tuple(sorted(problem.raw(theta).items())))
+
+
+def _kept_state(samples: Samples, key: tuple[object, ...]) -> _State | None:
+    """The state kept under ``key`` (``_keep_state``), or None."""
+    states = cast(dict[tuple[object, ...], _State], samples.warm.get(_STATE, {}))
+    return states.get(key)
+
+
+def _keep_state(samples: Samples, key: tuple[object, ...], state: _State) -> None:
+    """Keep ``state`` under ``key``, dropping the oldest beyond ``STATES``."""
+    states = cast(dict[tuple[object, ...], _State], samples.warm.setdefault(_STATE, {}))
+    states.pop(key, None)
+    states[key] = state
+    for old in list(states)[: max(0, len(states) - STATES)]:
+        del states[old]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -335,6 +361,8 @@ class _State:
     valid: Any
     out: F64
     lost: bool
+    #: ``Dπ e`` and the up at the rays of the turn, once a Jacobian here computed them
+    turn: list[tuple[F64, F64]] = dataclasses.field(default_factory=list)
 
 
 def _state(
@@ -402,10 +430,12 @@ def implicit_residuals(
     key = _remembered_key(problem, theta, score)
     if not jacobian and key in samples.warm:  # a start scored twice (candidates, then best)
         return cast(F64, samples.warm[key]).copy(), None
-    last = samples.warm.get(_STATE)
-    if jacobian and last is not None and cast(tuple[object, ...], last)[0] == key:
-        # the accepted trial's Jacobian: its rays, frame and up as the trial computed them
-        state = cast(_State, cast(tuple[object, ...], last)[1])
+    state_key = _state_key(problem, theta)
+    kept = _kept_state(samples, state_key) if jacobian else None
+    if kept is not None:
+        # the accepted trial's Jacobian (or the held columns' at the solution): its rays,
+        # frame and up as that evaluation computed them
+        state = kept
     else:
         try:
             state = _state(problem, samples, theta, jacobian=jacobian, score=score, trial=trial)
@@ -416,18 +446,20 @@ def implicit_residuals(
             samples.warm[problem.model] = (state.s, state.rays_valid)
     camera, s, t, e, c = state.camera, state.s, state.t, state.e, state.c
     ux, uy, valid, out = state.ux, state.uy, state.valid, state.out
+    if not state.lost and not score:  # a Jacobian at this camera starts from here
+        _keep_state(samples, state_key, state)
     if not jacobian:
         if not state.lost:  # a bound is not the exact residuals
             _remember(samples, key, out)
-            if not score:  # the Jacobian at an accepted trial starts from here
-                samples.warm[_STATE] = (key, state)
         return out, None
 
     v = problem.raw(theta)
     a = _world_up(v["roll"], v["pitch"])
     x, y = samples.x, samples.y
-    # Dπ e and the up at the rays of the turn: one call
-    (vx, vy), *moved = _along_many(camera, x, y, [(s, e), *_ray_pairs(s, (t, e), a)])
+    # Dπ e and the up at the rays of the turn: one call (kept for another Jacobian here)
+    if not state.turn:
+        state.turn[:] = _along_many(camera, x, y, [(s, e), *_ray_pairs(s, (t, e), a)])
+    (vx, vy), *moved = state.turn
     u2 = ux * ux + uy * uy
     det = ux * vy - uy * vx
     valid = valid & np.isfinite(det) & (det != 0)

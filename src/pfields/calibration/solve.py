@@ -319,7 +319,8 @@ def result_of(
     unc = fitted.uncertainty
     widening = HeldWidening.none(problem.size)
     if held_spread and unc.determined:
-        widening = held_widening(fitted.fit, theta, unc, held_spread)
+        # at the point the uncertainty is of (its rays are kept: no new unprojection)
+        widening = held_widening(fitted.fit, fitted.point.theta, unc, held_spread)
     covariance = unc.covariance + widening.covariance
     covariance.setflags(write=False)
     stderr = standard_errors(plugin, problem, theta, covariance)
