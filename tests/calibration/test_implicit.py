@@ -580,7 +580,7 @@ def test_a_wider_problem_at_the_same_camera_reuses_the_kept_rays_exactly(name):
     theta_wide = wide.pack_camera(near)
     r, jac = implicit_residuals(narrow, fine, theta, jacobian=True)
     kept = fine.warm[implicit._STATE]
-    assert implicit._state_key(wide, theta_wide) in kept  # the same camera's state
+    assert implicit._state_key(wide, wide.raw(theta_wide)) in kept  # the same camera
     r_wide, jac_wide = implicit_residuals(wide, fine, theta_wide, jacobian=True)
     cold, ref = implicit_residuals(
         wide, dataclasses.replace(fine, warm={}), theta_wide, jacobian=True

@@ -317,13 +317,14 @@ _STATE = "implicit state"
 STATES = 3
 
 
-def _state_key(problem: Problem, theta: F64) -> tuple[object, ...]:
+def _state_key(problem: Problem, values: dict[str, float]) -> tuple[object, ...]:
     """The key of an evaluation's state: the camera's values, whatever the problem's layout.
 
-    The rays, frame and residuals depend only on the camera: a problem that estimates more
-    of its parameters (``held.held_columns``) at the same camera finds them.
+    ``values``: ``problem.raw(θ)``. The rays, frame and residuals depend only on the
+    camera: a problem that estimates more of its parameters (``held.held_columns``) at
+    the same camera finds them.
     """
-    return (problem.model, tuple(sorted(problem.raw(theta).items())))
+    return (problem.model, tuple(sorted(values.items())))
 
 
 def _kept_state(samples: Samples, key: tuple[object, ...]) -> _State | None:
@@ -345,12 +346,14 @@ def _keep_state(samples: Samples, key: tuple[object, ...], state: _State) -> Non
 class _State:
     """What the residuals at ``θ`` computed and their Jacobian needs again.
 
-    ``camera``; the unit rays ``s`` with ``rays_valid`` (the unprojection's); the frame
-    ``c, t̂, e``; the predicted up ``(ux, uy)``; ``valid`` (the residuals' pixels);
-    the residuals ``out``; ``lost``: a trial's bound counted some samples as unseen.
+    ``camera``; the world up ``a``; the unit rays ``s`` with ``rays_valid`` (the
+    unprojection's); the frame ``c, t̂, e``; the predicted up ``(ux, uy)``; ``valid`` (the
+    residuals' pixels); the residuals ``out``; ``lost``: a trial's bound counted some
+    samples as unseen.
     """
 
     camera: IntrinsicCamera
+    a: tuple[float, float, float]
     s: Vec
     rays_valid: Any
     c: Any
@@ -366,14 +369,20 @@ class _State:
 
 
 def _state(
-    problem: Problem, samples: Samples, theta: F64, *, jacobian: bool, score: bool, trial: bool
+    problem: Problem,
+    samples: Samples,
+    theta: F64,
+    v: dict[str, float],
+    *,
+    jacobian: bool,
+    score: bool,
+    trial: bool,
 ) -> _State:
     """The rays, frame, up and residuals at ``θ`` (``implicit_residuals``' flags).
 
-    Raises ``PFieldsError`` when ``θ`` is outside the model's domain.
+    ``v``: ``problem.raw(θ)``. Raises ``PFieldsError`` when ``θ`` is outside the model's domain.
     """
     camera = problem.camera(theta)
-    v = problem.raw(theta)
     a = _world_up(v["roll"], v["pitch"])
     x, y = samples.x, samples.y
     bounded = trial and not (jacobian or score)
@@ -398,7 +407,7 @@ def _state(
     u2 = ux * ux + uy * uy
     valid = valid & (c > ZENITH_TOLERANCE) & np.isfinite(u2) & (u2 > 0)
     out = masked_residuals(samples, ux, uy, n, c, valid)
-    return _State(camera, s, rays_valid, c, t, e, ux, uy, valid, out, lost)
+    return _State(camera, a, s, rays_valid, c, t, e, ux, uy, valid, out, lost)
 
 
 def implicit_residuals(
@@ -430,7 +439,8 @@ def implicit_residuals(
     key = _remembered_key(problem, theta, score)
     if not jacobian and key in samples.warm:  # a start scored twice (candidates, then best)
         return cast(F64, samples.warm[key]).copy(), None
-    state_key = _state_key(problem, theta)
+    v = problem.raw(theta)
+    state_key = _state_key(problem, v)
     kept = _kept_state(samples, state_key) if jacobian else None
     if kept is not None:
         # the accepted trial's Jacobian (or the held columns' at the solution): its rays,
@@ -438,7 +448,7 @@ def implicit_residuals(
         state = kept
     else:
         try:
-            state = _state(problem, samples, theta, jacobian=jacobian, score=score, trial=trial)
+            state = _state(problem, samples, theta, v, jacobian=jacobian, score=score, trial=trial)
         except PFieldsError:
             out = np.concatenate([samples.sqrt_up, samples.sqrt_latitude]) * INVISIBLE_RESIDUAL
             return out, (np.zeros((2 * m, problem.size)) if jacobian else None)
@@ -453,8 +463,7 @@ def implicit_residuals(
             _remember(samples, key, out)
         return out, None
 
-    v = problem.raw(theta)
-    a = _world_up(v["roll"], v["pitch"])
+    a = state.a
     x, y = samples.x, samples.y
     # Dπ e and the up at the rays of the turn: one call (kept for another Jacobian here)
     if not state.turn:
