@@ -17,11 +17,13 @@ import numpy as np
 import pytest
 
 import pfields as pf
-from pfields.calibration import calibrate, perturb_field
-from pfields.calibration.held import typical_spread
+from pfields.calibration import calibrate, perturb_field, prepare
+from pfields.calibration.held import held_columns, typical_spread
 from pfields.calibration.problem import Problem
 from pfields.calibration.report import report
 from pfields.errors import InvalidInputError, InvalidTypeError
+
+from .conftest import setup_of
 
 SIZE = (160, 120)
 
@@ -382,3 +384,34 @@ def test_calibrate_many_widens_through_the_joint_sensitivity() -> None:
         )
         assert result.stderr["k1"] > 2 * bare.stderr["k1"]
     assert plain.results[0].held_spread == {}
+
+
+def test_the_held_columns_at_the_evaluated_point_move_the_influences_to_the_solution() -> None:
+    # calibrate's widening takes the held columns where the fit last evaluated its Jacobian
+    # (its rays kept) and moves the influences to the polished solution by the fit's linear
+    # model: the same columns to first order in the polishing step, influences to second
+    camera = lens("brown_conrady", 1.0, k1=-0.2, k2=0.04, p1=1e-3, p2=-8e-4)
+    setup = setup_of(field_of(camera, noisy=True), "brown_conrady", max_pixels=None)
+    _, fitted = prepare.solve_image(setup, prepare.best_starts(setup))
+    assert fitted is not None
+    theta, evaluated = fitted.theta, fitted.point.theta
+    step = theta - evaluated
+    assert 0 < np.abs(step).max() < 1e-3  # the polishing step
+    names = tuple(setup.problem.fixed)
+    moved = held_columns(fitted.fit, theta, names, evaluated)
+    fresh = held_columns(fitted.fit, theta, names)
+    for a, b in ((moved.jacobian, fresh.jacobian), (moved.held, fresh.held)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-4 * np.abs(b).max())
+    unmoved = held_columns(fitted.fit, evaluated, names)
+    # the influences: nearer the solution's than the evaluated point's (the robust loss's
+    # clipped curvature leaves the outliers' share at first order)
+    gap = np.abs(moved.influence - fresh.influence).max()
+    assert gap < np.abs(unmoved.influence - fresh.influence).max() / 3
+    # the optimality the widening rests on, Jᵀψ = 0: at rounding for the moved influences
+    # (the polishing step solved that linear model), 1.7e-4 at the evaluated point, 6e-6
+    # at the solution itself
+    gm = moved.jacobian.T @ moved.influence
+    ge = unmoved.jacobian.T @ unmoved.influence
+    gf = fresh.jacobian.T @ fresh.influence
+    assert np.abs(gm).max() < 1e-5 * np.abs(ge).max()
+    assert np.abs(gm).max() < np.abs(gf).max()

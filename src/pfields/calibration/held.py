@@ -190,7 +190,11 @@ def extended(problem: Problem, names: tuple[str, ...]) -> Problem:
 
 
 def held_widening(
-    fit: ImageFit, theta: F64, uncertainty: Uncertainty, spread: Mapping[str, float]
+    fit: ImageFit,
+    theta: F64,
+    uncertainty: Uncertainty,
+    spread: Mapping[str, float],
+    evaluated: F64 | None = None,
 ) -> HeldWidening:
     """What the held parameters add to the covariance of a solution, given its residuals.
 
@@ -215,6 +219,10 @@ def held_widening(
         The fit's at ``theta`` (``H``, the data's and the priors', and ``Σ``).
     spread : mapping of str to float
         ``τ`` of the held parameters that widen (``check_held_spread``).
+    evaluated : ndarray, shape (P,), optional
+        Where the fit last evaluated its Jacobian (``uncertainty``'s point), when
+        ``theta`` is its polished solution: the held columns are taken there
+        (``held_columns``).
 
     Returns
     -------
@@ -225,7 +233,7 @@ def held_widening(
     problem = fit.problem
     if not spread:
         return HeldWidening.none(problem.size)
-    columns = held_columns(fit, theta, tuple(spread))
+    columns = held_columns(fit, theta, tuple(spread), evaluated)
     hessian = uncertainty.hessian
     j, jh, w = columns.jacobian, columns.held, columns.curvature
     cross = (j * w[:, None]).T @ jh
@@ -317,16 +325,24 @@ class HeldColumns:
     curvature: F64
 
 
-def held_columns(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> HeldColumns:
+def held_columns(
+    fit: ImageFit, theta: F64, names: tuple[str, ...], evaluated: F64 | None = None
+) -> HeldColumns:
     """``J``, ``J_h``, ``ψ`` and ``W`` at ``theta``, from one evaluation.
 
     The fit's plugin (whitened for a GLS fit) evaluates the problem with ``names`` estimated
-    too (module docstring).
+    too (module docstring). ``evaluated``: the point the fit last evaluated with its
+    Jacobian, of which ``theta`` is the solver's polishing step (``solver._polish``, below
+    the tolerance): the columns are taken there (its rays and the turn of the up are kept:
+    no new unprojection), and the influences moved to ``theta`` by the fit's linear model,
+    ``ψ + W J (θ − θ_e)`` — the model the polishing step solved, so the optimality
+    condition ``Jᵀψ = 0`` that the widening rests on holds there as at ``theta``.
     """
     problem = fit.problem
+    at = theta if evaluated is None else evaluated
     wide = extended(problem, names)
-    values = {**problem.fixed, **dict(zip(problem.own, theta[problem.own_start :], strict=True))}
-    theta_wide = np.concatenate([theta[: problem.own_start], [float(values[n]) for n in wide.own]])
+    values = {**problem.fixed, **dict(zip(problem.own, at[problem.own_start :], strict=True))}
+    theta_wide = np.concatenate([at[: problem.own_start], [float(values[n]) for n in wide.own]])
     with np.errstate(all="ignore"):
         r, jac = fit.plugin.residuals(wide, fit.samples, theta_wide, jacobian=True)
         _, gradient, curvature = loss_weights(r, fit.loss, fit.scale)
@@ -334,7 +350,10 @@ def held_columns(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> HeldColum
     index = {n: i for i, n in enumerate(wide.names)}
     j = jac[:, [index[n] for n in problem.names]]
     jh = jac[:, [index[n] for n in names]]
-    return HeldColumns(j, jh, gradient * r, curvature)
+    influence = gradient * r
+    if evaluated is not None:
+        influence = influence + curvature * (j @ (theta - evaluated))
+    return HeldColumns(j, jh, influence, curvature)
 
 
 def held_cross(fit: ImageFit, theta: F64, names: tuple[str, ...]) -> F64:

@@ -319,8 +319,7 @@ def result_of(
     unc = fitted.uncertainty
     widening = HeldWidening.none(problem.size)
     if held_spread and unc.determined:
-        # at the point the uncertainty is of (its rays are kept: no new unprojection)
-        widening = held_widening(fitted.fit, fitted.point.theta, unc, held_spread)
+        widening = held_widening(fitted.fit, theta, unc, held_spread, fitted.point.theta)
     covariance = unc.covariance + widening.covariance
     covariance.setflags(write=False)
     stderr = standard_errors(plugin, problem, theta, covariance)
