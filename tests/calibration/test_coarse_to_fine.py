@@ -24,7 +24,7 @@ import pytest
 import pfields as pf
 from pfields.calibration import calibrate, perturb_field, warm
 from pfields.calibration import fit as fit_module
-from pfields.calibration.implicit import _STATE, implicit_residuals
+from pfields.calibration.implicit import _STATE, _state_key, implicit_residuals
 from pfields.calibration.prepare import ROUNDING_FIT, TOLERANCE, best_starts
 from pfields.calibration.problem import INVISIBLE_RESIDUAL, Samples
 
@@ -72,9 +72,7 @@ def test_trial_residuals_bound_the_exact_ones(name, monkeypatch):
     np.testing.assert_array_equal(bound[lost], INVISIBLE_RESIDUAL * weights[lost])
     # nothing of the bound is kept as the exact residuals or as the Jacobian's start
     monkeypatch.setattr(warm, "WARM_STEPS", 10)
-    assert samples.warm.get(_STATE, (None,))[0] is None or samples.warm[_STATE][0][-1] != (
-        moved.tobytes()
-    )
+    assert _state_key(problem, problem.raw(moved)) not in samples.warm.get(_STATE, {})
     again = implicit_residuals(problem, samples, moved)[0]
     np.testing.assert_allclose(again, exact, rtol=0, atol=1e-12)
 
@@ -90,7 +88,7 @@ def test_the_jacobian_from_a_trials_rays_equals_a_cold_one(name):
     moved[0] += 1e-3
     moved[2] += 1e-3  # a longer focal: every sample stays in view
     r_trial = implicit_residuals(problem, samples, moved, trial=True)[0]
-    assert samples.warm[_STATE][0][-1] == moved.tobytes()  # kept for the Jacobian
+    assert _state_key(problem, problem.raw(moved)) in samples.warm[_STATE]  # for the Jacobian
     r, jac = implicit_residuals(problem, samples, moved, jacobian=True)
     r_cold, jac_cold = implicit_residuals(problem, _fresh(samples), moved, jacobian=True)
     assert jac is not None
