@@ -319,7 +319,7 @@ def result_of(
     unc = fitted.uncertainty
     widening = HeldWidening.none(problem.size)
     if held_spread and unc.determined:
-        widening = held_widening(fitted.fit, theta, unc, held_spread)
+        widening = held_widening(fitted.fit, theta, unc, held_spread, fitted.point.theta)
     covariance = unc.covariance + widening.covariance
     covariance.setflags(write=False)
     stderr = standard_errors(plugin, problem, theta, covariance)
