@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 import pfields as pf
@@ -37,3 +38,23 @@ def test_kept_values_are_per_model_and_parameters() -> None:
     assert other != first
     assert other == pytest.approx(1.0 / 1.9, rel=1e-7)
     assert central_scale(pf.Pinhole, {}) == pytest.approx(1.0, rel=1e-7)
+
+
+def test_raced_solutions_of_one_basin_are_solved_once():
+    """``prepare.distinct_solutions``: the best (and its race iterate) first, each other
+    solution once, those within ``SAME_SOLUTION`` of an earlier one dropped."""
+    from pfields.calibration.prepare import SAME_SOLUTION, distinct_solutions
+
+    best = np.array([0.1, -0.2, 6.0, 160.0])
+    iterate = best + np.array([0.0, 0.0, 0.0, 5e-3])  # the race's, before it went on
+    near_best = best * (1 + 0.5 * SAME_SOLUTION)
+    near_iterate = iterate + 0.5 * SAME_SOLUTION
+    other = best + np.array([0.0, 0.05, 0.0, 0.0])
+    near_other = other + 0.5 * SAME_SOLUTION * np.maximum(1.0, np.abs(other))
+    apart = best + np.array([2 * SAME_SOLUTION, 0.0, 0.0, 0.0])  # |θ| < 1: absolute 1e-6
+    kept = distinct_solutions([best, iterate], [near_best, near_iterate, other, near_other, apart])
+    assert len(kept) == 3
+    assert kept[0] is best
+    assert kept[1] is other
+    assert kept[2] is apart
+    assert distinct_solutions([best, iterate], []) == [best]

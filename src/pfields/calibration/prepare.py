@@ -88,6 +88,8 @@ RACE_DAMPING_FALL = 0.01
 #: A raced start whose residuals' RMS (radians) is below this is in the basin of an exact
 #: fit: the race ends and it goes on (noisy fields never get there; their race runs on).
 BASIN_RMS = 1e-3
+#: Raced solutions that agree within this relative difference are one (``distinct_solutions``).
+SAME_SOLUTION = 1e-6
 #: A fit whose residuals are this small (radians, RMS) ends the search over starts.
 EXACT_FIT = 1e-10
 #: Residuals this small (radians, RMS) are rounding: a solve stops there as converged
@@ -441,7 +443,27 @@ def _race(setup: Setup, fit: ImageFit, starts: list[F64]) -> list[F64]:
             theta = solution.theta
     if basin:
         return [theta]
-    return [theta] + [t for _, t, _ in raced[1:]]
+    return distinct_solutions([theta, raced[0][1]], [t for _, t, _ in raced[1:]])
+
+
+def distinct_solutions(best: list[F64], others: list[F64]) -> list[F64]:
+    """``best[0]`` and the ``others`` that are not the same solution as an earlier one.
+
+    Raced starts of a noisy field often end at one point (the same basin): solving each
+    again on the finer grid spent the budget three times on one solution (session 33: a
+    thin-prism and a rad-tan fit of the bound study ran out of evaluations so). Two
+    solutions are the same when every parameter agrees within ``SAME_SOLUTION`` relative
+    (of ``max(1, |θ|)``). ``best`` holds the best solution first and any earlier iterate of
+    it (the race's, before it was continued); only ``best[0]`` is returned of them.
+    """
+    kept, seen = [best[0]], list(best)
+    for theta in others:
+        if not any(
+            np.all(np.abs(theta - k) <= SAME_SOLUTION * np.maximum(1.0, np.abs(k))) for k in seen
+        ):
+            kept.append(theta)
+            seen.append(theta)
+    return kept
 
 
 @dataclasses.dataclass(frozen=True)
