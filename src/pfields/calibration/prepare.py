@@ -103,7 +103,9 @@ def is_constant(samples: Samples) -> bool:
     """Whether the samples' up vectors and latitudes are all equal, to ``CONSTANT_FIELD``."""
     if samples.count == 0:
         return True
-    spread = max(float(np.ptp(samples.latitude)), float(np.ptp(samples.up, axis=0).max()))
+    # the up components as contiguous rows (``Samples.up_x``, kept for the residuals): NumPy's
+    # reduction over the first axis of the ``(N, 2)`` array is a strided loop, ~50× slower
+    spread = max(float(np.ptp(s)) for s in (samples.latitude, samples.up_x, samples.up_y))
     return spread <= CONSTANT_FIELD
 
 
