@@ -272,10 +272,11 @@ class ImageFit:
     def uncertainty(self, point: ImagePoint) -> Uncertainty:
         """The sandwich covariance at ``point`` (evaluated with its Jacobian)."""
         assert point.jacobian is not None
+        data_hessian = point.data_hessian  # the solver's: not formed again for the correction
         correlation, score = correlated_score(
-            self.samples, point.influence, point.jacobian, point.curvature_weight
+            self.samples, point.influence, point.jacobian, point.curvature_weight, data_hessian
         )
-        hessian = point.data_hessian.copy()
+        hessian = data_hessian.copy()
         if self.active_priors and point.prior_jacobian is not None:
             assert self.prior_weight is not None
             pj = point.prior_jacobian

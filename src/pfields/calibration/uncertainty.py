@@ -127,12 +127,30 @@ def _block(samples: Samples) -> int:
     return 1 if points <= 2 * MAX_CELLS else math.ceil(math.sqrt(points / MAX_CELLS))
 
 
+def _cell_shape(samples: Samples, block: int) -> tuple[int, int]:
+    """The cells' shape ``(R', C')``."""
+    assert samples.grid_shape is not None
+    height, width = samples.grid_shape
+    return -(-height // block), -(-width // block)
+
+
+def _every_point(samples: Samples) -> bool:
+    """The samples are every grid point, in row-major order (the cells need no index)."""
+    assert samples.grid_shape is not None
+    return samples.count == samples.grid_shape[0] * samples.grid_shape[1]
+
+
+#: The cells' index of ``_cells``: each sample's flat cell (None where the samples are every
+#: grid point, ``_every_point``: none needed) and the cells' shape.
+_Index = tuple[NDArray[np.intp] | None, tuple[int, int]]
+
+
 def _cell_index(samples: Samples, block: int) -> tuple[NDArray[np.intp], tuple[int, int]]:
     """Each sample's flat cell index and the cells' shape ``(R', C')``."""
     assert samples.grid is not None
     assert samples.grid_shape is not None
-    height, width = samples.grid_shape
-    shape = (-(-height // block), -(-width // block))
+    width = samples.grid_shape[1]
+    shape = _cell_shape(samples, block)
     rows, cols = samples.grid[:, 0], samples.grid[:, 1]
     if block == 1:
         flat: NDArray[np.intp] = rows * width + cols
@@ -145,36 +163,38 @@ def _cells(
     samples: Samples,
     values: F64,
     block: int,
-    index: tuple[NDArray[np.intp], tuple[int, int]] | None = None,
+    index: _Index | None = None,
 ) -> tuple[F64, F64]:
     """``(..., 2N)`` sample values → sums per cell ``(..., 2, R', C')`` and counts ``(R', C')``.
 
     A cell is ``block × block`` grid points; cells without samples hold 0. ``index`` is
-    ``_cell_index(samples, block)`` when already known.
+    ``_cell_index(samples, block)`` when already known (needed only when the samples are
+    not every grid point: ``_every_point``).
     """
     n = samples.count
     lead = values.shape[:-1]
-    flat, shape = _cell_index(samples, block) if index is None else index
+    shape = _cell_shape(samples, block)
     size = shape[0] * shape[1]
     pair = values.reshape(-1, n)  # (K, N): every lead index and channel, in order
-    if block == 1:
-        out = np.zeros((pair.shape[0], size))
-        present: F64 = np.zeros(size)
-        if n == size:  # every grid point, in row-major order: no scatter
-            out[:] = pair
-            present[:] = 1.0
-        else:
-            out[:, flat] = pair
-            present[flat] = 1.0
-        return out.reshape(*lead, 2, *shape), present.reshape(shape)
     assert samples.grid_shape is not None
     height, width = samples.grid_shape
-    if n == height * width:  # every grid point, in row-major order: sums of blocks
+    if _every_point(samples):  # every grid point, in row-major order: no scatter
+        if block == 1:
+            return pair.reshape(*lead, 2, *shape).copy(), np.ones(shape)
         rows = np.arange(0, height, block)
         cols = np.arange(0, width, block)
         sums = _block_sums(pair.reshape(-1, height, width), block)
         counts = np.outer(np.diff(rows, append=height), np.diff(cols, append=width))
         return sums.reshape(*lead, 2, *shape), counts.astype(np.float64)
+    flat = index[0] if index is not None else None
+    if flat is None:
+        flat = _cell_index(samples, block)[0]
+    if block == 1:
+        out = np.zeros((pair.shape[0], size))
+        present: F64 = np.zeros(size)
+        out[:, flat] = pair
+        present[flat] = 1.0
+        return out.reshape(*lead, 2, *shape), present.reshape(shape)
     sums = np.empty((pair.shape[0], size))
     for k in range(pair.shape[0]):
         sums[k] = np.bincount(flat, weights=pair[k], minlength=size)
@@ -256,17 +276,24 @@ def estimate_correlation(
     if jacobian is None:
         return _estimate(samples, influence, None)[0]
     weights = np.ones(jacobian.shape[0]) if curvature_weight is None else curvature_weight
-    return _estimate(samples, influence, (jacobian, weights))[0]
+    return _estimate(samples, influence, (jacobian, weights, None))[0]
 
 
 def correlated_score(
-    samples: Samples, influence: F64, jacobian: F64, curvature_weight: F64
+    samples: Samples,
+    influence: F64,
+    jacobian: F64,
+    curvature_weight: F64,
+    hessian: F64 | None = None,
 ) -> tuple[ResidualCorrelation, F64]:
     """The residuals' correlation and the ``B`` of the Jacobian, in one pass.
 
     ``estimate_correlation`` and then ``score_covariance``, the cells' index shared.
+    ``hessian``: ``Jᵀ diag(ψ') J`` when the caller holds it (the fit's point does:
+    ``ImagePoint.data_hessian``), else formed here.
     """
-    correlation, index = _estimate(samples, influence, (jacobian, curvature_weight))
+    fit = (jacobian, curvature_weight, hessian)
+    correlation, index = _estimate(samples, influence, fit)
     cells = None
     if index is not None and correlation.lags > 0:
         cells = _cells(samples, jacobian.T, correlation.block, index)
@@ -274,14 +301,20 @@ def correlated_score(
 
 
 def _estimate(
-    samples: Samples, influence: F64, fit: tuple[F64, F64] | None
-) -> tuple[ResidualCorrelation, tuple[NDArray[np.intp], tuple[int, int]] | None]:
+    samples: Samples, influence: F64, fit: tuple[F64, F64, F64 | None] | None
+) -> tuple[ResidualCorrelation, _Index | None]:
+    """The correlation and the cells' index (None: not on the grid, or independent).
+
+    ``fit``: the Jacobian, the curvature weights and ``Jᵀ diag(ψ') J`` (None: formed here).
+    """
     n = samples.count
     exact = not bool(np.abs(influence).max(initial=0.0) > EXACT)
     if samples.grid is None or samples.grid_shape is None or n < 4 or exact:
         return _independent(influence, n, samples.stride), None
     block = _block(samples)
-    index = _cell_index(samples, block)
+    index: _Index = (None, _cell_shape(samples, block))
+    if not _every_point(samples):
+        index = _cell_index(samples, block)
     images, counts = _cells(samples, influence, block, index)
     mask = (counts > 0).astype(np.float64)
     shape = mask.shape
@@ -302,10 +335,12 @@ def _estimate(
     window = np.clip(2.0 - radius / max(length, 1), 0.0, 1.0)
     kernel *= window
     if fit is not None:
-        jacobian, weights = fit
+        jacobian, weights, hessian = fit
         jw_t = jacobian.T * np.sqrt(weights)  # (P, 2N): rows, as the cells take them
         sums = _cells(samples, jw_t, block, index)[0]
-        kernel += _projection_correction(samples, sums, jw_t @ jw_t.T, mask, window, kernel)
+        if hessian is None:
+            hessian = jw_t @ jw_t.T
+        kernel += _projection_correction(samples, sums, hessian, mask, window, kernel)
     # n_eff = N · (variance per sample) / (long-run variance per sample)
     per_sample = float(influence @ influence) / n
     per_cell = n / float(mask.sum())
