@@ -135,6 +135,39 @@ def test_robust_rows_are_the_numpy_route(kernels, loss, with_jacobian) -> None:
     np.testing.assert_array_equal(hessian, hessian.T)
 
 
+@pytest.mark.parametrize("with_jacobian", [False, True])
+def test_robust_rows_do_not_depend_on_the_threads(kernels, with_jacobian) -> None:
+    """Chunks of ``solver._CHUNK`` residuals (the last one partial) over one, two or three
+    threads: the same bits (each chunk's sums in its own slot, added in order), and the
+    NumPy route's numbers to rounding."""
+    rng = np.random.default_rng(5)
+    m, p = 2 * solver._CHUNK + 1234, 5
+    r = rng.standard_t(3, m) * 0.03
+    jac = np.ascontiguousarray(rng.normal(size=(p, m))).T if with_jacobian else None
+    results = []
+    try:
+        for count in (1, 2, 3):
+            compiled.set_threads(count)
+            results.append(solver.robust_normal(r, jac, "cauchy", 0.05))
+    finally:
+        compiled.set_threads(None)
+    with numpy_route():
+        want = solver.robust_normal(r, jac, "cauchy", 0.05)
+    for got in results:
+        assert got[0] == results[0][0]
+        np.testing.assert_array_equal(got[1], results[0][1])
+        np.testing.assert_array_equal(got[2], results[0][2])
+        assert got[0] == pytest.approx(want[0], rel=1e-13)
+        if jac is None:
+            assert got[3] is None
+            continue
+        assert got[3] is not None
+        assert want[3] is not None
+        for a, b, first in zip(got[3], want[3], results[0][3], strict=True):  # type: ignore[arg-type]
+            np.testing.assert_array_equal(a, first)
+            np.testing.assert_allclose(a, b, rtol=0, atol=RELATIVE * np.abs(b).max())
+
+
 @pytest.mark.parametrize("loss", LOSSES)
 def test_robust_rows_keep_nan(kernels, loss) -> None:
     """A NaN residual (a trial the camera overflows at) stays NaN where NumPy's does."""
@@ -158,8 +191,11 @@ def test_the_cauchy_cost_of_products_is_the_sum_of_log1p(kernels, spread) -> Non
     r = rng.standard_t(3, 10_000) * spread
     r[5000:5008] = 1e100  # a group whose product overflows
     r[7000] = 4e-153  # z underflows to 0 in a product group
-    d1, curvature, both, total = np.empty(r.size), np.empty(r.size), np.zeros((0, 1)), np.zeros(1)
-    kernels.robust_rows(0, r.size, r, np.zeros((0, r.size)), 3, 0.05, d1, curvature, both, total)
+    d1, curvature = np.empty(r.size), np.empty(r.size)
+    both, total = np.zeros((1, 0, 1)), np.zeros(1)  # one chunk of every residual
+    chunk = r.size
+    args = (r, np.zeros((0, r.size)), 3, 0.05, chunk, d1, curvature, both, total)
+    kernels.robust_rows(0, 1, *args)
     z = (r / 0.05) ** 2
     want = np.log1p(z)
     assert total[0] == pytest.approx(float(want.sum()), rel=3.1e-14, abs=0.0)
@@ -193,10 +229,14 @@ def test_an_every_pixel_calibrate_is_the_numpy_routes(kernels) -> None:
 def test_the_default_grid_and_small_problems_take_the_numpy_route(monkeypatch) -> None:
     """Below ``MIN_SAMPLES`` (the default grid of 4 096 pixels always): no kernel runs."""
     calls: list[str] = []
-    original = solver.KERNELS.run
-    monkeypatch.setattr(
-        solver.KERNELS, "run", lambda name, *a: calls.append(name) or original(name, *a)
-    )
+    for method in ("run", "run_rows"):
+        original = getattr(solver.KERNELS, method)
+
+        def logged(name, *a, original=original):
+            calls.append(name)
+            return original(name, *a)
+
+        monkeypatch.setattr(solver.KERNELS, method, logged)
     calibrate(noisy_field(320))
     assert not calls
     assert solver.MIN_SAMPLES > 4096

@@ -1,8 +1,10 @@
 """The numba kernels of the calibration: import only through ``solver.KERNELS``.
 
 Importing this module imports numba (``pip install "pfields[fast]"``). Two kernels, each
-over a range ``(start, stop, ...)`` of its samples so that a two-thread runner can split
-them (``robust_rows`` adds into its sums: a split needs one set of them per thread):
+over a range ``(start, stop, ...)`` of its rows so that the two-thread runner
+(``Kernels.run_rows``) can split them: ``pinhole_rows``' rows are samples,
+``robust_rows``' are chunks of residuals, each chunk's sums in a slot of its own (so the
+sums' order, and their bits, do not depend on the split):
 
 - ``pinhole_rows``: the pinhole's residuals and, on request, their Jacobian rows — the
   NumPy route ``pinhole._block`` per sample, in one pass;
@@ -197,14 +199,35 @@ def _robust(
     jac_t: Any,
     loss: int,
     scale: float,
+    chunk: int,
     d1: Any,
     curvature: Any,
     both: Any,
     cost: Any,
 ) -> None:
-    # ``both`` += [J_bᵀ W J_b | J_bᵀ ψ_b] (upper triangle of the first block, P × (P + 1)),
-    # ``cost[0]`` += Σ ρ of rows start:stop (not yet times ½ C²); d1, curvature written.
-    # jac_t of 0 rows: the weights and the cost alone.
+    # Chunks start:stop of ``chunk`` residuals (a multiple of _BLOCK), chunk c the residuals
+    # c·chunk … (c + 1)·chunk − 1: ``both[c]`` += [J_cᵀ W J_c | J_cᵀ ψ_c] (the upper
+    # triangle of the first block, P × (P + 1)), ``cost[c]`` = Σ ρ of its residuals (not
+    # yet times ½ C²); d1, curvature written. jac_t of 0 rows: the weights and the cost.
+    m = residuals.shape[0]
+    for c in range(start, stop):
+        cost[c] = _robust_chunk_jit(
+            c * chunk, min(m, (c + 1) * chunk), residuals, jac_t, loss, scale, d1, curvature, both[c]
+        )
+
+
+def _robust_chunk(
+    start: int,
+    stop: int,
+    residuals: Any,
+    jac_t: Any,
+    loss: int,
+    scale: float,
+    d1: Any,
+    curvature: Any,
+    both: Any,
+) -> float:
+    # One chunk of ``_robust``: its sums into ``both`` (P × (P + 1)), its Σ ρ returned.
     size = jac_t.shape[0]
     inverse = 1.0 / scale
     total = 0.0
@@ -232,11 +255,12 @@ def _robust(
             for i in range(k1 - k0):
                 s += row_a[i] * g_b[i] * r_b[i]
             both[a, size] += s
-    cost[0] += total
+    return total
 
 
 _angle_jit = jit(_angle)
 _weights_jit = jit(_weights)
 _cauchy_block_jit = jit(_cauchy_block)
+_robust_chunk_jit = jit(_robust_chunk)
 pinhole_rows = jit(_pinhole)
 robust_rows = jit(_robust)

@@ -74,6 +74,10 @@ KERNELS = Kernels("pfields.calibration._compiled_kernels")
 #: kernels, ~0.5–1 s, repaid by some 20 every-pixel fits of 320²). The choice depends on
 #: the call alone, so the same call gives the same bits in every process.
 MIN_SAMPLES = 1 << 15
+#: Residuals per chunk of ``robust_rows`` (a multiple of its blocks of 2 048): each
+#: chunk's sums in a slot of their own, added in order after the two threads have run,
+#: so the bits do not depend on the threads.
+_CHUNK = 1 << 14
 #: ``robust_rows``' codes of the losses.
 _LOSS_CODES = {"linear": 0, "huber": 1, "soft_l1": 2, "cauchy": 3, "arctan": 4}
 
@@ -158,9 +162,11 @@ def robust_normal(
     One pass in blocks of ``_BLOCK`` residuals: the weights of a block, then its
     contributions to ``JᵀWJ`` and ``Jᵀψ`` while it is in cache. The same numbers as
     ``loss_weights`` and the whole-length products, to rounding. From ``2 × MIN_SAMPLES``
-    residuals on, the compiled kernel ``robust_rows`` when numba is installed (equal to
-    this route to rounding: the sums are taken in another order, and a noisy block's
-    Cauchy cost is a logarithm of products, within 3.1e-14 of the sum of ``log1p``).
+    residuals on, the compiled kernel ``robust_rows`` when numba is installed, on the
+    kernels' threads in chunks of ``_CHUNK`` residuals (equal to this route to rounding:
+    the sums are taken in another order — the same for any thread count — and a noisy
+    block's Cauchy cost is a logarithm of products, within 3.1e-14 of the sum of
+    ``log1p``).
     """
     m = residuals.shape[0]
     d1, curvature = np.empty(m), np.empty(m)
@@ -168,16 +174,18 @@ def robust_normal(
     both = np.zeros((size, size + 1))  # [JᵀWJ | Jᵀψ]
     if m >= 2 * MIN_SAMPLES and loss in _LOSS_CODES:
         jac_t = np.zeros((0, m)) if jacobian is None else jacobian.T
-        total = np.zeros(1)
-        arguments = (0, m, residuals, jac_t, _LOSS_CODES[loss], scale, d1, curvature, both, total)
-        if KERNELS.run("robust_rows", *arguments):
-            cost = 0.5 * scale * scale * float(total[0])
+        chunks = -(-m // _CHUNK)
+        parts, totals = np.zeros((chunks, size, size + 1)), np.zeros(chunks)
+        code = _LOSS_CODES[loss]
+        arguments = (residuals, jac_t, code, scale, _CHUNK, d1, curvature, parts, totals)
+        if KERNELS.run_rows("robust_rows", chunks, *arguments):
+            cost = 0.5 * scale * scale * float(totals.sum())
             if jacobian is None:
                 return cost, d1, curvature, None
+            both = parts.sum(axis=0)
             upper = np.triu(both[:, :size])
             hessian = upper + np.triu(upper, 1).T
             return cost, d1, curvature, (hessian, both[:, size].copy())
-        both[:] = 0.0  # the NumPy route from nothing
     weighted = np.empty((size + 1, min(m, _BLOCK)))
     cost = 0.0
     for k0 in range(0, m, _BLOCK):
