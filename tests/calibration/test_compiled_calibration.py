@@ -21,7 +21,7 @@ import pytest
 import pfields as pf
 import pfields.calibration as calibration_package
 from pfields import _compiled as compiled
-from pfields.calibration import calibrate, perturb_field, solver
+from pfields.calibration import calibrate, perturb_field, solver, uncertainty
 from pfields.calibration import pinhole as pinhole_module
 from pfields.calibration.problem import Problem
 from pfields.calibration.samples import make_samples
@@ -201,6 +201,60 @@ def test_the_cauchy_cost_of_products_is_the_sum_of_log1p(kernels, spread) -> Non
     assert total[0] == pytest.approx(float(want.sum()), rel=3.1e-14, abs=0.0)
     if spread < 1e-2:  # every block below PRODUCT_MEAN but the overflowing one's: log1p
         assert np.mean(np.minimum(z[:2048], 1.0)) < kernels.PRODUCT_MEAN
+
+
+@pytest.mark.parametrize(("height", "width", "block"), [(61, 47, 3), (40, 40, 5), (33, 70, 4)])
+def test_cell_rows_are_the_numpy_route(kernels, height, width, block) -> None:
+    """The covariance's cells of ``J`` and ``√ψ' J`` over every grid point (the last cells
+    of a row or column partial): the block sums of the NumPy route to rounding, and the
+    same bits on one, two or three threads."""
+    cam = pf.Pinhole.from_degrees(width, height, vfov_deg=70, roll_deg=5)
+    samples = make_samples(pf.perspective_field(cam), None, None, None, 0.5)
+    assert uncertainty._every_point(samples)
+    rng = np.random.default_rng(2)
+    m = 2 * samples.count
+    jacobian = np.ascontiguousarray(rng.normal(size=(6, m))).T
+    weights = rng.uniform(0.0, 1.0, m)
+    hessian = np.eye(6)
+    index = (None, uncertainty._cell_shape(samples, block))
+    got = []
+    try:
+        for count in (1, 2, 3):
+            compiled.set_threads(count)
+            cells = uncertainty._jacobian_cells(samples, jacobian, weights, block, index, hessian)
+            got.append(cells)
+    finally:
+        compiled.set_threads(None)
+    with numpy_route():
+        want = uncertainty._jacobian_cells(samples, jacobian, weights, block, index, hessian)
+    for cells in got:
+        for a, b, first in zip(cells, want, got[0], strict=True):
+            np.testing.assert_array_equal(a, first)
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
+    plain = uncertainty._cells(samples, jacobian.T, block)[0]
+    np.testing.assert_allclose(got[0][0], plain, rtol=0, atol=1e-13 * np.abs(plain).max())
+    scaled = uncertainty._cells(samples, jacobian.T * np.sqrt(weights), block)[0]
+    np.testing.assert_allclose(got[0][1], scaled, rtol=0, atol=1e-13 * np.abs(scaled).max())
+
+
+def test_the_covariance_with_the_kernels_is_the_numpy_routes(kernels) -> None:
+    """``correlated_score`` of an every-pixel fit (cells of 3 × 3 grid points): the same
+    correlation and ``B`` to rounding with the kernels' cells and the fit's ``JᵀWJ``."""
+    cam = pf.Pinhole.from_degrees(150, 130, vfov_deg=70, roll_deg=5, pitch_deg=-15)
+    samples = field_samples(cam)
+    rng = np.random.default_rng(4)
+    m = 2 * samples.count
+    influence = 0.02 * rng.standard_normal(m)
+    jacobian = np.ascontiguousarray(rng.normal(size=(5, m))).T
+    weights = rng.uniform(0.2, 1.0, m)
+    jw = jacobian * np.sqrt(weights)[:, None]
+    hessian = jw.T @ jw
+    got = uncertainty.correlated_score(samples, influence, jacobian, weights, hessian)
+    with numpy_route():
+        want = uncertainty.correlated_score(samples, influence, jacobian, weights)
+    assert got[0].block == want[0].block == 3
+    np.testing.assert_allclose(got[0].kernel, want[0].kernel, rtol=1e-10, atol=1e-22)
+    np.testing.assert_allclose(got[1], want[1], rtol=1e-10)
 
 
 def noisy_field(size: int = 160) -> pf.PerspectiveField:

@@ -11,7 +11,11 @@ sums' order, and their bits, do not depend on the split):
 - ``robust_rows``: the robust loss's weights and its share of ``Jᵀ W J``, ``Jᵀ ψ`` and the
   cost — the NumPy route ``solver.robust_normal`` (``loss_weights`` and one product a
   block); the Cauchy cost of a noisy block as logarithms of products of ``1 + z``
-  (``_cauchy_block``: within 3.1e-14 of the sum of ``log1p``).
+  (``_cauchy_block``: within 3.1e-14 of the sum of ``log1p``);
+- ``cell_rows``: the covariance's sums of the Jacobian and of the weighted Jacobian
+  ``√ψ' J`` over ``block × block`` cells of every grid point, in one pass over ``J``
+  (rows: rows of cells) — the NumPy route ``uncertainty._jacobian_cells`` (a weighted
+  copy of ``J`` and two passes of block sums).
 
 Those NumPy routes are the reference; ``tests/calibration/test_compiled_calibration.py``
 holds the kernels equal to them (to rounding: ``atan2`` is
@@ -26,7 +30,7 @@ from typing import Any
 
 from .._numba import atan2_nonnegative_x, jit
 
-__all__ = ["pinhole_rows", "robust_rows"]
+__all__ = ["cell_rows", "pinhole_rows", "robust_rows"]
 
 #: Loss codes of ``robust_rows`` (``solver._LOSS_CODES`` maps the names to them).
 LINEAR, HUBER, SOFT_L1, CAUCHY, ARCTAN = 0, 1, 2, 3, 4
@@ -211,9 +215,8 @@ def _robust(
     # yet times ½ C²); d1, curvature written. jac_t of 0 rows: the weights and the cost.
     m = residuals.shape[0]
     for c in range(start, stop):
-        cost[c] = _robust_chunk_jit(
-            c * chunk, min(m, (c + 1) * chunk), residuals, jac_t, loss, scale, d1, curvature, both[c]
-        )
+        k0, k1 = c * chunk, min(m, (c + 1) * chunk)
+        cost[c] = _robust_chunk_jit(k0, k1, residuals, jac_t, loss, scale, d1, curvature, both[c])
 
 
 def _robust_chunk(
@@ -258,9 +261,45 @@ def _robust_chunk(
     return total
 
 
+def _cell_rows(
+    start: int,
+    stop: int,
+    values: Any,
+    root: Any,
+    block: int,
+    height: int,
+    width: int,
+    sums: Any,
+    weighted: Any,
+) -> None:
+    # Rows start:stop of the cells. ``values`` (K, 2·H·W): channel c's grid point (r, col)
+    # at c·H·W + r·W + col; ``root`` (2·H·W,): √ψ'; ``sums``, ``weighted`` (K, 2, R', C'),
+    # zero on entry: each cell's Σ values and Σ values·root (the last cells of a row or
+    # column may be partial).
+    count = height * width
+    cells = sums.shape[3]
+    for cr in range(start, stop):
+        r0, r1 = cr * block, min(height, (cr + 1) * block)
+        for k in range(values.shape[0]):
+            for c in range(2):
+                for r in range(r0, r1):
+                    row = c * count + r * width
+                    for cc in range(cells):
+                        c0, c1 = row + cc * block, row + min(width, (cc + 1) * block)
+                        plain = 0.0
+                        scaled = 0.0
+                        for i in range(c0, c1):
+                            v = values[k, i]
+                            plain += v
+                            scaled += v * root[i]
+                        sums[k, c, cr, cc] += plain
+                        weighted[k, c, cr, cc] += scaled
+
+
 _angle_jit = jit(_angle)
 _weights_jit = jit(_weights)
 _cauchy_block_jit = jit(_cauchy_block)
 _robust_chunk_jit = jit(_robust_chunk)
 pinhole_rows = jit(_pinhole)
 robust_rows = jit(_robust)
+cell_rows = jit(_cell_rows)

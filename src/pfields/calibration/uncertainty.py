@@ -293,24 +293,25 @@ def correlated_score(
     ``ImagePoint.data_hessian``), else formed here.
     """
     fit = (jacobian, curvature_weight, hessian)
-    correlation, index = _estimate(samples, influence, fit)
-    cells = None
-    if index is not None and correlation.lags > 0:
+    correlation, index, cells = _estimate(samples, influence, fit)
+    if cells is None and index is not None and correlation.lags > 0:
         cells = _cells(samples, jacobian.T, correlation.block, index)
     return correlation, score_covariance(correlation, samples, jacobian, cells)
 
 
 def _estimate(
     samples: Samples, influence: F64, fit: tuple[F64, F64, F64 | None] | None
-) -> tuple[ResidualCorrelation, _Index | None]:
-    """The correlation and the cells' index (None: not on the grid, or independent).
+) -> tuple[ResidualCorrelation, _Index | None, tuple[F64, F64] | None]:
+    """The correlation, the cells' index and the cells of the Jacobian, when computed.
 
     ``fit``: the Jacobian, the curvature weights and ``Jᵀ diag(ψ') J`` (None: formed here).
+    The index is None off the grid (or for independent residuals); the Jacobian's cells
+    (its sums per cell and the counts, as ``_cells``) are None without ``fit``.
     """
     n = samples.count
     exact = not bool(np.abs(influence).max(initial=0.0) > EXACT)
     if samples.grid is None or samples.grid_shape is None or n < 4 or exact:
-        return _independent(influence, n, samples.stride), None
+        return _independent(influence, n, samples.stride), None, None
     block = _block(samples)
     index: _Index = (None, _cell_shape(samples, block))
     if not _every_point(samples):
@@ -320,7 +321,7 @@ def _estimate(
     shape = mask.shape
     half = min(shape) // 2
     if half < 2:
-        return _independent(influence, n, samples.stride), None
+        return _independent(influence, n, samples.stride), None, None
     # the window: the first lag at which the pooled axis correlation drops below 0.05
     profile = 0.5 * (
         axis_profile(images, mask, -1, half + 1) + axis_profile(images, mask, -2, half + 1)
@@ -334,12 +335,11 @@ def _estimate(
     radius = np.hypot(d[:, None], d[None, :])
     window = np.clip(2.0 - radius / max(length, 1), 0.0, 1.0)
     kernel *= window
+    jacobian_cells = None
     if fit is not None:
         jacobian, weights, hessian = fit
-        jw_t = jacobian.T * np.sqrt(weights)  # (P, 2N): rows, as the cells take them
-        sums = _cells(samples, jw_t, block, index)[0]
-        if hessian is None:
-            hessian = jw_t @ jw_t.T
+        plain, sums, hessian = _jacobian_cells(samples, jacobian, weights, block, index, hessian)
+        jacobian_cells = (plain, counts)
         kernel += _projection_correction(samples, sums, hessian, mask, window, kernel)
     # n_eff = N · (variance per sample) / (long-run variance per sample)
     per_sample = float(influence @ influence) / n
@@ -349,7 +349,43 @@ def _estimate(
     correlation = ResidualCorrelation(
         kernel, length, samples.stride, block, min(effective, float(n)), limited
     )
-    return correlation, index
+    return correlation, index, jacobian_cells
+
+
+def _jacobian_cells(
+    samples: Samples,
+    jacobian: F64,
+    weights: F64,
+    block: int,
+    index: _Index,
+    hessian: F64 | None,
+) -> tuple[F64, F64, F64]:
+    """The cells' sums of ``J`` and of ``√ψ' J`` (each ``(P, 2, R', C')``), and ``H``.
+
+    ``H = Jᵀ diag(ψ') J``: ``hessian``, or formed here when None. From
+    ``solver.MIN_SAMPLES`` samples on, every grid point in cells of more than one, the
+    compiled kernel ``cell_rows`` when numba is installed: one pass over ``J`` on the
+    kernels' threads (the same sums to rounding, each cell's in another order), instead
+    of a weighted copy of ``J`` and two passes of block sums.
+    """
+    from .solver import KERNELS, MIN_SAMPLES
+
+    jac_t = jacobian.T  # (P, 2N): rows, as the cells take them
+    root = np.sqrt(weights)
+    big = samples.count >= MIN_SAMPLES and block > 1
+    if hessian is not None and big and _every_point(samples):
+        assert samples.grid_shape is not None
+        height, width = samples.grid_shape
+        shape = (jac_t.shape[0], 2, *_cell_shape(samples, block))
+        plain, scaled = np.zeros(shape), np.zeros(shape)
+        arguments = (jac_t, root, block, height, width, plain, scaled)
+        if KERNELS.run_rows("cell_rows", shape[2], *arguments):
+            return plain, scaled, hessian
+    plain = _cells(samples, jac_t, block, index)[0]
+    weighted = jac_t * root
+    if hessian is None:
+        hessian = weighted @ weighted.T
+    return plain, _cells(samples, weighted, block, index)[0], hessian
 
 
 def _projection_correction(
