@@ -3,11 +3,12 @@
 The case of ``benchmarks/fields.py --carried`` (a 320² pinhole field, vfov 70°, roll 10°,
 pitch −20°, principal point off-centre, ``perturb_field(..., sigma_px=8)``, every pixel):
 ``--repeat`` calls in one process, each part's wall-clock and CPU time (the parts are wrapped where
-``calibrate`` calls them; nothing else changes), medians over the calls. The
-parts: validation and sampling (``prepare``), the start on the default grid
-(``best_starts``: the closed-form candidates and their solve on 4096 pixels), the solve on
-every pixel, its covariance (``ImageFit.uncertainty``), the model check and the rest of the
-diagnostics. ``--baseline SRC``: the same table for another checkout's ``src`` (e.g. main's),
+``calibrate`` calls them; nothing else changes), medians over the calls. The parts:
+validation and sampling (``prepare``), the constant-field check (``is_constant``), the start
+on the default grid (``best_starts``: the closed-form candidates and their solve on 4096
+pixels), the solve on every pixel, its covariance (``ImageFit.uncertainty``), the model
+check and the rest of the diagnostics, and what is left of the call (the result).
+``--baseline SRC``: the same table for another checkout's ``src`` (e.g. main's),
 its calls taking turns with this one's (two processes, one call each per round), and the
 medians of the ratios per round. ``--numpy``: also this checkout with ``PFIELDS_COMPILED=0``
 (the NumPy routes, when numba is installed), in the same rounds.
@@ -31,12 +32,15 @@ from typing import Any
 
 PARTS = (
     ("prepare", "validation and sampling (prepare)"),
+    ("is_constant", "the constant-field check (is_constant)"),
     ("best_starts", "start on the default grid (best_starts)"),
     ("solve_image", "solve on every pixel, with its covariance (solve_image)"),
     ("uncertainty", "  of it: the covariance (ImageFit.uncertainty)"),
     ("diagnose", "diagnostics (diagnose)"),
     ("model_check", "  of it: the model check"),
 )
+#: The parts that do not overlap: the call's rest is its time less theirs.
+TOP = ("prepare", "is_constant", "best_starts", "solve_image", "diagnose")
 
 
 def worker() -> None:
@@ -63,6 +67,7 @@ def worker() -> None:
 
     for owner, name in (
         (solve, "prepare"),
+        (solve, "is_constant"),
         (solve, "best_starts"),
         (solve, "solve_image"),
         (fit.ImageFit, "uncertainty"),
@@ -154,6 +159,12 @@ def main() -> None:
             row += [f"{statistics.median(p[0] for p in parts):.1f}"]
             row += [f"{statistics.median(p[1] for p in parts):.1f}"]
         rows.append(row)
+    row = ["the rest (the result, held widening, warnings)"]
+    for key in sources:
+        for k, what in enumerate(("wall", "cpu")):
+            rest = [r[what] - sum(r["parts"].get(n, [0.0, 0.0])[k] for n in TOP) for r in runs[key]]
+            row += [f"{statistics.median(rest):.1f}"]
+    rows.append(row)
     row = ["**the whole call** (median)"]
     for key in sources:
         walls = [r["wall"] for r in runs[key]]
