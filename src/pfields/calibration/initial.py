@@ -136,9 +136,10 @@ def conic(
     if not (norm > 0 and math.isfinite(norm)):
         return None
     a /= norm
-    q = np.stack([(x - cx) / fx, (y - cy) / fy, one], axis=1)
-    r = q / np.linalg.norm(q, axis=1)[:, None]
-    if np.sum(samples.weight * np.sin(samples.latitude) * (r @ a)) < 0:
+    # the rays r = q/‖q‖, q = ((x − cx)/fx, (y − cy)/fy, 1), only for the sign of a·r
+    qx, qy = (x - cx) / fx, (y - cy) / fy
+    along = (qx * a[0] + qy * a[1] + a[2]) / np.sqrt(qx * qx + qy * qy + 1.0)
+    if np.sum(samples.weight * np.sin(samples.latitude) * along) < 0:
         a = -a
     if not problem.estimate_cx:
         cx += px
