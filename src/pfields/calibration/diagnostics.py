@@ -29,6 +29,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -268,6 +269,24 @@ class _Restricted:
     influence: F64
     data_cost: float
 
+    @functools.cached_property
+    def weighted(self) -> F64:
+        """``diag(ψ') J``, shape (2N, P): shared by every model's score test."""
+        out: F64 = self.jacobian * self.curvature_weight[:, None]
+        return out
+
+    @functools.cached_property
+    def information(self) -> F64:
+        """``Jᵀ diag(ψ') J`` of the fitted parameters, shape (P, P)."""
+        out: F64 = self.jacobian.T @ self.weighted
+        return out
+
+    @functools.cached_property
+    def score(self) -> F64:
+        """``Jᵀ ψ``, shape (P,)."""
+        out: F64 = self.jacobian.T @ self.influence
+        return out
+
 
 def _restricted(setup: Setup, fitted: Fitted) -> _Restricted | None:
     """The fit's residuals and Jacobian on a thinning of its samples (``SCORE_PIXELS``).
@@ -380,16 +399,15 @@ def _score_test(
         columns = _extra_columns(extended, theta, base, extra)
     if not np.isfinite(columns).all():
         return None
-    j, cw, psi = fit.jacobian, fit.curvature_weight, fit.influence
-    a_tt = j.T @ (j * cw[:, None])
-    a_et = columns.T @ (j * cw[:, None])
+    cw, psi = fit.curvature_weight, fit.influence
+    a_et = columns.T @ fit.weighted
     a_ee = columns.T @ (columns * cw[:, None])
     try:
-        k = np.linalg.solve(a_tt, a_et.T).T  # A_eθ A_θθ⁻¹
+        k = np.linalg.solve(fit.information, a_et.T).T  # A_eθ A_θθ⁻¹
     except np.linalg.LinAlgError:
         return None
     # the score of the extra parameters with the fitted ones partialled out
-    s_star = columns.T @ psi - k @ (j.T @ psi)
+    s_star = columns.T @ psi - k @ fit.score
     info = a_ee - k @ a_et.T
     step = -np.linalg.pinv(info, rcond=1e-10, hermitian=True) @ s_star
     reduction = 0.5 * float(s_star @ -step) / fit.data_cost if fit.data_cost > 0 else 0.0
