@@ -109,13 +109,14 @@ def diagnose(
     out += _unseparated(problem, fitted)
     out += _correlated(problem, correlation)
     out += _significance(problem, camera, stderr)
-    if fitted.uncertainty.correlation.limited and _inexact(fitted):
+    inexact = _inexact(fitted)
+    if fitted.uncertainty.correlation.limited and inexact:
         out.append(
             "the residuals are correlated over most of the image (beyond "
             f"{fitted.uncertainty.correlation.length_px:.0f} px): the standard errors are "
             "lower bounds"
         )
-    if check_model and _inexact(fitted):
+    if check_model and inexact:
         out += model_check(setup, fitted)
     return tuple(out)
 
