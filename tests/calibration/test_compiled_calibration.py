@@ -21,7 +21,7 @@ import pytest
 import pfields as pf
 import pfields.calibration as calibration_package
 from pfields import _compiled as compiled
-from pfields.calibration import calibrate, perturb_field, solver
+from pfields.calibration import calibrate, perturb_field, solver, uncertainty
 from pfields.calibration import pinhole as pinhole_module
 from pfields.calibration.problem import Problem
 from pfields.calibration.samples import make_samples
@@ -135,6 +135,39 @@ def test_robust_rows_are_the_numpy_route(kernels, loss, with_jacobian) -> None:
     np.testing.assert_array_equal(hessian, hessian.T)
 
 
+@pytest.mark.parametrize("with_jacobian", [False, True])
+def test_robust_rows_do_not_depend_on_the_threads(kernels, with_jacobian) -> None:
+    """Chunks of ``solver._CHUNK`` residuals (the last one partial) over one, two or three
+    threads: the same bits (each chunk's sums in its own slot, added in order), and the
+    NumPy route's numbers to rounding."""
+    rng = np.random.default_rng(5)
+    m, p = 2 * solver._CHUNK + 1234, 5
+    r = rng.standard_t(3, m) * 0.03
+    jac = np.ascontiguousarray(rng.normal(size=(p, m))).T if with_jacobian else None
+    results = []
+    try:
+        for count in (1, 2, 3):
+            compiled.set_threads(count)
+            results.append(solver.robust_normal(r, jac, "cauchy", 0.05))
+    finally:
+        compiled.set_threads(None)
+    with numpy_route():
+        want = solver.robust_normal(r, jac, "cauchy", 0.05)
+    for got in results:
+        assert got[0] == results[0][0]
+        np.testing.assert_array_equal(got[1], results[0][1])
+        np.testing.assert_array_equal(got[2], results[0][2])
+        assert got[0] == pytest.approx(want[0], rel=1e-13)
+        if jac is None:
+            assert got[3] is None
+            continue
+        assert got[3] is not None
+        assert want[3] is not None
+        for a, b, first in zip(got[3], want[3], results[0][3], strict=True):  # type: ignore[arg-type]
+            np.testing.assert_array_equal(a, first)
+            np.testing.assert_allclose(a, b, rtol=0, atol=RELATIVE * np.abs(b).max())
+
+
 @pytest.mark.parametrize("loss", LOSSES)
 def test_robust_rows_keep_nan(kernels, loss) -> None:
     """A NaN residual (a trial the camera overflows at) stays NaN where NumPy's does."""
@@ -158,13 +191,70 @@ def test_the_cauchy_cost_of_products_is_the_sum_of_log1p(kernels, spread) -> Non
     r = rng.standard_t(3, 10_000) * spread
     r[5000:5008] = 1e100  # a group whose product overflows
     r[7000] = 4e-153  # z underflows to 0 in a product group
-    d1, curvature, both, total = np.empty(r.size), np.empty(r.size), np.zeros((0, 1)), np.zeros(1)
-    kernels.robust_rows(0, r.size, r, np.zeros((0, r.size)), 3, 0.05, d1, curvature, both, total)
+    d1, curvature = np.empty(r.size), np.empty(r.size)
+    both, total = np.zeros((1, 0, 1)), np.zeros(1)  # one chunk of every residual
+    chunk = r.size
+    args = (r, np.zeros((0, r.size)), 3, 0.05, chunk, d1, curvature, both, total)
+    kernels.robust_rows(0, 1, *args)
     z = (r / 0.05) ** 2
     want = np.log1p(z)
     assert total[0] == pytest.approx(float(want.sum()), rel=3.1e-14, abs=0.0)
     if spread < 1e-2:  # every block below PRODUCT_MEAN but the overflowing one's: log1p
         assert np.mean(np.minimum(z[:2048], 1.0)) < kernels.PRODUCT_MEAN
+
+
+@pytest.mark.parametrize(("height", "width", "block"), [(61, 47, 3), (40, 40, 5), (33, 70, 4)])
+def test_cell_rows_are_the_numpy_route(kernels, height, width, block) -> None:
+    """The covariance's cells of ``J`` and ``√ψ' J`` over every grid point (the last cells
+    of a row or column partial): the block sums of the NumPy route to rounding, and the
+    same bits on one, two or three threads."""
+    cam = pf.Pinhole.from_degrees(width, height, vfov_deg=70, roll_deg=5)
+    samples = make_samples(pf.perspective_field(cam), None, None, None, 0.5)
+    assert uncertainty._every_point(samples)
+    rng = np.random.default_rng(2)
+    m = 2 * samples.count
+    jacobian = np.ascontiguousarray(rng.normal(size=(6, m))).T
+    weights = rng.uniform(0.0, 1.0, m)
+    hessian = np.eye(6)
+    index = (None, uncertainty._cell_shape(samples, block))
+    got = []
+    try:
+        for count in (1, 2, 3):
+            compiled.set_threads(count)
+            cells = uncertainty._jacobian_cells(samples, jacobian, weights, block, index, hessian)
+            got.append(cells)
+    finally:
+        compiled.set_threads(None)
+    with numpy_route():
+        want = uncertainty._jacobian_cells(samples, jacobian, weights, block, index, hessian)
+    for cells in got:
+        for a, b, first in zip(cells, want, got[0], strict=True):
+            np.testing.assert_array_equal(a, first)
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
+    plain = uncertainty._cells(samples, jacobian.T, block)[0]
+    np.testing.assert_allclose(got[0][0], plain, rtol=0, atol=1e-13 * np.abs(plain).max())
+    scaled = uncertainty._cells(samples, jacobian.T * np.sqrt(weights), block)[0]
+    np.testing.assert_allclose(got[0][1], scaled, rtol=0, atol=1e-13 * np.abs(scaled).max())
+
+
+def test_the_covariance_with_the_kernels_is_the_numpy_routes(kernels) -> None:
+    """``correlated_score`` of an every-pixel fit (cells of 3 × 3 grid points): the same
+    correlation and ``B`` to rounding with the kernels' cells and the fit's ``JᵀWJ``."""
+    cam = pf.Pinhole.from_degrees(150, 130, vfov_deg=70, roll_deg=5, pitch_deg=-15)
+    samples = field_samples(cam)
+    rng = np.random.default_rng(4)
+    m = 2 * samples.count
+    influence = 0.02 * rng.standard_normal(m)
+    jacobian = np.ascontiguousarray(rng.normal(size=(5, m))).T
+    weights = rng.uniform(0.2, 1.0, m)
+    jw = jacobian * np.sqrt(weights)[:, None]
+    hessian = jw.T @ jw
+    got = uncertainty.correlated_score(samples, influence, jacobian, weights, hessian)
+    with numpy_route():
+        want = uncertainty.correlated_score(samples, influence, jacobian, weights)
+    assert got[0].block == want[0].block == 3
+    np.testing.assert_allclose(got[0].kernel, want[0].kernel, rtol=1e-10, atol=1e-22)
+    np.testing.assert_allclose(got[1], want[1], rtol=1e-10)
 
 
 def noisy_field(size: int = 160) -> pf.PerspectiveField:
@@ -193,10 +283,14 @@ def test_an_every_pixel_calibrate_is_the_numpy_routes(kernels) -> None:
 def test_the_default_grid_and_small_problems_take_the_numpy_route(monkeypatch) -> None:
     """Below ``MIN_SAMPLES`` (the default grid of 4 096 pixels always): no kernel runs."""
     calls: list[str] = []
-    original = solver.KERNELS.run
-    monkeypatch.setattr(
-        solver.KERNELS, "run", lambda name, *a: calls.append(name) or original(name, *a)
-    )
+    for method in ("run", "run_rows"):
+        original = getattr(solver.KERNELS, method)
+
+        def logged(name, *a, original=original):
+            calls.append(name)
+            return original(name, *a)
+
+        monkeypatch.setattr(solver.KERNELS, method, logged)
     calibrate(noisy_field(320))
     assert not calls
     assert solver.MIN_SAMPLES > 4096
