@@ -32,6 +32,17 @@ validity; each lens' on every route), ``reproject_maps``, the first read of
 rows), and for the models with tangential or prism terms the float32 field's largest
 difference from the float64 field (up vector and latitude, radians; the bound is 1e-5) and
 whether the validity masks are equal.
+
+``--small``: the camera layer's fixed cost per call (issue 25): for a 320×240 camera of
+every model, on the 336 pixels of a 24×14 lattice (the size of calibration's start grid,
+where an evaluation is its fixed cost), the CPU µs of building the camera from its own
+checked values (calibration's ``Problem.camera_of``), of unprojecting the pixels with a
+camera already used (``_unproject_c``; its per-camera domain kept) and with a new one,
+of the differential at five times as many rays (calibration's stacked ``_along_many``),
+of one distortion call with its Jacobian (one warm Newton step's kernel) and of the
+public ``perspective_at``; the best of 5 repeats. ``--small --instructions CALLS``: the
+same operations' instruction counts under callgrind (``CALLS`` calls each after a
+warm-up; independent of the machine's load).
 """
 
 from __future__ import annotations
@@ -45,6 +56,7 @@ import time
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -362,6 +374,123 @@ def float32_accuracy(w: int, h: int) -> list[list[str]]:
     return rows
 
 
+# -- the camera layer's fixed cost (--small) --------------------------------------------------
+
+#: The lattice of ``--small`` (24×14 = 336 pixels: calibration's start grid).
+SMALL_GRID = (24, 14)
+#: The operations of ``--small``, in the table's order.
+SMALL_OPERATIONS = (
+    "camera",
+    "unproject",
+    "new camera + unproject",
+    "differential ×5",
+    "distortion + Jacobian",
+    "perspective_at",
+)
+
+
+def small_cases() -> list[tuple[str, str, Callable[[], object]]]:
+    """``(model, operation, function)`` of ``--small`` (module docstring)."""
+    w, h = 320, 240
+    nx, ny = SMALL_GRID
+    gx, gy = np.meshgrid((np.arange(nx) + 0.5) * w / nx, (np.arange(ny) + 0.5) * h / ny)
+    x, y = gx.ravel(), gy.ravel()
+    xy = np.stack([x, y], axis=-1)
+    cameras = {"PINHOLE": pf.Pinhole.from_fov(w, h, 1.2, **POSE), **models(w, h)}
+    out: list[tuple[str, str, Callable[[], object]]] = []
+    for name, cam in cameras.items():
+        values = {n: getattr(cam, n) for n in cam._batch_fields()}
+        model: Any = type(cam)
+        rx, ry, rz, _ = cam._unproject_c(x, y)
+        s5 = [np.tile(r, 5) for r in (rx, ry, rz)]
+        x5, y5 = np.tile(x, 5), np.tile(y, 5)
+        t5 = (-s5[2], np.zeros_like(s5[0]), s5[0])  # ⊥ s
+        ops: list[tuple[str, Callable[[], object]]] = [
+            ("camera", partial(model, w, h, **values)),
+            ("unproject", partial(cam._unproject_c, x, y)),
+            ("new camera + unproject", lambda m=model, v=values: m(w, h, **v)._unproject_c(x, y)),
+            ("differential ×5", partial(cam._differential_c, x5, y5, *s5, *t5)),
+        ]
+        to_plane = getattr(cam, "_to_plane", None)
+        if to_plane is not None:
+            u, v, _ = to_plane(rx, ry, rz)
+            ops.append(("distortion + Jacobian", partial(cam._distort, u, v, jacobian=True)))
+        ops.append(("perspective_at", partial(pf.perspective_at, cam, xy)))
+        out += [(name, op, function) for op, function in ops]
+    return out
+
+
+def small(repeat: int) -> None:
+    """The ``--small`` table: CPU µs a call, the best of ``repeat`` runs."""
+    rows: dict[str, dict[str, str]] = {}
+    before = uptime()
+    for name, op, function in small_cases():
+        function()  # caches, imports
+        calls = 1
+        while True:  # enough calls for ~20 ms a run
+            start = time.process_time()
+            for _ in range(calls):
+                function()
+            spent = time.process_time() - start
+            if spent > 0.02 or calls >= 1 << 14:
+                break
+            calls *= 2
+        best = spent
+        for _ in range(repeat - 1):
+            start = time.process_time()
+            for _ in range(calls):
+                function()
+            best = min(best, time.process_time() - start)
+        rows.setdefault(name, {})[op] = f"{1e6 * best / calls:.0f}"
+    _small_table(
+        rows, f"CPU µs a call, best of {repeat}; uptime before: {before}, after: {uptime()}"
+    )
+
+
+def _small_table(rows: dict[str, dict[str, str]], note: str) -> None:
+    ops = SMALL_OPERATIONS
+    print(f"Machine: {machine()}; pfields {pf.__version__}; {compiled_route()}")
+    nx, ny = SMALL_GRID
+    print(f"320×240 cameras, {nx * ny} pixels; {note}\n")
+    body = [[name, *(cells.get(op, "") for op in ops)] for name, cells in rows.items()]
+    print(table(["model", *ops], body))
+
+
+def _small_child(calls: int) -> None:
+    """Under callgrind (``small_instructions``): each operation's calls between two dumps."""
+    import os
+
+    for _, _, function in small_cases():
+        function()  # the warm-up, before the dump
+        os.getpriority(os.PRIO_PROCESS, 0)
+        for _ in range(calls):
+            function()
+        os.getpriority(os.PRIO_PROCESS, 0)
+
+
+def small_instructions(calls: int) -> None:
+    """The ``--small`` table in instructions a call (callgrind)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "cg.out"
+        command = ["valgrind", "--tool=callgrind", "--dump-before=getpriority"]
+        command += [f"--callgrind-out-file={out}", sys.executable, __file__]
+        subprocess.run([*command, "--small-child", str(calls)], check=True, capture_output=True)
+        parts = sorted(Path(tmp).glob("cg.out.*"), key=lambda p: int(p.name.rsplit(".", 1)[1]))
+        totals = []
+        for part in parts:
+            for line in part.read_text().splitlines():
+                if line.startswith(("summary:", "totals:")):
+                    totals.append(int(line.split()[1]))
+                    break
+    rows: dict[str, dict[str, str]] = {}
+    # two parts an operation: its warm-up (with what came before), its calls
+    for (name, op, _), count in zip(small_cases(), totals[1::2], strict=False):
+        rows.setdefault(name, {})[op] = f"{count / calls / 1e3:.0f}"
+    _small_table(rows, f"k instructions a call (callgrind, {calls} calls after a warm-up)")
+
+
 def uptime() -> str:
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
 
@@ -372,7 +501,19 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="2 rounds (a smoke run)")
     parser.add_argument("--maps", action="store_true", help="the map rows and their stages")
     parser.add_argument("--fields", action="store_true", help="the field rows only")
+    parser.add_argument("--small", action="store_true", help="the fixed cost at 336 pixels")
+    parser.add_argument("--instructions", type=int, default=0, help="with --small: callgrind")
+    parser.add_argument("--small-child", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.small_child:
+        _small_child(args.small_child)
+        return
+    if args.small:
+        if args.instructions:
+            small_instructions(args.instructions)
+        else:
+            small(5 if args.quick else args.rounds)
+        return
     rounds = 2 if args.quick else args.rounds
     if args.maps:
         maps_only(rounds)
