@@ -112,8 +112,13 @@ def namespace(*values: object) -> Any:
     TypeError
         When the arrays come from different libraries (``array_api_compat``'s error).
     """
+    for v in values:  # the common case (NumPy arrays and floats) without compat's walk
+        if type(v) is not np.ndarray and type(v) is not float:
+            break
+    else:
+        return NUMPY
     arrays = [v for v in values if is_array(v)]
-    if all(type(a) is np.ndarray for a in arrays):  # the common case, without compat's walk
+    if all(type(a) is np.ndarray for a in arrays):
         return NUMPY
     return compat.array_namespace(*arrays)
 

@@ -70,6 +70,8 @@ def check_finite(name: str, value: Any) -> float:
     Accepts Python and NumPy real numbers (and 0-d real arrays); refuses bools, strings,
     complex numbers and arrays of other shapes.
     """
+    if type(value) is float and math.isfinite(value):  # the common case, without the ABCs
+        return value
     if not _is_real_scalar(value):
         raise InvalidTypeError(f"{name} must be a real number; got {type(value).__name__}")
     try:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -256,11 +257,7 @@ class Camera(abc.ABC):
     @classmethod
     def _batch_fields(cls) -> tuple[str, ...]:
         """The dataclass fields that may hold arrays (every one but ``width``, ``height``)."""
-        return tuple(
-            f.name
-            for f in dataclasses.fields(cls)  # type: ignore[arg-type]
-            if f.name not in ("width", "height")
-        )
+        return _batch_fields_of(cls)
 
     def _array_values(self) -> Iterator[Any]:
         for name in self._batch_fields():
@@ -570,6 +567,16 @@ class Camera(abc.ABC):
     def _from_parameters(cls, parameters: dict[str, Any]) -> Camera:
         """The camera of ``_parameters``' output (nested cameras already decoded)."""
         return cls(**parameters)
+
+
+@functools.cache
+def _batch_fields_of(cls: type) -> tuple[str, ...]:
+    """``Camera._batch_fields`` of a model, kept per class (it is read on every construction)."""
+    return tuple(
+        f.name
+        for f in dataclasses.fields(cls)  # type: ignore[arg-type]
+        if f.name not in ("width", "height")
+    )
 
 
 def _number(value: Any) -> Any:

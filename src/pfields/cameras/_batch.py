@@ -173,8 +173,9 @@ def finite(v: NDArray[np.float64]) -> NDArray[np.bool_]:
     return out
 
 
+@functools.cache
 def within(low: float, high: float) -> Callable[[NDArray[np.float64]], NDArray[np.bool_]]:
-    """The acceptance test of a closed range ``[low, high]`` (NaN refused)."""
+    """The acceptance test of a closed range ``[low, high]`` (NaN refused; kept per range)."""
 
     def good(v: NDArray[np.float64]) -> NDArray[np.bool_]:
         out: NDArray[np.bool_] = np.isfinite(v) & (v >= low) & (v <= high)
@@ -183,8 +184,9 @@ def within(low: float, high: float) -> Callable[[NDArray[np.float64]], NDArray[n
     return good
 
 
+@functools.cache
 def positive_up_to(high: float) -> Callable[[NDArray[np.float64]], NDArray[np.bool_]]:
-    """The acceptance test of ``(0, high]`` (NaN refused)."""
+    """The acceptance test of ``(0, high]`` (NaN refused; kept per bound)."""
 
     def good(v: NDArray[np.float64]) -> NDArray[np.bool_]:
         out: NDArray[np.bool_] = np.isfinite(v) & (v > 0) & (v <= high)

@@ -64,16 +64,22 @@ def _trimmed(coefficients: tuple[Any, ...]) -> tuple[Any, ...]:
     return tuple(out)
 
 
-def _horner(t: Array, coefficients: tuple[Any, ...]) -> tuple[Array, Array]:
+def _horner(
+    t: Array, coefficients: tuple[Any, ...], numbers: bool | None = None
+) -> tuple[Array, Array]:
     """``1 + c1 t + c2 t² + …`` and its derivative in ``t``.
 
     In place on NumPy arrays with numbers for coefficients (the NumPy scalar path);
     otherwise without writing into any array (autograd records every operation).
+    ``numbers``: whether every coefficient is a number, when the caller knows (a
+    ``Distortion`` keeps it per polynomial); None: asked here.
     """
     n = len(coefficients)
     if n == 0:
         return t * 0.0 + 1.0, t * 0.0
-    if not isinstance(t, np.ndarray) or any(is_array(c) for c in coefficients):
+    if numbers is None:
+        numbers = not any(is_array(c) for c in coefficients)
+    if not (numbers and isinstance(t, np.ndarray)):
         if n == 1:
             return coefficients[0] * t + 1.0, coefficients[0] + 0.0 * t
         value = coefficients[-1] * t + coefficients[-2]
@@ -172,6 +178,14 @@ class Distortion:
         )
 
     @functools.cached_property
+    def _numbers(self) -> tuple[bool, bool]:
+        """Whether every coefficient of the numerator, of the denominator, is a number."""
+        return (
+            not any(is_array(c) for c in self.numerator),
+            not any(is_array(c) for c in self.denominator),
+        )
+
+    @functools.cached_property
     def numeric(self) -> bool:
         """Every coefficient a number (no array: a plain camera's map)."""
         return not any(
@@ -189,10 +203,11 @@ class Distortion:
 
     def radial(self, t: Array) -> tuple[Array, Array]:
         """``P(t)`` and ``dP/dt``."""
-        num, dnum = _horner(t, self.numerator)
+        numbers = self._numbers
+        num, dnum = _horner(t, self.numerator, numbers[0])
         if not self.denominator:
             return num, dnum
-        den, dden = _horner(t, self.denominator)
+        den, dden = _horner(t, self.denominator, numbers[1])
         inv = 1.0 / den
         p = num * inv
         return p, (dnum - p * dden) * inv
@@ -313,7 +328,7 @@ class Distortion:
         t = x * x + y * y
         td = 2.0 * (x * dx + y * dy)
         p, dp = self.radial(t)
-        q, dq = _horner(t, self.denominator)
+        q, dq = _horner(t, self.denominator, self._numbers[1])
         inv_q = 1.0 / q
         if self.after_radial:  # the terms act on y = m P: b and its derivative along d
             bx, by = x * p, y * p

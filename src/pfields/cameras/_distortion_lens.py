@@ -286,17 +286,27 @@ class DistortionLens(RadialLens):
 
     def _to_plane(self, sx: Array, sy: Array, sz: Array) -> tuple[Array, Array, BoolArray]:
         """Undistorted point of (any length) rays and where it exists (0 where it does not)."""
+        x, y, front, _ = self._to_plane_and_angle(sx, sy, sz)
+        return x, y, front
+
+    def _to_plane_and_angle(
+        self, sx: Array, sy: Array, sz: Array
+    ) -> tuple[Array, Array, BoolArray, tuple[Array, Array] | None]:
+        """``_to_plane``, and on the equidistant plane the rays' ``(θ, ‖(sx, sy)‖)`` (else None).
+
+        The pair is what ``_plane_differential`` computes when not given its ``angle``.
+        """
         xp = namespace(sx, sy, sz)
         if not self.equidistant:
             front = sz > 0
             inv = 1.0 / xp.where(front, sz, 1.0)
-            return sx * inv, sy * inv, front
+            return sx * inv, sy * inv, front, None
         planar = norm2(sx, sy)
         theta = xp.atan2(planar, sz)
         norm = xp.sqrt(planar * planar + sz * sz)
         some = norm > 0
         k = ratio(theta, planar, 1.0 / xp.where(some, norm, 1.0))
-        return k * sx, k * sy, (theta < math.pi) & some
+        return k * sx, k * sy, (theta < math.pi) & some, (theta, planar)
 
     def _from_plane(self, x: Array, y: Array) -> tuple[Array, Array, Array]:
         """Unit rays of undistorted points."""
@@ -448,8 +458,8 @@ class DistortionLens(RadialLens):
             shape, (sx, sy, sz, tx, ty, tz) = vectors(sx, sy, sz, tx, ty, tz)
         else:
             shape = ()
-        ux, uy, _ = self._to_plane(sx, sy, sz)
-        dx, dy = self._plane_differential(sx, sy, sz, tx, ty, tz)
+        ux, uy, _, angle = self._to_plane_and_angle(sx, sy, sz)
+        dx, dy = self._plane_differential(sx, sy, sz, tx, ty, tz, angle)
         _, _, j11, j12, j21, j22 = self._distort(ux, uy, jacobian=True)
         px, py = self.fx * (j11 * dx + j12 * dy), self.fy * (j21 * dx + j22 * dy)
         if not self._plain:

@@ -12,6 +12,7 @@ declarations calibration and the samplers read.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any, TypeVar
@@ -20,7 +21,7 @@ import numpy as np
 
 from .._checks import check_finite, check_image_size, check_size
 from ..errors import InvalidInputError, InvalidTypeError
-from ..limits import EXTENT_LIMIT, FOCAL_LIMIT, PARAMETER_LIMIT
+from ..limits import EXTENT_LIMIT, FOCAL_LIMIT, MAX_PIXELS, MAX_SIZE, PARAMETER_LIMIT
 from ._base import Camera, override, replace_fields, set_fields
 from ._batch import Host, array_parameters, check_each, first_bad, indexed, positive_up_to, within
 from .rotation import ROLL_LIMIT, check_pitch, check_roll, wrap_angle
@@ -72,9 +73,9 @@ class Parameter:
     estimated: bool = True
     prior: float | None = None
 
-    @property
+    @functools.cached_property
     def domain(self) -> tuple[float, float]:
-        """The enforced closed range: ``[low, high]`` within ``±PARAMETER_LIMIT``."""
+        """The enforced closed range: ``[low, high]`` within ``±PARAMETER_LIMIT`` (kept)."""
         return max(self.low, -PARAMETER_LIMIT), min(self.high, PARAMETER_LIMIT)
 
     def check(self, value: Any, name: str | None = None) -> float:
@@ -156,6 +157,45 @@ def _check_principal_each(name: str, raw: Any, focal: Any, host: Host, size: int
     raise InvalidInputError(f"{label} is outside its domain; got {float(c[where]):g}")
 
 
+@functools.cache
+def _float_domains(model: type[IntrinsicCamera]) -> tuple[tuple[str, float, float], ...]:
+    """``(name, low, high)`` of the values a model checks against a closed range.
+
+    The own parameters' domains, roll's and pitch's: the ranges ``__post_init__`` checks
+    them against (``Parameter.domain``, ``check_roll``, ``check_pitch``), kept per model.
+    """
+    own = tuple((p.name, *p.domain) for p in model.parameters)
+    return (*own, ("roll", -ROLL_LIMIT, ROLL_LIMIT), ("pitch", -math.pi / 2, math.pi / 2))
+
+
+def _passes_as_floats(camera: IntrinsicCamera) -> bool:
+    """Whether ``camera``'s values pass every check of ``__post_init__`` unchanged.
+
+    The checks' fast path for the common camera (one built from numbers the library
+    computed, a calibration's trial, a crop): the sizes ints in ``[1, MAX_SIZE]`` with
+    ``width · height ≤ MAX_PIXELS``, every other value a Python float inside its domain
+    (the checks' own bounds; NaN and ±inf fail every comparison), the principal point
+    within ``EXTENT_LIMIT`` focal lengths of the image edges. The checks would store each
+    value as it is. False: the checks decide (they raise, or convert what is not a float).
+    """
+    w, h = camera.width, camera.height
+    if type(w) is not int or type(h) is not int:
+        return False
+    if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE and w * h <= MAX_PIXELS):
+        return False
+    for name, low, high in _float_domains(type(camera)):
+        value = getattr(camera, name)
+        if type(value) is not float or not low <= value <= high:
+            return False
+    for c, f, size in ((camera.cx, camera.fx, w), (camera.cy, camera.fy, h)):
+        if type(f) is not float or type(c) is not float or not 0.0 < f <= FOCAL_LIMIT:
+            return False
+        reach = EXTENT_LIMIT * f
+        if not (size <= 2 * reach and size - reach <= c <= reach):
+            return False
+    return True
+
+
 @dataclasses.dataclass(frozen=True)
 class IntrinsicCamera(Camera):
     """Base of the models ``pixel = (fx·mx(s) + cx, fy·my(s) + cy)``.
@@ -196,6 +236,9 @@ class IntrinsicCamera(Camera):
     cy: float
 
     def __post_init__(self) -> None:
+        if _passes_as_floats(self):  # every value a float in its domain: nothing to clean
+            set_fields(self, _batch_shape=(), _arrays=False)
+            return
         width, height = check_image_size(self.width, self.height)
         raw = {name: getattr(self, name) for name in self._batch_fields()}
         batch_shape, host = array_parameters(self.model, raw)

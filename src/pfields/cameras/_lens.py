@@ -70,7 +70,13 @@ def vectors(*arrays: Array) -> tuple[tuple[int, ...], tuple[Array, ...]]:
     """The common shape of NumPy inputs, and the inputs as arrays of at least 1-d.
 
     NumPy returns scalars from 0-d arrays; the NumPy fast paths index arrays with masks.
+    Arrays of one shape (the common case) come back as they are.
     """
+    first = arrays[0]
+    if type(first) is np.ndarray and first.ndim:
+        shape = first.shape
+        if all(type(a) is np.ndarray and a.shape == shape for a in arrays):
+            return shape, arrays
     shape = np.broadcast_shapes(*(np.shape(a) for a in arrays))
     return shape, tuple(np.atleast_1d(np.broadcast_to(a, shape)) for a in arrays)
 
