@@ -226,7 +226,8 @@ class Distortion:
             if not jacobian:
                 return xr, yr, xr, xr, xr, xr
             k = 2.0 * dp
-            return xr, yr, p + k * x * x, k * x * y, k * x * y, p + k * y * y
+            kxy = k * x * y  # the Jacobian is symmetric
+            return xr, yr, p + k * x * x, kxy, kxy, p + k * y * y
         # D = m (P + 2q) + t (Pv + S1 + t S2) with q = Pv·m, Pv = (p2, p1), S1 = (s1, s3),
         # S2 = (s2, s4): OpenCV's tangential and prism terms in vector form.
         p1, p2 = self.p1, self.p2
