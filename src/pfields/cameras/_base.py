@@ -572,11 +572,7 @@ class Camera(abc.ABC):
 @functools.cache
 def _batch_fields_of(cls: type) -> tuple[str, ...]:
     """``Camera._batch_fields`` of a model, kept per class (it is read on every construction)."""
-    return tuple(
-        f.name
-        for f in dataclasses.fields(cls)
-        if f.name not in ("width", "height")
-    )
+    return tuple(f.name for f in dataclasses.fields(cls) if f.name not in ("width", "height"))
 
 
 def _number(value: Any) -> Any:
