@@ -69,15 +69,15 @@ def numpy_route(function: Callable[[], object]) -> Callable[[], object]:
 
 
 def on_threads(count: int, function: Callable[[], object]) -> Callable[[], object]:
-    """``function`` with pfields' compiled kernels on ``count`` threads (``set_threads``)."""
+    """``function`` with pfields' compiled kernels on ``count`` threads (``set_num_threads``)."""
     from pfields import _compiled
 
     def run() -> object:
-        _compiled.set_threads(count)
+        _compiled.set_num_threads(count)
         try:
             return function()
         finally:
-            _compiled.set_threads(None)
+            _compiled.set_num_threads(None)
 
     return run
 
@@ -92,7 +92,7 @@ def compiled_route() -> str:
         return "compiled kernels: not in use (numba missing or PFIELDS_COMPILED=0)"
     import numba
 
-    count = _compiled.threads()
+    count = _compiled.get_num_threads()
     threads = "one thread" if count == 1 else f"{count} threads (bands of rows)"
     return f"compiled kernels: numba {numba.__version__}, {threads}"
 

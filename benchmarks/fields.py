@@ -24,10 +24,10 @@ of ``benchmarks/transforms.py``) and a noisy 320² ``calibrate`` on every pixel 
 The pinhole and warped-pinhole rows run both routes in the same rounds: the compiled kernel
 (numba installed: ``pip install "pfields[fast]"``) and the NumPy route
 (``PFIELDS_COMPILED=0``); without numba the two are the same route, and the table says so.
-The compiled rows run on the default threads (``pfields._compiled.threads()``: bands of
+The compiled rows run on the default threads (``pfields._compiled.get_num_threads()``: bands of
 rows), and the pinhole's also on one thread.
 ``--threads``: the compiled pinhole kernel on one thread against the same kernel in bands
-of rows on 2 and 3 threads (``pfields._compiled.set_threads``), float32 and float64, CPU
+of rows on 2 and 3 threads (``pfields._compiled.set_num_threads``), float32 and float64, CPU
 and wall clock.
 """
 
@@ -352,7 +352,7 @@ def carried(repeat: int) -> None:
 
 def threads(repeat: int) -> None:
     """``--threads``: the pinhole field with the compiled kernel on one thread and in bands
-    of rows on two and three (``set_threads``), rounds taking turns."""
+    of rows on two and three (``set_num_threads``), rounds taking turns."""
     if KERNELS.module() is None:
         print(compiled_route())
         return

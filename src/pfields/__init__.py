@@ -52,6 +52,7 @@ from .fields import PerspectiveField, perspective_at, perspective_field
 
 if TYPE_CHECKING:  # the lazy names below, for type checkers and IDEs
     from . import conventions, interop, limits, transforms, viz
+    from ._compiled import get_num_threads, set_num_threads
     from .applications import (
         Cutout,
         Ranking,
@@ -101,6 +102,7 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers and IDEs
 
 #: Names imported on first use: name → module.
 _LAZY: dict[str, str] = {
+    **dict.fromkeys(["get_num_threads", "set_num_threads"], "_compiled"),
     **dict.fromkeys(
         ["Cutout", "Ranking", "object_cutout", "rank_by_apfd", "sliding_window"],
         "applications",
@@ -221,6 +223,7 @@ __all__ = [
     "dict_from_camera",
     "field_errors",
     "general_vfov",
+    "get_num_threads",
     "horizon_from_field",
     "horizon_line",
     "interop",
@@ -245,6 +248,7 @@ __all__ = [
     "roll_pitch_from_up",
     "sample_cameras",
     "save_field",
+    "set_num_threads",
     "sliding_window",
     "stack",
     "synthetic_panorama",

@@ -21,13 +21,14 @@ kernel fails to compile, the NumPy route runs, silently: one debug message on th
 
 **Threads.** A kernel that takes a row range ``(start, stop, ...)`` runs through
 [`Kernels.run_rows`][pfields._compiled.Kernels.run_rows]: the rows are split into
-[`threads`][pfields._compiled.threads] bands of consecutive rows, one on the calling thread
-and the others on a small pool of threads this module owns (the kernels are compiled
-``nogil``: the bands run at once). Each output row is written by one band with the same
+[`get_num_threads`][pfields._compiled.get_num_threads] bands of consecutive rows, one on the
+calling thread and the others on a small pool of threads this module owns (the kernels are
+compiled ``nogil``: the bands run at once); ``pfields.get_num_threads`` and
+``pfields.set_num_threads`` are the public names. Each output row is written by one band with the same
 compiled code, so the bits do not depend on the thread count. The count is the CPUs this
 process may use (``os.sched_getaffinity``), at most ``OMP_NUM_THREADS`` where the
 environment sets it (as Dask's workers do), or what
-[`set_threads`][pfields._compiled.set_threads] set. Fork-safe: the pool is shut down
+[`set_num_threads`][pfields._compiled.set_num_threads] set. Fork-safe: the pool is shut down
 (its idle threads joined) before a ``fork()``, so the child starts with one thread and no
 lock held, and made again on the next use in either process. No numba threading layer
 (OpenMP, TBB, workqueue) is involved.
@@ -57,11 +58,11 @@ __all__ = [
     "MIN_PIXELS",
     "Kernels",
     "enabled",
+    "get_num_threads",
     "numpy_routes",
     "run_bands",
-    "set_threads",
+    "set_num_threads",
     "stop_pool",
-    "threads",
 ]
 
 #: The switch: ``PFIELDS_COMPILED=0`` selects the NumPy routes.
@@ -72,7 +73,7 @@ MIN_PIXELS = 1 << 19
 #: A band writes at least this many values of the largest array argument (fewer bands on
 #: a small grid: handing a band to a thread costs some 10–50 µs).
 MIN_BAND_VALUES = 1 << 16
-#: The most threads [`set_threads`][pfields._compiled.set_threads] accepts.
+#: The most threads [`set_num_threads`][pfields._compiled.set_num_threads] accepts.
 MAX_THREADS = 256
 
 _log = logging.getLogger(__name__)
@@ -152,8 +153,8 @@ class Kernels:
     def run_rows(self, kernel: str, rows: int, *arguments: Any) -> bool:
         """Run ``kernel(start, stop, *arguments)`` over ``rows`` rows, in bands on threads.
 
-        The rows ``0 … rows − 1`` are split into at most [`threads`][pfields._compiled.threads]
-        bands of consecutive rows, each of at least ``MIN_BAND_VALUES`` values of the
+        The rows ``0 … rows − 1`` are split into at most
+        [`get_num_threads`][pfields._compiled.get_num_threads] bands of consecutive rows, each of at least ``MIN_BAND_VALUES`` values of the
         largest array argument (its size over ``rows`` a row); the first runs on the
         calling thread, the others on the module's pool, and the call returns when every
         band has. The kernel must write each output row from its inputs alone (no row
@@ -169,7 +170,7 @@ class Kernels:
         if function is None:
             return False
         values = max((a.size for a in arguments if isinstance(a, np.ndarray)), default=0)
-        count = max(1, min(threads(), rows, values // max(MIN_BAND_VALUES, 1)))
+        count = max(1, min(get_num_threads(), rows, values // max(MIN_BAND_VALUES, 1)))
         bands = [(rows * k // count, rows * (k + 1) // count) for k in range(count)]
         try:
             run_bands(function, bands, *arguments)
@@ -196,19 +197,19 @@ def _failure(kernel: str, error: BaseException) -> bool:
 
 # -- threads -------------------------------------------------------------------------------
 
-#: The thread count set by ``set_threads`` (None: from the CPUs and ``OMP_NUM_THREADS``).
+#: The thread count set by ``set_num_threads`` (None: from the CPUs and ``OMP_NUM_THREADS``).
 _threads: int | None = None
-#: The pool of the bands after the first (``threads() − 1`` workers), made on demand.
+#: The pool of the bands after the first (``get_num_threads() − 1`` workers), made on demand.
 _pool: ThreadPoolExecutor | None = None
 _pool_size = 0
 _pool_pid = 0
 _pool_lock = threading.Lock()
 
 
-def threads() -> int:
+def get_num_threads() -> int:
     """The most bands a kernel runs in at once: the threads the kernels use.
 
-    [`set_threads`][pfields._compiled.set_threads]'s count where one was set; else the
+    [`set_num_threads`][pfields._compiled.set_num_threads]'s count where one was set; else the
     CPUs this process may run on (``os.sched_getaffinity``; ``os.cpu_count`` where that
     does not exist), at most ``OMP_NUM_THREADS`` where the environment sets it to a whole
     number ≥ 1 (read at every call).
@@ -225,10 +226,10 @@ def threads() -> int:
     return max(1, cpus)
 
 
-def set_threads(count: int | None) -> None:
+def set_num_threads(count: int | None) -> None:
     """Run the compiled kernels on at most ``count`` threads (None: the default again).
 
-    For a process that runs several at once, e.g. a dataset worker: ``set_threads(1)`` in
+    For a process that runs several at once, e.g. a dataset worker: ``set_num_threads(1)`` in
     each of two worker processes on two cores. The results do not depend on it.
 
     Raises
@@ -251,9 +252,9 @@ def set_threads(count: int | None) -> None:
 
 
 def run_bands(function: Any, bands: Sequence[tuple[int, int]], *arguments: Any) -> None:
-    """``function(start, stop, *arguments)`` for every band, on up to ``threads()`` threads.
+    """``function(start, stop, *arguments)`` for every band, on up to ``get_num_threads()`` threads.
 
-    The bands are dealt out in turn to the calling thread and ``threads() − 1`` threads of
+    The bands are dealt out in turn to the calling thread and ``get_num_threads() − 1`` threads of
     the module's pool (band ``k`` to thread ``k mod n``), so a function that releases the
     GIL (a ``nogil`` kernel, NumPy's and OpenCV's passes) runs on the cores at once. Each
     band must write its own outputs; the call returns when every band has ended, and then
@@ -268,7 +269,7 @@ def run_bands(function: Any, bands: Sequence[tuple[int, int]], *arguments: Any) 
     *arguments
         Passed on to every call.
     """
-    count = max(1, min(threads(), len(bands)))
+    count = max(1, min(get_num_threads(), len(bands)))
     if count == 1:
         for start, stop in bands:
             function(start, stop, *arguments)

@@ -147,10 +147,10 @@ def test_robust_rows_do_not_depend_on_the_threads(kernels, with_jacobian) -> Non
     results = []
     try:
         for count in (1, 2, 3):
-            compiled.set_threads(count)
+            compiled.set_num_threads(count)
             results.append(solver.robust_normal(r, jac, "cauchy", 0.05))
     finally:
-        compiled.set_threads(None)
+        compiled.set_num_threads(None)
     with numpy_route():
         want = solver.robust_normal(r, jac, "cauchy", 0.05)
     for got in results:
@@ -220,11 +220,11 @@ def test_cell_rows_are_the_numpy_route(kernels, height, width, block) -> None:
     got = []
     try:
         for count in (1, 2, 3):
-            compiled.set_threads(count)
+            compiled.set_num_threads(count)
             cells = uncertainty._jacobian_cells(samples, jacobian, weights, block, index, hessian)
             got.append(cells)
     finally:
-        compiled.set_threads(None)
+        compiled.set_num_threads(None)
     with numpy_route():
         want = uncertainty._jacobian_cells(samples, jacobian, weights, block, index, hessian)
     for cells in got:

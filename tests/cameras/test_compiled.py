@@ -70,12 +70,12 @@ numpy_route = compiled.numpy_routes
 def on_threads(count: int) -> Iterator[None]:
     """The kernels on ``count`` threads for the block, in bands however small the grid."""
     size = compiled.MIN_BAND_VALUES
-    compiled.set_threads(count)
+    compiled.set_num_threads(count)
     compiled.MIN_BAND_VALUES = 0
     try:
         yield
     finally:
-        compiled.set_threads(None)
+        compiled.set_num_threads(None)
         compiled.MIN_BAND_VALUES = size
 
 
@@ -439,12 +439,12 @@ def test_the_bits_are_the_same_on_1_2_and_3_threads(kernels, monkeypatch, dtype)
     for count in THREADS:
         field_bands.clear()
         map_bands.clear()
-        compiled.set_threads(count)
+        compiled.set_num_threads(count)
         try:
             field = pf.perspective_field(cam, dtype=dtype)
             block = lens_block(BENCHMARK_LENS, wide)
         finally:
-            compiled.set_threads(None)
+            compiled.set_num_threads(None)
         # the field runs on the calling thread alone (``_projective``: into new outputs
         # two bands fault their pages in at once), the maps in ``count`` bands
         assert [b[:2] for b in field_bands] == [(0, 1080)]
@@ -466,21 +466,21 @@ def test_the_thread_count(kernels, monkeypatch):
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     has_affinity = hasattr(os, "sched_getaffinity")  # Linux
     cpus = len(os.sched_getaffinity(0)) if has_affinity else os.cpu_count() or 1
-    assert compiled.threads() == cpus
+    assert compiled.get_num_threads() == cpus
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
-    assert compiled.threads() == 1
+    assert compiled.get_num_threads() == 1
     monkeypatch.setenv("OMP_NUM_THREADS", str(cpus + 5))  # no more than the CPUs
-    assert compiled.threads() == cpus
+    assert compiled.get_num_threads() == cpus
     monkeypatch.setenv("OMP_NUM_THREADS", "two")  # not a count: ignored
-    assert compiled.threads() == cpus
+    assert compiled.get_num_threads() == cpus
     try:
-        compiled.set_threads(3)
-        assert compiled.threads() == 3  # the setting wins over the CPUs and the variable
-        compiled.set_threads(np.int64(2))
-        assert compiled.threads() == 2
+        compiled.set_num_threads(3)
+        assert compiled.get_num_threads() == 3  # the setting wins over the CPUs and the variable
+        compiled.set_num_threads(np.int64(2))
+        assert compiled.get_num_threads() == 2
     finally:
-        compiled.set_threads(None)
-    assert compiled.threads() == cpus
+        compiled.set_num_threads(None)
+    assert compiled.get_num_threads() == cpus
     bad = [
         (0, InvalidInputError),
         (compiled.MAX_THREADS + 1, InvalidInputError),
@@ -490,17 +490,17 @@ def test_the_thread_count(kernels, monkeypatch):
     ]
     for value, error in bad:
         with pytest.raises(error, match="count"):
-            compiled.set_threads(value)
-    assert compiled.threads() == cpus
+            compiled.set_num_threads(value)
+    assert compiled.get_num_threads() == cpus
 
 
 def test_small_grids_run_in_one_band_on_the_calling_thread(kernels, monkeypatch):
     bands = recording(kernels, "projective_field", monkeypatch)
-    compiled.set_threads(2)
+    compiled.set_num_threads(2)
     try:
         pf.perspective_field(camera())  # 64 × 48 × 2 values: below MIN_BAND_VALUES
     finally:
-        compiled.set_threads(None)
+        compiled.set_num_threads(None)
     assert bands == [(0, 48, threading.get_ident())]
 
 
@@ -521,11 +521,11 @@ def test_a_failing_band_falls_back_after_every_band_stopped(kernels, monkeypatch
     target = pf.undistorted(BENCHMARK_LENS, vfov=math.radians(150), width=1000, height=801)
     with numpy_route():
         reference = lens_block(BENCHMARK_LENS, target)
-    compiled.set_threads(2)
+    compiled.set_num_threads(2)
     try:
         block = lens_block(BENCHMARK_LENS, target)
     finally:
-        compiled.set_threads(None)
+        compiled.set_num_threads(None)
     assert finished == [801]
     assert_same_bits(block, reference)
     assert len(compiled._failed) == 1
@@ -541,7 +541,7 @@ def test_python_threads_may_call_the_kernels_at_once(kernels):
     target = pf.undistorted(BENCHMARK_LENS)
 
     def work(count: int) -> tuple[object, ...]:
-        compiled.set_threads(count)  # the process's setting: the counts interleave
+        compiled.set_num_threads(count)  # the process's setting: the counts interleave
         return (lens_block(BENCHMARK_LENS, target), pf.perspective_field(cam))
 
     with on_threads(1):
@@ -556,7 +556,7 @@ def test_python_threads_may_call_the_kernels_at_once(kernels):
 
 def _child(expected: tuple[np.ndarray, ...], count: int) -> None:
     """In a forked child: the kernels on ``count`` threads; exit 0 when the bits match."""
-    compiled.set_threads(count)
+    compiled.set_num_threads(count)
     block = lens_block(BENCHMARK_LENS, pf.undistorted(BENCHMARK_LENS))
     same = all(
         np.array_equal(a.view(np.uint8), b.view(np.uint8))
@@ -571,7 +571,7 @@ def test_a_forked_child_runs_the_kernels_after_the_parents_pool_did(kernels):
     'fork' context, as dataset workers and users' multiprocessing do) runs the kernels on
     one and on two threads and exits: no hang, the same bits. The parent's kernels run
     again afterwards."""
-    compiled.set_threads(2)
+    compiled.set_num_threads(2)
     try:
         expected = lens_block(BENCHMARK_LENS, pf.undistorted(BENCHMARK_LENS))
         assert compiled._pool is not None  # the parent's pool ran the second band
@@ -587,7 +587,7 @@ def test_a_forked_child_runs_the_kernels_after_the_parents_pool_did(kernels):
             assert child.exitcode == 0
         again = lens_block(BENCHMARK_LENS, pf.undistorted(BENCHMARK_LENS))
     finally:
-        compiled.set_threads(None)
+        compiled.set_num_threads(None)
     assert_same_bits(again, expected)
 
 
@@ -799,11 +799,11 @@ def test_run_bands_deals_every_band_once_to_the_threads():
             with lock:
                 calls.append((start, stop, threading.get_ident(), tag))
 
-        compiled.set_threads(count)
+        compiled.set_num_threads(count)
         try:
             compiled.run_bands(record, bands, "x")
         finally:
-            compiled.set_threads(None)
+            compiled.set_num_threads(None)
         assert sorted(c[:2] for c in calls) == bands
         assert {c[3] for c in calls} == {"x"}
         owner = {c[0]: c[2] for c in calls}
@@ -819,10 +819,10 @@ def test_run_bands_deals_every_band_once_to_the_threads():
             raise RuntimeError("band 0")
         ended.append(start)
 
-    compiled.set_threads(2)
+    compiled.set_num_threads(2)
     try:
         with pytest.raises(RuntimeError, match="band 0"):
             compiled.run_bands(fails_first, bands)
     finally:
-        compiled.set_threads(None)
+        compiled.set_num_threads(None)
     assert sorted(ended) == [1, 3, 5]  # the other thread's bands ran to their end

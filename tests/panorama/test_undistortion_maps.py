@@ -98,7 +98,7 @@ def route(request, monkeypatch):
         monkeypatch.setattr(compiled, "MIN_PIXELS", 0)  # these images are small
         monkeypatch.setattr(compiled, "MIN_BAND_VALUES", 0)  # and so are their bands
         monkeypatch.setattr(compiled, "_threads", None)  # undone after the test
-        compiled.set_threads(2 if request.param.endswith("2 threads") else 1)
+        compiled.set_num_threads(2 if request.param.endswith("2 threads") else 1)
     else:
         monkeypatch.setenv(compiled.ENV, "0")
     if request.param == "numpy":

@@ -517,7 +517,7 @@ def test_opencv_follows_omp_num_threads_outside_own_pools(value, expected):
 def compiled_threads() -> int:
     from pfields import _compiled
 
-    return _compiled.threads()
+    return _compiled.get_num_threads()
 
 
 @pytest.mark.parametrize("threads", [1, 2])

@@ -365,7 +365,7 @@ def test_a_kernel_that_fails_to_compile_falls_back_once(kernels, monkeypatch, ca
 
 def test_the_numpy_route_runs_its_bands_on_the_kernels_threads(monkeypatch):
     """The NumPy route's row bands go through ``_compiled.run_bands``: the thread count
-    the kernels use (``set_threads``), the same field on one thread and on two (OpenCV's
+    the kernels use (``set_num_threads``), the same field on one thread and on two (OpenCV's
     float32 warp differs by an ulp from call to call: 3e-7)."""
     rng = np.random.default_rng(1)
     field = camera_field(1280, 720, vfov_deg=60, roll_deg=5, pitch_deg=10)
@@ -374,18 +374,18 @@ def test_the_numpy_route_runs_its_bands_on_the_kernels_threads(monkeypatch):
     original = compiled.run_bands
 
     def counting(function, bands, *arguments):
-        seen.append(min(compiled.threads(), len(bands)))
+        seen.append(min(compiled.get_num_threads(), len(bands)))
         original(function, bands, *arguments)
 
     monkeypatch.setattr(_warps, "run_bands", counting)
     results = []
     for count in (1, 2):
-        compiled.set_threads(count)
+        compiled.set_num_threads(count)
         try:
             with numpy_route():
                 results.append(t.field(field.astype(np.float32)))
         finally:
-            compiled.set_threads(None)
+            compiled.set_num_threads(None)
     assert seen[0] == 1
     assert seen[-1] == 2
     np.testing.assert_array_equal(results[0].valid, results[1].valid)

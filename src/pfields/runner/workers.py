@@ -123,7 +123,7 @@ def _start_worker(owner: int, threads: int) -> None:
     threading.Thread(target=_watch_parent, args=(owner,), daemon=True).start()
     with contextlib.suppress(ImportError):  # tasks that need OpenCV say so themselves
         opencv().setNumThreads(threads)
-    _compiled.set_threads(min(threads, _compiled.MAX_THREADS))  # the kernels' bands, alike
+    _compiled.set_num_threads(min(threads, _compiled.MAX_THREADS))  # the kernels' bands, alike
     _threads_set = True
 
 
