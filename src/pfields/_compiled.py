@@ -24,8 +24,8 @@ kernel fails to compile, the NumPy route runs, silently: one debug message on th
 [`get_num_threads`][pfields._compiled.get_num_threads] bands of consecutive rows, one on the
 calling thread and the others on a small pool of threads this module owns (the kernels are
 compiled ``nogil``: the bands run at once); ``pfields.get_num_threads`` and
-``pfields.set_num_threads`` are the public names. Each output row is written by one band with the same
-compiled code, so the bits do not depend on the thread count. The count is the CPUs this
+``pfields.set_num_threads`` are the public names. Each output row is written by one band
+with the same compiled code, so the bits do not depend on the thread count. The count is the CPUs this
 process may use (``os.sched_getaffinity``), at most ``OMP_NUM_THREADS`` where the
 environment sets it (as Dask's workers do), or what
 [`set_num_threads`][pfields._compiled.set_num_threads] set. Fork-safe: the pool is shut down
@@ -154,8 +154,8 @@ class Kernels:
         """Run ``kernel(start, stop, *arguments)`` over ``rows`` rows, in bands on threads.
 
         The rows ``0 … rows − 1`` are split into at most
-        [`get_num_threads`][pfields._compiled.get_num_threads] bands of consecutive rows, each of at least ``MIN_BAND_VALUES`` values of the
-        largest array argument (its size over ``rows`` a row); the first runs on the
+        [`get_num_threads`][pfields._compiled.get_num_threads] bands of consecutive rows,
+        each of at least ``MIN_BAND_VALUES`` values of the largest array argument (its size over ``rows`` a row); the first runs on the
         calling thread, the others on the module's pool, and the call returns when every
         band has. The kernel must write each output row from its inputs alone (no row
         depends on another's outputs), so the result is the same for any split.
