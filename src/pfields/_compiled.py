@@ -25,8 +25,8 @@ kernel fails to compile, the NumPy route runs, silently: one debug message on th
 calling thread and the others on a small pool of threads this module owns (the kernels are
 compiled ``nogil``: the bands run at once); ``pfields.get_num_threads`` and
 ``pfields.set_num_threads`` are the public names. Each output row is written by one band
-with the same compiled code, so the bits do not depend on the thread count. The count is the CPUs this
-process may use (``os.sched_getaffinity``), at most ``OMP_NUM_THREADS`` where the
+with the same compiled code, so the bits do not depend on the thread count. The count is
+the CPUs this process may use (``os.sched_getaffinity``), at most ``OMP_NUM_THREADS`` where the
 environment sets it (as Dask's workers do), or what
 [`set_num_threads`][pfields._compiled.set_num_threads] set. Fork-safe: the pool is shut down
 (its idle threads joined) before a ``fork()``, so the child starts with one thread and no
@@ -155,8 +155,8 @@ class Kernels:
 
         The rows ``0 … rows − 1`` are split into at most
         [`get_num_threads`][pfields._compiled.get_num_threads] bands of consecutive rows,
-        each of at least ``MIN_BAND_VALUES`` values of the largest array argument (its size over ``rows`` a row); the first runs on the
-        calling thread, the others on the module's pool, and the call returns when every
+        each of at least ``MIN_BAND_VALUES`` values of the largest array argument (its size
+        over ``rows`` a row); the first runs on the calling thread, the others on the module's pool, and the call returns when every
         band has. The kernel must write each output row from its inputs alone (no row
         depends on another's outputs), so the result is the same for any split.
 
