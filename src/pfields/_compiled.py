@@ -157,8 +157,9 @@ class Kernels:
         [`get_num_threads`][pfields._compiled.get_num_threads] bands of consecutive rows,
         each of at least ``MIN_BAND_VALUES`` values of the largest array argument (its size
         over ``rows`` a row); the first runs on the calling thread, the others on the
-        module's pool, and the call returns when every band has. The kernel must write each output row from its inputs alone (no row
-        depends on another's outputs), so the result is the same for any split.
+        module's pool, and the call returns when every band has. The kernel must write each
+        output row from its inputs alone (no row depends on another's outputs), so the
+        result is the same for any split.
 
         False (nothing to trust written) when [`module`][pfields._compiled.Kernels.module]
         is None, when an array argument is not C-contiguous (the kernels are compiled for
