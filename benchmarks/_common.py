@@ -129,3 +129,27 @@ def bytecode_line() -> str:
     prefix = sys.pycache_prefix
     where = f"in {prefix}" if prefix else "in __pycache__"
     return f"bytecode: cached {where}, as an installed package (--no-bytecode-cache: not)"
+
+
+def callgrind_parts(arguments: list[str]) -> list[int]:
+    """Instructions of each part of ``python ARGUMENTS`` under callgrind, in order.
+
+    The child marks the parts by calling ``os.getpriority`` (callgrind dumps its counts
+    before each such call, ``--dump-before=getpriority``), so part ``k`` is what ran
+    between the ``k``-th mark and the next. Load-independent, unlike a timer.
+    """
+    import subprocess
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "cg.out"
+        command = ["valgrind", "--tool=callgrind", "--dump-before=getpriority"]
+        command += [f"--callgrind-out-file={out}", sys.executable, *arguments]
+        subprocess.run(command, check=True, capture_output=True)
+        parts = sorted(Path(tmp).glob("cg.out.*"), key=lambda p: int(p.name.rsplit(".", 1)[1]))
+        totals = []
+        for part in parts:
+            for line in part.read_text().splitlines():
+                if line.startswith(("summary:", "totals:")):
+                    totals.append(int(line.split()[1]))
+                    break
+    return totals

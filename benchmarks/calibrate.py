@@ -64,6 +64,9 @@ from pfields.calibration.result import standard_errors
 from pfields.calibration.uncertainty import independent_covariance
 from pfields.cameras import centered_vfov
 
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import callgrind_parts
+
 SIZE = 320
 PROTOCOL = (160, 120)  # W, H
 SIGMA, NOISE_DEG, WHITE, OUTLIERS = 4.0, 2.0, 0.01, 0.05
@@ -936,39 +939,20 @@ def _zoo_instructions_child(calls: int, held_spread: str | None, models: str | N
 
 def study_zoo_instructions(calls: int, held_spread: str | None, models: str | None) -> None:
     """The zoo's instruction counts (callgrind; independent of the machine's load)."""
-    import subprocess
-    import tempfile
-
     header(
         f"9b. The zoo in instructions (valgrind --tool=callgrind, {calls} calls a model after "
         f"a warm-up call), held_spread={held_spread!r}"
     )
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "cg.out"
-        subprocess.run(
-            [
-                "valgrind",
-                "--tool=callgrind",
-                "--dump-before=getpriority",
-                f"--callgrind-out-file={out}",
-                sys.executable,
-                __file__,
-                "--zoo-child",
-                str(calls),
-                "--held-spread",
-                str(held_spread),
-                *(["--models", models] if models else []),
-            ],
-            check=True,
-            capture_output=True,
-        )
-        parts = sorted(Path(tmp).glob("cg.out.*"), key=lambda p: int(p.name.rsplit(".", 1)[1]))
-        totals = []
-        for part in parts:
-            for line in part.read_text().splitlines():
-                if line.startswith(("summary:", "totals:")):
-                    totals.append(int(line.split()[1]))
-                    break
+    totals = callgrind_parts(
+        [
+            __file__,
+            "--zoo-child",
+            str(calls),
+            "--held-spread",
+            str(held_spread),
+            *(["--models", models] if models else []),
+        ]
+    )
     # three parts a model: what came before its warm-up, the warm-up, its calls
     cases = zoo_cases(models)
     counts = totals[2::3][: len(cases)]

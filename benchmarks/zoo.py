@@ -62,7 +62,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import compiled_route, machine, numpy_route, on_threads, table
+from _common import callgrind_parts, compiled_route, machine, numpy_route, on_threads, table
 
 import pfields as pf
 
@@ -470,20 +470,7 @@ def _small_child(calls: int) -> None:
 
 def small_instructions(calls: int) -> None:
     """The ``--small`` table in instructions a call (callgrind)."""
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "cg.out"
-        command = ["valgrind", "--tool=callgrind", "--dump-before=getpriority"]
-        command += [f"--callgrind-out-file={out}", sys.executable, __file__]
-        subprocess.run([*command, "--small-child", str(calls)], check=True, capture_output=True)
-        parts = sorted(Path(tmp).glob("cg.out.*"), key=lambda p: int(p.name.rsplit(".", 1)[1]))
-        totals = []
-        for part in parts:
-            for line in part.read_text().splitlines():
-                if line.startswith(("summary:", "totals:")):
-                    totals.append(int(line.split()[1]))
-                    break
+    totals = callgrind_parts([__file__, "--small-child", str(calls)])
     rows: dict[str, dict[str, str]] = {}
     # two parts an operation: its warm-up (with what came before), its calls
     for (name, op, _), count in zip(small_cases(), totals[1::2], strict=False):
