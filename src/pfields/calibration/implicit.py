@@ -279,13 +279,13 @@ def _coefficient_columns(
     distortion map (``Distortion.coefficient_jacobian``).
     """
     slots = [_distortion_slot(camera, name) for name in own]
-    to_plane = getattr(camera, "_to_plane", None)
+    to_plane = getattr(camera, "_to_plane_and_angle", None)
     along = getattr(camera, "_plane_differential", None)
     terms = getattr(camera, "_terms", None)
     if any(slot is None for slot in slots) or to_plane is None or along is None or terms is None:
         return None
-    px, py, _ = to_plane(*s)
-    dx, dy = along(*s, *t)
+    px, py, _, angle = to_plane(*s)  # the equidistant plane's θ once, for both (one atan2)
+    dx, dy = along(*s, *t, angle)
     found = terms.coefficient_jacobian(
         px, py, dx, dy, tuple(slot for slot in slots if slot is not None)
     )

@@ -97,6 +97,7 @@ MODEL_PROTOCOL = frozenset(
         "_terms",
         "_distort",
         "_to_plane",
+        "_to_plane_and_angle",
         "_from_plane",
         "_plane_differential",
     }
