@@ -68,7 +68,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, InvalidTypeError
 from .fit import ImageFit, Uncertainty
-from .priors import prior_score
+from .priors import prior_score_of, prior_values
 from .problem import F64, Problem
 from .solver import loss_weights
 from .uncertainty import correlated_score, sandwich
@@ -244,10 +244,25 @@ def held_widening(
     if not np.isfinite(sensitivity).all():
         return HeldWidening.none(problem.size)
     tau = np.array([spread[n] for n in spread])
-    # in units of τ: the held columns with what the estimate absorbs taken out, E, their
-    # information G (the Schur complement of the extended system) and gradient
+    p = problem.size
+    prior_jacobian = np.zeros((0, p))
+    prior = np.zeros((p, p))
+    if fit.active_priors:
+        assert fit.prior_weight is not None
+        _, grads = prior_values(fit.priors, problem, fit.plugin, theta)
+        prior_jacobian = fit.prior_weight[:, None] * grads
+        prior = prior_score_of(fit.priors, fit.prior_weight, prior_jacobian)
+    # in units of τ: the held columns with what the estimate absorbs taken out, E, and
+    # their information G, the Schur complement of the extended system
+    # JₕᵀWJₕ − CᵀH⁻¹C — formed as EᵀWE + (∇p S)ᵀ(∇p S) (the same, priors' share
+    # included): the difference of the Schur complement cancels ~150× of itself on
+    # RADIAL, so its exactly absorbed direction (k4's column is in those of the focal,
+    # k1, k2, k3) came out at ±1e-10 of the largest eigenvalue, astride the cut below,
+    # and in or out by the sign of a rounding error; EᵀWE puts it at 1e-17
+    s_tau = sensitivity * tau
     e = (jh + j @ sensitivity) * tau
-    g = tau[:, None] * ((jh * w[:, None]).T @ jh + cross.T @ sensitivity) * tau
+    prior_held = prior_jacobian @ s_tau
+    g = (e * w[:, None]).T @ e + prior_held.T @ prior_held
     g = 0.5 * (g + g.T)
     psi = columns.influence
     gh = tau * (jh.T @ psi)
@@ -258,23 +273,25 @@ def held_widening(
     lam, u = np.linalg.eigh(g)
     live = lam > 1e-12 * max(float(lam[-1]), 0.0)
     lam, u = lam[live], u[:, live]
-    best = u @ (-(u.T @ gh) / lam)
-    clean = psi + w * (e @ best)  # the residuals with the held columns' best fit taken out
-    both = np.concatenate([j, e], axis=1)
+    # the score of the live directions' columns E u / √λ (unit information each): the
+    # direction G does not see is no fitted direction, and with it the columns' Hessian
+    # was singular to rounding — the score's projection correction then hung on whether
+    # a Cholesky of it passed (the capped correction) or failed (none): RADIAL's widened
+    # standard errors moved by 40 % on a 1e-12 change of the columns
+    root = np.sqrt(lam)
+    e_u = (e @ u) / root
+    d_u = -(u.T @ gh) / lam
+    clean = psi + w * (e_u @ (root * d_u))  # the residuals with the held columns' best fit out
+    both = np.concatenate([j, e_u], axis=1)
     score = correlated_score(fit.samples, clean, both, w)[1]
-    p = problem.size
-    prior = np.zeros((p, p))
-    if fit.active_priors:
-        assert fit.prior_weight is not None
-        prior = prior_score(fit.priors, fit.prior_weight, problem, fit.plugin, theta)
-    s_tau = sensitivity * tau
     noise, determined = sandwich(hessian, score[:p, :p] + prior)
     if not determined:
         return HeldWidening.none(p)
-    b_h = score[p:, p:] + s_tau.T @ prior @ s_tau  # B̃, the priors' share included
-    spread_u = np.einsum("ki,kl,li->i", u, b_h, u)
+    s_u = (s_tau @ u) / root
+    # uᵀB̃u / λ (the priors' share included): the variance of d_u in units of 1 / λ
+    spread_u = np.diagonal(score[p:, p:]) + np.einsum("ki,kl,li->i", s_u, prior, s_u)
     seen = spread_u > 0
-    per = np.where(seen, lam / np.where(seen, spread_u, 1.0), 0.0)  # λ / uᵀ B̃ u
+    per = np.where(seen, 1.0 / np.where(seen, spread_u, 1.0), 0.0)  # λ / uᵀ B̃ u
     information = per * lam
     # the posterior in units of τ: M = (I + U diag(info) Uᵀ)⁻¹, m = M U (info · d_u)
     pulled = u @ (-per * (u.T @ gh))
