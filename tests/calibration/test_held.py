@@ -215,21 +215,45 @@ def test_the_widening_is_the_posterior_of_the_fit_that_estimates_the_held_terms(
         assert res.held_offset["k3"] > 0.25 * res.held_spread["k3"]
 
 
-@pytest.mark.parametrize("camera", [BROWN, PRISM], ids=["brown", "prism"])
-def test_an_exact_field_rules_the_held_offsets_out(camera: pf.IntrinsicCamera) -> None:
+@pytest.mark.parametrize(("camera", "absorbed"), [(BROWN, 1), (PRISM, 0)], ids=["brown", "prism"])
+def test_an_exact_field_rules_the_held_offsets_out(
+    camera: pf.IntrinsicCamera, absorbed: int
+) -> None:
     # exact residuals reveal that every held term the field sees at all is at its held
-    # value: the posterior offset is ~0 and so is the widening (the sandwich is ~0 too)
-    res = calibrate(pf.perspective_field(camera), camera.model)
+    # value: the posterior offset is ~0 and so is the widening (the sandwich is ~0 too) —
+    # but for a combination of held terms that the estimated ones absorb exactly, which no
+    # field tells from 0 (Brown–Conrady's k4 column at k4 = 0 is in those of the focal,
+    # k1, k2 and the held k3): it keeps its prior, S τ b bᵀ τ Sᵀ, b its direction in units
+    # of τ, found here independently as the null space of the extended Jacobian
+    field = pf.perspective_field(camera)
+    res = calibrate(field, camera.model)
     assert res.success, res.message
     assert set(res.held_offset) == set(res.held_spread)
     assert res.held_spread
     tau = np.array(list(res.held_spread.values()))
     m = np.array(list(res.held_offset.values()))
-    assert (np.abs(m) < 0.01 * tau).all()
-    s = res.held_sensitivity
-    prior = np.diagonal((s * tau**2) @ s.T)
+    assert (np.abs(m) < 1e-6 * tau).all()
+    setup = setup_of(field, camera.model)
+    _, fitted = prepare.solve_image(setup, prepare.best_starts(setup))
+    assert fitted is not None
+    columns = held_columns(fitted.fit, fitted.theta, tuple(res.held_spread))
+    p = columns.jacobian.shape[1]
+    both = np.concatenate([columns.jacobian, columns.held * tau], axis=1)
+    _, sv, vt = np.linalg.svd(np.sqrt(columns.curvature)[:, None] * both, full_matrices=False)
+    null = vt[sv < 1e-9 * sv[0], p:]  # the held offsets that the estimated terms absorb
+    assert len(null) == absorbed
+    basis = np.linalg.qr(null.T)[0]
+    s_tau = res.held_sensitivity * tau
+    kept = s_tau @ basis @ basis.T @ s_tau.T
+    prior = np.diagonal(s_tau @ s_tau.T)
     assert np.isfinite(res.covariance).all()
-    assert (np.abs(np.diagonal(res.held_covariance)) <= 1e-4 * prior).all()
+    np.testing.assert_allclose(
+        np.diagonal(res.held_covariance), np.diagonal(kept), rtol=0, atol=1e-6 * prior.max()
+    )
+    assert (np.abs(np.diagonal(res.held_covariance - kept)) <= 1e-6 * prior).all()
+    if absorbed:
+        # k1 keeps most of its prior widening (0.98 of it)
+        assert (np.diagonal(kept) > 0.5 * prior).any()
 
 
 def test_typical_spread_is_the_rms_offset_over_the_typical_range_or_the_prior() -> None:

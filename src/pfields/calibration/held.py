@@ -291,13 +291,14 @@ def held_widening(
     # uᵀB̃u / λ (the priors' share included): the variance of d_u in units of 1 / λ
     spread_u = np.diagonal(score[p:, p:]) + np.einsum("ki,kl,li->i", s_u, prior, s_u)
     seen = spread_u > 0
-    per = np.where(seen, 1.0 / np.where(seen, spread_u, 1.0), 0.0)  # λ / uᵀ B̃ u
-    information = per * lam
-    # the posterior in units of τ: M = (I + U diag(info) Uᵀ)⁻¹, m = M U (info · d_u)
-    pulled = u @ (-per * (u.T @ gh))
-    values, vectors = np.linalg.eigh((u * information) @ u.T)
-    posterior = (vectors / (1.0 + np.maximum(values, 0.0))) @ vectors.T
-    mean = posterior @ pulled
+    # the posterior in units of τ, in the same basis (the directions G does not see keep
+    # the prior): with the information i = λ² / uᵀB̃u of each, M = I − U diag(i/(1+i)) Uᵀ
+    # and m = U (i/(1+i) · d_u) — an eigendecomposition of U diag(i) Uᵀ instead lost its
+    # null space to the spread of the informations (an exact field's are 1e20–1e30: the
+    # offset m came out 0.05 τ off 0)
+    shrink = np.where(seen, lam / (lam + np.where(seen, spread_u, 1.0)), 0.0)  # i / (1 + i)
+    posterior = np.eye(tau.size) - (u * shrink) @ u.T
+    mean = u @ (shrink * d_u)
     second = posterior + np.outer(mean, mean)
     bias = s_tau @ second @ s_tau.T
     covariance = noise - uncertainty.covariance + 0.5 * (bias + bias.T)
