@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import pfields as pf
-from pfields.calibration import calibrate, perturb_field, prepare
+from pfields.calibration import calibrate, held, perturb_field, prepare
 from pfields.calibration.held import held_columns, typical_spread
 from pfields.calibration.problem import Problem
 from pfields.calibration.report import report
@@ -439,3 +439,44 @@ def test_the_held_columns_at_the_evaluated_point_move_the_influences_to_the_solu
     gf = fresh.jacobian.T @ fresh.influence
     assert np.abs(gm).max() < 1e-5 * np.abs(ge).max()
     assert np.abs(gm).max() < np.abs(gf).max()
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_the_widening_moves_at_rounding_level_when_its_columns_do(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the noisy zoo's RADIAL fit (k1, k2 estimated: ten held terms, k4 with k3 absorbed
+    # exactly by k1, k2): a 1e-12 relative change of J and J_h moved its widened standard
+    # errors by up to 230 % (session 33: a rank cut, a Cholesky and an eigendecomposition
+    # astride the exact null direction); now by ~1e-11
+    camera = pf.BrownConrady.from_fov(
+        160, 120, 1.2, k1=-0.2, k2=0.04, roll=math.radians(8), pitch=math.radians(-15),
+        cx=83.0, cy=56.5,
+    )  # fmt: skip
+    field = perturb_field(pf.perspective_field(camera), seed)
+    setup = setup_of(field, "brown_conrady", estimate=("k1", "k2"))
+    _, fitted = prepare.solve_image(setup, prepare.best_starts(setup))
+    assert fitted is not None
+    spread = held.check_held_spread("typical", setup.problem)
+    assert len(spread) == 10
+    unc = fitted.uncertainty
+    arguments = (fitted.fit, fitted.theta, unc, spread, fitted.point.theta)
+
+    def stderr() -> np.ndarray:
+        widening = held.held_widening(*arguments)
+        assert widening.spread  # it widens
+        return np.sqrt(np.diagonal(unc.covariance + widening.covariance))
+
+    base = stderr()
+    assert (base > np.sqrt(np.diagonal(unc.covariance)) * 0.5).all()
+    own_route = held.held_columns
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+
+        def perturbed(*args: Any, **kwargs: Any) -> held.HeldColumns:
+            c = own_route(*args, **kwargs)
+            j, jh = (m * (1 + 1e-12 * rng.standard_normal(m.shape)) for m in (c.jacobian, c.held))
+            return held.HeldColumns(j, jh, c.influence, c.curvature)
+
+        monkeypatch.setattr(held, "held_columns", perturbed)
+        np.testing.assert_allclose(stderr(), base, rtol=1e-6, atol=0)
