@@ -10,6 +10,13 @@ repetitions) and prints, per fit, the widened standard errors of roll, pitch and
 focal and the largest relative change of any widened standard error over the trials.
 The perturbation enters through ``held.held_columns`` (replaced for the trials): the
 widening's every later step sees it.
+
+``--coverage N``: instead, the coverage of the widened standard errors on ``N`` cameras a
+row (SIMPLE_RADIAL, RADIAL, OPENCV with the zoo's estimate sets; roll ±0.3, pitch ±0.4,
+the principal point ±5 px about the centre; ``perturb_field``'s default noise, smooth
+with outliers; the lens's held terms at 0): the fraction of roll and pitch errors, and of
+every estimated parameter's, within 1 and 2 standard errors (68 % and 95 % if honest),
+and of every parameter's within 1 and 2 unwidened ones.
 """
 
 from __future__ import annotations
@@ -80,11 +87,56 @@ def stderr(plain: np.ndarray, widening: held.HeldWidening) -> np.ndarray:
     return out
 
 
+def coverage(count: int) -> None:
+    """The ``--coverage`` table (module docstring)."""
+    rows = []
+    for label, own, estimate in CASES[:3]:
+        rng = np.random.default_rng(0)
+        widened, plain = [], []
+        for _ in range(count):
+            pose = {
+                "roll": rng.uniform(-0.3, 0.3),
+                "pitch": rng.uniform(-0.4, 0.4),
+                "cx": 80 + rng.uniform(-5, 5),
+                "cy": 60 + rng.uniform(-5, 5),
+            }
+            camera = pf.BrownConrady.from_fov(W, H, 1.2, **pose, **own)
+            field = perturb_field(pf.perspective_field(camera), rng)
+            res = pf.calibrate(field, model="brown_conrady", estimate=estimate)
+            fit = res.camera
+            assert isinstance(fit, pf.BrownConrady)
+            truth = {**pose, "log_focal": math.log(camera.fy), **own}
+            value = {
+                "roll": fit.roll,
+                "pitch": fit.pitch,
+                "log_focal": math.log(fit.fy),
+                "cx": fit.cx,
+                "cy": fit.cy,
+                **{k: float(getattr(fit, k)) for k in own},
+            }
+            error = np.abs([value[k] - truth[k] for k in res.parameter_names])
+            widened.append(error / np.sqrt(np.diagonal(res.covariance)))
+            unwidened = np.diagonal(res.covariance - res.held_covariance)
+            plain.append(error / np.sqrt(np.maximum(unwidened, 0.0)))
+            print(f"  {label} camera {len(widened) - 1} done", file=sys.stderr, flush=True)
+        z, z0 = np.array(widened), np.array(plain)
+        share = [100 * float(np.mean(a < k)) for a in (z[:, :2], z, z0) for k in (1, 2)]
+        rows.append([label, str(count), *(f"{v:.0f} %" for v in share)])
+    print(f"{machine()}; perturb_field's default noise, the lens's held terms at 0")
+    print()
+    header = ["model", "cameras", "roll, pitch 1σ", "2σ", "all 1σ", "2σ"]
+    print(table([*header, "unwidened all 1σ", "2σ"], rows))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=20)
     parser.add_argument("--relative", type=float, default=1e-12, help="the perturbation")
+    parser.add_argument("--coverage", type=int, default=0, help="cameras a row (see above)")
     args = parser.parse_args()
+    if args.coverage:
+        coverage(args.coverage)
+        return
     own_route = held.held_columns
     rows = []
     for label, own, estimate in CASES:
