@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import pfields as pf
-from pfields.calibration import calibrate, perturb_field, prepare
+from pfields.calibration import calibrate, held, perturb_field, prepare
 from pfields.calibration.held import held_columns, typical_spread
 from pfields.calibration.problem import Problem
 from pfields.calibration.report import report
@@ -215,21 +215,45 @@ def test_the_widening_is_the_posterior_of_the_fit_that_estimates_the_held_terms(
         assert res.held_offset["k3"] > 0.25 * res.held_spread["k3"]
 
 
-@pytest.mark.parametrize("camera", [BROWN, PRISM], ids=["brown", "prism"])
-def test_an_exact_field_rules_the_held_offsets_out(camera: pf.IntrinsicCamera) -> None:
+@pytest.mark.parametrize(("camera", "absorbed"), [(BROWN, 1), (PRISM, 0)], ids=["brown", "prism"])
+def test_an_exact_field_rules_the_held_offsets_out(
+    camera: pf.IntrinsicCamera, absorbed: int
+) -> None:
     # exact residuals reveal that every held term the field sees at all is at its held
-    # value: the posterior offset is ~0 and so is the widening (the sandwich is ~0 too)
-    res = calibrate(pf.perspective_field(camera), camera.model)
+    # value: the posterior offset is ~0 and so is the widening (the sandwich is ~0 too) —
+    # but for a combination of held terms that the estimated ones absorb exactly, which no
+    # field tells from 0 (Brown–Conrady's k4 column at k4 = 0 is in those of the focal,
+    # k1, k2 and the held k3): it keeps its prior, S τ b bᵀ τ Sᵀ, b its direction in units
+    # of τ, found here independently as the null space of the extended Jacobian
+    field = pf.perspective_field(camera)
+    res = calibrate(field, camera.model)
     assert res.success, res.message
     assert set(res.held_offset) == set(res.held_spread)
     assert res.held_spread
     tau = np.array(list(res.held_spread.values()))
     m = np.array(list(res.held_offset.values()))
-    assert (np.abs(m) < 0.01 * tau).all()
-    s = res.held_sensitivity
-    prior = np.diagonal((s * tau**2) @ s.T)
+    assert (np.abs(m) < 1e-6 * tau).all()
+    setup = setup_of(field, camera.model)
+    _, fitted = prepare.solve_image(setup, prepare.best_starts(setup))
+    assert fitted is not None
+    columns = held_columns(fitted.fit, fitted.theta, tuple(res.held_spread))
+    p = columns.jacobian.shape[1]
+    both = np.concatenate([columns.jacobian, columns.held * tau], axis=1)
+    _, sv, vt = np.linalg.svd(np.sqrt(columns.curvature)[:, None] * both, full_matrices=False)
+    null = vt[sv < 1e-9 * sv[0], p:]  # the held offsets that the estimated terms absorb
+    assert len(null) == absorbed
+    basis = np.linalg.qr(null.T)[0]
+    s_tau = res.held_sensitivity * tau
+    kept = s_tau @ basis @ basis.T @ s_tau.T
+    prior = np.diagonal(s_tau @ s_tau.T)
     assert np.isfinite(res.covariance).all()
-    assert (np.abs(np.diagonal(res.held_covariance)) <= 1e-4 * prior).all()
+    np.testing.assert_allclose(
+        np.diagonal(res.held_covariance), np.diagonal(kept), rtol=0, atol=1e-6 * prior.max()
+    )
+    assert (np.abs(np.diagonal(res.held_covariance - kept)) <= 1e-6 * prior).all()
+    if absorbed:
+        # k1 keeps most of its prior widening (0.98 of it)
+        assert (np.diagonal(kept) > 0.5 * prior).any()
 
 
 def test_typical_spread_is_the_rms_offset_over_the_typical_range_or_the_prior() -> None:
@@ -415,3 +439,44 @@ def test_the_held_columns_at_the_evaluated_point_move_the_influences_to_the_solu
     gf = fresh.jacobian.T @ fresh.influence
     assert np.abs(gm).max() < 1e-5 * np.abs(ge).max()
     assert np.abs(gm).max() < np.abs(gf).max()
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_the_widening_moves_at_rounding_level_when_its_columns_do(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the noisy zoo's RADIAL fit (k1, k2 estimated: ten held terms, k4 with k3 absorbed
+    # exactly by k1, k2): a 1e-12 relative change of J and J_h moved its widened standard
+    # errors by up to 230 % (session 33: a rank cut, a Cholesky and an eigendecomposition
+    # astride the exact null direction); now by ~1e-11
+    camera = pf.BrownConrady.from_fov(
+        160, 120, 1.2, k1=-0.2, k2=0.04, roll=math.radians(8), pitch=math.radians(-15),
+        cx=83.0, cy=56.5,
+    )  # fmt: skip
+    field = perturb_field(pf.perspective_field(camera), seed)
+    setup = setup_of(field, "brown_conrady", estimate=("k1", "k2"))
+    _, fitted = prepare.solve_image(setup, prepare.best_starts(setup))
+    assert fitted is not None
+    spread = held.check_held_spread("typical", setup.problem)
+    assert len(spread) == 10
+    unc = fitted.uncertainty
+    arguments = (fitted.fit, fitted.theta, unc, spread, fitted.point.theta)
+
+    def stderr() -> np.ndarray:
+        widening = held.held_widening(*arguments)
+        assert widening.spread  # it widens
+        return np.sqrt(np.diagonal(unc.covariance + widening.covariance))
+
+    base = stderr()
+    assert (base > np.sqrt(np.diagonal(unc.covariance)) * 0.5).all()
+    own_route = held.held_columns
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+
+        def perturbed(*args: Any, **kwargs: Any) -> held.HeldColumns:
+            c = own_route(*args, **kwargs)
+            j, jh = (m * (1 + 1e-12 * rng.standard_normal(m.shape)) for m in (c.jacobian, c.held))
+            return held.HeldColumns(j, jh, c.influence, c.curvature)
+
+        monkeypatch.setattr(held, "held_columns", perturbed)
+        np.testing.assert_allclose(stderr(), base, rtol=1e-6, atol=0)
