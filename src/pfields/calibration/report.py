@@ -95,7 +95,8 @@ def widening(result: CalibrationResult) -> dict[str, float]:
     parameters, ...): ``√(C_ii / (C − C_held)_ii)`` with ``C`` the result's covariance and
     ``C_held`` its ``held_covariance`` (a ratio of standard errors in any unit: the
     focal's is that of the log focal); ``inf`` where the held share is all of it (an
-    exact fit), NaN where the covariance is not finite. Below 1 where the residuals
+    exact fit; a total variance a little below 0 there, rounding, counts as 0), NaN where
+    the covariance is not finite. Below 1 where the residuals
     explain by the held terms a misfit that the plain sandwich counts as noise
     ([`pfields.calibration.held`][pfields.calibration.held]).
     """
@@ -110,7 +111,8 @@ def widening(result: CalibrationResult) -> dict[str, float]:
         elif s == 0:
             ratio = 1.0
         else:
-            ratio = math.sqrt(t / plain) if plain > 0 else math.inf
+            # a variance at rounding level may come out a little below 0 (an exact fit)
+            ratio = math.sqrt(max(t, 0.0) / plain) if plain > 0 else math.inf
         out[_key(name)] = ratio
     return out
 
