@@ -34,15 +34,6 @@ def loaded(tmp_path, up, lat, valid):
         return type(error)
 
 
-def same(a, b):
-    return (
-        a.dtype == b.dtype
-        and np.array_equal(a.up, b.up, equal_nan=True)
-        and np.array_equal(a.latitude, b.latitude, equal_nan=True)
-        and np.array_equal(a.valid, b.valid)
-    )
-
-
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 @pytest.mark.parametrize(
     "camera",
@@ -52,7 +43,7 @@ def same(a, b):
         pf.Equirectangular.panorama(40, 20),  # latitudes up to ±π/2 (rounded in float32)
     ],
 )
-def test_fields_pfields_writes_take_the_fast_path(tmp_path, camera, dtype, monkeypatch):
+def test_fields_pfields_writes_take_the_fast_path(tmp_path, camera, dtype, monkeypatch, same):
     field = pf.perspective_field(camera, dtype=dtype)
     path = pf.save_field(tmp_path / "f.npz", field)
 
@@ -93,7 +84,7 @@ def perturbations():
     all_valid=st.booleans(),  # the fast path's two routes: every pixel valid, or not
 )
 def test_any_file_loads_as_the_constructor_builds_it(
-    tmp_path_factory, kind, dtype, seed, all_valid
+    tmp_path_factory, same, kind, dtype, seed, all_valid
 ):
     rng = np.random.default_rng(seed)
     h, w = 5, 7

@@ -11,17 +11,8 @@ import pfields as pf
 from pfields.io.fields import Buffers, read_field
 
 
-def same(a, b):
-    return (
-        a.dtype == b.dtype
-        and np.array_equal(a.up, b.up, equal_nan=True)
-        and np.array_equal(a.latitude, b.latitude, equal_nan=True)
-        and np.array_equal(a.valid, b.valid)
-    )
-
-
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_buffers_are_refilled_with_the_next_field(tmp_path, dtype):
+def test_buffers_are_refilled_with_the_next_field(tmp_path, dtype, same):
     cameras = [pf.Pinhole.from_degrees(40, 30, vfov_deg=60, roll_deg=r) for r in (0, 10, -25)]
     paths = [pf.save_field(tmp_path / f"{k}.npz", pf.perspective_field(c, dtype=dtype))
              for k, c in enumerate(cameras)]  # fmt: skip
@@ -35,7 +26,7 @@ def test_buffers_are_refilled_with_the_next_field(tmp_path, dtype):
     assert len(pointers) == 1  # the same three arrays, filled again
 
 
-def test_other_shapes_dtypes_and_fields_that_need_the_constructor(tmp_path):
+def test_other_shapes_dtypes_and_fields_that_need_the_constructor(tmp_path, same):
     buffers = Buffers()
     small = pf.perspective_field(pf.Pinhole.from_degrees(8, 6, vfov_deg=60))
     big = pf.perspective_field(pf.Pinhole.from_degrees(16, 12, vfov_deg=60), dtype=np.float32)
@@ -50,7 +41,7 @@ def test_other_shapes_dtypes_and_fields_that_need_the_constructor(tmp_path):
         assert same(read_field(raw, buffers), pf.load_field(raw))
 
 
-def test_a_failed_read_leaves_the_next_one_right(tmp_path):
+def test_a_failed_read_leaves_the_next_one_right(tmp_path, same):
     buffers = Buffers()
     field = pf.perspective_field(pf.Pinhole.from_degrees(30, 20, vfov_deg=60))
     good = pf.save_field(tmp_path / "good.npz", field)
